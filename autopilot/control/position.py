@@ -1,0 +1,198 @@
+"""Position -> velocity -> acceleration -> thrust vector -> attitude setpoint (PX4 ``PositionControl.cpp``).
+
+1. Position P: ``vel_sp = K_pos (pos_sp - pos) + vel_ff``; horizontal speed limited with priority to the
+   position-error part, vertical clamped to ``[-MPC_Z_VEL_MAX_UP, MPC_Z_VEL_MAX_DN]``.
+2. Velocity PID: ``acc_sp = K_p e_v + integral - K_d dv/dt + acc_ff`` (D on the measured, low-passed
+   velocity derivative, ``MPC_VELD_LP``).
+3. Acceleration -> thrust: body z = ``normalize(-a_x, -a_y, g)`` tilt-limited to ``MPC_TILTMAX_AIR``;
+   collective ``= a_z hover/g - hover`` over ``cos(tilt)``, at least ``MPC_THR_MIN``.
+4. Anti-windup: vertical conditional integration (integrator limited to g); horizontal tracking
+   anti-windup (Rundqwist 1990, gain 2/K_p) against the horizontal thrust left after vertical priority
+   with an ``MPC_THR_XY_MARG`` reserve.
+5. Attitude from thrust direction and yaw (``ControlMath::bodyzToAttitude``).
+
+Setpoint fields that are NaN are not controlled (PX4 semantics): with a NaN position the velocity
+setpoint is used directly, and so on.
+"""
+from __future__ import annotations
+
+import math
+
+from autopilot.params import ParamDef
+
+G = 9.80665
+
+PARAMS = (
+    ParamDef("MPC_XY_P", 0.95, 0.0, 5.0, "1/s", "Horizontal position P gain"),
+    ParamDef("MPC_Z_P", 1.0, 0.0, 5.0, "1/s", "Vertical position P gain"),
+    ParamDef("MPC_XY_VEL_P_ACC", 2.4, 0.0, 10.0, "1/s", "Horizontal velocity P gain (acceleration units)"),
+    ParamDef("MPC_XY_VEL_I_ACC", 1.2, 0.0, 60.0, "1/s^2", "Horizontal velocity I gain"),
+    ParamDef("MPC_XY_VEL_D_ACC", 0.2, 0.0, 2.0, "", "Horizontal velocity D gain"),
+    ParamDef("MPC_Z_VEL_P_ACC", 4.0, 0.0, 15.0, "1/s", "Vertical velocity P gain"),
+    ParamDef("MPC_Z_VEL_I_ACC", 2.0, 0.0, 15.0, "1/s^2", "Vertical velocity I gain"),
+    ParamDef("MPC_Z_VEL_D_ACC", 0.0, 0.0, 2.0, "", "Vertical velocity D gain"),
+    ParamDef("MPC_XY_VEL_MAX", 12.0, 0.0, 20.0, "m/s", "Maximum horizontal velocity"),
+    ParamDef("MPC_Z_VEL_MAX_UP", 3.0, 0.5, 8.0, "m/s", "Maximum ascent velocity"),
+    ParamDef("MPC_Z_VEL_MAX_DN", 1.5, 0.5, 4.0, "m/s", "Maximum descent velocity"),
+    ParamDef("MPC_TILTMAX_AIR", 45.0, 20.0, 89.0, "deg", "Maximum tilt in the air"),
+    ParamDef("MPC_THR_MIN", 0.12, 0.05, 0.5, "", "Minimum collective thrust in auto modes"),
+    ParamDef("MPC_THR_MAX", 1.0, 0.0, 1.0, "", "Maximum collective thrust"),
+    ParamDef("MPC_THR_HOVER", 0.5, 0.1, 0.8, "", "Hover thrust (set from the airframe at boot)"),
+    ParamDef("MPC_THR_XY_MARG", 0.3, 0.0, 0.5, "", "Horizontal thrust margin"),
+    ParamDef("MPC_VELD_LP", 5.0, 0.0, 10.0, "Hz", "Velocity derivative low-pass cutoff"),
+)
+
+
+def _clamp(v, lo, hi):
+    return lo if v < lo else (hi if v > hi else v)
+
+
+def _isnan(v):
+    return v != v
+
+
+class PositionControl:
+    def __init__(self, params):
+        self.vel_int = [0.0, 0.0, 0.0]
+        self._vel_prev = None
+        self._vel_dot = [0.0, 0.0, 0.0]
+        self.load(params)
+
+    def load(self, p) -> None:
+        self.kpos = (p["MPC_XY_P"], p["MPC_XY_P"], p["MPC_Z_P"])
+        self.kvp = (p["MPC_XY_VEL_P_ACC"], p["MPC_XY_VEL_P_ACC"], p["MPC_Z_VEL_P_ACC"])
+        self.kvi = (p["MPC_XY_VEL_I_ACC"], p["MPC_XY_VEL_I_ACC"], p["MPC_Z_VEL_I_ACC"])
+        self.kvd = (p["MPC_XY_VEL_D_ACC"], p["MPC_XY_VEL_D_ACC"], p["MPC_Z_VEL_D_ACC"])
+        self.vel_max_xy = p["MPC_XY_VEL_MAX"]
+        self.vel_max_up = p["MPC_Z_VEL_MAX_UP"]
+        self.vel_max_dn = p["MPC_Z_VEL_MAX_DN"]
+        self.tilt_max = math.radians(p["MPC_TILTMAX_AIR"])
+        self.thr_min = p["MPC_THR_MIN"]
+        self.thr_max = p["MPC_THR_MAX"]
+        self.hover = p["MPC_THR_HOVER"]
+        self.xy_marg = p["MPC_THR_XY_MARG"]
+        self.veld_lp = p["MPC_VELD_LP"]
+
+    def reset(self, hover_integral: bool = True) -> None:
+        self.vel_int = [0.0, 0.0, 0.0]
+        self._vel_prev = None
+        self._vel_dot = [0.0, 0.0, 0.0]
+
+    def update(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s: float,
+               vel_limit_up: float | None = None, vel_limit_dn: float | None = None, vel_limit_xy: float | None = None):
+        """Returns (thrust_ned_norm (3-tuple), vel_sp (3-tuple)).  NaN setpoint components are not controlled."""
+        up = self.vel_max_up if vel_limit_up is None else vel_limit_up
+        dn = self.vel_max_dn if vel_limit_dn is None else vel_limit_dn
+        vmax_xy = self.vel_max_xy if vel_limit_xy is None else vel_limit_xy
+        # 1. position P + feed-forward
+        vsp = [0.0, 0.0, 0.0]
+        for i in range(3):
+            ff = vel_sp_in[i]
+            ff = 0.0 if _isnan(ff) else ff
+            if _isnan(pos_sp[i]):
+                vsp[i] = ff if not _isnan(vel_sp_in[i]) else 0.0
+            else:
+                vsp[i] = self.kpos[i] * (pos_sp[i] - pos[i]) + ff
+        # horizontal limit: keep the direction (position-error priority is implicit for small ff)
+        h = math.hypot(vsp[0], vsp[1])
+        if h > vmax_xy > 0:
+            vsp[0] *= vmax_xy / h
+            vsp[1] *= vmax_xy / h
+        vsp[2] = _clamp(vsp[2], -up, dn)
+        # 2. velocity PID, D on the measured derivative
+        if self._vel_prev is None:
+            self._vel_prev = vel
+        if dt_s > 0:
+            alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * self.veld_lp)) if self.veld_lp > 0 else 1.0
+            for i in range(3):
+                d = (vel[i] - self._vel_prev[i]) / dt_s
+                self._vel_dot[i] += alpha * (d - self._vel_dot[i])
+        self._vel_prev = vel
+        ev = [vsp[i] - vel[i] for i in range(3)]
+        acc = [self.kvp[i] * ev[i] + self.vel_int[i] - self.kvd[i] * self._vel_dot[i] for i in range(3)]
+        for i in range(3):
+            a = acc_ff[i]
+            if not _isnan(a):
+                acc[i] += a
+        # 3. acceleration -> thrust
+        bz = (-acc[0], -acc[1], G)
+        n = math.sqrt(bz[0] ** 2 + bz[1] ** 2 + bz[2] ** 2)
+        bz = (bz[0] / n, bz[1] / n, bz[2] / n)
+        # tilt limit
+        cos_t = bz[2]
+        if cos_t < math.cos(self.tilt_max):
+            hxy = math.hypot(bz[0], bz[1])
+            s = math.sin(self.tilt_max)
+            bz = (bz[0] / hxy * s, bz[1] / hxy * s, math.cos(self.tilt_max))
+        hover = self.hover
+        coll = acc[2] * (hover / G) - hover
+        coll /= bz[2]
+        coll = min(coll, -self.thr_min)
+        thr = [bz[0] * coll, bz[1] * coll, bz[2] * coll]
+        # 4. saturation and anti-windup
+        # vertical conditional integration
+        ez = ev[2]
+        if (thr[2] >= -self.thr_min and ez >= 0.0) or (thr[2] <= -self.thr_max and ez <= 0.0):
+            ez = 0.0
+        # vertical priority with a horizontal margin
+        thr_z = max(thr[2], -self.thr_max)
+        thr_max_xy_sq = self.thr_max ** 2 - thr_z ** 2
+        thr_xy_marg = self.xy_marg * self.thr_max
+        if thr_max_xy_sq < thr_xy_marg ** 2:
+            thr_max_xy_sq = thr_xy_marg ** 2
+            thr_z = -math.sqrt(max(self.thr_max ** 2 - thr_max_xy_sq, 0.0))
+        thr[2] = thr_z
+        thr_xy = math.hypot(thr[0], thr[1])
+        max_xy = math.sqrt(max(thr_max_xy_sq, 0.0))
+        if thr_xy > max_xy > 0:
+            thr[0] *= max_xy / thr_xy
+            thr[1] *= max_xy / thr_xy
+        # horizontal tracking anti-windup
+        acc_prod = (thr[0] * (G / hover), thr[1] * (G / hover))
+        exy = [ev[0], ev[1]]
+        for i in range(2):
+            arw = 2.0 / self.kvp[i] if self.kvp[i] > 0 else 0.0
+            exy[i] -= arw * (acc[i] - acc_prod[i]) if (thr_xy > max_xy) else 0.0
+        self.vel_int[0] += exy[0] * self.kvi[0] * dt_s
+        self.vel_int[1] += exy[1] * self.kvi[1] * dt_s
+        self.vel_int[2] = _clamp(self.vel_int[2] + ez * self.kvi[2] * dt_s, -G, G)
+        return (thr[0], thr[1], thr[2]), (vsp[0], vsp[1], vsp[2])
+
+
+def thrust_to_attitude(thr_ned, yaw_sp_rad: float):
+    """Thrust vector (NED, normalised) and yaw -> (q_wxyz body->NED, collective thrust magnitude)."""
+    mag = math.sqrt(thr_ned[0] ** 2 + thr_ned[1] ** 2 + thr_ned[2] ** 2)
+    if mag > 1e-6:
+        bz = (-thr_ned[0] / mag, -thr_ned[1] / mag, -thr_ned[2] / mag)
+    else:
+        bz = (0.0, 0.0, 1.0)
+    yc = (-math.sin(yaw_sp_rad), math.cos(yaw_sp_rad), 0.0)
+    bx = (yc[1] * bz[2] - yc[2] * bz[1], yc[2] * bz[0] - yc[0] * bz[2], yc[0] * bz[1] - yc[1] * bz[0])
+    if bz[2] < 0:
+        bx = (-bx[0], -bx[1], -bx[2])
+    n = math.sqrt(bx[0] ** 2 + bx[1] ** 2 + bx[2] ** 2)
+    if n < 1e-6:
+        bx = (0.0, 0.0, 1.0)
+    else:
+        bx = (bx[0] / n, bx[1] / n, bx[2] / n)
+    by = (bz[1] * bx[2] - bz[2] * bx[1], bz[2] * bx[0] - bz[0] * bx[2], bz[0] * bx[1] - bz[1] * bx[0])
+    # rotation matrix with columns bx, by, bz -> quaternion
+    m00, m01, m02 = bx[0], by[0], bz[0]
+    m10, m11, m12 = bx[1], by[1], bz[1]
+    m20, m21, m22 = bx[2], by[2], bz[2]
+    tr = m00 + m11 + m22
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 > m11 and m00 > m22:
+        s = math.sqrt(1.0 + m00 - m11 - m22) * 2
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 > m22:
+        s = math.sqrt(1.0 + m11 - m00 - m22) * 2
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    else:
+        s = math.sqrt(1.0 + m22 - m00 - m11) * 2
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    if q[0] < 0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    return q, mag

@@ -1,0 +1,86 @@
+"""Body-rate PID (PX4 ``rate_control.cpp``): derivative on the measurement, integrator limits,
+anti-windup from the allocator's saturation flags.
+
+``torque = P e + I - D d(omega_filtered)/dt + FF omega_sp``, normalised (1 = the mixer's unit torque).
+The integrator is frozen in the direction the allocator reports saturated, its gain is reduced for
+large errors (``i_factor = max(0, 1 - (e / 400 deg/s)^2)``), it is clamped to ``MC_*R_INT_LIM`` and only
+runs in the air.
+"""
+from __future__ import annotations
+
+import math
+
+from autopilot.params import ParamDef
+
+PARAMS = (
+    ParamDef("MC_ROLLRATE_P", 0.30, 0.01, 1.0, "", "Roll rate P gain"),
+    ParamDef("MC_ROLLRATE_I", 0.20, 0.0, 2.0, "", "Roll rate I gain"),
+    ParamDef("MC_ROLLRATE_D", 0.006, 0.0, 0.05, "", "Roll rate D gain"),
+    ParamDef("MC_ROLLRATE_FF", 0.0, 0.0, 1.0, "", "Roll rate feed-forward"),
+    ParamDef("MC_ROLLRATE_K", 1.0, 0.01, 5.0, "", "Roll rate controller gain"),
+    ParamDef("MC_RR_INT_LIM", 0.30, 0.0, 1.0, "", "Roll rate integrator limit"),
+    ParamDef("MC_PITCHRATE_P", 0.30, 0.01, 1.0, "", "Pitch rate P gain"),
+    ParamDef("MC_PITCHRATE_I", 0.20, 0.0, 2.0, "", "Pitch rate I gain"),
+    ParamDef("MC_PITCHRATE_D", 0.006, 0.0, 0.05, "", "Pitch rate D gain"),
+    ParamDef("MC_PITCHRATE_FF", 0.0, 0.0, 1.0, "", "Pitch rate feed-forward"),
+    ParamDef("MC_PITCHRATE_K", 1.0, 0.01, 5.0, "", "Pitch rate controller gain"),
+    ParamDef("MC_PR_INT_LIM", 0.30, 0.0, 1.0, "", "Pitch rate integrator limit"),
+    ParamDef("MC_YAWRATE_P", 0.30, 0.0, 1.0, "", "Yaw rate P gain"),
+    ParamDef("MC_YAWRATE_I", 0.10, 0.0, 2.0, "", "Yaw rate I gain"),
+    ParamDef("MC_YAWRATE_D", 0.0, 0.0, 0.05, "", "Yaw rate D gain"),
+    ParamDef("MC_YAWRATE_FF", 0.0, 0.0, 1.0, "", "Yaw rate feed-forward"),
+    ParamDef("MC_YAWRATE_K", 1.0, 0.01, 5.0, "", "Yaw rate controller gain"),
+    ParamDef("MC_YR_INT_LIM", 0.30, 0.0, 1.0, "", "Yaw rate integrator limit"),
+    ParamDef("IMU_DGYRO_CUTOFF", 30.0, 0.0, 1000.0, "Hz", "Cutoff of the D-term gyro derivative low-pass"),
+)
+
+_I_FACTOR_RATE = math.radians(400.0)
+
+
+class RateControl:
+    def __init__(self, params):
+        self.integral = [0.0, 0.0, 0.0]
+        self._prev_rate = None
+        self._d_filt = [0.0, 0.0, 0.0]
+        self.load(params)
+
+    def load(self, p) -> None:
+        self.kp = (p["MC_ROLLRATE_P"] * p["MC_ROLLRATE_K"], p["MC_PITCHRATE_P"] * p["MC_PITCHRATE_K"],
+                   p["MC_YAWRATE_P"] * p["MC_YAWRATE_K"])
+        self.ki = (p["MC_ROLLRATE_I"] * p["MC_ROLLRATE_K"], p["MC_PITCHRATE_I"] * p["MC_PITCHRATE_K"],
+                   p["MC_YAWRATE_I"] * p["MC_YAWRATE_K"])
+        self.kd = (p["MC_ROLLRATE_D"] * p["MC_ROLLRATE_K"], p["MC_PITCHRATE_D"] * p["MC_PITCHRATE_K"],
+                   p["MC_YAWRATE_D"] * p["MC_YAWRATE_K"])
+        self.kff = (p["MC_ROLLRATE_FF"], p["MC_PITCHRATE_FF"], p["MC_YAWRATE_FF"])
+        self.ilim = (p["MC_RR_INT_LIM"], p["MC_PR_INT_LIM"], p["MC_YR_INT_LIM"])
+        self.d_cutoff_hz = p["IMU_DGYRO_CUTOFF"]
+
+    def reset(self) -> None:
+        self.integral = [0.0, 0.0, 0.0]
+        self._prev_rate = None
+        self._d_filt = [0.0, 0.0, 0.0]
+
+    def update(self, rate_frd_rad_s, rate_sp_frd_rad_s, dt_s: float, landed: bool,
+               sat_pos=(False, False, False), sat_neg=(False, False, False)):
+        """Returns normalised torque (roll, pitch, yaw)."""
+        prev = self._prev_rate if self._prev_rate is not None else rate_frd_rad_s
+        self._prev_rate = rate_frd_rad_s
+        if self.d_cutoff_hz > 0:
+            alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * self.d_cutoff_hz))
+        else:
+            alpha = 1.0
+        out = [0.0, 0.0, 0.0]
+        for i in range(3):
+            e = rate_sp_frd_rad_s[i] - rate_frd_rad_s[i]
+            deriv = (rate_frd_rad_s[i] - prev[i]) / dt_s if dt_s > 0 else 0.0
+            self._d_filt[i] += alpha * (deriv - self._d_filt[i])
+            out[i] = self.kp[i] * e + self.integral[i] - self.kd[i] * self._d_filt[i] + self.kff[i] * rate_sp_frd_rad_s[i]
+            if not landed:
+                ei = e
+                if (sat_pos[i] and ei > 0) or (sat_neg[i] and ei < 0):
+                    ei = 0.0
+                i_factor = max(0.0, 1.0 - (e / _I_FACTOR_RATE) ** 2)
+                v = self.integral[i] + i_factor * self.ki[i] * ei * dt_s
+                lim = self.ilim[i]
+                self.integral[i] = -lim if v < -lim else (lim if v > lim else v)
+        return out

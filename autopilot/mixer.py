@@ -1,0 +1,130 @@
+"""Control allocation: effectiveness matrix from the airframe geometry, pseudo-inverse, desaturation.
+
+Effectiveness (PX4 ``ActuatorEffectivenessRotors``) per unit of normalised rotor command ``u_i`` (thrust
+``T_i = u_i T_max,i``): rotor i at FRD position ``(x_i, y_i)`` pushing along -z gives the moment
+``r_i x (0, 0, -T_i) = (-y_i T_i, x_i T_i, 0)`` and the yaw reaction ``spin_i k_m T_i``.  Rows are
+(roll torque, pitch torque, yaw torque, collective thrust up), all in N m / N.
+
+:func:`moment_matrix` is the notes' ``m_b = M T`` matrix (moments per newton of rotor thrust); with
+the notes' hexa layout its first two rows are exactly ``[l c60, l, l c60, -l c60, -l, -l c60]`` and
+``[-l s60, 0, l s60, l s60, 0, -l s60]``; its yaw row is ``(-1)^(i-1) k_m``, i.e. the notes' printed
+yaw row ``[-k_m, k_m, ...]`` times -1: the notes print that row in their z-up force convention, while
+``M_i = (-1)^(i-1) k_m T_i`` is FRD.  The sign mapping is tested in tests/unit/test_mixer.py.
+
+Allocation (PX4 ``ControlAllocationPseudoInverse`` + ``SequentialDesaturation``, airmode disabled):
+``u = M_norm c`` with ``c = (roll, pitch, yaw, thrust)`` normalised; roll/pitch/yaw columns scaled so
+the largest rotor change per unit torque is 1, the thrust column so thrust 1 = all rotors at 1.
+Desaturation priority roll/pitch > thrust > yaw: mix roll+pitch+thrust, reduce thrust only, then
+roll, then pitch; add yaw and desaturate it (15 % widened upper bound); finally reduce thrust.
+The axes that could not be allocated are reported for the rate controller's anti-windup.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.messages import AirframeGeometry
+from autopilot.params import INT32, ParamDef
+
+PARAMS = (
+    ParamDef("MC_AIRMODE", 0, 0, 2, "", "Multicopter air-mode (0 disabled: thrust may only be reduced)", INT32),
+    ParamDef("CA_ROTOR_COUNT", 6, 3, 12, "", "Number of rotors (read-only: from the airframe)", INT32),
+)
+
+
+def effectiveness(geom: AirframeGeometry) -> np.ndarray:
+    """4 x n effectiveness matrix per unit normalised rotor command (N m, N m, N m, N)."""
+    cols = []
+    for r in geom.rotors:
+        t = r.thrust_max_n
+        cols.append((-r.y_m * t, r.x_m * t, r.spin * r.k_m_m * t, t))
+    return np.array(cols, dtype=float).T
+
+
+def moment_matrix(geom: AirframeGeometry) -> np.ndarray:
+    """The notes' 3 x n matrix: body moments per newton of each rotor's thrust (FRD)."""
+    return np.array([(-r.y_m, r.x_m, r.spin * r.k_m_m) for r in geom.rotors], dtype=float).T
+
+
+@dataclass(frozen=True, slots=True)
+class Allocation:
+    motors: tuple[float, ...]
+    saturated_pos: tuple[bool, bool, bool, bool]   # (roll, pitch, yaw, thrust) could not be increased
+    saturated_neg: tuple[bool, bool, bool, bool]
+    unallocated: tuple[float, float, float, float]
+
+
+def _desat_gain(vec, sp, lo, hi):
+    k_min = 0.0
+    k_max = 0.0
+    for v, s in zip(vec, sp):
+        if -0.2 < v < 0.2:
+            continue
+        if s < lo:
+            k = (lo - s) / v
+            if k < k_min:
+                k_min = k
+            if k > k_max:
+                k_max = k
+        if s > hi:
+            k = (hi - s) / v
+            if k < k_min:
+                k_min = k
+            if k > k_max:
+                k_max = k
+    return k_min + k_max
+
+
+def _desaturate(sp, vec, lo=0.0, hi=1.0, reduce_only=False):
+    if min(sp) >= lo and max(sp) <= hi:
+        return sp
+    g = _desat_gain(vec, sp, lo, hi)
+    if reduce_only and g > 0.0:
+        return sp
+    sp = [s + g * v for s, v in zip(sp, vec)]
+    g = 0.5 * _desat_gain(vec, sp, lo, hi)
+    if reduce_only and g > 0.0:
+        return sp
+    return [s + g * v for s, v in zip(sp, vec)]
+
+
+class Mixer:
+    def __init__(self, geom: AirframeGeometry):
+        self.geom = geom
+        self.n = len(geom.rotors)
+        self.B = effectiveness(geom)
+        pinv = np.linalg.pinv(self.B)                     # n x 4
+        scale = np.ones(4)
+        for j in range(3):
+            m = np.max(np.abs(pinv[:, j]))
+            scale[j] = 1.0 / m if m > 0 else 0.0
+        scale[3] = 1.0 / np.mean(pinv[:, 3])              # thrust 1 -> all rotors 1 (on average)
+        self.mix = pinv * scale                           # normalised: u = mix @ c
+        # B @ mix = diag(scale): one unit of normalised command j is scale[j] N m (or N)
+        self.torque_per_unit = scale[:3].copy()            # N m per unit normalised torque
+        self.thrust_max_n = float(scale[3])                # N at normalised thrust 1
+        self.B_norm = np.diag(1.0 / np.where(scale > 0, scale, 1.0)) @ self.B
+        cols = [tuple(float(v) for v in self.mix[:, j]) for j in range(4)]
+        self._roll, self._pitch, self._yaw, self._thrust = cols
+        self._bn = [tuple(float(v) for v in self.B_norm[i, :]) for i in range(4)]
+
+    def allocate(self, roll: float, pitch: float, yaw: float, thrust: float) -> Allocation:
+        """Normalised torque (roll, pitch, yaw in [-1, 1]) and thrust [0, 1] -> rotor commands in [0, 1]."""
+        if not (roll == roll and pitch == pitch and yaw == yaw and thrust == thrust):   # NaN guard
+            raise ValueError(f"mixer input not finite: roll={roll} pitch={pitch} yaw={yaw} thrust={thrust}")
+        R, P, Y, T = self._roll, self._pitch, self._yaw, self._thrust
+        sp = [roll * r + pitch * p + thrust * t for r, p, t in zip(R, P, T)]
+        sp = _desaturate(sp, T, reduce_only=True)
+        sp = _desaturate(sp, R)
+        sp = _desaturate(sp, P)
+        # yaw, mixed independently
+        sp = [s + yaw * y for s, y in zip(sp, Y)]
+        sp = _desaturate(sp, Y, 0.0, 1.15)
+        sp = _desaturate(sp, T, reduce_only=True)
+        motors = tuple(0.0 if s < 0.0 else (1.0 if s > 1.0 else s) for s in sp)
+        want = (roll, pitch, yaw, thrust)
+        got = [sum(b * m for b, m in zip(row, motors)) for row in self._bn]
+        un = tuple(w - g for w, g in zip(want, got))
+        eps = 1e-3
+        return Allocation(motors, tuple(u > eps for u in un), tuple(u < -eps for u in un), un)

@@ -1,0 +1,131 @@
+"""One parameter registry (design rule 4).
+
+Each module declares ``PARAMS: tuple[ParamDef, ...]`` next to the code that reads it, with PX4 names
+where PX4 has one.  :func:`build_registry` collects them, checks names and limits, fixes the indices
+(sorted by name, as PX4 does) and serves them as the MAVLink PARAM table.  Consumers keep a cached copy
+of the values they need and rebuild it when :attr:`ParamStore.version` changes.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from typing import Iterable
+
+INT32 = "INT32"
+FLOAT = "FLOAT"
+
+
+class ParamError(ValueError):
+    """A parameter name, type or value is not acceptable."""
+
+
+@dataclass(frozen=True, slots=True)
+class ParamDef:
+    name: str
+    default: float
+    min: float
+    max: float
+    unit: str = ""
+    description: str = ""
+    type: str = FLOAT
+
+    def __post_init__(self) -> None:
+        if not (1 <= len(self.name) <= 16) or not self.name.isascii():
+            raise ParamError(f"parameter name {self.name!r} must be 1..16 ASCII characters")
+        if self.type not in (INT32, FLOAT):
+            raise ParamError(f"{self.name}: unknown type {self.type!r}")
+        if not (self.min <= self.default <= self.max):
+            raise ParamError(f"{self.name}: default {self.default} outside [{self.min}, {self.max}]")
+
+
+class ParamStore:
+    """The registry: definitions, values, indices.  Plain data, no I/O."""
+
+    def __init__(self, defs: Iterable[ParamDef]):
+        by_name: dict[str, ParamDef] = {}
+        for d in defs:
+            if d.name in by_name:
+                if by_name[d.name] != d:
+                    raise ParamError(f"parameter {d.name} declared twice with different definitions")
+                continue
+            by_name[d.name] = d
+        self._defs = by_name
+        self.names: list[str] = sorted(by_name)
+        self._index = {n: i for i, n in enumerate(self.names)}
+        self._values: dict[str, float] = {n: self._coerce(by_name[n], by_name[n].default) for n in self.names}
+        self.version = 0
+
+    # -- lookup
+    def __contains__(self, name: str) -> bool:
+        return name in self._defs
+
+    def __len__(self) -> int:
+        return len(self.names)
+
+    def __getitem__(self, name: str) -> float:
+        return self._values[name]
+
+    def get(self, name: str, default: float | None = None) -> float | None:
+        return self._values.get(name, default)
+
+    def definition(self, name: str) -> ParamDef:
+        return self._defs[name]
+
+    def index(self, name: str) -> int:
+        return self._index[name]
+
+    def name_at(self, index: int) -> str | None:
+        return self.names[index] if 0 <= index < len(self.names) else None
+
+    # -- change
+    @staticmethod
+    def _coerce(d: ParamDef, value: float) -> float:
+        if d.type == INT32:
+            return int(value)
+        return float(value)
+
+    def set(self, name: str, value: float) -> float:
+        """Store ``value`` (checked against min/max); returns the stored value or raises ParamError."""
+        d = self._defs.get(name)
+        if d is None:
+            raise ParamError(f"unknown parameter {name!r}")
+        if value is None or not math.isfinite(value):
+            raise ParamError(f"{name}: value {value!r} is not finite")
+        if d.type == INT32 and value != int(value):
+            raise ParamError(f"{name}: {value} is not an integer")
+        if not (d.min <= value <= d.max):
+            raise ParamError(f"{name}: {value} outside [{d.min:g}, {d.max:g}] {d.unit}".rstrip())
+        v = self._coerce(d, value)
+        if v != self._values[name]:
+            self._values[name] = v
+            self.version += 1
+        return v
+
+    def reset_defaults(self) -> None:
+        for n in self.names:
+            self._values[n] = self._coerce(self._defs[n], self._defs[n].default)
+        self.version += 1
+
+    def items(self):
+        return ((n, self._values[n]) for n in self.names)
+
+
+def collect_defs() -> list[ParamDef]:
+    """Every PARAMS tuple of the flight stack (imported here so there is one list)."""
+    from autopilot import system_params
+    from autopilot.control import attitude, position, rate
+    from autopilot.estimation import ekf_params
+    from autopilot.modes import commander, navigator
+    from autopilot import mixer, battery
+    mods = (system_params, rate, attitude, position, mixer, commander, navigator, ekf_params, battery)
+    defs: list[ParamDef] = []
+    for m in mods:
+        defs.extend(m.PARAMS)
+    return defs
+
+
+def build_registry(overrides: dict[str, float] | None = None) -> ParamStore:
+    store = ParamStore(collect_defs())
+    for k, v in (overrides or {}).items():
+        store.set(k, v)
+    return store

@@ -1,0 +1,32 @@
+"""Battery physics: open-circuit voltage curve, internal resistance sag, charge drawn by the rotors."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+# open-circuit cell voltage against state of charge (LiPo, typical)
+_OCV = ((0.0, 3.3), (0.05, 3.5), (0.1, 3.65), (0.2, 3.73), (0.4, 3.8), (0.6, 3.87), (0.8, 4.0), (1.0, 4.2))
+
+
+@dataclass
+class BatteryModel:
+    cells: int = 4
+    capacity_mah: float = 5000.0
+    r_internal_ohm_per_cell: float = 0.005
+    avionics_current_a: float = 0.5
+    soc: float = 1.0
+
+    @staticmethod
+    def ocv(soc: float) -> float:
+        for (s0, v0), (s1, v1) in zip(_OCV, _OCV[1:]):
+            if soc <= s1:
+                return v0 + (v1 - v0) * (soc - s0) / (s1 - s0)
+        return _OCV[-1][1]
+
+    def step(self, rotor_power_w: float, dt_s: float) -> tuple[float, float]:
+        """Draw rotor_power_w (mechanical/efficiency) for dt_s; returns (voltage_v, current_a)."""
+        v_oc = self.ocv(max(self.soc, 0.0)) * self.cells
+        r = self.r_internal_ohm_per_cell * self.cells
+        current = rotor_power_w / max(v_oc, 1.0) + self.avionics_current_a
+        voltage = v_oc - current * r
+        self.soc = max(0.0, self.soc - current * dt_s / 3.6 / self.capacity_mah)
+        return voltage, current

@@ -1,0 +1,256 @@
+"""6-DOF rigid-body dynamics of a multirotor, as in the course notes, on plain floats.
+
+State vector ``x`` (a list of floats, sized from the rotor count n)::
+
+    x[0:3]    p_n, p_e, p_d          position, NED (m)
+    x[3:6]    u, v, w                velocity in the FRD body frame (m/s)
+    x[6:10]   q_w, q_x, q_y, q_z     attitude, body -> NED
+    x[10:13]  p, q, r                body rates, FRD (rad/s)
+    x[13:13+n] Omega_1..Omega_n      rotor speeds (rad/s)
+
+Equations (the notes' MAVD section, in NED/FRD):
+
+* ``[dp_n, dp_e, dp_d] = R_b^v [u, v, w]``
+* ``[du, dv, dw] = [r v - q w, p w - r u, q u - p v] + f_b / m``
+* ``[dp, dq, dr] = [(J_y - J_z)/J_x q r, (J_z - J_x)/J_y p r, (J_x - J_y)/J_z p q] + m_b / J``
+* rotor thrust ``T_i = k_n Omega_i^2`` along -z (FRD), yaw moment ``M_i = spin_i k_m T_i``
+  (the notes' ``(-1)^(i-1) k_m T_i`` for the hexa), roll/pitch moments ``r_i x (0, 0, -T_i)``;
+* ``f_b = (0, 0, -sum T_i) + R_v^b (0, 0, m g) - D (v_b - R_v^b wind_ned)``: the notes write
+  ``[0, 0, sum T] - R_v^b [0, 0, m g]`` with the body z axis pointing up; in FRD the signs of the z
+  components flip, which is the documented sign mapping (tests/unit/test_dynamics.py shows both);
+* first-order motor lag ``dOmega_i = (Omega_cmd_i - Omega_i) / tau``.
+
+Integration: fixed-step RK4, quaternion renormalised after each step, rotor speeds clamped to their
+limits, then the ground constraint (the ground is the plane p_d = 0): the vehicle rests on it without
+sinking or bouncing, and a touchdown faster than ``crash_speed_m_s`` (or a tip-over) is a crash.
+
+Plain floats rather than numpy: for a 19-element state numpy's per-call overhead dominates (the
+anchors measured 175 us per RK4 step with numpy arrays against 16 us with floats).
+"""
+from __future__ import annotations
+
+import math
+
+from .airframe import Airframe
+
+GRAVITY_M_S2 = 9.80665
+IDX_POS, IDX_VEL, IDX_Q, IDX_RATE, IDX_ROTOR = 0, 3, 6, 10, 13
+
+
+class Dynamics:
+    """f(t, x, u, params) for one airframe; :meth:`step` integrates it."""
+
+    def __init__(self, airframe: Airframe, gravity_m_s2: float = GRAVITY_M_S2):
+        af = airframe
+        self.af = af
+        self.n = af.n_rotors
+        self.m = af.mass_kg
+        self.g = gravity_m_s2
+        self.jx, self.jy, self.jz = af.inertia_kg_m2
+        self.k_n = af.k_n
+        self.k_m = af.k_m
+        self.tau = af.motor_tau_s
+        self.w_min = af.rotor_speed_min_rad_s
+        self.w_max = af.rotor_speed_max_rad_s
+        self.dx, self.dy, self.dz = af.drag_n_s_m
+        self.kw = af.angular_drag_nm_s_rad
+        # per-rotor moment arms: r x (0, 0, -T) = (-y T, x T, 0); yaw spin * k_m * T
+        self.rx = tuple(-r.y_m for r in af.rotors)
+        self.ry = tuple(r.x_m for r in af.rotors)
+        self.rz = tuple(r.spin * af.k_m for r in af.rotors)
+        self.crash_speed = af.crash_speed_m_s
+
+    # ------------------------------------------------------------------ state helpers
+    def initial_state(self, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> list[float]:
+        x = [0.0] * (13 + self.n)
+        x[0], x[1], x[2] = pos_ned_m
+        x[6] = math.cos(yaw_rad / 2)
+        x[9] = math.sin(yaw_rad / 2)
+        return x
+
+    def rotor_command(self, motors_norm, armed: bool) -> list[float]:
+        """Normalised thrust-linear command in [0, 1] -> rotor speed setpoint (ESC model).
+
+        ``T = u T_max`` means ``Omega = Omega_max sqrt(u)``; armed rotors idle at ``Omega_min``.
+        """
+        if not armed:
+            return [0.0] * self.n
+        w_max, w_min = self.w_max, self.w_min
+        out = []
+        for u in motors_norm:
+            if not u > 0.0:          # NaN or <= 0
+                u = 0.0
+            elif u > 1.0:
+                u = 1.0
+            w = w_max * math.sqrt(u)
+            out.append(w if w > w_min else w_min)
+        return out
+
+    # ------------------------------------------------------------------ f(x, u)
+    def forces(self, x, wind_ned):
+        """Body force (N) and moment (N m) for state x: the notes' f_b and m_b."""
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        p, q, r = x[10], x[11], x[12]
+        k_n = self.k_n
+        thrust = 0.0
+        mx = my = mz = 0.0
+        rx, ry, rz = self.rx, self.ry, self.rz
+        for i in range(self.n):
+            om = x[13 + i]
+            t = k_n * om * om
+            thrust += t
+            mx += rx[i] * t
+            my += ry[i] * t
+            mz += rz[i] * t
+        # R^T columns: gravity and wind into the body frame
+        r20 = 2 * (qx * qz - qw * qy)
+        r21 = 2 * (qy * qz + qw * qx)
+        r22 = 1 - 2 * (qx * qx + qy * qy)
+        mg = self.m * self.g
+        wn, we, wd = wind_ned
+        # body-frame wind = R^T wind
+        r00 = 1 - 2 * (qy * qy + qz * qz)
+        r01 = 2 * (qx * qy - qw * qz)
+        r02 = 2 * (qx * qz + qw * qy)
+        r10 = 2 * (qx * qy + qw * qz)
+        r11 = 1 - 2 * (qx * qx + qz * qz)
+        r12 = 2 * (qy * qz - qw * qx)
+        wbu = r00 * wn + r10 * we + r20 * wd
+        wbv = r01 * wn + r11 * we + r21 * wd
+        wbw = r02 * wn + r12 * we + r22 * wd
+        fx = r20 * mg - self.dx * (x[3] - wbu)
+        fy = r21 * mg - self.dy * (x[4] - wbv)
+        fz = r22 * mg - thrust - self.dz * (x[5] - wbw)
+        kw = self.kw
+        return (fx, fy, fz), (mx - kw * p, my - kw * q, mz - kw * r), thrust
+
+    def derivative(self, x, omega_cmd, wind_ned) -> list[float]:
+        """dx/dt (the same equations as :meth:`forces` plus the kinematics, inlined for speed)."""
+        u, v, w = x[3], x[4], x[5]
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        p, q, r = x[10], x[11], x[12]
+        k_n = self.k_n
+        thrust = mx = my = mz = 0.0
+        rx, ry, rz = self.rx, self.ry, self.rz
+        n = self.n
+        om = x[13:13 + n]
+        for i in range(n):
+            t = k_n * om[i] * om[i]
+            thrust += t
+            mx += rx[i] * t
+            my += ry[i] * t
+            mz += rz[i] * t
+        r00 = 1 - 2 * (qy * qy + qz * qz)
+        r01 = 2 * (qx * qy - qw * qz)
+        r02 = 2 * (qx * qz + qw * qy)
+        r10 = 2 * (qx * qy + qw * qz)
+        r11 = 1 - 2 * (qx * qx + qz * qz)
+        r12 = 2 * (qy * qz - qw * qx)
+        r20 = 2 * (qx * qz - qw * qy)
+        r21 = 2 * (qy * qz + qw * qx)
+        r22 = 1 - 2 * (qx * qx + qy * qy)
+        m = self.m
+        g = self.g
+        wn, we, wd = wind_ned
+        im = 1.0 / m
+        fx = r20 * g - self.dx * im * (u - (r00 * wn + r10 * we + r20 * wd))
+        fy = r21 * g - self.dy * im * (v - (r01 * wn + r11 * we + r21 * wd))
+        fz = r22 * g - (thrust + self.dz * (w - (r02 * wn + r12 * we + r22 * wd))) * im
+        kw = self.kw
+        jx, jy, jz = self.jx, self.jy, self.jz
+        inv_tau = 1.0 / self.tau
+        out = [r00 * u + r01 * v + r02 * w,
+               r10 * u + r11 * v + r12 * w,
+               r20 * u + r21 * v + r22 * w,
+               r * v - q * w + fx,
+               p * w - r * u + fy,
+               q * u - p * v + fz,
+               0.5 * (-qx * p - qy * q - qz * r),
+               0.5 * (qw * p + qy * r - qz * q),
+               0.5 * (qw * q + qz * p - qx * r),
+               0.5 * (qw * r + qx * q - qy * p),
+               (jy - jz) / jx * q * r + (mx - kw * p) / jx,
+               (jz - jx) / jy * p * r + (my - kw * q) / jy,
+               (jx - jy) / jz * p * q + (mz - kw * r) / jz]
+        out += [(c - o) * inv_tau for c, o in zip(omega_cmd, om)]
+        return out
+
+    # ------------------------------------------------------------------ integration
+    def rk4(self, x, omega_cmd, wind_ned, dt: float) -> list[float]:
+        f = self.derivative
+        k1 = f(x, omega_cmd, wind_ned)
+        h2 = 0.5 * dt
+        x2 = [a + h2 * b for a, b in zip(x, k1)]
+        k2 = f(x2, omega_cmd, wind_ned)
+        x3 = [a + h2 * b for a, b in zip(x, k2)]
+        k3 = f(x3, omega_cmd, wind_ned)
+        x4 = [a + dt * b for a, b in zip(x, k3)]
+        k4 = f(x4, omega_cmd, wind_ned)
+        h6 = dt / 6.0
+        xn = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
+        n = math.sqrt(xn[6] * xn[6] + xn[7] * xn[7] + xn[8] * xn[8] + xn[9] * xn[9])
+        xn[6] /= n
+        xn[7] /= n
+        xn[8] /= n
+        xn[9] /= n
+        w_max = self.w_max
+        for i in range(13, 13 + self.n):
+            if xn[i] < 0.0:
+                xn[i] = 0.0
+            elif xn[i] > w_max:
+                xn[i] = w_max
+        return xn
+
+    def step(self, x, omega_cmd, wind_ned, dt: float):
+        """One RK4 step plus the ground constraint.
+
+        Returns ``(x_next, contact)``: contact is None in the air, else a tuple
+        ``(on_ground, impact_speed_m_s, crashed, reason)``.
+        """
+        xn = self.rk4(x, omega_cmd, wind_ned, dt)
+        if xn[2] < 0.0:
+            return xn, None
+        return self.ground_contact(xn)
+
+    def ground_contact(self, x):
+        """Project a state that reached the ground plane p_d >= 0 back onto it."""
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        u, v, w = x[3], x[4], x[5]
+        vd = 2 * (qx * qz - qw * qy) * u + 2 * (qy * qz + qw * qx) * v + (1 - 2 * (qx * qx + qy * qy)) * w
+        crashed, reason = False, ""
+        if vd > self.crash_speed:
+            crashed, reason = True, f"hard impact at {vd:.1f} m/s"
+        cos_tilt = 1 - 2 * (qx * qx + qy * qy)
+        if cos_tilt < 0.5:
+            crashed, reason = True, f"tipped over on the ground ({math.degrees(math.acos(max(-1.0, cos_tilt))):.0f} deg)"
+        xn = list(x)
+        xn[2] = 0.0
+        # rest on the legs: no velocity into or along the ground, attitude levelled about the yaw
+        yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
+        xn[3] = xn[4] = xn[5] = 0.0
+        xn[6], xn[7], xn[8], xn[9] = math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)
+        xn[10] = xn[11] = xn[12] = 0.0
+        return xn, (True, max(vd, 0.0), crashed, reason)
+
+    # ------------------------------------------------------------------ observations
+    def specific_force_frd(self, x, wind_ned, on_ground: bool):
+        """Accelerometer truth: non-gravitational force / mass in FRD (m/s^2)."""
+        if on_ground:
+            qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+            g = self.g
+            return (-2 * (qx * qz - qw * qy) * g, -2 * (qy * qz + qw * qx) * g, -(1 - 2 * (qx * qx + qy * qy)) * g)
+        (fx, fy, fz), _, _ = self.forces(x, wind_ned)
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        mg = self.m * self.g
+        m = self.m
+        return ((fx - 2 * (qx * qz - qw * qy) * mg) / m,
+                (fy - 2 * (qy * qz + qw * qx) * mg) / m,
+                (fz - (1 - 2 * (qx * qx + qy * qy)) * mg) / m)
+
+    @staticmethod
+    def vel_ned(x):
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        u, v, w = x[3], x[4], x[5]
+        return ((1 - 2 * (qy * qy + qz * qz)) * u + 2 * (qx * qy - qw * qz) * v + 2 * (qx * qz + qw * qy) * w,
+                2 * (qx * qy + qw * qz) * u + (1 - 2 * (qx * qx + qz * qz)) * v + 2 * (qy * qz - qw * qx) * w,
+                2 * (qx * qz - qw * qy) * u + 2 * (qy * qz + qw * qx) * v + (1 - 2 * (qx * qx + qy * qy)) * w)

@@ -1,0 +1,81 @@
+"""Environment: wind (constant plus seeded Gauss-Markov gusts) and a buffered normal-noise source."""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+
+class Noise:
+    """Standard normal samples drawn from an injected Generator in blocks (fast, deterministic)."""
+
+    def __init__(self, rng: np.random.Generator, block: int = 8192):
+        self._rng = rng
+        self._block = block
+        self._buf: list[float] = []
+        self._i = 0
+
+    def __call__(self) -> float:
+        if self._i >= len(self._buf):
+            self._buf = self._rng.standard_normal(self._block).tolist()
+            self._i = 0
+        v = self._buf[self._i]
+        self._i += 1
+        return v
+
+
+@dataclass(frozen=True, slots=True)
+class WindConfig:
+    """Mean wind (NED, m/s) plus first-order Gauss-Markov gusts of std ``gust_std_m_s`` and time constant."""
+    mean_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    gust_std_m_s: float = 0.0
+    gust_tau_s: float = 2.0
+
+    @staticmethod
+    def parse(text: str) -> "WindConfig":
+        """'N,E[,D][:GUST_STD[:TAU]]' e.g. '5,0' or '3,2:1.0:2.0' or 'speed@dir_deg' forms."""
+        try:
+            mean_part, _, rest = text.partition(":")
+            if "@" in mean_part:
+                speed, direction = (float(s) for s in mean_part.split("@"))
+                # meteorological: direction the wind blows FROM, degrees clockwise from north
+                rad = math.radians(direction)
+                mean = (-speed * math.cos(rad), -speed * math.sin(rad), 0.0)
+            else:
+                vals = [float(s) for s in mean_part.split(",")]
+                if len(vals) not in (2, 3):
+                    raise ValueError
+                mean = (vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0)
+            gust, tau = 0.0, 2.0
+            if rest:
+                g = rest.split(":")
+                gust = float(g[0])
+                if len(g) > 1:
+                    tau = float(g[1])
+            if not all(math.isfinite(v) for v in (*mean, gust, tau)) or gust < 0 or tau <= 0:
+                raise ValueError
+        except ValueError:
+            raise ValueError(f"--wind {text!r}: expected N,E[,D][:GUST_STD[:TAU]] or SPEED@FROM_DEG[:GUST_STD[:TAU]]") from None
+        return WindConfig(mean, gust, tau)
+
+
+class Wind:
+    """Gauss-Markov gusts: g' = -g / tau + sqrt(2 sigma^2 / tau) w, discretised exactly."""
+
+    def __init__(self, cfg: WindConfig, noise: Noise):
+        self.cfg = cfg
+        self.noise = noise
+        self.gust = [0.0, 0.0, 0.0]
+
+    def step(self, dt_s: float) -> tuple[float, float, float]:
+        c = self.cfg
+        if c.gust_std_m_s > 0.0:
+            a = math.exp(-dt_s / c.gust_tau_s)
+            b = c.gust_std_m_s * math.sqrt(1.0 - a * a)
+            g = self.gust
+            for i in range(3):
+                scale = 0.5 if i == 2 else 1.0
+                g[i] = a * g[i] + b * scale * self.noise()
+        m = c.mean_ned_m_s
+        return (m[0] + self.gust[0], m[1] + self.gust[1], m[2] + self.gust[2])

@@ -1,0 +1,144 @@
+"""The lockstep loop, in one process: advance sim time, sample sensors, run the flight stack, integrate.
+
+:class:`Simulation` owns vehicle time (``t_us``, an integer).  One control tick (4 ms at 250 Hz) samples
+the sensors from the true state, steps the flight stack once, then integrates the physics
+``physics_hz / control_hz`` times with the rotor commands held.  Nothing here reads a clock: pacing to
+wall time (``--speed``) is the shell's business, so the same seed gives the same flight bit for bit.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from autopilot.frames import ned_to_lla
+from autopilot.messages import GroundTruth, SensorFrame, VehicleState
+
+from .airframe import Airframe, load_airframe
+from .battery import BatteryModel
+from .dynamics import Dynamics
+from .environment import Noise, Wind, WindConfig
+from .sensors import PRESETS, Sensors
+
+
+@dataclass(frozen=True)
+class SimConfig:
+    airframe: str = "hexa_x"
+    home_lla: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
+    seed: int = 1
+    sensor_preset: str = "px4_gazebo"
+    wind: WindConfig = WindConfig()
+    physics_hz: int = 1000
+    control_hz: int = 250
+    spawn_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    spawn_yaw_rad: float = 0.0
+    vehicle_radius_m: float = 0.3
+
+
+class Simulation:
+    """The simulated world of one vehicle plus the flight stack that flies it."""
+
+    def __init__(self, cfg: SimConfig, stack_factory=None, airframe: Airframe | None = None, world=None):
+        self.cfg = cfg
+        if cfg.physics_hz % cfg.control_hz:
+            raise ValueError(f"physics rate {cfg.physics_hz} Hz is not a multiple of the control rate {cfg.control_hz} Hz")
+        self.af = airframe or load_airframe(cfg.airframe)
+        self.dyn = Dynamics(self.af)
+        rng = np.random.default_rng(cfg.seed)
+        self.noise = Noise(np.random.default_rng(rng.integers(2 ** 63)))
+        wind_noise = Noise(np.random.default_rng(rng.integers(2 ** 63)))
+        if cfg.sensor_preset not in PRESETS:
+            raise ValueError(f"unknown sensor preset {cfg.sensor_preset!r} (known: {', '.join(sorted(PRESETS))})")
+        self.sensors = Sensors(PRESETS[cfg.sensor_preset], self.noise, cfg.home_lla)
+        self.wind = Wind(cfg.wind, wind_noise)
+        self.world = world
+        self.battery = BatteryModel()
+        self.x = self.dyn.initial_state(cfg.spawn_ned_m, cfg.spawn_yaw_rad)
+        self.t_us = 0
+        self.dt_phys_s = 1.0 / cfg.physics_hz
+        self.control_period_us = 1_000_000 // cfg.control_hz
+        self.substeps = cfg.physics_hz // cfg.control_hz
+        self.on_ground = True
+        self.crashed = False
+        self.crash_reason = ""
+        self.wind_ned = (0.0, 0.0, 0.0)
+        self.omega_cmd = [0.0] * self.af.n_rotors
+        self.motors = tuple(0.0 for _ in range(self.af.n_rotors))
+        self.armed = False
+        self.voltage_v, self.current_a = self.battery.step(0.0, 0.0)
+        self.stack = stack_factory(self) if stack_factory is not None else None
+        self.events: list[str] = []
+
+    # ----------------------------------------------------------------- truth views
+    def truth_state(self) -> VehicleState:
+        x = self.x
+        vel = self.dyn.vel_ned(x)
+        return VehicleState(self.t_us, (x[0], x[1], x[2]), vel, (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]))
+
+    def ground_truth(self) -> GroundTruth:
+        st = self.truth_state()
+        lat, lon, alt = ned_to_lla(*st.pos_ned_m, *self.cfg.home_lla)
+        return GroundTruth(st, lat, lon, alt, self.on_ground, self.crashed, self.crash_reason)
+
+    # ----------------------------------------------------------------- stepping
+    def sample_sensors(self) -> SensorFrame:
+        x, t = self.x, self.t_us
+        s = self.sensors
+        acc = self.dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
+        imu = s.imu(t, acc, (x[10], x[11], x[12]))
+        pos = (x[0], x[1], x[2])
+        gps = s.gps(t, pos, self.dyn.vel_ned(x))
+        baro = s.baro(t, pos)
+        mag = s.mag(t, (x[6], x[7], x[8], x[9]))
+        return SensorFrame(t, imu, gps, baro, mag)
+
+    def control_tick(self) -> None:
+        """One control period: sensors -> flight stack -> physics sub-steps."""
+        frame = self.sample_sensors()
+        if self.stack is not None:
+            out = self.stack.step(self.t_us, frame, self.truth_state(), self.voltage_v, self.current_a, self.crashed)
+            self.motors, self.armed = out.motors, out.armed
+        if self.crashed:
+            self.armed = False
+        self.omega_cmd = self.dyn.rotor_command(self.motors, self.armed)
+        self.physics(self.control_period_us)
+
+    def physics(self, duration_us: int) -> None:
+        dt = self.dt_phys_s
+        self.wind_ned = self.wind.step(duration_us * 1e-6)
+        dyn, cmd, wind = self.dyn, self.omega_cmd, self.wind_ned
+        step_us = duration_us // self.substeps
+        for _ in range(self.substeps):
+            self.x, contact = dyn.step(self.x, cmd, wind, dt)
+            self.t_us += step_us
+            if contact is None:
+                self.on_ground = False
+            else:
+                on, speed, crashed, reason = contact
+                self.on_ground = on
+                if crashed and not self.crashed:
+                    self._crash(reason)
+        # battery: aerodynamic power of the rotors, 70 % electrical efficiency
+        k_n, k_m = self.af.k_n, self.af.k_m
+        power = sum(k_m * k_n * w * w * w for w in self.x[13:]) / 0.7
+        self.voltage_v, self.current_a = self.battery.step(power, duration_us * 1e-6)
+        if self.world is not None and not self.crashed:
+            x = self.x
+            e, n, u = x[1], x[0], -x[2]
+            if self.world.point_collides((e, n, u), self.cfg.vehicle_radius_m):
+                self._crash(f"collision with an obstacle at ENU ({e:.1f}, {n:.1f}, {u:.1f})")
+
+    def _crash(self, reason: str) -> None:
+        self.crashed = True
+        self.crash_reason = reason
+        self.events.append(f"CRASH at t={self.t_us * 1e-6:.2f} s: {reason}")
+        self.armed = False
+        self.omega_cmd = [0.0] * self.af.n_rotors
+
+    def run_until(self, t_us: int) -> None:
+        while self.t_us < t_us:
+            self.control_tick()
+
+    def run_for(self, seconds: float) -> None:
+        self.run_until(self.t_us + int(round(seconds * 1e6)))
