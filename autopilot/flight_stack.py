@@ -89,6 +89,20 @@ class FlightStack:
         self._last_mode = None
         self._truth: VehicleState | None = None
         self.origin_truth = None          # (lat, lon, alt) when flying on truth (the simulator's home)
+        self.reached_queue: list[int] = []
+        self.last_imu = None
+        self.last_gps = self.last_baro = self.last_mag = None
+        self.last_gps_t_us = self.last_baro_t_us = self.last_mag_t_us = -10 ** 12
+
+    def sensor_health(self, t_us: int) -> dict:
+        """Sensor present/healthy flags from the samples actually received (not constants)."""
+        def fresh(t, timeout_us):
+            return t_us - t < timeout_us
+        imu = self.last_imu
+        imu_ok = imu is not None and all(v == v and abs(v) < 1e3 for v in imu.accel_frd_m_s2 + imu.gyro_frd_rad_s)
+        return {"gyro": imu_ok, "accel": imu_ok, "mag": fresh(self.last_mag_t_us, 500_000),
+                "baro": fresh(self.last_baro_t_us, 500_000),
+                "gps": fresh(self.last_gps_t_us, 1_000_000) and self.last_gps is not None and self.last_gps.fix_type >= 3}
 
     # ----------------------------------------------------------------- helpers
     def _reload(self) -> None:
@@ -131,6 +145,17 @@ class FlightStack:
         self._last_t_us = t_us
         if self.p.version != self._param_version:
             self._reload()
+        # -- sensor bookkeeping (health bits, GPS_RAW_INT, HIGHRES_IMU)
+        self.last_imu = frame.imu
+        if frame.gps is not None:
+            self.last_gps = frame.gps
+            self.last_gps_t_us = t_us
+        if frame.baro is not None:
+            self.last_baro = frame.baro
+            self.last_baro_t_us = t_us
+        if frame.mag is not None:
+            self.last_mag = frame.mag
+            self.last_mag_t_us = t_us
         # -- localizer
         if self.estimator is not None:
             self.estimator.update(frame)
@@ -151,7 +176,7 @@ class FlightStack:
         # -- offboard liveness (the shell refreshes offboard setpoints; loss on sim time, floor on wall time)
         # -- commander
         inp = Inputs(pos, vel, rate, yaw, self.thrust_norm, self.p["MPC_THR_HOVER"], loc_ok, glob_ok, att_ok, conv,
-                     True, self.origin(), self.battery.warning, self.links.gcs_link_lost, self.offboard_lost,
+                     self.last_imu is not None, self.origin(), self.battery.warning, self.links.gcs_link_lost, self.offboard_lost,
                      crashed)
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
@@ -182,6 +207,8 @@ class FlightStack:
                 self.nav_out = out
                 for text in out.texts:
                     self.events.add(t_us, 6, text)
+                if out.reached:
+                    self.reached_queue.extend(out.reached)
                 if out.switch_to is not None:
                     cmd._enter(out.switch_to, t_us)
                 att = None

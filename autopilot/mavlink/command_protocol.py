@@ -1,0 +1,223 @@
+"""MAVLink command protocol, vehicle side (sans-I/O): COMMAND_LONG / COMMAND_INT / SET_MODE.
+
+:class:`CommandHandler.handle` takes a decoded message, the simulation time and the requesting peer,
+calls the commander, and returns the COMMAND_ACK (from our sysid/compid, addressed to the sender, as
+MAVSDK requires) plus any requested messages.  A repeated command (MAVSDK retransmits after 0.5 s)
+is answered again with the same result (idempotent).  Parameters that are NaN or infinite where a
+number is required are refused with ``MAV_RESULT_DENIED``; unknown commands get ``UNSUPPORTED``.
+"""
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.mavlink.outbox import Out
+from autopilot.modes.commander import ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED, UNSUPPORTED
+from autopilot.modes.modes import mode_from_custom, mode_from_main_sub
+
+M = mavlink
+NAN = float("nan")
+FORCE_MAGIC = (21196, 2989)
+
+# messages a REQUEST_MESSAGE may ask for and we can produce
+UNSUPPORTED_REQUESTS = {395, 397, 435, 436, 300}
+
+
+def _finite(*vals) -> bool:
+    return all(isinstance(v, (int, float)) and math.isfinite(v) for v in vals)
+
+
+class CommandHandler:
+    def __init__(self, vehicle):
+        """``vehicle`` is the :class:`~autopilot.mavlink.vehicle_link.MavlinkVehicle` (streams, stack, servers)."""
+        self.v = vehicle
+        self.unsupported = 0
+        self.denied = 0
+
+    def ack(self, msg, command: int, result: int, peer, text: str = "", progress: int = 0) -> list[Out]:
+        out = [Out(M.MAVLink_command_ack_message(command, result, progress, 0, msg.get_srcSystem(),
+                                                 msg.get_srcComponent()), peer)]
+        if result != ACCEPTED:
+            self.denied += result in (DENIED, TEMPORARILY_REJECTED)
+        if text:
+            sev = 4 if result != ACCEPTED else 6
+            out.append(self.v.statustext(sev, text))
+        return out
+
+    def handle(self, msg, t_us: int, peer, link: str) -> list[Out]:
+        typ = msg.get_type()
+        if typ == "SET_MODE":
+            return self._set_mode_msg(msg, t_us)
+        if msg.target_system not in (0, self.v.sysid):
+            return []
+        if msg.target_component not in (0, self.v.compid):
+            return []
+        if typ == "COMMAND_LONG":
+            p = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7)
+            frame = None
+        else:   # COMMAND_INT
+            x, y = msg.x, msg.y
+            p = (msg.param1, msg.param2, msg.param3, msg.param4, x, y, msg.z)
+            frame = msg.frame
+        try:
+            result, text, extra = self._dispatch(msg.command, p, frame, t_us, peer, link, typ == "COMMAND_INT")
+        except Exception as e:       # never let a command take the link down
+            result, text, extra = FAILED, f"Command {msg.command} failed: {type(e).__name__}", []
+        return self.ack(msg, msg.command, result, peer, text) + extra
+
+    def _set_mode_msg(self, msg, t_us: int) -> list[Out]:
+        """SET_MODE (#11), as QGroundControl sends it: no ACK, the next heartbeat shows the result."""
+        if msg.target_system != self.v.sysid:
+            return []
+        if not (msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
+            return []
+        mode = mode_from_custom(msg.custom_mode)
+        res, text = self.v.stack.commander.set_mode(mode, t_us)
+        out = [self.v.heartbeat_now()] if res == ACCEPTED else []
+        if text:
+            out.append(self.v.statustext(4, text))
+        return out
+
+    def _dispatch(self, cmd: int, p, frame, t_us: int, peer, link: str, is_int: bool):
+        v = self.v
+        c = v.stack.commander
+        if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
+            if not _finite(p[0]):
+                return DENIED, "Arm/disarm: invalid parameter", []
+            force = _finite(p[1]) and int(p[1]) in FORCE_MAGIC
+            if p[0] >= 0.5:
+                r, t = c.arm(t_us, force)
+            else:
+                r, t = c.disarm(t_us, force)
+            return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
+        if cmd == M.MAV_CMD_DO_SET_MODE:
+            if not _finite(p[0], p[1]):
+                return DENIED, "Set mode: invalid parameters", []
+            if not (int(p[0]) & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
+                return UNSUPPORTED, "Set mode: only PX4 custom modes are supported", []
+            sub = int(p[2]) if _finite(p[2]) else 0
+            mode = mode_from_main_sub(int(p[1]), sub)
+            r, t = c.set_mode(mode, t_us)
+            return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
+        if cmd == M.MAV_CMD_NAV_TAKEOFF:
+            alt = p[6] if not is_int else p[6]
+            if isinstance(alt, float) and math.isinf(alt):
+                return DENIED, "Takeoff: invalid altitude", []
+            r, t = c.takeoff(t_us, alt if _finite(alt) else NAN)
+            return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
+        if cmd == M.MAV_CMD_NAV_LAND:
+            r, t = c.land(t_us)
+            return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
+        if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            r, t = c.rtl(t_us)
+            return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
+        if cmd == M.MAV_CMD_MISSION_START:
+            first = int(p[0]) if _finite(p[0]) and p[0] >= 0 else -1
+            r, t = c.mission_start(t_us, first)
+            return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
+        if cmd == M.MAV_CMD_DO_REPOSITION:
+            lat, lon, alt = self._global_xyz(p, frame, is_int)
+            if lat is None:
+                return DENIED, "Reposition: invalid position", []
+            yaw = p[3] if _finite(p[3]) else NAN
+            speed = p[0] if _finite(p[0]) and p[0] > 0 else NAN
+            r, t = c.reposition(t_us, lat, lon, alt, yaw, speed)
+            return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
+        if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
+            if not _finite(p[1]):
+                return DENIED, "Change speed: invalid speed", []
+            r, t = c.change_speed(t_us, p[1])
+            return r, t, []
+        if cmd == M.MAV_CMD_DO_SET_HOME:
+            use_current = _finite(p[0]) and p[0] >= 0.5
+            if use_current:
+                r, t = c.set_home(t_us, True)
+            else:
+                lat, lon, alt = self._global_xyz(p, frame, is_int, home_frame=True)
+                if lat is None or lat != lat or lon != lon or alt != alt:
+                    return DENIED, "Set home: invalid position", []
+                r, t = c.set_home(t_us, False, lat, lon, alt)
+            if r == ACCEPTED:
+                v.home_changed()
+            return r, t, []
+        if cmd == M.MAV_CMD_DO_SET_MISSION_CURRENT:
+            if not _finite(p[0]) or not v.mission.request_set_current(int(p[0])):
+                return DENIED, "Set mission current: invalid item", []
+            return ACCEPTED, "", []
+        if cmd == M.MAV_CMD_REQUEST_MESSAGE:
+            if not _finite(p[0]):
+                return DENIED, "", []
+            return self._request_message(int(p[0]), p, peer, link)
+        if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
+            return ACCEPTED, "", [Out(v.autopilot_version(), peer)]
+        if cmd == M.MAV_CMD_GET_HOME_POSITION:
+            hp = v.build(M.MAVLINK_MSG_ID_HOME_POSITION)
+            return (ACCEPTED, "", [Out(hp, peer)]) if hp is not None else (TEMPORARILY_REJECTED, "", [])
+        if cmd == M.MAV_CMD_SET_MESSAGE_INTERVAL:
+            if not _finite(p[0], p[1]):
+                return DENIED, "", []
+            ok = v.set_interval(link, int(p[0]), p[1])
+            return (ACCEPTED if ok else UNSUPPORTED), "", []
+        if cmd == M.MAV_CMD_GET_MESSAGE_INTERVAL:
+            if not _finite(p[0]):
+                return DENIED, "", []
+            iv = v.get_interval(link, int(p[0]))
+            return ACCEPTED, "", [Out(M.MAVLink_message_interval_message(int(p[0]) & 0xFFFF, iv), peer)]
+        if cmd == M.MAV_CMD_REQUEST_PROTOCOL_VERSION:
+            return UNSUPPORTED, "", []
+        if cmd == M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
+            return (DENIED, "Reboot denied while armed", []) if c.armed else (UNSUPPORTED, "", [])
+        if cmd == M.MAV_CMD_DO_FLIGHTTERMINATION:
+            if _finite(p[0]) and p[0] >= 0.5:
+                if not c.armed:
+                    return ACCEPTED, "", []
+                c.disarm(t_us, force=True, reason="flight termination")
+                return ACCEPTED, "Flight termination", []
+            return ACCEPTED, "", []
+        if cmd == M.MAV_CMD_INJECT_FAILURE:
+            return v.inject_failure(p)
+        if cmd == M.MAV_CMD_DO_SET_ACTUATOR or cmd == M.MAV_CMD_DO_DIGICAM_CONTROL:
+            return UNSUPPORTED, "", []
+        if cmd == M.MAV_CMD_DO_PAUSE_CONTINUE if hasattr(M, "MAV_CMD_DO_PAUSE_CONTINUE") else False:
+            return UNSUPPORTED, "", []
+        self.unsupported += 1
+        return UNSUPPORTED, "", []
+
+    def _global_xyz(self, p, frame, is_int: bool, home_frame: bool = False):
+        """(lat, lon, alt_amsl) from a COMMAND_LONG (p5..p7 degrees/metres) or COMMAND_INT (degE7) position."""
+        x, y, z = p[4], p[5], p[6]
+        if is_int:
+            lat = x * 1e-7 if isinstance(x, int) and x != 0 else (NAN if x == 0 else NAN)
+            lon = y * 1e-7 if isinstance(y, int) and y != 0 else NAN
+            if x == 0 and y == 0:
+                lat = lon = NAN
+        else:
+            lat = x if _finite(x) else NAN
+            lon = y if _finite(y) else NAN
+        if isinstance(z, float) and math.isinf(z):
+            return None, None, None
+        alt = z if _finite(z) else NAN
+        if lat == lat and not -90 <= lat <= 90 or lon == lon and not -180 <= lon <= 180:
+            return None, None, None
+        if alt == alt and frame in (3, 6):
+            h = self.v.stack.commander.home
+            alt = alt + (h.alt_amsl_m if h else 0.0)
+        return lat, lon, alt
+
+    def _request_message(self, msg_id: int, p, peer, link: str):
+        v = self.v
+        if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+            return ACCEPTED, "", [Out(v.autopilot_version(), peer)]
+        if msg_id in UNSUPPORTED_REQUESTS:
+            return UNSUPPORTED, "", []
+        if msg_id == M.MAVLINK_MSG_ID_FLIGHT_INFORMATION:
+            return ACCEPTED, "", [Out(v.flight_information(), peer)]
+        if msg_id == M.MAVLINK_MSG_ID_PROTOCOL_VERSION if hasattr(M, "MAVLINK_MSG_ID_PROTOCOL_VERSION") else False:
+            return UNSUPPORTED, "", []
+        msg = v.build(msg_id)
+        if msg is None:
+            if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION:
+                return TEMPORARILY_REJECTED, "", []
+            return UNSUPPORTED, "", []
+        return ACCEPTED, "", [Out(msg, peer)]

@@ -1,0 +1,32 @@
+"""What the sans-I/O protocol handlers hand back to the shell.
+
+Every handler (mission, parameter, command, ...) returns ``list[Out]``: a decoded-style pymavlink
+message object plus the peer it is for.  The shell encodes it with its :class:`~autopilot.mavlink.codec.Codec`
+(our sysid/compid, MAVLink 2) and writes it to that peer; ``peer=None`` means "broadcast on every link".
+``peer`` is opaque here: whatever hashable the caller passed in with the request (typically
+``(link_name, (ip, port))``), so replies go back to the requester.
+
+:class:`StatusEvent` is an operator-facing notice a handler wants shown (the shell turns it into a
+STATUSTEXT, PX4 style); handlers collect them and expose ``take_events()``.
+"""
+from __future__ import annotations
+
+from dataclasses import dataclass
+from typing import Any, Hashable
+
+# MAV_SEVERITY values (kept here so handlers need not import the dialect just for these)
+SEV_EMERGENCY, SEV_ALERT, SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO, SEV_DEBUG = range(8)
+
+
+@dataclass(frozen=True, slots=True)
+class Out:
+    """One message to send.  ``peer=None``: broadcast to all links/peers."""
+    msg: Any
+    peer: Hashable | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class StatusEvent:
+    """Something worth a STATUSTEXT (MAV_SEVERITY ``severity``; ``text`` ≤ 50 chars is best)."""
+    severity: int
+    text: str

@@ -1,0 +1,326 @@
+"""Telemetry: MAVLink messages built from the flight stack's state (pure functions of the state and time).
+
+Every builder takes the :class:`~autopilot.flight_stack.FlightStack` (the estimate, the commander, the
+mixer outputs), the simulation time ``t_us`` and, for the messages that carry ground truth
+(HIL_STATE_QUATERNION), the simulator's :class:`~autopilot.messages.GroundTruth`.
+"""
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.frames import ned_to_lla, quat_to_euler
+from autopilot.modes.modes import AUTO_MODES, Mode, custom_mode
+
+M = mavlink
+
+# SYS_STATUS sensor bits
+S_GYRO, S_ACCEL, S_MAG, S_BARO, S_GPS = 0x1, 0x2, 0x4, 0x8, 0x20
+S_MOTORS, S_AHRS, S_BATTERY, S_PREARM = 0x8000, 0x200000, 0x2000000, 0x10000000
+S_RATE_CTRL, S_ATT_CTRL, S_XY_CTRL, S_Z_CTRL = 0x400, 0x800, 0x2000, 0x1000
+
+CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
+                | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+                | M.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE | M.MAV_PROTOCOL_CAPABILITY_SET_ATTITUDE_TARGET
+                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
+                | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
+                | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2)
+
+FLIGHT_SW_VERSION = (1 << 24) | (16 << 16) | (0 << 8) | 255      # "1.16.0 release", PX4 layout
+
+
+def time_boot_ms(t_us: int) -> int:
+    return (t_us // 1000) & 0xFFFFFFFF
+
+
+def heartbeat(stack, t_us: int, mav_type: int):
+    cmd = stack.commander
+    base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
+    if cmd.armed:
+        base |= M.MAV_MODE_FLAG_SAFETY_ARMED
+    mode = cmd.mode
+    if mode in AUTO_MODES:
+        base |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+    elif mode == Mode.OFFBOARD:
+        base |= M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+    else:
+        base |= M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
+    if cmd.crashed or cmd.failsafe:
+        status = M.MAV_STATE_CRITICAL
+    elif cmd.armed:
+        status = M.MAV_STATE_ACTIVE
+    else:
+        status = M.MAV_STATE_STANDBY
+    return M.MAVLink_heartbeat_message(mav_type, M.MAV_AUTOPILOT_PX4, base, custom_mode(mode), status, 3)
+
+
+def sys_status(stack, t_us: int):
+    h = stack.sensor_health(t_us)
+    present = S_GYRO | S_ACCEL | S_MAG | S_BARO | S_GPS | S_AHRS | S_BATTERY | S_PREARM | S_MOTORS
+    present |= S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
+    enabled = present
+    health = S_BATTERY | S_MOTORS | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
+    est = stack.estimator.status if stack.estimator is not None and not stack.truth_control else None
+    if h["gyro"]:
+        health |= S_GYRO
+    if h["accel"]:
+        health |= S_ACCEL
+    if h["mag"]:
+        health |= S_MAG
+    if h["baro"]:
+        health |= S_BARO
+    glob_ok = est.global_position_valid if est is not None else True
+    att_ok = est.attitude_valid if est is not None else True
+    if h["gps"] and glob_ok:
+        health |= S_GPS
+    if att_ok:
+        health |= S_AHRS
+    if stack.commander.prearm_ok:
+        health |= S_PREARM
+    b = stack.battery.status
+    return M.MAVLink_sys_status_message(present, enabled, health, 250,
+                                        int(b.voltage_v * 1000) & 0xFFFF, int(b.current_a * 100),
+                                        int(round(b.remaining * 100)), 0, 0, 0, 0, 0, 0, 0, 0, 0)
+
+
+def extended_sys_state(stack):
+    cmd = stack.commander
+    if cmd.landed:
+        ls = M.MAV_LANDED_STATE_ON_GROUND
+    elif cmd.mode == Mode.TAKEOFF or (cmd.mode == Mode.MISSION and stack.nav.phase == "takeoff"):
+        ls = M.MAV_LANDED_STATE_TAKEOFF
+    elif stack.nav_out.land and cmd.mode in (Mode.LAND, Mode.RTL, Mode.MISSION):
+        ls = M.MAV_LANDED_STATE_LANDING
+    else:
+        ls = M.MAV_LANDED_STATE_IN_AIR
+    return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, ls)
+
+
+def attitude(stack, t_us: int):
+    st = stack.state
+    r, p, y = quat_to_euler(st.q_wxyz)
+    w = st.rate_frd_rad_s
+    return M.MAVLink_attitude_message(time_boot_ms(t_us), r, p, y, w[0], w[1], w[2])
+
+
+def attitude_quaternion(stack, t_us: int):
+    st = stack.state
+    q, w = st.q_wxyz, st.rate_frd_rad_s
+    return M.MAVLink_attitude_quaternion_message(time_boot_ms(t_us), q[0], q[1], q[2], q[3], w[0], w[1], w[2],
+                                                 [0.0, 0.0, 0.0, 0.0])
+
+
+def _global(stack):
+    o = stack.origin()
+    if o is None:
+        return None
+    p = stack.state.pos_ned_m
+    return ned_to_lla(p[0], p[1], p[2], *o)
+
+
+def global_position_int(stack, t_us: int):
+    g = _global(stack)
+    st = stack.state
+    v = st.vel_ned_m_s
+    hdg = int(round(math.degrees(quat_to_euler(st.q_wxyz)[2]) % 360 * 100)) % 36000
+    if g is None:
+        return M.MAVLink_global_position_int_message(time_boot_ms(t_us), 0, 0, 0, 0, 0, 0, 0, hdg)
+    lat, lon, alt = g
+    home = stack.commander.home
+    rel = alt - (home.alt_amsl_m if home else stack.origin()[2])
+    return M.MAVLink_global_position_int_message(time_boot_ms(t_us), int(round(lat * 1e7)), int(round(lon * 1e7)),
+                                                 int(round(alt * 1000)), int(round(rel * 1000)),
+                                                 _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100), hdg)
+
+
+def _i16(v: float) -> int:
+    return int(max(-32767, min(32767, round(v))))
+
+
+def local_position_ned(stack, t_us: int):
+    st = stack.state
+    p, v = st.pos_ned_m, st.vel_ned_m_s
+    return M.MAVLink_local_position_ned_message(time_boot_ms(t_us), p[0], p[1], p[2], v[0], v[1], v[2])
+
+
+def gps_raw_int(stack, t_us: int):
+    g = stack.last_gps
+    if g is None or t_us - stack.last_gps_t_us > 2_000_000:
+        return M.MAVLink_gps_raw_int_message(t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0, 0, 0, 0, 0, 0, 0)
+    v = g.vel_ned_m_s
+    vel = math.hypot(v[0], v[1])
+    cog = int(round(math.degrees(math.atan2(v[1], v[0])) % 360 * 100)) % 36000
+    return M.MAVLink_gps_raw_int_message(g.t_us, g.fix_type, int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
+                                         int(round(g.alt_amsl_m * 1000)), int(g.eph_m * 100), int(g.epv_m * 100),
+                                         int(vel * 100), cog, g.satellites, int(round(g.alt_amsl_m * 1000)),
+                                         int(g.eph_m * 1000), int(g.epv_m * 1000), 100, 0, 0)
+
+
+def vfr_hud(stack, t_us: int):
+    st = stack.state
+    v = st.vel_ned_m_s
+    g = _global(stack)
+    hdg = int(round(math.degrees(quat_to_euler(st.q_wxyz)[2]))) % 360
+    return M.MAVLink_vfr_hud_message(math.hypot(v[0], v[1]), math.hypot(v[0], v[1]), hdg,
+                                     int(round(stack.thrust_norm * 100)), g[2] if g else 0.0, -v[2])
+
+
+def altitude(stack, t_us: int):
+    g = _global(stack)
+    amsl = g[2] if g else 0.0
+    home = stack.commander.home
+    rel = amsl - (home.alt_amsl_m if home else amsl)
+    local = -stack.state.pos_ned_m[2]
+    return M.MAVLink_altitude_message(t_us, amsl, amsl, local, rel, math.nan, rel)
+
+
+def battery_status(stack, t_us: int):
+    b = stack.battery.status
+    cells = max(1, b.cell_count)
+    cell_mv = int(b.voltage_v / cells * 1000)
+    volts = [cell_mv] * min(cells, 10) + [65535] * (10 - min(cells, 10))
+    return M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, volts,
+                                            int(b.current_a * 100), int(b.consumed_mah), -1,
+                                            int(round(b.remaining * 100)), 0, 1 + stack.battery.warning,
+                                            [0, 0, 0, 0], 0, 0)
+
+
+def home_position(stack, t_us: int):
+    h = stack.commander.home
+    if h is None:
+        return None
+    return M.MAVLink_home_position_message(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
+                                           int(round(h.alt_amsl_m * 1000)), h.ned_m[0], h.ned_m[1], h.ned_m[2],
+                                           [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t_us)
+
+
+def servo_output_raw(stack, t_us: int):
+    pwm = [int(1000 + 1000 * m) if stack.commander.armed else 900 for m in stack.motors[:16]]
+    pwm += [0] * (16 - len(pwm))
+    return M.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *pwm)
+
+
+def actuator_output_status(stack, t_us: int):
+    vals = [float(m) for m in stack.motors[:32]]
+    n = len(vals)
+    return M.MAVLink_actuator_output_status_message(t_us, n, vals + [0.0] * (32 - n))
+
+
+def hil_state_quaternion(truth, t_us: int):
+    if truth is None:
+        return None
+    st = truth.state
+    q, w, v = st.q_wxyz, st.rate_frd_rad_s, st.vel_ned_m_s
+    return M.MAVLink_hil_state_quaternion_message(t_us, list(q), w[0], w[1], w[2], int(round(truth.lat_deg * 1e7)),
+                                                  int(round(truth.lon_deg * 1e7)), int(round(truth.alt_amsl_m * 1000)),
+                                                  _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100),
+                                                  int(math.hypot(v[0], v[1]) * 100), int(math.hypot(v[0], v[1]) * 100),
+                                                  0, 0, 0)
+
+
+def estimator_status(stack, t_us: int):
+    est = stack.estimator
+    if est is None or stack.truth_control:
+        flags = 1 | 2 | 4 | 8 | 16 | 32
+        return M.MAVLink_estimator_status_message(t_us, flags, 0, 0, 0, 0, 0, 0, 0.01, 0.01)
+    s = est.status
+    return M.MAVLink_estimator_status_message(t_us, s.flags, s.vel_ratio, s.pos_horiz_ratio, s.pos_vert_ratio,
+                                              s.mag_ratio, 0.0, 0.0, s.pos_horiz_accuracy_m, s.pos_vert_accuracy_m)
+
+
+def odometry(stack, t_us: int):
+    st = stack.state
+    p, v, q, w = st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz, st.rate_frd_rad_s
+    pose = [math.nan] * 21
+    vel = [math.nan] * 21
+    est = stack.estimator
+    if est is not None and not stack.truth_control:
+        try:
+            pc, vc, ac = est.position_covariance_ned(), est.velocity_covariance_ned(), est.attitude_covariance()
+            pose = [0.0] * 21
+            vel = [0.0] * 21
+            # upper-right triangle, row-major: diagonal indices 0, 6, 11, 15, 18, 20
+            for i, idx in enumerate((0, 6, 11)):
+                pose[idx] = float(pc[i])
+                vel[idx] = float(vc[i])
+            for i, idx in enumerate((15, 18, 20)):
+                pose[idx] = float(ac[i])
+        except Exception:
+            pass
+    return M.MAVLink_odometry_message(t_us, M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_FRD, p[0], p[1], p[2], list(q),
+                                      v[0], v[1], v[2], w[0], w[1], w[2], pose, vel, 0, M.MAV_ESTIMATOR_TYPE_AUTOPILOT,
+                                      100)
+
+
+def highres_imu(stack, t_us: int):
+    i = stack.last_imu
+    if i is None:
+        return None
+    a, g = i.accel_frd_m_s2, i.gyro_frd_rad_s
+    m = stack.last_mag.field_frd_gauss if stack.last_mag else (0.0, 0.0, 0.0)
+    b = stack.last_baro
+    press = b.pressure_pa / 100 if b else 0.0
+    alt = b.alt_amsl_m if b else 0.0
+    return M.MAVLink_highres_imu_message(t_us, a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2], press, 0.0, alt,
+                                         20.0, 0x1FFF, 0)
+
+
+def scaled_pressure(stack, t_us: int):
+    b = stack.last_baro
+    if b is None:
+        return None
+    return M.MAVLink_scaled_pressure_message(time_boot_ms(t_us), b.pressure_pa / 100.0, 0.0, 2000, 0)
+
+
+def position_target_local_ned(stack, t_us: int):
+    sp = stack.traj_sp
+    if sp is None:
+        return None
+    (p, v, a, yaw) = sp
+    return M.MAVLink_position_target_local_ned_message(time_boot_ms(t_us), M.MAV_FRAME_LOCAL_NED, 0, p[0], p[1], p[2],
+                                                       v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
+
+
+def mission_current(stack, mission_server):
+    nav = stack.nav
+    n = len(nav.mission)
+    in_mission = stack.commander.mode == Mode.MISSION
+    state = nav.mission_state if n else 1
+    seq = min(nav.mission_cur, max(n - 1, 0))
+    if state == 5:
+        seq = n        # PX4 reports seq = count when complete? keep the last item for MAVSDK: count-1
+        seq = max(n - 1, 0)
+    return M.MAVLink_mission_current_message(seq, n if n else 65535, state, 1 if in_mission else 0)
+
+
+def autopilot_version(sysid: int):
+    uid = 0x4858_5349_544C_0000 | sysid
+    return M.MAVLink_autopilot_version_message(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 1, [0] * 8, [0] * 8, [0] * 8,
+                                               0x26AC, 0x0011, uid, [0] * 18)
+
+
+# message id -> (builder name, default interval on the GCS link (s), on the API link (s)); None = off
+STREAMS = {
+    M.MAVLINK_MSG_ID_SYS_STATUS: (sys_status, 1.0, 0.2),
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: (extended_sys_state, 1.0, 0.2),
+    M.MAVLINK_MSG_ID_ATTITUDE: (attitude, 1 / 50, 1 / 50),
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (attitude_quaternion, 1 / 50, 1 / 50),
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (global_position_int, 1 / 50, 1 / 50),
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (local_position_ned, 1 / 30, 1 / 30),
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: (gps_raw_int, 1.0, 0.2),
+    M.MAVLINK_MSG_ID_VFR_HUD: (vfr_hud, 0.25, 0.1),
+    M.MAVLINK_MSG_ID_ALTITUDE: (altitude, 1.0, 0.1),
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: (battery_status, 2.0, 2.0),
+    M.MAVLINK_MSG_ID_HOME_POSITION: (home_position, 2.0, 2.0),
+    M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: (servo_output_raw, 1.0, 0.1),
+    M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: (actuator_output_status, 1.0, 0.1),
+    M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: ("truth", 0.1, 0.04),
+    M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: (estimator_status, 2.0, 1.0),
+    M.MAVLINK_MSG_ID_ODOMETRY: (odometry, None, 1 / 30),
+    M.MAVLINK_MSG_ID_HIGHRES_IMU: (highres_imu, None, 1 / 50),
+    M.MAVLINK_MSG_ID_SCALED_PRESSURE: (scaled_pressure, 1.0, 1.0),
+    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: (position_target_local_ned, 1 / 1.5, 0.1),
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: ("system_time", None, 1.0),
+    M.MAVLINK_MSG_ID_MISSION_CURRENT: ("mission_current", 1.0, 1.0),
+}

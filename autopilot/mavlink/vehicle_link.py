@@ -1,0 +1,354 @@
+"""The vehicle's MAVLink side, sans-I/O: dispatch of received messages and the telemetry streams.
+
+:class:`MavlinkVehicle` is what the UDP endpoint talks to.  ``handle(msg, t_us, wall_s, peer, link)``
+routes a decoded message to the mission, parameter and command handlers and to the offboard setpoint
+decoder, and returns :class:`~autopilot.mavlink.outbox.Out` messages.  ``poll(t_us, wall_s)`` returns
+the periodic traffic: HEARTBEAT at 1 Hz of wall time on every link (link liveness, design rule 2),
+the telemetry streams at their rates in simulation time (PX4's default rates per link, changed by
+SET_MESSAGE_INTERVAL), MISSION_CURRENT on change, MISSION_ITEM_REACHED and STATUSTEXT events, and
+protocol retries.  ``peer`` in an Out is a (link, address) pair, a link name (all peers on that
+link) or None (every link).
+"""
+from __future__ import annotations
+
+import math
+import struct
+import time as _time_module  # noqa: F401  (never called: the caller passes wall_s)
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.frames import lla_to_ned, quat_from_axis_angle
+from autopilot.mavlink import telemetry as tm
+from autopilot.mavlink.command_protocol import CommandHandler
+from autopilot.mavlink.mission_protocol import MissionServer
+from autopilot.mavlink.outbox import Out
+from autopilot.mavlink.param_protocol import ParamServer, ftp_reply
+from autopilot.messages import TrajectorySetpoint
+from autopilot.modes.commander import ACCEPTED, DENIED, UNSUPPORTED
+from autopilot.flight_stack import OffboardSetpoint
+
+M = mavlink
+NAN = float("nan")
+LINKS = ("gcs", "api")
+
+# SET_POSITION_TARGET type_mask bits
+_IGN_X, _IGN_Y, _IGN_Z = 1, 2, 4
+_IGN_VX, _IGN_VY, _IGN_VZ = 8, 16, 32
+_IGN_AX, _IGN_AY, _IGN_AZ = 64, 128, 256
+_FORCE, _IGN_YAW, _IGN_YAW_RATE = 512, 1024, 2048
+
+
+class MavlinkVehicle:
+    def __init__(self, stack, params, sysid: int = 1, compid: int = 1, mav_type: int = 13):
+        self.stack = stack
+        self.params = params
+        self.sysid = sysid
+        self.compid = compid
+        self.mav_type = mav_type
+        self.mission = MissionServer(sysid, compid)
+        self.param_server = ParamServer(params, sysid, compid)
+        self.commands = CommandHandler(self)
+        self.truth = None                       # GroundTruth, set by the shell each step
+        self.intervals = {link: {mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()}
+                          for link in LINKS}
+        self._next_due = {link: {} for link in LINKS}
+        self._next_hb_wall = 0.0
+        self._last_mission_key = None
+        self._last_home_version = -1
+        self._mission_version = -1
+        self.gcs_heartbeat_wall = None
+        self.gcs_heartbeat_sim_us = None
+        self.offboard_rx_wall = -1e9
+        self.offboard_rx_sim_us = -10 ** 12
+        self.rejected_setpoints = 0
+        self._force_hb = False
+        self.wall_s = 0.0
+        self.t_us = 0
+        self.failures_enabled_param = "SYS_FAILURE_EN"
+        self.failure_hook = None               # shell-provided: (sensor, mode) -> bool
+
+    # ----------------------------------------------------------------- builders used by handlers
+    def statustext(self, severity: int, text: str) -> Out:
+        return Out(M.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0), None)
+
+    def heartbeat_now(self) -> Out:
+        self._force_hb = True
+        return Out(tm.heartbeat(self.stack, self.t_us, self.mav_type), None)
+
+    def autopilot_version(self):
+        return tm.autopilot_version(self.sysid)
+
+    def flight_information(self):
+        c = self.stack.commander
+        arm_us = c.t_armed_us if c.armed else 0
+        return M.MAVLink_flight_information_message(self.t_us // 1000, arm_us, 0, 0)
+
+    def home_changed(self) -> None:
+        self._last_home_version = -1
+
+    def build(self, msg_id: int):
+        entry = tm.STREAMS.get(msg_id)
+        if entry is None:
+            if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
+                return tm.heartbeat(self.stack, self.t_us, self.mav_type)
+            return None
+        fn = entry[0]
+        if fn == "truth":
+            return tm.hil_state_quaternion(self.truth, self.t_us)
+        if fn == "system_time":
+            return M.MAVLink_system_time_message(int(self.wall_s * 1e6), tm.time_boot_ms(self.t_us))
+        if fn == "mission_current":
+            return tm.mission_current(self.stack, self.mission)
+        if self.stack.state is None:
+            return None
+        if fn in (tm.extended_sys_state,):
+            return fn(self.stack)
+        return fn(self.stack, self.t_us)
+
+    def set_interval(self, link: str, msg_id: int, interval_us: float) -> bool:
+        if msg_id not in tm.STREAMS:
+            return msg_id == M.MAVLINK_MSG_ID_HEARTBEAT
+        d = tm.STREAMS[msg_id]
+        if interval_us == 0:
+            iv = d[1] if link == "gcs" else d[2]
+        elif interval_us < 0:
+            iv = None
+        else:
+            iv = max(interval_us * 1e-6, 0.002)
+        self.intervals[link][msg_id] = iv
+        self._next_due[link].pop(msg_id, None)
+        return True
+
+    def get_interval(self, link: str, msg_id: int) -> int:
+        if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
+            return 1_000_000
+        iv = self.intervals[link].get(msg_id)
+        return -1 if iv is None else int(iv * 1e6)
+
+    def inject_failure(self, p):
+        """MAV_CMD_INJECT_FAILURE (p1 unit: 1 gyro 2 accel 3 mag 4 baro 5 gps; p2 type: 0 ok 1 off 2 stuck)."""
+        if not self.params.get("SYS_FAILURE_EN"):
+            return DENIED, "Failure injection disabled (SYS_FAILURE_EN=0)", []
+        units = {3: "mag", 4: "baro", 5: "gps"}
+        types = {0: "ok", 1: "off", 2: "stuck"}
+        try:
+            unit, typ = units.get(int(p[0])), types.get(int(p[1]))
+        except (TypeError, ValueError):
+            return DENIED, "", []
+        if unit is None or typ is None or self.failure_hook is None:
+            return UNSUPPORTED, "", []
+        self.failure_hook(unit, typ)
+        return ACCEPTED, f"Failure injected: {unit} {typ}", []
+
+    # ----------------------------------------------------------------- receive
+    def handle(self, msg, t_us: int, wall_s: float, peer, link: str) -> list[Out]:
+        self.t_us, self.wall_s = t_us, wall_s
+        typ = msg.get_type()
+        if typ == "BAD_DATA":
+            return []
+        if typ == "HEARTBEAT":
+            if msg.type == M.MAV_TYPE_GCS or msg.get_srcComponent() in (190, 191, 240):
+                self.gcs_heartbeat_wall = wall_s
+                self.gcs_heartbeat_sim_us = t_us
+            return []
+        if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == self.compid:
+            return []      # our own echo (or a spoof): ignore
+        if typ in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
+            return self.commands.handle(msg, t_us, peer, link)
+        if typ.startswith("MISSION_"):
+            out = self.mission.handle(msg, t_us, peer)
+            return out
+        if typ.startswith("PARAM_"):
+            return self.param_server.handle(msg, t_us, peer)
+        if typ == "FILE_TRANSFER_PROTOCOL":
+            return self.param_server.handle(msg, t_us, peer)
+        if typ == "SET_POSITION_TARGET_LOCAL_NED":
+            self._offboard_local(msg, t_us, wall_s)
+            return []
+        if typ == "SET_POSITION_TARGET_GLOBAL_INT":
+            self._offboard_global(msg, t_us, wall_s)
+            return []
+        if typ == "SET_ATTITUDE_TARGET":
+            self._offboard_attitude(msg, t_us, wall_s)
+            return []
+        if typ == "MANUAL_CONTROL":
+            if msg.target == self.sysid and all(math.isfinite(v) for v in (msg.x, msg.y, msg.z, msg.r)):
+                self.stack.manual = (max(-1.0, min(1.0, msg.x / 1000)), max(-1.0, min(1.0, msg.y / 1000)),
+                                     max(0.0, min(1.0, msg.z / 1000)), max(-1.0, min(1.0, msg.r / 1000)))
+                self.stack.manual_t_us = t_us
+            return []
+        if typ == "TIMESYNC":
+            if msg.tc1 == 0:
+                return [Out(M.MAVLink_timesync_message(t_us * 1000, msg.ts1), peer)]
+            return []
+        if typ == "REQUEST_DATA_STREAM":
+            return []
+        if typ == "PING":
+            if msg.target_system == 0:
+                return [Out(M.MAVLink_ping_message(msg.time_usec, msg.seq, msg.get_srcSystem(), msg.get_srcComponent()), peer)]
+            return []
+        return []
+
+    # ----------------------------------------------------------------- offboard setpoints
+    def _offboard_ok(self, msg) -> bool:
+        return msg.target_system == self.sysid and msg.target_component in (0, self.compid)
+
+    def _store_offboard(self, sp: OffboardSetpoint, t_us: int, wall_s: float) -> None:
+        self.stack.offboard = sp
+        self.offboard_rx_wall = wall_s
+        self.offboard_rx_sim_us = t_us
+
+    def _offboard_local(self, msg, t_us, wall_s) -> None:
+        if not self._offboard_ok(msg):
+            return
+        m = msg.type_mask
+        vals = (msg.x, msg.y, msg.z, msg.vx, msg.vy, msg.vz, msg.afx, msg.afy, msg.afz, msg.yaw, msg.yaw_rate)
+        used = [not (m & b) for b in (_IGN_X, _IGN_Y, _IGN_Z, _IGN_VX, _IGN_VY, _IGN_VZ, _IGN_AX, _IGN_AY, _IGN_AZ,
+                                       _IGN_YAW, _IGN_YAW_RATE)]
+        if any(u and not math.isfinite(v) for u, v in zip(used, vals)) or (m & _FORCE):
+            self.rejected_setpoints += 1
+            return
+        if any(u and abs(v) > 1e5 for u, v in zip(used, vals)):
+            self.rejected_setpoints += 1
+            return
+        f = msg.coordinate_frame
+        x, y, z, vx, vy, vz, ax, ay, az, yaw, yr = (v if u else NAN for u, v in zip(used, vals))
+        st = self.stack.state
+        if f in (M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_FRD, M.MAV_FRAME_BODY_OFFSET_NED):
+            if st is None:
+                return
+            # velocities (and accelerations) given in the heading frame (MAVSDK set_velocity_body)
+            from autopilot.frames import quat_yaw
+            psi = quat_yaw(st.q_wxyz)
+            c, s = math.cos(psi), math.sin(psi)
+            def rot(a, b):
+                return (c * a - s * b, s * a + c * b) if a == a and b == b else (NAN, NAN)
+            vx, vy = rot(vx, vy)
+            ax, ay = rot(ax, ay)
+            if x == x and y == y:
+                dx, dy = rot(x, y)
+                x, y = st.pos_ned_m[0] + dx, st.pos_ned_m[1] + dy
+                z = st.pos_ned_m[2] + z if z == z else z
+            if yaw == yaw:
+                yaw = psi + yaw
+        elif f == M.MAV_FRAME_LOCAL_OFFSET_NED:
+            if st is None:
+                return
+            if x == x:
+                x += st.pos_ned_m[0]
+            if y == y:
+                y += st.pos_ned_m[1]
+            if z == z:
+                z += st.pos_ned_m[2]
+        elif f != M.MAV_FRAME_LOCAL_NED:
+            self.rejected_setpoints += 1
+            return
+        tr = TrajectorySetpoint(t_us, (x, y, z), (vx, vy, vz), (ax, ay, az), yaw, yr)
+        self._store_offboard(OffboardSetpoint(t_us, traj=tr), t_us, wall_s)
+
+    def _offboard_global(self, msg, t_us, wall_s) -> None:
+        if not self._offboard_ok(msg):
+            return
+        o = self.stack.origin()
+        if o is None:
+            return
+        m = msg.type_mask
+        if m & (_IGN_X | _IGN_Y | _IGN_Z):
+            self.rejected_setpoints += 1
+            return
+        lat, lon, alt = msg.lat_int * 1e-7, msg.lon_int * 1e-7, msg.alt
+        if not (abs(lat) <= 90 and abs(lon) <= 180 and math.isfinite(alt)):
+            self.rejected_setpoints += 1
+            return
+        if msg.coordinate_frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
+                                    M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT):
+            h = self.stack.commander.home
+            alt += h.alt_amsl_m if h else o[2]
+        n, e, d = lla_to_ned(lat, lon, alt, *o)
+        yaw = msg.yaw if not (m & _IGN_YAW) and math.isfinite(msg.yaw) else NAN
+        tr = TrajectorySetpoint(t_us, (n, e, d), (NAN, NAN, NAN), (NAN, NAN, NAN), yaw, NAN)
+        self._store_offboard(OffboardSetpoint(t_us, traj=tr), t_us, wall_s)
+
+    def _offboard_attitude(self, msg, t_us, wall_s) -> None:
+        if not self._offboard_ok(msg):
+            return
+        m = msg.type_mask
+        q = tuple(msg.q)
+        rates = (msg.body_roll_rate, msg.body_pitch_rate, msg.body_yaw_rate)
+        if not math.isfinite(msg.thrust) or not (-1.0 <= msg.thrust <= 1.0):
+            self.rejected_setpoints += 1
+            return
+        if not (m & 128):      # attitude used
+            n = math.sqrt(sum(v * v for v in q)) if all(math.isfinite(v) for v in q) else 0.0
+            if not 0.5 < n < 1.5:
+                self.rejected_setpoints += 1
+                return
+            sp = OffboardSetpoint(t_us, att_q=tuple(v / n for v in q), thrust=msg.thrust)
+        else:
+            if not all(math.isfinite(v) for v in rates):
+                self.rejected_setpoints += 1
+                return
+            sp = OffboardSetpoint(t_us, body_rate=rates, thrust=msg.thrust)
+        self._store_offboard(sp, t_us, wall_s)
+
+    # ----------------------------------------------------------------- periodic
+    def poll(self, t_us: int, wall_s: float) -> list[Out]:
+        self.t_us, self.wall_s = t_us, wall_s
+        out: list[Out] = []
+        # protocol timers
+        out += self.mission.poll(t_us)
+        out += self.param_server.poll(t_us)
+        for ev in self.mission.take_events() + self.param_server.take_events():
+            out.append(self.statustext(ev.severity, ev.text))
+        # mission plan into the navigator
+        if self.mission.mission_version != self._mission_version:
+            self._mission_version = self.mission.mission_version
+            self.stack.nav.set_mission(self.mission.mission, self._mission_version)
+            seq0 = self.mission.current_seq_hint
+            if seq0:
+                self.stack.nav.set_current(seq0)
+        sc = self.mission.take_set_current()
+        if sc is not None:
+            self.stack.nav.set_current(sc)
+        self.mission.set_active_seq(self.stack.nav.mission_cur)
+        # parameter changes: the stack rebuilds gains from params.version on its own
+        self.param_server.take_changes()
+        # events from the flight stack
+        for e in self.stack.events.drain():
+            out.append(self.statustext(e.severity, e.text))
+        for seq in getattr(self.stack, "reached_queue", ()):
+            out.append(Out(M.MAVLink_mission_item_reached_message(seq), None))
+        if getattr(self.stack, "reached_queue", None):
+            self.stack.reached_queue.clear()
+        # mission current on change
+        nav = self.stack.nav
+        key = (nav.mission_cur, nav.mission_state, len(nav.mission), self.stack.commander.mode)
+        if key != self._last_mission_key:
+            self._last_mission_key = key
+            out.append(Out(tm.mission_current(self.stack, self.mission), None))
+        # home on change
+        if self.stack.commander.home_version != self._last_home_version and self.stack.commander.home is not None:
+            self._last_home_version = self.stack.commander.home_version
+            hp = tm.home_position(self.stack, t_us)
+            if hp is not None:
+                out.append(Out(hp, None))
+        # heartbeat: wall time, 1 Hz, plus one right after a mode change
+        if wall_s >= self._next_hb_wall or self._force_hb:
+            self._force_hb = False
+            self._next_hb_wall = wall_s + 1.0
+            if not any(o.msg.get_type() == "HEARTBEAT" for o in out):
+                out.append(Out(tm.heartbeat(self.stack, t_us, self.mav_type), None))
+        # streams: simulation time
+        if self.stack.state is not None:
+            for link in LINKS:
+                due = self._next_due[link]
+                for mid, iv in self.intervals[link].items():
+                    if iv is None:
+                        continue
+                    nxt = due.get(mid)
+                    if nxt is None or t_us >= nxt:
+                        due[mid] = (nxt + int(iv * 1e6)) if nxt is not None and t_us - nxt < iv * 1e6 else t_us + int(iv * 1e6)
+                        msg = self.build(mid)
+                        if msg is not None:
+                            out.append(Out(msg, link))
+        return out

@@ -1,0 +1,115 @@
+"""``python -m sitl``: a PX4-like hexarotor SITL vehicle on PX4's UDP ports.
+
+Bad arguments and bad files give one clear line on stderr and exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import sys
+
+
+def parse_home(text: str) -> tuple[float, float, float]:
+    try:
+        lat, lon, alt = (float(v) for v in text.split(","))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--home {text!r}: expected LAT,LON,ALT_AMSL") from None
+    if not (all(math.isfinite(v) for v in (lat, lon, alt)) and -90 <= lat <= 90 and -180 <= lon <= 180):
+        raise argparse.ArgumentTypeError(f"--home {text!r}: latitude/longitude out of range")
+    return lat, lon, alt
+
+
+def parse_param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        if not sep:
+            raise ValueError
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param {text!r}: expected NAME=VALUE") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m sitl", description=__doc__.splitlines()[0])
+    ap.add_argument("--speed", type=float, default=1.0, help="sim seconds per wall second (0 = as fast as possible)")
+    ap.add_argument("--instance", type=int, default=0, help="instance N: sysid N+1, ports +N")
+    ap.add_argument("--home", type=parse_home, default=(47.397742, 8.545594, 488.0), help="LAT,LON,ALT_AMSL")
+    ap.add_argument("--airframe", default="hexa_x", help="shipped airframe name or TOML file")
+    ap.add_argument("--world", default=None, help="obstacle world (planning scenario JSON)")
+    ap.add_argument("--wind", default=None, help="N,E[,D][:GUST_STD[:TAU]] or SPEED@FROM_DEG[:GUST_STD[:TAU]] m/s")
+    ap.add_argument("--seed", type=int, default=1)
+    ap.add_argument("--sensors", default="px4_gazebo", help="sensor noise preset (px4_gazebo, px4_sih, ideal)")
+    ap.add_argument("--log-dir", default=None, help="write a .tlog of every flight here")
+    ap.add_argument("--truth-control", action="store_true", help="fly on ground truth instead of the EKF")
+    ap.add_argument("--param", action="append", type=parse_param, default=[], help="NAME=VALUE (repeatable)")
+    ap.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
+    ap.add_argument("--count", type=int, default=1, help="number of vehicles (instances N..N+count-1)")
+    ap.add_argument("--quiet", action="store_true")
+    ap.add_argument("--no-zenoh", action="store_true", help="do not open the zenoh bus")
+    ap.add_argument("--zenoh-listen", default=None, help="zenoh listen endpoint (default tcp/127.0.0.1:7447+N)")
+    ap.add_argument("--zenoh-connect", action="append", default=[], help="zenoh endpoint to connect to")
+    ap.add_argument("--zenoh-config", default=None, help="zenoh JSON5 config file")
+    ap.add_argument("--sim-only", action="store_true", help="simulator alone, PX4 simulator API on TCP 4560+N")
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    from sitl.airframe import AirframeError, load_airframe
+    from sitl.environment import WindConfig
+    from sitl.lockstep import SimConfig
+    from sitl.sensors import PRESETS
+    if args.speed < 0 or not math.isfinite(args.speed):
+        print(f"python -m sitl: --speed {args.speed}: must be >= 0", file=sys.stderr)
+        return 2
+    if not (0 <= args.instance <= 100):
+        print(f"python -m sitl: --instance {args.instance}: must be 0..100", file=sys.stderr)
+        return 2
+    if args.sensors not in PRESETS:
+        print(f"python -m sitl: --sensors {args.sensors!r}: unknown preset (known: {', '.join(sorted(PRESETS))})",
+              file=sys.stderr)
+        return 2
+    try:
+        af = load_airframe(args.airframe)
+    except AirframeError as e:
+        print(f"python -m sitl: {e}", file=sys.stderr)
+        return 2
+    try:
+        wind = WindConfig.parse(args.wind) if args.wind else WindConfig()
+    except ValueError as e:
+        print(f"python -m sitl: {e}", file=sys.stderr)
+        return 2
+    world = None
+    spawn = (0.0, 0.0, 0.0)
+    if args.world:
+        try:
+            from sitl.world import WorldError, load_world
+            world = load_world(args.world)
+        except (OSError, ValueError) as e:
+            print(f"python -m sitl: {e}", file=sys.stderr)
+            return 2
+        sx, sy, _ = world.start
+        spawn = (float(sy), float(sx), 0.0)         # ENU start -> NED ground point below it
+    from autopilot.params import ParamError, build_registry
+    overrides = dict(args.param)
+    try:
+        build_registry(overrides)
+    except ParamError as e:
+        print(f"python -m sitl: --param: {e}", file=sys.stderr)
+        return 2
+    from sitl.app import AppConfig, VehicleApp, install_signal_handlers
+    cfg = AppConfig(sim=SimConfig(airframe=args.airframe, home_lla=args.home, seed=args.seed, sensor_preset=args.sensors,
+                                  wind=wind, spawn_ned_m=spawn),
+                    speed=args.speed, instance=args.instance, truth_control=args.truth_control, log_dir=args.log_dir,
+                    world=world, param_overrides=overrides, duration_s=args.duration, quiet=args.quiet)
+    try:
+        app = VehicleApp(cfg)
+    except OSError as e:
+        print(f"python -m sitl: cannot open the MAVLink ports for instance {args.instance}: {e}", file=sys.stderr)
+        return 2
+    install_signal_handlers(app)
+    return app.run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())
