@@ -1,0 +1,94 @@
+"""Benchmark our RRT* (gcs_scripts.planning) beside OMPL RRT* on the shared planning scenarios.
+
+    python bench/planner_vs_ompl.py                       # 8 scenarios x budgets 0.2,1.0 x 10 seeds
+    python bench/planner_vs_ompl.py --seeds 3 --budgets 0.2 --only 01,04 --md /tmp/bench.md
+
+The shared harness (``rrtbench``) is imported from the scenario directory's parent (not copied).  It
+validates every returned path independently.  OMPL (pip ``ompl==2.0.1``) is a bench-only dependency; if it
+is not importable only our planner runs.
+"""
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import statistics
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+DEFAULT_SCEN = "/work/shared/bench/planning/scenarios"
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--scenarios", default=DEFAULT_SCEN, help="scenario directory (its parent holds rrtbench/)")
+    ap.add_argument("--budgets", default="0.2,1.0")
+    ap.add_argument("--seeds", type=int, default=10)
+    ap.add_argument("--only", default="", help="comma list of scenario-name substrings")
+    ap.add_argument("--md", default=None, help="write the table as Markdown here")
+    ap.add_argument("--no-ompl", action="store_true")
+    a = ap.parse_args(argv)
+    scen_dir = Path(a.scenarios).resolve()
+    sys.path.insert(0, str(scen_dir.parent))
+    sys.path.insert(0, str(ROOT))
+    from rrtbench.harness import aggregate, run_one
+    from rrtbench.scenario import World, load_scenarios
+
+    from gcs_scripts.planning.bench_adapter import plan as ours
+
+    planners = {"ours RRT*": ours}
+    note = ""
+    if not a.no_ompl:
+        try:
+            from rrtbench.planners_ompl import PLANNERS as OP
+            planners["OMPL RRT*"] = OP["ompl_rrtstar"]()
+        except Exception as e:  # ImportError, or OMPL failing to load
+            note = f"OMPL not importable ({e.__class__.__name__}: {e}); ran ours only."
+            print(note, flush=True)
+    scen = load_scenarios(scen_dir)
+    if a.only:
+        keys = [k for k in a.only.split(",") if k]
+        scen = [s for s in scen if any(k in s["name"] for k in keys)]
+    budgets = [float(b) for b in a.budgets.split(",") if b]
+    rows = []
+    for sc in scen:
+        world = World(sc)
+        for pname, fn in planners.items():
+            for b in budgets:
+                sub = [run_one(pname, fn, sc, b, s, world) for s in range(a.seeds)]
+                rows.extend(sub)
+                g = aggregate(sub)[0]
+                print(f"{sc['name']:16s} {pname:10s} {b:4.1f}s succ {g['successes']:2d}/{g['runs']:<2d} "
+                      f"ratio {g['ratio_med']:.3f} t_first {g['t_first_med'] * 1e3:7.1f} ms "
+                      f"wall {g['t_wall_med']:.3f}s it {g['iterations_med']}", flush=True)
+    agg = aggregate(rows)
+    lines = ["# Our RRT* vs OMPL RRT* (shared scenarios)", ""]
+    if note:
+        lines += [note, ""]
+    lines += [f"{a.seeds} seeds per cell; ratio = median final cost / reference cost over the successful runs; "
+              "t_first = median time to the first solution; wall = median wall time of the whole call.", "",
+              "| scenario | planner | budget [s] | success | median cost / ref | median t_first [ms] | wall [s] |",
+              "|---|---|---:|---:|---:|---:|---:|"]
+    for g in agg:
+        lines.append(f"| {g['scenario']} | {g['planner']} | {g['budget_s']:g} | {g['successes']}/{g['runs']} | "
+                     f"{g['ratio_med']:.3f} | {g['t_first_med'] * 1e3:.1f} | {g['t_wall_med']:.3f} |")
+    lines += ["", "Geometric mean of the median ratio over scenarios with at least one success:", ""]
+    for pname in planners:
+        for b in budgets:
+            rs = [g["ratio_med"] for g in agg if g["planner"] == pname and g["budget_s"] == b
+                  and g["ratio_med"] == g["ratio_med"]]
+            succ = sum(g["successes"] for g in agg if g["planner"] == pname and g["budget_s"] == b)
+            runs = sum(g["runs"] for g in agg if g["planner"] == pname and g["budget_s"] == b)
+            gm = math.exp(statistics.fmean(math.log(x) for x in rs)) if rs else math.nan
+            lines.append(f"* {pname} @ {b:g} s: {succ}/{runs} successes, geo-mean ratio {gm:.3f}")
+    text = "\n".join(lines) + "\n"
+    print(text)
+    if a.md:
+        Path(a.md).write_text(text)
+    sys.stdout.flush()
+    os._exit(0)  # nanobind (OMPL) prints leak warnings at normal interpreter exit
+
+
+if __name__ == "__main__":
+    sys.exit(main())

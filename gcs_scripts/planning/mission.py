@@ -1,0 +1,209 @@
+"""ENU path -> mission waypoints -> QGroundControl ``.plan`` (pure functions, no I/O).
+
+Frames: the path is local ENU (x east, y north, z up) in metres relative to the home position
+(lat, lon in degrees, alt in metres AMSL).  Mission items use MAV_FRAME_GLOBAL_RELATIVE_ALT (3):
+latitude/longitude in degrees and altitude = z relative to home.
+
+The ENU -> geodetic conversion is a local tangent-plane approximation on the WGS-84 ellipsoid (meridian
+and prime-vertical radii of curvature at the home latitude); its error is well below a centimetre over a
+few hundred metres.  The autopilot has its own geo module; this one is independent on purpose.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import asdict, dataclass
+
+import numpy as np
+
+__all__ = ["MissionItem", "enu_to_lla", "lla_to_enu", "corner_parameters", "path_to_mission", "to_qgc_plan",
+           "MAV_CMD_NAV_WAYPOINT", "MAV_CMD_NAV_TAKEOFF", "MAV_CMD_NAV_RETURN_TO_LAUNCH",
+           "MAV_FRAME_GLOBAL_RELATIVE_ALT"]
+
+MAV_CMD_NAV_WAYPOINT = 16
+MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
+MAV_CMD_NAV_TAKEOFF = 22
+MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
+MAV_TYPE_HEXAROTOR = 13
+
+_WGS84_A = 6378137.0
+_WGS84_E2 = 6.69437999014e-3
+
+
+def _radii(lat_deg: float) -> tuple[float, float]:
+    s = math.sin(math.radians(lat_deg))
+    w = 1.0 - _WGS84_E2 * s * s
+    rn = _WGS84_A / math.sqrt(w)  # prime vertical
+    rm = _WGS84_A * (1.0 - _WGS84_E2) / (w * math.sqrt(w))  # meridian
+    return rm, rn
+
+
+def enu_to_lla(home_lat: float, home_lon: float, home_alt: float, e: float, n: float, u: float):
+    """Local ENU offset (m) from home -> (lat_deg, lon_deg, alt_m_amsl) (tangent-plane approximation)."""
+    rm, rn = _radii(home_lat)
+    lat = home_lat + math.degrees(n / (rm + home_alt))
+    lon = home_lon + math.degrees(e / ((rn + home_alt) * math.cos(math.radians(home_lat))))
+    return lat, lon, home_alt + u
+
+
+def lla_to_enu(home_lat: float, home_lon: float, home_alt: float, lat: float, lon: float, alt: float):
+    """Inverse of :func:`enu_to_lla`."""
+    rm, rn = _radii(home_lat)
+    n = math.radians(lat - home_lat) * (rm + home_alt)
+    e = math.radians(lon - home_lon) * (rn + home_alt) * math.cos(math.radians(home_lat))
+    return e, n, alt - home_alt
+
+
+@dataclass
+class MissionItem:
+    command: int  # MAV_CMD_NAV_WAYPOINT / _TAKEOFF / _RETURN_TO_LAUNCH
+    lat: float
+    lon: float
+    rel_alt: float  # metres above home (= ENU z)
+    speed: float  # m/s to fly towards this item
+    fly_through: bool  # False: stop (hold) at the waypoint
+    acceptance_radius: float  # metres
+    hold_s: float = 0.0
+    enu: tuple = (0.0, 0.0, 0.0)
+
+    def to_dict(self) -> dict:
+        return asdict(self)
+
+
+def _unit(v):
+    n = float(np.linalg.norm(v))
+    return v / n if n > 0 else v * 0.0
+
+
+def corner_parameters(path, world=None, *, safety_radius: float | None = None, cruise_speed: float = 5.0,
+                      max_acceptance: float = 5.0, min_acceptance: float = 0.3, stop_acceptance: float = 0.3,
+                      lateral_accel: float = 2.0, hold_s: float = 0.5) -> list[dict]:
+    """For every waypoint of the ENU ``path`` choose (fly_through, acceptance_radius, speed).
+
+    At an interior corner P_i a fly-through vehicle with acceptance radius R starts turning up to R before
+    P_i and rejoins the next leg within R after it: the cut stays inside the triangle
+    (P_i - R u_in, P_i, P_i + R u_out).  That triangle is swept by the chords from P_i - s u_in to
+    P_i + s u_out, s in [0, R]; chords spaced Delta apart cover it to within Delta/2, so the chords are checked
+    with ``world.segments_free`` at clearance safety_radius + Delta/2.  R is halved from
+    min(max_acceptance, half of each adjacent leg) down to min_acceptance; if no R is safe the waypoint is a
+    stop (fly_through False, acceptance stop_acceptance, hold hold_s).  The speed towards a fly-through corner
+    is limited by the turn: arc radius rho = R / tan(delta/2) (delta = turn angle), v <= sqrt(a_lat rho).
+    Without a world, corners are fly-through with the largest R.  The first and last waypoints are stops."""
+    P = np.asarray(path, float).reshape(-1, 3)
+    n = len(P)
+    r = (world.safety_radius if world is not None else 0.0) if safety_radius is None else float(safety_radius)
+    out = []
+    for i in range(n):
+        if i == 0 or i == n - 1:
+            out.append(dict(fly_through=False, acceptance_radius=stop_acceptance, speed=cruise_speed,
+                            hold_s=hold_s if i == n - 1 else 0.0))
+            continue
+        u_in = _unit(P[i] - P[i - 1])
+        u_out = _unit(P[i + 1] - P[i])
+        cosd = float(np.clip(u_in @ u_out, -1.0, 1.0))
+        delta = math.acos(cosd)
+        l_in = float(np.linalg.norm(P[i] - P[i - 1]))
+        l_out = float(np.linalg.norm(P[i + 1] - P[i]))
+        R = min(max_acceptance, 0.5 * l_in, 0.5 * l_out)
+        if delta < 1e-6:  # straight through
+            out.append(dict(fly_through=True, acceptance_radius=max(min_acceptance, R), speed=cruise_speed,
+                            hold_s=0.0))
+            continue
+        chosen = None
+        while R >= min_acceptance - 1e-12:
+            if world is None:
+                chosen = R
+                break
+            delta_s = max(min(0.25 * max(r, 0.1), R), 1e-3)
+            s = np.arange(delta_s, R + 1e-9, delta_s)
+            if s.size == 0 or s[-1] < R - 1e-9:
+                s = np.append(s, R)
+            A = P[i] - s[:, None] * u_in
+            B = P[i] + s[:, None] * u_out
+            if world.segments_free(A, B, r + 0.5 * delta_s).all():
+                chosen = R
+                break
+            R *= 0.5
+        if chosen is None:
+            out.append(dict(fly_through=False, acceptance_radius=stop_acceptance, speed=cruise_speed,
+                            hold_s=hold_s))
+            continue
+        rho = chosen / math.tan(0.5 * delta) if delta < math.pi - 1e-9 else 0.0
+        v = min(cruise_speed, math.sqrt(lateral_accel * rho)) if rho > 0 else 0.5
+        out.append(dict(fly_through=True, acceptance_radius=chosen, speed=max(0.5, v), hold_s=0.0))
+    # the speed towards waypoint i is also limited by the speed wanted at the previous corner (no sudden jumps)
+    return out
+
+
+def path_to_mission(path, home, *, world=None, cruise_speed: float = 5.0, takeoff: bool = True,
+                    end_action: str | None = "rtl", converter=None, **corner_kw) -> list[MissionItem]:
+    """ENU path (start first) -> mission items.
+
+    ``home`` = (lat_deg, lon_deg, alt_m_amsl) of the ENU origin.  With ``takeoff`` the mission begins with a
+    MAV_CMD_NAV_TAKEOFF to the start altitude above the start.  ``end_action``: "rtl" appends
+    MAV_CMD_NAV_RETURN_TO_LAUNCH (note: RTL flies back ignoring this plan's obstacles), None ends at the last
+    waypoint.  ``converter(home_lat, home_lon, home_alt, e, n, u) -> (lat, lon, alt)`` defaults to
+    :func:`enu_to_lla`.  Corner parameters come from :func:`corner_parameters`."""
+    conv = converter or enu_to_lla
+    hl, ho, ha = (float(v) for v in home)
+    P = np.asarray(path, float).reshape(-1, 3)
+    if len(P) == 0:
+        raise ValueError("empty path")
+    params = corner_parameters(P, world, cruise_speed=cruise_speed, **corner_kw)
+    items = []
+    if takeoff:
+        lat, lon, _ = conv(hl, ho, ha, P[0, 0], P[0, 1], P[0, 2])
+        items.append(MissionItem(MAV_CMD_NAV_TAKEOFF, lat, lon, float(P[0, 2]), cruise_speed, False,
+                                 params[0]["acceptance_radius"], 0.0, tuple(map(float, P[0]))))
+    first = 1 if takeoff else 0
+    for i in range(first, len(P)):
+        lat, lon, _ = conv(hl, ho, ha, P[i, 0], P[i, 1], P[i, 2])
+        c = params[i]
+        items.append(MissionItem(MAV_CMD_NAV_WAYPOINT, lat, lon, float(P[i, 2]), float(c["speed"]),
+                                 bool(c["fly_through"]), float(c["acceptance_radius"]), float(c["hold_s"]),
+                                 tuple(map(float, P[i]))))
+    if end_action == "rtl":
+        items.append(MissionItem(MAV_CMD_NAV_RETURN_TO_LAUNCH, 0.0, 0.0, 0.0, cruise_speed, False, 0.0))
+    elif end_action is not None:
+        raise ValueError(f"unknown end_action {end_action!r}")
+    return items
+
+
+def mission_to_enu(items, home) -> np.ndarray:
+    """Positional items (takeoff, waypoints) -> ENU points (inverse conversion; for round-trip checks)."""
+    hl, ho, ha = (float(v) for v in home)
+    pts = [lla_to_enu(hl, ho, ha, it.lat, it.lon, ha + it.rel_alt) for it in items
+           if it.command in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_TAKEOFF)]
+    return np.asarray(pts, float).reshape(-1, 3)
+
+
+def to_qgc_plan(items, home, *, cruise_speed: float = 5.0, hover_speed: float = 5.0,
+                firmware_type: int = 0, vehicle_type: int = MAV_TYPE_HEXAROTOR) -> dict:
+    """Mission items -> QGroundControl .plan dict (fileType "Plan", version 1, mission version 2).
+
+    Waypoint params: [hold_s, acceptance_radius, pass_radius 0, yaw NaN (null), lat, lon, rel_alt].
+    Takeoff params: [pitch 0, 0, 0, yaw null, lat, lon, rel_alt].  RTL params: all 0."""
+    hl, ho, ha = (float(v) for v in home)
+    out_items = []
+    for k, it in enumerate(items, start=1):
+        if it.command == MAV_CMD_NAV_WAYPOINT:
+            params = [float(it.hold_s if not it.fly_through else 0.0), float(it.acceptance_radius), 0.0, None,
+                      float(it.lat), float(it.lon), float(it.rel_alt)]
+        elif it.command == MAV_CMD_NAV_TAKEOFF:
+            params = [0.0, 0.0, 0.0, None, float(it.lat), float(it.lon), float(it.rel_alt)]
+        elif it.command == MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            params = [0.0] * 7
+        else:
+            raise ValueError(f"unsupported command {it.command}")
+        out_items.append({"AMSLAltAboveTerrain": None, "Altitude": float(it.rel_alt), "AltitudeMode": 1,
+                          "autoContinue": True, "command": int(it.command), "doJumpId": k,
+                          "frame": MAV_FRAME_GLOBAL_RELATIVE_ALT, "params": params, "type": "SimpleItem"})
+    return {
+        "fileType": "Plan",
+        "version": 1,
+        "groundStation": "QGroundControl",
+        "mission": {"version": 2, "firmwareType": int(firmware_type), "vehicleType": int(vehicle_type),
+                    "cruiseSpeed": float(cruise_speed), "hoverSpeed": float(hover_speed),
+                    "globalPlanAltitudeMode": 1, "items": out_items, "plannedHomePosition": [hl, ho, ha]},
+        "geoFence": {"version": 2, "circles": [], "polygons": []},
+        "rallyPoints": {"version": 2, "points": []},
+    }

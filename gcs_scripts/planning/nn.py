@@ -1,0 +1,67 @@
+"""Nearest-neighbour structure for the planners' trees.
+
+A scipy ``cKDTree`` over the older nodes plus a small brute-force buffer of the newest ones.
+The KD-tree is rebuilt when the buffer grows past ``max(min_buffer, rebuild_ratio * n_tree)``, so the
+amortised rebuild cost is O(log n) per insertion and Nearest/Near queries are sub-linear.
+"""
+from __future__ import annotations
+
+import numpy as np
+from scipy.spatial import cKDTree
+
+__all__ = ["KDTreeNN"]
+
+
+class KDTreeNN:
+    """Indexes the first ``n`` rows of ``points()`` (a callable returning the tree's node array, which may
+    be reallocated as the tree grows).  Call :meth:`added` after appending a node."""
+
+    def __init__(self, points, min_buffer: int = 48, rebuild_ratio: float = 0.3):
+        self._points = points
+        self.n = 0
+        self.n_tree = 0
+        self.kd = None
+        self.min_buffer = int(min_buffer)
+        self.rebuild_ratio = float(rebuild_ratio)
+        self.rebuilds = 0
+
+    def added(self, count: int = 1) -> None:
+        self.n += count
+        if self.n - self.n_tree > max(self.min_buffer, self.rebuild_ratio * self.n_tree):
+            self.kd = cKDTree(self._points()[:self.n].copy(), balanced_tree=False, compact_nodes=False)
+            self.n_tree = self.n
+            self.rebuilds += 1
+
+    def nearest(self, x) -> tuple[int, float]:
+        """Index of and distance to the node nearest to x."""
+        X = self._points()
+        best_i, best_d = -1, np.inf
+        if self.kd is not None:
+            d, i = self.kd.query(x)
+            best_i, best_d = int(i), float(d)
+        if self.n > self.n_tree:
+            B = X[self.n_tree:self.n] - x
+            d2 = np.einsum("ij,ij->i", B, B)
+            j = int(np.argmin(d2))
+            dj = float(np.sqrt(d2[j]))
+            if dj < best_d:
+                best_i, best_d = self.n_tree + j, dj
+        return best_i, best_d
+
+    def near(self, x, r: float) -> np.ndarray:
+        """Indices (int64 array, unsorted) of all nodes within distance r of x."""
+        X = self._points()
+        parts = []
+        if self.kd is not None:
+            idx = self.kd.query_ball_point(x, r, return_sorted=False)
+            if idx:
+                parts.append(np.asarray(idx, np.int64))
+        if self.n > self.n_tree:
+            B = X[self.n_tree:self.n] - x
+            d2 = np.einsum("ij,ij->i", B, B)
+            m = np.flatnonzero(d2 <= r * r)
+            if m.size:
+                parts.append(m + self.n_tree)
+        if not parts:
+            return np.zeros(0, np.int64)
+        return parts[0] if len(parts) == 1 else np.concatenate(parts)

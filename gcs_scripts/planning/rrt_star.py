@@ -1,0 +1,171 @@
+"""RRT* (Karaman & Frazzoli 2011), as in the course notes::
+
+    V <- {x_init}; E <- {}
+    for i = 1..N:
+        x_rand    <- SampleFree
+        x_nearest <- Nearest(G, x_rand)
+        x_new     <- Steer(x_nearest, x_rand)
+        if ObstacleFree(x_nearest, x_new):
+            X_near <- Near(G, x_new, min(gamma (log card V / card V)^(1/d), eta))
+            V <- V U {x_new}
+            x_min <- x_nearest;  c_min <- Cost(x_nearest) + c(Line(x_nearest, x_new))
+            foreach x_near in X_near:                                   # choose parent
+                if CollisionFree(x_near, x_new) and Cost(x_near) + c(Line(x_near, x_new)) < c_min:
+                    x_min <- x_near;  c_min <- Cost(x_near) + c(Line(x_near, x_new))
+            E <- E U {(x_min, x_new)}
+            foreach x_near in X_near:                                   # rewire
+                if CollisionFree(x_new, x_near) and Cost(x_new) + c(Line(x_new, x_near)) < Cost(x_near):
+                    x_parent <- Parent(x_near)
+                    E <- E \\ {(x_parent, x_near)} U {(x_new, x_near)}
+                    (propagate the cost decrease to every descendant of x_near)
+
+gamma follows Karaman & Frazzoli: gamma > gamma* = 2 (1 + 1/d)^(1/d) (mu(X_free) / zeta_d)^(1/d), with
+mu(X_free) estimated by Monte Carlo (rng) and gamma = rewire_factor * gamma*.  Once a solution of cost c
+exists, samples are drawn from the informed set (prolate hyperspheroid with foci x_init, x_goal and
+transverse diameter c + goal_radius) and mu is replaced by the smaller of mu(X_free) and the informed
+set's volume (Gammell et al. 2014).
+
+Practical details: with ``rewire_before_solution=False`` the tree grows as a plain RRT (no Near /
+choose-parent / rewire) until the first solution, which finds it several times sooner; the RRT* steps then
+rewire the tree around every new node.  The collision checks of the Near set are batched (one numpy call for the parent
+candidates that would beat x_nearest, one for the rewiring candidates); a candidate that cannot improve
+on the current cost is never checked (lazy, as OMPL's delayed collision checking).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from .rrt import RRT, steer
+from .sampling import unit_ball_volume
+
+__all__ = ["RRTStar", "gamma_star", "near_radius"]
+
+
+def gamma_star(free_volume: float, d: int = 3) -> float:
+    """gamma*_RRT* = 2 (1 + 1/d)^(1/d) (mu(X_free) / zeta_d)^(1/d)."""
+    return 2.0 * (1.0 + 1.0 / d) ** (1.0 / d) * (free_volume / unit_ball_volume(d)) ** (1.0 / d)
+
+
+def near_radius(n: int, gamma: float, eta: float, d: int = 3) -> float:
+    """min(gamma (log n / n)^(1/d), eta); eta for n < 2."""
+    if n < 2:
+        return float(eta)
+    return min(gamma * (math.log(n) / n) ** (1.0 / d), float(eta))
+
+
+class RRTStar(RRT):
+    name = "rrt_star"
+
+    def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
+                 free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
+                 **kw):
+        super().__init__(world, start, goal, rng, **kw)
+        self.rewire_before_solution = bool(rewire_before_solution)
+        self.d = 3
+        self.rewire_factor = float(rewire_factor)
+        self.informed = bool(informed)
+        self.free_volume = float(free_volume) if free_volume is not None else \
+            world.free_volume_mc(rng, mc_samples, self.radius)
+        self.gamma_free = self.rewire_factor * gamma_star(self.free_volume, self.d)
+        self.rewires = 0
+        self.last_radius = self.eta
+
+    def explore_bidirectional(self, *, deadline=None, max_iterations=None, clock=None, t0=None) -> bool:
+        """Find the first solution with RRT-Connect (see connect.py) and adopt its merged, re-rooted tree."""
+        import time as _time
+
+        from .connect import RRTConnect, reroot
+        clock = clock or _time.perf_counter
+        t0 = clock() if t0 is None else t0
+        if self.solved or not self.world.points_clear(self.goal, self.radius)[0]:
+            return self.solved
+        bi = RRTConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
+        ok = bi.run(deadline=deadline, max_iterations=max_iterations, clock=clock)
+        self.iterations += bi.iterations
+        self.collision_checks += bi.collision_checks
+        if not ok:
+            return False
+        self.tree = reroot(bi.trees[0], bi.trees[1], bi.link)
+        d = np.linalg.norm(self.tree.X[:self.tree.n] - self.goal, axis=1)
+        self.goal_nodes = [int(i) for i in np.flatnonzero(d <= self.goal_radius)]
+        self._best_goal = -2
+        self.t_first = clock() - t0
+        return True
+
+    # ------------------------------------------------------------------ informed set
+    def c_informed(self) -> float:
+        """Transverse diameter of the informed set (inf before the first solution)."""
+        if not self.informed:
+            return math.inf
+        c = min(self.best_cost(), self.c_known)
+        return c + self.goal_radius if math.isfinite(c) else math.inf
+
+    def gamma(self) -> float:
+        c = self.c_informed()
+        if not math.isfinite(c):
+            return self.gamma_free
+        mu = min(self.free_volume, self.sampler.informed_volume(c))
+        return self.rewire_factor * gamma_star(mu, self.d)
+
+    def near_radius(self, n: int | None = None) -> float:
+        return near_radius(self.tree.n if n is None else n, self.gamma(), self.eta, self.d)
+
+    # ------------------------------------------------------------------ one iteration
+    def iterate(self) -> int:
+        if not self.rewire_before_solution and not self.goal_nodes:
+            return RRT.iterate(self)  # exploration phase: plain RRT extension until the first solution
+        self.iterations += 1
+        tree, world = self.tree, self.world
+        x_rand = self.sampler.sample(self.c_informed())
+        i_nearest, d = tree.nn.nearest(x_rand)
+        if d <= 1e-12:
+            return -1
+        x_nearest = tree.X[i_nearest]
+        x_new, L = steer(x_nearest, x_rand, self.eta)
+        self.collision_checks += 1
+        if not world.segments_free(x_nearest, x_new, self.radius)[0]:
+            return -1
+        r = self.near_radius(tree.n)
+        self.last_radius = r
+        near = tree.nn.near(x_new, r)
+        near = near[near != i_nearest]
+        x_min = i_nearest
+        c_min = tree.cost[i_nearest] + L
+        if near.size:
+            D = tree.X[near] - x_new
+            dn = np.sqrt(np.einsum("ij,ij->i", D, D))
+            c_near = tree.cost[near] + dn
+            # choose parent: only candidates that would beat x_nearest need a collision check
+            cand = np.flatnonzero(c_near < c_min - 1e-12)
+            checked = np.zeros(near.size, bool)
+            free = np.zeros(near.size, bool)
+            if cand.size:
+                self.collision_checks += cand.size
+                fr = world.segments_free(tree.X[near[cand]], x_new, self.radius)
+                checked[cand] = True
+                free[cand] = fr
+                ok = cand[fr]
+                if ok.size:
+                    k = ok[np.argmin(c_near[ok])]
+                    x_min, c_min = int(near[k]), float(c_near[k])
+        i_new = tree.add(x_new, x_min, c_min)
+        self._register(i_new)
+        if near.size:
+            # rewire: x_new becomes the parent of x_near if that is cheaper (edges are symmetric)
+            c_via = c_min + dn
+            rew = np.flatnonzero((c_via < tree.cost[near] - 1e-12) & (near != x_min))
+            if rew.size:
+                todo = rew[~checked[rew]]
+                if todo.size:
+                    self.collision_checks += todo.size
+                    free[todo] = world.segments_free(tree.X[near[todo]], x_new, self.radius)
+                for k in rew[free[rew]]:
+                    j = int(near[k])
+                    if c_via[k] < tree.cost[j] - 1e-12:  # cost may have dropped through an earlier rewire
+                        tree.set_parent(j, i_new)
+                        self.rewires += 1
+                if self.goal_nodes:
+                    self._best_goal = -2
+        return i_new

@@ -1,0 +1,94 @@
+"""Search tree with parent pointers, children lists, costs and a nearest-neighbour index."""
+from __future__ import annotations
+
+import numpy as np
+
+from .nn import KDTreeNN
+
+__all__ = ["Tree"]
+
+
+class Tree:
+    """Nodes ``X[:n]``, ``parent[:n]`` (-1 for the root), ``cost[:n]`` (cost-to-come along the tree)."""
+
+    def __init__(self, root, capacity: int = 4096):
+        capacity = max(16, int(capacity))
+        self.X = np.empty((capacity, 3))
+        self.parent = np.full(capacity, -1, np.int64)
+        self.cost = np.zeros(capacity)
+        self.children: list[list[int]] = [[]]
+        self.X[0] = root
+        self.n = 1
+        self.nn = KDTreeNN(lambda: self.X)
+        self.nn.added()
+
+    def _grow(self):
+        cap = 2 * len(self.X)
+        for name, fill in (("X", None), ("parent", -1), ("cost", 0.0)):
+            old = getattr(self, name)
+            new = np.empty((cap,) + old.shape[1:], old.dtype)
+            if fill is not None:
+                new[:] = fill
+            new[:len(old)] = old
+            setattr(self, name, new)
+
+    def add(self, x, parent: int, cost: float) -> int:
+        if self.n == len(self.X):
+            self._grow()
+        i = self.n
+        self.X[i] = x
+        self.parent[i] = parent
+        self.cost[i] = cost
+        self.children.append([])
+        self.children[parent].append(i)
+        self.n += 1
+        self.nn.added()
+        return i
+
+    def edge_length(self, i: int) -> float:
+        p = self.parent[i]
+        return 0.0 if p < 0 else float(np.linalg.norm(self.X[i] - self.X[p]))
+
+    def set_parent(self, j: int, new_parent: int) -> None:
+        """Rewire: E <- E \\ {(parent(j), j)} U {(new_parent, j)}, then propagate the new cost to every
+        descendant of j (cost(child) = cost(parent) + |edge|, recomputed level by level)."""
+        old = int(self.parent[j])
+        if old >= 0:
+            self.children[old].remove(j)
+        self.parent[j] = new_parent
+        self.children[new_parent].append(j)
+        self.cost[j] = self.cost[new_parent] + float(np.linalg.norm(self.X[j] - self.X[new_parent]))
+        self.propagate_costs(j)
+
+    def propagate_costs(self, j: int) -> int:
+        """Recompute the cost of all descendants of j from j's cost.  Returns how many were updated."""
+        ch = self.children
+        front = ch[j]
+        count = 0
+        while front:
+            k = np.asarray(front, np.int64)
+            p = self.parent[k]
+            d = self.X[k] - self.X[p]
+            self.cost[k] = self.cost[p] + np.sqrt(np.einsum("ij,ij->i", d, d))
+            count += len(k)
+            nxt = []
+            for i in front:
+                if ch[i]:
+                    nxt.extend(ch[i])
+            front = nxt
+        return count
+
+    def path_to(self, i: int) -> np.ndarray:
+        idx = []
+        while i >= 0:
+            idx.append(i)
+            i = int(self.parent[i])
+        return self.X[idx[::-1]].copy()
+
+    def depth_first(self, j: int) -> list[int]:
+        out, stack = [], [j]
+        while stack:
+            i = stack.pop()
+            out.append(i)
+            stack.extend(self.children[i])
+        return out

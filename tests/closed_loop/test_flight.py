@@ -1,0 +1,336 @@
+"""Closed-loop flights, in process (no sockets): sensor noise on (preset ``px4_gazebo``), the controllers
+flying on the true state (``truth_control=True``), 1 kHz RK4 physics, 250 Hz attitude/rate, 125 Hz position.
+
+Acceptance criteria (see docs/control.md):
+
+* takeoff to 10 m, hold 30 s: altitude error <= 0.1 m, horizontal drift <= 0.1 m;
+* 10 deg roll step (attitude + rate + mixer on the simulated airframe): 10-90 % rise <= 0.25 s, overshoot <= 15 %;
+* 1 m horizontal position step (offboard position setpoint): settles within 3 s to 5 % (0.05 m), overshoot <= 10 %;
+* 20 m square at 10 m, 5 m/s cruise (successive DO_REPOSITION gotos): cross-track RMS <= 0.5 m;
+* hover in 5 m/s wind with 1 m/s gusts: horizontal RMS <= 0.5 m;
+* determinism: one seed -> bit-identical states; different seeds differ.
+
+Each flight's measured numbers are printed (``pytest -s``) so the report can quote them.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from autopilot.control.attitude import AttitudeControl
+from autopilot.control.rate import RateControl
+from autopilot.flight_stack import OffboardSetpoint
+from autopilot.frames import euler_to_quat, ned_to_lla, quat_to_euler
+from autopilot.messages import ActuatorOutputs, TrajectorySetpoint
+from autopilot.mixer import Mixer
+from autopilot.modes.modes import Mode
+from autopilot.params import build_registry
+from sitl.environment import WindConfig
+from sitl.lockstep import SimConfig, Simulation
+from sitl.vehicle import make_vehicle
+
+G = 9.80665
+TAKEOFF_ALT_M = 10.0
+
+
+# ----------------------------------------------------------------------------- helpers
+def _params(**overrides):
+    p = build_registry()
+    p.set("MIS_TAKEOFF_ALT", TAKEOFF_ALT_M)
+    for k, v in overrides.items():
+        p.set(k, v)
+    return p
+
+
+def _hdist(a, b):
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+def takeoff_and_settle(cfg: SimConfig, params=None, settle_s: float = 5.0, max_s: float = 40.0) -> Simulation:
+    """Arm, take off to 10 m and wait until the commander is in HOLD plus ``settle_s``."""
+    sim = make_vehicle(cfg, params if params is not None else _params(), truth_control=True)
+    cmd = sim.stack.commander
+    sim.run_for(1.0)                                   # sensors up, home set
+    assert cmd.arm(sim.t_us)[0] == 0, "arm denied"
+    assert cmd.takeoff(sim.t_us)[0] == 0, "takeoff denied"
+    t_end = sim.t_us + int(max_s * 1e6)
+    while sim.t_us < t_end:
+        sim.run_for(0.1)
+        if cmd.mode == Mode.HOLD and not cmd.landed and abs(sim.x[2] + TAKEOFF_ALT_M) < 0.3:
+            break
+    assert cmd.mode == Mode.HOLD, f"takeoff did not finish: mode {cmd.mode.name}, pd {sim.x[2]:.2f}"
+    sim.run_for(settle_s)
+    assert not sim.crashed, sim.crash_reason
+    return sim
+
+
+def record(sim: Simulation, seconds: float, every_ticks: int = 1):
+    """Run ``seconds`` and return [(t_s, state copy)] sampled every ``every_ticks`` control ticks."""
+    out = []
+    n = int(round(seconds * 1e6 / sim.control_period_us))
+    for k in range(n):
+        sim.control_tick()
+        if k % every_ticks == 0:
+            out.append((sim.t_us * 1e-6, list(sim.x)))
+    return out
+
+
+def _enter_offboard(sim: Simulation, sp: OffboardSetpoint) -> None:
+    st = sim.stack
+    st.offboard = sp
+    st.offboard_lost = False
+    sim.run_for(0.02)
+    rc = st.commander.set_mode(Mode.OFFBOARD, sim.t_us)
+    assert rc[0] == 0 and st.commander.mode == Mode.OFFBOARD, f"OFFBOARD denied: {rc}"
+
+
+def _offboard_record(sim: Simulation, make_sp, seconds: float):
+    """Keep the offboard stream alive (refreshed every 0.1 s on sim time) while recording."""
+    out = []
+    st = sim.stack
+    n = int(round(seconds / 0.1))
+    for _ in range(n):
+        st.offboard = make_sp(sim.t_us)
+        st.offboard_lost = False
+        out += record(sim, 0.1)
+    return out
+
+
+def step_metrics(t, y, t0, y0, y1):
+    """10-90 % rise time, overshoot (fraction of the step) and 5 %-settling time of y(t) from y0 to y1 at t0."""
+    a = y1 - y0
+    frac = [(v - y0) / a for v in y]
+    t10 = next(ti for ti, f in zip(t, frac) if f >= 0.1)
+    t90 = next(ti for ti, f in zip(t, frac) if f >= 0.9)
+    overshoot = max(0.0, max(frac) - 1.0)
+    settle = t0
+    for ti, f in zip(t, frac):
+        if abs(f - 1.0) > 0.05:
+            settle = ti
+    return t90 - t10, overshoot, settle - t0
+
+
+# ----------------------------------------------------------------------------- 1. takeoff + hold
+@pytest.fixture(scope="module")
+def hover_flight():
+    sim = takeoff_and_settle(SimConfig(seed=3, sensor_preset="px4_gazebo"), settle_s=5.0)
+    ref = list(sim.x)
+    samples = record(sim, 30.0, every_ticks=5)
+    return sim, ref, samples
+
+
+def test_takeoff_10m_and_hold_30s(hover_flight):
+    sim, ref, samples = hover_flight
+    alt_err = max(abs(-x[2] - TAKEOFF_ALT_M) for _, x in samples)
+    drift = max(_hdist(x, ref) for _, x in samples)
+    from_home = max(math.hypot(x[0], x[1]) for _, x in samples)
+    print(f"\n[hold] max altitude error {alt_err:.4f} m, max horizontal drift {drift:.4f} m "
+          f"(from home {from_home:.4f} m) over {samples[-1][0] - samples[0][0]:.1f} s")
+    assert not sim.crashed
+    assert alt_err <= 0.1
+    assert drift <= 0.1
+    assert from_home <= 0.1
+
+
+# ----------------------------------------------------------------------------- 2. roll step
+class AttitudeRig:
+    """The flight stack's inner loops alone (attitude 250 Hz -> rate -> mixer) on a Simulation.
+
+    Implements the ``step()`` interface Simulation expects of a flight stack; ``q_sp`` and ``thrust``
+    are set by the test.
+    """
+
+    def __init__(self, sim: Simulation, params):
+        geom = sim.af.geometry()
+        self.att = AttitudeControl(params)
+        self.rate = RateControl(params)
+        self.mixer = Mixer(geom)
+        self.q_sp = (1.0, 0.0, 0.0, 0.0)
+        self.thrust = geom.mass_kg * G / self.mixer.thrust_max_n
+        self.sat_pos = self.sat_neg = (False, False, False)
+        self._last = None
+
+    def step(self, t_us, frame, truth, voltage_v=None, current_a=None, crashed=False):
+        dt = 0.004 if self._last is None else (t_us - self._last) * 1e-6
+        self._last = t_us
+        rate_sp = self.att.update(truth.q_wxyz, self.q_sp)
+        tq = self.rate.update(truth.rate_frd_rad_s, rate_sp, dt, False, self.sat_pos, self.sat_neg)
+        # hold the thrust axis' vertical component: collective / cos(tilt) (as the position controller would)
+        w, x, y, z = truth.q_wxyz
+        cos_tilt = max(0.5, 1 - 2 * (x * x + y * y))
+        a = self.mixer.allocate(tq[0], tq[1], tq[2], self.thrust / cos_tilt)
+        self.sat_pos, self.sat_neg = a.saturated_pos[:3], a.saturated_neg[:3]
+        return ActuatorOutputs(t_us, a.motors, True)
+
+
+@pytest.fixture(scope="module")
+def roll_step():
+    params = _params()
+    sim = Simulation(SimConfig(seed=5, sensor_preset="px4_gazebo"), lambda s: AttitudeRig(s, params))
+    rig = sim.stack
+    dyn = sim.dyn
+    # start in the air at hover: rotors spinning at the hover speed
+    x = dyn.initial_state((0.0, 0.0, -10.0))
+    w_hover = math.sqrt(sim.af.mass_kg * G / (sim.af.n_rotors * sim.af.k_n))
+    for i in range(sim.af.n_rotors):
+        x[13 + i] = w_hover
+    sim.x = x
+    sim.on_ground = False
+    record(sim, 1.0)
+    t0 = sim.t_us * 1e-6
+    step = math.radians(10.0)
+    rig.q_sp = euler_to_quat(step, 0.0, 0.0)
+    samples = record(sim, 1.5)
+    t = [s[0] for s in samples]
+    roll = [quat_to_euler(s[1][6:10])[0] for s in samples]
+    return t, roll, t0, step
+
+
+def test_roll_step_10deg(roll_step):
+    t, roll, t0, step = roll_step
+    rise, overshoot, settle = step_metrics(t, roll, t0, 0.0, step)
+    print(f"\n[roll step] 10-90 % rise {rise * 1e3:.0f} ms, overshoot {overshoot * 100:.1f} %, "
+          f"5 % settling {settle * 1e3:.0f} ms, final {math.degrees(roll[-1]):.2f} deg")
+    assert rise <= 0.25
+    assert overshoot <= 0.15
+    assert abs(roll[-1] - step) < 0.05 * step
+
+
+# ----------------------------------------------------------------------------- 3. position step
+@pytest.fixture(scope="module")
+def position_step():
+    sim = takeoff_and_settle(SimConfig(seed=7, sensor_preset="px4_gazebo"), settle_s=3.0)
+    hold = (sim.x[0], sim.x[1], sim.x[2])
+    yaw = quat_to_euler(sim.x[6:10])[2]
+
+    def sp_at(target):
+        return lambda t_us: OffboardSetpoint(t_us, traj=TrajectorySetpoint(t_us, pos_ned_m=target, yaw_rad=yaw))
+
+    _enter_offboard(sim, sp_at(hold)(sim.t_us))
+    _offboard_record(sim, sp_at(hold), 1.0)
+    t0 = sim.t_us * 1e-6
+    target = (hold[0] + 1.0, hold[1], hold[2])
+    samples = _offboard_record(sim, sp_at(target), 6.0)
+    return samples, t0, hold, target
+
+
+def test_position_step_1m(position_step):
+    samples, t0, hold, target = position_step
+    t = [s[0] for s in samples]
+    n = [s[1][0] for s in samples]
+    rise, overshoot, _ = step_metrics(t, n, t0, hold[0], target[0])
+    settle = t0
+    for ti, x in samples:
+        if math.dist(x[0:3], target) > 0.05:
+            settle = ti
+    settle -= t0
+    lateral = max(abs(x[1] - hold[1]) for _, x in samples)
+    alt = max(abs(x[2] - hold[2]) for _, x in samples)
+    print(f"\n[position step] settling (0.05 m) {settle:.2f} s, overshoot {overshoot * 100:.1f} %, "
+          f"10-90 % rise {rise:.2f} s, max lateral {lateral:.3f} m, max altitude dev {alt:.3f} m")
+    assert settle <= 3.0
+    assert overshoot <= 0.10
+
+
+# ----------------------------------------------------------------------------- 4. square
+def _cross_track(p, a, b):
+    """Distance of p from the straight segment a-b (horizontal)."""
+    dx, dy = b[0] - a[0], b[1] - a[1]
+    L2 = dx * dx + dy * dy
+    s = 0.0 if L2 == 0 else max(0.0, min(1.0, ((p[0] - a[0]) * dx + (p[1] - a[1]) * dy) / L2))
+    return math.hypot(p[0] - (a[0] + s * dx), p[1] - (a[1] + s * dy))
+
+
+@pytest.fixture(scope="module")
+def square_flight():
+    params = _params(MPC_XY_CRUISE=5.0)
+    cfg = SimConfig(seed=11, sensor_preset="px4_gazebo")
+    sim = takeoff_and_settle(cfg, params, settle_s=2.0)
+    cmd = sim.stack.commander
+    home = cfg.home_lla
+    alt_amsl = home[2] + TAKEOFF_ALT_M
+    start = (sim.x[0], sim.x[1])
+    corners = [(start[0] + 20.0, start[1]), (start[0] + 20.0, start[1] + 20.0),
+               (start[0], start[1] + 20.0), start]
+    legs = []
+    prev = start
+    for c in corners:
+        lat, lon, _ = ned_to_lla(c[0], c[1], 0.0, *home)
+        rc = cmd.reposition(sim.t_us, lat, lon, alt_amsl, float("nan"))
+        assert rc[0] == 0, rc
+        samples = []
+        t_end = sim.t_us + 20_000_000
+        while sim.t_us < t_end:
+            samples += record(sim, 0.1)
+            x = samples[-1][1]
+            v = sim.dyn.vel_ned(x)
+            if _hdist(x, c) < 0.1 and math.hypot(v[0], v[1]) < 0.2:
+                break
+        assert _hdist(samples[-1][1], c) < 0.3, f"did not reach corner {c}"
+        legs.append((prev, c, samples))
+        prev = c
+    return sim, legs
+
+
+def test_square_20m_cross_track(square_flight):
+    sim, legs = square_flight
+    errs, speeds, alt = [], [], []
+    for a, b, samples in legs:
+        for _, x in samples:
+            errs.append(_cross_track(x, a, b))
+            v = sim.dyn.vel_ned(x)
+            speeds.append(math.hypot(v[0], v[1]))
+            alt.append(abs(-x[2] - TAKEOFF_ALT_M))
+    rms = math.sqrt(sum(e * e for e in errs) / len(errs))
+    dur = sum(s[-1][0] - s[0][0] for _, _, s in legs)
+    print(f"\n[square] cross-track RMS {rms:.3f} m, max {max(errs):.3f} m, peak speed {max(speeds):.2f} m/s, "
+          f"max altitude error {max(alt):.3f} m, {dur:.1f} s for the square")
+    assert not sim.crashed
+    assert max(speeds) > 4.5, "square not flown at cruise speed"
+    assert rms <= 0.5
+
+
+# ----------------------------------------------------------------------------- 5. wind
+@pytest.fixture(scope="module")
+def wind_hover():
+    wind = WindConfig(mean_ned_m_s=(5.0, 0.0, 0.0), gust_std_m_s=1.0, gust_tau_s=2.0)
+    sim = takeoff_and_settle(SimConfig(seed=13, sensor_preset="px4_gazebo", wind=wind), settle_s=10.0)
+    target = sim.stack.nav.target
+    samples = record(sim, 30.0, every_ticks=5)
+    return sim, target, samples
+
+
+def test_hover_in_wind_with_gusts(wind_hover):
+    sim, target, samples = wind_hover
+    errs = [_hdist(x, target) for _, x in samples]
+    rms = math.sqrt(sum(e * e for e in errs) / len(errs))
+    print(f"\n[wind] horizontal RMS {rms:.3f} m, max {max(errs):.3f} m "
+          f"(target {target[0]:.2f}, {target[1]:.2f}, {target[2]:.2f})")
+    assert not sim.crashed
+    assert rms <= 0.5
+
+
+# ----------------------------------------------------------------------------- 6. determinism
+def _short_flight(seed: int):
+    wind = WindConfig(mean_ned_m_s=(2.0, 1.0, 0.0), gust_std_m_s=0.5, gust_tau_s=1.0)
+    sim = make_vehicle(SimConfig(seed=seed, sensor_preset="px4_gazebo", wind=wind), _params(), truth_control=True)
+    cmd = sim.stack.commander
+    sim.run_for(1.0)
+    cmd.arm(sim.t_us)
+    cmd.takeoff(sim.t_us)
+    states = [list(x) for _, x in record(sim, 6.0, every_ticks=25)]
+    frame = sim.sample_sensors()
+    return states, frame
+
+
+def test_determinism_same_seed_identical_other_seed_differs():
+    a, fa = _short_flight(21)
+    b, fb = _short_flight(21)
+    c, fc = _short_flight(22)
+    assert len(a) == len(b) and a == b, "same seed, different states"      # float ==: bit for bit
+    assert all(x.hex() == y.hex() for sa, sb in zip(a, b) for x, y in zip(sa, sb))
+    assert fa == fb
+    assert a != c, "different seeds gave identical flights"
+    assert fa != fc
+    assert a[-1][2] < -3.0                                                  # it did fly
