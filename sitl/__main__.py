@@ -97,14 +97,34 @@ def main(argv=None) -> int:
     except ParamError as e:
         print(f"python -m sitl: --param: {e}", file=sys.stderr)
         return 2
+    if args.count > 1:
+        from sitl.fleet import run_fleet          # one process per instance, sharing the world
+        return run_fleet(args, sys.argv[1:] if argv is None else list(argv))
+    sim_cfg = SimConfig(airframe=args.airframe, home_lla=args.home, seed=args.seed, sensor_preset=args.sensors,
+                        wind=wind, spawn_ned_m=spawn)
+    if args.sim_only:
+        from sitl.hil_server import run_sim_only  # PX4 simulator MAVLink API on TCP 4560+N
+        return run_sim_only(args, sim_cfg, world)
+    bus = None
+    if not args.no_zenoh:
+        try:
+            from autopilot.shell.bus import open_bus
+            bus = open_bus(instance=args.instance, sysid=args.instance + 1, listen=args.zenoh_listen,
+                           connect=args.zenoh_connect, config_file=args.zenoh_config)
+        except ImportError:
+            bus = None
+        except Exception as e:
+            print(f"python -m sitl: cannot open the zenoh bus: {e}", file=sys.stderr)
+            return 2
     from sitl.app import AppConfig, VehicleApp, install_signal_handlers
-    cfg = AppConfig(sim=SimConfig(airframe=args.airframe, home_lla=args.home, seed=args.seed, sensor_preset=args.sensors,
-                                  wind=wind, spawn_ned_m=spawn),
+    cfg = AppConfig(sim=sim_cfg,
                     speed=args.speed, instance=args.instance, truth_control=args.truth_control, log_dir=args.log_dir,
-                    world=world, param_overrides=overrides, duration_s=args.duration, quiet=args.quiet)
+                    world=world, param_overrides=overrides, duration_s=args.duration, quiet=args.quiet, zenoh=bus)
     try:
         app = VehicleApp(cfg)
     except OSError as e:
+        if bus is not None:
+            bus.close()
         print(f"python -m sitl: cannot open the MAVLink ports for instance {args.instance}: {e}", file=sys.stderr)
         return 2
     install_signal_handlers(app)

@@ -22,18 +22,13 @@ import time
 from dataclasses import dataclass, field
 
 from autopilot.flight_stack import FlightStack
-from autopilot.mavlink.codec import Codec
-from autopilot.mavlink.vehicle_link import MavlinkVehicle
-from autopilot.modes.modes import Mode
 from autopilot.params import build_registry
-from autopilot.shell.endpoint import TlogWriter, UdpLink
+from autopilot.shell.link_service import LinkService
 
 from .lockstep import SimConfig, Simulation
 from .vehicle import estimator_factory
 
 SLICE_S = 0.004          # longest stretch of simulation between two socket services (wall s)
-OFFBOARD_WALL_FLOOR_S = 0.3
-DLL_WALL_FLOOR_S = 1.2
 
 
 @dataclass
@@ -70,82 +65,21 @@ class VehicleApp:
 
         self.sim = Simulation(cfg.sim, factory, world=cfg.world)
         self.stack = self.sim.stack
-        self.vehicle = MavlinkVehicle(self.stack, params, self.sysid, 1, self.sim.af.mav_type)
+        self.net = LinkService(self.stack, params, n, self.sim.af.mav_type, bind_host=cfg.bind_host,
+                               remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="sitl")
+        self.net.log = self.log
+        self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject
-        self.codec = Codec(self.sysid, 1)
-        self.links = {
-            "gcs": UdpLink("gcs", (cfg.bind_host, 18570 + n), (cfg.remote_host, 14550)),
-            "api": UdpLink("api", (cfg.bind_host, 14580 + n), (cfg.remote_host, 14540 + n)),
-        }
-        self.tlog = None
-        if cfg.log_dir:
-            os.makedirs(cfg.log_dir, exist_ok=True)
-            stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
-            self.tlog_path = os.path.join(cfg.log_dir, f"sitl{n}_{stamp}.tlog")
-            self.tlog = TlogWriter(self.tlog_path)
         self.running = True
-        self.rx_messages = 0
         self._events_seen = 0
         self.bus = cfg.zenoh
-
-    # ----------------------------------------------------------------- sockets
-    def send(self, outs, wall: float) -> None:
-        for o in outs:
-            try:
-                frame = self.codec.encode(o.msg)
-            except Exception:
-                continue
-            if self.tlog is not None:
-                self.tlog.write(frame)
-            peer = o.peer
-            if peer is None:
-                for link in self.links.values():
-                    for addr in link.targets(wall):
-                        link.send(frame, addr)
-            elif isinstance(peer, str):
-                link = self.links[peer]
-                for addr in link.targets(wall):
-                    link.send(frame, addr)
-            else:
-                name, addr = peer
-                self.links[name].send(frame, addr)
-
-    def service(self, wall: float) -> None:
-        v = self.vehicle
-        t_us = self.sim.t_us
-        for name, link in self.links.items():
-            for addr, msg, _raw in link.receive(wall):
-                self.rx_messages += 1
-                if self.tlog is not None:
-                    try:
-                        self.tlog.write(bytes(msg.get_msgbuf()))
-                    except Exception:
-                        pass
-                try:
-                    outs = v.handle(msg, t_us, wall, (name, addr), name)
-                except Exception as e:     # never let one message take the receive loop down
-                    self.log(f"error handling {msg.get_type()}: {type(e).__name__}: {e}")
-                    continue
-                if outs:
-                    self.send(outs, wall)
-        # link liveness for the commander (sim time, with a wall-time floor)
-        self.update_liveness(wall)
-        self.send(v.poll(self.sim.t_us, wall), wall)
-
-    def update_liveness(self, wall: float) -> None:
-        v, st, p = self.vehicle, self.stack, self.params
-        t_us = self.sim.t_us
-        of_t = p["COM_OF_LOSS_T"]
-        st.offboard_lost = (t_us - v.offboard_rx_sim_us > of_t * 1e6) and (wall - v.offboard_rx_wall > OFFBOARD_WALL_FLOOR_S)
-        if v.gcs_heartbeat_wall is None:
-            st.links.gcs_link_lost = False
-        else:
-            dl = p["COM_DL_LOSS_T"]
-            st.links.gcs_link_lost = (t_us - v.gcs_heartbeat_sim_us > dl * 1e6) and (wall - v.gcs_heartbeat_wall > DLL_WALL_FLOOR_S)
 
     def log(self, text: str) -> None:
         if not self.cfg.quiet:
             print(f"[sitl{self.cfg.instance} t={self.sim.t_us / 1e6:8.2f}] {text}", file=sys.stderr, flush=True)
+
+    def service(self, wall: float) -> None:
+        self.net.service(self.sim.t_us, wall)
 
     # ----------------------------------------------------------------- main loop
     def run(self) -> int:
@@ -154,21 +88,14 @@ class VehicleApp:
         period_us = self.sim.control_period_us
         wall0 = time.monotonic()
         sim0 = self.sim.t_us
-        socks = [l.sock for l in self.links.values()]
-        self.log(f"vehicle {self.sysid} ({self.sim.af.name}) up: GCS udp {cfg.bind_host}:{18570 + cfg.instance} -> "
-                 f"{cfg.remote_host}:14550, API udp {cfg.bind_host}:{14580 + cfg.instance} -> "
-                 f"{cfg.remote_host}:{14540 + cfg.instance}, speed {speed:g}"
-                 + (f", tlog {self.tlog_path}" if self.tlog else ""))
+        socks = self.net.sockets()
+        self.log(f"vehicle {self.sysid} ({self.sim.af.name}) up: {self.net.describe()}, speed {speed:g}")
         next_service = 0.0
         while self.running:
             wall = time.monotonic()
             if cfg.duration_s is not None and self.sim.t_us >= cfg.duration_s * 1e6:
                 break
-            # how far may the simulation go?
-            if speed > 0:
-                target_us = sim0 + int((wall - wall0) * speed * 1e6)
-            else:
-                target_us = None
+            target_us = sim0 + int((wall - wall0) * speed * 1e6) if speed > 0 else None
             slice_end = wall + SLICE_S
             ran = 0
             while self.running:
@@ -199,20 +126,17 @@ class VehicleApp:
 
     def _after_ticks(self) -> None:
         sim = self.sim
-        self.vehicle.truth = sim.ground_truth() if True else None
+        self.vehicle.truth = sim.ground_truth()
         if len(sim.events) > self._events_seen:
             for e in sim.events[self._events_seen:]:
                 self.log(e)
-                self.send([self.vehicle.statustext(2, e[:50])], time.monotonic())
+                self.net.statustext(2, e, time.monotonic())
             self._events_seen = len(sim.events)
         if self.bus is not None:
             self.bus.publish(self)
 
     def close(self) -> None:
-        for l in self.links.values():
-            l.close()
-        if self.tlog is not None:
-            self.tlog.close()
+        self.net.close()
         if self.bus is not None:
             self.bus.close()
         self.log("stopped")

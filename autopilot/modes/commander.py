@@ -87,6 +87,7 @@ class Commander:
         self.crashed = False
         self.mode_version = 0
         self._bat_warned = 0
+        self._global_ok_since_us = None
 
     # ----------------------------------------------------------------- pre-arm
     def prearm_check(self, inp: Inputs) -> tuple[bool, str]:
@@ -328,8 +329,14 @@ class Commander:
                 self.events.add(t_us, SEV_INFO, "Disarmed (crash)")
         if not self.armed:
             self.landed = True if inp.pos_ned_m[2] > (self.home.ned_m[2] - 0.3 if self.home else -0.3) else self.landed
-            if self.home is None and inp.global_ok and inp.origin is not None:
-                self._set_home_here(inp, t_us)
+            # first home once the global position has been good for a while (the estimate has settled)
+            if inp.global_ok and inp.origin is not None and inp.estimator_converged:
+                if self._global_ok_since_us is None:
+                    self._global_ok_since_us = t_us
+                if self.home is None and t_us - self._global_ok_since_us >= 3_000_000:
+                    self._set_home_here(inp, t_us)
+            else:
+                self._global_ok_since_us = None
             return
         was_landed = self.landed
         self._land_detect(t_us, inp, descending)

@@ -1,0 +1,114 @@
+"""The MAVLink side of a vehicle process (shell): UDP links, encoding, tlog, link liveness.
+
+Used by ``python -m sitl`` (simulator and flight stack in one process) and by ``python -m autopilot``
+(the flight stack alone, against a simulator over PX4's simulator API).  Owns the sockets; the
+vehicle's protocol logic is the sans-I/O :class:`~autopilot.mavlink.vehicle_link.MavlinkVehicle`.
+"""
+from __future__ import annotations
+
+import os
+import sys
+import time
+
+from autopilot.mavlink.codec import Codec
+from autopilot.mavlink.vehicle_link import MavlinkVehicle
+from autopilot.shell.endpoint import TlogWriter, UdpLink
+
+OFFBOARD_WALL_FLOOR_S = 0.3
+DLL_WALL_FLOOR_S = 1.2
+
+
+class LinkService:
+    def __init__(self, stack, params, instance: int, mav_type: int, *, bind_host: str = "127.0.0.1",
+                 remote_host: str = "127.0.0.1", log_dir: str | None = None, label: str = "sitl"):
+        self.instance = instance
+        self.sysid = instance + 1
+        self.stack = stack
+        self.params = params
+        self.vehicle = MavlinkVehicle(stack, params, self.sysid, 1, mav_type)
+        self.codec = Codec(self.sysid, 1)
+        self.links = {
+            "gcs": UdpLink("gcs", (bind_host, 18570 + instance), (remote_host, 14550)),
+            "api": UdpLink("api", (bind_host, 14580 + instance), (remote_host, 14540 + instance)),
+        }
+        self.tlog = None
+        self.tlog_path = None
+        if log_dir:
+            os.makedirs(log_dir, exist_ok=True)
+            stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
+            self.tlog_path = os.path.join(log_dir, f"{label}{instance}_{stamp}.tlog")
+            self.tlog = TlogWriter(self.tlog_path)
+        self.rx_messages = 0
+        self.handler_errors = 0
+        self.log = lambda text: None
+
+    def sockets(self):
+        return [l.sock for l in self.links.values()]
+
+    def describe(self) -> str:
+        g, a = self.links["gcs"], self.links["api"]
+        return (f"GCS udp {g.sock.getsockname()[0]}:{g.sock.getsockname()[1]} -> {g.default_remote[0]}:{g.default_remote[1]}, "
+                f"API udp {a.sock.getsockname()[0]}:{a.sock.getsockname()[1]} -> {a.default_remote[0]}:{a.default_remote[1]}"
+                + (f", tlog {self.tlog_path}" if self.tlog else ""))
+
+    def send(self, outs, wall: float) -> None:
+        for o in outs:
+            try:
+                frame = self.codec.encode(o.msg)
+            except Exception:
+                continue
+            if self.tlog is not None:
+                self.tlog.write(frame)
+            peer = o.peer
+            if peer is None:
+                for link in self.links.values():
+                    for addr in link.targets(wall):
+                        link.send(frame, addr)
+            elif isinstance(peer, str):
+                link = self.links[peer]
+                for addr in link.targets(wall):
+                    link.send(frame, addr)
+            else:
+                name, addr = peer
+                self.links[name].send(frame, addr)
+
+    def service(self, t_us: int, wall: float) -> None:
+        v = self.vehicle
+        for name, link in self.links.items():
+            for addr, msg, _raw in link.receive(wall):
+                self.rx_messages += 1
+                if self.tlog is not None:
+                    try:
+                        self.tlog.write(bytes(msg.get_msgbuf()))
+                    except Exception:
+                        pass
+                try:
+                    outs = v.handle(msg, t_us, wall, (name, addr), name)
+                except Exception as e:     # never let one message take the receive loop down
+                    self.handler_errors += 1
+                    self.log(f"error handling {msg.get_type()}: {type(e).__name__}: {e}")
+                    continue
+                if outs:
+                    self.send(outs, wall)
+        self.update_liveness(t_us, wall)
+        self.send(v.poll(t_us, wall), wall)
+
+    def update_liveness(self, t_us: int, wall: float) -> None:
+        """Offboard and data-link loss: simulation time, with a wall-time floor (link liveness is wall time)."""
+        v, st, p = self.vehicle, self.stack, self.params
+        of_t = p["COM_OF_LOSS_T"]
+        st.offboard_lost = (t_us - v.offboard_rx_sim_us > of_t * 1e6) and (wall - v.offboard_rx_wall > OFFBOARD_WALL_FLOOR_S)
+        if v.gcs_heartbeat_wall is None:
+            st.links.gcs_link_lost = False
+        else:
+            dl = p["COM_DL_LOSS_T"]
+            st.links.gcs_link_lost = (t_us - v.gcs_heartbeat_sim_us > dl * 1e6) and (wall - v.gcs_heartbeat_wall > DLL_WALL_FLOOR_S)
+
+    def statustext(self, severity: int, text: str, wall: float) -> None:
+        self.send([self.vehicle.statustext(severity, text[:50])], wall)
+
+    def close(self) -> None:
+        for l in self.links.values():
+            l.close()
+        if self.tlog is not None:
+            self.tlog.close()
