@@ -124,22 +124,25 @@ class Dynamics:
         kw = self.kw
         return (fx, fy, fz), (mx - kw * p, my - kw * q, mz - kw * r), thrust
 
-    def derivative(self, x, omega_cmd, wind_ned) -> list[float]:
-        """dx/dt (the same equations as :meth:`forces` plus the kinematics, inlined for speed)."""
-        u, v, w = x[3], x[4], x[5]
-        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-        p, q, r = x[10], x[11], x[12]
+    def wrench(self, omegas):
+        """Rotor thrust sum and body moments (N, N m) for rotor speeds ``omegas``."""
         k_n = self.k_n
-        thrust = mx = my = mz = 0.0
         rx, ry, rz = self.rx, self.ry, self.rz
-        n = self.n
-        om = x[13:13 + n]
-        for i in range(n):
-            t = k_n * om[i] * om[i]
+        thrust = mx = my = mz = 0.0
+        for i, om in enumerate(omegas):
+            t = k_n * om * om
             thrust += t
             mx += rx[i] * t
             my += ry[i] * t
             mz += rz[i] * t
+        return thrust, mx, my, mz
+
+    def rigid_body_derivative(self, x, w, wind_ned):
+        """d/dt of the 13 rigid-body states given the rotor wrench ``w = (thrust, mx, my, mz)``."""
+        u, v, ww = x[3], x[4], x[5]
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        p, q, r = x[10], x[11], x[12]
+        thrust, mx, my, mz = w
         r00 = 1 - 2 * (qy * qy + qz * qz)
         r01 = 2 * (qx * qy - qw * qz)
         r02 = 2 * (qx * qz + qw * qy)
@@ -149,56 +152,69 @@ class Dynamics:
         r20 = 2 * (qx * qz - qw * qy)
         r21 = 2 * (qy * qz + qw * qx)
         r22 = 1 - 2 * (qx * qx + qy * qy)
-        m = self.m
         g = self.g
         wn, we, wd = wind_ned
-        im = 1.0 / m
+        im = 1.0 / self.m
+        # f_b / m: gravity R_v^b (0, 0, g), thrust -z, linear drag on the air-relative body velocity
         fx = r20 * g - self.dx * im * (u - (r00 * wn + r10 * we + r20 * wd))
         fy = r21 * g - self.dy * im * (v - (r01 * wn + r11 * we + r21 * wd))
-        fz = r22 * g - (thrust + self.dz * (w - (r02 * wn + r12 * we + r22 * wd))) * im
+        fz = r22 * g - (thrust + self.dz * (ww - (r02 * wn + r12 * we + r22 * wd))) * im
         kw = self.kw
         jx, jy, jz = self.jx, self.jy, self.jz
+        return (r00 * u + r01 * v + r02 * ww,
+                r10 * u + r11 * v + r12 * ww,
+                r20 * u + r21 * v + r22 * ww,
+                r * v - q * ww + fx,
+                p * ww - r * u + fy,
+                q * u - p * v + fz,
+                0.5 * (-qx * p - qy * q - qz * r),
+                0.5 * (qw * p + qy * r - qz * q),
+                0.5 * (qw * q + qz * p - qx * r),
+                0.5 * (qw * r + qx * q - qy * p),
+                (jy - jz) / jx * q * r + (mx - kw * p) / jx,
+                (jz - jx) / jy * p * r + (my - kw * q) / jy,
+                (jx - jy) / jz * p * q + (mz - kw * r) / jz)
+
+    def derivative(self, x, omega_cmd, wind_ned) -> list[float]:
+        """Full dx/dt (rigid body + first-order motor lag)."""
+        n = self.n
+        om = x[13:13 + n]
+        out = list(self.rigid_body_derivative(x, self.wrench(om), wind_ned))
         inv_tau = 1.0 / self.tau
-        out = [r00 * u + r01 * v + r02 * w,
-               r10 * u + r11 * v + r12 * w,
-               r20 * u + r21 * v + r22 * w,
-               r * v - q * w + fx,
-               p * w - r * u + fy,
-               q * u - p * v + fz,
-               0.5 * (-qx * p - qy * q - qz * r),
-               0.5 * (qw * p + qy * r - qz * q),
-               0.5 * (qw * q + qz * p - qx * r),
-               0.5 * (qw * r + qx * q - qy * p),
-               (jy - jz) / jx * q * r + (mx - kw * p) / jx,
-               (jz - jx) / jy * p * r + (my - kw * q) / jy,
-               (jx - jy) / jz * p * q + (mz - kw * r) / jz]
         out += [(c - o) * inv_tau for c, o in zip(omega_cmd, om)]
         return out
 
     # ------------------------------------------------------------------ integration
     def rk4(self, x, omega_cmd, wind_ned, dt: float) -> list[float]:
-        f = self.derivative
-        k1 = f(x, omega_cmd, wind_ned)
+        """Classic RK4 on the rigid body; the linear motor lag is integrated exactly.
+
+        With the command held over the step, ``Omega(t) = c + (Omega_0 - c) exp(-t / tau)`` is the exact
+        solution of the lag, so the rotor wrench at the RK4 stage times t, t + h/2 and t + h is evaluated
+        from it (more accurate than RK4 on the lag, and 6 fewer states in the RK4 vector arithmetic).
+        """
+        n = self.n
+        om0 = x[13:13 + n]
+        a_h = math.exp(-0.5 * dt / self.tau)
+        a_1 = a_h * a_h
+        om_h = [c + (o - c) * a_h for c, o in zip(omega_cmd, om0)]
+        om_1 = [c + (o - c) * a_1 for c, o in zip(omega_cmd, om0)]
+        w0, wh, w1 = self.wrench(om0), self.wrench(om_h), self.wrench(om_1)
+        f = self.rigid_body_derivative
+        s = x[:13]
+        k1 = f(s, w0, wind_ned)
         h2 = 0.5 * dt
-        x2 = [a + h2 * b for a, b in zip(x, k1)]
-        k2 = f(x2, omega_cmd, wind_ned)
-        x3 = [a + h2 * b for a, b in zip(x, k2)]
-        k3 = f(x3, omega_cmd, wind_ned)
-        x4 = [a + dt * b for a, b in zip(x, k3)]
-        k4 = f(x4, omega_cmd, wind_ned)
+        k2 = f([a + h2 * b for a, b in zip(s, k1)], wh, wind_ned)
+        k3 = f([a + h2 * b for a, b in zip(s, k2)], wh, wind_ned)
+        k4 = f([a + dt * b for a, b in zip(s, k3)], w1, wind_ned)
         h6 = dt / 6.0
-        xn = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(x, k1, k2, k3, k4)]
-        n = math.sqrt(xn[6] * xn[6] + xn[7] * xn[7] + xn[8] * xn[8] + xn[9] * xn[9])
-        xn[6] /= n
-        xn[7] /= n
-        xn[8] /= n
-        xn[9] /= n
+        xn = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
+        nq = math.sqrt(xn[6] * xn[6] + xn[7] * xn[7] + xn[8] * xn[8] + xn[9] * xn[9])
+        xn[6] /= nq
+        xn[7] /= nq
+        xn[8] /= nq
+        xn[9] /= nq
         w_max = self.w_max
-        for i in range(13, 13 + self.n):
-            if xn[i] < 0.0:
-                xn[i] = 0.0
-            elif xn[i] > w_max:
-                xn[i] = w_max
+        xn += [w_max if o > w_max else (0.0 if o < 0.0 else o) for o in om_1]
         return xn
 
     def step(self, x, omega_cmd, wind_ned, dt: float):

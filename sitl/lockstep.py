@@ -109,6 +109,13 @@ class Simulation:
         self.wind_ned = self.wind.step(duration_us * 1e-6)
         dyn, cmd, wind = self.dyn, self.omega_cmd, self.wind_ned
         step_us = duration_us // self.substeps
+        if self.on_ground and not self.armed and max(self.x[13:]) < 1.0:
+            # at rest on the ground with the rotors stopped: nothing moves (the ground holds the vehicle)
+            for i in range(13, len(self.x)):
+                self.x[i] = 0.0
+            self.t_us += step_us * self.substeps
+            self.voltage_v, self.current_a = self.battery.step(0.0, duration_us * 1e-6)
+            return
         for _ in range(self.substeps):
             self.x, contact = dyn.step(self.x, cmd, wind, dt)
             self.t_us += step_us

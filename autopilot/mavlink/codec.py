@@ -1,7 +1,7 @@
 """MAVLink framing: an encoder with our identity and a parser that never raises (sans-I/O).
 
 * :class:`Codec` packs messages as **MAVLink 2** frames from our sysid/compid with a per-codec
-  sequence number (one Codec per vehicle identity; it is safe to share between threads).
+  sequence number (one Codec per vehicle identity, used from one thread).
 * :class:`Parser` turns received bytes into decoded messages.  One Parser per peer/link.  It accepts
   MAVLink 1 and 2, signed frames (no key configured = accept, as MAVSDK does) and drops and counts
   everything else: garbage, bad CRC, unknown message ids, truncated frames.  It never raises.
@@ -22,7 +22,6 @@ from __future__ import annotations
 
 import math
 import struct
-import threading
 from dataclasses import asdict, dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -65,7 +64,6 @@ class Codec:
         if not (1 <= sysid <= 255 and 0 <= compid <= 255):
             raise ValueError(f"bad MAVLink identity {sysid}/{compid}")
         self._mav = mavlink.MAVLink(_NullFile(), srcSystem=sysid, srcComponent=compid)
-        self._lock = threading.Lock()
 
     @property
     def sysid(self) -> int:
@@ -86,9 +84,8 @@ class Codec:
 
     def encode(self, msg) -> bytes:
         """Pack ``msg`` as a MAVLink 2 frame from our sysid/compid (and advance the sequence)."""
-        with self._lock:
-            buf = msg.pack(self._mav)
-            self._mav.seq = (self._mav.seq + 1) % 256
+        buf = msg.pack(self._mav)
+        self._mav.seq = (self._mav.seq + 1) % 256
         return bytes(buf)
 
     def pack(self, name_or_msg, *args, **kwargs) -> bytes:

@@ -309,6 +309,8 @@ class MissionServer:
     max_items:
         Most mission (type 0) items accepted; a larger MISSION_COUNT gets MAV_MISSION_NO_SPACE.
         Default 1000 (see the module docstring).
+
+    Not thread-safe: call ``handle``/``poll`` and the intent methods from one thread (or under one lock).
     """
 
     def __init__(self, codec_sysid: int, codec_compid: int, max_items: int = 1000,

@@ -96,7 +96,11 @@ class _Stream:
 
 
 class ParamServer:
-    """Serves a :class:`~autopilot.params.ParamStore` over MAVLink (one per vehicle, all links)."""
+    """Serves a :class:`~autopilot.params.ParamStore` over MAVLink (one per vehicle, all links).
+
+    Not thread-safe: call ``handle``/``poll``/``take_*`` from one thread (or under one lock), the
+    same that changes the store.
+    """
 
     def __init__(self, store: ParamStore, sysid: int = 1, compid: int = 1, burst: int = 0,
                  interval_us: int = 20_000):

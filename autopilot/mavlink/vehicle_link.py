@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import struct
-import time as _time_module  # noqa: F401  (never called: the caller passes wall_s)
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -197,6 +196,11 @@ class MavlinkVehicle:
         self.stack.offboard = sp
         self.offboard_rx_wall = wall_s
         self.offboard_rx_sim_us = t_us
+        # a setpoint is streaming from now on: a DO_SET_MODE OFFBOARD in the same batch must see it
+        self.stack.offboard_lost = False
+        last = self.stack.commander._last_in
+        if last is not None:
+            last.offboard_lost = False
 
     def _offboard_local(self, msg, t_us, wall_s) -> None:
         if not self._offboard_ok(msg):

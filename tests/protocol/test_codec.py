@@ -232,7 +232,7 @@ def test_int32_bytewise_round_trip_on_the_wire(v):
 def test_int32_encode_decode_as_floats(v):
     f = param_value_encode(v, PARAM_INT32)
     assert isinstance(f, float) and isinstance(f, RawFloat)
-    assert struct.unpack("<i", struct.pack("<f", f))[0] == v or f != f   # plain float view
+    assert f.raw == struct.pack("<i", v)
     assert param_value_decode(f, PARAM_INT32) == v
 
 

@@ -6,7 +6,7 @@ import pytest
 from autopilot.mavlink.codec import (PARAM_INT32, PARAM_REAL32, param_raw_bytes, param_set_message,
                                      param_value_decode)
 from autopilot.mavlink.param_protocol import HASH_INDEX, HASH_PARAM, ParamServer
-from autopilot.params import FLOAT, INT32, ParamDef, ParamStore
+from autopilot.params import INT32, ParamDef, ParamStore
 from tests.protocol.mav_helpers import OTHER_PEER, PEER, Peer, roundtrip, types
 
 DEFS = [

@@ -1,0 +1,417 @@
+"""``python -m autopilot``: the flight stack alone, against a simulator over PX4's simulator MAVLink API.
+
+The flight-stack half of split mode (``python -m sitl --sim-only`` is the other half; either side can
+be swapped for a PX4-compatible counterpart).  Like PX4's ``SimulatorMavlink`` this process is the
+**TCP client** of the simulator (default ``tcp:127.0.0.1:4560+N``), reconnecting until it is there:
+
+* ``HIL_SENSOR`` (IMU every message; mag / baro when their ``fields_updated`` bits are set) is the
+  lockstep trigger.  Its ``time_usec`` *is* this process's clock: one :meth:`FlightStack.step` runs per
+  message and ``HIL_ACTUATOR_CONTROLS`` (rotors in ``controls[0..n-1]`` in [0, 1], ``mode`` with
+  ``MAV_MODE_FLAG_SAFETY_ARMED`` when armed, ``flags`` = lockstep) goes back immediately, stamped with
+  the same ``time_usec``.
+* ``HIL_GPS`` becomes the next frame's :class:`~autopilot.messages.GpsSample` (``time_usec`` is the
+  time of validity if it is plausible, else the receipt time); ``HIL_STATE_QUATERNION`` is the ground
+  truth (HIL_STATE_QUATERNION telemetry, ``--truth-control``); ``BATTERY_STATUS`` (our simulator's
+  extra) gives voltage and current; ``STATUSTEXT`` (crash reports) is forwarded to the ground links.
+* The ground links are the same :class:`~autopilot.shell.link_service.LinkService` as ``python -m
+  sitl`` uses (GCS UDP 18570+N -> 14550, API UDP 14580+N -> 14540+N), serviced at least every
+  ``SERVICE_S`` of wall time from one ``select`` over the TCP and UDP sockets.
+* Failure injection (``MAV_CMD_INJECT_FAILURE``) acts here, on the received samples: ``off`` drops
+  them, ``stuck`` repeats the last good one.
+
+The airframe geometry (control allocation) is configured on this side, as PX4's airframe scripts do:
+``--airframe`` names a shipped airframe file (``sitl/airframes/NAME.toml``, read as data) or a path.
+"""
+from __future__ import annotations
+
+import errno
+import math
+import os
+import select
+import signal
+import socket
+import sys
+import time
+import tomllib
+from dataclasses import dataclass, field, replace
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.flight_stack import FlightStack
+from autopilot.frames import lla_to_ned
+from autopilot.mavlink.codec import Codec, Parser
+from autopilot.messages import (AirframeGeometry, BaroSample, GpsSample, GroundTruth, ImuSample, MagSample,
+                                RotorGeometry, SensorFrame, VehicleState)
+from autopilot.params import build_registry
+from autopilot.shell.link_service import LinkService
+
+M = mavlink
+SERVICE_S = 0.002            # longest wall time between two services of the ground links
+RECONNECT_S = 0.5            # wall time between two connection attempts to the simulator
+FIELDS_ACCEL, FIELDS_GYRO, FIELDS_MAG = 0x7, 0x38, 0x1C0
+FIELDS_BARO = 0x200 | 0x800 | 0x1000          # abs_pressure | pressure_alt | temperature
+LOCKSTEP_FLAG = 1                              # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
+UINT16_MAX = 65535
+
+AIRFRAME_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
+                            "sitl", "airframes")
+
+
+class ConfigError(ValueError):
+    """Bad command line / airframe for the flight-stack process (one-line message)."""
+
+
+# ----------------------------------------------------------------------------- configuration
+
+def parse_simulator_url(text: str) -> tuple[str, int]:
+    """``tcp:HOST:PORT`` (or ``HOST:PORT``) -> (host, port)."""
+    t = text.strip()
+    if t.startswith("tcp://"):
+        t = t[6:]
+    elif t.startswith("tcp:"):
+        t = t[4:]
+    elif t.split(":", 1)[0] in ("udp", "udpin", "udpout", "serial"):
+        raise ConfigError(f"--simulator {text!r}: only tcp:HOST:PORT is supported")
+    host, sep, port = t.rpartition(":")
+    try:
+        if not sep or not host:
+            raise ValueError
+        p = int(port)
+        if not 0 < p < 65536:
+            raise ValueError
+    except ValueError:
+        raise ConfigError(f"--simulator {text!r}: expected tcp:HOST:PORT") from None
+    return host, p
+
+
+def load_geometry(name_or_path: str = "hexa_x") -> AirframeGeometry:
+    """The control-allocation part of an airframe file (the file format is ``sitl/airframe.py``'s)."""
+    path = name_or_path if (os.sep in name_or_path or name_or_path.endswith(".toml")) else \
+        os.path.join(AIRFRAME_DIR, name_or_path + ".toml")
+    label = os.path.basename(path)
+    try:
+        with open(path, "rb") as f:
+            d = tomllib.load(f)
+    except FileNotFoundError:
+        raise ConfigError(f"{path}: no such airframe file") from None
+    except (OSError, tomllib.TOMLDecodeError) as e:
+        raise ConfigError(f"{label}: cannot read airframe: {e}") from None
+    try:
+        arm = float(d["arm_length_m"])
+        k_m = float(d["k_m"])
+        thrust_max = float(d["k_n"]) * float(d["rotor_speed_max_rad_s"]) ** 2
+        rotors = []
+        for r in d["rotors"]:
+            if "angle_deg" in r:
+                a = math.radians(float(r["angle_deg"]))
+                x, y = arm * math.cos(a), arm * math.sin(a)
+            else:
+                x, y = float(r["x_m"]), float(r["y_m"])
+            rotors.append(RotorGeometry(x, y, int(r["spin"]), k_m, thrust_max))
+        inertia = tuple(float(v) for v in d["inertia_kg_m2"])
+        return AirframeGeometry(str(d["name"]), int(d["mav_type"]), float(d["mass_kg"]), inertia, tuple(rotors))
+    except (KeyError, TypeError, ValueError) as e:
+        raise ConfigError(f"{label}: bad airframe file: {type(e).__name__}: {e}") from None
+
+
+@dataclass
+class ClientConfig:
+    simulator: tuple[str, int] = ("127.0.0.1", 4560)
+    instance: int = 0
+    airframe: str = "hexa_x"
+    truth_control: bool = False
+    log_dir: str | None = None
+    bind_host: str = "127.0.0.1"
+    remote_host: str = "127.0.0.1"
+    param_overrides: dict = field(default_factory=dict)
+    quiet: bool = False
+
+
+def _i16(v: float) -> int:
+    return max(-32768, min(32767, int(round(v)))) if v == v else 0
+
+
+# ----------------------------------------------------------------------------- the process
+
+class HilClient:
+    def __init__(self, cfg: ClientConfig, geometry: AirframeGeometry | None = None):
+        self.cfg = cfg
+        n = cfg.instance
+        self.sysid = n + 1
+        geom = geometry or load_geometry(cfg.airframe)
+        self.geom = geom
+        params = build_registry(cfg.param_overrides)
+        params.set("MAV_SYS_ID", self.sysid)
+        self.params = params
+        est = None
+        if not cfg.truth_control:
+            from autopilot.estimation.ekf import Estimator
+            est = Estimator(params)
+        self.stack = FlightStack(geom, params, est, truth_control=cfg.truth_control)
+        self.net = LinkService(self.stack, params, n, geom.mav_type, bind_host=cfg.bind_host,
+                               remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="autopilot")
+        self.net.log = self.log
+        self.vehicle = self.net.vehicle
+        self.vehicle.failure_hook = self.inject
+        self.codec = Codec(self.sysid, 1)
+        self.running = True
+        # simulator link
+        self.sock: socket.socket | None = None
+        self.parser = Parser(stream=True)
+        self._next_connect = 0.0
+        self._connected_once = False
+        self._waiting_logged = False
+        # vehicle time and the latest simulator data
+        self.t_us = 0
+        self.steps = 0
+        self._stepped = False
+        self.pending_gps: GpsSample | None = None
+        self.truth: GroundTruth | None = None
+        self.truth_origin = None
+        self.voltage_v = float("nan")
+        self.current_a = float("nan")
+        self.crashed = False
+        self.last_out = None
+        self._last_mag = (0.0, 0.0, 0.0)
+        # failure injection on the received samples
+        self.failures: dict[str, str] = {}
+        self._last_good: dict[str, object] = {}
+        self.rx_counts: dict[str, int] = {}
+
+    def log(self, text: str) -> None:
+        if not self.cfg.quiet:
+            print(f"[autopilot{self.cfg.instance} t={self.t_us / 1e6:8.2f}] {text}", file=sys.stderr, flush=True)
+
+    # ------------------------------------------------------------------ failure injection
+    def inject(self, sensor: str, mode: str | None) -> None:
+        if mode is None or mode == "ok":
+            self.failures.pop(sensor, None)
+        else:
+            self.failures[sensor] = mode
+        self.log(f"failure injection: {sensor} {mode or 'ok'}")
+
+    def _apply_failure(self, sensor: str, sample, t_us: int):
+        if sample is None:
+            return None
+        mode = self.failures.get(sensor)
+        if mode == "off":
+            return None
+        if mode == "stuck":
+            last = self._last_good.get(sensor)
+            return replace(last, t_us=t_us) if last is not None else None
+        self._last_good[sensor] = sample
+        return sample
+
+    # ------------------------------------------------------------------ simulator link
+    def _connect(self, wall: float) -> None:
+        self._next_connect = wall + RECONNECT_S
+        host, port = self.cfg.simulator
+        s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        s.settimeout(0.5)
+        try:
+            s.connect((host, port))
+        except OSError as e:
+            s.close()
+            if not self._waiting_logged:
+                self._waiting_logged = True
+                self.log(f"waiting for the simulator at tcp:{host}:{port} ({e.strerror or e})")
+            return
+        s.setsockopt(socket.IPPROTO_TCP, socket.TCP_NODELAY, 1)
+        s.settimeout(1.0)            # sends: a simulator that stops reading is dropped after 1 s
+        self.sock = s
+        self.parser = Parser(stream=True)
+        self._waiting_logged = False
+        self.log(f"connected to the simulator at tcp:{host}:{port}")
+        self._connected_once = True
+
+    def _disconnect(self, why: str) -> None:
+        if self.sock is not None:
+            try:
+                self.sock.close()
+            except OSError:
+                pass
+            self.sock = None
+            self.log(f"simulator link lost ({why}); reconnecting")
+            self._next_connect = time.monotonic() + RECONNECT_S
+
+    def _send_sim(self, msg) -> None:
+        if self.sock is None:
+            return
+        try:
+            self.sock.sendall(self.codec.encode(msg))
+        except (OSError, socket.timeout) as e:
+            self._disconnect(f"send: {e}")
+
+    def _read_sim(self) -> None:
+        s = self.sock
+        if s is None:
+            return
+        try:
+            data = s.recv(1 << 16, socket.MSG_DONTWAIT)
+        except (BlockingIOError, InterruptedError):
+            return
+        except OSError as e:
+            if e.errno in (errno.EAGAIN, errno.EWOULDBLOCK):
+                return
+            self._disconnect(f"receive: {e}")
+            return
+        if not data:
+            self._disconnect("closed by the simulator")
+            return
+        for msg in self.parser.feed(data):
+            try:
+                self.handle_sim(msg)
+            except Exception as e:    # a bad message from the simulator never takes the process down
+                self.log(f"error handling simulator {msg.get_type()}: {type(e).__name__}: {e}")
+            if self.sock is None:
+                return
+
+    # ------------------------------------------------------------------ simulator messages
+    def handle_sim(self, msg) -> None:
+        typ = msg.get_type()
+        self.rx_counts[typ] = self.rx_counts.get(typ, 0) + 1
+        if typ == "HIL_SENSOR":
+            self.on_hil_sensor(msg)
+        elif typ == "HIL_GPS":
+            self.on_hil_gps(msg)
+        elif typ == "HIL_STATE_QUATERNION":
+            self.on_hil_state(msg)
+        elif typ == "BATTERY_STATUS":
+            self.on_battery(msg)
+        elif typ == "STATUSTEXT":
+            self.on_statustext(msg)
+
+    def on_hil_gps(self, m) -> None:
+        if m.fix_type < 2 and m.lat == 0 and m.lon == 0:
+            t = self.t_us
+        t = int(m.time_usec)
+        now = self.t_us
+        if not (now - 1_000_000 <= t <= now + 10_000):   # not a plausible time of validity: receipt time
+            t = now
+        vn, ve, vd = m.vn / 100.0, m.ve / 100.0, m.vd / 100.0
+        eph = m.eph / 100.0 if m.eph != UINT16_MAX else 99.0
+        epv = m.epv / 100.0 if m.epv != UINT16_MAX else 99.0
+        sats = m.satellites_visible if m.satellites_visible != 255 else 0
+        self.pending_gps = GpsSample(t, m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3, (vn, ve, vd), eph, epv,
+                                     int(m.fix_type), int(sats))
+
+    def on_hil_state(self, m) -> None:
+        lat, lon, alt = m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3
+        if self.truth_origin is None:
+            self.truth_origin = (lat, lon, alt)
+            self.stack.origin_truth = self.truth_origin
+        n, e, d = lla_to_ned(lat, lon, alt, *self.truth_origin)
+        q = tuple(float(v) for v in m.attitude_quaternion)
+        st = VehicleState(int(m.time_usec), (n, e, d), (m.vx / 100.0, m.vy / 100.0, m.vz / 100.0), q,
+                          (m.rollspeed, m.pitchspeed, m.yawspeed))
+        self.truth = GroundTruth(st, lat, lon, alt, False, self.crashed)
+
+    def on_battery(self, m) -> None:
+        cells = [v for v in m.voltages if v != UINT16_MAX]
+        ext = [v for v in getattr(m, "voltages_ext", ()) if v not in (0, UINT16_MAX)]
+        if cells:
+            self.voltage_v = (sum(cells) + sum(ext)) / 1000.0
+        self.current_a = m.current_battery / 100.0 if m.current_battery != -1 else float("nan")
+
+    def on_statustext(self, m) -> None:
+        text = m.text if isinstance(m.text, str) else bytes(m.text).decode(errors="replace")
+        text = text.rstrip("\x00")
+        self.log(f"simulator: {text}")
+        if text.upper().startswith("CRASH"):
+            self.crashed = True
+        self.net.statustext(int(m.severity), text, time.monotonic())
+
+    def on_hil_sensor(self, m) -> None:
+        t = int(m.time_usec)
+        if self._stepped and t <= self.t_us:
+            # a repeated or old sample (a freewheeling simulator): answer, do not step the stack again
+            self._send_controls(t)
+            return
+        if self._stepped and t < self.t_us - 1_000_000:
+            self.log(f"simulator time went back from {self.t_us} to {t} us")
+        self.t_us = t
+        fu = int(m.fields_updated)
+        imu = ImuSample(t, (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro))
+        mag = MagSample(t, (m.xmag, m.ymag, m.zmag)) if fu & FIELDS_MAG else None
+        baro = None
+        if fu & FIELDS_BARO:
+            p_pa = m.abs_pressure * 100.0
+            if fu & 0x800 and math.isfinite(m.pressure_alt):
+                alt = float(m.pressure_alt)
+            else:
+                from autopilot.frames import alt_from_pressure
+                alt = alt_from_pressure(p_pa)
+            baro = BaroSample(t, p_pa, alt, float(m.temperature))
+        gps, self.pending_gps = self.pending_gps, None
+        frame = SensorFrame(t, imu, self._apply_failure("gps", gps, t), self._apply_failure("baro", baro, t),
+                            self._apply_failure("mag", mag, t))
+        truth = self.truth.state if self.truth is not None else None
+        out = self.stack.step(t, frame, truth, self.voltage_v, self.current_a, self.crashed)
+        self.last_out = out
+        self._stepped = True
+        self.steps += 1
+        self._send_controls(t)
+        self.vehicle.truth = self.truth
+
+    def _send_controls(self, t_us: int) -> None:
+        out = self.last_out
+        controls = [0.0] * 16
+        armed = False
+        if out is not None:
+            armed = bool(out.armed)
+            for i, u in enumerate(out.motors[:16]):
+                controls[i] = min(1.0, max(0.0, float(u))) if u == u else 0.0
+        mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
+        self._send_sim(M.MAVLink_hil_actuator_controls_message(t_us, controls, mode, LOCKSTEP_FLAG))
+
+    # ------------------------------------------------------------------ main loop
+    def service(self, wall: float) -> None:
+        self.net.service(self.t_us, wall)
+
+    def run(self) -> int:
+        host, port = self.cfg.simulator
+        self.log(f"flight stack {self.sysid} ({self.geom.name}) up: {self.net.describe()}, "
+                 f"simulator tcp:{host}:{port}{', truth control' if self.cfg.truth_control else ''}")
+        udp = self.net.sockets()
+        next_service = 0.0
+        while self.running:
+            wall = time.monotonic()
+            if self.sock is None and wall >= self._next_connect:
+                self._connect(wall)
+            rlist = list(udp) + ([self.sock] if self.sock is not None else [])
+            timeout = max(0.0, min(next_service - wall, SERVICE_S))
+            if self.sock is None:
+                timeout = max(0.0, min(timeout, self._next_connect - wall))
+            try:
+                r, _, _ = select.select(rlist, [], [], timeout)
+            except InterruptedError:
+                r = []
+            except (OSError, ValueError):
+                r = []
+                if self.sock is not None and self.sock.fileno() < 0:
+                    self.sock = None
+            if self.sock is not None and self.sock in r:
+                self._read_sim()
+            wall = time.monotonic()
+            if wall >= next_service or any(s in r for s in udp):
+                self.service(wall)
+                next_service = wall + SERVICE_S
+        self.close()
+        return 0
+
+    def close(self) -> None:
+        if self.sock is not None:
+            try:
+                self.sock.close()
+            except OSError:
+                pass
+            self.sock = None
+        self.net.close()
+        self.log(f"stopped after {self.steps} steps")
+
+
+def install_signal_handlers(client: HilClient) -> None:
+    def stop(signum, frame):
+        client.running = False
+    signal.signal(signal.SIGINT, stop)
+    signal.signal(signal.SIGTERM, stop)

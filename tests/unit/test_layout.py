@@ -1,0 +1,122 @@
+"""Package layout rules, checked on the import statements (ast, nothing is imported):
+
+* ``autopilot/`` never imports ``sitl`` (the flight stack does not know it is simulated);
+* the simulator core (``sitl/{airframe,dynamics,sensors,environment,lockstep,battery,world}.py``) imports from
+  the autopilot only ``autopilot.messages`` (the hardware interface) and ``autopilot.frames``;
+* ``gcs_scripts/`` talks MAVLink only: no ``autopilot`` and no ``sitl`` except ``sitl.world`` (the shared world file);
+* nothing under ``autopilot/`` except ``autopilot/shell/`` and ``autopilot/tools/`` imports socket, threading,
+  time, random or zenoh (the stack is pure: time comes in as an argument, randomness is injected).
+"""
+from __future__ import annotations
+
+import ast
+import os
+
+import pytest
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SITL_CORE = ("airframe", "dynamics", "sensors", "environment", "lockstep", "battery", "world")
+IMPURE = {"socket", "threading", "time", "random", "zenoh"}
+
+
+def _py_files(sub):
+    base = os.path.join(ROOT, sub)
+    for dirpath, dirnames, filenames in os.walk(base):
+        dirnames[:] = [d for d in dirnames if d not in ("__pycache__", ".venv")]
+        for f in sorted(filenames):
+            if f.endswith(".py"):
+                yield os.path.join(dirpath, f)
+
+
+def _package_of(path):
+    rel = os.path.relpath(path, ROOT)[:-3].split(os.sep)
+    if rel[-1] == "__init__":
+        rel = rel[:-1]
+    return rel
+
+
+def imports(path):
+    """Absolute module names imported by a file (relative imports resolved against its package)."""
+    with open(path, encoding="utf-8") as f:
+        tree = ast.parse(f.read(), filename=path)
+    pkg = _package_of(path)
+    if not path.endswith("__init__.py"):
+        pkg = pkg[:-1]
+    out = []
+    for node in ast.walk(tree):
+        if isinstance(node, ast.Import):
+            out += [(a.name, node.lineno) for a in node.names]
+        elif isinstance(node, ast.ImportFrom):
+            if node.level:
+                base = pkg[:len(pkg) - node.level + 1] if node.level > 1 else pkg
+                mod = ".".join(base + ([node.module] if node.module else []))
+            else:
+                mod = node.module or ""
+            out.append((mod, node.lineno))
+            # "from autopilot import frames" imports autopilot.frames
+            for a in node.names:
+                out.append((f"{mod}.{a.name}", node.lineno))
+    return out
+
+
+def _rel(path):
+    return os.path.relpath(path, ROOT)
+
+
+def _top(mod):
+    return mod.split(".")[0]
+
+
+def test_rules_see_files():
+    assert len(list(_py_files("autopilot"))) > 5 and len(list(_py_files("sitl"))) > 5
+
+
+def test_autopilot_never_imports_sitl():
+    bad = [f"{_rel(p)}:{ln} imports {m}" for p in _py_files("autopilot") for m, ln in imports(p) if _top(m) == "sitl"]
+    assert not bad, "\n".join(bad)
+
+
+def test_sitl_core_imports_only_messages_and_frames_from_autopilot():
+    allowed = ("autopilot.messages", "autopilot.frames")
+    bad = []
+    for name in SITL_CORE:
+        p = os.path.join(ROOT, "sitl", name + ".py")
+        if not os.path.exists(p):
+            continue
+        for m, ln in imports(p):
+            if _top(m) != "autopilot" or m == "autopilot":
+                continue
+            if not any(m == a or m.startswith(a + ".") for a in allowed):
+                bad.append(f"{_rel(p)}:{ln} imports {m}")
+    # "from autopilot import X" is recorded both as "autopilot" and "autopilot.X": X must be allowed
+    assert not bad, "\n".join(bad)
+
+
+def test_gcs_scripts_only_share_the_world_file():
+    if not os.path.isdir(os.path.join(ROOT, "gcs_scripts")):
+        pytest.skip("no gcs_scripts/")
+    bad = []
+    for p in _py_files("gcs_scripts"):
+        for m, ln in imports(p):
+            t = _top(m)
+            if t == "autopilot" or (t == "sitl" and m not in ("sitl", "sitl.world") and not m.startswith("sitl.world.")):
+                bad.append(f"{_rel(p)}:{ln} imports {m}")
+    assert not bad, "\n".join(bad)
+
+
+def test_autopilot_is_pure():
+    bad = []
+    for p in _py_files("autopilot"):
+        rel = _rel(p).split(os.sep)
+        if len(rel) > 2 and rel[1] in ("shell", "tools"):
+            continue
+        for m, ln in imports(p):
+            if _top(m) in IMPURE:
+                bad.append(f"{_rel(p)}:{ln} imports {m}")
+    assert not bad, "\n".join(bad)
+
+
+def test_import_parser_resolves_relative_imports(tmp_path):
+    # sitl/lockstep.py's "from .dynamics import Dynamics" is sitl.dynamics
+    mods = [m for m, _ in imports(os.path.join(ROOT, "sitl", "lockstep.py"))]
+    assert "sitl.dynamics" in mods and "autopilot.frames" in mods
