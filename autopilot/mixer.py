@@ -89,6 +89,10 @@ def _desaturate(sp, vec, lo=0.0, hi=1.0, reduce_only=False):
     return [s + g * v for s, v in zip(sp, vec)]
 
 
+_NO_SAT = (False, False, False, False)
+_ZERO4 = (0.0, 0.0, 0.0, 0.0)
+
+
 class Mixer:
     def __init__(self, geom: AirframeGeometry):
         self.geom = geom
@@ -114,6 +118,10 @@ class Mixer:
         if not (roll == roll and pitch == pitch and yaw == yaw and thrust == thrust):   # NaN guard
             raise ValueError(f"mixer input not finite: roll={roll} pitch={pitch} yaw={yaw} thrust={thrust}")
         R, P, Y, T = self._roll, self._pitch, self._yaw, self._thrust
+        sp = [roll * r + pitch * p + thrust * t + yaw * y for r, p, t, y in zip(R, P, T, Y)]
+        if min(sp) >= 0.0 and max(sp) <= 1.0:
+            # nothing saturates: the pseudo-inverse allocation is exact
+            return Allocation(tuple(sp), _NO_SAT, _NO_SAT, _ZERO4)
         sp = [roll * r + pitch * p + thrust * t for r, p, t in zip(R, P, T)]
         sp = _desaturate(sp, T, reduce_only=True)
         sp = _desaturate(sp, R)
