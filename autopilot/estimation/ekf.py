@@ -66,6 +66,7 @@ from __future__ import annotations
 
 import math
 from collections import deque
+from dataclasses import replace
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
@@ -97,6 +98,7 @@ MAG_MIN_GAUSS = 0.01
 
 GPS_RESET_TIMEOUT_US = 5_000_000     # persistent GNSS rejection -> reset to GNSS
 HGT_RESET_TIMEOUT_US = 5_000_000
+ORIGIN_AVG_FIXES = 10                # GNSS fixes averaged into the local origin (2 s at 5 Hz)
 GPS_LOST_US = 1_000_000              # no GNSS sample for this long -> "GPS lost" notice
 FAKE_POS_PERIOD_US = 200_000         # fake position fusion rate when not aided
 FAKE_POS_NOISE_GROUND_M = 0.5        # before the first GNSS fusion (PX4: 0.5 m when landed)
@@ -193,6 +195,7 @@ class Estimator:
         self._hist: deque = deque(maxlen=HISTORY_LEN)
         self._cpn = self._cpe = self._cpd = self._cvn = self._cve = self._cvd = 0.0
         self._origin = None
+        self._origin_fixes: list = []
         self._ref_alt = 0.0             # local frame z = -(alt - ref_alt); equals origin alt once set
         self._baro_b = 0.0              # baro_alt = ref_alt - p_d + baro_b
         self._baro_alt = None
@@ -554,7 +557,18 @@ class Estimator:
         ctrl = self._gps_ctrl
         if self._origin is None:
             if checks and ctrl & 1:
-                self._set_origin(s, t)
+                # average the first fixes while (nearly) still: one fix carries the full GNSS noise
+                # (0.5-0.7 m) into the origin, and the baro then holds the height at that error
+                fixes = self._origin_fixes
+                fixes.append(s)
+                moving = math.sqrt(sum(v * v for v in s.vel_ned_m_s)) > 0.5
+                if moving or len(fixes) >= ORIGIN_AVG_FIXES:
+                    k = len(fixes)
+                    avg = replace(s, lat_deg=sum(f.lat_deg for f in fixes) / k,
+                                  lon_deg=sum(f.lon_deg for f in fixes) / k,
+                                  alt_amsl_m=sum(f.alt_amsl_m for f in fixes) / k) if not moving else s
+                    self._origin_fixes = []
+                    self._set_origin(avg, t)
             return
         n, e, d = lla_to_ned(s.lat_deg, s.lon_deg, s.alt_amsl_m, *self._origin)
         ppn, ppe, ppd, pvn, pve, pvd = self._past_state(s.t_us)

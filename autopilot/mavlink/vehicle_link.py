@@ -125,10 +125,10 @@ class MavlinkVehicle:
         return -1 if iv is None else int(iv * 1e6)
 
     def inject_failure(self, p):
-        """MAV_CMD_INJECT_FAILURE (p1 unit: 1 gyro 2 accel 3 mag 4 baro 5 gps; p2 type: 0 ok 1 off 2 stuck)."""
+        """MAV_CMD_INJECT_FAILURE (p1 FAILURE_UNIT: 2 mag, 3 baro, 4 gps; p2 FAILURE_TYPE: 0 ok, 1 off, 2 stuck)."""
         if not self.params.get("SYS_FAILURE_EN"):
             return DENIED, "Failure injection disabled (SYS_FAILURE_EN=0)", []
-        units = {3: "mag", 4: "baro", 5: "gps"}
+        units = {2: "mag", 3: "baro", 4: "gps"}
         types = {0: "ok", 1: "off", 2: "stuck"}
         try:
             unit, typ = units.get(int(p[0])), types.get(int(p[1]))
