@@ -53,6 +53,7 @@ class Schema:
         fmt = "<" + "".join(t for _, t in self.fields)
         object.__setattr__(self, "struct", struct.Struct(fmt))
         object.__setattr__(self, "names", tuple(n for n, _ in self.fields))
+        object.__setattr__(self, "header", _HDR.pack(MAGIC, ENCODING_VERSION, self.topic_id))
 
     @property
     def size(self) -> int:
@@ -181,7 +182,9 @@ def header(topic_id: int) -> bytes:
 def encode_values(sch: Schema, *records) -> bytes:
     """Encode records given as tuples of field values in schema order (the fast path)."""
     pack = sch.struct.pack
-    return header(sch.topic_id) + b"".join(pack(*r) for r in records)
+    if len(records) == 1:
+        return sch.header + pack(*records[0])
+    return sch.header + b"".join([pack(*r) for r in records])
 
 
 def encode(name_or_id, *records) -> bytes:

@@ -29,6 +29,7 @@ from autopilot.flight_stack import OffboardSetpoint
 M = mavlink
 NAN = float("nan")
 LINKS = ("gcs", "api")
+STREAM_WALL_MAX_HZ = 60.0
 
 # SET_POSITION_TARGET type_mask bits
 _IGN_X, _IGN_Y, _IGN_Z = 1, 2, 4
@@ -51,7 +52,10 @@ class MavlinkVehicle:
         self.intervals = {link: {mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()}
                           for link in LINKS}
         self._next_due = {link: {} for link in LINKS}
+        self._last_wall = {link: {} for link in LINKS}
         self._next_hb_wall = 0.0
+        self._next_hb_sim = 0
+        self._hb_state = None
         self._last_mission_key = None
         self._last_home_version = -1
         self._mission_version = -1
@@ -336,21 +340,35 @@ class MavlinkVehicle:
             hp = tm.home_position(self.stack, t_us)
             if hp is not None:
                 out.append(Out(hp, None))
-        # heartbeat: wall time, 1 Hz, plus one right after a mode change
-        if wall_s >= self._next_hb_wall or self._force_hb:
+        # heartbeat: 1 Hz of wall time (link liveness) and at least 1 Hz of sim time (so a ground station
+        # sees arming and mode changes as promptly, in sim time, at any speed), plus one right after a
+        # change of mode or arming state
+        c = self.stack.commander
+        state_key = (c.armed, c.mode)
+        if state_key != self._hb_state:
+            self._hb_state = state_key
+            self._force_hb = True
+        if wall_s >= self._next_hb_wall or t_us >= self._next_hb_sim or self._force_hb:
             self._force_hb = False
             self._next_hb_wall = wall_s + 1.0
+            self._next_hb_sim = t_us + 1_000_000
             if not any(o.msg.get_type() == "HEARTBEAT" for o in out):
                 out.append(Out(tm.heartbeat(self.stack, t_us, self.mav_type), None))
-        # streams: simulation time
+        # streams: simulation time, capped at STREAM_WALL_MAX_HZ of wall time per stream so a fast
+        # simulation (--speed 10, 0) does not flood a ground station's receive buffer
         if self.stack.state is not None:
+            min_wall = 1.0 / STREAM_WALL_MAX_HZ
             for link in LINKS:
                 due = self._next_due[link]
+                last_wall = self._last_wall[link]
                 for mid, iv in self.intervals[link].items():
                     if iv is None:
                         continue
                     nxt = due.get(mid)
                     if nxt is None or t_us >= nxt:
+                        if wall_s - last_wall.get(mid, -1e9) < min(min_wall, iv):
+                            continue
+                        last_wall[mid] = wall_s
                         due[mid] = (nxt + int(iv * 1e6)) if nxt is not None and t_us - nxt < iv * 1e6 else t_us + int(iv * 1e6)
                         msg = self.build(mid)
                         if msg is not None:

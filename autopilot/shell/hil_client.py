@@ -143,11 +143,7 @@ class HilClient:
         params = build_registry(cfg.param_overrides)
         params.set("MAV_SYS_ID", self.sysid)
         self.params = params
-        est = None
-        if not cfg.truth_control:
-            from autopilot.estimation.ekf import Estimator
-            est = Estimator(params)
-        self.stack = FlightStack(geom, params, est, truth_control=cfg.truth_control)
+        self.stack = self._make_stack()
         self.net = LinkService(self.stack, params, n, geom.mav_type, bind_host=cfg.bind_host,
                                remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="autopilot")
         self.net.log = self.log
@@ -160,6 +156,7 @@ class HilClient:
         self.parser = Parser(stream=True)
         self._next_connect = 0.0
         self._connected_once = False
+        self._fresh_link = False
         self._waiting_logged = False
         # vehicle time and the latest simulator data
         self.t_us = 0
@@ -177,6 +174,33 @@ class HilClient:
         self.failures: dict[str, str] = {}
         self._last_good: dict[str, object] = {}
         self.rx_counts: dict[str, int] = {}
+
+    def _make_stack(self) -> FlightStack:
+        est = None
+        if not self.cfg.truth_control:
+            from autopilot.estimation.ekf import Estimator
+            est = Estimator(self.params)
+        return FlightStack(self.geom, self.params, est, truth_control=self.cfg.truth_control)
+
+    def _reboot(self) -> None:
+        """A fresh flight stack (as after a reboot) on the same links, parameters and stored mission."""
+        st = self._make_stack()
+        self.stack = st
+        self.net.stack = st
+        v = self.vehicle
+        v.stack = st
+        v._next_due = {link: {} for link in v._next_due}
+        v._mission_version = -1
+        v._last_mission_key = None
+        v._last_home_version = -1
+        v.offboard_rx_sim_us = -10 ** 12
+        self.truth = None
+        self.truth_origin = None
+        self.pending_gps = None
+        self.crashed = False
+        self.last_out = None
+        self._stepped = False
+        self._last_good.clear()
 
     def log(self, text: str) -> None:
         if not self.cfg.quiet:
@@ -221,6 +245,7 @@ class HilClient:
         self.sock = s
         self.parser = Parser(stream=True)
         self._waiting_logged = False
+        self._fresh_link = True
         self.log(f"connected to the simulator at tcp:{host}:{port}")
         self._connected_once = True
 
@@ -282,8 +307,6 @@ class HilClient:
             self.on_statustext(msg)
 
     def on_hil_gps(self, m) -> None:
-        if m.fix_type < 2 and m.lat == 0 and m.lon == 0:
-            t = self.t_us
         t = int(m.time_usec)
         now = self.t_us
         if not (now - 1_000_000 <= t <= now + 10_000):   # not a plausible time of validity: receipt time
@@ -324,11 +347,15 @@ class HilClient:
     def on_hil_sensor(self, m) -> None:
         t = int(m.time_usec)
         if self._stepped and t <= self.t_us:
-            # a repeated or old sample (a freewheeling simulator): answer, do not step the stack again
-            self._send_controls(t)
-            return
-        if self._stepped and t < self.t_us - 1_000_000:
-            self.log(f"simulator time went back from {self.t_us} to {t} us")
+            if t < self.t_us - 1_000_000 and self._fresh_link:
+                # a new (restarted) simulator: its clock starts again; so does the flight stack
+                self.log(f"simulator time went back from {self.t_us / 1e6:.2f} to {t / 1e6:.2f} s: restarting the flight stack")
+                self._reboot()
+            else:
+                # a repeated or old sample (a freewheeling simulator): answer, do not step the stack again
+                self._send_controls(t)
+                return
+        self._fresh_link = False
         self.t_us = t
         fu = int(m.fields_updated)
         imu = ImuSample(t, (m.xacc, m.yacc, m.zacc), (m.xgyro, m.ygyro, m.zgyro))

@@ -154,7 +154,7 @@ def test_request_message_acks_then_sends_the_message(vehicle):
     sim, v, g = vehicle
     for _ in range(30):                       # the first home is set once the position has settled
         sim.run_for(0.2)
-        v.poll(sim.t_us, 100.0)
+        v.poll(sim.t_us, sim.t_us / 1e6)
     out = send(v, sim, g.long(M.MAV_CMD_REQUEST_MESSAGE, M.MAVLINK_MSG_ID_AUTOPILOT_VERSION))
     types = [o.msg.get_type() for o in out]
     assert types[:2] == ["COMMAND_ACK", "AUTOPILOT_VERSION"]
@@ -174,7 +174,7 @@ def test_set_message_interval_changes_the_stream_rate(vehicle):
     count = 0
     for _ in range(250):                      # 1 s of sim time, polled every tick
         sim.control_tick()
-        count += sum(1 for o in v.poll(sim.t_us, 100.0) if o.msg.get_type() == "ATTITUDE" and o.peer == "api")
+        count += sum(1 for o in v.poll(sim.t_us, sim.t_us / 1e6) if o.msg.get_type() == "ATTITUDE" and o.peer == "api")
     assert 90 <= count <= 110
 
 
@@ -183,7 +183,7 @@ def test_takeoff_altitude_conventions(vehicle):
     sim, v, g = vehicle
     for _ in range(30):
         sim.run_for(0.2)
-        v.poll(sim.t_us, 100.0)
+        v.poll(sim.t_us, sim.t_us / 1e6)
     home = sim.stack.commander.home
     assert home is not None
     out = send(v, sim, g.long(M.MAV_CMD_NAV_TAKEOFF, -1, 0, 0, NAN, NAN, NAN, home.alt_amsl_m + 4.0))

@@ -1,0 +1,72 @@
+"""``python -m autopilot``: the flight stack alone, flying a simulator over PX4's simulator MAVLink API.
+
+    python -m autopilot --simulator tcp:127.0.0.1:4560 [--instance N] [--truth-control] [--log-dir DIR]
+                        [--param NAME=VALUE ...] [--airframe hexa_x]
+
+It is the TCP client of ``python -m sitl --sim-only`` (or of any PX4-compatible simulator), runs in
+lockstep with it (its clock is the simulator's HIL_SENSOR time) and exposes the same ground-station
+ports as ``python -m sitl``: GCS UDP 18570+N -> 14550, API UDP 14580+N -> 14540+N.  Bad arguments
+give one clear line on stderr and exit status 2.
+"""
+from __future__ import annotations
+
+import argparse
+import sys
+
+
+def _param(text: str) -> tuple[str, float]:
+    name, sep, value = text.partition("=")
+    try:
+        if not sep or not name.strip():
+            raise ValueError
+        return name.strip(), float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"--param {text!r}: expected NAME=VALUE") from None
+
+
+def build_parser() -> argparse.ArgumentParser:
+    ap = argparse.ArgumentParser(prog="python -m autopilot", description=__doc__.splitlines()[0])
+    ap.add_argument("--simulator", default=None, help="tcp:HOST:PORT of the simulator (default tcp:127.0.0.1:4560+N)")
+    ap.add_argument("--instance", type=int, default=0, help="instance N: sysid N+1, ports +N")
+    ap.add_argument("--airframe", default="hexa_x", help="shipped airframe name or TOML file (control allocation)")
+    ap.add_argument("--truth-control", action="store_true", help="fly on the simulator's ground truth instead of the EKF")
+    ap.add_argument("--log-dir", default=None, help="write a .tlog of the ground links here")
+    ap.add_argument("--param", action="append", type=_param, default=[], help="NAME=VALUE (repeatable)")
+    ap.add_argument("--quiet", action="store_true")
+    return ap
+
+
+def main(argv=None) -> int:
+    args = build_parser().parse_args(argv)
+    from autopilot.params import ParamError, build_registry
+    from autopilot.shell.hil_client import ClientConfig, ConfigError, HilClient, install_signal_handlers, \
+        load_geometry, parse_simulator_url
+    prog = "python -m autopilot"
+    if not (0 <= args.instance <= 100):
+        print(f"{prog}: --instance {args.instance}: must be 0..100", file=sys.stderr)
+        return 2
+    try:
+        sim = parse_simulator_url(args.simulator) if args.simulator else ("127.0.0.1", 4560 + args.instance)
+        geom = load_geometry(args.airframe)
+    except ConfigError as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return 2
+    overrides = dict(args.param)
+    try:
+        build_registry(overrides)
+    except ParamError as e:
+        print(f"{prog}: --param: {e}", file=sys.stderr)
+        return 2
+    cfg = ClientConfig(simulator=sim, instance=args.instance, airframe=args.airframe, truth_control=args.truth_control,
+                       log_dir=args.log_dir, param_overrides=overrides, quiet=args.quiet)
+    try:
+        client = HilClient(cfg, geom)
+    except OSError as e:
+        print(f"{prog}: cannot open the MAVLink ports for instance {args.instance}: {e}", file=sys.stderr)
+        return 2
+    install_signal_handlers(client)
+    return client.run()
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Command-line tools around the vehicle (``python -m autopilot.tools.<name>``)."""
