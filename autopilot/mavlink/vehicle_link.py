@@ -366,7 +366,7 @@ class MavlinkVehicle:
                         continue
                     nxt = due.get(mid)
                     if nxt is None or t_us >= nxt:
-                        if wall_s - last_wall.get(mid, -1e9) < 0.9 * min(min_wall, iv):
+                        if wall_s - last_wall.get(mid, -1e9) < (0.5 * iv if iv < min_wall else 0.9 * min_wall):
                             continue
                         last_wall[mid] = wall_s
                         due[mid] = (nxt + int(iv * 1e6)) if nxt is not None and t_us - nxt < iv * 1e6 else t_us + int(iv * 1e6)
