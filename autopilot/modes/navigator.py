@@ -266,7 +266,9 @@ class Navigator:
         cur_alt = h[2] - pos[2]
         far = _hdist(pos, h) > p["RTL_MIN_DIST"]
         if self.phase == "climb":
-            alt = max(ret_alt, cur_alt) if far else max(cur_alt, min(ret_alt, p["RTL_DESCEND_ALT"]))
+            # far from home: climb to RTL_RETURN_ALT (never descend to it); within RTL_MIN_DIST return at
+            # the current altitude (PX4's cone at the home point)
+            alt = max(ret_alt, cur_alt) if far else cur_alt
             self.rtl_alt = alt
             self.target = (pos[0], pos[1], h[2] - alt)
             self.phase = "climb_go"
