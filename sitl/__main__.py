@@ -29,8 +29,15 @@ def parse_param(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"--param {text!r}: expected NAME=VALUE") from None
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """Bad arguments: one line naming the problem, exit status 2 (no usage block)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m sitl", description=__doc__.splitlines()[0])
+    ap = _OneLineParser(prog="python -m sitl", description=__doc__.splitlines()[0])
     ap.add_argument("--speed", type=float, default=1.0, help="sim seconds per wall second (0 = as fast as possible)")
     ap.add_argument("--instance", type=int, default=0, help="instance N: sysid N+1, ports +N")
     ap.add_argument("--home", type=parse_home, default=(47.397742, 8.545594, 488.0), help="LAT,LON,ALT_AMSL")

@@ -133,7 +133,8 @@ class Simulation:
         if self.world is not None and not self.crashed:
             x = self.x
             e, n, u = x[1], x[0], -x[2]
-            if self.world.point_collides((e, n, u), self.cfg.vehicle_radius_m):
+            # obstacles only: the world's bounds are the planner's admissible region, not walls
+            if self.world.distance((e, n, u)) < self.cfg.vehicle_radius_m:
                 self._crash(f"collision with an obstacle at ENU ({e:.1f}, {n:.1f}, {u:.1f})")
 
     def _crash(self, reason: str) -> None:

@@ -263,45 +263,53 @@ class World:
             return i0, i1, j0, j1
 
         ncell = nx * ny
-        lists_b = [[] for _ in range(ncell)]
-        lists_c = [[] for _ in range(ncell)]
+
+        def cell_lists(rects):
+            """(cell, obstacle) pairs of the footprints ``rects`` (k, 4: xlo, ylo, xhi, yhi) sorted by cell,
+            obstacles in ascending order within a cell, and each pair's rank in its cell (vectorised)."""
+            cid, kid = [], []
+            for k, (xlo, ylo, xhi, yhi) in enumerate(rects):
+                i0, i1, j0, j1 = cells(xlo, ylo, xhi, yhi)
+                if i1 < i0 or j1 < j0:
+                    continue
+                c2 = (np.arange(i0, i1 + 1)[:, None] * ny + np.arange(j0, j1 + 1)[None, :]).ravel()
+                cid.append(c2)
+                kid.append(np.full(c2.size, k, np.int64))
+            if not cid:
+                return np.zeros(0, np.int64), np.zeros(0, np.int64), np.zeros(0, np.int64), 0
+            cid, kid = np.concatenate(cid), np.concatenate(kid)
+            order = np.argsort(cid, kind="stable")
+            cid, kid = cid[order], kid[order]
+            counts = np.bincount(cid, minlength=ncell)
+            rank = np.arange(len(cid)) - (np.cumsum(counts) - counts)[cid]
+            return cid, kid, rank, int(counts.max())
+
         bm, bM = self.boxes
-        for k in range(len(bm)):
-            i0, i1, j0, j1 = cells(bm[k, 0] - margin, bm[k, 1] - margin, bM[k, 0] + margin, bM[k, 1] + margin)
-            for i in range(i0, i1 + 1):
-                for j in range(j0, j1 + 1):
-                    lists_b[i * ny + j].append(k)
         c, R, z0, z1 = self.cylinders
-        for k in range(len(R)):
-            e = R[k] + margin
-            i0, i1, j0, j1 = cells(c[k, 0] - e, c[k, 1] - e, c[k, 0] + e, c[k, 1] + e)
-            for i in range(i0, i1 + 1):
-                for j in range(j0, j1 + 1):
-                    lists_c[i * ny + j].append(k)
-        Kb = max((len(x) for x in lists_b), default=0)
-        Kc = max((len(x) for x in lists_c), default=0)
+        rb = np.column_stack([bm[:, 0] - margin, bm[:, 1] - margin, bM[:, 0] + margin, bM[:, 1] + margin]) \
+            if len(bm) else np.zeros((0, 4))
+        e = R + margin
+        rc_ = np.column_stack([c[:, 0] - e, c[:, 1] - e, c[:, 0] + e, c[:, 1] + e]) if len(R) else np.zeros((0, 4))
+        cb, kb, rkb, Kb = cell_lists(rb.tolist())
+        ccid, kc, rkc, Kc = cell_lists(rc_.tolist())
         g = {"cell": cell, "nx": nx, "ny": ny, "ox": ox, "oy": oy, "Kb": Kb, "Kc": Kc}
         cnt = np.zeros(ncell, np.int32)
         if Kb:
             blo = np.full((ncell, Kb, 3), _FAR)
             bhi = np.full((ncell, Kb, 3), _FAR)
-            for ci, lst in enumerate(lists_b):
-                if lst:
-                    blo[ci, :len(lst)] = bm[lst]
-                    bhi[ci, :len(lst)] = bM[lst]
-                    cnt[ci] += len(lst)
+            blo[cb, rkb] = bm[kb]
+            bhi[cb, rkb] = bM[kb]
+            cnt += np.bincount(cb, minlength=ncell).astype(np.int32)
             g["blo"], g["bhi"] = blo, bhi
         if Kc:
             cxy = np.full((ncell, Kc, 2), _FAR)
             crr = np.zeros((ncell, Kc))
             cz = np.zeros((ncell, Kc, 2))
-            for ci, lst in enumerate(lists_c):
-                if lst:
-                    cxy[ci, :len(lst)] = c[lst]
-                    crr[ci, :len(lst)] = R[lst]
-                    cz[ci, :len(lst), 0] = z0[lst]
-                    cz[ci, :len(lst), 1] = z1[lst]
-                    cnt[ci] += len(lst)
+            cxy[ccid, rkc] = c[kc]
+            crr[ccid, rkc] = R[kc]
+            cz[ccid, rkc, 0] = z0[kc]
+            cz[ccid, rkc, 1] = z1[kc]
+            cnt += np.bincount(ccid, minlength=ncell).astype(np.int32)
             g["cxy"], g["cr"], g["cz"] = cxy, crr, cz
         g["occupied"] = cnt > 0
         g["o"] = np.array([ox, oy])

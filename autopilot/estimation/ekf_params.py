@@ -52,7 +52,7 @@ PARAMS: tuple[ParamDef, ...] = (
     # --- height
     ParamDef("EKF2_HGT_REF", 1, 0, 1, "", "Height reference: 0 baro, 1 GNSS (baro offset tracked)", INT32),
     ParamDef("EKF2_BARO_CTRL", 1, 0, 1, "", "Barometric height fusion enable", INT32),
-    ParamDef("EKF2_BARO_NOISE", 3.5, 0.01, 15.0, "m", "Measurement noise for barometric altitude", FLOAT),
+    ParamDef("EKF2_BARO_NOISE", 1.0, 0.01, 15.0, "m", "Measurement noise for barometric altitude (PX4: 3.5; the simulated baro is better)", FLOAT),
     ParamDef("EKF2_BARO_GATE", 5.0, 1.0, 10.0, "SD", "Gate size for barometric and GNSS height fusion", FLOAT),
     # --- magnetometer heading
     ParamDef("EKF2_MAG_TYPE", 0, 0, 6, "", "Magnetometer fusion: 0/1 heading, 5 none, 6 init only", INT32),

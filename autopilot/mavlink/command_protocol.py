@@ -42,7 +42,7 @@ class CommandHandler:
             self.denied += result in (DENIED, TEMPORARILY_REJECTED)
         if text:
             sev = 4 if result != ACCEPTED else 6
-            out.append(self.v.statustext(sev, text))
+            out += self.v.statustext(sev, text)
         return out
 
     def handle(self, msg, t_us: int, peer, link: str) -> list[Out]:
@@ -76,7 +76,7 @@ class CommandHandler:
         res, text = self.v.stack.commander.set_mode(mode, t_us)
         out = [self.v.heartbeat_now()] if res == ACCEPTED else []
         if text:
-            out.append(self.v.statustext(4, text))
+            out += self.v.statustext(4, text)
         return out
 
     def _dispatch(self, cmd: int, p, frame, t_us: int, peer, link: str, is_int: bool):

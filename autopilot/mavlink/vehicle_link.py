@@ -55,6 +55,7 @@ class MavlinkVehicle:
         self._last_wall = {link: {} for link in LINKS}
         self._next_hb_wall = 0.0
         self._next_hb_sim = 0
+        self._text_id = 0
         self._hb_state = None
         self._last_mission_key = None
         self._last_home_version = -1
@@ -71,8 +72,14 @@ class MavlinkVehicle:
         self.failure_hook = None               # shell-provided: (sensor, mode) -> bool
 
     # ----------------------------------------------------------------- builders used by handlers
-    def statustext(self, severity: int, text: str) -> Out:
-        return Out(M.MAVLink_statustext_message(severity, text.encode()[:50], 0, 0), None)
+    def statustext(self, severity: int, text: str) -> list[Out]:
+        """STATUSTEXT to every link; longer than 50 bytes: MAVLink 2 chunks (same id, chunk_seq 0, 1, ...)."""
+        data = text.encode("utf-8", "replace")[:50 * 20]
+        if len(data) <= 50:
+            return [Out(M.MAVLink_statustext_message(severity, data, 0, 0), None)]
+        self._text_id = self._text_id % 65535 + 1
+        chunks = [data[i:i + 50] for i in range(0, len(data), 50)]
+        return [Out(M.MAVLink_statustext_message(severity, c, self._text_id, k), None) for k, c in enumerate(chunks)]
 
     def heartbeat_now(self) -> Out:
         self._force_hb = True
@@ -307,7 +314,7 @@ class MavlinkVehicle:
         out += self.mission.poll(t_us)
         out += self.param_server.poll(t_us)
         for ev in self.mission.take_events() + self.param_server.take_events():
-            out.append(self.statustext(ev.severity, ev.text))
+            out += self.statustext(ev.severity, ev.text)
         # mission plan into the navigator
         if self.mission.mission_version != self._mission_version:
             self._mission_version = self.mission.mission_version
@@ -323,7 +330,7 @@ class MavlinkVehicle:
         self.param_server.take_changes()
         # events from the flight stack
         for e in self.stack.events.drain():
-            out.append(self.statustext(e.severity, e.text))
+            out += self.statustext(e.severity, e.text)
         for seq in getattr(self.stack, "reached_queue", ()):
             out.append(Out(M.MAVLink_mission_item_reached_message(seq), None))
         if getattr(self.stack, "reached_queue", None):

@@ -105,7 +105,7 @@ class LinkService:
             st.links.gcs_link_lost = (t_us - v.gcs_heartbeat_sim_us > dl * 1e6) and (wall - v.gcs_heartbeat_wall > DLL_WALL_FLOOR_S)
 
     def statustext(self, severity: int, text: str, wall: float) -> None:
-        self.send([self.vehicle.statustext(severity, text[:50])], wall)
+        self.send(self.vehicle.statustext(severity, text), wall)
 
     def close(self) -> None:
         for l in self.links.values():

@@ -17,7 +17,7 @@ from .rrt import steer
 from .sampling import Sampler
 from .tree import Tree
 
-__all__ = ["RRTConnect", "reroot"]
+__all__ = ["RRTConnect", "BatchConnect", "reroot"]
 
 
 class RRTConnect:
@@ -85,6 +85,176 @@ class RRTConnect:
             if deadline is not None and clock() >= deadline:
                 break
             self.iterate()
+        return self.link is not None
+
+
+class BatchConnect:
+    """Batched bidirectional RRT-Connect: the fast first-solution search that feeds RRT*.
+
+    Each round draws ``batch`` samples x_rand (uniform in the bounds; a fraction ``bridge`` of them from the
+    bridge test, see :meth:`_bridge`) and, for both trees at once,
+
+    * Extend: Nearest (one vectorised KD/brute-force query for the whole batch), Steer with eta,
+      ObstacleFree (one vectorised ``segments_free`` call for the whole batch), add the free x_new;
+    * Connect: for every node just added to one tree, a greedy straight run from the other tree's nearest
+      node towards it in eta steps (at most ``connect_steps`` steps; all steps of all runs are checked in one
+      vectorised call; the free prefix of each run is added to that tree).  A run that reaches its target
+      links the trees.
+
+    Dynamic domain (Yershova et al. 2005): a node whose extension collided gets the domain radius
+    ``domain_radius`` (default 2 eta); a sample farther than that from its nearest node is rejected for that
+    tree (it costs one nearest-neighbour query, no collision check).  Boundary nodes then stop absorbing
+    the samples of their large Voronoi regions, which concentrates the extensions at the frontier
+    (corridors, windows).  To keep the number of checked extensions per round, ``oversample`` x the
+    uniform samples are drawn and at most ``batch`` per tree are kept.
+
+    Within a round Nearest uses the trees as they were at the start of the round (the usual "batch" or
+    "parallel" RRT relaxation); every added edge is still checked by ObstacleFree, so the merged tree
+    (:func:`reroot`) only holds collision-free edges.  One round counts as ``batch`` iterations.
+    """
+
+    def __init__(self, world, start, goal, rng, *, radius: float, eta: float, batch: int = 48,
+                 connect_steps: int = 4, bridge: float = 0.5, domain_radius: float | None = None,
+                 oversample: int = 3):
+        self.world = world
+        self.radius = float(radius)
+        self.eta = float(eta)
+        self.start = np.asarray(start, float)
+        self.goal = np.asarray(goal, float)
+        self.rng = rng
+        self.batch = int(batch)
+        self.connect_steps = int(connect_steps)
+        self.bridge = float(bridge)
+        self.lo, self.hi = world.lo, world.hi
+        self.trees = [Tree(self.start), Tree(self.goal)]
+        self.batch0 = 4
+        self.domain_radius = 2.0 * self.eta if domain_radius is None else float(domain_radius)
+        self.oversample = max(1, int(oversample)) if self.domain_radius > 0 else 1
+        self._dom = [np.full(256, np.inf), np.full(256, np.inf)]
+        self.iterations = 0
+        self.collision_checks = 0
+        self.link = None  # (node in start tree, node in goal tree)
+
+    def _uniform(self, k: int) -> np.ndarray:
+        return self.lo + self.rng.random((k, 3)) * (self.hi - self.lo)
+
+    def _bridge(self, k: int) -> np.ndarray:
+        """Bridge test (Hsu et al. 2003): midpoints of pairs (x, x + N(0, sigma^2)) whose two end points
+        both collide while the midpoint is free - samples concentrated in narrow passages (windows, slots,
+        gaps in walls).  Rejected pairs yield nothing, so this returns 0..k points."""
+        sigma = max(2.0 * self.radius, 0.3 * self.eta)
+        A = self._uniform(k)
+        B = A + self.rng.standard_normal((k, 3)) * sigma
+        M = 0.5 * (A + B)
+        w, r = self.world, self.radius
+        both = ~w.points_clear(np.vstack([A, B]), r)
+        cand = np.flatnonzero(both[:k] & both[k:])
+        if cand.size == 0:
+            return M[:0]
+        return M[cand[w.points_clear(M[cand], r)]]
+
+    def _domain(self, t: int) -> np.ndarray:
+        T = self.trees[t]
+        dom = self._dom[t]
+        if len(dom) < T.n:
+            dom = np.concatenate([dom, np.full(max(T.n - len(dom), len(dom)), np.inf)])
+            self._dom[t] = dom
+        return dom
+
+    def _extend(self, t: int, Xr: np.ndarray, cap: int) -> list[int]:
+        T = self.trees[t]
+        idx, d = T.nn.nearest_many(Xr)
+        dom = self._domain(t)
+        m = (d > 1e-9) & (d <= dom[idx])  # dynamic domain: reject samples outside x_nearest's domain
+        m[np.flatnonzero(m)[cap:]] = False
+        if not m.any():
+            return []
+        idx, d, Xr = idx[m], d[m], Xr[m]
+        A = T.X[idx]
+        s = np.minimum(1.0, self.eta / d)
+        Xn = A + (Xr - A) * s[:, None]
+        self.collision_checks += len(idx)
+        fr = self.world.segments_free(A, Xn, self.radius)
+        if self.domain_radius > 0:
+            dom[idx[~fr]] = self.domain_radius  # a node whose extension collided is a boundary node
+        L = d * s
+        out = []
+        for k in np.flatnonzero(fr):
+            i = int(idx[k])
+            out.append(T.add(Xn[k], i, T.cost[i] + float(L[k])))
+        return out
+
+    def _connect(self, B: Tree, Q: np.ndarray) -> tuple[int, int]:
+        """Greedy runs of tree B towards each row of Q.  Returns (row of Q reached, B node) or (-1, -1)."""
+        j, d = B.nn.nearest_many(Q)
+        eta, cs = self.eta, self.connect_steps
+        k = np.minimum(np.maximum(1, np.ceil(d / eta - 1e-9).astype(np.int64)), cs)
+        reach = np.ceil(d / eta - 1e-9) <= cs
+        # step end points: b + min(s*eta, d)/d * (q - b), s = 1..k
+        run = np.repeat(np.arange(len(Q)), k)
+        stp = np.arange(len(run)) - (np.cumsum(k) - k)[run] + 1
+        Bj = B.X[j]
+        dd = np.where(d > 0, d, 1.0)
+        f1 = np.minimum(stp * eta, d[run]) / dd[run]
+        f0 = np.minimum((stp - 1) * eta, d[run]) / dd[run]
+        V = (Q - Bj)[run]
+        P1 = Bj[run] + f1[:, None] * V
+        P0 = Bj[run] + f0[:, None] * V
+        self.collision_checks += len(run)
+        fr = self.world.segments_free(P0, P1, self.radius)
+        # free prefix per run
+        bad = np.flatnonzero(~fr)
+        first_bad = np.full(len(Q), np.iinfo(np.int64).max)
+        if bad.size:
+            np.minimum.at(first_bad, run[bad], stp[bad])
+        m = np.minimum(k, first_bad - 1)
+        hit = (-1, -1)
+        pos = 0
+        for q in range(len(Q)):
+            i = prev = int(j[q])
+            for s_ in range(int(m[q])):
+                p = P1[pos + s_]
+                prev = i
+                i = B.add(p, i, B.cost[i] + float(np.linalg.norm(p - B.X[i])))
+            pos += int(k[q])
+            if hit[0] < 0 and reach[q] and m[q] == k[q]:
+                hit = (q, prev)  # the last node added coincides with Q[q]: link Q[q] to its parent
+        return hit
+
+    def iterate(self, k: int | None = None) -> bool:
+        k = self.batch if k is None else int(k)
+        self.iterations += k
+        nb = int(round(self.bridge * k))
+        X = self._uniform((k - nb) * self.oversample)
+        if nb:
+            X = np.vstack([X, self._bridge(nb)])
+        new = [self._extend(t, X, k) for t in (0, 1)]
+        for a in (0, 1):
+            if not new[a]:
+                continue
+            A, B = self.trees[a], self.trees[1 - a]
+            q, jb = self._connect(B, A.X[new[a]])
+            if q >= 0:
+                ia = new[a][q]
+                self.link = (ia, jb) if a == 0 else (jb, ia)
+                return True
+        return False
+
+    def run(self, *, deadline=None, max_iterations=None, clock=time.perf_counter) -> bool:
+        """Rounds until the trees meet.  The batch size starts at ``batch0`` and doubles every round up to
+        ``batch``: easy problems are solved by the first small rounds, hard ones soon use full batches."""
+        it0 = self.iterations
+        cur = max(1, min(self.batch0, self.batch))
+        while self.link is None:
+            k = cur
+            cur = min(self.batch, 2 * cur)
+            if max_iterations is not None:
+                k = min(k, max_iterations - (self.iterations - it0))
+                if k <= 0:
+                    break
+            if deadline is not None and clock() >= deadline:
+                break
+            self.iterate(k)
         return self.link is not None
 
 

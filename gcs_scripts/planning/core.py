@@ -61,7 +61,7 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
          rng: np.random.Generator | None = None, *, algorithm: str = "rrt_star",
          max_iterations: int | None = None, postprocess: bool = True, goal_bias: float = 0.05,
          informed: bool = True, rewire_factor: float = 1.1, radius: float | None = None,
-         rewire_before_solution: bool = False, bidirectional: bool = False,
+         rewire_before_solution: bool = False, bidirectional: bool = True,
          clock=time.perf_counter) -> PlanResult:
     """Plan a collision-free path from ``start`` to the ball of radius world.goal_radius around ``goal``.
 
@@ -74,8 +74,10 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
     * ``radius``: clearance guaranteed along the path (default world.safety_radius).
     * ``postprocess``: shortcut + pull-tight the tree paths (each time the tree's best branch improves by
       > 1 %, and at the end); the shortest post-processed path is returned.
-    * ``bidirectional`` (RRT* only, default False): find the first solution with RRT-Connect and continue
-      RRT* on the merged tree; otherwise ``rewire_before_solution`` False grows a plain RRT until the first
+    * ``bidirectional`` (RRT* only, default True): find the first solution with the batched
+      bidirectional RRT-Connect of ``connect.BatchConnect`` (vectorised Nearest/Steer/ObstacleFree per
+      batch, dynamic-domain rejection, bridge-test samples for narrow passages) and continue RRT* on the
+      merged, re-rooted tree; otherwise ``rewire_before_solution`` False grows a plain RRT until the first
       solution, True runs the textbook RRT* from the first iteration.
     """
     t0 = clock()
@@ -88,6 +90,9 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
     start = world.start if start is None else np.asarray(start, float).reshape(3)
     goal = world.goal if goal is None else np.asarray(goal, float).reshape(3)
     r = world.safety_radius if radius is None else float(radius)
+    # build the broad-phase grid once, for the motion checks' (larger) conservative radius; the point
+    # tests with radius r reuse it (a grid built for a larger margin is valid for a smaller one)
+    world.segments_free(start, start, r)
     for nm, p in (("start", start), ("goal", goal)):
         if not world.contains(p):
             raise PlanningError(f"{nm} {list(map(float, p))} is outside the bounds")

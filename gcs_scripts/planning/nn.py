@@ -65,3 +65,26 @@ class KDTreeNN:
         if not parts:
             return np.zeros(0, np.int64)
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
+
+    def nearest_many(self, Q) -> tuple[np.ndarray, np.ndarray]:
+        """Vectorised :meth:`nearest` for the rows of Q (m, 3): (indices int64 (m,), distances (m,))."""
+        Q = np.asarray(Q, float).reshape(-1, 3)
+        X = self._points()
+        m = len(Q)
+        best_i = np.full(m, -1, np.int64)
+        best_d = np.full(m, np.inf)
+        if self.kd is not None:
+            d, i = self.kd.query(Q)
+            best_i[:] = i
+            best_d[:] = d
+        if self.n > self.n_tree:
+            B = X[self.n_tree:self.n]
+            D2 = (np.einsum("ij,ij->i", Q, Q)[:, None] - 2.0 * Q @ B.T
+                  + np.einsum("ij,ij->i", B, B)[None, :])
+            j = np.argmin(D2, axis=1)
+            Dj = Q - B[j]
+            dj = np.sqrt(np.einsum("ij,ij->i", Dj, Dj))  # exact distance of the chosen buffer node
+            better = dj < best_d
+            best_i[better] = self.n_tree + j[better]
+            best_d[better] = dj[better]
+        return best_i, best_d

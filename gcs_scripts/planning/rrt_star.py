@@ -27,9 +27,15 @@ set's volume (Gammell et al. 2014).
 
 Practical details: with ``rewire_before_solution=False`` the tree grows as a plain RRT (no Near /
 choose-parent / rewire) until the first solution, which finds it several times sooner; the RRT* steps then
-rewire the tree around every new node.  The collision checks of the Near set are batched (one numpy call for the parent
-candidates that would beat x_nearest, one for the rewiring candidates); a candidate that cannot improve
-on the current cost is never checked (lazy, as OMPL's delayed collision checking).
+rewire the tree around every new node.  By default (``plan(..., bidirectional=True)``) the first solution
+comes from a batched bidirectional RRT-Connect (``connect.BatchConnect``) whose merged tree RRT* adopts.
+
+Vectorisation: SampleFree / Nearest / Steer / ObstacleFree are done for ``prefetch`` iterations at once
+(one nearest-neighbour query and one ``segments_free`` call per batch; Nearest sees the tree as it was when
+the batch was drawn, see :meth:`RRTStar._prefetch`; ``prefetch=1`` gives the strictly sequential loop).
+The collision checks of the Near set are batched into one numpy call for every candidate that could be a
+better parent than x_nearest or could be rewired through x_new; a candidate that cannot improve on the
+current cost is never checked (lazy, as OMPL's delayed collision checking).
 """
 from __future__ import annotations
 
@@ -60,7 +66,7 @@ class RRTStar(RRT):
 
     def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
                  free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
-                 **kw):
+                 prefetch: int = 16, **kw):
         super().__init__(world, start, goal, rng, **kw)
         self.rewire_before_solution = bool(rewire_before_solution)
         self.d = 3
@@ -71,17 +77,19 @@ class RRTStar(RRT):
         self.gamma_free = self.rewire_factor * gamma_star(self.free_volume, self.d)
         self.rewires = 0
         self.last_radius = self.eta
+        self.prefetch = int(prefetch)
+        self._queue: list = []
 
     def explore_bidirectional(self, *, deadline=None, max_iterations=None, clock=None, t0=None) -> bool:
         """Find the first solution with RRT-Connect (see connect.py) and adopt its merged, re-rooted tree."""
         import time as _time
 
-        from .connect import RRTConnect, reroot
+        from .connect import BatchConnect, reroot
         clock = clock or _time.perf_counter
         t0 = clock() if t0 is None else t0
         if self.solved or not self.world.points_clear(self.goal, self.radius)[0]:
             return self.solved
-        bi = RRTConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
+        bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
         ok = bi.run(deadline=deadline, max_iterations=max_iterations, clock=clock)
         self.iterations += bi.iterations
         self.collision_checks += bi.collision_checks
@@ -113,20 +121,50 @@ class RRTStar(RRT):
         return near_radius(self.tree.n if n is None else n, self.gamma(), self.eta, self.d)
 
     # ------------------------------------------------------------------ one iteration
+    def _prefetch(self) -> None:
+        """Batched SampleFree / Nearest / Steer / ObstacleFree for the next ``prefetch`` iterations: one
+        vectorised nearest-neighbour query and one vectorised ``segments_free`` call for the whole batch.
+        Nearest is taken in the tree as it is when the batch is drawn (nodes added later in the batch are
+        not candidates for Nearest, but they are for Near / choose-parent / rewire); x_new is therefore
+        always steered from a tree node along a checked edge."""
+        k = self.prefetch
+        c = self.c_informed()
+        Xr = np.array([self.sampler.sample(c) for _ in range(k)])
+        tree = self.tree
+        idx, d = tree.nn.nearest_many(Xr)
+        s = np.minimum(1.0, self.eta / np.where(d > 0, d, 1.0))
+        A = tree.X[idx]
+        Xn = A + (Xr - A) * s[:, None]
+        L = d * s
+        ok = d > 1e-12
+        fr = np.zeros(k, bool)
+        if ok.any():
+            fr[ok] = self.world.segments_free(A[ok], Xn[ok], self.radius)
+        self.collision_checks += int(ok.sum())
+        self._queue = list(zip(idx.tolist(), Xn, L.tolist(), (ok & fr).tolist()))
+        self._queue.reverse()
+
     def iterate(self) -> int:
         if not self.rewire_before_solution and not self.goal_nodes:
             return RRT.iterate(self)  # exploration phase: plain RRT extension until the first solution
         self.iterations += 1
         tree, world = self.tree, self.world
-        x_rand = self.sampler.sample(self.c_informed())
-        i_nearest, d = tree.nn.nearest(x_rand)
-        if d <= 1e-12:
-            return -1
-        x_nearest = tree.X[i_nearest]
-        x_new, L = steer(x_nearest, x_rand, self.eta)
-        self.collision_checks += 1
-        if not world.segments_free(x_nearest, x_new, self.radius)[0]:
-            return -1
+        if self.prefetch > 1:
+            if not self._queue:
+                self._prefetch()
+            i_nearest, x_new, L, free = self._queue.pop()
+            if not free:
+                return -1
+        else:
+            x_rand = self.sampler.sample(self.c_informed())
+            i_nearest, d = tree.nn.nearest(x_rand)
+            if d <= 1e-12:
+                return -1
+            x_nearest = tree.X[i_nearest]
+            x_new, L = steer(x_nearest, x_rand, self.eta)
+            self.collision_checks += 1
+            if not world.segments_free(x_nearest, x_new, self.radius)[0]:
+                return -1
         r = self.near_radius(tree.n)
         self.last_radius = r
         near = tree.nn.near(x_new, r)
@@ -137,17 +175,20 @@ class RRTStar(RRT):
             D = tree.X[near] - x_new
             dn = np.sqrt(np.einsum("ij,ij->i", D, D))
             c_near = tree.cost[near] + dn
-            # choose parent: only candidates that would beat x_nearest need a collision check
-            cand = np.flatnonzero(c_near < c_min - 1e-12)
-            checked = np.zeros(near.size, bool)
+            # one vectorised check for every candidate that could matter: a better parent than x_nearest
+            # (c_near < c_min) or a node that x_new could rewire (c_min + dn < cost(x_near), c_min being an
+            # upper bound of the chosen parent's cost); the others are never checked (lazy, like OMPL's
+            # delayed collision checking)
+            c_near_old = tree.cost[near]
+            cand = np.flatnonzero((c_near < c_min - 1e-12) | (c_min + dn < c_near_old - 1e-12))
             free = np.zeros(near.size, bool)
+            checked = np.zeros(near.size, bool)
+            checked[cand] = True
             if cand.size:
                 self.collision_checks += cand.size
-                fr = world.segments_free(tree.X[near[cand]], x_new, self.radius)
-                checked[cand] = True
-                free[cand] = fr
-                ok = cand[fr]
-                if ok.size:
+                free[cand] = world.segments_free(tree.X[near[cand]], x_new, self.radius)
+                ok = np.flatnonzero(free & (c_near < c_min - 1e-12))
+                if ok.size:  # choose parent
                     k = ok[np.argmin(c_near[ok])]
                     x_min, c_min = int(near[k]), float(c_near[k])
         i_new = tree.add(x_new, x_min, c_min)
@@ -155,9 +196,9 @@ class RRTStar(RRT):
         if near.size:
             # rewire: x_new becomes the parent of x_near if that is cheaper (edges are symmetric)
             c_via = c_min + dn
-            rew = np.flatnonzero((c_via < tree.cost[near] - 1e-12) & (near != x_min))
+            rew = np.flatnonzero((c_via < c_near_old - 1e-12) & (near != x_min))
             if rew.size:
-                todo = rew[~checked[rew]]
+                todo = rew[~checked[rew]]  # possible only when choose-parent lowered c_min
                 if todo.size:
                     self.collision_checks += todo.size
                     free[todo] = world.segments_free(tree.X[near[todo]], x_new, self.radius)

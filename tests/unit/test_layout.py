@@ -4,7 +4,8 @@
 * the simulator core (``sitl/{airframe,dynamics,sensors,environment,lockstep,battery,world}.py``) imports from
   the autopilot only ``autopilot.messages`` (the hardware interface) and ``autopilot.frames``;
 * ``gcs_scripts/`` talks MAVLink only: no ``autopilot`` and no ``sitl`` except ``sitl.world`` (the shared world file);
-* nothing under ``autopilot/`` except ``autopilot/shell/`` and ``autopilot/tools/`` imports socket, threading,
+* nothing under ``autopilot/`` except ``autopilot/shell/``, ``autopilot/tools/`` and process entry points
+  (``__main__.py``) imports socket, threading,
   time, random or zenoh (the stack is pure: time comes in as an argument, randomness is injected).
 """
 from __future__ import annotations
@@ -108,8 +109,8 @@ def test_autopilot_is_pure():
     bad = []
     for p in _py_files("autopilot"):
         rel = _rel(p).split(os.sep)
-        if len(rel) > 2 and rel[1] in ("shell", "tools"):
-            continue
+        if (len(rel) > 2 and rel[1] in ("shell", "tools")) or rel[-1] == "__main__.py":
+            continue   # the shell: sockets, sessions and clocks live here (process entry points included)
         for m, ln in imports(p):
             if _top(m) in IMPURE:
                 bad.append(f"{_rel(p)}:{ln} imports {m}")
