@@ -43,7 +43,7 @@ def parse_home(text: str):
 
 def goal_points(world, count: int, spacing: float = 4.0):
     """The world's goal for vehicle 0, then free points of rings around it (same rule as the spawn points)."""
-    from sitl.fleet import ring_offsets
+    from sitl.world import ring_offsets
     g0 = [float(v) for v in world.goal]
     pts = [g0]
     for de, dn in ring_offsets(spacing, 64 * count):

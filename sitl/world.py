@@ -473,3 +473,20 @@ def load_world(path) -> World:
     except json.JSONDecodeError as e:
         raise WorldError(_one_line(f"{src}: invalid JSON at line {e.lineno} column {e.colno}: {e.msg}")) from None
     return World.from_dict(d, source=src)
+
+
+def ring_offsets(spacing: float, n: int):
+    """Candidate (east, north) offsets around a point: rings of 8, 16, ... points ``spacing`` apart.
+
+    Shared by the fleet launcher (spawn points around the world's start) and the fleet ground script
+    (goal points around the world's goal), so both place vehicles by the same rule.
+    """
+    out = []
+    ring = 1
+    while len(out) < n:
+        r = ring * spacing
+        for k in range(8 * ring):
+            a = 2 * math.pi * k / (8 * ring)
+            out.append((round(r * math.cos(a), 3), round(r * math.sin(a), 3)))
+        ring += 1
+    return out
