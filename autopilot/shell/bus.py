@@ -53,11 +53,11 @@ class BusRates:
     local_position: float = 50.0
     attitude: float = 50.0
     odometry: float = 50.0
-    actuator_motors: float = 50.0
-    ground_truth: float = 50.0
+    actuator_motors: float = 25.0
+    ground_truth: float = 30.0
     status: float = 5.0            # estimator_status, vehicle_status, battery_status, land detector, mission
     sensors: bool = True           # sim/sensors/*: every sample (IMU batched)
-    imu_batch: int = 5             # IMU samples per payload (250 Hz -> 50 payloads/s)
+    imu_batch: int = 10            # IMU samples per payload (250 Hz -> 25 payloads/s)
     proximity: float = 10.0        # vehicle-vehicle proximity check
 
 
