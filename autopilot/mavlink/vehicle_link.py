@@ -164,9 +164,13 @@ class MavlinkVehicle:
         if msg.get_srcSystem() == self.sysid and msg.get_srcComponent() == self.compid:
             return []      # our own echo (or a spoof): ignore
         if typ in ("COMMAND_LONG", "COMMAND_INT", "SET_MODE"):
-            return self.commands.handle(msg, t_us, peer, link)
+            self._sync_mission()
+            out = self.commands.handle(msg, t_us, peer, link)
+            self._sync_mission()
+            return out
         if typ.startswith("MISSION_"):
             out = self.mission.handle(msg, t_us, peer)
+            self._sync_mission()
             return out
         if typ.startswith("PARAM_"):
             return self.param_server.handle(msg, t_us, peer)
@@ -306,16 +310,12 @@ class MavlinkVehicle:
             sp = OffboardSetpoint(t_us, body_rate=rates, thrust=msg.thrust)
         self._store_offboard(sp, t_us, wall_s)
 
-    # ----------------------------------------------------------------- periodic
-    def poll(self, t_us: int, wall_s: float) -> list[Out]:
-        self.t_us, self.wall_s = t_us, wall_s
-        out: list[Out] = []
-        # protocol timers
-        out += self.mission.poll(t_us)
-        out += self.param_server.poll(t_us)
-        for ev in self.mission.take_events() + self.param_server.take_events():
-            out += self.statustext(ev.severity, ev.text)
-        # mission plan into the navigator
+    def _sync_mission(self) -> None:
+        """Hand a newly accepted plan (and set-current requests) to the navigator.
+
+        Called after every mission-protocol message and before every command, so a MISSION_START /
+        DO_SET_MODE(MISSION) that arrives right behind the upload's last item sees the new plan.
+        """
         if self.mission.mission_version != self._mission_version:
             self._mission_version = self.mission.mission_version
             self.stack.nav.set_mission(self.mission.mission, self._mission_version)
@@ -325,6 +325,17 @@ class MavlinkVehicle:
         sc = self.mission.take_set_current()
         if sc is not None:
             self.stack.nav.set_current(sc)
+
+    # ----------------------------------------------------------------- periodic
+    def poll(self, t_us: int, wall_s: float) -> list[Out]:
+        self.t_us, self.wall_s = t_us, wall_s
+        out: list[Out] = []
+        # protocol timers
+        out += self.mission.poll(t_us)
+        out += self.param_server.poll(t_us)
+        for ev in self.mission.take_events() + self.param_server.take_events():
+            out += self.statustext(ev.severity, ev.text)
+        self._sync_mission()
         self.mission.set_active_seq(self.stack.nav.mission_cur)
         # parameter changes: the stack rebuilds gains from params.version on its own
         self.param_server.take_changes()

@@ -115,7 +115,7 @@ class BatchConnect:
 
     def __init__(self, world, start, goal, rng, *, radius: float, eta: float, batch: int = 48,
                  connect_steps: int = 4, bridge: float = 0.5, domain_radius: float | None = None,
-                 oversample: int = 3):
+                 oversample: int = 3, extend_steps: int = 1):
         self.world = world
         self.radius = float(radius)
         self.eta = float(eta)
@@ -124,6 +124,7 @@ class BatchConnect:
         self.rng = rng
         self.batch = int(batch)
         self.connect_steps = int(connect_steps)
+        self.extend_steps = max(1, int(extend_steps))
         self.bridge = float(bridge)
         self.lo, self.hi = world.lo, world.hi
         self.trees = [Tree(self.start), Tree(self.goal)]
@@ -162,6 +163,9 @@ class BatchConnect:
         return dom
 
     def _extend(self, t: int, Xr: np.ndarray, cap: int) -> list[int]:
+        """Extend tree t towards the samples Xr (at most ``cap`` of them survive the dynamic domain test):
+        a run of up to ``extend_steps`` Steer steps from x_nearest towards each sample, all steps checked in
+        one vectorised call, the free prefix added.  Returns the tip (last node added) of every run."""
         T = self.trees[t]
         idx, d = T.nn.nearest_many(Xr)
         dom = self._domain(t)
@@ -170,18 +174,35 @@ class BatchConnect:
         if not m.any():
             return []
         idx, d, Xr = idx[m], d[m], Xr[m]
+        eta = self.eta
+        k = np.minimum(np.maximum(1, np.ceil(d / eta - 1e-9).astype(np.int64)), self.extend_steps)
+        run = np.repeat(np.arange(len(idx)), k)
+        stp = np.arange(len(run)) - (np.cumsum(k) - k)[run] + 1
         A = T.X[idx]
-        s = np.minimum(1.0, self.eta / d)
-        Xn = A + (Xr - A) * s[:, None]
-        self.collision_checks += len(idx)
-        fr = self.world.segments_free(A, Xn, self.radius)
+        V = (Xr - A) / d[:, None]
+        f1 = np.minimum(stp * eta, d[run])
+        f0 = np.minimum((stp - 1) * eta, d[run])
+        P1 = A[run] + f1[:, None] * V[run]
+        P0 = A[run] + f0[:, None] * V[run]
+        self.collision_checks += len(run)
+        fr = self.world.segments_free(P0, P1, self.radius)
+        bad = np.flatnonzero(~fr)
+        first_bad = np.full(len(idx), np.iinfo(np.int64).max)
+        if bad.size:
+            np.minimum.at(first_bad, run[bad], stp[bad])
         if self.domain_radius > 0:
-            dom[idx[~fr]] = self.domain_radius  # a node whose extension collided is a boundary node
-        L = d * s
+            dom[idx[first_bad == 1]] = self.domain_radius  # a node whose extension collided is a boundary node
+        mm = np.minimum(k, first_bad - 1)
         out = []
-        for k in np.flatnonzero(fr):
-            i = int(idx[k])
-            out.append(T.add(Xn[k], i, T.cost[i] + float(L[k])))
+        pos = 0
+        L = f1 - f0
+        for q in range(len(idx)):
+            i = int(idx[q])
+            for s_ in range(int(mm[q])):
+                i = T.add(P1[pos + s_], i, T.cost[i] + float(L[pos + s_]))
+            if mm[q] > 0:
+                out.append(i)
+            pos += int(k[q])
         return out
 
     def _connect(self, B: Tree, Q: np.ndarray) -> tuple[int, int]:
