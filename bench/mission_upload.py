@@ -72,8 +72,20 @@ async def bench_transfer(instance: int, n: int) -> tuple[float, float, bool]:
 
 
 async def bench_rtf(instance: int, seconds: float) -> tuple[float, int]:
+    """Real-time factor while flying: arm, take off, then time the vehicle clock against the wall clock."""
+    from mavsdk.asyncio.plugins.action import ActionAsync
     m, drone = await connect(instance)
     tel = TelemetryAsync(drone)
+    act = ActionAsync(drone)
+    async for h in tel.subscribe_health():
+        if h.is_global_position_ok and h.is_home_position_ok and h.is_armable:
+            break
+    await act.set_takeoff_altitude(20.0)
+    await act.arm()
+    await act.takeoff()
+    async for in_air in tel.subscribe_in_air():
+        if in_air:
+            break
     samples = []
 
     async def pump():
@@ -112,7 +124,7 @@ def main() -> int:
         rtf, n = asyncio.run(bench_rtf(a.instance, a.rtf_seconds))
     finally:
         stop(proc)
-    print(f"full stack at --speed 0 (EKF, controllers, MAVLink telemetry to MAVSDK): real-time factor {rtf:5.1f}x "
+    print(f"full stack at --speed 0, flying (EKF, controllers, MAVLink telemetry to MAVSDK): real-time factor {rtf:5.1f}x "
           f"({n} ATTITUDE samples received)   target >= 20x")
     return 0
 
