@@ -16,11 +16,13 @@ from sitl.world import World
 
 from .rrt import RRT
 from .rrt_star import RRTStar
-from .shortcut import path_length, polish
+from .routes import distinct_routes
+from .shortcut import path_length, polish, polish_many
 
 __all__ = ["PlanResult", "PlanningError", "plan", "as_world"]
 
 ALGORITHMS = ("rrt", "rrt_star")
+FINAL_RESERVE = 0.3  # fraction of the budget kept for the final post-processing (routes + polish)
 
 
 class PlanningError(ValueError):
@@ -73,7 +75,10 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
     * ``algorithm``: "rrt" (stops at the first solution) or "rrt_star" (keeps improving).
     * ``radius``: clearance guaranteed along the path (default world.safety_radius).
     * ``postprocess``: shortcut + pull-tight the tree paths (each time the tree's best branch improves by
-      > 1 %, and at the end); the shortest post-processed path is returned.
+      > 2 %, and at the end); at the end (RRT*) also a few distinct routes through the tree's nodes
+      (``routes.distinct_routes``: a lazy roadmap over the tree, Dijkstra, routes through nodes far from
+      each other), all polished by successive halving (``shortcut.polish_many``); the shortest
+      post-processed path is returned.  If that converges early, RRT* continues and it runs again.
     * ``bidirectional`` (RRT* only, default True): find the first solution with the batched
       bidirectional RRT-Connect of ``connect.BatchConnect`` (vectorised Nearest/Steer/ObstacleFree per
       batch, dynamic-domain rejection, bridge-test samples for narrow passages) and continue RRT* on the
@@ -111,32 +116,30 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
     def remaining_iterations():
         return None if max_iterations is None else max(0, max_iterations - planner.iterations)
 
-    def pp(path, cap):
-        return polish(world, path, r, rng, goal=goal, goal_radius=world.goal_radius, deadline=cap, clock=clock)
-
     # ---- phase 1: search until the first solution (RRT stops there)
     reserve = 0.15 * budget if (postprocess and deadline is not None) else 0.0
     d1 = None if deadline is None else deadline - reserve
     if algorithm == "rrt_star" and bidirectional:
-        d1 = None if deadline is None else deadline - 0.05 * budget
+        # the first solution may use nearly the whole budget (a loaded machine can slow it several times);
+        # a late solution still gets the greedy shortcut of the final post-processing
+        d1 = None if deadline is None else deadline - 0.02 * budget
         planner.explore_bidirectional(deadline=d1, max_iterations=max_iterations, clock=clock, t0=t0)
     else:
         planner.run(max_iterations=max_iterations, deadline=d1, stop_when_solved=True, clock=clock, t0=t0)
     candidates = []  # post-processed solutions
-    if algorithm == "rrt_star" and planner.solved:
-        # ---- phase 2 (RRT*): improve.  Whenever the tree's best branch has improved by more than 1 %, it is
-        # post-processed; the best post-processed cost tightens the informed set (c_best).
-        last_polished = math.inf
+    stats = {"n_routes": 0, "passes": 0}
+
+    def improve(stop):
+        """Phase 2 (RRT*): iterate until ``stop``.  Whenever the tree's best branch has improved by more than
+        2 %, it gets a quick polish whose cost tightens the informed set (c_best)."""
+        last_polished = planner.best_cost() if candidates else math.inf
         chunk = 64
-        final_reserve = 0.2 * budget if postprocess else 0.0
-        stop = None if deadline is None else deadline - final_reserve
         while True:
             left = remaining_iterations()
             if left == 0 or (stop is not None and clock() >= stop):
                 break
             c_tree = planner.best_cost()
             if postprocess and c_tree < last_polished * 0.98:
-                # quick intermediate polish (few rounds); its cost tightens the informed set
                 cap = None if deadline is None else min(stop, clock() + 0.05 * budget)
                 P = polish(world, planner.best_path(), r, rng, goal=goal, goal_radius=world.goal_radius,
                            deadline=cap, clock=clock, max_rounds=12)
@@ -146,11 +149,46 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
                 continue
             planner.run(max_iterations=chunk if left is None else min(chunk, left), deadline=stop, clock=clock,
                         t0=t0)
+
+    def finish():
+        """Final post-processing: a few distinct routes through the tree's nodes (lazy roadmap over the
+        tree, see routes.py), the tree's best branch and the best earlier polished path, polished by
+        successive halving (the worse half of the candidates is dropped after each doubling of the rounds)."""
+        raw = planner.best_path()
+        paths = []
+        tree = planner.tree
+        if algorithm == "rrt_star" and (deadline is None or clock() < deadline - 0.05 * budget):
+            cap = None if deadline is None else clock() + 0.4 * max(0.0, deadline - clock())
+            paths = distinct_routes(world, tree.X[:tree.n], tree.parent[:tree.n], goal, world.goal_radius, r,
+                                    deadline=cap, clock=clock)
+        stats["n_routes"] += len(paths)
+        stats["passes"] += 1
+        # primary candidate first: the best polished path so far (else the tree's best branch)
+        paths = ([min(candidates, key=path_length)] if candidates else []) + [raw] + paths
+        P = polish_many(world, paths, r, rng, goal=goal, goal_radius=world.goal_radius, deadline=deadline,
+                        clock=clock)
+        candidates.append(P)
+        planner.c_known = min(planner.c_known, path_length(P))
+
+    if algorithm == "rrt_star" and planner.solved:
+        final_reserve = FINAL_RESERVE * budget if postprocess else 0.0
+        improve(None if deadline is None else deadline - final_reserve)
+        if postprocess and deadline is not None:
+            # anytime: when the post-processing converged early, spend the time left on more RRT* iterations
+            # (in the informed set of the best polished path) and post-process again
+            while True:
+                ts = clock()
+                finish()
+                tpp = clock() - ts
+                left = deadline - clock()
+                if remaining_iterations() == 0 or left < max(1.5 * tpp, 0.08 * budget):
+                    break
+                improve(deadline - max(1.0 * tpp, 0.04 * budget))
     t_first = planner.t_first
 
     raw = planner.best_path()
-    stats = {"rewires": getattr(planner, "rewires", 0), "near_radius": getattr(planner, "last_radius", None),
-             "free_volume": getattr(planner, "free_volume", None), "n_nodes": planner.tree.n}
+    stats.update({"rewires": getattr(planner, "rewires", 0), "near_radius": getattr(planner, "last_radius", None),
+                  "free_volume": getattr(planner, "free_volume", None), "n_nodes": planner.tree.n})
     tree = planner.tree
     common = dict(iterations=planner.iterations, collision_checks=planner.collision_checks, t_first_s=t_first,
                   algorithm=algorithm, nodes=tree.X[:tree.n].copy(), parents=tree.parent[:tree.n].copy(),
@@ -160,14 +198,8 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
     cost_raw = path_length(raw)
     final = raw
     if postprocess:
-        # final polish: the best tree branch, then (time permitting) the best earlier candidate further
-        if candidates:
-            half = None if deadline is None else clock() + 0.5 * max(0.0, deadline - clock())
-            candidates.append(pp(raw, half))
-            best = min(candidates, key=path_length)
-            candidates.append(pp(best, deadline))
-        else:
-            candidates.append(pp(raw, deadline))
+        if stats["passes"] == 0:
+            finish()
         best_pp = min(candidates, key=path_length)
         final = best_pp if path_length(best_pp) < cost_raw else raw
     stats["n_polished"] = len(candidates)

@@ -11,6 +11,9 @@ import time
 
 import numpy as np
 
+COARSE_TOL = 1e-2  # relative gain per round below which a coarse resolution is refined (finest: tol)
+SHARE = 0.7  # polish_many: share of the time left for the first rounds of the further candidates
+
 __all__ = ["path_length", "greedy_shortcut", "random_shortcuts", "polish", "simplify_collinear"]
 
 
@@ -52,11 +55,15 @@ def simplify_collinear(P, tol: float = 1e-9) -> np.ndarray:
     P = np.asarray(P, float)
     if len(P) <= 2:
         return P
+    Q = P.tolist()  # plain floats: math.dist is far cheaper than numpy on single 3-vectors
+    dist = math.dist
     keep = [0]
-    for i in range(1, len(P) - 1):
-        a, v, b = P[keep[-1]], P[i], P[i + 1]
-        if np.linalg.norm(v - a) + np.linalg.norm(b - v) - np.linalg.norm(b - a) > tol:
+    a = Q[0]
+    for i in range(1, len(Q) - 1):
+        v, b = Q[i], Q[i + 1]
+        if dist(a, v) + dist(v, b) - dist(a, b) > tol:
             keep.append(i)
+            a = v
     keep.append(len(P) - 1)
     return P[keep]
 
@@ -133,10 +140,14 @@ def _dedup(P, tol=1e-9):
 
 def _pull(world, P, radius, alpha, parity, goal=None, goal_radius=None):
     """Move every interior vertex of the given parity a fraction alpha towards the closest point of the
-    chord between its neighbours; accept where both new segments are free."""
+    chord between its neighbours; accept where both new segments are free.  With ``goal``, the last vertex
+    (when it has this parity) may slide inside the goal ball towards the previous vertex.  Vertices of one
+    parity have no common segment, so all their moves are checked in one vectorised call."""
     n = len(P)
     idx = np.arange(1 + parity, n - 1, 2)
     moved = 0
+    sel = idx[:0]
+    C = np.zeros((0, 3))
     if idx.size:
         A, V, B = P[idx - 1], P[idx], P[idx + 1]
         AB = B - A
@@ -148,13 +159,7 @@ def _pull(world, P, radius, alpha, parity, goal=None, goal_radius=None):
         if mv.any():
             sel = idx[mv]
             C = V[mv] + alpha[sel][:, None] * step[mv]
-            fr = world.segments_free(np.vstack([P[sel - 1], C]), np.vstack([C, P[sel + 1]]), radius)
-            ok = fr[:len(sel)] & fr[len(sel):]
-            P[sel[ok]] = C[ok]
-            alpha[sel[ok]] = np.minimum(1.0, alpha[sel[ok]] * 2.0)
-            alpha[sel[~ok]] *= 0.5
-            moved = int(ok.sum())
-    # the last vertex may slide inside the goal ball towards the previous vertex
+    c_last = None
     if goal is not None and n >= 2 and (n - 1) % 2 == parity:
         prev = P[-2]
         g = np.asarray(goal, float)
@@ -164,14 +169,83 @@ def _pull(world, P, radius, alpha, parity, goal=None, goal_radius=None):
         target = prev if dn <= rad else g + d * (rad / dn)
         step = target - P[-1]
         if float(step @ step) > 1e-14:
-            c = P[-1] + alpha[-1] * step
-            if world.segments_free(prev, c, radius)[0]:
-                P[-1] = c
-                alpha[-1] = min(1.0, alpha[-1] * 2.0)
-                moved += 1
-            else:
-                alpha[-1] *= 0.5
+            c_last = P[-1] + alpha[-1] * step
+    k = len(sel)
+    if k == 0 and c_last is None:
+        return 0
+    S0 = [P[sel - 1], C]
+    S1 = [C, P[sel + 1]]
+    if c_last is not None:
+        S0.append(P[-2][None])
+        S1.append(c_last[None])
+    fr = world.segments_free(np.vstack(S0), np.vstack(S1), radius)
+    if k:
+        ok = fr[:k] & fr[k:2 * k]
+        P[sel[ok]] = C[ok]
+        alpha[sel[ok]] = np.minimum(1.0, alpha[sel[ok]] * 2.0)
+        alpha[sel[~ok]] *= 0.5
+        moved = int(ok.sum())
+    if c_last is not None:
+        if fr[-1]:
+            P[-1] = c_last
+            alpha[-1] = min(1.0, alpha[-1] * 2.0)
+            moved += 1
+        else:
+            alpha[-1] *= 0.5
     return moved
+
+
+class Polisher:
+    """Resumable :func:`polish`: ``step(rounds)`` runs up to that many rounds; ``done`` at convergence."""
+
+    def __init__(self, world, path, radius: float, rng: np.random.Generator, *, goal=None,
+                 goal_radius: float | None = None, min_seg: float | None = None, tol: float = 1e-5):
+        self.world, self.radius, self.rng = world, radius, rng
+        self.goal, self.goal_radius, self.tol = goal, goal_radius, tol
+        P = np.array(path, float)
+        self.done = len(P) < 2
+        if not self.done:
+            P = greedy_shortcut(world, P, radius)
+        self.P = P
+        self.min_seg = min_seg if min_seg is not None else max(2.0 * radius, 0.25)
+        self.best = path_length(P)
+        self.seg = max(self.min_seg, self.best / 8.0)
+        self.stall = 0
+        self.rounds = 0
+
+    @property
+    def cost(self) -> float:
+        return path_length(self.P)
+
+    def step(self, rounds: int = 1, deadline: float | None = None, clock=time.perf_counter) -> np.ndarray:
+        w, r, goal, gr = self.world, self.radius, self.goal, self.goal_radius
+        for _ in range(rounds):
+            if self.done or (deadline is not None and clock() >= deadline):
+                break
+            self.rounds += 1
+            P = _resample(self.P, self.seg)
+            alpha = np.ones(len(P))
+            for _ in range(3):
+                _pull(w, P, r, alpha, 0, goal, gr)
+                _pull(w, P, r, alpha, 1, goal, gr)
+                if deadline is not None and clock() >= deadline:
+                    break
+            P, _ = random_shortcuts(w, P, r, self.rng, max_span=8.0 * self.seg)
+            P = simplify_collinear(P, 1e-7)
+            self.P = P
+            L = path_length(P)
+            rel = (self.best - L) / max(self.best, 1e-9)
+            self.best = min(self.best, L)
+            finest = self.seg <= self.min_seg * 1.0001
+            if rel < (self.tol if finest else COARSE_TOL):
+                if finest:
+                    self.stall += 1
+                    if self.stall >= 3:
+                        self.done = True
+                self.seg = max(self.min_seg, self.seg * 0.5)
+            else:
+                self.stall = 0
+        return self.P
 
 
 def polish(world, path, radius: float, rng: np.random.Generator, *, goal=None, goal_radius: float | None = None,
@@ -180,37 +254,51 @@ def polish(world, path, radius: float, rng: np.random.Generator, *, goal=None, g
     """Shortcut and pull the path tight.  Stops at convergence (relative length change < tol over a
     round at the finest resolution), after ``max_rounds`` or at the deadline.  If ``goal`` is given the last
     vertex may move within the goal ball (``goal_radius``) to shorten the path."""
-    P = np.array(path, float)
-    if len(P) < 2:
-        return P
-    P = greedy_shortcut(world, P, radius)
-    min_seg = min_seg if min_seg is not None else max(2.0 * radius, 0.25)
-    total = path_length(P)
-    seg = max(min_seg, total / 8.0)
-    best = total
-    alpha = None
-    stall = 0
-    for rnd in range(max_rounds):
+    p = Polisher(world, path, radius, rng, goal=goal, goal_radius=goal_radius, min_seg=min_seg, tol=tol)
+    if p.done:
+        return p.P
+    return p.step(max_rounds, deadline, clock)
+
+
+def polish_many(world, paths, radius: float, rng: np.random.Generator, *, goal=None,
+                goal_radius: float | None = None, deadline: float | None = None, clock=time.perf_counter,
+                max_rounds: int = 400, first_rounds: int = 4, share: float | None = None) -> np.ndarray:
+    """Polish several candidate paths by successive halving: every live candidate gets ``first_rounds``
+    rounds, the worse half (by current length) is dropped, the survivors get twice as many rounds, ...;
+    the last one is polished to convergence (or the deadline).  Returns the shortest result.
+
+    ``paths[0]`` is the primary candidate.  With a deadline, its first rounds are timed and only as many
+    further candidates are taken as fit their first rounds into ``share`` of the time left (long paths, whose
+    rounds are slow, then get fewer competitors instead of none of them converging)."""
+    paths = [P for P in paths if len(P) >= 2]
+    if not paths:
+        return np.zeros((0, 3))
+    rounds = max(1, int(first_rounds))
+    ts = clock()
+    p0 = Polisher(world, paths[0], radius, rng, goal=goal, goal_radius=goal_radius)
+    p0.step(rounds, deadline, clock)
+    pols = [p0]
+    extra = paths[1:]
+    if deadline is not None and extra:
+        per = max(clock() - ts, 1e-4)
+        extra = extra[:max(0, int((SHARE if share is None else share) * (deadline - clock()) / per))]
+    for P in extra:
         if deadline is not None and clock() >= deadline:
             break
-        P = _resample(P, seg)
-        alpha = np.ones(len(P))
-        for _ in range(3):
-            m = _pull(world, P, radius, alpha, 0, goal, goal_radius)
-            m += _pull(world, P, radius, alpha, 1, goal, goal_radius)
-            if deadline is not None and clock() >= deadline:
-                break
-        P, _ = random_shortcuts(world, P, radius, rng, max_span=8.0 * seg)
-        P = simplify_collinear(P, 1e-7)
-        L = path_length(P)
-        rel = (best - L) / max(best, 1e-9)
-        best = min(best, L)
-        if rel < tol:
-            if seg <= min_seg * 1.0001:
-                stall += 1
-                if stall >= 3:
-                    break
-            seg = max(min_seg, seg * 0.5)
-        else:
-            stall = 0
-    return P
+        p = Polisher(world, P, radius, rng, goal=goal, goal_radius=goal_radius)
+        p.step(rounds, deadline, clock)
+        pols.append(p)
+    live = list(range(len(pols)))
+    while True:
+        if deadline is not None and clock() >= deadline:
+            break
+        live.sort(key=lambda i: pols[i].cost)
+        if len(live) == 1:
+            p = pols[live[0]]
+            p.step(max(0, max_rounds - p.rounds), deadline, clock)
+            break
+        live = live[:max(1, len(live) // 2)]
+        rounds *= 2
+        for i in live:
+            pols[i].step(rounds, deadline, clock)
+    return min((p.P for p in pols), key=path_length)

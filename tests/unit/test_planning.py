@@ -196,3 +196,24 @@ def test_qgc_plan_structure():
     wp = m["items"][2]
     assert wp["params"][4:] == pytest.approx([items[2].lat, items[2].lon, 8.0])
     assert wp["params"][1] == pytest.approx(items[2].acceptance_radius)
+
+
+def test_distinct_routes_and_polish_many_are_collision_free():
+    from gcs_scripts.planning.routes import distinct_routes
+    from gcs_scripts.planning.shortcut import polish_many
+    w = World.from_dict(WALL)
+    p = RRTStar(w, w.start, w.goal, np.random.default_rng(4))
+    p.run(max_iterations=1500)
+    assert p.solved
+    T = p.tree
+    R = distinct_routes(w, T.X[:T.n], T.parent[:T.n], w.goal, w.goal_radius, w.safety_radius)
+    assert 1 <= len(R) <= 6
+    costs = [path_length(P) for P in R]
+    assert costs == sorted(costs)
+    assert costs[0] <= p.best_cost() + 1e-9  # the roadmap contains the tree
+    for P in R:
+        fine_validate(w, P, w.safety_radius, step=0.02)
+    best = polish_many(w, R + [p.best_path()], w.safety_radius, np.random.default_rng(0), goal=w.goal,
+                       goal_radius=w.goal_radius)
+    fine_validate(w, best, w.safety_radius, step=0.02)
+    assert path_length(best) <= costs[0] + 1e-9
