@@ -48,6 +48,14 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sensors", default="px4_gazebo", help="sensor noise preset (px4_gazebo, px4_sih, ideal)")
     ap.add_argument("--log-dir", default=None, help="write a .tlog of every flight here")
     ap.add_argument("--truth-control", action="store_true", help="fly on ground truth instead of the EKF")
+    ap.add_argument("--estimator", choices=("ekf", "external"), default="ekf",
+                    help="ekf: the in-process EKF; external: the estimate of a separate localizer process "
+                         "(python -m autopilot.estimation) received on the zenoh bus")
+    ap.add_argument("--spawn-localizer", action="store_true",
+                    help="with --estimator external: start python -m autopilot.estimation as a child process")
+    ap.add_argument("--localizer-lag-ms", type=float, default=60.0,
+                    help="with --estimator external: hold the sim clock (bounded) while the newest estimate is "
+                         "older than this many ms of sim time (0 = never wait)")
     ap.add_argument("--param", action="append", type=parse_param, default=[], help="NAME=VALUE (repeatable)")
     ap.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
     ap.add_argument("--count", type=int, default=1, help="number of vehicles (instances N..N+count-1)")
@@ -104,6 +112,19 @@ def main(argv=None) -> int:
     except ParamError as e:
         print(f"python -m sitl: --param: {e}", file=sys.stderr)
         return 2
+    if args.estimator == "external":
+        if args.no_zenoh:
+            print("python -m sitl: --estimator external needs the zenoh bus (drop --no-zenoh)", file=sys.stderr)
+            return 2
+        if args.sim_only:
+            print("python -m sitl: --estimator external needs the flight stack (not --sim-only)", file=sys.stderr)
+            return 2
+    elif args.spawn_localizer:
+        print("python -m sitl: --spawn-localizer needs --estimator external", file=sys.stderr)
+        return 2
+    if not (args.localizer_lag_ms >= 0 and math.isfinite(args.localizer_lag_ms)):
+        print(f"python -m sitl: --localizer-lag-ms {args.localizer_lag_ms}: must be >= 0", file=sys.stderr)
+        return 2
     if args.count > 1:
         from sitl.fleet import run_fleet          # one process per instance, sharing the world
         return run_fleet(args, sys.argv[1:] if argv is None else list(argv))
@@ -120,13 +141,18 @@ def main(argv=None) -> int:
                            connect=args.zenoh_connect, config_file=args.zenoh_config)
         except ImportError:
             bus = None
+            if args.estimator == "external":
+                print("python -m sitl: --estimator external needs the zenoh bus (eclipse-zenoh not installed)",
+                      file=sys.stderr)
+                return 2
         except Exception as e:
             print(f"python -m sitl: cannot open the zenoh bus: {e}", file=sys.stderr)
             return 2
     from sitl.app import AppConfig, VehicleApp, install_signal_handlers
     cfg = AppConfig(sim=sim_cfg,
                     speed=args.speed, instance=args.instance, truth_control=args.truth_control, log_dir=args.log_dir,
-                    world=world, param_overrides=overrides, duration_s=args.duration, quiet=args.quiet, zenoh=bus)
+                    world=world, param_overrides=overrides, duration_s=args.duration, quiet=args.quiet, zenoh=bus,
+                    estimator=args.estimator, localizer_lag_ms=args.localizer_lag_ms)
     try:
         app = VehicleApp(cfg)
     except OSError as e:
@@ -135,7 +161,58 @@ def main(argv=None) -> int:
         print(f"python -m sitl: cannot open the MAVLink ports for instance {args.instance}: {e}", file=sys.stderr)
         return 2
     install_signal_handlers(app)
-    return app.run()
+    child = None
+    if args.spawn_localizer:
+        from autopilot.shell.bus import default_endpoint
+        endpoint = args.zenoh_listen or default_endpoint(args.instance)
+        child = spawn_localizer(endpoint, args.instance + 1, args.param, args.quiet)
+        app.log(f"external localizer started (pid {child.pid}), connecting to {endpoint}")
+    try:
+        return app.run()
+    finally:
+        if child is not None:
+            stop_child(child)
+
+
+def spawn_localizer(endpoint: str, sysid: int, params, quiet: bool):
+    """``python -m autopilot.estimation`` as a child (same process group: a terminal's Ctrl-C reaches both;
+    on Linux it also gets SIGTERM if the vehicle dies)."""
+    import subprocess
+    cmd = [sys.executable, "-m", "autopilot.estimation", "--bus", endpoint, "--sysid", str(sysid)]
+    for name, value in params:
+        cmd += ["--param", f"{name}={value!r}"]
+    if quiet:
+        cmd.append("--quiet")
+
+    def pdeathsig():
+        try:
+            import ctypes
+            import signal
+            ctypes.CDLL("libc.so.6", use_errno=True).prctl(1, signal.SIGTERM)   # PR_SET_PDEATHSIG
+        except Exception:
+            pass
+    import os
+    import autopilot
+    root = os.path.dirname(os.path.dirname(os.path.abspath(autopilot.__file__)))   # the same autopilot package
+    env = dict(os.environ)
+    env["PYTHONPATH"] = root + (os.pathsep + env["PYTHONPATH"] if env.get("PYTHONPATH") else "")
+    return subprocess.Popen(cmd, stdin=subprocess.DEVNULL, env=env,
+                            preexec_fn=pdeathsig if sys.platform == "linux" else None)
+
+
+def stop_child(child, timeout: float = 3.0) -> None:
+    import signal
+    import subprocess
+    if child.poll() is None:
+        try:
+            child.send_signal(signal.SIGINT)
+        except ProcessLookupError:
+            pass
+    try:
+        child.wait(timeout=timeout)
+    except subprocess.TimeoutExpired:
+        child.kill()
+        child.wait()
 
 
 if __name__ == "__main__":

@@ -45,6 +45,8 @@ class AppConfig:
     duration_s: float | None = None
     quiet: bool = False
     zenoh: object = None
+    estimator: str = "ekf"              # "ekf" (in process) or "external" (the localizer process, via the bus)
+    localizer_lag_ms: float = 60.0      # external: the sim waits (bounded) while the estimate is older; 0 = never
 
 
 class VehicleApp:
@@ -55,7 +57,13 @@ class VehicleApp:
         params = build_registry(cfg.param_overrides)
         params.set("MAV_SYS_ID", self.sysid)
         self.params = params
-        est_cls = None if cfg.truth_control else estimator_factory("ekf")
+        if cfg.estimator == "external":
+            if cfg.zenoh is None:
+                raise ValueError("--estimator external needs the zenoh bus")
+            from autopilot.estimation.external import ExternalEstimator
+            est_cls = ExternalEstimator       # with --truth-control: fed and reported, but flown on truth
+        else:
+            est_cls = None if cfg.truth_control else estimator_factory("ekf")
 
         def factory(sim: Simulation) -> FlightStack:
             est = est_cls(params) if est_cls is not None else None
@@ -73,6 +81,13 @@ class VehicleApp:
         self.running = True
         self._events_seen = 0
         self.bus = cfg.zenoh
+        self.ext = self.stack.estimator if cfg.estimator == "external" else None
+        if self.ext is not None:
+            self.bus.subscribe_localizer()
+        self.ext_waits = 0                # times the sim waited for the external localizer
+        self.ext_wait_s = 0.0             # wall seconds spent waiting
+        self._wait_since = None
+        self._wait_gave_up = False
 
     def log(self, text: str) -> None:
         if not self.cfg.quiet:
@@ -98,8 +113,12 @@ class VehicleApp:
             target_us = sim0 + int((wall - wall0) * speed * 1e6) if speed > 0 else None
             slice_end = wall + SLICE_S
             ran = 0
+            waiting = False
             while self.running:
                 if target_us is not None and self.sim.t_us + period_us > target_us:
+                    break
+                if self.ext is not None and self._wait_for_localizer():
+                    waiting = True
                     break
                 self.sim.control_tick()
                 ran += 1
@@ -107,9 +126,20 @@ class VehicleApp:
                     break
             self._after_ticks()
             wall = time.monotonic()
-            if wall >= next_service or ran == 0:
+            if wall >= next_service or (ran == 0 and not waiting):
                 self.service(wall)
                 next_service = wall + 0.002
+            if waiting:
+                # the sim holds its clock for the localizer: re-anchor the pacing (no catch-up burst later)
+                if speed > 0:
+                    wall0 = time.monotonic() - (self.sim.t_us - sim0) / 1e6 / speed
+                try:
+                    r, _, _ = select.select(socks, [], [], 0.0005)
+                except InterruptedError:
+                    r = []
+                if r:
+                    self.service(time.monotonic())
+                continue
             if target_us is not None:
                 # sleep until the next tick is due, or a datagram arrives
                 due_wall = wall0 + (self.sim.t_us + period_us - sim0) / 1e6 / speed
@@ -124,6 +154,37 @@ class VehicleApp:
         self.close()
         return 0
 
+    # lockstep with the external localizer (bounded): wait while its newest estimate is older than
+    # localizer_lag_ms of sim time, as long as it is alive (an estimate within LOC_ALIVE_S of wall time)
+    # and for at most LOC_WAIT_MAX_S per episode; then run on and let the estimate time out (failsafe).
+    LOC_ALIVE_S = 0.5
+    LOC_WAIT_MAX_S = 0.5
+
+    def _wait_for_localizer(self) -> bool:
+        ext, lag_ms = self.ext, self.cfg.localizer_lag_ms
+        if lag_ms <= 0 or ext.received_sample_us is None:
+            return False
+        lag = self.sim.t_us - ext.received_sample_us
+        now = time.monotonic()
+        if lag <= lag_ms * 1e3:
+            if self._wait_since is not None:
+                self.ext_wait_s += now - self._wait_since
+            self._wait_since = None
+            self._wait_gave_up = False
+            return False
+        if self._wait_gave_up or ext.last_rx_wall is None or now - ext.last_rx_wall > self.LOC_ALIVE_S:
+            return False
+        if self._wait_since is None:
+            self._wait_since = now
+            self.ext_waits += 1
+        elif now - self._wait_since > self.LOC_WAIT_MAX_S:
+            self.ext_wait_s += now - self._wait_since
+            self._wait_since = None
+            self._wait_gave_up = True
+            self.log(f"external localizer {lag / 1e3:.0f} ms behind for {self.LOC_WAIT_MAX_S:g} s: not waiting")
+            return False
+        return True
+
     def _after_ticks(self) -> None:
         sim = self.sim
         self.vehicle.truth = sim.ground_truth()
@@ -132,10 +193,16 @@ class VehicleApp:
                 self.log(e)
                 self.net.statustext(2, e, time.monotonic())
             self._events_seen = len(sim.events)
+        if self.ext is not None and self.ext.events.texts:
+            for e in self.ext.events.drain():       # the external estimate's own events -> log + STATUSTEXT
+                self.log(e.text)
+                self.net.statustext(e.severity, e.text, time.monotonic())
         if self.bus is not None:
             self.bus.publish(self)
 
     def close(self) -> None:
+        if self.ext is not None:
+            self.log(f"{self.ext.summary()}; sim waited {self.ext_waits}x, {self.ext_wait_s:.2f} s wall")
         self.net.close()
         if self.bus is not None:
             self.bus.close()

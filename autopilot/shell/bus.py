@@ -176,8 +176,35 @@ class Bus:
         self._aux: list = []
         self._last_status_key = None
         self.published = 0
+        # --estimator external: the localizer process's output, fed to app.stack.estimator in publish()
+        self.loc_inbox: deque = deque(maxlen=256)
+        self.loc_rx = 0
+        self._loc_sub = None
+
+    LOCALIZER_TOPICS = ("fmu/out/vehicle_odometry", "fmu/out/vehicle_local_position", "fmu/out/estimator_status")
+
+    def subscribe_localizer(self, prefix: str | None = None) -> None:
+        """``--estimator external``: take the estimate of ``python -m autopilot.estimation`` (``<prefix>/fmu/out/
+        {vehicle_odometry,vehicle_local_position,estimator_status}``, default prefix ``hexa/<sysid>/localizer``)
+        and hand it to ``app.stack.estimator.feed`` in :meth:`publish`.  The sensors go out every publish()
+        (no IMU batching) so the localizer's estimate is as fresh as possible."""
+        prefix = (prefix or f"{self.prefix}/localizer").rstrip("/")
+        self.localizer_prefix = prefix
+        self.rates.imu_batch = 1
+        self._loc_sub = self.session.declare_subscriber(f"{prefix}/fmu/out/*", self._on_localizer,
+                                                        allowed_origin=self.z.Locality.REMOTE)
+        self.subs.append(self._loc_sub)
 
     # ------------------------------------------------------------------ zenoh threads: decode + enqueue only
+    def _on_localizer(self, sample) -> None:
+        try:
+            sch, rows = enc.decode_values(sample.payload.to_bytes())
+        except Exception:
+            self.rx_errors += 1
+            return
+        if sch.name in self.LOCALIZER_TOPICS:
+            self.loc_inbox.append((sch.name, rows, time.monotonic()))
+
     def _on_in(self, sample) -> None:
         try:
             sch, rows = enc.decode_values(sample.payload.to_bytes())
@@ -261,6 +288,8 @@ class Bus:
         wall = time.monotonic()
         if self.inbox:
             self._apply_inbox(app, wall)
+        if self.loc_inbox:
+            self.feed_localizer(app)
         sim, stack = app.sim, app.stack
         t = sim.t_us
         r = self.rates
@@ -295,6 +324,24 @@ class Bus:
             self._put_status(app, t)
         if self.others and self._is_due("prox", t, r.proximity):
             self._check_proximity(app, wall)
+
+    def feed_localizer(self, app) -> None:
+        """Main thread: the queued localizer records to the flight stack's ExternalEstimator."""
+        est = getattr(app.stack, "estimator", None)
+        feed = getattr(est, "feed", None)
+        while self.loc_inbox:
+            try:
+                name, rows, rx_wall = self.loc_inbox.popleft()
+            except IndexError:
+                break
+            if feed is None:
+                continue
+            for r in rows:
+                self.loc_rx += 1
+                try:
+                    feed(name, r, rx_wall)
+                except Exception:
+                    self.rx_errors += 1
 
     # ------------------------------------------------------------------ publishers
     def _publish_sensors(self, sim, t: int) -> None:
@@ -365,7 +412,7 @@ class Bus:
                    int(c.t_armed_us) if c.armed else 0))
         es = stack.estimator.status if (stack.estimator is not None and not stack.truth_control) else None
         if es is not None:
-            self._put("fmu/out/estimator_status", estimator_status_record(es, t, 0))
+            self._put("fmu/out/estimator_status", estimator_status_record(es, t, getattr(stack.estimator, "source", 0)))
         b = stack.battery.status
         self._put("fmu/out/battery_status", (t, b.voltage_v, b.current_a, b.remaining, b.consumed_mah,
                                              int(b.cell_count) & 0xFF, int(stack.battery.warning) & 0xFF))
@@ -487,7 +534,7 @@ def odometry_record(stack_or_est, st, t: int, source: int | None = None) -> tupl
     est = getattr(stack_or_est, "estimator", stack_or_est)
     truth = getattr(stack_or_est, "truth_control", False) or est is None
     if source is None:
-        source = 1 if truth else 0
+        source = 1 if truth else getattr(est, "source", 0)
     if not truth and hasattr(est, "position_covariance_ned"):
         pv = est.position_covariance_ned()
         ov = est.attitude_covariance()
