@@ -17,7 +17,10 @@ import sys
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
-DEFAULT_SCEN = "/work/shared/bench/planning/scenarios"
+DEFAULT_SCEN = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__file__))), os.pardir, "shared", "bench",
+                            "planning", "scenarios")
+if not os.path.isdir(DEFAULT_SCEN):
+    DEFAULT_SCEN = "/work/shared/bench/planning/scenarios"
 
 
 def main(argv=None) -> int:

@@ -13,7 +13,10 @@ from gcs_scripts.planning.mission import (MAV_CMD_NAV_RETURN_TO_LAUNCH, MAV_CMD_
 from gcs_scripts.planning.shortcut import path_length
 from sitl.world import World
 
-SCEN = Path("/work/shared/bench/planning/scenarios")
+# the shared planning scenarios sit beside the repository (../shared), as on CI
+SCEN = Path(__file__).resolve().parents[2].parent / "shared" / "bench" / "planning" / "scenarios"
+if not SCEN.exists():
+    SCEN = Path("/work/shared/bench/planning/scenarios")
 OPEN = {"name": "open", "bounds": [0, 0, 0, 50, 50, 20], "start": [5, 5, 5], "goal": [45, 40, 12],
         "goal_radius": 1.0, "safety_radius": 0.5, "max_edge": 5.0, "obstacles": []}
 WALL = {**OPEN, "name": "wall", "obstacles": [{"type": "box", "min": [24, -1, 0], "max": [26, 35, 25]},
