@@ -282,6 +282,15 @@ def position_target_local_ned(stack, t_us: int):
                                                        v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
 
+def gps_global_origin(stack, t_us: int):
+    """The estimator's local-frame origin: LOCAL_POSITION_NED is relative to this point."""
+    o = stack.origin()
+    if o is None:
+        return None
+    return M.MAVLink_gps_global_origin_message(int(round(o[0] * 1e7)), int(round(o[1] * 1e7)), int(round(o[2] * 1000)),
+                                               t_us)
+
+
 def mission_current(stack, mission_server):
     nav = stack.nav
     n = len(nav.mission)
@@ -323,4 +332,5 @@ STREAMS = {
     M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: (position_target_local_ned, 1 / 1.5, 0.1),
     M.MAVLINK_MSG_ID_SYSTEM_TIME: ("system_time", None, 1.0),
     M.MAVLINK_MSG_ID_MISSION_CURRENT: ("mission_current", 1.0, 1.0),
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: (gps_global_origin, 10.0, 10.0),
 }
