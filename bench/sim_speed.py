@@ -118,6 +118,7 @@ def main(argv=None):
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds timed per scenario (default 20)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per scenario; the fastest is reported (default 3)")
     ap.add_argument("--airframe", default="hexa_x")
+    ap.add_argument("--no-bus", action="store_true", help="skip the zenoh publishing comparison")
     args = ap.parse_args(argv)
     try:
         import autopilot.estimation.ekf  # noqa: F401
@@ -153,6 +154,17 @@ def main(argv=None):
             t, e = res[(scenario, "truth")], res[(scenario, "ekf")]
             print(f"{scenario}: EKF costs {e['us_per_ctrl_tick'] - t['us_per_ctrl_tick']:.1f} us per control tick; "
                   f"real-time factor truth/ekf = {t['rtf'] / e['rtf']:.2f}")
+    if not args.no_bus:
+        # the same loop with and without zenoh publishing (every topic subscribed by another process)
+        print()
+        print("zenoh bus: real-time factor with and without publishing (bench/bus_overhead.py)")
+        import runpy
+        here = os.path.dirname(os.path.abspath(__file__))
+        try:
+            mod = runpy.run_path(os.path.join(here, "bus_overhead.py"))
+            mod["main"](["--sim-s", str(max(10.0, args.seconds)), "--blocks", "10"])
+        except Exception as e:                  # noqa: BLE001 - zenoh missing or port busy: say so
+            print(f"(bus comparison skipped: {type(e).__name__}: {e})")
 
 
 if __name__ == "__main__":
