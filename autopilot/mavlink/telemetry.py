@@ -18,7 +18,8 @@ M = mavlink
 # SYS_STATUS sensor bits
 S_GYRO, S_ACCEL, S_MAG, S_BARO, S_GPS = 0x1, 0x2, 0x4, 0x8, 0x20
 S_MOTORS, S_AHRS, S_BATTERY, S_PREARM = 0x8000, 0x200000, 0x2000000, 0x10000000
-S_RATE_CTRL, S_ATT_CTRL, S_XY_CTRL, S_Z_CTRL = 0x400, 0x800, 0x2000, 0x1000
+S_GEOFENCE = 0x100000
+S_RATE_CTRL, S_ATT_CTRL, S_XY_CTRL, S_Z_CTRL = 0x400, 0x800, 0x4000, 0x2000
 
 CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -58,10 +59,12 @@ def heartbeat(stack, t_us: int, mav_type: int):
 def sys_status(stack, t_us: int):
     h = stack.sensor_health(t_us)
     present = S_GYRO | S_ACCEL | S_MAG | S_BARO | S_GPS | S_AHRS | S_BATTERY | S_PREARM | S_MOTORS
-    present |= S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
+    present |= S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL | S_GEOFENCE
     enabled = present
     health = S_BATTERY | S_MOTORS | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
     est = stack.estimator.status if stack.estimator is not None and not stack.truth_control else None
+    if stack.commander.failsafe != "geofence":
+        health |= S_GEOFENCE
     if h["gyro"]:
         health |= S_GYRO
     if h["accel"]:
