@@ -101,7 +101,7 @@ class CommandHandler:
             r, t = c.set_mode(mode, t_us)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
         if cmd == M.MAV_CMD_NAV_TAKEOFF:
-            alt = p[6] if not is_int else p[6]
+            alt = p[6]
             if isinstance(alt, float) and math.isinf(alt):
                 return DENIED, "Takeoff: invalid altitude", []
             r, t = c.takeoff(t_us, alt if _finite(alt) else NAN)
@@ -179,8 +179,6 @@ class CommandHandler:
             return v.inject_failure(p)
         if cmd == M.MAV_CMD_DO_SET_ACTUATOR or cmd == M.MAV_CMD_DO_DIGICAM_CONTROL:
             return UNSUPPORTED, "", []
-        if cmd == M.MAV_CMD_DO_PAUSE_CONTINUE if hasattr(M, "MAV_CMD_DO_PAUSE_CONTINUE") else False:
-            return UNSUPPORTED, "", []
         self.unsupported += 1
         return UNSUPPORTED, "", []
 
@@ -188,10 +186,11 @@ class CommandHandler:
         """(lat, lon, alt_amsl) from a COMMAND_LONG (p5..p7 degrees/metres) or COMMAND_INT (degE7) position."""
         x, y, z = p[4], p[5], p[6]
         if is_int:
-            lat = x * 1e-7 if isinstance(x, int) and x != 0 else (NAN if x == 0 else NAN)
-            lon = y * 1e-7 if isinstance(y, int) and y != 0 else NAN
+            # degE7 integers; (0, 0) means "no position given" (QGC's pause / altitude-only reposition)
             if x == 0 and y == 0:
                 lat = lon = NAN
+            else:
+                lat, lon = x * 1e-7, y * 1e-7
         else:
             lat = x if _finite(x) else NAN
             lon = y if _finite(y) else NAN
@@ -213,8 +212,6 @@ class CommandHandler:
             return UNSUPPORTED, "", []
         if msg_id == M.MAVLINK_MSG_ID_FLIGHT_INFORMATION:
             return ACCEPTED, "", [Out(v.flight_information(), peer)]
-        if msg_id == M.MAVLINK_MSG_ID_PROTOCOL_VERSION if hasattr(M, "MAVLINK_MSG_ID_PROTOCOL_VERSION") else False:
-            return UNSUPPORTED, "", []
         msg = v.build(msg_id)
         if msg is None:
             if msg_id == M.MAVLINK_MSG_ID_HOME_POSITION:

@@ -299,10 +299,7 @@ def mission_current(stack, mission_server):
     n = len(nav.mission)
     in_mission = stack.commander.mode == Mode.MISSION
     state = nav.mission_state if n else 1
-    seq = min(nav.mission_cur, max(n - 1, 0))
-    if state == 5:
-        seq = n        # PX4 reports seq = count when complete? keep the last item for MAVSDK: count-1
-        seq = max(n - 1, 0)
+    seq = min(nav.mission_cur, max(n - 1, 0))     # after COMPLETE: the last item (MAVSDK reports total)
     return M.MAVLink_mission_current_message(seq, n if n else 65535, state, 1 if in_mission else 0)
 
 
