@@ -59,6 +59,10 @@ class Dynamics:
         self.ry = tuple(r.x_m for r in af.rotors)
         self.rz = tuple(r.spin * af.k_m for r in af.rotors)
         self.crash_speed = af.crash_speed_m_s
+        jx, jy, jz = self.jx, self.jy, self.jz
+        # constants of the rigid-body derivative, unpacked once per call (Euler's equations' coefficients)
+        self._rb_const = (self.g, 1.0 / self.m, self.dx / self.m, self.dy / self.m, self.dz, self.kw,
+                          (jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz, 1.0 / jx, 1.0 / jy, 1.0 / jz)
 
     # ------------------------------------------------------------------ state helpers
     def initial_state(self, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> list[float]:
@@ -127,14 +131,13 @@ class Dynamics:
     def wrench(self, omegas):
         """Rotor thrust sum and body moments (N, N m) for rotor speeds ``omegas``."""
         k_n = self.k_n
-        rx, ry, rz = self.rx, self.ry, self.rz
         thrust = mx = my = mz = 0.0
-        for i, om in enumerate(omegas):
+        for om, ax, ay, az in zip(omegas, self.rx, self.ry, self.rz):
             t = k_n * om * om
             thrust += t
-            mx += rx[i] * t
-            my += ry[i] * t
-            mz += rz[i] * t
+            mx += ax * t
+            my += ay * t
+            mz += az * t
         return thrust, mx, my, mz
 
     def rigid_body_derivative(self, x, w, wind_ned):
@@ -143,6 +146,7 @@ class Dynamics:
         qw, qx, qy, qz = x[6], x[7], x[8], x[9]
         p, q, r = x[10], x[11], x[12]
         thrust, mx, my, mz = w
+        g, im, dxm, dym, dz, kw, cx, cy, cz, ijx, ijy, ijz = self._rb_const
         r00 = 1 - 2 * (qy * qy + qz * qz)
         r01 = 2 * (qx * qy - qw * qz)
         r02 = 2 * (qx * qz + qw * qy)
@@ -152,15 +156,11 @@ class Dynamics:
         r20 = 2 * (qx * qz - qw * qy)
         r21 = 2 * (qy * qz + qw * qx)
         r22 = 1 - 2 * (qx * qx + qy * qy)
-        g = self.g
         wn, we, wd = wind_ned
-        im = 1.0 / self.m
         # f_b / m: gravity R_v^b (0, 0, g), thrust -z, linear drag on the air-relative body velocity
-        fx = r20 * g - self.dx * im * (u - (r00 * wn + r10 * we + r20 * wd))
-        fy = r21 * g - self.dy * im * (v - (r01 * wn + r11 * we + r21 * wd))
-        fz = r22 * g - (thrust + self.dz * (ww - (r02 * wn + r12 * we + r22 * wd))) * im
-        kw = self.kw
-        jx, jy, jz = self.jx, self.jy, self.jz
+        fx = r20 * g - dxm * (u - (r00 * wn + r10 * we + r20 * wd))
+        fy = r21 * g - dym * (v - (r01 * wn + r11 * we + r21 * wd))
+        fz = r22 * g - (thrust + dz * (ww - (r02 * wn + r12 * we + r22 * wd))) * im
         return (r00 * u + r01 * v + r02 * ww,
                 r10 * u + r11 * v + r12 * ww,
                 r20 * u + r21 * v + r22 * ww,
@@ -171,9 +171,9 @@ class Dynamics:
                 0.5 * (qw * p + qy * r - qz * q),
                 0.5 * (qw * q + qz * p - qx * r),
                 0.5 * (qw * r + qx * q - qy * p),
-                (jy - jz) / jx * q * r + (mx - kw * p) / jx,
-                (jz - jx) / jy * p * r + (my - kw * q) / jy,
-                (jx - jy) / jz * p * q + (mz - kw * r) / jz)
+                cx * q * r + (mx - kw * p) * ijx,
+                cy * p * r + (my - kw * q) * ijy,
+                cz * p * q + (mz - kw * r) * ijz)
 
     def derivative(self, x, omega_cmd, wind_ned) -> list[float]:
         """Full dx/dt (rigid body + first-order motor lag)."""

@@ -24,6 +24,14 @@ class Noise:
         self._i += 1
         return v
 
+    def take(self, k: int) -> list[float]:
+        """The next k samples of the same stream (identical to k calls)."""
+        i, buf = self._i, self._buf
+        if i + k <= len(buf):
+            self._i = i + k
+            return buf[i:i + k]
+        return [self() for _ in range(k)]
+
 
 @dataclass(frozen=True, slots=True)
 class WindConfig:

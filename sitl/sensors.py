@@ -92,18 +92,20 @@ class Sensors:
             self.failures[sensor] = mode
 
     def imu(self, t_us: int, accel_frd, gyro_frd) -> ImuSample:
-        p, n, dt = self.p, self.noise, self.dt_imu
+        p, dt = self.p, self.dt_imu
         sg = p.gyro_noise_density * math.sqrt(p.imu_rate_hz)
         sa = p.accel_noise_density * math.sqrt(p.imu_rate_hz)
         rwg = p.gyro_bias_rw * math.sqrt(dt)
         rwa = p.accel_bias_rw * math.sqrt(dt)
         gb, ab = self.gyro_bias, self.accel_bias
+        # draw order as before: (gyro bias, accel bias) per axis, then accel noise xyz, then gyro noise xyz
+        n = self.noise.take(12)
         for i in range(3):
-            gb[i] += rwg * n()
-            ab[i] += rwa * n()
+            gb[i] += rwg * n[2 * i]
+            ab[i] += rwa * n[2 * i + 1]
         return ImuSample(t_us,
-                         (accel_frd[0] + ab[0] + sa * n(), accel_frd[1] + ab[1] + sa * n(), accel_frd[2] + ab[2] + sa * n()),
-                         (gyro_frd[0] + gb[0] + sg * n(), gyro_frd[1] + gb[1] + sg * n(), gyro_frd[2] + gb[2] + sg * n()))
+                         (accel_frd[0] + ab[0] + sa * n[6], accel_frd[1] + ab[1] + sa * n[7], accel_frd[2] + ab[2] + sa * n[8]),
+                         (gyro_frd[0] + gb[0] + sg * n[9], gyro_frd[1] + gb[1] + sg * n[10], gyro_frd[2] + gb[2] + sg * n[11]))
 
     def gps(self, t_us: int, pos_ned, vel_ned) -> GpsSample | None:
         """Sample (at the GPS rate) and deliver the fix whose delay has elapsed, if any."""
