@@ -71,6 +71,7 @@ from dataclasses import replace
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from autopilot.estimation.strapdown import strapdown_step
 from autopilot.frames import GRAVITY_M_S2, euler_to_quat, lla_to_ned, quat_rotate, quat_to_dcm
 from autopilot.messages import (SEV_CRITICAL, SEV_INFO, SEV_WARNING, EstimatorStatus, Events,
                                 SensorFrame, VehicleState)
@@ -335,34 +336,7 @@ class Estimator:
         fy = ay - bay
         fz = az - baz
         hdt = 0.5 * dt
-        hx = wx * hdt
-        hy = wy * hdt
-        hz = wz * hdt
-        h2 = hx * hx + hy * hy + hz * hz
-        dw = 1.0 - 0.5 * h2
-        s = 1.0 - h2 * (1.0 / 6.0)
-        dx = hx * s
-        dy = hy * s
-        dz = hz * s
-        # velocity increment in the start-of-interval body frame, first-order rotation compensation
-        fx2 = fx + (hy * fz - hz * fy)
-        fy2 = fy + (hz * fx - hx * fz)
-        fz2 = fz + (hx * fy - hy * fx)
-        tx = 2.0 * (qy * fz2 - qz * fy2)
-        ty = 2.0 * (qz * fx2 - qx * fz2)
-        tz = 2.0 * (qx * fy2 - qy * fx2)
-        an = fx2 + qw * tx + (qy * tz - qz * ty)
-        ae = fy2 + qw * ty + (qz * tx - qx * tz)
-        ad = fz2 + qw * tz + (qx * ty - qy * tx)
-        nw = qw * dw - qx * dx - qy * dy - qz * dz
-        nx = qw * dx + qx * dw + qy * dz - qz * dy
-        ny = qw * dy - qx * dz + qy * dw + qz * dx
-        nz = qw * dz + qx * dy - qy * dx + qz * dw
-        inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-        nw *= inv
-        nx *= inv
-        ny *= inv
-        nz *= inv
+        nw, nx, ny, nz, an, ae, ad = strapdown_step(qw, qx, qy, qz, wx, wy, wz, fx, fy, fz, dt)
         vn1 = vn + an * dt
         ve1 = ve + ae * dt
         vd1 = vd + (ad + _G) * dt

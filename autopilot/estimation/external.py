@@ -33,6 +33,7 @@ from __future__ import annotations
 import math
 from collections import deque
 
+from autopilot.estimation.strapdown import strapdown_step
 from autopilot.messages import (EstimatorStatus, Events, SensorFrame, VehicleState, SEV_INFO, SEV_WARNING)
 
 G = 9.80665
@@ -354,26 +355,7 @@ class ExternalEstimator:
             hdt = 0.5 * dt
             wx, wy, wz = s[4] - bgx, s[5] - bgy, s[6] - bgz
             fx, fy, fz = s[1] - bax, s[2] - bay, s[3] - baz
-            hx, hy, hz = wx * hdt, wy * hdt, wz * hdt
-            h2 = hx * hx + hy * hy + hz * hz
-            dw = 1.0 - 0.5 * h2
-            sc = 1.0 - h2 * (1.0 / 6.0)
-            dx, dy, dz = hx * sc, hy * sc, hz * sc
-            fx2 = fx + (hy * fz - hz * fy)
-            fy2 = fy + (hz * fx - hx * fz)
-            fz2 = fz + (hx * fy - hy * fx)
-            tx = 2.0 * (qy * fz2 - qz * fy2)
-            ty = 2.0 * (qz * fx2 - qx * fz2)
-            tz = 2.0 * (qx * fy2 - qy * fx2)
-            an = fx2 + qw * tx + (qy * tz - qz * ty)
-            ae = fy2 + qw * ty + (qz * tx - qx * tz)
-            ad = fz2 + qw * tz + (qx * ty - qy * tx)
-            nw = qw * dw - qx * dx - qy * dy - qz * dz
-            nx = qw * dx + qx * dw + qy * dz - qz * dy
-            ny = qw * dy - qx * dz + qy * dw + qz * dx
-            nz = qw * dz + qx * dy - qy * dx + qz * dw
-            inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-            qw, qx, qy, qz = nw * inv, nx * inv, ny * inv, nz * inv
+            qw, qx, qy, qz, an, ae, ad = strapdown_step(qw, qx, qy, qz, wx, wy, wz, fx, fy, fz, dt)
             vn1 = vn + an * dt
             ve1 = ve + ae * dt
             vd1 = vd + (ad + G) * dt
