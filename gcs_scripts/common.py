@@ -37,10 +37,17 @@ def url_for_instance(instance: int) -> str:
 
 
 class ArgumentParser(argparse.ArgumentParser):
-    """argparse, but a usage error is one line (``prog: error: ...``) and exit status 2."""
+    """argparse, but a usage error is one line (``prog: error: ...``) and exit status 2; and, for scripts with
+    the connection arguments, MAVSDK's own log goes quiet unless ``--verbose``."""
 
     def error(self, message):
         self.exit(2, f"{self.prog}: error: {message} (see --help)\n")
+
+    def parse_args(self, args=None, namespace=None):
+        ns = super().parse_args(args, namespace)
+        if getattr(ns, "verbose", True) is False:
+            quiet_mavsdk_log()
+        return ns
 
 
 def add_connection_args(ap: argparse.ArgumentParser) -> argparse.ArgumentParser:
@@ -159,6 +166,14 @@ async def wait_landed(tel, timeout: float = 60.0) -> None:
 
 async def wait_disarmed(tel, timeout: float = 60.0) -> None:
     await first(tel.subscribe_armed(), lambda v: not v, timeout, "disarmed")
+
+
+async def land_and_wait_disarmed(act, tel, timeout: float = 60.0) -> None:
+    """Land where the vehicle is and wait until it has disarmed (PX4 auto-disarms after touchdown)."""
+    print("landing")
+    await act.land()
+    await wait_disarmed(tel, timeout)
+    print("landed and disarmed")
 
 
 async def wait_altitude(tel, alt_m: float, tol: float = 0.5, timeout: float = 30.0):

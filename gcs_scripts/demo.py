@@ -8,7 +8,6 @@ to ./out, and stops the SITL (SIGINT) whatever happens.
 """
 from __future__ import annotations
 
-import argparse
 import asyncio
 import os
 import signal
@@ -19,7 +18,7 @@ import tempfile
 from sitl.world import WorldError, load_world
 
 from . import fly_planned_mission as fpm
-from .common import ArgumentParser, ScriptError, describe_error, quiet_mavsdk_log, url_for_instance
+from .common import ArgumentParser, ScriptError, describe_error, url_for_instance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 DEMO_WORLD = os.path.join(ROOT, "sitl", "worlds", "demo_forest.json")
@@ -88,8 +87,6 @@ def main(argv=None) -> int:
     except WorldError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
-    if not args.verbose:
-        quiet_mavsdk_log()
     os.makedirs(args.out, exist_ok=True)
     log_path = os.path.join(args.out, "sitl.log") if os.access(args.out, os.W_OK) else \
         os.path.join(tempfile.gettempdir(), "demo_sitl.log")

@@ -27,8 +27,8 @@ import time
 
 import numpy as np
 
-from .common import (ScriptError, connected, quiet_mavsdk_log, run, url_for_instance, wait_disarmed,
-                     wait_healthy, wait_until)
+from .common import (ArgumentParser, ScriptError, connected, run, url_for_instance, wait_disarmed, wait_healthy,
+                     wait_until)
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)
 
@@ -272,7 +272,7 @@ async def main(args) -> int:
 
 
 def parse_args(argv=None):
-    ap = argparse.ArgumentParser(prog="python -m gcs_scripts.fly_fleet", description=__doc__.splitlines()[0],
+    ap = ArgumentParser(prog="python -m gcs_scripts.fly_fleet", description=__doc__.splitlines()[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--world", required=True, help="the world JSON the fleet was started with")
     ap.add_argument("--count", type=int, default=3, help="vehicles (default 3)")
@@ -293,8 +293,6 @@ def parse_args(argv=None):
     args = ap.parse_args(argv)
     if args.count < 1:
         ap.error("--count must be >= 1")
-    if not args.verbose:
-        quiet_mavsdk_log()
     return args
 
 

@@ -18,8 +18,8 @@ from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from gcs_scripts.planning.mission import enu_to_lla
 
-from .common import (ArgumentParser, ScriptError, add_connection_args, connected, quiet_mavsdk_log, resolve_url, run,
-                     wait_disarmed, wait_healthy, wait_until)
+from .common import (ArgumentParser, ScriptError, add_connection_args, connected, resolve_url, run, wait_disarmed,
+                     wait_healthy, wait_until)
 
 
 def parse_waypoints(text: str) -> list[tuple[float, float, float]]:
@@ -106,8 +106,6 @@ def parse_args(argv=None):
     ap.add_argument("--speed", type=float, default=5.0, help="cruise speed, m/s (waypoint missions)")
     ap.add_argument("--timeout", type=float, default=60.0, help="wall seconds allowed per step")
     args = ap.parse_args(argv)
-    if not args.verbose:
-        quiet_mavsdk_log()
     return args
 
 

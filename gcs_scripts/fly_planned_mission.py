@@ -31,8 +31,8 @@ from gcs_scripts.planning.mission import (MAV_CMD_NAV_TAKEOFF, enu_to_lla, lla_t
                                           to_qgc_plan)
 from sitl.world import WorldError, load_world
 
-from .common import (ArgumentParser, ScriptError, add_connection_args, connected, describe_error, quiet_mavsdk_log,
-                     resolve_url, wait_healthy)
+from .common import (ArgumentParser, ScriptError, add_connection_args, connected, describe_error, resolve_url,
+                     wait_healthy)
 
 MAV_CMD_NAV_LAND = 21
 
@@ -430,8 +430,6 @@ def parse_args(argv=None):
     args = ap.parse_args(argv)
     if not (args.time_budget > 0 and math.isfinite(args.time_budget)):
         ap.error(f"--time-budget must be > 0, got {args.time_budget}")
-    if not args.verbose:
-        quiet_mavsdk_log()
     return args
 
 

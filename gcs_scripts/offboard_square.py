@@ -4,7 +4,6 @@
 """
 from __future__ import annotations
 
-import argparse
 import asyncio
 import math
 import sys
@@ -14,8 +13,8 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-from .common import (ArgumentParser, ScriptError, add_connection_args, connected, quiet_mavsdk_log, resolve_url, run,
-                     wait_altitude, wait_disarmed, wait_healthy, wait_in_air)
+from .common import (ArgumentParser, ScriptError, add_connection_args, connected, land_and_wait_disarmed,
+                     resolve_url, run, wait_altitude, wait_healthy, wait_in_air)
 
 
 async def goto_ned(tel, off, target, tol: float, timeout: float) -> float:
@@ -62,10 +61,7 @@ async def main(args) -> int:
             await asyncio.sleep(args.hold)
         print("offboard stop")
         await off.stop()
-        print("landing")
-        await act.land()
-        await wait_disarmed(tel, args.timeout * 2)
-        print("landed and disarmed")
+        await land_and_wait_disarmed(act, tel, args.timeout * 2)
     return 0
 
 
@@ -78,8 +74,6 @@ def parse_args(argv=None):
     ap.add_argument("--hold", type=float, default=1.0, help="wall seconds to stay at each corner")
     ap.add_argument("--timeout", type=float, default=60.0, help="wall seconds allowed per step")
     args = ap.parse_args(argv)
-    if not args.verbose:
-        quiet_mavsdk_log()
     return args
 
 

@@ -4,15 +4,14 @@
 """
 from __future__ import annotations
 
-import argparse
 import asyncio
 import sys
 
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-from .common import (ArgumentParser, add_connection_args, connected, quiet_mavsdk_log, resolve_url, run, wait_altitude,
-                     wait_disarmed, wait_healthy, wait_in_air)
+from .common import (ArgumentParser, add_connection_args, connected, land_and_wait_disarmed, resolve_url, run,
+                     wait_altitude, wait_healthy, wait_in_air)
 
 
 async def main(args) -> int:
@@ -30,10 +29,7 @@ async def main(args) -> int:
         p = await wait_altitude(tel, args.alt, 0.5, args.timeout)
         print(f"at {p.relative_altitude_m:.2f} m; holding {args.hold:g} s")
         await asyncio.sleep(args.hold)
-        print("landing")
-        await act.land()
-        await wait_disarmed(tel, args.timeout * 2)
-        print("landed and disarmed")
+        await land_and_wait_disarmed(act, tel, args.timeout * 2)
     return 0
 
 
@@ -44,8 +40,6 @@ def parse_args(argv=None):
     ap.add_argument("--hold", type=float, default=3.0, help="wall seconds to hover before landing")
     ap.add_argument("--timeout", type=float, default=60.0, help="wall seconds allowed for each step")
     args = ap.parse_args(argv)
-    if not args.verbose:
-        quiet_mavsdk_log()
     return args
 
 

@@ -4,7 +4,6 @@
 """
 from __future__ import annotations
 
-import argparse
 import asyncio
 import contextlib
 import math
@@ -14,7 +13,7 @@ import time
 from mavsdk.asyncio.plugins.mission_raw import MissionRawAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-from .common import add_connection_args, connected, quiet_mavsdk_log, resolve_url, run
+from .common import ArgumentParser, add_connection_args, connected, resolve_url, run
 
 STREAMS = ("flight_mode", "armed", "in_air", "position", "position_velocity_ned", "attitude_euler", "battery",
            "gps_info", "status_text")
@@ -100,8 +99,6 @@ def parse_args(argv=None):
                     help="exit after this many seconds (default: run until Ctrl-C)")
     ap.add_argument("--rate", type=float, default=2.0, help="refresh rate, Hz")
     args = ap.parse_args(argv)
-    if not args.verbose:
-        quiet_mavsdk_log()
     return args
 
 
