@@ -15,7 +15,6 @@ Loopback only.  Whole test < 60 s.
 from __future__ import annotations
 
 import asyncio
-import math
 import os
 import re
 import signal
@@ -126,9 +125,7 @@ def _truth_reader(n: int):
 
 def test_takeoff_hold_land_on_the_external_localizer(tmp_path):
     pytest.importorskip("mavsdk.asyncio")
-    from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
-    from mavsdk.asyncio.plugins.action import ActionAsync
-    from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+    from tests.e2e.mavsdk_flight import flight
 
     t_start = time.monotonic()
     n = pick_instance()
@@ -143,67 +140,28 @@ def test_takeoff_hold_land_on_the_external_localizer(tmp_path):
     result: dict = {}
 
     async def fly():
-        config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-        async with Mavsdk(config) as m:
-            await m.add_any_connection(f"udpin://127.0.0.1:{14540 + n}")
-            drone = await m.first_autopilot(timeout_s=15)
-            assert drone is not None, "no autopilot on the API port"
-            tel, act = TelemetryAsync(drone), ActionAsync(drone)
-            latest: dict = {}
-
-            async def pump(name):
-                async for v in getattr(tel, "subscribe_" + name)():
-                    latest[name] = v
-            tasks = [asyncio.create_task(pump(x)) for x in ("position", "armed", "in_air", "attitude_euler")]
-            try:
-                end = time.monotonic() + 20
-                while time.monotonic() < end:
-                    h = await tel.health()
-                    if h.is_global_position_ok and h.is_home_position_ok and h.is_armable:
-                        break
-                    await asyncio.sleep(0.2)
-                else:
-                    pytest.fail("not healthy (external estimate) within 20 s")
-
-                def rel_alt():
-                    p = latest.get("position")
-                    return p.relative_altitude_m if p is not None else math.nan
-
-                def sim_s():
-                    a = latest.get("attitude_euler")
-                    return a.timestamp_us / 1e6 if a is not None else math.nan
-
-                async def wait_sim(cond, sim_timeout):
-                    t_end = time.monotonic() + sim_timeout / SPEED + 3
-                    while time.monotonic() < t_end:
-                        if cond():
-                            return True
-                        await asyncio.sleep(0.02)
-                    return False
-
-                await act.set_takeoff_altitude(5.0)
-                await act.arm()
-                await act.takeoff()
-                assert await wait_sim(lambda: abs(rel_alt() - 5.0) <= 0.3, 20), f"altitude {rel_alt():.2f} m"
-                t_reach = sim_s()
-                await wait_sim(lambda: sim_s() - t_reach >= 2.0, 5)        # settle
-                t0 = sim_s()
-                alts, truths = [], []
-                while sim_s() - t0 < 5.0:
-                    alts.append(rel_alt())
-                    if "h" in truth:
-                        truths.append(truth["h"])
-                    await asyncio.sleep(0.02)
-                result["hold"] = (min(alts), max(alts), len(alts))
-                result["truth"] = truths
-                await act.land()
-                assert await wait_sim(lambda: latest.get("in_air") is False, 20), "still in air"
-                assert await wait_sim(lambda: latest.get("armed") is False, 10), "did not auto-disarm"
-                result["landed"] = True
-            finally:
-                for t in tasks:
-                    t.cancel()
-                await asyncio.gather(*tasks, return_exceptions=True)
+        async with flight(n, SPEED, connect_timeout_s=15, wall_slack_s=3) as f:
+            await f.wait_healthy(20, "not healthy (external estimate)")
+            act = f.act
+            await act.set_takeoff_altitude(5.0)
+            await act.arm()
+            await act.takeoff()
+            assert await f.wait_sim(lambda: abs(f.rel_alt() - 5.0) <= 0.3, 20), f"altitude {f.rel_alt():.2f} m"
+            t_reach = f.sim_s()
+            await f.wait_sim(lambda: f.sim_s() - t_reach >= 2.0, 5)        # settle
+            t0 = f.sim_s()
+            alts, truths = [], []
+            while f.sim_s() - t0 < 5.0:
+                alts.append(f.rel_alt())
+                if "h" in truth:
+                    truths.append(truth["h"])
+                await asyncio.sleep(0.02)
+            result["hold"] = (min(alts), max(alts), len(alts))
+            result["truth"] = truths
+            await act.land()
+            assert await f.wait_sim(lambda: f.latest.get("in_air") is False, 20), "still in air"
+            assert await f.wait_sim(lambda: f.latest.get("armed") is False, 10), "did not auto-disarm"
+            result["landed"] = True
 
     try:
         try:
