@@ -14,9 +14,9 @@ from autopilot.battery import BatteryMonitor
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
-from autopilot.frames import euler_to_quat, lla_to_ned, quat_to_euler, quat_yaw, wrap_pi
+from autopilot.frames import lla_to_ned, quat_yaw, wrap_pi
 from autopilot.messages import (ActuatorOutputs, AirframeGeometry, Events, SensorFrame, TrajectorySetpoint,
-                                VehicleState, SEV_WARNING)
+                                VehicleState)
 from autopilot.mixer import Mixer
 from autopilot.modes.commander import Commander, Inputs
 from autopilot.modes.modes import Mode
@@ -61,6 +61,7 @@ class FlightStack:
         self.pos = PositionControl(params)
         self.nav = Navigator(params)
         self.commander = Commander(params, self.nav)
+        self.commander.offboard_streaming = lambda: not self.offboard_lost
         self.battery = BatteryMonitor(params)
         self.estimator = estimator
         self.truth_control = truth_control or estimator is None
@@ -90,6 +91,10 @@ class FlightStack:
         self._truth: VehicleState | None = None
         self.origin_truth = None          # (lat, lon, alt) when flying on truth (the simulator's home)
         self.reached_queue: list[int] = []
+        self._att_cmd = None              # (q_sp, thrust, idle) from the last position-rate step
+        self._rate_override = None        # offboard body-rate setpoint, bypassing the attitude loop
+        self._posctl_hold = None          # POSCTL hold point and the mode change it belongs to
+        self._posctl_mode_v = -1
         self.last_imu = None
         self.last_gps = self.last_baro = self.last_mag = None
         self.last_gps_t_us = self.last_baro_t_us = self.last_mag_t_us = -10 ** 12
@@ -218,7 +223,7 @@ class FlightStack:
                     yaw_sp = out.yaw_sp if out.yaw_sp == out.yaw_sp else self.yaw_hold
                     att = self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp)
             self._att_cmd = att
-        att = getattr(self, "_att_cmd", None)
+        att = self._att_cmd
         if att is None:
             att = ((1.0, 0.0, 0.0, 0.0), 0.0, True)
         q_sp, thrust, idle = att
@@ -229,7 +234,7 @@ class FlightStack:
             self._tick += 1
             return ActuatorOutputs(t_us, self.motors, True)
         # -- attitude and rate control (every tick)
-        if getattr(self, "_rate_override", None) is not None:
+        if self._rate_override is not None:
             rate_sp = self._rate_override
         else:
             rate_sp = self.att.update(q, q_sp, 0.0)
@@ -288,7 +293,7 @@ class FlightStack:
         vz = -dead(2 * (z - 0.5)) * (p["MPC_Z_VEL_MAX_UP"] if z > 0.5 else p["MPC_Z_VEL_MAX_DN"])
         c, s = math.cos(self.yaw_hold), math.sin(self.yaw_hold)
         vn, ve = c * vx_b - s * vy_b, s * vx_b + c * vy_b
-        if not hasattr(self, "_posctl_hold") or self._posctl_mode_v != self.commander.mode_version:
+        if self._posctl_hold is None or self._posctl_mode_v != self.commander.mode_version:
             self._posctl_hold = list(pos)
             self._posctl_mode_v = self.commander.mode_version
         hold = self._posctl_hold

@@ -85,7 +85,7 @@ def main(argv=None) -> int:
               file=sys.stderr)
         return 2
     try:
-        af = load_airframe(args.airframe)
+        load_airframe(args.airframe)            # check the file now: one clear line if it is bad
     except AirframeError as e:
         print(f"python -m sitl: {e}", file=sys.stderr)
         return 2
@@ -98,7 +98,7 @@ def main(argv=None) -> int:
     spawn = (0.0, 0.0, 0.0)
     if args.world:
         try:
-            from sitl.world import WorldError, load_world
+            from sitl.world import load_world
             world = load_world(args.world)
         except (OSError, ValueError) as e:
             print(f"python -m sitl: {e}", file=sys.stderr)

@@ -13,8 +13,6 @@ The loop: run control ticks until the simulation has caught up with ``speed * wa
 """
 from __future__ import annotations
 
-import math
-import os
 import select
 import signal
 import sys

@@ -7,7 +7,6 @@ wall time (``--speed``) is the shell's business, so the same seed gives the same
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np

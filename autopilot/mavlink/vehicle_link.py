@@ -12,16 +12,15 @@ link) or None (every link).
 from __future__ import annotations
 
 import math
-import struct
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.frames import lla_to_ned, quat_from_axis_angle
+from autopilot.frames import lla_to_ned
 from autopilot.mavlink import telemetry as tm
 from autopilot.mavlink.command_protocol import CommandHandler
 from autopilot.mavlink.mission_protocol import MissionServer
 from autopilot.mavlink.outbox import Out
-from autopilot.mavlink.param_protocol import ParamServer, ftp_reply
+from autopilot.mavlink.param_protocol import ParamServer
 from autopilot.messages import TrajectorySetpoint
 from autopilot.modes.commander import ACCEPTED, DENIED, UNSUPPORTED
 from autopilot.flight_stack import OffboardSetpoint
@@ -211,11 +210,7 @@ class MavlinkVehicle:
         self.stack.offboard = sp
         self.offboard_rx_wall = wall_s
         self.offboard_rx_sim_us = t_us
-        # a setpoint is streaming from now on: a DO_SET_MODE OFFBOARD in the same batch must see it
-        self.stack.offboard_lost = False
-        last = self.stack.commander._last_in
-        if last is not None:
-            last.offboard_lost = False
+        self.stack.offboard_lost = False     # streaming from now on (the commander asks the stack)
 
     def _offboard_local(self, msg, t_us, wall_s) -> None:
         if not self._offboard_ok(msg):

@@ -88,6 +88,9 @@ class Commander:
         self.mode_version = 0
         self._bat_warned = 0
         self._global_ok_since_us = None
+        # offboard setpoint liveness at the moment of a decision (the stack's flag, which the receive path
+        # refreshes as setpoints arrive): a DO_SET_MODE right behind the first setpoint must see it
+        self.offboard_streaming = lambda: not (self._last_in is None or self._last_in.offboard_lost)
 
     # ----------------------------------------------------------------- pre-arm
     def prearm_check(self, inp: Inputs) -> tuple[bool, str]:
@@ -120,7 +123,7 @@ class Commander:
             ok, why = self.prearm_check(inp)
             if not ok:
                 return DENIED, f"Arming denied: {why}"
-            if self.mode == Mode.OFFBOARD and inp.offboard_lost:
+            if self.mode == Mode.OFFBOARD and not self.offboard_streaming():
                 return DENIED, "Arming denied: no offboard setpoints"
             if self.mode == Mode.MISSION and not self.nav.mission:
                 return DENIED, "Arming denied: no mission"
@@ -163,7 +166,7 @@ class Commander:
             if inp is None or not inp.local_ok:
                 if mode != Mode.LAND:
                     return DENIED, f"{mode.name} denied: no position estimate"
-        if mode == Mode.OFFBOARD and (inp is None or inp.offboard_lost):
+        if mode == Mode.OFFBOARD and not self.offboard_streaming():
             return TEMPORARILY_REJECTED, "Offboard denied: no setpoints"
         if mode == Mode.MISSION and not self.nav.mission:
             return DENIED, "Mission denied: no mission"

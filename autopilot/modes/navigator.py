@@ -273,18 +273,18 @@ class Navigator:
             self.target = (pos[0], pos[1], h[2] - alt)
             self.phase = "climb_go"
         if self.phase == "climb_go":
-            d = self._fly_to(out, dt_s, self.target, pos)
+            self._fly_to(out, dt_s, self.target, pos)
             if abs(pos[2] - self.target[2]) < 1.0:
                 self.phase = "return"
                 self.target = (h[0], h[1], h[2] - self.rtl_alt)
         elif self.phase == "return":
             self._face(pos, self.target)
-            d = self._fly_to(out, dt_s, self.target, pos)
+            self._fly_to(out, dt_s, self.target, pos)
             if _hdist(pos, self.target) < 1.0:
                 self.phase = "descend"
                 self.target = (h[0], h[1], h[2] - min(self.rtl_alt, p["RTL_DESCEND_ALT"]))
         elif self.phase == "descend":
-            d = self._fly_to(out, dt_s, self.target, pos)
+            self._fly_to(out, dt_s, self.target, pos)
             if abs(pos[2] - self.target[2]) < 1.0:
                 self.phase = "loiter"
                 self.hold_until_us = t_us + int(max(p["RTL_LAND_DELAY"], 0.0) * 1e6)

@@ -7,7 +7,6 @@ vehicle's protocol logic is the sans-I/O :class:`~autopilot.mavlink.vehicle_link
 from __future__ import annotations
 
 import os
-import sys
 import time
 
 from autopilot.mavlink.codec import Codec

@@ -16,7 +16,6 @@ Every returned route consists of checked edges only (``world.segments_free`` wit
 """
 from __future__ import annotations
 
-import math
 import time
 
 import numpy as np
