@@ -1,55 +1,73 @@
 """The flight stack: localizer -> commander/navigator -> position -> attitude -> rate -> mixer.
 
-:class:`FlightStack` is pure: :meth:`FlightStack.step` takes the time, the sensor frame and (for
-``--truth-control`` comparisons) the true state, and returns the rotor commands.  Rates: the caller
-steps it at the control rate (250 Hz: rate and attitude control every step); the position controller
-and navigator run every ``pos_div`` steps (125 Hz by default).
+:class:`FlightStack` is pure: :meth:`FlightStack.step` takes the time and a typed
+:class:`~autopilot.stack_io.StackInput` (sensors, battery, crash report, truth for ``--truth-control``)
+and returns a frozen :class:`~autopilot.stack_io.FlightStatus` (motor outputs, mode, estimate,
+setpoints, events).  Rates: the caller steps it at the control rate (250 Hz: rate and attitude control
+every step); the position controller and navigator run every ``pos_div`` steps (125 Hz by default).
+Commands, offboard setpoints, sticks and link state arrive through :meth:`FlightStack.command`,
+:meth:`~FlightStack.set_offboard`, :meth:`~FlightStack.set_manual`, :meth:`~FlightStack.set_link_state`.
 """
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 from autopilot.battery import BatteryMonitor
+from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
 from autopilot.frames import lla_to_ned, quat_yaw, wrap_pi
-from autopilot.messages import (ActuatorOutputs, AirframeGeometry, Events, SensorFrame, TrajectorySetpoint,
-                                VehicleState)
+from autopilot.mav_enums import SEV_INFO, MavResult
+from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer
 from autopilot.modes.commander import Commander, Inputs
 from autopilot.modes.modes import Mode
 from autopilot.modes.navigator import Navigator, NavOutput
 from autopilot.params import ParamStore
+from autopilot.stack_io import (Arm, ChangeSpeed, CommandResult, Disarm, EstimateVariance, FlightStatus, Land,
+                                LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint, Reposition,
+                                ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent, SetMode,
+                                StackInput, Takeoff)
 
+ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 NAN = float("nan")
-G = 9.80665
-
-
-@dataclass
-class LinkState:
-    """What the shell knows about the ground links (computed on wall and sim time by the shell)."""
-    gcs_link_lost: bool = False
-
-
-@dataclass
-class OffboardSetpoint:
-    t_us: int
-    traj: TrajectorySetpoint | None = None
-    att_q: tuple | None = None          # SET_ATTITUDE_TARGET attitude (NaN first element = ignored)
-    body_rate: tuple | None = None
-    thrust: float = NAN
-    yaw_body_frame: bool = False
+_ZERO3 = (0.0, 0.0, 0.0)
 
 
 class FlightStack:
+    """The composed flight stack of one vehicle (pure: values and time in, values out).
+
+    Parameters
+    ----------
+    geom : AirframeGeometry
+        Rotor geometry and mass the mixer and the hover-thrust guess are built from.
+    params : ParamStore
+        The parameter registry (gains are rebuilt when its version changes).
+    estimator : Estimator or None
+        The localizer (see :mod:`autopilot.estimation`); None flies on the true state.
+    truth_control : bool
+        Fly on ``StackInput.truth`` instead of the estimate (control-on-truth comparisons).
+    truth_origin_lla : tuple of 3 float or None
+        Local-frame origin (lat deg, lon deg, alt AMSL m) when flying on truth (the simulator's home).
+    pos_div : int
+        The navigator and position controller run every ``pos_div`` control ticks.
+
+    Notes
+    -----
+    The boundary (design rule 2): :meth:`step` once per control tick returns a frozen
+    :class:`~autopilot.stack_io.FlightStatus`; :meth:`command` takes a typed command and answers a
+    :class:`~autopilot.stack_io.CommandResult`; :meth:`set_offboard`, :meth:`set_manual` and
+    :meth:`set_link_state` hand over the latest setpoint, sticks and link liveness; :attr:`status` is
+    the current status.  Nothing outside the core reads the members.
+    """
+
     def __init__(self, geom: AirframeGeometry, params: ParamStore, estimator=None, *, truth_control: bool = False,
-                 pos_div: int = 2):
+                 truth_origin_lla: tuple | None = None, pos_div: int = 2):
         self.geom = geom
         self.p = params
         self.mixer = Mixer(geom)
-        hover = geom.mass_kg * G / self.mixer.thrust_max_n
+        hover = geom.mass_kg * GRAVITY_M_S2 / self.mixer.thrust_max_n
         if "MPC_THR_HOVER" in params and abs(params["MPC_THR_HOVER"] - params.definition("MPC_THR_HOVER").default) < 1e-9:
             params.set("MPC_THR_HOVER", round(min(0.8, max(0.1, hover)), 3))
         if "CA_ROTOR_COUNT" in params:
@@ -88,8 +106,7 @@ class FlightStack:
         self.links = LinkState()
         self.crashed = False
         self._last_mode = None
-        self._truth: VehicleState | None = None
-        self.origin_truth = None          # (lat, lon, alt) when flying on truth (the simulator's home)
+        self.origin_truth = truth_origin_lla
         self.reached_queue: list[int] = []
         self._att_cmd = None              # (q_sp, thrust, idle) from the last position-rate step
         self._rate_override = None        # offboard body-rate setpoint, bypassing the attitude loop
@@ -98,16 +115,128 @@ class FlightStack:
         self.last_imu = None
         self.last_gps = self.last_baro = self.last_mag = None
         self.last_gps_t_us = self.last_baro_t_us = self.last_mag_t_us = -10 ** 12
+        self._t_us = 0
+        self._status: FlightStatus | None = None
+        self._handlers = {
+            Arm: lambda c, t: self.commander.arm(t, c.force),
+            Disarm: lambda c, t: self.commander.disarm(t, c.force, c.reason),
+            SetMode: lambda c, t: self.commander.set_mode(c.mode, t),
+            Takeoff: lambda c, t: self.commander.takeoff(t, c.alt_amsl_m),
+            Land: lambda c, t: self.commander.land(t),
+            ReturnToLaunch: lambda c, t: self.commander.rtl(t),
+            Reposition: lambda c, t: self.commander.reposition(t, c.lat_deg, c.lon_deg, c.alt_amsl_m, c.yaw_rad,
+                                                              c.speed_m_s),
+            ChangeSpeed: lambda c, t: self.commander.change_speed(t, c.speed_m_s),
+            SetHome: lambda c, t: self.commander.set_home(t, c.use_current, c.lat_deg, c.lon_deg, c.alt_amsl_m),
+            MissionStart: lambda c, t: self.commander.mission_start(t, c.first),
+            SetMission: self._set_mission,
+            SetMissionCurrent: lambda c, t: (ACCEPTED if self.nav.set_current(c.seq) else DENIED, ""),
+        }
 
-    def sensor_health(self, t_us: int) -> dict:
-        """Sensor present/healthy flags from the samples actually received (not constants)."""
-        def fresh(t, timeout_us):
-            return t_us - t < timeout_us
-        imu = self.last_imu
-        imu_ok = imu is not None and all(v == v and abs(v) < 1e3 for v in imu.accel_frd_m_s2 + imu.gyro_frd_rad_s)
-        return {"gyro": imu_ok, "accel": imu_ok, "mag": fresh(self.last_mag_t_us, 500_000),
-                "baro": fresh(self.last_baro_t_us, 500_000),
-                "gps": fresh(self.last_gps_t_us, 1_000_000) and self.last_gps is not None and self.last_gps.fix_type >= 3}
+    # ----------------------------------------------------------------- typed inputs
+    def command(self, cmd, t_us: int) -> CommandResult:
+        """Execute a typed command (:mod:`autopilot.stack_io`) at vehicle time ``t_us`` (us).
+
+        Parameters
+        ----------
+        cmd : Arm, Disarm, SetMode, Takeoff, Land, ReturnToLaunch, Reposition, ChangeSpeed, SetHome, MissionStart,
+              SetMission or SetMissionCurrent
+            The command.
+        t_us : int
+            Vehicle time, us.
+
+        Returns
+        -------
+        CommandResult
+            MAV_RESULT and a text for the pilot ('' for none).
+        """
+        handler = self._handlers.get(type(cmd))
+        if handler is None:
+            return CommandResult(UNSUPPORTED, f"Unsupported command {type(cmd).__name__}")
+        result, text = handler(cmd, t_us)
+        self._status = None
+        return CommandResult(result, text)
+
+    def _set_mission(self, cmd: SetMission, t_us: int):
+        self.nav.set_mission(cmd.items, cmd.version)
+        if cmd.current_seq:
+            self.nav.set_current(cmd.current_seq)
+        return ACCEPTED, ""
+
+    def set_offboard(self, sp: OffboardSetpoint) -> None:
+        """Hand over the newest offboard setpoint; the stream counts as alive from now on.
+
+        Parameters
+        ----------
+        sp : OffboardSetpoint
+            The setpoint (its ``t_us`` is the time of receipt).
+        """
+        self.offboard = sp
+        self.offboard_lost = False      # a DO_SET_MODE(OFFBOARD) right behind the first setpoint must see it
+        self._status = None
+
+    def set_manual(self, man: ManualControl) -> None:
+        """Hand over the newest MANUAL_CONTROL sticks.
+
+        Parameters
+        ----------
+        man : ManualControl
+            Normalised sticks and their time of receipt.
+        """
+        self.manual = (man.x, man.y, man.z, man.r)
+        self.manual_t_us = man.t_us
+
+    def set_link_state(self, links: LinkState) -> None:
+        """Hand over link liveness (ground-station link, offboard stream) measured by the shell.
+
+        Parameters
+        ----------
+        links : LinkState
+            Liveness flags.
+        """
+        self.links = links
+        self.offboard_lost = links.offboard_lost
+
+    def set_truth_origin(self, origin_lla: tuple) -> None:
+        """Set the local-frame origin used when flying on truth (lat deg, lon deg, alt AMSL m).
+
+        Parameters
+        ----------
+        origin_lla : tuple of 3 float
+            The simulator's home (split mode learns it from the first HIL_STATE_QUATERNION).
+        """
+        self.origin_truth = origin_lla
+        self._status = None
+
+    @property
+    def status(self) -> FlightStatus:
+        """The current :class:`~autopilot.stack_io.FlightStatus` (after the last step and any later command)."""
+        if self._status is None:
+            self._status = self._build_status(self._t_us, (), ())
+        return self._status
+
+    def _build_status(self, t_us: int, events: tuple, reached: tuple) -> FlightStatus:
+        cmd, nav, est = self.commander, self.nav, self.estimator
+        on_est = est is not None and not self.truth_control
+        variance = None
+        if on_est:
+            try:
+                variance = EstimateVariance(est.position_covariance_ned(), est.velocity_covariance_ned(),
+                                            est.attitude_covariance())
+            except Exception:
+                variance = None
+        navs = NavStatus(nav.mission_cur, nav.mission_state, len(nav.mission),
+                         cmd.mode == Mode.TAKEOFF or (cmd.mode == Mode.MISSION and nav.phase == "takeoff"),
+                         self.nav_out.land, nav.mission_version)
+        sensors = SensorSnapshot(self.last_imu, self.last_gps, self.last_baro, self.last_mag, self.last_gps_t_us,
+                                 self.last_baro_t_us, self.last_mag_t_us)
+        return FlightStatus(t_us, cmd.armed, cmd.mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off,
+                            cmd.crashed, cmd.failsafe,
+                            cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
+                            self.origin(), est.status if on_est else None, variance,
+                            getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
+                            self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
+                            self.motors, navs, events, reached)
 
     # ----------------------------------------------------------------- helpers
     def _reload(self) -> None:
@@ -142,14 +271,68 @@ class FlightStack:
         return (n, e, d)
 
     # ----------------------------------------------------------------- the step
-    def step(self, t_us: int, frame: SensorFrame, truth: VehicleState | None = None,
-             voltage_v: float = NAN, current_a: float = NAN, crashed: bool = False) -> ActuatorOutputs:
+    def step(self, t_us: int, inp: StackInput) -> FlightStatus:
+        """One control tick: localizer, commander, navigator/position control (every ``pos_div``), attitude, rate, mixer.
+
+        Parameters
+        ----------
+        t_us : int
+            Vehicle time of this tick, us (the IMU sample's time).
+        inp : StackInput
+            Sensors, battery reading, the simulator's crash report and (truth control only) the true state.
+
+        Returns
+        -------
+        FlightStatus
+            The status after this tick; ``motors`` (normalised 0..1) and ``armed`` are the actuator outputs.
+        """
+        dt, st, valid = self._ingest(t_us, inp)
+        pos, vel, q, rate = st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz, st.rate_frd_rad_s
+        yaw = quat_yaw(q)
+        cmd = self.commander
+        self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
+        if not cmd.armed:
+            self.rate.reset()
+            self.pos.reset()
+            self.thrust_norm = 0.0
+            self.motors = tuple(0.0 for _ in self.geom.rotors)
+            self.yaw_hold = yaw
+            return self._finish(t_us)
+        landed = cmd.landed
+        if self._tick % self.pos_div == 0:
+            self._att_cmd = self._outer_loop(t_us, dt * self.pos_div, pos, vel, yaw, landed)
+        att = self._att_cmd
+        if att is None:
+            att = ((1.0, 0.0, 0.0, 0.0), 0.0, True)
+        q_sp, thrust, idle = att
+        if idle:
+            self.rate.reset()
+            self.thrust_norm = 0.0
+            self.motors = tuple(0.0 for _ in self.geom.rotors)
+            return self._finish(t_us)
+        self._inner_loops(dt, q, rate, q_sp, thrust, landed)
+        return self._finish(t_us)
+
+    def _finish(self, t_us: int) -> FlightStatus:
+        self._tick += 1
+        self._t_us = t_us
+        events = tuple(self.events.drain()) if self.events.texts else ()
+        reached = ()
+        if self.reached_queue:
+            reached = tuple(self.reached_queue)
+            self.reached_queue.clear()
+        self._status = status = self._build_status(t_us, events, reached)
+        return status
+
+    def _ingest(self, t_us: int, inp: StackInput):
+        """dt, parameter reload, sensor bookkeeping, localizer; returns (dt_s, state flown on, validity flags)."""
         dt = 0.004 if self._last_t_us is None else (t_us - self._last_t_us) * 1e-6
         if not (0.0 < dt < 0.1):
             dt = 0.004
         self._last_t_us = t_us
         if self.p.version != self._param_version:
             self._reload()
+        frame = inp.sensors
         # -- sensor bookkeeping (health bits, GPS_RAW_INT, HIGHRES_IMU)
         self.last_imu = frame.imu
         if frame.gps is not None:
@@ -164,22 +347,22 @@ class FlightStack:
         # -- localizer
         if self.estimator is not None:
             self.estimator.update(frame)
+        truth = inp.truth
         if self.truth_control and truth is not None:
             st = truth
-            loc_ok = glob_ok = att_ok = conv = True
+            valid = (True, True, True, True)
         else:
             st = self.estimator.state
             es = self.estimator.status
-            loc_ok, glob_ok, att_ok, conv = es.local_position_valid, es.global_position_valid, es.attitude_valid, es.converged
+            valid = (es.local_position_valid, es.global_position_valid, es.attitude_valid, es.converged)
         self.state = st
-        self._truth = truth
-        if voltage_v == voltage_v:
-            self.battery.update(t_us, voltage_v, current_a, dt)
-        pos, vel, q, rate = st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz, st.rate_frd_rad_s
-        yaw = quat_yaw(q)
+        if inp.voltage_v == inp.voltage_v:
+            self.battery.update(t_us, inp.voltage_v, inp.current_a, dt)
+        return dt, st, valid
+
+    def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
         cmd = self.commander
-        # -- offboard liveness (the shell refreshes offboard setpoints; loss on sim time, floor on wall time)
-        # -- commander
+        loc_ok, glob_ok, att_ok, conv = valid
         inp = Inputs(pos, vel, rate, yaw, self.thrust_norm, self.p["MPC_THR_HOVER"], loc_ok, glob_ok, att_ok, conv,
                      self.last_imu is not None, self.origin(), self.battery.warning, self.links.gcs_link_lost, self.offboard_lost,
                      crashed)
@@ -190,50 +373,31 @@ class FlightStack:
             self._last_mode = cmd.mode
             self.yaw_hold = yaw
             self.pos.reset()
-        if not cmd.armed:
-            self.rate.reset()
-            self.pos.reset()
-            self.thrust_norm = 0.0
-            self.motors = tuple(0.0 for _ in self.geom.rotors)
-            self.yaw_hold = yaw
-            self._tick += 1
-            return ActuatorOutputs(t_us, self.motors, False)
-        # -- navigator + position control at the position rate
-        landed = cmd.landed
-        if self._tick % self.pos_div == 0:
-            dtp = dt * self.pos_div
-            mode = cmd.mode
-            if mode == Mode.OFFBOARD:
-                att = self._offboard_control(t_us, dtp, pos, vel, yaw)
-            elif mode == Mode.POSCTL or mode == Mode.ALTCTL:
-                att = self._posctl(t_us, dtp, pos, vel, yaw)
-            else:
-                out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home, self.to_local)
-                self.nav_out = out
-                for text in out.texts:
-                    self.events.add(t_us, 6, text)
-                if out.reached:
-                    self.reached_queue.extend(out.reached)
-                if out.switch_to is not None:
-                    cmd._enter(out.switch_to, t_us)
-                att = None
-                if out.idle and landed:
-                    att = ((1.0, 0.0, 0.0, 0.0), 0.0, True)
-                else:
-                    yaw_sp = out.yaw_sp if out.yaw_sp == out.yaw_sp else self.yaw_hold
-                    att = self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp)
-            self._att_cmd = att
-        att = self._att_cmd
-        if att is None:
-            att = ((1.0, 0.0, 0.0, 0.0), 0.0, True)
-        q_sp, thrust, idle = att
-        if idle:
-            self.rate.reset()
-            self.thrust_norm = 0.0
-            self.motors = tuple(0.0 for _ in self.geom.rotors)
-            self._tick += 1
-            return ActuatorOutputs(t_us, self.motors, True)
-        # -- attitude and rate control (every tick)
+
+    def _outer_loop(self, t_us, dtp, pos, vel, yaw, landed):
+        """Navigator (auto modes), offboard or position mode, then position control: (q_sp, thrust, idle)."""
+        cmd = self.commander
+        mode = cmd.mode
+        if mode == Mode.OFFBOARD:
+            return self._offboard_control(t_us, dtp, pos, vel, yaw)
+        if mode == Mode.POSCTL or mode == Mode.ALTCTL:
+            return self._posctl(t_us, dtp, pos, vel, yaw)
+        out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home, self.to_local)
+        self.nav_out = out
+        for text in out.texts:
+            self.events.add(t_us, SEV_INFO, text)
+        if out.reached:
+            self.reached_queue.extend(out.reached)
+        if out.switch_to is not None:
+            cmd._enter(out.switch_to, t_us)
+        if out.idle and landed:
+            return ((1.0, 0.0, 0.0, 0.0), 0.0, True)
+        yaw_sp = out.yaw_sp if out.yaw_sp == out.yaw_sp else self.yaw_hold
+        return self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp)
+
+    def _inner_loops(self, dt, q, rate, q_sp, thrust, landed) -> None:
+        """Attitude and rate control and allocation (every tick)."""
+        cmd = self.commander
         if self._rate_override is not None:
             rate_sp = self._rate_override
         else:
@@ -247,8 +411,6 @@ class FlightStack:
         self.sat_neg = alloc.saturated_neg[:3]
         self.motors = alloc.motors
         self.thrust_norm = thrust
-        self._tick += 1
-        return ActuatorOutputs(t_us, self.motors, True)
 
     # ----------------------------------------------------------------- control helpers
     def _position(self, dt, pos, vel, pos_sp, vel_sp, acc_sp, yaw_sp, yaw_rate_sp=NAN):

@@ -19,12 +19,11 @@ import sys
 import time
 from dataclasses import dataclass, field
 
-from autopilot.flight_stack import FlightStack
 from autopilot.params import build_registry
 from autopilot.shell.link_service import LinkService
 
 from .lockstep import SimConfig, Simulation
-from .vehicle import estimator_factory
+from .vehicle import Vehicle, make_estimator, make_stack
 
 SLICE_S = 0.004          # longest stretch of simulation between two socket services (wall s)
 
@@ -55,23 +54,15 @@ class VehicleApp:
         params = build_registry(cfg.param_overrides)
         params.set("MAV_SYS_ID", self.sysid)
         self.params = params
-        if cfg.estimator == "external":
-            if cfg.zenoh is None:
-                raise ValueError("--estimator external needs the zenoh bus")
-            from autopilot.estimation.external import ExternalEstimator
-            est_cls = ExternalEstimator       # with --truth-control: fed and reported, but flown on truth
-        else:
-            est_cls = None if cfg.truth_control else estimator_factory("ekf")
-
-        def factory(sim: Simulation) -> FlightStack:
-            est = est_cls(params) if est_cls is not None else None
-            st = FlightStack(sim.af.geometry(), params, est, truth_control=cfg.truth_control)
-            st.origin_truth = sim.cfg.home_lla
-            return st
-
-        self.sim = Simulation(cfg.sim, factory, world=cfg.world)
-        self.stack = self.sim.stack
-        self.net = LinkService(self.stack, params, n, self.sim.af.mav_type, bind_host=cfg.bind_host,
+        if cfg.estimator == "external" and cfg.zenoh is None:
+            raise ValueError("--estimator external needs the zenoh bus")
+        # with --estimator external --truth-control the external estimate is fed and reported, but flown on truth
+        self.sim = Simulation(cfg.sim, world=cfg.world)
+        kind = "truth" if (cfg.truth_control and cfg.estimator == "ekf") else cfg.estimator
+        est = make_estimator(kind, params)
+        stack = make_stack(self.sim, params, estimator=est, truth_control=cfg.truth_control)
+        self.vehicle_core = Vehicle(self.sim, stack, truth_control=cfg.truth_control)
+        self.net = LinkService(stack, params, n, self.sim.af.mav_type, bind_host=cfg.bind_host,
                                remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="sitl")
         self.net.log = self.log
         self.vehicle = self.net.vehicle
@@ -79,7 +70,9 @@ class VehicleApp:
         self.running = True
         self._events_seen = 0
         self.bus = cfg.zenoh
-        self.ext = self.stack.estimator if cfg.estimator == "external" else None
+        self.ext = est if cfg.estimator == "external" else None
+        if self.bus is not None:
+            self.bus.bind(link=self.vehicle, send=self.net.send, log=self.log, estimator=self.ext)
         if self.ext is not None:
             self.bus.subscribe_localizer()
         self.ext_waits = 0                # times the sim waited for the external localizer
@@ -118,7 +111,9 @@ class VehicleApp:
                 if self.ext is not None and self._wait_for_localizer():
                     waiting = True
                     break
-                self.sim.control_tick()
+                self.vehicle.on_status(self.vehicle_core.tick())
+                if self.bus is not None:
+                    self.bus.record_sensors(self.vehicle_core.frame)
                 ran += 1
                 if ran % 4 == 0 and time.monotonic() > slice_end:
                     break
@@ -185,7 +180,7 @@ class VehicleApp:
 
     def _after_ticks(self) -> None:
         sim = self.sim
-        self.vehicle.truth = sim.ground_truth()
+        truth = self.vehicle.truth = sim.ground_truth()
         if len(sim.events) > self._events_seen:
             for e in sim.events[self._events_seen:]:
                 self.log(e)
@@ -196,7 +191,7 @@ class VehicleApp:
                 self.log(e.text)
                 self.net.statustext(e.severity, e.text, time.monotonic())
         if self.bus is not None:
-            self.bus.publish(self)
+            self.bus.publish(sim.t_us, self.vehicle_core.status, truth)
 
     def close(self) -> None:
         if self.ext is not None:

@@ -237,12 +237,8 @@ class HilServer:
 
     # ------------------------------------------------------------------ stepping
     def _step(self, motors, armed: bool) -> None:
-        sim = self.sim
-        if sim.crashed:
-            armed = False
-        sim.motors, sim.armed = tuple(motors), armed
-        sim.omega_cmd = sim.dyn.rotor_command(sim.motors, armed)
-        sim.physics(sim.control_period_us)
+        self.sim.actuate(tuple(motors), armed)
+        self.sim.advance()
         self.stats["steps"] += 1
 
     def _pace_speed(self) -> float:

@@ -1,9 +1,12 @@
-"""The lockstep loop, in one process: advance sim time, sample sensors, run the flight stack, integrate.
+"""The simulated world of one vehicle: physics, sensors, environment and obstacles (no flight stack).
 
-:class:`Simulation` owns vehicle time (``t_us``, an integer).  One control tick (4 ms at 250 Hz) samples
-the sensors from the true state, steps the flight stack once, then integrates the physics
-``physics_hz / control_hz`` times with the rotor commands held.  Nothing here reads a clock: pacing to
-wall time (``--speed``) is the shell's business, so the same seed gives the same flight bit for bit.
+:class:`Simulation` owns vehicle time (``t_us``, an integer).  Whoever flies it (the in-process flight
+stack through :class:`sitl.vehicle.Vehicle`, or a flight stack over PX4's simulator API through
+:class:`sitl.hil_server.HilServer`) does, once per control period (4 ms at 250 Hz):
+:meth:`Simulation.sample_sensors`, then :meth:`Simulation.actuate` with the rotor commands, then
+:meth:`Simulation.advance`, which integrates the physics ``physics_hz / control_hz`` times with the
+commands held.  Nothing here reads a clock: pacing to wall time (``--speed``) is the shell's business,
+so the same seed gives the same flight bit for bit.
 """
 from __future__ import annotations
 
@@ -36,9 +39,19 @@ class SimConfig:
 
 
 class Simulation:
-    """The simulated world of one vehicle plus the flight stack that flies it."""
+    """The simulated world of one vehicle.
 
-    def __init__(self, cfg: SimConfig, stack_factory=None, airframe: Airframe | None = None, world=None):
+    Parameters
+    ----------
+    cfg : SimConfig
+        Airframe, home, seed, sensor preset, wind, rates, spawn pose.
+    airframe : Airframe or None
+        An already loaded airframe (default: ``load_airframe(cfg.airframe)``).
+    world : World or None
+        Obstacles (contact with one is a crash).
+    """
+
+    def __init__(self, cfg: SimConfig, airframe: Airframe | None = None, world=None):
         self.cfg = cfg
         if cfg.physics_hz % cfg.control_hz:
             raise ValueError(f"physics rate {cfg.physics_hz} Hz is not a multiple of the control rate {cfg.control_hz} Hz")
@@ -66,7 +79,6 @@ class Simulation:
         self.motors = tuple(0.0 for _ in range(self.af.n_rotors))
         self.armed = False
         self.voltage_v, self.current_a = self.battery.step(0.0, 0.0)
-        self.stack = stack_factory(self) if stack_factory is not None else None
         self.events: list[str] = []
 
     # ----------------------------------------------------------------- truth views
@@ -92,16 +104,30 @@ class Simulation:
         mag = s.mag(t, (x[6], x[7], x[8], x[9]))
         return SensorFrame(t, imu, gps, baro, mag)
 
-    def control_tick(self) -> None:
-        """One control period: sensors -> flight stack -> physics sub-steps."""
-        frame = self.sample_sensors()
-        if self.stack is not None:
-            out = self.stack.step(self.t_us, frame, self.truth_state(), self.voltage_v, self.current_a, self.crashed)
-            self.motors, self.armed = out.motors, out.armed
+    def actuate(self, motors: tuple, armed: bool) -> None:
+        """Hold these rotor commands until the next call.
+
+        Parameters
+        ----------
+        motors : tuple of float
+            Normalised rotor commands 0..1, one per rotor (the airframe's order).
+        armed : bool
+            Armed outputs (disarmed: rotors stop).  A crashed vehicle stays disarmed.
+        """
+        self.motors, self.armed = motors, armed
         if self.crashed:
             self.armed = False
         self.omega_cmd = self.dyn.rotor_command(self.motors, self.armed)
-        self.physics(self.control_period_us)
+
+    def advance(self, duration_us: int | None = None) -> None:
+        """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.
+
+        Parameters
+        ----------
+        duration_us : int or None
+            Simulated time to advance, us; ``physics_hz / control_hz`` RK4 sub-steps per control period.
+        """
+        self.physics(self.control_period_us if duration_us is None else duration_us)
 
     def physics(self, duration_us: int) -> None:
         dt = self.dt_phys_s
@@ -142,10 +168,3 @@ class Simulation:
         self.events.append(f"CRASH at t={self.t_us * 1e-6:.2f} s: {reason}")
         self.armed = False
         self.omega_cmd = [0.0] * self.af.n_rotors
-
-    def run_until(self, t_us: int) -> None:
-        while self.t_us < t_us:
-            self.control_tick()
-
-    def run_for(self, seconds: float) -> None:
-        self.run_until(self.t_us + int(round(seconds * 1e6)))

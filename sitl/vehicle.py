@@ -1,33 +1,138 @@
-"""Wiring (shell side of ``sitl``): a Simulation with the flight stack flying it.
+"""The one lockstep composition: a :class:`~sitl.lockstep.Simulation` flown by the flight stack.
 
-The simulator core (dynamics, sensors, environment, world, lockstep) imports only the autopilot's
-hardware interface (``autopilot.messages``) and the one conversion module (``autopilot.frames``); this
-module is where the two halves meet, like PX4's SITL start script.
+The simulator core (dynamics, sensors, environment, world, lockstep) knows nothing of the flight
+stack; the flight stack knows nothing of the simulator.  This module is where the two halves meet,
+like PX4's SITL start script: every control tick it samples the sensors, steps the stack with a
+typed :class:`~autopilot.stack_io.StackInput`, applies the motor outputs of the returned
+:class:`~autopilot.stack_io.FlightStatus` and integrates the physics.
+
+``python -m sitl`` (one vehicle or a fleet), the closed-loop tests and the benchmarks all fly through
+:class:`Vehicle`; split mode runs the same :class:`Simulation` stepping against a remote flight stack
+(:mod:`sitl.hil_server`) and the same :class:`FlightStack` against a remote simulator
+(:mod:`autopilot.shell.hil_client`).
 """
 from __future__ import annotations
 
 from autopilot.flight_stack import FlightStack
-from autopilot.params import ParamStore, build_registry
+from autopilot.params import build_registry  # MERGE-SHIM: autopilot.param_table
+from autopilot.params import ParamStore
+from autopilot.stack_io import FlightStatus, StackInput
 
 from .lockstep import SimConfig, Simulation
 
 
-def estimator_factory(kind: str):
-    """'ekf' -> the filterpy EKF localizer; 'truth' -> none (fly on ground truth)."""
+class Vehicle:
+    """Simulation and flight stack in lockstep (one process, deterministic).
+
+    Parameters
+    ----------
+    sim : Simulation
+        The simulated world.
+    stack : FlightStack
+        The flight stack flying it.
+    truth_control : bool
+        Hand the stack the true state every tick (it flies on it).
+    """
+
+    def __init__(self, sim: Simulation, stack: FlightStack, *, truth_control: bool = False):
+        self.sim = sim
+        self.stack = stack
+        self.truth_control = truth_control
+        self.status: FlightStatus = stack.status
+        self.frame = None                 # the sensor frame of the last tick
+
+    @property
+    def t_us(self) -> int:
+        """Vehicle time, us."""
+        return self.sim.t_us
+
+    def tick(self) -> FlightStatus:
+        """One control period: sensors -> flight stack -> actuators -> physics.
+
+        Returns
+        -------
+        FlightStatus
+            The flight stack's status of this tick (its ``events`` are this tick's only).
+        """
+        sim = self.sim
+        frame = sim.sample_sensors()
+        truth = sim.truth_state() if self.truth_control else None
+        self.frame = frame
+        status = self.stack.step(sim.t_us, StackInput(frame, sim.voltage_v, sim.current_a, sim.crashed, truth))
+        sim.actuate(status.motors, status.armed)
+        sim.advance()
+        self.status = status
+        return status
+
+    def run_until(self, t_us: int, on_status=None) -> None:
+        """Tick until vehicle time reaches ``t_us`` (us); ``on_status(status)`` is called after every tick."""
+        while self.sim.t_us < t_us:
+            st = self.tick()
+            if on_status is not None:
+                on_status(st)
+
+    def run_for(self, seconds: float, on_status=None) -> None:
+        """Tick for ``seconds`` of vehicle time (s)."""
+        self.run_until(self.sim.t_us + int(round(seconds * 1e6)), on_status)
+
+    def command(self, cmd):
+        """Send a typed command (:mod:`autopilot.stack_io`) to the stack at the current vehicle time."""
+        return self.stack.command(cmd, self.sim.t_us)
+
+
+def make_estimator(kind, params):  # MERGE-SHIM: autopilot.estimation.make_estimator
     if kind == "truth":
         return None
+    if kind == "external":
+        from autopilot.estimation.external import ExternalEstimator
+        return ExternalEstimator(params)
     from autopilot.estimation.ekf import Estimator
-    return Estimator
+    return Estimator(params)
+
+
+def make_stack(sim: Simulation, params: ParamStore, *, estimator="ekf",
+               truth_control: bool = False) -> FlightStack:
+    """The flight stack for ``sim``'s airframe, with the estimator named ``estimator`` (see ``make_estimator``).
+
+    Parameters
+    ----------
+    sim : Simulation
+        Gives the airframe geometry and, for truth control, the local-frame origin (home).
+    params : ParamStore
+        The parameter registry.
+    estimator : str or Estimator or None
+        An estimator object, or its kind for ``make_estimator``: "ekf" (in-process EKF), "external" (the
+        localizer process's estimate, via the bus) or "truth".
+    truth_control : bool
+        Fly on the true state (the estimator, if any, still runs and is reported).
+    """
+    if isinstance(estimator, str):
+        kind = "truth" if (truth_control and estimator == "ekf") else estimator
+        est = make_estimator(kind, params)
+    else:
+        est = estimator
+    return FlightStack(sim.af.geometry(), params, est, truth_control=truth_control,
+                       truth_origin_lla=sim.cfg.home_lla)
 
 
 def make_vehicle(cfg: SimConfig, params: ParamStore | None = None, *, truth_control: bool = False,
-                 world=None) -> Simulation:
-    params = params if params is not None else build_registry()
-    est_cls = None if truth_control else estimator_factory("ekf")
+                 world=None, estimator: str = "ekf") -> Vehicle:
+    """A simulated vehicle flown by the in-process flight stack.
 
-    def factory(sim: Simulation) -> FlightStack:
-        est = est_cls(params) if est_cls is not None else None
-        st = FlightStack(sim.af.geometry(), params, est, truth_control=truth_control)
-        st.origin_truth = sim.cfg.home_lla
-        return st
-    return Simulation(cfg, factory, world=world)
+    Parameters
+    ----------
+    cfg : SimConfig
+        Simulation configuration.
+    params : ParamStore or None
+        Parameter registry (default: a fresh one with PX4 defaults).
+    truth_control : bool
+        Fly on ground truth instead of the estimate.
+    world : World or None
+        Obstacles.
+    estimator : str
+        Estimator kind for :func:`autopilot.estimation.make_estimator`.
+    """
+    params = params if params is not None else build_registry()
+    sim = Simulation(cfg, world=world)
+    stack = make_stack(sim, params, estimator=estimator, truth_control=truth_control)
+    return Vehicle(sim, stack, truth_control=truth_control)

@@ -1,8 +1,8 @@
 """MAVLink command protocol, vehicle side (sans-I/O): COMMAND_LONG / COMMAND_INT / SET_MODE.
 
 :class:`CommandHandler.handle` takes a decoded message, the simulation time and the requesting peer,
-calls the commander, and returns the COMMAND_ACK (from our sysid/compid, addressed to the sender, as
-MAVSDK requires) plus any requested messages.  A repeated command (MAVSDK retransmits after 0.5 s)
+hands the flight stack a typed command (:mod:`autopilot.stack_io`), and returns the COMMAND_ACK (from our
+sysid/compid, addressed to the sender, as MAVSDK requires) plus any requested messages.  A repeated command (MAVSDK retransmits after 0.5 s)
 is answered again with the same result (idempotent).  Parameters that are NaN or infinite where a
 number is required are refused with ``MAV_RESULT_DENIED``; unknown commands get ``UNSUPPORTED``.
 """
@@ -12,9 +12,14 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.mav_enums import MavResult
 from autopilot.mavlink.outbox import Out
-from autopilot.modes.commander import ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED, UNSUPPORTED
 from autopilot.modes.modes import mode_from_custom, mode_from_main_sub
+from autopilot.stack_io import (Arm, ChangeSpeed, Disarm, Land, MissionStart, Reposition, ReturnToLaunch, SetHome,
+                                SetMode, Takeoff)
+
+ACCEPTED, TEMPORARILY_REJECTED, DENIED = MavResult.ACCEPTED, MavResult.TEMPORARILY_REJECTED, MavResult.DENIED
+UNSUPPORTED, FAILED = MavResult.UNSUPPORTED, MavResult.FAILED
 
 M = mavlink
 NAN = float("nan")
@@ -73,7 +78,7 @@ class CommandHandler:
         if not (msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
             return []
         mode = mode_from_custom(msg.custom_mode)
-        res, text = self.v.stack.commander.set_mode(mode, t_us)
+        res, text = self.v.command(SetMode(mode), t_us)
         out = [self.v.heartbeat_now()] if res == ACCEPTED else []
         if text:
             out += self.v.statustext(4, text)
@@ -81,15 +86,11 @@ class CommandHandler:
 
     def _dispatch(self, cmd: int, p, frame, t_us: int, peer, link: str, is_int: bool):
         v = self.v
-        c = v.stack.commander
         if cmd == M.MAV_CMD_COMPONENT_ARM_DISARM:
             if not _finite(p[0]):
                 return DENIED, "Arm/disarm: invalid parameter", []
             force = _finite(p[1]) and int(p[1]) in FORCE_MAGIC
-            if p[0] >= 0.5:
-                r, t = c.arm(t_us, force)
-            else:
-                r, t = c.disarm(t_us, force)
+            r, t = v.command(Arm(force) if p[0] >= 0.5 else Disarm(force), t_us)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
         if cmd == M.MAV_CMD_DO_SET_MODE:
             if not _finite(p[0], p[1]):
@@ -98,23 +99,23 @@ class CommandHandler:
                 return UNSUPPORTED, "Set mode: only PX4 custom modes are supported", []
             sub = int(p[2]) if _finite(p[2]) else 0
             mode = mode_from_main_sub(int(p[1]), sub)
-            r, t = c.set_mode(mode, t_us)
+            r, t = v.command(SetMode(mode), t_us)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
         if cmd == M.MAV_CMD_NAV_TAKEOFF:
             alt = p[6]
             if isinstance(alt, float) and math.isinf(alt):
                 return DENIED, "Takeoff: invalid altitude", []
-            r, t = c.takeoff(t_us, alt if _finite(alt) else NAN)
+            r, t = v.command(Takeoff(alt if _finite(alt) else NAN), t_us)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
         if cmd == M.MAV_CMD_NAV_LAND:
-            r, t = c.land(t_us)
+            r, t = v.command(Land(), t_us)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
         if cmd == M.MAV_CMD_NAV_RETURN_TO_LAUNCH:
-            r, t = c.rtl(t_us)
+            r, t = v.command(ReturnToLaunch(), t_us)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
         if cmd == M.MAV_CMD_MISSION_START:
             first = int(p[0]) if _finite(p[0]) and p[0] >= 0 else -1
-            r, t = c.mission_start(t_us, first)
+            r, t = v.command(MissionStart(first), t_us)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
         if cmd == M.MAV_CMD_DO_REPOSITION:
             lat, lon, alt = self._global_xyz(p, frame, is_int)
@@ -122,22 +123,22 @@ class CommandHandler:
                 return DENIED, "Reposition: invalid position", []
             yaw = p[3] if _finite(p[3]) else NAN
             speed = p[0] if _finite(p[0]) and p[0] > 0 else NAN
-            r, t = c.reposition(t_us, lat, lon, alt, yaw, speed)
+            r, t = v.command(Reposition(lat, lon, alt, yaw, speed), t_us)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
         if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
             if not _finite(p[1]):
                 return DENIED, "Change speed: invalid speed", []
-            r, t = c.change_speed(t_us, p[1])
+            r, t = v.command(ChangeSpeed(p[1]), t_us)
             return r, t, []
         if cmd == M.MAV_CMD_DO_SET_HOME:
             use_current = _finite(p[0]) and p[0] >= 0.5
             if use_current:
-                r, t = c.set_home(t_us, True)
+                r, t = v.command(SetHome(True), t_us)
             else:
                 lat, lon, alt = self._global_xyz(p, frame, is_int, home_frame=True)
                 if lat is None or lat != lat or lon != lon or alt != alt:
                     return DENIED, "Set home: invalid position", []
-                r, t = c.set_home(t_us, False, lat, lon, alt)
+                r, t = v.command(SetHome(False, lat, lon, alt), t_us)
             if r == ACCEPTED:
                 v.home_changed()
             return r, t, []
@@ -167,12 +168,12 @@ class CommandHandler:
         if cmd == M.MAV_CMD_REQUEST_PROTOCOL_VERSION:
             return UNSUPPORTED, "", []
         if cmd == M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
-            return (DENIED, "Reboot denied while armed", []) if c.armed else (UNSUPPORTED, "", [])
+            return (DENIED, "Reboot denied while armed", []) if v.st.armed else (UNSUPPORTED, "", [])
         if cmd == M.MAV_CMD_DO_FLIGHTTERMINATION:
             if _finite(p[0]) and p[0] >= 0.5:
-                if not c.armed:
+                if not v.st.armed:
                     return ACCEPTED, "", []
-                c.disarm(t_us, force=True, reason="flight termination")
+                v.command(Disarm(True, "flight termination"), t_us)
                 return ACCEPTED, "Flight termination", []
             return ACCEPTED, "", []
         if cmd == M.MAV_CMD_INJECT_FAILURE:
@@ -200,7 +201,7 @@ class CommandHandler:
         if lat == lat and not -90 <= lat <= 90 or lon == lon and not -180 <= lon <= 180:
             return None, None, None
         if alt == alt and frame in (3, 6):
-            h = self.v.stack.commander.home
+            h = self.v.st.home
             alt = alt + (h.alt_amsl_m if h else 0.0)
         return lat, lon, alt
 

@@ -1,8 +1,9 @@
-"""Telemetry: MAVLink messages built from the flight stack's state (pure functions of the state and time).
+"""Telemetry: MAVLink messages built from the flight stack's status (pure functions of the status and time).
 
-Every builder takes the :class:`~autopilot.flight_stack.FlightStack` (the estimate, the commander, the
-mixer outputs), the simulation time ``t_us`` and, for the messages that carry ground truth
-(HIL_STATE_QUATERNION), the simulator's :class:`~autopilot.messages.GroundTruth`.
+Every builder takes the flight stack's frozen :class:`~autopilot.stack_io.FlightStatus` (the
+estimate, mode and arming, home, setpoints, motor outputs, sensor samples), the simulation time
+``t_us`` and, for the messages that carry ground truth (HIL_STATE_QUATERNION), the simulator's
+:class:`~autopilot.messages.GroundTruth`.
 """
 from __future__ import annotations
 
@@ -12,6 +13,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import ned_to_lla, quat_to_euler
 from autopilot.modes.modes import AUTO_MODES, Mode, custom_mode
+from autopilot.stack_io import FlightStatus, sensor_health
 
 M = mavlink
 
@@ -35,8 +37,9 @@ def time_boot_ms(t_us: int) -> int:
     return (t_us // 1000) & 0xFFFFFFFF
 
 
-def heartbeat(stack, t_us: int, mav_type: int):
-    cmd = stack.commander
+def heartbeat(status: FlightStatus, t_us: int, mav_type: int):
+    """HEARTBEAT: PX4 custom mode, armed/auto/guided flags, MAV_STATE from arming, crash and failsafe."""
+    cmd = status
     base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if cmd.armed:
         base |= M.MAV_MODE_FLAG_SAFETY_ARMED
@@ -56,82 +59,83 @@ def heartbeat(stack, t_us: int, mav_type: int):
     return M.MAVLink_heartbeat_message(mav_type, M.MAV_AUTOPILOT_PX4, base, custom_mode(mode), status, 3)
 
 
-def sys_status(stack, t_us: int):
-    h = stack.sensor_health(t_us)
+def sys_status(status: FlightStatus, t_us: int):
+    """SYS_STATUS: sensor present/enabled/health bits from the samples received, estimator validity, battery."""
+    h = sensor_health(status.sensors, t_us)
     present = S_GYRO | S_ACCEL | S_MAG | S_BARO | S_GPS | S_AHRS | S_BATTERY | S_PREARM | S_MOTORS
     present |= S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL | S_GEOFENCE
     enabled = present
     health = S_BATTERY | S_MOTORS | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
-    est = stack.estimator.status if stack.estimator is not None and not stack.truth_control else None
-    if stack.commander.failsafe != "geofence":
+    est = status.estimator
+    if status.failsafe != "geofence":
         health |= S_GEOFENCE
-    if h["gyro"]:
+    if h.gyro:
         health |= S_GYRO
-    if h["accel"]:
+    if h.accel:
         health |= S_ACCEL
-    if h["mag"]:
+    if h.mag:
         health |= S_MAG
-    if h["baro"]:
+    if h.baro:
         health |= S_BARO
     glob_ok = est.global_position_valid if est is not None else True
     att_ok = est.attitude_valid if est is not None else True
-    if h["gps"] and glob_ok:
+    if h.gps and glob_ok:
         health |= S_GPS
     if att_ok:
         health |= S_AHRS
-    if stack.commander.prearm_ok:
+    if status.prearm_ok:
         health |= S_PREARM
-    b = stack.battery.status
+    b = status.battery
     return M.MAVLink_sys_status_message(present, enabled, health, 250,
                                         int(b.voltage_v * 1000) & 0xFFFF, int(b.current_a * 100),
                                         int(round(b.remaining * 100)), 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
 
-def extended_sys_state(stack):
-    cmd = stack.commander
-    if cmd.landed:
+def extended_sys_state(status: FlightStatus, t_us: int = 0):
+    """EXTENDED_SYS_STATE: landed state (on ground, taking off, in air, landing)."""
+    if status.landed:
         ls = M.MAV_LANDED_STATE_ON_GROUND
-    elif cmd.mode == Mode.TAKEOFF or (cmd.mode == Mode.MISSION and stack.nav.phase == "takeoff"):
+    elif status.nav.taking_off:
         ls = M.MAV_LANDED_STATE_TAKEOFF
-    elif stack.nav_out.land and cmd.mode in (Mode.LAND, Mode.RTL, Mode.MISSION):
+    elif status.nav.landing and status.mode in (Mode.LAND, Mode.RTL, Mode.MISSION):
         ls = M.MAV_LANDED_STATE_LANDING
     else:
         ls = M.MAV_LANDED_STATE_IN_AIR
     return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, ls)
 
 
-def attitude(stack, t_us: int):
-    st = stack.state
+def attitude(status: FlightStatus, t_us: int):
+    st = status.state
     r, p, y = quat_to_euler(st.q_wxyz)
     w = st.rate_frd_rad_s
     return M.MAVLink_attitude_message(time_boot_ms(t_us), r, p, y, w[0], w[1], w[2])
 
 
-def attitude_quaternion(stack, t_us: int):
-    st = stack.state
+def attitude_quaternion(status: FlightStatus, t_us: int):
+    st = status.state
     q, w = st.q_wxyz, st.rate_frd_rad_s
     return M.MAVLink_attitude_quaternion_message(time_boot_ms(t_us), q[0], q[1], q[2], q[3], w[0], w[1], w[2],
                                                  [0.0, 0.0, 0.0, 0.0])
 
 
-def _global(stack):
-    o = stack.origin()
+def _global(status):
+    o = status.origin_lla
     if o is None:
         return None
-    p = stack.state.pos_ned_m
+    p = status.state.pos_ned_m
     return ned_to_lla(p[0], p[1], p[2], *o)
 
 
-def global_position_int(stack, t_us: int):
-    g = _global(stack)
-    st = stack.state
+def global_position_int(status: FlightStatus, t_us: int):
+    g = _global(status)
+    st = status.state
     v = st.vel_ned_m_s
     hdg = int(round(math.degrees(quat_to_euler(st.q_wxyz)[2]) % 360 * 100)) % 36000
     if g is None:
         return M.MAVLink_global_position_int_message(time_boot_ms(t_us), 0, 0, 0, 0, 0, 0, 0, hdg)
     lat, lon, alt = g
-    home = stack.commander.home
-    rel = alt - (home.alt_amsl_m if home else stack.origin()[2])
+    home = status.home
+    rel = alt - (home.alt_amsl_m if home else status.origin_lla[2])
     return M.MAVLink_global_position_int_message(time_boot_ms(t_us), int(round(lat * 1e7)), int(round(lon * 1e7)),
                                                  int(round(alt * 1000)), int(round(rel * 1000)),
                                                  _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100), hdg)
@@ -141,15 +145,15 @@ def _i16(v: float) -> int:
     return int(max(-32767, min(32767, round(v))))
 
 
-def local_position_ned(stack, t_us: int):
-    st = stack.state
+def local_position_ned(status: FlightStatus, t_us: int):
+    st = status.state
     p, v = st.pos_ned_m, st.vel_ned_m_s
     return M.MAVLink_local_position_ned_message(time_boot_ms(t_us), p[0], p[1], p[2], v[0], v[1], v[2])
 
 
-def gps_raw_int(stack, t_us: int):
-    g = stack.last_gps
-    if g is None or t_us - stack.last_gps_t_us > 2_000_000:
+def gps_raw_int(status: FlightStatus, t_us: int):
+    g = status.sensors.gps
+    if g is None or t_us - status.sensors.gps_t_us > 2_000_000:
         return M.MAVLink_gps_raw_int_message(t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0, 0, 0, 0, 0, 0, 0)
     v = g.vel_ned_m_s
     vel = math.hypot(v[0], v[1])
@@ -160,37 +164,37 @@ def gps_raw_int(stack, t_us: int):
                                          int(g.eph_m * 1000), int(g.epv_m * 1000), 100, 0, 0)
 
 
-def vfr_hud(stack, t_us: int):
-    st = stack.state
+def vfr_hud(status: FlightStatus, t_us: int):
+    st = status.state
     v = st.vel_ned_m_s
-    g = _global(stack)
+    g = _global(status)
     hdg = int(round(math.degrees(quat_to_euler(st.q_wxyz)[2]))) % 360
     return M.MAVLink_vfr_hud_message(math.hypot(v[0], v[1]), math.hypot(v[0], v[1]), hdg,
-                                     int(round(stack.thrust_norm * 100)), g[2] if g else 0.0, -v[2])
+                                     int(round(status.thrust_norm * 100)), g[2] if g else 0.0, -v[2])
 
 
-def altitude(stack, t_us: int):
-    g = _global(stack)
+def altitude(status: FlightStatus, t_us: int):
+    g = _global(status)
     amsl = g[2] if g else 0.0
-    home = stack.commander.home
+    home = status.home
     rel = amsl - (home.alt_amsl_m if home else amsl)
-    local = -stack.state.pos_ned_m[2]
+    local = -status.state.pos_ned_m[2]
     return M.MAVLink_altitude_message(t_us, amsl, amsl, local, rel, math.nan, rel)
 
 
-def battery_status(stack, t_us: int):
-    b = stack.battery.status
+def battery_status(status: FlightStatus, t_us: int):
+    b = status.battery
     cells = max(1, b.cell_count)
     cell_mv = int(b.voltage_v / cells * 1000)
     volts = [cell_mv] * min(cells, 10) + [65535] * (10 - min(cells, 10))
     return M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, volts,
                                             int(b.current_a * 100), int(b.consumed_mah), -1,
-                                            int(round(b.remaining * 100)), 0, 1 + stack.battery.warning,
+                                            int(round(b.remaining * 100)), 0, 1 + status.battery_warning,
                                             [0, 0, 0, 0], 0, 0)
 
 
-def home_position(stack, t_us: int):
-    h = stack.commander.home
+def home_position(status: FlightStatus, t_us: int):
+    h = status.home
     if h is None:
         return None
     return M.MAVLink_home_position_message(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
@@ -198,14 +202,14 @@ def home_position(stack, t_us: int):
                                            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t_us)
 
 
-def servo_output_raw(stack, t_us: int):
-    pwm = [int(1000 + 1000 * m) if stack.commander.armed else 900 for m in stack.motors[:16]]
+def servo_output_raw(status: FlightStatus, t_us: int):
+    pwm = [int(1000 + 1000 * m) if status.armed else 900 for m in status.motors[:16]]
     pwm += [0] * (16 - len(pwm))
     return M.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *pwm)
 
 
-def actuator_output_status(stack, t_us: int):
-    vals = [float(m) for m in stack.motors[:32]]
+def actuator_output_status(status: FlightStatus, t_us: int):
+    vals = [float(m) for m in status.motors[:32]]
     n = len(vals)
     return M.MAVLink_actuator_output_status_message(t_us, n, vals + [0.0] * (32 - n))
 
@@ -222,25 +226,24 @@ def hil_state_quaternion(truth, t_us: int):
                                                   0, 0, 0)
 
 
-def estimator_status(stack, t_us: int):
-    est = stack.estimator
-    if est is None or stack.truth_control:
+def estimator_status(status: FlightStatus, t_us: int):
+    s = status.estimator
+    if s is None:
         flags = 1 | 2 | 4 | 8 | 16 | 32
         return M.MAVLink_estimator_status_message(t_us, flags, 0, 0, 0, 0, 0, 0, 0.01, 0.01)
-    s = est.status
     return M.MAVLink_estimator_status_message(t_us, s.flags, s.vel_ratio, s.pos_horiz_ratio, s.pos_vert_ratio,
                                               s.mag_ratio, 0.0, 0.0, s.pos_horiz_accuracy_m, s.pos_vert_accuracy_m)
 
 
-def odometry(stack, t_us: int):
-    st = stack.state
+def odometry(status: FlightStatus, t_us: int):
+    st = status.state
     p, v, q, w = st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz, st.rate_frd_rad_s
     pose = [math.nan] * 21
     vel = [math.nan] * 21
-    est = stack.estimator
-    if est is not None and not stack.truth_control:
+    var = status.variance
+    if var is not None:
         try:
-            pc, vc, ac = est.position_covariance_ned(), est.velocity_covariance_ned(), est.attitude_covariance()
+            pc, vc, ac = var.pos_ned_m2, var.vel_ned_m2_s2, var.att_rad2
             pose = [0.0] * 21
             vel = [0.0] * 21
             # upper-right triangle, row-major: diagonal indices 0, 6, 11, 15, 18, 20
@@ -256,28 +259,28 @@ def odometry(stack, t_us: int):
                                       100)
 
 
-def highres_imu(stack, t_us: int):
-    i = stack.last_imu
+def highres_imu(status: FlightStatus, t_us: int):
+    i = status.sensors.imu
     if i is None:
         return None
     a, g = i.accel_frd_m_s2, i.gyro_frd_rad_s
-    m = stack.last_mag.field_frd_gauss if stack.last_mag else (0.0, 0.0, 0.0)
-    b = stack.last_baro
+    m = status.sensors.mag.field_frd_gauss if status.sensors.mag else (0.0, 0.0, 0.0)
+    b = status.sensors.baro
     press = b.pressure_pa / 100 if b else 0.0
     alt = b.alt_amsl_m if b else 0.0
     return M.MAVLink_highres_imu_message(t_us, a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2], press, 0.0, alt,
                                          20.0, 0x1FFF, 0)
 
 
-def scaled_pressure(stack, t_us: int):
-    b = stack.last_baro
+def scaled_pressure(status: FlightStatus, t_us: int):
+    b = status.sensors.baro
     if b is None:
         return None
     return M.MAVLink_scaled_pressure_message(time_boot_ms(t_us), b.pressure_pa / 100.0, 0.0, 2000, 0)
 
 
-def position_target_local_ned(stack, t_us: int):
-    sp = stack.traj_sp
+def position_target_local_ned(status: FlightStatus, t_us: int):
+    sp = status.traj_sp
     if sp is None:
         return None
     (p, v, a, yaw) = sp
@@ -285,19 +288,20 @@ def position_target_local_ned(stack, t_us: int):
                                                        v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
 
-def gps_global_origin(stack, t_us: int):
+def gps_global_origin(status: FlightStatus, t_us: int):
     """The estimator's local-frame origin: LOCAL_POSITION_NED is relative to this point."""
-    o = stack.origin()
+    o = status.origin_lla
     if o is None:
         return None
     return M.MAVLink_gps_global_origin_message(int(round(o[0] * 1e7)), int(round(o[1] * 1e7)), int(round(o[2] * 1000)),
                                                t_us)
 
 
-def mission_current(stack, mission_server):
-    nav = stack.nav
-    n = len(nav.mission)
-    in_mission = stack.commander.mode == Mode.MISSION
+def mission_current(status: FlightStatus, mission_server=None):
+    """MISSION_CURRENT: current item, total, MISSION_STATE and whether MISSION mode flies it."""
+    nav = status.nav
+    n = nav.mission_count
+    in_mission = status.mode == Mode.MISSION
     state = nav.mission_state if n else 1
     seq = min(nav.mission_cur, max(n - 1, 0))     # after COMPLETE: the last item (MAVSDK reports total)
     return M.MAVLink_mission_current_message(seq, n if n else 65535, state, 1 if in_mission else 0)

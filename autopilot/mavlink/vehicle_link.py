@@ -21,9 +21,11 @@ from autopilot.mavlink.command_protocol import CommandHandler
 from autopilot.mavlink.mission_protocol import MissionServer
 from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.param_protocol import ParamServer
+from autopilot.mav_enums import MavResult
 from autopilot.messages import TrajectorySetpoint
-from autopilot.modes.commander import ACCEPTED, DENIED, UNSUPPORTED
-from autopilot.flight_stack import OffboardSetpoint
+from autopilot.stack_io import FlightStatus, ManualControl, OffboardSetpoint, SetMission, SetMissionCurrent
+
+ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 
 M = mavlink
 NAN = float("nan")
@@ -38,6 +40,21 @@ _FORCE, _IGN_YAW, _IGN_YAW_RATE = 512, 1024, 2048
 
 
 class MavlinkVehicle:
+    """The vehicle's MAVLink side (sans-I/O): message dispatch, protocol servers and telemetry streams.
+
+    Parameters
+    ----------
+    stack : FlightStack
+        The flight stack, used only through its typed boundary (``command``, ``set_offboard``,
+        ``set_manual``, ``status``).
+    params : ParamStore
+        The parameter registry served over the parameter protocol.
+    sysid, compid : int
+        Our MAVLink identity.
+    mav_type : int
+        MAV_TYPE in the heartbeat.
+    """
+
     def __init__(self, stack, params, sysid: int = 1, compid: int = 1, mav_type: int = 13):
         self.stack = stack
         self.params = params
@@ -69,6 +86,48 @@ class MavlinkVehicle:
         self.t_us = 0
         self.failures_enabled_param = "SYS_FAILURE_EN"
         self.failure_hook = None               # shell-provided: (sensor, mode) -> bool
+        self._pending_texts: list = []          # flight-stack events not yet sent (from on_status)
+        self._pending_reached: list[int] = []
+
+    def rebind(self, stack) -> None:
+        """Serve a new flight stack (a reboot): streams restart, the stored mission is handed over again.
+
+        Parameters
+        ----------
+        stack : FlightStack
+            The new flight stack.
+        """
+        self.stack = stack
+        self._next_due = {link: {} for link in self._next_due}
+        self._mission_version = -1
+        self._last_mission_key = None
+        self._last_home_version = -1
+        self.offboard_rx_sim_us = -10 ** 12
+        self._pending_texts, self._pending_reached = [], []
+
+    # ----------------------------------------------------------------- flight stack status
+    @property
+    def st(self) -> FlightStatus:
+        """The flight stack's current status (after its last step and any later command)."""
+        return self.stack.status
+
+    def on_status(self, status: FlightStatus) -> None:
+        """Take one step's status: queue its events and reached items for the next :meth:`poll`.
+
+        Parameters
+        ----------
+        status : FlightStatus
+            The status a step of the flight stack returned.
+        """
+        if status.events:
+            self._pending_texts.extend(status.events)
+        if status.reached:
+            self._pending_reached.extend(status.reached)
+
+    def command(self, cmd, t_us: int):
+        """Hand a typed command to the flight stack; returns (MAV_RESULT, text)."""
+        r = self.stack.command(cmd, t_us)
+        return r.result, r.text
 
     # ----------------------------------------------------------------- builders used by handlers
     def statustext(self, severity: int, text: str) -> list[Out]:
@@ -82,13 +141,13 @@ class MavlinkVehicle:
 
     def heartbeat_now(self) -> Out:
         self._force_hb = True
-        return Out(tm.heartbeat(self.stack, self.t_us, self.mav_type), None)
+        return Out(tm.heartbeat(self.st, self.t_us, self.mav_type), None)
 
     def autopilot_version(self):
         return tm.autopilot_version(self.sysid)
 
     def flight_information(self):
-        c = self.stack.commander
+        c = self.st
         arm_us = c.t_armed_us if c.armed else 0
         return M.MAVLink_flight_information_message(self.t_us // 1000, arm_us, 0, 0)
 
@@ -97,9 +156,10 @@ class MavlinkVehicle:
 
     def build(self, msg_id: int):
         entry = tm.STREAMS.get(msg_id)
+        st = self.st
         if entry is None:
             if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
-                return tm.heartbeat(self.stack, self.t_us, self.mav_type)
+                return tm.heartbeat(st, self.t_us, self.mav_type)
             return None
         fn = entry[0]
         if fn == "truth":
@@ -107,12 +167,10 @@ class MavlinkVehicle:
         if fn == "system_time":
             return M.MAVLink_system_time_message(int(self.wall_s * 1e6), tm.time_boot_ms(self.t_us))
         if fn == "mission_current":
-            return tm.mission_current(self.stack, self.mission)
-        if self.stack.state is None:
+            return tm.mission_current(st, self.mission)
+        if st.state is None:
             return None
-        if fn in (tm.extended_sys_state,):
-            return fn(self.stack)
-        return fn(self.stack, self.t_us)
+        return fn(st, self.t_us)
 
     def set_interval(self, link: str, msg_id: int, interval_us: float) -> bool:
         if msg_id not in tm.STREAMS:
@@ -186,9 +244,9 @@ class MavlinkVehicle:
             return []
         if typ == "MANUAL_CONTROL":
             if msg.target == self.sysid and all(math.isfinite(v) for v in (msg.x, msg.y, msg.z, msg.r)):
-                self.stack.manual = (max(-1.0, min(1.0, msg.x / 1000)), max(-1.0, min(1.0, msg.y / 1000)),
-                                     max(0.0, min(1.0, msg.z / 1000)), max(-1.0, min(1.0, msg.r / 1000)))
-                self.stack.manual_t_us = t_us
+                self.stack.set_manual(ManualControl(t_us, max(-1.0, min(1.0, msg.x / 1000)),
+                                                    max(-1.0, min(1.0, msg.y / 1000)),
+                                                    max(0.0, min(1.0, msg.z / 1000)), max(-1.0, min(1.0, msg.r / 1000))))
             return []
         if typ == "TIMESYNC":
             if msg.tc1 == 0:
@@ -206,11 +264,11 @@ class MavlinkVehicle:
     def _offboard_ok(self, msg) -> bool:
         return msg.target_system == self.sysid and msg.target_component in (0, self.compid)
 
-    def _store_offboard(self, sp: OffboardSetpoint, t_us: int, wall_s: float) -> None:
-        self.stack.offboard = sp
+    def store_offboard(self, sp: OffboardSetpoint, t_us: int, wall_s: float) -> None:
+        """Hand an accepted offboard setpoint to the stack and note its arrival (sim and wall time) for liveness."""
+        self.stack.set_offboard(sp)          # streaming from now on (the commander asks the stack)
         self.offboard_rx_wall = wall_s
         self.offboard_rx_sim_us = t_us
-        self.stack.offboard_lost = False     # streaming from now on (the commander asks the stack)
 
     def _offboard_local(self, msg, t_us, wall_s) -> None:
         if not self._offboard_ok(msg):
@@ -227,7 +285,7 @@ class MavlinkVehicle:
             return
         f = msg.coordinate_frame
         x, y, z, vx, vy, vz, ax, ay, az, yaw, yr = (v if u else NAN for u, v in zip(used, vals))
-        st = self.stack.state
+        st = self.st.state
         if f in (M.MAV_FRAME_BODY_NED, M.MAV_FRAME_BODY_FRD, M.MAV_FRAME_BODY_OFFSET_NED):
             if st is None:
                 return
@@ -258,12 +316,13 @@ class MavlinkVehicle:
             self.rejected_setpoints += 1
             return
         tr = TrajectorySetpoint(t_us, (x, y, z), (vx, vy, vz), (ax, ay, az), yaw, yr)
-        self._store_offboard(OffboardSetpoint(t_us, traj=tr), t_us, wall_s)
+        self.store_offboard(OffboardSetpoint(t_us, traj=tr), t_us, wall_s)
 
     def _offboard_global(self, msg, t_us, wall_s) -> None:
         if not self._offboard_ok(msg):
             return
-        o = self.stack.origin()
+        status = self.st
+        o = status.origin_lla
         if o is None:
             return
         m = msg.type_mask
@@ -276,12 +335,12 @@ class MavlinkVehicle:
             return
         if msg.coordinate_frame in (M.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT, M.MAV_FRAME_GLOBAL_RELATIVE_ALT,
                                     M.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT, M.MAV_FRAME_GLOBAL_TERRAIN_ALT):
-            h = self.stack.commander.home
+            h = status.home
             alt += h.alt_amsl_m if h else o[2]
         n, e, d = lla_to_ned(lat, lon, alt, *o)
         yaw = msg.yaw if not (m & _IGN_YAW) and math.isfinite(msg.yaw) else NAN
         tr = TrajectorySetpoint(t_us, (n, e, d), (NAN, NAN, NAN), (NAN, NAN, NAN), yaw, NAN)
-        self._store_offboard(OffboardSetpoint(t_us, traj=tr), t_us, wall_s)
+        self.store_offboard(OffboardSetpoint(t_us, traj=tr), t_us, wall_s)
 
     def _offboard_attitude(self, msg, t_us, wall_s) -> None:
         if not self._offboard_ok(msg):
@@ -303,7 +362,7 @@ class MavlinkVehicle:
                 self.rejected_setpoints += 1
                 return
             sp = OffboardSetpoint(t_us, body_rate=rates, thrust=msg.thrust)
-        self._store_offboard(sp, t_us, wall_s)
+        self.store_offboard(sp, t_us, wall_s)
 
     def _sync_mission(self) -> None:
         """Hand a newly accepted plan (and set-current requests) to the navigator.
@@ -313,13 +372,11 @@ class MavlinkVehicle:
         """
         if self.mission.mission_version != self._mission_version:
             self._mission_version = self.mission.mission_version
-            self.stack.nav.set_mission(self.mission.mission, self._mission_version)
-            seq0 = self.mission.current_seq_hint
-            if seq0:
-                self.stack.nav.set_current(seq0)
+            self.stack.command(SetMission(self.mission.mission, self._mission_version,
+                                          self.mission.current_seq_hint or 0), self.t_us)
         sc = self.mission.take_set_current()
         if sc is not None:
-            self.stack.nav.set_current(sc)
+            self.stack.command(SetMissionCurrent(sc), self.t_us)
 
     # ----------------------------------------------------------------- periodic
     def poll(self, t_us: int, wall_s: float) -> list[Out]:
@@ -331,33 +388,33 @@ class MavlinkVehicle:
         for ev in self.mission.take_events() + self.param_server.take_events():
             out += self.statustext(ev.severity, ev.text)
         self._sync_mission()
-        self.mission.set_active_seq(self.stack.nav.mission_cur)
+        st = self.st
+        self.mission.set_active_seq(st.nav.mission_cur)
         # parameter changes: the stack rebuilds gains from params.version on its own
         self.param_server.take_changes()
         # events from the flight stack
-        for e in self.stack.events.drain():
+        texts, self._pending_texts = self._pending_texts, []
+        for e in texts:
             out += self.statustext(e.severity, e.text)
-        for seq in getattr(self.stack, "reached_queue", ()):
+        reached, self._pending_reached = self._pending_reached, []
+        for seq in reached:
             out.append(Out(M.MAVLink_mission_item_reached_message(seq), None))
-        if getattr(self.stack, "reached_queue", None):
-            self.stack.reached_queue.clear()
         # mission current on change
-        nav = self.stack.nav
-        key = (nav.mission_cur, nav.mission_state, len(nav.mission), self.stack.commander.mode)
+        nav = st.nav
+        key = (nav.mission_cur, nav.mission_state, nav.mission_count, st.mode)
         if key != self._last_mission_key:
             self._last_mission_key = key
-            out.append(Out(tm.mission_current(self.stack, self.mission), None))
+            out.append(Out(tm.mission_current(st, self.mission), None))
         # home on change
-        if self.stack.commander.home_version != self._last_home_version and self.stack.commander.home is not None:
-            self._last_home_version = self.stack.commander.home_version
-            hp = tm.home_position(self.stack, t_us)
+        if st.home_version != self._last_home_version and st.home is not None:
+            self._last_home_version = st.home_version
+            hp = tm.home_position(st, t_us)
             if hp is not None:
                 out.append(Out(hp, None))
         # heartbeat: 1 Hz of wall time (link liveness) and at least 1 Hz of sim time (so a ground station
         # sees arming and mode changes as promptly, in sim time, at any speed), plus one right after a
         # change of mode or arming state
-        c = self.stack.commander
-        state_key = (c.armed, c.mode)
+        state_key = (st.armed, st.mode)
         if state_key != self._hb_state:
             self._hb_state = state_key
             self._force_hb = True
@@ -366,10 +423,10 @@ class MavlinkVehicle:
             self._next_hb_wall = wall_s + 1.0
             self._next_hb_sim = t_us + 1_000_000
             if not any(o.msg.get_type() == "HEARTBEAT" for o in out):
-                out.append(Out(tm.heartbeat(self.stack, t_us, self.mav_type), None))
+                out.append(Out(tm.heartbeat(st, t_us, self.mav_type), None))
         # streams: simulation time, capped at STREAM_WALL_MAX_HZ of wall time per stream so a fast
         # simulation (--speed 10, 0) does not flood a ground station's receive buffer
-        if self.stack.state is not None:
+        if st.state is not None:
             min_wall = 1.0 / STREAM_WALL_MAX_HZ
             for link in LINKS:
                 due = self._next_due[link]

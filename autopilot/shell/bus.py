@@ -1,7 +1,9 @@
 """The vehicle's zenoh bus (shell): publishes the PX4-named topics, takes offboard setpoints and commands.
 
     bus = open_bus(instance=N, sysid=N + 1)          # peer, loopback, listens on tcp/127.0.0.1:7447+N
-    ...  bus.publish(app)   # main thread, after every batch of control ticks
+    bus.bind(link=vehicle_link, send=link_service.send, log=log, estimator=external_estimator_or_None)
+    ...  bus.record_sensors(frame)              # main thread, every control tick (the frame the stack got)
+    ...  bus.publish(t_us, status, truth)       # main thread, after every batch of control ticks
     bus.close()
 
 Topics are ``hexa/<sysid>/<topic>`` with the names and wire format of :mod:`autopilot.bus_encoding`
@@ -12,8 +14,10 @@ Topics are ``hexa/<sysid>/<topic>`` with the names and wire format of :mod:`auto
 Threading: zenoh subscriber callbacks run on zenoh's threads.  They only decode and append to a
 ``deque`` (thread-safe append/popleft); every effect on the flight stack happens in :meth:`Bus.publish`
 in the vehicle's main thread, through the same validation as the MAVLink path (the command handler of
-``app.vehicle`` for ``fmu/in/vehicle_command``, the SET_POSITION_TARGET_LOCAL_NED checks for
-``fmu/in/trajectory_setpoint``).
+the bound :class:`~autopilot.mavlink.vehicle_link.MavlinkVehicle` for ``fmu/in/vehicle_command``, the
+SET_POSITION_TARGET_LOCAL_NED checks for ``fmu/in/trajectory_setpoint``).  The bus reads only explicit
+values: the flight stack's :class:`~autopilot.stack_io.FlightStatus`, the sensor frames it is handed
+and the simulator's ground truth.
 
 Defaults (safe): peer mode, multicast and gossip scouting off, one listen endpoint
 ``tcp/127.0.0.1:7447+N`` (``DEFAULT_PORT_BASE + instance``), no connect endpoints.  ``--zenoh-listen``
@@ -170,12 +174,15 @@ class Bus:
                                                         allowed_origin=zenoh.Locality.REMOTE))
         self._due: dict[str, int] = {}
         self._frames: list = []
-        self._attached = None
+        self._link = None
+        self._send = None
+        self._log = None
+        self._estimator = None
         self._imu: list = []
         self._aux: list = []
         self._last_status_key = None
         self.published = 0
-        # --estimator external: the localizer process's output, fed to app.stack.estimator in publish()
+        # --estimator external: the localizer process's output, fed to the bound estimator in publish()
         self.loc_inbox: deque = deque(maxlen=256)
         self.loc_rx = 0
         self._loc_sub = None
@@ -185,7 +192,7 @@ class Bus:
     def subscribe_localizer(self, prefix: str | None = None) -> None:
         """``--estimator external``: take the estimate of ``python -m autopilot.estimation`` (``<prefix>/fmu/out/
         {vehicle_odometry,vehicle_local_position,estimator_status}``, default prefix ``hexa/<sysid>/localizer``)
-        and hand it to ``app.stack.estimator.feed`` in :meth:`publish`.  The sensors go out every publish()
+        and hand it to the bound estimator's ``feed`` in :meth:`publish`.  The sensors go out every publish()
         (no IMU batching) so the localizer's estimate is as fresh as possible."""
         prefix = (prefix or f"{self.prefix}/localizer").rstrip("/")
         self.localizer_prefix = prefix
@@ -229,31 +236,36 @@ class Bus:
                             d["timestamp_us"])
 
     # ------------------------------------------------------------------ main thread
-    def attach(self, app) -> None:
-        """Record every sensor frame the simulation samples (the bus publishes them all, not only the last)."""
-        self._attached = app
-        sim = getattr(app, "sim", None)
-        if sim is None or not self.rates.sensors or not hasattr(sim, "sample_sensors"):
-            return
-        orig = sim.sample_sensors
-        frames = self._frames
+    def bind(self, link=None, send=None, log=None, estimator=None) -> None:
+        """Connect the bus's inputs to the vehicle (once, by the shell that composes it).
 
-        def sample_sensors():
-            f = orig()
-            frames.append(f)
-            return f
-        sim.sample_sensors = sample_sensors
-        self._detach = (sim, orig)
+        Parameters
+        ----------
+        link : MavlinkVehicle or None
+            Handles ``fmu/in/vehicle_command`` (as COMMAND_LONG) and ``fmu/in/trajectory_setpoint``
+            (stored as an offboard setpoint after the MAVLink checks).
+        send : callable or None
+            ``send(outs, wall_s)``: sends the messages a command produced besides its ack (MAVLink).
+        log : callable or None
+            ``log(text)`` for one-line notices.
+        estimator : ExternalEstimator or None
+            Fed with the localizer process's records (``--estimator external``).
+        """
+        self._link, self._send, self._log, self._estimator = link, send, log, estimator
+
+    def record_sensors(self, frame) -> None:
+        """Queue one control tick's sensor frame for ``sim/sensors/*`` (every sample goes out, not only the last).
+
+        Parameters
+        ----------
+        frame : SensorFrame
+            The frame the flight stack was handed this tick.
+        """
+        if self.rates.sensors and not self._closed:
+            self._frames.append(frame)
 
     def detach(self) -> None:
-        """Stop recording sensor frames (undo :meth:`attach`); the next publish() attaches again."""
-        d = getattr(self, "_detach", None)
-        if d is not None:
-            sim, orig = d
-            if "sample_sensors" in vars(sim):
-                del sim.sample_sensors          # back to the class method (orig)
-            self._detach = None
-        self._attached = None
+        """Drop the queued sensor frames (a run that stops publishing for a while)."""
         self._frames.clear()
         self._imu.clear()
         self._aux.clear()
@@ -279,55 +291,60 @@ class Bus:
         except Exception:
             pass
 
-    def publish(self, app) -> None:
+    def publish(self, t_us: int, status, truth=None) -> None:
+        """Apply queued inputs, then publish what is due at vehicle time ``t_us``.
+
+        Parameters
+        ----------
+        t_us : int
+            Vehicle time, us.
+        status : FlightStatus
+            The flight stack's current status.
+        truth : GroundTruth or None
+            The simulator's ground truth at ``t_us`` (``sim/ground_truth`` and the proximity check).
+        """
         if self._closed:
             return
-        if self._attached is not app:
-            self.attach(app)
         wall = time.monotonic()
         if self.inbox:
-            self._apply_inbox(app, wall)
+            self._apply_inbox(t_us, wall)
         if self.loc_inbox:
-            self.feed_localizer(app)
-        sim, stack = app.sim, app.stack
-        t = sim.t_us
+            self.feed_localizer()
+        t = t_us
         r = self.rates
-        self._publish_sensors(sim, t)
-        st = stack.state
+        self._publish_sensors(t)
+        st = status.state
         mt = self.matching
         if st is not None:
             if self._is_due("lpos", t, r.local_position) and mt["fmu/out/vehicle_local_position"]:
-                self._put_local_position(stack, st, t)
+                self._put_local_position(status, st, t)
             if self._is_due("att", t, r.attitude) and mt["fmu/out/vehicle_attitude"]:
                 self._put("fmu/out/vehicle_attitude", (t, st.t_us) + tuple(st.q_wxyz))
             if self._is_due("odom", t, r.odometry) and mt["fmu/out/vehicle_odometry"]:
-                self._put("fmu/out/vehicle_odometry", odometry_record(stack, st, t))
+                self._put("fmu/out/vehicle_odometry", odometry_record_from_status(status, st, t))
         if self._is_due("motors", t, r.actuator_motors) and mt["fmu/out/actuator_motors"]:
-            m = tuple(float(v) for v in stack.motors)[:12]
-            self._put("fmu/out/actuator_motors", (t, int(bool(stack.commander.armed)), len(m))
+            m = tuple(float(v) for v in status.motors)[:12]
+            self._put("fmu/out/actuator_motors", (t, int(bool(status.armed)), len(m))
                       + m + (math.nan,) * (12 - len(m)))
-        if self._is_due("truth", t, r.ground_truth) and mt["sim/ground_truth"]:
-            gt = getattr(getattr(app, "vehicle", None), "truth", None)   # the app has just computed it
-            if gt is None or gt.state.t_us != t:
-                gt = sim.ground_truth()
+        if truth is not None and self._is_due("truth", t, r.ground_truth) and mt["sim/ground_truth"]:
+            gt = truth
             s = gt.state
             self._put("sim/ground_truth", (t, *s.pos_ned_m, *s.vel_ned_m_s, *s.q_wxyz, *s.rate_frd_rad_s,
                                            gt.lat_deg, gt.lon_deg, gt.alt_amsl_m, int(bool(gt.on_ground)),
                                            int(bool(gt.crashed))))
-        c = stack.commander
-        nav = stack.nav
-        key = (c.armed, c.mode, c.landed, c.in_takeoff, nav.mission_cur, nav.mission_state, len(nav.mission))
+        nav = status.nav
+        key = (status.armed, status.mode, status.landed, status.in_takeoff, nav.mission_cur, nav.mission_state,
+               nav.mission_count)
         changed = key != self._last_status_key
         if self._is_due("status", t, r.status) or changed:
             self._last_status_key = key
-            self._put_status(app, t)
-        if self.others and self._is_due("prox", t, r.proximity):
-            self._check_proximity(app, wall)
+            self._put_status(status, t)
+        if truth is not None and self.others and self._is_due("prox", t, r.proximity):
+            self._check_proximity(t, truth, wall)
 
-    def feed_localizer(self, app) -> None:
-        """Main thread: the queued localizer records to the flight stack's ExternalEstimator."""
-        est = getattr(app.stack, "estimator", None)
-        feed = getattr(est, "feed", None)
+    def feed_localizer(self) -> None:
+        """Main thread: the queued localizer records to the bound ExternalEstimator."""
+        feed = getattr(self._estimator, "feed", None)
         while self.loc_inbox:
             try:
                 name, rows, rx_wall = self.loc_inbox.popleft()
@@ -343,7 +360,7 @@ class Bus:
                     self.rx_errors += 1
 
     # ------------------------------------------------------------------ publishers
-    def _publish_sensors(self, sim, t: int) -> None:
+    def _publish_sensors(self, t: int) -> None:
         frames = self._frames
         if not frames:
             return
@@ -377,9 +394,9 @@ class Bus:
             self._put("sim/sensors/imu", *imu)
             imu.clear()
 
-    def _put_local_position(self, stack, st, t: int) -> None:
-        es = stack.estimator.status if (stack.estimator is not None and not stack.truth_control) else None
-        o = stack.origin()
+    def _put_local_position(self, status, st, t: int) -> None:
+        es = status.estimator
+        o = status.origin_lla
         q = st.q_wxyz
         heading = math.atan2(2.0 * (q[0] * q[3] + q[1] * q[2]), 1.0 - 2.0 * (q[2] * q[2] + q[3] * q[3]))
         if es is not None:
@@ -396,9 +413,7 @@ class Bus:
                   (t, st.t_us) + tuple(st.pos_ned_m) + tuple(st.vel_ned_m_s) + tuple(st.accel_ned_m_s2)
                   + (heading, xy, z, vxy, vz, glob, glob) + tuple(ref) + (eph, epv))
 
-    def _put_status(self, app, t: int) -> None:
-        stack = app.stack
-        c = stack.commander
+    def _put_status(self, c, t: int) -> None:
         from autopilot.modes.modes import custom_mode
         mode = int(c.mode)
         try:
@@ -409,22 +424,21 @@ class Bus:
                   (t, 2 if c.armed else 1, _NAV_STATE.get(mode, 255), mode & 0xFF, cm, int(bool(c.failsafe)),
                    int(bool(c.prearm_ok)), int(bool(c.crashed)), self.sysid & 0xFF, 1,
                    int(c.t_armed_us) if c.armed else 0))
-        es = stack.estimator.status if (stack.estimator is not None and not stack.truth_control) else None
+        es = c.estimator
         if es is not None:
-            self._put("fmu/out/estimator_status", estimator_status_record(es, t, getattr(stack.estimator, "source", 0)))
-        b = stack.battery.status
+            self._put("fmu/out/estimator_status", estimator_status_record(es, t, c.estimator_source))
+        b = c.battery
         self._put("fmu/out/battery_status", (t, b.voltage_v, b.current_a, b.remaining, b.consumed_mah,
-                                             int(b.cell_count) & 0xFF, int(stack.battery.warning) & 0xFF))
+                                             int(b.cell_count) & 0xFF, int(c.battery_warning) & 0xFF))
         self._put("fmu/out/vehicle_land_detected", (t, int(bool(c.landed)), int(bool(c.landed)),
                                                     int(bool(c.in_takeoff)), int(bool(c.took_off))))
-        nav = stack.nav
-        total = len(nav.mission)
+        nav = c.nav
+        total = nav.mission_count
         self._put("fmu/out/mission_progress", (t, int(nav.mission_cur), total, int(nav.mission_state) & 0xFF,
-                                               int(nav.mission_state == 5), int(getattr(nav, "mission_version", -1))))
+                                               int(nav.mission_state == 5), int(nav.mission_version)))
 
     # ------------------------------------------------------------------ inputs
-    def _apply_inbox(self, app, wall: float) -> None:
-        t = app.sim.t_us
+    def _apply_inbox(self, t: int, wall: float) -> None:
         while self.inbox:
             try:
                 name, rec, _rx_wall = self.inbox.popleft()
@@ -432,21 +446,22 @@ class Bus:
                 break
             self.rx_count += 1
             try:
+                if self._link is None:
+                    continue
                 if name == "fmu/in/trajectory_setpoint":
-                    self._apply_setpoint(app, rec, t, wall)
+                    self._apply_setpoint(rec, t, wall)
                 else:
-                    self._apply_command(app, rec, t, wall)
+                    self._apply_command(rec, t, wall)
             except Exception as e:        # never let one message take the vehicle down
                 self.rx_errors += 1
-                log = getattr(app, "log", None)
-                if log:
-                    log(f"zenoh {name}: {type(e).__name__}: {e}")
+                if self._log:
+                    self._log(f"zenoh {name}: {type(e).__name__}: {e}")
 
-    def _apply_setpoint(self, app, rec, t: int, wall: float) -> None:
+    def _apply_setpoint(self, rec, t: int, wall: float) -> None:
         """Same checks as SET_POSITION_TARGET_LOCAL_NED in MAV_FRAME_LOCAL_NED (NaN = not controlled)."""
-        from autopilot.flight_stack import OffboardSetpoint
         from autopilot.messages import TrajectorySetpoint
-        v = app.vehicle
+        from autopilot.stack_io import OffboardSetpoint
+        v = self._link
         vals = (rec[1], rec[2], rec[3], rec[4], rec[5], rec[6], rec[7], rec[8], rec[9], rec[13], rec[14])
         if any(math.isinf(x) for x in vals) or any(x == x and abs(x) > 1e5 for x in vals):
             v.rejected_setpoints += 1
@@ -458,15 +473,15 @@ class Bus:
             return
         x, y, z, vx, vy, vz, ax, ay, az, yaw, yr = vals
         tr = TrajectorySetpoint(t, (x, y, z), (vx, vy, vz), (ax, ay, az), yaw, yr)
-        v._store_offboard(OffboardSetpoint(t, traj=tr), t, wall)
+        v.store_offboard(OffboardSetpoint(t, traj=tr), t, wall)
 
-    def _apply_command(self, app, rec, t: int, wall: float) -> None:
+    def _apply_command(self, rec, t: int, wall: float) -> None:
         from pymavlink.dialects.v20 import common as M
         d = dict(zip(enc.schema("fmu/in/vehicle_command").names, rec))
         msg = M.MAVLink_command_long_message(d["target_system"], d["target_component"], int(d["command"]) & 0xFFFF,
                                              d["confirmation"], *(d[f"param{i}"] for i in range(1, 8)))
         msg._header = M.MAVLink_header(msg.id, srcSystem=d["source_system"], srcComponent=d["source_component"])
-        v = app.vehicle
+        v = self._link
         v.t_us, v.wall_s = t, wall
         outs = v.commands.handle(msg, t, "api", "api")
         rest = []
@@ -480,13 +495,12 @@ class Bus:
                     pass
             else:
                 rest.append(o)
-        if rest and getattr(app, "net", None) is not None:
-            app.net.send(rest, wall)
+        if rest and self._send is not None:
+            self._send(rest, wall)
 
     # ------------------------------------------------------------------ fleets
-    def _check_proximity(self, app, wall: float) -> None:
+    def _check_proximity(self, t_us: int, gt, wall: float) -> None:
         from autopilot.frames import lla_to_ned
-        gt = app.sim.ground_truth()
         for sid, (rx, lat, lon, alt, on_ground, _ts) in list(self.others.items()):
             if wall - rx > PEER_STALE_S:
                 self.near.discard(sid)
@@ -495,14 +509,12 @@ class Bus:
             dist = math.sqrt(n * n + e * e + dd * dd)
             if dist < PROXIMITY_M and sid not in self.near:
                 self.near.add(sid)
-                self.proximity_events.append((app.sim.t_us, sid, dist))
+                self.proximity_events.append((t_us, sid, dist))
                 text = f"Proximity: vehicle {sid} at {dist:.2f} m"
-                log = getattr(app, "log", None)
-                if log:
-                    log(f"VEHICLE PROXIMITY: vehicle {sid} within {dist:.2f} m (< {PROXIMITY_M:g} m)")
-                net = getattr(app, "net", None)
-                if net is not None:
-                    net.statustext(2, text, wall)
+                if self._log:
+                    self._log(f"VEHICLE PROXIMITY: vehicle {sid} within {dist:.2f} m (< {PROXIMITY_M:g} m)")
+                if self._link is not None and self._send is not None:
+                    self._send(self._link.statustext(2, text), wall)
             elif dist > PROXIMITY_CLEAR_M:
                 self.near.discard(sid)
 
@@ -528,10 +540,22 @@ class Bus:
 
 
 # ---------------------------------------------------------------------- record builders (shared with the localizer)
-def odometry_record(stack_or_est, st, t: int, source: int | None = None) -> tuple:
-    """vehicle_odometry record from a VehicleState and (optionally) the estimator's covariances."""
-    est = getattr(stack_or_est, "estimator", stack_or_est)
-    truth = getattr(stack_or_est, "truth_control", False) or est is None
+def odometry_record_from_status(status, st, t: int) -> tuple:
+    """vehicle_odometry record from the flight stack's status (covariances when it flies on an estimate)."""
+    var = status.variance
+    if var is None:
+        pv = ov = vv = (0.0, 0.0, 0.0)
+        source = 1
+    else:
+        pv, ov, vv = var.pos_ned_m2, var.att_rad2, var.vel_ned_m2_s2
+        source = status.estimator_source
+    return ((t, st.t_us, 1) + tuple(st.pos_ned_m) + tuple(st.q_wxyz) + (1,) + tuple(st.vel_ned_m_s)
+            + tuple(st.rate_frd_rad_s) + tuple(pv) + tuple(ov) + tuple(vv) + (0, 0, source))
+
+
+def odometry_record(est, st, t: int, source: int | None = None) -> tuple:
+    """vehicle_odometry record from a VehicleState and (optionally) an estimator's covariances."""
+    truth = est is None
     if source is None:
         source = 1 if truth else getattr(est, "source", 0)
     if not truth and hasattr(est, "position_covariance_ned"):

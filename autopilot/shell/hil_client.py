@@ -44,6 +44,7 @@ from autopilot.messages import (AirframeGeometry, BaroSample, GpsSample, GroundT
                                 RotorGeometry, SensorFrame, VehicleState)
 from autopilot.params import build_registry
 from autopilot.shell.link_service import LinkService
+from autopilot.stack_io import StackInput
 
 M = mavlink
 SERVICE_S = 0.002            # longest wall time between two services of the ground links
@@ -186,14 +187,7 @@ class HilClient:
         """A fresh flight stack (as after a reboot) on the same links, parameters and stored mission."""
         st = self._make_stack()
         self.stack = st
-        self.net.stack = st
-        v = self.vehicle
-        v.stack = st
-        v._next_due = {link: {} for link in v._next_due}
-        v._mission_version = -1
-        v._last_mission_key = None
-        v._last_home_version = -1
-        v.offboard_rx_sim_us = -10 ** 12
+        self.net.rebind(st)
         self.truth = None
         self.truth_origin = None
         self.pending_gps = None
@@ -322,7 +316,7 @@ class HilClient:
         lat, lon, alt = m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3
         if self.truth_origin is None:
             self.truth_origin = (lat, lon, alt)
-            self.stack.origin_truth = self.truth_origin
+            self.stack.set_truth_origin(self.truth_origin)
         n, e, d = lla_to_ned(lat, lon, alt, *self.truth_origin)
         q = tuple(float(v) for v in m.attitude_quaternion)
         st = VehicleState(int(m.time_usec), (n, e, d), (m.vx / 100.0, m.vy / 100.0, m.vz / 100.0), q,
@@ -373,7 +367,8 @@ class HilClient:
         frame = SensorFrame(t, imu, self._apply_failure("gps", gps, t), self._apply_failure("baro", baro, t),
                             self._apply_failure("mag", mag, t))
         truth = self.truth.state if self.truth is not None else None
-        out = self.stack.step(t, frame, truth, self.voltage_v, self.current_a, self.crashed)
+        out = self.stack.step(t, StackInput(frame, self.voltage_v, self.current_a, self.crashed, truth))
+        self.vehicle.on_status(out)
         self.last_out = out
         self._stepped = True
         self.steps += 1

@@ -12,6 +12,7 @@ import time
 from autopilot.mavlink.codec import Codec
 from autopilot.mavlink.vehicle_link import MavlinkVehicle
 from autopilot.shell.endpoint import TlogWriter, UdpLink
+from autopilot.stack_io import LinkState
 
 OFFBOARD_WALL_FLOOR_S = 0.3
 DLL_WALL_FLOOR_S = 1.2
@@ -40,6 +41,11 @@ class LinkService:
         self.rx_messages = 0
         self.handler_errors = 0
         self.log = lambda text: None
+
+    def rebind(self, stack) -> None:
+        """Serve a new flight stack (after a reboot) on the same links, parameters and stored mission."""
+        self.stack = stack
+        self.vehicle.rebind(stack)
 
     def sockets(self):
         return [l.sock for l in self.links.values()]
@@ -94,14 +100,15 @@ class LinkService:
 
     def update_liveness(self, t_us: int, wall: float) -> None:
         """Offboard and data-link loss: simulation time, with a wall-time floor (link liveness is wall time)."""
-        v, st, p = self.vehicle, self.stack, self.params
+        v, p = self.vehicle, self.params
         of_t = p["COM_OF_LOSS_T"]
-        st.offboard_lost = (t_us - v.offboard_rx_sim_us > of_t * 1e6) and (wall - v.offboard_rx_wall > OFFBOARD_WALL_FLOOR_S)
+        offboard_lost = (t_us - v.offboard_rx_sim_us > of_t * 1e6) and (wall - v.offboard_rx_wall > OFFBOARD_WALL_FLOOR_S)
         if v.gcs_heartbeat_wall is None:
-            st.links.gcs_link_lost = False
+            gcs_lost = False
         else:
             dl = p["COM_DL_LOSS_T"]
-            st.links.gcs_link_lost = (t_us - v.gcs_heartbeat_sim_us > dl * 1e6) and (wall - v.gcs_heartbeat_wall > DLL_WALL_FLOOR_S)
+            gcs_lost = (t_us - v.gcs_heartbeat_sim_us > dl * 1e6) and (wall - v.gcs_heartbeat_wall > DLL_WALL_FLOOR_S)
+        self.stack.set_link_state(LinkState(gcs_lost, offboard_lost))
 
     def statustext(self, severity: int, text: str, wall: float) -> None:
         self.send(self.vehicle.statustext(severity, text), wall)
