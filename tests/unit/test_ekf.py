@@ -14,7 +14,8 @@ import numpy as np
 import pytest
 
 from autopilot.estimation import ekf_params
-from autopilot.estimation.ekf import FLAG_GPS_GLITCH, Estimator
+from autopilot.estimation.ekf import EkfEstimator
+from autopilot.estimation.ekf_status import FLAG_GPS_GLITCH
 from autopilot.frames import lla_to_ned, ned_to_lla, quat_conj, quat_mul
 from autopilot.messages import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
 from autopilot.params import ParamStore
@@ -157,7 +158,7 @@ def run_estimator(frames, record_cov_every=0, overrides=None):
     params = ParamStore(ekf_params.PARAMS)
     for k_, v_ in (overrides or {}).items():
         params.set(k_, v_)
-    est = Estimator(params)
+    est = EkfEstimator(params)
     N = len(frames)
     pos = np.empty((N, 3))
     vel = np.empty((N, 3))
@@ -321,7 +322,7 @@ def test_params_declared():
 
 def test_divergence_detected_and_reset():
     frames, truth, _ = make_run(30.0, seed=7)
-    est = Estimator(ParamStore(ekf_params.PARAMS))
+    est = EkfEstimator(ParamStore(ekf_params.PARAMS))
     seen = []
     for i, fr in enumerate(frames):
         if i == 5000:

@@ -1,0 +1,110 @@
+"""Measurement updates and error injection of the EKF localizer (a mixin of
+:class:`autopilot.estimation.ekf.EkfEstimator`).
+
+After every filterpy update the 15-element error state is injected into the nominal state and reset to
+zero (the reset Jacobian ``I - [dtheta/2]x`` is neglected, as in PX4).  Every velocity/position
+correction is also added to a cumulative correction offset (``_cpn`` ... ``_cvd``) so the delayed GNSS
+innovation can be formed against the stored past state (:mod:`autopilot.estimation.ekf_gps`).
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+
+class CorrectionMixin:
+    """Scalar/vector fusion, error injection, state shifts and covariance block resets (part of the EKF)."""
+
+    def _fuse_scalar(self, y: float, r_var: float, H: np.ndarray) -> None:
+        """One scalar measurement update (Joseph form, filterpy) followed by the error injection.
+
+        Parameters
+        ----------
+        y : float
+            Innovation (measured minus predicted), in the measurement's unit.
+        r_var : float
+            Measurement noise variance, unit^2.
+        H : numpy.ndarray, shape (1, 15)
+            Measurement Jacobian with respect to the error state.
+        """
+        kf = self._kf
+        kf.update_sequential(0, y, r_var, H)
+        self._inject()
+
+    def _inject(self) -> None:
+        """Move the error state ``kf.x`` into the nominal state (biases clamped) and zero it."""
+        kf = self._kf
+        d = kf.x[:, 0].tolist()
+        kf.x = np.zeros((15, 1))
+        if not math.isfinite(sum(d)):
+            self._diverge(self._t, "non-finite correction")
+            return
+        qw, qx, qy, qz, vn, ve, vd, pn, pe, pd, bgx, bgy, bgz, bax, bay, baz = self._x
+        # q <- exp(dtheta) (x) q   (NED-frame error)
+        ex, ey, ez = 0.5 * d[0], 0.5 * d[1], 0.5 * d[2]
+        ew = 1.0
+        nw = ew * qw - ex * qx - ey * qy - ez * qz
+        nx = ew * qx + ex * qw + ey * qz - ez * qy
+        ny = ew * qy - ex * qz + ey * qw + ez * qx
+        nz = ew * qz + ex * qy - ey * qx + ez * qw
+        inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        self._cvn += d[3]
+        self._cve += d[4]
+        self._cvd += d[5]
+        self._cpn += d[6]
+        self._cpe += d[7]
+        self._cpd += d[8]
+        lim_g = 0.5
+        lim_a = self._abl_lim
+        x = [nw * inv, nx * inv, ny * inv, nz * inv,
+             vn + d[3], ve + d[4], vd + d[5], pn + d[6], pe + d[7], pd + d[8],
+             min(lim_g, max(-lim_g, bgx + d[9])), min(lim_g, max(-lim_g, bgy + d[10])),
+             min(lim_g, max(-lim_g, bgz + d[11])),
+             min(lim_a, max(-lim_a, bax + d[12])), min(lim_a, max(-lim_a, bay + d[13])),
+             min(lim_a, max(-lim_a, baz + d[14]))]
+        self._x = x
+        self._good_x = x
+
+    def _shift_state(self, dv=None, dp=None) -> None:
+        """Reset: move velocity/position by a delta (bookkept as a correction).
+
+        Parameters
+        ----------
+        dv : tuple of 3 float, optional
+            Velocity step, NED, m/s.
+        dp : tuple of 3 float, optional
+            Position step, NED, m.
+        """
+        x = list(self._x)
+        if dv is not None:
+            for i in range(3):
+                x[4 + i] += dv[i]
+            self._cvn += dv[0]
+            self._cve += dv[1]
+            self._cvd += dv[2]
+        if dp is not None:
+            for i in range(3):
+                x[7 + i] += dp[i]
+            self._cpn += dp[0]
+            self._cpe += dp[1]
+            self._cpd += dp[2]
+        self._x = x
+        self._good_x = x
+
+    def _reset_cov_block(self, idx, var) -> None:
+        """Decorrelate error-state components and set their variances.
+
+        Parameters
+        ----------
+        idx : sequence of int
+            Error-state indices (0..14).
+        var : sequence of float
+            New variance of each, in the component's unit squared.
+        """
+        P = self._kf.P.copy()
+        for i, v in zip(idx, var):
+            P[i, :] = 0.0
+            P[:, i] = 0.0
+            P[i, i] = v
+        self._kf.P = P

@@ -1,0 +1,278 @@
+"""GNSS fusion of the EKF localizer (a mixin of :class:`autopilot.estimation.ekf.EkfEstimator`).
+
+Delay handling: ``GpsSample.t_us`` is the time of validity; the sample arrives ~120 ms later.  The
+innovation is ``z(t_valid) - x_hat(t_valid)`` with ``x_hat(t_valid)`` interpolated from the IMU-rate
+history *plus every correction applied since it was stored* (:meth:`GpsMixin._past_state`), applied to
+the current state with the current covariance (the "stored-state innovation" of ArduPilot's EKF1).
+
+Gating (PX4 semantics): ``test_ratio = innovation^2 / (gate^2 * S)``, ``S = H P H^T + R``; > 1 rejects.
+Horizontal position is gated as a pair (max of N, E), velocity as a triple.  Rejection for longer than
+``GPS_RESET_TIMEOUT_US`` while samples keep coming resets the state to GNSS ("EKF: GPS glitch, reset").
+The first good fixes (averaged while still) set the local origin.
+
+GNSS loss: without horizontal aiding for ``EKF2_NOAID_TOUT`` the horizontal position is declared invalid
+and a fake position (noise ``EKF2_NOAID_NOISE``) is fused to keep the covariance bounded
+(``CONST_POS_MODE``, as PX4); GNSS coming back then resets position and velocity to it.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+
+import numpy as np
+
+from autopilot.estimation.ekf_constants import (FAKE_POS_NOISE_GROUND_M, FAKE_POS_PERIOD_US, GPS_LOST_US,
+                                                GPS_RESET_TIMEOUT_US, HGT_RESET_TIMEOUT_US, ORIGIN_AVG_FIXES)
+from autopilot.frames import lla_to_ned
+from autopilot.messages import SEV_INFO, SEV_WARNING, GpsSample
+
+
+class GpsMixin:
+    """Delayed GNSS position/velocity/height fusion, gating, glitch resets and the origin (part of the EKF)."""
+
+    # ------------------------------------------------------------------ checks
+    def _gps_quality_ok(self, s: GpsSample) -> bool:
+        """Whether a fix meets ``EKF2_REQ_EPH``/``EKF2_REQ_EPV``/``EKF2_REQ_NSATS`` (3D fix required)."""
+        return (s.fix_type >= 3 and s.eph_m <= self._req_eph and s.epv_m <= self._req_epv
+                and s.satellites >= self._req_nsats)
+
+    def _gps_valid(self, s: GpsSample) -> bool:
+        """Whether the sample's numbers are plausible at all (finite, in range); False -> bad sample."""
+        v = s.vel_ned_m_s
+        try:
+            vv = v[0] * v[0] + v[1] * v[1] + v[2] * v[2]
+            return (-90.0 <= s.lat_deg <= 90.0 and -180.0 <= s.lon_deg <= 180.0
+                    and -1000.0 < s.alt_amsl_m < 100000.0 and vv < 250000.0
+                    and 0.0 <= s.eph_m < 1e6 and 0.0 <= s.epv_m < 1e6)
+        except TypeError:
+            return False
+
+    def _gps_checks(self, s: GpsSample, t: int) -> bool:
+        """Start-up quality checks with the EKF2_REQ_GPS_H persistence (t in us)."""
+        if self._gps_quality_ok(s):
+            if self._gps_ok_since is None:
+                self._gps_ok_since = t
+            return t - self._gps_ok_since >= self._req_gps_h_us
+        self._gps_ok_since = None
+        return False
+
+    # ------------------------------------------------------------------ the sample
+    def _on_gps(self, s: GpsSample, t: int) -> None:
+        """Fuse one GNSS sample that arrived at ``t`` (us); valid at ``s.t_us``."""
+        if not self._gps_valid(s):
+            self._bad_sample("GPS", t)
+            return
+        if s.fix_type < 3:
+            return
+        self._last_gps_t = t
+        self._gps_lost_check = t + GPS_LOST_US + 1
+        if self._gps_lost_reported:
+            self._gps_lost_reported = False
+            self.events.add(t, SEV_INFO, "EKF: GPS regained")
+        checks = self._gps_checks(s, t)
+        ctrl = self._gps_ctrl
+        if self._origin is None:
+            if checks and ctrl & 1:
+                self._origin_fix(s, t)
+            return
+        n, e, d = lla_to_ned(s.lat_deg, s.lon_deg, s.alt_amsl_m, *self._origin)
+        ppn, ppe, ppd, pvn, pve, pvd = self._past_state(s.t_us)
+        gvn, gve, gvd = s.vel_ned_m_s
+        haid = self._last_haid is not None and t - self._last_haid <= self._noaid_tout
+        if not haid:
+            # (re)start of horizontal aiding: reset to GNSS
+            if not checks:
+                return
+            self._reset_h_to_gps(t, n - ppn, e - ppe, gvn - pvn, gve - pve, gvd - pvd, s)
+            self.events.add(t, SEV_INFO, "EKF: GPS aiding started, position reset")
+            return
+        idx: list[int] = []
+        ys: list[float] = []
+        rs: list[float] = []
+        if ctrl & 4:
+            self._gps_vel(t, (gvn - pvn, gve - pve, gvd - pvd), idx, ys, rs)
+        if ctrl & 1:
+            self._gps_hpos(s, t, n - ppn, e - ppe, idx, ys, rs)
+        if ctrl & 2 and self._hgt_ref == 1:
+            self._gps_hgt(s, t, d - ppd, idx, ys, rs)
+        if (3 in idx) or (6 in idx):
+            self._last_haid = t
+            self._gps_ever_fused = True
+            self._fake_pos = None
+            self._noaid_reported = False
+        if idx:
+            kf = self._kf
+            kf.update(np.array(ys).reshape(-1, 1), np.diag(rs), self._I15[idx])
+            self._inject()
+
+    def _origin_fix(self, s: GpsSample, t: int) -> None:
+        """Collect a fix for the origin; set it after ``ORIGIN_AVG_FIXES`` still fixes (or one moving).
+
+        One fix carries the full GNSS noise (0.5-0.7 m) into the origin, and the baro then holds the
+        height at that error: average the first fixes while (nearly) still.
+        """
+        fixes = self._origin_fixes
+        fixes.append(s)
+        moving = math.sqrt(sum(v * v for v in s.vel_ned_m_s)) > 0.5
+        if moving or len(fixes) >= ORIGIN_AVG_FIXES:
+            k = len(fixes)
+            avg = replace(s, lat_deg=sum(f.lat_deg for f in fixes) / k,
+                          lon_deg=sum(f.lon_deg for f in fixes) / k,
+                          alt_amsl_m=sum(f.alt_amsl_m for f in fixes) / k) if not moving else s
+            self._origin_fixes = []
+            self._set_origin(avg, t)
+
+    # ------------------------------------------------------------------ the three gated parts
+    def _gps_vel(self, t: int, yv: tuple, idx: list, ys: list, rs: list) -> None:
+        """Gate the 3D velocity innovation ``yv`` (NED, m/s); append it to the update or count/reset."""
+        P = self._kf.P
+        rv = self._gps_v_noise ** 2
+        gate2 = self._gps_v_gate ** 2
+        ratio = max(yv[i] * yv[i] / (gate2 * (P[3 + i, 3 + i] + rv)) for i in range(3))
+        self._r_vel = ratio
+        if ratio <= 1.0:
+            idx += [3, 4, 5]
+            ys += yv
+            rs += [rv, rv, rv]
+            self._last_vel_fuse = t
+        else:
+            self.gps_rejected_count += 1
+            if t - self._last_vel_fuse > GPS_RESET_TIMEOUT_US:
+                self._shift_state(dv=yv)
+                self._reset_cov_block((3, 4, 5), (rv, rv, rv))
+                self._last_vel_fuse = t
+                self.events.add(t, SEV_WARNING, "EKF: GPS velocity reset")
+
+    def _gps_hpos(self, s: GpsSample, t: int, yn: float, ye: float, idx: list, ys: list, rs: list) -> None:
+        """Gate the horizontal position innovation (``yn``, ``ye``: N, E, m) as a pair; glitch handling."""
+        P = self._kf.P
+        rp = max(s.eph_m, self._gps_p_noise) ** 2
+        gate2 = self._gps_p_gate ** 2
+        ratio = max(yn * yn / (gate2 * (P[6, 6] + rp)), ye * ye / (gate2 * (P[7, 7] + rp)))
+        self._r_pos = ratio
+        if ratio <= 1.0:
+            idx += [6, 7]
+            ys += [yn, ye]
+            rs += [rp, rp]
+            self._last_hpos_fuse = t
+            self._glitch = False
+            self._glitch_reported = False
+        else:
+            self.gps_rejected_count += 1
+            self._glitch = True
+            if not self._glitch_reported:
+                self._glitch_reported = True
+                self.events.add(t, SEV_WARNING, "EKF: GPS glitch, position rejected")
+            if t - self._last_hpos_fuse > GPS_RESET_TIMEOUT_US:
+                self._shift_state(dp=(yn, ye, 0.0))
+                self._reset_cov_block((6, 7), (rp, rp))
+                self._last_hpos_fuse = t
+                self._glitch = False
+                self._glitch_reported = False
+                self.events.add(t, SEV_WARNING, "EKF: GPS glitch, reset")
+
+    def _gps_hgt(self, s: GpsSample, t: int, yd: float, idx: list, ys: list, rs: list) -> None:
+        """Gate the GNSS height innovation ``yd`` (down, m); reset after persistent rejection."""
+        P = self._kf.P
+        rh = max(s.epv_m, 1.5 * self._gps_p_noise) ** 2
+        ratio = yd * yd / (self._baro_gate ** 2 * (P[8, 8] + rh))
+        self._r_hgt = ratio
+        if ratio <= 1.0:
+            idx.append(8)
+            ys.append(yd)
+            rs.append(rh)
+            self._last_gps_hgt_fuse = t
+            self._hgt_rej_since = None
+        else:
+            if self._hgt_rej_since is None:
+                self._hgt_rej_since = t
+            elif t - self._hgt_rej_since > HGT_RESET_TIMEOUT_US:
+                self._shift_state(dp=(0.0, 0.0, yd))
+                self._reset_cov_block((8,), (rh,))
+                self._hgt_rej_since = None
+                self._last_gps_hgt_fuse = t
+                self.events.add(t, SEV_WARNING, "EKF: GPS height reset")
+
+    # ------------------------------------------------------------------ origin, resets, history
+    def _set_origin(self, s: GpsSample, t: int) -> None:
+        """First good fix: the local frame's origin.  z stays continuous (origin alt from the fix)."""
+        ppn, ppe, ppd, pvn, pve, pvd = self._past_state(s.t_us)
+        origin_alt = s.alt_amsl_m + ppd      # keep the current local z: alt = origin_alt - p_d
+        self._origin = (s.lat_deg, s.lon_deg, origin_alt)
+        # baro model baro = ref - p_d + b: keep it consistent across the reference change
+        self._baro_b += self._ref_alt - origin_alt
+        self._ref_alt = origin_alt
+        gvn, gve, gvd = s.vel_ned_m_s
+        self._reset_h_to_gps(t, -ppn, -ppe, gvn - pvn, gve - pve, gvd - pvd, s)
+        self.events.add(t, SEV_INFO, f"EKF: GPS origin set ({s.lat_deg:.7f}, {s.lon_deg:.7f}, {origin_alt:.1f} m)")
+
+    def _reset_h_to_gps(self, t, dpn, dpe, dvn, dve, dvd, s: GpsSample) -> None:
+        """Step the horizontal position (``dpn``, ``dpe``, m) and velocity (NED, m/s) onto GNSS."""
+        rp = max(s.eph_m, self._gps_p_noise) ** 2
+        rv = self._gps_v_noise ** 2
+        self._shift_state(dv=(dvn, dve, dvd), dp=(dpn, dpe, 0.0))
+        self._reset_cov_block((3, 4, 5, 6, 7), (rv, rv, rv, rp, rp))
+        self._last_haid = t
+        self._last_hpos_fuse = t
+        self._last_vel_fuse = t
+        self._gps_ever_fused = True
+        self._fake_pos = None
+        self._glitch = False
+        self._noaid_reported = False
+
+    def _past_state(self, t_valid: int):
+        """Nominal (p_n, p_e, p_d, v_n, v_e, v_d) at t_valid (us) from the history, with the corrections
+        applied since (m, m/s, NED)."""
+        hist = self._hist
+        c = (self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd)
+        if not hist:
+            x = self._x
+            return (x[7], x[8], x[9], x[4], x[5], x[6])
+        newer = None
+        for e in reversed(hist):
+            if e[0] <= t_valid:
+                if newer is None:
+                    return tuple(e[i + 1] + c[i] for i in range(6))
+                span = newer[0] - e[0]
+                w = (t_valid - e[0]) / span if span > 0 else 0.0
+                return tuple(e[i + 1] + w * (newer[i + 1] - e[i + 1]) + c[i] for i in range(6))
+            newer = e
+        e = hist[0]   # older than the history: best available
+        return tuple(e[i + 1] + c[i] for i in range(6))
+
+    # ------------------------------------------------------------------ no aiding
+    def _fake_pos_step(self, t: int) -> None:
+        """GNSS-lost notice and, without horizontal aiding, the held fake position fusion (t in us)."""
+        lg = self._last_gps_t
+        if lg is not None:
+            self._gps_lost_check = lg + GPS_LOST_US + 1
+            if not self._gps_lost_reported and t - lg > GPS_LOST_US:
+                self._gps_lost_reported = True
+                self.events.add(t, SEV_WARNING, "EKF: GPS lost, dead reckoning")
+                self._gps_lost_check = 1 << 62
+        haid = self._last_haid is not None and t - self._last_haid <= self._noaid_tout
+        if haid:
+            return
+        if self._gps_ever_fused and not self._noaid_reported:
+            self._noaid_reported = True
+            self.events.add(t, SEV_WARNING, "EKF: no horizontal aiding, position invalid")
+        x = self._x
+        if self._fake_pos is None:
+            self._fake_pos = (x[7], x[8])
+            self._fake_t = t
+            return
+        if t - self._fake_t < FAKE_POS_PERIOD_US:
+            return
+        self._fake_t = t
+        noise = self._noaid_noise if self._gps_ever_fused else FAKE_POS_NOISE_GROUND_M
+        r = noise * noise
+        P = self._kf.P
+        gate2 = self._gps_p_gate ** 2
+        for i in (0, 1):
+            y = self._fake_pos[i] - self._x[7 + i]
+            if y * y > gate2 * (P[6 + i, 6 + i] + r):
+                self._fake_pos = (self._x[7], self._x[8])   # moving: re-anchor
+                return
+        for i in (0, 1):
+            y = self._fake_pos[i] - self._x[7 + i]
+            self._fuse_scalar(y, r, self._I15[6 + i:7 + i])

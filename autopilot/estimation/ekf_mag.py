@@ -1,0 +1,72 @@
+"""Magnetometer heading fusion of the EKF localizer (a mixin of :class:`autopilot.estimation.ekf.EkfEstimator`).
+
+Heading only (no 3-axis field states): the innovation ``decl - atan2(m_e, m_n)`` of the field rotated
+into NED, with the Jacobian of the heading with respect to the NED-frame attitude error
+``d(psi)/d(dtheta) = (-r20 r00 / dd, -r20 r10 / dd, 1)``, ``dd = r00^2 + r10^2``.
+"""
+from __future__ import annotations
+
+import math
+
+from autopilot.estimation.ekf_constants import MAG_FUSE_PERIOD_US, MAG_MAX_GAUSS, MAG_MIN_GAUSS
+from autopilot.frames import quat_rotate, quat_to_dcm
+from autopilot.messages import MagSample
+
+
+class MagMixin:
+    """Tilt-compensated magnetic heading fusion (part of the EKF)."""
+
+    def _on_mag(self, s: MagSample, t: int) -> None:
+        """Accumulate one tilt-compensated heading innovation (t in us); fuse the average at 10 Hz.
+
+        The innovation is ``psi_meas - psi = decl - azimuth(R(q) m)`` (rad, wrapped, averaged around
+        the first sample of the window); ``EKF2_MAG_TYPE`` 5 (none) and 6 (init only) skip fusion.
+        """
+        mx, my, mz = s.field_frd_gauss
+        m2 = mx * mx + my * my + mz * mz
+        if not (MAG_MIN_GAUSS ** 2 < m2 < MAG_MAX_GAUSS ** 2):
+            self._bad_sample("mag", t)
+            return
+        mt = self._mag_type
+        if mt == 5 or mt == 6:
+            return
+        x = self._x
+        q = (x[0], x[1], x[2], x[3])
+        mn, me, _ = quat_rotate(q, (mx, my, mz))
+        if mn * mn + me * me < 0.0025:      # < 0.05 G horizontal: heading meaningless
+            return
+        # tilt-compensated heading innovation: psi_meas - psi = decl - azimuth(R(q) m)
+        y = self._decl - math.atan2(me, mn)
+        y = (y + math.pi) % (2.0 * math.pi) - math.pi
+        if self._mag_n:
+            y0 = self._mag_sum / self._mag_n
+            y = y0 + ((y - y0 + math.pi) % (2.0 * math.pi) - math.pi)
+        self._mag_sum += y
+        self._mag_n += 1
+        if t - self._mag_fuse_t < MAG_FUSE_PERIOD_US:
+            return
+        self._mag_fuse_t = t
+        nm = self._mag_n
+        y = self._mag_sum / nm
+        self._mag_sum = 0.0
+        self._mag_n = 0
+        R = quat_to_dcm(q)
+        r00, r10, r20 = R[0][0], R[1][0], R[2][0]
+        dd = r00 * r00 + r10 * r10
+        if dd < 0.1:
+            return
+        # d(psi)/d(dtheta) for the NED-frame attitude error
+        h0 = -r20 * r00 / dd
+        h1 = -r20 * r10 / dd
+        P = self._kf.P
+        r = self._head_noise ** 2 / nm
+        S = (h0 * h0 * P[0, 0] + h1 * h1 * P[1, 1] + P[2, 2]
+             + 2.0 * (h0 * h1 * P[0, 1] + h0 * P[0, 2] + h1 * P[1, 2])) + r
+        ratio = y * y / (self._hdg_gate ** 2 * S)
+        self._r_mag = float(ratio)
+        if ratio <= 1.0:
+            H = self._H_hdg
+            H[0, 0] = h0
+            H[0, 1] = h1
+            self._fuse_scalar(y, r, H)
+            self._yaw_aligned = True

@@ -1,0 +1,117 @@
+"""IMU prediction of the EKF localizer: nominal-state strapdown on every sample, covariance at 125 Hz.
+
+A mixin of :class:`autopilot.estimation.ekf.EkfEstimator` (it works on the filter's attributes: the
+nominal state ``_x``, the filterpy container ``_kf``, the preallocated ``_F``).  The discretised error
+dynamics ``F = I + A dt`` and the process noise follow PX4 ``covariance.cpp``; see the formulation in
+:mod:`autopilot.estimation.ekf`.
+"""
+from __future__ import annotations
+
+import math
+
+import numpy as np
+
+from autopilot.estimation.ekf_constants import COV_CHECK_EVERY, G_M_S2 as _G, VAR_DIVERGED, VAR_MIN
+from autopilot.estimation.strapdown import strapdown_step
+from autopilot.frames import quat_to_dcm
+
+
+class PropagationMixin:
+    """Nominal-state propagation and covariance prediction (part of the EKF)."""
+
+    def _propagate(self, t: int, dt_us: int, ax: float, ay: float, az: float,
+                   gx: float, gy: float, gz: float) -> bool:
+        """Propagate the nominal state by one IMU sample; predict the covariance when due.
+
+        Parameters
+        ----------
+        t : int
+            Time of the IMU sample, us.
+        dt_us : int
+            Interval since the previous sample, us (> 0, clamped to 50 ms by the caller).
+        ax, ay, az : float
+            Specific force, body FRD, m/s^2 (raw, biases not removed).
+        gx, gy, gz : float
+            Angular rate, body FRD, rad/s (raw, biases not removed).
+
+        Returns
+        -------
+        bool
+            False if the nominal state became non-finite (the filter was reset, skip the measurements).
+        """
+        dt = dt_us * 1e-6
+        qw, qx, qy, qz, vn, ve, vd, pn, pe, pd, bgx, bgy, bgz, bax, bay, baz = self._x
+        wx = gx - bgx
+        wy = gy - bgy
+        wz = gz - bgz
+        fx = ax - bax
+        fy = ay - bay
+        fz = az - baz
+        hdt = 0.5 * dt
+        nw, nx, ny, nz, an, ae, ad = strapdown_step(qw, qx, qy, qz, wx, wy, wz, fx, fy, fz, dt)
+        vn1 = vn + an * dt
+        ve1 = ve + ae * dt
+        vd1 = vd + (ad + _G) * dt
+        pn += (vn + vn1) * hdt
+        pe += (ve + ve1) * hdt
+        pd += (vd + vd1) * hdt
+        if not math.isfinite(nw + nx + ny + nz + vn1 + ve1 + vd1 + pn + pe + pd):
+            self._diverge(t, "nominal state not finite")
+            return False
+        x = [nw, nx, ny, nz, vn1, ve1, vd1, pn, pe, pd, bgx, bgy, bgz, bax, bay, baz]
+        self._x = x
+        self._good_x = x
+        self._rate = (wx, wy, wz)
+        self._acc_ned = (an, ae, ad + _G)
+        self._hist.append((t, pn - self._cpn, pe - self._cpe, pd - self._cpd,
+                           vn1 - self._cvn, ve1 - self._cve, vd1 - self._cvd))
+        self._dvn += an * dt
+        self._dve += ae * dt
+        self._dvd += ad * dt
+        acc = self._acc_us + dt_us
+        if acc + (dt_us >> 1) >= self._predict_us:
+            self._acc_us = 0
+            self._predict_covariance(acc * 1e-6)
+        else:
+            self._acc_us = acc
+        return True
+
+    def _predict_covariance(self, dt: float) -> None:
+        """``P = F P F^T + Q`` over the accumulated interval, symmetrised, floors and ceilings checked.
+
+        Parameters
+        ----------
+        dt : float
+            Accumulated prediction interval, s.
+        """
+        inv_dt = 1.0 / dt
+        a_n = self._dvn * inv_dt
+        a_e = self._dve * inv_dt
+        a_d = self._dvd * inv_dt
+        self._dvn = self._dve = self._dvd = 0.0
+        x = self._x
+        F = self._F
+        mR = np.array(quat_to_dcm((x[0], x[1], x[2], x[3])))
+        mR *= -dt
+        F[0:3, 9:12] = mR
+        F[3:6, 12:15] = mR
+        F[3:6, 0:3] = ((0.0, a_d * dt, -a_e * dt), (-a_d * dt, 0.0, a_n * dt), (a_e * dt, -a_n * dt, 0.0))
+        F[6, 3] = F[7, 4] = F[8, 5] = dt
+        P = F @ self._kf.P @ F.T
+        P[self._diag] += self._qdiag * (dt * dt)
+        P += P.T
+        P *= 0.5
+        self._npred += 1
+        if self._npred >= COV_CHECK_EVERY:
+            self._npred = 0
+            d = P.diagonal()
+        else:
+            d = None
+        if d is not None and not ((d > VAR_MIN) & (d < VAR_DIVERGED)).all():
+            if not np.isfinite(P).all() or (d >= VAR_DIVERGED).any():
+                self._diverge(self._t, "covariance diverged")
+                return
+            lo = d < VAR_MIN
+            idx = np.nonzero(lo)[0]
+            P[idx, idx] = VAR_MIN[idx]
+        self._kf.P = P
