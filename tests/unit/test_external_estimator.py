@@ -11,7 +11,7 @@ Pure, no sockets:
   the state stays finite and goes on being propagated; a fresh estimate restores it;
 * never NaN: NaN / inf IMU samples and NaN fields in the records;
 * closed loop: a simulated vehicle whose FlightStack flies on ExternalEstimator, fed by the localizer
-  (:class:`autopilot.estimation.__main__.Localizer`, the process's core) through the wire encoding with a
+  (:class:`autopilot.shell.localizer.Localizer`, the process's core) through the wire encoding with a
   40 ms transport delay, takes off to 5 m and holds within 0.5 m.
 """
 from __future__ import annotations
@@ -229,11 +229,11 @@ def test_never_nan():
 
 # ------------------------------------------------------------------------------------------- closed loop
 class _Pipe:
-    """The localizer (the core of ``python -m autopilot.estimation``) fed by the simulation's sensor frames,
+    """The localizer (the core of ``python -m autopilot.shell.localizer``) fed by the simulation's sensor frames,
     its output through the wire encoding to the ExternalEstimator after ``delay_us`` of sim time."""
 
     def __init__(self, params, est: ExternalEstimator, delay_us: int):
-        from autopilot.estimation.__main__ import Localizer
+        from autopilot.shell.localizer import Localizer
         self.est = est
         self.delay_us = delay_us
         self.q: deque = deque()
