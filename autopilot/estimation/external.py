@@ -1,9 +1,9 @@
 """The flight stack's estimator when the localizer runs as a separate process (``--estimator external``).
 
-:class:`ExternalEstimator` has the interface :class:`autopilot.flight_stack.FlightStack` uses from
-:class:`autopilot.estimation.ekf.Estimator` (``update(frame)``, ``state``, ``status``, ``origin``, the
-covariance getters, ``events``), but estimates nothing itself: it is *fed* the decoded records of the
-localizer's output topics (``python -m autopilot.estimation``, ``hexa/<sysid>/localizer/fmu/out/...``)
+:class:`ExternalEstimator` satisfies :class:`autopilot.estimation.interface.Estimator` (``update(frame)``,
+``state``, ``status``, ``origin``, the covariance getters, ``events``, ``source``), like the onboard
+:class:`autopilot.estimation.ekf.EkfEstimator`, but estimates nothing itself: it is *fed* the decoded records
+of the localizer's output topics (``python -m autopilot.shell.localizer``, ``hexa/<sysid>/localizer/fmu/out/...``)
 by the shell, in the vehicle's main thread::
 
     est.feed("fmu/out/vehicle_odometry", record)       # record: decode_values() row (or decode() dict)
@@ -33,37 +33,43 @@ from __future__ import annotations
 import math
 from collections import deque
 
-from autopilot.estimation.strapdown import strapdown_step
+from autopilot.estimation.ekf_status import (FLAG_ATTITUDE as _F_ATT, FLAG_CONST_POS_MODE as _F_CONST_POS,
+                                             FLAG_POS_HORIZ_ABS, FLAG_POS_HORIZ_REL, FLAG_POS_VERT_ABS,
+                                             FLAG_POS_VERT_AGL, FLAG_PRED_POS_HORIZ_ABS, FLAG_PRED_POS_HORIZ_REL,
+                                             FLAG_VELOCITY_HORIZ, FLAG_VELOCITY_VERT)
+from autopilot.estimation.external_propagation import ExternalPropagationMixin
+from autopilot.estimation.external_records import FeedMixin, _fin
+from autopilot.frames import GRAVITY_M_S2 as G
 from autopilot.messages import (EstimatorStatus, Events, SensorFrame, VehicleState, SEV_INFO, SEV_WARNING)
 
-G = 9.80665
+# ESTIMATOR_STATUS_FLAGS withdrawn when the estimate times out
+_F_POS_VEL = (FLAG_VELOCITY_HORIZ | FLAG_VELOCITY_VERT | FLAG_POS_HORIZ_REL | FLAG_POS_HORIZ_ABS | FLAG_POS_VERT_ABS
+              | FLAG_POS_VERT_AGL | FLAG_PRED_POS_HORIZ_REL | FLAG_PRED_POS_HORIZ_ABS)
 
-# ESTIMATOR_STATUS_FLAGS
-_F_ATT, _F_VH, _F_VV, _F_PHR, _F_PHA, _F_PVA = 1, 2, 4, 8, 16, 32
-_F_CONST_POS = 128
-_F_POS_VEL = _F_VH | _F_VV | _F_PHR | _F_PHA | _F_PVA | 64 | 256 | 512
-
-GYRO_BIAS_MAX = 0.35          # rad/s: larger "observed" biases are rejected (bad IMU sample, mismatch)
-ACCEL_BIAS_MAX = 2.0          # m/s^2
-BIAS_ALPHA = 0.25             # low-pass of the bias observations (one per estimate)
 IMU_HISTORY_US = 2_000_000    # IMU samples kept for re-propagation; older estimates are discarded as stale
-MAX_DT_US = 50_000            # longest propagation step (as the EKF)
-LEAK_TAU_S = 8.0              # velocity relaxation time of the dead reckoning after the timeout
 
 
-def _fin(*vals) -> bool:
-    for v in vals:
-        if not (isinstance(v, (int, float)) and math.isfinite(v)):
-            return False
-    return True
+class ExternalEstimator(FeedMixin, ExternalPropagationMixin):
+    """The estimate of an external localizer, propagated to the current tick with the IMU.
 
+    Parameters
+    ----------
+    params : ParamStore, optional
+        Kept for the factory's ``cls(params)`` signature (no parameter is read).
+    timeout_us : int
+        Sim time without a fresh estimate after which the position is reported invalid, us.
+    attitude_timeout_us : int
+        Sim time without a fresh estimate after which the attitude is reported invalid, us.
 
-def _short(name: str) -> str:
-    return name.rsplit("/", 1)[-1]
-
-
-class ExternalEstimator:
-    """The estimate of an external localizer, propagated to the current tick with the IMU."""
+    Attributes
+    ----------
+    events : Events
+        Notices: first estimate, origin, timeout, estimate regained.
+    source : int
+        ``source`` field of vehicle_odometry / estimator_status: 2, external localizer.
+    received, applied, rejected, stale, timeouts : int
+        Record bookkeeping (tests, logs); see :meth:`summary`.
+    """
 
     source = 2                    # vehicle_odometry / estimator_status ``source``: external localizer
 
@@ -108,82 +114,20 @@ class ExternalEstimator:
         self._state = VehicleState(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._status = self._build_status(0)
 
-    # ------------------------------------------------------------------ input from the bus
-    def feed(self, name: str, record, wall: float | None = None) -> bool:
-        """One decoded record of a localizer topic (``...vehicle_odometry``, ``...vehicle_local_position``,
-        ``...estimator_status``; others are ignored).  ``record`` is a decode_values() row (tuple) or a
-        decode() dict.  Returns whether it was accepted (applied at the next :meth:`update`)."""
-        kind = _short(name)
-        try:
-            rec = self._as_tuple(kind, record)
-        except (KeyError, TypeError, ValueError, IndexError):
-            self.rejected += 1
-            return False
-        if rec is None:
-            return False
-        self.received += 1
-        if wall is not None:
-            self.last_rx_wall = wall
-        ts = rec[1]
-        if not isinstance(ts, int):
-            self.rejected += 1
-            return False
-        if kind == "vehicle_odometry":
-            p, q, v = rec[3:6], rec[6:10], rec[11:14]
-            if not (_fin(*p, *q, *v) and all(abs(c) < 1e7 for c in p + v)):
-                self.rejected += 1
-                return False
-            nq = math.sqrt(sum(c * c for c in q))
-            if not (0.5 < nq < 1.5):
-                self.rejected += 1
-                return False
-            newest = self._p_odom[1] if self._p_odom is not None else self._base_t
-            if newest is not None and ts <= newest:
-                self.stale += 1
-                return False
-            self._p_odom = rec
-            self.received_sample_us = ts
-            return True
-        if kind == "vehicle_local_position":
-            newest = self._p_lpos[1] if self._p_lpos is not None else (self._lpos[1] if self._lpos else None)
-            if newest is not None and ts <= newest:
-                self.stale += 1
-                return False
-            self._p_lpos = rec
-            return True
-        if kind == "estimator_status":
-            if self._stat_t is not None and ts <= self._stat_t:
-                self.stale += 1
-                return False
-            self._stat = rec
-            self._stat_t = ts
-            return True
-        return False
-
-    @staticmethod
-    def _as_tuple(kind: str, record):
-        if kind not in ("vehicle_odometry", "vehicle_local_position", "estimator_status"):
-            return None
-        if isinstance(record, dict):
-            from autopilot import bus_encoding as enc
-            return tuple(record[n] for n in enc.schema("fmu/out/" + kind).names)
-        rec = tuple(record)
-        need = {"vehicle_odometry": 29, "vehicle_local_position": 23, "estimator_status": 17}[kind]
-        if len(rec) < need:
-            raise ValueError("short record")
-        return rec
-
     # ------------------------------------------------------------------ the FlightStack interface
     @property
-    def origin(self):
+    def origin(self) -> tuple[float, float, float] | None:
+        """The localizer's local frame origin (lat deg, lon deg, alt AMSL m), or None before it is known."""
         return self._origin
 
     @property
     def state(self) -> VehicleState:
+        """The estimate propagated to the last :meth:`update` (NED relative to :attr:`origin`)."""
         return self._state
 
     @property
     def status(self) -> EstimatorStatus:
+        """The localizer's status, with position validity withdrawn after ``timeout_us`` without estimate."""
         return self._status
 
     @property
@@ -201,6 +145,7 @@ class ExternalEstimator:
         return max(0, self._t - self.received_sample_us)
 
     def position_covariance_ned(self) -> tuple[float, float, float]:
+        """Position error variances, NED, m^2: the localizer's, grown with the velocity variance over the age."""
         b = self._base
         if b is None:
             return (1e6, 1e6, 1e6)
@@ -209,6 +154,7 @@ class ExternalEstimator:
         return tuple(self._var(p, 1e6) + self._var(v, 1e2) * age * age for p, v in zip(pv, vv))
 
     def velocity_covariance_ned(self) -> tuple[float, float, float]:
+        """Velocity error variances, NED, (m/s)^2: the localizer's, grown by (0.35 m/s^2 * age)^2."""
         b = self._base
         if b is None:
             return (1e2, 1e2, 1e2)
@@ -216,6 +162,7 @@ class ExternalEstimator:
         return tuple(self._var(v, 1e2) + (0.35 * age) ** 2 for v in b[23:26])
 
     def attitude_covariance(self) -> tuple[float, float, float]:
+        """Attitude error variances about the NED axes, rad^2: the localizer's, grown by (0.01 rad/s * age)^2."""
         b = self._base
         if b is None:
             return (10.0, 10.0, 10.0)
@@ -228,6 +175,14 @@ class ExternalEstimator:
 
     # ------------------------------------------------------------------ the step
     def update(self, frame: SensorFrame) -> None:
+        """Apply the records fed since the last call and propagate the estimate to this tick with the IMU.
+
+        Parameters
+        ----------
+        frame : SensorFrame
+            The tick's samples; only ``frame.imu`` is used (``t_us``, us; accel FRD m/s^2, gyro FRD rad/s).
+            A time more than 1 s before the last one (a restarted simulation) resets the estimator.
+        """
         imu = frame.imu
         t = int(imu.t_us)
         if t < self._t - 1_000_000:              # the simulation restarted: forget everything
@@ -266,121 +221,6 @@ class ExternalEstimator:
             if self._origin is None:
                 self.events.add(self._t, SEV_INFO, f"External localizer: origin ({lat:.7f}, {lon:.7f}, {alt:.1f} m)")
             self._origin = o
-
-    def _imu_at(self, ts: int):
-        for s in reversed(self._imu):
-            if s[0] == ts:
-                return s
-            if s[0] < ts:
-                return None
-        return None
-
-    def _rebase(self, rec) -> None:
-        ts = rec[1]
-        if self._imu and ts < self._imu[0][0]:
-            self.stale += 1                     # older than anything we could propagate it with
-            return
-        q = rec[6:10]
-        nq = math.sqrt(sum(c * c for c in q))
-        q = tuple(c / nq for c in q)
-        self._base = rec
-        self._base_t = ts
-        self.applied += 1
-        if not self._ever:
-            self._ever = True
-            self.events.add(self._t, SEV_INFO, "External localizer: first estimate")
-        self._observe_biases(rec, q, ts)
-        self._x = [q[0], q[1], q[2], q[3], float(rec[11]), float(rec[12]), float(rec[13]),
-                   float(rec[3]), float(rec[4]), float(rec[5])]
-        self._xt = ts
-        self._rate = (float(rec[14]), float(rec[15]), float(rec[16])) if _fin(*rec[14:17]) else (0.0, 0.0, 0.0)
-        lp = self._lpos
-        if lp is not None and lp[1] == ts and _fin(*lp[8:11]):
-            self._acc = (float(lp[8]), float(lp[9]), float(lp[10]))
-        if self._t > ts:
-            self._propagate_to(self._t)
-
-    def _observe_biases(self, rec, q, ts: int) -> None:
-        s = self._imu_at(ts)
-        if s is None:
-            return
-        w = rec[14:17]
-        if _fin(*w):
-            obs = [s[4] - w[0], s[5] - w[1], s[6] - w[2]]
-            if all(abs(b) < GYRO_BIAS_MAX for b in obs):
-                self._bg = obs if not self._bias_init[0] else [b + BIAS_ALPHA * (o - b) for b, o in zip(self._bg, obs)]
-                self._bias_init[0] = True
-        lp = self._lpos
-        if lp is not None and lp[1] == ts and _fin(*lp[8:11]):
-            # a_ned = R (f - ba) + g  ->  f - ba = R^T (a_ned - g)
-            an, ae, ad = lp[8], lp[9], lp[10] - G
-            qw, qx, qy, qz = q
-            # R^T v = conj(q) v q
-            tx = 2.0 * (-qy * ad + qz * ae)
-            ty = 2.0 * (-qz * an + qx * ad)
-            tz = 2.0 * (-qx * ae + qy * an)
-            fx = an + qw * tx + (-qy * tz + qz * ty)
-            fy = ae + qw * ty + (-qz * tx + qx * tz)
-            fz = ad + qw * tz + (-qx * ty + qy * tx)
-            obs = [s[1] - fx, s[2] - fy, s[3] - fz]
-            if all(abs(b) < ACCEL_BIAS_MAX for b in obs):
-                self._ba = obs if not self._bias_init[1] else [b + BIAS_ALPHA * (o - b) for b, o in zip(self._ba, obs)]
-                self._bias_init[1] = True
-
-    def _propagate_to(self, t: int) -> None:
-        """Strapdown from the nominal state's time to t with the buffered IMU samples in (xt, t]."""
-        x = self._x
-        xt = self._xt
-        start = list(x)
-        bgx, bgy, bgz = self._bg
-        bax, bay, baz = self._ba
-        prev = xt
-        qw, qx, qy, qz, vn, ve, vd, pn, pe, pd = x
-        an = ae = 0.0
-        ad = -G
-        stepped = False
-        base_t = self._base_t if self._base_t is not None else xt
-        timeout = self.timeout_us
-        for s in self._imu:
-            st = s[0]
-            if st <= xt:
-                continue
-            if st > t:
-                break
-            dt_us = min(st - prev, MAX_DT_US)
-            prev = st
-            if dt_us <= 0:
-                continue
-            dt = dt_us * 1e-6
-            hdt = 0.5 * dt
-            wx, wy, wz = s[4] - bgx, s[5] - bgy, s[6] - bgz
-            fx, fy, fz = s[1] - bax, s[2] - bay, s[3] - baz
-            qw, qx, qy, qz, an, ae, ad = strapdown_step(qw, qx, qy, qz, wx, wy, wz, fx, fy, fz, dt)
-            vn1 = vn + an * dt
-            ve1 = ve + ae * dt
-            vd1 = vd + (ad + G) * dt
-            if st - base_t > timeout:
-                # no estimate for longer than the timeout: leaky dead reckoning (the velocity relaxes to
-                # zero), so an IMU-only drift cannot run away and a landing on the dead-reckoned estimate
-                # ends with a velocity the land detector accepts
-                k = 1.0 - dt / LEAK_TAU_S
-                vn1 *= k
-                ve1 *= k
-                vd1 *= k
-            pn += (vn + vn1) * hdt
-            pe += (ve + ve1) * hdt
-            pd += (vd + vd1) * hdt
-            vn, ve, vd = vn1, ve1, vd1
-            stepped = True
-        if not stepped:
-            return
-        nx_ = [qw, qx, qy, qz, vn, ve, vd, pn, pe, pd]
-        if not _fin(*nx_) or any(abs(c) > 1e7 for c in nx_[4:]):
-            self._x = start                     # keep the last finite state
-            return
-        self._x = nx_
-        self._xt = prev
-        self._acc = (an, ae, ad + G)
 
     def _build_outputs(self, t: int, imu_vals) -> None:
         x = self._x
@@ -442,6 +282,7 @@ class ExternalEstimator:
 
     # ------------------------------------------------------------------ reporting
     def summary(self) -> str:
+        """One line for the log: records applied/received/stale/rejected, estimate age (sim ms), timeouts."""
         mean = self.age_sum_us / self.age_n / 1e3 if self.age_n else float("nan")
         return (f"external estimate: {self.applied} applied of {self.received} records "
                 f"({self.stale} stale, {self.rejected} rejected), age mean {mean:.1f} ms, "

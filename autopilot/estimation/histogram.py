@@ -32,12 +32,10 @@ Sensor model: binary marker detector.  ``P(z = marker | x)`` is ``p_hit_at_marke
 marginalised: ``P(z|x) = sum_m P(m) P(z|x, m)``), which is how the "moving marker" question is
 answered in ``docs/estimation.md``.
 
-Run ``python -m autopilot.estimation.histogram [--png DIR]`` for the notes' example.
+Run ``python -m autopilot.estimation.histogram [--png DIR]`` for the notes' example
+(:mod:`autopilot.estimation.histogram_example`).
 """
 from __future__ import annotations
-
-import argparse
-import os
 
 import numpy as np
 
@@ -58,7 +56,23 @@ def _direction(action) -> tuple[int, int]:
 
 
 def motion_outcomes(action) -> list[tuple[float, tuple[int, int]]]:
-    """[(probability, (d_row, d_col))] of the notes' motion model for one action."""
+    """The notes' motion model for one action: the five outcomes and their probabilities.
+
+    Parameters
+    ----------
+    action : str or tuple of 2 int
+        "north" / "east" / "south" / "west" (any case) or a unit move ``(d_row, d_col)``.
+
+    Returns
+    -------
+    list of (float, (int, int))
+        ``(probability, (d_row, d_col))`` for success, stay, too far, slip up, slip down (sum 1).
+
+    Raises
+    ------
+    ValueError
+        If the action is not one of the four unit moves.
+    """
     dr, dc = _direction(action)
     lr, lc = -dc, dr            # 90 deg counter-clockwise on a north-up map: east -> north, north -> west
     return [(P_SUCCESS, (dr, dc)), (P_STAY, (0, 0)), (P_OVERSHOOT, (2 * dr, 2 * dc)),
@@ -75,7 +89,25 @@ def _shift_clamped(b: np.ndarray, dr: int, dc: int) -> np.ndarray:
 
 
 def predict(belief: np.ndarray, action) -> np.ndarray:
-    """Motion update  bel_bar(x_t) = sum_{x_{t-1}} P(x_t | x_{t-1}, u_t) bel(x_{t-1})."""
+    """Motion update  bel_bar(x_t) = sum_{x_{t-1}} P(x_t | x_{t-1}, u_t) bel(x_{t-1}).
+
+    Parameters
+    ----------
+    belief : numpy.ndarray, shape (rows, cols)
+        Probability of each cell (row 0 north, col 0 west); sums to 1.
+    action : str or tuple of 2 int
+        "north" / "east" / "south" / "west" (any case) or a unit move ``(d_row, d_col)``.
+
+    Returns
+    -------
+    numpy.ndarray, shape (rows, cols)
+        The predicted belief; moves past the edge stop at the wall, so the sum is conserved.
+
+    Raises
+    ------
+    ValueError
+        If ``belief`` is not 2-D or the action is not a unit move.
+    """
     b = np.asarray(belief, dtype=float)
     if b.ndim != 2:
         raise ValueError("belief must be a 2-D grid")
@@ -97,7 +129,24 @@ def _neighbour_sum(m: np.ndarray) -> np.ndarray:
 
 def hit_probability(marker_map: np.ndarray, p_hit_at_marker: float, p_hit_neighbour: float,
                     p_false: float) -> np.ndarray:
-    """P(z = marker | x) for every cell."""
+    """P(z = marker | x) for every cell.
+
+    Parameters
+    ----------
+    marker_map : numpy.ndarray, shape (rows, cols)
+        bool: marker cells; float: the probability distribution of one marker's position.
+    p_hit_at_marker : float
+        P(z = marker | x on a marker cell), in [0, 1].
+    p_hit_neighbour : float
+        P(z = marker | x 4-connected to a marker cell), in [0, 1].
+    p_false : float
+        P(z = marker | x elsewhere) (false detection), in [0, 1].
+
+    Returns
+    -------
+    numpy.ndarray, shape (rows, cols)
+        Detection probability per cell (marginalised over the marker position for a float map).
+    """
     m = np.asarray(marker_map)
     if m.dtype == bool:
         near = _neighbour_sum(m.astype(float)) > 0
@@ -107,13 +156,59 @@ def hit_probability(marker_map: np.ndarray, p_hit_at_marker: float, p_hit_neighb
 
 
 def likelihood(z: bool, marker_map, p_hit_at_marker: float, p_hit_neighbour: float, p_false: float) -> np.ndarray:
+    """P(z | x) for every cell.
+
+    Parameters
+    ----------
+    z : bool
+        The observation: True = marker detected.
+    marker_map : numpy.ndarray, shape (rows, cols)
+        bool: marker cells; float: the probability distribution of one marker's position.
+    p_hit_at_marker : float
+        P(z = marker | x on a marker cell), in [0, 1].
+    p_hit_neighbour : float
+        P(z = marker | x 4-connected to a marker cell), in [0, 1].
+    p_false : float
+        P(z = marker | x elsewhere) (false detection), in [0, 1].
+
+    Returns
+    -------
+    numpy.ndarray, shape (rows, cols)
+        :func:`hit_probability` for z = True, its complement for z = False.
+    """
     hit = hit_probability(marker_map, p_hit_at_marker, p_hit_neighbour, p_false)
     return hit if z else 1.0 - hit
 
 
 def update(belief: np.ndarray, z: bool, marker_map, p_hit_at_marker: float, p_hit_neighbour: float,
            p_false: float) -> np.ndarray:
-    """Observation update  bel(x_t) = eta P(z_t | x_t) bel_bar(x_t), normalised over the whole grid."""
+    """Observation update  bel(x_t) = eta P(z_t | x_t) bel_bar(x_t), normalised over the whole grid.
+
+    Parameters
+    ----------
+    belief : numpy.ndarray, shape (rows, cols)
+        Probability of each cell (row 0 north, col 0 west); sums to 1.
+    z : bool
+        The observation: True = marker detected.
+    marker_map : numpy.ndarray, shape (rows, cols)
+        bool: marker cells; float: the probability distribution of one marker's position.
+    p_hit_at_marker : float
+        P(z = marker | x on a marker cell), in [0, 1].
+    p_hit_neighbour : float
+        P(z = marker | x 4-connected to a marker cell), in [0, 1].
+    p_false : float
+        P(z = marker | x elsewhere) (false detection), in [0, 1].
+
+    Returns
+    -------
+    numpy.ndarray, shape (rows, cols)
+        The posterior belief (sums to 1).
+
+    Raises
+    ------
+    ValueError
+        If the observation has zero probability under ``belief``.
+    """
     post = likelihood(z, marker_map, p_hit_at_marker, p_hit_neighbour, p_false) * np.asarray(belief, dtype=float)
     total = post.sum()
     if not total > 0.0:
@@ -122,109 +217,40 @@ def update(belief: np.ndarray, z: bool, marker_map, p_hit_at_marker: float, p_hi
 
 
 def normalize(belief: np.ndarray) -> np.ndarray:
+    """Scale a non-negative grid to sum 1.
+
+    Parameters
+    ----------
+    belief : numpy.ndarray, shape (rows, cols)
+        Non-negative weights with a positive sum.
+
+    Returns
+    -------
+    numpy.ndarray, shape (rows, cols)
+        ``belief / belief.sum()`` as float.
+    """
     b = np.asarray(belief, dtype=float)
     return b / b.sum()
 
 
 def where_is_the_robot(belief: np.ndarray) -> tuple[tuple[int, int], float]:
-    """(row, col) of the most probable cell and its probability (first one on ties, row-major)."""
+    """The most probable cell.
+
+    Parameters
+    ----------
+    belief : numpy.ndarray, shape (rows, cols)
+        Probability of each cell (row 0 north, col 0 west); sums to 1.
+
+    Returns
+    -------
+    ((int, int), float)
+        ``(row, col)`` of the most probable cell (first one on ties, row-major) and its probability.
+    """
     i = int(np.argmax(belief))
     rc = np.unravel_index(i, belief.shape)
     return (int(rc[0]), int(rc[1])), float(belief.flat[i])
 
 
-# ------------------------------------------------------------------------------ the notes' example
-EXAMPLE_SHAPE = (5, 7)          # 5 rows (north-south) x 7 cols (west-east)
-EXAMPLE_START = (2, 1)          # known initial cell at t = 0
-EXAMPLE_MARKER = (2, 3)         # the robot reaches it at t = 2 if both moves succeed
-EXAMPLE_SENSOR = dict(p_hit_at_marker=0.8, p_hit_neighbour=0.4, p_false=0.05)
-EXAMPLE_STEPS = (("east", False), ("east", True))   # t = 1: u = east, z = no-marker; t = 2: u = east, z = marker
-
-
-def example_marker_map() -> np.ndarray:
-    m = np.zeros(EXAMPLE_SHAPE, dtype=bool)
-    m[EXAMPLE_MARKER] = True
-    return m
-
-
-def run_example():
-    """[(label, belief)] for t = 0, and the motion and observation steps of t = 1 and t = 2."""
-    b = np.zeros(EXAMPLE_SHAPE)
-    b[EXAMPLE_START] = 1.0
-    out = [("t=0 prior (known start)", b)]
-    marker = example_marker_map()
-    for t, (u, z) in enumerate(EXAMPLE_STEPS, start=1):
-        b = predict(b, u)
-        out.append((f"t={t} after motion u={u}", b))
-        b = update(b, z, marker, **EXAMPLE_SENSOR)
-        out.append((f"t={t} after observation z={'marker' if z else 'no-marker'}", b))
-    return out
-
-
-def format_grid(b: np.ndarray, marker: np.ndarray | None = None) -> str:
-    lines = []
-    for r in range(b.shape[0]):
-        cells = []
-        for c in range(b.shape[1]):
-            s = f"{b[r, c]:6.4f}" if b[r, c] > 0 else "   .  "
-            if marker is not None and marker[r, c]:
-                s += "*"
-            else:
-                s += " "
-            cells.append(s)
-        lines.append(" ".join(cells))
-    return "\n".join(lines)
-
-
-def _save_png(path: str, label: str, b: np.ndarray, marker: np.ndarray) -> None:
-    import matplotlib
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    fig, ax = plt.subplots(figsize=(6, 4.2))
-    im = ax.imshow(b, cmap="viridis", vmin=0.0, vmax=max(0.5, float(b.max())))
-    for r in range(b.shape[0]):
-        for c in range(b.shape[1]):
-            if b[r, c] > 0:
-                ax.text(c, r, f"{b[r, c]:.3f}", ha="center", va="center", fontsize=7,
-                        color="white" if b[r, c] < 0.3 else "black")
-    mr, mc = np.nonzero(marker)
-    ax.scatter(mc, mr, marker="s", s=420, facecolors="none", edgecolors="red", linewidths=2, label="marker")
-    ax.set_title(label)
-    ax.set_xlabel("col (west -> east)")
-    ax.set_ylabel("row (north -> south)")
-    ax.legend(loc="upper right", fontsize=7)
-    fig.colorbar(im, ax=ax, fraction=0.03)
-    fig.tight_layout()
-    fig.savefig(path, dpi=100)
-    plt.close(fig)
-
-
-def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description="The notes' 2-D histogram-filter localisation example")
-    ap.add_argument("--png", metavar="DIR", help="save one PNG per step into DIR")
-    args = ap.parse_args(argv)
-    marker = example_marker_map()
-    print(f"grid {EXAMPLE_SHAPE[0]} rows (north->south) x {EXAMPLE_SHAPE[1]} cols (west->east); "
-          f"start {EXAMPLE_START}; marker * at {EXAMPLE_MARKER}")
-    print(f"motion: 0.6 success, 0.1 stay, 0.1 too far, 0.1 slip up, 0.1 slip down; "
-          f"sensor: P(marker|at)={EXAMPLE_SENSOR['p_hit_at_marker']}, "
-          f"P(marker|neighbour)={EXAMPLE_SENSOR['p_hit_neighbour']}, P(marker|else)={EXAMPLE_SENSOR['p_false']}")
-    steps = run_example()
-    if args.png:
-        os.makedirs(args.png, exist_ok=True)
-    for i, (label, b) in enumerate(steps):
-        print(f"\n{label}   (sum = {b.sum():.6f})")
-        print(format_grid(b, marker))
-        if args.png:
-            name = os.path.join(args.png, f"histogram_step{i}.png")
-            _save_png(name, label, b, marker)
-            print(f"saved {name}")
-    (r, c), p = where_is_the_robot(steps[-1][1])
-    print(f"\nWhere is the robot?  most likely cell (row {r}, col {c}) with probability {p:.4f}"
-          f"{' -- the marker cell' if marker[r, c] else ''}")
-    return 0
-
-
 if __name__ == "__main__":
+    from autopilot.estimation.histogram_example import main
     raise SystemExit(main())

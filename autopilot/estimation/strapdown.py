@@ -10,7 +10,25 @@ import math
 
 
 def strapdown_step(qw, qx, qy, qz, wx, wy, wz, fx, fy, fz, dt):
-    """Returns (q_new (normalised, 4 floats), specific force in NED (3 floats, gravity not added))."""
+    """One IMU interval of attitude and specific force (plain floats; shared by EKF and external propagation).
+
+    Parameters
+    ----------
+    qw, qx, qy, qz : float
+        Attitude at the start of the interval, body FRD -> NED, unit quaternion (w, x, y, z).
+    wx, wy, wz : float
+        Bias-corrected angular rate, body FRD, rad/s.
+    fx, fy, fz : float
+        Bias-corrected specific force, body FRD, m/s^2.
+    dt : float
+        Interval, s.
+
+    Returns
+    -------
+    tuple of 7 float
+        ``(qw, qx, qy, qz)`` at the end of the interval (normalised) and the specific force
+        ``(f_n, f_e, f_d)`` in NED, m/s^2 (gravity not added).
+    """
     hdt = 0.5 * dt
     hx = wx * hdt
     hy = wy * hdt

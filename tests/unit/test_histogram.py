@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 
 from autopilot.estimation import histogram as hf
+from autopilot.estimation import histogram_example as hx
 
-SENSOR = hf.EXAMPLE_SENSOR          # P(marker | at) 0.8, P(marker | N/E/S/W neighbour) 0.4, else 0.05
+SENSOR = hx.EXAMPLE_SENSOR          # P(marker | at) 0.8, P(marker | N/E/S/W neighbour) 0.4, else 0.05
 
 
 def grid(cells: dict) -> np.ndarray:
-    g = np.zeros(hf.EXAMPLE_SHAPE)
+    g = np.zeros(hx.EXAMPLE_SHAPE)
     for rc, v in cells.items():
         g[rc] = v
     return g
@@ -20,7 +21,7 @@ def grid(cells: dict) -> np.ndarray:
 
 @pytest.fixture(scope="module")
 def steps():
-    return [b for _, b in hf.run_example()]
+    return [b for _, b in hx.run_example()]
 
 
 def test_t0_prior(steps):
@@ -67,7 +68,7 @@ def test_t2_predict(steps):
 
 def test_t2_update_marker_and_answer(steps):
     prior = steps[3]
-    lik = np.full(hf.EXAMPLE_SHAPE, 0.05)
+    lik = np.full(hx.EXAMPLE_SHAPE, 0.05)
     lik[2, 3] = 0.8
     for rc in ((1, 3), (3, 3), (2, 2), (2, 4)):
         lik[rc] = 0.4
@@ -151,7 +152,7 @@ def test_unknown_moving_marker_gives_no_information():
 
 
 def test_cli_demo(tmp_path, capsys):
-    assert hf.main(["--png", str(tmp_path)]) == 0
+    assert hx.main(["--png", str(tmp_path)]) == 0
     out = capsys.readouterr().out
     assert "Where is the robot?" in out and "(row 2, col 3)" in out
     assert len(list(tmp_path.glob("*.png"))) == 5
