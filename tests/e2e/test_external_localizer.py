@@ -1,7 +1,7 @@
 """The flight stack flying on the external localizer's estimate, end to end.
 
 ``python -m sitl --estimator external --spawn-localizer --speed 2``: the vehicle starts
-``python -m autopilot.estimation`` as a child process, which subscribes the vehicle's sensor topics on the
+``python -m autopilot.shell.localizer`` as a child process, which subscribes the vehicle's sensor topics on the
 zenoh bus and publishes its estimate on ``hexa/<sysid>/localizer/fmu/out/...``; the vehicle's flight stack
 flies on that estimate (ExternalEstimator: propagated to the current tick with the IMU).  MAVSDK on
 ``udpin://127.0.0.1:14540+K`` takes off to 5 m, checks a 5 sim-s hold within 0.5 m (MAVSDK's altitude,
