@@ -50,9 +50,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--truth-control", action="store_true", help="fly on ground truth instead of the EKF")
     ap.add_argument("--estimator", choices=("ekf", "external"), default="ekf",
                     help="ekf: the in-process EKF; external: the estimate of a separate localizer process "
-                         "(python -m autopilot.estimation) received on the zenoh bus")
+                         "(python -m autopilot.shell.localizer) received on the zenoh bus")
     ap.add_argument("--spawn-localizer", action="store_true",
-                    help="with --estimator external: start python -m autopilot.estimation as a child process")
+                    help="with --estimator external: start python -m autopilot.shell.localizer as a child process")
     ap.add_argument("--localizer-lag-ms", type=float, default=60.0,
                     help="with --estimator external: hold the sim clock (bounded) while the newest estimate is "
                          "older than this many ms of sim time (0 = never wait)")
@@ -175,10 +175,10 @@ def main(argv=None) -> int:
 
 
 def spawn_localizer(endpoint: str, sysid: int, params, quiet: bool):
-    """``python -m autopilot.estimation`` as a child (same process group: a terminal's Ctrl-C reaches both;
+    """``python -m autopilot.shell.localizer`` as a child (same process group: a terminal's Ctrl-C reaches both;
     on Linux it also gets SIGTERM if the vehicle dies)."""
     import subprocess
-    cmd = [sys.executable, "-m", "autopilot.estimation", "--bus", endpoint, "--sysid", str(sysid)]
+    cmd = [sys.executable, "-m", "autopilot.shell.localizer", "--bus", endpoint, "--sysid", str(sysid)]
     for name, value in params:
         cmd += ["--param", f"{name}={value!r}"]
     if quiet:

@@ -19,11 +19,12 @@ import sys
 import time
 from dataclasses import dataclass, field
 
+from autopilot.estimation.factory import make_estimator
 from autopilot.params import build_registry
 from autopilot.shell.link_service import LinkService
 
 from .lockstep import SimConfig, Simulation
-from .vehicle import Vehicle, make_estimator, make_stack
+from .vehicle import Vehicle, make_stack
 
 SLICE_S = 0.004          # longest stretch of simulation between two socket services (wall s)
 

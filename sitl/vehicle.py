@@ -13,6 +13,7 @@ typed :class:`~autopilot.stack_io.StackInput`, applies the motor outputs of the 
 """
 from __future__ import annotations
 
+from autopilot.estimation.factory import make_estimator
 from autopilot.flight_stack import FlightStack
 from autopilot.params import build_registry  # MERGE-SHIM: autopilot.param_table
 from autopilot.params import ParamStore
@@ -78,16 +79,6 @@ class Vehicle:
     def command(self, cmd):
         """Send a typed command (:mod:`autopilot.stack_io`) to the stack at the current vehicle time."""
         return self.stack.command(cmd, self.sim.t_us)
-
-
-def make_estimator(kind, params):  # MERGE-SHIM: autopilot.estimation.make_estimator
-    if kind == "truth":
-        return None
-    if kind == "external":
-        from autopilot.estimation.external import ExternalEstimator
-        return ExternalEstimator(params)
-    from autopilot.estimation.ekf import Estimator
-    return Estimator(params)
 
 
 def make_stack(sim: Simulation, params: ParamStore, *, estimator="ekf",

@@ -338,8 +338,3 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         lh = self._last_haid
         if lh is None or t - lh > self._noaid_tout or self._gps_lost_check <= t:
             self._fake_pos_step(t)
-
-
-# Transitional alias: sitl/vehicle.py and autopilot/shell/hil_client.py still import ``Estimator`` from
-# here; remove once they use :func:`autopilot.estimation.factory.make_estimator`.
-Estimator = EkfEstimator

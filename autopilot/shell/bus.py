@@ -190,7 +190,7 @@ class Bus:
     LOCALIZER_TOPICS = ("fmu/out/vehicle_odometry", "fmu/out/vehicle_local_position", "fmu/out/estimator_status")
 
     def subscribe_localizer(self, prefix: str | None = None) -> None:
-        """``--estimator external``: take the estimate of ``python -m autopilot.estimation`` (``<prefix>/fmu/out/
+        """``--estimator external``: take the estimate of ``python -m autopilot.shell.localizer`` (``<prefix>/fmu/out/
         {vehicle_odometry,vehicle_local_position,estimator_status}``, default prefix ``hexa/<sysid>/localizer``)
         and hand it to the bound estimator's ``feed`` in :meth:`publish`.  The sensors go out every publish()
         (no IMU batching) so the localizer's estimate is as fresh as possible."""

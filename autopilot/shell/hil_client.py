@@ -37,6 +37,7 @@ from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.estimation.factory import make_estimator
 from autopilot.flight_stack import FlightStack
 from autopilot.frames import lla_to_ned
 from autopilot.mavlink.codec import Codec, Parser
@@ -179,8 +180,7 @@ class HilClient:
     def _make_stack(self) -> FlightStack:
         est = None
         if not self.cfg.truth_control:
-            from autopilot.estimation.ekf import Estimator
-            est = Estimator(self.params)
+            est = make_estimator("ekf", self.params)
         return FlightStack(self.geom, self.params, est, truth_control=self.cfg.truth_control)
 
     def _reboot(self) -> None:

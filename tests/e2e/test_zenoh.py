@@ -163,7 +163,7 @@ def test_topics_rates_commands_offboard_and_localizer(tmp_path):
                                                        history=True)
         wait_for(lambda: rec.last("fmu/out/vehicle_local_position"), 15, "vehicle_local_position")
         print(f"first local position {time.monotonic() - t_spawn:.2f} s after spawn")
-        loc = subprocess.Popen([sys.executable, "-m", "autopilot.estimation", "--bus", f"tcp/127.0.0.1:{7447 + n}",
+        loc = subprocess.Popen([sys.executable, "-m", "autopilot.shell.localizer", "--bus", f"tcp/127.0.0.1:{7447 + n}",
                                 "--sysid", str(sysid), "--quiet"], cwd=ROOT, stdout=log, stderr=subprocess.STDOUT)
         session2 = wait_for(lambda: _try_open(zconf(f"tcp/127.0.0.1:{loc_port}")), 15, "the localizer's zenoh port")
         rec2 = Recorder(session2, f"hexa/{sysid}/localizer/**")
