@@ -21,6 +21,25 @@ PARAMS = (
 
 
 class BatteryMonitor:
+    """State of charge and low-battery level from measured voltage and current (PX4 ``battery.cpp``).
+
+    The state of charge blends a load-compensated voltage estimate with coulomb counting (30/70;
+    below 10 % voltage-SOC the lower of the two).  Reads ``BAT1_*`` and ``BAT_*_THR`` parameters.
+
+    Parameters
+    ----------
+    params : ParamStore or mapping of str to float
+        Parameter values (read on every update, so changes apply at once).
+
+    Attributes
+    ----------
+    consumed_mah : float
+        Charge drawn since boot, mAh.
+    status : BatteryStatus
+        The latest estimate.
+    warning : int
+        Highest warning level reached since boot (latched): 0 none, 1 low, 2 critical, 3 emergency.
+    """
     def __init__(self, params):
         self.p = params
         self.consumed_mah = 0.0
@@ -28,6 +47,24 @@ class BatteryMonitor:
         self.warning = 0   # 0 none, 1 low, 2 critical, 3 emergency
 
     def update(self, t_us: int, voltage_v: float, current_a: float, dt_s: float) -> BatteryStatus:
+        """Integrate one measurement and update :attr:`status` and :attr:`warning`.
+
+        Parameters
+        ----------
+        t_us : int
+            Measurement time, simulation time, us.
+        voltage_v : float
+            Pack voltage, V.  A NaN voltage or current leaves the state unchanged.
+        current_a : float
+            Pack current, positive discharging, A.
+        dt_s : float
+            Time since the previous update, s (for coulomb counting).
+
+        Returns
+        -------
+        BatteryStatus
+            The new (or, on NaN input, the previous) status.
+        """
         p = self.p
         if not (voltage_v == voltage_v and current_a == current_a):
             return self.status

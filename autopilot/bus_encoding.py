@@ -44,6 +44,25 @@ class DecodeError(ValueError):
 
 @dataclass(frozen=True)
 class Schema:
+    """Layout of one bus topic: id, key suffix and the fixed-size record's fields.
+
+    Attributes
+    ----------
+    topic_id : int
+        Topic id written in the header (u16).
+    name : str
+        Key suffix after ``hexa/<sysid>/`` (e.g. ``"fmu/out/vehicle_attitude"``).
+    fields : tuple of tuple of (str, str)
+        ``(field name, struct type)`` pairs in record order; types ``d`` float64, ``q`` int64,
+        ``B`` uint8.  Field names carry units and frames.
+    doc : str
+        One-line description for the generated table (docs/zenoh.md).
+
+    Notes
+    -----
+    Derived on construction: ``struct`` (the little-endian ``struct.Struct`` of one record),
+    ``names`` (the field names) and ``header`` (the 4-byte header bytes for this topic).
+    """
     topic_id: int
     name: str                     # key suffix after hexa/<sysid>/
     fields: tuple                 # ((name, type), ...)
@@ -57,6 +76,7 @@ class Schema:
 
     @property
     def size(self) -> int:
+        """Size of one record, bytes (header not included)."""
         return self.struct.size
 
 
@@ -161,6 +181,22 @@ NAN = math.nan
 
 
 def schema(name_or_id) -> Schema:
+    """The schema of a topic, by name or id.
+
+    Parameters
+    ----------
+    name_or_id : str or int
+        Key suffix (``"sim/sensors/imu"``) or topic id.
+
+    Returns
+    -------
+    Schema
+
+    Raises
+    ------
+    KeyError
+        If no topic has this name or id.
+    """
     s = BY_ID.get(name_or_id) if isinstance(name_or_id, int) else BY_NAME.get(name_or_id)
     if s is None:
         raise KeyError(f"unknown bus topic {name_or_id!r}")
@@ -168,7 +204,18 @@ def schema(name_or_id) -> Schema:
 
 
 def topic_of_key(key: str) -> Schema | None:
-    """The schema for a key ``hexa/<sysid>/<topic>`` (or any prefix + a known topic suffix), or None."""
+    """The schema for a key ``hexa/<sysid>/<topic>`` (or any prefix + a known topic suffix), or None.
+
+    Parameters
+    ----------
+    key : str
+        A zenoh key expression (``/``-separated).
+
+    Returns
+    -------
+    Schema or None
+        The first schema whose name is the key or a ``/``-bounded suffix of it.
+    """
     for s in SCHEMAS:
         if key.endswith("/" + s.name) or key == s.name:
             return s
@@ -176,11 +223,41 @@ def topic_of_key(key: str) -> Schema | None:
 
 
 def header(topic_id: int) -> bytes:
+    """The 4-byte payload header for a topic: magic, version, topic id (little-endian).
+
+    Parameters
+    ----------
+    topic_id : int
+        Topic id, 0..65535.
+
+    Returns
+    -------
+    bytes
+        ``b"h" + u8 ENCODING_VERSION + u16 topic_id``.
+    """
     return _HDR.pack(MAGIC, ENCODING_VERSION, topic_id)
 
 
 def encode_values(sch: Schema, *records) -> bytes:
-    """Encode records given as tuples of field values in schema order (the fast path)."""
+    """Encode records given as tuples of field values in schema order (the fast path).
+
+    Parameters
+    ----------
+    sch : Schema
+        Topic schema.
+    *records : tuple
+        One or more records, each a tuple of values in ``sch.fields`` order (units as the field names).
+
+    Returns
+    -------
+    bytes
+        Header followed by the packed records.
+
+    Raises
+    ------
+    struct.error
+        If a record has the wrong length or a value does not fit its type.
+    """
     pack = sch.struct.pack
     if len(records) == 1:
         return sch.header + pack(*records[0])
@@ -188,7 +265,27 @@ def encode_values(sch: Schema, *records) -> bytes:
 
 
 def encode(name_or_id, *records) -> bytes:
-    """Encode one or more records given as dicts (missing float fields = NaN, missing ints = 0)."""
+    """Encode one or more records given as dicts (missing float fields = NaN, missing ints = 0).
+
+    Parameters
+    ----------
+    name_or_id : str or int
+        Topic name (key suffix) or id.
+    *records : dict or sequence
+        Records as ``{field name: value}`` (units as the field names) or as value tuples in schema order.
+
+    Returns
+    -------
+    bytes
+        The payload.
+
+    Raises
+    ------
+    KeyError
+        Unknown topic or unknown field name.
+    ValueError
+        No records, or a value that does not pack.
+    """
     sch = schema(name_or_id)
     rows = []
     for r in records:
@@ -208,7 +305,22 @@ def encode(name_or_id, *records) -> bytes:
 
 
 def peek(payload) -> tuple[int, int]:
-    """(version, topic id) of a payload, without decoding it."""
+    """(version, topic id) of a payload, without decoding it.
+
+    Parameters
+    ----------
+    payload : bytes-like
+        A complete bus payload (4-byte header + records).
+
+    Returns
+    -------
+    version, topic_id : int
+
+    Raises
+    ------
+    DecodeError
+        Shorter than the header or wrong magic byte.
+    """
     b = bytes(payload[:HEADER_SIZE])
     if len(b) < HEADER_SIZE:
         raise DecodeError("payload shorter than the 4-byte header")
@@ -219,7 +331,28 @@ def peek(payload) -> tuple[int, int]:
 
 
 def decode_values(payload, expect: Schema | None = None) -> tuple[Schema, list[tuple]]:
-    """(schema, [record tuples]).  Raises DecodeError on any mismatch."""
+    """(schema, [record tuples]).  Raises DecodeError on any mismatch.
+
+    Parameters
+    ----------
+    payload : bytes-like
+        A complete bus payload (4-byte header + records).
+    expect : Schema, optional
+        If given, the payload must carry this topic.
+
+    Returns
+    -------
+    schema : Schema
+        The payload's topic.
+    records : list of tuple
+        Field values in schema order, oldest record first.
+
+    Raises
+    ------
+    DecodeError
+        Bad magic, other encoding version, unknown or unexpected topic id, or a body that is not a
+        whole number (>= 1) of records.
+    """
     b = bytes(payload)
     ver, tid = peek(b)
     if ver != ENCODING_VERSION:
@@ -236,14 +369,54 @@ def decode_values(payload, expect: Schema | None = None) -> tuple[Schema, list[t
 
 
 def decode(payload, expect: str | int | None = None) -> tuple[Schema, list[dict]]:
-    """(schema, [record dicts with field names as keys])."""
+    """(schema, [record dicts with field names as keys]).
+
+    Parameters
+    ----------
+    payload : bytes-like
+        A complete bus payload (4-byte header + records).
+    expect : str or int, optional
+        Topic name or id the payload must carry.
+
+    Returns
+    -------
+    schema : Schema
+        The payload's topic.
+    records : list of dict
+        ``{field name: value}``, oldest record first.
+
+    Raises
+    ------
+    DecodeError
+        As :func:`decode_values`.
+    KeyError
+        If ``expect`` names no topic.
+    """
     sch, rows = decode_values(payload, schema(expect) if expect is not None else None)
     names = sch.names
     return sch, [dict(zip(names, r)) for r in rows]
 
 
 def decode_one(payload, expect: str | int | None = None) -> dict:
-    """The last record of a payload as a dict (the newest sample of a batch)."""
+    """The last record of a payload as a dict (the newest sample of a batch).
+
+    Parameters
+    ----------
+    payload : bytes-like
+        A complete bus payload (4-byte header + records).
+    expect : str or int, optional
+        Topic name or id the payload must carry.
+
+    Returns
+    -------
+    dict
+        ``{field name: value}`` of the last record.
+
+    Raises
+    ------
+    DecodeError
+        As :func:`decode_values`.
+    """
     return decode(payload, expect)[1][-1]
 
 

@@ -20,7 +20,17 @@ NAN = float("nan")
 
 @dataclass(frozen=True, slots=True)
 class ImuSample:
-    """One IMU sample: specific force and angular rate in the FRD body frame."""
+    """One IMU sample: specific force and angular rate in the FRD body frame.
+
+    Attributes
+    ----------
+    t_us : int
+        Sample time, simulation time, us.
+    accel_frd_m_s2 : tuple of 3 float
+        Specific force (acceleration minus gravity; about ``(0, 0, -9.81)`` at rest), body FRD, m/s^2.
+    gyro_frd_rad_s : tuple of 3 float
+        Angular rate of the body relative to NED, body FRD, rad/s.
+    """
     t_us: int
     accel_frd_m_s2: Vec3
     gyro_frd_rad_s: Vec3
@@ -28,7 +38,25 @@ class ImuSample:
 
 @dataclass(frozen=True, slots=True)
 class GpsSample:
-    """A GNSS fix (already delayed by the receiver latency; ``t_us`` is the time of validity)."""
+    """A GNSS fix (already delayed by the receiver latency; ``t_us`` is the time of validity).
+
+    Attributes
+    ----------
+    t_us : int
+        Time of validity, simulation time, us.
+    lat_deg, lon_deg : float
+        Latitude and longitude, WGS-84, deg.
+    alt_amsl_m : float
+        Altitude above mean sea level, m.
+    vel_ned_m_s : tuple of 3 float
+        Velocity, NED, m/s.
+    eph_m, epv_m : float
+        Horizontal and vertical position accuracy reported by the receiver (1-sigma-like), m.
+    fix_type : int
+        MAVLink ``GPS_FIX_TYPE`` (3 = 3D fix; the estimator needs >= 3).
+    satellites : int
+        Number of satellites used.
+    """
     t_us: int
     lat_deg: float
     lon_deg: float
@@ -42,6 +70,19 @@ class GpsSample:
 
 @dataclass(frozen=True, slots=True)
 class BaroSample:
+    """One barometer sample.
+
+    Attributes
+    ----------
+    t_us : int
+        Sample time, simulation time, us.
+    pressure_pa : float
+        Static pressure, Pa.
+    alt_amsl_m : float
+        Pressure altitude (ISA, :func:`autopilot.frames.alt_from_pressure`), m above mean sea level.
+    temperature_c : float
+        Air temperature, degrees Celsius.
+    """
     t_us: int
     pressure_pa: float
     alt_amsl_m: float
@@ -50,14 +91,36 @@ class BaroSample:
 
 @dataclass(frozen=True, slots=True)
 class MagSample:
-    """Magnetic field in the FRD body frame, gauss."""
+    """Magnetic field in the FRD body frame, gauss.
+
+    Attributes
+    ----------
+    t_us : int
+        Sample time, simulation time, us.
+    field_frd_gauss : tuple of 3 float
+        Measured magnetic field, body FRD, gauss.
+    """
     t_us: int
     field_frd_gauss: Vec3
 
 
 @dataclass(frozen=True, slots=True)
 class SensorFrame:
-    """Everything the sensors produced since the previous control tick (None = no new sample)."""
+    """Everything the sensors produced since the previous control tick (None = no new sample).
+
+    Attributes
+    ----------
+    t_us : int
+        Tick time (the IMU sample's time), simulation time, us.
+    imu : ImuSample
+        The IMU sample of this tick (always present: it drives the loop, PX4 lockstep).
+    gps : GpsSample or None
+        New GNSS fix, if one arrived.
+    baro : BaroSample or None
+        New barometer sample, if one arrived.
+    mag : MagSample or None
+        New magnetometer sample, if one arrived.
+    """
     t_us: int
     imu: ImuSample
     gps: GpsSample | None = None
@@ -67,7 +130,23 @@ class SensorFrame:
 
 @dataclass(frozen=True, slots=True)
 class VehicleState:
-    """Kinematic state of the vehicle: the simulator's ground truth or the estimator's output."""
+    """Kinematic state of the vehicle: the simulator's ground truth or the estimator's output.
+
+    Attributes
+    ----------
+    t_us : int
+        Time of validity, simulation time, us.
+    pos_ned_m : tuple of 3 float
+        Position relative to the local origin (home/EKF origin), NED, m.
+    vel_ned_m_s : tuple of 3 float
+        Velocity, NED, m/s.
+    q_wxyz : tuple of 4 float
+        Attitude quaternion ``(w, x, y, z)``, body FRD -> NED.
+    rate_frd_rad_s : tuple of 3 float
+        Angular rate, body FRD, rad/s.
+    accel_ned_m_s2 : tuple of 3 float
+        Kinematic acceleration (gravity not included), NED, m/s^2.
+    """
     t_us: int
     pos_ned_m: Vec3
     vel_ned_m_s: Vec3
@@ -78,7 +157,23 @@ class VehicleState:
 
 @dataclass(frozen=True, slots=True)
 class GroundTruth:
-    """What only the simulator knows: full state plus the geodetic position (HIL_STATE_QUATERNION)."""
+    """What only the simulator knows: full state plus the geodetic position (HIL_STATE_QUATERNION).
+
+    Attributes
+    ----------
+    state : VehicleState
+        True kinematic state (local NED about the simulator's home).
+    lat_deg, lon_deg : float
+        True latitude and longitude, WGS-84, deg.
+    alt_amsl_m : float
+        True altitude above mean sea level, m.
+    on_ground : bool
+        True while the vehicle rests on the ground (contact model active).
+    crashed : bool
+        True once the simulator declared a crash (the vehicle is then frozen).
+    crash_reason : str
+        Human-readable cause of the crash, empty if none.
+    """
     state: VehicleState
     lat_deg: float
     lon_deg: float
@@ -90,7 +185,18 @@ class GroundTruth:
 
 @dataclass(frozen=True, slots=True)
 class ActuatorOutputs:
-    """Normalised rotor commands in [0, 1] (thrust-linear: 1 = the rotor's maximum thrust)."""
+    """Normalised rotor commands in [0, 1] (thrust-linear: 1 = the rotor's maximum thrust).
+
+    Attributes
+    ----------
+    t_us : int
+        Time the commands were computed, simulation time, us.
+    motors : tuple of float
+        One command per rotor, in the airframe's rotor order, each in [0, 1] (fraction of the
+        rotor's ``thrust_max_n``).
+    armed : bool
+        False: the motors are stopped whatever ``motors`` says.
+    """
     t_us: int
     motors: tuple[float, ...]
     armed: bool
@@ -98,7 +204,23 @@ class ActuatorOutputs:
 
 @dataclass(frozen=True, slots=True)
 class TrajectorySetpoint:
-    """PX4 TrajectorySetpoint: NaN fields are not controlled."""
+    """PX4 TrajectorySetpoint: NaN fields are not controlled.
+
+    Attributes
+    ----------
+    t_us : int
+        Time the setpoint was produced, simulation time, us.
+    pos_ned_m : tuple of 3 float
+        Position setpoint, local NED, m (NaN per axis = not controlled).
+    vel_ned_m_s : tuple of 3 float
+        Velocity setpoint or feed-forward, NED, m/s (NaN = not controlled).
+    accel_ned_m_s2 : tuple of 3 float
+        Acceleration feed-forward, NED, m/s^2 (NaN = none).
+    yaw_rad : float
+        Yaw setpoint, rad, clockwise from north (NaN = not controlled).
+    yaw_rate_rad_s : float
+        Yaw-rate setpoint or feed-forward, rad/s (NaN = none).
+    """
     t_us: int
     pos_ned_m: Vec3 = (NAN, NAN, NAN)
     vel_ned_m_s: Vec3 = (NAN, NAN, NAN)
@@ -109,6 +231,19 @@ class TrajectorySetpoint:
 
 @dataclass(frozen=True, slots=True)
 class AttitudeSetpoint:
+    """Attitude and collective thrust for the attitude controller (PX4 vehicle_attitude_setpoint).
+
+    Attributes
+    ----------
+    t_us : int
+        Time the setpoint was produced, simulation time, us.
+    q_wxyz : tuple of 4 float
+        Desired attitude ``(w, x, y, z)``, body FRD -> NED.
+    thrust_norm : float
+        Collective thrust, normalised: 0 = none, 1 = all rotors at maximum thrust.
+    yaw_rate_ff_rad_s : float
+        Yaw-rate feed-forward, rad/s.
+    """
     t_us: int
     q_wxyz: Quat
     thrust_norm: float
@@ -117,7 +252,34 @@ class AttitudeSetpoint:
 
 @dataclass(frozen=True, slots=True)
 class EstimatorStatus:
-    """Mirror of MAVLink ESTIMATOR_STATUS plus validity flags used by the commander."""
+    """Mirror of MAVLink ESTIMATOR_STATUS plus validity flags used by the commander.
+
+    Attributes
+    ----------
+    t_us : int
+        Time of the status, simulation time, us.
+    flags : int
+        MAVLink ``ESTIMATOR_STATUS_FLAGS`` bitmask (``FLAG_*`` in :mod:`autopilot.estimation.ekf`).
+    vel_ratio, pos_horiz_ratio, pos_vert_ratio, mag_ratio : float
+        Innovation test ratios of the last velocity, horizontal position, height and magnetometer
+        fusions (dimensionless; above 1 = the measurement was rejected).
+    pos_horiz_accuracy_m, pos_vert_accuracy_m : float
+        Estimated horizontal and vertical position accuracy (1-sigma), m.
+    attitude_valid : bool
+        The attitude estimate may be used.
+    local_position_valid : bool
+        Horizontal and vertical local position may be used (position modes allowed).
+    global_position_valid : bool
+        Local position valid and the geodetic origin is set (missions allowed).
+    converged : bool
+        Filter converged (aligned, aided, accurate): the commander's preflight condition.
+    diverged : bool
+        The filter detected divergence and was (or must be) reset.
+    gps_rejected_count : int
+        Number of GNSS fixes rejected by the innovation gate since boot.
+    bad_samples : int
+        Number of malformed (non-finite or out-of-range) sensor samples rejected since boot.
+    """
     t_us: int
     flags: int
     vel_ratio: float
@@ -137,6 +299,23 @@ class EstimatorStatus:
 
 @dataclass(frozen=True, slots=True)
 class BatteryStatus:
+    """Battery state from the battery monitor (PX4 battery_status, MAVLink BATTERY_STATUS/SYS_STATUS).
+
+    Attributes
+    ----------
+    t_us : int
+        Time of the estimate, simulation time, us.
+    voltage_v : float
+        Pack voltage, V.
+    current_a : float
+        Pack current (positive = discharging), A.
+    remaining : float
+        State of charge, fraction in [0, 1].
+    consumed_mah : float
+        Charge drawn since boot, mAh.
+    cell_count : int
+        Number of cells in series (``BAT1_N_CELLS``).
+    """
     t_us: int
     voltage_v: float
     current_a: float
@@ -147,7 +326,17 @@ class BatteryStatus:
 
 @dataclass(frozen=True, slots=True)
 class StatusText:
-    """A message for the pilot (MAVLink STATUSTEXT).  severity uses MAV_SEVERITY values."""
+    """A message for the pilot (MAVLink STATUSTEXT).  severity uses MAV_SEVERITY values.
+
+    Attributes
+    ----------
+    t_us : int
+        Time the event was raised, simulation time, us.
+    severity : int
+        ``MAV_SEVERITY`` (0 emergency .. 7 debug; the ``SEV_*`` constants here).
+    text : str
+        The message (MAVLink truncates at 50 characters).
+    """
     t_us: int
     severity: int
     text: str
@@ -155,13 +344,37 @@ class StatusText:
 
 @dataclass(slots=True)
 class Events:
-    """Mutable collector for pilot-facing events raised during one step (drained by the shell)."""
+    """Mutable collector for pilot-facing events raised during one step (drained by the shell).
+
+    Attributes
+    ----------
+    texts : list of StatusText
+        Events raised since the last :meth:`drain`, oldest first.
+    """
     texts: list[StatusText] = field(default_factory=list)
 
     def add(self, t_us: int, severity: int, text: str) -> None:
+        """Record one event.
+
+        Parameters
+        ----------
+        t_us : int
+            Time of the event, simulation time, us.
+        severity : int
+            ``MAV_SEVERITY`` value (``SEV_*``).
+        text : str
+            The message for the pilot.
+        """
         self.texts.append(StatusText(t_us, severity, text))
 
     def drain(self) -> list[StatusText]:
+        """Take the recorded events and start a new, empty list.
+
+        Returns
+        -------
+        list of StatusText
+            The events recorded since the previous drain, oldest first.
+        """
         out, self.texts = self.texts, []
         return out
 
@@ -172,7 +385,19 @@ SEV_EMERGENCY, SEV_ALERT, SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_
 
 @dataclass(frozen=True, slots=True)
 class RotorGeometry:
-    """One rotor as control allocation sees it (PX4's CA_ROTORn_PX/PY/KM): FRD position, spin, thrust."""
+    """One rotor as control allocation sees it (PX4's CA_ROTORn_PX/PY/KM): FRD position, spin, thrust.
+
+    Attributes
+    ----------
+    x_m, y_m : float
+        Rotor position relative to the centre of mass, body FRD (x forward, y right), m.
+    spin : int
+        +1 counter-clockwise seen from above (positive FRD yaw moment), -1 clockwise.
+    k_m_m : float
+        Yaw moment per newton of thrust (PX4 ``CA_ROTORn_KM``), m (N m per N).
+    thrust_max_n : float
+        Thrust at full command, N.
+    """
     x_m: float
     y_m: float
     spin: int            # +1 counter-clockwise seen from above (positive FRD yaw moment), -1 clockwise
@@ -182,7 +407,21 @@ class RotorGeometry:
 
 @dataclass(frozen=True, slots=True)
 class AirframeGeometry:
-    """What the flight stack is told about the airframe at boot (the airframe file's CA_* part)."""
+    """What the flight stack is told about the airframe at boot (the airframe file's CA_* part).
+
+    Attributes
+    ----------
+    name : str
+        Airframe name (e.g. ``"hexa_x"``).
+    mav_type : int
+        MAVLink ``MAV_TYPE`` reported in HEARTBEAT (13 = hexarotor).
+    mass_kg : float
+        Vehicle mass, kg.
+    inertia_kg_m2 : tuple of 3 float
+        Principal moments of inertia ``(Ixx, Iyy, Izz)`` about the body FRD axes, kg m^2.
+    rotors : tuple of RotorGeometry
+        The rotors, in output (motor index) order.
+    """
     name: str
     mav_type: int
     mass_kg: float

@@ -34,7 +34,22 @@ PARAMS = (
 
 
 def effectiveness(geom: AirframeGeometry) -> np.ndarray:
-    """4 x n effectiveness matrix per unit normalised rotor command (N m, N m, N m, N)."""
+    """4 x n effectiveness matrix per unit normalised rotor command (N m, N m, N m, N).
+
+    Column i is ``(-y_i T_max,i, x_i T_max,i, spin_i k_m,i T_max,i, T_max,i)`` (PX4
+    ``ActuatorEffectivenessRotors``): roll, pitch and yaw torque about the body FRD axes and thrust
+    along -z (up), for rotor i at command 1.
+
+    Parameters
+    ----------
+    geom : AirframeGeometry
+        Rotor positions (body FRD, m), spins, moment coefficients (m) and maximum thrusts (N).
+
+    Returns
+    -------
+    numpy.ndarray, shape (4, n)
+        Rows roll/pitch/yaw torque (N m) and collective thrust (N); n = number of rotors.
+    """
     cols = []
     for r in geom.rotors:
         t = r.thrust_max_n
@@ -43,12 +58,37 @@ def effectiveness(geom: AirframeGeometry) -> np.ndarray:
 
 
 def moment_matrix(geom: AirframeGeometry) -> np.ndarray:
-    """The notes' 3 x n matrix: body moments per newton of each rotor's thrust (FRD)."""
+    """The notes' 3 x n matrix ``M`` in ``m_b = M T``: body moments per newton of each rotor's thrust (FRD).
+
+    Parameters
+    ----------
+    geom : AirframeGeometry
+        Rotor positions (body FRD, m), spins and moment coefficients (m).
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, n)
+        Column i is ``(-y_i, x_i, spin_i k_m,i)``, N m per N of rotor i's thrust.
+    """
     return np.array([(-r.y_m, r.x_m, r.spin * r.k_m_m) for r in geom.rotors], dtype=float).T
 
 
 @dataclass(frozen=True, slots=True)
 class Allocation:
+    """Result of one allocation: rotor commands and the axes that saturated.
+
+    Attributes
+    ----------
+    motors : tuple of float
+        Rotor commands, normalised to [0, 1] (fraction of each rotor's maximum thrust), rotor order.
+    saturated_pos : tuple of 4 bool
+        (roll, pitch, yaw, thrust): the achieved command is more than 1e-3 below the demand (the
+        axis could not be increased; the rate controller stops integrating upwards).
+    saturated_neg : tuple of 4 bool
+        (roll, pitch, yaw, thrust): the achieved command is more than 1e-3 above the demand.
+    unallocated : tuple of 4 float
+        Demand minus achieved, normalised roll/pitch/yaw torque and thrust.
+    """
     motors: tuple[float, ...]
     saturated_pos: tuple[bool, bool, bool, bool]   # (roll, pitch, yaw, thrust) could not be increased
     saturated_neg: tuple[bool, bool, bool, bool]
@@ -94,6 +134,31 @@ _ZERO4 = (0.0, 0.0, 0.0, 0.0)
 
 
 class Mixer:
+    """Control allocation for any rotor layout: pseudo-inverse plus sequential desaturation.
+
+    PX4 ``ControlAllocationPseudoInverse`` + ``SequentialDesaturation`` (airmode disabled); see the
+    module docstring for the normalisation and the desaturation order.
+
+    Parameters
+    ----------
+    geom : AirframeGeometry
+        The airframe's rotors (positions body FRD, m; spins; k_m, m; maximum thrust, N).
+
+    Attributes
+    ----------
+    n : int
+        Number of rotors.
+    B : numpy.ndarray, shape (4, n)
+        Effectiveness matrix (:func:`effectiveness`), N m / N per unit command.
+    mix : numpy.ndarray, shape (n, 4)
+        Normalised allocation matrix: ``u = mix @ (roll, pitch, yaw, thrust)``.
+    torque_per_unit : numpy.ndarray, shape (3,)
+        Roll, pitch, yaw torque of one unit of normalised command, N m.
+    thrust_max_n : float
+        Collective thrust at normalised thrust 1, N.
+    B_norm : numpy.ndarray, shape (4, n)
+        Effectiveness in normalised units (``B_norm @ mix = I``).
+    """
     def __init__(self, geom: AirframeGeometry):
         self.geom = geom
         self.n = len(geom.rotors)
@@ -114,7 +179,25 @@ class Mixer:
         self._bn = [tuple(float(v) for v in self.B_norm[i, :]) for i in range(4)]
 
     def allocate(self, roll: float, pitch: float, yaw: float, thrust: float) -> Allocation:
-        """Normalised torque (roll, pitch, yaw in [-1, 1]) and thrust [0, 1] -> rotor commands in [0, 1]."""
+        """Normalised torque (roll, pitch, yaw in [-1, 1]) and thrust [0, 1] -> rotor commands in [0, 1].
+
+        Parameters
+        ----------
+        roll, pitch, yaw : float
+            Normalised torque demands about the body FRD axes (1 = ``torque_per_unit`` N m).
+        thrust : float
+            Normalised collective thrust, up (1 = ``thrust_max_n`` N).
+
+        Returns
+        -------
+        Allocation
+            Rotor commands and saturation flags; exact pseudo-inverse allocation when nothing saturates.
+
+        Raises
+        ------
+        ValueError
+            If any input is NaN.
+        """
         if not (roll == roll and pitch == pitch and yaw == yaw and thrust == thrust):   # NaN guard
             raise ValueError(f"mixer input not finite: roll={roll} pitch={pitch} yaw={yaw} thrust={thrust}")
         R, P, Y, T = self._roll, self._pitch, self._yaw, self._thrust

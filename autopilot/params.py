@@ -21,6 +21,26 @@ class ParamError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class ParamDef:
+    """Definition of one parameter, declared in a module's ``PARAMS`` next to the code that reads it.
+
+    Checked on construction (raises :class:`ParamError`): name 1..16 ASCII characters (the MAVLink
+    ``param_id`` limit), type ``INT32`` or ``FLOAT``, ``min <= default <= max``.
+
+    Attributes
+    ----------
+    name : str
+        Parameter name, PX4's where PX4 has one (e.g. ``"MPC_XY_P"``).
+    default : float
+        Value at boot, in ``unit``.
+    min, max : float
+        Inclusive limits accepted by :meth:`ParamStore.set`, in ``unit``.
+    unit : str
+        Unit shown to the ground station (``"m/s"``, ``"rad"``, ``""`` for dimensionless).
+    description : str
+        One-line description.
+    type : str
+        ``INT32`` or ``FLOAT`` (MAVLink ``MAV_PARAM_TYPE`` used on the wire).
+    """
     name: str
     default: float
     min: float
@@ -39,7 +59,21 @@ class ParamDef:
 
 
 class ParamStore:
-    """The registry: definitions, values, indices.  Plain data, no I/O."""
+    """The registry: definitions, values, indices.  Plain data, no I/O.
+
+    Indices are fixed at construction (names sorted, as PX4 does); :attr:`version` increases on
+    every change so consumers know when to rebuild cached gains.  ``store[name]`` reads a value.
+
+    Parameters
+    ----------
+    defs : iterable of ParamDef
+        The definitions; a name declared twice must have identical definitions.
+
+    Raises
+    ------
+    ParamError
+        If one name has two different definitions.
+    """
 
     def __init__(self, defs: Iterable[ParamDef]):
         by_name: dict[str, ParamDef] = {}
@@ -66,15 +100,64 @@ class ParamStore:
         return self._values[name]
 
     def get(self, name: str, default: float | None = None) -> float | None:
+        """Value of a parameter, or a default if the name is unknown.
+
+        Parameters
+        ----------
+        name : str
+            Parameter name.
+        default : float or None
+            Returned when ``name`` is not registered.
+
+        Returns
+        -------
+        float or int or None
+            The current value (``int`` for INT32 parameters), in the parameter's unit.
+        """
         return self._values.get(name, default)
 
     def definition(self, name: str) -> ParamDef:
+        """Definition of a parameter.
+
+        Parameters
+        ----------
+        name : str
+            Parameter name (must be registered; ``KeyError`` otherwise).
+
+        Returns
+        -------
+        ParamDef
+        """
         return self._defs[name]
 
     def index(self, name: str) -> int:
+        """Index of a parameter in the MAVLink PARAM table (position in the sorted names).
+
+        Parameters
+        ----------
+        name : str
+            Parameter name (must be registered; ``KeyError`` otherwise).
+
+        Returns
+        -------
+        int
+            0-based ``param_index``.
+        """
         return self._index[name]
 
     def name_at(self, index: int) -> str | None:
+        """Name of the parameter at a table index.
+
+        Parameters
+        ----------
+        index : int
+            0-based ``param_index``.
+
+        Returns
+        -------
+        str or None
+            The name, or None if ``index`` is out of range.
+        """
         return self.names[index] if 0 <= index < len(self.names) else None
 
     # -- change
@@ -85,7 +168,28 @@ class ParamStore:
         return float(value)
 
     def set(self, name: str, value: float) -> float:
-        """Store ``value`` (checked against min/max); returns the stored value or raises ParamError."""
+        """Store ``value`` (checked against min/max); returns the stored value or raises ParamError.
+
+        :attr:`version` increases only if the stored value changes.
+
+        Parameters
+        ----------
+        name : str
+            Parameter name.
+        value : float
+            New value in the parameter's unit; must be finite, within ``[min, max]`` and integral for
+            an INT32 parameter.
+
+        Returns
+        -------
+        float or int
+            The stored value (``int`` for INT32).
+
+        Raises
+        ------
+        ParamError
+            Unknown name, non-finite, non-integer for INT32, or out of range.
+        """
         d = self._defs.get(name)
         if d is None:
             raise ParamError(f"unknown parameter {name!r}")
@@ -102,16 +206,31 @@ class ParamStore:
         return v
 
     def reset_defaults(self) -> None:
+        """Set every parameter back to its default (increments :attr:`version` once)."""
         for n in self.names:
             self._values[n] = self._coerce(self._defs[n], self._defs[n].default)
         self.version += 1
 
     def items(self):
+        """Iterate over ``(name, value)`` pairs in index order.
+
+        Returns
+        -------
+        iterator of tuple of (str, float)
+            Names sorted (the PARAM table order) with their current values.
+        """
         return ((n, self._values[n]) for n in self.names)
 
 
 def collect_defs() -> list[ParamDef]:
-    """Every PARAMS tuple of the flight stack (imported here so there is one list)."""
+    """Every PARAMS tuple of the flight stack (imported here so there is one list).
+
+    Returns
+    -------
+    list of ParamDef
+        Definitions of system, rate, attitude, position, mixer, commander, navigator, EKF and
+        battery parameters, in that order (duplicates are merged by :class:`ParamStore`).
+    """
     from autopilot import system_params
     from autopilot.control import attitude, position, rate
     from autopilot.estimation import ekf_params
@@ -125,6 +244,24 @@ def collect_defs() -> list[ParamDef]:
 
 
 def build_registry(overrides: dict[str, float] | None = None) -> ParamStore:
+    """The flight stack's parameter registry, with defaults and optional overrides.
+
+    Parameters
+    ----------
+    overrides : dict of str to float, optional
+        Values to set after construction (e.g. from an airframe file), each checked by
+        :meth:`ParamStore.set`.
+
+    Returns
+    -------
+    ParamStore
+        The registry; its ``version`` counts the overrides that changed a value.
+
+    Raises
+    ------
+    ParamError
+        If an override names an unknown parameter or is out of range.
+    """
     store = ParamStore(collect_defs())
     for k, v in (overrides or {}).items():
         store.set(k, v)

@@ -31,17 +31,56 @@ def _dcm_z(q):
 
 
 class AttitudeControl:
+    """Quaternion attitude P controller producing body-rate setpoints (PX4 ``AttitudeControl``).
+
+    Parameters
+    ----------
+    params : ParamStore or mapping of str to float
+        Reads ``MC_ROLL_P``, ``MC_PITCH_P``, ``MC_YAW_P`` (1/s), ``MC_YAW_WEIGHT`` and
+        ``MC_*RATE_MAX`` (deg/s); cached by :meth:`load`.
+
+    Attributes
+    ----------
+    yaw_w : float
+        Yaw weight (``MC_YAW_WEIGHT``, at least 1e-3).
+    k : tuple of 3 float
+        Roll, pitch, yaw gains, 1/s (yaw divided by ``yaw_w``).
+    rate_max : tuple of 3 float
+        Roll, pitch, yaw rate limits, rad/s.
+    """
     def __init__(self, params):
         self.load(params)
 
     def load(self, p) -> None:
+        """Cache gains and rate limits from the parameters (call again when they change).
+
+        Parameters
+        ----------
+        p : ParamStore or mapping of str to float
+            Parameter values, units as in :data:`PARAMS`.
+        """
         self.yaw_w = max(p["MC_YAW_WEIGHT"], 1e-3)
         self.k = (p["MC_ROLL_P"], p["MC_PITCH_P"], p["MC_YAW_P"] / self.yaw_w)
         self.rate_max = (math.radians(p["MC_ROLLRATE_MAX"]), math.radians(p["MC_PITCHRATE_MAX"]),
                          math.radians(p["MC_YAWRATE_MAX"]))
 
     def update(self, q, qd, yaw_rate_ff_rad_s: float = 0.0):
-        """Current attitude q, desired qd (both body->NED) -> body rate setpoint (rad/s, FRD)."""
+        """Current attitude q, desired qd (both body->NED) -> body rate setpoint (rad/s, FRD).
+
+        Parameters
+        ----------
+        q : sequence of 4 float
+            Current attitude ``(w, x, y, z)``, body FRD -> NED, unit norm.
+        qd : sequence of 4 float
+            Desired attitude ``(w, x, y, z)``, body FRD -> NED, unit norm.
+        yaw_rate_ff_rad_s : float
+            Yaw-rate feed-forward about the NED down axis, rad/s (projected onto the body axes).
+
+        Returns
+        -------
+        list of 3 float
+            Body-rate setpoint ``(p, q, r)``, FRD, rad/s, each clamped to ``rate_max``.
+        """
         e_z = _dcm_z(q)
         e_z_d = _dcm_z(qd)
         qd_red = quat_from_two_vectors(e_z, e_z_d)

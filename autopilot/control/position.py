@@ -52,6 +52,32 @@ def _isnan(v):
 
 
 class PositionControl:
+    """Cascaded position P / velocity PID controller producing a normalised thrust vector (PX4
+    ``PositionControl``; the steps are in the module docstring).
+
+    Parameters
+    ----------
+    params : ParamStore or mapping of str to float
+        Reads the ``MPC_*`` parameters of :data:`PARAMS`; cached by :meth:`load`.
+
+    Attributes
+    ----------
+    vel_int : list of 3 float
+        Velocity-loop integrator, NED, m/s^2 (vertical component clamped to +-g).
+    kpos : tuple of 3 float
+        Position gains (x, y, z), 1/s.
+    kvp, kvi, kvd : tuple of 3 float
+        Velocity P (1/s), I (1/s^2) and D (dimensionless) gains, acceleration units.
+    vel_max_xy, vel_max_up, vel_max_dn : float
+        Default speed limits, m/s.
+    tilt_max : float
+        Maximum tilt of the thrust vector, rad.
+    thr_min, thr_max, hover, xy_marg : float
+        Collective thrust limits, hover thrust and horizontal margin, normalised (1 = all rotors at
+        maximum thrust).
+    veld_lp : float
+        Cut-off of the velocity-derivative low-pass, Hz (0 = no filter).
+    """
     def __init__(self, params):
         self.vel_int = [0.0, 0.0, 0.0]
         self._vel_prev = None
@@ -59,6 +85,13 @@ class PositionControl:
         self.load(params)
 
     def load(self, p) -> None:
+        """Cache gains and limits from the parameters (call again when they change; state is kept).
+
+        Parameters
+        ----------
+        p : ParamStore or mapping of str to float
+            Parameter values, units as in :data:`PARAMS`.
+        """
         self.kpos = (p["MPC_XY_P"], p["MPC_XY_P"], p["MPC_Z_P"])
         self.kvp = (p["MPC_XY_VEL_P_ACC"], p["MPC_XY_VEL_P_ACC"], p["MPC_Z_VEL_P_ACC"])
         self.kvi = (p["MPC_XY_VEL_I_ACC"], p["MPC_XY_VEL_I_ACC"], p["MPC_Z_VEL_I_ACC"])
@@ -74,13 +107,51 @@ class PositionControl:
         self.veld_lp = p["MPC_VELD_LP"]
 
     def reset(self, hover_integral: bool = True) -> None:
+        """Clear the velocity integrator and derivative state (e.g. on arming or a mode switch).
+
+        Parameters
+        ----------
+        hover_integral : bool
+            Accepted for API compatibility; the integrator is always cleared to zero.
+        """
         self.vel_int = [0.0, 0.0, 0.0]
         self._vel_prev = None
         self._vel_dot = [0.0, 0.0, 0.0]
 
     def update(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s: float,
                vel_limit_up: float | None = None, vel_limit_dn: float | None = None, vel_limit_xy: float | None = None):
-        """Returns (thrust_ned_norm (3-tuple), vel_sp (3-tuple)).  NaN setpoint components are not controlled."""
+        """One control step: NED position/velocity setpoints -> normalised thrust vector.
+
+        Returns (thrust_ned_norm (3-tuple), vel_sp (3-tuple)).  NaN setpoint components are not controlled.
+
+        Parameters
+        ----------
+        pos : sequence of 3 float
+            Estimated position, local NED, m.
+        vel : sequence of 3 float
+            Estimated velocity, NED, m/s.
+        pos_sp : sequence of 3 float
+            Position setpoint, local NED, m; a NaN axis is velocity-controlled.
+        vel_sp_in : sequence of 3 float
+            Velocity setpoint (for NaN position axes) or feed-forward, NED, m/s; NaN = none (0).
+        acc_ff : sequence of 3 float
+            Acceleration feed-forward, NED, m/s^2; NaN = none.
+        dt_s : float
+            Time since the previous update, s.
+        vel_limit_up, vel_limit_dn : float, optional
+            Ascent / descent speed limits for this step, m/s (positive); default ``MPC_Z_VEL_MAX_UP`` /
+            ``MPC_Z_VEL_MAX_DN``.
+        vel_limit_xy : float, optional
+            Horizontal speed limit for this step, m/s; default ``MPC_XY_VEL_MAX``.
+
+        Returns
+        -------
+        thrust_ned : tuple of 3 float
+            Thrust vector, NED, normalised (magnitude = collective thrust, 1 = all rotors at maximum;
+            z negative = up), tilt- and thrust-limited.
+        vel_sp : tuple of 3 float
+            The velocity setpoint used, NED, m/s (after limits).
+        """
         up = self.vel_max_up if vel_limit_up is None else vel_limit_up
         dn = self.vel_max_dn if vel_limit_dn is None else vel_limit_dn
         vmax_xy = self.vel_max_xy if vel_limit_xy is None else vel_limit_xy
@@ -160,7 +231,25 @@ class PositionControl:
 
 
 def thrust_to_attitude(thr_ned, yaw_sp_rad: float):
-    """Thrust vector (NED, normalised) and yaw -> (q_wxyz body->NED, collective thrust magnitude)."""
+    """Thrust vector (NED, normalised) and yaw -> (q_wxyz body->NED, collective thrust magnitude).
+
+    PX4 ``ControlMath::bodyzToAttitude``: body z is opposite the thrust vector, body x is the yaw
+    direction projected on the plane normal to body z.
+
+    Parameters
+    ----------
+    thr_ned : sequence of 3 float
+        Thrust vector, NED, normalised (as returned by :meth:`PositionControl.update`).
+    yaw_sp_rad : float
+        Yaw setpoint, rad, clockwise from north.
+
+    Returns
+    -------
+    q_wxyz : tuple of 4 float
+        Attitude setpoint ``(w, x, y, z)``, body FRD -> NED, ``w >= 0``.
+    thrust : float
+        Collective thrust, normalised (``|thr_ned|``).
+    """
     mag = math.sqrt(thr_ned[0] ** 2 + thr_ned[1] ** 2 + thr_ned[2] ** 2)
     if mag > 1e-6:
         bz = (-thr_ned[0] / mag, -thr_ned[1] / mag, -thr_ned[2] / mag)

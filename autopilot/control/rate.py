@@ -38,6 +38,26 @@ _I_FACTOR_RATE = math.radians(400.0)
 
 
 class RateControl:
+    """Body-rate PID with D on the measurement and saturation-aware integrator (PX4 ``RateControl``).
+
+    Parameters
+    ----------
+    params : ParamStore or mapping of str to float
+        Reads ``MC_*RATE_{P,I,D,FF,K}``, ``MC_*R_INT_LIM`` and ``IMU_DGYRO_CUTOFF`` (Hz); cached by
+        :meth:`load`.
+
+    Attributes
+    ----------
+    integral : list of 3 float
+        Integrator state, normalised torque (roll, pitch, yaw).
+    kp, ki, kd, kff : tuple of 3 float
+        Effective gains (P, I, D already multiplied by ``MC_*RATE_K``), normalised torque per rad/s
+        (``ki`` per rad, ``kd`` per rad/s^2).
+    ilim : tuple of 3 float
+        Integrator limits, normalised torque.
+    d_cutoff_hz : float
+        Cut-off of the first-order low-pass on the rate derivative, Hz (0 = no filter).
+    """
     def __init__(self, params):
         self.integral = [0.0, 0.0, 0.0]
         self._prev_rate = None
@@ -45,6 +65,13 @@ class RateControl:
         self.load(params)
 
     def load(self, p) -> None:
+        """Cache gains and limits from the parameters (call again when they change; state is kept).
+
+        Parameters
+        ----------
+        p : ParamStore or mapping of str to float
+            Parameter values, units as in :data:`PARAMS`.
+        """
         self.kp = (p["MC_ROLLRATE_P"] * p["MC_ROLLRATE_K"], p["MC_PITCHRATE_P"] * p["MC_PITCHRATE_K"],
                    p["MC_YAWRATE_P"] * p["MC_YAWRATE_K"])
         self.ki = (p["MC_ROLLRATE_I"] * p["MC_ROLLRATE_K"], p["MC_PITCHRATE_I"] * p["MC_PITCHRATE_K"],
@@ -56,13 +83,35 @@ class RateControl:
         self.d_cutoff_hz = p["IMU_DGYRO_CUTOFF"]
 
     def reset(self) -> None:
+        """Clear the integrator, the derivative filter and the previous rate (e.g. on arming)."""
         self.integral = [0.0, 0.0, 0.0]
         self._prev_rate = None
         self._d_filt = [0.0, 0.0, 0.0]
 
     def update(self, rate_frd_rad_s, rate_sp_frd_rad_s, dt_s: float, landed: bool,
                sat_pos=(False, False, False), sat_neg=(False, False, False)):
-        """Returns normalised torque (roll, pitch, yaw)."""
+        """One PID step: body-rate error -> normalised torque (roll, pitch, yaw).
+
+        Parameters
+        ----------
+        rate_frd_rad_s : sequence of 3 float
+            Measured body rate, FRD, rad/s.
+        rate_sp_frd_rad_s : sequence of 3 float
+            Body-rate setpoint, FRD, rad/s.
+        dt_s : float
+            Time since the previous update, s (> 0; 0 disables the derivative this step).
+        landed : bool
+            True on the ground: the integrator does not run.
+        sat_pos, sat_neg : tuple of 3 bool
+            Per axis, the allocator could not increase / decrease the torque last step
+            (:attr:`autopilot.mixer.Allocation.saturated_pos` / ``saturated_neg``): the integrator is
+            frozen in that direction.
+
+        Returns
+        -------
+        list of 3 float
+            Torque demand ``(roll, pitch, yaw)``, normalised (1 = the mixer's unit torque), not clamped.
+        """
         prev = self._prev_rate if self._prev_rate is not None else rate_frd_rad_s
         self._prev_rate = rate_frd_rad_s
         if self.d_cutoff_hz > 0:

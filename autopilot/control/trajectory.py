@@ -14,26 +14,108 @@ import math
 
 
 def max_speed_from_distance(jerk: float, accel: float, distance: float, final_speed: float) -> float:
-    """Largest speed from which a jerk/acceleration-limited profile still brakes to final_speed over distance."""
+    """Largest speed from which a jerk/acceleration-limited profile still brakes to final_speed over distance.
+
+    PX4 ``math::trajectory::computeMaxSpeedFromDistance``: the positive root of
+    ``v^2 + (4 a^2 / j) v - (2 a d + v_f^2) = 0``, at least ``final_speed``.
+
+    Parameters
+    ----------
+    jerk : float
+        Jerk limit, m/s^3 (> 0).
+    accel : float
+        Braking acceleration limit, m/s^2.
+    distance : float
+        Distance to the target, m (negative treated as 0).
+    final_speed : float
+        Speed wanted at the target, m/s.
+
+    Returns
+    -------
+    float
+        Maximum current speed, m/s.
+    """
     b = 4.0 * accel * accel / jerk
     c = -2.0 * accel * max(distance, 0.0) - final_speed * final_speed
     return max(0.5 * (-b + math.sqrt(b * b - 4.0 * c)), final_speed)
 
 
 class Trajectory:
+    """Reference generator for auto modes: position, velocity and acceleration moved towards a target
+    under speed, acceleration and jerk limits (see the module docstring).
+
+    Parameters
+    ----------
+    pos : sequence of 3 float
+        Initial reference position, local NED, m.
+    vel : sequence of 3 float
+        Initial reference velocity, NED, m/s.
+
+    Attributes
+    ----------
+    pos : list of 3 float
+        Reference position, local NED, m.
+    vel : list of 3 float
+        Reference velocity, NED, m/s.
+    acc : list of 3 float
+        Reference acceleration, NED, m/s^2.
+    """
     def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
         self.pos = list(pos)
         self.vel = list(vel)
         self.acc = [0.0, 0.0, 0.0]
 
     def reset(self, pos, vel=(0.0, 0.0, 0.0)) -> None:
+        """Restart the reference at a given state, acceleration zero.
+
+        Parameters
+        ----------
+        pos : sequence of 3 float
+            Reference position, local NED, m.
+        vel : sequence of 3 float
+            Reference velocity, NED, m/s.
+        """
         self.pos = list(pos)
         self.vel = list(vel)
         self.acc = [0.0, 0.0, 0.0]
 
     def step(self, target, dt_s: float, cruise_xy: float, v_up: float, v_dn: float,
              acc_xy: float, acc_z: float, jerk: float, final_speed: float = 0.0, next_dir=None):
-        """Advance the reference towards ``target`` (NED); returns (pos, vel, acc) tuples."""
+        """Advance the reference towards ``target`` (NED); returns (pos, vel, acc) tuples.
+
+        Snaps to the target (velocity and acceleration zero) when within 2 cm, slower than 5 cm/s and
+        ``final_speed`` is 0.
+
+        Parameters
+        ----------
+        target : sequence of 3 float
+            Target position, local NED, m.
+        dt_s : float
+            Step length, s.
+        cruise_xy : float
+            Horizontal speed limit, m/s.
+        v_up, v_dn : float
+            Ascent / descent speed limits, m/s (positive).
+        acc_xy : float
+            Horizontal acceleration limit, m/s^2.
+        acc_z : float
+            Vertical acceleration limit, m/s^2.
+        jerk : float
+            Jerk limit, m/s^3.
+        final_speed : float
+            Speed to arrive with (for passing through a waypoint), m/s.
+        next_dir : sequence of 3 float, optional
+            Direction to the following waypoint; accepted, currently unused.
+
+        Returns
+        -------
+        pos : tuple of 3 float
+            Reference position, local NED, m.
+        vel : tuple of 3 float
+            Reference (feed-forward) velocity, NED, m/s.
+        acc : tuple of 3 float
+            Reference (feed-forward) acceleration, NED, m/s^2.
+        """
         p, v, a = self.pos, self.vel, self.acc
         d = [target[i] - p[i] for i in range(3)]
         dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
