@@ -58,6 +58,18 @@ class Codec:
     ``encode(msg)`` packs any pymavlink message object; ``pack("heartbeat", 13, 12, ...)`` builds the
     message from the dialect's ``<name>_encode`` arguments and packs it; ``message(name, ...)`` only
     builds it (for handlers that return message objects).
+
+    Parameters
+    ----------
+    sysid : int
+        Our MAVLink system id, 1..255.
+    compid : int
+        Our MAVLink component id, 0..255 (``MAV_COMP_ID_AUTOPILOT1`` = 1 for the vehicle).
+
+    Raises
+    ------
+    ValueError
+        If the identity is out of range.
     """
 
     def __init__(self, sysid: int, compid: int):
@@ -67,10 +79,12 @@ class Codec:
 
     @property
     def sysid(self) -> int:
+        """Our MAVLink system id (source of every frame)."""
         return self._mav.srcSystem
 
     @property
     def compid(self) -> int:
+        """Our MAVLink component id (source of every frame)."""
         return self._mav.srcComponent
 
     @property
@@ -79,17 +93,54 @@ class Codec:
         return self._mav.seq
 
     def message(self, name: str, *args, **kwargs):
-        """Build a dialect message object: ``message("mission_ack", 245, 190, 0, 0)``."""
+        """Build a dialect message object: ``message("mission_ack", 245, 190, 0, 0)``.
+
+        Parameters
+        ----------
+        name : str
+            Message name, any case (``"HEARTBEAT"``, ``"heartbeat"``).
+        *args, **kwargs
+            Arguments of the dialect's ``<name>_encode`` method, in MAVLink field order and units.
+
+        Returns
+        -------
+        pymavlink.dialects.v20.common.MAVLink_message
+            The message (not packed; the sequence number is not advanced).
+        """
         return getattr(self._mav, name.lower() + "_encode")(*args, **kwargs)
 
     def encode(self, msg) -> bytes:
-        """Pack ``msg`` as a MAVLink 2 frame from our sysid/compid (and advance the sequence)."""
+        """Pack ``msg`` as a MAVLink 2 frame from our sysid/compid (and advance the sequence).
+
+        Parameters
+        ----------
+        msg : pymavlink.dialects.v20.common.MAVLink_message
+            Any dialect message.
+
+        Returns
+        -------
+        bytes
+            The complete frame.
+        """
         buf = msg.pack(self._mav)
         self._mav.seq = (self._mav.seq + 1) % 256
         return bytes(buf)
 
     def pack(self, name_or_msg, *args, **kwargs) -> bytes:
-        """``pack(msg)`` or ``pack("name", *encode_args)``: the frame bytes."""
+        """``pack(msg)`` or ``pack("name", *encode_args)``: the frame bytes.
+
+        Parameters
+        ----------
+        name_or_msg : str or pymavlink.dialects.v20.common.MAVLink_message
+            A message object, or a message name to build with :meth:`message`.
+        *args, **kwargs
+            With a name: the ``<name>_encode`` arguments.
+
+        Returns
+        -------
+        bytes
+            The complete MAVLink 2 frame.
+        """
         msg = self.message(name_or_msg, *args, **kwargs) if isinstance(name_or_msg, str) else name_or_msg
         return self.encode(msg)
 
@@ -101,7 +152,27 @@ class Codec:
 @dataclass
 class ParserStats:
     """Counters of one :class:`Parser`.  ``garbage_bytes`` counts every byte skipped while hunting
-    for a frame start (including the magic byte of a frame rejected for a bad CRC)."""
+    for a frame start (including the magic byte of a frame rejected for a bad CRC).
+
+    Attributes
+    ----------
+    frames_ok : int
+        Frames decoded and returned.
+    bad_crc : int
+        Frames whose checksum did not match.
+    garbage_bytes : int
+        Bytes skipped while searching for a frame start.
+    unknown_id : int
+        Frames with a message id the dialect does not know (skipped whole).
+    truncated : int
+        Datagrams that ended inside a frame (datagram mode).
+    errors : int
+        Bad incompatibility flags, payloads that do not decode, internal errors.
+    mavlink1 : int
+        Of ``frames_ok``, MAVLink 1 frames.
+    signed : int
+        Of ``frames_ok``, signed MAVLink 2 frames.
+    """
     frames_ok: int = 0
     bad_crc: int = 0
     garbage_bytes: int = 0
@@ -113,9 +184,17 @@ class ParserStats:
 
     @property
     def dropped(self) -> int:
+        """Frames dropped: bad CRC + unknown id + truncated + errors."""
         return self.bad_crc + self.unknown_id + self.truncated + self.errors
 
     def as_dict(self) -> dict:
+        """The counters as a plain dict.
+
+        Returns
+        -------
+        dict of str to int
+            Field name to count.
+        """
         return asdict(self)
 
     def __getitem__(self, key: str) -> int:   # dict-like read access
@@ -133,6 +212,16 @@ class Parser:
 
     Signed MAVLink 2 frames are accepted without checking the signature (no key configured); the
     message's ``_signed`` flag is not set in that case, exactly as pymavlink does.
+
+    Parameters
+    ----------
+    stream : bool
+        False: datagram mode (UDP); True: byte-stream mode (TCP, serial).
+
+    Attributes
+    ----------
+    stats : ParserStats
+        Counters since construction.
     """
 
     MAX_FRAME = HEADER_V2 + 255 + 2 + SIGNATURE_LEN
@@ -144,6 +233,19 @@ class Parser:
         self._tail = b""
 
     def feed(self, data: bytes) -> list:
+        """Parse received bytes (one datagram, or the next chunk of a stream).
+
+        Parameters
+        ----------
+        data : bytes-like
+            The received bytes.
+
+        Returns
+        -------
+        list of pymavlink.dialects.v20.common.MAVLink_message
+            The messages decoded, in order (possibly empty).  PARAM_SET / PARAM_VALUE messages carry
+            ``_raw_param_value`` (see :func:`param_raw_bytes`).
+        """
         try:
             return self._feed(bytes(data))
         except Exception:   # belt and braces: the contract is "never raises"
@@ -257,7 +359,23 @@ def param_value_encode(value, param_type: int) -> float:
 
     REAL32: the value itself.  Integer types: PX4 bytewise, i.e. the integer's little-endian bytes
     (zero-extended to 4) reinterpreted as a float32; returned as a :class:`RawFloat`.
-    Raises ValueError for an integer that does not fit the type, or an unsupported type.
+
+    Parameters
+    ----------
+    value : int or float
+        The parameter value (integral for the integer types).
+    param_type : int
+        ``MAV_PARAM_TYPE`` (``PARAM_REAL32``, ``PARAM_INT32``, ...).
+
+    Returns
+    -------
+    float or RawFloat
+        The wire value.
+
+    Raises
+    ------
+    ValueError
+        For an integer that does not fit the type, a non-integral value, or an unsupported type.
     """
     if param_type == PARAM_REAL32:
         return float(value)
@@ -289,8 +407,23 @@ def _raw4(float_value) -> bytes:
 def param_value_decode(float_value, param_type: int):
     """Inverse of :func:`param_value_encode`: int for integer types, float for REAL32.
 
-    ``float_value`` may be the float from the message, a :class:`RawFloat`, or the 4 raw bytes
-    (``param_raw_bytes(msg)``), which is the exact form.  Raises ValueError for an unsupported type.
+    Parameters
+    ----------
+    float_value : float or RawFloat or bytes
+        The float from the message, a :class:`RawFloat`, or the 4 raw bytes
+        (``param_raw_bytes(msg)``), which is the exact form.
+    param_type : int
+        ``MAV_PARAM_TYPE`` of the parameter.
+
+    Returns
+    -------
+    int or float
+        The parameter value.
+
+    Raises
+    ------
+    ValueError
+        For an unsupported type.
     """
     raw = _raw4(float_value)
     if param_type == PARAM_REAL32:
@@ -303,7 +436,19 @@ def param_value_decode(float_value, param_type: int):
 
 
 def param_raw_bytes(msg) -> bytes:
-    """The exact 4 bytes of a received PARAM_SET/PARAM_VALUE ``param_value`` field."""
+    """The exact 4 bytes of a received PARAM_SET/PARAM_VALUE ``param_value`` field.
+
+    Parameters
+    ----------
+    msg : pymavlink.dialects.v20.common.MAVLink_message
+        A PARAM_SET or PARAM_VALUE message, ideally from :class:`Parser` (which attaches the raw
+        bytes); otherwise the float field is repacked as float32.
+
+    Returns
+    -------
+    bytes
+        4 bytes, little-endian.
+    """
     raw = getattr(msg, "_raw_param_value", None)
     if isinstance(raw, (bytes, bytearray)) and len(raw) == 4:
         return bytes(raw)
@@ -346,13 +491,59 @@ def _param_id(name: str | bytes) -> bytes:
 
 
 def param_value_message(name: str, value, param_type: int, param_count: int, param_index: int):
-    """PARAM_VALUE for ``value`` (a number, encoded bytewise for integer types) with exact bytes."""
+    """PARAM_VALUE for ``value`` (a number, encoded bytewise for integer types) with exact bytes.
+
+    Parameters
+    ----------
+    name : str
+        Parameter name, at most 16 ASCII characters.
+    value : int or float
+        The value, in the parameter's unit.
+    param_type : int
+        ``MAV_PARAM_TYPE``.
+    param_count : int
+        Total number of parameters on the vehicle.
+    param_index : int
+        Index of this parameter (0-based).
+
+    Returns
+    -------
+    pymavlink.dialects.v20.common.MAVLink_param_value_message
+        A message that packs ``param_value`` from its exact 4 bytes.
+
+    Raises
+    ------
+    ValueError
+        Name longer than 16 characters, or a value that :func:`param_value_encode` rejects.
+    """
     raw = _raw4(param_value_encode(value, param_type))
     return _RawParamValueMessage(_param_id(name), raw, param_type, param_count, param_index)
 
 
 def param_set_message(target_system: int, target_component: int, name: str, value, param_type: int):
-    """PARAM_SET for ``value`` encoded as PX4 does (bytewise for integer types), with exact bytes."""
+    """PARAM_SET for ``value`` encoded as PX4 does (bytewise for integer types), with exact bytes.
+
+    Parameters
+    ----------
+    target_system, target_component : int
+        MAVLink address of the vehicle.
+    name : str
+        Parameter name, at most 16 ASCII characters.
+    value : int or float
+        The new value, in the parameter's unit.
+    param_type : int
+        ``MAV_PARAM_TYPE``.
+
+    Returns
+    -------
+    pymavlink.dialects.v20.common.MAVLink_param_set_message
+        A message that packs ``param_value`` from its exact 4 bytes.
+
+    Raises
+    ------
+    ValueError
+        As :func:`param_value_message`.
+    """
     raw = _raw4(param_value_encode(value, param_type))
     return _RawParamSetMessage(target_system, target_component, _param_id(name), raw, param_type)
 
@@ -362,12 +553,41 @@ def param_set_message(target_system: int, target_component: int, name: str, valu
 
 
 def px4_custom_mode(main: int, sub: int = 0) -> int:
-    """PX4 ``custom_mode``: main mode in byte 2, sub mode in byte 3 (bytes 0-1 reserved)."""
+    """PX4 ``custom_mode``: main mode in byte 2, sub mode in byte 3 (bytes 0-1 reserved).
+
+    Parameters
+    ----------
+    main : int
+        PX4 main mode (``PX4_CUSTOM_MAIN_MODE_*``), 0..255.
+    sub : int
+        PX4 sub mode (``PX4_CUSTOM_SUB_MODE_AUTO_*``), 0..255.
+
+    Returns
+    -------
+    int
+        HEARTBEAT / SET_MODE ``custom_mode`` value.
+
+    Raises
+    ------
+    ValueError
+        If a mode is out of 0..255.
+    """
     if not (0 <= main <= 255 and 0 <= sub <= 255):
         raise ValueError(f"PX4 mode ({main}, {sub}) out of range")
     return (main << 16) | (sub << 24)
 
 
 def px4_mode_from_custom(custom_mode: int) -> tuple[int, int]:
-    """Inverse of :func:`px4_custom_mode`: ``(main, sub)``."""
+    """Inverse of :func:`px4_custom_mode`: ``(main, sub)``.
+
+    Parameters
+    ----------
+    custom_mode : int
+        HEARTBEAT / SET_MODE ``custom_mode`` value.
+
+    Returns
+    -------
+    main, sub : int
+        PX4 main and sub mode.
+    """
     return (int(custom_mode) >> 16) & 0xFF, (int(custom_mode) >> 24) & 0xFF

@@ -147,6 +147,31 @@ class MissionItem:
 
     Floats may be NaN (e.g. yaw "unchanged"), so ``==`` is unreliable on them; compare
     :meth:`wire_key` values instead.
+
+    Attributes
+    ----------
+    seq : int
+        Index of the item in its plan (0-based).
+    frame : int
+        ``MAV_FRAME`` of ``x, y, z`` (``FRAME_*``: 0/5 AMSL, 3/6 relative to home, 10/11 terrain,
+        2 no position).
+    command : int
+        ``MAV_CMD`` (``NAV_WAYPOINT`` = 16, ...).
+    current : int
+        1 if the item was flagged current on upload, else 0.
+    autocontinue : int
+        1: continue to the next item automatically.
+    param1, param2, param3, param4 : float
+        Command parameters, units per ``MAV_CMD`` (e.g. NAV_WAYPOINT: hold time s, acceptance
+        radius m, pass radius m, yaw deg); NaN allowed where MAVLink means "unchanged".
+    x : int
+        Latitude, degE7 (1e-7 deg), in global frames; else as MAVLink defines for the frame.
+    y : int
+        Longitude, degE7, in global frames.
+    z : float
+        Altitude, m: AMSL in frames 0/5, above home in 3/6 (and 10/11 by our convention).
+    mission_type : int
+        ``MAV_MISSION_TYPE``: 0 mission, 1 fence, 2 rally.
     """
     seq: int
     frame: int
@@ -164,14 +189,17 @@ class MissionItem:
 
     @property
     def lat_deg(self) -> float:
+        """Latitude, deg (``x * 1e-7``; meaningful in global frames)."""
         return self.x * 1e-7
 
     @property
     def lon_deg(self) -> float:
+        """Longitude, deg (``y * 1e-7``; meaningful in global frames)."""
         return self.y * 1e-7
 
     @property
     def is_global(self) -> bool:
+        """True if the frame is a global one (AMSL, relative or terrain altitude)."""
         return self.frame in GLOBAL_FRAMES
 
     @property
@@ -183,7 +211,19 @@ class MissionItem:
     def from_msg(cls, msg) -> "MissionItem":
         """From a MISSION_ITEM_INT, or a legacy MISSION_ITEM (float lat/lon in degrees).
 
-        Raises ValueError if a legacy item's x/y cannot be represented (non-finite or beyond int32).
+        Parameters
+        ----------
+        msg : pymavlink.dialects.v20.common.MAVLink_message
+            A decoded MISSION_ITEM_INT or MISSION_ITEM.
+
+        Returns
+        -------
+        MissionItem
+
+        Raises
+        ------
+        ValueError
+            If a legacy item's x/y cannot be represented (non-finite or beyond int32).
         """
         x, y = msg.x, msg.y
         if msg.get_type() == "MISSION_ITEM":
@@ -194,7 +234,19 @@ class MissionItem:
                    int(x), int(y), float(msg.z), int(getattr(msg, "mission_type", 0)))
 
     def to_msg(self, target_system: int, target_component: int, current: int | None = None):
-        """MISSION_ITEM_INT addressed to ``target_system/target_component``."""
+        """MISSION_ITEM_INT addressed to ``target_system/target_component``.
+
+        Parameters
+        ----------
+        target_system, target_component : int
+            MAVLink address of the receiver (the ground station).
+        current : int, optional
+            Value of the ``current`` field to send; default the stored one.
+
+        Returns
+        -------
+        pymavlink.dialects.v20.common.MAVLink_mission_item_int_message
+        """
         return mavlink.MAVLink_mission_item_int_message(
             target_system, target_component, self.seq, self.frame, self.command,
             self.current if current is None else current, self.autocontinue,
@@ -217,7 +269,23 @@ def _to_int32(v: float, scale: float, name: str) -> int:
 
 
 def validate_item(item: MissionItem, mission_type: int = TYPE_MISSION) -> int:
-    """MAV_MISSION_RESULT for one item on its own (ACCEPTED if it may be stored)."""
+    """MAV_MISSION_RESULT for one item on its own (ACCEPTED if it may be stored).
+
+    Checks frame, command (per mission type), position range and the parameters the navigator
+    needs (see the module docstring).
+
+    Parameters
+    ----------
+    item : MissionItem
+        The item.
+    mission_type : int
+        ``MAV_MISSION_TYPE``: 0 mission, 1 fence, 2 rally.
+
+    Returns
+    -------
+    int
+        ``MAV_MISSION_RESULT`` (``ACCEPTED``, ``UNSUPPORTED_FRAME``, ``UNSUPPORTED``, ``INVALID*``, ``ERROR``).
+    """
     frame, cmd = item.frame, item.command
     if frame not in GLOBAL_FRAMES and frame != FRAME_MISSION:
         return UNSUPPORTED_FRAME
@@ -256,7 +324,24 @@ def validate_item(item: MissionItem, mission_type: int = TYPE_MISSION) -> int:
 
 
 def validate_plan(items: tuple[MissionItem, ...], mission_type: int = TYPE_MISSION) -> tuple[int, int]:
-    """(MAV_MISSION_RESULT, seq of the offending item) for checks that need the whole plan."""
+    """(MAV_MISSION_RESULT, seq of the offending item) for checks that need the whole plan.
+
+    Currently: a DO_JUMP target outside the mission gives ``INVALID_PARAM1``.
+
+    Parameters
+    ----------
+    items : tuple of MissionItem
+        The complete plan, in seq order.
+    mission_type : int
+        ``MAV_MISSION_TYPE``: 0 mission, 1 fence, 2 rally.
+
+    Returns
+    -------
+    result : int
+        ``MAV_MISSION_RESULT``.
+    seq : int
+        Seq of the offending item, -1 if accepted.
+    """
     if mission_type == TYPE_MISSION:
         for it in items:
             if it.command == DO_JUMP and int(it.param1) >= len(items):
@@ -265,7 +350,19 @@ def validate_plan(items: tuple[MissionItem, ...], mission_type: int = TYPE_MISSI
 
 
 def plan_crc32(items) -> int:
-    """CRC32 of a plan (in the spirit of PX4's ``crc32_for_mission_item``; for MISSION_CURRENT.mission_id)."""
+    """CRC32 of a plan (in the spirit of PX4's ``crc32_for_mission_item``; for MISSION_CURRENT.mission_id).
+
+    Parameters
+    ----------
+    items : iterable of MissionItem
+        The plan, in seq order.
+
+    Returns
+    -------
+    int
+        ``zlib.crc32`` over each item's frame, command, autocontinue, params, x, y, z (packed
+        little-endian), 0 for an empty plan.
+    """
     crc = 0
     for it in items:
         crc = zlib.crc32(struct.pack("<BHB4fiif", it.frame & 0xFF, it.command & 0xFFFF, it.autocontinue & 0xFF,
@@ -302,15 +399,28 @@ class _Finished:
 class MissionServer:
     """Vehicle side of the mission protocol for one vehicle (all links share it).
 
+    Not thread-safe: call ``handle``/``poll`` and the intent methods from one thread (or under one lock).
+
     Parameters
     ----------
-    codec_sysid, codec_compid:
+    codec_sysid, codec_compid : int
         Our identity (what requests must be addressed to).
-    max_items:
+    max_items : int
         Most mission (type 0) items accepted; a larger MISSION_COUNT gets MAV_MISSION_NO_SPACE.
         Default 1000 (see the module docstring).
+    max_fence : int
+        Most fence (type 1) items accepted (PX4's dataman size, 64).
+    max_rally : int
+        Most rally (type 2) points accepted (8).
 
-    Not thread-safe: call ``handle``/``poll`` and the intent methods from one thread (or under one lock).
+    Attributes
+    ----------
+    active_seq : int
+        The navigator's active item (set by :meth:`set_active_seq`).
+    current_seq_hint : int
+        The item flagged ``current=1`` in the last accepted upload (else 0).
+    errors : int
+        Internal errors swallowed by :meth:`handle` / :meth:`poll`.
     """
 
     def __init__(self, codec_sysid: int, codec_compid: int, max_items: int = 1000,
@@ -332,33 +442,52 @@ class MissionServer:
     # -- intents -----------------------------------------------------------------------------
     @property
     def mission(self) -> tuple[MissionItem, ...]:
+        """The stored, validated mission plan (type 0), seq order."""
         return self._plans[TYPE_MISSION]
 
     @property
     def fence(self) -> tuple[MissionItem, ...]:
+        """The stored geofence items (type 1), seq order."""
         return self._plans[TYPE_FENCE]
 
     @property
     def rally(self) -> tuple[MissionItem, ...]:
+        """The stored rally points (type 2), seq order."""
         return self._plans[TYPE_RALLY]
 
     @property
     def mission_version(self) -> int:
+        """Count of accepted mission uploads, clears and loads (bumps even for an identical plan)."""
         return self._versions[TYPE_MISSION]
 
     @property
     def fence_version(self) -> int:
+        """Count of accepted fence uploads, clears and loads."""
         return self._versions[TYPE_FENCE]
 
     @property
     def rally_version(self) -> int:
+        """Count of accepted rally uploads, clears and loads."""
         return self._versions[TYPE_RALLY]
 
     @property
     def uploading(self) -> bool:
+        """True while an upload (any mission type) is in progress."""
         return self._upload is not None
 
     def mission_crc32(self, mission_type: int = TYPE_MISSION) -> int:
+        """CRC32 of a stored plan (:func:`plan_crc32`; MISSION_CURRENT ``mission_id``).
+
+        Parameters
+        ----------
+        mission_type : int
+            ``MAV_MISSION_TYPE``: 0 mission, 1 fence, 2 rally.
+
+        Returns
+        -------
+        int
+            The CRC, 0 for an unknown type or a plan never stored.
+        """
         return self._crc.get(mission_type, 0)
 
     def take_set_current(self) -> int | None:
@@ -367,7 +496,18 @@ class MissionServer:
         return s
 
     def request_set_current(self, seq: int) -> bool:
-        """For MAV_CMD_DO_SET_MISSION_CURRENT: queue ``seq`` if it is in the mission."""
+        """For MAV_CMD_DO_SET_MISSION_CURRENT: queue ``seq`` if it is in the mission.
+
+        Parameters
+        ----------
+        seq : int or float
+            Item index (a float from COMMAND_LONG param1 is truncated; non-finite is refused).
+
+        Returns
+        -------
+        bool
+            True if queued (the navigator reads it with :meth:`take_set_current`).
+        """
         if isinstance(seq, float):
             if not math.isfinite(seq):
                 return False
@@ -378,17 +518,44 @@ class MissionServer:
         return False
 
     def set_active_seq(self, seq: int) -> None:
-        """The navigator's active item (a download marks it current=1)."""
+        """The navigator's active item (a download marks it current=1).
+
+        Parameters
+        ----------
+        seq : int
+            Index of the active mission item.
+        """
         self.active_seq = int(seq)
 
     def take_events(self) -> list[StatusEvent]:
+        """Take the operator notices raised since the last call (for STATUSTEXT).
+
+        Returns
+        -------
+        list of StatusEvent
+            Oldest first.
+        """
         ev, self._events = self._events, []
         return ev
 
     def mission_current_msg(self, seq: int | None = None, mission_state: int | None = None,
                             mission_mode: int = 0):
         """MISSION_CURRENT for the stored mission.  ``total`` = item count, or UINT16_MAX with no
-        mission (PX4); ``mission_state`` defaults to NO_MISSION / NOT_STARTED."""
+        mission (PX4); ``mission_state`` defaults to NO_MISSION / NOT_STARTED.
+
+        Parameters
+        ----------
+        seq : int, optional
+            Current item; default :attr:`active_seq`.  Clamped to 0..65535.
+        mission_state : int, optional
+            ``MISSION_STATE`` (``MISSION_STATE_*``); default from whether a mission is stored.
+        mission_mode : int
+            MISSION_CURRENT ``mission_mode`` (0 unknown, 1 in mission mode, 2 suspended).
+
+        Returns
+        -------
+        pymavlink.dialects.v20.common.MAVLink_mission_current_message
+        """
         n = len(self.mission)
         if mission_state is None:
             mission_state = MISSION_STATE_NO_MISSION if n == 0 else MISSION_STATE_NOT_STARTED
@@ -398,7 +565,20 @@ class MissionServer:
 
     def load(self, items, mission_type: int = TYPE_MISSION) -> int:
         """Store a plan directly (e.g. from a file at start-up) after the same validation as an
-        upload; returns the MAV_MISSION_RESULT and stores only if ACCEPTED."""
+        upload; returns the MAV_MISSION_RESULT and stores only if ACCEPTED.
+
+        Parameters
+        ----------
+        items : iterable of MissionItem
+            The plan; ``seq`` and ``mission_type`` are rewritten from the position and ``mission_type``.
+        mission_type : int
+            ``MAV_MISSION_TYPE``: 0 mission, 1 fence, 2 rally.
+
+        Returns
+        -------
+        int
+            ``MAV_MISSION_RESULT`` (``INVALID`` for an unknown type, ``NO_SPACE`` if too many items).
+        """
         items = tuple(replace(it, seq=i, mission_type=mission_type) for i, it in enumerate(items))
         if mission_type not in self._plans:
             return INVALID
@@ -415,7 +595,25 @@ class MissionServer:
 
     # -- protocol ----------------------------------------------------------------------------
     def handle(self, msg, now_us: int, peer: Hashable = None) -> list[Out]:
-        """Process one decoded message; returns the replies (addressed to ``peer``)."""
+        """Process one decoded message; returns the replies (addressed to ``peer``).
+
+        Also runs the timers (as :meth:`poll`).  Never raises: an internal error is counted in
+        :attr:`errors` and gives no reply.
+
+        Parameters
+        ----------
+        msg : pymavlink.dialects.v20.common.MAVLink_message
+            A decoded message; those that are not mission protocol messages are ignored.
+        now_us : int
+            Current time, simulation (vehicle) time, us.
+        peer : hashable, optional
+            Opaque return address of the sender (see :mod:`autopilot.mavlink.outbox`).
+
+        Returns
+        -------
+        list of Out
+            Messages to send.
+        """
         try:
             out = self._expire(now_us)
             h = self._handlers.get(msg.get_type())
@@ -427,7 +625,18 @@ class MissionServer:
             return []
 
     def poll(self, now_us: int) -> list[Out]:
-        """Timers: re-request the missing item every 250 ms; abandon an upload after 5 s of silence."""
+        """Timers: re-request the missing item every 250 ms; abandon an upload after 5 s of silence.
+
+        Parameters
+        ----------
+        now_us : int
+            Current time, simulation (vehicle) time, us.
+
+        Returns
+        -------
+        list of Out
+            Re-requests, or the timeout MISSION_ACK OPERATION_CANCELLED.
+        """
         try:
             out = self._expire(now_us)
             up = self._upload

@@ -20,13 +20,29 @@ SEV_EMERGENCY, SEV_ALERT, SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_
 
 @dataclass(frozen=True, slots=True)
 class Out:
-    """One message to send.  ``peer=None``: broadcast to all links/peers."""
+    """One message to send.  ``peer=None``: broadcast to all links/peers.
+
+    Attributes
+    ----------
+    msg : pymavlink.dialects.v20.common.MAVLink_message
+        The message object (the shell encodes it with our identity).
+    peer : hashable or None
+        The opaque return address the request came with, or None to broadcast.
+    """
     msg: Any
     peer: Hashable | None = None
 
 
 @dataclass(frozen=True, slots=True)
 class StatusEvent:
-    """Something worth a STATUSTEXT (MAV_SEVERITY ``severity``; ``text`` ≤ 50 chars is best)."""
+    """Something worth a STATUSTEXT (MAV_SEVERITY ``severity``; ``text`` ≤ 50 chars is best).
+
+    Attributes
+    ----------
+    severity : int
+        ``MAV_SEVERITY`` (``SEV_*``: 0 emergency .. 7 debug).
+    text : str
+        The notice for the operator.
+    """
     severity: int
     text: str

@@ -61,12 +61,40 @@ _FTP_SESSION_OPS = frozenset({FTP_READ_FILE, FTP_WRITE_FILE, FTP_BURST_READ_FILE
 
 
 def mav_param_type(store: ParamStore, name: str) -> int:
-    """MAV_PARAM_TYPE of a stored parameter: INT32 (6) or REAL32 (9)."""
+    """MAV_PARAM_TYPE of a stored parameter: INT32 (6) or REAL32 (9).
+
+    Parameters
+    ----------
+    store : ParamStore
+        The registry.
+    name : str
+        A registered parameter name.
+
+    Returns
+    -------
+    int
+        ``PARAM_INT32`` or ``PARAM_REAL32``.
+    """
     return PARAM_INT32 if store.definition(name).type == INT32 else PARAM_REAL32
 
 
 def ftp_reply(msg, peer: Hashable, sysid: int, compid: int) -> list[Out]:
-    """The immediate answer to one FILE_TRANSFER_PROTOCOL request (see the module docstring)."""
+    """The immediate answer to one FILE_TRANSFER_PROTOCOL request (see the module docstring).
+
+    Parameters
+    ----------
+    msg : pymavlink.dialects.v20.common.MAVLink_message
+        A decoded FILE_TRANSFER_PROTOCOL message.
+    peer : hashable
+        Opaque return address of the requester (see :mod:`autopilot.mavlink.outbox`).
+    sysid, compid : int
+        Our identity; requests addressed elsewhere get no answer.
+
+    Returns
+    -------
+    list of Out
+        One ACK/NAK to ``peer``, or nothing (not for us, or itself an ACK/NAK).
+    """
     if getattr(msg, "target_system", None) not in (sysid, 0) or \
             getattr(msg, "target_component", None) not in (compid, 0):
         return []
@@ -100,6 +128,26 @@ class ParamServer:
 
     Not thread-safe: call ``handle``/``poll``/``take_*`` from one thread (or under one lock), the
     same that changes the store.
+
+    Parameters
+    ----------
+    store : ParamStore
+        The registry served (PARAM_SET writes to it).
+    sysid, compid : int
+        Our MAVLink identity (what requests must be addressed to).
+    burst : int
+        0: answer PARAM_REQUEST_LIST in one go; N > 0: N PARAM_VALUEs now and N per ``interval_us``.
+    interval_us : int
+        Pacing interval for ``burst > 0``, us.
+
+    Attributes
+    ----------
+    unknown_sets : int
+        PARAM_SETs for names we do not have.
+    rejected_sets : int
+        PARAM_SETs refused by the store (out of range, not finite, ...).
+    errors : int
+        Internal errors swallowed by :meth:`handle` / :meth:`poll`.
     """
 
     def __init__(self, store: ParamStore, sysid: int = 1, compid: int = 1, burst: int = 0,
@@ -123,21 +171,51 @@ class ParamServer:
         return list(dict.fromkeys(ch))
 
     def take_events(self) -> list[StatusEvent]:
+        """Take the operator notices raised since the last call (for STATUSTEXT).
+
+        Returns
+        -------
+        list of StatusEvent
+            Oldest first.
+        """
         ev, self._events = self._events, []
         return ev
 
     @property
     def streaming(self) -> bool:
+        """True while a paced PARAM_REQUEST_LIST answer is still being sent."""
         return bool(self._streams)
 
     # -- messages we build -------------------------------------------------------------------
     def value_msg(self, name: str):
-        """PARAM_VALUE for a stored parameter."""
+        """PARAM_VALUE for a stored parameter.
+
+        Parameters
+        ----------
+        name : str
+            A registered parameter name.
+
+        Returns
+        -------
+        pymavlink.dialects.v20.common.MAVLink_param_value_message
+            Current value (bytewise for INT32), ``param_count`` and ``param_index``.
+        """
         st = self.store
         return param_value_message(name, st[name], mav_param_type(st, name), len(st), st.index(name))
 
     def value_out(self, name: str) -> Out:
-        """A broadcast PARAM_VALUE (for a change made by the vehicle itself, as PX4 announces them)."""
+        """A broadcast PARAM_VALUE (for a change made by the vehicle itself, as PX4 announces them).
+
+        Parameters
+        ----------
+        name : str
+            A registered parameter name.
+
+        Returns
+        -------
+        Out
+            The PARAM_VALUE with ``peer=None``.
+        """
         return Out(self.value_msg(name), None)
 
     def hash_check(self) -> int:
@@ -152,10 +230,34 @@ class ParamServer:
         return crc
 
     def hash_msg(self):
+        """The ``_HASH_CHECK`` PARAM_VALUE: index 65535, type UINT32, value :meth:`hash_check`.
+
+        Returns
+        -------
+        pymavlink.dialects.v20.common.MAVLink_param_value_message
+        """
         return param_value_message(HASH_PARAM, self.hash_check(), PARAM_UINT32, len(self.store), HASH_INDEX)
 
     # -- protocol ----------------------------------------------------------------------------
     def handle(self, msg, now_us: int, peer: Hashable = None) -> list[Out]:
+        """Process one decoded message; returns the replies (see the module docstring per message type).
+
+        Never raises: an internal error is counted in :attr:`errors` and gives no reply.
+
+        Parameters
+        ----------
+        msg : pymavlink.dialects.v20.common.MAVLink_message
+            A decoded message; types other than PARAM_* and FILE_TRANSFER_PROTOCOL are ignored.
+        now_us : int
+            Current time, us (vehicle time; only used for pacing).
+        peer : hashable
+            Opaque return address of the requester (see :mod:`autopilot.mavlink.outbox`).
+
+        Returns
+        -------
+        list of Out
+            Messages to send (PARAM_SET echoes are broadcast).
+        """
         try:
             t = msg.get_type()
             if t == "PARAM_REQUEST_LIST":
@@ -172,7 +274,18 @@ class ParamServer:
             return []
 
     def poll(self, now_us: int) -> list[Out]:
-        """Next chunk of each paced PARAM_REQUEST_LIST answer (only with ``burst > 0``)."""
+        """Next chunk of each paced PARAM_REQUEST_LIST answer (only with ``burst > 0``).
+
+        Parameters
+        ----------
+        now_us : int
+            Current time, us (vehicle time).
+
+        Returns
+        -------
+        list of Out
+            PARAM_VALUEs due now, to their requesting peers.
+        """
         out: list[Out] = []
         try:
             for peer, s in list(self._streams.items()):
