@@ -51,7 +51,7 @@ class GpsSample:
     vel_ned_m_s : tuple of 3 float
         Velocity, NED, m/s.
     eph_m, epv_m : float
-        Horizontal and vertical position accuracy reported by the receiver (1-sigma-like), m.
+        Horizontal and vertical position accuracy reported by the receiver (PX4 ``eph``/``epv``), m.
     fix_type : int
         MAVLink ``GPS_FIX_TYPE`` (3 = 3D fix; the estimator needs >= 3).
     satellites : int

@@ -29,6 +29,15 @@ class AirframeError(ValueError):
 
 @dataclass(frozen=True, slots=True)
 class Rotor:
+    """One rotor of the simulated airframe.
+
+    Attributes
+    ----------
+    x_m, y_m : float
+        Rotor hub position relative to the centre of mass, body FRD (x forward, y right), m.
+    spin : int
+        +1 counter-clockwise seen from above (positive FRD yaw moment), -1 clockwise.
+    """
     x_m: float
     y_m: float
     spin: int
@@ -36,6 +45,37 @@ class Rotor:
 
 @dataclass(frozen=True, slots=True)
 class Airframe:
+    """A validated airframe file (see :func:`parse_airframe`): the simulator's physical parameters.
+
+    Attributes
+    ----------
+    name : str
+        Airframe name.
+    mav_type : int
+        MAVLink ``MAV_TYPE`` (13 = hexarotor).
+    mass_kg : float
+        Mass, kg.
+    inertia_kg_m2 : tuple of 3 float
+        Principal moments of inertia ``(Jx, Jy, Jz)`` about the body FRD axes, kg m^2.
+    arm_length_m : float
+        Distance from the centre to each hub (used for ``angle_deg`` rotors), m.
+    k_n : float
+        Thrust coefficient: ``T = k_n Omega^2``, N/(rad/s)^2.
+    k_m : float
+        Yaw-moment coefficient: ``M = spin k_m T``, m (N m per N).
+    motor_tau_s : float
+        First-order motor time constant, s.
+    rotor_speed_min_rad_s, rotor_speed_max_rad_s : float
+        Armed idle and maximum rotor speeds, rad/s.
+    drag_n_s_m : tuple of 3 float
+        Linear drag coefficients along the FRD axes on the air-relative velocity, N s/m.
+    angular_drag_nm_s_rad : float
+        Angular drag coefficient on the body rates, N m s/rad.
+    crash_speed_m_s : float
+        Touchdown speed above which ground contact is a crash, m/s.
+    rotors : tuple of Rotor
+        The rotors in motor-output order.
+    """
     name: str
     mav_type: int
     mass_kg: float
@@ -53,31 +93,73 @@ class Airframe:
 
     @property
     def n_rotors(self) -> int:
+        """Number of rotors."""
         return len(self.rotors)
 
     @property
     def thrust_max_n(self) -> float:
+        """Thrust of one rotor at maximum speed, ``k_n Omega_max^2``, N."""
         return self.k_n * self.rotor_speed_max_rad_s ** 2
 
     def geometry(self) -> AirframeGeometry:
-        """The part of the airframe the flight stack's control allocation is configured with."""
+        """The part of the airframe the flight stack's control allocation is configured with.
+
+        Returns
+        -------
+        AirframeGeometry
+            Name, MAV_TYPE, mass, inertia and per-rotor position, spin, k_m and maximum thrust.
+        """
         return AirframeGeometry(self.name, self.mav_type, self.mass_kg, self.inertia_kg_m2,
                                 tuple(RotorGeometry(r.x_m, r.y_m, r.spin, self.k_m, self.thrust_max_n)
                                       for r in self.rotors))
 
 
 def resolve(name_or_path: str) -> str:
-    """'hexa_x' -> the shipped file; anything with a slash or .toml suffix is a path."""
+    """'hexa_x' -> the shipped file; anything with a slash or .toml suffix is a path.
+
+    Parameters
+    ----------
+    name_or_path : str
+        Shipped airframe name or a file path.
+
+    Returns
+    -------
+    str
+        Path of the TOML file (not checked for existence).
+    """
     if os.sep in name_or_path or name_or_path.endswith(".toml"):
         return name_or_path
     return os.path.join(AIRFRAME_DIR, name_or_path + ".toml")
 
 
 def shipped() -> list[str]:
+    """Names of the airframe files shipped in ``sitl/airframes/``.
+
+    Returns
+    -------
+    list of str
+        Sorted names without the ``.toml`` suffix.
+    """
     return sorted(f[:-5] for f in os.listdir(AIRFRAME_DIR) if f.endswith(".toml"))
 
 
 def load_airframe(name_or_path: str = "hexa_x") -> Airframe:
+    """Read and validate an airframe file.
+
+    Parameters
+    ----------
+    name_or_path : str
+        Shipped airframe name (``"hexa_x"``) or a path to a TOML file (see :func:`resolve`).
+
+    Returns
+    -------
+    Airframe
+
+    Raises
+    ------
+    AirframeError
+        File missing, not TOML, or a field missing/invalid (one line naming file and field).
+    """
     path = resolve(name_or_path)
     label = os.path.basename(path)
     try:
@@ -91,6 +173,28 @@ def load_airframe(name_or_path: str = "hexa_x") -> Airframe:
 
 
 def parse_airframe(data: dict, label: str = "<airframe>") -> Airframe:
+    """Validate an airframe's decoded TOML table.
+
+    Every field of :class:`Airframe` except ``rotors`` is required and must be finite and not
+    negative (most must be positive).  Each rotor gives ``spin`` and either ``angle_deg`` (FRD,
+    from +x towards +y, at ``arm_length_m``) or ``x_m`` and ``y_m``.
+
+    Parameters
+    ----------
+    data : dict
+        The decoded TOML.
+    label : str
+        Name used in error messages (the file name).
+
+    Returns
+    -------
+    Airframe
+
+    Raises
+    ------
+    AirframeError
+        For the first unknown, missing or invalid field.
+    """
     unknown = sorted(set(data) - _KNOWN)
     if unknown:
         raise AirframeError(f"{label}: unknown field '{unknown[0]}'")

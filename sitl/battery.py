@@ -9,6 +9,21 @@ _OCV = ((0.0, 3.3), (0.05, 3.5), (0.1, 3.65), (0.2, 3.73), (0.4, 3.8), (0.6, 3.8
 
 @dataclass
 class BatteryModel:
+    """A LiPo pack: open-circuit voltage from state of charge, internal-resistance sag, coulomb drain.
+
+    Attributes
+    ----------
+    cells : int
+        Cells in series.
+    capacity_mah : float
+        Capacity, mAh.
+    r_internal_ohm_per_cell : float
+        Internal resistance per cell, Ohm.
+    avionics_current_a : float
+        Constant current drawn besides the rotors, A.
+    soc : float
+        State of charge, fraction in [0, 1].
+    """
     cells: int = 4
     capacity_mah: float = 5000.0
     r_internal_ohm_per_cell: float = 0.005
@@ -17,13 +32,40 @@ class BatteryModel:
 
     @staticmethod
     def ocv(soc: float) -> float:
+        """Open-circuit cell voltage at a state of charge (piecewise-linear typical LiPo curve).
+
+        Parameters
+        ----------
+        soc : float
+            State of charge, fraction in [0, 1].
+
+        Returns
+        -------
+        float
+            Cell voltage, V (3.3 V empty .. 4.2 V full).
+        """
         for (s0, v0), (s1, v1) in zip(_OCV, _OCV[1:]):
             if soc <= s1:
                 return v0 + (v1 - v0) * (soc - s0) / (s1 - s0)
         return _OCV[-1][1]
 
     def step(self, rotor_power_w: float, dt_s: float) -> tuple[float, float]:
-        """Draw rotor_power_w (mechanical/efficiency) for dt_s; returns (voltage_v, current_a)."""
+        """Draw rotor_power_w (mechanical/efficiency) for dt_s; returns (voltage_v, current_a).
+
+        Parameters
+        ----------
+        rotor_power_w : float
+            Electrical power drawn by the rotors, W.
+        dt_s : float
+            Step length, s.
+
+        Returns
+        -------
+        voltage_v : float
+            Pack voltage under load, V.
+        current_a : float
+            Pack current (rotors + avionics), A.
+        """
         v_oc = self.ocv(max(self.soc, 0.0)) * self.cells
         r = self.r_internal_ohm_per_cell * self.cells
         current = rotor_power_w / max(v_oc, 1.0) + self.avionics_current_a

@@ -38,7 +38,45 @@ IDX_POS, IDX_VEL, IDX_Q, IDX_RATE, IDX_ROTOR = 0, 3, 6, 10, 13
 
 
 class Dynamics:
-    """f(t, x, u, params) for one airframe; :meth:`step` integrates it."""
+    """f(t, x, u, params) for one airframe; :meth:`step` integrates it.
+
+    Parameters
+    ----------
+    airframe : Airframe
+        Mass, inertia, rotor geometry and coefficients, motor time constant, drag, crash speed.
+    gravity_m_s2 : float
+        Gravitational acceleration, m/s^2 (down).
+
+    Attributes
+    ----------
+    af : Airframe
+        The airframe.
+    n : int
+        Number of rotors (the state has ``13 + n`` elements).
+    m : float
+        Mass, kg.
+    g : float
+        Gravity, m/s^2.
+    jx, jy, jz : float
+        Principal moments of inertia about the FRD axes, kg m^2.
+    k_n : float
+        Thrust coefficient, N/(rad/s)^2.
+    k_m : float
+        Yaw-moment coefficient, N m per N of thrust (m).
+    tau : float
+        Motor time constant, s.
+    w_min, w_max : float
+        Armed idle and maximum rotor speeds, rad/s.
+    dx, dy, dz : float
+        Linear drag coefficients along the FRD axes, N s/m.
+    kw : float
+        Angular (rate) drag coefficient, N m s/rad.
+    rx, ry, rz : tuple of n float
+        Per rotor: roll moment per N (``-y_i``, m), pitch moment per N (``x_i``, m), yaw moment per
+        N (``spin_i k_m``, m).
+    crash_speed : float
+        Touchdown speed above which a contact is a crash, m/s.
+    """
 
     def __init__(self, airframe: Airframe, gravity_m_s2: float = GRAVITY_M_S2):
         af = airframe
@@ -66,6 +104,20 @@ class Dynamics:
 
     # ------------------------------------------------------------------ state helpers
     def initial_state(self, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> list[float]:
+        """A state at rest: given position and yaw, level, rotors stopped.
+
+        Parameters
+        ----------
+        pos_ned_m : sequence of 3 float
+            Position, NED, m (``down = 0`` is on the ground).
+        yaw_rad : float
+            Heading, rad, clockwise from north.
+
+        Returns
+        -------
+        list of float, length 13 + n
+            The state vector.
+        """
         x = [0.0] * (13 + self.n)
         x[0], x[1], x[2] = pos_ned_m
         x[6] = math.cos(yaw_rad / 2)
@@ -76,6 +128,18 @@ class Dynamics:
         """Normalised thrust-linear command in [0, 1] -> rotor speed setpoint (ESC model).
 
         ``T = u T_max`` means ``Omega = Omega_max sqrt(u)``; armed rotors idle at ``Omega_min``.
+
+        Parameters
+        ----------
+        motors_norm : sequence of n float
+            Commands in [0, 1] (NaN and <= 0 read as 0, > 1 as 1), rotor order.
+        armed : bool
+            False: every rotor setpoint is 0.
+
+        Returns
+        -------
+        list of n float
+            Rotor speed setpoints, rad/s.
         """
         if not armed:
             return [0.0] * self.n
@@ -92,7 +156,25 @@ class Dynamics:
 
     # ------------------------------------------------------------------ f(x, u)
     def forces(self, x, wind_ned):
-        """Body force (N) and moment (N m) for state x: the notes' f_b and m_b."""
+        """Body force (N) and moment (N m) for state x: the notes' f_b and m_b.
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
+            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+        wind_ned : sequence of 3 float
+            Wind velocity (air motion over ground), NED, m/s.
+
+        Returns
+        -------
+        f_b : tuple of 3 float
+            Total force including gravity, rotor thrust and linear drag, body FRD, N.
+        m_b : tuple of 3 float
+            Rotor moments minus angular drag, body FRD, N m.
+        thrust : float
+            Sum of rotor thrusts, N.
+        """
         qw, qx, qy, qz = x[6], x[7], x[8], x[9]
         p, q, r = x[10], x[11], x[12]
         k_n = self.k_n
@@ -129,7 +211,20 @@ class Dynamics:
         return (fx, fy, fz), (mx - kw * p, my - kw * q, mz - kw * r), thrust
 
     def wrench(self, omegas):
-        """Rotor thrust sum and body moments (N, N m) for rotor speeds ``omegas``."""
+        """Rotor thrust sum and body moments (N, N m) for rotor speeds ``omegas``.
+
+        Parameters
+        ----------
+        omegas : sequence of n float
+            Rotor speeds, rad/s.
+
+        Returns
+        -------
+        thrust : float
+            Sum of rotor thrusts (along body -z), N.
+        mx, my, mz : float
+            Roll, pitch, yaw moments about the FRD axes, N m (no drag).
+        """
         k_n = self.k_n
         thrust = mx = my = mz = 0.0
         for om, ax, ay, az in zip(omegas, self.rx, self.ry, self.rz):
@@ -141,7 +236,25 @@ class Dynamics:
         return thrust, mx, my, mz
 
     def rigid_body_derivative(self, x, w, wind_ned):
-        """d/dt of the 13 rigid-body states given the rotor wrench ``w = (thrust, mx, my, mz)``."""
+        """d/dt of the 13 rigid-body states given the rotor wrench ``w = (thrust, mx, my, mz)``.
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
+            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+            Only ``x[0:13]`` is read.
+        w : tuple of 4 float
+            Rotor wrench from :meth:`wrench`: thrust N, moments FRD N m.
+        wind_ned : sequence of 3 float
+            Wind velocity (air motion over ground), NED, m/s.
+
+        Returns
+        -------
+        tuple of 13 float
+            NED position rate (m/s), FRD body acceleration (m/s^2), quaternion rate (1/s), FRD angular
+            acceleration (rad/s^2).
+        """
         u, v, ww = x[3], x[4], x[5]
         qw, qx, qy, qz = x[6], x[7], x[8], x[9]
         p, q, r = x[10], x[11], x[12]
@@ -176,7 +289,23 @@ class Dynamics:
                 cz * p * q + (mz - kw * r) * ijz)
 
     def derivative(self, x, omega_cmd, wind_ned) -> list[float]:
-        """Full dx/dt (rigid body + first-order motor lag)."""
+        """Full dx/dt (rigid body + first-order motor lag).
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
+            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+        omega_cmd : sequence of n float
+            Rotor speed setpoints, rad/s (from :meth:`rotor_command`), held over the step.
+        wind_ned : sequence of 3 float
+            Wind velocity (air motion over ground), NED, m/s.
+
+        Returns
+        -------
+        list of float, length 13 + n
+            Time derivative of ``x`` (rotor part ``(omega_cmd - Omega) / tau``, rad/s^2).
+        """
         n = self.n
         om = x[13:13 + n]
         out = list(self.rigid_body_derivative(x, self.wrench(om), wind_ned))
@@ -191,6 +320,24 @@ class Dynamics:
         With the command held over the step, ``Omega(t) = c + (Omega_0 - c) exp(-t / tau)`` is the exact
         solution of the lag, so the rotor wrench at the RK4 stage times t, t + h/2 and t + h is evaluated
         from it (more accurate than RK4 on the lag, and 6 fewer states in the RK4 vector arithmetic).
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
+            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+        omega_cmd : sequence of n float
+            Rotor speed setpoints, rad/s (from :meth:`rotor_command`), held over the step.
+        wind_ned : sequence of 3 float
+            Wind velocity (air motion over ground), NED, m/s.
+        dt : float
+            Step length, s.
+
+        Returns
+        -------
+        list of float, length 13 + n
+            State after the step, quaternion renormalised, rotor speeds clamped to ``[0, w_max]``.
+            The ground is not applied (see :meth:`step`).
         """
         n = self.n
         om0 = x[13:13 + n]
@@ -220,8 +367,25 @@ class Dynamics:
     def step(self, x, omega_cmd, wind_ned, dt: float):
         """One RK4 step plus the ground constraint.
 
-        Returns ``(x_next, contact)``: contact is None in the air, else a tuple
-        ``(on_ground, impact_speed_m_s, crashed, reason)``.
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
+            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+        omega_cmd : sequence of n float
+            Rotor speed setpoints, rad/s (from :meth:`rotor_command`), held over the step.
+        wind_ned : sequence of 3 float
+            Wind velocity (air motion over ground), NED, m/s.
+        dt : float
+            Step length, s.
+
+        Returns
+        -------
+        x_next : list of float
+            State after the step.
+        contact : tuple or None
+            None in the air, else ``(on_ground, impact_speed_m_s, crashed, reason)`` from
+            :meth:`ground_contact`.
         """
         xn = self.rk4(x, omega_cmd, wind_ned, dt)
         if xn[2] < 0.0:
@@ -229,7 +393,24 @@ class Dynamics:
         return self.ground_contact(xn)
 
     def ground_contact(self, x):
-        """Project a state that reached the ground plane p_d >= 0 back onto it."""
+        """Project a state that reached the ground plane p_d >= 0 back onto it.
+
+        The vehicle is put on ``p_d = 0``, at rest, levelled about its yaw.  A downward speed above
+        ``crash_speed`` or a tilt above 60 degrees is a crash.
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State with ``x[2] >= 0`` (at or below the ground).
+
+        Returns
+        -------
+        x_next : list of float
+            The projected state (rotor speeds kept).
+        contact : tuple of (bool, float, bool, str)
+            ``(on_ground=True, impact_speed_m_s, crashed, reason)``; impact speed is the NED down
+            velocity before projection, m/s, at least 0.
+        """
         qw, qx, qy, qz = x[6], x[7], x[8], x[9]
         u, v, w = x[3], x[4], x[5]
         vd = 2 * (qx * qz - qw * qy) * u + 2 * (qy * qz + qw * qx) * v + (1 - 2 * (qx * qx + qy * qy)) * w
@@ -250,7 +431,23 @@ class Dynamics:
 
     # ------------------------------------------------------------------ observations
     def specific_force_frd(self, x, wind_ned, on_ground: bool):
-        """Accelerometer truth: non-gravitational force / mass in FRD (m/s^2)."""
+        """Accelerometer truth: non-gravitational force / mass in FRD (m/s^2).
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
+            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+        wind_ned : sequence of 3 float
+            Wind velocity (air motion over ground), NED, m/s.
+        on_ground : bool
+            True: the ground reaction cancels gravity, the result is ``-R^T (0, 0, g)``.
+
+        Returns
+        -------
+        tuple of 3 float
+            Specific force, body FRD, m/s^2 (``(0, 0, -g)`` level at rest).
+        """
         if on_ground:
             qw, qx, qy, qz = x[6], x[7], x[8], x[9]
             g = self.g
@@ -265,6 +462,19 @@ class Dynamics:
 
     @staticmethod
     def vel_ned(x):
+        """Velocity in NED from the state's body-frame velocity: ``R(q) (u, v, w)``.
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
+            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+
+        Returns
+        -------
+        tuple of 3 float
+            Velocity, NED, m/s.
+        """
         qw, qx, qy, qz = x[6], x[7], x[8], x[9]
         u, v, w = x[3], x[4], x[5]
         return ((1 - 2 * (qy * qy + qz * qz)) * u + 2 * (qx * qy - qw * qz) * v + 2 * (qx * qz + qw * qy) * w,

@@ -8,7 +8,17 @@ import numpy as np
 
 
 class Noise:
-    """Standard normal samples drawn from an injected Generator in blocks (fast, deterministic)."""
+    """Standard normal samples drawn from an injected Generator in blocks (fast, deterministic).
+
+    ``noise()`` returns the next sample.
+
+    Parameters
+    ----------
+    rng : numpy.random.Generator
+        The seeded generator (design rule 8: randomness is injected).
+    block : int
+        Samples drawn per refill.
+    """
 
     def __init__(self, rng: np.random.Generator, block: int = 8192):
         self._rng = rng
@@ -25,7 +35,18 @@ class Noise:
         return v
 
     def take(self, k: int) -> list[float]:
-        """The next k samples of the same stream (identical to k calls)."""
+        """The next k samples of the same stream (identical to k calls).
+
+        Parameters
+        ----------
+        k : int
+            Number of samples.
+
+        Returns
+        -------
+        list of float
+            k standard-normal samples.
+        """
         i, buf = self._i, self._buf
         if i + k <= len(buf):
             self._i = i + k
@@ -35,14 +56,41 @@ class Noise:
 
 @dataclass(frozen=True, slots=True)
 class WindConfig:
-    """Mean wind (NED, m/s) plus first-order Gauss-Markov gusts of std ``gust_std_m_s`` and time constant."""
+    """Mean wind (NED, m/s) plus first-order Gauss-Markov gusts of std ``gust_std_m_s`` and time constant.
+
+    Attributes
+    ----------
+    mean_ned_m_s : tuple of 3 float
+        Mean wind velocity (air motion), NED, m/s.
+    gust_std_m_s : float
+        Stationary standard deviation of the horizontal gusts, m/s (vertical is half).
+    gust_tau_s : float
+        Gust correlation time constant, s.
+    """
     mean_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std_m_s: float = 0.0
     gust_tau_s: float = 2.0
 
     @staticmethod
     def parse(text: str) -> "WindConfig":
-        """'N,E[,D][:GUST_STD[:TAU]]' e.g. '5,0' or '3,2:1.0:2.0' or 'speed@dir_deg' forms."""
+        """'N,E[,D][:GUST_STD[:TAU]]' e.g. '5,0' or '3,2:1.0:2.0' or 'speed@dir_deg' forms.
+
+        Parameters
+        ----------
+        text : str
+            ``N,E[,D]`` wind velocity NED (m/s), or ``SPEED@FROM_DEG`` (m/s, meteorological direction
+            the wind blows from, degrees clockwise from north), optionally followed by ``:GUST_STD``
+            (m/s) and ``:TAU`` (s).
+
+        Returns
+        -------
+        WindConfig
+
+        Raises
+        ------
+        ValueError
+            One line naming the expected forms (for the ``--wind`` option).
+        """
         try:
             mean_part, _, rest = text.partition(":")
             if "@" in mean_part:
@@ -69,7 +117,20 @@ class WindConfig:
 
 
 class Wind:
-    """Gauss-Markov gusts: g' = -g / tau + sqrt(2 sigma^2 / tau) w, discretised exactly."""
+    """Gauss-Markov gusts: g' = -g / tau + sqrt(2 sigma^2 / tau) w, discretised exactly.
+
+    Parameters
+    ----------
+    cfg : WindConfig
+        Mean wind and gust statistics.
+    noise : Noise
+        Standard-normal source (three draws per step when gusts are on).
+
+    Attributes
+    ----------
+    gust : list of 3 float
+        Current gust velocity, NED, m/s.
+    """
 
     def __init__(self, cfg: WindConfig, noise: Noise):
         self.cfg = cfg
@@ -77,6 +138,18 @@ class Wind:
         self.gust = [0.0, 0.0, 0.0]
 
     def step(self, dt_s: float) -> tuple[float, float, float]:
+        """Advance the gusts by one step.
+
+        Parameters
+        ----------
+        dt_s : float
+            Step length, s.
+
+        Returns
+        -------
+        tuple of 3 float
+            Wind velocity (mean + gust), NED, m/s.
+        """
         c = self.cfg
         if c.gust_std_m_s > 0.0:
             a = math.exp(-dt_s / c.gust_tau_s)

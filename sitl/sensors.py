@@ -17,6 +17,45 @@ from .environment import Noise
 
 @dataclass(frozen=True, slots=True)
 class SensorPreset:
+    """Noise, bias, rate and delay figures of one sensor suite (see ``PRESETS``).
+
+    Attributes
+    ----------
+    name : str
+        Preset name (``"px4_gazebo"``, ``"px4_sih"``, ``"ideal"``).
+    imu_rate_hz : float
+        IMU sample rate, Hz (also the lockstep rate).
+    gyro_noise_density : float
+        Gyro white-noise density, rad/s/sqrt(Hz).
+    accel_noise_density : float
+        Accelerometer white-noise density, m/s^2/sqrt(Hz).
+    gyro_bias_rw : float
+        Gyro bias random walk, rad/s^2/sqrt(Hz).
+    accel_bias_rw : float
+        Accelerometer bias random walk, m/s^3/sqrt(Hz).
+    gyro_bias_init_std : float
+        Turn-on gyro bias standard deviation per axis, rad/s.
+    accel_bias_init_std : float
+        Turn-on accelerometer bias standard deviation per axis, m/s^2.
+    gps_rate_hz : float
+        GNSS fix rate, Hz.
+    gps_delay_s : float
+        Receiver latency: a fix is delivered this long after its time of validity, s.
+    gps_pos_std_h_m, gps_pos_std_v_m : float
+        Horizontal (per axis) and vertical position noise standard deviation, m.
+    gps_vel_std_m_s : float
+        Velocity noise standard deviation per NED axis, m/s.
+    baro_rate_hz : float
+        Barometer rate, Hz.
+    baro_alt_std_m : float
+        Barometric altitude noise standard deviation, m.
+    baro_drift_m_s : float
+        Barometric altitude drift rate, m/s.
+    mag_rate_hz : float
+        Magnetometer rate, Hz.
+    mag_std_gauss : float
+        Magnetometer noise standard deviation per axis, gauss.
+    """
     name: str
     imu_rate_hz: float = 250.0
     gyro_noise_density: float = 3.39e-4        # rad/s/sqrt(Hz)
@@ -57,12 +96,54 @@ MAG_DECLINATION_DEG = 3.0
 
 
 def earth_field_ned(strength=MAG_STRENGTH_GAUSS, incl_deg=MAG_INCLINATION_DEG, decl_deg=MAG_DECLINATION_DEG):
+    """Earth magnetic field vector from strength, inclination and declination.
+
+    Parameters
+    ----------
+    strength : float
+        Field strength, gauss.
+    incl_deg : float
+        Inclination (dip), deg, positive pointing down.
+    decl_deg : float
+        Declination, deg, east of true north.
+
+    Returns
+    -------
+    tuple of 3 float
+        Field, NED, gauss.
+    """
     i, d = math.radians(incl_deg), math.radians(decl_deg)
     return (strength * math.cos(i) * math.cos(d), strength * math.cos(i) * math.sin(d), strength * math.sin(i))
 
 
 class Sensors:
-    """Produces sensor samples from the true state.  Failure injection: off / stuck per sensor."""
+    """Produces sensor samples from the true state.  Failure injection: off / stuck per sensor.
+
+    Each sensor keeps its own schedule (``t_us`` of the next sample); call :meth:`imu` every
+    lockstep tick and the others every tick too (they return None when no sample is due).  All
+    randomness comes from the injected ``noise`` stream, in a fixed draw order, so a seed
+    reproduces the samples bit for bit.
+
+    Parameters
+    ----------
+    preset : SensorPreset
+        Noise, rates and delays.
+    noise : Noise
+        Standard-normal source (seeded by the caller).
+    home_lla : tuple of 3 float
+        Local origin: latitude deg, longitude deg, altitude m AMSL.
+
+    Attributes
+    ----------
+    gyro_bias, accel_bias : list of 3 float
+        Current biases, FRD, rad/s and m/s^2.
+    field_ned : tuple of 3 float
+        Earth magnetic field, NED, gauss.
+    failures : dict of str to str
+        Sensor name (``"gps"``, ``"baro"``, ``"mag"``) -> ``"off"`` or ``"stuck"``.
+    gps_offset_ned_m : tuple of 3 float
+        Position offset added to GNSS fixes (glitch injection), NED, m.
+    """
 
     def __init__(self, preset: SensorPreset, noise: Noise, home_lla: tuple[float, float, float]):
         self.p = preset
@@ -86,12 +167,37 @@ class Sensors:
         self.gps_offset_ned_m = (0.0, 0.0, 0.0)   # glitch injection
 
     def inject(self, sensor: str, mode: str | None) -> None:
+        """Set or clear a sensor failure.
+
+        Parameters
+        ----------
+        sensor : str
+            ``"gps"``, ``"baro"`` or ``"mag"``.
+        mode : str or None
+            ``"off"`` (no samples), ``"stuck"`` (the last good sample repeated with new timestamps),
+            ``"ok"`` or None to clear.
+        """
         if mode is None or mode == "ok":
             self.failures.pop(sensor, None)
         else:
             self.failures[sensor] = mode
 
     def imu(self, t_us: int, accel_frd, gyro_frd) -> ImuSample:
+        """One IMU sample: truth plus bias (random walk) plus white noise.
+
+        Parameters
+        ----------
+        t_us : int
+            Current simulation time, us.
+        accel_frd : sequence of 3 float
+            True specific force, body FRD, m/s^2.
+        gyro_frd : sequence of 3 float
+            True body rate, FRD, rad/s.
+
+        Returns
+        -------
+        ImuSample
+        """
         p, dt = self.p, self.dt_imu
         sg = p.gyro_noise_density * math.sqrt(p.imu_rate_hz)
         sa = p.accel_noise_density * math.sqrt(p.imu_rate_hz)
@@ -108,7 +214,22 @@ class Sensors:
                          (gyro_frd[0] + gb[0] + sg * n[9], gyro_frd[1] + gb[1] + sg * n[10], gyro_frd[2] + gb[2] + sg * n[11]))
 
     def gps(self, t_us: int, pos_ned, vel_ned) -> GpsSample | None:
-        """Sample (at the GPS rate) and deliver the fix whose delay has elapsed, if any."""
+        """Sample (at the GPS rate) and deliver the fix whose delay has elapsed, if any.
+
+        Parameters
+        ----------
+        t_us : int
+            Current simulation time, us.
+        pos_ned : sequence of 3 float
+            True position relative to home, NED, m.
+        vel_ned : sequence of 3 float
+            True velocity, NED, m/s.
+
+        Returns
+        -------
+        GpsSample or None
+            The delayed fix (``t_us`` = its time of validity), or None.
+        """
         p, n = self.p, self.noise
         if t_us >= self._next_gps:
             self._next_gps = t_us + self.gps_period_us
@@ -126,6 +247,20 @@ class Sensors:
         return None
 
     def baro(self, t_us: int, pos_ned) -> BaroSample | None:
+        """A barometer sample if one is due.
+
+        Parameters
+        ----------
+        t_us : int
+            Current simulation time, us.
+        pos_ned : sequence of 3 float
+            True position relative to home, NED, m.
+
+        Returns
+        -------
+        BaroSample or None
+            Altitude AMSL with drift and noise and the ISA pressure for it, or None.
+        """
         if t_us < self._next_baro:
             return None
         self._next_baro = t_us + self.baro_period_us
@@ -136,6 +271,20 @@ class Sensors:
         return self._apply_failure("baro", s, t_us)
 
     def mag(self, t_us: int, q_wxyz) -> MagSample | None:
+        """A magnetometer sample if one is due.
+
+        Parameters
+        ----------
+        t_us : int
+            Current simulation time, us.
+        q_wxyz : sequence of 4 float
+            True attitude, body FRD -> NED.
+
+        Returns
+        -------
+        MagSample or None
+            Earth field rotated into body FRD plus noise, gauss, or None.
+        """
         if t_us < self._next_mag:
             return None
         self._next_mag = t_us + self.mag_period_us
