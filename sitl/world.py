@@ -43,11 +43,33 @@ class WorldError(ValueError):
 
 
 class Boxes(NamedTuple):
+    """Axis-aligned box obstacles, as arrays (read-only).
+
+    Attributes
+    ----------
+    mins : numpy.ndarray, shape (Nb, 3)
+        Minimum corners, local ENU, m.
+    maxs : numpy.ndarray, shape (Nb, 3)
+        Maximum corners, local ENU, m.
+    """
     mins: np.ndarray  # (Nb, 3)
     maxs: np.ndarray  # (Nb, 3)
 
 
 class Cylinders(NamedTuple):
+    """Vertical cylinder obstacles, as arrays (read-only).
+
+    Attributes
+    ----------
+    centers : numpy.ndarray, shape (Nc, 2)
+        Axis position (east, north), local ENU, m.
+    radii : numpy.ndarray, shape (Nc,)
+        Radii, m.
+    zmin : numpy.ndarray, shape (Nc,)
+        Bottom heights (up), m.
+    zmax : numpy.ndarray, shape (Nc,)
+        Top heights (up), m.
+    """
     centers: np.ndarray  # (Nc, 2)
     radii: np.ndarray  # (Nc,)
     zmin: np.ndarray  # (Nc,)
@@ -58,7 +80,20 @@ def conservative_radius(radius: float, step: float) -> float:
     """Inflation that makes a discrete check at spacing ``step`` exact for clearance ``radius``.
 
     Two points at most ``step`` apart whose clearance is >= sqrt(r^2 + step^2/4) bound the clearance
-    of every point between them from below by r."""
+    of every point between them from below by r.
+
+    Parameters
+    ----------
+    radius : float
+        Required clearance from every obstacle solid, m.
+    step : float
+        Spacing of the samples along a segment, m.
+
+    Returns
+    -------
+    float
+        ``sqrt(radius^2 + step^2 / 4)``, m.
+    """
     return math.sqrt(radius * radius + 0.25 * step * step)
 
 
@@ -95,7 +130,45 @@ class _V:
 
 
 class World:
-    """Immutable obstacle world.  Build with :func:`load_world` or :meth:`World.from_dict`."""
+    """Immutable obstacle world.  Build with :func:`load_world` or :meth:`World.from_dict`.
+
+    All coordinates local ENU (x east, y north, z up above the home plane), metres.  The array
+    attributes are read-only.
+
+    Parameters
+    ----------
+    bounds : sequence of 6 float
+        ``(xmin, ymin, zmin, xmax, ymax, zmax)``: admissible region of the vehicle centre, m.
+    start, goal : sequence of 3 float
+        Planning start and goal, m.
+    goal_radius : float
+        Distance to the goal that counts as arrived, m.
+    safety_radius : float
+        Default clearance required from obstacles, m.
+    max_edge : float
+        Longest tree edge the planners may add, m.
+    box_mins, box_maxs : array_like, shape (Nb, 3)
+        Box obstacle corners, m.
+    cyl_centers : array_like, shape (Nc, 2)
+        Cylinder axes (x, y), m.
+    cyl_radii, cyl_zmin, cyl_zmax : array_like, shape (Nc,)
+        Cylinder radii, bottoms and tops, m.
+    name : str
+        World name.
+    source : str
+        Where it came from (a file path), used in error messages.
+    obstacles : sequence of dict
+        The normalised obstacle entries, kept for :meth:`to_dict`.
+
+    Attributes
+    ----------
+    lo, hi : numpy.ndarray, shape (3,)
+        Lower and upper corners of ``bounds``, m.
+    boxes : Boxes
+        Box obstacles.
+    cylinders : Cylinders
+        Cylinder obstacles.
+    """
 
     def __init__(self, *, bounds, start, goal, goal_radius, safety_radius, max_edge,
                  box_mins=(), box_maxs=(), cyl_centers=(), cyl_radii=(), cyl_zmin=(), cyl_zmax=(),
@@ -121,6 +194,24 @@ class World:
     # ------------------------------------------------------------------ construction
     @classmethod
     def from_dict(cls, d, source: str = "<dict>") -> "World":
+        """Validate a world/scenario dict (the JSON format in the module docstring) and build a World.
+
+        Parameters
+        ----------
+        d : dict
+            The decoded JSON (ENU, metres).
+        source : str
+            Name used in error messages (the file path).
+
+        Returns
+        -------
+        World
+
+        Raises
+        ------
+        WorldError
+            For the first problem, one line ``"<source>: <entry>: <problem>"``.
+        """
         v = _V(source)
         if not isinstance(d, dict):
             v.fail("", f"top level must be a JSON object, got {type(d).__name__}")
@@ -186,6 +277,13 @@ class World:
                    cyl_zmax=cz1, name=str(name) if name is not None else "", source=source, obstacles=norm)
 
     def to_dict(self) -> dict:
+        """The world in the JSON format (normalised: numbers as floats, ``frame`` ``"ENU"``).
+
+        Returns
+        -------
+        dict
+            Accepted by :meth:`from_dict`.
+        """
         return {"name": self.name, "frame": "ENU", "bounds": self.bounds.tolist(), "start": self.start.tolist(),
                 "goal": self.goal.tolist(), "goal_radius": self.goal_radius, "safety_radius": self.safety_radius,
                 "max_edge": self.max_edge, "obstacles": [dict(o) for o in self.obstacles]}
@@ -197,14 +295,28 @@ class World:
     # ------------------------------------------------------------------ basic queries
     @property
     def n_obstacles(self) -> int:
+        """Number of obstacles (boxes + cylinders)."""
         return len(self.boxes.mins) + len(self.cylinders.radii)
 
     @property
     def volume(self) -> float:
+        """Volume of the bounds box, m^3."""
         return float(np.prod(self.hi - self.lo))
 
     def contains(self, p, tol: float = 0.0):
-        """True where p (3,) or (N,3) lies inside the bounds (closed box, widened by tol)."""
+        """True where p (3,) or (N,3) lies inside the bounds (closed box, widened by tol).
+
+        Parameters
+        ----------
+        p : array_like, shape (3,) or (N, 3)
+            Point(s), local ENU, m.
+        tol : float
+            Widening of the bounds on every side, m.
+
+        Returns
+        -------
+        bool or numpy.ndarray of bool, shape (N,)
+        """
         P = np.asarray(p, float)
         inside = np.all((P >= self.lo - tol) & (P <= self.hi + tol), axis=-1)
         return bool(inside) if P.ndim == 1 else inside
@@ -212,7 +324,18 @@ class World:
     def distance(self, p):
         """Exact Euclidean distance from p (3,) or (N,3) to the nearest obstacle solid (0 inside one).
 
-        ``inf`` when the world has no obstacles.  Bounds are not obstacles."""
+        ``inf`` when the world has no obstacles.  Bounds are not obstacles.
+
+        Parameters
+        ----------
+        p : array_like, shape (3,) or (N, 3)
+            Point(s), local ENU, m.
+
+        Returns
+        -------
+        float or numpy.ndarray, shape (N,)
+            Distance, m.
+        """
         P = np.asarray(p, float)
         single = P.ndim == 1
         P = P.reshape(-1, 3)
@@ -232,7 +355,19 @@ class World:
         return float(out[0]) if single else out
 
     def point_collides(self, p, margin: float | None = None) -> bool:
-        """True if p is outside the bounds or closer than ``margin`` (default: safety_radius) to an obstacle."""
+        """True if p is outside the bounds or closer than ``margin`` (default: safety_radius) to an obstacle.
+
+        Parameters
+        ----------
+        p : array_like, shape (3,)
+            Point, local ENU, m.
+        margin : float, optional
+            Clearance required, m; default :attr:`safety_radius`.
+
+        Returns
+        -------
+        bool
+        """
         m = self.safety_radius if margin is None else float(margin)
         p = np.asarray(p, float).reshape(3)
         if not self.contains(p):
@@ -321,7 +456,19 @@ class World:
 
     def points_clear(self, P, radius: float) -> np.ndarray:
         """Vectorised: True where a point of P (N,3) is inside the bounds and has clearance >= radius
-        from every obstacle solid (exact distance; a hash grid only selects the candidates)."""
+        from every obstacle solid (exact distance; a hash grid only selects the candidates).
+
+        Parameters
+        ----------
+        P : array_like, shape (N, 3)
+            Points, local ENU, m.
+        radius : float
+            Required clearance from every obstacle solid, m.
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (N,)
+        """
         P = np.asarray(P, float).reshape(-1, 3)
         ok = np.all((P >= self.lo) & (P <= self.hi), axis=1)
         if self.n_obstacles == 0 or len(P) == 0:
@@ -374,7 +521,21 @@ class World:
         Guarantee: a True entry means *every* point of the segment is inside the bounds and has
         clearance >= ``radius``.  Each segment is sampled at spacing <= step (default radius/2) and the
         samples are tested against the conservative radius sqrt(radius^2 + step^2/4); the bounds are
-        convex, so testing the two end points against them suffices."""
+        convex, so testing the two end points against them suffices.
+
+        Parameters
+        ----------
+        a, b : array_like, shape (3,) or (M, 3)
+            Segment start and end points, local ENU, m (broadcast against each other).
+        radius : float
+            Required clearance from every obstacle solid, m.
+        step : float, optional
+            Sample spacing along a segment, m; default ``radius / 2`` (0.05 m for radius 0).
+
+        Returns
+        -------
+        numpy.ndarray of bool, shape (M,)
+        """
         A = np.asarray(a, float).reshape(-1, 3)
         B = np.asarray(b, float).reshape(-1, 3)
         if len(A) != len(B):
@@ -439,11 +600,40 @@ class World:
         return keep
 
     def segment_free(self, a, b, radius: float | None = None, step: float | None = None) -> bool:
+        """One segment: True if every point of ``a -> b`` has clearance >= radius (see :meth:`segments_free`).
+
+        Parameters
+        ----------
+        a, b : array_like, shape (3,)
+            Segment end points, local ENU, m.
+        radius : float, optional
+            Required clearance, m; default :attr:`safety_radius`.
+        step : float, optional
+            Sample spacing along a segment, m; default ``radius / 2`` (0.05 m for radius 0).
+
+        Returns
+        -------
+        bool
+        """
         r = self.safety_radius if radius is None else radius
         return bool(self.segments_free(a, b, r, step)[0])
 
     def path_free(self, path, radius: float | None = None, step: float | None = None) -> bool:
-        """True if every segment of the polyline is free (guaranteed clearance >= radius)."""
+        """True if every segment of the polyline is free (guaranteed clearance >= radius).
+
+        Parameters
+        ----------
+        path : array_like, shape (K, 3)
+            Waypoints, local ENU, m (a single point is checked as a point).
+        radius : float, optional
+            Required clearance, m; default :attr:`safety_radius`.
+        step : float, optional
+            Sample spacing along a segment, m; default ``radius / 2`` (0.05 m for radius 0).
+
+        Returns
+        -------
+        bool
+        """
         P = np.asarray(path, float).reshape(-1, 3)
         r = self.safety_radius if radius is None else radius
         if len(P) == 1:
@@ -451,7 +641,22 @@ class World:
         return bool(self.segments_free(P[:-1], P[1:], r, step).all())
 
     def free_volume_mc(self, rng: np.random.Generator, n: int = 4000, radius: float | None = None) -> float:
-        """Monte-Carlo estimate of the volume of the free space (clearance >= radius) inside the bounds."""
+        """Monte-Carlo estimate of the volume of the free space (clearance >= radius) inside the bounds.
+
+        Parameters
+        ----------
+        rng : numpy.random.Generator
+            Source of the uniform samples.
+        n : int
+            Number of samples.
+        radius : float, optional
+            Required clearance, m; default :attr:`safety_radius`.
+
+        Returns
+        -------
+        float
+            Free volume, m^3 (at least ``volume / n``).
+        """
         r = self.safety_radius if radius is None else radius
         P = self.lo + rng.random((n, 3)) * (self.hi - self.lo)
         frac = float(self.points_clear(P, r).mean())
@@ -459,7 +664,22 @@ class World:
 
 
 def load_world(path) -> World:
-    """Read and validate a world/scenario JSON file.  Raises WorldError with a one-line message."""
+    """Read and validate a world/scenario JSON file.  Raises WorldError with a one-line message.
+
+    Parameters
+    ----------
+    path : str or os.PathLike
+        The JSON file (format in the module docstring).
+
+    Returns
+    -------
+    World
+
+    Raises
+    ------
+    WorldError
+        Unreadable, not UTF-8, not JSON, or invalid content.
+    """
     src = str(path)
     try:
         with open(path, encoding="utf-8") as f:
@@ -480,6 +700,18 @@ def ring_offsets(spacing: float, n: int):
 
     Shared by the fleet launcher (spawn points around the world's start) and the fleet ground script
     (goal points around the world's goal), so both place vehicles by the same rule.
+
+    Parameters
+    ----------
+    spacing : float
+        Radial distance between rings (ring k has radius ``k * spacing`` and ``8 k`` points), m.
+    n : int
+        Number of offsets wanted.
+
+    Returns
+    -------
+    list of tuple of (float, float)
+        At least ``n`` offsets (whole rings), (east, north) m, rounded to 1 mm, innermost first.
     """
     out = []
     ring = 1
