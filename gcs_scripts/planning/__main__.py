@@ -14,6 +14,18 @@ import numpy as np
 
 
 def main(argv=None) -> int:
+    """Run the planner CLI (see the module docstring).
+
+    Parameters
+    ----------
+    argv : list of str, optional
+        Command-line arguments (default ``sys.argv[1:]``).
+
+    Returns
+    -------
+    int
+        Exit status: 0 path found, 1 no path within the budget, 2 bad input or unwritable output.
+    """
     ap = argparse.ArgumentParser(prog="python -m gcs_scripts.planning", description=__doc__.splitlines()[0])
     ap.add_argument("--scenario", required=True, help="world/scenario JSON (ENU)")
     ap.add_argument("--time-budget", type=float, default=1.0, help="seconds (default 1)")

@@ -21,6 +21,34 @@ __all__ = ["RRTConnect", "BatchConnect", "reroot"]
 
 
 class RRTConnect:
+    """Sequential bidirectional RRT-Connect (Kuffner & LaValle 2000): the reference for :class:`BatchConnect`.
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and bounds (local ENU, m).
+    start, goal : array_like of 3 float
+        Roots of the two trees, m.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    radius : float
+        Guaranteed clearance of every edge, m.
+    eta : float
+        Steer length, m.
+    goal_bias : float
+        Probability of sampling the goal.
+
+    Attributes
+    ----------
+    trees : list of 2 Tree
+        The start tree and the goal tree.
+    iterations : int
+        Iterations run.
+    collision_checks : int
+        Segments tested.
+    link : tuple of (int, int) or None
+        ``(node in start tree, node in goal tree)`` once the trees met.
+    """
     def __init__(self, world, start, goal, rng, *, radius: float, eta: float, goal_bias: float = 0.0):
         self.world = world
         self.radius = float(radius)
@@ -62,6 +90,13 @@ class RRTConnect:
         return last, m == k
 
     def iterate(self) -> bool:
+        """One iteration: extend the tree whose turn it is towards a sample, then connect the other tree to it.
+
+        Returns
+        -------
+        bool
+            True if the trees met (``link`` is set).
+        """
         self.iterations += 1
         a_idx = self.iterations % 2
         A, B = self.trees[a_idx], self.trees[1 - a_idx]
@@ -78,6 +113,22 @@ class RRTConnect:
         return False
 
     def run(self, *, deadline=None, max_iterations=None, clock=time.perf_counter) -> bool:
+        """Iterate until the trees meet, the deadline or the iteration limit.
+
+        Parameters
+        ----------
+        deadline : float, optional
+            Stop when ``clock()`` reaches it, s.
+        max_iterations : int, optional
+            Iteration limit for this call.
+        clock : callable
+            Returns seconds (default ``time.perf_counter``).
+
+        Returns
+        -------
+        bool
+            True if the trees met.
+        """
         it0 = self.iterations
         while self.link is None:
             if max_iterations is not None and self.iterations - it0 >= max_iterations:
@@ -111,6 +162,42 @@ class BatchConnect:
     Within a round Nearest uses the trees as they were at the start of the round (the usual "batch" or
     "parallel" RRT relaxation); every added edge is still checked by ObstacleFree, so the merged tree
     (:func:`reroot`) only holds collision-free edges.  One round counts as ``batch`` iterations.
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and bounds (local ENU, m).
+    start, goal : array_like of 3 float
+        Roots of the two trees, m.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    radius : float
+        Guaranteed clearance of every edge, m.
+    eta : float
+        Steer length, m.
+    batch : int
+        Samples per full round.
+    connect_steps : int
+        Longest greedy connect run, in eta steps.
+    bridge : float
+        Fraction of the samples drawn by the bridge test, 0..1.
+    domain_radius : float, optional
+        Dynamic-domain radius of a node whose extension collided, m (default ``2 eta``; 0 disables).
+    oversample : int
+        Uniform samples drawn per kept sample when the dynamic domain is on.
+    extend_steps : int
+        Steer steps per extension run.
+
+    Attributes
+    ----------
+    trees : list of 2 Tree
+        The start tree and the goal tree.
+    iterations : int
+        Iterations (samples) used.
+    collision_checks : int
+        Segments tested.
+    link : tuple of (int, int) or None
+        ``(node in start tree, node in goal tree)`` once the trees met.
     """
 
     def __init__(self, world, start, goal, rng, *, radius: float, eta: float, batch: int = 48,
@@ -243,6 +330,18 @@ class BatchConnect:
         return hit
 
     def iterate(self, k: int | None = None) -> bool:
+        """One round: extend both trees towards a batch of samples, then connect each tree to the other's new nodes.
+
+        Parameters
+        ----------
+        k : int, optional
+            Samples in this round; default ``batch``.
+
+        Returns
+        -------
+        bool
+            True if the trees met (``link`` is set).
+        """
         k = self.batch if k is None else int(k)
         self.iterations += k
         nb = int(round(self.bridge * k))
@@ -263,7 +362,22 @@ class BatchConnect:
 
     def run(self, *, deadline=None, max_iterations=None, clock=time.perf_counter) -> bool:
         """Rounds until the trees meet.  The batch size starts at ``batch0`` and doubles every round up to
-        ``batch``: easy problems are solved by the first small rounds, hard ones soon use full batches."""
+        ``batch``: easy problems are solved by the first small rounds, hard ones soon use full batches.
+
+        Parameters
+        ----------
+        deadline : float, optional
+            Stop when ``clock()`` reaches it, s.
+        max_iterations : int, optional
+            Iteration limit for this call.
+        clock : callable
+            Returns seconds (default ``time.perf_counter``).
+
+        Returns
+        -------
+        bool
+            True if the trees met.
+        """
         it0 = self.iterations
         cur = max(1, min(self.batch0, self.batch))
         while self.link is None:
@@ -281,7 +395,24 @@ class BatchConnect:
 
 def reroot(Ts: Tree, Tg: Tree, link: tuple[int, int], capacity: int | None = None) -> Tree:
     """Single tree rooted at Ts's root holding every node of Ts and Tg: Tg's edges are reversed along the
-    path from the link node to Tg's root, and link becomes an edge.  Costs are recomputed."""
+    path from the link node to Tg's root, and link becomes an edge.  Costs are recomputed.
+
+    Parameters
+    ----------
+    Ts : Tree
+        The start tree (its root becomes the root).
+    Tg : Tree
+        The goal tree.
+    link : tuple of (int, int)
+        ``(node of Ts, node of Tg)`` joined by a checked edge.
+    capacity : int, optional
+        Capacity of the new tree (default ``max(4096, 2 * nodes)``).
+
+    Returns
+    -------
+    Tree
+        Nodes of Ts (same indices) followed by those of Tg (offset by ``Ts.n``).
+    """
     ns, ng = Ts.n, Tg.n
     X = np.vstack([Ts.X[:ns], Tg.X[:ng]])
     parent = np.concatenate([Ts.parent[:ns], np.where(Tg.parent[:ng] >= 0, Tg.parent[:ng] + ns, -1)])

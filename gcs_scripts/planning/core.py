@@ -31,6 +31,39 @@ class PlanningError(ValueError):
 
 @dataclass
 class PlanResult:
+    """Outcome of :func:`plan`.  All coordinates local ENU, metres.
+
+    Attributes
+    ----------
+    success : bool
+        A path reaching the goal ball was found.
+    path : list of list of 3 float
+        ``[[x, y, z], ...]``, start first, last point inside the goal ball; ``[]`` on failure.
+    path_raw : list of list of 3 float
+        The tree branch before post-processing.
+    cost : float
+        Length of ``path``, m (inf on failure).
+    cost_raw : float
+        Length of ``path_raw``, m (inf on failure).
+    iterations : int
+        Planner iterations run.
+    collision_checks : int
+        Edges (segments) tested for collision.
+    t_first_s : float or None
+        Time from the call to the first solution, s (``clock`` time); None if none.
+    t_total_s : float
+        Duration of the call, s.
+    algorithm : str
+        ``"rrt"`` or ``"rrt_star"``.
+    nodes : numpy.ndarray, shape (n, 3)
+        The final tree's nodes, m.
+    parents : numpy.ndarray of int64, shape (n,)
+        Parent index of each node, -1 for the root.
+    node_costs : numpy.ndarray, shape (n,)
+        Cost-to-come of each node along the tree, m.
+    stats : dict
+        Diagnostics (routes, polish passes, rewires, near radius, free volume, node count).
+    """
     success: bool
     path: list  # [[x, y, z], ...] ENU, start first, last point inside the goal ball; [] on failure
     path_raw: list  # the tree branch before post-processing
@@ -47,11 +80,36 @@ class PlanResult:
     stats: dict = field(default_factory=dict)
 
     def to_dict(self) -> dict:
+        """The benchmark-harness view of the result.
+
+        Returns
+        -------
+        dict
+            ``path``, ``path_raw``, ``t_first`` (s), ``cost`` (m), ``iterations``.
+        """
         return {"path": self.path, "path_raw": self.path_raw, "t_first": self.t_first_s, "cost": self.cost,
                 "iterations": self.iterations}
 
 
 def as_world(world_or_scenario) -> World:
+    """A :class:`sitl.world.World` from a World or a scenario dict.
+
+    Parameters
+    ----------
+    world_or_scenario : World or dict
+        A World (returned as is) or a scenario dict (validated with :meth:`World.from_dict`).
+
+    Returns
+    -------
+    World
+
+    Raises
+    ------
+    TypeError
+        For any other type.
+    WorldError
+        For an invalid scenario dict.
+    """
     if isinstance(world_or_scenario, World):
         return world_or_scenario
     if isinstance(world_or_scenario, dict):
@@ -67,23 +125,59 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
          clock=time.perf_counter) -> PlanResult:
     """Plan a collision-free path from ``start`` to the ball of radius world.goal_radius around ``goal``.
 
-    * ``world_or_scenario``: a :class:`sitl.world.World` or a scenario dict (validated).
-    * ``start``/``goal``: ENU [x, y, z]; default: the world's.
-    * ``time_budget_s``: wall-clock budget for the whole call (anytime: the best path found within it is
-      returned).  ``None`` = no time limit (then ``max_iterations`` is required).
-    * ``rng``: the only source of randomness.
-    * ``algorithm``: "rrt" (stops at the first solution) or "rrt_star" (keeps improving).
-    * ``radius``: clearance guaranteed along the path (default world.safety_radius).
-    * ``postprocess``: shortcut + pull-tight the tree paths (each time the tree's best branch improves by
-      > 2 %, and at the end); at the end (RRT*) also a few distinct routes through the tree's nodes
-      (``routes.distinct_routes``: a lazy roadmap over the tree, Dijkstra, routes through nodes far from
-      each other), all polished by successive halving (``shortcut.polish_many``); the shortest
-      post-processed path is returned.  If that converges early, RRT* continues and it runs again.
-    * ``bidirectional`` (RRT* only, default True): find the first solution with the batched
-      bidirectional RRT-Connect of ``connect.BatchConnect`` (vectorised Nearest/Steer/ObstacleFree per
-      batch, dynamic-domain rejection, bridge-test samples for narrow passages) and continue RRT* on the
-      merged, re-rooted tree; otherwise ``rewire_before_solution`` False grows a plain RRT until the first
-      solution, True runs the textbook RRT* from the first iteration.
+    All positions are local ENU, metres.  Post-processing (``postprocess``): shortcut + pull-tight the
+    tree paths (each time the tree's best branch improves by > 2 %, and at the end); at the end (RRT*)
+    also a few distinct routes through the tree's nodes (``routes.distinct_routes``: a lazy roadmap over
+    the tree, Dijkstra, routes through nodes far from each other), all polished by successive halving
+    (``shortcut.polish_many``); the shortest post-processed path is returned.  If that converges early,
+    RRT* continues and it runs again.
+
+    Parameters
+    ----------
+    world_or_scenario : World or dict
+        A :class:`sitl.world.World` or a scenario dict (validated).
+    start, goal : array_like of 3 float, optional
+        ENU [x, y, z], m; default: the world's.
+    time_budget_s : float or None
+        Wall-clock budget for the whole call, s (anytime: the best path found within it is
+        returned).  ``None`` = no time limit (then ``max_iterations`` is required).
+    rng : numpy.random.Generator, optional
+        The only source of randomness (default: an unseeded generator).
+    algorithm : str
+        ``"rrt"`` (stops at the first solution) or ``"rrt_star"`` (keeps improving).
+    max_iterations : int, optional
+        Iteration limit (with ``time_budget_s=None`` the run is fully deterministic).
+    postprocess : bool
+        Shortcut and polish the solutions (see above).
+    goal_bias : float
+        Probability of sampling the goal, 0..1.
+    informed : bool
+        RRT*: sample the informed set once a solution exists (Gammell et al. 2014).
+    rewire_factor : float
+        RRT*: ``gamma = rewire_factor * gamma*`` (> 1 for asymptotic optimality).
+    radius : float, optional
+        Clearance guaranteed along the path, m (default world.safety_radius).
+    rewire_before_solution : bool
+        RRT* without ``bidirectional``: False grows a plain RRT until the first solution, True runs
+        the textbook RRT* from the first iteration.
+    bidirectional : bool
+        RRT* only, default True: find the first solution with the batched bidirectional
+        RRT-Connect of ``connect.BatchConnect`` (vectorised Nearest/Steer/ObstacleFree per batch,
+        dynamic-domain rejection, bridge-test samples for narrow passages) and continue RRT* on the
+        merged, re-rooted tree.
+    clock : callable
+        Returns seconds (default ``time.perf_counter``); used only for the time budget.
+
+    Returns
+    -------
+    PlanResult
+        ``success`` False (and an empty path) if no solution was found in the budget.
+
+    Raises
+    ------
+    PlanningError
+        Unknown algorithm, neither budget nor iteration limit, start/goal outside the bounds or
+        start in collision.
     """
     t0 = clock()
     if algorithm not in ALGORITHMS:

@@ -38,7 +38,21 @@ def _radii(lat_deg: float) -> tuple[float, float]:
 
 
 def enu_to_lla(home_lat: float, home_lon: float, home_alt: float, e: float, n: float, u: float):
-    """Local ENU offset (m) from home -> (lat_deg, lon_deg, alt_m_amsl) (tangent-plane approximation)."""
+    """Local ENU offset (m) from home -> (lat_deg, lon_deg, alt_m_amsl) (tangent-plane approximation).
+
+    Parameters
+    ----------
+    home_lat, home_lon : float
+        Home (ENU origin) latitude and longitude, WGS-84, deg.
+    home_alt : float
+        Home altitude, m AMSL.
+    e, n, u : float
+        East, north, up offset from home, m.
+
+    Returns
+    -------
+    lat_deg, lon_deg, alt_m_amsl : float
+    """
     rm, rn = _radii(home_lat)
     lat = home_lat + math.degrees(n / (rm + home_alt))
     lon = home_lon + math.degrees(e / ((rn + home_alt) * math.cos(math.radians(home_lat))))
@@ -46,7 +60,24 @@ def enu_to_lla(home_lat: float, home_lon: float, home_alt: float, e: float, n: f
 
 
 def lla_to_enu(home_lat: float, home_lon: float, home_alt: float, lat: float, lon: float, alt: float):
-    """Inverse of :func:`enu_to_lla`."""
+    """Inverse of :func:`enu_to_lla`.
+
+    Parameters
+    ----------
+    home_lat, home_lon : float
+        Home (ENU origin) latitude and longitude, WGS-84, deg.
+    home_alt : float
+        Home altitude, m AMSL.
+    lat, lon : float
+        Point latitude and longitude, deg.
+    alt : float
+        Point altitude, m AMSL.
+
+    Returns
+    -------
+    e, n, u : float
+        East, north, up offset from home, m.
+    """
     rm, rn = _radii(home_lat)
     n = math.radians(lat - home_lat) * (rm + home_alt)
     e = math.radians(lon - home_lon) * (rn + home_alt) * math.cos(math.radians(home_lat))
@@ -55,6 +86,27 @@ def lla_to_enu(home_lat: float, home_lon: float, home_alt: float, lat: float, lo
 
 @dataclass
 class MissionItem:
+    """One mission item of a planned path (ground-side view, before MAVLink encoding).
+
+    Attributes
+    ----------
+    command : int
+        ``MAV_CMD_NAV_WAYPOINT`` / ``_TAKEOFF`` / ``_RETURN_TO_LAUNCH``.
+    lat, lon : float
+        Latitude and longitude, deg (0 for RTL).
+    rel_alt : float
+        Altitude above home, m (= ENU z; frame MAV_FRAME_GLOBAL_RELATIVE_ALT).
+    speed : float
+        Speed to fly towards this item, m/s.
+    fly_through : bool
+        False: stop (hold) at the waypoint.
+    acceptance_radius : float
+        Radius within which the waypoint counts as reached, m.
+    hold_s : float
+        Hold time at a stop, s.
+    enu : tuple of 3 float
+        The ENU point the item came from, m.
+    """
     command: int  # MAV_CMD_NAV_WAYPOINT / _TAKEOFF / _RETURN_TO_LAUNCH
     lat: float
     lon: float
@@ -66,6 +118,12 @@ class MissionItem:
     enu: tuple = (0.0, 0.0, 0.0)
 
     def to_dict(self) -> dict:
+        """The item as a plain dict (``dataclasses.asdict``).
+
+        Returns
+        -------
+        dict
+        """
         return asdict(self)
 
 
@@ -87,7 +145,32 @@ def corner_parameters(path, world=None, *, safety_radius: float | None = None, c
     min(max_acceptance, half of each adjacent leg) down to min_acceptance; if no R is safe the waypoint is a
     stop (fly_through False, acceptance stop_acceptance, hold hold_s).  The speed towards a fly-through corner
     is limited by the turn: arc radius rho = R / tan(delta/2) (delta = turn angle), v <= sqrt(a_lat rho).
-    Without a world, corners are fly-through with the largest R.  The first and last waypoints are stops."""
+    Without a world, corners are fly-through with the largest R.  The first and last waypoints are stops.
+
+    Parameters
+    ----------
+    path : array_like, shape (k, 3)
+        Waypoints, local ENU, m.
+    world : World, optional
+        Obstacles for the corner-cut check.
+    safety_radius : float, optional
+        Clearance of the cut, m (default world.safety_radius, 0 without a world).
+    cruise_speed : float
+        Leg speed, m/s.
+    max_acceptance, min_acceptance : float
+        Largest and smallest fly-through acceptance radius tried, m.
+    stop_acceptance : float
+        Acceptance radius of a stop, m.
+    lateral_accel : float
+        Lateral acceleration allowed in a turn, m/s^2.
+    hold_s : float
+        Hold time at a stop corner and at the last waypoint, s.
+
+    Returns
+    -------
+    list of dict
+        Per waypoint: ``fly_through`` (bool), ``acceptance_radius`` (m), ``speed`` (m/s), ``hold_s`` (s).
+    """
     P = np.asarray(path, float).reshape(-1, 3)
     n = len(P)
     r = (world.safety_radius if world is not None else 0.0) if safety_radius is None else float(safety_radius)
@@ -138,11 +221,38 @@ def path_to_mission(path, home, *, world=None, cruise_speed: float = 5.0, takeof
                     end_action: str | None = "rtl", converter=None, **corner_kw) -> list[MissionItem]:
     """ENU path (start first) -> mission items.
 
-    ``home`` = (lat_deg, lon_deg, alt_m_amsl) of the ENU origin.  With ``takeoff`` the mission begins with a
-    MAV_CMD_NAV_TAKEOFF to the start altitude above the start.  ``end_action``: "rtl" appends
-    MAV_CMD_NAV_RETURN_TO_LAUNCH (note: RTL flies back ignoring this plan's obstacles), None ends at the last
-    waypoint.  ``converter(home_lat, home_lon, home_alt, e, n, u) -> (lat, lon, alt)`` defaults to
-    :func:`enu_to_lla`.  Corner parameters come from :func:`corner_parameters`."""
+    With ``takeoff`` the mission begins with a MAV_CMD_NAV_TAKEOFF to the start altitude above the start.
+    Corner parameters come from :func:`corner_parameters`.
+
+    Parameters
+    ----------
+    path : array_like, shape (k, 3)
+        Waypoints, local ENU, m, start first.
+    home : sequence of 3 float
+        ``(lat_deg, lon_deg, alt_m_amsl)`` of the ENU origin.
+    world : World, optional
+        Obstacles for the corner-cut check.
+    cruise_speed : float
+        Leg speed, m/s.
+    takeoff : bool
+        Begin with a takeoff item instead of a waypoint at the start.
+    end_action : str or None
+        ``"rtl"`` appends MAV_CMD_NAV_RETURN_TO_LAUNCH (note: RTL flies back ignoring this plan's
+        obstacles), None ends at the last waypoint.
+    converter : callable, optional
+        ``converter(home_lat, home_lon, home_alt, e, n, u) -> (lat, lon, alt)``; default :func:`enu_to_lla`.
+    **corner_kw
+        Passed to :func:`corner_parameters`.
+
+    Returns
+    -------
+    list of MissionItem
+
+    Raises
+    ------
+    ValueError
+        Empty path or unknown ``end_action``.
+    """
     conv = converter or enu_to_lla
     hl, ho, ha = (float(v) for v in home)
     P = np.asarray(path, float).reshape(-1, 3)
@@ -169,7 +279,20 @@ def path_to_mission(path, home, *, world=None, cruise_speed: float = 5.0, takeof
 
 
 def mission_to_enu(items, home) -> np.ndarray:
-    """Positional items (takeoff, waypoints) -> ENU points (inverse conversion; for round-trip checks)."""
+    """Positional items (takeoff, waypoints) -> ENU points (inverse conversion; for round-trip checks).
+
+    Parameters
+    ----------
+    items : iterable of MissionItem
+        Mission items (RTL items are skipped).
+    home : sequence of 3 float
+        ``(lat_deg, lon_deg, alt_m_amsl)`` of the ENU origin.
+
+    Returns
+    -------
+    numpy.ndarray, shape (k, 3)
+        Local ENU, m.
+    """
     hl, ho, ha = (float(v) for v in home)
     pts = [lla_to_enu(hl, ho, ha, it.lat, it.lon, ha + it.rel_alt) for it in items
            if it.command in (MAV_CMD_NAV_WAYPOINT, MAV_CMD_NAV_TAKEOFF)]
@@ -181,7 +304,32 @@ def to_qgc_plan(items, home, *, cruise_speed: float = 5.0, hover_speed: float = 
     """Mission items -> QGroundControl .plan dict (fileType "Plan", version 1, mission version 2).
 
     Waypoint params: [hold_s, acceptance_radius, pass_radius 0, yaw NaN (null), lat, lon, rel_alt].
-    Takeoff params: [pitch 0, 0, 0, yaw null, lat, lon, rel_alt].  RTL params: all 0."""
+    Takeoff params: [pitch 0, 0, 0, yaw null, lat, lon, rel_alt].  RTL params: all 0.
+
+    Parameters
+    ----------
+    items : iterable of MissionItem
+        Waypoint, takeoff and RTL items.
+    home : sequence of 3 float
+        ``(lat_deg, lon_deg, alt_m_amsl)`` of the ENU origin.
+        (the plan's ``plannedHomePosition``).
+    cruise_speed, hover_speed : float
+        QGC mission defaults, m/s.
+    firmware_type : int
+        ``MAV_AUTOPILOT`` (0 generic, 12 PX4).
+    vehicle_type : int
+        ``MAV_TYPE`` (13 hexarotor).
+
+    Returns
+    -------
+    dict
+        JSON-serialisable plan.
+
+    Raises
+    ------
+    ValueError
+        For an item with another command.
+    """
     hl, ho, ha = (float(v) for v in home)
     out_items = []
     for k, it in enumerate(items, start=1):

@@ -14,7 +14,26 @@ __all__ = ["KDTreeNN"]
 
 class KDTreeNN:
     """Indexes the first ``n`` rows of ``points()`` (a callable returning the tree's node array, which may
-    be reallocated as the tree grows).  Call :meth:`added` after appending a node."""
+    be reallocated as the tree grows).  Call :meth:`added` after appending a node.
+
+    Parameters
+    ----------
+    points : callable
+        Returns the node array, shape (capacity, 3) (local ENU, m).
+    min_buffer : int
+        Smallest brute-force buffer that triggers a KD-tree rebuild.
+    rebuild_ratio : float
+        Rebuild when the buffer exceeds this fraction of the KD-tree's size.
+
+    Attributes
+    ----------
+    n : int
+        Nodes indexed.
+    n_tree : int
+        Nodes in the KD-tree (the rest are in the buffer).
+    rebuilds : int
+        KD-tree rebuilds so far.
+    """
 
     def __init__(self, points, min_buffer: int = 48, rebuild_ratio: float = 0.3):
         self._points = points
@@ -26,6 +45,13 @@ class KDTreeNN:
         self.rebuilds = 0
 
     def added(self, count: int = 1) -> None:
+        """Register nodes appended to the array (rebuilds the KD-tree when the buffer is too large).
+
+        Parameters
+        ----------
+        count : int
+            Number of nodes appended.
+        """
         self.n += count
         if self.n - self.n_tree > max(self.min_buffer, self.rebuild_ratio * self.n_tree):
             self.kd = cKDTree(self._points()[:self.n].copy(), balanced_tree=False, compact_nodes=False)
@@ -33,7 +59,20 @@ class KDTreeNN:
             self.rebuilds += 1
 
     def nearest(self, x) -> tuple[int, float]:
-        """Index of and distance to the node nearest to x."""
+        """Index of and distance to the node nearest to x.
+
+        Parameters
+        ----------
+        x : array_like of 3 float
+            Query point, m.
+
+        Returns
+        -------
+        index : int
+            Nearest node (-1 if the index is empty).
+        distance : float
+            Its Euclidean distance, m.
+        """
         X = self._points()
         best_i, best_d = -1, np.inf
         if self.kd is not None:
@@ -49,7 +88,19 @@ class KDTreeNN:
         return best_i, best_d
 
     def near(self, x, r: float) -> np.ndarray:
-        """Indices (int64 array, unsorted) of all nodes within distance r of x."""
+        """Indices (int64 array, unsorted) of all nodes within distance r of x.
+
+        Parameters
+        ----------
+        x : array_like of 3 float
+            Query point, m.
+        r : float
+            Radius, m (inclusive).
+
+        Returns
+        -------
+        numpy.ndarray of int64
+        """
         X = self._points()
         parts = []
         if self.kd is not None:
@@ -67,7 +118,19 @@ class KDTreeNN:
         return parts[0] if len(parts) == 1 else np.concatenate(parts)
 
     def nearest_many(self, Q) -> tuple[np.ndarray, np.ndarray]:
-        """Vectorised :meth:`nearest` for the rows of Q (m, 3): (indices int64 (m,), distances (m,))."""
+        """Vectorised :meth:`nearest` for the rows of Q (m, 3): (indices int64 (m,), distances (m,)).
+
+        Parameters
+        ----------
+        Q : array_like, shape (m, 3)
+            Query points, m.
+
+        Returns
+        -------
+        indices : numpy.ndarray of int64, shape (m,)
+        distances : numpy.ndarray, shape (m,)
+            m (metres).
+        """
         Q = np.asarray(Q, float).reshape(-1, 3)
         X = self._points()
         m = len(Q)

@@ -43,7 +43,40 @@ def distinct_routes(world, X: np.ndarray, parent: np.ndarray, goal, goal_radius:
                     k: int = 8, n_routes: int = 6, separation: float | None = None, max_rounds: int = 20,
                     deadline: float | None = None, clock=time.perf_counter) -> list[np.ndarray]:
     """Up to ``n_routes`` collision-free routes (node sequences as (m, 3) arrays, start first, last node in
-    the goal ball), the cheapest first.  ``separation`` defaults to world.max_edge."""
+    the goal ball), the cheapest first.  ``separation`` defaults to world.max_edge.
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and bounds (local ENU, m).
+    X : numpy.ndarray, shape (n, 3)
+        Tree nodes, m; node 0 is the start.
+    parent : numpy.ndarray of int, shape (n,)
+        Tree parents (-1 for the root); tree edges are known collision-free.
+    goal : array_like of 3 float
+        Goal centre, m.
+    goal_radius : float
+        Goal ball radius, m.
+    radius : float
+        Clearance of every checked edge, m.
+    k : int
+        Lazy roadmap edges per node (k nearest).
+    n_routes : int
+        Most routes returned.
+    separation : float, optional
+        Each further route passes through a node at least this far from the routes chosen, m.
+    max_rounds : int
+        Check-and-repeat rounds.
+    deadline : float, optional
+        Stop when ``clock()`` reaches it, s.
+    clock : callable
+        Returns seconds (default ``time.perf_counter``).
+
+    Returns
+    -------
+    list of numpy.ndarray, shape (m_i, 3)
+        Routes, m; empty if fewer than 3 nodes or no node in the goal ball.
+    """
     X = np.asarray(X, float)
     n = len(X)
     goal = np.asarray(goal, float)

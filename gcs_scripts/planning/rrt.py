@@ -29,7 +29,22 @@ __all__ = ["RRT", "steer"]
 
 
 def steer(x_from: np.ndarray, x_to: np.ndarray, eta: float) -> tuple[np.ndarray, float]:
-    """Point at most ``eta`` from x_from on the segment towards x_to, and its distance from x_from."""
+    """Point at most ``eta`` from x_from on the segment towards x_to, and its distance from x_from.
+
+    Parameters
+    ----------
+    x_from, x_to : numpy.ndarray, shape (3,)
+        Segment start and target, local ENU, m.
+    eta : float
+        Maximum step, m.
+
+    Returns
+    -------
+    x_new : numpy.ndarray, shape (3,)
+        ``x_to`` (a copy) if within ``eta``, else the point at distance ``eta``.
+    length : float
+        ``|x_new - x_from|``, m.
+    """
     d = x_to - x_from
     L = math.sqrt(float(d @ d))
     if L <= eta:
@@ -41,7 +56,44 @@ class RRT:
     """Rapidly-exploring random tree in a :class:`sitl.world.World`.
 
     ``radius`` is the clearance every tree edge is guaranteed to keep (default: the world's safety radius);
-    ``eta`` the steer length (default: world.max_edge)."""
+    ``eta`` the steer length (default: world.max_edge).
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and bounds (local ENU, m).
+    start, goal : array_like of 3 float
+        Root of the tree and goal centre, m.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    radius : float, optional
+        Guaranteed clearance of every edge, m.
+    eta : float, optional
+        Steer length, m.
+    goal_radius : float, optional
+        A node within this distance of ``goal`` is a solution, m (default world.goal_radius).
+    goal_bias : float
+        Probability of sampling the goal.
+    capacity : int
+        Initial tree capacity.
+    filter_samples : bool
+        Keep only samples with clearance >= radius (see the module docstring).
+
+    Attributes
+    ----------
+    tree : Tree
+        The search tree.
+    iterations : int
+        Iterations run.
+    collision_checks : int
+        Edges tested.
+    goal_nodes : list of int
+        Nodes inside the goal ball.
+    t_first : float or None
+        Seconds from ``t0`` to the first solution (set by :meth:`run`).
+    c_known : float
+        Cost of the best known solution, m (may come from post-processing).
+    """
 
     name = "rrt"
 
@@ -71,12 +123,43 @@ class RRT:
 
     # ------------------------------------------------------------------ primitives (notes' names)
     def sample_free(self) -> np.ndarray:
+        """SampleFree: one sample in the bounds (goal-biased; not informed).
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            Local ENU, m.
+        """
         return self.sampler.sample(math.inf)
 
     def nearest(self, x) -> tuple[int, float]:
+        """Nearest: the tree node nearest to x.
+
+        Parameters
+        ----------
+        x : array_like of 3 float
+            Query point, m.
+
+        Returns
+        -------
+        index : int
+        distance : float
+            m.
+        """
         return self.tree.nn.nearest(x)
 
     def obstacle_free(self, a, b) -> bool:
+        """ObstacleFree: is the segment a -> b clear by :attr:`radius` (counts one collision check)?
+
+        Parameters
+        ----------
+        a, b : array_like of 3 float
+            Segment end points, local ENU, m.
+
+        Returns
+        -------
+        bool
+        """
         self.collision_checks += 1
         return bool(self.world.segments_free(a, b, self.radius)[0])
 
@@ -103,6 +186,13 @@ class RRT:
 
     # ------------------------------------------------------------------ solutions
     def best_goal_node(self) -> int:
+        """The cheapest node inside the goal ball.
+
+        Returns
+        -------
+        int
+            Node index, -1 if not solved.
+        """
         if self._best_goal == -2:
             g = np.asarray(self.goal_nodes, np.int64)
             self._best_goal = int(g[np.argmin(self.tree.cost[g])])
@@ -110,20 +200,54 @@ class RRT:
 
     @property
     def solved(self) -> bool:
+        """True once a node lies inside the goal ball."""
         return bool(self.goal_nodes)
 
     def best_cost(self) -> float:
+        """Cost-to-come of the best goal node.
+
+        Returns
+        -------
+        float
+            m; inf if not solved.
+        """
         i = self.best_goal_node()
         return float(self.tree.cost[i]) if i >= 0 else math.inf
 
     def best_path(self):
+        """The tree path to the best goal node.
+
+        Returns
+        -------
+        numpy.ndarray, shape (k, 3) or None
+            Waypoints start first, local ENU, m; None if not solved.
+        """
         i = self.best_goal_node()
         return self.tree.path_to(i) if i >= 0 else None
 
     def run(self, *, max_iterations: int | None = None, deadline: float | None = None,
             stop_when_solved: bool = False, clock=time.perf_counter, t0: float | None = None) -> bool:
         """Iterate until max_iterations, the deadline (a ``clock()`` value) or (optionally) the first
-        solution.  ``t_first`` is measured from ``t0`` (default: now).  Returns ``solved``."""
+        solution.  ``t_first`` is measured from ``t0`` (default: now).  Returns ``solved``.
+
+        Parameters
+        ----------
+        max_iterations : int, optional
+            Iterations to run in this call.
+        deadline : float, optional
+            Stop when ``clock()`` reaches it, s.
+        stop_when_solved : bool
+            Stop at the first solution.
+        clock : callable
+            Returns seconds (default ``time.perf_counter``).
+        t0 : float, optional
+            Reference for ``t_first``, ``clock()`` seconds.
+
+        Returns
+        -------
+        bool
+            :attr:`solved`.
+        """
         t0 = clock() if t0 is None else t0
         it0 = self.iterations
         while True:

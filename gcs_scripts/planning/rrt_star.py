@@ -50,18 +50,82 @@ __all__ = ["RRTStar", "gamma_star", "near_radius"]
 
 
 def gamma_star(free_volume: float, d: int = 3) -> float:
-    """gamma*_RRT* = 2 (1 + 1/d)^(1/d) (mu(X_free) / zeta_d)^(1/d)."""
+    """gamma*_RRT* = 2 (1 + 1/d)^(1/d) (mu(X_free) / zeta_d)^(1/d).
+
+    Karaman & Frazzoli 2011, Theorem 38.
+
+    Parameters
+    ----------
+    free_volume : float
+        Lebesgue measure of the free space ``mu(X_free)``, m^d.
+    d : int
+        Dimension.
+
+    Returns
+    -------
+    float
+        gamma*, m.
+    """
     return 2.0 * (1.0 + 1.0 / d) ** (1.0 / d) * (free_volume / unit_ball_volume(d)) ** (1.0 / d)
 
 
 def near_radius(n: int, gamma: float, eta: float, d: int = 3) -> float:
-    """min(gamma (log n / n)^(1/d), eta); eta for n < 2."""
+    """min(gamma (log n / n)^(1/d), eta); eta for n < 2.
+
+    Parameters
+    ----------
+    n : int
+        Number of tree nodes.
+    gamma : float
+        RRT* constant, m.
+    eta : float
+        Steer length, m.
+    d : int
+        Dimension.
+
+    Returns
+    -------
+    float
+        Near-neighbour radius, m.
+    """
     if n < 2:
         return float(eta)
     return min(gamma * (math.log(n) / n) ** (1.0 / d), float(eta))
 
 
 class RRTStar(RRT):
+    """RRT* with informed sampling, lazy batched collision checks and an optional RRT-Connect start.
+
+    See the module docstring for the algorithm.  Keyword arguments not listed are those of :class:`RRT`.
+
+    Parameters
+    ----------
+    world, start, goal, rng
+        As :class:`RRT`.
+    rewire_factor : float
+        ``gamma = rewire_factor * gamma*``.
+    informed : bool
+        Sample the informed set once a solution exists.
+    free_volume : float, optional
+        ``mu(X_free)``, m^3; default a Monte-Carlo estimate with ``mc_samples`` samples from ``rng``.
+    mc_samples : int
+        Samples of that estimate.
+    rewire_before_solution : bool
+        False: plain RRT extensions until the first solution.
+    prefetch : int
+        Iterations whose SampleFree/Nearest/Steer/ObstacleFree are batched (1 = sequential).
+    **kw
+        Passed to :class:`RRT` (``radius``, ``eta``, ``goal_radius``, ``goal_bias``, ...).
+
+    Attributes
+    ----------
+    gamma_free : float
+        ``rewire_factor * gamma*`` for the free volume, m.
+    rewires : int
+        Rewires done.
+    last_radius : float
+        Near radius of the last iteration, m.
+    """
     name = "rrt_star"
 
     def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
@@ -81,7 +145,24 @@ class RRTStar(RRT):
         self._queue: list = []
 
     def explore_bidirectional(self, *, deadline=None, max_iterations=None, clock=None, t0=None) -> bool:
-        """Find the first solution with RRT-Connect (see connect.py) and adopt its merged, re-rooted tree."""
+        """Find the first solution with RRT-Connect (see connect.py) and adopt its merged, re-rooted tree.
+
+        Parameters
+        ----------
+        deadline : float, optional
+            Stop when ``clock()`` reaches it, s.
+        max_iterations : int, optional
+            Iteration limit of the RRT-Connect search.
+        clock : callable, optional
+            Returns seconds (default ``time.perf_counter``).
+        t0 : float, optional
+            Reference for ``t_first``, ``clock()`` seconds.
+
+        Returns
+        -------
+        bool
+            :attr:`solved` (False also if the goal itself is not clear).
+        """
         import time as _time
 
         from .connect import BatchConnect, reroot
@@ -111,6 +192,13 @@ class RRTStar(RRT):
         return c + self.goal_radius if math.isfinite(c) else math.inf
 
     def gamma(self) -> float:
+        """RRT* constant for the current informed set: ``rewire_factor * gamma*(min(mu_free, mu_informed))``.
+
+        Returns
+        -------
+        float
+            m.
+        """
         c = self.c_informed()
         if not math.isfinite(c):
             return self.gamma_free
@@ -118,6 +206,18 @@ class RRTStar(RRT):
         return self.rewire_factor * gamma_star(mu, self.d)
 
     def near_radius(self, n: int | None = None) -> float:
+        """Near-neighbour radius :func:`near_radius` for ``n`` nodes with the current :meth:`gamma`.
+
+        Parameters
+        ----------
+        n : int, optional
+            Node count; default the tree's.
+
+        Returns
+        -------
+        float
+            m.
+        """
         return near_radius(self.tree.n if n is None else n, self.gamma(), self.eta, self.d)
 
     # ------------------------------------------------------------------ one iteration
@@ -145,6 +245,15 @@ class RRTStar(RRT):
         self._queue.reverse()
 
     def iterate(self) -> int:
+        """One RRT* iteration: extend, choose parent among the Near set, rewire.
+
+        Before the first solution with ``rewire_before_solution=False``, a plain RRT iteration.
+
+        Returns
+        -------
+        int
+            Index of the new node, or -1.
+        """
         if not self.rewire_before_solution and not self.goal_nodes:
             return RRT.iterate(self)  # exploration phase: plain RRT extension until the first solution
         self.iterations += 1

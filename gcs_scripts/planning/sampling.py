@@ -12,12 +12,36 @@ __all__ = ["Sampler", "unit_ball_volume", "rotation_to_world_frame"]
 
 
 def unit_ball_volume(d: int) -> float:
-    """zeta_d, the volume of the d-dimensional unit ball."""
+    """zeta_d, the volume of the d-dimensional unit ball.
+
+    Parameters
+    ----------
+    d : int
+        Dimension.
+
+    Returns
+    -------
+    float
+        ``pi^(d/2) / Gamma(d/2 + 1)``.
+    """
     return math.pi ** (d / 2.0) / math.gamma(d / 2.0 + 1.0)
 
 
 def rotation_to_world_frame(a, b) -> np.ndarray:
-    """Rotation C whose first column is the unit vector from a to b (Gammell et al., via SVD)."""
+    """Rotation C whose first column is the unit vector from a to b (Gammell et al., via SVD).
+
+    Gammell, Srinivasa and Barfoot, "Informed RRT*", IROS 2014, eq. (4)-(5).
+
+    Parameters
+    ----------
+    a, b : array_like of 3 float
+        Foci of the informed set (start and goal), m.
+
+    Returns
+    -------
+    numpy.ndarray, shape (3, 3)
+        Proper rotation (det +1); identity if ``a == b``.
+    """
     a1 = np.asarray(b, float) - np.asarray(a, float)
     n = np.linalg.norm(a1)
     if n == 0:
@@ -31,7 +55,34 @@ def rotation_to_world_frame(a, b) -> np.ndarray:
 class Sampler:
     """x_rand generator.  ``sample(c_max)`` returns the goal with probability ``goal_bias``; otherwise a
     uniform sample of the bounds or, if ``c_max`` is finite, of the informed set
-    {x : |x - start| + |x - goal| <= c_max} intersected with the bounds."""
+    {x : |x - start| + |x - goal| <= c_max} intersected with the bounds.
+
+    Parameters
+    ----------
+    lo, hi : array_like of 3 float
+        Bounds corners, local ENU, m.
+    start, goal : array_like of 3 float
+        Foci of the informed set, m.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    goal_bias : float
+        Probability of returning the goal.
+    batch : int
+        Raw draws per batch.
+    free_fn : callable, optional
+        ``free_fn(X) -> bool array`` for X of shape (k, 3): keep only those samples (SampleFree).
+
+    Attributes
+    ----------
+    c_min : float
+        Start-goal distance, m (the informed set's focal distance).
+    center : numpy.ndarray, shape (3,)
+        Midpoint of start and goal, m.
+    C : numpy.ndarray, shape (3, 3)
+        Rotation from the ellipsoid frame to ENU.
+    box_volume : float
+        Volume of the bounds, m^3.
+    """
 
     def __init__(self, lo, hi, start, goal, rng: np.random.Generator, goal_bias: float = 0.05, batch: int = 512,
                  free_fn=None):
@@ -79,6 +130,18 @@ class Sampler:
 
     # informed set -----------------------------------------------------------------------------
     def ellipsoid_volume(self, c_max: float) -> float:
+        """Volume of the informed prolate hyperspheroid.
+
+        Parameters
+        ----------
+        c_max : float
+            Transverse diameter of the informed set (a path-length bound), m.
+
+        Returns
+        -------
+        float
+            m^3; inf for infinite ``c_max``.
+        """
         if not math.isfinite(c_max):
             return math.inf
         c_max = max(c_max, self.c_min)
@@ -87,9 +150,36 @@ class Sampler:
         return unit_ball_volume(3) * r1 * r2 * r2
 
     def informed_volume(self, c_max: float) -> float:
+        """Volume of the informed set, bounded by the box volume (used for the RRT* radius).
+
+        Parameters
+        ----------
+        c_max : float
+            Transverse diameter of the informed set (a path-length bound), m.
+
+        Returns
+        -------
+        float
+            ``min(ellipsoid_volume(c_max), box_volume)``, m^3.
+        """
         return min(self.ellipsoid_volume(c_max), self.box_volume)
 
     def sample_informed(self, c_max: float) -> np.ndarray:
+        """One uniform sample of the informed set inside the bounds (unbatched).
+
+        Rejection-samples the box when the ellipsoid is larger, else the ellipsoid (at most 1000 tries;
+        then the last draw, clipped to the bounds).
+
+        Parameters
+        ----------
+        c_max : float
+            Transverse diameter of the informed set (a path-length bound), m.
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            Local ENU, m.
+        """
         c_max = max(c_max, self.c_min * (1 + 1e-9))
         r1 = 0.5 * c_max
         r2 = 0.5 * math.sqrt(c_max * c_max - self.c_min * self.c_min)
@@ -139,6 +229,19 @@ class Sampler:
         self._pool_c = c_max
 
     def sample(self, c_max: float = math.inf) -> np.ndarray:
+        """The next x_rand (goal-biased; uniform, or informed for finite ``c_max``).
+
+        Parameters
+        ----------
+        c_max : float
+            Transverse diameter of the informed set (a path-length bound), m.
+            Default inf: uniform in the bounds.
+
+        Returns
+        -------
+        numpy.ndarray, shape (3,)
+            Local ENU, m (a copy).
+        """
         if self._coin_draw() < self.goal_bias:
             return self.goal.copy()
         if self._pool is None or self._ip >= len(self._pool) or self._pool_c != c_max:

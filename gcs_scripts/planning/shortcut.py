@@ -18,6 +18,18 @@ __all__ = ["path_length", "greedy_shortcut", "random_shortcuts", "polish", "simp
 
 
 def path_length(P) -> float:
+    """Length of a polyline.
+
+    Parameters
+    ----------
+    P : array_like, shape (k, 3)
+        Waypoints, m.
+
+    Returns
+    -------
+    float
+        Sum of segment lengths, m (0 for fewer than 2 points).
+    """
     P = np.asarray(P, float)
     if len(P) < 2:
         return 0.0
@@ -31,7 +43,24 @@ def _seg_len(P):
 
 
 def greedy_shortcut(world, P, radius: float, window: int = 64) -> np.ndarray:
-    """From each kept vertex jump to the farthest later vertex (within ``window`` vertices) that it sees."""
+    """From each kept vertex jump to the farthest later vertex (within ``window`` vertices) that it sees.
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and bounds (local ENU, m).
+    P : array_like, shape (k, 3)
+        Collision-free path, m.
+    radius : float
+        Clearance every new segment must keep, m.
+    window : int
+        How many later vertices are tried from each kept one.
+
+    Returns
+    -------
+    numpy.ndarray, shape (j, 3)
+        A subsequence of ``P`` (first and last kept).
+    """
     P = np.asarray(P, float)
     n = len(P)
     if n <= 2:
@@ -51,7 +80,19 @@ def greedy_shortcut(world, P, radius: float, window: int = 64) -> np.ndarray:
 
 
 def simplify_collinear(P, tol: float = 1e-9) -> np.ndarray:
-    """Drop interior vertices that lie on the segment between their neighbours (within tol metres)."""
+    """Drop interior vertices that lie on the segment between their neighbours (within tol metres).
+
+    Parameters
+    ----------
+    P : array_like, shape (k, 3)
+        Path, m.
+    tol : float
+        Distance tolerance, m.
+
+    Returns
+    -------
+    numpy.ndarray, shape (j, 3)
+    """
     P = np.asarray(P, float)
     if len(P) <= 2:
         return P
@@ -84,7 +125,28 @@ def _resample(P, max_len: float) -> np.ndarray:
 def random_shortcuts(world, P, radius: float, rng: np.random.Generator, n_try: int = 24,
                      max_span: float | None = None) -> tuple[np.ndarray, bool]:
     """Try ``n_try`` random shortcuts between points on the path (arc-length parameters), apply the
-    best non-overlapping free ones.  Returns (path, changed)."""
+    best non-overlapping free ones.  Returns (path, changed).
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and bounds (local ENU, m).
+    P : numpy.ndarray, shape (k, 3)
+        Path, m.
+    radius : float
+        Clearance every new segment must keep, m.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    n_try : int
+        Candidate shortcuts.
+    max_span : float, optional
+        Longest arc length a shortcut may skip, m (default the whole path).
+
+    Returns
+    -------
+    path : numpy.ndarray, shape (j, 3)
+    changed : bool
+    """
     L = _seg_len(P)
     s = np.concatenate([[0.0], np.cumsum(L)])
     total = s[-1]
@@ -196,7 +258,40 @@ def _pull(world, P, radius, alpha, parity, goal=None, goal_radius=None):
 
 
 class Polisher:
-    """Resumable :func:`polish`: ``step(rounds)`` runs up to that many rounds; ``done`` at convergence."""
+    """Resumable :func:`polish`: ``step(rounds)`` runs up to that many rounds; ``done`` at convergence.
+
+    Each round resamples the path at spacing ``seg``, pulls the vertices tight, tries random
+    shortcuts and drops collinear vertices; ``seg`` halves when a round gains little, down to
+    ``min_seg``.
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and bounds (local ENU, m).
+    path : array_like, shape (k, 3)
+        Collision-free path, m (greedily shortcut on construction).
+    radius : float
+        Clearance every new segment must keep, m.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    goal : array_like of 3 float, optional
+        Goal centre, m: the last vertex may then move within the goal ball.
+    goal_radius : float, optional
+        Goal ball radius, m.
+    min_seg : float, optional
+        Finest resampling spacing, m (default ``max(2 radius, 0.25)``).
+    tol : float
+        Relative length gain per round below which the finest resolution has converged.
+
+    Attributes
+    ----------
+    P : numpy.ndarray, shape (j, 3)
+        Current path, m.
+    done : bool
+        Converged (or a path of fewer than 2 points).
+    rounds : int
+        Rounds run.
+    """
 
     def __init__(self, world, path, radius: float, rng: np.random.Generator, *, goal=None,
                  goal_radius: float | None = None, min_seg: float | None = None, tol: float = 1e-5):
@@ -215,9 +310,26 @@ class Polisher:
 
     @property
     def cost(self) -> float:
+        """Length of the current path, m."""
         return path_length(self.P)
 
     def step(self, rounds: int = 1, deadline: float | None = None, clock=time.perf_counter) -> np.ndarray:
+        """Run up to ``rounds`` more rounds (stops early at convergence or the deadline).
+
+        Parameters
+        ----------
+        rounds : int
+            Rounds to run.
+        deadline : float, optional
+            Stop when ``clock()`` reaches it, s.
+        clock : callable
+            Returns seconds (default ``time.perf_counter``).
+
+        Returns
+        -------
+        numpy.ndarray, shape (j, 3)
+            The current path, m.
+        """
         w, r, goal, gr = self.world, self.radius, self.goal, self.goal_radius
         for _ in range(rounds):
             if self.done or (deadline is not None and clock() >= deadline):
@@ -253,7 +365,38 @@ def polish(world, path, radius: float, rng: np.random.Generator, *, goal=None, g
            min_seg: float | None = None, tol: float = 1e-5) -> np.ndarray:
     """Shortcut and pull the path tight.  Stops at convergence (relative length change < tol over a
     round at the finest resolution), after ``max_rounds`` or at the deadline.  If ``goal`` is given the last
-    vertex may move within the goal ball (``goal_radius``) to shorten the path."""
+    vertex may move within the goal ball (``goal_radius``) to shorten the path.
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and bounds (local ENU, m).
+    path : array_like, shape (k, 3)
+        Collision-free path, m.
+    radius : float
+        Clearance every new segment must keep, m.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    goal : array_like of 3 float, optional
+        Goal centre, m: the last vertex may then move within the goal ball.
+    goal_radius : float, optional
+        Goal ball radius, m.
+    deadline : float, optional
+        Stop when ``clock()`` reaches it, s.
+    clock : callable
+        Returns seconds (default ``time.perf_counter``).
+    max_rounds : int
+        Round limit.
+    min_seg : float, optional
+        Finest resampling spacing, m.
+    tol : float
+        Convergence tolerance (relative).
+
+    Returns
+    -------
+    numpy.ndarray, shape (j, 3)
+        The polished path, m (still collision-free with clearance ``radius``).
+    """
     p = Polisher(world, path, radius, rng, goal=goal, goal_radius=goal_radius, min_seg=min_seg, tol=tol)
     if p.done:
         return p.P
@@ -269,7 +412,38 @@ def polish_many(world, paths, radius: float, rng: np.random.Generator, *, goal=N
 
     ``paths[0]`` is the primary candidate.  With a deadline, its first rounds are timed and only as many
     further candidates are taken as fit their first rounds into ``share`` of the time left (long paths, whose
-    rounds are slow, then get fewer competitors instead of none of them converging)."""
+    rounds are slow, then get fewer competitors instead of none of them converging).
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and bounds (local ENU, m).
+    paths : sequence of array_like, shape (k_i, 3)
+        Collision-free candidate paths, m (those with fewer than 2 points are ignored).
+    radius : float
+        Clearance every new segment must keep, m.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    goal : array_like of 3 float, optional
+        Goal centre, m: the last vertex may then move within the goal ball.
+    goal_radius : float, optional
+        Goal ball radius, m.
+    deadline : float, optional
+        Stop when ``clock()`` reaches it, s.
+    clock : callable
+        Returns seconds (default ``time.perf_counter``).
+    max_rounds : int
+        Round limit of the last survivor.
+    first_rounds : int
+        Rounds of the first halving stage.
+    share : float, optional
+        Fraction of the time left for the further candidates' first rounds (default ``SHARE``).
+
+    Returns
+    -------
+    numpy.ndarray, shape (j, 3)
+        The shortest polished path, m; shape (0, 3) if no candidate.
+    """
     paths = [P for P in paths if len(P) >= 2]
     if not paths:
         return np.zeros((0, 3))

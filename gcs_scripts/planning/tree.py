@@ -9,7 +9,32 @@ __all__ = ["Tree"]
 
 
 class Tree:
-    """Nodes ``X[:n]``, ``parent[:n]`` (-1 for the root), ``cost[:n]`` (cost-to-come along the tree)."""
+    """Nodes ``X[:n]``, ``parent[:n]`` (-1 for the root), ``cost[:n]`` (cost-to-come along the tree).
+
+    Arrays grow by doubling; rows at and beyond ``n`` are unused.
+
+    Parameters
+    ----------
+    root : array_like of 3 float
+        Root node, local ENU, m.
+    capacity : int
+        Initial array capacity (at least 16).
+
+    Attributes
+    ----------
+    X : numpy.ndarray, shape (capacity, 3)
+        Node positions, local ENU, m.
+    parent : numpy.ndarray of int64, shape (capacity,)
+        Parent index, -1 for the root.
+    cost : numpy.ndarray, shape (capacity,)
+        Cost-to-come (path length from the root along the tree), m.
+    children : list of list of int
+        Children of each node.
+    n : int
+        Number of nodes.
+    nn : KDTreeNN
+        Nearest-neighbour index over ``X[:n]``.
+    """
 
     def __init__(self, root, capacity: int = 4096):
         capacity = max(16, int(capacity))
@@ -33,6 +58,22 @@ class Tree:
             setattr(self, name, new)
 
     def add(self, x, parent: int, cost: float) -> int:
+        """Append a node.
+
+        Parameters
+        ----------
+        x : array_like of 3 float
+            Node position, local ENU, m.
+        parent : int
+            Index of its parent.
+        cost : float
+            Its cost-to-come, m.
+
+        Returns
+        -------
+        int
+            Index of the new node.
+        """
         if self.n == len(self.X):
             self._grow()
         i = self.n
@@ -46,12 +87,32 @@ class Tree:
         return i
 
     def edge_length(self, i: int) -> float:
+        """Length of the edge from node i's parent to node i.
+
+        Parameters
+        ----------
+        i : int
+            Node index.
+
+        Returns
+        -------
+        float
+            Edge length, m (0 for the root).
+        """
         p = self.parent[i]
         return 0.0 if p < 0 else float(np.linalg.norm(self.X[i] - self.X[p]))
 
     def set_parent(self, j: int, new_parent: int) -> None:
-        """Rewire: E <- E \\ {(parent(j), j)} U {(new_parent, j)}, then propagate the new cost to every
-        descendant of j (cost(child) = cost(parent) + |edge|, recomputed level by level)."""
+        r"""Rewire: E <- E \ {(parent(j), j)} U {(new_parent, j)}, then propagate the new cost to every
+        descendant of j (cost(child) = cost(parent) + |edge|, recomputed level by level).
+
+        Parameters
+        ----------
+        j : int
+            Node to rewire.
+        new_parent : int
+            Its new parent.
+        """
         old = int(self.parent[j])
         if old >= 0:
             self.children[old].remove(j)
@@ -61,7 +122,18 @@ class Tree:
         self.propagate_costs(j)
 
     def propagate_costs(self, j: int) -> int:
-        """Recompute the cost of all descendants of j from j's cost.  Returns how many were updated."""
+        """Recompute the cost of all descendants of j from j's cost.  Returns how many were updated.
+
+        Parameters
+        ----------
+        j : int
+            Node whose cost changed.
+
+        Returns
+        -------
+        int
+            Number of descendants updated.
+        """
         ch = self.children
         front = ch[j]
         count = 0
@@ -79,6 +151,18 @@ class Tree:
         return count
 
     def path_to(self, i: int) -> np.ndarray:
+        """The tree path from the root to node i.
+
+        Parameters
+        ----------
+        i : int
+            Node index.
+
+        Returns
+        -------
+        numpy.ndarray, shape (k, 3)
+            Waypoints root first, local ENU, m (a copy).
+        """
         idx = []
         while i >= 0:
             idx.append(i)
@@ -86,6 +170,18 @@ class Tree:
         return self.X[idx[::-1]].copy()
 
     def depth_first(self, j: int) -> list[int]:
+        """Node j and all its descendants, depth-first.
+
+        Parameters
+        ----------
+        j : int
+            Subtree root.
+
+        Returns
+        -------
+        list of int
+            Indices, ``j`` first.
+        """
         out, stack = [], [j]
         while stack:
             i = stack.pop()

@@ -135,10 +135,11 @@ def _check_callable(qualname, func, skip_first, missing):
     args = _arg_names(func, skip_first)
     if not args:
         return
-    if "Parameters" not in sections(func.__doc__):
+    # an override without a docstring inherits its parent's (inspect.getdoc), as Sphinx shows it
+    if "Parameters" not in sections(doc):
         missing.append(f"{qualname}: no Parameters section (for {', '.join(args)})")
         return
-    absent = [a for a in args if a not in documented_names(func.__doc__)]
+    absent = [a for a in args if a not in documented_names(doc)]
     if absent:
         missing.append(f"{qualname}: Parameters lacks {', '.join(absent)}")
 
