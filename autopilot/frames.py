@@ -17,10 +17,8 @@ from __future__ import annotations
 
 import math
 
-WGS84_A_M = 6378137.0
-WGS84_F = 1.0 / 298.257223563
-WGS84_E2 = WGS84_F * (2.0 - WGS84_F)
-GRAVITY_M_S2 = 9.80665
+# re-exported for callers that import them from here; written once in autopilot.constants
+from autopilot.constants import GRAVITY_M_S2, WGS84_A_M, WGS84_E2, WGS84_F  # noqa: F401
 
 
 class SingularityError(ValueError):

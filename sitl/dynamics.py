@@ -31,9 +31,10 @@ from __future__ import annotations
 
 import math
 
+from autopilot.constants import GRAVITY_M_S2
+
 from .airframe import Airframe
 
-GRAVITY_M_S2 = 9.80665
 IDX_POS, IDX_VEL, IDX_Q, IDX_RATE, IDX_ROTOR = 0, 3, 6, 10, 13
 
 

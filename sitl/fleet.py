@@ -25,8 +25,9 @@ import sys
 import tempfile
 import time
 
+from autopilot.frames import ned_to_lla
+
 SPAWN_SPACING_M = 3.0
-_R_EARTH = 6378137.0
 
 # options of python -m sitl that take a value (so their value is skipped together with them)
 _VALUED = {"--speed", "--instance", "--home", "--airframe", "--world", "--wind", "--seed", "--sensors", "--log-dir",
@@ -73,9 +74,22 @@ def spawn_points(world, count: int, spacing: float = SPAWN_SPACING_M):
 
 
 def shifted_home(home, east_m: float):
+    """A home position moved east (the autopilot's geodesy, :func:`autopilot.frames.ned_to_lla`).
+
+    Parameters
+    ----------
+    home : tuple of 3 float
+        (latitude deg, longitude deg, altitude m AMSL).
+    east_m : float
+        Eastward shift, m.
+
+    Returns
+    -------
+    tuple of 3 float
+        The shifted (latitude deg, longitude deg, altitude m AMSL).
+    """
     lat, lon, alt = home
-    dlon = math.degrees(east_m / (_R_EARTH * math.cos(math.radians(lat))))
-    return lat, lon + dlon, alt
+    return ned_to_lla(0.0, east_m, 0.0, lat, lon, alt)
 
 
 def vehicle_argvs(args, argv: list[str], tmpdir: str) -> list[list[str]]:

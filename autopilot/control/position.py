@@ -18,9 +18,8 @@ from __future__ import annotations
 
 import math
 
+from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.params import ParamDef
-
-G = 9.80665
 
 PARAMS = (
     ParamDef("MPC_XY_P", 0.95, 0.0, 5.0, "1/s", "Horizontal position P gain"),

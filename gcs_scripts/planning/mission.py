@@ -4,9 +4,12 @@ Frames: the path is local ENU (x east, y north, z up) in metres relative to the 
 (lat, lon in degrees, alt in metres AMSL).  Mission items use MAV_FRAME_GLOBAL_RELATIVE_ALT (3):
 latitude/longitude in degrees and altitude = z relative to home.
 
-The ENU -> geodetic conversion is a local tangent-plane approximation on the WGS-84 ellipsoid (meridian
-and prime-vertical radii of curvature at the home latitude); its error is well below a centimetre over a
-few hundred metres.  The autopilot has its own geo module; this one is independent on purpose.
+The ENU -> geodetic conversion is the autopilot's one: :func:`autopilot.frames.ned_to_lla` /
+:func:`autopilot.frames.lla_to_ned` (a local tangent plane on the WGS-84 ellipsoid, meridian and
+prime-vertical radii of curvature at the home latitude; error well below a centimetre over a few hundred
+metres), so a planned waypoint lands where the vehicle's own conversion puts it.  ``autopilot.frames`` is
+a pure conversion module; it is the only part of the autopilot the ground scripts import.  Command and
+frame numbers come from pymavlink's ``common`` dialect.
 """
 from __future__ import annotations
 
@@ -14,43 +17,62 @@ import math
 from dataclasses import asdict, dataclass
 
 import numpy as np
+from pymavlink.dialects.v20 import common as _mavlink
+
+from autopilot.frames import lla_to_ned, ned_to_lla
 
 __all__ = ["MissionItem", "enu_to_lla", "lla_to_enu", "corner_parameters", "path_to_mission", "to_qgc_plan",
            "MAV_CMD_NAV_WAYPOINT", "MAV_CMD_NAV_TAKEOFF", "MAV_CMD_NAV_RETURN_TO_LAUNCH",
            "MAV_FRAME_GLOBAL_RELATIVE_ALT"]
 
-MAV_CMD_NAV_WAYPOINT = 16
-MAV_CMD_NAV_RETURN_TO_LAUNCH = 20
-MAV_CMD_NAV_TAKEOFF = 22
-MAV_FRAME_GLOBAL_RELATIVE_ALT = 3
-MAV_TYPE_HEXAROTOR = 13
-
-_WGS84_A = 6378137.0
-_WGS84_E2 = 6.69437999014e-3
-
-
-def _radii(lat_deg: float) -> tuple[float, float]:
-    s = math.sin(math.radians(lat_deg))
-    w = 1.0 - _WGS84_E2 * s * s
-    rn = _WGS84_A / math.sqrt(w)  # prime vertical
-    rm = _WGS84_A * (1.0 - _WGS84_E2) / (w * math.sqrt(w))  # meridian
-    return rm, rn
+MAV_CMD_NAV_WAYPOINT = _mavlink.MAV_CMD_NAV_WAYPOINT
+MAV_CMD_NAV_RETURN_TO_LAUNCH = _mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+MAV_CMD_NAV_TAKEOFF = _mavlink.MAV_CMD_NAV_TAKEOFF
+MAV_FRAME_GLOBAL_RELATIVE_ALT = _mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT
+MAV_TYPE_HEXAROTOR = _mavlink.MAV_TYPE_HEXAROTOR
 
 
 def enu_to_lla(home_lat: float, home_lon: float, home_alt: float, e: float, n: float, u: float):
-    """Local ENU offset (m) from home -> (lat_deg, lon_deg, alt_m_amsl) (tangent-plane approximation)."""
-    rm, rn = _radii(home_lat)
-    lat = home_lat + math.degrees(n / (rm + home_alt))
-    lon = home_lon + math.degrees(e / ((rn + home_alt) * math.cos(math.radians(home_lat))))
-    return lat, lon, home_alt + u
+    """Local ENU offset from home to a geodetic point (the autopilot's :func:`~autopilot.frames.ned_to_lla`).
+
+    Parameters
+    ----------
+    home_lat, home_lon : float
+        Home (ENU origin) latitude and longitude, deg.
+    home_alt : float
+        Home altitude, m AMSL.
+    e, n, u : float
+        Offset from home, ENU (east, north, up), m.
+
+    Returns
+    -------
+    tuple of 3 float
+        (latitude deg, longitude deg, altitude m AMSL).
+    """
+    return ned_to_lla(n, e, -u, home_lat, home_lon, home_alt)
 
 
 def lla_to_enu(home_lat: float, home_lon: float, home_alt: float, lat: float, lon: float, alt: float):
-    """Inverse of :func:`enu_to_lla`."""
-    rm, rn = _radii(home_lat)
-    n = math.radians(lat - home_lat) * (rm + home_alt)
-    e = math.radians(lon - home_lon) * (rn + home_alt) * math.cos(math.radians(home_lat))
-    return e, n, alt - home_alt
+    """Inverse of :func:`enu_to_lla` (the autopilot's :func:`~autopilot.frames.lla_to_ned`).
+
+    Parameters
+    ----------
+    home_lat, home_lon : float
+        Home (ENU origin) latitude and longitude, deg.
+    home_alt : float
+        Home altitude, m AMSL.
+    lat, lon : float
+        Point latitude and longitude, deg.
+    alt : float
+        Point altitude, m AMSL.
+
+    Returns
+    -------
+    tuple of 3 float
+        Offset from home, ENU (east, north, up), m.
+    """
+    n, e, d = lla_to_ned(lat, lon, alt, home_lat, home_lon, home_alt)
+    return e, n, -d
 
 
 @dataclass

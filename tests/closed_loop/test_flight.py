@@ -18,6 +18,7 @@ import math
 
 import pytest
 
+from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.rate import RateControl
 from autopilot.flight_stack import OffboardSetpoint
@@ -30,7 +31,6 @@ from sitl.environment import WindConfig
 from sitl.lockstep import SimConfig, Simulation
 from sitl.vehicle import make_vehicle
 
-G = 9.80665
 TAKEOFF_ALT_M = 10.0
 
 

@@ -19,6 +19,8 @@ import time
 
 import pytest
 
+from autopilot.frames import lla_to_ned
+
 zenoh = pytest.importorskip("zenoh")
 
 pytestmark = pytest.mark.e2e
@@ -370,9 +372,8 @@ def test_fleet_of_two_distinct_spawns_on_the_bus():
             return True
         wait_for(both, 15, "ground truth of both vehicles")
         a, b = last[n + 1], last[n + 2]
-        # TRUTH: ..., lat 14, lon 15 -> east separation in metres
-        de = math.radians(b[15] - a[15]) * 6378137.0 * math.cos(math.radians(a[14]))
-        dn = math.radians(b[14] - a[14]) * 6378137.0
+        # TRUTH: ..., lat 14, lon 15 -> separation in metres (the stack's one geodesy)
+        dn, de, _ = lla_to_ned(b[14], b[15], 0.0, a[14], a[15], 0.0)
         print(f"fleet spawn separation {math.hypot(de, dn):.2f} m")
         assert 2.5 < math.hypot(de, dn) < 3.5
         p.send_signal(2)          # SIGINT to the fleet: forwarded, both exit

@@ -7,6 +7,7 @@ import re
 
 import pytest
 
+from autopilot.constants import GRAVITY_M_S2
 from sitl.airframe import AirframeError, load_airframe, resolve, shipped
 
 
@@ -41,7 +42,7 @@ def test_shipped_airframes_load():
         for r in af.rotors:
             assert math.hypot(r.x_m, r.y_m) == pytest.approx(af.arm_length_m)
         # hover needs less than the available thrust
-        assert af.mass_kg * 9.80665 < 0.8 * af.n_rotors * af.thrust_max_n
+        assert af.mass_kg * GRAVITY_M_S2 < 0.8 * af.n_rotors * af.thrust_max_n
 
 
 def test_hexa_layout_is_the_notes_layout():

@@ -2,8 +2,13 @@
 
 * ``autopilot/`` never imports ``sitl`` (the flight stack does not know it is simulated);
 * the simulator core (``sitl/{airframe,dynamics,sensors,environment,lockstep,battery,world}.py``) imports from
-  the autopilot only ``autopilot.messages`` (the hardware interface) and ``autopilot.frames``;
-* ``gcs_scripts/`` talks MAVLink only: no ``autopilot`` and no ``sitl`` except ``sitl.world`` (the shared world file);
+  the autopilot only ``autopilot.messages`` (the hardware interface), ``autopilot.frames`` and
+  ``autopilot.constants`` (one geodesy, one gravity) and ``autopilot.airframe_file``: the airframe file is
+  the vehicle's hardware description, read by the simulator and by the flight stack alike (as PX4's airframe
+  files are shared by its SITL and its firmware), so it has one parser, on the autopilot side;
+* ``gcs_scripts/`` talks MAVLink only: no ``sitl`` except ``sitl.world`` (the shared world file) and no
+  ``autopilot`` except ``autopilot.frames`` and ``autopilot.constants`` (pure conversions and constants, so a
+  planned waypoint is converted exactly as the vehicle converts it);
 * nothing under ``autopilot/`` except ``autopilot/shell/``, ``autopilot/tools/`` and process entry points
   (``__main__.py``) imports socket, threading,
   time, random or zenoh (the stack is pure: time comes in as an argument, randomness is injected).
@@ -77,8 +82,16 @@ def test_autopilot_never_imports_sitl():
     assert not bad, "\n".join(bad)
 
 
-def test_sitl_core_imports_only_messages_and_frames_from_autopilot():
-    allowed = ("autopilot.messages", "autopilot.frames")
+SITL_CORE_MAY_IMPORT = ("autopilot.messages", "autopilot.frames", "autopilot.constants", "autopilot.airframe_file")
+GCS_MAY_IMPORT = ("autopilot.frames", "autopilot.constants")
+
+
+def _allowed(mod, allowed):
+    return any(mod == a or mod.startswith(a + ".") for a in allowed)
+
+
+def test_sitl_core_imports_only_the_hardware_interface_from_autopilot():
+    allowed = SITL_CORE_MAY_IMPORT
     bad = []
     for name in SITL_CORE:
         p = os.path.join(ROOT, "sitl", name + ".py")
@@ -87,20 +100,22 @@ def test_sitl_core_imports_only_messages_and_frames_from_autopilot():
         for m, ln in imports(p):
             if _top(m) != "autopilot" or m == "autopilot":
                 continue
-            if not any(m == a or m.startswith(a + ".") for a in allowed):
+            if not _allowed(m, allowed):
                 bad.append(f"{_rel(p)}:{ln} imports {m}")
     # "from autopilot import X" is recorded both as "autopilot" and "autopilot.X": X must be allowed
     assert not bad, "\n".join(bad)
 
 
-def test_gcs_scripts_only_share_the_world_file():
+def test_gcs_scripts_only_share_the_world_file_and_conversions():
     if not os.path.isdir(os.path.join(ROOT, "gcs_scripts")):
         pytest.skip("no gcs_scripts/")
     bad = []
     for p in _py_files("gcs_scripts"):
         for m, ln in imports(p):
             t = _top(m)
-            if t == "autopilot" or (t == "sitl" and m not in ("sitl", "sitl.world") and not m.startswith("sitl.world.")):
+            if m in ("sitl", "autopilot"):
+                continue   # "from X import Y" is also recorded as "X.Y", checked below
+            if (t == "autopilot" and not _allowed(m, GCS_MAY_IMPORT)) or (t == "sitl" and not _allowed(m, ("sitl.world",))):
                 bad.append(f"{_rel(p)}:{ln} imports {m}")
     assert not bad, "\n".join(bad)
 
