@@ -12,6 +12,10 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 
+# MAV_SEVERITY values for Events (plain ints, written once in autopilot.mav_enums), re-exported for the core
+from autopilot.mav_enums import (SEV_ALERT, SEV_CRITICAL, SEV_DEBUG, SEV_EMERGENCY, SEV_ERROR,  # noqa: F401
+                                 SEV_INFO, SEV_NOTICE, SEV_WARNING)
+
 Vec3 = tuple[float, float, float]
 Quat = tuple[float, float, float, float]
 
@@ -164,10 +168,6 @@ class Events:
     def drain(self) -> list[StatusText]:
         out, self.texts = self.texts, []
         return out
-
-
-# MAV_SEVERITY values
-SEV_EMERGENCY, SEV_ALERT, SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO, SEV_DEBUG = range(8)
 
 
 @dataclass(frozen=True, slots=True)

@@ -63,7 +63,8 @@ from typing import Hashable
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mavlink.outbox import SEV_CRITICAL, SEV_INFO, SEV_WARNING, Out, StatusEvent
+from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, SEV_WARNING
+from autopilot.mavlink.outbox import Out, StatusEvent
 
 # ------------------------------------------------------------------------------------------------
 # constants

@@ -14,9 +14,6 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import Any, Hashable
 
-# MAV_SEVERITY values (kept here so handlers need not import the dialect just for these)
-SEV_EMERGENCY, SEV_ALERT, SEV_CRITICAL, SEV_ERROR, SEV_WARNING, SEV_NOTICE, SEV_INFO, SEV_DEBUG = range(8)
-
 
 @dataclass(frozen=True, slots=True)
 class Out:

@@ -42,7 +42,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.codec import (PARAM_INT32, PARAM_REAL32, PARAM_UINT32, _INT_FORMATS, param_raw_bytes,
                                      param_value_decode, param_value_message)
-from autopilot.mavlink.outbox import SEV_WARNING, Out, StatusEvent
+from autopilot.mav_enums import SEV_WARNING
+from autopilot.mavlink.outbox import Out, StatusEvent
 from autopilot.params import INT32, ParamError, ParamStore
 
 HASH_PARAM = "_HASH_CHECK"
