@@ -20,28 +20,27 @@ be swapped for a PX4-compatible counterpart).  Like PX4's ``SimulatorMavlink`` t
   them, ``stuck`` repeats the last good one.
 
 The airframe geometry (control allocation) is configured on this side, as PX4's airframe scripts do:
-``--airframe`` names a shipped airframe file (``sitl/airframes/NAME.toml``, read as data) or a path.
+``--airframe`` names a shipped airframe file (``autopilot/airframes/NAME.toml``) or a path.
 """
 from __future__ import annotations
 
 import errno
 import math
-import os
 import select
 import signal
 import socket
 import sys
 import time
-import tomllib
 from dataclasses import dataclass, field, replace
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.airframe_file import AirframeError, load_airframe
 from autopilot.flight_stack import FlightStack
 from autopilot.frames import lla_to_ned
 from autopilot.mavlink.codec import Codec, Parser
 from autopilot.messages import (AirframeGeometry, BaroSample, GpsSample, GroundTruth, ImuSample, MagSample,
-                                RotorGeometry, SensorFrame, VehicleState)
+                                SensorFrame, VehicleState)
 from autopilot.params import build_registry
 from autopilot.shell.link_service import LinkService
 
@@ -52,9 +51,6 @@ FIELDS_ACCEL, FIELDS_GYRO, FIELDS_MAG = 0x7, 0x38, 0x1C0
 FIELDS_BARO = 0x200 | 0x800 | 0x1000          # abs_pressure | pressure_alt | temperature
 LOCKSTEP_FLAG = 1                              # HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP
 UINT16_MAX = 65535
-
-AIRFRAME_DIR = os.path.join(os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__)))),
-                            "sitl", "airframes")
 
 
 class ConfigError(ValueError):
@@ -85,33 +81,11 @@ def parse_simulator_url(text: str) -> tuple[str, int]:
 
 
 def load_geometry(name_or_path: str = "hexa_x") -> AirframeGeometry:
-    """The control-allocation part of an airframe file (the file format is ``sitl/airframe.py``'s)."""
-    path = name_or_path if (os.sep in name_or_path or name_or_path.endswith(".toml")) else \
-        os.path.join(AIRFRAME_DIR, name_or_path + ".toml")
-    label = os.path.basename(path)
+    """The control-allocation part of an airframe file (parsed by :mod:`autopilot.airframe_file`)."""
     try:
-        with open(path, "rb") as f:
-            d = tomllib.load(f)
-    except FileNotFoundError:
-        raise ConfigError(f"{path}: no such airframe file") from None
-    except (OSError, tomllib.TOMLDecodeError) as e:
-        raise ConfigError(f"{label}: cannot read airframe: {e}") from None
-    try:
-        arm = float(d["arm_length_m"])
-        k_m = float(d["k_m"])
-        thrust_max = float(d["k_n"]) * float(d["rotor_speed_max_rad_s"]) ** 2
-        rotors = []
-        for r in d["rotors"]:
-            if "angle_deg" in r:
-                a = math.radians(float(r["angle_deg"]))
-                x, y = arm * math.cos(a), arm * math.sin(a)
-            else:
-                x, y = float(r["x_m"]), float(r["y_m"])
-            rotors.append(RotorGeometry(x, y, int(r["spin"]), k_m, thrust_max))
-        inertia = tuple(float(v) for v in d["inertia_kg_m2"])
-        return AirframeGeometry(str(d["name"]), int(d["mav_type"]), float(d["mass_kg"]), inertia, tuple(rotors))
-    except (KeyError, TypeError, ValueError) as e:
-        raise ConfigError(f"{label}: bad airframe file: {type(e).__name__}: {e}") from None
+        return load_airframe(name_or_path).geometry()
+    except AirframeError as e:
+        raise ConfigError(str(e)) from None
 
 
 @dataclass

@@ -3,12 +3,13 @@ naming the field and the file."""
 from __future__ import annotations
 
 import math
+import os
 import re
 
 import pytest
 
+from autopilot.airframe_file import AirframeError, load_airframe, resolve, shipped
 from autopilot.constants import GRAVITY_M_S2
-from sitl.airframe import AirframeError, load_airframe, resolve, shipped
 
 
 @pytest.fixture(scope="module")
@@ -109,3 +110,24 @@ def test_wrong_type_and_bad_toml(tmp_path, hexa_text):
 def test_missing_file(tmp_path):
     msg = _error(str(tmp_path / "nope.toml"))
     assert "nope.toml" in msg and "hexa_x" in msg
+
+
+def test_unreadable_file_is_one_line(tmp_path):
+    # Given a path that is a directory / When it is loaded / Then one line naming it, no traceback
+    d = tmp_path / "dir.toml"
+    d.mkdir()
+    assert "dir.toml" in _error(str(d))
+
+
+def test_flight_stack_and_simulator_read_one_parser():
+    # Given every shipped airframe
+    from autopilot.shell.hil_client import ConfigError, load_geometry
+    from sitl import airframe as sim_airframe
+    # When the flight-stack process and the simulator load it / Then control allocation sees the flown geometry
+    for n in shipped():
+        assert load_geometry(n) == sim_airframe.load_airframe(n).geometry()
+    assert sim_airframe.AirframeError is AirframeError
+    # and a bad file is the same one-line message, as the flight-stack process's ConfigError
+    with pytest.raises(ConfigError) as ei:
+        load_geometry(os.path.join("nope", "missing.toml"))
+    assert "missing.toml" in str(ei.value) and "\n" not in str(ei.value)

@@ -1,0 +1,260 @@
+"""Airframe files (TOML): the vehicle's hardware description, parsed in one place.
+
+An airframe file (``autopilot/airframes/NAME.toml``, shipped as package data) gives the mass, inertia,
+geometry and rotor constants of one vehicle.  Like PX4's airframe files it is shared: the simulator
+builds its physics from it (``sitl.airframe``, ``sitl.dynamics``) and the flight stack configures its
+control allocation from :meth:`Airframe.geometry` (in one process, or alone in ``python -m autopilot``).
+The parser lives on the autopilot side so neither side imports the other.
+
+A file names every field below; a missing, negative or unknown field is an :class:`AirframeError` whose
+message is one line naming the file and the field.  Rotor ``angle_deg`` is measured in the FRD body frame
+from +x (forward) towards +y (right); ``spin`` +1 is counter-clockwise seen from above, which gives a
+positive FRD yaw moment ``M_z = spin * k_m * T`` (the notes' ``M_i = (-1)^(i-1) k_m T_i`` for the hexa).
+"""
+from __future__ import annotations
+
+import math
+import os
+import tomllib
+from dataclasses import dataclass
+
+from autopilot.messages import AirframeGeometry, RotorGeometry
+
+#: Directory of the shipped airframe files.
+AIRFRAME_DIR = os.path.join(os.path.dirname(os.path.abspath(__file__)), "airframes")
+
+_SCALARS = ("mass_kg", "arm_length_m", "k_n", "k_m", "motor_tau_s", "rotor_speed_min_rad_s",
+            "rotor_speed_max_rad_s", "angular_drag_nm_s_rad", "crash_speed_m_s")
+_VECTORS = ("inertia_kg_m2", "drag_n_s_m")
+_OTHER = ("name", "mav_type", "rotors")
+_KNOWN = set(_SCALARS) | set(_VECTORS) | set(_OTHER)
+
+
+class AirframeError(ValueError):
+    """An airframe file is missing, malformed or has an invalid field (one-line message)."""
+
+
+@dataclass(frozen=True, slots=True)
+class Rotor:
+    """One rotor of an airframe file.
+
+    Parameters
+    ----------
+    x_m, y_m : float
+        Rotor hub position, FRD body frame, m.
+    spin : int
+        +1 counter-clockwise seen from above (positive FRD yaw moment), -1 clockwise.
+    """
+    x_m: float
+    y_m: float
+    spin: int
+
+
+@dataclass(frozen=True, slots=True)
+class Airframe:
+    """The physical parameters of one airframe file.
+
+    Parameters
+    ----------
+    name : str
+        Airframe name (``hexa_x``).
+    mav_type : int
+        MAV_TYPE the vehicle reports in HEARTBEAT.
+    mass_kg : float
+        Total mass, kg.
+    inertia_kg_m2 : tuple of 3 float
+        Principal moments of inertia about the FRD body axes, kg m^2.
+    arm_length_m : float
+        Hub distance from the centre, m.
+    k_n : float
+        Thrust constant, ``T = k_n Omega^2``, N/(rad/s)^2.
+    k_m : float
+        Yaw moment per newton of thrust, m.
+    motor_tau_s : float
+        Motor time constant (first order), s.
+    rotor_speed_min_rad_s, rotor_speed_max_rad_s : float
+        Rotor speed range, rad/s.
+    drag_n_s_m : tuple of 3 float
+        Linear drag on the air-relative velocity, FRD body axes, N s/m.
+    angular_drag_nm_s_rad : float
+        Angular drag, N m s/rad.
+    crash_speed_m_s : float
+        Touchdown speed above which a landing is a crash, m/s.
+    rotors : tuple of Rotor
+        The rotors, in motor order.
+    """
+    name: str
+    mav_type: int
+    mass_kg: float
+    inertia_kg_m2: tuple[float, float, float]
+    arm_length_m: float
+    k_n: float
+    k_m: float
+    motor_tau_s: float
+    rotor_speed_min_rad_s: float
+    rotor_speed_max_rad_s: float
+    drag_n_s_m: tuple[float, float, float]
+    angular_drag_nm_s_rad: float
+    crash_speed_m_s: float
+    rotors: tuple[Rotor, ...]
+
+    @property
+    def n_rotors(self) -> int:
+        """Number of rotors."""
+        return len(self.rotors)
+
+    @property
+    def thrust_max_n(self) -> float:
+        """Thrust of one rotor at ``rotor_speed_max_rad_s``, N."""
+        return self.k_n * self.rotor_speed_max_rad_s ** 2
+
+    def geometry(self) -> AirframeGeometry:
+        """The part of the airframe the flight stack's control allocation is configured with.
+
+        Returns
+        -------
+        AirframeGeometry
+            Name, MAV_TYPE, mass, inertia and per-rotor FRD position, spin, k_m and maximum thrust.
+        """
+        return AirframeGeometry(self.name, self.mav_type, self.mass_kg, self.inertia_kg_m2,
+                                tuple(RotorGeometry(r.x_m, r.y_m, r.spin, self.k_m, self.thrust_max_n)
+                                      for r in self.rotors))
+
+
+def resolve(name_or_path: str) -> str:
+    """The file an ``--airframe`` value names.
+
+    Parameters
+    ----------
+    name_or_path : str
+        A shipped airframe name (``hexa_x``) or, with a path separator or a ``.toml`` suffix, a path.
+
+    Returns
+    -------
+    str
+        The path of the airframe file.
+    """
+    if os.sep in name_or_path or name_or_path.endswith(".toml"):
+        return name_or_path
+    return os.path.join(AIRFRAME_DIR, name_or_path + ".toml")
+
+
+def shipped() -> list[str]:
+    """Names of the shipped airframe files, sorted."""
+    return sorted(f[:-5] for f in os.listdir(AIRFRAME_DIR) if f.endswith(".toml"))
+
+
+def load_airframe(name_or_path: str = "hexa_x") -> Airframe:
+    """Read and check one airframe file.
+
+    Parameters
+    ----------
+    name_or_path : str
+        A shipped airframe name or a path (see :func:`resolve`).
+
+    Returns
+    -------
+    Airframe
+
+    Raises
+    ------
+    AirframeError
+        The file is missing, not TOML, or a field is missing, unknown or invalid (one line naming both).
+    """
+    path = resolve(name_or_path)
+    label = os.path.basename(path)
+    try:
+        with open(path, "rb") as f:
+            data = tomllib.load(f)
+    except FileNotFoundError:
+        raise AirframeError(f"{path}: no such airframe file (shipped: {', '.join(shipped())})") from None
+    except tomllib.TOMLDecodeError as e:
+        raise AirframeError(f"{label}: not valid TOML: {e}") from None
+    except OSError as e:               # a directory, no permission, ...
+        raise AirframeError(f"{label}: cannot read airframe: {e.strerror or e}") from None
+    return parse_airframe(data, label)
+
+
+def parse_airframe(data: dict, label: str = "<airframe>") -> Airframe:
+    """Check the decoded TOML of an airframe file and build the :class:`Airframe`.
+
+    Parameters
+    ----------
+    data : dict
+        The decoded TOML document.
+    label : str
+        The file name used in error messages.
+
+    Returns
+    -------
+    Airframe
+
+    Raises
+    ------
+    AirframeError
+        A field is missing, unknown or invalid (one line naming ``label`` and the field).
+    """
+    unknown = sorted(set(data) - _KNOWN)
+    if unknown:
+        raise AirframeError(f"{label}: unknown field '{unknown[0]}'")
+    for key in _SCALARS + _VECTORS + _OTHER:
+        if key not in data:
+            raise AirframeError(f"{label}: missing field '{key}'")
+
+    def num(key, value):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise AirframeError(f"{label}: field '{key}' must be a finite number, got {value!r}")
+        if value < 0:
+            raise AirframeError(f"{label}: field '{key}' must not be negative, got {value!r}")
+        return float(value)
+
+    s = {k: num(k, data[k]) for k in _SCALARS}
+    for k in ("mass_kg", "k_n", "k_m", "motor_tau_s", "rotor_speed_max_rad_s", "arm_length_m"):
+        if s[k] <= 0:
+            raise AirframeError(f"{label}: field '{k}' must be positive, got {data[k]!r}")
+    if s["rotor_speed_min_rad_s"] >= s["rotor_speed_max_rad_s"]:
+        raise AirframeError(f"{label}: field 'rotor_speed_min_rad_s' must be below rotor_speed_max_rad_s")
+    v = {}
+    for k in _VECTORS:
+        vec = data[k]
+        if not isinstance(vec, list) or len(vec) != 3:
+            raise AirframeError(f"{label}: field '{k}' must be a list of 3 numbers")
+        v[k] = tuple(num(f"{k}[{i}]", x) for i, x in enumerate(vec))
+    if min(v["inertia_kg_m2"]) <= 0:
+        raise AirframeError(f"{label}: field 'inertia_kg_m2' must be positive")
+    name = data["name"]
+    if not isinstance(name, str) or not name:
+        raise AirframeError(f"{label}: field 'name' must be a non-empty string")
+    mav_type = data["mav_type"]
+    if not isinstance(mav_type, int) or mav_type < 0:
+        raise AirframeError(f"{label}: field 'mav_type' must be a MAV_TYPE integer")
+    rotors = _parse_rotors(data["rotors"], s["arm_length_m"], label)
+    return Airframe(name=name, mav_type=mav_type, inertia_kg_m2=v["inertia_kg_m2"], drag_n_s_m=v["drag_n_s_m"],
+                    rotors=rotors, **s)
+
+
+def _parse_rotors(rotors_in, arm_length_m: float, label: str) -> tuple[Rotor, ...]:
+    """The ``rotors`` list: each ``{angle_deg, spin}`` (on the arm circle) or ``{x_m, y_m, spin}``."""
+    if not isinstance(rotors_in, list) or len(rotors_in) < 3:
+        raise AirframeError(f"{label}: field 'rotors' must list at least 3 rotors")
+    rotors = []
+    for i, r in enumerate(rotors_in):
+        if not isinstance(r, dict):
+            raise AirframeError(f"{label}: field 'rotors[{i}]' must be a table")
+        extra = sorted(set(r) - {"angle_deg", "spin", "x_m", "y_m"})
+        if extra:
+            raise AirframeError(f"{label}: unknown field 'rotors[{i}].{extra[0]}'")
+        if "spin" not in r or r["spin"] not in (1, -1):
+            raise AirframeError(f"{label}: field 'rotors[{i}].spin' must be 1 or -1")
+        if "angle_deg" in r:
+            a = r["angle_deg"]
+            if isinstance(a, bool) or not isinstance(a, (int, float)) or not math.isfinite(a):
+                raise AirframeError(f"{label}: field 'rotors[{i}].angle_deg' must be a finite number")
+            ang = math.radians(a)
+            x, y = arm_length_m * math.cos(ang), arm_length_m * math.sin(ang)
+        elif "x_m" in r and "y_m" in r:
+            x, y = float(r["x_m"]), float(r["y_m"])
+        else:
+            raise AirframeError(f"{label}: missing field 'rotors[{i}].angle_deg'")
+        rotors.append(Rotor(x, y, int(r["spin"])))
+    return tuple(rotors)
