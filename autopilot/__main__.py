@@ -38,7 +38,8 @@ def build_parser() -> argparse.ArgumentParser:
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
-    from autopilot.params import ParamError, build_registry
+    from autopilot.param_table import build_registry
+    from autopilot.params import ParamError
     from autopilot.shell.hil_client import ClientConfig, ConfigError, HilClient, install_signal_handlers, \
         load_geometry, parse_simulator_url
     prog = "python -m autopilot"

@@ -1,9 +1,11 @@
-"""One parameter registry (design rule 4).
+"""Parameter definitions and the registry type (design rule 4): the bottom floor, importing nothing of the project.
 
 Each module declares ``PARAMS: tuple[ParamDef, ...]`` next to the code that reads it, with PX4 names
-where PX4 has one.  :func:`build_registry` collects them, checks names and limits, fixes the indices
-(sorted by name, as PX4 does) and serves them as the MAVLink PARAM table.  Consumers keep a cached copy
-of the values they need and rebuild it when :attr:`ParamStore.version` changes.
+where PX4 has one.  A :class:`ParamStore` checks names and limits, fixes the indices (sorted by name, as
+PX4 does) and serves them as the MAVLink PARAM table.  Consumers keep a cached copy of the values they
+need and rebuild it when :attr:`ParamStore.version` changes.  The table of the composed flight stack
+(every module's PARAMS) is :func:`autopilot.param_table.build_registry`: it imports the modules, so it
+cannot live here, where those modules import :class:`ParamDef` from.
 """
 from __future__ import annotations
 
@@ -108,24 +110,3 @@ class ParamStore:
 
     def items(self):
         return ((n, self._values[n]) for n in self.names)
-
-
-def collect_defs() -> list[ParamDef]:
-    """Every PARAMS tuple of the flight stack (imported here so there is one list)."""
-    from autopilot import system_params
-    from autopilot.control import attitude, position, rate
-    from autopilot.estimation import ekf_params
-    from autopilot.modes import commander, navigator
-    from autopilot import mixer, battery
-    mods = (system_params, rate, attitude, position, mixer, commander, navigator, ekf_params, battery)
-    defs: list[ParamDef] = []
-    for m in mods:
-        defs.extend(m.PARAMS)
-    return defs
-
-
-def build_registry(overrides: dict[str, float] | None = None) -> ParamStore:
-    store = ParamStore(collect_defs())
-    for k, v in (overrides or {}).items():
-        store.set(k, v)
-    return store

@@ -20,7 +20,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from autopilot.frames import lla_to_ned, ned_to_lla, quat_conj, quat_mul  # noqa: E402
 from autopilot.mavlink.mission_protocol import MissionItem  # noqa: E402
 from autopilot.modes.modes import Mode  # noqa: E402
-from autopilot.params import build_registry  # noqa: E402
+from autopilot.param_table import build_registry  # noqa: E402
 from sitl.lockstep import SimConfig  # noqa: E402
 from sitl.vehicle import make_vehicle  # noqa: E402
 

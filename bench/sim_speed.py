@@ -27,7 +27,7 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
 from autopilot.frames import ned_to_lla                       # noqa: E402
 from autopilot.modes.modes import Mode                        # noqa: E402
-from autopilot.params import build_registry                  # noqa: E402
+from autopilot.param_table import build_registry                  # noqa: E402
 from sitl.lockstep import SimConfig                           # noqa: E402
 from sitl.vehicle import make_vehicle                         # noqa: E402
 

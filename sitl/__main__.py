@@ -105,7 +105,8 @@ def main(argv=None) -> int:
             return 2
         sx, sy, _ = world.start
         spawn = (float(sy), float(sx), 0.0)         # ENU start -> NED ground point below it
-    from autopilot.params import ParamError, build_registry
+    from autopilot.param_table import build_registry
+    from autopilot.params import ParamError
     overrides = dict(args.param)
     try:
         build_registry(overrides)

@@ -9,7 +9,7 @@ import pytest
 from autopilot.frames import ned_to_lla
 from autopilot.mavlink.mission_protocol import MissionItem
 from autopilot.modes.modes import Mode
-from autopilot.params import build_registry
+from autopilot.param_table import build_registry
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
 

@@ -26,7 +26,7 @@ from autopilot.frames import euler_to_quat, ned_to_lla, quat_to_euler
 from autopilot.messages import ActuatorOutputs, TrajectorySetpoint
 from autopilot.mixer import Mixer
 from autopilot.modes.modes import Mode
-from autopilot.params import build_registry
+from autopilot.param_table import build_registry
 from sitl.environment import WindConfig
 from sitl.lockstep import SimConfig, Simulation
 from sitl.vehicle import make_vehicle

@@ -7,7 +7,7 @@ import math
 
 from autopilot.frames import lla_to_ned
 from autopilot.mavlink.vehicle_link import MavlinkVehicle
-from autopilot.params import build_registry
+from autopilot.param_table import build_registry
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
 

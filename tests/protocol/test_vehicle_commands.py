@@ -10,7 +10,7 @@ from pymavlink.dialects.v20 import common as M
 
 from autopilot.mavlink.vehicle_link import MavlinkVehicle
 from autopilot.modes.modes import Mode, custom_mode
-from autopilot.params import build_registry
+from autopilot.param_table import build_registry
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
 

@@ -10,7 +10,7 @@ from autopilot.control.attitude import AttitudeControl
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
 from autopilot.frames import euler_to_quat, quat_from_axis_angle, quat_mul, quat_normalize, quat_to_dcm, quat_yaw
-from autopilot.params import build_registry
+from autopilot.param_table import build_registry
 
 DT = 0.004
 

@@ -9,6 +9,10 @@
 * ``gcs_scripts/`` talks MAVLink only: no ``sitl`` except ``sitl.world`` (the shared world file) and no
   ``autopilot`` except ``autopilot.frames`` and ``autopilot.constants`` (pure conversions and constants, so a
   planned waypoint is converted exactly as the vehicle converts it);
+* ``autopilot/params.py`` (``ParamDef``, ``ParamStore``) is the bottom floor: it imports nothing of the project
+  (the composed flight stack's table is ``autopilot/param_table.py``, which imports the modules that declare
+  ``PARAMS``);
+* the import graph of ``autopilot/`` has no cycle (function-level imports included);
 * nothing under ``autopilot/`` except ``autopilot/shell/``, ``autopilot/tools/`` and process entry points
   (``__main__.py``) imports socket, threading,
   time, random or zenoh (the stack is pure: time comes in as an argument, randomness is injected).
@@ -136,3 +140,102 @@ def test_import_parser_resolves_relative_imports(tmp_path):
     # sitl/lockstep.py's "from .dynamics import Dynamics" is sitl.dynamics
     mods = [m for m, _ in imports(os.path.join(ROOT, "sitl", "lockstep.py"))]
     assert "sitl.dynamics" in mods and "autopilot.frames" in mods
+
+
+def _module_name(path):
+    return ".".join(_package_of(path))
+
+
+def _import_graph(sub):
+    """Module -> set of project modules it imports (ast, function-level imports included).
+
+    An imported name is mapped to the longest module prefix that is a file of the tree, so
+    ``from autopilot.messages import Events`` is an edge to ``autopilot.messages``.
+    """
+    files = {_module_name(p): p for p in _py_files(sub)}
+    graph = {}
+    for mod, p in files.items():
+        deps = set()
+        for m, _ in imports(p):
+            parts = m.split(".")
+            while parts and ".".join(parts) not in files:
+                parts.pop()
+            target = ".".join(parts)
+            if parts and target != mod:
+                deps.add(target)
+        graph[mod] = deps
+    return graph
+
+
+def _cycles(graph):
+    """One cycle (a list of modules, first repeated last) per strongly connected component of the graph."""
+    index, low, on_stack, stack, sccs = {}, {}, set(), [], []
+
+    def strongconnect(v):        # Tarjan 1972; recursion depth is bounded by the module count
+        index[v] = low[v] = len(index)
+        stack.append(v)
+        on_stack.add(v)
+        for w in sorted(graph.get(v, ())):
+            if w not in index:
+                strongconnect(w)
+                low[v] = min(low[v], low[w])
+            elif w in on_stack:
+                low[v] = min(low[v], index[w])
+        if low[v] == index[v]:
+            comp = []
+            while True:
+                w = stack.pop()
+                on_stack.discard(w)
+                comp.append(w)
+                if w == v:
+                    break
+            if len(comp) > 1:
+                sccs.append(set(comp))
+
+    for v in sorted(graph):
+        if v not in index:
+            strongconnect(v)
+    return sorted(_shortest_cycle(graph, comp) for comp in sccs)
+
+
+def _shortest_cycle(graph, comp):
+    """The shortest cycle through the component's first module (breadth-first inside the component)."""
+    start = min(comp)
+    prev, frontier, last = {}, [start], None
+    while last is None:
+        nxt = []
+        for v in frontier:
+            for w in sorted(graph[v] & comp):
+                if w == start:
+                    last = v
+                    break
+                if w not in prev:
+                    prev[w] = v
+                    nxt.append(w)
+            if last is not None:
+                break
+        frontier = nxt
+    path = [last]
+    while path[-1] != start:
+        path.append(prev[path[-1]])
+    return path[::-1] + [start]
+
+
+def test_params_is_the_bottom_floor():
+    # autopilot/params.py (ParamDef, ParamStore) is imported by every module that declares PARAMS: it imports
+    # nothing of the project (the composed table is autopilot.param_table)
+    p = os.path.join(ROOT, "autopilot", "params.py")
+    bad = [f"{_rel(p)}:{ln} imports {m}" for m, ln in imports(p) if _top(m) in ("autopilot", "sitl")]
+    assert not bad, "\n".join(bad)
+
+
+def test_autopilot_import_graph_has_no_cycle():
+    cycles = _cycles(_import_graph("autopilot"))
+    assert not cycles, "import cycles:\n" + "\n".join(" -> ".join(c) for c in cycles)
+
+
+def test_cycle_finder_reports_a_cycle():
+    # Given a -> b -> c -> a and a -> d / Then the one cycle, as a list
+    g = {"a": {"b", "d"}, "b": {"c"}, "c": {"a"}, "d": set()}
+    assert _cycles(g) == [["a", "b", "c", "a"]]
+    assert _cycles({"a": {"b"}, "b": set()}) == []
