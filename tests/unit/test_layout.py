@@ -119,7 +119,8 @@ def test_gcs_scripts_only_share_the_world_file_and_conversions():
             t = _top(m)
             if m in ("sitl", "autopilot"):
                 continue   # "from X import Y" is also recorded as "X.Y", checked below
-            if (t == "autopilot" and not _allowed(m, GCS_MAY_IMPORT)) or (t == "sitl" and not _allowed(m, ("sitl.world",))):
+            if (t == "autopilot" and not _allowed(m, GCS_MAY_IMPORT)) or \
+                    (t == "sitl" and not _allowed(m, ("sitl.world",))):
                 bad.append(f"{_rel(p)}:{ln} imports {m}")
     assert not bad, "\n".join(bad)
 
