@@ -20,7 +20,7 @@ import time
 from dataclasses import dataclass, field
 
 from autopilot.estimation.factory import make_estimator
-from autopilot.params import build_registry
+from autopilot.param_table import build_registry
 from autopilot.shell.link_service import LinkService
 
 from .lockstep import SimConfig, Simulation

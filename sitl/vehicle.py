@@ -15,7 +15,7 @@ from __future__ import annotations
 
 from autopilot.estimation.factory import make_estimator
 from autopilot.flight_stack import FlightStack
-from autopilot.params import build_registry  # MERGE-SHIM: autopilot.param_table
+from autopilot.param_table import build_registry
 from autopilot.params import ParamStore
 from autopilot.stack_io import FlightStatus, StackInput
 

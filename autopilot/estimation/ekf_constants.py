@@ -7,7 +7,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.frames import GRAVITY_M_S2
+from autopilot.constants import GRAVITY_M_S2
 
 # limits for rejecting absurd samples
 ACCEL_MAX_M_S2 = 200.0

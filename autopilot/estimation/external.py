@@ -39,7 +39,7 @@ from autopilot.estimation.ekf_status import (FLAG_ATTITUDE as _F_ATT, FLAG_CONST
                                              FLAG_VELOCITY_HORIZ, FLAG_VELOCITY_VERT)
 from autopilot.estimation.external_propagation import ExternalPropagationMixin
 from autopilot.estimation.external_records import FeedMixin, _fin
-from autopilot.frames import GRAVITY_M_S2 as G
+from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.messages import (EstimatorStatus, Events, SensorFrame, VehicleState, SEV_INFO, SEV_WARNING)
 
 # ESTIMATOR_STATUS_FLAGS withdrawn when the estimate times out

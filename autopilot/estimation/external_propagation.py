@@ -10,7 +10,7 @@ import math
 
 from autopilot.estimation.external_records import _fin
 from autopilot.estimation.strapdown import strapdown_step
-from autopilot.frames import GRAVITY_M_S2 as G
+from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.messages import SEV_INFO
 
 GYRO_BIAS_MAX = 0.35          # rad/s: larger "observed" biases are rejected (bad IMU sample, mismatch)

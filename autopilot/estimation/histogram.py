@@ -252,5 +252,6 @@ def where_is_the_robot(belief: np.ndarray) -> tuple[tuple[int, int], float]:
 
 
 if __name__ == "__main__":
-    from autopilot.estimation.histogram_example import main
-    raise SystemExit(main())
+    # the worked example lives in its own module (it imports this one): run it as the script
+    import runpy
+    runpy.run_module("autopilot.estimation.histogram_example", run_name="__main__")

@@ -12,7 +12,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from autopilot.mav_enums import MavResult
+from autopilot.mav_enums import MavFrame, MavResult
 from autopilot.mavlink.outbox import Out
 from autopilot.modes.modes import mode_from_custom, mode_from_main_sub
 from autopilot.stack_io import (Arm, ChangeSpeed, Disarm, Land, MissionStart, Reposition, ReturnToLaunch, SetHome,
@@ -26,6 +26,8 @@ NAN = float("nan")
 FORCE_MAGIC = (21196, 2989)
 
 # messages a REQUEST_MESSAGE may ask for and we can produce
+# COMPONENT_INFORMATION, COMPONENT_METADATA, AVAILABLE_MODES, CURRENT_MODE, PROTOCOL_VERSION (no names in
+# pymavlink 2.4.50's dialect)
 UNSUPPORTED_REQUESTS = {395, 397, 435, 436, 300}
 
 
@@ -200,7 +202,7 @@ class CommandHandler:
         alt = z if _finite(z) else NAN
         if lat == lat and not -90 <= lat <= 90 or lon == lon and not -180 <= lon <= 180:
             return None, None, None
-        if alt == alt and frame in (3, 6):
+        if alt == alt and frame in (MavFrame.GLOBAL_RELATIVE_ALT, MavFrame.GLOBAL_RELATIVE_ALT_INT):
             h = self.v.st.home
             alt = alt + (h.alt_amsl_m if h else 0.0)
         return lat, lon, alt

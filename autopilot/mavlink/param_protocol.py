@@ -42,7 +42,8 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.codec import (PARAM_INT32, PARAM_REAL32, PARAM_UINT32, _INT_FORMATS, param_raw_bytes,
                                      param_value_decode, param_value_message)
-from autopilot.mavlink.outbox import SEV_WARNING, Out, StatusEvent
+from autopilot.mav_enums import SEV_WARNING
+from autopilot.mavlink.outbox import Out, StatusEvent
 from autopilot.params import INT32, ParamError, ParamStore
 
 HASH_PARAM = "_HASH_CHECK"
@@ -50,11 +51,21 @@ HASH_INDEX = 65535
 _MAX_EVENTS = 64
 
 # MAVLink FTP (https://mavlink.io/en/services/ftp.html)
-FTP_NONE, FTP_TERMINATE_SESSION, FTP_RESET_SESSIONS, FTP_LIST_DIRECTORY, FTP_OPEN_FILE_RO = 0, 1, 2, 3, 4
-FTP_READ_FILE, FTP_CREATE_FILE, FTP_WRITE_FILE, FTP_REMOVE_FILE = 5, 6, 7, 8
-FTP_CALC_FILE_CRC32, FTP_BURST_READ_FILE = 14, 15
-FTP_ACK, FTP_NAK = 128, 129
-FTP_ERR_INVALID_SESSION, FTP_ERR_UNKNOWN_COMMAND, FTP_ERR_FILE_NOT_FOUND = 4, 7, 10
+FTP_NONE = mavlink.MAV_FTP_OPCODE_NONE                                  # 0
+FTP_TERMINATE_SESSION = mavlink.MAV_FTP_OPCODE_TERMINATESESSION          # 1
+FTP_RESET_SESSIONS = mavlink.MAV_FTP_OPCODE_RESETSESSION                 # 2
+FTP_LIST_DIRECTORY = mavlink.MAV_FTP_OPCODE_LISTDIRECTORY                # 3
+FTP_OPEN_FILE_RO = mavlink.MAV_FTP_OPCODE_OPENFILERO                     # 4
+FTP_READ_FILE = mavlink.MAV_FTP_OPCODE_READFILE                          # 5
+FTP_CREATE_FILE = mavlink.MAV_FTP_OPCODE_CREATEFILE                      # 6
+FTP_WRITE_FILE = mavlink.MAV_FTP_OPCODE_WRITEFILE                        # 7
+FTP_REMOVE_FILE = mavlink.MAV_FTP_OPCODE_REMOVEFILE                      # 8
+FTP_CALC_FILE_CRC32 = mavlink.MAV_FTP_OPCODE_CALCFILECRC                 # 14
+FTP_BURST_READ_FILE = mavlink.MAV_FTP_OPCODE_BURSTREADFILE               # 15
+FTP_ACK, FTP_NAK = mavlink.MAV_FTP_OPCODE_ACK, mavlink.MAV_FTP_OPCODE_NAK   # 128, 129
+FTP_ERR_INVALID_SESSION = mavlink.MAV_FTP_ERR_INVALIDSESSION             # 4
+FTP_ERR_UNKNOWN_COMMAND = mavlink.MAV_FTP_ERR_UNKNOWNCOMMAND             # 7
+FTP_ERR_FILE_NOT_FOUND = mavlink.MAV_FTP_ERR_FILENOTFOUND                # 10
 _FTP_PAYLOAD_LEN = 251
 _FTP_NOT_FOUND_OPS = frozenset({FTP_LIST_DIRECTORY, FTP_OPEN_FILE_RO, FTP_CALC_FILE_CRC32})
 _FTP_SESSION_OPS = frozenset({FTP_READ_FILE, FTP_WRITE_FILE, FTP_BURST_READ_FILE})

@@ -13,6 +13,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import ned_to_lla, quat_to_euler
 from autopilot.modes.modes import AUTO_MODES, Mode, custom_mode
+from autopilot.mav_enums import MissionState
 from autopilot.stack_io import FlightStatus, sensor_health
 
 M = mavlink
@@ -302,7 +303,7 @@ def mission_current(status: FlightStatus, mission_server=None):
     nav = status.nav
     n = nav.mission_count
     in_mission = status.mode == Mode.MISSION
-    state = nav.mission_state if n else 1
+    state = nav.mission_state if n else MissionState.NO_MISSION
     seq = min(nav.mission_cur, max(n - 1, 0))     # after COMPLETE: the last item (MAVSDK reports total)
     return M.MAVLink_mission_current_message(seq, n if n else 65535, state, 1 if in_mission else 0)
 

@@ -227,7 +227,8 @@ def main(cfg: LocalizerConfig) -> int:
     Returns the exit status: 0, or 2 for bad parameters / a zenoh session that does not open.
     """
     import zenoh
-    from autopilot.params import ParamError, build_registry
+    from autopilot.param_table import build_registry
+    from autopilot.params import ParamError
     try:
         params = build_registry(dict(cfg.param_overrides))
     except ParamError as e:

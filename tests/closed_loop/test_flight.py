@@ -18,6 +18,7 @@ import math
 
 import pytest
 
+from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.rate import RateControl
 from autopilot.flight_stack import OffboardSetpoint
@@ -25,12 +26,11 @@ from autopilot.frames import euler_to_quat, ned_to_lla, quat_to_euler
 from autopilot.messages import ActuatorOutputs, TrajectorySetpoint
 from autopilot.mixer import Mixer
 from autopilot.modes.modes import Mode
-from autopilot.params import build_registry
+from autopilot.param_table import build_registry
 from sitl.environment import WindConfig
 from sitl.lockstep import SimConfig, Simulation
 from sitl.vehicle import make_vehicle
 
-G = 9.80665
 TAKEOFF_ALT_M = 10.0
 
 

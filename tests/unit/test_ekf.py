@@ -20,7 +20,7 @@ from autopilot.frames import lla_to_ned, ned_to_lla, quat_conj, quat_mul
 from autopilot.messages import BaroSample, GpsSample, ImuSample, MagSample, SensorFrame
 from autopilot.params import ParamStore
 
-G = 9.80665
+from autopilot.constants import GRAVITY_M_S2 as G  # noqa: E402
 DT = 0.004
 HOME = (47.397742, 8.545594, 488.0)
 INC, DEC = math.radians(63.0), math.radians(3.0)

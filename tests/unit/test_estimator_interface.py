@@ -16,7 +16,7 @@ from autopilot.estimation.ekf import EkfEstimator
 from autopilot.estimation.external import ExternalEstimator
 from autopilot.estimation.factory import ESTIMATOR_KINDS, REGISTRY, make_estimator
 from autopilot.estimation.interface import ESTIMATOR_MEMBERS, Estimator
-from autopilot.params import build_registry
+from autopilot.param_table import build_registry
 
 ESTIMATION_DIR = pathlib.Path(__file__).resolve().parents[2] / "autopilot" / "estimation"
 

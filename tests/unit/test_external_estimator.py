@@ -26,7 +26,7 @@ from autopilot.estimation.external import ExternalEstimator
 from autopilot.frames import quat_to_euler
 from autopilot.messages import ImuSample, SensorFrame
 
-G = 9.80665
+from autopilot.constants import GRAVITY_M_S2 as G  # noqa: E402
 HOME = (47.397742, 8.545594, 488.0)
 
 
@@ -266,7 +266,7 @@ def _fly_external(delay_us=40_000, seed=3):
     """A simulated vehicle flying on ExternalEstimator, the localizer in the loop; converged, in HOLD at 5 m."""
     from autopilot.flight_stack import FlightStack
     from autopilot.modes.modes import Mode
-    from autopilot.params import build_registry
+    from autopilot.param_table import build_registry
     from sitl.lockstep import SimConfig, Simulation
 
     params = build_registry({"MIS_TAKEOFF_ALT": 5.0})
