@@ -19,7 +19,7 @@ from autopilot.messages import (ActuatorOutputs, AirframeGeometry, Events, Senso
                                 VehicleState)
 from autopilot.mixer import Mixer
 from autopilot.modes.commander import Commander, Inputs
-from autopilot.modes.modes import Mode
+from autopilot.modes.mode_table import Mode
 from autopilot.modes.navigator import Navigator, NavOutput
 from autopilot.params import ParamStore
 

@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.outbox import Out
 from autopilot.modes.commander import ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED, UNSUPPORTED
-from autopilot.modes.modes import mode_from_custom, mode_from_main_sub
+from autopilot.modes.mode_table import mode_from_custom, mode_from_main_sub
 
 M = mavlink
 NAN = float("nan")

@@ -11,7 +11,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import ned_to_lla, quat_to_euler
-from autopilot.modes.modes import AUTO_MODES, Mode, custom_mode
+from autopilot.modes.mode_table import AUTO_MODES, Mode, custom_mode
 
 M = mavlink
 

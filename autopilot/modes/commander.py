@@ -11,7 +11,7 @@ from dataclasses import dataclass
 
 from autopilot.frames import lla_to_ned, ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, Events
-from autopilot.modes.modes import AUTO_MODES, SUPPORTED, Mode
+from autopilot.modes.mode_table import AUTO_MODES, SUPPORTED, Mode
 from autopilot.modes.navigator import COMPLETE, Home, Navigator
 from autopilot.params import INT32, ParamDef
 

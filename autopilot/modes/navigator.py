@@ -14,7 +14,7 @@ import math
 from dataclasses import dataclass, field
 
 from autopilot.control.trajectory import Trajectory
-from autopilot.modes.modes import Mode
+from autopilot.modes.mode_table import Mode
 from autopilot.params import INT32, ParamDef
 
 NAN = float("nan")
