@@ -11,7 +11,9 @@ from dataclasses import dataclass
 
 from autopilot.frames import lla_to_ned, ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, Events
-from autopilot.modes.mode_table import AUTO_MODES, SUPPORTED, Mode
+from autopilot.modes import land_detector
+from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
+from autopilot.modes.mode_table import AUTO_MODES, SUPPORTED, TAKEOFF_DETECT_MODES, Mode
 from autopilot.modes.navigator import COMPLETE, Home, Navigator
 from autopilot.params import INT32, ParamDef
 
@@ -34,10 +36,7 @@ PARAMS = (
     ParamDef("GF_ACTION", 2, 0, 5, "", "Geofence breach action (0 none, 1 warn, 2 Hold, 3 Return, 5 Land)", INT32),
     ParamDef("GF_MAX_HOR_DIST", 0.0, 0.0, 10000.0, "m", "Geofence horizontal radius (0 off)"),
     ParamDef("GF_MAX_VER_DIST", 0.0, 0.0, 10000.0, "m", "Geofence altitude above home (0 off)"),
-    ParamDef("LNDMC_Z_VEL_MAX", 0.25, 0.1, 10.0, "m/s", "Land detector: max vertical speed"),
-    ParamDef("LNDMC_XY_VEL_MAX", 1.5, 0.1, 10.0, "m/s", "Land detector: max horizontal speed"),
-    ParamDef("LNDMC_ROT_MAX", 20.0, 5.0, 360.0, "deg/s", "Land detector: max rotation rate"),
-)
+) + land_detector.PARAMS
 
 
 @dataclass
@@ -75,7 +74,7 @@ class Commander:
         self.t_armed_us = 0
         self.t_landed_us = 0
         self.took_off = False
-        self._ld_since_us = None
+        self._land_detector = LandDetector(params)
         self._takeoff_pending_alt = None   # QGC: NAV_TAKEOFF while disarmed
         self.failsafe = ""
         self._fs_since_us = None
@@ -290,34 +289,19 @@ class Commander:
 
     # ----------------------------------------------------------------- land detector
     def _land_detect(self, t_us: int, inp: Inputs, descending: bool) -> None:
-        p = self.p
-        vz = inp.vel_ned_m_s[2]
-        vxy = math.hypot(inp.vel_ned_m_s[0], inp.vel_ned_m_s[1])
-        rot = max(abs(r) for r in inp.rate_frd_rad_s)
-        if self.landed:
-            if self.armed and (self.mode in (Mode.TAKEOFF, Mode.MISSION, Mode.OFFBOARD, Mode.POSCTL)
-                               or self.nav.phase == "goto"):
-                alt = (self.home.ned_m[2] - inp.pos_ned_m[2]) if self.home else -inp.pos_ned_m[2]
-                if vz < -0.3 or alt > 0.5 or inp.thrust_norm > inp.hover_thrust * 1.05:
-                    if alt > 0.3 or vz < -0.3:
-                        self.landed = False
-                        self.took_off = True
-                        self.events.add(t_us, SEV_INFO, "Takeoff detected")
-            return
-        low_thrust = inp.thrust_norm < p["MPC_THR_MIN"] + 0.3 * (inp.hover_thrust - p["MPC_THR_MIN"]) + 0.05
-        ground_contact = (abs(vz) < min(0.5 * 0.9 * p["MPC_LAND_SPEED"], p["LNDMC_Z_VEL_MAX"])
-                          and vxy < p["LNDMC_XY_VEL_MAX"] and descending and
-                          rot < math.radians(p["LNDMC_ROT_MAX"]) and low_thrust)
-        if ground_contact:
-            if self._ld_since_us is None:
-                self._ld_since_us = t_us
-            if t_us - self._ld_since_us >= 900_000:      # 350 + 250 + 300 ms of PX4's three stages
-                self.landed = True
-                self.t_landed_us = t_us
-                self._ld_since_us = None
-                self.events.add(t_us, SEV_INFO, "Landing detected")
-        else:
-            self._ld_since_us = None
+        ev = self._land_detector.update(t_us, self.landed, LandDetectorInput(
+            pos_ned_m=inp.pos_ned_m, vel_ned_m_s=inp.vel_ned_m_s, rate_frd_rad_s=inp.rate_frd_rad_s,
+            thrust_norm=inp.thrust_norm, hover_thrust=inp.hover_thrust, descending=descending,
+            home_ned_m=self.home.ned_m if self.home else None,
+            takeoff_allowed=self.armed and (self.mode in TAKEOFF_DETECT_MODES or self.nav.phase == "goto")))
+        if ev == LandEvent.TAKEOFF:
+            self.landed = False
+            self.took_off = True
+            self.events.add(t_us, SEV_INFO, "Takeoff detected")
+        elif ev == LandEvent.LANDED:
+            self.landed = True
+            self.t_landed_us = t_us
+            self.events.add(t_us, SEV_INFO, "Landing detected")
 
     # ----------------------------------------------------------------- per tick
     def update(self, t_us: int, inp: Inputs, descending: bool) -> None:
