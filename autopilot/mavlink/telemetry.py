@@ -11,6 +11,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import ned_to_lla, quat_to_euler
+from autopilot.modes.failsafe import FailsafeReason
 from autopilot.modes.mode_table import AUTO_MODES, Mode, custom_mode
 
 M = mavlink
@@ -63,7 +64,7 @@ def sys_status(stack, t_us: int):
     enabled = present
     health = S_BATTERY | S_MOTORS | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
     est = stack.estimator.status if stack.estimator is not None and not stack.truth_control else None
-    if stack.commander.failsafe != "geofence":
+    if stack.commander.failsafe is not FailsafeReason.GEOFENCE:
         health |= S_GEOFENCE
     if h["gyro"]:
         health |= S_GYRO

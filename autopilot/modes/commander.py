@@ -11,7 +11,8 @@ from dataclasses import dataclass
 
 from autopilot.frames import lla_to_ned, ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, Events
-from autopilot.modes import land_detector
+from autopilot.modes import failsafe, land_detector
+from autopilot.modes.failsafe import ACTION_MODE, Failsafe, FailsafeAction, FailsafeConditions, FailsafeDecision, FailsafeReason
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.modes.mode_table import AUTO_MODES, SUPPORTED, TAKEOFF_DETECT_MODES, Mode
 from autopilot.modes.navigator import COMPLETE, Home, Navigator
@@ -23,20 +24,10 @@ NAN = float("nan")
 PARAMS = (
     ParamDef("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "Time-out for auto disarm after landing"),
     ParamDef("COM_DISARM_PRFLT", 10.0, -1.0, 20.0, "s", "Time-out for auto disarm if no takeoff follows arming"),
-    ParamDef("COM_OF_LOSS_T", 1.0, 0.0, 60.0, "s", "Offboard setpoint loss time-out"),
-    ParamDef("COM_OBL_RC_ACT", 0, 0, 7, "", "Offboard loss action (0/5 Hold, 3 Return, 4 Land)", INT32),
-    ParamDef("COM_DL_LOSS_T", 5.0, 1.0, 300.0, "s", "Data-link loss time-out (sim seconds, and at least 1.2 wall s)"),
-    ParamDef("NAV_DLL_ACT", 0, 0, 6, "", "Data-link loss action (0 off, 1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Disarm)", INT32),
-    ParamDef("COM_FAIL_ACT_T", 1.0, 0.0, 25.0, "s", "Hold delay before a failsafe action"),
     ParamDef("COM_RC_IN_MODE", 4, 0, 4, "", "RC input mode (4: no RC)", INT32),
     ParamDef("COM_RCL_EXCEPT", 0, 0, 31, "", "RC loss exceptions bitmask", INT32),
     ParamDef("COM_ARM_WO_GPS", 0, 0, 1, "", "Allow arming without a global position", INT32),
-    ParamDef("COM_LOW_BAT_ACT", 0, 0, 3, "", "Low battery action (0 warn, 2 Land, 3 Return/Land)", INT32),
-    ParamDef("COM_POS_FS_ACT", 0, 0, 1, "", "Position loss action in auto modes (0 descend)", INT32),
-    ParamDef("GF_ACTION", 2, 0, 5, "", "Geofence breach action (0 none, 1 warn, 2 Hold, 3 Return, 5 Land)", INT32),
-    ParamDef("GF_MAX_HOR_DIST", 0.0, 0.0, 10000.0, "m", "Geofence horizontal radius (0 off)"),
-    ParamDef("GF_MAX_VER_DIST", 0.0, 0.0, 10000.0, "m", "Geofence altitude above home (0 off)"),
-) + land_detector.PARAMS
+) + failsafe.PARAMS + land_detector.PARAMS
 
 
 @dataclass
@@ -76,20 +67,22 @@ class Commander:
         self.took_off = False
         self._land_detector = LandDetector(params)
         self._takeoff_pending_alt = None   # QGC: NAV_TAKEOFF while disarmed
-        self.failsafe = ""
-        self._fs_since_us = None
+        self._failsafe = Failsafe(params)
         self._last_in: Inputs | None = None
         self.prearm_ok = False
         self.prearm_reason = "initialising"
         self.goto_speed = None
-        self.dll_triggered = False
         self.crashed = False
         self.mode_version = 0
-        self._bat_warned = 0
         self._global_ok_since_us = None
         # offboard setpoint liveness at the moment of a decision (the stack's flag, which the receive path
         # refreshes as setpoints arrive): a DO_SET_MODE right behind the first setpoint must see it
         self.offboard_streaming = lambda: not (self._last_in is None or self._last_in.offboard_lost)
+
+    @property
+    def failsafe(self) -> FailsafeReason | None:
+        """The active failsafe, or None."""
+        return self._failsafe.reason
 
     # ----------------------------------------------------------------- pre-arm
     def prearm_check(self, inp: Inputs) -> tuple[bool, str]:
@@ -107,8 +100,8 @@ class Commander:
             return False, "no global position"
         if inp.battery_warning >= 2:
             return False, "battery critical"
-        if self.failsafe:
-            return False, f"failsafe active ({self.failsafe})"
+        if self.failsafe is not None:
+            return False, f"failsafe active ({self.failsafe.value})"
         return True, ""
 
     # ----------------------------------------------------------------- commands
@@ -131,8 +124,7 @@ class Commander:
         self.armed = True
         self.t_armed_us = t_us
         self.took_off = False
-        self.failsafe = ""
-        self.dll_triggered = False
+        self._failsafe.reset_on_arm()
         self._set_home_here(inp, t_us)
         self.events.add(t_us, SEV_INFO, "Armed")
         if self.mode == Mode.TAKEOFF:
@@ -344,70 +336,23 @@ class Commander:
         else:
             self._failsafes(t_us, inp)
 
-    def _failsafe_action(self, t_us: int, name: str, action: Mode | str | None) -> None:
-        if action is None:
-            return
-        if self.failsafe == name:
-            return
-        self.failsafe = name
-        self.events.add(t_us, SEV_WARNING, f"Failsafe: {name}")
-        if action == "disarm":
-            self.disarm(t_us, force=True, reason=name)
-        elif action == "terminate":
-            self.disarm(t_us, force=True, reason=f"{name}: flight termination")
-        elif isinstance(action, Mode) and self.mode != action:
-            if action == Mode.RTL and self.home is None:
-                action = Mode.LAND
-            self._enter(action, t_us)
-
     def _failsafes(self, t_us: int, inp: Inputs) -> None:
-        p = self.p
-        # position loss in a position-controlled mode: land (descend)
-        if not inp.local_ok and self.mode != Mode.LAND:
-            self._failsafe_action(t_us, "position lost", Mode.LAND)
-            return
-        # offboard loss
-        if self.mode == Mode.OFFBOARD and inp.offboard_lost:
-            act = int(p["COM_OBL_RC_ACT"])
-            target = {3: Mode.RTL, 4: Mode.LAND, 6: "terminate", 7: "disarm"}.get(act, Mode.HOLD)
-            self.failsafe = ""
-            self._failsafe_action(t_us, "offboard lost", target)
-            self.failsafe = ""
-        # data-link loss
-        if inp.gcs_link_lost:
-            act = int(p["NAV_DLL_ACT"])
-            if act and not self.dll_triggered:
-                self.dll_triggered = True
-                target = {1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND, 5: "terminate", 6: "disarm"}.get(act)
-                if not (self.mode == Mode.LAND or (self.mode == Mode.RTL and target != Mode.LAND)):
-                    self._failsafe_action(t_us, "data link lost", target)
-        else:
-            if self.dll_triggered:
-                self.events.add(t_us, SEV_NOTICE, "Data link regained")
-            self.dll_triggered = False
-            if self.failsafe == "data link lost":
-                self.failsafe = ""
-        # battery
-        if inp.battery_warning > self._bat_warned:
-            self._bat_warned = inp.battery_warning
-            names = {1: "low", 2: "critical", 3: "emergency"}
-            self.events.add(t_us, SEV_WARNING, f"Battery {names.get(inp.battery_warning, '')}")
-            act = int(p["COM_LOW_BAT_ACT"])
-            if act == 2 and inp.battery_warning >= 2:
-                self._failsafe_action(t_us, "battery", Mode.LAND)
-            elif act == 3 and inp.battery_warning >= 2:
-                self._failsafe_action(t_us, "battery", Mode.RTL if inp.battery_warning == 2 else Mode.LAND)
-        # geofence
-        if self.home is not None and (p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0):
-            h = self.home.ned_m
-            hd = math.hypot(inp.pos_ned_m[0] - h[0], inp.pos_ned_m[1] - h[1])
-            vd = h[2] - inp.pos_ned_m[2]
-            breach = (0 < p["GF_MAX_HOR_DIST"] < hd) or (0 < p["GF_MAX_VER_DIST"] < vd)
-            if breach and self.failsafe != "geofence":
-                act = int(p["GF_ACTION"])
-                target = {2: Mode.HOLD, 3: Mode.RTL, 4: "terminate", 5: Mode.LAND}.get(act)
-                if act == 1:
-                    self.events.add(t_us, SEV_WARNING, "Geofence breached")
-                    self.failsafe = "geofence"
-                else:
-                    self._failsafe_action(t_us, "geofence", target)
+        decisions = self._failsafe.update(t_us, FailsafeConditions(
+            mode=self.mode, local_position_valid=inp.local_ok, offboard_lost=inp.offboard_lost,
+            gcs_link_lost=inp.gcs_link_lost, battery_warning=inp.battery_warning, pos_ned_m=inp.pos_ned_m,
+            home_ned_m=self.home.ned_m if self.home is not None else None))
+        for d in decisions:
+            self._apply_failsafe(t_us, d)
+
+    def _apply_failsafe(self, t_us: int, d: FailsafeDecision) -> None:
+        self.events.add(t_us, d.severity, d.text)
+        if d.action == FailsafeAction.DISARM:
+            self.disarm(t_us, force=True, reason=d.reason.value)
+        elif d.action == FailsafeAction.TERMINATE:
+            self.disarm(t_us, force=True, reason=f"{d.reason.value}: flight termination")
+        elif d.action in ACTION_MODE:
+            action = ACTION_MODE[d.action]
+            if self.mode != action:
+                if action == Mode.RTL and self.home is None:
+                    action = Mode.LAND
+                self._enter(action, t_us)
