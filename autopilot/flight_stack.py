@@ -14,7 +14,7 @@ from autopilot.battery import BatteryMonitor
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
-from autopilot.frames import lla_to_ned, quat_yaw, wrap_pi
+from autopilot.frames import quat_yaw, wrap_pi
 from autopilot.messages import (ActuatorOutputs, AirframeGeometry, Events, SensorFrame, TrajectorySetpoint,
                                 VehicleState)
 from autopilot.mixer import Mixer
@@ -61,7 +61,6 @@ class FlightStack:
         self.pos = PositionControl(params)
         self.nav = Navigator(params)
         self.commander = Commander(params, self.nav)
-        self.commander.offboard_streaming = lambda: not self.offboard_lost
         self.battery = BatteryMonitor(params)
         self.estimator = estimator
         self.truth_control = truth_control or estimator is None
@@ -121,26 +120,6 @@ class FlightStack:
             return self.origin_truth
         return self.estimator.origin if self.estimator is not None else None
 
-    def to_local(self, item):
-        """Mission item (MISSION_ITEM_INT fields) -> local NED target, or None if it carries no position."""
-        o = self.origin()
-        if o is None:
-            return None
-        frame = item.frame
-        if frame == 2 or (item.x == 0 and item.y == 0 and item.command not in (16, 22)):
-            return None
-        if frame == 1:          # MAV_FRAME_LOCAL_NED
-            return (float(item.x), float(item.y), float(item.z))
-        lat, lon = item.x * 1e-7, item.y * 1e-7
-        home = self.commander.home
-        z = item.z
-        if frame in (0, 5):
-            alt = z
-        else:                   # 3, 6 relative; 10, 11 terrain (flat ground: same as relative)
-            alt = (home.alt_amsl_m if home else o[2]) + z
-        n, e, d = lla_to_ned(lat, lon, alt, *o)
-        return (n, e, d)
-
     # ----------------------------------------------------------------- the step
     def step(self, t_us: int, frame: SensorFrame, truth: VehicleState | None = None,
              voltage_v: float = NAN, current_a: float = NAN, crashed: bool = False) -> ActuatorOutputs:
@@ -180,9 +159,11 @@ class FlightStack:
         cmd = self.commander
         # -- offboard liveness (the shell refreshes offboard setpoints; loss on sim time, floor on wall time)
         # -- commander
-        inp = Inputs(pos, vel, rate, yaw, self.thrust_norm, self.p["MPC_THR_HOVER"], loc_ok, glob_ok, att_ok, conv,
-                     self.last_imu is not None, self.origin(), self.battery.warning, self.links.gcs_link_lost, self.offboard_lost,
-                     crashed)
+        inp = Inputs(pos_ned_m=pos, vel_ned_m_s=vel, rate_frd_rad_s=rate, yaw_rad=yaw, thrust_norm=self.thrust_norm,
+                     hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
+                     estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
+                     battery_warning=self.battery.warning, gcs_link_lost=self.links.gcs_link_lost,
+                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active)
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
             self.events.texts.append(e)
@@ -208,14 +189,14 @@ class FlightStack:
             elif mode == Mode.POSCTL or mode == Mode.ALTCTL:
                 att = self._posctl(t_us, dtp, pos, vel, yaw)
             else:
-                out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home, self.to_local)
+                out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home, self.origin())
                 self.nav_out = out
                 for text in out.texts:
                     self.events.add(t_us, 6, text)
                 if out.reached:
                     self.reached_queue.extend(out.reached)
                 if out.switch_to is not None:
-                    cmd._enter(out.switch_to, t_us)
+                    cmd.enter_mode(out.switch_to, t_us)
                 att = None
                 if out.idle and landed:
                     att = ((1.0, 0.0, 0.0, 0.0), 0.0, True)

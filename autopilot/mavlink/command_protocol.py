@@ -73,7 +73,7 @@ class CommandHandler:
         if not (msg.base_mode & M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED):
             return []
         mode = mode_from_custom(msg.custom_mode)
-        res, text = self.v.stack.commander.set_mode(mode, t_us)
+        res, text = self.v.stack.commander.set_mode(mode, t_us, offboard_streaming=not self.v.stack.offboard_lost)
         out = [self.v.heartbeat_now()] if res == ACCEPTED else []
         if text:
             out += self.v.statustext(4, text)
@@ -87,7 +87,7 @@ class CommandHandler:
                 return DENIED, "Arm/disarm: invalid parameter", []
             force = _finite(p[1]) and int(p[1]) in FORCE_MAGIC
             if p[0] >= 0.5:
-                r, t = c.arm(t_us, force)
+                r, t = c.arm(t_us, force, offboard_streaming=not v.stack.offboard_lost)
             else:
                 r, t = c.disarm(t_us, force)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
@@ -98,7 +98,7 @@ class CommandHandler:
                 return UNSUPPORTED, "Set mode: only PX4 custom modes are supported", []
             sub = int(p[2]) if _finite(p[2]) else 0
             mode = mode_from_main_sub(int(p[1]), sub)
-            r, t = c.set_mode(mode, t_us)
+            r, t = c.set_mode(mode, t_us, offboard_streaming=not v.stack.offboard_lost)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
         if cmd == M.MAV_CMD_NAV_TAKEOFF:
             alt = p[6]

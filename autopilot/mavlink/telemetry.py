@@ -13,6 +13,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.frames import ned_to_lla, quat_to_euler
 from autopilot.modes.failsafe import FailsafeReason
 from autopilot.modes.mode_table import AUTO_MODES, Mode, custom_mode
+from autopilot.modes.navigator import MissionPhase
 
 M = mavlink
 
@@ -92,7 +93,7 @@ def extended_sys_state(stack):
     cmd = stack.commander
     if cmd.landed:
         ls = M.MAV_LANDED_STATE_ON_GROUND
-    elif cmd.mode == Mode.TAKEOFF or (cmd.mode == Mode.MISSION and stack.nav.phase == "takeoff"):
+    elif cmd.mode == Mode.TAKEOFF or (cmd.mode == Mode.MISSION and stack.nav.phase == MissionPhase.TAKEOFF):
         ls = M.MAV_LANDED_STATE_TAKEOFF
     elif stack.nav_out.land and cmd.mode in (Mode.LAND, Mode.RTL, Mode.MISSION):
         ls = M.MAV_LANDED_STATE_LANDING

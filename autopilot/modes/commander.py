@@ -1,25 +1,31 @@
-"""Commander: arming and pre-arm checks, flight-mode switching, land detection, failsafes, home.
+"""Commander: arming and pre-arm checks, flight-mode switching, home; applies land detection and failsafes.
 
-Pure logic (PX4 ``commander`` + ``land_detector`` in one small class).  Every public method takes the
-time as an argument and returns a MAVLink result code (``MAV_RESULT``) plus, when a pilot should read
-why, a text.  The flight stack calls :meth:`Commander.update` once per control tick.
+Pure logic (PX4 ``commander``).  Every command method takes the time as an argument and returns a
+MAVLink result code (``MAV_RESULT``) plus, when a pilot should read why, a text.  The flight stack calls
+:meth:`Commander.update` once per control tick with an :class:`Inputs`, and applies the navigator's
+mode-switch requests through :meth:`Commander.enter_mode`.  Land detection is
+:class:`~autopilot.modes.land_detector.LandDetector`, the failsafe checks
+:class:`~autopilot.modes.failsafe.Failsafe`; the commander owns the state they change.  The mode rules
+come from :mod:`autopilot.modes.mode_table`.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
-from autopilot.frames import lla_to_ned, ned_to_lla
-from autopilot.messages import SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, Events
+from autopilot.frames import ned_to_lla
+from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
 from autopilot.modes import failsafe, land_detector
-from autopilot.modes.failsafe import ACTION_MODE, Failsafe, FailsafeAction, FailsafeConditions, FailsafeDecision, FailsafeReason
+from autopilot.modes.commander_commands import CommanderCommands
+from autopilot.modes.commander_types import (ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED,  # noqa: F401
+                                             UNSUPPORTED, Inputs)
+from autopilot.modes.failsafe import (ACTION_MODE, Failsafe, FailsafeAction, FailsafeConditions, FailsafeDecision,
+                                      FailsafeReason)
+from autopilot.modes.home import Home
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
-from autopilot.modes.mode_table import AUTO_MODES, SUPPORTED, TAKEOFF_DETECT_MODES, Mode
-from autopilot.modes.navigator import COMPLETE, Home, Navigator
+from autopilot.modes.mode_table import (HOLD_AFTER_DISARM, NEEDS_LOCAL_POSITION, SUPPORTED,
+                                        TAKEOFF_DETECT_MODES, Mode)
+from autopilot.modes.navigator import GotoTarget, Navigator
 from autopilot.params import INT32, ParamDef
 
-ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
-NAN = float("nan")
+__all__ = ["Commander", "Inputs", "PARAMS", "ACCEPTED", "TEMPORARILY_REJECTED", "DENIED", "UNSUPPORTED", "FAILED"]
 
 PARAMS = (
     ParamDef("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "Time-out for auto disarm after landing"),
@@ -30,28 +36,31 @@ PARAMS = (
 ) + failsafe.PARAMS + land_detector.PARAMS
 
 
-@dataclass
-class Inputs:
-    """What the commander looks at each tick."""
-    pos_ned_m: tuple
-    vel_ned_m_s: tuple
-    rate_frd_rad_s: tuple
-    yaw_rad: float
-    thrust_norm: float
-    hover_thrust: float
-    local_ok: bool
-    global_ok: bool
-    attitude_ok: bool
-    estimator_converged: bool
-    sensors_ok: bool
-    origin: tuple | None
-    battery_warning: int = 0
-    gcs_link_lost: bool = False
-    offboard_lost: bool = True
-    crashed: bool = False
+class Commander(CommanderCommands):
+    """Arming, modes, home, land detection and failsafes.
 
+    Parameters
+    ----------
+    params : mapping of str to float
+        Parameter store (read live).
+    navigator : Navigator
+        Notified on every mode entry; asked whether a mission is loaded / complete when a command
+        needs it (the plan may change between ticks).
 
-class Commander:
+    Attributes
+    ----------
+    armed, landed, crashed, took_off : bool
+        Vehicle state.
+    mode : Mode
+        Current flight mode; ``mode_version`` counts the changes.
+    home : Home or None
+        Home; ``home_version`` counts the changes.
+    prearm_ok : bool
+        Last pre-arm check result, ``prearm_reason`` its text.
+    events : Events
+        Status texts for the pilot (drained by the stack).
+    """
+
     def __init__(self, params, navigator: Navigator):
         self.p = params
         self.nav = navigator
@@ -71,21 +80,34 @@ class Commander:
         self._last_in: Inputs | None = None
         self.prearm_ok = False
         self.prearm_reason = "initialising"
-        self.goto_speed = None
         self.crashed = False
         self.mode_version = 0
         self._global_ok_since_us = None
-        # offboard setpoint liveness at the moment of a decision (the stack's flag, which the receive path
-        # refreshes as setpoints arrive): a DO_SET_MODE right behind the first setpoint must see it
-        self.offboard_streaming = lambda: not (self._last_in is None or self._last_in.offboard_lost)
 
     @property
     def failsafe(self) -> FailsafeReason | None:
         """The active failsafe, or None."""
         return self._failsafe.reason
 
+    def _offboard_streaming(self, offboard_streaming: bool | None) -> bool:
+        if offboard_streaming is not None:
+            return offboard_streaming
+        return not (self._last_in is None or self._last_in.offboard_lost)
+
     # ----------------------------------------------------------------- pre-arm
     def prearm_check(self, inp: Inputs) -> tuple[bool, str]:
+        """Pre-arm checks.
+
+        Parameters
+        ----------
+        inp : Inputs
+            The vehicle now.
+
+        Returns
+        -------
+        tuple of (bool, str)
+            Passed, and the reason when not.
+        """
         if self.crashed:
             return False, "vehicle crashed"
         if not inp.sensors_ok:
@@ -105,7 +127,23 @@ class Commander:
         return True, ""
 
     # ----------------------------------------------------------------- commands
-    def arm(self, t_us: int, force: bool = False) -> tuple[int, str]:
+    def arm(self, t_us: int, force: bool = False, *, offboard_streaming: bool | None = None) -> tuple[int, str]:
+        """Arm (sets home here; re-enters TAKEOFF / MISSION if selected).
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+        force : bool
+            Skip the pre-arm and mode checks.
+        offboard_streaming : bool or None
+            Offboard setpoints are arriving right now (None: as of the last tick's inputs).
+
+        Returns
+        -------
+        tuple of (int, str)
+            MAV_RESULT and the text for the pilot.
+        """
         if self.armed:
             return ACCEPTED, ""
         inp = self._last_in
@@ -115,9 +153,9 @@ class Commander:
             ok, why = self.prearm_check(inp)
             if not ok:
                 return DENIED, f"Arming denied: {why}"
-            if self.mode == Mode.OFFBOARD and not self.offboard_streaming():
+            if self.mode == Mode.OFFBOARD and not self._offboard_streaming(offboard_streaming):
                 return DENIED, "Arming denied: no offboard setpoints"
-            if self.mode == Mode.MISSION and not self.nav.mission:
+            if self.mode == Mode.MISSION and not self.nav.has_mission:
                 return DENIED, "Arming denied: no mission"
             if self.mode not in SUPPORTED:
                 return DENIED, f"Arming denied: mode {self.mode.name} not armable"
@@ -128,12 +166,28 @@ class Commander:
         self._set_home_here(inp, t_us)
         self.events.add(t_us, SEV_INFO, "Armed")
         if self.mode == Mode.TAKEOFF:
-            self._enter(Mode.TAKEOFF, t_us, takeoff_alt_rel=self._takeoff_pending_alt)
+            self.enter_mode(Mode.TAKEOFF, t_us, takeoff_alt_rel=self._takeoff_pending_alt)
         elif self.mode == Mode.MISSION:
-            self._enter(Mode.MISSION, t_us)
+            self.enter_mode(Mode.MISSION, t_us)
         return ACCEPTED, ""
 
     def disarm(self, t_us: int, force: bool = False, reason: str = "") -> tuple[int, str]:
+        """Disarm (on the ground unless forced); an ended auto mode returns to HOLD.
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+        force : bool
+            Disarm in the air too.
+        reason : str
+            Appended to the "Disarmed" text.
+
+        Returns
+        -------
+        tuple of (int, str)
+            MAV_RESULT and the text for the pilot.
+        """
         if not self.armed:
             return ACCEPTED, ""
         if not force and not self.landed:
@@ -141,11 +195,27 @@ class Commander:
         self.armed = False
         self.in_takeoff = False
         self.events.add(t_us, SEV_INFO, "Disarmed" + (f" ({reason})" if reason else ""))
-        if self.mode in (Mode.LAND, Mode.RTL, Mode.TAKEOFF) or (self.mode == Mode.MISSION and self.nav.mission_state == COMPLETE):
-            self._enter(Mode.HOLD, t_us)
+        if self.mode in HOLD_AFTER_DISARM or (self.mode == Mode.MISSION and self.nav.mission_complete):
+            self.enter_mode(Mode.HOLD, t_us)
         return ACCEPTED, ""
 
-    def set_mode(self, mode: Mode | None, t_us: int) -> tuple[int, str]:
+    def set_mode(self, mode: Mode | None, t_us: int, *, offboard_streaming: bool | None = None) -> tuple[int, str]:
+        """Switch flight mode (the rules of :mod:`~autopilot.modes.mode_table`).
+
+        Parameters
+        ----------
+        mode : Mode or None
+            Requested mode (None: the request named no mode).
+        t_us : int
+            Time, us.
+        offboard_streaming : bool or None
+            Offboard setpoints are arriving right now (None: as of the last tick's inputs).
+
+        Returns
+        -------
+        tuple of (int, str)
+            MAV_RESULT and the text for the pilot.
+        """
         if mode is None:
             return UNSUPPORTED, "Unknown mode"
         if mode not in SUPPORTED:
@@ -153,120 +223,35 @@ class Commander:
         inp = self._last_in
         if mode == self.mode:
             return ACCEPTED, ""
-        if mode in AUTO_MODES or mode in (Mode.POSCTL, Mode.OFFBOARD):
-            if inp is None or not inp.local_ok:
-                if mode != Mode.LAND:
-                    return DENIED, f"{mode.name} denied: no position estimate"
-        if mode == Mode.OFFBOARD and not self.offboard_streaming():
+        if mode in NEEDS_LOCAL_POSITION and (inp is None or not inp.local_ok):
+            return DENIED, f"{mode.name} denied: no position estimate"
+        if mode == Mode.OFFBOARD and not self._offboard_streaming(offboard_streaming):
             return TEMPORARILY_REJECTED, "Offboard denied: no setpoints"
-        if mode == Mode.MISSION and not self.nav.mission:
+        if mode == Mode.MISSION and not self.nav.has_mission:
             return DENIED, "Mission denied: no mission"
-        if mode == Mode.TAKEOFF and self.armed and not self.landed:
-            pass
-        if mode in (Mode.LAND, Mode.RTL) and self.landed and not self.armed:
-            # nothing to do on the ground: PX4 accepts the switch
-            pass
         if mode == Mode.RTL and self.home is None:
             return DENIED, "Return denied: no home position"
-        self._enter(mode, t_us)
+        self.enter_mode(mode, t_us)
         return ACCEPTED, ""
 
-    def takeoff(self, t_us: int, alt_amsl_m: float = NAN) -> tuple[int, str]:
-        """MAV_CMD_NAV_TAKEOFF: p7 AMSL (NaN -> MIS_TAKEOFF_ALT). A finite p7 far below home is relative."""
-        inp = self._last_in
-        if inp is None or not inp.local_ok:
-            return DENIED, "Takeoff denied: no position estimate"
-        alt_rel = None
-        if alt_amsl_m == alt_amsl_m:
-            home_alt = self.home.alt_amsl_m if self.home else (inp.origin[2] if inp.origin else 0.0)
-            alt_rel = alt_amsl_m - home_alt
-            if alt_amsl_m < home_alt - 100.0:          # MAVProxy / generic MAVSDK send a relative altitude
-                alt_rel = alt_amsl_m
-            if not (0.0 < alt_rel <= 1000.0):
-                return DENIED, f"Takeoff denied: altitude {alt_rel:.1f} m above home"
-        if not self.armed:
-            # QGroundControl sends NAV_TAKEOFF first and arms after the ACK
-            self._takeoff_pending_alt = alt_rel
-            self._enter(Mode.TAKEOFF, t_us, takeoff_alt_rel=alt_rel)
-            return ACCEPTED, ""
-        if not self.landed and self.mode not in (Mode.TAKEOFF, Mode.HOLD):
-            return TEMPORARILY_REJECTED, "Takeoff denied: already flying"
-        self._enter(Mode.TAKEOFF, t_us, takeoff_alt_rel=alt_rel)
-        return ACCEPTED, ""
+    def enter_mode(self, mode: Mode, t_us: int, goto: GotoTarget | None = None,
+                   takeoff_alt_rel: float | None = None) -> None:
+        """Enter a mode without the checks of :meth:`set_mode` (failsafes, the navigator's requests).
 
-    def land(self, t_us: int) -> tuple[int, str]:
-        return self.set_mode(Mode.LAND, t_us)
+        Leaving MISSION pauses the mission; the navigator is notified (once the commander has inputs),
+        also when the mode does not change (a re-target).
 
-    def rtl(self, t_us: int) -> tuple[int, str]:
-        return self.set_mode(Mode.RTL, t_us)
-
-    def reposition(self, t_us: int, lat_deg: float, lon_deg: float, alt_amsl_m: float, yaw_rad: float,
-                   speed_m_s: float = NAN) -> tuple[int, str]:
-        """DO_REPOSITION: NaN lat/lon/alt keep the current value; all NaN = pause (Hold here)."""
-        inp = self._last_in
-        if inp is None or not inp.global_ok or inp.origin is None:
-            return DENIED, "Reposition denied: no global position"
-        if not self.armed or self.landed:
-            return TEMPORARILY_REJECTED, "Reposition denied: not flying"
-        pos = inp.pos_ned_m
-        if lat_deg != lat_deg and lon_deg != lon_deg and alt_amsl_m != alt_amsl_m:
-            self._enter(Mode.HOLD, t_us)
-            return ACCEPTED, ""
-        for v, lo, hi in ((lat_deg, -90, 90), (lon_deg, -180, 180)):
-            if v == v and not (lo <= v <= hi):
-                return DENIED, "Reposition denied: invalid coordinates"
-        o = inp.origin
-        n, e, d = pos
-        if lat_deg == lat_deg and lon_deg == lon_deg:
-            n, e, _ = lla_to_ned(lat_deg, lon_deg, o[2], *o)
-        if alt_amsl_m == alt_amsl_m:
-            d = -(alt_amsl_m - o[2])
-        target = (n, e, d)
-        if speed_m_s == speed_m_s and speed_m_s > 0:
-            self.nav.cruise_override = speed_m_s
-        self._enter(Mode.HOLD, t_us, goto=(target, yaw_rad))
-        return ACCEPTED, ""
-
-    def change_speed(self, t_us: int, speed_m_s: float) -> tuple[int, str]:
-        if not (speed_m_s == speed_m_s) or speed_m_s > 30:
-            return DENIED, "Speed change denied"
-        if speed_m_s <= 0:            # -1: back to the default
-            self.nav.cruise_override = None
-        else:
-            self.nav.cruise_override = speed_m_s
-        return ACCEPTED, ""
-
-    def set_home(self, t_us: int, use_current: bool, lat_deg=NAN, lon_deg=NAN, alt_amsl_m=NAN) -> tuple[int, str]:
-        inp = self._last_in
-        if inp is None or inp.origin is None:
-            return TEMPORARILY_REJECTED, "Set home denied: no position"
-        if use_current:
-            self._set_home_here(inp, t_us)
-            return ACCEPTED, ""
-        if not (lat_deg == lat_deg and lon_deg == lon_deg and alt_amsl_m == alt_amsl_m) or abs(lat_deg) > 90 or abs(lon_deg) > 180:
-            return DENIED, "Set home denied: invalid position"
-        ned = lla_to_ned(lat_deg, lon_deg, alt_amsl_m, *inp.origin)
-        self.home = Home(lat_deg, lon_deg, alt_amsl_m, ned, inp.yaw_rad)
-        self.home_version += 1
-        return ACCEPTED, ""
-
-    def mission_start(self, t_us: int, first: int = -1) -> tuple[int, str]:
-        if not self.nav.mission:
-            return DENIED, "Mission denied: no mission"
-        if first >= 0:
-            self.nav.set_current(first)
-        return self.set_mode(Mode.MISSION, t_us)
-
-    # ----------------------------------------------------------------- internals
-    def _set_home_here(self, inp: Inputs, t_us: int) -> None:
-        if inp.origin is None:
-            return
-        n, e, d = inp.pos_ned_m
-        lat, lon, alt = ned_to_lla(n, e, d, *inp.origin)
-        self.home = Home(lat, lon, alt, (n, e, d), inp.yaw_rad)
-        self.home_version += 1
-
-    def _enter(self, mode: Mode, t_us: int, goto=None, takeoff_alt_rel=None) -> None:
+        Parameters
+        ----------
+        mode : Mode
+            The mode.
+        t_us : int
+            Time, us.
+        goto : GotoTarget or None
+            Reposition target (HOLD).
+        takeoff_alt_rel : float or None
+            Takeoff altitude above home, m (TAKEOFF; None: ``MIS_TAKEOFF_ALT``).
+        """
         if self.mode == Mode.MISSION and mode != Mode.MISSION:
             self.nav.leave_mission()
         changed = mode != self.mode
@@ -279,13 +264,21 @@ class Commander:
             self.mode_version += 1
             self.events.add(t_us, SEV_INFO, f"Mode: {mode.name}")
 
-    # ----------------------------------------------------------------- land detector
+    # ----------------------------------------------------------------- internals
+    def _set_home_here(self, inp: Inputs, t_us: int) -> None:
+        if inp.origin_lla is None:
+            return
+        n, e, d = inp.pos_ned_m
+        lat, lon, alt = ned_to_lla(n, e, d, *inp.origin_lla)
+        self.home = Home(lat, lon, alt, (n, e, d), inp.yaw_rad)
+        self.home_version += 1
+
     def _land_detect(self, t_us: int, inp: Inputs, descending: bool) -> None:
         ev = self._land_detector.update(t_us, self.landed, LandDetectorInput(
             pos_ned_m=inp.pos_ned_m, vel_ned_m_s=inp.vel_ned_m_s, rate_frd_rad_s=inp.rate_frd_rad_s,
             thrust_norm=inp.thrust_norm, hover_thrust=inp.hover_thrust, descending=descending,
             home_ned_m=self.home.ned_m if self.home else None,
-            takeoff_allowed=self.armed and (self.mode in TAKEOFF_DETECT_MODES or self.nav.phase == "goto")))
+            takeoff_allowed=self.armed and (self.mode in TAKEOFF_DETECT_MODES or inp.goto_active)))
         if ev == LandEvent.TAKEOFF:
             self.landed = False
             self.took_off = True
@@ -295,8 +288,40 @@ class Commander:
             self.t_landed_us = t_us
             self.events.add(t_us, SEV_INFO, "Landing detected")
 
+    def _failsafes(self, t_us: int, inp: Inputs) -> None:
+        decisions = self._failsafe.update(t_us, FailsafeConditions(
+            mode=self.mode, local_position_valid=inp.local_ok, offboard_lost=inp.offboard_lost,
+            gcs_link_lost=inp.gcs_link_lost, battery_warning=inp.battery_warning, pos_ned_m=inp.pos_ned_m,
+            home_ned_m=self.home.ned_m if self.home is not None else None))
+        for d in decisions:
+            self._apply_failsafe(t_us, d)
+
+    def _apply_failsafe(self, t_us: int, d: FailsafeDecision) -> None:
+        self.events.add(t_us, d.severity, d.text)
+        if d.action == FailsafeAction.DISARM:
+            self.disarm(t_us, force=True, reason=d.reason.value)
+        elif d.action == FailsafeAction.TERMINATE:
+            self.disarm(t_us, force=True, reason=f"{d.reason.value}: flight termination")
+        elif d.action in ACTION_MODE:
+            action = ACTION_MODE[d.action]
+            if self.mode != action:
+                if action == Mode.RTL and self.home is None:
+                    action = Mode.LAND
+                self.enter_mode(action, t_us)
+
     # ----------------------------------------------------------------- per tick
     def update(self, t_us: int, inp: Inputs, descending: bool) -> None:
+        """One commander tick: pre-arm state, crash, first home, land detection, auto-disarm, failsafes.
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+        inp : Inputs
+            The vehicle now (kept for the commands until the next tick).
+        descending : bool
+            The vehicle is trying to descend (landing, or low thrust): the land detector may trigger.
+        """
         p = self.p
         self._last_in = inp
         self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
@@ -309,7 +334,7 @@ class Commander:
         if not self.armed:
             self.landed = True if inp.pos_ned_m[2] > (self.home.ned_m[2] - 0.3 if self.home else -0.3) else self.landed
             # first home once the global position has been good for a while (the estimate has settled)
-            if inp.global_ok and inp.origin is not None and inp.estimator_converged:
+            if inp.global_ok and inp.origin_lla is not None and inp.estimator_converged:
                 if self._global_ok_since_us is None:
                     self._global_ok_since_us = t_us
                 if self.home is None and t_us - self._global_ok_since_us >= 3_000_000:
@@ -335,24 +360,3 @@ class Commander:
                     return
         else:
             self._failsafes(t_us, inp)
-
-    def _failsafes(self, t_us: int, inp: Inputs) -> None:
-        decisions = self._failsafe.update(t_us, FailsafeConditions(
-            mode=self.mode, local_position_valid=inp.local_ok, offboard_lost=inp.offboard_lost,
-            gcs_link_lost=inp.gcs_link_lost, battery_warning=inp.battery_warning, pos_ned_m=inp.pos_ned_m,
-            home_ned_m=self.home.ned_m if self.home is not None else None))
-        for d in decisions:
-            self._apply_failsafe(t_us, d)
-
-    def _apply_failsafe(self, t_us: int, d: FailsafeDecision) -> None:
-        self.events.add(t_us, d.severity, d.text)
-        if d.action == FailsafeAction.DISARM:
-            self.disarm(t_us, force=True, reason=d.reason.value)
-        elif d.action == FailsafeAction.TERMINATE:
-            self.disarm(t_us, force=True, reason=f"{d.reason.value}: flight termination")
-        elif d.action in ACTION_MODE:
-            action = ACTION_MODE[d.action]
-            if self.mode != action:
-                if action == Mode.RTL and self.home is None:
-                    action = Mode.LAND
-                self._enter(action, t_us)

@@ -1,0 +1,66 @@
+"""The commander's input record and its result codes (shared by the commander and its command handlers)."""
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from autopilot.mav_enums import MavResult
+
+# MAV_RESULT codes the command methods return (plain ints: they go straight into COMMAND_ACK)
+ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = (
+    int(MavResult.ACCEPTED), int(MavResult.TEMPORARILY_REJECTED), int(MavResult.DENIED), int(MavResult.UNSUPPORTED),
+    int(MavResult.FAILED))
+NAN = float("nan")
+
+
+@dataclass(frozen=True, kw_only=True)
+class Inputs:
+    """What the commander looks at each tick (build it with keywords).
+
+    Attributes
+    ----------
+    pos_ned_m, vel_ned_m_s : tuple of 3 float
+        Position (m) and velocity (m/s), local NED.
+    rate_frd_rad_s : tuple of 3 float
+        Body rates, FRD, rad/s.
+    yaw_rad : float
+        Heading, rad.
+    thrust_norm : float
+        Collective thrust commanded last tick, normalised [0, 1].
+    hover_thrust : float
+        Hover thrust (``MPC_THR_HOVER``), normalised [0, 1].
+    local_ok, global_ok, attitude_ok : bool
+        Local position, global position and attitude estimates valid.
+    estimator_converged : bool
+        The estimator has converged.
+    sensors_ok : bool
+        Sensors healthy (an IMU sample has arrived).
+    origin_lla : tuple of 3 float or None
+        Local frame origin: lat deg, lon deg, alt AMSL m.
+    battery_warning : int
+        0 none, 1 low, 2 critical, 3 emergency.
+    gcs_link_lost : bool
+        Ground-station link timed out.
+    offboard_lost : bool
+        Offboard setpoints timed out.
+    crashed : bool
+        The simulator reports a crash.
+    goto_active : bool
+        The navigator is flying a reposition target (HOLD goto): a takeoff may be detected.
+    """
+    pos_ned_m: tuple
+    vel_ned_m_s: tuple
+    rate_frd_rad_s: tuple
+    yaw_rad: float
+    thrust_norm: float
+    hover_thrust: float
+    local_ok: bool
+    global_ok: bool
+    attitude_ok: bool
+    estimator_converged: bool
+    sensors_ok: bool
+    origin_lla: tuple | None
+    battery_warning: int = 0
+    gcs_link_lost: bool = False
+    offboard_lost: bool = True
+    crashed: bool = False
+    goto_active: bool = False

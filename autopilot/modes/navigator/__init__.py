@@ -1,0 +1,234 @@
+"""Navigator: what each auto mode flies (takeoff, hold/goto, land, RTL, mission), as position setpoints.
+
+Pure logic, PX4 ``navigator`` style: one class per navigator mode (:class:`TakeoffMode`,
+:class:`HoldMode`, :class:`LandMode`, :class:`RtlMode`, :class:`MissionMode`) with ``on_activation`` /
+``on_active`` / ``on_inactivation``, sharing a :class:`NavContext`; :class:`Navigator` dispatches to the
+active one.  :meth:`Navigator.update` takes the vehicle's local position/velocity, the home, the local
+frame's origin, the time and dt, and returns a :class:`NavOutput` with a trajectory setpoint (position
++ feed-forward velocity and acceleration, NaN = not controlled) and requests for the commander (switch
+mode) and the ground station (MISSION_ITEM_REACHED, status texts).
+"""
+from __future__ import annotations
+
+from autopilot.mav_enums import MissionState
+from autopilot.modes.home import Home
+from autopilot.modes.mode_table import Mode
+from autopilot.modes.navigator.context import (GotoTarget, ModeEntry, NavContext, NavigatorMode, NavOutput,
+                                               NavTick)
+from autopilot.modes.navigator.hold import HoldMode, HoldPhase
+from autopilot.modes.navigator.land import LandMode, LandPhase
+from autopilot.modes.navigator.mission import POSITION_ITEMS, MissionMode, MissionPhase
+from autopilot.modes.navigator.rtl import RtlMode, RtlPhase
+from autopilot.modes.navigator.takeoff import TakeoffMode, TakeoffPhase
+from autopilot.params import INT32, ParamDef
+
+__all__ = ["PARAMS", "Navigator", "NavOutput", "NavContext", "NavTick", "ModeEntry", "GotoTarget", "Home",
+           "NavigatorMode", "TakeoffMode", "HoldMode", "LandMode", "RtlMode", "MissionMode", "TakeoffPhase",
+           "HoldPhase", "LandPhase", "RtlPhase", "MissionPhase", "POSITION_ITEMS"]
+
+PARAMS = (
+    ParamDef("MIS_TAKEOFF_ALT", 2.5, 0.0, 1000.0, "m", "Default takeoff altitude above home"),
+    ParamDef("MPC_TKO_SPEED", 1.5, 1.0, 5.0, "m/s", "Takeoff climb rate"),
+    ParamDef("MPC_TKO_RAMP_T", 3.0, 0.0, 10.0, "s", "Takeoff ramp time"),
+    ParamDef("MPC_XY_CRUISE", 5.0, 1.0, 20.0, "m/s", "Default horizontal speed in auto modes"),
+    ParamDef("MPC_ACC_HOR", 3.0, 2.0, 15.0, "m/s^2", "Horizontal acceleration in auto modes"),
+    ParamDef("MPC_ACC_UP_MAX", 4.0, 2.0, 15.0, "m/s^2", "Maximum upwards acceleration in auto modes"),
+    ParamDef("MPC_ACC_DOWN_MAX", 3.0, 2.0, 15.0, "m/s^2", "Maximum downwards acceleration in auto modes"),
+    ParamDef("MPC_JERK_AUTO", 4.0, 1.0, 80.0, "m/s^3", "Jerk limit in auto modes"),
+    ParamDef("MPC_LAND_SPEED", 0.7, 0.6, 4.0, "m/s", "Landing descent speed"),
+    ParamDef("MPC_LAND_ALT1", 10.0, 0.0, 122.0, "m", "Altitude where the landing slow-down starts"),
+    ParamDef("MPC_LAND_ALT2", 5.0, 0.0, 122.0, "m", "Altitude below which the land speed is used"),
+    ParamDef("MPC_YAW_MODE", 0, 0, 4, "", "Yaw in auto modes (0: towards the waypoint)", INT32),
+    ParamDef("NAV_ACC_RAD", 2.0, 0.05, 200.0, "m", "Default waypoint acceptance radius"),
+    ParamDef("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "m", "Vertical acceptance radius"),
+    ParamDef("RTL_RETURN_ALT", 60.0, 0.0, 150.0, "m", "Return altitude above home"),
+    ParamDef("RTL_DESCEND_ALT", 30.0, 2.0, 100.0, "m", "Altitude above home where RTL descends before landing"),
+    ParamDef("RTL_LAND_DELAY", 0.0, -1.0, 300.0, "s", "Hover time above home before landing (-1: never land)"),
+    ParamDef("RTL_MIN_DIST", 10.0, 0.5, 100.0, "m", "Below this distance from home RTL does not climb"),
+    ParamDef("RTL_TYPE", 0, 0, 6, "", "Return type (0: home via direct path)", INT32),
+    ParamDef("MIS_YAW_TMT", -1.0, -1.0, 20.0, "s", "Yaw acceptance timeout at waypoints"),
+)
+
+
+class Navigator:
+    """Dispatcher over the navigator modes.
+
+    Parameters
+    ----------
+    params : mapping of str to float
+        Parameter store (read live).
+
+    Attributes
+    ----------
+    mode : Mode or None
+        The mode last entered (:meth:`enter`); modes without a navigator class fly nothing here.
+    ctx : NavContext
+        The shared context.
+    takeoff, hold, land, rtl, mission_mode : NavigatorMode
+        The mode objects.
+    """
+
+    def __init__(self, params):
+        self.p = params
+        self.ctx = NavContext(params)
+        self.mode: Mode | None = None
+        self.takeoff = TakeoffMode(self.ctx)
+        self.hold = HoldMode(self.ctx)
+        self.land = LandMode(self.ctx)
+        self.rtl = RtlMode(self.ctx)
+        self.mission_mode = MissionMode(self.ctx)
+        self._modes: dict[Mode, NavigatorMode] = {Mode.TAKEOFF: self.takeoff, Mode.HOLD: self.hold,
+                                                  Mode.LAND: self.land, Mode.RTL: self.rtl,
+                                                  Mode.MISSION: self.mission_mode}
+        self._active: NavigatorMode | None = None
+
+    # ----------------------------------------------------------------- read-outs
+    @property
+    def phase(self):
+        """Phase of the active mode (its own enum), None outside the navigator modes."""
+        return self._active.phase if self._active is not None else None
+
+    @property
+    def goto_active(self) -> bool:
+        """True while HOLD flies a reposition target."""
+        return self._active is self.hold and self.hold.phase == HoldPhase.GOTO
+
+    @property
+    def target(self) -> tuple | None:
+        """Target of the current leg, local NED, m."""
+        return self.ctx.target
+
+    @property
+    def yaw_sp(self) -> float:
+        """Yaw setpoint, rad (NaN: keep the heading)."""
+        return self.ctx.yaw_sp
+
+    @property
+    def cruise_override(self) -> float | None:
+        """Horizontal speed override, m/s (None: ``MPC_XY_CRUISE``)."""
+        return self.ctx.cruise_override
+
+    def set_cruise_speed(self, speed_m_s: float | None) -> None:
+        """Set or clear (None) the horizontal speed override (DO_CHANGE_SPEED, reposition speed).
+
+        Parameters
+        ----------
+        speed_m_s : float or None
+            Horizontal speed, m/s.
+        """
+        self.ctx.cruise_override = speed_m_s
+
+    # ----------------------------------------------------------------- mission plan (MissionMode)
+    @property
+    def mission(self) -> tuple:
+        """The mission items."""
+        return self.mission_mode.mission
+
+    @property
+    def mission_version(self) -> int:
+        """Version of the uploaded plan (-1: none)."""
+        return self.mission_mode.mission_version
+
+    @property
+    def mission_cur(self) -> int:
+        """Current mission item."""
+        return self.mission_mode.mission_cur
+
+    @property
+    def mission_state(self) -> MissionState:
+        """MISSION_CURRENT.mission_state."""
+        return self.mission_mode.mission_state
+
+    @property
+    def has_mission(self) -> bool:
+        """A plan with at least one item is loaded."""
+        return bool(self.mission_mode.mission)
+
+    @property
+    def mission_complete(self) -> bool:
+        """The mission has been flown to its end."""
+        return self.mission_mode.mission_state == MissionState.COMPLETE
+
+    def set_mission(self, items, version: int) -> None:
+        """Replace the mission plan (see :meth:`MissionMode.set_mission`)."""
+        self.mission_mode.set_mission(items, version)
+
+    def set_current(self, seq: int) -> bool:
+        """Make ``seq`` the current mission item (see :meth:`MissionMode.set_current`)."""
+        return self.mission_mode.set_current(seq)
+
+    def leave_mission(self) -> None:
+        """The commander leaves MISSION: an active mission pauses."""
+        self.mission_mode.on_inactivation()
+
+    # ----------------------------------------------------------------- mode entry
+    def enter(self, mode: Mode, pos, vel, yaw: float, landed: bool, t_us: int, home: Home | None,
+              goto: GotoTarget | None = None, takeoff_alt_rel: float | None = None) -> None:
+        """Called by the commander on every mode entry (and on a goto/takeoff re-target).
+
+        Resets the yaw setpoint to the current heading and the trajectory to the current state (at rest
+        when landed), then activates the mode's class.
+
+        Parameters
+        ----------
+        mode : Mode
+            The mode entered.
+        pos, vel : tuple of 3 float
+            Position (m) and velocity (m/s), local NED.
+        yaw : float
+            Heading, rad.
+        landed : bool
+            Land detector state.
+        t_us : int
+            Time, us.
+        home : Home or None
+            Home.
+        goto : GotoTarget or None
+            Reposition target (HOLD).
+        takeoff_alt_rel : float or None
+            Takeoff altitude above home, m (TAKEOFF).
+        """
+        ctx = self.ctx
+        prev_mode, prev_target = self.mode, ctx.target
+        self.mode = mode
+        ctx.yaw_sp = yaw
+        if not landed:
+            ctx.traj.reset(pos, vel)
+        else:
+            ctx.traj.reset(pos)
+        self._active = self._modes.get(mode)
+        if self._active is not None:
+            self._active.on_activation(ModeEntry(t_us, pos, vel, landed, home, prev_mode, prev_target, goto,
+                                                 takeoff_alt_rel))
+
+    # ----------------------------------------------------------------- per-tick
+    def update(self, t_us: int, dt_s: float, pos, vel, yaw: float, landed: bool, home: Home | None,
+               origin_lla: tuple | None) -> NavOutput:
+        """One navigator step of the active mode.
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+        dt_s : float
+            Step, s.
+        pos, vel : tuple of 3 float
+            Position (m) and velocity (m/s), local NED.
+        yaw : float
+            Heading, rad (unused).
+        landed : bool
+            Land detector state.
+        home : Home or None
+            Home.
+        origin_lla : tuple of 3 float or None
+            Local frame origin (lat deg, lon deg, alt AMSL m), to place mission items.
+
+        Returns
+        -------
+        NavOutput
+            Setpoint and requests (empty outside the navigator modes).
+        """
+        out = NavOutput()
+        if self._active is not None:
+            self._active.on_active(out, NavTick(t_us, dt_s, pos, vel, landed, home, origin_lla))
+        return out

@@ -1,0 +1,310 @@
+"""What the navigator modes share: the output type, the entry/tick arguments and a small context.
+
+The :class:`NavContext` holds the state that outlives one mode (PX4 keeps it in the Navigator and
+passes it to each ``NavigatorMode``): the trajectory generator, the cruise-speed override, the yaw
+setpoint and the current (previous) target, plus the flying helpers every mode uses.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from typing import NamedTuple
+
+from autopilot.control.trajectory import Trajectory
+from autopilot.modes.home import Home
+from autopilot.modes.mode_table import Mode
+
+NAN = float("nan")
+
+
+@dataclass
+class NavOutput:
+    """What the navigator asks for this tick.
+
+    Attributes
+    ----------
+    pos_sp, vel_sp, acc_sp : tuple of 3 float
+        Trajectory setpoint: position (m), velocity (m/s), acceleration (m/s^2), local NED; NaN = not controlled.
+    yaw_sp : float
+        Yaw setpoint, rad (NaN: keep the heading).
+    yaw_rate_sp : float
+        Yaw-rate setpoint, rad/s (NaN: none).
+    vel_limit_up, vel_limit_dn : float or None
+        Vertical speed limits, m/s (None: the parameters).
+    land : bool
+        Descending to land: the land detector may trigger.
+    idle : bool
+        On the ground: keep the motors at idle, no control.
+    switch_to : Mode or None
+        Mode switch requested from the commander.
+    reached : list of int
+        Mission items reached this tick (MISSION_ITEM_REACHED).
+    texts : list of str
+        Status texts for the pilot.
+    """
+    pos_sp: tuple = (NAN, NAN, NAN)
+    vel_sp: tuple = (NAN, NAN, NAN)
+    acc_sp: tuple = (NAN, NAN, NAN)
+    yaw_sp: float = NAN
+    yaw_rate_sp: float = NAN
+    vel_limit_up: float | None = None
+    vel_limit_dn: float | None = None
+    land: bool = False
+    idle: bool = False
+    switch_to: Mode | None = None
+    reached: list = field(default_factory=list)
+    texts: list = field(default_factory=list)
+
+
+class GotoTarget(NamedTuple):
+    """A reposition (DO_REPOSITION) target for HOLD.
+
+    Attributes
+    ----------
+    pos_ned_m : tuple of 3 float
+        Target, local NED, m.
+    yaw_rad : float
+        Heading at the target, rad (NaN: keep).
+    """
+    pos_ned_m: tuple
+    yaw_rad: float
+
+
+@dataclass(frozen=True)
+class ModeEntry:
+    """The vehicle when a navigator mode is entered.
+
+    Attributes
+    ----------
+    t_us : int
+        Time, us.
+    pos_ned_m, vel_ned_m_s : tuple of 3 float
+        Position (m) and velocity (m/s), local NED.
+    landed : bool
+        Land detector state.
+    home : Home or None
+        Home.
+    prev_mode : Mode or None
+        The navigator's previous mode.
+    prev_target_ned_m : tuple of 3 float or None
+        The previous mode's target, local NED, m.
+    goto : GotoTarget or None
+        Reposition target (HOLD only).
+    takeoff_alt_rel_m : float or None
+        Takeoff altitude above home, m (TAKEOFF only; None: ``MIS_TAKEOFF_ALT``).
+    """
+    t_us: int
+    pos_ned_m: tuple
+    vel_ned_m_s: tuple
+    landed: bool
+    home: Home | None
+    prev_mode: Mode | None = None
+    prev_target_ned_m: tuple | None = None
+    goto: GotoTarget | None = None
+    takeoff_alt_rel_m: float | None = None
+
+
+@dataclass(frozen=True)
+class NavTick:
+    """One navigator step's inputs.
+
+    Attributes
+    ----------
+    t_us : int
+        Time, us.
+    dt_s : float
+        Step, s.
+    pos_ned_m, vel_ned_m_s : tuple of 3 float
+        Position (m) and velocity (m/s), local NED.
+    landed : bool
+        Land detector state.
+    home : Home or None
+        Home.
+    origin_lla : tuple of 3 float or None
+        Local frame origin (lat deg, lon deg, alt AMSL m), to place mission items.
+    """
+    t_us: int
+    dt_s: float
+    pos_ned_m: tuple
+    vel_ned_m_s: tuple
+    landed: bool
+    home: Home | None
+    origin_lla: tuple | None
+
+
+def dist(a, b) -> float:
+    """3-D distance between two NED points, m."""
+    return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
+
+
+def hdist(a, b) -> float:
+    """Horizontal distance between two NED points, m."""
+    return math.hypot(a[0] - b[0], a[1] - b[1])
+
+
+class NavContext:
+    """State shared by the navigator modes, and their flying helpers.
+
+    Parameters
+    ----------
+    params : mapping of str to float
+        Parameter store (read live).
+
+    Attributes
+    ----------
+    traj : Trajectory
+        The jerk-limited reference generator.
+    cruise_override : float or None
+        Horizontal speed set by DO_CHANGE_SPEED / a reposition, m/s (None: ``MPC_XY_CRUISE``).
+    yaw_sp : float
+        Yaw setpoint, rad (NaN: keep the heading).
+    target : tuple of 3 float or None
+        Target of the current leg, local NED, m.
+    """
+
+    def __init__(self, params):
+        self.p = params
+        self.traj = Trajectory()
+        self.cruise_override: float | None = None
+        self.yaw_sp = NAN
+        self.target: tuple | None = None
+
+    def cruise(self) -> float:
+        """Horizontal cruise speed, m/s: the override, else ``MPC_XY_CRUISE``."""
+        return self.cruise_override if self.cruise_override else self.p["MPC_XY_CRUISE"]
+
+    def fly_to(self, out: NavOutput, dt_s: float, target, pos, final_speed: float = 0.0, v_up=None, v_dn=None,
+               cruise=None) -> float:
+        """Step the trajectory towards a target and write the setpoint (and the yaw setpoint) to ``out``.
+
+        Parameters
+        ----------
+        out : NavOutput
+            Written: pos_sp, vel_sp, acc_sp, and yaw_sp when one is set.
+        dt_s : float
+            Step, s.
+        target, pos : tuple of 3 float
+            Target and current position, local NED, m.
+        final_speed : float
+            Speed at the target, m/s.
+        v_up, v_dn : float or None
+            Vertical speed limits, m/s (None: ``MPC_Z_VEL_MAX_UP`` / ``MPC_Z_VEL_MAX_DN``).
+        cruise : float or None
+            Horizontal speed, m/s (None: :meth:`cruise`).
+
+        Returns
+        -------
+        float
+            Distance from ``pos`` to ``target``, m.
+        """
+        p = self.p
+        ps, vs, acs = self.traj.step(target, dt_s, cruise or self.cruise(),
+                                     v_up if v_up is not None else p["MPC_Z_VEL_MAX_UP"],
+                                     v_dn if v_dn is not None else p["MPC_Z_VEL_MAX_DN"],
+                                     p["MPC_ACC_HOR"], min(p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"]),
+                                     p["MPC_JERK_AUTO"], final_speed)
+        out.pos_sp, out.vel_sp, out.acc_sp = ps, vs, acs
+        # yaw: towards the waypoint while far from it (MPC_YAW_MODE 0), else keep
+        if self.yaw_sp == self.yaw_sp:
+            out.yaw_sp = self.yaw_sp
+        return dist(pos, target)
+
+    def face(self, pos, target) -> None:
+        """Point the yaw setpoint at a target more than 3 m away (``MPC_YAW_MODE`` 0).
+
+        Parameters
+        ----------
+        pos, target : tuple of 3 float
+            Current position and target, local NED, m.
+        """
+        if self.p["MPC_YAW_MODE"] == 0 and hdist(pos, target) > 3.0:
+            self.yaw_sp = math.atan2(target[1] - pos[1], target[0] - pos[0])
+
+    def land_speed(self, alt_rel: float) -> float:
+        """Descent speed at an altitude: ``MPC_Z_VEL_MAX_DN`` above ``MPC_LAND_ALT1``, ``MPC_LAND_SPEED``
+        below ``MPC_LAND_ALT2``, linear in between.
+
+        Parameters
+        ----------
+        alt_rel : float
+            Altitude above home, m.
+
+        Returns
+        -------
+        float
+            Descent speed, m/s (positive down).
+        """
+        p = self.p
+        a1, a2 = p["MPC_LAND_ALT1"], p["MPC_LAND_ALT2"]
+        slow, fast = p["MPC_LAND_SPEED"], p["MPC_Z_VEL_MAX_DN"]
+        if alt_rel >= a1:
+            return fast
+        if alt_rel <= a2 or a1 <= a2:
+            return slow
+        return slow + (fast - slow) * (alt_rel - a2) / (a1 - a2)
+
+    def land_step(self, out: NavOutput, pos, home: Home | None) -> None:
+        """Descend to land over the horizontal :attr:`target`: position hold in xy, velocity in z.
+
+        Parameters
+        ----------
+        out : NavOutput
+            Written: setpoints, yaw_sp and ``land``.
+        pos : tuple of 3 float
+            Position, local NED, m.
+        home : Home or None
+            Home (the altitude reference of the descent speed; 0 without a home).
+        """
+        alt_rel = (home.ned_m[2] if home else 0.0) - pos[2]
+        vd = self.land_speed(alt_rel)
+        x, y = self.target[0], self.target[1]
+        # horizontal hold, vertical velocity only (the land detector watches the descent)
+        self.traj.reset((x, y, pos[2]))
+        out.pos_sp = (x, y, NAN)
+        out.vel_sp = (0.0, 0.0, vd)
+        out.acc_sp = (NAN, NAN, NAN)
+        out.yaw_sp = self.yaw_sp
+        out.land = True
+
+
+class NavigatorMode:
+    """Base of the navigator modes (PX4 ``NavigatorMode``).
+
+    Parameters
+    ----------
+    ctx : NavContext
+        The shared context.
+
+    Attributes
+    ----------
+    phase : enum or None
+        The mode's phase (each mode has its own enum).
+    """
+    phase = None
+
+    def __init__(self, ctx: NavContext):
+        self.ctx = ctx
+        self.p = ctx.p
+
+    def on_activation(self, entry: ModeEntry) -> None:
+        """The mode is entered (or re-targeted).
+
+        Parameters
+        ----------
+        entry : ModeEntry
+            The vehicle at entry.
+        """
+
+    def on_active(self, out: NavOutput, tick: NavTick) -> None:
+        """One step while the mode is active.
+
+        Parameters
+        ----------
+        out : NavOutput
+            Filled in.
+        tick : NavTick
+            This step's inputs.
+        """
+
+    def on_inactivation(self) -> None:
+        """The commander leaves the mode."""
