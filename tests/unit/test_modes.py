@@ -1,0 +1,276 @@
+"""Unit tests of autopilot.modes: the mode table, failsafe decoding and checks, the land detector, and
+each navigator mode class on activation."""
+import math
+
+import pytest
+
+from autopilot.mav_enums import SEV_NOTICE, SEV_WARNING, MissionState
+from autopilot.modes.failsafe import (Failsafe, FailsafeAction, FailsafeConditions, FailsafeReason,
+                                      data_link_loss_action, geofence_action, low_battery_action,
+                                      offboard_loss_action)
+from autopilot.modes.home import Home
+from autopilot.modes.land_detector import GROUND_CONTACT_TIME_US, LandDetector, LandDetectorInput, LandEvent
+from autopilot.modes.mission_geometry import item_to_local_ned
+from autopilot.modes.mode_table import (AUTO_MODES, MODE_TABLE, PX4_MODES, SUPPORTED, Mode, custom_mode,
+                                        display_name, mode_from_custom, mode_from_main_sub, nav_state)
+from autopilot.modes.navigator import (GotoTarget, HoldPhase, LandPhase, MissionPhase, Navigator, RtlPhase,
+                                       TakeoffPhase)
+from autopilot.params import build_registry
+
+NAN = float("nan")
+A = FailsafeAction
+
+
+# ----------------------------------------------------------------------------- mode table
+@pytest.mark.parametrize("mode", list(Mode))
+def test_every_mode_round_trips_through_its_custom_mode(mode):
+    # Given any mode, When it is encoded as a PX4 custom mode and decoded, Then it is the same mode
+    assert mode_from_custom(custom_mode(mode)) is mode
+    main, sub = PX4_MODES[mode]
+    assert mode_from_main_sub(main, sub) is mode
+    assert custom_mode(mode) == (main << 16) | (sub << 24)
+
+
+def test_mode_table_is_complete_and_encodings_unique():
+    # Given the table, Then every mode has one row, encodings are distinct, and names are set
+    assert set(MODE_TABLE) == set(Mode)
+    assert len({custom_mode(m) for m in Mode}) == len(Mode)
+    assert all(display_name(m) for m in Mode)
+    assert nav_state(Mode.OFFBOARD) == 14 and nav_state(Mode.LAND) == 18
+
+
+def test_auto_without_sub_mode_is_hold_and_unknown_encodings_are_none():
+    assert mode_from_main_sub(4, 0) is Mode.HOLD
+    assert mode_from_main_sub(3, 7) is Mode.POSCTL          # sub ignored outside AUTO
+    assert mode_from_main_sub(9, 0) is None
+    assert mode_from_main_sub(4, 42) is None
+
+
+def test_supported_and_auto_sets():
+    assert SUPPORTED == {Mode.POSCTL, Mode.ALTCTL, Mode.TAKEOFF, Mode.HOLD, Mode.MISSION, Mode.RTL, Mode.LAND,
+                         Mode.OFFBOARD}
+    assert AUTO_MODES == {m for m in Mode if PX4_MODES[m][0] == 4}
+
+
+# ----------------------------------------------------------------------------- failsafe action decoding
+@pytest.mark.parametrize("value, action", [(0, A.HOLD), (1, A.HOLD), (2, A.HOLD), (3, A.RTL), (4, A.LAND),
+                                           (5, A.HOLD), (6, A.TERMINATE), (7, A.DISARM)])
+def test_offboard_loss_action_decoding(value, action):
+    assert offboard_loss_action(value) is action
+
+
+@pytest.mark.parametrize("value, action", [(0, A.NONE), (1, A.HOLD), (2, A.RTL), (3, A.LAND), (4, A.NONE),
+                                           (5, A.TERMINATE), (6, A.DISARM)])
+def test_data_link_loss_action_decoding(value, action):
+    assert data_link_loss_action(value) is action
+
+
+@pytest.mark.parametrize("value, action", [(0, A.NONE), (1, A.WARN), (2, A.HOLD), (3, A.RTL), (4, A.TERMINATE),
+                                           (5, A.LAND)])
+def test_geofence_action_decoding(value, action):
+    assert geofence_action(value) is action
+
+
+_BATTERY = {  # (COM_LOW_BAT_ACT, warning) -> action
+    **{(act, w): A.NONE for act in range(4) for w in range(4)},
+    (2, 2): A.LAND, (2, 3): A.LAND, (3, 2): A.RTL, (3, 3): A.LAND,
+}
+
+
+@pytest.mark.parametrize("act, warning", sorted(_BATTERY))
+def test_low_battery_action_decoding(act, warning):
+    assert low_battery_action(act, warning) is _BATTERY[(act, warning)]
+
+
+# ----------------------------------------------------------------------------- failsafe checks
+def _cond(**kw):
+    base = dict(mode=Mode.HOLD, local_position_valid=True, offboard_lost=False, gcs_link_lost=False,
+                battery_warning=0, pos_ned_m=(0.0, 0.0, -10.0), home_ned_m=(0.0, 0.0, 0.0))
+    base.update(kw)
+    return FailsafeConditions(**base)
+
+
+def test_data_link_loss_triggers_once_and_the_regain_is_announced():
+    # Given NAV_DLL_ACT = 2 (Return), When the link is lost for two ticks and then regained
+    p = build_registry({"NAV_DLL_ACT": 2})
+    fs = Failsafe(p)
+    first = fs.update(0, _cond(gcs_link_lost=True))
+    second = fs.update(1, _cond(gcs_link_lost=True))
+    regained = fs.update(2, _cond())
+    # Then one RTL decision with the exact text, nothing on the second tick, a notice on regain
+    assert [(d.action, d.text, d.severity) for d in first] == [(A.RTL, "Failsafe: data link lost", SEV_WARNING)]
+    assert second == []
+    assert [(d.text, d.severity) for d in regained] == [("Data link regained", SEV_NOTICE)]
+    assert fs.reason is None
+
+
+def test_offboard_loss_acts_but_leaves_no_active_failsafe():
+    p = build_registry({"COM_OBL_RC_ACT": 4})
+    fs = Failsafe(p)
+    out = fs.update(0, _cond(mode=Mode.OFFBOARD, offboard_lost=True))
+    assert [(d.action, d.reason) for d in out] == [(A.LAND, FailsafeReason.OFFBOARD_LOST)]
+    assert fs.reason is None
+
+
+def test_position_loss_lands_and_ends_the_checks():
+    fs = Failsafe(build_registry({"NAV_DLL_ACT": 1}))
+    out = fs.update(0, _cond(local_position_valid=False, gcs_link_lost=True, battery_warning=1))
+    assert [d.text for d in out] == ["Failsafe: position lost"]
+    assert fs.reason is FailsafeReason.POSITION_LOST and not fs.dll_triggered
+
+
+def test_battery_levels_are_announced_once_each():
+    fs = Failsafe(build_registry({"COM_LOW_BAT_ACT": 3}))
+    texts = [[d.text for d in fs.update(t, _cond(battery_warning=w))] for t, w in enumerate((1, 1, 2, 2, 3))]
+    assert texts == [["Battery low"], [], ["Battery critical", "Failsafe: battery"], [], ["Battery emergency"]]
+
+
+def test_geofence_warn_marks_the_failsafe_without_an_action():
+    fs = Failsafe(build_registry({"GF_ACTION": 1, "GF_MAX_HOR_DIST": 10.0}))
+    out = fs.update(0, _cond(pos_ned_m=(20.0, 0.0, -5.0)))
+    assert [(d.action, d.text) for d in out] == [(A.WARN, "Geofence breached")]
+    assert fs.reason is FailsafeReason.GEOFENCE
+    assert fs.update(1, _cond(pos_ned_m=(20.0, 0.0, -5.0))) == []
+
+
+# ----------------------------------------------------------------------------- land detector
+def _ld_input(**kw):
+    base = dict(pos_ned_m=(0.0, 0.0, -0.05), vel_ned_m_s=(0.0, 0.0, 0.1), rate_frd_rad_s=(0.01, -0.01, 0.0),
+                thrust_norm=0.15, hover_thrust=0.5, descending=True, home_ned_m=(0.0, 0.0, 0.0),
+                takeoff_allowed=True)
+    base.update(kw)
+    return LandDetectorInput(**base)
+
+
+def test_slow_descent_with_low_thrust_for_0_9_s_is_landed():
+    # Given a vehicle in the air descending slowly (0.1 m/s) with low thrust
+    ld = LandDetector(build_registry())
+    inp = _ld_input()
+    # When that lasts 0.9 s (ticks of 8 ms)
+    events = [ld.update(t_us, False, inp) for t_us in range(0, GROUND_CONTACT_TIME_US + 8_000, 8_000)]
+    # Then the detector reports LANDED exactly once, at 0.9 s, and nothing before
+    assert GROUND_CONTACT_TIME_US == 900_000
+    assert events[-1] is LandEvent.LANDED
+    assert all(e is LandEvent.NONE for e in events[:-1])
+
+
+def test_ground_contact_interrupted_restarts_the_timer():
+    ld = LandDetector(build_registry())
+    assert ld.update(0, False, _ld_input()) is LandEvent.NONE
+    assert ld.update(500_000, False, _ld_input(thrust_norm=0.6)) is LandEvent.NONE      # thrust up: no contact
+    assert ld.update(900_000, False, _ld_input()) is LandEvent.NONE
+    assert ld.update(1_800_000, False, _ld_input()) is LandEvent.LANDED
+
+
+def test_takeoff_detected_when_climbing_and_allowed():
+    ld = LandDetector(build_registry())
+    climbing = _ld_input(vel_ned_m_s=(0.0, 0.0, -0.5), pos_ned_m=(0.0, 0.0, -0.4))
+    assert ld.update(0, True, climbing) is LandEvent.TAKEOFF
+    assert ld.update(0, True, _ld_input(vel_ned_m_s=(0.0, 0.0, -0.5), takeoff_allowed=False)) is LandEvent.NONE
+
+
+# ----------------------------------------------------------------------------- navigator modes
+HOME = Home(47.0, 8.0, 500.0, (0.0, 0.0, 0.0), 0.0)
+
+
+def _nav(**params):
+    return Navigator(build_registry(params))
+
+
+def test_takeoff_activation_targets_the_takeoff_altitude_above_home():
+    nav = _nav(MIS_TAKEOFF_ALT=7.0)
+    nav.enter(Mode.TAKEOFF, (1.0, 2.0, -0.1), (0.0, 0.0, 0.0), 0.5, True, 10, HOME)
+    assert nav.target == (1.0, 2.0, -7.0)
+    assert nav.phase is TakeoffPhase.CLIMB and nav.takeoff.timer_start_us == 10 and nav.yaw_sp == 0.5
+    nav.enter(Mode.TAKEOFF, (1.0, 2.0, -0.1), (0.0, 0.0, 0.0), 0.5, True, 20, HOME, takeoff_alt_rel=3.0)
+    assert nav.target == (1.0, 2.0, -3.0)
+
+
+def test_hold_activation_brakes_and_a_goto_flies_to_its_target():
+    nav = _nav(MPC_ACC_HOR=2.0)
+    nav.set_cruise_speed(8.0)
+    # moving north at 4 m/s: stop 4 m further (v^2 / 2a)
+    nav.enter(Mode.HOLD, (0.0, 0.0, -5.0), (4.0, 0.0, 0.0), 0.0, False, 0, HOME)
+    assert nav.target == (4.0, 0.0, -5.0) and nav.phase is HoldPhase.HOLD
+    assert nav.cruise_override is None and not nav.goto_active
+    nav.enter(Mode.HOLD, (0.0, 0.0, -5.0), (0.0, 0.0, 0.0), 0.0, False, 0, HOME,
+              goto=GotoTarget((10.0, 5.0, -8.0), 1.0))
+    assert nav.target == (10.0, 5.0, -8.0) and nav.yaw_sp == 1.0
+    assert nav.phase is HoldPhase.GOTO and nav.goto_active
+
+
+def test_hold_after_takeoff_keeps_the_takeoff_target():
+    nav = _nav(MIS_TAKEOFF_ALT=5.0)
+    nav.enter(Mode.TAKEOFF, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, True, 0, HOME)
+    nav.enter(Mode.HOLD, (0.1, 0.0, -4.9), (0.0, 0.0, -0.1), 0.0, False, 1, HOME)
+    assert nav.target == (0.0, 0.0, -5.0)
+    assert nav.ctx.traj.pos == [0.0, 0.0, -5.0]
+
+
+def test_land_activation_targets_here_and_descends():
+    nav = _nav()
+    nav.enter(Mode.LAND, (3.0, 4.0, -20.0), (0.0, 0.0, 0.0), 0.0, False, 0, HOME)
+    assert nav.target == (3.0, 4.0, -20.0) and nav.phase is LandPhase.DESCEND
+    out = nav.update(8000, 0.008, (3.0, 4.0, -20.0), (0.0, 0.0, 0.0), 0.0, False, HOME, None)
+    assert out.land and out.pos_sp[:2] == (3.0, 4.0) and math.isnan(out.pos_sp[2])
+    assert out.vel_sp == (0.0, 0.0, nav.p["MPC_Z_VEL_MAX_DN"])          # 20 m > MPC_LAND_ALT1: fast
+
+
+def test_rtl_activation_starts_climbing_far_from_home():
+    nav = _nav(RTL_RETURN_ALT=30.0, RTL_MIN_DIST=10.0)
+    nav.enter(Mode.RTL, (50.0, 0.0, -10.0), (0.0, 0.0, 0.0), 0.0, False, 0, HOME)
+    assert nav.phase is RtlPhase.CLIMB and nav.target is None
+    nav.update(8000, 0.008, (50.0, 0.0, -10.0), (0.0, 0.0, 0.0), 0.0, False, HOME, None)
+    assert nav.phase is RtlPhase.CLIMB_GO and nav.target == (50.0, 0.0, -30.0)
+    assert nav.rtl.rtl_alt == 30.0
+
+
+def test_rtl_without_home_asks_for_land():
+    nav = _nav()
+    nav.enter(Mode.RTL, (5.0, 0.0, -10.0), (0.0, 0.0, 0.0), 0.0, False, 0, None)
+    out = nav.update(8000, 0.008, (5.0, 0.0, -10.0), (0.0, 0.0, 0.0), 0.0, False, None, None)
+    assert out.switch_to is Mode.LAND
+
+
+class _Item:
+    def __init__(self, seq, command, x=0, y=0, z=10.0, frame=1, p1=0.0, p2=NAN, p4=NAN):
+        self.seq, self.command, self.x, self.y, self.z, self.frame = seq, command, x, y, z, frame
+        self.param1, self.param2, self.param3, self.param4 = p1, p2, 0.0, p4
+
+
+def test_mission_activation_on_the_ground_starts_with_a_takeoff_to_the_first_item():
+    # Given a local-frame mission whose first waypoint is 12 m up
+    nav = _nav(MIS_TAKEOFF_ALT=2.5)
+    nav.set_mission([_Item(0, 16, 10, 0, -12.0), _Item(1, 16, 10, 10, -12.0)], 3)
+    assert nav.mission_state is MissionState.NOT_STARTED and nav.has_mission
+    # When MISSION is entered on the ground
+    nav.enter(Mode.MISSION, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, True, 0, HOME)
+    # Then the mission is active, in its takeoff phase, and the first step targets the waypoint's altitude
+    assert nav.mission_state is MissionState.ACTIVE and nav.phase is MissionPhase.TAKEOFF and nav.target is None
+    nav.update(8000, 0.008, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, True, HOME, (47.0, 8.0, 500.0))
+    assert nav.target == (0.0, 0.0, -12.0)
+    nav.leave_mission()
+    assert nav.mission_state is MissionState.PAUSED
+
+
+def test_mission_in_the_air_flies_to_the_current_item():
+    nav = _nav()
+    nav.set_mission([_Item(0, 16, 10, 0, -12.0)], 1)
+    nav.enter(Mode.MISSION, (0.0, 0.0, -12.0), (0.0, 0.0, 0.0), 0.0, False, 0, HOME)
+    assert nav.phase is MissionPhase.ITEM
+    nav.update(8000, 0.008, (0.0, 0.0, -12.0), (0.0, 0.0, 0.0), 0.0, False, HOME, (47.0, 8.0, 500.0))
+    assert nav.target == (10.0, 0.0, -12.0)
+
+
+# ----------------------------------------------------------------------------- mission geometry
+def test_item_to_local_ned_frames():
+    origin = (47.0, 8.0, 500.0)
+    home = Home(47.0, 8.0, 510.0, (0.0, 0.0, -10.0))
+    assert item_to_local_ned(_Item(0, 16, 1, 2, -3.0, frame=1), origin, home) == (1.0, 2.0, -3.0)
+    assert item_to_local_ned(_Item(0, 16, 1, 2, 3.0, frame=2), origin, home) is None       # MAV_FRAME_MISSION
+    assert item_to_local_ned(_Item(0, 21, 0, 0, 3.0, frame=3), origin, home) is None       # no position
+    assert item_to_local_ned(_Item(0, 16, 1, 2, 3.0, frame=1), None, home) is None         # no origin
+    n, e, d = item_to_local_ned(_Item(0, 16, 470000000, 80000000, 5.0, frame=3), origin, home)
+    assert abs(n) < 1e-6 and abs(e) < 1e-6 and abs(d - -15.0) < 1e-6                       # 5 m above home
+    n, e, d = item_to_local_ned(_Item(0, 16, 470000000, 80000000, 505.0, frame=0), origin, home)
+    assert abs(d - -5.0) < 1e-6                                                            # AMSL
