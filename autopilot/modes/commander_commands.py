@@ -54,11 +54,33 @@ class CommanderCommands:
         return ACCEPTED, ""
 
     def land(self, t_us: int) -> tuple[int, str]:
-        """MAV_CMD_NAV_LAND: switch to LAND (see :meth:`set_mode`)."""
+        """MAV_CMD_NAV_LAND: switch to LAND (see :meth:`set_mode`).
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+
+        Returns
+        -------
+        tuple of (int, str)
+            MAV_RESULT and the text for the pilot.
+        """
         return self.set_mode(Mode.LAND, t_us)
 
     def rtl(self, t_us: int) -> tuple[int, str]:
-        """MAV_CMD_NAV_RETURN_TO_LAUNCH: switch to RTL (see :meth:`set_mode`)."""
+        """MAV_CMD_NAV_RETURN_TO_LAUNCH: switch to RTL (see :meth:`set_mode`).
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+
+        Returns
+        -------
+        tuple of (int, str)
+            MAV_RESULT and the text for the pilot.
+        """
         return self.set_mode(Mode.RTL, t_us)
 
     def reposition(self, t_us: int, lat_deg: float, lon_deg: float, alt_amsl_m: float, yaw_rad: float,

@@ -150,11 +150,30 @@ class Navigator:
         return self.mission_mode.mission_state == MissionState.COMPLETE
 
     def set_mission(self, items, version: int) -> None:
-        """Replace the mission plan (see :meth:`MissionMode.set_mission`)."""
+        """Replace the mission plan (see :meth:`MissionMode.set_mission`).
+
+        Parameters
+        ----------
+        items : iterable of mission items
+            The plan.
+        version : int
+            Its version.
+        """
         self.mission_mode.set_mission(items, version)
 
     def set_current(self, seq: int) -> bool:
-        """Make ``seq`` the current mission item (see :meth:`MissionMode.set_current`)."""
+        """Make ``seq`` the current mission item (see :meth:`MissionMode.set_current`).
+
+        Parameters
+        ----------
+        seq : int
+            Item index.
+
+        Returns
+        -------
+        bool
+            False if there is no such item.
+        """
         return self.mission_mode.set_current(seq)
 
     def leave_mission(self) -> None:

@@ -133,12 +133,34 @@ class NavTick:
 
 
 def dist(a, b) -> float:
-    """3-D distance between two NED points, m."""
+    """3-D distance between two NED points.
+
+    Parameters
+    ----------
+    a, b : tuple of 3 float
+        Points, local NED, m.
+
+    Returns
+    -------
+    float
+        Distance, m.
+    """
     return math.sqrt((a[0] - b[0]) ** 2 + (a[1] - b[1]) ** 2 + (a[2] - b[2]) ** 2)
 
 
 def hdist(a, b) -> float:
-    """Horizontal distance between two NED points, m."""
+    """Horizontal distance between two NED points.
+
+    Parameters
+    ----------
+    a, b : tuple of 3 float
+        Points, local NED, m.
+
+    Returns
+    -------
+    float
+        Distance, m.
+    """
     return math.hypot(a[0] - b[0], a[1] - b[1])
 
 

@@ -28,6 +28,11 @@ class MissionPhase(Enum):
 class MissionMode(NavigatorMode):
     """MISSION, and the mission plan it flies.
 
+    Parameters
+    ----------
+    ctx : NavContext
+        The shared navigator context.
+
     Attributes
     ----------
     mission : tuple

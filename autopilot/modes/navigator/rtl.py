@@ -20,6 +20,11 @@ class RtlPhase(Enum):
 class RtlMode(NavigatorMode):
     """RTL.
 
+    Parameters
+    ----------
+    ctx : NavContext
+        The shared navigator context.
+
     Attributes
     ----------
     rtl_alt : float

@@ -15,6 +15,11 @@ class TakeoffPhase(Enum):
 class TakeoffMode(NavigatorMode):
     """TAKEOFF (PX4 ``Takeoff``): climb to ``MIS_TAKEOFF_ALT`` (or the requested altitude), then HOLD.
 
+    Parameters
+    ----------
+    ctx : NavContext
+        The shared navigator context.
+
     Attributes
     ----------
     takeoff_alt_rel : float or None
