@@ -17,13 +17,13 @@ from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
-from autopilot.frames import lla_to_ned, quat_yaw, wrap_pi
+from autopilot.frames import quat_yaw, wrap_pi
 from autopilot.mav_enums import SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer
 from autopilot.modes.commander import Commander, Inputs
-from autopilot.modes.modes import Mode
-from autopilot.modes.navigator import Navigator, NavOutput
+from autopilot.modes.mode_table import Mode
+from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput
 from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, ChangeSpeed, CommandResult, Disarm, EstimateVariance, FlightStatus, Land,
                                 LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint, Reposition,
@@ -79,7 +79,6 @@ class FlightStack:
         self.pos = PositionControl(params)
         self.nav = Navigator(params)
         self.commander = Commander(params, self.nav)
-        self.commander.offboard_streaming = lambda: not self.offboard_lost
         self.battery = BatteryMonitor(params)
         self.estimator = estimator
         self.truth_control = truth_control or estimator is None
@@ -118,9 +117,9 @@ class FlightStack:
         self._t_us = 0
         self._status: FlightStatus | None = None
         self._handlers = {
-            Arm: lambda c, t: self.commander.arm(t, c.force),
+            Arm: lambda c, t: self.commander.arm(t, c.force, offboard_streaming=not self.offboard_lost),
             Disarm: lambda c, t: self.commander.disarm(t, c.force, c.reason),
-            SetMode: lambda c, t: self.commander.set_mode(c.mode, t),
+            SetMode: lambda c, t: self.commander.set_mode(c.mode, t, offboard_streaming=not self.offboard_lost),
             Takeoff: lambda c, t: self.commander.takeoff(t, c.alt_amsl_m),
             Land: lambda c, t: self.commander.land(t),
             ReturnToLaunch: lambda c, t: self.commander.rtl(t),
@@ -226,7 +225,7 @@ class FlightStack:
             except Exception:
                 variance = None
         navs = NavStatus(nav.mission_cur, nav.mission_state, len(nav.mission),
-                         cmd.mode == Mode.TAKEOFF or (cmd.mode == Mode.MISSION and nav.phase == "takeoff"),
+                         cmd.mode == Mode.TAKEOFF or (cmd.mode == Mode.MISSION and nav.phase == MissionPhase.TAKEOFF),
                          self.nav_out.land, nav.mission_version)
         sensors = SensorSnapshot(self.last_imu, self.last_gps, self.last_baro, self.last_mag, self.last_gps_t_us,
                                  self.last_baro_t_us, self.last_mag_t_us)
@@ -249,26 +248,6 @@ class FlightStack:
         if self.truth_control:
             return self.origin_truth
         return self.estimator.origin if self.estimator is not None else None
-
-    def to_local(self, item):
-        """Mission item (MISSION_ITEM_INT fields) -> local NED target, or None if it carries no position."""
-        o = self.origin()
-        if o is None:
-            return None
-        frame = item.frame
-        if frame == 2 or (item.x == 0 and item.y == 0 and item.command not in (16, 22)):
-            return None
-        if frame == 1:          # MAV_FRAME_LOCAL_NED
-            return (float(item.x), float(item.y), float(item.z))
-        lat, lon = item.x * 1e-7, item.y * 1e-7
-        home = self.commander.home
-        z = item.z
-        if frame in (0, 5):
-            alt = z
-        else:                   # 3, 6 relative; 10, 11 terrain (flat ground: same as relative)
-            alt = (home.alt_amsl_m if home else o[2]) + z
-        n, e, d = lla_to_ned(lat, lon, alt, *o)
-        return (n, e, d)
 
     # ----------------------------------------------------------------- the step
     def step(self, t_us: int, inp: StackInput) -> FlightStatus:
@@ -363,9 +342,11 @@ class FlightStack:
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
         cmd = self.commander
         loc_ok, glob_ok, att_ok, conv = valid
-        inp = Inputs(pos, vel, rate, yaw, self.thrust_norm, self.p["MPC_THR_HOVER"], loc_ok, glob_ok, att_ok, conv,
-                     self.last_imu is not None, self.origin(), self.battery.warning, self.links.gcs_link_lost, self.offboard_lost,
-                     crashed)
+        inp = Inputs(pos_ned_m=pos, vel_ned_m_s=vel, rate_frd_rad_s=rate, yaw_rad=yaw, thrust_norm=self.thrust_norm,
+                     hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
+                     estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
+                     battery_warning=self.battery.warning, gcs_link_lost=self.links.gcs_link_lost,
+                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active)
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
             self.events.texts.append(e)
@@ -382,14 +363,14 @@ class FlightStack:
             return self._offboard_control(t_us, dtp, pos, vel, yaw)
         if mode == Mode.POSCTL or mode == Mode.ALTCTL:
             return self._posctl(t_us, dtp, pos, vel, yaw)
-        out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home, self.to_local)
+        out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home, self.origin())
         self.nav_out = out
         for text in out.texts:
             self.events.add(t_us, SEV_INFO, text)
         if out.reached:
             self.reached_queue.extend(out.reached)
         if out.switch_to is not None:
-            cmd._enter(out.switch_to, t_us)
+            cmd.enter_mode(out.switch_to, t_us)
         if out.idle and landed:
             return ((1.0, 0.0, 0.0, 0.0), 0.0, True)
         yaw_sp = out.yaw_sp if out.yaw_sp == out.yaw_sp else self.yaw_hold

@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mav_enums import MavFrame, MavResult
 from autopilot.mavlink.outbox import Out
-from autopilot.modes.modes import mode_from_custom, mode_from_main_sub
+from autopilot.modes.mode_table import mode_from_custom, mode_from_main_sub
 from autopilot.stack_io import (Arm, ChangeSpeed, Disarm, Land, MissionStart, Reposition, ReturnToLaunch, SetHome,
                                 SetMode, Takeoff)
 

@@ -12,7 +12,8 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import ned_to_lla, quat_to_euler
-from autopilot.modes.modes import AUTO_MODES, Mode, custom_mode
+from autopilot.modes.failsafe import FailsafeReason
+from autopilot.modes.mode_table import AUTO_MODES, Mode, custom_mode
 from autopilot.mav_enums import MissionState
 from autopilot.stack_io import FlightStatus, sensor_health
 
@@ -68,7 +69,7 @@ def sys_status(status: FlightStatus, t_us: int):
     enabled = present
     health = S_BATTERY | S_MOTORS | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
     est = status.estimator
-    if status.failsafe != "geofence":
+    if status.failsafe is not FailsafeReason.GEOFENCE:
         health |= S_GEOFENCE
     if h.gyro:
         health |= S_GYRO

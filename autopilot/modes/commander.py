@@ -1,67 +1,66 @@
-"""Commander: arming and pre-arm checks, flight-mode switching, land detection, failsafes, home.
+"""Commander: arming and pre-arm checks, flight-mode switching, home; applies land detection and failsafes.
 
-Pure logic (PX4 ``commander`` + ``land_detector`` in one small class).  Every public method takes the
-time as an argument and returns a MAVLink result code (``MAV_RESULT``) plus, when a pilot should read
-why, a text.  The flight stack calls :meth:`Commander.update` once per control tick.
+Pure logic (PX4 ``commander``).  Every command method takes the time as an argument and returns a
+MAVLink result code (``MAV_RESULT``) plus, when a pilot should read why, a text.  The flight stack calls
+:meth:`Commander.update` once per control tick with an :class:`Inputs`, and applies the navigator's
+mode-switch requests through :meth:`Commander.enter_mode`.  Land detection is
+:class:`~autopilot.modes.land_detector.LandDetector`, the failsafe checks
+:class:`~autopilot.modes.failsafe.Failsafe`; the commander owns the state they change.  The mode rules
+come from :mod:`autopilot.modes.mode_table`.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-
-from autopilot.frames import lla_to_ned, ned_to_lla
-from autopilot.messages import SEV_CRITICAL, SEV_INFO, SEV_NOTICE, SEV_WARNING, Events
-from autopilot.modes.modes import AUTO_MODES, SUPPORTED, Mode
-from autopilot.modes.navigator import COMPLETE, Home, Navigator
+from autopilot.frames import ned_to_lla
+from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
+from autopilot.modes import failsafe, land_detector
+from autopilot.modes.commander_commands import CommanderCommands
+from autopilot.modes.commander_types import (ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED,  # noqa: F401
+                                             UNSUPPORTED, Inputs)
+from autopilot.modes.failsafe import (ACTION_MODE, Failsafe, FailsafeAction, FailsafeConditions, FailsafeDecision,
+                                      FailsafeReason)
+from autopilot.modes.home import Home
+from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
+from autopilot.modes.mode_table import (HOLD_AFTER_DISARM, NEEDS_LOCAL_POSITION, SUPPORTED,
+                                        TAKEOFF_DETECT_MODES, Mode)
+from autopilot.modes.navigator import GotoTarget, Navigator
 from autopilot.params import INT32, ParamDef
 
-ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = 0, 1, 2, 3, 4
-NAN = float("nan")
+__all__ = ["Commander", "Inputs", "PARAMS", "ACCEPTED", "TEMPORARILY_REJECTED", "DENIED", "UNSUPPORTED", "FAILED"]
 
 PARAMS = (
     ParamDef("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "Time-out for auto disarm after landing"),
     ParamDef("COM_DISARM_PRFLT", 10.0, -1.0, 20.0, "s", "Time-out for auto disarm if no takeoff follows arming"),
-    ParamDef("COM_OF_LOSS_T", 1.0, 0.0, 60.0, "s", "Offboard setpoint loss time-out"),
-    ParamDef("COM_OBL_RC_ACT", 0, 0, 7, "", "Offboard loss action (0/5 Hold, 3 Return, 4 Land)", INT32),
-    ParamDef("COM_DL_LOSS_T", 5.0, 1.0, 300.0, "s", "Data-link loss time-out (sim seconds, and at least 1.2 wall s)"),
-    ParamDef("NAV_DLL_ACT", 0, 0, 6, "", "Data-link loss action (0 off, 1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Disarm)", INT32),
-    ParamDef("COM_FAIL_ACT_T", 1.0, 0.0, 25.0, "s", "Hold delay before a failsafe action"),
     ParamDef("COM_RC_IN_MODE", 4, 0, 4, "", "RC input mode (4: no RC)", INT32),
     ParamDef("COM_RCL_EXCEPT", 0, 0, 31, "", "RC loss exceptions bitmask", INT32),
     ParamDef("COM_ARM_WO_GPS", 0, 0, 1, "", "Allow arming without a global position", INT32),
-    ParamDef("COM_LOW_BAT_ACT", 0, 0, 3, "", "Low battery action (0 warn, 2 Land, 3 Return/Land)", INT32),
-    ParamDef("COM_POS_FS_ACT", 0, 0, 1, "", "Position loss action in auto modes (0 descend)", INT32),
-    ParamDef("GF_ACTION", 2, 0, 5, "", "Geofence breach action (0 none, 1 warn, 2 Hold, 3 Return, 5 Land)", INT32),
-    ParamDef("GF_MAX_HOR_DIST", 0.0, 0.0, 10000.0, "m", "Geofence horizontal radius (0 off)"),
-    ParamDef("GF_MAX_VER_DIST", 0.0, 0.0, 10000.0, "m", "Geofence altitude above home (0 off)"),
-    ParamDef("LNDMC_Z_VEL_MAX", 0.25, 0.1, 10.0, "m/s", "Land detector: max vertical speed"),
-    ParamDef("LNDMC_XY_VEL_MAX", 1.5, 0.1, 10.0, "m/s", "Land detector: max horizontal speed"),
-    ParamDef("LNDMC_ROT_MAX", 20.0, 5.0, 360.0, "deg/s", "Land detector: max rotation rate"),
-)
+) + failsafe.PARAMS + land_detector.PARAMS
 
 
-@dataclass
-class Inputs:
-    """What the commander looks at each tick."""
-    pos_ned_m: tuple
-    vel_ned_m_s: tuple
-    rate_frd_rad_s: tuple
-    yaw_rad: float
-    thrust_norm: float
-    hover_thrust: float
-    local_ok: bool
-    global_ok: bool
-    attitude_ok: bool
-    estimator_converged: bool
-    sensors_ok: bool
-    origin: tuple | None
-    battery_warning: int = 0
-    gcs_link_lost: bool = False
-    offboard_lost: bool = True
-    crashed: bool = False
+class Commander(CommanderCommands):
+    """Arming, modes, home, land detection and failsafes.
 
+    Parameters
+    ----------
+    params : mapping of str to float
+        Parameter store (read live).
+    navigator : Navigator
+        Notified on every mode entry; asked whether a mission is loaded / complete when a command
+        needs it (the plan may change between ticks).
 
-class Commander:
+    Attributes
+    ----------
+    armed, landed, crashed, took_off : bool
+        Vehicle state.
+    mode : Mode
+        Current flight mode; ``mode_version`` counts the changes.
+    home : Home or None
+        Home; ``home_version`` counts the changes.
+    prearm_ok : bool
+        Last pre-arm check result, ``prearm_reason`` its text.
+    events : Events
+        Status texts for the pilot (drained by the stack).
+    """
+
     def __init__(self, params, navigator: Navigator):
         self.p = params
         self.nav = navigator
@@ -75,25 +74,40 @@ class Commander:
         self.t_armed_us = 0
         self.t_landed_us = 0
         self.took_off = False
-        self._ld_since_us = None
+        self._land_detector = LandDetector(params)
         self._takeoff_pending_alt = None   # QGC: NAV_TAKEOFF while disarmed
-        self.failsafe = ""
-        self._fs_since_us = None
+        self._failsafe = Failsafe(params)
         self._last_in: Inputs | None = None
         self.prearm_ok = False
         self.prearm_reason = "initialising"
-        self.goto_speed = None
-        self.dll_triggered = False
         self.crashed = False
         self.mode_version = 0
-        self._bat_warned = 0
         self._global_ok_since_us = None
-        # offboard setpoint liveness at the moment of a decision (the stack's flag, which the receive path
-        # refreshes as setpoints arrive): a DO_SET_MODE right behind the first setpoint must see it
-        self.offboard_streaming = lambda: not (self._last_in is None or self._last_in.offboard_lost)
+
+    @property
+    def failsafe(self) -> FailsafeReason | None:
+        """The active failsafe, or None."""
+        return self._failsafe.reason
+
+    def _offboard_streaming(self, offboard_streaming: bool | None) -> bool:
+        if offboard_streaming is not None:
+            return offboard_streaming
+        return not (self._last_in is None or self._last_in.offboard_lost)
 
     # ----------------------------------------------------------------- pre-arm
     def prearm_check(self, inp: Inputs) -> tuple[bool, str]:
+        """Pre-arm checks.
+
+        Parameters
+        ----------
+        inp : Inputs
+            The vehicle now.
+
+        Returns
+        -------
+        tuple of (bool, str)
+            Passed, and the reason when not.
+        """
         if self.crashed:
             return False, "vehicle crashed"
         if not inp.sensors_ok:
@@ -108,12 +122,28 @@ class Commander:
             return False, "no global position"
         if inp.battery_warning >= 2:
             return False, "battery critical"
-        if self.failsafe:
-            return False, f"failsafe active ({self.failsafe})"
+        if self.failsafe is not None:
+            return False, f"failsafe active ({self.failsafe.value})"
         return True, ""
 
     # ----------------------------------------------------------------- commands
-    def arm(self, t_us: int, force: bool = False) -> tuple[int, str]:
+    def arm(self, t_us: int, force: bool = False, *, offboard_streaming: bool | None = None) -> tuple[int, str]:
+        """Arm (sets home here; re-enters TAKEOFF / MISSION if selected).
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+        force : bool
+            Skip the pre-arm and mode checks.
+        offboard_streaming : bool or None
+            Offboard setpoints are arriving right now (None: as of the last tick's inputs).
+
+        Returns
+        -------
+        tuple of (int, str)
+            MAV_RESULT and the text for the pilot.
+        """
         if self.armed:
             return ACCEPTED, ""
         inp = self._last_in
@@ -123,26 +153,41 @@ class Commander:
             ok, why = self.prearm_check(inp)
             if not ok:
                 return DENIED, f"Arming denied: {why}"
-            if self.mode == Mode.OFFBOARD and not self.offboard_streaming():
+            if self.mode == Mode.OFFBOARD and not self._offboard_streaming(offboard_streaming):
                 return DENIED, "Arming denied: no offboard setpoints"
-            if self.mode == Mode.MISSION and not self.nav.mission:
+            if self.mode == Mode.MISSION and not self.nav.has_mission:
                 return DENIED, "Arming denied: no mission"
             if self.mode not in SUPPORTED:
                 return DENIED, f"Arming denied: mode {self.mode.name} not armable"
         self.armed = True
         self.t_armed_us = t_us
         self.took_off = False
-        self.failsafe = ""
-        self.dll_triggered = False
+        self._failsafe.reset_on_arm()
         self._set_home_here(inp, t_us)
         self.events.add(t_us, SEV_INFO, "Armed")
         if self.mode == Mode.TAKEOFF:
-            self._enter(Mode.TAKEOFF, t_us, takeoff_alt_rel=self._takeoff_pending_alt)
+            self.enter_mode(Mode.TAKEOFF, t_us, takeoff_alt_rel=self._takeoff_pending_alt)
         elif self.mode == Mode.MISSION:
-            self._enter(Mode.MISSION, t_us)
+            self.enter_mode(Mode.MISSION, t_us)
         return ACCEPTED, ""
 
     def disarm(self, t_us: int, force: bool = False, reason: str = "") -> tuple[int, str]:
+        """Disarm (on the ground unless forced); an ended auto mode returns to HOLD.
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+        force : bool
+            Disarm in the air too.
+        reason : str
+            Appended to the "Disarmed" text.
+
+        Returns
+        -------
+        tuple of (int, str)
+            MAV_RESULT and the text for the pilot.
+        """
         if not self.armed:
             return ACCEPTED, ""
         if not force and not self.landed:
@@ -150,11 +195,27 @@ class Commander:
         self.armed = False
         self.in_takeoff = False
         self.events.add(t_us, SEV_INFO, "Disarmed" + (f" ({reason})" if reason else ""))
-        if self.mode in (Mode.LAND, Mode.RTL, Mode.TAKEOFF) or (self.mode == Mode.MISSION and self.nav.mission_state == COMPLETE):
-            self._enter(Mode.HOLD, t_us)
+        if self.mode in HOLD_AFTER_DISARM or (self.mode == Mode.MISSION and self.nav.mission_complete):
+            self.enter_mode(Mode.HOLD, t_us)
         return ACCEPTED, ""
 
-    def set_mode(self, mode: Mode | None, t_us: int) -> tuple[int, str]:
+    def set_mode(self, mode: Mode | None, t_us: int, *, offboard_streaming: bool | None = None) -> tuple[int, str]:
+        """Switch flight mode (the rules of :mod:`~autopilot.modes.mode_table`).
+
+        Parameters
+        ----------
+        mode : Mode or None
+            Requested mode (None: the request named no mode).
+        t_us : int
+            Time, us.
+        offboard_streaming : bool or None
+            Offboard setpoints are arriving right now (None: as of the last tick's inputs).
+
+        Returns
+        -------
+        tuple of (int, str)
+            MAV_RESULT and the text for the pilot.
+        """
         if mode is None:
             return UNSUPPORTED, "Unknown mode"
         if mode not in SUPPORTED:
@@ -162,120 +223,35 @@ class Commander:
         inp = self._last_in
         if mode == self.mode:
             return ACCEPTED, ""
-        if mode in AUTO_MODES or mode in (Mode.POSCTL, Mode.OFFBOARD):
-            if inp is None or not inp.local_ok:
-                if mode != Mode.LAND:
-                    return DENIED, f"{mode.name} denied: no position estimate"
-        if mode == Mode.OFFBOARD and not self.offboard_streaming():
+        if mode in NEEDS_LOCAL_POSITION and (inp is None or not inp.local_ok):
+            return DENIED, f"{mode.name} denied: no position estimate"
+        if mode == Mode.OFFBOARD and not self._offboard_streaming(offboard_streaming):
             return TEMPORARILY_REJECTED, "Offboard denied: no setpoints"
-        if mode == Mode.MISSION and not self.nav.mission:
+        if mode == Mode.MISSION and not self.nav.has_mission:
             return DENIED, "Mission denied: no mission"
-        if mode == Mode.TAKEOFF and self.armed and not self.landed:
-            pass
-        if mode in (Mode.LAND, Mode.RTL) and self.landed and not self.armed:
-            # nothing to do on the ground: PX4 accepts the switch
-            pass
         if mode == Mode.RTL and self.home is None:
             return DENIED, "Return denied: no home position"
-        self._enter(mode, t_us)
+        self.enter_mode(mode, t_us)
         return ACCEPTED, ""
 
-    def takeoff(self, t_us: int, alt_amsl_m: float = NAN) -> tuple[int, str]:
-        """MAV_CMD_NAV_TAKEOFF: p7 AMSL (NaN -> MIS_TAKEOFF_ALT). A finite p7 far below home is relative."""
-        inp = self._last_in
-        if inp is None or not inp.local_ok:
-            return DENIED, "Takeoff denied: no position estimate"
-        alt_rel = None
-        if alt_amsl_m == alt_amsl_m:
-            home_alt = self.home.alt_amsl_m if self.home else (inp.origin[2] if inp.origin else 0.0)
-            alt_rel = alt_amsl_m - home_alt
-            if alt_amsl_m < home_alt - 100.0:          # MAVProxy / generic MAVSDK send a relative altitude
-                alt_rel = alt_amsl_m
-            if not (0.0 < alt_rel <= 1000.0):
-                return DENIED, f"Takeoff denied: altitude {alt_rel:.1f} m above home"
-        if not self.armed:
-            # QGroundControl sends NAV_TAKEOFF first and arms after the ACK
-            self._takeoff_pending_alt = alt_rel
-            self._enter(Mode.TAKEOFF, t_us, takeoff_alt_rel=alt_rel)
-            return ACCEPTED, ""
-        if not self.landed and self.mode not in (Mode.TAKEOFF, Mode.HOLD):
-            return TEMPORARILY_REJECTED, "Takeoff denied: already flying"
-        self._enter(Mode.TAKEOFF, t_us, takeoff_alt_rel=alt_rel)
-        return ACCEPTED, ""
+    def enter_mode(self, mode: Mode, t_us: int, goto: GotoTarget | None = None,
+                   takeoff_alt_rel: float | None = None) -> None:
+        """Enter a mode without the checks of :meth:`set_mode` (failsafes, the navigator's requests).
 
-    def land(self, t_us: int) -> tuple[int, str]:
-        return self.set_mode(Mode.LAND, t_us)
+        Leaving MISSION pauses the mission; the navigator is notified (once the commander has inputs),
+        also when the mode does not change (a re-target).
 
-    def rtl(self, t_us: int) -> tuple[int, str]:
-        return self.set_mode(Mode.RTL, t_us)
-
-    def reposition(self, t_us: int, lat_deg: float, lon_deg: float, alt_amsl_m: float, yaw_rad: float,
-                   speed_m_s: float = NAN) -> tuple[int, str]:
-        """DO_REPOSITION: NaN lat/lon/alt keep the current value; all NaN = pause (Hold here)."""
-        inp = self._last_in
-        if inp is None or not inp.global_ok or inp.origin is None:
-            return DENIED, "Reposition denied: no global position"
-        if not self.armed or self.landed:
-            return TEMPORARILY_REJECTED, "Reposition denied: not flying"
-        pos = inp.pos_ned_m
-        if lat_deg != lat_deg and lon_deg != lon_deg and alt_amsl_m != alt_amsl_m:
-            self._enter(Mode.HOLD, t_us)
-            return ACCEPTED, ""
-        for v, lo, hi in ((lat_deg, -90, 90), (lon_deg, -180, 180)):
-            if v == v and not (lo <= v <= hi):
-                return DENIED, "Reposition denied: invalid coordinates"
-        o = inp.origin
-        n, e, d = pos
-        if lat_deg == lat_deg and lon_deg == lon_deg:
-            n, e, _ = lla_to_ned(lat_deg, lon_deg, o[2], *o)
-        if alt_amsl_m == alt_amsl_m:
-            d = -(alt_amsl_m - o[2])
-        target = (n, e, d)
-        if speed_m_s == speed_m_s and speed_m_s > 0:
-            self.nav.cruise_override = speed_m_s
-        self._enter(Mode.HOLD, t_us, goto=(target, yaw_rad))
-        return ACCEPTED, ""
-
-    def change_speed(self, t_us: int, speed_m_s: float) -> tuple[int, str]:
-        if not (speed_m_s == speed_m_s) or speed_m_s > 30:
-            return DENIED, "Speed change denied"
-        if speed_m_s <= 0:            # -1: back to the default
-            self.nav.cruise_override = None
-        else:
-            self.nav.cruise_override = speed_m_s
-        return ACCEPTED, ""
-
-    def set_home(self, t_us: int, use_current: bool, lat_deg=NAN, lon_deg=NAN, alt_amsl_m=NAN) -> tuple[int, str]:
-        inp = self._last_in
-        if inp is None or inp.origin is None:
-            return TEMPORARILY_REJECTED, "Set home denied: no position"
-        if use_current:
-            self._set_home_here(inp, t_us)
-            return ACCEPTED, ""
-        if not (lat_deg == lat_deg and lon_deg == lon_deg and alt_amsl_m == alt_amsl_m) or abs(lat_deg) > 90 or abs(lon_deg) > 180:
-            return DENIED, "Set home denied: invalid position"
-        ned = lla_to_ned(lat_deg, lon_deg, alt_amsl_m, *inp.origin)
-        self.home = Home(lat_deg, lon_deg, alt_amsl_m, ned, inp.yaw_rad)
-        self.home_version += 1
-        return ACCEPTED, ""
-
-    def mission_start(self, t_us: int, first: int = -1) -> tuple[int, str]:
-        if not self.nav.mission:
-            return DENIED, "Mission denied: no mission"
-        if first >= 0:
-            self.nav.set_current(first)
-        return self.set_mode(Mode.MISSION, t_us)
-
-    # ----------------------------------------------------------------- internals
-    def _set_home_here(self, inp: Inputs, t_us: int) -> None:
-        if inp.origin is None:
-            return
-        n, e, d = inp.pos_ned_m
-        lat, lon, alt = ned_to_lla(n, e, d, *inp.origin)
-        self.home = Home(lat, lon, alt, (n, e, d), inp.yaw_rad)
-        self.home_version += 1
-
-    def _enter(self, mode: Mode, t_us: int, goto=None, takeoff_alt_rel=None) -> None:
+        Parameters
+        ----------
+        mode : Mode
+            The mode.
+        t_us : int
+            Time, us.
+        goto : GotoTarget or None
+            Reposition target (HOLD).
+        takeoff_alt_rel : float or None
+            Takeoff altitude above home, m (TAKEOFF; None: ``MIS_TAKEOFF_ALT``).
+        """
         if self.mode == Mode.MISSION and mode != Mode.MISSION:
             self.nav.leave_mission()
         changed = mode != self.mode
@@ -288,39 +264,64 @@ class Commander:
             self.mode_version += 1
             self.events.add(t_us, SEV_INFO, f"Mode: {mode.name}")
 
-    # ----------------------------------------------------------------- land detector
-    def _land_detect(self, t_us: int, inp: Inputs, descending: bool) -> None:
-        p = self.p
-        vz = inp.vel_ned_m_s[2]
-        vxy = math.hypot(inp.vel_ned_m_s[0], inp.vel_ned_m_s[1])
-        rot = max(abs(r) for r in inp.rate_frd_rad_s)
-        if self.landed:
-            if self.armed and (self.mode in (Mode.TAKEOFF, Mode.MISSION, Mode.OFFBOARD, Mode.POSCTL)
-                               or self.nav.phase == "goto"):
-                alt = (self.home.ned_m[2] - inp.pos_ned_m[2]) if self.home else -inp.pos_ned_m[2]
-                if vz < -0.3 or alt > 0.5 or inp.thrust_norm > inp.hover_thrust * 1.05:
-                    if alt > 0.3 or vz < -0.3:
-                        self.landed = False
-                        self.took_off = True
-                        self.events.add(t_us, SEV_INFO, "Takeoff detected")
+    # ----------------------------------------------------------------- internals
+    def _set_home_here(self, inp: Inputs, t_us: int) -> None:
+        if inp.origin_lla is None:
             return
-        low_thrust = inp.thrust_norm < p["MPC_THR_MIN"] + 0.3 * (inp.hover_thrust - p["MPC_THR_MIN"]) + 0.05
-        ground_contact = (abs(vz) < min(0.5 * 0.9 * p["MPC_LAND_SPEED"], p["LNDMC_Z_VEL_MAX"])
-                          and vxy < p["LNDMC_XY_VEL_MAX"] and descending and
-                          rot < math.radians(p["LNDMC_ROT_MAX"]) and low_thrust)
-        if ground_contact:
-            if self._ld_since_us is None:
-                self._ld_since_us = t_us
-            if t_us - self._ld_since_us >= 900_000:      # 350 + 250 + 300 ms of PX4's three stages
-                self.landed = True
-                self.t_landed_us = t_us
-                self._ld_since_us = None
-                self.events.add(t_us, SEV_INFO, "Landing detected")
-        else:
-            self._ld_since_us = None
+        n, e, d = inp.pos_ned_m
+        lat, lon, alt = ned_to_lla(n, e, d, *inp.origin_lla)
+        self.home = Home(lat, lon, alt, (n, e, d), inp.yaw_rad)
+        self.home_version += 1
+
+    def _land_detect(self, t_us: int, inp: Inputs, descending: bool) -> None:
+        ev = self._land_detector.update(t_us, self.landed, LandDetectorInput(
+            pos_ned_m=inp.pos_ned_m, vel_ned_m_s=inp.vel_ned_m_s, rate_frd_rad_s=inp.rate_frd_rad_s,
+            thrust_norm=inp.thrust_norm, hover_thrust=inp.hover_thrust, descending=descending,
+            home_ned_m=self.home.ned_m if self.home else None,
+            takeoff_allowed=self.armed and (self.mode in TAKEOFF_DETECT_MODES or inp.goto_active)))
+        if ev == LandEvent.TAKEOFF:
+            self.landed = False
+            self.took_off = True
+            self.events.add(t_us, SEV_INFO, "Takeoff detected")
+        elif ev == LandEvent.LANDED:
+            self.landed = True
+            self.t_landed_us = t_us
+            self.events.add(t_us, SEV_INFO, "Landing detected")
+
+    def _failsafes(self, t_us: int, inp: Inputs) -> None:
+        decisions = self._failsafe.update(t_us, FailsafeConditions(
+            mode=self.mode, local_position_valid=inp.local_ok, offboard_lost=inp.offboard_lost,
+            gcs_link_lost=inp.gcs_link_lost, battery_warning=inp.battery_warning, pos_ned_m=inp.pos_ned_m,
+            home_ned_m=self.home.ned_m if self.home is not None else None))
+        for d in decisions:
+            self._apply_failsafe(t_us, d)
+
+    def _apply_failsafe(self, t_us: int, d: FailsafeDecision) -> None:
+        self.events.add(t_us, d.severity, d.text)
+        if d.action == FailsafeAction.DISARM:
+            self.disarm(t_us, force=True, reason=d.reason.value)
+        elif d.action == FailsafeAction.TERMINATE:
+            self.disarm(t_us, force=True, reason=f"{d.reason.value}: flight termination")
+        elif d.action in ACTION_MODE:
+            action = ACTION_MODE[d.action]
+            if self.mode != action:
+                if action == Mode.RTL and self.home is None:
+                    action = Mode.LAND
+                self.enter_mode(action, t_us)
 
     # ----------------------------------------------------------------- per tick
     def update(self, t_us: int, inp: Inputs, descending: bool) -> None:
+        """One commander tick: pre-arm state, crash, first home, land detection, auto-disarm, failsafes.
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+        inp : Inputs
+            The vehicle now (kept for the commands until the next tick).
+        descending : bool
+            The vehicle is trying to descend (landing, or low thrust): the land detector may trigger.
+        """
         p = self.p
         self._last_in = inp
         self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
@@ -333,7 +334,7 @@ class Commander:
         if not self.armed:
             self.landed = True if inp.pos_ned_m[2] > (self.home.ned_m[2] - 0.3 if self.home else -0.3) else self.landed
             # first home once the global position has been good for a while (the estimate has settled)
-            if inp.global_ok and inp.origin is not None and inp.estimator_converged:
+            if inp.global_ok and inp.origin_lla is not None and inp.estimator_converged:
                 if self._global_ok_since_us is None:
                     self._global_ok_since_us = t_us
                 if self.home is None and t_us - self._global_ok_since_us >= 3_000_000:
@@ -359,71 +360,3 @@ class Commander:
                     return
         else:
             self._failsafes(t_us, inp)
-
-    def _failsafe_action(self, t_us: int, name: str, action: Mode | str | None) -> None:
-        if action is None:
-            return
-        if self.failsafe == name:
-            return
-        self.failsafe = name
-        self.events.add(t_us, SEV_WARNING, f"Failsafe: {name}")
-        if action == "disarm":
-            self.disarm(t_us, force=True, reason=name)
-        elif action == "terminate":
-            self.disarm(t_us, force=True, reason=f"{name}: flight termination")
-        elif isinstance(action, Mode) and self.mode != action:
-            if action == Mode.RTL and self.home is None:
-                action = Mode.LAND
-            self._enter(action, t_us)
-
-    def _failsafes(self, t_us: int, inp: Inputs) -> None:
-        p = self.p
-        # position loss in a position-controlled mode: land (descend)
-        if not inp.local_ok and self.mode != Mode.LAND:
-            self._failsafe_action(t_us, "position lost", Mode.LAND)
-            return
-        # offboard loss
-        if self.mode == Mode.OFFBOARD and inp.offboard_lost:
-            act = int(p["COM_OBL_RC_ACT"])
-            target = {3: Mode.RTL, 4: Mode.LAND, 6: "terminate", 7: "disarm"}.get(act, Mode.HOLD)
-            self.failsafe = ""
-            self._failsafe_action(t_us, "offboard lost", target)
-            self.failsafe = ""
-        # data-link loss
-        if inp.gcs_link_lost:
-            act = int(p["NAV_DLL_ACT"])
-            if act and not self.dll_triggered:
-                self.dll_triggered = True
-                target = {1: Mode.HOLD, 2: Mode.RTL, 3: Mode.LAND, 5: "terminate", 6: "disarm"}.get(act)
-                if not (self.mode == Mode.LAND or (self.mode == Mode.RTL and target != Mode.LAND)):
-                    self._failsafe_action(t_us, "data link lost", target)
-        else:
-            if self.dll_triggered:
-                self.events.add(t_us, SEV_NOTICE, "Data link regained")
-            self.dll_triggered = False
-            if self.failsafe == "data link lost":
-                self.failsafe = ""
-        # battery
-        if inp.battery_warning > self._bat_warned:
-            self._bat_warned = inp.battery_warning
-            names = {1: "low", 2: "critical", 3: "emergency"}
-            self.events.add(t_us, SEV_WARNING, f"Battery {names.get(inp.battery_warning, '')}")
-            act = int(p["COM_LOW_BAT_ACT"])
-            if act == 2 and inp.battery_warning >= 2:
-                self._failsafe_action(t_us, "battery", Mode.LAND)
-            elif act == 3 and inp.battery_warning >= 2:
-                self._failsafe_action(t_us, "battery", Mode.RTL if inp.battery_warning == 2 else Mode.LAND)
-        # geofence
-        if self.home is not None and (p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0):
-            h = self.home.ned_m
-            hd = math.hypot(inp.pos_ned_m[0] - h[0], inp.pos_ned_m[1] - h[1])
-            vd = h[2] - inp.pos_ned_m[2]
-            breach = (0 < p["GF_MAX_HOR_DIST"] < hd) or (0 < p["GF_MAX_VER_DIST"] < vd)
-            if breach and self.failsafe != "geofence":
-                act = int(p["GF_ACTION"])
-                target = {2: Mode.HOLD, 3: Mode.RTL, 4: "terminate", 5: Mode.LAND}.get(act)
-                if act == 1:
-                    self.events.add(t_us, SEV_WARNING, "Geofence breached")
-                    self.failsafe = "geofence"
-                else:
-                    self._failsafe_action(t_us, "geofence", target)

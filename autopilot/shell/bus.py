@@ -414,7 +414,7 @@ class Bus:
                   + (heading, xy, z, vxy, vz, glob, glob) + tuple(ref) + (eph, epv))
 
     def _put_status(self, c, t: int) -> None:
-        from autopilot.modes.modes import custom_mode
+        from autopilot.modes.mode_table import custom_mode
         mode = int(c.mode)
         try:
             cm = custom_mode(c.mode)

@@ -29,20 +29,17 @@ import pytest
 #: Pure-core modules whose docstrings are complete (``pkg.*`` = the package and all its submodules).
 CORE_MODULES = (
     "autopilot.constants", "autopilot.mav_enums", "autopilot.frames", "autopilot.messages",
-    "autopilot.params", "autopilot.mixer", "autopilot.battery", "autopilot.bus_encoding",
-    "autopilot.control.*",
-    "autopilot.mavlink.codec", "autopilot.mavlink.outbox", "autopilot.mavlink.mission_protocol",
-    "autopilot.mavlink.param_protocol",
+    "autopilot.params", "autopilot.param_table", "autopilot.airframe_file", "autopilot.stack_io",
+    "autopilot.mixer", "autopilot.battery", "autopilot.bus_encoding", "autopilot.flight_stack",
+    "autopilot.control.*", "autopilot.estimation.*", "autopilot.modes.*",
+    "autopilot.mavlink.*",
     "sitl.dynamics", "sitl.sensors", "sitl.environment", "sitl.world", "sitl.airframe", "sitl.battery",
+    "sitl.lockstep", "sitl.vehicle",
     "gcs_scripts.planning.*",
 )
 
 #: Pure-core modules being rewritten in other branches: checked, but an expected failure for now.
-PENDING_MODULES = (
-    "autopilot.estimation.*", "autopilot.modes.*", "autopilot.flight_stack",
-    "autopilot.mavlink.telemetry", "autopilot.mavlink.vehicle_link", "autopilot.mavlink.command_protocol",
-    "sitl.lockstep",
-)
+PENDING_MODULES = ()
 
 _HEADER = re.compile(r"^(\S[^\n]*)\n-{3,}[ \t]*$", re.MULTILINE)
 
