@@ -4,7 +4,8 @@
 
 One VehicleApp (instance 85: MAVLink ports +85, zenoh tcp/127.0.0.1:7532), stepped as fast as possible in
 batches of 5 control ticks (20 ms of sim time, what ``--speed 1`` does per loop turn).  Blocks alternate
-between "off" (the bus is not called) and "on" (``bus.publish(app)`` after every batch), in the same run,
+between "off" (the bus is not called) and "on" (``bus.record_sensors(frame)`` every tick and
+``bus.publish(t_us, status, truth)`` after every batch, as ``python -m sitl`` does), in the same run,
 so drift in machine load hits both; a separate subscriber process (plain zenoh) takes ``hexa/**`` so the
 publications really leave the process.  Prints RTF off/on and their ratio.  Asserts nothing about time.
 """
@@ -48,25 +49,26 @@ def main(argv=None) -> int:
     args = ap.parse_args(argv)
 
     from autopilot.shell.bus import open_bus
+    from autopilot.stack_io import Arm, Takeoff
     from sitl.app import AppConfig, VehicleApp
     from sitl.lockstep import SimConfig
 
     bus = open_bus(instance=args.instance, sysid=args.instance + 1)
     print(f"zenoh bus open: {bus.open_ms:.1f} ms ({bus.endpoint})")
     app = VehicleApp(AppConfig(sim=SimConfig(), instance=args.instance, quiet=True, zenoh=None))
+    bus.bind(link=app.vehicle, send=app.net.send, log=app.log)
     sub = None
     if not args.no_subscriber:
         sub = subprocess.Popen([sys.executable, "-c", SUB, bus.endpoint], stdin=subprocess.PIPE,
                                stdout=subprocess.PIPE, text=True)
         sub.stdout.readline()
         time.sleep(0.3)
-    sim = app.sim
+    sim, veh = app.sim, app.vehicle_core
     # arm and hover so the whole stack (position control, mixer) runs, as in flight
-    sim.run_for(8.0)
-    c = app.stack.commander
-    c.arm(sim.t_us)
-    c.takeoff(sim.t_us)
-    sim.run_for(6.0)
+    veh.run_for(8.0)
+    veh.command(Arm())
+    veh.command(Takeoff())
+    veh.run_for(6.0)
     batch = 5
     per_block = args.sim_s / args.blocks
     wall = {"off": 0.0, "on": 0.0}
@@ -84,11 +86,16 @@ def main(argv=None) -> int:
         w0 = time.perf_counter()
         c0 = time.process_time()
         while sim.t_us < t_end:
-            for _ in range(batch):
-                sim.control_tick()
-            app.vehicle.truth = sim.ground_truth()
             if mode == "on":
-                bus.publish(app)
+                for _ in range(batch):
+                    veh.tick()
+                    bus.record_sensors(veh.frame)
+            else:
+                for _ in range(batch):
+                    veh.tick()
+            truth = app.vehicle.truth = sim.ground_truth()
+            if mode == "on":
+                bus.publish(sim.t_us, veh.status, truth)
         dw = time.perf_counter() - w0
         cpu[mode] += time.process_time() - c0
         wall[mode] += dw

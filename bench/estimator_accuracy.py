@@ -17,12 +17,31 @@ import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
+from autopilot.estimation.ekf import Estimator  # noqa: E402
 from autopilot.frames import lla_to_ned, ned_to_lla, quat_conj, quat_mul  # noqa: E402
 from autopilot.mavlink.mission_protocol import MissionItem  # noqa: E402
 from autopilot.modes.modes import Mode  # noqa: E402
 from autopilot.params import build_registry  # noqa: E402
-from sitl.lockstep import SimConfig  # noqa: E402
-from sitl.vehicle import make_vehicle  # noqa: E402
+from autopilot.stack_io import Arm, SetMission, SetMode  # noqa: E402
+from sitl.lockstep import SimConfig, Simulation  # noqa: E402
+from sitl.vehicle import Vehicle, make_stack  # noqa: E402
+
+
+class TimedEstimator(Estimator):
+    """The EKF with the wall time of its updates summed (``spent_s``, ``updates``)."""
+
+    def __init__(self, params):
+        super().__init__(params)
+        self.spent_s = 0.0
+        self.updates = 0
+
+    def update(self, frame):
+        """:meth:`Estimator.update`, timed with ``perf_counter``."""
+        t0 = time.perf_counter()
+        r = super().update(frame)
+        self.spent_s += time.perf_counter() - t0
+        self.updates += 1
+        return r
 
 
 def square_mission(home, side_m: float, alt_m: float, laps: int):
@@ -44,24 +63,16 @@ def main() -> int:
     params = build_registry()
     params.set("MPC_XY_CRUISE", 5.0)
     cfg = SimConfig(seed=a.seed)
-    sim = make_vehicle(cfg, params, truth_control=False)
-    st, est = sim.stack, sim.stack.estimator
-    # time the estimator inside the loop
-    spent = [0.0, 0]
-    orig = est.update
-
-    def timed(frame):
-        t0 = time.perf_counter()
-        orig(frame)
-        spent[0] += time.perf_counter() - t0
-        spent[1] += 1
-    est.update = timed
+    # make_vehicle(cfg, params, truth_control=False), with the estimator timed inside the loop
+    sim = Simulation(cfg)
+    est = TimedEstimator(params)
+    veh = Vehicle(sim, make_stack(sim, params, estimator=est))
     t_wall0 = time.perf_counter()
-    sim.run_for(8.0)                                   # align and converge on the ground
+    veh.run_for(8.0)                                   # align and converge on the ground
     home = cfg.home_lla
-    st.nav.set_mission(square_mission(home, 40.0, 15.0, laps=20), 1)
-    st.commander.arm(sim.t_us)
-    st.commander.set_mode(Mode.MISSION, sim.t_us)
+    veh.command(SetMission(tuple(square_mission(home, 40.0, 15.0, laps=20)), 1))
+    veh.command(Arm())
+    veh.command(SetMode(Mode.MISSION))
     errs_h, errs_v, errs_vel, errs_att, gps_h, gps_v = [], [], [], [], [], []
     t_end = sim.t_us + int(a.seconds * 1e6)
     last_gps = None
@@ -70,13 +81,13 @@ def main() -> int:
         truth_hist[sim.t_us] = sim.truth_state().pos_ned_m
         if len(truth_hist) > 500:
             truth_hist.pop(next(iter(truth_hist)))
-        sim.control_tick()
-        if not st.commander.armed:
+        st = veh.tick()
+        if not st.armed:
             break
-        if sim.t_us % 20_000 and st.last_gps is last_gps:   # sample at 50 Hz and at every new GPS fix
+        if sim.t_us % 20_000 and st.sensors.gps is last_gps:   # sample at 50 Hz and at every new GPS fix
             continue
-        o = est.origin
-        if o is None or st.commander.landed:
+        o = st.origin_lla
+        if o is None or st.landed:
             continue
         tr = sim.truth_state()
         es = st.state
@@ -88,7 +99,7 @@ def main() -> int:
         errs_vel.append(sum((es.vel_ned_m_s[i] - tr.vel_ned_m_s[i]) ** 2 for i in range(3)))
         dq = quat_mul(quat_conj(tr.q_wxyz), es.q_wxyz)
         errs_att.append((2 * math.acos(min(1.0, abs(dq[0])))) ** 2)
-        g = st.last_gps
+        g = st.sensors.gps
         if g is not None and g is not last_gps:
             last_gps = g
             gn = lla_to_ned(g.lat_deg, g.lon_deg, g.alt_amsl_m, *home)
@@ -107,9 +118,9 @@ def main() -> int:
     print(f"{'vertical position RMS (m)':28s} {rms(errs_v):10.3f} {rms(gps_v):10.3f} {'<= 0.5':>10s}")
     print(f"{'velocity RMS (m/s)':28s} {rms(errs_vel):10.3f} {'':>10s} {'<= 0.1':>10s}")
     print(f"{'attitude RMS (deg)':28s} {math.degrees(rms(errs_att)):10.3f} {'':>10s} {'<= 1':>10s}")
-    print(f"estimator cost: {spent[0] / max(spent[1], 1) * 1e6:.1f} us per update ({spent[1]} updates, 250 Hz)")
+    print(f"estimator cost: {est.spent_s / max(est.updates, 1) * 1e6:.1f} us per update ({est.updates} updates, 250 Hz)")
     print(f"full stack (physics 1 kHz + sensors + EKF + control 250 Hz): real-time factor {sim_s / wall:.1f}x "
-          f"(target >= 20x); EKF share of wall time {spent[0] / wall * 100:.0f} %")
+          f"(target >= 20x); EKF share of wall time {est.spent_s / wall * 100:.0f} %")
     return 0
 
 

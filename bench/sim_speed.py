@@ -8,9 +8,11 @@ Scenarios, all at 1 kHz RK4 physics and 250 Hz control (position 125 Hz), sensor
 * ``square`` - a 20 m square at 10 m flown at 5 m/s with successive gotos (mission-like);
 
 each flown on the true state (``truth_control=True``) and, if ``autopilot.estimation.ekf`` imports, also on the
-EKF (``truth_control=False``).  The timed part is ``--seconds`` of flight after the takeoff.  The loop cost is
-split with ``perf_counter`` wrappers into the flight stack (``FlightStack.step``, once per control tick), the
-physics (``Simulation.physics``: 4 RK4 steps per tick) and the rest (sensor sampling, loop overhead).
+EKF (``truth_control=False``).  The timed part is ``--seconds`` of flight after the takeoff, flown by the bench's
+own copy of :meth:`sitl.vehicle.Vehicle.tick` with ``perf_counter`` around each stage: the flight stack
+(``FlightStack.step``, once per control tick), the actuators and physics (``Simulation.actuate`` +
+``Simulation.advance``: 4 RK4 steps per tick) and the rest (sensor sampling, building the stack input, loop
+overhead).
 Each scenario runs ``--repeat`` times and the fastest run is reported (the machine is shared).
 
 Prints numbers only; it asserts nothing about time.
@@ -28,42 +30,31 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from autopilot.frames import ned_to_lla                       # noqa: E402
 from autopilot.modes.modes import Mode                        # noqa: E402
 from autopilot.params import build_registry                  # noqa: E402
+from autopilot.stack_io import Arm, Reposition, StackInput, Takeoff  # noqa: E402
 from sitl.lockstep import SimConfig                           # noqa: E402
 from sitl.vehicle import make_vehicle                         # noqa: E402
 
 
-class Timer:
-    def __init__(self, fn):
-        self.fn = fn
-        self.total = 0.0
-        self.calls = 0
-
-    def __call__(self, *a, **kw):
-        t0 = time.perf_counter()
-        r = self.fn(*a, **kw)
-        self.total += time.perf_counter() - t0
-        self.calls += 1
-        return r
-
-
-def _takeoff(sim, max_s=60.0):
-    cmd = sim.stack.commander
+def _takeoff(veh, max_s=60.0):
+    sim = veh.sim
     t_end = sim.t_us + int(max_s * 1e6)
-    sim.run_for(1.0)
-    while cmd.arm(sim.t_us)[0] != 0:                  # the EKF may need a few seconds to align
-        sim.run_for(0.5)
+    veh.run_for(1.0)
+    while veh.command(Arm()).result != 0:             # the EKF may need a few seconds to align
+        veh.run_for(0.5)
         if sim.t_us > t_end:
             raise RuntimeError("could not arm")
-    cmd.takeoff(sim.t_us)
+    veh.command(Takeoff())
     while sim.t_us < t_end:
-        sim.run_for(0.2)
-        if cmd.mode == Mode.HOLD and not cmd.landed and abs(sim.x[2] + 10.0) < 0.5:
+        veh.run_for(0.2)
+        st = veh.status
+        if st.mode == Mode.HOLD and not st.landed and abs(sim.x[2] + 10.0) < 0.5:
             return
-    raise RuntimeError(f"takeoff did not finish (mode {cmd.mode.name}, pd {sim.x[2]:.2f})")
+    raise RuntimeError(f"takeoff did not finish (mode {veh.status.mode.name}, pd {sim.x[2]:.2f})")
 
 
-def _square_driver(sim):
+def _square_driver(veh):
     """Returns a callback that issues the next corner when the current one is reached."""
+    sim = veh.sim
     home = sim.cfg.home_lla
     corners = [(20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (0.0, 0.0)]
     state = {"i": -1}
@@ -72,7 +63,7 @@ def _square_driver(sim):
         state["i"] = (state["i"] + 1) % 4
         c = corners[state["i"]]
         lat, lon, _ = ned_to_lla(c[0], c[1], 0.0, *home)
-        sim.stack.commander.reposition(sim.t_us, lat, lon, home[2] + 10.0, float("nan"))
+        veh.command(Reposition(lat, lon, home[2] + 10.0, float("nan")))
         return c
 
     target = {"c": next_corner()}
@@ -88,27 +79,36 @@ def run(scenario: str, truth: bool, seconds: float, airframe: str):
     p = build_registry()
     p.set("MIS_TAKEOFF_ALT", 10.0)
     p.set("MPC_XY_CRUISE", 5.0)
-    sim = make_vehicle(SimConfig(airframe=airframe, seed=1, sensor_preset="px4_gazebo"), p, truth_control=truth)
-    _takeoff(sim)
-    drive = _square_driver(sim) if scenario == "square" else None
-    stack_t = Timer(sim.stack.step)
-    phys_t = Timer(sim.physics)
-    sim.stack.step = stack_t                        # instance attributes shadow the methods for control_tick
-    sim.physics = phys_t
+    veh = make_vehicle(SimConfig(airframe=airframe, seed=1, sensor_preset="px4_gazebo"), p, truth_control=truth)
+    _takeoff(veh)
+    drive = _square_driver(veh) if scenario == "square" else None
+    sim, stack = veh.sim, veh.stack
     ticks = int(round(seconds * 1e6 / sim.control_period_us))
-    t0 = time.perf_counter()
+    clock = time.perf_counter
+    stack_s = phys_s = 0.0
+    t0 = clock()
     for k in range(ticks):
-        sim.control_tick()
+        # Vehicle.tick(), stage by stage: sensors -> flight stack -> actuators + physics
+        frame = sim.sample_sensors()
+        inp = StackInput(frame, sim.voltage_v, sim.current_a, sim.crashed, sim.truth_state() if truth else None)
+        ta = clock()
+        status = stack.step(sim.t_us, inp)
+        tb = clock()
+        sim.actuate(status.motors, status.armed)
+        sim.advance()
+        tc = clock()
+        stack_s += tb - ta
+        phys_s += tc - tb
         if drive is not None and k % 25 == 0:
             drive()
-    wall = time.perf_counter() - t0
+    wall = clock() - t0
     sim_s = ticks * sim.control_period_us * 1e-6
     steps = ticks * sim.substeps
     return {
         "scenario": scenario, "control": "truth" if truth else "ekf", "sim_s": sim_s, "wall_s": wall,
-        "rtf": sim_s / wall, "us_per_phys_step": phys_t.total / steps * 1e6,
-        "us_per_ctrl_tick": stack_t.total / ticks * 1e6, "us_per_loop_tick": wall / ticks * 1e6,
-        "us_other_per_tick": (wall - phys_t.total - stack_t.total) / ticks * 1e6,
+        "rtf": sim_s / wall, "us_per_phys_step": phys_s / steps * 1e6,
+        "us_per_ctrl_tick": stack_s / ticks * 1e6, "us_per_loop_tick": wall / ticks * 1e6,
+        "us_other_per_tick": (wall - phys_s - stack_s) / ticks * 1e6,
         "crashed": sim.crashed, "pos": tuple(round(v, 2) for v in sim.x[:3]),
     }
 

@@ -10,7 +10,9 @@ Acceptance criteria (see docs/control.md):
 * hover in 5 m/s wind with 1 m/s gusts: horizontal RMS <= 0.5 m;
 * determinism: one seed -> bit-identical states; different seeds differ.
 
-Each flight's measured numbers are printed (``pytest -s``) so the report can quote them.
+Each flight's measured numbers are printed (``pytest -s``) so the report can quote them.  The vehicle is
+read through its :class:`~autopilot.stack_io.FlightStatus` (``veh.status``) and the simulator's truth
+(``veh.sim``), and commanded with typed commands (``veh.command``).
 """
 from __future__ import annotations
 
@@ -20,15 +22,15 @@ import pytest
 
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.rate import RateControl
-from autopilot.flight_stack import OffboardSetpoint
 from autopilot.frames import euler_to_quat, ned_to_lla, quat_to_euler
-from autopilot.messages import ActuatorOutputs, TrajectorySetpoint
+from autopilot.messages import TrajectorySetpoint
 from autopilot.mixer import Mixer
 from autopilot.modes.modes import Mode
 from autopilot.params import build_registry
+from autopilot.stack_io import Arm, OffboardSetpoint, Reposition, SetMode, Takeoff
 from sitl.environment import WindConfig
 from sitl.lockstep import SimConfig, Simulation
-from sitl.vehicle import make_vehicle
+from sitl.vehicle import Vehicle, make_vehicle
 
 G = 9.80665
 TAKEOFF_ALT_M = 10.0
@@ -47,53 +49,55 @@ def _hdist(a, b):
     return math.hypot(a[0] - b[0], a[1] - b[1])
 
 
-def takeoff_and_settle(cfg: SimConfig, params=None, settle_s: float = 5.0, max_s: float = 40.0) -> Simulation:
+def takeoff_and_settle(cfg: SimConfig, params=None, settle_s: float = 5.0, max_s: float = 40.0) -> Vehicle:
     """Arm, take off to 10 m and wait until the commander is in HOLD plus ``settle_s``."""
-    sim = make_vehicle(cfg, params if params is not None else _params(), truth_control=True)
-    cmd = sim.stack.commander
-    sim.run_for(1.0)                                   # sensors up, home set
-    assert cmd.arm(sim.t_us)[0] == 0, "arm denied"
-    assert cmd.takeoff(sim.t_us)[0] == 0, "takeoff denied"
+    veh = make_vehicle(cfg, params if params is not None else _params(), truth_control=True)
+    sim = veh.sim
+    veh.run_for(1.0)                                   # sensors up, home set
+    assert veh.command(Arm()).result == 0, "arm denied"
+    assert veh.command(Takeoff()).result == 0, "takeoff denied"
     t_end = sim.t_us + int(max_s * 1e6)
     while sim.t_us < t_end:
-        sim.run_for(0.1)
-        if cmd.mode == Mode.HOLD and not cmd.landed and abs(sim.x[2] + TAKEOFF_ALT_M) < 0.3:
+        veh.run_for(0.1)
+        st = veh.status
+        if st.mode == Mode.HOLD and not st.landed and abs(sim.x[2] + TAKEOFF_ALT_M) < 0.3:
             break
-    assert cmd.mode == Mode.HOLD, f"takeoff did not finish: mode {cmd.mode.name}, pd {sim.x[2]:.2f}"
-    sim.run_for(settle_s)
+    mode = veh.status.mode
+    assert mode == Mode.HOLD, f"takeoff did not finish: mode {mode.name}, pd {sim.x[2]:.2f}"
+    veh.run_for(settle_s)
     assert not sim.crashed, sim.crash_reason
-    return sim
+    return veh
 
 
-def record(sim: Simulation, seconds: float, every_ticks: int = 1):
-    """Run ``seconds`` and return [(t_s, state copy)] sampled every ``every_ticks`` control ticks."""
+def record(veh, seconds: float, every_ticks: int = 1):
+    """Run ``seconds`` and return [(t_s, state copy)] sampled every ``every_ticks`` control ticks.
+
+    ``veh`` is a :class:`~sitl.vehicle.Vehicle` or anything with its ``sim`` and ``tick()`` (the attitude rig).
+    """
     out = []
+    sim = veh.sim
     n = int(round(seconds * 1e6 / sim.control_period_us))
     for k in range(n):
-        sim.control_tick()
+        veh.tick()
         if k % every_ticks == 0:
             out.append((sim.t_us * 1e-6, list(sim.x)))
     return out
 
 
-def _enter_offboard(sim: Simulation, sp: OffboardSetpoint) -> None:
-    st = sim.stack
-    st.offboard = sp
-    st.offboard_lost = False
-    sim.run_for(0.02)
-    rc = st.commander.set_mode(Mode.OFFBOARD, sim.t_us)
-    assert rc[0] == 0 and st.commander.mode == Mode.OFFBOARD, f"OFFBOARD denied: {rc}"
+def _enter_offboard(veh: Vehicle, sp: OffboardSetpoint) -> None:
+    veh.stack.set_offboard(sp)
+    veh.run_for(0.02)
+    rc = veh.command(SetMode(Mode.OFFBOARD))
+    assert rc.result == 0 and veh.stack.status.mode == Mode.OFFBOARD, f"OFFBOARD denied: {rc}"
 
 
-def _offboard_record(sim: Simulation, make_sp, seconds: float):
+def _offboard_record(veh: Vehicle, make_sp, seconds: float):
     """Keep the offboard stream alive (refreshed every 0.1 s on sim time) while recording."""
     out = []
-    st = sim.stack
     n = int(round(seconds / 0.1))
     for _ in range(n):
-        st.offboard = make_sp(sim.t_us)
-        st.offboard_lost = False
-        out += record(sim, 0.1)
+        veh.stack.set_offboard(make_sp(veh.t_us))
+        out += record(veh, 0.1)
     return out
 
 
@@ -114,10 +118,10 @@ def step_metrics(t, y, t0, y0, y1):
 # ----------------------------------------------------------------------------- 1. takeoff + hold
 @pytest.fixture(scope="module")
 def hover_flight():
-    sim = takeoff_and_settle(SimConfig(seed=3, sensor_preset="px4_gazebo"), settle_s=5.0)
-    ref = list(sim.x)
-    samples = record(sim, 30.0, every_ticks=5)
-    return sim, ref, samples
+    veh = takeoff_and_settle(SimConfig(seed=3, sensor_preset="px4_gazebo"), settle_s=5.0)
+    ref = list(veh.sim.x)
+    samples = record(veh, 30.0, every_ticks=5)
+    return veh.sim, ref, samples
 
 
 def test_takeoff_10m_and_hold_30s(hover_flight):
@@ -135,13 +139,14 @@ def test_takeoff_10m_and_hold_30s(hover_flight):
 
 # ----------------------------------------------------------------------------- 2. roll step
 class AttitudeRig:
-    """The flight stack's inner loops alone (attitude 250 Hz -> rate -> mixer) on a Simulation.
+    """The flight stack's inner loops alone (attitude 250 Hz -> rate -> mixer) flying a Simulation on truth.
 
-    Implements the ``step()`` interface Simulation expects of a flight stack; ``q_sp`` and ``thrust``
-    are set by the test.
+    Has the ``sim`` / ``tick()`` shape of :class:`~sitl.vehicle.Vehicle` (one control period: sensors,
+    controllers, actuators, physics); ``q_sp`` and ``thrust`` are set by the test.
     """
 
     def __init__(self, sim: Simulation, params):
+        self.sim = sim
         geom = sim.af.geometry()
         self.att = AttitudeControl(params)
         self.rate = RateControl(params)
@@ -151,7 +156,16 @@ class AttitudeRig:
         self.sat_pos = self.sat_neg = (False, False, False)
         self._last = None
 
-    def step(self, t_us, frame, truth, voltage_v=None, current_a=None, crashed=False):
+    def tick(self) -> None:
+        """One control period, as :meth:`sitl.vehicle.Vehicle.tick` (the sensors are sampled but not used)."""
+        sim = self.sim
+        sim.sample_sensors()
+        motors = self.step(sim.t_us, sim.truth_state())
+        sim.actuate(motors, True)
+        sim.advance()
+
+    def step(self, t_us, truth):
+        """Attitude, rate and allocation on the true state ``truth`` at ``t_us`` (us); returns the rotor commands."""
         dt = 0.004 if self._last is None else (t_us - self._last) * 1e-6
         self._last = t_us
         rate_sp = self.att.update(truth.q_wxyz, self.q_sp)
@@ -161,14 +175,14 @@ class AttitudeRig:
         cos_tilt = max(0.5, 1 - 2 * (x * x + y * y))
         a = self.mixer.allocate(tq[0], tq[1], tq[2], self.thrust / cos_tilt)
         self.sat_pos, self.sat_neg = a.saturated_pos[:3], a.saturated_neg[:3]
-        return ActuatorOutputs(t_us, a.motors, True)
+        return a.motors
 
 
 @pytest.fixture(scope="module")
 def roll_step():
     params = _params()
-    sim = Simulation(SimConfig(seed=5, sensor_preset="px4_gazebo"), lambda s: AttitudeRig(s, params))
-    rig = sim.stack
+    sim = Simulation(SimConfig(seed=5, sensor_preset="px4_gazebo"))
+    rig = AttitudeRig(sim, params)
     dyn = sim.dyn
     # start in the air at hover: rotors spinning at the hover speed
     x = dyn.initial_state((0.0, 0.0, -10.0))
@@ -177,11 +191,11 @@ def roll_step():
         x[13 + i] = w_hover
     sim.x = x
     sim.on_ground = False
-    record(sim, 1.0)
+    record(rig, 1.0)
     t0 = sim.t_us * 1e-6
     step = math.radians(10.0)
     rig.q_sp = euler_to_quat(step, 0.0, 0.0)
-    samples = record(sim, 1.5)
+    samples = record(rig, 1.5)
     t = [s[0] for s in samples]
     roll = [quat_to_euler(s[1][6:10])[0] for s in samples]
     return t, roll, t0, step
@@ -200,18 +214,19 @@ def test_roll_step_10deg(roll_step):
 # ----------------------------------------------------------------------------- 3. position step
 @pytest.fixture(scope="module")
 def position_step():
-    sim = takeoff_and_settle(SimConfig(seed=7, sensor_preset="px4_gazebo"), settle_s=3.0)
+    veh = takeoff_and_settle(SimConfig(seed=7, sensor_preset="px4_gazebo"), settle_s=3.0)
+    sim = veh.sim
     hold = (sim.x[0], sim.x[1], sim.x[2])
     yaw = quat_to_euler(sim.x[6:10])[2]
 
     def sp_at(target):
         return lambda t_us: OffboardSetpoint(t_us, traj=TrajectorySetpoint(t_us, pos_ned_m=target, yaw_rad=yaw))
 
-    _enter_offboard(sim, sp_at(hold)(sim.t_us))
-    _offboard_record(sim, sp_at(hold), 1.0)
+    _enter_offboard(veh, sp_at(hold)(sim.t_us))
+    _offboard_record(veh, sp_at(hold), 1.0)
     t0 = sim.t_us * 1e-6
     target = (hold[0] + 1.0, hold[1], hold[2])
-    samples = _offboard_record(sim, sp_at(target), 6.0)
+    samples = _offboard_record(veh, sp_at(target), 6.0)
     return samples, t0, hold, target
 
 
@@ -246,8 +261,8 @@ def _cross_track(p, a, b):
 def square_flight():
     params = _params(MPC_XY_CRUISE=5.0)
     cfg = SimConfig(seed=11, sensor_preset="px4_gazebo")
-    sim = takeoff_and_settle(cfg, params, settle_s=2.0)
-    cmd = sim.stack.commander
+    veh = takeoff_and_settle(cfg, params, settle_s=2.0)
+    sim = veh.sim
     home = cfg.home_lla
     alt_amsl = home[2] + TAKEOFF_ALT_M
     start = (sim.x[0], sim.x[1])
@@ -257,12 +272,12 @@ def square_flight():
     prev = start
     for c in corners:
         lat, lon, _ = ned_to_lla(c[0], c[1], 0.0, *home)
-        rc = cmd.reposition(sim.t_us, lat, lon, alt_amsl, float("nan"))
-        assert rc[0] == 0, rc
+        rc = veh.command(Reposition(lat, lon, alt_amsl, float("nan")))
+        assert rc.result == 0, rc
         samples = []
         t_end = sim.t_us + 20_000_000
         while sim.t_us < t_end:
-            samples += record(sim, 0.1)
+            samples += record(veh, 0.1)
             x = samples[-1][1]
             v = sim.dyn.vel_ned(x)
             if _hdist(x, c) < 0.1 and math.hypot(v[0], v[1]) < 0.2:
@@ -295,10 +310,10 @@ def test_square_20m_cross_track(square_flight):
 @pytest.fixture(scope="module")
 def wind_hover():
     wind = WindConfig(mean_ned_m_s=(5.0, 0.0, 0.0), gust_std_m_s=1.0, gust_tau_s=2.0)
-    sim = takeoff_and_settle(SimConfig(seed=13, sensor_preset="px4_gazebo", wind=wind), settle_s=10.0)
-    target = sim.stack.nav.target
-    samples = record(sim, 30.0, every_ticks=5)
-    return sim, target, samples
+    veh = takeoff_and_settle(SimConfig(seed=13, sensor_preset="px4_gazebo", wind=wind), settle_s=10.0)
+    target = veh.status.traj_sp[0]        # HOLD: the position setpoint is the navigator's hold target
+    samples = record(veh, 30.0, every_ticks=5)
+    return veh.sim, target, samples
 
 
 def test_hover_in_wind_with_gusts(wind_hover):
@@ -314,13 +329,12 @@ def test_hover_in_wind_with_gusts(wind_hover):
 # ----------------------------------------------------------------------------- 6. determinism
 def _short_flight(seed: int):
     wind = WindConfig(mean_ned_m_s=(2.0, 1.0, 0.0), gust_std_m_s=0.5, gust_tau_s=1.0)
-    sim = make_vehicle(SimConfig(seed=seed, sensor_preset="px4_gazebo", wind=wind), _params(), truth_control=True)
-    cmd = sim.stack.commander
-    sim.run_for(1.0)
-    cmd.arm(sim.t_us)
-    cmd.takeoff(sim.t_us)
-    states = [list(x) for _, x in record(sim, 6.0, every_ticks=25)]
-    frame = sim.sample_sensors()
+    veh = make_vehicle(SimConfig(seed=seed, sensor_preset="px4_gazebo", wind=wind), _params(), truth_control=True)
+    veh.run_for(1.0)
+    veh.command(Arm())
+    veh.command(Takeoff())
+    states = [list(x) for _, x in record(veh, 6.0, every_ticks=25)]
+    frame = veh.sim.sample_sensors()
     return states, frame
 
 

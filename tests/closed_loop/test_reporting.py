@@ -8,15 +8,18 @@ import math
 from autopilot.frames import lla_to_ned
 from autopilot.mavlink.vehicle_link import MavlinkVehicle
 from autopilot.params import build_registry
+from autopilot.stack_io import Arm, Takeoff
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
 
 GPS_BIT = 0x20
 
 
-def _run(sim, v, seconds, sink):
+def _run(veh, v, seconds, sink):
+    """Tick ``seconds`` (s), handing each status to the link and polling it on sim time; messages into ``sink``."""
+    sim = veh.sim
     for _ in range(int(seconds * 250)):
-        sim.control_tick()
+        v.on_status(veh.tick())
         v.truth = sim.ground_truth()
         for o in v.poll(sim.t_us, sim.t_us / 1e6):
             sink.append(o.msg)
@@ -25,14 +28,13 @@ def _run(sim, v, seconds, sink):
 def test_estimate_matches_truth_over_mavlink_and_health_follows_the_estimator():
     # Given a vehicle flying on its EKF, hovering 8 m up
     params = build_registry({"MIS_TAKEOFF_ALT": 8.0})
-    sim = make_vehicle(SimConfig(seed=11), params, truth_control=False)
-    v = MavlinkVehicle(sim.stack, params, 1, 1, 13)
+    veh = make_vehicle(SimConfig(seed=11), params, truth_control=False)
+    v = MavlinkVehicle(veh.stack, params, 1, 1, 13)
     msgs = []
-    _run(sim, v, 6.0, msgs)
-    c = sim.stack.commander
-    assert c.arm(sim.t_us)[0] == 0 and c.takeoff(sim.t_us)[0] == 0
+    _run(veh, v, 6.0, msgs)
+    assert veh.command(Arm()).result == 0 and veh.command(Takeoff()).result == 0
     msgs.clear()
-    _run(sim, v, 20.0, msgs)
+    _run(veh, v, 20.0, msgs)
     # When a ground station pairs each LOCAL_POSITION_NED with the latest HIL_STATE_QUATERNION
     origin = [m for m in msgs if m.get_type() == "GPS_GLOBAL_ORIGIN"]
     assert origin, "GPS_GLOBAL_ORIGIN is streamed"
@@ -49,9 +51,9 @@ def test_estimate_matches_truth_over_mavlink_and_health_follows_the_estimator():
     sys_ok = [m for m in msgs if m.get_type() == "SYS_STATUS"][-1]
     assert sys_ok.onboard_control_sensors_health & GPS_BIT
     # When the GPS fails, Then after the dead-reckoning time-out the GPS/global-position health bit goes false
-    sim.sensors.inject("gps", "off")
+    veh.sim.sensors.inject("gps", "off")
     msgs.clear()
-    _run(sim, v, 8.0, msgs)
+    _run(veh, v, 8.0, msgs)
     last = [m for m in msgs if m.get_type() == "SYS_STATUS"][-1]
     assert not (last.onboard_control_sensors_health & GPS_BIT)
     est = [m for m in msgs if m.get_type() == "ESTIMATOR_STATUS"][-1]

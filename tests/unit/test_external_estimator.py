@@ -264,20 +264,18 @@ class _Pipe:
 
 def _fly_external(delay_us=40_000, seed=3):
     """A simulated vehicle flying on ExternalEstimator, the localizer in the loop; converged, in HOLD at 5 m."""
-    from autopilot.flight_stack import FlightStack
     from autopilot.modes.modes import Mode
     from autopilot.params import build_registry
+    from autopilot.stack_io import Arm, Takeoff
     from sitl.lockstep import SimConfig, Simulation
+    from sitl.vehicle import Vehicle, make_stack
 
     params = build_registry({"MIS_TAKEOFF_ALT": 5.0})
     est = ExternalEstimator(params)
     pipe = _Pipe(build_registry(), est, delay_us=delay_us)
 
-    def factory(sim):
-        st = FlightStack(sim.af.geometry(), params, est)
-        st.origin_truth = sim.cfg.home_lla
-        return st
-    sim = Simulation(SimConfig(seed=seed), factory)
+    sim = Simulation(SimConfig(seed=seed))
+    veh = Vehicle(sim, make_stack(sim, params, estimator=est))
     orig = sim.sample_sensors
     sim.localizer_alive = True
 
@@ -288,30 +286,30 @@ def _fly_external(delay_us=40_000, seed=3):
             pipe.on_frame(f)
         return f
     sim.sample_sensors = sample
-    cmd = sim.stack.commander
     for _ in range(60):                               # localizer alignment, GNSS, convergence
-        sim.run_for(0.5)
+        veh.run_for(0.5)
         if est.status.converged and est.origin is not None:
             break
     assert est.status.converged, est.summary()
-    sim.run_for(1.0)
-    assert cmd.arm(sim.t_us)[0] == 0, "arm denied"
-    assert cmd.takeoff(sim.t_us)[0] == 0
+    veh.run_for(1.0)
+    assert veh.command(Arm()).result == 0, "arm denied"
+    assert veh.command(Takeoff()).result == 0
     for _ in range(150):
-        sim.run_for(0.1)
-        if cmd.mode == Mode.HOLD and abs(sim.x[2] + 5.0) < 0.3:
+        veh.run_for(0.1)
+        if veh.status.mode == Mode.HOLD and abs(sim.x[2] + 5.0) < 0.3:
             break
-    assert cmd.mode == Mode.HOLD, cmd.mode
-    sim.run_for(2.0)
-    return sim, est
+    assert veh.status.mode == Mode.HOLD, veh.status.mode
+    veh.run_for(2.0)
+    return veh, est
 
 
 def test_closed_loop_hover_on_the_external_estimate():
-    sim, est = _fly_external()
+    veh, est = _fly_external()
+    sim = veh.sim
     err = 0.0
     ages = []
     for _ in range(50):                               # 10 s hold
-        sim.run_for(0.2)
+        veh.run_for(0.2)
         err = max(err, abs(-sim.x[2] - 5.0))
         ages.append(est.age_us)
         assert est.status.local_position_valid
@@ -327,22 +325,22 @@ def test_closed_loop_localizer_lost_in_flight_lands_and_disarms():
     """The localizer stops in a 5 m hover: after 0.5 s the position is invalid, the commander lands on the
     (leaky) dead-reckoned estimate, the land detector fires and the vehicle disarms, without a crash."""
     from autopilot.modes.modes import Mode
-    sim, est = _fly_external()
-    cmd = sim.stack.commander
+    veh, est = _fly_external()
+    sim = veh.sim
     sim.localizer_alive = False
-    sim.run_for(0.6)
+    veh.run_for(0.6)
     assert not est.status.local_position_valid
-    assert cmd.mode == Mode.LAND
+    assert veh.status.mode == Mode.LAND
     vmax = 0.0
     for _ in range(600):                              # <= 30 s
-        sim.run_for(0.05)
+        veh.run_for(0.05)
         assert _state_finite(est)
         if not sim.on_ground:
             vmax = max(vmax, sim.dyn.vel_ned(sim.x)[2])
-        if not cmd.armed:
+        if not veh.status.armed:
             break
-    print(f"localizer lost at 5 m: touchdown at <= {vmax:.2f} m/s, disarmed {not cmd.armed}")
-    assert not cmd.armed and not sim.crashed
+    print(f"localizer lost at 5 m: touchdown at <= {vmax:.2f} m/s, disarmed {not veh.status.armed}")
+    assert not veh.status.armed and not sim.crashed
     assert vmax < 2.0
 
 
