@@ -78,7 +78,9 @@ class Vehicle:
 
     def command(self, cmd):
         """Send a typed command (:mod:`autopilot.stack_io`) to the stack at the current vehicle time."""
-        return self.stack.command(cmd, self.sim.t_us)
+        r = self.stack.command(cmd, self.sim.t_us)
+        self.status = self.stack.status          # fresh after the command (events stay with the steps)
+        return r
 
 
 def make_stack(sim: Simulation, params: ParamStore, *, estimator="ekf",
