@@ -41,6 +41,7 @@ class Vehicle:
         self.truth_control = truth_control
         self.status: FlightStatus = stack.status
         self.frame = None                 # the sensor frame of the last tick
+        self.on_sensors = None            # optional hook: on_sensors(frame) before the stack steps on it
 
     @property
     def t_us(self) -> int:
@@ -59,6 +60,8 @@ class Vehicle:
         frame = sim.sample_sensors()
         truth = sim.truth_state() if self.truth_control else None
         self.frame = frame
+        if self.on_sensors is not None:
+            self.on_sensors(frame)
         status = self.stack.step(sim.t_us, StackInput(frame, sim.voltage_v, sim.current_a, sim.crashed, truth))
         sim.actuate(status.motors, status.armed)
         sim.advance()

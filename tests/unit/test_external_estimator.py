@@ -276,16 +276,13 @@ def _fly_external(delay_us=40_000, seed=3):
 
     sim = Simulation(SimConfig(seed=seed))
     veh = Vehicle(sim, make_stack(sim, params, estimator=est))
-    orig = sim.sample_sensors
     sim.localizer_alive = True
 
-    def sample():
-        f = orig()
+    def on_sensors(f):
         if sim.localizer_alive:
             pipe.deliver(f.t_us)          # what the bus has received before this tick
             pipe.on_frame(f)
-        return f
-    sim.sample_sensors = sample
+    veh.on_sensors = on_sensors
     for _ in range(60):                               # localizer alignment, GNSS, convergence
         veh.run_for(0.5)
         if est.status.converged and est.origin is not None:

@@ -170,11 +170,11 @@ def _import_graph(sub):
 
 def _cycles(graph):
     """One cycle (a list of modules, first repeated last) per strongly connected component of the graph."""
-    index, low, on_stack, stack, sccs = {}, {}, set(), [], []
+    index, low, on_stack, scc_stack, sccs = {}, {}, set(), [], []
 
     def strongconnect(v):        # Tarjan 1972; recursion depth is bounded by the module count
         index[v] = low[v] = len(index)
-        stack.append(v)
+        scc_stack.append(v)
         on_stack.add(v)
         for w in sorted(graph.get(v, ())):
             if w not in index:
@@ -185,7 +185,7 @@ def _cycles(graph):
         if low[v] == index[v]:
             comp = []
             while True:
-                w = stack.pop()
+                w = scc_stack.pop()
                 on_stack.discard(w)
                 comp.append(w)
                 if w == v:

@@ -15,7 +15,7 @@ from autopilot.modes.mode_table import (AUTO_MODES, MODE_TABLE, PX4_MODES, SUPPO
                                         display_name, mode_from_custom, mode_from_main_sub, nav_state)
 from autopilot.modes.navigator import (GotoTarget, HoldPhase, LandPhase, MissionPhase, Navigator, RtlPhase,
                                        TakeoffPhase)
-from autopilot.params import build_registry
+from autopilot.param_table import build_registry
 
 NAN = float("nan")
 A = FailsafeAction
