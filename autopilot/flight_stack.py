@@ -245,6 +245,14 @@ class FlightStack:
         self._param_version = self.p.version
 
     def origin(self):
+        """The local NED frame origin the stack flies in.
+
+        Returns
+        -------
+        tuple of 3 float or None
+            (lat deg, lon deg, alt AMSL m): the truth origin when flying on truth, else the estimator's
+            origin; None while it is unknown.
+        """
         if self.truth_control:
             return self.origin_truth
         return self.estimator.origin if self.estimator is not None else None

@@ -118,26 +118,52 @@ class LinkState:
 # ------------------------------------------------------------------------------------------------ commands
 @dataclass(frozen=True, slots=True)
 class Arm:
-    """Arm (MAV_CMD_COMPONENT_ARM_DISARM p1=1); ``force`` skips the pre-arm checks (p2=21196)."""
+    """Arm (MAV_CMD_COMPONENT_ARM_DISARM p1=1).
+
+    Attributes
+    ----------
+    force : bool
+        Skip the pre-arm checks (MAVLink p2=21196).
+    """
     force: bool = False
 
 
 @dataclass(frozen=True, slots=True)
 class Disarm:
-    """Disarm; ``force`` also in the air (flight termination uses ``reason``)."""
+    """Disarm (MAV_CMD_COMPONENT_ARM_DISARM p1=0, or flight termination).
+
+    Attributes
+    ----------
+    force : bool
+        Disarm also in the air (MAVLink p2=21196; flight termination).
+    reason : str
+        Why, for the pilot's status text ('' = none given).
+    """
     force: bool = False
     reason: str = ""
 
 
 @dataclass(frozen=True, slots=True)
 class SetMode:
-    """Switch to a flight mode (``mode`` a :class:`~autopilot.modes.mode_table.Mode`, None = unknown)."""
+    """Switch to a flight mode (MAV_CMD_DO_SET_MODE, SET_MODE).
+
+    Attributes
+    ----------
+    mode : Mode or None
+        The target :class:`~autopilot.modes.mode_table.Mode`; None = a mode the link could not map.
+    """
     mode: object
 
 
 @dataclass(frozen=True, slots=True)
 class Takeoff:
-    """MAV_CMD_NAV_TAKEOFF: ``alt_amsl_m`` target altitude AMSL, m (NaN: MIS_TAKEOFF_ALT above home)."""
+    """MAV_CMD_NAV_TAKEOFF.
+
+    Attributes
+    ----------
+    alt_amsl_m : float
+        Target altitude above mean sea level, m (NaN: MIS_TAKEOFF_ALT above home).
+    """
     alt_amsl_m: float = NAN
 
 
@@ -175,13 +201,29 @@ class Reposition:
 
 @dataclass(frozen=True, slots=True)
 class ChangeSpeed:
-    """MAV_CMD_DO_CHANGE_SPEED: ground speed, m/s (<= 0: back to the default)."""
+    """MAV_CMD_DO_CHANGE_SPEED.
+
+    Attributes
+    ----------
+    speed_m_s : float
+        New ground speed, m/s (<= 0: back to the default cruise speed).
+    """
     speed_m_s: float
 
 
 @dataclass(frozen=True, slots=True)
 class SetHome:
-    """MAV_CMD_DO_SET_HOME: here (``use_current``) or at the given WGS-84 position / AMSL altitude."""
+    """MAV_CMD_DO_SET_HOME: here, or at a given position.
+
+    Attributes
+    ----------
+    use_current : bool
+        Set home at the vehicle's current position (the coordinates are then ignored).
+    lat_deg, lon_deg : float
+        New home, WGS-84 degrees (used when ``use_current`` is False).
+    alt_amsl_m : float
+        New home altitude above mean sea level, m.
+    """
     use_current: bool
     lat_deg: float = NAN
     lon_deg: float = NAN
@@ -190,13 +232,30 @@ class SetHome:
 
 @dataclass(frozen=True, slots=True)
 class MissionStart:
-    """MAV_CMD_MISSION_START from item ``first`` (-1: the current item)."""
+    """MAV_CMD_MISSION_START.
+
+    Attributes
+    ----------
+    first : int
+        Sequence number of the item to start from (-1: the current item).
+    """
     first: int = -1
 
 
 @dataclass(frozen=True, slots=True)
 class SetMission:
-    """A newly accepted mission plan (``items`` MISSION_ITEM_INT-like values) and its version."""
+    """A newly accepted mission plan (from the MAVLink mission protocol) for the navigator.
+
+    Attributes
+    ----------
+    items : tuple of MissionItem
+        The plan, in sequence order (MISSION_ITEM_INT-like values,
+        :class:`~autopilot.mavlink.mission_protocol.MissionItem`).
+    version : int
+        Version of the plan (changes with every accepted upload or clear).
+    current_seq : int
+        Item to continue at after the upload (0: the first).
+    """
     items: tuple
     version: int
     current_seq: int = 0
@@ -204,19 +263,43 @@ class SetMission:
 
 @dataclass(frozen=True, slots=True)
 class SetMissionCurrent:
-    """MISSION_SET_CURRENT / DO_SET_MISSION_CURRENT: continue the mission at item ``seq``."""
+    """MISSION_SET_CURRENT / MAV_CMD_DO_SET_MISSION_CURRENT.
+
+    Attributes
+    ----------
+    seq : int
+        Sequence number of the item to continue the mission at.
+    """
     seq: int
 
 
 class CommandResult(NamedTuple):
-    """The stack's answer to a command: a MAV_RESULT value and a text for the pilot ('' = none)."""
+    """The stack's answer to a command.
+
+    Attributes
+    ----------
+    result : int
+        A MAV_RESULT value (:class:`~autopilot.mav_enums.MavResult`).
+    text : str
+        A text for the pilot ('' = none), e.g. why a command was denied.
+    """
     result: int
     text: str = ""
 
 
 # ------------------------------------------------------------------------------------------------ status
 class SensorSnapshot(NamedTuple):
-    """The newest sample of each sensor the stack has received, with its arrival time (us)."""
+    """The newest sample of each sensor the stack has received, with its arrival time.
+
+    Attributes
+    ----------
+    imu : ImuSample or None
+        IMU sample of the last tick (None before the first tick).
+    gps, baro, mag : GpsSample, BaroSample, MagSample or None
+        Newest GPS, barometer and magnetometer samples (None until one arrived).
+    gps_t_us, baro_t_us, mag_t_us : int
+        Vehicle time each of them arrived, us (a large negative number until one arrived).
+    """
     imu: ImuSample | None
     gps: GpsSample | None
     baro: BaroSample | None
@@ -227,7 +310,17 @@ class SensorSnapshot(NamedTuple):
 
 
 class SensorHealth(NamedTuple):
-    """Present-and-healthy flags from the samples actually received (SYS_STATUS bits)."""
+    """Present-and-healthy flags from the samples actually received (SYS_STATUS bits).
+
+    Attributes
+    ----------
+    gyro, accel : bool
+        The IMU sample is present and finite (both from the same check).
+    mag, baro : bool
+        A magnetometer / barometer sample arrived in the last 0.5 s.
+    gps : bool
+        A GPS sample with a 3D fix (or better) arrived in the last 1 s.
+    """
     gyro: bool
     accel: bool
     mag: bool
@@ -256,7 +349,23 @@ def sensor_health(s: SensorSnapshot, t_us: int) -> SensorHealth:
 
 
 class NavStatus(NamedTuple):
-    """Navigator progress: mission item, MISSION_STATE, plan length, takeoff/landing phases."""
+    """Navigator progress.
+
+    Attributes
+    ----------
+    mission_cur : int
+        Sequence number of the current mission item.
+    mission_state : int
+        MISSION_STATE value (:class:`~autopilot.mav_enums.MissionState`).
+    mission_count : int
+        Number of items in the plan.
+    taking_off : bool
+        In TAKEOFF mode, or in MISSION mode during the takeoff phase.
+    landing : bool
+        The navigator's last output is a landing (descending to touchdown).
+    mission_version : int
+        Version of the plan the navigator flies (-1: none set yet).
+    """
     mission_cur: int
     mission_state: int
     mission_count: int
@@ -266,7 +375,17 @@ class NavStatus(NamedTuple):
 
 
 class EstimateVariance(NamedTuple):
-    """Diagonal of the estimate's covariance: position (m^2), velocity (m^2/s^2), attitude (rad^2), NED."""
+    """Diagonal of the estimate's covariance.
+
+    Attributes
+    ----------
+    pos_ned_m2 : tuple of 3 float
+        Position error variances, NED, m^2.
+    vel_ned_m2_s2 : tuple of 3 float
+        Velocity error variances, NED, m^2/s^2.
+    att_rad2 : tuple of 3 float
+        Attitude error variances about the NED axes, rad^2.
+    """
     pos_ned_m2: tuple
     vel_ned_m2_s2: tuple
     att_rad2: tuple
@@ -276,6 +395,74 @@ class FlightStatus(NamedTuple):
     """What the flight stack reports after each step (and after each command): one frozen value.
 
     Telemetry, the zenoh bus, logs and the link read this, never the stack's members.
+
+    Attributes
+    ----------
+    t_us : int
+        Vehicle time of the step, us.
+    armed : bool
+        Motors armed.
+    mode : Mode
+        Current flight mode (:class:`~autopilot.modes.mode_table.Mode`).
+    mode_version : int
+        Number of mode changes since boot (changes whenever ``mode`` is entered anew).
+    landed : bool
+        The land detector's verdict: on the ground.
+    in_takeoff : bool
+        The commander's takeoff is in progress.
+    took_off : bool
+        Has been airborne since the last arming.
+    crashed : bool
+        A crash was reported (latched).
+    failsafe : FailsafeReason or None
+        The active failsafe (:class:`~autopilot.modes.failsafe.FailsafeReason`), None when none.
+    prearm_ok : bool
+        The last pre-arm check passed.
+    prearm_reason : str
+        Why the pre-arm check failed ('' when it passed).
+    t_armed_us : int
+        Vehicle time of the last arming, us.
+    home : Home or None
+        Home position (:class:`~autopilot.modes.home.Home`; WGS-84 deg, AMSL m, local NED m), None
+        before it is set.
+    home_version : int
+        Number of home changes since boot.
+    state : VehicleState or None
+        The state the stack flies on: the estimate, or the truth with ``truth_control`` (position and
+        velocity NED relative to ``origin_lla``, m and m/s; attitude body FRD -> NED); None before the
+        first step.
+    origin_lla : tuple of 3 float or None
+        Local NED frame origin (lat deg, lon deg, alt AMSL m), None before it is known.
+    estimator : EstimatorStatus or None
+        The estimator's status (flags, test ratios, accuracies in m); None when flying on truth.
+    variance : EstimateVariance or None
+        Diagonal of the estimate's covariance (NED; m^2, m^2/s^2, rad^2); None on truth or when the
+        estimator cannot give it.
+    estimator_source : int
+        ``source`` of the estimator (0 onboard EKF, 2 external localizer; 0 without an estimator).
+    sensors : SensorSnapshot
+        Newest sensor samples and their arrival times, us.
+    battery : BatteryStatus
+        Battery estimate (V, A, remaining fraction, mAh).
+    battery_warning : int
+        Latched battery warning level: 0 none, 1 low, 2 critical, 3 emergency.
+    thrust_norm : float
+        Collective thrust command, normalised 0..1.
+    att_sp_q : tuple of 4 float
+        Attitude setpoint quaternion ``(w, x, y, z)``, body FRD -> NED.
+    rate_sp_frd_rad_s : tuple of 3 float
+        Body rate setpoint, FRD, rad/s.
+    traj_sp : tuple or None
+        ``(pos_ned_m, vel_ned_m_s, acc_ned_m_s2, yaw_rad)`` given to the position controller at its last
+        step (NED, m, m/s, m/s^2, rad; NaN = not controlled); None before the first.
+    motors : tuple of float
+        Motor outputs, normalised 0..1, one per rotor in airframe order.
+    nav : NavStatus
+        Navigator progress (mission item, mission state, takeoff/landing).
+    events : tuple of StatusText
+        Status texts for the pilot raised since the previous step.
+    reached : tuple of int
+        Sequence numbers of the mission items reached since the previous step.
     """
     t_us: int
     armed: bool

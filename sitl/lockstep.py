@@ -26,6 +26,32 @@ from .sensors import PRESETS, Sensors
 
 @dataclass(frozen=True)
 class SimConfig:
+    """What the simulated world is built from (one vehicle).
+
+    Attributes
+    ----------
+    airframe : str
+        A shipped airframe name (``autopilot/airframes/<name>.toml``) or a path to an airframe file.
+    home_lla : tuple of 3 float
+        Home (lat deg, lon deg, WGS-84; alt AMSL m): the origin of the simulator's local NED frame.
+    seed : int
+        Seed of the random generator behind sensor noise and wind gusts (same seed, same flight).
+    sensor_preset : str
+        A key of :data:`sitl.sensors.PRESETS` (``"px4_gazebo"``, ``"px4_sih"``, ``"ideal"``).
+    wind : WindConfig
+        Mean wind (NED, m/s) and gusts.
+    physics_hz : int
+        Physics integration rate, Hz (a multiple of ``control_hz``).
+    control_hz : int
+        Control rate, Hz: one :meth:`Simulation.sample_sensors` / :meth:`Simulation.actuate` /
+        :meth:`Simulation.advance` cycle per control period.
+    spawn_ned_m : tuple of 3 float
+        Initial position, local NED about home, m.
+    spawn_yaw_rad : float
+        Initial heading, rad, clockwise from north (level, at rest, rotors stopped).
+    vehicle_radius_m : float
+        Radius of the sphere around the vehicle's centre that may not touch an obstacle, m.
+    """
     airframe: str = "hexa_x"
     home_lla: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
     seed: int = 1
@@ -83,17 +109,42 @@ class Simulation:
 
     # ----------------------------------------------------------------- truth views
     def truth_state(self) -> VehicleState:
+        """The true kinematic state now.
+
+        Returns
+        -------
+        VehicleState
+            ``t_us`` vehicle time, us; position NED about home, m; velocity NED, m/s; attitude
+            quaternion body FRD -> NED; body rates FRD, rad/s.
+        """
         x = self.x
         vel = self.dyn.vel_ned(x)
         return VehicleState(self.t_us, (x[0], x[1], x[2]), vel, (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]))
 
     def ground_truth(self) -> GroundTruth:
+        """The true state now with its geodetic position, ground contact and crash flags (HIL_STATE_QUATERNION).
+
+        Returns
+        -------
+        GroundTruth
+            :meth:`truth_state`, lat/lon (WGS-84 deg) and alt AMSL (m) of that position about
+            ``cfg.home_lla``, ``on_ground``, ``crashed`` and ``crash_reason``.
+        """
         st = self.truth_state()
         lat, lon, alt = ned_to_lla(*st.pos_ned_m, *self.cfg.home_lla)
         return GroundTruth(st, lat, lon, alt, self.on_ground, self.crashed, self.crash_reason)
 
     # ----------------------------------------------------------------- stepping
     def sample_sensors(self) -> SensorFrame:
+        """Sample the sensors at the current vehicle time (first step of a control period).
+
+        Returns
+        -------
+        SensorFrame
+            ``t_us`` now, us; an IMU sample (specific force m/s^2 and rates rad/s, body FRD, with the
+            preset's noise and bias); the GPS, barometer and magnetometer samples that are due now (None
+            otherwise; the GPS fix delivered after its delay).
+        """
         x, t = self.x, self.t_us
         s = self.sensors
         acc = self.dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
@@ -125,11 +176,27 @@ class Simulation:
         Parameters
         ----------
         duration_us : int or None
-            Simulated time to advance, us; ``physics_hz / control_hz`` RK4 sub-steps per control period.
+            Simulated time to advance, us; ``physics_hz / control_hz`` RK4 sub-steps per control period
+            (a different duration still integrates one control period: see :meth:`physics`).
         """
         self.physics(self.control_period_us if duration_us is None else duration_us)
 
     def physics(self, duration_us: int) -> None:
+        """Step the wind, the rigid body and rotors, the battery and the obstacle check (see :meth:`advance`).
+
+        The rigid body and rotors take ``substeps`` (= ``physics_hz / control_hz``) RK4 steps of
+        ``dt_phys_s`` each, i.e. one control period of physics whatever ``duration_us``; vehicle time
+        advances by ``duration_us`` rounded down to a multiple of ``substeps`` us, and the wind and the
+        battery are stepped by ``duration_us``.  (Only the default, one control period, is consistent.)
+        Resting on the ground, disarmed, with every rotor below 1 rad/s, nothing is integrated: the
+        rotor speeds are zeroed and only time and the battery advance.  Contact with an obstacle closer
+        than ``cfg.vehicle_radius_m`` is a crash.
+
+        Parameters
+        ----------
+        duration_us : int
+            Simulated time to advance, us.
+        """
         dt = self.dt_phys_s
         self.wind_ned = self.wind.step(duration_us * 1e-6)
         dyn, cmd, wind = self.dyn, self.omega_cmd, self.wind_ned

@@ -66,18 +66,46 @@ class Vehicle:
         return status
 
     def run_until(self, t_us: int, on_status=None) -> None:
-        """Tick until vehicle time reaches ``t_us`` (us); ``on_status(status)`` is called after every tick."""
+        """Tick until vehicle time reaches ``t_us`` (us); ``on_status(status)`` is called after every tick.
+
+        Parameters
+        ----------
+        t_us : int
+            Vehicle time to reach, us (ticks while the time is below it; none if already there).
+        on_status : callable or None
+            Called with each tick's :class:`~autopilot.stack_io.FlightStatus`.
+        """
         while self.sim.t_us < t_us:
             st = self.tick()
             if on_status is not None:
                 on_status(st)
 
     def run_for(self, seconds: float, on_status=None) -> None:
-        """Tick for ``seconds`` of vehicle time (s)."""
+        """Tick for ``seconds`` of vehicle time (s).
+
+        Parameters
+        ----------
+        seconds : float
+            Vehicle time to fly, s (rounded to whole us; whole control periods are ticked until the
+            time is reached).
+        on_status : callable or None
+            Called with each tick's :class:`~autopilot.stack_io.FlightStatus`.
+        """
         self.run_until(self.sim.t_us + int(round(seconds * 1e6)), on_status)
 
     def command(self, cmd):
-        """Send a typed command (:mod:`autopilot.stack_io`) to the stack at the current vehicle time."""
+        """Send a typed command (:mod:`autopilot.stack_io`) to the stack at the current vehicle time.
+
+        Parameters
+        ----------
+        cmd : Arm, Disarm, SetMode, Takeoff, ... or SetMissionCurrent
+            The typed command.
+
+        Returns
+        -------
+        CommandResult
+            MAV_RESULT and a text for the pilot ('' = none).
+        """
         return self.stack.command(cmd, self.sim.t_us)
 
 

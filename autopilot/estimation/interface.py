@@ -34,7 +34,14 @@ class Estimator(Protocol):
     source: int
 
     def update(self, frame: SensorFrame) -> None:
-        """Process one control tick's sensor samples (``frame.imu.t_us`` is the time, us)."""
+        """Process one control tick's sensor samples.
+
+        Parameters
+        ----------
+        frame : SensorFrame
+            The tick's IMU sample (``frame.imu.t_us`` is the time, us; accel/gyro body FRD, m/s^2 and
+            rad/s) and whichever GPS/baro/mag samples arrived (None otherwise).
+        """
         ...
 
     @property

@@ -36,13 +36,54 @@ def _finite(*vals) -> bool:
 
 
 class CommandHandler:
+    """Answers COMMAND_LONG, COMMAND_INT and SET_MODE for one vehicle.
+
+    Parameters
+    ----------
+    vehicle : MavlinkVehicle
+        The :class:`~autopilot.mavlink.vehicle_link.MavlinkVehicle` it serves: its identity (sysid,
+        compid), the latest :class:`~autopilot.stack_io.FlightStatus` (``st``), the mission server,
+        the message streams, and :meth:`~autopilot.mavlink.vehicle_link.MavlinkVehicle.command`, which
+        hands typed commands to the flight stack.
+
+    Attributes
+    ----------
+    unsupported : int
+        Number of commands with an unknown MAV_CMD id (answered ``UNSUPPORTED``).
+    denied : int
+        Number of COMMAND_ACKs sent with ``DENIED`` or ``TEMPORARILY_REJECTED``.
+    """
+
     def __init__(self, vehicle):
-        """``vehicle`` is the :class:`~autopilot.mavlink.vehicle_link.MavlinkVehicle` (streams, stack, servers)."""
         self.v = vehicle
         self.unsupported = 0
         self.denied = 0
 
     def ack(self, msg, command: int, result: int, peer, text: str = "", progress: int = 0) -> list[Out]:
+        """The COMMAND_ACK for a command, addressed to its sender, and a STATUSTEXT for ``text``.
+
+        Parameters
+        ----------
+        msg : pymavlink message
+            The received COMMAND_LONG / COMMAND_INT; its source sysid/compid become the ACK's
+            ``target_system`` / ``target_component``.
+        command : int
+            MAV_CMD id being acknowledged.
+        result : int
+            MAV_RESULT value; a ``DENIED`` or ``TEMPORARILY_REJECTED`` one is counted in :attr:`denied`.
+        peer : hashable
+            Where the reply goes (the requester, opaque here).
+        text : str
+            Text for the pilot ('' = none): sent as a STATUSTEXT, severity WARNING (4) when the command
+            was not accepted, INFO (6) when it was.
+        progress : int
+            COMMAND_ACK ``progress`` field, percent (0 for a final answer).
+
+        Returns
+        -------
+        list of Out
+            The COMMAND_ACK (to ``peer``), then the STATUSTEXT chunks if any (``peer`` None: every link).
+        """
         out = [Out(M.MAVLink_command_ack_message(command, result, progress, 0, msg.get_srcSystem(),
                                                  msg.get_srcComponent()), peer)]
         if result != ACCEPTED:
@@ -53,6 +94,30 @@ class CommandHandler:
         return out
 
     def handle(self, msg, t_us: int, peer, link: str) -> list[Out]:
+        """Execute one command message and answer it.
+
+        A COMMAND_LONG / COMMAND_INT not addressed to us (``target_system`` / ``target_component``
+        neither ours nor 0) is ignored; any other is answered with exactly one COMMAND_ACK, also when
+        the command raises (``FAILED``).  SET_MODE (target_system must be ours, PX4 custom mode) gets no
+        ACK: an accepted one is answered with a HEARTBEAT showing the new mode.
+
+        Parameters
+        ----------
+        msg : pymavlink message
+            A decoded COMMAND_LONG, COMMAND_INT (position ``x``/``y`` in degE7, ``z`` in m) or SET_MODE.
+        t_us : int
+            Vehicle (simulation) time of receipt, us.
+        peer : hashable
+            Where replies go (the requester, opaque here).
+        link : str
+            Name of the link the message arrived on (SET/GET_MESSAGE_INTERVAL act on that link's streams).
+
+        Returns
+        -------
+        list of Out
+            The COMMAND_ACK (with a STATUSTEXT when the stack gave a text), then any message the command
+            asked for (HEARTBEAT after a mode/arming change, AUTOPILOT_VERSION, HOME_POSITION, ...).
+        """
         typ = msg.get_type()
         if typ == "SET_MODE":
             return self._set_mode_msg(msg, t_us)

@@ -36,11 +36,38 @@ FLIGHT_SW_VERSION = (1 << 24) | (16 << 16) | (0 << 8) | 255      # "1.16.0 relea
 
 
 def time_boot_ms(t_us: int) -> int:
+    """MAVLink ``time_boot_ms`` of a vehicle time: milliseconds since boot, wrapped to uint32.
+
+    Parameters
+    ----------
+    t_us : int
+        Vehicle (simulation) time since boot, us.
+
+    Returns
+    -------
+    int
+        ``t_us // 1000`` modulo 2**32, ms.
+    """
     return (t_us // 1000) & 0xFFFFFFFF
 
 
 def heartbeat(status: FlightStatus, t_us: int, mav_type: int):
-    """HEARTBEAT: PX4 custom mode, armed/auto/guided flags, MAV_STATE from arming, crash and failsafe."""
+    """HEARTBEAT (#0): PX4 custom mode, armed/auto/guided flags, MAV_STATE from arming, crash and failsafe.
+
+    Reads ``armed`` (MAV_MODE_FLAG_SAFETY_ARMED), ``mode`` (``custom_mode`` in the PX4 layout; auto
+    modes add AUTO|GUIDED|STABILIZE, OFFBOARD GUIDED|STABILIZE, the others STABILIZE|MANUAL_INPUT) and
+    ``crashed``/``failsafe``/``armed`` for ``system_status`` (CRITICAL, else ACTIVE when armed, else
+    STANDBY).  Autopilot MAV_AUTOPILOT_PX4, mavlink_version 3.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle time, us (unused: HEARTBEAT carries no time).
+    mav_type : int
+        MAV_TYPE of the airframe (e.g. MAV_TYPE_HEXAROTOR).
+    """
     cmd = status
     base = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
     if cmd.armed:
@@ -62,7 +89,23 @@ def heartbeat(status: FlightStatus, t_us: int, mav_type: int):
 
 
 def sys_status(status: FlightStatus, t_us: int):
-    """SYS_STATUS: sensor present/enabled/health bits from the samples received, estimator validity, battery."""
+    """SYS_STATUS (#1): sensor present/enabled/health bits from the samples received, estimator validity, battery.
+
+    Present = enabled = gyro, accel, mag, baro, GPS, AHRS, battery, pre-arm, motors, the four control
+    loops and geofence.  Health: gyro/accel/mag/baro from :func:`~autopilot.stack_io.sensor_health` of
+    ``sensors`` at ``t_us``; GPS also needs ``estimator.global_position_valid``, AHRS
+    ``estimator.attitude_valid`` (both taken as valid when flying on truth); pre-arm from ``prearm_ok``;
+    geofence unless ``failsafe`` is the geofence failsafe; battery, motors and control loops always.
+    Battery from ``battery``: ``voltage_battery`` mV, ``current_battery`` cA (10 mA), ``battery_remaining``
+    percent; ``load`` 250 (25.0 %, d%).
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us, the time sensor freshness is judged at.
+    """
     h = sensor_health(status.sensors, t_us)
     present = S_GYRO | S_ACCEL | S_MAG | S_BARO | S_GPS | S_AHRS | S_BATTERY | S_PREARM | S_MOTORS
     present |= S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL | S_GEOFENCE
@@ -94,7 +137,18 @@ def sys_status(status: FlightStatus, t_us: int):
 
 
 def extended_sys_state(status: FlightStatus, t_us: int = 0):
-    """EXTENDED_SYS_STATE: landed state (on ground, taking off, in air, landing)."""
+    """EXTENDED_SYS_STATE (#245): landed state (on ground, taking off, in air, landing).
+
+    MAV_LANDED_STATE_ON_GROUND when ``landed``; TAKEOFF when ``nav.taking_off``; LANDING when
+    ``nav.landing`` in LAND, RTL or MISSION; IN_AIR otherwise.  ``vtol_state`` UNDEFINED.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (unused).
+    """
     if status.landed:
         ls = M.MAV_LANDED_STATE_ON_GROUND
     elif status.nav.taking_off:
@@ -107,6 +161,18 @@ def extended_sys_state(status: FlightStatus, t_us: int = 0):
 
 
 def attitude(status: FlightStatus, t_us: int):
+    """ATTITUDE (#30): ZYX Euler angles and body rates of the state flown on.
+
+    Reads ``state.q_wxyz`` (roll, pitch, yaw, rad; body FRD -> NED, yaw clockwise from north) and
+    ``state.rate_frd_rad_s`` (rollspeed, pitchspeed, yawspeed, rad/s, body FRD).
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status, ``state`` not None.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
+    """
     st = status.state
     r, p, y = quat_to_euler(st.q_wxyz)
     w = st.rate_frd_rad_s
@@ -114,6 +180,18 @@ def attitude(status: FlightStatus, t_us: int):
 
 
 def attitude_quaternion(status: FlightStatus, t_us: int):
+    """ATTITUDE_QUATERNION (#31): attitude quaternion and body rates of the state flown on.
+
+    Reads ``state.q_wxyz`` (q1..q4 = w, x, y, z; body FRD -> NED) and ``state.rate_frd_rad_s``
+    (rad/s, body FRD); ``repr_offset_q`` all zero (no offset).
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status, ``state`` not None.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
+    """
     st = status.state
     q, w = st.q_wxyz, st.rate_frd_rad_s
     return M.MAVLink_attitude_quaternion_message(time_boot_ms(t_us), q[0], q[1], q[2], q[3], w[0], w[1], w[2],
@@ -129,6 +207,20 @@ def _global(status):
 
 
 def global_position_int(status: FlightStatus, t_us: int):
+    """GLOBAL_POSITION_INT (#33): the state flown on, as a geodetic position.
+
+    Reads ``state`` and ``origin_lla`` (``state.pos_ned_m`` converted to WGS-84 about the origin) and
+    ``home``.  Wire: ``lat``/``lon`` degE7, ``alt`` mm AMSL, ``relative_alt`` mm above home (above the
+    origin before home is set), ``vx``/``vy``/``vz`` NED cm/s (clamped to int16), ``hdg`` yaw in cdeg
+    0..35999.  Before the origin is known position and velocity are sent as 0 (``hdg`` still filled).
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status, ``state`` not None.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
+    """
     g = _global(status)
     st = status.state
     v = st.vel_ned_m_s
@@ -148,12 +240,41 @@ def _i16(v: float) -> int:
 
 
 def local_position_ned(status: FlightStatus, t_us: int):
+    """LOCAL_POSITION_NED (#32): position and velocity of the state flown on.
+
+    Reads ``state.pos_ned_m`` (``x``, ``y``, ``z``, m, NED relative to ``origin_lla``, see
+    GPS_GLOBAL_ORIGIN) and ``state.vel_ned_m_s`` (``vx``, ``vy``, ``vz``, m/s, NED).
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status, ``state`` not None.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
+    """
     st = status.state
     p, v = st.pos_ned_m, st.vel_ned_m_s
     return M.MAVLink_local_position_ned_message(time_boot_ms(t_us), p[0], p[1], p[2], v[0], v[1], v[2])
 
 
 def gps_raw_int(status: FlightStatus, t_us: int):
+    """GPS_RAW_INT (#24): the newest GPS sample as the receiver gave it.
+
+    Reads ``sensors.gps`` and ``sensors.gps_t_us``.  Wire: ``time_usec`` the sample's time, us;
+    ``fix_type``; ``lat``/``lon`` degE7; ``alt`` and ``alt_ellipsoid`` mm AMSL (no geoid separation);
+    ``eph``/``epv`` the accuracies in cm; ``vel`` horizontal ground speed cm/s; ``cog`` course over
+    ground cdeg 0..35999 (from the NED velocity); ``satellites_visible``; ``h_acc``/``v_acc`` mm;
+    ``vel_acc`` 100 mm/s; ``hdg_acc`` and ``yaw`` 0 (no GPS heading).  No sample, or none for more than
+    2 s: ``time_usec`` = ``t_us``, ``fix_type`` 1 (no fix), zero position, 65535 (unknown) for
+    ``eph``/``epv``/``vel``/``cog``.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us, the time staleness is judged at.
+    """
     g = status.sensors.gps
     if g is None or t_us - status.sensors.gps_t_us > 2_000_000:
         return M.MAVLink_gps_raw_int_message(t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0, 0, 0, 0, 0, 0, 0)
@@ -167,6 +288,19 @@ def gps_raw_int(status: FlightStatus, t_us: int):
 
 
 def vfr_hud(status: FlightStatus, t_us: int):
+    """VFR_HUD (#74): speeds, heading, throttle, altitude, climb rate of the state flown on.
+
+    Reads ``state``, ``origin_lla`` and ``thrust_norm``.  Wire: ``airspeed`` and ``groundspeed`` both
+    the horizontal speed, m/s (no wind estimate); ``heading`` yaw, whole deg 0..359; ``throttle``
+    ``thrust_norm`` in percent; ``alt`` m AMSL (0 before the origin is known); ``climb`` m/s, up positive.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status, ``state`` not None.
+    t_us : int
+        Vehicle (simulation) time, us (unused: VFR_HUD carries no time).
+    """
     st = status.state
     v = st.vel_ned_m_s
     g = _global(status)
@@ -176,6 +310,20 @@ def vfr_hud(status: FlightStatus, t_us: int):
 
 
 def altitude(status: FlightStatus, t_us: int):
+    """ALTITUDE (#141): altitudes of the state flown on, m.
+
+    Reads ``state``, ``origin_lla`` and ``home``.  Wire: ``altitude_monotonic`` and ``altitude_amsl``
+    m AMSL (0 before the origin is known); ``altitude_local`` m up from the local origin
+    (``-state.pos_ned_m[2]``); ``altitude_relative`` and ``bottom_clearance`` m above home (0 before home
+    is set); ``altitude_terrain`` NaN (unknown).
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status, ``state`` not None.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec``).
+    """
     g = _global(status)
     amsl = g[2] if g else 0.0
     home = status.home
@@ -185,6 +333,22 @@ def altitude(status: FlightStatus, t_us: int):
 
 
 def battery_status(status: FlightStatus, t_us: int):
+    """BATTERY_STATUS (#147): the battery estimate and warning level.
+
+    Reads ``battery`` and ``battery_warning``.  Wire: ``id`` 0, function ALL, type LIPO,
+    ``temperature`` 2500 cdegC (25 C); ``voltages`` the pack voltage split evenly over
+    ``battery.cell_count`` cells, mV per cell (unused of the 10 slots 65535); ``current_battery`` cA;
+    ``current_consumed`` mAh; ``energy_consumed`` -1 (unknown); ``battery_remaining`` percent;
+    ``time_remaining`` 0; ``charge_state`` 1 + ``battery_warning`` (MAV_BATTERY_CHARGE_STATE OK, LOW,
+    CRITICAL, EMERGENCY).
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (unused).
+    """
     b = status.battery
     cells = max(1, b.cell_count)
     cell_mv = int(b.voltage_v / cells * 1000)
@@ -196,6 +360,18 @@ def battery_status(status: FlightStatus, t_us: int):
 
 
 def home_position(status: FlightStatus, t_us: int):
+    """HOME_POSITION (#242): the home position, or None before home is set.
+
+    Reads ``home``.  Wire: ``latitude``/``longitude`` degE7, ``altitude`` mm AMSL; ``x``, ``y``, ``z``
+    ``home.ned_m`` (m, local NED about the origin); ``q`` identity; approach vector 0.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec``).
+    """
     h = status.home
     if h is None:
         return None
@@ -205,18 +381,56 @@ def home_position(status: FlightStatus, t_us: int):
 
 
 def servo_output_raw(status: FlightStatus, t_us: int):
+    """SERVO_OUTPUT_RAW (#36): motor outputs as PWM, us.
+
+    Reads ``motors`` (normalised 0..1) and ``armed``.  Wire: ``port`` 0; servo1..16 = 1000 + 1000 *
+    output us when armed, 900 us disarmed, 0 for channels without a motor.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec`` truncated to uint32).
+    """
     pwm = [int(1000 + 1000 * m) if status.armed else 900 for m in status.motors[:16]]
     pwm += [0] * (16 - len(pwm))
     return M.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *pwm)
 
 
 def actuator_output_status(status: FlightStatus, t_us: int):
+    """ACTUATOR_OUTPUT_STATUS (#375): motor outputs, normalised.
+
+    Reads ``motors``.  Wire: ``active`` the number of motors (at most 32); ``actuator`` the outputs
+    0..1 in rotor order, zero-padded to 32.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec``).
+    """
     vals = [float(m) for m in status.motors[:32]]
     n = len(vals)
     return M.MAVLink_actuator_output_status_message(t_us, n, vals + [0.0] * (32 - n))
 
 
 def hil_state_quaternion(truth, t_us: int):
+    """HIL_STATE_QUATERNION (#115): the simulator's ground truth (not the estimate), or None.
+
+    Reads ``truth.state`` and ``truth.lat_deg``/``lon_deg``/``alt_amsl_m``.  Wire:
+    ``attitude_quaternion`` (w, x, y, z; body FRD -> NED); body rates rad/s, FRD; ``lat``/``lon``
+    degE7; ``alt`` mm AMSL; ``vx``/``vy``/``vz`` NED cm/s (clamped to int16); ``ind_airspeed`` and
+    ``true_airspeed`` the horizontal speed, cm/s; accelerations 0.
+
+    Parameters
+    ----------
+    truth : GroundTruth or None
+        The simulator's :class:`~autopilot.messages.GroundTruth`; None (none available): no message.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec``).
+    """
     if truth is None:
         return None
     st = truth.state
@@ -229,6 +443,21 @@ def hil_state_quaternion(truth, t_us: int):
 
 
 def estimator_status(status: FlightStatus, t_us: int):
+    """ESTIMATOR_STATUS (#230): estimator flags, innovation test ratios and accuracies.
+
+    Reads ``estimator``: ``flags`` (ESTIMATOR_STATUS_FLAGS), velocity / horizontal position / height /
+    magnetometer test ratios (dimensionless), ``pos_horiz_accuracy``/``pos_vert_accuracy`` m;
+    ``hagl_ratio`` and ``tas_ratio`` 0.  Flying on truth (``estimator`` None): flags 0x3F (attitude,
+    horizontal/vertical velocity, relative/absolute horizontal and vertical position), ratios 0,
+    accuracies 0.01 m.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec``).
+    """
     s = status.estimator
     if s is None:
         flags = 1 | 2 | 4 | 8 | 16 | 32
@@ -238,6 +467,23 @@ def estimator_status(status: FlightStatus, t_us: int):
 
 
 def odometry(status: FlightStatus, t_us: int):
+    """ODOMETRY (#331): pose and velocity of the state flown on, with the covariance diagonal.
+
+    Reads ``state`` and ``variance``.  Wire: ``frame_id`` MAV_FRAME_LOCAL_NED, ``child_frame_id``
+    MAV_FRAME_BODY_FRD; ``x``, ``y``, ``z`` m NED about the origin; ``q`` (w, x, y, z; body FRD -> NED);
+    ``vx``, ``vy``, ``vz`` m/s in NED (as estimated: not rotated into the child frame); body rates
+    rad/s FRD.  ``pose_covariance`` (upper triangle, row-major) has the position variances m^2 and
+    attitude variances rad^2 on its diagonal, ``velocity_covariance`` the velocity variances m^2/s^2
+    (angular-rate variances 0), other entries 0; without ``variance`` both are all NaN (unknown).
+    ``reset_counter`` 0, ``estimator_type`` MAV_ESTIMATOR_TYPE_AUTOPILOT, ``quality`` 100 %.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status, ``state`` not None.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec``).
+    """
     st = status.state
     p, v, q, w = st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz, st.rate_frd_rad_s
     pose = [math.nan] * 21
@@ -262,6 +508,20 @@ def odometry(status: FlightStatus, t_us: int):
 
 
 def highres_imu(status: FlightStatus, t_us: int):
+    """HIGHRES_IMU (#105): the newest IMU, magnetometer and barometer samples, or None before an IMU sample.
+
+    Reads ``sensors.imu`` (``xacc``..``zacc`` specific force m/s^2, ``xgyro``..``zgyro`` rad/s, both
+    body FRD), ``sensors.mag`` (``xmag``..``zmag`` gauss, body FRD; 0 without a sample) and
+    ``sensors.baro`` (``abs_pressure`` hPa, ``pressure_alt`` m AMSL; 0 without a sample), whatever
+    their age.  ``diff_pressure`` 0, ``temperature`` 20 C, ``fields_updated`` 0x1FFF, ``id`` 0.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec``).
+    """
     i = status.sensors.imu
     if i is None:
         return None
@@ -275,6 +535,18 @@ def highres_imu(status: FlightStatus, t_us: int):
 
 
 def scaled_pressure(status: FlightStatus, t_us: int):
+    """SCALED_PRESSURE (#29): the newest barometer sample, or None before one arrived.
+
+    Reads ``sensors.baro``: ``press_abs`` hPa; ``press_diff`` 0 hPa; ``temperature`` 2000 cdegC (20 C,
+    not the sample's temperature); ``temperature_press_diff`` 0.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
+    """
     b = status.sensors.baro
     if b is None:
         return None
@@ -282,6 +554,19 @@ def scaled_pressure(status: FlightStatus, t_us: int):
 
 
 def position_target_local_ned(status: FlightStatus, t_us: int):
+    """POSITION_TARGET_LOCAL_NED (#85): the position controller's last setpoint, or None before one.
+
+    Reads ``traj_sp``: ``x``, ``y``, ``z`` m, ``vx``..``vz`` m/s, ``afx``..``afz`` m/s^2, all NED about
+    the origin (NaN = not controlled), ``yaw`` rad; ``coordinate_frame`` MAV_FRAME_LOCAL_NED,
+    ``type_mask`` 0, ``yaw_rate`` 0.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
+    """
     sp = status.traj_sp
     if sp is None:
         return None
@@ -291,7 +576,18 @@ def position_target_local_ned(status: FlightStatus, t_us: int):
 
 
 def gps_global_origin(status: FlightStatus, t_us: int):
-    """The estimator's local-frame origin: LOCAL_POSITION_NED is relative to this point."""
+    """GPS_GLOBAL_ORIGIN (#49): the local-frame origin (LOCAL_POSITION_NED is relative to it), or None.
+
+    Reads ``origin_lla``: ``latitude``/``longitude`` degE7, ``altitude`` mm AMSL.  None before the
+    origin is known.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec``).
+    """
     o = status.origin_lla
     if o is None:
         return None
@@ -300,7 +596,20 @@ def gps_global_origin(status: FlightStatus, t_us: int):
 
 
 def mission_current(status: FlightStatus, mission_server=None):
-    """MISSION_CURRENT: current item, total, MISSION_STATE and whether MISSION mode flies it."""
+    """MISSION_CURRENT (#42): current item, total, MISSION_STATE and whether MISSION mode flies it.
+
+    Reads ``nav`` and ``mode``.  Wire: ``seq`` ``nav.mission_cur`` capped at the last item (after the
+    mission completes MAVSDK reports the total); ``total`` ``nav.mission_count`` (65535 = no mission);
+    ``mission_state`` ``nav.mission_state`` (NO_MISSION without items); ``mission_mode`` 1 in MISSION
+    mode, else 0.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    mission_server : MissionServer or None
+        Unused (kept for the callers' signature; the plan's progress comes from ``status.nav``).
+    """
     nav = status.nav
     n = nav.mission_count
     in_mission = status.mode == Mode.MISSION
@@ -310,6 +619,17 @@ def mission_current(status: FlightStatus, mission_server=None):
 
 
 def autopilot_version(sysid: int):
+    """AUTOPILOT_VERSION (#148): capabilities and version, as PX4 1.16.0 reports them.
+
+    Wire: ``capabilities`` :data:`CAPABILITIES`; ``flight_sw_version`` :data:`FLIGHT_SW_VERSION`
+    ("1.16.0 release"); middleware/OS versions 0; ``board_version`` 1; ``vendor_id`` 0x26AC,
+    ``product_id`` 0x0011; ``uid`` 0x48585349544C0000 ("HXSITL") ORed with ``sysid``.
+
+    Parameters
+    ----------
+    sysid : int
+        Our MAVLink system id (makes ``uid`` unique per vehicle).
+    """
     uid = 0x4858_5349_544C_0000 | sysid
     return M.MAVLink_autopilot_version_message(CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 1, [0] * 8, [0] * 8, [0] * 8,
                                                0x26AC, 0x0011, uid, [0] * 18)

@@ -125,13 +125,40 @@ class MavlinkVehicle:
             self._pending_reached.extend(status.reached)
 
     def command(self, cmd, t_us: int):
-        """Hand a typed command to the flight stack; returns (MAV_RESULT, text)."""
+        """Hand a typed command to the flight stack.
+
+        Parameters
+        ----------
+        cmd : Arm, Disarm, SetMode, Takeoff, ... or SetMissionCurrent
+            A typed command of :mod:`autopilot.stack_io`.
+        t_us : int
+            Vehicle (simulation) time, us.
+
+        Returns
+        -------
+        tuple of (int, str)
+            The MAV_RESULT and the text for the pilot ('' = none).
+        """
         r = self.stack.command(cmd, t_us)
         return r.result, r.text
 
     # ----------------------------------------------------------------- builders used by handlers
     def statustext(self, severity: int, text: str) -> list[Out]:
-        """STATUSTEXT to every link; longer than 50 bytes: MAVLink 2 chunks (same id, chunk_seq 0, 1, ...)."""
+        """STATUSTEXT to every link; longer than 50 bytes: MAVLink 2 chunks (same id, chunk_seq 0, 1, ...).
+
+        Parameters
+        ----------
+        severity : int
+            MAV_SEVERITY (0 emergency .. 7 debug; 4 warning, 6 info).
+        text : str
+            The text; UTF-8 encoded and cut at 1000 bytes (20 chunks of 50).  Up to 50 bytes: one
+            message with ``id`` 0; longer: chunks sharing a new ``id`` (1..65535).
+
+        Returns
+        -------
+        list of Out
+            The STATUSTEXT message(s), ``peer`` None (every link).
+        """
         data = text.encode("utf-8", "replace")[:50 * 20]
         if len(data) <= 50:
             return [Out(M.MAVLink_statustext_message(severity, data, 0, 0), None)]
@@ -140,21 +167,65 @@ class MavlinkVehicle:
         return [Out(M.MAVLink_statustext_message(severity, c, self._text_id, k), None) for k, c in enumerate(chunks)]
 
     def heartbeat_now(self) -> Out:
+        """A HEARTBEAT of the current status, sent now (after an arming or mode change).
+
+        Also makes the next :meth:`poll` send a heartbeat and restart the 1 Hz heartbeat timers.
+
+        Returns
+        -------
+        Out
+            The HEARTBEAT, ``peer`` None (every link).
+        """
         self._force_hb = True
         return Out(tm.heartbeat(self.st, self.t_us, self.mav_type), None)
 
     def autopilot_version(self):
+        """AUTOPILOT_VERSION for our system id (see :func:`autopilot.mavlink.telemetry.autopilot_version`).
+
+        Returns
+        -------
+        pymavlink message
+            The AUTOPILOT_VERSION message.
+        """
         return tm.autopilot_version(self.sysid)
 
     def flight_information(self):
+        """FLIGHT_INFORMATION (#264) from the current status.
+
+        ``time_boot_ms`` the vehicle time, ms; ``arming_time_utc`` the vehicle time of the last arming,
+        us (vehicle time, not UTC; 0 while disarmed); ``takeoff_time_utc`` and ``flight_uuid`` 0.
+
+        Returns
+        -------
+        pymavlink message
+            The FLIGHT_INFORMATION message.
+        """
         c = self.st
         arm_us = c.t_armed_us if c.armed else 0
         return M.MAVLink_flight_information_message(self.t_us // 1000, arm_us, 0, 0)
 
     def home_changed(self) -> None:
+        """Note that home was set by a command: the next :meth:`poll` sends HOME_POSITION (if home is set)."""
         self._last_home_version = -1
 
     def build(self, msg_id: int):
+        """Build one message of the telemetry streams (or HEARTBEAT) from the current status, now.
+
+        HIL_STATE_QUATERNION comes from :attr:`truth`, SYSTEM_TIME from the last ``wall_s``
+        (``time_unix_usec``, us: the shell's monotonic clock, not Unix time) and the vehicle time,
+        MISSION_CURRENT from the navigator's status; every other stream needs ``status.state``.
+
+        Parameters
+        ----------
+        msg_id : int
+            MAVLink message id (a key of :data:`autopilot.mavlink.telemetry.STREAMS`, or HEARTBEAT).
+
+        Returns
+        -------
+        pymavlink message or None
+            The message; None for an id that is not a stream, before the stack has a state, or when the
+            builder has nothing to send (no home, no GPS/baro sample, no truth, ...).
+        """
         entry = tm.STREAMS.get(msg_id)
         st = self.st
         if entry is None:
@@ -173,6 +244,24 @@ class MavlinkVehicle:
         return fn(st, self.t_us)
 
     def set_interval(self, link: str, msg_id: int, interval_us: float) -> bool:
+        """MAV_CMD_SET_MESSAGE_INTERVAL for one link: change a stream's interval (its schedule restarts).
+
+        Parameters
+        ----------
+        link : str
+            The link whose stream changes (``"gcs"`` or ``"api"``).
+        msg_id : int
+            MAVLink message id of the stream.
+        interval_us : float
+            Interval in simulation time, us: 0 = back to the link's default, negative = stream off,
+            positive = that interval (at least 2000 us).
+
+        Returns
+        -------
+        bool
+            True when ``msg_id`` is a stream (changed) or HEARTBEAT (accepted, stays at 1 Hz); False for
+            any other id.
+        """
         if msg_id not in tm.STREAMS:
             return msg_id == M.MAVLINK_MSG_ID_HEARTBEAT
         d = tm.STREAMS[msg_id]
@@ -187,13 +276,43 @@ class MavlinkVehicle:
         return True
 
     def get_interval(self, link: str, msg_id: int) -> int:
+        """MAV_CMD_GET_MESSAGE_INTERVAL for one link (the MESSAGE_INTERVAL ``interval_us`` field).
+
+        Parameters
+        ----------
+        link : str
+            The link asked about (``"gcs"`` or ``"api"``).
+        msg_id : int
+            MAVLink message id.
+
+        Returns
+        -------
+        int
+            Interval in simulation time, us (HEARTBEAT 1000000); -1 when the stream is off or ``msg_id``
+            is not a stream.
+        """
         if msg_id == M.MAVLINK_MSG_ID_HEARTBEAT:
             return 1_000_000
         iv = self.intervals[link].get(msg_id)
         return -1 if iv is None else int(iv * 1e6)
 
     def inject_failure(self, p):
-        """MAV_CMD_INJECT_FAILURE (p1 FAILURE_UNIT: 2 mag, 3 baro, 4 gps; p2 FAILURE_TYPE: 0 ok, 1 off, 2 stuck)."""
+        """MAV_CMD_INJECT_FAILURE (p1 FAILURE_UNIT: 2 mag, 3 baro, 4 gps; p2 FAILURE_TYPE: 0 ok, 1 off, 2 stuck).
+
+        Denied unless the parameter SYS_FAILURE_EN is set; the failure is applied by the shell's
+        :attr:`failure_hook` ``(unit, type)`` (e.g. ``("gps", "off")``).
+
+        Parameters
+        ----------
+        p : sequence of 7 float
+            The command's param1..param7 (only p1 and p2 are read).
+
+        Returns
+        -------
+        tuple of (int, str, list)
+            MAV_RESULT (UNSUPPORTED for another unit/type or without a hook), the text for the pilot
+            and the extra messages to send (none).
+        """
         if not self.params.get("SYS_FAILURE_EN"):
             return DENIED, "Failure injection disabled (SYS_FAILURE_EN=0)", []
         units = {2: "mag", 3: "baro", 4: "gps"}
@@ -209,6 +328,36 @@ class MavlinkVehicle:
 
     # ----------------------------------------------------------------- receive
     def handle(self, msg, t_us: int, wall_s: float, peer, link: str) -> list[Out]:
+        """Route one received message and answer it.
+
+        HEARTBEAT from a ground station (MAV_TYPE_GCS, or component 190/191/240) records the GCS link's
+        liveness (wall and simulation time).  Messages from our own sysid/compid are ignored.  Commands
+        (COMMAND_LONG / COMMAND_INT / SET_MODE) go to :class:`~autopilot.mavlink.command_protocol.CommandHandler`,
+        MISSION_* to the mission server (a newly accepted plan is handed to the stack at once), PARAM_*
+        and FILE_TRANSFER_PROTOCOL to the parameter server; SET_POSITION_TARGET_LOCAL_NED /
+        _GLOBAL_INT and SET_ATTITUDE_TARGET addressed to us become :class:`~autopilot.stack_io.OffboardSetpoint`
+        (invalid ones are counted in ``rejected_setpoints``); MANUAL_CONTROL (x, y, r in -1000..1000,
+        z in 0..1000) becomes :class:`~autopilot.stack_io.ManualControl`; TIMESYNC requests and
+        broadcast PINGs are answered.
+
+        Parameters
+        ----------
+        msg : pymavlink message
+            The decoded message.
+        t_us : int
+            Vehicle (simulation) time of receipt, us.
+        wall_s : float
+            Wall-clock time of receipt, s (monotonic; link liveness).
+        peer : hashable
+            Where replies go (the sender, opaque here).
+        link : str
+            Name of the link it arrived on (``"gcs"`` or ``"api"``).
+
+        Returns
+        -------
+        list of Out
+            The replies (COMMAND_ACK, mission and parameter protocol answers, TIMESYNC, PING, ...).
+        """
         self.t_us, self.wall_s = t_us, wall_s
         typ = msg.get_type()
         if typ == "BAD_DATA":
@@ -265,7 +414,18 @@ class MavlinkVehicle:
         return msg.target_system == self.sysid and msg.target_component in (0, self.compid)
 
     def store_offboard(self, sp: OffboardSetpoint, t_us: int, wall_s: float) -> None:
-        """Hand an accepted offboard setpoint to the stack and note its arrival (sim and wall time) for liveness."""
+        """Hand an accepted offboard setpoint to the stack and note its arrival (sim and wall time) for liveness.
+
+        Parameters
+        ----------
+        sp : OffboardSetpoint
+            The decoded setpoint (position/velocity/acceleration NED, m, m/s, m/s^2; or attitude
+            quaternion body FRD -> NED or body rates FRD, rad/s; thrust normalised).
+        t_us : int
+            Vehicle (simulation) time of receipt, us.
+        wall_s : float
+            Wall-clock time of receipt, s.
+        """
         self.stack.set_offboard(sp)          # streaming from now on (the commander asks the stack)
         self.offboard_rx_wall = wall_s
         self.offboard_rx_sim_us = t_us
@@ -380,6 +540,27 @@ class MavlinkVehicle:
 
     # ----------------------------------------------------------------- periodic
     def poll(self, t_us: int, wall_s: float) -> list[Out]:
+        """The periodic traffic due now.
+
+        In order: mission/parameter protocol retries and their STATUSTEXTs; the flight stack's events
+        (STATUSTEXT) and reached items (MISSION_ITEM_REACHED) queued by :meth:`on_status`;
+        MISSION_CURRENT when the item, mission state, plan length or mode changed; HOME_POSITION when
+        home changed; HEARTBEAT every 1 s of wall time, every 1 s of simulation time and right after an
+        arming or mode change; then, once the stack has a state, each link's telemetry streams at their
+        intervals in simulation time, each capped at :data:`STREAM_WALL_MAX_HZ` of wall time.
+
+        Parameters
+        ----------
+        t_us : int
+            Vehicle (simulation) time now, us.
+        wall_s : float
+            Wall-clock time now, s (monotonic).
+
+        Returns
+        -------
+        list of Out
+            The messages; ``peer`` None (every link) or a link name (that link's streams).
+        """
         self.t_us, self.wall_s = t_us, wall_s
         out: list[Out] = []
         # protocol timers

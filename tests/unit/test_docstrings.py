@@ -12,8 +12,9 @@ public object defined there (not re-exported), and check that
 * a property has at least a one-line docstring.
 
 Private names (leading underscore), dunder methods, inherited members and the methods a dataclass,
-named tuple or enum generates are not checked.  Modules are discovered with ``pkgutil.walk_packages``
-for the ``pkg.*`` patterns, so a new module is checked automatically.
+named tuple or enum generates (and the ``__init__`` that ``typing.Protocol`` generates) are not
+checked.  Modules are discovered with ``pkgutil.walk_packages`` for the ``pkg.*`` patterns, so a new
+module is checked automatically.
 """
 from __future__ import annotations
 
@@ -149,6 +150,15 @@ def _fields(cls):
     return None
 
 
+def _protocol_init(cls):
+    # typing.Protocol puts its own generated ``__init__(self, *args, **kwargs)`` into every protocol
+    # class's __dict__ (it refuses to instantiate the protocol, or defers to a subclass's __init__).
+    # A protocol has no constructor of its own, so there are no constructor parameters to document.
+    # An ``__init__`` written in the protocol's body is the class's own and is still checked.
+    init = cls.__dict__.get("__init__")
+    return getattr(cls, "_is_protocol", False) and getattr(init, "__module__", None) == "typing"
+
+
 def _check_class(name, cls, missing, counter):
     counter.append(name)
     doc = cls.__doc__ if "__doc__" in cls.__dict__ else None
@@ -161,7 +171,7 @@ def _check_class(name, cls, missing, counter):
         absent = [f for f in fields if f not in documented_names(doc, ("Attributes", "Parameters"))]
         if absent:
             missing.append(f"{name}: Attributes/Parameters lacks {', '.join(absent)}")
-    elif "__init__" in cls.__dict__ and not issubclass(cls, enum.Enum):
+    elif "__init__" in cls.__dict__ and not issubclass(cls, enum.Enum) and not _protocol_init(cls):
         args = _arg_names(cls.__dict__["__init__"], skip_first=True)
         if args:
             absent = [a for a in args if a not in documented_names(doc)]
