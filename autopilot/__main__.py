@@ -33,6 +33,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--log-dir", default=None, help="write a .tlog of the ground links here")
     ap.add_argument("--param", action="append", type=_param, default=[], help="NAME=VALUE (repeatable)")
     ap.add_argument("--quiet", action="store_true")
+    from autopilot.shell.signing_service import add_signing_arguments
+    add_signing_arguments(ap)
     return ap
 
 
@@ -58,8 +60,14 @@ def main(argv=None) -> int:
     except ParamError as e:
         print(f"{prog}: --param: {e}", file=sys.stderr)
         return 2
+    from autopilot.shell.signing_service import SigningConfigError, signing_config_from_args
+    try:
+        signing = signing_config_from_args(args, args.instance, args.log_dir)
+    except SigningConfigError as e:
+        print(f"{prog}: {e}", file=sys.stderr)
+        return 2
     cfg = ClientConfig(simulator=sim, instance=args.instance, airframe=args.airframe, truth_control=args.truth_control,
-                       log_dir=args.log_dir, param_overrides=overrides, quiet=args.quiet)
+                       log_dir=args.log_dir, param_overrides=overrides, quiet=args.quiet, signing=signing)
     try:
         client = HilClient(cfg, geom)
     except OSError as e:

@@ -65,6 +65,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--zenoh-connect", action="append", default=[], help="zenoh endpoint to connect to")
     ap.add_argument("--zenoh-config", default=None, help="zenoh JSON5 config file")
     ap.add_argument("--sim-only", action="store_true", help="simulator alone, PX4 simulator API on TCP 4560+N")
+    from autopilot.shell.signing_service import add_signing_arguments
+    add_signing_arguments(ap)
     return ap
 
 
@@ -126,6 +128,12 @@ def main(argv=None) -> int:
     if not (args.localizer_lag_ms >= 0 and math.isfinite(args.localizer_lag_ms)):
         print(f"python -m sitl: --localizer-lag-ms {args.localizer_lag_ms}: must be >= 0", file=sys.stderr)
         return 2
+    from autopilot.shell.signing_service import SigningConfigError, signing_config_from_args
+    try:
+        signing = signing_config_from_args(args, args.instance, args.log_dir)
+    except SigningConfigError as e:
+        print(f"python -m sitl: {e}", file=sys.stderr)
+        return 2
     if args.count > 1:
         from sitl.fleet import run_fleet          # one process per instance, sharing the world
         return run_fleet(args, sys.argv[1:] if argv is None else list(argv))
@@ -153,7 +161,7 @@ def main(argv=None) -> int:
     cfg = AppConfig(sim=sim_cfg,
                     speed=args.speed, instance=args.instance, truth_control=args.truth_control, log_dir=args.log_dir,
                     world=world, param_overrides=overrides, duration_s=args.duration, quiet=args.quiet, zenoh=bus,
-                    estimator=args.estimator, localizer_lag_ms=args.localizer_lag_ms)
+                    estimator=args.estimator, localizer_lag_ms=args.localizer_lag_ms, signing=signing)
     try:
         app = VehicleApp(cfg)
     except OSError as e:

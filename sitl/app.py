@@ -45,6 +45,7 @@ class AppConfig:
     zenoh: object = None
     estimator: str = "ekf"              # "ekf" (in process) or "external" (the localizer process, via the bus)
     localizer_lag_ms: float = 60.0      # external: the sim waits (bounded) while the estimate is older; 0 = never
+    signing: object = None              # autopilot.shell.signing_service.SigningConfig, None = signing off
 
 
 class VehicleApp:
@@ -64,7 +65,7 @@ class VehicleApp:
         stack = make_stack(self.sim, params, estimator=est, truth_control=cfg.truth_control)
         self.vehicle_core = Vehicle(self.sim, stack, truth_control=cfg.truth_control)
         self.net = LinkService(stack, params, n, self.sim.af.mav_type, bind_host=cfg.bind_host,
-                               remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="sitl")
+                               remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="sitl", signing=cfg.signing)
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject

@@ -48,6 +48,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--log-dir", default=None)
     ap.add_argument("--param", action="append", default=[])
     ap.add_argument("--quiet", action="store_true")
+    for opt in ("--signing", "--signing-key", "--signing-passphrase", "--signing-state"):   # -> the flight stack
+        ap.add_argument(opt, default=None)
     return ap
 
 
@@ -69,6 +71,10 @@ def commands(args) -> tuple[list[str], list[str]]:
         ap += ["--log-dir", args.log_dir]
     for p in args.param:
         ap += ["--param", p]
+    for opt, val in (("--signing", args.signing), ("--signing-key", args.signing_key),
+                     ("--signing-passphrase", args.signing_passphrase), ("--signing-state", args.signing_state)):
+        if val is not None:
+            ap += [opt, val]
     if args.quiet:
         sim.append("--quiet")
         ap.append("--quiet")

@@ -101,6 +101,7 @@ class ClientConfig:
     remote_host: str = "127.0.0.1"
     param_overrides: dict = field(default_factory=dict)
     quiet: bool = False
+    signing: object = None          # autopilot.shell.signing_service.SigningConfig, None = signing off
 
 
 def _i16(v: float) -> int:
@@ -121,7 +122,8 @@ class HilClient:
         self.params = params
         self.stack = self._make_stack()
         self.net = LinkService(self.stack, params, n, geom.mav_type, bind_host=cfg.bind_host,
-                               remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="autopilot")
+                               remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="autopilot",
+                               signing=cfg.signing)
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.inject

@@ -20,7 +20,8 @@ DLL_WALL_FLOOR_S = 1.2
 
 class LinkService:
     def __init__(self, stack, params, instance: int, mav_type: int, *, bind_host: str = "127.0.0.1",
-                 remote_host: str = "127.0.0.1", log_dir: str | None = None, label: str = "sitl"):
+                 remote_host: str = "127.0.0.1", log_dir: str | None = None, label: str = "sitl",
+                 signing=None):
         self.instance = instance
         self.sysid = instance + 1
         self.stack = stack
@@ -41,6 +42,11 @@ class LinkService:
         self.rx_messages = 0
         self.handler_errors = 0
         self.log = lambda text: None
+        # MAVLink 2 signing (autopilot.shell.signing_service.SigningConfig), None = off: no per-frame cost
+        self.signing = None
+        if signing is not None:
+            from autopilot.shell.signing_service import SigningService
+            self.signing = SigningService(signing, self.sysid, log=lambda text: self.log(text))
 
     def rebind(self, stack) -> None:
         """Serve a new flight stack (after a reboot) on the same links, parameters and stored mission."""
@@ -54,9 +60,11 @@ class LinkService:
         g, a = self.links["gcs"], self.links["api"]
         return (f"GCS udp {g.sock.getsockname()[0]}:{g.sock.getsockname()[1]} -> {g.default_remote[0]}:{g.default_remote[1]}, "
                 f"API udp {a.sock.getsockname()[0]}:{a.sock.getsockname()[1]} -> {a.default_remote[0]}:{a.default_remote[1]}"
-                + (f", tlog {self.tlog_path}" if self.tlog else ""))
+                + (f", tlog {self.tlog_path}" if self.tlog else "")
+                + (f", {self.signing.describe()}" if self.signing is not None else ""))
 
     def send(self, outs, wall: float) -> None:
+        sg = self.signing
         for o in outs:
             try:
                 frame = self.codec.encode(o.msg)
@@ -67,18 +75,21 @@ class LinkService:
             peer = o.peer
             if peer is None:
                 for link in self.links.values():
+                    f = frame if sg is None else sg.frame(link.name, frame)
                     for addr in link.targets(wall):
-                        link.send(frame, addr)
+                        link.send(f, addr)
             elif isinstance(peer, str):
                 link = self.links[peer]
+                f = frame if sg is None else sg.frame(peer, frame)
                 for addr in link.targets(wall):
-                    link.send(frame, addr)
+                    link.send(f, addr)
             else:
                 name, addr = peer
-                self.links[name].send(frame, addr)
+                self.links[name].send(frame if sg is None else sg.frame(name, frame), addr)
 
     def service(self, t_us: int, wall: float) -> None:
         v = self.vehicle
+        sg = self.signing
         for name, link in self.links.items():
             for addr, msg, _raw in link.receive(wall):
                 self.rx_messages += 1
@@ -87,6 +98,8 @@ class LinkService:
                         self.tlog.write(bytes(msg.get_msgbuf()))
                     except Exception:
                         pass
+                if sg is not None and not sg.admit(name, addr, msg, v.st.armed):
+                    continue          # refused by signing, or a SETUP_SIGNING (never handed on)
                 try:
                     outs = v.handle(msg, t_us, wall, (name, addr), name)
                 except Exception as e:     # never let one message take the receive loop down
@@ -97,6 +110,9 @@ class LinkService:
                     self.send(outs, wall)
         self.update_liveness(t_us, wall)
         self.send(v.poll(t_us, wall), wall)
+        if sg is not None:
+            for severity, text in sg.poll(wall):
+                self.statustext(severity, text, wall)
 
     def update_liveness(self, t_us: int, wall: float) -> None:
         """Offboard and data-link loss: simulation time, with a wall-time floor (link liveness is wall time)."""
@@ -114,6 +130,8 @@ class LinkService:
         self.send(self.vehicle.statustext(severity, text), wall)
 
     def close(self) -> None:
+        if self.signing is not None:
+            self.signing.close()
         for l in self.links.values():
             l.close()
         if self.tlog is not None:
