@@ -2,6 +2,7 @@
 
     python -m autopilot --simulator tcp:127.0.0.1:4560 [--instance N] [--truth-control] [--log-dir DIR]
                         [--param NAME=VALUE ...] [--airframe hexa_x]
+                        [--signing gcs=POLICY,api=POLICY] [--signing-key FILE | --signing-passphrase TEXT]
 
 It is the TCP client of ``python -m sitl --sim-only`` (or of any PX4-compatible simulator), runs in
 lockstep with it (its clock is the simulator's HIL_SENSOR time) and exposes the same ground-station

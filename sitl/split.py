@@ -2,6 +2,8 @@
 
     python -m sitl.split --speed S --instance N --home LAT,LON,ALT [--world F] [--seed K] [--airframe A]
                          [--wind W] [--sensors P] [--truth-control] [--log-dir D] [--param NAME=VALUE ...]
+                         [--signing gcs=POLICY,api=POLICY --signing-key FILE | --signing-passphrase TEXT]
+                         [--signing-state FILE]      (signing flags go to the flight-stack process)
 
 Starts ``python -m sitl --sim-only`` (PX4 simulator MAVLink API, TCP server on 4560+N) and ``python -m
 autopilot --simulator tcp:127.0.0.1:4560+N`` (the flight stack, on the same ground-station ports as
