@@ -2,6 +2,8 @@
 
     python -m sitl.split --speed S --instance N --home LAT,LON,ALT [--world F] [--seed K] [--airframe A]
                          [--wind W] [--sensors P] [--truth-control] [--log-dir D] [--param NAME=VALUE ...]
+                         [--signing gcs=POLICY,api=POLICY --signing-key FILE | --signing-passphrase TEXT]
+                         [--signing-state FILE]      (signing flags go to the flight-stack process)
 
 Starts ``python -m sitl --sim-only`` (PX4 simulator MAVLink API, TCP server on 4560+N) and ``python -m
 autopilot --simulator tcp:127.0.0.1:4560+N`` (the flight stack, on the same ground-station ports as
@@ -48,6 +50,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--log-dir", default=None)
     ap.add_argument("--param", action="append", default=[])
     ap.add_argument("--quiet", action="store_true")
+    for opt in ("--signing", "--signing-key", "--signing-passphrase", "--signing-state"):   # -> the flight stack
+        ap.add_argument(opt, default=None)
     return ap
 
 
@@ -69,6 +73,10 @@ def commands(args) -> tuple[list[str], list[str]]:
         ap += ["--log-dir", args.log_dir]
     for p in args.param:
         ap += ["--param", p]
+    for opt, val in (("--signing", args.signing), ("--signing-key", args.signing_key),
+                     ("--signing-passphrase", args.signing_passphrase), ("--signing-state", args.signing_state)):
+        if val is not None:
+            ap += [opt, val]
     if args.quiet:
         sim.append("--quiet")
         ap.append("--quiet")
