@@ -31,8 +31,9 @@ SPAWN_SPACING_M = 3.0
 
 # options of python -m sitl that take a value (so their value is skipped together with them)
 _VALUED = {"--speed", "--instance", "--home", "--airframe", "--world", "--wind", "--seed", "--sensors", "--log-dir",
-           "--param", "--duration", "--count", "--zenoh-listen", "--zenoh-connect", "--zenoh-config"}
-_DROP = {"--count", "--instance", "--seed", "--world", "--home"}
+           "--param", "--duration", "--count", "--zenoh-listen", "--zenoh-connect", "--zenoh-config",
+           "--signing", "--signing-key", "--signing-passphrase", "--signing-state"}
+_DROP = {"--count", "--instance", "--seed", "--world", "--home", "--signing-state"}
 
 
 def strip_args(argv: list[str]) -> list[str]:
@@ -105,6 +106,9 @@ def vehicle_argvs(args, argv: list[str], tmpdir: str) -> list[list[str]]:
         starts = spawn_points(world, count)
     for k in range(count):
         a = list(base) + ["--instance", str(n0 + k), "--seed", str(args.seed + k)]
+        if getattr(args, "signing_state", None):
+            root, ext = os.path.splitext(args.signing_state)
+            a += ["--signing-state", f"{root}-{n0 + k}{ext or '.json'}"]     # one replay state per vehicle
         if args.world:
             if k == 0:
                 a += ["--world", args.world]

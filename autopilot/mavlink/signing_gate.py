@@ -116,7 +116,13 @@ class SigningGate:
         return self._ts
 
     def active(self, link: str) -> bool:
-        """True if ``link`` signs what it sends (policy not ``OFF`` and a key present)."""
+        """True if ``link`` signs what it sends (policy not ``OFF`` and a key present).
+
+        Parameters
+        ----------
+        link : str
+            Link name ("gcs" or "api").
+        """
         return self._key is not None and self.policies.get(link, SigningPolicy.OFF) is not SigningPolicy.OFF
 
     def snapshot(self) -> dict:
