@@ -60,8 +60,7 @@ class VehicleApp:
             raise ValueError("--estimator external needs the zenoh bus")
         # with --estimator external --truth-control the external estimate is fed and reported, but flown on truth
         self.sim = Simulation(cfg.sim, world=cfg.world)
-        kind = "truth" if (cfg.truth_control and cfg.estimator == "ekf") else cfg.estimator
-        est = make_estimator(kind, params)
+        est = make_estimator(cfg.estimator, params, truth_control=cfg.truth_control)
         stack = make_stack(self.sim, params, estimator=est, truth_control=cfg.truth_control)
         self.vehicle_core = Vehicle(self.sim, stack, truth_control=cfg.truth_control)
         self.net = LinkService(stack, params, n, self.sim.af.mav_type, bind_host=cfg.bind_host,

@@ -130,11 +130,7 @@ def make_stack(sim: Simulation, params: ParamStore, *, estimator="ekf",
     truth_control : bool
         Fly on the true state (the estimator, if any, still runs and is reported).
     """
-    if isinstance(estimator, str):
-        kind = "truth" if (truth_control and estimator == "ekf") else estimator
-        est = make_estimator(kind, params)
-    else:
-        est = estimator
+    est = make_estimator(estimator, params, truth_control=truth_control) if isinstance(estimator, str) else estimator
     return FlightStack(sim.af.geometry(), params, est, truth_control=truth_control,
                        truth_origin_lla=sim.cfg.home_lla)
 

@@ -23,7 +23,7 @@ TRUTH = "truth"
 ESTIMATOR_KINDS: tuple[str, ...] = tuple(REGISTRY) + (TRUTH,)
 
 
-def make_estimator(kind: str, params: ParamStore | None) -> Estimator | None:
+def make_estimator(kind: str, params: ParamStore | None, *, truth_control: bool = False) -> Estimator | None:
     """Build the estimator of the given kind.
 
     Parameters
@@ -32,6 +32,9 @@ def make_estimator(kind: str, params: ParamStore | None) -> Estimator | None:
         A key of :data:`REGISTRY` ("ekf", "external") or "truth".
     params : ParamStore or None
         The parameter store the estimator reads (the EKF needs its ``EKF2_*`` parameters).
+    truth_control : bool
+        The stack will fly on ground truth (``--truth-control``): no onboard EKF is run ("ekf" gives None);
+        an external estimate is still fed and reported.
 
     Returns
     -------
@@ -43,7 +46,7 @@ def make_estimator(kind: str, params: ParamStore | None) -> Estimator | None:
     ValueError
         If ``kind`` is not known; the message names it and the known kinds.
     """
-    if kind == TRUTH:
+    if kind == TRUTH or (truth_control and kind == "ekf"):
         return None
     cls = REGISTRY.get(kind)
     if cls is None:

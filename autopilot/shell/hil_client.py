@@ -154,9 +154,7 @@ class HilClient:
         self.rx_counts: dict[str, int] = {}
 
     def _make_stack(self) -> FlightStack:
-        est = None
-        if not self.cfg.truth_control:
-            est = make_estimator("ekf", self.params)
+        est = make_estimator("ekf", self.params, truth_control=self.cfg.truth_control)
         return FlightStack(self.geom, self.params, est, truth_control=self.cfg.truth_control)
 
     def _reboot(self) -> None:
