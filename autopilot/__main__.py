@@ -3,6 +3,7 @@
     python -m autopilot --simulator tcp:127.0.0.1:4560 [--instance N] [--truth-control] [--log-dir DIR]
                         [--param NAME=VALUE ...] [--airframe hexa_x]
                         [--signing gcs=POLICY,api=POLICY] [--signing-key FILE | --signing-passphrase TEXT]
+                        [--bind HOST [--insecure]] [--gcs-target HOST:PORT] [--api-target HOST:PORT]
 
 It is the TCP client of ``python -m sitl --sim-only`` (or of any PX4-compatible simulator), runs in
 lockstep with it (its clock is the simulator's HIL_SENSOR time) and exposes the same ground-station
@@ -25,8 +26,16 @@ def _param(text: str) -> tuple[str, float]:
         raise argparse.ArgumentTypeError(f"--param {text!r}: expected NAME=VALUE") from None
 
 
+class _OneLineParser(argparse.ArgumentParser):
+    """Bad arguments: one line naming the problem, exit status 2 (no usage block)."""
+
+    def error(self, message: str):
+        self.exit(2, f"{self.prog}: {message}\n")
+
+
 def build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(prog="python -m autopilot", description=__doc__.splitlines()[0])
+    from autopilot.shell.link_options import add_link_arguments
+    ap = _OneLineParser(prog="python -m autopilot", description=__doc__.splitlines()[0])
     ap.add_argument("--simulator", default=None, help="tcp:HOST:PORT of the simulator (default tcp:127.0.0.1:4560+N)")
     ap.add_argument("--instance", type=int, default=0, help="instance N: sysid N+1, ports +N")
     ap.add_argument("--airframe", default="hexa_x", help="shipped airframe name or TOML file (control allocation)")
@@ -36,11 +45,20 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--quiet", action="store_true")
     from autopilot.shell.signing_service import add_signing_arguments
     add_signing_arguments(ap)
+    add_link_arguments(ap)          # --bind, --insecure, --gcs-target, --api-target
     return ap
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    from autopilot.shell.link_options import check_bind, insecure_host, probe_ports, vehicle_ports
+    bind_error = check_bind(args)
+    if not bind_error and 0 <= args.instance <= 100:       # ports taken: fail before the slow start-up
+        bind_error = probe_ports(args.bind, vehicle_ports(args.instance))
+        bind_error = bind_error and f"instance {args.instance}: {bind_error}"
+    if bind_error:
+        print(f"python -m autopilot: {bind_error}", file=sys.stderr)
+        return 2
     from autopilot.param_table import build_registry
     from autopilot.params import ParamError
     from autopilot.shell.hil_client import ClientConfig, ConfigError, HilClient, install_signal_handlers, \
@@ -68,11 +86,15 @@ def main(argv=None) -> int:
         print(f"{prog}: {e}", file=sys.stderr)
         return 2
     cfg = ClientConfig(simulator=sim, instance=args.instance, airframe=args.airframe, truth_control=args.truth_control,
-                       log_dir=args.log_dir, param_overrides=overrides, quiet=args.quiet, signing=signing)
+                       log_dir=args.log_dir, param_overrides=overrides, quiet=args.quiet, signing=signing,
+                       bind_host=args.bind, gcs_target=args.gcs_target, api_target=args.api_target,
+                       insecure_host=insecure_host(args))
     try:
         client = HilClient(cfg, geom)
     except OSError as e:
-        print(f"{prog}: cannot open the MAVLink ports for instance {args.instance}: {e}", file=sys.stderr)
+        from autopilot.shell.endpoint import PortInUseError
+        what = "" if isinstance(e, PortInUseError) else "cannot open the MAVLink ports: "
+        print(f"{prog}: instance {args.instance}: {what}{e}", file=sys.stderr)
         return 2
     install_signal_handlers(client)
     return client.run()

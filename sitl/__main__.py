@@ -67,11 +67,21 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sim-only", action="store_true", help="simulator alone, PX4 simulator API on TCP 4560+N")
     from autopilot.shell.signing_service import add_signing_arguments
     add_signing_arguments(ap)
+    from autopilot.shell.link_options import add_link_arguments
+    add_link_arguments(ap)          # --bind, --insecure, --gcs-target, --api-target
     return ap
 
 
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
+    from autopilot.shell.link_options import check_bind, insecure_host, probe_ports, vehicle_ports
+    bind_error = check_bind(args)
+    if not bind_error and args.count == 1 and 0 <= args.instance <= 100:    # ports taken: fail before start-up
+        bind_error = probe_ports(args.bind, vehicle_ports(args.instance, args.sim_only))
+        bind_error = bind_error and f"instance {args.instance}: {bind_error}"
+    if bind_error:
+        print(f"python -m sitl: {bind_error}", file=sys.stderr)
+        return 2
     from sitl.airframe import AirframeError, load_airframe
     from sitl.environment import WindConfig
     from sitl.lockstep import SimConfig
@@ -155,19 +165,25 @@ def main(argv=None) -> int:
                       file=sys.stderr)
                 return 2
         except Exception as e:
-            print(f"python -m sitl: cannot open the zenoh bus: {e}", file=sys.stderr)
+            from autopilot.shell.bus import BusPortInUseError
+            where = f"instance {args.instance}: " if isinstance(e, BusPortInUseError) else "cannot open the zenoh bus: "
+            print(f"python -m sitl: {where}{e}", file=sys.stderr)
             return 2
     from sitl.app import AppConfig, VehicleApp, install_signal_handlers
     cfg = AppConfig(sim=sim_cfg,
                     speed=args.speed, instance=args.instance, truth_control=args.truth_control, log_dir=args.log_dir,
                     world=world, param_overrides=overrides, duration_s=args.duration, quiet=args.quiet, zenoh=bus,
-                    estimator=args.estimator, localizer_lag_ms=args.localizer_lag_ms, signing=signing)
+                    estimator=args.estimator, localizer_lag_ms=args.localizer_lag_ms, signing=signing,
+                    bind_host=args.bind, gcs_target=args.gcs_target, api_target=args.api_target,
+                    insecure_host=insecure_host(args))
     try:
         app = VehicleApp(cfg)
     except OSError as e:
+        from autopilot.shell.endpoint import PortInUseError
         if bus is not None:
             bus.close()
-        print(f"python -m sitl: cannot open the MAVLink ports for instance {args.instance}: {e}", file=sys.stderr)
+        what = "" if isinstance(e, PortInUseError) else "cannot open the MAVLink ports: "
+        print(f"python -m sitl: instance {args.instance}: {what}{e}", file=sys.stderr)
         return 2
     install_signal_handlers(app)
     child = None

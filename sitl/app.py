@@ -46,6 +46,9 @@ class AppConfig:
     estimator: str = "ekf"              # "ekf" (in process) or "external" (the localizer process, via the bus)
     localizer_lag_ms: float = 60.0      # external: the sim waits (bounded) while the estimate is older; 0 = never
     signing: object = None              # autopilot.shell.signing_service.SigningConfig, None = signing off
+    gcs_target: tuple | None = None     # (host, port) the GCS link sends to; None = (remote_host, 14550)
+    api_target: tuple | None = None     # (host, port) the API link sends to; None = (remote_host, 14540+N)
+    insecure_host: str | None = None    # non-loopback bind without signing (--insecure): warned each minute
 
 
 class VehicleApp:
@@ -64,7 +67,8 @@ class VehicleApp:
         stack = make_stack(self.sim, params, estimator=est, truth_control=cfg.truth_control)
         self.vehicle_core = Vehicle(self.sim, stack, truth_control=cfg.truth_control)
         self.net = LinkService(stack, params, n, self.sim.af.mav_type, bind_host=cfg.bind_host,
-                               remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="sitl", signing=cfg.signing)
+                               remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="sitl", signing=cfg.signing,
+                               gcs_target=cfg.gcs_target, api_target=cfg.api_target, insecure_host=cfg.insecure_host)
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject

@@ -11,6 +11,9 @@ vehicle 0 spawns below the world's start, vehicle k at the first free point of a
 bounds are unchanged).  Without ``--world`` vehicle k's ``--home`` is moved ``k * SPAWN_SPACING_M`` east
 instead.  Sensor seeds differ (``--seed S+k``).
 
+Link options: ``--bind``, ``--insecure`` and ``--gcs-target`` go to every vehicle unchanged;
+``--api-target HOST:PORT`` gives vehicle k ``HOST:PORT+k`` (as the default 14540+N+k).
+
 Signals: SIGINT/SIGTERM are forwarded to every vehicle; the fleet exits when they have all exited (with
 the first non-zero status, if any).  A vehicle that fails at start (status 2) stops the others.
 """
@@ -32,8 +35,9 @@ SPAWN_SPACING_M = 3.0
 # options of python -m sitl that take a value (so their value is skipped together with them)
 _VALUED = {"--speed", "--instance", "--home", "--airframe", "--world", "--wind", "--seed", "--sensors", "--log-dir",
            "--param", "--duration", "--count", "--zenoh-listen", "--zenoh-connect", "--zenoh-config",
-           "--signing", "--signing-key", "--signing-passphrase", "--signing-state"}
-_DROP = {"--count", "--instance", "--seed", "--world", "--home", "--signing-state"}
+           "--signing", "--signing-key", "--signing-passphrase", "--signing-state",
+           "--bind", "--gcs-target", "--api-target"}
+_DROP = {"--count", "--instance", "--seed", "--world", "--home", "--signing-state", "--api-target"}
 
 
 def strip_args(argv: list[str]) -> list[str]:
@@ -93,6 +97,16 @@ def shifted_home(home, east_m: float):
     return ned_to_lla(0.0, east_m, 0.0, lat, lon, alt)
 
 
+def _api_target_argv(args, k: int) -> list[str]:
+    """``--api-target HOST:PORT+k`` for vehicle k when the fleet was given ``--api-target HOST:PORT``."""
+    api = getattr(args, "api_target", None)
+    if api is None:
+        return []
+    if api[1] + k > 65535:
+        raise ValueError(f"--api-target {api[0]}:{api[1]}: port {api[1] + k} for vehicle {k} is out of range")
+    return ["--api-target", f"{api[0]}:{api[1] + k}"]
+
+
 def vehicle_argvs(args, argv: list[str], tmpdir: str) -> list[list[str]]:
     base = strip_args(list(argv))
     n0, count = args.instance, args.count
@@ -109,6 +123,7 @@ def vehicle_argvs(args, argv: list[str], tmpdir: str) -> list[list[str]]:
         if getattr(args, "signing_state", None):
             root, ext = os.path.splitext(args.signing_state)
             a += ["--signing-state", f"{root}-{n0 + k}{ext or '.json'}"]     # one replay state per vehicle
+        a += _api_target_argv(args, k)
         if args.world:
             if k == 0:
                 a += ["--world", args.world]
@@ -166,8 +181,9 @@ def run_fleet(args, argv: list[str]) -> int:
         for k, a in enumerate(argvs):
             procs.append(subprocess.Popen([sys.executable, "-m", "sitl", *a]))
             if not args.quiet:
+                api = args.api_target or ("127.0.0.1", 14540 + args.instance)
                 print(f"fleet: vehicle {k}: instance {args.instance + k}, sysid {args.instance + k + 1}, MAVSDK "
-                      f"udpin://127.0.0.1:{14540 + args.instance + k}"
+                      f"udpin://{api[0]}:{api[1] + k}"
                       + ("" if args.no_zenoh else f", zenoh tcp/127.0.0.1:{7447 + args.instance + k} "
                          f"hexa/{args.instance + k + 1}/**"), file=sys.stderr, flush=True)
         while True:

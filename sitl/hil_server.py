@@ -27,6 +27,7 @@ period from the true state, then the physics sub-steps with the received rotor c
 """
 from __future__ import annotations
 
+import errno
 import math
 import select
 import signal
@@ -37,6 +38,7 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.codec import Codec, Parser
+from autopilot.shell.endpoint import PortInUseError
 
 from .lockstep import Simulation
 
@@ -71,8 +73,16 @@ class HilServer:
         self.quiet = quiet
         self.codec = Codec(instance + 1, 51)      # MAV_COMP_ID_SIMULATOR... any id: PX4 does not check it
         self.lsock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
+        # SO_REUSEADDR on TCP only skips TIME_WAIT after a restart: Linux still refuses a second listener
         self.lsock.setsockopt(socket.SOL_SOCKET, socket.SO_REUSEADDR, 1)
-        self.lsock.bind((bind_host, 4560 + instance if port is None else port))
+        port = 4560 + instance if port is None else port
+        try:
+            self.lsock.bind((bind_host, port))
+        except OSError as e:
+            self.lsock.close()
+            if e.errno == errno.EADDRINUSE:
+                raise PortInUseError("TCP", port, "simulator link") from None
+            raise
         self.lsock.listen(1)
         self.lsock.setblocking(False)
         self.port = self.lsock.getsockname()[1]
@@ -345,12 +355,21 @@ class HilServer:
 
 def run_sim_only(args, sim_cfg, world) -> int:
     """``python -m sitl --sim-only``: the simulator alone on TCP 4560+N (PX4 simulator MAVLink API)."""
+    from autopilot.shell.link_options import is_loopback
+    bind = getattr(args, "bind", "127.0.0.1")
+    if not is_loopback(bind) and not getattr(args, "insecure", False):      # this link is never signed
+        print(f"python -m sitl --sim-only: --bind {bind}: the simulator link is unsigned; a non-loopback bind "
+              "needs --insecure", file=sys.stderr)
+        return 2
     sim = Simulation(sim_cfg, None, world=world)
     try:
-        server = HilServer(sim, args.instance, args.speed, duration_s=getattr(args, "duration", None),
+        server = HilServer(sim, args.instance, args.speed, bind_host=bind, duration_s=getattr(args, "duration", None),
                            quiet=getattr(args, "quiet", False))
+    except PortInUseError as e:
+        print(f"python -m sitl --sim-only: instance {args.instance}: {e}", file=sys.stderr)
+        return 2
     except OSError as e:
-        print(f"python -m sitl --sim-only: cannot listen on tcp 127.0.0.1:{4560 + args.instance}: {e}", file=sys.stderr)
+        print(f"python -m sitl --sim-only: cannot listen on tcp {bind}:{4560 + args.instance}: {e}", file=sys.stderr)
         return 2
 
     def stop(signum, frame):

@@ -4,10 +4,13 @@
                          [--wind W] [--sensors P] [--truth-control] [--log-dir D] [--param NAME=VALUE ...]
                          [--signing gcs=POLICY,api=POLICY --signing-key FILE | --signing-passphrase TEXT]
                          [--signing-state FILE]      (signing flags go to the flight-stack process)
+                         [--bind HOST [--insecure]] [--gcs-target HOST:PORT] [--api-target HOST:PORT]
 
 Starts ``python -m sitl --sim-only`` (PX4 simulator MAVLink API, TCP server on 4560+N) and ``python -m
 autopilot --simulator tcp:127.0.0.1:4560+N`` (the flight stack, on the same ground-station ports as
-``python -m sitl``) as children, so it is a drop-in ``SITL_CMD`` for the acceptance suite.
+``python -m sitl``) as children, so it is a drop-in ``SITL_CMD`` for the acceptance suite.  The link
+options (``--bind``, ``--insecure``, ``--gcs-target``, ``--api-target``) go to the flight stack, which owns
+the ground links; the simulator link stays on loopback.
 
 Signals: SIGINT / SIGTERM / SIGHUP are forwarded to both children (they may have had them already,
 from a signal to the process group); whatever is still alive after ``GRACE_S`` is killed.  The exit
@@ -52,6 +55,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--quiet", action="store_true")
     for opt in ("--signing", "--signing-key", "--signing-passphrase", "--signing-state"):   # -> the flight stack
         ap.add_argument(opt, default=None)
+    from autopilot.shell.link_options import add_link_arguments
+    add_link_arguments(ap)          # passed to python -m autopilot (the ground links)
     return ap
 
 
@@ -77,6 +82,8 @@ def commands(args) -> tuple[list[str], list[str]]:
                      ("--signing-passphrase", args.signing_passphrase), ("--signing-state", args.signing_state)):
         if val is not None:
             ap += [opt, val]
+    from autopilot.shell.link_options import link_argv
+    ap += link_argv(args)
     if args.quiet:
         sim.append("--quiet")
         ap.append("--quiet")

@@ -12,6 +12,7 @@ link) or None (every link).
 from __future__ import annotations
 
 import math
+from collections import deque
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -21,6 +22,7 @@ from autopilot.mavlink.command_protocol import CommandHandler
 from autopilot.mavlink.mission_protocol import MissionServer
 from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.param_protocol import ParamServer
+from autopilot.mavlink.text_limit import TextRateLimiter
 from autopilot.mav_enums import MavResult
 from autopilot.messages import TrajectorySetpoint
 from autopilot.stack_io import FlightStatus, ManualControl, OffboardSetpoint, SetMission, SetMissionCurrent
@@ -31,6 +33,9 @@ M = mavlink
 NAN = float("nan")
 LINKS = ("gcs", "api")
 STREAM_WALL_MAX_HZ = 60.0
+# flight-stack events waiting for the next poll() (one poll per service, every few ms of wall time);
+# beyond this the oldest are dropped and counted in pending_dropped
+PENDING_MAX = 256
 
 # SET_POSITION_TARGET type_mask bits
 _IGN_X, _IGN_Y, _IGN_Z = 1, 2, 4
@@ -86,8 +91,10 @@ class MavlinkVehicle:
         self.t_us = 0
         self.failures_enabled_param = "SYS_FAILURE_EN"
         self.failure_hook = None               # shell-provided: (sensor, mode) -> bool
-        self._pending_texts: list = []          # flight-stack events not yet sent (from on_status)
-        self._pending_reached: list[int] = []
+        self._pending_texts: deque = deque(maxlen=PENDING_MAX)      # flight-stack events not yet sent
+        self._pending_reached: deque = deque(maxlen=PENDING_MAX)    # reached mission items not yet sent
+        self.pending_dropped = 0
+        self.text_limit = TextRateLimiter()     # STATUSTEXT: each text at most once per wall second
 
     def rebind(self, stack) -> None:
         """Serve a new flight stack (a reboot): streams restart, the stored mission is handed over again.
@@ -103,7 +110,8 @@ class MavlinkVehicle:
         self._last_mission_key = None
         self._last_home_version = -1
         self.offboard_rx_sim_us = -10 ** 12
-        self._pending_texts, self._pending_reached = [], []
+        self._pending_texts.clear()
+        self._pending_reached.clear()
 
     # ----------------------------------------------------------------- flight stack status
     @property
@@ -119,10 +127,10 @@ class MavlinkVehicle:
         status : FlightStatus
             The status a step of the flight stack returned.
         """
-        if status.events:
-            self._pending_texts.extend(status.events)
-        if status.reached:
-            self._pending_reached.extend(status.reached)
+        for q, new in ((self._pending_texts, status.events), (self._pending_reached, status.reached)):
+            if new:
+                self.pending_dropped += max(0, len(q) + len(new) - PENDING_MAX)
+                q.extend(new)
 
     def command(self, cmd, t_us: int):
         """Hand a typed command to the flight stack.
@@ -143,8 +151,11 @@ class MavlinkVehicle:
         return r.result, r.text
 
     # ----------------------------------------------------------------- builders used by handlers
-    def statustext(self, severity: int, text: str) -> list[Out]:
+    def statustext(self, severity: int, text: str, wall_s: float | None = None) -> list[Out]:
         """STATUSTEXT to every link; longer than 50 bytes: MAVLink 2 chunks (same id, chunk_seq 0, 1, ...).
+
+        Rate-limited (:class:`~autopilot.mavlink.text_limit.TextRateLimiter`): a repeat of the same text
+        within one second of wall time returns no message (and is counted in ``text_limit.dropped``).
 
         Parameters
         ----------
@@ -153,13 +164,17 @@ class MavlinkVehicle:
         text : str
             The text; UTF-8 encoded and cut at 1000 bytes (20 chunks of 50).  Up to 50 bytes: one
             message with ``id`` 0; longer: chunks sharing a new ``id`` (1..65535).
+        wall_s : float, optional
+            Wall time, s; default the time of the last :meth:`handle` / :meth:`poll`.
 
         Returns
         -------
         list of Out
-            The STATUSTEXT message(s), ``peer`` None (every link).
+            The STATUSTEXT message(s), ``peer`` None (every link); none for a dropped repeat.
         """
         data = text.encode("utf-8", "replace")[:50 * 20]
+        if not self.text_limit.allow(data, self.wall_s if wall_s is None else wall_s):
+            return []
         if len(data) <= 50:
             return [Out(M.MAVLink_statustext_message(severity, data, 0, 0), None)]
         self._text_id = self._text_id % 65535 + 1
@@ -574,10 +589,12 @@ class MavlinkVehicle:
         # parameter changes: the stack rebuilds gains from params.version on its own
         self.param_server.take_changes()
         # events from the flight stack
-        texts, self._pending_texts = self._pending_texts, []
+        texts = list(self._pending_texts)
+        self._pending_texts.clear()
         for e in texts:
             out += self.statustext(e.severity, e.text)
-        reached, self._pending_reached = self._pending_reached, []
+        reached = list(self._pending_reached)
+        self._pending_reached.clear()
         for seq in reached:
             out.append(Out(M.MAVLink_mission_item_reached_message(seq), None))
         # mission current on change

@@ -50,6 +50,10 @@ class BusError(RuntimeError):
     """The bus could not be configured or opened (one-line message)."""
 
 
+class BusPortInUseError(BusError):
+    """The zenoh listen port is held by another process (``zenoh port tcp/127.0.0.1:7447 already in use``)."""
+
+
 @dataclass
 class BusRates:
     """Publication rates, Hz of simulation time (0 = off)."""
@@ -100,6 +104,8 @@ def open_session(instance: int = 0, listen: str | None = None, connect=(), confi
     except Exception as e:
         msg = " ".join(str(e).split())
         where = listen or (default_endpoint(instance) if not config_file else config_file)
+        if "Address already in use" in msg:
+            raise BusPortInUseError(f"zenoh port {where} already in use") from None
         raise BusError(f"zenoh open failed ({where}): {msg[:300]}") from None
 
 

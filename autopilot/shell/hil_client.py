@@ -102,6 +102,9 @@ class ClientConfig:
     param_overrides: dict = field(default_factory=dict)
     quiet: bool = False
     signing: object = None          # autopilot.shell.signing_service.SigningConfig, None = signing off
+    gcs_target: tuple | None = None     # (host, port) the GCS link sends to; None = (remote_host, 14550)
+    api_target: tuple | None = None     # (host, port) the API link sends to; None = (remote_host, 14540+N)
+    insecure_host: str | None = None    # non-loopback bind without signing (--insecure): warned each minute
 
 
 def _i16(v: float) -> int:
@@ -123,7 +126,8 @@ class HilClient:
         self.stack = self._make_stack()
         self.net = LinkService(self.stack, params, n, geom.mav_type, bind_host=cfg.bind_host,
                                remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="autopilot",
-                               signing=cfg.signing)
+                               signing=cfg.signing, gcs_target=cfg.gcs_target, api_target=cfg.api_target,
+                               insecure_host=cfg.insecure_host)
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.inject

@@ -16,22 +16,30 @@ from autopilot.stack_io import LinkState
 
 OFFBOARD_WALL_FLOOR_S = 0.3
 DLL_WALL_FLOOR_S = 1.2
+INSECURE_WARN_PERIOD_S = 60.0     # wall time between two "Insecure: ..." STATUSTEXTs (--insecure)
 
 
 class LinkService:
     def __init__(self, stack, params, instance: int, mav_type: int, *, bind_host: str = "127.0.0.1",
                  remote_host: str = "127.0.0.1", log_dir: str | None = None, label: str = "sitl",
-                 signing=None):
+                 signing=None, gcs_target: tuple[str, int] | None = None,
+                 api_target: tuple[str, int] | None = None, insecure_host: str | None = None):
         self.instance = instance
         self.sysid = instance + 1
         self.stack = stack
         self.params = params
         self.vehicle = MavlinkVehicle(stack, params, self.sysid, 1, mav_type)
         self.codec = Codec(self.sysid, 1)
-        self.links = {
-            "gcs": UdpLink("gcs", (bind_host, 18570 + instance), (remote_host, 14550)),
-            "api": UdpLink("api", (bind_host, 14580 + instance), (remote_host, 14540 + instance)),
-        }
+        self.links = {"gcs": UdpLink("gcs", (bind_host, 18570 + instance), gcs_target or (remote_host, 14550))}
+        try:      # ports held exclusively: a second vehicle on them gets PortInUseError
+            self.links["api"] = UdpLink("api", (bind_host, 14580 + instance),
+                                        api_target or (remote_host, 14540 + instance))
+        except OSError:
+            self.links["gcs"].close()
+            raise
+        # --insecure on a non-loopback bind without signing: warn the ground station once a wall minute
+        self.insecure_host = insecure_host
+        self._next_insecure_warn = 0.0
         self.tlog = None
         self.tlog_path = None
         if log_dir:
@@ -61,7 +69,8 @@ class LinkService:
         return (f"GCS udp {g.sock.getsockname()[0]}:{g.sock.getsockname()[1]} -> {g.default_remote[0]}:{g.default_remote[1]}, "
                 f"API udp {a.sock.getsockname()[0]}:{a.sock.getsockname()[1]} -> {a.default_remote[0]}:{a.default_remote[1]}"
                 + (f", tlog {self.tlog_path}" if self.tlog else "")
-                + (f", {self.signing.describe()}" if self.signing is not None else ""))
+                + (f", {self.signing.describe()}" if self.signing is not None else "")
+                + (f", INSECURE: bound to {self.insecure_host} without signing" if self.insecure_host else ""))
 
     def send(self, outs, wall: float) -> None:
         sg = self.signing
@@ -113,6 +122,9 @@ class LinkService:
         if sg is not None:
             for severity, text in sg.poll(wall):
                 self.statustext(severity, text, wall)
+        if self.insecure_host is not None and wall >= self._next_insecure_warn:
+            self._next_insecure_warn = wall + INSECURE_WARN_PERIOD_S
+            self.statustext(4, f"Insecure: links bound to {self.insecure_host} without signing", wall)
 
     def update_liveness(self, t_us: int, wall: float) -> None:
         """Offboard and data-link loss: simulation time, with a wall-time floor (link liveness is wall time)."""
@@ -127,7 +139,7 @@ class LinkService:
         self.stack.set_link_state(LinkState(gcs_lost, offboard_lost))
 
     def statustext(self, severity: int, text: str, wall: float) -> None:
-        self.send(self.vehicle.statustext(severity, text), wall)
+        self.send(self.vehicle.statustext(severity, text, wall), wall)
 
     def close(self) -> None:
         if self.signing is not None:
