@@ -168,7 +168,7 @@ class ParamServer:
         self.compid = compid
         self.burst = max(0, int(burst))
         self.interval_us = int(interval_us)
-        self._streams: dict[Hashable, _Stream] = {}
+        self._streams: dict[Hashable, _Stream] = {}   # one per requesting peer (the endpoint keeps <= 16 a link)
         self._changes: list[str] = []
         self._events: list[StatusEvent] = []
         self.unknown_sets = 0

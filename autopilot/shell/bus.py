@@ -164,7 +164,7 @@ class Bus:
         self.pubs["fmu/out/vehicle_command_ack"] = session.declare_publisher(
             f"{self.prefix}/fmu/out/vehicle_command_ack", congestion_control=zenoh.CongestionControl.BLOCK,
             priority=zenoh.Priority.INTERACTIVE_HIGH, reliability=zenoh.Reliability.RELIABLE)
-        self.inbox: deque = deque(maxlen=1024)
+        self.inbox: deque = deque(maxlen=1024)        # zenoh callbacks -> main thread; oldest dropped when full
         self.rx_errors = 0
         self.rx_count = 0
         self.rejected = 0
@@ -174,12 +174,12 @@ class Bus:
         # vehicle-vehicle proximity (fleets): the other vehicles' ground truth, newest per sysid
         self.others: dict[int, tuple] = {}
         self.near: set[int] = set()
-        self.proximity_events: list[tuple[int, int, float]] = []
+        self.proximity_events: deque = deque(maxlen=256)     # (t_us, sysid, dist_m), newest kept
         if proximity:
             self.subs.append(session.declare_subscriber(f"{PREFIX}/*/sim/ground_truth", self._on_other_truth,
                                                         allowed_origin=zenoh.Locality.REMOTE))
         self._due: dict[str, int] = {}
-        self._frames: list = []
+        self._frames: list = []          # sensor frames since the last publish() (drained there, one per tick)
         self._link = None
         self._send = None
         self._log = None
@@ -189,7 +189,7 @@ class Bus:
         self._last_status_key = None
         self.published = 0
         # --estimator external: the localizer process's output, fed to the bound estimator in publish()
-        self.loc_inbox: deque = deque(maxlen=256)
+        self.loc_inbox: deque = deque(maxlen=256)     # localizer estimates -> main thread; oldest dropped
         self.loc_rx = 0
         self._loc_sub = None
 
@@ -233,7 +233,7 @@ class Bus:
         try:
             parts = str(sample.key_expr).split("/")
             sid = int(parts[1])
-            if sid == self.sysid:
+            if sid == self.sysid or not 1 <= sid <= 255:      # MAVLink sysids only: `others` stays <= 255 entries
                 return
             d = enc.decode_one(sample.payload.to_bytes(), "sim/ground_truth")
         except Exception:
