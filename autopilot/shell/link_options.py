@@ -113,8 +113,16 @@ def add_link_arguments(ap: argparse.ArgumentParser) -> None:
 
 
 def has_signing_key(args) -> bool:
-    """Whether a signing key was given (``--signing-key`` / ``--signing-passphrase``, when those exist)."""
-    return bool(getattr(args, "signing_key", None) or getattr(args, "signing_passphrase", None))
+    """Whether signing is in force: a key was given (``--signing-key`` / ``--signing-passphrase``) and at least
+    one link's ``--signing`` policy is not ``off`` (a key with every link off signs nothing)."""
+    if not (getattr(args, "signing_key", None) or getattr(args, "signing_passphrase", None)):
+        return False
+    from autopilot.mavlink.signing import SigningConfigError, SigningPolicy, parse_policies
+    try:
+        policies = parse_policies(getattr(args, "signing", "") or "")
+    except SigningConfigError:
+        return True          # the signing options' own check reports the malformed policy
+    return any(p is not SigningPolicy.OFF for p in policies.values())
 
 
 def check_bind(args) -> str | None:

@@ -53,16 +53,20 @@ def test_non_loopback_bind_refused_without_key_or_insecure():
     err = check_bind(ns(bind="0.0.0.0", insecure=False))
     assert err and "0.0.0.0" in err and "--insecure" in err and "\n" not in err
     assert check_bind(ns(bind="0.0.0.0", insecure=True)) is None
-    # the signing options (added by another change) count when they exist
-    assert check_bind(ns(bind="0.0.0.0", insecure=False, signing_key="key.hex")) is None
-    assert check_bind(ns(bind="0.0.0.0", insecure=False, signing_passphrase="pw")) is None
+    # a key counts when some link signs with it
+    assert check_bind(ns(bind="0.0.0.0", insecure=False, signing_key="key.hex", signing="gcs=required")) is None
+    assert check_bind(ns(bind="0.0.0.0", insecure=False, signing_passphrase="pw", signing="api=sign_only")) is None
     assert check_bind(ns(bind="0.0.0.0", insecure=False, signing_key=None, signing_passphrase=None))
+    # a key with every link's policy off signs nothing: still refused
+    assert check_bind(ns(bind="0.0.0.0", insecure=False, signing_passphrase="pw", signing=""))
+    assert check_bind(ns(bind="0.0.0.0", insecure=False, signing_key="k", signing="gcs=off,api=off"))
 
 
 def test_insecure_warning_host():
     assert insecure_host(ns(bind="127.0.0.1", insecure=True)) is None
     assert insecure_host(ns(bind="0.0.0.0", insecure=True)) == "0.0.0.0"
-    assert insecure_host(ns(bind="0.0.0.0", insecure=True, signing_key="k")) is None
+    assert insecure_host(ns(bind="0.0.0.0", insecure=True, signing_key="k", signing="gcs=required")) is None
+    assert insecure_host(ns(bind="0.0.0.0", insecure=True, signing_key="k")) == "0.0.0.0"
 
 
 def test_cli_parses_and_refuses_in_one_line(capsys):
