@@ -27,6 +27,8 @@ from .lockstep import SimConfig, Simulation
 from .vehicle import Vehicle, make_stack
 
 SLICE_S = 0.004          # longest stretch of simulation between two socket services (wall s)
+BEHIND_MAX_S = 0.1       # most the simulation may lag speed * wall before the pacing re-anchors (wall s) ...
+BEHIND_MAX_SIM_S = 0.25  # ... and (sim s): the longest catch-up burst a ground station can see
 
 
 @dataclass
@@ -80,6 +82,9 @@ class VehicleApp:
         self.ext_wait_s = 0.0             # wall seconds spent waiting
         self._wait_since = None
         self._wait_gave_up = False
+        self.pace_slips = 0               # episodes of the loop falling behind --speed (pacing re-anchored)
+        self.pace_lost_s = 0.0            # wall seconds the simulation did not catch up on (slowed down)
+        self._behind = False
 
     def log(self, text: str) -> None:
         if not self.cfg.quiet:
@@ -98,11 +103,17 @@ class VehicleApp:
         socks = self.net.sockets()
         self.log(f"vehicle {self.sysid} ({self.sim.af.name}) up: {self.net.describe()}, speed {speed:g}")
         next_service = 0.0
+        lag_max_us = min(BEHIND_MAX_S * speed, BEHIND_MAX_SIM_S) * 1e6
         while self.running:
             wall = time.monotonic()
             if cfg.duration_s is not None and self.sim.t_us >= cfg.duration_s * 1e6:
                 break
             target_us = sim0 + int((wall - wall0) * speed * 1e6) if speed > 0 else None
+            if target_us is not None and target_us - self.sim.t_us > lag_max_us:
+                wall0 = self._slow_down(wall, wall0, sim0, target_us, lag_max_us)
+                target_us = sim0 + int((wall - wall0) * speed * 1e6)
+            elif target_us is not None and target_us - self.sim.t_us < 0.5 * lag_max_us:
+                self._behind = False
             slice_end = wall + SLICE_S
             ran = 0
             waiting = False
@@ -147,6 +158,38 @@ class VehicleApp:
                         self.service(time.monotonic())
         self.close()
         return 0
+
+    def _slow_down(self, wall: float, wall0: float, sim0: int, target_us: int, lag_max_us: float) -> float:
+        """The loop fell more than ``lag_max_us`` behind ``speed * wall`` (the process did not get the CPU).
+
+        Simulated time slows down instead of catching up later in a burst (which a ground station would
+        see as a time warp: its wall-clock streams, setpoints and heartbeats thinned out in sim time).
+
+        Parameters
+        ----------
+        wall : float
+            Now, monotonic wall clock, s.
+        wall0 : float
+            Current pacing anchor, monotonic wall clock, s (sim time ``sim0`` is due at ``wall0``).
+        sim0 : int
+            Sim time of the anchor, us.
+        target_us : int
+            Sim time the pacing asks for now, us.
+        lag_max_us : float
+            The most the simulation may lag its schedule, sim us (BEHIND_MAX_S of wall time, at most
+            BEHIND_MAX_SIM_S).
+
+        Returns
+        -------
+        float
+            The new anchor, monotonic wall clock, s: the simulation is then ``lag_max_us`` behind.
+        """
+        speed = self.cfg.speed
+        if not self._behind:
+            self._behind = True
+            self.pace_slips += 1
+        self.pace_lost_s += (target_us - self.sim.t_us - lag_max_us) / 1e6 / speed
+        return wall - (self.sim.t_us + lag_max_us - sim0) / 1e6 / speed
 
     # lockstep with the external localizer (bounded): wait while its newest estimate is older than
     # localizer_lag_ms of sim time, as long as it is alive (an estimate within LOC_ALIVE_S of wall time)
@@ -197,6 +240,8 @@ class VehicleApp:
     def close(self) -> None:
         if self.ext is not None:
             self.log(f"{self.ext.summary()}; sim waited {self.ext_waits}x, {self.ext_wait_s:.2f} s wall")
+        if self.pace_slips:
+            self.log(f"fell behind --speed {self.pace_slips}x; simulated time slowed by {self.pace_lost_s:.2f} s wall")
         self.net.close()
         if self.bus is not None:
             self.bus.close()
