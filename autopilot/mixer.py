@@ -123,9 +123,10 @@ def _desaturate(sp, vec, lo=0.0, hi=1.0, reduce_only=False):
     if reduce_only and g > 0.0:
         return sp
     sp = [s + g * v for s, v in zip(sp, vec)]
+    # PX4 applies the half-gain second pass unconditionally: after a first pass that over-reduced the
+    # collective (more violation above than below) it centres it again; skipping it can remove all thrust
+    # and with it every torque (all rotors 0: no attitude control, free fall)
     g = 0.5 * _desat_gain(vec, sp, lo, hi)
-    if reduce_only and g > 0.0:
-        return sp
     return [s + g * v for s, v in zip(sp, vec)]
 
 

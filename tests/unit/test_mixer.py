@@ -120,6 +120,18 @@ def test_roll_saturation_reported_and_thrust_reduced_not_increased(hexa_mixer):
     assert got[3] <= 0.1 + 1e-12 and a.saturated_pos[0]
 
 
+def test_big_roll_pitch_at_full_thrust_keeps_thrust_and_torque(hexa_mixer):
+    """Issue 12: a setpoint change in fast flight asked for (0.82, 1.14, 0.54) at thrust 1.0.  The
+    reduce-only thrust pass over-reduced the collective to 0 and all rotors went to 0 (free fall, 6-11 m/s
+    impact).  As PX4's second, half-gain pass does, the collective is centred (never raised above demand)."""
+    a = hexa_mixer.allocate(0.82, 1.141, 0.543, 1.0)
+    got = hexa_mixer.B_norm @ a.motors
+    print(f"\nroll 0.82 pitch 1.141 yaw 0.543 thrust 1.0 -> motors {np.round(a.motors, 3)}, got {np.round(got, 3)}")
+    assert max(a.motors) > 0.5
+    assert 0.3 < got[3] <= 1.0 + 1e-12                 # thrust kept (reduced, not removed, never raised)
+    assert got[0] >= -1e-9 and got[1] > 0.3            # torque in the demanded direction (pitch kept first)
+
+
 def test_nan_input_rejected(hexa_mixer):
     with pytest.raises(ValueError, match="not finite"):
         hexa_mixer.allocate(float("nan"), 0.0, 0.0, 0.5)
