@@ -9,8 +9,10 @@ offboard position setpoints + DO_SET_MODE(OFFBOARD), DO_CHANGE_SPEED, RTL, landi
 
 prints the STATUSTEXT/ACK log, then ``state <sha256>`` (every tick's true state vector, float64) and
 ``wire <sha256>`` (every frame the vehicle sent).  Two trees that print the same hashes fly the same
-flight bit for bit; this is how refactors are checked for unchanged behaviour (seed 1, 170 s:
-``state b7706284...``, ``wire ab025d76...`` since the round-2 architecture refactor).
+flight bit for bit; this is how refactors are checked for unchanged behaviour.  Seed 1, 170 s:
+``state b7706284...``, ``wire ab025d76...`` before and after the round-2 architecture refactor (issue 9);
+``state d000422c...``, ``wire 85ca59ce...`` since the mixer's second desaturation pass became PX4's
+(unconditional; issue 12's offboard crash).
 """
 from __future__ import annotations
 
