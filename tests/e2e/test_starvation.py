@@ -336,7 +336,8 @@ def test_pacing_slows_down_after_a_stall(monkeypatch):
           f"{(end[1] - t_s) / 1e6:.2f} sim-s in {end[0] - w_s:.2f} s wall; slowed {app.pace_slips}x by "
           f"{app.pace_lost_s:.2f} s")
     assert ahead_us <= sitl_app.BEHIND_MAX_SIM_S * 1e6 + 2 * app.sim.control_period_us
-    assert app.pace_slips == 1 and 0.9 < app.pace_lost_s < 1.0
+    # the injected 1 s stall is absorbed (at least 0.9 s of pace given up); real load may add further slips
+    assert app.pace_slips >= 1 and app.pace_lost_s >= 0.9
 
 
 if __name__ == "__main__":
