@@ -19,6 +19,8 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.frames import lla_to_ned
 from autopilot.mavlink import telemetry as tm
 from autopilot.mavlink.command_protocol import CommandHandler
+from autopilot.mavlink.ftp_server import FtpServer
+from autopilot.mavlink.log_protocol import LogServer
 from autopilot.mavlink.mission_protocol import MissionServer
 from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.param_protocol import ParamServer
@@ -69,6 +71,8 @@ class MavlinkVehicle:
         self.mission = MissionServer(sysid, compid)
         self.param_server = ParamServer(params, sysid, compid)
         self.commands = CommandHandler(self)
+        self.ftp = FtpServer(None, sysid, compid)        # MAVLink FTP; files attached by the shell
+        self.logs = LogServer(None, sysid, compid)       # log download; the log store attached by the shell
         self.truth = None                       # GroundTruth, set by the shell each step
         self.intervals = {link: {mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()}
                           for link in LINKS}
@@ -95,6 +99,24 @@ class MavlinkVehicle:
         self._pending_reached: deque = deque(maxlen=PENDING_MAX)    # reached mission items not yet sent
         self.pending_dropped = 0
         self.text_limit = TextRateLimiter()     # STATUSTEXT: each text at most once per wall second
+
+    def attach_files(self, files=None, logs=None) -> None:
+        """Serve files over MAVLink FTP and logs over the log protocol (the shell's ports).
+
+        Parameters
+        ----------
+        files : FileAccess, optional
+            The FTP server's file-access port (:class:`autopilot.shell.ftp_files.SandboxFS`); None keeps
+            the current one (no files at construction: every path FileNotFound).
+        logs : LogStore, optional
+            The log server's store (:class:`autopilot.shell.log_store.UlogDirectory`); None keeps the
+            current one (no logs: every list answers num_logs 0).
+        """
+        if files is not None:
+            self.ftp.reset()
+            self.ftp = FtpServer(files, self.sysid, self.compid)
+        if logs is not None:
+            self.logs = LogServer(logs, self.sysid, self.compid)
 
     def rebind(self, stack) -> None:
         """Serve a new flight stack (a reboot): streams restart, the stored mission is handed over again.
@@ -349,7 +371,9 @@ class MavlinkVehicle:
         liveness (wall and simulation time).  Messages from our own sysid/compid are ignored.  Commands
         (COMMAND_LONG / COMMAND_INT / SET_MODE) go to :class:`~autopilot.mavlink.command_protocol.CommandHandler`,
         MISSION_* to the mission server (a newly accepted plan is handed to the stack at once), PARAM_*
-        and FILE_TRANSFER_PROTOCOL to the parameter server; SET_POSITION_TARGET_LOCAL_NED /
+        to the parameter server, FILE_TRANSFER_PROTOCOL to the FTP server (:attr:`ftp`; PX4's
+        ``@PARAM/param.pck`` is FileNotFound, so ground stations fall back to PARAM_REQUEST_LIST),
+        LOG_* to the log server (:attr:`logs`); SET_POSITION_TARGET_LOCAL_NED /
         _GLOBAL_INT and SET_ATTITUDE_TARGET addressed to us become :class:`~autopilot.stack_io.OffboardSetpoint`
         (invalid ones are counted in ``rejected_setpoints``); MANUAL_CONTROL (x, y, r in -1000..1000,
         z in 0..1000) becomes :class:`~autopilot.stack_io.ManualControl`; TIMESYNC requests and
@@ -396,7 +420,9 @@ class MavlinkVehicle:
         if typ.startswith("PARAM_"):
             return self.param_server.handle(msg, t_us, peer)
         if typ == "FILE_TRANSFER_PROTOCOL":
-            return self.param_server.handle(msg, t_us, peer)
+            return self.ftp.handle(msg, wall_s, peer)
+        if typ.startswith("LOG_"):
+            return self.logs.handle(msg, wall_s, peer, armed=self.st.armed)
         if typ == "SET_POSITION_TARGET_LOCAL_NED":
             self._offboard_local(msg, t_us, wall_s)
             return []
@@ -562,7 +588,8 @@ class MavlinkVehicle:
         MISSION_CURRENT when the item, mission state, plan length or mode changed; HOME_POSITION when
         home changed; HEARTBEAT every 1 s of wall time, every 1 s of simulation time and right after an
         arming or mode change; then, once the stack has a state, each link's telemetry streams at their
-        intervals in simulation time, each capped at :data:`STREAM_WALL_MAX_HZ` of wall time.
+        intervals in simulation time, each capped at :data:`STREAM_WALL_MAX_HZ` of wall time; last, the
+        next packets of a running FTP burst read or log download (and their STATUSTEXTs).
 
         Parameters
         ----------
@@ -641,4 +668,9 @@ class MavlinkVehicle:
                         msg = self.build(mid)
                         if msg is not None:
                             out.append(Out(msg, link))
+        # file and log transfers in progress (wall-time paced: one batch per poll)
+        out += self.ftp.poll(wall_s)
+        out += self.logs.poll(wall_s)
+        for ev in self.logs.take_events():
+            out += self.statustext(ev.severity, ev.text)
         return out
