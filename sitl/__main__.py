@@ -46,7 +46,11 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--wind", default=None, help="N,E[,D][:GUST_STD[:TAU]] or SPEED@FROM_DEG[:GUST_STD[:TAU]] m/s")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--sensors", default="px4_gazebo", help="sensor noise preset (px4_gazebo, px4_sih, ideal)")
-    ap.add_argument("--log-dir", default=None, help="write a .tlog of every flight here")
+    ap.add_argument("--log-dir", default=None,
+                    help="write a .tlog of every flight here; DIR/log/**/*.ulg are served by log download, "
+                         "DIR is the MAVLink FTP root")
+    ap.add_argument("--ftp-root", default=None,
+                    help="MAVLink FTP root directory (default: --log-dir, else a temporary directory)")
     ap.add_argument("--truth-control", action="store_true", help="fly on ground truth instead of the EKF")
     ap.add_argument("--estimator", choices=("ekf", "external"), default="ekf",
                     help="ekf: the in-process EKF; external: the estimate of a separate localizer process "
@@ -175,7 +179,7 @@ def main(argv=None) -> int:
                     world=world, param_overrides=overrides, duration_s=args.duration, quiet=args.quiet, zenoh=bus,
                     estimator=args.estimator, localizer_lag_ms=args.localizer_lag_ms, signing=signing,
                     bind_host=args.bind, gcs_target=args.gcs_target, api_target=args.api_target,
-                    insecure_host=insecure_host(args))
+                    insecure_host=insecure_host(args), ftp_root=args.ftp_root)
     try:
         app = VehicleApp(cfg)
     except OSError as e:

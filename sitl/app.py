@@ -49,6 +49,7 @@ class AppConfig:
     gcs_target: tuple | None = None     # (host, port) the GCS link sends to; None = (remote_host, 14550)
     api_target: tuple | None = None     # (host, port) the API link sends to; None = (remote_host, 14540+N)
     insecure_host: str | None = None    # non-loopback bind without signing (--insecure): warned each minute
+    ftp_root: str | None = None         # MAVLink FTP root; None = log_dir, else a temporary directory
 
 
 class VehicleApp:
@@ -68,7 +69,8 @@ class VehicleApp:
         self.vehicle_core = Vehicle(self.sim, stack, truth_control=cfg.truth_control)
         self.net = LinkService(stack, params, n, self.sim.af.mav_type, bind_host=cfg.bind_host,
                                remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="sitl", signing=cfg.signing,
-                               gcs_target=cfg.gcs_target, api_target=cfg.api_target, insecure_host=cfg.insecure_host)
+                               gcs_target=cfg.gcs_target, api_target=cfg.api_target, insecure_host=cfg.insecure_host,
+                               ftp_root=cfg.ftp_root)
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject

@@ -36,7 +36,7 @@ SPAWN_SPACING_M = 3.0
 _VALUED = {"--speed", "--instance", "--home", "--airframe", "--world", "--wind", "--seed", "--sensors", "--log-dir",
            "--param", "--duration", "--count", "--zenoh-listen", "--zenoh-connect", "--zenoh-config",
            "--signing", "--signing-key", "--signing-passphrase", "--signing-state",
-           "--bind", "--gcs-target", "--api-target"}
+           "--bind", "--gcs-target", "--api-target", "--ftp-root"}
 _DROP = {"--count", "--instance", "--seed", "--world", "--home", "--signing-state", "--api-target"}
 
 

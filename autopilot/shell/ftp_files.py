@@ -92,13 +92,22 @@ class SandboxFS:
         return None
 
     # ------------------------------------------------------------------ paths
-    def _real(self, parts, writing: bool = False) -> str:
+    def _real(self, parts, writing: bool = False, follow: bool = True) -> str:
+        """The host path of an FTP path (FileProtected when it, links resolved, leaves the root).
+
+        ``follow=False``: the last component itself (remove, rename act on a link, not its target).
+        """
         if writing and self._virtual(parts) is not None:
             raise FtpFault(FtpError.FILE_PROTECTED)
         real = os.path.realpath(os.path.join(self.root, *parts))
-        if real != self.root and not real.startswith(self.root + os.sep):
+        if not self._inside(real):
             raise FtpFault(FtpError.FILE_PROTECTED)
-        return real
+        if follow or not parts:
+            return real
+        parent = os.path.realpath(os.path.join(self.root, *parts[:-1]))
+        if not self._inside(parent):
+            raise FtpFault(FtpError.FILE_PROTECTED)
+        return os.path.join(parent, parts[-1])
 
     def _inside(self, real: str) -> bool:
         r = os.path.realpath(real)
@@ -251,7 +260,7 @@ class SandboxFS:
         path : str
             FTP path.
         """
-        real = self._real(_parts(path), writing=True)
+        real = self._real(_parts(path), writing=True, follow=False)
         if os.path.isdir(real) and not os.path.islink(real):
             raise FtpFault(FtpError.FAIL_ERRNO, errno.EISDIR)
         self._call(os.unlink, real)
@@ -277,7 +286,7 @@ class SandboxFS:
         parts = _parts(path)
         if not parts:
             raise FtpFault(FtpError.FILE_PROTECTED)
-        self._call(os.rmdir, self._real(parts, writing=True))
+        self._call(os.rmdir, self._real(parts, writing=True, follow=False))
 
     def rename(self, src: str, dst: str) -> None:
         """Rename within the root.
@@ -290,7 +299,7 @@ class SandboxFS:
         a, b = _parts(src), _parts(dst)
         if not a or not b:
             raise FtpFault(FtpError.FILE_PROTECTED)
-        self._call(os.rename, self._real(a, writing=True), self._real(b, writing=True))
+        self._call(os.rename, self._real(a, writing=True, follow=False), self._real(b, writing=True, follow=False))
 
     def truncate(self, path: str, length: int) -> None:
         """Truncate (or extend) a file.

@@ -7,11 +7,15 @@ vehicle's protocol logic is the sans-I/O :class:`~autopilot.mavlink.vehicle_link
 from __future__ import annotations
 
 import os
+import shutil
+import tempfile
 import time
 
 from autopilot.mavlink.codec import Codec
 from autopilot.mavlink.vehicle_link import MavlinkVehicle
 from autopilot.shell.endpoint import TlogWriter, UdpLink
+from autopilot.shell.ftp_files import SandboxFS
+from autopilot.shell.log_store import UlogDirectory
 from autopilot.stack_io import LinkState
 
 OFFBOARD_WALL_FLOOR_S = 0.3
@@ -23,7 +27,8 @@ class LinkService:
     def __init__(self, stack, params, instance: int, mav_type: int, *, bind_host: str = "127.0.0.1",
                  remote_host: str = "127.0.0.1", log_dir: str | None = None, label: str = "sitl",
                  signing=None, gcs_target: tuple[str, int] | None = None,
-                 api_target: tuple[str, int] | None = None, insecure_host: str | None = None):
+                 api_target: tuple[str, int] | None = None, insecure_host: str | None = None,
+                 ftp_root: str | None = None):
         self.instance = instance
         self.sysid = instance + 1
         self.stack = stack
@@ -47,6 +52,7 @@ class LinkService:
             stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
             self.tlog_path = os.path.join(log_dir, f"{label}{instance}_{stamp}.tlog")
             self.tlog = TlogWriter(self.tlog_path)
+        self._open_files(ftp_root, log_dir)
         self.rx_messages = 0
         self.handler_errors = 0
         self.log = lambda text: None
@@ -55,6 +61,19 @@ class LinkService:
         if signing is not None:
             from autopilot.shell.signing_service import SigningService
             self.signing = SigningService(signing, self.sysid, log=lambda text: self.log(text))
+
+    def _open_files(self, ftp_root: str | None, log_dir: str | None) -> None:
+        """MAVLink FTP root and log store: ``ftp_root``, else ``log_dir``, else a temporary directory
+        (removed by :meth:`close`); logs are the ``.ulg`` files under ``<log_dir or root>/log``.
+        ``self.files.mount(path, bytes_provider)`` adds generated read-only files."""
+        self._ftp_tmp = None
+        root = ftp_root or log_dir
+        if root is None:
+            root = self._ftp_tmp = tempfile.mkdtemp(prefix=f"sitl{self.instance}-ftp-")
+        self.ftp_root = root
+        self.files = SandboxFS(root)
+        self.log_store = UlogDirectory(os.path.join(log_dir or root, "log"))
+        self.vehicle.attach_files(self.files, self.log_store)
 
     def rebind(self, stack) -> None:
         """Serve a new flight stack (after a reboot) on the same links, parameters and stored mission."""
@@ -69,6 +88,7 @@ class LinkService:
         return (f"GCS udp {g.sock.getsockname()[0]}:{g.sock.getsockname()[1]} -> {g.default_remote[0]}:{g.default_remote[1]}, "
                 f"API udp {a.sock.getsockname()[0]}:{a.sock.getsockname()[1]} -> {a.default_remote[0]}:{a.default_remote[1]}"
                 + (f", tlog {self.tlog_path}" if self.tlog else "")
+                + f", ftp root {self.ftp_root}"
                 + (f", {self.signing.describe()}" if self.signing is not None else "")
                 + (f", INSECURE: bound to {self.insecure_host} without signing" if self.insecure_host else ""))
 
@@ -148,3 +168,7 @@ class LinkService:
             l.close()
         if self.tlog is not None:
             self.tlog.close()
+        self.vehicle.ftp.reset()
+        self.log_store.close()
+        if self._ftp_tmp is not None:
+            shutil.rmtree(self._ftp_tmp, ignore_errors=True)
