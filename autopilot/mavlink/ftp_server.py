@@ -22,7 +22,9 @@ every path is FileNotFound).  Behaviour, after PX4's ``mavlink_ftp.cpp``:
   packets per :meth:`handle` / :meth:`poll`;
 * ListDirectory: entries from index ``offset`` (``F<name>\\t<size>``, ``D<name>``, NUL-terminated) as
   many as fit; ``offset`` at or past the end (an empty directory included) -> NAK EOF;
-* CalcFileCRC32: the CRC-32 (zlib's) of the whole file, u32; Rename takes two NUL-separated paths;
+* CalcFileCRC32: PX4's CRC-32 of the whole file, u32: NuttX ``crc32part(data, len, 0)``, the reflected
+  0xEDB88320 polynomial without zlib's pre/post inversion (``zlib.crc32(data, 0xFFFFFFFF) ^ 0xFFFFFFFF``;
+  MAVSDK's ``are_files_identical`` compares with this one); Rename takes two NUL-separated paths;
   TruncateFile truncates the path to ``offset`` bytes;
 * a refusal of the port (:class:`~autopilot.mavlink.ftp_payload.FtpFault`) becomes its NAK (the
   sandbox refuses ``..`` and links out of the root with FileProtected, missing paths FileNotFound).
@@ -291,7 +293,7 @@ class FtpServer:
 
     def _crc32(self, path: str) -> int:
         handle, size = self.files.open(path, OpenMode.READ)
-        crc, offset = 0, 0
+        crc, offset = 0xFFFFFFFF, 0          # zlib's register: PX4's crc32part(..., 0) = zlib.crc32(d, ~0) ^ ~0
         try:
             while True:
                 chunk = self.files.read(handle, offset, _CRC_CHUNK)
@@ -301,7 +303,7 @@ class FtpServer:
                 offset += len(chunk)
         finally:
             self.files.close(handle)
-        return crc & 0xFFFFFFFF
+        return (crc ^ 0xFFFFFFFF) & 0xFFFFFFFF
 
     # ------------------------------------------------------------------ burst read
     def _start_burst(self, req: Payload, now_s: float, peer, target) -> None:

@@ -1,6 +1,6 @@
 """MAVLink FTP server (sans-I/O) over the SandboxFS port, fake clock: every opcode, sandbox refusals
 (``..``, absolute paths, symlinks out of the root) with the right NAK, session bound and timeout, burst
-read completeness, CRC32 against zlib, duplicate requests, virtual mounts, the @PARAM fallback."""
+read completeness, CRC32 (PX4's, checked against zlib and a bitwise reference), duplicate requests, virtual mounts, the @PARAM fallback."""
 from __future__ import annotations
 
 import os
@@ -53,6 +53,21 @@ class Client:
 
     def path(self, opcode, path, **kw):
         return self.one(opcode, path.encode() + b"\0", **kw)
+
+
+def px4_crc32(data: bytes) -> int:
+    """PX4's ``crc32part(data, len, 0)`` (NuttX), bit by bit: reflected 0xEDB88320, no inversions."""
+    crc = 0
+    for b in data:
+        crc ^= b
+        for _ in range(8):
+            crc = (crc >> 1) ^ (0xEDB88320 if crc & 1 else 0)
+    return crc
+
+
+def test_px4_crc32_is_zlib_without_inversions():
+    data = os.urandom(1000)
+    assert px4_crc32(data) == zlib.crc32(data, 0xFFFFFFFF) ^ 0xFFFFFFFF
 
 
 def nak(r):
@@ -141,7 +156,7 @@ def test_create_write_crc_truncate(c, root):
     c.one(Op.TERMINATE_SESSION, session=r.session)
     assert (root / "up.bin").read_bytes() == data
     crc = c.path(Op.CALC_FILE_CRC32, "/up.bin")
-    assert struct.unpack("<I", crc.data[:4])[0] == zlib.crc32(data)
+    assert struct.unpack("<I", crc.data[:4])[0] == px4_crc32(data) == zlib.crc32(data, 0xFFFFFFFF) ^ 0xFFFFFFFF
     assert c.path(Op.TRUNCATE_FILE, "/up.bin", offset=10).opcode == Op.ACK
     assert (root / "up.bin").read_bytes() == data[:10]
     # OpenFileWO keeps the content, CreateFile truncates
@@ -267,7 +282,7 @@ def test_virtual_mount_is_listed_read_only(c, root):
     assert struct.unpack("<I", r.data[:4])[0] == len(body)
     assert c.one(Op.READ_FILE, session=r.session).data[:len(body)] == body
     crc = c.path(Op.CALC_FILE_CRC32, "/metadata/general.json")
-    assert struct.unpack("<I", crc.data[:4])[0] == zlib.crc32(body)
+    assert struct.unpack("<I", crc.data[:4])[0] == px4_crc32(body)
     for op in (Op.CREATE_FILE, Op.OPEN_FILE_WO, Op.REMOVE_FILE, Op.TRUNCATE_FILE):
         assert nak(c.path(op, "/metadata/general.json")) == E.FILE_PROTECTED
     assert nak(c.path(Op.CREATE_DIRECTORY, "/metadata")) == E.FILE_PROTECTED
