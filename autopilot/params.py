@@ -26,7 +26,8 @@ class ParamDef:
     """Definition of one parameter, declared in a module's ``PARAMS`` next to the code that reads it.
 
     Checked on construction (raises :class:`ParamError`): name 1..16 ASCII characters (the MAVLink
-    ``param_id`` limit), type ``INT32`` or ``FLOAT``, ``min <= default <= max``.
+    ``param_id`` limit), type ``INT32`` or ``FLOAT``, ``min <= default <= max``, enum ``values``
+    integers within the limits, each once with a label.
 
     Attributes
     ----------
@@ -42,6 +43,10 @@ class ParamDef:
         One-line description.
     type : str
         ``INT32`` or ``FLOAT`` (MAVLink ``MAV_PARAM_TYPE`` used on the wire).
+    values : tuple of (int, str) pairs
+        For an enumerated INT32 parameter, each accepted value and its label for the ground station
+        (``((0, "Disabled"), (1, "Hold mode"), ...)``, PX4's ``@value`` lines); ``()`` for none.  Each
+        value is an integer within ``[min, max]``, listed once.
     """
     name: str
     default: float
@@ -50,6 +55,7 @@ class ParamDef:
     unit: str = ""
     description: str = ""
     type: str = FLOAT
+    values: tuple[tuple[int, str], ...] = ()
 
     def __post_init__(self) -> None:
         if not (1 <= len(self.name) <= 16) or not self.name.isascii():
@@ -58,6 +64,13 @@ class ParamDef:
             raise ParamError(f"{self.name}: unknown type {self.type!r}")
         if not (self.min <= self.default <= self.max):
             raise ParamError(f"{self.name}: default {self.default} outside [{self.min}, {self.max}]")
+        seen = set()
+        for value, label in self.values:
+            if self.type != INT32 or value != int(value) or not (self.min <= value <= self.max):
+                raise ParamError(f"{self.name}: enum value {value!r} is not an INT32 within [{self.min}, {self.max}]")
+            if value in seen or not label:
+                raise ParamError(f"{self.name}: enum value {value} listed twice or without a label")
+            seen.add(value)
 
 
 class ParamStore:
