@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from autopilot.estimation.factory import make_estimator
 from autopilot.param_table import build_registry
 from autopilot.shell.link_service import LinkService
+from autopilot.shell.metadata_service import serve_metadata
 
 from .lockstep import SimConfig, Simulation
 from .vehicle import Vehicle, make_stack
@@ -72,6 +73,8 @@ class VehicleApp:
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject
+        # parameter metadata for QGC over MAVLink FTP (None, and COMPONENT_METADATA unsupported, without FTP)
+        self.metadata = serve_metadata(self.vehicle, params, holders=(self.net, self), model_name=self.sim.af.name)
         self.running = True
         self._events_seen = 0
         self.bus = cfg.zenoh

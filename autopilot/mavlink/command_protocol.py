@@ -13,7 +13,10 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mav_enums import MavFrame, MavResult
+from autopilot.mavlink.component_metadata import (MSG_ID_COMPONENT_INFORMATION, MSG_ID_COMPONENT_METADATA,
+                                                  metadata_message)
 from autopilot.mavlink.outbox import Out
+from autopilot.mavlink.telemetry import time_boot_ms
 from autopilot.modes.mode_table import mode_from_custom, mode_from_main_sub
 from autopilot.stack_io import (Arm, ChangeSpeed, Disarm, Land, MissionStart, Reposition, ReturnToLaunch, SetHome,
                                 SetMode, Takeoff)
@@ -25,10 +28,12 @@ M = mavlink
 NAN = float("nan")
 FORCE_MAGIC = (21196, 2989)
 
-# messages a REQUEST_MESSAGE may ask for and we can produce
-# COMPONENT_INFORMATION, COMPONENT_METADATA, AVAILABLE_MODES, CURRENT_MODE, PROTOCOL_VERSION (no names in
-# pymavlink 2.4.50's dialect)
-UNSUPPORTED_REQUESTS = {395, 397, 435, 436, 300}
+# messages a REQUEST_MESSAGE may ask for and we cannot produce: AVAILABLE_MODES, CURRENT_MODE,
+# PROTOCOL_VERSION (no names in pymavlink 2.4.50's dialect)
+UNSUPPORTED_REQUESTS = {435, 436, 300}
+# COMPONENT_METADATA / COMPONENT_INFORMATION: answered once the shell serves the metadata files over
+# MAVLink FTP (``MavlinkVehicle.component_metadata`` set), UNSUPPORTED before
+METADATA_REQUESTS = {MSG_ID_COMPONENT_METADATA, MSG_ID_COMPONENT_INFORMATION}
 
 
 def _finite(*vals) -> bool:
@@ -216,7 +221,7 @@ class CommandHandler:
         if cmd == M.MAV_CMD_REQUEST_MESSAGE:
             if not _finite(p[0]):
                 return DENIED, "", []
-            return self._request_message(int(p[0]), p, peer, link)
+            return self._request_message(int(p[0]), p, t_us, peer, link)
         if cmd == M.MAV_CMD_REQUEST_AUTOPILOT_CAPABILITIES:
             return ACCEPTED, "", [Out(v.autopilot_version(), peer)]
         if cmd == M.MAV_CMD_GET_HOME_POSITION:
@@ -272,10 +277,15 @@ class CommandHandler:
             alt = alt + (h.alt_amsl_m if h else 0.0)
         return lat, lon, alt
 
-    def _request_message(self, msg_id: int, p, peer, link: str):
+    def _request_message(self, msg_id: int, p, t_us: int, peer, link: str):
         v = self.v
         if msg_id == M.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
             return ACCEPTED, "", [Out(v.autopilot_version(), peer)]
+        if msg_id in METADATA_REQUESTS:
+            files = getattr(v, "component_metadata", None)
+            if files is None:
+                return UNSUPPORTED, "", []
+            return ACCEPTED, "", [Out(metadata_message(msg_id, files, time_boot_ms(t_us)), peer)]
         if msg_id in UNSUPPORTED_REQUESTS:
             return UNSUPPORTED, "", []
         if msg_id == M.MAVLINK_MSG_ID_FLIGHT_INFORMATION:

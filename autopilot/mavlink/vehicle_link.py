@@ -95,6 +95,9 @@ class MavlinkVehicle:
         self._pending_reached: deque = deque(maxlen=PENDING_MAX)    # reached mission items not yet sent
         self.pending_dropped = 0
         self.text_limit = TextRateLimiter()     # STATUSTEXT: each text at most once per wall second
+        # autopilot.metadata.MetadataFiles the shell serves over MAVLink FTP (general.json URI and CRC for
+        # REQUEST_MESSAGE(COMPONENT_METADATA)); None = not served, the request is answered UNSUPPORTED
+        self.component_metadata = None
 
     def rebind(self, stack) -> None:
         """Serve a new flight stack (a reboot): streams restart, the stored mission is handed over again.

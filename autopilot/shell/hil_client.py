@@ -44,6 +44,7 @@ from autopilot.messages import (AirframeGeometry, BaroSample, GpsSample, GroundT
                                 SensorFrame, VehicleState)
 from autopilot.param_table import build_registry
 from autopilot.shell.link_service import LinkService
+from autopilot.shell.metadata_service import serve_metadata
 from autopilot.stack_io import StackInput
 
 M = mavlink
@@ -130,6 +131,7 @@ class HilClient:
                                insecure_host=cfg.insecure_host)
         self.net.log = self.log
         self.vehicle = self.net.vehicle
+        self.metadata = serve_metadata(self.vehicle, params, holders=(self.net, self), model_name=geom.name)
         self.vehicle.failure_hook = self.inject
         self.codec = Codec(self.sysid, 1)
         self.running = True
