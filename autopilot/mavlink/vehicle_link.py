@@ -99,6 +99,9 @@ class MavlinkVehicle:
         self._pending_reached: deque = deque(maxlen=PENDING_MAX)    # reached mission items not yet sent
         self.pending_dropped = 0
         self.text_limit = TextRateLimiter()     # STATUSTEXT: each text at most once per wall second
+        # autopilot.metadata.MetadataFiles the shell serves over MAVLink FTP (general.json URI and CRC for
+        # REQUEST_MESSAGE(COMPONENT_METADATA)); None = not served, the request is answered UNSUPPORTED
+        self.component_metadata = None
 
     def attach_files(self, files=None, logs=None) -> None:
         """Serve files over MAVLink FTP and logs over the log protocol (the shell's ports).
