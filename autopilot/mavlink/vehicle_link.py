@@ -22,6 +22,7 @@ from autopilot.mavlink.command_protocol import CommandHandler
 from autopilot.mavlink.mission_protocol import MissionServer
 from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.param_protocol import ParamServer
+from autopilot.mavlink.shell import MavlinkShell
 from autopilot.mavlink.text_limit import TextRateLimiter
 from autopilot.mav_enums import MavResult
 from autopilot.messages import TrajectorySetpoint
@@ -69,6 +70,7 @@ class MavlinkVehicle:
         self.mission = MissionServer(sysid, compid)
         self.param_server = ParamServer(params, sysid, compid)
         self.commands = CommandHandler(self)
+        self.shell = MavlinkShell(self, sysid)  # SERIAL_CONTROL shell (QGC MAVLink Console, MAVProxy nsh)
         self.truth = None                       # GroundTruth, set by the shell each step
         self.intervals = {link: {mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()}
                           for link in LINKS}
@@ -349,7 +351,8 @@ class MavlinkVehicle:
         liveness (wall and simulation time).  Messages from our own sysid/compid are ignored.  Commands
         (COMMAND_LONG / COMMAND_INT / SET_MODE) go to :class:`~autopilot.mavlink.command_protocol.CommandHandler`,
         MISSION_* to the mission server (a newly accepted plan is handed to the stack at once), PARAM_*
-        and FILE_TRANSFER_PROTOCOL to the parameter server; SET_POSITION_TARGET_LOCAL_NED /
+        and FILE_TRANSFER_PROTOCOL to the parameter server, SERIAL_CONTROL to the MAVLink shell
+        (:class:`~autopilot.mavlink.shell.MavlinkShell`); SET_POSITION_TARGET_LOCAL_NED /
         _GLOBAL_INT and SET_ATTITUDE_TARGET addressed to us become :class:`~autopilot.stack_io.OffboardSetpoint`
         (invalid ones are counted in ``rejected_setpoints``); MANUAL_CONTROL (x, y, r in -1000..1000,
         z in 0..1000) becomes :class:`~autopilot.stack_io.ManualControl`; TIMESYNC requests and
@@ -397,6 +400,11 @@ class MavlinkVehicle:
             return self.param_server.handle(msg, t_us, peer)
         if typ == "FILE_TRANSFER_PROTOCOL":
             return self.param_server.handle(msg, t_us, peer)
+        if typ == "SERIAL_CONTROL":
+            self._sync_mission()
+            out = self.shell.handle(msg, t_us, peer, link)
+            self._sync_mission()
+            return out
         if typ == "SET_POSITION_TARGET_LOCAL_NED":
             self._offboard_local(msg, t_us, wall_s)
             return []
@@ -557,7 +565,8 @@ class MavlinkVehicle:
     def poll(self, t_us: int, wall_s: float) -> list[Out]:
         """The periodic traffic due now.
 
-        In order: mission/parameter protocol retries and their STATUSTEXTs; the flight stack's events
+        In order: mission/parameter protocol retries, the MAVLink shell's pending output, and the
+        protocols' STATUSTEXTs; the flight stack's events
         (STATUSTEXT) and reached items (MISSION_ITEM_REACHED) queued by :meth:`on_status`;
         MISSION_CURRENT when the item, mission state, plan length or mode changed; HOME_POSITION when
         home changed; HEARTBEAT every 1 s of wall time, every 1 s of simulation time and right after an
@@ -581,6 +590,7 @@ class MavlinkVehicle:
         # protocol timers
         out += self.mission.poll(t_us)
         out += self.param_server.poll(t_us)
+        out += self.shell.poll(t_us)
         for ev in self.mission.take_events() + self.param_server.take_events():
             out += self.statustext(ev.severity, ev.text)
         self._sync_mission()
