@@ -316,8 +316,9 @@ class NshCommands:
         e = st.estimator
         if e is None:
             return CommandOutput("WARN  [ekf2] not running: the flight stack flies on ground truth\n")
-        names = [n[len("ESTIMATOR_"):].lower() for v, n in sorted(
-            (v, en.name) for v, en in M.enums["ESTIMATOR_STATUS_FLAGS"].items() if v & e.flags and en.name.startswith("ESTIMATOR_") and not en.name.endswith("ENUM_END"))]
+        flag_names = {v: en.name[len("ESTIMATOR_"):].lower() for v, en in M.enums["ESTIMATOR_STATUS_FLAGS"].items()
+                      if en.name.startswith("ESTIMATOR_") and not en.name.endswith("ENUM_END")}
+        names = [n for v, n in sorted(flag_names.items()) if v & e.flags]
         src = "external localizer" if st.estimator_source == 2 else "onboard EKF"
         lines = [f"ekf2:0 estimator: {src}",
                  f"ekf2:0 attitude: {int(e.attitude_valid)}, local position: {int(e.local_position_valid)}, "
