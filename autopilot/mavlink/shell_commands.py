@@ -196,7 +196,8 @@ class NshCommands:
             changed = value != p.definition(name).default
             if only_changed and not changed:
                 continue
-            lines.append(f"x {'*' if changed else ' '} {name} [{p.index(name)},{p.index(name)}] : {self._fmt(name, value)}")
+            i = p.index(name)
+            lines.append(f"x {'*' if changed else ' '} {name} [{i},{i}] : {self._fmt(name, value)}")
         lines.append(f"\n {len(p)}/{len(p)} parameters used.")
         return CommandOutput("".join(s + "\n" for s in lines))
 
