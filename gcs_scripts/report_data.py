@@ -24,7 +24,8 @@ NAV_STATE_NAMES = {
 TOPICS = (
     "vehicle_local_position", "vehicle_local_position_setpoint", "trajectory_setpoint",
     "vehicle_local_position_groundtruth", "vehicle_attitude", "vehicle_attitude_setpoint",
-    "vehicle_attitude_groundtruth", "vehicle_angular_velocity", "vehicle_rates_setpoint", "actuator_motors",
+    "vehicle_attitude_groundtruth", "vehicle_angular_velocity", "vehicle_angular_velocity_groundtruth",
+    "vehicle_rates_setpoint", "actuator_motors",
     "actuator_outputs", "estimator_status", "estimator_innovations", "battery_status", "vehicle_status",
 )
 

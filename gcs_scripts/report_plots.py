@@ -124,6 +124,9 @@ def plot_horizontal(ax, log: Log, plan: str | None) -> None:
 def plot_attitude(axes, log: Log, spans) -> None:
     """Roll, pitch and yaw (deg) and body rates (deg/s) with their setpoints: three rows of two panels.
 
+    Ground truth (``vehicle_attitude_groundtruth``) is drawn behind the estimate when logged; without
+    ``vehicle_angular_velocity`` the rates come from ``vehicle_angular_velocity_groundtruth``.
+
     Parameters
     ----------
     axes : sequence of 3 pairs of matplotlib.axes.Axes
@@ -140,9 +143,14 @@ def plot_attitude(axes, log: Log, spans) -> None:
         old = log.series("vehicle_attitude_setpoint", "roll_body", "pitch_body", "yaw_body")
         if old is not None:
             sp, sp_eul = old, tuple(np.degrees(a) for a in old[1:])
-    rate = log.series("vehicle_angular_velocity", "xyz[0]", "xyz[1]", "xyz[2]")
+    rate, rate_label = log.series("vehicle_angular_velocity", "xyz[0]", "xyz[1]", "xyz[2]"), "estimate"
+    if rate is None:
+        rate = log.series("vehicle_angular_velocity_groundtruth", "xyz[0]", "xyz[1]", "xyz[2]")
+        rate_label = "ground truth"
     rsp = log.series("vehicle_rates_setpoint", "roll", "pitch", "yaw")
     eul = quat_to_euler_deg(*att[1:]) if att is not None else None
+    gt = log.series("vehicle_attitude_groundtruth", "q[0]", "q[1]", "q[2]", "q[3]")
+    gt_eul = quat_to_euler_deg(*gt[1:]) if gt is not None else None
     for i, name in enumerate(("Roll", "Pitch", "Yaw")):
         a_ax, r_ax = axes[i]
         _time_axes(a_ax, f"{name} angle", "deg", spans, log.duration_s)
@@ -150,6 +158,8 @@ def plot_attitude(axes, log: Log, spans) -> None:
         if eul is None:
             _missing(a_ax, "vehicle_attitude")
         else:
+            if gt_eul is not None:
+                a_ax.plot(*_break_wraps(gt[0], gt_eul[i]), color=C_GT, lw=2.0, alpha=0.5, label="ground truth")
             a_ax.plot(*_break_wraps(att[0], eul[i]), color=C_EST, lw=1.0, label="estimate")
             if sp_eul is not None:
                 a_ax.plot(*_break_wraps(sp[0], sp_eul[i]), color=C_SP, lw=0.9, ls="--", label="setpoint")
@@ -157,7 +167,8 @@ def plot_attitude(axes, log: Log, spans) -> None:
         if rate is None:
             _missing(r_ax, "vehicle_angular_velocity")
         else:
-            r_ax.plot(rate[0], np.degrees(rate[i + 1]), color=C_EST, lw=0.8, label="estimate")
+            r_ax.plot(rate[0], np.degrees(rate[i + 1]), color=C_EST if rate_label == "estimate" else C_GT, lw=0.8,
+                      label=rate_label)
             if rsp is not None:
                 r_ax.plot(rsp[0], np.degrees(rsp[i + 1]), color=C_SP, lw=0.8, ls="--", label="setpoint")
             r_ax.legend(loc="upper right", fontsize=8)
