@@ -78,7 +78,7 @@ class VehicleApp:
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject
         # parameter metadata for QGC over MAVLink FTP (None, and COMPONENT_METADATA unsupported, without FTP)
-        self.metadata = serve_metadata(self.vehicle, params, holders=(self.net, self), model_name=self.sim.af.name)
+        self.metadata = serve_metadata(self.vehicle, params, ftp_port=self.net.files, model_name=self.sim.af.name)
         self.running = True
         self._events_seen = 0
         self.bus = cfg.zenoh

@@ -24,6 +24,7 @@ from autopilot.mavlink.log_protocol import LogServer
 from autopilot.mavlink.mission_protocol import MissionServer
 from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.param_protocol import ParamServer
+from autopilot.mavlink.shell import MavlinkShell
 from autopilot.mavlink.text_limit import TextRateLimiter
 from autopilot.mav_enums import MavResult
 from autopilot.messages import TrajectorySetpoint
@@ -73,6 +74,7 @@ class MavlinkVehicle:
         self.commands = CommandHandler(self)
         self.ftp = FtpServer(None, sysid, compid)        # MAVLink FTP; files attached by the shell
         self.logs = LogServer(None, sysid, compid)       # log download; the log store attached by the shell
+        self.shell = MavlinkShell(self, sysid)  # SERIAL_CONTROL shell (QGC MAVLink Console, MAVProxy nsh)
         self.truth = None                       # GroundTruth, set by the shell each step
         self.intervals = {link: {mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()}
                           for link in LINKS}
@@ -376,7 +378,8 @@ class MavlinkVehicle:
         MISSION_* to the mission server (a newly accepted plan is handed to the stack at once), PARAM_*
         to the parameter server, FILE_TRANSFER_PROTOCOL to the FTP server (:attr:`ftp`; PX4's
         ``@PARAM/param.pck`` is FileNotFound, so ground stations fall back to PARAM_REQUEST_LIST),
-        LOG_* to the log server (:attr:`logs`); SET_POSITION_TARGET_LOCAL_NED /
+        LOG_* to the log server (:attr:`logs`), SERIAL_CONTROL to the MAVLink shell
+        (:class:`~autopilot.mavlink.shell.MavlinkShell`); SET_POSITION_TARGET_LOCAL_NED /
         _GLOBAL_INT and SET_ATTITUDE_TARGET addressed to us become :class:`~autopilot.stack_io.OffboardSetpoint`
         (invalid ones are counted in ``rejected_setpoints``); MANUAL_CONTROL (x, y, r in -1000..1000,
         z in 0..1000) becomes :class:`~autopilot.stack_io.ManualControl`; TIMESYNC requests and
@@ -426,6 +429,11 @@ class MavlinkVehicle:
             return self.ftp.handle(msg, wall_s, peer)
         if typ.startswith("LOG_"):
             return self.logs.handle(msg, wall_s, peer, armed=self.st.armed)
+        if typ == "SERIAL_CONTROL":
+            self._sync_mission()
+            out = self.shell.handle(msg, t_us, peer, link)
+            self._sync_mission()
+            return out
         if typ == "SET_POSITION_TARGET_LOCAL_NED":
             self._offboard_local(msg, t_us, wall_s)
             return []
@@ -586,7 +594,8 @@ class MavlinkVehicle:
     def poll(self, t_us: int, wall_s: float) -> list[Out]:
         """The periodic traffic due now.
 
-        In order: mission/parameter protocol retries and their STATUSTEXTs; the flight stack's events
+        In order: mission/parameter protocol retries, the MAVLink shell's pending output, and the
+        protocols' STATUSTEXTs; the flight stack's events
         (STATUSTEXT) and reached items (MISSION_ITEM_REACHED) queued by :meth:`on_status`;
         MISSION_CURRENT when the item, mission state, plan length or mode changed; HOME_POSITION when
         home changed; HEARTBEAT every 1 s of wall time, every 1 s of simulation time and right after an
@@ -611,6 +620,7 @@ class MavlinkVehicle:
         # protocol timers
         out += self.mission.poll(t_us)
         out += self.param_server.poll(t_us)
+        out += self.shell.poll(t_us)
         for ev in self.mission.take_events() + self.param_server.take_events():
             out += self.statustext(ev.severity, ev.text)
         self._sync_mission()

@@ -131,7 +131,7 @@ class HilClient:
                                insecure_host=cfg.insecure_host)
         self.net.log = self.log
         self.vehicle = self.net.vehicle
-        self.metadata = serve_metadata(self.vehicle, params, holders=(self.net, self), model_name=geom.name)
+        self.metadata = serve_metadata(self.vehicle, params, ftp_port=self.net.files, model_name=geom.name)
         self.vehicle.failure_hook = self.inject
         self.codec = Codec(self.sysid, 1)
         self.running = True
