@@ -13,6 +13,8 @@ from __future__ import annotations
 import math
 
 from autopilot.battery import BatteryMonitor
+from autopilot.calibration.correction import SensorCorrection
+from autopilot.calibration.routines import Calibrator, Tick
 from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.position import PositionControl, thrust_to_attitude
@@ -25,10 +27,10 @@ from autopilot.modes.commander import Commander, Inputs
 from autopilot.modes.mode_table import Mode
 from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput
 from autopilot.params import ParamStore
-from autopilot.stack_io import (Arm, ChangeSpeed, CommandResult, Disarm, EstimateVariance, FlightStatus, Land,
-                                LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint, Reposition,
-                                ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent, SetMode,
-                                StackInput, Takeoff)
+from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
+                                FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
+                                Reposition, ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent,
+                                SetMode, StackInput, StartCalibration, Takeoff)
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 NAN = float("nan")
@@ -80,6 +82,8 @@ class FlightStack:
         self.nav = Navigator(params)
         self.commander = Commander(params, self.nav)
         self.battery = BatteryMonitor(params)
+        self.sensor_cal = SensorCorrection(params)     # CAL_* / SENS_BOARD_* applied to raw samples
+        self.calibrator = Calibrator(params)
         self.estimator = estimator
         self.truth_control = truth_control or estimator is None
         self.events = Events()
@@ -130,6 +134,8 @@ class FlightStack:
             MissionStart: lambda c, t: self.commander.mission_start(t, c.first),
             SetMission: self._set_mission,
             SetMissionCurrent: lambda c, t: (ACCEPTED if self.nav.set_current(c.seq) else DENIED, ""),
+            StartCalibration: self._start_calibration,
+            CancelCalibration: self._cancel_calibration,
         }
 
     # ----------------------------------------------------------------- typed inputs
@@ -150,6 +156,8 @@ class FlightStack:
             MAV_RESULT and a text for the pilot ('' for none).
         """
         handler = self._handlers.get(type(cmd))
+        if type(cmd) is Arm and self.calibrator.active:
+            return CommandResult(DENIED, "Arming denied: calibration in progress")
         if handler is None:
             return CommandResult(UNSUPPORTED, f"Unsupported command {type(cmd).__name__}")
         result, text = handler(cmd, t_us)
@@ -161,6 +169,23 @@ class FlightStack:
         if cmd.current_seq:
             self.nav.set_current(cmd.current_seq)
         return ACCEPTED, ""
+
+    def _start_calibration(self, cmd: StartCalibration, t_us: int):
+        """PX4 commander: TEMPORARILY_REJECTED while armed or while a calibration runs, else ACCEPTED and start."""
+        if self.commander.armed or not self.calibrator.start(cmd.kind):
+            return MavResult.TEMPORARILY_REJECTED, ""
+        self._drain_cal(t_us)
+        return ACCEPTED, ""
+
+    def _cancel_calibration(self, cmd: CancelCalibration, t_us: int):
+        """PX4: an all-zero MAV_CMD_PREFLIGHT_CALIBRATION cancels a running calibration; always ACCEPTED."""
+        self.calibrator.cancel()
+        self._drain_cal(t_us)
+        return ACCEPTED, ""
+
+    def _drain_cal(self, t_us: int) -> None:
+        for sev, text in self.calibrator.drain_texts():
+            self.events.add(t_us, int(sev), text)
 
     def set_offboard(self, sp: OffboardSetpoint) -> None:
         """Hand over the newest offboard setpoint; the stream counts as alive from now on.
@@ -235,13 +260,14 @@ class FlightStack:
                             self.origin(), est.status if on_est else None, variance,
                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
-                            self.motors, navs, events, reached)
+                            self.motors, navs, events, reached, self.calibrator.status)
 
     # ----------------------------------------------------------------- helpers
     def _reload(self) -> None:
         self.rate.load(self.p)
         self.att.load(self.p)
         self.pos.load(self.p)
+        self.sensor_cal.load(self.p)
         self._param_version = self.p.version
 
     def origin(self):
@@ -319,7 +345,7 @@ class FlightStack:
         self._last_t_us = t_us
         if self.p.version != self._param_version:
             self._reload()
-        frame = inp.sensors
+        frame = self.sensor_cal.apply(inp.sensors)      # the same frame when nothing is calibrated
         # -- sensor bookkeeping (health bits, GPS_RAW_INT, HIGHRES_IMU)
         self.last_imu = frame.imu
         if frame.gps is not None:
@@ -343,6 +369,12 @@ class FlightStack:
             es = self.estimator.status
             valid = (es.local_position_valid, es.global_position_valid, es.attitude_valid, es.converged)
         self.state = st
+        if self.calibrator.active:
+            raw = inp.sensors
+            self.calibrator.update(Tick(t_us, raw.imu.accel_frd_m_s2, raw.imu.gyro_frd_rad_s, frame.imu.accel_frd_m_s2,
+                                        frame.imu.gyro_frd_rad_s, raw.mag.field_frd_gauss if raw.mag else None,
+                                        st.q_wxyz if st is not None else None))
+            self._drain_cal(t_us)
         if inp.voltage_v == inp.voltage_v:
             self.battery.update(t_us, inp.voltage_v, inp.current_a, dt)
         return dt, st, valid

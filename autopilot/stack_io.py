@@ -20,6 +20,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 from typing import NamedTuple
 
+from autopilot.calibration.types import CalibrationKind, CalibrationStatus
 from autopilot.messages import (BaroSample, BatteryStatus, EstimatorStatus, GpsSample, ImuSample, MagSample,
                                 SensorFrame, StatusText, TrajectorySetpoint, VehicleState)
 
@@ -273,6 +274,23 @@ class SetMissionCurrent:
     seq: int
 
 
+@dataclass(frozen=True, slots=True)
+class StartCalibration:
+    """MAV_CMD_PREFLIGHT_CALIBRATION: start a sensor calibration (accepted only while disarmed and idle).
+
+    Attributes
+    ----------
+    kind : CalibrationKind
+        Gyro (p1=1), magnetometer (p2=1), accelerometer (p5=1) or level horizon (p5=2).
+    """
+    kind: CalibrationKind
+
+
+@dataclass(frozen=True, slots=True)
+class CancelCalibration:
+    """MAV_CMD_PREFLIGHT_CALIBRATION with every parameter 0: cancel the running calibration."""
+
+
 class CommandResult(NamedTuple):
     """The stack's answer to a command.
 
@@ -463,6 +481,8 @@ class FlightStatus(NamedTuple):
         Status texts for the pilot raised since the previous step.
     reached : tuple of int
         Sequence numbers of the mission items reached since the previous step.
+    calibration : CalibrationStatus or None
+        The running sensor calibration (kind, progress, the side it waits for), None when none runs.
     """
     t_us: int
     armed: bool
@@ -494,9 +514,10 @@ class FlightStatus(NamedTuple):
     nav: NavStatus
     events: tuple                 # StatusText raised since the previous status
     reached: tuple                # mission items reached since the previous status (seq)
+    calibration: CalibrationStatus | None = None
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",
            "ReturnToLaunch", "Reposition", "ChangeSpeed", "SetHome", "MissionStart", "SetMission",
-           "SetMissionCurrent", "CommandResult", "SensorSnapshot", "SensorHealth", "sensor_health", "NavStatus",
+           "SetMissionCurrent", "StartCalibration", "CancelCalibration", "CommandResult", "SensorSnapshot", "SensorHealth", "sensor_health", "NavStatus",
            "EstimateVariance", "FlightStatus", "StatusText"]

@@ -14,13 +14,14 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from autopilot.frames import ned_to_lla
+from autopilot.frames import euler_to_quat, ned_to_lla, quat_from_axis_angle, quat_mul, quat_normalize, quat_yaw
 from autopilot.messages import GroundTruth, SensorFrame, VehicleState
 
 from .airframe import Airframe, load_airframe
 from .battery import BatteryModel
 from .dynamics import Dynamics
 from .environment import Noise, Wind, WindConfig
+from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
 
 
@@ -51,6 +52,9 @@ class SimConfig:
         Initial heading, rad, clockwise from north (level, at rest, rotors stopped).
     vehicle_radius_m : float
         Radius of the sphere around the vehicle's centre that may not touch an obstacle, m.
+    sensor_offsets : bool
+        Uncalibrated sensors: gyro/accel/mag offsets, accel scale, IMU tilt fixed per seed
+        (:mod:`sitl.sensor_offsets`); off by default (calibrated sensors, as before).
     """
     airframe: str = "hexa_x"
     home_lla: tuple[float, float, float] = (47.397742, 8.545594, 488.0)
@@ -62,6 +66,7 @@ class SimConfig:
     spawn_ned_m: tuple[float, float, float] = (0.0, 0.0, 0.0)
     spawn_yaw_rad: float = 0.0
     vehicle_radius_m: float = 0.3
+    sensor_offsets: bool = False
 
 
 class Simulation:
@@ -89,6 +94,10 @@ class Simulation:
         if cfg.sensor_preset not in PRESETS:
             raise ValueError(f"unknown sensor preset {cfg.sensor_preset!r} (known: {', '.join(sorted(PRESETS))})")
         self.sensors = Sensors(PRESETS[cfg.sensor_preset], self.noise, cfg.home_lla)
+        if cfg.sensor_offsets:
+            self.sensors.offsets = make_sensor_offsets(cfg.seed)
+        self.cal_pose = None              # (q_wxyz, rate_frd_rad_s) held on the ground (calibration), or None
+        self._pose_yaw = 0.0
         self.wind = Wind(cfg.wind, wind_noise)
         self.world = world
         self.battery = BatteryModel()
@@ -155,6 +164,49 @@ class Simulation:
         mag = s.mag(t, (x[6], x[7], x[8], x[9]))
         return SensorFrame(t, imu, gps, baro, mag)
 
+    def set_calibration_pose(self, q_wxyz: tuple | None, rate_frd_rad_s: tuple = (0.0, 0.0, 0.0)) -> None:
+        """Hold the vehicle on the ground in an attitude, optionally turning it, as a user calibrating it would.
+
+        While disarmed, :meth:`physics` then integrates nothing but this attitude (``q <- q * exp(rate dt / 2)``):
+        the vehicle rests at its position, velocity zero, rotors stopped, the IMU reads the ground reaction
+        in that attitude and the given body rate.  None puts it back level on its wheels (heading kept from
+        before the first pose, rates zero).  Arming releases the hold.
+
+        Parameters
+        ----------
+        q_wxyz : tuple of 4 float or None
+            Attitude to hold, body FRD -> NED (unit quaternion), or None to release.
+        rate_frd_rad_s : tuple of 3 float
+            Constant body rate to turn at, FRD, rad/s (zero: hold still).
+        """
+        x = self.x
+        if q_wxyz is None:
+            if self.cal_pose is not None:
+                x[6:10] = euler_to_quat(0.0, 0.0, self._pose_yaw)
+                x[10:13] = [0.0, 0.0, 0.0]
+            self.cal_pose = None
+            return
+        if self.cal_pose is None:
+            self._pose_yaw = quat_yaw((x[6], x[7], x[8], x[9]))
+        self.cal_pose = (quat_normalize(q_wxyz), tuple(rate_frd_rad_s))
+
+    def _hold_pose(self, duration_us: int) -> None:
+        q, w = self.cal_pose
+        rate = (w[0] * w[0] + w[1] * w[1] + w[2] * w[2]) ** 0.5
+        if rate > 0.0:
+            q = quat_normalize(quat_mul(q, quat_from_axis_angle((w[0] / rate, w[1] / rate, w[2] / rate),
+                                                                rate * duration_us * 1e-6)))
+            self.cal_pose = (q, w)
+        x = self.x
+        x[3:6] = [0.0, 0.0, 0.0]
+        x[6:10] = list(q)
+        x[10:13] = list(w)
+        for i in range(13, len(x)):
+            x[i] = 0.0
+        self.on_ground = True
+        self.t_us += duration_us // self.substeps * self.substeps
+        self.voltage_v, self.current_a = self.battery.step(0.0, duration_us * 1e-6)
+
     def actuate(self, motors: tuple, armed: bool) -> None:
         """Hold these rotor commands until the next call.
 
@@ -201,6 +253,10 @@ class Simulation:
         self.wind_ned = self.wind.step(duration_us * 1e-6)
         dyn, cmd, wind = self.dyn, self.omega_cmd, self.wind_ned
         step_us = duration_us // self.substeps
+        if self.cal_pose is not None:
+            if not self.armed:
+                return self._hold_pose(duration_us)
+            self.set_calibration_pose(None)
         if self.on_ground and not self.armed and max(self.x[13:]) < 1.0:
             # at rest on the ground with the rotors stopped: nothing moves (the ground holds the vehicle)
             for i in range(13, len(self.x)):

@@ -165,6 +165,7 @@ class Sensors:
         self.failures: dict[str, str] = {}   # sensor -> "off" | "stuck"
         self._last: dict[str, object] = {}
         self.gps_offset_ned_m = (0.0, 0.0, 0.0)   # glitch injection
+        self.offsets = None                        # sitl.sensor_offsets.SensorOffsets: uncalibrated errors (off)
 
     def inject(self, sensor: str, mode: str | None) -> None:
         """Set or clear a sensor failure.
@@ -209,9 +210,10 @@ class Sensors:
         for i in range(3):
             gb[i] += rwg * n[2 * i]
             ab[i] += rwa * n[2 * i + 1]
-        return ImuSample(t_us,
-                         (accel_frd[0] + ab[0] + sa * n[6], accel_frd[1] + ab[1] + sa * n[7], accel_frd[2] + ab[2] + sa * n[8]),
-                         (gyro_frd[0] + gb[0] + sg * n[9], gyro_frd[1] + gb[1] + sg * n[10], gyro_frd[2] + gb[2] + sg * n[11]))
+        s = ImuSample(t_us,
+                      (accel_frd[0] + ab[0] + sa * n[6], accel_frd[1] + ab[1] + sa * n[7], accel_frd[2] + ab[2] + sa * n[8]),
+                      (gyro_frd[0] + gb[0] + sg * n[9], gyro_frd[1] + gb[1] + sg * n[10], gyro_frd[2] + gb[2] + sg * n[11]))
+        return s if self.offsets is None else self.offsets.imu(s)
 
     def gps(self, t_us: int, pos_ned, vel_ned) -> GpsSample | None:
         """Sample (at the GPS rate) and deliver the fix whose delay has elapsed, if any.
@@ -293,6 +295,8 @@ class Sensors:
         sm = self.p.mag_std_gauss
         n = self.noise
         s = MagSample(t_us, (b[0] + sm * n(), b[1] + sm * n(), b[2] + sm * n()))
+        if self.offsets is not None:
+            s = self.offsets.mag(s)
         return self._apply_failure("mag", s, t_us)
 
     def _apply_failure(self, sensor: str, sample, t_us: int):

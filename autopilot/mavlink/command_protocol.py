@@ -12,11 +12,12 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.calibration.types import CalibrationKind
 from autopilot.mav_enums import MavFrame, MavResult
 from autopilot.mavlink.outbox import Out
 from autopilot.modes.mode_table import mode_from_custom, mode_from_main_sub
-from autopilot.stack_io import (Arm, ChangeSpeed, Disarm, Land, MissionStart, Reposition, ReturnToLaunch, SetHome,
-                                SetMode, Takeoff)
+from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, Disarm, Land, MissionStart, Reposition,
+                                ReturnToLaunch, SetHome, SetMode, StartCalibration, Takeoff)
 
 ACCEPTED, TEMPORARILY_REJECTED, DENIED = MavResult.ACCEPTED, MavResult.TEMPORARILY_REJECTED, MavResult.DENIED
 UNSUPPORTED, FAILED = MavResult.UNSUPPORTED, MavResult.FAILED
@@ -245,10 +246,33 @@ class CommandHandler:
             return ACCEPTED, "", []
         if cmd == M.MAV_CMD_INJECT_FAILURE:
             return v.inject_failure(p)
+        if cmd == M.MAV_CMD_PREFLIGHT_CALIBRATION:
+            return self._calibration(p, t_us)
         if cmd == M.MAV_CMD_DO_SET_ACTUATOR or cmd == M.MAV_CMD_DO_DIGICAM_CONTROL:
             return UNSUPPORTED, "", []
         self.unsupported += 1
         return UNSUPPORTED, "", []
+
+    def _calibration(self, p, t_us: int):
+        """MAV_CMD_PREFLIGHT_CALIBRATION decoded in PX4 commander's order: p1=1 gyro, p2=1 mag, p5=1 accel,
+        p5=2 level; nothing selected (p4=0) cancels a running calibration (ACCEPTED); temperature, baro, RC,
+        quick, airspeed and ESC calibrations are UNSUPPORTED."""
+        q = [int(v) if _finite(v) else 0 for v in p]
+        kinds = ((q[0] == 1, CalibrationKind.GYRO), (3 in (q[0], q[4], q[6]), None), (q[1] == 1, CalibrationKind.MAG),
+                 (q[2] == 1 or q[3] in (1, 2), None), (q[4] == 1, CalibrationKind.ACCEL),
+                 (q[4] == 2, CalibrationKind.LEVEL), (q[4] == 4 or q[5] in (1, 2) or q[6] == 1, None))
+        for match, kind in kinds:
+            if match:
+                if kind is None:
+                    return UNSUPPORTED, "", []
+                r, t = self.v.command(StartCalibration(kind), t_us)
+                return r, t, []
+        if q[3] != 0:
+            return UNSUPPORTED, "", []
+        if self.v.st.armed:
+            return TEMPORARILY_REJECTED, "", []
+        r, t = self.v.command(CancelCalibration(), t_us)        # all zero: cancel (or nothing to cancel)
+        return r, t, []
 
     def _global_xyz(self, p, frame, is_int: bool, home_frame: bool = False):
         """(lat, lon, alt_amsl) from a COMMAND_LONG (p5..p7 degrees/metres) or COMMAND_INT (degE7) position."""
