@@ -183,6 +183,19 @@ class FlightStack:
         self._drain_cal(t_us)
         return ACCEPTED, ""
 
+    def _after_calibration(self) -> None:
+        """A calibration that succeeded changed the sensor corrections: restart the onboard estimator.
+
+        PX4's ekf2 resets its bias and magnetic states when a sensor's calibration count changes; here the
+        onboard estimator (``source`` 0, built as ``cls(params)`` like every estimator) is rebuilt and
+        re-aligns at rest from the corrected samples (tilt, magnetic heading, biases).  An external
+        estimate is left alone.
+        """
+        result = self.calibrator.pop_result()
+        est = self.estimator
+        if result is not None and result[1] and est is not None and getattr(est, "source", 0) == 0:
+            self.estimator = type(est)(self.p)
+
     def _drain_cal(self, t_us: int) -> None:
         for sev, text in self.calibrator.drain_texts():
             self.events.add(t_us, int(sev), text)
@@ -373,8 +386,9 @@ class FlightStack:
             raw = inp.sensors
             self.calibrator.update(Tick(t_us, raw.imu.accel_frd_m_s2, raw.imu.gyro_frd_rad_s, frame.imu.accel_frd_m_s2,
                                         frame.imu.gyro_frd_rad_s, raw.mag.field_frd_gauss if raw.mag else None,
-                                        st.q_wxyz if st is not None else None))
+                                        st.q_wxyz if st is not None and valid[2] else None))
             self._drain_cal(t_us)
+            self._after_calibration()
         if inp.voltage_v == inp.voltage_v:
             self.battery.update(t_us, inp.voltage_v, inp.current_a, dt)
         return dt, st, valid

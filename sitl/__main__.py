@@ -46,6 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--wind", default=None, help="N,E[,D][:GUST_STD[:TAU]] or SPEED@FROM_DEG[:GUST_STD[:TAU]] m/s")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--sensors", default="px4_gazebo", help="sensor noise preset (px4_gazebo, px4_sih, ideal)")
+    ap.add_argument("--sensor-offsets", action="store_true",
+                    help="uncalibrated sensors: gyro/accel/mag offsets, accel scale, IMU tilt fixed per seed")
     ap.add_argument("--log-dir", default=None, help="write a .tlog of every flight here")
     ap.add_argument("--truth-control", action="store_true", help="fly on ground truth instead of the EKF")
     ap.add_argument("--estimator", choices=("ekf", "external"), default="ekf",
@@ -148,7 +150,7 @@ def main(argv=None) -> int:
         from sitl.fleet import run_fleet          # one process per instance, sharing the world
         return run_fleet(args, sys.argv[1:] if argv is None else list(argv))
     sim_cfg = SimConfig(airframe=args.airframe, home_lla=args.home, seed=args.seed, sensor_preset=args.sensors,
-                        wind=wind, spawn_ned_m=spawn)
+                        wind=wind, spawn_ned_m=spawn, sensor_offsets=args.sensor_offsets)
     if args.sim_only:
         from sitl.hil_server import run_sim_only  # PX4 simulator MAVLink API on TCP 4560+N
         return run_sim_only(args, sim_cfg, world)

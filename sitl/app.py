@@ -23,6 +23,7 @@ from autopilot.estimation.factory import make_estimator
 from autopilot.param_table import build_registry
 from autopilot.shell.link_service import LinkService
 
+from .calibration_poser import CalibrationPoser
 from .lockstep import SimConfig, Simulation
 from .vehicle import Vehicle, make_stack
 
@@ -72,6 +73,7 @@ class VehicleApp:
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject
+        self.poser = CalibrationPoser()      # turns the vehicle to the side a calibration asks for
         self.running = True
         self._events_seen = 0
         self.bus = cfg.zenoh
@@ -116,7 +118,9 @@ class VehicleApp:
                 if self.ext is not None and self._wait_for_localizer():
                     waiting = True
                     break
-                self.vehicle.on_status(self.vehicle_core.tick())
+                status = self.vehicle_core.tick()
+                self.vehicle.on_status(status)
+                self.poser.update(self.sim, status)
                 if self.bus is not None:
                     self.bus.record_sensors(self.vehicle_core.frame)
                 ran += 1

@@ -97,7 +97,6 @@ class Simulation:
         if cfg.sensor_offsets:
             self.sensors.offsets = make_sensor_offsets(cfg.seed)
         self.cal_pose = None              # (q_wxyz, rate_frd_rad_s) held on the ground (calibration), or None
-        self._pose_yaw = 0.0
         self.wind = Wind(cfg.wind, wind_noise)
         self.world = world
         self.battery = BatteryModel()
@@ -169,8 +168,8 @@ class Simulation:
 
         While disarmed, :meth:`physics` then integrates nothing but this attitude (``q <- q * exp(rate dt / 2)``):
         the vehicle rests at its position, velocity zero, rotors stopped, the IMU reads the ground reaction
-        in that attitude and the given body rate.  None puts it back level on its wheels (heading kept from
-        before the first pose, rates zero).  Arming releases the hold.
+        in that attitude and the given body rate.  None puts it back level on its feet (at its current
+        heading, rates zero).  Arming releases the hold.
 
         Parameters
         ----------
@@ -182,12 +181,10 @@ class Simulation:
         x = self.x
         if q_wxyz is None:
             if self.cal_pose is not None:
-                x[6:10] = euler_to_quat(0.0, 0.0, self._pose_yaw)
+                x[6:10] = euler_to_quat(0.0, 0.0, quat_yaw((x[6], x[7], x[8], x[9])))
                 x[10:13] = [0.0, 0.0, 0.0]
             self.cal_pose = None
             return
-        if self.cal_pose is None:
-            self._pose_yaw = quat_yaw((x[6], x[7], x[8], x[9]))
         self.cal_pose = (quat_normalize(q_wxyz), tuple(rate_frd_rad_s))
 
     def _hold_pose(self, duration_us: int) -> None:

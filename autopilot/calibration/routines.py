@@ -9,7 +9,7 @@ next sample), so it is pure and reproducible: values and time in, ``[cal]`` text
 * accel (``accelerometer_calibration.cpp`` + ``calibrate_from_orientation``): the six sides in any
   order, each detected from the accelerometer when still for 1.3 s, 750 raw samples averaged,
   "[cal] progress <17 n>"; offsets and scales from PX4's ``calculate_calibration_values``.
-* level (``level_calibration.cpp``): 0.5 s of the estimator's attitude (range under 2 deg, else
+* level (``level_calibration.cpp``): (after waiting up to 10 s for a valid attitude) 0.5 s of the estimator's attitude (range under 2 deg, else
   retried, 50 tries), SENS_BOARD_X_OFF / Y_OFF += mean roll / pitch (deg).
 * mag (``mag_calibration.cpp``): the CAL_MAG_SIDES sides, each detected (lenient), then rotated about
   the vertical until the gyro integral exceeds 0.5 rad, then up to 240 / sides raw samples at least
@@ -41,6 +41,7 @@ LEVEL_DURATION_US = 500_000
 LEVEL_MOTION_RAD = math.radians(2.0)
 LEVEL_TRIES = 50
 LEVEL_MAX_RAD = 0.8
+LEVEL_WAIT_ATT_US = 10_000_000      # longest wait for a valid attitude estimate
 _AXES = ("X", "Y", "Z")
 
 
@@ -87,6 +88,7 @@ class Calibrator:
         self.pose_request: Side | None = None
         self.rotate = False
         self._texts: list = []
+        self._result = None          # (kind, ok) of the calibration that ended, until taken
 
     # ----------------------------------------------------------------- texts
     def info(self, text: str) -> None:
@@ -200,7 +202,19 @@ class Calibrator:
         for name, v in values.items():
             self.p.set(name, v)
 
+    def pop_result(self) -> tuple | None:
+        """The outcome of the calibration that ended since the last call.
+
+        Returns
+        -------
+        tuple of (CalibrationKind, bool) or None
+            What was calibrated and whether it succeeded (parameters written); None if nothing ended.
+        """
+        r, self._result = self._result, None
+        return r
+
     def _finish(self, ok: bool) -> None:
+        self._result = (self.kind, ok)
         name = self.kind.value
         if ok:
             self.info(CAL_QGC_DONE_MSG % name)
@@ -300,17 +314,20 @@ class Calibrator:
         self._finish(ok)
 
     def _level(self):
-        had_motion, n, roll_sum, pitch_sum = True, 0, 0.0, 0.0
+        had_motion, n, roll_sum, pitch_sum, waited = True, 0, 0.0, 0.0, None
         for _ in range(LEVEL_TRIES):
             lo, hi = [1e9, 1e9], [-1e9, -1e9]
             roll_sum = pitch_sum = 0.0
             n, last_report, start = 0, -100, None
             while True:
                 tick = yield
-                if tick.att_q is None:
-                    self.critical("attitude estimator not running - check system boot")
-                    self._finish(False)
-                    return
+                if tick.att_q is None:          # no valid attitude yet (estimator aligning): wait, bounded
+                    waited = tick.t_us if waited is None else waited
+                    if tick.t_us - waited > LEVEL_WAIT_ATT_US:
+                        self.critical("attitude estimator not running - check system boot")
+                        self._finish(False)
+                        return
+                    continue
                 start = tick.t_us if start is None else start
                 if tick.t_us - start >= LEVEL_DURATION_US:
                     break
