@@ -143,6 +143,9 @@ class Sensors:
         Sensor name (``"gps"``, ``"baro"``, ``"mag"``) -> ``"off"`` or ``"stuck"``.
     gps_offset_ned_m : tuple of 3 float
         Position offset added to GNSS fixes (glitch injection), NED, m.
+    offsets : SensorOffsets or None
+        Uncalibrated-sensor errors applied to the IMU and magnetometer samples
+        (:mod:`sitl.sensor_offsets`); None (the default): none.
     """
 
     def __init__(self, preset: SensorPreset, noise: Noise, home_lla: tuple[float, float, float]):

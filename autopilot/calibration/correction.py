@@ -34,9 +34,9 @@ PARAMS = (
             for a in _AXES)
     + (ParamDef("CAL_MAG_SIDES", 63, 34, 63, "", "Sides to rotate in mag calibration (bitmask: back, front, left, "
                 "right, up, down = bits 0..5)", INT32),
-       ParamDef("SENS_BOARD_X_OFF", 0.0, -45.0, 45.0, "deg", "Board rotation roll offset (level horizon trim)"),
-       ParamDef("SENS_BOARD_Y_OFF", 0.0, -45.0, 45.0, "deg", "Board rotation pitch offset (level horizon trim)"),
-       ParamDef("SENS_BOARD_Z_OFF", 0.0, -45.0, 45.0, "deg", "Board rotation yaw offset"))
+       ParamDef("SENS_BOARD_X_OFF", 0.0, -180.0, 180.0, "deg", "Board rotation roll offset (level horizon trim)"),
+       ParamDef("SENS_BOARD_Y_OFF", 0.0, -180.0, 180.0, "deg", "Board rotation pitch offset (level horizon trim)"),
+       ParamDef("SENS_BOARD_Z_OFF", 0.0, -180.0, 180.0, "deg", "Board rotation yaw offset"))
 )
 
 

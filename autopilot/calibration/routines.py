@@ -22,12 +22,13 @@ import math
 from typing import NamedTuple
 
 from autopilot.constants import GRAVITY_M_S2
-from autopilot.frames import mat_vec, quat_to_euler
+from autopilot.frames import mat_vec
 from autopilot.mav_enums import MavSeverity
 
 from . import correction as corr
 from .detector import detect_orientation
 from .fit import accel_calibration_values, sphere_fit
+from .routines_level import level_routine
 from .routines_mag import mag_worker
 from .types import (CAL_QGC_CANCELLED_MSG, CAL_QGC_DONE_MSG, CAL_QGC_FAILED_MSG, CAL_QGC_ORIENTATION_DETECTED_MSG,
                     CAL_QGC_PROGRESS_MSG, CAL_QGC_SIDE_DONE_MSG, CAL_QGC_STARTED_MSG, CalibrationKind,
@@ -37,11 +38,6 @@ GYRO_SAMPLES = 250
 GYRO_STILL_STD_RAD_S = 0.02
 GYRO_TRIES = 5
 ACCEL_SAMPLES = 750
-LEVEL_DURATION_US = 500_000
-LEVEL_MOTION_RAD = math.radians(2.0)
-LEVEL_TRIES = 50
-LEVEL_MAX_RAD = 0.8
-LEVEL_WAIT_ATT_US = 10_000_000      # longest wait for a valid attitude estimate
 _AXES = ("X", "Y", "Z")
 
 
@@ -198,7 +194,14 @@ class Calibrator:
         except StopIteration:
             self._gen = None
 
-    def _set(self, values: dict) -> None:
+    def set_params(self, values: dict) -> None:
+        """Write calibration results into the registry.
+
+        Parameters
+        ----------
+        values : dict of str to float
+            Parameter name -> value.
+        """
         for name, v in values.items():
             self.p.set(name, v)
 
@@ -213,7 +216,14 @@ class Calibrator:
         r, self._result = self._result, None
         return r
 
-    def _finish(self, ok: bool) -> None:
+    def finish(self, ok: bool) -> None:
+        """End the calibration: "[cal] calibration done: <kind>" or "[cal] calibration failed: <kind>".
+
+        Parameters
+        ----------
+        ok : bool
+            Whether it succeeded (its parameters were written).
+        """
         self._result = (self.kind, ok)
         name = self.kind.value
         if ok:
@@ -238,11 +248,11 @@ class Calibrator:
                 break
             self.info("[cal] detected motion, hold still...")
         else:
-            self._finish(False)
+            self.finish(False)
             return
-        self._set({f"CAL_GYRO0_{a}OFF": mean[i] for i, a in enumerate(_AXES)} | {"CAL_GYRO0_ID": corr.DEVICE_ID_GYRO})
+        self.set_params({f"CAL_GYRO0_{a}OFF": mean[i] for i, a in enumerate(_AXES)} | {"CAL_GYRO0_ID": corr.DEVICE_ID_GYRO})
         self.progress(100)
-        self._finish(True)
+        self.finish(True)
 
     def _from_orientation(self, wanted, worker, lenient: bool):
         """PX4's ``calibrate_from_orientation``: each wanted side once, in the order the user offers them."""
@@ -307,58 +317,14 @@ class Calibrator:
         vals = accel_calibration_values(refs, GRAVITY_M_S2, board) if ok else None
         if vals is not None and all(math.isfinite(v) and 0.1 < v < 3.0 for v in vals[1]):
             off, scale = vals
-            self._set({f"CAL_ACC0_{a}OFF": off[i] for i, a in enumerate(_AXES)}
+            self.set_params({f"CAL_ACC0_{a}OFF": off[i] for i, a in enumerate(_AXES)}
                       | {f"CAL_ACC0_{a}SCALE": scale[i] for i, a in enumerate(_AXES)} | {"CAL_ACC0_ID": corr.DEVICE_ID_ACCEL})
         else:
             ok = False
-        self._finish(ok)
+        self.finish(ok)
 
     def _level(self):
-        had_motion, n, roll_sum, pitch_sum, waited = True, 0, 0.0, 0.0, None
-        for _ in range(LEVEL_TRIES):
-            lo, hi = [1e9, 1e9], [-1e9, -1e9]
-            roll_sum = pitch_sum = 0.0
-            n, last_report, start = 0, -100, None
-            while True:
-                tick = yield
-                if tick.att_q is None:          # no valid attitude yet (estimator aligning): wait, bounded
-                    waited = tick.t_us if waited is None else waited
-                    if tick.t_us - waited > LEVEL_WAIT_ATT_US:
-                        self.critical("attitude estimator not running - check system boot")
-                        self._finish(False)
-                        return
-                    continue
-                start = tick.t_us if start is None else start
-                if tick.t_us - start >= LEVEL_DURATION_US:
-                    break
-                pct = 100 * (tick.t_us - start) // LEVEL_DURATION_US
-                if pct >= last_report + 20:
-                    self.progress(pct)
-                    last_report = pct
-                roll, pitch, _ = quat_to_euler(tick.att_q)
-                roll_sum += roll
-                pitch_sum += pitch
-                for i, v in enumerate((roll, pitch)):
-                    lo[i], hi[i] = min(lo[i], v), max(hi[i], v)
-                n += 1
-            had_motion = hi[0] - lo[0] > LEVEL_MOTION_RAD or hi[1] - lo[1] > LEVEL_MOTION_RAD
-            if not had_motion:
-                break
-        self.progress(100)
-        ok = False
-        if n > 10 and not had_motion:
-            roll, pitch = roll_sum / n, pitch_sum / n
-            if abs(roll) > LEVEL_MAX_RAD:
-                self.critical("excess roll angle")
-            elif abs(pitch) > LEVEL_MAX_RAD:
-                self.critical("excess pitch angle")
-            else:
-                self._set({"SENS_BOARD_X_OFF": self.p["SENS_BOARD_X_OFF"] + math.degrees(roll),
-                           "SENS_BOARD_Y_OFF": self.p["SENS_BOARD_Y_OFF"] + math.degrees(pitch)})
-                ok = True
-        else:
-            self.critical("motion during calibration")
-        self._finish(ok)
+        yield from level_routine(self)
 
     def _mag(self):
         mask = int(self.p["CAL_MAG_SIDES"])
@@ -370,10 +336,10 @@ class Calibrator:
             centre, radius = sphere_fit(points)
             ok = all(math.isfinite(v) for v in centre) and 0.05 < radius < 2.0
             if ok:
-                self._set({f"CAL_MAG0_{a}OFF": centre[i] for i, a in enumerate(_AXES)} | {"CAL_MAG0_ID": corr.DEVICE_ID_MAG})
+                self.set_params({f"CAL_MAG0_{a}OFF": centre[i] for i, a in enumerate(_AXES)} | {"CAL_MAG0_ID": corr.DEVICE_ID_MAG})
         else:
             ok = False
-        self._finish(ok)
+        self.finish(ok)
 
 
 __all__ = ["Calibrator", "Tick"]
