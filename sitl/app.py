@@ -24,6 +24,7 @@ from autopilot.param_table import build_registry
 from autopilot.shell.link_service import LinkService
 from autopilot.shell.metadata_service import serve_metadata
 
+from .calibration_poser import CalibrationPoser
 from .lockstep import SimConfig, Simulation
 from .vehicle import Vehicle, make_stack
 
@@ -79,6 +80,7 @@ class VehicleApp:
         self.vehicle.failure_hook = self.sim.sensors.inject
         # parameter metadata for QGC over MAVLink FTP (None, and COMPONENT_METADATA unsupported, without FTP)
         self.metadata = serve_metadata(self.vehicle, params, ftp_port=self.net.files, model_name=self.sim.af.name)
+        self.poser = CalibrationPoser()      # turns the vehicle to the side a calibration asks for
         self.running = True
         self._events_seen = 0
         self.bus = cfg.zenoh
@@ -132,7 +134,9 @@ class VehicleApp:
                 if self.ext is not None and self._wait_for_localizer():
                     waiting = True
                     break
-                self.vehicle.on_status(self.vehicle_core.tick())
+                status = self.vehicle_core.tick()
+                self.vehicle.on_status(status)
+                self.poser.update(self.sim, status)
                 if self.bus is not None:
                     self.bus.record_sensors(self.vehicle_core.frame)
                 ran += 1
