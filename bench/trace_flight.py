@@ -12,7 +12,8 @@ prints the STATUSTEXT/ACK log, then ``state <sha256>`` (every tick's true state 
 flight bit for bit; this is how refactors are checked for unchanged behaviour.  Seed 1, 170 s:
 ``state b7706284...``, ``wire ab025d76...`` before and after the round-2 architecture refactor (issue 9);
 ``state d000422c...``, ``wire 85ca59ce...`` since the mixer's second desaturation pass became PX4's
-(unconditional; issue 12's offboard crash).
+(unconditional; issue 12's offboard crash); ``wire d9473e1e...`` since the calibration parameters joined
+the table (PARAM_VALUE's count and index shift; the state is unchanged).
 """
 from __future__ import annotations
 
