@@ -235,7 +235,7 @@ class FlightStack:
                             self.origin(), est.status if on_est else None, variance,
                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
-                            self.motors, navs, events, reached)
+                            self.motors, navs, events, reached, self.manual, self.manual_t_us)
 
     # ----------------------------------------------------------------- helpers
     def _reload(self) -> None:

@@ -283,6 +283,9 @@ class EstimatorStatus:
         Number of GNSS fixes rejected by the innovation gate since boot.
     bad_samples : int
         Number of malformed (non-finite or out-of-range) sensor samples rejected since boot.
+    innovations : EkfInnovations or None
+        Innovations, their variances and test ratios of the last fusion of each aiding source (PX4's
+        ``estimator_innovations``); None when the estimator does not report them.
     """
     t_us: int
     flags: int
@@ -299,6 +302,44 @@ class EstimatorStatus:
     diverged: bool = False
     gps_rejected_count: int = 0
     bad_samples: int = 0
+    innovations: EkfInnovations | None = None
+
+
+@dataclass(frozen=True, slots=True)
+class EkfInnovations:
+    """Innovations (measurement minus prediction) of the EKF's last fusion of each source, PX4-style.
+
+    A source never fused yet has NaN.  Test ratios are squared, as PX4's (innovation^2 / (gate^2 *
+    innovation variance); above 1 = rejected).
+
+    Attributes
+    ----------
+    gps_vel_ned_m_s, gps_vel_var_m2_s2, gps_vel_ratio : tuple of 3 float
+        GNSS velocity innovation (NED, m/s), its variance (m^2/s^2) and test ratio, per axis.
+    gps_pos_ne_m, gps_pos_var_m2, gps_pos_ratio : tuple of 2 float
+        GNSS horizontal position innovation (north, east, m), variance (m^2) and test ratio.
+    gps_hgt_m, gps_hgt_var_m2, gps_hgt_ratio : float
+        GNSS height innovation (down, m), variance (m^2) and test ratio.
+    baro_hgt_m, baro_hgt_var_m2, baro_hgt_ratio : float
+        Barometric height innovation (down, m), variance (m^2) and test ratio.
+    heading_rad, heading_var_rad2, heading_ratio : float
+        Magnetic heading innovation (rad), variance (rad^2) and test ratio.
+    """
+    gps_vel_ned_m_s: Vec3 = (NAN, NAN, NAN)
+    gps_vel_var_m2_s2: Vec3 = (NAN, NAN, NAN)
+    gps_vel_ratio: Vec3 = (NAN, NAN, NAN)
+    gps_pos_ne_m: tuple[float, float] = (NAN, NAN)
+    gps_pos_var_m2: tuple[float, float] = (NAN, NAN)
+    gps_pos_ratio: tuple[float, float] = (NAN, NAN)
+    gps_hgt_m: float = NAN
+    gps_hgt_var_m2: float = NAN
+    gps_hgt_ratio: float = NAN
+    baro_hgt_m: float = NAN
+    baro_hgt_var_m2: float = NAN
+    baro_hgt_ratio: float = NAN
+    heading_rad: float = NAN
+    heading_var_rad2: float = NAN
+    heading_ratio: float = NAN
 
 
 @dataclass(frozen=True, slots=True)

@@ -463,6 +463,11 @@ class FlightStatus(NamedTuple):
         Status texts for the pilot raised since the previous step.
     reached : tuple of int
         Sequence numbers of the mission items reached since the previous step.
+    manual_sticks : tuple of 4 float or None
+        The latest MANUAL_CONTROL sticks ``(x, y, z, r)``: pitch and roll in [-1, 1], throttle in
+        [0, 1], yaw in [-1, 1] (:class:`ManualControl`); None until sticks were received.
+    manual_t_us : int
+        Vehicle time the latest sticks were received, us (-1: never).
     """
     t_us: int
     armed: bool
@@ -494,6 +499,8 @@ class FlightStatus(NamedTuple):
     nav: NavStatus
     events: tuple                 # StatusText raised since the previous status
     reached: tuple                # mission items reached since the previous status (seq)
+    manual_sticks: tuple | None = None    # latest MANUAL_CONTROL (x, y, z, r)
+    manual_t_us: int = -1
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",

@@ -88,7 +88,7 @@ from autopilot.estimation.ekf_gps import GpsMixin
 from autopilot.estimation.ekf_mag import MagMixin
 from autopilot.estimation.ekf_propagation import PropagationMixin
 from autopilot.estimation.ekf_status import StatusMixin
-from autopilot.messages import EstimatorStatus, Events, SensorFrame, VehicleState
+from autopilot.messages import EkfInnovations, EstimatorStatus, Events, SensorFrame, VehicleState
 from autopilot.params import ParamStore
 
 
@@ -231,6 +231,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._diverged = False
         self._diverged_t = 0
         self._r_vel = self._r_pos = self._r_hgt = self._r_mag = 0.0
+        self._innov = EkfInnovations()  # innovations of the last fusions (estimator_innovations)
         self._dirty = True
         self._state = VehicleState(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._status = None

@@ -50,6 +50,7 @@ class BaroMixin:
         r = self._baro_noise ** 2 / nb      # the average of nb samples: same information as nb updates
         S = self._kf.P[8, 8] + r
         ratio = y * y / (self._baro_gate ** 2 * S)
+        self._note_innovations(baro_hgt_m=float(y), baro_hgt_var_m2=float(S), baro_hgt_ratio=float(ratio))
         if not gps_hgt:
             self._r_hgt = ratio
         if ratio <= 1.0:

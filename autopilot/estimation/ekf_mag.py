@@ -64,6 +64,7 @@ class MagMixin:
              + 2.0 * (h0 * h1 * P[0, 1] + h0 * P[0, 2] + h1 * P[1, 2])) + r
         ratio = y * y / (self._hdg_gate ** 2 * S)
         self._r_mag = float(ratio)
+        self._note_innovations(heading_rad=float(y), heading_var_rad2=float(S), heading_ratio=float(ratio))
         if ratio <= 1.0:
             H = self._H_hdg
             H[0, 0] = h0

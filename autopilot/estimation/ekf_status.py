@@ -9,6 +9,7 @@ good nominal state and resets the covariance (``status.diverged``).
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 from autopilot.messages import SEV_CRITICAL, SEV_WARNING, EstimatorStatus, VehicleState
 
@@ -53,6 +54,11 @@ class StatusMixin:
         self._acc_us = 0
         self._dvn = self._dve = self._dvd = 0.0
 
+    def _note_innovations(self, **values) -> None:
+        """Record the innovation, variance and test ratio of a fusion (``EkfInnovations`` field names);
+        reporting only, never read by the filter."""
+        self._innov = replace(self._innov, **values)
+
     # ------------------------------------------------------------------ outputs
     def _build_outputs(self) -> None:
         """Rebuild :attr:`state` and :attr:`status` from the filter (lazily, after an update)."""
@@ -95,7 +101,7 @@ class StatusMixin:
         return EstimatorStatus(
             t, flags, float(self._r_vel), float(self._r_pos), float(self._r_hgt), float(self._r_mag), eph, epv,
             bool(att_valid), bool(xy_valid and zvalid), bool(xy_valid and zvalid and self._origin is not None),
-            bool(converged), self._diverged, self.gps_rejected_count, self.bad_samples)
+            bool(converged), self._diverged, self.gps_rejected_count, self.bad_samples, self._innov)
 
     def _flags(self, t: int, aligned: bool, haid: bool, zvalid: bool, xy_valid: bool) -> int:
         """ESTIMATOR_STATUS_FLAGS bitmask at ``t`` (us) from the validity computed by the caller."""
