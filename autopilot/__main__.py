@@ -40,7 +40,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--instance", type=int, default=0, help="instance N: sysid N+1, ports +N")
     ap.add_argument("--airframe", default="hexa_x", help="shipped airframe name or TOML file (control allocation)")
     ap.add_argument("--truth-control", action="store_true", help="fly on the simulator's ground truth instead of the EKF")
-    ap.add_argument("--log-dir", default=None, help="write a .tlog of the ground links here")
+    ap.add_argument("--log-dir", default=None, help="write a .tlog per ground link here, and ULog "
+                    "flight logs (SDLOG_MODE: one per arming) under DIR/log/YYYY-MM-DD/")
     ap.add_argument("--param", action="append", type=_param, default=[], help="NAME=VALUE (repeatable)")
     ap.add_argument("--quiet", action="store_true")
     from autopilot.shell.signing_service import add_signing_arguments
@@ -75,7 +76,7 @@ def main(argv=None) -> int:
         return 2
     overrides = dict(args.param)
     try:
-        build_registry(overrides)
+        build_registry(overrides, with_logger=args.log_dir is not None)
     except ParamError as e:
         print(f"{prog}: --param: {e}", file=sys.stderr)
         return 2

@@ -46,7 +46,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--wind", default=None, help="N,E[,D][:GUST_STD[:TAU]] or SPEED@FROM_DEG[:GUST_STD[:TAU]] m/s")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--sensors", default="px4_gazebo", help="sensor noise preset (px4_gazebo, px4_sih, ideal)")
-    ap.add_argument("--log-dir", default=None, help="write a .tlog of every flight here")
+    ap.add_argument("--log-dir", default=None, help="write a .tlog per link here, and ULog flight logs "
+                                                    "(SDLOG_MODE: one per arming) under DIR/log/YYYY-MM-DD/")
     ap.add_argument("--truth-control", action="store_true", help="fly on ground truth instead of the EKF")
     ap.add_argument("--estimator", choices=("ekf", "external"), default="ekf",
                     help="ekf: the in-process EKF; external: the estimate of a separate localizer process "
@@ -121,7 +122,7 @@ def main(argv=None) -> int:
     from autopilot.params import ParamError
     overrides = dict(args.param)
     try:
-        build_registry(overrides)
+        build_registry(overrides, with_logger=args.log_dir is not None)
     except ParamError as e:
         print(f"python -m sitl: --param: {e}", file=sys.stderr)
         return 2

@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 from autopilot.estimation.factory import make_estimator
 from autopilot.param_table import build_registry
+from autopilot.shell.flight_logger import FlightLogger
 from autopilot.shell.link_service import LinkService
 
 from .lockstep import SimConfig, Simulation
@@ -56,7 +57,7 @@ class VehicleApp:
         self.cfg = cfg
         n = cfg.instance
         self.sysid = n + 1
-        params = build_registry(cfg.param_overrides)
+        params = build_registry(cfg.param_overrides, with_logger=cfg.log_dir is not None)
         params.set("MAV_SYS_ID", self.sysid)
         self.params = params
         if cfg.estimator == "external" and cfg.zenoh is None:
@@ -72,6 +73,13 @@ class VehicleApp:
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject
+        # ULog (--log-dir): one log per arming (SDLOG_MODE), every STATUSTEXT a logged message
+        self.flight_log = None
+        if cfg.log_dir is not None:
+            self.flight_log = FlightLogger(cfg.log_dir, params, (self.sim.af.mav_type, self.sysid, 1),
+                                           truth_origin_lla=cfg.sim.home_lla, hw="SITL", log=self.log)
+            self.net.text_hook = self.flight_log.text
+            self.flight_log.boot(self.sim.t_us)
         self.running = True
         self._events_seen = 0
         self.bus = cfg.zenoh
@@ -116,7 +124,10 @@ class VehicleApp:
                 if self.ext is not None and self._wait_for_localizer():
                     waiting = True
                     break
-                self.vehicle.on_status(self.vehicle_core.tick())
+                status = self.vehicle_core.tick()
+                self.vehicle.on_status(status)
+                if self.flight_log is not None:
+                    self.flight_log.step(status, self.sim.truth_state)
                 if self.bus is not None:
                     self.bus.record_sensors(self.vehicle_core.frame)
                 ran += 1
@@ -201,6 +212,8 @@ class VehicleApp:
     def close(self) -> None:
         if self.ext is not None:
             self.log(f"{self.ext.summary()}; sim waited {self.ext_waits}x, {self.ext_wait_s:.2f} s wall")
+        if self.flight_log is not None:
+            self.flight_log.close()
         self.net.close()
         if self.bus is not None:
             self.bus.close()

@@ -43,6 +43,7 @@ from autopilot.mavlink.codec import Codec, Parser
 from autopilot.messages import (AirframeGeometry, BaroSample, GpsSample, GroundTruth, ImuSample, MagSample,
                                 SensorFrame, VehicleState)
 from autopilot.param_table import build_registry
+from autopilot.shell.flight_logger import FlightLogger
 from autopilot.shell.link_service import LinkService
 from autopilot.stack_io import StackInput
 
@@ -120,7 +121,7 @@ class HilClient:
         self.sysid = n + 1
         geom = geometry or load_geometry(cfg.airframe)
         self.geom = geom
-        params = build_registry(cfg.param_overrides)
+        params = build_registry(cfg.param_overrides, with_logger=cfg.log_dir is not None)
         params.set("MAV_SYS_ID", self.sysid)
         self.params = params
         self.stack = self._make_stack()
@@ -131,6 +132,13 @@ class HilClient:
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.inject
+        # ULog (--log-dir): one log per arming (SDLOG_MODE), every STATUSTEXT a logged message
+        self.flight_log = None
+        if cfg.log_dir is not None:
+            self.flight_log = FlightLogger(cfg.log_dir, params, (geom.mav_type, self.sysid, 1), hw="SITL",
+                                           log=self.log)
+            self.net.text_hook = self.flight_log.text
+            self.flight_log.boot(0)
         self.codec = Codec(self.sysid, 1)
         self.running = True
         # simulator link
@@ -173,6 +181,10 @@ class HilClient:
         self.last_out = None
         self._stepped = False
         self._last_good.clear()
+
+    def _truth(self):
+        """The latest ground truth from the simulator (HIL_STATE_QUATERNION), or None."""
+        return self.truth
 
     def log(self, text: str) -> None:
         if not self.cfg.quiet:
@@ -295,6 +307,8 @@ class HilClient:
         if self.truth_origin is None:
             self.truth_origin = (lat, lon, alt)
             self.stack.set_truth_origin(self.truth_origin)
+            if self.flight_log is not None:
+                self.flight_log.truth_origin_lla = self.truth_origin
         n, e, d = lla_to_ned(lat, lon, alt, *self.truth_origin)
         q = tuple(float(v) for v in m.attitude_quaternion)
         st = VehicleState(int(m.time_usec), (n, e, d), (m.vx / 100.0, m.vy / 100.0, m.vz / 100.0), q,
@@ -347,6 +361,8 @@ class HilClient:
         truth = self.truth.state if self.truth is not None else None
         out = self.stack.step(t, StackInput(frame, self.voltage_v, self.current_a, self.crashed, truth))
         self.vehicle.on_status(out)
+        if self.flight_log is not None:
+            self.flight_log.step(out, self._truth)
         self.last_out = out
         self._stepped = True
         self.steps += 1
@@ -406,6 +422,8 @@ class HilClient:
             except OSError:
                 pass
             self.sock = None
+        if self.flight_log is not None:
+            self.flight_log.close()
         self.net.close()
         self.log(f"stopped after {self.steps} steps")
 

@@ -1,4 +1,8 @@
-"""The MAVLink side of a vehicle process (shell): UDP links, encoding, tlog, link liveness.
+"""The MAVLink side of a vehicle process (shell): UDP links, encoding, tlogs, link liveness.
+
+With a log directory each link has its own QGroundControl-style tlog, ``<label><N>_<stamp>_gcs.tlog``
+and ``..._api.tlog``: every frame the link sent (once, whatever the number of peers) and every frame it
+received, so pymavlink's tools read a flight as a ground station on that link saw it.
 
 Used by ``python -m sitl`` (simulator and flight stack in one process) and by ``python -m autopilot``
 (the flight stack alone, against a simulator over PX4's simulator API).  Owns the sockets; the
@@ -40,13 +44,15 @@ class LinkService:
         # --insecure on a non-loopback bind without signing: warn the ground station once a wall minute
         self.insecure_host = insecure_host
         self._next_insecure_warn = 0.0
-        self.tlog = None
-        self.tlog_path = None
+        self.tlogs: dict[str, TlogWriter] = {}      # link name -> its tlog (empty: no log directory)
+        self.tlog_paths: dict[str, str] = {}
         if log_dir:
             os.makedirs(log_dir, exist_ok=True)
             stamp = time.strftime("%Y-%m-%d_%H-%M-%S")
-            self.tlog_path = os.path.join(log_dir, f"{label}{instance}_{stamp}.tlog")
-            self.tlog = TlogWriter(self.tlog_path)
+            for name in self.links:
+                self.tlog_paths[name] = os.path.join(log_dir, f"{label}{instance}_{stamp}_{name}.tlog")
+                self.tlogs[name] = TlogWriter(self.tlog_paths[name])
+        self.text_hook = None           # text_hook(severity, text): every STATUSTEXT sent by statustext()
         self.rx_messages = 0
         self.handler_errors = 0
         self.log = lambda text: None
@@ -68,33 +74,41 @@ class LinkService:
         g, a = self.links["gcs"], self.links["api"]
         return (f"GCS udp {g.sock.getsockname()[0]}:{g.sock.getsockname()[1]} -> {g.default_remote[0]}:{g.default_remote[1]}, "
                 f"API udp {a.sock.getsockname()[0]}:{a.sock.getsockname()[1]} -> {a.default_remote[0]}:{a.default_remote[1]}"
-                + (f", tlog {self.tlog_path}" if self.tlog else "")
+                + (f", tlogs {', '.join(self.tlog_paths.values())}" if self.tlogs else "")
                 + (f", {self.signing.describe()}" if self.signing is not None else "")
                 + (f", INSECURE: bound to {self.insecure_host} without signing" if self.insecure_host else ""))
 
     def send(self, outs, wall: float) -> None:
         sg = self.signing
+        tlogs = self.tlogs
         for o in outs:
             try:
                 frame = self.codec.encode(o.msg)
             except Exception:
                 continue
-            if self.tlog is not None:
-                self.tlog.write(frame)
             peer = o.peer
             if peer is None:
                 for link in self.links.values():
                     f = frame if sg is None else sg.frame(link.name, frame)
-                    for addr in link.targets(wall):
+                    targets = link.targets(wall)
+                    for addr in targets:
                         link.send(f, addr)
+                    if tlogs and targets:
+                        tlogs[link.name].write(f)
             elif isinstance(peer, str):
                 link = self.links[peer]
                 f = frame if sg is None else sg.frame(peer, frame)
-                for addr in link.targets(wall):
+                targets = link.targets(wall)
+                for addr in targets:
                     link.send(f, addr)
+                if tlogs and targets:
+                    tlogs[peer].write(f)
             else:
                 name, addr = peer
-                self.links[name].send(frame if sg is None else sg.frame(name, frame), addr)
+                f = frame if sg is None else sg.frame(name, frame)
+                self.links[name].send(f, addr)
+                if tlogs:
+                    tlogs[name].write(f)
 
     def service(self, t_us: int, wall: float) -> None:
         v = self.vehicle
@@ -102,9 +116,9 @@ class LinkService:
         for name, link in self.links.items():
             for addr, msg, _raw in link.receive(wall):
                 self.rx_messages += 1
-                if self.tlog is not None:
+                if self.tlogs:
                     try:
-                        self.tlog.write(bytes(msg.get_msgbuf()))
+                        self.tlogs[name].write(bytes(msg.get_msgbuf()))
                     except Exception:
                         pass
                 if sg is not None and not sg.admit(name, addr, msg, v.st.armed):
@@ -139,6 +153,8 @@ class LinkService:
         self.stack.set_link_state(LinkState(gcs_lost, offboard_lost))
 
     def statustext(self, severity: int, text: str, wall: float) -> None:
+        if self.text_hook is not None:
+            self.text_hook(severity, text)
         self.send(self.vehicle.statustext(severity, text, wall), wall)
 
     def close(self) -> None:
@@ -146,5 +162,5 @@ class LinkService:
             self.signing.close()
         for l in self.links.values():
             l.close()
-        if self.tlog is not None:
-            self.tlog.close()
+        for t in self.tlogs.values():
+            t.close()
