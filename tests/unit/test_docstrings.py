@@ -33,7 +33,7 @@ CORE_MODULES = (
     "autopilot.params", "autopilot.param_table", "autopilot.airframe_file", "autopilot.stack_io",
     "autopilot.mixer", "autopilot.battery", "autopilot.bus_encoding", "autopilot.flight_stack",
     "autopilot.control.*", "autopilot.estimation.*", "autopilot.modes.*",
-    "autopilot.mavlink.*",
+    "autopilot.mavlink.*", "autopilot.logging.*",
     "sitl.dynamics", "sitl.sensors", "sitl.environment", "sitl.world", "sitl.airframe", "sitl.battery",
     "sitl.lockstep", "sitl.vehicle",
     "gcs_scripts.planning.*",
