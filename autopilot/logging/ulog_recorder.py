@@ -13,6 +13,7 @@ pre-flight checks) and at least every 0.5 s, ``vehicle_land_detected`` on a chan
 from __future__ import annotations
 
 from autopilot.logging import ulog_topics as T
+from autopilot.logging import ulog_topics_system as S
 from autopilot.logging.params import PROFILE_HIGH_RATE
 from autopilot.messages import GroundTruth
 from autopilot.stack_io import FlightStatus
@@ -48,7 +49,7 @@ _STATUS_TOPICS = (("vehicle_attitude_setpoint", T.vehicle_attitude_setpoint_reco
                   ("vehicle_rates_setpoint", T.vehicle_rates_setpoint_record),
                   ("vehicle_thrust_setpoint", T.vehicle_thrust_setpoint_record),
                   ("actuator_motors", T.actuator_motors_record),
-                  ("battery_status", T.battery_status_record))
+                  ("battery_status", S.battery_status_record))
 
 STATUS_HEARTBEAT_US = 500_000       # vehicle_status at least every 0.5 s (commander)
 LAND_HEARTBEAT_US = 1_000_000       # vehicle_land_detected at least every 1 s (land detector)
@@ -154,11 +155,11 @@ class UlogRecorder:
             out.append(("trajectory_setpoint", T.trajectory_setpoint_record(st)))
         if st.estimator is not None:
             if due("estimator_status", t):
-                out.append(("estimator_status", T.estimator_status_record(st)))
+                out.append(("estimator_status", S.estimator_status_record(st)))
             if due("estimator_innovations", t):
                 due("estimator_innovation_variances", t)
                 due("estimator_innovation_test_ratios", t)
-                inn, var, ratio = T.estimator_innovation_records(st)
+                inn, var, ratio = S.estimator_innovation_records(st)
                 out += [("estimator_innovations", inn), ("estimator_innovation_variances", var),
                         ("estimator_innovation_test_ratios", ratio)]
         if truth_fn is not None and t >= min(map(self._next.__getitem__, GROUNDTRUTH_TOPICS)):
@@ -197,13 +198,13 @@ class UlogRecorder:
         if key != self._status_key or t >= self._next["vehicle_status"]:
             self._status_key = key
             self._next["vehicle_status"] = t + STATUS_HEARTBEAT_US
-            out.append(("vehicle_status", T.vehicle_status_record(st, self._nav_state_t, self.ids)))
+            out.append(("vehicle_status", S.vehicle_status_record(st, self._nav_state_t, self.ids)))
         land = (st.landed, st.nav.landing)
         if land != self._land_key or t >= self._next["vehicle_land_detected"]:
             self._land_key = land
             self._next["vehicle_land_detected"] = t + LAND_HEARTBEAT_US
-            out.append(("vehicle_land_detected", T.vehicle_land_detected_record(st)))
+            out.append(("vehicle_land_detected", S.vehicle_land_detected_record(st)))
         if st.manual_sticks is not None and st.manual_t_us != self._manual_t and self._due("manual_control_setpoint", t):
             self._manual_t = st.manual_t_us
-            out.append(("manual_control_setpoint", T.manual_control_setpoint_record(st)))
+            out.append(("manual_control_setpoint", S.manual_control_setpoint_record(st)))
 
