@@ -49,8 +49,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--sensor-offsets", action="store_true",
                     help="uncalibrated sensors: gyro/accel/mag offsets, accel scale, IMU tilt fixed per seed")
     ap.add_argument("--log-dir", default=None,
-                    help="write a .tlog of every flight here; DIR/log/**/*.ulg are served by log download, "
-                         "DIR is the MAVLink FTP root")
+                    help="write a .tlog per link here, and ULog flight logs (SDLOG_MODE: one per arming) under "
+                         "DIR/log/YYYY-MM-DD/ (served by log download); DIR is the MAVLink FTP root")
     ap.add_argument("--ftp-root", default=None,
                     help="MAVLink FTP root directory (default: --log-dir, else a temporary directory)")
     ap.add_argument("--truth-control", action="store_true", help="fly on ground truth instead of the EKF")
@@ -127,7 +127,7 @@ def main(argv=None) -> int:
     from autopilot.params import ParamError
     overrides = dict(args.param)
     try:
-        build_registry(overrides)
+        build_registry(overrides, with_logger=args.log_dir is not None)
     except ParamError as e:
         print(f"python -m sitl: --param: {e}", file=sys.stderr)
         return 2

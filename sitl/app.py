@@ -21,6 +21,7 @@ from dataclasses import dataclass, field
 
 from autopilot.estimation.factory import make_estimator
 from autopilot.param_table import build_registry
+from autopilot.shell.flight_logger import FlightLogger
 from autopilot.shell.link_service import LinkService
 from autopilot.shell.metadata_service import serve_metadata
 
@@ -61,7 +62,7 @@ class VehicleApp:
         self.cfg = cfg
         n = cfg.instance
         self.sysid = n + 1
-        params = build_registry(cfg.param_overrides)
+        params = build_registry(cfg.param_overrides, with_logger=cfg.log_dir is not None)
         params.set("MAV_SYS_ID", self.sysid)
         self.params = params
         if cfg.estimator == "external" and cfg.zenoh is None:
@@ -81,6 +82,13 @@ class VehicleApp:
         # parameter metadata for QGC over MAVLink FTP (None, and COMPONENT_METADATA unsupported, without FTP)
         self.metadata = serve_metadata(self.vehicle, params, ftp_port=self.net.files, model_name=self.sim.af.name)
         self.poser = CalibrationPoser()      # turns the vehicle to the side a calibration asks for
+        # ULog (--log-dir): one log per arming (SDLOG_MODE), every STATUSTEXT a logged message
+        self.flight_log = None
+        if cfg.log_dir is not None:
+            self.flight_log = FlightLogger(cfg.log_dir, params, (self.sim.af.mav_type, self.sysid, 1),
+                                           truth_origin_lla=cfg.sim.home_lla, hw="SITL", log=self.log)
+            self.net.text_hook = self.flight_log.text
+            self.flight_log.boot(self.sim.t_us)
         self.running = True
         self._events_seen = 0
         self.bus = cfg.zenoh
@@ -137,6 +145,8 @@ class VehicleApp:
                 status = self.vehicle_core.tick()
                 self.vehicle.on_status(status)
                 self.poser.update(self.sim, status)
+                if self.flight_log is not None:
+                    self.flight_log.step(status, self.sim.truth_state)
                 if self.bus is not None:
                     self.bus.record_sensors(self.vehicle_core.frame)
                 ran += 1
@@ -255,6 +265,8 @@ class VehicleApp:
             self.log(f"{self.ext.summary()}; sim waited {self.ext_waits}x, {self.ext_wait_s:.2f} s wall")
         if self.pace_slips:
             self.log(f"fell behind --speed {self.pace_slips}x; simulated time slowed by {self.pace_lost_s:.2f} s wall")
+        if self.flight_log is not None:
+            self.flight_log.close()
         self.net.close()
         if self.bus is not None:
             self.bus.close()
