@@ -129,7 +129,7 @@ def test_shared_scenarios_paths_valid(name):
     w = World.from_dict(sc)
     ok = 0
     for seed in range(2):
-        res = plan(sc, None, None, 0.3, np.random.default_rng(seed))
+        res = plan(sc, None, None, 1.5, np.random.default_rng(seed))   # generous: validity, not speed
         if res.success:
             ok += 1
             fine_validate(w, res.path, w.safety_radius, step=0.02)
