@@ -54,7 +54,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from autopilot.shell.link_options import check_bind, insecure_host, probe_ports, vehicle_ports
     bind_error = check_bind(args)
-    if not bind_error and 0 <= args.instance <= 100:       # ports taken: fail before the slow start-up
+    if not bind_error and 0 <= args.instance <= 200:       # ports taken: fail before the slow start-up
         bind_error = probe_ports(args.bind, vehicle_ports(args.instance))
         bind_error = bind_error and f"instance {args.instance}: {bind_error}"
     if bind_error:
@@ -65,8 +65,8 @@ def main(argv=None) -> int:
     from autopilot.shell.hil_client import ClientConfig, ConfigError, HilClient, install_signal_handlers, \
         load_geometry, parse_simulator_url
     prog = "python -m autopilot"
-    if not (0 <= args.instance <= 100):
-        print(f"{prog}: --instance {args.instance}: must be 0..100", file=sys.stderr)
+    if not (0 <= args.instance <= 200):
+        print(f"{prog}: --instance {args.instance}: must be 0..200", file=sys.stderr)
         return 2
     try:
         sim = parse_simulator_url(args.simulator) if args.simulator else ("127.0.0.1", 4560 + args.instance)

@@ -82,7 +82,7 @@ def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from autopilot.shell.link_options import check_bind, insecure_host, probe_ports, vehicle_ports
     bind_error = check_bind(args)
-    if not bind_error and args.count == 1 and 0 <= args.instance <= 100:    # ports taken: fail before start-up
+    if not bind_error and args.count == 1 and 0 <= args.instance <= 200:    # ports taken: fail before start-up
         bind_error = probe_ports(args.bind, vehicle_ports(args.instance, args.sim_only))
         bind_error = bind_error and f"instance {args.instance}: {bind_error}"
     if bind_error:
@@ -95,8 +95,8 @@ def main(argv=None) -> int:
     if args.speed < 0 or not math.isfinite(args.speed):
         print(f"python -m sitl: --speed {args.speed}: must be >= 0", file=sys.stderr)
         return 2
-    if not (0 <= args.instance <= 100):
-        print(f"python -m sitl: --instance {args.instance}: must be 0..100", file=sys.stderr)
+    if not (0 <= args.instance <= 200):
+        print(f"python -m sitl: --instance {args.instance}: must be 0..200", file=sys.stderr)
         return 2
     if args.sensors not in PRESETS:
         print(f"python -m sitl: --sensors {args.sensors!r}: unknown preset (known: {', '.join(sorted(PRESETS))})",
