@@ -30,7 +30,7 @@ from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
                                 FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
                                 Reposition, ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent,
-                                SetMode, StackInput, StartCalibration, Takeoff)
+                                SetMode, SetRally, StackInput, StartCalibration, Takeoff)
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 NAN = float("nan")
@@ -134,6 +134,7 @@ class FlightStack:
             MissionStart: lambda c, t: self.commander.mission_start(t, c.first),
             SetMission: self._set_mission,
             SetMissionCurrent: lambda c, t: (ACCEPTED if self.nav.set_current(c.seq) else DENIED, ""),
+            SetRally: self._set_rally,
             StartCalibration: self._start_calibration,
             CancelCalibration: self._cancel_calibration,
         }
@@ -145,7 +146,7 @@ class FlightStack:
         Parameters
         ----------
         cmd : Arm, Disarm, SetMode, Takeoff, Land, ReturnToLaunch, Reposition, ChangeSpeed, SetHome, MissionStart,
-              SetMission or SetMissionCurrent
+              SetMission, SetMissionCurrent or SetRally
             The command.
         t_us : int
             Vehicle time, us.
@@ -168,6 +169,11 @@ class FlightStack:
         self.nav.set_mission(cmd.items, cmd.version)
         if cmd.current_seq:
             self.nav.set_current(cmd.current_seq)
+        return ACCEPTED, ""
+
+    def _set_rally(self, cmd: SetRally, t_us: int):
+        """Hand the rally points to the navigator (RTL picks from them at its next activation)."""
+        self.nav.set_rally(cmd.items, cmd.version)
         return ACCEPTED, ""
 
     def _start_calibration(self, cmd: StartCalibration, t_us: int):

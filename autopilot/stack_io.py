@@ -263,6 +263,21 @@ class SetMission:
 
 
 @dataclass(frozen=True, slots=True)
+class SetRally:
+    """A newly accepted rally plan (MISSION_TYPE_RALLY) for RTL.
+
+    Attributes
+    ----------
+    items : tuple of MissionItem
+        The rally points (MAV_CMD_NAV_RALLY_POINT items, MISSION_ITEM_INT-like values), in sequence order.
+    version : int
+        Version of the plan (changes with every accepted upload or clear).
+    """
+    items: tuple
+    version: int
+
+
+@dataclass(frozen=True, slots=True)
 class SetMissionCurrent:
     """MISSION_SET_CURRENT / MAV_CMD_DO_SET_MISSION_CURRENT.
 
@@ -518,6 +533,6 @@ class FlightStatus(NamedTuple):
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",
-           "ReturnToLaunch", "Reposition", "ChangeSpeed", "SetHome", "MissionStart", "SetMission",
+           "ReturnToLaunch", "Reposition", "ChangeSpeed", "SetHome", "MissionStart", "SetMission", "SetRally",
            "SetMissionCurrent", "StartCalibration", "CancelCalibration", "CommandResult", "SensorSnapshot", "SensorHealth", "sensor_health", "NavStatus",
            "EstimateVariance", "FlightStatus", "StatusText"]

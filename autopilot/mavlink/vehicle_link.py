@@ -28,7 +28,8 @@ from autopilot.mavlink.shell import MavlinkShell
 from autopilot.mavlink.text_limit import TextRateLimiter
 from autopilot.mav_enums import MavResult
 from autopilot.messages import TrajectorySetpoint
-from autopilot.stack_io import FlightStatus, ManualControl, OffboardSetpoint, SetMission, SetMissionCurrent
+from autopilot.stack_io import (FlightStatus, ManualControl, OffboardSetpoint, SetMission, SetMissionCurrent,
+                                SetRally)
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 
@@ -87,6 +88,7 @@ class MavlinkVehicle:
         self._last_mission_key = None
         self._last_home_version = -1
         self._mission_version = -1
+        self._rally_version = -1
         self.gcs_heartbeat_wall = None
         self.gcs_heartbeat_sim_us = None
         self.offboard_rx_wall = -1e9
@@ -134,6 +136,7 @@ class MavlinkVehicle:
         self.stack = stack
         self._next_due = {link: {} for link in self._next_due}
         self._mission_version = -1
+        self._rally_version = -1
         self._last_mission_key = None
         self._last_home_version = -1
         self.offboard_rx_sim_us = -10 ** 12
@@ -586,6 +589,9 @@ class MavlinkVehicle:
             self._mission_version = self.mission.mission_version
             self.stack.command(SetMission(self.mission.mission, self._mission_version,
                                           self.mission.current_seq_hint or 0), self.t_us)
+        if self.mission.rally_version != self._rally_version:
+            self._rally_version = self.mission.rally_version
+            self.stack.command(SetRally(self.mission.rally, self._rally_version), self.t_us)
         sc = self.mission.take_set_current()
         if sc is not None:
             self.stack.command(SetMissionCurrent(sc), self.t_us)

@@ -41,11 +41,22 @@ PARAMS = (
     ParamDef("MPC_YAW_MODE", 0, 0, 4, "", "Yaw in auto modes (0: towards the waypoint)", INT32),
     ParamDef("NAV_ACC_RAD", 2.0, 0.05, 200.0, "m", "Default waypoint acceptance radius"),
     ParamDef("NAV_MC_ALT_RAD", 0.8, 0.05, 200.0, "m", "Vertical acceptance radius"),
-    ParamDef("RTL_RETURN_ALT", 60.0, 0.0, 150.0, "m", "Return altitude above home"),
-    ParamDef("RTL_DESCEND_ALT", 30.0, 2.0, 100.0, "m", "Altitude above home where RTL descends before landing"),
-    ParamDef("RTL_LAND_DELAY", 0.0, -1.0, 300.0, "s", "Hover time above home before landing (-1: never land)"),
-    ParamDef("RTL_MIN_DIST", 10.0, 0.5, 100.0, "m", "Below this distance from home RTL does not climb"),
-    ParamDef("RTL_TYPE", 0, 0, 6, "", "Return type (0: home via direct path)", INT32),
+    ParamDef("RTL_RETURN_ALT", 60.0, 0.0, 150.0, "m", "Return altitude above the destination (home or rally point)"),
+    ParamDef("RTL_DESCEND_ALT", 30.0, 2.0, 100.0, "m", "Altitude above the destination RTL descends to before landing"),
+    ParamDef("RTL_LAND_DELAY", 0.0, -1.0, 300.0, "s",
+             "Hover time above the destination before landing (-1: never land)"),
+    ParamDef("RTL_MIN_DIST", 10.0, 0.5, 100.0, "m",
+             "Horizontal radius around the destination where the RTL_CONE_ANG cone sets the return altitude"),
+    ParamDef("RTL_TYPE", 0, 0, 3, "", "Return type (0: home or closest rally point, direct path)", INT32,
+             ((0, "Return to closest safe point (home or rally point) via direct path"),
+              (1, "Return to closest rally point, else home, via direct path (mission landing: not supported)"),
+              (2, "Mission path return (not supported: returns home via direct path)"),
+              (3, "Return via direct path to closest of home and rally points (mission landing: not supported)"))),
+    ParamDef("RTL_CONE_ANG", 45, 0, 90, "deg", "Half-angle of the return altitude cone around the destination", INT32,
+             ((0, "No cone, always climb to RTL_RETURN_ALT above destination"), (25, "25 degrees half cone angle"),
+              (45, "45 degrees half cone angle"), (65, "65 degrees half cone angle"),
+              (80, "80 degrees half cone angle"),
+              (90, "90 degrees (used as 89: near the destination climb only to 2 x NAV_ACC_RAD)"))),
     ParamDef("MIS_YAW_TMT", -1.0, -1.0, 20.0, "s", "Yaw acceptance timeout at waypoints"),
 )
 
@@ -75,7 +86,7 @@ class Navigator:
         self.takeoff = TakeoffMode(self.ctx)
         self.hold = HoldMode(self.ctx)
         self.land = LandMode(self.ctx)
-        self.rtl = RtlMode(self.ctx)
+        self.rtl = RtlMode(self.ctx, lambda: self.mission_mode.mission)
         self.mission_mode = MissionMode(self.ctx)
         self._modes: dict[Mode, NavigatorMode] = {Mode.TAKEOFF: self.takeoff, Mode.HOLD: self.hold,
                                                   Mode.LAND: self.land, Mode.RTL: self.rtl,
@@ -175,6 +186,18 @@ class Navigator:
             False if there is no such item.
         """
         return self.mission_mode.set_current(seq)
+
+    def set_rally(self, items, version: int) -> None:
+        """Replace the rally plan RTL chooses from (see :meth:`RtlMode.set_rally`).
+
+        Parameters
+        ----------
+        items : iterable of mission items
+            The rally points (MAV_CMD_NAV_RALLY_POINT).
+        version : int
+            Its version.
+        """
+        self.rtl.set_rally(items, version)
 
     def leave_mission(self) -> None:
         """The commander leaves MISSION: an active mission pauses."""
