@@ -20,17 +20,18 @@ from autopilot.control.attitude import AttitudeControl
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
 from autopilot.frames import quat_yaw, wrap_pi
-from autopilot.mav_enums import SEV_INFO, MavResult
+from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer
 from autopilot.modes.commander import Commander, Inputs
+from autopilot.modes.geofence import Geofence
 from autopilot.modes.mode_table import Mode
 from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput
 from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
                                 FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
-                                Reposition, ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent,
-                                SetMode, StackInput, StartCalibration, Takeoff)
+                                Reposition, ReturnToLaunch, SensorSnapshot, SetFence, SetHome, SetMission,
+                                SetMissionCurrent, SetMode, StackInput, StartCalibration, Takeoff)
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 NAN = float("nan")
@@ -82,6 +83,8 @@ class FlightStack:
         self.nav = Navigator(params)
         self.commander = Commander(params, self.nav)
         self.battery = BatteryMonitor(params)
+        self.geofence = Geofence(params)       # fence plan, GF_MAX_* cylinder, breach prediction
+        self.geofence_status = None
         self.sensor_cal = SensorCorrection(params)     # CAL_* / SENS_BOARD_* applied to raw samples
         self.calibrator = Calibrator(params)
         self.estimator = estimator
@@ -133,6 +136,7 @@ class FlightStack:
             SetHome: lambda c, t: self.commander.set_home(t, c.use_current, c.lat_deg, c.lon_deg, c.alt_amsl_m),
             MissionStart: lambda c, t: self.commander.mission_start(t, c.first),
             SetMission: self._set_mission,
+            SetFence: self._set_fence,
             SetMissionCurrent: lambda c, t: (ACCEPTED if self.nav.set_current(c.seq) else DENIED, ""),
             StartCalibration: self._start_calibration,
             CancelCalibration: self._cancel_calibration,
@@ -145,7 +149,7 @@ class FlightStack:
         Parameters
         ----------
         cmd : Arm, Disarm, SetMode, Takeoff, Land, ReturnToLaunch, Reposition, ChangeSpeed, SetHome, MissionStart,
-              SetMission or SetMissionCurrent
+              SetMission, SetFence or SetMissionCurrent
             The command.
         t_us : int
             Vehicle time, us.
@@ -168,6 +172,11 @@ class FlightStack:
         self.nav.set_mission(cmd.items, cmd.version)
         if cmd.current_seq:
             self.nav.set_current(cmd.current_seq)
+        return ACCEPTED, ""
+
+    def _set_fence(self, cmd: SetFence, t_us: int):
+        """A new fence plan for the geofence (always ACCEPTED: the mission protocol validated it)."""
+        self.geofence.set_plan(cmd.items, cmd.version)
         return ACCEPTED, ""
 
     def _start_calibration(self, cmd: StartCalibration, t_us: int):
@@ -273,9 +282,15 @@ class FlightStack:
                             self.origin(), est.status if on_est else None, variance,
                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
-                            self.motors, navs, events, reached, self.calibrator.status)
+                            self.motors, navs, events, reached, self.calibrator.status,
+                            geofence_breached=self._geofence_breached())
 
     # ----------------------------------------------------------------- helpers
+    def _geofence_breached(self) -> bool:
+        """The last geofence check triggered (breach or prediction) and GF_ACTION is not 0 (SYS_STATUS health)."""
+        gf = self.geofence_status
+        return gf is not None and gf.triggered and int(self.p["GF_ACTION"]) != 0
+
     def _reload(self) -> None:
         self.rate.load(self.p)
         self.att.load(self.p)
@@ -396,11 +411,18 @@ class FlightStack:
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
         cmd = self.commander
         loc_ok, glob_ok, att_ok, conv = valid
+        gf = None
+        if loc_ok:
+            gf = self.geofence.check(pos, vel, cmd.home.ned_m if cmd.home is not None else None, self.origin())
+            if gf.rising and cmd.armed and int(self.p["GF_ACTION"]) != 0:
+                self.events.add(t_us, SEV_CRITICAL, gf.text)
+        self.geofence_status = gf
         inp = Inputs(pos_ned_m=pos, vel_ned_m_s=vel, rate_frd_rad_s=rate, yaw_rad=yaw, thrust_norm=self.thrust_norm,
                      hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
                      estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
                      battery_warning=self.battery.warning, gcs_link_lost=self.links.gcs_link_lost,
-                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active)
+                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active,
+                     geofence=gf)
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
             self.events.texts.append(e)

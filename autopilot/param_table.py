@@ -10,10 +10,11 @@ from autopilot import battery, mixer, system_params
 from autopilot.calibration import correction as calibration
 from autopilot.control import attitude, position, rate
 from autopilot.estimation import ekf_params
-from autopilot.modes import commander, navigator
+from autopilot.modes import commander, geofence, navigator
 from autopilot.params import ParamDef, ParamStore
 
-_MODULES = (system_params, rate, attitude, position, mixer, commander, navigator, ekf_params, battery, calibration)
+_MODULES = (system_params, rate, attitude, position, mixer, commander, navigator, ekf_params, battery, calibration,
+            geofence)
 
 
 def collect_defs() -> list[ParamDef]:

@@ -263,6 +263,22 @@ class SetMission:
 
 
 @dataclass(frozen=True, slots=True)
+class SetFence:
+    """A newly accepted geofence plan (MAV_MISSION_TYPE_FENCE, from the MAVLink mission protocol).
+
+    Attributes
+    ----------
+    items : tuple of MissionItem
+        The fence items in sequence order (polygon vertices, circles, return point;
+        :class:`~autopilot.mavlink.mission_protocol.MissionItem`).
+    version : int
+        Version of the fence plan (changes with every accepted upload or clear).
+    """
+    items: tuple
+    version: int
+
+
+@dataclass(frozen=True, slots=True)
 class SetMissionCurrent:
     """MISSION_SET_CURRENT / MAV_CMD_DO_SET_MISSION_CURRENT.
 
@@ -483,6 +499,8 @@ class FlightStatus(NamedTuple):
         Sequence numbers of the mission items reached since the previous step.
     calibration : CalibrationStatus or None
         The running sensor calibration (kind, progress, the side it waits for), None when none runs.
+    geofence_breached : bool
+        The geofence is breached or a breach is predicted, and ``GF_ACTION`` is not 0 (SYS_STATUS health).
     """
     t_us: int
     armed: bool
@@ -515,9 +533,10 @@ class FlightStatus(NamedTuple):
     events: tuple                 # StatusText raised since the previous status
     reached: tuple                # mission items reached since the previous status (seq)
     calibration: CalibrationStatus | None = None
+    geofence_breached: bool = False
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",
-           "ReturnToLaunch", "Reposition", "ChangeSpeed", "SetHome", "MissionStart", "SetMission",
+           "ReturnToLaunch", "Reposition", "ChangeSpeed", "SetHome", "MissionStart", "SetMission", "SetFence",
            "SetMissionCurrent", "StartCalibration", "CancelCalibration", "CommandResult", "SensorSnapshot", "SensorHealth", "sensor_health", "NavStatus",
            "EstimateVariance", "FlightStatus", "StatusText"]

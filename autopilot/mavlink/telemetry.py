@@ -31,7 +31,8 @@ CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABIL
                 | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_LOCAL_NED
                 | M.MAV_PROTOCOL_CAPABILITY_SET_POSITION_TARGET_GLOBAL_INT
                 | M.MAV_PROTOCOL_CAPABILITY_FLIGHT_TERMINATION | M.MAV_PROTOCOL_CAPABILITY_MAVLINK2
-                | M.MAV_PROTOCOL_CAPABILITY_FTP)
+                | M.MAV_PROTOCOL_CAPABILITY_FTP
+                | M.MAV_PROTOCOL_CAPABILITY_MISSION_FENCE | M.MAV_PROTOCOL_CAPABILITY_MISSION_RALLY)
 
 FLIGHT_SW_VERSION = (1 << 24) | (16 << 16) | (0 << 8) | 255      # "1.16.0 release", PX4 layout
 
@@ -96,7 +97,8 @@ def sys_status(status: FlightStatus, t_us: int):
     loops and geofence.  Health: gyro/accel/mag/baro from :func:`~autopilot.stack_io.sensor_health` of
     ``sensors`` at ``t_us``; GPS also needs ``estimator.global_position_valid``, AHRS
     ``estimator.attitude_valid`` (both taken as valid when flying on truth); pre-arm from ``prearm_ok``;
-    geofence unless ``failsafe`` is the geofence failsafe; battery, motors and control loops always.
+    geofence unless ``failsafe`` is the geofence failsafe or ``geofence_breached``; battery, motors and
+    control loops always.
     Battery from ``battery``: ``voltage_battery`` mV, ``current_battery`` cA (10 mA), ``battery_remaining``
     percent; ``load`` 250 (25.0 %, d%).
 
@@ -113,7 +115,7 @@ def sys_status(status: FlightStatus, t_us: int):
     enabled = present
     health = S_BATTERY | S_MOTORS | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
     est = status.estimator
-    if status.failsafe is not FailsafeReason.GEOFENCE:
+    if status.failsafe is not FailsafeReason.GEOFENCE and not status.geofence_breached:
         health |= S_GEOFENCE
     if h.gyro:
         health |= S_GYRO

@@ -28,7 +28,8 @@ from autopilot.mavlink.shell import MavlinkShell
 from autopilot.mavlink.text_limit import TextRateLimiter
 from autopilot.mav_enums import MavResult
 from autopilot.messages import TrajectorySetpoint
-from autopilot.stack_io import FlightStatus, ManualControl, OffboardSetpoint, SetMission, SetMissionCurrent
+from autopilot.stack_io import (FlightStatus, ManualControl, OffboardSetpoint, SetFence, SetMission,
+                                SetMissionCurrent)
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 
@@ -87,6 +88,7 @@ class MavlinkVehicle:
         self._last_mission_key = None
         self._last_home_version = -1
         self._mission_version = -1
+        self._fence_version = -1
         self.gcs_heartbeat_wall = None
         self.gcs_heartbeat_sim_us = None
         self.offboard_rx_wall = -1e9
@@ -134,6 +136,7 @@ class MavlinkVehicle:
         self.stack = stack
         self._next_due = {link: {} for link in self._next_due}
         self._mission_version = -1
+        self._fence_version = -1
         self._last_mission_key = None
         self._last_home_version = -1
         self.offboard_rx_sim_us = -10 ** 12
@@ -577,7 +580,7 @@ class MavlinkVehicle:
         self.store_offboard(sp, t_us, wall_s)
 
     def _sync_mission(self) -> None:
-        """Hand a newly accepted plan (and set-current requests) to the navigator.
+        """Hand a newly accepted plan (and set-current requests) to the navigator, a new fence to the geofence.
 
         Called after every mission-protocol message and before every command, so a MISSION_START /
         DO_SET_MODE(MISSION) that arrives right behind the upload's last item sees the new plan.
@@ -586,6 +589,9 @@ class MavlinkVehicle:
             self._mission_version = self.mission.mission_version
             self.stack.command(SetMission(self.mission.mission, self._mission_version,
                                           self.mission.current_seq_hint or 0), self.t_us)
+        if self.mission.fence_version != self._fence_version:
+            self._fence_version = self.mission.fence_version
+            self.stack.command(SetFence(self.mission.fence, self._fence_version), self.t_us)
         sc = self.mission.take_set_current()
         if sc is not None:
             self.stack.command(SetMissionCurrent(sc), self.t_us)

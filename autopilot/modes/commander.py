@@ -124,6 +124,8 @@ class Commander(CommanderCommands):
             return False, "battery critical"
         if self.failsafe is not None:
             return False, f"failsafe active ({self.failsafe.value})"
+        if inp.geofence is not None and inp.geofence.breached and int(self.p["GF_ACTION"]) != 0:
+            return False, inp.geofence.prearm_reason
         return True, ""
 
     # ----------------------------------------------------------------- commands
@@ -292,7 +294,8 @@ class Commander(CommanderCommands):
         decisions = self._failsafe.update(t_us, FailsafeConditions(
             mode=self.mode, local_position_valid=inp.local_ok, offboard_lost=inp.offboard_lost,
             gcs_link_lost=inp.gcs_link_lost, battery_warning=inp.battery_warning, pos_ned_m=inp.pos_ned_m,
-            home_ned_m=self.home.ned_m if self.home is not None else None))
+            home_ned_m=self.home.ned_m if self.home is not None else None,
+            geofence_breached=inp.geofence is not None and inp.geofence.triggered))
         for d in decisions:
             self._apply_failsafe(t_us, d)
 
@@ -304,7 +307,8 @@ class Commander(CommanderCommands):
             self.disarm(t_us, force=True, reason=f"{d.reason.value}: flight termination")
         elif d.action in ACTION_MODE:
             action = ACTION_MODE[d.action]
-            if self.mode != action:
+            # a geofence Hold brakes even in HOLD (PX4 repositions to the stop point: a goto is in HOLD)
+            if self.mode != action or (d.reason == FailsafeReason.GEOFENCE and action == Mode.HOLD):
                 if action == Mode.RTL and self.home is None:
                     action = Mode.LAND
                 self.enter_mode(action, t_us)

@@ -46,6 +46,8 @@ class Inputs:
         The simulator reports a crash.
     goto_active : bool
         The navigator is flying a reposition target (HOLD goto): a takeoff may be detected.
+    geofence : GeofenceStatus or None
+        This tick's geofence check (:class:`~autopilot.modes.geofence.GeofenceStatus`), None: not checked.
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -64,3 +66,4 @@ class Inputs:
     offboard_lost: bool = True
     crashed: bool = False
     goto_active: bool = False
+    geofence: object = None       # autopilot.modes.geofence GeofenceStatus

@@ -8,7 +8,6 @@ action).  :class:`Failsafe` owns the active failsafe reason and the once-per-los
 """
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 from enum import Enum
 
@@ -157,7 +156,10 @@ class FailsafeConditions:
     pos_ned_m : tuple of 3 float
         Position, local NED, m.
     home_ned_m : tuple of 3 float or None
-        Home, local NED, m (None: no home; geofence off, RTL becomes LAND).
+        Home, local NED, m (None: no home; RTL becomes LAND).
+    geofence_breached : bool
+        The geofence (:mod:`autopilot.modes.geofence`: areas, GF_MAX_HOR_DIST / GF_MAX_VER_DIST) is breached
+        or a breach is predicted.
     """
     mode: Mode
     local_position_valid: bool
@@ -166,6 +168,7 @@ class FailsafeConditions:
     battery_warning: int
     pos_ned_m: tuple
     home_ned_m: tuple | None
+    geofence_breached: bool = False
 
 
 @dataclass(frozen=True)
@@ -292,18 +295,14 @@ class Failsafe:
             add(FailsafeDecision(FailsafeAction.NONE, FailsafeReason.BATTERY, SEV_WARNING,
                                  f"Battery {_BATTERY_NAMES.get(w, '')}"))
             add(self._act(FailsafeReason.BATTERY, low_battery_action(p["COM_LOW_BAT_ACT"], w)))
-        # geofence around home
-        h = cond.home_ned_m
-        if h is not None and (p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0):
-            pos = cond.pos_ned_m
-            hd = math.hypot(pos[0] - h[0], pos[1] - h[1])
-            vd = h[2] - pos[2]
-            breach = (0 < p["GF_MAX_HOR_DIST"] < hd) or (0 < p["GF_MAX_VER_DIST"] < vd)
-            if breach and self.reason != FailsafeReason.GEOFENCE:
-                action = geofence_action(p["GF_ACTION"])
-                if action == FailsafeAction.WARN:
-                    add(FailsafeDecision(action, FailsafeReason.GEOFENCE, SEV_WARNING, "Geofence breached"))
-                    self.reason = FailsafeReason.GEOFENCE
-                else:
-                    add(self._act(FailsafeReason.GEOFENCE, action))
+        # geofence (autopilot.modes.geofence): acts when it triggers, released when it clears
+        if cond.geofence_breached and self.reason != FailsafeReason.GEOFENCE:
+            action = geofence_action(p["GF_ACTION"])
+            if action == FailsafeAction.WARN:
+                add(FailsafeDecision(action, FailsafeReason.GEOFENCE, SEV_WARNING, "Geofence breached"))
+                self.reason = FailsafeReason.GEOFENCE
+            else:
+                add(self._act(FailsafeReason.GEOFENCE, action))
+        elif not cond.geofence_breached and self.reason == FailsafeReason.GEOFENCE:
+            self.reason = None
         return out

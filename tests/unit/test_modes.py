@@ -126,11 +126,14 @@ def test_battery_levels_are_announced_once_each():
 
 
 def test_geofence_warn_marks_the_failsafe_without_an_action():
+    # Given GF_ACTION = 1 (warn), When the geofence (autopilot.modes.geofence) reports a breach for two ticks
     fs = Failsafe(build_registry({"GF_ACTION": 1, "GF_MAX_HOR_DIST": 10.0}))
-    out = fs.update(0, _cond(pos_ned_m=(20.0, 0.0, -5.0)))
+    out = fs.update(0, _cond(pos_ned_m=(20.0, 0.0, -5.0), geofence_breached=True))
+    # Then one warning, the failsafe is marked; and it is released when the breach clears
     assert [(d.action, d.text) for d in out] == [(A.WARN, "Geofence breached")]
     assert fs.reason is FailsafeReason.GEOFENCE
-    assert fs.update(1, _cond(pos_ned_m=(20.0, 0.0, -5.0))) == []
+    assert fs.update(1, _cond(pos_ned_m=(20.0, 0.0, -5.0), geofence_breached=True)) == []
+    assert fs.update(2, _cond()) == [] and fs.reason is None
 
 
 # ----------------------------------------------------------------------------- land detector
