@@ -175,9 +175,23 @@ class FlightStack:
         return ACCEPTED, ""
 
     def _set_fence(self, cmd: SetFence, t_us: int):
-        """A new fence plan for the geofence (always ACCEPTED: the mission protocol validated it)."""
+        """A new fence plan for the geofence (always ACCEPTED: the mission protocol validated it).
+
+        The plan is checked at once, so an arming right behind the upload (before the next tick) sees it.
+        """
         self.geofence.set_plan(cmd.items, cmd.version)
+        if self.geofence_status is not None and self.state is not None:
+            self.geofence_status = self._check_geofence(t_us, self.state.pos_ned_m, self.state.vel_ned_m_s)
+            self.commander.update_geofence(self.geofence_status)
         return ACCEPTED, ""
+
+    def _check_geofence(self, t_us: int, pos, vel):
+        """Run the geofence check (PX4 ``geofence_breach_check``); a new breach in flight gets PX4's text."""
+        cmd = self.commander
+        gf = self.geofence.check(pos, vel, cmd.home.ned_m if cmd.home is not None else None, self.origin())
+        if gf.rising and cmd.armed and int(self.p["GF_ACTION"]) != 0:
+            self.events.add(t_us, SEV_CRITICAL, gf.text)
+        return gf
 
     def _start_calibration(self, cmd: StartCalibration, t_us: int):
         """PX4 commander: TEMPORARILY_REJECTED while armed or while a calibration runs, else ACCEPTED and start."""
@@ -411,11 +425,7 @@ class FlightStack:
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
         cmd = self.commander
         loc_ok, glob_ok, att_ok, conv = valid
-        gf = None
-        if loc_ok:
-            gf = self.geofence.check(pos, vel, cmd.home.ned_m if cmd.home is not None else None, self.origin())
-            if gf.rising and cmd.armed and int(self.p["GF_ACTION"]) != 0:
-                self.events.add(t_us, SEV_CRITICAL, gf.text)
+        gf = self._check_geofence(t_us, pos, vel) if loc_ok else None
         self.geofence_status = gf
         inp = Inputs(pos_ned_m=pos, vel_ned_m_s=vel, rate_frd_rad_s=rate, yaw_rad=yaw, thrust_norm=self.thrust_norm,
                      hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,

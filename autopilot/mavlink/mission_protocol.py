@@ -42,7 +42,7 @@ Behaviour chosen where PX4 leaves room (or where we deviate on purpose):
   seq beyond the plan gets MISSION_ACK ERROR (PX4).  Items are returned exactly as uploaded (PX4
   rewrites frames to the *_INT variants; the suite treats 3/6 and 0/5 as equal).
 * Fence and rally are stored and served like PX4 (which advertises MISSION_FENCE/RALLY): fence
-  accepts 5000-5004 in global frames (polygon vertex count >= 3, circle radius >= 0), rally accepts
+  accepts 5000-5004 in global frames (polygon vertex count >= 3, circle radius >= 0 or NaN), rally accepts
   5100.  Limits: ``max_items`` (default 1000) mission items, 64 fence items, 8 rally points
   (PX4's dataman sizes for fence/rally); a larger count gets NO_SPACE.  1000 keeps a 100-item
   MAVSDK plan or a QGC survey far inside the limit and bounds what a bogus MISSION_COUNT 65535 costs.
@@ -329,8 +329,8 @@ def validate_item(item: MissionItem, mission_type: int = TYPE_MISSION) -> int:
         return INVALID
     if cmd in (FENCE_POLYGON_INCLUSION, FENCE_POLYGON_EXCLUSION) and not (math.isfinite(p1) and p1 >= 3):
         return ERROR             # PX4: "Fence: too few vertices" -> MAV_MISSION_ERROR
-    if cmd in (FENCE_CIRCLE_INCLUSION, FENCE_CIRCLE_EXCLUSION) and not (math.isfinite(p1) and p1 >= 0):
-        return INVALID_PARAM1    # radius 0 is stored (PX4; MAVSDK-Python's example sends one), never breaches
+    if cmd in (FENCE_CIRCLE_INCLUSION, FENCE_CIRCLE_EXCLUSION) and (p1 < 0 or p1 == math.inf):
+        return INVALID_PARAM1    # radius 0 or NaN (a placeholder) is stored (PX4 stores it), and never breaches
     return ACCEPTED
 
 

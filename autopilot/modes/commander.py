@@ -10,6 +10,8 @@ come from :mod:`autopilot.modes.mode_table`.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 from autopilot.frames import ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
 from autopilot.modes import failsafe, land_detector
@@ -127,6 +129,18 @@ class Commander(CommanderCommands):
         if inp.geofence is not None and inp.geofence.breached and int(self.p["GF_ACTION"]) != 0:
             return False, inp.geofence.prearm_reason
         return True, ""
+
+    def update_geofence(self, status) -> None:
+        """A geofence check between ticks (a new fence plan): the pre-arm state and the next command use it.
+
+        Parameters
+        ----------
+        status : GeofenceStatus
+            The check (:class:`~autopilot.modes.geofence.GeofenceStatus`).
+        """
+        if self._last_in is not None:
+            self._last_in = replace(self._last_in, geofence=status)
+            self.prearm_ok, self.prearm_reason = self.prearm_check(self._last_in)
 
     # ----------------------------------------------------------------- commands
     def arm(self, t_us: int, force: bool = False, *, offboard_streaming: bool | None = None) -> tuple[int, str]:

@@ -95,9 +95,8 @@ def test_arming_inside_an_exclusion_area_is_denied():
     # When it is asked to arm, Then it refuses and says why
     r = veh.command(Arm())
     assert r.result == MavResult.DENIED
-    assert r.text == "Arming denied: geofence violation: inside an exclusion area"
+    assert r.text == "Arming denied: inside a geofence exclusion area"
     assert veh.status.geofence_breached and not veh.status.prearm_ok
-    # And once the fence is cleared it arms
+    # And once the fence is cleared it arms, even right behind the upload (before the next control tick)
     veh.command(SetFence((), 2))
-    veh.run_for(0.1)
     assert veh.command(Arm()).result == MavResult.ACCEPTED

@@ -97,7 +97,7 @@ def test_inclusion_square_and_exclusion_circle():
     assert not at(0.0, 0.0).triggered
     assert at(10.0, 2.0).violation is Violation.INSIDE_EXCLUSION and at(10.0, 2.0).breached
     assert at(25.0, 0.0).violation is Violation.OUTSIDE_INCLUSION
-    assert at(25.0, 0.0).prearm_reason == "geofence violation: outside an inclusion area"
+    assert at(25.0, 0.0).prearm_reason == "outside a geofence inclusion area"
     assert at(10.0, 2.0).text == "Geofence violation: approaching or outside geofence"
 
 
