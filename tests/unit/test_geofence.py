@@ -85,6 +85,7 @@ def test_a_polygon_running_past_the_plan_is_dropped():
 def test_the_upload_accepts_a_radius_zero_circle_and_refuses_a_negative_one():
     assert validate_item(_item(0, 5003, 0.0, 0.0, 0.0), 1) == ACCEPTED
     assert validate_item(_item(0, 5004, 0.0, 0.0, 0.0), 1) == ACCEPTED
+    assert validate_item(_item(0, 5004, float("nan"), 0.0, 0.0), 1) == ACCEPTED
     assert validate_item(_item(0, 5004, -1.0, 0.0, 0.0), 1) == INVALID_PARAM1
 
 
