@@ -278,6 +278,22 @@ class SetRally:
 
 
 @dataclass(frozen=True, slots=True)
+class SetFence:
+    """A newly accepted geofence plan (MAV_MISSION_TYPE_FENCE, from the MAVLink mission protocol).
+
+    Attributes
+    ----------
+    items : tuple of MissionItem
+        The fence items in sequence order (polygon vertices, circles, return point;
+        :class:`~autopilot.mavlink.mission_protocol.MissionItem`).
+    version : int
+        Version of the fence plan (changes with every accepted upload or clear).
+    """
+    items: tuple
+    version: int
+
+
+@dataclass(frozen=True, slots=True)
 class SetMissionCurrent:
     """MISSION_SET_CURRENT / MAV_CMD_DO_SET_MISSION_CURRENT.
 
@@ -503,6 +519,8 @@ class FlightStatus(NamedTuple):
         [0, 1], yaw in [-1, 1] (:class:`ManualControl`); None until sticks were received.
     manual_t_us : int
         Vehicle time the latest sticks were received, us (-1: never).
+    geofence_breached : bool
+        The geofence is breached or a breach is predicted, and ``GF_ACTION`` is not 0 (SYS_STATUS health).
     """
     t_us: int
     armed: bool
@@ -537,9 +555,10 @@ class FlightStatus(NamedTuple):
     calibration: CalibrationStatus | None = None
     manual_sticks: tuple | None = None    # latest MANUAL_CONTROL (x, y, z, r)
     manual_t_us: int = -1
+    geofence_breached: bool = False
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",
-           "ReturnToLaunch", "Reposition", "ChangeSpeed", "SetHome", "MissionStart", "SetMission", "SetRally",
+           "ReturnToLaunch", "Reposition", "ChangeSpeed", "SetHome", "MissionStart", "SetMission", "SetRally", "SetFence",
            "SetMissionCurrent", "StartCalibration", "CancelCalibration", "CommandResult", "SensorSnapshot", "SensorHealth", "sensor_health", "NavStatus",
            "EstimateVariance", "FlightStatus", "StatusText"]

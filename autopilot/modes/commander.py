@@ -10,6 +10,8 @@ come from :mod:`autopilot.modes.mode_table`.
 """
 from __future__ import annotations
 
+from dataclasses import replace
+
 from autopilot.frames import ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
 from autopilot.modes import failsafe, land_detector
@@ -124,7 +126,21 @@ class Commander(CommanderCommands):
             return False, "battery critical"
         if self.failsafe is not None:
             return False, f"failsafe active ({self.failsafe.value})"
+        if inp.geofence is not None and inp.geofence.breached and int(self.p["GF_ACTION"]) != 0:
+            return False, inp.geofence.prearm_reason
         return True, ""
+
+    def update_geofence(self, status) -> None:
+        """A geofence check between ticks (a new fence plan): the pre-arm state and the next command use it.
+
+        Parameters
+        ----------
+        status : GeofenceStatus
+            The check (:class:`~autopilot.modes.geofence.GeofenceStatus`).
+        """
+        if self._last_in is not None:
+            self._last_in = replace(self._last_in, geofence=status)
+            self.prearm_ok, self.prearm_reason = self.prearm_check(self._last_in)
 
     # ----------------------------------------------------------------- commands
     def arm(self, t_us: int, force: bool = False, *, offboard_streaming: bool | None = None) -> tuple[int, str]:
@@ -292,7 +308,8 @@ class Commander(CommanderCommands):
         decisions = self._failsafe.update(t_us, FailsafeConditions(
             mode=self.mode, local_position_valid=inp.local_ok, offboard_lost=inp.offboard_lost,
             gcs_link_lost=inp.gcs_link_lost, battery_warning=inp.battery_warning, pos_ned_m=inp.pos_ned_m,
-            home_ned_m=self.home.ned_m if self.home is not None else None))
+            home_ned_m=self.home.ned_m if self.home is not None else None,
+            geofence_breached=inp.geofence is not None and inp.geofence.triggered))
         for d in decisions:
             self._apply_failsafe(t_us, d)
 
@@ -304,7 +321,8 @@ class Commander(CommanderCommands):
             self.disarm(t_us, force=True, reason=f"{d.reason.value}: flight termination")
         elif d.action in ACTION_MODE:
             action = ACTION_MODE[d.action]
-            if self.mode != action:
+            # a geofence Hold brakes even in HOLD (PX4 repositions to the stop point: a goto is in HOLD)
+            if self.mode != action or (d.reason == FailsafeReason.GEOFENCE and action == Mode.HOLD):
                 if action == Mode.RTL and self.home is None:
                     action = Mode.LAND
                 self.enter_mode(action, t_us)
