@@ -29,12 +29,18 @@ from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput
 from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
                                 FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
-                                Reposition, ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent,
+                                Reboot, Reposition, ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent,
                                 SetMode, StackInput, StartCalibration, Takeoff)
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 NAN = float("nan")
 _ZERO3 = (0.0, 0.0, 0.0)
+
+
+def _tilt_rad(q_wxyz) -> float:
+    """Angle between the body z axis and the vertical, rad, of an attitude quaternion (w, x, y, z)."""
+    c = 1.0 - 2.0 * (q_wxyz[1] * q_wxyz[1] + q_wxyz[2] * q_wxyz[2])
+    return math.acos(max(-1.0, min(1.0, c)))
 
 
 class FlightStack:
@@ -136,6 +142,7 @@ class FlightStack:
             SetMissionCurrent: lambda c, t: (ACCEPTED if self.nav.set_current(c.seq) else DENIED, ""),
             StartCalibration: self._start_calibration,
             CancelCalibration: self._cancel_calibration,
+            Reboot: lambda c, t: (DENIED, "Reboot denied while armed") if self.commander.armed else (ACCEPTED, ""),
         }
 
     # ----------------------------------------------------------------- typed inputs
@@ -400,7 +407,8 @@ class FlightStack:
                      hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
                      estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
                      battery_warning=self.battery.warning, gcs_link_lost=self.links.gcs_link_lost,
-                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active)
+                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active,
+                     tilt_rad=_tilt_rad(self.state.q_wxyz))
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
             self.events.texts.append(e)

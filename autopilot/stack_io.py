@@ -291,6 +291,14 @@ class CancelCalibration:
     """MAV_CMD_PREFLIGHT_CALIBRATION with every parameter 0: cancel the running calibration."""
 
 
+@dataclass(frozen=True, slots=True)
+class Reboot:
+    """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN p1=1: restart the flight stack, parameters kept (denied while armed).
+
+    The stack only answers it; the shell that owns the stack rebuilds it after the ACK has gone out.
+    """
+
+
 class CommandResult(NamedTuple):
     """The stack's answer to a command.
 
@@ -519,5 +527,5 @@ class FlightStatus(NamedTuple):
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",
            "ReturnToLaunch", "Reposition", "ChangeSpeed", "SetHome", "MissionStart", "SetMission",
-           "SetMissionCurrent", "StartCalibration", "CancelCalibration", "CommandResult", "SensorSnapshot", "SensorHealth", "sensor_health", "NavStatus",
+           "SetMissionCurrent", "StartCalibration", "CancelCalibration", "Reboot", "CommandResult", "SensorSnapshot", "SensorHealth", "sensor_health", "NavStatus",
            "EstimateVariance", "FlightStatus", "StatusText"]

@@ -103,6 +103,20 @@ class VehicleApp:
 
     def service(self, wall: float) -> None:
         self.net.service(self.sim.t_us, wall)
+        if self.net.take_reboot_request():
+            self.reboot()
+
+    def reboot(self) -> None:
+        """MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN: a fresh flight stack (and onboard estimator) on the same
+        parameters, links and stored mission; the simulation keeps running."""
+        cfg = self.cfg
+        est = self.ext if self.ext is not None else make_estimator(cfg.estimator, self.params,
+                                                                   truth_control=cfg.truth_control)
+        stack = make_stack(self.sim, self.params, estimator=est, truth_control=cfg.truth_control)
+        self.vehicle_core.stack = stack
+        self.vehicle_core.status = stack.status
+        self.net.rebind(stack)
+        self.log("reboot: flight stack restarted (parameters kept)")
 
     # ----------------------------------------------------------------- main loop
     def run(self) -> int:

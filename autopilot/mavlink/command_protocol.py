@@ -19,7 +19,7 @@ from autopilot.mavlink.component_metadata import (MSG_ID_COMPONENT_INFORMATION, 
 from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.telemetry import time_boot_ms
 from autopilot.modes.mode_table import mode_from_custom, mode_from_main_sub
-from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, Disarm, Land, MissionStart, Reposition,
+from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, Disarm, Land, MissionStart, Reboot, Reposition,
                                 ReturnToLaunch, SetHome, SetMode, StartCalibration, Takeoff)
 
 ACCEPTED, TEMPORARILY_REJECTED, DENIED = MavResult.ACCEPTED, MavResult.TEMPORARILY_REJECTED, MavResult.DENIED
@@ -241,7 +241,7 @@ class CommandHandler:
         if cmd == M.MAV_CMD_REQUEST_PROTOCOL_VERSION:
             return UNSUPPORTED, "", []
         if cmd == M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN:
-            return (DENIED, "Reboot denied while armed", []) if v.st.armed else (UNSUPPORTED, "", [])
+            return self._reboot(p, t_us)
         if cmd == M.MAV_CMD_DO_FLIGHTTERMINATION:
             if _finite(p[0]) and p[0] >= 0.5:
                 if not v.st.armed:
@@ -257,6 +257,20 @@ class CommandHandler:
             return UNSUPPORTED, "", []
         self.unsupported += 1
         return UNSUPPORTED, "", []
+
+    def _reboot(self, p, t_us: int):
+        """PX4 commander: p1 0 does nothing (ACCEPTED), 1 reboots the flight stack when disarmed (ACCEPTED,
+        the shell restarts it after this ACK), anything else (shutdown, bootloader) or armed DENIED."""
+        v = self.v
+        p1 = int(p[0]) if _finite(p[0]) else -1
+        if p1 == 0:
+            return ACCEPTED, "", []
+        if p1 != 1:
+            return DENIED, "", []
+        r, t = v.command(Reboot(), t_us)
+        if r == ACCEPTED:
+            v.reboot_requested = True
+        return r, t, []
 
     def _calibration(self, p, t_us: int):
         """MAV_CMD_PREFLIGHT_CALIBRATION decoded in PX4 commander's order: p1=1 gyro, p2=1 mag, p5=1 accel,

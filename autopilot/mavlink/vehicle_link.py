@@ -104,6 +104,8 @@ class MavlinkVehicle:
         # autopilot.metadata.MetadataFiles the shell serves over MAVLink FTP (general.json URI and CRC for
         # REQUEST_MESSAGE(COMPONENT_METADATA)); None = not served, the request is answered UNSUPPORTED
         self.component_metadata = None
+        # a MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN the stack accepted: the shell rebuilds the stack after the ACK
+        self.reboot_requested = False
 
     def attach_files(self, files=None, logs=None) -> None:
         """Serve files over MAVLink FTP and logs over the log protocol (the shell's ports).
@@ -132,6 +134,7 @@ class MavlinkVehicle:
             The new flight stack.
         """
         self.stack = stack
+        self.reboot_requested = False
         self._next_due = {link: {} for link in self._next_due}
         self._mission_version = -1
         self._last_mission_key = None

@@ -10,14 +10,16 @@ come from :mod:`autopilot.modes.mode_table`.
 """
 from __future__ import annotations
 
+import math
+
 from autopilot.frames import ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
 from autopilot.modes import failsafe, land_detector
 from autopilot.modes.commander_commands import CommanderCommands
 from autopilot.modes.commander_types import (ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED,  # noqa: F401
                                              UNSUPPORTED, Inputs)
-from autopilot.modes.failsafe import (ACTION_MODE, Failsafe, FailsafeAction, FailsafeConditions, FailsafeDecision,
-                                      FailsafeReason)
+from autopilot.modes.failsafe import (Failsafe, FailsafeAction, FailsafeFlags, FailsafeReason, FailsafeResult,
+                                      FailsafeState, cylinder_breach)
 from autopilot.modes.home import Home
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.modes.mode_table import (HOLD_AFTER_DISARM, NEEDS_LOCAL_POSITION, SUPPORTED,
@@ -34,6 +36,9 @@ PARAMS = (
     ParamDef("COM_RCL_EXCEPT", 0, 0, 31, "", "RC loss exceptions bitmask", INT32),
     ParamDef("COM_ARM_WO_GPS", 0, 0, 1, "", "Allow arming without a global position", INT32),
 ) + failsafe.PARAMS + land_detector.PARAMS
+
+#: a crashed vehicle may be armed again (clearing the crash) once it is this upright, rad
+UPRIGHT_TILT_RAD = math.radians(30.0)
 
 
 class Commander(CommanderCommands):
@@ -52,7 +57,9 @@ class Commander(CommanderCommands):
     armed, landed, crashed, took_off : bool
         Vehicle state.
     mode : Mode
-        Current flight mode; ``mode_version`` counts the changes.
+        The flight mode flown (a failsafe's mode, else ``user_mode``); ``mode_version`` counts the changes.
+    user_mode : Mode
+        The mode the user selected (PX4's user intended mode): flown again once a failsafe ends.
     home : Home or None
         Home; ``home_version`` counts the changes.
     prearm_ok : bool
@@ -67,6 +74,9 @@ class Commander(CommanderCommands):
         self.events = Events()
         self.armed = False
         self.mode = Mode.HOLD
+        self.user_mode = Mode.HOLD
+        self._user_mode_updated = False
+        self._crash_reported = False       # the crash input's last value (a crash latches on its rising edge)
         self.landed = True
         self.in_takeoff = False
         self.home: Home | None = None
@@ -86,8 +96,13 @@ class Commander(CommanderCommands):
 
     @property
     def failsafe(self) -> FailsafeReason | None:
-        """The active failsafe, or None."""
-        return self._failsafe.reason
+        """The cause of the failsafe being flown (a geofence warning too), or None."""
+        r: FailsafeResult | None = self._failsafe.result
+        if r is None or not self.armed:
+            return None
+        if r.in_failsafe or (r.action == FailsafeAction.WARN and r.cause == FailsafeReason.GEOFENCE):
+            return r.cause
+        return None
 
     def _offboard_streaming(self, offboard_streaming: bool | None) -> bool:
         if offboard_streaming is not None:
@@ -108,7 +123,7 @@ class Commander(CommanderCommands):
         tuple of (bool, str)
             Passed, and the reason when not.
         """
-        if self.crashed:
+        if self.crashed and inp.tilt_rad > UPRIGHT_TILT_RAD:
             return False, "vehicle crashed"
         if not inp.sensors_ok:
             return False, "sensors not healthy"
@@ -122,8 +137,8 @@ class Commander(CommanderCommands):
             return False, "no global position"
         if inp.battery_warning >= 2:
             return False, "battery critical"
-        if self.failsafe is not None:
-            return False, f"failsafe active ({self.failsafe.value})"
+        if inp.gcs_link_lost and int(self.p["NAV_DLL_ACT"]) != 0:
+            return False, "no connection to the ground control station"
         return True, ""
 
     # ----------------------------------------------------------------- commands
@@ -162,13 +177,14 @@ class Commander(CommanderCommands):
         self.armed = True
         self.t_armed_us = t_us
         self.took_off = False
-        self._failsafe.reset_on_arm()
+        self.crashed = False                 # armed again upright: the crash is over
         self._set_home_here(inp, t_us)
         self.events.add(t_us, SEV_INFO, "Armed")
-        if self.mode == Mode.TAKEOFF:
+        if self.user_mode == Mode.TAKEOFF:
             self.enter_mode(Mode.TAKEOFF, t_us, takeoff_alt_rel=self._takeoff_pending_alt)
-        elif self.mode == Mode.MISSION:
+        elif self.user_mode == Mode.MISSION:
             self.enter_mode(Mode.MISSION, t_us)
+        self._run_failsafe(t_us)
         return ACCEPTED, ""
 
     def disarm(self, t_us: int, force: bool = False, reason: str = "") -> tuple[int, str]:
@@ -195,8 +211,10 @@ class Commander(CommanderCommands):
         self.armed = False
         self.in_takeoff = False
         self.events.add(t_us, SEV_INFO, "Disarmed" + (f" ({reason})" if reason else ""))
-        if self.mode in HOLD_AFTER_DISARM or (self.mode == Mode.MISSION and self.nav.mission_complete):
-            self.enter_mode(Mode.HOLD, t_us)
+        um = self.user_mode
+        if um in HOLD_AFTER_DISARM or (um == Mode.MISSION and self.nav.mission_complete):
+            self.user_mode = Mode.HOLD
+        self._run_failsafe(t_us)              # disarmed: no action, the user's mode is flown
         return ACCEPTED, ""
 
     def set_mode(self, mode: Mode | None, t_us: int, *, offboard_streaming: bool | None = None) -> tuple[int, str]:
@@ -221,7 +239,7 @@ class Commander(CommanderCommands):
         if mode not in SUPPORTED:
             return DENIED, f"Mode {mode.name} not supported"
         inp = self._last_in
-        if mode == self.mode:
+        if mode == self.mode and mode == self.user_mode:
             return ACCEPTED, ""
         if mode in NEEDS_LOCAL_POSITION and (inp is None or not inp.local_ok):
             return DENIED, f"{mode.name} denied: no position estimate"
@@ -236,7 +254,34 @@ class Commander(CommanderCommands):
 
     def enter_mode(self, mode: Mode, t_us: int, goto: GotoTarget | None = None,
                    takeoff_alt_rel: float | None = None) -> None:
-        """Enter a mode without the checks of :meth:`set_mode` (failsafes, the navigator's requests).
+        """Select a mode as the user's mode without the checks of :meth:`set_mode` (commands, the navigator).
+
+        Flown at once unless a failsafe is being flown that the selection cannot take over (PX4: a mode
+        switch during a failsafe is a user takeover where the action allows one).
+
+        Parameters
+        ----------
+        mode : Mode
+            The mode.
+        t_us : int
+            Time, us.
+        goto : GotoTarget or None
+            Reposition target (HOLD).
+        takeoff_alt_rel : float or None
+            Takeoff altitude above home, m (TAKEOFF; None: ``MIS_TAKEOFF_ALT``).
+        """
+        self.user_mode = mode
+        self._user_mode_updated = True
+        r = self._failsafe.result
+        if self.armed and r is not None and r.in_failsafe:
+            self._run_failsafe(t_us)
+            if self.mode != mode:
+                return                         # the failsafe keeps flying its mode
+        self._fly(mode, t_us, goto, takeoff_alt_rel)
+
+    def _fly(self, mode: Mode, t_us: int, goto: GotoTarget | None = None,
+             takeoff_alt_rel: float | None = None) -> None:
+        """Fly a mode (the user's or a failsafe's).
 
         Leaving MISSION pauses the mission; the navigator is notified (once the commander has inputs),
         also when the mode does not change (a re-target).
@@ -288,30 +333,38 @@ class Commander(CommanderCommands):
             self.t_landed_us = t_us
             self.events.add(t_us, SEV_INFO, "Landing detected")
 
-    def _failsafes(self, t_us: int, inp: Inputs) -> None:
-        decisions = self._failsafe.update(t_us, FailsafeConditions(
-            mode=self.mode, local_position_valid=inp.local_ok, offboard_lost=inp.offboard_lost,
-            gcs_link_lost=inp.gcs_link_lost, battery_warning=inp.battery_warning, pos_ned_m=inp.pos_ned_m,
-            home_ned_m=self.home.ned_m if self.home is not None else None))
-        for d in decisions:
-            self._apply_failsafe(t_us, d)
+    def _run_failsafe(self, t_us: int) -> None:
+        """Update the failsafe state machine with the last inputs and fly its decision.
 
-    def _apply_failsafe(self, t_us: int, d: FailsafeDecision) -> None:
-        self.events.add(t_us, d.severity, d.text)
-        if d.action == FailsafeAction.DISARM:
-            self.disarm(t_us, force=True, reason=d.reason.value)
-        elif d.action == FailsafeAction.TERMINATE:
-            self.disarm(t_us, force=True, reason=f"{d.reason.value}: flight termination")
-        elif d.action in ACTION_MODE:
-            action = ACTION_MODE[d.action]
-            if self.mode != action:
-                if action == Mode.RTL and self.home is None:
-                    action = Mode.LAND
-                self.enter_mode(action, t_us)
+        A mode action flies its mode (the user's mode stays selected); no action flies the user's mode;
+        Disarm and Terminate disarm (forced).  Called every tick and right after a mode selection,
+        an arming and a disarming.
+        """
+        inp = self._last_in
+        if inp is None:
+            return
+        home = self.home.ned_m if self.home is not None else None
+        flags = FailsafeFlags(
+            gcs_link_lost=inp.gcs_link_lost, manual_control_lost=inp.manual_control_lost,
+            local_position_invalid=not inp.local_ok, home_invalid=home is None, offboard_lost=inp.offboard_lost,
+            battery_warning=inp.battery_warning, mission_failure=inp.mission_failure,
+            geofence_breached=inp.geofence_breached or cylinder_breach(inp.pos_ned_m, home, self.p))
+        state = FailsafeState(armed=self.armed, user_mode=self.user_mode, mission_finished=self.nav.mission_complete)
+        updated, self._user_mode_updated = self._user_mode_updated, False
+        r = self._failsafe.update(t_us, state, flags, updated, inp.sticks_moved)
+        for severity, text in r.texts:
+            self.events.add(t_us, severity, text)
+        self.user_mode = r.user_mode
+        if r.action in (FailsafeAction.DISARM, FailsafeAction.TERMINATE) and self.armed:
+            why = r.cause.value + (": flight termination" if r.action == FailsafeAction.TERMINATE else "")
+            self.disarm(t_us, force=True, reason=why)
+            return
+        if r.mode != self.mode:
+            self._fly(r.mode, t_us)
 
     # ----------------------------------------------------------------- per tick
     def update(self, t_us: int, inp: Inputs, descending: bool) -> None:
-        """One commander tick: pre-arm state, crash, first home, land detection, auto-disarm, failsafes.
+        """One commander tick: pre-arm state, crash, first home, land detection, auto-disarm, then failsafes.
 
         Parameters
         ----------
@@ -322,15 +375,14 @@ class Commander(CommanderCommands):
         descending : bool
             The vehicle is trying to descend (landing, or low thrust): the land detector may trigger.
         """
-        p = self.p
         self._last_in = inp
         self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
-        if inp.crashed and not self.crashed:
+        crash_edge, self._crash_reported = inp.crashed and not self._crash_reported, inp.crashed
+        if crash_edge and not self.crashed:
             self.crashed = True
             self.events.add(t_us, SEV_CRITICAL, "Crash detected: motors stopped")
             if self.armed:
-                self.armed = False
-                self.events.add(t_us, SEV_INFO, "Disarmed (crash)")
+                self.disarm(t_us, force=True, reason="crash")
         if not self.armed:
             self.landed = True if inp.pos_ned_m[2] > (self.home.ned_m[2] - 0.3 if self.home else -0.3) else self.landed
             # first home once the global position has been good for a while (the estimate has settled)
@@ -341,7 +393,9 @@ class Commander(CommanderCommands):
                     self._set_home_here(inp, t_us)
             else:
                 self._global_ok_since_us = None
+            self._run_failsafe(t_us)
             return
+        p = self.p
         was_landed = self.landed
         self._land_detect(t_us, inp, descending)
         # auto-disarm
@@ -359,4 +413,4 @@ class Commander(CommanderCommands):
                     self.disarm(t_us, reason="landed")
                     return
         else:
-            self._failsafes(t_us, inp)
+            self._run_failsafe(t_us)      # in the air (landed and armed, the checks wait for the takeoff)

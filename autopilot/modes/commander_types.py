@@ -46,6 +46,17 @@ class Inputs:
         The simulator reports a crash.
     goto_active : bool
         The navigator is flying a reposition target (HOLD goto): a takeoff may be detected.
+    tilt_rad : float
+        Angle between the body z axis and the vertical, rad (a crashed vehicle may re-arm once upright).
+    manual_control_lost : bool
+        No valid sticks for ``COM_RC_LOSS_T`` (True while none ever arrived, as PX4; the manual-control
+        input sets it).
+    sticks_moved : bool
+        The pilot moved the sticks (a takeover request during a failsafe).
+    geofence_breached : bool
+        The geofence reports a breach (the ``GF_MAX_*`` cylinder is checked by the commander itself).
+    mission_failure : bool
+        The navigator cannot continue the mission (Return).
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -64,3 +75,8 @@ class Inputs:
     offboard_lost: bool = True
     crashed: bool = False
     goto_active: bool = False
+    tilt_rad: float = 0.0
+    manual_control_lost: bool = True
+    sticks_moved: bool = False
+    geofence_breached: bool = False
+    mission_failure: bool = False

@@ -1,309 +1,315 @@
-"""Failsafes: which condition asks for which action (PX4 ``commander/failsafe``, reduced).
+"""The failsafe state machine (PX4 ``commander/failsafe``: ``framework.cpp`` and ``failsafe.cpp``).
 
-Pure logic.  The ``*_ACT`` parameters are decoded into a :class:`FailsafeAction` by the small
-functions below (exhaustive over their parameter ranges), and :class:`Failsafe` runs the checks once
-per tick (position loss, offboard loss, data-link loss, battery, geofence, in this order) and returns
-the :class:`FailsafeDecision` list that the commander applies in order (status text first, then the
-action).  :class:`Failsafe` owns the active failsafe reason and the once-per-loss bookkeeping.
+Pure logic: condition flags, the user's mode and the time in; the action to fly, the mode it flies and
+the texts for the pilot out.  Each condition (manual-control loss, data-link loss, mission failure,
+geofence, battery levels, the mode fallback for position / offboard loss) adds an action while it is
+failing; an action ends by its :class:`~autopilot.modes.failsafe_actions.ClearCondition` (when the
+condition clears, or once cleared at a mode change or disarm).  Of the active actions the most severe
+wins; a delayable one is preceded by ``COM_FAIL_ACT_T`` of Hold during which the pilot may take over
+with a mode switch.  Disarmed, no action is selected, so nothing stays latched after landing.
 """
 from __future__ import annotations
 
-import math
-from dataclasses import dataclass
-from enum import Enum
+from dataclasses import dataclass, replace
 
-from autopilot.mav_enums import SEV_NOTICE, SEV_WARNING
+from autopilot.mav_enums import SEV_ALERT, SEV_CRITICAL, SEV_EMERGENCY, SEV_INFO, SEV_WARNING
+from autopilot.modes.failsafe_actions import (ACTION_MODE, ACTION_NAMES, PARAMS, ActionOptions,  # noqa: F401
+                                              ClearCondition, FailsafeAction, FailsafeReason, UserTakeover,
+                                              battery_options, geofence_options, link_loss_ignored,
+                                              link_loss_options, offboard_loss_fallback)
+from autopilot.modes.failsafe_types import (FailsafeFlags, FailsafeResult, FailsafeState,  # noqa: F401
+                                            cylinder_breach, mode_can_run)
 from autopilot.modes.mode_table import Mode
-from autopilot.params import INT32, ParamDef
 
-PARAMS = (
-    ParamDef("COM_OF_LOSS_T", 1.0, 0.0, 60.0, "s", "Offboard setpoint loss time-out"),
-    ParamDef("COM_OBL_RC_ACT", 0, 0, 7, "", "Offboard loss action (0/5 Hold, 3 Return, 4 Land)", INT32,
-             ((0, "Position mode (flies Hold)"), (1, "Altitude mode (flies Hold)"), (2, "Manual (flies Hold)"),
-              (3, "Return mode"), (4, "Land mode"), (5, "Hold mode"), (6, "Terminate"), (7, "Disarm"))),
-    ParamDef("COM_DL_LOSS_T", 5.0, 1.0, 300.0, "s", "Data-link loss time-out (sim seconds, and at least 1.2 wall s)"),
-    ParamDef("NAV_DLL_ACT", 0, 0, 6, "", "Data-link loss action (0 off, 1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Disarm)", INT32,
-             ((0, "Disabled"), (1, "Hold mode"), (2, "Return mode"), (3, "Land mode"), (4, "Reserved (no action)"),
-              (5, "Terminate"), (6, "Disarm"))),
-    ParamDef("COM_FAIL_ACT_T", 1.0, 0.0, 25.0, "s", "Hold delay before a failsafe action"),
-    ParamDef("COM_LOW_BAT_ACT", 0, 0, 3, "", "Low battery action (0 warn, 2 Land, 3 Return/Land)", INT32,
-             ((0, "Warning"), (1, "Warning (as 0)"), (2, "Land mode"),
-              (3, "Return at critical level, land at emergency level"))),
-    ParamDef("COM_POS_FS_ACT", 0, 0, 1, "", "Position loss action in auto modes (0 descend)", INT32,
-             ((0, "Descend and land"), (1, "Descend and land (as 0)"))),
-    ParamDef("GF_ACTION", 2, 0, 5, "", "Geofence breach action (0 none, 1 warn, 2 Hold, 3 Return, 5 Land)", INT32,
-             ((0, "None"), (1, "Warning"), (2, "Hold mode"), (3, "Return mode"), (4, "Terminate"), (5, "Land mode"))),
-    ParamDef("GF_MAX_HOR_DIST", 0.0, 0.0, 10000.0, "m", "Geofence horizontal radius (0 off)"),
-    ParamDef("GF_MAX_VER_DIST", 0.0, 0.0, 10000.0, "m", "Geofence altitude above home (0 off)"),
-)
+A, C, U, R = FailsafeAction, ClearCondition, UserTakeover, FailsafeReason
+_MANUAL_FALLBACKS = frozenset({A.FALLBACK_POSCTL, A.FALLBACK_ALTCTL, A.FALLBACK_STAB})
+_TAKEOVER_ACTIONS = frozenset({A.HOLD, A.RTL, A.LAND, A.DESCEND})
+_NOT_DELAYED = frozenset({A.NONE, A.WARN, A.DISARM, A.TERMINATE, A.HOLD})
 
 
-class FailsafeAction(Enum):
-    """What a failsafe asks the commander to do."""
-    NONE = 0
-    WARN = 1          #: tell the pilot, mark the failsafe active, do nothing else
-    HOLD = 2
-    RTL = 3           #: LAND when there is no home
-    LAND = 4
-    TERMINATE = 5     #: flight termination: motors off (a forced disarm here)
-    DISARM = 6
-
-
-class FailsafeReason(Enum):
-    """Why a failsafe is active; the value is the text the pilot reads ("Failsafe: data link lost")."""
-    POSITION_LOST = "position lost"
-    OFFBOARD_LOST = "offboard lost"
-    DATA_LINK_LOST = "data link lost"
-    BATTERY = "battery"
-    GEOFENCE = "geofence"
-
-
-#: actions that are a mode switch, and their mode
-ACTION_MODE = {FailsafeAction.HOLD: Mode.HOLD, FailsafeAction.RTL: Mode.RTL, FailsafeAction.LAND: Mode.LAND}
-
-_OFFBOARD_LOSS = {3: FailsafeAction.RTL, 4: FailsafeAction.LAND, 6: FailsafeAction.TERMINATE, 7: FailsafeAction.DISARM}
-_DATA_LINK_LOSS = {1: FailsafeAction.HOLD, 2: FailsafeAction.RTL, 3: FailsafeAction.LAND, 5: FailsafeAction.TERMINATE,
-                   6: FailsafeAction.DISARM}
-_GEOFENCE = {0: FailsafeAction.NONE, 1: FailsafeAction.WARN, 2: FailsafeAction.HOLD, 3: FailsafeAction.RTL,
-             4: FailsafeAction.TERMINATE, 5: FailsafeAction.LAND}
-_BATTERY_NAMES = {1: "low", 2: "critical", 3: "emergency"}
-
-
-def offboard_loss_action(com_obl_rc_act: int) -> FailsafeAction:
-    """Decode ``COM_OBL_RC_ACT``.
-
-    Parameters
-    ----------
-    com_obl_rc_act : int
-        0..7: 3 Return, 4 Land, 6 Terminate, 7 Disarm; every other value Hold.
-
-    Returns
-    -------
-    FailsafeAction
-    """
-    return _OFFBOARD_LOSS.get(int(com_obl_rc_act), FailsafeAction.HOLD)
-
-
-def data_link_loss_action(nav_dll_act: int) -> FailsafeAction:
-    """Decode ``NAV_DLL_ACT``.
-
-    Parameters
-    ----------
-    nav_dll_act : int
-        0 disabled, 1 Hold, 2 Return, 3 Land, 4 (reserved: no action), 5 Terminate, 6 Disarm.
-
-    Returns
-    -------
-    FailsafeAction
-        NONE for 0 and 4 (only 0 disables the check: 4 still counts as a triggered loss).
-    """
-    return _DATA_LINK_LOSS.get(int(nav_dll_act), FailsafeAction.NONE)
-
-
-def low_battery_action(com_low_bat_act: int, battery_warning: int) -> FailsafeAction:
-    """Decode ``COM_LOW_BAT_ACT`` for a battery warning level.
-
-    Parameters
-    ----------
-    com_low_bat_act : int
-        0 warn, 1 (warn), 2 Land, 3 Return at critical / Land at emergency.
-    battery_warning : int
-        0 none, 1 low, 2 critical, 3 emergency.
-
-    Returns
-    -------
-    FailsafeAction
-        NONE below critical or for 0/1 (the warning text is sent regardless).
-    """
-    act, w = int(com_low_bat_act), int(battery_warning)
-    if act == 2 and w >= 2:
-        return FailsafeAction.LAND
-    if act == 3 and w >= 2:
-        return FailsafeAction.RTL if w == 2 else FailsafeAction.LAND
-    return FailsafeAction.NONE
-
-
-def geofence_action(gf_action: int) -> FailsafeAction:
-    """Decode ``GF_ACTION``.
-
-    Parameters
-    ----------
-    gf_action : int
-        0 none, 1 warn, 2 Hold, 3 Return, 4 Terminate, 5 Land.
-
-    Returns
-    -------
-    FailsafeAction
-    """
-    return _GEOFENCE.get(int(gf_action), FailsafeAction.NONE)
-
-
-@dataclass(frozen=True, kw_only=True)
-class FailsafeConditions:
-    """What the failsafe checks look at (armed and in the air).
-
-    Attributes
-    ----------
-    mode : Mode
-        Current flight mode.
-    local_position_valid : bool
-        The local position estimate is usable.
-    offboard_lost : bool
-        Offboard setpoints have timed out.
-    gcs_link_lost : bool
-        The ground-station link has timed out.
-    battery_warning : int
-        0 none, 1 low, 2 critical, 3 emergency.
-    pos_ned_m : tuple of 3 float
-        Position, local NED, m.
-    home_ned_m : tuple of 3 float or None
-        Home, local NED, m (None: no home; geofence off, RTL becomes LAND).
-    """
-    mode: Mode
-    local_position_valid: bool
-    offboard_lost: bool
-    gcs_link_lost: bool
-    battery_warning: int
-    pos_ned_m: tuple
-    home_ned_m: tuple | None
-
-
-@dataclass(frozen=True)
-class FailsafeDecision:
-    """One thing for the commander to do: send ``text`` at ``severity``, then carry out ``action``.
-
-    Attributes
-    ----------
-    action : FailsafeAction
-        NONE or WARN for a text only.
-    reason : FailsafeReason
-        The condition behind it.
-    severity : int
-        STATUSTEXT severity (MAV_SEVERITY).
-    text : str
-        Status text, e.g. ``"Failsafe: data link lost"``.
-    """
-    action: FailsafeAction
-    reason: FailsafeReason
-    severity: int
-    text: str
-
-
-def _mode_after_offboard_loss(action: FailsafeAction, home_valid: bool) -> Mode:
-    """The mode the commander is in after applying an offboard-loss action (it was in OFFBOARD).
-
-    A mode action switches (RTL without a home lands); a disarm or termination leaves OFFBOARD as it is.
-    """
-    mode = ACTION_MODE.get(action)
-    if mode is None:
-        return Mode.OFFBOARD
-    if mode == Mode.RTL and not home_valid:
-        return Mode.LAND
-    return mode
+@dataclass
+class _Active:
+    opts: ActionOptions
+    state_failure: bool = True
+    activated: bool = True
 
 
 class Failsafe:
-    """The failsafe checks and their state.
+    """The failsafe state machine (PX4 ``Failsafe`` over ``FailsafeBase``).
 
     Parameters
     ----------
     params : mapping of str to float
-        Parameter store (the ``*_ACT`` and ``GF_*`` values are read at each update).
+        Parameter store, read at each update (``*_ACT``, ``COM_FAIL_ACT_T``, ``COM_*_EXCEPT``,
+        ``COM_RC_IN_MODE``, ``COM_POS_FS_ACT``).
 
     Attributes
     ----------
-    reason : FailsafeReason or None
-        The active failsafe (None: none).  An offboard loss acts but leaves it None.
-    dll_triggered : bool
-        The data-link loss action has been taken for the current loss (it triggers once per loss).
-    battery_warned : int
-        Highest battery warning level already announced (never lowered).
+    result : FailsafeResult or None
+        The last update's decision.
     """
 
     def __init__(self, params):
         self.p = params
-        self.reason: FailsafeReason | None = None
-        self.dll_triggered = False
-        self.battery_warned = 0
+        self._actions: dict[str, _Active] = {}
+        self._last_flags = FailsafeFlags()
+        self._last_t_us: int | None = None
+        self._last_armed = False
+        self._last_user_mode: Mode | None = None
+        self._selected = A.NONE
+        self._takeover = False
+        self._pending_cause: FailsafeReason | None = None
+        self._fail_act_t = self._param("COM_FAIL_ACT_T", 0.0)
+        self._start_delay_us = int(self._fail_act_t * 1e6)
+        self._delay_us = 0
+        self._battery_at_arming = 0
+        self._rc_lost_at_arming = False
+        self._battery_last = {1: False, 2: False, 3: False}
+        self._fallback_last = False
+        self._mission_links_last = False
+        self._texts: list = []
+        self.result: FailsafeResult | None = None
 
-    def reset_on_arm(self) -> None:
-        """Arming clears the active failsafe and the data-link trigger (not the battery level)."""
-        self.reason = None
-        self.dll_triggered = False
+    def _param(self, name: str, default: float) -> float:
+        p = self.p
+        return p[name] if name in p else default
 
-    def _act(self, reason: FailsafeReason, action: FailsafeAction) -> FailsafeDecision | None:
-        if action == FailsafeAction.NONE or self.reason == reason:
-            return None
-        self.reason = reason
-        return FailsafeDecision(action, reason, SEV_WARNING, f"Failsafe: {reason.value}")
+    # ----------------------------------------------------------------- the action table
+    def _check(self, caller: str, last: bool, cur: bool, opts: ActionOptions) -> bool:
+        """Add, refresh or release the action of one condition (PX4 ``checkFailsafe``)."""
+        if cur:
+            a = self._actions.get(caller)
+            if a is not None:
+                a.state_failure = a.activated = True
+                a.opts = replace(a.opts, action=opts.action)
+                return True
+            if opts.takeover == U.AUTO:
+                if self._param("COM_FAIL_ACT_T", 0.0) > 0.1:
+                    if opts.action != A.WARN and self._delay_us == 0:
+                        self._delay_us = self._start_delay_us
+                    opts = replace(opts, takeover=U.ALWAYS)
+                else:
+                    opts = replace(opts, takeover=U.MODE_SWITCH_ONLY)
+            self._actions[caller] = _Active(opts)
+            if opts.action != A.NONE:
+                self._pending_cause = opts.cause
+            if opts.action >= A.HOLD:
+                self._takeover = False
+        elif last and caller in self._actions:
+            self._release(caller)
+        return cur
 
-    def update(self, t_us: int, cond: FailsafeConditions) -> list[FailsafeDecision]:
-        """Run the checks of one tick.
+    def _release(self, caller: str) -> None:
+        a = self._actions[caller]
+        if a.opts.clear == C.WHEN_CONDITION_CLEARS:
+            del self._actions[caller]
+        else:
+            a.state_failure = False
+
+    def _remove_cleared(self, clear: ClearCondition) -> None:
+        for k in [k for k, a in self._actions.items() if not a.state_failure and a.opts.clear == clear]:
+            del self._actions[k]
+
+    def _remove_non_activated(self) -> None:
+        for k in list(self._actions):
+            a = self._actions[k]
+            if not a.activated:
+                self._release(k)
+            if k in self._actions:
+                self._actions[k].activated = False
+
+    # ----------------------------------------------------------------- the conditions
+    def _check_conditions(self, state: FailsafeState, f: FailsafeFlags) -> None:
+        """PX4 ``Failsafe::checkStateAndMode`` for this vehicle's conditions."""
+        last, um, p = self._last_flags, state.user_mode, self._param
+        if state.armed and not self._last_armed:
+            self._battery_at_arming = f.battery_warning
+            self._rc_lost_at_arming = f.manual_control_lost
+        elif not state.armed:
+            self._rc_lost_at_arming = f.manual_control_lost
+        if not f.manual_control_lost:
+            self._rc_lost_at_arming = False
+        rc_in_mode = int(p("COM_RC_IN_MODE", 4))
+        rcl_ignored = link_loss_ignored(um, p("COM_RCL_EXCEPT", 0)) or self._rc_lost_at_arming
+        if rc_in_mode != 4 and not rcl_ignored:
+            self._check("manual_control", last.manual_control_lost, f.manual_control_lost,
+                        link_loss_options(p("NAV_RCL_ACT", 0), R.MANUAL_CONTROL_LOST))
+        dll_act = int(p("NAV_DLL_ACT", 0))
+        dll_ignored = (link_loss_ignored(um, p("COM_DLL_EXCEPT", 0)) or um in (Mode.LAND, Mode.PRECLAND)
+                       or not state.armed)
+        if dll_act != 0 and not dll_ignored:
+            self._check("gcs", last.gcs_link_lost, f.gcs_link_lost, link_loss_options(dll_act, R.DATA_LINK_LOST))
+        if um == Mode.MISSION:
+            self._check("mission", last.mission_failure, f.mission_failure,
+                        ActionOptions(A.RTL, cause=R.MISSION_FAILURE))
+            if ((rc_in_mode == 4 or link_loss_ignored(um, p("COM_RCL_EXCEPT", 0))) and dll_act == 0
+                    and state.mission_finished):
+                # both command links gone after the mission: return rather than lose the vehicle
+                self._mission_links_last = self._check("mission_links", self._mission_links_last, f.gcs_link_lost,
+                                                       ActionOptions(A.RTL, cause=R.DATA_LINK_LOST))
+        self._check("geofence", last.geofence_breached, f.geofence_breached,
+                    geofence_options(p("GF_ACTION", 0)))
+        bat = int(p("COM_LOW_BAT_ACT", 0)) if f.battery_warning > self._battery_at_arming else 0
+        w = f.battery_warning
+        if w in self._battery_last:
+            self._battery_last[w] = self._check(f"battery_{w}", self._battery_last[w], True, battery_options(bat, w))
+        fallback, cause = self._mode_fallback(f, um)
+        self._fallback_last = self._check("mode_fallback", self._fallback_last, fallback != A.NONE,
+                                          ActionOptions(fallback, takeover=U.ALWAYS, cause=cause))
+
+    def _mode_fallback(self, f: FailsafeFlags, user_mode: Mode) -> tuple[FailsafeAction, FailsafeReason]:
+        """PX4 ``Failsafe::checkModeFallback``: the action when the user's mode cannot run."""
+        action, mode, cause = A.NONE, user_mode, R.GENERIC
+        if f.offboard_lost and mode == Mode.OFFBOARD:
+            action, m = offboard_loss_fallback(self._param("COM_OBL_RC_ACT", 0))
+            cause = R.OFFBOARD_LOST
+            if action in (A.DISARM, A.TERMINATE):
+                return action, cause
+            mode = m if m is not None else mode
+        if mode == Mode.POSCTL and not mode_can_run(f, mode):
+            action, mode, cause = A.FALLBACK_ALTCTL, Mode.ALTCTL, R.POSITION_LOST
+        if mode == Mode.ALTCTL and not mode_can_run(f, mode):
+            action, mode = A.FALLBACK_STAB, Mode.STABILIZED
+        if f.manual_control_lost and action in _MANUAL_FALLBACKS:
+            action = link_loss_options(self._param("NAV_RCL_ACT", 0), cause).action
+        if not mode_can_run(f, mode):
+            action = A.RTL
+            cause = R.POSITION_LOST if f.local_position_invalid else cause
+        return action, cause
+
+    # ----------------------------------------------------------------- selection
+    def _select(self, state: FailsafeState, f: FailsafeFlags, mode_updated: bool, sticks: bool) -> FailsafeResult:
+        """PX4 ``FailsafeBase::getSelectedAction`` (without deferral)."""
+        um = state.user_mode
+        if not state.armed:
+            return FailsafeResult(A.NONE, A.NONE, R.GENERIC, um, um, False)
+        action, cause, allow = A.NONE, R.GENERIC, U.ALWAYS
+        for a in self._actions.values():
+            if a.opts.action == A.NONE:
+                continue
+            allow = max(allow, a.opts.takeover)
+            if a.opts.action > action:
+                action, cause = a.opts.action, a.opts.cause
+        delayed = A.NONE
+        if self._delay_us > 0 and not self._takeover and allow <= U.MODE_SWITCH_ONLY and action not in _NOT_DELAYED:
+            delayed, action, allow = action, A.HOLD, U.MODE_SWITCH_ONLY
+        want_switch = mode_updated and self._selected > A.WARN
+        allowed = ((allow == U.ALWAYS and (self._takeover or want_switch or sticks))
+                   or (allow == U.MODE_SWITCH_ONLY and (self._takeover or want_switch)))
+        takeover = False
+        if action in _TAKEOVER_ACTIONS and allowed:
+            if not self._takeover:
+                if sticks:
+                    um = Mode.POSCTL
+                self._texts.append((SEV_INFO, "Pilot took over" + (" using sticks" if sticks else "")))
+            action, takeover, delayed = A.WARN, True, A.NONE
+            fb, fb_cause = self._mode_fallback(f, um)
+            if fb > action:
+                action, cause = fb, fb_cause
+        action = self._runnable(action, f)
+        # already landing / returning: a Return is only a warning
+        if um in (Mode.LAND, Mode.RTL) and A.RTL in (action, delayed) and mode_can_run(f, um):
+            action, delayed = A.WARN, A.NONE
+        return FailsafeResult(action, delayed, cause, ACTION_MODE.get(action, um), um, takeover)
+
+    def _runnable(self, action: FailsafeAction, f: FailsafeFlags) -> FailsafeAction:
+        """The action, or the next more severe one that can run (PX4's fall-through chain)."""
+        chain = (A.FALLBACK_POSCTL, A.FALLBACK_ALTCTL, A.FALLBACK_STAB, A.HOLD, A.RTL, A.LAND)
+        if action not in chain and action != A.DESCEND:
+            return action
+        if action in chain:
+            for a in chain[chain.index(action):]:
+                if mode_can_run(f, ACTION_MODE[a]):
+                    return a
+        return A.DESCEND if int(self._param("COM_POS_FS_ACT", 0)) != 1 else A.TERMINATE
+
+    # ----------------------------------------------------------------- delay and texts
+    def _update_start_delay(self, dt_us: int, delay_active: bool) -> None:
+        """The delay shortens while it runs and grows back at a quarter of the rate (PX4)."""
+        if delay_active:
+            self._start_delay_us = max(0, self._start_delay_us - dt_us)
+        else:
+            self._start_delay_us = min(int(self._param("COM_FAIL_ACT_T", 0.0) * 1e6), self._start_delay_us + dt_us // 4)
+
+    def _notify(self, action: FailsafeAction, delayed: FailsafeAction, cause: FailsafeReason) -> None:
+        """The pilot's texts for a new or escalated failsafe (PX4 ``notifyUser``)."""
+        delay_s = (self._delay_us + 500_000) // 1_000_000
+        if action == A.HOLD and delayed != A.NONE:
+            self._texts.append((SEV_CRITICAL, f"Failsafe activated: entering Hold for {delay_s} seconds"))
+            self._texts.append((SEV_WARNING, f"{cause.value.capitalize()}: {ACTION_NAMES[delayed]} in {delay_s} seconds"))
+        elif action == A.WARN:
+            text = {R.BATTERY_LOW: (SEV_WARNING, "Low battery level, return advised"),
+                    R.BATTERY_CRITICAL: (SEV_CRITICAL, "Critical battery level, land now"),
+                    R.BATTERY_EMERGENCY: (SEV_EMERGENCY, "Emergency battery level, land immediately")}.get(cause)
+            self._texts.append(text or (SEV_WARNING, f"Failsafe warning: {cause.value}"))
+        else:
+            why = "" if cause == R.GENERIC else f" ({cause.value})"
+            self._texts.append((SEV_ALERT if action >= A.DISARM else SEV_CRITICAL,
+                                f"Failsafe activated: {ACTION_NAMES[action]}{why}"))
+
+    # ----------------------------------------------------------------- update
+    def update(self, t_us: int, state: FailsafeState, flags: FailsafeFlags, user_mode_updated: bool = False,
+               sticks_takeover: bool = False) -> FailsafeResult:
+        """One update of the state machine (PX4 ``FailsafeBase::update``).
 
         Parameters
         ----------
         t_us : int
-            Time, us (unused: the checks have no time-outs of their own).
-        cond : FailsafeConditions
-            This tick's conditions.
+            Time, us (the hold delay counts down in it).
+        state : FailsafeState
+            Armed, the user's mode, mission finished.
+        flags : FailsafeFlags
+            The conditions.
+        user_mode_updated : bool
+            The user selected a mode since the last update (also the same one): a takeover request.
+        sticks_takeover : bool
+            The sticks moved (a takeover request where sticks are allowed to take over).
 
         Returns
         -------
-        list of FailsafeDecision
-            In the order they must be applied.  A position loss outside LAND ends the checks.
+        FailsafeResult
         """
-        p = self.p
-        out: list[FailsafeDecision] = []
+        if self._last_t_us is None:
+            self._last_t_us = t_us
+        dt = max(0, t_us - self._last_t_us)
+        if self._param("COM_FAIL_ACT_T", 0.0) != self._fail_act_t:
+            self._fail_act_t = self._param("COM_FAIL_ACT_T", 0.0)
+            self._start_delay_us = int(self._fail_act_t * 1e6)
+        if state.armed != self._last_armed:
+            self._remove_cleared(C.ON_DISARM)
+            self._remove_cleared(C.ON_MODE_CHANGE_OR_DISARM)
+            self._remove_cleared(C.NEVER)     # nothing stays latched over a disarm (PX4: termination until reboot)
+            self._takeover = False
+        user_mode_updated = user_mode_updated or self._last_user_mode != state.user_mode
+        if user_mode_updated or self._takeover:
+            self._remove_cleared(C.ON_MODE_CHANGE_OR_DISARM)
+        self._delay_us = max(0, self._delay_us - dt)
+        self._link_texts(flags)
+        self._check_conditions(state, flags)
+        self._remove_non_activated()
+        if self._selected > A.HOLD or not mode_can_run(flags, Mode.HOLD) or self._takeover:
+            self._delay_us = 0
+        res = self._select(state, flags, user_mode_updated, sticks_takeover)
+        self._update_start_delay(dt, res.delayed_action != A.NONE)
+        if res.action > self._selected:
+            self._notify(res.action, res.delayed_action, res.cause)
+        elif self._pending_cause is not None:
+            self._notify(A.WARN, A.NONE, self._pending_cause)
+        self._pending_cause = None
+        res = replace(res, texts=tuple(self._texts))
+        self._texts.clear()
+        self._last_user_mode = res.user_mode
+        self._takeover = res.user_takeover
+        self._selected = res.action
+        self._last_t_us = t_us
+        self._last_flags = flags
+        self._last_armed = state.armed
+        self.result = res
+        return res
 
-        def add(d: FailsafeDecision | None) -> None:
-            if d is not None:
-                out.append(d)
-        # position loss in a position-controlled mode: land (descend)
-        if not cond.local_position_valid and cond.mode != Mode.LAND:
-            add(self._act(FailsafeReason.POSITION_LOST, FailsafeAction.LAND))
-            return out
-        mode = cond.mode
-        # offboard loss: acts every tick while lost, and leaves no active failsafe behind
-        if cond.mode == Mode.OFFBOARD and cond.offboard_lost:
-            action = offboard_loss_action(p["COM_OBL_RC_ACT"])
-            self.reason = None
-            add(self._act(FailsafeReason.OFFBOARD_LOST, action))
-            self.reason = None
-            mode = _mode_after_offboard_loss(action, cond.home_ned_m is not None)
-        # data-link loss: once per loss
-        if cond.gcs_link_lost:
-            act = int(p["NAV_DLL_ACT"])
-            if act and not self.dll_triggered:
-                self.dll_triggered = True
-                action = data_link_loss_action(act)
-                if not (mode == Mode.LAND or (mode == Mode.RTL and action != FailsafeAction.LAND)):
-                    add(self._act(FailsafeReason.DATA_LINK_LOST, action))
-        else:
-            if self.dll_triggered:
-                add(FailsafeDecision(FailsafeAction.NONE, FailsafeReason.DATA_LINK_LOST, SEV_NOTICE,
-                                     "Data link regained"))
-            self.dll_triggered = False
-            if self.reason == FailsafeReason.DATA_LINK_LOST:
-                self.reason = None
-        # battery: each new warning level once
-        w = cond.battery_warning
-        if w > self.battery_warned:
-            self.battery_warned = w
-            add(FailsafeDecision(FailsafeAction.NONE, FailsafeReason.BATTERY, SEV_WARNING,
-                                 f"Battery {_BATTERY_NAMES.get(w, '')}"))
-            add(self._act(FailsafeReason.BATTERY, low_battery_action(p["COM_LOW_BAT_ACT"], w)))
-        # geofence around home
-        h = cond.home_ned_m
-        if h is not None and (p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0):
-            pos = cond.pos_ned_m
-            hd = math.hypot(pos[0] - h[0], pos[1] - h[1])
-            vd = h[2] - pos[2]
-            breach = (0 < p["GF_MAX_HOR_DIST"] < hd) or (0 < p["GF_MAX_VER_DIST"] < vd)
-            if breach and self.reason != FailsafeReason.GEOFENCE:
-                action = geofence_action(p["GF_ACTION"])
-                if action == FailsafeAction.WARN:
-                    add(FailsafeDecision(action, FailsafeReason.GEOFENCE, SEV_WARNING, "Geofence breached"))
-                    self.reason = FailsafeReason.GEOFENCE
-                else:
-                    add(self._act(FailsafeReason.GEOFENCE, action))
-        return out
+    def _link_texts(self, f: FailsafeFlags) -> None:
+        """PX4 commander's data-link texts on the loss and the regain of the ground-station link."""
+        if f.gcs_link_lost and not self._last_flags.gcs_link_lost:
+            self._texts.append((SEV_CRITICAL, "Connection to ground station lost"))
+        elif self._last_flags.gcs_link_lost and not f.gcs_link_lost:
+            self._texts.append((SEV_INFO, "Data link regained"))

@@ -369,6 +369,9 @@ class HilClient:
     # ------------------------------------------------------------------ main loop
     def service(self, wall: float) -> None:
         self.net.service(self.t_us, wall)
+        if self.net.take_reboot_request():       # MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, ACK already sent
+            self.log("reboot: flight stack restarted (parameters kept)")
+            self._reboot()
 
     def run(self) -> int:
         host, port = self.cfg.simulator

@@ -80,6 +80,13 @@ class LinkService:
         self.stack = stack
         self.vehicle.rebind(stack)
 
+    def take_reboot_request(self) -> bool:
+        """True once after the vehicle accepted a reboot command (its ACK already sent): rebuild the stack."""
+        if self.vehicle.reboot_requested:
+            self.vehicle.reboot_requested = False
+            return True
+        return False
+
     def sockets(self):
         return [l.sock for l in self.links.values()]
 

@@ -1,13 +1,10 @@
-"""Unit tests of autopilot.modes: the mode table, failsafe decoding and checks, the land detector, and
-each navigator mode class on activation."""
+"""Unit tests of autopilot.modes: the mode table, the land detector, and each navigator mode class on
+activation (the failsafe state machine: tests/unit/test_failsafe.py)."""
 import math
 
 import pytest
 
-from autopilot.mav_enums import SEV_NOTICE, SEV_WARNING, MissionState
-from autopilot.modes.failsafe import (Failsafe, FailsafeAction, FailsafeConditions, FailsafeReason,
-                                      data_link_loss_action, geofence_action, low_battery_action,
-                                      offboard_loss_action)
+from autopilot.mav_enums import MissionState
 from autopilot.modes.home import Home
 from autopilot.modes.land_detector import GROUND_CONTACT_TIME_US, LandDetector, LandDetectorInput, LandEvent
 from autopilot.modes.mission_geometry import item_to_local_ned
@@ -18,7 +15,6 @@ from autopilot.modes.navigator import (GotoTarget, HoldPhase, LandPhase, Mission
 from autopilot.param_table import build_registry
 
 NAN = float("nan")
-A = FailsafeAction
 
 
 # ----------------------------------------------------------------------------- mode table
@@ -50,87 +46,6 @@ def test_supported_and_auto_sets():
     assert SUPPORTED == {Mode.POSCTL, Mode.ALTCTL, Mode.TAKEOFF, Mode.HOLD, Mode.MISSION, Mode.RTL, Mode.LAND,
                          Mode.OFFBOARD}
     assert AUTO_MODES == {m for m in Mode if PX4_MODES[m][0] == 4}
-
-
-# ----------------------------------------------------------------------------- failsafe action decoding
-@pytest.mark.parametrize("value, action", [(0, A.HOLD), (1, A.HOLD), (2, A.HOLD), (3, A.RTL), (4, A.LAND),
-                                           (5, A.HOLD), (6, A.TERMINATE), (7, A.DISARM)])
-def test_offboard_loss_action_decoding(value, action):
-    assert offboard_loss_action(value) is action
-
-
-@pytest.mark.parametrize("value, action", [(0, A.NONE), (1, A.HOLD), (2, A.RTL), (3, A.LAND), (4, A.NONE),
-                                           (5, A.TERMINATE), (6, A.DISARM)])
-def test_data_link_loss_action_decoding(value, action):
-    assert data_link_loss_action(value) is action
-
-
-@pytest.mark.parametrize("value, action", [(0, A.NONE), (1, A.WARN), (2, A.HOLD), (3, A.RTL), (4, A.TERMINATE),
-                                           (5, A.LAND)])
-def test_geofence_action_decoding(value, action):
-    assert geofence_action(value) is action
-
-
-_BATTERY = {  # (COM_LOW_BAT_ACT, warning) -> action
-    **{(act, w): A.NONE for act in range(4) for w in range(4)},
-    (2, 2): A.LAND, (2, 3): A.LAND, (3, 2): A.RTL, (3, 3): A.LAND,
-}
-
-
-@pytest.mark.parametrize("act, warning", sorted(_BATTERY))
-def test_low_battery_action_decoding(act, warning):
-    assert low_battery_action(act, warning) is _BATTERY[(act, warning)]
-
-
-# ----------------------------------------------------------------------------- failsafe checks
-def _cond(**kw):
-    base = dict(mode=Mode.HOLD, local_position_valid=True, offboard_lost=False, gcs_link_lost=False,
-                battery_warning=0, pos_ned_m=(0.0, 0.0, -10.0), home_ned_m=(0.0, 0.0, 0.0))
-    base.update(kw)
-    return FailsafeConditions(**base)
-
-
-def test_data_link_loss_triggers_once_and_the_regain_is_announced():
-    # Given NAV_DLL_ACT = 2 (Return), When the link is lost for two ticks and then regained
-    p = build_registry({"NAV_DLL_ACT": 2})
-    fs = Failsafe(p)
-    first = fs.update(0, _cond(gcs_link_lost=True))
-    second = fs.update(1, _cond(gcs_link_lost=True))
-    regained = fs.update(2, _cond())
-    # Then one RTL decision with the exact text, nothing on the second tick, a notice on regain
-    assert [(d.action, d.text, d.severity) for d in first] == [(A.RTL, "Failsafe: data link lost", SEV_WARNING)]
-    assert second == []
-    assert [(d.text, d.severity) for d in regained] == [("Data link regained", SEV_NOTICE)]
-    assert fs.reason is None
-
-
-def test_offboard_loss_acts_but_leaves_no_active_failsafe():
-    p = build_registry({"COM_OBL_RC_ACT": 4})
-    fs = Failsafe(p)
-    out = fs.update(0, _cond(mode=Mode.OFFBOARD, offboard_lost=True))
-    assert [(d.action, d.reason) for d in out] == [(A.LAND, FailsafeReason.OFFBOARD_LOST)]
-    assert fs.reason is None
-
-
-def test_position_loss_lands_and_ends_the_checks():
-    fs = Failsafe(build_registry({"NAV_DLL_ACT": 1}))
-    out = fs.update(0, _cond(local_position_valid=False, gcs_link_lost=True, battery_warning=1))
-    assert [d.text for d in out] == ["Failsafe: position lost"]
-    assert fs.reason is FailsafeReason.POSITION_LOST and not fs.dll_triggered
-
-
-def test_battery_levels_are_announced_once_each():
-    fs = Failsafe(build_registry({"COM_LOW_BAT_ACT": 3}))
-    texts = [[d.text for d in fs.update(t, _cond(battery_warning=w))] for t, w in enumerate((1, 1, 2, 2, 3))]
-    assert texts == [["Battery low"], [], ["Battery critical", "Failsafe: battery"], [], ["Battery emergency"]]
-
-
-def test_geofence_warn_marks_the_failsafe_without_an_action():
-    fs = Failsafe(build_registry({"GF_ACTION": 1, "GF_MAX_HOR_DIST": 10.0}))
-    out = fs.update(0, _cond(pos_ned_m=(20.0, 0.0, -5.0)))
-    assert [(d.action, d.text) for d in out] == [(A.WARN, "Geofence breached")]
-    assert fs.reason is FailsafeReason.GEOFENCE
-    assert fs.update(1, _cond(pos_ned_m=(20.0, 0.0, -5.0))) == []
 
 
 # ----------------------------------------------------------------------------- land detector
