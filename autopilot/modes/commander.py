@@ -16,10 +16,10 @@ from autopilot.frames import ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
 from autopilot.modes import failsafe, land_detector
 from autopilot.modes.commander_commands import CommanderCommands
+from autopilot.modes.commander_failsafe import CommanderFailsafe
 from autopilot.modes.commander_types import (ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED,  # noqa: F401
                                              UNSUPPORTED, Inputs)
-from autopilot.modes.failsafe import (Failsafe, FailsafeAction, FailsafeFlags, FailsafeReason, FailsafeResult,
-                                      FailsafeState, cylinder_breach)
+from autopilot.modes.failsafe import Failsafe
 from autopilot.modes.home import Home
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.modes.mode_table import (HOLD_AFTER_DISARM, NEEDS_LOCAL_POSITION, SUPPORTED,
@@ -41,7 +41,7 @@ PARAMS = (
 UPRIGHT_TILT_RAD = math.radians(30.0)
 
 
-class Commander(CommanderCommands):
+class Commander(CommanderCommands, CommanderFailsafe):
     """Arming, modes, home, land detection and failsafes.
 
     Parameters
@@ -93,16 +93,6 @@ class Commander(CommanderCommands):
         self.crashed = False
         self.mode_version = 0
         self._global_ok_since_us = None
-
-    @property
-    def failsafe(self) -> FailsafeReason | None:
-        """The cause of the failsafe being flown (a geofence warning too), or None."""
-        r: FailsafeResult | None = self._failsafe.result
-        if r is None or not self.armed:
-            return None
-        if r.in_failsafe or (r.action == FailsafeAction.WARN and r.cause == FailsafeReason.GEOFENCE):
-            return r.cause
-        return None
 
     def _offboard_streaming(self, offboard_streaming: bool | None) -> bool:
         if offboard_streaming is not None:
@@ -333,35 +323,6 @@ class Commander(CommanderCommands):
             self.t_landed_us = t_us
             self.events.add(t_us, SEV_INFO, "Landing detected")
 
-    def _run_failsafe(self, t_us: int) -> None:
-        """Update the failsafe state machine with the last inputs and fly its decision.
-
-        A mode action flies its mode (the user's mode stays selected); no action flies the user's mode;
-        Disarm and Terminate disarm (forced).  Called every tick and right after a mode selection,
-        an arming and a disarming.
-        """
-        inp = self._last_in
-        if inp is None:
-            return
-        home = self.home.ned_m if self.home is not None else None
-        flags = FailsafeFlags(
-            gcs_link_lost=inp.gcs_link_lost, manual_control_lost=inp.manual_control_lost,
-            local_position_invalid=not inp.local_ok, home_invalid=home is None, offboard_lost=inp.offboard_lost,
-            battery_warning=inp.battery_warning, mission_failure=inp.mission_failure,
-            geofence_breached=inp.geofence_breached or cylinder_breach(inp.pos_ned_m, home, self.p))
-        state = FailsafeState(armed=self.armed, user_mode=self.user_mode, mission_finished=self.nav.mission_complete)
-        updated, self._user_mode_updated = self._user_mode_updated, False
-        r = self._failsafe.update(t_us, state, flags, updated, inp.sticks_moved)
-        for severity, text in r.texts:
-            self.events.add(t_us, severity, text)
-        self.user_mode = r.user_mode
-        if r.action in (FailsafeAction.DISARM, FailsafeAction.TERMINATE) and self.armed:
-            why = r.cause.value + (": flight termination" if r.action == FailsafeAction.TERMINATE else "")
-            self.disarm(t_us, force=True, reason=why)
-            return
-        if r.mode != self.mode:
-            self._fly(r.mode, t_us)
-
     # ----------------------------------------------------------------- per tick
     def update(self, t_us: int, inp: Inputs, descending: bool) -> None:
         """One commander tick: pre-arm state, crash, first home, land detection, auto-disarm, then failsafes.
@@ -376,13 +337,13 @@ class Commander(CommanderCommands):
             The vehicle is trying to descend (landing, or low thrust): the land detector may trigger.
         """
         self._last_in = inp
-        self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
         crash_edge, self._crash_reported = inp.crashed and not self._crash_reported, inp.crashed
         if crash_edge and not self.crashed:
             self.crashed = True
             self.events.add(t_us, SEV_CRITICAL, "Crash detected: motors stopped")
             if self.armed:
                 self.disarm(t_us, force=True, reason="crash")
+        self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
         if not self.armed:
             self.landed = True if inp.pos_ned_m[2] > (self.home.ned_m[2] - 0.3 if self.home else -0.3) else self.landed
             # first home once the global position has been good for a while (the estimate has settled)
