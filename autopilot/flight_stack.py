@@ -30,12 +30,18 @@ from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput
 from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
                                 FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
-                                Reposition, ReturnToLaunch, SensorSnapshot, SetFence, SetHome, SetMission,
+                                Reboot, Reposition, ReturnToLaunch, SensorSnapshot, SetFence, SetHome, SetMission,
                                 SetMissionCurrent, SetMode, SetRally, StackInput, StartCalibration, Takeoff)
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 NAN = float("nan")
 _ZERO3 = (0.0, 0.0, 0.0)
+
+
+def _tilt_rad(q_wxyz) -> float:
+    """Angle between the body z axis and the vertical, rad, of an attitude quaternion (w, x, y, z)."""
+    c = 1.0 - 2.0 * (q_wxyz[1] * q_wxyz[1] + q_wxyz[2] * q_wxyz[2])
+    return math.acos(max(-1.0, min(1.0, c)))
 
 
 class FlightStack:
@@ -141,6 +147,7 @@ class FlightStack:
             SetRally: self._set_rally,
             StartCalibration: self._start_calibration,
             CancelCalibration: self._cancel_calibration,
+            Reboot: lambda c, t: (DENIED, "Reboot denied while armed") if self.commander.armed else (ACCEPTED, ""),
         }
 
     # ----------------------------------------------------------------- typed inputs
@@ -438,7 +445,8 @@ class FlightStack:
                      estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
                      battery_warning=self.battery.warning, gcs_link_lost=self.links.gcs_link_lost,
                      offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active,
-                     geofence=gf)
+                     geofence=gf, geofence_breached=gf is not None and gf.triggered,
+                     tilt_rad=_tilt_rad(self.state.q_wxyz))
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
             self.events.texts.append(e)

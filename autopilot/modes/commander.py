@@ -10,16 +10,17 @@ come from :mod:`autopilot.modes.mode_table`.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import replace
 
 from autopilot.frames import ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
 from autopilot.modes import failsafe, land_detector
 from autopilot.modes.commander_commands import CommanderCommands
+from autopilot.modes.commander_failsafe import CommanderFailsafe
 from autopilot.modes.commander_types import (ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED,  # noqa: F401
                                              UNSUPPORTED, Inputs)
-from autopilot.modes.failsafe import (ACTION_MODE, Failsafe, FailsafeAction, FailsafeConditions, FailsafeDecision,
-                                      FailsafeReason)
+from autopilot.modes.failsafe import Failsafe
 from autopilot.modes.home import Home
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.modes.mode_table import (HOLD_AFTER_DISARM, NEEDS_LOCAL_POSITION, SUPPORTED,
@@ -37,8 +38,11 @@ PARAMS = (
     ParamDef("COM_ARM_WO_GPS", 0, 0, 1, "", "Allow arming without a global position", INT32),
 ) + failsafe.PARAMS + land_detector.PARAMS
 
+#: a crashed vehicle may be armed again (clearing the crash) once it is this upright, rad
+UPRIGHT_TILT_RAD = math.radians(30.0)
 
-class Commander(CommanderCommands):
+
+class Commander(CommanderCommands, CommanderFailsafe):
     """Arming, modes, home, land detection and failsafes.
 
     Parameters
@@ -54,7 +58,9 @@ class Commander(CommanderCommands):
     armed, landed, crashed, took_off : bool
         Vehicle state.
     mode : Mode
-        Current flight mode; ``mode_version`` counts the changes.
+        The flight mode flown (a failsafe's mode, else ``user_mode``); ``mode_version`` counts the changes.
+    user_mode : Mode
+        The mode the user selected (PX4's user intended mode): flown again once a failsafe ends.
     home : Home or None
         Home; ``home_version`` counts the changes.
     prearm_ok : bool
@@ -69,6 +75,9 @@ class Commander(CommanderCommands):
         self.events = Events()
         self.armed = False
         self.mode = Mode.HOLD
+        self.user_mode = Mode.HOLD
+        self._user_mode_updated = False
+        self._crash_reported = False       # the crash input's last value (a crash latches on its rising edge)
         self.landed = True
         self.in_takeoff = False
         self.home: Home | None = None
@@ -85,11 +94,6 @@ class Commander(CommanderCommands):
         self.crashed = False
         self.mode_version = 0
         self._global_ok_since_us = None
-
-    @property
-    def failsafe(self) -> FailsafeReason | None:
-        """The active failsafe, or None."""
-        return self._failsafe.reason
 
     def _offboard_streaming(self, offboard_streaming: bool | None) -> bool:
         if offboard_streaming is not None:
@@ -110,7 +114,7 @@ class Commander(CommanderCommands):
         tuple of (bool, str)
             Passed, and the reason when not.
         """
-        if self.crashed:
+        if self.crashed and inp.tilt_rad > UPRIGHT_TILT_RAD:
             return False, "vehicle crashed"
         if not inp.sensors_ok:
             return False, "sensors not healthy"
@@ -124,10 +128,10 @@ class Commander(CommanderCommands):
             return False, "no global position"
         if inp.battery_warning >= 2:
             return False, "battery critical"
-        if self.failsafe is not None:
-            return False, f"failsafe active ({self.failsafe.value})"
         if inp.geofence is not None and inp.geofence.breached and int(self.p["GF_ACTION"]) != 0:
             return False, inp.geofence.prearm_reason
+        if inp.gcs_link_lost and int(self.p["NAV_DLL_ACT"]) != 0:
+            return False, "no connection to the ground control station"
         return True, ""
 
     def update_geofence(self, status) -> None:
@@ -139,7 +143,7 @@ class Commander(CommanderCommands):
             The check (:class:`~autopilot.modes.geofence.GeofenceStatus`).
         """
         if self._last_in is not None:
-            self._last_in = replace(self._last_in, geofence=status)
+            self._last_in = replace(self._last_in, geofence=status, geofence_breached=status.triggered)
             self.prearm_ok, self.prearm_reason = self.prearm_check(self._last_in)
 
     # ----------------------------------------------------------------- commands
@@ -178,13 +182,14 @@ class Commander(CommanderCommands):
         self.armed = True
         self.t_armed_us = t_us
         self.took_off = False
-        self._failsafe.reset_on_arm()
+        self.crashed = False                 # armed again upright: the crash is over
         self._set_home_here(inp, t_us)
         self.events.add(t_us, SEV_INFO, "Armed")
-        if self.mode == Mode.TAKEOFF:
+        if self.user_mode == Mode.TAKEOFF:
             self.enter_mode(Mode.TAKEOFF, t_us, takeoff_alt_rel=self._takeoff_pending_alt)
-        elif self.mode == Mode.MISSION:
+        elif self.user_mode == Mode.MISSION:
             self.enter_mode(Mode.MISSION, t_us)
+        self._run_failsafe(t_us)
         return ACCEPTED, ""
 
     def disarm(self, t_us: int, force: bool = False, reason: str = "") -> tuple[int, str]:
@@ -211,8 +216,10 @@ class Commander(CommanderCommands):
         self.armed = False
         self.in_takeoff = False
         self.events.add(t_us, SEV_INFO, "Disarmed" + (f" ({reason})" if reason else ""))
-        if self.mode in HOLD_AFTER_DISARM or (self.mode == Mode.MISSION and self.nav.mission_complete):
-            self.enter_mode(Mode.HOLD, t_us)
+        um = self.user_mode
+        if um in HOLD_AFTER_DISARM or (um == Mode.MISSION and self.nav.mission_complete):
+            self.user_mode = Mode.HOLD
+        self._run_failsafe(t_us)              # disarmed: no action, the user's mode is flown
         return ACCEPTED, ""
 
     def set_mode(self, mode: Mode | None, t_us: int, *, offboard_streaming: bool | None = None) -> tuple[int, str]:
@@ -237,7 +244,7 @@ class Commander(CommanderCommands):
         if mode not in SUPPORTED:
             return DENIED, f"Mode {mode.name} not supported"
         inp = self._last_in
-        if mode == self.mode:
+        if mode == self.mode and mode == self.user_mode:
             return ACCEPTED, ""
         if mode in NEEDS_LOCAL_POSITION and (inp is None or not inp.local_ok):
             return DENIED, f"{mode.name} denied: no position estimate"
@@ -252,7 +259,34 @@ class Commander(CommanderCommands):
 
     def enter_mode(self, mode: Mode, t_us: int, goto: GotoTarget | None = None,
                    takeoff_alt_rel: float | None = None) -> None:
-        """Enter a mode without the checks of :meth:`set_mode` (failsafes, the navigator's requests).
+        """Select a mode as the user's mode without the checks of :meth:`set_mode` (commands, the navigator).
+
+        Flown at once unless a failsafe is being flown that the selection cannot take over (PX4: a mode
+        switch during a failsafe is a user takeover where the action allows one).
+
+        Parameters
+        ----------
+        mode : Mode
+            The mode.
+        t_us : int
+            Time, us.
+        goto : GotoTarget or None
+            Reposition target (HOLD).
+        takeoff_alt_rel : float or None
+            Takeoff altitude above home, m (TAKEOFF; None: ``MIS_TAKEOFF_ALT``).
+        """
+        self.user_mode = mode
+        self._user_mode_updated = True
+        r = self._failsafe.result
+        if self.armed and r is not None and r.in_failsafe:
+            self._run_failsafe(t_us)
+            if self.mode != mode:
+                return                         # the failsafe keeps flying its mode
+        self._fly(mode, t_us, goto, takeoff_alt_rel)
+
+    def _fly(self, mode: Mode, t_us: int, goto: GotoTarget | None = None,
+             takeoff_alt_rel: float | None = None) -> None:
+        """Fly a mode (the user's or a failsafe's).
 
         Leaving MISSION pauses the mission; the navigator is notified (once the commander has inputs),
         also when the mode does not change (a re-target).
@@ -304,32 +338,9 @@ class Commander(CommanderCommands):
             self.t_landed_us = t_us
             self.events.add(t_us, SEV_INFO, "Landing detected")
 
-    def _failsafes(self, t_us: int, inp: Inputs) -> None:
-        decisions = self._failsafe.update(t_us, FailsafeConditions(
-            mode=self.mode, local_position_valid=inp.local_ok, offboard_lost=inp.offboard_lost,
-            gcs_link_lost=inp.gcs_link_lost, battery_warning=inp.battery_warning, pos_ned_m=inp.pos_ned_m,
-            home_ned_m=self.home.ned_m if self.home is not None else None,
-            geofence_breached=inp.geofence is not None and inp.geofence.triggered))
-        for d in decisions:
-            self._apply_failsafe(t_us, d)
-
-    def _apply_failsafe(self, t_us: int, d: FailsafeDecision) -> None:
-        self.events.add(t_us, d.severity, d.text)
-        if d.action == FailsafeAction.DISARM:
-            self.disarm(t_us, force=True, reason=d.reason.value)
-        elif d.action == FailsafeAction.TERMINATE:
-            self.disarm(t_us, force=True, reason=f"{d.reason.value}: flight termination")
-        elif d.action in ACTION_MODE:
-            action = ACTION_MODE[d.action]
-            # a geofence Hold brakes even in HOLD (PX4 repositions to the stop point: a goto is in HOLD)
-            if self.mode != action or (d.reason == FailsafeReason.GEOFENCE and action == Mode.HOLD):
-                if action == Mode.RTL and self.home is None:
-                    action = Mode.LAND
-                self.enter_mode(action, t_us)
-
     # ----------------------------------------------------------------- per tick
     def update(self, t_us: int, inp: Inputs, descending: bool) -> None:
-        """One commander tick: pre-arm state, crash, first home, land detection, auto-disarm, failsafes.
+        """One commander tick: pre-arm state, crash, first home, land detection, auto-disarm, then failsafes.
 
         Parameters
         ----------
@@ -340,15 +351,14 @@ class Commander(CommanderCommands):
         descending : bool
             The vehicle is trying to descend (landing, or low thrust): the land detector may trigger.
         """
-        p = self.p
         self._last_in = inp
-        self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
-        if inp.crashed and not self.crashed:
+        crash_edge, self._crash_reported = inp.crashed and not self._crash_reported, inp.crashed
+        if crash_edge and not self.crashed:
             self.crashed = True
             self.events.add(t_us, SEV_CRITICAL, "Crash detected: motors stopped")
             if self.armed:
-                self.armed = False
-                self.events.add(t_us, SEV_INFO, "Disarmed (crash)")
+                self.disarm(t_us, force=True, reason="crash")
+        self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
         if not self.armed:
             self.landed = True if inp.pos_ned_m[2] > (self.home.ned_m[2] - 0.3 if self.home else -0.3) else self.landed
             # first home once the global position has been good for a while (the estimate has settled)
@@ -359,7 +369,9 @@ class Commander(CommanderCommands):
                     self._set_home_here(inp, t_us)
             else:
                 self._global_ok_since_us = None
+            self._run_failsafe(t_us)
             return
+        p = self.p
         was_landed = self.landed
         self._land_detect(t_us, inp, descending)
         # auto-disarm
@@ -377,4 +389,4 @@ class Commander(CommanderCommands):
                     self.disarm(t_us, reason="landed")
                     return
         else:
-            self._failsafes(t_us, inp)
+            self._run_failsafe(t_us)      # in the air (landed and armed, the checks wait for the takeoff)
