@@ -16,8 +16,9 @@ from __future__ import annotations
 import errno
 import socket
 import time
+from dataclasses import fields
 
-from autopilot.mavlink.codec import Parser
+from autopilot.mavlink.codec import Parser, ParserStats
 
 PEER_TIMEOUT_S = 10.0
 MAX_PEERS = 16                    # learned peers per link (MAVSDK, QGC, MAVProxy instances...)
@@ -137,6 +138,7 @@ class UdpLink:
         self.peer_table = PeerTable()
         self.peers = self.peer_table.last_heard
         self.parsers: dict[tuple[str, int], Parser] = {}   # one per peer in peer_table (same bound)
+        self.retired_stats = ParserStats()                 # counters of the parsers of forgotten peers
         self.rx_datagrams = 0
         self.tx_datagrams = 0
         self.send_errors = 0
@@ -158,7 +160,7 @@ class UdpLink:
             self.rx_datagrams += 1
             addr = (addr[0], addr[1])
             for gone in self.peer_table.heard(addr, now_wall):
-                self.parsers.pop(gone, None)
+                self._forget(gone)
             p = self.parsers.get(addr)
             if p is None:
                 p = self.parsers[addr] = Parser()
@@ -167,7 +169,7 @@ class UdpLink:
 
     def targets(self, now_wall: float):
         for a in self.peer_table.expire(now_wall):
-            self.parsers.pop(a, None)
+            self._forget(a)
         out = set(self.peers)
         if self.default_remote is not None:
             out.add(self.default_remote)
@@ -180,11 +182,35 @@ class UdpLink:
         except OSError:
             self.send_errors += 1
 
+    def _forget(self, addr) -> None:
+        p = self.parsers.pop(addr, None)
+        if p is not None:
+            _add_stats(self.retired_stats, p.stats)
+
+    def parser_stats(self) -> ParserStats:
+        """The counters of every parser this link has had (current peers and forgotten ones), summed.
+
+        Returns
+        -------
+        ParserStats
+            A new object; frames, drops per reason, garbage bytes since the link was opened.
+        """
+        total = ParserStats()
+        _add_stats(total, self.retired_stats)
+        for p in self.parsers.values():
+            _add_stats(total, p.stats)
+        return total
+
     def dropped(self) -> int:
         return sum(p.stats.dropped for p in self.parsers.values()) if self.parsers else 0
 
     def close(self) -> None:
         self.sock.close()
+
+
+def _add_stats(into: ParserStats, other: ParserStats) -> None:
+    for f in fields(ParserStats):
+        setattr(into, f.name, getattr(into, f.name) + getattr(other, f.name))
 
 
 class TlogWriter:

@@ -141,7 +141,36 @@ class LinkService:
     def statustext(self, severity: int, text: str, wall: float) -> None:
         self.send(self.vehicle.statustext(severity, text, wall), wall)
 
+    def summary(self) -> str:
+        """One line of link counters since start, logged at :meth:`close`.
+
+        Returns
+        -------
+        str
+            e.g. ``link: rx 1200 datagrams, 1100 messages, handler errors 0, parser dropped 45 (bad_crc 10,
+            unknown_id 5, truncated 20, errors 10), garbage bytes 900`` and, with signing,
+            ``, signing refused 30 (unsigned 28, bad_signature 2, ...), accepted signed 70``.
+        """
+        totals = {}
+        datagrams = 0
+        for link in self.links.values():
+            datagrams += link.rx_datagrams
+            for k, n in link.parser_stats().as_dict().items():
+                totals[k] = totals.get(k, 0) + n
+        reasons = ("bad_crc", "unknown_id", "truncated", "errors")
+        text = (f"link: rx {datagrams} datagrams, {self.rx_messages} messages, handler errors {self.handler_errors}, "
+                f"parser dropped {sum(totals[r] for r in reasons)} ("
+                + ", ".join(f"{r} {totals[r]}" for r in reasons) + f"), garbage bytes {totals['garbage_bytes']}")
+        if self.signing is not None:
+            st = self.signing.gate.stats
+            text += (f", signing refused {sum(st.refused.values())} ("
+                     + ", ".join(f"{r.value} {n}" for r, n in st.refused.items())
+                     + f"), accepted signed {st.accepted_signed}")
+        return text
+
     def close(self) -> None:
+        """Log the counters (:meth:`summary`), persist the signing state, close the sockets and the tlog."""
+        self.log(self.summary())
         if self.signing is not None:
             self.signing.close()
         for l in self.links.values():
