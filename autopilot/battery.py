@@ -73,7 +73,10 @@ class BatteryMonitor:
         # load-compensated cell voltage -> state of charge, blended with coulomb counting
         v_cell = voltage_v / cells + current_a * max(p["BAT1_R_INTERNAL"], 0.0)
         full, empty = p["BAT1_V_CHARGED"], p["BAT1_V_EMPTY"]
-        soc_v = min(1.0, max(0.0, (v_cell - empty) / (full - empty)))
+        if full != empty:
+            soc_v = min(1.0, max(0.0, (v_cell - empty) / (full - empty)))
+        else:       # BAT1_V_CHARGED == BAT1_V_EMPTY (both settable to one value): full or empty, no division
+            soc_v = 1.0 if v_cell >= full else 0.0
         cap = p["BAT1_CAPACITY"]
         if cap > 0:
             soc_c = max(0.0, 1.0 - self.consumed_mah / cap)
