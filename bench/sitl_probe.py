@@ -51,6 +51,13 @@ def udp_free(port: int) -> bool:
     return True
 
 
+def free_udp_port() -> int:
+    """A UDP port on 127.0.0.1 that was free a moment ago (for a client that binds it itself, e.g. MAVSDK)."""
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def vehicle_ports(instance: int) -> tuple[int, int]:
     """The (GCS, API) ports vehicle ``instance`` binds: 18570+N and 14580+N."""
     return 18570 + instance, 14580 + instance
@@ -63,6 +70,8 @@ class HeartbeatWatcher:
     ----------
     sysid : int
         The vehicle's system id (component 1).
+    names : tuple of str
+        The links to watch (default both, ``"gcs"`` and ``"api"``).
 
     Attributes
     ----------
@@ -70,10 +79,10 @@ class HeartbeatWatcher:
         Local port per link name (``"gcs"``, ``"api"``): pass them as ``--gcs-target``/``--api-target``.
     """
 
-    def __init__(self, sysid: int):
+    def __init__(self, sysid: int, names=("gcs", "api")):
         self.sysid = sysid
         self.socks, self.ports = {}, {}
-        for name in ("gcs", "api"):
+        for name in names:
             s = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
             s.bind(("127.0.0.1", 0))
             with contextlib.suppress(OSError):
