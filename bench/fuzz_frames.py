@@ -30,6 +30,9 @@ F32_SPECIAL = (math.nan, math.inf, -math.inf, 0.0, -0.0, 3.4e38, -3.4e38, 1e-45,
 INT_RANGES = {"int8_t": (-2 ** 7, 2 ** 7 - 1), "uint8_t": (0, 2 ** 8 - 1), "int16_t": (-2 ** 15, 2 ** 15 - 1),
               "uint16_t": (0, 2 ** 16 - 1), "int32_t": (-2 ** 31, 2 ** 31 - 1), "uint32_t": (0, 2 ** 32 - 1),
               "int64_t": (-2 ** 63, 2 ** 63 - 1), "uint64_t": (0, 2 ** 64 - 1)}
+STRUCT = {"int8_t": ("<b", 1), "uint8_t": ("<B", 1), "int16_t": ("<h", 2), "uint16_t": ("<H", 2),
+          "int32_t": ("<i", 4), "uint32_t": ("<I", 4), "int64_t": ("<q", 8), "uint64_t": ("<Q", 8),
+          "float": ("<f", 4), "double": ("<d", 8)}
 MAV_CMDS = sorted(M.enums["MAV_CMD"].keys())
 SIGNING_EPOCH_UNIX_S = 1420070400          # 2015-01-01, MAVLink 2 signing timestamps (10 us units)
 
@@ -84,6 +87,7 @@ class FrameFuzzer:
         self.signer.signing.sign_outgoing = True
         self.classes = sorted(M.mavlink_map.values(), key=lambda c: c.id)
         self.specs = {c: _field_specs(c) for c in self.classes}
+        self.enum_values = {name: sorted(vals) for name, vals in M.enums.items()}
         self.kinds = [k for k, _ in WEIGHTS]
         self.cum_weights = []
         acc = 0
@@ -98,32 +102,47 @@ class FrameFuzzer:
 
     # ------------------------------------------------------------------ values
     def _int(self, t: str) -> int:
-        lo, hi = INT_RANGES[t]
-        x = self.r.random()
+        r = self.r
+        x = r.random()
         if x < 0.3:
-            return self.r.choice((lo, hi, 0, 1, min(hi, 2), max(lo, -1)))
+            lo, hi = INT_RANGES[t]
+            return (lo, hi, 0, 1, min(hi, 2), max(lo, -1))[int(x * 20)]
         if x < 0.6:
-            return self.r.randint(max(lo, -100), min(hi, 100))
-        return self.r.randint(lo, hi)
+            lo, hi = INT_RANGES[t]
+            return min(hi, max(lo, int(r.random() * 201) - 100))
+        fmt, size = STRUCT[t]
+        return struct.unpack(fmt, r.randbytes(size))[0]
 
     def _float(self) -> float:
-        x = self.r.random()
+        r = self.r
+        x = r.random()
         if x < 0.25:
-            return self.r.choice(F32_SPECIAL)
+            return F32_SPECIAL[int(x * 40)]
         if x < 0.6:
-            return float(self.r.randint(-10, 10))
-        return self.r.uniform(-1e4, 1e4)
+            return float(int(r.random() * 21) - 10)
+        if x < 0.8:
+            return struct.unpack("<f", r.randbytes(4))[0]      # any float32 bit pattern (NaNs, denormals)
+        return r.uniform(-1e4, 1e4)
 
     def _value(self, t: str, n: int, enum_name):
+        r = self.r
         if t == "char":
-            return bytes(self.r.randrange(32, 127) for _ in range(self.r.randint(0, max(1, n))))
+            return r.randbytes(int(r.random() * (max(1, n) + 1)))
         if n:
-            return [self._value(t, 0, enum_name) for _ in range(n)]
-        if enum_name and self.r.random() < 0.6 and M.enums.get(enum_name):
-            v = self.r.choice(list(M.enums[enum_name]))
-            lo, hi = INT_RANGES.get(t, (0, 2 ** 32 - 1))
-            if lo <= v <= hi:
-                return v
+            x = r.random()
+            if x < 0.2:
+                return [0] * n
+            if x < 0.4:
+                return [self._value(t, 0, enum_name)] * n
+            fmt, size = STRUCT[t]
+            return list(struct.unpack(f"<{n}{fmt[1:]}", r.randbytes(n * size)))
+        if enum_name and r.random() < 0.6:
+            values = self.enum_values.get(enum_name)
+            if values:
+                v = values[int(r.random() * len(values))]
+                lo, hi = INT_RANGES.get(t, (0, 2 ** 32 - 1))
+                if lo <= v <= hi:
+                    return v
         return self._float() if t in ("float", "double") else self._int(t)
 
     def _target(self) -> int:
@@ -197,7 +216,7 @@ class FrameFuzzer:
 
     def _setup_signing(self):
         r = self.r
-        key = [0] * 32 if r.random() < 0.3 else [r.randrange(256) for _ in range(32)]
+        key = [0] * 32 if r.random() < 0.3 else list(r.randbytes(32))
         return M.MAVLink_setup_signing_message(self._target(), 1, key, r.choice((0, _now_ts(), self._int("uint64_t"))))
 
     def _setpoint(self):
@@ -249,7 +268,7 @@ class FrameFuzzer:
             elif x < 0.9:
                 payload = payload[:r.randint(0, len(payload))]
             else:
-                payload += bytes(r.randrange(256) for _ in range(r.randint(1, 20)))
+                payload += r.randbytes(r.randint(1, 20))
         payload = payload[:255]
         head[1] = len(payload)
         msgid = (head[7] | head[8] << 8 | head[9] << 16) if v2 else head[5]
@@ -260,7 +279,7 @@ class FrameFuzzer:
         crc.accumulate(bytes((extra,)))
         out = bytes(head[:1]) + body + struct.pack("<H", crc.crc)
         if v2 and (signed or head[2] & 1):
-            out += bytes(r.randrange(256) for _ in range(13))
+            out += r.randbytes(13)
         return out
 
     def _signed(self) -> bytes:
@@ -272,9 +291,9 @@ class FrameFuzzer:
             f[2] |= 1
             crc = M.x25crc(bytes(f[1:10 + f[1]]))
             crc.accumulate(bytes((M.mavlink_map[f[7] | f[8] << 8 | f[9] << 16].crc_extra,)))
-            return bytes(f[:10 + f[1]]) + struct.pack("<H", crc.crc) + bytes(r.randrange(256) for _ in range(13))
+            return bytes(f[:10 + f[1]]) + struct.pack("<H", crc.crc) + r.randbytes(13)
         s = self.signer.signing
-        s.secret_key = bytes(r.randrange(256) for _ in range(32))
+        s.secret_key = r.randbytes(32)
         s.link_id = r.randint(0, 255)
         s.timestamp = r.choice((0, _now_ts(), _now_ts() + r.randint(1, 10 ** 9), r.randint(0, 2 ** 48 - 1)))
         msg = self.any_message() if r.random() < 0.3 else r.choice(self._commands)()

@@ -27,6 +27,7 @@ import os
 import socket
 import sys
 import tempfile
+import threading
 import time
 from dataclasses import dataclass, field
 
@@ -137,8 +138,32 @@ def send_fuzz(fuzzer: FrameFuzzer, ports, frames: int, rate: float, max_wall_s: 
         return sent, time.monotonic() - t0
 
 
+def _in_thread(fn, nice: int):
+    """``fn()`` in a thread of its own with ``nice`` added to that thread's niceness (Linux: per thread)."""
+    box = {}
+
+    def body():
+        if nice:
+            try:
+                tid = threading.get_native_id()
+                os.setpriority(os.PRIO_PROCESS, tid, os.getpriority(os.PRIO_PROCESS, tid) + nice)
+            except (OSError, AttributeError):
+                pass
+        try:
+            box["value"] = fn()
+        except BaseException as e:        # re-raised in the caller
+            box["error"] = e
+    t = threading.Thread(target=body, name="fuzz-sender")
+    t.start()
+    t.join()
+    if "error" in box:
+        raise box["error"]
+    return box["value"]
+
+
 def run_fuzz(frames: int = 10 ** 6, rate: float = 20000.0, signing: str = "off", instance: int = 60,
-             seed: int = 1, speed: float = 1.0, log_dir: str | None = None, progress=print) -> FuzzResult:
+             seed: int = 1, speed: float = 1.0, log_dir: str | None = None, progress=print,
+             max_wall_s: float | None = None, nice: int = 10) -> FuzzResult:
     """Start a vehicle, read its state, fuzz both links, read the state again, stop it; the measurements.
 
     Parameters
@@ -159,6 +184,10 @@ def run_fuzz(frames: int = 10 ** 6, rate: float = 20000.0, signing: str = "off",
         Where the vehicle log and signing state go (default: a temporary directory).
     progress : callable
         ``progress(text)`` for progress lines.
+    max_wall_s : float or None
+        Most wall seconds of sending (default ``max(600, 3 * frames / rate + 30)``).
+    nice : int
+        Niceness of the sending thread only (the load generator yields the CPU to the vehicle first).
     """
     log_dir = log_dir or tempfile.mkdtemp(prefix="fuzz-mavlink-")
     os.makedirs(log_dir, exist_ok=True)
@@ -187,8 +216,9 @@ def run_fuzz(frames: int = 10 ** 6, rate: float = 20000.0, signing: str = "off",
         fuzzer = FrameFuzzer(sysid, seed, param_names=[n for n in res.before["params"]])
         watcher.reset()
         progress(f"fuzzing: {frames} datagrams at <= {rate:g}/s to ports {gcs_port} and {api_port} ...")
-        max_wall = frames / rate * 3 + 30
-        res.sent, res.wall_s = send_fuzz(fuzzer, (gcs_port, api_port), frames, rate, max_wall, veh.alive)
+        max_wall = max_wall_s or max(600.0, frames / rate * 3 + 30)
+        res.sent, res.wall_s = _in_thread(lambda: send_fuzz(fuzzer, (gcs_port, api_port), frames, rate, max_wall,
+                                                            veh.alive), nice)
         res.kinds = {k.value: n for k, n in fuzzer.counts.items()}
         res.generator_errors = fuzzer.generator_errors
         time.sleep(2.0)                       # the vehicle drains its socket buffers
@@ -244,13 +274,16 @@ def main(argv=None) -> int:
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--speed", type=float, default=1.0, help="the vehicle's --speed")
     ap.add_argument("--log-dir", default=None)
+    ap.add_argument("--max-wall", type=float, default=None, help="most wall seconds of sending per mode")
+    ap.add_argument("--nice", type=int, default=10,
+                    help="lower this bench's priority (the load generator) so the vehicle gets the CPU first")
     a = ap.parse_args(argv)
     print(f"machine: {machine()}", flush=True)
     modes = ("off", "required") if a.signing == "both" else (a.signing,)
     ok = True
     for i, mode in enumerate(modes):
         res = run_fuzz(a.frames, a.rate, mode, a.instance + i, a.seed, a.speed, a.log_dir,
-                       progress=lambda t: print(t, flush=True))
+                       progress=lambda t: print(t, flush=True), max_wall_s=a.max_wall, nice=a.nice)
         print(report(res), flush=True)
         ok = ok and not res.problems()
     print(f"machine after: {machine()}")
