@@ -77,6 +77,7 @@ class FuzzResult:
     after: dict | None = None
     changes: list = field(default_factory=list)
     generator_errors: int = 0
+    gap_end_s: dict = field(default_factory=dict)    # when the longest gap ended, s after the fuzz started
     log_tail: str = ""
 
     @property
@@ -215,6 +216,7 @@ def run_fuzz(frames: int = 10 ** 6, rate: float = 20000.0, signing: str = "off",
         progress(f"before: {state_summary(res.before)}")
         fuzzer = FrameFuzzer(sysid, seed, param_names=[n for n in res.before["params"]])
         watcher.reset()
+        t0_unix = time.time()
         progress(f"fuzzing: {frames} datagrams at <= {rate:g}/s to ports {gcs_port} and {api_port} ...")
         max_wall = max_wall_s or max(600.0, frames / rate * 3 + 30)
         res.sent, res.wall_s = _in_thread(lambda: send_fuzz(fuzzer, (gcs_port, api_port), frames, rate, max_wall,
@@ -223,6 +225,7 @@ def run_fuzz(frames: int = 10 ** 6, rate: float = 20000.0, signing: str = "off",
         res.generator_errors = fuzzer.generator_errors
         time.sleep(2.0)                       # the vehicle drains its socket buffers
         res.gaps_s = watcher.gaps()
+        res.gap_end_s = {n: (t - t0_unix if t else None) for n, t in watcher.max_gap_end.items()}
         res.alive = veh.alive()
         if res.alive:
             gs = MavClient(sysid, gcs_port, key)
@@ -253,7 +256,9 @@ def report(res: FuzzResult) -> str:
              f"the rest dropped by the kernel, receive buffer full), handler exceptions {c.get('handler_errors')}, "
              f"process {'up' if res.alive else 'DEAD'}, exit status {res.exit_code}",
              "  longest heartbeat gap: " + ", ".join(f"{n} port {g:.2f} s" for n, g in res.gaps_s.items())
-             + f" (limit {HEARTBEAT_LIMIT_S} s)"]
+             + f" (limit {HEARTBEAT_LIMIT_S} s; ended "
+             + ", ".join(f"{t:.1f} s" if t is not None else "-" for t in res.gap_end_s.values())
+             + f" into the {res.wall_s:.0f} s fuzz)"]
     if res.before is not None and res.after is not None:
         lines.append(f"  state before: {state_summary(res.before)}")
         lines.append(f"  state after:  {state_summary(res.after)}")

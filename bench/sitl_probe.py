@@ -100,6 +100,7 @@ class HeartbeatWatcher:
         with self._lock:
             self.count = {n: 0 for n in self.socks}
             self.max_gap_s = {n: 0.0 for n in self.socks}
+            self.max_gap_end = {n: None for n in self.socks}     # unix time the longest gap ended
             self.missed = {n: 0 for n in self.socks}      # gaps longer than HEARTBEAT_LIMIT_S
             self.last = {n: None for n in self.socks}
             self.window_start = time.time()
@@ -152,6 +153,7 @@ class HeartbeatWatcher:
                 gap = t - last
                 if gap > self.max_gap_s[name]:
                     self.max_gap_s[name] = gap
+                    self.max_gap_end[name] = t
                 if gap > HEARTBEAT_LIMIT_S:
                     self.missed[name] += 1
             self.last[name] = t

@@ -146,9 +146,24 @@ class UdpLink:
     def fileno(self) -> int:
         return self.sock.fileno()
 
-    def receive(self, now_wall: float, max_datagrams: int = 256):
-        """Yield (addr, msg, raw_frame_bytes) for every message received since the last call."""
+    def receive(self, now_wall: float, max_datagrams: int = 256, budget_s: float | None = None):
+        """Yield (addr, msg, raw_frame_bytes) for the messages received since the last call.
+
+        Parameters
+        ----------
+        now_wall : float
+            Wall clock, s (peer bookkeeping).
+        max_datagrams : int
+            Most datagrams read in this call.
+        budget_s : float or None
+            Stop reading new datagrams once this much wall time (``time.monotonic()``, s) has passed
+            since the call, handling of the yielded messages included (the rest waits in the kernel
+            buffer), so a flood cannot hold off the heartbeats.  None: no time limit.
+        """
+        deadline = None if budget_s is None else time.monotonic() + budget_s
         for _ in range(max_datagrams):
+            if deadline is not None and time.monotonic() > deadline:
+                return
             try:
                 data, addr = self.sock.recvfrom(65535)
             except BlockingIOError:

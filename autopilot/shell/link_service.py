@@ -17,6 +17,9 @@ from autopilot.stack_io import LinkState
 OFFBOARD_WALL_FLOOR_S = 0.3
 DLL_WALL_FLOOR_S = 1.2
 INSECURE_WARN_PERIOD_S = 60.0     # wall time between two "Insecure: ..." STATUSTEXTs (--insecure)
+# wall time one service spends reading and handling one link's datagrams (then telemetry and heartbeats
+# go out, the rest waits in the kernel buffer): a flood of datagrams cannot hold the heartbeats off
+RX_BUDGET_S = 0.02
 
 
 class LinkService:
@@ -100,7 +103,7 @@ class LinkService:
         v = self.vehicle
         sg = self.signing
         for name, link in self.links.items():
-            for addr, msg, _raw in link.receive(wall):
+            for addr, msg, _raw in link.receive(wall, budget_s=RX_BUDGET_S):
                 self.rx_messages += 1
                 if self.tlog is not None:
                     try:
