@@ -85,7 +85,11 @@ async def retry(what: str, fn, tries: int = 10):
 
 async def fly(api_port: int, sim_target_s: float, warmup_sim_s: float, veh: VehicleProcess, watcher, out: dict,
               max_wall_s: float, progress) -> None:
-    """Connect MAVSDK, fly laps until the vehicle clock reaches ``sim_target_s``; fill ``out``."""
+    """Connect MAVSDK, fly laps until the vehicle clock reaches ``sim_target_s``; fill ``out``.
+
+    One coroutine (about 65 lines) on purpose: the MAVSDK session, the lap loop and the samples share
+    one connection and one ``out`` dict; split up they would pass six handles around.
+    """
     from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.mission import MissionAsync
