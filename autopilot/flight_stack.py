@@ -17,6 +17,9 @@ from autopilot.calibration.correction import SensorCorrection
 from autopilot.calibration.routines import Calibrator, Tick
 from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
+from autopilot.control.manual import acro_setpoint, stabilized_setpoint
+from autopilot.control.manual_altitude import AltitudeSticks, tilt_thrust
+from autopilot.control.manual_input import ManualControlMonitor
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
 from autopilot.frames import quat_yaw, wrap_pi
@@ -106,6 +109,11 @@ class FlightStack:
         self.offboard_lost = True
         self.manual = None               # (x, y, z, r) in [-1, 1] / [0, 1]
         self.manual_t_us = -1
+        self.manual_monitor = ManualControlMonitor()     # stick liveness (COM_RC_IN_MODE, COM_RC_LOSS_T)
+        self.alt_sticks = AltitudeSticks()               # ALTCTL altitude lock
+        self._man_yaw_sp = 0.0            # STABILIZED / MANUAL yaw setpoint, rad
+        self._man_mode_v = -1             # the mode change the manual-mode state belongs to
+        self._yaw_ff = 0.0                # yaw-rate feed-forward for the attitude loop, rad/s (STABILIZED)
         self.links = LinkState()
         self.crashed = False
         self._last_mode = None
@@ -273,7 +281,7 @@ class FlightStack:
                             self.origin(), est.status if on_est else None, variance,
                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
-                            self.motors, navs, events, reached, self.calibrator.status)
+                            self.motors, navs, events, reached, self.calibrator.status, self.manual_monitor.status)
 
     # ----------------------------------------------------------------- helpers
     def _reload(self) -> None:
@@ -396,11 +404,16 @@ class FlightStack:
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
         cmd = self.commander
         loc_ok, glob_ok, att_ok, conv = valid
+        for sev, text in self.manual_monitor.update(t_us, self.manual, self.manual_t_us, cmd.armed, self.p):
+            self.events.add(t_us, sev, text)
+        ms = self.manual_monitor.status
         inp = Inputs(pos_ned_m=pos, vel_ned_m_s=vel, rate_frd_rad_s=rate, yaw_rad=yaw, thrust_norm=self.thrust_norm,
                      hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
                      estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
                      battery_warning=self.battery.warning, gcs_link_lost=self.links.gcs_link_lost,
-                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active)
+                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active,
+                     manual_control_lost=ms.lost, manual_loss_failsafe=ms.loss_failsafe,
+                     throttle_stick=ms.sticks.throttle_01 if ms.present else NAN)
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
             self.events.texts.append(e)
@@ -413,10 +426,17 @@ class FlightStack:
         """Navigator (auto modes), offboard or position mode, then position control: (q_sp, thrust, idle)."""
         cmd = self.commander
         mode = cmd.mode
+        self._yaw_ff = 0.0
         if mode == Mode.OFFBOARD:
             return self._offboard_control(t_us, dtp, pos, vel, yaw)
-        if mode == Mode.POSCTL or mode == Mode.ALTCTL:
+        if mode == Mode.POSCTL:
             return self._posctl(t_us, dtp, pos, vel, yaw)
+        if mode == Mode.ALTCTL:
+            return self._altctl(dtp, pos, vel)
+        if mode == Mode.STABILIZED or mode == Mode.MANUAL:      # PX4: a multicopter flies MANUAL stabilized
+            return self._stabilized(dtp, yaw, landed)
+        if mode == Mode.ACRO:
+            return self._acro()
         out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home, self.origin())
         self.nav_out = out
         for text in out.texts:
@@ -436,7 +456,7 @@ class FlightStack:
         if self._rate_override is not None:
             rate_sp = self._rate_override
         else:
-            rate_sp = self.att.update(q, q_sp, 0.0)
+            rate_sp = self.att.update(q, q_sp, self._yaw_ff)
         self.att_sp_q = q_sp
         self.rate_sp = rate_sp
         torque = self.rate.update(rate, rate_sp, dt, landed and cmd.mode != Mode.OFFBOARD, self.sat_pos, self.sat_neg)
@@ -481,7 +501,7 @@ class FlightStack:
     def _posctl(self, t_us, dt, pos, vel, yaw):
         """Position mode: sticks (MANUAL_CONTROL) command velocity in the heading frame; centred sticks hold."""
         p = self.p
-        man = self.manual if (self.manual is not None and t_us - self.manual_t_us < 500_000) else (0.0, 0.0, 0.5, 0.0)
+        man = self.manual if self.manual_monitor.status.present else (0.0, 0.0, 0.5, 0.0)
         x, y, z, r = man
         dz = 0.1
         def dead(v):
@@ -507,3 +527,45 @@ class FlightStack:
         yaw_rate = dead(r) * math.radians(p["MC_YAWRATE_MAX"]) * 0.5
         return self._position(dt, pos, vel, (psp_xy[0], psp_xy[1], psp_z), (vn, ve, vz), (NAN, NAN, NAN),
                               self.yaw_hold, yaw_rate if abs(yaw_rate) > 0 else NAN)
+
+    # ----------------------------------------------------------------- stick-flown modes (autopilot.control.manual)
+    def _manual_mode_entered(self) -> bool:
+        """True on the first outer-loop step after a mode change (the manual-mode state restarts)."""
+        if self._man_mode_v != self.commander.mode_version:
+            self._man_mode_v = self.commander.mode_version
+            return True
+        return False
+
+    def _altctl(self, dt, pos, vel):
+        """Altitude mode: the tilt sticks accelerate horizontally, the throttle climbs or holds the altitude."""
+        if self._manual_mode_entered():
+            self.alt_sticks.reset()
+        self._rate_override = None
+        sp = self.alt_sticks.update(self.manual_monitor.status.sticks, pos[2], vel[2], self.yaw_hold, self.p)
+        if sp.yaw_rate_sp_rad_s != 0.0:
+            self.yaw_hold = wrap_pi(self.yaw_hold + sp.yaw_rate_sp_rad_s * dt)
+        # horizontal velocity setpoint = the velocity itself: the position controller only holds the altitude
+        thr, _ = self.pos.update(pos, vel, (NAN, NAN, sp.pos_z_sp_m), (vel[0], vel[1], sp.vel_z_sp_m_s),
+                                 (NAN, NAN, NAN), dt)
+        thr = tilt_thrust(sp.acc_ne_m_s2, thr[2], self.p["MPC_THR_MAX"])
+        self.traj_sp = ((NAN, NAN, sp.pos_z_sp_m), (NAN, NAN, sp.vel_z_sp_m_s),
+                        (sp.acc_ne_m_s2[0], sp.acc_ne_m_s2[1], NAN), self.yaw_hold)
+        q_sp, mag = thrust_to_attitude(thr, self.yaw_hold)
+        return q_sp, mag, False
+
+    def _stabilized(self, dt, yaw, landed):
+        """Stabilized (and MANUAL): attitude and yaw rate from the sticks, collective from the throttle curve."""
+        reset = self._manual_mode_entered() or landed
+        self._rate_override = None
+        q_sp, thrust, yaw_ff, self._man_yaw_sp = stabilized_setpoint(self.manual_monitor.status.sticks,
+                                                                      self._man_yaw_sp, yaw, dt, self.p, reset)
+        self._yaw_ff = yaw_ff
+        self.yaw_hold = self._man_yaw_sp
+        return q_sp, thrust, False
+
+    def _acro(self):
+        """Acro: body rates from the sticks (expo), collective = throttle stick."""
+        self._manual_mode_entered()
+        rate_sp, thrust = acro_setpoint(self.manual_monitor.status.sticks, self.p)
+        self._rate_override = rate_sp
+        return (1.0, 0.0, 0.0, 0.0), thrust, False

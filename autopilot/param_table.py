@@ -8,12 +8,13 @@ from __future__ import annotations
 
 from autopilot import battery, mixer, system_params
 from autopilot.calibration import correction as calibration
-from autopilot.control import attitude, position, rate
+from autopilot.control import attitude, manual, position, rate
 from autopilot.estimation import ekf_params
 from autopilot.modes import commander, navigator
 from autopilot.params import ParamDef, ParamStore
 
-_MODULES = (system_params, rate, attitude, position, mixer, commander, navigator, ekf_params, battery, calibration)
+_MODULES = (system_params, rate, attitude, position, mixer, commander, navigator, ekf_params, battery, calibration,
+            manual)
 
 
 def collect_defs() -> list[ParamDef]:

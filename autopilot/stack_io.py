@@ -483,6 +483,9 @@ class FlightStatus(NamedTuple):
         Sequence numbers of the mission items reached since the previous step.
     calibration : CalibrationStatus or None
         The running sensor calibration (kind, progress, the side it waits for), None when none runs.
+    manual : ManualControlStatus or None
+        Stick input (:class:`~autopilot.control.manual_input.ManualControlStatus`: expected, present, lost, the
+        sticks flown on).
     """
     t_us: int
     armed: bool
@@ -515,6 +518,7 @@ class FlightStatus(NamedTuple):
     events: tuple                 # StatusText raised since the previous status
     reached: tuple                # mission items reached since the previous status (seq)
     calibration: CalibrationStatus | None = None
+    manual: object = None         # autopilot.control.manual_input ManualControlStatus
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",

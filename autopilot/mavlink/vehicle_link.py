@@ -39,6 +39,8 @@ STREAM_WALL_MAX_HZ = 60.0
 # flight-stack events waiting for the next poll() (one poll per service, every few ms of wall time);
 # beyond this the oldest are dropped and counted in pending_dropped
 PENDING_MAX = 256
+#: sticks (MANUAL_CONTROL) received within this much wall time count as fresh at any simulation speed
+MANUAL_WALL_FLOOR_S = 0.3
 
 # SET_POSITION_TARGET type_mask bits
 _IGN_X, _IGN_Y, _IGN_Z = 1, 2, 4
@@ -91,6 +93,8 @@ class MavlinkVehicle:
         self.gcs_heartbeat_sim_us = None
         self.offboard_rx_wall = -1e9
         self.offboard_rx_sim_us = -10 ** 12
+        self.manual_last: ManualControl | None = None    # newest MANUAL_CONTROL, and its wall time of receipt
+        self.manual_rx_wall = -1e9
         self.rejected_setpoints = 0
         self._force_hb = False
         self.wall_s = 0.0
@@ -137,6 +141,7 @@ class MavlinkVehicle:
         self._last_mission_key = None
         self._last_home_version = -1
         self.offboard_rx_sim_us = -10 ** 12
+        self.manual_last = None
         self._pending_texts.clear()
         self._pending_reached.clear()
 
@@ -382,8 +387,9 @@ class MavlinkVehicle:
         (:class:`~autopilot.mavlink.shell.MavlinkShell`); SET_POSITION_TARGET_LOCAL_NED /
         _GLOBAL_INT and SET_ATTITUDE_TARGET addressed to us become :class:`~autopilot.stack_io.OffboardSetpoint`
         (invalid ones are counted in ``rejected_setpoints``); MANUAL_CONTROL (x, y, r in -1000..1000,
-        z in 0..1000) becomes :class:`~autopilot.stack_io.ManualControl`; TIMESYNC requests and
-        broadcast PINGs are answered.
+        z in 0..1000, PX4's scaling) becomes :class:`~autopilot.stack_io.ManualControl` (and :meth:`poll` re-hands
+        it with the current vehicle time while it is younger than :data:`MANUAL_WALL_FLOOR_S` of wall time);
+        TIMESYNC requests and broadcast PINGs are answered.
 
         Parameters
         ----------
@@ -445,9 +451,10 @@ class MavlinkVehicle:
             return []
         if typ == "MANUAL_CONTROL":
             if msg.target == self.sysid and all(math.isfinite(v) for v in (msg.x, msg.y, msg.z, msg.r)):
-                self.stack.set_manual(ManualControl(t_us, max(-1.0, min(1.0, msg.x / 1000)),
-                                                    max(-1.0, min(1.0, msg.y / 1000)),
-                                                    max(0.0, min(1.0, msg.z / 1000)), max(-1.0, min(1.0, msg.r / 1000))))
+                man = ManualControl(t_us, max(-1.0, min(1.0, msg.x / 1000)), max(-1.0, min(1.0, msg.y / 1000)),
+                                    max(0.0, min(1.0, msg.z / 1000)), max(-1.0, min(1.0, msg.r / 1000)))
+                self.manual_last, self.manual_rx_wall = man, wall_s
+                self.stack.set_manual(man)
             return []
         if typ == "TIMESYNC":
             if msg.tc1 == 0:
@@ -616,6 +623,10 @@ class MavlinkVehicle:
             The messages; ``peer`` None (every link) or a link name (that link's streams).
         """
         self.t_us, self.wall_s = t_us, wall_s
+        man = self.manual_last
+        if man is not None and t_us > man.t_us and wall_s - self.manual_rx_wall <= MANUAL_WALL_FLOOR_S:
+            # a joystick at 10-20 Hz wall is still fresh at --speed 10: refresh the sticks' vehicle time
+            self.stack.set_manual(ManualControl(t_us, man.x, man.y, man.z, man.r))
         out: list[Out] = []
         # protocol timers
         out += self.mission.poll(t_us)

@@ -20,8 +20,8 @@ from autopilot.modes.failsafe import (ACTION_MODE, Failsafe, FailsafeAction, Fai
                                       FailsafeReason)
 from autopilot.modes.home import Home
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
-from autopilot.modes.mode_table import (HOLD_AFTER_DISARM, NEEDS_LOCAL_POSITION, SUPPORTED,
-                                        TAKEOFF_DETECT_MODES, Mode)
+from autopilot.modes.mode_table import (CLIMB_RATE_MANUAL_MODES, HOLD_AFTER_DISARM, MANUAL_CONTROL_MODES,
+                                        NEEDS_LOCAL_POSITION, SUPPORTED, TAKEOFF_DETECT_MODES, Mode)
 from autopilot.modes.navigator import GotoTarget, Navigator
 from autopilot.params import INT32, ParamDef
 
@@ -30,7 +30,9 @@ __all__ = ["Commander", "Inputs", "PARAMS", "ACCEPTED", "TEMPORARILY_REJECTED", 
 PARAMS = (
     ParamDef("COM_DISARM_LAND", 2.0, -1.0, 20.0, "s", "Time-out for auto disarm after landing"),
     ParamDef("COM_DISARM_PRFLT", 10.0, -1.0, 20.0, "s", "Time-out for auto disarm if no takeoff follows arming"),
-    ParamDef("COM_RC_IN_MODE", 4, 0, 4, "", "RC input mode (4: no RC)", INT32),
+    ParamDef("COM_RC_IN_MODE", 1, 0, 4, "", "Manual control input source", INT32,
+             ((0, "RC only (none in this simulator)"), (1, "MAVLink joystick (MANUAL_CONTROL) only"),
+              (2, "RC and joystick with fallback"), (3, "RC or joystick, keep first"), (4, "Stick input disabled"))),
     ParamDef("COM_RCL_EXCEPT", 0, 0, 31, "", "RC loss exceptions bitmask", INT32),
     ParamDef("COM_ARM_WO_GPS", 0, 0, 1, "", "Allow arming without a global position", INT32),
 ) + failsafe.PARAMS + land_detector.PARAMS
@@ -124,6 +126,8 @@ class Commander(CommanderCommands):
             return False, "battery critical"
         if self.failsafe is not None:
             return False, f"failsafe active ({self.failsafe.value})"
+        if self.mode in MANUAL_CONTROL_MODES and inp.manual_control_lost:
+            return False, "no manual control input"
         return True, ""
 
     # ----------------------------------------------------------------- commands
@@ -159,6 +163,9 @@ class Commander(CommanderCommands):
                 return DENIED, "Arming denied: no mission"
             if self.mode not in SUPPORTED:
                 return DENIED, f"Arming denied: mode {self.mode.name} not armable"
+            why = self._manual_arming_check(inp)
+            if why:
+                return DENIED, why
         self.armed = True
         self.t_armed_us = t_us
         self.took_off = False
@@ -225,6 +232,8 @@ class Commander(CommanderCommands):
             return ACCEPTED, ""
         if mode in NEEDS_LOCAL_POSITION and (inp is None or not inp.local_ok):
             return DENIED, f"{mode.name} denied: no position estimate"
+        if mode in MANUAL_CONTROL_MODES and (inp is None or inp.manual_control_lost):
+            return DENIED, f"{mode.name} denied: no manual control input"
         if mode == Mode.OFFBOARD and not self._offboard_streaming(offboard_streaming):
             return TEMPORARILY_REJECTED, "Offboard denied: no setpoints"
         if mode == Mode.MISSION and not self.nav.has_mission:
@@ -265,6 +274,18 @@ class Commander(CommanderCommands):
             self.events.add(t_us, SEV_INFO, f"Mode: {mode.name}")
 
     # ----------------------------------------------------------------- internals
+    def _manual_arming_check(self, inp: Inputs) -> str:
+        """PX4's arming rules of the stick-flown modes: sticks present, throttle low (at or below centre with
+        climb-rate control); '' when they pass (or the mode is not stick-flown)."""
+        if self.mode not in MANUAL_CONTROL_MODES:
+            return ""
+        if inp.manual_control_lost:
+            return "Arming denied: no manual control input"
+        z = inp.throttle_stick
+        if self.mode in CLIMB_RATE_MANUAL_MODES:
+            return "Arming denied: throttle above center" if z > 0.6 else ""
+        return "Arming denied: high throttle" if not z < 0.1 else ""
+
     def _set_home_here(self, inp: Inputs, t_us: int) -> None:
         if inp.origin_lla is None:
             return
@@ -292,7 +313,8 @@ class Commander(CommanderCommands):
         decisions = self._failsafe.update(t_us, FailsafeConditions(
             mode=self.mode, local_position_valid=inp.local_ok, offboard_lost=inp.offboard_lost,
             gcs_link_lost=inp.gcs_link_lost, battery_warning=inp.battery_warning, pos_ned_m=inp.pos_ned_m,
-            home_ned_m=self.home.ned_m if self.home is not None else None))
+            home_ned_m=self.home.ned_m if self.home is not None else None,
+            manual_control_lost=inp.manual_loss_failsafe))
         for d in decisions:
             self._apply_failsafe(t_us, d)
 

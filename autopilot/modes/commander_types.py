@@ -46,6 +46,12 @@ class Inputs:
         The simulator reports a crash.
     goto_active : bool
         The navigator is flying a reposition target (HOLD goto): a takeoff may be detected.
+    manual_control_lost : bool
+        ``COM_RC_IN_MODE`` expects sticks and none are arriving (manual modes cannot be entered or armed).
+    manual_loss_failsafe : bool
+        The stick loss counts for the failsafe (armed, and the sticks were present since arming).
+    throttle_stick : float
+        Throttle stick, [0, 1] (NaN: no sticks).
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -64,3 +70,6 @@ class Inputs:
     offboard_lost: bool = True
     crashed: bool = False
     goto_active: bool = False
+    manual_control_lost: bool = False
+    manual_loss_failsafe: bool = False
+    throttle_stick: float = NAN

@@ -13,7 +13,7 @@ from dataclasses import dataclass
 from enum import Enum
 
 from autopilot.mav_enums import SEV_NOTICE, SEV_WARNING
-from autopilot.modes.mode_table import Mode
+from autopilot.modes.mode_table import MANUAL_CONTROL_MODES, Mode
 from autopilot.params import INT32, ParamDef
 
 PARAMS = (
@@ -25,6 +25,9 @@ PARAMS = (
     ParamDef("NAV_DLL_ACT", 0, 0, 6, "", "Data-link loss action (0 off, 1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Disarm)", INT32,
              ((0, "Disabled"), (1, "Hold mode"), (2, "Return mode"), (3, "Land mode"), (4, "Reserved (no action)"),
               (5, "Terminate"), (6, "Disarm"))),
+    ParamDef("NAV_RCL_ACT", 2, 0, 6, "", "Manual control loss action (0 off, 1 Hold, 2 Return, 3 Land, 5 Terminate, 6 Disarm)",
+             INT32, ((0, "Disabled"), (1, "Hold mode"), (2, "Return mode"), (3, "Land mode"), (4, "Reserved (no action)"),
+                     (5, "Terminate"), (6, "Disarm"))),
     ParamDef("COM_FAIL_ACT_T", 1.0, 0.0, 25.0, "s", "Hold delay before a failsafe action"),
     ParamDef("COM_LOW_BAT_ACT", 0, 0, 3, "", "Low battery action (0 warn, 2 Land, 3 Return/Land)", INT32,
              ((0, "Warning"), (1, "Warning (as 0)"), (2, "Land mode"),
@@ -56,6 +59,7 @@ class FailsafeReason(Enum):
     DATA_LINK_LOST = "data link lost"
     BATTERY = "battery"
     GEOFENCE = "geofence"
+    MANUAL_CONTROL_LOST = "manual control lost"
 
 
 #: actions that are a mode switch, and their mode
@@ -138,6 +142,25 @@ def geofence_action(gf_action: int) -> FailsafeAction:
     return _GEOFENCE.get(int(gf_action), FailsafeAction.NONE)
 
 
+def manual_loss_excepted(com_rcl_except: int, mode: Mode) -> bool:
+    """``COM_RCL_EXCEPT``: the stick-loss failsafe is ignored in this mode.
+
+    Parameters
+    ----------
+    com_rcl_except : int
+        Bitmask: bit 0 Mission, bit 1 Hold (and Takeoff), bit 2 Offboard.
+    mode : Mode
+        Current flight mode.
+
+    Returns
+    -------
+    bool
+    """
+    bits = int(com_rcl_except)
+    return bool((mode == Mode.MISSION and bits & 1) or (mode in (Mode.HOLD, Mode.TAKEOFF) and bits & 2)
+                or (mode == Mode.OFFBOARD and bits & 4))
+
+
 @dataclass(frozen=True, kw_only=True)
 class FailsafeConditions:
     """What the failsafe checks look at (armed and in the air).
@@ -158,6 +181,8 @@ class FailsafeConditions:
         Position, local NED, m.
     home_ned_m : tuple of 3 float or None
         Home, local NED, m (None: no home; geofence off, RTL becomes LAND).
+    manual_control_lost : bool
+        The sticks ``COM_RC_IN_MODE`` expects have timed out (``COM_RC_LOSS_T``) after being present while armed.
     """
     mode: Mode
     local_position_valid: bool
@@ -166,6 +191,7 @@ class FailsafeConditions:
     battery_warning: int
     pos_ned_m: tuple
     home_ned_m: tuple | None
+    manual_control_lost: bool = False
 
 
 @dataclass(frozen=True)
@@ -270,6 +296,16 @@ class Failsafe:
             add(self._act(FailsafeReason.OFFBOARD_LOST, action))
             self.reason = None
             mode = _mode_after_offboard_loss(action, cond.home_ned_m is not None)
+        # manual control (stick) loss: NAV_RCL_ACT once per loss, unless COM_RCL_EXCEPT exempts the mode; a
+        # stick-flown mode cannot run without sticks, so "disabled" there still returns (PX4's mode fallback)
+        if cond.manual_control_lost:
+            if not manual_loss_excepted(p["COM_RCL_EXCEPT"], mode):
+                action = data_link_loss_action(p["NAV_RCL_ACT"])
+                if action == FailsafeAction.NONE and mode in MANUAL_CONTROL_MODES:
+                    action = FailsafeAction.RTL
+                add(self._act(FailsafeReason.MANUAL_CONTROL_LOST, action))
+        elif self.reason == FailsafeReason.MANUAL_CONTROL_LOST:
+            self.reason = None
         # data-link loss: once per loss
         if cond.gcs_link_lost:
             act = int(p["NAV_DLL_ACT"])

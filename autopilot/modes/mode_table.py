@@ -65,8 +65,8 @@ class ModeInfo:
 
 MODE_TABLE: dict[Mode, ModeInfo] = {
     # ModeInfo(main, sub, nav_state, display_name, supported, auto, needs_local_position, takeoff_detect)
-    Mode.MANUAL: ModeInfo(1, 0, 0, "Manual"),
-    Mode.ALTCTL: ModeInfo(2, 0, 1, "Altitude", True, False, False, False),
+    Mode.MANUAL: ModeInfo(1, 0, 0, "Manual", True, False, False, True),          # a multicopter flies it as STABILIZED
+    Mode.ALTCTL: ModeInfo(2, 0, 1, "Altitude", True, False, False, True),
     Mode.POSCTL: ModeInfo(3, 0, 2, "Position", True, False, True, True),
     Mode.READY: ModeInfo(4, 1, 4, "Ready", False, True, True, False),
     Mode.TAKEOFF: ModeInfo(4, 2, 17, "Takeoff", True, True, True, True),
@@ -77,9 +77,9 @@ MODE_TABLE: dict[Mode, ModeInfo] = {
     Mode.RTGS: ModeInfo(4, 7, 5, "Return to GCS", False, True, True, False),
     Mode.FOLLOW_ME: ModeInfo(4, 8, 19, "Follow Me", False, True, True, False),
     Mode.PRECLAND: ModeInfo(4, 9, 20, "Precision Land", False, True, True, False),
-    Mode.ACRO: ModeInfo(5, 0, 10, "Acro"),
+    Mode.ACRO: ModeInfo(5, 0, 10, "Acro", True, False, False, True),
     Mode.OFFBOARD: ModeInfo(6, 0, 14, "Offboard", True, False, True, True),
-    Mode.STABILIZED: ModeInfo(7, 0, 15, "Stabilized"),
+    Mode.STABILIZED: ModeInfo(7, 0, 15, "Stabilized", True, False, False, True),
 }
 
 #: Mode -> (PX4 main mode, sub mode)
@@ -94,6 +94,10 @@ AUTO_MODES = frozenset(m for m, i in MODE_TABLE.items() if i.auto)
 NEEDS_LOCAL_POSITION = frozenset(m for m, i in MODE_TABLE.items() if i.needs_local_position)
 #: armed and landed in these, the land detector may detect a takeoff
 TAKEOFF_DETECT_MODES = frozenset(m for m, i in MODE_TABLE.items() if i.takeoff_detect)
+#: modes flown from the sticks (PX4 ``mode_req_manual_control``): no stick input -> cannot be entered or armed in
+MANUAL_CONTROL_MODES = frozenset({Mode.MANUAL, Mode.ALTCTL, Mode.POSCTL, Mode.STABILIZED, Mode.ACRO})
+#: manual modes with climb-rate control (arming needs the throttle at or below centre; the others need it low)
+CLIMB_RATE_MANUAL_MODES = frozenset({Mode.ALTCTL, Mode.POSCTL})
 #: disarming in these returns the vehicle to HOLD (a finished mission does too)
 HOLD_AFTER_DISARM = frozenset({Mode.LAND, Mode.RTL, Mode.TAKEOFF})
 
