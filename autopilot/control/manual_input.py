@@ -25,11 +25,11 @@ class RcInMode(IntEnum):
     MAVLINK_ONLY = 1             #: MANUAL_CONTROL (joystick) only
     RC_AND_MAVLINK_FALLBACK = 2  #: RC preferred, MANUAL_CONTROL as fallback
     RC_OR_MAVLINK_KEEP_FIRST = 3  #: whichever is seen first
-    DISABLED = 4                 #: no stick input: manual modes unavailable, no stick-loss failsafe
+    DISABLED = 4                 #: no stick input: stick-flown modes unavailable, no stick-loss failsafe
 
 
 def sticks_expected(com_rc_in_mode: int) -> bool:
-    """``COM_RC_IN_MODE`` expects sticks (anything but 4): manual modes need them and losing them is a failsafe.
+    """``COM_RC_IN_MODE`` expects sticks (anything but 4): losing them is a failsafe.
 
     Parameters
     ----------
@@ -116,9 +116,9 @@ class ManualControlStatus:
     present : bool
         Accepted sticks newer than ``COM_RC_LOSS_T``.
     lost : bool
-        Expected but not present (PX4 ``manual_control_signal_lost``).
+        Not present (PX4 ``manual_control_signal_lost``): the stick-flown modes can be neither entered nor armed.
     loss_failsafe : bool
-        Armed, lost, and the loss counts: the sticks were not already absent at arming (PX4
+        Expected, armed, lost, and the loss counts: the sticks were not already absent at arming (PX4
         ``_manual_control_lost_at_arming``, cleared once sticks are seen).
     sticks : Sticks
         The sticks to fly on (:data:`CENTRED` when not present).
@@ -172,9 +172,9 @@ class ManualControlMonitor:
         expected = sticks_expected(mode)
         present = (expected and mavlink_sticks_accepted(mode) and manual is not None
                    and t_us - manual_t_us <= params["COM_RC_LOSS_T"] * 1e6)
-        lost = expected and not present
+        lost = not present
         texts = []
-        if lost and not self._was_lost and self._last_valid_us is not None:
+        if lost and expected and not self._was_lost and self._last_valid_us is not None:
             texts.append((SEV_CRITICAL, "Manual control lost"))
         elif present and self._was_lost and self._last_valid_us is not None:
             texts.append((SEV_INFO, f"Manual control regained after {(t_us - self._last_valid_us) * 1e-6:.1f} s"))
@@ -187,5 +187,6 @@ class ManualControlMonitor:
         self._was_armed = armed
         self._was_lost = lost
         sticks = Sticks.from_manual(*manual) if present else CENTRED
-        self.status = ManualControlStatus(expected, present, lost, armed and lost and not self._lost_at_arming, sticks)
+        self.status = ManualControlStatus(expected, present, lost,
+                                          expected and armed and lost and not self._lost_at_arming, sticks)
         return texts

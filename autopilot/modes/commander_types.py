@@ -47,7 +47,7 @@ class Inputs:
     goto_active : bool
         The navigator is flying a reposition target (HOLD goto): a takeoff may be detected.
     manual_control_lost : bool
-        ``COM_RC_IN_MODE`` expects sticks and none are arriving (manual modes cannot be entered or armed).
+        No sticks are arriving (or ``COM_RC_IN_MODE`` takes none): the stick-flown modes cannot be entered or armed.
     manual_loss_failsafe : bool
         The stick loss counts for the failsafe (armed, and the sticks were present since arming).
     throttle_stick : float

@@ -180,3 +180,14 @@ def test_no_sticks_at_arming_is_no_stick_loss():
     # Then no manual-control failsafe fires
     assert pl.veh.status.failsafe is None and "Failsafe: manual control lost" not in pl.texts
     assert pl.veh.status.mode in (Mode.TAKEOFF, Mode.HOLD)
+
+
+def test_stick_input_disabled_ignores_manual_control():
+    # Given COM_RC_IN_MODE 4 (stick input disabled) and a joystick sending anyway
+    pl = Pilot(COM_RC_IN_MODE=4)
+    pl.run(3.0)
+    # Then the stick-flown modes are not available, and the rest is unaffected
+    r = pl.veh.command(SetMode(Mode.ALTCTL))
+    assert r.result != 0 and "no manual control input" in r.text
+    assert pl.veh.status.manual.expected is False and pl.veh.status.manual.lost
+    assert pl.veh.command(Arm()).result == 0

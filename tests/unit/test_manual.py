@@ -151,11 +151,13 @@ def test_monitor_loss_regain_texts_and_lost_at_arming(p):
 @pytest.mark.parametrize("mode, expected, present", [(0, True, False), (1, True, True), (2, True, True),
                                                      (3, True, True), (4, False, False)])
 def test_com_rc_in_mode(p, mode, expected, present):
-    # Given sticks arriving over MAVLink, Then only modes 1-3 take them; mode 4 expects none (no failsafe)
+    # Given sticks arriving over MAVLink, Then only modes 1-3 take them; losing them is a failsafe unless mode 4
     p.set("COM_RC_IN_MODE", mode)
     m = ManualControlMonitor()
     m.update(0, (0.0, 0.0, 0.5, 0.0), 0, True, p)
-    assert (m.status.expected, m.status.present, m.status.lost) == (expected, present, expected and not present)
+    assert (m.status.expected, m.status.present, m.status.lost) == (expected, present, not present)
+    m.update(1_000_000, (0.0, 0.0, 0.5, 0.0), 0, True, p)
+    assert m.status.loss_failsafe == present      # mode 0: never present, so lost at arming: no failsafe
 
 
 # ----------------------------------------------------------------------------- failsafe decision
