@@ -529,6 +529,9 @@ class FlightStatus(NamedTuple):
         Vehicle time the latest sticks were received, us (-1: never).
     geofence_breached : bool
         The geofence is breached or a breach is predicted, and ``GF_ACTION`` is not 0 (SYS_STATUS health).
+    manual : ManualControlStatus or None
+        Stick input (:class:`~autopilot.control.manual_input.ManualControlStatus`: expected, present, lost, the
+        sticks flown on).
     """
     t_us: int
     armed: bool
@@ -564,6 +567,7 @@ class FlightStatus(NamedTuple):
     manual_sticks: tuple | None = None    # latest MANUAL_CONTROL (x, y, z, r)
     manual_t_us: int = -1
     geofence_breached: bool = False
+    manual: object = None         # autopilot.control.manual_input ManualControlStatus
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",

@@ -59,6 +59,10 @@ class Inputs:
         The geofence reports a breach (the ``GF_MAX_*`` cylinder is checked by the commander itself).
     mission_failure : bool
         The navigator cannot continue the mission (Return).
+    manual_loss_failsafe : bool
+        The stick loss counts for the failsafe (armed, and the sticks were present since arming).
+    throttle_stick : float
+        Throttle stick, [0, 1] (NaN: no sticks).
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -83,3 +87,5 @@ class Inputs:
     sticks_moved: bool = False
     geofence_breached: bool = False
     mission_failure: bool = False
+    manual_loss_failsafe: bool = False
+    throttle_stick: float = NAN

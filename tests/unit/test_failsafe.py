@@ -247,6 +247,6 @@ def test_manual_control_loss_slot():
 
 def test_mission_failure_and_links_lost_after_the_mission():
     assert _run({"COM_FAIL_ACT_T": 0.0}, [(0, MIS, True, {"mission_failure": True})])[0][0] == RTL
-    fs = Failsafe(build_registry({"COM_FAIL_ACT_T": 0.0}))
+    fs = Failsafe(build_registry({"COM_FAIL_ACT_T": 0.0, "COM_RC_IN_MODE": 4}))     # no RC configured
     r = fs.update(0, FailsafeState(armed=True, user_mode=MIS, mission_finished=True), FailsafeFlags(**LOST))
     assert r.mode == RTL
