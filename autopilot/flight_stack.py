@@ -19,17 +19,17 @@ from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
-from autopilot.frames import quat_yaw, wrap_pi
+from autopilot.frames import quat_to_euler, quat_yaw, wrap_pi
 from autopilot.mav_enums import SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer
 from autopilot.modes.commander import Commander, Inputs
 from autopilot.modes.mode_table import Mode
-from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput
+from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput, OrbitRequest, OrbitYaw
 from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
-                                FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
-                                Reposition, ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent,
+                                FlightStatus, FollowTarget, Land, LinkState, ManualControl, MissionStart, NavStatus,
+                                OffboardSetpoint, Orbit, Reposition, ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent,
                                 SetMode, StackInput, StartCalibration, Takeoff)
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
@@ -136,6 +136,8 @@ class FlightStack:
             SetMissionCurrent: lambda c, t: (ACCEPTED if self.nav.set_current(c.seq) else DENIED, ""),
             StartCalibration: self._start_calibration,
             CancelCalibration: self._cancel_calibration,
+            Orbit: self._orbit,
+            FollowTarget: self._follow_target,
         }
 
     # ----------------------------------------------------------------- typed inputs
@@ -168,6 +170,24 @@ class FlightStack:
         self.nav.set_mission(cmd.items, cmd.version)
         if cmd.current_seq:
             self.nav.set_current(cmd.current_seq)
+        return ACCEPTED, ""
+
+    def _orbit(self, cmd: Orbit, t_us: int):
+        """PX4 commander: DO_ORBIT switches to ORBIT (or re-targets it); refused on the ground."""
+        c = self.commander
+        if not c.armed or c.landed:
+            return DENIED, "Orbit denied: not flying"
+        yaw = OrbitYaw(cmd.yaw_behaviour) if cmd.yaw_behaviour in tuple(OrbitYaw) else None
+        self.nav.orbit.request(OrbitRequest(cmd.radius_m, cmd.speed_m_s, yaw, cmd.lat_deg, cmd.lon_deg,
+                                            cmd.alt_amsl_m))
+        if c.mode == Mode.ORBIT:
+            c.enter_mode(Mode.ORBIT, t_us)
+            return ACCEPTED, ""
+        return c.set_mode(Mode.ORBIT, t_us)
+
+    def _follow_target(self, cmd: FollowTarget, t_us: int):
+        """FOLLOW_TARGET: the target report goes to FOLLOW_ME's estimator (kept in any mode)."""
+        self.nav.follow.set_target(t_us, cmd.lat_deg, cmd.lon_deg, cmd.alt_amsl_m, cmd.vel_ned_m_s, self.origin())
         return ACCEPTED, ""
 
     def _start_calibration(self, cmd: StartCalibration, t_us: int):
@@ -273,7 +293,7 @@ class FlightStack:
                             self.origin(), est.status if on_est else None, variance,
                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
-                            self.motors, navs, events, reached, self.calibrator.status)
+                            self.motors, navs, events, reached, self.calibrator.status, nav.orbit_status)
 
     # ----------------------------------------------------------------- helpers
     def _reload(self) -> None:
@@ -396,11 +416,13 @@ class FlightStack:
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
         cmd = self.commander
         loc_ok, glob_ok, att_ok, conv = valid
+        roll, pitch, _ = quat_to_euler(self.state.q_wxyz)       # failure detector: the estimate, not the sim
         inp = Inputs(pos_ned_m=pos, vel_ned_m_s=vel, rate_frd_rad_s=rate, yaw_rad=yaw, thrust_norm=self.thrust_norm,
                      hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
                      estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
                      battery_warning=self.battery.warning, gcs_link_lost=self.links.gcs_link_lost,
-                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active)
+                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active,
+                     roll_rad=roll, pitch_rad=pitch)
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
             self.events.texts.append(e)

@@ -60,6 +60,9 @@ class GpsSample:
         MAVLink ``GPS_FIX_TYPE`` (3 = 3D fix; the estimator needs >= 3).
     satellites : int
         Number of satellites used.
+    time_utc_us : int
+        UTC of the fix (its time of validity), us since the Unix epoch, as the receiver reports it
+        (GPS time); 0 = unknown.
     """
     t_us: int
     lat_deg: float
@@ -70,6 +73,7 @@ class GpsSample:
     epv_m: float
     fix_type: int = 3
     satellites: int = 12
+    time_utc_us: int = 0
 
 
 @dataclass(frozen=True, slots=True)

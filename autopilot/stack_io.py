@@ -201,6 +201,51 @@ class Reposition:
 
 
 @dataclass(frozen=True, slots=True)
+class Orbit:
+    """MAV_CMD_DO_ORBIT (NaN fields: not given; see :class:`~autopilot.modes.navigator.orbit.OrbitRequest`).
+
+    Parameters
+    ----------
+    radius_m : float
+        Radius, m; positive clockwise, negative counter-clockwise seen from above.
+    speed_m_s : float
+        Tangential speed, m/s.
+    yaw_behaviour : int
+        ORBIT_YAW_BEHAVIOUR (0 front to the centre, 1 initial heading, 2 uncontrolled, 3 tangent, 4 RC;
+        -1: keep).
+    lat_deg, lon_deg : float
+        Centre, WGS-84 deg (NaN: the current position, or the current centre when orbiting).
+    alt_amsl_m : float
+        Altitude, m AMSL (NaN: keep).
+    """
+    radius_m: float = NAN
+    speed_m_s: float = NAN
+    yaw_behaviour: int = -1
+    lat_deg: float = NAN
+    lon_deg: float = NAN
+    alt_amsl_m: float = NAN
+
+
+@dataclass(frozen=True, slots=True)
+class FollowTarget:
+    """A FOLLOW_TARGET report for FOLLOW_ME (MAVSDK ``follow_me.set_target_location``).
+
+    Parameters
+    ----------
+    lat_deg, lon_deg : float
+        Target position, WGS-84 deg.
+    alt_amsl_m : float
+        Target altitude, m AMSL.
+    vel_ned_m_s : tuple of 3 float
+        Target velocity, NED, m/s (NaN: unknown).
+    """
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+    vel_ned_m_s: tuple = (NAN, NAN, NAN)
+
+
+@dataclass(frozen=True, slots=True)
 class ChangeSpeed:
     """MAV_CMD_DO_CHANGE_SPEED.
 
@@ -483,6 +528,9 @@ class FlightStatus(NamedTuple):
         Sequence numbers of the mission items reached since the previous step.
     calibration : CalibrationStatus or None
         The running sensor calibration (kind, progress, the side it waits for), None when none runs.
+    orbit : OrbitStatus or None
+        ORBIT's radius (m, signed), centre (WGS-84 deg, m AMSL) and yaw behaviour while orbiting
+        (:class:`~autopilot.modes.navigator.orbit.OrbitStatus`), None otherwise.
     """
     t_us: int
     armed: bool
@@ -515,6 +563,7 @@ class FlightStatus(NamedTuple):
     events: tuple                 # StatusText raised since the previous status
     reached: tuple                # mission items reached since the previous status (seq)
     calibration: CalibrationStatus | None = None
+    orbit: object = None          # autopilot.modes.navigator OrbitStatus while orbiting
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",

@@ -116,6 +116,10 @@ def earth_field_ned(strength=MAG_STRENGTH_GAUSS, incl_deg=MAG_INCLINATION_DEG, d
     return (strength * math.cos(i) * math.cos(d), strength * math.cos(i) * math.sin(d), strength * math.sin(i))
 
 
+#: UTC of simulation time 0 (2026-01-01T00:00:00Z), us since the Unix epoch: the simulated GPS time
+SIM_EPOCH_UTC_US = 1_767_225_600_000_000
+
+
 class Sensors:
     """Produces sensor samples from the true state.  Failure injection: off / stuck per sensor.
 
@@ -146,6 +150,9 @@ class Sensors:
     offsets : SensorOffsets or None
         Uncalibrated-sensor errors applied to the IMU and magnetometer samples
         (:mod:`sitl.sensor_offsets`); None (the default): none.
+    utc_epoch_us : int
+        UTC of simulation time 0, us since the Unix epoch (:data:`SIM_EPOCH_UTC_US`): GNSS fixes carry
+        ``time_utc_us = utc_epoch_us + t_us`` (a fixed date, so a seed still reproduces a flight).
     """
 
     def __init__(self, preset: SensorPreset, noise: Noise, home_lla: tuple[float, float, float]):
@@ -169,6 +176,7 @@ class Sensors:
         self._last: dict[str, object] = {}
         self.gps_offset_ned_m = (0.0, 0.0, 0.0)   # glitch injection
         self.offsets = None                        # sitl.sensor_offsets.SensorOffsets: uncalibrated errors (off)
+        self.utc_epoch_us = SIM_EPOCH_UTC_US       # GNSS time of t_us = 0
 
     def inject(self, sensor: str, mode: str | None) -> None:
         """Set or clear a sensor failure.
@@ -244,7 +252,8 @@ class Sensors:
                                        pos_ned[2] + o[2] + p.gps_pos_std_v_m * n(), *self.home)
             sv = p.gps_vel_std_m_s
             s = GpsSample(t_us, lat, lon, alt, (vel_ned[0] + sv * n(), vel_ned[1] + sv * n(), vel_ned[2] + sv * n()),
-                          eph_m=max(0.3, 1.5 * p.gps_pos_std_h_m), epv_m=max(0.4, 1.5 * p.gps_pos_std_v_m))
+                          eph_m=max(0.3, 1.5 * p.gps_pos_std_h_m), epv_m=max(0.4, 1.5 * p.gps_pos_std_v_m),
+                          time_utc_us=self.utc_epoch_us + t_us)
             self._gps_queue.append(s)
         if self._gps_queue and t_us - self._gps_queue[0].t_us >= self.gps_delay_us:
             s = self._gps_queue.popleft()

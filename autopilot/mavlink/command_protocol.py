@@ -19,7 +19,7 @@ from autopilot.mavlink.component_metadata import (MSG_ID_COMPONENT_INFORMATION, 
 from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.telemetry import time_boot_ms
 from autopilot.modes.mode_table import mode_from_custom, mode_from_main_sub
-from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, Disarm, Land, MissionStart, Reposition,
+from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, Disarm, Land, MissionStart, Orbit, Reposition,
                                 ReturnToLaunch, SetHome, SetMode, StartCalibration, Takeoff)
 
 ACCEPTED, TEMPORARILY_REJECTED, DENIED = MavResult.ACCEPTED, MavResult.TEMPORARILY_REJECTED, MavResult.DENIED
@@ -198,6 +198,8 @@ class CommandHandler:
             speed = p[0] if _finite(p[0]) and p[0] > 0 else NAN
             r, t = v.command(Reposition(lat, lon, alt, yaw, speed), t_us)
             return r, t, ([v.heartbeat_now()] if r == ACCEPTED else [])
+        if cmd == M.MAV_CMD_DO_ORBIT:
+            return self._orbit(p, frame, t_us, is_int)
         if cmd == M.MAV_CMD_DO_CHANGE_SPEED:
             if not _finite(p[1]):
                 return DENIED, "Change speed: invalid speed", []
@@ -257,6 +259,24 @@ class CommandHandler:
             return UNSUPPORTED, "", []
         self.unsupported += 1
         return UNSUPPORTED, "", []
+
+    def _orbit(self, p, frame, t_us: int, is_int: bool):
+        """MAV_CMD_DO_ORBIT: p1 radius (m, sign = direction, positive clockwise), p2 tangential speed (m/s),
+        p3 ORBIT_YAW_BEHAVIOUR, p5..p7 centre and altitude (NaN / INT32_MAX / 0,0 for COMMAND_INT: not given)."""
+        radius = p[0] if _finite(p[0]) else NAN
+        if radius == radius and radius == 0:
+            return DENIED, "Orbit: invalid radius", []
+        speed = p[1] if _finite(p[1]) else NAN
+        yaw = int(p[2]) if _finite(p[2]) and 0 <= p[2] <= 4 else -1
+        q = list(p)
+        if is_int:
+            q[4] = 0 if q[4] == 0x7FFFFFFF else q[4]
+            q[5] = 0 if q[5] == 0x7FFFFFFF else q[5]
+        lat, lon, alt = self._global_xyz(q, frame, is_int)
+        if lat is None:
+            return DENIED, "Orbit: invalid centre", []
+        r, t = self.v.command(Orbit(radius, speed, yaw, lat, lon, alt), t_us)
+        return r, t, ([self.v.heartbeat_now()] if r == ACCEPTED else [])
 
     def _calibration(self, p, t_us: int):
         """MAV_CMD_PREFLIGHT_CALIBRATION decoded in PX4 commander's order: p1=1 gyro, p2=1 mag, p5=1 accel,

@@ -15,6 +15,9 @@ from autopilot.frames import ned_to_lla, quat_to_euler
 from autopilot.modes.failsafe import FailsafeReason
 from autopilot.modes.mode_table import AUTO_MODES, Mode, custom_mode
 from autopilot.mav_enums import MissionState
+from autopilot.mavlink.telemetry_px4 import (attitude_target, orbit_execution_status,  # noqa: F401
+                                             position_target_global_int, position_target_local_ned, system_time,
+                                             timesync_request)
 from autopilot.stack_io import FlightStatus, sensor_health
 
 M = mavlink
@@ -78,6 +81,9 @@ def heartbeat(status: FlightStatus, t_us: int, mav_type: int):
         base |= M.MAV_MODE_FLAG_AUTO_ENABLED | M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
     elif mode == Mode.OFFBOARD:
         base |= M.MAV_MODE_FLAG_GUIDED_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+    elif mode == Mode.ORBIT:         # PX4: NAVIGATION_STATE_ORBIT
+        base |= (M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED | M.MAV_MODE_FLAG_STABILIZE_ENABLED
+                 | M.MAV_MODE_FLAG_GUIDED_ENABLED)
     else:
         base |= M.MAV_MODE_FLAG_STABILIZE_ENABLED | M.MAV_MODE_FLAG_MANUAL_INPUT_ENABLED
     if cmd.crashed or cmd.failsafe:
@@ -213,7 +219,8 @@ def global_position_int(status: FlightStatus, t_us: int):
     Reads ``state`` and ``origin_lla`` (``state.pos_ned_m`` converted to WGS-84 about the origin) and
     ``home``.  Wire: ``lat``/``lon`` degE7, ``alt`` mm AMSL, ``relative_alt`` mm above home (above the
     origin before home is set), ``vx``/``vy``/``vz`` NED cm/s (clamped to int16), ``hdg`` yaw in cdeg
-    0..35999.  Before the origin is known position and velocity are sent as 0 (``hdg`` still filled).
+    0..35999.  None (nothing sent, as PX4) until the global position is valid: the origin known and the
+    estimator's ``global_position_valid`` (always valid when flying on truth with an origin).
 
     Parameters
     ----------
@@ -226,8 +233,8 @@ def global_position_int(status: FlightStatus, t_us: int):
     st = status.state
     v = st.vel_ned_m_s
     hdg = int(round(math.degrees(quat_to_euler(st.q_wxyz)[2]) % 360 * 100)) % 36000
-    if g is None:
-        return M.MAVLink_global_position_int_message(time_boot_ms(t_us), 0, 0, 0, 0, 0, 0, 0, hdg)
+    if g is None or (status.estimator is not None and not status.estimator.global_position_valid):
+        return None
     lat, lon, alt = g
     home = status.home
     rel = alt - (home.alt_amsl_m if home else status.origin_lla[2])
@@ -554,28 +561,6 @@ def scaled_pressure(status: FlightStatus, t_us: int):
     return M.MAVLink_scaled_pressure_message(time_boot_ms(t_us), b.pressure_pa / 100.0, 0.0, 2000, 0)
 
 
-def position_target_local_ned(status: FlightStatus, t_us: int):
-    """POSITION_TARGET_LOCAL_NED (#85): the position controller's last setpoint, or None before one.
-
-    Reads ``traj_sp``: ``x``, ``y``, ``z`` m, ``vx``..``vz`` m/s, ``afx``..``afz`` m/s^2, all NED about
-    the origin (NaN = not controlled), ``yaw`` rad; ``coordinate_frame`` MAV_FRAME_LOCAL_NED,
-    ``type_mask`` 0, ``yaw_rate`` 0.
-
-    Parameters
-    ----------
-    status : FlightStatus
-        The stack's status.
-    t_us : int
-        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
-    """
-    sp = status.traj_sp
-    if sp is None:
-        return None
-    (p, v, a, yaw) = sp
-    return M.MAVLink_position_target_local_ned_message(time_boot_ms(t_us), M.MAV_FRAME_LOCAL_NED, 0, p[0], p[1], p[2],
-                                                       v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
-
-
 def gps_global_origin(status: FlightStatus, t_us: int):
     """GPS_GLOBAL_ORIGIN (#49): the local-frame origin (LOCAL_POSITION_NED is relative to it), or None.
 
@@ -636,28 +621,41 @@ def autopilot_version(sysid: int):
                                                0x26AC, 0x0011, uid, [0] * 18)
 
 
-# message id -> (builder name, default interval on the GCS link (s), on the API link (s)); None = off
+# message id -> (builder, default interval on the GCS link (s), on the API link (s)); None = off.
+# The rates are PX4 v1.15.3's own, measured in /work/shared/data/px4_v1_15_3 (flows 2, 3, 5, messages per second
+# of each link's tlog): the GCS link is PX4's "normal" mode, the API link its "onboard" mode.  Strings name the
+# builders :meth:`MavlinkVehicle.build` fills in itself.  Ground truth (HIL_STATE_QUATERNION) only when asked
+# (SET_MESSAGE_INTERVAL, or the shell's --stream-truth).  Not streamed although PX4 does: OPEN_DRONE_ID_*,
+# PING (requests), GPS_GLOBAL_ORIGIN is sent every 10 s here (PX4: on change).
 STREAMS = {
     M.MAVLINK_MSG_ID_SYS_STATUS: (sys_status, 1.0, 0.2),
-    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: (extended_sys_state, 1.0, 0.2),
-    M.MAVLINK_MSG_ID_ATTITUDE: (attitude, 1 / 50, 1 / 50),
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: (extended_sys_state, 1.0, 1.0),
+    M.MAVLINK_MSG_ID_ATTITUDE: (attitude, 1 / 50, 1 / 100),
     M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (attitude_quaternion, 1 / 50, 1 / 50),
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: (attitude_target, 1 / 50, 1 / 10),
     M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (global_position_int, 1 / 50, 1 / 50),
-    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (local_position_ned, 1 / 30, 1 / 30),
-    M.MAVLINK_MSG_ID_GPS_RAW_INT: (gps_raw_int, 1.0, 0.2),
-    M.MAVLINK_MSG_ID_VFR_HUD: (vfr_hud, 0.25, 0.1),
-    M.MAVLINK_MSG_ID_ALTITUDE: (altitude, 1.0, 0.1),
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (local_position_ned, 1 / 50, 1 / 30),
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: (gps_raw_int, 1 / 5, 1 / 5),
+    M.MAVLINK_MSG_ID_VFR_HUD: (vfr_hud, 1 / 4, 1 / 10),
+    M.MAVLINK_MSG_ID_ALTITUDE: (altitude, 1.0, 1 / 10),
     M.MAVLINK_MSG_ID_BATTERY_STATUS: (battery_status, 2.0, 2.0),
     M.MAVLINK_MSG_ID_HOME_POSITION: (home_position, 2.0, 2.0),
-    M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: (servo_output_raw, 1.0, 0.1),
-    M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: (actuator_output_status, 1.0, 0.1),
-    M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: ("truth", 0.1, 0.04),
+    M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: (servo_output_raw, 1 / 50, 1 / 10),
+    M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: (actuator_output_status, None, None),
+    M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: ("truth", None, None),
     M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: (estimator_status, 2.0, 1.0),
     M.MAVLINK_MSG_ID_ODOMETRY: (odometry, None, 1 / 30),
     M.MAVLINK_MSG_ID_HIGHRES_IMU: (highres_imu, None, 1 / 50),
     M.MAVLINK_MSG_ID_SCALED_PRESSURE: (scaled_pressure, 1.0, 1.0),
-    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: (position_target_local_ned, 1 / 1.5, 0.1),
-    M.MAVLINK_MSG_ID_SYSTEM_TIME: ("system_time", None, 1.0),
+    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: (position_target_local_ned, 1 / 50, 1 / 10),
+    M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT: (position_target_global_int, 1.0, 1 / 10),
+    M.MAVLINK_MSG_ID_VIBRATION: ("vibration", 10.0, 2.0),
+    M.MAVLINK_MSG_ID_ORBIT_EXECUTION_STATUS: (orbit_execution_status, 1 / 2, 1 / 5),
+    M.MAVLINK_MSG_ID_SYSTEM_TIME: (system_time, None, 1.0),
+    M.MAVLINK_MSG_ID_TIMESYNC: (timesync_request, None, 1 / 10),
     M.MAVLINK_MSG_ID_MISSION_CURRENT: ("mission_current", 1.0, 1.0),
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: (gps_global_origin, 10.0, 10.0),
 }
+
+#: intervals (s) of the ground-truth stream with ``--stream-truth`` (GCS link, API link)
+TRUTH_INTERVALS = (0.1, 0.04)

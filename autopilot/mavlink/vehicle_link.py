@@ -25,10 +25,12 @@ from autopilot.mavlink.mission_protocol import MissionServer
 from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.param_protocol import ParamServer
 from autopilot.mavlink.shell import MavlinkShell
+from autopilot.mavlink.telemetry_px4 import VibrationMetric
 from autopilot.mavlink.text_limit import TextRateLimiter
 from autopilot.mav_enums import MavResult
 from autopilot.messages import TrajectorySetpoint
-from autopilot.stack_io import FlightStatus, ManualControl, OffboardSetpoint, SetMission, SetMissionCurrent
+from autopilot.stack_io import (FlightStatus, FollowTarget, ManualControl, OffboardSetpoint, SetMission,
+                                SetMissionCurrent)
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 
@@ -61,9 +63,14 @@ class MavlinkVehicle:
         Our MAVLink identity.
     mav_type : int
         MAV_TYPE in the heartbeat.
+    stream_truth : bool
+        Stream the simulator's ground truth (HIL_STATE_QUATERNION) unasked, at
+        :data:`~autopilot.mavlink.telemetry.TRUTH_INTERVALS` (``--stream-truth``); otherwise only after a
+        SET_MESSAGE_INTERVAL asks for it (PX4).
     """
 
-    def __init__(self, stack, params, sysid: int = 1, compid: int = 1, mav_type: int = 13):
+    def __init__(self, stack, params, sysid: int = 1, compid: int = 1, mav_type: int = 13,
+                 stream_truth: bool = False):
         self.stack = stack
         self.params = params
         self.sysid = sysid
@@ -78,6 +85,10 @@ class MavlinkVehicle:
         self.truth = None                       # GroundTruth, set by the shell each step
         self.intervals = {link: {mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()}
                           for link in LINKS}
+        if stream_truth:
+            for link, iv in zip(LINKS, tm.TRUTH_INTERVALS):
+                self.intervals[link][M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION] = iv
+        self.vibration = VibrationMetric()      # VIBRATION: PX4's metrics over every step's IMU sample
         self._next_due = {link: {} for link in LINKS}
         self._last_wall = {link: {} for link in LINKS}
         self._next_hb_wall = 0.0
@@ -154,6 +165,7 @@ class MavlinkVehicle:
         status : FlightStatus
             The status a step of the flight stack returned.
         """
+        self.vibration.update(status.sensors.imu)
         for q, new in ((self._pending_texts, status.events), (self._pending_reached, status.reached)):
             if new:
                 self.pending_dropped += max(0, len(q) + len(new) - PENDING_MAX)
@@ -253,9 +265,9 @@ class MavlinkVehicle:
     def build(self, msg_id: int):
         """Build one message of the telemetry streams (or HEARTBEAT) from the current status, now.
 
-        HIL_STATE_QUATERNION comes from :attr:`truth`, SYSTEM_TIME from the last ``wall_s``
-        (``time_unix_usec``, us: the shell's monotonic clock, not Unix time) and the vehicle time,
-        MISSION_CURRENT from the navigator's status; every other stream needs ``status.state``.
+        HIL_STATE_QUATERNION comes from :attr:`truth`, VIBRATION from :attr:`vibration`, MISSION_CURRENT
+        from the navigator's status, SYSTEM_TIME and TIMESYNC need no state (SYSTEM_TIME carries the GPS
+        receiver's UTC); every other stream needs ``status.state``.
 
         Parameters
         ----------
@@ -277,8 +289,10 @@ class MavlinkVehicle:
         fn = entry[0]
         if fn == "truth":
             return tm.hil_state_quaternion(self.truth, self.t_us)
-        if fn == "system_time":
-            return M.MAVLink_system_time_message(int(self.wall_s * 1e6), tm.time_boot_ms(self.t_us))
+        if fn == "vibration":
+            return self.vibration.message(self.t_us)
+        if fn in (tm.system_time, tm.timesync_request):
+            return fn(st, self.t_us)
         if fn == "mission_current":
             return tm.mission_current(st, self.mission)
         if st.state is None:
@@ -382,8 +396,9 @@ class MavlinkVehicle:
         (:class:`~autopilot.mavlink.shell.MavlinkShell`); SET_POSITION_TARGET_LOCAL_NED /
         _GLOBAL_INT and SET_ATTITUDE_TARGET addressed to us become :class:`~autopilot.stack_io.OffboardSetpoint`
         (invalid ones are counted in ``rejected_setpoints``); MANUAL_CONTROL (x, y, r in -1000..1000,
-        z in 0..1000) becomes :class:`~autopilot.stack_io.ManualControl`; TIMESYNC requests and
-        broadcast PINGs are answered.
+        z in 0..1000) becomes :class:`~autopilot.stack_io.ManualControl`; FOLLOW_TARGET (degE7, m AMSL,
+        NED m/s) becomes :class:`~autopilot.stack_io.FollowTarget`; TIMESYNC requests and broadcast PINGs
+        are answered.
 
         Parameters
         ----------
@@ -449,9 +464,14 @@ class MavlinkVehicle:
                                                     max(-1.0, min(1.0, msg.y / 1000)),
                                                     max(0.0, min(1.0, msg.z / 1000)), max(-1.0, min(1.0, msg.r / 1000))))
             return []
-        if typ == "TIMESYNC":
-            if msg.tc1 == 0:
+        if typ == "TIMESYNC":       # PX4: answer a request (tc1 0) with our time in ns; our own requests'
+            if msg.tc1 == 0:        # answers (tc1 != 0) need no action (the simulation clock is the authority)
                 return [Out(M.MAVLink_timesync_message(t_us * 1000, msg.ts1), peer)]
+            return []
+        if typ == "FOLLOW_TARGET":
+            if msg.lat or msg.lon:
+                vel = tuple(float(v) if math.isfinite(v) else NAN for v in msg.vel)     # PX4 takes it as given
+                self.stack.command(FollowTarget(msg.lat * 1e-7, msg.lon * 1e-7, float(msg.alt), vel), t_us)
             return []
         if typ == "REQUEST_DATA_STREAM":
             return []

@@ -12,12 +12,13 @@ from __future__ import annotations
 
 from autopilot.frames import ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
-from autopilot.modes import failsafe, land_detector
+from autopilot.modes import failsafe, failure_detector, land_detector
 from autopilot.modes.commander_commands import CommanderCommands
 from autopilot.modes.commander_types import (ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED,  # noqa: F401
                                              UNSUPPORTED, Inputs)
 from autopilot.modes.failsafe import (ACTION_MODE, Failsafe, FailsafeAction, FailsafeConditions, FailsafeDecision,
                                       FailsafeReason)
+from autopilot.modes.failure_detector import CriticalAction, FailureDetector, critical_failure_action
 from autopilot.modes.home import Home
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.modes.mode_table import (HOLD_AFTER_DISARM, NEEDS_LOCAL_POSITION, SUPPORTED,
@@ -33,7 +34,7 @@ PARAMS = (
     ParamDef("COM_RC_IN_MODE", 4, 0, 4, "", "RC input mode (4: no RC)", INT32),
     ParamDef("COM_RCL_EXCEPT", 0, 0, 31, "", "RC loss exceptions bitmask", INT32),
     ParamDef("COM_ARM_WO_GPS", 0, 0, 1, "", "Allow arming without a global position", INT32),
-) + failsafe.PARAMS + land_detector.PARAMS
+) + failsafe.PARAMS + land_detector.PARAMS + failure_detector.PARAMS
 
 
 class Commander(CommanderCommands):
@@ -83,6 +84,8 @@ class Commander(CommanderCommands):
         self.crashed = False
         self.mode_version = 0
         self._global_ok_since_us = None
+        self._failure_detector = FailureDetector(params)
+        self._fd_reported = False
 
     @property
     def failsafe(self) -> FailsafeReason | None:
@@ -227,8 +230,6 @@ class Commander(CommanderCommands):
             return DENIED, f"{mode.name} denied: no position estimate"
         if mode == Mode.OFFBOARD and not self._offboard_streaming(offboard_streaming):
             return TEMPORARILY_REJECTED, "Offboard denied: no setpoints"
-        if mode == Mode.MISSION and not self.nav.has_mission:
-            return DENIED, "Mission denied: no mission"
         if mode == Mode.RTL and self.home is None:
             return DENIED, "Return denied: no home position"
         self.enter_mode(mode, t_us)
@@ -309,6 +310,30 @@ class Commander(CommanderCommands):
                     action = Mode.LAND
                 self.enter_mode(action, t_us)
 
+    def _failure_detection(self, t_us: int, inp: Inputs) -> None:
+        """PX4's failure detector on the estimated attitude; a critical failure while armed disarms (lockdown
+        right after arming), terminates (CBRK_FLIGHTTERM not set) or warns, as PX4 v1.15's failsafe does.
+        The simulator's crash report (``inp.crashed``) is ground truth for the report only: not read here."""
+        flags = self._failure_detector.update(t_us, inp.roll_rad, inp.pitch_rad, self.mode != Mode.ACRO)
+        if not flags.critical:
+            self._fd_reported = False
+            return
+        if not self.armed or self._fd_reported:
+            return
+        self._fd_reported = True
+        action = critical_failure_action(self.p, t_us, self.t_armed_us)
+        axis = "roll" if flags.roll else "pitch"
+        if action == CriticalAction.WARN:
+            self.events.add(t_us, SEV_CRITICAL, f"Critical failure detected ({axis}): flight termination disabled")
+            return
+        self.crashed = True
+        if action == CriticalAction.DISARM:
+            self.events.add(t_us, SEV_CRITICAL, "Critical failure detected: lockdown")
+            self.disarm(t_us, force=True, reason=f"failure detector: {axis}")
+        else:
+            self.events.add(t_us, SEV_CRITICAL, "Critical failure detected: terminate flight")
+            self.disarm(t_us, force=True, reason=f"failure detector: {axis}: flight termination")
+
     # ----------------------------------------------------------------- per tick
     def update(self, t_us: int, inp: Inputs, descending: bool) -> None:
         """One commander tick: pre-arm state, crash, first home, land detection, auto-disarm, failsafes.
@@ -325,12 +350,7 @@ class Commander(CommanderCommands):
         p = self.p
         self._last_in = inp
         self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
-        if inp.crashed and not self.crashed:
-            self.crashed = True
-            self.events.add(t_us, SEV_CRITICAL, "Crash detected: motors stopped")
-            if self.armed:
-                self.armed = False
-                self.events.add(t_us, SEV_INFO, "Disarmed (crash)")
+        self._failure_detection(t_us, inp)
         if not self.armed:
             self.landed = True if inp.pos_ned_m[2] > (self.home.ned_m[2] - 0.3 if self.home else -0.3) else self.landed
             # first home once the global position has been good for a while (the estimate has settled)

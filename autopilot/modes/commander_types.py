@@ -43,9 +43,12 @@ class Inputs:
     offboard_lost : bool
         Offboard setpoints timed out.
     crashed : bool
-        The simulator reports a crash.
+        The simulator reports a crash (ground truth, kept for reports; the commander does not act on it:
+        crashes are detected by :mod:`~autopilot.modes.failure_detector` from the estimate).
     goto_active : bool
         The navigator is flying a reposition target (HOLD goto): a takeoff may be detected.
+    roll_rad, pitch_rad : float
+        Estimated ZYX Euler roll and pitch, rad (the failure detector's input).
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -64,3 +67,5 @@ class Inputs:
     offboard_lost: bool = True
     crashed: bool = False
     goto_active: bool = False
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0

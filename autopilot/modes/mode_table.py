@@ -30,6 +30,7 @@ class Mode(IntEnum):
     FOLLOW_ME = 13
     RTGS = 14
     PRECLAND = 15
+    ORBIT = 16
 
 
 @dataclass(frozen=True)
@@ -68,6 +69,7 @@ MODE_TABLE: dict[Mode, ModeInfo] = {
     Mode.MANUAL: ModeInfo(1, 0, 0, "Manual"),
     Mode.ALTCTL: ModeInfo(2, 0, 1, "Altitude", True, False, False, False),
     Mode.POSCTL: ModeInfo(3, 0, 2, "Position", True, False, True, True),
+    Mode.ORBIT: ModeInfo(3, 1, 21, "Orbit", True, False, True, False),       # POSCTL sub mode ORBIT (DO_ORBIT)
     Mode.READY: ModeInfo(4, 1, 4, "Ready", False, True, True, False),
     Mode.TAKEOFF: ModeInfo(4, 2, 17, "Takeoff", True, True, True, True),
     Mode.HOLD: ModeInfo(4, 3, 4, "Hold", True, True, True, False),
@@ -75,7 +77,7 @@ MODE_TABLE: dict[Mode, ModeInfo] = {
     Mode.RTL: ModeInfo(4, 5, 5, "Return", True, True, True, False),
     Mode.LAND: ModeInfo(4, 6, 18, "Land", True, True, False, False),
     Mode.RTGS: ModeInfo(4, 7, 5, "Return to GCS", False, True, True, False),
-    Mode.FOLLOW_ME: ModeInfo(4, 8, 19, "Follow Me", False, True, True, False),
+    Mode.FOLLOW_ME: ModeInfo(4, 8, 19, "Follow Me", True, True, True, False),
     Mode.PRECLAND: ModeInfo(4, 9, 20, "Precision Land", False, True, True, False),
     Mode.ACRO: ModeInfo(5, 0, 10, "Acro"),
     Mode.OFFBOARD: ModeInfo(6, 0, 14, "Offboard", True, False, True, True),
@@ -150,8 +152,8 @@ def mode_from_main_sub(main: int, sub: int) -> Mode | None:
     """
     if main == 4 and sub == 0:
         sub = 3          # AUTO without a sub mode: PX4 treats it as LOITER
-    if main != 4:
-        sub = 0
+    if main != 4 and (main, sub) not in _BY_MAIN_SUB:
+        sub = 0          # only AUTO and POSCTL (ORBIT) have sub modes
     return _BY_MAIN_SUB.get((main, sub))
 
 

@@ -15,16 +15,20 @@ from autopilot.modes.home import Home
 from autopilot.modes.mode_table import Mode
 from autopilot.modes.navigator.context import (GotoTarget, ModeEntry, NavContext, NavigatorMode, NavOutput,
                                                NavTick)
+from autopilot.modes.navigator import follow, orbit
+from autopilot.modes.navigator.follow import FollowMode, FollowPhase
 from autopilot.modes.navigator.hold import HoldMode, HoldPhase
 from autopilot.modes.navigator.land import LandMode, LandPhase
 from autopilot.modes.navigator.mission import POSITION_ITEMS, MissionMode, MissionPhase
+from autopilot.modes.navigator.orbit import OrbitMode, OrbitPhase, OrbitRequest, OrbitStatus, OrbitYaw
 from autopilot.modes.navigator.rtl import RtlMode, RtlPhase
 from autopilot.modes.navigator.takeoff import TakeoffMode, TakeoffPhase
 from autopilot.params import INT32, ParamDef
 
 __all__ = ["PARAMS", "Navigator", "NavOutput", "NavContext", "NavTick", "ModeEntry", "GotoTarget", "Home",
            "NavigatorMode", "TakeoffMode", "HoldMode", "LandMode", "RtlMode", "MissionMode", "TakeoffPhase",
-           "HoldPhase", "LandPhase", "RtlPhase", "MissionPhase", "POSITION_ITEMS"]
+           "HoldPhase", "LandPhase", "RtlPhase", "MissionPhase", "POSITION_ITEMS", "OrbitMode", "OrbitPhase",
+           "OrbitRequest", "OrbitStatus", "OrbitYaw", "FollowMode", "FollowPhase"]
 
 PARAMS = (
     ParamDef("MIS_TAKEOFF_ALT", 2.5, 0.0, 1000.0, "m", "Default takeoff altitude above home"),
@@ -47,7 +51,7 @@ PARAMS = (
     ParamDef("RTL_MIN_DIST", 10.0, 0.5, 100.0, "m", "Below this distance from home RTL does not climb"),
     ParamDef("RTL_TYPE", 0, 0, 6, "", "Return type (0: home via direct path)", INT32),
     ParamDef("MIS_YAW_TMT", -1.0, -1.0, 20.0, "s", "Yaw acceptance timeout at waypoints"),
-)
+) + orbit.PARAMS + follow.PARAMS
 
 
 class Navigator:
@@ -64,7 +68,7 @@ class Navigator:
         The mode last entered (:meth:`enter`); modes without a navigator class fly nothing here.
     ctx : NavContext
         The shared context.
-    takeoff, hold, land, rtl, mission_mode : NavigatorMode
+    takeoff, hold, land, rtl, mission_mode, orbit, follow : NavigatorMode
         The mode objects.
     """
 
@@ -77,9 +81,13 @@ class Navigator:
         self.land = LandMode(self.ctx)
         self.rtl = RtlMode(self.ctx)
         self.mission_mode = MissionMode(self.ctx)
+        self.orbit = OrbitMode(self.ctx)
+        self.follow = FollowMode(self.ctx)
         self._modes: dict[Mode, NavigatorMode] = {Mode.TAKEOFF: self.takeoff, Mode.HOLD: self.hold,
                                                   Mode.LAND: self.land, Mode.RTL: self.rtl,
                                                   Mode.MISSION: self.mission_mode}
+        self._modes[Mode.ORBIT] = self.orbit
+        self._modes[Mode.FOLLOW_ME] = self.follow
         self._active: NavigatorMode | None = None
 
     # ----------------------------------------------------------------- read-outs
@@ -97,6 +105,11 @@ class Navigator:
     def target(self) -> tuple | None:
         """Target of the current leg, local NED, m."""
         return self.ctx.target
+
+    @property
+    def orbit_status(self) -> OrbitStatus | None:
+        """ORBIT_EXECUTION_STATUS values while ORBIT is active (None otherwise)."""
+        return self.orbit.status if self._active is self.orbit else None
 
     @property
     def yaw_sp(self) -> float:
@@ -215,10 +228,15 @@ class Navigator:
             ctx.traj.reset(pos, vel)
         else:
             ctx.traj.reset(pos)
+        if self._active is not None and self._active is not self._modes.get(mode) and mode != prev_mode:
+            if self._active in (self.orbit, self.follow):
+                self._active.on_inactivation()
         self._active = self._modes.get(mode)
         if self._active is not None:
             self._active.on_activation(ModeEntry(t_us, pos, vel, landed, home, prev_mode, prev_target, goto,
                                                  takeoff_alt_rel))
+        if mode == Mode.MISSION and not self.has_mission and ctx.target is None:
+            ctx.target = tuple(pos)         # PX4: MISSION without a mission is accepted and holds here
 
     # ----------------------------------------------------------------- per-tick
     def update(self, t_us: int, dt_s: float, pos, vel, yaw: float, landed: bool, home: Home | None,

@@ -1,0 +1,250 @@
+"""More telemetry builders of PX4's "normal" and "onboard" stream sets (pure functions of the status and time).
+
+ATTITUDE_TARGET, POSITION_TARGET_LOCAL_NED / _GLOBAL_INT (the setpoints), VIBRATION (with the running
+metric :class:`VibrationMetric` the link updates from every status), ORBIT_EXECUTION_STATUS (while
+orbiting), SYSTEM_TIME (Unix time from the GPS receiver's UTC, :func:`unix_time_us`) and PX4's own
+TIMESYNC requests.  :mod:`autopilot.mavlink.telemetry` lists them in its ``STREAMS``.
+"""
+from __future__ import annotations
+
+import math
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from autopilot.frames import ned_to_lla
+from autopilot.stack_io import FlightStatus
+
+M = mavlink
+NAN = float("nan")
+
+# POSITION_TARGET type_mask bits: ignore x, y, z, vx, vy, vz, afx, afy, afz, (force), yaw, yaw_rate
+_IGNORE_BITS = (1, 2, 4, 8, 16, 32, 64, 128, 256)
+_IGN_YAW, _IGN_YAW_RATE = 1024, 2048
+
+
+def _boot_ms(t_us: int) -> int:
+    return (t_us // 1000) & 0xFFFFFFFF
+
+
+def setpoint_type_mask(pos, vel, acc, yaw: float) -> int:
+    """POSITION_TARGET_* ``type_mask`` of a setpoint: a field that is NaN (not controlled) is marked ignored.
+
+    Parameters
+    ----------
+    pos, vel, acc : tuple of 3 float
+        Position (m), velocity (m/s), acceleration (m/s^2), NED; NaN = not controlled.
+    yaw : float
+        Yaw, rad (NaN: not controlled).
+
+    Returns
+    -------
+    int
+        The mask; ``yaw_rate`` is always marked ignored.
+    """
+    mask = _IGN_YAW_RATE
+    for bit, v in zip(_IGNORE_BITS, tuple(pos) + tuple(vel) + tuple(acc)):
+        if v != v:
+            mask |= bit
+    if yaw != yaw:
+        mask |= _IGN_YAW
+    return mask
+
+
+def _setpoint(status: FlightStatus):
+    sp = status.traj_sp
+    if sp is None or not status.armed:
+        return (NAN, NAN, NAN), (NAN, NAN, NAN), (NAN, NAN, NAN), NAN
+    return sp
+
+
+def attitude_target(status: FlightStatus, t_us: int):
+    """ATTITUDE_TARGET (#83): the attitude controller's setpoint.
+
+    Reads ``att_sp_q`` (w, x, y, z; body FRD -> NED), ``rate_sp_frd_rad_s`` (rad/s, FRD) and
+    ``thrust_norm`` (0..1).  ``type_mask`` 0 (all fields valid).
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
+    """
+    w = status.rate_sp_frd_rad_s
+    return M.MAVLink_attitude_target_message(_boot_ms(t_us), 0, list(status.att_sp_q), w[0], w[1], w[2],
+                                             float(status.thrust_norm))
+
+
+def position_target_local_ned(status: FlightStatus, t_us: int):
+    """POSITION_TARGET_LOCAL_NED (#85): the position controller's setpoint (all ignored while disarmed).
+
+    Reads ``traj_sp``: ``x``, ``y``, ``z`` m, ``vx``..``vz`` m/s, ``afx``..``afz`` m/s^2, NED about the
+    origin, ``yaw`` rad; NaN fields are marked ignored in ``type_mask`` (:func:`setpoint_type_mask`);
+    ``coordinate_frame`` MAV_FRAME_LOCAL_NED, ``yaw_rate`` 0.  Before a setpoint exists or while
+    disarmed every field is NaN and ignored (PX4 sends the stream all the same).
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
+    """
+    p, v, a, yaw = _setpoint(status)
+    return M.MAVLink_position_target_local_ned_message(_boot_ms(t_us), M.MAV_FRAME_LOCAL_NED,
+                                                       setpoint_type_mask(p, v, a, yaw), p[0], p[1], p[2],
+                                                       v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
+
+
+def position_target_global_int(status: FlightStatus, t_us: int):
+    """POSITION_TARGET_GLOBAL_INT (#87): the position setpoint as a geodetic point, or None without one.
+
+    Reads ``traj_sp`` and ``origin_lla``; only sent while armed with a horizontal and vertical position
+    setpoint.  ``lat_int``/``lon_int`` degE7, ``alt`` m AMSL (MAV_FRAME_GLOBAL_INT), velocity and
+    acceleration NED (m/s, m/s^2), ``yaw`` rad.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
+    """
+    p, v, a, yaw = _setpoint(status)
+    o = status.origin_lla
+    if o is None or any(x != x for x in p):
+        return None
+    lat, lon, alt = ned_to_lla(p[0], p[1], p[2], *o)
+    mask = setpoint_type_mask(p, v, a, yaw)
+    return M.MAVLink_position_target_global_int_message(_boot_ms(t_us), M.MAV_FRAME_GLOBAL_INT, mask,
+                                                        int(round(lat * 1e7)), int(round(lon * 1e7)), alt,
+                                                        v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
+
+
+def orbit_execution_status(status: FlightStatus, t_us: int):
+    """ORBIT_EXECUTION_STATUS (#360) while orbiting, else None.
+
+    Reads ``orbit``: ``radius`` m (signed: positive clockwise), ``frame`` MAV_FRAME_GLOBAL, ``x``/``y``
+    the centre degE7, ``z`` the orbit altitude m AMSL.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (sent as ``time_usec``).
+    """
+    o = status.orbit
+    if o is None:
+        return None
+    return M.MAVLink_orbit_execution_status_message(t_us, o.radius_m, M.MAV_FRAME_GLOBAL, int(round(o.lat_deg * 1e7)),
+                                                    int(round(o.lon_deg * 1e7)), o.alt_amsl_m)
+
+
+def unix_time_us(status: FlightStatus, t_us: int) -> int:
+    """Unix time now from the GPS receiver's UTC (the simulated GPS time), or 0 before a fix told it.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        Reads ``sensors.gps`` (``time_utc_us`` at its time of validity ``t_us``).
+    t_us : int
+        Vehicle (simulation) time now, us.
+
+    Returns
+    -------
+    int
+        Microseconds since the Unix epoch: the fix's UTC plus the vehicle time elapsed since its time of
+        validity; 0 (unknown) without a sample carrying UTC.
+    """
+    g = status.sensors.gps
+    utc = getattr(g, "time_utc_us", 0) if g is not None else 0
+    if not utc:
+        return 0
+    return int(utc + (t_us - g.t_us))
+
+
+def system_time(status: FlightStatus, t_us: int):
+    """SYSTEM_TIME (#2): Unix time (:func:`unix_time_us`, 0 while unknown) and the time since boot.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status.
+    t_us : int
+        Vehicle (simulation) time, us (``time_boot_ms``, ms).
+    """
+    return M.MAVLink_system_time_message(unix_time_us(status, t_us), _boot_ms(t_us))
+
+
+def timesync_request(status: FlightStatus, t_us: int):
+    """TIMESYNC (#111) request, as PX4 sends it at 10 Hz on the onboard link: ``tc1`` 0, ``ts1`` our time, ns.
+
+    Parameters
+    ----------
+    status : FlightStatus
+        The stack's status (unused).
+    t_us : int
+        Vehicle (simulation) time, us (``ts1`` = ``t_us * 1000``, ns).
+    """
+    return M.MAVLink_timesync_message(0, t_us * 1000)
+
+
+class VibrationMetric:
+    """PX4 ``vehicle_imu`` vibration metrics from consecutive IMU samples (0.99 / 0.01 low-pass of the change).
+
+    Attributes
+    ----------
+    accel_m_s2 : float
+        Accelerometer vibration metric: low-passed norm of the change of specific force between
+        samples, m/s^2 (VIBRATION ``vibration_z``).
+    gyro_rad_s : float
+        Gyro vibration metric: the same of the body rate, rad/s (``vibration_y``).
+    coning_rad2_s2 : float
+        Gyro coning metric: low-passed norm of the cross product of consecutive rates, rad^2/s^2
+        (``vibration_x``).
+    """
+
+    def __init__(self):
+        self.accel_m_s2 = 0.0
+        self.gyro_rad_s = 0.0
+        self.coning_rad2_s2 = 0.0
+        self._last = None
+        self._last_t_us = None
+
+    def update(self, imu) -> None:
+        """Take one IMU sample (a repeat of the last one, or None, is ignored).
+
+        Parameters
+        ----------
+        imu : ImuSample or None
+            ``accel_frd_m_s2`` (m/s^2) and ``gyro_frd_rad_s`` (rad/s), body FRD, at ``t_us``.
+        """
+        if imu is None or imu.t_us == self._last_t_us:
+            return
+        if self._last is not None:
+            a0, g0 = self._last
+            a1, g1 = imu.accel_frd_m_s2, imu.gyro_frd_rad_s
+            da = math.sqrt(sum((x - y) ** 2 for x, y in zip(a1, a0)))
+            dg = math.sqrt(sum((x - y) ** 2 for x, y in zip(g1, g0)))
+            c = (g0[1] * g1[2] - g0[2] * g1[1], g0[2] * g1[0] - g0[0] * g1[2], g0[0] * g1[1] - g0[1] * g1[0])
+            self.accel_m_s2 = 0.99 * self.accel_m_s2 + 0.01 * da
+            self.gyro_rad_s = 0.99 * self.gyro_rad_s + 0.01 * dg
+            self.coning_rad2_s2 = 0.99 * self.coning_rad2_s2 + 0.01 * math.sqrt(sum(v * v for v in c))
+        self._last = (tuple(imu.accel_frd_m_s2), tuple(imu.gyro_frd_rad_s))
+        self._last_t_us = imu.t_us
+
+    def message(self, t_us: int):
+        """VIBRATION (#241) of the metrics now; clipping counters 0.
+
+        Parameters
+        ----------
+        t_us : int
+            Vehicle (simulation) time, us (sent as ``time_usec``).
+
+        Returns
+        -------
+        pymavlink message
+            The VIBRATION message.
+        """
+        return M.MAVLink_vibration_message(t_us, self.coning_rad2_s2, self.gyro_rad_s, self.accel_m_s2, 0, 0, 0)
