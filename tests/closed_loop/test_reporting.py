@@ -30,6 +30,8 @@ def test_estimate_matches_truth_over_mavlink_and_health_follows_the_estimator():
     params = build_registry({"MIS_TAKEOFF_ALT": 8.0})
     veh = make_vehicle(SimConfig(seed=11), params, truth_control=False)
     v = MavlinkVehicle(veh.stack, params, 1, 1, 13)
+    # ground truth is streamed only when asked for (PX4): SET_MESSAGE_INTERVAL(HIL_STATE_QUATERNION, 25 Hz)
+    assert v.set_interval("gcs", 115, 40_000)
     msgs = []
     _run(veh, v, 6.0, msgs)
     assert veh.command(Arm()).result == 0 and veh.command(Takeoff()).result == 0

@@ -241,7 +241,8 @@ def judge(res: dict, log_text: str) -> dict:
 
 def run_case(speed: float, n_hogs: int, instance: int, log_path: str, log=print, n_here: int = 0) -> tuple[dict, dict]:
     """Start the SITL (and the hogs), fly, stop everything; returns (raw result, figures)."""
-    cmd = [sys.executable, "-m", "sitl", "--speed", f"{speed:g}", "--instance", str(instance), "--no-zenoh"]
+    cmd = [sys.executable, "-m", "sitl", "--speed", f"{speed:g}", "--instance", str(instance), "--no-zenoh",
+           "--stream-truth"]          # ground truth (HIL_STATE_QUATERNION) unasked: the judge reads it
     res: dict = {}
     with hogs(n_hogs, n_here), open(log_path, "wb") as logf:
         proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=logf, stderr=subprocess.STDOUT,

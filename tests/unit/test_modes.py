@@ -48,7 +48,7 @@ def test_auto_without_sub_mode_is_hold_and_unknown_encodings_are_none():
 
 def test_supported_and_auto_sets():
     assert SUPPORTED == {Mode.POSCTL, Mode.ALTCTL, Mode.TAKEOFF, Mode.HOLD, Mode.MISSION, Mode.RTL, Mode.LAND,
-                         Mode.OFFBOARD}
+                         Mode.OFFBOARD} | {Mode.ORBIT, Mode.FOLLOW_ME}
     assert AUTO_MODES == {m for m in Mode if PX4_MODES[m][0] == 4}
 
 
