@@ -54,6 +54,8 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--ftp-root", default=None,
                     help="MAVLink FTP root directory (default: --log-dir, else a temporary directory)")
     ap.add_argument("--truth-control", action="store_true", help="fly on ground truth instead of the EKF")
+    ap.add_argument("--stream-truth", action="store_true",
+                    help="stream ground truth (HIL_STATE_QUATERNION) unasked (default: only on SET_MESSAGE_INTERVAL)")
     ap.add_argument("--estimator", choices=("ekf", "external"), default="ekf",
                     help="ekf: the in-process EKF; external: the estimate of a separate localizer process "
                          "(python -m autopilot.shell.localizer) received on the zenoh bus")
@@ -78,11 +80,15 @@ def build_parser() -> argparse.ArgumentParser:
     return ap
 
 
+#: highest instance: sysid N + 1 must fit MAVLink's 1..254 (ports 14580+N, 18570+N stay below 19000)
+MAX_INSTANCE = 200
+
+
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from autopilot.shell.link_options import check_bind, insecure_host, probe_ports, vehicle_ports
     bind_error = check_bind(args)
-    if not bind_error and args.count == 1 and 0 <= args.instance <= 100:    # ports taken: fail before start-up
+    if not bind_error and args.count == 1 and 0 <= args.instance <= MAX_INSTANCE:   # ports taken: fail at start-up
         bind_error = probe_ports(args.bind, vehicle_ports(args.instance, args.sim_only))
         bind_error = bind_error and f"instance {args.instance}: {bind_error}"
     if bind_error:
@@ -95,8 +101,8 @@ def main(argv=None) -> int:
     if args.speed < 0 or not math.isfinite(args.speed):
         print(f"python -m sitl: --speed {args.speed}: must be >= 0", file=sys.stderr)
         return 2
-    if not (0 <= args.instance <= 100):
-        print(f"python -m sitl: --instance {args.instance}: must be 0..100", file=sys.stderr)
+    if not (0 <= args.instance <= MAX_INSTANCE):
+        print(f"python -m sitl: --instance {args.instance}: must be 0..{MAX_INSTANCE}", file=sys.stderr)
         return 2
     if args.sensors not in PRESETS:
         print(f"python -m sitl: --sensors {args.sensors!r}: unknown preset (known: {', '.join(sorted(PRESETS))})",
@@ -192,6 +198,8 @@ def main(argv=None) -> int:
         print(f"python -m sitl: instance {args.instance}: {what}{e}", file=sys.stderr)
         return 2
     install_signal_handlers(app)
+    if args.stream_truth:
+        app.net.vehicle.stream_truth()
     child = None
     if args.spawn_localizer:
         from autopilot.shell.bus import default_endpoint

@@ -262,7 +262,8 @@ class CommandHandler:
 
     def _orbit(self, p, frame, t_us: int, is_int: bool):
         """MAV_CMD_DO_ORBIT: p1 radius (m, sign = direction, positive clockwise), p2 tangential speed (m/s),
-        p3 ORBIT_YAW_BEHAVIOUR, p5..p7 centre and altitude (NaN / INT32_MAX / 0,0 for COMMAND_INT: not given)."""
+        p3 ORBIT_YAW_BEHAVIOUR, p5..p7 centre and altitude AMSL (NaN / INT32_MAX / 0,0 for COMMAND_INT: not
+        given; the altitude is AMSL in every frame, as PX4's FlightTaskOrbit reads it)."""
         radius = p[0] if _finite(p[0]) else NAN
         if radius == radius and radius == 0:
             return DENIED, "Orbit: invalid radius", []
@@ -272,7 +273,8 @@ class CommandHandler:
         if is_int:
             q[4] = 0 if q[4] == 0x7FFFFFFF else q[4]
             q[5] = 0 if q[5] == 0x7FFFFFFF else q[5]
-        lat, lon, alt = self._global_xyz(q, frame, is_int)
+        # PX4 takes param7 as AMSL whatever the frame (MAVSDK's COMMAND_INT says GLOBAL_RELATIVE_ALT but sends AMSL)
+        lat, lon, alt = self._global_xyz(q, None, is_int)
         if lat is None:
             return DENIED, "Orbit: invalid centre", []
         r, t = self.v.command(Orbit(radius, speed, yaw, lat, lon, alt), t_us)

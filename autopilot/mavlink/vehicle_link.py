@@ -85,12 +85,11 @@ class MavlinkVehicle:
         self.truth = None                       # GroundTruth, set by the shell each step
         self.intervals = {link: {mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()}
                           for link in LINKS}
-        if stream_truth:
-            for link, iv in zip(LINKS, tm.TRUTH_INTERVALS):
-                self.intervals[link][M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION] = iv
         self.vibration = VibrationMetric()      # VIBRATION: PX4's metrics over every step's IMU sample
         self._next_due = {link: {} for link in LINKS}
         self._last_wall = {link: {} for link in LINKS}
+        if stream_truth:
+            self.stream_truth()
         self._next_hb_wall = 0.0
         self._next_hb_sim = 0
         self._text_id = 0
@@ -115,6 +114,18 @@ class MavlinkVehicle:
         # autopilot.metadata.MetadataFiles the shell serves over MAVLink FTP (general.json URI and CRC for
         # REQUEST_MESSAGE(COMPONENT_METADATA)); None = not served, the request is answered UNSUPPORTED
         self.component_metadata = None
+
+    def stream_truth(self, on: bool = True) -> None:
+        """Stream the ground truth (HIL_STATE_QUATERNION) unasked on both links (``--stream-truth``), or stop it.
+
+        Parameters
+        ----------
+        on : bool
+            True: at :data:`~autopilot.mavlink.telemetry.TRUTH_INTERVALS` (10 Hz GCS, 25 Hz API); False: off.
+        """
+        for link, iv in zip(LINKS, tm.TRUTH_INTERVALS):
+            self.intervals[link][M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION] = iv if on else None
+            self._next_due[link].pop(M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION, None)
 
     def attach_files(self, files=None, logs=None) -> None:
         """Serve files over MAVLink FTP and logs over the log protocol (the shell's ports).

@@ -123,7 +123,13 @@ def follow_point(target_ned_m, bearing_rad: float, distance_m: float, z_m: float
 
 
 class FollowMode(NavigatorMode):
-    """FOLLOW_ME (FOLLOW_TARGET)."""
+    """FOLLOW_ME (FOLLOW_TARGET).
+
+    Parameters
+    ----------
+    ctx : NavContext
+        The navigator's shared context.
+    """
 
     def __init__(self, ctx):
         super().__init__(ctx)

@@ -151,7 +151,13 @@ def sanitize(radius_m: float, speed_m_s: float, radius_max_m: float, speed_max_m
 
 
 class OrbitMode(NavigatorMode):
-    """ORBIT (DO_ORBIT)."""
+    """ORBIT (DO_ORBIT).
+
+    Parameters
+    ----------
+    ctx : NavContext
+        The navigator's shared context.
+    """
 
     def __init__(self, ctx):
         super().__init__(ctx)
