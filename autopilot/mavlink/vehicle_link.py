@@ -176,7 +176,9 @@ class MavlinkVehicle:
         status : FlightStatus
             The status a step of the flight stack returned.
         """
-        self.vibration.update(status.sensors.imu)
+        sensors = getattr(status, "sensors", None)
+        if sensors is not None:
+            self.vibration.update(sensors.imu)
         for q, new in ((self._pending_texts, status.events), (self._pending_reached, status.reached)):
             if new:
                 self.pending_dropped += max(0, len(q) + len(new) - PENDING_MAX)
@@ -480,8 +482,9 @@ class MavlinkVehicle:
                 return [Out(M.MAVLink_timesync_message(t_us * 1000, msg.ts1), peer)]
             return []
         if typ == "FOLLOW_TARGET":
-            if msg.lat or msg.lon:
-                vel = tuple(float(v) if math.isfinite(v) else NAN for v in msg.vel)     # PX4 takes it as given
+            if (msg.lat or msg.lon) and abs(msg.lat) <= 900_000_000 and abs(msg.lon) <= 1_800_000_000 \
+                    and math.isfinite(msg.alt) and abs(msg.alt) < 1e5:
+                vel = tuple(float(v) if math.isfinite(v) and abs(v) < 1e3 else NAN for v in msg.vel)   # as given
                 self.stack.command(FollowTarget(msg.lat * 1e-7, msg.lon * 1e-7, float(msg.alt), vel), t_us)
             return []
         if typ == "REQUEST_DATA_STREAM":
