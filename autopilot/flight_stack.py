@@ -28,9 +28,10 @@ from autopilot.modes.mode_table import Mode
 from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput, OrbitRequest, OrbitYaw
 from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
-                                FlightStatus, FollowTarget, Land, LinkState, ManualControl, MissionStart, NavStatus,
-                                OffboardSetpoint, Orbit, Reposition, ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent,
+                                FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
+                                Reposition, ReturnToLaunch, SensorSnapshot, SetHome, SetMission, SetMissionCurrent,
                                 SetMode, StackInput, StartCalibration, Takeoff)
+from autopilot.stack_io import FollowTarget, Orbit
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 NAN = float("nan")

@@ -265,7 +265,8 @@ class OrbitMode(NavigatorMode):
                     ctx.yaw_sp = math.atan2(ctx.target[1] - pos[1], ctx.target[0] - pos[0])
             ctx.fly_to(out, tick.dt_s, ctx.target, pos, final_speed=0.0)
             vel = tick.vel_ned_m_s
-            if hdist(pos, ctx.target) < ON_CIRCLE_M and abs(pos[2] - self.z_m) < 1.0 and math.hypot(vel[0], vel[1]) < 0.5:
+            on_circle = hdist(pos, ctx.target) < ON_CIRCLE_M and abs(pos[2] - self.z_m) < 1.0
+            if on_circle and math.hypot(vel[0], vel[1]) < 0.5:
                 self.phase = OrbitPhase.CIRCLE
                 self._v_now = 0.0
                 if self._initial_yaw != self._initial_yaw:
