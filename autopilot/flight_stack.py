@@ -22,19 +22,20 @@ from autopilot.control.manual_altitude import AltitudeSticks, tilt_thrust
 from autopilot.control.manual_input import ManualControlMonitor
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
-from autopilot.frames import quat_yaw, wrap_pi
+from autopilot.frames import quat_to_euler, quat_yaw, wrap_pi
 from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer
 from autopilot.modes.commander import Commander, Inputs
 from autopilot.modes.geofence import Geofence
 from autopilot.modes.mode_table import Mode
-from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput
+from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput, OrbitRequest, OrbitYaw
 from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
                                 FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
                                 Reboot, Reposition, ReturnToLaunch, SensorSnapshot, SetFence, SetHome, SetMission,
                                 SetMissionCurrent, SetMode, SetRally, StackInput, StartCalibration, Takeoff)
+from autopilot.stack_io import FollowTarget, Orbit
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
 NAN = float("nan")
@@ -156,6 +157,8 @@ class FlightStack:
             StartCalibration: self._start_calibration,
             CancelCalibration: self._cancel_calibration,
             Reboot: lambda c, t: (DENIED, "Reboot denied while armed") if self.commander.armed else (ACCEPTED, ""),
+            Orbit: self._orbit,
+            FollowTarget: self._follow_target,
         }
 
     # ----------------------------------------------------------------- typed inputs
@@ -213,6 +216,24 @@ class FlightStack:
         if gf.rising and cmd.armed and int(self.p["GF_ACTION"]) != 0:
             self.events.add(t_us, SEV_CRITICAL, gf.text)
         return gf
+
+    def _orbit(self, cmd: Orbit, t_us: int):
+        """PX4 commander: DO_ORBIT switches to ORBIT (or re-targets it); refused on the ground."""
+        c = self.commander
+        if not c.armed or c.landed:
+            return DENIED, "Orbit denied: not flying"
+        yaw = OrbitYaw(cmd.yaw_behaviour) if cmd.yaw_behaviour in tuple(OrbitYaw) else None
+        self.nav.orbit.request(OrbitRequest(cmd.radius_m, cmd.speed_m_s, yaw, cmd.lat_deg, cmd.lon_deg,
+                                            cmd.alt_amsl_m))
+        if c.mode == Mode.ORBIT:
+            c.enter_mode(Mode.ORBIT, t_us)
+            return ACCEPTED, ""
+        return c.set_mode(Mode.ORBIT, t_us)
+
+    def _follow_target(self, cmd: FollowTarget, t_us: int):
+        """FOLLOW_TARGET: the target report goes to FOLLOW_ME's estimator (kept in any mode)."""
+        self.nav.follow.set_target(t_us, cmd.lat_deg, cmd.lon_deg, cmd.alt_amsl_m, cmd.vel_ned_m_s, self.origin())
+        return ACCEPTED, ""
 
     def _start_calibration(self, cmd: StartCalibration, t_us: int):
         """PX4 commander: TEMPORARILY_REJECTED while armed or while a calibration runs, else ACCEPTED and start."""
@@ -318,7 +339,7 @@ class FlightStack:
                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
                             self.motors, navs, events, reached, self.calibrator.status, self.manual,
-                            self.manual_t_us, self._geofence_breached(), self.manual_monitor.status)
+                            self.manual_t_us, self._geofence_breached(), self.manual_monitor.status, nav.orbit_status)
 
     # ----------------------------------------------------------------- helpers
     def _geofence_breached(self) -> bool:
@@ -451,6 +472,7 @@ class FlightStack:
         for sev, text in self.manual_monitor.update(t_us, self.manual, self.manual_t_us, cmd.armed, self.p):
             self.events.add(t_us, sev, text)
         ms = self.manual_monitor.status
+        roll, pitch, _ = quat_to_euler(self.state.q_wxyz)       # failure detector: the estimate, not the sim
         inp = Inputs(pos_ned_m=pos, vel_ned_m_s=vel, rate_frd_rad_s=rate, yaw_rad=yaw, thrust_norm=self.thrust_norm,
                      hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
                      estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
@@ -459,7 +481,8 @@ class FlightStack:
                      geofence=gf, geofence_breached=gf is not None and gf.triggered,
                      tilt_rad=_tilt_rad(self.state.q_wxyz),
                      manual_control_lost=ms.lost, manual_loss_failsafe=ms.loss_failsafe,
-                     throttle_stick=ms.sticks.throttle_01 if ms.present else NAN)
+                     throttle_stick=ms.sticks.throttle_01 if ms.present else NAN,
+                     roll_rad=roll, pitch_rad=pitch)
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
             self.events.texts.append(e)

@@ -201,6 +201,51 @@ class Reposition:
 
 
 @dataclass(frozen=True, slots=True)
+class Orbit:
+    """MAV_CMD_DO_ORBIT (NaN fields: not given; see :class:`~autopilot.modes.navigator.orbit.OrbitRequest`).
+
+    Parameters
+    ----------
+    radius_m : float
+        Radius, m; positive clockwise, negative counter-clockwise seen from above.
+    speed_m_s : float
+        Tangential speed, m/s.
+    yaw_behaviour : int
+        ORBIT_YAW_BEHAVIOUR (0 front to the centre, 1 initial heading, 2 uncontrolled, 3 tangent, 4 RC;
+        -1: keep).
+    lat_deg, lon_deg : float
+        Centre, WGS-84 deg (NaN: the current position, or the current centre when orbiting).
+    alt_amsl_m : float
+        Altitude, m AMSL (NaN: keep).
+    """
+    radius_m: float = NAN
+    speed_m_s: float = NAN
+    yaw_behaviour: int = -1
+    lat_deg: float = NAN
+    lon_deg: float = NAN
+    alt_amsl_m: float = NAN
+
+
+@dataclass(frozen=True, slots=True)
+class FollowTarget:
+    """A FOLLOW_TARGET report for FOLLOW_ME (MAVSDK ``follow_me.set_target_location``).
+
+    Parameters
+    ----------
+    lat_deg, lon_deg : float
+        Target position, WGS-84 deg.
+    alt_amsl_m : float
+        Target altitude, m AMSL.
+    vel_ned_m_s : tuple of 3 float
+        Target velocity, NED, m/s (NaN: unknown).
+    """
+    lat_deg: float
+    lon_deg: float
+    alt_amsl_m: float
+    vel_ned_m_s: tuple = (NAN, NAN, NAN)
+
+
+@dataclass(frozen=True, slots=True)
 class ChangeSpeed:
     """MAV_CMD_DO_CHANGE_SPEED.
 
@@ -532,6 +577,9 @@ class FlightStatus(NamedTuple):
     manual : ManualControlStatus or None
         Stick input (:class:`~autopilot.control.manual_input.ManualControlStatus`: expected, present, lost, the
         sticks flown on).
+    orbit : OrbitStatus or None
+        ORBIT's radius (m, signed), centre (WGS-84 deg, m AMSL) and yaw behaviour while orbiting
+        (:class:`~autopilot.modes.navigator.orbit.OrbitStatus`), None otherwise.
     """
     t_us: int
     armed: bool
@@ -568,6 +616,7 @@ class FlightStatus(NamedTuple):
     manual_t_us: int = -1
     geofence_breached: bool = False
     manual: object = None         # autopilot.control.manual_input ManualControlStatus
+    orbit: object = None          # autopilot.modes.navigator OrbitStatus while orbiting
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",

@@ -43,7 +43,8 @@ class Inputs:
     offboard_lost : bool
         Offboard setpoints timed out.
     crashed : bool
-        The simulator reports a crash.
+        The simulator reports a crash (ground truth, kept for reports; the commander does not act on it:
+        crashes are detected by :mod:`~autopilot.modes.failure_detector` from the estimate).
     goto_active : bool
         The navigator is flying a reposition target (HOLD goto): a takeoff may be detected.
     geofence : GeofenceStatus or None
@@ -63,6 +64,8 @@ class Inputs:
         The stick loss counts for the failsafe (armed, and the sticks were present since arming).
     throttle_stick : float
         Throttle stick, [0, 1] (NaN: no sticks).
+    roll_rad, pitch_rad : float
+        Estimated ZYX Euler roll and pitch, rad (the failure detector's input).
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -89,3 +92,5 @@ class Inputs:
     mission_failure: bool = False
     manual_loss_failsafe: bool = False
     throttle_stick: float = NAN
+    roll_rad: float = 0.0
+    pitch_rad: float = 0.0

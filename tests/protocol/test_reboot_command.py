@@ -59,14 +59,16 @@ def _inputs(**kw):
 
 
 def test_a_crash_latches_until_an_arming_upright():
-    # Given a crash reported (the input stays set, as the simulator's flag does)
-    c = Commander(build_registry(), Navigator(build_registry()))
-    c.update(0, _inputs(crashed=True, tilt_rad=1.6), False)
-    assert c.crashed and c.prearm_reason == "vehicle crashed"
+    # Given an armed vehicle whose own estimate flips over (the failure detector, flight termination enabled)
+    p = build_registry({"CBRK_FLIGHTTERM": 0})
+    c = Commander(p, Navigator(p))
+    c.update(0, _inputs(), False)
+    assert c.arm(1_000)[0] == 0
+    for t in range(10_000, 600_000, 10_000):
+        c.update(t, _inputs(roll_rad=1.6, tilt_rad=1.6), False)
+    assert c.crashed and not c.armed and c.prearm_reason == "vehicle crashed"
     # When still on its side, Then arming is denied; once upright it arms, and the crash is cleared
-    assert c.arm(10_000)[0] != 0
-    c.update(20_000, _inputs(crashed=True, tilt_rad=0.05), False)
+    assert c.arm(610_000)[0] != 0
+    c.update(620_000, _inputs(tilt_rad=0.05), False)
     assert c.prearm_ok
-    assert c.arm(30_000)[0] == 0 and not c.crashed
-    c.update(40_000, _inputs(crashed=True, tilt_rad=0.05), False)
-    assert c.armed and not c.crashed
+    assert c.arm(630_000)[0] == 0 and not c.crashed
