@@ -1,48 +1,45 @@
-"""Jerk- and acceleration-limited point-to-point trajectories for auto modes (PX4 PositionSmoothing idea).
+"""Jerk-limited position smoothing for the auto modes (PX4 ``lib/motion_planning/PositionSmoothing``).
 
-The generator keeps a reference state (position, velocity, acceleration).  Each step it computes the
-fastest speed from which it can still stop (or arrive at ``final_speed``) at the target under the
-acceleration and jerk limits (PX4 ``math::trajectory::computeMaxSpeedFromDistance``), points a desired
-velocity at the target with that speed (capped at the cruise speed), and moves the reference
-acceleration towards the one that reaches the desired velocity, limited in magnitude (``MPC_ACC_HOR``
-horizontally, ``MPC_ACC_UP_MAX``/``MPC_ACC_DOWN_MAX`` vertically) and in rate of change (``MPC_JERK_AUTO``).
-The output is a TrajectorySetpoint-like triple with feed-forward velocity and acceleration.
+Each step :meth:`Trajectory.update` turns the waypoint triplet (previous, target, next) into an unsmoothed
+velocity setpoint and smooths it with one :class:`~autopilot.control.velocity_smoothing.VelocitySmoothing`
+per axis (jerk ``MPC_JERK_AUTO``, acceleration ``MPC_ACC_HOR`` / ``MPC_ACC_UP_MAX`` / ``MPC_ACC_DOWN_MAX``,
+time-synchronised so the axes arrive together):
+
+* the horizontal speed is the largest from which the reference can still slow down to the *speed at the
+  target* and stop at the next waypoint (:func:`~autopilot.control.traj_math.xy_speed_from_waypoints`),
+  capped at the cruise speed; the speed at the target comes from the turn to the next waypoint
+  (:func:`~autopilot.control.traj_math.speed_at_waypoint`): full speed straight on, slower the sharper the
+  turn, zero for a reversal or when the target is the last point (a stop);
+* vertically the same with the climb/descent limits (PX4 ``_getMaxZSpeed``);
+* line following: while turning (velocity more than ~10 deg off the direction to the target) the velocity
+  points at an L1 point on the line previous -> target (PX4 ``_getCrossingPoint`` / ``_getL1Point``);
+* the trajectory's clock slows while the vehicle lags behind it horizontally (``MPC_XY_ERR_MAX``);
+* emergency braking (1 g, 1 g/s jerk, to a stop) when the reference starts beyond 1.3x the speed limits.
+
+The output is a TrajectorySetpoint-like triple (position, feed-forward velocity and acceleration).
 """
 from __future__ import annotations
 
 import math
 
+from autopilot.control.traj_math import (TrajLimits, braking_distance, clamp_norm, max_speed_from_distance,
+                                         max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints)
+from autopilot.control.velocity_smoothing import VelocitySmoothing, time_synchronization
 
-def max_speed_from_distance(jerk: float, accel: float, distance: float, final_speed: float) -> float:
-    """Largest speed from which a jerk/acceleration-limited profile still brakes to final_speed over distance.
+__all__ = ["TrajLimits", "Trajectory", "max_speed_from_distance", "max_speed_in_waypoint", "braking_distance",
+           "speed_at_waypoint", "xy_speed_from_waypoints"]
 
-    PX4 ``math::trajectory::computeMaxSpeedFromDistance``: the positive root of
-    ``v^2 + (4 a^2 / j) v - (2 a d + v_f^2) = 0``, at least ``final_speed``.
+_EPS = 1.1920929e-07
+_G = 9.80665
 
-    Parameters
-    ----------
-    jerk : float
-        Jerk limit, m/s^3 (> 0).
-    accel : float
-        Braking acceleration limit, m/s^2.
-    distance : float
-        Distance to the target, m (negative treated as 0).
-    final_speed : float
-        Speed wanted at the target, m/s.
 
-    Returns
-    -------
-    float
-        Maximum current speed, m/s.
-    """
-    b = 4.0 * accel * accel / jerk
-    c = -2.0 * accel * max(distance, 0.0) - final_speed * final_speed
-    return max(0.5 * (-b + math.sqrt(b * b - 4.0 * c)), final_speed)
+def _unit(v):
+    n = math.sqrt(sum(x * x for x in v))
+    return [x / n for x in v] if n > _EPS else [0.0] * len(v)
 
 
 class Trajectory:
-    """Reference generator for auto modes: position, velocity and acceleration moved towards a target
-    under speed, acceleration and jerk limits (see the module docstring).
+    """Reference generator for auto modes (see the module docstring).
 
     Parameters
     ----------
@@ -53,20 +50,38 @@ class Trajectory:
 
     Attributes
     ----------
-    pos : list of 3 float
-        Reference position, local NED, m.
-    vel : list of 3 float
-        Reference velocity, NED, m/s.
-    acc : list of 3 float
-        Reference acceleration, NED, m/s^2.
+    axes : list of 3 VelocitySmoothing
+        North, east and down.
+    unsmoothed_vel : list of 3 float
+        Last velocity setpoint before smoothing, NED, m/s.
+    emergency_braking : bool
+        Braking at 1 g because the reference started far beyond the speed limits.
     """
-    def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
-        self.pos = list(pos)
-        self.vel = list(vel)
-        self.acc = [0.0, 0.0, 0.0]
 
-    def reset(self, pos, vel=(0.0, 0.0, 0.0)) -> None:
-        """Restart the reference at a given state, acceleration zero.
+    def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
+        self.axes = [VelocitySmoothing() for _ in range(3)]
+        self.unsmoothed_vel = [0.0, 0.0, 0.0]
+        self.emergency_braking = False
+        self._max_speed_prev = 0.0
+        self.reset(pos, vel)
+
+    @property
+    def pos(self) -> list:
+        """Reference position, local NED, m."""
+        return [a.x for a in self.axes]
+
+    @property
+    def vel(self) -> list:
+        """Reference velocity, NED, m/s."""
+        return [a.v for a in self.axes]
+
+    @property
+    def acc(self) -> list:
+        """Reference acceleration, NED, m/s^2."""
+        return [a.a for a in self.axes]
+
+    def reset(self, pos, vel=(0.0, 0.0, 0.0), acc=(0.0, 0.0, 0.0)) -> None:
+        """Restart the reference at a given state.
 
         Parameters
         ----------
@@ -74,38 +89,33 @@ class Trajectory:
             Reference position, local NED, m.
         vel : sequence of 3 float
             Reference velocity, NED, m/s.
+        acc : sequence of 3 float
+            Reference acceleration, NED, m/s^2.
         """
-        self.pos = list(pos)
-        self.vel = list(vel)
-        self.acc = [0.0, 0.0, 0.0]
+        for i, ax in enumerate(self.axes):
+            ax.reset(acc[i], vel[i], pos[i])
+        self.unsmoothed_vel = [0.0, 0.0, 0.0]
+        self.emergency_braking = False
 
-    def step(self, target, dt_s: float, cruise_xy: float, v_up: float, v_dn: float,
-             acc_xy: float, acc_z: float, jerk: float, final_speed: float = 0.0, next_dir=None):
-        """Advance the reference towards ``target`` (NED); returns (pos, vel, acc) tuples.
-
-        Snaps to the target (velocity and acceleration zero) when within 2 cm, slower than 5 cm/s and
-        ``final_speed`` is 0.
+    # ----------------------------------------------------------------- main entry
+    def update(self, pos_ned_m, waypoints, dt_s: float, lim: TrajLimits, single: bool = False,
+               force_stop: bool = False):
+        """Advance the reference one step.
 
         Parameters
         ----------
-        target : sequence of 3 float
-            Target position, local NED, m.
+        pos_ned_m : sequence of 3 float
+            Vehicle position, local NED, m (for the time stretch).
+        waypoints : sequence of 3 (sequence of 3 float)
+            Previous waypoint, target, next waypoint, local NED, m.  ``next == target`` stops at the target.
         dt_s : float
-            Step length, s.
-        cruise_xy : float
-            Horizontal speed limit, m/s.
-        v_up, v_dn : float
-            Ascent / descent speed limits, m/s (positive).
-        acc_xy : float
-            Horizontal acceleration limit, m/s^2.
-        acc_z : float
-            Vertical acceleration limit, m/s^2.
-        jerk : float
-            Jerk limit, m/s^3.
-        final_speed : float
-            Speed to arrive with (for passing through a waypoint), m/s.
-        next_dir : sequence of 3 float, optional
-            Direction to the following waypoint; accepted, currently unused.
+            Step, s.
+        lim : TrajLimits
+            Speed, acceleration and jerk limits, acceptance radii.
+        single : bool
+            Fly straight at the target (no line following), PX4's single-waypoint call.
+        force_stop : bool
+            Brake to a stop within the limits, wherever that is.
 
         Returns
         -------
@@ -116,52 +126,115 @@ class Trajectory:
         acc : tuple of 3 float
             Reference (feed-forward) acceleration, NED, m/s^2.
         """
-        p, v, a = self.pos, self.vel, self.acc
-        d = [target[i] - p[i] for i in range(3)]
-        dist = math.sqrt(d[0] * d[0] + d[1] * d[1] + d[2] * d[2])
-        if dist > 1e-6:
-            u = [d[i] / dist for i in range(3)]
-            # speed limit along the direction from the horizontal and vertical limits
-            h = math.hypot(u[0], u[1])
-            lim = math.inf
-            if h > 1e-6:
-                lim = min(lim, cruise_xy / h)
-            if u[2] < -1e-6:
-                lim = min(lim, v_up / -u[2])
-            elif u[2] > 1e-6:
-                lim = min(lim, v_dn / u[2])
-            a_lim = math.inf
-            if h > 1e-6:
-                a_lim = min(a_lim, acc_xy / h)
-            if abs(u[2]) > 1e-6:
-                a_lim = min(a_lim, acc_z / abs(u[2]))
-            a_brake = 0.8 * a_lim
-            vmax = max_speed_from_distance(jerk, a_brake, dist, min(final_speed, lim))
-            speed = min(lim, vmax)
-            v_des = [u[i] * speed for i in range(3)]
+        self._check_emergency(lim)
+        self._set_constraints(lim)
+        if force_stop or self.emergency_braking:
+            v_sp = [0.0, 0.0, 0.0]
         else:
-            v_des = [0.0, 0.0, 0.0]
-        # acceleration that reaches v_des in about one jerk time constant, magnitude-limited
-        k = 2.0 * jerk / max(acc_xy, 1e-3)       # ~ inverse of the acceleration ramp time
-        a_des = [(v_des[i] - v[i]) * k for i in range(3)]
-        ah = math.hypot(a_des[0], a_des[1])
-        if ah > acc_xy:
-            a_des[0] *= acc_xy / ah
-            a_des[1] *= acc_xy / ah
-        a_des[2] = max(-acc_z, min(acc_z, a_des[2]))
-        # jerk limit
-        da = [a_des[i] - a[i] for i in range(3)]
-        nda = math.sqrt(da[0] ** 2 + da[1] ** 2 + da[2] ** 2)
-        jmax = jerk * dt_s
-        if nda > jmax:
-            da = [x * jmax / nda for x in da]
-        for i in range(3):
-            a[i] += da[i]
-            p[i] += v[i] * dt_s + 0.5 * a[i] * dt_s * dt_s
-            v[i] += a[i] * dt_s
-        # snap when arrived and still
-        if dist < 0.02 and math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) < 0.05 and final_speed == 0.0:
-            self.pos = list(target)
-            self.vel = [0.0, 0.0, 0.0]
-            self.acc = [0.0, 0.0, 0.0]
+            v_sp = self._velocity_setpoint(waypoints, single, lim)
+        self.unsmoothed_vel = v_sp
+        self._integrate(pos_ned_m, v_sp, dt_s, lim)
+        target, nxt = waypoints[1], waypoints[2]
+        p, v = self.pos, self.vel
+        if (tuple(nxt) == tuple(target) and math.dist(p, target) < 0.02
+                and math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) < 0.05):
+            self.reset(target)          # arrived and still: sit exactly on the target
         return tuple(self.pos), tuple(self.vel), tuple(self.acc)
+
+    # ----------------------------------------------------------------- constraints
+    def _check_emergency(self, lim: TrajLimits) -> None:
+        """PX4 ``_checkEmergencyBraking``: on beyond 1.3x the limits, off when stopped."""
+        vx, vy, vz = self.vel
+        if not self.emergency_braking:
+            self.emergency_braking = (vz > 1.3 * lim.vel_dn_m_s or vz < -1.3 * lim.vel_up_m_s
+                                      or math.hypot(vx, vy) > 1.3 * lim.vel_max_xy_m_s)
+        elif abs(vz) < 0.01 and math.hypot(vx, vy) <= 0.01:
+            self.emergency_braking = False
+
+    def _set_constraints(self, lim: TrajLimits) -> None:
+        """PX4 ``_updateTrajConstraints``: vertical limits by the direction of the last unsmoothed setpoint."""
+        for ax in self.axes[:2]:
+            ax.max_jerk, ax.max_accel, ax.max_vel = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
+        z = self.axes[2]
+        z.max_jerk = lim.jerk_m_s3
+        if self.unsmoothed_vel[2] < 0.0:
+            z.max_accel, z.max_vel = lim.acc_up_m_s2, lim.vel_up_m_s
+        else:
+            z.max_accel, z.max_vel = lim.acc_dn_m_s2, lim.vel_dn_m_s
+        if self.emergency_braking:
+            for ax in self.axes:
+                ax.max_accel, ax.max_jerk = _G, _G
+
+    # ----------------------------------------------------------------- velocity setpoint
+    def _is_turning(self, target, lim: TrajLimits) -> bool:
+        """The reference's velocity is more than ~10 deg off the direction to the target (and not near it)."""
+        p, v = self.pos, self.vel
+        to_t = (target[0] - p[0], target[1] - p[1])
+        if math.hypot(v[0], v[1]) <= 0.2 or math.hypot(*to_t) <= lim.acc_rad_xy_m:
+            return False
+        u_v, u_t = _unit(v[:2]), _unit(to_t)
+        return u_v[0] * u_t[0] + u_v[1] * u_t[1] < 0.98
+
+    def _l1_point(self, waypoints, lim: TrajLimits):
+        """Point on the line previous -> target, ``max(acceptance radius, 5 m)`` from the reference (PX4 L1)."""
+        prev, target = waypoints[0], waypoints[1]
+        p = self.pos
+        leg = [target[i] - prev[i] for i in range(3)]
+        leg_len = math.sqrt(sum(x * x for x in leg))
+        u = [x / leg_len for x in leg] if leg_len > _EPS else [0.0, 0.0, 0.0]
+        along = sum((p[i] - prev[i]) * u[i] for i in range(3))
+        if along >= leg_len:
+            return tuple(target)
+        closest = [prev[i] + u[i] * along for i in range(3)]
+        cross = math.dist(closest, p)
+        l1 = max(lim.acc_rad_xy_m, 5.0)
+        ahead = math.sqrt(l1 * l1 - cross * cross) if l1 > cross else 0.0
+        return tuple(closest[i] + ahead * u[i] for i in range(3))
+
+    def _max_z_speed(self, waypoints, lim: TrajLimits) -> float:
+        """PX4 ``_getMaxZSpeed``: stop at (or turn through) the target altitude within the vertical limits."""
+        z = self.axes[2]
+        p = self.pos
+        target, nxt = waypoints[1], waypoints[2]
+        arrival = 0.0
+        if abs(target[2] - nxt[2]) > 0.001:
+            # the path in the (horizontal distance, down) plane
+            d1 = math.hypot(target[0] - p[0], target[1] - p[1])
+            d2 = d1 + math.hypot(nxt[0] - target[0], nxt[1] - target[1])
+            u_in = _unit([d1, target[2] - p[2]])
+            u_out = _unit([d1 - d2, target[2] - nxt[2]])
+            alpha = math.acos(max(-1.0, min(1.0, u_in[0] * u_out[0] + u_in[1] * u_out[1])))
+            alpha = max(0.0, min(alpha, math.pi - _EPS))
+            arrival = min(max_speed_in_waypoint(alpha, z.max_accel, lim.acc_rad_z_m), z.max_vel)
+        return min(z.max_vel, max_speed_from_distance(z.max_jerk, z.max_accel, abs(target[2] - p[2]), arrival))
+
+    def _velocity_setpoint(self, waypoints, single: bool, lim: TrajLimits):
+        """PX4 ``_generateVelocitySetpoint`` (3-D position target)."""
+        target = waypoints[1]
+        p = self.pos
+        turning = not single and self._is_turning(target, lim)
+        crossing = self._l1_point(waypoints, lim) if turning else target
+        u = _unit([crossing[i] - p[i] for i in range(3)])
+        xy_speed = xy_speed_from_waypoints((tuple(p), waypoints[1], waypoints[2]), lim)
+        z_speed = self._max_z_speed(waypoints, lim)
+        if turning:
+            xy_speed = min(self._max_speed_prev, xy_speed)
+        else:
+            self._max_speed_prev = xy_speed
+        s = math.sqrt(xy_speed * xy_speed + z_speed * z_speed)
+        v = clamp_norm([x * s for x in u], (0, 1), xy_speed)
+        return clamp_norm(v, (2,), z_speed)
+
+    # ----------------------------------------------------------------- smoothing
+    def _integrate(self, pos_ned_m, v_sp, dt_s: float, lim: TrajLimits) -> None:
+        """PX4 ``_generateTrajectory``: plan each axis, synchronise, integrate (xy clock stretched by the lag)."""
+        p, v = self.pos, self.vel
+        dx, dy = p[0] - pos_ned_m[0], p[1] - pos_ned_m[1]
+        stretch = 1.0
+        if lim.err_max_xy_m > _EPS and dx * v[0] + dy * v[1] >= 0.0:
+            stretch = 1.0 - max(0.0, min(1.0, math.hypot(dx, dy) / lim.err_max_xy_m))
+        for i, ax in enumerate(self.axes):
+            ax.update_durations(v_sp[i])
+        time_synchronization(self.axes)
+        for i, ax in enumerate(self.axes):
+            ax.update_traj(dt_s, stretch if i < 2 else 1.0)

@@ -222,6 +222,8 @@ class Commander(CommanderCommands):
             return DENIED, f"Mode {mode.name} not supported"
         inp = self._last_in
         if mode == self.mode:
+            if mode == Mode.HOLD and self.nav.goto_active:     # Hold during a goto: brake and hold here
+                self.enter_mode(Mode.HOLD, t_us)
             return ACCEPTED, ""
         if mode in NEEDS_LOCAL_POSITION and (inp is None or not inp.local_ok):
             return DENIED, f"{mode.name} denied: no position estimate"

@@ -98,7 +98,7 @@ class CommanderCommands:
         yaw_rad : float
             Heading at the target, rad (NaN: keep).
         speed_m_s : float
-            Horizontal speed, m/s (NaN or <= 0: unchanged).
+            Horizontal speed, m/s (NaN or <= 0: unchanged in HOLD, else back to ``MPC_XY_CRUISE``).
 
         Returns
         -------
@@ -126,6 +126,8 @@ class CommanderCommands:
         target = (n, e, d)
         if speed_m_s == speed_m_s and speed_m_s > 0:
             self.nav.set_cruise_speed(speed_m_s)
+        elif self.mode != Mode.HOLD:          # PX4: entering Loiter without a speed resets it to the default
+            self.nav.set_cruise_speed(None)
         self.enter_mode(Mode.HOLD, t_us, goto=GotoTarget(target, yaw_rad))
         return ACCEPTED, ""
 

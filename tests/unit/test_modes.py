@@ -189,9 +189,9 @@ def test_takeoff_activation_targets_the_takeoff_altitude_above_home():
 def test_hold_activation_brakes_and_a_goto_flies_to_its_target():
     nav = _nav(MPC_ACC_HOR=2.0)
     nav.set_cruise_speed(8.0)
-    # moving north at 4 m/s: stop 4 m further (v^2 / 2a)
+    # moving north at 4 m/s: stop at PX4's braking stop, v (v / 2a + 0.6 j / j) = 6.4 m further
     nav.enter(Mode.HOLD, (0.0, 0.0, -5.0), (4.0, 0.0, 0.0), 0.0, False, 0, HOME)
-    assert nav.target == (4.0, 0.0, -5.0) and nav.phase is HoldPhase.HOLD
+    assert nav.target == pytest.approx((6.4, 0.0, -5.0)) and nav.phase is HoldPhase.HOLD
     assert nav.cruise_override is None and not nav.goto_active
     nav.enter(Mode.HOLD, (0.0, 0.0, -5.0), (0.0, 0.0, 0.0), 0.0, False, 0, HOME,
               goto=GotoTarget((10.0, 5.0, -8.0), 1.0))

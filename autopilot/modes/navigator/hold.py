@@ -1,9 +1,10 @@
-"""HOLD: stop and hold a point (PX4 ``Loiter``), or fly to a reposition target and hold there."""
+"""HOLD: brake and hold where the vehicle can stop (PX4 ``Loiter``), or fly to a reposition target and hold there."""
 from __future__ import annotations
 
 import math
 from enum import Enum
 
+from autopilot.control.trajectory import braking_distance
 from autopilot.modes.mode_table import Mode
 from autopilot.modes.navigator.context import ModeEntry, NavigatorMode, NavOutput, NavTick
 
@@ -15,14 +16,26 @@ class HoldPhase(Enum):
 
 
 class HoldMode(NavigatorMode):
-    """HOLD / reposition."""
+    """HOLD / reposition.
+
+    Attributes
+    ----------
+    goto_from : tuple of 3 float or None
+        Where the current reposition started, local NED, m: the goto follows the line from there.
+    """
+
+    goto_from: tuple | None = None
+    _goto_yaw: float = float("nan")
 
     def on_activation(self, entry: ModeEntry) -> None:
         """Choose the hold point.
 
-        A reposition target is flown to (its yaw, if given, becomes the yaw setpoint).  After TAKEOFF in
-        the air the takeoff target is held exactly.  Otherwise the cruise override is cleared and the
-        vehicle brakes: the hold point is where the horizontal velocity can be killed at ``MPC_ACC_HOR``.
+        A reposition target is flown to along the line from the current position (its yaw, if given,
+        becomes the yaw setpoint, else the vehicle faces the target, ``MPC_YAW_MODE`` 0).  After TAKEOFF in
+        the air the takeoff target is held exactly.  Otherwise (HOLD from any mode, also during a goto) the
+        cruise override is cleared and the vehicle brakes: the hold point is PX4's braking stop
+        (``calculate_breaking_stop``), ``v (v / (2 MPC_ACC_HOR) + 0.6)`` ahead along the course, at the
+        current altitude.
 
         Parameters
         ----------
@@ -32,25 +45,44 @@ class HoldMode(NavigatorMode):
         ctx = self.ctx
         pos, vel, landed = entry.pos_ned_m, entry.vel_ned_m_s, entry.landed
         self.phase = HoldPhase.HOLD
+        self.goto_from = None
         goto = entry.goto
         if goto is not None:
             ctx.target = goto[0]
             if goto[1] == goto[1]:
                 ctx.yaw_sp = goto[1]
+            self.goto_from = tuple(pos)
+            self._goto_yaw = goto[1]
             self.phase = HoldPhase.GOTO
         elif entry.prev_mode == Mode.TAKEOFF and entry.prev_target_ned_m is not None and not landed:
             ctx.target = entry.prev_target_ned_m        # hold exactly the takeoff altitude
             ctx.traj.reset(entry.prev_target_ned_m)
         else:
             ctx.cruise_override = None
-            # brake: stop where the current velocity can be killed at MPC_ACC_HOR
-            a = self.p["MPC_ACC_HOR"]
-            sp = math.hypot(vel[0], vel[1])
-            if sp > 0.1 and not landed:
-                s = sp * sp / (2 * a)
-                ctx.target = (pos[0] + vel[0] / sp * s, pos[1] + vel[1] / sp * s, pos[2])
-            else:
-                ctx.target = tuple(pos)
+            ctx.target = self.braking_stop(pos, vel, landed)
+
+    def braking_stop(self, pos, vel, landed: bool) -> tuple:
+        """Where the vehicle can stop from its current horizontal velocity (PX4 ``calculate_breaking_stop``).
+
+        Parameters
+        ----------
+        pos, vel : tuple of 3 float
+            Position (m) and velocity (m/s), local NED.
+        landed : bool
+            On the ground: the current position.
+
+        Returns
+        -------
+        tuple of 3 float
+            Hold point, local NED, m (current altitude).
+        """
+        p = self.p
+        sp = math.hypot(vel[0], vel[1])
+        if sp <= 0.1 or landed:
+            return tuple(pos)
+        jerk = p["MPC_JERK_AUTO"]
+        s = braking_distance(sp, jerk, p["MPC_ACC_HOR"], 0.6 * jerk)
+        return (pos[0] + vel[0] / sp * s, pos[1] + vel[1] / sp * s, pos[2])
 
     def on_active(self, out: NavOutput, tick: NavTick) -> None:
         """Fly to / hold the target; landed (and not repositioning) the motors idle.
@@ -64,6 +96,12 @@ class HoldMode(NavigatorMode):
         """
         ctx = self.ctx
         pos = tick.pos_ned_m
-        ctx.fly_to(out, tick.dt_s, ctx.target or tuple(pos), pos, final_speed=0.0)
-        if tick.landed and self.phase != HoldPhase.GOTO:
+        tgt = ctx.target or tuple(pos)
+        if self.phase == HoldPhase.GOTO:
+            if self._goto_yaw != self._goto_yaw:
+                ctx.face(pos, tgt)
+            ctx.fly_to(out, tick.dt_s, tgt, pos, prev=self.goto_from)
+            return
+        ctx.fly_to(out, tick.dt_s, tgt, pos)
+        if tick.landed:
             out.idle = True

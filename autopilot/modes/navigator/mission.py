@@ -67,6 +67,7 @@ class MissionMode(NavigatorMode):
         self._leg_started = False
         self._leg_yaw_deg = NAN
         self._leg_is_land = False
+        self._leg_from: tuple | None = None
 
     # ----------------------------------------------------------------- plan management
     def set_mission(self, items, version: int) -> None:
@@ -189,7 +190,9 @@ class MissionMode(NavigatorMode):
             ctx.target = (pos[0], pos[1], hz - alt)
             self.timer_start_us = t_us
         frac = min(1.0, (t_us - self.timer_start_us) * 1e-6 / max(p["MPC_TKO_RAMP_T"], 1e-3))
-        ctx.fly_to(out, tick.dt_s, ctx.target, pos, v_up=max(0.3, p["MPC_TKO_SPEED"] * frac))
+        alt_rel = (home.ned_m[2] if home else 0.0) - pos[2]
+        ctx.fly_to(out, tick.dt_s, ctx.target, pos, v_up=max(0.3, p["MPC_TKO_SPEED"] * frac),
+                   acc_up=ctx.takeoff_acc_up(alt_rel))
         if abs(pos[2] - ctx.target[2]) < p["NAV_MC_ALT_RAD"]:
             self.phase = MissionPhase.ITEM
             if items[self.mission_cur].command == MavCmd.NAV_TAKEOFF:
@@ -210,6 +213,8 @@ class MissionMode(NavigatorMode):
             if c == MavCmd.DO_CHANGE_SPEED:
                 if it.param2 == it.param2 and it.param2 > 0:
                     self.ctx.cruise_override = float(it.param2)
+                elif it.param2 == it.param2:            # 0 / -1: back to MPC_XY_CRUISE
+                    self.ctx.cruise_override = None
             elif c == MavCmd.DO_JUMP:
                 tgt, rep = int(it.param1), int(it.param2)
                 done = self.jump_counts.get(it.seq, 0)
@@ -239,8 +244,10 @@ class MissionMode(NavigatorMode):
     def _position_item(self, out: NavOutput, tick: NavTick, it) -> None:
         """Fly to a position item; accept it (param2 radius), hold (param1) and go on, or land on NAV_LAND.
 
-        Fly-through waypoints (no hold) keep a speed at the waypoint that depends on the turn to the
-        next one (full cruise speed straight on, zero for a reversal).
+        The reference follows the line from the previous waypoint.  Fly-through waypoints (no hold) are
+        passed at the speed the turn to the next one allows (PX4 position smoothing: full cruise speed
+        straight on, slower the sharper the turn, zero for a reversal); a hold time, the last item or a
+        non-waypoint item stops there.
         """
         p, ctx = self.p, self.ctx
         pos, t_us = tick.pos_ned_m, tick.t_us
@@ -253,6 +260,7 @@ class MissionMode(NavigatorMode):
                 loc = tuple(pos)
             if c == MavCmd.NAV_TAKEOFF:
                 loc = (pos[0], pos[1], loc[2]) if tick.landed or hdist(pos, loc) < 1.0 else loc
+            self._leg_from = ctx.target if ctx.target is not None else tuple(pos)
             ctx.target = loc
             self._leg_yaw_deg = it.param4 if c in (MavCmd.NAV_WAYPOINT, MavCmd.NAV_TAKEOFF) else NAN
             self._leg_is_land = c == MavCmd.NAV_LAND
@@ -267,21 +275,14 @@ class MissionMode(NavigatorMode):
         else:
             acc_rad = (it.param2 if c == MavCmd.NAV_WAYPOINT and it.param2 == it.param2 and it.param2 > 0
                        else p["NAV_ACC_RAD"])
+        # PX4 triplet: the line from the previous waypoint, and the next one for a fly-through (else a stop)
         fly_through = c == MavCmd.NAV_WAYPOINT and hold_s <= 0.0
         nxt = self._next_position(self.mission_cur, tick) if fly_through else None
-        final_speed = 0.0
-        if nxt is not None:
-            a = (tgt[0] - pos[0], tgt[1] - pos[1])
-            b = (nxt[0] - tgt[0], nxt[1] - tgt[1])
-            na, nb = math.hypot(*a), math.hypot(*b)
-            if na > 1e-3 and nb > 1e-3:
-                cosang = (a[0] * b[0] + a[1] * b[1]) / (na * nb)
-                final_speed = min(ctx.cruise(), math.sqrt(p["MPC_ACC_HOR"] * acc_rad)) * max(0.0, 0.5 * (1 + cosang))
         if self._leg_yaw_deg == self._leg_yaw_deg:
             ctx.yaw_sp = math.radians(self._leg_yaw_deg)
         else:
             ctx.face(pos, tgt)
-        ctx.fly_to(out, tick.dt_s, tgt, pos, final_speed=final_speed)
+        ctx.fly_to(out, tick.dt_s, tgt, pos, prev=self._leg_from, nxt=nxt, acc_rad=acc_rad)
         if self.hold_until_us is None:
             if hdist(pos, tgt) <= acc_rad and abs(pos[2] - tgt[2]) <= max(p["NAV_MC_ALT_RAD"], 0.8):
                 self._reached(out, self.mission_cur)
