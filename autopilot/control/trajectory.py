@@ -38,6 +38,47 @@ def _unit(v):
     return [x / n for x in v] if n > _EPS else [0.0] * len(v)
 
 
+def internal_waypoints(pos_ned_m, waypoints, acc_rad_m: float):
+    """The triplet actually flown, from where the vehicle is (PX4 ``FlightTaskAuto::_getCurrentState`` /
+    ``_updateInternalWaypoints``).
+
+    * target behind (passed along the leg): straight to the target from here;
+    * previous waypoint ahead by more than the acceptance radius: to the previous waypoint first;
+    * off the track by more than the acceptance radius: to the closest point of the line, then the target;
+    * otherwise the triplet unchanged.
+
+    Parameters
+    ----------
+    pos_ned_m : sequence of 3 float
+        Vehicle position, local NED, m.
+    waypoints : sequence of 3 (sequence of 3 float)
+        Previous waypoint, target, next waypoint, local NED, m.
+    acc_rad_m : float
+        Horizontal acceptance radius, m.
+
+    Returns
+    -------
+    tuple of 3 (tuple of 3 float)
+        Previous, target, next to fly.
+    """
+    prev, target, nxt = (tuple(w) for w in waypoints)
+    pos = tuple(pos_ned_m)
+    u = _unit([target[0] - prev[0], target[1] - prev[1]])
+    if u == [0.0, 0.0]:
+        return prev, target, nxt
+    to_t = (target[0] - pos[0], target[1] - pos[1])
+    from_p = (pos[0] - prev[0], pos[1] - prev[1])
+    along = from_p[0] * u[0] + from_p[1] * u[1]
+    closest = (prev[0] + u[0] * along, prev[1] + u[1] * along, target[2])
+    if u[0] * to_t[0] + u[1] * to_t[1] < 0.0:
+        return pos, target, nxt
+    if along < 0.0 and math.hypot(*from_p) > acc_rad_m:
+        return pos, prev, target
+    if math.hypot(pos[0] - closest[0], pos[1] - closest[1]) > acc_rad_m:
+        return pos, closest, target
+    return prev, target, nxt
+
+
 class Trajectory:
     """Reference generator for auto modes (see the module docstring).
 
@@ -131,7 +172,8 @@ class Trajectory:
         if force_stop or self.emergency_braking:
             v_sp = [0.0, 0.0, 0.0]
         else:
-            v_sp = self._velocity_setpoint(waypoints, single, lim)
+            wps = waypoints if single else internal_waypoints(pos_ned_m, waypoints, lim.acc_rad_xy_m)
+            v_sp = self._velocity_setpoint(wps, single, lim)
         self.unsmoothed_vel = v_sp
         self._integrate(pos_ned_m, v_sp, dt_s, lim)
         target, nxt = waypoints[1], waypoints[2]

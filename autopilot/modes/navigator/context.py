@@ -182,6 +182,9 @@ class NavContext:
         Yaw setpoint, rad (NaN: keep the heading).
     target : tuple of 3 float or None
         Target of the current leg, local NED, m.
+    can_loiter_at_target : bool
+        The vehicle has reached :attr:`target` (a mission waypoint): HOLD may hold there instead of braking
+        (PX4 ``set_can_loiter_at_sp``).
     """
 
     def __init__(self, params):
@@ -190,6 +193,7 @@ class NavContext:
         self.cruise_override: float | None = None
         self.yaw_sp = NAN
         self.target: tuple | None = None
+        self.can_loiter_at_target = False
 
     def cruise(self) -> float:
         """Horizontal cruise speed, m/s: the override, else ``MPC_XY_CRUISE``."""

@@ -32,7 +32,8 @@ class HoldMode(NavigatorMode):
 
         A reposition target is flown to along the line from the current position (its yaw, if given,
         becomes the yaw setpoint, else the vehicle faces the target, ``MPC_YAW_MODE`` 0).  After TAKEOFF in
-        the air the takeoff target is held exactly.  Otherwise (HOLD from any mode, also during a goto) the
+        the air the takeoff target is held exactly, after a mission that reached its waypoint that waypoint
+        (PX4 ``get_can_loiter_at_sp``).  Otherwise (HOLD from any mode, also during a goto) the
         cruise override is cleared and the vehicle brakes: the hold point is PX4's braking stop
         (``calculate_breaking_stop``), ``v (v / (2 MPC_ACC_HOR) + 0.6)`` ahead along the course, at the
         current altitude.
@@ -57,6 +58,9 @@ class HoldMode(NavigatorMode):
         elif entry.prev_mode == Mode.TAKEOFF and entry.prev_target_ned_m is not None and not landed:
             ctx.target = entry.prev_target_ned_m        # hold exactly the takeoff altitude
             ctx.traj.reset(entry.prev_target_ned_m)
+        elif (entry.prev_mode == Mode.MISSION and ctx.can_loiter_at_target and entry.prev_target_ned_m is not None
+              and not landed):
+            ctx.target = entry.prev_target_ned_m        # mission finished at a waypoint: hold on it
         else:
             ctx.cruise_override = None
             ctx.target = self.braking_stop(pos, vel, landed)

@@ -126,6 +126,7 @@ class MissionMode(NavigatorMode):
         self._leg_started = False
         self.phase = MissionPhase.TAKEOFF if entry.landed else MissionPhase.ITEM
         self.ctx.target = None
+        self.ctx.can_loiter_at_target = False
         self.hold_until_us = None
         self.timer_start_us = entry.t_us
 
@@ -262,6 +263,7 @@ class MissionMode(NavigatorMode):
                 loc = (pos[0], pos[1], loc[2]) if tick.landed or hdist(pos, loc) < 1.0 else loc
             self._leg_from = ctx.target if ctx.target is not None else tuple(pos)
             ctx.target = loc
+            ctx.can_loiter_at_target = False
             self._leg_yaw_deg = it.param4 if c in (MavCmd.NAV_WAYPOINT, MavCmd.NAV_TAKEOFF) else NAN
             self._leg_is_land = c == MavCmd.NAV_LAND
         tgt = ctx.target
@@ -286,6 +288,7 @@ class MissionMode(NavigatorMode):
         if self.hold_until_us is None:
             if hdist(pos, tgt) <= acc_rad and abs(pos[2] - tgt[2]) <= max(p["NAV_MC_ALT_RAD"], 0.8):
                 self._reached(out, self.mission_cur)
+                ctx.can_loiter_at_target = True
                 self.hold_until_us = t_us + int(max(hold_s, 0.0) * 1e6)
                 if c == MavCmd.NAV_LOITER_UNLIM:
                     self.hold_until_us = 2 ** 62
