@@ -194,3 +194,62 @@ def test_emergency_braking_when_starting_far_beyond_the_limits():
     assert tr.emergency_braking and min(a[0] for _, _, a in outs) < -LIM.acc_xy_m_s2
     _fly(tr, ((0.0, 0.0, -10.0),) * 3, 5.0, single=True)
     assert not tr.emergency_braking
+
+
+def _nav_fly(nav, pos, seconds):
+    """Fly the navigator's reference (vehicle on it) for ``seconds``; return (positions, speeds)."""
+    ps, vs = [], []
+    for k in range(int(seconds / DT)):
+        out = nav.update(k * 8000, DT, pos, (0, 0, 0), 0.0, False, None, None)
+        pos = out.pos_sp
+        ps.append(pos)
+        vs.append(math.hypot(*out.vel_sp[:2]))
+    return ps, vs
+
+
+def test_goto_speed_from_reposition_and_do_change_speed_mid_goto():
+    # Given a goto 200 m north at the DO_REPOSITION ground speed 3 m/s (param1)
+    from autopilot.modes.navigator import GotoTarget
+    nav = Navigator(build_registry())
+    nav.set_cruise_speed(3.0)
+    nav.enter(Mode.HOLD, (0.0, 0.0, -10.0), (0.0, 0.0, 0.0), 0.0, False, 0, None,
+              goto=GotoTarget((200.0, 0.0, -10.0), float("nan")))
+    ps, vs = _nav_fly(nav, (0.0, 0.0, -10.0), 10.0)
+    # Then it cruises at 3 m/s, facing the target (MPC_YAW_MODE 0: yaw 0 = north)
+    assert max(vs) == pytest.approx(3.0, abs=0.01) and nav.yaw_sp == pytest.approx(0.0)
+    # When DO_CHANGE_SPEED 8 m/s arrives mid-goto, Then the goto speeds up to it
+    nav.set_cruise_speed(8.0)
+    ps, vs = _nav_fly(nav, ps[-1], 10.0)
+    assert max(vs) == pytest.approx(8.0, abs=0.01)
+
+
+def test_goto_with_a_yaw_holds_that_heading():
+    from autopilot.modes.navigator import GotoTarget
+    nav = Navigator(build_registry())
+    nav.enter(Mode.HOLD, (0.0, 0.0, -10.0), (0.0, 0.0, 0.0), 0.0, False, 0, None,
+              goto=GotoTarget((0.0, 50.0, -10.0), 1.0))
+    _nav_fly(nav, (0.0, 0.0, -10.0), 2.0)
+    assert nav.yaw_sp == 1.0
+    # without a yaw it turns to the target (east, pi/2)
+    nav.enter(Mode.HOLD, (0.0, 0.0, -10.0), (0.0, 0.0, 0.0), 0.0, False, 0, None,
+              goto=GotoTarget((0.0, 50.0, -10.0), float("nan")))
+    _nav_fly(nav, (0.0, 0.0, -10.0), 0.1)
+    assert nav.yaw_sp == pytest.approx(math.pi / 2)
+
+
+def test_hold_during_a_goto_brakes_instead_of_flying_on():
+    # Given a goto 100 m north, 3 s in (at cruise)
+    from autopilot.modes.navigator import GotoTarget
+    p = build_registry()
+    nav = Navigator(p)
+    nav.enter(Mode.HOLD, (0.0, 0.0, -10.0), (0.0, 0.0, 0.0), 0.0, False, 0, None,
+              goto=GotoTarget((100.0, 0.0, -10.0), float("nan")))
+    ps, vs = _nav_fly(nav, (0.0, 0.0, -10.0), 6.0)
+    here, v = ps[-1], vs[-1]
+    # When HOLD is entered again (the commander does so for a Hold during a goto)
+    nav.enter(Mode.HOLD, here, (v, 0.0, 0.0), 0.0, False, 0, None)
+    assert not nav.goto_active
+    ps, _ = _nav_fly(nav, here, 15.0)
+    # Then it stops at PX4's braking stop, far short of the goto target
+    bd = braking_distance(v, p["MPC_JERK_AUTO"], p["MPC_ACC_HOR"], 0.6 * p["MPC_JERK_AUTO"])
+    assert ps[-1][0] - here[0] == pytest.approx(bd, abs=0.05)
