@@ -52,6 +52,59 @@ class TrajLimits:
     traj_p: float = 0.5
     err_max_xy_m: float = 2.0
 
+    @classmethod
+    def from_params(cls, p, cruise: float, v_up=None, v_dn=None, acc_rad=None, acc_up=None) -> "TrajLimits":
+        """The limits from the parameters (PX4 ``FlightTaskAuto::_updateTrajConstraints``).
+
+        Parameters
+        ----------
+        p : mapping of str to float
+            Parameter store.
+        cruise : float
+            Horizontal cruise speed, m/s; never above ``MPC_XY_VEL_MAX``.
+        v_up, v_dn : float or None
+            Climb / descent speed limits, m/s (None: ``MPC_Z_V_AUTO_UP`` / ``MPC_Z_V_AUTO_DN``).
+        acc_rad : float or None
+            Horizontal acceptance radius of the target, m (None: ``NAV_ACC_RAD``).
+        acc_up : float or None
+            Upward acceleration limit, m/s^2 (None: ``MPC_ACC_UP_MAX``).
+
+        Returns
+        -------
+        TrajLimits
+            The limits.
+        """
+        vmax = p["MPC_XY_VEL_MAX"]
+        return cls(cruise_xy_m_s=min(cruise, vmax), vel_max_xy_m_s=vmax,
+                   vel_up_m_s=v_up if v_up is not None else p["MPC_Z_V_AUTO_UP"],
+                   vel_dn_m_s=v_dn if v_dn is not None else p["MPC_Z_V_AUTO_DN"],
+                   acc_xy_m_s2=p["MPC_ACC_HOR"],
+                   acc_up_m_s2=acc_up if acc_up is not None else p["MPC_ACC_UP_MAX"],
+                   acc_dn_m_s2=p["MPC_ACC_DOWN_MAX"], jerk_m_s3=p["MPC_JERK_AUTO"],
+                   acc_rad_xy_m=acc_rad if acc_rad is not None else p["NAV_ACC_RAD"],
+                   acc_rad_z_m=p["NAV_MC_ALT_RAD"], traj_p=p["MPC_XY_TRAJ_P"], err_max_xy_m=p["MPC_XY_ERR_MAX"])
+
+
+def takeoff_acc_up(p, alt_rel: float) -> float | None:
+    """Upward acceleration limit of a takeoff (PX4 ``_updateTrajConstraints``): below ``MPC_LAND_ALT1``
+    ``min(MPC_ACC_UP_MAX, MPC_TKO_SPEED / MPC_TKO_RAMP_T)``, the motor ramp the controller can follow.
+
+    Parameters
+    ----------
+    p : mapping of str to float
+        Parameter store.
+    alt_rel : float
+        Altitude above home, m.
+
+    Returns
+    -------
+    float or None
+        Limit, m/s^2 (None: ``MPC_ACC_UP_MAX``).
+    """
+    if alt_rel >= p["MPC_LAND_ALT1"] or p["MPC_TKO_RAMP_T"] <= 0.0:
+        return None
+    return min(p["MPC_ACC_UP_MAX"], p["MPC_TKO_SPEED"] / p["MPC_TKO_RAMP_T"])
+
 
 # ----------------------------------------------------------------------------- PX4 TrajMath
 def max_speed_from_distance(jerk: float, accel: float, distance: float, final_speed: float) -> float:

@@ -10,7 +10,8 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
-from autopilot.control.trajectory import TrajLimits, Trajectory
+from autopilot.control.traj_math import TrajLimits
+from autopilot.control.trajectory import Trajectory
 from autopilot.modes.home import Home
 from autopilot.modes.mode_table import Mode
 
@@ -199,37 +200,6 @@ class NavContext:
         """Horizontal cruise speed, m/s: the override, else ``MPC_XY_CRUISE``."""
         return self.cruise_override if self.cruise_override else self.p["MPC_XY_CRUISE"]
 
-    def limits(self, cruise=None, v_up=None, v_dn=None, acc_rad=None, acc_up=None) -> TrajLimits:
-        """The trajectory limits from the parameters (PX4 ``FlightTaskAuto::_updateTrajConstraints``).
-
-        Parameters
-        ----------
-        cruise : float or None
-            Horizontal speed, m/s (None: :meth:`cruise`); never above ``MPC_XY_VEL_MAX``.
-        v_up, v_dn : float or None
-            Climb / descent speed limits, m/s (None: ``MPC_Z_V_AUTO_UP`` / ``MPC_Z_V_AUTO_DN``).
-        acc_rad : float or None
-            Horizontal acceptance radius of the target, m (None: ``NAV_ACC_RAD``).
-        acc_up : float or None
-            Upward acceleration limit, m/s^2 (None: ``MPC_ACC_UP_MAX``).
-
-        Returns
-        -------
-        TrajLimits
-            The limits.
-        """
-        p = self.p
-        vmax = p["MPC_XY_VEL_MAX"]
-        return TrajLimits(cruise_xy_m_s=min(cruise or self.cruise(), vmax), vel_max_xy_m_s=vmax,
-                          vel_up_m_s=v_up if v_up is not None else p["MPC_Z_V_AUTO_UP"],
-                          vel_dn_m_s=v_dn if v_dn is not None else p["MPC_Z_V_AUTO_DN"],
-                          acc_xy_m_s2=p["MPC_ACC_HOR"],
-                          acc_up_m_s2=acc_up if acc_up is not None else p["MPC_ACC_UP_MAX"],
-                          acc_dn_m_s2=p["MPC_ACC_DOWN_MAX"], jerk_m_s3=p["MPC_JERK_AUTO"],
-                          acc_rad_xy_m=acc_rad if acc_rad is not None else p["NAV_ACC_RAD"],
-                          acc_rad_z_m=p["NAV_MC_ALT_RAD"], traj_p=p["MPC_XY_TRAJ_P"],
-                          err_max_xy_m=p["MPC_XY_ERR_MAX"])
-
     def fly_to(self, out: NavOutput, dt_s: float, target, pos, final_speed: float = 0.0, v_up=None, v_dn=None,
                cruise=None, prev=None, nxt=None, acc_rad=None, force_stop: bool = False, acc_up=None) -> float:
         """Step the trajectory towards a target and write the setpoint (and the yaw setpoint) to ``out``.
@@ -271,31 +241,12 @@ class NavContext:
             wps, single = (target, target, target), True
         else:
             wps, single = (tuple(prev), target, tuple(nxt) if nxt is not None else target), False
-        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, self.limits(cruise, v_up, v_dn, acc_rad, acc_up),
+        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, TrajLimits.from_params(self.p, cruise or self.cruise(), v_up, v_dn, acc_rad, acc_up),
                                                               single=single, force_stop=force_stop)
         # yaw: towards the waypoint while far from it (MPC_YAW_MODE 0), else keep
         if self.yaw_sp == self.yaw_sp:
             out.yaw_sp = self.yaw_sp
         return dist(pos, target)
-
-    def takeoff_acc_up(self, alt_rel: float) -> float | None:
-        """Upward acceleration limit of a takeoff (PX4 ``_updateTrajConstraints``): below ``MPC_LAND_ALT1``
-        ``min(MPC_ACC_UP_MAX, MPC_TKO_SPEED / MPC_TKO_RAMP_T)``, the motor ramp the controller can follow.
-
-        Parameters
-        ----------
-        alt_rel : float
-            Altitude above home, m.
-
-        Returns
-        -------
-        float or None
-            Limit, m/s^2 (None: ``MPC_ACC_UP_MAX``).
-        """
-        p = self.p
-        if alt_rel >= p["MPC_LAND_ALT1"] or p["MPC_TKO_RAMP_T"] <= 0.0:
-            return None
-        return min(p["MPC_ACC_UP_MAX"], p["MPC_TKO_SPEED"] / p["MPC_TKO_RAMP_T"])
 
     def face(self, pos, target) -> None:
         """Point the yaw setpoint at a target more than 3 m away (``MPC_YAW_MODE`` 0).

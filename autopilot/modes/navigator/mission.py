@@ -8,6 +8,7 @@ from __future__ import annotations
 import math
 from enum import Enum
 
+from autopilot.control.traj_math import takeoff_acc_up
 from autopilot.mav_enums import MavCmd, MissionState
 from autopilot.modes.mission_geometry import item_to_local_ned
 from autopilot.modes.mode_table import Mode
@@ -193,7 +194,7 @@ class MissionMode(NavigatorMode):
         frac = min(1.0, (t_us - self.timer_start_us) * 1e-6 / max(p["MPC_TKO_RAMP_T"], 1e-3))
         alt_rel = (home.ned_m[2] if home else 0.0) - pos[2]
         ctx.fly_to(out, tick.dt_s, ctx.target, pos, v_up=max(0.3, p["MPC_TKO_SPEED"] * frac),
-                   acc_up=ctx.takeoff_acc_up(alt_rel))
+                   acc_up=takeoff_acc_up(p, alt_rel))
         if abs(pos[2] - ctx.target[2]) < p["NAV_MC_ALT_RAD"]:
             self.phase = MissionPhase.ITEM
             if items[self.mission_cur].command == MavCmd.NAV_TAKEOFF:

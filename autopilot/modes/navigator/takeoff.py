@@ -3,6 +3,7 @@ from __future__ import annotations
 
 from enum import Enum
 
+from autopilot.control.traj_math import takeoff_acc_up
 from autopilot.modes.mode_table import Mode
 from autopilot.modes.navigator.context import ModeEntry, NavigatorMode, NavOutput, NavTick
 
@@ -66,7 +67,7 @@ class TakeoffMode(NavigatorMode):
         frac = min(1.0, (tick.t_us - self.timer_start_us) * 1e-6 / ramp) if ramp > 0 else 1.0
         v_up = max(0.3, p["MPC_TKO_SPEED"] * frac)
         alt_rel = (tick.home.ned_m[2] if tick.home else 0.0) - pos[2]
-        ctx.fly_to(out, tick.dt_s, tgt, pos, v_up=v_up, acc_up=ctx.takeoff_acc_up(alt_rel))
+        ctx.fly_to(out, tick.dt_s, tgt, pos, v_up=v_up, acc_up=takeoff_acc_up(p, alt_rel))
         if abs(pos[2] - tgt[2]) < min(p["NAV_MC_ALT_RAD"], 0.3) and ctx.traj.pos[2] == tgt[2]:
             out.switch_to = Mode.HOLD
             out.texts.append("Takeoff complete")
