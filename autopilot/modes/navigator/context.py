@@ -10,6 +10,7 @@ import math
 from dataclasses import dataclass, field
 from typing import NamedTuple
 
+from autopilot.control.traj_math import TrajLimits
 from autopilot.control.trajectory import Trajectory
 from autopilot.modes.home import Home
 from autopilot.modes.mode_table import Mode
@@ -182,6 +183,9 @@ class NavContext:
         Yaw setpoint, rad (NaN: keep the heading).
     target : tuple of 3 float or None
         Target of the current leg, local NED, m.
+    can_loiter_at_target : bool
+        The vehicle has reached :attr:`target` (a mission waypoint): HOLD may hold there instead of braking
+        (PX4 ``set_can_loiter_at_sp``).
     """
 
     def __init__(self, params):
@@ -190,14 +194,19 @@ class NavContext:
         self.cruise_override: float | None = None
         self.yaw_sp = NAN
         self.target: tuple | None = None
+        self.can_loiter_at_target = False
 
     def cruise(self) -> float:
         """Horizontal cruise speed, m/s: the override, else ``MPC_XY_CRUISE``."""
         return self.cruise_override if self.cruise_override else self.p["MPC_XY_CRUISE"]
 
     def fly_to(self, out: NavOutput, dt_s: float, target, pos, final_speed: float = 0.0, v_up=None, v_dn=None,
-               cruise=None) -> float:
+               cruise=None, prev=None, nxt=None, acc_rad=None, force_stop: bool = False, acc_up=None) -> float:
         """Step the trajectory towards a target and write the setpoint (and the yaw setpoint) to ``out``.
+
+        Without ``prev`` the reference flies straight at the target and stops there (PX4's single-waypoint
+        smoothing); with ``prev`` it follows the line ``prev -> target`` and passes the target at the speed
+        the turn to ``nxt`` allows (a stop when ``nxt`` is None).
 
         Parameters
         ----------
@@ -208,24 +217,32 @@ class NavContext:
         target, pos : tuple of 3 float
             Target and current position, local NED, m.
         final_speed : float
-            Speed at the target, m/s.
+            Ignored (callers of the earlier signature); the speed at the target follows from ``nxt``.
         v_up, v_dn : float or None
-            Vertical speed limits, m/s (None: ``MPC_Z_VEL_MAX_UP`` / ``MPC_Z_VEL_MAX_DN``).
+            Vertical speed limits, m/s (None: ``MPC_Z_V_AUTO_UP`` / ``MPC_Z_V_AUTO_DN``).
         cruise : float or None
             Horizontal speed, m/s (None: :meth:`cruise`).
+        prev, nxt : tuple of 3 float or None
+            Previous and next waypoints, local NED, m.
+        acc_rad : float or None
+            Horizontal acceptance radius of the target, m (None: ``NAV_ACC_RAD``).
+        force_stop : bool
+            Brake to a standstill within the limits (the target is ignored).
+        acc_up : float or None
+            Upward acceleration limit, m/s^2 (None: ``MPC_ACC_UP_MAX``).
 
         Returns
         -------
         float
             Distance from ``pos`` to ``target``, m.
         """
-        p = self.p
-        ps, vs, acs = self.traj.step(target, dt_s, cruise or self.cruise(),
-                                     v_up if v_up is not None else p["MPC_Z_VEL_MAX_UP"],
-                                     v_dn if v_dn is not None else p["MPC_Z_VEL_MAX_DN"],
-                                     p["MPC_ACC_HOR"], min(p["MPC_ACC_UP_MAX"], p["MPC_ACC_DOWN_MAX"]),
-                                     p["MPC_JERK_AUTO"], final_speed)
-        out.pos_sp, out.vel_sp, out.acc_sp = ps, vs, acs
+        target = tuple(target)
+        if prev is None:
+            wps, single = (target, target, target), True
+        else:
+            wps, single = (tuple(prev), target, tuple(nxt) if nxt is not None else target), False
+        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, TrajLimits.from_params(self.p, cruise or self.cruise(), v_up, v_dn, acc_rad, acc_up),
+                                                              single=single, force_stop=force_stop)
         # yaw: towards the waypoint while far from it (MPC_YAW_MODE 0), else keep
         if self.yaw_sp == self.yaw_sp:
             out.yaw_sp = self.yaw_sp
