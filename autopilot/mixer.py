@@ -28,7 +28,8 @@ from autopilot.messages import AirframeGeometry
 from autopilot.params import INT32, ParamDef
 
 PARAMS = (
-    ParamDef("MC_AIRMODE", 0, 0, 2, "", "Multicopter air-mode (0 disabled: thrust may only be reduced)", INT32),
+    ParamDef("MC_AIRMODE", 0, 0, 0, "", "Multicopter air-mode (0 disabled: thrust may only be reduced; "
+             "roll/pitch and yaw air-mode are not implemented, so only 0 is accepted)", INT32),
     ParamDef("CA_ROTOR_COUNT", 6, 3, 12, "", "Number of rotors (read-only: from the airframe)", INT32),
 )
 

@@ -65,7 +65,6 @@ PARAMS = (
               (45, "45 degrees half cone angle"), (65, "65 degrees half cone angle"),
               (80, "80 degrees half cone angle"),
               (90, "90 degrees (used as 89: near the destination climb only to 2 x NAV_ACC_RAD)"))),
-    ParamDef("MIS_YAW_TMT", -1.0, -1.0, 20.0, "s", "Yaw acceptance timeout at waypoints"),
 ) + orbit.PARAMS + follow.PARAMS
 
 
