@@ -6,6 +6,7 @@ when no action is selected, a forced disarm for Disarm / Terminate.
 """
 from __future__ import annotations
 
+from autopilot.modes.mode_table import Mode
 from autopilot.modes.failsafe import (FailsafeAction, FailsafeFlags, FailsafeReason, FailsafeResult, FailsafeState,
                                       cylinder_breach)
 
@@ -51,3 +52,6 @@ class CommanderFailsafe:
             return
         if r.mode != self.mode:
             self._fly(r.mode, t_us)
+        elif r.action is FailsafeAction.HOLD and self.mode == Mode.HOLD and self.nav.goto_active:
+            # a goto runs inside HOLD: a failsafe Hold (or the hold delay) brakes and holds where it stops
+            self._fly(Mode.HOLD, t_us)

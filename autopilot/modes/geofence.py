@@ -28,6 +28,8 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+from autopilot.control.traj_math import braking_distance
+
 from autopilot.modes.geofence_geometry import (FenceArea, FenceKind, areas_from_items,  # noqa: F401 (re-exported)
                                                braking_distance_m, point_in_polygon)
 from autopilot.params import INT32, ParamDef
@@ -199,7 +201,9 @@ class Geofence:
         sp = math.hypot(vn, ve)
         n, e, d = pos_ned_m
         if sp > 1e-3:
-            s = braking_distance_m(sp, p["MPC_ACC_HOR"], p["MPC_JERK_AUTO"])
+            # where a HOLD brakes to (the navigator's stop point, PX4 calculate_breaking_stop): one formula
+            jerk = p["MPC_JERK_AUTO"]
+            s = braking_distance(sp, jerk, p["MPC_ACC_HOR"], 0.6 * jerk)
             n, e = n + vn / sp * s, e + ve / sp * s
         if vd < 0.0:
             d = d - braking_distance_m(vd, p["MPC_ACC_DOWN_MAX"], p["MPC_JERK_AUTO"])
