@@ -161,10 +161,25 @@ def test_stick_loss_in_altctl_returns_after_com_rc_loss_t():
     pl.sending = False
     t_stop = pl.veh.t_us
     t_rtl = []
-    pl.run(3.0, lambda veh: t_rtl.append(veh.t_us) if not t_rtl and veh.status.mode == Mode.RTL else None)
-    # Then after COM_RC_LOSS_T (0.5 s) the loss is announced and NAV_RCL_ACT (2: Return) takes over
-    assert t_rtl and 0.45 <= (t_rtl[0] - t_stop) / 1e6 <= 0.7, t_rtl
-    assert "Manual control lost" in pl.texts and "Failsafe: manual control lost" in pl.texts
+    t_hold = []
+
+    def watch(veh):
+        if not t_hold and veh.status.mode == Mode.HOLD:
+            t_hold.append(veh.t_us)
+        if not t_rtl and veh.status.mode == Mode.RTL:
+            t_rtl.append(veh.t_us)
+    pl.run(3.0, watch)
+    # Then after COM_RC_LOSS_T (0.5 s) the loss is announced and NAV_RCL_ACT (2: Return) takes over, preceded
+    # by COM_FAIL_ACT_T of Hold as in PX4: the RC-loss action is delayable (takeover Auto), and PX4's modeCanRun
+    # leaves mode_req_manual_control out ("handled separately": by this very check), so ALTCTL without sticks
+    # is no mode fallback that would skip the delay (PX4 failsafe_test.cpp "General": manual control lost in
+    # POSCTL -> Hold, then RTL after the delay).
+    delay_s = build_registry({})["COM_FAIL_ACT_T"]
+    assert t_hold and 0.45 <= (t_hold[0] - t_stop) / 1e6 <= 0.7, t_hold
+    assert t_rtl and 0.45 + delay_s <= (t_rtl[0] - t_stop) / 1e6 <= 0.7 + delay_s, (t_rtl, delay_s)
+    assert "Manual control lost" in pl.texts
+    assert f"Failsafe activated: entering Hold for {delay_s:.0f} seconds" in pl.texts, pl.texts
+    assert "Failsafe activated: Return (manual control lost)" in pl.texts, pl.texts
     assert pl.veh.status.failsafe is FailsafeReason.MANUAL_CONTROL_LOST
 
 
@@ -178,7 +193,7 @@ def test_no_sticks_at_arming_is_no_stick_loss():
     assert pl.veh.command(Takeoff()).result == 0
     pl.run(10.0)
     # Then no manual-control failsafe fires
-    assert pl.veh.status.failsafe is None and "Failsafe: manual control lost" not in pl.texts
+    assert pl.veh.status.failsafe is None and not [t for t in pl.texts if "anual control lost" in t], pl.texts
     assert pl.veh.status.mode in (Mode.TAKEOFF, Mode.HOLD)
 
 

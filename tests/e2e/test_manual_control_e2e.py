@@ -3,8 +3,8 @@
 Sticks go out with ``set_manual_control_input`` at 20 Hz (wall).  Armed and taken off in HOLD; then
 ``start_position_control`` (POSCTL holds the position with centred sticks), ``start_altitude_control``
 (ALTCTL: a half-forward pitch stick accelerates the vehicle north at constant altitude); then the sticks stop:
-after ``COM_RC_LOSS_T`` the stick-loss action ``NAV_RCL_ACT`` (2: Return) fires, with PX4's
-"Manual control lost" and "Failsafe: manual control lost".  Ground truth is HIL_STATE_QUATERNION (asked for
+after ``COM_RC_LOSS_T`` the stick-loss action ``NAV_RCL_ACT`` (2: Return) fires after ``COM_FAIL_ACT_T`` of
+Hold, with PX4's "Manual control lost" and "Failsafe activated: entering Hold for 1 seconds".  Ground truth is HIL_STATE_QUATERNION (asked for
 with ``set_rate_ground_truth``, received through MAVSDK's MavlinkDirect).  Instance: E2E_MANUAL_INSTANCE or
 the first free one of 96..100; speed E2E_SPEED (default 5).
 """
@@ -178,7 +178,13 @@ def test_mavsdk_manual_control(tmp_path):
     assert res["posctl_mode"] == FlightMode.POSCTL and res["altctl_mode"] == FlightMode.ALTCTL
     assert res["posctl_drift_m"] < 0.5, res
     assert res["altctl_north_m"] > 3.0 and res["altctl_dz_max_m"] < 0.5, res
-    # COM_RC_LOSS_T 0.5 s of vehicle time, and at least 0.3 s of wall time (a joystick's cadence is wall time)
-    assert res["rtl"] and 0.45 <= res["rtl_after_s"] <= 0.5 + 0.3 * SPEED + 1.0, res
-    assert "Manual control lost" in res["texts"] and "Failsafe: manual control lost" in res["texts"], res["texts"]
+    # COM_RC_LOSS_T 0.5 s of vehicle time, and at least 0.3 s of wall time (a joystick's cadence is wall time),
+    # then COM_FAIL_ACT_T (1 s) of Hold before the Return, as PX4: the RC-loss action is delayable and PX4's
+    # modeCanRun leaves the manual-control requirement out, so ALTCTL without sticks is no immediate fallback
+    # (PX4 failsafe_test.cpp "General": manual control lost in POSCTL -> Hold, then RTL after the delay)
+    delay_s = 1.0
+    assert res["rtl"] and 0.45 + delay_s <= res["rtl_after_s"] <= 0.5 + delay_s + 0.3 * SPEED + 1.0, res
+    assert "Manual control lost" in res["texts"], res["texts"]
+    assert "Failsafe activated: entering Hold for 1 seconds" in res["texts"], res["texts"]
+    assert "Failsafe activated: Return (manual control lost)" in res["texts"], res["texts"]
     assert res["rtl_climb_m"] > 1.0, res                   # Return climbs to RTL_RETURN_ALT: judged on truth
