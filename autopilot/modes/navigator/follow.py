@@ -17,6 +17,7 @@ import math
 from dataclasses import dataclass
 from enum import Enum
 
+from autopilot.control.traj_math import braking_distance
 from autopilot.frames import lla_to_ned
 from autopilot.modes.navigator.context import ModeEntry, NavigatorMode, NavOutput, NavTick, hdist
 from autopilot.params import INT32, ParamDef
@@ -212,6 +213,36 @@ class FollowMode(NavigatorMode):
         err = math.remainder(goal - self._bearing, 2 * math.pi)
         return math.remainder(self._bearing + max(-step, min(step, err)), 2 * math.pi)
 
+    def _lead_point(self, goal, tv, speed_m_s: float):
+        """The next waypoint of the approach: ahead of the follow point along the target's course.
+
+        The trajectory passes a waypoint at the speed from which it can still stop at the next one
+        (:func:`~autopilot.control.traj_math.xy_speed_from_waypoints`); the lead point is the braking
+        distance ``v (v / (2 a) + 2 a / j)`` ahead, so the follow point is passed at the target's speed
+        (``MPC_XY_CRUISE`` at most) instead of the vehicle stopping on it and lagging behind a moving target.
+
+        Parameters
+        ----------
+        goal : tuple of 3 float
+            Follow point, local NED, m.
+        tv : tuple of 3 float
+            Target velocity, NED, m/s.
+        speed_m_s : float
+            Target horizontal speed, m/s.
+
+        Returns
+        -------
+        tuple of 3 float or None
+            Lead point, local NED, m (None, a stop on the follow point, for a target standing still).
+        """
+        p = self.p
+        v = min(speed_m_s, p["MPC_XY_CRUISE"])
+        if v < 0.1:
+            return None
+        a, j = p["MPC_ACC_HOR"], p["MPC_JERK_AUTO"]
+        lead = max(braking_distance(v, j, a, 2.0 * a), 1.01 * p["NAV_ACC_RAD"])
+        return (goal[0] + tv[0] / speed_m_s * lead, goal[1] + tv[1] / speed_m_s * lead, goal[2])
+
     def on_active(self, out: NavOutput, tick: NavTick) -> None:
         """Fly to / with the follow point; hold without a target.
 
@@ -248,7 +279,7 @@ class FollowMode(NavigatorMode):
         ctx.target = goal
         if self.phase == FollowPhase.APPROACH:
             speed = math.hypot(tv[0], tv[1])
-            ctx.fly_to(out, tick.dt_s, goal, pos, final_speed=min(speed, p["MPC_XY_CRUISE"]),
+            ctx.fly_to(out, tick.dt_s, goal, pos, prev=tuple(pos), nxt=self._lead_point(goal, tv, speed),
                        cruise=max(p["MPC_XY_CRUISE"], speed + 1.0))
             return
         vel = (tv[0], tv[1], tv[2] if p["FLW_TGT_ALT_M"] == 2 else 0.0)
