@@ -71,9 +71,18 @@ def vehicle(tmp_path):
     log.close()
 
 
+def drain(conn, max_s=1.0):
+    """Read away what the socket holds (at PX4's API-link rates, ~600 msg/s, a second without reading fills
+    the UDP receive buffer and the next COMMAND_ACK would be dropped by the kernel)."""
+    end = time.monotonic() + max_s
+    while time.monotonic() < end and conn.recv_match(blocking=False) is not None:
+        pass
+
+
 def command(conn, cmd, *p, timeout=6.0):
-    """Send COMMAND_LONG; the COMMAND_ACK for it, or None."""
+    """Send COMMAND_LONG (after draining the socket); the COMMAND_ACK for it, or None."""
     p = list(p) + [0.0] * (7 - len(p))
+    drain(conn)
     conn.mav.command_long_send(SYSID, 1, cmd, 0, *p)
     end = time.monotonic() + timeout
     while time.monotonic() < end:
