@@ -42,6 +42,8 @@ class CommanderFailsafe:
             geofence_breached=inp.geofence_breached or cylinder_breach(inp.pos_ned_m, home, self.p))
         state = FailsafeState(armed=self.armed, user_mode=self.user_mode, mission_finished=self.nav.mission_complete)
         updated, self._user_mode_updated = self._user_mode_updated, False
+        prev = self._failsafe.result
+        prev_action = prev.action if prev is not None else None
         r = self._failsafe.update(t_us, state, flags, updated, inp.sticks_moved)
         for severity, text in r.texts:
             self.events.add(t_us, severity, text)
@@ -52,6 +54,8 @@ class CommanderFailsafe:
             return
         if r.mode != self.mode:
             self._fly(r.mode, t_us)
-        elif r.action is FailsafeAction.HOLD and self.mode == Mode.HOLD and self.nav.goto_active:
-            # a goto runs inside HOLD: a failsafe Hold (or the hold delay) brakes and holds where it stops
+        elif (r.action is FailsafeAction.HOLD and prev_action is not FailsafeAction.HOLD and self.mode == Mode.HOLD
+              and self.nav.goto_active):
+            # a goto runs inside HOLD: a failsafe Hold (or the hold delay) that starts brakes and holds where it
+            # stops; a goto the user commands afterwards is flown (the user's intent, as in PX4)
             self._fly(Mode.HOLD, t_us)

@@ -34,6 +34,9 @@ from autopilot.modes.geofence_geometry import (FenceArea, FenceKind, areas_from_
                                                braking_distance_m, point_in_polygon)
 from autopilot.params import INT32, ParamDef
 
+#: distance added to the predicted stop point, m (tracking and estimation error)
+PREDICT_MARGIN_M = 1.0
+
 PARAMS = (
     ParamDef("GF_PREDICT", 1, 0, 1, "", "Pre-emptive geofence triggering from the braking distance", INT32,
              ((0, "Disabled"), (1, "Enabled"))),
@@ -203,7 +206,8 @@ class Geofence:
         if sp > 1e-3:
             # where a HOLD brakes to (the navigator's stop point, PX4 calculate_breaking_stop): one formula
             jerk = p["MPC_JERK_AUTO"]
-            s = braking_distance(sp, jerk, p["MPC_ACC_HOR"], 0.6 * jerk)
+            # plus a 1 m margin, so the vehicle stops outside the fence despite tracking and estimation error
+            s = braking_distance(sp, jerk, p["MPC_ACC_HOR"], 0.6 * jerk) + PREDICT_MARGIN_M
             n, e = n + vn / sp * s, e + ve / sp * s
         if vd < 0.0:
             d = d - braking_distance_m(vd, p["MPC_ACC_DOWN_MAX"], p["MPC_JERK_AUTO"])

@@ -7,7 +7,7 @@ from autopilot.control.traj_math import braking_distance
 
 from autopilot.frames import ned_to_lla
 from autopilot.mavlink.mission_protocol import ACCEPTED, INVALID_PARAM1, MissionItem, validate_item
-from autopilot.modes.geofence import (CLEAR, FenceArea, FenceKind, Geofence, Violation, areas_from_items,
+from autopilot.modes.geofence import (PREDICT_MARGIN_M, CLEAR, FenceArea, FenceKind, Geofence, Violation, areas_from_items,
                                       braking_distance_m, point_in_polygon)
 from autopilot.param_table import build_registry
 
@@ -145,7 +145,7 @@ def test_prediction_fires_before_the_boundary():
     # Given an exclusion circle of 5 m at 30 m north and GF_PREDICT on
     items = [_item(0, 5004, 5.0, 30.0, 0.0)]
     gf = _fence(items, MPC_ACC_HOR=3.0, MPC_JERK_AUTO=4.0)
-    d = braking_distance(5.0, 4.0, 3.0, 0.6 * 4.0)     # the HOLD's stop point (PX4 calculate_breaking_stop)
+    d = braking_distance(5.0, 4.0, 3.0, 0.6 * 4.0) + PREDICT_MARGIN_M   # the HOLD's stop point + margin
     # When the vehicle flies north at 5 m/s, Then a breach is predicted once the stop point reaches the circle
     before = gf.check((25.0 - d - 0.1, 0.0, -10.0), (5.0, 0.0, 0.0), None, ORIGIN)
     after = gf.check((25.0 - d + 0.1, 0.0, -10.0), (5.0, 0.0, 0.0), None, ORIGIN)
