@@ -82,7 +82,8 @@ def test_geofence_breach_lands_then_the_vehicle_arms_again():
     assert veh.command(Reposition(lat, lon, cfg_home.alt_amsl_m + 10.0)).result == OK
     # When it flies out of the fence, Then it holds for the delay and lands outside
     assert _until(veh, texts, lambda s: s.mode == Mode.LAND, 20.0) is not None
-    assert 9.0 < math.hypot(veh.sim.x[0], veh.sim.x[1]) < 16.0
+    # the breach is predicted from the stop point (GF_PREDICT): it brakes before the 10 m cylinder, never 2 m past it
+    assert 5.0 < math.hypot(veh.sim.x[0], veh.sim.x[1]) < 12.0
     assert any(t.startswith("Failsafe activated: Land (geofence)") for t in texts)
     assert _until(veh, texts, lambda s: not s.armed, 60.0) is not None
     assert veh.sim.on_ground and not veh.sim.crashed
