@@ -43,9 +43,6 @@ PROXIMITY_CLEAR_M = 1.5
 PEER_STALE_S = 1.0            # wall seconds after which another vehicle's ground truth is ignored
 
 # PX4 nav_state values (vehicle_status.msg) for our modes
-_NAV_STATE = {1: 0, 2: 1, 3: 2, 4: 4, 5: 17, 6: 4, 7: 3, 8: 5, 9: 18, 10: 14, 11: 15, 12: 10, 13: 19, 14: 5, 15: 20}
-
-
 class BusError(RuntimeError):
     """The bus could not be configured or opened (one-line message)."""
 
@@ -420,14 +417,14 @@ class Bus:
                   + (heading, xy, z, vxy, vz, glob, glob) + tuple(ref) + (eph, epv))
 
     def _put_status(self, c, t: int) -> None:
-        from autopilot.modes.mode_table import custom_mode
+        from autopilot.modes.mode_table import custom_mode, nav_state
         mode = int(c.mode)
         try:
-            cm = custom_mode(c.mode)
+            cm, ns = custom_mode(c.mode), nav_state(c.mode)
         except Exception:
-            cm = 0
+            cm, ns = 0, 255
         self._put("fmu/out/vehicle_status",
-                  (t, 2 if c.armed else 1, _NAV_STATE.get(mode, 255), mode & 0xFF, cm, int(bool(c.failsafe)),
+                  (t, 2 if c.armed else 1, ns, mode & 0xFF, cm, int(bool(c.failsafe)),
                    int(bool(c.prearm_ok)), int(bool(c.crashed)), self.sysid & 0xFF, 1,
                    int(c.t_armed_us) if c.armed else 0))
         es = c.estimator
