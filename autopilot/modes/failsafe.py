@@ -293,7 +293,7 @@ class Failsafe:
         self._update_start_delay(dt, res.delayed_action != A.NONE)
         if res.action > self._selected:
             self._notify(res.action, res.delayed_action, res.cause)
-        elif self._pending_cause is not None:
+        elif self._pending_cause is not None and state.armed:    # disarmed: nothing is selected nor said (PX4)
             self._notify(A.WARN, A.NONE, self._pending_cause)
         self._pending_cause = None
         res = replace(res, texts=tuple(self._texts))

@@ -181,6 +181,16 @@ def test_position_regained_returns_to_the_user_mode():
     assert [m for m, _, _ in rows] == [LAND, MIS]
 
 
+def test_disarmed_on_the_ground_a_lost_position_says_nothing():
+    # Given the vehicle boots disarmed without a position yet (PX4: no action is selected while disarmed,
+    # so no "Failsafe warning" at boot); once armed, a lost position is reported
+    rows = _run({}, [(0, H, False, {"local_position_invalid": True}), (1, H, False, {"local_position_invalid": True}),
+                     (2, H, False, OK)])
+    assert [(a, t) for _, a, t in rows] == [(A.NONE, [])] * 3
+    armed = _run({}, [(0, H, True, OK), (1, H, True, {"local_position_invalid": True})])
+    assert armed[1][2], "an armed position loss must be reported"
+
+
 # ----------------------------------------------------------------------------- battery
 def test_battery_levels_warn_then_act_and_the_most_severe_wins():
     # Given COM_LOW_BAT_ACT 3 (Return at critical, Land at emergency), no delay
