@@ -126,33 +126,36 @@ class Dynamics:
         return x
 
     def rotor_command(self, motors_norm, armed: bool) -> list[float]:
-        """Normalised thrust-linear command in [0, 1] -> rotor speed setpoint (ESC model).
+        """Normalised command in [0, 1] -> rotor speed setpoint, as PX4's Gazebo models map it (ESC model).
 
-        ``T = u T_max`` means ``Omega = Omega_max sqrt(u)``; armed rotors idle at ``Omega_min``.
+        Gazebo's ``gazebo_mavlink_interface``: ``omega_ref = (u + input_offset) * input_scaling +
+        zero_position_armed`` with offset 0, ``zero_position_armed = Omega_min`` (the armed idle speed) and
+        ``input_scaling = Omega_max - Omega_min``: the speed setpoint is linear in ``u``, so the thrust
+        ``k_n Omega^2`` is about quadratic in ``u`` (the flight stack's THR_MDL_FAC compensates it).
 
         Parameters
         ----------
         motors_norm : sequence of n float
             Commands in [0, 1] (NaN and <= 0 read as 0, > 1 as 1), rotor order.
         armed : bool
-            False: every rotor setpoint is 0.
+            False: every rotor setpoint is 0 (Gazebo's ``zero_position_disarmed``).
 
         Returns
         -------
         list of n float
-            Rotor speed setpoints, rad/s.
+            Rotor speed setpoints, rad/s, in ``[Omega_min, Omega_max]`` when armed.
         """
         if not armed:
             return [0.0] * self.n
-        w_max, w_min = self.w_max, self.w_min
+        w_min = self.w_min
+        scale = self.w_max - w_min
         out = []
         for u in motors_norm:
             if not u > 0.0:          # NaN or <= 0
                 u = 0.0
             elif u > 1.0:
                 u = 1.0
-            w = w_max * math.sqrt(u)
-            out.append(w if w > w_min else w_min)
+            out.append(w_min + u * scale)
         return out
 
     # ------------------------------------------------------------------ f(x, u)

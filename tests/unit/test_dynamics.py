@@ -165,7 +165,8 @@ def test_motor_lag_first_order(dyn):
 def test_rotor_speed_saturation(dyn):
     armed = dyn.rotor_command([1.5, 1.0, 0.25, 0.0, -0.3, float("nan")], True)
     assert armed[0] == armed[1] == dyn.w_max
-    assert armed[2] == pytest.approx(dyn.w_max * 0.5)                # T linear in u: Omega = Omega_max sqrt(u)
+    # Gazebo's ESC: Omega = Omega_min + u (Omega_max - Omega_min), linear in u (thrust ~ u^2)
+    assert armed[2] == pytest.approx(dyn.w_min + 0.25 * (dyn.w_max - dyn.w_min))
     assert armed[3] == armed[4] == armed[5] == dyn.w_min              # armed idle, NaN treated as 0
     assert dyn.rotor_command([0.5] * 6, False) == [0.0] * 6
     # even a command above the limit never spins a rotor past Omega_max
