@@ -27,7 +27,14 @@ _SCALARS = ("mass_kg", "arm_length_m", "k_n", "k_m", "motor_tau_s", "rotor_speed
             "rotor_speed_max_rad_s", "angular_drag_nm_s_rad", "crash_speed_m_s")
 _VECTORS = ("inertia_kg_m2", "drag_n_s_m")
 _OTHER = ("name", "mav_type", "rotors")
-_KNOWN = set(_SCALARS) | set(_VECTORS) | set(_OTHER)
+#: Optional simulator-side fields (the plant's details the flight stack does not know), with their defaults:
+#: None means "derived" (see :func:`_plant_fields`).
+_PLANT_SCALARS = {"motor_tau_up_s": None, "motor_tau_down_s": None, "rotor_inertia_kg_m2": 0.0,
+                  "rotor_drag_coefficient": 0.0, "rolling_moment_coefficient": 0.0,
+                  "contact_stiffness_n_m": None, "contact_damping_n_s_m": None, "contact_friction": 0.5,
+                  "esc_voltage_ref_v": 16.8}
+_PLANT_OTHER = ("drag_quad_n_s2_m2", "contact_points_m")
+_KNOWN = set(_SCALARS) | set(_VECTORS) | set(_OTHER) | set(_PLANT_SCALARS) | set(_PLANT_OTHER)
 
 
 class AirframeError(ValueError):
@@ -82,6 +89,31 @@ class Airframe:
         Touchdown speed above which a landing is a crash, m/s.
     rotors : tuple of Rotor
         The rotors, in motor order.
+    motor_tau_up_s, motor_tau_down_s : float
+        Rotor speed time constants when speeding up / slowing down, s (Gazebo's ``timeConstantUp`` /
+        ``timeConstantDown``, 0.0125 / 0.025 s); optional, default ``motor_tau_s``.
+    rotor_inertia_kg_m2 : float
+        Moment of inertia of one rotor (propeller and motor bell) about its axis, kg m^2 (reaction and
+        gyroscopic torques); optional, default 0.
+    drag_quad_n_s2_m2 : tuple of 3 float
+        Quadratic body drag ``F_i = -c_i |v_air| v_air_i``, FRD body axes, N s^2/m^2; optional, default 0.
+    rotor_drag_coefficient : float
+        Gazebo's ``rotorDragCoefficient``: rotor (induced) drag ``F = -|Omega| c v_perp`` per rotor,
+        N per (rad/s) per (m/s); optional, default 0.
+    rolling_moment_coefficient : float
+        Gazebo's ``rollingMomentCoefficient``: ``M = -|Omega| c v_perp`` per rotor, N m per (rad/s) per
+        (m/s); optional, default 0.
+    contact_points_m : tuple of (x, y, z) float triples
+        Landing-gear contact points, FRD body frame, m (z below the centre of mass); optional, default the
+        rotor hubs at z = 0.1 m.
+    contact_stiffness_n_m, contact_damping_n_s_m : float
+        Spring and damper of one contact point, N/m and N s/m (normal and tangential); optional, default a
+        1 mm static sink and critical damping.
+    contact_friction : float
+        Coulomb friction coefficient of the contact points; optional, default 0.5.
+    esc_voltage_ref_v : float
+        Pack voltage at which ``rotor_speed_max_rad_s`` is reached: the ESC's speeds scale with the pack
+        voltage under load (duty-cycle ESC, Kv-limited motor), V; optional, default 16.8 (4S full).
     """
     name: str
     mav_type: int
@@ -97,6 +129,17 @@ class Airframe:
     angular_drag_nm_s_rad: float
     crash_speed_m_s: float
     rotors: tuple[Rotor, ...]
+    motor_tau_up_s: float = 0.03
+    motor_tau_down_s: float = 0.03
+    rotor_inertia_kg_m2: float = 0.0
+    drag_quad_n_s2_m2: tuple[float, float, float] = (0.0, 0.0, 0.0)
+    rotor_drag_coefficient: float = 0.0
+    rolling_moment_coefficient: float = 0.0
+    contact_points_m: tuple[tuple[float, float, float], ...] = ()
+    contact_stiffness_n_m: float = 0.0
+    contact_damping_n_s_m: float = 0.0
+    contact_friction: float = 0.5
+    esc_voltage_ref_v: float = 16.8
 
     @property
     def n_rotors(self) -> int:
@@ -229,8 +272,49 @@ def parse_airframe(data: dict, label: str = "<airframe>") -> Airframe:
     if not isinstance(mav_type, int) or mav_type < 0:
         raise AirframeError(f"{label}: field 'mav_type' must be a MAV_TYPE integer")
     rotors = _parse_rotors(data["rotors"], s["arm_length_m"], label)
+    plant = _plant_fields(data, s, rotors, num, label)
     return Airframe(name=name, mav_type=mav_type, inertia_kg_m2=v["inertia_kg_m2"], drag_n_s_m=v["drag_n_s_m"],
-                    rotors=rotors, **s)
+                    rotors=rotors, **s, **plant)
+
+
+def _plant_fields(data: dict, s: dict, rotors, num, label: str) -> dict:
+    """The optional simulator-side fields (see :class:`Airframe`), checked, with their defaults."""
+    out = {}
+    for k, default in _PLANT_SCALARS.items():
+        out[k] = num(k, data[k]) if k in data else default
+    for k in ("motor_tau_up_s", "motor_tau_down_s"):
+        if out[k] is None:
+            out[k] = s["motor_tau_s"]
+        elif out[k] <= 0:
+            raise AirframeError(f"{label}: field '{k}' must be positive, got {data[k]!r}")
+    if out["esc_voltage_ref_v"] <= 0:
+        raise AirframeError(f"{label}: field 'esc_voltage_ref_v' must be positive")
+    quad = data.get("drag_quad_n_s2_m2", [0.0, 0.0, 0.0])
+    if not isinstance(quad, list) or len(quad) != 3:
+        raise AirframeError(f"{label}: field 'drag_quad_n_s2_m2' must be a list of 3 numbers")
+    out["drag_quad_n_s2_m2"] = tuple(num(f"drag_quad_n_s2_m2[{i}]", c) for i, c in enumerate(quad))
+    pts = data.get("contact_points_m")
+    if pts is None:
+        pts = [[r.x_m, r.y_m, 0.1] for r in rotors]
+    if not isinstance(pts, list) or len(pts) < 3 or not all(isinstance(p, list) and len(p) == 3 for p in pts):
+        raise AirframeError(f"{label}: field 'contact_points_m' must list at least 3 [x, y, z] points")
+    out["contact_points_m"] = tuple(
+        tuple(_finite(f"contact_points_m[{i}][{j}]", c, label) for j, c in enumerate(p)) for i, p in enumerate(pts))
+    n_pts = len(pts)
+    weight = s["mass_kg"] * 9.80665
+    if out["contact_stiffness_n_m"] is None:          # a 1 mm static sink
+        out["contact_stiffness_n_m"] = weight / (n_pts * 0.001)
+    if out["contact_damping_n_s_m"] is None:          # critical damping of the vertical mode
+        out["contact_damping_n_s_m"] = 2.0 * math.sqrt(out["contact_stiffness_n_m"] * s["mass_kg"] / n_pts)
+    if out["contact_stiffness_n_m"] <= 0:
+        raise AirframeError(f"{label}: field 'contact_stiffness_n_m' must be positive")
+    return out
+
+
+def _finite(key: str, value, label: str) -> float:
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise AirframeError(f"{label}: field '{key}' must be a finite number, got {value!r}")
+    return float(value)
 
 
 def _parse_rotors(rotors_in, arm_length_m: float, label: str) -> tuple[Rotor, ...]:

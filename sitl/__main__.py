@@ -43,7 +43,9 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--home", type=parse_home, default=(47.397742, 8.545594, 488.0), help="LAT,LON,ALT_AMSL")
     ap.add_argument("--airframe", default="hexa_x", help="shipped airframe name or TOML file")
     ap.add_argument("--world", default=None, help="obstacle world (planning scenario JSON)")
-    ap.add_argument("--wind", default=None, help="N,E[,D][:GUST_STD[:TAU]] or SPEED@FROM_DEG[:GUST_STD[:TAU]] m/s")
+    ap.add_argument("--wind", default=None, help="N,E[,D][:GUST_STD[:TAU]] or SPEED@FROM_DEG[:GUST_STD[:TAU]] m/s; "
+                    "Dryden turbulence (MIL-F-8785C): MEAN:dryden[:W20|light|moderate|severe[:ALT_M]] "
+                    "(W20 = wind at 20 ft, default the mean speed; scales at ALT_M, default 10 m)")
     ap.add_argument("--seed", type=int, default=1)
     ap.add_argument("--sensors", default="px4_gazebo", help="sensor noise preset (px4_gazebo, px4_sih, ideal)")
     ap.add_argument("--sensor-offsets", action="store_true",

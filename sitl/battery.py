@@ -1,4 +1,9 @@
-"""Battery physics: open-circuit voltage curve, internal resistance sag, charge drawn by the rotors."""
+"""Battery physics: open-circuit voltage curve, internal resistance sag, charge drawn by the rotors.
+
+The simulator steps it every control period with the rotors' electrical power (``sitl.lockstep``) and reports
+its voltage under load and current to the flight stack (``StackInput``, BATTERY_STATUS) and to the ESC model
+(:meth:`sitl.dynamics.Dynamics.rotor_command`: the rotors' speeds scale with the sagging voltage).
+"""
 from __future__ import annotations
 
 from dataclasses import dataclass
@@ -23,12 +28,15 @@ class BatteryModel:
         Constant current drawn besides the rotors, A.
     soc : float
         State of charge, fraction in [0, 1].
+    energy_wh : float
+        Energy drawn from the pack so far, Wh.
     """
     cells: int = 4
     capacity_mah: float = 5000.0
     r_internal_ohm_per_cell: float = 0.005
     avionics_current_a: float = 0.5
     soc: float = 1.0
+    energy_wh: float = 0.0
 
     @staticmethod
     def ocv(soc: float) -> float:
@@ -50,12 +58,16 @@ class BatteryModel:
         return _OCV[-1][1]
 
     def step(self, rotor_power_w: float, dt_s: float) -> tuple[float, float]:
-        """Draw rotor_power_w (mechanical/efficiency) for dt_s; returns (voltage_v, current_a).
+        """Draw ``rotor_power_w`` (electrical) plus the avionics for ``dt_s``; returns (voltage_v, current_a).
+
+        The rotors' current solves ``P = (V_oc - I R) I`` (the power is drawn at the terminal voltage under
+        load), ``I = (V_oc - sqrt(V_oc^2 - 4 R P)) / (2 R)``, limited to the pack's maximum-power current
+        ``V_oc / (2 R)``; the avionics draw a constant current; the charge drawn lowers the state of charge.
 
         Parameters
         ----------
         rotor_power_w : float
-            Electrical power drawn by the rotors, W.
+            Electrical power drawn by the rotors' ESCs, W.
         dt_s : float
             Step length, s.
 
@@ -68,7 +80,10 @@ class BatteryModel:
         """
         v_oc = self.ocv(max(self.soc, 0.0)) * self.cells
         r = self.r_internal_ohm_per_cell * self.cells
-        current = rotor_power_w / max(v_oc, 1.0) + self.avionics_current_a
+        disc = v_oc * v_oc - 4.0 * r * max(rotor_power_w, 0.0)
+        i_rotors = (v_oc - disc ** 0.5) / (2.0 * r) if disc > 0.0 else v_oc / (2.0 * r)
+        current = i_rotors + self.avionics_current_a
         voltage = v_oc - current * r
         self.soc = max(0.0, self.soc - current * dt_s / 3.6 / self.capacity_mah)
+        self.energy_wh += voltage * current * dt_s / 3600.0
         return voltage, current

@@ -1,4 +1,4 @@
-"""6-DOF rigid-body dynamics of a multirotor, as in the course notes, on plain floats.
+"""6-DOF rigid-body dynamics of a multirotor, as in the course notes, plus the plant details PX4's Gazebo has.
 
 State vector ``x`` (a list of floats, sized from the rotor count n)::
 
@@ -12,96 +12,136 @@ Equations (the notes' MAVD section, in NED/FRD):
 
 * ``[dp_n, dp_e, dp_d] = R_b^v [u, v, w]``
 * ``[du, dv, dw] = [r v - q w, p w - r u, q u - p v] + f_b / m``
-* ``[dp, dq, dr] = [(J_y - J_z)/J_x q r, (J_z - J_x)/J_y p r, (J_x - J_y)/J_z p q] + m_b / J``
+* ``[dp, dq, dr] = [((J_y - J_z) q r + m_x) / J_x, ...]``
 * rotor thrust ``T_i = k_n Omega_i^2`` along -z (FRD), yaw moment ``M_i = spin_i k_m T_i``
   (the notes' ``(-1)^(i-1) k_m T_i`` for the hexa), roll/pitch moments ``r_i x (0, 0, -T_i)``;
-* ``f_b = (0, 0, -sum T_i) + R_v^b (0, 0, m g) - D (v_b - R_v^b wind_ned)``: the notes write
-  ``[0, 0, sum T] - R_v^b [0, 0, m g]`` with the body z axis pointing up; in FRD the signs of the z
-  components flip, which is the documented sign mapping (tests/unit/test_dynamics.py shows both);
-* first-order motor lag ``dOmega_i = (Omega_cmd_i - Omega_i) / tau``.
+* ``f_b = (0, 0, -sum T_i) + R_v^b (0, 0, m g) + drag``: the notes write ``[0, 0, sum T] - R_v^b [0, 0, m g]``
+  with the body z axis up; in FRD the signs of the z components flip (tests/unit/test_dynamics.py shows both).
 
-Integration: fixed-step RK4, quaternion renormalised after each step, rotor speeds clamped to their
-limits, then the ground constraint (the ground is the plane p_d = 0): the vehicle rests on it without
-sinking or bouncing, and a touchdown faster than ``crash_speed_m_s`` (or a tip-over) is a crash.
+Beyond the notes (PX4 Gazebo classic's ``gazebo_motor_model`` and ``gazebo_mavlink_interface``), all in the
+flat kernel :mod:`sitl.plant_kernel` / :mod:`sitl.plant_step`:
 
-Plain floats rather than numpy: for a 19-element state numpy's per-call overhead dominates (the
-anchors measured 175 us per RK4 step with numpy arrays against 16 us with floats).
+* ESC: speed setpoint linear in the command (:meth:`Dynamics.rotor_command`), scaled by the pack voltage;
+* rotor lag with separate spin-up / spin-down time constants, integrated exactly over a step;
+* rotor inertia: reaction torque ``J_r spin_i dOmega_i/dt`` and gyroscopic torque ``-omega x h_r``;
+* rotor (induced) drag and rolling moment ``-|Omega_i| c v_perp,i``; linear plus quadratic body drag;
+* ground: spring-damper contact points with Coulomb friction (no attitude reset on touchdown), crash
+  on a touchdown faster than ``crash_speed_m_s`` or a tip-over.
+
+Integration: fixed-step RK4 (compiled by numba unless ``SITL_NO_NUMBA=1``: :mod:`sitl.plant_jit`).
 """
 from __future__ import annotations
 
 import math
 
+import numpy as np
+
 from autopilot.constants import GRAVITY_M_S2
 
+from . import plant_kernel as K
+from . import plant_step
 from .airframe import Airframe
+from .plant_jit import compiled_functions, numba_default
 
 IDX_POS, IDX_VEL, IDX_Q, IDX_RATE, IDX_ROTOR = 0, 3, 6, 10, 13
 
 
 class Dynamics:
-    """f(t, x, u, params) for one airframe; :meth:`step` integrates it.
+    """f(t, x, u, params) for one airframe; :meth:`step` integrates it (the contact anchors are its state).
 
     Parameters
     ----------
     airframe : Airframe
-        Mass, inertia, rotor geometry and coefficients, motor time constant, drag, crash speed.
+        Mass, inertia, rotor geometry and coefficients, motor time constants, drag, contact points.
     gravity_m_s2 : float
         Gravitational acceleration, m/s^2 (down).
+    compiled : bool or None
+        Use the numba-compiled kernel (None: :func:`sitl.plant_jit.numba_default`).
 
     Attributes
     ----------
-    af : Airframe
-        The airframe.
     n : int
         Number of rotors (the state has ``13 + n`` elements).
-    m : float
-        Mass, kg.
-    g : float
-        Gravity, m/s^2.
+    m, g : float
+        Mass, kg; gravity, m/s^2.
     jx, jy, jz : float
         Principal moments of inertia about the FRD axes, kg m^2.
-    k_n : float
-        Thrust coefficient, N/(rad/s)^2.
-    k_m : float
-        Yaw-moment coefficient, N m per N of thrust (m).
-    tau : float
-        Motor time constant, s.
+    k_n, k_m : float
+        Thrust coefficient N/(rad/s)^2; yaw moment per newton of thrust, m.
+    tau_up, tau_down : float
+        Rotor spin-up / spin-down time constants, s.
     w_min, w_max : float
-        Armed idle and maximum rotor speeds, rad/s.
+        Armed idle and maximum rotor speeds at the reference voltage, rad/s.
     dx, dy, dz : float
         Linear drag coefficients along the FRD axes, N s/m.
     kw : float
         Angular (rate) drag coefficient, N m s/rad.
-    rx, ry, rz : tuple of n float
-        Per rotor: roll moment per N (``-y_i``, m), pitch moment per N (``x_i``, m), yaw moment per
-        N (``spin_i k_m``, m).
+    ground_d : float
+        NED down coordinate of the ground plane, m (the level vehicle at rest has its centre at p_d = 0).
     crash_speed : float
         Touchdown speed above which a contact is a crash, m/s.
+    compiled : bool
+        True if the numba kernel is in use.
     """
 
-    def __init__(self, airframe: Airframe, gravity_m_s2: float = GRAVITY_M_S2):
+    def __init__(self, airframe: Airframe, gravity_m_s2: float = GRAVITY_M_S2, *, compiled: bool | None = None):
         af = airframe
         self.af = af
         self.n = af.n_rotors
         self.m = af.mass_kg
         self.g = gravity_m_s2
         self.jx, self.jy, self.jz = af.inertia_kg_m2
-        self.k_n = af.k_n
-        self.k_m = af.k_m
-        self.tau = af.motor_tau_s
-        self.w_min = af.rotor_speed_min_rad_s
-        self.w_max = af.rotor_speed_max_rad_s
+        self.k_n, self.k_m = af.k_n, af.k_m
+        self.tau_up, self.tau_down = af.motor_tau_up_s, af.motor_tau_down_s
+        self.w_min, self.w_max = af.rotor_speed_min_rad_s, af.rotor_speed_max_rad_s
         self.dx, self.dy, self.dz = af.drag_n_s_m
         self.kw = af.angular_drag_nm_s_rad
-        # per-rotor moment arms: r x (0, 0, -T) = (-y T, x T, 0); yaw spin * k_m * T
-        self.rx = tuple(-r.y_m for r in af.rotors)
-        self.ry = tuple(r.x_m for r in af.rotors)
-        self.rz = tuple(r.spin * af.k_m for r in af.rotors)
         self.crash_speed = af.crash_speed_m_s
-        jx, jy, jz = self.jx, self.jy, self.jz
-        # constants of the rigid-body derivative, unpacked once per call (Euler's equations' coefficients)
-        self._rb_const = (self.g, 1.0 / self.m, self.dx / self.m, self.dy / self.m, self.dz, self.kw,
-                          (jy - jz) / jx, (jz - jx) / jy, (jx - jy) / jz, 1.0 / jx, 1.0 / jy, 1.0 / jz)
+        self.v_ref = af.esc_voltage_ref_v
+        feet = af.contact_points_m
+        self.n_feet = len(feet)
+        # ground plane: the level vehicle resting on its contact points has its centre of mass at p_d = 0
+        sink = self.m * self.g / (self.n_feet * af.contact_stiffness_n_m)
+        self.ground_d = max(p[2] for p in feet) - sink
+        self.compiled = numba_default() if compiled is None else bool(compiled)
+        P = [0.0] * K.P_SIZE
+        P[K.P_G], P[K.P_INV_M] = self.g, 1.0 / self.m
+        P[K.P_DX], P[K.P_DY], P[K.P_DZ] = af.drag_n_s_m
+        P[K.P_CX], P[K.P_CY], P[K.P_CZ] = af.drag_quad_n_s2_m2
+        P[K.P_KW], P[K.P_JX], P[K.P_JY], P[K.P_JZ] = self.kw, self.jx, self.jy, self.jz
+        P[K.P_KN], P[K.P_KM] = self.k_n, self.k_m
+        P[K.P_LAM], P[K.P_MU], P[K.P_JR] = af.rotor_drag_coefficient, af.rolling_moment_coefficient, af.rotor_inertia_kg_m2
+        P[K.P_TAU_UP], P[K.P_TAU_DN], P[K.P_WMAX] = self.tau_up, self.tau_down, self.w_max
+        P[K.P_NROT], P[K.P_NFEET], P[K.P_GROUND] = float(self.n), float(self.n_feet), self.ground_d
+        P[K.P_KC], P[K.P_CC], P[K.P_MUF] = af.contact_stiffness_n_m, af.contact_damping_n_s_m, af.contact_friction
+        P[K.P_REACH] = max(math.sqrt(a * a + b * b + c * c) for a, b, c in feet)
+        rot = [v for r in af.rotors for v in (r.x_m, r.y_m, float(r.spin))]
+        flat_feet = [float(v) for p in feet for v in p]
+        self._lists = (P, rot, flat_feet)
+        wsize = K.W_SIZE + 6 * self.n
+        if self.compiled:
+            self._rk4, self._spec = compiled_functions()
+            arr = np.array
+            self._P, self._ROT, self._FEET = arr(P), arr(rot), arr(flat_feet)
+            self._W = np.zeros(wsize)
+            self._xn = np.zeros(13 + self.n)
+        else:
+            self._rk4, self._spec = plant_step.rk4_step, plant_step.specific_force
+            self._P, self._ROT, self._FEET = P, rot, flat_feet
+            self._W = [0.0] * wsize
+        self._cmd_key = None
+        self._cmd_arr = None
+        self.reset_contacts()
+
+    def reset_contacts(self) -> None:
+        """Forget the contact anchors and the touchdown (e.g. after moving the vehicle by hand)."""
+        m = self.n_feet
+        if self.compiled:
+            self._AN, self._ACT = np.zeros(2 * m), np.zeros(m)
+        else:
+            self._AN, self._ACT = [0.0] * (2 * m), [0.0] * m
+        self._touching = False
+        self._touchdown_speed = 0.0
 
     # ------------------------------------------------------------------ state helpers
     def initial_state(self, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> list[float]:
@@ -110,7 +150,7 @@ class Dynamics:
         Parameters
         ----------
         pos_ned_m : sequence of 3 float
-            Position, NED, m (``down = 0`` is on the ground).
+            Position, NED, m (``down = 0``: resting on the ground, the contact springs at their static sink).
         yaw_rad : float
             Heading, rad, clockwise from north.
 
@@ -125,13 +165,15 @@ class Dynamics:
         x[9] = math.sin(yaw_rad / 2)
         return x
 
-    def rotor_command(self, motors_norm, armed: bool) -> list[float]:
+    def rotor_command(self, motors_norm, armed: bool, voltage_v: float | None = None) -> list[float]:
         """Normalised command in [0, 1] -> rotor speed setpoint, as PX4's Gazebo models map it (ESC model).
 
         Gazebo's ``gazebo_mavlink_interface``: ``omega_ref = (u + input_offset) * input_scaling +
         zero_position_armed`` with offset 0, ``zero_position_armed = Omega_min`` (the armed idle speed) and
         ``input_scaling = Omega_max - Omega_min``: the speed setpoint is linear in ``u``, so the thrust
-        ``k_n Omega^2`` is about quadratic in ``u`` (the flight stack's THR_MDL_FAC compensates it).
+        ``k_n Omega^2`` is about quadratic in ``u`` (the flight stack's THR_MDL_FAC compensates it).  A
+        duty-cycle ESC on a Kv-limited motor: the speeds scale with the pack voltage under load,
+        ``voltage_v / esc_voltage_ref_v`` (a sagging battery lowers the maximum speed and the thrust).
 
         Parameters
         ----------
@@ -139,16 +181,19 @@ class Dynamics:
             Commands in [0, 1] (NaN and <= 0 read as 0, > 1 as 1), rotor order.
         armed : bool
             False: every rotor setpoint is 0 (Gazebo's ``zero_position_disarmed``).
+        voltage_v : float or None
+            Pack voltage under load, V (None or not positive: the reference voltage).
 
         Returns
         -------
         list of n float
-            Rotor speed setpoints, rad/s, in ``[Omega_min, Omega_max]`` when armed.
+            Rotor speed setpoints, rad/s, in ``[Omega_min, Omega_max] * voltage_v / esc_voltage_ref_v``.
         """
         if not armed:
             return [0.0] * self.n
-        w_min = self.w_min
-        scale = self.w_max - w_min
+        ratio = voltage_v / self.v_ref if voltage_v is not None and voltage_v > 0.0 else 1.0
+        w_min = self.w_min * ratio
+        scale = (self.w_max - self.w_min) * ratio
         out = []
         for u in motors_norm:
             if not u > 0.0:          # NaN or <= 0
@@ -158,178 +203,21 @@ class Dynamics:
             out.append(w_min + u * scale)
         return out
 
-    # ------------------------------------------------------------------ f(x, u)
-    def forces(self, x, wind_ned):
-        """Body force (N) and moment (N m) for state x: the notes' f_b and m_b.
+    # ------------------------------------------------------------------ kernel calls
+    def _arrays(self, x, cmd):
+        if not self.compiled:
+            return x, cmd
+        if cmd is not self._cmd_key:          # the same setpoint list is held over a control period
+            self._cmd_key, self._cmd_arr = cmd, np.array(cmd, dtype=np.float64)
+        return np.array(x, dtype=np.float64), self._cmd_arr
 
-        Parameters
-        ----------
-        x : sequence of float, length 13 + n
-            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
-            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
-        wind_ned : sequence of 3 float
-            Wind velocity (air motion over ground), NED, m/s.
-
-        Returns
-        -------
-        f_b : tuple of 3 float
-            Total force including gravity, rotor thrust and linear drag, body FRD, N.
-        m_b : tuple of 3 float
-            Rotor moments minus angular drag, body FRD, N m.
-        thrust : float
-            Sum of rotor thrusts, N.
-        """
-        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-        p, q, r = x[10], x[11], x[12]
-        k_n = self.k_n
-        thrust = 0.0
-        mx = my = mz = 0.0
-        rx, ry, rz = self.rx, self.ry, self.rz
-        for i in range(self.n):
-            om = x[13 + i]
-            t = k_n * om * om
-            thrust += t
-            mx += rx[i] * t
-            my += ry[i] * t
-            mz += rz[i] * t
-        # R^T columns: gravity and wind into the body frame
-        r20 = 2 * (qx * qz - qw * qy)
-        r21 = 2 * (qy * qz + qw * qx)
-        r22 = 1 - 2 * (qx * qx + qy * qy)
-        mg = self.m * self.g
-        wn, we, wd = wind_ned
-        # body-frame wind = R^T wind
-        r00 = 1 - 2 * (qy * qy + qz * qz)
-        r01 = 2 * (qx * qy - qw * qz)
-        r02 = 2 * (qx * qz + qw * qy)
-        r10 = 2 * (qx * qy + qw * qz)
-        r11 = 1 - 2 * (qx * qx + qz * qz)
-        r12 = 2 * (qy * qz - qw * qx)
-        wbu = r00 * wn + r10 * we + r20 * wd
-        wbv = r01 * wn + r11 * we + r21 * wd
-        wbw = r02 * wn + r12 * we + r22 * wd
-        fx = r20 * mg - self.dx * (x[3] - wbu)
-        fy = r21 * mg - self.dy * (x[4] - wbv)
-        fz = r22 * mg - thrust - self.dz * (x[5] - wbw)
-        kw = self.kw
-        return (fx, fy, fz), (mx - kw * p, my - kw * q, mz - kw * r), thrust
-
-    def wrench(self, omegas):
-        """Rotor thrust sum and body moments (N, N m) for rotor speeds ``omegas``.
-
-        Parameters
-        ----------
-        omegas : sequence of n float
-            Rotor speeds, rad/s.
-
-        Returns
-        -------
-        thrust : float
-            Sum of rotor thrusts (along body -z), N.
-        mx, my, mz : float
-            Roll, pitch, yaw moments about the FRD axes, N m (no drag).
-        """
-        k_n = self.k_n
-        thrust = mx = my = mz = 0.0
-        for om, ax, ay, az in zip(omegas, self.rx, self.ry, self.rz):
-            t = k_n * om * om
-            thrust += t
-            mx += ax * t
-            my += ay * t
-            mz += az * t
-        return thrust, mx, my, mz
-
-    def rigid_body_derivative(self, x, w, wind_ned):
-        """d/dt of the 13 rigid-body states given the rotor wrench ``w = (thrust, mx, my, mz)``.
-
-        Parameters
-        ----------
-        x : sequence of float, length 13 + n
-            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
-            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
-            Only ``x[0:13]`` is read.
-        w : tuple of 4 float
-            Rotor wrench from :meth:`wrench`: thrust N, moments FRD N m.
-        wind_ned : sequence of 3 float
-            Wind velocity (air motion over ground), NED, m/s.
-
-        Returns
-        -------
-        tuple of 13 float
-            NED position rate (m/s), FRD body acceleration (m/s^2), quaternion rate (1/s), FRD angular
-            acceleration (rad/s^2).
-        """
-        u, v, ww = x[3], x[4], x[5]
-        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-        p, q, r = x[10], x[11], x[12]
-        thrust, mx, my, mz = w
-        g, im, dxm, dym, dz, kw, cx, cy, cz, ijx, ijy, ijz = self._rb_const
-        r00 = 1 - 2 * (qy * qy + qz * qz)
-        r01 = 2 * (qx * qy - qw * qz)
-        r02 = 2 * (qx * qz + qw * qy)
-        r10 = 2 * (qx * qy + qw * qz)
-        r11 = 1 - 2 * (qx * qx + qz * qz)
-        r12 = 2 * (qy * qz - qw * qx)
-        r20 = 2 * (qx * qz - qw * qy)
-        r21 = 2 * (qy * qz + qw * qx)
-        r22 = 1 - 2 * (qx * qx + qy * qy)
-        wn, we, wd = wind_ned
-        # f_b / m: gravity R_v^b (0, 0, g), thrust -z, linear drag on the air-relative body velocity
-        fx = r20 * g - dxm * (u - (r00 * wn + r10 * we + r20 * wd))
-        fy = r21 * g - dym * (v - (r01 * wn + r11 * we + r21 * wd))
-        fz = r22 * g - (thrust + dz * (ww - (r02 * wn + r12 * we + r22 * wd))) * im
-        return (r00 * u + r01 * v + r02 * ww,
-                r10 * u + r11 * v + r12 * ww,
-                r20 * u + r21 * v + r22 * ww,
-                r * v - q * ww + fx,
-                p * ww - r * u + fy,
-                q * u - p * v + fz,
-                0.5 * (-qx * p - qy * q - qz * r),
-                0.5 * (qw * p + qy * r - qz * q),
-                0.5 * (qw * q + qz * p - qx * r),
-                0.5 * (qw * r + qx * q - qy * p),
-                cx * q * r + (mx - kw * p) * ijx,
-                cy * p * r + (my - kw * q) * ijy,
-                cz * p * q + (mz - kw * r) * ijz)
-
-    def derivative(self, x, omega_cmd, wind_ned) -> list[float]:
-        """Full dx/dt (rigid body + first-order motor lag).
-
-        Parameters
-        ----------
-        x : sequence of float, length 13 + n
-            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
-            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
-        omega_cmd : sequence of n float
-            Rotor speed setpoints, rad/s (from :meth:`rotor_command`), held over the step.
-        wind_ned : sequence of 3 float
-            Wind velocity (air motion over ground), NED, m/s.
-
-        Returns
-        -------
-        list of float, length 13 + n
-            Time derivative of ``x`` (rotor part ``(omega_cmd - Omega) / tau``, rad/s^2).
-        """
-        n = self.n
-        om = x[13:13 + n]
-        out = list(self.rigid_body_derivative(x, self.wrench(om), wind_ned))
-        inv_tau = 1.0 / self.tau
-        out += [(c - o) * inv_tau for c, o in zip(omega_cmd, om)]
-        return out
-
-    # ------------------------------------------------------------------ integration
     def rk4(self, x, omega_cmd, wind_ned, dt: float) -> list[float]:
-        """Classic RK4 on the rigid body; the linear motor lag is integrated exactly.
-
-        With the command held over the step, ``Omega(t) = c + (Omega_0 - c) exp(-t / tau)`` is the exact
-        solution of the lag, so the rotor wrench at the RK4 stage times t, t + h/2 and t + h is evaluated
-        from it (more accurate than RK4 on the lag, and 6 fewer states in the RK4 vector arithmetic).
+        """One RK4 step (rotor lag exact, contact forces and anchors included); no crash logic (see :meth:`step`).
 
         Parameters
         ----------
         x : sequence of float, length 13 + n
-            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
-            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+            State vector (module docstring).
         omega_cmd : sequence of n float
             Rotor speed setpoints, rad/s (from :meth:`rotor_command`), held over the step.
         wind_ned : sequence of 3 float
@@ -341,41 +229,28 @@ class Dynamics:
         -------
         list of float, length 13 + n
             State after the step, quaternion renormalised, rotor speeds clamped to ``[0, w_max]``.
-            The ground is not applied (see :meth:`step`).
         """
-        n = self.n
-        om0 = x[13:13 + n]
-        a_h = math.exp(-0.5 * dt / self.tau)
-        a_1 = a_h * a_h
-        om_h = [c + (o - c) * a_h for c, o in zip(omega_cmd, om0)]
-        om_1 = [c + (o - c) * a_1 for c, o in zip(omega_cmd, om0)]
-        w0, wh, w1 = self.wrench(om0), self.wrench(om_h), self.wrench(om_1)
-        f = self.rigid_body_derivative
-        s = x[:13]
-        k1 = f(s, w0, wind_ned)
-        h2 = 0.5 * dt
-        k2 = f([a + h2 * b for a, b in zip(s, k1)], wh, wind_ned)
-        k3 = f([a + h2 * b for a, b in zip(s, k2)], wh, wind_ned)
-        k4 = f([a + dt * b for a, b in zip(s, k3)], w1, wind_ned)
-        h6 = dt / 6.0
-        xn = [a + h6 * (b1 + 2.0 * b2 + 2.0 * b3 + b4) for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4)]
-        nq = math.sqrt(xn[6] * xn[6] + xn[7] * xn[7] + xn[8] * xn[8] + xn[9] * xn[9])
-        xn[6] /= nq
-        xn[7] /= nq
-        xn[8] /= nq
-        xn[9] /= nq
-        w_max = self.w_max
-        xn += [w_max if o > w_max else (0.0 if o < 0.0 else o) for o in om_1]
-        return xn
+        return self._rk4_touch(x, omega_cmd, wind_ned, dt)[0]
+
+    def _rk4_touch(self, x, omega_cmd, wind_ned, dt):
+        xa, ca = self._arrays(x, omega_cmd)
+        if self.compiled:
+            xn = self._xn
+            touch = self._rk4(xa, ca, wind_ned[0], wind_ned[1], wind_ned[2], dt, self._P, self._ROT, self._FEET,
+                              self._AN, self._ACT, self._W, xn)
+            return xn.tolist(), touch
+        xn = [0.0] * (13 + self.n)
+        touch = self._rk4(xa, ca, wind_ned[0], wind_ned[1], wind_ned[2], dt, self._P, self._ROT, self._FEET,
+                          self._AN, self._ACT, self._W, xn)
+        return xn, touch
 
     def step(self, x, omega_cmd, wind_ned, dt: float):
-        """One RK4 step plus the ground constraint.
+        """One RK4 step plus the contact bookkeeping: touchdown speed, hard-impact and tip-over crashes.
 
         Parameters
         ----------
         x : sequence of float, length 13 + n
-            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
-            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+            State vector (module docstring).
         omega_cmd : sequence of n float
             Rotor speed setpoints, rad/s (from :meth:`rotor_command`), held over the step.
         wind_ned : sequence of 3 float
@@ -388,81 +263,134 @@ class Dynamics:
         x_next : list of float
             State after the step.
         contact : tuple or None
-            None in the air, else ``(on_ground, impact_speed_m_s, crashed, reason)`` from
-            :meth:`ground_contact`.
+            None when no contact point touches the ground, else ``(on_ground=True, touchdown_speed_m_s,
+            crashed, reason)``: the NED down speed when this contact began (m/s, at least 0); a crash when
+            it exceeds ``crash_speed`` or the vehicle on the ground is tilted more than 60 degrees.
         """
-        xn = self.rk4(x, omega_cmd, wind_ned, dt)
-        if xn[2] < 0.0:
+        xn, touch = self._rk4_touch(x, omega_cmd, wind_ned, dt)
+        if touch == 0.0:
+            self._touching = False
             return xn, None
-        return self.ground_contact(xn)
-
-    def ground_contact(self, x):
-        """Project a state that reached the ground plane p_d >= 0 back onto it.
-
-        The vehicle is put on ``p_d = 0``, at rest, levelled about its yaw.  A downward speed above
-        ``crash_speed`` or a tilt above 60 degrees is a crash.
-
-        Parameters
-        ----------
-        x : sequence of float, length 13 + n
-            State with ``x[2] >= 0`` (at or below the ground).
-
-        Returns
-        -------
-        x_next : list of float
-            The projected state (rotor speeds kept).
-        contact : tuple of (bool, float, bool, str)
-            ``(on_ground=True, impact_speed_m_s, crashed, reason)``; impact speed is the NED down
-            velocity before projection, m/s, at least 0.
-        """
-        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
-        u, v, w = x[3], x[4], x[5]
-        vd = 2 * (qx * qz - qw * qy) * u + 2 * (qy * qz + qw * qx) * v + (1 - 2 * (qx * qx + qy * qy)) * w
         crashed, reason = False, ""
-        if vd > self.crash_speed:
-            crashed, reason = True, f"hard impact at {vd:.1f} m/s"
+        if not self._touching:
+            self._touching = True
+            self._touchdown_speed = max(self.vel_ned(x)[2], 0.0)
+            if self._touchdown_speed > self.crash_speed:
+                crashed, reason = True, f"hard impact at {self._touchdown_speed:.1f} m/s"
+        qx, qy = xn[7], xn[8]
         cos_tilt = 1 - 2 * (qx * qx + qy * qy)
         if cos_tilt < 0.5:
-            crashed, reason = True, f"tipped over on the ground ({math.degrees(math.acos(max(-1.0, cos_tilt))):.0f} deg)"
-        xn = list(x)
-        xn[2] = 0.0
-        # rest on the legs: no velocity into or along the ground, attitude levelled about the yaw
-        yaw = math.atan2(2 * (qw * qz + qx * qy), 1 - 2 * (qy * qy + qz * qz))
-        xn[3] = xn[4] = xn[5] = 0.0
-        xn[6], xn[7], xn[8], xn[9] = math.cos(yaw / 2), 0.0, 0.0, math.sin(yaw / 2)
-        xn[10] = xn[11] = xn[12] = 0.0
-        return xn, (True, max(vd, 0.0), crashed, reason)
+            crashed = True
+            reason = f"tipped over on the ground ({math.degrees(math.acos(max(-1.0, cos_tilt))):.0f} deg)"
+        return xn, (True, self._touchdown_speed, crashed, reason)
 
     # ------------------------------------------------------------------ observations
     def specific_force_frd(self, x, wind_ned, on_ground: bool):
-        """Accelerometer truth: non-gravitational force / mass in FRD (m/s^2).
+        """Accelerometer truth: non-gravitational force / mass in FRD (m/s^2), contact forces included.
 
         Parameters
         ----------
         x : sequence of float, length 13 + n
-            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
-            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+            State vector (module docstring).
         wind_ned : sequence of 3 float
             Wind velocity (air motion over ground), NED, m/s.
         on_ground : bool
-            True: the ground reaction cancels gravity, the result is ``-R^T (0, 0, g)``.
+            True with every rotor below 1 rad/s: the vehicle is held still by the ground (resting, or held
+            in a calibration pose), the result is the static reaction ``-R^T (0, 0, g)``.
 
         Returns
         -------
         tuple of 3 float
             Specific force, body FRD, m/s^2 (``(0, 0, -g)`` level at rest).
         """
-        if on_ground:
-            qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        if on_ground and max(x[13:]) < 1.0:
             g = self.g
             return (-2 * (qx * qz - qw * qy) * g, -2 * (qy * qz + qw * qx) * g, -(1 - 2 * (qx * qx + qy * qy)) * g)
-        (fx, fy, fz), _, _ = self.forces(x, wind_ned)
-        qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+        xa = np.array(x, dtype=np.float64) if self.compiled else x
+        W = self._W
+        self._spec(xa, wind_ned[0], wind_ned[1], wind_ned[2], self._P, self._ROT, self._FEET, self._AN, self._ACT, W)
+        o = K.W_K + 13
+        return (float(W[o]), float(W[o + 1]), float(W[o + 2]))
+
+    def forces(self, x, wind_ned):
+        """Body force (N) and moment (N m) at state x with the rotor speeds held: the notes' f_b and m_b.
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (module docstring).
+        wind_ned : sequence of 3 float
+            Wind velocity (air motion over ground), NED, m/s.
+
+        Returns
+        -------
+        f_b : tuple of 3 float
+            Total force including gravity, rotor thrust, drag and ground contact, body FRD, N.
+        m_b : tuple of 3 float
+            Total moment (rotor moments, drag, gyroscopic, contact), body FRD, N m.
+        thrust : float
+            Sum of rotor thrusts, N.
+        """
+        P, rot, feet = self._lists
+        W = [0.0] * (K.W_SIZE + 6 * self.n)
+        xl = [float(v) for v in x]
+        an, act = [float(v) for v in self._AN], [float(v) for v in self._ACT]
+        plant_step.specific_force(xl, wind_ned[0], wind_ned[1], wind_ned[2], P, rot, feet, an, act, W)
+        o = K.W_K
+        qw, qx, qy, qz = xl[6:10]
+        p, q, r = xl[10:13]
         mg = self.m * self.g
-        m = self.m
-        return ((fx - 2 * (qx * qz - qw * qy) * mg) / m,
-                (fy - 2 * (qy * qz + qw * qx) * mg) / m,
-                (fz - (1 - 2 * (qx * qx + qy * qy)) * mg) / m)
+        grav = (2 * (qx * qz - qw * qy) * mg, 2 * (qy * qz + qw * qx) * mg, (1 - 2 * (qx * qx + qy * qy)) * mg)
+        f = tuple(self.m * W[o + 13 + i] + grav[i] for i in range(3))
+        jx, jy, jz = self.jx, self.jy, self.jz
+        mom = (jx * W[o + 10] - (jy - jz) * q * r, jy * W[o + 11] - (jz - jx) * p * r, jz * W[o + 12] - (jx - jy) * p * q)
+        return f, mom, W[K.W_SUM]
+
+    def derivative(self, x, omega_cmd, wind_ned) -> list[float]:
+        """Full dx/dt: rigid body (rotor rates from the lag) and the first-order rotor lag.
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (module docstring).
+        omega_cmd : sequence of n float
+            Rotor speed setpoints, rad/s.
+        wind_ned : sequence of 3 float
+            Wind velocity (air motion over ground), NED, m/s.
+
+        Returns
+        -------
+        list of float, length 13 + n
+            Time derivative of ``x`` (rotor part ``(omega_cmd - Omega) / tau_up or tau_down``, rad/s^2).
+        """
+        P, rot, feet = self._lists
+        n = self.n
+        W = [0.0] * (K.W_SIZE + 6 * n)
+        xl = [float(v) for v in x]
+        dom = [(c - o) / (self.tau_up if c > o else self.tau_down) for c, o in zip(omega_cmd, xl[13:])]
+        W[K.W_SIZE:K.W_SIZE + n] = xl[13:]
+        W[K.W_SIZE + 3 * n:K.W_SIZE + 4 * n] = dom
+        K.rotor_sums(W, K.W_SIZE, K.W_SIZE + 3 * n, n, P, rot, K.W_SUM)
+        an, act = [float(v) for v in self._AN], [float(v) for v in self._ACT]
+        K.deriv(xl, 0, W, K.W_SUM, wind_ned[0], wind_ned[1], wind_ned[2], P, feet, an, act, K.W_K)
+        return W[K.W_K:K.W_K + 13] + dom
+
+    def rotor_power_w(self, x) -> float:
+        """Mechanical power the rotors absorb, ``sum k_m k_n Omega_i^3`` (drag torque times speed), W.
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (module docstring).
+
+        Returns
+        -------
+        float
+            Shaft power, W.
+        """
+        c = self.k_m * self.k_n
+        return sum(c * w * w * w for w in x[13:])
 
     @staticmethod
     def vel_ned(x):
@@ -471,8 +399,7 @@ class Dynamics:
         Parameters
         ----------
         x : sequence of float, length 13 + n
-            State vector (layout in the module docstring: NED position m, FRD body velocity m/s,
-            quaternion body -> NED, FRD rates rad/s, rotor speeds rad/s).
+            State vector (module docstring).
 
         Returns
         -------

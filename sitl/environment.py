@@ -1,10 +1,12 @@
-"""Environment: wind (constant plus seeded Gauss-Markov gusts) and a buffered normal-noise source."""
+"""Environment: wind (constant plus seeded Gauss-Markov gusts or Dryden turbulence) and a buffered normal-noise source."""
 from __future__ import annotations
 
 import math
 from dataclasses import dataclass
 
 import numpy as np
+
+from .turbulence import W20_M_S, Dryden
 
 
 class Noise:
@@ -56,31 +58,43 @@ class Noise:
 
 @dataclass(frozen=True, slots=True)
 class WindConfig:
-    """Mean wind (NED, m/s) plus first-order Gauss-Markov gusts of std ``gust_std_m_s`` and time constant.
+    """Mean wind (NED, m/s) plus first-order Gauss-Markov gusts and/or Dryden turbulence.
 
     Attributes
     ----------
     mean_ned_m_s : tuple of 3 float
         Mean wind velocity (air motion), NED, m/s.
     gust_std_m_s : float
-        Stationary standard deviation of the horizontal gusts, m/s (vertical is half).
+        Stationary standard deviation of the horizontal Gauss-Markov gusts, m/s (vertical is half).
     gust_tau_s : float
         Gust correlation time constant, s.
+    dryden_w20_m_s : float
+        Dryden turbulence (:mod:`sitl.turbulence`, MIL-F-8785C low altitude): wind speed at 20 ft that sets
+        its intensities, m/s; 0 = off.
+    dryden_alt_m : float
+        Height above ground the Dryden scale lengths are taken at, m.
     """
     mean_ned_m_s: tuple[float, float, float] = (0.0, 0.0, 0.0)
     gust_std_m_s: float = 0.0
     gust_tau_s: float = 2.0
+    dryden_w20_m_s: float = 0.0
+    dryden_alt_m: float = 10.0
 
     @staticmethod
     def parse(text: str) -> "WindConfig":
-        """'N,E[,D][:GUST_STD[:TAU]]' e.g. '5,0' or '3,2:1.0:2.0' or 'speed@dir_deg' forms.
+        """``MEAN[:GUST_STD[:TAU]]`` or ``MEAN:dryden[:W20[:ALT]]``, MEAN = ``N,E[,D]`` or ``SPEED@FROM_DEG``.
+
+        Examples: ``5,0``, ``3,2:1.0:2.0``, ``6@270``, ``5,0:dryden`` (W20 = the mean wind speed),
+        ``6@270:dryden:moderate``, ``4,0:dryden:5:20``.
 
         Parameters
         ----------
         text : str
             ``N,E[,D]`` wind velocity NED (m/s), or ``SPEED@FROM_DEG`` (m/s, meteorological direction
-            the wind blows from, degrees clockwise from north), optionally followed by ``:GUST_STD``
-            (m/s) and ``:TAU`` (s).
+            the wind blows from, degrees clockwise from north); then either ``:GUST_STD`` (m/s) and
+            ``:TAU`` (s) of Gauss-Markov gusts, or ``:dryden`` followed by the wind speed at 20 ft W20 (m/s,
+            or ``light`` / ``moderate`` / ``severe``: 15 / 30 / 45 kt; default the mean wind speed) and the
+            height the turbulence scales are taken at (m, default 10).
 
         Returns
         -------
@@ -103,39 +117,59 @@ class WindConfig:
                 if len(vals) not in (2, 3):
                     raise ValueError
                 mean = (vals[0], vals[1], vals[2] if len(vals) == 3 else 0.0)
-            gust, tau = 0.0, 2.0
-            if rest:
-                g = rest.split(":")
+            gust, tau, w20, alt = 0.0, 2.0, 0.0, 10.0
+            g = rest.split(":") if rest else []
+            if g and g[0].strip().lower() == "dryden":
+                if len(g) > 3:
+                    raise ValueError
+                w20 = math.hypot(mean[0], mean[1])
+                if len(g) > 1:
+                    key = g[1].strip().lower()
+                    w20 = W20_M_S[key] if key in W20_M_S else float(key)
+                if len(g) > 2:
+                    alt = float(g[2])
+                if not w20 > 0 or not alt > 0:
+                    raise ValueError
+            elif g:
+                if len(g) > 2:
+                    raise ValueError
                 gust = float(g[0])
                 if len(g) > 1:
                     tau = float(g[1])
-            if not all(math.isfinite(v) for v in (*mean, gust, tau)) or gust < 0 or tau <= 0:
+            if not all(math.isfinite(v) for v in (*mean, gust, tau, w20, alt)) or gust < 0 or tau <= 0:
                 raise ValueError
         except ValueError:
-            raise ValueError(f"--wind {text!r}: expected N,E[,D][:GUST_STD[:TAU]] or SPEED@FROM_DEG[:GUST_STD[:TAU]]") from None
-        return WindConfig(mean, gust, tau)
+            raise ValueError(f"--wind {text!r}: expected N,E[,D][:GUST_STD[:TAU]] or SPEED@FROM_DEG[:GUST_STD[:TAU]], "
+                             "or either mean followed by :dryden[:W20|light|moderate|severe[:ALT_M]]") from None
+        return WindConfig(mean, gust, tau, w20, alt)
 
 
 class Wind:
-    """Gauss-Markov gusts: g' = -g / tau + sqrt(2 sigma^2 / tau) w, discretised exactly.
+    """Mean wind plus Gauss-Markov gusts ``g' = -g / tau + sqrt(2 sigma^2 / tau) w`` (discretised exactly) plus
+    Dryden turbulence (:class:`sitl.turbulence.Dryden`) when configured.
 
     Parameters
     ----------
     cfg : WindConfig
         Mean wind and gust statistics.
     noise : Noise
-        Standard-normal source (three draws per step when gusts are on).
+        Standard-normal source (three draws per step with Gauss-Markov gusts, five with Dryden).
 
     Attributes
     ----------
     gust : list of 3 float
-        Current gust velocity, NED, m/s.
+        Current Gauss-Markov gust velocity, NED, m/s.
+    turbulence : tuple of 3 float
+        Current Dryden gust velocity, NED, m/s.
     """
 
     def __init__(self, cfg: WindConfig, noise: Noise):
         self.cfg = cfg
         self.noise = noise
         self.gust = [0.0, 0.0, 0.0]
+        self.turbulence = (0.0, 0.0, 0.0)
+        self._dryden = Dryden(cfg.dryden_w20_m_s, cfg.dryden_alt_m, cfg.mean_ned_m_s, noise) \
+            if cfg.dryden_w20_m_s > 0.0 else None
 
     def step(self, dt_s: float) -> tuple[float, float, float]:
         """Advance the gusts by one step.
@@ -148,7 +182,7 @@ class Wind:
         Returns
         -------
         tuple of 3 float
-            Wind velocity (mean + gust), NED, m/s.
+            Wind velocity (mean + gusts + turbulence), NED, m/s.
         """
         c = self.cfg
         if c.gust_std_m_s > 0.0:
@@ -159,4 +193,7 @@ class Wind:
                 scale = 0.5 if i == 2 else 1.0
                 g[i] = a * g[i] + b * scale * self.noise()
         m = c.mean_ned_m_s
-        return (m[0] + self.gust[0], m[1] + self.gust[1], m[2] + self.gust[2])
+        if self._dryden is None:
+            return (m[0] + self.gust[0], m[1] + self.gust[1], m[2] + self.gust[2])
+        t = self.turbulence = self._dryden.step(dt_s)
+        return (m[0] + self.gust[0] + t[0], m[1] + self.gust[1] + t[1], m[2] + self.gust[2] + t[2])

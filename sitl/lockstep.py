@@ -217,7 +217,7 @@ class Simulation:
         self.motors, self.armed = motors, armed
         if self.crashed:
             self.armed = False
-        self.omega_cmd = self.dyn.rotor_command(self.motors, self.armed)
+        self.omega_cmd = self.dyn.rotor_command(self.motors, self.armed, self.voltage_v)   # ESC on the sagging pack
 
     def advance(self, duration_us: int | None = None) -> None:
         """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.

@@ -148,18 +148,21 @@ def test_torque_free_rotation_conserves_momentum_and_energy():
 
 
 # ----------------------------------------------------------------------------- motors
-def test_motor_lag_first_order(dyn):
-    x = _state(dyn, omega=300.0)
-    cmd = [800.0] * dyn.n
-    steps = int(round(dyn.tau / 0.001))
-    for _ in range(steps):
-        x = dyn.rk4(x, cmd, NO_WIND, 0.001)
-    frac = (x[13] - 300.0) / 500.0
-    print(f"\nmotor lag: {frac * 100:.2f} % of the step after tau = {dyn.tau * 1e3:.0f} ms")
-    assert frac == pytest.approx(1 - math.exp(-1), abs=1e-6)          # 63.2 %
-    for _ in range(4 * steps):
-        x = dyn.rk4(x, cmd, NO_WIND, 0.001)
-    assert x[13] == pytest.approx(300.0 + 500.0 * (1 - math.exp(-5)), rel=1e-6)
+def test_motor_lag_first_order_up_and_down(dyn):
+    """Separate spin-up and spin-down time constants (Gazebo's timeConstantUp / timeConstantDown)."""
+    assert dyn.tau_up == pytest.approx(0.0125) and dyn.tau_down == pytest.approx(0.025)
+    for start, target, tau in ((300.0, 800.0, dyn.tau_up), (800.0, 300.0, dyn.tau_down)):
+        x = _state(dyn, omega=start)
+        cmd = [target] * dyn.n
+        steps = int(round(tau / 0.0005))
+        for _ in range(steps):
+            x = dyn.rk4(x, cmd, NO_WIND, 0.0005)
+        frac = (x[13] - start) / (target - start)
+        print(f"\nmotor lag {start:.0f} -> {target:.0f} rad/s: {frac * 100:.2f} % after tau = {tau * 1e3:.1f} ms")
+        assert frac == pytest.approx(1 - math.exp(-1), abs=1e-9)          # 63.2 %, exact solution
+        for _ in range(4 * steps):
+            x = dyn.rk4(x, cmd, NO_WIND, 0.0005)
+        assert x[13] == pytest.approx(start + (target - start) * (1 - math.exp(-5)), rel=1e-9)
 
 
 def test_rotor_speed_saturation(dyn):
@@ -179,15 +182,18 @@ def test_rotor_speed_saturation(dyn):
 
 # ----------------------------------------------------------------------------- ground
 def test_resting_vehicle_does_not_sink(dyn):
+    """Armed at idle on the ground: the contact springs hold it at p_d = 0 (their static sink is built into
+    the ground plane), no drift, no jitter."""
     x = _state(dyn, pos=(0.0, 0.0, 0.0), omega=dyn.w_min)
     for _ in range(2000):
         x, contact = dyn.step(x, [dyn.w_min] * dyn.n, NO_WIND, 0.001)
-        assert x[2] == 0.0 and contact is not None and contact[0] and not contact[2]
-    assert x[3:6] == [0.0, 0.0, 0.0]
+        assert contact is not None and contact[0] and not contact[2]
+    print(f"\nresting at idle: p_d {x[2] * 1e3:.4f} mm, speed {math.hypot(*x[3:6]):.2e} m/s")
+    assert abs(x[2]) < 1e-4 and math.hypot(*x[3:6]) < 1e-9 and math.hypot(*x[10:13]) < 1e-9
 
 
-def _drop(dyn, speed, omega):
-    x = _state(dyn, pos=(0.0, 0.0, -0.2), vel=(0.0, 0.0, speed), omega=omega)
+def _drop(dyn, speed, omega, euler=(0.0, 0.0, 0.0)):
+    x = _state(dyn, pos=(0.0, 0.0, -0.2), vel=(0.0, 0.0, speed), omega=omega, euler=euler)
     for _ in range(2000):
         x, contact = dyn.step(x, [omega] * dyn.n, NO_WIND, 0.001)
         if contact is not None:
@@ -199,12 +205,18 @@ def test_landing_at_1m_s_does_not_bounce(dyn):
     wh = _hover_speed(dyn)
     x, (on, speed, crashed, reason) = _drop(dyn, 1.0, wh)
     assert on and not crashed and 0.9 < speed <= 1.0
-    # stays on the ground with hover thrust held (no rebound) and after the motors spin down
-    for omega in (wh, dyn.w_min):
-        for _ in range(500):
+    # stays on the ground with 90 % of hover thrust held (no rebound) and after the motors spin down
+    top = 0.0
+    for omega in (0.9 * wh, dyn.w_min):
+        for _ in range(1000):
             x, contact = dyn.step(x, [omega] * dyn.n, NO_WIND, 0.001)
-            assert x[2] >= -1e-9
-        assert x[2] == pytest.approx(0.0, abs=1e-9) and abs(Dynamics.vel_ned(x)[2]) < 1e-6
+            top = min(top, x[2])
+        # the springs carry what the rotors do not: 19 % of the weight at 0.9 hover speed, all of it at idle
+        sink = dyn.m * dyn.g / (dyn.n_feet * dyn.af.contact_stiffness_n_m)
+        rest = -sink * (dyn.k_n * dyn.n * omega * omega) / (dyn.m * dyn.g)
+        assert x[2] == pytest.approx(rest, abs=2e-5) and abs(Dynamics.vel_ned(x)[2]) < 1e-4
+    print(f"\nlanding at 1 m/s: highest rebound {-top * 1e3:.2f} mm above rest")
+    assert top > -0.005
 
 
 def test_impact_at_5m_s_is_a_crash(dyn):
@@ -249,6 +261,12 @@ def test_rk4_fourth_order_convergence():
 
 
 def test_wind_drag_pushes_downwind(dyn):
-    x = _state(dyn, omega=_hover_speed(dyn))
+    """Body drag (linear + quadratic) and rotor drag on the air-relative velocity (hover, 5 m/s wind from the south)."""
+    wh = _hover_speed(dyn)
+    x = _state(dyn, omega=wh)
     f, _, _ = dyn.forces(x, (5.0, 0.0, 0.0))
-    assert f[0] == pytest.approx(dyn.dx * 5.0)                       # linear drag on the air-relative velocity
+    af = dyn.af
+    expect = dyn.dx * 5.0 + af.drag_quad_n_s2_m2[0] * 5.0 * 5.0 + af.rotor_drag_coefficient * dyn.n * wh * 5.0
+    print(f"\ndrag at 5 m/s air speed: {f[0]:.3f} N (linear {dyn.dx * 5:.3f}, quadratic "
+          f"{af.drag_quad_n_s2_m2[0] * 25:.3f}, rotor {af.rotor_drag_coefficient * dyn.n * wh * 5:.3f})")
+    assert f[0] == pytest.approx(expect, rel=1e-12)

@@ -1,0 +1,56 @@
+"""Choice of the physics kernel's implementation: numba-compiled (default) or the pure-Python fallback.
+
+The compiled path runs :func:`sitl.plant_step.rk4_step` and :func:`sitl.plant_step.specific_force` through
+``numba.njit(cache=True)`` (no fastmath: IEEE arithmetic in source order) on float64 arrays; the fallback runs
+the same functions on Python lists.  ``SITL_NO_NUMBA=1`` in the environment (or numba not installed) selects
+the fallback; the compiled functions are built once per process and cached on disk (``__pycache__``), so a
+warm start costs only their loading.
+"""
+from __future__ import annotations
+
+import os
+
+from . import plant_step
+
+_COMPILED: dict = {}
+
+
+def numba_available() -> bool:
+    """True if numba imports (whatever ``SITL_NO_NUMBA`` says).
+
+    Returns
+    -------
+    bool
+    """
+    try:
+        import numba  # noqa: F401
+    except ImportError:
+        return False
+    return True
+
+
+def numba_default() -> bool:
+    """The default kernel choice: compiled unless ``SITL_NO_NUMBA`` is set to a non-empty value other than 0.
+
+    Returns
+    -------
+    bool
+        True: use the numba-compiled kernel.
+    """
+    off = os.environ.get("SITL_NO_NUMBA", "")
+    return off in ("", "0") and numba_available()
+
+
+def compiled_functions():
+    """The numba-compiled entry points, built on first use (``cache=True``: loaded from disk when warm).
+
+    Returns
+    -------
+    tuple
+        ``(rk4_step, specific_force)`` as numba dispatchers.
+    """
+    if not _COMPILED:
+        from numba import njit
+        _COMPILED["rk4_step"] = njit(cache=True)(plant_step.rk4_step)
+        _COMPILED["specific_force"] = njit(cache=True)(plant_step.specific_force)
+    return _COMPILED["rk4_step"], _COMPILED["specific_force"]

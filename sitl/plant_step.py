@@ -1,0 +1,172 @@
+"""The plant's time step on the flat kernel (:mod:`sitl.plant_kernel`): RK4, contact anchors, accelerometer truth.
+
+Plain functions on flat float arrays (or Python lists: the fallback); :mod:`sitl.plant_jit` compiles the entry
+points :func:`rk4_step` and :func:`specific_force` with numba.
+"""
+from __future__ import annotations
+
+import math
+
+from .plant_kernel import (P_CC, P_GROUND, P_KC, P_MUF, P_NFEET, P_NROT, P_TAU_DN, P_TAU_UP, P_WMAX, W_K, W_S,
+                           W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
+
+
+
+def rk4_step(x, cmd, wind_n, wind_e, wind_d, dt, P, ROT, FEET, AN, ACT, W, xn):
+    """One RK4 step of the rigid body with the rotor lag integrated exactly; then the contact anchors.
+
+    With the speed setpoint ``c`` held over the step, ``Omega(t) = c + (Omega_0 - c) exp(-t / tau)`` with
+    ``tau`` the spin-up constant when ``c > Omega_0`` and the spin-down constant otherwise (Gazebo's
+    ``FirstOrderFilter``) is the exact solution, so the rotor sums at t, t + h/2 and t + h come from it.
+
+    Parameters
+    ----------
+    x : float array, 13 + n
+        State (module docstring).
+    cmd : float array, n
+        Rotor speed setpoints, rad/s, held over the step.
+    wind_n, wind_e, wind_d : float
+        Wind velocity, NED, m/s.
+    dt : float
+        Step length, s.
+    P, ROT, FEET, AN, ACT, W : float arrays
+        Parameters, rotors, contact points, anchors (updated), anchor flags (updated), work buffer.
+    xn : float array, 13 + n
+        Output: the state after the step (quaternion renormalised, rotor speeds in ``[0, Omega_max]``).
+
+    Returns
+    -------
+    float
+        Number of contact points touching the ground after the step.
+    """
+    n = int(P[P_NROT])
+    o0 = W_SIZE
+    a_up = math.exp(-0.5 * dt / P[P_TAU_UP])
+    a_dn = math.exp(-0.5 * dt / P[P_TAU_DN])
+    i_up, i_dn = 1.0 / P[P_TAU_UP], 1.0 / P[P_TAU_DN]
+    for i in range(n):
+        c = cmd[i]
+        o = x[13 + i]
+        if c > o:
+            a_h, it = a_up, i_up
+        else:
+            a_h, it = a_dn, i_dn
+        oh = c + (o - c) * a_h
+        o1 = c + (o - c) * (a_h * a_h)
+        W[o0 + i] = o
+        W[o0 + n + i] = oh
+        W[o0 + 2 * n + i] = o1
+        W[o0 + 3 * n + i] = (c - o) * it
+        W[o0 + 4 * n + i] = (c - oh) * it
+        W[o0 + 5 * n + i] = (c - o1) * it
+    rotor_sums(W, o0, o0 + 3 * n, n, P, ROT, W_SUM)
+    rotor_sums(W, o0 + n, o0 + 4 * n, n, P, ROT, W_SUM + 10)
+    rotor_sums(W, o0 + 2 * n, o0 + 5 * n, n, P, ROT, W_SUM + 20)
+    k1, k2, k3, k4 = W_K, W_K + 16, W_K + 32, W_K + 48
+    h2 = 0.5 * dt
+    deriv(x, 0, W, W_SUM, wind_n, wind_e, wind_d, P, FEET, AN, ACT, k1)
+    for j in range(13):
+        W[W_S + j] = x[j] + h2 * W[k1 + j]
+    deriv(W, W_S, W, W_SUM + 10, wind_n, wind_e, wind_d, P, FEET, AN, ACT, k2)
+    for j in range(13):
+        W[W_S + j] = x[j] + h2 * W[k2 + j]
+    deriv(W, W_S, W, W_SUM + 10, wind_n, wind_e, wind_d, P, FEET, AN, ACT, k3)
+    for j in range(13):
+        W[W_S + j] = x[j] + dt * W[k3 + j]
+    deriv(W, W_S, W, W_SUM + 20, wind_n, wind_e, wind_d, P, FEET, AN, ACT, k4)
+    h6 = dt / 6.0
+    for j in range(13):
+        xn[j] = x[j] + h6 * (W[k1 + j] + 2.0 * W[k2 + j] + 2.0 * W[k3 + j] + W[k4 + j])
+    nq = math.sqrt(xn[6] * xn[6] + xn[7] * xn[7] + xn[8] * xn[8] + xn[9] * xn[9])
+    xn[6] /= nq
+    xn[7] /= nq
+    xn[8] /= nq
+    xn[9] /= nq
+    w_max = P[P_WMAX]
+    for i in range(n):
+        o = W[o0 + 2 * n + i]
+        xn[13 + i] = w_max if o > w_max else (0.0 if o < 0.0 else o)
+    return update_contacts(xn, P, FEET, AN, ACT)
+
+
+@_jitable
+def update_contacts(x, P, FEET, AN, ACT):
+    """Anchor the contact points that touch the ground; let an anchor slide past the friction limit.
+
+    A point that reaches the ground is anchored where it is; a point whose tangential spring force
+    ``k |p - anchor|`` exceeds ``mu N`` drags its anchor along (sliding); a point off the ground loses it.
+
+    Parameters
+    ----------
+    x : float array
+        State (only the 13 rigid-body states are read).
+    P, FEET : float arrays
+        Parameters and contact points.
+    AN, ACT : float arrays
+        Anchors (NED north/east, m) and flags, updated in place.
+
+    Returns
+    -------
+    float
+        Number of contact points touching the ground.
+    """
+    pn, pe, pd = x[0], x[1], x[2]
+    u, v, w = x[3], x[4], x[5]
+    qw, qx, qy, qz = x[6], x[7], x[8], x[9]
+    p, q, r = x[10], x[11], x[12]
+    r00 = 1 - 2 * (qy * qy + qz * qz)
+    r01 = 2 * (qx * qy - qw * qz)
+    r02 = 2 * (qx * qz + qw * qy)
+    r10 = 2 * (qx * qy + qw * qz)
+    r11 = 1 - 2 * (qx * qx + qz * qz)
+    r12 = 2 * (qy * qz - qw * qx)
+    r20 = 2 * (qx * qz - qw * qy)
+    r21 = 2 * (qy * qz + qw * qx)
+    r22 = 1 - 2 * (qx * qx + qy * qy)
+    ground, kc, cc, muf = P[P_GROUND], P[P_KC], P[P_CC], P[P_MUF]
+    touching = 0.0
+    for j in range(int(P[P_NFEET])):
+        rx, ry, rz = FEET[3 * j], FEET[3 * j + 1], FEET[3 * j + 2]
+        d = pd + r20 * rx + r21 * ry + r22 * rz - ground
+        if d <= 0.0:
+            ACT[j] = 0.0
+            continue
+        touching += 1.0
+        fn = pn + r00 * rx + r01 * ry + r02 * rz
+        fe = pe + r10 * rx + r11 * ry + r12 * rz
+        if ACT[j] < 0.5:
+            AN[2 * j] = fn
+            AN[2 * j + 1] = fe
+            ACT[j] = 1.0
+            continue
+        vd = r20 * (u + q * rz - r * ry) + r21 * (v + r * rx - p * rz) + r22 * (w + p * ry - q * rx)
+        nf = kc * d + cc * vd
+        en = fn - AN[2 * j]
+        ee = fe - AN[2 * j + 1]
+        em = math.sqrt(en * en + ee * ee)
+        lim = muf * nf / kc if nf > 0.0 else 0.0
+        if em > lim:
+            AN[2 * j] = fn - en * (lim / em)
+            AN[2 * j + 1] = fe - ee * (lim / em)
+    return touching
+
+
+def specific_force(x, wind_n, wind_e, wind_d, P, ROT, FEET, AN, ACT, W):
+    """Accelerometer truth at state ``x``: non-gravitational force / mass, FRD, into ``W[W_K + 13:W_K + 16]``.
+
+    Parameters
+    ----------
+    x : float array, 13 + n
+        State (rotor speeds held: their rates are taken as 0).
+    wind_n, wind_e, wind_d : float
+        Wind velocity, NED, m/s.
+    P, ROT, FEET, AN, ACT, W : float arrays
+        As :func:`rk4_step` (anchors not updated).
+    """
+    n = int(P[P_NROT])
+    o0 = W_SIZE
+    for i in range(n):
+        W[o0 + i] = x[13 + i]
+        W[o0 + 3 * n + i] = 0.0
+    rotor_sums(W, o0, o0 + 3 * n, n, P, ROT, W_SUM)
+    deriv(x, 0, W, W_SUM, wind_n, wind_e, wind_d, P, FEET, AN, ACT, W_K)
