@@ -78,6 +78,8 @@ class Dynamics:
         Angular (rate) drag coefficient, N m s/rad.
     ground_d : float
         NED down coordinate of the ground plane, m (the level vehicle at rest has its centre at p_d = 0).
+    n_feet : int
+        Number of landing-gear contact points (the rotor hubs are contact points too, after them).
     crash_speed : float
         Touchdown speed above which a contact is a crash, m/s.
     compiled : bool
@@ -114,9 +116,11 @@ class Dynamics:
         P[K.P_TAU_UP], P[K.P_TAU_DN], P[K.P_WMAX] = self.tau_up, self.tau_down, self.w_max
         P[K.P_NROT], P[K.P_NFEET], P[K.P_GROUND] = float(self.n), float(self.n_feet), self.ground_d
         P[K.P_KC], P[K.P_CC], P[K.P_MUF] = af.contact_stiffness_n_m, af.contact_damping_n_s_m, af.contact_friction
-        P[K.P_REACH] = max(math.sqrt(a * a + b * b + c * c) for a, b, c in feet)
         rot = [v for r in af.rotors for v in (r.x_m, r.y_m, float(r.spin))]
-        flat_feet = [float(v) for p in feet for v in p]
+        # the landing gear, then the rotor hubs level with the centre: a tipped-over vehicle lies on its arms
+        flat_feet = [float(v) for p in feet for v in p] + [v for r in af.rotors for v in (r.x_m, r.y_m, 0.0)]
+        P[K.P_NFEET] = float(self.n_feet + self.n)
+        P[K.P_REACH] = max(math.sqrt(a * a + b * b + c * c) for a, b, c in zip(*[iter(flat_feet)] * 3))
         self._lists = (P, rot, flat_feet)
         wsize = K.W_SIZE + 6 * self.n
         if self.compiled:
@@ -135,7 +139,7 @@ class Dynamics:
 
     def reset_contacts(self) -> None:
         """Forget the contact anchors and the touchdown (e.g. after moving the vehicle by hand)."""
-        m = self.n_feet
+        m = self.n_feet + self.n
         if self.compiled:
             self._AN, self._ACT = np.zeros(2 * m), np.zeros(m)
         else:
