@@ -44,7 +44,7 @@ def test_moment_matrix_agrees_with_the_dynamics(hexa, hexa_mixer):
     for _ in range(5):
         u = rng.uniform(0.1, 0.9, 6)
         x = d.initial_state((0.0, 0.0, -10.0))
-        x[13:] = d.rotor_command(u, True)
+        x[13:] = [d.w_max * math.sqrt(v) for v in u]      # thrust fraction u (the plant's ESC is not linear in u)
         _, m, thrust = d.forces(x, (0.0, 0.0, 0.0))
         np.testing.assert_allclose(hexa_mixer.B @ u, [*m, thrust], rtol=1e-12)
 
