@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import os
 
-from . import plant_step
+from . import plant_kernel, plant_step
 
 _COMPILED: dict = {}
 
@@ -38,7 +38,7 @@ def numba_default() -> bool:
         True: use the numba-compiled kernel.
     """
     off = os.environ.get("SITL_NO_NUMBA", "")
-    return off in ("", "0") and numba_available()
+    return off in ("", "0") and plant_kernel.JITABLE
 
 
 def compiled_functions():
@@ -48,7 +48,14 @@ def compiled_functions():
     -------
     tuple
         ``(rk4_step, specific_force)`` as numba dispatchers.
+
+    Raises
+    ------
+    RuntimeError
+        The kernel module was imported without numba (``SITL_NO_NUMBA=1`` at import, or no numba).
     """
+    if not plant_kernel.JITABLE:
+        raise RuntimeError("the plant kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
     if not _COMPILED:
         from numba import njit
         _COMPILED["rk4_step"] = njit(cache=True)(plant_step.rk4_step)

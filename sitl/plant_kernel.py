@@ -27,10 +27,18 @@ spring to an anchor (stiction: a landed vehicle does not creep).
 from __future__ import annotations
 
 import math
+import os
 
-try:                                        # helpers callable from compiled code and from Python alike
-    from numba.extending import register_jitable as _jitable
-except ImportError:                         # pragma: no cover - numba is optional
+#: True when the helpers below are registered with numba (callable from compiled code and from Python alike);
+#: not under ``SITL_NO_NUMBA=1`` (numba is then not even imported) or without numba.
+JITABLE = False
+if os.environ.get("SITL_NO_NUMBA", "") in ("", "0"):
+    try:
+        from numba.extending import register_jitable as _jitable
+        JITABLE = True
+    except ImportError:                     # pragma: no cover - numba is optional
+        pass
+if not JITABLE:
     def _jitable(f):
         return f
 
