@@ -7,8 +7,8 @@ from __future__ import annotations
 
 import math
 
-from .plant_kernel import (P_CC, P_GROUND, P_KC, P_MUF, P_NFEET, P_NROT, P_TAU_DN, P_TAU_UP, P_WMAX, W_K, W_S,
-                           W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
+from .plant_kernel import (P_CC, P_GROUND, P_KC, P_MUF, P_NFEET, P_NROT, P_REACH, P_TAU_DN, P_TAU_UP, P_WMAX,
+                           W_K, W_S, W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
 
 
 
@@ -111,6 +111,11 @@ def update_contacts(x, P, FEET, AN, ACT):
         Number of contact points touching the ground.
     """
     pn, pe, pd = x[0], x[1], x[2]
+    m = int(P[P_NFEET])
+    if pd + P[P_REACH] <= P[P_GROUND]:          # no point can reach the ground
+        for j in range(m):
+            ACT[j] = 0.0
+        return 0.0
     u, v, w = x[3], x[4], x[5]
     qw, qx, qy, qz = x[6], x[7], x[8], x[9]
     p, q, r = x[10], x[11], x[12]
@@ -125,7 +130,7 @@ def update_contacts(x, P, FEET, AN, ACT):
     r22 = 1 - 2 * (qx * qx + qy * qy)
     ground, kc, cc, muf = P[P_GROUND], P[P_KC], P[P_CC], P[P_MUF]
     touching = 0.0
-    for j in range(int(P[P_NFEET])):
+    for j in range(m):
         rx, ry, rz = FEET[3 * j], FEET[3 * j + 1], FEET[3 * j + 2]
         d = pd + r20 * rx + r21 * ry + r22 * rz - ground
         if d <= 0.0:
