@@ -35,7 +35,7 @@ CORE_MODULES = (
     "autopilot.control.*", "autopilot.estimation.*", "autopilot.modes.*",
     "autopilot.mavlink.*", "autopilot.logging.*",
     "sitl.dynamics", "sitl.sensors", "sitl.environment", "sitl.world", "sitl.airframe", "sitl.battery",
-    "sitl.lockstep", "sitl.vehicle",
+    "sitl.lockstep", "sitl.vehicle", "sitl.plant_kernel", "sitl.plant_step", "sitl.plant_jit", "sitl.turbulence",
     "gcs_scripts.planning.*",
 )
 

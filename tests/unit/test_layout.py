@@ -25,7 +25,8 @@ import os
 import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-SITL_CORE = ("airframe", "dynamics", "sensors", "environment", "lockstep", "battery", "world")
+SITL_CORE = ("airframe", "dynamics", "sensors", "environment", "lockstep", "battery", "world", "plant_kernel",
+             "plant_step", "plant_jit", "turbulence")
 IMPURE = {"socket", "threading", "time", "random", "zenoh"}
 
 
