@@ -199,3 +199,43 @@ def test_same_inputs_bit_identical():
             x, _ = d.step(x, [400.0 + 50.0 * ((k // 100 + i) % 3) for i in range(d.n)], (2.0, -1.0, 0.0), 0.001)
         return x
     assert run() == run()
+
+
+# ----------------------------------------------------------------------------- airframe fields
+def _hexa_data():
+    with open(resolve("hexa_x"), "rb") as f:
+        return tomllib.load(f)
+
+
+def test_plant_fields_are_optional_with_documented_defaults():
+    data = _hexa_data()
+    for k in ("motor_tau_up_s", "motor_tau_down_s", "rotor_inertia_kg_m2", "drag_quad_n_s2_m2", "rotor_drag_coefficient",
+              "rolling_moment_coefficient", "contact_points_m", "contact_stiffness_n_m", "contact_damping_n_s_m",
+              "contact_friction", "esc_voltage_ref_v"):
+        data.pop(k)
+    af = parse_airframe(data, "bare.toml")
+    assert af.motor_tau_up_s == af.motor_tau_down_s == af.motor_tau_s
+    assert af.rotor_inertia_kg_m2 == af.rotor_drag_coefficient == af.rolling_moment_coefficient == 0.0
+    assert af.contact_points_m == tuple((r.x_m, r.y_m, 0.1) for r in af.rotors)
+    sink = af.mass_kg * 9.80665 / (len(af.contact_points_m) * af.contact_stiffness_n_m)
+    assert sink == pytest.approx(0.001)
+    d = Dynamics(af)                                  # and it rests at p_d = 0
+    x = d.initial_state()
+    for _ in range(500):
+        x, contact = d.step(x, [d.w_min] * d.n, NO_WIND, 0.001)
+    assert abs(x[2]) < 1e-4 and contact is not None
+
+
+@pytest.mark.parametrize("key,value,word", [("motor_tau_up_s", 0.0, "positive"), ("rotor_inertia_kg_m2", -1e-5, "negative"),
+                                            ("drag_quad_n_s2_m2", [0.1, 0.1], "3 numbers"),
+                                            ("contact_points_m", [[0.1, 0.1, 0.1]], "at least 3"),
+                                            ("contact_friction", float("nan"), "finite"),
+                                            ("esc_voltage_ref_v", 0.0, "positive")])
+def test_plant_field_errors_name_the_field(key, value, word):
+    from autopilot.airframe_file import AirframeError
+    data = _hexa_data()
+    data[key] = value
+    with pytest.raises(AirframeError) as ei:
+        parse_airframe(data, "bad.toml")
+    msg = str(ei.value)
+    assert key in msg and "bad.toml" in msg and word in msg and "\n" not in msg
