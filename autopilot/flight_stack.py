@@ -22,10 +22,11 @@ from autopilot.control.manual_altitude import AltitudeSticks, tilt_thrust
 from autopilot.control.manual_input import ManualControlMonitor
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
+from autopilot.effectiveness import rotor_params
 from autopilot.frames import quat_to_euler, quat_yaw, wrap_pi
 from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
-from autopilot.mixer import Mixer
+from autopilot.mixer import Mixer, mixer_from_params
 from autopilot.modes.commander import Commander, Inputs
 from autopilot.modes.geofence import Geofence
 from autopilot.modes.mode_table import Mode
@@ -83,8 +84,13 @@ class FlightStack:
         hover = geom.mass_kg * GRAVITY_M_S2 / self.mixer.thrust_max_n
         if "MPC_THR_HOVER" in params and abs(params["MPC_THR_HOVER"] - params.definition("MPC_THR_HOVER").default) < 1e-9:
             params.set("MPC_THR_HOVER", round(min(0.8, max(0.1, hover)), 3))
-        if "CA_ROTOR_COUNT" in params:
-            params.set("CA_ROTOR_COUNT", len(geom.rotors))
+        ca_airframe = rotor_params(geom)
+        for name, value in ca_airframe.items():            # the airframe's CA_* (PX4: param set-default) ...
+            if name in params and params[name] == params.definition(name).default:
+                params.set(name, value)
+        if any(n in params and params[n] != v for n, v in ca_airframe.items()):   # ... unless set before boot
+            self.mixer = mixer_from_params(params, geom)
+        self._ca_values = self._ca_snapshot()
         if "MAV_TYPE" in params:
             params.set("MAV_TYPE", geom.mav_type)
         self.rate = RateControl(params)
@@ -347,7 +353,15 @@ class FlightStack:
         gf = self.geofence_status
         return gf is not None and gf.triggered and int(self.p["GF_ACTION"]) != 0
 
+    def _ca_snapshot(self) -> tuple:
+        """The CA_ROTOR_COUNT / CA_ROTORn_* values the allocation was built from."""
+        return tuple(v for n, v in self.p.items() if n.startswith("CA_ROTOR"))
+
     def _reload(self) -> None:
+        ca = self._ca_snapshot()
+        if ca != self._ca_values:          # PX4 rebuilds the effectiveness when a CA_ROTOR* parameter changes
+            self._ca_values = ca
+            self.mixer = mixer_from_params(self.p, self.geom)
         self.rate.load(self.p)
         self.att.load(self.p)
         self.pos.load(self.p)

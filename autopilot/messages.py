@@ -441,13 +441,19 @@ class RotorGeometry:
     k_m_m : float
         Yaw moment per newton of thrust (PX4 ``CA_ROTORn_KM``), m (N m per N).
     thrust_max_n : float
-        Thrust at full command, N.
+        Thrust at full command, N (PX4 ``CA_ROTORn_CT``).
+    z_m : float
+        Rotor position along the body FRD z axis (down), m (PX4 ``CA_ROTORn_PZ``).
+    axis : tuple of 3 float
+        Thrust direction, body FRD (PX4 ``CA_ROTORn_AX/AY/AZ``; only the direction counts), default up (0, 0, -1).
     """
     x_m: float
     y_m: float
     spin: int            # +1 counter-clockwise seen from above (positive FRD yaw moment), -1 clockwise
     k_m_m: float         # yaw moment per newton of thrust
     thrust_max_n: float
+    z_m: float = 0.0
+    axis: Vec3 = (0.0, 0.0, -1.0)
 
 
 @dataclass(frozen=True, slots=True)

@@ -6,14 +6,14 @@ Effectiveness (PX4 ``ActuatorEffectivenessRotors``) per unit of normalised rotor
 (roll torque, pitch torque, yaw torque, collective thrust up), all in N m / N.
 
 :func:`moment_matrix` is the notes' ``m_b = M T`` matrix (moments per newton of rotor thrust); with
-the notes' hexa layout its first two rows are exactly ``[l c60, l, l c60, -l c60, -l, -l c60]`` and
-``[-l s60, 0, l s60, l s60, 0, -l s60]``; its yaw row is ``(-1)^(i-1) k_m``, i.e. the notes' printed
+the notes' hexa layout (airframe ``hexa_x_notes``) its first two rows are exactly
+``[l c60, l, l c60, -l c60, -l, -l c60]`` and ``[-l s60, 0, l s60, l s60, 0, -l s60]``; its yaw row is ``(-1)^(i-1) k_m``, i.e. the notes' printed
 yaw row ``[-k_m, k_m, ...]`` times -1: the notes print that row in their z-up force convention, while
 ``M_i = (-1)^(i-1) k_m T_i`` is FRD.  The sign mapping is tested in tests/unit/test_mixer.py.
 
 Allocation (PX4 ``ControlAllocationPseudoInverse`` + ``SequentialDesaturation``, airmode disabled):
-``u = M_norm c`` with ``c = (roll, pitch, yaw, thrust)`` normalised; roll/pitch/yaw columns scaled so
-the largest rotor change per unit torque is 1, the thrust column so thrust 1 = all rotors at 1.
+``u = M_norm c`` with ``c = (roll, pitch, yaw, thrust)`` normalised as PX4 does (:mod:`autopilot.effectiveness`):
+roll and pitch by one common scale, yaw by its largest entry, thrust so thrust 1 = all rotors at 1.
 Desaturation priority roll/pitch > thrust > yaw: mix roll+pitch+thrust, reduce thrust only, then
 roll, then pitch; add yaw and desaturate it (15 % widened upper bound); finally reduce thrust.
 The axes that could not be allocated are reported for the rate controller's anti-windup.
@@ -24,54 +24,15 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from autopilot.effectiveness import (allocation_pinv, allocation_scale, effectiveness, effectiveness_6dof,  # noqa: F401
+                                     geometry_from_params, moment_matrix, normalized_mix)
 from autopilot.messages import AirframeGeometry
 from autopilot.params import INT32, ParamDef
 
 PARAMS = (
     ParamDef("MC_AIRMODE", 0, 0, 0, "", "Multicopter air-mode (0 disabled: thrust may only be reduced; "
              "roll/pitch and yaw air-mode are not implemented, so only 0 is accepted)", INT32),
-    ParamDef("CA_ROTOR_COUNT", 6, 3, 12, "", "Number of rotors (read-only: from the airframe)", INT32),
 )
-
-
-def effectiveness(geom: AirframeGeometry) -> np.ndarray:
-    """4 x n effectiveness matrix per unit normalised rotor command (N m, N m, N m, N).
-
-    Column i is ``(-y_i T_max,i, x_i T_max,i, spin_i k_m,i T_max,i, T_max,i)`` (PX4
-    ``ActuatorEffectivenessRotors``): roll, pitch and yaw torque about the body FRD axes and thrust
-    along -z (up), for rotor i at command 1.
-
-    Parameters
-    ----------
-    geom : AirframeGeometry
-        Rotor positions (body FRD, m), spins, moment coefficients (m) and maximum thrusts (N).
-
-    Returns
-    -------
-    numpy.ndarray, shape (4, n)
-        Rows roll/pitch/yaw torque (N m) and collective thrust (N); n = number of rotors.
-    """
-    cols = []
-    for r in geom.rotors:
-        t = r.thrust_max_n
-        cols.append((-r.y_m * t, r.x_m * t, r.spin * r.k_m_m * t, t))
-    return np.array(cols, dtype=float).T
-
-
-def moment_matrix(geom: AirframeGeometry) -> np.ndarray:
-    """The notes' 3 x n matrix ``M`` in ``m_b = M T``: body moments per newton of each rotor's thrust (FRD).
-
-    Parameters
-    ----------
-    geom : AirframeGeometry
-        Rotor positions (body FRD, m), spins and moment coefficients (m).
-
-    Returns
-    -------
-    numpy.ndarray, shape (3, n)
-        Column i is ``(-y_i, x_i, spin_i k_m,i)``, N m per N of rotor i's thrust.
-    """
-    return np.array([(-r.y_m, r.x_m, r.spin * r.k_m_m) for r in geom.rotors], dtype=float).T
 
 
 @dataclass(frozen=True, slots=True)
@@ -145,6 +106,8 @@ class Mixer:
     ----------
     geom : AirframeGeometry
         The airframe's rotors (positions body FRD, m; spins; k_m, m; maximum thrust, N).
+    num_actuators : int, optional
+        Configured rotors for the roll/pitch normalisation (PX4's ``n``); default: all of ``geom``'s.
 
     Attributes
     ----------
@@ -160,22 +123,23 @@ class Mixer:
         Collective thrust at normalised thrust 1, N.
     B_norm : numpy.ndarray, shape (4, n)
         Effectiveness in normalised units (``B_norm @ mix = I``).
+    px4_scale : numpy.ndarray, shape (6,)
+        PX4's column divisors (:func:`allocation_scale`): roll, pitch, yaw, Fx, Fy, Fz.
     """
-    def __init__(self, geom: AirframeGeometry):
+    def __init__(self, geom: AirframeGeometry, num_actuators: int | None = None):
         self.geom = geom
         self.n = len(geom.rotors)
         self.B = effectiveness(geom)
-        pinv = np.linalg.pinv(self.B)                     # n x 4
-        scale = np.ones(4)
-        for j in range(3):
-            m = np.max(np.abs(pinv[:, j]))
-            scale[j] = 1.0 / m if m > 0 else 0.0
-        scale[3] = 1.0 / np.mean(pinv[:, 3])              # thrust 1 -> all rotors 1 (on average)
-        self.mix = pinv * scale                           # normalised: u = mix @ c
-        # B @ mix = diag(scale): one unit of normalised command j is scale[j] N m (or N)
+        pinv6 = allocation_pinv(effectiveness_6dof(geom))  # n x 6
+        # PX4 divides the columns by px4_scale; one unit of normalised command j is then 1/px4_scale[j] N m (N)
+        self.px4_scale = allocation_scale(pinv6, num_actuators or self.n)
+        self.mix = normalized_mix(pinv6, self.px4_scale)  # normalised: u = mix @ c
+        eps = 1.1920929e-07
+        s4 = self.px4_scale[[0, 1, 2, 5]]
+        scale = np.where(s4 > eps, 1.0 / np.where(s4 > eps, s4, 1.0), 1.0)
         self.torque_per_unit = scale[:3].copy()            # N m per unit normalised torque
         self.thrust_max_n = float(scale[3])                # N at normalised thrust 1
-        self.B_norm = np.diag(1.0 / np.where(scale > 0, scale, 1.0)) @ self.B
+        self.B_norm = np.diag(1.0 / scale) @ self.B
         cols = [tuple(float(v) for v in self.mix[:, j]) for j in range(4)]
         self._roll, self._pitch, self._yaw, self._thrust = cols
         self._bn = [tuple(float(v) for v in self.B_norm[i, :]) for i in range(4)]
@@ -221,3 +185,23 @@ class Mixer:
         un = tuple(w - g for w, g in zip(want, got))
         eps = 1e-3
         return Allocation(motors, tuple(u > eps for u in un), tuple(u < -eps for u in un), un)
+
+
+def mixer_from_params(params, base: AirframeGeometry) -> Mixer:
+    """The allocation the CA_ROTOR_COUNT / CA_ROTORn_* parameters describe (PX4 rebuilds it when they change).
+
+    Parameters
+    ----------
+    params : ParamStore or mapping of str to float
+        Holds ``CA_ROTOR_COUNT`` and ``CA_ROTORn_*`` (see :mod:`autopilot.effectiveness`).
+    base : AirframeGeometry
+        The airframe: name, MAV_TYPE, mass, inertia and the number of motor outputs.
+
+    Returns
+    -------
+    Mixer
+        Built from :func:`autopilot.effectiveness.geometry_from_params`; outputs at or beyond CA_ROTOR_COUNT
+        have no effectiveness (always 0), the roll/pitch normalisation counts the configured rotors only.
+    """
+    geom = geometry_from_params(params, base)
+    return Mixer(geom, max(1, min(int(params["CA_ROTOR_COUNT"]), len(geom.rotors))))

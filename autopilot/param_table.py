@@ -9,7 +9,7 @@ The logger's ``SDLOG_*`` (:mod:`autopilot.logging.params`) are in the table only
 """
 from __future__ import annotations
 
-from autopilot import battery, mixer, system_params
+from autopilot import battery, effectiveness, mixer, system_params
 from autopilot.calibration import correction as calibration
 from autopilot.control import attitude, manual, position, rate
 from autopilot.estimation import ekf_params
@@ -18,7 +18,7 @@ from autopilot.modes import commander, geofence, navigator
 from autopilot.params import ParamDef, ParamStore
 
 _MODULES = (system_params, rate, attitude, position, mixer, commander, navigator, ekf_params, battery, calibration,
-            geofence, manual)
+            geofence, manual, effectiveness)
 
 
 def collect_defs(with_logger: bool = False) -> list[ParamDef]:

@@ -34,8 +34,8 @@ def _error(path) -> str:
 
 def test_shipped_airframes_load():
     names = shipped()
-    assert {"quad_x", "hexa_x", "octo_x"} <= set(names)
-    counts = {"quad_x": 4, "hexa_x": 6, "octo_x": 8}
+    assert {"quad_x", "hexa_x", "hexa_x_notes", "octo_x"} <= set(names)
+    counts = {"quad_x": 4, "hexa_x": 6, "hexa_x_notes": 6, "octo_x": 8}
     for n in names:
         af = load_airframe(n)
         assert af.n_rotors == counts.get(n, af.n_rotors)
@@ -46,8 +46,8 @@ def test_shipped_airframes_load():
         assert af.mass_kg * GRAVITY_M_S2 < 0.8 * af.n_rotors * af.thrust_max_n
 
 
-def test_hexa_layout_is_the_notes_layout():
-    af = load_airframe("hexa_x")
+def test_hexa_notes_layout_is_the_notes_layout():
+    af = load_airframe("hexa_x_notes")
     l = af.arm_length_m
     expect = [(-l * math.cos(math.pi / 6), -l / 2), (0.0, -l), (l * math.cos(math.pi / 6), -l / 2),
               (l * math.cos(math.pi / 6), l / 2), (0.0, l), (-l * math.cos(math.pi / 6), l / 2)]
@@ -89,13 +89,13 @@ def test_unknown_field(tmp_path, hexa_text):
 
 
 def test_unknown_and_bad_rotor_fields(tmp_path, hexa_text):
-    text = hexa_text.replace("{ angle_deg = 210.0, spin = 1 }", "{ angle_deg = 210.0, spin = 1, pitch_in = 4.5 }")
+    text = hexa_text.replace("{ angle_deg = 90.0,  spin = -1 }", "{ angle_deg = 90.0, spin = -1, pitch_in = 4.5 }")
     msg = _error(_write(tmp_path, text))
     assert "rotors[0].pitch_in" in msg and "broken.toml" in msg
-    text = hexa_text.replace("{ angle_deg = 270.0, spin = -1 }", "{ angle_deg = 270.0, spin = 2 }")
+    text = hexa_text.replace("{ angle_deg = 270.0, spin = 1 }", "{ angle_deg = 270.0, spin = 2 }")
     msg = _error(_write(tmp_path, text))
     assert "rotors[1].spin" in msg
-    text = hexa_text.replace("{ angle_deg = 270.0, spin = -1 }", "{ spin = -1 }")
+    text = hexa_text.replace("{ angle_deg = 270.0, spin = 1 }", "{ spin = 1 }")
     msg = _error(_write(tmp_path, text))
     assert "rotors[1].angle_deg" in msg and "missing" in msg
 

@@ -1,4 +1,5 @@
-"""Control allocation: the notes' hexarotor moment matrix, the octorotor question, PX4-style desaturation."""
+"""Control allocation: the notes' hexarotor moment matrix (airframe ``hexa_x_notes``), the octorotor question,
+PX4's normalisation (one roll/pitch scale) and PX4-style desaturation."""
 from __future__ import annotations
 
 import math
@@ -15,7 +16,8 @@ C60, S60 = math.cos(math.radians(60)), math.sin(math.radians(60))
 
 @pytest.fixture(scope="module")
 def hexa():
-    return load_airframe("hexa_x")
+    """The course notes' hexa layout (rotors numbered round the frame, spins (-1)^(i-1))."""
+    return load_airframe("hexa_x_notes")
 
 
 @pytest.fixture(scope="module")
@@ -50,22 +52,44 @@ def test_moment_matrix_agrees_with_the_dynamics(hexa, hexa_mixer):
 
 
 def test_hexa_normalisation_like_px4(hexa_mixer):
+    """PX4 ControlAllocationPseudoInverse: roll and pitch share one scale sqrt(max|col|^2 / (n/2)), yaw is scaled
+    by its largest entry, thrust so that thrust 1 = all rotors at 1."""
     mix = hexa_mixer.mix
     # a unit roll torque changes the mid motors (rotors 2 and 5, y = -l and +l) by +-1, the diagonal ones by +-0.5
     np.testing.assert_allclose(mix[:, 0], [0.5, 1.0, 0.5, -0.5, -1.0, -0.5], atol=1e-12)
+    # pitch: the same scale as roll, so the diagonal rotors move by +-cos(30 deg), not by +-1
+    np.testing.assert_allclose(mix[:, 1], [-S60, 0.0, S60, S60, 0.0, -S60], atol=1e-12)
+    np.testing.assert_allclose([mix[:, 0] @ mix[:, 0], mix[:, 1] @ mix[:, 1]], [3.0, 3.0], atol=1e-12)  # n/2
     np.testing.assert_allclose(mix[:, 2], [1, -1, 1, -1, 1, -1], atol=1e-12)          # yaw: spin direction
     np.testing.assert_allclose(mix[:, 3], 1.0, atol=1e-12)                            # thrust 1: all rotors at 1
-    assert max(abs(mix[:, 1])) == pytest.approx(1.0)
+
+
+@pytest.mark.parametrize("name", ["quad_x", "hexa_x", "hexa_x_notes", "octo_x"])
+def test_roll_and_pitch_share_one_scale(name):
+    """No roll/pitch asymmetry: one unit of normalised roll and of pitch is the same torque (PX4's common scale);
+    the old per-axis max-entry scale made a hexa's unit pitch 15.5 % stronger than its unit roll."""
+    af = load_airframe(name)
+    m = Mixer(af.geometry())
+    tpu = m.torque_per_unit
+    old_scale = [1.0 / np.max(np.abs(np.linalg.pinv(m.B)[:, j])) for j in range(2)]
+    print(f"\n{name}: N m per unit roll/pitch/yaw {np.round(tpu, 4)}, old per-axis scale "
+          f"{np.round(old_scale, 4)} (pitch/roll {old_scale[1] / old_scale[0]:.3f})")
+    assert tpu[0] == pytest.approx(tpu[1], rel=1e-12)
+    n = af.n_rotors
+    assert m.mix[:, 0] @ m.mix[:, 0] == pytest.approx(n / 2) and m.mix[:, 1] @ m.mix[:, 1] == pytest.approx(n / 2)
+    assert np.max(m.mix[:, 2]) == pytest.approx(1.0)
 
 
 def test_octorotor_question_arm_0_3m():
     """'What is the control allocation matrix for an octorotor with arm length 0.3 m?'  Rotors at
-    22.5 + 45 k deg, alternating spin.  m_b = M T with M_xi = -y_i, M_yi = x_i, M_zi = spin_i k_m."""
+    22.5 + 45 k deg, alternating spin round the frame, in PX4's octo-X motor order (octa_x: 22.5 CW,
+    202.5 CW, 67.5 CCW, 157.5 CCW, 337.5 CCW, 247.5 CCW, 292.5 CW, 112.5 CW).
+    m_b = M T with M_xi = -y_i, M_yi = x_i, M_zi = spin_i k_m."""
     af = load_airframe("octo_x")
     assert af.arm_length_m == 0.3
     l, km = 0.3, af.k_m
-    ang = np.radians(22.5 + 45.0 * np.arange(8))
-    spin = np.array([1, -1, 1, -1, 1, -1, 1, -1])
+    ang = np.radians([22.5, 202.5, 67.5, 157.5, 337.5, 247.5, 292.5, 112.5])
+    spin = np.array([-1, -1, 1, 1, 1, 1, -1, -1])
     M = moment_matrix(af.geometry())
     expect = np.vstack([-l * np.sin(ang), l * np.cos(ang), spin * km])
     print("\noctorotor (l = 0.3 m) M =\n", np.array2string(M, precision=4, suppress_small=True))
