@@ -1,14 +1,18 @@
 """``python -m autopilot``: the flight stack alone, flying a simulator over PX4's simulator MAVLink API.
 
-    python -m autopilot --simulator tcp:127.0.0.1:4560 [--instance N] [--truth-control] [--log-dir DIR]
+    python -m autopilot --simulator tcp:127.0.0.1:4560 | serial:PATH:BAUD | udp:HOST:PORT
+                        [--instance N] [--truth-control] [--log-dir DIR]
                         [--param NAME=VALUE ...] [--airframe hexa_x]
                         [--signing gcs=POLICY,api=POLICY] [--signing-key FILE | --signing-passphrase TEXT]
                         [--bind HOST [--insecure]] [--gcs-target HOST:PORT] [--api-target HOST:PORT]
 
 It is the TCP client of ``python -m sitl --sim-only`` (or of any PX4-compatible simulator), runs in
 lockstep with it (its clock is the simulator's HIL_SENSOR time) and exposes the same ground-station
-ports as ``python -m sitl``: GCS UDP 18570+N -> 14550, API UDP 14580+N -> 14540+N.  Bad arguments
-give one clear line on stderr and exit status 2.
+ports as ``python -m sitl``: GCS UDP 18570+N -> 14550, API UDP 14580+N -> 14540+N.  With
+``serial:PATH:BAUD`` or ``udp:HOST:PORT`` it is the flight controller of a HITL simulator (``python -m
+sitl --hitl``): free-running on its own wall clock, as a PX4 board with SYS_HITL=1
+(:mod:`autopilot.shell.hitl_link`).  Bad arguments (and a serial port that cannot be opened) give one clear
+line on stderr and exit status 2.
 """
 from __future__ import annotations
 
@@ -36,7 +40,8 @@ class _OneLineParser(argparse.ArgumentParser):
 def build_parser() -> argparse.ArgumentParser:
     from autopilot.shell.link_options import add_link_arguments
     ap = _OneLineParser(prog="python -m autopilot", description=__doc__.splitlines()[0])
-    ap.add_argument("--simulator", default=None, help="tcp:HOST:PORT of the simulator (default tcp:127.0.0.1:4560+N)")
+    ap.add_argument("--simulator", default=None, help="tcp:HOST:PORT of the lockstep simulator (default "
+                    "tcp:127.0.0.1:4560+N), or a free-running HITL link serial:PATH:BAUD / udp:HOST:PORT")
     ap.add_argument("--instance", type=int, default=0, help="instance N: sysid N+1, ports +N")
     ap.add_argument("--airframe", default="hexa_x", help="shipped airframe name or TOML file (control allocation)")
     ap.add_argument("--truth-control", action="store_true", help="fly on the simulator's ground truth instead of the EKF")
@@ -68,10 +73,14 @@ def main(argv=None) -> int:
     if not (0 <= args.instance <= 200):
         print(f"{prog}: --instance {args.instance}: must be 0..200", file=sys.stderr)
         return 2
+    from autopilot.shell.hil_transport import LinkKind, LinkSpecError, parse_link
     try:
-        sim = parse_simulator_url(args.simulator) if args.simulator else ("127.0.0.1", 4560 + args.instance)
+        if args.simulator and args.simulator.strip().split(":", 1)[0] in ("serial", "udp"):
+            sim = parse_link(args.simulator, "--simulator", (LinkKind.SERIAL, LinkKind.UDP, LinkKind.TCP))
+        else:
+            sim = parse_simulator_url(args.simulator) if args.simulator else ("127.0.0.1", 4560 + args.instance)
         geom = load_geometry(args.airframe)
-    except ConfigError as e:
+    except (ConfigError, LinkSpecError) as e:
         print(f"{prog}: {e}", file=sys.stderr)
         return 2
     overrides = dict(args.param)
@@ -86,6 +95,15 @@ def main(argv=None) -> int:
     except SigningConfigError as e:
         print(f"{prog}: {e}", file=sys.stderr)
         return 2
+    if not isinstance(sim, tuple):                        # a HITL link: the port must open (one line if not)
+        from autopilot.shell.hil_transport import LinkDown, open_link
+        probe = open_link(sim, server=False)
+        try:
+            probe.open()
+        except LinkDown as e:
+            print(f"{prog}: --simulator: {e}", file=sys.stderr)
+            return 2
+        probe.close()
     cfg = ClientConfig(simulator=sim, instance=args.instance, airframe=args.airframe, truth_control=args.truth_control,
                        log_dir=args.log_dir, param_overrides=overrides, quiet=args.quiet, signing=signing,
                        bind_host=args.bind, gcs_target=args.gcs_target, api_target=args.api_target,
@@ -97,6 +115,8 @@ def main(argv=None) -> int:
         what = "" if isinstance(e, PortInUseError) else "cannot open the MAVLink ports: "
         print(f"{prog}: instance {args.instance}: {what}{e}", file=sys.stderr)
         return 2
+    if client.hitl is not None:
+        client.hitl.open()
     install_signal_handlers(client)
     return client.run()
 

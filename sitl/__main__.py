@@ -56,6 +56,10 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--truth-control", action="store_true", help="fly on ground truth instead of the EKF")
     ap.add_argument("--stream-truth", action="store_true",
                     help="stream ground truth (HIL_STATE_QUATERNION) unasked (default: only on SET_MESSAGE_INTERVAL)")
+    ap.add_argument("--hitl", default=None, metavar="URL",
+                    help="hardware in the loop: serve PX4's HITL link on serial:PATH:BAUD or udp:HOST:PORT, "
+                         "free-running at real time (the simulator alone, as --sim-only, for a flight controller "
+                         "with SYS_HITL=1)")
     ap.add_argument("--estimator", choices=("ekf", "external"), default="ekf",
                     help="ekf: the in-process EKF; external: the estimate of a separate localizer process "
                          "(python -m autopilot.shell.localizer) received on the zenoh bus")
@@ -87,8 +91,20 @@ MAX_INSTANCE = 200
 def main(argv=None) -> int:
     args = build_parser().parse_args(argv)
     from autopilot.shell.link_options import check_bind, insecure_host, probe_ports, vehicle_ports
+    hitl = None
+    if args.hitl is not None:
+        from autopilot.shell.hil_transport import LinkSpecError, parse_link
+        try:
+            hitl = parse_link(args.hitl, "--hitl")
+        except LinkSpecError as e:
+            print(f"python -m sitl: {e}", file=sys.stderr)
+            return 2
+        if args.count != 1 or (args.speed != 1.0):
+            print("python -m sitl: --hitl runs one vehicle at real time (no --count, no --speed)", file=sys.stderr)
+            return 2
+        args.sim_only = True           # the flight controller is the other end: no flight stack, no ground links
     bind_error = check_bind(args)
-    if not bind_error and args.count == 1 and 0 <= args.instance <= MAX_INSTANCE:   # ports taken: fail at start-up
+    if not bind_error and args.count == 1 and hitl is None and 0 <= args.instance <= MAX_INSTANCE:   # ports taken: fail at start-up
         bind_error = probe_ports(args.bind, vehicle_ports(args.instance, args.sim_only))
         bind_error = bind_error and f"instance {args.instance}: {bind_error}"
     if bind_error:
@@ -161,6 +177,9 @@ def main(argv=None) -> int:
         return run_fleet(args, sys.argv[1:] if argv is None else list(argv))
     sim_cfg = SimConfig(airframe=args.airframe, home_lla=args.home, seed=args.seed, sensor_preset=args.sensors,
                         wind=wind, spawn_ned_m=spawn, sensor_offsets=args.sensor_offsets)
+    if hitl is not None:
+        from sitl.hitl_server import run_hitl     # PX4 HITL link (serial / UDP), free-running
+        return run_hitl(args, sim_cfg, world, hitl)
     if args.sim_only:
         from sitl.hil_server import run_sim_only  # PX4 simulator MAVLink API on TCP 4560+N
         return run_sim_only(args, sim_cfg, world)

@@ -19,6 +19,9 @@ be swapped for a PX4-compatible counterpart).  Like PX4's ``SimulatorMavlink`` t
 * Failure injection (``MAV_CMD_INJECT_FAILURE``) acts here, on the received samples: ``off`` drops
   them, ``stuck`` repeats the last good one.
 
+With ``--simulator serial:PATH:BAUD`` or ``udp:HOST:PORT`` the link is PX4's HITL link instead, free-running on
+this process's own clock (:mod:`autopilot.shell.hitl_link`): no lockstep flag, HIL_SENSOR stamped on our clock.
+
 The airframe geometry (control allocation) is configured on this side, as PX4's airframe scripts do:
 ``--airframe`` names a shipped airframe file (``autopilot/airframes/NAME.toml``) or a path.
 """
@@ -44,6 +47,8 @@ from autopilot.messages import (AirframeGeometry, BaroSample, GpsSample, GroundT
                                 SensorFrame, VehicleState)
 from autopilot.param_table import build_registry
 from autopilot.shell.flight_logger import FlightLogger
+from autopilot.shell.hil_transport import LinkSpec
+from autopilot.shell.hitl_link import FreeRunningLink
 from autopilot.shell.link_service import LinkService
 from autopilot.shell.metadata_service import serve_metadata
 from autopilot.stack_io import StackInput
@@ -94,7 +99,7 @@ def load_geometry(name_or_path: str = "hexa_x") -> AirframeGeometry:
 
 @dataclass
 class ClientConfig:
-    simulator: tuple[str, int] = ("127.0.0.1", 4560)
+    simulator: tuple[str, int] | LinkSpec = ("127.0.0.1", 4560)   # TCP lockstep, or a serial / UDP HITL link
     instance: int = 0
     airframe: str = "hexa_x"
     truth_control: bool = False
@@ -143,6 +148,9 @@ class HilClient:
             self.flight_log.boot(0)
         self.codec = Codec(self.sysid, 1)
         self.running = True
+        self.hitl = FreeRunningLink(cfg.simulator, self.codec, self.log) if isinstance(cfg.simulator, LinkSpec) \
+            else None                  # free-running HITL link (serial / UDP), else TCP lockstep
+        self._t0 = time.monotonic()
         # simulator link
         self.sock: socket.socket | None = None
         self.parser = Parser(stream=True)
@@ -215,6 +223,8 @@ class HilClient:
     # ------------------------------------------------------------------ simulator link
     def _connect(self, wall: float) -> None:
         self._next_connect = wall + RECONNECT_S
+        if self.hitl is not None:
+            return
         host, port = self.cfg.simulator
         s = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
         s.settimeout(0.5)
@@ -246,6 +256,9 @@ class HilClient:
             self._next_connect = time.monotonic() + RECONNECT_S
 
     def _send_sim(self, msg) -> None:
+        if self.hitl is not None:
+            self.hitl.send(self.codec.encode(msg), time.monotonic())
+            return
         if self.sock is None:
             return
         try:
@@ -254,6 +267,10 @@ class HilClient:
             self._disconnect(f"send: {e}")
 
     def _read_sim(self) -> None:
+        if self.hitl is not None:
+            for msg in self.hitl.read(time.monotonic()):
+                self._handle_safely(msg)
+            return
         s = self.sock
         if s is None:
             return
@@ -270,12 +287,15 @@ class HilClient:
             self._disconnect("closed by the simulator")
             return
         for msg in self.parser.feed(data):
-            try:
-                self.handle_sim(msg)
-            except Exception as e:    # a bad message from the simulator never takes the process down
-                self.log(f"error handling simulator {msg.get_type()}: {type(e).__name__}: {e}")
+            self._handle_safely(msg)
             if self.sock is None:
                 return
+
+    def _handle_safely(self, msg) -> None:
+        try:
+            self.handle_sim(msg)
+        except Exception as e:    # a bad message from the simulator never takes the process down
+            self.log(f"error handling simulator {msg.get_type()}: {type(e).__name__}: {e}")
 
     # ------------------------------------------------------------------ simulator messages
     def handle_sim(self, msg) -> None:
@@ -295,6 +315,8 @@ class HilClient:
     def on_hil_gps(self, m) -> None:
         t = int(m.time_usec)
         now = self.t_us
+        if self.hitl is not None:                       # free-running: the time of validity on our clock
+            t = min(self.hitl.clock.to_local(t, now), now)
         if not (now - 1_000_000 <= t <= now + 10_000):   # not a plausible time of validity: receipt time
             t = now
         vn, ve, vd = m.vn / 100.0, m.ve / 100.0, m.vd / 100.0
@@ -334,7 +356,9 @@ class HilClient:
 
     def on_hil_sensor(self, m) -> None:
         t = int(m.time_usec)
-        if self._stepped and t <= self.t_us:
+        if self.hitl is not None:                       # free-running: our own clock
+            t = self.hitl.clock.stamp(t, int((time.monotonic() - self._t0) * 1e6))
+        elif self._stepped and t <= self.t_us:
             if t < self.t_us - 1_000_000 and self._fresh_link:
                 # a new (restarted) simulator: its clock starts again; so does the flight stack
                 self.log(f"simulator time went back from {self.t_us / 1e6:.2f} to {t / 1e6:.2f} s: restarting the flight stack")
@@ -380,7 +404,8 @@ class HilClient:
             for i, u in enumerate(out.motors[:16]):
                 controls[i] = min(1.0, max(0.0, float(u))) if u == u else 0.0
         mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
-        self._send_sim(M.MAVLink_hil_actuator_controls_message(t_us, controls, mode, LOCKSTEP_FLAG))
+        flags = 0 if self.hitl is not None else LOCKSTEP_FLAG
+        self._send_sim(M.MAVLink_hil_actuator_controls_message(t_us, controls, mode, flags))
 
     # ------------------------------------------------------------------ main loop
     def service(self, wall: float) -> None:
@@ -390,18 +415,25 @@ class HilClient:
             self._reboot()
 
     def run(self) -> int:
-        host, port = self.cfg.simulator
+        sim_url = self.hitl.describe() if self.hitl is not None else "tcp:%s:%d" % self.cfg.simulator
         self.log(f"flight stack {self.sysid} ({self.geom.name}) up: {self.net.describe()}, "
-                 f"simulator tcp:{host}:{port}{', truth control' if self.cfg.truth_control else ''}")
+                 f"simulator {sim_url}{', truth control' if self.cfg.truth_control else ''}")
         udp = self.net.sockets()
         next_service = 0.0
         while self.running:
             wall = time.monotonic()
-            if self.sock is None and wall >= self._next_connect:
-                self._connect(wall)
-            rlist = list(udp) + ([self.sock] if self.sock is not None else [])
+            if self.hitl is not None:
+                self.hitl.service(wall, M.MAVLink_heartbeat_message(
+                    self.geom.mav_type, M.MAV_AUTOPILOT_PX4, 0, 0, M.MAV_STATE_ACTIVE, 3))
+                fd = self.hitl.fileno()
+                sim_r = [fd] if fd is not None else []
+            else:
+                if self.sock is None and wall >= self._next_connect:
+                    self._connect(wall)
+                sim_r = [self.sock] if self.sock is not None else []
+            rlist = list(udp) + sim_r
             timeout = max(0.0, min(next_service - wall, SERVICE_S))
-            if self.sock is None:
+            if self.sock is None and self.hitl is None:
                 timeout = max(0.0, min(timeout, self._next_connect - wall))
             try:
                 r, _, _ = select.select(rlist, [], [], timeout)
@@ -411,7 +443,7 @@ class HilClient:
                 r = []
                 if self.sock is not None and self.sock.fileno() < 0:
                     self.sock = None
-            if self.sock is not None and self.sock in r:
+            if sim_r and sim_r[0] in r:
                 self._read_sim()
             wall = time.monotonic()
             if wall >= next_service or any(s in r for s in udp):
@@ -421,6 +453,8 @@ class HilClient:
         return 0
 
     def close(self) -> None:
+        if self.hitl is not None:
+            self.hitl.close()
         if self.sock is not None:
             try:
                 self.sock.close()

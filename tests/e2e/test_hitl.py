@@ -1,0 +1,304 @@
+"""HITL: ``python -m sitl --hitl`` (free-running at real time) flown by ``python -m autopilot --simulator ...``.
+
+Both processes talk through a relay in this test: over two pseudo-terminal pairs (``os.openpty()``; each side
+opens its slave path with pyserial, as it would open /dev/ttyACM0) or two UDP sockets.  The relay reads the
+simulator's HIL_STATE_QUATERNION (ground truth) on the way, and can cut the link (both directions, bytes
+dropped) to test a link that drops and comes back.  The flight stack is commanded over its API link (pymavlink,
+loopback) and flies on its EKF; takeoff and hold are judged on the simulator's truth.
+
+Instances 110..119 only; loopback only.
+"""
+from __future__ import annotations
+
+import math
+import os
+import select
+import signal
+import socket
+import subprocess
+import sys
+import threading
+import time
+import tty
+
+import pytest
+from pymavlink import mavutil
+from pymavlink.dialects.v20 import common as M
+
+from autopilot.frames import lla_to_ned
+from autopilot.mavlink.codec import Parser
+
+pytestmark = pytest.mark.e2e
+pytest.importorskip("serial")
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+INSTANCE = 110 + (int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:] or 0) % 5) * 2
+ALT_M = 5.0
+
+
+def _free_port(kind=socket.SOCK_DGRAM) -> int:
+    s = socket.socket(socket.AF_INET, kind)
+    s.bind(("127.0.0.1", 0))
+    port = s.getsockname()[1]
+    s.close()
+    return port
+
+
+class _FdEnd:
+    """One end of the relay on a pty master."""
+
+    def __init__(self, fd):
+        self.fd = fd
+
+    def fileno(self):
+        return self.fd
+
+    def recv(self) -> bytes:
+        try:
+            return os.read(self.fd, 1 << 16)
+        except (BlockingIOError, OSError):
+            return b""
+
+    def send(self, data: bytes) -> None:
+        try:
+            os.write(self.fd, data)
+        except (BlockingIOError, OSError):
+            pass
+
+
+class _UdpEnd:
+    """One end of the relay on a UDP socket: bound locally, replies to its last peer or to a fixed address."""
+
+    def __init__(self, peer=None):
+        self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        self.sock.bind(("127.0.0.1", 0))
+        self.sock.setblocking(False)
+        self.port = self.sock.getsockname()[1]
+        self.peer = peer
+
+    def fileno(self):
+        return self.sock.fileno()
+
+    def recv(self) -> bytes:
+        out = b""
+        while True:
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except (BlockingIOError, ConnectionRefusedError, OSError):
+                return out
+            if self.peer is None or self.peer[1] != addr[1]:
+                self.peer = self.peer or addr
+            out += data
+
+    def send(self, data: bytes) -> None:
+        if self.peer is not None:
+            try:
+                self.sock.sendto(data, self.peer)
+            except OSError:
+                pass
+
+
+class Relay(threading.Thread):
+    """Forwards bytes between the simulator end and the flight-controller end; reads truth; can cut the link."""
+
+    def __init__(self, sim_end, fc_end):
+        super().__init__(daemon=True)
+        self.sim_end, self.fc_end = sim_end, fc_end
+        self.parser = Parser(stream=True)
+        self.cut = False
+        self.stop = False
+        self.origin = None
+        self.truth = None            # (t_wall, n, e, d, tilt_deg)
+        self.track = []
+
+    def run(self):
+        ends = [self.sim_end, self.fc_end]
+        while not self.stop:
+            r, _, _ = select.select(ends, [], [], 0.05)
+            for e in r:
+                data = e.recv()
+                if not data or self.cut:
+                    continue
+                if e is self.sim_end:
+                    self.fc_end.send(data)
+                    self._watch(data)
+                else:
+                    self.sim_end.send(data)
+
+    def _watch(self, data: bytes) -> None:
+        for m in self.parser.feed(data):
+            if m.get_type() != "HIL_STATE_QUATERNION":
+                continue
+            lla = (m.lat * 1e-7, m.lon * 1e-7, m.alt * 1e-3)
+            if self.origin is None:
+                self.origin = lla
+            n, e, d = lla_to_ned(*lla, *self.origin)
+            qw, qx, qy, qz = m.attitude_quaternion
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))))
+            self.truth = (time.monotonic(), n, e, d, tilt)
+            self.track.append(self.truth)
+
+
+def _start(cmd, log_path):
+    log = open(log_path, "wb")
+    try:
+        return subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
+                                start_new_session=True, env={**os.environ, "PYTHONPATH": ROOT})
+    finally:
+        log.close()
+
+
+def _stop(p) -> int | None:
+    try:
+        os.killpg(p.pid, signal.SIGINT)
+    except ProcessLookupError:
+        pass
+    try:
+        return p.wait(timeout=8)
+    except subprocess.TimeoutExpired:
+        os.killpg(p.pid, signal.SIGKILL)
+        p.wait()
+        return None
+
+
+def _text(path) -> str:
+    try:
+        with open(path, "rb") as f:
+            return f.read().decode(errors="replace")
+    except OSError:
+        return ""
+
+
+class Gcs:
+    """pymavlink on the flight stack's API link (it sends to our port; we answer its address)."""
+
+    def __init__(self, port: int):
+        self.m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245)
+
+    def command(self, cmd, *params, timeout=2.0) -> int | None:
+        p = list(params) + [0.0] * (7 - len(params))
+        self.m.mav.command_long_send(INSTANCE + 1, 1, cmd, 0, *p)
+        end = time.monotonic() + timeout
+        while time.monotonic() < end:
+            ack = self.m.recv_match(type="COMMAND_ACK", blocking=True, timeout=0.2)
+            if ack is not None and ack.command == cmd:
+                return ack.result
+        return None
+
+
+def _wait(cond, timeout_s, step=0.05) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if cond():
+            return True
+        time.sleep(step)
+    return False
+
+
+def _hitl_pair(tmp_path, sim_url, fc_url, relay):
+    api, gcs = _free_port(), _free_port()
+    sim = _start([sys.executable, "-m", "sitl", "--hitl", sim_url, "--instance", str(INSTANCE), "--no-zenoh",
+                  "--seed", "3", "--gcs-target", f"127.0.0.1:{gcs}", "--api-target", f"127.0.0.1:{api}"],
+                 tmp_path / "sim.log")
+    ap = _start([sys.executable, "-m", "autopilot", "--simulator", fc_url, "--instance", str(INSTANCE),
+                 "--gcs-target", f"127.0.0.1:{gcs}", "--api-target", f"127.0.0.1:{api}",
+                 "--param", f"MIS_TAKEOFF_ALT={ALT_M}"], tmp_path / "ap.log")
+    return sim, ap, Gcs(api)
+
+
+def _takeoff_and_hold(g: Gcs, relay: Relay, hold_s: float):
+    """Arm (once the EKF allows it), take off to ALT_M, hold; returns (alt min, alt max, drift, max tilt)."""
+    assert g.m.wait_heartbeat(timeout=20) is not None, "no heartbeat from the flight stack"
+    armed = _wait(lambda: g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_ACCEPTED, 40, 0.5)
+    assert armed, "arming never accepted"
+    assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, float("nan"), float("nan"), float("nan"), float("nan")) == 0
+    assert _wait(lambda: relay.truth is not None and abs(-relay.truth[3] - ALT_M) < 0.3, 40), \
+        f"no takeoff: truth {relay.truth}\n{_track(relay)}"
+    time.sleep(4.0)                                  # settle
+    t0 = time.monotonic()
+    _, n0, e0, _, _ = relay.truth
+    alts, drift, tilt = [], 0.0, 0.0
+    while time.monotonic() - t0 < hold_s:
+        _, n, e, d, tl = relay.truth
+        alts.append(-d)
+        drift = max(drift, math.hypot(n - n0, e - e0))
+        tilt = max(tilt, tl)
+        time.sleep(0.05)
+    return min(alts), max(alts), drift, tilt
+
+
+def _track(relay: Relay, every_s: float = 0.5) -> str:
+    """The truth track, one line per ``every_s`` (for failure messages)."""
+    out, last = [], -1e9
+    t0 = relay.track[0][0] if relay.track else 0.0
+    for t, n, e, d, tilt in relay.track:
+        if t - last >= every_s:
+            last = t
+            out.append(f"{t - t0:6.2f} s  n {n:6.2f} e {e:6.2f} alt {-d:6.2f} tilt {tilt:5.1f}")
+    return "\n".join(out[-60:])
+
+
+def _pty_pair():
+    m1, s1 = os.openpty()
+    m2, s2 = os.openpty()
+    for fd in (s1, s2):
+        tty.setraw(fd)
+    for fd in (m1, m2):
+        os.set_blocking(fd, False)
+    return (m1, s1), (m2, s2)
+
+
+def test_hitl_serial_link_drop_then_takeoff_and_hold(tmp_path):
+    """Over pseudo-terminals: the link drops for 2 s on the ground (both sides report it, one line each, the
+    world keeps running), comes back (both report it), and then the flight stack arms, takes off and holds."""
+    (m_sim, s_sim), (m_fc, s_fc) = _pty_pair()
+    relay = Relay(_FdEnd(m_sim), _FdEnd(m_fc))
+    relay.start()
+    sim, ap, g = _hitl_pair(tmp_path, f"serial:{os.ttyname(s_sim)}:921600", f"serial:{os.ttyname(s_fc)}:921600",
+                            relay)
+    try:
+        assert _wait(lambda: relay.truth is not None, 20), "no ground truth from the simulator"
+        assert g.m.wait_heartbeat(timeout=20) is not None, "no heartbeat from the flight stack"
+        time.sleep(1.0)
+        relay.cut = True                          # the cable is pulled for 2 s
+        t_cut = relay.truth[0]
+        time.sleep(2.0)
+        relay.cut = False
+        assert _wait(lambda: relay.truth[0] > t_cut + 2.0, 5), "the simulator did not resume sending"
+        lo, hi, drift, tilt = _takeoff_and_hold(g, relay, 8.0)
+        print(f"\nHITL serial (pty), after a 2 s link drop: hold at {ALT_M} m on truth {lo:.2f}..{hi:.2f} m, "
+              f"drift {drift:.2f} m, max tilt {tilt:.1f} deg")
+        assert ALT_M - 0.5 <= lo and hi <= ALT_M + 0.5 and drift < 1.0, _track(relay)
+        assert tilt < 10.0
+    finally:
+        rc_ap, rc_sim = _stop(ap), _stop(sim)
+        relay.stop = True
+        for fd in (m_sim, s_sim, m_fc, s_fc):
+            os.close(fd)
+    sim_log, ap_log = _text(tmp_path / "sim.log"), _text(tmp_path / "ap.log")
+    print("simulator:", [ln for ln in sim_log.splitlines() if "link" in ln])
+    print("flight stack:", [ln for ln in ap_log.splitlines() if "simulator link" in ln])
+    assert sim_log.count("flight controller link lost") == 1 and sim_log.count("flight controller link back") == 1, \
+        sim_log[-3000:]
+    assert ap_log.count("simulator link lost") == 1 and ap_log.count("simulator link back") == 1, ap_log[-3000:]
+    assert "crash" not in sim_log.lower()
+    assert "Traceback" not in sim_log + ap_log
+    assert rc_ap == 0 and rc_sim == 0, (rc_ap, rc_sim)
+
+
+def test_hitl_udp_takeoff_and_hold(tmp_path):
+    sim_port = _free_port()
+    sim_end = _UdpEnd(("127.0.0.1", sim_port))           # the relay is the simulator's flight controller
+    fc_end = _UdpEnd()                                   # and the flight controller's simulator
+    relay = Relay(sim_end, fc_end)
+    relay.start()
+    sim, ap, g = _hitl_pair(tmp_path, f"udp:127.0.0.1:{sim_port}", f"udp:127.0.0.1:{fc_end.port}", relay)
+    try:
+        lo, hi, drift, tilt = _takeoff_and_hold(g, relay, 6.0)
+        print(f"\nHITL udp: hold at {ALT_M} m on truth {lo:.2f}..{hi:.2f} m, drift {drift:.2f} m, "
+              f"max tilt {tilt:.1f} deg")
+        assert ALT_M - 0.5 <= lo and hi <= ALT_M + 0.5 and drift < 1.0, _track(relay)
+    finally:
+        rc_ap, rc_sim = _stop(ap), _stop(sim)
+        relay.stop = True
+    assert rc_ap == 0 and rc_sim == 0, (rc_ap, rc_sim, _text(tmp_path / "sim.log")[-2000:])
