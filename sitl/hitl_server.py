@@ -40,6 +40,25 @@ LINK_TIMEOUT_S = 0.3          # no message from the flight controller for this l
 ACTUATOR_HOLD_S = 1.0         # hold the last actuators this long after the last message, then stop the rotors
 
 
+def stream_bytes_per_s(control_period_us: int, truth_every: int) -> float:
+    """Bytes per second the HITL stream needs (MAVLink 2 frames: 12 bytes of header and checksum each).
+
+    Parameters
+    ----------
+    control_period_us : int
+        Control period, us (one HIL_SENSOR each).
+    truth_every : int
+        HIL_STATE_QUATERNION every this many periods.
+
+    Returns
+    -------
+    float
+        HIL_SENSOR + HIL_STATE_QUATERNION + HIL_GPS (10 Hz) + BATTERY_STATUS (10 Hz), bytes/s.
+    """
+    hz = 1e6 / control_period_us
+    return (64 + 12) * hz + (64 + 12) * hz / truth_every + (39 + 12) * 10 + (41 + 12) * 10
+
+
 class HitlServer:
     """The free-running HITL simulator on one serial or UDP link.
 
@@ -166,6 +185,11 @@ class HitlServer:
         sim = self.sim
         self.log(f"HITL simulator ({sim.af.name}, {sim.cfg.sensor_preset}) on {self.link.spec.describe()}: "
                  "free-running at real time, waiting for the flight controller")
+        need = stream_bytes_per_s(sim.control_period_us, self._truth_every)
+        baud = self.link.spec.baud
+        if baud and need * 10 > 0.8 * baud:          # 8N1: 10 bits per byte on the line
+            self.log(f"warning: the HITL stream needs about {need * 10 / 1000:.0f} kbit/s, more than 80 % of "
+                     f"{baud} baud: messages will be dropped (use 921600)")
         self._anchor_wall = time.monotonic()
         self._anchor_sim = sim.t_us
         while self.running:
