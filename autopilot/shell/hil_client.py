@@ -48,7 +48,7 @@ from autopilot.messages import (AirframeGeometry, BaroSample, GpsSample, GroundT
 from autopilot.param_table import build_registry
 from autopilot.shell.flight_logger import FlightLogger
 from autopilot.shell.hil_transport import LinkSpec
-from autopilot.shell.hitl_link import FreeRunningLink
+from autopilot.shell.hitl_link import FreeRunningLink, latest_sensors
 from autopilot.shell.link_service import LinkService
 from autopilot.shell.metadata_service import serve_metadata
 from autopilot.stack_io import StackInput
@@ -268,7 +268,7 @@ class HilClient:
 
     def _read_sim(self) -> None:
         if self.hitl is not None:
-            for msg in self.hitl.read(time.monotonic()):
+            for msg in latest_sensors(self.hitl.read(time.monotonic()), self.hitl.stats):
                 self._handle_safely(msg)
             return
         s = self.sock
@@ -464,7 +464,8 @@ class HilClient:
         if self.flight_log is not None:
             self.flight_log.close()
         self.net.close()
-        self.log(f"stopped after {self.steps} steps")
+        extra = f", {self.hitl.stats['skipped']} stale HIL_SENSOR skipped" if self.hitl is not None else ""
+        self.log(f"stopped after {self.steps} steps{extra}")
 
 
 def install_signal_handlers(client: HilClient) -> None:

@@ -11,6 +11,9 @@ serving PX4's HITL link), as a PX4 board with ``SYS_HITL=1`` is:
   simulator's clock jumps by more than ``RESYNC_S``); so serial buffering does not squeeze 4 ms IMU periods
   to zero, and every stamp is on (or just before) our own clock.  HIL_GPS times of validity map the same way.
 * **Speaks first**: a HEARTBEAT every ``HEARTBEAT_S`` on the link (a UDP simulator learns our address from it).
+* **Latest data wins**: when a backlog of HIL_SENSOR arrives at once (this process was starved), only the last
+  ``BACKLOG_KEEP`` are stepped (:func:`latest_sensors`; the skipped ones' mag / baro "updated" bits carry over),
+  so a stall is not followed by a catch-up burst that delays the actuators further.
 * **Link loss**: no message for ``LINK_TIMEOUT_S`` -> one line ``simulator link lost``; the flight stack is not
   stepped while no sensor data arrives (as a board without sensors: its estimator times out); a serial port
   that fails is closed and re-opened every ``REOPEN_S``.  Messages again -> one line ``simulator link back``.
@@ -27,6 +30,37 @@ HEARTBEAT_S = 1.0
 LINK_TIMEOUT_S = 0.3
 OFFSET_RISE = 0.002          # the clock-offset envelope may rise by this many s per s (clock drift, lag)
 RESYNC_S = 0.5               # a sample this much later than the envelope predicts: the simulator clock jumped
+BACKLOG_KEEP = 2             # HIL_SENSOR stepped out of one backlog (the newest)
+
+
+def latest_sensors(msgs: list, stats: dict | None = None) -> list:
+    """``msgs`` without the stale HIL_SENSOR of a backlog: all but the newest ``BACKLOG_KEEP`` are dropped.
+
+    Parameters
+    ----------
+    msgs : list of pymavlink messages
+        What one read returned, in arrival order.
+    stats : dict or None
+        ``stats["skipped"]`` is increased by the number dropped.
+
+    Returns
+    -------
+    list
+        The messages in order; the first kept HIL_SENSOR carries the ``fields_updated`` bits of the dropped
+        ones (their magnetometer / barometer values are repeated in every later HIL_SENSOR).
+    """
+    sensors = [m for m in msgs if m.get_type() == "HIL_SENSOR"]
+    if len(sensors) <= BACKLOG_KEEP:
+        return msgs
+    dropped = sensors[:-BACKLOG_KEEP]
+    bits = 0
+    for m in dropped:
+        bits |= int(m.fields_updated)
+    sensors[-BACKLOG_KEEP].fields_updated = int(sensors[-BACKLOG_KEEP].fields_updated) | bits
+    if stats is not None:
+        stats["skipped"] = stats.get("skipped", 0) + len(dropped)
+    drop = {id(m) for m in dropped}
+    return [m for m in msgs if id(m) not in drop]
 
 
 class SampleClock:
@@ -103,6 +137,7 @@ class FreeRunningLink:
         self._next_heartbeat = 0.0
         self._open_logged = False
         self.lost_count = 0
+        self.stats = {"skipped": 0}
 
     def describe(self) -> str:
         """The link URL."""

@@ -4,6 +4,7 @@ Loopback only; the instances come from each test (see its docstring).
 """
 from __future__ import annotations
 
+import math
 import os
 import signal
 import socket
@@ -11,6 +12,8 @@ import subprocess
 import time
 
 from pymavlink import mavutil
+
+from autopilot.frames import lla_to_ned
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 
@@ -54,14 +57,64 @@ def text(path) -> str:
 
 
 class Gcs:
-    """pymavlink on the flight stack's API link (it sends to our port; we answer its address)."""
+    """pymavlink on the flight stack's API link (it sends to our port; we answer its address).
+
+    Keeps the STATUSTEXTs (``texts``) and the ground truth the flight stack forwards (HIL_STATE_QUATERNION, once
+    requested with :meth:`request_truth`): ``truth`` = (wall s, (n, e, d) m about the first sample, tilt deg),
+    ``track`` all of them.  Call :meth:`pump` (or :meth:`command`) to keep receiving.
+    """
 
     def __init__(self, port: int, target_system: int):
         self.target = target_system
         self.m = mavutil.mavlink_connection(f"udpin:127.0.0.1:{port}", source_system=245)
         self.texts = []
-        self.m.message_hooks.append(lambda conn, msg: self.texts.append(msg.text)
-                                    if msg.get_type() == "STATUSTEXT" else None)
+        self.origin = None
+        self.truth = None
+        self.track = []
+        self.m.message_hooks.append(self._hook)
+
+    def _hook(self, conn, msg) -> None:
+        typ = msg.get_type()
+        if typ == "STATUSTEXT":
+            self.texts.append(msg.text)
+        elif typ == "HIL_STATE_QUATERNION":
+            lla = (msg.lat * 1e-7, msg.lon * 1e-7, msg.alt * 1e-3)
+            if self.origin is None:
+                self.origin = lla
+            ned = lla_to_ned(*lla, *self.origin)
+            qw, qx, qy, qz = msg.attitude_quaternion
+            tilt = math.degrees(math.acos(max(-1.0, min(1.0, 1.0 - 2.0 * (qx * qx + qy * qy)))))
+            self.truth = (time.monotonic(), ned, tilt)
+            self.track.append(self.truth)
+
+    def request_truth(self, interval_us: int = 20000) -> int | None:
+        """SET_MESSAGE_INTERVAL for HIL_STATE_QUATERNION (the simulator's truth, forwarded by the flight stack)."""
+        return self.command(511, 115, interval_us)
+
+    def pump(self, seconds: float) -> None:
+        """Receive (and so track) for ``seconds`` of wall time."""
+        end = time.monotonic() + seconds
+        while time.monotonic() < end:
+            self.m.recv_match(blocking=True, timeout=0.02)
+
+    def until(self, cond, timeout_s: float) -> bool:
+        """Pump until ``cond()`` holds (True) or ``timeout_s`` passes (False)."""
+        end = time.monotonic() + timeout_s
+        while time.monotonic() < end:
+            if cond():
+                return True
+            self.pump(0.05)
+        return cond()
+
+    def track_text(self, every_s: float = 0.5) -> str:
+        """The truth track, one line per ``every_s`` (for failure messages)."""
+        out, last = [], -1e9
+        t0 = self.track[0][0] if self.track else 0.0
+        for t, (n, e, d), tilt in self.track:
+            if t - last >= every_s:
+                last = t
+                out.append(f"{t - t0:6.2f} s  n {n:6.2f} e {e:6.2f} alt {-d:6.2f} tilt {tilt:5.1f}")
+        return "\n".join(out[-60:]) + f"\nSTATUSTEXT: {self.texts}"
 
     def command(self, cmd, *params, timeout=2.0) -> int | None:
         p = list(params) + [0.0] * (7 - len(params))

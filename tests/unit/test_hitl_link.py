@@ -7,10 +7,10 @@ import tty
 
 import pytest
 
-from autopilot.mavlink.codec import Codec
+from autopilot.mavlink.codec import Codec, Parser
 from autopilot.shell.hil_transport import (LinkDown, LinkKind, LinkSpec, LinkSpecError, LinkWatch, SerialLink, UdpLink,
                                            parse_link)
-from autopilot.shell.hitl_link import SampleClock
+from autopilot.shell.hitl_link import BACKLOG_KEEP, SampleClock, latest_sensors
 from pymavlink.dialects.v20 import common as M
 from sitl.hitl_server import ACTUATOR_HOLD_S, LINK_TIMEOUT_S, HitlServer
 from sitl.lockstep import SimConfig, Simulation
@@ -177,3 +177,21 @@ def test_hitl_server_holds_then_stops_actuators_and_resumes():
     actuators(0.5, 102.0)
     srv._tick(102.004)
     assert srv.motors == (0.5,) * 6 and srv.armed and srv.watch.up and srv.stats["lost"] == 1
+
+
+def test_a_backlog_of_sensor_samples_keeps_the_newest():
+    """After a stall only the newest samples are stepped; a skipped barometer update is not lost."""
+    sim_side = Codec(1, 51)
+
+    def sensor(t, fields):
+        return M.MAVLink_hil_sensor_message(t, 0, 0, -9.8, 0, 0, 0, 0.2, 0, 0.4, 1013.0, 0, 488.0, 20.0, fields, 0)
+    msgs = [sensor(4000 * k, 0x3F | (0x1A00 if k == 1 else 0)) for k in range(6)]
+    msgs.insert(3, M.MAVLink_hil_gps_message(9000, 3, 0, 0, 0, 100, 100, 0, 0, 0, 0, 65535, 10))
+    decoded = Parser(stream=True).feed(b"".join(sim_side.encode(m) for m in msgs))
+    stats = {}
+    kept = latest_sensors(decoded, stats)
+    sensors = [m for m in kept if m.get_type() == "HIL_SENSOR"]
+    assert [m.time_usec for m in sensors] == [16000, 20000] and len(sensors) == BACKLOG_KEEP
+    assert any(m.get_type() == "HIL_GPS" for m in kept) and stats["skipped"] == 4
+    assert sensors[0].fields_updated & 0x1A00 == 0x1A00 and not sensors[1].fields_updated & 0x200
+    assert latest_sensors(decoded[:2]) == decoded[:2]
