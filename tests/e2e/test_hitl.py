@@ -181,7 +181,8 @@ def test_hitl_serial_link_drop_then_takeoff_and_hold(tmp_path):
               f"drift {drift:.2f} m, max tilt {tilt:.1f} deg")
         assert ALT_M - 0.5 <= lo and hi <= ALT_M + 0.5 and drift < 1.0, g.track_text()
     finally:
-        rc_ap, rc_sim = (stop(ap) if ap else None), (stop(sim) if sim else None)
+        # the simulator first: a flight controller stopped under a flying vehicle would crash it (rotors stop)
+        rc_sim, rc_ap = (stop(sim) if sim else None), (stop(ap) if ap else None)
         relay.stop = True
         for fd in (m_sim, s_sim, m_fc, s_fc):
             os.close(fd)
@@ -212,6 +213,7 @@ def test_hitl_udp_takeoff_and_hold(tmp_path):
               f"max tilt {tilt:.1f} deg")
         assert ALT_M - 0.5 <= lo and hi <= ALT_M + 0.5 and drift < 1.0, g.track_text()
     finally:
-        rc_ap, rc_sim = (stop(ap) if ap else None), (stop(sim) if sim else None)
+        # the simulator first: a flight controller stopped under a flying vehicle would crash it (rotors stop)
+        rc_sim, rc_ap = (stop(sim) if sim else None), (stop(ap) if ap else None)
         relay.stop = True
     assert rc_ap == 0 and rc_sim == 0, (rc_ap, rc_sim, text(tmp_path / "sim.log")[-2000:])
