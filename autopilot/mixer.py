@@ -7,7 +7,8 @@ Effectiveness (PX4 ``ActuatorEffectivenessRotors``) per unit of normalised rotor
 
 :func:`moment_matrix` is the notes' ``m_b = M T`` matrix (moments per newton of rotor thrust); with
 the notes' hexa layout (airframe ``hexa_x_notes``) its first two rows are exactly
-``[l c60, l, l c60, -l c60, -l, -l c60]`` and ``[-l s60, 0, l s60, l s60, 0, -l s60]``; its yaw row is ``(-1)^(i-1) k_m``, i.e. the notes' printed
+``[l c60, l, l c60, -l c60, -l, -l c60]`` and ``[-l s60, 0, l s60, l s60, 0, -l s60]``; its yaw row is
+``(-1)^(i-1) k_m``, i.e. the notes' printed
 yaw row ``[-k_m, k_m, ...]`` times -1: the notes print that row in their z-up force convention, while
 ``M_i = (-1)^(i-1) k_m T_i`` is FRD.  The sign mapping is tested in tests/unit/test_mixer.py.
 

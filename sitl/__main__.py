@@ -104,7 +104,8 @@ def main(argv=None) -> int:
             return 2
         args.sim_only = True           # the flight controller is the other end: no flight stack, no ground links
     bind_error = check_bind(args)
-    if not bind_error and args.count == 1 and hitl is None and 0 <= args.instance <= MAX_INSTANCE:   # ports taken: fail at start-up
+    if not bind_error and args.count == 1 and hitl is None and 0 <= args.instance <= MAX_INSTANCE:
+        # ports taken: fail at start-up
         bind_error = probe_ports(args.bind, vehicle_ports(args.instance, args.sim_only))
         bind_error = bind_error and f"instance {args.instance}: {bind_error}"
     if bind_error:

@@ -15,7 +15,8 @@ the simulator is **free-running at real time**, with no lockstep:
   streams them on its HITL port); from then on it runs.
 * A link that drops (serial unplugged, UDP or serial silence for ``LINK_TIMEOUT_S``): one line
   ``flight controller link lost`` (no message for ``LINK_TIMEOUT_S``); the last actuators are held for
-  ``ACTUATOR_HOLD_S`` after the last message and then the rotors are stopped (as ESCs stop without a signal); a lost serial port is re-opened every ``REOPEN_S``.  When messages
+  ``ACTUATOR_HOLD_S`` after the last message and then the rotors are stopped (as ESCs stop without a signal);
+  a lost serial port is re-opened every ``REOPEN_S``.  When messages
   arrive again: one line ``flight controller link back``, and the new actuators apply.
 """
 from __future__ import annotations

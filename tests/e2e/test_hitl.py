@@ -17,6 +17,7 @@ import math
 import os
 import select
 import socket
+import subprocess
 import sys
 import threading
 import time
@@ -25,7 +26,7 @@ import tty
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from tests.e2e.vehicle_procs import Gcs, free_port, start, stop, text
+from tests.e2e.vehicle_procs import ROOT, Gcs, free_port, start, stop, text
 
 pytestmark = pytest.mark.e2e
 pytest.importorskip("serial")
@@ -217,3 +218,18 @@ def test_hitl_udp_takeoff_and_hold(tmp_path):
         rc_sim, rc_ap = (stop(sim) if sim else None), (stop(ap) if ap else None)
         relay.stop = True
     assert rc_ap == 0 and rc_sim == 0, (rc_ap, rc_sim, text(tmp_path / "sim.log")[-2000:])
+
+
+@pytest.mark.parametrize("argv,port", [
+    (["-m", "sitl", "--hitl", "serial:/dev/geom-no-such-tty:921600"], "/dev/geom-no-such-tty"),
+    (["-m", "sitl", "--hitl", "serial:/dev/ttyACM0:12345"], "/dev/ttyACM0"),
+    (["-m", "autopilot", "--simulator", "serial:/dev/geom-no-such-tty:921600"], "/dev/geom-no-such-tty"),
+    (["-m", "autopilot", "--simulator", "serial:/dev/ttyACM0:1234"], "/dev/ttyACM0"),
+])
+def test_bad_port_or_baud_is_one_line_naming_the_port(argv, port):
+    api, gcs = free_port(), free_port()
+    p = subprocess.run([sys.executable, *argv, "--instance", str(INSTANCE + 1), "--gcs-target", f"127.0.0.1:{gcs}",
+                        "--api-target", f"127.0.0.1:{api}"] + (["--no-zenoh"] if argv[1] == "sitl" else []),
+                       capture_output=True, text=True, timeout=60, env={**os.environ, "PYTHONPATH": ROOT})
+    lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
+    assert p.returncode == 2 and len(lines) == 1 and port in lines[0], p.stderr

@@ -71,7 +71,8 @@ def test_split_mode_flies_each_airframe(tmp_path, k, airframe):
             tilt = max(tilt, tl)
     finally:
         rc_ap, rc_sim = stop(ap), stop(sim)
-    print(f"\n{airframe} split mode: hold {min(alts):.2f}..{max(alts):.2f} m, drift {drift:.2f} m, max tilt {tilt:.1f} deg")
+    print(f"\n{airframe} split mode: hold {min(alts):.2f}..{max(alts):.2f} m, drift {drift:.2f} m, "
+          f"max tilt {tilt:.1f} deg")
     assert ALT_M - 0.4 <= min(alts) and max(alts) <= ALT_M + 0.4
     assert drift < 1.0 and tilt < 10.0
     assert "crash" not in text(tmp_path / "sim.log").lower()
