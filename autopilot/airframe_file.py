@@ -27,7 +27,8 @@ _SCALARS = ("mass_kg", "arm_length_m", "k_n", "k_m", "motor_tau_s", "rotor_speed
             "rotor_speed_max_rad_s", "angular_drag_nm_s_rad", "crash_speed_m_s")
 _VECTORS = ("inertia_kg_m2", "drag_n_s_m")
 _OTHER = ("name", "mav_type", "rotors")
-_KNOWN = set(_SCALARS) | set(_VECTORS) | set(_OTHER)
+_OPTIONAL = ("params",)          # [params]: the flight stack's parameter defaults for this airframe
+_KNOWN = set(_SCALARS) | set(_VECTORS) | set(_OTHER) | set(_OPTIONAL)
 
 
 class AirframeError(ValueError):
@@ -82,6 +83,8 @@ class Airframe:
         Touchdown speed above which a landing is a crash, m/s.
     rotors : tuple of Rotor
         The rotors, in motor order.
+    params : tuple of (str, float) pairs
+        The optional ``[params]`` table: flight-stack parameter defaults (PX4 airframe ``param set-default``).
     """
     name: str
     mav_type: int
@@ -97,6 +100,7 @@ class Airframe:
     angular_drag_nm_s_rad: float
     crash_speed_m_s: float
     rotors: tuple[Rotor, ...]
+    params: tuple[tuple[str, float], ...] = ()
 
     @property
     def n_rotors(self) -> int:
@@ -118,7 +122,7 @@ class Airframe:
         """
         return AirframeGeometry(self.name, self.mav_type, self.mass_kg, self.inertia_kg_m2,
                                 tuple(RotorGeometry(r.x_m, r.y_m, r.spin, self.k_m, self.thrust_max_n)
-                                      for r in self.rotors))
+                                      for r in self.rotors), self.params)
 
 
 def resolve(name_or_path: str) -> str:
@@ -229,8 +233,21 @@ def parse_airframe(data: dict, label: str = "<airframe>") -> Airframe:
     if not isinstance(mav_type, int) or mav_type < 0:
         raise AirframeError(f"{label}: field 'mav_type' must be a MAV_TYPE integer")
     rotors = _parse_rotors(data["rotors"], s["arm_length_m"], label)
+    params = _parse_params(data.get("params", {}), label)
     return Airframe(name=name, mav_type=mav_type, inertia_kg_m2=v["inertia_kg_m2"], drag_n_s_m=v["drag_n_s_m"],
-                    rotors=rotors, **s)
+                    rotors=rotors, params=params, **s)
+
+
+def _parse_params(table, label: str) -> tuple[tuple[str, float], ...]:
+    """The ``[params]`` table: parameter name -> finite number (checked against the registry by the stack)."""
+    if not isinstance(table, dict):
+        raise AirframeError(f"{label}: field 'params' must be a table of parameter = number")
+    out = []
+    for k, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise AirframeError(f"{label}: field 'params.{k}' must be a finite number, got {value!r}")
+        out.append((str(k), float(value)))
+    return tuple(out)
 
 
 def _parse_rotors(rotors_in, arm_length_m: float, label: str) -> tuple[Rotor, ...]:

@@ -1,7 +1,20 @@
-"""Battery monitoring: state of charge from voltage and consumed charge (PX4 battery.cpp, simplified).
+"""Battery monitoring: PX4's ``lib/battery`` (``battery.cpp``) on the measured voltage and current.
 
-The simulator's battery model (sitl/battery.py) produces voltage and current; this module turns them into
-BATTERY_STATUS-style values and the low-battery levels the commander acts on.
+The simulator's pack (``sitl/battery.py``) sags under load; this module turns its voltage and current into
+PX4's ``battery_status``: filtered voltage (1 s) and current (0.5 s), discharged charge, a voltage-based
+state of charge with load compensation, fused with coulomb counting when the capacity is known, the
+warning level, and the thrust scale ``MC_BAT_SCALE_EN`` applies.
+
+* Load compensation (``estimateStateOfCharge``): the cell voltage under load is raised by
+  ``BAT1_R_INTERNAL * I`` (per cell, Ohm) or, with ``BAT1_R_INTERNAL`` < 0, by ``throttle * BAT1_V_LOAD_DROP``.
+  The voltage-based charge is linear between ``BAT1_V_EMPTY`` and ``BAT1_V_CHARGED`` (``math::gradual``).
+* ``BAT1_CAPACITY`` > 0: the estimate starts at the voltage-based value, then follows the charge drawn
+  (``- dmAh / capacity`` per update), pulled towards the voltage-based value with the weight
+  ``3e-4 (1 - soc_v)`` (more as the pack empties), and never above ``1 - mAh / capacity``.  Otherwise the
+  voltage-based value alone (PX4's default: capacity -1).
+* Scale (``computeScale``): ``V_CHARGED / (V_EMPTY + (V_CHARGED - V_EMPTY) soc_v)`` in [1, 1.3]; the rate
+  controller multiplies torque and thrust by it when ``MC_BAT_SCALE_EN`` = 1 (PX4 ``mc_rate_control``).
+* Warning levels against ``BAT_LOW_THR``, ``BAT_CRIT_THR``, ``BAT_EMERGEN_THR``, latched (the highest since boot).
 """
 from __future__ import annotations
 
@@ -10,21 +23,36 @@ from autopilot.params import INT32, ParamDef
 
 PARAMS = (
     ParamDef("BAT1_N_CELLS", 4, 1, 14, "", "Number of cells", INT32),
-    ParamDef("BAT1_V_CHARGED", 4.2, 3.5, 4.4, "V", "Full cell voltage"),
-    ParamDef("BAT1_V_EMPTY", 3.5, 2.5, 4.0, "V", "Empty cell voltage"),
-    ParamDef("BAT1_CAPACITY", 5000.0, -1.0, 100000.0, "mAh", "Battery capacity"),
-    ParamDef("BAT1_R_INTERNAL", 0.005, -1.0, 0.2, "Ohm", "Internal resistance per cell"),
+    ParamDef("BAT1_V_CHARGED", 4.05, 3.5, 4.4, "V", "Full cell voltage (under 5C load)"),
+    ParamDef("BAT1_V_EMPTY", 3.6, 2.5, 4.0, "V", "Empty cell voltage (under 5C load)"),
+    ParamDef("BAT1_CAPACITY", -1.0, -1.0, 100000.0, "mAh", "Battery capacity (-1: unknown, voltage-based only)"),
+    ParamDef("BAT1_R_INTERNAL", 0.005, -1.0, 0.2, "Ohm",
+             "Explicitly defines the per cell internal resistance (-1: use BAT1_V_LOAD_DROP)"),
+    ParamDef("BAT1_V_LOAD_DROP", 0.1, 0.07, 0.5, "V",
+             "Voltage drop per cell on full throttle (used when BAT1_R_INTERNAL < 0)"),
     ParamDef("BAT_LOW_THR", 0.15, 0.12, 0.5, "", "Low battery threshold"),
     ParamDef("BAT_CRIT_THR", 0.07, 0.05, 0.5, "", "Critical battery threshold"),
     ParamDef("BAT_EMERGEN_THR", 0.05, 0.03, 0.5, "", "Emergency battery threshold"),
+    ParamDef("MC_BAT_SCALE_EN", 0, 0, 1, "", "Battery power level scaler (thrust and torque scaled by the "
+             "battery's voltage-based scale)", INT32, ((0, "Disabled"), (1, "Enabled"))),
 )
+
+_VOLTAGE_TC_S = 1.0
+_CURRENT_TC_S = 0.5
+_THROTTLE_TC_S = 1.0
+
+
+def _gradual(v: float, lo: float, hi: float) -> float:
+    """PX4 ``math::gradual(v, lo, hi, 0, 1)``: 0 below lo, 1 above hi, linear between (a step if lo == hi)."""
+    if v <= lo:
+        return 0.0
+    if v >= hi:
+        return 1.0
+    return (v - lo) / (hi - lo)
 
 
 class BatteryMonitor:
-    """State of charge and low-battery level from measured voltage and current (PX4 ``battery.cpp``).
-
-    The state of charge blends a load-compensated voltage estimate with coulomb counting (30/70;
-    below 10 % voltage-SOC the lower of the two).  Reads ``BAT1_*`` and ``BAT_*_THR`` parameters.
+    """PX4 ``Battery``: state of charge, warning level and thrust scale from the measured voltage and current.
 
     Parameters
     ----------
@@ -35,6 +63,12 @@ class BatteryMonitor:
     ----------
     consumed_mah : float
         Charge drawn since boot, mAh.
+    soc_voltage : float
+        Load-compensated voltage-based state of charge, fraction.
+    scale : float
+        PX4 ``battery_status.scale`` in [1, 1.3].
+    voltage_filtered_v, current_filtered_a : float
+        Low-passed voltage (V) and current (A).
     status : BatteryStatus
         The latest estimate.
     warning : int
@@ -43,11 +77,19 @@ class BatteryMonitor:
     def __init__(self, params):
         self.p = params
         self.consumed_mah = 0.0
+        self.soc_voltage = 1.0
+        self.scale = 1.0
+        self.voltage_filtered_v = 0.0
+        self.current_filtered_a = 0.0
+        self._throttle_f = 0.0
+        self._soc = 1.0
+        self._initialized = False
         self.status = BatteryStatus(0, 0.0, 0.0, 1.0, 0.0, int(params["BAT1_N_CELLS"]))
         self.warning = 0   # 0 none, 1 low, 2 critical, 3 emergency
 
-    def update(self, t_us: int, voltage_v: float, current_a: float, dt_s: float) -> BatteryStatus:
-        """Integrate one measurement and update :attr:`status` and :attr:`warning`.
+    def update(self, t_us: int, voltage_v: float, current_a: float, dt_s: float,
+               throttle: float = 0.0) -> BatteryStatus:
+        """Integrate one measurement and update :attr:`status`, :attr:`scale` and :attr:`warning`.
 
         Parameters
         ----------
@@ -56,9 +98,11 @@ class BatteryMonitor:
         voltage_v : float
             Pack voltage, V.  A NaN voltage or current leaves the state unchanged.
         current_a : float
-            Pack current, positive discharging, A.
+            Pack current, positive discharging, A (negative: no valid current, not integrated).
         dt_s : float
-            Time since the previous update, s (for coulomb counting).
+            Time since the previous update, s (filters and coulomb counting).
+        throttle : float
+            Collective thrust command, normalised [0, 1] (load compensation with ``BAT1_V_LOAD_DROP``).
 
         Returns
         -------
@@ -68,28 +112,49 @@ class BatteryMonitor:
         p = self.p
         if not (voltage_v == voltage_v and current_a == current_a):
             return self.status
-        cells = int(p["BAT1_N_CELLS"])
-        self.consumed_mah += current_a * dt_s / 3.6
-        # load-compensated cell voltage -> state of charge, blended with coulomb counting
-        v_cell = voltage_v / cells + current_a * max(p["BAT1_R_INTERNAL"], 0.0)
-        full, empty = p["BAT1_V_CHARGED"], p["BAT1_V_EMPTY"]
-        if full != empty:
-            soc_v = min(1.0, max(0.0, (v_cell - empty) / (full - empty)))
-        else:       # BAT1_V_CHARGED == BAT1_V_EMPTY (both settable to one value): full or empty, no division
-            soc_v = 1.0 if v_cell >= full else 0.0
-        cap = p["BAT1_CAPACITY"]
-        if cap > 0:
-            soc_c = max(0.0, 1.0 - self.consumed_mah / cap)
-            soc = min(soc_v, soc_c) if soc_v < 0.1 else 0.3 * soc_v + 0.7 * soc_c
+        if not self._initialized:
+            self.voltage_filtered_v, self.current_filtered_a, self._throttle_f = voltage_v, current_a, throttle
         else:
-            soc = soc_v
-        self.status = BatteryStatus(t_us, voltage_v, current_a, soc, self.consumed_mah, cells)
+            self.voltage_filtered_v += dt_s / (dt_s + _VOLTAGE_TC_S) * (voltage_v - self.voltage_filtered_v)
+            self.current_filtered_a += dt_s / (dt_s + _CURRENT_TC_S) * (current_a - self.current_filtered_a)
+            self._throttle_f += dt_s / (dt_s + _THROTTLE_TC_S) * (throttle - self._throttle_f)
+        loop_mah = current_a * 1e3 * dt_s / 3600.0 if current_a >= 0.0 else 0.0
+        self.consumed_mah += loop_mah
+        cells = int(p["BAT1_N_CELLS"])
+        self._estimate_soc(self.voltage_filtered_v / cells, self.current_filtered_a, self._throttle_f, loop_mah)
+        if self.voltage_filtered_v > 2.1:
+            self._initialized = True
+        self.status = BatteryStatus(t_us, voltage_v, current_a, self._soc, self.consumed_mah, cells)
         lvl = 0
-        if soc < p["BAT_EMERGEN_THR"]:
+        if self._soc < p["BAT_EMERGEN_THR"]:
             lvl = 3
-        elif soc < p["BAT_CRIT_THR"]:
+        elif self._soc < p["BAT_CRIT_THR"]:
             lvl = 2
-        elif soc < p["BAT_LOW_THR"]:
+        elif self._soc < p["BAT_LOW_THR"]:
             lvl = 1
         self.warning = max(self.warning, lvl)
         return self.status
+
+    def _estimate_soc(self, cell_v: float, current_a: float, throttle: float, loop_mah: float) -> None:
+        """PX4 ``estimateStateOfCharge`` and ``computeScale`` on the filtered cell voltage (V) and current (A)."""
+        p = self.p
+        r = p["BAT1_R_INTERNAL"]
+        if r >= 0.0:
+            cell_v += r * current_a
+        else:
+            cell_v += throttle * p["BAT1_V_LOAD_DROP"]
+        full, empty = p["BAT1_V_CHARGED"], p["BAT1_V_EMPTY"]
+        self.soc_voltage = soc_v = _gradual(cell_v, empty, full)
+        cap = p["BAT1_CAPACITY"]
+        if cap > 0.0:
+            if not self._initialized:
+                self._soc = soc_v
+            else:
+                w = 3e-4 * (1.0 - soc_v)
+                self._soc = max((1.0 - w) * self._soc + w * soc_v - loop_mah / cap, 0.0)
+                self._soc = min(max(1.0 - self.consumed_mah / cap, 0.0), self._soc)
+        else:
+            self._soc = soc_v
+        bat_v = empty + (full - empty) * soc_v
+        scale = full / bat_v if bat_v > 0.0 else 1.0
+        self.scale = 1.3 if scale > 1.3 else (scale if scale >= 1.0 else 1.0)

@@ -17,11 +17,13 @@ from autopilot.calibration.correction import SensorCorrection
 from autopilot.calibration.routines import Calibrator, Tick
 from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
+from autopilot.control.hover_thrust import HoverThrustEstimator
 from autopilot.control.manual import acro_setpoint, stabilized_setpoint
 from autopilot.control.manual_altitude import AltitudeSticks, tilt_thrust
 from autopilot.control.manual_input import ManualControlMonitor
 from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
+from autopilot.control.thrust_curve import apply_thrust_curve
 from autopilot.frames import quat_to_euler, quat_yaw, wrap_pi
 from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
@@ -54,7 +56,7 @@ class FlightStack:
     Parameters
     ----------
     geom : AirframeGeometry
-        Rotor geometry and mass the mixer and the hover-thrust guess are built from.
+        Rotor geometry the mixer is built from, and the airframe file's parameter defaults (``params``).
     params : ParamStore
         The parameter registry (gains are rebuilt when its version changes).
     estimator : Estimator or None
@@ -80,9 +82,9 @@ class FlightStack:
         self.geom = geom
         self.p = params
         self.mixer = Mixer(geom)
-        hover = geom.mass_kg * GRAVITY_M_S2 / self.mixer.thrust_max_n
-        if "MPC_THR_HOVER" in params and abs(params["MPC_THR_HOVER"] - params.definition("MPC_THR_HOVER").default) < 1e-9:
-            params.set("MPC_THR_HOVER", round(min(0.8, max(0.1, hover)), 3))
+        for name, value in getattr(geom, "params", ()):      # the airframe file's defaults (PX4 param set-default)
+            if name in params and params[name] == params.definition(name).default:
+                params.set(name, value)
         if "CA_ROTOR_COUNT" in params:
             params.set("CA_ROTOR_COUNT", len(geom.rotors))
         if "MAV_TYPE" in params:
@@ -90,6 +92,9 @@ class FlightStack:
         self.rate = RateControl(params)
         self.att = AttitudeControl(params)
         self.pos = PositionControl(params)
+        self.hte = HoverThrustEstimator(params)        # MPC_USE_HTE: the hover thrust is learnt in flight
+        self._thr_mdl_fac = params.get("THR_MDL_FAC", 0.0)
+        self._thrust_alloc = 0.0                       # collective thrust the mixer achieved last tick
         self.nav = Navigator(params)
         self.commander = Commander(params, self.nav)
         self.battery = BatteryMonitor(params)
@@ -339,7 +344,8 @@ class FlightStack:
                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
                             self.motors, navs, events, reached, self.calibrator.status, self.manual,
-                            self.manual_t_us, self._geofence_breached(), self.manual_monitor.status, nav.orbit_status)
+                            self.manual_t_us, self._geofence_breached(), self.manual_monitor.status, nav.orbit_status,
+                            self.hte.status)
 
     # ----------------------------------------------------------------- helpers
     def _geofence_breached(self) -> bool:
@@ -351,6 +357,8 @@ class FlightStack:
         self.rate.load(self.p)
         self.att.load(self.p)
         self.pos.load(self.p)
+        self.hte.load(self.p)
+        self._thr_mdl_fac = self.p.get("THR_MDL_FAC", 0.0)
         self.sensor_cal.load(self.p)
         self._param_version = self.p.version
 
@@ -388,10 +396,12 @@ class FlightStack:
         yaw = quat_yaw(q)
         cmd = self.commander
         self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
+        if self._tick % self.pos_div == 0:
+            self._hover_thrust_update(t_us, st, inp)
         if not cmd.armed:
             self.rate.reset()
             self.pos.reset()
-            self.thrust_norm = 0.0
+            self.thrust_norm = self._thrust_alloc = 0.0
             self.motors = tuple(0.0 for _ in self.geom.rotors)
             self.yaw_hold = yaw
             return self._finish(t_us)
@@ -404,11 +414,29 @@ class FlightStack:
         q_sp, thrust, idle = att
         if idle:
             self.rate.reset()
-            self.thrust_norm = 0.0
+            self.thrust_norm = self._thrust_alloc = 0.0
             self.motors = tuple(0.0 for _ in self.geom.rotors)
             return self._finish(t_us)
         self._inner_loops(dt, q, rate, q_sp, thrust, landed)
         return self._finish(t_us)
+
+    def _hover_thrust_update(self, t_us: int, st, inp: StackInput) -> None:
+        """PX4 ``mc_hover_thrust_estimator`` on this local-position update; a valid estimate goes to the
+        position controller (``MPC_USE_HTE``).  The vertical acceleration is the estimator's (on truth:
+        the IMU's specific force rotated with the true attitude, plus gravity)."""
+        q = st.q_wxyz
+        if self.truth_control:
+            f = inp.sensors.imu.accel_frd_m_s2
+            r20, r21, r22 = (2 * (q[1] * q[3] - q[0] * q[2]), 2 * (q[2] * q[3] + q[0] * q[1]),
+                             1 - 2 * (q[1] * q[1] + q[2] * q[2]))
+            acc_up = -(r20 * f[0] + r21 * f[1] + r22 * f[2] + GRAVITY_M_S2)
+        else:
+            acc_up = -st.accel_ned_m_s2[2]
+        thrust_up = self._thrust_alloc * (1 - 2 * (q[1] * q[1] + q[2] * q[2]))
+        cmd = self.commander
+        hs = self.hte.update(t_us, cmd.armed, cmd.landed, st.pos_ned_m, st.vel_ned_m_s, acc_up, thrust_up)
+        if hs.valid and self.p["MPC_USE_HTE"]:
+            self.pos.update_hover_thrust(hs.hover_thrust)
 
     def _finish(self, t_us: int) -> FlightStatus:
         self._tick += 1
@@ -461,7 +489,7 @@ class FlightStack:
             self._drain_cal(t_us)
             self._after_calibration()
         if inp.voltage_v == inp.voltage_v:
-            self.battery.update(t_us, inp.voltage_v, inp.current_a, dt)
+            self.battery.update(t_us, inp.voltage_v, inp.current_a, dt, self.thrust_norm)
         return dt, st, valid
 
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
@@ -474,7 +502,7 @@ class FlightStack:
         ms = self.manual_monitor.status
         roll, pitch, _ = quat_to_euler(self.state.q_wxyz)       # failure detector: the estimate, not the sim
         inp = Inputs(pos_ned_m=pos, vel_ned_m_s=vel, rate_frd_rad_s=rate, yaw_rad=yaw, thrust_norm=self.thrust_norm,
-                     hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
+                     hover_thrust=self.pos.hover, local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
                      estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
                      battery_warning=self.battery.warning, gcs_link_lost=self.links.gcs_link_lost,
                      offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active,
@@ -530,11 +558,15 @@ class FlightStack:
         self.rate_sp = rate_sp
         torque = self.rate.update(rate, rate_sp, dt, landed and cmd.mode != Mode.OFFBOARD, self.sat_pos, self.sat_neg)
         self.torque = torque
+        self.thrust_norm = thrust
+        if self.p["MC_BAT_SCALE_EN"]:          # PX4 mc_rate_control: effort scaled by the battery's voltage
+            s = self.battery.scale
+            torque, thrust = (torque[0] * s, torque[1] * s, torque[2] * s), thrust * s
         alloc = self.mixer.allocate(torque[0], torque[1], torque[2], thrust)
         self.sat_pos = alloc.saturated_pos[:3]
         self.sat_neg = alloc.saturated_neg[:3]
-        self.motors = alloc.motors
-        self.thrust_norm = thrust
+        self._thrust_alloc = thrust - alloc.unallocated[3]
+        self.motors = apply_thrust_curve(alloc.motors, self._thr_mdl_fac)     # THR_MDL_FAC output stage
 
     # ----------------------------------------------------------------- control helpers
     def _position(self, dt, pos, vel, pos_sp, vel_sp, acc_sp, yaw_sp, yaw_rate_sp=NAN):
@@ -557,7 +589,7 @@ class FlightStack:
             if tr.yaw_rad == tr.yaw_rad:
                 self.yaw_hold = tr.yaw_rad
             return self._position(dt, pos, vel, tr.pos_ned_m, tr.vel_ned_m_s, tr.accel_ned_m_s2, yaw_sp, tr.yaw_rate_rad_s)
-        thrust = sp.thrust if sp.thrust == sp.thrust else self.p["MPC_THR_HOVER"]
+        thrust = sp.thrust if sp.thrust == sp.thrust else self.pos.hover
         thrust = max(0.0, min(1.0, thrust))
         if sp.att_q is not None:
             self._rate_override = None

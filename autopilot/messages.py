@@ -466,9 +466,13 @@ class AirframeGeometry:
         Principal moments of inertia ``(Ixx, Iyy, Izz)`` about the body FRD axes, kg m^2.
     rotors : tuple of RotorGeometry
         The rotors, in output (motor index) order.
+    params : tuple of (str, float) pairs
+        The airframe file's ``[params]`` table: parameter defaults the flight stack boots with (PX4's
+        ``param set-default`` lines of an airframe file, e.g. ``THR_MDL_FAC``); a value the user set wins.
     """
     name: str
     mav_type: int
     mass_kg: float
     inertia_kg_m2: Vec3
     rotors: tuple[RotorGeometry, ...]
+    params: tuple[tuple[str, float], ...] = ()

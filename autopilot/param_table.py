@@ -11,14 +11,14 @@ from __future__ import annotations
 
 from autopilot import battery, mixer, system_params
 from autopilot.calibration import correction as calibration
-from autopilot.control import attitude, manual, position, rate
+from autopilot.control import attitude, hover_thrust, manual, position, rate, thrust_curve
 from autopilot.estimation import ekf_params
 from autopilot.logging import params as logger_params
 from autopilot.modes import commander, geofence, navigator
 from autopilot.params import ParamDef, ParamStore
 
 _MODULES = (system_params, rate, attitude, position, mixer, commander, navigator, ekf_params, battery, calibration,
-            geofence, manual)
+            geofence, manual, hover_thrust, thrust_curve)
 
 
 def collect_defs(with_logger: bool = False) -> list[ParamDef]:

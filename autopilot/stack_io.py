@@ -580,6 +580,9 @@ class FlightStatus(NamedTuple):
     orbit : OrbitStatus or None
         ORBIT's radius (m, signed), centre (WGS-84 deg, m AMSL) and yaw behaviour while orbiting
         (:class:`~autopilot.modes.navigator.orbit.OrbitStatus`), None otherwise.
+    hover_thrust : HoverThrustStatus or None
+        PX4's ``hover_thrust_estimate`` (:class:`~autopilot.control.hover_thrust.HoverThrustStatus`): estimate,
+        variance, innovation, validity; NaN fields while not estimating.
     """
     t_us: int
     armed: bool
@@ -617,6 +620,7 @@ class FlightStatus(NamedTuple):
     geofence_breached: bool = False
     manual: object = None         # autopilot.control.manual_input ManualControlStatus
     orbit: object = None          # autopilot.modes.navigator OrbitStatus while orbiting
+    hover_thrust: object = None   # autopilot.control.hover_thrust HoverThrustStatus (PX4 hover_thrust_estimate)
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",

@@ -36,7 +36,8 @@ PARAMS = (
     ParamDef("MPC_TILTMAX_AIR", 45.0, 20.0, 89.0, "deg", "Maximum tilt in the air"),
     ParamDef("MPC_THR_MIN", 0.12, 0.05, 0.5, "", "Minimum collective thrust in auto modes"),
     ParamDef("MPC_THR_MAX", 1.0, 0.0, 1.0, "", "Maximum collective thrust"),
-    ParamDef("MPC_THR_HOVER", 0.5, 0.1, 0.8, "", "Hover thrust (set from the airframe at boot)"),
+    ParamDef("MPC_THR_HOVER", 0.5, 0.1, 0.8, "", "Vertical thrust required to hover (the hover-thrust "
+             "estimator's start and centre of its range with MPC_USE_HTE 1; an airframe file may set it)"),
     ParamDef("MPC_THR_XY_MARG", 0.3, 0.0, 0.5, "", "Horizontal thrust margin"),
     ParamDef("MPC_VELD_LP", 5.0, 0.0, 10.0, "Hz", "Velocity derivative low-pass cutoff"),
 )
@@ -79,6 +80,8 @@ class PositionControl:
     """
     def __init__(self, params):
         self.vel_int = [0.0, 0.0, 0.0]
+        self.acc_sp_z = float("nan")    # last vertical acceleration setpoint, NED, m/s^2
+        self.hover = None
         self._vel_prev = None
         self._vel_dot = [0.0, 0.0, 0.0]
         self.load(params)
@@ -101,9 +104,28 @@ class PositionControl:
         self.tilt_max = math.radians(p["MPC_TILTMAX_AIR"])
         self.thr_min = p["MPC_THR_MIN"]
         self.thr_max = p["MPC_THR_MAX"]
-        self.hover = p["MPC_THR_HOVER"]
+        if self.hover is None or not p.get("MPC_USE_HTE", 0):    # PX4: the estimator owns it once flying
+            self.hover = p["MPC_THR_HOVER"]
         self.xy_marg = p["MPC_THR_XY_MARG"]
         self.veld_lp = p["MPC_VELD_LP"]
+
+    def update_hover_thrust(self, hover_thrust_new: float) -> None:
+        """Take a new hover thrust without a thrust jump (PX4 ``PositionControl::updateHoverThrust``).
+
+        The vertical integrator absorbs the change: with ``T = a_z Th / g - Th`` unchanged,
+        ``vel_int_z += (a_z - g) Th_old / Th_new + g - a_z`` (``a_z`` the last vertical acceleration
+        setpoint, NED).
+
+        Parameters
+        ----------
+        hover_thrust_new : float
+            The new hover thrust, normalised collective thrust.
+        """
+        previous = self.hover
+        self.hover = hover_thrust_new
+        a_z = self.acc_sp_z
+        if a_z == a_z:
+            self.vel_int[2] += (a_z - G) * previous / hover_thrust_new + G - a_z
 
     def reset(self, hover_integral: bool = True) -> None:
         """Clear the velocity integrator and derivative state (e.g. on arming or a mode switch).
@@ -184,6 +206,7 @@ class PositionControl:
             a = acc_ff[i]
             if not _isnan(a):
                 acc[i] += a
+        self.acc_sp_z = acc[2]
         # 3. acceleration -> thrust
         bz = (-acc[0], -acc[1], G)
         n = math.sqrt(bz[0] ** 2 + bz[1] ** 2 + bz[2] ** 2)

@@ -9,9 +9,8 @@ from autopilot.shell.endpoint import UdpLink
 def test_equal_charged_and_empty_cell_voltages_do_not_divide_by_zero():
     # PARAM_SET can make BAT1_V_CHARGED == BAT1_V_EMPTY (their ranges overlap): the flight stack crashed
     p = build_registry({"BAT1_V_CHARGED": 3.8, "BAT1_V_EMPTY": 3.8})
-    b = BatteryMonitor(p)
-    assert b.update(1000, 16.8, 1.0, 0.001).remaining > 0.0
-    assert b.update(2000, 12.0, 1.0, 0.001).remaining < 0.5
+    assert BatteryMonitor(p).update(1000, 16.8, 1.0, 0.001).remaining > 0.0     # a fresh monitor per reading:
+    assert BatteryMonitor(p).update(1000, 12.0, 1.0, 0.001).remaining < 0.5     # PX4 filters the voltage (1 s)
 
 
 def test_link_parser_counters_survive_forgotten_peers():
