@@ -120,6 +120,9 @@ FORMATS: dict[str, str] = {
         'float[2] aux_hvel;float[2] flow;float[2] terr_flow;float heading;'
         'float[3] mag_field;float[3] gravity;float[2] drag;float airspeed;float beta;'
         'float hagl;float hagl_rate;uint8_t[4] _padding0;'),
+    "hover_thrust_estimate": ('uint64_t timestamp;uint64_t timestamp_sample;float hover_thrust;float hover_thrust_var;'
+        'float accel_innov;float accel_innov_var;float accel_innov_test_ratio;float accel_noise_var;bool valid;'
+        'uint8_t[7] _padding0;'),
     "battery_status": ('uint64_t timestamp;float voltage_v;float voltage_filtered_v;float current_a;'
         'float current_filtered_a;float current_average_a;float discharged_mah;'
         'float remaining;float scale;float time_remaining_s;float temperature;'

@@ -29,6 +29,7 @@ DEFAULT_INTERVAL_MS: dict[str, int] = {
     "trajectory_setpoint": 200, "actuator_motors": 100, "vehicle_status": 0, "vehicle_land_detected": 0,
     "estimator_status": 200, "estimator_innovations": 500, "estimator_innovation_variances": 500,
     "estimator_innovation_test_ratios": 500, "battery_status": 200, "manual_control_setpoint": 200,
+    "hover_thrust_estimate": 100,
     "vehicle_attitude_groundtruth": 10, "vehicle_angular_velocity_groundtruth": 10,
     "vehicle_local_position_groundtruth": 20, "vehicle_global_position_groundtruth": 100,
 }
@@ -162,6 +163,9 @@ class UlogRecorder:
                 inn, var, ratio = S.estimator_innovation_records(st)
                 out += [("estimator_innovations", inn), ("estimator_innovation_variances", var),
                         ("estimator_innovation_test_ratios", ratio)]
+        hs = st.hover_thrust
+        if hs is not None and hs.t_us > 0 and due("hover_thrust_estimate", t):     # published while estimating
+            out.append(("hover_thrust_estimate", S.hover_thrust_estimate_record(st)))
         if truth_fn is not None and t >= min(map(self._next.__getitem__, GROUNDTRUTH_TOPICS)):
             gt = truth_fn()
             if gt is not None:

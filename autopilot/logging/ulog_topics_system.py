@@ -130,6 +130,25 @@ def battery_status_record(st: FlightStatus) -> dict:
             "warning": st.battery_warning}
 
 
+def hover_thrust_estimate_record(st: FlightStatus) -> dict:
+    """``hover_thrust_estimate``: the hover-thrust estimator's state (normalised thrust, m/s^2) and validity.
+
+    Parameters
+    ----------
+    st : FlightStatus
+        The step's status (``st.hover_thrust`` must not be None).
+
+    Returns
+    -------
+    dict
+    """
+    h = st.hover_thrust
+    return {"timestamp": st.t_us, "timestamp_sample": h.t_us, "hover_thrust": h.hover_thrust,
+            "hover_thrust_var": h.hover_thrust_var, "accel_innov": h.accel_innov, "accel_innov_var": h.accel_innov_var,
+            "accel_innov_test_ratio": h.accel_innov_test_ratio, "accel_noise_var": h.accel_noise_var,
+            "valid": h.valid}
+
+
 def manual_control_setpoint_record(st: FlightStatus) -> dict:
     """``manual_control_setpoint``: the MANUAL_CONTROL sticks in PX4's ranges (all in [-1, 1]).
 
