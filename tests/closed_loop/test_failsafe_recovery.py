@@ -96,9 +96,11 @@ def test_geofence_breach_lands_then_the_vehicle_arms_again():
 def test_battery_critical_returns_and_a_low_level_only_warns():
     # Given COM_LOW_BAT_ACT 3 and a vehicle 15 m from home
     veh, texts, p = _airborne(seed=13, north_m=15.0, COM_LOW_BAT_ACT=3, COM_FAIL_ACT_T=0.0)
-    # When the charge drops below the low threshold (a 60 mAh pack: empty by coulomb count in seconds)
+    # When the charge drops below the low threshold (PX4's voltage-based estimate: empty/full cell voltages
+    # 4.0 / 4.4 V put the simulator's full pack, 4.2 V per cell and sagging, just below half)
     p.set("BAT_LOW_THR", 0.5)
-    p.set("BAT1_CAPACITY", 60.0)
+    p.set("BAT1_V_CHARGED", 4.4)
+    p.set("BAT1_V_EMPTY", 4.0)
     assert _until(veh, texts, lambda s: s.battery_warning == 1, 20.0) is not None
     veh.run_for(1.0, on_status=lambda s: texts.extend(e.text for e in s.events))
     # Then a warning only
