@@ -8,6 +8,7 @@ from __future__ import annotations
 
 import asyncio
 import contextlib
+import json
 import math
 import os
 import signal
@@ -22,6 +23,9 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.offboard import OffboardAsync, PositionNedYaw
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.plugins.mavlink_direct import MavlinkDirect
+
+from autopilot.frames import lla_to_ned
 
 from gcs_scripts import common as gc
 from gcs_scripts import fly_planned_mission as fpm
@@ -53,6 +57,8 @@ def _ports_free(k: int) -> bool:
 
 
 def pick_instance(name: str) -> int:
+    if os.environ.get("E2E_INSTANCE"):                 # a fixed instance (helpers run in their own range)
+        return int(os.environ["E2E_INSTANCE"])
     worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
     w = int("".join(c for c in worker if c.isdigit()) or 0)
     first = 20 + zlib.crc32(name.encode()) % 30 + 5 * w
@@ -190,13 +196,35 @@ def test_mission_three_waypoints_rtl(sitl):
     run(main())
 
 
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
 def test_offboard_position_goto(sitl):
-    s = sitl()
+    # judged on ground truth (HIL_STATE_QUATERNION through MAVSDK's MavlinkDirect) with PX4's 0.3 m; the GCS link
+    # goes to a free loopback port, not 14550
+    s = sitl("--gcs-target", f"127.0.0.1:{_free_udp_port()}")
+    samples, times = [], []
+
+    def on_truth(msg, _ud=None):
+        if msg.system_id == s.instance + 1:
+            f = json.loads(msg.fields_json)
+            samples.append((f["lat"] * 1e-7, f["lon"] * 1e-7, f["alt"] / 1000.0))
+            times.append(f["time_usec"] * 1e-6)
+
+    def samples_t():
+        return times[-1]
 
     async def main():
         async with vehicle(s.url) as (drone, tel):
             act, off = ActionAsync(drone), OffboardAsync(drone)
+            sub = MavlinkDirect(drone._system).subscribe_message("HIL_STATE_QUATERNION", on_truth)
+            await tel.set_rate_ground_truth(20.0)
             await arm_and_takeoff(tel, act, 5.0)
+            o = await tel.get_gps_global_origin()
+            origin = (o.latitude_deg, o.longitude_deg, o.altitude_m)
             p0 = (await tel.position_velocity_ned()).position
             target = (p0.north_m + 6.0, p0.east_m - 4.0, -6.0)
             await off.set_position_ned(PositionNedYaw(p0.north_m, p0.east_m, p0.down_m, 0.0))
@@ -207,12 +235,28 @@ def test_offboard_position_goto(sitl):
                 q = pv.position
                 return math.dist((q.north_m, q.east_m, q.down_m), target)
             await gc.first(tel.subscribe_position_velocity_ned(), lambda pv: err(pv) < 0.5, wall(30), "the setpoint")
-            await asyncio.sleep(3.0 / SPEED)                 # hold ~3 sim s, then judge
-            e = err(await tel.position_velocity_ned())
-            assert e < 0.5, f"position error {e:.2f} m after holding"
+
+            def truth_err():
+                return math.dist(lla_to_ned(*samples[-1], *origin), target)
+            # the vehicle overshoots by up to ~0.65 m (the velocity integrator, MPC_XY_VEL_I_ACC 1.2, winds up on the
+            # 7 m move) and comes back slowly; judged once it is within PX4's 0.3 m on truth and after 3 s more
+            t_arrive, peak, settled = samples_t(), 0.0, None
+            while samples_t() - t_arrive < 25.0:
+                await asyncio.sleep(0.2 / SPEED)
+                peak = max(peak, truth_err())
+                if samples_t() - t_arrive > 3.0 and truth_err() < 0.3:
+                    settled = samples_t() - t_arrive
+                    break
+            assert settled is not None, f"not within 0.3 m of the target on truth 25 s after arriving ({truth_err():.2f} m)"
+            await asyncio.sleep(3.0 / SPEED)
+            est, truth = err(await tel.position_velocity_ned()), truth_err()
+            print(f"\n[offboard goto] truth: peak error {peak:.3f} m after arriving, within 0.3 m {settled:.1f} s after "
+                  f"arriving; 3 s later truth {truth:.3f} m, estimate {est:.3f} m")
+            assert truth < 0.3, f"true position error {truth:.2f} m after holding (estimate {est:.2f} m)"
             await off.stop()
             await act.land()
             await gc.wait_disarmed(tel, wall(40))
+            del sub
     run(main())
 
 
