@@ -1,6 +1,6 @@
 """Closed-loop manual flight in process: sticks (MANUAL_CONTROL values at 20 Hz) -> flight stack -> simulator.
 
-Judged on the simulator's truth.  ALTCTL: full forward stick tilts to ``MPC_MAN_TILT_MAX`` while the altitude
+Flown on the EKF (sensor noise on), judged on the simulator's truth.  ALTCTL: full forward stick tilts to ``MPC_MAN_TILT_MAX`` while the altitude
 holds within 0.5 m; STABILIZED: centred sticks keep the vehicle level (it drifts: nothing holds position or
 altitude); ACRO: a roll stick gives the commanded body rate; arming rules of the stick-flown modes; the
 stick-loss failsafe.
@@ -21,7 +21,7 @@ class Pilot:
     """Flies a vehicle with sticks sent every 50 ms of vehicle time; collects the status texts."""
 
     def __init__(self, seed=3, **overrides):
-        self.veh = make_vehicle(SimConfig(seed=seed), build_registry(overrides), truth_control=True)
+        self.veh = make_vehicle(SimConfig(seed=seed), build_registry(overrides), truth_control=False)
         self.sticks = (0.0, 0.0, 0.0, 0.0)      # x, y, z, r as MANUAL_CONTROL (z 0..1)
         self.sending = True
         self.texts = []
@@ -51,7 +51,7 @@ def _tilt_deg(q):
 def _airborne(mode, alt=8.0, **overrides):
     """Arm in ``mode`` with the throttle low and climb to about ``alt`` m with the throttle up."""
     pl = Pilot(**overrides)
-    pl.run(3.0)
+    pl.run(6.0)                 # the EKF converges (pre-arm checks)
     assert pl.veh.command(SetMode(mode)).result == 0
     assert pl.veh.command(Arm()).result == 0, pl.veh.status.prearm_reason
     pl.sticks = (0.0, 0.0, 0.75 if mode == Mode.ALTCTL else 0.65, 0.0)
@@ -127,7 +127,7 @@ def test_acro_roll_stick_gives_the_body_rate():
 def test_arming_in_stick_flown_modes_needs_sticks_and_a_low_throttle():
     pl = Pilot()
     pl.sending = False
-    pl.run(3.0)
+    pl.run(6.0)                 # the EKF converges (pre-arm checks)
     # no sticks: POSCTL cannot be entered (COM_RC_IN_MODE 1 expects a joystick)
     r = pl.veh.command(SetMode(Mode.POSCTL))
     assert r.result != 0 and "no manual control input" in r.text
@@ -145,7 +145,7 @@ def test_arming_in_stick_flown_modes_needs_sticks_and_a_low_throttle():
     assert pl.veh.command(Arm()).result == 0
     # and with the sticks gone, arming in a stick-flown mode is denied
     pl2 = Pilot()
-    pl2.run(3.0)
+    pl2.run(6.0)
     assert pl2.veh.command(SetMode(Mode.ALTCTL)).result == 0
     pl2.sending = False
     pl2.run(1.0)
@@ -200,7 +200,7 @@ def test_no_sticks_at_arming_is_no_stick_loss():
 def test_stick_input_disabled_ignores_manual_control():
     # Given COM_RC_IN_MODE 4 (stick input disabled) and a joystick sending anyway
     pl = Pilot(COM_RC_IN_MODE=4)
-    pl.run(3.0)
+    pl.run(6.0)                 # the EKF converges (pre-arm checks)
     # Then the stick-flown modes are not available, and the rest is unaffected
     r = pl.veh.command(SetMode(Mode.ALTCTL))
     assert r.result != 0 and "no manual control input" in r.text
