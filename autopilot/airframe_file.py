@@ -34,7 +34,8 @@ _PLANT_SCALARS = {"motor_tau_up_s": None, "motor_tau_down_s": None, "rotor_inert
                   "contact_stiffness_n_m": None, "contact_damping_n_s_m": None, "contact_friction": 0.5,
                   "esc_voltage_ref_v": 16.8}
 _PLANT_OTHER = ("drag_quad_n_s2_m2", "contact_points_m")
-_KNOWN = set(_SCALARS) | set(_VECTORS) | set(_OTHER) | set(_PLANT_SCALARS) | set(_PLANT_OTHER)
+_OPTIONAL = ("params",)          # [params]: the flight stack's parameter defaults for this airframe
+_KNOWN = set(_SCALARS) | set(_VECTORS) | set(_OTHER) | set(_PLANT_SCALARS) | set(_PLANT_OTHER) | set(_OPTIONAL)
 
 
 class AirframeError(ValueError):
@@ -114,6 +115,8 @@ class Airframe:
     esc_voltage_ref_v : float
         Pack voltage at which ``rotor_speed_max_rad_s`` is reached: the ESC's speeds scale with the pack
         voltage under load (duty-cycle ESC, Kv-limited motor), V; optional, default 16.8 (4S full).
+    params : tuple of (str, float) pairs
+        The optional ``[params]`` table: flight-stack parameter defaults (PX4 airframe ``param set-default``).
     """
     name: str
     mav_type: int
@@ -140,6 +143,7 @@ class Airframe:
     contact_damping_n_s_m: float = 0.0
     contact_friction: float = 0.5
     esc_voltage_ref_v: float = 16.8
+    params: tuple[tuple[str, float], ...] = ()
 
     @property
     def n_rotors(self) -> int:
@@ -161,7 +165,7 @@ class Airframe:
         """
         return AirframeGeometry(self.name, self.mav_type, self.mass_kg, self.inertia_kg_m2,
                                 tuple(RotorGeometry(r.x_m, r.y_m, r.spin, self.k_m, self.thrust_max_n)
-                                      for r in self.rotors))
+                                      for r in self.rotors), self.params)
 
 
 def resolve(name_or_path: str) -> str:
@@ -273,8 +277,9 @@ def parse_airframe(data: dict, label: str = "<airframe>") -> Airframe:
         raise AirframeError(f"{label}: field 'mav_type' must be a MAV_TYPE integer")
     rotors = _parse_rotors(data["rotors"], s["arm_length_m"], label)
     plant = _plant_fields(data, s, rotors, num, label)
+    params = _parse_params(data.get("params", {}), label)
     return Airframe(name=name, mav_type=mav_type, inertia_kg_m2=v["inertia_kg_m2"], drag_n_s_m=v["drag_n_s_m"],
-                    rotors=rotors, **s, **plant)
+                    rotors=rotors, params=params, **s, **plant)
 
 
 def _plant_fields(data: dict, s: dict, rotors, num, label: str) -> dict:
@@ -315,6 +320,18 @@ def _finite(key: str, value, label: str) -> float:
     if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
         raise AirframeError(f"{label}: field '{key}' must be a finite number, got {value!r}")
     return float(value)
+
+
+def _parse_params(table, label: str) -> tuple[tuple[str, float], ...]:
+    """The ``[params]`` table: parameter name -> finite number (checked against the registry by the stack)."""
+    if not isinstance(table, dict):
+        raise AirframeError(f"{label}: field 'params' must be a table of parameter = number")
+    out = []
+    for k, value in table.items():
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+            raise AirframeError(f"{label}: field 'params.{k}' must be a finite number, got {value!r}")
+        out.append((str(k), float(value)))
+    return tuple(out)
 
 
 def _parse_rotors(rotors_in, arm_length_m: float, label: str) -> tuple[Rotor, ...]:

@@ -15,7 +15,7 @@ NO_WIND = (0.0, 0.0, 0.0)
 
 
 def _custom(**changes) -> Dynamics:
-    with open(resolve("hexa_x"), "rb") as f:
+    with open(resolve("hexa_x_notes"), "rb") as f:
         data = tomllib.load(f)
     data.update(changes)
     return Dynamics(parse_airframe(data, "custom.toml"))

@@ -61,14 +61,18 @@ def test_hexa_x_is_px4_6001_order_and_spins():
 
 
 def test_hexa_x_equals_the_airframe_px4_flew_in_our_simulator():
-    """The shipped hexa_x is the simulator-side airframe of the PX4 v1.15.3 recordings (all but the name)."""
+    """The shipped hexa_x is the simulator-side airframe of the PX4 v1.15.3 recordings: every field that file
+    sets (all but the name) is equal; the fields it does not know (the newer plant details: drag, contact,
+    rotor inertia, spin-up/down, ESC voltage; the flight stack's [params]) are ours."""
     with open(os.path.join(DATA, "sim_airframe_hexa_x_px4_order.toml"), "rb") as f:
-        rec = parse_airframe(tomllib.load(f), "px4_order")
+        data = tomllib.load(f)
+    rec = parse_airframe(data, "px4_order")
     ours = load_airframe("hexa_x")
     assert rec.name == "hexa_x_px4" and ours.name == "hexa_x"
-    for field in ours.__dataclass_fields__:
-        if field != "name":
-            assert getattr(ours, field) == getattr(rec, field), field
+    fields = [k for k in data if k != "name"]
+    assert "rotors" in fields and "mass_kg" in fields
+    for field in fields:
+        assert getattr(ours, field) == getattr(rec, field), field
 
 
 def test_quad_x_and_octo_x_are_px4_order():
