@@ -482,7 +482,8 @@ class FlightStack:
                      tilt_rad=_tilt_rad(self.state.q_wxyz),
                      manual_control_lost=ms.lost, manual_loss_failsafe=ms.loss_failsafe,
                      throttle_stick=ms.sticks.throttle_01 if ms.present else NAN,
-                     roll_rad=roll, pitch_rad=pitch)
+                     roll_rad=roll, pitch_rad=pitch,
+                     gps_check_fail_flags=self.estimator.status.gps_check_fail_flags if self.estimator else 0)
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
         for e in cmd.events.drain():
             self.events.texts.append(e)

@@ -42,12 +42,13 @@ class ImuSample:
 
 @dataclass(frozen=True, slots=True)
 class GpsSample:
-    """A GNSS fix (already delayed by the receiver latency; ``t_us`` is the time of validity).
+    """A GNSS fix as a receiver delivers it: ``t_us`` is when it arrived (its time of validity is earlier by
+    the receiver latency, which the estimator takes from ``EKF2_GPS_DELAY``, as PX4's EKF2 does).
 
     Attributes
     ----------
     t_us : int
-        Time of validity, simulation time, us.
+        Time the fix was delivered, simulation time, us.
     lat_deg, lon_deg : float
         Latitude and longitude, WGS-84, deg.
     alt_amsl_m : float
@@ -63,6 +64,8 @@ class GpsSample:
     time_utc_us : int
         UTC of the fix (its time of validity), us since the Unix epoch, as the receiver reports it
         (GPS time); 0 = unknown.
+    sacc_m_s : float
+        Speed accuracy reported by the receiver (PX4 ``s_variance_m_s``, u-blox sAcc), m/s; 0 = unknown.
     """
     t_us: int
     lat_deg: float
@@ -74,6 +77,7 @@ class GpsSample:
     fix_type: int = 3
     satellites: int = 12
     time_utc_us: int = 0
+    sacc_m_s: float = 0.0
 
 
 @dataclass(frozen=True, slots=True)
@@ -290,6 +294,13 @@ class EstimatorStatus:
     innovations : EkfInnovations or None
         Innovations, their variances and test ratios of the last fusion of each aiding source (PX4's
         ``estimator_innovations``); None when the estimator does not report them.
+    gps_check_fail_flags : int
+        GNSS quality checks failing on the last fix, as selected by ``EKF2_GPS_CHECK`` (PX4
+        ``estimator_status.gps_check_fail_flags`` bits, :class:`autopilot.estimation.ekf_gps_checks.GpsCheckFail`);
+        0 = passing or no fix yet.
+    gps_drift_m_s : tuple of 3 float
+        PX4's at-rest GNSS drift figures: horizontal and vertical position drift rate, filtered horizontal
+        speed, m/s (NaN while moving or unknown).
     """
     t_us: int
     flags: int
@@ -307,6 +318,8 @@ class EstimatorStatus:
     gps_rejected_count: int = 0
     bad_samples: int = 0
     innovations: EkfInnovations | None = None
+    gps_check_fail_flags: int = 0
+    gps_drift_m_s: tuple = (float("nan"), float("nan"), float("nan"))
 
 
 @dataclass(frozen=True, slots=True)

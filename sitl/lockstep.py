@@ -93,7 +93,9 @@ class Simulation:
         wind_noise = Noise(np.random.default_rng(rng.integers(2 ** 63)))
         if cfg.sensor_preset not in PRESETS:
             raise ValueError(f"unknown sensor preset {cfg.sensor_preset!r} (known: {', '.join(sorted(PRESETS))})")
-        self.sensors = Sensors(PRESETS[cfg.sensor_preset], self.noise, cfg.home_lla)
+        self.sensors = Sensors(PRESETS[cfg.sensor_preset], self.noise, cfg.home_lla,
+                               rotor_spins=tuple(r.spin for r in self.af.rotors),
+                               rotor_speed_max_rad_s=self.af.rotor_speed_max_rad_s)
         if cfg.sensor_offsets:
             self.sensors.offsets = make_sensor_offsets(cfg.seed)
         self.cal_pose = None              # (q_wxyz, rate_frd_rad_s) held on the ground (calibration), or None
@@ -150,17 +152,18 @@ class Simulation:
         -------
         SensorFrame
             ``t_us`` now, us; an IMU sample (specific force m/s^2 and rates rad/s, body FRD, with the
-            preset's noise and bias); the GPS, barometer and magnetometer samples that are due now (None
-            otherwise; the GPS fix delivered after its delay).
+            preset's noise, bias and the vibration of the rotors at their current speeds); the GPS,
+            barometer and magnetometer samples that are due now (None otherwise; a GPS fix is delivered
+            after the receiver latency, stamped with the delivery time).
         """
         x, t = self.x, self.t_us
         s = self.sensors
         acc = self.dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
-        imu = s.imu(t, acc, (x[10], x[11], x[12]))
+        imu = s.imu(t, acc, (x[10], x[11], x[12]), x[13:])     # rotor speeds: the IMU's vibration
         pos = (x[0], x[1], x[2])
         gps = s.gps(t, pos, self.dyn.vel_ned(x))
         baro = s.baro(t, pos)
-        mag = s.mag(t, (x[6], x[7], x[8], x[9]))
+        mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos)
         return SensorFrame(t, imu, gps, baro, mag)
 
     def set_calibration_pose(self, q_wxyz: tuple | None, rate_frd_rad_s: tuple = (0.0, 0.0, 0.0)) -> None:

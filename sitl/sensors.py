@@ -1,98 +1,40 @@
-"""Seeded sensor models: IMU (noise + bias random walk), GPS (noise, delay, geodetic), baro, magnetometer.
+"""Seeded sensor models with PX4-Gazebo-like error processes: IMU (noise, bias random walk, rotor
+vibration), GNSS (correlated error + noise, receiver delay buffer), barometer (noise + drift),
+magnetometer (the true location's field from :mod:`sitl.geomag`, turn-on bias + bias random walk).
 
-Presets follow ``shared/design/anchors.md`` Part 1 §2.2 and Part 2 §B.  Discrete noise for a sensor
-sampled at rate f: white ``sigma = density * sqrt(f)``; bias random walk per step ``sigma_rw * sqrt(dt)``.
+Presets follow ``shared/design/anchors.md`` Part 1 §2.2 and Part 2 §B and PX4-SITL_gazebo-classic's
+plugins (``gazebo_gps_plugin``, ``gazebo_barometer_plugin``, ``gazebo_magnetometer_plugin``,
+``gazebo_imu_plugin``); the error processes are in :mod:`sitl.sensor_models`.  Discrete noise for a
+sensor sampled at rate f: white ``sigma = density * sqrt(f)``; bias random walk per step
+``sigma_rw * sqrt(dt)``.
+
+GNSS as a receiver delivers it: a fix is computed at its time of validity ``t_v`` and handed over
+``gps_delay_s`` later (a real FIFO of pending fixes), stamped with the *delivery* time; its
+``time_utc_us`` is the UTC of ``t_v``.  The error is a Gauss-Markov position error (stationary sigma
+``gps_rw_std_*``, Gazebo's 60 s correlation time) plus white noise; the reported ``eph``/``epv`` are the
+1-sigma of that total per axis (how PX4's EKF2 uses them: ``max(eph, EKF2_GPS_P_NOISE)`` per horizontal
+axis) and ``sacc`` the 1-sigma of the horizontal velocity noise.
 """
 from __future__ import annotations
 
 import math
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import replace
 
-from autopilot.frames import ned_to_lla, pressure_from_alt, alt_from_pressure
+from autopilot.frames import alt_from_pressure, ned_to_lla, pressure_from_alt, quat_rotate_inv
 from autopilot.messages import BaroSample, GpsSample, ImuSample, MagSample
 
 from .environment import Noise
+from .geomag import field_ned_gauss
+from .sensor_models import GaussMarkov3, RotorVibration
+from .sensor_presets import PRESETS, SensorPreset
 
-
-@dataclass(frozen=True, slots=True)
-class SensorPreset:
-    """Noise, bias, rate and delay figures of one sensor suite (see ``PRESETS``).
-
-    Attributes
-    ----------
-    name : str
-        Preset name (``"px4_gazebo"``, ``"px4_sih"``, ``"ideal"``).
-    imu_rate_hz : float
-        IMU sample rate, Hz (also the lockstep rate).
-    gyro_noise_density : float
-        Gyro white-noise density, rad/s/sqrt(Hz).
-    accel_noise_density : float
-        Accelerometer white-noise density, m/s^2/sqrt(Hz).
-    gyro_bias_rw : float
-        Gyro bias random walk, rad/s^2/sqrt(Hz).
-    accel_bias_rw : float
-        Accelerometer bias random walk, m/s^3/sqrt(Hz).
-    gyro_bias_init_std : float
-        Turn-on gyro bias standard deviation per axis, rad/s.
-    accel_bias_init_std : float
-        Turn-on accelerometer bias standard deviation per axis, m/s^2.
-    gps_rate_hz : float
-        GNSS fix rate, Hz.
-    gps_delay_s : float
-        Receiver latency: a fix is delivered this long after its time of validity, s.
-    gps_pos_std_h_m, gps_pos_std_v_m : float
-        Horizontal (per axis) and vertical position noise standard deviation, m.
-    gps_vel_std_m_s : float
-        Velocity noise standard deviation per NED axis, m/s.
-    baro_rate_hz : float
-        Barometer rate, Hz.
-    baro_alt_std_m : float
-        Barometric altitude noise standard deviation, m.
-    baro_drift_m_s : float
-        Barometric altitude drift rate, m/s.
-    mag_rate_hz : float
-        Magnetometer rate, Hz.
-    mag_std_gauss : float
-        Magnetometer noise standard deviation per axis, gauss.
-    """
-    name: str
-    imu_rate_hz: float = 250.0
-    gyro_noise_density: float = 3.39e-4        # rad/s/sqrt(Hz)
-    accel_noise_density: float = 4.0e-3       # m/s^2/sqrt(Hz)
-    gyro_bias_rw: float = 3.88e-5             # rad/s^2/sqrt(Hz)
-    accel_bias_rw: float = 6.0e-3 / 10        # m/s^3/sqrt(Hz)
-    gyro_bias_init_std: float = 0.003         # rad/s (turn-on bias)
-    accel_bias_init_std: float = 0.05         # m/s^2
-    gps_rate_hz: float = 5.0
-    gps_delay_s: float = 0.12
-    gps_pos_std_h_m: float = 0.5
-    gps_pos_std_v_m: float = 0.7
-    gps_vel_std_m_s: float = 0.1
-    baro_rate_hz: float = 50.0
-    baro_alt_std_m: float = 0.1
-    baro_drift_m_s: float = 0.0
-    mag_rate_hz: float = 50.0
-    mag_std_gauss: float = 0.005
-
-
-PRESETS = {
-    # PX4 Gazebo-classic: ADIS16448 IMU densities, 5 Hz GPS with 120 ms delay, 50 Hz baro and mag
-    "px4_gazebo": SensorPreset("px4_gazebo"),
-    # PX4 SIH per-sample sigmas with thrust on (noisier), jMAVSim-like GPS
-    "px4_sih": SensorPreset("px4_sih", gyro_noise_density=0.03 / math.sqrt(250), accel_noise_density=0.5 / math.sqrt(250),
-                            gps_rate_hz=8.0, gps_delay_s=0.2, gps_pos_std_h_m=0.5, gps_pos_std_v_m=1.0,
-                            baro_alt_std_m=0.14, mag_std_gauss=0.02),
-    # no noise, no delay: for debugging the controllers
-    "ideal": SensorPreset("ideal", gyro_noise_density=0.0, accel_noise_density=0.0, gyro_bias_rw=0.0, accel_bias_rw=0.0,
-                          gyro_bias_init_std=0.0, accel_bias_init_std=0.0, gps_delay_s=0.0, gps_pos_std_h_m=0.0,
-                          gps_pos_std_v_m=0.0, gps_vel_std_m_s=0.0, baro_alt_std_m=0.0, mag_std_gauss=0.0),
-}
-
-# Earth magnetic field at home: 0.48 G, inclination 63 deg, declination 3 deg (NED).
+# Earth magnetic field at home as it was before the field came from sitl.geomag (kept for callers)
 MAG_STRENGTH_GAUSS = 0.48
 MAG_INCLINATION_DEG = 63.0
 MAG_DECLINATION_DEG = 3.0
+#: the magnetometer's field is re-evaluated at the true position once the vehicle is this far away, m
+MAG_FIELD_REEVAL_M = 1000.0
 
 
 def earth_field_ned(strength=MAG_STRENGTH_GAUSS, incl_deg=MAG_INCLINATION_DEG, decl_deg=MAG_DECLINATION_DEG):
@@ -136,13 +78,24 @@ class Sensors:
         Standard-normal source (seeded by the caller).
     home_lla : tuple of 3 float
         Local origin: latitude deg, longitude deg, altitude m AMSL.
+    rotor_spins : sequence of int or None
+        Spin direction per rotor (+1 counter-clockwise seen from above): enables the rotor vibration of
+        the IMU (:class:`~sitl.sensor_models.RotorVibration`); None: no vibration.
+    rotor_speed_max_rad_s : float
+        The rotor speed at which the preset's vibration amplitudes apply, rad/s.
 
     Attributes
     ----------
     gyro_bias, accel_bias : list of 3 float
         Current biases, FRD, rad/s and m/s^2.
+    mag_bias : list of 3 float
+        Current magnetometer bias, body FRD, gauss.
+    gps_error_ned_m : list of 3 float
+        Current correlated GNSS position error, NED, m (the white noise comes on top).
+    baro_offset_m : float
+        Current barometric altitude error without the white noise (drift + correlated offset), m.
     field_ned : tuple of 3 float
-        Earth magnetic field, NED, gauss.
+        Earth magnetic field at the vehicle (:mod:`sitl.geomag`), NED, gauss.
     failures : dict of str to str
         Sensor name (``"gps"``, ``"baro"``, ``"mag"``) -> ``"off"`` or ``"stuck"``.
     gps_offset_ned_m : tuple of 3 float
@@ -152,26 +105,40 @@ class Sensors:
         (:mod:`sitl.sensor_offsets`); None (the default): none.
     utc_epoch_us : int
         UTC of simulation time 0, us since the Unix epoch (:data:`SIM_EPOCH_UTC_US`): GNSS fixes carry
-        ``time_utc_us = utc_epoch_us + t_us`` (a fixed date, so a seed still reproduces a flight).
+        ``time_utc_us = utc_epoch_us + t_valid_us`` (a fixed date, so a seed still reproduces a flight).
     """
 
-    def __init__(self, preset: SensorPreset, noise: Noise, home_lla: tuple[float, float, float]):
-        self.p = preset
+    def __init__(self, preset: SensorPreset, noise: Noise, home_lla: tuple[float, float, float],
+                 rotor_spins=None, rotor_speed_max_rad_s: float = 1000.0):
+        p = self.p = preset
         self.noise = noise
         self.home = home_lla
         self.dt_imu = 1.0 / preset.imu_rate_hz
         self.gyro_bias = [preset.gyro_bias_init_std * noise() for _ in range(3)]
         self.accel_bias = [preset.accel_bias_init_std * noise() for _ in range(3)]
-        self.field_ned = earth_field_ned()
         self.gps_period_us = int(1e6 / preset.gps_rate_hz)
         self.baro_period_us = int(1e6 / preset.baro_rate_hz)
         self.mag_period_us = int(1e6 / preset.mag_rate_hz)
-        self.gps_delay_us = int(preset.gps_delay_s * 1e6)
+        self.gps_delay_us = int(round(preset.gps_delay_s * 1e6))
+        self._gps_err = GaussMarkov3((p.gps_rw_std_h_m, p.gps_rw_std_h_m, p.gps_rw_std_v_m), p.gps_rw_tau_s,
+                                     self.gps_period_us * 1e-6, noise)
+        self.gps_error_ned_m = self._gps_err.value
+        self._baro_err = GaussMarkov3((p.baro_rw_std_m, 0.0, 0.0), p.baro_rw_tau_s, self.baro_period_us * 1e-6, noise)
+        mag_sigma = p.mag_bias_rw_gauss * math.sqrt(p.mag_bias_tau_s / 2.0)     # stationary sigma of Gazebo's bias
+        self._mag_rw = GaussMarkov3((mag_sigma,) * 3, p.mag_bias_tau_s, self.mag_period_us * 1e-6, noise, start="zero")
+        self._mag_b0 = tuple(p.mag_bias_init_std_gauss * noise() for _ in range(3))
+        self.mag_bias = [self._mag_b0[i] for i in range(3)]
+        self.vibration = None
+        if rotor_spins is not None and (any(p.vib_accel_m_s2) or any(p.vib_gyro_rad_s)):
+            self.vibration = RotorVibration(rotor_spins, rotor_speed_max_rad_s, p.vib_accel_m_s2, p.vib_gyro_rad_s, noise)
+        self._field_at = (home_lla[0], home_lla[1])
+        self.field_ned = field_ned_gauss(*home_lla)
         self._next_gps = 0
         self._next_baro = 0
         self._next_mag = 0
         self._gps_queue: deque[GpsSample] = deque()
         self._baro_drift = 0.0
+        self.baro_offset_m = self._baro_err.value[0]
         self.failures: dict[str, str] = {}   # sensor -> "off" | "stuck"
         self._last: dict[str, object] = {}
         self.gps_offset_ned_m = (0.0, 0.0, 0.0)   # glitch injection
@@ -194,8 +161,8 @@ class Sensors:
         else:
             self.failures[sensor] = mode
 
-    def imu(self, t_us: int, accel_frd, gyro_frd) -> ImuSample:
-        """One IMU sample: truth plus bias (random walk) plus white noise.
+    def imu(self, t_us: int, accel_frd, gyro_frd, rotor_rad_s=None) -> ImuSample:
+        """One IMU sample: truth plus bias (random walk) plus white noise plus rotor vibration.
 
         Parameters
         ----------
@@ -205,6 +172,8 @@ class Sensors:
             True specific force, body FRD, m/s^2.
         gyro_frd : sequence of 3 float
             True body rate, FRD, rad/s.
+        rotor_rad_s : sequence of float or None
+            Rotor speeds over the last sample interval, rad/s (vibration; None: none).
 
         Returns
         -------
@@ -216,18 +185,22 @@ class Sensors:
         rwg = p.gyro_bias_rw * math.sqrt(dt)
         rwa = p.accel_bias_rw * math.sqrt(dt)
         gb, ab = self.gyro_bias, self.accel_bias
-        # draw order as before: (gyro bias, accel bias) per axis, then accel noise xyz, then gyro noise xyz
+        # draw order: (gyro bias, accel bias) per axis, then accel noise xyz, then gyro noise xyz
         n = self.noise.take(12)
         for i in range(3):
             gb[i] += rwg * n[2 * i]
             ab[i] += rwa * n[2 * i + 1]
-        s = ImuSample(t_us,
-                      (accel_frd[0] + ab[0] + sa * n[6], accel_frd[1] + ab[1] + sa * n[7], accel_frd[2] + ab[2] + sa * n[8]),
-                      (gyro_frd[0] + gb[0] + sg * n[9], gyro_frd[1] + gb[1] + sg * n[10], gyro_frd[2] + gb[2] + sg * n[11]))
+        ax, ay, az = accel_frd[0] + ab[0] + sa * n[6], accel_frd[1] + ab[1] + sa * n[7], accel_frd[2] + ab[2] + sa * n[8]
+        gx, gy, gz = gyro_frd[0] + gb[0] + sg * n[9], gyro_frd[1] + gb[1] + sg * n[10], gyro_frd[2] + gb[2] + sg * n[11]
+        if self.vibration is not None and rotor_rad_s is not None:
+            va, vg = self.vibration.sample(dt, rotor_rad_s)
+            ax, ay, az = ax + va[0], ay + va[1], az + va[2]
+            gx, gy, gz = gx + vg[0], gy + vg[1], gz + vg[2]
+        s = ImuSample(t_us, (ax, ay, az), (gx, gy, gz))
         return s if self.offsets is None else self.offsets.imu(s)
 
     def gps(self, t_us: int, pos_ned, vel_ned) -> GpsSample | None:
-        """Sample (at the GPS rate) and deliver the fix whose delay has elapsed, if any.
+        """Sample a fix (at the GPS rate) into the receiver's FIFO; deliver the fix whose latency has elapsed.
 
         Parameters
         ----------
@@ -241,23 +214,25 @@ class Sensors:
         Returns
         -------
         GpsSample or None
-            The delayed fix (``t_us`` = its time of validity), or None.
+            The fix delivered now (``t_us`` = now; valid ``gps_delay_s`` earlier), or None.
         """
         p, n = self.p, self.noise
         if t_us >= self._next_gps:
             self._next_gps = t_us + self.gps_period_us
             o = self.gps_offset_ned_m
-            lat, lon, alt = ned_to_lla(pos_ned[0] + o[0] + p.gps_pos_std_h_m * n(),
-                                       pos_ned[1] + o[1] + p.gps_pos_std_h_m * n(),
-                                       pos_ned[2] + o[2] + p.gps_pos_std_v_m * n(), *self.home)
-            sv = p.gps_vel_std_m_s
-            s = GpsSample(t_us, lat, lon, alt, (vel_ned[0] + sv * n(), vel_ned[1] + sv * n(), vel_ned[2] + sv * n()),
-                          eph_m=max(0.3, 1.5 * p.gps_pos_std_h_m), epv_m=max(0.4, 1.5 * p.gps_pos_std_v_m),
-                          time_utc_us=self.utc_epoch_us + t_us)
+            e = self._gps_err.step()
+            w = n.take(6)
+            lat, lon, alt = ned_to_lla(pos_ned[0] + o[0] + e[0] + p.gps_pos_std_h_m * w[0],
+                                       pos_ned[1] + o[1] + e[1] + p.gps_pos_std_h_m * w[1],
+                                       pos_ned[2] + o[2] + e[2] + p.gps_pos_std_v_m * w[2], *self.home)
+            sv, svv = p.gps_vel_std_m_s, p.gps_vel_std_v_m_s
+            s = GpsSample(t_us, lat, lon, alt, (vel_ned[0] + sv * w[3], vel_ned[1] + sv * w[4], vel_ned[2] + svv * w[5]),
+                          eph_m=p.gps_eph_m, epv_m=p.gps_epv_m, time_utc_us=self.utc_epoch_us + t_us, sacc_m_s=sv)
             self._gps_queue.append(s)
-        if self._gps_queue and t_us - self._gps_queue[0].t_us >= self.gps_delay_us:
-            s = self._gps_queue.popleft()
-            return self._apply_failure("gps", s, t_us)
+        q = self._gps_queue
+        if q and t_us - q[0].t_us >= self.gps_delay_us:
+            s = q.popleft()
+            return self._apply_failure("gps", replace(s, t_us=t_us), t_us)
         return None
 
     def baro(self, t_us: int, pos_ned) -> BaroSample | None:
@@ -273,19 +248,20 @@ class Sensors:
         Returns
         -------
         BaroSample or None
-            Altitude AMSL with drift and noise and the ISA pressure for it, or None.
+            Altitude AMSL with drift, correlated offset and noise, and the ISA pressure for it, or None.
         """
         if t_us < self._next_baro:
             return None
         self._next_baro = t_us + self.baro_period_us
         p = self.p
         self._baro_drift += p.baro_drift_m_s * self.baro_period_us * 1e-6
-        alt = self.home[2] - pos_ned[2] + self._baro_drift + p.baro_alt_std_m * self.noise()
+        self.baro_offset_m = self._baro_drift + self._baro_err.step()[0]
+        alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * self.noise()
         s = BaroSample(t_us, pressure_from_alt(alt), alt)
         return self._apply_failure("baro", s, t_us)
 
-    def mag(self, t_us: int, q_wxyz) -> MagSample | None:
-        """A magnetometer sample if one is due.
+    def mag(self, t_us: int, q_wxyz, pos_ned=None) -> MagSample | None:
+        """A magnetometer sample if one is due: the local field rotated into the body, plus bias and noise.
 
         Parameters
         ----------
@@ -293,23 +269,39 @@ class Sensors:
             Current simulation time, us.
         q_wxyz : sequence of 4 float
             True attitude, body FRD -> NED.
+        pos_ned : sequence of 3 float or None
+            True position relative to home, NED, m (the field is re-evaluated there once the vehicle is
+            ``MAG_FIELD_REEVAL_M`` from where it was last evaluated); None: the field at home.
 
         Returns
         -------
         MagSample or None
-            Earth field rotated into body FRD plus noise, gauss, or None.
+            Field, body FRD, gauss, or None.
         """
         if t_us < self._next_mag:
             return None
         self._next_mag = t_us + self.mag_period_us
-        from autopilot.frames import quat_rotate_inv
+        if pos_ned is not None:
+            self._update_field(pos_ned)
         b = quat_rotate_inv(q_wxyz, self.field_ned)
+        rw = self._mag_rw.step()
+        mb, b0 = self.mag_bias, self._mag_b0
+        mb[0], mb[1], mb[2] = b0[0] + rw[0], b0[1] + rw[1], b0[2] + rw[2]
         sm = self.p.mag_std_gauss
-        n = self.noise
-        s = MagSample(t_us, (b[0] + sm * n(), b[1] + sm * n(), b[2] + sm * n()))
+        w = self.noise.take(3)
+        s = MagSample(t_us, (b[0] + mb[0] + sm * w[0], b[1] + mb[1] + sm * w[1], b[2] + mb[2] + sm * w[2]))
         if self.offsets is not None:
             s = self.offsets.mag(s)
         return self._apply_failure("mag", s, t_us)
+
+    def _update_field(self, pos_ned) -> None:
+        lat, lon, alt = ned_to_lla(pos_ned[0], pos_ned[1], pos_ned[2], *self.home)
+        la, lo = self._field_at
+        dn = (lat - la) * 111_320.0
+        de = (lon - lo) * 111_320.0 * math.cos(math.radians(lat))
+        if dn * dn + de * de > MAG_FIELD_REEVAL_M * MAG_FIELD_REEVAL_M:
+            self._field_at = (lat, lon)
+            self.field_ned = field_ned_gauss(lat, lon, alt)
 
     def _apply_failure(self, sensor: str, sample, t_us: int):
         mode = self.failures.get(sensor)

@@ -32,13 +32,25 @@ here with numpy on the preallocated ``F`` (filterpy's ``predict`` would also pro
 
 Delay handling (GNSS)
 ---------------------
-``GpsSample.t_us`` is the time of validity; the sample arrives ~120 ms later.  Every IMU step pushes
-the nominal position/velocity into a short history (a ``deque``, >= 2 x ``EKF2_GPS_DELAY`` deep).
-The innovation is ``z(t_valid) - x_hat(t_valid)`` with ``x_hat(t_valid)`` interpolated from the
-history *plus every correction applied since it was stored* (kept as a cumulative correction offset,
-O(1) per update), and the correction is applied to the current state with the current covariance --
-the "stored-state innovation" method of ArduPilot's EKF1, cheaper than PX4's delayed fusion horizon
-plus output predictor and equivalent when the error is nearly constant over the delay.
+``GpsSample.t_us`` is when the fix arrived, as a receiver delivers it; its time of validity is taken as
+``t_us - EKF2_GPS_DELAY`` (PX4's EKF2 does the same with its sensor timestamps).  Every IMU step pushes
+the nominal position/velocity into a short history (a ``deque`` of ``HISTORY_LEN`` = 1 s at 250 Hz,
+covering ``EKF2_GPS_DELAY`` up to its 300 ms maximum).  The innovation is ``z(t_valid) - x_hat(t_valid)``
+with ``x_hat(t_valid)`` interpolated from the history *plus every correction applied since it was
+stored* (kept as a cumulative correction offset, O(1) per update), and the correction is applied to the
+current state with the current covariance -- the "stored-state innovation" method of ArduPilot's EKF1,
+cheaper than PX4's delayed fusion horizon plus output predictor and equivalent when the error is nearly
+constant over the delay.  A wrong ``EKF2_GPS_DELAY`` compares the fix with the state at the wrong time:
+a position innovation bias of velocity x delay error (tests/unit/test_sensor_ekf.py).
+
+GNSS quality checks and declination
+-----------------------------------
+PX4's per-fix checks (:mod:`~autopilot.estimation.ekf_gps_checks`: accuracies, satellites, at-rest drift)
+gate the start of GNSS aiding (passing for ``EKF2_REQ_GPS_H``) and every fix (one that fails is not
+fused); their failures are reported as ``status.gps_check_fail_flags`` for the commander's pre-arm check.
+The magnetic declination is ``EKF2_MAG_DECL`` unless ``EKF2_DECL_TYPE`` bit 0 is set: then, once a fix is
+known, the estimator's own table (:mod:`~autopilot.estimation.geo_mag_table`) at the fix's position
+(re-read every second, taken when it changed by more than 1 deg), with a yaw reset by the change.
 
 Gating and test ratios
 ----------------------
@@ -85,6 +97,7 @@ from autopilot.estimation.ekf_baro import BaroMixin
 from autopilot.estimation.ekf_constants import HISTORY_LEN
 from autopilot.estimation.ekf_correction import CorrectionMixin
 from autopilot.estimation.ekf_gps import GpsMixin
+from autopilot.estimation.ekf_gps_checks import GnssChecks, MotionDetector
 from autopilot.estimation.ekf_mag import MagMixin
 from autopilot.estimation.ekf_propagation import PropagationMixin
 from autopilot.estimation.ekf_status import StatusMixin
@@ -135,6 +148,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._reported: set[str] = set()
         self.bad_samples = 0
         self.gps_rejected_count = 0
+        self._decl_table = None         # declination from the lookup table at the GNSS position, rad
         self._load_params()
         self._reset_all()
 
@@ -163,6 +177,9 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._req_epv = g("EKF2_REQ_EPV", 5.0)
         self._req_nsats = int(g("EKF2_REQ_NSATS", 6))
         self._req_gps_h_us = int(g("EKF2_REQ_GPS_H", 1.0) * 1e6)
+        self._gps_req = {"req_nsats": self._req_nsats, "req_eph": self._req_eph, "req_epv": self._req_epv,
+                         "req_sacc": g("EKF2_REQ_SACC", 0.5), "req_hdrift": g("EKF2_REQ_HDRIFT", 0.1),
+                         "req_vdrift": g("EKF2_REQ_VDRIFT", 0.2), "mask": int(g("EKF2_GPS_CHECK", 245))}
         self._hgt_ref = int(g("EKF2_HGT_REF", 1))
         self._baro_ctrl = int(g("EKF2_BARO_CTRL", 1))
         self._baro_noise = g("EKF2_BARO_NOISE", 3.5)
@@ -170,7 +187,9 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._mag_type = int(g("EKF2_MAG_TYPE", 0))
         self._head_noise = g("EKF2_HEAD_NOISE", 0.3)
         self._hdg_gate = max(1.0, g("EKF2_HDG_GATE", 2.6))
-        self._decl = math.radians(g("EKF2_MAG_DECL", 3.0))
+        self._decl_param = math.radians(g("EKF2_MAG_DECL", 0.0))
+        self._decl_type = int(g("EKF2_DECL_TYPE", 7))
+        self._decl = self._decl_table if (self._decl_type & 1 and self._decl_table is not None) else self._decl_param
         self._noaid_tout = int(g("EKF2_NOAID_TOUT", 5000000))
         self._noaid_noise = g("EKF2_NOAID_NOISE", 10.0)
 
@@ -195,6 +214,10 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._cpn = self._cpe = self._cpd = self._cvn = self._cve = self._cvd = 0.0
         self._origin = None
         self._origin_fixes: list = []
+        self._gnss = GnssChecks()
+        self._gps_checks_passed = False
+        self._motion = MotionDetector()
+        self._wmm_check_t = None
         self._ref_alt = 0.0             # local frame z = -(alt - ref_alt); equals origin alt once set
         self._baro_b = 0.0              # baro_alt = ref_alt - p_d + baro_b
         self._baro_alt = None
@@ -309,6 +332,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
             ax, ay, az, gx, gy, gz = last
         else:
             self._imu_last = (ax, ay, az, gx, gy, gz)
+        self._motion.update(t, ax, ay, az, gx, gy, gz)
         last_t = self._t_imu
         if last_t is None:
             self._t_imu = t

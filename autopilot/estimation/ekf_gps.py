@@ -1,6 +1,6 @@
 """GNSS fusion of the EKF localizer (a mixin of :class:`autopilot.estimation.ekf.EkfEstimator`).
 
-Delay handling: ``GpsSample.t_us`` is the time of validity; the sample arrives ~120 ms later.  The
+Delay handling: ``GpsSample.t_us`` is the delivery time; the fix was valid ``EKF2_GPS_DELAY`` earlier.  The
 innovation is ``z(t_valid) - x_hat(t_valid)`` with ``x_hat(t_valid)`` interpolated from the IMU-rate
 history *plus every correction applied since it was stored* (:meth:`GpsMixin._past_state`), applied to
 the current state with the current covariance (the "stored-state innovation" of ArduPilot's EKF1).
@@ -23,6 +23,7 @@ import numpy as np
 
 from autopilot.estimation.ekf_constants import (FAKE_POS_NOISE_GROUND_M, FAKE_POS_PERIOD_US, GPS_LOST_US,
                                                 GPS_RESET_TIMEOUT_US, HGT_RESET_TIMEOUT_US, ORIGIN_AVG_FIXES)
+from autopilot.estimation.geo_mag_table import declination_deg
 from autopilot.frames import lla_to_ned
 from autopilot.messages import SEV_INFO, SEV_WARNING, GpsSample
 
@@ -31,11 +32,6 @@ class GpsMixin:
     """Delayed GNSS position/velocity/height fusion, gating, glitch resets and the origin (part of the EKF)."""
 
     # ------------------------------------------------------------------ checks
-    def _gps_quality_ok(self, s: GpsSample) -> bool:
-        """Whether a fix meets ``EKF2_REQ_EPH``/``EKF2_REQ_EPV``/``EKF2_REQ_NSATS`` (3D fix required)."""
-        return (s.fix_type >= 3 and s.eph_m <= self._req_eph and s.epv_m <= self._req_epv
-                and s.satellites >= self._req_nsats)
-
     def _gps_valid(self, s: GpsSample) -> bool:
         """Whether the sample's numbers are plausible at all (finite, in range); False -> bad sample."""
         v = s.vel_ned_m_s
@@ -48,13 +44,53 @@ class GpsMixin:
             return False
 
     def _gps_checks(self, s: GpsSample, t: int) -> bool:
-        """Start-up quality checks with the EKF2_REQ_GPS_H persistence (t in us)."""
-        if self._gps_quality_ok(s):
+        """PX4's per-fix GNSS checks (t in us); True when this fix may be used.
+
+        A fix may be used when it passes the ``EKF2_GPS_CHECK`` selection and none failed during the last
+        ``max(1 s, EKF2_REQ_GPS_H / 10)``; the start of aiding (origin, reset to GNSS) also needs the checks
+        to have passed once for ``EKF2_REQ_GPS_H`` (latched, :attr:`_gps_checks_passed`), as PX4's
+        ``controlGpsFusion``.  Also looks the declination up (:meth:`_lookup_declination`).
+        """
+        t_valid = s.t_us - self._gps_delay_us
+        vd = self._past_state(t_valid)[5] if self._aligned else 0.0
+        c = self._gnss
+        ok = c.run(s, t_valid, self._motion.at_rest, vd, self._gps_req)
+        self._lookup_declination(s, t)
+        if ok and t_valid - c.last_fail_us >= max(1_000_000, self._req_gps_h_us // 10):
+            if t_valid - c.last_fail_us >= self._req_gps_h_us:
+                self._gps_checks_passed = True
             if self._gps_ok_since is None:
                 self._gps_ok_since = t
-            return t - self._gps_ok_since >= self._req_gps_h_us
+            return True
         self._gps_ok_since = None
         return False
+
+    def _lookup_declination(self, s: GpsSample, t: int) -> None:
+        """Every second, with a rough fix: the table's declination at the fix (``EKF2_DECL_TYPE`` bit 0).
+
+        Taken when it changed by more than 1 deg (PX4 ``collect_gps``); when it is the declination in
+        use, the yaw of an aligned filter is reset by the change (so the heading fusion does not have
+        to pull it over, possibly beyond its gate).
+        """
+        if self._wmm_check_t is not None and t - self._wmm_check_t < 1_000_000:
+            return
+        self._wmm_check_t = t
+        if s.fix_type < 2 or s.eph_m >= 1000.0 or not (self._gps_checks_passed or self._origin is None):
+            return
+        d = math.radians(declination_deg(s.lat_deg, s.lon_deg))
+        if not math.isfinite(d):
+            return
+        if self._decl_table is None or abs(d - self._decl_table) > math.radians(1.0):
+            self._decl_table = d
+        if self._decl_type & 1 and self._decl_table != self._decl:
+            delta = (self._decl_table - self._decl + math.pi) % (2.0 * math.pi) - math.pi
+            self._decl = self._decl_table
+            self.events.add(t, SEV_INFO, f"EKF: declination {math.degrees(self._decl):.1f} deg from the table")
+            if self._aligned:
+                kf = self._kf
+                kf.x = np.zeros((15, 1))
+                kf.x[2, 0] = delta
+                self._inject()
 
     # ------------------------------------------------------------------ the sample
     def _on_gps(self, s: GpsSample, t: int) -> None:
@@ -69,14 +105,17 @@ class GpsMixin:
         if self._gps_lost_reported:
             self._gps_lost_reported = False
             self.events.add(t, SEV_INFO, "EKF: GPS regained")
-        checks = self._gps_checks(s, t)
+        usable = self._gps_checks(s, t)
+        checks = usable and self._gps_checks_passed
         ctrl = self._gps_ctrl
         if self._origin is None:
             if checks and ctrl & 1:
                 self._origin_fix(s, t)
             return
+        if not usable:
+            return          # PX4: a fix failing the checks is not fused
         n, e, d = lla_to_ned(s.lat_deg, s.lon_deg, s.alt_amsl_m, *self._origin)
-        ppn, ppe, ppd, pvn, pve, pvd = self._past_state(s.t_us)
+        ppn, ppe, ppd, pvn, pve, pvd = self._past_state(s.t_us - self._gps_delay_us)
         gvn, gve, gvd = s.vel_ned_m_s
         haid = self._last_haid is not None and t - self._last_haid <= self._noaid_tout
         if not haid:
@@ -203,7 +242,7 @@ class GpsMixin:
     # ------------------------------------------------------------------ origin, resets, history
     def _set_origin(self, s: GpsSample, t: int) -> None:
         """First good fix: the local frame's origin.  z stays continuous (origin alt from the fix)."""
-        ppn, ppe, ppd, pvn, pve, pvd = self._past_state(s.t_us)
+        ppn, ppe, ppd, pvn, pve, pvd = self._past_state(s.t_us - self._gps_delay_us)
         origin_alt = s.alt_amsl_m + ppd      # keep the current local z: alt = origin_alt - p_d
         self._origin = (s.lat_deg, s.lon_deg, origin_alt)
         # baro model baro = ref - p_d + b: keep it consistent across the reference change

@@ -101,7 +101,8 @@ class StatusMixin:
         return EstimatorStatus(
             t, flags, float(self._r_vel), float(self._r_pos), float(self._r_hgt), float(self._r_mag), eph, epv,
             bool(att_valid), bool(xy_valid and zvalid), bool(xy_valid and zvalid and self._origin is not None),
-            bool(converged), self._diverged, self.gps_rejected_count, self.bad_samples, self._innov)
+            bool(converged), self._diverged, self.gps_rejected_count, self.bad_samples, self._innov,
+            self._gnss.masked(self._gps_req["mask"]), self._gnss.drift_m_s)
 
     def _flags(self, t: int, aligned: bool, haid: bool, zvalid: bool, xy_valid: bool) -> int:
         """ESTIMATOR_STATUS_FLAGS bitmask at ``t`` (us) from the validity computed by the caller."""

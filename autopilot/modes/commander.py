@@ -13,6 +13,7 @@ from __future__ import annotations
 import math
 from dataclasses import replace
 
+from autopilot.estimation.ekf_gps_checks import preflight_text
 from autopilot.frames import ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
 from autopilot.modes import failsafe, failure_detector, land_detector
@@ -123,6 +124,8 @@ class Commander(CommanderCommands, CommanderFailsafe):
             return False, "vehicle crashed"
         if not inp.sensors_ok:
             return False, "sensors not healthy"
+        if inp.gps_check_fail_flags and not self.p["COM_ARM_WO_GPS"]:
+            return False, preflight_text(inp.gps_check_fail_flags)      # PX4 estimatorCheck: GNSS quality
         if not inp.attitude_ok:
             return False, "attitude estimate not valid"
         if not inp.estimator_converged:

@@ -66,6 +66,8 @@ class Inputs:
         Throttle stick, [0, 1] (NaN: no sticks).
     roll_rad, pitch_rad : float
         Estimated ZYX Euler roll and pitch, rad (the failure detector's input).
+    gps_check_fail_flags : int
+        The estimator's failing GNSS quality checks (``EstimatorStatus.gps_check_fail_flags``); 0: none.
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -94,3 +96,4 @@ class Inputs:
     throttle_stick: float = NAN
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
+    gps_check_fail_flags: int = 0

@@ -9,6 +9,7 @@ drift), 50 Hz mag (0.005 G, 0.48 G field, inclination 63 deg, declination 3 deg)
 from __future__ import annotations
 
 import math
+from dataclasses import replace
 
 import numpy as np
 import pytest
@@ -123,7 +124,7 @@ def make_run(duration_s=60.0, seed=1, glitch=None, gps_off_from=None, inject_bad
             lat, lon, alt = ned_to_lla(pn, pe, pd, *HOME)
             gps_queue.append(GpsSample(tu, lat, lon, alt, tuple(vel_l[k][i] + gps_noise[k][3 + i] for i in range(3)), 0.75, 1.05))
         if gps_queue and tu - gps_queue[0].t_us >= 120_000:
-            gps = gps_queue.pop(0)
+            gps = replace(gps_queue.pop(0), t_us=tu)      # stamped with the delivery time, as a receiver
             if gps_off_from is not None and tu * 1e-6 >= gps_off_from:
                 gps = None
         if (k + 1) % 5 == 0:
@@ -156,6 +157,9 @@ def make_run(duration_s=60.0, seed=1, glitch=None, gps_off_from=None, inject_bad
 def run_estimator(frames, record_cov_every=0, overrides=None):
     """Run the estimator; positions are returned in the truth's frame (NED about HOME) via the origin."""
     params = ParamStore(ekf_params.PARAMS)
+    # this synthetic world's declination is 3 deg (FIELD_NED): given as the parameter, no table lookup
+    params.set("EKF2_DECL_TYPE", 0)
+    params.set("EKF2_MAG_DECL", 3.0)
     for k_, v_ in (overrides or {}).items():
         params.set(k_, v_)
     est = EkfEstimator(params)
@@ -317,7 +321,7 @@ def test_params_declared():
         assert n in names
     d = {p.name: p for p in ekf_params.PARAMS}
     assert d["EKF2_NOAID_TOUT"].type == "INT32" and d["EKF2_NOAID_TOUT"].default == 5000000
-    assert d["EKF2_HGT_REF"].default == 1 and d["EKF2_MAG_DECL"].default == 3.0
+    assert d["EKF2_HGT_REF"].default == 1 and d["EKF2_MAG_DECL"].default == 0.0 and d["EKF2_DECL_TYPE"].default == 7
 
 
 def test_divergence_detected_and_reset():

@@ -1,0 +1,188 @@
+"""Error processes of the simulated sensors: Gauss-Markov biases and rotor vibration (pure, seeded).
+
+All randomness comes from an injected :class:`sitl.environment.Noise` (standard normal, drawn in blocks),
+nothing allocates per sample.
+
+* :class:`GaussMarkov3` -- three independent first-order Gauss-Markov processes ``b' = -b / tau + w``
+  with the **exact** discretisation ``b_k+1 = phi b_k + sigma sqrt(1 - phi^2) n``, ``phi = exp(-dt / tau)``,
+  parameterised by their stationary standard deviation ``sigma`` (tau = inf: a pure random walk of
+  ``sigma`` per sqrt(second)).  Used for the GNSS position error (PX4-Gazebo's "random walk with a
+  correlation time", 60 s), the barometer drift, the magnetometer bias (Gazebo: 600 s) and the IMU biases.
+
+  Note on PX4-SITL_gazebo-classic's GNSS plugin: it adds ``random_walk * sqrt(dt) * n * dt`` and
+  subtracts ``bias / tau`` once per *world step* (not times dt), so its 2 (m/s)/sqrt(Hz), 60 s error is
+  in effect a few millimetres; read as a continuous process the same figures would give 11 m.  Neither is
+  a receiver; we keep Gazebo's 60 s correlation time and give the presets a receiver-like stationary
+  error (decimetres, the metre-level CEP of a single-frequency receiver being mostly this slow part),
+  sized so that PX4's pre-arm drift checks pass on the ground as they do with a real receiver
+  (``EKF2_REQ_HDRIFT`` 0.1 m/s on a 10 s low-pass of the position change).
+* :class:`RotorVibration` -- the once-per-revolution imbalance of each rotor: a force rotating in the
+  rotor plane (body x/y) plus an axial and an angular component, amplitude proportional to the rotor
+  speed squared (an imbalance ``m e Omega^2``), each rotor at its own phase; the IMU gets the average over
+  its sample interval (what a delta-velocity / delta-angle IMU integrates), so a fast rotor is attenuated
+  by ``sinc`` as on a real board.
+"""
+from __future__ import annotations
+
+import math
+
+from .environment import Noise
+
+
+def gauss_markov_coeffs(dt_s: float, tau_s: float, sigma: float) -> tuple[float, float]:
+    """State transition and driving-noise standard deviation of a discretised Gauss-Markov process.
+
+    Parameters
+    ----------
+    dt_s : float
+        Step, s.
+    tau_s : float
+        Correlation time, s (``math.inf``: random walk).
+    sigma : float
+        Stationary standard deviation (per sqrt(s) for a random walk), in the process's unit.
+
+    Returns
+    -------
+    tuple of (float, float)
+        ``phi`` and the standard deviation of the per-step increment.
+    """
+    if math.isinf(tau_s):
+        return 1.0, sigma * math.sqrt(dt_s)
+    phi = math.exp(-dt_s / tau_s)
+    return phi, sigma * math.sqrt(max(0.0, 1.0 - phi * phi))
+
+
+class GaussMarkov3:
+    """Three independent first-order Gauss-Markov processes stepped at a fixed interval.
+
+    Parameters
+    ----------
+    sigma : tuple of 3 float
+        Stationary standard deviation per axis (the unit of the process; per sqrt(s) when ``tau_s`` is
+        infinite).
+    tau_s : float
+        Correlation time, s (``math.inf``: random walk).
+    dt_s : float
+        Step interval, s.
+    noise : Noise
+        Standard-normal source.
+    start : str
+        ``"stationary"``: the initial value is drawn from the stationary distribution (a receiver that has
+        been on for a while); ``"zero"``: starts at zero (needs a finite ``tau_s`` to matter).
+
+    Attributes
+    ----------
+    value : list of 3 float
+        Current value per axis.
+    """
+
+    __slots__ = ("_phi", "_q", "value", "_noise")
+
+    def __init__(self, sigma, tau_s: float, dt_s: float, noise: Noise, start: str = "stationary"):
+        self._noise = noise
+        cs = [gauss_markov_coeffs(dt_s, tau_s, s) for s in sigma]
+        self._phi = tuple(c[0] for c in cs)
+        self._q = tuple(c[1] for c in cs)
+        if start == "stationary" and not math.isinf(tau_s):
+            self.value = [s * noise() for s in sigma]
+        else:
+            self.value = [0.0, 0.0, 0.0]
+
+    def step(self) -> list:
+        """Advance one interval (three draws from the noise stream).
+
+        Returns
+        -------
+        list of 3 float
+            The new value (the same list object as :attr:`value`).
+        """
+        n = self._noise.take(3)
+        v, p, q = self.value, self._phi, self._q
+        v[0] = p[0] * v[0] + q[0] * n[0]
+        v[1] = p[1] * v[1] + q[1] * n[1]
+        v[2] = p[2] * v[2] + q[2] * n[2]
+        return v
+
+
+class RotorVibration:
+    """Once-per-revolution rotor vibration seen by the IMU (accelerometer and gyro), body FRD.
+
+    Per rotor i at speed ``w_i`` (rad/s) and phase ``p_i`` (advancing in its spin direction), with
+    ``k_i = (w_i / w_ref)^2``::
+
+        accel = k_i (A_xy cos p_i, A_xy sin p_i, A_z cos(p_i + a_i))
+        gyro  = k_i (G_xy cos(p_i + b_i), G_xy sin(p_i + b_i), G_z cos(p_i + c_i))
+
+    averaged over each sample interval, summed over the rotors.  The phase offsets ``a_i, b_i, c_i`` and
+    the initial phases are drawn once from the noise stream (deterministic per seed).
+
+    Parameters
+    ----------
+    spins : sequence of int
+        Spin direction per rotor (+1 counter-clockwise seen from above, -1 clockwise).
+    omega_ref_rad_s : float
+        Rotor speed at which the amplitudes apply (the airframe's maximum), rad/s.
+    accel_amp_m_s2 : tuple of 2 float
+        Acceleration amplitude (in-plane, axial) per rotor at ``omega_ref_rad_s``, m/s^2.
+    gyro_amp_rad_s : tuple of 2 float
+        Angular-rate amplitude (roll/pitch, yaw) per rotor at ``omega_ref_rad_s``, rad/s.
+    noise : Noise
+        Standard-normal source (initial phases and offsets).
+    """
+
+    def __init__(self, spins, omega_ref_rad_s: float, accel_amp_m_s2, gyro_amp_rad_s, noise: Noise):
+        self.spins = tuple(1.0 if s >= 0 else -1.0 for s in spins)
+        self.n = len(self.spins)
+        self._inv_ref2 = 1.0 / (omega_ref_rad_s * omega_ref_rad_s)
+        self.axy, self.az = accel_amp_m_s2
+        self.gxy, self.gz = gyro_amp_rad_s
+        # uniform angles: the direction of a pair of standard normals
+        self.phase = [math.atan2(noise(), noise()) for _ in range(self.n)]
+        offs = [[math.atan2(noise(), noise()) for _ in range(3)] for _ in range(self.n)]
+        self._off = [tuple((math.cos(o), math.sin(o)) for o in r) for r in offs]
+        self._cs = [(math.cos(p), math.sin(p)) for p in self.phase]
+
+    def sample(self, dt_s: float, rotor_rad_s) -> tuple[tuple, tuple]:
+        """Advance the rotor phases by one IMU interval and return the interval-averaged vibration.
+
+        Parameters
+        ----------
+        dt_s : float
+            IMU sample interval, s.
+        rotor_rad_s : sequence of float
+            Rotor speeds over the interval, rad/s (magnitudes; the spin directions come from ``spins``).
+
+        Returns
+        -------
+        tuple of (tuple of 3 float, tuple of 3 float)
+            Acceleration (m/s^2) and angular rate (rad/s) to add, body FRD.
+        """
+        ax = ay = az = gx = gy = gz = 0.0
+        ph, cs, spins, offs = self.phase, self._cs, self.spins, self._off
+        two_pi = 2.0 * math.pi
+        for i in range(self.n):
+            w = abs(rotor_rad_s[i])
+            c0, s0 = cs[i]
+            if w <= 0.0:
+                continue
+            dphi = spins[i] * w * dt_s
+            p1 = (ph[i] + dphi) % two_pi
+            c1, s1 = math.cos(p1), math.sin(p1)
+            ph[i] = p1
+            cs[i] = (c1, s1)
+            if abs(dphi) > 1e-9:
+                mc, ms = (s1 - s0) / dphi, (c0 - c1) / dphi      # mean cos p, mean sin p over the interval
+            else:
+                mc, ms = c1, s1
+            k = w * w * self._inv_ref2
+            (ca, sa), (cb, sb), (cc, sc) = offs[i]
+            ax += k * self.axy * mc
+            ay += k * self.axy * ms
+            az += k * self.az * (mc * ca - ms * sa)
+            gx += k * self.gxy * (mc * cb - ms * sb)
+            gy += k * self.gxy * (ms * cb + mc * sb)
+            gz += k * self.gz * (mc * cc - ms * sc)
+        return (ax, ay, az), (gx, gy, gz)
+
+
+__all__ = ["GaussMarkov3", "RotorVibration", "gauss_markov_coeffs"]
