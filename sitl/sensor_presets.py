@@ -83,8 +83,8 @@ class SensorPreset:
     vib_gyro_rad_s: tuple = (0.01, 0.005)
     gps_rate_hz: float = 5.0
     gps_delay_s: float = 0.12
-    gps_pos_std_h_m: float = 0.1
-    gps_pos_std_v_m: float = 0.2
+    gps_pos_std_h_m: float = 0.05
+    gps_pos_std_v_m: float = 0.1
     gps_rw_std_h_m: float = 0.3
     gps_rw_std_v_m: float = 0.5
     gps_rw_tau_s: float = 60.0
