@@ -24,6 +24,7 @@ nothing allocates per sample.
 """
 from __future__ import annotations
 
+import cmath
 import math
 
 from .environment import Noise
@@ -139,50 +140,53 @@ class RotorVibration:
         # uniform angles: the direction of a pair of standard normals
         self.phase = [math.atan2(noise(), noise()) for _ in range(self.n)]
         offs = [[math.atan2(noise(), noise()) for _ in range(3)] for _ in range(self.n)]
-        self._off = [tuple((math.cos(o), math.sin(o)) for o in r) for r in offs]
-        self._cs = [(math.cos(p), math.sin(p)) for p in self.phase]
+        # phasors: e^{i p} per rotor and its constant offsets e^{i a}, e^{i b}, e^{i c}
+        self._z = [cmath.exp(1j * p) for p in self.phase]
+        self._oa = [cmath.exp(1j * o[0]) for o in offs]
+        self._ob = [cmath.exp(1j * o[1]) for o in offs]
+        self._oc = [cmath.exp(1j * o[2]) for o in offs]
 
     def sample(self, dt_s: float, rotor_rad_s) -> tuple[tuple, tuple]:
         """Advance the rotor phases by one IMU interval and return the interval-averaged vibration.
+
+        With the phasor ``z = e^{i p}``, the mean of ``z`` over an interval in which the phase advances by
+        ``d`` is ``(z1 - z0) / (i d)``: its real and imaginary parts are the means of ``cos p`` and ``sin p``.
 
         Parameters
         ----------
         dt_s : float
             IMU sample interval, s.
         rotor_rad_s : sequence of float
-            Rotor speeds over the interval, rad/s (magnitudes; the spin directions come from ``spins``).
+            Rotor speeds over the interval, rad/s (magnitudes, >= 0; the spin directions come from ``spins``).
 
         Returns
         -------
         tuple of (tuple of 3 float, tuple of 3 float)
             Acceleration (m/s^2) and angular rate (rad/s) to add, body FRD.
         """
-        ax = ay = az = gx = gy = gz = 0.0
-        ph, cs, spins, offs = self.phase, self._cs, self.spins, self._off
-        two_pi = 2.0 * math.pi
-        for i in range(self.n):
-            w = abs(rotor_rad_s[i])
-            c0, s0 = cs[i]
-            if w <= 0.0:
+        axy = gxy = 0j
+        az = gz = 0.0
+        ph, zs = self.phase, self._z
+        cexp = cmath.exp
+        for i, w, sp, oa, ob, oc in zip(range(self.n), rotor_rad_s, self.spins, self._oa, self._ob, self._oc):
+            if not w > 0.0:
                 continue
-            dphi = spins[i] * w * dt_s
-            p1 = (ph[i] + dphi) % two_pi
-            c1, s1 = math.cos(p1), math.sin(p1)
+            d = sp * w * dt_s
+            p1 = ph[i] + d
+            if not -1e4 < p1 < 1e4:
+                p1 = math.fmod(p1, 2.0 * math.pi)
             ph[i] = p1
-            cs[i] = (c1, s1)
-            if abs(dphi) > 1e-9:
-                mc, ms = (s1 - s0) / dphi, (c0 - c1) / dphi      # mean cos p, mean sin p over the interval
-            else:
-                mc, ms = c1, s1
-            k = w * w * self._inv_ref2
-            (ca, sa), (cb, sb), (cc, sc) = offs[i]
-            ax += k * self.axy * mc
-            ay += k * self.axy * ms
-            az += k * self.az * (mc * ca - ms * sa)
-            gx += k * self.gxy * (mc * cb - ms * sb)
-            gy += k * self.gxy * (ms * cb + mc * sb)
-            gz += k * self.gz * (mc * cc - ms * sc)
-        return (ax, ay, az), (gx, gy, gz)
+            z1 = cexp(1j * p1)
+            km = (w * w) * ((z1 - zs[i]) * (-1j / d) if not -1e-9 < d < 1e-9 else z1)
+            zs[i] = z1
+            axy += km
+            az += (km * oa).real
+            gxy += km * ob
+            gz += (km * oc).real
+        s = self._inv_ref2
+        ka, kg = self.axy * s, self.gxy * s
+        return ((ka * axy.real, ka * axy.imag, self.az * s * az),
+                (kg * gxy.real, kg * gxy.imag, self.gz * s * gz))
 
 
 __all__ = ["GaussMarkov3", "RotorVibration", "gauss_markov_coeffs"]
