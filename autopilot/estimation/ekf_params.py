@@ -48,7 +48,7 @@ PARAMS: tuple[ParamDef, ...] = (
     ParamDef("EKF2_GPS_DELAY", 110.0, 0.0, 300.0, "ms",
              "GNSS measurement delay relative to the IMU: a fix delivered at t is fused against the state at "
              "t - EKF2_GPS_DELAY", FLOAT),
-    ParamDef("EKF2_GPS_CHECK", 245, 0, 1023, "",
+    ParamDef("EKF2_GPS_CHECK", 245, 0, 511, "",
              "Integer bitmask controlling GPS checks: 0 min sat count (EKF2_REQ_NSATS), 1 max PDOP (no effect), "
              "2 max horizontal position error (EKF2_REQ_EPH), 3 max vertical position error (EKF2_REQ_EPV), "
              "4 max speed error (EKF2_REQ_SACC), 5 max horizontal position rate (EKF2_REQ_HDRIFT), 6 max vertical "
