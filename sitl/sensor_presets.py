@@ -85,8 +85,8 @@ class SensorPreset:
     gps_delay_s: float = 0.12
     gps_pos_std_h_m: float = 0.05
     gps_pos_std_v_m: float = 0.1
-    gps_rw_std_h_m: float = 0.3
-    gps_rw_std_v_m: float = 0.5
+    gps_rw_std_h_m: float = 0.2
+    gps_rw_std_v_m: float = 0.4
     gps_rw_tau_s: float = 60.0
     gps_vel_std_m_s: float = 0.05
     gps_vel_std_v_m_s: float = 0.08
