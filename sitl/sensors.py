@@ -131,7 +131,7 @@ class Sensors:
         self.vibration = None
         if rotor_spins is not None and (any(p.vib_accel_m_s2) or any(p.vib_gyro_rad_s)):
             self.vibration = RotorVibration(rotor_spins, rotor_speed_max_rad_s, p.vib_accel_m_s2, p.vib_gyro_rad_s, noise)
-        self._field_at = (home_lla[0], home_lla[1])
+        self._field_at = (0.0, 0.0)               # where (N, E about home, m) the field was last evaluated
         self.field_ned = field_ned_gauss(*home_lla)
         self._next_gps = 0
         self._next_baro = 0
@@ -295,13 +295,11 @@ class Sensors:
         return self._apply_failure("mag", s, t_us)
 
     def _update_field(self, pos_ned) -> None:
-        lat, lon, alt = ned_to_lla(pos_ned[0], pos_ned[1], pos_ned[2], *self.home)
-        la, lo = self._field_at
-        dn = (lat - la) * 111_320.0
-        de = (lon - lo) * 111_320.0 * math.cos(math.radians(lat))
+        a = self._field_at
+        dn, de = pos_ned[0] - a[0], pos_ned[1] - a[1]
         if dn * dn + de * de > MAG_FIELD_REEVAL_M * MAG_FIELD_REEVAL_M:
-            self._field_at = (lat, lon)
-            self.field_ned = field_ned_gauss(lat, lon, alt)
+            self._field_at = (pos_ned[0], pos_ned[1])
+            self.field_ned = field_ned_gauss(*ned_to_lla(pos_ned[0], pos_ned[1], pos_ned[2], *self.home))
 
     def _apply_failure(self, sensor: str, sample, t_us: int):
         mode = self.failures.get(sensor)

@@ -43,14 +43,11 @@ cheaper than PX4's delayed fusion horizon plus output predictor and equivalent w
 constant over the delay.  A wrong ``EKF2_GPS_DELAY`` compares the fix with the state at the wrong time:
 a position innovation bias of velocity x delay error (tests/unit/test_sensor_ekf.py).
 
-GNSS quality checks and declination
------------------------------------
-PX4's per-fix checks (:mod:`~autopilot.estimation.ekf_gps_checks`: accuracies, satellites, at-rest drift)
-gate the start of GNSS aiding (passing for ``EKF2_REQ_GPS_H``) and every fix (one that fails is not
-fused); their failures are reported as ``status.gps_check_fail_flags`` for the commander's pre-arm check.
-The magnetic declination is ``EKF2_MAG_DECL`` unless ``EKF2_DECL_TYPE`` bit 0 is set: then, once a fix is
-known, the estimator's own table (:mod:`~autopilot.estimation.geo_mag_table`) at the fix's position
-(re-read every second, taken when it changed by more than 1 deg), with a yaw reset by the change.
+GNSS checks, declination
+------------------------
+PX4's per-fix GNSS checks (:mod:`~autopilot.estimation.ekf_gps_checks`) gate aiding and each fix and feed
+``status.gps_check_fail_flags``; the declination is ``EKF2_MAG_DECL`` or, with ``EKF2_DECL_TYPE`` bit 0,
+the estimator's own table at the fix (:mod:`~autopilot.estimation.ekf_gps`).
 
 Gating and test ratios
 ----------------------
