@@ -40,8 +40,7 @@ with ``x_hat(t_valid)`` interpolated from the history *plus every correction app
 stored* (kept as a cumulative correction offset, O(1) per update), and the correction is applied to the
 current state with the current covariance -- the "stored-state innovation" method of ArduPilot's EKF1,
 cheaper than PX4's delayed fusion horizon plus output predictor and equivalent when the error is nearly
-constant over the delay.  A wrong ``EKF2_GPS_DELAY`` compares the fix with the state at the wrong time:
-a position innovation bias of velocity x delay error (tests/unit/test_sensor_ekf.py).
+constant over the delay.
 
 GNSS checks, declination
 ------------------------
