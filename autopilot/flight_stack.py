@@ -443,6 +443,8 @@ class FlightStack:
             self.last_mag_t_us = t_us
         # -- localizer
         if self.estimator is not None:
+            if hasattr(self.estimator, "set_in_air"):           # EKF2: the land detector's in-air flag
+                self.estimator.set_in_air(not self.commander.landed)
             self.estimator.update(frame)
         truth = inp.truth
         if self.truth_control and truth is not None:

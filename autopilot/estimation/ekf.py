@@ -145,6 +145,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self.bad_samples = 0
         self.gps_rejected_count = 0
         self._decl_table = None         # declination from the lookup table at the GNSS position, rad
+        self._in_air = None             # the land detector's word (set_in_air); None: not given
         self._load_params()
         self._reset_all()
 
@@ -294,6 +295,19 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         """Variances of the attitude error about the NED axes (~roll, pitch, yaw when level), rad^2."""
         P = self._kf.P
         return (float(P[0, 0]), float(P[1, 1]), float(P[2, 2]))
+
+    def set_in_air(self, in_air: bool) -> None:
+        """The land detector's state (PX4 ``vehicle_land_detected``): in the air the GNSS drift checks pass.
+
+        Without it (an estimator on its own, e.g. the localizer process) "in the air" is inferred: the IMU
+        not at rest, or the fix reporting more than 0.5 m/s.
+
+        Parameters
+        ----------
+        in_air : bool
+            The vehicle is flying (not landed).
+        """
+        self._in_air = bool(in_air)
 
     def covariance(self) -> np.ndarray:
         """A copy of the 15x15 error-state covariance (for tests and logging)."""

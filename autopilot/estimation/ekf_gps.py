@@ -54,7 +54,12 @@ class GpsMixin:
         t_valid = s.t_us - self._gps_delay_us
         vd = self._past_state(t_valid)[5] if self._aligned else 0.0
         c = self._gnss
-        ok = c.run(s, t_valid, self._motion.at_rest, vd, self._gps_req)
+        in_air, at_rest = self._in_air, self._motion.at_rest
+        if in_air is None:              # no land detector: the IMU and the fix's speed stand for it
+            v = s.vel_ned_m_s
+            at_rest = at_rest and v[0] * v[0] + v[1] * v[1] + v[2] * v[2] < 0.25
+            in_air = not at_rest
+        ok = c.run(s, t_valid, in_air, at_rest, vd, self._gps_req)
         self._lookup_declination(s, t)
         if ok and t_valid - c.last_fail_us >= max(1_000_000, self._req_gps_h_us // 10):
             if t_valid - c.last_fail_us >= self._req_gps_h_us:

@@ -8,9 +8,9 @@ constant (``coef = dt / 10 s``); its horizontal norm must stay below ``EKF2_REQ_
 its vertical part below ``EKF2_REQ_VDRIFT`` (0.2 m/s); the filtered horizontal GNSS velocity below
 ``EKF2_REQ_HDRIFT``.  The filtered difference between the GNSS and the EKF vertical velocity is checked
 against ``EKF2_REQ_VDRIFT`` always.  ``EKF2_GPS_CHECK`` selects which failures count (PX4's bit layout;
-a bad fix type always counts).  Moving (not at rest) resets the drift filters and passes the drift
-checks, as PX4 does in the air.  Deviation: PX4 also keeps the last drift results while the vehicle is
-on the ground but moving; the estimator here has no land-detector input, so movement stands for both.
+a bad fix type always counts).  In the air (the land detector's word, given to the estimator by the flight
+stack) the drift checks pass and their filters are reset; on the ground but moving (the IMU's word:
+:class:`MotionDetector`) the filters are reset and the last drift results kept -- PX4's three cases.
 
 The reported flags use PX4's ``estimator_status.gps_check_fail_flags`` bit numbers (:class:`GpsCheckFail`).
 """
@@ -171,7 +171,7 @@ class GnssChecks:
                 out |= 1 << bit
         return out
 
-    def run(self, s, t_valid_us: int, at_rest: bool, vd_est_m_s: float, p: dict) -> bool:
+    def run(self, s, t_valid_us: int, in_air: bool, at_rest: bool, vd_est_m_s: float, p: dict) -> bool:
         """Check one fix; True when every selected check passes.
 
         Parameters
@@ -180,8 +180,10 @@ class GnssChecks:
             The fix.
         t_valid_us : int
             Its time of validity, us.
+        in_air : bool
+            The vehicle is flying (drift checks pass).
         at_rest : bool
-            The vehicle is at rest (drift checks run only then).
+            The vehicle is at rest (on the ground, the drift checks run only then).
         vd_est_m_s : float
             The estimator's down velocity at that time, m/s.
         p : dict
@@ -194,7 +196,8 @@ class GnssChecks:
             Passed.
         """
         F = GpsCheckFail
-        flags = 0
+        drift_bits = (1 << F.MAX_HORZ_DRIFT) | (1 << F.MAX_VERT_DRIFT) | (1 << F.MAX_HORZ_SPD_ERR)
+        flags = 0 if in_air else self.fail_flags & drift_bits       # on the ground: kept unless re-run
         if s.fix_type < 3:
             flags |= 1 << F.GPS_FIX
         if s.satellites < p["req_nsats"]:
@@ -209,8 +212,8 @@ class GnssChecks:
         dt = FILTER_TAU_S if prev is None else min(FILTER_TAU_S, max(0.001, (t_valid_us - prev[0]) * 1e-6))
         c = dt / FILTER_TAU_S
         hd, vdl = p["req_hdrift"], p["req_vdrift"]
-        if at_rest:
-            flags = self._drift(s, prev, dt, c, hd, vdl, flags)
+        if at_rest and not in_air:
+            flags = self._drift(s, prev, dt, c, hd, vdl, flags & ~drift_bits)
         else:
             self._reset_filters()
         self._prev = (t_valid_us, s.lat_deg, s.lon_deg, s.alt_amsl_m)

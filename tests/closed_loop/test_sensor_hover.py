@@ -19,12 +19,12 @@ from autopilot.stack_io import Arm, Takeoff
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
 
-# about twice the values measured with seed 1: 0.149 m, 0.208 m, 0.227 m, 0.216 m, 0.21 deg, 0.28 m/s^2
-ALT_ERR_MAX_M = 0.3
-WANDER_MAX_M = 0.45
-H_RMS_MAX_M = 0.45
-V_RMS_MAX_M = 0.45
-YAW_RMS_MAX_DEG = 0.5
+# about twice the values measured with seed 1: 0.110 m, 0.327 m, 0.253 m, 0.276 m, 0.27 deg, 0.31 m/s^2
+ALT_ERR_MAX_M = 0.25
+WANDER_MAX_M = 0.65
+H_RMS_MAX_M = 0.5
+V_RMS_MAX_M = 0.55
+YAW_RMS_MAX_DEG = 0.55
 VIB_MAX_M_S2 = 0.6
 
 

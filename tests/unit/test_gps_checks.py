@@ -28,13 +28,13 @@ def _fix(t_us, n=0.0, e=0.0, d=0.0, vel=(0.0, 0.0, 0.0), eph=0.4, epv=0.6, sacc=
     return GpsSample(t_us, lat, lon, alt, vel, eph, epv, satellites=sats, sacc_m_s=sacc)
 
 
-def _run(creep_ned_m_s, seconds, at_rest=True, req=REQ, **kw):
+def _run(creep_ned_m_s, seconds, at_rest=True, req=REQ, in_air=False, **kw):
     c = GnssChecks()
     first_fail = None
     for k in range(int(seconds * 5)):
         t = k * 200_000
         s = t * 1e-6
-        ok = c.run(_fix(t, *(v * s for v in creep_ned_m_s), **kw), t, at_rest, 0.0, req)
+        ok = c.run(_fix(t, *(v * s for v in creep_ned_m_s), **kw), t, in_air, at_rest, 0.0, req)
         if not ok and first_fail is None and k > 0:
             first_fail = s
     return c, first_fail
@@ -64,9 +64,16 @@ def test_vertical_creep_fails_vertical_drift():
     assert preflight_text(c.masked(245)) == "GPS Vertical Pos Drift too high"
 
 
-def test_moving_resets_drift_checks():
+def test_in_air_passes_moving_on_the_ground_keeps_the_last_result():
+    c, fail = _run((0.5, 0.0, 0.0), 30.0, in_air=True)
+    assert fail is None and all(math.isnan(v) for v in c.drift_m_s)
     c, fail = _run((0.5, 0.0, 0.0), 30.0, at_rest=False)
     assert fail is None and all(math.isnan(v) for v in c.drift_m_s)
+    # failed at rest on the ground, then moved (carried): the failure stays until it is re-checked at rest
+    c, _ = _run((0.3, 0.0, 0.0), 20.0)
+    assert c.fail_flags & (1 << GpsCheckFail.MAX_HORZ_DRIFT)
+    assert not c.run(_fix(20_000_000, 6.0), 20_000_000, False, False, 0.0, REQ)
+    assert c.run(_fix(20_200_000, 6.0), 20_200_000, True, False, 0.0, REQ)       # took off: passes
 
 
 def test_accuracy_checks_and_mask():
