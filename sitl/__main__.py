@@ -19,6 +19,14 @@ def parse_home(text: str) -> tuple[float, float, float]:
     return lat, lon, alt
 
 
+def parse_fail(text: str) -> list:
+    from sitl.faults import parse_fault_spec
+    try:
+        return parse_fault_spec(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def parse_param(text: str) -> tuple[str, float]:
     name, sep, value = text.partition("=")
     try:
@@ -65,6 +73,9 @@ def build_parser() -> argparse.ArgumentParser:
                     help="with --estimator external: hold the sim clock (bounded) while the newest estimate is "
                          "older than this many ms of sim time (0 = never wait)")
     ap.add_argument("--param", action="append", type=parse_param, default=[], help="NAME=VALUE (repeatable)")
+    ap.add_argument("--fail", action="append", type=parse_fail, default=[],
+                    help="motor fault of the plant, e.g. motor3:off@20, motor2:partial=0.5@12.5, motor1:stuck@5 "
+                         "(motor numbers from 1, time in sim s; repeatable, comma-separated)")
     ap.add_argument("--duration", type=float, default=None, help="stop after this many sim seconds")
     ap.add_argument("--count", type=int, default=1, help="number of vehicles (instances N..N+count-1)")
     ap.add_argument("--quiet", action="store_true")
@@ -118,6 +129,13 @@ def main(argv=None) -> int:
     except ValueError as e:
         print(f"python -m sitl: {e}", file=sys.stderr)
         return 2
+    faults = [f for spec in args.fail for f in spec]
+    n_rotors = load_airframe(args.airframe).n_rotors
+    bad = [f for f in faults if f.fault.index0 >= n_rotors]
+    if bad:
+        print(f"python -m sitl: --fail motor{bad[0].fault.motor}: the airframe has motors 1..{n_rotors}",
+              file=sys.stderr)
+        return 2
     world = None
     spawn = (0.0, 0.0, 0.0)
     if args.world:
@@ -163,7 +181,7 @@ def main(argv=None) -> int:
                         wind=wind, spawn_ned_m=spawn, sensor_offsets=args.sensor_offsets)
     if args.sim_only:
         from sitl.hil_server import run_sim_only  # PX4 simulator MAVLink API on TCP 4560+N
-        return run_sim_only(args, sim_cfg, world)
+        return run_sim_only(args, sim_cfg, world, faults)
     bus = None
     if not args.no_zenoh:
         try:
@@ -187,7 +205,7 @@ def main(argv=None) -> int:
                     world=world, param_overrides=overrides, duration_s=args.duration, quiet=args.quiet, zenoh=bus,
                     estimator=args.estimator, localizer_lag_ms=args.localizer_lag_ms, signing=signing,
                     bind_host=args.bind, gcs_target=args.gcs_target, api_target=args.api_target,
-                    insecure_host=insecure_host(args), ftp_root=args.ftp_root)
+                    insecure_host=insecure_host(args), ftp_root=args.ftp_root, faults=faults)
     try:
         app = VehicleApp(cfg)
     except OSError as e:

@@ -55,6 +55,7 @@ class AppConfig:
     api_target: tuple | None = None     # (host, port) the API link sends to; None = (remote_host, 14540+N)
     insecure_host: str | None = None    # non-loopback bind without signing (--insecure): warned each minute
     ftp_root: str | None = None         # MAVLink FTP root; None = log_dir, else a temporary directory
+    faults: list = field(default_factory=list)   # sitl.faults.ScheduledFault: motor faults of the plant (--fail)
 
 
 class VehicleApp:
@@ -72,6 +73,8 @@ class VehicleApp:
         est = make_estimator(cfg.estimator, params, truth_control=cfg.truth_control)
         stack = make_stack(self.sim, params, estimator=est, truth_control=cfg.truth_control)
         self.vehicle_core = Vehicle(self.sim, stack, truth_control=cfg.truth_control)
+        self.vehicle_core.schedule_faults(cfg.faults)
+        self._faults_seen = 0
         self.net = LinkService(stack, params, n, self.sim.af.mav_type, bind_host=cfg.bind_host,
                                remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="sitl", signing=cfg.signing,
                                gcs_target=cfg.gcs_target, api_target=cfg.api_target, insecure_host=cfg.insecure_host,
@@ -267,6 +270,10 @@ class VehicleApp:
                 self.log(e)
                 self.net.statustext(2, e, time.monotonic())
             self._events_seen = len(sim.events)
+        if len(sim.fault_events) > self._faults_seen:
+            for e in sim.fault_events[self._faults_seen:]:
+                self.log(e)                         # the simulator's own log: the flight stack must detect it
+            self._faults_seen = len(sim.fault_events)
         if self.ext is not None and self.ext.events.texts:
             for e in self.ext.events.drain():       # the external estimate's own events -> log + STATUSTEXT
                 self.log(e.text)

@@ -40,6 +40,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.mavlink.codec import Codec, Parser
 from autopilot.shell.endpoint import PortInUseError
 
+from .faults import FaultSchedule
 from .lockstep import Simulation
 
 M = mavlink
@@ -101,6 +102,7 @@ class HilServer:
         self._last_baro = None
         self._anchor_wall = time.monotonic()
         self._anchor_sim = sim.t_us
+        self.faults = FaultSchedule()     # motor faults of the plant (sitl.faults), applied at their sim time
         self.stats = {"sent": 0, "answers": 0, "stale": 0, "steps": 0, "connections": 0}
 
     def log(self, text: str) -> None:
@@ -247,6 +249,9 @@ class HilServer:
 
     # ------------------------------------------------------------------ stepping
     def _step(self, motors, armed: bool) -> None:
+        for fault in self.faults.due(self.sim.t_us):
+            self.sim.set_motor_fault(fault)
+            self.log(f"plant fault: {fault.describe()}")
         self.sim.actuate(tuple(motors), armed)
         self.sim.advance()
         self.stats["steps"] += 1
@@ -353,7 +358,7 @@ class HilServer:
                  f"({s['stale']} stale), {s['connections']} connection(s)")
 
 
-def run_sim_only(args, sim_cfg, world) -> int:
+def run_sim_only(args, sim_cfg, world, faults=()) -> int:
     """``python -m sitl --sim-only``: the simulator alone on TCP 4560+N (PX4 simulator MAVLink API)."""
     from autopilot.shell.link_options import is_loopback
     bind = getattr(args, "bind", "127.0.0.1")
@@ -371,6 +376,8 @@ def run_sim_only(args, sim_cfg, world) -> int:
     except OSError as e:
         print(f"python -m sitl --sim-only: cannot listen on tcp {bind}:{4560 + args.instance}: {e}", file=sys.stderr)
         return 2
+
+    server.faults = FaultSchedule(faults)          # --fail: motor faults of the plant
 
     def stop(signum, frame):
         server.running = False

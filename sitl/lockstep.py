@@ -10,6 +10,7 @@ so the same seed gives the same flight bit for bit.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -21,6 +22,7 @@ from .airframe import Airframe, load_airframe
 from .battery import BatteryModel
 from .dynamics import Dynamics
 from .environment import Noise, Wind, WindConfig
+from .faults import FaultKind, MotorFault
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
 
@@ -114,6 +116,48 @@ class Simulation:
         self.armed = False
         self.voltage_v, self.current_a = self.battery.step(0.0, 0.0)
         self.events: list[str] = []
+        self.motor_faults: dict[int, MotorFault] = {}   # rotor index0 -> its plant fault (sitl.faults)
+        self._stuck_w: dict[int, float] = {}            # rotor index0 -> frozen speed setpoint, rad/s
+        self.fault_events: list[str] = []               # injected faults (shell log only: no STATUSTEXT)
+
+    # ----------------------------------------------------------------- motor faults
+    def set_motor_fault(self, fault: MotorFault | None, index0: int | None = None) -> None:
+        """Break (or repair) one rotor of the plant; the flight stack is not told.
+
+        OFF: the rotor's speed setpoint is 0 (it spins down with the motor lag); STUCK: the setpoint stays
+        at its value now (0 if the outputs are disarmed then); PARTIAL: the rotor speed setpoint is scaled
+        by ``sqrt(value)``, i.e. its thrust at every command (and its maximum thrust) by ``value``.  A
+        disarmed or crashed vehicle's rotors still stop.  Applied from the next :meth:`actuate`.
+
+        Parameters
+        ----------
+        fault : MotorFault or None
+            The fault (kind OK repairs ``fault.index0``); None repairs ``index0`` (every rotor if None too).
+        index0 : int or None
+            With ``fault=None``: the rotor to repair (0-based), None = all.
+        """
+        if fault is None or fault.kind is FaultKind.OK:
+            i = fault.index0 if fault is not None else index0
+            for k in (list(self.motor_faults) if i is None else [i]):
+                self.motor_faults.pop(k, None)
+                self._stuck_w.pop(k, None)
+            return
+        if not 0 <= fault.index0 < self.af.n_rotors:
+            raise ValueError(f"motor {fault.index0 + 1}: the airframe has motors 1..{self.af.n_rotors}")
+        self.motor_faults[fault.index0] = fault
+        if fault.kind is FaultKind.STUCK:
+            self._stuck_w[fault.index0] = self.omega_cmd[fault.index0] if self.armed else 0.0
+        self.fault_events.append(f"plant fault at t={self.t_us * 1e-6:.2f} s: {fault.describe()}")
+
+    def _apply_motor_faults(self, cmd: list) -> list:
+        for i, f in self.motor_faults.items():
+            if f.kind is FaultKind.OFF:
+                cmd[i] = 0.0
+            elif f.kind is FaultKind.STUCK:
+                cmd[i] = self._stuck_w[i]
+            elif f.kind is FaultKind.PARTIAL:
+                cmd[i] = cmd[i] * math.sqrt(f.value)
+        return cmd
 
     # ----------------------------------------------------------------- truth views
     def truth_state(self) -> VehicleState:
@@ -218,6 +262,8 @@ class Simulation:
         if self.crashed:
             self.armed = False
         self.omega_cmd = self.dyn.rotor_command(self.motors, self.armed)
+        if self.motor_faults and self.armed:
+            self.omega_cmd = self._apply_motor_faults(self.omega_cmd)
 
     def advance(self, duration_us: int | None = None) -> None:
         """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.

@@ -19,6 +19,7 @@ from autopilot.param_table import build_registry
 from autopilot.params import ParamStore
 from autopilot.stack_io import FlightStatus, StackInput
 
+from .faults import FaultSchedule
 from .lockstep import SimConfig, Simulation
 
 
@@ -33,10 +34,14 @@ class Vehicle:
         The flight stack flying it.
     truth_control : bool
         Hand the stack the true state every tick (it flies on it).
+    faults : FaultSchedule or None
+        Motor faults applied to the plant (not the stack) at the first tick at or after their time.
     """
 
-    def __init__(self, sim: Simulation, stack: FlightStack, *, truth_control: bool = False):
+    def __init__(self, sim: Simulation, stack: FlightStack, *, truth_control: bool = False,
+                 faults: FaultSchedule | None = None):
         self.sim = sim
+        self.faults = faults if faults is not None else FaultSchedule()
         self.stack = stack
         self.truth_control = truth_control
         self.status: FlightStatus = stack.status
@@ -48,6 +53,17 @@ class Vehicle:
         """Vehicle time, us."""
         return self.sim.t_us
 
+    def schedule_faults(self, faults) -> None:
+        """Add motor faults to the schedule (applied to the plant at their vehicle time).
+
+        Parameters
+        ----------
+        faults : iterable of ScheduledFault
+            Faults with their start times (vehicle time, us), e.g. from :func:`sitl.faults.parse_fault_spec`.
+        """
+        for f in faults:
+            self.faults.add(f)
+
     def tick(self) -> FlightStatus:
         """One control period: sensors -> flight stack -> actuators -> physics.
 
@@ -57,6 +73,8 @@ class Vehicle:
             The flight stack's status of this tick (its ``events`` are this tick's only).
         """
         sim = self.sim
+        for fault in self.faults.due(sim.t_us):
+            sim.set_motor_fault(fault)
         frame = sim.sample_sensors()
         truth = sim.truth_state() if self.truth_control else None
         self.frame = frame
