@@ -135,6 +135,7 @@ class FlightStack:
         self._posctl_mode_v = -1
         self.last_imu = None
         self.last_gps = self.last_baro = self.last_mag = None
+        self.last_esc = None              # ESC telemetry of this tick (the motor failure detector's input)
         self.last_gps_t_us = self.last_baro_t_us = self.last_mag_t_us = -10 ** 12
         self._t_us = 0
         self._status: FlightStatus | None = None
@@ -339,7 +340,8 @@ class FlightStack:
                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
                             self.motors, navs, events, reached, self.calibrator.status, self.manual,
-                            self.manual_t_us, self._geofence_breached(), self.manual_monitor.status, nav.orbit_status)
+                            self.manual_t_us, self._geofence_breached(), self.manual_monitor.status, nav.orbit_status,
+                            motor_failure_mask=cmd.motor_failure_mask)
 
     # ----------------------------------------------------------------- helpers
     def _geofence_breached(self) -> bool:
@@ -430,6 +432,7 @@ class FlightStack:
         if self.p.version != self._param_version:
             self._reload()
         frame = self.sensor_cal.apply(inp.sensors)      # the same frame when nothing is calibrated
+        self.last_esc = inp.sensors.esc
         # -- sensor bookkeeping (health bits, GPS_RAW_INT, HIGHRES_IMU)
         self.last_imu = frame.imu
         if frame.gps is not None:
@@ -482,8 +485,10 @@ class FlightStack:
                      tilt_rad=_tilt_rad(self.state.q_wxyz),
                      manual_control_lost=ms.lost, manual_loss_failsafe=ms.loss_failsafe,
                      throttle_stick=ms.sticks.throttle_01 if ms.present else NAN,
-                     roll_rad=roll, pitch_rad=pitch)
+                     roll_rad=roll, pitch_rad=pitch, esc=self.last_esc, motor_cmd=self.motors)
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
+        self.mixer.airmode = int(self.p["MC_AIRMODE"])         # CA_FAILURE_MODE 1: drop the first failed motor
+        self.mixer.set_failed_motors(cmd.motor_failure_mask if int(self.p["CA_FAILURE_MODE"]) == 1 else 0)
         for e in cmd.events.drain():
             self.events.texts.append(e)
         if cmd.mode != self._last_mode:

@@ -113,6 +113,24 @@ class MagSample:
 
 
 @dataclass(frozen=True, slots=True)
+class EscSample:
+    """ESC telemetry of every rotor (PX4 ``esc_status``: speed and current per ESC).
+
+    Attributes
+    ----------
+    t_us : int
+        Sample time, simulation time, us.
+    omega_rad_s : tuple of float
+        Measured rotor speed per rotor, rad/s, airframe rotor order.
+    current_a : tuple of float
+        Measured ESC input current per rotor, A, airframe rotor order.
+    """
+    t_us: int
+    omega_rad_s: tuple
+    current_a: tuple
+
+
+@dataclass(frozen=True, slots=True)
 class SensorFrame:
     """Everything the sensors produced since the previous control tick (None = no new sample).
 
@@ -128,12 +146,15 @@ class SensorFrame:
         New barometer sample, if one arrived.
     mag : MagSample or None
         New magnetometer sample, if one arrived.
+    esc : EscSample or None
+        New ESC telemetry (rotor speeds and currents), if it arrived.
     """
     t_us: int
     imu: ImuSample
     gps: GpsSample | None = None
     baro: BaroSample | None = None
     mag: MagSample | None = None
+    esc: EscSample | None = None
 
 
 @dataclass(frozen=True, slots=True)

@@ -16,7 +16,14 @@ Allocation (PX4 ``ControlAllocationPseudoInverse`` + ``SequentialDesaturation``,
 the largest rotor change per unit torque is 1, the thrust column so thrust 1 = all rotors at 1.
 Desaturation priority roll/pitch > thrust > yaw: mix roll+pitch+thrust, reduce thrust only, then
 roll, then pitch; add yaw and desaturate it (15 % widened upper bound); finally reduce thrust.
+With ``MC_AIRMODE`` 1 (roll/pitch air-mode), and always once a motor has failed, the first step moves the
+thrust both ways (it may rise to keep roll/pitch authority) and roll and pitch are not reduced.
 The axes that could not be allocated are reported for the rate controller's anti-windup.
+
+Motor failure (PX4 ``CA_FAILURE_MODE`` 1, :meth:`Mixer.set_failed_motors`): the first failed motor's column of
+the effectiveness is zeroed, the pseudo-inverse recomputed with the normalisation of the healthy vehicle
+kept (PX4 ``setHadActuatorFailure``: a unit of torque or thrust means the same newtons afterwards), and
+that motor's output is 0; yaw, mixed last, is what gives way.
 """
 from __future__ import annotations
 
@@ -28,8 +35,12 @@ from autopilot.messages import AirframeGeometry
 from autopilot.params import INT32, ParamDef
 
 PARAMS = (
-    ParamDef("MC_AIRMODE", 0, 0, 0, "", "Multicopter air-mode (0 disabled: thrust may only be reduced; "
-             "roll/pitch and yaw air-mode are not implemented, so only 0 is accepted)", INT32),
+    ParamDef("MC_AIRMODE", 0, 0, 1, "", "Multicopter air-mode (0 disabled: thrust may only be reduced; 1 roll/pitch: "
+             "thrust may also be raised to keep roll/pitch authority; yaw air-mode (2) is not implemented)", INT32,
+             ((0, "Disabled"), (1, "Roll/Pitch"))),
+    ParamDef("CA_FAILURE_MODE", 0, 0, 1, "", "Motor failure handling (0 ignore; 1 remove the first failed motor "
+             "from the effectiveness and stop it)", INT32,
+             ((0, "Ignore"), (1, "Remove first failed motor from effectiveness"))),
     ParamDef("CA_ROTOR_COUNT", 6, 3, 12, "", "Number of rotors (read-only: from the airframe)", INT32),
 )
 
@@ -179,6 +190,38 @@ class Mixer:
         cols = [tuple(float(v) for v in self.mix[:, j]) for j in range(4)]
         self._roll, self._pitch, self._yaw, self._thrust = cols
         self._bn = [tuple(float(v) for v in self.B_norm[i, :]) for i in range(4)]
+        self._scale = scale
+        self.airmode = 0                                  # MC_AIRMODE (0 off, 1 roll/pitch)
+        self.failed_index: int | None = None              # the motor removed from the allocation (0-based)
+
+    def set_failed_motors(self, mask: int) -> None:
+        """Remove the first failed motor from the allocation (PX4 ``check_for_failed_motor``, CA_FAILURE_MODE 1).
+
+        Only the lowest set bit is handled (PX4 handles the first failed motor); 0 restores the full
+        allocation.  The normalisation of the healthy vehicle is kept; the removed motor's output is 0.
+        Recomputed only when the removed motor changes.
+
+        Parameters
+        ----------
+        mask : int
+            Failed motors, bit i = rotor index i (0-based).
+        """
+        idx = (mask & -mask).bit_length() - 1 if mask > 0 else None
+        if idx is not None and idx >= self.n:
+            idx = None
+        if idx == self.failed_index:
+            return
+        self.failed_index = idx
+        B = self.B.copy()
+        if idx is not None:
+            B[:, idx] = 0.0
+        mix = np.linalg.pinv(B) * self._scale
+        if idx is not None:
+            mix[idx, :] = 0.0
+        self.mix = mix
+        self._roll, self._pitch, self._yaw, self._thrust = [tuple(float(v) for v in mix[:, j]) for j in range(4)]
+        bn = np.diag(1.0 / np.where(self._scale > 0, self._scale, 1.0)) @ B
+        self._bn = [tuple(float(v) for v in bn[i, :]) for i in range(4)]
 
     def allocate(self, roll: float, pitch: float, yaw: float, thrust: float) -> Allocation:
         """Normalised torque (roll, pitch, yaw in [-1, 1]) and thrust [0, 1] -> rotor commands in [0, 1].
@@ -208,9 +251,12 @@ class Mixer:
             # nothing saturates: the pseudo-inverse allocation is exact
             return Allocation(tuple(sp), _NO_SAT, _NO_SAT, _ZERO4)
         sp = [roll * r + pitch * p + thrust * t for r, p, t in zip(R, P, T)]
-        sp = _desaturate(sp, T, reduce_only=True)
-        sp = _desaturate(sp, R)
-        sp = _desaturate(sp, P)
+        if self.airmode >= 1 or self.failed_index is not None:
+            sp = _desaturate(sp, T)                       # air-mode roll/pitch: thrust moves both ways
+        else:
+            sp = _desaturate(sp, T, reduce_only=True)
+            sp = _desaturate(sp, R)
+            sp = _desaturate(sp, P)
         # yaw, mixed independently
         sp = [s + yaw * y for s, y in zip(sp, Y)]
         sp = _desaturate(sp, Y, 0.0, 1.15)

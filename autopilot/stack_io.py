@@ -580,6 +580,9 @@ class FlightStatus(NamedTuple):
     orbit : OrbitStatus or None
         ORBIT's radius (m, signed), centre (WGS-84 deg, m AMSL) and yaw behaviour while orbiting
         (:class:`~autopilot.modes.navigator.orbit.OrbitStatus`), None otherwise.
+    motor_failure_mask : int
+        Motors the failure detector reports failed (bit i = rotor index i, 0-based; PX4
+        ``failure_detector_status.motor_failure_mask``); 0 = none.
     """
     t_us: int
     armed: bool
@@ -617,6 +620,7 @@ class FlightStatus(NamedTuple):
     geofence_breached: bool = False
     manual: object = None         # autopilot.control.manual_input ManualControlStatus
     orbit: object = None          # autopilot.modes.navigator OrbitStatus while orbiting
+    motor_failure_mask: int = 0   # failed motors, bit i = rotor index i
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",

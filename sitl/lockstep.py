@@ -16,7 +16,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from autopilot.frames import euler_to_quat, ned_to_lla, quat_from_axis_angle, quat_mul, quat_normalize, quat_yaw
-from autopilot.messages import GroundTruth, SensorFrame, VehicleState
+from autopilot.messages import EscSample, GroundTruth, SensorFrame, VehicleState
 
 from .airframe import Airframe, load_airframe
 from .battery import BatteryModel
@@ -195,7 +195,7 @@ class Simulation:
         SensorFrame
             ``t_us`` now, us; an IMU sample (specific force m/s^2 and rates rad/s, body FRD, with the
             preset's noise and bias); the GPS, barometer and magnetometer samples that are due now (None
-            otherwise; the GPS fix delivered after its delay).
+            otherwise; the GPS fix delivered after its delay); the ESC telemetry (:meth:`esc_telemetry`).
         """
         x, t = self.x, self.t_us
         s = self.sensors
@@ -205,7 +205,24 @@ class Simulation:
         gps = s.gps(t, pos, self.dyn.vel_ned(x))
         baro = s.baro(t, pos)
         mag = s.mag(t, (x[6], x[7], x[8], x[9]))
-        return SensorFrame(t, imu, gps, baro, mag)
+        return SensorFrame(t, imu, gps, baro, mag, self.esc_telemetry())
+
+    def esc_telemetry(self) -> EscSample:
+        """ESC telemetry now: each rotor's speed and the current its ESC draws.
+
+        The current is the rotor's aerodynamic shaft power ``k_m k_n Omega^3`` over 70 % electrical
+        efficiency and the battery voltage (the battery model's total current is their sum), reported
+        in 0.01 A steps; the speed in 0.1 rad/s steps.  Both come from the rotor's actual speed, so a
+        stopped or failed rotor shows in them whatever made it stop.
+
+        Returns
+        -------
+        EscSample
+            ``t_us`` now, us; rotor speeds, rad/s; ESC currents, A (rotor order).
+        """
+        k = self.af.k_m * self.af.k_n / (0.7 * max(self.voltage_v, 1.0))
+        om = self.x[13:]
+        return EscSample(self.t_us, tuple(round(w, 1) for w in om), tuple(round(k * w * w * w, 2) for w in om))
 
     def set_calibration_pose(self, q_wxyz: tuple | None, rate_frd_rad_s: tuple = (0.0, 0.0, 0.0)) -> None:
         """Hold the vehicle on the ground in an attitude, optionally turning it, as a user calibrating it would.

@@ -103,8 +103,8 @@ def sys_status(status: FlightStatus, t_us: int):
     loops and geofence.  Health: gyro/accel/mag/baro from :func:`~autopilot.stack_io.sensor_health` of
     ``sensors`` at ``t_us``; GPS also needs ``estimator.global_position_valid``, AHRS
     ``estimator.attitude_valid`` (both taken as valid when flying on truth); pre-arm from ``prearm_ok``;
-    geofence unless ``failsafe`` is the geofence failsafe or ``geofence_breached``; battery, motors and
-    control loops always.
+    geofence unless ``failsafe`` is the geofence failsafe or ``geofence_breached``; motor outputs unless
+    ``motor_failure_mask`` is set; battery and control loops always.
     Battery from ``battery``: ``voltage_battery`` mV, ``current_battery`` cA (10 mA), ``battery_remaining``
     percent; ``load`` 250 (25.0 %, d%).
 
@@ -119,7 +119,9 @@ def sys_status(status: FlightStatus, t_us: int):
     present = S_GYRO | S_ACCEL | S_MAG | S_BARO | S_GPS | S_AHRS | S_BATTERY | S_PREARM | S_MOTORS
     present |= S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL | S_GEOFENCE
     enabled = present
-    health = S_BATTERY | S_MOTORS | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
+    health = S_BATTERY | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
+    if not status.motor_failure_mask:
+        health |= S_MOTORS                  # motor outputs unhealthy once the failure detector flags a motor
     est = status.estimator
     if status.failsafe is not FailsafeReason.GEOFENCE and not status.geofence_breached:
         health |= S_GEOFENCE

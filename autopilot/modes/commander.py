@@ -22,6 +22,7 @@ from autopilot.modes.commander_types import (ACCEPTED, DENIED, FAILED, TEMPORARI
                                              UNSUPPORTED, Inputs)
 from autopilot.modes.failsafe import Failsafe
 from autopilot.modes.failure_detector import CriticalAction, FailureDetector, critical_failure_action
+from autopilot.modes.failure_detector import MotorFailureDetector
 from autopilot.modes.home import Home
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.modes.mode_table import (CLIMB_RATE_MANUAL_MODES, HOLD_AFTER_DISARM, MANUAL_CONTROL_MODES,
@@ -99,6 +100,8 @@ class Commander(CommanderCommands, CommanderFailsafe):
         self._global_ok_since_us = None
         self._failure_detector = FailureDetector(params)
         self._fd_reported = False
+        self._motor_fd = MotorFailureDetector(params)
+        self.motor_failure_mask = 0          # failed motors (bit i = rotor index i), from the ESC telemetry
 
     def _offboard_streaming(self, offboard_streaming: bool | None) -> bool:
         if offboard_streaming is not None:
@@ -366,6 +369,9 @@ class Commander(CommanderCommands, CommanderFailsafe):
         """PX4's failure detector on the estimated attitude; a critical failure while armed disarms (lockdown
         right after arming), terminates (CBRK_FLIGHTTERM not set) or warns, as PX4 v1.15's failsafe does.
         The simulator's crash report (``inp.crashed``) is ground truth for the report only: not read here."""
+        self.motor_failure_mask = self._motor_fd.update(t_us, self.armed, inp.esc, inp.motor_cmd)
+        if self._motor_fd.newly_failed():
+            self.events.add(t_us, SEV_CRITICAL, "Motor failure detected")
         flags = self._failure_detector.update(t_us, inp.roll_rad, inp.pitch_rad, self.mode != Mode.ACRO)
         if not flags.critical:
             self._fd_reported = False

@@ -39,7 +39,8 @@ class CommanderFailsafe:
             gcs_link_lost=inp.gcs_link_lost, manual_control_lost=inp.manual_control_lost,
             local_position_invalid=not inp.local_ok, home_invalid=home is None, offboard_lost=inp.offboard_lost,
             battery_warning=inp.battery_warning, mission_failure=inp.mission_failure,
-            geofence_breached=inp.geofence_breached or cylinder_breach(inp.pos_ned_m, home, self.p))
+            geofence_breached=inp.geofence_breached or cylinder_breach(inp.pos_ned_m, home, self.p),
+            motor_failure=self.motor_failure_mask != 0)
         state = FailsafeState(armed=self.armed, user_mode=self.user_mode, mission_finished=self.nav.mission_complete)
         updated, self._user_mode_updated = self._user_mode_updated, False
         prev = self._failsafe.result

@@ -66,6 +66,10 @@ class Inputs:
         Throttle stick, [0, 1] (NaN: no sticks).
     roll_rad, pitch_rad : float
         Estimated ZYX Euler roll and pitch, rad (the failure detector's input).
+    esc : EscSample or None
+        ESC telemetry received this tick (rotor speeds rad/s, currents A), the motor failure detector's input.
+    motor_cmd : tuple of float
+        The stack's normalised motor commands of the previous tick, [0, 1] (the detector's other input).
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -94,3 +98,5 @@ class Inputs:
     throttle_stick: float = NAN
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
+    esc: object = None            # autopilot.messages EscSample
+    motor_cmd: tuple = ()

@@ -15,7 +15,7 @@ from dataclasses import dataclass, replace
 from autopilot.mav_enums import SEV_ALERT, SEV_CRITICAL, SEV_EMERGENCY, SEV_INFO, SEV_WARNING
 from autopilot.modes.failsafe_actions import (ACTION_MODE, ACTION_NAMES, PARAMS, ActionOptions,  # noqa: F401
                                               ClearCondition, FailsafeAction, FailsafeReason, UserTakeover,
-                                              battery_options, geofence_options, link_loss_ignored,
+                                              actuator_failure_options, battery_options, geofence_options, link_loss_ignored,
                                               link_loss_options, offboard_loss_fallback)
 from autopilot.modes.failsafe_types import (FailsafeFlags, FailsafeResult, FailsafeState,  # noqa: F401
                                             cylinder_breach, mode_can_run)
@@ -149,6 +149,7 @@ class Failsafe:
                                                        ActionOptions(A.RTL, cause=R.DATA_LINK_LOST))
         self._check("geofence", last.geofence_breached, f.geofence_breached,
                     geofence_options(p("GF_ACTION", 0)))
+        self._check("motor", last.motor_failure, f.motor_failure, actuator_failure_options(p("COM_ACT_FAIL_ACT", 0)))
         bat = int(p("COM_LOW_BAT_ACT", 0)) if f.battery_warning > self._battery_at_arming else 0
         w = f.battery_warning
         if w in self._battery_last:

@@ -38,6 +38,9 @@ PARAMS = (
     ParamDef("GF_ACTION", 2, 0, 5, "", "Geofence breach action (0 none, 1 warn, 2 Hold, 3 Return, 4 Terminate, 5 Land)",
              INT32, ((0, "None"), (1, "Warning"), (2, "Hold mode"), (3, "Return mode"), (4, "Terminate"),
                      (5, "Land mode"))),
+    ParamDef("COM_ACT_FAIL_ACT", 0, 0, 4, "", "Motor failure action (0 warning only, 1 Hold, 2 Land, 3 Return, "
+             "4 Terminate)", INT32, ((0, "Warning only"), (1, "Hold mode"), (2, "Land mode"), (3, "Return mode"),
+                                     (4, "Terminate"))),
     ParamDef("GF_MAX_HOR_DIST", 0.0, 0.0, 10000.0, "m", "Geofence horizontal radius (0 off)"),
     ParamDef("GF_MAX_VER_DIST", 0.0, 0.0, 10000.0, "m", "Geofence altitude above home (0 off)"),
 )
@@ -86,6 +89,7 @@ class FailsafeReason(Enum):
     OFFBOARD_LOST = "offboard lost"
     GEOFENCE = "geofence"
     MISSION_FAILURE = "mission failure"
+    MOTOR_FAILURE = "motor failure"
 
 
 @dataclass(frozen=True)
@@ -168,6 +172,32 @@ def geofence_options(gf_action: int) -> ActionOptions:
         return ActionOptions(A.TERMINATE, C.NEVER, U.NEVER, cause)
     if g == 5:
         return ActionOptions(A.LAND, _OMC, U.AUTO, cause)
+    return ActionOptions(A.WARN, cause=cause)
+
+
+def actuator_failure_options(com_act_fail_act: int) -> ActionOptions:
+    """Decode ``COM_ACT_FAIL_ACT`` (PX4 ``fromActuatorFailureActParam``).
+
+    Parameters
+    ----------
+    com_act_fail_act : int
+        0 warning only, 1 Hold, 2 Land, 3 Return, 4 Terminate (others: warning).
+
+    Returns
+    -------
+    ActionOptions
+        Hold clears when the condition clears (it does not: the detector latches until disarm); Land and
+        Return on a mode change or disarm; Terminate never.
+    """
+    v, cause = int(com_act_fail_act), FailsafeReason.MOTOR_FAILURE
+    if v == 1:
+        return ActionOptions(A.HOLD, cause=cause)
+    if v == 2:
+        return ActionOptions(A.LAND, _OMC, U.AUTO, cause)
+    if v == 3:
+        return ActionOptions(A.RTL, _OMC, U.AUTO, cause)
+    if v == 4:
+        return ActionOptions(A.TERMINATE, C.NEVER, U.AUTO, cause)
     return ActionOptions(A.WARN, cause=cause)
 
 

@@ -36,6 +36,8 @@ class FailsafeFlags:
         The geofence reports a breach.
     mission_failure : bool
         The navigator cannot fly the mission.
+    motor_failure : bool
+        The failure detector reports a motor failure (PX4 ``fd_motor_failure``).
     """
     gcs_link_lost: bool = False
     manual_control_lost: bool = True
@@ -45,6 +47,7 @@ class FailsafeFlags:
     battery_warning: int = 0
     geofence_breached: bool = False
     mission_failure: bool = False
+    motor_failure: bool = False
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -9,7 +9,13 @@ engaged (every mode here but ACRO).  What the commander does with a critical fai
 ``COM_SPOOLUP_TIME`` of arming, disarm; later, flight termination unless the ``CBRK_FLIGHTTERM``
 circuit breaker (121212, PX4's default) disables it, in which case only a warning.
 
-Pure: time and the estimate in, flags out.  The simulator's crash flag is not an input.
+Motor failures (:class:`MotorFailureDetector`) are PX4 v1.15's ``FailureDetector::updateMotorStatus`` on
+the ESC telemetry the stack receives: a motor commanded above ``FD_ACT_MOT_THR`` whose ESC draws less than
+``thrust * FD_ACT_MOT_C2T`` amperes for ``FD_ACT_MOT_TOUT`` is failed (latched until disarm), and so is an
+ESC whose telemetry stops for 300 ms; ``FD_ACT_EN`` 0 disables it.
+
+Pure: time, the estimate, the ESC telemetry and the stack's own motor commands in, flags out.  The
+simulator's crash and fault flags are not inputs.
 """
 from __future__ import annotations
 
@@ -31,7 +37,16 @@ PARAMS = (
     ParamDef("COM_SPOOLUP_TIME", 1.0, 0.0, 5.0, "s", "Enforced delay between arming and further navigation"),
     ParamDef("CBRK_FLIGHTTERM", CBRK_FLIGHTTERM_KEY, 0, CBRK_FLIGHTTERM_KEY, "",
              "Circuit breaker for flight termination (121212: termination disabled)", INT32),
+    ParamDef("FD_ACT_EN", 1, 0, 1, "", "Enable actuator failure check (ESC current per throttle too low: motor "
+             "failure)", INT32),
+    ParamDef("FD_ACT_MOT_THR", 0.2, 0.0, 1.0, "norm", "Motor failure throttle threshold (triggers only above it)"),
+    ParamDef("FD_ACT_MOT_C2T", 2.0, 0.0, 50.0, "A/%", "Motor failure current/throttle threshold (triggers only "
+             "below thrust times this current)"),
+    ParamDef("FD_ACT_MOT_TOUT", 100, 10, 10000, "ms", "Motor failure time threshold", INT32),
 )
+
+#: ESC telemetry older than this is a failure of that motor (PX4 ``updateMotorStatus``: 300 ms)
+ESC_TIMEOUT_US = 300_000
 
 
 class CriticalAction(Enum):
@@ -124,6 +139,105 @@ class FailureDetector:
         q = self._pitch.update(pitch_bad, t_us, int(p["FD_FAIL_P_TTRI"] * 1e6))
         self.flags = FailureFlags(r, q)
         return self.flags
+
+
+class MotorFailureDetector:
+    """Motor failures from ESC telemetry against the stack's own commands (PX4 v1.15 ``updateMotorStatus``).
+
+    Per motor, once its ESC has reported a non-zero current: the telemetry is older than 300 ms
+    (:data:`ESC_TIMEOUT_US`), or the commanded thrust is above ``FD_ACT_MOT_THR`` while the current is
+    below ``thrust * FD_ACT_MOT_C2T`` continuously for ``FD_ACT_MOT_TOUT`` (the under-current flag is
+    latched while armed, as PX4's: a stopped motor must not look healthy again).  Disarmed, every flag
+    clears.
+
+    Parameters
+    ----------
+    params : mapping of str to float
+        ``FD_ACT_EN``, ``FD_ACT_MOT_THR`` (norm), ``FD_ACT_MOT_C2T`` (A), ``FD_ACT_MOT_TOUT`` (ms), read live.
+
+    Attributes
+    ----------
+    mask : int
+        Failed motors, bit i = rotor index i (0-based; PX4 ``motor_failure_mask``).
+    detected_us : dict of int to int
+        Rotor index -> vehicle time its failure was first flagged, us.
+    """
+
+    def __init__(self, params):
+        self.p = params
+        self.mask = 0
+        self.detected_us: dict[int, int] = {}
+        self._reported: set[int] = set()
+        self._under: list[_Hysteresis] = []
+        self._last_t_us: list[int] = []
+        self._current: tuple = ()
+
+    def update(self, t_us: int, armed: bool, esc, motor_cmd) -> int:
+        """One detector step.
+
+        Parameters
+        ----------
+        t_us : int
+            Vehicle time now, us.
+        armed : bool
+            Outputs armed (disarmed: every flag clears).
+        esc : EscSample or None
+            ESC telemetry received this tick (None: none arrived; the last one ages).
+        motor_cmd : sequence of float
+            The stack's normalised thrust command per motor of the previous tick, [0, 1] (0 for a stopped motor).
+
+        Returns
+        -------
+        int
+            The failure mask (also :attr:`mask`).
+        """
+        n = len(motor_cmd)
+        if len(self._under) != n:
+            self._under = [_Hysteresis() for _ in range(n)]
+            self._last_t_us = [-1] * n
+        if esc is not None:
+            for i, c in enumerate(esc.current_a[:n]):
+                if c > 1e-6 or self._last_t_us[i] >= 0:
+                    self._last_t_us[i] = esc.t_us          # reporting (PX4: checks start at a non-zero current)
+            self._current = esc.current_a
+        if not armed or not self.p["FD_ACT_EN"]:
+            for h in self._under:
+                h.update(False, t_us, 0)
+            self.mask = 0
+            self.detected_us.clear()
+            self._last_t_us = [-1] * n if not armed else self._last_t_us
+            return 0
+        thr, c2t = self.p["FD_ACT_MOT_THR"], self.p["FD_ACT_MOT_C2T"]
+        tout_us = int(self.p["FD_ACT_MOT_TOUT"]) * 1000
+        mask = 0
+        for i in range(n):
+            last = self._last_t_us[i]
+            if last < 0:
+                continue
+            timeout = t_us > last + ESC_TIMEOUT_US
+            thrust = abs(motor_cmd[i]) if motor_cmd[i] == motor_cmd[i] else 0.0
+            h = self._under[i]
+            if not h.state:
+                h.update(thrust > thr and self._current[i] < thrust * c2t and not timeout, t_us, tout_us)
+            if timeout or h.state:
+                mask |= 1 << i
+                self.detected_us.setdefault(i, t_us)
+        self.mask = mask
+        return mask
+
+    def newly_failed(self) -> list[int]:
+        """Motors flagged since the last call (each reported once per arming), 0-based rotor indices.
+
+        Returns
+        -------
+        list of int
+            Rotor indices, ascending.
+        """
+        new = [i for i in range(len(self._under)) if self.mask >> i & 1 and i not in self._reported]
+        self._reported.update(new)
+        if not self.mask:
+            self._reported.clear()
+        return new
 
 
 def critical_failure_action(params, t_us: int, t_armed_us: int) -> CriticalAction:
