@@ -82,6 +82,7 @@ class VehicleApp:
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject
+        self.vehicle.motor_failure_hook = self.inject_motor_failure
         # parameter metadata for QGC over MAVLink FTP (None, and COMPONENT_METADATA unsupported, without FTP)
         self.metadata = serve_metadata(self.vehicle, params, ftp_port=self.net.files, model_name=self.sim.af.name)
         self.poser = CalibrationPoser()      # turns the vehicle to the side a calibration asks for
@@ -107,6 +108,32 @@ class VehicleApp:
         self.pace_slips = 0               # episodes of the loop falling behind --speed (pacing re-anchored)
         self.pace_lost_s = 0.0            # wall seconds the simulation did not catch up on (slowed down)
         self._behind = False
+
+    def inject_motor_failure(self, motor: int, kind: str, fraction: float) -> bool:
+        """MAV_CMD_INJECT_FAILURE for a motor: break (or repair) the simulated rotor, not the flight stack.
+
+        Parameters
+        ----------
+        motor : int
+            Motor number 1..n, 0 = every motor.
+        kind : str
+            ``"ok"``, ``"off"``, ``"stuck"`` or ``"partial"`` (a :class:`sitl.faults.FaultKind` value).
+        fraction : float
+            Thrust fraction of a partial failure, 0..1.
+
+        Returns
+        -------
+        bool
+            False if the airframe has no such motor.
+        """
+        from .faults import faults_for_command
+        faults = faults_for_command(self.sim.af.n_rotors, motor, kind, fraction)
+        if faults is None:
+            return False
+        for f in faults:
+            self.sim.set_motor_fault(f)
+        self.log(f"failure injection: {'all motors' if motor == 0 else f'motor {motor}'} {kind}")
+        return True
 
     def log(self, text: str) -> None:
         if not self.cfg.quiet:

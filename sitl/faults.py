@@ -175,3 +175,29 @@ class FaultSchedule:
             n += 1
         due, self._pending = self._pending[:n], self._pending[n:]
         return [f.fault for f in due]
+
+
+def faults_for_command(n_rotors: int, motor: int, kind: str, fraction: float = 1.0) -> list[MotorFault] | None:
+    """The plant faults a MAV_CMD_INJECT_FAILURE motor command asks for (PX4 FailureInjector's instance rule).
+
+    Parameters
+    ----------
+    n_rotors : int
+        Number of rotors of the airframe.
+    motor : int
+        Motor number 1..n (1-based), 0 = every motor.
+    kind : str
+        A :class:`FaultKind` value: ``"ok"``, ``"off"``, ``"stuck"`` or ``"partial"``.
+    fraction : float
+        Thrust fraction of a partial failure, [0, 1].
+
+    Returns
+    -------
+    list of MotorFault or None
+        One fault per affected rotor; None if the airframe has no such motor.
+    """
+    if not 0 <= motor <= n_rotors:
+        return None
+    k = FaultKind(kind)
+    value = fraction if k is FaultKind.PARTIAL else 1.0
+    return [MotorFault(i, k, value) for i in (range(n_rotors) if motor == 0 else [motor - 1])]

@@ -113,6 +113,7 @@ class MavlinkVehicle:
         self.t_us = 0
         self.failures_enabled_param = "SYS_FAILURE_EN"
         self.failure_hook = None               # shell-provided: (sensor, mode) -> bool
+        self.motor_failure_hook = None         # shell-provided: (motor 1..n or 0 = all, kind, thrust fraction)
         self._pending_texts: deque = deque(maxlen=PENDING_MAX)      # flight-stack events not yet sent
         self._pending_reached: deque = deque(maxlen=PENDING_MAX)    # reached mission items not yet sent
         self.pending_dropped = 0
@@ -378,15 +379,18 @@ class MavlinkVehicle:
         return -1 if iv is None else int(iv * 1e6)
 
     def inject_failure(self, p):
-        """MAV_CMD_INJECT_FAILURE (p1 FAILURE_UNIT: 2 mag, 3 baro, 4 gps; p2 FAILURE_TYPE: 0 ok, 1 off, 2 stuck).
+        """MAV_CMD_INJECT_FAILURE (p1 FAILURE_UNIT: 2 mag, 3 baro, 4 gps, 101 motor; p2 FAILURE_TYPE: 0 ok, 1 off, 2 stuck).
 
-        Denied unless the parameter SYS_FAILURE_EN is set; the failure is applied by the shell's
-        :attr:`failure_hook` ``(unit, type)`` (e.g. ``("gps", "off")``).
+        Denied unless the parameter SYS_FAILURE_EN is set; a sensor failure is applied by the shell's
+        :attr:`failure_hook` ``(unit, type)`` (e.g. ``("gps", "off")``), a motor failure (FAILURE_UNIT_SYSTEM_MOTOR,
+        p3 the motor 1..n, 0 = all, as PX4's FailureInjector) by :attr:`motor_failure_hook`
+        ``(motor, kind, fraction)`` with kind ``"ok"``, ``"off"``, ``"stuck"`` or, for FAILURE_TYPE_WRONG (4),
+        ``"partial"``: the motor gives the thrust fraction p4 (0 < p4 < 1; otherwise 0.5) of its command.
 
         Parameters
         ----------
         p : sequence of 7 float
-            The command's param1..param7 (only p1 and p2 are read).
+            The command's param1..param7 (p1 unit, p2 type; motors: p3 instance, p4 thrust fraction).
 
         Returns
         -------
@@ -400,12 +404,41 @@ class MavlinkVehicle:
         types = {0: "ok", 1: "off", 2: "stuck"}
         try:
             unit, typ = units.get(int(p[0])), types.get(int(p[1]))
-        except (TypeError, ValueError):
+            if int(p[0]) == M.FAILURE_UNIT_SYSTEM_MOTOR:
+                return self._inject_motor_failure(int(p[1]), int(p[2]), float(p[3]))
+        except (TypeError, ValueError, OverflowError):
             return DENIED, "", []
         if unit is None or typ is None or self.failure_hook is None:
             return UNSUPPORTED, "", []
         self.failure_hook(unit, typ)
         return ACCEPTED, f"Failure injected: {unit} {typ}", []
+
+    def _inject_motor_failure(self, typ: int, motor: int, fraction: float):
+        """FAILURE_UNIT_SYSTEM_MOTOR: route ``(motor, kind, fraction)`` to :attr:`motor_failure_hook`.
+
+        Parameters
+        ----------
+        typ : int
+            FAILURE_TYPE: 0 ok, 1 off, 2 stuck, 4 wrong (partial thrust); others unsupported.
+        motor : int
+            Motor number 1..n (PX4's, 1-based), 0 = all motors.
+        fraction : float
+            Thrust fraction for a partial failure (param4; outside (0, 1) or NaN: 0.5).
+
+        Returns
+        -------
+        tuple of (int, str, list)
+            MAV_RESULT, the text for the pilot, no extra messages.
+        """
+        kind = {0: "ok", 1: "off", 2: "stuck", 4: "partial"}.get(typ)
+        if kind is None or self.motor_failure_hook is None or motor < 0:
+            return UNSUPPORTED, "", []
+        if not 0.0 < fraction < 1.0:
+            fraction = 0.5
+        if not self.motor_failure_hook(motor, kind, fraction):
+            return DENIED, "", []
+        what = "all motors" if motor == 0 else f"motor {motor}"
+        return ACCEPTED, f"Failure injected: {what} {kind}", []
 
     # ----------------------------------------------------------------- receive
     def handle(self, msg, t_us: int, wall_s: float, peer, link: str) -> list[Out]:
