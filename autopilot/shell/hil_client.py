@@ -134,6 +134,8 @@ class HilClient:
         self.vehicle = self.net.vehicle
         self.metadata = serve_metadata(self.vehicle, params, ftp_port=self.net.files, model_name=geom.name)
         self.vehicle.failure_hook = self.inject
+        self.vehicle.motor_failure_hook = self.inject_motor
+        self.motor_faults: dict[int, tuple] = {}       # motor index0 -> (kind, thrust fraction, stuck output)
         # ULog (--log-dir): one log per arming (SDLOG_MODE), every STATUSTEXT a logged message
         self.flight_log = None
         if cfg.log_dir is not None:
@@ -199,6 +201,36 @@ class HilClient:
         else:
             self.failures[sensor] = mode
         self.log(f"failure injection: {sensor} {mode or 'ok'}")
+
+    def inject_motor(self, motor: int, kind: str, fraction: float) -> bool:
+        """MAV_CMD_INJECT_FAILURE for a motor, applied to the outputs sent to the simulator (PX4 FailureInjector).
+
+        Parameters
+        ----------
+        motor : int
+            Motor number 1..n, 0 = every motor.
+        kind : str
+            ``"ok"`` (restore), ``"off"`` (output 0), ``"stuck"`` (output frozen at its value now) or
+            ``"partial"`` (output times ``fraction``: the commands are thrust-linear).
+        fraction : float
+            Thrust fraction of a partial failure, 0..1.
+
+        Returns
+        -------
+        bool
+            False if the airframe has no such motor.
+        """
+        n = len(self.geom.rotors)
+        if not 0 <= motor <= n:
+            return False
+        last = self.last_out.motors if self.last_out is not None else (0.0,) * n
+        for i in (range(n) if motor == 0 else [motor - 1]):
+            if kind == "ok":
+                self.motor_faults.pop(i, None)
+            else:
+                self.motor_faults[i] = (kind, fraction, float(last[i]))
+        self.log(f"failure injection: {'all motors' if motor == 0 else f'motor {motor}'} {kind} (output stage)")
+        return True
 
     def _apply_failure(self, sensor: str, sample, t_us: int):
         if sample is None:
@@ -379,6 +411,8 @@ class HilClient:
             armed = bool(out.armed)
             for i, u in enumerate(out.motors[:16]):
                 controls[i] = min(1.0, max(0.0, float(u))) if u == u else 0.0
+            for i, (kind, fraction, stuck) in self.motor_faults.items():
+                controls[i] = 0.0 if kind == "off" else (stuck if kind == "stuck" else controls[i] * fraction)
         mode = M.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | (M.MAV_MODE_FLAG_SAFETY_ARMED if armed else 0)
         self._send_sim(M.MAVLink_hil_actuator_controls_message(t_us, controls, mode, LOCKSTEP_FLAG))
 

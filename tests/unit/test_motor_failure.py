@@ -182,3 +182,24 @@ def test_command_faults_for_the_plant():
     assert faults_for_command(6, 2, "partial", 0.4) == [MotorFault(1, FaultKind.PARTIAL, 0.4)]
     assert [f.index0 for f in faults_for_command(4, 0, "ok")] == [0, 1, 2, 3]
     assert faults_for_command(4, 5, "off") is None
+
+
+def test_split_mode_applies_a_motor_failure_at_the_output_stage():
+    # python -m autopilot --simulator ...: the injection acts on the HIL_ACTUATOR_CONTROLS sent to the simulator
+    from types import SimpleNamespace
+
+    from autopilot.shell.hil_client import HilClient
+    c = HilClient.__new__(HilClient)
+    c.geom = load_airframe("hexa_x").geometry()
+    c.motor_faults, c.cfg, c.t_us = {}, SimpleNamespace(quiet=True, instance=0), 0
+    c.last_out = SimpleNamespace(motors=(0.5, 0.6, 0.7, 0.5, 0.5, 0.5), armed=True)
+    sent = []
+    c._send_sim = sent.append
+    assert c.inject_motor(3, "off", 0.5) and c.inject_motor(2, "stuck", 0.5) and c.inject_motor(4, "partial", 0.4)
+    assert not c.inject_motor(7, "off", 0.5)
+    c.last_out = SimpleNamespace(motors=(0.9,) * 6, armed=True)
+    c._send_controls(4000)
+    assert [round(u, 3) for u in sent[-1].controls[:6]] == [0.9, 0.6, 0.0, 0.36, 0.9, 0.9]
+    c.inject_motor(0, "ok", 0.5)
+    c._send_controls(8000)
+    assert list(sent[-1].controls[:6]) == [pytest.approx(0.9)] * 6
