@@ -99,20 +99,25 @@ def test_hover_is_feasible_on_the_other_five_and_the_failed_motor_is_stopped(fai
     print(f"motor {failed + 1} failed: hover commands {np.round(u, 3)}")
 
 
-def test_yaw_gives_way_before_roll_and_pitch_after_a_failure():
+@pytest.mark.parametrize("failed", range(N))
+def test_yaw_gives_way_before_roll_and_pitch_after_a_failure(failed):
     af = load_airframe("hexa_x")
     mixer = Mixer(af.geometry())
     hover = af.mass_kg * 9.80665 / mixer.thrust_max_n
-    mixer.set_failed_motors(1)
+    mixer.set_failed_motors(1 << failed)
     to_norm = np.diag(1.0 / np.r_[mixer.torque_per_unit, mixer.thrust_max_n])
-    for roll, pitch in ((0.1, 0.1), (-0.1, -0.1), (-0.2, 0.0)):
-        a = mixer.allocate(roll, pitch, 0.5, hover)
-        got = to_norm @ mixer.B @ np.array(a.motors)
-        assert got[0] == pytest.approx(roll, abs=1e-3) and got[1] == pytest.approx(pitch, abs=1e-3)
-        assert got[2] < 0.5 - 0.3 and a.saturated_pos[2]          # most of the yaw demand is given up
-        assert a.motors[0] == 0.0
+    given_up = 0
+    for roll, pitch in ((0.1, 0.1), (0.1, -0.1), (-0.1, 0.1), (-0.1, -0.1)):
+        for yaw in (0.5, -0.5):
+            a = mixer.allocate(roll, pitch, yaw, hover)
+            got = to_norm @ mixer.B @ np.array(a.motors)
+            # roll and pitch are flown exactly; the yaw demand is cut to what the five rotors leave
+            assert got[0] == pytest.approx(roll, abs=1e-3) and got[1] == pytest.approx(pitch, abs=1e-3)
+            assert a.motors[failed] == 0.0 and abs(got[2]) <= abs(yaw) + 1e-9
+            given_up += abs(got[2]) < abs(yaw) - 0.1
+    assert given_up >= 4                          # most directions have little yaw left
     mixer.set_failed_motors(0)                    # restored: the full allocation again
-    assert mixer.failed_index is None and mixer.allocate(0.0, 0.0, 0.0, hover).motors[0] > 0.3
+    assert mixer.failed_index is None and mixer.allocate(0.0, 0.0, 0.0, hover).motors[failed] > 0.3
 
 
 def test_airmode_parameters():
@@ -191,7 +196,7 @@ def test_split_mode_applies_a_motor_failure_at_the_output_stage():
     from autopilot.shell.hil_client import HilClient
     c = HilClient.__new__(HilClient)
     c.geom = load_airframe("hexa_x").geometry()
-    c.motor_faults, c.cfg, c.t_us = {}, SimpleNamespace(quiet=True, instance=0), 0
+    c.motor_faults, c.cfg, c.t_us, c.hitl = {}, SimpleNamespace(quiet=True, instance=0), 0, None
     c.last_out = SimpleNamespace(motors=(0.5, 0.6, 0.7, 0.5, 0.5, 0.5), armed=True)
     sent = []
     c._send_sim = sent.append
