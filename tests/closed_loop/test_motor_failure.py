@@ -57,7 +57,7 @@ class Watch:
 
     def __init__(self, veh, ref_d_m: float):
         self.veh, self.ref_d, self.t0 = veh, ref_d_m, veh.sim.t_us
-        self.alt_loss = self.tilt = 0.0
+        self.alt_loss = self.tilt = self.yaw_rate = 0.0
         self.detected_s = None
         self.texts: list[str] = []
         self.track = True
@@ -67,6 +67,7 @@ class Watch:
         if self.track:
             self.alt_loss = max(self.alt_loss, x[2] - self.ref_d)
             self.tilt = max(self.tilt, _tilt_deg(x))
+            self.yaw_rate = max(self.yaw_rate, abs(math.degrees(x[12])))
         if st.motor_failure_mask and self.detected_s is None:
             self.detected_s = (self.veh.sim.t_us - self.t0) * 1e-6
         self.texts.extend(e.text for e in st.events)
@@ -98,6 +99,7 @@ def test_hexa_survives_each_motor_at_a_10m_hover_and_lands(motor):
     _land_and_wait(veh, w)
     land_err = math.hypot(sim.x[0] - ref[0], sim.x[1] - ref[1])
     print(f"\n[motor {motor} off at 10 m hover] alt loss {w.alt_loss:.3f} m, max tilt {w.tilt:.1f} deg, "
+          f"max yaw rate {w.yaw_rate:.0f} deg/s, "
           f"detection {w.detected_s * 1e3:.0f} ms, hold error {hold_err:.2f} m, land error {land_err:.2f} m, "
           f"crashed {sim.crashed}")
     # Then the flight stack detected it from its ESC telemetry within FD_ACT_MOT_TOUT + 100 ms, and said so
