@@ -112,6 +112,28 @@ def test_hexa_survives_each_motor_at_a_10m_hover_and_lands(motor):
     assert not sim.crashed and not veh.status.armed and sim.on_ground
 
 
+@pytest.mark.parametrize("kind, value", [(FaultKind.PARTIAL, 0.5), (FaultKind.STUCK, 1.0)])
+def test_half_thrust_or_a_stuck_motor_at_a_10m_hover(kind, value):
+    # Given the hexa hovering at 10 m, when motor 1 gives half its thrust, or its speed sticks at the hover value
+    veh, _ = _hover()
+    sim = veh.sim
+    ref = (sim.x[0], sim.x[1], sim.x[2])
+    sim.set_motor_fault(MotorFault(0, kind, value))
+    w = Watch(veh, ref[2])
+    veh.run_for(10.0, w)
+    _land_and_wait(veh, w)
+    land_err = math.hypot(sim.x[0] - ref[0], sim.x[1] - ref[1])
+    det = "none" if w.detected_s is None else f"{w.detected_s * 1e3:.0f} ms"
+    print(f"\n[motor 1 {kind.value} {value:g} at 10 m hover] alt loss {w.alt_loss:.3f} m, max tilt {w.tilt:.1f} deg, "
+          f"detection {det}, land error {land_err:.2f} m")
+    # Then (half thrust: the commanded motor draws too little current, it is detected and dropped; stuck at the
+    # hover speed: the current matches a plausible command, PX4's check does not see it, the others compensate)
+    if kind is FaultKind.PARTIAL:
+        assert w.detected_s is not None and w.detected_s < 0.4          # measured 184 ms
+    assert w.alt_loss < 0.2 and w.tilt < 8.0    # measured 0.08-0.09 m, 2.8-3.6 deg
+    assert not sim.crashed and land_err < 0.7 and not veh.status.armed   # measured 0.27-0.33 m
+
+
 def test_the_detector_finds_a_rotor_zeroed_behind_the_simulators_back():
     # Given the hexa hovering, when its rotor 2 is zeroed directly in the plant (no fault recorded anywhere)
     veh, _ = _hover()
