@@ -41,14 +41,20 @@ def _hover(airframe="hexa_x", seed=3, **overrides):
     p = build_registry({**FAILURE_PARAMS, **overrides})
     veh = make_vehicle(SimConfig(airframe=airframe, seed=seed), p, truth_control=False)
     sim = veh.sim
-    veh.run_for(6.0)
+    false_alarms = []
+
+    def healthy(st):                             # no motor failure reported while every motor works
+        if st.motor_failure_mask:
+            false_alarms.append((st.t_us, st.motor_failure_mask))
+    veh.run_for(6.0, healthy)
     assert veh.command(Arm()).result == 0 and veh.command(Takeoff()).result == 0
     for _ in range(400):
-        veh.run_for(0.1)
+        veh.run_for(0.1, healthy)
         if veh.status.mode == Mode.HOLD and not veh.status.landed and abs(sim.x[2] + ALT_M) < 0.3:
             break
-    veh.run_for(3.0)
+    veh.run_for(3.0, healthy)
     assert abs(sim.x[2] + ALT_M) < 0.5 and not sim.crashed
+    assert false_alarms == [], f"motor failure reported on a healthy vehicle: {false_alarms[:3]}"
     return veh, p
 
 
