@@ -583,6 +583,9 @@ class FlightStatus(NamedTuple):
     hover_thrust : HoverThrustStatus or None
         PX4's ``hover_thrust_estimate`` (:class:`~autopilot.control.hover_thrust.HoverThrustStatus`): estimate,
         variance, innovation, validity; NaN fields while not estimating.
+    motor_failure_mask : int
+        Motors the failure detector reports failed (bit i = rotor index i, 0-based; PX4
+        ``failure_detector_status.motor_failure_mask``); 0 = none.
     """
     t_us: int
     armed: bool
@@ -621,6 +624,7 @@ class FlightStatus(NamedTuple):
     manual: object = None         # autopilot.control.manual_input ManualControlStatus
     orbit: object = None          # autopilot.modes.navigator OrbitStatus while orbiting
     hover_thrust: object = None   # autopilot.control.hover_thrust HoverThrustStatus (PX4 hover_thrust_estimate)
+    motor_failure_mask: int = 0   # failed motors, bit i = rotor index i
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",

@@ -55,6 +55,7 @@ class AppConfig:
     api_target: tuple | None = None     # (host, port) the API link sends to; None = (remote_host, 14540+N)
     insecure_host: str | None = None    # non-loopback bind without signing (--insecure): warned each minute
     ftp_root: str | None = None         # MAVLink FTP root; None = log_dir, else a temporary directory
+    faults: list = field(default_factory=list)   # sitl.faults.ScheduledFault: motor faults of the plant (--fail)
 
 
 class VehicleApp:
@@ -72,6 +73,8 @@ class VehicleApp:
         est = make_estimator(cfg.estimator, params, truth_control=cfg.truth_control)
         stack = make_stack(self.sim, params, estimator=est, truth_control=cfg.truth_control)
         self.vehicle_core = Vehicle(self.sim, stack, truth_control=cfg.truth_control)
+        self.vehicle_core.schedule_faults(cfg.faults)
+        self._faults_seen = 0
         self.net = LinkService(stack, params, n, self.sim.af.mav_type, bind_host=cfg.bind_host,
                                remote_host=cfg.remote_host, log_dir=cfg.log_dir, label="sitl", signing=cfg.signing,
                                gcs_target=cfg.gcs_target, api_target=cfg.api_target, insecure_host=cfg.insecure_host,
@@ -79,6 +82,7 @@ class VehicleApp:
         self.net.log = self.log
         self.vehicle = self.net.vehicle
         self.vehicle.failure_hook = self.sim.sensors.inject
+        self.vehicle.motor_failure_hook = self.inject_motor_failure
         # parameter metadata for QGC over MAVLink FTP (None, and COMPONENT_METADATA unsupported, without FTP)
         self.metadata = serve_metadata(self.vehicle, params, ftp_port=self.net.files, model_name=self.sim.af.name)
         self.poser = CalibrationPoser()      # turns the vehicle to the side a calibration asks for
@@ -104,6 +108,32 @@ class VehicleApp:
         self.pace_slips = 0               # episodes of the loop falling behind --speed (pacing re-anchored)
         self.pace_lost_s = 0.0            # wall seconds the simulation did not catch up on (slowed down)
         self._behind = False
+
+    def inject_motor_failure(self, motor: int, kind: str, fraction: float) -> bool:
+        """MAV_CMD_INJECT_FAILURE for a motor: break (or repair) the simulated rotor, not the flight stack.
+
+        Parameters
+        ----------
+        motor : int
+            Motor number 1..n, 0 = every motor.
+        kind : str
+            ``"ok"``, ``"off"``, ``"stuck"`` or ``"partial"`` (a :class:`sitl.faults.FaultKind` value).
+        fraction : float
+            Thrust fraction of a partial failure, 0..1.
+
+        Returns
+        -------
+        bool
+            False if the airframe has no such motor.
+        """
+        from .faults import faults_for_command
+        faults = faults_for_command(self.sim.af.n_rotors, motor, kind, fraction)
+        if faults is None:
+            return False
+        for f in faults:
+            self.sim.set_motor_fault(f)
+        self.log(f"failure injection: {'all motors' if motor == 0 else f'motor {motor}'} {kind}")
+        return True
 
     def log(self, text: str) -> None:
         if not self.cfg.quiet:
@@ -267,6 +297,10 @@ class VehicleApp:
                 self.log(e)
                 self.net.statustext(2, e, time.monotonic())
             self._events_seen = len(sim.events)
+        if len(sim.fault_events) > self._faults_seen:
+            for e in sim.fault_events[self._faults_seen:]:
+                self.log(e)                         # the simulator's own log: the flight stack must detect it
+            self._faults_seen = len(sim.fault_events)
         if self.ext is not None and self.ext.events.texts:
             for e in self.ext.events.drain():       # the external estimate's own events -> log + STATUSTEXT
                 self.log(e.text)

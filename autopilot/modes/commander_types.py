@@ -68,6 +68,10 @@ class Inputs:
         Estimated ZYX Euler roll and pitch, rad (the failure detector's input).
     gps_check_fail_flags : int
         The estimator's failing GNSS quality checks (``EstimatorStatus.gps_check_fail_flags``); 0: none.
+    esc : EscSample or None
+        ESC telemetry received this tick (rotor speeds rad/s, currents A), the motor failure detector's input.
+    motor_cmd : tuple of float
+        The stack's normalised motor commands of the previous tick, [0, 1] (the detector's other input).
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -97,3 +101,5 @@ class Inputs:
     roll_rad: float = 0.0
     pitch_rad: float = 0.0
     gps_check_fail_flags: int = 0
+    esc: object = None            # autopilot.messages EscSample
+    motor_cmd: tuple = ()
