@@ -15,13 +15,27 @@ own copy of :meth:`sitl.vehicle.Vehicle.tick` with ``perf_counter`` around each 
 overhead).
 Each scenario runs ``--repeat`` times and the fastest run is reported (the machine is shared).
 
+Two trees side by side (issue 15, deliverable 6)::
+
+    PYTHONPATH=. .venv/bin/python bench/sim_speed.py --compare REV [--compare DIR ...] [--seconds 30] [--repeat 3]
+
+``REV`` is a git revision of this repository (its tree is exported once with ``git archive`` into
+``/tmp/simspeed-<sha>``) or a directory holding another checkout.  Every tree's own ``bench/sim_speed.py``
+``run()`` is executed in a fresh child process (``PYTHONPATH`` = that tree), interleaved: repeat 1 runs
+scenario 1 in this tree, then in each other tree, then scenario 2 ..., so drift in the machine's load hits all
+trees alike.  By default the children time on the process's CPU clock (``--clock process``: time other
+processes steal from the shared cores is not counted); ``--clock wall`` uses ``perf_counter``.  Prints each
+tree's best real-time factor per scenario and the ratios to this tree, with the machine (nproc, CPU, load).
+
 Prints numbers only; it asserts nothing about time.
 """
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import os
+import subprocess
 import sys
 import time
 
@@ -113,13 +127,158 @@ def run(scenario: str, truth: bool, seconds: float, airframe: str):
     }
 
 
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+# run in a child process with PYTHONPATH = one tree: that tree's own bench/sim_speed.py run(), timed on the
+# chosen clock (the module's ``time`` is replaced by a namespace whose perf_counter is that clock)
+_CHILD = r"""
+import importlib.util, json, os, sys, time, types
+tree, scenario, control, seconds, airframe, clock = sys.argv[1:7]
+spec = importlib.util.spec_from_file_location("sim_speed_tree", os.path.join(tree, "bench", "sim_speed.py"))
+mod = importlib.util.module_from_spec(spec)
+spec.loader.exec_module(mod)
+if clock == "process":
+    mod.time = types.SimpleNamespace(perf_counter=time.process_time, time=time.time, sleep=time.sleep)
+r = mod.run(scenario, control == "truth", float(seconds), airframe)
+print("RESULT " + json.dumps({k: (list(v) if isinstance(v, tuple) else v) for k, v in r.items()}))
+"""
+
+
+def _machine() -> str:
+    model = "unknown CPU"
+    try:
+        with open("/proc/cpuinfo") as f:
+            model = next((ln.split(":", 1)[1].strip() for ln in f if ln.startswith("model name")), model)
+    except OSError:
+        pass
+    return f"nproc {os.cpu_count()}, {model}, load average {' '.join(f'{x:.2f}' for x in os.getloadavg())}"
+
+
+def tree_of(rev: str) -> str:
+    """The directory of a tree to compare: ``rev`` itself if it is a directory, else REV's exported tree.
+
+    Parameters
+    ----------
+    rev : str
+        A directory holding a checkout (with ``bench/sim_speed.py``), or a git revision of this repository,
+        exported once with ``git archive`` into ``/tmp/simspeed-<12-digit sha>``.
+
+    Returns
+    -------
+    str
+        The tree's root directory.
+    """
+    if os.path.isdir(rev):
+        return os.path.abspath(rev)
+    sha = subprocess.run(["git", "-C", ROOT, "rev-parse", "--verify", rev + "^{commit}"], check=True,
+                         capture_output=True, text=True).stdout.strip()
+    dest = f"/tmp/simspeed-{sha[:12]}"
+    if not os.path.isfile(os.path.join(dest, "bench", "sim_speed.py")):
+        os.makedirs(dest, exist_ok=True)
+        arch = subprocess.run(["git", "-C", ROOT, "archive", sha], check=True, capture_output=True).stdout
+        subprocess.run(["tar", "-x", "-C", dest], input=arch, check=True)
+    return dest
+
+
+def run_in_tree(tree: str, scenario: str, control: str, seconds: float, airframe: str, clock: str) -> dict:
+    """One scenario flown by ``tree``'s own ``bench/sim_speed.py`` in a fresh child process.
+
+    Parameters
+    ----------
+    tree : str
+        Root directory of the tree (put first on the child's ``PYTHONPATH``).
+    scenario : str
+        ``"hover"`` or ``"square"``.
+    control : str
+        ``"truth"`` or ``"ekf"``.
+    seconds : float
+        Simulated seconds timed, s.
+    airframe : str
+        Airframe name.
+    clock : str
+        ``"process"`` (the child's CPU time) or ``"wall"`` (``perf_counter``).
+
+    Returns
+    -------
+    dict
+        That tree's ``run()`` result (``rtf``, ``wall_s``, ``us_per_ctrl_tick``, ...).
+    """
+    env = dict(os.environ, PYTHONPATH=tree)
+    out = subprocess.run([sys.executable, "-c", _CHILD, tree, scenario, control, str(seconds), airframe, clock],
+                         cwd=tree, env=env, capture_output=True, text=True)
+    line = next((ln for ln in out.stdout.splitlines() if ln.startswith("RESULT ")), None)
+    if line is None:
+        raise RuntimeError(f"{tree} {scenario}/{control} failed:\n{out.stderr[-2000:]}")
+    return json.loads(line[7:])
+
+
+def compare(revs: list, seconds: float, repeat: int, airframe: str, clock: str, controls=("ekf", "truth"),
+            scenarios=("hover", "square")) -> dict:
+    """This tree against other trees, interleaved in one run; prints each tree's best RTF and the ratios.
+
+    Parameters
+    ----------
+    revs : list of str
+        Other trees: git revisions or directories (see :func:`tree_of`).
+    seconds : float
+        Simulated seconds timed per run, s.
+    repeat : int
+        Rounds; each round flies every scenario in every tree, one after the other.
+    airframe : str
+        Airframe name.
+    clock : str
+        ``"process"`` or ``"wall"`` (see :func:`run_in_tree`).
+    controls, scenarios : tuple of str
+        What to fly.
+
+    Returns
+    -------
+    dict
+        ``{(tree label, scenario, control): [rtf of each round]}``.
+    """
+    trees = [("this", ROOT)] + [(r, tree_of(r)) for r in revs]
+    print(f"side by side, {airframe}, 1000 Hz RK4 physics / 250 Hz control, {seconds:g} s timed per run, "
+          f"{repeat} interleaved rounds, clock {clock}, python {sys.version.split()[0]}")
+    print("machine before:", _machine())
+    rtf: dict = {}
+    for _ in range(max(1, repeat)):
+        for scenario in scenarios:
+            for control in controls:
+                for label, tree in trees:
+                    r = run_in_tree(tree, scenario, control, seconds, airframe, clock)
+                    rtf.setdefault((label, scenario, control), []).append(r["rtf"])
+    print("machine after: ", _machine())
+    hdr = f"{'tree':24} " + " ".join(f"{s + '/' + c:>13}" for s in scenarios for c in controls)
+    print(hdr)
+    print("-" * len(hdr))
+    for label, tree in trees:
+        cells = " ".join(f"{max(rtf[(label, s, c)]):13.2f}" for s in scenarios for c in controls)
+        print(f"{label[:24]:24} {cells}")
+    for label, _tree in trees[1:]:
+        cells = " ".join(f"{max(rtf[('this', s, c)]) / max(rtf[(label, s, c)]):13.3f}"
+                         for s in scenarios for c in controls)
+        print(f"{('this / ' + label)[:24]:24} {cells}")
+    print("(best real-time factor of the rounds; ratio > 1: this tree is faster)")
+    return rtf
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0, help="simulated seconds timed per scenario (default 20)")
     ap.add_argument("--repeat", type=int, default=3, help="runs per scenario; the fastest is reported (default 3)")
     ap.add_argument("--airframe", default="hexa_x")
     ap.add_argument("--no-bus", action="store_true", help="skip the zenoh publishing comparison")
+    ap.add_argument("--compare", action="append", default=[], metavar="REV",
+                    help="also run another tree (git revision or directory), interleaved; may be repeated")
+    ap.add_argument("--clock", choices=("process", "wall"), default="process",
+                    help="with --compare: time on the child's CPU clock (default) or on the wall clock")
+    ap.add_argument("--control", choices=("both", "ekf", "truth"), default="both",
+                    help="with --compare: which control source(s) to fly")
     args = ap.parse_args(argv)
+    if args.compare:
+        controls = ("ekf", "truth") if args.control == "both" else (args.control,)
+        compare(args.compare, args.seconds, args.repeat, args.airframe, args.clock, controls)
+        return
     try:
         import autopilot.estimation.ekf  # noqa: F401
         modes = (True, False)
