@@ -11,7 +11,6 @@ come from :mod:`autopilot.modes.mode_table`.
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
 from autopilot.frames import ned_to_lla
 from autopilot.messages import SEV_CRITICAL, SEV_INFO, Events
@@ -150,7 +149,7 @@ class Commander(CommanderCommands, CommanderFailsafe):
             The check (:class:`~autopilot.modes.geofence.GeofenceStatus`).
         """
         if self._last_in is not None:
-            self._last_in = replace(self._last_in, geofence=status, geofence_breached=status.triggered)
+            self._last_in = self._last_in._replace(geofence=status, geofence_breached=status.triggered)
             self.prearm_ok, self.prearm_reason = self.prearm_check(self._last_in)
 
     # ----------------------------------------------------------------- commands

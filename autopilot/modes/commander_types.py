@@ -1,7 +1,7 @@
 """The commander's input record and its result codes (shared by the commander and its command handlers)."""
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from autopilot.mav_enums import MavResult
 
@@ -12,9 +12,8 @@ ACCEPTED, TEMPORARILY_REJECTED, DENIED, UNSUPPORTED, FAILED = (
 NAN = float("nan")
 
 
-@dataclass(frozen=True, kw_only=True)
-class Inputs:
-    """What the commander looks at each tick (build it with keywords).
+class Inputs(NamedTuple):
+    """What the commander looks at each tick (build it with keywords; a NamedTuple: cheap at 250 Hz).
 
     Attributes
     ----------

@@ -49,6 +49,9 @@ class Failsafe:
         The last update's decision.
     """
 
+    #: skip the checks at a fixed point (see :meth:`update`); False runs every update in full (the tests compare)
+    steady_skip = True
+
     def __init__(self, params):
         self.p = params
         self._actions: dict[str, _Active] = {}
@@ -69,6 +72,7 @@ class Failsafe:
         self._mission_links_last = False
         self._texts: list = []
         self.result: FailsafeResult | None = None
+        self._steady_key = None           # the inputs of the last update, when it left the state unchanged
 
     def _param(self, name: str, default: float) -> float:
         p = self.p
@@ -81,7 +85,8 @@ class Failsafe:
             a = self._actions.get(caller)
             if a is not None:
                 a.state_failure = a.activated = True
-                a.opts = replace(a.opts, action=opts.action)
+                if a.opts.action != opts.action:     # (an equal copy otherwise: skipped, nothing reads identity)
+                    a.opts = replace(a.opts, action=opts.action)
                 return True
             if opts.takeover == U.AUTO:
                 if self._param("COM_FAIL_ACT_T", 0.0) > 0.1:
@@ -268,7 +273,39 @@ class Failsafe:
         Returns
         -------
         FailsafeResult
+
+        Notes
+        -----
+        An update that leaves the machine's state as it found it (no texts, no delay counting) is a fixed
+        point: the next update with equal inputs (state, flags, requests, parameter version) returns the
+        same decision without running the checks again (bit for bit what the full update would return;
+        ``tests/unit/test_failsafe_steady.py`` compares both paths).
         """
+        version = getattr(self.p, "version", None)
+        key = (state, flags, user_mode_updated, sticks_takeover, version)
+        if self.steady_skip and version is not None and key == self._steady_key:
+            self._last_t_us = t_us        # a fixed point, the same inputs again: the same decision, no texts
+            return self.result
+        before = self._signature()
+        res = self._update(t_us, state, flags, user_mode_updated, sticks_takeover)
+        # the clock only enters through the hold delay and its start value: both must sit at a bound dt cannot move
+        delay_bound = 0 if res.delayed_action != A.NONE else int(self._fail_act_t * 1e6)
+        steady = (not res.texts and self._delay_us == 0 and self._start_delay_us == delay_bound
+                  and self._signature() == before)
+        self._steady_key = key if steady else None
+        return res
+
+    def _signature(self) -> tuple:
+        """Everything an update reads of the machine's own state except the clock (for the fixed-point test)."""
+        return (tuple((k, a.opts, a.state_failure, a.activated) for k, a in self._actions.items()),
+                self._last_flags, self._last_armed, self._last_user_mode, self._selected, self._takeover,
+                self._pending_cause, self._fail_act_t, self._start_delay_us, self._delay_us, self._battery_at_arming,
+                self._rc_lost_at_arming, tuple(self._battery_last.items()), self._fallback_last,
+                self._mission_links_last, self.result)
+
+    def _update(self, t_us: int, state: FailsafeState, flags: FailsafeFlags, user_mode_updated: bool,
+                sticks_takeover: bool) -> FailsafeResult:
+        """The full update (see :meth:`update`, which skips it at a fixed point)."""
         if self._last_t_us is None:
             self._last_t_us = t_us
         dt = max(0, t_us - self._last_t_us)
@@ -296,8 +333,10 @@ class Failsafe:
         elif self._pending_cause is not None:
             self._notify(A.WARN, A.NONE, self._pending_cause)
         self._pending_cause = None
-        res = replace(res, texts=tuple(self._texts))
-        self._texts.clear()
+        if self._texts:
+            res = FailsafeResult(res.action, res.delayed_action, res.cause, res.mode, res.user_mode, res.user_takeover,
+                                 tuple(self._texts))
+            self._texts.clear()
         self._last_user_mode = res.user_mode
         self._takeover = res.user_takeover
         self._selected = res.action

@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from typing import NamedTuple
 
 from autopilot.modes.failsafe_actions import FailsafeAction, FailsafeReason
 from autopilot.modes.mode_table import NEEDS_LOCAL_POSITION, SUPPORTED, Mode
@@ -14,8 +15,7 @@ from autopilot.modes.mode_table import NEEDS_LOCAL_POSITION, SUPPORTED, Mode
 _NEEDS_LOCAL = NEEDS_LOCAL_POSITION | {Mode.LAND}
 
 
-@dataclass(frozen=True, kw_only=True)
-class FailsafeFlags:
+class FailsafeFlags(NamedTuple):
     """The condition inputs (PX4 ``failsafe_flags``).
 
     Attributes
@@ -47,8 +47,7 @@ class FailsafeFlags:
     mission_failure: bool = False
 
 
-@dataclass(frozen=True, kw_only=True)
-class FailsafeState:
+class FailsafeState(NamedTuple):
     """The vehicle state the checks look at (PX4 ``FailsafeBase::State``).
 
     Attributes

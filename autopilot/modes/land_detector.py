@@ -7,7 +7,7 @@ and applies the event.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 from enum import Enum
 
 from autopilot.params import ParamDef
@@ -29,8 +29,7 @@ class LandEvent(Enum):
     LANDED = 2       #: was flying, touched down (ground contact held for :data:`GROUND_CONTACT_TIME_US`)
 
 
-@dataclass(frozen=True, kw_only=True)
-class LandDetectorInput:
+class LandDetectorInput(NamedTuple):
     """What the land detector looks at.
 
     Attributes
