@@ -177,16 +177,19 @@ class Trajectory:
         self.unsmoothed_vel = v_sp
         self._integrate(pos_ned_m, v_sp, dt_s, lim)
         target, nxt = waypoints[1], waypoints[2]
-        p, v = self.pos, self.vel
+        a0, a1, a2 = self.axes
+        p = (a0.x, a1.x, a2.x)
         if (tuple(nxt) == tuple(target) and math.dist(p, target) < 0.02
-                and math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) < 0.05):
+                and math.sqrt(a0.v ** 2 + a1.v ** 2 + a2.v ** 2) < 0.05):
             self.reset(target)          # arrived and still: sit exactly on the target
-        return tuple(self.pos), tuple(self.vel), tuple(self.acc)
+            p = (a0.x, a1.x, a2.x)
+        return p, (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
 
     # ----------------------------------------------------------------- constraints
     def _check_emergency(self, lim: TrajLimits) -> None:
         """PX4 ``_checkEmergencyBraking``: on beyond 1.3x the limits, off when stopped."""
-        vx, vy, vz = self.vel
+        a0, a1, a2 = self.axes
+        vx, vy, vz = a0.v, a1.v, a2.v
         if not self.emergency_braking:
             self.emergency_braking = (vz > 1.3 * lim.vel_dn_m_s or vz < -1.3 * lim.vel_up_m_s
                                       or math.hypot(vx, vy) > 1.3 * lim.vel_max_xy_m_s)
@@ -195,9 +198,9 @@ class Trajectory:
 
     def _set_constraints(self, lim: TrajLimits) -> None:
         """PX4 ``_updateTrajConstraints``: vertical limits by the direction of the last unsmoothed setpoint."""
-        for ax in self.axes[:2]:
-            ax.max_jerk, ax.max_accel, ax.max_vel = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
-        z = self.axes[2]
+        x, y, z = self.axes
+        x.max_jerk, x.max_accel, x.max_vel = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
+        y.max_jerk, y.max_accel, y.max_vel = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
         z.max_jerk = lim.jerk_m_s3
         if self.unsmoothed_vel[2] < 0.0:
             z.max_accel, z.max_vel = lim.acc_up_m_s2, lim.vel_up_m_s
@@ -275,8 +278,11 @@ class Trajectory:
         stretch = 1.0
         if lim.err_max_xy_m > _EPS and dx * v[0] + dy * v[1] >= 0.0:
             stretch = 1.0 - max(0.0, min(1.0, math.hypot(dx, dy) / lim.err_max_xy_m))
-        for i, ax in enumerate(self.axes):
-            ax.update_durations(v_sp[i])
-        time_synchronization(self.axes)
-        for i, ax in enumerate(self.axes):
-            ax.update_traj(dt_s, stretch if i < 2 else 1.0)
+        a0, a1, a2 = axes = self.axes
+        a0.update_durations(v_sp[0])
+        a1.update_durations(v_sp[1])
+        a2.update_durations(v_sp[2])
+        time_synchronization(axes)
+        a0.update_traj(dt_s, stretch)
+        a1.update_traj(dt_s, stretch)
+        a2.update_traj(dt_s, 1.0)

@@ -191,6 +191,8 @@ class NavContext:
     def __init__(self, params):
         self.p = params
         self.traj = Trajectory()
+        self._limits_key = None            # the arguments (and parameter version) of the cached limits
+        self._limits_val = None
         self.cruise_override: float | None = None
         self.yaw_sp = NAN
         self.target: tuple | None = None
@@ -241,12 +243,20 @@ class NavContext:
             wps, single = (target, target, target), True
         else:
             wps, single = (tuple(prev), target, tuple(nxt) if nxt is not None else target), False
-        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, TrajLimits.from_params(self.p, cruise or self.cruise(), v_up, v_dn, acc_rad, acc_up),
+        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, self._limits(cruise or self.cruise(), v_up, v_dn, acc_rad, acc_up),
                                                               single=single, force_stop=force_stop)
         # yaw: towards the waypoint while far from it (MPC_YAW_MODE 0), else keep
         if self.yaw_sp == self.yaw_sp:
             out.yaw_sp = self.yaw_sp
         return dist(pos, target)
+
+    def _limits(self, cruise: float, v_up, v_dn, acc_rad, acc_up) -> TrajLimits:
+        """``TrajLimits.from_params`` for these arguments, reused while they and the parameters are unchanged."""
+        key = (getattr(self.p, "version", None), cruise, v_up, v_dn, acc_rad, acc_up)
+        if key[0] is None or key != self._limits_key:
+            self._limits_key = key
+            self._limits_val = TrajLimits.from_params(self.p, cruise, v_up, v_dn, acc_rad, acc_up)
+        return self._limits_val
 
     def face(self, pos, target) -> None:
         """Point the yaw setpoint at a target more than 3 m away (``MPC_YAW_MODE`` 0).
