@@ -16,6 +16,13 @@ from autopilot.estimation.strapdown import strapdown_step
 from autopilot.frames import quat_to_dcm
 
 
+#: flat indices (row * 15 + column) of F's time-varying entries, in the order _predict_covariance writes them
+_F_INDEX = np.array([r * 15 + c for r in range(0, 3) for c in range(9, 12)]
+                    + [r * 15 + c for r in range(3, 6) for c in range(12, 15)]
+                    + [r * 15 + c for r in range(3, 6) for c in range(0, 3)]
+                    + [6 * 15 + 3, 7 * 15 + 4, 8 * 15 + 5])
+
+
 class PropagationMixin:
     """Nominal-state propagation and covariance prediction (part of the EKF)."""
 
@@ -91,14 +98,15 @@ class PropagationMixin:
         self._dvn = self._dve = self._dvd = 0.0
         x = self._x
         F = self._F
-        mR = np.array(quat_to_dcm((x[0], x[1], x[2], x[3])))
-        mR *= -dt
-        F[0:3, 9:12] = mR
-        F[3:6, 12:15] = mR
-        F[3:6, 0:3] = ((0.0, a_d * dt, -a_e * dt), (-a_d * dt, 0.0, a_n * dt), (a_e * dt, -a_n * dt, 0.0))
-        F[6, 3] = F[7, 4] = F[8, 5] = dt
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_dcm((x[0], x[1], x[2], x[3]))
+        ndt = -dt
+        # the 27 entries that change, written at once (the same products as -dt * R and the skew block):
+        # F[0:3, 9:12] = F[3:6, 12:15] = -R dt, F[3:6, 0:3] = skew(a) dt, F[6:9, 3:6] = I dt
+        mr = [r00 * ndt, r01 * ndt, r02 * ndt, r10 * ndt, r11 * ndt, r12 * ndt, r20 * ndt, r21 * ndt, r22 * ndt]
+        F.put(_F_INDEX, mr + mr + [0.0, a_d * dt, -a_e * dt, -a_d * dt, 0.0, a_n * dt, a_e * dt, -a_n * dt, 0.0,
+                                   dt, dt, dt])
         P = F @ self._kf.P @ F.T
-        P[self._diag] += self._qdiag * (dt * dt)
+        P.reshape(-1)[::16] += self._qdiag * (dt * dt)      # the diagonal, as a strided view
         P += P.T
         P *= 0.5
         self._npred += 1

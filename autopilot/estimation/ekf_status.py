@@ -79,10 +79,10 @@ class StatusMixin:
     def _build_status(self, t: int, aligned: bool) -> EstimatorStatus:
         """The EstimatorStatus at ``t`` (us): flags, ratios, accuracies, validity; clears ``diverged``
         once the filter has been converged again for 1 s."""
-        P = self._kf.P
+        d = self._kf.P.diagonal().tolist()          # the variances as floats (one conversion)
         if aligned:
-            eph = math.sqrt(float(P[6, 6] + P[7, 7]))
-            epv = math.sqrt(float(P[8, 8]))
+            eph = math.sqrt(d[6] + d[7])
+            epv = math.sqrt(d[8])
         else:
             eph = epv = 1e3
         noaid = self._noaid_tout
@@ -91,11 +91,11 @@ class StatusMixin:
         zvalid = aligned and t - hgt_t <= noaid
         xy_valid = haid and self._origin is not None
         flags = self._flags(t, aligned, haid, zvalid, xy_valid)
-        att_valid = aligned and not (self._diverged and P[0, 0] > 0.01)
+        att_valid = aligned and not (self._diverged and d[0] > 0.01)
         converged = (aligned and xy_valid and zvalid and self._yaw_aligned
                      and t - self._align_t >= 1_000_000
                      and eph < self._req_eph and epv < self._req_epv
-                     and P[0, 0] < 0.01 and P[1, 1] < 0.01 and P[2, 2] < 0.04)
+                     and d[0] < 0.01 and d[1] < 0.01 and d[2] < 0.04)
         if converged and self._diverged and t - self._diverged_t >= 1_000_000:
             self._diverged = False
         return EstimatorStatus(
