@@ -10,7 +10,7 @@ from __future__ import annotations
 
 import math
 
-from autopilot.frames import quat_conj, quat_from_two_vectors, quat_mul, quat_normalize
+from autopilot.frames import quat_from_two_vectors
 from autopilot.params import ParamDef
 
 PARAMS = (
@@ -81,29 +81,61 @@ class AttitudeControl:
         list of 3 float
             Body-rate setpoint ``(p, q, r)``, FRD, rad/s, each clamped to ``rate_max``.
         """
-        e_z = _dcm_z(q)
-        e_z_d = _dcm_z(qd)
-        qd_red = quat_from_two_vectors(e_z, e_z_d)
-        if abs(qd_red[1]) > 1 - 1e-5 or abs(qd_red[2]) > 1 - 1e-5:
-            qd_red = qd                      # upside-down: the full attitude is as good
+        # the same expressions as _dcm_z, quat_from_two_vectors, quat_mul, quat_conj and quat_normalize, inlined
+        # (one function call instead of ten at 250 Hz); the rare branches call the helpers
+        w0, x0, y0, z0 = q
+        dw, dx, dy, dz = qd
+        u0, u1, u2 = 2 * (x0 * z0 + w0 * y0), 2 * (y0 * z0 - w0 * x0), 1 - 2 * (x0 * x0 + y0 * y0)
+        v0, v1, v2 = 2 * (dx * dz + dw * dy), 2 * (dy * dz - dw * dx), 1 - 2 * (dx * dx + dy * dy)
+        d = u0 * v0 + u1 * v1 + u2 * v2
+        if d < -0.999999:
+            rw, rx, ry, rz = quat_from_two_vectors((u0, u1, u2), (v0, v1, v2))
         else:
-            qd_red = quat_mul(qd_red, q)
-        q_mix = quat_mul(quat_conj(qd_red), qd)
-        if q_mix[0] < 0:
-            q_mix = (-q_mix[0], -q_mix[1], -q_mix[2], -q_mix[3])
-        c0 = max(-1.0, min(1.0, q_mix[0]))
-        c3 = max(-1.0, min(1.0, q_mix[3]))
+            a0, a1, a2, a3 = 1.0 + d, u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
+            n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
+            if not n > 0.0 or not math.isfinite(n):
+                raise ValueError(f"cannot normalise quaternion {(a0, a1, a2, a3)}")
+            rw, rx, ry, rz = a0 / n, a1 / n, a2 / n, a3 / n
+        if abs(rx) > 1 - 1e-5 or abs(ry) > 1 - 1e-5:
+            rw, rx, ry, rz = dw, dx, dy, dz        # upside-down: the full attitude is as good
+        else:                                      # qd_red = qd_red * q
+            rw, rx, ry, rz = (rw * w0 - rx * x0 - ry * y0 - rz * z0,
+                              rw * x0 + rx * w0 + ry * z0 - rz * y0,
+                              rw * y0 - rx * z0 + ry * w0 + rz * x0,
+                              rw * z0 + rx * y0 - ry * x0 + rz * w0)
+        # q_mix = conj(qd_red) * qd
+        cw, cx, cy, cz = rw, -rx, -ry, -rz
+        m0 = cw * dw - cx * dx - cy * dy - cz * dz
+        m3 = cw * dz + cx * dy - cy * dx + cz * dw
+        if m0 < 0:
+            m0, m3 = -m0, -m3
+        c0 = max(-1.0, min(1.0, m0))
+        c3 = max(-1.0, min(1.0, m3))
         w = self.yaw_w
-        qd = quat_normalize(quat_mul(qd_red, (math.cos(w * math.acos(c0)), 0.0, 0.0, math.sin(w * math.asin(c3)))))
-        qe = quat_mul(quat_conj(q), qd)
-        s = 2.0 if qe[0] >= 0 else -2.0
-        e = (s * qe[1], s * qe[2], s * qe[3])
-        k = self.k
-        # yaw-rate feed-forward: world z expressed in the body frame
-        zb = _dcm_z(quat_conj(q))
-        out = []
-        for i in range(3):
-            v = k[i] * e[i] + zb[i] * yaw_rate_ff_rad_s
-            lim = self.rate_max[i]
-            out.append(-lim if v < -lim else (lim if v > lim else v))
-        return out
+        bw, bz = math.cos(w * math.acos(c0)), math.sin(w * math.asin(c3))
+        # qd = normalize(qd_red * (bw, 0, 0, bz))
+        t0 = rw * bw - rx * 0.0 - ry * 0.0 - rz * bz
+        t1 = rw * 0.0 + rx * bw + ry * bz - rz * 0.0
+        t2 = rw * 0.0 - rx * bz + ry * bw + rz * 0.0
+        t3 = rw * bz + rx * 0.0 - ry * 0.0 + rz * bw
+        n = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3)
+        if not n > 0.0 or not math.isfinite(n):
+            raise ValueError(f"cannot normalise quaternion {(t0, t1, t2, t3)}")
+        t0, t1, t2, t3 = t0 / n, t1 / n, t2 / n, t3 / n
+        # qe = conj(q) * qd
+        iw, ix, iy, iz = w0, -x0, -y0, -z0
+        e0 = iw * t0 - ix * t1 - iy * t2 - iz * t3
+        e1 = iw * t1 + ix * t0 + iy * t3 - iz * t2
+        e2 = iw * t2 - ix * t3 + iy * t0 + iz * t1
+        e3 = iw * t3 + ix * t2 - iy * t1 + iz * t0
+        s = 2.0 if e0 >= 0 else -2.0
+        k0, k1, k2 = self.k
+        l0, l1, l2 = self.rate_max
+        # yaw-rate feed-forward: world z expressed in the body frame (_dcm_z of conj(q))
+        zb0, zb1, zb2 = 2 * (ix * iz + iw * iy), 2 * (iy * iz - iw * ix), 1 - 2 * (ix * ix + iy * iy)
+        r0 = k0 * (s * e1) + zb0 * yaw_rate_ff_rad_s
+        r1 = k1 * (s * e2) + zb1 * yaw_rate_ff_rad_s
+        r2 = k2 * (s * e3) + zb2 * yaw_rate_ff_rad_s
+        return [-l0 if r0 < -l0 else (l0 if r0 > l0 else r0),
+                -l1 if r1 < -l1 else (l1 if r1 > l1 else r1),
+                -l2 if r2 < -l2 else (l2 if r2 > l2 else r2)]

@@ -99,7 +99,8 @@ class LandDetector:
         p = self.p
         vz = inp.vel_ned_m_s[2]
         vxy = math.hypot(inp.vel_ned_m_s[0], inp.vel_ned_m_s[1])
-        rot = max(abs(r) for r in inp.rate_frd_rad_s)
+        r0, r1, r2 = inp.rate_frd_rad_s
+        rot = max(abs(r0), abs(r1), abs(r2))
         if landed:
             if inp.takeoff_allowed:
                 alt = (inp.home_ned_m[2] - inp.pos_ned_m[2]) if inp.home_ned_m is not None else -inp.pos_ned_m[2]
