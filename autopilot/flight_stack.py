@@ -327,12 +327,14 @@ class FlightStack:
                                             est.attitude_covariance())
             except Exception:
                 variance = None
-        navs = NavStatus(nav.mission_cur, nav.mission_state, len(nav.mission),
-                         cmd.mode == Mode.TAKEOFF or (cmd.mode == Mode.MISSION and nav.phase == MissionPhase.TAKEOFF),
-                         self.nav_out.land, nav.mission_version)
+        mm = nav.mission_mode          # (the navigator's mission properties read it)
+        mode = cmd.mode
+        navs = NavStatus(mm.mission_cur, mm.mission_state, len(mm.mission),
+                         mode == Mode.TAKEOFF or (mode == Mode.MISSION and nav.phase == MissionPhase.TAKEOFF),
+                         self.nav_out.land, mm.mission_version)
         sensors = SensorSnapshot(self.last_imu, self.last_gps, self.last_baro, self.last_mag, self.last_gps_t_us,
                                  self.last_baro_t_us, self.last_mag_t_us)
-        return FlightStatus(t_us, cmd.armed, cmd.mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off,
+        return FlightStatus(t_us, cmd.armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off,
                             cmd.crashed, cmd.failsafe,
                             cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
                             self.origin(), est.status if on_est else None, variance,
@@ -472,20 +474,20 @@ class FlightStack:
         for sev, text in self.manual_monitor.update(t_us, self.manual, self.manual_t_us, cmd.armed, self.p):
             self.events.add(t_us, sev, text)
         ms = self.manual_monitor.status
-        roll, pitch, _ = quat_to_euler(self.state.q_wxyz)       # failure detector: the estimate, not the sim
-        inp = Inputs(pos_ned_m=pos, vel_ned_m_s=vel, rate_frd_rad_s=rate, yaw_rad=yaw, thrust_norm=self.thrust_norm,
-                     hover_thrust=self.p["MPC_THR_HOVER"], local_ok=loc_ok, global_ok=glob_ok, attitude_ok=att_ok,
-                     estimator_converged=conv, sensors_ok=self.last_imu is not None, origin_lla=self.origin(),
-                     battery_warning=self.battery.warning, gcs_link_lost=self.links.gcs_link_lost,
-                     offboard_lost=self.offboard_lost, crashed=crashed, goto_active=self.nav.goto_active,
-                     geofence=gf, geofence_breached=gf is not None and gf.triggered,
-                     tilt_rad=_tilt_rad(self.state.q_wxyz),
-                     manual_control_lost=ms.lost, manual_loss_failsafe=ms.loss_failsafe,
-                     throttle_stick=ms.sticks.throttle_01 if ms.present else NAN,
-                     roll_rad=roll, pitch_rad=pitch)
+        q_est = self.state.q_wxyz
+        roll, pitch, _ = quat_to_euler(q_est)       # failure detector: the estimate, not the sim
+        # Inputs, positionally (field order of commander_types.Inputs; _make checks the count): 250 Hz
+        inp = Inputs._make((pos, vel, rate, yaw, self.thrust_norm, self.p["MPC_THR_HOVER"], loc_ok, glob_ok, att_ok,
+                            conv, self.last_imu is not None, self.origin(),
+                            self.battery.warning, self.links.gcs_link_lost, self.offboard_lost, crashed,
+                            self.nav.goto_active, gf, _tilt_rad(q_est), ms.lost,
+                            False,                                       # sticks_moved
+                            gf is not None and gf.triggered,             # geofence_breached
+                            False,                                       # mission_failure
+                            ms.loss_failsafe, ms.sticks.throttle_01 if ms.present else NAN, roll, pitch))
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
-        for e in cmd.events.drain():
-            self.events.texts.append(e)
+        if cmd.events.texts:
+            self.events.texts.extend(cmd.events.drain())
         if cmd.mode != self._last_mode:
             self._last_mode = cmd.mode
             self.yaw_hold = yaw
