@@ -119,17 +119,21 @@ class RateControl:
         else:
             alpha = 1.0
         out = [0.0, 0.0, 0.0]
-        for i in range(3):
-            e = rate_sp_frd_rad_s[i] - rate_frd_rad_s[i]
-            deriv = (rate_frd_rad_s[i] - prev[i]) / dt_s if dt_s > 0 else 0.0
-            self._d_filt[i] += alpha * (deriv - self._d_filt[i])
-            out[i] = self.kp[i] * e + self.integral[i] - self.kd[i] * self._d_filt[i] + self.kff[i] * rate_sp_frd_rad_s[i]
+        kp, ki, kd, kff, ilim = self.kp, self.ki, self.kd, self.kff, self.ilim      # locals: 250 Hz
+        integral, d_filt = self.integral, self._d_filt
+        for i in (0, 1, 2):
+            sp = rate_sp_frd_rad_s[i]
+            r = rate_frd_rad_s[i]
+            e = sp - r
+            deriv = (r - prev[i]) / dt_s if dt_s > 0 else 0.0
+            d_filt[i] += alpha * (deriv - d_filt[i])
+            out[i] = kp[i] * e + integral[i] - kd[i] * d_filt[i] + kff[i] * sp
             if not landed:
                 ei = e
                 if (sat_pos[i] and ei > 0) or (sat_neg[i] and ei < 0):
                     ei = 0.0
                 i_factor = max(0.0, 1.0 - (e / _I_FACTOR_RATE) ** 2)
-                v = self.integral[i] + i_factor * self.ki[i] * ei * dt_s
-                lim = self.ilim[i]
-                self.integral[i] = -lim if v < -lim else (lim if v > lim else v)
+                v = integral[i] + i_factor * ki[i] * ei * dt_s
+                lim = ilim[i]
+                integral[i] = -lim if v < -lim else (lim if v > lim else v)
         return out
