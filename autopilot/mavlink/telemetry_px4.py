@@ -225,12 +225,13 @@ class VibrationMetric:
         if self._last is not None:
             a0, g0 = self._last
             a1, g1 = imu.accel_frd_m_s2, imu.gyro_frd_rad_s
-            da = math.sqrt(sum((x - y) ** 2 for x, y in zip(a1, a0)))
-            dg = math.sqrt(sum((x - y) ** 2 for x, y in zip(g1, g0)))
-            c = (g0[1] * g1[2] - g0[2] * g1[1], g0[2] * g1[0] - g0[0] * g1[2], g0[0] * g1[1] - g0[1] * g1[0])
+            # the sums written out, in sum()'s order (left to right): 250 Hz
+            da = math.sqrt((a1[0] - a0[0]) ** 2 + (a1[1] - a0[1]) ** 2 + (a1[2] - a0[2]) ** 2)
+            dg = math.sqrt((g1[0] - g0[0]) ** 2 + (g1[1] - g0[1]) ** 2 + (g1[2] - g0[2]) ** 2)
+            c0, c1, c2 = (g0[1] * g1[2] - g0[2] * g1[1], g0[2] * g1[0] - g0[0] * g1[2], g0[0] * g1[1] - g0[1] * g1[0])
             self.accel_m_s2 = 0.99 * self.accel_m_s2 + 0.01 * da
             self.gyro_rad_s = 0.99 * self.gyro_rad_s + 0.01 * dg
-            self.coning_rad2_s2 = 0.99 * self.coning_rad2_s2 + 0.01 * math.sqrt(sum(v * v for v in c))
+            self.coning_rad2_s2 = 0.99 * self.coning_rad2_s2 + 0.01 * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
         self._last = (tuple(imu.accel_frd_m_s2), tuple(imu.gyro_frd_rad_s))
         self._last_t_us = imu.t_us
 

@@ -111,16 +111,26 @@ class LinkService:
     def send(self, outs, wall: float) -> None:
         sg = self.signing
         tlogs = self.tlogs
+        # each link's targets once per call: the peer table expires at ``wall`` on the first look, the later
+        # looks at the same ``wall`` would find the same set
+        targets_of: dict = {}
+
+        def targets_at(link):
+            t = targets_of.get(link.name)
+            if t is None:
+                t = targets_of[link.name] = link.targets(wall)
+            return t
+        encode = self.codec.encode
         for o in outs:
             try:
-                frame = self.codec.encode(o.msg)
+                frame = encode(o.msg)
             except Exception:
                 continue
             peer = o.peer
             if peer is None:
                 for link in self.links.values():
                     f = frame if sg is None else sg.frame(link.name, frame)
-                    targets = link.targets(wall)
+                    targets = targets_at(link)
                     for addr in targets:
                         link.send(f, addr)
                     if tlogs and targets:
@@ -128,7 +138,7 @@ class LinkService:
             elif isinstance(peer, str):
                 link = self.links[peer]
                 f = frame if sg is None else sg.frame(peer, frame)
-                targets = link.targets(wall)
+                targets = targets_at(link)
                 for addr in targets:
                     link.send(f, addr)
                 if tlogs and targets:

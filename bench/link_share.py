@@ -1,0 +1,166 @@
+"""Share of telemetry encoding and socket service in the whole vehicle's loop at ``--speed 0`` (issue 15, item 4).
+
+    PYTHONPATH=. .venv/bin/python bench/link_share.py [--sim-s 40] [--instance 171]
+
+Runs the vehicle as ``python -m sitl --speed 0 --no-zenoh`` does (``sitl.app.VehicleApp``, in this process, so
+its stages can be timed) with a pymavlink ground station in a child process on the GCS and API links (loopback
+ports this bench picked; never 14550).  The ground station sends a heartbeat every second on both links, arms
+and takes off once the vehicle accepts it, and counts what it receives.  ``perf_counter`` timers around the
+loop's stages: the control ticks (simulation + flight stack), ``MavlinkVehicle.on_status``, the per-batch
+bookkeeping (``_after_ticks``: ground truth), and the socket service (``LinkService.service``: receive and
+dispatch, link liveness, ``MavlinkVehicle.poll`` building the streams, ``LinkService.send`` encoding and
+``sendto``).  Prints each stage's share of the loop, the real-time factor and the machine.  Asserts nothing.
+"""
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import socket
+import subprocess
+import sys
+import time
+
+sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+
+GCS = r'''
+import json, select, sys, time
+from pymavlink import mavutil
+gcs = mavutil.mavlink_connection("udpin:127.0.0.1:" + sys.argv[1], source_system=255, source_component=190)
+api = mavutil.mavlink_connection("udpin:127.0.0.1:" + sys.argv[2], source_system=245, source_component=190)
+n = {"gcs": 0, "api": 0}
+nbytes = 0
+t_end = time.monotonic() + float(sys.argv[3])
+next_hb = 0.0
+armed = took_off = False
+next_cmd = 0.0
+seen = False
+print("ready", flush=True)
+while time.monotonic() < t_end:
+    if select.select([sys.stdin], [], [], 0)[0]:
+        break                                  # the bench closed our stdin: report
+    now = time.monotonic()
+    got = False
+    for name, c in (("gcs", gcs), ("api", api)):
+        m = c.recv_match(blocking=False)
+        while m is not None:
+            got = True
+            n[name] += 1
+            nbytes += len(m.get_msgbuf())
+            if name == "gcs":
+                seen = True
+                if m.get_type() == "COMMAND_ACK" and m.result == 0:
+                    if m.command == 400:
+                        armed = True
+                    elif m.command == 22:
+                        took_off = True
+            m = c.recv_match(blocking=False)
+    if seen and now >= next_hb:
+        next_hb = now + 1.0
+        for c in (gcs, api):
+            c.mav.heartbeat_send(6, 8, 0, 0, 0)
+    if seen and not took_off and now >= next_cmd:
+        next_cmd = now + 0.3
+        if not armed:
+            gcs.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+        else:
+            gcs.mav.command_long_send(1, 1, 22, 0, 0, 0, 0, float("nan"), float("nan"), float("nan"), float("nan"))
+    if not got:
+        time.sleep(0.0005)
+print(json.dumps({"messages": n, "bytes": nbytes, "armed": armed, "took_off": took_off}), flush=True)
+'''
+
+
+def _free_udp_port() -> int:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        s.bind(("127.0.0.1", 0))
+        return s.getsockname()[1]
+
+
+class _Timer:
+    def __init__(self, fn):
+        self.fn, self.total_s, self.calls = fn, 0.0, 0
+
+    def __call__(self, *a, **kw):
+        t0 = time.perf_counter()
+        r = self.fn(*a, **kw)
+        self.total_s += time.perf_counter() - t0
+        self.calls += 1
+        return r
+
+
+def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
+    """Fly the whole vehicle at ``--speed 0`` for ``sim_s`` seconds of sim time with a ground station attached.
+
+    Parameters
+    ----------
+    sim_s : float
+        Simulated seconds to run, s.
+    instance : int
+        ``--instance`` number (its MAVLink and FTP ports must be free).
+    wall_limit_s : float
+        The ground station child gives up after this much wall time, s.
+
+    Returns
+    -------
+    dict
+        ``wall_s``, ``rtf``, per-stage seconds (``ticks``, ``on_status``, ``after_ticks``, ``service``,
+        ``poll``, ``send``) and the ground station's counts (``gcs``).
+    """
+    from sitl.app import AppConfig, VehicleApp
+    from sitl.lockstep import SimConfig
+    gport, aport = _free_udp_port(), _free_udp_port()
+    child = subprocess.Popen([sys.executable, "-c", GCS, str(gport), str(aport), str(wall_limit_s)],
+                             stdin=subprocess.PIPE, stdout=subprocess.PIPE, text=True)
+    assert child.stdout.readline().strip() == "ready"
+    cfg = AppConfig(sim=SimConfig(seed=1), speed=0.0, instance=instance, quiet=True, duration_s=sim_s,
+                    gcs_target=("127.0.0.1", gport), api_target=("127.0.0.1", aport))
+    app = VehicleApp(cfg)
+    timers = {"ticks": _Timer(app.vehicle_core.tick), "on_status": _Timer(app.vehicle.on_status),
+              "after_ticks": _Timer(app._after_ticks), "service": _Timer(app.service),
+              "poll": _Timer(app.vehicle.poll), "send": _Timer(app.net.send)}
+    app.vehicle_core.tick = timers["ticks"]
+    app.vehicle.on_status = timers["on_status"]
+    app._after_ticks = timers["after_ticks"]
+    app.service = timers["service"]
+    app.vehicle.poll = timers["poll"]
+    app.net.send = timers["send"]
+    t0 = time.perf_counter()
+    app.run()
+    wall = time.perf_counter() - t0
+    out = child.communicate(input="", timeout=30)[0].strip().splitlines()
+    gcs = json.loads(out[-1]) if out and out[-1].startswith("{") else {}
+    return {"wall_s": wall, "rtf": sim_s / wall, "gcs": gcs,
+            **{k: t.total_s for k, t in timers.items()}, "calls": {k: t.calls for k, t in timers.items()},
+            "pos_d_m": app.sim.x[2]}
+
+
+def main(argv=None):
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--sim-s", type=float, default=40.0, help="simulated seconds (default 40)")
+    ap.add_argument("--instance", type=int, default=171, help="--instance (ports +N; default 171)")
+    args = ap.parse_args(argv)
+    from sim_speed import _machine
+    print("machine:", _machine())
+    r = measure(args.sim_s, args.instance)
+    w = r["wall_s"]
+    print(f"whole vehicle at --speed 0, {args.sim_s:g} s simulated in {w:.2f} s wall: RTF {r['rtf']:.1f} "
+          f"(final altitude {-r['pos_d_m']:.1f} m); ground station: {r['gcs']}")
+    rows = (("control ticks (simulation + flight stack)", r["ticks"]),
+            ("MavlinkVehicle.on_status (events queued)", r["on_status"]),
+            ("after each batch (ground truth, bus off)", r["after_ticks"]),
+            ("socket service (LinkService.service), of which:", r["service"]),
+            ("  telemetry builders (MavlinkVehicle.poll)", r["poll"]),
+            ("  encoding + sendto (LinkService.send)", r["send"]),
+            ("  receive, dispatch, liveness (the rest)", r["service"] - r["poll"] - r["send"]),
+            ("loop overhead (pacing, select, timers)", w - r["ticks"] - r["on_status"] - r["after_ticks"]
+             - r["service"]))
+    for name, sec in rows:
+        print(f"{name:52} {sec:7.3f} s {sec / w * 100:5.1f}%")
+    print(f"telemetry encoding + socket service: {(r['service'] + r['on_status']) / w * 100:.1f}% of the loop "
+          f"({r['calls']['service']} services, {r['calls']['send']} sends)")
+
+
+if __name__ == "__main__":
+    main()
