@@ -36,6 +36,7 @@ next_hb = 0.0
 armed = took_off = False
 next_cmd = 0.0
 seen = False
+sysid = 1
 print("ready", flush=True)
 while time.monotonic() < t_end:
     if select.select([sys.stdin], [], [], 0)[0]:
@@ -49,7 +50,8 @@ while time.monotonic() < t_end:
             n[name] += 1
             nbytes += len(m.get_msgbuf())
             if name == "gcs":
-                seen = True
+                if not seen and m.get_type() == "HEARTBEAT":
+                    seen, sysid = True, m.get_srcSystem()
                 if m.get_type() == "COMMAND_ACK" and m.result == 0:
                     if m.command == 400:
                         armed = True
@@ -63,9 +65,9 @@ while time.monotonic() < t_end:
     if seen and not took_off and now >= next_cmd:
         next_cmd = now + 0.3
         if not armed:
-            gcs.mav.command_long_send(1, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
+            gcs.mav.command_long_send(sysid, 1, 400, 0, 1, 0, 0, 0, 0, 0, 0)
         else:
-            gcs.mav.command_long_send(1, 1, 22, 0, 0, 0, 0, float("nan"), float("nan"), float("nan"), float("nan"))
+            gcs.mav.command_long_send(sysid, 1, 22, 0, 0, 0, 0, float("nan"), float("nan"), float("nan"), float("nan"))
     if not got:
         time.sleep(0.0005)
 print(json.dumps({"messages": n, "bytes": nbytes, "armed": armed, "took_off": took_off}), flush=True)

@@ -26,6 +26,8 @@ from dataclasses import asdict, dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.mavlink.framing import frame_v2, framing_available
+
 # ------------------------------------------------------------------------------------------------
 # constants
 
@@ -124,8 +126,12 @@ class Codec:
         bytes
             The complete frame.
         """
-        buf = msg.pack(self._mav)
-        self._mav.seq = (self._mav.seq + 1) % 256
+        mav = self._mav
+        if mav.signing.sign_outgoing or not framing_available:
+            buf = msg.pack(mav)               # pymavlink's framing (never taken by the vehicle: signing is separate)
+        else:
+            buf = frame_v2(msg, mav)
+        mav.seq = (mav.seq + 1) % 256
         return bytes(buf)
 
     def pack(self, name_or_msg, *args, **kwargs) -> bytes:
