@@ -99,11 +99,16 @@ class Trajectory:
         Braking at 1 g because the reference started far beyond the speed limits.
     """
 
+    #: skip the computation of a step that provably keeps the reference at rest on its target (see _rest_step);
+    #: False computes every step in full (the tests compare)
+    rest_skip = True
+
     def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
         self.axes = [VelocitySmoothing() for _ in range(3)]
         self.unsmoothed_vel = [0.0, 0.0, 0.0]
         self.emergency_braking = False
         self._max_speed_prev = 0.0
+        self._rest_key = None          # (waypoints, limits) of the last step that started and ended at rest
         self.reset(pos, vel)
 
     @property
@@ -169,6 +174,10 @@ class Trajectory:
         """
         self._check_emergency(lim)
         self._set_constraints(lim)
+        rest_key = (tuple(map(tuple, waypoints)), lim) if single and not force_stop else None
+        at_rest = rest_key is not None and not self.emergency_braking and self._at_rest_on(waypoints[1])
+        if at_rest and self.rest_skip and rest_key == self._rest_key and self._rest_step_is_identity(pos_ned_m, dt_s):
+            return self._rest_step(waypoints[1])
         if force_stop or self.emergency_braking:
             v_sp = [0.0, 0.0, 0.0]
         else:
@@ -183,7 +192,44 @@ class Trajectory:
                 and math.sqrt(a0.v ** 2 + a1.v ** 2 + a2.v ** 2) < 0.05):
             self.reset(target)          # arrived and still: sit exactly on the target
             p = (a0.x, a1.x, a2.x)
+            # a step that started at rest on this target and ended here again: the next one with the same
+            # waypoints and limits is the identity (see _rest_step)
+            self._rest_key = rest_key if at_rest else None
+        else:
+            self._rest_key = None
         return p, (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
+
+    # ----------------------------------------------------------------- holding still on the target
+    def _at_rest_on(self, target) -> bool:
+        """Every axis sits exactly on ``target`` with zero jerk, acceleration and velocity."""
+        a0, a1, a2 = self.axes
+        return (a0.x == target[0] and a1.x == target[1] and a2.x == target[2]
+                and a0.v == 0.0 and a1.v == 0.0 and a2.v == 0.0 and a0.a == 0.0 and a1.a == 0.0 and a2.a == 0.0
+                and a0.j == 0.0 and a1.j == 0.0 and a2.j == 0.0)
+
+    def _rest_step_is_identity(self, pos_ned_m, dt_s: float) -> bool:
+        """The full step from rest would plan nothing (velocity limits >= 0, finite jerk) and integrate a finite time."""
+        for ax in self.axes:
+            if not (ax.max_vel >= 0.0 and math.isfinite(ax.max_jerk)):
+                return False
+        return math.isfinite(dt_s) and all(math.isfinite(v) for v in pos_ned_m)
+
+    def _rest_step(self, target):
+        """What :meth:`update` computes for a single-target step that starts at rest on the target it held last step.
+
+        The velocity setpoint is zero (the unit vector to the target is zero), every axis plans nothing
+        (direction 0), the integration over any finite time keeps the state, and the arrival check resets
+        the reference onto the target: only the bookkeeping remains, the same values the full step writes
+        (``tests/unit/test_trajectory_rest.py`` compares both).
+        """
+        for ax in self.axes:
+            ax._vel_sp = max(-ax.max_vel, min(ax.max_vel, 0.0))
+            ax._local_time = 0.0
+            ax._direction = 0
+            ax._t1 = ax._t2 = ax._t3 = 0.0
+        self.reset(target)              # as the arrival check does (zero signs, unsmoothed velocity, braking)
+        a0, a1, a2 = self.axes
+        return (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
 
     # ----------------------------------------------------------------- constraints
     def _check_emergency(self, lim: TrajLimits) -> None:
