@@ -8,14 +8,17 @@ attributes shadow the methods; nothing in the tree is changed): sensors, the est
 its ``state``/``status`` reads, the commander (its geofence check, manual-control monitor, failsafe, land
 and failure detectors inside it), the navigator, the position, attitude and rate controllers, the mixer,
 the status build, the actuators and the physics.  Nested stages are included in their parent's figure.
-A wrapper costs about 0.2 us; the empty-wrapper cost is measured and subtracted.  Prints us per control
+A wrapper costs about 0.2 us (``--clock process``: ~1 us); the empty-wrapper cost is measured and
+subtracted.  Prints us per control
 tick and the share of the loop, with the machine.  Asserts nothing about time.
 """
 from __future__ import annotations
 
 import argparse
+import collections
 import os
 import sys
+import threading
 import time
 
 sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -27,7 +30,7 @@ from autopilot.stack_io import StackInput                      # noqa: E402
 from sitl.lockstep import SimConfig                           # noqa: E402
 from sitl.vehicle import make_vehicle                         # noqa: E402
 
-clock = time.perf_counter
+clock = time.perf_counter      # --clock process: time.process_time (this process's CPU time only)
 
 
 class Stage:
@@ -134,15 +137,81 @@ def profile(scenario: str, truth: bool, seconds: float, airframe: str = "hexa_x"
     return rows, loop_us, w * 1e6
 
 
+def sample(scenario: str, truth: bool, seconds: float, interval_s: float = 0.001, top: int = 25):
+    """A py-spy-style sampling view: the innermost project function of the flying thread, every ``interval_s``.
+
+    A helper thread reads ``sys._current_frames()`` (it gets the interpreter lock at the switch interval, so
+    the samples fall at arbitrary bytecodes of the loop); no stage timers.  Returns [(share, "file:function")]
+    of the ``top`` functions where the loop was, counting library frames (numpy, filterpy) as their caller.
+
+    Parameters
+    ----------
+    scenario : str
+        ``"hover"`` or ``"square"``.
+    truth : bool
+        Fly on the true state.
+    seconds : float
+        Simulated seconds timed after the takeoff, s.
+    interval_s : float
+        Sampling period, s.
+    top : int
+        Rows returned.
+    """
+    p = build_registry()
+    p.set("MIS_TAKEOFF_ALT", 10.0)
+    p.set("MPC_XY_CRUISE", 5.0)
+    veh = make_vehicle(SimConfig(seed=1, sensor_preset="px4_gazebo"), p, truth_control=truth)
+    sim_speed._takeoff(veh)
+    drive = sim_speed._square_driver(veh) if scenario == "square" else None
+    main_id = threading.get_ident()
+    counts: collections.Counter = collections.Counter()
+    done = threading.Event()
+    roots = (os.sep + "autopilot" + os.sep, os.sep + "sitl" + os.sep)
+
+    def sampler():
+        while not done.is_set():
+            f = sys._current_frames().get(main_id)
+            while f is not None and not any(r in f.f_code.co_filename for r in roots):
+                f = f.f_back
+            if f is not None:
+                name = f.f_code.co_filename.split(os.sep)
+                counts[f"{'/'.join(name[-2:])}:{f.f_code.co_name}"] += 1
+            time.sleep(interval_s)
+    th = threading.Thread(target=sampler, daemon=True)
+    th.start()
+    ticks = int(round(seconds * 1e6 / veh.sim.control_period_us))
+    for k in range(ticks):
+        veh.tick()
+        if drive is not None and k % 25 == 0:
+            drive()
+    done.set()
+    th.join()
+    n = sum(counts.values()) or 1
+    return [(c / n, name) for name, c in counts.most_common(top)], n
+
+
 def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--seconds", type=float, default=20.0)
     ap.add_argument("--scenario", choices=("hover", "square"), default="square")
     ap.add_argument("--truth", action="store_true", help="fly on the true state")
+    ap.add_argument("--clock", choices=("wall", "process"), default="wall",
+                    help="perf_counter (default) or the process's CPU time (a loaded machine)")
+    ap.add_argument("--sample", action="store_true", help="a sampling view instead of the stage timers")
     args = ap.parse_args(argv)
+    if args.sample:
+        print(f"machine: {sim_speed._machine()}, python {sys.version.split()[0]}")
+        rows, n = sample(args.scenario, args.truth, args.seconds)
+        print(f"{args.scenario} on {'truth' if args.truth else 'the EKF'}: {n} samples, innermost project function")
+        for share, name in rows:
+            print(f"{share * 100:5.1f}%  {name}")
+        return
+    global clock
+    if args.clock == "process":
+        clock = time.process_time
     print(f"machine: {sim_speed._machine()}, python {sys.version.split()[0]}")
     rows, loop_us, w_us = profile(args.scenario, args.truth, args.seconds)
-    print(f"{args.scenario} on {'truth' if args.truth else 'the EKF'}, {args.seconds:g} s timed; "
+    print(f"{args.scenario} on {'truth' if args.truth else 'the EKF'}, {args.seconds:g} s timed, clock {args.clock}; "
           f"wrapper cost {w_us:.2f} us subtracted; loop {loop_us:.1f} us per control tick "
           f"(RTF {4000.0 / loop_us:.1f})")
     print(f"{'stage':56} {'us/tick':>8} {'share':>6} {'calls/tick':>10}")

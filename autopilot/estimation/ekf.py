@@ -263,18 +263,15 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
 
     def position_covariance_ned(self) -> tuple[float, float, float]:
         """Variances of the position error, NED, m^2."""
-        P = self._kf.P
-        return (float(P[6, 6]), float(P[7, 7]), float(P[8, 8]))
+        return tuple(self._kf.P.diagonal()[6:9].tolist())
 
     def velocity_covariance_ned(self) -> tuple[float, float, float]:
         """Variances of the velocity error, NED, (m/s)^2."""
-        P = self._kf.P
-        return (float(P[3, 3]), float(P[4, 4]), float(P[5, 5]))
+        return tuple(self._kf.P.diagonal()[3:6].tolist())
 
     def attitude_covariance(self) -> tuple[float, float, float]:
         """Variances of the attitude error about the NED axes (~roll, pitch, yaw when level), rad^2."""
-        P = self._kf.P
-        return (float(P[0, 0]), float(P[1, 1]), float(P[2, 2]))
+        return tuple(self._kf.P.diagonal()[0:3].tolist())
 
     def covariance(self) -> np.ndarray:
         """A copy of the 15x15 error-state covariance (for tests and logging)."""
