@@ -343,6 +343,43 @@ class FlightStack:
                             self.motors, navs, events, reached, self.calibrator.status, self.manual,
                             self.manual_t_us, self._geofence_breached(), self.manual_monitor.status, nav.orbit_status)
 
+    # ----------------------------------------------------------------- instrumentation
+    def stage_points(self) -> list:
+        """The stages of one :meth:`step`, for a profiler that wraps them (``bench/stage_profile.py``).
+
+        Returns
+        -------
+        list of (str, object, str)
+            ``(label, owner, method name)``, in the order a tick runs them, nested stages after their parent
+            (labels indented by two spaces per level); wrapping ``getattr(owner, name)`` with an instance
+            attribute of the same name times that stage.  Read-only: the stack keeps working unwrapped.
+        """
+        cmd, est = self.commander, self.estimator
+        points = [("flight stack (FlightStack.step)", self, "step"),
+                  ("  ingest (cal, bookkeeping, estimator, battery)", self, "_ingest")]
+        if est is not None:
+            points.append(("    estimator update (predict + fuse)", est, "update"))
+            points += [(label, est, name) for label, name in (("      predict (strapdown + covariance)", "_propagate"),
+                                                              ("      fuse (GPS, baro, mag)", "_fuse_measurements"))
+                       if hasattr(est, name)]
+        points += [("    battery monitor", self.battery, "update"),
+                   ("  commander block (_update_commander)", self, "_update_commander"),
+                   ("    geofence check", self, "_check_geofence"),
+                   ("    manual-control monitor", self.manual_monitor, "update"),
+                   ("    Commander.update", cmd, "update"),
+                   ("      failsafe (flags + state machine)", cmd, "_run_failsafe"),
+                   ("      land detector", cmd, "_land_detect"),
+                   ("      failure detector", cmd, "_failure_detection"),
+                   ("  outer loop (navigator + position), every 2nd tick", self, "_outer_loop"),
+                   ("    navigator", self.nav, "update"),
+                   ("    position control", self.pos, "update"),
+                   ("  inner loops", self, "_inner_loops"),
+                   ("    attitude control", self.att, "update"),
+                   ("    rate control", self.rate, "update"),
+                   ("    mixer allocation", self.mixer, "allocate"),
+                   ("  FlightStatus build", self, "_build_status")]
+        return points
+
     # ----------------------------------------------------------------- helpers
     def _geofence_breached(self) -> bool:
         """The last geofence check triggered (breach or prediction) and GF_ACTION is not 0 (SYS_STATUS health)."""

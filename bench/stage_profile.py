@@ -25,8 +25,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
 
 import sim_speed                                              # noqa: E402
+from autopilot.flight_stack import FlightStack                 # noqa: E402
 from autopilot.param_table import build_registry              # noqa: E402
-from autopilot.stack_io import StackInput                      # noqa: E402
 from sitl.lockstep import SimConfig                           # noqa: E402
 from sitl.vehicle import make_vehicle                         # noqa: E402
 
@@ -95,32 +95,9 @@ def profile(scenario: str, truth: bool, seconds: float, airframe: str = "hexa_x"
     drive = sim_speed._square_driver(veh) if scenario == "square" else None
     sim, stack = veh.sim, veh.stack
     stages: list = []
-    cmd = stack.commander
     _wrap(sim, "sample_sensors", "sensors (Simulation.sample_sensors)", stages)
-    _wrap(stack, "step", "flight stack (FlightStack.step)", stages)
-    _wrap(stack, "_ingest", "  ingest (cal, bookkeeping, estimator, battery)", stages)
-    if stack.estimator is not None:
-        _wrap(stack.estimator, "update", "    estimator update (predict + fuse)", stages)
-        for attr, label in (("_propagate", "      predict (strapdown + covariance)"),
-                            ("_fuse_measurements", "      fuse (GPS, baro, mag)")):
-            if hasattr(stack.estimator, attr):
-                _wrap(stack.estimator, attr, label, stages)
-    _wrap(stack.battery, "update", "    battery monitor", stages)
-    _wrap(stack, "_update_commander", "  commander block (_update_commander)", stages)
-    _wrap(stack, "_check_geofence", "    geofence check", stages)
-    _wrap(stack.manual_monitor, "update", "    manual-control monitor", stages)
-    _wrap(cmd, "update", "    Commander.update", stages)
-    _wrap(cmd, "_run_failsafe", "      failsafe (flags + state machine)", stages)
-    _wrap(cmd, "_land_detect", "      land detector", stages)
-    _wrap(cmd, "_failure_detection", "      failure detector", stages)
-    _wrap(stack, "_outer_loop", "  outer loop (navigator + position), every 2nd tick", stages)
-    _wrap(stack.nav, "update", "    navigator", stages)
-    _wrap(stack.pos, "update", "    position control", stages)
-    _wrap(stack, "_inner_loops", "  inner loops", stages)
-    _wrap(stack.att, "update", "    attitude control", stages)
-    _wrap(stack.rate, "update", "    rate control", stages)
-    _wrap(stack.mixer, "allocate", "    mixer allocation", stages)
-    _wrap(stack, "_build_status", "  FlightStatus build", stages)
+    for label, owner, attr in FlightStack.stage_points(stack):     # the stack names its own stages
+        _wrap(owner, attr, label, stages)
     _wrap(sim, "actuate", "actuators (Simulation.actuate)", stages)
     _wrap(sim, "advance", "physics (Simulation.advance: 4 RK4 steps)", stages)
     ticks = int(round(seconds * 1e6 / sim.control_period_us))
