@@ -99,11 +99,16 @@ class Trajectory:
         Braking at 1 g because the reference started far beyond the speed limits.
     """
 
+    #: skip the computation of a step that provably keeps the reference at rest on its target (see _rest_step);
+    #: False computes every step in full (the tests compare)
+    rest_skip = True
+
     def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
         self.axes = [VelocitySmoothing() for _ in range(3)]
         self.unsmoothed_vel = [0.0, 0.0, 0.0]
         self.emergency_braking = False
         self._max_speed_prev = 0.0
+        self._rest_key = None          # (waypoints, limits) of the last step that started and ended at rest
         self.reset(pos, vel)
 
     @property
@@ -169,6 +174,10 @@ class Trajectory:
         """
         self._check_emergency(lim)
         self._set_constraints(lim)
+        rest_key = (tuple(map(tuple, waypoints)), lim) if single and not force_stop else None
+        at_rest = rest_key is not None and not self.emergency_braking and self._at_rest_on(waypoints[1])
+        if at_rest and self.rest_skip and rest_key == self._rest_key and self._rest_step_is_identity(pos_ned_m, dt_s):
+            return self._rest_step(waypoints[1])
         if force_stop or self.emergency_braking:
             v_sp = [0.0, 0.0, 0.0]
         else:
@@ -177,16 +186,56 @@ class Trajectory:
         self.unsmoothed_vel = v_sp
         self._integrate(pos_ned_m, v_sp, dt_s, lim)
         target, nxt = waypoints[1], waypoints[2]
-        p, v = self.pos, self.vel
+        a0, a1, a2 = self.axes
+        p = (a0.x, a1.x, a2.x)
         if (tuple(nxt) == tuple(target) and math.dist(p, target) < 0.02
-                and math.sqrt(v[0] ** 2 + v[1] ** 2 + v[2] ** 2) < 0.05):
+                and math.sqrt(a0.v ** 2 + a1.v ** 2 + a2.v ** 2) < 0.05):
             self.reset(target)          # arrived and still: sit exactly on the target
-        return tuple(self.pos), tuple(self.vel), tuple(self.acc)
+            p = (a0.x, a1.x, a2.x)
+            # a step that started at rest on this target and ended here again: the next one with the same
+            # waypoints and limits is the identity (see _rest_step)
+            self._rest_key = rest_key if at_rest else None
+        else:
+            self._rest_key = None
+        return p, (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
+
+    # ----------------------------------------------------------------- holding still on the target
+    def _at_rest_on(self, target) -> bool:
+        """Every axis sits exactly on ``target`` with zero jerk, acceleration and velocity."""
+        a0, a1, a2 = self.axes
+        return (a0.x == target[0] and a1.x == target[1] and a2.x == target[2]
+                and a0.v == 0.0 and a1.v == 0.0 and a2.v == 0.0 and a0.a == 0.0 and a1.a == 0.0 and a2.a == 0.0
+                and a0.j == 0.0 and a1.j == 0.0 and a2.j == 0.0)
+
+    def _rest_step_is_identity(self, pos_ned_m, dt_s: float) -> bool:
+        """The full step from rest would plan nothing (velocity limits >= 0, finite jerk) and integrate a finite time."""
+        for ax in self.axes:
+            if not (ax.max_vel >= 0.0 and math.isfinite(ax.max_jerk)):
+                return False
+        return math.isfinite(dt_s) and all(math.isfinite(v) for v in pos_ned_m)
+
+    def _rest_step(self, target):
+        """What :meth:`update` computes for a single-target step that starts at rest on the target it held last step.
+
+        The velocity setpoint is zero (the unit vector to the target is zero), every axis plans nothing
+        (direction 0), the integration over any finite time keeps the state, and the arrival check resets
+        the reference onto the target: only the bookkeeping remains, the same values the full step writes
+        (``tests/unit/test_trajectory_rest.py`` compares both).
+        """
+        for ax in self.axes:
+            ax._vel_sp = max(-ax.max_vel, min(ax.max_vel, 0.0))
+            ax._local_time = 0.0
+            ax._direction = 0
+            ax._t1 = ax._t2 = ax._t3 = 0.0
+        self.reset(target)              # as the arrival check does (zero signs, unsmoothed velocity, braking)
+        a0, a1, a2 = self.axes
+        return (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
 
     # ----------------------------------------------------------------- constraints
     def _check_emergency(self, lim: TrajLimits) -> None:
         """PX4 ``_checkEmergencyBraking``: on beyond 1.3x the limits, off when stopped."""
-        vx, vy, vz = self.vel
+        a0, a1, a2 = self.axes
+        vx, vy, vz = a0.v, a1.v, a2.v
         if not self.emergency_braking:
             self.emergency_braking = (vz > 1.3 * lim.vel_dn_m_s or vz < -1.3 * lim.vel_up_m_s
                                       or math.hypot(vx, vy) > 1.3 * lim.vel_max_xy_m_s)
@@ -195,9 +244,9 @@ class Trajectory:
 
     def _set_constraints(self, lim: TrajLimits) -> None:
         """PX4 ``_updateTrajConstraints``: vertical limits by the direction of the last unsmoothed setpoint."""
-        for ax in self.axes[:2]:
-            ax.max_jerk, ax.max_accel, ax.max_vel = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
-        z = self.axes[2]
+        x, y, z = self.axes
+        x.max_jerk, x.max_accel, x.max_vel = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
+        y.max_jerk, y.max_accel, y.max_vel = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
         z.max_jerk = lim.jerk_m_s3
         if self.unsmoothed_vel[2] < 0.0:
             z.max_accel, z.max_vel = lim.acc_up_m_s2, lim.vel_up_m_s
@@ -275,8 +324,11 @@ class Trajectory:
         stretch = 1.0
         if lim.err_max_xy_m > _EPS and dx * v[0] + dy * v[1] >= 0.0:
             stretch = 1.0 - max(0.0, min(1.0, math.hypot(dx, dy) / lim.err_max_xy_m))
-        for i, ax in enumerate(self.axes):
-            ax.update_durations(v_sp[i])
-        time_synchronization(self.axes)
-        for i, ax in enumerate(self.axes):
-            ax.update_traj(dt_s, stretch if i < 2 else 1.0)
+        a0, a1, a2 = axes = self.axes
+        a0.update_durations(v_sp[0])
+        a1.update_durations(v_sp[1])
+        a2.update_durations(v_sp[2])
+        time_synchronization(axes)
+        a0.update_traj(dt_s, stretch)
+        a1.update_traj(dt_s, stretch)
+        a2.update_traj(dt_s, 1.0)

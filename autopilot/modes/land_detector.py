@@ -7,7 +7,7 @@ and applies the event.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 from enum import Enum
 
 from autopilot.params import ParamDef
@@ -29,8 +29,7 @@ class LandEvent(Enum):
     LANDED = 2       #: was flying, touched down (ground contact held for :data:`GROUND_CONTACT_TIME_US`)
 
 
-@dataclass(frozen=True, kw_only=True)
-class LandDetectorInput:
+class LandDetectorInput(NamedTuple):
     """What the land detector looks at.
 
     Attributes
@@ -100,7 +99,8 @@ class LandDetector:
         p = self.p
         vz = inp.vel_ned_m_s[2]
         vxy = math.hypot(inp.vel_ned_m_s[0], inp.vel_ned_m_s[1])
-        rot = max(abs(r) for r in inp.rate_frd_rad_s)
+        r0, r1, r2 = inp.rate_frd_rad_s
+        rot = max(abs(r0), abs(r1), abs(r2))
         if landed:
             if inp.takeoff_allowed:
                 alt = (inp.home_ned_m[2] - inp.pos_ned_m[2]) if inp.home_ned_m is not None else -inp.pos_ned_m[2]
