@@ -7,7 +7,8 @@ A :class:`RehearsalMission` is built once on the ground side and sent to every r
   ``MissionImpl::convert_to_int_items`` does (NAV_TAKEOFF for a takeoff action, NAV_WAYPOINT with hold 0 / 0.5 s
   and the acceptance radius, a DO_CHANGE_SPEED after every item with a finite speed, NAV_LAND at z = 0 after a
   land action's waypoint);
-* :func:`mission_from_plan_file`: a QGroundControl ``.plan`` (its SimpleItems as QGC uploads them);
+* :func:`~gcs_scripts.rehearsal.planfile.mission_from_plan_file`: a QGroundControl ``.plan`` (its SimpleItems as
+  QGC uploads them);
 * :func:`mission_from_world`: plan with RRT* through a world and build ``fly_planned_mission``'s mission
   (the same planner call and path-to-mission conversion that script flies).
 
@@ -16,7 +17,6 @@ Frames: the world and the simulator share one local frame, world ENU (x east, y 
 """
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass
 
@@ -25,8 +25,8 @@ from pymavlink.dialects.v20 import common as _m
 
 from autopilot.frames import lla_to_ned, ned_to_lla
 
-__all__ = ["WireItem", "RehearsalMission", "MissionError", "mission_from_mavsdk_items", "mission_from_plan_file",
-           "mission_from_world", "DEFAULT_ORIGIN_LLA"]
+__all__ = ["WireItem", "RehearsalMission", "MissionError", "mission_from_mavsdk_items", "mission_from_world",
+           "build_mission", "mission_with_home", "mavsdk_to_wire", "DEFAULT_ORIGIN_LLA"]
 
 DEFAULT_ORIGIN_LLA = (47.397742, 8.545594, 488.0)   # sitl.lockstep.SimConfig's default home (world ENU origin)
 NAN = float("nan")
@@ -245,10 +245,30 @@ def mission_from_mavsdk_items(mission_items, home_lla, world=None, name: str = "
     -------
     RehearsalMission
     """
-    return _with_home(mavsdk_to_wire(mission_items), home_lla, world, name)
+    return mission_with_home(mavsdk_to_wire(mission_items), home_lla, world, name)
 
 
-def _with_home(items, home_lla, world, name) -> RehearsalMission:
+def mission_with_home(items, home_lla, world=None, name: str = "mission") -> RehearsalMission:
+    """A mission made for a vehicle whose home is ``home_lla``: in ``world`` it stands at the world's start.
+
+    Without a world the simulator's origin is the home; with one, the origin is chosen so that the world's
+    start (x, y, 0) is at ``home_lla`` (as ``python -m sitl --world`` places the vehicle).
+
+    Parameters
+    ----------
+    items : sequence of WireItem
+        The plan.
+    home_lla : tuple of 3 float
+        Home (lat deg, lon deg, alt m AMSL) the items were made for.
+    world : World or None
+        Obstacles.
+    name : str
+        For reports.
+
+    Returns
+    -------
+    RehearsalMission
+    """
     if world is None:
         return build_mission(items, tuple(home_lla), (0.0, 0.0, 0.0), None, name)
     sx, sy = float(world.start[0]), float(world.start[1])
@@ -256,52 +276,6 @@ def _with_home(items, home_lla, world, name) -> RehearsalMission:
     n, e, _ = lla_to_ned(home_lla[0], home_lla[1], home_lla[2], *origin)
     origin = ned_to_lla(n - sy, e - sx, 0.0, *origin)       # one correction step: sub-millimetre
     return build_mission(items, (origin[0], origin[1], float(home_lla[2])), (sx, sy, 0.0), world, name)
-
-
-def _param(v) -> float:
-    return NAN if v is None else float(v)
-
-
-def mission_from_plan_file(path: str, world=None) -> RehearsalMission:
-    """A QGroundControl ``.plan`` file's mission (SimpleItems, as QGC uploads them), flown from its planned home.
-
-    Parameters
-    ----------
-    path : str
-        The ``.plan`` JSON file.
-    world : World or None
-        Obstacles; the vehicle then stands at the world's start, which is taken to be the plan's home.
-
-    Returns
-    -------
-    RehearsalMission
-
-    Raises
-    ------
-    MissionError
-        Unreadable file, not a plan, a complex item (survey ...), or no positional item.
-    """
-    try:
-        with open(path) as f:
-            d = json.load(f)
-        mission = d["mission"]
-        home = tuple(float(v) for v in mission["plannedHomePosition"][:3])
-        raw = mission["items"]
-    except (OSError, ValueError, KeyError, TypeError, IndexError) as e:
-        raise MissionError(f"--plan {path}: not a QGroundControl plan ({type(e).__name__}: {e})") from None
-    items = []
-    for k, it in enumerate(raw):
-        if it.get("type") != "SimpleItem":
-            raise MissionError(f"--plan {path}: item {k + 1} is a {it.get('type')!r} (only SimpleItems are supported)")
-        p = [_param(v) for v in (list(it.get("params", [])) + [None] * 7)[:7]]
-        frame = int(it.get("frame", FRAME_MISSION))
-        glob = frame in _REL_FRAMES + _AMSL_FRAMES
-        x = int(round(p[4] * 1e7)) if glob and math.isfinite(p[4]) else 0
-        y = int(round(p[5] * 1e7)) if glob and math.isfinite(p[5]) else 0
-        items.append(WireItem(frame, int(it["command"]), int(k == 0), int(bool(it.get("autoContinue", True))),
-                              p[0], p[1], p[2], p[3], x, y, p[6]))
-    name = str(path).rsplit("/", 1)[-1].rsplit(".", 1)[0]
-    return _with_home(items, home, world, name)
 
 
 def mission_from_world(world, goal=None, *, budget_s: float = 1.0, seed: int = 1,

@@ -146,7 +146,10 @@ def campaign_dict(result) -> dict:
 
 
 def write_outputs(result, out_dir: str) -> dict:
-    """Write ``campaign.json``, ``campaign.csv`` and ``campaign.png`` into ``out_dir``.
+    """Write ``campaign.json``, ``campaign.csv``, ``campaign.png`` and the mission (``mission.plan``) into ``out_dir``.
+
+    ``python -m gcs_scripts.rehearse --plan DIR/mission.plan [--world W]`` re-flies exactly this mission (a
+    ``--world`` campaign re-plans, and RRT* within a wall-clock budget may find another path).
 
     Parameters
     ----------
@@ -157,7 +160,7 @@ def write_outputs(result, out_dir: str) -> dict:
     Returns
     -------
     dict
-        ``{"json": path, "csv": path, "png": path}``.
+        ``{"json": path, "csv": path, "png": path, "plan": path}``.
     """
     os.makedirs(out_dir, exist_ok=True)
     files = {k: os.path.join(out_dir, f"campaign.{k}") for k in ("json", "csv", "png")}
@@ -172,5 +175,8 @@ def write_outputs(result, out_dir: str) -> dict:
             w.writerow([("" if d[k] is None else d[k]) for k in RECORD_FIELDS] +
                        [r.reason, r.wind, r.fault, f"{r.sim_time_s:.3f}", f"{r.wall_s:.3f}"])
     from .plots import plot_campaign
+    from .planfile import write_plan_file
     plot_campaign(result, files["png"])
+    files["plan"] = os.path.join(out_dir, "mission.plan")
+    write_plan_file(result.mission, files["plan"])
     return files
