@@ -21,6 +21,7 @@ from autopilot.mavlink.codec import Codec, Parser
 from autopilot.mavlink.vehicle_link import MavlinkVehicle
 from autopilot.modes.mode_table import Mode
 from autopilot.param_table import build_registry
+from sitl import faults
 from sitl.environment import WindConfig
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
@@ -153,21 +154,17 @@ def _make(mission: RehearsalMission, spec: RunSpec):
     return veh, GroundLink(link)
 
 
-def _fault_injector(veh, spec: RunSpec):
-    """A callable applying the run's motor failure to the plant (``sitl.faults``), or None without one."""
+def _schedule_fault(veh, spec: RunSpec, t_start_us: int) -> None:
+    """Schedule the run's motor failure on the plant (:mod:`sitl.faults`), ``after_start_s`` after MissionStart."""
     if spec.fault is None:
-        return None
-    try:
-        from sitl import faults
-    except ImportError:
-        raise RunError("--fail needs sitl/faults.py (the motor-failure model)") from None
+        return
     n = veh.sim.af.n_rotors
     if not 1 <= spec.fault.motor <= n:
         raise RunError(f"--fail motor {spec.fault.motor}: the airframe has motors 1..{n}")
     kind = faults.FaultKind[spec.fault.kind.name]
-    value = spec.fault.value if spec.fault.kind is FaultKind.PARTIAL else 0.0
-    fault = faults.MotorFault(spec.fault.motor - 1, kind, value)
-    return lambda: veh.sim.set_motor_fault(fault)
+    value = spec.fault.value if spec.fault.kind is FaultKind.PARTIAL else 1.0
+    t_us = t_start_us + int(round(spec.fault.after_start_s * 1e6))
+    veh.schedule_faults([faults.ScheduledFault(t_us, faults.MotorFault(spec.fault.motor - 1, kind, value))])
 
 
 def _boot(veh, gnd: GroundLink, mission: RehearsalMission) -> None:
@@ -212,32 +209,28 @@ def fly_run(mission: RehearsalMission, spec: RunSpec) -> RunRecord:
                     fault=spec.fault.describe() if spec.fault else "")
     veh, gnd = _make(mission, spec)
     try:
-        inject = _fault_injector(veh, spec)
         _boot(veh, gnd, mission)
+        _schedule_fault(veh, spec, veh.t_us)
     except RunError as e:
         rec.reason, rec.sim_time_s, rec.wall_s = str(e), veh.t_us * 1e-6, time.perf_counter() - wall0
         return rec
-    _fly(veh, mission, spec, rec, inject)
+    _fly(veh, mission, spec, rec)
     rec.sim_time_s, rec.wall_s = veh.t_us * 1e-6, time.perf_counter() - wall0
     return rec
 
 
-def _fly(veh, mission: RehearsalMission, spec: RunSpec, rec: RunRecord, inject) -> None:
+def _fly(veh, mission: RehearsalMission, spec: RunSpec, rec: RunRecord) -> None:
     """The flight loop: tick, record the truth, watch crash / failsafe / mission end (fills ``rec``)."""
     sim = veh.sim
     t0 = veh.t_us
     dt_s = sim.control_period_us * 1e-6
     end_us = t0 + int(spec.time_limit_s * 1e6)
-    fault_us = t0 + int(spec.fault.after_start_s * 1e6) if inject is not None else None
     track, ground = [], []
     energy_j = 0.0
     complete = landed = False
     t_lift = t_touch = None
     why = ""
     while sim.t_us < end_us:
-        if fault_us is not None and sim.t_us >= fault_us:
-            inject()
-            fault_us = None
         st = veh.tick()
         x = sim.x
         track.append((x[1], x[0], -x[2]))
