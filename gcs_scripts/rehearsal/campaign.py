@@ -77,7 +77,7 @@ class CampaignResult:
     wall_s : float
         Wall time from submitting the first run to the last result, s.
     n_workers : int
-        Worker threads of the cluster (one flight each at a time).
+        Worker threads of the cluster (one flight each at a time; the most seen during the campaign).
     cluster : str
         Which cluster ran it (``"LocalCluster 2 workers"`` or the scheduler address).
     """
@@ -175,6 +175,8 @@ def run_task(mission: RehearsalMission, spec, run_fn=None) -> RunRecord:
 def local_cluster(n_workers: int | None = None):
     """A loopback LocalCluster: ``n_workers`` single-threaded worker processes, no dashboard, no retries.
 
+    A worker that dies is restarted by its nanny; the run it was flying is reported (``KilledWorker``).
+
     Parameters
     ----------
     n_workers : int or None
@@ -188,10 +190,12 @@ def local_cluster(n_workers: int | None = None):
     import dask
     import distributed
     n = n_workers or os.cpu_count() or 1
+    # allowed-failures 0: a run that kills its worker is not retried elsewhere; worker-saturation 1.0: a worker
+    # holds only the run it executes, so a dying worker takes no queued run down with it
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                          "distributed.worker.daemon": False}):
+                          "distributed.scheduler.worker-saturation": 1.0}):
         cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                           dashboard_address=None, worker_dashboard_address=None,
+                                           dashboard_address="127.0.0.1:0", worker_dashboard_address=None,
                                            silence_logs=50)
     try:
         with distributed.Client(cluster) as client:
@@ -286,6 +290,7 @@ def _collect(client, mission, conditions, seeds, run_fn, progress, result: Campa
                 rec = RunRecord(s, Outcome.ERROR, reason=f"worker failed: {type(e).__name__}: {e}"[:300])
             result.records.append(rec)
             result.wall_s = time.perf_counter() - t0
+            result.n_workers = max(result.n_workers, _n_threads(client))    # workers may join late
             if progress is not None:
                 progress(len(result.records), len(seeds), rec)
     except KeyboardInterrupt:

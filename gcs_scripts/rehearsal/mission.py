@@ -313,7 +313,10 @@ def mission_from_world(world, goal=None, *, budget_s: float = 1.0, seed: int = 1
     from gcs_scripts.common import ScriptError
     g = world.goal if goal is None else np.asarray(goal, float)
     if not world.contains(g):
-        raise MissionError(f"goal {list(map(float, g))} is outside the world bounds")
+        raise MissionError(f"goal {list(map(float, g))} unreachable: outside the world bounds")
+    if world.point_collides(g):
+        raise MissionError(f"goal {list(map(float, g))} unreachable: within the safety radius "
+                           f"{world.safety_radius:g} m of an obstacle")
     try:
         res = fpm.make_plan(world, g, budget_s, seed)
     except (fpm.UsageError, ScriptError) as e:
