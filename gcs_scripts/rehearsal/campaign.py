@@ -75,7 +75,8 @@ class CampaignResult:
     interrupted : bool
         Ctrl-C stopped the campaign.
     wall_s : float
-        Wall time from submitting the first run to the last result, s.
+        Wall time from submitting the first run to the last result, s (the cluster's start and the workers'
+        imports excluded).
     n_workers : int
         Worker threads of the cluster (one flight each at a time; the most seen during the campaign).
     cluster : str
@@ -204,6 +205,11 @@ def local_cluster(n_workers: int | None = None):
         cluster.close()
 
 
+def _warm_up() -> None:
+    """Import the in-process composition (run on every worker before a campaign is timed)."""
+    from . import flight  # noqa: F401
+
+
 def _n_threads(client) -> int:
     return sum(w.get("nthreads", 1) for w in client.scheduler_info()["workers"].values())
 
@@ -275,6 +281,7 @@ def _collect(client, mission, conditions, seeds, run_fn, progress, result: Campa
     """Submit every run and gather them as they finish (fills ``result``; Ctrl-C keeps what is done)."""
     import distributed
     tag = uuid.uuid4().hex[:8]
+    client.run(_warm_up)                         # imports the flight stack on every worker before the clock starts
     t0 = time.perf_counter()
     [mfut] = client.scatter([mission], broadcast=True)
     futs = {}

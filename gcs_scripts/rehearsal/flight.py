@@ -37,6 +37,7 @@ PEER = ("rehearsal", ("127.0.0.1", 0))   # opaque return address (no socket)
 BOOT_LIMIT_S = 60.0            # vehicle seconds allowed to become ready to arm
 AFTER_FAILSAFE_S = 60.0        # vehicle seconds flown on after a failsafe or a mode change (to see how it ends)
 TRACK_EVERY_TICKS = 25         # the plotted track: one sample per 25 ticks (10 Hz)
+AFTER_DISARM_US = 10_000_000   # a vehicle disarmed in the air is followed down for at most 10 s
 
 
 class RunError(RuntimeError):
@@ -222,14 +223,12 @@ def fly_run(mission: RehearsalMission, spec: RunSpec) -> RunRecord:
 def _fly(veh, mission: RehearsalMission, spec: RunSpec, rec: RunRecord) -> None:
     """The flight loop: tick, record the truth, watch crash / failsafe / mission end (fills ``rec``)."""
     sim = veh.sim
-    t0 = veh.t_us
     dt_s = sim.control_period_us * 1e-6
-    end_us = t0 + int(spec.time_limit_s * 1e6)
+    end_us = veh.t_us + int(spec.time_limit_s * 1e6)
     track, ground = [], []
     energy_j = 0.0
     complete = landed = False
     t_lift = t_touch = None
-    why = ""
     while sim.t_us < end_us:
         st = veh.tick()
         x = sim.x
@@ -239,28 +238,37 @@ def _fly(veh, mission: RehearsalMission, spec: RunSpec, rec: RunRecord) -> None:
         if t_lift is None and not sim.on_ground:
             t_lift = sim.t_us
         if sim.crashed:
-            why = sim.crash_reason
             break
-        if st.nav.mission_state == MissionState.COMPLETE:
-            complete = True
-        if not why and st.failsafe:
+        complete = complete or st.nav.mission_state == MissionState.COMPLETE
+        why = ""
+        if st.failsafe:
             why = f"failsafe: {getattr(st.failsafe, 'value', st.failsafe)}"
-        elif not why and st.mode != Mode.MISSION and not complete:
+        elif st.mode != Mode.MISSION and not complete:
             why = f"mode changed to {st.mode.name}"
         if why and not rec.reason:
             rec.reason = why
             end_us = min(end_us, sim.t_us + int(AFTER_FAILSAFE_S * 1e6))
         if t_lift is not None and not st.armed:
-            landed, t_touch = True, sim.t_us
+            if sim.on_ground or t_touch is not None and sim.t_us - t_touch > AFTER_DISARM_US:
+                landed = sim.on_ground
+                t_touch = sim.t_us if landed else t_touch
+                break
+            if t_touch is None:             # disarmed in the air: follow it down (an impact is a crash)
+                t_touch = sim.t_us
+                rec.reason = rec.reason or "disarmed in the air"
+        if complete and mission.land_enu is None and not rec.reason:
             break
-        if complete and mission.land_enu is None and not why:
-            break
-    T = np.asarray(track, float).reshape(-1, 3)
-    air = ~np.asarray(ground, bool)
+    _judge(veh, mission, spec, rec, np.asarray(track, float).reshape(-1, 3), ~np.asarray(ground, bool),
+           complete, landed, t_lift, t_touch)
+    rec.energy_wh = energy_j / 3600.0
+
+
+def _judge(veh, mission, spec, rec: RunRecord, T, air, complete: bool, landed: bool, t_lift, t_touch) -> None:
+    """Measures and outcome of a flown run, on the true track ``T`` (world ENU, every tick)."""
+    sim = veh.sim
     clr, xt, land = judge_track(T, air, mission.world, mission.polyline_enu, mission.land_enu, landed)
     rec.min_clearance_m, rec.max_cross_track_m, rec.landing_error_m = clr, xt, land
     rec.flight_time_s = ((t_touch or sim.t_us) - t_lift) * 1e-6 if t_lift is not None else 0.0
-    rec.energy_wh = energy_j / 3600.0
     rec.track_enu = T[::TRACK_EVERY_TICKS].astype(np.float32)
     if sim.crashed:
         rec.outcome, rec.reason = Outcome.CRASHED, sim.crash_reason
@@ -269,6 +277,6 @@ def _fly(veh, mission: RehearsalMission, spec: RunSpec, rec: RunRecord) -> None:
     else:
         rec.outcome = Outcome.FAILSAFE
         if not rec.reason:
+            nav = veh.status.nav
             rec.reason = ("disarmed before the mission's end" if landed else
-                          f"time limit {spec.time_limit_s:g} s reached (item {veh.status.nav.mission_cur}/"
-                          f"{veh.status.nav.mission_count})")
+                          f"time limit {spec.time_limit_s:g} s reached (item {nav.mission_cur}/{nav.mission_count})")

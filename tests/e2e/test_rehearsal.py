@@ -2,14 +2,15 @@
 
 A short mission (takeoff to 2.5 m, a 6 m leg past a pillar, land) flown on the EKF with sensor noise, wind and
 gusts: a 4-run campaign on a 2-worker LocalCluster, the same seeds again (same outcomes and numbers, bit for bit),
-a run that kills its worker (that run ``error``, the others reported), an unreachable goal (one clear error line,
-no cluster started) and the scheduler-address path (``dask scheduler`` + two ``dask worker`` on 127.0.0.1, random
+a run that kills its worker (that run ``error``, the others reported), Ctrl-C from the command line (the
+finished runs written), an unreachable goal (one clear error line, no cluster started) and the scheduler-address path (``dask scheduler`` + two ``dask worker`` on 127.0.0.1, random
 ports, through the command line with ``--out``).
 """
 from __future__ import annotations
 
 import json
 import os
+import signal
 import subprocess
 import sys
 import time
@@ -127,6 +128,32 @@ def test_unreachable_goal_is_one_clear_error(tmp_path, goal, expect):
     assert p.returncode == 2 and len(lines) == 1
     assert lines[0].startswith("error: goal") and expect in lines[0] and "unreachable" in lines[0]
     assert "rehearsing" not in p.stdout
+
+
+def test_ctrl_c_keeps_the_finished_runs(tmp_path, mission):
+    # Given a 3-run campaign on one worker from the command line
+    plan, wfile, out = tmp_path / "hop.plan", tmp_path / "pillar.json", tmp_path / "out"
+    write_plan_file(mission, str(plan))
+    wfile.write_text(json.dumps(WORLD))
+    p = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rehearse", "--plan", str(plan), "--world", str(wfile),
+                          "--runs", "3", "--seed", "10", "--workers", "1", "--out", str(out)],
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(), cwd=ROOT)
+    try:
+        # When Ctrl-C arrives after the first run finished
+        for line in p.stderr:
+            if "1/3 runs" in line:
+                break
+        p.send_signal(signal.SIGINT)
+        stdout, stderr = p.communicate(timeout=120)
+    finally:
+        if p.poll() is None:
+            p.kill()
+    print(f"\n[ctrl-c] rc {p.returncode}\n{stdout}")
+    # Then the finished run is printed and written, and the exit status says interrupted
+    d = json.loads((out / "campaign.json").read_text())
+    assert p.returncode == 130 and d["summary"]["interrupted"] is True
+    assert 1 <= len(d["runs"]) < 3 and d["runs"][0]["seed"] == 10 and d["runs"][0]["outcome"] == "completed"
+    assert "(interrupted)" in stdout
 
 
 def _start(args, log):
