@@ -12,7 +12,8 @@ cluster instead (its worker count, ``--runs-per-worker`` runs per worker).
 
 How throughput is computed (any cluster): a campaign's wall time runs from submitting the first run to the last
 result (the cluster's start and the workers' first imports are excluded); flights/min = finished runs / wall
-minutes; simulated s per wall s per worker = the vehicle seconds of all runs / wall seconds / worker threads.
+minutes; simulated s per wall s per worker = the vehicle seconds of all runs / wall seconds / worker threads;
+CPU share per worker = CPU seconds of the flying threads / wall seconds / workers (1.0: a free core each).
 A run is one task on one single-threaded worker, so W workers on W free cores give W x one worker's rate when
 there are at least W runs (plus the tail of the last runs); more threads per worker process do not help (the
 simulation holds the GIL).  Prints numbers only; asserts nothing.
@@ -69,7 +70,8 @@ def _line(k, res) -> str:
     tp = res.throughput()
     return (f"  {k} worker{'s' if k > 1 else ' '}: {len(res.records):2d} runs in {tp['wall_s']:6.1f} s wall -> "
             f"{tp['flights_per_min']:5.2f} flights/min, {tp['sim_s_per_wall_s_per_worker']:5.2f} sim s per wall s per "
-            f"worker ({tp['sim_s_per_wall_s']:5.2f} all workers), outcomes "
+            f"worker ({tp['sim_s_per_wall_s']:5.2f} all workers); CPU share per worker {tp['cpu_share_per_worker']:.2f}, "
+            f"{tp['sim_s_per_cpu_s']:.2f} sim s per CPU s; outcomes "
             f"{sorted({r.outcome.value for r in res.records})}")
 
 
@@ -118,6 +120,9 @@ def main(argv=None) -> int:
           f"sim s/wall s/worker); 2 workers {best[2]['flights_per_min']:.2f} flights/min "
           f"({best[2]['sim_s_per_wall_s_per_worker']:.2f} sim s/wall s/worker)")
     print(f"2 workers / 1 worker: {r:.2f}x flights/min, {rs:.2f}x simulated s per wall s (target >= 1.8x)")
+    print(f"CPU share per worker: 1 worker {best[1]['cpu_share_per_worker']:.2f}, 2 workers "
+          f"{best[2]['cpu_share_per_worker']:.2f} (1.0 = a free core each); one flight on a free core: "
+          f"{best[1]['sim_s_per_cpu_s']:.2f} sim s per CPU s")
     print(f"load average {_load()} (after); on a shared machine the ratio is bounded by the free cores")
     print("cluster throughput = finished runs / wall minutes; per worker = sum of run vehicle seconds / wall s / "
           "worker threads (see the docstring)")

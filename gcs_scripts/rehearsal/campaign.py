@@ -130,20 +130,24 @@ class CampaignResult:
         return min(v) if v else math.nan
 
     def throughput(self) -> dict:
-        """Flights per minute and simulated seconds per wall second per worker.
+        """Flights per minute and simulated seconds per wall second per worker (and the CPU the workers got).
 
         Returns
         -------
         dict
             ``flights_per_min`` = finished runs / wall minutes; ``sim_s_per_wall_s_per_worker`` = the vehicle
             seconds of all runs (boot included) / wall seconds / worker threads; ``sim_s_per_wall_s`` (all
-            workers together); ``wall_s``; ``n_workers``.
+            workers together); ``sim_s_per_cpu_s`` = vehicle seconds / CPU seconds of the flying threads (the
+            speed of one flight on a free core); ``cpu_share_per_worker`` = CPU seconds / wall seconds / workers
+            (1.0: each worker had a core to itself; lower: the machine is shared); ``wall_s``; ``n_workers``.
         """
         sim = sum(r.sim_time_s for r in self.records)
+        cpu = sum(r.cpu_s for r in self.records)
         w = max(self.wall_s, 1e-9)
+        n = max(self.n_workers, 1)
         return {"flights_per_min": 60.0 * len(self.records) / w, "sim_s_per_wall_s": sim / w,
-                "sim_s_per_wall_s_per_worker": sim / w / max(self.n_workers, 1), "wall_s": self.wall_s,
-                "n_workers": self.n_workers}
+                "sim_s_per_wall_s_per_worker": sim / w / n, "sim_s_per_cpu_s": sim / cpu if cpu > 0 else math.nan,
+                "cpu_share_per_worker": cpu / w / n, "wall_s": self.wall_s, "n_workers": self.n_workers}
 
 
 def run_task(mission: RehearsalMission, spec, run_fn=None) -> RunRecord:

@@ -203,7 +203,7 @@ def fly_run(mission: RehearsalMission, spec: RunSpec) -> RunRecord:
         COMPLETED / CRASHED / FAILSAFE with the measures; a :class:`RunError` raised inside becomes ERROR
         with its text (an unexpected exception propagates: the campaign marks the run ERROR).
     """
-    wall0 = time.perf_counter()
+    wall0, cpu0 = time.perf_counter(), time.thread_time()
     rec = RunRecord(spec.seed, Outcome.ERROR,
                     wind=f"{spec.wind_speed_m_s:.1f} m/s from {spec.wind_from_deg:.0f} deg, gusts "
                          f"{spec.gust_std_m_s:.1f} m/s",
@@ -213,10 +213,10 @@ def fly_run(mission: RehearsalMission, spec: RunSpec) -> RunRecord:
         _boot(veh, gnd, mission)
         _schedule_fault(veh, spec, veh.t_us)
     except RunError as e:
-        rec.reason, rec.sim_time_s, rec.wall_s = str(e), veh.t_us * 1e-6, time.perf_counter() - wall0
-        return rec
-    _fly(veh, mission, spec, rec)
-    rec.sim_time_s, rec.wall_s = veh.t_us * 1e-6, time.perf_counter() - wall0
+        rec.reason = str(e)
+    else:
+        _fly(veh, mission, spec, rec)
+    rec.sim_time_s, rec.wall_s, rec.cpu_s = veh.t_us * 1e-6, time.perf_counter() - wall0, time.thread_time() - cpu0
     return rec
 
 

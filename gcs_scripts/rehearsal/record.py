@@ -60,6 +60,8 @@ class RunRecord:
         Vehicle seconds simulated (boot included), s.
     wall_s : float
         Wall seconds the run took on its worker, s.
+    cpu_s : float
+        CPU seconds of the worker thread that flew it, s (``time.thread_time``: independent of the machine's load).
     track_enu : numpy.ndarray, shape (k, 3)
         The true track, world ENU, m, decimated (for the plots).
     """
@@ -75,6 +77,7 @@ class RunRecord:
     fault: str = ""
     sim_time_s: float = 0.0
     wall_s: float = 0.0
+    cpu_s: float = 0.0
     track_enu: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32), repr=False)
 
     def to_dict(self) -> dict:
@@ -102,7 +105,8 @@ class RunRecord:
         dict
         """
         return {"seed": self.seed, "reason": self.reason, "wind": self.wind, "fault": self.fault,
-                "sim_time_s": round(self.sim_time_s, 3), "wall_s": round(self.wall_s, 3)}
+                "sim_time_s": round(self.sim_time_s, 3), "wall_s": round(self.wall_s, 3),
+                "cpu_s": round(self.cpu_s, 3)}
 
 
 def polyline_distance(points, polyline) -> np.ndarray:

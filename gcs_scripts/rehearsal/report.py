@@ -105,7 +105,8 @@ def summary_lines(result) -> list[str]:
            if n else "no finished run",
            f"minimum true clearance over all runs {_fmt(result.min_clearance_m)} m (vehicle radius {radius} m)",
            f"{tp['flights_per_min']:.1f} flights/min, {tp['sim_s_per_wall_s_per_worker']:.2f} simulated s per wall s "
-           f"per worker ({tp['n_workers']} workers, {tp['wall_s']:.1f} s wall; {result.cluster})"]
+           f"per worker ({tp['n_workers']} workers, {tp['wall_s']:.1f} s wall, CPU share per worker "
+           f"{tp['cpu_share_per_worker']:.2f}; {result.cluster})"]
     return out
 
 
@@ -169,11 +170,11 @@ def write_outputs(result, out_dir: str) -> dict:
         f.write("\n")
     with open(files["csv"], "w", newline="") as f:
         w = csv.writer(f)
-        w.writerow(list(RECORD_FIELDS) + ["reason", "wind", "fault", "sim_time_s", "wall_s"])
+        w.writerow(list(RECORD_FIELDS) + ["reason", "wind", "fault", "sim_time_s", "wall_s", "cpu_s"])
         for r in result.records:
             d = r.to_dict()
             w.writerow([("" if d[k] is None else d[k]) for k in RECORD_FIELDS] +
-                       [r.reason, r.wind, r.fault, f"{r.sim_time_s:.3f}", f"{r.wall_s:.3f}"])
+                       [r.reason, r.wind, r.fault, f"{r.sim_time_s:.3f}", f"{r.wall_s:.3f}", f"{r.cpu_s:.3f}"])
     from .plots import plot_campaign
     from .planfile import write_plan_file
     plot_campaign(result, files["png"])
