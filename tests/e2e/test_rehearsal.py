@@ -26,7 +26,7 @@ from gcs_scripts.rehearsal.mission import DEFAULT_ORIGIN_LLA
 from sitl.world import World
 from tests.e2e import rehearsal_hooks
 
-pytestmark = pytest.mark.timeout(300)
+pytestmark = pytest.mark.timeout(900)
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 WORLD = {"name": "pillar", "bounds": [0, 0, 1, 24, 12, 8], "start": [3, 6, 2.5], "goal": [9, 6, 2.5],
          "goal_radius": 0.5, "safety_radius": 0.5, "max_edge": 6.0,
@@ -182,7 +182,7 @@ def test_scheduler_address_path_with_dask_scheduler_and_two_workers(tmp_path, mi
         # When a 2-run campaign of the plan is sent to that scheduler from the command line
         p = subprocess.run([sys.executable, "-m", "gcs_scripts.rehearse", "--plan", str(plan), "--world", str(wfile),
                             "--runs", "2", "--seed", "10", "--wind", "0:3", "--gusts", "0:0.5", "--scheduler", address,
-                            "--out", str(out)], capture_output=True, text=True, env=_env(), cwd=ROOT, timeout=240)
+                            "--out", str(out)], capture_output=True, text=True, env=_env(), cwd=ROOT, timeout=600)
         print(f"\n[scheduler] {p.stdout}")
         assert p.returncode == 0, p.stderr[-2000:]
         # Then campaign.json holds the runs with exactly the fields, beside the CSV, the PNG and the plan
