@@ -44,7 +44,8 @@ def internal_waypoints(pos_ned_m, waypoints, acc_rad_m: float):
 
     * target behind (passed along the leg): straight to the target from here;
     * previous waypoint ahead by more than the acceptance radius: to the previous waypoint first;
-    * off the track by more than the acceptance radius: to the closest point of the line, then the target;
+    * off the track by more than the acceptance radius: to the closest point of the line (at the line's
+      height there), then the target;
     * otherwise the triplet unchanged.
 
     Parameters
@@ -69,7 +70,10 @@ def internal_waypoints(pos_ned_m, waypoints, acc_rad_m: float):
     to_t = (target[0] - pos[0], target[1] - pos[1])
     from_p = (pos[0] - prev[0], pos[1] - prev[1])
     along = from_p[0] * u[0] + from_p[1] * u[1]
-    closest = (prev[0] + u[0] * along, prev[1] + u[1] * along, target[2])
+    # the line's own height there (PX4 takes the target's: off the track after a corner the vehicle then
+    # headed for the next altitude at once, 1.7 m below a climb-then-descend corner, measured in process)
+    frac = max(0.0, min(1.0, along / math.hypot(target[0] - prev[0], target[1] - prev[1])))
+    closest = (prev[0] + u[0] * along, prev[1] + u[1] * along, prev[2] + (target[2] - prev[2]) * frac)
     if u[0] * to_t[0] + u[1] * to_t[1] < 0.0:
         return pos, target, nxt
     if along < 0.0 and math.hypot(*from_p) > acc_rad_m:
@@ -217,8 +221,9 @@ class Trajectory:
         u_v, u_t = _unit(v[:2]), _unit(to_t)
         return u_v[0] * u_t[0] + u_v[1] * u_t[1] < 0.98
 
-    def _l1_point(self, waypoints, lim: TrajLimits):
-        """Point on the line previous -> target, ``max(acceptance radius, 5 m)`` from the reference (PX4 L1)."""
+    def _l1_point(self, waypoints, lim: TrajLimits, clamp: bool = False):
+        """Point on the line previous -> target, ``max(acceptance radius, 5 m)`` from the reference (PX4 L1);
+        with ``clamp`` never beyond the target."""
         prev, target = waypoints[0], waypoints[1]
         p = self.pos
         leg = [target[i] - prev[i] for i in range(3)]
@@ -231,6 +236,8 @@ class Trajectory:
         cross = math.dist(closest, p)
         l1 = max(lim.acc_rad_xy_m, 5.0)
         ahead = math.sqrt(l1 * l1 - cross * cross) if l1 > cross else 0.0
+        if clamp and along + ahead >= leg_len:
+            return tuple(target)
         return tuple(closest[i] + ahead * u[i] for i in range(3))
 
     def _max_z_speed(self, waypoints, lim: TrajLimits) -> float:
@@ -255,7 +262,14 @@ class Trajectory:
         target = waypoints[1]
         p = self.pos
         turning = not single and self._is_turning(target, lim)
-        crossing = self._l1_point(waypoints, lim) if turning else target
+        if turning:
+            crossing = self._l1_point(waypoints, lim)
+        else:
+            # line following on the straight too (PX4 aims at the target there): after a corner cut, or a
+            # takeoff accepted NAV_MC_ALT_RAD short of its altitude, the whole leg was flown on the line from
+            # the cut to the target (0.9 m above a 1:3 climb, 0.8 m beside a level leg after a 90 deg turn with
+            # a 5 m acceptance radius, measured in process); the L1 point brings the reference back onto it
+            crossing = target if single else self._l1_point(waypoints, lim, clamp=True)
         u = _unit([crossing[i] - p[i] for i in range(3)])
         xy_speed = xy_speed_from_waypoints((tuple(p), waypoints[1], waypoints[2]), lim)
         z_speed = self._max_z_speed(waypoints, lim)
