@@ -1,0 +1,307 @@
+"""The corridor a planned mission is actually flown in, checked against the obstacles (pure: numpy + the world).
+
+A mission made from a planned polyline is not flown on the polyline: the vehicle has a body
+(:data:`VEHICLE_RADIUS_M`), it tracks its reference with some cross-track and vertical error, the reference
+is flown on the *estimate* (whose error the vehicle does not see), fly-through waypoints are cut inside their
+acceptance radius, and the takeoff and the landing are vertical columns below the start and the goal.
+
+Flight margin
+-------------
+The planner plans with ``world.safety_radius + margin`` where ``margin = vehicle radius + tracking
+allowance`` (:func:`flight_margin`).  The allowance was measured in process (``bench/plans_tracking.py``:
+lockstep flights on the EKF, ``px4_gazebo`` sensor noise, calm air, controllers on the estimate, judged
+against the simulator's truth), MPC_XY_CRUISE 4 m/s missions made by :func:`~.mission.path_to_mission`:
+a 210 m path of level legs, 1:3 climbs and descents and 90 deg fly-through corners (acceptance radius 3-5 m),
+and RRT* paths through the 100 m bug-trap world (a U-shaped wall), 6 flights, seeds 1-6:
+
+* cross-track of the estimate from the leg, outside the corner zones (the acceptance radius around each
+  waypoint, at least 1 m): max 0.49 m (after a 90 deg corner cut with R = 5 m: the reference rejoins the leg
+  within ~5 m), median of the per-flight maxima 0.35 m;
+* horizontal estimator error |estimate - truth| in flight: max 0.32 m, p99 0.29 m, median 0.15 m;
+* vertical error of the estimate (relative to home, the mission's altitude reference) from the leg: max
+  0.18 m on climbs, descents and level legs; estimator vertical error max 0.11 m.
+
+Hence :data:`DEFAULT_ALLOWANCE`: 0.5 m cross-track + 0.35 m estimator error horizontally (margin
+0.3 + 0.85 = 1.15 m), 0.3 m + 0.15 m vertically.
+
+The corridor
+------------
+:func:`check_corridor` checks, with clearances sampled every :data:`STEP_M` along exact obstacle distances:
+
+* every leg at ``safety + margin`` (the planner's own guarantee when it planned with that radius);
+* every leg shifted up and down by the vertical allowance at ``safety + vehicle radius + horizontal
+  allowance`` (the altitude tolerance);
+* every fly-through corner's cut: the triangle (P - R u_in, P, P + R u_out) swept by its chords, at
+  ``safety + margin`` (the trajectory generator's cut stays inside it; its overshoot beyond the acceptance
+  zone, measured <= 0.5 m inside the next leg, is within the cross-track allowance);
+* the takeoff column below the start and the landing column below the last waypoint at ``vehicle radius +
+  horizontal allowance`` (the world's safety radius is a planning clearance; the columns are not planned).
+
+:func:`corner_parameters_for` picks the corners' acceptance radii at that clearance (halving R, then a stop:
+the denser repair: a stop turns on the spot), so the corners of a mission it made always pass.
+"""
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from enum import Enum
+
+import numpy as np
+
+from .mission import corner_parameters
+
+__all__ = ["VEHICLE_RADIUS_M", "STEP_M", "TrackingAllowance", "DEFAULT_ALLOWANCE", "flight_margin", "IssueKind",
+           "CorridorIssue", "CorridorCheck", "CorridorError", "check_corridor", "corner_parameters_for"]
+
+#: radius of the sphere around the vehicle's centre that may not touch an obstacle, m (the simulator's
+#: ``SimConfig.vehicle_radius_m``: a 0.3 m sphere hitting an obstacle is a crash)
+VEHICLE_RADIUS_M = 0.3
+#: sampling step of the clearance checks, m (a sampled minimum is at most STEP_M / 2 above the true one)
+STEP_M = 0.1
+
+
+@dataclass(frozen=True)
+class TrackingAllowance:
+    """How far the flown track may stray from the planned polyline (see the module docstring).
+
+    Attributes
+    ----------
+    cross_track_m : float
+        Horizontal tracking error of the estimate from the leg, m.
+    estimator_m : float
+        Horizontal error of the estimate from the truth, m.
+    vertical_m : float
+        Vertical tracking error of the estimate from the leg, m.
+    estimator_vertical_m : float
+        Vertical error of the estimate (relative to home) from the truth, m.
+    """
+    cross_track_m: float = 0.5
+    estimator_m: float = 0.35
+    vertical_m: float = 0.3
+    estimator_vertical_m: float = 0.15
+
+    @property
+    def horizontal_m(self) -> float:
+        """Horizontal allowance, m: cross-track plus estimator error."""
+        return self.cross_track_m + self.estimator_m
+
+    @property
+    def altitude_m(self) -> float:
+        """Vertical allowance (the altitude tolerance), m."""
+        return self.vertical_m + self.estimator_vertical_m
+
+
+DEFAULT_ALLOWANCE = TrackingAllowance()
+
+
+def flight_margin(vehicle_radius_m: float = VEHICLE_RADIUS_M,
+                  allowance: TrackingAllowance = DEFAULT_ALLOWANCE) -> float:
+    """The clearance added to the world's safety radius for planning: body plus horizontal allowance.
+
+    Parameters
+    ----------
+    vehicle_radius_m : float
+        Vehicle radius, m.
+    allowance : TrackingAllowance
+        Measured tracking and estimator errors.
+
+    Returns
+    -------
+    float
+        Margin, m.
+    """
+    return float(vehicle_radius_m) + allowance.horizontal_m
+
+
+class IssueKind(Enum):
+    """What part of the flown corridor is too close to an obstacle."""
+    LEG = "leg"                 #: a leg of the polyline
+    ALTITUDE = "altitude"       #: a leg shifted by the altitude tolerance
+    CORNER = "corner"           #: the cut of a fly-through corner
+    TAKEOFF = "takeoff"         #: the vertical climb from the ground below the start
+    LANDING = "landing"         #: the vertical descent to the ground below the last waypoint
+
+
+@dataclass(frozen=True)
+class CorridorIssue:
+    """One violation.
+
+    Attributes
+    ----------
+    kind : IssueKind
+        Which part of the corridor.
+    index : int
+        Leg index (leg i joins waypoints i and i + 1) or waypoint index (corner, takeoff, landing).
+    clearance_m : float
+        Sampled clearance there, m.
+    required_m : float
+        Clearance required, m.
+    where_enu_m : tuple of 3 float
+        The closest point, world ENU, m.
+    """
+    kind: IssueKind
+    index: int
+    clearance_m: float
+    required_m: float
+    where_enu_m: tuple
+
+    def text(self) -> str:
+        """One line for the pilot.
+
+        Returns
+        -------
+        str
+        """
+        what = {IssueKind.LEG: f"leg {self.index}", IssueKind.ALTITUDE: f"leg {self.index} (altitude tolerance)",
+                IssueKind.CORNER: f"the corner cut at waypoint {self.index}",
+                IssueKind.TAKEOFF: "the takeoff column", IssueKind.LANDING: "the landing column"}[self.kind]
+        x, y, z = self.where_enu_m
+        return (f"{what} passes {self.clearance_m:.2f} m from an obstacle at ENU ({x:.1f}, {y:.1f}, {z:.1f}); "
+                f"the flown corridor needs {self.required_m:.2f} m")
+
+
+@dataclass
+class CorridorCheck:
+    """Result of :func:`check_corridor`.
+
+    Attributes
+    ----------
+    issues : list of CorridorIssue
+        Violations, worst (smallest clearance minus requirement) first.
+    min_leg_clearance_m : float
+        Smallest sampled clearance of the legs, m.
+    """
+    issues: list = field(default_factory=list)
+    min_leg_clearance_m: float = math.inf
+
+    @property
+    def ok(self) -> bool:
+        """No violation."""
+        return not self.issues
+
+    @property
+    def reason(self) -> str:
+        """One line: the worst violation ('' when ok)."""
+        if not self.issues:
+            return ""
+        more = f" (and {len(self.issues) - 1} more)" if len(self.issues) > 1 else ""
+        return self.issues[0].text() + more
+
+
+class CorridorError(ValueError):
+    """The mission cannot be made flyable; the message is one line."""
+
+
+def _samples(a, b, step: float = STEP_M) -> np.ndarray:
+    """Points every <= ``step`` from a to b (both included), shape (n, 3)."""
+    a, b = np.asarray(a, float), np.asarray(b, float)
+    n = max(1, int(math.ceil(float(np.linalg.norm(b - a)) / step)))
+    t = np.linspace(0.0, 1.0, n + 1)[:, None]
+    return a + t * (b - a)
+
+
+def _closest(world, pts):
+    d = np.asarray(world.distance(pts), float).reshape(-1)
+    k = int(np.argmin(d))
+    return float(d[k]), tuple(float(v) for v in pts[k])
+
+
+def _corner_chords(P, i: int, R: float, step: float = STEP_M) -> np.ndarray:
+    """Sample points of the chords sweeping corner i's cut triangle with acceptance radius R, shape (n, 3)."""
+    u_in = P[i] - P[i - 1]
+    u_out = P[i + 1] - P[i]
+    u_in = u_in / max(np.linalg.norm(u_in), 1e-12)
+    u_out = u_out / max(np.linalg.norm(u_out), 1e-12)
+    s = np.linspace(0.0, R, max(2, int(math.ceil(R / step)) + 1))
+    pts = [_samples(P[i] - si * u_in, P[i] + si * u_out, step) for si in s]
+    return np.concatenate(pts)
+
+
+def check_corridor(world, path, corners, *, margin_m: float, allowance: TrackingAllowance = DEFAULT_ALLOWANCE,
+                   vehicle_radius_m: float = VEHICLE_RADIUS_M, safety_radius_m: float | None = None,
+                   ground_z_m: float = 0.0) -> CorridorCheck:
+    """Check the corridor flown for ``path`` with per-waypoint ``corners`` (see the module docstring).
+
+    Parameters
+    ----------
+    world : World
+        Obstacles.
+    path : array_like, shape (k, 3)
+        Waypoints, world ENU, m (the first is the takeoff point, the last the landing point).
+    corners : list of dict
+        Per waypoint ``fly_through`` (bool) and ``acceptance_radius`` (m), as from
+        :func:`~.mission.corner_parameters`.
+    margin_m : float
+        Flight margin, m (:func:`flight_margin`).
+    allowance : TrackingAllowance
+        Tracking and estimator errors (the altitude tolerance, the columns' clearance).
+    vehicle_radius_m : float
+        Vehicle radius, m.
+    safety_radius_m : float, optional
+        Obstacle clearance of the plan, m (default ``world.safety_radius``).
+    ground_z_m : float
+        Height of the ground below the start and the goal, world ENU up, m.
+
+    Returns
+    -------
+    CorridorCheck
+    """
+    P = np.asarray(path, float).reshape(-1, 3)
+    r = world.safety_radius if safety_radius_m is None else float(safety_radius_m)
+    need_leg = r + margin_m
+    need_alt = r + vehicle_radius_m + allowance.horizontal_m
+    need_col = vehicle_radius_m + allowance.horizontal_m
+    out = CorridorCheck()
+    dz = np.array([0.0, 0.0, allowance.altitude_m])
+    for i in range(len(P) - 1):
+        pts = _samples(P[i], P[i + 1])
+        c, where = _closest(world, pts)
+        out.min_leg_clearance_m = min(out.min_leg_clearance_m, c)
+        if c < need_leg - 1e-9:
+            out.issues.append(CorridorIssue(IssueKind.LEG, i, c, need_leg, where))
+            continue
+        c, where = _closest(world, np.concatenate([pts + dz, pts - dz]))
+        if c < need_alt - 1e-9:
+            out.issues.append(CorridorIssue(IssueKind.ALTITUDE, i, c, need_alt, where))
+    for i in range(1, len(P) - 1):
+        cp = corners[i]
+        if not cp["fly_through"] or cp["acceptance_radius"] <= 0.0:
+            continue
+        R = min(float(cp["acceptance_radius"]), float(np.linalg.norm(P[i] - P[i - 1])),
+                float(np.linalg.norm(P[i + 1] - P[i])))
+        c, where = _closest(world, _corner_chords(P, i, R))
+        if c < need_leg - 1e-9:
+            out.issues.append(CorridorIssue(IssueKind.CORNER, i, c, need_leg, where))
+    for kind, k in ((IssueKind.TAKEOFF, 0), (IssueKind.LANDING, len(P) - 1)):
+        top = P[k]
+        c, where = _closest(world, _samples((top[0], top[1], ground_z_m), top))
+        if c < need_col - 1e-9:
+            out.issues.append(CorridorIssue(kind, k, c, need_col, where))
+    out.issues.sort(key=lambda s: s.clearance_m - s.required_m)
+    return out
+
+
+def corner_parameters_for(path, world, *, margin_m: float, safety_radius_m: float | None = None,
+                          **kw) -> list[dict]:
+    """:func:`~.mission.corner_parameters` with the cut checked at ``safety + margin`` (the flown corridor).
+
+    Parameters
+    ----------
+    path : array_like, shape (k, 3)
+        Waypoints, world ENU, m.
+    world : World
+        Obstacles.
+    margin_m : float
+        Flight margin, m.
+    safety_radius_m : float, optional
+        Obstacle clearance of the plan, m (default ``world.safety_radius``).
+    **kw
+        Passed to :func:`~.mission.corner_parameters` (cruise_speed, max_acceptance, ...).
+
+    Returns
+    -------
+    list of dict
+        Per waypoint ``fly_through``, ``acceptance_radius`` (m), ``speed`` (m/s), ``hold_s`` (s).
+    """
+    r = world.safety_radius if safety_radius_m is None else float(safety_radius_m)
+    return corner_parameters(path, world, safety_radius=r + margin_m, **kw)
