@@ -10,17 +10,19 @@ so the same seed gives the same flight bit for bit.
 """
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 
 from autopilot.frames import euler_to_quat, ned_to_lla, quat_from_axis_angle, quat_mul, quat_normalize, quat_yaw
-from autopilot.messages import GroundTruth, SensorFrame, VehicleState
+from autopilot.messages import EscSample, GroundTruth, SensorFrame, VehicleState
 
 from .airframe import Airframe, load_airframe
 from .battery import BatteryModel
 from .dynamics import Dynamics
 from .environment import Noise, Wind, WindConfig
+from .faults import FaultKind, MotorFault
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
 
@@ -114,6 +116,48 @@ class Simulation:
         self.armed = False
         self.voltage_v, self.current_a = self.battery.step(0.0, 0.0)
         self.events: list[str] = []
+        self.motor_faults: dict[int, MotorFault] = {}   # rotor index0 -> its plant fault (sitl.faults)
+        self._stuck_w: dict[int, float] = {}            # rotor index0 -> frozen speed setpoint, rad/s
+        self.fault_events: list[str] = []               # injected faults (shell log only: no STATUSTEXT)
+
+    # ----------------------------------------------------------------- motor faults
+    def set_motor_fault(self, fault: MotorFault | None, index0: int | None = None) -> None:
+        """Break (or repair) one rotor of the plant; the flight stack is not told.
+
+        OFF: the rotor's speed setpoint is 0 (it spins down with the motor lag); STUCK: the setpoint stays
+        at its value now (0 if the outputs are disarmed then); PARTIAL: the rotor speed setpoint is scaled
+        by ``sqrt(value)``, i.e. its thrust at every command (and its maximum thrust) by ``value``.  A
+        disarmed or crashed vehicle's rotors still stop.  Applied from the next :meth:`actuate`.
+
+        Parameters
+        ----------
+        fault : MotorFault or None
+            The fault (kind OK repairs ``fault.index0``); None repairs ``index0`` (every rotor if None too).
+        index0 : int or None
+            With ``fault=None``: the rotor to repair (0-based), None = all.
+        """
+        if fault is None or fault.kind is FaultKind.OK:
+            i = fault.index0 if fault is not None else index0
+            for k in (list(self.motor_faults) if i is None else [i]):
+                self.motor_faults.pop(k, None)
+                self._stuck_w.pop(k, None)
+            return
+        if not 0 <= fault.index0 < self.af.n_rotors:
+            raise ValueError(f"motor {fault.index0 + 1}: the airframe has motors 1..{self.af.n_rotors}")
+        self.motor_faults[fault.index0] = fault
+        if fault.kind is FaultKind.STUCK:
+            self._stuck_w[fault.index0] = self.omega_cmd[fault.index0] if self.armed else 0.0
+        self.fault_events.append(f"plant fault at t={self.t_us * 1e-6:.2f} s: {fault.describe()}")
+
+    def _apply_motor_faults(self, cmd: list) -> list:
+        for i, f in self.motor_faults.items():
+            if f.kind is FaultKind.OFF:
+                cmd[i] = 0.0
+            elif f.kind is FaultKind.STUCK:
+                cmd[i] = self._stuck_w[i]
+            elif f.kind is FaultKind.PARTIAL:
+                cmd[i] = cmd[i] * math.sqrt(f.value)
+        return cmd
 
     # ----------------------------------------------------------------- truth views
     def truth_state(self) -> VehicleState:
@@ -151,7 +195,7 @@ class Simulation:
         SensorFrame
             ``t_us`` now, us; an IMU sample (specific force m/s^2 and rates rad/s, body FRD, with the
             preset's noise and bias); the GPS, barometer and magnetometer samples that are due now (None
-            otherwise; the GPS fix delivered after its delay).
+            otherwise; the GPS fix delivered after its delay); the ESC telemetry (:meth:`esc_telemetry`).
         """
         x, t = self.x, self.t_us
         s = self.sensors
@@ -161,7 +205,24 @@ class Simulation:
         gps = s.gps(t, pos, self.dyn.vel_ned(x))
         baro = s.baro(t, pos)
         mag = s.mag(t, (x[6], x[7], x[8], x[9]))
-        return SensorFrame(t, imu, gps, baro, mag)
+        return SensorFrame(t, imu, gps, baro, mag, self.esc_telemetry())
+
+    def esc_telemetry(self) -> EscSample:
+        """ESC telemetry now: each rotor's speed and the current its ESC draws.
+
+        The current is the rotor's aerodynamic shaft power ``k_m k_n Omega^3`` over 70 % electrical
+        efficiency and the battery voltage (the battery model's total current is their sum), reported
+        in 0.01 A steps; the speed in 0.1 rad/s steps.  Both come from the rotor's actual speed, so a
+        stopped or failed rotor shows in them whatever made it stop.
+
+        Returns
+        -------
+        EscSample
+            ``t_us`` now, us; rotor speeds, rad/s; ESC currents, A (rotor order).
+        """
+        k = self.af.k_m * self.af.k_n / (0.7 * max(self.voltage_v, 1.0))
+        om = self.x[13:]
+        return EscSample(self.t_us, tuple(round(w, 1) for w in om), tuple(round(k * w * w * w, 2) for w in om))
 
     def set_calibration_pose(self, q_wxyz: tuple | None, rate_frd_rad_s: tuple = (0.0, 0.0, 0.0)) -> None:
         """Hold the vehicle on the ground in an attitude, optionally turning it, as a user calibrating it would.
@@ -218,6 +279,8 @@ class Simulation:
         if self.crashed:
             self.armed = False
         self.omega_cmd = self.dyn.rotor_command(self.motors, self.armed)
+        if self.motor_faults and self.armed:
+            self.omega_cmd = self._apply_motor_faults(self.omega_cmd)
 
     def advance(self, duration_us: int | None = None) -> None:
         """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.
