@@ -26,7 +26,8 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-from gcs_scripts.planning import PlanningError, plan
+from gcs_scripts.planning.corridor import DEFAULT_ALLOWANCE, VEHICLE_RADIUS_M, flight_margin
+from gcs_scripts.planning.flyable import PlanRefused, plan_flyable
 from gcs_scripts.planning.mission import (MAV_CMD_NAV_TAKEOFF, enu_to_lla, lla_to_enu, path_to_mission,
                                           to_qgc_plan)
 from sitl.world import WorldError, load_world
@@ -47,8 +48,9 @@ class FlightResult:
     plan: object
     home: tuple
     items: list
-    track: np.ndarray                   # (N, 3) flown positions, world ENU
+    track: np.ndarray                   # (N, 3) flown positions (the estimate), world ENU
     track_t: np.ndarray                 # (N,) vehicle time, s
+    truth: np.ndarray = field(default_factory=lambda: np.zeros((0, 3)))   # (M, 3) true positions, world ENU
     status: list = field(default_factory=list)
     crash: str | None = None
     finished: bool = False
@@ -67,11 +69,18 @@ class FlightResult:
 
     @property
     def min_clearance(self) -> float:
+        """Smallest obstacle distance of the vehicle centre, m: on ground truth (HIL_STATE_QUATERNION) when
+        the vehicle streams it, else on the estimated track."""
+        T = self.truth if len(self.truth) else self.track
+        return float(np.min(self.world.distance(T))) if len(T) else math.nan
+
+    @property
+    def min_clearance_estimate(self) -> float:
         return float(np.min(self.world.distance(self.track))) if len(self.track) else math.nan
 
     @property
     def ok(self) -> bool:
-        return self.finished and self.crash is None and self.min_clearance > 0.0
+        return self.finished and self.crash is None and self.min_clearance >= VEHICLE_RADIUS_M
 
 
 def path_len(p) -> float:
@@ -90,26 +99,33 @@ def parse_point(text: str) -> list[float]:
 
 
 # ------------------------------------------------------------------------------------------ planning
-def make_plan(world, goal, budget: float, seed: int):
+def make_plan(world, goal, budget: float, seed: int, margin: float | None = None, cruise_speed: float = 4.0):
+    """A flyable RRT* plan (:func:`gcs_scripts.planning.flyable.plan_flyable`): planned with the world's safety
+    radius plus the flight margin (default :func:`~gcs_scripts.planning.corridor.flight_margin`), its flown
+    corridor checked and repaired.  Returns the PlanResult, with ``stats["margin_m"]`` and ``stats["flyable"]``;
+    raises ScriptError("refusing to upload: <reason>") when no flyable mission exists."""
     goal = world.goal if goal is None else np.asarray(goal, float)
     try:
-        res = plan(world, world.start, goal, budget, np.random.default_rng(seed))
-    except PlanningError as e:
-        raise UsageError(f"planning: {e}") from None
-    if not res.success:
-        raise ScriptError(f"RRT* found no path within {budget:g} s ({res.iterations} iterations)")
+        fp = plan_flyable(world, goal, budget, seed, margin_m=margin, cruise_speed=cruise_speed)
+    except PlanRefused as e:
+        raise ScriptError(f"refusing to upload: {e}") from None
+    res = fp.result
+    res.stats["margin_m"] = fp.margin_m
+    res.stats["flyable"] = fp
     return res
 
 
-def build_mission(world, res, home, cruise_speed: float):
-    """Planner items (world ENU, lat/lon from the vehicle home at ENU (start_x, start_y, 0)) + a LAND."""
+def build_mission(world, res, home, cruise_speed: float, margin: float | None = None):
+    """Planner items (world ENU, lat/lon from the vehicle home at ENU (start_x, start_y, 0)) + a LAND; the
+    corners' acceptance radii keep the world's safety radius plus the flight margin (``res.stats["margin_m"]``)."""
     sx, sy = float(world.start[0]), float(world.start[1])
+    margin = res.stats.get("margin_m", flight_margin()) if margin is None else margin
 
     def conv(hl, ho, ha, e, n, u):      # world ENU -> geodetic: home is at (sx, sy, 0)
         return enu_to_lla(hl, ho, ha, e - sx, n - sy, u)
 
     items = path_to_mission(res.path, home, world=world, cruise_speed=cruise_speed, takeoff=True, end_action=None,
-                            converter=conv)
+                            converter=conv, safety_radius=world.safety_radius + margin)
     mavsdk_items = []
     for it in items:
         takeoff = it.command == MAV_CMD_NAV_TAKEOFF
@@ -143,6 +159,8 @@ class Recorder:
         self.tel, self.home, self.origin = tel, home, origin
         self.pts: list = []
         self.t: list = []
+        self.truth: list = []
+        self._truth0 = None
         self.status: list[str] = []
         self.vehicle_s = math.nan
         self.armed = None
@@ -152,13 +170,14 @@ class Recorder:
         self._tasks = []
 
     async def start(self):
-        for setter in (self.tel.set_rate_position, self.tel.set_rate_attitude_euler):
+        for setter, hz in ((self.tel.set_rate_position, 10.0), (self.tel.set_rate_attitude_euler, 10.0),
+                           (self.tel.set_rate_ground_truth, 25.0)):
             try:
-                await setter(10.0)
+                await setter(hz)
             except Exception:
                 pass
         self._tasks = [asyncio.create_task(f()) for f in (self._pos, self._clock, self._text, self._armed,
-                                                            self._air)]
+                                                            self._air, self._truth)]
 
     async def stop(self):
         for t in self._tasks:
@@ -173,6 +192,17 @@ class Recorder:
             e, n, _ = lla_to_enu(hl, ho, ha, p.latitude_deg, p.longitude_deg, ha)
             self.pts.append((e + self.origin[0], n + self.origin[1], p.relative_altitude_m))
             self.t.append(self.vehicle_s)
+
+    async def _truth(self):
+        """HIL_STATE_QUATERNION (the simulator's truth; PX4 SITL streams it on request): world ENU, referenced
+        to the first sample, taken on the ground at the world's start (x, y, 0)."""
+        async for g in self.tel.subscribe_ground_truth():
+            if not (math.isfinite(g.latitude_deg) and math.isfinite(g.absolute_altitude_m)):
+                continue
+            if self._truth0 is None:
+                self._truth0 = (g.latitude_deg, g.longitude_deg, g.absolute_altitude_m)
+            e, n, u = lla_to_enu(*self._truth0, g.latitude_deg, g.longitude_deg, g.absolute_altitude_m)
+            self.truth.append((e + self.origin[0], n + self.origin[1], u))
 
     async def _clock(self):
         async for a in self.tel.subscribe_attitude_euler():
@@ -205,10 +235,51 @@ def progress_bar(frac: float, width: int = 30) -> str:
     return "[" + "#" * k + "." * (width - k) + "]"
 
 
+class Refused(ScriptError):
+    """No upload: the mission is not flyable or its rehearsal failed (one line, exit status 1)."""
+
+
+def describe_margin(world, margin: float | None) -> str:
+    """The line printed about the flight margin (``margin`` None: the measured default)."""
+    m = flight_margin() if margin is None else margin
+    if margin is None:
+        a = DEFAULT_ALLOWANCE
+        how = (f"vehicle radius {VEHICLE_RADIUS_M:g} + tracking allowance {a.horizontal_m:.2f} m (cross-track "
+               f"{a.cross_track_m:g} + estimator {a.estimator_m:g}, measured; --margin to override)")
+    else:
+        how = "--margin"
+    return (f"flight margin {m:.2f} m ({how}): planning clearance {world.safety_radius + m:.2f} m "
+            f"(world safety radius {world.safety_radius:g} m)")
+
+
+async def rehearsal_gate(world, home, mitems, rehearse: dict) -> None:
+    """Run the rehearsal campaign (``rehearse``: runs, seed, wind, gusts, workers, scheduler, thresholds,
+    fly_anyway) and raise :class:`Refused` on a no-go unless ``fly_anyway``."""
+    from gcs_scripts.rehearsal import ProgressBar
+    from gcs_scripts.rehearsal_gate import GateThresholds, judge, rehearse_items
+    n = int(rehearse["runs"])
+    print(f"rehearsing the mission: {n} in-process flights (wind {rehearse.get('wind', (0, 0))} m/s, gusts "
+          f"{rehearse.get('gusts', (0, 0))} m/s) before uploading ...", flush=True)
+    kw = {k: rehearse[k] for k in ("seed", "wind", "gusts", "workers", "scheduler") if k in rehearse}
+    result = await asyncio.get_running_loop().run_in_executor(
+        None, lambda: rehearse_items(mitems, home, world, n, progress=ProgressBar(), **kw))
+    verdict = judge(result, rehearse.get("thresholds") or GateThresholds())
+    for line in verdict.lines:
+        print(line)
+    if not verdict.go:
+        if rehearse.get("fly_anyway"):
+            print(f"warning: {verdict.reason}; flying anyway (--fly-anyway)")
+        else:
+            raise Refused(f"refusing to fly: {verdict.reason} (--fly-anyway to override)")
+
+
 async def fly(url: str, world, goal=None, budget: float = 1.0, seed: int = 1, out: str = "out",
               cruise_speed: float = 4.0, end: str = "land", connect_timeout: float = 30.0,
-              timeout: float = 600.0, name: str | None = None) -> FlightResult:
-    """The whole flow: connect, plan, upload, fly, record, write the outputs.  Returns a FlightResult."""
+              timeout: float = 600.0, name: str | None = None, margin: float | None = None,
+              rehearse: dict | None = None) -> FlightResult:
+    """The whole flow: connect, plan (with the flight margin; refused when not flyable), rehearse (``rehearse``
+    given: see :func:`rehearsal_gate`), upload, fly, record (estimate and ground truth), write the outputs.
+    Returns a FlightResult; raises :class:`Refused` (a ScriptError) with a one-line reason before uploading."""
     print(f"connecting to {url} ...")
     async with connected(url, connect_timeout) as (_, drone):
         tel, act, mis = TelemetryAsync(drone), ActionAsync(drone), MissionAsync(drone)
@@ -220,11 +291,24 @@ async def fly(url: str, world, goal=None, budget: float = 1.0, seed: int = 1, ou
         print(f"home {home[0]:.7f}, {home[1]:.7f}, {home[2]:.1f} m AMSL = world ENU ({origin[0]:g}, {origin[1]:g}, 0)")
 
         g = world.goal if goal is None else np.asarray(goal, float)
+        print(describe_margin(world, margin))
         print(f"planning RRT* from {list(map(float, world.start))} to {list(map(float, g))} ({budget:g} s budget) ...")
-        res = await asyncio.get_running_loop().run_in_executor(None, make_plan, world, g, budget, seed)
+        try:
+            res = await asyncio.get_running_loop().run_in_executor(None, make_plan, world, g, budget, seed, margin,
+                                                                   cruise_speed)
+        except ScriptError as e:
+            raise Refused(str(e)) from None
+        fp = res.stats["flyable"]
+        for line in fp.log:
+            print(f"  {line}")
         print(f"  path {res.cost:.1f} m, {len(res.path)} waypoints, {res.iterations} iterations, "
               f"{len(res.nodes)} tree nodes, first solution after {res.t_first_s:.3f} s")
+        n_stop = sum(not c["fly_through"] for c in fp.corners[1:-1])
+        print(f"  flown corridor checked: legs >= {fp.check.min_leg_clearance_m:.2f} m from the obstacles, "
+              f"{len(fp.corners) - 2 - n_stop} fly-through corners, {n_stop} stops")
         items, mitems = build_mission(world, res, home, cruise_speed)
+        if rehearse and rehearse.get("runs", 0) > 0:
+            await rehearsal_gate(world, home, mitems, rehearse)
 
         rec = Recorder(tel, home, origin)
         await rec.start()
@@ -245,6 +329,7 @@ async def fly(url: str, world, goal=None, budget: float = 1.0, seed: int = 1, ou
         result.status, result.crash = list(rec.status), rec.crash()
         result.track = np.asarray(rec.pts, float).reshape(-1, 3)
         result.track_t = np.asarray(rec.t, float)
+        result.truth = np.asarray(rec.truth, float).reshape(-1, 3)
         t_end = rec.t_touchdown if rec.t_touchdown is not None else rec.vehicle_s
         if rec.t_airborne is not None:
             result.flight_time_s = t_end - rec.t_airborne
@@ -302,6 +387,13 @@ def write_outputs(r: FlightResult, out: str, name: str) -> dict:
         clr = r.world.distance(r.track) if len(r.track) else []
         for t, p, c in zip(r.track_t, r.track, clr):
             w.writerow([f"{t:.3f}", f"{p[0]:.3f}", f"{p[1]:.3f}", f"{p[2]:.3f}", f"{c:.3f}"])
+    if len(r.truth):
+        files["truth"] = os.path.join(out, f"{name}_truth.csv")
+        with open(files["truth"], "w", newline="") as f:
+            w = csv.writer(f)
+            w.writerow(["x_east_m", "y_north_m", "z_up_m", "clearance_m"])
+            for p, c in zip(r.truth, r.world.distance(r.truth)):
+                w.writerow([f"{p[0]:.3f}", f"{p[1]:.3f}", f"{p[2]:.3f}", f"{c:.3f}"])
     plot(r, files["png"], name)
     return files
 
@@ -338,13 +430,14 @@ def plot(r: FlightResult, path: str, title: str) -> None:
         bx.add_collection(LineCollection(segs[:, :, [0, 2]], colors="tab:blue", linewidths=0.4, alpha=0.12,
                                          zorder=1))
     P = np.asarray(res.path, float)
-    T = r.track
+    T = r.truth if len(r.truth) else r.track
     for a, (i, j) in ((ax, (0, 1)), (bx, (0, 2))):
         a.plot(P[:, i], P[:, j], "-o", color="tab:green", lw=2, ms=3.5, zorder=4,
                label=f"planned path ({r.planned_length:.1f} m)")
         if len(T):
             a.plot(T[:, i], T[:, j], "-", color="tab:red", lw=1.3, zorder=5,
-                   label=f"flown track ({r.flown_length:.1f} m, min clearance {r.min_clearance:.2f} m)")
+                   label=f"flown track{' (truth)' if len(r.truth) else ''} ({path_len(T):.1f} m, "
+                         f"min clearance {r.min_clearance:.2f} m)")
         a.plot(*w.start[[i, j]], "^", color="k", ms=9, zorder=6, label="start")
         a.plot(*w.goal[[i, j]], "*", color="gold", mec="k", ms=14, zorder=6, label="goal")
     ax.set(xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), xlabel="x east (m)", ylabel="y north (m)", aspect="equal",
@@ -366,10 +459,13 @@ def summarize(r: FlightResult) -> None:
     print(f"planned path length {r.planned_length:.1f} m; flown track {r.flown_length:.1f} m "
           f"({len(r.track)} samples)")
     print(f"flight time {r.flight_time_s:.1f} s (vehicle time, takeoff to touchdown), {r.wall_s:.1f} s wall")
-    print(f"minimum clearance to obstacles along the flown track: {r.min_clearance:.2f} m "
-          f"(world safety radius {r.world.safety_radius:g} m)")
-    for k in ("png", "plan", "track"):
-        print(f"wrote {r.files[k]}")
+    src = "ground truth" if len(r.truth) else "the estimate (no ground truth streamed)"
+    print(f"minimum clearance to obstacles along the flown track: {r.min_clearance:.2f} m on {src} "
+          f"(estimate {r.min_clearance_estimate:.2f} m; vehicle radius {VEHICLE_RADIUS_M:g} m, world safety "
+          f"radius {r.world.safety_radius:g} m)")
+    for k in ("png", "plan", "track", "truth"):
+        if k in r.files:
+            print(f"wrote {r.files[k]}")
 
 
 def check(r: FlightResult) -> str | None:
@@ -378,8 +474,9 @@ def check(r: FlightResult) -> str | None:
         return f"vehicle crashed: {r.crash}"
     if not len(r.track):
         return "no position telemetry recorded"
-    if r.min_clearance <= 0.0:
-        return f"flown track touched an obstacle (clearance {r.min_clearance:.2f} m)"
+    if r.min_clearance < VEHICLE_RADIUS_M:
+        return (f"flown track touched an obstacle (clearance {r.min_clearance:.2f} m < vehicle radius "
+                f"{VEHICLE_RADIUS_M:g} m)")
     if not r.finished:
         return "mission did not finish"
     return None
@@ -396,10 +493,13 @@ async def main(args) -> int:
     try:
         r = await fly(resolve_url(args), world, args.goal, args.time_budget, args.seed, args.out,
                       cruise_speed=args.cruise_speed, end=args.end, connect_timeout=args.connect_timeout,
-                      timeout=args.timeout)
+                      timeout=args.timeout, margin=args.margin, rehearse=rehearse_options(args))
     except UsageError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except Refused as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
     summarize(r)
     err = check(r)
     if err:
@@ -422,7 +522,35 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--end", choices=("land", "hover"), default="land",
                     help="land at the goal (default) or hover there and exit when the mission finishes")
     ap.add_argument("--timeout", type=float, default=600.0, help="wall seconds allowed for the flight")
+    ap.add_argument("--margin", type=float, default=None,
+                    help=f"flight margin added to the world's safety radius, m (default {flight_margin():.2f}: "
+                         f"vehicle radius + measured tracking allowance)")
+    g = ap.add_argument_group("rehearse, then fly")
+    g.add_argument("--rehearse", type=int, default=0, metavar="N",
+                   help="fly N in-process rehearsals of the mission first; upload only if they pass")
+    g.add_argument("--rehearse-wind", default="0", help="rehearsal mean wind MIN:MAX or V, m/s")
+    g.add_argument("--rehearse-gusts", default="0", help="rehearsal gust standard deviation MIN:MAX or V, m/s")
+    g.add_argument("--rehearse-seed", type=int, default=0, help="first rehearsal seed")
+    g.add_argument("--workers", type=int, default=None, help="rehearsal worker processes (default: cores)")
+    g.add_argument("--scheduler", default=None, help="rehearse on this Dask scheduler (tcp://HOST:PORT)")
+    g.add_argument("--min-success", type=float, default=1.0, help="smallest rehearsal success rate, 0..1 (1)")
+    g.add_argument("--min-clearance", type=float, default=VEHICLE_RADIUS_M,
+                   help=f"smallest true clearance over the rehearsals, m (default the vehicle radius "
+                        f"{VEHICLE_RADIUS_M:g})")
+    g.add_argument("--fly-anyway", action="store_true", help="fly even when the rehearsal says no")
     return ap
+
+
+def rehearse_options(args) -> dict | None:
+    """The ``rehearse`` argument of :func:`fly` from the command line (None without --rehearse)."""
+    if not args.rehearse:
+        return None
+    from gcs_scripts.rehearsal.conditions import parse_range
+    from gcs_scripts.rehearsal_gate import GateThresholds
+    return {"runs": args.rehearse, "seed": args.rehearse_seed, "workers": args.workers, "scheduler": args.scheduler,
+            "wind": parse_range(args.rehearse_wind, "--rehearse-wind"),
+            "gusts": parse_range(args.rehearse_gusts, "--rehearse-gusts"),
+            "thresholds": GateThresholds(args.min_success, args.min_clearance), "fly_anyway": args.fly_anyway}
 
 
 def parse_args(argv=None):
@@ -430,6 +558,14 @@ def parse_args(argv=None):
     args = ap.parse_args(argv)
     if not (args.time_budget > 0 and math.isfinite(args.time_budget)):
         ap.error(f"--time-budget must be > 0, got {args.time_budget}")
+    if args.margin is not None and not (args.margin >= 0 and math.isfinite(args.margin)):
+        ap.error(f"--margin must be >= 0, got {args.margin}")
+    if args.rehearse < 0 or not (0.0 <= args.min_success <= 1.0):
+        ap.error("--rehearse must be >= 0 and --min-success in 0..1")
+    try:
+        rehearse_options(args)
+    except ValueError as e:
+        ap.error(str(e))
     return args
 
 
