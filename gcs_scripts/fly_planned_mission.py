@@ -26,7 +26,7 @@ from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-from gcs_scripts.planning.corridor import DEFAULT_ALLOWANCE, VEHICLE_RADIUS_M, flight_margin
+from gcs_scripts.planning.corridor import DEFAULT_ALLOWANCE, MAX_ACCEPTANCE_M, VEHICLE_RADIUS_M, flight_margin
 from gcs_scripts.planning.flyable import PlanRefused, plan_flyable
 from gcs_scripts.planning.mission import (MAV_CMD_NAV_TAKEOFF, enu_to_lla, lla_to_enu, path_to_mission,
                                           to_qgc_plan)
@@ -125,7 +125,7 @@ def build_mission(world, res, home, cruise_speed: float, margin: float | None = 
         return enu_to_lla(hl, ho, ha, e - sx, n - sy, u)
 
     items = path_to_mission(res.path, home, world=world, cruise_speed=cruise_speed, takeoff=True, end_action=None,
-                            converter=conv, safety_radius=world.safety_radius + margin)
+                            converter=conv, safety_radius=world.safety_radius + margin, max_acceptance=MAX_ACCEPTANCE_M)
     mavsdk_items = []
     for it in items:
         takeoff = it.command == MAV_CMD_NAV_TAKEOFF

@@ -31,6 +31,10 @@ __all__ = ["TrajLimits", "Trajectory", "max_speed_from_distance", "max_speed_in_
 
 _EPS = 1.1920929e-07
 _G = 9.80665
+#: smallest L1 distance while turning, m: the turn stays near the acceptance radius it was asked for
+L1_TURN_MIN_M = 1.0
+#: smallest L1 distance of the line following on a straight, m
+L1_LINE_MIN_M = 3.0
 
 
 def _unit(v):
@@ -221,9 +225,11 @@ class Trajectory:
         u_v, u_t = _unit(v[:2]), _unit(to_t)
         return u_v[0] * u_t[0] + u_v[1] * u_t[1] < 0.98
 
-    def _l1_point(self, waypoints, lim: TrajLimits, clamp: bool = False):
-        """Point on the line previous -> target, ``max(acceptance radius, 5 m)`` from the reference (PX4 L1);
-        with ``clamp`` never beyond the target."""
+    def _l1_point(self, waypoints, lim: TrajLimits, clamp: bool = False, l1_min_m: float = L1_TURN_MIN_M):
+        """Point on the line previous -> target, ``max(acceptance radius, l1_min_m)`` from the reference (PX4 L1,
+        whose minimum is 5 m: with a smaller acceptance radius the turn then rejoined the next leg well beyond
+        it, 0.97 m inside a 90 deg corner 3 m after a 3 m radius, measured in process); with ``clamp`` never
+        beyond the target."""
         prev, target = waypoints[0], waypoints[1]
         p = self.pos
         leg = [target[i] - prev[i] for i in range(3)]
@@ -234,7 +240,7 @@ class Trajectory:
             return tuple(target)
         closest = [prev[i] + u[i] * along for i in range(3)]
         cross = math.dist(closest, p)
-        l1 = max(lim.acc_rad_xy_m, 5.0)
+        l1 = max(lim.acc_rad_xy_m, l1_min_m)
         ahead = math.sqrt(l1 * l1 - cross * cross) if l1 > cross else 0.0
         if clamp and along + ahead >= leg_len:
             return tuple(target)
@@ -269,7 +275,7 @@ class Trajectory:
             # takeoff accepted NAV_MC_ALT_RAD short of its altitude, the whole leg was flown on the line from
             # the cut to the target (0.9 m above a 1:3 climb, 0.8 m beside a level leg after a 90 deg turn with
             # a 5 m acceptance radius, measured in process); the L1 point brings the reference back onto it
-            crossing = target if single else self._l1_point(waypoints, lim, clamp=True)
+            crossing = target if single else self._l1_point(waypoints, lim, clamp=True, l1_min_m=L1_LINE_MIN_M)
         u = _unit([crossing[i] - p[i] for i in range(3)])
         xy_speed = xy_speed_from_waypoints((tuple(p), waypoints[1], waypoints[2]), lim)
         z_speed = self._max_z_speed(waypoints, lim)

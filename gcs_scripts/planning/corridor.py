@@ -29,13 +29,13 @@ The corridor
 :func:`check_corridor` checks, with clearances sampled every :data:`STEP_M` along exact obstacle distances:
 
 * every leg at ``safety + margin`` (the planner's own guarantee when it planned with that radius);
-* every leg shifted up and down by the vertical allowance at ``safety + vehicle radius + horizontal
-  allowance`` (the altitude tolerance);
+* every leg shifted up and down by the vertical allowance (the altitude tolerance), at ``safety + margin``
+  too (the vehicle may be off vertically and horizontally at once);
 * every fly-through corner's cut: the triangle (P - R u_in, P, P + R u_out) swept by its chords, at
   ``safety + margin`` (the trajectory generator's cut stays inside it; its overshoot beyond the acceptance
   zone, measured <= 0.5 m inside the next leg, is within the cross-track allowance);
-* the takeoff column below the start and the landing column below the last waypoint at ``vehicle radius +
-  horizontal allowance`` (the world's safety radius is a planning clearance; the columns are not planned).
+* the takeoff column below the start and the landing column below the last waypoint at ``margin`` (the
+  world's safety radius is a planning clearance; the columns are not planned).
 
 :func:`corner_parameters_for` picks the corners' acceptance radii at that clearance (halving R, then a stop:
 the denser repair: a stop turns on the spot), so the corners of a mission it made always pass.
@@ -50,7 +50,7 @@ import numpy as np
 
 from .mission import corner_parameters
 
-__all__ = ["VEHICLE_RADIUS_M", "STEP_M", "TrackingAllowance", "DEFAULT_ALLOWANCE", "flight_margin", "IssueKind",
+__all__ = ["VEHICLE_RADIUS_M", "STEP_M", "MAX_ACCEPTANCE_M", "TrackingAllowance", "DEFAULT_ALLOWANCE", "flight_margin", "IssueKind",
            "CorridorIssue", "CorridorCheck", "CorridorError", "check_corridor", "corner_parameters_for"]
 
 #: radius of the sphere around the vehicle's centre that may not touch an obstacle, m (the simulator's
@@ -58,6 +58,9 @@ __all__ = ["VEHICLE_RADIUS_M", "STEP_M", "TrackingAllowance", "DEFAULT_ALLOWANCE
 VEHICLE_RADIUS_M = 0.3
 #: sampling step of the clearance checks, m (a sampled minimum is at most STEP_M / 2 above the true one)
 STEP_M = 0.1
+#: largest fly-through acceptance radius of a planned mission, m (MAVSDK's default; the turn's rejoin of the
+#: next leg was measured within 0.43 m of it at 3 m, 0.49 m at 5 m)
+MAX_ACCEPTANCE_M = 3.0
 
 
 @dataclass(frozen=True)
@@ -234,9 +237,9 @@ def check_corridor(world, path, corners, *, margin_m: float, allowance: Tracking
     margin_m : float
         Flight margin, m (:func:`flight_margin`).
     allowance : TrackingAllowance
-        Tracking and estimator errors (the altitude tolerance, the columns' clearance).
+        Tracking and estimator errors (its ``altitude_m`` is the altitude tolerance).
     vehicle_radius_m : float
-        Vehicle radius, m.
+        Vehicle radius, m (part of ``margin_m``; kept for callers that pass it).
     safety_radius_m : float, optional
         Obstacle clearance of the plan, m (default ``world.safety_radius``).
     ground_z_m : float
@@ -249,8 +252,8 @@ def check_corridor(world, path, corners, *, margin_m: float, allowance: Tracking
     P = np.asarray(path, float).reshape(-1, 3)
     r = world.safety_radius if safety_radius_m is None else float(safety_radius_m)
     need_leg = r + margin_m
-    need_alt = r + vehicle_radius_m + allowance.horizontal_m
-    need_col = vehicle_radius_m + allowance.horizontal_m
+    need_alt = need_leg
+    need_col = margin_m
     out = CorridorCheck()
     dz = np.array([0.0, 0.0, allowance.altitude_m])
     for i in range(len(P) - 1):
@@ -304,4 +307,5 @@ def corner_parameters_for(path, world, *, margin_m: float, safety_radius_m: floa
         Per waypoint ``fly_through``, ``acceptance_radius`` (m), ``speed`` (m/s), ``hold_s`` (s).
     """
     r = world.safety_radius if safety_radius_m is None else float(safety_radius_m)
+    kw.setdefault("max_acceptance", MAX_ACCEPTANCE_M)
     return corner_parameters(path, world, safety_radius=r + margin_m, **kw)

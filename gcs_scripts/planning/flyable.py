@@ -78,8 +78,8 @@ def plan_flyable(world, goal=None, time_budget_s: float = 1.0, seed: int = 1, *,
         Obstacles, bounds, start, safety radius.
     goal : array_like of 3 float, optional
         Goal, world ENU, m (default ``world.goal``).
-    time_budget_s : float
-        RRT* budget per attempt, s.
+    time_budget_s : float or None
+        RRT* budget per attempt, s (None: give ``max_iterations`` for a deterministic plan).
     seed : int
         Planner seed (attempt k uses ``seed + k``).
     margin_m : float, optional
@@ -118,7 +118,8 @@ def plan_flyable(world, goal=None, time_budget_s: float = 1.0, seed: int = 1, *,
         except PlanningError as e:
             raise PlanRefused(f"planning: {e}") from None
         if not res.success:
-            raise PlanRefused(f"RRT* found no path within {time_budget_s:g} s keeping {radius:.2f} m from the "
+            within = f"{time_budget_s:g} s" if time_budget_s is not None else f"{plan_kw.get('max_iterations')} iterations"
+            raise PlanRefused(f"RRT* found no path within {within} keeping {radius:.2f} m from the "
                               f"obstacles (safety {r:g} + margin {margin:.2f}{' + repair' if attempt else ''}); "
                               f"the passages may be too narrow for the vehicle (--margin to lower it)")
         corners = corner_parameters_for(res.path, world, margin_m=margin, cruise_speed=cruise_speed)
