@@ -22,9 +22,9 @@ import sys
 import numpy as np
 
 ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-sys.path.insert(0, os.path.join(ROOT, "tests", "closed_loop"))
+sys.path.insert(0, ROOT)
 
-from planned_flight import fly, leg_errors  # noqa: E402
+from tests.closed_loop.planned_flight import fly, leg_errors  # noqa: E402
 
 from gcs_scripts.planning.corridor import MAX_ACCEPTANCE_M, flight_margin  # noqa: E402
 from gcs_scripts.planning.flyable import plan_flyable  # noqa: E402

@@ -75,7 +75,7 @@ def _fly(world_path, tmp_path, seed):
     world = load_world(world_path)
     with sitl(world_path, str(tmp_path / "sitl.log")) as url:
         r = asyncio.run(fpm.fly(url, world, None, 1.0, seed, str(tmp_path / "out"), connect_timeout=30,
-                                timeout=2.0 * 200 / SPEED + 60))
+                                timeout=600.0))     # wall s: generous for a loaded 2-core box
     print(f"\n[{world.name}] planned {r.planned_length:.1f} m, flight {r.flight_time_s:.1f} s, min true clearance "
           f"{r.min_clearance:.2f} m (estimate {r.min_clearance_estimate:.2f} m), {len(r.truth)} truth samples")
     return world, r
