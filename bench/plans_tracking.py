@@ -74,16 +74,17 @@ def main(argv=None) -> int:
     for seed in a.seeds:
         if a.only in (None, "legs"):
             rows.append(("legs", seed, measure(legs_world(), LEGS, seed, a.cruise)))
+            print("measured", rows[-1], flush=True)
         if a.only in (None, "bug_trap"):
             w = load_world(os.path.join(ROOT, "sitl", "worlds", "bug_trap.json"))
             fp = plan_flyable(w, None, 1.0, seed, cruise_speed=a.cruise)
             rows.append(("bug_trap", seed, measure(w, fp.result.path, seed, a.cruise)))
-        kind, s, m = rows[-1]
+            print("measured", rows[-1], flush=True)
     print(f"{'mission':9s} seed  crash  xt_est  dz_level dz_climb dz_desc  est_h_max est_h_p99 est_v_max  clearance")
     for kind, s, m in rows:
         print(f"{kind:9s} {s:4d}  {'yes' if m['crash'] else 'no ':5s}  {m['xt']:6.2f}  {m['dz_level']:8.2f} "
               f"{m['dz_climb']:8.2f} {m['dz_descent']:7.2f}  {m['est_h_max']:9.2f} {m['est_h_p99']:9.2f} "
-              f"{m['est_v_max']:9.2f}  {m['clearance']:9.2f}")
+              f"{m['est_v_max']:9.2f}  {m['clearance']:9.2f}", flush=True)
     ms = [m for _, _, m in rows]
     print(f"max cross-track {max(m['xt'] for m in ms):.2f} m (median of maxima {np.median([m['xt'] for m in ms]):.2f});"
           f" max vertical {np.nanmax([m[k] for m in ms for k in ('dz_level', 'dz_climb', 'dz_descent')]):.2f} m;"
