@@ -8,21 +8,25 @@ acceptance radius, and the takeoff and the landing are vertical columns below th
 Flight margin
 -------------
 The planner plans with ``world.safety_radius + margin`` where ``margin = vehicle radius + tracking
-allowance`` (:func:`flight_margin`).  The allowance was measured in process (``bench/plans_tracking.py``:
-lockstep flights on the EKF, ``px4_gazebo`` sensor noise, calm air, controllers on the estimate, judged
-against the simulator's truth), MPC_XY_CRUISE 4 m/s missions made by :func:`~.mission.path_to_mission`:
-a 210 m path of level legs, 1:3 climbs and descents and 90 deg fly-through corners (acceptance radius 3-5 m),
-and RRT* paths through the 100 m bug-trap world (a U-shaped wall), 6 flights, seeds 1-6:
+allowance`` (:func:`flight_margin`).  The allowance was measured in process (``bench/plans_tracking.py``, the
+same flights as ``tests/closed_loop/test_mission_tracking.py``: lockstep, on the EKF, ``px4_gazebo`` sensor
+noise, calm air, controllers on the estimate, judged against the simulator's truth) on MPC_XY_CRUISE 4 m/s
+missions made by :func:`~.mission.path_to_mission`: a 210 m path of level legs, 1:3 climbs and descents and
+90 deg fly-through corners (seed 3; acceptance radius 3 m and 5 m), and an RRT* path through the 100 m bug-trap
+world (``sitl/worlds/bug_trap.json``, seed 2), with the trajectory fixes of issue 14:
 
 * cross-track of the estimate from the leg, outside the corner zones (the acceptance radius around each
-  waypoint, at least 1 m): max 0.49 m (after a 90 deg corner cut with R = 5 m: the reference rejoins the leg
-  within ~5 m), median of the per-flight maxima 0.35 m;
-* horizontal estimator error |estimate - truth| in flight: max 0.32 m, p99 0.29 m, median 0.15 m;
+  waypoint, at least 1 m): max 0.43 m (3 m radius; 0.49 m with 5 m: the turn rejoins the next leg just beyond
+  the zone), 0.29 m on the bug trap;
+* horizontal estimator error |estimate - truth| in the air: max 0.32 m, p99 0.29 m, median 0.15 m;
 * vertical error of the estimate (relative to home, the mission's altitude reference) from the leg: max
-  0.18 m on climbs, descents and level legs; estimator vertical error max 0.11 m.
+  0.26 m (the first leg, after the takeoff is accepted 0.8 m short), <= 0.18 m on climbs, descents and the
+  other level legs; estimator vertical error max 0.11 m;
+* flown on ground truth, the bug trap kept 1.53 m from the wall (planned >= 1.69 m, safety + margin 1.65 m).
 
 Hence :data:`DEFAULT_ALLOWANCE`: 0.5 m cross-track + 0.35 m estimator error horizontally (margin
-0.3 + 0.85 = 1.15 m), 0.3 m + 0.15 m vertically.
+0.3 + 0.85 = 1.15 m), 0.3 m + 0.15 m vertically.  Wind and gusts are not in these numbers (a rehearsal
+campaign, ``fly_planned_mission --rehearse N --rehearse-wind 0:5``, measures them for a given mission).
 
 The corridor
 ------------
