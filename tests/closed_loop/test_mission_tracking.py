@@ -2,9 +2,11 @@
 descents and level legs held within +-0.3 m vertically and 0.5 m cross-track on the estimate (issue 14), judged
 outside the corner zones (the acceptance radius around each waypoint, at least 1 m: the corner cut there is
 checked by the planner's corridor, gcs_scripts/planning/corridor.py).  The estimate's height is taken relative to
-home (the mission's altitude reference).  Measured (seed 3, before the fix -> after): vertical max 0.68 m on a
-1:3 climb after the corner cut -> 0.26 m, cross-track 0.92 m after a 90 deg turn with a 3 m radius -> 0.43 m;
-the bug trap (sitl/worlds/bug_trap.json) flown with the flight margin keeps >= 1.3 m true clearance."""
+home (the mission's altitude reference).  Measured (seed 3): before the fixes (5 m radii) 0.68 m above a 1:3
+climb after the corner cut; with PX4's 5 m L1 minimum and 3 m radii 0.92 m inside the leg after a 90 deg turn;
+after: vertical 0.26 m (first leg, takeoff hand-over) / 0.05 climbs / 0.08 descents, cross-track 0.43 / 0.36 /
+0.30 m.  The bug trap (sitl/worlds/bug_trap.json, seed 2) flown with the flight margin: 1.53 m true clearance,
+cross-track 0.29 m, vertical 0.17 m."""
 from __future__ import annotations
 
 import os
