@@ -15,17 +15,31 @@ missions made by :func:`~.mission.path_to_mission`: a 210 m path of level legs, 
 90 deg fly-through corners (seed 3; acceptance radius 3 m and 5 m), and an RRT* path through the 100 m bug-trap
 world (``sitl/worlds/bug_trap.json``, seed 2), with the trajectory fixes of issue 14:
 
-* cross-track of the estimate from the leg, outside the corner zones (the acceptance radius around each
-  waypoint, at least 1 m): max 0.43 m (3 m radius; 0.49 m with 5 m: the turn rejoins the next leg just beyond
-  the zone), 0.29 m on the bug trap;
-* horizontal estimator error |estimate - truth| in the air: max 0.32 m, p99 0.29 m, median 0.15 m;
-* vertical error of the estimate (relative to home, the mission's altitude reference) from the leg: max
-  0.26 m (the first leg, after the takeoff is accepted 0.8 m short), <= 0.18 m on climbs, descents and the
-  other level legs; estimator vertical error max 0.11 m;
-* flown on ground truth, the bug trap kept 1.53 m from the wall (planned >= 1.69 m, safety + margin 1.65 m).
+``bench/plans_tracking.py --seeds 1 2 3`` (legs: the 210 m path; bug_trap: an RRT* plan per seed; 3 m radii):
 
-Hence :data:`DEFAULT_ALLOWANCE`: 0.5 m cross-track + 0.35 m estimator error horizontally (margin
-0.3 + 0.85 = 1.15 m), 0.3 m + 0.15 m vertically.  Wind and gusts are not in these numbers (a rehearsal
+=========  ====  ========  =======  ======  ======  =========  =========  =========  =========
+mission    seed  xt_est m  dz lvl   dz clb  dz dsc  est_h max  est_h p99  est_v max  clearance
+=========  ====  ========  =======  ======  ======  =========  =========  =========  =========
+legs          1      0.42     0.21    0.07    0.10       0.39       0.35       0.08          -
+bug_trap      1      0.28     0.17    0.10    0.11       0.37       0.33       0.07       1.50
+legs          2      0.47     0.27    0.08    0.09       0.38       0.34       0.13          -
+bug_trap      2      0.28     0.05    0.16    0.07       0.34       0.31       0.12       1.41
+legs          3      0.43     0.26    0.05    0.08       0.35       0.31       0.11          -
+bug_trap      3      1.03     0.02    0.19    0.06       0.31       0.29       0.11       1.73
+=========  ====  ========  =======  ======  ======  =========  =========  =========  =========
+
+* cross-track of the estimate from the leg, outside the corner zones (the acceptance radius around each
+  waypoint, at least 1 m): 0.42-0.47 m on the legs path (after its 90 deg turns: the turn rejoins the next leg
+  just beyond the zone), 0.28 m on two bug-trap plans; one bug-trap flight (seed 3) reached 1.03 m on one leg,
+  not explained yet (its true clearance stayed 1.73 m);
+* horizontal estimator error |estimate - truth| in the air: max 0.39 m, p99 <= 0.35 m;
+* vertical error of the estimate (relative to home, the mission's altitude reference) from the leg: max
+  0.27 m (the first level leg, after the takeoff is accepted 0.8 m short), <= 0.19 m on climbs and descents;
+  estimator vertical error max 0.13 m;
+* true clearance on the bug trap 1.41-1.73 m (safety + margin 1.65 m planned).
+
+Hence :data:`DEFAULT_ALLOWANCE`: 0.5 m cross-track (the legs' max) + 0.35 m estimator error (its p99)
+horizontally (margin 0.3 + 0.85 = 1.15 m), 0.3 m + 0.15 m vertically.  Wind and gusts are not in these numbers (a rehearsal
 campaign, ``fly_planned_mission --rehearse N --rehearse-wind 0:5``, measures them for a given mission).
 
 The corridor

@@ -134,4 +134,4 @@ def test_a_rehearsal_below_its_threshold_refuses_to_fly(tmp_path):
     assert "rehearsal: 2/2 runs completed" in p.stdout
     assert p.stderr.strip().splitlines()[-1].startswith(
         "error: refusing to fly: rehearsal minimum true clearance"), p.stderr
-    assert "uploading" not in p.stdout
+    assert "mission items" not in p.stdout and "arming" not in p.stdout
