@@ -11,11 +11,10 @@ The planner plans with ``world.safety_radius + margin`` where ``margin = vehicle
 allowance`` (:func:`flight_margin`).  The allowance was measured in process (``bench/plans_tracking.py``, the
 same flights as ``tests/closed_loop/test_mission_tracking.py``: lockstep, on the EKF, ``px4_gazebo`` sensor
 noise, calm air, controllers on the estimate, judged against the simulator's truth) on MPC_XY_CRUISE 4 m/s
-missions made by :func:`~.mission.path_to_mission`: a 210 m path of level legs, 1:3 climbs and descents and
-90 deg fly-through corners (seed 3; acceptance radius 3 m and 5 m), and an RRT* path through the 100 m bug-trap
-world (``sitl/worlds/bug_trap.json``, seed 2), with the trajectory fixes of issue 14:
-
-``bench/plans_tracking.py --seeds 1 2 3`` (legs: the 210 m path; bug_trap: an RRT* plan per seed; 3 m radii):
+missions made by :func:`~.mission.path_to_mission` with the trajectory fixes of issue 14: ``legs``, a 210 m
+path of level legs, 1:3 climbs and descents and 90 deg fly-through corners, and ``bug_trap``, an RRT* plan per
+seed through the 100 m bug-trap world (``sitl/worlds/bug_trap.json``), 3 m fly-through radii
+(``bench/plans_tracking.py --seeds 1 2 3``; loaded 2-core AMD EPYC, numbers are vehicle-time quantities):
 
 =========  ====  ========  =======  ======  ======  =========  =========  =========  =========
 mission    seed  xt_est m  dz lvl   dz clb  dz dsc  est_h max  est_h p99  est_v max  clearance
