@@ -46,14 +46,15 @@ def test_off_spins_the_rotor_down_with_the_motor_lag():
     sim, cmd = _spun_up()
     w0 = sim.x[13 + 2]
     sim.set_motor_fault(MotorFault(2, FaultKind.OFF))
-    tau = sim.af.motor_tau_s
+    tau = sim.af.motor_tau_down_s            # the plant spins down with its own time constant
     n = int(round(tau * sim.cfg.control_hz))
     for _ in range(n):
         sim.actuate(cmd, True)
         sim.advance()
     t = n / sim.cfg.control_hz
     assert sim.x[13 + 2] == pytest.approx(w0 * math.exp(-t / tau), rel=0.02)   # first-order spin-down
-    assert sim.x[13 + 1] == pytest.approx(w0, rel=1e-6)                        # the others untouched
+    # the others untouched but for the pack: less current, less sag, their ESCs a little faster (0.08 %)
+    assert sim.x[13 + 1] == pytest.approx(w0, rel=2e-3)
     assert sim.fault_events and "motor3 off" in sim.fault_events[-1]
     sim.set_motor_fault(None, 2)                                               # repaired
     sim.actuate(cmd, True)
