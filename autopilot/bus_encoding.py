@@ -153,7 +153,7 @@ SCHEMAS: tuple[Schema, ...] = (
     Schema(22, "sim/sensors/gps",
            _TS + (("lat_deg", "d"), ("lon_deg", "d"), ("alt_amsl_m", "d")) + _ned("vel", "m_s")
            + (("eph_m", "d"), ("epv_m", "d"), ("fix_type", "B"), ("satellites", "B")),
-           "GNSS fix: timestamp_us = arrival, timestamp_sample_us = time of validity (receiver delay)"),
+           "GNSS fix: timestamp_us = arrival, timestamp_sample_us = receiver delivery (validity + latency)"),
     Schema(23, "sim/sensors/baro",
            (("timestamp_us", "q"), ("pressure_pa", "d"), ("alt_amsl_m", "d"), ("temperature_c", "d")),
            "barometer"),

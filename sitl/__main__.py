@@ -200,7 +200,7 @@ def main(argv=None) -> int:
                         wind=wind, spawn_ned_m=spawn, sensor_offsets=args.sensor_offsets)
     if hitl is not None:
         from sitl.hitl_server import run_hitl     # PX4 HITL link (serial / UDP), free-running
-        return run_hitl(args, sim_cfg, world, hitl)
+        return run_hitl(args, sim_cfg, world, hitl, faults)
     if args.sim_only:
         from sitl.hil_server import run_sim_only  # PX4 simulator MAVLink API on TCP 4560+N
         return run_sim_only(args, sim_cfg, world, faults)

@@ -5,8 +5,8 @@ replaced by a PX4-compatible counterpart:
 
 * The simulator is the **TCP server** on ``4560+N`` (loopback); the flight stack (``python -m
   autopilot`` or PX4) connects.  One flight stack at a time; when it goes, the next one may connect.
-* Out, per control period (4 ms): ``HIL_GPS`` when the receiver delivers a fix (``time_usec`` = time of
-  validity), ``HIL_STATE_QUATERNION`` (ground truth), ``BATTERY_STATUS`` at 10 Hz and ``STATUSTEXT`` on
+* Out, per control period (4 ms): ``HIL_GPS`` when the receiver delivers a fix (``time_usec`` = the
+  receiver's delivery time, its latency after the time of validity), ``HIL_STATE_QUATERNION`` (ground truth), ``BATTERY_STATUS`` at 10 Hz and ``STATUSTEXT`` on
   a crash (extras, which PX4 ignores), and last ``HIL_SENSOR`` for sim time ``t`` (IMU always, mag and
   baro with their ``fields_updated`` bits when sampled).  ``HIL_SENSOR.time_usec`` is the flight
   stack's clock.

@@ -31,6 +31,7 @@ from autopilot.mavlink.codec import Codec, Parser
 from autopilot.shell.hil_transport import REOPEN_S, LinkDown, LinkWatch, open_link
 from pymavlink.dialects.v20 import common as mavlink
 
+from .faults import FaultSchedule
 from .hil_messages import SimMessages
 from .lockstep import Simulation
 
@@ -75,11 +76,14 @@ class HitlServer:
         Stop after this much simulated time, s.
     quiet : bool
         No log lines on stderr.
+    faults : sequence of ScheduledFault
+        Motor faults (``--fail``) applied to the plant when the simulation time reaches them.
     """
 
     def __init__(self, sim: Simulation, link, instance: int = 0, *, duration_s: float | None = None,
-                 quiet: bool = False):
+                 quiet: bool = False, faults=()):
         self.sim = sim
+        self.faults = FaultSchedule(faults)     # ``--fail``: motor faults on the plant at their sim times
         self.link = link
         self.instance = instance
         self.duration_s = duration_s
@@ -174,6 +178,8 @@ class HitlServer:
             self.armed = False
             self.log(f"no actuator message for {ACTUATOR_HOLD_S:g} s: rotors stopped")
         sim = self.sim
+        for f in self.faults.due(sim.t_us):
+            sim.set_motor_fault(f)
         sim.actuate(self.motors, self.armed)
         sim.advance()
         self.stats["steps"] += 1
@@ -226,7 +232,7 @@ class HitlServer:
                  f"{getattr(self.link, 'dropped_bytes', 0)} bytes dropped")
 
 
-def run_hitl(args, sim_cfg, world, spec) -> int:
+def run_hitl(args, sim_cfg, world, spec, faults=()) -> int:
     """``python -m sitl --hitl URL``: open the link (one-line error naming the port) and serve it.
 
     Parameters
@@ -239,6 +245,8 @@ def run_hitl(args, sim_cfg, world, spec) -> int:
         Obstacles.
     spec : LinkSpec
         The parsed ``--hitl`` URL (serial or UDP).
+    faults : sequence of ScheduledFault
+        ``--fail`` motor faults, applied to the plant at their simulation times.
 
     Returns
     -------
@@ -253,7 +261,7 @@ def run_hitl(args, sim_cfg, world, spec) -> int:
         return 2
     sim = Simulation(sim_cfg, None, world=world)
     server = HitlServer(sim, link, args.instance, duration_s=getattr(args, "duration", None),
-                        quiet=getattr(args, "quiet", False))
+                        quiet=getattr(args, "quiet", False), faults=faults)
 
     def stop(signum, frame):
         server.running = False
