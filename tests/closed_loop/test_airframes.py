@@ -60,3 +60,27 @@ def test_takeoff_and_hold_on_each_airframe(name):
     assert alt_err < 0.15             # measured 0.071 m on each airframe (seed 4)
     assert drift < 1.0                # measured 0.45-0.48 m (the EKF's GPS-driven drift)
     assert max_tilt < 7.0             # measured 3.5 deg (takeoff)
+
+
+def test_ca_rotor_parameters_of_the_notes_numbering_flip_the_px4_numbered_hexa():
+    """The CA_ROTOR* parameters are what the allocation is built from (as PX4's): describing the notes' numbering
+    to the flight stack of the PX4-numbered simulated hexa is PX4 flying our old hexa_x: it tips over at takeoff."""
+    from autopilot.effectiveness import rotor_params
+    from sitl.airframe import load_airframe
+    overrides = {k: v for k, v in rotor_params(load_airframe("hexa_x_notes").geometry()).items()
+                 if k.startswith("CA_ROTOR") and k != "CA_ROTOR_COUNT"}
+    params = build_registry({"MIS_TAKEOFF_ALT": ALT_M, **overrides})
+    veh = make_vehicle(SimConfig(airframe="hexa_x", seed=4), params, truth_control=True)
+    sim = veh.sim
+    veh.run_for(2.0)
+    assert veh.command(Arm()).result == 0 and veh.command(Takeoff()).result == 0
+    max_tilt = max_alt = 0.0
+    for _ in range(150):
+        veh.run_for(0.1)
+        max_tilt = max(max_tilt, _tilt_deg(sim.x))
+        max_alt = max(max_alt, -sim.x[2])
+        if sim.crashed:
+            break
+    print(f"\nhexa_x flown with the notes' CA_ROTOR table: max tilt {max_tilt:.0f} deg, max altitude {max_alt:.1f} m, "
+          f"crashed {sim.crashed} ({sim.crash_reason})")
+    assert sim.crashed or max_tilt > 45.0
