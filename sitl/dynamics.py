@@ -133,8 +133,7 @@ class Dynamics:
             self._rk4, self._spec = plant_step.rk4_step, plant_step.specific_force
             self._P, self._ROT, self._FEET = P, rot, flat_feet
             self._W = [0.0] * wsize
-        self._cmd_key = None
-        self._cmd_arr = None
+        self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
 
     def reset_contacts(self) -> None:
@@ -211,8 +210,8 @@ class Dynamics:
     def _arrays(self, x, cmd):
         if not self.compiled:
             return x, cmd
-        if cmd is not self._cmd_key:          # the same setpoint list is held over a control period
-            self._cmd_key, self._cmd_arr = cmd, np.array(cmd, dtype=np.float64)
+        if cmd is not self._cmd_key or list(cmd) != self._cmd_copy:     # held over a control period (or changed)
+            self._cmd_key, self._cmd_copy, self._cmd_arr = cmd, list(cmd), np.array(cmd, dtype=np.float64)
         return np.array(x, dtype=np.float64), self._cmd_arr
 
     def rk4(self, x, omega_cmd, wind_ned, dt: float) -> list[float]:
