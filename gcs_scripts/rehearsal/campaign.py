@@ -75,9 +75,10 @@ class CampaignResult:
     interrupted : bool
         Ctrl-C stopped the campaign.
     wall_s : float
-        Wall time from submitting the first run to the last result, s.
+        Wall time from submitting the first run to the last result, s (the cluster's start and the workers'
+        imports excluded).
     n_workers : int
-        Worker threads of the cluster (one flight each at a time).
+        Worker threads of the cluster (one flight each at a time; the most seen during the campaign).
     cluster : str
         Which cluster ran it (``"LocalCluster 2 workers"`` or the scheduler address).
     """
@@ -129,20 +130,24 @@ class CampaignResult:
         return min(v) if v else math.nan
 
     def throughput(self) -> dict:
-        """Flights per minute and simulated seconds per wall second per worker.
+        """Flights per minute and simulated seconds per wall second per worker (and the CPU the workers got).
 
         Returns
         -------
         dict
             ``flights_per_min`` = finished runs / wall minutes; ``sim_s_per_wall_s_per_worker`` = the vehicle
             seconds of all runs (boot included) / wall seconds / worker threads; ``sim_s_per_wall_s`` (all
-            workers together); ``wall_s``; ``n_workers``.
+            workers together); ``sim_s_per_cpu_s`` = vehicle seconds / CPU seconds of the flying threads (the
+            speed of one flight on a free core); ``cpu_share_per_worker`` = CPU seconds / wall seconds / workers
+            (1.0: each worker had a core to itself; lower: the machine is shared); ``wall_s``; ``n_workers``.
         """
         sim = sum(r.sim_time_s for r in self.records)
+        cpu = sum(r.cpu_s for r in self.records)
         w = max(self.wall_s, 1e-9)
+        n = max(self.n_workers, 1)
         return {"flights_per_min": 60.0 * len(self.records) / w, "sim_s_per_wall_s": sim / w,
-                "sim_s_per_wall_s_per_worker": sim / w / max(self.n_workers, 1), "wall_s": self.wall_s,
-                "n_workers": self.n_workers}
+                "sim_s_per_wall_s_per_worker": sim / w / n, "sim_s_per_cpu_s": sim / cpu if cpu > 0 else math.nan,
+                "cpu_share_per_worker": cpu / w / n, "wall_s": self.wall_s, "n_workers": self.n_workers}
 
 
 def run_task(mission: RehearsalMission, spec, run_fn=None) -> RunRecord:
@@ -175,6 +180,8 @@ def run_task(mission: RehearsalMission, spec, run_fn=None) -> RunRecord:
 def local_cluster(n_workers: int | None = None):
     """A loopback LocalCluster: ``n_workers`` single-threaded worker processes, no dashboard, no retries.
 
+    A worker that dies is restarted by its nanny; the run it was flying is reported (``KilledWorker``).
+
     Parameters
     ----------
     n_workers : int or None
@@ -188,16 +195,23 @@ def local_cluster(n_workers: int | None = None):
     import dask
     import distributed
     n = n_workers or os.cpu_count() or 1
+    # allowed-failures 0: a run that kills its worker is not retried elsewhere; worker-saturation 1.0: a worker
+    # holds only the run it executes, so a dying worker takes no queued run down with it
     with dask.config.set({"distributed.scheduler.allowed-failures": 0,
-                          "distributed.worker.daemon": False}):
+                          "distributed.scheduler.worker-saturation": 1.0}):
         cluster = distributed.LocalCluster(n_workers=n, threads_per_worker=1, processes=True, host="127.0.0.1",
-                                           dashboard_address=None, worker_dashboard_address=None,
+                                           dashboard_address="127.0.0.1:0", worker_dashboard_address=None,
                                            silence_logs=50)
     try:
         with distributed.Client(cluster) as client:
             yield client
     finally:
         cluster.close()
+
+
+def _warm_up() -> None:
+    """Import the in-process composition (run on every worker before a campaign is timed)."""
+    from . import flight  # noqa: F401
 
 
 def _n_threads(client) -> int:
@@ -271,6 +285,7 @@ def _collect(client, mission, conditions, seeds, run_fn, progress, result: Campa
     """Submit every run and gather them as they finish (fills ``result``; Ctrl-C keeps what is done)."""
     import distributed
     tag = uuid.uuid4().hex[:8]
+    client.run(_warm_up)                         # imports the flight stack on every worker before the clock starts
     t0 = time.perf_counter()
     [mfut] = client.scatter([mission], broadcast=True)
     futs = {}
@@ -286,6 +301,7 @@ def _collect(client, mission, conditions, seeds, run_fn, progress, result: Campa
                 rec = RunRecord(s, Outcome.ERROR, reason=f"worker failed: {type(e).__name__}: {e}"[:300])
             result.records.append(rec)
             result.wall_s = time.perf_counter() - t0
+            result.n_workers = max(result.n_workers, _n_threads(client))    # workers may join late
             if progress is not None:
                 progress(len(result.records), len(seeds), rec)
     except KeyboardInterrupt:
