@@ -6,6 +6,7 @@ import math
 import numpy as np
 import pytest
 
+from autopilot.control.thrust_curve import apply_thrust_curve
 from autopilot.mixer import Mixer, effectiveness, moment_matrix
 from sitl.airframe import load_airframe
 from sitl.dynamics import Dynamics
@@ -38,15 +39,19 @@ def test_hexa_moment_matrix_is_the_notes_matrix(hexa):
 
 
 def test_moment_matrix_agrees_with_the_dynamics(hexa, hexa_mixer):
-    """Mixer effectiveness B (per unit command) equals the moments/thrust the simulator produces."""
+    """Mixer effectiveness B (per unit of rotor thrust fraction) equals the moments/thrust the simulator produces
+    once the output stage's THR_MDL_FAC maps the thrust fractions to ESC commands (the ESC is linear in rotor
+    speed: the fit leaves at most 0.35 % of a rotor's maximum thrust per rotor)."""
     d = Dynamics(hexa)
+    fac = dict(hexa.params)["THR_MDL_FAC"]
+    bound = 0.0035 * np.abs(hexa_mixer.B).sum(axis=1)
     rng = np.random.default_rng(0)
     for _ in range(5):
         u = rng.uniform(0.1, 0.9, 6)
         x = d.initial_state((0.0, 0.0, -10.0))
-        x[13:] = d.rotor_command(u, True)
+        x[13:] = d.rotor_command(apply_thrust_curve(u, fac), True)
         _, m, thrust = d.forces(x, (0.0, 0.0, 0.0))
-        np.testing.assert_allclose(hexa_mixer.B @ u, [*m, thrust], rtol=1e-12)
+        np.testing.assert_array_less(np.abs(hexa_mixer.B @ u - [*m, thrust]), bound)
 
 
 def test_hexa_normalisation_like_px4(hexa_mixer):
