@@ -39,9 +39,20 @@ def test_hexa_moment_matrix_is_the_notes_matrix(hexa):
 
 
 def test_moment_matrix_agrees_with_the_dynamics(hexa, hexa_mixer):
-    """Mixer effectiveness B (per unit of rotor thrust fraction) equals the moments/thrust the simulator produces
-    once the output stage's THR_MDL_FAC maps the thrust fractions to ESC commands (the ESC is linear in rotor
-    speed: the fit leaves at most 0.35 % of a rotor's maximum thrust per rotor)."""
+    """Mixer effectiveness B (per unit command) equals the moments/thrust the simulator produces."""
+    d = Dynamics(hexa)
+    rng = np.random.default_rng(0)
+    for _ in range(5):
+        u = rng.uniform(0.1, 0.9, 6)
+        x = d.initial_state((0.0, 0.0, -10.0))
+        x[13:] = [d.w_max * math.sqrt(v) for v in u]      # thrust fraction u (the plant's ESC is not linear in u)
+        _, m, thrust = d.forces(x, (0.0, 0.0, 0.0))
+        np.testing.assert_allclose(hexa_mixer.B @ u, [*m, thrust], rtol=1e-12)
+
+
+def test_allocation_through_the_output_stage_reaches_the_plant(hexa, hexa_mixer):
+    """Through the output stage's THR_MDL_FAC (thrust fraction -> ESC command) the plant produces the allocated
+    moments and thrust within the fit's 0.35 % of a rotor's maximum thrust per rotor."""
     d = Dynamics(hexa)
     fac = dict(hexa.params)["THR_MDL_FAC"]
     bound = 0.0035 * np.abs(hexa_mixer.B).sum(axis=1)
