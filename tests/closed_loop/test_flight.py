@@ -374,19 +374,23 @@ def wrong_hover(request):
     veh = takeoff_and_settle(SimConfig(seed=17, sensor_preset="px4_gazebo"), _params(MPC_THR_HOVER=request.param),
                              settle_s=5.0)
     samples = record(veh, 20.0, every_ticks=5)
-    af = veh.sim.af
-    return request.param, af.mass_kg * G / (af.n_rotors * af.thrust_max_n), veh.status.hover_thrust, samples
+    sim, af = veh.sim, veh.sim.af
+    # the plant's hover thrust: the ESC's speeds scale with the sagging pack voltage, thrust with its square
+    sag = sim.voltage_v / af.esc_voltage_ref_v
+    true_hover = af.mass_kg * G / (af.n_rotors * af.thrust_max_n * sag * sag)
+    return request.param, true_hover, veh.status.hover_thrust, samples
 
 
 def test_hover_with_a_wrong_hover_thrust_converges(wrong_hover):
     start, true_hover, hte, samples = wrong_hover
     alt_err = max(abs(-x[2] - TAKEOFF_ALT_M) for _, x in samples)
     print(f"\n[hover thrust] MPC_THR_HOVER {start}: estimate {hte.hover_thrust:.4f} (valid {hte.valid}, "
-          f"var {hte.hover_thrust_var:.1e}), true m g / T_max {true_hover:.4f}; max altitude error {alt_err:.3f} m "
-          f"over 20 s of hold")
+          f"var {hte.hover_thrust_var:.1e}), the plant's m g / T_max(V) {true_hover:.4f}; max altitude error "
+          f"{alt_err:.3f} m over 20 s of hold")
     assert hte.valid
-    # PX4 keeps the estimate within MPC_THR_HOVER +- HTE_THR_RANGE (0.2): from 0.7 it stops at 0.5
-    assert abs(hte.hover_thrust - max(true_hover, start - 0.2)) < HOVER_EST_ERR_MAX
+    # PX4 keeps the estimate within MPC_THR_HOVER +- HTE_THR_RANGE (0.2): from 0.3 it stops at 0.5
+    expected = min(max(true_hover, start - 0.2), start + 0.2)
+    assert abs(hte.hover_thrust - expected) < HOVER_EST_ERR_MAX
     assert alt_err <= WRONG_HOVER_ALT_ERR_MAX_M
 
 
