@@ -42,19 +42,20 @@ from sitl.lockstep import SimConfig, Simulation
 from sitl.vehicle import Vehicle, make_vehicle
 
 TAKEOFF_ALT_M = 10.0
-# Limits: about twice the figures measured on the EKF (2 vCPU AMD EPYC, the test's seed and two others; the mean
-# of the three where they spread; docs/control.md has the table).
-HOLD_ALT_ERR_MAX_M = 0.25          # measured 0.073 (seed 3), 0.175, 0.136
-HOLD_DRIFT_MAX_M = 0.9             # measured 0.41, 0.56, 0.42 (the EKF's GPS-driven wander)
-HOLD_FROM_HOME_MAX_M = 1.0         # measured 0.61, 0.65, 0.31
-RISE_MAX_S = 3.0                   # on the estimate: measured 1.29 (seed 7), 1.61, 1.46
-OVERSHOOT_MAX = 0.30               # on the estimate: measured 15.5 %, 13.6 %, 15.1 %
-FINAL_ERR_MAX_M = 0.3              # truth vs target, mean over the last 2 s: measured 0.083, 0.139, 0.239
-LATERAL_MAX_M = 0.4                # measured 0.125, 0.283, 0.220
-SQUARE_RMS_MAX_M = 0.3             # measured 0.154 (seed 11), 0.156, 0.117
-WIND_RMS_MAX_M = 0.6               # measured 0.394 (seed 13), 0.226, 0.277
-HOVER_EST_ERR_MAX = 0.005          # measured 0.0022 (from 0.3), 0.0000 (from 0.7: the range bound 0.5)
-WRONG_HOVER_ALT_ERR_MAX_M = 0.13   # measured 0.063, 0.057
+# Limits: about twice the figures measured on the EKF (2 vCPU AMD EPYC, the test's seed and two others; twice the mean
+# of the three where they spread; docs/control.md has the table).  Plant: wt-plant's kernel (ESC linear in speed and
+# scaled by the sagging pack, quadratic and rotor drag, rotor inertia, spring-damper ground contact).
+HOLD_ALT_ERR_MAX_M = 0.25          # measured 0.075 (seed 3), 0.179, 0.136
+HOLD_DRIFT_MAX_M = 0.9             # measured 0.43, 0.54, 0.43 (the EKF's GPS-driven wander)
+HOLD_FROM_HOME_MAX_M = 1.0         # measured 0.61, 0.66, 0.32
+RISE_MAX_S = 3.0                   # on the estimate: measured 1.64 (seed 7), 1.61, 1.62
+OVERSHOOT_MAX = 0.30               # on the estimate: measured 15.0 %, 13.5 %, 17.1 %
+FINAL_ERR_MAX_M = 0.3              # truth vs target, mean over the last 2 s: measured 0.094, 0.135, 0.254
+LATERAL_MAX_M = 0.4                # measured 0.142, 0.297, 0.134
+SQUARE_RMS_MAX_M = 0.3             # measured 0.146 (seed 11), 0.153, 0.117
+WIND_RMS_MAX_M = 0.7               # measured 0.448 (seed 13), 0.296, 0.356
+HOVER_EST_ERR_MAX = 0.005          # measured 0.0000 (from 0.3: the range bound 0.5), 0.0019 (from 0.7)
+WRONG_HOVER_ALT_ERR_MAX_M = 0.15   # measured 0.074, 0.057
 
 
 # ----------------------------------------------------------------------------- helpers
@@ -237,8 +238,8 @@ def test_roll_step_10deg_on_truth(roll_step):
     rise, overshoot, settle = step_metrics(t, roll, t0, 0.0, step)
     print(f"\n[roll step] 10-90 % rise {rise * 1e3:.0f} ms, overshoot {overshoot * 100:.1f} %, "
           f"5 % settling {settle * 1e3:.0f} ms, final {math.degrees(roll[-1]):.2f} deg")
-    assert rise <= 0.28                # measured 0.140 s (the new ESC through THR_MDL_FAC)
-    assert overshoot <= 0.04           # measured 1.6 %
+    assert rise <= 0.30                # measured 0.152 s (the new plant through THR_MDL_FAC)
+    assert overshoot <= 0.05           # measured 2.2 %
     assert abs(roll[-1] - step) < 0.05 * step
 
 
