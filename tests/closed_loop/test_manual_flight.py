@@ -85,7 +85,7 @@ def test_altctl_full_forward_stick_tilts_to_the_limit_and_holds_altitude():
     s = pl.truth()
     assert abs(min(tilts) - 35.0) < 3.0 and abs(max(tilts) - 35.0) < 3.0, (min(tilts), max(tilts))
     assert max(dz) < 0.5, max(dz)
-    assert s.vel_ned_m_s[0] > 10.0                 # heading north: forward is north
+    assert s.vel_ned_m_s[0] > 8.0                  # heading north: forward is north (9.5 m/s with quadratic drag)
     assert pl.veh.status.mode == Mode.ALTCTL
 
 
