@@ -27,6 +27,10 @@ from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
 
 
+#: No-load current of one motor and its ESC while spinning, A (a 2212-class motor on a 4S pack).
+ESC_NO_LOAD_CURRENT_A = 0.5
+
+
 @dataclass(frozen=True)
 class SimConfig:
     """What the simulated world is built from (one vehicle).
@@ -215,9 +219,11 @@ class Simulation:
         """ESC telemetry now: each rotor's speed and the current its ESC draws.
 
         The current is the rotor's aerodynamic shaft power ``k_m k_n Omega^3`` over 70 % electrical
-        efficiency and the battery voltage (the battery model's total current is their sum), reported
-        in 0.01 A steps; the speed in 0.1 rad/s steps.  Both come from the rotor's actual speed, so a
-        stopped or failed rotor shows in them whatever made it stop.
+        efficiency and the battery voltage, plus the motor's and ESC's no-load current
+        (:data:`ESC_NO_LOAD_CURRENT_A`, fading in below the idle speed), reported in 0.01 A steps; the
+        speed in 0.1 rad/s steps.  Both come from the rotor's actual speed, so a stopped or failed rotor
+        shows in them whatever made it stop.  (Without the no-load part a rotor commanded to 0.3 would draw
+        0.3 A, under PX4's default ``FD_ACT_MOT_C2T`` threshold of 0.6 A: a false motor failure.)
 
         Returns
         -------
@@ -225,8 +231,10 @@ class Simulation:
             ``t_us`` now, us; rotor speeds, rad/s; ESC currents, A (rotor order).
         """
         k = self.af.k_m * self.af.k_n / (0.7 * max(self.voltage_v, 1.0))
+        i0, w_idle = ESC_NO_LOAD_CURRENT_A, max(self.af.rotor_speed_min_rad_s, 1.0)
         om = self.x[13:]
-        return EscSample(self.t_us, tuple(round(w, 1) for w in om), tuple(round(k * w * w * w, 2) for w in om))
+        return EscSample(self.t_us, tuple(round(w, 1) for w in om),
+                         tuple(round(k * w * w * w + i0 * min(1.0, abs(w) / w_idle), 2) for w in om))
 
     def set_calibration_pose(self, q_wxyz: tuple | None, rate_frd_rad_s: tuple = (0.0, 0.0, 0.0)) -> None:
         """Hold the vehicle on the ground in an attitude, optionally turning it, as a user calibrating it would.

@@ -95,8 +95,10 @@ def test_gps_error_correlated_and_reported_accuracy_consistent():
     assert rms[2] == pytest.approx(epv, rel=0.2)
     assert vstd[0] == pytest.approx(sacc, rel=0.1) and vstd[1] == pytest.approx(sacc, rel=0.1)
     assert abs(rho - expected_rho) < 0.12
-    # not white: consecutive fixes are strongly correlated (the white-only model had ~0)
-    assert _autocorr(errs[:, 0], 1) > 0.8
+    # not white: consecutive fixes are strongly correlated (the white-only model had ~0): the correlated
+    # part's share of the variance, 0.8 with 0.1 m correlated and 0.05 m white
+    share = p.gps_rw_std_h_m ** 2 / (p.gps_rw_std_h_m ** 2 + p.gps_pos_std_h_m ** 2)
+    assert _autocorr(errs[:, 0], 1) > 0.9 * share > 0.5
 
 
 def test_gps_delay_buffer_exact_and_stamped_at_delivery():
