@@ -40,10 +40,14 @@ current cost is never checked (lazy, as OMPL's delayed collision checking).
 from __future__ import annotations
 
 import math
+import time as _time
 
 import numpy as np
 
+from .connect import BatchConnect, reroot
+from .grid_seed import lattice_path
 from .rrt import RRT, steer
+from .shortcut import _resample
 from .sampling import unit_ball_volume
 
 __all__ = ["RRTStar", "gamma_star", "near_radius"]
@@ -114,13 +118,16 @@ class RRTStar(RRT):
         False: plain RRT extensions until the first solution.
     prefetch : int
         Iterations whose SampleFree/Nearest/Steer/ObstacleFree are batched (1 = sequential).
+    lattice_cells : int
+        Size of the coarse lattice of :func:`grid_seed.lattice_path` tried by :meth:`explore_bidirectional`
+        when RRT-Connect has not met after ``connect_first_iterations`` samples (0 disables it).
+    connect_first_iterations : int
+        RRT-Connect samples before the lattice search.
     **kw
         Passed to :class:`RRT` (``radius``, ``eta``, ``goal_radius``, ``goal_bias``, ...).
 
     Attributes
     ----------
-    gamma_free : float
-        ``rewire_factor * gamma*`` for the free volume, m.
     rewires : int
         Rewires done.
     last_radius : float
@@ -130,22 +137,25 @@ class RRTStar(RRT):
 
     def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
                  free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
-                 prefetch: int = 16, **kw):
+                 prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 250, **kw):
         super().__init__(world, start, goal, rng, **kw)
+        self.lattice_cells = int(lattice_cells)
+        self.connect_first_iterations = int(connect_first_iterations)
         self.rewire_before_solution = bool(rewire_before_solution)
         self.d = 3
         self.rewire_factor = float(rewire_factor)
         self.informed = bool(informed)
-        self.free_volume = float(free_volume) if free_volume is not None else \
-            world.free_volume_mc(rng, mc_samples, self.radius)
-        self.gamma_free = self.rewire_factor * gamma_star(self.free_volume, self.d)
+        self._free_volume = float(free_volume) if free_volume is not None else None
+        self._mc_samples = int(mc_samples)
         self.rewires = 0
         self.last_radius = self.eta
         self.prefetch = int(prefetch)
         self._queue: list = []
 
     def explore_bidirectional(self, *, deadline=None, max_iterations=None, clock=None, t0=None) -> bool:
-        """Find the first solution with RRT-Connect (see connect.py) and adopt its merged, re-rooted tree.
+        """Find the first solution and adopt it as the tree: RRT-Connect (see connect.py) for
+        ``connect_first_iterations`` samples, then the coarse lattice route (grid_seed.py; the tree becomes its
+        chain), then RRT-Connect until the deadline (its merged, re-rooted tree is adopted).
 
         Parameters
         ----------
@@ -163,17 +173,31 @@ class RRTStar(RRT):
         bool
             :attr:`solved` (False also if the goal itself is not clear).
         """
-        import time as _time
-
-        from .connect import BatchConnect, reroot
         clock = clock or _time.perf_counter
         t0 = clock() if t0 is None else t0
         if self.solved or not self.world.points_clear(self.goal, self.radius)[0]:
             return self.solved
         bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
-        ok = bi.run(deadline=deadline, max_iterations=max_iterations, clock=clock)
+
+        def search(limit):
+            lim = limit if max_iterations is None else max(0, min(limit, max_iterations - bi.iterations))
+            ok = bi.run(deadline=deadline, max_iterations=lim, clock=clock)
+            return ok
+
+        # 1) a few cheap RRT-Connect rounds (easy worlds); 2) the coarse lattice route (long corridors,
+        # clutter); 3) RRT-Connect until the deadline (passages finer than the lattice)
+        ok = search(self.connect_first_iterations)
+        lattice = None
+        if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
+            lattice = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells)
+        if lattice is None and not ok:
+            ok = search(1 << 62)
         self.iterations += bi.iterations
         self.collision_checks += bi.collision_checks
+        if lattice is not None:
+            self._adopt_path(lattice)
+            self.t_first = clock() - t0
+            return True
         if not ok:
             return False
         self.tree = reroot(bi.trees[0], bi.trees[1], bi.link)
@@ -182,6 +206,32 @@ class RRTStar(RRT):
         self._best_goal = -2
         self.t_first = clock() - t0
         return True
+
+    @property
+    def free_volume(self) -> float:
+        """``mu(X_free)``, m^3: the given value, else a Monte-Carlo estimate drawn from ``rng`` when first
+        needed (after the first solution, so it does not delay it)."""
+        if self._free_volume is None:
+            self._free_volume = float(self.world.free_volume_mc(self.rng, self._mc_samples, self.radius))
+        return self._free_volume
+
+    @property
+    def gamma_free(self) -> float:
+        """``rewire_factor * gamma*`` for the free volume, m."""
+        return self.rewire_factor * gamma_star(self.free_volume, self.d)
+
+    def _adopt_path(self, P) -> None:
+        """Replace the tree by the chain of the checked path P (resampled to steps <= eta), start first."""
+        from .tree import Tree
+        P = _resample(np.asarray(P, float), self.eta)
+        T = Tree(self.start, max(4096, 4 * len(P)))
+        i = 0
+        for x in P[1:]:
+            i = T.add(x, i, T.cost[i] + float(np.linalg.norm(x - T.X[i])))
+        self.tree = T
+        self.goal_nodes = []
+        for k in range(T.n):
+            self._register(k)
 
     # ------------------------------------------------------------------ informed set
     def c_informed(self) -> float:
