@@ -14,12 +14,13 @@ Deterministic: no randomness, the result depends only on the world and the argum
 from __future__ import annotations
 
 import math
+import time
 
 import numpy as np
 from scipy.sparse import coo_matrix
 from scipy.sparse.csgraph import dijkstra
 
-from .shortcut import greedy_shortcut
+from .shortcut import greedy_shortcut, simplify_collinear
 
 __all__ = ["lattice_path", "lattice_shape"]
 
@@ -67,7 +68,8 @@ def _connect_end(world, p, C, free_idx, shape, size, lo, radius, reach: int):
 
 
 def lattice_path(world, start, goal, radius: float, *, n_cells: int = 12000, reach: int = 2,
-                 shortcut: bool = True) -> np.ndarray | None:
+                 shortcut: bool = True, window: int = 6, deadline: float | None = None,
+                 clock=time.perf_counter) -> np.ndarray | None:
     """Cheapest lattice route start -> goal (see the module docstring), greedily shortcut.
 
     Parameters
@@ -83,7 +85,14 @@ def lattice_path(world, start, goal, radius: float, *, n_cells: int = 12000, rea
     reach : int
         The start and goal are joined to free nodes at most this many cells away.
     shortcut : bool
-        Greedy shortcut of the route (``shortcut.greedy_shortcut``).
+        Greedy shortcut of the route (``shortcut.greedy_shortcut``) after merging collinear vertices.
+    window : int
+        Later vertices tried from each kept one by that shortcut (small: long shortcuts are the
+        post-processing's job, and each checked segment costs time here).
+    deadline : float, optional
+        Give up (None) when ``clock()`` passes it between the stages, s.
+    clock : callable
+        Returns seconds (default ``time.perf_counter``).
 
     Returns
     -------
@@ -99,6 +108,8 @@ def lattice_path(world, start, goal, radius: float, *, n_cells: int = 12000, rea
     C = lo + (grid + 0.5) * size
     free = world.points_clear(C, radius + h) if world.n_obstacles else world.contains(C)
     n = len(C)
+    if deadline is not None and clock() >= deadline:
+        return None
     free_idx = np.where(free, np.arange(n), -1)
     if not free.any():
         return None
@@ -128,6 +139,8 @@ def lattice_path(world, start, goal, radius: float, *, n_cells: int = 12000, rea
     if world.segments_free(start, goal, radius)[0]:
         return np.vstack([start, goal])
     I, J, W = np.concatenate(I), np.concatenate(J), np.concatenate(W)
+    if deadline is not None and clock() >= deadline:
+        return None
     G = coo_matrix((W, (I, J)), shape=(n + 2, n + 2)).tocsr()
     dist, pred = dijkstra(G, directed=False, indices=s_id, return_predecessors=True)
     if not math.isfinite(dist[g_id]):
@@ -138,6 +151,9 @@ def lattice_path(world, start, goal, radius: float, *, n_cells: int = 12000, rea
         route.append(u)
         u = int(pred[u])
     P = np.vstack([start, C[route[::-1]], goal])
+    if deadline is not None and clock() >= deadline:
+        return None
+    P = simplify_collinear(P)  # lattice routes run straight through many nodes
     if shortcut:
-        P = greedy_shortcut(world, P, radius)
+        P = greedy_shortcut(world, P, radius, window=window)
     return P

@@ -137,7 +137,7 @@ class RRTStar(RRT):
 
     def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
                  free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
-                 prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 250, **kw):
+                 prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 108, **kw):
         super().__init__(world, start, goal, rng, **kw)
         self.lattice_cells = int(lattice_cells)
         self.connect_first_iterations = int(connect_first_iterations)
@@ -154,8 +154,9 @@ class RRTStar(RRT):
 
     def explore_bidirectional(self, *, deadline=None, max_iterations=None, clock=None, t0=None) -> bool:
         """Find the first solution and adopt it as the tree: RRT-Connect (see connect.py) for
-        ``connect_first_iterations`` samples, then the coarse lattice route (grid_seed.py; the tree becomes its
-        chain), then RRT-Connect until the deadline (its merged, re-rooted tree is adopted).
+        ``connect_first_iterations`` samples, then the coarse lattice route (grid_seed.py, its
+        route hung between the two trees), then RRT-Connect until the deadline; the merged tree is re-rooted at
+        the start and adopted.
 
         Parameters
         ----------
@@ -189,16 +190,22 @@ class RRTStar(RRT):
         ok = search(self.connect_first_iterations)
         lattice = None
         if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
-            lattice = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells)
+            lattice = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
+                                   deadline=deadline, clock=clock)
         if lattice is None and not ok:
             ok = search(1 << 62)
         self.iterations += bi.iterations
         self.collision_checks += bi.collision_checks
         if lattice is not None:
-            self._adopt_path(lattice)
-            self.t_first = clock() - t0
-            return True
-        if not ok:
+            # hang the lattice route (checked edges, resampled to <= eta) from the start tree's root and join
+            # its last vertex (the goal) to the goal tree's root: the merged tree keeps both trees' nodes
+            Ts = bi.trees[0]
+            P = _resample(np.asarray(lattice, float), self.eta)
+            ia = 0
+            for x in P[1:-1]:
+                ia = Ts.add(x, ia, Ts.cost[ia] + float(np.linalg.norm(x - Ts.X[ia])))
+            bi.link = (ia, 0)
+        elif not ok:
             return False
         self.tree = reroot(bi.trees[0], bi.trees[1], bi.link)
         d = np.linalg.norm(self.tree.X[:self.tree.n] - self.goal, axis=1)
@@ -219,19 +226,6 @@ class RRTStar(RRT):
     def gamma_free(self) -> float:
         """``rewire_factor * gamma*`` for the free volume, m."""
         return self.rewire_factor * gamma_star(self.free_volume, self.d)
-
-    def _adopt_path(self, P) -> None:
-        """Replace the tree by the chain of the checked path P (resampled to steps <= eta), start first."""
-        from .tree import Tree
-        P = _resample(np.asarray(P, float), self.eta)
-        T = Tree(self.start, max(4096, 4 * len(P)))
-        i = 0
-        for x in P[1:]:
-            i = T.add(x, i, T.cost[i] + float(np.linalg.norm(x - T.X[i])))
-        self.tree = T
-        self.goal_nodes = []
-        for k in range(T.n):
-            self._register(k)
 
     # ------------------------------------------------------------------ informed set
     def c_informed(self) -> float:
