@@ -3,6 +3,9 @@
     python bench/planner_vs_ompl.py                       # 8 scenarios x budgets 0.2,1.0 x 10 seeds
     python bench/planner_vs_ompl.py --seeds 3 --budgets 0.2 --only 01,04 --md /tmp/bench.md
 
+Run time: the default run (2 planners x 8 scenarios x 2 budgets x 10 seeds) takes about 7 minutes on a
+2-vCPU machine (OMPL's set-up on 08_clutter300 and its simplification run outside its budget).
+
 The shared harness (``rrtbench``) is imported from the scenario directory's parent (not copied).  It
 validates every returned path independently.  OMPL (pip ``ompl==2.0.1``) is a bench-only dependency; if it
 is not importable only our planner runs.
@@ -21,6 +24,26 @@ DEFAULT_SCEN = os.path.join(os.path.dirname(os.path.dirname(os.path.abspath(__fi
                             "planning", "scenarios")
 if not os.path.isdir(DEFAULT_SCEN):
     DEFAULT_SCEN = "/work/shared/bench/planning/scenarios"
+
+
+def t_first_all_ms(rows) -> float:
+    """Median time to the first solution over ALL runs of a cell, a failed run counting as infinitely slow.
+
+    The harness's ``t_first_med`` is the median over the successful runs only, which flatters a planner
+    that fails often (only its lucky, fast runs count).
+
+    Parameters
+    ----------
+    rows : list of dict
+        Harness rows (``success``, ``t_first`` in s) of one scenario, planner and budget.
+
+    Returns
+    -------
+    float
+        ms; inf when half or more of the runs failed.
+    """
+    ts = sorted(r["t_first"] if r["success"] and r["t_first"] == r["t_first"] else math.inf for r in rows)
+    return statistics.median(ts) * 1e3 if ts else math.nan
 
 
 def main(argv=None) -> int:
@@ -64,18 +87,27 @@ def main(argv=None) -> int:
                 g = aggregate(sub)[0]
                 print(f"{sc['name']:16s} {pname:10s} {b:4.1f}s succ {g['successes']:2d}/{g['runs']:<2d} "
                       f"ratio {g['ratio_med']:.3f} t_first {g['t_first_med'] * 1e3:7.1f} ms "
+                      f"(all runs {t_first_all_ms(sub):7.1f} ms) "
                       f"wall {g['t_wall_med']:.3f}s it {g['iterations_med']}", flush=True)
     agg = aggregate(rows)
+    cells: dict = {}
+    for r in rows:
+        cells.setdefault((r["scenario"], r["planner"], r["budget_s"]), []).append(r)
     lines = ["# Our RRT* vs OMPL RRT* (shared scenarios)", ""]
     if note:
         lines += [note, ""]
     lines += [f"{a.seeds} seeds per cell; ratio = median final cost / reference cost over the successful runs; "
-              "t_first = median time to the first solution; wall = median wall time of the whole call.", "",
-              "| scenario | planner | budget [s] | success | median cost / ref | median t_first [ms] | wall [s] |",
-              "|---|---|---:|---:|---:|---:|---:|"]
+              "t_first = median time to the first solution over the successful runs (the harness's figure); "
+              "t_first all = the median over all runs, a failure counting as infinitely slow; "
+              "wall = median wall time of the whole call.", "",
+              "| scenario | planner | budget [s] | success | median cost / ref | median t_first [ms] | "
+              "t_first all [ms] | wall [s] |",
+              "|---|---|---:|---:|---:|---:|---:|---:|"]
     for g in agg:
         lines.append(f"| {g['scenario']} | {g['planner']} | {g['budget_s']:g} | {g['successes']}/{g['runs']} | "
-                     f"{g['ratio_med']:.3f} | {g['t_first_med'] * 1e3:.1f} | {g['t_wall_med']:.3f} |")
+                     f"{g['ratio_med']:.3f} | {g['t_first_med'] * 1e3:.1f} | "
+                     f"{t_first_all_ms(cells[(g['scenario'], g['planner'], g['budget_s'])]):.1f} | "
+                     f"{g['t_wall_med']:.3f} |")
     lines += ["", "Geometric mean of the median ratio over scenarios with at least one success:", ""]
     for pname in planners:
         for b in budgets:
