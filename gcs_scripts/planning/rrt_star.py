@@ -137,7 +137,7 @@ class RRTStar(RRT):
 
     def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
                  free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
-                 prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 108, **kw):
+                 prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 252, **kw):
         super().__init__(world, start, goal, rng, **kw)
         self.lattice_cells = int(lattice_cells)
         self.connect_first_iterations = int(connect_first_iterations)
