@@ -216,6 +216,8 @@ class BatchConnect:
         self.lo, self.hi = world.lo, world.hi
         self.trees = [Tree(self.start), Tree(self.goal)]
         self.batch0 = 4
+        self.resume_batch = True  # a later run() call continues with the batch size reached so far
+        self._cur = 0
         self.domain_radius = 2.0 * self.eta if domain_radius is None else float(domain_radius)
         self.oversample = max(1, int(oversample)) if self.domain_radius > 0 else 1
         self._dom = [np.full(256, np.inf), np.full(256, np.inf)]
@@ -362,7 +364,8 @@ class BatchConnect:
 
     def run(self, *, deadline=None, max_iterations=None, clock=time.perf_counter) -> bool:
         """Rounds until the trees meet.  The batch size starts at ``batch0`` and doubles every round up to
-        ``batch``: easy problems are solved by the first small rounds, hard ones soon use full batches.
+        ``batch``: easy problems are solved by the first small rounds, hard ones soon use full batches.  A
+        further call continues with the batch size reached (``resume_batch``).
 
         Parameters
         ----------
@@ -379,10 +382,11 @@ class BatchConnect:
             True if the trees met.
         """
         it0 = self.iterations
-        cur = max(1, min(self.batch0, self.batch))
+        cur = self._cur if self.resume_batch and self._cur else max(1, min(self.batch0, self.batch))
         while self.link is None:
             k = cur
             cur = min(self.batch, 2 * cur)
+            self._cur = cur
             if max_iterations is not None:
                 k = min(k, max_iterations - (self.iterations - it0))
                 if k <= 0:
