@@ -54,7 +54,7 @@ def _tilt_deg(x) -> float:
     return math.degrees(math.acos(max(-1.0, min(1.0, c))))
 
 
-@pytest.mark.parametrize("name", ["hexa_x", "quad_x", "octo_x", "hexa_x_notes"])
+@pytest.mark.parametrize("name", ["hexa_x", "octo_x"] + [pytest.param(n, marks=pytest.mark.slow) for n in ("quad_x", "hexa_x_notes")])
 def test_takeoff_and_hold_on_each_airframe(name):
     alt_err, drift, max_tilt = _fly(name)
     assert alt_err < 0.15             # measured 0.071 m on each airframe (seed 4)

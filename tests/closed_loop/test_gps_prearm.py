@@ -52,7 +52,7 @@ def _ground(seed: int, seconds: float, preset=None):
     return first, fails, mx
 
 
-@pytest.mark.parametrize("seed", [1, 2, 3])
+@pytest.mark.parametrize("seed", [1, pytest.param(2, marks=pytest.mark.slow), pytest.param(3, marks=pytest.mark.slow)])
 def test_gnss_checks_pass_on_the_ground_for_5_min(seed):
     first, fails, mx = _ground(seed, 300.0)
     print(f"\nseed {seed}: GNSS checks passed at {first:.2f} s, failing fixes afterwards {fails}; max drift "

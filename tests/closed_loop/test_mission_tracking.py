@@ -62,6 +62,7 @@ def test_climbs_descents_and_level_legs_on_the_estimate(legs_flight):
         assert xt <= 0.5, f"{kind}: cross-track {xt:.2f} m"
 
 
+@pytest.mark.slow           # the same world flies end to end in tests/e2e/test_planned_missions_e2e.py
 def test_bug_trap_mission_with_the_margin_keeps_its_clearance_on_truth():
     # Given the bug trap planned with the flight margin, When flown in process on the EKF
     w = load_world(os.path.join(ROOT, "sitl", "worlds", "bug_trap.json"))

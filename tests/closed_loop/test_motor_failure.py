@@ -90,7 +90,7 @@ def _land_and_wait(veh, watch, max_s=40.0):
 
 
 # ----------------------------------------------------------------------------- hover, each motor
-@pytest.mark.parametrize("motor", range(1, 7))
+@pytest.mark.parametrize("motor", [1, 2] + [pytest.param(m, marks=pytest.mark.slow) for m in range(3, 7)])
 def test_hexa_survives_each_motor_at_a_10m_hover_and_lands(motor):
     # Given the hexa hovering at 10 m on the EKF
     veh, _ = _hover()

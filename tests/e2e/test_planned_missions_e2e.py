@@ -96,6 +96,7 @@ def test_bug_trap_flown_with_the_margin(tmp_path):
 
 
 @pytest.mark.skipif(not os.path.isdir(SCEN), reason="shared scenarios not present")
+@pytest.mark.slow
 def test_shared_open_wall_flown_with_the_margin(tmp_path):
     world, r = _fly(os.path.join(SCEN, "01_open_wall.json"), tmp_path, 1)
     _judge(world, r)

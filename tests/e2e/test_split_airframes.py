@@ -23,7 +23,8 @@ SPEED = 5.0
 ALT_M = 5.0
 
 
-@pytest.mark.parametrize("k,airframe", enumerate(["hexa_x", "quad_x", "octo_x", "hexa_x_notes"]))
+@pytest.mark.parametrize("k,airframe", [(0, "hexa_x"), (1, "quad_x")] + [pytest.param(k, a, marks=pytest.mark.slow)
+                                                                    for k, a in ((2, "octo_x"), (3, "hexa_x_notes"))])
 def test_split_mode_flies_each_airframe(tmp_path, k, airframe):
     n = 116 + k
     api, gcs = free_port(), free_port()

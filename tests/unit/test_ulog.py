@@ -245,7 +245,8 @@ def test_log_session_modes(mode, boot, seq):
     assert s.shutdown() is (LogAction.STOP if mode == LogMode.BOOT_TO_SHUTDOWN else LogAction.NONE)
 
 
-@pytest.mark.parametrize("mode, files", [(0, 2), (1, 2), (2, 1), (-1, 0)])
+@pytest.mark.parametrize("mode, files", [(0, 2), pytest.param(1, 2, marks=pytest.mark.slow), (2, 1),
+                                         pytest.param(-1, 0, marks=pytest.mark.slow)])
 def test_one_log_per_arming(tmp_path, mode, files):
     # Given two takeoff/land cycles, Then SDLOG_MODE 0 and 1 write two logs, 2 one, -1 none
     logger, _, _ = _fly(tmp_path, mode=mode, armings=2)
