@@ -210,7 +210,7 @@ async def _fly_into_exclusion(sitl: Sitl, link: GcsLink, expect_mode: str):
     return deepest, modes
 
 
-@pytest.mark.parametrize("gf_action, mode", [(2, "HOLD"), (3, "RETURN_TO_LAUNCH")])
+@pytest.mark.parametrize("gf_action, mode", [pytest.param(2, "HOLD", marks=pytest.mark.slow), (3, "RETURN_TO_LAUNCH")])
 def test_mavsdk_geofence_goto_through_an_exclusion_circle(tmp_path, gf_action, mode):
     sitl = Sitl(tmp_path / "sitl.log", f"GF_ACTION={gf_action}")
     link = None

@@ -136,13 +136,18 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path, mission):
     write_plan_file(mission, str(plan))
     wfile.write_text(json.dumps(WORLD))
     p = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rehearse", "--plan", str(plan), "--world", str(wfile),
-                          "--runs", "3", "--seed", "10", "--workers", "1", "--out", str(out)],
+                          "--runs", "6", "--seed", "10", "--workers", "1", "--out", str(out)],
                          stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(), cwd=ROOT)
     try:
-        # When Ctrl-C arrives after the first run finished
-        for line in p.stderr:
-            if "1/3 runs" in line:
+        # When Ctrl-C arrives after the first run finished (the progress bar redraws with \r, not newlines:
+        # read the raw bytes as they come)
+        seen, fd = b"", p.stderr.fileno()
+        while b"1/6 runs" not in seen:
+            chunk = os.read(fd, 4096)
+            if not chunk:
                 break
+            seen += chunk
+        assert b"1/6 runs" in seen, seen[-500:]
         p.send_signal(signal.SIGINT)
         stdout, stderr = p.communicate(timeout=120)
     finally:
@@ -152,7 +157,7 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path, mission):
     # Then the finished run is printed and written, and the exit status says interrupted
     d = json.loads((out / "campaign.json").read_text())
     assert p.returncode == 130 and d["summary"]["interrupted"] is True
-    assert 1 <= len(d["runs"]) < 3 and d["runs"][0]["seed"] == 10 and d["runs"][0]["outcome"] == "completed"
+    assert 1 <= len(d["runs"]) < 6 and d["runs"][0]["seed"] == 10 and d["runs"][0]["outcome"] == "completed"
     assert "(interrupted)" in stdout
 
 

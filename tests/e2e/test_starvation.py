@@ -282,7 +282,7 @@ def run_case(speed: float, n_hogs: int, instance: int, log_path: str, log=print,
     return res, judge(res, text)
 
 
-@pytest.mark.parametrize("speed", [5.0, 10.0])
+@pytest.mark.parametrize("speed", [pytest.param(5.0, marks=pytest.mark.slow), 10.0])
 def test_flight_under_cpu_starvation(speed, tmp_path):
     gc.quiet_mavsdk_log()
     n = pick_instance(50 if speed == 5.0 else 55)
