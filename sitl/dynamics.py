@@ -135,6 +135,18 @@ class Dynamics:
             self._W = [0.0] * wsize
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
+        if self.compiled:
+            self._warm_up()
+
+    def _warm_up(self) -> None:
+        """Run both compiled entry points once, at construction (numba compiles or loads its cache now, not at
+        the first armed step: a cold compile takes seconds, during which a lockstep vehicle would stall)."""
+        x = self.initial_state((0.0, 0.0, -10.0))
+        w = [float(self.w_min)] * self.n
+        self._rk4_touch(x, w, (0.0, 0.0, 0.0), 0.001)
+        self.specific_force_frd(x[:13] + w, (0.0, 0.0, 0.0), False)
+        self._cmd_key = self._cmd_copy = self._cmd_arr = None
+        self.reset_contacts()
 
     def reset_contacts(self) -> None:
         """Forget the contact anchors and the touchdown (e.g. after moving the vehicle by hand)."""

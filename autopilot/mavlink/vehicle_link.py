@@ -51,6 +51,9 @@ _IGN_AX, _IGN_AY, _IGN_AZ = 64, 128, 256
 _FORCE, _IGN_YAW, _IGN_YAW_RATE = 512, 1024, 2048
 
 
+#: PARAM_VALUEs per chunk and chunk interval (wall time, us) of a PARAM_REQUEST_LIST answer: 1100 per second.
+PARAM_BURST, PARAM_BURST_INTERVAL_US = 11, 10_000
+
 class MavlinkVehicle:
     """The vehicle's MAVLink side (sans-I/O): message dispatch, protocol servers and telemetry streams.
 
@@ -79,7 +82,9 @@ class MavlinkVehicle:
         self.compid = compid
         self.mav_type = mav_type
         self.mission = MissionServer(sysid, compid)
-        self.param_server = ParamServer(params, sysid, compid)
+        # PARAM_REQUEST_LIST paced on wall time as PX4 streams it (~1.1 kHz: 876 in 0.8 s in the v1.15.3 recording):
+        # a burst of 300 datagrams overflows a ground station's UDP receive buffer
+        self.param_server = ParamServer(params, sysid, compid, burst=PARAM_BURST, interval_us=PARAM_BURST_INTERVAL_US)
         self.commands = CommandHandler(self)
         self.ftp = FtpServer(None, sysid, compid)        # MAVLink FTP; files attached by the shell
         self.logs = LogServer(None, sysid, compid)       # log download; the log store attached by the shell
@@ -498,7 +503,7 @@ class MavlinkVehicle:
             self._sync_mission()
             return out
         if typ.startswith("PARAM_"):
-            return self.param_server.handle(msg, t_us, peer)
+            return self.param_server.handle(msg, int(wall_s * 1e6), peer)      # wall-paced list
         if typ == "FILE_TRANSFER_PROTOCOL":
             return self.ftp.handle(msg, wall_s, peer)
         if typ.startswith("LOG_"):
@@ -710,7 +715,7 @@ class MavlinkVehicle:
         out: list[Out] = []
         # protocol timers
         out += self.mission.poll(t_us)
-        out += self.param_server.poll(t_us)
+        out += self.param_server.poll(int(wall_s * 1e6))
         out += self.shell.poll(t_us)
         for ev in self.mission.take_events() + self.param_server.take_events():
             out += self.statustext(ev.severity, ev.text)
