@@ -97,7 +97,6 @@ class Commander(CommanderCommands, CommanderFailsafe):
         self.prearm_reason = "initialising"
         self.crashed = False
         self.mode_version = 0
-        self._global_ok_since_us = None
         self._failure_detector = FailureDetector(params)
         self._fd_reported = False
         self._motor_fd = MotorFailureDetector(params)
@@ -412,14 +411,10 @@ class Commander(CommanderCommands, CommanderFailsafe):
         self._failure_detection(t_us, inp)
         if not self.armed:
             self.landed = True if inp.pos_ned_m[2] > (self.home.ned_m[2] - 0.3 if self.home else -0.3) else self.landed
-            # first home once the global position has been good for a while (the estimate has settled)
-            if inp.global_ok and inp.origin_lla is not None and inp.estimator_converged:
-                if self._global_ok_since_us is None:
-                    self._global_ok_since_us = t_us
-                if self.home is None and t_us - self._global_ok_since_us >= 3_000_000:
-                    self._set_home_here(inp, t_us)
-            else:
-                self._global_ok_since_us = None
+            # first home as soon as the global position is valid (PX4 HomePosition::update, "first time"): never
+            # after the pre-arm checks pass, so a client that arms on is_armable already has HOME_POSITION
+            if self.home is None and inp.global_ok and inp.origin_lla is not None and inp.estimator_converged:
+                self._set_home_here(inp, t_us)
             self._run_failsafe(t_us)
             return
         p = self.p
