@@ -1,12 +1,20 @@
-"""A MAVSDK session for the e2e tests: latest telemetry values, waits measured in vehicle time.
+"""The e2e tests' MAVSDK prologue: an instance and ports, a ``python -m sitl`` process, a MAVSDK connection.
 
-Shared by the split-mode and external-localizer flights (each test keeps its own process handling).
+* :func:`free_instance`, :func:`running_sitl` (start a vehicle on loopback, stop it at the end) and
+  :func:`mavsdk_system` (connect MAVSDK 4.1 to the API port as a ground station) are the prologue of the
+  MAVSDK flights (motor failure, calibration, failsafe, RTL, manual control);
+* :func:`flight` is a MAVSDK session with the latest telemetry values and waits measured in vehicle time
+  (the split-mode and external-localizer flights, which keep their own process handling).
 """
 from __future__ import annotations
 
 import asyncio
 import contextlib
 import math
+import os
+import socket
+import subprocess
+import sys
 import time
 
 import pytest
@@ -14,7 +22,113 @@ from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
+from tests.e2e.vehicle_procs import ROOT, free_port
+
 STREAMS = ("position", "armed", "in_air", "attitude_euler")
+__all__ = ["ROOT", "free_port", "free_instance", "running_sitl", "mavsdk_system", "Flight", "flight"]
+
+
+def free_instance(env_var: str, first: int, last: int) -> int:
+    """The vehicle instance of a test: ``$env_var`` if set, else the first of ``first..last`` whose port is free.
+
+    Parameters
+    ----------
+    env_var : str
+        Environment variable that names the instance (e.g. ``E2E_RTL_INSTANCE``).
+    first, last : int
+        The test's instance range, inclusive; an instance is free when UDP 127.0.0.1:14580+N can be bound.
+
+    Returns
+    -------
+    int
+        The instance (the test is skipped when none of the range is free).
+    """
+    if os.environ.get(env_var):
+        return int(os.environ[env_var])
+    for k in range(first, last + 1):
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind(("127.0.0.1", 14580 + k))
+                return k
+            except OSError:
+                continue
+    pytest.skip(f"no free instance in {first}..{last}")
+
+
+@contextlib.contextmanager
+def running_sitl(instance: int, speed: float, api_port: int, gcs_port: int, *extra: str, log_path=None,
+                 quiet: bool = True, stderr_only: bool = False):
+    """Run ``python -m sitl`` on loopback for the ``with`` block (terminated, then killed after 10 s, at exit).
+
+    Parameters
+    ----------
+    instance : int
+        ``--instance`` (from the test's range).
+    speed : float
+        ``--speed``, vehicle time per wall time.
+    api_port, gcs_port : int
+        UDP ports on 127.0.0.1 of ``--api-target`` (MAVSDK) and ``--gcs-target`` (never 14550).
+    *extra : str
+        More command-line arguments (``--param``, ``--home``, ...).
+    log_path : path or None
+        The process's output goes there (None: discarded).
+    quiet : bool
+        Pass ``--quiet``.
+    stderr_only : bool
+        Log only stderr (stdout discarded) instead of both.
+
+    Yields
+    ------
+    subprocess.Popen
+        The vehicle process (``--no-zenoh``, its own session, stdin closed).
+    """
+    cmd = [sys.executable, "-m", "sitl", "--speed", f"{speed:g}", *(["--quiet"] if quiet else []), "--no-zenoh",
+           "--instance", str(instance), "--api-target", f"127.0.0.1:{api_port}",
+           "--gcs-target", f"127.0.0.1:{gcs_port}", *extra]
+    log = open(log_path, "wb") if log_path is not None else subprocess.DEVNULL
+    try:
+        proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL,
+                                stdout=subprocess.DEVNULL if stderr_only else log,
+                                stderr=log if stderr_only else subprocess.STDOUT, start_new_session=True)
+    finally:
+        if log_path is not None:
+            log.close()
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.terminate()
+            try:
+                proc.wait(timeout=10)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+
+
+@contextlib.asynccontextmanager
+async def mavsdk_system(api_port: int, timeout_s: float = 30.0):
+    """MAVSDK 4.1 as a ground station on ``udpin://127.0.0.1:api_port``: the first autopilot (destroyed at exit).
+
+    Parameters
+    ----------
+    api_port : int
+        The vehicle's ``--api-target`` port.
+    timeout_s : float
+        Wall time to wait for the autopilot's heartbeat, s.
+
+    Yields
+    ------
+    mavsdk System
+        The autopilot (the test fails when none appears); its Mavsdk is destroyed when the block ends.
+    """
+    m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
+    try:
+        await m.add_any_connection(f"udpin://127.0.0.1:{api_port}")
+        system = await m.first_autopilot(timeout_s=timeout_s)
+        assert system is not None, "no autopilot on the API port"
+        yield system
+    finally:
+        m.destroy()
 
 
 class Flight:

@@ -12,22 +12,18 @@ from __future__ import annotations
 import asyncio
 import math
 import os
-import socket
 import struct
-import subprocess
-import sys
 import time
 
 import pytest
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.param import ParamAsync
-from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
+from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
 from pymavlink import mavutil
 
 from gcs_scripts import common as gc
+from tests.e2e.mavsdk_flight import free_instance, free_port, mavsdk_system, running_sitl
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SPEED = float(os.environ.get("E2E_SPEED", "5"))
 M = mavutil.mavlink
 RTL_MODE = (4 << 16) | (5 << 24)
@@ -35,46 +31,27 @@ pytestmark = pytest.mark.e2e
 gc.quiet_mavsdk_log()
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _instance() -> int:
-    # the brief's 115..119 are beyond the CLI's --instance 0..100: E2E_FAILSAFE_INSTANCE, else 96..100
-    if os.environ.get("E2E_FAILSAFE_INSTANCE"):
-        return int(os.environ["E2E_FAILSAFE_INSTANCE"])
-    for k in range(96, 101):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", 14580 + k))
-                return k
-            except OSError:
-                continue
-    pytest.skip("no free instance in 96..100")
-
-
 async def _mavsdk_takeoff(api_port: int):
-    m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    await m.add_any_connection(f"udpin://127.0.0.1:{api_port}")
-    system = await m.first_autopilot(timeout_s=30.0)
-    assert system is not None
-    tel, act, par = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
-    end = time.monotonic() + 60
-    while not (await tel.health()).is_armable:
-        assert time.monotonic() < end, "not armable"
-        await asyncio.sleep(0.2)
-    await par.set_param_int("NAV_DLL_ACT", 2)
-    await act.set_takeoff_altitude(10.0)
-    await act.arm()
-    await act.takeoff()
-    home = await tel.home()
-    await asyncio.sleep(14.0 / SPEED + 1.0)
-    lat = home.latitude_deg + 20.0 / 111_320.0
-    await act.goto_location(lat, home.longitude_deg, home.absolute_altitude_m + 10.0, 0.0)
-    await asyncio.sleep(12.0 / SPEED + 1.0)
-    m.destroy()
+    async with mavsdk_system(api_port) as system:
+        tel, act, par = TelemetryAsync(system), ActionAsync(system), ParamAsync(system)
+        end = time.monotonic() + 60
+        while not (await tel.health()).is_armable:
+            assert time.monotonic() < end, "not armable"
+            await asyncio.sleep(0.2)
+        await par.set_param_int("NAV_DLL_ACT", 2)
+        await act.set_takeoff_altitude(10.0)
+        await act.arm()
+        await act.takeoff()
+        home = await tel.home()
+        # waits on the vehicle's own progress (a loaded machine runs the simulation slower than --speed):
+        # the climb is over when the takeoff hands over to Hold
+        await gc.wait_altitude(tel, 10.0, tol=0.5, timeout=14.0 / SPEED + 30.0)
+        await gc.first(tel.subscribe_flight_mode(), lambda fm: fm == FlightMode.HOLD, 14.0 / SPEED + 30.0, "Hold")
+        lat = home.latitude_deg + 20.0 / 111_320.0
+        await act.goto_location(lat, home.longitude_deg, home.absolute_altitude_m + 10.0, 0.0)
+        await gc.first(tel.subscribe_position(),
+                       lambda p: _dist_m(lat, home.longitude_deg, p.latitude_deg, p.longitude_deg) < 1.0,
+                       12.0 / SPEED + 30.0, "at the goto target")
     return home.latitude_deg, home.longitude_deg, home.absolute_altitude_m
 
 
@@ -140,63 +117,58 @@ def _dist_m(lat1, lon1, lat2, lon2):
     return math.hypot(dn, de)
 
 
-@pytest.mark.slow   # KNOWN DEFECT: the goto after the re-arm is sometimes denied (2 of 4 merged-tree runs); open
 def test_link_loss_return_rearm_and_reboot(tmp_path):
-    n = _instance()
+    n = free_instance("E2E_FAILSAFE_INSTANCE", 96, 100)
     INSTANCE[0] = n
-    api, gport = _free_port(), _free_port()
-    cmd = [sys.executable, "-m", "sitl", "--speed", f"{SPEED:g}", "--quiet", "--no-zenoh", "--instance", str(n),
-           "--api-target", f"127.0.0.1:{api}", "--gcs-target", f"127.0.0.1:{gport}"]
+    api, gport = free_port(), free_port()
     gcs = Gcs(gport, 18570 + n)
-    with open(tmp_path / "sitl.log", "wb") as log:
-        proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
     try:
-        end = time.monotonic() + 30.0
-        while gcs.last_hb is None and time.monotonic() < end:
-            gcs.pump(0.2)
-        assert gcs.last_hb is not None, "no heartbeat on the GCS link"
-        assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 115, 100_000) == M.MAV_RESULT_ACCEPTED
-        home_lat, home_lon, home_alt = asyncio.run(_mavsdk_takeoff(api))
-        gcs.pump(0.5)
-        assert gcs.truth is not None and _dist_m(home_lat, home_lon, gcs.truth.lat / 1e7, gcs.truth.lon / 1e7) > 15
-        # When every ground station goes silent (MAVSDK closed, the GCS stops its heartbeat)
-        gcs.heartbeat = False
-        # Then RTL within COM_DL_LOSS_T (5 s) + COM_FAIL_ACT_T (1 s) + slack
-        assert gcs.wait(lambda: gcs.last_hb[1].custom_mode == RTL_MODE, 12.0)
-        assert gcs.wait(lambda: not gcs.last_hb[1].base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, 90.0)
-        gcs.pump(0.5)
-        tr = gcs.truth
-        assert _dist_m(home_lat, home_lon, tr.lat / 1e7, tr.lon / 1e7) < 1.5 and abs(tr.alt / 1000.0 - home_alt) < 0.5
-        # When the GCS heartbeat resumes, Then arming is accepted within 1 s of vehicle time
-        gcs.heartbeat = True
-        t0, t_ok = gcs.t_boot_s, None
-        for _ in range(40):
-            if gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, wall_timeout=1.0) == M.MAV_RESULT_ACCEPTED:
-                t_ok = gcs.t_boot_s - t0
-                break
-            gcs.pump(0.05)
-        assert t_ok is not None and t_ok <= 1.0 + 0.2, t_ok
-        assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_ACCEPTED
-        # When rebooted over MAVLink, Then it answers, heartbeats continue and NAV_DLL_ACT is still 2
-        gcs.pump(0.5)
-        assert gcs.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == M.MAV_RESULT_ACCEPTED
-        t_cmd = time.monotonic()
-        gcs.pump(2.0)
-        assert gcs.last_hb and gcs.last_hb[0] > t_cmd
-        gcs.send(M.MAVLink_param_request_read_message(1 + n, 1, b"NAV_DLL_ACT", -1))
-        got = None
-        end = time.monotonic() + 3.0
-        while got is None and time.monotonic() < end:
-            m = gcs.c.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.1)
-            if m is not None and m.param_id == "NAV_DLL_ACT":
-                got = m
-        assert got is not None and got.param_type == M.MAV_PARAM_TYPE_INT32
-        assert struct.unpack("<i", struct.pack("<f", got.param_value))[0] == 2     # PX4 bytewise INT32
+        with running_sitl(n, SPEED, api, gport, log_path=tmp_path / "sitl.log"):
+            _fly(gcs, api, n)
     finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
         gcs.c.close()
+
+
+def _fly(gcs: Gcs, api: int, n: int) -> None:
+    """Take off with MAVSDK, lose every link, return, re-arm, reboot: the flight of the test above."""
+    end = time.monotonic() + 30.0
+    while gcs.last_hb is None and time.monotonic() < end:
+        gcs.pump(0.2)
+    assert gcs.last_hb is not None, "no heartbeat on the GCS link"
+    assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 115, 100_000) == M.MAV_RESULT_ACCEPTED
+    home_lat, home_lon, home_alt = asyncio.run(_mavsdk_takeoff(api))
+    gcs.pump(0.5)
+    assert gcs.truth is not None and _dist_m(home_lat, home_lon, gcs.truth.lat / 1e7, gcs.truth.lon / 1e7) > 15
+    # When every ground station goes silent (MAVSDK closed, the GCS stops its heartbeat)
+    gcs.heartbeat = False
+    # Then RTL within COM_DL_LOSS_T (5 s) + COM_FAIL_ACT_T (1 s) + slack
+    assert gcs.wait(lambda: gcs.last_hb[1].custom_mode == RTL_MODE, 12.0)
+    assert gcs.wait(lambda: not gcs.last_hb[1].base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, 90.0)
+    gcs.pump(0.5)
+    tr = gcs.truth
+    assert _dist_m(home_lat, home_lon, tr.lat / 1e7, tr.lon / 1e7) < 1.5 and abs(tr.alt / 1000.0 - home_alt) < 0.5
+    # When the GCS heartbeat resumes, Then arming is accepted within 1 s of vehicle time
+    gcs.heartbeat = True
+    t0, t_ok = gcs.t_boot_s, None
+    for _ in range(40):
+        if gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1, wall_timeout=1.0) == M.MAV_RESULT_ACCEPTED:
+            t_ok = gcs.t_boot_s - t0
+            break
+        gcs.pump(0.05)
+    assert t_ok is not None and t_ok <= 1.0 + 0.2, t_ok
+    assert gcs.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 0) == M.MAV_RESULT_ACCEPTED
+    # When rebooted over MAVLink, Then it answers, heartbeats continue and NAV_DLL_ACT is still 2
+    gcs.pump(0.5)
+    assert gcs.command(M.MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN, 1) == M.MAV_RESULT_ACCEPTED
+    t_cmd = time.monotonic()
+    gcs.pump(2.0)
+    assert gcs.last_hb and gcs.last_hb[0] > t_cmd
+    gcs.send(M.MAVLink_param_request_read_message(1 + n, 1, b"NAV_DLL_ACT", -1))
+    got = None
+    end = time.monotonic() + 3.0
+    while got is None and time.monotonic() < end:
+        m = gcs.c.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.1)
+        if m is not None and m.param_id == "NAV_DLL_ACT":
+            got = m
+    assert got is not None and got.param_type == M.MAV_PARAM_TYPE_INT32
+    assert struct.unpack("<i", struct.pack("<f", got.param_value))[0] == 2     # PX4 bytewise INT32
