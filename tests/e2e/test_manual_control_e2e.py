@@ -14,13 +14,9 @@ import asyncio
 import json
 import math
 import os
-import socket
-import subprocess
-import sys
 import time
 
 import pytest
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.manual_control import ManualControlAsync
 from mavsdk.asyncio.plugins.telemetry import FlightMode, TelemetryAsync
@@ -28,31 +24,12 @@ from mavsdk.plugins.mavlink_direct import MavlinkDirect
 
 from autopilot.frames import lla_to_ned
 from gcs_scripts import common as gc
+from tests.e2e.mavsdk_flight import free_instance, free_port, mavsdk_system, running_sitl
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SPEED = float(os.environ.get("E2E_SPEED", "5"))
 pytestmark = pytest.mark.e2e
 
 gc.quiet_mavsdk_log()
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _instance() -> int:
-    if os.environ.get("E2E_MANUAL_INSTANCE"):
-        return int(os.environ["E2E_MANUAL_INSTANCE"])
-    for k in range(96, 101):             # (python -m sitl takes instances 0..100 only)
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", 14580 + k))
-                return k
-            except OSError:
-                continue
-    pytest.skip("no free instance in 96..100")
 
 
 class Truth:
@@ -90,10 +67,11 @@ async def _wait_sim(truth: Truth, cond, sim_s: float) -> bool:
 
 
 async def _session(api_port: int, sysid: int) -> dict:
-    m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    await m.add_any_connection(f"udpin://127.0.0.1:{api_port}")
-    system = await m.first_autopilot(timeout_s=30.0)
-    assert system is not None
+    async with mavsdk_system(api_port) as system:
+        return await _sticks_flight(system, sysid)
+
+
+async def _sticks_flight(system, sysid: int) -> dict:
     tel, act, man = TelemetryAsync(system), ActionAsync(system), ManualControlAsync(system)
     direct = MavlinkDirect(system._system)
     truth, mode, res = Truth(sysid), {}, {}
@@ -154,26 +132,14 @@ async def _session(api_port: int, sysid: int) -> dict:
         await asyncio.gather(*tasks, return_exceptions=True)
         for s in subs:
             direct.unsubscribe_message(s)
-        m.destroy()
     return res
 
 
 def test_mavsdk_manual_control(tmp_path):
-    n = _instance()
-    api, gcs = _free_port(), _free_port()
-    cmd = [sys.executable, "-m", "sitl", "--speed", f"{SPEED:g}", "--quiet", "--no-zenoh", "--instance", str(n),
-           "--api-target", f"127.0.0.1:{api}", "--gcs-target", f"127.0.0.1:{gcs}"]
-    with open(tmp_path / "sitl.log", "wb") as log:
-        proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
-    try:
+    n = free_instance("E2E_MANUAL_INSTANCE", 96, 100)       # (python -m sitl took instances 0..100 only)
+    api, gcs = free_port(), free_port()
+    with running_sitl(n, SPEED, api, gcs, log_path=tmp_path / "sitl.log"):
         res = asyncio.run(asyncio.wait_for(_session(api, n + 1), 150))
-    finally:
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
     print(res)
     assert res["posctl_mode"] == FlightMode.POSCTL and res["altctl_mode"] == FlightMode.ALTCTL
     assert res["posctl_drift_m"] < 0.5, res

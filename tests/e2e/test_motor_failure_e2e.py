@@ -13,62 +13,28 @@ from __future__ import annotations
 import asyncio
 import math
 import os
-import socket
-import subprocess
-import sys
 import time
 
 import pytest
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.failure import FailureAsync, FailureType, FailureUnit
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
 from gcs_scripts import common as gc
+from tests.e2e.mavsdk_flight import free_instance, free_port, mavsdk_system, running_sitl
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SPEED = float(os.environ.get("E2E_SPEED", "5"))
 pytestmark = pytest.mark.e2e
 gc.quiet_mavsdk_log()
 
 
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _instance() -> int:
-    if os.environ.get("E2E_MOTOR_INSTANCE"):
-        return int(os.environ["E2E_MOTOR_INSTANCE"])
-    for k in range(100, 110):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", 14580 + k))
-                return k
-            except OSError:
-                continue
-    pytest.skip("no free instance in 100..109")
-
-
-def _start(instance: int, api_port: int, log, *params: str) -> subprocess.Popen:
-    cmd = [sys.executable, "-m", "sitl", "--instance", str(instance), "--speed", str(SPEED), "--no-zenoh",
-           "--gcs-target", f"127.0.0.1:{_free_port()}", "--api-target", f"127.0.0.1:{api_port}",
-           "--stream-truth", "--duration", "400"]
+def _vehicle(instance: int, api_port: int, log_path, *params: str):
+    """The vehicle with ground truth streamed, ``--param`` for each of ``params``; stderr to ``log_path``."""
+    extra = ["--stream-truth", "--duration", "400"]
     for p in params:
-        cmd += ["--param", p]
-    env = dict(os.environ, PYTHONPATH=ROOT + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return subprocess.Popen(cmd, cwd=ROOT, env=env, stdout=subprocess.DEVNULL, stderr=log)
-
-
-def _stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.terminate()
-        try:
-            proc.wait(timeout=10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
+        extra += ["--param", p]
+    return running_sitl(instance, SPEED, api_port, free_port(), *extra, log_path=log_path, quiet=False,
+                        stderr_only=True)
 
 
 def _dist_m(a, b) -> float:
@@ -78,10 +44,11 @@ def _dist_m(a, b) -> float:
 
 
 async def _fly(api_port: int, motor: int, expect_denied: bool = False) -> dict:
-    m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    await m.add_any_connection(f"udpin://127.0.0.1:{api_port}")
-    system = await m.first_autopilot(timeout_s=30.0)
-    assert system is not None, "no autopilot on the API port"
+    async with mavsdk_system(api_port) as system:
+        return await _motor_off(system, motor, expect_denied)
+
+
+async def _motor_off(system, motor: int, expect_denied: bool) -> dict:
     tel, act, fail = TelemetryAsync(system), ActionAsync(system), FailureAsync(system)
     latest: dict = {"texts": []}
 
@@ -141,18 +108,13 @@ async def _fly(api_port: int, motor: int, expect_denied: bool = False) -> dict:
         for t in tasks:
             t.cancel()
         await asyncio.gather(*tasks, return_exceptions=True)
-        m.destroy()
 
 
 def test_mavsdk_failure_plugin_stops_a_motor_and_the_hexa_lands_on_five(tmp_path):
-    instance, api = _instance(), _free_port()
+    instance, api = free_instance("E2E_MOTOR_INSTANCE", 100, 109), free_port()
     log_path = tmp_path / "sitl.log"
-    with open(log_path, "wb") as log:
-        proc = _start(instance, api, log, "SYS_FAILURE_EN=1", "FD_ACT_EN=1", "CA_FAILURE_MODE=1")
-        try:
-            r = asyncio.run(asyncio.wait_for(_fly(api, motor=3), 150))
-        finally:
-            _stop(proc)
+    with _vehicle(instance, api, log_path, "SYS_FAILURE_EN=1", "FD_ACT_EN=1", "CA_FAILURE_MODE=1"):
+        r = asyncio.run(asyncio.wait_for(_fly(api, motor=3), 150))
     err = log_path.read_text(errors="replace")
     print(f"\n[e2e motor 3 off at 10 m, speed {SPEED:g}] alt loss {r['alt_loss']:.2f} m, "
           f"land error {r['land_err']:.2f} m; texts {[t for t in r['texts'] if 'otor' in t]}")
@@ -163,10 +125,7 @@ def test_mavsdk_failure_plugin_stops_a_motor_and_the_hexa_lands_on_five(tmp_path
 
 
 def test_mavsdk_failure_injection_is_denied_without_sys_failure_en():
-    instance, api = _instance(), _free_port()
-    proc = _start(instance, api, subprocess.DEVNULL, "CA_FAILURE_MODE=1")
-    try:
+    instance, api = free_instance("E2E_MOTOR_INSTANCE", 100, 109), free_port()
+    with _vehicle(instance, api, None, "CA_FAILURE_MODE=1"):
         r = asyncio.run(asyncio.wait_for(_fly(api, motor=1, expect_denied=True), 120))
-    finally:
-        _stop(proc)
     assert "DISABLED" in r["error"]               # MAVSDK: MAV_RESULT_DENIED -> FailureResult.DISABLED

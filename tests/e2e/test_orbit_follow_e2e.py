@@ -34,6 +34,7 @@ from pymavlink.dialects.v20 import common as M
 
 from autopilot.frames import lla_to_ned, ned_to_lla
 from gcs_scripts import common as gc
+from tests.e2e.mavsdk_flight import free_instance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SPEED = float(os.environ.get("E2E_SPEED", "5"))
@@ -42,16 +43,7 @@ gc.quiet_mavsdk_log()
 
 
 def _instance() -> int:
-    if os.environ.get("E2E_ORBIT_INSTANCE"):
-        return int(os.environ["E2E_ORBIT_INSTANCE"])
-    for k in range(125, 130):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", 14580 + k))
-                return k
-            except OSError:
-                continue
-    pytest.skip("no free instance in 125..129")
+    return free_instance("E2E_ORBIT_INSTANCE", 125, 129)
 
 
 class Station:

@@ -13,14 +13,10 @@ from __future__ import annotations
 import asyncio
 import math
 import os
-import socket
-import subprocess
-import sys
 import threading
 import time
 
 import pytest
-from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 from pymavlink import mavutil
@@ -28,8 +24,8 @@ from pymavlink.dialects.v20 import common as M
 
 from autopilot.frames import lla_to_ned, ned_to_lla
 from gcs_scripts import common as gc
+from tests.e2e.mavsdk_flight import free_instance, free_port, mavsdk_system, running_sitl
 
-ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SPEED = float(os.environ.get("E2E_SPEED", "10"))
 HOME = (47.397742, 8.545594, 488.0)
 RALLY_NE = (30.0, 10.0)
@@ -37,25 +33,6 @@ GOTO_NE = (35.0, 0.0)
 pytestmark = pytest.mark.e2e
 
 gc.quiet_mavsdk_log()
-
-
-def _free_port() -> int:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        s.bind(("127.0.0.1", 0))
-        return s.getsockname()[1]
-
-
-def _instance() -> int:
-    if os.environ.get("E2E_RTL_INSTANCE"):
-        return int(os.environ["E2E_RTL_INSTANCE"])
-    for k in range(110, 115):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", 14580 + k))
-                return k
-            except OSError:
-                continue
-    pytest.skip("no free instance in 110..114")
 
 
 class Gcs:
@@ -112,10 +89,11 @@ class Gcs:
 
 
 async def _fly(api_port: int, gcs: Gcs):
-    m = Mavsdk(Configuration.create_with_component_type(ComponentType.GROUND_STATION))
-    await m.add_any_connection(f"udpin://127.0.0.1:{api_port}")
-    system = await m.first_autopilot(timeout_s=30.0)
-    assert system is not None, "no autopilot on the API port"
+    async with mavsdk_system(api_port) as system:
+        return await _goto_and_return(system, gcs)
+
+
+async def _goto_and_return(system, gcs: Gcs):
     tel, act = TelemetryAsync(system), ActionAsync(system)
     await gc.wait_healthy(tel, 60.0)
     await act.set_takeoff_altitude(10.0)
@@ -141,20 +119,11 @@ async def _fly(api_port: int, gcs: Gcs):
     t_rtl = here()[0]
     await act.return_to_launch()
     await gc.wait_disarmed(tel, 90.0 / SPEED + 30.0)
-    m.destroy()
     return t_rtl
 
 
-def test_rtl_lands_at_the_rally_point(tmp_path):
-    n = _instance()
-    api, gcs_port = _free_port(), _free_port()
-    gcs = Gcs(gcs_port)
-    cmd = [sys.executable, "-m", "sitl", "--speed", f"{SPEED:g}", "--quiet", "--no-zenoh", "--instance", str(n),
-           "--home", ",".join(f"{v}" for v in HOME), "--api-target", f"127.0.0.1:{api}",
-           "--gcs-target", f"127.0.0.1:{gcs_port}"]
-    with open(tmp_path / "sitl.log", "wb") as log:
-        proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
-                                start_new_session=True)
+def _rally_flight(gcs: Gcs, api: int) -> int:
+    """Upload the rally point on the GCS link, ask for truth, fly with MAVSDK; the truth time of the RTL, us."""
     pump = None
     try:
         assert gcs.conn.wait_heartbeat(timeout=30) is not None, "no heartbeat on the GCS link"
@@ -165,15 +134,20 @@ def test_rtl_lands_at_the_rally_point(tmp_path):
         pump.start()
         t_rtl = asyncio.run(_fly(api, gcs))
         time.sleep(0.5)
+        return t_rtl
     finally:
         gcs.stop()
         if pump is not None:
             pump.join(2.0)
-        proc.terminate()
-        try:
-            proc.wait(10)
-        except subprocess.TimeoutExpired:
-            proc.kill()
+
+
+def test_rtl_lands_at_the_rally_point(tmp_path):
+    n = free_instance("E2E_RTL_INSTANCE", 110, 114)
+    api, gcs_port = free_port(), free_port()
+    gcs = Gcs(gcs_port)
+    with running_sitl(n, SPEED, api, gcs_port, "--home", ",".join(f"{v}" for v in HOME),
+                      log_path=tmp_path / "sitl.log"):
+        t_rtl = _rally_flight(gcs, api)
     track = [s for s in gcs.truth if s[0] >= t_rtl]
     assert track, "no ground truth after RTL"
     _, n_end, e_end, alt_end = track[-1]
