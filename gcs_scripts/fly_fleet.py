@@ -29,6 +29,7 @@ import numpy as np
 
 from .common import (ArgumentParser, ScriptError, connected, run, url_for_instance, wait_disarmed, wait_healthy,
                      wait_until)
+from .planning.corridor import flight_margin
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)
 
@@ -41,8 +42,9 @@ def parse_home(text: str):
     return lat, lon, alt
 
 
-def goal_points(world, count: int, spacing: float = 4.0):
-    """The world's goal for vehicle 0, then free points of rings around it (same rule as the spawn points)."""
+def goal_points(world, count: int, spacing: float = 4.0, clearance: float | None = None):
+    """The world's goal for vehicle 0, then free points of rings around it (same rule as the spawn points),
+    ``clearance`` m from the obstacles (default the world's safety radius; the fleet passes safety + margin)."""
     from sitl.world import ring_offsets
     g0 = [float(v) for v in world.goal]
     pts = [g0]
@@ -51,7 +53,7 @@ def goal_points(world, count: int, spacing: float = 4.0):
             break
         p = [g0[0] + de, g0[1] + dn, g0[2]]
         inner = all(world.bounds[c] + 2.0 <= p[c] <= world.bounds[c + 3] - 2.0 for c in (0, 1))
-        if inner and world.contains(np.array(p)) and world.points_clear(np.array(p), world.safety_radius)[0] \
+        if inner and world.contains(np.array(p)) and world.points_clear(np.array(p), world.safety_radius if clearance is None else clearance)[0] \
                 and all(math.hypot(p[0] - q[0], p[1] - q[1]) >= spacing * 0.99 for q in pts):
             pts.append(p)
     if len(pts) < count:
@@ -107,13 +109,58 @@ async def _record(v: Vehicle, tel, origin) -> None:
     await asyncio.gather(pos(), text(), air())
 
 
+def plan_layer(world, start, goal, args, k: int):
+    """A flyable plan from ``start`` to ``goal`` with the flight margin, as ``fly_planned_mission`` plans.
+
+    :func:`gcs_scripts.planning.flyable.plan_flyable` with ``--margin`` (default
+    :func:`~gcs_scripts.planning.corridor.flight_margin`): RRT* keeps the world's safety radius plus the margin,
+    the flown corridor is checked (and repaired or refused).  The path is flattened into the vehicle's layer when
+    the flat path's corridor passes the same check.
+
+    Parameters
+    ----------
+    world : World
+        Obstacles and safety radius (its own ``start`` is not used).
+    start, goal : sequence of 3 float
+        Start (above the vehicle's home) and goal, world ENU, m.
+    args : argparse.Namespace
+        ``plan_time`` (s), ``seed``, ``margin`` (m or None), ``speed`` (cruise, m/s).
+    k : int
+        Vehicle index (the planner seed is ``seed + k``).
+
+    Returns
+    -------
+    tuple of (ndarray, float)
+        The path (world ENU, m, start first) and the flight margin, m.
+
+    Raises
+    ------
+    ScriptError
+        No flyable plan (the one-line reason).
+    """
+    import copy
+
+    from gcs_scripts.planning.corridor import check_corridor, corner_parameters_for
+    from gcs_scripts.planning.flyable import PlanRefused, plan_flyable
+    w = copy.copy(world)
+    w.start = np.asarray(start, float).reshape(3)
+    try:
+        fp = plan_flyable(w, goal, args.plan_time, args.seed + k, margin_m=args.margin, cruise_speed=args.speed)
+    except PlanRefused as e:
+        raise ScriptError(f"vehicle {k}: no flyable plan: {e}") from None
+    flat = np.asarray([[p[0], p[1], start[2]] for p in fp.result.path], float)   # stay in the layer if flyable
+    corners = corner_parameters_for(flat, w, margin_m=fp.margin_m, cruise_speed=args.speed)
+    if check_corridor(w, flat, corners, margin_m=fp.margin_m).ok:
+        return flat, fp.margin_m
+    return np.asarray(fp.result.path, float), fp.margin_m
+
+
 async def fly_one(v: Vehicle, args, world, goal, alt: float) -> None:
     from mavsdk.asyncio.plugins.action import ActionAsync
     from mavsdk.asyncio.plugins.mission import MissionAsync, MissionItem, MissionPlan
     from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
     from gcs_scripts.planning import mission as pm
-    from gcs_scripts.planning.core import plan
     origin = args.home
     async with connected(v.url, args.connect_timeout) as (_, drone):
         tel, act, mis = TelemetryAsync(drone), ActionAsync(drone), MissionAsync(drone)
@@ -129,17 +176,10 @@ async def fly_one(v: Vehicle, args, world, goal, alt: float) -> None:
             v.start = [e, n, alt]
             v.goal = [goal[0], goal[1], alt]
             v.say(f"home at world ENU ({e:.1f}, {n:.1f}); layer {alt:g} m; goal ({goal[0]:.1f}, {goal[1]:.1f})")
-            res = await asyncio.to_thread(plan, world, v.start, v.goal, args.plan_time,
-                                          np.random.default_rng(args.seed + v.k))
-            if not res.success:
-                raise ScriptError(f"no path from {v.start} to {v.goal} within {args.plan_time:g} s")
-            path = res.path
-            flat = [[p[0], p[1], alt] for p in path]      # stay in the layer when that is collision-free
-            if world.path_free(np.asarray(flat, float)):
-                path = flat
-            v.path = path
+            path, margin = await asyncio.to_thread(plan_layer, world, v.start, v.goal, args, v.k)
+            v.path = path.tolist()
             items = pm.path_to_mission(path, origin, world=world, cruise_speed=args.speed, takeoff=False,
-                                       end_action=None)
+                                       end_action=None, safety_radius=world.safety_radius + margin)
             plan_items = [MissionItem(latitude_deg=it.lat, longitude_deg=it.lon, relative_altitude_m=it.rel_alt,
                                       speed_m_s=it.speed, is_fly_through=it.fly_through,
                                       acceptance_radius_m=it.acceptance_radius) for it in items]
@@ -147,7 +187,8 @@ async def fly_one(v: Vehicle, args, world, goal, alt: float) -> None:
             plan_items[0] = MissionItem(latitude_deg=home.latitude_deg, longitude_deg=home.longitude_deg,
                                         relative_altitude_m=alt, speed_m_s=args.speed, is_fly_through=False,
                                         acceptance_radius_m=1.0)
-            v.say(f"path {res.cost:.1f} m, {len(plan_items)} waypoints; uploading")
+            length = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+            v.say(f"path {length:.1f} m (flight margin {margin:.2f} m), {len(plan_items)} waypoints; uploading")
             await mis.set_return_to_launch_after_mission(False)
             await mis.upload_mission(MissionPlan(plan_items))
             await asyncio.sleep(args.stagger * v.k)
@@ -241,7 +282,8 @@ async def main(args) -> int:
         world = load_world(args.world)
     except (OSError, ValueError) as e:
         raise ScriptError(str(e)) from None
-    goals = goal_points(world, args.count)
+    margin = flight_margin() if args.margin is None else args.margin
+    goals = goal_points(world, args.count, clearance=world.safety_radius + margin)
     vehicles = [Vehicle(k, args.instance + k) for k in range(args.count)]
     alts = [layer_altitude(world, k, args.alt_base, args.alt_step) for k in range(args.count)]
     t0 = time.monotonic()
@@ -283,6 +325,9 @@ def parse_args(argv=None):
     ap.add_argument("--alt-step", type=float, default=3.0, help="altitude between the layers, m")
     ap.add_argument("--speed", type=float, default=4.0, help="cruise speed, m/s")
     ap.add_argument("--plan-time", type=float, default=2.0, help="RRT* time budget per vehicle, s")
+    ap.add_argument("--margin", type=float, default=None,
+                    help="flight margin added to the world's safety radius, m (default: the measured one, as "
+                         "fly_planned_mission)")
     ap.add_argument("--stagger", type=float, default=1.0, help="wall seconds between the vehicles' starts")
     ap.add_argument("--seed", type=int, default=0)
     ap.add_argument("--min-separation", type=float, default=1.0, help="fail if two vehicles come closer, m")
@@ -293,6 +338,8 @@ def parse_args(argv=None):
     args = ap.parse_args(argv)
     if args.count < 1:
         ap.error("--count must be >= 1")
+    if args.margin is not None and not (args.margin >= 0 and math.isfinite(args.margin)):
+        ap.error(f"--margin must be >= 0, got {args.margin}")
     return args
 
 
