@@ -18,7 +18,7 @@ from autopilot.calibration.routines import Calibrator, Tick
 from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control.hover_thrust import HoverThrustEstimator
-from autopilot.control.manual import acro_setpoint, stabilized_setpoint
+from autopilot.control.manual import StickHoverThrust, acro_setpoint, stabilized_setpoint
 from autopilot.control.manual_altitude import AltitudeSticks, tilt_thrust
 from autopilot.control.manual_input import ManualControlMonitor
 from autopilot.control.position import PositionControl, thrust_to_attitude
@@ -99,6 +99,7 @@ class FlightStack:
         self.att = AttitudeControl(params)
         self.pos = PositionControl(params)
         self.hte = HoverThrustEstimator(params)        # MPC_USE_HTE: the hover thrust is learnt in flight
+        self.stick_hover = StickHoverThrust()          # ... and a centred throttle stick gives it (Stabilized)
         self._thr_mdl_fac = params.get("THR_MDL_FAC", 0.0)
         self._thrust_alloc = 0.0                       # collective thrust the mixer achieved last tick
         self.nav = Navigator(params)
@@ -489,6 +490,7 @@ class FlightStack:
         thrust_up = self._thrust_alloc * (1 - 2 * (q[1] * q[1] + q[2] * q[2]))
         cmd = self.commander
         hs = self.hte.update(t_us, cmd.armed, cmd.landed, st.pos_ned_m, st.vel_ned_m_s, acc_up, thrust_up)
+        self.stick_hover.update(t_us, hs.valid, hs.hover_thrust, self.p["MPC_THR_HOVER"])
         if hs.valid and self.p["MPC_USE_HTE"]:
             self.pos.update_hover_thrust(hs.hover_thrust)
 
@@ -720,7 +722,8 @@ class FlightStack:
         reset = self._manual_mode_entered() or landed
         self._rate_override = None
         q_sp, thrust, yaw_ff, self._man_yaw_sp = stabilized_setpoint(self.manual_monitor.status.sticks,
-                                                                      self._man_yaw_sp, yaw, dt, self.p, reset)
+                                                                      self._man_yaw_sp, yaw, dt, self.p, reset,
+                                                                      self.stick_hover.value)
         self._yaw_ff = yaw_ff
         self.yaw_hold = self._man_yaw_sp
         return q_sp, thrust, False

@@ -11,7 +11,8 @@
   rotary wings): ``mc_att_control`` ``generate_attitude_setpoint``: the tilt vector ``(roll, -pitch)
   MPC_MAN_TILT_MAX`` (norm-limited) as an axis-angle, yaw setpoint integrated from ``r MPC_MAN_Y_MAX`` while the
   throttle is above 5 % of its upper half, collective from :func:`throttle_curve` (``MPC_THR_CURVE``,
-  ``MPC_MANTHR_MIN``, ``MPC_THR_HOVER``, ``MPC_THR_MAX``); no altitude hold.
+  ``MPC_MANTHR_MIN``, ``MPC_THR_MAX``; the centred stick gives the learnt hover thrust,
+  :class:`StickHoverThrust`, or ``MPC_THR_HOVER`` with curve 2); no altitude hold.
 * **ACRO** (``mc_rate_control``): body rates ``superexpo(stick, MC_ACRO_EXPO, MC_ACRO_SUPEXPO)`` times
   ``MC_ACRO_R_MAX`` / ``_P_MAX`` / ``_Y_MAX`` (pitch rate from ``-x``), collective = throttle stick ``z``.
 """
@@ -33,8 +34,8 @@ PARAMS = manual_input.PARAMS + (
     ParamDef("MPC_HOLD_MAX_Z", 0.6, 0.0, 3.0, "m/s", "Maximum vertical speed for the altitude lock"),
     ParamDef("MPC_Z_MAN_EXPO", 0.6, 0.0, 1.0, "", "Throttle stick expo in Altitude mode"),
     ParamDef("MPC_YAW_EXPO", 0.6, 0.0, 1.0, "", "Yaw stick expo in Altitude mode"),
-    ParamDef("MPC_THR_CURVE", 0, 0, 1, "", "Thrust curve in Stabilized mode", INT32,
-             ((0, "Rescale to hover thrust"), (1, "No rescale"))),
+    ParamDef("MPC_THR_CURVE", 0, 0, 2, "", "Thrust curve mapping in Stabilized Mode", INT32,
+             ((0, "Rescale to estimated hover thrust"), (1, "No rescale"), (2, "Rescale to hover thrust parameter"))),
     ParamDef("MPC_MANTHR_MIN", 0.08, 0.0, 1.0, "", "Minimum collective thrust in Stabilized mode"),
     ParamDef("MC_ACRO_R_MAX", 100.0, 0.0, 1800.0, "deg/s", "Acro mode maximum roll rate"),
     ParamDef("MC_ACRO_P_MAX", 100.0, 0.0, 1800.0, "deg/s", "Acro mode maximum pitch rate"),
@@ -154,9 +155,51 @@ def throttle_curve(throttle_01: float, curve: int, manthr_min: float, thr_hover:
     return thr_hover + ((t - 0.5) / 0.5) * (thr_max - thr_hover)
 
 
+class StickHoverThrust:
+    """The hover thrust a centred throttle stick gives in Stabilized (PX4 ``mc_att_control``).
+
+    ``MPC_THR_HOVER`` until the hover thrust estimator has reported; then slewed at
+    :attr:`SLEW_PER_S` towards its estimate (clamped to [0.05, 0.9]) while that is valid, and back towards
+    ``MPC_THR_HOVER`` when it is not.
+
+    Attributes
+    ----------
+    value : float or None
+        The hover thrust for the throttle curve, normalised [0, 1] (None: ``MPC_THR_HOVER``).
+    """
+
+    SLEW_PER_S = 0.05            #: PX4 ``_hover_thrust_slew_rate``: 5 % per second
+
+    def __init__(self):
+        self.value = None
+        self._t_us = None
+
+    def update(self, t_us: int, valid: bool, hover_thrust: float, thr_hover_param: float) -> None:
+        """One hover thrust estimator report.
+
+        Parameters
+        ----------
+        t_us : int
+            Time of the report, us.
+        valid : bool
+            The estimate is valid (PX4 ``hover_thrust_estimate.valid``).
+        hover_thrust : float
+            The estimate, normalised collective thrust.
+        thr_hover_param : float
+            ``MPC_THR_HOVER``, normalised.
+        """
+        target = max(0.05, min(0.9, hover_thrust)) if valid and hover_thrust == hover_thrust else thr_hover_param
+        if self.value is None or self._t_us is None:
+            self.value = thr_hover_param
+        else:
+            step = self.SLEW_PER_S * max(0.0, (t_us - self._t_us) * 1e-6)
+            self.value += max(-step, min(step, target - self.value))
+        self._t_us = t_us
+
+
 # ------------------------------------------------------------------------------------------- STABILIZED
 def stabilized_setpoint(sticks: Sticks, yaw_sp_rad: float, yaw_rad: float, dt_s: float, params,
-                        reset_yaw: bool) -> tuple:
+                        reset_yaw: bool, hover_thrust: float | None = None) -> tuple:
     """PX4 ``mc_att_control`` ``generate_attitude_setpoint``: sticks -> attitude, yaw-rate feed-forward, thrust.
 
     Parameters
@@ -174,6 +217,9 @@ def stabilized_setpoint(sticks: Sticks, yaw_sp_rad: float, yaw_rad: float, dt_s:
         ``MPC_THR_MAX``.
     reset_yaw : bool
         Restart the yaw setpoint at the current heading (landed, mode entry).
+    hover_thrust : float or None
+        The learnt hover thrust for a centred stick with ``MPC_THR_CURVE`` 0 (:class:`StickHoverThrust`),
+        normalised; None: ``MPC_THR_HOVER``.
 
     Returns
     -------
@@ -201,8 +247,10 @@ def stabilized_setpoint(sticks: Sticks, yaw_sp_rad: float, yaw_rad: float, dt_s:
         n = tilt_max
     roll, pitch, yaw_extra = quat_to_euler(quat_from_axis_angle((vx, vy, 0.0), n))
     q_sp = euler_to_quat(roll, pitch, yaw_sp_rad + yaw_extra)
-    thrust = throttle_curve(sticks.throttle_01, params["MPC_THR_CURVE"], params["MPC_MANTHR_MIN"],
-                            params["MPC_THR_HOVER"], params["MPC_THR_MAX"])
+    curve = int(params["MPC_THR_CURVE"])
+    hover = hover_thrust if curve == 0 and hover_thrust is not None else params["MPC_THR_HOVER"]
+    thrust = throttle_curve(sticks.throttle_01, 1 if curve == 1 else 0, params["MPC_MANTHR_MIN"], hover,
+                            params["MPC_THR_MAX"])
     return q_sp, thrust, yaw_rate, yaw_sp_rad
 
 
