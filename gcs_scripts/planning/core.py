@@ -12,8 +12,9 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from sitl.world import World
+from sitl.world import World, conservative_radius
 
+from .collide import FastWorld
 from .rrt import RRT
 from .rrt_star import RRTStar
 from .routes import distinct_routes
@@ -184,13 +185,14 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
         raise PlanningError(f"unknown algorithm {algorithm!r}; expected one of {ALGORITHMS}")
     if time_budget_s is None and max_iterations is None:
         raise PlanningError("give time_budget_s or max_iterations")
-    world = as_world(world_or_scenario)
+    base = as_world(world_or_scenario)
     rng = np.random.default_rng() if rng is None else rng
-    start = world.start if start is None else np.asarray(start, float).reshape(3)
-    goal = world.goal if goal is None else np.asarray(goal, float).reshape(3)
-    r = world.safety_radius if radius is None else float(radius)
-    # build the broad-phase grid once, for the motion checks' (larger) conservative radius; the point
-    # tests with radius r reuse it (a grid built for a larger margin is valid for a smaller one)
+    start = base.start if start is None else np.asarray(start, float).reshape(3)
+    goal = base.goal if goal is None else np.asarray(goal, float).reshape(3)
+    r = base.safety_radius if radius is None else float(radius)
+    # one broad-phase grid for the motion checks' (larger) conservative radius; the point tests with radius
+    # r reuse it (a grid built for a larger margin is valid for a smaller one); compiled checks with numba
+    world = FastWorld(base, conservative_radius(r, r / 2.0 if r > 0 else 0.05))
     world.segments_free(start, start, r)
     for nm, p in (("start", start), ("goal", goal)):
         if not world.contains(p):

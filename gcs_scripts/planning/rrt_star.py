@@ -44,6 +44,7 @@ import time as _time
 
 import numpy as np
 
+from . import connect_jit
 from .connect import BatchConnect, reroot
 from .grid_seed import lattice_path
 from .rrt import RRT, steer
@@ -122,7 +123,10 @@ class RRTStar(RRT):
         Size of the coarse lattice of :func:`grid_seed.lattice_path` tried by :meth:`explore_bidirectional`
         when RRT-Connect has not met after ``connect_first_iterations`` samples (0 disables it).
     connect_first_iterations : int
-        RRT-Connect samples before the lattice search.
+        RRT-Connect samples before the lattice search (numpy :class:`connect.BatchConnect`).
+    jit_first_iterations : int
+        The same for the compiled :class:`connect_jit.JitConnect` (used when the world is a
+        :class:`collide.FastWorld` with numba).
     **kw
         Passed to :class:`RRT` (``radius``, ``eta``, ``goal_radius``, ``goal_bias``, ...).
 
@@ -137,10 +141,12 @@ class RRTStar(RRT):
 
     def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
                  free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
-                 prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 252, **kw):
+                 prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 252,
+                 jit_first_iterations: int = 20000, **kw):
         super().__init__(world, start, goal, rng, **kw)
         self.lattice_cells = int(lattice_cells)
         self.connect_first_iterations = int(connect_first_iterations)
+        self.jit_first_iterations = int(jit_first_iterations)
         self.rewire_before_solution = bool(rewire_before_solution)
         self.d = 3
         self.rewire_factor = float(rewire_factor)
@@ -178,7 +184,13 @@ class RRTStar(RRT):
         t0 = clock() if t0 is None else t0
         if self.solved or not self.world.points_clear(self.goal, self.radius)[0]:
             return self.solved
-        bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
+        first = self.connect_first_iterations
+        if connect_jit.available(self.world):
+            bi = connect_jit.JitConnect(self.world, self.start, self.goal, self.rng, radius=self.radius,
+                                        eta=self.eta)
+            first = self.jit_first_iterations
+        else:
+            bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
 
         def search(limit):
             lim = limit if max_iterations is None else max(0, min(limit, max_iterations - bi.iterations))
@@ -187,7 +199,7 @@ class RRTStar(RRT):
 
         # 1) a few cheap RRT-Connect rounds (easy worlds); 2) the coarse lattice route (long corridors,
         # clutter); 3) RRT-Connect until the deadline (passages finer than the lattice)
-        ok = search(self.connect_first_iterations)
+        ok = search(first)
         lattice = None
         if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
             lattice = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
@@ -208,11 +220,40 @@ class RRTStar(RRT):
         elif not ok:
             return False
         self.tree = reroot(bi.trees[0], bi.trees[1], bi.link)
+        self._find_goal_nodes()
+        self.t_first = clock() - t0
+        if ok and isinstance(bi, connect_jit.JitConnect) and self.lattice_cells > 0:
+            self._hang_lattice(deadline, clock)
+        return True
+
+    def _find_goal_nodes(self) -> None:
         d = np.linalg.norm(self.tree.X[:self.tree.n] - self.goal, axis=1)
         self.goal_nodes = [int(i) for i in np.flatnonzero(d <= self.goal_radius)]
         self._best_goal = -2
-        self.t_first = clock() - t0
-        return True
+
+    def _hang_lattice(self, deadline, clock) -> None:
+        """After a (fast, often crooked) RRT-Connect first solution: the coarse lattice route
+        (:func:`grid_seed.lattice_path`, near the cheapest homotopy class) hung from the root as an extra branch
+        ending inside the goal ball, when it is shorter than the tree's best branch; RRT* and the
+        post-processing then start from the better of the two."""
+        P = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
+                         deadline=deadline, clock=clock)
+        if P is None or len(P) < 2:
+            return
+        P = _resample(np.asarray(P, float), self.eta)
+        if float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()) >= self.best_cost():
+            return
+        T = self.tree
+        # the last vertex is the goal itself (a node of the tree already): end at a point of the last
+        # (checked) segment inside the goal ball instead
+        a = P[-2]
+        v = a - self.goal
+        dv = float(np.linalg.norm(v))
+        q = self.goal + v * min(1.0, 0.5 * self.goal_radius / dv) if dv > 0 else a
+        ia = 0
+        for x in list(P[1:-1]) + ([q] if dv > self.goal_radius else []):
+            ia = T.add(x, ia, T.cost[ia] + float(np.linalg.norm(x - T.X[ia])))
+        self._find_goal_nodes()
 
     @property
     def free_volume(self) -> float:

@@ -1,0 +1,202 @@
+"""Compiled sequential RRT-Connect (:class:`JitConnect`): the first-solution search when numba is available.
+
+The loop (:func:`connect_kernel.connect_loop`) runs compiled on the broad-phase grid of a
+:class:`collide.FastWorld`; the Python driver only draws the random numbers (blocks of ``block`` rows from the
+``numpy.random.Generator``: uniform, normal, bridge flags) and checks the clock between chunks, so the
+trees depend only on the seed (chunking does not change them).  The trees come back as :class:`tree.Tree`
+objects with the same ``trees`` / ``link`` / ``iterations`` / ``collision_checks`` / ``run`` interface as
+:class:`connect.BatchConnect`, which stays the fallback without numba.
+"""
+from __future__ import annotations
+
+import math
+import time
+
+import numpy as np
+
+from sitl.world import conservative_radius
+
+from . import collide
+from . import connect_kernel as CK
+from .tree import Tree
+
+__all__ = ["JitConnect", "available"]
+
+_LOOP = None
+if collide.JIT is not None:
+    from numba import njit
+    CK._nearest = njit(cache=True)(CK._nearest)
+    _LOOP = njit(cache=True)(CK.connect_loop)
+
+
+def _warm_up() -> None:
+    """Compile (or load from numba's cache) the loop at import, outside any timed planning call."""
+    from sitl.world import World
+    w = World(bounds=(0, 0, 0, 4, 4, 4), start=(1, 1, 1), goal=(3, 3, 3), goal_radius=0.5, safety_radius=0.2,
+              max_edge=1.0, box_mins=[(1.5, 1.5, 0)], box_maxs=[(2.5, 2.5, 4)])
+    JitConnect(collide.FastWorld(w, 0.3), w.start, w.goal, np.random.default_rng(0), radius=0.2, eta=1.0,
+               block=64).run(max_iterations=64)
+
+
+
+
+def available(world) -> bool:
+    """True if the compiled loop can run on ``world``.
+
+    Parameters
+    ----------
+    world : FastWorld or World
+        The planning world.
+
+    Returns
+    -------
+    bool
+    """
+    return _LOOP is not None and isinstance(world, collide.FastWorld) and world.jit
+
+
+def _tree(X, par, cost, n: int) -> Tree:
+    T = Tree(X[0], max(4096, 2 * n))
+    T.X[:n] = X[:n]
+    T.parent[:n] = par[:n]
+    T.cost[:n] = cost[:n]
+    T.n = n
+    T.children = [[] for _ in range(n)]
+    for k in range(1, n):
+        T.children[int(par[k])].append(k)
+    T.nn = type(T.nn)(lambda: T.X)
+    T.nn.added(n)
+    return T
+
+
+class JitConnect:
+    """Sequential RRT-Connect with bridge-test samples and dynamic domain, compiled (see the module docstring).
+
+    Parameters
+    ----------
+    world : FastWorld
+        Obstacles and bounds with compiled checks (local ENU, m).
+    start, goal : array_like of 3 float
+        Roots of the two trees, m.
+    rng : numpy.random.Generator
+        The only source of randomness.
+    radius : float
+        Guaranteed clearance of every edge, m.
+    eta : float
+        Steer length, m.
+    bridge : float
+        Fraction of bridge-test samples, 0..1.
+    domain_radius : float, optional
+        Dynamic-domain radius, m (default ``2 eta``; 0 disables).
+    connect_steps : int
+        Longest greedy connect run in Steer steps (0 = unlimited, Kuffner's CONNECT).
+    capacity : int
+        Nodes per tree.
+    block : int
+        Random draws per block (rows).
+
+    Attributes
+    ----------
+    trees : list of 2 Tree
+        Start and goal trees (built on demand from the compiled arrays).
+    link : tuple of (int, int) or None
+        ``(start-tree node, goal-tree node)`` joined by a checked edge once the trees met.
+    iterations : int
+        Samples used.
+    collision_checks : int
+        Segments tested.
+    """
+
+    def __init__(self, world, start, goal, rng, *, radius: float, eta: float, bridge: float = 0.3,
+                 domain_radius: float | None = None, connect_steps: int = 0, capacity: int = 1 << 16,
+                 block: int = 1024):
+        self.world = world
+        self.rng = rng
+        self.block = int(block)
+        r = float(radius)
+        step = r / 2.0 if r > 0 else 0.05
+        rc = conservative_radius(r, step)
+        dr = 2.0 * eta if domain_radius is None else float(domain_radius)
+        self._prm = np.array([eta, r * r, step, rc * rc, dr if dr > 0 else math.inf,
+                              max(2.0 * r, 0.3 * eta), connect_steps, 0.0])
+        self._bridge = float(bridge)
+        self._G, self._F = world.grid(rc)
+        self._lo, self._hi = world._lo, world._hi
+        cap = int(capacity)
+        self.X = np.zeros((2, cap, 3))
+        self.par = np.full((2, cap), -1, np.int64)
+        self.cost = np.zeros((2, cap))
+        self.dom = np.full((2, cap), math.inf)
+        self.X[0, 0] = start
+        self.X[1, 0] = goal
+        self.n = np.ones(2, np.int64)
+        self._row = self.block
+        self._out = np.zeros(4, np.int64)
+        self.iterations = 0
+        self.collision_checks = 0
+        self.link = None
+        self.full = False
+        self._trees = None
+
+    def _draw(self) -> None:
+        k = self.block
+        self._U = self.rng.random((k, 3))
+        self._N = self.rng.standard_normal((k, 3))
+        self._B = self.rng.random(k) < self._bridge
+        self._row = 0
+
+    def run(self, *, deadline=None, max_iterations=None, clock=time.perf_counter) -> bool:
+        """Iterate until the trees meet, a tree is full, the deadline or the iteration limit.
+
+        Parameters
+        ----------
+        deadline : float, optional
+            Stop when ``clock()`` reaches it (checked every chunk of at most 256 samples), s.
+        max_iterations : int, optional
+            Sample limit for this call.
+        clock : callable
+            Returns seconds.
+
+        Returns
+        -------
+        bool
+            True if the trees met.
+        """
+        it0 = self.iterations
+        chunk = 64
+        while self.link is None and not self.full:
+            if max_iterations is not None and self.iterations - it0 >= max_iterations:
+                break
+            if deadline is not None and clock() >= deadline:
+                break
+            if self._row >= self.block:
+                self._draw()
+            k = min(chunk, self.block - self._row)
+            if max_iterations is not None:
+                k = min(k, max_iterations - (self.iterations - it0))
+            chunk = min(256, 2 * chunk)
+            self._prm[7] = float(self.iterations - self._row)  # tree parity follows the global iteration
+            out = self._out
+            self.collision_checks += int(_LOOP(self.X, self.par, self.cost, self.n, self.dom, self._U, self._N,
+                                               self._B, self._row, self._row + k, self._lo, self._hi, self._prm,
+                                               self._G, self._F, out))
+            self._trees = None
+            used = int(out[1])
+            self._row += used
+            self.iterations += used
+            if out[0] == 1:
+                self.link = (int(out[2]), int(out[3]))
+            elif out[0] == 2:
+                self.full = True
+        return self.link is not None
+
+    @property
+    def trees(self) -> list:
+        """The start and goal trees as :class:`Tree` objects (built on first access after a change)."""
+        if self._trees is None:
+            self._trees = [_tree(self.X[t], self.par[t], self.cost[t], int(self.n[t])) for t in (0, 1)]
+        return self._trees
+
+
+if _LOOP is not None:
+    _warm_up()
