@@ -17,7 +17,7 @@ from .rrt import steer
 from .sampling import Sampler
 from .tree import Tree
 
-__all__ = ["RRTConnect", "BatchConnect", "reroot"]
+__all__ = ["RRTConnect", "BatchConnect", "merge_trees", "reroot"]
 
 
 class RRTConnect:
@@ -438,4 +438,37 @@ def reroot(Ts: Tree, Tg: Tree, link: tuple[int, int], capacity: int | None = Non
     T.propagate_costs(0)
     T.nn = type(T.nn)(lambda: T.X)
     T.nn.added(len(X))
+    return T
+
+
+def merge_trees(T1: Tree, T2: Tree) -> Tree:
+    """Union of two trees grown from the same root: T1's nodes (same indices), then T2's nodes but its root
+    (index k > 0 of T2 becomes ``k + T1.n - 1``; T2's root is T1's root).
+
+    Parameters
+    ----------
+    T1, T2 : Tree
+        Trees whose roots coincide (m).
+
+    Returns
+    -------
+    Tree
+        The merged tree (costs as in T1 and T2).
+    """
+    n1, n2 = T1.n, T2.n
+    p2 = T2.parent[1:n2]
+    X = np.vstack([T1.X[:n1], T2.X[1:n2]])
+    parent = np.concatenate([T1.parent[:n1], np.where(p2 > 0, p2 + n1 - 1, 0)])
+    cost = np.concatenate([T1.cost[:n1], T2.cost[1:n2]])
+    n = len(X)
+    T = Tree(X[0], max(4096, 2 * n))
+    T.X[:n] = X
+    T.parent[:n] = parent
+    T.cost[:n] = cost
+    T.n = n
+    T.children = [[] for _ in range(n)]
+    for k in range(1, n):
+        T.children[int(parent[k])].append(k)
+    T.nn = type(T.nn)(lambda: T.X)
+    T.nn.added(n)
     return T

@@ -57,7 +57,7 @@ def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
     prm : numpy.ndarray, shape (8,)
         ``(eta, r^2, step, rc^2, domain_radius, sigma, connect_steps, parity)``: Steer length (m), squared
         point clearance (m^2), sample spacing (m), squared conservative clearance (m^2), domain radius (m),
-        bridge spread (m), connect limit, parity offset of the tree choice.
+        bridge spread (m), connect limit (0 unlimited, -1 no connect: both trees only grow), parity offset of the tree choice.
     G, F
         Broad-phase grid (:func:`collide_kernels.point_clear`), margin >= sqrt(rc^2).
     out : numpy.ndarray of int64, shape (4,)
@@ -113,6 +113,8 @@ def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
         par[t, inew] = j
         cost[t, inew] = cost[t, j] + f * d
         n[t] += 1
+        if csteps < 0:
+            continue  # growth only (no connect)
         # connect the other tree towards x_new
         o = 1 - t
         xn = X[t, inew]

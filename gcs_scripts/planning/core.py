@@ -229,6 +229,16 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
         """Phase 2 (RRT*): iterate until ``stop``.  Whenever the tree's best branch has improved by more than
         2 %, it gets a quick polish whose cost tightens the informed set (c_best)."""
         last_polished = planner.best_cost() if candidates else math.inf
+        if postprocess and getattr(planner, "seed_paths", None):
+            # alternative first routes (possibly other homotopy classes): polish each once
+            for P0 in planner.seed_paths:
+                cap = None if deadline is None else min(stop, clock() + 0.05 * budget)
+                P = polish(world, P0, r, rng, goal=goal, goal_radius=world.goal_radius, deadline=cap,
+                           clock=clock, max_rounds=12)
+                candidates.append(P)
+                planner.c_known = min(planner.c_known, path_length(P))
+            planner.seed_paths = []
+            last_polished = planner.best_cost()
         chunk = 64
         while True:
             left = remaining_iterations()

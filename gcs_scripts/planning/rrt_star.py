@@ -45,7 +45,7 @@ import time as _time
 import numpy as np
 
 from . import connect_jit
-from .connect import BatchConnect, reroot
+from .connect import BatchConnect, merge_trees, reroot
 from .grid_seed import lattice_path
 from .rrt import RRT, steer
 from .shortcut import _resample
@@ -126,7 +126,7 @@ class RRTStar(RRT):
         RRT-Connect samples before the lattice search (numpy :class:`connect.BatchConnect`).
     jit_first_iterations : int
         The same for the compiled :class:`connect_jit.JitConnect` (used when the world is a
-        :class:`collide.FastWorld` with numba).
+        :class:`collide.FastWorld` with numba), or the iteration limit if smaller.
     **kw
         Passed to :class:`RRT` (``radius``, ``eta``, ``goal_radius``, ``goal_bias``, ...).
 
@@ -134,6 +134,9 @@ class RRTStar(RRT):
     ----------
     rewires : int
         Rewires done.
+    seed_paths : list of numpy.ndarray
+        Alternative first routes (the RRT-Connect branch and the lattice route) for the post-processing to
+        polish, m.
     last_radius : float
         Near radius of the last iteration, m.
     """
@@ -157,12 +160,17 @@ class RRTStar(RRT):
         self.last_radius = self.eta
         self.prefetch = int(prefetch)
         self._queue: list = []
+        self.seed_paths: list = []
 
     def explore_bidirectional(self, *, deadline=None, max_iterations=None, clock=None, t0=None) -> bool:
-        """Find the first solution and adopt it as the tree: RRT-Connect (see connect.py) for
-        ``connect_first_iterations`` samples, then the coarse lattice route (grid_seed.py, its
-        route hung between the two trees), then RRT-Connect until the deadline; the merged tree is re-rooted at
-        the start and adopted.
+        """Find the first solution and adopt it as the tree.
+
+        With numba (the world a :class:`collide.FastWorld`): the compiled sequential RRT-Connect
+        (:class:`connect_jit.JitConnect`) for ``jit_first_iterations`` samples (the lattice route if it has not
+        met by then, then RRT-Connect until the deadline); after the first solution :meth:`_enrich` adds the
+        numpy search's wider trees and routes.  Without numba: :meth:`_batch_search` (BatchConnect for
+        ``connect_first_iterations`` samples, the lattice route, BatchConnect until the deadline).  The merged
+        tree is re-rooted at the start and adopted.
 
         Parameters
         ----------
@@ -184,76 +192,112 @@ class RRTStar(RRT):
         t0 = clock() if t0 is None else t0
         if self.solved or not self.world.points_clear(self.goal, self.radius)[0]:
             return self.solved
-        first = self.connect_first_iterations
         if connect_jit.available(self.world):
-            bi = connect_jit.JitConnect(self.world, self.start, self.goal, self.rng, radius=self.radius,
+            jc = connect_jit.JitConnect(self.world, self.start, self.goal, self.rng, radius=self.radius,
                                         eta=self.eta)
-            first = self.jit_first_iterations
-        else:
-            bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
+            lim = self.jit_first_iterations if max_iterations is None else min(self.jit_first_iterations,
+                                                                                  max_iterations)
+            ok = jc.run(deadline=deadline, max_iterations=lim, clock=clock)
+            by_lattice = False
+            if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
+                # rare: a long search (or an exhausted iteration limit); try the lattice route
+                P = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
+                                 deadline=deadline, clock=clock)
+                if P is not None:
+                    jc.link = (self._hang(jc.trees[0], P), 0)
+                    ok = by_lattice = True
+            if not ok:
+                ok = jc.run(deadline=deadline, clock=clock,
+                            max_iterations=None if max_iterations is None else max_iterations - jc.iterations)
+            self.iterations += jc.iterations
+            self.collision_checks += jc.collision_checks
+            if not ok:
+                return False
+            self.tree = reroot(jc.trees[0], jc.trees[1], jc.link)
+            self._find_goal_nodes()
+            self.t_first = clock() - t0
+            left = None if max_iterations is None else max(0, max_iterations - self.iterations)
+            if by_lattice:
+                self.seed_paths = [self.best_path()]
+            else:
+                self._enrich(jc, deadline, left, clock)
+            return True
+        bi, ok, _ = self._batch_search(deadline, max_iterations, clock, until_deadline=True)
+        if not ok:
+            return False
+        self.tree = reroot(bi.trees[0], bi.trees[1], bi.link)
+        self._find_goal_nodes()
+        self.t_first = clock() - t0
+        return True
+
+    def _batch_search(self, deadline, max_iterations, clock, *, until_deadline: bool):
+        """The numpy first-solution search: :class:`BatchConnect` for ``connect_first_iterations`` samples,
+        then the coarse lattice route hung between its two trees (link ``(last route node, goal root)``), then
+        (``until_deadline``) BatchConnect until the deadline.  Returns ``(bi, linked, lattice used)``."""
+        bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
 
         def search(limit):
             lim = limit if max_iterations is None else max(0, min(limit, max_iterations - bi.iterations))
-            ok = bi.run(deadline=deadline, max_iterations=lim, clock=clock)
-            return ok
+            return bi.run(deadline=deadline, max_iterations=lim, clock=clock)
 
-        # 1) a few cheap RRT-Connect rounds (easy worlds); 2) the coarse lattice route (long corridors,
-        # clutter); 3) RRT-Connect until the deadline (passages finer than the lattice)
-        ok = search(first)
+        ok = search(self.connect_first_iterations)
         lattice = None
         if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
             lattice = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
                                    deadline=deadline, clock=clock)
-        if lattice is None and not ok:
+        if lattice is None and not ok and until_deadline:
             ok = search(1 << 62)
         self.iterations += bi.iterations
         self.collision_checks += bi.collision_checks
         if lattice is not None:
             # hang the lattice route (checked edges, resampled to <= eta) from the start tree's root and join
             # its last vertex (the goal) to the goal tree's root: the merged tree keeps both trees' nodes
-            Ts = bi.trees[0]
-            P = _resample(np.asarray(lattice, float), self.eta)
-            ia = 0
-            for x in P[1:-1]:
-                ia = Ts.add(x, ia, Ts.cost[ia] + float(np.linalg.norm(x - Ts.X[ia])))
-            bi.link = (ia, 0)
-        elif not ok:
-            return False
-        self.tree = reroot(bi.trees[0], bi.trees[1], bi.link)
+            bi.link = (self._hang(bi.trees[0], lattice), 0)
+            ok = True
+        return bi, ok, lattice is not None
+
+    def _hang(self, Ts, route) -> int:
+        """Hang ``route`` (start ... goal, checked edges; resampled to <= eta) from Ts's root, without its last
+        vertex (the goal, the goal tree's root).  Returns the last node added (0 if none)."""
+        P = _resample(np.asarray(route, float), self.eta)
+        ia = 0
+        for x in P[1:-1]:
+            ia = Ts.add(x, ia, Ts.cost[ia] + float(np.linalg.norm(x - Ts.X[ia])))
+        return ia
+
+    def _enrich(self, jc, deadline, max_iterations, clock) -> None:
+        """After the compiled RRT-Connect's first solution (fast, but its trees are thin and its route often
+        crooked): the numpy search of :meth:`_batch_search` without the final phase (BatchConnect's wider
+        trees, the lattice route where BatchConnect did not link).  Its trees are merged into the
+        RRT-Connect ones (shared roots, :func:`merge_trees`) before the re-rooting, and both first routes
+        go to :attr:`seed_paths` for the post-processing to polish (they may lie in different homotopy
+        classes)."""
+        first = self.best_path()
+        bi, ok, lattice = self._batch_search(deadline, max_iterations, clock, until_deadline=False)
+        n0 = jc.trees[0].n
+        Ts = merge_trees(jc.trees[0], bi.trees[0])
+        Tg = merge_trees(jc.trees[1], bi.trees[1])
+        self.tree = reroot(Ts, Tg, jc.link)
+        self.seed_paths = [first]
+        if ok:
+            ia, jb = bi.link
+            A, Bg = bi.trees[0].path_to(ia), bi.trees[1].path_to(jb)
+            self.seed_paths.append(np.vstack([A, Bg[::-1]]))
+            if lattice:
+                # complete the lattice branch inside the goal ball (its last edge, to the goal, is checked)
+                T = self.tree
+                i = ia + n0 - 1 if ia > 0 else 0
+                v = T.X[i] - self.goal
+                dv = float(np.linalg.norm(v))
+                if dv > self.goal_radius:
+                    q = self.goal + v * (0.5 * self.goal_radius / dv)
+                    T.add(q, i, T.cost[i] + float(np.linalg.norm(q - T.X[i])))
         self._find_goal_nodes()
-        self.t_first = clock() - t0
-        if ok and isinstance(bi, connect_jit.JitConnect) and self.lattice_cells > 0:
-            self._hang_lattice(deadline, clock)
-        return True
 
     def _find_goal_nodes(self) -> None:
         d = np.linalg.norm(self.tree.X[:self.tree.n] - self.goal, axis=1)
         self.goal_nodes = [int(i) for i in np.flatnonzero(d <= self.goal_radius)]
         self._best_goal = -2
-
-    def _hang_lattice(self, deadline, clock) -> None:
-        """After a (fast, often crooked) RRT-Connect first solution: the coarse lattice route
-        (:func:`grid_seed.lattice_path`, near the cheapest homotopy class) hung from the root as an extra branch
-        ending inside the goal ball, when it is shorter than the tree's best branch; RRT* and the
-        post-processing then start from the better of the two."""
-        P = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
-                         deadline=deadline, clock=clock)
-        if P is None or len(P) < 2:
-            return
-        P = _resample(np.asarray(P, float), self.eta)
-        if float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()) >= self.best_cost():
-            return
-        T = self.tree
-        # the last vertex is the goal itself (a node of the tree already): end at a point of the last
-        # (checked) segment inside the goal ball instead
-        a = P[-2]
-        v = a - self.goal
-        dv = float(np.linalg.norm(v))
-        q = self.goal + v * min(1.0, 0.5 * self.goal_radius / dv) if dv > 0 else a
-        ia = 0
-        for x in list(P[1:-1]) + ([q] if dv > self.goal_radius else []):
-            ia = T.add(x, ia, T.cost[ia] + float(np.linalg.norm(x - T.X[ia])))
-        self._find_goal_nodes()
 
     @property
     def free_volume(self) -> float:
