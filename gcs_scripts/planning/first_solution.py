@@ -1,0 +1,167 @@
+"""The first solution of :class:`rrt_star.RRTStar` (:class:`FirstSolution`, a mixin): compiled RRT-Connect,
+the numpy batched RRT-Connect and the coarse lattice route, and the merged tree RRT* adopts.
+
+With numba (the world a :class:`collide.FastWorld`) the compiled sequential RRT-Connect
+(:class:`connect_jit.JitConnect`) finds the first solution; its trees are thin and its route often crooked,
+so the numpy search (:class:`connect.BatchConnect` for ``connect_first_iterations`` samples, the lattice route
+where it did not link) then runs once, its trees are merged into the RRT-Connect ones and both first routes
+are kept in ``seed_paths`` for the post-processing to polish.  Without numba the numpy search alone finds it.
+"""
+from __future__ import annotations
+
+import time as _time
+
+import numpy as np
+
+from . import connect_jit
+from .connect import BatchConnect, merge_trees, reroot
+from .grid_seed import lattice_path
+from .shortcut import _resample
+
+__all__ = ["FirstSolution"]
+
+
+class FirstSolution:
+    """Mixin of :class:`rrt_star.RRTStar`: :meth:`explore_bidirectional` and its helpers.
+
+    Uses the planner's ``world``, ``start``, ``goal``, ``rng``, ``radius``, ``eta``, ``goal_radius``,
+    ``lattice_cells``, ``connect_first_iterations``, ``jit_first_iterations``, ``iterations``,
+    ``collision_checks``, and sets ``tree``, ``goal_nodes``, ``t_first`` and ``seed_paths``.
+    """
+
+    def explore_bidirectional(self, *, deadline=None, max_iterations=None, clock=None, t0=None) -> bool:
+        """Find the first solution and adopt it as the tree.
+
+        With numba (the world a :class:`collide.FastWorld`): the compiled sequential RRT-Connect
+        (:class:`connect_jit.JitConnect`) for ``jit_first_iterations`` samples (the lattice route if it has not
+        met by then, then RRT-Connect until the deadline); after the first solution :meth:`_enrich` adds the
+        numpy search's wider trees and routes.  Without numba: :meth:`_batch_search` (BatchConnect for
+        ``connect_first_iterations`` samples, the lattice route, BatchConnect until the deadline).  The merged
+        tree is re-rooted at the start and adopted.
+
+        Parameters
+        ----------
+        deadline : float, optional
+            Stop when ``clock()`` reaches it, s.
+        max_iterations : int, optional
+            Iteration limit of the RRT-Connect search.
+        clock : callable, optional
+            Returns seconds (default ``time.perf_counter``).
+        t0 : float, optional
+            Reference for ``t_first``, ``clock()`` seconds.
+
+        Returns
+        -------
+        bool
+            :attr:`solved` (False also if the goal itself is not clear).
+        """
+        clock = clock or _time.perf_counter
+        t0 = clock() if t0 is None else t0
+        if self.solved or not self.world.points_clear(self.goal, self.radius)[0]:
+            return self.solved
+        if connect_jit.available(self.world):
+            jc = connect_jit.JitConnect(self.world, self.start, self.goal, self.rng, radius=self.radius,
+                                        eta=self.eta)
+            lim = self.jit_first_iterations if max_iterations is None else min(self.jit_first_iterations,
+                                                                                  max_iterations)
+            ok = jc.run(deadline=deadline, max_iterations=lim, clock=clock)
+            by_lattice = False
+            if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
+                # rare: a long search (or an exhausted iteration limit); try the lattice route
+                P = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
+                                 deadline=deadline, clock=clock)
+                if P is not None:
+                    jc.link = (self._hang(jc.trees[0], P), 0)
+                    ok = by_lattice = True
+            if not ok:
+                ok = jc.run(deadline=deadline, clock=clock,
+                            max_iterations=None if max_iterations is None else max_iterations - jc.iterations)
+            self.iterations += jc.iterations
+            self.collision_checks += jc.collision_checks
+            if not ok:
+                return False
+            self.tree = reroot(jc.trees[0], jc.trees[1], jc.link)
+            self._find_goal_nodes()
+            self.t_first = clock() - t0
+            left = None if max_iterations is None else max(0, max_iterations - self.iterations)
+            if by_lattice:
+                self.seed_paths = [self.best_path()]
+            else:
+                self._enrich(jc, deadline, left, clock)
+            return True
+        bi, ok, _ = self._batch_search(deadline, max_iterations, clock, until_deadline=True)
+        if not ok:
+            return False
+        self.tree = reroot(bi.trees[0], bi.trees[1], bi.link)
+        self._find_goal_nodes()
+        self.t_first = clock() - t0
+        return True
+
+    def _batch_search(self, deadline, max_iterations, clock, *, until_deadline: bool):
+        """The numpy first-solution search: :class:`BatchConnect` for ``connect_first_iterations`` samples,
+        then the coarse lattice route hung between its two trees (link ``(last route node, goal root)``), then
+        (``until_deadline``) BatchConnect until the deadline.  Returns ``(bi, linked, lattice used)``."""
+        bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
+
+        def search(limit):
+            lim = limit if max_iterations is None else max(0, min(limit, max_iterations - bi.iterations))
+            return bi.run(deadline=deadline, max_iterations=lim, clock=clock)
+
+        ok = search(self.connect_first_iterations)
+        lattice = None
+        if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
+            lattice = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
+                                   deadline=deadline, clock=clock)
+        if lattice is None and not ok and until_deadline:
+            ok = search(1 << 62)
+        self.iterations += bi.iterations
+        self.collision_checks += bi.collision_checks
+        if lattice is not None:
+            # hang the lattice route (checked edges, resampled to <= eta) from the start tree's root and join
+            # its last vertex (the goal) to the goal tree's root: the merged tree keeps both trees' nodes
+            bi.link = (self._hang(bi.trees[0], lattice), 0)
+            ok = True
+        return bi, ok, lattice is not None
+
+    def _hang(self, Ts, route) -> int:
+        """Hang ``route`` (start ... goal, checked edges; resampled to <= eta) from Ts's root, without its last
+        vertex (the goal, the goal tree's root).  Returns the last node added (0 if none)."""
+        P = _resample(np.asarray(route, float), self.eta)
+        ia = 0
+        for x in P[1:-1]:
+            ia = Ts.add(x, ia, Ts.cost[ia] + float(np.linalg.norm(x - Ts.X[ia])))
+        return ia
+
+    def _enrich(self, jc, deadline, max_iterations, clock) -> None:
+        """After the compiled RRT-Connect's first solution (fast, but its trees are thin and its route often
+        crooked): the numpy search of :meth:`_batch_search` without the final phase (BatchConnect's wider
+        trees, the lattice route where BatchConnect did not link).  Its trees are merged into the
+        RRT-Connect ones (shared roots, :func:`merge_trees`) before the re-rooting, and both first routes
+        go to :attr:`seed_paths` for the post-processing to polish (they may lie in different homotopy
+        classes)."""
+        first = self.best_path()
+        bi, ok, lattice = self._batch_search(deadline, max_iterations, clock, until_deadline=False)
+        n0 = jc.trees[0].n
+        Ts = merge_trees(jc.trees[0], bi.trees[0])
+        Tg = merge_trees(jc.trees[1], bi.trees[1])
+        self.tree = reroot(Ts, Tg, jc.link)
+        self.seed_paths = [first]
+        if ok:
+            ia, jb = bi.link
+            A, Bg = bi.trees[0].path_to(ia), bi.trees[1].path_to(jb)
+            self.seed_paths.append(np.vstack([A, Bg[::-1]]))
+            if lattice:
+                # complete the lattice branch inside the goal ball (its last edge, to the goal, is checked)
+                T = self.tree
+                i = ia + n0 - 1 if ia > 0 else 0
+                v = T.X[i] - self.goal
+                dv = float(np.linalg.norm(v))
+                if dv > self.goal_radius:
+                    q = self.goal + v * (0.5 * self.goal_radius / dv)
+                    T.add(q, i, T.cost[i] + float(np.linalg.norm(q - T.X[i])))
+        self._find_goal_nodes()
+
+    def _find_goal_nodes(self) -> None:
+        d = np.linalg.norm(self.tree.X[:self.tree.n] - self.goal, axis=1)
+        self.goal_nodes = [int(i) for i in np.flatnonzero(d <= self.goal_radius)]
+        self._best_goal = -2
