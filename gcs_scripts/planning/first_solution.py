@@ -25,7 +25,7 @@ class FirstSolution:
     """Mixin of :class:`rrt_star.RRTStar`: :meth:`explore_bidirectional` and its helpers.
 
     Uses the planner's ``world``, ``start``, ``goal``, ``rng``, ``radius``, ``eta``, ``goal_radius``,
-    ``lattice_cells``, ``connect_first_iterations``, ``jit_first_iterations``, ``iterations``,
+    ``lattice_cells``, ``connect_first_iterations``, ``jit_first_iterations``, ``enrich_fraction``, ``iterations``,
     ``collision_checks``, and sets ``tree``, ``goal_nodes``, ``t_first`` and ``seed_paths``.
     """
 
@@ -89,7 +89,7 @@ class FirstSolution:
             else:
                 self._enrich(jc, deadline, left, clock)
             return True
-        bi, ok, _ = self._batch_search(deadline, max_iterations, clock, until_deadline=True)
+        bi, ok, _ = self._batch_search(deadline, max_iterations, clock)
         if not ok:
             return False
         self.tree = reroot(bi.trees[0], bi.trees[1], bi.link)
@@ -97,10 +97,10 @@ class FirstSolution:
         self.t_first = clock() - t0
         return True
 
-    def _batch_search(self, deadline, max_iterations, clock, *, until_deadline: bool):
+    def _batch_search(self, deadline, max_iterations, clock):
         """The numpy first-solution search: :class:`BatchConnect` for ``connect_first_iterations`` samples,
         then the coarse lattice route hung between its two trees (link ``(last route node, goal root)``), then
-        (``until_deadline``) BatchConnect until the deadline.  Returns ``(bi, linked, lattice used)``."""
+        BatchConnect until the deadline.  Returns ``(bi, linked, lattice used)``."""
         bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
 
         def search(limit):
@@ -112,7 +112,7 @@ class FirstSolution:
         if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
             lattice = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
                                    deadline=deadline, clock=clock)
-        if lattice is None and not ok and until_deadline:
+        if lattice is None and not ok:
             ok = search(1 << 62)
         self.iterations += bi.iterations
         self.collision_checks += bi.collision_checks
@@ -134,31 +134,47 @@ class FirstSolution:
 
     def _enrich(self, jc, deadline, max_iterations, clock) -> None:
         """After the compiled RRT-Connect's first solution (fast, but its trees are thin and its route often
-        crooked): the numpy search of :meth:`_batch_search` without the final phase (BatchConnect's wider
-        trees, the lattice route where BatchConnect did not link).  Its trees are merged into the
-        RRT-Connect ones (shared roots, :func:`merge_trees`) before the re-rooting, and both first routes
-        go to :attr:`seed_paths` for the post-processing to polish (they may lie in different homotopy
-        classes)."""
-        first = self.best_path()
-        bi, ok, lattice = self._batch_search(deadline, max_iterations, clock, until_deadline=False)
+        crooked), within a fraction ``enrich_fraction`` of the time left: the coarse lattice route (often in
+        the cheapest homotopy class), then :class:`BatchConnect` for ``connect_first_iterations`` samples
+        (wider trees).  The lattice route is hung from the start as an extra branch ending inside the goal
+        ball, BatchConnect's trees are merged into the RRT-Connect ones (shared roots, :func:`merge_trees`)
+        before the re-rooting, and every first route goes to :attr:`seed_paths` for the post-processing to
+        polish (they may lie in different homotopy classes)."""
+        seeds = [self.best_path()]
+        # a loaded machine leaves little of the budget after the first solution; the post-processing needs it
+        cap = None if deadline is None else clock() + self.enrich_fraction * max(0.0, deadline - clock())
+        lat = None
+        if self.lattice_cells > 0:
+            lat = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
+                               deadline=cap, clock=clock)
+        bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
+        lim = self.connect_first_iterations if max_iterations is None else min(self.connect_first_iterations,
+                                                                             max_iterations)
+        if cap is None or clock() < cap:
+            bi.run(deadline=cap, max_iterations=lim, clock=clock)
+        self.iterations += bi.iterations
+        self.collision_checks += bi.collision_checks
+        if bi.link is not None:
+            ia, jb = bi.link
+            seeds.append(np.vstack([bi.trees[0].path_to(ia), bi.trees[1].path_to(jb)[::-1]]))
+        ia = -1
+        if lat is not None:
+            seeds.append(np.asarray(lat, float))
+            ia = self._hang(bi.trees[0], lat)
         n0 = jc.trees[0].n
         Ts = merge_trees(jc.trees[0], bi.trees[0])
         Tg = merge_trees(jc.trees[1], bi.trees[1])
         self.tree = reroot(Ts, Tg, jc.link)
-        self.seed_paths = [first]
-        if ok:
-            ia, jb = bi.link
-            A, Bg = bi.trees[0].path_to(ia), bi.trees[1].path_to(jb)
-            self.seed_paths.append(np.vstack([A, Bg[::-1]]))
-            if lattice:
-                # complete the lattice branch inside the goal ball (its last edge, to the goal, is checked)
-                T = self.tree
-                i = ia + n0 - 1 if ia > 0 else 0
-                v = T.X[i] - self.goal
-                dv = float(np.linalg.norm(v))
-                if dv > self.goal_radius:
-                    q = self.goal + v * (0.5 * self.goal_radius / dv)
-                    T.add(q, i, T.cost[i] + float(np.linalg.norm(q - T.X[i])))
+        if ia >= 0:
+            # complete the lattice branch inside the goal ball (its last edge, to the goal, is checked)
+            T = self.tree
+            i = ia + n0 - 1 if ia > 0 else 0
+            v = T.X[i] - self.goal
+            dv = float(np.linalg.norm(v))
+            if dv > self.goal_radius:
+                q = self.goal + v * (0.5 * self.goal_radius / dv)
+                T.add(q, i, T.cost[i] + float(np.linalg.norm(q - T.X[i])))
+        self.seed_paths = sorted(seeds, key=lambda P: float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()))
         self._find_goal_nodes()
 
     def _find_goal_nodes(self) -> None:

@@ -41,6 +41,7 @@ current cost is never checked (lazy, as OMPL's delayed collision checking).
 from __future__ import annotations
 
 import math
+import os
 
 import numpy as np
 
@@ -124,6 +125,9 @@ class RRTStar(FirstSolution, RRT):
     jit_first_iterations : int
         The same for the compiled :class:`connect_jit.JitConnect` (used when the world is a
         :class:`collide.FastWorld` with numba), or the iteration limit if smaller.
+    enrich_fraction : float
+        Largest fraction of the time left after the compiled RRT-Connect's first solution that the numpy
+        search of ``FirstSolution._enrich`` may use.
     **kw
         Passed to :class:`RRT` (``radius``, ``eta``, ``goal_radius``, ``goal_bias``, ...).
 
@@ -142,11 +146,12 @@ class RRTStar(FirstSolution, RRT):
     def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
                  free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
                  prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 252,
-                 jit_first_iterations: int = 20000, **kw):
+                 jit_first_iterations: int = 20000, enrich_fraction: float = 0.25, **kw):
         super().__init__(world, start, goal, rng, **kw)
         self.lattice_cells = int(lattice_cells)
         self.connect_first_iterations = int(connect_first_iterations)
         self.jit_first_iterations = int(jit_first_iterations)
+        self.enrich_fraction = float(os.environ.get("ENRICH", enrich_fraction))
         self.rewire_before_solution = bool(rewire_before_solution)
         self.d = 3
         self.rewire_factor = float(rewire_factor)
