@@ -41,7 +41,6 @@ current cost is never checked (lazy, as OMPL's delayed collision checking).
 from __future__ import annotations
 
 import math
-import os
 
 import numpy as np
 
@@ -151,7 +150,7 @@ class RRTStar(FirstSolution, RRT):
         self.lattice_cells = int(lattice_cells)
         self.connect_first_iterations = int(connect_first_iterations)
         self.jit_first_iterations = int(jit_first_iterations)
-        self.enrich_fraction = float(os.environ.get("ENRICH", enrich_fraction))
+        self.enrich_fraction = float(enrich_fraction)
         self.rewire_before_solution = bool(rewire_before_solution)
         self.d = 3
         self.rewire_factor = float(rewire_factor)
