@@ -28,7 +28,8 @@ set's volume (Gammell et al. 2014).
 Practical details: with ``rewire_before_solution=False`` the tree grows as a plain RRT (no Near /
 choose-parent / rewire) until the first solution, which finds it several times sooner; the RRT* steps then
 rewire the tree around every new node.  By default (``plan(..., bidirectional=True)``) the first solution
-comes from a batched bidirectional RRT-Connect (``connect.BatchConnect``) whose merged tree RRT* adopts.
+comes from a compiled sequential RRT-Connect (``connect_jit.JitConnect``; without numba the batched
+``connect.BatchConnect``) whose merged tree RRT* adopts (see first_solution.py).
 
 Vectorisation: SampleFree / Nearest / Steer / ObstacleFree are done for ``prefetch`` iterations at once
 (one nearest-neighbour query and one ``segments_free`` call per batch; Nearest sees the tree as it was when
@@ -40,14 +41,11 @@ current cost is never checked (lazy, as OMPL's delayed collision checking).
 from __future__ import annotations
 
 import math
-import time as _time
 
 import numpy as np
 
-from .connect import BatchConnect, reroot
-from .grid_seed import lattice_path
+from .first_solution import FirstSolution
 from .rrt import RRT, steer
-from .shortcut import _resample
 from .sampling import unit_ball_volume
 
 __all__ = ["RRTStar", "gamma_star", "near_radius"]
@@ -97,7 +95,7 @@ def near_radius(n: int, gamma: float, eta: float, d: int = 3) -> float:
     return min(gamma * (math.log(n) / n) ** (1.0 / d), float(eta))
 
 
-class RRTStar(RRT):
+class RRTStar(FirstSolution, RRT):
     """RRT* with informed sampling, lazy batched collision checks and an optional RRT-Connect start.
 
     See the module docstring for the algorithm.  Keyword arguments not listed are those of :class:`RRT`.
@@ -122,7 +120,13 @@ class RRTStar(RRT):
         Size of the coarse lattice of :func:`grid_seed.lattice_path` tried by :meth:`explore_bidirectional`
         when RRT-Connect has not met after ``connect_first_iterations`` samples (0 disables it).
     connect_first_iterations : int
-        RRT-Connect samples before the lattice search.
+        RRT-Connect samples before the lattice search (numpy :class:`connect.BatchConnect`).
+    jit_first_iterations : int
+        The same for the compiled :class:`connect_jit.JitConnect` (used when the world is a
+        :class:`collide.FastWorld` with numba), or the iteration limit if smaller.
+    enrich_fraction : float
+        Largest fraction of the time left after the compiled RRT-Connect's first solution that the numpy
+        search of ``FirstSolution._enrich`` may use.
     **kw
         Passed to :class:`RRT` (``radius``, ``eta``, ``goal_radius``, ``goal_bias``, ...).
 
@@ -130,6 +134,9 @@ class RRTStar(RRT):
     ----------
     rewires : int
         Rewires done.
+    seed_paths : list of numpy.ndarray
+        Alternative first routes (the RRT-Connect branch and the lattice route) for the post-processing to
+        polish, m.
     last_radius : float
         Near radius of the last iteration, m.
     """
@@ -137,10 +144,13 @@ class RRTStar(RRT):
 
     def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
                  free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
-                 prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 252, **kw):
+                 prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 252,
+                 jit_first_iterations: int = 20000, enrich_fraction: float = 0.25, **kw):
         super().__init__(world, start, goal, rng, **kw)
         self.lattice_cells = int(lattice_cells)
         self.connect_first_iterations = int(connect_first_iterations)
+        self.jit_first_iterations = int(jit_first_iterations)
+        self.enrich_fraction = float(enrich_fraction)
         self.rewire_before_solution = bool(rewire_before_solution)
         self.d = 3
         self.rewire_factor = float(rewire_factor)
@@ -151,68 +161,7 @@ class RRTStar(RRT):
         self.last_radius = self.eta
         self.prefetch = int(prefetch)
         self._queue: list = []
-
-    def explore_bidirectional(self, *, deadline=None, max_iterations=None, clock=None, t0=None) -> bool:
-        """Find the first solution and adopt it as the tree: RRT-Connect (see connect.py) for
-        ``connect_first_iterations`` samples, then the coarse lattice route (grid_seed.py, its
-        route hung between the two trees), then RRT-Connect until the deadline; the merged tree is re-rooted at
-        the start and adopted.
-
-        Parameters
-        ----------
-        deadline : float, optional
-            Stop when ``clock()`` reaches it, s.
-        max_iterations : int, optional
-            Iteration limit of the RRT-Connect search.
-        clock : callable, optional
-            Returns seconds (default ``time.perf_counter``).
-        t0 : float, optional
-            Reference for ``t_first``, ``clock()`` seconds.
-
-        Returns
-        -------
-        bool
-            :attr:`solved` (False also if the goal itself is not clear).
-        """
-        clock = clock or _time.perf_counter
-        t0 = clock() if t0 is None else t0
-        if self.solved or not self.world.points_clear(self.goal, self.radius)[0]:
-            return self.solved
-        bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
-
-        def search(limit):
-            lim = limit if max_iterations is None else max(0, min(limit, max_iterations - bi.iterations))
-            ok = bi.run(deadline=deadline, max_iterations=lim, clock=clock)
-            return ok
-
-        # 1) a few cheap RRT-Connect rounds (easy worlds); 2) the coarse lattice route (long corridors,
-        # clutter); 3) RRT-Connect until the deadline (passages finer than the lattice)
-        ok = search(self.connect_first_iterations)
-        lattice = None
-        if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
-            lattice = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
-                                   deadline=deadline, clock=clock)
-        if lattice is None and not ok:
-            ok = search(1 << 62)
-        self.iterations += bi.iterations
-        self.collision_checks += bi.collision_checks
-        if lattice is not None:
-            # hang the lattice route (checked edges, resampled to <= eta) from the start tree's root and join
-            # its last vertex (the goal) to the goal tree's root: the merged tree keeps both trees' nodes
-            Ts = bi.trees[0]
-            P = _resample(np.asarray(lattice, float), self.eta)
-            ia = 0
-            for x in P[1:-1]:
-                ia = Ts.add(x, ia, Ts.cost[ia] + float(np.linalg.norm(x - Ts.X[ia])))
-            bi.link = (ia, 0)
-        elif not ok:
-            return False
-        self.tree = reroot(bi.trees[0], bi.trees[1], bi.link)
-        d = np.linalg.norm(self.tree.X[:self.tree.n] - self.goal, axis=1)
-        self.goal_nodes = [int(i) for i in np.flatnonzero(d <= self.goal_radius)]
-        self._best_goal = -2
-        self.t_first = clock() - t0
-        return True
+        self.seed_paths: list = []
 
     @property
     def free_volume(self) -> float:
