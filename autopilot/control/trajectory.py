@@ -325,6 +325,11 @@ class Trajectory:
             # the cut to the target (0.9 m above a 1:3 climb, 0.8 m beside a level leg after a 90 deg turn with
             # a 5 m acceptance radius, measured in process); the L1 point brings the reference back onto it
             crossing = target if single else self._l1_point(waypoints, lim, clamp=True, l1_min_m=L1_LINE_MIN_M)
+        if not single and not min(p[2], target[2]) <= crossing[2] <= max(p[2], target[2]):
+            # vertically aim no further than the target altitude, never away from it (PX4 aims at it): a reference
+            # at the target altitude but off the line (a goto taken over from the takeoff climb, whose momentum
+            # carried it above the line from 9.5 to 10 m) had z_speed 0 and its whole velocity scaled to 0 with it
+            crossing = (crossing[0], crossing[1], min(max(p[2], target[2]), max(min(p[2], target[2]), crossing[2])))
         u = _unit([crossing[i] - p[i] for i in range(3)])
         xy_speed = xy_speed_from_waypoints((tuple(p), waypoints[1], waypoints[2]), lim)
         z_speed = self._max_z_speed(waypoints, lim)
