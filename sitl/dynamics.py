@@ -41,7 +41,7 @@ from autopilot.constants import GRAVITY_M_S2
 from . import plant_kernel as K
 from . import plant_step
 from .airframe import Airframe
-from .plant_jit import compiled_functions, numba_default
+from .plant_jit import compiled_functions, compiled_steps, numba_default
 
 IDX_POS, IDX_VEL, IDX_Q, IDX_RATE, IDX_ROTOR = 0, 3, 6, 10, 13
 
@@ -125,14 +125,20 @@ class Dynamics:
         wsize = K.W_SIZE + 6 * self.n
         if self.compiled:
             self._rk4, self._spec = compiled_functions()
+            self._rk4n = compiled_steps()
             arr = np.array
             self._P, self._ROT, self._FEET = arr(P), arr(rot), arr(flat_feet)
             self._W = np.zeros(wsize)
             self._xn = np.zeros(13 + self.n)
+            self._OUT = np.zeros(plant_step.OUT_SIZE)
         else:
             self._rk4, self._spec = plant_step.rk4_step, plant_step.specific_force
+            self._rk4n = plant_step.rk4_steps
             self._P, self._ROT, self._FEET = P, rot, flat_feet
             self._W = [0.0] * wsize
+            self._OUT = [0.0] * plant_step.OUT_SIZE
+        self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH) of the compiled path
+        self._sf_cache = None             # (x, copy of x, wind, specific force) from the last step_n
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
         if self.compiled:
@@ -145,6 +151,7 @@ class Dynamics:
         w = [float(self.w_min)] * self.n
         self._rk4_touch(x, w, (0.0, 0.0, 0.0), 0.001)
         self.specific_force_frd(x[:13] + w, (0.0, 0.0, 0.0), False)
+        self.step_n(x, w, (0.0, 0.0, 0.0), 0.001, 4)
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
 
@@ -155,6 +162,7 @@ class Dynamics:
             self._AN, self._ACT = np.zeros(2 * m), np.zeros(m)
         else:
             self._AN, self._ACT = [0.0] * (2 * m), [0.0] * m
+        self._sf_cache = None
         self._touching = False
         self._touchdown_speed = 0.0
 
@@ -222,9 +230,12 @@ class Dynamics:
     def _arrays(self, x, cmd):
         if not self.compiled:
             return x, cmd
+        return np.array(x, dtype=np.float64), self._arrays_cmd(cmd)
+
+    def _arrays_cmd(self, cmd):
         if cmd is not self._cmd_key or list(cmd) != self._cmd_copy:     # held over a control period (or changed)
             self._cmd_key, self._cmd_copy, self._cmd_arr = cmd, list(cmd), np.array(cmd, dtype=np.float64)
-        return np.array(x, dtype=np.float64), self._cmd_arr
+        return self._cmd_arr
 
     def rk4(self, x, omega_cmd, wind_ned, dt: float) -> list[float]:
         """One RK4 step (rotor lag exact, contact forces and anchors included); no crash logic (see :meth:`step`).
@@ -283,9 +294,72 @@ class Dynamics:
             it exceeds ``crash_speed`` or the vehicle on the ground is tilted more than 60 degrees.
         """
         xn, touch = self._rk4_touch(x, omega_cmd, wind_ned, dt)
+        return xn, self._contact(x, xn, touch)
+
+    def step_n(self, x, omega_cmd, wind_ned, dt: float, n_steps: int):
+        """``n_steps`` calls of :meth:`step` with the commands and the wind held, in one kernel call.
+
+        The same arithmetic as the calls one by one (the kernel runs :func:`sitl.plant_step.rk4_step` per
+        sub-step); it also evaluates the accelerometer truth at the final state, which
+        :meth:`specific_force_frd` then returns for that state and wind without a second kernel call.
+
+        Parameters
+        ----------
+        x : sequence of float, length 13 + n
+            State vector (module docstring).
+        omega_cmd : sequence of n float
+            Rotor speed setpoints, rad/s (from :meth:`rotor_command`), held over the steps.
+        wind_ned : sequence of 3 float
+            Wind velocity (air motion over ground), NED, m/s, held over the steps.
+        dt : float
+            Sub-step length, s.
+        n_steps : int
+            Number of sub-steps (at least 1).
+
+        Returns
+        -------
+        x_next : list of float
+            State after the last sub-step.
+        contacts : list or None
+            None when no contact point touched the ground after any sub-step; else one entry per sub-step,
+            None or the contact tuple of :meth:`step`.
+        rotor_power_w : float
+            :meth:`rotor_power_w` of ``x_next``, W.
+        """
+        out = self._OUT
+        if self.compiled:
+            bufs = self._steps_buf.get(n_steps)
+            if bufs is None:
+                bufs = self._steps_buf[n_steps] = (np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps))
+            xs, touch = bufs
+            xs[0] = x
+            self._rk4n(xs, self._arrays_cmd(omega_cmd), wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
+                       self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, touch, out)
+            o = out.tolist()
+            xn = xs[n_steps].tolist()
+        else:
+            m = 13 + self.n
+            xs = [x] + [[0.0] * m for _ in range(n_steps)]
+            touch = [0.0] * n_steps
+            self._rk4n(xs, omega_cmd, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._P, self._ROT,
+                       self._FEET, self._AN, self._ACT, self._W, touch, out)
+            o = out
+            xn = xs[n_steps]
+        k = plant_step.OUT_SF
+        self._sf_cache = (xn, list(xn), wind_ned, (o[k], o[k + 1], o[k + 2]))
+        if o[plant_step.OUT_TOUCH] == 0.0:
+            self._touching = False
+            return xn, None, o[plant_step.OUT_POWER]
+        rows = xs.tolist() if self.compiled else xs
+        rows[0] = x
+        contacts = [self._contact(rows[i], rows[i + 1], touch[i]) for i in range(n_steps)]
+        return xn, contacts, o[plant_step.OUT_POWER]
+
+    def _contact(self, x, xn, touch):
+        """The contact bookkeeping of one step from ``x`` to ``xn`` (:meth:`step`'s second result)."""
         if touch == 0.0:
             self._touching = False
-            return xn, None
+            return None
         crashed, reason = False, ""
         if not self._touching:
             self._touching = True
@@ -297,7 +371,7 @@ class Dynamics:
         if cos_tilt < 0.5:
             crashed = True
             reason = f"tipped over on the ground ({math.degrees(math.acos(max(-1.0, cos_tilt))):.0f} deg)"
-        return xn, (True, self._touchdown_speed, crashed, reason)
+        return (True, self._touchdown_speed, crashed, reason)
 
     # ------------------------------------------------------------------ observations
     def specific_force_frd(self, x, wind_ned, on_ground: bool):
@@ -322,6 +396,9 @@ class Dynamics:
         if on_ground and max(x[13:]) < 1.0:
             g = self.g
             return (-2 * (qx * qz - qw * qy) * g, -2 * (qy * qz + qw * qx) * g, -(1 - 2 * (qx * qx + qy * qy)) * g)
+        c = self._sf_cache
+        if c is not None and c[0] is x and c[2] is wind_ned and x == c[1]:
+            return c[3]                    # evaluated by step_n at this very state, wind and contact anchors
         xa = np.array(x, dtype=np.float64) if self.compiled else x
         W = self._W
         self._spec(xa, wind_ned[0], wind_ned[1], wind_ned[2], self._P, self._ROT, self._FEET, self._AN, self._ACT, W)

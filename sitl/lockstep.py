@@ -23,6 +23,7 @@ from .battery import BatteryModel
 from .dynamics import Dynamics
 from .environment import Noise, Wind, WindConfig
 from .faults import FaultKind, MotorFault
+from .sensor_models import round_fixed
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
 
@@ -233,8 +234,9 @@ class Simulation:
         k = self.af.k_m * self.af.k_n / (0.7 * max(self.voltage_v, 1.0))
         i0, w_idle = ESC_NO_LOAD_CURRENT_A, max(self.af.rotor_speed_min_rad_s, 1.0)
         om = self.x[13:]
-        return EscSample(self.t_us, tuple(round(w, 1) for w in om),
-                         tuple(round(k * w * w * w + i0 * min(1.0, abs(w) / w_idle), 2) for w in om))
+        rnd = round_fixed                 # round(v, n), bit for bit, without its decimal-string round trip
+        return EscSample(self.t_us, tuple([rnd(w, 1, 10.0) for w in om]),
+                         tuple([rnd(k * w * w * w + i0 * min(1.0, abs(w) / w_idle), 2, 100.0) for w in om]))
 
     def set_calibration_pose(self, q_wxyz: tuple | None, rate_frd_rad_s: tuple = (0.0, 0.0, 0.0)) -> None:
         """Hold the vehicle on the ground in an attitude, optionally turning it, as a user calibrating it would.
@@ -336,19 +338,23 @@ class Simulation:
             self.t_us += step_us * self.substeps
             self.voltage_v, self.current_a = self.battery.step(0.0, duration_us * 1e-6)
             return
-        for _ in range(self.substeps):
-            self.x, contact = dyn.step(self.x, cmd, wind, dt)
-            self.t_us += step_us
-            if contact is None:
-                self.on_ground = False
-            else:
-                on, speed, crashed, reason = contact
-                self.on_ground = on
-                if crashed and not self.crashed:
-                    self._crash(reason)
-        # battery: aerodynamic power of the rotors, 70 % electrical efficiency
-        k_n, k_m = self.af.k_n, self.af.k_m
-        power = sum(k_m * k_n * w * w * w for w in self.x[13:]) / 0.7
+        # the sub-steps in one kernel call (the commands and the wind are held over the control period)
+        self.x, contacts, shaft_w = dyn.step_n(self.x, cmd, wind, dt, self.substeps)
+        if contacts is None:
+            self.t_us += step_us * self.substeps
+            self.on_ground = False
+        else:
+            for contact in contacts:
+                self.t_us += step_us
+                if contact is None:
+                    self.on_ground = False
+                else:
+                    on, speed, crashed, reason = contact
+                    self.on_ground = on
+                    if crashed and not self.crashed:
+                        self._crash(reason)
+        # battery: aerodynamic power of the rotors (sum k_m k_n Omega^3), 70 % electrical efficiency
+        power = shaft_w / 0.7
         self.voltage_v, self.current_a = self.battery.step(power, duration_us * 1e-6)
         if self.world is not None and not self.crashed:
             x = self.x

@@ -1,6 +1,7 @@
 """Choice of the physics kernel's implementation: numba-compiled (default) or the pure-Python fallback.
 
-The compiled path runs :func:`sitl.plant_step.rk4_step` and :func:`sitl.plant_step.specific_force` through
+The compiled path runs :func:`sitl.plant_step.rk4_step`, :func:`sitl.plant_step.rk4_steps` and
+:func:`sitl.plant_step.specific_force` through
 ``numba.njit(cache=True)`` (no fastmath: IEEE arithmetic in source order) on float64 arrays; the fallback runs
 the same functions on Python lists.  ``SITL_NO_NUMBA=1`` in the environment (or numba not installed) selects
 the fallback; the compiled functions are built once per process and cached on disk (``__pycache__``), so a
@@ -60,4 +61,21 @@ def compiled_functions():
         from numba import njit
         _COMPILED["rk4_step"] = njit(cache=True)(plant_step.rk4_step)
         _COMPILED["specific_force"] = njit(cache=True)(plant_step.specific_force)
+        _COMPILED["rk4_steps"] = njit(cache=True)(plant_step.rk4_steps)
     return _COMPILED["rk4_step"], _COMPILED["specific_force"]
+
+
+def compiled_steps():
+    """The numba-compiled :func:`sitl.plant_step.rk4_steps` (one control period of sub-steps per call).
+
+    Returns
+    -------
+    numba dispatcher
+
+    Raises
+    ------
+    RuntimeError
+        As :func:`compiled_functions`.
+    """
+    compiled_functions()
+    return _COMPILED["rk4_steps"]

@@ -1,17 +1,22 @@
 """The plant's time step on the flat kernel (:mod:`sitl.plant_kernel`): RK4, contact anchors, accelerometer truth.
 
 Plain functions on flat float arrays (or Python lists: the fallback); :mod:`sitl.plant_jit` compiles the entry
-points :func:`rk4_step` and :func:`specific_force` with numba.
+points :func:`rk4_step`, :func:`specific_force` and :func:`rk4_steps` (one control period of sub-steps in one
+call: the per-step marshalling of the state in and out of the compiled code was most of the physics' cost).
 """
 from __future__ import annotations
 
 import math
 
-from .plant_kernel import (P_CC, P_GROUND, P_KC, P_MUF, P_NFEET, P_NROT, P_REACH, P_TAU_DN, P_TAU_UP, P_WMAX,
-                           W_K, W_S, W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
+from .plant_kernel import (P_CC, P_GROUND, P_KC, P_KM, P_KN, P_MUF, P_NFEET, P_NROT, P_REACH, P_TAU_DN, P_TAU_UP,
+                           P_WMAX, W_K, W_S, W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
+
+#: layout of :func:`rk4_steps`' output vector: contact points touching summed over the sub-steps, specific
+#: force at the final state (FRD, m/s^2), rotor shaft-power sum ``sum k_m k_n Omega_i^3`` at it (W)
+OUT_TOUCH, OUT_SF, OUT_POWER, OUT_SIZE = 0, 1, 4, 5
 
 
-
+@_jitable
 def rk4_step(x, cmd, wind_n, wind_e, wind_d, dt, P, ROT, FEET, AN, ACT, W, xn):
     """One RK4 step of the rigid body with the rotor lag integrated exactly; then the contact anchors.
 
@@ -156,6 +161,7 @@ def update_contacts(x, P, FEET, AN, ACT):
     return touching
 
 
+@_jitable
 def specific_force(x, wind_n, wind_e, wind_d, P, ROT, FEET, AN, ACT, W):
     """Accelerometer truth at state ``x``: non-gravitational force / mass, FRD, into ``W[W_K + 13:W_K + 16]``.
 
@@ -175,3 +181,45 @@ def specific_force(x, wind_n, wind_e, wind_d, P, ROT, FEET, AN, ACT, W):
         W[o0 + 3 * n + i] = 0.0
     rotor_sums(W, o0, o0 + 3 * n, n, P, ROT, W_SUM)
     deriv(x, 0, W, W_SUM, wind_n, wind_e, wind_d, P, FEET, AN, ACT, W_K)
+
+
+def rk4_steps(XS, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT):
+    """``n_steps`` RK4 steps (:func:`rk4_step`) with the commands and the wind held, then the accelerometer
+    truth (:func:`specific_force`) and the rotor power at the final state: one control period in one call.
+
+    Parameters
+    ----------
+    XS : rows of float arrays, n_steps + 1 rows of 13 + n
+        Row 0: the state now (read); row k: the state after sub-step k (written).
+    cmd : float array, n
+        Rotor speed setpoints, rad/s.
+    wind_n, wind_e, wind_d : float
+        Wind velocity, NED, m/s.
+    dt : float
+        Sub-step length, s.
+    n_steps : int
+        Number of sub-steps.
+    P, ROT, FEET, AN, ACT, W : float arrays
+        As :func:`rk4_step` (anchors and flags updated).
+    TOUCH : float array, at least n_steps
+        Output: contact points touching the ground after each sub-step.
+    OUT : float array, :data:`OUT_SIZE`
+        Output: see :data:`OUT_TOUCH` (the layout).
+    """
+    touched = 0.0
+    for k in range(n_steps):
+        t = rk4_step(XS[k], cmd, wind_n, wind_e, wind_d, dt, P, ROT, FEET, AN, ACT, W, XS[k + 1])
+        TOUCH[k] = t
+        touched += t
+    xe = XS[n_steps]
+    specific_force(xe, wind_n, wind_e, wind_d, P, ROT, FEET, AN, ACT, W)
+    c = P[P_KM] * P[P_KN]
+    power = 0.0
+    for i in range(int(P[P_NROT])):
+        w = xe[13 + i]
+        power += c * w * w * w
+    OUT[OUT_TOUCH] = touched
+    OUT[OUT_SF] = W[W_K + 13]
+    OUT[OUT_SF + 1] = W[W_K + 14]
+    OUT[OUT_SF + 2] = W[W_K + 15]
+    OUT[OUT_POWER] = power

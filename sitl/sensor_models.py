@@ -30,6 +30,37 @@ import math
 from .environment import Noise
 
 
+def round_fixed(x: float, ndigits: int, scale: float) -> float:
+    """``round(x, ndigits)`` bit for bit, about four times faster on ordinary values.
+
+    CPython rounds the exact binary value of ``x`` to ``ndigits`` decimals (half to even) and returns the
+    double nearest to that decimal.  With ``y = x * scale`` (rounded) within 1e-6 of no half-integer and
+    ``|y| < 1e9`` (the rounding error of the product is below 1.2e-7), the exact ``x * 10^ndigits`` rounds
+    to the same integer ``k`` as ``y``, and ``k / scale`` (correctly rounded) is that nearest double; every
+    other value (near a tie, huge, NaN, infinite) goes to ``round`` itself.
+
+    Parameters
+    ----------
+    x : float
+        The value.
+    ndigits : int
+        Decimals to keep (0 to 22, so that ``scale`` is exact).
+    scale : float
+        ``10.0 ** ndigits``.
+
+    Returns
+    -------
+    float
+        ``round(x, ndigits)``.
+    """
+    y = x * scale
+    if -1e9 < y < 1e9:
+        k = round(y)
+        if -0.499999 < y - k < 0.499999:
+            return k / scale if k else math.copysign(0.0, x)
+    return round(x, ndigits)
+
+
 def gauss_markov_coeffs(dt_s: float, tau_s: float, sigma: float) -> tuple[float, float]:
     """State transition and driving-noise standard deviation of a discretised Gauss-Markov process.
 
@@ -189,4 +220,4 @@ class RotorVibration:
                 (kg * gxy.real, kg * gxy.imag, self.gz * s * gz))
 
 
-__all__ = ["GaussMarkov3", "RotorVibration", "gauss_markov_coeffs"]
+__all__ = ["GaussMarkov3", "RotorVibration", "gauss_markov_coeffs", "round_fixed"]

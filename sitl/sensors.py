@@ -114,6 +114,7 @@ class Sensors:
         self.noise = noise
         self.home = home_lla
         self.dt_imu = 1.0 / preset.imu_rate_hz
+        self._imu_coeffs = (None, None)            # (preset, dt, gyro / accel noise sigma, bias walk steps)
         self.gyro_bias = [preset.gyro_bias_init_std * noise() for _ in range(3)]
         self.accel_bias = [preset.accel_bias_init_std * noise() for _ in range(3)]
         self.gps_period_us = int(1e6 / preset.gps_rate_hz)
@@ -180,10 +181,12 @@ class Sensors:
         ImuSample
         """
         p, dt = self.p, self.dt_imu
-        sg = p.gyro_noise_density * math.sqrt(p.imu_rate_hz)
-        sa = p.accel_noise_density * math.sqrt(p.imu_rate_hz)
-        rwg = p.gyro_bias_rw * math.sqrt(dt)
-        rwa = p.accel_bias_rw * math.sqrt(dt)
+        c = self._imu_coeffs
+        if c[0] is not p or c[1] != dt:            # per preset and interval (the same expressions, kept)
+            c = self._imu_coeffs = (p, dt, p.gyro_noise_density * math.sqrt(p.imu_rate_hz),
+                                    p.accel_noise_density * math.sqrt(p.imu_rate_hz),
+                                    p.gyro_bias_rw * math.sqrt(dt), p.accel_bias_rw * math.sqrt(dt))
+        sg, sa, rwg, rwa = c[2], c[3], c[4], c[5]
         gb, ab = self.gyro_bias, self.accel_bias
         # draw order: (gyro bias, accel bias) per axis, then accel noise xyz, then gyro noise xyz
         n = self.noise.take(12)
