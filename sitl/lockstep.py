@@ -23,6 +23,7 @@ from .battery import BatteryModel
 from .dynamics import Dynamics
 from .environment import Noise, Wind, WindConfig
 from .faults import FaultKind, MotorFault
+from . import sensor_kernel
 from .sensor_models import round_fixed
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
@@ -126,6 +127,12 @@ class Simulation:
         self.motor_faults: dict[int, MotorFault] = {}   # rotor index0 -> its plant fault (sitl.faults)
         self._stuck_w: dict[int, float] = {}            # rotor index0 -> frozen speed setpoint, rad/s
         self.fault_events: list[str] = []               # injected faults (shell log only: no STATUSTEXT)
+        n = self.af.n_rotors
+        if self.dyn.compiled:
+            self._esc_kernel, self._esc_out = sensor_kernel.compiled(sensor_kernel.esc_values), np.zeros(3 * n)
+        else:
+            self._esc_kernel, self._esc_out = sensor_kernel.esc_values, [0.0] * (3 * n)
+        self.esc_telemetry()                            # compile (or load) the kernel now, not at the first tick
 
     # ----------------------------------------------------------------- motor faults
     def set_motor_fault(self, fault: MotorFault | None, index0: int | None = None) -> None:
@@ -234,9 +241,14 @@ class Simulation:
         k = self.af.k_m * self.af.k_n / (0.7 * max(self.voltage_v, 1.0))
         i0, w_idle = ESC_NO_LOAD_CURRENT_A, max(self.af.rotor_speed_min_rad_s, 1.0)
         om = self.x[13:]
-        rnd = round_fixed                 # round(v, n), bit for bit, without its decimal-string round trip
-        return EscSample(self.t_us, tuple([rnd(w, 1, 10.0) for w in om]),
-                         tuple([rnd(k * w * w * w + i0 * min(1.0, abs(w) / w_idle), 2, 100.0) for w in om]))
+        n, out = len(om), self._esc_out
+        # round(v, 1) / round(v, 2) bit for bit, without round()'s decimal-string round trip (sitl.sensor_kernel)
+        slow = self._esc_kernel(tuple(om) if self.dyn.compiled else om, k, i0, w_idle, out)
+        v = out.tolist() if self.dyn.compiled else out
+        if slow:                                        # a value near a rounding tie
+            return EscSample(self.t_us, tuple([round_fixed(w, 1, 10.0) for w in om]),
+                             tuple([round_fixed(c, 2, 100.0) for c in v[2 * n:3 * n]]))
+        return EscSample(self.t_us, tuple(v[:n]), tuple(v[n:2 * n]))
 
     def set_calibration_pose(self, q_wxyz: tuple | None, rate_frd_rad_s: tuple = (0.0, 0.0, 0.0)) -> None:
         """Hold the vehicle on the ground in an attitude, optionally turning it, as a user calibrating it would.

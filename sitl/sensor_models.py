@@ -27,6 +27,8 @@ from __future__ import annotations
 import cmath
 import math
 
+from . import sensor_kernel
+from .plant_jit import numba_default
 from .environment import Noise
 
 
@@ -160,9 +162,13 @@ class RotorVibration:
         Angular-rate amplitude (roll/pitch, yaw) per rotor at ``omega_ref_rad_s``, rad/s.
     noise : Noise
         Standard-normal source (initial phases and offsets).
+    compiled : bool or None
+        Run :func:`sitl.sensor_kernel.vibration_sample` compiled by numba (None:
+        :func:`sitl.plant_jit.numba_default`); the pure-Python path gives the same samples.
     """
 
-    def __init__(self, spins, omega_ref_rad_s: float, accel_amp_m_s2, gyro_amp_rad_s, noise: Noise):
+    def __init__(self, spins, omega_ref_rad_s: float, accel_amp_m_s2, gyro_amp_rad_s, noise: Noise,
+                 compiled: bool | None = None):
         self.spins = tuple(1.0 if s >= 0 else -1.0 for s in spins)
         self.n = len(self.spins)
         self._inv_ref2 = 1.0 / (omega_ref_rad_s * omega_ref_rad_s)
@@ -176,6 +182,21 @@ class RotorVibration:
         self._oa = [cmath.exp(1j * o[0]) for o in offs]
         self._ob = [cmath.exp(1j * o[1]) for o in offs]
         self._oc = [cmath.exp(1j * o[2]) for o in offs]
+        s = self._inv_ref2
+        coef = [self.axy * s, self.az * s, self.gxy * s, self.gz * s]
+        self.compiled = numba_default() if compiled is None else bool(compiled)
+        if self.compiled:
+            import numpy as np
+            self._kernel = sensor_kernel.compiled(sensor_kernel.vibration_sample)
+            c = np.complex128
+            self._args = (np.array(self.spins), np.array(self.phase), np.array(self._z, dtype=c),
+                          np.array(self._oa, dtype=c), np.array(self._ob, dtype=c), np.array(self._oc, dtype=c),
+                          np.array(coef))
+            self.phase = self._args[1]           # the kernel's arrays are the state
+            self._kernel(0.004, (0.0,) * self.n, *self._args)     # compile or load now (all speeds 0: no change)
+        else:
+            self._kernel = sensor_kernel.vibration_sample
+            self._args = (self.spins, self.phase, self._z, self._oa, self._ob, self._oc, coef)
 
     def sample(self, dt_s: float, rotor_rad_s) -> tuple[tuple, tuple]:
         """Advance the rotor phases by one IMU interval and return the interval-averaged vibration.
@@ -195,29 +216,9 @@ class RotorVibration:
         tuple of (tuple of 3 float, tuple of 3 float)
             Acceleration (m/s^2) and angular rate (rad/s) to add, body FRD.
         """
-        axy = gxy = 0j
-        az = gz = 0.0
-        ph, zs = self.phase, self._z
-        cexp = cmath.exp
-        for i, w, sp, oa, ob, oc in zip(range(self.n), rotor_rad_s, self.spins, self._oa, self._ob, self._oc):
-            if not w > 0.0:
-                continue
-            d = sp * w * dt_s
-            p1 = ph[i] + d
-            if not -1e4 < p1 < 1e4:
-                p1 = math.fmod(p1, 2.0 * math.pi)
-            ph[i] = p1
-            z1 = cexp(1j * p1)
-            km = (w * w) * ((z1 - zs[i]) * (-1j / d) if not -1e-9 < d < 1e-9 else z1)
-            zs[i] = z1
-            axy += km
-            az += (km * oa).real
-            gxy += km * ob
-            gz += (km * oc).real
-        s = self._inv_ref2
-        ka, kg = self.axy * s, self.gxy * s
-        return ((ka * axy.real, ka * axy.imag, self.az * s * az),
-                (kg * gxy.real, kg * gxy.imag, self.gz * s * gz))
+        if self.compiled:
+            return self._kernel(dt_s, tuple(rotor_rad_s), *self._args)
+        return self._kernel(dt_s, rotor_rad_s, *self._args)
 
 
 __all__ = ["GaussMarkov3", "RotorVibration", "gauss_markov_coeffs", "round_fixed"]

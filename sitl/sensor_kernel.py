@@ -1,0 +1,163 @@
+"""Per-tick sensor arithmetic as flat kernels: rotor vibration phasors and ESC telemetry (numba when there).
+
+The same source serves both paths, as :mod:`sitl.plant_kernel` does: :func:`compiled` builds
+``numba.njit(cache=True)`` versions (no fastmath: IEEE arithmetic in source order; numba's complex
+multiply, divide and ``cmath.exp`` are CPython's algorithms), the fallback (``SITL_NO_NUMBA=1`` or no numba)
+calls the functions themselves on Python lists and complex numbers.  Both give what the former
+per-sample Python code gave, bit for bit (``bench/trace_flight.py``; tests/unit/test_sensor_kernel.py).
+"""
+from __future__ import annotations
+
+import cmath
+import math
+
+from .plant_kernel import JITABLE, _jitable
+
+_COMPILED: dict = {}
+
+
+def _fmod(x, y):
+    """``math.fmod`` (exact: every correct implementation returns the same double); numba has no
+    ``math.fmod``, its compiled form is ``numpy.fmod``."""
+    return math.fmod(x, y)
+
+
+if JITABLE:
+    import numpy as _np
+    from numba.extending import overload as _overload
+
+    @_overload(_fmod)
+    def _fmod_compiled(x, y):
+        return lambda x, y: _np.fmod(x, y)
+
+
+def compiled(fn):
+    """The numba-compiled version of one of this module's entry points (built once per process, cached on disk).
+
+    Parameters
+    ----------
+    fn : callable
+        :func:`vibration_sample` or :func:`esc_values`.
+
+    Returns
+    -------
+    numba dispatcher
+
+    Raises
+    ------
+    RuntimeError
+        numba is off (``SITL_NO_NUMBA=1`` at import) or not installed.
+    """
+    if not JITABLE:
+        raise RuntimeError("the sensor kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
+    f = _COMPILED.get(fn.__name__)
+    if f is None:
+        from numba import njit
+        f = _COMPILED[fn.__name__] = njit(cache=True)(fn)
+    return f
+
+
+def vibration_sample(dt_s, rotor, spins, ph, zs, oa, ob, oc, coef):
+    """Advance the rotor phasors by one IMU interval; the interval-averaged vibration
+    (:meth:`sitl.sensor_models.RotorVibration.sample`).
+
+    Parameters
+    ----------
+    dt_s : float
+        IMU sample interval, s.
+    rotor : sequence of n float
+        Rotor speeds over the interval, rad/s.
+    spins : float array, n
+        Spin direction per rotor (+1 / -1).
+    ph : float array, n
+        Rotor phases, rad (updated).
+    zs : complex array, n
+        Phasors ``e^{i ph}`` (updated).
+    oa, ob, oc : complex arrays, n
+        Constant phase-offset phasors of the axial accel, the roll/pitch rate and the yaw rate.
+    coef : float array, 4
+        In-plane accel, axial accel, roll/pitch rate and yaw rate amplitudes over ``omega_ref^2``.
+
+    Returns
+    -------
+    tuple of (tuple of 3 float, tuple of 3 float)
+        Acceleration (m/s^2) and angular rate (rad/s) to add, body FRD.
+    """
+    axy = 0j
+    gxy = 0j
+    az = 0.0
+    gz = 0.0
+    for i in range(len(spins)):
+        w = rotor[i]
+        if not w > 0.0:
+            continue
+        d = spins[i] * w * dt_s
+        p1 = ph[i] + d
+        if not -1e4 < p1 < 1e4:
+            p1 = _fmod(p1, 2.0 * math.pi)
+        ph[i] = p1
+        z1 = cmath.exp(1j * p1)
+        km = (w * w) * ((z1 - zs[i]) * (-1j / d) if not -1e-9 < d < 1e-9 else z1)
+        zs[i] = z1
+        axy += km
+        az += (km * oa[i]).real
+        gxy += km * ob[i]
+        gz += (km * oc[i]).real
+    ka, kz, kg, kgz = coef[0], coef[1], coef[2], coef[3]
+    return (ka * axy.real, ka * axy.imag, kz * az), (kg * gxy.real, kg * gxy.imag, kgz * gz)
+
+
+@_jitable
+def _round_fast(x, scale):
+    """``(round(x, ndigits), 0)`` for ``scale = 10^ndigits`` when the fast rule of
+    :func:`sitl.sensor_models.round_fixed` applies, else ``(x, 1)`` (the caller rounds)."""
+    y = x * scale
+    if -1e9 < y < 1e9:
+        k = float(round(y))
+        if -0.499999 < y - k < 0.499999:
+            if k != 0.0:
+                return k / scale, 0
+            return math.copysign(0.0, x), 0
+    return x, 1
+
+
+def esc_values(om, k, i0, w_idle, out):
+    """ESC telemetry values (:meth:`sitl.lockstep.Simulation.esc_telemetry`): speeds to 0.1 rad/s, currents to
+    0.01 A.
+
+    Parameters
+    ----------
+    om : sequence of n float
+        Rotor speeds, rad/s.
+    k : float
+        Current per cubed speed, ``k_m k_n / (0.7 V)``, A s^3/rad^3.
+    i0 : float
+        No-load current, A.
+    w_idle : float
+        Speed below which the no-load current fades in, rad/s.
+    out : float array, 3 n
+        Output: rounded speeds, rounded currents, then the unrounded currents (rad/s, A).
+
+    Returns
+    -------
+    int
+        Number of values the fast rounding left alone (then ``out`` holds them unrounded: round them with
+        ``round``).
+    """
+    n = len(om)
+    slow = 0
+    for i in range(n):
+        w = om[i]
+        a = abs(w) / w_idle
+        c = k * w * w * w + i0 * (a if a < 1.0 else 1.0)      # min(1.0, a)
+        out[2 * n + i] = c
+        r, s = _round_fast(w, 10.0)
+        out[i] = r
+        slow += s
+        r, s = _round_fast(c, 100.0)
+        out[n + i] = r
+        slow += s
+    return slow
+
+
+__all__ = ["compiled", "esc_values", "vibration_sample"]
