@@ -6,10 +6,13 @@ its voltage under load and current to the flight stack (``StackInput``, BATTERY_
 """
 from __future__ import annotations
 
+from bisect import bisect_left
 from dataclasses import dataclass
 
 # open-circuit cell voltage against state of charge (LiPo, typical)
 _OCV = ((0.0, 3.3), (0.05, 3.5), (0.1, 3.65), (0.2, 3.73), (0.4, 3.8), (0.6, 3.87), (0.8, 4.0), (1.0, 4.2))
+_OCV_SEGMENTS = tuple(zip(_OCV, _OCV[1:]))
+_OCV_TOPS = tuple(s1 for _, (s1, _) in _OCV_SEGMENTS)
 
 
 @dataclass
@@ -52,10 +55,10 @@ class BatteryModel:
         float
             Cell voltage, V (3.3 V empty .. 4.2 V full).
         """
-        for (s0, v0), (s1, v1) in zip(_OCV, _OCV[1:]):
-            if soc <= s1:
-                return v0 + (v1 - v0) * (soc - s0) / (s1 - s0)
-        return _OCV[-1][1]
+        if not soc <= 1.0:                               # above full (or NaN): the full-charge voltage
+            return _OCV[-1][1]
+        (s0, v0), (s1, v1) = _OCV_SEGMENTS[bisect_left(_OCV_TOPS, soc)]      # the first with soc <= s1
+        return v0 + (v1 - v0) * (soc - s0) / (s1 - s0)
 
     def step(self, rotor_power_w: float, dt_s: float) -> tuple[float, float]:
         """Draw ``rotor_power_w`` (electrical) plus the avionics for ``dt_s``; returns (voltage_v, current_a).

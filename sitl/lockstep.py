@@ -218,7 +218,7 @@ class Simulation:
         acc = self.dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
         imu = s.imu(t, acc, (x[10], x[11], x[12]), x[13:])     # rotor speeds: the IMU's vibration
         pos = (x[0], x[1], x[2])
-        gps = s.gps(t, pos, self.dyn.vel_ned(x))
+        gps = s.gps(t, pos, self.dyn.vel_ned(x) if s.gps_due(t) else None)
         baro = s.baro(t, pos)
         mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos)
         return SensorFrame(t, imu, gps, baro, mag, self.esc_telemetry())

@@ -190,9 +190,12 @@ class Sensors:
         gb, ab = self.gyro_bias, self.accel_bias
         # draw order: (gyro bias, accel bias) per axis, then accel noise xyz, then gyro noise xyz
         n = self.noise.take(12)
-        for i in range(3):
-            gb[i] += rwg * n[2 * i]
-            ab[i] += rwa * n[2 * i + 1]
+        gb[0] += rwg * n[0]
+        ab[0] += rwa * n[1]
+        gb[1] += rwg * n[2]
+        ab[1] += rwa * n[3]
+        gb[2] += rwg * n[4]
+        ab[2] += rwa * n[5]
         ax, ay, az = accel_frd[0] + ab[0] + sa * n[6], accel_frd[1] + ab[1] + sa * n[7], accel_frd[2] + ab[2] + sa * n[8]
         gx, gy, gz = gyro_frd[0] + gb[0] + sg * n[9], gyro_frd[1] + gb[1] + sg * n[10], gyro_frd[2] + gb[2] + sg * n[11]
         if self.vibration is not None and rotor_rad_s is not None:
@@ -201,6 +204,20 @@ class Sensors:
             gx, gy, gz = gx + vg[0], gy + vg[1], gz + vg[2]
         s = ImuSample(t_us, (ax, ay, az), (gx, gy, gz))
         return s if self.offsets is None else self.offsets.imu(s)
+
+    def gps_due(self, t_us: int) -> bool:
+        """True if :meth:`gps` samples a new fix at ``t_us`` (then it reads its ``vel_ned``).
+
+        Parameters
+        ----------
+        t_us : int
+            Current simulation time, us.
+
+        Returns
+        -------
+        bool
+        """
+        return t_us >= self._next_gps
 
     def gps(self, t_us: int, pos_ned, vel_ned) -> GpsSample | None:
         """Sample a fix (at the GPS rate) into the receiver's FIFO; deliver the fix whose latency has elapsed.
@@ -211,8 +228,8 @@ class Sensors:
             Current simulation time, us.
         pos_ned : sequence of 3 float
             True position relative to home, NED, m.
-        vel_ned : sequence of 3 float
-            True velocity, NED, m/s.
+        vel_ned : sequence of 3 float or None
+            True velocity, NED, m/s (read only when a fix is due: :meth:`gps_due`).
 
         Returns
         -------
