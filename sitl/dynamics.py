@@ -330,10 +330,12 @@ class Dynamics:
         if self.compiled:
             bufs = self._steps_buf.get(n_steps)
             if bufs is None:
-                bufs = self._steps_buf[n_steps] = (np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps))
-            xs, touch = bufs
+                bufs = self._steps_buf[n_steps] = (np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps),
+                                                   np.zeros(self.n))
+            xs, touch, cb = bufs
             xs[0] = x
-            self._rk4n(xs, self._arrays_cmd(omega_cmd), wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
+            cb[:] = omega_cmd
+            self._rk4n(xs, cb, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
                        self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, touch, out)
             o = out.tolist()
             xn = xs[n_steps].tolist()

@@ -128,6 +128,8 @@ class Simulation:
         self._stuck_w: dict[int, float] = {}            # rotor index0 -> frozen speed setpoint, rad/s
         self.fault_events: list[str] = []               # injected faults (shell log only: no STATUSTEXT)
         n = self.af.n_rotors
+        self._esc_kmn = self.af.k_m * self.af.k_n                 # the ESC current model's constants
+        self._esc_w_idle = max(self.af.rotor_speed_min_rad_s, 1.0)
         if self.dyn.compiled:
             self._esc_kernel, self._esc_out = sensor_kernel.compiled(sensor_kernel.esc_values), np.zeros(3 * n)
         else:
@@ -238,8 +240,8 @@ class Simulation:
         EscSample
             ``t_us`` now, us; rotor speeds, rad/s; ESC currents, A (rotor order).
         """
-        k = self.af.k_m * self.af.k_n / (0.7 * max(self.voltage_v, 1.0))
-        i0, w_idle = ESC_NO_LOAD_CURRENT_A, max(self.af.rotor_speed_min_rad_s, 1.0)
+        k = self._esc_kmn / (0.7 * max(self.voltage_v, 1.0))
+        i0, w_idle = ESC_NO_LOAD_CURRENT_A, self._esc_w_idle
         om = self.x[13:]
         n, out = len(om), self._esc_out
         # round(v, 1) / round(v, 2) bit for bit, without round()'s decimal-string round trip (sitl.sensor_kernel)
