@@ -259,6 +259,7 @@ class Dynamics:
         return self._rk4_touch(x, omega_cmd, wind_ned, dt)[0]
 
     def _rk4_touch(self, x, omega_cmd, wind_ned, dt):
+        self._sf_cache = None              # the contact anchors move
         xa, ca = self._arrays(x, omega_cmd)
         if self.compiled:
             xn = self._xn
