@@ -23,6 +23,8 @@ from .battery import BatteryModel
 from .dynamics import Dynamics
 from .environment import Noise, Wind, WindConfig
 from .faults import FaultKind, MotorFault
+from . import sensor_kernel
+from .sensor_models import round_fixed
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
 
@@ -125,6 +127,14 @@ class Simulation:
         self.motor_faults: dict[int, MotorFault] = {}   # rotor index0 -> its plant fault (sitl.faults)
         self._stuck_w: dict[int, float] = {}            # rotor index0 -> frozen speed setpoint, rad/s
         self.fault_events: list[str] = []               # injected faults (shell log only: no STATUSTEXT)
+        n = self.af.n_rotors
+        self._esc_kmn = self.af.k_m * self.af.k_n                 # the ESC current model's constants
+        self._esc_w_idle = max(self.af.rotor_speed_min_rad_s, 1.0)
+        if self.dyn.compiled:
+            self._esc_kernel, self._esc_out = sensor_kernel.compiled(sensor_kernel.esc_values), np.zeros(3 * n)
+        else:
+            self._esc_kernel, self._esc_out = sensor_kernel.esc_values, [0.0] * (3 * n)
+        self.esc_telemetry()                            # compile (or load) the kernel now, not at the first tick
 
     # ----------------------------------------------------------------- motor faults
     def set_motor_fault(self, fault: MotorFault | None, index0: int | None = None) -> None:
@@ -210,7 +220,7 @@ class Simulation:
         acc = self.dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
         imu = s.imu(t, acc, (x[10], x[11], x[12]), x[13:])     # rotor speeds: the IMU's vibration
         pos = (x[0], x[1], x[2])
-        gps = s.gps(t, pos, self.dyn.vel_ned(x))
+        gps = s.gps(t, pos, self.dyn.vel_ned(x) if s.gps_due(t) else None)
         baro = s.baro(t, pos)
         mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos)
         return SensorFrame(t, imu, gps, baro, mag, self.esc_telemetry())
@@ -230,11 +240,17 @@ class Simulation:
         EscSample
             ``t_us`` now, us; rotor speeds, rad/s; ESC currents, A (rotor order).
         """
-        k = self.af.k_m * self.af.k_n / (0.7 * max(self.voltage_v, 1.0))
-        i0, w_idle = ESC_NO_LOAD_CURRENT_A, max(self.af.rotor_speed_min_rad_s, 1.0)
+        k = self._esc_kmn / (0.7 * max(self.voltage_v, 1.0))
+        i0, w_idle = ESC_NO_LOAD_CURRENT_A, self._esc_w_idle
         om = self.x[13:]
-        return EscSample(self.t_us, tuple(round(w, 1) for w in om),
-                         tuple(round(k * w * w * w + i0 * min(1.0, abs(w) / w_idle), 2) for w in om))
+        n, out = len(om), self._esc_out
+        # round(v, 1) / round(v, 2) bit for bit, without round()'s decimal-string round trip (sitl.sensor_kernel)
+        slow = self._esc_kernel(tuple(om) if self.dyn.compiled else om, k, i0, w_idle, out)
+        v = out.tolist() if self.dyn.compiled else out
+        if slow:                                        # a value near a rounding tie
+            return EscSample(self.t_us, tuple([round_fixed(w, 1, 10.0) for w in om]),
+                             tuple([round_fixed(c, 2, 100.0) for c in v[2 * n:3 * n]]))
+        return EscSample(self.t_us, tuple(v[:n]), tuple(v[n:2 * n]))
 
     def set_calibration_pose(self, q_wxyz: tuple | None, rate_frd_rad_s: tuple = (0.0, 0.0, 0.0)) -> None:
         """Hold the vehicle on the ground in an attitude, optionally turning it, as a user calibrating it would.
@@ -336,19 +352,23 @@ class Simulation:
             self.t_us += step_us * self.substeps
             self.voltage_v, self.current_a = self.battery.step(0.0, duration_us * 1e-6)
             return
-        for _ in range(self.substeps):
-            self.x, contact = dyn.step(self.x, cmd, wind, dt)
-            self.t_us += step_us
-            if contact is None:
-                self.on_ground = False
-            else:
-                on, speed, crashed, reason = contact
-                self.on_ground = on
-                if crashed and not self.crashed:
-                    self._crash(reason)
-        # battery: aerodynamic power of the rotors, 70 % electrical efficiency
-        k_n, k_m = self.af.k_n, self.af.k_m
-        power = sum(k_m * k_n * w * w * w for w in self.x[13:]) / 0.7
+        # the sub-steps in one kernel call (the commands and the wind are held over the control period)
+        self.x, contacts, shaft_w = dyn.step_n(self.x, cmd, wind, dt, self.substeps)
+        if contacts is None:
+            self.t_us += step_us * self.substeps
+            self.on_ground = False
+        else:
+            for contact in contacts:
+                self.t_us += step_us
+                if contact is None:
+                    self.on_ground = False
+                else:
+                    on, speed, crashed, reason = contact
+                    self.on_ground = on
+                    if crashed and not self.crashed:
+                        self._crash(reason)
+        # battery: aerodynamic power of the rotors (sum k_m k_n Omega^3), 70 % electrical efficiency
+        power = shaft_w / 0.7
         self.voltage_v, self.current_a = self.battery.step(power, duration_us * 1e-6)
         if self.world is not None and not self.crashed:
             x = self.x

@@ -114,6 +114,7 @@ class Sensors:
         self.noise = noise
         self.home = home_lla
         self.dt_imu = 1.0 / preset.imu_rate_hz
+        self._imu_coeffs = (None, None)            # (preset, dt, gyro / accel noise sigma, bias walk steps)
         self.gyro_bias = [preset.gyro_bias_init_std * noise() for _ in range(3)]
         self.accel_bias = [preset.accel_bias_init_std * noise() for _ in range(3)]
         self.gps_period_us = int(1e6 / preset.gps_rate_hz)
@@ -180,16 +181,21 @@ class Sensors:
         ImuSample
         """
         p, dt = self.p, self.dt_imu
-        sg = p.gyro_noise_density * math.sqrt(p.imu_rate_hz)
-        sa = p.accel_noise_density * math.sqrt(p.imu_rate_hz)
-        rwg = p.gyro_bias_rw * math.sqrt(dt)
-        rwa = p.accel_bias_rw * math.sqrt(dt)
+        c = self._imu_coeffs
+        if c[0] is not p or c[1] != dt:            # per preset and interval (the same expressions, kept)
+            c = self._imu_coeffs = (p, dt, p.gyro_noise_density * math.sqrt(p.imu_rate_hz),
+                                    p.accel_noise_density * math.sqrt(p.imu_rate_hz),
+                                    p.gyro_bias_rw * math.sqrt(dt), p.accel_bias_rw * math.sqrt(dt))
+        sg, sa, rwg, rwa = c[2], c[3], c[4], c[5]
         gb, ab = self.gyro_bias, self.accel_bias
         # draw order: (gyro bias, accel bias) per axis, then accel noise xyz, then gyro noise xyz
         n = self.noise.take(12)
-        for i in range(3):
-            gb[i] += rwg * n[2 * i]
-            ab[i] += rwa * n[2 * i + 1]
+        gb[0] += rwg * n[0]
+        ab[0] += rwa * n[1]
+        gb[1] += rwg * n[2]
+        ab[1] += rwa * n[3]
+        gb[2] += rwg * n[4]
+        ab[2] += rwa * n[5]
         ax, ay, az = accel_frd[0] + ab[0] + sa * n[6], accel_frd[1] + ab[1] + sa * n[7], accel_frd[2] + ab[2] + sa * n[8]
         gx, gy, gz = gyro_frd[0] + gb[0] + sg * n[9], gyro_frd[1] + gb[1] + sg * n[10], gyro_frd[2] + gb[2] + sg * n[11]
         if self.vibration is not None and rotor_rad_s is not None:
@@ -198,6 +204,20 @@ class Sensors:
             gx, gy, gz = gx + vg[0], gy + vg[1], gz + vg[2]
         s = ImuSample(t_us, (ax, ay, az), (gx, gy, gz))
         return s if self.offsets is None else self.offsets.imu(s)
+
+    def gps_due(self, t_us: int) -> bool:
+        """True if :meth:`gps` samples a new fix at ``t_us`` (then it reads its ``vel_ned``).
+
+        Parameters
+        ----------
+        t_us : int
+            Current simulation time, us.
+
+        Returns
+        -------
+        bool
+        """
+        return t_us >= self._next_gps
 
     def gps(self, t_us: int, pos_ned, vel_ned) -> GpsSample | None:
         """Sample a fix (at the GPS rate) into the receiver's FIFO; deliver the fix whose latency has elapsed.
@@ -208,8 +228,8 @@ class Sensors:
             Current simulation time, us.
         pos_ned : sequence of 3 float
             True position relative to home, NED, m.
-        vel_ned : sequence of 3 float
-            True velocity, NED, m/s.
+        vel_ned : sequence of 3 float or None
+            True velocity, NED, m/s (read only when a fix is due: :meth:`gps_due`).
 
         Returns
         -------
