@@ -10,6 +10,10 @@ loop's stages: the control ticks (simulation + flight stack), ``MavlinkVehicle.o
 bookkeeping (``_after_ticks``: ground truth), and the socket service (``LinkService.service``: receive and
 dispatch, link liveness, ``MavlinkVehicle.poll`` building the streams, ``LinkService.send`` encoding and
 ``sendto``).  Prints each stage's share of the loop, the real-time factor and the machine.  Asserts nothing.
+
+``--clock process`` times the stages on the vehicle thread's CPU clock (``time.thread_time``: what other
+processes take from the shared cores is not counted; the ground station child is another process), so the
+shares stay meaningful on a loaded machine; the real-time factor is always wall time.
 """
 from __future__ import annotations
 
@@ -80,14 +84,17 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+clock = time.perf_counter      # --clock process: time.thread_time (the vehicle thread's CPU time)
+
+
 class _Timer:
     def __init__(self, fn):
         self.fn, self.total_s, self.calls = fn, 0.0, 0
 
     def __call__(self, *a, **kw):
-        t0 = time.perf_counter()
+        t0 = clock()
         r = self.fn(*a, **kw)
-        self.total_s += time.perf_counter() - t0
+        self.total_s += clock() - t0
         self.calls += 1
         return r
 
@@ -107,7 +114,7 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
     Returns
     -------
     dict
-        ``wall_s``, ``rtf``, per-stage seconds (``ticks``, ``on_status``, ``after_ticks``, ``service``,
+        ``wall_s``, ``loop_s`` (the loop on the bench's clock), ``rtf`` (wall), per-stage seconds (``ticks``, ``on_status``, ``after_ticks``, ``service``,
         ``poll``, ``send``) and the ground station's counts (``gcs``).
     """
     from sitl.app import AppConfig, VehicleApp
@@ -128,12 +135,13 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
     app.service = timers["service"]
     app.vehicle.poll = timers["poll"]
     app.net.send = timers["send"]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), clock()
     app.run()
     wall = time.perf_counter() - t0
+    loop = clock() - c0
     out = child.communicate(input="", timeout=30)[0].strip().splitlines()
     gcs = json.loads(out[-1]) if out and out[-1].startswith("{") else {}
-    return {"wall_s": wall, "rtf": sim_s / wall, "gcs": gcs,
+    return {"wall_s": wall, "loop_s": loop, "rtf": sim_s / wall, "gcs": gcs,
             **{k: t.total_s for k, t in timers.items()}, "calls": {k: t.calls for k, t in timers.items()},
             "pos_d_m": app.sim.x[2]}
 
@@ -142,12 +150,18 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-s", type=float, default=40.0, help="simulated seconds (default 40)")
     ap.add_argument("--instance", type=int, default=171, help="--instance (ports +N; default 171)")
+    ap.add_argument("--clock", choices=("wall", "process"), default="wall",
+                    help="stage timers on perf_counter (default) or the vehicle thread's CPU time")
     args = ap.parse_args(argv)
+    global clock
+    if args.clock == "process":
+        clock = time.thread_time
     from sim_speed import _machine
     print("machine:", _machine())
     r = measure(args.sim_s, args.instance)
-    w = r["wall_s"]
-    print(f"whole vehicle at --speed 0, {args.sim_s:g} s simulated in {w:.2f} s wall: RTF {r['rtf']:.1f} "
+    w = r["loop_s"]
+    print(f"whole vehicle at --speed 0, {args.sim_s:g} s simulated in {r['wall_s']:.2f} s wall "
+          f"({w:.2f} s on the {args.clock} clock): RTF {r['rtf']:.1f} "
           f"(final altitude {-r['pos_d_m']:.1f} m); ground station: {r['gcs']}")
     rows = (("control ticks (simulation + flight stack)", r["ticks"]),
             ("MavlinkVehicle.on_status (events queued)", r["on_status"]),

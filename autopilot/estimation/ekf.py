@@ -141,6 +141,8 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._H_hdg = np.zeros((1, 15))
         self._H_hdg[0, 2] = 1.0
         self._npred = 0
+        self._pd_of = None              # the covariance array _pd holds the diagonal of (identity)
+        self._pd: list = []
         self._reported: set[str] = set()
         self.bad_samples = 0
         self.gps_rejected_count = 0
@@ -160,6 +162,8 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         gn, an = g("EKF2_GYR_NOISE", 0.015), g("EKF2_ACC_NOISE", 0.35)
         gbn, abn = g("EKF2_GYR_B_NOISE", 0.001), g("EKF2_ACC_B_NOISE", 0.003)
         self._qdiag = np.array([gn * gn] * 3 + [an * an] * 3 + [0.0] * 3 + [gbn * gbn] * 3 + [abn * abn] * 3)
+        self._q_dt = None               # the interval _q_step = _qdiag dt^2 was computed for, s
+        self._q_step = None
         self._gbias_init = g("EKF2_GBIAS_INIT", 0.1)
         self._abias_init = g("EKF2_ABIAS_INIT", 0.2)
         self._angerr_init = g("EKF2_ANGERR_INIT", 0.1)
@@ -252,6 +256,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._diverged_t = 0
         self._r_vel = self._r_pos = self._r_hgt = self._r_mag = 0.0
         self._innov = EkfInnovations()  # innovations of the last fusions (estimator_innovations)
+        self._innov_new: dict = {}      # innovations noted since the last status build (_note_innovations)
         self._dirty = True
         self._state = VehicleState(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._status = None
@@ -283,15 +288,15 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
 
     def position_covariance_ned(self) -> tuple[float, float, float]:
         """Variances of the position error, NED, m^2."""
-        return tuple(self._kf.P.diagonal()[6:9].tolist())
+        return tuple(self._p_diag()[6:9])
 
     def velocity_covariance_ned(self) -> tuple[float, float, float]:
         """Variances of the velocity error, NED, (m/s)^2."""
-        return tuple(self._kf.P.diagonal()[3:6].tolist())
+        return tuple(self._p_diag()[3:6])
 
     def attitude_covariance(self) -> tuple[float, float, float]:
         """Variances of the attitude error about the NED axes (~roll, pitch, yaw when level), rad^2."""
-        return tuple(self._kf.P.diagonal()[0:3].tolist())
+        return tuple(self._p_diag()[0:3])
 
     def set_in_air(self, in_air: bool) -> None:
         """The land detector's state (PX4 ``vehicle_land_detected``): in the air the GNSS drift checks pass.

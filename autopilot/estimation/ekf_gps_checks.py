@@ -165,6 +165,8 @@ class GnssChecks:
             Bits of :class:`GpsCheckFail`.
         """
         f = self.fail_flags
+        if not f:
+            return 0                     # (every tick: the status reads it)
         out = f & (1 << GpsCheckFail.GPS_FIX)
         for bit, m in _MASK_OF.items():
             if f & (1 << bit) and mask & m:

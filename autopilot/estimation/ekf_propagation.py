@@ -86,6 +86,10 @@ class PropagationMixin:
     def _predict_covariance(self, dt: float) -> None:
         """``P = F P F^T + Q`` over the accumulated interval, symmetrised, floors and ceilings checked.
 
+        The same numbers as ``P = F P F^T; diag(P) += q dt^2; P = (P + P^T) / 2``: symmetrising first and
+        adding ``Q`` after is exact on the diagonal (``(p + p) / 2 = p``), so ``Q`` is added to the
+        symmetric result (one array operation fewer) and ``q dt^2`` is kept while ``dt`` repeats.
+
         Parameters
         ----------
         dt : float
@@ -106,20 +110,21 @@ class PropagationMixin:
         F.put(_F_INDEX, mr + mr + [0.0, a_d * dt, -a_e * dt, -a_d * dt, 0.0, a_n * dt, a_e * dt, -a_n * dt, 0.0,
                                    dt, dt, dt])
         P = F @ self._kf.P @ F.T
-        P.reshape(-1)[::16] += self._qdiag * (dt * dt)      # the diagonal, as a strided view
-        P += P.T
+        P = P + P.T
         P *= 0.5
+        if dt != self._q_dt:
+            self._q_dt = dt
+            self._q_step = self._qdiag * (dt * dt)
+        P.reshape(-1)[::16] += self._q_step      # the diagonal, as a strided view
         self._npred += 1
         if self._npred >= COV_CHECK_EVERY:
             self._npred = 0
             d = P.diagonal()
-        else:
-            d = None
-        if d is not None and not ((d > VAR_MIN) & (d < VAR_DIVERGED)).all():
-            if not np.isfinite(P).all() or (d >= VAR_DIVERGED).any():
-                self._diverge(self._t, "covariance diverged")
-                return
-            lo = d < VAR_MIN
-            idx = np.nonzero(lo)[0]
-            P[idx, idx] = VAR_MIN[idx]
+            if not ((d > VAR_MIN) & (d < VAR_DIVERGED)).all():
+                if not np.isfinite(P).all() or (d >= VAR_DIVERGED).any():
+                    self._diverge(self._t, "covariance diverged")
+                    return
+                lo = d < VAR_MIN
+                idx = np.nonzero(lo)[0]
+                P[idx, idx] = VAR_MIN[idx]
         self._kf.P = P

@@ -51,13 +51,27 @@ class StatusMixin:
         self._init_covariance(self._gbias_init)
         P = self._kf.P
         P[6, 6] = P[7, 7] = max(self._noaid_noise, 1.0) ** 2
+        self._pd_of = None
         self._acc_us = 0
         self._dvn = self._dve = self._dvd = 0.0
 
     def _note_innovations(self, **values) -> None:
         """Record the innovation, variance and test ratio of a fusion (``EkfInnovations`` field names);
-        reporting only, never read by the filter."""
-        self._innov = replace(self._innov, **values)
+        reporting only, never read by the filter.  Collected until the next status build, which makes
+        one new ``EkfInnovations`` of them (the same value as one ``replace`` per fusion)."""
+        self._innov_new.update(values)
+
+    def _p_diag(self) -> list:
+        """The covariance's diagonal as floats (the variances, error-state order), converted once per ``P``.
+
+        Every change of ``P`` assigns a new array (filterpy's updates, the prediction, the block resets);
+        the one in-place edit (:meth:`_diverge`) drops the cached list.
+        """
+        P = self._kf.P
+        if P is not self._pd_of:
+            self._pd_of = P
+            self._pd = P.diagonal().tolist()
+        return self._pd
 
     # ------------------------------------------------------------------ outputs
     def _build_outputs(self) -> None:
@@ -79,7 +93,10 @@ class StatusMixin:
     def _build_status(self, t: int, aligned: bool) -> EstimatorStatus:
         """The EstimatorStatus at ``t`` (us): flags, ratios, accuracies, validity; clears ``diverged``
         once the filter has been converged again for 1 s."""
-        d = self._kf.P.diagonal().tolist()          # the variances as floats (one conversion)
+        d = self._p_diag()                          # the variances as floats (one conversion per P)
+        if self._innov_new:
+            self._innov = replace(self._innov, **self._innov_new)
+            self._innov_new.clear()
         if aligned:
             eph = math.sqrt(d[6] + d[7])
             epv = math.sqrt(d[8])
