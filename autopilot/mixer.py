@@ -154,6 +154,7 @@ class Mixer:
         self.B_norm = np.diag(1.0 / scale) @ self.B
         cols = [tuple(float(v) for v in self.mix[:, j]) for j in range(4)]
         self._roll, self._pitch, self._yaw, self._thrust = cols
+        self._rows = tuple(zip(self._roll, self._pitch, self._thrust, self._yaw))   # per rotor: r, p, t, y
         self._bn = [tuple(float(v) for v in self.B_norm[i, :]) for i in range(4)]
         self._scale = scale
         self.airmode = 0                                  # MC_AIRMODE (0 off, 1 roll/pitch)
@@ -187,6 +188,7 @@ class Mixer:
             mix[idx, :] = 0.0
         self.mix = mix
         self._roll, self._pitch, self._yaw, self._thrust = [tuple(float(v) for v in mix[:, j]) for j in range(4)]
+        self._rows = tuple(zip(self._roll, self._pitch, self._thrust, self._yaw))
         bn = np.diag(1.0 / np.where(self._scale > 0, self._scale, 1.0)) @ B
         self._bn = [tuple(float(v) for v in bn[i, :]) for i in range(4)]
 
@@ -212,11 +214,11 @@ class Mixer:
         """
         if not (roll == roll and pitch == pitch and yaw == yaw and thrust == thrust):   # NaN guard
             raise ValueError(f"mixer input not finite: roll={roll} pitch={pitch} yaw={yaw} thrust={thrust}")
-        R, P, Y, T = self._roll, self._pitch, self._yaw, self._thrust
-        sp = [roll * r + pitch * p + thrust * t + yaw * y for r, p, t, y in zip(R, P, T, Y)]
+        sp = [roll * r + pitch * p + thrust * t + yaw * y for r, p, t, y in self._rows]
         if min(sp) >= 0.0 and max(sp) <= 1.0:
             # nothing saturates: the pseudo-inverse allocation is exact
             return Allocation(tuple(sp), _NO_SAT, _NO_SAT, _ZERO4)
+        R, P, Y, T = self._roll, self._pitch, self._yaw, self._thrust
         sp = [roll * r + pitch * p + thrust * t for r, p, t in zip(R, P, T)]
         if self.airmode >= 1 or self.failed_index is not None:
             sp = _desaturate(sp, T)                       # air-mode roll/pitch: thrust moves both ways

@@ -62,6 +62,8 @@ class RateControl:
         self.integral = [0.0, 0.0, 0.0]
         self._prev_rate = None
         self._d_filt = [0.0, 0.0, 0.0]
+        self._alpha_dt_s = self._alpha_fc_hz = None     # the (dt, cut-off) _alpha was computed for
+        self._alpha = 1.0
         self.load(params)
 
     def load(self, p) -> None:
@@ -114,21 +116,29 @@ class RateControl:
         """
         prev = self._prev_rate if self._prev_rate is not None else rate_frd_rad_s
         self._prev_rate = rate_frd_rad_s
-        if self.d_cutoff_hz > 0:
-            alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * self.d_cutoff_hz))
-        else:
-            alpha = 1.0
-        out = [0.0, 0.0, 0.0]
+        fc = self.d_cutoff_hz
+        if dt_s != self._alpha_dt_s or fc != self._alpha_fc_hz:      # the same value while dt repeats
+            self._alpha_dt_s, self._alpha_fc_hz = dt_s, fc
+            self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * fc)) if fc > 0 else 1.0
+        alpha = self._alpha
         kp, ki, kd, kff, ilim = self.kp, self.ki, self.kd, self.kff, self.ilim      # locals: 250 Hz
         integral, d_filt = self.integral, self._d_filt
-        for i in (0, 1, 2):
-            sp = rate_sp_frd_rad_s[i]
-            r = rate_frd_rad_s[i]
-            e = sp - r
-            deriv = (r - prev[i]) / dt_s if dt_s > 0 else 0.0
-            d_filt[i] += alpha * (deriv - d_filt[i])
-            out[i] = kp[i] * e + integral[i] - kd[i] * d_filt[i] + kff[i] * sp
-            if not landed:
+        s0, s1, s2 = rate_sp_frd_rad_s
+        r0, r1, r2 = rate_frd_rad_s
+        e0, e1, e2 = s0 - r0, s1 - r1, s2 - r2
+        if dt_s > 0:
+            d_filt[0] += alpha * ((r0 - prev[0]) / dt_s - d_filt[0])
+            d_filt[1] += alpha * ((r1 - prev[1]) / dt_s - d_filt[1])
+            d_filt[2] += alpha * ((r2 - prev[2]) / dt_s - d_filt[2])
+        else:
+            d_filt[0] += alpha * (0.0 - d_filt[0])
+            d_filt[1] += alpha * (0.0 - d_filt[1])
+            d_filt[2] += alpha * (0.0 - d_filt[2])
+        out = [kp[0] * e0 + integral[0] - kd[0] * d_filt[0] + kff[0] * s0,
+               kp[1] * e1 + integral[1] - kd[1] * d_filt[1] + kff[1] * s1,
+               kp[2] * e2 + integral[2] - kd[2] * d_filt[2] + kff[2] * s2]
+        if not landed:
+            for i, e in ((0, e0), (1, e1), (2, e2)):
                 ei = e
                 if (sat_pos[i] and ei > 0) or (sat_neg[i] and ei < 0):
                     ei = 0.0
