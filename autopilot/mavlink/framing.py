@@ -19,7 +19,8 @@ except ImportError:                           # pragma: no cover - without it: p
 #: :func:`frame_v2` can run (``fastcrc`` is installed)
 framing_available = _mcrf4xx is not None
 
-_V2_HEADER = struct.Struct("<BBBBBBBHB").pack
+_V2_CORE = struct.Struct("<BBBBBBHB").pack          # the v2 header after the magic byte 0xFD
+_EXTRA = tuple(bytes((i,)) for i in range(256))   # CRC extra byte of each value
 _CRC = struct.Struct("<H").pack
 
 
@@ -62,6 +63,6 @@ def frame_v2(msg, mav) -> bytes:
     payload = _CAPTURE.payload
     trimmed = payload.rstrip(b"\0") or payload[:1]
     mid = type(msg).id                       # (the class attribute: some messages have a field "id")
-    body = _V2_HEADER(253, len(trimmed), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16)
-    body += trimmed
-    return body + _CRC(_mcrf4xx(body[1:] + bytes((_CAPTURE.crc_extra,)), 0xFFFF))
+    # the CRC covers the header without the magic byte, the payload and the CRC extra
+    core = _V2_CORE(len(trimmed), 0, 0, mav.seq, mav.srcSystem, mav.srcComponent, mid & 0xFFFF, mid >> 16) + trimmed
+    return b"\xfd" + core + _CRC(_mcrf4xx(core + _EXTRA[_CAPTURE.crc_extra], 0xFFFF))

@@ -15,12 +15,15 @@ from autopilot.frames import ned_to_lla, quat_to_euler
 from autopilot.modes.failsafe import FailsafeReason
 from autopilot.modes.mode_table import AUTO_MODES, Mode, custom_mode
 from autopilot.mav_enums import MissionState
+from autopilot.mavlink.telemetry_memo import last_built, last_value
 from autopilot.mavlink.telemetry_px4 import (attitude_target, orbit_execution_status,  # noqa: F401
                                              position_target_global_int, position_target_local_ned, system_time,
                                              timesync_request)
 from autopilot.stack_io import FlightStatus, sensor_health
 
 M = mavlink
+
+_euler = last_value(quat_to_euler)       # ATTITUDE, GLOBAL_POSITION_INT and VFR_HUD of one status: one conversion
 
 # SYS_STATUS sensor bits
 S_GYRO, S_ACCEL, S_MAG, S_BARO, S_GPS = 0x1, 0x2, 0x4, 0x8, 0x20
@@ -185,7 +188,7 @@ def attitude(status: FlightStatus, t_us: int):
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
     st = status.state
-    r, p, y = quat_to_euler(st.q_wxyz)
+    r, p, y = _euler(st.q_wxyz)
     w = st.rate_frd_rad_s
     return M.MAVLink_attitude_message(time_boot_ms(t_us), r, p, y, w[0], w[1], w[2])
 
@@ -209,6 +212,7 @@ def attitude_quaternion(status: FlightStatus, t_us: int):
                                                  [0.0, 0.0, 0.0, 0.0])
 
 
+@last_value
 def _global(status):
     o = status.origin_lla
     if o is None:
@@ -236,7 +240,7 @@ def global_position_int(status: FlightStatus, t_us: int):
     g = _global(status)
     st = status.state
     v = st.vel_ned_m_s
-    hdg = int(round(math.degrees(quat_to_euler(st.q_wxyz)[2]) % 360 * 100)) % 36000
+    hdg = int(round(math.degrees(_euler(st.q_wxyz)[2]) % 360 * 100)) % 36000
     if g is None or (status.estimator is not None and not status.estimator.global_position_valid):
         return None
     lat, lon, alt = g
@@ -316,7 +320,7 @@ def vfr_hud(status: FlightStatus, t_us: int):
     st = status.state
     v = st.vel_ned_m_s
     g = _global(status)
-    hdg = int(round(math.degrees(quat_to_euler(st.q_wxyz)[2]))) % 360
+    hdg = int(round(math.degrees(_euler(st.q_wxyz)[2]))) % 360
     return M.MAVLink_vfr_hud_message(math.hypot(v[0], v[1]), math.hypot(v[0], v[1]), hdg,
                                      int(round(status.thrust_norm * 100)), g[2] if g else 0.0, -v[2])
 
@@ -630,35 +634,37 @@ def autopilot_version(sysid: int):
 # of each link's tlog): the GCS link is PX4's "normal" mode, the API link its "onboard" mode.  Strings name the
 # builders :meth:`MavlinkVehicle.build` fills in itself.  Ground truth (HIL_STATE_QUATERNION) only when asked
 # (SET_MESSAGE_INTERVAL, or the shell's --stream-truth).  Not streamed although PX4 does: OPEN_DRONE_ID_*,
-# PING (requests), GPS_GLOBAL_ORIGIN is sent every 10 s here (PX4: on change).
+# PING (requests), GPS_GLOBAL_ORIGIN is sent every 10 s here (PX4: on change).  The builders are wrapped in
+# :func:`~autopilot.mavlink.telemetry_memo.last_built`: both links' copies of a stream due in the same poll are one
+# build (SYSTEM_TIME and TIMESYNC stay bare: MavlinkVehicle.build recognises them by identity).
 STREAMS = {
-    M.MAVLINK_MSG_ID_SYS_STATUS: (sys_status, 1.0, 0.2),
-    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: (extended_sys_state, 1.0, 1.0),
-    M.MAVLINK_MSG_ID_ATTITUDE: (attitude, 1 / 50, 1 / 100),
-    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (attitude_quaternion, 1 / 50, 1 / 50),
-    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: (attitude_target, 1 / 50, 1 / 10),
-    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (global_position_int, 1 / 50, 1 / 50),
-    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (local_position_ned, 1 / 50, 1 / 30),
-    M.MAVLINK_MSG_ID_GPS_RAW_INT: (gps_raw_int, 1 / 5, 1 / 5),
-    M.MAVLINK_MSG_ID_VFR_HUD: (vfr_hud, 1 / 4, 1 / 10),
-    M.MAVLINK_MSG_ID_ALTITUDE: (altitude, 1.0, 1 / 10),
-    M.MAVLINK_MSG_ID_BATTERY_STATUS: (battery_status, 2.0, 2.0),
-    M.MAVLINK_MSG_ID_HOME_POSITION: (home_position, 2.0, 2.0),
-    M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: (servo_output_raw, 1 / 50, 1 / 10),
-    M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: (actuator_output_status, None, None),
+    M.MAVLINK_MSG_ID_SYS_STATUS: (last_built(sys_status), 1.0, 0.2),
+    M.MAVLINK_MSG_ID_EXTENDED_SYS_STATE: (last_built(extended_sys_state), 1.0, 1.0),
+    M.MAVLINK_MSG_ID_ATTITUDE: (last_built(attitude), 1 / 50, 1 / 100),
+    M.MAVLINK_MSG_ID_ATTITUDE_QUATERNION: (last_built(attitude_quaternion), 1 / 50, 1 / 50),
+    M.MAVLINK_MSG_ID_ATTITUDE_TARGET: (last_built(attitude_target), 1 / 50, 1 / 10),
+    M.MAVLINK_MSG_ID_GLOBAL_POSITION_INT: (last_built(global_position_int), 1 / 50, 1 / 50),
+    M.MAVLINK_MSG_ID_LOCAL_POSITION_NED: (last_built(local_position_ned), 1 / 50, 1 / 30),
+    M.MAVLINK_MSG_ID_GPS_RAW_INT: (last_built(gps_raw_int), 1 / 5, 1 / 5),
+    M.MAVLINK_MSG_ID_VFR_HUD: (last_built(vfr_hud), 1 / 4, 1 / 10),
+    M.MAVLINK_MSG_ID_ALTITUDE: (last_built(altitude), 1.0, 1 / 10),
+    M.MAVLINK_MSG_ID_BATTERY_STATUS: (last_built(battery_status), 2.0, 2.0),
+    M.MAVLINK_MSG_ID_HOME_POSITION: (last_built(home_position), 2.0, 2.0),
+    M.MAVLINK_MSG_ID_SERVO_OUTPUT_RAW: (last_built(servo_output_raw), 1 / 50, 1 / 10),
+    M.MAVLINK_MSG_ID_ACTUATOR_OUTPUT_STATUS: (last_built(actuator_output_status), None, None),
     M.MAVLINK_MSG_ID_HIL_STATE_QUATERNION: ("truth", None, None),
-    M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: (estimator_status, 2.0, 1.0),
-    M.MAVLINK_MSG_ID_ODOMETRY: (odometry, None, 1 / 30),
-    M.MAVLINK_MSG_ID_HIGHRES_IMU: (highres_imu, None, 1 / 50),
-    M.MAVLINK_MSG_ID_SCALED_PRESSURE: (scaled_pressure, 1.0, 1.0),
-    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: (position_target_local_ned, 1 / 50, 1 / 10),
-    M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT: (position_target_global_int, 1.0, 1 / 10),
+    M.MAVLINK_MSG_ID_ESTIMATOR_STATUS: (last_built(estimator_status), 2.0, 1.0),
+    M.MAVLINK_MSG_ID_ODOMETRY: (last_built(odometry), None, 1 / 30),
+    M.MAVLINK_MSG_ID_HIGHRES_IMU: (last_built(highres_imu), None, 1 / 50),
+    M.MAVLINK_MSG_ID_SCALED_PRESSURE: (last_built(scaled_pressure), 1.0, 1.0),
+    M.MAVLINK_MSG_ID_POSITION_TARGET_LOCAL_NED: (last_built(position_target_local_ned), 1 / 50, 1 / 10),
+    M.MAVLINK_MSG_ID_POSITION_TARGET_GLOBAL_INT: (last_built(position_target_global_int), 1.0, 1 / 10),
     M.MAVLINK_MSG_ID_VIBRATION: ("vibration", 10.0, 2.0),
-    M.MAVLINK_MSG_ID_ORBIT_EXECUTION_STATUS: (orbit_execution_status, 1 / 2, 1 / 5),
+    M.MAVLINK_MSG_ID_ORBIT_EXECUTION_STATUS: (last_built(orbit_execution_status), 1 / 2, 1 / 5),
     M.MAVLINK_MSG_ID_SYSTEM_TIME: (system_time, None, 1.0),
     M.MAVLINK_MSG_ID_TIMESYNC: (timesync_request, None, 1 / 10),
     M.MAVLINK_MSG_ID_MISSION_CURRENT: ("mission_current", 1.0, 1.0),
-    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: (gps_global_origin, 10.0, 10.0),
+    M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: (last_built(gps_global_origin), 10.0, 10.0),
 }
 
 #: intervals (s) of the ground-truth stream with ``--stream-truth`` (GCS link, API link)

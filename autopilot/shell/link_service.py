@@ -109,17 +109,23 @@ class LinkService:
                 + (f", INSECURE: bound to {self.insecure_host} without signing" if self.insecure_host else ""))
 
     def send(self, outs, wall: float) -> None:
+        """Encode each message once and send it to its link's targets (one datagram per message, as PX4).
+
+        Parameters
+        ----------
+        outs : list of Out
+            Messages and their destination: ``peer`` None = every link, a link name = that link's
+            targets, ``(link name, address)`` = that peer only.
+        wall : float
+            Wall clock, s (monotonic): each link's targets are looked up once per call (the peer table
+            expires at ``wall`` on the first look; later looks at the same ``wall`` find the same set).
+        """
+        if not outs:
+            return
         sg = self.signing
         tlogs = self.tlogs
-        # each link's targets once per call: the peer table expires at ``wall`` on the first look, the later
-        # looks at the same ``wall`` would find the same set
+        links = self.links
         targets_of: dict = {}
-
-        def targets_at(link):
-            t = targets_of.get(link.name)
-            if t is None:
-                t = targets_of[link.name] = link.targets(wall)
-            return t
         encode = self.codec.encode
         for o in outs:
             try:
@@ -127,26 +133,21 @@ class LinkService:
             except Exception:
                 continue
             peer = o.peer
-            if peer is None:
-                for link in self.links.values():
-                    f = frame if sg is None else sg.frame(link.name, frame)
-                    targets = targets_at(link)
+            if peer is None or isinstance(peer, str):
+                for name in (links if peer is None else (peer,)):
+                    link = links[name]
+                    f = frame if sg is None else sg.frame(name, frame)
+                    targets = targets_of.get(name)
+                    if targets is None:
+                        targets = targets_of[name] = link.targets(wall)
                     for addr in targets:
                         link.send(f, addr)
                     if tlogs and targets:
-                        tlogs[link.name].write(f)
-            elif isinstance(peer, str):
-                link = self.links[peer]
-                f = frame if sg is None else sg.frame(peer, frame)
-                targets = targets_at(link)
-                for addr in targets:
-                    link.send(f, addr)
-                if tlogs and targets:
-                    tlogs[peer].write(f)
+                        tlogs[name].write(f)
             else:
                 name, addr = peer
                 f = frame if sg is None else sg.frame(name, frame)
-                self.links[name].send(f, addr)
+                links[name].send(f, addr)
                 if tlogs:
                     tlogs[name].write(f)
 
