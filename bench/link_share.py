@@ -115,7 +115,8 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
     -------
     dict
         ``wall_s``, ``loop_s`` (the loop on the bench's clock), ``rtf`` (wall), per-stage seconds (``ticks``, ``on_status``, ``after_ticks``, ``service``,
-        ``poll``, ``send``) and the ground station's counts (``gcs``).
+        ``poll``, ``send``), the datagrams the vehicle sent (``datagrams``) and the ground station's counts
+        (``gcs``).
     """
     from sitl.app import AppConfig, VehicleApp
     from sitl.lockstep import SimConfig
@@ -141,7 +142,8 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
     loop = clock() - c0
     out = child.communicate(input="", timeout=30)[0].strip().splitlines()
     gcs = json.loads(out[-1]) if out and out[-1].startswith("{") else {}
-    return {"wall_s": wall, "loop_s": loop, "rtf": sim_s / wall, "gcs": gcs,
+    sent = sum(link.tx_datagrams for link in app.net.links.values())
+    return {"wall_s": wall, "loop_s": loop, "rtf": sim_s / wall, "gcs": gcs, "datagrams": sent,
             **{k: t.total_s for k, t in timers.items()}, "calls": {k: t.calls for k, t in timers.items()},
             "pos_d_m": app.sim.x[2]}
 
@@ -176,6 +178,11 @@ def main(argv=None):
         print(f"{name:52} {sec:7.3f} s {sec / w * 100:5.1f}%")
     print(f"telemetry encoding + socket service: {(r['service'] + r['on_status']) / w * 100:.1f}% of the loop "
           f"({r['calls']['service']} services, {r['calls']['send']} sends)")
+    n, ticks = max(1, r["datagrams"]), max(1, r["calls"]["ticks"])
+    # the share depends on the load (datagrams follow wall time, ticks CPU time): the costs per item do not
+    print(f"per datagram sent ({r['datagrams']}): socket service {r['service'] / n * 1e6:.1f} us (builders "
+          f"{r['poll'] / n * 1e6:.1f}, encoding + sendto {r['send'] / n * 1e6:.1f}); per control tick "
+          f"{r['ticks'] / ticks * 1e6:.1f} us + on_status {r['on_status'] / ticks * 1e6:.1f} us")
 
 
 if __name__ == "__main__":

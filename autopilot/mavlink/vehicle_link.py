@@ -26,6 +26,7 @@ from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.param_protocol import ParamServer
 from autopilot.mavlink.shell import MavlinkShell
 from autopilot.mavlink.telemetry_px4 import VibrationMetric
+from autopilot.mavlink.telemetry_streams import StreamSchedule
 from autopilot.mavlink.text_limit import TextRateLimiter
 from autopilot.mav_enums import MavResult
 from autopilot.messages import TrajectorySetpoint
@@ -95,6 +96,7 @@ class MavlinkVehicle:
         self.vibration = VibrationMetric()      # VIBRATION: PX4's metrics over every step's IMU sample
         self._next_due = {link: {} for link in LINKS}
         self._last_wall = {link: {} for link in LINKS}
+        self._streams = StreamSchedule(1.0 / STREAM_WALL_MAX_HZ)
         if stream_truth:
             self.stream_truth()
         self._next_hb_wall = 0.0
@@ -760,23 +762,11 @@ class MavlinkVehicle:
                 out.append(Out(tm.heartbeat(st, t_us, self.mav_type), None))
         # streams: simulation time, capped at STREAM_WALL_MAX_HZ of wall time per stream so a fast
         # simulation (--speed 10, 0) does not flood a ground station's receive buffer
-        if st.state is not None:
-            min_wall = 1.0 / STREAM_WALL_MAX_HZ
-            for link in LINKS:
-                due = self._next_due[link]
-                last_wall = self._last_wall[link]
-                for mid, iv in self.intervals[link].items():
-                    if iv is None:
-                        continue
-                    nxt = due.get(mid)
-                    if nxt is None or t_us >= nxt:
-                        if wall_s - last_wall.get(mid, -1e9) < (0.5 * iv if iv < min_wall else 0.9 * min_wall):
-                            continue
-                        last_wall[mid] = wall_s
-                        due[mid] = (nxt + int(iv * 1e6)) if nxt is not None and t_us - nxt < iv * 1e6 else t_us + int(iv * 1e6)
-                        msg = self.build(mid)
-                        if msg is not None:
-                            out.append(Out(msg, link))
+        if st.state is not None:        # (the rule: autopilot.mavlink.telemetry_streams)
+            for link, mid in self._streams.due(self.intervals, self._next_due, self._last_wall, LINKS, t_us, wall_s):
+                msg = self.build(mid)
+                if msg is not None:
+                    out.append(Out(msg, link))
         # file and log transfers in progress (wall-time paced: one batch per poll)
         out += self.ftp.poll(wall_s)
         out += self.logs.poll(wall_s)

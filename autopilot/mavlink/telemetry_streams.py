@@ -1,0 +1,112 @@
+"""Which telemetry streams are due: the scheduling of :meth:`MavlinkVehicle.poll`, without a dictionary walk.
+
+Each link's streams run at their intervals in simulation time, each capped at a wall-clock rate (a stream
+whose interval is shorter than the cap's period may go out at twice its rate in wall time).  The rule, per
+link in link order and per stream in the order of the link's interval table::
+
+    skip if the interval is None (off)
+    due when it was never sent or t_us >= next_due
+    but not before wall_s - last_wall >= (0.5 * iv if iv < min_wall else 0.9 * min_wall)
+    then last_wall = wall_s and next_due = next_due + iv (catching up by whole intervals while less than
+    one interval late) or t_us + iv
+
+:class:`StreamSchedule` applies exactly that rule to the link's own tables (``intervals``, ``next_due``,
+``last_wall``: it reads and writes the caller's dictionaries) but walks a flat list per link, rebuilt when
+the tables were changed from outside (an interval set, a schedule restarted, new tables after a reboot).
+It returns the streams due now; the caller builds them in that order.
+
+Pure: values in, decisions out (no clocks).
+"""
+from __future__ import annotations
+
+
+class StreamSchedule:
+    """The due streams of every link at a (simulation, wall) time, from the link's scheduling tables.
+
+    Parameters
+    ----------
+    min_wall_s : float
+        Shortest wall-clock period of a stream, s (``1 / STREAM_WALL_MAX_HZ``).
+    """
+
+    def __init__(self, min_wall_s: float):
+        self.min_wall_s = min_wall_s
+        self._src = None                   # (intervals, next_due, last_wall) the lists were built from
+        self._snap: dict = {}              # link -> copy of its interval table at the build
+        self._due_of: dict = {}            # link -> its next_due dict at the build (identity)
+        self._due_len: dict = {}           # link -> len(next_due[link]) after our last writes
+        self._rows: dict = {}              # link -> list of [mid, iv, iv_us, iv_us_int, thr, next, last_wall]
+
+    def _current(self, intervals: dict, next_due: dict, last_wall: dict, links) -> bool:
+        """Whether the flat lists still describe the tables (nothing changed them but :meth:`due`)."""
+        src = self._src
+        if src is None or src[0] is not intervals or src[1] is not next_due or src[2] is not last_wall:
+            return False
+        for link in links:
+            due = next_due[link]
+            if (due is not self._due_of.get(link) or len(due) != self._due_len[link]
+                    or intervals[link] != self._snap[link]):
+                return False
+        return True
+
+    def _rebuild(self, intervals: dict, next_due: dict, last_wall: dict, links) -> None:
+        """Flat lists from the tables (the order of each link's interval table)."""
+        mw = self.min_wall_s
+        self._src = (intervals, next_due, last_wall)
+        for link in links:
+            due, lw = next_due[link], last_wall[link]
+            rows = []
+            for mid, iv in intervals[link].items():
+                if iv is None:
+                    continue
+                thr = 0.5 * iv if iv < mw else 0.9 * mw
+                rows.append([mid, iv, iv * 1e6, int(iv * 1e6), thr, due.get(mid), lw.get(mid, -1e9)])
+            self._rows[link] = rows
+            self._snap[link] = dict(intervals[link])
+            self._due_of[link] = due
+            self._due_len[link] = len(due)
+
+    def due(self, intervals: dict, next_due: dict, last_wall: dict, links, t_us: int, wall_s: float) -> list:
+        """The streams due now, in link order and table order; their schedules advanced in the tables.
+
+        Parameters
+        ----------
+        intervals : dict
+            link -> {message id: interval in simulation time, s, or None (off)}.
+        next_due : dict
+            link -> {message id: simulation time the stream is next due, us}; written.
+        last_wall : dict
+            link -> {message id: wall time of its last send, s}; written.
+        links : sequence of str
+            The links, in the order their streams are sent.
+        t_us : int
+            Simulation time now, us.
+        wall_s : float
+            Wall clock now, s.
+
+        Returns
+        -------
+        list of (str, int)
+            ``(link, message id)`` of each stream to send now.
+        """
+        if not self._current(intervals, next_due, last_wall, links):
+            self._rebuild(intervals, next_due, last_wall, links)
+        out = []
+        for link in links:
+            due = lw = None
+            for row in self._rows[link]:
+                nxt = row[5]
+                if nxt is None or t_us >= nxt:
+                    if wall_s - row[6] < row[4]:
+                        continue
+                    row[6] = wall_s
+                    nxt = (nxt + row[3]) if nxt is not None and t_us - nxt < row[2] else t_us + row[3]
+                    row[5] = nxt
+                    if due is None:
+                        due, lw = next_due[link], last_wall[link]
+                    due[row[0]] = nxt
+                    lw[row[0]] = wall_s
+                    out.append((link, row[0]))
+            if due is not None:
+                self._due_len[link] = len(due)
+        return out
