@@ -10,6 +10,10 @@ loop's stages: the control ticks (simulation + flight stack), ``MavlinkVehicle.o
 bookkeeping (``_after_ticks``: ground truth), and the socket service (``LinkService.service``: receive and
 dispatch, link liveness, ``MavlinkVehicle.poll`` building the streams, ``LinkService.send`` encoding and
 ``sendto``).  Prints each stage's share of the loop, the real-time factor and the machine.  Asserts nothing.
+
+``--clock process`` times the stages on the vehicle thread's CPU clock (``time.thread_time``: what other
+processes take from the shared cores is not counted; the ground station child is another process), so the
+shares stay meaningful on a loaded machine; the real-time factor is always wall time.
 """
 from __future__ import annotations
 
@@ -80,14 +84,17 @@ def _free_udp_port() -> int:
         return s.getsockname()[1]
 
 
+clock = time.perf_counter      # --clock process: time.thread_time (the vehicle thread's CPU time)
+
+
 class _Timer:
     def __init__(self, fn):
         self.fn, self.total_s, self.calls = fn, 0.0, 0
 
     def __call__(self, *a, **kw):
-        t0 = time.perf_counter()
+        t0 = clock()
         r = self.fn(*a, **kw)
-        self.total_s += time.perf_counter() - t0
+        self.total_s += clock() - t0
         self.calls += 1
         return r
 
@@ -107,8 +114,9 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
     Returns
     -------
     dict
-        ``wall_s``, ``rtf``, per-stage seconds (``ticks``, ``on_status``, ``after_ticks``, ``service``,
-        ``poll``, ``send``) and the ground station's counts (``gcs``).
+        ``wall_s``, ``loop_s`` (the loop on the bench's clock), ``rtf`` (wall), per-stage seconds (``ticks``, ``on_status``, ``after_ticks``, ``service``,
+        ``poll``, ``send``), the datagrams the vehicle sent (``datagrams``) and the ground station's counts
+        (``gcs``).
     """
     from sitl.app import AppConfig, VehicleApp
     from sitl.lockstep import SimConfig
@@ -128,12 +136,14 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
     app.service = timers["service"]
     app.vehicle.poll = timers["poll"]
     app.net.send = timers["send"]
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), clock()
     app.run()
     wall = time.perf_counter() - t0
+    loop = clock() - c0
     out = child.communicate(input="", timeout=30)[0].strip().splitlines()
     gcs = json.loads(out[-1]) if out and out[-1].startswith("{") else {}
-    return {"wall_s": wall, "rtf": sim_s / wall, "gcs": gcs,
+    sent = sum(link.tx_datagrams for link in app.net.links.values())
+    return {"wall_s": wall, "loop_s": loop, "rtf": sim_s / wall, "gcs": gcs, "datagrams": sent,
             **{k: t.total_s for k, t in timers.items()}, "calls": {k: t.calls for k, t in timers.items()},
             "pos_d_m": app.sim.x[2]}
 
@@ -142,12 +152,18 @@ def main(argv=None):
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-s", type=float, default=40.0, help="simulated seconds (default 40)")
     ap.add_argument("--instance", type=int, default=171, help="--instance (ports +N; default 171)")
+    ap.add_argument("--clock", choices=("wall", "process"), default="wall",
+                    help="stage timers on perf_counter (default) or the vehicle thread's CPU time")
     args = ap.parse_args(argv)
+    global clock
+    if args.clock == "process":
+        clock = time.thread_time
     from sim_speed import _machine
     print("machine:", _machine())
     r = measure(args.sim_s, args.instance)
-    w = r["wall_s"]
-    print(f"whole vehicle at --speed 0, {args.sim_s:g} s simulated in {w:.2f} s wall: RTF {r['rtf']:.1f} "
+    w = r["loop_s"]
+    print(f"whole vehicle at --speed 0, {args.sim_s:g} s simulated in {r['wall_s']:.2f} s wall "
+          f"({w:.2f} s on the {args.clock} clock): RTF {r['rtf']:.1f} "
           f"(final altitude {-r['pos_d_m']:.1f} m); ground station: {r['gcs']}")
     rows = (("control ticks (simulation + flight stack)", r["ticks"]),
             ("MavlinkVehicle.on_status (events queued)", r["on_status"]),
@@ -162,6 +178,11 @@ def main(argv=None):
         print(f"{name:52} {sec:7.3f} s {sec / w * 100:5.1f}%")
     print(f"telemetry encoding + socket service: {(r['service'] + r['on_status']) / w * 100:.1f}% of the loop "
           f"({r['calls']['service']} services, {r['calls']['send']} sends)")
+    n, ticks = max(1, r["datagrams"]), max(1, r["calls"]["ticks"])
+    # the share depends on the load (datagrams follow wall time, ticks CPU time): the costs per item do not
+    print(f"per datagram sent ({r['datagrams']}): socket service {r['service'] / n * 1e6:.1f} us (builders "
+          f"{r['poll'] / n * 1e6:.1f}, encoding + sendto {r['send'] / n * 1e6:.1f}); per control tick "
+          f"{r['ticks'] / ticks * 1e6:.1f} us + on_status {r['on_status'] / ticks * 1e6:.1f} us")
 
 
 if __name__ == "__main__":
