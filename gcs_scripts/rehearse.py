@@ -11,7 +11,8 @@ the mission through the vehicle's MAVLink mission protocol (MISSION_COUNT / MISS
 of its seed (seed K, K+1, ...): the wind speed (uniform in --wind) and direction (uniform), the gust strength
 (uniform in --gusts), the simulator's noise seed and the motor failure.  Prints a table and the success rate; with
 --out writes campaign.json, campaign.csv and campaign.png there.  Ctrl-C keeps (and writes) the finished runs.
-Exit status: 0 every run completed, 1 some did not, 2 bad arguments or an unreachable goal, 130 interrupted.
+Exit status: 0 every run completed, 1 some did not, 2 bad arguments or an unreachable goal, 130 interrupted (Ctrl-C:
+the runs finished before it are printed and written; a second Ctrl-C while the cluster shuts down leaves at once).
 """
 from __future__ import annotations
 
@@ -145,6 +146,9 @@ def main(argv=None) -> int:
     except (OSError, TimeoutError) as e:
         print(f"error: Dask scheduler {args.scheduler}: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:                   # a second Ctrl-C while the cluster shut down: nothing to keep
+        print("error: interrupted", file=sys.stderr)
+        return 130
     print(table(result))
     for line in summary_lines(result):
         print(line)

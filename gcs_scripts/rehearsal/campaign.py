@@ -12,8 +12,16 @@ Each run is a task ``fly_run(mission, draw_run(seed, conditions, mission.length_
 to the workers once.  A run that raises comes back as outcome ``error`` with the exception's text; a worker that
 dies under a run (the task's ``KilledWorker``) marks that run ``error`` and the campaign goes on (a LocalCluster's
 scheduler is started with ``allowed-failures`` 0, so the run is not retried on another worker; an external
-scheduler retries it as it is configured to, then reports it).  Ctrl-C (KeyboardInterrupt) cancels the runs not
-finished and returns the finished ones (``interrupted`` True).
+scheduler retries it as it is configured to, then reports it).
+
+Ctrl-C: while a campaign runs in the main thread, SIGINT only sets a flag (:class:`InterruptFlag`, installed before
+the cluster starts): a KeyboardInterrupt raised at a random point could land inside a finaliser (a Dask
+``Future.__del__``), where Python prints and drops it, and the campaign would go on.  The gather loop wakes at
+least every 0.2 s, sees the flag, cancels the runs not finished and returns the finished ones (``interrupted``
+True).  The workers of a LocalCluster ignore SIGINT (a terminal's Ctrl-C reaches the whole process group: a worker
+killed by it would turn its run into an ``error``).  A second Ctrl-C raises KeyboardInterrupt: in the gather loop
+it means the same as the first, elsewhere (a cluster shutdown that hangs) it stops there.  Outside the main thread
+(no signal handler can be installed) a KeyboardInterrupt in the gather loop does the same as the flag.
 """
 from __future__ import annotations
 
@@ -26,10 +34,13 @@ import uuid
 from dataclasses import dataclass, field
 
 from .conditions import Conditions, draw_run
+from .interrupt import IgnoreSigintPlugin, InterruptFlag
 from .mission import RehearsalMission
 from .record import Outcome, RunRecord
 
 __all__ = ["CampaignResult", "run_campaign", "local_cluster", "wilson_interval", "run_task"]
+
+POLL_S = 0.2                # the gather loop looks at the Ctrl-C flag at least this often, s
 
 
 def wilson_interval(successes: int, n: int, z: float = 1.96) -> tuple[float, float]:
@@ -180,7 +191,8 @@ def run_task(mission: RehearsalMission, spec, run_fn=None) -> RunRecord:
 def local_cluster(n_workers: int | None = None):
     """A loopback LocalCluster: ``n_workers`` single-threaded worker processes, no dashboard, no retries.
 
-    A worker that dies is restarted by its nanny; the run it was flying is reported (``KilledWorker``).
+    A worker that dies is restarted by its nanny; the run it was flying is reported (``KilledWorker``).  The
+    workers ignore SIGINT (:class:`IgnoreSigintPlugin`): Ctrl-C is the campaign's to handle.
 
     Parameters
     ----------
@@ -204,6 +216,7 @@ def local_cluster(n_workers: int | None = None):
                                            silence_logs=50)
     try:
         with distributed.Client(cluster) as client:
+            client.register_plugin(IgnoreSigintPlugin())
             yield client
     finally:
         cluster.close()
@@ -265,6 +278,7 @@ def run_campaign(mission: RehearsalMission, runs: int, *, seed: int = 0, conditi
     seeds = list(range(seed, seed + runs))
     result = CampaignResult(mission, conditions, seeds)
     with contextlib.ExitStack() as stack:
+        stop = stack.enter_context(InterruptFlag())    # before the cluster starts: Ctrl-C while it starts counts
         if client is None and scheduler is None:
             client = stack.enter_context(local_cluster(workers))
             result.cluster = f"LocalCluster {_n_threads(client)} workers (127.0.0.1)"
@@ -276,15 +290,25 @@ def run_campaign(mission: RehearsalMission, runs: int, *, seed: int = 0, conditi
         else:
             result.cluster = f"client {getattr(client, 'scheduler', None) and client.scheduler.address}"
         result.n_workers = _n_threads(client)
-        _collect(client, mission, conditions, seeds, run_fn, progress, result)
+        _collect(client, mission, conditions, seeds, run_fn, progress, result, stop)
     result.records.sort(key=lambda r: r.seed)
     return result
 
 
-def _collect(client, mission, conditions, seeds, run_fn, progress, result: CampaignResult) -> None:
-    """Submit every run and gather them as they finish (fills ``result``; Ctrl-C keeps what is done)."""
+def _collect(client, mission, conditions, seeds, run_fn, progress, result: CampaignResult,
+             stop: InterruptFlag) -> None:
+    """Submit every run and gather them as they finish (fills ``result``; Ctrl-C keeps what is done).
+
+    The loop polls (every :data:`POLL_S` at the latest) instead of blocking in ``as_completed``, so that the Ctrl-C
+    flag is seen however long a run takes; on Ctrl-C the runs not finished are cancelled and the ones that had
+    finished successfully by then are kept.
+    """
     import distributed
     tag = uuid.uuid4().hex[:8]
+    if stop.is_set:                              # Ctrl-C while the cluster started: nothing submitted
+        result.interrupted = True
+        print("\ninterrupted: no run started", file=sys.stderr)
+        return
     client.run(_warm_up)                         # imports the flight stack on every worker before the clock starts
     t0 = time.perf_counter()
     [mfut] = client.scatter([mission], broadcast=True)
@@ -292,22 +316,41 @@ def _collect(client, mission, conditions, seeds, run_fn, progress, result: Campa
     for s in seeds:
         spec = draw_run(s, conditions, mission.length_m)
         futs[client.submit(run_task, mfut, spec, run_fn, key=f"rehearsal-{tag}-seed{s}", pure=False)] = s
+    pending = set(futs)
+    ac = distributed.as_completed(list(futs))
     try:
-        for fut in distributed.as_completed(list(futs)):
-            s = futs[fut]
-            try:
-                rec = fut.result()
-            except Exception as e:              # noqa: BLE001 - KilledWorker (a worker died), CancelledError, ...
-                rec = RunRecord(s, Outcome.ERROR, reason=f"worker failed: {type(e).__name__}: {e}"[:300])
-            result.records.append(rec)
-            result.wall_s = time.perf_counter() - t0
-            result.n_workers = max(result.n_workers, _n_threads(client))    # workers may join late
-            if progress is not None:
-                progress(len(result.records), len(seeds), rec)
-    except KeyboardInterrupt:
-        result.interrupted = True
-        client.cancel([f for f in futs if not f.done()])
+        while pending:
+            batch = ac.next_batch(block=False)
+            if stop.is_set:                      # keep what had finished; a run that failed after Ctrl-C (e.g.
+                batch = [f for f in batch if f.status == "finished"]    # its worker got the SIGINT) is dropped
+            for fut in batch:
+                pending.discard(fut)
+                _record(fut, futs[fut], client, progress, result, t0)
+            if stop.is_set:
+                break
+            if not batch:
+                with ac.thread_condition:        # notified when a run finishes; the timeout bounds the latency
+                    ac.thread_condition.wait(timeout=POLL_S)
+    except KeyboardInterrupt:                    # a second Ctrl-C, or no handler (not the main thread)
+        stop.event.set()
     finally:
+        if stop.is_set and pending:
+            result.interrupted = True
+            client.cancel(list(pending))
         result.wall_s = time.perf_counter() - t0
         if result.interrupted:
-            print("\ninterrupted: keeping the finished runs", file=sys.stderr)
+            print(f"\ninterrupted: keeping the {len(result.records)} finished runs", file=sys.stderr)
+
+
+def _record(fut, seed: int, client, progress, result: CampaignResult, t0: float) -> None:
+    """Append the record of one finished future (a failed task or dead worker: an ``error`` record)."""
+    try:
+        rec = fut.result()
+    except Exception as e:                      # noqa: BLE001 - KilledWorker (a worker died), CancelledError, ...
+        rec = RunRecord(seed, Outcome.ERROR, reason=f"worker failed: {type(e).__name__}: {e}"[:300])
+    result.records.append(rec)
+    result.wall_s = time.perf_counter() - t0
+    result.n_workers = max(result.n_workers, _n_threads(client))    # workers may join late
+    if progress is not None:
+        progress(len(result.records), len(result.seeds), rec)
+

@@ -130,18 +130,19 @@ def test_unreachable_goal_is_one_clear_error(tmp_path, goal, expect):
     assert "rehearsing" not in p.stdout
 
 
-@pytest.mark.slow   # KNOWN DEFECT (issue 14): on a fast machine the SIGINT was once ignored and all runs finished
 def test_ctrl_c_keeps_the_finished_runs(tmp_path, mission):
-    # Given a 3-run campaign on one worker from the command line
+    # Given a 6-run campaign on one worker from the command line, in its own process group (as in a terminal)
     plan, wfile, out = tmp_path / "hop.plan", tmp_path / "pillar.json", tmp_path / "out"
     write_plan_file(mission, str(plan))
     wfile.write_text(json.dumps(WORLD))
     p = subprocess.Popen([sys.executable, "-m", "gcs_scripts.rehearse", "--plan", str(plan), "--world", str(wfile),
                           "--runs", "6", "--seed", "10", "--workers", "1", "--out", str(out)],
-                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(), cwd=ROOT)
+                         stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True, env=_env(), cwd=ROOT,
+                         start_new_session=True)
     try:
-        # When Ctrl-C arrives after the first run finished (the progress bar redraws with \r, not newlines:
-        # read the raw bytes as they come)
+        # When Ctrl-C arrives after the first run finished: SIGINT to the whole process group, the LocalCluster's
+        # worker process included, as a terminal sends it (the progress bar redraws with \r, not newlines: read
+        # the raw bytes as they come)
         seen, fd = b"", p.stderr.fileno()
         while b"1/6 runs" not in seen:
             chunk = os.read(fd, 4096)
@@ -149,17 +150,19 @@ def test_ctrl_c_keeps_the_finished_runs(tmp_path, mission):
                 break
             seen += chunk
         assert b"1/6 runs" in seen, seen[-500:]
-        p.send_signal(signal.SIGINT)
+        os.killpg(p.pid, signal.SIGINT)
         stdout, stderr = p.communicate(timeout=120)
     finally:
         if p.poll() is None:
-            p.kill()
-    print(f"\n[ctrl-c] rc {p.returncode}\n{stdout}")
-    # Then the finished run is printed and written, and the exit status says interrupted
+            os.killpg(p.pid, signal.SIGKILL)
+    print(f"\n[ctrl-c] rc {p.returncode}\n{stdout}\n{stderr[-600:]}")
+    # Then the finished runs are printed and written, none of them an error (the worker ignored the SIGINT),
+    # the runs not finished are dropped, and the exit status says interrupted
     d = json.loads((out / "campaign.json").read_text())
     assert p.returncode == 130 and d["summary"]["interrupted"] is True
-    assert 1 <= len(d["runs"]) < 6 and d["runs"][0]["seed"] == 10 and d["runs"][0]["outcome"] == "completed"
-    assert "(interrupted)" in stdout
+    assert 1 <= len(d["runs"]) < 6 and d["runs"][0]["seed"] == 10
+    assert [r["outcome"] for r in d["runs"]] == ["completed"] * len(d["runs"])
+    assert "(interrupted)" in stdout and "Traceback" not in stderr
 
 
 def _start(args, log):
