@@ -73,12 +73,17 @@ class LandDetector:
     def __init__(self, params):
         self.p = params
         self._ground_contact_since_us: int | None = None
+        # NED down of the position where the last landing was detected, m: the takeoff check's ground reference
+        # (home's altitude is another place's: landed away from home on an estimate 0.5 m off home's, a takeoff
+        # was detected 2 s after the touchdown and the vehicle sat armed on the ground for a minute)
+        self._touchdown_down_m: float | None = None
 
     def update(self, t_us: int, landed: bool, inp: LandDetectorInput) -> LandEvent:
         """One detection step.
 
         While landed, a takeoff is detected when allowed and the vehicle climbs (up faster than
-        0.3 m/s, or more than 0.3 m above home after a climb cue).  While flying, ground contact is
+        0.3 m/s, or more than 0.3 m above the ground after a climb cue; the ground is where the last landing was
+        detected, home's altitude before the first one).  While flying, ground contact is
         low vertical and horizontal speed, low rotation, low thrust and a descent wish; held for
         :data:`GROUND_CONTACT_TIME_US` it means landed.
 
@@ -103,7 +108,10 @@ class LandDetector:
         rot = max(abs(r0), abs(r1), abs(r2))
         if landed:
             if inp.takeoff_allowed:
-                alt = (inp.home_ned_m[2] - inp.pos_ned_m[2]) if inp.home_ned_m is not None else -inp.pos_ned_m[2]
+                if self._touchdown_down_m is not None:
+                    alt = self._touchdown_down_m - inp.pos_ned_m[2]
+                else:
+                    alt = (inp.home_ned_m[2] - inp.pos_ned_m[2]) if inp.home_ned_m is not None else -inp.pos_ned_m[2]
                 if vz < -0.3 or alt > 0.5 or inp.thrust_norm > inp.hover_thrust * 1.05:
                     if alt > 0.3 or vz < -0.3:
                         return LandEvent.TAKEOFF
@@ -117,6 +125,7 @@ class LandDetector:
                 self._ground_contact_since_us = t_us
             if t_us - self._ground_contact_since_us >= GROUND_CONTACT_TIME_US:
                 self._ground_contact_since_us = None
+                self._touchdown_down_m = inp.pos_ned_m[2]
                 return LandEvent.LANDED
         else:
             self._ground_contact_since_us = None

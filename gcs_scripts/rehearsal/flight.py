@@ -11,6 +11,7 @@ it lands and disarms, crashes, or runs out of time.  It is judged on the simulat
 """
 from __future__ import annotations
 
+import math
 import time
 
 import numpy as np
@@ -228,7 +229,7 @@ def _fly(veh, mission: RehearsalMission, spec: RunSpec, rec: RunRecord) -> None:
     track, ground = [], []
     energy_j = 0.0
     complete = landed = False
-    t_lift = t_touch = None
+    t_lift = t_touch = t_ground = None       # t_ground: start of the current ground contact after liftoff
     while sim.t_us < end_us:
         st = veh.tick()
         x = sim.x
@@ -237,6 +238,10 @@ def _fly(veh, mission: RehearsalMission, spec: RunSpec, rec: RunRecord) -> None:
         energy_j += sim.voltage_v * sim.current_a * dt_s
         if t_lift is None and not sim.on_ground:
             t_lift = sim.t_us
+        if not sim.on_ground:
+            t_ground = None
+        elif t_lift is not None and t_ground is None:
+            t_ground = sim.t_us
         if sim.crashed:
             break
         complete = complete or st.nav.mission_state == MissionState.COMPLETE
@@ -250,8 +255,9 @@ def _fly(veh, mission: RehearsalMission, spec: RunSpec, rec: RunRecord) -> None:
             end_us = min(end_us, sim.t_us + int(AFTER_FAILSAFE_S * 1e6))
         if t_lift is not None and not st.armed:
             if sim.on_ground or t_touch is not None and sim.t_us - t_touch > AFTER_DISARM_US:
-                landed = sim.on_ground
-                t_touch = sim.t_us if landed else t_touch
+                landed = sim.on_ground      # touchdown: the ground contact began (the disarm may come later)
+                t_touch = (t_ground or sim.t_us) if landed else t_touch
+                rec.disarm_delay_s = (sim.t_us - t_touch) * 1e-6 if landed else math.nan
                 break
             if t_touch is None:             # disarmed in the air: follow it down (an impact is a crash)
                 t_touch = sim.t_us

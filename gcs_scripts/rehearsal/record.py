@@ -62,6 +62,9 @@ class RunRecord:
         Wall seconds the run took on its worker, s.
     cpu_s : float
         CPU seconds of the worker thread that flew it, s (``time.thread_time``: independent of the machine's load).
+    disarm_delay_s : float
+        Vehicle time from touchdown (true ground contact) to the disarm, s (NaN: did not land): the land
+        detector's delay plus the auto-disarm.
     track_enu : numpy.ndarray, shape (k, 3)
         The true track, world ENU, m, decimated (for the plots).
     """
@@ -78,6 +81,7 @@ class RunRecord:
     sim_time_s: float = 0.0
     wall_s: float = 0.0
     cpu_s: float = 0.0
+    disarm_delay_s: float = math.nan
     track_enu: np.ndarray = field(default_factory=lambda: np.zeros((0, 3), np.float32), repr=False)
 
     def to_dict(self) -> dict:
@@ -106,7 +110,8 @@ class RunRecord:
         """
         return {"seed": self.seed, "reason": self.reason, "wind": self.wind, "fault": self.fault,
                 "sim_time_s": round(self.sim_time_s, 3), "wall_s": round(self.wall_s, 3),
-                "cpu_s": round(self.cpu_s, 3)}
+                "cpu_s": round(self.cpu_s, 3),
+                "disarm_delay_s": round(self.disarm_delay_s, 3) if math.isfinite(self.disarm_delay_s) else None}
 
 
 def polyline_distance(points, polyline) -> np.ndarray:

@@ -189,3 +189,20 @@ def test_item_to_local_ned_frames():
     assert abs(n) < 1e-6 and abs(e) < 1e-6 and abs(d - -15.0) < 1e-6                       # 5 m above home
     n, e, d = item_to_local_ned(_Item(0, 16, 470000000, 80000000, 505.0, frame=0), origin, home)
     assert abs(d - -5.0) < 1e-6                                                            # AMSL
+
+
+def test_no_takeoff_detected_on_the_ground_after_landing_away_from_home():
+    # Given a vehicle that landed where its estimate reads 0.6 m above home (another landing site, or the
+    # altitude estimate drifted during the flight: bug-trap rehearsal seed 3 sat armed for 67 s after touchdown)
+    ld = LandDetector(build_registry())
+    on_ground = dict(pos_ned_m=(30.0, 40.0, -0.6), home_ned_m=(0.0, 0.0, 0.0))
+    events = [ld.update(t_us, False, _ld_input(**on_ground, vel_ned_m_s=(0.0, 0.0, 0.02)))
+              for t_us in range(0, GROUND_CONTACT_TIME_US + 8_000, 8_000)]
+    assert events[-1] is LandEvent.LANDED
+    # When it sits there, landed, motors at idle, still armed in an auto mode
+    sitting = _ld_input(**on_ground, vel_ned_m_s=(0.0, 0.0, 0.01), thrust_norm=0.0)
+    # Then no takeoff is detected (before the fix: at once, alt 0.6 m above home)
+    assert all(ld.update(1_000_000 + k * 8_000, True, sitting) is LandEvent.NONE for k in range(250))
+    # and a real climb from there (0.4 m up at 0.5 m/s) is a takeoff
+    climbing = _ld_input(pos_ned_m=(30.0, 40.0, -1.0), home_ned_m=(0.0, 0.0, 0.0), vel_ned_m_s=(0.0, 0.0, -0.5))
+    assert ld.update(3_000_000, True, climbing) is LandEvent.TAKEOFF
