@@ -16,6 +16,7 @@ horizontal and vertical estimator error (estimate - truth, in the air), and the 
 from __future__ import annotations
 
 import argparse
+import json
 import os
 import sys
 
@@ -52,10 +53,11 @@ def measure(world, path, seed: int, cruise: float) -> dict:
     mask = (seq >= 2) & (seq < len(f.items) - 1)       # after the takeoff item, before the landing
     zones = [max(1.0, it.acceptance_radius) for it in items]
     legs = leg_errors(path, E, mask=mask, zones_m=zones)
+    worst = max(legs, key=lambda L: L["xt"])
     air = T[:, 2] > 1.0
     eh = np.hypot(*(T[air, :2] - E[air, :2]).T)
     ez = np.abs(T[air, 2] - E[air, 2])
-    out = {"crash": f.crash, "finished": f.finished, "xt": max(L["xt"] for L in legs),
+    out = {"crash": f.crash, "finished": f.finished, "xt": worst["xt"], "xt_leg": worst["i"],
            "est_h_max": float(eh.max()), "est_h_p99": float(np.percentile(eh, 99)), "est_v_max": float(ez.max()),
            "clearance": float(world.distance(T[air]).min()) if world.n_obstacles else float("inf")}
     for kind in ("level", "climb", "descent"):
@@ -69,6 +71,8 @@ def main(argv=None) -> int:
     ap.add_argument("--seeds", type=int, nargs="+", default=[1, 2, 3])
     ap.add_argument("--cruise", type=float, default=4.0)
     ap.add_argument("--only", choices=("legs", "bug_trap"), default=None)
+    ap.add_argument("--save", default=None, help="write each bug-trap plan here (bug_trap_seedN.json: the path, "
+                                                 "world ENU m) so that an outlier can be flown again")
     a = ap.parse_args(argv)
     rows = []
     for seed in a.seeds:
@@ -78,11 +82,15 @@ def main(argv=None) -> int:
         if a.only in (None, "bug_trap"):
             w = load_world(os.path.join(ROOT, "sitl", "worlds", "bug_trap.json"))
             fp = plan_flyable(w, None, 1.0, seed, cruise_speed=a.cruise)
+            if a.save:          # RRT* runs on a wall-clock budget: the plan is not reproducible from the seed
+                os.makedirs(a.save, exist_ok=True)
+                with open(os.path.join(a.save, f"bug_trap_seed{seed}.json"), "w") as fh:
+                    json.dump({"path": np.asarray(fp.result.path, float).tolist()}, fh)
             rows.append(("bug_trap", seed, measure(w, fp.result.path, seed, a.cruise)))
             print("measured", rows[-1], flush=True)
-    print(f"{'mission':9s} seed  crash  xt_est  dz_level dz_climb dz_desc  est_h_max est_h_p99 est_v_max  clearance")
+    print(f"{'mission':9s} seed  crash  xt_est (leg)  dz_level dz_climb dz_desc  est_h_max est_h_p99 est_v_max  clearance")
     for kind, s, m in rows:
-        print(f"{kind:9s} {s:4d}  {'yes' if m['crash'] else 'no ':5s}  {m['xt']:6.2f}  {m['dz_level']:8.2f} "
+        print(f"{kind:9s} {s:4d}  {'yes' if m['crash'] else 'no ':5s}  {m['xt']:6.2f} ({m['xt_leg']:2d})  {m['dz_level']:8.2f} "
               f"{m['dz_climb']:8.2f} {m['dz_descent']:7.2f}  {m['est_h_max']:9.2f} {m['est_h_p99']:9.2f} "
               f"{m['est_v_max']:9.2f}  {m['clearance']:9.2f}", flush=True)
     ms = [m for _, _, m in rows]
