@@ -31,8 +31,8 @@ bug_trap      3      1.03     0.02    0.19    0.06       0.31       0.29       0
   waypoint, at least 1 m): 0.42-0.47 m on the legs path (after its 90 deg turns: the turn rejoins the next leg
   just beyond the zone), 0.28 m on two bug-trap plans; one bug-trap flight (seed 3) reached 1.03 m on one leg
   (its true clearance stayed 1.73 m).  Not reproduced: its RRT* plan was time-budgeted and not saved
-  (``--save`` keeps them now); re-flown, seeds 1-3 (new time-budgeted plans) gave 0.08-0.27 m and two
-  deterministic 4000-iteration plans 0.27 / 0.17 m, and 40 rehearsal runs in 0-5 m/s wind (bug trap, open
+  (``--save`` keeps them now); seed 3 re-flown with a new time-budgeted plan gave 0.12 m, deterministic
+  4000-iteration plans of seeds 1 and 2 0.27 / 0.17 m, and 40 rehearsal runs in 0-5 m/s wind (bug trap, open
   wall) stayed within 0.64 m of the polyline in 3-D, corner cuts included;
 * horizontal estimator error |estimate - truth| in the air: max 0.39 m, p99 <= 0.35 m;
 * vertical error of the estimate (relative to home, the mission's altitude reference) from the leg: max
