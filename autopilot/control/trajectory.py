@@ -22,69 +22,21 @@ from __future__ import annotations
 
 import math
 
-from autopilot.control.traj_math import (TrajLimits, braking_distance, clamp_norm, max_speed_from_distance,
+from autopilot.control.traj_math import (TrajLimits, braking_distance, max_speed_from_distance,
                                          max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints)
-from autopilot.control.velocity_smoothing import VelocitySmoothing, time_synchronization
+from autopilot.control.traj_waypoints import L1_LINE_MIN_M, L1_TURN_MIN_M, internal_waypoints, l1_point
+from autopilot.control.velocity_smoothing import VelocitySmoothing
 
-__all__ = ["TrajLimits", "Trajectory", "max_speed_from_distance", "max_speed_in_waypoint", "braking_distance",
+__all__ = ["TrajLimits", "Trajectory", "internal_waypoints", "max_speed_from_distance", "max_speed_in_waypoint", "braking_distance",
            "speed_at_waypoint", "xy_speed_from_waypoints"]
 
 _EPS = 1.1920929e-07
 _G = 9.80665
-#: smallest L1 distance while turning, m: the turn stays near the acceptance radius it was asked for
-L1_TURN_MIN_M = 1.0
-#: smallest L1 distance of the line following on a straight, m
-L1_LINE_MIN_M = 3.0
 
 
 def _unit(v):
     n = math.sqrt(sum(x * x for x in v))
     return [x / n for x in v] if n > _EPS else [0.0] * len(v)
-
-
-def internal_waypoints(pos_ned_m, waypoints, acc_rad_m: float):
-    """The triplet actually flown, from where the vehicle is (PX4 ``FlightTaskAuto::_getCurrentState`` /
-    ``_updateInternalWaypoints``).
-
-    * target behind (passed along the leg): straight to the target from here;
-    * previous waypoint ahead by more than the acceptance radius: to the previous waypoint first;
-    * off the track by more than the acceptance radius: to the closest point of the line (at the line's
-      height there), then the target;
-    * otherwise the triplet unchanged.
-
-    Parameters
-    ----------
-    pos_ned_m : sequence of 3 float
-        Vehicle position, local NED, m.
-    waypoints : sequence of 3 (sequence of 3 float)
-        Previous waypoint, target, next waypoint, local NED, m.
-    acc_rad_m : float
-        Horizontal acceptance radius, m.
-
-    Returns
-    -------
-    tuple of 3 (tuple of 3 float)
-        Previous, target, next to fly.
-    """
-    prev, target, nxt = (tuple(w) for w in waypoints)
-    pos = tuple(pos_ned_m)
-    u = _unit([target[0] - prev[0], target[1] - prev[1]])
-    if u == [0.0, 0.0]:
-        return prev, target, nxt
-    to_t = (target[0] - pos[0], target[1] - pos[1])
-    from_p = (pos[0] - prev[0], pos[1] - prev[1])
-    along = from_p[0] * u[0] + from_p[1] * u[1]
-    # the line's own height there (PX4 takes the target's: off the track after a corner the vehicle then
-    # headed for the next altitude at once, 1.7 m below a climb-then-descend corner, measured in process)
-    frac = max(0.0, min(1.0, along / math.hypot(target[0] - prev[0], target[1] - prev[1])))
-    closest = (prev[0] + u[0] * along, prev[1] + u[1] * along, prev[2] + (target[2] - prev[2]) * frac)
-    if u[0] * to_t[0] + u[1] * to_t[1] < 0.0:
-        return pos, target, nxt
-    if along < 0.0 and math.hypot(*from_p) > acc_rad_m:
-        return pos, prev, target
-    if math.hypot(pos[0] - closest[0], pos[1] - closest[1]) > acc_rad_m:
-        return pos, closest, target
-    return prev, target, nxt
 
 
 class Trajectory:
@@ -117,6 +69,8 @@ class Trajectory:
         self.emergency_braking = False
         self._max_speed_prev = 0.0
         self._rest_key = None          # (waypoints, limits) of the last step that started and ended at rest
+        self._leg_key = None           # (target, next, limits) objects of the cached last-leg speed
+        self._leg_speed = 0.0
         self.reset(pos, vel)
 
     @property
@@ -180,12 +134,36 @@ class Trajectory:
         acc : tuple of 3 float
             Reference (feed-forward) acceleration, NED, m/s^2.
         """
-        self._check_emergency(lim)
-        self._set_constraints(lim)
-        rest_key = (tuple(map(tuple, waypoints)), lim) if single and not force_stop else None
-        at_rest = rest_key is not None and not self.emergency_braking and self._at_rest_on(waypoints[1])
+        a0, a1, a2 = self.axes
+        # _check_emergency(lim) and _set_constraints(lim), inline (the hot path)
+        if not self.emergency_braking:
+            vz = a2.v
+            self.emergency_braking = (vz > 1.3 * lim.vel_dn_m_s or vz < -1.3 * lim.vel_up_m_s
+                                      or math.hypot(a0.v, a1.v) > 1.3 * lim.vel_max_xy_m_s)
+        elif abs(a2.v) < 0.01 and math.hypot(a0.v, a1.v) <= 0.01:
+            self.emergency_braking = False
+        jerk, acc_xy, vmax_xy = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
+        a0.max_jerk, a0.max_accel, a0.max_vel = jerk, acc_xy, vmax_xy
+        a1.max_jerk, a1.max_accel, a1.max_vel = jerk, acc_xy, vmax_xy
+        a2.max_jerk = jerk
+        if self.unsmoothed_vel[2] < 0.0:
+            a2.max_accel, a2.max_vel = lim.acc_up_m_s2, lim.vel_up_m_s
+        else:
+            a2.max_accel, a2.max_vel = lim.acc_dn_m_s2, lim.vel_dn_m_s
+        if self.emergency_braking:
+            for ax in self.axes:
+                ax.max_accel, ax.max_jerk = _G, _G
+        w0, w1, w2 = waypoints
+        target, nxt = w1, w2
+        if single and not force_stop:
+            wt = (waypoints if type(waypoints) is tuple and type(w0) is tuple and type(w1) is tuple
+                  and type(w2) is tuple else tuple(map(tuple, waypoints)))
+            rest_key = (wt, lim)
+        else:
+            rest_key = None
+        at_rest = rest_key is not None and not self.emergency_braking and self._at_rest_on(target)
         if at_rest and self.rest_skip and rest_key == self._rest_key and self._rest_step_is_identity(pos_ned_m, dt_s):
-            return self._rest_step(waypoints[1])
+            return self._rest_step(target)
         if force_stop or self.emergency_braking:
             v_sp = [0.0, 0.0, 0.0]
         else:
@@ -193,11 +171,9 @@ class Trajectory:
             v_sp = self._velocity_setpoint(wps, single, lim)
         self.unsmoothed_vel = v_sp
         self._integrate(pos_ned_m, v_sp, dt_s, lim)
-        target, nxt = waypoints[1], waypoints[2]
-        a0, a1, a2 = self.axes
         p = (a0.x, a1.x, a2.x)
-        if (tuple(nxt) == tuple(target) and math.dist(p, target) < 0.02
-                and math.sqrt(a0.v ** 2 + a1.v ** 2 + a2.v ** 2) < 0.05):
+        if ((nxt if type(nxt) is tuple else tuple(nxt)) == (target if type(target) is tuple else tuple(target))
+                and math.dist(p, target) < 0.02 and math.sqrt(a0.v ** 2 + a1.v ** 2 + a2.v ** 2) < 0.05):
             self.reset(target)          # arrived and still: sit exactly on the target
             p = (a0.x, a1.x, a2.x)
             # a step that started at rest on this target and ended here again: the next one with the same
@@ -239,116 +215,138 @@ class Trajectory:
         a0, a1, a2 = self.axes
         return (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
 
-    # ----------------------------------------------------------------- constraints
-    def _check_emergency(self, lim: TrajLimits) -> None:
-        """PX4 ``_checkEmergencyBraking``: on beyond 1.3x the limits, off when stopped."""
-        a0, a1, a2 = self.axes
-        vx, vy, vz = a0.v, a1.v, a2.v
-        if not self.emergency_braking:
-            self.emergency_braking = (vz > 1.3 * lim.vel_dn_m_s or vz < -1.3 * lim.vel_up_m_s
-                                      or math.hypot(vx, vy) > 1.3 * lim.vel_max_xy_m_s)
-        elif abs(vz) < 0.01 and math.hypot(vx, vy) <= 0.01:
-            self.emergency_braking = False
-
-    def _set_constraints(self, lim: TrajLimits) -> None:
-        """PX4 ``_updateTrajConstraints``: vertical limits by the direction of the last unsmoothed setpoint."""
-        x, y, z = self.axes
-        x.max_jerk, x.max_accel, x.max_vel = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
-        y.max_jerk, y.max_accel, y.max_vel = lim.jerk_m_s3, lim.acc_xy_m_s2, lim.vel_max_xy_m_s
-        z.max_jerk = lim.jerk_m_s3
-        if self.unsmoothed_vel[2] < 0.0:
-            z.max_accel, z.max_vel = lim.acc_up_m_s2, lim.vel_up_m_s
-        else:
-            z.max_accel, z.max_vel = lim.acc_dn_m_s2, lim.vel_dn_m_s
-        if self.emergency_braking:
-            for ax in self.axes:
-                ax.max_accel, ax.max_jerk = _G, _G
-
     # ----------------------------------------------------------------- velocity setpoint
     def _is_turning(self, target, lim: TrajLimits) -> bool:
         """The reference's velocity is more than ~10 deg off the direction to the target (and not near it)."""
-        p, v = self.pos, self.vel
-        to_t = (target[0] - p[0], target[1] - p[1])
-        if math.hypot(v[0], v[1]) <= 0.2 or math.hypot(*to_t) <= lim.acc_rad_xy_m:
+        a0, a1 = self.axes[0], self.axes[1]
+        vx, vy = a0.v, a1.v
+        tx, ty = target[0] - a0.x, target[1] - a1.x
+        if math.hypot(vx, vy) <= 0.2 or math.hypot(tx, ty) <= lim.acc_rad_xy_m:
             return False
-        u_v, u_t = _unit(v[:2]), _unit(to_t)
-        return u_v[0] * u_t[0] + u_v[1] * u_t[1] < 0.98
-
-    def _l1_point(self, waypoints, lim: TrajLimits, clamp: bool = False, l1_min_m: float = L1_TURN_MIN_M):
-        """Point on the line previous -> target, ``max(acceptance radius, l1_min_m)`` from the reference (PX4 L1,
-        whose minimum is 5 m: with a smaller acceptance radius the turn then rejoined the next leg well beyond
-        it, 0.97 m inside a 90 deg corner 3 m after a 3 m radius, measured in process); with ``clamp`` never
-        beyond the target."""
-        prev, target = waypoints[0], waypoints[1]
-        p = self.pos
-        leg = [target[i] - prev[i] for i in range(3)]
-        leg_len = math.sqrt(sum(x * x for x in leg))
-        u = [x / leg_len for x in leg] if leg_len > _EPS else [0.0, 0.0, 0.0]
-        along = sum((p[i] - prev[i]) * u[i] for i in range(3))
-        if along >= leg_len:
-            return tuple(target)
-        closest = [prev[i] + u[i] * along for i in range(3)]
-        cross = math.dist(closest, p)
-        l1 = max(lim.acc_rad_xy_m, l1_min_m)
-        ahead = math.sqrt(l1 * l1 - cross * cross) if l1 > cross else 0.0
-        if clamp and along + ahead >= leg_len:
-            return tuple(target)
-        return tuple(closest[i] + ahead * u[i] for i in range(3))
+        n = math.sqrt(vx * vx + vy * vy)                  # _unit of each, the sums of squares in order
+        uvx, uvy = (vx / n, vy / n) if n > _EPS else (0.0, 0.0)
+        n = math.sqrt(tx * tx + ty * ty)
+        utx, uty = (tx / n, ty / n) if n > _EPS else (0.0, 0.0)
+        return uvx * utx + uvy * uty < 0.98
 
     def _max_z_speed(self, waypoints, lim: TrajLimits) -> float:
         """PX4 ``_getMaxZSpeed``: stop at (or turn through) the target altitude within the vertical limits."""
-        z = self.axes[2]
-        p = self.pos
+        a0, a1, z = self.axes
+        pz = z.x
         target, nxt = waypoints[1], waypoints[2]
         arrival = 0.0
         if abs(target[2] - nxt[2]) > 0.001:
             # the path in the (horizontal distance, down) plane
-            d1 = math.hypot(target[0] - p[0], target[1] - p[1])
+            d1 = math.hypot(target[0] - a0.x, target[1] - a1.x)
             d2 = d1 + math.hypot(nxt[0] - target[0], nxt[1] - target[1])
-            u_in = _unit([d1, target[2] - p[2]])
+            u_in = _unit([d1, target[2] - pz])
             u_out = _unit([d1 - d2, target[2] - nxt[2]])
             alpha = math.acos(max(-1.0, min(1.0, u_in[0] * u_out[0] + u_in[1] * u_out[1])))
             alpha = max(0.0, min(alpha, math.pi - _EPS))
             arrival = min(max_speed_in_waypoint(alpha, z.max_accel, lim.acc_rad_z_m), z.max_vel)
-        return min(z.max_vel, max_speed_from_distance(z.max_jerk, z.max_accel, abs(target[2] - p[2]), arrival))
+        return min(z.max_vel, max_speed_from_distance(z.max_jerk, z.max_accel, abs(target[2] - pz), arrival))
+
+    def _xy_speed(self, p, waypoints, lim: TrajLimits) -> float:
+        """``xy_speed_from_waypoints((p, target, next), lim)``; the last leg's speed (target -> next, a stop) is
+        reused while the same target, next and limits objects come in (immutable: the same values)."""
+        target, nxt = waypoints[1], waypoints[2]
+        key = self._leg_key
+        if key is not None and key[0] is target and key[1] is nxt and key[2] is lim:
+            speed = self._leg_speed
+        else:
+            at_target = speed_at_waypoint(target, nxt, nxt, 0.0, lim)
+            dist = math.hypot(target[0] - nxt[0], target[1] - nxt[1])
+            speed = max_speed_from_distance(lim.jerk_m_s3, lim.acc_xy_m_s2, dist, at_target)
+            cruise = lim.cruise_xy_m_s
+            speed = speed if speed < cruise else cruise                # min(cruise, ...)
+            if type(target) is tuple and type(nxt) is tuple:
+                self._leg_key, self._leg_speed = (target, nxt, lim), speed
+        at_target = speed_at_waypoint(p, target, nxt, speed, lim)
+        dist = math.hypot(p[0] - target[0], p[1] - target[1])
+        speed = max_speed_from_distance(lim.jerk_m_s3, lim.acc_xy_m_s2, dist, at_target)
+        cruise = lim.cruise_xy_m_s
+        return speed if speed < cruise else cruise
 
     def _velocity_setpoint(self, waypoints, single: bool, lim: TrajLimits):
         """PX4 ``_generateVelocitySetpoint`` (3-D position target)."""
         target = waypoints[1]
-        p = self.pos
+        a0, a1, a2 = self.axes
+        p = (a0.x, a1.x, a2.x)
         turning = not single and self._is_turning(target, lim)
         if turning:
-            crossing = self._l1_point(waypoints, lim)
+            crossing = l1_point(waypoints, p, lim.acc_rad_xy_m)
         else:
             # line following on the straight too (PX4 aims at the target there): after a corner cut, or a
             # takeoff accepted NAV_MC_ALT_RAD short of its altitude, the whole leg was flown on the line from
             # the cut to the target (0.9 m above a 1:3 climb, 0.8 m beside a level leg after a 90 deg turn with
             # a 5 m acceptance radius, measured in process); the L1 point brings the reference back onto it
-            crossing = target if single else self._l1_point(waypoints, lim, clamp=True, l1_min_m=L1_LINE_MIN_M)
-        u = _unit([crossing[i] - p[i] for i in range(3)])
-        xy_speed = xy_speed_from_waypoints((tuple(p), waypoints[1], waypoints[2]), lim)
+            crossing = target if single else l1_point(waypoints, p, lim.acc_rad_xy_m, True, L1_LINE_MIN_M)
+        d0, d1, d2 = crossing[0] - p[0], crossing[1] - p[1], crossing[2] - p[2]
+        n = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)                # _unit
+        if n > _EPS:
+            u0, u1, u2 = d0 / n, d1 / n, d2 / n
+        else:
+            u0 = u1 = u2 = 0.0
+        xy_speed = self._xy_speed(p, waypoints, lim)
         z_speed = self._max_z_speed(waypoints, lim)
         if turning:
-            xy_speed = min(self._max_speed_prev, xy_speed)
+            prev_max = self._max_speed_prev
+            xy_speed = xy_speed if xy_speed < prev_max else prev_max  # min(prev, xy_speed)
         else:
             self._max_speed_prev = xy_speed
         s = math.sqrt(xy_speed * xy_speed + z_speed * z_speed)
-        v = clamp_norm([x * s for x in u], (0, 1), xy_speed)
-        return clamp_norm(v, (2,), z_speed)
+        v0, v1, v2 = u0 * s, u1 * s, u2 * s
+        # clamp_norm(v, (0, 1), xy_speed), then clamp_norm(v, (2,), z_speed), written out
+        norm = math.sqrt(v0 * v0 + v1 * v1)
+        scale = xy_speed / norm if norm > _EPS else 1.0
+        if scale < 1.0:
+            if xy_speed < 0.5 and norm < 0.5:
+                v0, v1 = v0 * scale, v1 * scale
+            else:
+                v0, v1, v2 = v0 * scale, v1 * scale, v2 * scale
+        norm = math.sqrt(v2 * v2)
+        scale = z_speed / norm if norm > _EPS else 1.0
+        if scale < 1.0:
+            if z_speed < 0.5 and norm < 0.5:
+                v2 = v2 * scale
+            else:
+                v0, v1, v2 = v0 * scale, v1 * scale, v2 * scale
+        return [v0, v1, v2]
 
     # ----------------------------------------------------------------- smoothing
     def _integrate(self, pos_ned_m, v_sp, dt_s: float, lim: TrajLimits) -> None:
-        """PX4 ``_generateTrajectory``: plan each axis, synchronise, integrate (xy clock stretched by the lag)."""
-        p, v = self.pos, self.vel
-        dx, dy = p[0] - pos_ned_m[0], p[1] - pos_ned_m[1]
+        """PX4 ``_generateTrajectory``: plan each axis, synchronise, integrate (xy clock stretched by the lag).
+
+        :func:`~autopilot.control.velocity_smoothing.time_synchronization` is written out inline.
+        """
+        a0, a1, a2 = self.axes
+        dx, dy = a0.x - pos_ned_m[0], a1.x - pos_ned_m[1]
         stretch = 1.0
-        if lim.err_max_xy_m > _EPS and dx * v[0] + dy * v[1] >= 0.0:
-            stretch = 1.0 - max(0.0, min(1.0, math.hypot(dx, dy) / lim.err_max_xy_m))
-        a0, a1, a2 = axes = self.axes
+        err_max = lim.err_max_xy_m
+        if err_max > _EPS and dx * a0.v + dy * a1.v >= 0.0:
+            r = math.hypot(dx, dy) / err_max
+            r = r if r < 1.0 else 1.0
+            stretch = 1.0 - (r if r > 0.0 else 0.0)
         a0.update_durations(v_sp[0])
         a1.update_durations(v_sp[1])
         a2.update_durations(v_sp[2])
-        time_synchronization(axes)
+        t0 = a0._t1 + a0._t2 + a0._t3
+        t1 = a1._t1 + a1._t2 + a1._t3
+        t2 = a2._t1 + a2._t2 + a2._t3
+        desired, longest = 0.0, 0
+        if t0 > desired:
+            desired, longest = t0, 0
+        if t1 > desired:
+            desired, longest = t1, 1
+        if t2 > desired:
+            desired, longest = t2, 2
+        if desired > _EPS:
+            if longest != 0 and t0 < desired:
+                a0.update_durations_given_total_time(desired)
+            if longest != 1 and t1 < desired:
+                a1.update_durations_given_total_time(desired)
+            if longest != 2 and t2 < desired:
+                a2.update_durations_given_total_time(desired)
         a0.update_traj(dt_s, stretch)
         a1.update_traj(dt_s, stretch)
         a2.update_traj(dt_s, 1.0)

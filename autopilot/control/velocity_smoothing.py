@@ -129,26 +129,70 @@ class VelocitySmoothing:
     def update_durations(self, vel_setpoint: float) -> None:
         """Plan, from the current state, the fastest profile to ``vel_setpoint`` (clamped to ``max_vel``).
 
+        The helpers (``_vel_at_zero_acc``, ``_compute_t1``, ``_saturate_t1_for_accel``, ``_compute_t2``)
+        are written out inline here, expression by expression (the hot path of the auto modes: three calls
+        per navigator step); the helper methods stay for reading and for the tests.
+
         Parameters
         ----------
         vel_setpoint : float
             Velocity to reach, m/s.
         """
-        self._vel_sp = max(-self.max_vel, min(self.max_vel, vel_setpoint))
+        mv = self.max_vel
+        m = vel_setpoint if vel_setpoint < mv else mv                # min(max_vel, vel_setpoint)
+        vel_sp = m if m > -mv else -mv                               # max(-max_vel, ...)
+        self._vel_sp = vel_sp
         self._local_time = 0.0
-        self._init = (self.a, self.v, self.x)
-        direction = _sign(self._vel_sp - self._vel_at_zero_acc())
+        a0, v0 = self.a, self.v
+        self._init = (a0, v0, self.x)
+        vel = v0                                                     # _vel_at_zero_acc
+        if abs(a0) > _EPS:
+            j_zero = -((a0 > 0.0) - (a0 < 0.0)) * self.max_jerk
+            t_zero = -a0 / j_zero
+            vel = v0 + a0 * t_zero + 0.5 * j_zero * t_zero * t_zero
+        x = vel_sp - vel
+        direction = (x > 0.0) - (x < 0.0)
         if direction == 0:
-            direction = _sign(self.a)
+            direction = (a0 > 0.0) - (a0 < 0.0)
         self._direction = direction
         if direction == 0:
             self._t1 = self._t2 = self._t3 = 0.0
             return
         j1 = direction * self.max_jerk
-        dv = self._vel_sp - self.v
-        self._t1 = self._compute_t1(self.a, dv, j1, self.max_accel)
-        self._t3 = max(self.a / j1 + self._t1, 0.0)
-        self._t2 = self._compute_t2(self._t1, self._t3, self.a, dv, j1)
+        dv = vel_sp - v0
+        a_max = self.max_accel
+        # _compute_t1(a0, dv, j1, a_max)
+        delta = 2.0 * a0 * a0 + 4.0 * j1 * dv
+        if delta < 0.0:
+            t1 = 0.0
+        else:
+            sqrt_delta = math.sqrt(delta)
+            t1_plus = (-a0 + 0.5 * sqrt_delta) / j1
+            t1_minus = (-a0 - 0.5 * sqrt_delta) / j1
+            t3_plus = a0 / j1 + t1_plus
+            t3_minus = a0 / j1 + t1_minus
+            t1 = 0.0
+            if t1_plus >= 0.0 and t3_plus >= 0.0:
+                t1 = t1_plus
+            elif t1_minus >= 0.0 and t3_minus >= 0.0:
+                t1 = t1_minus
+            accel_t1 = a0 + j1 * t1                                  # _saturate_t1_for_accel
+            if accel_t1 > a_max:
+                t1 = (a_max - a0) / j1
+            elif accel_t1 < -a_max:
+                t1 = (-a_max - a0) / j1
+            if 0.0 > t1:
+                t1 = 0.0
+        self._t1 = t1
+        t3 = a0 / j1 + t1
+        if 0.0 > t3:
+            t3 = 0.0
+        self._t3 = t3
+        den = a0 + j1 * t1                                           # _compute_t2(t1, t3, a0, dv, j1)
+        t2 = 0.0
+        if abs(den) > _EPS:
+            t2 = (-0.5 * t1 * t1 * j1 - t1 * t3 * j1 - t1 * a0 + 0.5 * t3 * t3 * j1 - t3 * a0 + dv) / den
+        self._t2 = t2 if not 0.0 > t2 else 0.0
 
     def update_durations_given_total_time(self, t123: float) -> None:
         """Re-plan the current profile to last ``t123`` (time synchronisation of the axes).
@@ -176,6 +220,8 @@ class VelocitySmoothing:
     def update_traj(self, dt_s: float, time_stretch: float = 1.0) -> None:
         """Move along the planned profile by ``dt_s * time_stretch`` since the last plan.
 
+        The four phases are :meth:`_poly`'s expressions written out inline (the hot path).
+
         Parameters
         ----------
         dt_s : float
@@ -186,19 +232,33 @@ class VelocitySmoothing:
         self._local_time += dt_s * time_stretch
         t_rem = self._local_time
         a0, v0, x0 = self._init
-        t1 = min(t_rem, self._t1)
-        j, a, v, x = self._poly(self.max_jerk, a0, v0, x0, t1, self._direction)
-        t_rem -= t1
+        mj, d = self.max_jerk, self._direction
+        t1 = self._t1
+        t = t1 if t1 < t_rem else t_rem
+        jt = d * mj
+        t2 = t * t
+        j, a, v, x = jt, a0 + jt * t, v0 + a0 * t + 0.5 * jt * t2, x0 + v0 * t + 0.5 * a0 * t2 + jt * t2 * t / 6.0
+        t_rem -= t
         if t_rem > 0.0:
-            t2 = min(t_rem, self._t2)
-            j, a, v, x = self._poly(0.0, a, v, x, t2, 0)
-            t_rem -= t2
+            t2_ = self._t2
+            t = t2_ if t2_ < t_rem else t_rem
+            jt = 0 * 0.0
+            t2 = t * t
+            j, a, v, x = jt, a + jt * t, v + a * t + 0.5 * jt * t2, x + v * t + 0.5 * a * t2 + jt * t2 * t / 6.0
+            t_rem -= t
         if t_rem > 0.0:
-            t3 = min(t_rem, self._t3)
-            j, a, v, x = self._poly(self.max_jerk, a, v, x, t3, -self._direction)
-            t_rem -= t3
+            t3 = self._t3
+            t = t3 if t3 < t_rem else t_rem
+            jt = -d * mj
+            t2 = t * t
+            j, a, v, x = jt, a + jt * t, v + a * t + 0.5 * jt * t2, x + v * t + 0.5 * a * t2 + jt * t2 * t / 6.0
+            t_rem -= t
         if t_rem > 0.0:
-            j, a, v, x = self._poly(0.0, 0.0, v, x, t_rem, 0)
+            t = t_rem
+            jt = 0 * 0.0
+            t2 = t * t
+            a = 0.0
+            j, a, v, x = jt, a + jt * t, v + a * t + 0.5 * jt * t2, x + v * t + 0.5 * a * t2 + jt * t2 * t / 6.0
         self.j, self.a, self.v, self.x = j, a, v, x
 
 

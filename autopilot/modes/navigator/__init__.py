@@ -25,6 +25,8 @@ from autopilot.modes.navigator.rtl import RtlMode, RtlPhase
 from autopilot.modes.navigator.takeoff import TakeoffMode, TakeoffPhase
 from autopilot.params import INT32, ParamDef
 
+_make_tick = NavTick._make
+
 __all__ = ["PARAMS", "Navigator", "NavOutput", "NavContext", "NavTick", "ModeEntry", "GotoTarget", "Home",
            "NavigatorMode", "TakeoffMode", "HoldMode", "LandMode", "RtlMode", "MissionMode", "TakeoffPhase",
            "HoldPhase", "LandPhase", "RtlPhase", "MissionPhase", "POSITION_ITEMS", "OrbitMode", "OrbitPhase",
@@ -292,6 +294,7 @@ class Navigator:
             Setpoint and requests (empty outside the navigator modes).
         """
         out = NavOutput()
-        if self._active is not None:
-            self._active.on_active(out, NavTick(t_us, dt_s, pos, vel, landed, home, origin_lla))
+        active = self._active
+        if active is not None:
+            active.on_active(out, _make_tick((t_us, dt_s, pos, vel, landed, home, origin_lla)))
         return out

@@ -18,9 +18,9 @@ from autopilot.modes.mode_table import Mode
 NAN = float("nan")
 
 
-@dataclass
+@dataclass(slots=True)
 class NavOutput:
-    """What the navigator asks for this tick.
+    """What the navigator asks for this tick (slots: one is built per navigator step).
 
     Attributes
     ----------
@@ -105,9 +105,8 @@ class ModeEntry:
     takeoff_alt_rel_m: float | None = None
 
 
-@dataclass(frozen=True)
-class NavTick:
-    """One navigator step's inputs.
+class NavTick(NamedTuple):
+    """One navigator step's inputs (a NamedTuple: built at 125 Hz).
 
     Attributes
     ----------
