@@ -42,6 +42,8 @@ PARAMS = (
     ParamDef("COM_ARM_WO_GPS", 0, 0, 1, "", "Allow arming without a global position", INT32),
 ) + failsafe.PARAMS + land_detector.PARAMS + failure_detector.PARAMS
 
+_land_input = LandDetectorInput._make
+
 #: a crashed vehicle may be armed again (clearing the crash) once it is this upright, rad
 UPRIGHT_TILT_RAD = math.radians(30.0)
 
@@ -353,11 +355,11 @@ class Commander(CommanderCommands, CommanderFailsafe):
         self.home_version += 1
 
     def _land_detect(self, t_us: int, inp: Inputs, descending: bool) -> None:
-        ev = self._land_detector.update(t_us, self.landed, LandDetectorInput(
-            pos_ned_m=inp.pos_ned_m, vel_ned_m_s=inp.vel_ned_m_s, rate_frd_rad_s=inp.rate_frd_rad_s,
-            thrust_norm=inp.thrust_norm, hover_thrust=inp.hover_thrust, descending=descending,
-            home_ned_m=self.home.ned_m if self.home else None,
-            takeoff_allowed=self.armed and (self.mode in TAKEOFF_DETECT_MODES or inp.goto_active)))
+        # LandDetectorInput positionally, in its field order (250 Hz)
+        ev = self._land_detector.update(t_us, self.landed, _land_input((
+            inp.pos_ned_m, inp.vel_ned_m_s, inp.rate_frd_rad_s, inp.thrust_norm, inp.hover_thrust, descending,
+            self.home.ned_m if self.home else None,
+            self.armed and (self.mode in TAKEOFF_DETECT_MODES or inp.goto_active))))
         if ev == LandEvent.TAKEOFF:
             self.landed = False
             self.took_off = True

@@ -11,6 +11,9 @@ from autopilot.modes.failsafe import (FailsafeAction, FailsafeFlags, FailsafeRea
                                       cylinder_breach)
 
 
+_flags, _state = FailsafeFlags._make, FailsafeState._make
+
+
 class CommanderFailsafe:
     """Failsafe handling of the commander; reads and writes the commander's attributes."""
 
@@ -35,13 +38,13 @@ class CommanderFailsafe:
         if inp is None:
             return
         home = self.home.ned_m if self.home is not None else None
-        flags = FailsafeFlags(
-            gcs_link_lost=inp.gcs_link_lost, manual_control_lost=inp.manual_control_lost,
-            local_position_invalid=not inp.local_ok, home_invalid=home is None, offboard_lost=inp.offboard_lost,
-            battery_warning=inp.battery_warning, mission_failure=inp.mission_failure,
-            geofence_breached=inp.geofence_breached or cylinder_breach(inp.pos_ned_m, home, self.p),
-            motor_failure=self.motor_failure_mask != 0)
-        state = FailsafeState(armed=self.armed, user_mode=self.user_mode, mission_finished=self.nav.mission_complete)
+        # FailsafeFlags and FailsafeState positionally, in their field order (250 Hz); the keyword form evaluated
+        # the same expressions in this order too
+        flags = _flags((inp.gcs_link_lost, inp.manual_control_lost, not inp.local_ok, home is None, inp.offboard_lost,
+                        inp.battery_warning,
+                        inp.geofence_breached or cylinder_breach(inp.pos_ned_m, home, self.p),
+                        inp.mission_failure, self.motor_failure_mask != 0))
+        state = _state((self.armed, self.user_mode, self.nav.mission_complete))
         updated, self._user_mode_updated = self._user_mode_updated, False
         prev = self._failsafe.result
         prev_action = prev.action if prev is not None else None

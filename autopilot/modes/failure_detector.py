@@ -74,6 +74,10 @@ class FailureFlags:
         return self.roll or self.pitch
 
 
+#: the four possible flag values (immutable, shared)
+_FLAGS = {(r, q): FailureFlags(r, q) for r in (False, True) for q in (False, True)}
+
+
 class _Hysteresis:
     """PX4 ``systemlib::Hysteresis`` with a delay from false to true only: the state follows a false input at once."""
 
@@ -107,6 +111,18 @@ class FailureDetector:
         self._roll = _Hysteresis()
         self._pitch = _Hysteresis()
         self.flags = FailureFlags()
+        self._limits_version = None        # parameter version of the cached limits (None: read every update)
+        self._limits = (0.0, 0.0, 0, 0)
+
+    def _read_limits(self) -> tuple:
+        """(max roll rad, max pitch rad, roll delay us, pitch delay us), cached per parameter version."""
+        p = self.p
+        version = getattr(p, "version", None)
+        if version is None or version != self._limits_version:
+            self._limits_version = version
+            self._limits = (abs(math.radians(p["FD_FAIL_R"])), abs(math.radians(p["FD_FAIL_P"])),
+                            int(p["FD_FAIL_R_TTRI"] * 1e6), int(p["FD_FAIL_P_TTRI"] * 1e6))
+        return self._limits
 
     def update(self, t_us: int, roll_rad: float, pitch_rad: float, attitude_control: bool = True) -> FailureFlags:
         """One detector step.
@@ -123,21 +139,21 @@ class FailureDetector:
         Returns
         -------
         FailureFlags
-            The flags now (also kept in :attr:`flags`).
+            The flags now (also kept in :attr:`flags`; the four values are shared constants).
         """
         if not attitude_control:
             self._roll.update(False, t_us, 0)
             self._pitch.update(False, t_us, 0)
-            self.flags = FailureFlags()
+            self.flags = _FLAGS[False, False]
             return self.flags
-        p = self.p
-        max_r = abs(math.radians(p["FD_FAIL_R"]))
-        max_p = abs(math.radians(p["FD_FAIL_P"]))
+        max_r, max_p, delay_r_us, delay_p_us = self._read_limits()
         roll_bad = max_r > 1e-7 and abs(roll_rad) > max_r
         pitch_bad = max_p > 1e-7 and abs(pitch_rad) > max_p
-        r = self._roll.update(roll_bad, t_us, int(p["FD_FAIL_R_TTRI"] * 1e6))
-        q = self._pitch.update(pitch_bad, t_us, int(p["FD_FAIL_P_TTRI"] * 1e6))
-        self.flags = FailureFlags(r, q)
+        hr, hp = self._roll, self._pitch
+        # _Hysteresis.update, skipped where it is the identity (a false input on a cleared, unstarted hysteresis)
+        r = hr.update(roll_bad, t_us, delay_r_us) if roll_bad or hr.state or hr._since_us is not None else False
+        q = hp.update(pitch_bad, t_us, delay_p_us) if pitch_bad or hp.state or hp._since_us is not None else False
+        self.flags = _FLAGS[r, q]
         return self.flags
 
 
@@ -171,6 +187,8 @@ class MotorFailureDetector:
         self._under: list[_Hysteresis] = []
         self._last_t_us: list[int] = []
         self._current: tuple = ()
+        self._limits_version = None        # parameter version of the cached limits (None: read every update)
+        self._limits = (1, 0.0, 0.0, 0)
 
     def update(self, t_us: int, armed: bool, esc, motor_cmd) -> int:
         """One detector step.
@@ -200,15 +218,19 @@ class MotorFailureDetector:
                 if c > 1e-6 or self._last_t_us[i] >= 0:
                     self._last_t_us[i] = esc.t_us          # reporting (PX4: checks start at a non-zero current)
             self._current = esc.current_a
-        if not armed or not self.p["FD_ACT_EN"]:
+        p = self.p
+        version = getattr(p, "version", None)
+        if version is None or version != self._limits_version:
+            self._limits_version = version
+            self._limits = (p["FD_ACT_EN"], p["FD_ACT_MOT_THR"], p["FD_ACT_MOT_C2T"], int(p["FD_ACT_MOT_TOUT"]) * 1000)
+        enabled, thr, c2t, tout_us = self._limits
+        if not armed or not enabled:
             for h in self._under:
                 h.update(False, t_us, 0)
             self.mask = 0
             self.detected_us.clear()
             self._last_t_us = [-1] * n if not armed else self._last_t_us
             return 0
-        thr, c2t = self.p["FD_ACT_MOT_THR"], self.p["FD_ACT_MOT_C2T"]
-        tout_us = int(self.p["FD_ACT_MOT_TOUT"]) * 1000
         mask = 0
         for i in range(n):
             last = self._last_t_us[i]
@@ -218,7 +240,9 @@ class MotorFailureDetector:
             thrust = abs(motor_cmd[i]) if motor_cmd[i] == motor_cmd[i] else 0.0
             h = self._under[i]
             if not h.state:
-                h.update(thrust > thr and self._current[i] < thrust * c2t and not timeout, t_us, tout_us)
+                under = thrust > thr and self._current[i] < thrust * c2t and not timeout
+                if under or h._since_us is not None:      # (a false input on a cleared hysteresis: the identity)
+                    h.update(under, t_us, tout_us)
             if timeout or h.state:
                 mask |= 1 << i
                 self.detected_us.setdefault(i, t_us)
@@ -233,6 +257,9 @@ class MotorFailureDetector:
         list of int
             Rotor indices, ascending.
         """
+        if not self.mask:
+            self._reported.clear()
+            return []
         new = [i for i in range(len(self._under)) if self.mask >> i & 1 and i not in self._reported]
         self._reported.update(new)
         if not self.mask:

@@ -22,6 +22,12 @@ PARAMS = (
 GROUND_CONTACT_TIME_US = 900_000
 
 
+def _max_abs(v) -> float:
+    """``max(abs(v[0]), abs(v[1]), abs(v[2]))``."""
+    r0, r1, r2 = v
+    return max(abs(r0), abs(r1), abs(r2))
+
+
 class LandEvent(Enum):
     """What the land detector saw this tick."""
     NONE = 0
@@ -73,6 +79,18 @@ class LandDetector:
     def __init__(self, params):
         self.p = params
         self._ground_contact_since_us: int | None = None
+        self._limits_version = None        # parameter version of the cached limits (None: read every update)
+        self._limits = (0.0, 0.0, 0.0, 0.0)
+
+    def _read_limits(self) -> tuple:
+        """(MPC_THR_MIN, vertical speed limit m/s, LNDMC_XY_VEL_MAX m/s, LNDMC_ROT_MAX rad/s), per parameter version."""
+        p = self.p
+        version = getattr(p, "version", None)
+        if version is None or version != self._limits_version:
+            self._limits_version = version
+            self._limits = (p["MPC_THR_MIN"], min(0.5 * 0.9 * p["MPC_LAND_SPEED"], p["LNDMC_Z_VEL_MAX"]),
+                            p["LNDMC_XY_VEL_MAX"], math.radians(p["LNDMC_ROT_MAX"]))
+        return self._limits
 
     def update(self, t_us: int, landed: bool, inp: LandDetectorInput) -> LandEvent:
         """One detection step.
@@ -96,11 +114,8 @@ class LandDetector:
         LandEvent
             TAKEOFF, LANDED or NONE.
         """
-        p = self.p
-        vz = inp.vel_ned_m_s[2]
-        vxy = math.hypot(inp.vel_ned_m_s[0], inp.vel_ned_m_s[1])
-        r0, r1, r2 = inp.rate_frd_rad_s
-        rot = max(abs(r0), abs(r1), abs(r2))
+        vel = inp.vel_ned_m_s
+        vz = vel[2]
         if landed:
             if inp.takeoff_allowed:
                 alt = (inp.home_ned_m[2] - inp.pos_ned_m[2]) if inp.home_ned_m is not None else -inp.pos_ned_m[2]
@@ -108,10 +123,11 @@ class LandDetector:
                     if alt > 0.3 or vz < -0.3:
                         return LandEvent.TAKEOFF
             return LandEvent.NONE
-        low_thrust = inp.thrust_norm < p["MPC_THR_MIN"] + 0.3 * (inp.hover_thrust - p["MPC_THR_MIN"]) + 0.05
-        ground_contact = (abs(vz) < min(0.5 * 0.9 * p["MPC_LAND_SPEED"], p["LNDMC_Z_VEL_MAX"])
-                          and vxy < p["LNDMC_XY_VEL_MAX"] and inp.descending and
-                          rot < math.radians(p["LNDMC_ROT_MAX"]) and low_thrust)
+        thr_min, z_vel_max, xy_vel_max, rot_max = self._read_limits()
+        low_thrust = inp.thrust_norm < thr_min + 0.3 * (inp.hover_thrust - thr_min) + 0.05
+        # (the horizontal speed and the rotation are read only where the conjunction gets to them)
+        ground_contact = (abs(vz) < z_vel_max and math.hypot(vel[0], vel[1]) < xy_vel_max and inp.descending
+                          and _max_abs(inp.rate_frd_rad_s) < rot_max and low_thrust)
         if ground_contact:
             if self._ground_contact_since_us is None:
                 self._ground_contact_since_us = t_us
