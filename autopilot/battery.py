@@ -86,6 +86,8 @@ class BatteryMonitor:
         self._initialized = False
         self.status = BatteryStatus(0, 0.0, 0.0, 1.0, 0.0, int(params["BAT1_N_CELLS"]))
         self.warning = 0   # 0 none, 1 low, 2 critical, 3 emergency
+        self._pv_version = None
+        self._pv = ()
 
     def update(self, t_us: int, voltage_v: float, current_a: float, dt_s: float,
                throttle: float = 0.0) -> BatteryStatus:
@@ -109,9 +111,9 @@ class BatteryMonitor:
         BatteryStatus
             The new (or, on NaN input, the previous) status.
         """
-        p = self.p
         if not (voltage_v == voltage_v and current_a == current_a):
             return self.status
+        pv = self._param_values()
         if not self._initialized:
             self.voltage_filtered_v, self.current_filtered_a, self._throttle_f = voltage_v, current_a, throttle
         else:
@@ -120,32 +122,51 @@ class BatteryMonitor:
             self._throttle_f += dt_s / (dt_s + _THROTTLE_TC_S) * (throttle - self._throttle_f)
         loop_mah = current_a * 1e3 * dt_s / 3600.0 if current_a >= 0.0 else 0.0
         self.consumed_mah += loop_mah
-        cells = int(p["BAT1_N_CELLS"])
-        self._estimate_soc(self.voltage_filtered_v / cells, self.current_filtered_a, self._throttle_f, loop_mah)
+        cells = pv[0]
+        self._estimate_soc(self.voltage_filtered_v / cells, self.current_filtered_a, self._throttle_f, loop_mah, pv)
         if self.voltage_filtered_v > 2.1:
             self._initialized = True
         self.status = BatteryStatus(t_us, voltage_v, current_a, self._soc, self.consumed_mah, cells)
         lvl = 0
-        if self._soc < p["BAT_EMERGEN_THR"]:
+        soc = self._soc
+        if soc < pv[1]:
             lvl = 3
-        elif self._soc < p["BAT_CRIT_THR"]:
+        elif soc < pv[2]:
             lvl = 2
-        elif self._soc < p["BAT_LOW_THR"]:
+        elif soc < pv[3]:
             lvl = 1
         self.warning = max(self.warning, lvl)
         return self.status
 
-    def _estimate_soc(self, cell_v: float, current_a: float, throttle: float, loop_mah: float) -> None:
-        """PX4 ``estimateStateOfCharge`` and ``computeScale`` on the filtered cell voltage (V) and current (A)."""
+    def _param_values(self) -> tuple:
+        """The parameters an update reads, cached per registry version (None: a plain mapping, read each time).
+
+        Returns
+        -------
+        tuple
+            (int BAT1_N_CELLS, BAT_EMERGEN_THR, BAT_CRIT_THR, BAT_LOW_THR, BAT1_R_INTERNAL, BAT1_V_LOAD_DROP,
+            BAT1_V_CHARGED, BAT1_V_EMPTY, BAT1_CAPACITY).
+        """
         p = self.p
-        r = p["BAT1_R_INTERNAL"]
+        version = getattr(p, "version", None)
+        if version is None or version != self._pv_version:
+            self._pv_version = version
+            self._pv = (int(p["BAT1_N_CELLS"]), p["BAT_EMERGEN_THR"], p["BAT_CRIT_THR"], p["BAT_LOW_THR"],
+                        p["BAT1_R_INTERNAL"], p["BAT1_V_LOAD_DROP"], p["BAT1_V_CHARGED"], p["BAT1_V_EMPTY"],
+                        p["BAT1_CAPACITY"])
+        return self._pv
+
+    def _estimate_soc(self, cell_v: float, current_a: float, throttle: float, loop_mah: float, pv: tuple) -> None:
+        """PX4 ``estimateStateOfCharge`` and ``computeScale`` on the filtered cell voltage (V) and current (A);
+        ``pv`` the parameter values of :meth:`_param_values`."""
+        r = pv[4]
         if r >= 0.0:
             cell_v += r * current_a
         else:
-            cell_v += throttle * p["BAT1_V_LOAD_DROP"]
-        full, empty = p["BAT1_V_CHARGED"], p["BAT1_V_EMPTY"]
+            cell_v += throttle * pv[5]
+        full, empty = pv[6], pv[7]
         self.soc_voltage = soc_v = _gradual(cell_v, empty, full)
-        cap = p["BAT1_CAPACITY"]
+        cap = pv[8]
         if cap > 0.0:
             if not self._initialized:
                 self._soc = soc_v

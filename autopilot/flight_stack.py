@@ -25,7 +25,7 @@ from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
 from autopilot.effectiveness import rotor_params
 from autopilot.control.thrust_curve import apply_thrust_curve
-from autopilot.frames import quat_to_euler, quat_yaw, wrap_pi
+from autopilot.frames import quat_yaw, wrap_pi
 from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer, mixer_from_params
@@ -41,14 +41,13 @@ from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResu
 from autopilot.stack_io import FollowTarget, Orbit
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
+_make_status = FlightStatus._make
+# enum members as module constants (a class attribute read of an Enum costs several times a global's), per tick
+_TAKEOFF, _MISSION, _OFFBOARD, _POSCTL, _ALTCTL = Mode.TAKEOFF, Mode.MISSION, Mode.OFFBOARD, Mode.POSCTL, Mode.ALTCTL
+_STABILIZED, _MANUAL, _ACRO = Mode.STABILIZED, Mode.MANUAL, Mode.ACRO
+_PHASE_TAKEOFF = MissionPhase.TAKEOFF
 NAN = float("nan")
 _ZERO3 = (0.0, 0.0, 0.0)
-
-
-def _tilt_rad(q_wxyz) -> float:
-    """Angle between the body z axis and the vertical, rad, of an attitude quaternion (w, x, y, z)."""
-    c = 1.0 - 2.0 * (q_wxyz[1] * q_wxyz[1] + q_wxyz[2] * q_wxyz[2])
-    return math.acos(max(-1.0, min(1.0, c)))
 
 
 class FlightStack:
@@ -114,6 +113,7 @@ class FlightStack:
         self.pos_div = max(1, int(pos_div))
         self._tick = 0
         self._param_version = params.version
+        self._tick_params = (None,)       # see _read_tick_params
         self._last_t_us = None
         self.state: VehicleState | None = None
         self.thrust_norm = 0.0
@@ -342,19 +342,20 @@ class FlightStack:
         mm = nav.mission_mode          # (the navigator's mission properties read it)
         mode = cmd.mode
         navs = NavStatus(mm.mission_cur, mm.mission_state, len(mm.mission),
-                         mode == Mode.TAKEOFF or (mode == Mode.MISSION and nav.phase == MissionPhase.TAKEOFF),
+                         mode == _TAKEOFF or (mode == _MISSION and nav.phase == _PHASE_TAKEOFF),
                          self.nav_out.land, mm.mission_version)
         sensors = SensorSnapshot(self.last_imu, self.last_gps, self.last_baro, self.last_mag, self.last_gps_t_us,
                                  self.last_baro_t_us, self.last_mag_t_us)
-        return FlightStatus(t_us, cmd.armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off,
-                            cmd.crashed, cmd.failsafe,
-                            cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
-                            self.origin(), est.status if on_est else None, variance,
-                            getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
-                            self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
-                            self.motors, navs, events, reached, self.calibrator.status, self.manual,
-                            self.manual_t_us, self._geofence_breached(), self.manual_monitor.status, nav.orbit_status,
-                            self.hte.status, motor_failure_mask=cmd.motor_failure_mask)
+        # positionally, in FlightStatus's field order (_make: no keyword handling at 250 Hz)
+        return _make_status((t_us, cmd.armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off,
+                             cmd.crashed, cmd.failsafe,
+                             cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
+                             self.origin(), est.status if on_est else None, variance,
+                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
+                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
+                             self.motors, navs, events, reached, self.calibrator.status, self.manual,
+                             self.manual_t_us, self._geofence_breached(), self.manual_monitor.status,
+                             nav.orbit_status, self.hte.status, cmd.motor_failure_mask))
 
     # ----------------------------------------------------------------- instrumentation
     def stage_points(self) -> list:
@@ -402,6 +403,14 @@ class FlightStack:
     def _ca_snapshot(self) -> tuple:
         """The CA_ROTOR_COUNT / CA_ROTORn_* values the allocation was built from."""
         return tuple(v for n, v in self.p.items() if n.startswith("CA_ROTOR"))
+
+    def _read_tick_params(self) -> tuple:
+        """(parameter version, int MC_AIRMODE, int CA_FAILURE_MODE, MC_BAT_SCALE_EN): the parameters every tick
+        reads, refreshed by :meth:`_update_commander` when the registry's version moves (before the inner loops
+        of the same step read them)."""
+        p = self.p
+        self._tick_params = tp = (p.version, int(p["MC_AIRMODE"]), int(p["CA_FAILURE_MODE"]), p["MC_BAT_SCALE_EN"])
+        return tp
 
     def _reload(self) -> None:
         ca = self._ca_snapshot()
@@ -558,12 +567,20 @@ class FlightStack:
             self.events.add(t_us, sev, text)
         ms = self.manual_monitor.status
         q_est = self.state.q_wxyz
-        roll, pitch, _ = quat_to_euler(q_est)       # failure detector: the estimate, not the sim
+        # failure detector: the estimate, not the sim; quat_to_euler's roll and pitch (its yaw is not needed) and
+        # the tilt (angle between body z and the vertical), the same expressions written out
+        w, x, y, z = q_est
+        xx_yy = x * x + y * y
+        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * xx_yy)
+        sp = 2 * (w * y - z * x)
+        pitch = math.asin(max(-1.0, min(1.0, sp)))
+        c = 1.0 - 2.0 * xx_yy
+        tilt = math.acos(max(-1.0, min(1.0, c)))
         # Inputs, positionally (field order of commander_types.Inputs; _make checks the count): 250 Hz
         inp = Inputs._make((pos, vel, rate, yaw, self.thrust_norm, self.pos.hover, loc_ok, glob_ok, att_ok,
                             conv, self.last_imu is not None, self.origin(),
                             self.battery.warning, self.links.gcs_link_lost, self.offboard_lost, crashed,
-                            self.nav.goto_active, gf, _tilt_rad(q_est), ms.lost,
+                            self.nav.goto_active, gf, tilt, ms.lost,
                             False,                                       # sticks_moved
                             gf is not None and gf.triggered,             # geofence_breached
                             False,                                       # mission_failure
@@ -571,8 +588,11 @@ class FlightStack:
                             self.estimator.status.gps_check_fail_flags if self.estimator else 0,
                             self.last_esc, self.motors))
         cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
-        self.mixer.airmode = int(self.p["MC_AIRMODE"])         # CA_FAILURE_MODE 1: drop the first failed motor
-        self.mixer.set_failed_motors(cmd.motor_failure_mask if int(self.p["CA_FAILURE_MODE"]) == 1 else 0)
+        tp = self._tick_params
+        if self.p.version != tp[0]:
+            tp = self._read_tick_params()
+        self.mixer.airmode = tp[1]                             # CA_FAILURE_MODE 1: drop the first failed motor
+        self.mixer.set_failed_motors(cmd.motor_failure_mask if tp[2] == 1 else 0)
         if cmd.events.texts:
             self.events.texts.extend(cmd.events.drain())
         if cmd.mode != self._last_mode:
@@ -585,15 +605,15 @@ class FlightStack:
         cmd = self.commander
         mode = cmd.mode
         self._yaw_ff = 0.0
-        if mode == Mode.OFFBOARD:
+        if mode == _OFFBOARD:
             return self._offboard_control(t_us, dtp, pos, vel, yaw)
-        if mode == Mode.POSCTL:
+        if mode == _POSCTL:
             return self._posctl(t_us, dtp, pos, vel, yaw)
-        if mode == Mode.ALTCTL:
+        if mode == _ALTCTL:
             return self._altctl(dtp, pos, vel)
-        if mode == Mode.STABILIZED or mode == Mode.MANUAL:      # PX4: a multicopter flies MANUAL stabilized
+        if mode == _STABILIZED or mode == _MANUAL:      # PX4: a multicopter flies MANUAL stabilized
             return self._stabilized(dtp, yaw, landed)
-        if mode == Mode.ACRO:
+        if mode == _ACRO:
             return self._acro()
         out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home, self.origin())
         self.nav_out = out
@@ -617,10 +637,10 @@ class FlightStack:
             rate_sp = self.att.update(q, q_sp, self._yaw_ff)
         self.att_sp_q = q_sp
         self.rate_sp = rate_sp
-        torque = self.rate.update(rate, rate_sp, dt, landed and cmd.mode != Mode.OFFBOARD, self.sat_pos, self.sat_neg)
+        torque = self.rate.update(rate, rate_sp, dt, landed and cmd.mode != _OFFBOARD, self.sat_pos, self.sat_neg)
         self.torque = torque
         self.thrust_norm = thrust
-        if self.p["MC_BAT_SCALE_EN"]:          # PX4 mc_rate_control: effort scaled by the battery's voltage
+        if self._tick_params[3]:               # MC_BAT_SCALE_EN (PX4 mc_rate_control: effort scaled by the voltage)
             s = self.battery.scale
             torque, thrust = (torque[0] * s, torque[1] * s, torque[2] * s), thrust * s
         alloc = self.mixer.allocate(torque[0], torque[1], torque[2], thrust)

@@ -176,36 +176,51 @@ class PositionControl:
         up = self.vel_max_up if vel_limit_up is None else vel_limit_up
         dn = self.vel_max_dn if vel_limit_dn is None else vel_limit_dn
         vmax_xy = self.vel_max_xy if vel_limit_xy is None else vel_limit_xy
-        # 1. position P + feed-forward
-        vsp = [0.0, 0.0, 0.0]
-        for i in range(3):
-            ff = vel_sp_in[i]
-            ff = 0.0 if _isnan(ff) else ff
-            if _isnan(pos_sp[i]):
-                vsp[i] = ff if not _isnan(vel_sp_in[i]) else 0.0
-            else:
-                vsp[i] = self.kpos[i] * (pos_sp[i] - pos[i]) + ff
+        # 1. position P + feed-forward (the three axes written out; a NaN position axis flies the feed-forward,
+        # which is 0 when it is NaN too)
+        kp = self.kpos
+        ff0, ff1, ff2 = vel_sp_in[0], vel_sp_in[1], vel_sp_in[2]
+        ff0 = 0.0 if ff0 != ff0 else ff0
+        ff1 = 0.0 if ff1 != ff1 else ff1
+        ff2 = 0.0 if ff2 != ff2 else ff2
+        ps0, ps1, ps2 = pos_sp[0], pos_sp[1], pos_sp[2]
+        v0 = ff0 if ps0 != ps0 else kp[0] * (ps0 - pos[0]) + ff0
+        v1 = ff1 if ps1 != ps1 else kp[1] * (ps1 - pos[1]) + ff1
+        v2 = ff2 if ps2 != ps2 else kp[2] * (ps2 - pos[2]) + ff2
         # horizontal limit: keep the direction (position-error priority is implicit for small ff)
-        h = math.hypot(vsp[0], vsp[1])
+        h = math.hypot(v0, v1)
         if h > vmax_xy > 0:
-            vsp[0] *= vmax_xy / h
-            vsp[1] *= vmax_xy / h
-        vsp[2] = _clamp(vsp[2], -up, dn)
+            v0 *= vmax_xy / h
+            v1 *= vmax_xy / h
+        v2 = _clamp(v2, -up, dn)
+        vsp = (v0, v1, v2)
         # 2. velocity PID, D on the measured derivative
         if self._vel_prev is None:
             self._vel_prev = vel
+        vd = self._vel_dot
         if dt_s > 0:
             alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * self.veld_lp)) if self.veld_lp > 0 else 1.0
-            for i in range(3):
-                d = (vel[i] - self._vel_prev[i]) / dt_s
-                self._vel_dot[i] += alpha * (d - self._vel_dot[i])
+            vp = self._vel_prev
+            d = (vel[0] - vp[0]) / dt_s
+            vd[0] += alpha * (d - vd[0])
+            d = (vel[1] - vp[1]) / dt_s
+            vd[1] += alpha * (d - vd[1])
+            d = (vel[2] - vp[2]) / dt_s
+            vd[2] += alpha * (d - vd[2])
         self._vel_prev = vel
-        ev = [vsp[i] - vel[i] for i in range(3)]
-        acc = [self.kvp[i] * ev[i] + self.vel_int[i] - self.kvd[i] * self._vel_dot[i] for i in range(3)]
-        for i in range(3):
-            a = acc_ff[i]
-            if not _isnan(a):
-                acc[i] += a
+        ev = (v0 - vel[0], v1 - vel[1], v2 - vel[2])
+        kvp, kvd, vi = self.kvp, self.kvd, self.vel_int
+        acc = [kvp[0] * ev[0] + vi[0] - kvd[0] * vd[0], kvp[1] * ev[1] + vi[1] - kvd[1] * vd[1],
+               kvp[2] * ev[2] + vi[2] - kvd[2] * vd[2]]
+        a = acc_ff[0]
+        if a == a:
+            acc[0] += a
+        a = acc_ff[1]
+        if a == a:
+            acc[1] += a
+        a = acc_ff[2]
+        if a == a:
+            acc[2] += a
         self.acc_sp_z = acc[2]
         # 3. acceleration -> thrust
         bz = (-acc[0], -acc[1], G)

@@ -43,6 +43,7 @@ PARAMS = (
 ) + failsafe.PARAMS + land_detector.PARAMS + failure_detector.PARAMS
 
 _land_input = LandDetectorInput._make
+_ACRO, _EV_NONE = Mode.ACRO, LandEvent.NONE        # enum members as globals (read every tick)
 
 #: a crashed vehicle may be armed again (clearing the crash) once it is this upright, rad
 UPRIGHT_TILT_RAD = math.radians(30.0)
@@ -360,6 +361,8 @@ class Commander(CommanderCommands, CommanderFailsafe):
             inp.pos_ned_m, inp.vel_ned_m_s, inp.rate_frd_rad_s, inp.thrust_norm, inp.hover_thrust, descending,
             self.home.ned_m if self.home else None,
             self.armed and (self.mode in TAKEOFF_DETECT_MODES or inp.goto_active))))
+        if ev is _EV_NONE:
+            return
         if ev == LandEvent.TAKEOFF:
             self.landed = False
             self.took_off = True
@@ -376,7 +379,7 @@ class Commander(CommanderCommands, CommanderFailsafe):
         self.motor_failure_mask = self._motor_fd.update(t_us, self.armed, inp.esc, inp.motor_cmd)
         if self._motor_fd.newly_failed():
             self.events.add(t_us, SEV_CRITICAL, "Motor failure detected")
-        flags = self._failure_detector.update(t_us, inp.roll_rad, inp.pitch_rad, self.mode != Mode.ACRO)
+        flags = self._failure_detector.update(t_us, inp.roll_rad, inp.pitch_rad, self.mode != _ACRO)
         if not flags.critical:
             self._fd_reported = False
             return

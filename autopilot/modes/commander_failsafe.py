@@ -12,6 +12,8 @@ from autopilot.modes.failsafe import (FailsafeAction, FailsafeFlags, FailsafeRea
 
 
 _flags, _state = FailsafeFlags._make, FailsafeState._make
+_DISARMING = (FailsafeAction.DISARM, FailsafeAction.TERMINATE)     # enum members as globals (read every tick)
+_HOLD_ACTION = FailsafeAction.HOLD
 
 
 class CommanderFailsafe:
@@ -52,13 +54,13 @@ class CommanderFailsafe:
         for severity, text in r.texts:
             self.events.add(t_us, severity, text)
         self.user_mode = r.user_mode
-        if r.action in (FailsafeAction.DISARM, FailsafeAction.TERMINATE) and self.armed:
+        if r.action in _DISARMING and self.armed:
             why = r.cause.value + (": flight termination" if r.action == FailsafeAction.TERMINATE else "")
             self.disarm(t_us, force=True, reason=why)
             return
         if r.mode != self.mode:
             self._fly(r.mode, t_us)
-        elif (r.action is FailsafeAction.HOLD and prev_action is not FailsafeAction.HOLD and self.mode == Mode.HOLD
+        elif (r.action is _HOLD_ACTION and prev_action is not _HOLD_ACTION and self.mode == Mode.HOLD
               and self.nav.goto_active):
             # a goto runs inside HOLD: a failsafe Hold (or the hold delay) that starts brakes and holds where it
             # stops; a goto the user commands afterwards is flown (the user's intent, as in PX4)

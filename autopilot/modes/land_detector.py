@@ -35,6 +35,9 @@ class LandEvent(Enum):
     LANDED = 2       #: was flying, touched down (ground contact held for :data:`GROUND_CONTACT_TIME_US`)
 
 
+_NONE = LandEvent.NONE        # (a global: returned every tick)
+
+
 class LandDetectorInput(NamedTuple):
     """What the land detector looks at.
 
@@ -122,7 +125,7 @@ class LandDetector:
                 if vz < -0.3 or alt > 0.5 or inp.thrust_norm > inp.hover_thrust * 1.05:
                     if alt > 0.3 or vz < -0.3:
                         return LandEvent.TAKEOFF
-            return LandEvent.NONE
+            return _NONE
         thr_min, z_vel_max, xy_vel_max, rot_max = self._read_limits()
         low_thrust = inp.thrust_norm < thr_min + 0.3 * (inp.hover_thrust - thr_min) + 0.05
         # (the horizontal speed and the rotation are read only where the conjunction gets to them)
@@ -136,4 +139,4 @@ class LandDetector:
                 return LandEvent.LANDED
         else:
             self._ground_contact_since_us = None
-        return LandEvent.NONE
+        return _NONE

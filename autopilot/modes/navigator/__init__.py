@@ -26,6 +26,7 @@ from autopilot.modes.navigator.takeoff import TakeoffMode, TakeoffPhase
 from autopilot.params import INT32, ParamDef
 
 _make_tick = NavTick._make
+_GOTO, _COMPLETE = HoldPhase.GOTO, MissionState.COMPLETE     # enum members as globals (read every tick)
 
 __all__ = ["PARAMS", "Navigator", "NavOutput", "NavContext", "NavTick", "ModeEntry", "GotoTarget", "Home",
            "NavigatorMode", "TakeoffMode", "HoldMode", "LandMode", "RtlMode", "MissionMode", "TakeoffPhase",
@@ -115,7 +116,7 @@ class Navigator:
     @property
     def goto_active(self) -> bool:
         """True while HOLD flies a reposition target."""
-        return self._active is self.hold and self.hold.phase == HoldPhase.GOTO
+        return self._active is self.hold and self.hold.phase == _GOTO
 
     @property
     def target(self) -> tuple | None:
@@ -176,7 +177,7 @@ class Navigator:
     @property
     def mission_complete(self) -> bool:
         """The mission has been flown to its end."""
-        return self.mission_mode.mission_state == MissionState.COMPLETE
+        return self.mission_mode.mission_state == _COMPLETE
 
     def set_mission(self, items, version: int) -> None:
         """Replace the mission plan (see :meth:`MissionMode.set_mission`).

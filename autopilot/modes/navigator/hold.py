@@ -15,6 +15,9 @@ class HoldPhase(Enum):
     GOTO = "goto"       #: fly to a reposition target, hold there
 
 
+_GOTO = HoldPhase.GOTO
+
+
 class HoldMode(NavigatorMode):
     """HOLD / reposition.
 
@@ -101,7 +104,7 @@ class HoldMode(NavigatorMode):
         ctx = self.ctx
         pos = tick.pos_ned_m
         tgt = ctx.target or tuple(pos)
-        if self.phase == HoldPhase.GOTO:
+        if self.phase is _GOTO:
             if self._goto_yaw != self._goto_yaw:
                 ctx.face(pos, tgt)
             ctx.fly_to(out, tick.dt_s, tgt, pos, prev=self.goto_from)
