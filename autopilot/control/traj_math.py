@@ -130,8 +130,9 @@ def max_speed_from_distance(jerk: float, accel: float, distance: float, final_sp
         Maximum current speed, m/s.
     """
     b = 4.0 * accel * accel / jerk
-    c = -2.0 * accel * max(distance, 0.0) - final_speed * final_speed
-    return max(0.5 * (-b + math.sqrt(b * b - 4.0 * c)), final_speed)
+    c = -2.0 * accel * (0.0 if 0.0 > distance else distance) - final_speed * final_speed     # max(distance, 0)
+    v = 0.5 * (-b + math.sqrt(b * b - 4.0 * c))
+    return final_speed if final_speed > v else v                 # max(v, final_speed)
 
 
 def max_speed_in_waypoint(alpha_rad: float, accel: float, d_m: float) -> float:

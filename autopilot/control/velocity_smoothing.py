@@ -202,13 +202,42 @@ class VelocitySmoothing:
         t123 : float
             Wanted total time, s.
         """
-        if self._direction == 0:
+        direction = self._direction
+        if direction == 0:
             return
-        j1 = self._direction * self.max_jerk
+        j1 = direction * self.max_jerk
+        a0 = self.a
         dv = self._vel_sp - self.v
-        self._t1 = self._compute_t1_given_total(t123, self.a, dv, j1, self.max_accel)
-        self._t3 = max(self.a / j1 + self._t1, 0.0)
-        self._t2 = max(t123 - self._t1 - self._t3, 0.0)
+        # _compute_t1_given_total(t123, a0, dv, j1, max_accel), written out (the hot path)
+        b = j1 * t123 - a0
+        delta = t123 * t123 * j1 * j1 + 2.0 * t123 * a0 * j1 - a0 * a0 - 4.0 * j1 * dv
+        if delta < 0.0:
+            t1 = 0.0
+        else:
+            sqrt_delta = math.sqrt(delta)
+            den_inv = 1.0 / (2.0 * -j1)
+            t1_plus = (-b + sqrt_delta) * den_inv
+            t1_plus = t1_plus if not 0.0 > t1_plus else 0.0
+            t1_minus = (-b - sqrt_delta) * den_inv
+            t1_minus = t1_minus if not 0.0 > t1_minus else 0.0
+            t3_plus = a0 / j1 + t1_plus
+            t3_minus = a0 / j1 + t1_minus
+            t1 = 0.0
+            if t1_plus >= 0.0 and t3_plus >= 0.0 and t1_plus + t3_plus <= t123:
+                t1 = t1_plus
+            elif t1_minus >= 0.0 and t3_minus >= 0.0 and t1_minus + t3_minus <= t123:
+                t1 = t1_minus
+            a_max = self.max_accel
+            accel_t1 = a0 + j1 * t1                                  # _saturate_t1_for_accel
+            if accel_t1 > a_max:
+                t1 = (a_max - a0) / j1
+            elif accel_t1 < -a_max:
+                t1 = (-a_max - a0) / j1
+        self._t1 = t1
+        t3 = a0 / j1 + t1
+        self._t3 = t3 = t3 if not 0.0 > t3 else 0.0
+        t2 = t123 - t1 - t3
+        self._t2 = t2 if not 0.0 > t2 else 0.0
 
     # ----------------------------------------------------------------- integration
     @staticmethod
