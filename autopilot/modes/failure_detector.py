@@ -214,10 +214,15 @@ class MotorFailureDetector:
             self._under = [_Hysteresis() for _ in range(n)]
             self._last_t_us = [-1] * n
         if esc is not None:
-            for i, c in enumerate(esc.current_a[:n]):
-                if c > 1e-6 or self._last_t_us[i] >= 0:
-                    self._last_t_us[i] = esc.t_us          # reporting (PX4: checks start at a non-zero current)
-            self._current = esc.current_a
+            last_t = self._last_t_us
+            cur = esc.current_a
+            if len(cur) >= n and min(last_t, default=0) >= 0:
+                self._last_t_us = [esc.t_us] * n           # every motor reporting (the loop below, at once)
+            else:
+                for i, c in enumerate(cur[:n]):
+                    if c > 1e-6 or last_t[i] >= 0:
+                        last_t[i] = esc.t_us               # reporting (PX4: checks start at a non-zero current)
+            self._current = cur
         p = self.p
         version = getattr(p, "version", None)
         if version is None or version != self._limits_version:
@@ -232,15 +237,17 @@ class MotorFailureDetector:
             self._last_t_us = [-1] * n if not armed else self._last_t_us
             return 0
         mask = 0
+        last_t, under_h, cur = self._last_t_us, self._under, self._current
         for i in range(n):
-            last = self._last_t_us[i]
+            last = last_t[i]
             if last < 0:
                 continue
             timeout = t_us > last + ESC_TIMEOUT_US
-            thrust = abs(motor_cmd[i]) if motor_cmd[i] == motor_cmd[i] else 0.0
-            h = self._under[i]
+            m = motor_cmd[i]
+            thrust = abs(m) if m == m else 0.0
+            h = under_h[i]
             if not h.state:
-                under = thrust > thr and self._current[i] < thrust * c2t and not timeout
+                under = thrust > thr and cur[i] < thrust * c2t and not timeout
                 if under or h._since_us is not None:      # (a false input on a cleared hysteresis: the identity)
                     h.update(under, t_us, tout_us)
             if timeout or h.state:
