@@ -25,6 +25,9 @@ from autopilot.modes.navigator.rtl import RtlMode, RtlPhase
 from autopilot.modes.navigator.takeoff import TakeoffMode, TakeoffPhase
 from autopilot.params import INT32, ParamDef
 
+_make_tick = NavTick._make
+_GOTO, _COMPLETE = HoldPhase.GOTO, MissionState.COMPLETE     # enum members as globals (read every tick)
+
 __all__ = ["PARAMS", "Navigator", "NavOutput", "NavContext", "NavTick", "ModeEntry", "GotoTarget", "Home",
            "NavigatorMode", "TakeoffMode", "HoldMode", "LandMode", "RtlMode", "MissionMode", "TakeoffPhase",
            "HoldPhase", "LandPhase", "RtlPhase", "MissionPhase", "POSITION_ITEMS", "OrbitMode", "OrbitPhase",
@@ -113,7 +116,7 @@ class Navigator:
     @property
     def goto_active(self) -> bool:
         """True while HOLD flies a reposition target."""
-        return self._active is self.hold and self.hold.phase == HoldPhase.GOTO
+        return self._active is self.hold and self.hold.phase == _GOTO
 
     @property
     def target(self) -> tuple | None:
@@ -174,7 +177,7 @@ class Navigator:
     @property
     def mission_complete(self) -> bool:
         """The mission has been flown to its end."""
-        return self.mission_mode.mission_state == MissionState.COMPLETE
+        return self.mission_mode.mission_state == _COMPLETE
 
     def set_mission(self, items, version: int) -> None:
         """Replace the mission plan (see :meth:`MissionMode.set_mission`).
@@ -292,6 +295,7 @@ class Navigator:
             Setpoint and requests (empty outside the navigator modes).
         """
         out = NavOutput()
-        if self._active is not None:
-            self._active.on_active(out, NavTick(t_us, dt_s, pos, vel, landed, home, origin_lla))
+        active = self._active
+        if active is not None:
+            active.on_active(out, _make_tick((t_us, dt_s, pos, vel, landed, home, origin_lla)))
         return out
