@@ -96,6 +96,7 @@ class VehicleApp:
         self.running = True
         self._events_seen = 0
         self.bus = cfg.zenoh
+        self._bus_step_us = self.bus.rates.finest_period_us() if self.bus is not None else 0
         self.ext = est if cfg.estimator == "external" else None
         if self.bus is not None:
             self.bus.bind(link=self.vehicle, send=self.net.send, log=self.log, estimator=self.ext)
@@ -178,6 +179,9 @@ class VehicleApp:
             elif target_us is not None and target_us - self.sim.t_us < 0.5 * lag_max_us:
                 self._behind = False
             slice_end = wall + SLICE_S
+            # with a bus, a batch spans at most its finest period of sim time: publish() runs once per batch, and
+            # a loaded machine's coarser batches dropped the 50 Hz streams to ~30 Hz of simulation time
+            batch_end_us = self.sim.t_us + self._bus_step_us if self._bus_step_us else None
             ran = 0
             waiting = False
             while self.running:
@@ -194,6 +198,8 @@ class VehicleApp:
                 if self.bus is not None:
                     self.bus.record_sensors(self.vehicle_core.frame)
                 ran += 1
+                if batch_end_us is not None and self.sim.t_us >= batch_end_us:
+                    break
                 if ran % 4 == 0 and time.monotonic() > slice_end:
                     break
             self._after_ticks()

@@ -64,6 +64,21 @@ class BusRates:
     imu_batch: int = 10            # IMU samples per payload (250 Hz -> 25 payloads/s)
     proximity: float = 10.0        # vehicle-vehicle proximity check
 
+    def finest_period_us(self) -> int:
+        """The shortest publication period, us of simulation time (0 when every stream is off).
+
+        The shell calls ``Bus.publish`` at least this often in simulation time, so a loaded machine that runs
+        the loop in coarse batches still publishes every stream at its rate in simulation time.
+
+        Returns
+        -------
+        int
+            ``1e6 / max(rate)`` over the periodic streams, us; 0 when all are off.
+        """
+        fastest = max(self.local_position, self.attitude, self.odometry, self.actuator_motors,
+                      self.ground_truth, self.status, self.proximity)
+        return int(1e6 / fastest) if fastest > 0 else 0
+
 
 def default_endpoint(instance: int) -> str:
     return f"tcp/127.0.0.1:{DEFAULT_PORT_BASE + int(instance)}"
