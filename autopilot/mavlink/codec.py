@@ -26,6 +26,7 @@ from dataclasses import asdict, dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from autopilot.mavlink.fast_messages import FastMessage
 from autopilot.mavlink.framing import frame_v2, framing_available
 
 # ------------------------------------------------------------------------------------------------
@@ -118,8 +119,9 @@ class Codec:
 
         Parameters
         ----------
-        msg : pymavlink.dialects.v20.common.MAVLink_message
-            Any dialect message.
+        msg : pymavlink.dialects.v20.common.MAVLink_message or FastMessage
+            Any dialect message, or one of :mod:`autopilot.mavlink.fast_messages` (framed without
+            pymavlink unless the codec signs).
 
         Returns
         -------
@@ -129,6 +131,10 @@ class Codec:
         mav = self._mav
         if mav.signing.sign_outgoing or not framing_available:
             buf = msg.pack(mav)               # pymavlink's framing (never taken by the vehicle: signing is separate)
+        elif type(msg).__base__ is FastMessage:     # the telemetry streams (autopilot.mavlink.fast_messages)
+            buf = msg.frame_v2(mav.seq, mav.srcSystem, mav.srcComponent)
+            mav.seq = (mav.seq + 1) % 256
+            return buf
         else:
             buf = frame_v2(msg, mav)
         mav.seq = (mav.seq + 1) % 256

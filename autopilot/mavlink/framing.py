@@ -18,6 +18,8 @@ except ImportError:                           # pragma: no cover - without it: p
 
 #: :func:`frame_v2` can run (``fastcrc`` is installed)
 framing_available = _mcrf4xx is not None
+#: ``crc_mcrf4xx(data, 0xFFFF)``: MAVLink's X.25 CRC-16 of ``data`` (``fastcrc``), None without it
+crc_mcrf4xx = _mcrf4xx
 
 _V2_CORE = struct.Struct("<BBBBBBHB").pack          # the v2 header after the magic byte 0xFD
 _EXTRA = tuple(bytes((i,)) for i in range(256))   # CRC extra byte of each value

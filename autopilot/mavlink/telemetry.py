@@ -15,6 +15,7 @@ from autopilot.frames import ned_to_lla, quat_to_euler
 from autopilot.modes.failsafe import FailsafeReason
 from autopilot.modes.mode_table import AUTO_MODES, Mode, custom_mode
 from autopilot.mav_enums import MissionState
+from autopilot.mavlink.fast_messages import F
 from autopilot.mavlink.telemetry_memo import last_built, last_value
 from autopilot.mavlink.telemetry_px4 import (attitude_target, orbit_execution_status,  # noqa: F401
                                              position_target_global_int, position_target_local_ned, system_time,
@@ -96,7 +97,7 @@ def heartbeat(status: FlightStatus, t_us: int, mav_type: int):
         status = M.MAV_STATE_ACTIVE
     else:
         status = M.MAV_STATE_STANDBY
-    return M.MAVLink_heartbeat_message(mav_type, M.MAV_AUTOPILOT_PX4, base, custom_mode(mode), status, 3)
+    return F.MAVLink_heartbeat_message(mav_type, M.MAV_AUTOPILOT_PX4, base, custom_mode(mode), status, 3)
 
 
 def sys_status(status: FlightStatus, t_us: int):
@@ -145,7 +146,7 @@ def sys_status(status: FlightStatus, t_us: int):
     if status.prearm_ok:
         health |= S_PREARM
     b = status.battery
-    return M.MAVLink_sys_status_message(present, enabled, health, 250,
+    return F.MAVLink_sys_status_message(present, enabled, health, 250,
                                         int(b.voltage_v * 1000) & 0xFFFF, int(b.current_a * 100),
                                         int(round(b.remaining * 100)), 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
@@ -171,7 +172,7 @@ def extended_sys_state(status: FlightStatus, t_us: int = 0):
         ls = M.MAV_LANDED_STATE_LANDING
     else:
         ls = M.MAV_LANDED_STATE_IN_AIR
-    return M.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, ls)
+    return F.MAVLink_extended_sys_state_message(M.MAV_VTOL_STATE_UNDEFINED, ls)
 
 
 def attitude(status: FlightStatus, t_us: int):
@@ -190,7 +191,7 @@ def attitude(status: FlightStatus, t_us: int):
     st = status.state
     r, p, y = _euler(st.q_wxyz)
     w = st.rate_frd_rad_s
-    return M.MAVLink_attitude_message(time_boot_ms(t_us), r, p, y, w[0], w[1], w[2])
+    return F.MAVLink_attitude_message(time_boot_ms(t_us), r, p, y, w[0], w[1], w[2])
 
 
 def attitude_quaternion(status: FlightStatus, t_us: int):
@@ -208,7 +209,7 @@ def attitude_quaternion(status: FlightStatus, t_us: int):
     """
     st = status.state
     q, w = st.q_wxyz, st.rate_frd_rad_s
-    return M.MAVLink_attitude_quaternion_message(time_boot_ms(t_us), q[0], q[1], q[2], q[3], w[0], w[1], w[2],
+    return F.MAVLink_attitude_quaternion_message(time_boot_ms(t_us), q[0], q[1], q[2], q[3], w[0], w[1], w[2],
                                                  [0.0, 0.0, 0.0, 0.0])
 
 
@@ -246,7 +247,7 @@ def global_position_int(status: FlightStatus, t_us: int):
     lat, lon, alt = g
     home = status.home
     rel = alt - (home.alt_amsl_m if home else status.origin_lla[2])
-    return M.MAVLink_global_position_int_message(time_boot_ms(t_us), int(round(lat * 1e7)), int(round(lon * 1e7)),
+    return F.MAVLink_global_position_int_message(time_boot_ms(t_us), int(round(lat * 1e7)), int(round(lon * 1e7)),
                                                  int(round(alt * 1000)), int(round(rel * 1000)),
                                                  _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100), hdg)
 
@@ -270,7 +271,7 @@ def local_position_ned(status: FlightStatus, t_us: int):
     """
     st = status.state
     p, v = st.pos_ned_m, st.vel_ned_m_s
-    return M.MAVLink_local_position_ned_message(time_boot_ms(t_us), p[0], p[1], p[2], v[0], v[1], v[2])
+    return F.MAVLink_local_position_ned_message(time_boot_ms(t_us), p[0], p[1], p[2], v[0], v[1], v[2])
 
 
 def gps_raw_int(status: FlightStatus, t_us: int):
@@ -293,11 +294,11 @@ def gps_raw_int(status: FlightStatus, t_us: int):
     """
     g = status.sensors.gps
     if g is None or t_us - status.sensors.gps_t_us > 2_000_000:
-        return M.MAVLink_gps_raw_int_message(t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0, 0, 0, 0, 0, 0, 0)
+        return F.MAVLink_gps_raw_int_message(t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0, 0, 0, 0, 0, 0, 0)
     v = g.vel_ned_m_s
     vel = math.hypot(v[0], v[1])
     cog = int(round(math.degrees(math.atan2(v[1], v[0])) % 360 * 100)) % 36000
-    return M.MAVLink_gps_raw_int_message(g.t_us, g.fix_type, int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
+    return F.MAVLink_gps_raw_int_message(g.t_us, g.fix_type, int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
                                          int(round(g.alt_amsl_m * 1000)), int(g.eph_m * 100), int(g.epv_m * 100),
                                          int(vel * 100), cog, g.satellites, int(round(g.alt_amsl_m * 1000)),
                                          int(g.eph_m * 1000), int(g.epv_m * 1000), 100, 0, 0)
@@ -321,7 +322,7 @@ def vfr_hud(status: FlightStatus, t_us: int):
     v = st.vel_ned_m_s
     g = _global(status)
     hdg = int(round(math.degrees(_euler(st.q_wxyz)[2]))) % 360
-    return M.MAVLink_vfr_hud_message(math.hypot(v[0], v[1]), math.hypot(v[0], v[1]), hdg,
+    return F.MAVLink_vfr_hud_message(math.hypot(v[0], v[1]), math.hypot(v[0], v[1]), hdg,
                                      int(round(status.thrust_norm * 100)), g[2] if g else 0.0, -v[2])
 
 
@@ -345,7 +346,7 @@ def altitude(status: FlightStatus, t_us: int):
     home = status.home
     rel = amsl - (home.alt_amsl_m if home else amsl)
     local = -status.state.pos_ned_m[2]
-    return M.MAVLink_altitude_message(t_us, amsl, amsl, local, rel, math.nan, rel)
+    return F.MAVLink_altitude_message(t_us, amsl, amsl, local, rel, math.nan, rel)
 
 
 def battery_status(status: FlightStatus, t_us: int):
@@ -369,7 +370,7 @@ def battery_status(status: FlightStatus, t_us: int):
     cells = max(1, b.cell_count)
     cell_mv = int(b.voltage_v / cells * 1000)
     volts = [cell_mv] * min(cells, 10) + [65535] * (10 - min(cells, 10))
-    return M.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, volts,
+    return F.MAVLink_battery_status_message(0, M.MAV_BATTERY_FUNCTION_ALL, M.MAV_BATTERY_TYPE_LIPO, 2500, volts,
                                             int(b.current_a * 100), int(b.consumed_mah), -1,
                                             int(round(b.remaining * 100)), 0, 1 + status.battery_warning,
                                             [0, 0, 0, 0], 0, 0)
@@ -391,7 +392,7 @@ def home_position(status: FlightStatus, t_us: int):
     h = status.home
     if h is None:
         return None
-    return M.MAVLink_home_position_message(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
+    return F.MAVLink_home_position_message(int(round(h.lat_deg * 1e7)), int(round(h.lon_deg * 1e7)),
                                            int(round(h.alt_amsl_m * 1000)), h.ned_m[0], h.ned_m[1], h.ned_m[2],
                                            [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, t_us)
 
@@ -411,7 +412,7 @@ def servo_output_raw(status: FlightStatus, t_us: int):
     """
     pwm = [int(1000 + 1000 * m) if status.armed else 900 for m in status.motors[:16]]
     pwm += [0] * (16 - len(pwm))
-    return M.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *pwm)
+    return F.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *pwm)
 
 
 def actuator_output_status(status: FlightStatus, t_us: int):
@@ -429,7 +430,7 @@ def actuator_output_status(status: FlightStatus, t_us: int):
     """
     vals = [float(m) for m in status.motors[:32]]
     n = len(vals)
-    return M.MAVLink_actuator_output_status_message(t_us, n, vals + [0.0] * (32 - n))
+    return F.MAVLink_actuator_output_status_message(t_us, n, vals + [0.0] * (32 - n))
 
 
 def hil_state_quaternion(truth, t_us: int):
@@ -451,7 +452,7 @@ def hil_state_quaternion(truth, t_us: int):
         return None
     st = truth.state
     q, w, v = st.q_wxyz, st.rate_frd_rad_s, st.vel_ned_m_s
-    return M.MAVLink_hil_state_quaternion_message(t_us, list(q), w[0], w[1], w[2], int(round(truth.lat_deg * 1e7)),
+    return F.MAVLink_hil_state_quaternion_message(t_us, list(q), w[0], w[1], w[2], int(round(truth.lat_deg * 1e7)),
                                                   int(round(truth.lon_deg * 1e7)), int(round(truth.alt_amsl_m * 1000)),
                                                   _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100),
                                                   int(math.hypot(v[0], v[1]) * 100), int(math.hypot(v[0], v[1]) * 100),
@@ -477,8 +478,8 @@ def estimator_status(status: FlightStatus, t_us: int):
     s = status.estimator
     if s is None:
         flags = 1 | 2 | 4 | 8 | 16 | 32
-        return M.MAVLink_estimator_status_message(t_us, flags, 0, 0, 0, 0, 0, 0, 0.01, 0.01)
-    return M.MAVLink_estimator_status_message(t_us, s.flags, s.vel_ratio, s.pos_horiz_ratio, s.pos_vert_ratio,
+        return F.MAVLink_estimator_status_message(t_us, flags, 0, 0, 0, 0, 0, 0, 0.01, 0.01)
+    return F.MAVLink_estimator_status_message(t_us, s.flags, s.vel_ratio, s.pos_horiz_ratio, s.pos_vert_ratio,
                                               s.mag_ratio, 0.0, 0.0, s.pos_horiz_accuracy_m, s.pos_vert_accuracy_m)
 
 
@@ -518,7 +519,7 @@ def odometry(status: FlightStatus, t_us: int):
                 pose[idx] = float(ac[i])
         except Exception:
             pass
-    return M.MAVLink_odometry_message(t_us, M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_FRD, p[0], p[1], p[2], list(q),
+    return F.MAVLink_odometry_message(t_us, M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_FRD, p[0], p[1], p[2], list(q),
                                       v[0], v[1], v[2], w[0], w[1], w[2], pose, vel, 0, M.MAV_ESTIMATOR_TYPE_AUTOPILOT,
                                       100)
 
@@ -546,7 +547,7 @@ def highres_imu(status: FlightStatus, t_us: int):
     b = status.sensors.baro
     press = b.pressure_pa / 100 if b else 0.0
     alt = b.alt_amsl_m if b else 0.0
-    return M.MAVLink_highres_imu_message(t_us, a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2], press, 0.0, alt,
+    return F.MAVLink_highres_imu_message(t_us, a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2], press, 0.0, alt,
                                          20.0, 0x1FFF, 0)
 
 
@@ -566,7 +567,7 @@ def scaled_pressure(status: FlightStatus, t_us: int):
     b = status.sensors.baro
     if b is None:
         return None
-    return M.MAVLink_scaled_pressure_message(time_boot_ms(t_us), b.pressure_pa / 100.0, 0.0, 2000, 0)
+    return F.MAVLink_scaled_pressure_message(time_boot_ms(t_us), b.pressure_pa / 100.0, 0.0, 2000, 0)
 
 
 def gps_global_origin(status: FlightStatus, t_us: int):
@@ -585,7 +586,7 @@ def gps_global_origin(status: FlightStatus, t_us: int):
     o = status.origin_lla
     if o is None:
         return None
-    return M.MAVLink_gps_global_origin_message(int(round(o[0] * 1e7)), int(round(o[1] * 1e7)), int(round(o[2] * 1000)),
+    return F.MAVLink_gps_global_origin_message(int(round(o[0] * 1e7)), int(round(o[1] * 1e7)), int(round(o[2] * 1000)),
                                                t_us)
 
 
@@ -609,7 +610,7 @@ def mission_current(status: FlightStatus, mission_server=None):
     in_mission = status.mode == Mode.MISSION
     state = nav.mission_state if n else MissionState.NO_MISSION
     seq = min(nav.mission_cur, max(n - 1, 0))     # after COMPLETE: the last item (MAVSDK reports total)
-    return M.MAVLink_mission_current_message(seq, n if n else 65535, state, 1 if in_mission else 0)
+    return F.MAVLink_mission_current_message(seq, n if n else 65535, state, 1 if in_mission else 0)
 
 
 def autopilot_version(sysid: int):

@@ -12,6 +12,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import ned_to_lla
+from autopilot.mavlink.fast_messages import F
 from autopilot.stack_io import FlightStatus
 
 M = mavlink
@@ -71,7 +72,7 @@ def attitude_target(status: FlightStatus, t_us: int):
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
     w = status.rate_sp_frd_rad_s
-    return M.MAVLink_attitude_target_message(_boot_ms(t_us), 0, list(status.att_sp_q), w[0], w[1], w[2],
+    return F.MAVLink_attitude_target_message(_boot_ms(t_us), 0, list(status.att_sp_q), w[0], w[1], w[2],
                                              float(status.thrust_norm))
 
 
@@ -91,7 +92,7 @@ def position_target_local_ned(status: FlightStatus, t_us: int):
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
     p, v, a, yaw = _setpoint(status)
-    return M.MAVLink_position_target_local_ned_message(_boot_ms(t_us), M.MAV_FRAME_LOCAL_NED,
+    return F.MAVLink_position_target_local_ned_message(_boot_ms(t_us), M.MAV_FRAME_LOCAL_NED,
                                                        setpoint_type_mask(p, v, a, yaw), p[0], p[1], p[2],
                                                        v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
@@ -116,7 +117,7 @@ def position_target_global_int(status: FlightStatus, t_us: int):
         return None
     lat, lon, alt = ned_to_lla(p[0], p[1], p[2], *o)
     mask = setpoint_type_mask(p, v, a, yaw)
-    return M.MAVLink_position_target_global_int_message(_boot_ms(t_us), M.MAV_FRAME_GLOBAL_INT, mask,
+    return F.MAVLink_position_target_global_int_message(_boot_ms(t_us), M.MAV_FRAME_GLOBAL_INT, mask,
                                                         int(round(lat * 1e7)), int(round(lon * 1e7)), alt,
                                                         v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
@@ -137,7 +138,7 @@ def orbit_execution_status(status: FlightStatus, t_us: int):
     o = status.orbit
     if o is None:
         return None
-    return M.MAVLink_orbit_execution_status_message(t_us, o.radius_m, M.MAV_FRAME_GLOBAL, int(round(o.lat_deg * 1e7)),
+    return F.MAVLink_orbit_execution_status_message(t_us, o.radius_m, M.MAV_FRAME_GLOBAL, int(round(o.lat_deg * 1e7)),
                                                     int(round(o.lon_deg * 1e7)), o.alt_amsl_m)
 
 
@@ -174,7 +175,7 @@ def system_time(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (``time_boot_ms``, ms).
     """
-    return M.MAVLink_system_time_message(unix_time_us(status, t_us), _boot_ms(t_us))
+    return F.MAVLink_system_time_message(unix_time_us(status, t_us), _boot_ms(t_us))
 
 
 def timesync_request(status: FlightStatus, t_us: int):
@@ -187,7 +188,7 @@ def timesync_request(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (``ts1`` = ``t_us * 1000``, ns).
     """
-    return M.MAVLink_timesync_message(0, t_us * 1000)
+    return F.MAVLink_timesync_message(0, t_us * 1000)
 
 
 class VibrationMetric:
@@ -248,4 +249,4 @@ class VibrationMetric:
         pymavlink message
             The VIBRATION message.
         """
-        return M.MAVLink_vibration_message(t_us, self.coning_rad2_s2, self.gyro_rad_s, self.accel_m_s2, 0, 0, 0)
+        return F.MAVLink_vibration_message(t_us, self.coning_rad2_s2, self.gyro_rad_s, self.accel_m_s2, 0, 0, 0)
