@@ -177,10 +177,19 @@ def fast_class(pm_cls) -> type:
     sig = ", ".join(p.name if p.default is inspect.Parameter.empty else f"{p.name}=_d[{i}]"
                     for i, p in enumerate(params))
     vals = "".join(p.name + ", " for p in params)
+    mid = pm_cls.id
+    env.update(_head=_V2_HEAD, _crc=_CRC, _mc=crc_mcrf4xx, _tail=bytes((pm_cls.crc_extra,)))
+    # frame_v2 written out per class: FastMessage.frame_v2 with the payload expression and the id inlined
     src = (f"def __init__(self, {sig}):\n    self._v = ({vals})\n"
-           f"def _payload(v):\n    return _p({', '.join(args)})\n")
+           f"def _payload(v):\n    return _p({', '.join(args)})\n"
+           f"def frame_v2(self, seq, sysid, compid):\n    v = self._v\n    payload = _p({', '.join(args)})\n"
+           f"    if payload[-1] == 0:\n        payload = payload.rstrip(b'\\0') or b'\\0'\n"
+           f"    frame = _head(0xFD, len(payload), 0, 0, seq, sysid, compid, {mid & 0xFFFF}, {mid >> 16}) + payload\n"
+           f"    return frame + _crc(_mc(frame[1:] + _tail, 0xFFFF))\n")
     exec(compile(src, f"<fast {pm_cls.msgname}>", "exec"), env)
+    env["frame_v2"].__doc__ = FastMessage.frame_v2.__doc__
     ns = {"__slots__": (), "__init__": env["__init__"], "_payload": staticmethod(env["_payload"]),
+          "frame_v2": env["frame_v2"],
           "msgname": pm_cls.msgname, "msg_id": pm_cls.id, "crc_extra": pm_cls.crc_extra,
           "fieldnames": list(pm_cls.fieldnames), "pymavlink_class": pm_cls, "_tail": bytes((pm_cls.crc_extra,)),
           "__doc__": f"{pm_cls.msgname} (#{pm_cls.id}) without a pymavlink object; arguments as "
@@ -199,6 +208,17 @@ def fast_class(pm_cls) -> type:
 
 class _FastClasses:
     """Namespace of fast classes by pymavlink class name, each generated on first use and kept."""
+
+    def make(self, *pm_classes) -> None:
+        """Generate the classes of these pymavlink message classes now (at import, not at the first message).
+
+        Parameters
+        ----------
+        *pm_classes : type
+            pymavlink message classes.
+        """
+        for pm_cls in pm_classes:
+            getattr(self, pm_cls.__name__)
 
     def __getattr__(self, name: str) -> type:
         pm_cls = getattr(mavlink, name)

@@ -668,5 +668,7 @@ STREAMS = {
     M.MAVLINK_MSG_ID_GPS_GLOBAL_ORIGIN: (last_built(gps_global_origin), 10.0, 10.0),
 }
 
+F.make(*(M.mavlink_map[mid] for mid in (*STREAMS, M.MAVLINK_MSG_ID_HEARTBEAT)))   # their classes, at import
+
 #: intervals (s) of the ground-truth stream with ``--stream-truth`` (GCS link, API link)
 TRUTH_INTERVALS = (0.1, 0.04)

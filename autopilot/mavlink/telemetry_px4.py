@@ -194,6 +194,10 @@ def timesync_request(status: FlightStatus, t_us: int):
 class VibrationMetric:
     """PX4 ``vehicle_imu`` vibration metrics from consecutive IMU samples (0.99 / 0.01 low-pass of the change).
 
+    :meth:`update` only keeps the sample (it runs every control tick); the samples are folded into the
+    metrics, in order and with the same arithmetic, when a metric or :meth:`message` is read, or every
+    :data:`FOLD_EVERY` samples.
+
     Attributes
     ----------
     accel_m_s2 : float
@@ -206,12 +210,29 @@ class VibrationMetric:
         (``vibration_x``).
     """
 
+    #: samples kept before they are folded in (bounds the memory when VIBRATION is not streamed)
+    FOLD_EVERY = 256
+
     def __init__(self):
-        self.accel_m_s2 = 0.0
-        self.gyro_rad_s = 0.0
-        self.coning_rad2_s2 = 0.0
+        self._m = [0.0, 0.0, 0.0]              # accel, gyro, coning metrics as of the last fold
         self._last = None
         self._last_t_us = None
+        self._pending: list = []               # (accel, gyro) of the samples not folded in yet
+
+    @property
+    def accel_m_s2(self) -> float:
+        """Accelerometer vibration metric, m/s^2."""
+        return self._fold()[0]
+
+    @property
+    def gyro_rad_s(self) -> float:
+        """Gyro vibration metric, rad/s."""
+        return self._fold()[1]
+
+    @property
+    def coning_rad2_s2(self) -> float:
+        """Gyro coning metric, rad^2/s^2."""
+        return self._fold()[2]
 
     def update(self, imu) -> None:
         """Take one IMU sample (a repeat of the last one, or None, is ignored).
@@ -223,18 +244,36 @@ class VibrationMetric:
         """
         if imu is None or imu.t_us == self._last_t_us:
             return
-        if self._last is not None:
-            a0, g0 = self._last
-            a1, g1 = imu.accel_frd_m_s2, imu.gyro_frd_rad_s
-            # the sums written out, in sum()'s order (left to right): 250 Hz
-            da = math.sqrt((a1[0] - a0[0]) ** 2 + (a1[1] - a0[1]) ** 2 + (a1[2] - a0[2]) ** 2)
-            dg = math.sqrt((g1[0] - g0[0]) ** 2 + (g1[1] - g0[1]) ** 2 + (g1[2] - g0[2]) ** 2)
-            c0, c1, c2 = (g0[1] * g1[2] - g0[2] * g1[1], g0[2] * g1[0] - g0[0] * g1[2], g0[0] * g1[1] - g0[1] * g1[0])
-            self.accel_m_s2 = 0.99 * self.accel_m_s2 + 0.01 * da
-            self.gyro_rad_s = 0.99 * self.gyro_rad_s + 0.01 * dg
-            self.coning_rad2_s2 = 0.99 * self.coning_rad2_s2 + 0.01 * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        self._last = (tuple(imu.accel_frd_m_s2), tuple(imu.gyro_frd_rad_s))
         self._last_t_us = imu.t_us
+        p = self._pending
+        p.append((tuple(imu.accel_frd_m_s2), tuple(imu.gyro_frd_rad_s)))
+        if len(p) >= self.FOLD_EVERY:
+            self._fold()
+
+    def _fold(self) -> list:
+        """Fold the kept samples into the metrics, in order; the metrics [accel, gyro, coning]."""
+        p, m = self._pending, self._m
+        if not p:
+            return m
+        sqrt = math.sqrt
+        acc, gyr, con = m
+        last = self._last
+        for a1, g1 in p:
+            if last is not None:
+                a0, g0 = last
+                # the sums written out, in sum()'s order (left to right): 250 Hz
+                da = sqrt((a1[0] - a0[0]) ** 2 + (a1[1] - a0[1]) ** 2 + (a1[2] - a0[2]) ** 2)
+                dg = sqrt((g1[0] - g0[0]) ** 2 + (g1[1] - g0[1]) ** 2 + (g1[2] - g0[2]) ** 2)
+                c0, c1, c2 = (g0[1] * g1[2] - g0[2] * g1[1], g0[2] * g1[0] - g0[0] * g1[2],
+                              g0[0] * g1[1] - g0[1] * g1[0])
+                acc = 0.99 * acc + 0.01 * da
+                gyr = 0.99 * gyr + 0.01 * dg
+                con = 0.99 * con + 0.01 * sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            last = (a1, g1)
+        self._last = last
+        p.clear()
+        m[:] = (acc, gyr, con)
+        return m
 
     def message(self, t_us: int):
         """VIBRATION (#241) of the metrics now; clipping counters 0.
@@ -249,4 +288,5 @@ class VibrationMetric:
         pymavlink message
             The VIBRATION message.
         """
-        return F.MAVLink_vibration_message(t_us, self.coning_rad2_s2, self.gyro_rad_s, self.accel_m_s2, 0, 0, 0)
+        acc, gyr, con = self._fold()
+        return F.MAVLink_vibration_message(t_us, con, gyr, acc, 0, 0, 0)

@@ -97,6 +97,7 @@ class MavlinkVehicle:
         self._next_due = {link: {} for link in LINKS}
         self._last_wall = {link: {} for link in LINKS}
         self._streams = StreamSchedule(1.0 / STREAM_WALL_MAX_HZ)
+        self._builders: dict = {}               # message id -> (its STREAMS entry, fn(status, t_us)): poll's build
         if stream_truth:
             self.stream_truth()
         self._next_hb_wall = 0.0
@@ -331,6 +332,28 @@ class MavlinkVehicle:
         if st.state is None:
             return None
         return fn(st, self.t_us)
+
+    def _stream_builder(self, msg_id: int):
+        """:meth:`build`'s choice for a stream id, resolved once per ``STREAMS`` entry: ``fn(status, t_us)``.
+
+        Only for :meth:`poll` (a stream id, ``status.state`` not None, ``status`` the current status).
+        """
+        entry = tm.STREAMS[msg_id]
+        got = self._builders.get(msg_id)
+        if got is not None and got[0] is entry:
+            return got[1]
+        fn = entry[0]
+        if fn == "truth":
+            def fn(st, t_us):
+                return tm.hil_state_quaternion(self.truth, t_us)
+        elif fn == "vibration":
+            def fn(st, t_us):
+                return self.vibration.message(t_us)
+        elif fn == "mission_current":
+            def fn(st, t_us):
+                return tm.mission_current(st, self.mission)
+        self._builders[msg_id] = (entry, fn)
+        return fn
 
     def set_interval(self, link: str, msg_id: int, interval_us: float) -> bool:
         """MAV_CMD_SET_MESSAGE_INTERVAL for one link: change a stream's interval (its schedule restarts).
@@ -764,7 +787,7 @@ class MavlinkVehicle:
         # simulation (--speed 10, 0) does not flood a ground station's receive buffer
         if st.state is not None:        # (the rule: autopilot.mavlink.telemetry_streams)
             for link, mid in self._streams.due(self.intervals, self._next_due, self._last_wall, LINKS, t_us, wall_s):
-                msg = self.build(mid)
+                msg = self._stream_builder(mid)(st, t_us)      # = self.build(mid)
                 if msg is not None:
                     out.append(Out(msg, link))
         # file and log transfers in progress (wall-time paced: one batch per poll)
