@@ -786,8 +786,10 @@ class MavlinkVehicle:
         # streams: simulation time, capped at STREAM_WALL_MAX_HZ of wall time per stream so a fast
         # simulation (--speed 10, 0) does not flood a ground station's receive buffer
         if st.state is not None:        # (the rule: autopilot.mavlink.telemetry_streams)
+            builders, streams = self._builders, tm.STREAMS
             for link, mid in self._streams.due(self.intervals, self._next_due, self._last_wall, LINKS, t_us, wall_s):
-                msg = self._stream_builder(mid)(st, t_us)      # = self.build(mid)
+                b = builders.get(mid)           # = self.build(mid), its choice resolved once per STREAMS entry
+                msg = (b[1] if b is not None and b[0] is streams[mid] else self._stream_builder(mid))(st, t_us)
                 if msg is not None:
                     out.append(Out(msg, link))
         # file and log transfers in progress (wall-time paced: one batch per poll)
