@@ -200,10 +200,11 @@ class MavlinkVehicle:
         sensors = getattr(status, "sensors", None)
         if sensors is not None:
             self.vibration.update(sensors.imu)
-        for q, new in ((self._pending_texts, status.events), (self._pending_reached, status.reached)):
-            if new:
-                self.pending_dropped += max(0, len(q) + len(new) - PENDING_MAX)
-                q.extend(new)
+        if status.events or status.reached:         # (most steps have neither)
+            for q, new in ((self._pending_texts, status.events), (self._pending_reached, status.reached)):
+                if new:
+                    self.pending_dropped += max(0, len(q) + len(new) - PENDING_MAX)
+                    q.extend(new)
 
     def command(self, cmd, t_us: int):
         """Hand a typed command to the flight stack.
