@@ -12,6 +12,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import ned_to_lla
+from autopilot.mavlink.fast_messages import F
 from autopilot.stack_io import FlightStatus
 
 M = mavlink
@@ -71,7 +72,7 @@ def attitude_target(status: FlightStatus, t_us: int):
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
     w = status.rate_sp_frd_rad_s
-    return M.MAVLink_attitude_target_message(_boot_ms(t_us), 0, list(status.att_sp_q), w[0], w[1], w[2],
+    return F.MAVLink_attitude_target_message(_boot_ms(t_us), 0, list(status.att_sp_q), w[0], w[1], w[2],
                                              float(status.thrust_norm))
 
 
@@ -91,7 +92,7 @@ def position_target_local_ned(status: FlightStatus, t_us: int):
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
     p, v, a, yaw = _setpoint(status)
-    return M.MAVLink_position_target_local_ned_message(_boot_ms(t_us), M.MAV_FRAME_LOCAL_NED,
+    return F.MAVLink_position_target_local_ned_message(_boot_ms(t_us), M.MAV_FRAME_LOCAL_NED,
                                                        setpoint_type_mask(p, v, a, yaw), p[0], p[1], p[2],
                                                        v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
@@ -116,7 +117,7 @@ def position_target_global_int(status: FlightStatus, t_us: int):
         return None
     lat, lon, alt = ned_to_lla(p[0], p[1], p[2], *o)
     mask = setpoint_type_mask(p, v, a, yaw)
-    return M.MAVLink_position_target_global_int_message(_boot_ms(t_us), M.MAV_FRAME_GLOBAL_INT, mask,
+    return F.MAVLink_position_target_global_int_message(_boot_ms(t_us), M.MAV_FRAME_GLOBAL_INT, mask,
                                                         int(round(lat * 1e7)), int(round(lon * 1e7)), alt,
                                                         v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
@@ -137,7 +138,7 @@ def orbit_execution_status(status: FlightStatus, t_us: int):
     o = status.orbit
     if o is None:
         return None
-    return M.MAVLink_orbit_execution_status_message(t_us, o.radius_m, M.MAV_FRAME_GLOBAL, int(round(o.lat_deg * 1e7)),
+    return F.MAVLink_orbit_execution_status_message(t_us, o.radius_m, M.MAV_FRAME_GLOBAL, int(round(o.lat_deg * 1e7)),
                                                     int(round(o.lon_deg * 1e7)), o.alt_amsl_m)
 
 
@@ -174,7 +175,7 @@ def system_time(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (``time_boot_ms``, ms).
     """
-    return M.MAVLink_system_time_message(unix_time_us(status, t_us), _boot_ms(t_us))
+    return F.MAVLink_system_time_message(unix_time_us(status, t_us), _boot_ms(t_us))
 
 
 def timesync_request(status: FlightStatus, t_us: int):
@@ -187,11 +188,15 @@ def timesync_request(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (``ts1`` = ``t_us * 1000``, ns).
     """
-    return M.MAVLink_timesync_message(0, t_us * 1000)
+    return F.MAVLink_timesync_message(0, t_us * 1000)
 
 
 class VibrationMetric:
     """PX4 ``vehicle_imu`` vibration metrics from consecutive IMU samples (0.99 / 0.01 low-pass of the change).
+
+    :meth:`update` only keeps the sample (it runs every control tick); the samples are folded into the
+    metrics, in order and with the same arithmetic, when a metric or :meth:`message` is read, or every
+    :data:`FOLD_EVERY` samples.
 
     Attributes
     ----------
@@ -205,12 +210,29 @@ class VibrationMetric:
         (``vibration_x``).
     """
 
+    #: samples kept before they are folded in (bounds the memory when VIBRATION is not streamed)
+    FOLD_EVERY = 256
+
     def __init__(self):
-        self.accel_m_s2 = 0.0
-        self.gyro_rad_s = 0.0
-        self.coning_rad2_s2 = 0.0
+        self._m = [0.0, 0.0, 0.0]              # accel, gyro, coning metrics as of the last fold
         self._last = None
         self._last_t_us = None
+        self._pending: list = []               # (accel, gyro) of the samples not folded in yet
+
+    @property
+    def accel_m_s2(self) -> float:
+        """Accelerometer vibration metric, m/s^2."""
+        return self._fold()[0]
+
+    @property
+    def gyro_rad_s(self) -> float:
+        """Gyro vibration metric, rad/s."""
+        return self._fold()[1]
+
+    @property
+    def coning_rad2_s2(self) -> float:
+        """Gyro coning metric, rad^2/s^2."""
+        return self._fold()[2]
 
     def update(self, imu) -> None:
         """Take one IMU sample (a repeat of the last one, or None, is ignored).
@@ -222,18 +244,36 @@ class VibrationMetric:
         """
         if imu is None or imu.t_us == self._last_t_us:
             return
-        if self._last is not None:
-            a0, g0 = self._last
-            a1, g1 = imu.accel_frd_m_s2, imu.gyro_frd_rad_s
-            # the sums written out, in sum()'s order (left to right): 250 Hz
-            da = math.sqrt((a1[0] - a0[0]) ** 2 + (a1[1] - a0[1]) ** 2 + (a1[2] - a0[2]) ** 2)
-            dg = math.sqrt((g1[0] - g0[0]) ** 2 + (g1[1] - g0[1]) ** 2 + (g1[2] - g0[2]) ** 2)
-            c0, c1, c2 = (g0[1] * g1[2] - g0[2] * g1[1], g0[2] * g1[0] - g0[0] * g1[2], g0[0] * g1[1] - g0[1] * g1[0])
-            self.accel_m_s2 = 0.99 * self.accel_m_s2 + 0.01 * da
-            self.gyro_rad_s = 0.99 * self.gyro_rad_s + 0.01 * dg
-            self.coning_rad2_s2 = 0.99 * self.coning_rad2_s2 + 0.01 * math.sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-        self._last = (tuple(imu.accel_frd_m_s2), tuple(imu.gyro_frd_rad_s))
         self._last_t_us = imu.t_us
+        p = self._pending
+        p.append((tuple(imu.accel_frd_m_s2), tuple(imu.gyro_frd_rad_s)))
+        if len(p) >= self.FOLD_EVERY:
+            self._fold()
+
+    def _fold(self) -> list:
+        """Fold the kept samples into the metrics, in order; the metrics [accel, gyro, coning]."""
+        p, m = self._pending, self._m
+        if not p:
+            return m
+        sqrt = math.sqrt
+        acc, gyr, con = m
+        last = self._last
+        for a1, g1 in p:
+            if last is not None:
+                a0, g0 = last
+                # the sums written out, in sum()'s order (left to right): 250 Hz
+                da = sqrt((a1[0] - a0[0]) ** 2 + (a1[1] - a0[1]) ** 2 + (a1[2] - a0[2]) ** 2)
+                dg = sqrt((g1[0] - g0[0]) ** 2 + (g1[1] - g0[1]) ** 2 + (g1[2] - g0[2]) ** 2)
+                c0, c1, c2 = (g0[1] * g1[2] - g0[2] * g1[1], g0[2] * g1[0] - g0[0] * g1[2],
+                              g0[0] * g1[1] - g0[1] * g1[0])
+                acc = 0.99 * acc + 0.01 * da
+                gyr = 0.99 * gyr + 0.01 * dg
+                con = 0.99 * con + 0.01 * sqrt(c0 * c0 + c1 * c1 + c2 * c2)
+            last = (a1, g1)
+        self._last = last
+        p.clear()
+        m[:] = (acc, gyr, con)
+        return m
 
     def message(self, t_us: int):
         """VIBRATION (#241) of the metrics now; clipping counters 0.
@@ -248,4 +288,5 @@ class VibrationMetric:
         pymavlink message
             The VIBRATION message.
         """
-        return M.MAVLink_vibration_message(t_us, self.coning_rad2_s2, self.gyro_rad_s, self.accel_m_s2, 0, 0, 0)
+        acc, gyr, con = self._fold()
+        return F.MAVLink_vibration_message(t_us, con, gyr, acc, 0, 0, 0)
