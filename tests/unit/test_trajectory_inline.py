@@ -222,6 +222,11 @@ class RefTrajectory(Trajectory):
             # the cut to the target (0.9 m above a 1:3 climb, 0.8 m beside a level leg after a 90 deg turn with
             # a 5 m acceptance radius, measured in process); the L1 point brings the reference back onto it
             crossing = target if single else self._l1_point(waypoints, lim, clamp=True, l1_min_m=L1_LINE_MIN_M)
+        if not single:
+            # wt-stall (14d484d, merged after 6a2905f) on purpose: the vertical aim clamped between the
+            # reference's and the target's altitude
+            lo, hi = min(p[2], target[2]), max(p[2], target[2])
+            crossing = (crossing[0], crossing[1], min(hi, max(lo, crossing[2])))
         u = _unit([crossing[i] - p[i] for i in range(3)])
         xy_speed = xy_speed_from_waypoints((tuple(p), waypoints[1], waypoints[2]), lim)
         z_speed = self._max_z_speed(waypoints, lim)
