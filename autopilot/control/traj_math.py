@@ -188,6 +188,12 @@ def _unit2(v):
     return (v[0] / n, v[1] / n) if n > _EPS else (0.0, 0.0)
 
 
+def _unit_sum(v):
+    """Unit 2-vector, the norm as ``sqrt`` of the sum of squares in order (not ``hypot``: other roundings)."""
+    n = math.sqrt(v[0] * v[0] + v[1] * v[1])
+    return (v[0] / n, v[1] / n) if n > _EPS else (0.0, 0.0)
+
+
 def speed_at_waypoint(start, target, nxt, exit_speed: float, lim: TrajLimits) -> float:
     """Horizontal speed allowed at ``target`` when coming from ``start`` and going on to ``nxt``.
 
@@ -218,6 +224,56 @@ def speed_at_waypoint(start, target, nxt, exit_speed: float, lim: TrajLimits) ->
     alpha = max(0.0, min(alpha, math.pi - _EPS))
     turn = max_speed_in_waypoint(alpha, lim.traj_p * lim.acc_xy_m_s2, lim.acc_rad_xy_m)
     return min(turn, exit_speed, lim.cruise_xy_m_s)
+
+
+def z_speed_at_waypoint(ref_ned_m, target, nxt, jerk: float, accel: float, vel_max: float,
+                        lim: TrajLimits) -> float:
+    """Vertical speed allowed at ``target`` coming from ``ref_ned_m`` and going on to ``nxt`` (PX4 ``_getMaxZSpeed``).
+
+    PX4 main's turn speed in the (horizontal distance, down) plane (:func:`max_speed_in_waypoint` with
+    ``NAV_MC_ALT_RAD``; PX4 v1.15 always stops at the target altitude), no more than the next leg allows at
+    its start: 0 when the vertical direction changes at the target (a climb, then level or down; or the
+    reference already beyond the target altitude), else the speed that still stops at the next altitude and
+    the next leg's slope at cruise speed (the coupling of PX4 PR 25519).  Only the horizontal speed turns
+    through a corner; vertically the next leg starts from its own limit: a takeoff point made the target (the
+    vehicle blown behind the first leg) at a vertical-to-horizontal corner let the climb go through it at
+    1.8 m/s and on to 1.6 m above a first leg 0.19 m higher (maze rehearsal seed 10).
+
+    Parameters
+    ----------
+    ref_ned_m : sequence of 3 float
+        The trajectory's reference position, local NED, m.
+    target, nxt : sequence of 3 float
+        Target and next waypoint, local NED, m.
+    jerk, accel, vel_max : float
+        Vertical jerk (m/s^3), acceleration (m/s^2) and speed (m/s) limits in the current direction.
+    lim : TrajLimits
+        The limits (``acc_rad_z_m``, ``cruise_xy_m_s``).
+
+    Returns
+    -------
+    float
+        Vertical speed at the target, m/s (>= 0).
+    """
+    dz_out = nxt[2] - target[2]
+    if not (abs(target[2] - nxt[2]) > 0.001 and (target[2] - ref_ned_m[2]) * dz_out >= 0.0):
+        return 0.0
+    # the path in the (horizontal distance, down) plane
+    d1 = math.hypot(target[0] - ref_ned_m[0], target[1] - ref_ned_m[1])
+    out_xy = math.hypot(nxt[0] - target[0], nxt[1] - target[1])
+    d2 = d1 + out_xy
+    u_in = _unit_sum((d1, target[2] - ref_ned_m[2]))
+    u_out = _unit_sum((d1 - d2, target[2] - nxt[2]))
+    alpha = math.acos(max(-1.0, min(1.0, u_in[0] * u_out[0] + u_in[1] * u_out[1])))
+    alpha = max(0.0, min(alpha, math.pi - _EPS))
+    arrival = min(max_speed_in_waypoint(alpha, accel, lim.acc_rad_z_m), vel_max)
+    # what the next leg allows vertically at its start
+    dz_out = abs(dz_out)
+    leg = max_speed_from_distance(jerk, accel, dz_out, 0.0)
+    if out_xy > _EPS:
+        slope = lim.cruise_xy_m_s * dz_out / out_xy
+        leg = slope if slope < leg else leg
+    return leg if leg < arrival else arrival
 
 
 def xy_speed_from_waypoints(points, lim: TrajLimits) -> float:

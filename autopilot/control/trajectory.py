@@ -10,7 +10,8 @@ time-synchronised so the axes arrive together):
   capped at the cruise speed; the speed at the target comes from the turn to the next waypoint
   (:func:`~autopilot.control.traj_math.speed_at_waypoint`): full speed straight on, slower the sharper the
   turn, zero for a reversal or when the target is the last point (a stop);
-* vertically the same with the climb/descent limits (PX4 ``_getMaxZSpeed``);
+* vertically the same with the climb/descent limits (PX4 ``_getMaxZSpeed``), the speed at the target no
+  more than the next leg allows vertically (:func:`~autopilot.control.traj_math.z_speed_at_waypoint`);
 * line following: while turning (velocity more than ~10 deg off the direction to the target) the velocity
   points at an L1 point on the line previous -> target (PX4 ``_getCrossingPoint`` / ``_getL1Point``);
 * the trajectory's clock slows while the vehicle lags behind it horizontally (``MPC_XY_ERR_MAX``);
@@ -23,7 +24,8 @@ from __future__ import annotations
 import math
 
 from autopilot.control.traj_math import (TrajLimits, braking_distance, max_speed_from_distance,
-                                         max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints)
+                                         max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints,
+                                         z_speed_at_waypoint)
 from autopilot.control.traj_waypoints import L1_LINE_MIN_M, L1_TURN_MIN_M, internal_waypoints, l1_point
 from autopilot.control.velocity_smoothing import VelocitySmoothing
 
@@ -32,11 +34,6 @@ __all__ = ["TrajLimits", "Trajectory", "internal_waypoints", "max_speed_from_dis
 
 _EPS = 1.1920929e-07
 _G = 9.80665
-
-
-def _unit(v):
-    n = math.sqrt(sum(x * x for x in v))
-    return [x / n for x in v] if n > _EPS else [0.0] * len(v)
 
 
 class Trajectory:
@@ -230,20 +227,12 @@ class Trajectory:
         return uvx * utx + uvy * uty < 0.98
 
     def _max_z_speed(self, waypoints, lim: TrajLimits) -> float:
-        """PX4 ``_getMaxZSpeed``: stop at (or turn through) the target altitude within the vertical limits."""
+        """PX4 ``_getMaxZSpeed``: stop at (or turn through, :func:`~autopilot.control.traj_math.z_speed_at_waypoint`)
+        the target altitude within the vertical limits."""
         a0, a1, z = self.axes
         pz = z.x
-        target, nxt = waypoints[1], waypoints[2]
-        arrival = 0.0
-        if abs(target[2] - nxt[2]) > 0.001:
-            # the path in the (horizontal distance, down) plane
-            d1 = math.hypot(target[0] - a0.x, target[1] - a1.x)
-            d2 = d1 + math.hypot(nxt[0] - target[0], nxt[1] - target[1])
-            u_in = _unit([d1, target[2] - pz])
-            u_out = _unit([d1 - d2, target[2] - nxt[2]])
-            alpha = math.acos(max(-1.0, min(1.0, u_in[0] * u_out[0] + u_in[1] * u_out[1])))
-            alpha = max(0.0, min(alpha, math.pi - _EPS))
-            arrival = min(max_speed_in_waypoint(alpha, z.max_accel, lim.acc_rad_z_m), z.max_vel)
+        target = waypoints[1]
+        arrival = z_speed_at_waypoint((a0.x, a1.x, pz), target, waypoints[2], z.max_jerk, z.max_accel, z.max_vel, lim)
         return min(z.max_vel, max_speed_from_distance(z.max_jerk, z.max_accel, abs(target[2] - pz), arrival))
 
     def _xy_speed(self, p, waypoints, lim: TrajLimits) -> float:

@@ -198,7 +198,9 @@ class RefTrajectory(Trajectory):
         p = self.pos
         target, nxt = waypoints[1], waypoints[2]
         arrival = 0.0
-        if abs(target[2] - nxt[2]) > 0.001:
+        # issue 14 (wt-ovs) changed this on purpose, and only this: no vertical speed at the target when the
+        # vertical direction changes there, else no more than the next leg allows (its altitude, its slope)
+        if abs(target[2] - nxt[2]) > 0.001 and (target[2] - p[2]) * (nxt[2] - target[2]) >= 0.0:
             # the path in the (horizontal distance, down) plane
             d1 = math.hypot(target[0] - p[0], target[1] - p[1])
             d2 = d1 + math.hypot(nxt[0] - target[0], nxt[1] - target[1])
@@ -207,6 +209,12 @@ class RefTrajectory(Trajectory):
             alpha = math.acos(max(-1.0, min(1.0, u_in[0] * u_out[0] + u_in[1] * u_out[1])))
             alpha = max(0.0, min(alpha, math.pi - _EPS))
             arrival = min(max_speed_in_waypoint(alpha, z.max_accel, lim.acc_rad_z_m), z.max_vel)
+            dz_out = abs(nxt[2] - target[2])
+            out_xy = math.hypot(nxt[0] - target[0], nxt[1] - target[1])
+            leg = max_speed_from_distance(z.max_jerk, z.max_accel, dz_out, 0.0)
+            if out_xy > _EPS:
+                leg = min(leg, lim.cruise_xy_m_s * dz_out / out_xy)
+            arrival = min(arrival, leg)
         return min(z.max_vel, max_speed_from_distance(z.max_jerk, z.max_accel, abs(target[2] - p[2]), arrival))
 
     def _velocity_setpoint(self, waypoints, single: bool, lim: TrajLimits):
