@@ -226,15 +226,17 @@ def speed_at_waypoint(start, target, nxt, exit_speed: float, lim: TrajLimits) ->
     return min(turn, exit_speed, lim.cruise_xy_m_s)
 
 
-def z_speed_at_waypoint(ref_ned_m, target, nxt, jerk: float, accel: float, vel_max: float,
+def z_speed_at_waypoint(ref_ned_m, prev, target, nxt, jerk: float, accel: float, vel_max: float,
                         lim: TrajLimits) -> float:
     """Vertical speed allowed at ``target`` coming from ``ref_ned_m`` and going on to ``nxt`` (PX4 ``_getMaxZSpeed``).
 
     PX4 main's turn speed in the (horizontal distance, down) plane (:func:`max_speed_in_waypoint` with
     ``NAV_MC_ALT_RAD``; PX4 v1.15 always stops at the target altitude), no more than the next leg allows at
-    its start: 0 when the vertical direction changes at the target (a climb, then level or down; or the
-    reference already beyond the target altitude), else the speed that still stops at the next altitude and
-    the next leg's slope at cruise speed (the coupling of PX4 PR 25519).  Only the horizontal speed turns
+    its start: 0 when the leg's vertical direction reverses at the target (a climb, then a descent, or the
+    reverse), else the speed that still stops at the next altitude and the next leg's slope at cruise speed
+    (the coupling of PX4 PR 25519).  The reversal is the leg's (``prev`` -> ``target``), not the reference's
+    offset: a reference 0.5 m below a level leg that ends in a descent rejoined it at 0.25 m/s and flew 0.24 m
+    below it (closed-loop mission legs).  Only the horizontal speed turns
     through a corner; vertically the next leg starts from its own limit: a takeoff point made the target (the
     vehicle blown behind the first leg) at a vertical-to-horizontal corner let the climb go through it at
     1.8 m/s and on to 1.6 m above a first leg 0.19 m higher (maze rehearsal seed 10).
@@ -243,8 +245,8 @@ def z_speed_at_waypoint(ref_ned_m, target, nxt, jerk: float, accel: float, vel_m
     ----------
     ref_ned_m : sequence of 3 float
         The trajectory's reference position, local NED, m.
-    target, nxt : sequence of 3 float
-        Target and next waypoint, local NED, m.
+    prev, target, nxt : sequence of 3 float
+        Previous waypoint (the leg's start), target and next waypoint, local NED, m.
     jerk, accel, vel_max : float
         Vertical jerk (m/s^3), acceleration (m/s^2) and speed (m/s) limits in the current direction.
     lim : TrajLimits
@@ -256,7 +258,10 @@ def z_speed_at_waypoint(ref_ned_m, target, nxt, jerk: float, accel: float, vel_m
         Vertical speed at the target, m/s (>= 0).
     """
     dz_out = nxt[2] - target[2]
-    if not (abs(target[2] - nxt[2]) > 0.001 and (target[2] - ref_ned_m[2]) * dz_out >= 0.0):
+    if not abs(target[2] - nxt[2]) > 0.001:
+        return 0.0
+    dz_leg = target[2] - prev[2]
+    if abs(dz_leg) > 0.001 and dz_leg * dz_out < 0.0:
         return 0.0
     # the path in the (horizontal distance, down) plane
     d1 = math.hypot(target[0] - ref_ned_m[0], target[1] - ref_ned_m[1])

@@ -232,7 +232,8 @@ class Trajectory:
         a0, a1, z = self.axes
         pz = z.x
         target = waypoints[1]
-        arrival = z_speed_at_waypoint((a0.x, a1.x, pz), target, waypoints[2], z.max_jerk, z.max_accel, z.max_vel, lim)
+        arrival = z_speed_at_waypoint((a0.x, a1.x, pz), waypoints[0], target, waypoints[2], z.max_jerk, z.max_accel,
+                                      z.max_vel, lim)
         return min(z.max_vel, max_speed_from_distance(z.max_jerk, z.max_accel, abs(target[2] - pz), arrival))
 
     def _xy_speed(self, p, waypoints, lim: TrajLimits) -> float:

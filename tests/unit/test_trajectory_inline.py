@@ -199,8 +199,9 @@ class RefTrajectory(Trajectory):
         target, nxt = waypoints[1], waypoints[2]
         arrival = 0.0
         # issue 14 (wt-ovs) changed this on purpose, and only this: no vertical speed at the target when the
-        # vertical direction changes there, else no more than the next leg allows (its altitude, its slope)
-        if abs(target[2] - nxt[2]) > 0.001 and (target[2] - p[2]) * (nxt[2] - target[2]) >= 0.0:
+        # leg's vertical direction reverses there, else no more than the next leg allows (its altitude, its slope)
+        dz_leg = target[2] - waypoints[0][2]
+        if abs(target[2] - nxt[2]) > 0.001 and not (abs(dz_leg) > 0.001 and dz_leg * (nxt[2] - target[2]) < 0.0):
             # the path in the (horizontal distance, down) plane
             d1 = math.hypot(target[0] - p[0], target[1] - p[1])
             d2 = d1 + math.hypot(nxt[0] - target[0], nxt[1] - target[1])
