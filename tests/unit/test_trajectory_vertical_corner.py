@@ -132,3 +132,19 @@ def test_a_climb_then_descent_stops_climbing_at_the_apex():
     # turned through the apex upwards at the speed of a 53 deg corner)
     print(f"highest {top:.3f} m, apex 15 m")
     assert top < 15.0 + 0.05
+
+
+def test_below_a_level_leg_that_ends_in_a_descent_the_reference_rejoins_it_promptly():
+    # Given a reference 0.5 m below a level leg at 15 m (30 m long) whose end turns into a 10 m descent
+    lim = TrajLimits(cruise_xy_m_s=4.0, vel_up_m_s=3.0, acc_rad_xy_m=1.0)
+    tr = Trajectory((0.0, 0.0, -14.5), (4.0, 0.0, 0.0))
+    wps = ((0.0, 0.0, -15.0), (30.0, 0.0, -15.0), (30.0, 30.0, -5.0))
+    t_s = None
+    for k in range(int(6.0 / DT_S)):
+        p, _, _ = tr.update(tr.pos, wps, DT_S, lim)
+        if t_s is None and abs(p[2] + 15.0) < 0.1:
+            t_s = (k + 1) * DT_S
+    # Then it is within 0.1 m of the leg's altitude within 2 s (measured 1.06 s, as before the fix; 3.07 s when
+    # the reference's offset below the leg counted as a vertical reversal at the leg's end: 0.25 m/s up)
+    print(f"within 0.1 m of the leg after {t_s} s")
+    assert t_s is not None and t_s < 2.0
