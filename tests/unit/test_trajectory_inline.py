@@ -198,7 +198,10 @@ class RefTrajectory(Trajectory):
         p = self.pos
         target, nxt = waypoints[1], waypoints[2]
         arrival = 0.0
-        if abs(target[2] - nxt[2]) > 0.001:
+        # issue 14 (wt-ovs) changed this on purpose, and only this: no vertical speed at the target when the
+        # leg's vertical direction reverses there, else no more than the next leg allows (its altitude, its slope)
+        dz_leg = target[2] - waypoints[0][2]
+        if abs(target[2] - nxt[2]) > 0.001 and not (abs(dz_leg) > 0.001 and dz_leg * (nxt[2] - target[2]) < 0.0):
             # the path in the (horizontal distance, down) plane
             d1 = math.hypot(target[0] - p[0], target[1] - p[1])
             d2 = d1 + math.hypot(nxt[0] - target[0], nxt[1] - target[1])
@@ -207,6 +210,12 @@ class RefTrajectory(Trajectory):
             alpha = math.acos(max(-1.0, min(1.0, u_in[0] * u_out[0] + u_in[1] * u_out[1])))
             alpha = max(0.0, min(alpha, math.pi - _EPS))
             arrival = min(max_speed_in_waypoint(alpha, z.max_accel, lim.acc_rad_z_m), z.max_vel)
+            dz_out = abs(nxt[2] - target[2])
+            out_xy = math.hypot(nxt[0] - target[0], nxt[1] - target[1])
+            leg = max_speed_from_distance(z.max_jerk, z.max_accel, dz_out, 0.0)
+            if out_xy > _EPS:
+                leg = min(leg, lim.cruise_xy_m_s * dz_out / out_xy)
+            arrival = min(arrival, leg)
         return min(z.max_vel, max_speed_from_distance(z.max_jerk, z.max_accel, abs(target[2] - p[2]), arrival))
 
     def _velocity_setpoint(self, waypoints, single: bool, lim: TrajLimits):
@@ -222,6 +231,11 @@ class RefTrajectory(Trajectory):
             # the cut to the target (0.9 m above a 1:3 climb, 0.8 m beside a level leg after a 90 deg turn with
             # a 5 m acceptance radius, measured in process); the L1 point brings the reference back onto it
             crossing = target if single else self._l1_point(waypoints, lim, clamp=True, l1_min_m=L1_LINE_MIN_M)
+        if not single:
+            # wt-stall (14d484d, merged after 6a2905f) on purpose: the vertical aim clamped between the
+            # reference's and the target's altitude
+            lo, hi = min(p[2], target[2]), max(p[2], target[2])
+            crossing = (crossing[0], crossing[1], min(hi, max(lo, crossing[2])))
         u = _unit([crossing[i] - p[i] for i in range(3)])
         xy_speed = xy_speed_from_waypoints((tuple(p), waypoints[1], waypoints[2]), lim)
         z_speed = self._max_z_speed(waypoints, lim)
