@@ -16,7 +16,7 @@ import pytest
 from pymavlink.dialects.v20 import common as M
 
 from autopilot.frames import lla_to_ned
-from tests.e2e.vehicle_procs import Gcs, free_port, start, stop, text, wait_for
+from tests.e2e.vehicle_procs import Gcs, free_port, start, stop, text
 
 pytestmark = pytest.mark.e2e
 SPEED = 5.0
@@ -49,7 +49,9 @@ def test_split_mode_flies_each_airframe(tmp_path, k, airframe):
         g.m.message_hooks.append(on_msg)
         assert g.m.wait_heartbeat(timeout=30) is not None, text(tmp_path / "ap.log")[-2000:]
         assert g.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 115, 20000) == M.MAV_RESULT_ACCEPTED
-        assert wait_for(lambda: g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_ACCEPTED, 30, 0.3)
+        # retry while reading: a ground station that sleeps between tries lets its UDP receive buffer fill with
+        # the streams (faster at --speed 5 and on a faster stack), and the kernel drops the COMMAND_ACK
+        assert g.until(lambda: g.command(M.MAV_CMD_COMPONENT_ARM_DISARM, 1.0) == M.MAV_RESULT_ACCEPTED, 30)
         assert g.command(M.MAV_CMD_NAV_TAKEOFF, 0, 0, 0, *[float("nan")] * 4) == M.MAV_RESULT_ACCEPTED
 
         def pump(seconds):
