@@ -1,6 +1,6 @@
 """Throughput of rehearsal campaigns on Dask: flights per minute and simulated s per wall s per worker, 1 vs 2 workers.
 
-    PYTHONPATH=. .venv/bin/python bench/rehearsal_throughput.py [--runs-per-worker 2] [--repeats 2]
+    PYTHONPATH=. .venv/bin/python bench/rehearsal_throughput.py [--runs-per-worker 8] [--repeats 2]
         [--scheduler tcp://HOST:PORT]
 
 The mission: take off to 5 m, fly an L (12 m east, 8 m north, stop at each corner), land; on the EKF with
@@ -88,7 +88,8 @@ def main(argv=None) -> int:
     int
     """
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--runs-per-worker", type=int, default=2)
+    ap.add_argument("--runs-per-worker", type=int, default=8,
+                    help="runs per worker (default 8: with 2, the 4-6 s campaigns are dominated by the last run's tail)")
     ap.add_argument("--repeats", type=int, default=2)
     ap.add_argument("--scheduler", default=None, help="measure this cluster instead of LocalClusters of 1 and 2")
     args = ap.parse_args(argv)
