@@ -18,7 +18,7 @@ import os
 
 import numpy as np
 
-from sitl.world import conservative_radius
+from sitl.world import World, conservative_radius
 
 from . import collide_kernels as K
 
@@ -186,66 +186,8 @@ class FastWorld:
         K.segments_free(A, B, self._lo, self._hi, float(step), rc, G, F, out)
         return out
 
-    def segment_free(self, a, b, radius: float | None = None, step: float | None = None) -> bool:
-        """One segment (see :meth:`segments_free`); radius default the world's safety radius.
-
-        Parameters
-        ----------
-        a, b : array_like, shape (3,)
-            End points, m.
-        radius : float, optional
-            Clearance, m.
-        step : float, optional
-            Sample spacing, m.
-
-        Returns
-        -------
-        bool
-        """
-        r = self.world.safety_radius if radius is None else radius
-        return bool(self.segments_free(a, b, r, step)[0])
-
-    def path_free(self, path, radius: float | None = None, step: float | None = None) -> bool:
-        """True if every segment of the polyline is free (see :meth:`World.path_free`).
-
-        Parameters
-        ----------
-        path : array_like, shape (K, 3)
-            Waypoints, m.
-        radius : float, optional
-            Clearance, m.
-        step : float, optional
-            Sample spacing, m.
-
-        Returns
-        -------
-        bool
-        """
-        P = np.asarray(path, float).reshape(-1, 3)
-        r = self.world.safety_radius if radius is None else radius
-        if len(P) == 1:
-            return bool(self.points_clear(P, r)[0])
-        return bool(self.segments_free(P[:-1], P[1:], r, step).all())
-
-    def free_volume_mc(self, rng: np.random.Generator, n: int = 4000, radius: float | None = None) -> float:
-        """Monte-Carlo free volume, as :meth:`World.free_volume_mc` (same draws from ``rng``).
-
-        Parameters
-        ----------
-        rng : numpy.random.Generator
-            Source of the uniform samples.
-        n : int
-            Samples.
-        radius : float, optional
-            Clearance, m.
-
-        Returns
-        -------
-        float
-            m^3.
-        """
-        w = self.world
-        r = w.safety_radius if radius is None else radius
-        P = w.lo + rng.random((n, 3)) * (w.hi - w.lo)
-        frac = float(self.points_clear(P, r).mean())
-        return max(frac, 1.0 / n) * w.volume
+    # the World's own polyline helpers, verbatim: they reach safety_radius, lo, hi and volume through
+    # __getattr__ and the compiled points_clear / segments_free above through self
+    segment_free = World.segment_free
+    path_free = World.path_free
+    free_volume_mc = World.free_volume_mc
