@@ -15,7 +15,7 @@ import numpy as np
 
 from .rrt import steer
 from .sampling import Sampler
-from .tree import Tree
+from .tree import Tree, tree_from_arrays
 
 __all__ = ["RRTConnect", "BatchConnect", "merge_trees", "reroot"]
 
@@ -427,17 +427,9 @@ def reroot(Ts: Tree, Tg: Tree, link: tuple[int, int], capacity: int | None = Non
         nxt = int(parent[j])
         parent[j] = prev
         prev, j = j, nxt
-    T = Tree(X[0], capacity or max(4096, 2 * len(X)))
-    T.X[:len(X)] = X
-    T.parent[:len(X)] = parent
-    T.n = len(X)
-    T.children = [[] for _ in range(len(X))]
-    for k in range(1, len(X)):
-        T.children[int(parent[k])].append(k)
+    T = tree_from_arrays(X, parent, capacity=capacity)
     T.cost[0] = 0.0
     T.propagate_costs(0)
-    T.nn = type(T.nn)(lambda: T.X)
-    T.nn.added(len(X))
     return T
 
 
@@ -460,15 +452,4 @@ def merge_trees(T1: Tree, T2: Tree) -> Tree:
     X = np.vstack([T1.X[:n1], T2.X[1:n2]])
     parent = np.concatenate([T1.parent[:n1], np.where(p2 > 0, p2 + n1 - 1, 0)])
     cost = np.concatenate([T1.cost[:n1], T2.cost[1:n2]])
-    n = len(X)
-    T = Tree(X[0], max(4096, 2 * n))
-    T.X[:n] = X
-    T.parent[:n] = parent
-    T.cost[:n] = cost
-    T.n = n
-    T.children = [[] for _ in range(n)]
-    for k in range(1, n):
-        T.children[int(parent[k])].append(k)
-    T.nn = type(T.nn)(lambda: T.X)
-    T.nn.added(n)
-    return T
+    return tree_from_arrays(X, parent, cost)

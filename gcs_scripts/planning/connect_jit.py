@@ -18,7 +18,7 @@ from sitl.world import conservative_radius
 
 from . import collide
 from . import connect_kernel as CK
-from .tree import Tree
+from .tree import Tree, tree_from_arrays
 
 __all__ = ["JitConnect", "available"]
 
@@ -56,17 +56,7 @@ def available(world) -> bool:
 
 
 def _tree(X, par, cost, n: int) -> Tree:
-    T = Tree(X[0], max(4096, 2 * n))
-    T.X[:n] = X[:n]
-    T.parent[:n] = par[:n]
-    T.cost[:n] = cost[:n]
-    T.n = n
-    T.children = [[] for _ in range(n)]
-    for k in range(1, n):
-        T.children[int(par[k])].append(k)
-    T.nn = type(T.nn)(lambda: T.X)
-    T.nn.added(n)
-    return T
+    return tree_from_arrays(X[:n], par[:n], cost[:n])
 
 
 class JitConnect:

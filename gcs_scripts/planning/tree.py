@@ -188,3 +188,37 @@ class Tree:
             out.append(i)
             stack.extend(self.children[i])
         return out
+
+
+def tree_from_arrays(X, parent, cost=None, capacity: int | None = None) -> Tree:
+    """A Tree holding given nodes: positions, parent links and (optionally) costs, children and the NN index rebuilt.
+
+    Parameters
+    ----------
+    X : numpy.ndarray, shape (n, 3)
+        Node positions, m; ``X[0]`` is the root.
+    parent : array_like of int, shape (n,)
+        Parent index of each node (the root's is ignored for the children lists).
+    cost : array_like of float, shape (n,), optional
+        Cost-to-come of each node, m (default: left as the Tree initialises it; recompute with
+        :meth:`Tree.propagate_costs`).
+    capacity : int, optional
+        Capacity of the tree (default ``max(4096, 2 n)``).
+
+    Returns
+    -------
+    Tree
+    """
+    n = len(X)
+    T = Tree(X[0], capacity or max(4096, 2 * n))
+    T.X[:n] = X
+    T.parent[:n] = parent
+    if cost is not None:
+        T.cost[:n] = cost
+    T.n = n
+    T.children = [[] for _ in range(n)]
+    for k in range(1, n):
+        T.children[int(parent[k])].append(k)
+    T.nn = type(T.nn)(lambda: T.X)
+    T.nn.added(n)
+    return T
