@@ -81,12 +81,23 @@ class BatteryModel:
         current_a : float
             Pack current (rotors + avionics), A.
         """
-        v_oc = self.ocv(max(self.soc, 0.0)) * self.cells
-        r = self.r_internal_ohm_per_cell * self.cells
-        disc = v_oc * v_oc - 4.0 * r * max(rotor_power_w, 0.0)
+        soc = self.soc
+        cells = self.cells
+        # max(a, b) written out (the same value, NaN included: max returns its first argument unless the
+        # second is larger); the open-circuit curve inlined from ocv()
+        s = 0.0 if 0.0 > soc else soc
+        if not s <= 1.0:
+            v_cell = _OCV[-1][1]
+        else:
+            (s0, v0), (s1, v1) = _OCV_SEGMENTS[bisect_left(_OCV_TOPS, s)]
+            v_cell = v0 + (v1 - v0) * (s - s0) / (s1 - s0)
+        v_oc = v_cell * cells
+        r = self.r_internal_ohm_per_cell * cells
+        disc = v_oc * v_oc - 4.0 * r * (0.0 if 0.0 > rotor_power_w else rotor_power_w)
         i_rotors = (v_oc - disc ** 0.5) / (2.0 * r) if disc > 0.0 else v_oc / (2.0 * r)
         current = i_rotors + self.avionics_current_a
         voltage = v_oc - current * r
-        self.soc = max(0.0, self.soc - current * dt_s / 3.6 / self.capacity_mah)
+        soc = soc - current * dt_s / 3.6 / self.capacity_mah
+        self.soc = soc if soc > 0.0 else 0.0
         self.energy_wh += voltage * current * dt_s / 3600.0
         return voltage, current

@@ -138,6 +138,7 @@ class Dynamics:
             self._W = [0.0] * wsize
             self._OUT = [0.0] * plant_step.OUT_SIZE
         self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH) of the compiled path
+        self._last_row = None             # (x list, copy of it, XS) returned by the last compiled step_n
         self._sf_cache = None             # (x, copy of x, wind, specific force) from the last step_n
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
@@ -217,14 +218,8 @@ class Dynamics:
         ratio = voltage_v / self.v_ref if voltage_v is not None and voltage_v > 0.0 else 1.0
         w_min = self.w_min * ratio
         scale = (self.w_max - self.w_min) * ratio
-        out = []
-        for u in motors_norm:
-            if not u > 0.0:          # NaN or <= 0
-                u = 0.0
-            elif u > 1.0:
-                u = 1.0
-            out.append(w_min + u * scale)
-        return out
+        # NaN and <= 0 read as 0, > 1 as 1
+        return [w_min + (0.0 if not u > 0.0 else (1.0 if u > 1.0 else u)) * scale for u in motors_norm]
 
     # ------------------------------------------------------------------ kernel calls
     def _arrays(self, x, cmd):
@@ -334,12 +329,19 @@ class Dynamics:
                 bufs = self._steps_buf[n_steps] = (np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps),
                                                    np.zeros(self.n))
             xs, touch, cb = bufs
-            xs[0] = x
+            last = self._last_row          # (list, its copy, buffer) of the previous call's result
+            if last is not None and last[0] is x and last[2] is xs and x == last[1]:
+                from_last = 1              # x is the buffer's last row, unchanged: the kernel copies it in
+            else:
+                from_last = 0
+                xs[0] = x
             cb[:] = omega_cmd
             self._rk4n(xs, cb, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
-                       self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, touch, out)
+                       self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, touch, out, from_last)
             o = out.tolist()
             xn = xs[n_steps].tolist()
+            xc = xn.copy()
+            self._last_row = (xn, xc, xs)
         else:
             m = 13 + self.n
             xs = [x] + [[0.0] * m for _ in range(n_steps)]
@@ -348,8 +350,9 @@ class Dynamics:
                        self._FEET, self._AN, self._ACT, self._W, touch, out)
             o = out
             xn = xs[n_steps]
+            xc = list(xn)
         k = plant_step.OUT_SF
-        self._sf_cache = (xn, list(xn), wind_ned, (o[k], o[k + 1], o[k + 2]))
+        self._sf_cache = (xn, xc, wind_ned, (o[k], o[k + 1], o[k + 2]))
         if o[plant_step.OUT_TOUCH] == 0.0:
             self._touching = False
             return xn, None, o[plant_step.OUT_POWER]

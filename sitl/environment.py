@@ -26,11 +26,13 @@ class Noise:
         self._rng = rng
         self._block = block
         self._buf: list[float] = []
+        self._arr = np.zeros(0)           # the current block as an array (compiled sensor kernels read it)
         self._i = 0
 
     def __call__(self) -> float:
         if self._i >= len(self._buf):
-            self._buf = self._rng.standard_normal(self._block).tolist()
+            self._arr = self._rng.standard_normal(self._block)
+            self._buf = self._arr.tolist()
             self._i = 0
         v = self._buf[self._i]
         self._i += 1
@@ -54,6 +56,26 @@ class Noise:
             self._i = i + k
             return buf[i:i + k]
         return [self() for _ in range(k)]
+
+    def take_array(self, k: int) -> tuple[np.ndarray, int]:
+        """The next k samples of the same stream as an array and an index (for a compiled kernel).
+
+        Parameters
+        ----------
+        k : int
+            Number of samples.
+
+        Returns
+        -------
+        tuple of (numpy.ndarray, int)
+            An array and the index of the first of the k samples in it (the current block when it holds
+            them; else a new array of exactly those k samples, index 0).
+        """
+        i = self._i
+        if i + k <= len(self._buf):
+            self._i = i + k
+            return self._arr, i
+        return np.array(self.take(k)), 0
 
 
 @dataclass(frozen=True, slots=True)

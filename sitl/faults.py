@@ -170,6 +170,9 @@ class FaultSchedule:
         list of MotorFault
             In start-time order; each fault is returned by exactly one call.
         """
+        p = self._pending
+        if not p or p[0].t_us > t_us:          # the common case: nothing due
+            return []
         n = 0
         while n < len(self._pending) and self._pending[n].t_us <= t_us:
             n += 1

@@ -183,14 +183,15 @@ def specific_force(x, wind_n, wind_e, wind_d, P, ROT, FEET, AN, ACT, W):
     deriv(x, 0, W, W_SUM, wind_n, wind_e, wind_d, P, FEET, AN, ACT, W_K)
 
 
-def rk4_steps(XS, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT):
+def rk4_steps(XS, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT, from_last=0):
     """``n_steps`` RK4 steps (:func:`rk4_step`) with the commands and the wind held, then the accelerometer
     truth (:func:`specific_force`) and the rotor power at the final state: one control period in one call.
 
     Parameters
     ----------
     XS : rows of float arrays, n_steps + 1 rows of 13 + n
-        Row 0: the state now (read); row k: the state after sub-step k (written).
+        Row 0: the state now (read; with ``from_last`` copied from row ``n_steps`` first); row k: the state
+        after sub-step k (written).
     cmd : float array, n
         Rotor speed setpoints, rad/s.
     wind_n, wind_e, wind_d : float
@@ -205,7 +206,14 @@ def rk4_steps(XS, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, AC
         Output: contact points touching the ground after each sub-step.
     OUT : float array, :data:`OUT_SIZE`
         Output: see :data:`OUT_TOUCH` (the layout).
+    from_last : int
+        1: the state now is the previous call's last row (copied to row 0 here, which saves the caller
+        marshalling it in); 0: row 0 holds it already.
     """
+    if from_last:
+        x0, xl = XS[0], XS[n_steps]
+        for j in range(len(x0)):
+            x0[j] = xl[j]
     touched = 0.0
     for k in range(n_steps):
         t = rk4_step(XS[k], cmd, wind_n, wind_e, wind_d, dt, P, ROT, FEET, AN, ACT, W, XS[k + 1])

@@ -37,7 +37,7 @@ def compiled(fn):
     Parameters
     ----------
     fn : callable
-        :func:`vibration_sample` or :func:`esc_values`.
+        :func:`vibration_sample`, :func:`imu_vib_sample` or :func:`esc_values`.
 
     Returns
     -------
@@ -57,6 +57,7 @@ def compiled(fn):
     return f
 
 
+@_jitable
 def vibration_sample(dt_s, rotor, spins, ph, zs, oa, ob, oc, coef):
     """Advance the rotor phasors by one IMU interval; the interval-averaged vibration
     (:meth:`sitl.sensor_models.RotorVibration.sample`).
@@ -105,6 +106,48 @@ def vibration_sample(dt_s, rotor, spins, ph, zs, oa, ob, oc, coef):
         gz += (km * oc[i]).real
     ka, kz, kg, kgz = coef[0], coef[1], coef[2], coef[3]
     return (ka * axy.real, ka * axy.imag, kz * az), (kg * gxy.real, kg * gxy.imag, kgz * gz)
+
+
+def imu_vib_sample(ax, ay, az, gx, gy, gz, rotor, nz, ni, C, B, spins, ph, zs, oa, ob, oc, coef, out):
+    """One IMU sample with rotor vibration (:meth:`sitl.sensors.Sensors.imu`'s arithmetic, in its order).
+
+    Parameters
+    ----------
+    ax, ay, az : float
+        True specific force, body FRD, m/s^2.
+    gx, gy, gz : float
+        True body rate, FRD, rad/s.
+    rotor : sequence of n float
+        Rotor speeds over the interval, rad/s.
+    nz : float array
+        Standard-normal samples; ``nz[ni:ni + 12]`` are this sample's draws, in the stream's order.
+    ni : int
+        Index of the first draw in ``nz``.
+    C : float array, 5
+        Gyro and accel white-noise sigma (rad/s, m/s^2), gyro and accel bias walk per sample, IMU interval (s).
+    B : float array, 6
+        Gyro bias (rad/s) then accel bias (m/s^2), FRD (updated: the random walk).
+    spins, ph, zs, oa, ob, oc, coef : arrays
+        The rotor vibration's state and constants (:func:`vibration_sample`; ``ph`` and ``zs`` updated).
+    out : float array, 6
+        Output: specific force (m/s^2) then body rate (rad/s), FRD, with bias, noise and vibration.
+    """
+    sg, sa, rwg, rwa = C[0], C[1], C[2], C[3]
+    B[0] += rwg * nz[ni]
+    B[3] += rwa * nz[ni + 1]
+    B[1] += rwg * nz[ni + 2]
+    B[4] += rwa * nz[ni + 3]
+    B[2] += rwg * nz[ni + 4]
+    B[5] += rwa * nz[ni + 5]
+    ax, ay, az = ax + B[3] + sa * nz[ni + 6], ay + B[4] + sa * nz[ni + 7], az + B[5] + sa * nz[ni + 8]
+    gx, gy, gz = gx + B[0] + sg * nz[ni + 9], gy + B[1] + sg * nz[ni + 10], gz + B[2] + sg * nz[ni + 11]
+    va, vg = vibration_sample(C[4], rotor, spins, ph, zs, oa, ob, oc, coef)
+    out[0] = ax + va[0]
+    out[1] = ay + va[1]
+    out[2] = az + va[2]
+    out[3] = gx + vg[0]
+    out[4] = gy + vg[1]
+    out[5] = gz + vg[2]
 
 
 @_jitable
@@ -160,4 +203,4 @@ def esc_values(om, k, i0, w_idle, out):
     return slow
 
 
-__all__ = ["compiled", "esc_values", "vibration_sample"]
+__all__ = ["compiled", "esc_values", "imu_vib_sample", "vibration_sample"]

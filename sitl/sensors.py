@@ -25,6 +25,7 @@ from autopilot.frames import alt_from_pressure, ned_to_lla, pressure_from_alt, q
 from autopilot.messages import BaroSample, GpsSample, ImuSample, MagSample
 
 from .environment import Noise
+from . import sensor_kernel
 from .geomag import field_ned_gauss
 from .sensor_models import GaussMarkov3, RotorVibration
 from .sensor_presets import PRESETS, SensorPreset
@@ -87,7 +88,7 @@ class Sensors:
     Attributes
     ----------
     gyro_bias, accel_bias : list of 3 float
-        Current biases, FRD, rad/s and m/s^2.
+        Current biases, FRD, rad/s and m/s^2 (views into a float array once the compiled IMU path runs).
     mag_bias : list of 3 float
         Current magnetometer bias, body FRD, gauss.
     gps_error_ned_m : list of 3 float
@@ -117,6 +118,7 @@ class Sensors:
         self._imu_coeffs = (None, None)            # (preset, dt, gyro / accel noise sigma, bias walk steps)
         self.gyro_bias = [preset.gyro_bias_init_std * noise() for _ in range(3)]
         self.accel_bias = [preset.accel_bias_init_std * noise() for _ in range(3)]
+        self._imu_kernel = self._imu_key = None    # the compiled IMU path (with vibration): built at first use
         self.gps_period_us = int(1e6 / preset.gps_rate_hz)
         self.baro_period_us = int(1e6 / preset.baro_rate_hz)
         self.mag_period_us = int(1e6 / preset.mag_rate_hz)
@@ -187,6 +189,9 @@ class Sensors:
                                     p.accel_noise_density * math.sqrt(p.imu_rate_hz),
                                     p.gyro_bias_rw * math.sqrt(dt), p.accel_bias_rw * math.sqrt(dt))
         sg, sa, rwg, rwa = c[2], c[3], c[4], c[5]
+        vib = self.vibration
+        if vib is not None and vib.compiled and rotor_rad_s is not None:
+            return self._imu_compiled(t_us, accel_frd, gyro_frd, rotor_rad_s, c)
         gb, ab = self.gyro_bias, self.accel_bias
         # draw order: (gyro bias, accel bias) per axis, then accel noise xyz, then gyro noise xyz
         n = self.noise.take(12)
@@ -203,6 +208,28 @@ class Sensors:
             ax, ay, az = ax + va[0], ay + va[1], az + va[2]
             gx, gy, gz = gx + vg[0], gy + vg[1], gz + vg[2]
         s = ImuSample(t_us, (ax, ay, az), (gx, gy, gz))
+        return s if self.offsets is None else self.offsets.imu(s)
+
+    def _imu_compiled(self, t_us, accel_frd, gyro_frd, rotor_rad_s, c) -> ImuSample:
+        """:meth:`imu` with vibration in one compiled call (:func:`sitl.sensor_kernel.imu_vib_sample`): the
+        same draws and arithmetic; the biases then live in an array (``gyro_bias`` / ``accel_bias`` are views)."""
+        k = self._imu_kernel
+        if k is None or self._imu_key is not c:
+            if k is None:
+                import numpy as np
+                self._imu_B = np.array(list(self.gyro_bias) + list(self.accel_bias), dtype=np.float64)
+                self.gyro_bias, self.accel_bias = self._imu_B[0:3], self._imu_B[3:6]
+                self._imu_out = np.zeros(6)
+                k = self._imu_kernel = sensor_kernel.compiled(sensor_kernel.imu_vib_sample)
+            import numpy as np
+            self._imu_C = np.array([c[2], c[3], c[4], c[5], c[1]])
+            self._imu_key = c
+        nz, ni = self.noise.take_array(12)
+        out = self._imu_out
+        k(accel_frd[0], accel_frd[1], accel_frd[2], gyro_frd[0], gyro_frd[1], gyro_frd[2], tuple(rotor_rad_s),
+          nz, ni, self._imu_C, self._imu_B, *self.vibration._args, out)
+        v = out.tolist()
+        s = ImuSample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
         return s if self.offsets is None else self.offsets.imu(s)
 
     def gps_due(self, t_us: int) -> bool:
