@@ -134,6 +134,8 @@ class Sensors:
         self.vibration = None
         if rotor_spins is not None and (any(p.vib_accel_m_s2) or any(p.vib_gyro_rad_s)):
             self.vibration = RotorVibration(rotor_spins, rotor_speed_max_rad_s, p.vib_accel_m_s2, p.vib_gyro_rad_s, noise)
+            if self.vibration.compiled:
+                self._warm_up_imu()
         self._field_at = (0.0, 0.0)               # where (N, E about home, m) the field was last evaluated
         self.field_ned = field_ned_gauss(*home_lla)
         self._next_gps = 0
@@ -209,6 +211,15 @@ class Sensors:
             gx, gy, gz = gx + vg[0], gy + vg[1], gz + vg[2]
         s = ImuSample(t_us, (ax, ay, az), (gx, gy, gz))
         return s if self.offsets is None else self.offsets.imu(s)
+
+    def _warm_up_imu(self) -> None:
+        """Compile (or load) the IMU kernel now, not at the first sample: one call on scratch arrays, rotors at
+        rest (no draw from the noise stream, no state changed)."""
+        import numpy as np
+        v = self.vibration
+        scratch = tuple(a.copy() for a in v._args)
+        sensor_kernel.compiled(sensor_kernel.imu_vib_sample)(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,) * v.n, np.zeros(12), 0,
+                                                             np.zeros(5), np.zeros(6), *scratch, np.zeros(6))
 
     def _imu_compiled(self, t_us, accel_frd, gyro_frd, rotor_rad_s, c) -> ImuSample:
         """:meth:`imu` with vibration in one compiled call (:func:`sitl.sensor_kernel.imu_vib_sample`): the

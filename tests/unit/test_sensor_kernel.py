@@ -127,3 +127,27 @@ def test_esc_values_are_the_former_rounding(compiled):
         assert _bits(v[:6]) == _bits([round(w, 1) for w in om])
         assert _bits(v[6:12]) == _bits([round(c, 2) for c in cur])
     assert slow_seen >= 60
+
+
+@needs_numba
+def test_imu_compiled_agrees_with_fallback_bit_for_bit(monkeypatch):
+    """20 000 IMU samples with rotor vibration (sitl.sensor_kernel.imu_vib_sample against Sensors.imu's Python
+    arithmetic): the same samples and biases bit for bit, across noise-block boundaries (8192 draws, 12 per sample)."""
+    from sitl import sensor_models
+    from sitl.sensors import PRESETS, Sensors
+    home = (47.397742, 8.545594, 488.0)
+    spins = (1, -1, 1, -1, 1, -1)
+    a = Sensors(PRESETS["px4_gazebo"], Noise(np.random.default_rng(7)), home, rotor_spins=spins)
+    monkeypatch.setattr(sensor_models, "numba_default", lambda: False)
+    b = Sensors(PRESETS["px4_gazebo"], Noise(np.random.default_rng(7)), home, rotor_spins=spins)
+    assert a.vibration.compiled and not b.vibration.compiled
+    rng = random.Random(3)
+    for k in range(20000):
+        sp = _speeds(rng, k)
+        acc = (rng.uniform(-3, 3), rng.uniform(-3, 3), rng.uniform(-12, -8))
+        gyr = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.uniform(-1, 1))
+        ia, ib = a.imu(k * 4000, acc, gyr, list(sp)), b.imu(k * 4000, acc, gyr, list(sp))
+        assert ia.t_us == ib.t_us
+        assert _bits(ia.accel_frd_m_s2 + ia.gyro_frd_rad_s) == _bits(ib.accel_frd_m_s2 + ib.gyro_frd_rad_s), k
+    assert _bits(list(a.gyro_bias) + list(a.accel_bias)) == _bits(b.gyro_bias + b.accel_bias)
+    assert _bits(a.vibration.phase) == _bits(b.vibration.phase)
