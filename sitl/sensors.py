@@ -25,7 +25,7 @@ from autopilot.frames import alt_from_pressure, ned_to_lla, pressure_from_alt, q
 from autopilot.messages import BaroSample, GpsSample, ImuSample, MagSample
 
 from .environment import Noise
-from . import sensor_kernel
+from . import sensor_imu
 from .geomag import field_ned_gauss
 from .sensor_models import GaussMarkov3, RotorVibration
 from .sensor_presets import PRESETS, SensorPreset
@@ -135,7 +135,7 @@ class Sensors:
         if rotor_spins is not None and (any(p.vib_accel_m_s2) or any(p.vib_gyro_rad_s)):
             self.vibration = RotorVibration(rotor_spins, rotor_speed_max_rad_s, p.vib_accel_m_s2, p.vib_gyro_rad_s, noise)
             if self.vibration.compiled:
-                self._warm_up_imu()
+                sensor_imu.warm_up(self.vibration)
         self._field_at = (0.0, 0.0)               # where (N, E about home, m) the field was last evaluated
         self.field_ned = field_ned_gauss(*home_lla)
         self._next_gps = 0
@@ -193,7 +193,7 @@ class Sensors:
         sg, sa, rwg, rwa = c[2], c[3], c[4], c[5]
         vib = self.vibration
         if vib is not None and vib.compiled and rotor_rad_s is not None:
-            return self._imu_compiled(t_us, accel_frd, gyro_frd, rotor_rad_s, c)
+            return sensor_imu.imu_compiled(self, t_us, accel_frd, gyro_frd, rotor_rad_s, c)
         gb, ab = self.gyro_bias, self.accel_bias
         # draw order: (gyro bias, accel bias) per axis, then accel noise xyz, then gyro noise xyz
         n = self.noise.take(12)
@@ -210,37 +210,6 @@ class Sensors:
             ax, ay, az = ax + va[0], ay + va[1], az + va[2]
             gx, gy, gz = gx + vg[0], gy + vg[1], gz + vg[2]
         s = ImuSample(t_us, (ax, ay, az), (gx, gy, gz))
-        return s if self.offsets is None else self.offsets.imu(s)
-
-    def _warm_up_imu(self) -> None:
-        """Compile (or load) the IMU kernel now, not at the first sample: one call on scratch arrays, rotors at
-        rest (no draw from the noise stream, no state changed)."""
-        import numpy as np
-        v = self.vibration
-        scratch = tuple(a.copy() for a in v._args)
-        sensor_kernel.compiled(sensor_kernel.imu_vib_sample)(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,) * v.n, np.zeros(12), 0,
-                                                             np.zeros(5), np.zeros(6), *scratch, np.zeros(6))
-
-    def _imu_compiled(self, t_us, accel_frd, gyro_frd, rotor_rad_s, c) -> ImuSample:
-        """:meth:`imu` with vibration in one compiled call (:func:`sitl.sensor_kernel.imu_vib_sample`): the
-        same draws and arithmetic; the biases then live in an array (``gyro_bias`` / ``accel_bias`` are views)."""
-        k = self._imu_kernel
-        if k is None or self._imu_key is not c:
-            if k is None:
-                import numpy as np
-                self._imu_B = np.array(list(self.gyro_bias) + list(self.accel_bias), dtype=np.float64)
-                self.gyro_bias, self.accel_bias = self._imu_B[0:3], self._imu_B[3:6]
-                self._imu_out = np.zeros(6)
-                k = self._imu_kernel = sensor_kernel.compiled(sensor_kernel.imu_vib_sample)
-            import numpy as np
-            self._imu_C = np.array([c[2], c[3], c[4], c[5], c[1]])
-            self._imu_key = c
-        nz, ni = self.noise.take_array(12)
-        out = self._imu_out
-        k(accel_frd[0], accel_frd[1], accel_frd[2], gyro_frd[0], gyro_frd[1], gyro_frd[2], tuple(rotor_rad_s),
-          nz, ni, self._imu_C, self._imu_B, *self.vibration._args, out)
-        v = out.tolist()
-        s = ImuSample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
         return s if self.offsets is None else self.offsets.imu(s)
 
     def gps_due(self, t_us: int) -> bool:
