@@ -173,12 +173,18 @@ class Simulation:
         x, t = self.x, self.t_us
         s = self.sensors
         acc = self.dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
-        imu = s.imu(t, acc, (x[10], x[11], x[12]), x[13:])     # rotor speeds: the IMU's vibration
+        fused = s.imu_esc(t, acc, tuple(x[10:]), self._esc_k(), ESC_NO_LOAD_CURRENT_A, self._esc_w_idle) \
+            if self.dyn.compiled else None
+        if fused is None:
+            imu = s.imu(t, acc, (x[10], x[11], x[12]), x[13:])     # rotor speeds: the IMU's vibration
+        else:
+            imu = fused[0]                                          # the same sample, with the ESC values
         pos = (x[0], x[1], x[2])
         gps = s.gps(t, pos, self.dyn.vel_ned(x) if s.gps_due(t) else None)
         baro = s.baro(t, pos)
         mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos)
-        return SensorFrame(t, imu, gps, baro, mag, self.esc_telemetry())
+        return SensorFrame(t, imu, gps, baro, mag, self.esc_telemetry() if fused is None else
+                           self._esc_sample(x[13:], fused[1], fused[2]))
 
     def esc_telemetry(self) -> EscSample:
         """ESC telemetry now: each rotor's speed and the current its ESC draws.
@@ -195,13 +201,21 @@ class Simulation:
         EscSample
             ``t_us`` now, us; rotor speeds, rad/s; ESC currents, A (rotor order).
         """
-        k = self._esc_kmn / (0.7 * max(self.voltage_v, 1.0))
+        k = self._esc_k()
         i0, w_idle = ESC_NO_LOAD_CURRENT_A, self._esc_w_idle
         om = self.x[13:]
-        n, out = len(om), self._esc_out
+        out = self._esc_out
         # round(v, 1) / round(v, 2) bit for bit, without round()'s decimal-string round trip (sitl.sensor_kernel)
         slow = self._esc_kernel(tuple(om) if self.dyn.compiled else om, k, i0, w_idle, out)
-        v = out.tolist() if self.dyn.compiled else out
+        return self._esc_sample(om, out.tolist() if self.dyn.compiled else out, slow)
+
+    def _esc_k(self) -> float:
+        """The ESC current model's current per cubed speed at the pack voltage now, A s^3/rad^3."""
+        return self._esc_kmn / (0.7 * max(self.voltage_v, 1.0))
+
+    def _esc_sample(self, om, v, slow) -> EscSample:
+        """The EscSample of :func:`sitl.sensor_kernel.esc_values`' output ``v`` for rotor speeds ``om``."""
+        n = len(om)
         if slow:                                        # a value near a rounding tie
             return EscSample(self.t_us, tuple([round_fixed(w, 1, 10.0) for w in om]),
                              tuple([round_fixed(c, 2, 100.0) for c in v[2 * n:3 * n]]))

@@ -1,7 +1,12 @@
 """The compiled path of :meth:`sitl.sensors.Sensors.imu` when the IMU has rotor vibration: one call of
-:func:`sitl.sensor_kernel.imu_vib_sample` per sample instead of the per-axis Python arithmetic and a second
-kernel call for the vibration.  The same draws from the noise stream in the same order and the same arithmetic
-in the same order: the samples are bit for bit those of the Python path (tests/unit/test_sensor_kernel.py).
+:func:`sitl.sensor_kernel.imu_vib_sample` per sample (or of :func:`sitl.sensor_kernel.imu_esc_sample`, which
+also computes the ESC telemetry values) instead of the per-axis Python arithmetic and separate kernel calls.
+The same draws from the noise stream in the same order and the same arithmetic in the same order: the samples
+are bit for bit those of the Python path (tests/unit/test_sensor_kernel.py, tests/unit/test_sim_compiled.py).
+
+The IMU biases and the vibration's state live in two packed arrays (``F`` float, ``Z`` complex; layout
+:data:`sitl.sensor_kernel.F_SIZE`); ``Sensors.gyro_bias`` / ``accel_bias`` and the vibration's arrays
+(``RotorVibration.phase`` and its kernel arguments) are views of them, so every path reads one state.
 """
 from __future__ import annotations
 
@@ -9,34 +14,59 @@ import numpy as np
 
 from autopilot.messages import ImuSample
 
-from . import sensor_kernel
+from . import sensor_kernel as SK
 
 
-def warm_up(vibration) -> None:
-    """Compile (or load) the IMU kernel now, not at the first sample: one call on scratch arrays, rotors at rest
-    (no draw from any noise stream, no state changed).
+def setup(sensors) -> None:
+    """Pack the IMU biases and the vibration's state into the kernel arrays, and compile (or load) the kernels
+    now, not at the first sample (one call each on scratch arrays, rotors at rest: no draw, no state change).
 
     Parameters
     ----------
-    vibration : RotorVibration
-        The IMU's (compiled) rotor vibration (:class:`sitl.sensor_models.RotorVibration`).
+    sensors : Sensors
+        A sensor set whose ``vibration`` is compiled (:class:`sitl.sensor_models.RotorVibration`).
     """
-    scratch = tuple(a.copy() for a in vibration._args)
-    sensor_kernel.compiled(sensor_kernel.imu_vib_sample)(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, (0.0,) * vibration.n,
-                                                         np.zeros(12), 0, np.zeros(5), np.zeros(6), *scratch,
-                                                         np.zeros(6))
+    s, v = sensors, sensors.vibration
+    n = v.n
+    spins, ph, zs, oa, ob, oc, coef = v._args
+    F = np.zeros(SK.F_SIZE + 2 * n)
+    F[SK.F_B:SK.F_B + 6] = list(s.gyro_bias) + list(s.accel_bias)
+    F[SK.F_COEF:SK.F_COEF + 4] = coef
+    F[SK.F_SPINS:SK.F_SPINS + n] = spins
+    F[SK.F_SPINS + n:SK.F_SPINS + 2 * n] = ph
+    Z = np.concatenate((zs, oa, ob, oc))
+    v._args = (F[SK.F_SPINS:SK.F_SPINS + n], F[SK.F_SPINS + n:SK.F_SPINS + 2 * n], Z[0:n], Z[n:2 * n],
+               Z[2 * n:3 * n], Z[3 * n:4 * n], F[SK.F_COEF:SK.F_COEF + 4])
+    v.phase = v._args[1]
+    s.gyro_bias, s.accel_bias = F[SK.F_B:SK.F_B + 3], F[SK.F_B + 3:SK.F_B + 6]
+    s._imu_F, s._imu_Z = F, Z
+    s._imu_C = F[SK.F_C:SK.F_C + 5]
+    s._imu_B = F[SK.F_B:SK.F_B + 6]
+    s._imu_out = np.zeros(6 + 3 * n)
+    s._imu_out6 = s._imu_out[0:6]
+    s._imu_kernel = SK.compiled(SK.imu_vib_sample)
+    s._imu_esc_kernel = SK.compiled(SK.imu_esc_sample)
+    s._imu_key = None
+    Fs, Zs = F.copy(), Z.copy()
+    rest = (0.0,) * n
+    args = (Fs[SK.F_SPINS:SK.F_SPINS + n], Fs[SK.F_SPINS + n:], Zs[0:n], Zs[n:2 * n], Zs[2 * n:3 * n], Zs[3 * n:],
+            Fs[SK.F_COEF:SK.F_COEF + 4])
+    s._imu_kernel(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rest, np.zeros(12), 0, Fs[0:5], Fs[5:11], *args, np.zeros(6))
+    s._imu_esc_kernel(0.0, 0.0, 0.0, (0.0,) * (3 + n), np.zeros(12), 0, Fs, Zs, 0.0, 0.0, 1.0, np.zeros(6 + 3 * n))
+
+
+def _coeffs(s, c) -> None:
+    s._imu_C[:] = (c[2], c[3], c[4], c[5], c[1])
+    s._imu_key = c
 
 
 def imu_compiled(sensors, t_us: int, accel_frd, gyro_frd, rotor_rad_s, c) -> ImuSample:
     """:meth:`sitl.sensors.Sensors.imu` with its vibration, in one compiled call.
 
-    On the first call the biases move into a float array (``sensors.gyro_bias`` / ``accel_bias`` become views
-    of it); the noise coefficients are packed once per ``c``.
-
     Parameters
     ----------
     sensors : Sensors
-        The sensor set (its preset, noise stream, biases, vibration and offsets).
+        The sensor set (its preset, noise stream, packed state from :func:`setup`, offsets).
     t_us : int
         Current simulation time, us.
     accel_frd : sequence of 3 float
@@ -54,22 +84,52 @@ def imu_compiled(sensors, t_us: int, accel_frd, gyro_frd, rotor_rad_s, c) -> Imu
     ImuSample
     """
     s = sensors
-    k = s._imu_kernel
-    if k is None or s._imu_key is not c:
-        if k is None:
-            s._imu_B = np.array(list(s.gyro_bias) + list(s.accel_bias), dtype=np.float64)
-            s.gyro_bias, s.accel_bias = s._imu_B[0:3], s._imu_B[3:6]
-            s._imu_out = np.zeros(6)
-            k = s._imu_kernel = sensor_kernel.compiled(sensor_kernel.imu_vib_sample)
-        s._imu_C = np.array([c[2], c[3], c[4], c[5], c[1]])
-        s._imu_key = c
+    if s._imu_key is not c:
+        _coeffs(s, c)
     nz, ni = s.noise.take_array(12)
-    out = s._imu_out
-    k(accel_frd[0], accel_frd[1], accel_frd[2], gyro_frd[0], gyro_frd[1], gyro_frd[2], tuple(rotor_rad_s),
-      nz, ni, s._imu_C, s._imu_B, *s.vibration._args, out)
+    out = s._imu_out6
+    s._imu_kernel(accel_frd[0], accel_frd[1], accel_frd[2], gyro_frd[0], gyro_frd[1], gyro_frd[2],
+                  tuple(rotor_rad_s), nz, ni, s._imu_C, s._imu_B, *s.vibration._args, out)
     v = out.tolist()
     sample = ImuSample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
     return sample if s.offsets is None else s.offsets.imu(sample)
 
 
-__all__ = ["imu_compiled", "warm_up"]
+def imu_esc(sensors, t_us: int, accel_frd, rates_rotors, k: float, i0: float, w_idle: float):
+    """The IMU sample (as :func:`imu_compiled`) and the ESC telemetry values in one compiled call.
+
+    Parameters
+    ----------
+    sensors : Sensors
+        As :func:`imu_compiled`.
+    t_us : int
+        Current simulation time, us.
+    accel_frd : sequence of 3 float
+        True specific force, body FRD, m/s^2.
+    rates_rotors : tuple of 3 + n float
+        True body rate (FRD, rad/s), then the rotor speeds (rad/s): the state's ``x[10:]``.
+    k, i0, w_idle : float
+        The ESC current model's constants (:func:`sitl.sensor_kernel.esc_values`).
+
+    Returns
+    -------
+    imu : ImuSample
+    esc : list of 3 n float
+        :func:`sitl.sensor_kernel.esc_values`' output (rounded speeds, rounded currents, unrounded currents).
+    slow : int
+        Number of ESC values left unrounded (round them with ``round``).
+    """
+    s = sensors
+    c = s.imu_coeffs()
+    if s._imu_key is not c:
+        _coeffs(s, c)
+    nz, ni = s.noise.take_array(12)
+    out = s._imu_out
+    slow = s._imu_esc_kernel(accel_frd[0], accel_frd[1], accel_frd[2], rates_rotors, nz, ni, s._imu_F, s._imu_Z,
+                             k, i0, w_idle, out)
+    v = out.tolist()
+    sample = ImuSample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
+    return (sample if s.offsets is None else s.offsets.imu(sample)), v[6:], slow
+
+
+__all__ = ["imu_compiled", "imu_esc", "setup"]

@@ -37,7 +37,7 @@ def compiled(fn):
     Parameters
     ----------
     fn : callable
-        :func:`vibration_sample`, :func:`imu_vib_sample` or :func:`esc_values`.
+        :func:`vibration_sample`, :func:`imu_vib_sample`, :func:`imu_esc_sample` or :func:`esc_values`.
 
     Returns
     -------
@@ -108,6 +108,7 @@ def vibration_sample(dt_s, rotor, spins, ph, zs, oa, ob, oc, coef):
     return (ka * axy.real, ka * axy.imag, kz * az), (kg * gxy.real, kg * gxy.imag, kgz * gz)
 
 
+@_jitable
 def imu_vib_sample(ax, ay, az, gx, gy, gz, rotor, nz, ni, C, B, spins, ph, zs, oa, ob, oc, coef, out):
     """One IMU sample with rotor vibration (:meth:`sitl.sensors.Sensors.imu`'s arithmetic, in its order).
 
@@ -164,6 +165,7 @@ def _round_fast(x, scale):
     return x, 1
 
 
+@_jitable
 def esc_values(om, k, i0, w_idle, out):
     """ESC telemetry values (:meth:`sitl.lockstep.Simulation.esc_telemetry`): speeds to 0.1 rad/s, currents to
     0.01 A.
@@ -203,4 +205,45 @@ def esc_values(om, k, i0, w_idle, out):
     return slow
 
 
-__all__ = ["compiled", "esc_values", "imu_vib_sample", "vibration_sample"]
+#: layout of the packed float array of :func:`imu_esc_sample` (then ``spins`` and ``ph``, n each)
+F_C, F_B, F_COEF, F_SPINS, F_SIZE = 0, 5, 11, 15, 15
+
+
+def imu_esc_sample(ax, ay, az, R, nz, ni, F, Z, k, i0, w_idle, out):
+    """The IMU sample with vibration (:func:`imu_vib_sample`) and the ESC values (:func:`esc_values`) in one
+    call, on packed arrays (fewer arguments: the call's cost is mostly the arguments' unboxing).
+
+    Parameters
+    ----------
+    ax, ay, az : float
+        True specific force, body FRD, m/s^2.
+    R : tuple of 3 + n float
+        True body rate, FRD, rad/s, then the rotor speeds, rad/s (the state's ``x[10:]``).
+    nz : float array
+        Standard-normal samples; ``nz[ni:ni + 12]`` are this sample's draws.
+    ni : int
+        Index of the first draw in ``nz``.
+    F : float array, :data:`F_SIZE` + 2 n
+        ``C`` (5) and ``B`` (6, updated) of :func:`imu_vib_sample`, the vibration's ``coef`` (4), its ``spins``
+        (n) and phases ``ph`` (n, updated).
+    Z : complex array, 4 n
+        The vibration's phasors ``zs`` (updated), then ``oa``, ``ob``, ``oc``.
+    k, i0, w_idle : float
+        :func:`esc_values`' constants (A s^3/rad^3, A, rad/s).
+    out : float array, 6 + 3 n
+        Output: the IMU sample (specific force m/s^2, rate rad/s, FRD), then :func:`esc_values`' output.
+
+    Returns
+    -------
+    int
+        :func:`esc_values`' count of values left unrounded.
+    """
+    n = len(Z) // 4
+    rot = R[3:]
+    imu_vib_sample(ax, ay, az, R[0], R[1], R[2], rot, nz, ni, F[F_C:F_C + 5], F[F_B:F_B + 6],
+                   F[F_SPINS:F_SPINS + n], F[F_SPINS + n:F_SPINS + 2 * n], Z[0:n], Z[n:2 * n], Z[2 * n:3 * n],
+                   Z[3 * n:4 * n], F[F_COEF:F_COEF + 4], out[0:6])
+    return esc_values(rot, k, i0, w_idle, out[6:])
+
+
+__all__ = ["compiled", "esc_values", "imu_esc_sample", "imu_vib_sample", "vibration_sample"]

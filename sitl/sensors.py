@@ -135,7 +135,7 @@ class Sensors:
         if rotor_spins is not None and (any(p.vib_accel_m_s2) or any(p.vib_gyro_rad_s)):
             self.vibration = RotorVibration(rotor_spins, rotor_speed_max_rad_s, p.vib_accel_m_s2, p.vib_gyro_rad_s, noise)
             if self.vibration.compiled:
-                sensor_imu.warm_up(self.vibration)
+                sensor_imu.setup(self)
         self._field_at = (0.0, 0.0)               # where (N, E about home, m) the field was last evaluated
         self.field_ned = field_ned_gauss(*home_lla)
         self._next_gps = 0
@@ -166,6 +166,48 @@ class Sensors:
         else:
             self.failures[sensor] = mode
 
+    def imu_coeffs(self) -> tuple:
+        """The IMU's noise coefficients for the current preset and interval (computed once per preset and interval).
+
+        Returns
+        -------
+        tuple
+            ``(preset, dt s, gyro white-noise sigma rad/s, accel white-noise sigma m/s^2, gyro bias walk per
+            sample rad/s, accel bias walk per sample m/s^2)``.
+        """
+        p, dt = self.p, self.dt_imu
+        c = self._imu_coeffs
+        if c[0] is not p or c[1] != dt:            # per preset and interval (the same expressions, kept)
+            c = self._imu_coeffs = (p, dt, p.gyro_noise_density * math.sqrt(p.imu_rate_hz),
+                                    p.accel_noise_density * math.sqrt(p.imu_rate_hz),
+                                    p.gyro_bias_rw * math.sqrt(dt), p.accel_bias_rw * math.sqrt(dt))
+        return c
+
+    def imu_esc(self, t_us: int, accel_frd, rates_rotors, k: float, i0: float, w_idle: float):
+        """:meth:`imu` and the ESC telemetry values in one compiled call (:func:`sitl.sensor_imu.imu_esc`), or None
+        when this IMU has no compiled path (no rotor vibration, or numba off): then call :meth:`imu`.
+
+        Parameters
+        ----------
+        t_us : int
+            Current simulation time, us.
+        accel_frd : sequence of 3 float
+            True specific force, body FRD, m/s^2.
+        rates_rotors : tuple of 3 + n float
+            True body rate (FRD, rad/s), then the rotor speeds (rad/s).
+        k, i0, w_idle : float
+            The ESC current model's constants (:func:`sitl.sensor_kernel.esc_values`).
+
+        Returns
+        -------
+        tuple or None
+            ``(ImuSample, ESC values, count of values left unrounded)``, or None.
+        """
+        vib = self.vibration
+        if vib is None or not vib.compiled:
+            return None
+        return sensor_imu.imu_esc(self, t_us, accel_frd, rates_rotors, k, i0, w_idle)
+
     def imu(self, t_us: int, accel_frd, gyro_frd, rotor_rad_s=None) -> ImuSample:
         """One IMU sample: truth plus bias (random walk) plus white noise plus rotor vibration.
 
@@ -184,12 +226,7 @@ class Sensors:
         -------
         ImuSample
         """
-        p, dt = self.p, self.dt_imu
-        c = self._imu_coeffs
-        if c[0] is not p or c[1] != dt:            # per preset and interval (the same expressions, kept)
-            c = self._imu_coeffs = (p, dt, p.gyro_noise_density * math.sqrt(p.imu_rate_hz),
-                                    p.accel_noise_density * math.sqrt(p.imu_rate_hz),
-                                    p.gyro_bias_rw * math.sqrt(dt), p.accel_bias_rw * math.sqrt(dt))
+        c = self.imu_coeffs()
         sg, sa, rwg, rwa = c[2], c[3], c[4], c[5]
         vib = self.vibration
         if vib is not None and vib.compiled and rotor_rad_s is not None:
@@ -206,7 +243,7 @@ class Sensors:
         ax, ay, az = accel_frd[0] + ab[0] + sa * n[6], accel_frd[1] + ab[1] + sa * n[7], accel_frd[2] + ab[2] + sa * n[8]
         gx, gy, gz = gyro_frd[0] + gb[0] + sg * n[9], gyro_frd[1] + gb[1] + sg * n[10], gyro_frd[2] + gb[2] + sg * n[11]
         if self.vibration is not None and rotor_rad_s is not None:
-            va, vg = self.vibration.sample(dt, rotor_rad_s)
+            va, vg = self.vibration.sample(c[1], rotor_rad_s)
             ax, ay, az = ax + va[0], ay + va[1], az + va[2]
             gx, gy, gz = gx + vg[0], gy + vg[1], gz + vg[2]
         s = ImuSample(t_us, (ax, ay, az), (gx, gy, gz))
