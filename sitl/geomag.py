@@ -166,3 +166,30 @@ def field_ned_gauss(lat_deg: float, lon_deg: float, alt_m: float = 0.0, year: fl
     """
     n, e, d = field_ned_nt(lat_deg, lon_deg, alt_m, year)
     return (n * 1e-5, e * 1e-5, d * 1e-5)
+
+
+# Earth magnetic field at home as it was before the field came from sitl.geomag (kept for callers)
+MAG_STRENGTH_GAUSS = 0.48
+MAG_INCLINATION_DEG = 63.0
+MAG_DECLINATION_DEG = 3.0
+
+
+def earth_field_ned(strength=MAG_STRENGTH_GAUSS, incl_deg=MAG_INCLINATION_DEG, decl_deg=MAG_DECLINATION_DEG):
+    """Earth magnetic field vector from strength, inclination and declination.
+
+    Parameters
+    ----------
+    strength : float
+        Field strength, gauss.
+    incl_deg : float
+        Inclination (dip), deg, positive pointing down.
+    decl_deg : float
+        Declination, deg, east of true north.
+
+    Returns
+    -------
+    tuple of 3 float
+        Field, NED, gauss.
+    """
+    i, d = math.radians(incl_deg), math.radians(decl_deg)
+    return (strength * math.cos(i) * math.cos(d), strength * math.cos(i) * math.sin(d), strength * math.sin(i))

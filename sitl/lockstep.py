@@ -21,7 +21,7 @@ from .battery import BatteryModel
 from .dynamics import Dynamics
 from .environment import Noise, Wind
 from .faults import FaultKind, MotorFault
-from . import sensor_kernel
+from . import sensor_imu, sensor_kernel
 from .sensor_models import round_fixed
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
@@ -173,12 +173,11 @@ class Simulation:
         x, t = self.x, self.t_us
         s = self.sensors
         acc = self.dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
-        fused = s.imu_esc(t, acc, tuple(x[10:]), self._esc_k(), ESC_NO_LOAD_CURRENT_A, self._esc_w_idle) \
-            if self.dyn.compiled else None
-        if fused is None:
-            imu = s.imu(t, acc, (x[10], x[11], x[12]), x[13:])     # rotor speeds: the IMU's vibration
-        else:
-            imu = fused[0]                                          # the same sample, with the ESC values
+        vib = s.vibration                                           # compiled: IMU + ESC values in one call
+        fused = sensor_imu.imu_esc(s, t, acc, tuple(x[10:]), self._esc_k(), ESC_NO_LOAD_CURRENT_A, self._esc_w_idle) \
+            if self.dyn.compiled and vib is not None and vib.compiled else None
+        # rotor speeds: the IMU's vibration (the fused call's sample is this very sample)
+        imu = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]) if fused is None else fused[0]
         pos = (x[0], x[1], x[2])
         gps = s.gps(t, pos, self.dyn.vel_ned(x) if s.gps_due(t) else None)
         baro = s.baro(t, pos)

@@ -26,37 +26,13 @@ from autopilot.messages import BaroSample, GpsSample, ImuSample, MagSample
 
 from .environment import Noise
 from . import sensor_imu
-from .geomag import field_ned_gauss
+from .geomag import (MAG_DECLINATION_DEG, MAG_INCLINATION_DEG, MAG_STRENGTH_GAUSS,  # noqa: F401 (re-exported)
+                     earth_field_ned, field_ned_gauss)
 from .sensor_models import GaussMarkov3, RotorVibration
 from .sensor_presets import PRESETS, SensorPreset
 
-# Earth magnetic field at home as it was before the field came from sitl.geomag (kept for callers)
-MAG_STRENGTH_GAUSS = 0.48
-MAG_INCLINATION_DEG = 63.0
-MAG_DECLINATION_DEG = 3.0
 #: the magnetometer's field is re-evaluated at the true position once the vehicle is this far away, m
 MAG_FIELD_REEVAL_M = 1000.0
-
-
-def earth_field_ned(strength=MAG_STRENGTH_GAUSS, incl_deg=MAG_INCLINATION_DEG, decl_deg=MAG_DECLINATION_DEG):
-    """Earth magnetic field vector from strength, inclination and declination.
-
-    Parameters
-    ----------
-    strength : float
-        Field strength, gauss.
-    incl_deg : float
-        Inclination (dip), deg, positive pointing down.
-    decl_deg : float
-        Declination, deg, east of true north.
-
-    Returns
-    -------
-    tuple of 3 float
-        Field, NED, gauss.
-    """
-    i, d = math.radians(incl_deg), math.radians(decl_deg)
-    return (strength * math.cos(i) * math.cos(d), strength * math.cos(i) * math.sin(d), strength * math.sin(i))
 
 
 #: UTC of simulation time 0 (2026-01-01T00:00:00Z), us since the Unix epoch: the simulated GPS time
@@ -182,31 +158,6 @@ class Sensors:
                                     p.accel_noise_density * math.sqrt(p.imu_rate_hz),
                                     p.gyro_bias_rw * math.sqrt(dt), p.accel_bias_rw * math.sqrt(dt))
         return c
-
-    def imu_esc(self, t_us: int, accel_frd, rates_rotors, k: float, i0: float, w_idle: float):
-        """:meth:`imu` and the ESC telemetry values in one compiled call (:func:`sitl.sensor_imu.imu_esc`), or None
-        when this IMU has no compiled path (no rotor vibration, or numba off): then call :meth:`imu`.
-
-        Parameters
-        ----------
-        t_us : int
-            Current simulation time, us.
-        accel_frd : sequence of 3 float
-            True specific force, body FRD, m/s^2.
-        rates_rotors : tuple of 3 + n float
-            True body rate (FRD, rad/s), then the rotor speeds (rad/s).
-        k, i0, w_idle : float
-            The ESC current model's constants (:func:`sitl.sensor_kernel.esc_values`).
-
-        Returns
-        -------
-        tuple or None
-            ``(ImuSample, ESC values, count of values left unrounded)``, or None.
-        """
-        vib = self.vibration
-        if vib is None or not vib.compiled:
-            return None
-        return sensor_imu.imu_esc(self, t_us, accel_frd, rates_rotors, k, i0, w_idle)
 
     def imu(self, t_us: int, accel_frd, gyro_frd, rotor_rad_s=None) -> ImuSample:
         """One IMU sample: truth plus bias (random walk) plus white noise plus rotor vibration.
