@@ -632,24 +632,23 @@ class FlightStack:
 
     def _inner_loops(self, dt, q, rate, q_sp, thrust, landed) -> None:
         """Attitude and rate control and allocation (every tick)."""
-        cmd = self.commander
-        if self._rate_override is not None:
-            rate_sp = self._rate_override
-        else:
+        rate_sp = self._rate_override
+        if rate_sp is None:
             rate_sp = self.att.update(q, q_sp, self._yaw_ff)
         self.att_sp_q = q_sp
         self.rate_sp = rate_sp
-        torque = self.rate.update(rate, rate_sp, dt, landed and cmd.mode != _OFFBOARD, self.sat_pos, self.sat_neg)
-        self.torque = torque
+        self.torque = torque = self.rate.update(rate, rate_sp, dt, landed and self.commander.mode != _OFFBOARD,
+                                                self.sat_pos, self.sat_neg)
         self.thrust_norm = thrust
+        t0, t1, t2 = torque
         if self._tick_params[3]:               # MC_BAT_SCALE_EN (PX4 mc_rate_control: effort scaled by the voltage)
             s = self.battery.scale
-            torque, thrust = (torque[0] * s, torque[1] * s, torque[2] * s), thrust * s
-        alloc = self.mixer.allocate(torque[0], torque[1], torque[2], thrust)
-        self.sat_pos = alloc.saturated_pos[:3]
-        self.sat_neg = alloc.saturated_neg[:3]
-        self._thrust_alloc = thrust - alloc.unallocated[3]
-        self.motors = apply_thrust_curve(alloc.motors, self._thr_mdl_fac)     # THR_MDL_FAC output stage
+            t0, t1, t2, thrust = t0 * s, t1 * s, t2 * s, thrust * s
+        motors, sat_pos, sat_neg, unallocated = self.mixer.allocate(t0, t1, t2, thrust)     # an Allocation
+        self.sat_pos = sat_pos[:3]
+        self.sat_neg = sat_neg[:3]
+        self._thrust_alloc = thrust - unallocated[3]
+        self.motors = apply_thrust_curve(motors, self._thr_mdl_fac)     # THR_MDL_FAC output stage
 
     # ----------------------------------------------------------------- control helpers
     def _position(self, dt, pos, vel, pos_sp, vel_sp, acc_sp, yaw_sp, yaw_rate_sp=NAN):

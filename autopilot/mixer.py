@@ -28,7 +28,8 @@ that motor's output is 0; yaw, mixed last, is what gives way.
 """
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from typing import NamedTuple
 
 import numpy as np
 
@@ -47,9 +48,8 @@ PARAMS = (
 )
 
 
-@dataclass(frozen=True, slots=True)
-class Allocation:
-    """Result of one allocation: rotor commands and the axes that saturated.
+class Allocation(NamedTuple):
+    """Result of one allocation: rotor commands and the axes that saturated (a NamedTuple: one per control tick).
 
     Attributes
     ----------
@@ -106,6 +106,37 @@ def _desaturate(sp, vec, lo=0.0, hi=1.0, reduce_only=False):
 
 _NO_SAT = (False, False, False, False)
 _ZERO4 = (0.0, 0.0, 0.0, 0.0)
+_new_tuple = tuple.__new__
+
+
+def mix_kernel(rows):
+    """A function ``(roll, pitch, yaw, thrust) -> tuple of rotor commands`` for fixed allocation rows.
+
+    Each rotor's command is ``roll * r + pitch * p + thrust * t + yaw * y`` (this order, left to right: the
+    same rounding as the generic row loop) with the row's coefficients written into the function as float
+    literals (``repr`` round-trips a double exactly): no loop, no tuple unpacking, no attribute reads at
+    250 Hz.  Rows with a non-finite coefficient get the generic loop.
+
+    Parameters
+    ----------
+    rows : sequence of (float, float, float, float)
+        Per rotor: roll, pitch, thrust, yaw coefficients of the normalised allocation matrix.
+
+    Returns
+    -------
+    callable
+        ``kernel(roll, pitch, yaw, thrust) -> tuple of float`` (unclipped rotor commands, rotor order).
+    """
+    rows = tuple(tuple(float(v) for v in row) for row in rows)
+    if not rows or not all(math.isfinite(v) for row in rows for v in row):
+        def kernel(roll, pitch, yaw, thrust):
+            return tuple([roll * r + pitch * p + thrust * t + yaw * y for r, p, t, y in rows])
+        return kernel
+    terms = ", ".join(f"roll * ({r!r}) + pitch * ({p!r}) + thrust * ({t!r}) + yaw * ({y!r})" for r, p, t, y in rows)
+    src = f"def kernel(roll, pitch, yaw, thrust):\n    return ({terms},)\n"
+    scope: dict = {}
+    exec(compile(src, "<mixer kernel>", "exec"), scope)          # noqa: S102 - our own literals only
+    return scope["kernel"]
 
 
 class Mixer:
@@ -155,6 +186,7 @@ class Mixer:
         cols = [tuple(float(v) for v in self.mix[:, j]) for j in range(4)]
         self._roll, self._pitch, self._yaw, self._thrust = cols
         self._rows = tuple(zip(self._roll, self._pitch, self._thrust, self._yaw))   # per rotor: r, p, t, y
+        self._mix_rows = mix_kernel(self._rows)
         self._bn = [tuple(float(v) for v in self.B_norm[i, :]) for i in range(4)]
         self._scale = scale
         self.airmode = 0                                  # MC_AIRMODE (0 off, 1 roll/pitch)
@@ -189,6 +221,7 @@ class Mixer:
         self.mix = mix
         self._roll, self._pitch, self._yaw, self._thrust = [tuple(float(v) for v in mix[:, j]) for j in range(4)]
         self._rows = tuple(zip(self._roll, self._pitch, self._thrust, self._yaw))
+        self._mix_rows = mix_kernel(self._rows)
         bn = np.diag(1.0 / np.where(self._scale > 0, self._scale, 1.0)) @ B
         self._bn = [tuple(float(v) for v in bn[i, :]) for i in range(4)]
 
@@ -214,10 +247,10 @@ class Mixer:
         """
         if not (roll == roll and pitch == pitch and yaw == yaw and thrust == thrust):   # NaN guard
             raise ValueError(f"mixer input not finite: roll={roll} pitch={pitch} yaw={yaw} thrust={thrust}")
-        sp = [roll * r + pitch * p + thrust * t + yaw * y for r, p, t, y in self._rows]
+        sp = self._mix_rows(roll, pitch, yaw, thrust)       # roll*r + pitch*p + thrust*t + yaw*y per rotor
         if min(sp) >= 0.0 and max(sp) <= 1.0:
             # nothing saturates: the pseudo-inverse allocation is exact
-            return Allocation(tuple(sp), _NO_SAT, _NO_SAT, _ZERO4)
+            return _new_tuple(Allocation, (sp, _NO_SAT, _NO_SAT, _ZERO4))
         R, P, Y, T = self._roll, self._pitch, self._yaw, self._thrust
         sp = [roll * r + pitch * p + thrust * t for r, p, t in zip(R, P, T)]
         if self.airmode >= 1 or self.failed_index is not None:
@@ -236,7 +269,7 @@ class Mixer:
         got = [sum(b * m for b, m in zip(row, motors)) for row in self._bn]
         un = tuple(w - g for w, g in zip(want, got))
         eps = 1e-3
-        return Allocation(motors, tuple(u > eps for u in un), tuple(u < -eps for u in un), un)
+        return _new_tuple(Allocation, (motors, tuple(u > eps for u in un), tuple(u < -eps for u in un), un))
 
 
 def mixer_from_params(params, base: AirframeGeometry) -> Mixer:

@@ -138,12 +138,26 @@ class RateControl:
                kp[1] * e1 + integral[1] - kd[1] * d_filt[1] + kff[1] * s1,
                kp[2] * e2 + integral[2] - kd[2] * d_filt[2] + kff[2] * s2]
         if not landed:
-            for i, e in ((0, e0), (1, e1), (2, e2)):
-                ei = e
-                if (sat_pos[i] and ei > 0) or (sat_neg[i] and ei < 0):
-                    ei = 0.0
-                i_factor = max(0.0, 1.0 - (e / _I_FACTOR_RATE) ** 2)
-                v = integral[i] + i_factor * ki[i] * ei * dt_s
-                lim = ilim[i]
-                integral[i] = -lim if v < -lim else (lim if v > lim else v)
+            # the three axes written out (the same expressions; max(0.0, f) as a conditional, NaN -> 0.0 as max)
+            ei = e0
+            if (sat_pos[0] and ei > 0) or (sat_neg[0] and ei < 0):
+                ei = 0.0
+            f = 1.0 - (e0 / _I_FACTOR_RATE) ** 2
+            v = integral[0] + (f if f > 0.0 else 0.0) * ki[0] * ei * dt_s
+            lim = ilim[0]
+            integral[0] = -lim if v < -lim else (lim if v > lim else v)
+            ei = e1
+            if (sat_pos[1] and ei > 0) or (sat_neg[1] and ei < 0):
+                ei = 0.0
+            f = 1.0 - (e1 / _I_FACTOR_RATE) ** 2
+            v = integral[1] + (f if f > 0.0 else 0.0) * ki[1] * ei * dt_s
+            lim = ilim[1]
+            integral[1] = -lim if v < -lim else (lim if v > lim else v)
+            ei = e2
+            if (sat_pos[2] and ei > 0) or (sat_neg[2] and ei < 0):
+                ei = 0.0
+            f = 1.0 - (e2 / _I_FACTOR_RATE) ** 2
+            v = integral[2] + (f if f > 0.0 else 0.0) * ki[2] * ei * dt_s
+            lim = ilim[2]
+            integral[2] = -lim if v < -lim else (lim if v > lim else v)
         return out

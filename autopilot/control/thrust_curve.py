@@ -85,4 +85,10 @@ def apply_thrust_curve(motors, fac: float) -> tuple:
     """
     if not 0.0 < fac <= 1.0:
         return tuple(motors)
-    return tuple(thrust_to_command(m, fac) for m in motors)
+    # thrust_to_command per rotor, written out: its constants (the same expressions) computed once per call
+    b = 1.0 - fac
+    tmp1 = b / (2.0 * fac)
+    tmp2 = b * b / (4.0 * fac * fac)
+    sqrt = math.sqrt
+    return tuple([-tmp1 + sqrt(tmp2 + m / fac) if m > 0.0 else (tmp1 - sqrt(tmp2 - m / fac) if m < 0.0 else 0.0)
+                  for m in motors])
