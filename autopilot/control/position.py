@@ -43,6 +43,9 @@ PARAMS = (
 )
 
 
+_G_SQ = G ** 2
+
+
 def _clamp(v, lo, hi):
     return lo if v < lo else (hi if v > hi else v)
 
@@ -84,6 +87,9 @@ class PositionControl:
         self.hover = None
         self._vel_prev = None
         self._vel_dot = [0.0, 0.0, 0.0]
+        self._alpha_dt_s = self._alpha_lp_hz = None     # the (dt, MPC_VELD_LP) _alpha was computed for
+        self._alpha = 1.0
+        self._tilt_key = self._tilt_cos = self._tilt_sin = None   # cos, sin of tilt_max, kept while it repeats
         self.load(params)
 
     def load(self, p) -> None:
@@ -176,8 +182,10 @@ class PositionControl:
         up = self.vel_max_up if vel_limit_up is None else vel_limit_up
         dn = self.vel_max_dn if vel_limit_dn is None else vel_limit_dn
         vmax_xy = self.vel_max_xy if vel_limit_xy is None else vel_limit_xy
-        # 1. position P + feed-forward (the three axes written out; a NaN position axis flies the feed-forward,
-        # which is 0 when it is NaN too)
+        # the same expressions in the same order as the stepwise formulation (tests/unit/test_position_inline.py
+        # keeps it as the reference): axes written out, min/max/_clamp as conditionals with their argument order,
+        # cos/sin of the tilt limit and the derivative filter coefficient kept while their inputs repeat
+        # 1. position P + feed-forward (a NaN position axis flies the feed-forward, which is 0 when it is NaN too)
         kp = self.kpos
         ff0, ff1, ff2 = vel_sp_in[0], vel_sp_in[1], vel_sp_in[2]
         ff0 = 0.0 if ff0 != ff0 else ff0
@@ -192,79 +200,94 @@ class PositionControl:
         if h > vmax_xy > 0:
             v0 *= vmax_xy / h
             v1 *= vmax_xy / h
-        v2 = _clamp(v2, -up, dn)
-        vsp = (v0, v1, v2)
+        lo = -up
+        v2 = lo if v2 < lo else (dn if v2 > dn else v2)                  # _clamp(v2, -up, dn)
         # 2. velocity PID, D on the measured derivative
-        if self._vel_prev is None:
-            self._vel_prev = vel
+        vp = self._vel_prev
+        if vp is None:
+            vp = vel
+        vel0, vel1, vel2 = vel[0], vel[1], vel[2]
         vd = self._vel_dot
         if dt_s > 0:
-            alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * self.veld_lp)) if self.veld_lp > 0 else 1.0
-            vp = self._vel_prev
-            d = (vel[0] - vp[0]) / dt_s
+            lp = self.veld_lp
+            if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
+                self._alpha_dt_s, self._alpha_lp_hz = dt_s, lp
+                self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * lp)) if lp > 0 else 1.0
+            alpha = self._alpha
+            d = (vel0 - vp[0]) / dt_s
             vd[0] += alpha * (d - vd[0])
-            d = (vel[1] - vp[1]) / dt_s
+            d = (vel1 - vp[1]) / dt_s
             vd[1] += alpha * (d - vd[1])
-            d = (vel[2] - vp[2]) / dt_s
+            d = (vel2 - vp[2]) / dt_s
             vd[2] += alpha * (d - vd[2])
         self._vel_prev = vel
-        ev = (v0 - vel[0], v1 - vel[1], v2 - vel[2])
+        ev0, ev1, ev2 = v0 - vel0, v1 - vel1, v2 - vel2
         kvp, kvd, vi = self.kvp, self.kvd, self.vel_int
-        acc = [kvp[0] * ev[0] + vi[0] - kvd[0] * vd[0], kvp[1] * ev[1] + vi[1] - kvd[1] * vd[1],
-               kvp[2] * ev[2] + vi[2] - kvd[2] * vd[2]]
+        acc0 = kvp[0] * ev0 + vi[0] - kvd[0] * vd[0]
+        acc1 = kvp[1] * ev1 + vi[1] - kvd[1] * vd[1]
+        acc2 = kvp[2] * ev2 + vi[2] - kvd[2] * vd[2]
         a = acc_ff[0]
         if a == a:
-            acc[0] += a
+            acc0 += a
         a = acc_ff[1]
         if a == a:
-            acc[1] += a
+            acc1 += a
         a = acc_ff[2]
         if a == a:
-            acc[2] += a
-        self.acc_sp_z = acc[2]
+            acc2 += a
+        self.acc_sp_z = acc2
         # 3. acceleration -> thrust
-        bz = (-acc[0], -acc[1], G)
-        n = math.sqrt(bz[0] ** 2 + bz[1] ** 2 + bz[2] ** 2)
-        bz = (bz[0] / n, bz[1] / n, bz[2] / n)
+        b0, b1 = -acc0, -acc1
+        n = math.sqrt(b0 ** 2 + b1 ** 2 + _G_SQ)
+        b0, b1, b2 = b0 / n, b1 / n, G / n
         # tilt limit
-        cos_t = bz[2]
-        if cos_t < math.cos(self.tilt_max):
-            hxy = math.hypot(bz[0], bz[1])
-            s = math.sin(self.tilt_max)
-            bz = (bz[0] / hxy * s, bz[1] / hxy * s, math.cos(self.tilt_max))
+        tilt = self.tilt_max
+        if tilt != self._tilt_key:
+            self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
+        if b2 < self._tilt_cos:
+            hxy = math.hypot(b0, b1)
+            s = self._tilt_sin
+            b0, b1, b2 = b0 / hxy * s, b1 / hxy * s, self._tilt_cos
         hover = self.hover
-        coll = acc[2] * (hover / G) - hover
-        coll /= bz[2]
-        coll = min(coll, -self.thr_min)
-        thr = [bz[0] * coll, bz[1] * coll, bz[2] * coll]
+        coll = acc2 * (hover / G) - hover
+        coll /= b2
+        thr_min, thr_max = self.thr_min, self.thr_max
+        m = -thr_min
+        coll = m if m < coll else coll                                    # min(coll, -thr_min)
+        thr0, thr1, thr2 = b0 * coll, b1 * coll, b2 * coll
         # 4. saturation and anti-windup
         # vertical conditional integration
-        ez = ev[2]
-        if (thr[2] >= -self.thr_min and ez >= 0.0) or (thr[2] <= -self.thr_max and ez <= 0.0):
+        ez = ev2
+        if (thr2 >= -thr_min and ez >= 0.0) or (thr2 <= -thr_max and ez <= 0.0):
             ez = 0.0
         # vertical priority with a horizontal margin
-        thr_z = max(thr[2], -self.thr_max)
-        thr_max_xy_sq = self.thr_max ** 2 - thr_z ** 2
-        thr_xy_marg = self.xy_marg * self.thr_max
+        m = -thr_max
+        thr_z = m if m > thr2 else thr2                                   # max(thr2, -thr_max)
+        thr_max_xy_sq = thr_max ** 2 - thr_z ** 2
+        thr_xy_marg = self.xy_marg * thr_max
         if thr_max_xy_sq < thr_xy_marg ** 2:
             thr_max_xy_sq = thr_xy_marg ** 2
-            thr_z = -math.sqrt(max(self.thr_max ** 2 - thr_max_xy_sq, 0.0))
-        thr[2] = thr_z
-        thr_xy = math.hypot(thr[0], thr[1])
-        max_xy = math.sqrt(max(thr_max_xy_sq, 0.0))
+            m = thr_max ** 2 - thr_max_xy_sq
+            thr_z = -math.sqrt(m if not 0.0 > m else 0.0)                 # max(m, 0.0)
+        thr2 = thr_z
+        thr_xy = math.hypot(thr0, thr1)
+        max_xy = math.sqrt(thr_max_xy_sq if not 0.0 > thr_max_xy_sq else 0.0)
         if thr_xy > max_xy > 0:
-            thr[0] *= max_xy / thr_xy
-            thr[1] *= max_xy / thr_xy
+            thr0 *= max_xy / thr_xy
+            thr1 *= max_xy / thr_xy
         # horizontal tracking anti-windup
-        acc_prod = (thr[0] * (G / hover), thr[1] * (G / hover))
-        exy = [ev[0], ev[1]]
-        for i in range(2):
-            arw = 2.0 / self.kvp[i] if self.kvp[i] > 0 else 0.0
-            exy[i] -= arw * (acc[i] - acc_prod[i]) if (thr_xy > max_xy) else 0.0
-        self.vel_int[0] += exy[0] * self.kvi[0] * dt_s
-        self.vel_int[1] += exy[1] * self.kvi[1] * dt_s
-        self.vel_int[2] = _clamp(self.vel_int[2] + ez * self.kvi[2] * dt_s, -G, G)
-        return (thr[0], thr[1], thr[2]), (vsp[0], vsp[1], vsp[2])
+        g_hover = G / hover
+        if thr_xy > max_xy:
+            k = kvp[0]
+            ev0 -= (2.0 / k if k > 0 else 0.0) * (acc0 - thr0 * g_hover)
+            k = kvp[1]
+            ev1 -= (2.0 / k if k > 0 else 0.0) * (acc1 - thr1 * g_hover)
+        kvi = self.kvi
+        vi[0] += ev0 * kvi[0] * dt_s
+        vi[1] += ev1 * kvi[1] * dt_s
+        v = vi[2] + ez * kvi[2] * dt_s
+        vi[2] = -G if v < -G else (G if v > G else v)                     # _clamp(v, -G, G)
+        return (thr0, thr1, thr2), (v0, v1, v2)
 
 
 def thrust_to_attitude(thr_ned, yaw_sp_rad: float):

@@ -1,0 +1,164 @@
+"""The written-out position controller computes bit for bit what the stepwise formulation computes.
+
+:meth:`PositionControl.update` writes its axes out, replaces ``min``/``max``/``_clamp`` by conditionals with the
+same argument order and keeps ``cos``/``sin`` of the tilt limit and the derivative-filter coefficient while their
+inputs repeat (a speed measure, issue 15).  :class:`_Stepwise` below is the formulation it replaced (main
+50820ec, verbatim).  Random states, setpoints (NaN axes, saturating demands, tilt and thrust limits, changing dt
+and gains) must give identical floats (``float.hex``) in the outputs and in the state the next step reads.
+"""
+import math
+import random
+
+import pytest
+
+from autopilot.constants import GRAVITY_M_S2 as G
+from autopilot.control.position import PositionControl, _clamp
+from autopilot.param_table import build_registry
+
+NAN = float("nan")
+
+
+class _Stepwise(PositionControl):
+    """``PositionControl.update`` as of main 50820ec (the reference)."""
+
+    def update(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s, vel_limit_up=None, vel_limit_dn=None,
+               vel_limit_xy=None):
+        up = self.vel_max_up if vel_limit_up is None else vel_limit_up
+        dn = self.vel_max_dn if vel_limit_dn is None else vel_limit_dn
+        vmax_xy = self.vel_max_xy if vel_limit_xy is None else vel_limit_xy
+        # 1. position P + feed-forward (the three axes written out; a NaN position axis flies the feed-forward,
+        # which is 0 when it is NaN too)
+        kp = self.kpos
+        ff0, ff1, ff2 = vel_sp_in[0], vel_sp_in[1], vel_sp_in[2]
+        ff0 = 0.0 if ff0 != ff0 else ff0
+        ff1 = 0.0 if ff1 != ff1 else ff1
+        ff2 = 0.0 if ff2 != ff2 else ff2
+        ps0, ps1, ps2 = pos_sp[0], pos_sp[1], pos_sp[2]
+        v0 = ff0 if ps0 != ps0 else kp[0] * (ps0 - pos[0]) + ff0
+        v1 = ff1 if ps1 != ps1 else kp[1] * (ps1 - pos[1]) + ff1
+        v2 = ff2 if ps2 != ps2 else kp[2] * (ps2 - pos[2]) + ff2
+        # horizontal limit: keep the direction (position-error priority is implicit for small ff)
+        h = math.hypot(v0, v1)
+        if h > vmax_xy > 0:
+            v0 *= vmax_xy / h
+            v1 *= vmax_xy / h
+        v2 = _clamp(v2, -up, dn)
+        vsp = (v0, v1, v2)
+        # 2. velocity PID, D on the measured derivative
+        if self._vel_prev is None:
+            self._vel_prev = vel
+        vd = self._vel_dot
+        if dt_s > 0:
+            alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * self.veld_lp)) if self.veld_lp > 0 else 1.0
+            vp = self._vel_prev
+            d = (vel[0] - vp[0]) / dt_s
+            vd[0] += alpha * (d - vd[0])
+            d = (vel[1] - vp[1]) / dt_s
+            vd[1] += alpha * (d - vd[1])
+            d = (vel[2] - vp[2]) / dt_s
+            vd[2] += alpha * (d - vd[2])
+        self._vel_prev = vel
+        ev = (v0 - vel[0], v1 - vel[1], v2 - vel[2])
+        kvp, kvd, vi = self.kvp, self.kvd, self.vel_int
+        acc = [kvp[0] * ev[0] + vi[0] - kvd[0] * vd[0], kvp[1] * ev[1] + vi[1] - kvd[1] * vd[1],
+               kvp[2] * ev[2] + vi[2] - kvd[2] * vd[2]]
+        a = acc_ff[0]
+        if a == a:
+            acc[0] += a
+        a = acc_ff[1]
+        if a == a:
+            acc[1] += a
+        a = acc_ff[2]
+        if a == a:
+            acc[2] += a
+        self.acc_sp_z = acc[2]
+        # 3. acceleration -> thrust
+        bz = (-acc[0], -acc[1], G)
+        n = math.sqrt(bz[0] ** 2 + bz[1] ** 2 + bz[2] ** 2)
+        bz = (bz[0] / n, bz[1] / n, bz[2] / n)
+        # tilt limit
+        cos_t = bz[2]
+        if cos_t < math.cos(self.tilt_max):
+            hxy = math.hypot(bz[0], bz[1])
+            s = math.sin(self.tilt_max)
+            bz = (bz[0] / hxy * s, bz[1] / hxy * s, math.cos(self.tilt_max))
+        hover = self.hover
+        coll = acc[2] * (hover / G) - hover
+        coll /= bz[2]
+        coll = min(coll, -self.thr_min)
+        thr = [bz[0] * coll, bz[1] * coll, bz[2] * coll]
+        # 4. saturation and anti-windup
+        # vertical conditional integration
+        ez = ev[2]
+        if (thr[2] >= -self.thr_min and ez >= 0.0) or (thr[2] <= -self.thr_max and ez <= 0.0):
+            ez = 0.0
+        # vertical priority with a horizontal margin
+        thr_z = max(thr[2], -self.thr_max)
+        thr_max_xy_sq = self.thr_max ** 2 - thr_z ** 2
+        thr_xy_marg = self.xy_marg * self.thr_max
+        if thr_max_xy_sq < thr_xy_marg ** 2:
+            thr_max_xy_sq = thr_xy_marg ** 2
+            thr_z = -math.sqrt(max(self.thr_max ** 2 - thr_max_xy_sq, 0.0))
+        thr[2] = thr_z
+        thr_xy = math.hypot(thr[0], thr[1])
+        max_xy = math.sqrt(max(thr_max_xy_sq, 0.0))
+        if thr_xy > max_xy > 0:
+            thr[0] *= max_xy / thr_xy
+            thr[1] *= max_xy / thr_xy
+        # horizontal tracking anti-windup
+        acc_prod = (thr[0] * (G / hover), thr[1] * (G / hover))
+        exy = [ev[0], ev[1]]
+        for i in range(2):
+            arw = 2.0 / self.kvp[i] if self.kvp[i] > 0 else 0.0
+            exy[i] -= arw * (acc[i] - acc_prod[i]) if (thr_xy > max_xy) else 0.0
+        self.vel_int[0] += exy[0] * self.kvi[0] * dt_s
+        self.vel_int[1] += exy[1] * self.kvi[1] * dt_s
+        self.vel_int[2] = _clamp(self.vel_int[2] + ez * self.kvi[2] * dt_s, -G, G)
+        return (thr[0], thr[1], thr[2]), (vsp[0], vsp[1], vsp[2])
+
+
+def _h(v):
+    return tuple(float(x).hex() for x in v)
+
+
+def _state(c):
+    return (_h(c.vel_int), _h(c._vel_dot), _h(c._vel_prev or ()), float(c.acc_sp_z).hex(), float(c.hover).hex())
+
+
+def _vec(rng, scale, nan_p=0.15):
+    return tuple(NAN if rng.random() < nan_p else rng.uniform(-scale, scale) for _ in range(3))
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_written_out_update_is_bit_identical(seed):
+    rng = random.Random(seed)
+    over = {"MPC_TILTMAX_AIR": (45.0, 20.0, 70.0, 45.0)[seed], "MPC_THR_XY_MARG": (0.3, 0.0, 0.5, 0.3)[seed],
+            "MPC_VELD_LP": (5.0, 5.0, 0.0, 5.0)[seed], "MPC_XY_VEL_P_ACC": (2.4, 1.8, 2.4, 0.0)[seed]}
+    p = build_registry(over)
+    new, ref = PositionControl(p), _Stepwise(p)
+    for k in range(15000):
+        if k % 1000 == 999:
+            new.reset()
+            ref.reset()
+        if k % 700 == 350:
+            h = rng.uniform(0.2, 0.8)
+            new.update_hover_thrust(h)
+            ref.update_hover_thrust(h)
+        if k % 900 == 450:
+            t = math.radians(rng.uniform(20.0, 89.0))
+            new.tilt_max = ref.tilt_max = t
+        if k % 50 == 0:                       # a new random state now and then, a slow random walk between
+            pos, vel = _vec(rng, 50.0, 0.0), _vec(rng, rng.choice((0.2, 1.0, 15.0)), 0.0)
+        else:
+            vel = tuple(v + d for v, d in zip(vel, _vec(rng, 0.02, 0.0)))
+            pos = tuple(x + v * 0.008 for x, v in zip(pos, vel))
+        err = _vec(rng, rng.choice((0.1, 0.5, 3.0, 60.0)))          # small errors: no limit hides a rounding
+        pos_sp = tuple(a + b for a, b in zip(pos, err))
+        vel_sp = _vec(rng, rng.choice((0.1, 1.0, 20.0)))
+        acc_ff = _vec(rng, rng.choice((0.1, 1.0, 30.0)), 0.5)
+        dt = rng.choice((0.008, 0.008, 0.004, 0.0, rng.uniform(0.001, 0.05)))
+        lim = rng.choice(((None, None, None), (1.0, 0.5, 3.0), (None, 2.0, None)))
+        got = new.update(pos, vel, pos_sp, vel_sp, acc_ff, dt, *lim)
+        want = ref.update(pos, vel, pos_sp, vel_sp, acc_ff, dt, *lim)
+        assert (_h(got[0]), _h(got[1])) == (_h(want[0]), _h(want[1])), k
+        assert _state(new) == _state(ref), k
