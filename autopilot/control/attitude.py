@@ -10,8 +10,12 @@ from __future__ import annotations
 
 import math
 
+from math import acos, asin, cos, sin, sqrt
+
 from autopilot.frames import quat_from_two_vectors
 from autopilot.params import ParamDef
+
+_INF = math.inf
 
 PARAMS = (
     ParamDef("MC_ROLL_P", 9.0, 0.0, 20.0, "1/s", "Roll attitude P gain"),
@@ -92,8 +96,8 @@ class AttitudeControl:
             rw, rx, ry, rz = quat_from_two_vectors((u0, u1, u2), (v0, v1, v2))
         else:
             a0, a1, a2, a3 = 1.0 + d, u1 * v2 - u2 * v1, u2 * v0 - u0 * v2, u0 * v1 - u1 * v0
-            n = math.sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
-            if not n > 0.0 or not math.isfinite(n):
+            n = sqrt(a0 * a0 + a1 * a1 + a2 * a2 + a3 * a3)
+            if not 0.0 < n < _INF:                     # (not n > 0.0 or not math.isfinite(n))
                 raise ValueError(f"cannot normalise quaternion {(a0, a1, a2, a3)}")
             rw, rx, ry, rz = a0 / n, a1 / n, a2 / n, a3 / n
         if abs(rx) > 1 - 1e-5 or abs(ry) > 1 - 1e-5:
@@ -109,17 +113,19 @@ class AttitudeControl:
         m3 = cw * dz + cx * dy - cy * dx + cz * dw
         if m0 < 0:
             m0, m3 = -m0, -m3
-        c0 = max(-1.0, min(1.0, m0))
-        c3 = max(-1.0, min(1.0, m3))
+        c0 = m0 if m0 < 1.0 else 1.0                   # max(-1.0, min(1.0, m)): NaN -> 1.0 as there
+        c0 = c0 if c0 > -1.0 else -1.0
+        c3 = m3 if m3 < 1.0 else 1.0
+        c3 = c3 if c3 > -1.0 else -1.0
         w = self.yaw_w
-        bw, bz = math.cos(w * math.acos(c0)), math.sin(w * math.asin(c3))
+        bw, bz = cos(w * acos(c0)), sin(w * asin(c3))
         # qd = normalize(qd_red * (bw, 0, 0, bz))
         t0 = rw * bw - rx * 0.0 - ry * 0.0 - rz * bz
         t1 = rw * 0.0 + rx * bw + ry * bz - rz * 0.0
         t2 = rw * 0.0 - rx * bz + ry * bw + rz * 0.0
         t3 = rw * bz + rx * 0.0 - ry * 0.0 + rz * bw
-        n = math.sqrt(t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3)
-        if not n > 0.0 or not math.isfinite(n):
+        n = sqrt(t0 * t0 + t1 * t1 + t2 * t2 + t3 * t3)
+        if not 0.0 < n < _INF:
             raise ValueError(f"cannot normalise quaternion {(t0, t1, t2, t3)}")
         t0, t1, t2, t3 = t0 / n, t1 / n, t2 / n, t3 / n
         # qe = conj(q) * qd

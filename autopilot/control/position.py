@@ -310,25 +310,24 @@ def thrust_to_attitude(thr_ned, yaw_sp_rad: float):
     thrust : float
         Collective thrust, normalised (``|thr_ned|``).
     """
-    mag = math.sqrt(thr_ned[0] ** 2 + thr_ned[1] ** 2 + thr_ned[2] ** 2)
+    # the vectors as plain floats (the same expressions as with tuples: bz = m?2, bx = m?0, by = m?1, yc = y?)
+    t0, t1, t2 = thr_ned[0], thr_ned[1], thr_ned[2]
+    mag = math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
     if mag > 1e-6:
-        bz = (-thr_ned[0] / mag, -thr_ned[1] / mag, -thr_ned[2] / mag)
+        m02, m12, m22 = -t0 / mag, -t1 / mag, -t2 / mag
     else:
-        bz = (0.0, 0.0, 1.0)
-    yc = (-math.sin(yaw_sp_rad), math.cos(yaw_sp_rad), 0.0)
-    bx = (yc[1] * bz[2] - yc[2] * bz[1], yc[2] * bz[0] - yc[0] * bz[2], yc[0] * bz[1] - yc[1] * bz[0])
-    if bz[2] < 0:
-        bx = (-bx[0], -bx[1], -bx[2])
-    n = math.sqrt(bx[0] ** 2 + bx[1] ** 2 + bx[2] ** 2)
+        m02, m12, m22 = 0.0, 0.0, 1.0
+    y0, y1, y2 = -math.sin(yaw_sp_rad), math.cos(yaw_sp_rad), 0.0
+    m00, m10, m20 = y1 * m22 - y2 * m12, y2 * m02 - y0 * m22, y0 * m12 - y1 * m02
+    if m22 < 0:
+        m00, m10, m20 = -m00, -m10, -m20
+    n = math.sqrt(m00 ** 2 + m10 ** 2 + m20 ** 2)
     if n < 1e-6:
-        bx = (0.0, 0.0, 1.0)
+        m00, m10, m20 = 0.0, 0.0, 1.0
     else:
-        bx = (bx[0] / n, bx[1] / n, bx[2] / n)
-    by = (bz[1] * bx[2] - bz[2] * bx[1], bz[2] * bx[0] - bz[0] * bx[2], bz[0] * bx[1] - bz[1] * bx[0])
-    # rotation matrix with columns bx, by, bz -> quaternion
-    m00, m01, m02 = bx[0], by[0], bz[0]
-    m10, m11, m12 = bx[1], by[1], bz[1]
-    m20, m21, m22 = bx[2], by[2], bz[2]
+        m00, m10, m20 = m00 / n, m10 / n, m20 / n
+    # rotation matrix with columns bx, by = bz x bx, bz -> quaternion
+    m01, m11, m21 = m12 * m20 - m22 * m10, m22 * m00 - m02 * m20, m02 * m10 - m12 * m00
     tr = m00 + m11 + m22
     if tr > 0:
         s = math.sqrt(tr + 1.0) * 2

@@ -4,7 +4,8 @@
 same argument order and keeps ``cos``/``sin`` of the tilt limit and the derivative-filter coefficient while their
 inputs repeat (a speed measure, issue 15).  :class:`_Stepwise` below is the formulation it replaced (main
 50820ec, verbatim).  Random states, setpoints (NaN axes, saturating demands, tilt and thrust limits, changing dt
-and gains) must give identical floats (``float.hex``) in the outputs and in the state the next step reads.
+and gains) must give identical floats (``float.hex``) in the outputs and in the state the next step reads; :func:`thrust_to_attitude` (its vectors as plain
+floats) against its former tuple form the same way.
 """
 import math
 import random
@@ -12,7 +13,7 @@ import random
 import pytest
 
 from autopilot.constants import GRAVITY_M_S2 as G
-from autopilot.control.position import PositionControl, _clamp
+from autopilot.control.position import PositionControl, _clamp, thrust_to_attitude
 from autopilot.param_table import build_registry
 
 NAN = float("nan")
@@ -117,6 +118,63 @@ class _Stepwise(PositionControl):
         return (thr[0], thr[1], thr[2]), (vsp[0], vsp[1], vsp[2])
 
 
+def _ref_thrust_to_attitude(thr_ned, yaw_sp_rad: float):
+    """Thrust vector (NED, normalised) and yaw -> (q_wxyz body->NED, collective thrust magnitude).
+
+    PX4 ``ControlMath::bodyzToAttitude``: body z is opposite the thrust vector, body x is the yaw
+    direction projected on the plane normal to body z.
+
+    Parameters
+    ----------
+    thr_ned : sequence of 3 float
+        Thrust vector, NED, normalised (as returned by :meth:`PositionControl.update`).
+    yaw_sp_rad : float
+        Yaw setpoint, rad, clockwise from north.
+
+    Returns
+    -------
+    q_wxyz : tuple of 4 float
+        Attitude setpoint ``(w, x, y, z)``, body FRD -> NED, ``w >= 0``.
+    thrust : float
+        Collective thrust, normalised (``|thr_ned|``).
+    """
+    mag = math.sqrt(thr_ned[0] ** 2 + thr_ned[1] ** 2 + thr_ned[2] ** 2)
+    if mag > 1e-6:
+        bz = (-thr_ned[0] / mag, -thr_ned[1] / mag, -thr_ned[2] / mag)
+    else:
+        bz = (0.0, 0.0, 1.0)
+    yc = (-math.sin(yaw_sp_rad), math.cos(yaw_sp_rad), 0.0)
+    bx = (yc[1] * bz[2] - yc[2] * bz[1], yc[2] * bz[0] - yc[0] * bz[2], yc[0] * bz[1] - yc[1] * bz[0])
+    if bz[2] < 0:
+        bx = (-bx[0], -bx[1], -bx[2])
+    n = math.sqrt(bx[0] ** 2 + bx[1] ** 2 + bx[2] ** 2)
+    if n < 1e-6:
+        bx = (0.0, 0.0, 1.0)
+    else:
+        bx = (bx[0] / n, bx[1] / n, bx[2] / n)
+    by = (bz[1] * bx[2] - bz[2] * bx[1], bz[2] * bx[0] - bz[0] * bx[2], bz[0] * bx[1] - bz[1] * bx[0])
+    # rotation matrix with columns bx, by, bz -> quaternion
+    m00, m01, m02 = bx[0], by[0], bz[0]
+    m10, m11, m12 = bx[1], by[1], bz[1]
+    m20, m21, m22 = bx[2], by[2], bz[2]
+    tr = m00 + m11 + m22
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
+    elif m00 > m11 and m00 > m22:
+        s = math.sqrt(1.0 + m00 - m11 - m22) * 2
+        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
+    elif m11 > m22:
+        s = math.sqrt(1.0 + m11 - m00 - m22) * 2
+        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
+    else:
+        s = math.sqrt(1.0 + m22 - m00 - m11) * 2
+        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
+    if q[0] < 0:
+        q = (-q[0], -q[1], -q[2], -q[3])
+    return q, mag
+
+
 def _h(v):
     return tuple(float(x).hex() for x in v)
 
@@ -162,3 +220,14 @@ def test_written_out_update_is_bit_identical(seed):
         want = ref.update(pos, vel, pos_sp, vel_sp, acc_ff, dt, *lim)
         assert (_h(got[0]), _h(got[1])) == (_h(want[0]), _h(want[1])), k
         assert _state(new) == _state(ref), k
+
+
+def test_thrust_to_attitude_is_bit_identical():
+    rng = random.Random(7)
+    special = [(0.0, 0.0, -0.5), (0.0, 0.0, 0.5), (0.0, 0.0, 0.0), (1e-7, 0.0, 0.0), (0.3, 0.0, 0.0), (0.0, -0.4, 0.0),
+               (0.2, 0.2, 1e-9), (-0.0, 0.0, -0.0)]
+    for k in range(20000):
+        thr = rng.choice(special) if k % 9 == 0 else _vec(rng, rng.choice((0.05, 0.5, 1.0)), 0.0)
+        yaw = rng.choice((0.0, math.pi, -math.pi / 2, rng.uniform(-4.0, 4.0)))
+        (q, mag), (q_ref, mag_ref) = thrust_to_attitude(thr, yaw), _ref_thrust_to_attitude(thr, yaw)
+        assert (_h(q), float(mag).hex()) == (_h(q_ref), float(mag_ref).hex()), (thr, yaw)
