@@ -129,29 +129,39 @@ class ZeroOrderHoverThrustEkf:
         bool
             True if the measurement was fused (normalised innovation squared within the gate).
         """
+        # _clamp, max and _predicted_acc_z written out (the same expressions; max(a, b) keeps a unless b > a)
         th = self.hover_thrust
         h = -G * thrust_up / (th * th)
         r = self.acc_var * self.acc_var_scale
-        innov_var = max(h * self.state_var * h + r, r)
-        innov = acc_z_up_m_s2 - self._predicted_acc_z(thrust_up)
-        k = self.state_var * h / innov_var
-        ratio = innov * innov / (self.gate_size * self.gate_size * innov_var)
+        sv = self.state_var
+        v = h * sv * h + r
+        innov_var = r if r > v else v
+        innov = acc_z_up_m_s2 - (G * thrust_up / th - G)
+        k = sv * h / innov_var
+        gate = self.gate_size
+        ratio = innov * innov / (gate * gate * innov_var)
         residual = innov
         fused = ratio < 1.0
         if fused:
-            self.hover_thrust = _clamp(th + k * innov, self.hover_thrust_min, self.hover_thrust_max)
-            self.state_var = _clamp((1.0 - k * h) * self.state_var, 1e-10, 1.0)
-            residual = acc_z_up_m_s2 - self._predicted_acc_z(thrust_up)
+            v = th + k * innov
+            lo, hi = self.hover_thrust_min, self.hover_thrust_max
+            self.hover_thrust = th = lo if v < lo else (hi if v > hi else v)
+            v = (1.0 - k * h) * sv
+            self.state_var = sv = 1e-10 if v < 1e-10 else (1.0 if v > 1.0 else v)
+            residual = acc_z_up_m_s2 - (G * thrust_up / th - G)
         elif abs(self._signed_ratio_lpf) > 0.2:
             # rejected for a while: the hover thrust changed suddenly (or the filter diverged)
-            self.state_var += 1e3 * self.process_var * self.dt * self.dt
+            self.state_var = sv = sv + 1e3 * self.process_var * self.dt * self.dt
         signed_ratio = math.copysign(ratio, innov) if innov != 0.0 else 0.0
-        alpha = self.dt / (_LPF_TC_S + self.dt)
-        self._residual_lpf = (1.0 - alpha) * self._residual_lpf + alpha * residual
-        self._signed_ratio_lpf = (1.0 - alpha) * self._signed_ratio_lpf + alpha * _clamp(signed_ratio, -1.0, 1.0)
-        beta = self.dt / (_NOISE_LEARNING_TC_S + self.dt)
-        res = residual - self._residual_lpf
-        self.acc_var = _clamp((1.0 - beta) * self.acc_var + beta * (res * res + h * self.state_var * h), 1.0, 400.0)
+        dt = self.dt
+        alpha = dt / (_LPF_TC_S + dt)
+        self._residual_lpf = lpf = (1.0 - alpha) * self._residual_lpf + alpha * residual
+        c = -1.0 if signed_ratio < -1.0 else (1.0 if signed_ratio > 1.0 else signed_ratio)
+        self._signed_ratio_lpf = (1.0 - alpha) * self._signed_ratio_lpf + alpha * c
+        beta = dt / (_NOISE_LEARNING_TC_S + dt)
+        res = residual - lpf
+        v = (1.0 - beta) * self.acc_var + beta * (res * res + h * sv * h)
+        self.acc_var = 1.0 if v < 1.0 else (400.0 if v > 400.0 else v)
         self.innov, self.innov_var, self.innov_test_ratio = innov, innov_var, ratio
         return fused
 
@@ -296,9 +306,11 @@ class HoverThrustEstimator:
     def _estimate(self, t_us, dt, vel, acc_z_up, thrust_up) -> HoverThrustStatus:
         ekf = self.ekf
         ekf.predict(dt)
-        coeff_z = max(abs(vel[2]) - self.vz_thr + 1.0, 1.0)
-        coeff_xy = max(math.hypot(vel[0], vel[1]) - self.vxy_thr + 1.0, 1.0)
-        scale = max(coeff_xy, coeff_z)
+        coeff_z = abs(vel[2]) - self.vz_thr + 1.0                   # max(c, 1.0), max(coeff_xy, coeff_z) as conditionals
+        coeff_z = 1.0 if 1.0 > coeff_z else coeff_z
+        coeff_xy = math.hypot(vel[0], vel[1]) - self.vxy_thr + 1.0
+        coeff_xy = 1.0 if 1.0 > coeff_xy else coeff_xy
+        scale = coeff_z if coeff_z > coeff_xy else coeff_xy
         ekf.acc_var_scale = scale * scale
         ekf.fuse_acc_z(acc_z_up, thrust_up)
         valid = ekf.state_var < 0.001
