@@ -178,6 +178,11 @@ class PositionControl:
             z negative = up), tilt- and thrust-limited.
         vel_sp : tuple of 3 float
             The velocity setpoint used, NED, m/s (after limits).
+
+        Notes
+        -----
+        One long function on purpose: the 125 Hz hot path, written out on plain floats (issue 15);
+        ``tests/unit/test_position_inline.py`` keeps the stepwise formulation and compares bit for bit.
         """
         up = self.vel_max_up if vel_limit_up is None else vel_limit_up
         dn = self.vel_max_dn if vel_limit_dn is None else vel_limit_dn
