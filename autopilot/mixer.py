@@ -192,6 +192,17 @@ class Mixer:
         self.airmode = 0                                  # MC_AIRMODE (0 off, 1 roll/pitch)
         self.failed_index: int | None = None              # the motor removed from the allocation (0-based)
 
+    def __getstate__(self) -> dict:
+        """Pickle without the generated kernel (a function made by ``exec`` does not pickle); see ``__setstate__``."""
+        state = self.__dict__.copy()
+        state.pop("_mix_rows", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled mixer and rebuild its kernel from the rows."""
+        self.__dict__.update(state)
+        self._mix_rows = mix_kernel(self._rows)
+
     def set_failed_motors(self, mask: int) -> None:
         """Remove the first failed motor from the allocation (PX4 ``check_for_failed_motor``, CA_FAILURE_MODE 1).
 

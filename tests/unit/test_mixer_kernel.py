@@ -52,3 +52,14 @@ def test_mixer_uses_the_kernel_rows():
             for _ in range(200):
                 c = (rng.uniform(-0.3, 0.3), rng.uniform(-0.3, 0.3), rng.uniform(-0.2, 0.2), rng.uniform(0.0, 1.0))
                 assert _hex(m._mix_rows(*c)) == _hex(_loop(m._rows, *c)), name
+
+
+def test_mixer_pickles_and_rebuilds_its_kernel():
+    import pickle
+
+    from autopilot.airframe_file import load_airframe
+    m = Mixer(load_airframe("hexa_x").geometry())
+    m.set_failed_motors(2)
+    m2 = pickle.loads(pickle.dumps(m))
+    c = (0.05, -0.02, 0.01, 0.5)
+    assert m2.failed_index == m.failed_index == 1 and _hex(m2.allocate(*c).motors) == _hex(m.allocate(*c).motors)
