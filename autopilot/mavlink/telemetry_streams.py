@@ -15,9 +15,19 @@ link in link order and per stream in the order of the link's interval table::
 the tables were changed from outside (an interval set, a schedule restarted, new tables after a reboot).
 It returns the streams due now; the caller builds them in that order.
 
+A walk also leaves a bound for the next call: the earliest simulation time any row waiting for its
+``next_due`` can be due, and the earliest wall time any row waiting for its wall-clock cap can be ready
+(each row is counted under the clock it is expected to wait for longer; either is exact).  A call before
+both bounds (and on unchanged tables) returns no stream without walking: every row then fails the rule
+on the clock it was counted under.  The wall bound keeps a margin of :data:`WALL_MARGIN_S` so that the
+rule's own ``wall_s - last_wall < thr`` is certain to hold (the two float expressions round differently).
+
 Pure: values in, decisions out (no clocks).
 """
 from __future__ import annotations
+
+#: wall-time margin of the skip bound, s (far above the rounding of ``last_wall + thr`` at any wall clock)
+WALL_MARGIN_S = 1e-6
 
 
 class StreamSchedule:
@@ -36,6 +46,8 @@ class StreamSchedule:
         self._due_of: dict = {}            # link -> its next_due dict at the build (identity)
         self._due_len: dict = {}           # link -> len(next_due[link]) after our last writes
         self._rows: dict = {}              # link -> list of [mid, iv, iv_us, iv_us_int, thr, next, last_wall]
+        self._skip = None                  # (sim us, wall s): no row can be due before both (None: walk)
+        self._prev = None                  # (t_us, wall_s) of the last walk: the simulation's pace
 
     def _current(self, intervals: dict, next_due: dict, last_wall: dict, links) -> bool:
         """Whether the flat lists still describe the tables (nothing changed them but :meth:`due`)."""
@@ -91,6 +103,17 @@ class StreamSchedule:
         """
         if not self._current(intervals, next_due, last_wall, links):
             self._rebuild(intervals, next_due, last_wall, links)
+            self._skip = None
+        else:
+            skip = self._skip
+            if skip is not None and t_us < skip[0] and wall_s < skip[1]:
+                return []
+        # the pace (sim us per wall s) of the last two walks: which clock a sent row waits for longer
+        prev = self._prev
+        pace = (t_us - prev[0]) / (wall_s - prev[1]) if prev is not None and wall_s > prev[1] else 1e6
+        self._prev = (t_us, wall_s)
+        inf = float("inf")
+        sim_bound, wall_bound = inf, inf
         out = []
         for link in links:
             due = lw = None
@@ -98,6 +121,9 @@ class StreamSchedule:
                 nxt = row[5]
                 if nxt is None or t_us >= nxt:
                     if wall_s - row[6] < row[4]:
+                        ready = row[6] + row[4]          # waits for the wall cap
+                        if ready < wall_bound:
+                            wall_bound = ready
                         continue
                     row[6] = wall_s
                     nxt = (nxt + row[3]) if nxt is not None and t_us - nxt < row[2] else t_us + row[3]
@@ -107,6 +133,15 @@ class StreamSchedule:
                     due[row[0]] = nxt
                     lw[row[0]] = wall_s
                     out.append((link, row[0]))
+                    # sent: due again at nxt (sim) and ready again at wall_s + thr; count it under the later
+                    if nxt - t_us > row[4] * pace:
+                        if nxt < sim_bound:
+                            sim_bound = nxt
+                    elif wall_s + row[4] < wall_bound:
+                        wall_bound = wall_s + row[4]
+                elif nxt < sim_bound:                    # waits for its simulation time
+                    sim_bound = nxt
             if due is not None:
                 self._due_len[link] = len(due)
+        self._skip = (sim_bound, wall_bound - WALL_MARGIN_S)
         return out

@@ -21,6 +21,9 @@ from autopilot.mavlink import telemetry as tm
 from autopilot.mavlink.command_protocol import CommandHandler
 from autopilot.mavlink.ftp_server import FtpServer
 from autopilot.mavlink.log_protocol import LogServer
+from autopilot.mavlink.mission_protocol import TYPE_FENCE as _TYPE_FENCE
+from autopilot.mavlink.mission_protocol import TYPE_MISSION as _TYPE_MISSION
+from autopilot.mavlink.mission_protocol import TYPE_RALLY as _TYPE_RALLY
 from autopilot.mavlink.mission_protocol import MissionServer
 from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.param_protocol import ParamServer
@@ -739,26 +742,37 @@ class MavlinkVehicle:
             # a joystick at 10-20 Hz wall is still fresh at --speed 10: refresh the sticks' vehicle time
             self.stack.set_manual(ManualControl(t_us, man.x, man.y, man.z, man.r))
         out: list[Out] = []
-        # protocol timers
-        out += self.mission.poll(t_us)
-        out += self.param_server.poll(int(wall_s * 1e6))
-        out += self.shell.poll(t_us)
-        for ev in self.mission.take_events() + self.param_server.take_events():
-            out += self.statustext(ev.severity, ev.text)
-        self._sync_mission()
+        # protocol timers (an idle server is not asked: its poll would return nothing and change nothing)
+        mission, ps = self.mission, self.param_server
+        if mission._upload is not None:
+            out += mission.poll(t_us)
+        if ps._streams:
+            out += ps.poll(int(wall_s * 1e6))
+        if self.shell.sessions:
+            out += self.shell.poll(t_us)
+        if mission._events or ps._events:
+            for ev in mission.take_events() + ps.take_events():
+                out += self.statustext(ev.severity, ev.text)
+        vs = mission._versions
+        if (vs[_TYPE_MISSION] != self._mission_version or vs[_TYPE_RALLY] != self._rally_version
+                or vs[_TYPE_FENCE] != self._fence_version or mission._set_current is not None):
+            self._sync_mission()
         st = self.st
-        self.mission.set_active_seq(st.nav.mission_cur)
+        mission.active_seq = int(st.nav.mission_cur)      # MissionServer.set_active_seq
         # parameter changes: the stack rebuilds gains from params.version on its own
-        self.param_server.take_changes()
+        if ps._changes:
+            ps.take_changes()
         # events from the flight stack
-        texts = list(self._pending_texts)
-        self._pending_texts.clear()
-        for e in texts:
-            out += self.statustext(e.severity, e.text)
-        reached = list(self._pending_reached)
-        self._pending_reached.clear()
-        for seq in reached:
-            out.append(Out(M.MAVLink_mission_item_reached_message(seq), None))
+        if self._pending_texts:
+            texts = list(self._pending_texts)
+            self._pending_texts.clear()
+            for e in texts:
+                out += self.statustext(e.severity, e.text)
+        if self._pending_reached:
+            reached = list(self._pending_reached)
+            self._pending_reached.clear()
+            for seq in reached:
+                out.append(Out(M.MAVLink_mission_item_reached_message(seq), None))
         # mission current on change
         nav = st.nav
         key = (nav.mission_cur, nav.mission_state, nav.mission_count, st.mode)
@@ -782,7 +796,7 @@ class MavlinkVehicle:
             self._force_hb = False
             self._next_hb_wall = wall_s + 1.0
             self._next_hb_sim = t_us + 1_000_000
-            if not any(o.msg.get_type() == "HEARTBEAT" for o in out):
+            if not out or not any(o.msg.get_type() == "HEARTBEAT" for o in out):
                 out.append(Out(tm.heartbeat(st, t_us, self.mav_type), None))
         # streams: simulation time, capped at STREAM_WALL_MAX_HZ of wall time per stream so a fast
         # simulation (--speed 10, 0) does not flood a ground station's receive buffer
@@ -794,8 +808,12 @@ class MavlinkVehicle:
                 if msg is not None:
                     out.append(Out(msg, link))
         # file and log transfers in progress (wall-time paced: one batch per poll)
-        out += self.ftp.poll(wall_s)
-        out += self.logs.poll(wall_s)
-        for ev in self.logs.take_events():
-            out += self.statustext(ev.severity, ev.text)
+        ftp, logs = self.ftp, self.logs
+        if ftp.sessions or ftp._burst is not None:
+            out += ftp.poll(wall_s)
+        if logs._listing is not None or logs._sending is not None:
+            out += logs.poll(wall_s)
+        if logs._events:
+            for ev in logs.take_events():
+                out += self.statustext(ev.severity, ev.text)
         return out
