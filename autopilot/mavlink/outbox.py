@@ -12,12 +12,14 @@ STATUSTEXT, PX4 style); handlers collect them and expose ``take_events()``.
 from __future__ import annotations
 
 from dataclasses import dataclass
-from typing import Any, Hashable
+from typing import Any, Hashable, NamedTuple
 
 
-@dataclass(frozen=True, slots=True)
-class Out:
+class Out(NamedTuple):
     """One message to send.  ``peer=None``: broadcast to all links/peers.
+
+    A named tuple (built and unpacked at the telemetry rate: a frozen dataclass cost ~4x as much to build);
+    ``Out(msg, peer)``, ``out.msg``, ``out.peer`` and ``msg, peer = out`` all work.
 
     Attributes
     ----------

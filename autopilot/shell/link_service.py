@@ -11,6 +11,7 @@ vehicle's protocol logic is the sans-I/O :class:`~autopilot.mavlink.vehicle_link
 from __future__ import annotations
 
 import os
+import select
 import shutil
 import tempfile
 import time
@@ -49,6 +50,14 @@ class LinkService:
         except OSError:
             self.links["gcs"].close()
             raise
+        # one readiness check over every link's socket per service (no read attempted on a quiet socket)
+        self._rx_poll = None
+        self._rx_fds = {name: link.sock.fileno() for name, link in self.links.items()}
+        if hasattr(select, "poll"):
+            self._rx_poll = select.poll()
+            for fd in self._rx_fds.values():
+                self._rx_poll.register(fd, select.POLLIN)
+        self._links_sent = None         # (stack, LinkState) last handed to the stack by update_liveness
         # --insecure on a non-loopback bind without signing: warn the ground station once a wall minute
         self.insecure_host = insecure_host
         self._next_insecure_warn = 0.0
@@ -127,12 +136,11 @@ class LinkService:
         links = self.links
         targets_of: dict = {}
         encode = self.codec.encode
-        for o in outs:
+        for msg, peer in outs:
             try:
-                frame = encode(o.msg)
+                frame = encode(msg)
             except Exception:
                 continue
-            peer = o.peer
             if peer is None or isinstance(peer, str):
                 for name in (links if peer is None else (peer,)):
                     link = links[name]
@@ -140,8 +148,13 @@ class LinkService:
                     targets = targets_of.get(name)
                     if targets is None:
                         targets = targets_of[name] = link.targets(wall)
-                    for addr in targets:
-                        link.send(f, addr)
+                    sendto = link.sock.sendto
+                    for addr in targets:          # UdpLink.send, written out
+                        try:
+                            sendto(f, addr)
+                            link.tx_datagrams += 1
+                        except OSError:
+                            link.send_errors += 1
                     if tlogs and targets:
                         tlogs[name].write(f)
             else:
@@ -152,28 +165,50 @@ class LinkService:
                     tlogs[name].write(f)
 
     def service(self, t_us: int, wall: float) -> None:
+        """Receive and handle every link's datagrams, update link liveness, send the periodic traffic.
+
+        Parameters
+        ----------
+        t_us : int
+            Vehicle (simulation) time now, us.
+        wall : float
+            Wall clock now, s (monotonic).
+        """
         v = self.vehicle
         sg = self.signing
-        for name, link in self.links.items():
-            for addr, msg, _raw in link.receive(wall, budget_s=RX_BUDGET_S):
-                self.rx_messages += 1
-                if self.tlogs:
-                    try:
-                        self.tlogs[name].write(bytes(msg.get_msgbuf()))
-                    except Exception:
-                        pass
-                if sg is not None and not sg.admit(name, addr, msg, v.st.armed):
-                    continue          # refused by signing, or a SETUP_SIGNING (never handed on)
-                try:
-                    outs = v.handle(msg, t_us, wall, (name, addr), name)
-                except Exception as e:     # never let one message take the receive loop down
-                    self.handler_errors += 1
-                    self.log(f"error handling {msg.get_type()}: {type(e).__name__}: {e}")
+        rx = self._rx_poll
+        if rx is None:
+            ready = {self._rx_fds[name] for name in self.links}
+        else:
+            ready = rx.poll(0)
+            if ready:
+                ready = {fd for fd, _ev in ready}
+        if ready:
+            fds = self._rx_fds
+            for name, link in self.links.items():
+                if fds[name] not in ready:
                     continue
-                if outs:
-                    self.send(outs, wall)
+                for addr, msg, _raw in link.receive(wall, budget_s=RX_BUDGET_S):
+                    self.rx_messages += 1
+                    if self.tlogs:
+                        try:
+                            self.tlogs[name].write(bytes(msg.get_msgbuf()))
+                        except Exception:
+                            pass
+                    if sg is not None and not sg.admit(name, addr, msg, v.st.armed):
+                        continue          # refused by signing, or a SETUP_SIGNING (never handed on)
+                    try:
+                        outs = v.handle(msg, t_us, wall, (name, addr), name)
+                    except Exception as e:     # never let one message take the receive loop down
+                        self.handler_errors += 1
+                        self.log(f"error handling {msg.get_type()}: {type(e).__name__}: {e}")
+                        continue
+                    if outs:
+                        self.send(outs, wall)
         self.update_liveness(t_us, wall)
-        self.send(v.poll(t_us, wall), wall)
+        outs = v.poll(t_us, wall)
+        if outs:
+            self.send(outs, wall)
         if sg is not None:
             for severity, text in sg.poll(wall):
                 self.statustext(severity, text, wall)
@@ -191,7 +226,11 @@ class LinkService:
         else:
             dl = p["COM_DL_LOSS_T"]
             gcs_lost = (t_us - v.gcs_heartbeat_sim_us > dl * 1e6) and (wall - v.gcs_heartbeat_wall > DLL_WALL_FLOOR_S)
-        self.stack.set_link_state(LinkState(gcs_lost, offboard_lost))
+        # handed over only when it changed (the stack keeps the last one: an equal value changes nothing)
+        sent = getattr(self, "_links_sent", None)
+        if sent is None or sent[0] is not self.stack or sent[1] != (gcs_lost, offboard_lost):
+            self._links_sent = (self.stack, (gcs_lost, offboard_lost))
+            self.stack.set_link_state(LinkState(gcs_lost, offboard_lost))
 
     def statustext(self, severity: int, text: str, wall: float) -> None:
         if self.text_hook is not None:
