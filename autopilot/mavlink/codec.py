@@ -140,6 +140,50 @@ class Codec:
         mav.seq = (mav.seq + 1) % 256
         return bytes(buf)
 
+    def frames(self, outs) -> list:
+        """:meth:`encode` each message of a batch, in order: ``[(frame, peer), ...]``.
+
+        The same frames and sequence numbers as one :meth:`encode` per message (a message that fails to
+        encode is left out and takes no sequence number), in one loop: the telemetry streams' messages
+        (:mod:`autopilot.mavlink.fast_messages`) frame themselves with the sequence number kept in a local.
+
+        Parameters
+        ----------
+        outs : iterable of (message, peer)
+            :class:`~autopilot.mavlink.outbox.Out` values (or any ``(msg, peer)`` pairs).
+
+        Returns
+        -------
+        list of (bytes, object)
+            Each encodable message's frame with its ``peer``, in the order given.
+        """
+        mav = self._mav
+        res = []
+        if mav.signing.sign_outgoing or not framing_available:
+            for msg, peer in outs:
+                try:
+                    res.append((self.encode(msg), peer))
+                except Exception:
+                    continue
+            return res
+        seq, sysid, compid = mav.seq, mav.srcSystem, mav.srcComponent
+        append = res.append
+        try:
+            for msg, peer in outs:
+                try:
+                    if type(msg).__base__ is FastMessage:
+                        buf = msg.frame_v2(seq, sysid, compid)
+                    else:
+                        mav.seq = seq
+                        buf = bytes(frame_v2(msg, mav))
+                except Exception:
+                    continue
+                seq = (seq + 1) % 256
+                append((buf, peer))
+        finally:
+            mav.seq = seq
+        return res
+
     def pack(self, name_or_msg, *args, **kwargs) -> bytes:
         """``pack(msg)`` or ``pack("name", *encode_args)``: the frame bytes.
 

@@ -40,6 +40,7 @@ ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.
 
 M = mavlink
 NAN = float("nan")
+_tuple_new = tuple.__new__
 LINKS = ("gcs", "api")
 STREAM_WALL_MAX_HZ = 60.0
 # flight-stack events waiting for the next poll() (one poll per service, every few ms of wall time);
@@ -806,7 +807,7 @@ class MavlinkVehicle:
                 b = builders.get(mid)           # = self.build(mid), its choice resolved once per STREAMS entry
                 msg = (b[1] if b is not None and b[0] is streams[mid] else self._stream_builder(mid))(st, t_us)
                 if msg is not None:
-                    out.append(Out(msg, link))
+                    out.append(_tuple_new(Out, (msg, link)))      # = Out(msg, link)
         # file and log transfers in progress (wall-time paced: one batch per poll)
         ftp, logs = self.ftp, self.logs
         if ftp.sessions or ftp._burst is not None:

@@ -135,12 +135,7 @@ class LinkService:
         tlogs = self.tlogs
         links = self.links
         targets_of: dict = {}
-        encode = self.codec.encode
-        for msg, peer in outs:
-            try:
-                frame = encode(msg)
-            except Exception:
-                continue
+        for frame, peer in self.codec.frames(outs):      # every frame first: the same bytes and order
             if peer is None or isinstance(peer, str):
                 for name in (links if peer is None else (peer,)):
                     link = links[name]
