@@ -14,6 +14,12 @@ dispatch, link liveness, ``MavlinkVehicle.poll`` building the streams, ``LinkSer
 ``--clock process`` times the stages on the vehicle thread's CPU clock (``time.thread_time``: what other
 processes take from the shared cores is not counted; the ground station child is another process), so the
 shares stay meaningful on a loaded machine; the real-time factor is always wall time.
+
+``--wall cpu`` runs the vehicle as if it had a core of its own: its wall clock (``time.monotonic``, which paces
+the loop's socket services, the streams' wall-clock cap, heartbeats and link liveness) is replaced by the
+vehicle thread's CPU time for the run.  On a loaded machine the real wall clock runs 3-5x faster than the
+vehicle's CPU time, so the wall-paced streams send 3-5x more datagrams per CPU second than they would on a quiet
+machine, and the share grows with the load; with ``--wall cpu`` it is the share a quiet machine would see.
 """
 from __future__ import annotations
 
@@ -99,7 +105,7 @@ class _Timer:
         return r
 
 
-def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
+def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0, cpu_wall: bool = False) -> dict:
     """Fly the whole vehicle at ``--speed 0`` for ``sim_s`` seconds of sim time with a ground station attached.
 
     Parameters
@@ -110,6 +116,8 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
         ``--instance`` number (its MAVLink and FTP ports must be free).
     wall_limit_s : float
         The ground station child gives up after this much wall time, s.
+    cpu_wall : bool
+        The vehicle's wall clock is its thread's CPU time (``--wall cpu``: as on a core of its own).
 
     Returns
     -------
@@ -137,7 +145,13 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0) -> dict:
     app.vehicle.poll = timers["poll"]
     app.net.send = timers["send"]
     t0, c0 = time.perf_counter(), clock()
-    app.run()
+    monotonic = time.monotonic
+    if cpu_wall:
+        time.monotonic = time.thread_time       # the vehicle's wall clock: its own CPU time (a core of its own)
+    try:
+        app.run()
+    finally:
+        time.monotonic = monotonic
     wall = time.perf_counter() - t0
     loop = clock() - c0
     out = child.communicate(input="", timeout=30)[0].strip().splitlines()
@@ -154,15 +168,17 @@ def main(argv=None):
     ap.add_argument("--instance", type=int, default=171, help="--instance (ports +N; default 171)")
     ap.add_argument("--clock", choices=("wall", "process"), default="wall",
                     help="stage timers on perf_counter (default) or the vehicle thread's CPU time")
+    ap.add_argument("--wall", choices=("real", "cpu"), default="real",
+                    help="the vehicle's wall clock: real (default) or its own CPU time (as on a dedicated core)")
     args = ap.parse_args(argv)
     global clock
     if args.clock == "process":
         clock = time.thread_time
     from sim_speed import _machine
     print("machine:", _machine())
-    r = measure(args.sim_s, args.instance)
+    r = measure(args.sim_s, args.instance, cpu_wall=args.wall == "cpu")
     w = r["loop_s"]
-    print(f"whole vehicle at --speed 0, {args.sim_s:g} s simulated in {r['wall_s']:.2f} s wall "
+    print(f"whole vehicle at --speed 0 (vehicle wall clock: {args.wall}), {args.sim_s:g} s simulated in {r['wall_s']:.2f} s wall "
           f"({w:.2f} s on the {args.clock} clock): RTF {r['rtf']:.1f} "
           f"(final altitude {-r['pos_d_m']:.1f} m); ground station: {r['gcs']}")
     rows = (("control ticks (simulation + flight stack)", r["ticks"]),
