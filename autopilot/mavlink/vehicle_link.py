@@ -341,7 +341,9 @@ class MavlinkVehicle:
     def _stream_builder(self, msg_id: int):
         """:meth:`build`'s choice for a stream id, resolved once per ``STREAMS`` entry: ``fn(status, t_us)``.
 
-        Only for :meth:`poll` (a stream id, ``status.state`` not None, ``status`` the current status).
+        Only for :meth:`poll` (a stream id, ``status.state`` not None, ``status`` the current status).  A
+        builder wrapped in :func:`~autopilot.mavlink.telemetry_memo.last_built` is called unwrapped (pure: the
+        same message): :meth:`poll` keeps each poll's messages itself.
         """
         entry = tm.STREAMS[msg_id]
         got = self._builders.get(msg_id)
@@ -357,6 +359,8 @@ class MavlinkVehicle:
         elif fn == "mission_current":
             def fn(st, t_us):
                 return tm.mission_current(st, self.mission)
+        else:       # the pure builder itself: poll builds a stream once per poll (not through its memo)
+            fn = getattr(fn, "__wrapped__", fn)
         self._builders[msg_id] = (entry, fn)
         return fn
 
@@ -803,9 +807,13 @@ class MavlinkVehicle:
         # simulation (--speed 10, 0) does not flood a ground station's receive buffer
         if st.state is not None:        # (the rule: autopilot.mavlink.telemetry_streams)
             builders, streams = self._builders, tm.STREAMS
+            built: dict = {}                    # message id -> this poll's message (both links' copies: one build)
             for link, mid in self._streams.due(self.intervals, self._next_due, self._last_wall, LINKS, t_us, wall_s):
-                b = builders.get(mid)           # = self.build(mid), its choice resolved once per STREAMS entry
-                msg = (b[1] if b is not None and b[0] is streams[mid] else self._stream_builder(mid))(st, t_us)
+                msg = built.get(mid, built)
+                if msg is built:
+                    b = builders.get(mid)       # = self.build(mid), its choice resolved once per STREAMS entry
+                    fn = b[1] if b is not None and b[0] is streams[mid] else self._stream_builder(mid)
+                    msg = built[mid] = fn(st, t_us)
                 if msg is not None:
                     out.append(_tuple_new(Out, (msg, link)))      # = Out(msg, link)
         # file and log transfers in progress (wall-time paced: one batch per poll)
