@@ -81,9 +81,12 @@ class JitConnect:
     connect_steps : int
         Longest greedy connect run in Steer steps (0 = unlimited, Kuffner's CONNECT).
     capacity : int
-        Nodes per tree.
+        Most nodes per tree (the arrays start at ``initial_capacity`` rows and double when an iteration might
+        not fit; the trees do not depend on ``initial_capacity``).
     block : int
         Random draws per block (rows).
+    initial_capacity : int
+        Rows allocated per tree at the start.
 
     Attributes
     ----------
@@ -99,7 +102,7 @@ class JitConnect:
 
     def __init__(self, world, start, goal, rng, *, radius: float, eta: float, bridge: float = 0.3,
                  domain_radius: float | None = None, connect_steps: int = 0, capacity: int = 1 << 16,
-                 block: int = 1024):
+                 block: int = 1024, initial_capacity: int = 2048):
         self.world = world
         self.rng = rng
         self.block = int(block)
@@ -107,12 +110,16 @@ class JitConnect:
         step = r / 2.0 if r > 0 else 0.05
         rc = conservative_radius(r, step)
         dr = 2.0 * eta if domain_radius is None else float(domain_radius)
-        self._prm = np.array([eta, r * r, step, rc * rc, dr if dr > 0 else math.inf,
-                              max(2.0 * r, 0.3 * eta), connect_steps, 0.0])
         self._bridge = float(bridge)
         self._G, self._F = world.grid(rc)
         self._lo, self._hi = world._lo, world._hi
-        cap = int(capacity)
+        self.capacity = int(capacity)
+        # most nodes one iteration adds to a tree: the extension and a connect run across the bounds
+        diag = float(np.linalg.norm(self._hi - self._lo))
+        self._reserve = 2 + int(math.ceil(diag / float(eta))) if connect_steps <= 0 else 2 + int(connect_steps)
+        cap = max(1, min(self.capacity, int(initial_capacity)))
+        self._prm = np.array([eta, r * r, step, rc * rc, dr if dr > 0 else math.inf,
+                              max(2.0 * r, 0.3 * eta), connect_steps, 0.0, 0.0])
         self.X = np.zeros((2, cap, 3))
         self.par = np.full((2, cap), -1, np.int64)
         self.cost = np.zeros((2, cap))
@@ -166,6 +173,8 @@ class JitConnect:
                 k = min(k, max_iterations - (self.iterations - it0))
             chunk = min(256, 2 * chunk)
             self._prm[7] = float(self.iterations - self._row)  # tree parity follows the global iteration
+            # below the largest capacity the kernel stops (status 3) before an iteration that might not fit
+            self._prm[8] = float(self._reserve) if self.X.shape[1] < self.capacity else 0.0
             out = self._out
             self.collision_checks += int(_LOOP(self.X, self.par, self.cost, self.n, self.dom, self._U, self._N,
                                                self._B, self._row, self._row + k, self._lo, self._hi, self._prm,
@@ -178,7 +187,44 @@ class JitConnect:
                 self.link = (int(out[2]), int(out[3]))
             elif out[0] == 2:
                 self.full = True
+            elif out[0] == 3:
+                self._grow()
         return self.link is not None
+
+    def _grow(self) -> None:
+        """Double the node arrays (at most ``capacity`` rows per tree), keeping every row."""
+        old = self.X.shape[1]
+        cap = min(self.capacity, 2 * old)
+        for name, fill in (("X", 0.0), ("par", -1), ("cost", 0.0), ("dom", math.inf)):
+            a = getattr(self, name)
+            b = np.full((2, cap) + a.shape[2:], fill, a.dtype)
+            b[:, :old] = a
+            setattr(self, name, b)
+
+    def path(self) -> np.ndarray:
+        """The linked route: start-tree branch from the start to the link node, then the goal-tree branch
+        from its link node to the goal (every edge checked).
+
+        Returns
+        -------
+        numpy.ndarray, shape (k, 3)
+            Waypoints, local ENU, m (start first, goal last).
+
+        Raises
+        ------
+        ValueError
+            If the trees have not met.
+        """
+        if self.link is None:
+            raise ValueError("the trees have not met")
+        rows = []
+        for t, j in ((0, self.link[0]), (1, self.link[1])):
+            idx = []
+            while j >= 0:
+                idx.append(j)
+                j = int(self.par[t, j])
+            rows.append(self.X[t, idx[::-1] if t == 0 else idx])
+        return np.vstack(rows)
 
     @property
     def trees(self) -> list:

@@ -54,15 +54,18 @@ def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
         Buffer rows to use.
     lo, hi : numpy.ndarray, shape (3,)
         Bounds, m.
-    prm : numpy.ndarray, shape (8,)
-        ``(eta, r^2, step, rc^2, domain_radius, sigma, connect_steps, parity)``: Steer length (m), squared
-        point clearance (m^2), sample spacing (m), squared conservative clearance (m^2), domain radius (m),
-        bridge spread (m), connect limit (0 unlimited, -1 no connect: both trees only grow), parity offset of the tree choice.
+    prm : numpy.ndarray, shape (9,)
+        ``(eta, r^2, step, rc^2, domain_radius, sigma, connect_steps, parity, reserve)``: Steer length (m),
+        squared point clearance (m^2), sample spacing (m), squared conservative clearance (m^2), domain radius
+        (m), bridge spread (m), connect limit (0 unlimited, -1 no connect: both trees only grow), parity
+        offset of the tree choice, free rows a tree must have before an iteration starts (0: none; more than
+        one iteration can add, so the caller can grow the arrays without changing the trees).
     G, F
         Broad-phase grid (:func:`collide_kernels.point_clear`), margin >= sqrt(rc^2).
     out : numpy.ndarray of int64, shape (4,)
         Written: ``(status, rows used, link start-tree node, link goal-tree node)``; status 1 = linked,
-        0 = not yet, 2 = a tree is full.
+        0 = not yet, 2 = a tree is full, 3 = a tree has fewer than ``reserve`` free rows (nothing done for
+        the row ``i0 + rows used``).
 
     Returns
     -------
@@ -70,13 +73,16 @@ def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
         Segments checked.
     """
     eta, r2, step, rc2, domain_radius, sigma = prm[0], prm[1], prm[2], prm[3], prm[4], prm[5]
-    csteps, parity = int(prm[6]), int(prm[7])
+    csteps, parity, reserve = int(prm[6]), int(prm[7]), int(prm[8])
     cap = X.shape[1]
     checks = 0
     s = lo.copy()
     tgt = lo.copy()
     out[0] = 0
     for i in range(i0, i1):
+        if reserve > 0 and (n[0] + reserve > cap or n[1] + reserve > cap):
+            out[0], out[1] = 3, i - i0
+            return checks
         t = (i + parity) % 2
         if B[i]:
             for a in range(3):

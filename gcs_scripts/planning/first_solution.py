@@ -66,11 +66,13 @@ class FirstSolution:
                                                                                   max_iterations)
             ok = jc.run(deadline=deadline, max_iterations=lim, clock=clock)
             by_lattice = False
+            t_found = None
             if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
                 # rare: a long search (or an exhausted iteration limit); try the lattice route
                 P = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
                                  deadline=deadline, clock=clock)
                 if P is not None:
+                    t_found = clock()  # the route is in hand
                     jc.link = (self._hang(jc.trees[0], P), 0)
                     ok = by_lattice = True
             if not ok:
@@ -80,9 +82,13 @@ class FirstSolution:
             self.collision_checks += jc.collision_checks
             if not ok:
                 return False
+            if t_found is None:
+                jc.path()  # the first solution: both branches and the link edge, all checked
+                t_found = clock()
+            # the first solution exists from here on; what follows builds the tree RRT* continues on
+            self.t_first = t_found - t0
             self.tree = reroot(jc.trees[0], jc.trees[1], jc.link)
             self._find_goal_nodes()
-            self.t_first = clock() - t0
             left = None if max_iterations is None else max(0, max_iterations - self.iterations)
             if by_lattice:
                 self.seed_paths = [self.best_path()]

@@ -142,3 +142,27 @@ def test_plan_on_the_compiled_path_is_deterministic_and_valid():
     print(f"cost {a.cost:.1f} m, {a.iterations} iterations, {len(a.path)} waypoints, clearance {clear:.4f} m")
     assert clear >= w.safety_radius - 1e-6
     assert np.allclose(P[0], w.start) and np.linalg.norm(P[-1] - w.goal) <= w.goal_radius
+
+
+@needs_jit
+@needs_scen
+def test_jit_connect_trees_do_not_depend_on_the_initial_capacity():
+    # arrays that start small and double (status 3 before an iteration that might not fit) give the trees
+    # of arrays allocated at the largest capacity from the start
+    w = as_world(json.loads((SCEN / "04_narrow_slot.json").read_text()))
+    fw = collide.FastWorld(w, 1.1 * w.safety_radius)
+    runs = []
+    for cap0 in (1 << 16, 64):
+        jc = connect_jit.JitConnect(fw, w.start, w.goal, np.random.default_rng(2), radius=w.safety_radius,
+                                    eta=w.max_edge, initial_capacity=cap0)
+        assert jc.run(max_iterations=200000)
+        runs.append(jc)
+    a, b = runs
+    n = int(a.n.max())
+    print(f"{a.iterations} samples, nodes {a.n.tolist()}, arrays {a.X.shape[1]} vs {b.X.shape[1]} rows")
+    assert b.X.shape[1] < a.X.shape[1] and n > 64
+    assert a.link == b.link and a.iterations == b.iterations and a.collision_checks == b.collision_checks
+    assert np.array_equal(a.X[:, :n], b.X[:, :n]) and np.array_equal(a.par[:, :n], b.par[:, :n])
+    P = b.path()
+    assert np.allclose(P[0], w.start) and np.allclose(P[-1], w.goal)
+    assert w.path_free(P, w.safety_radius)
