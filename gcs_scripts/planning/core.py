@@ -18,7 +18,8 @@ from .collide import FastWorld
 from .rrt import RRT
 from .rrt_star import RRTStar
 from .routes import distinct_routes
-from .shortcut import path_length, polish, polish_many
+from .polishing import polish, polish_many
+from .shortcut import path_length
 
 __all__ = ["PlanResult", "PlanningError", "plan", "as_world"]
 
@@ -130,7 +131,7 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
     tree paths (each time the tree's best branch improves by > 2 %, and at the end); at the end (RRT*)
     also a few distinct routes through the tree's nodes (``routes.distinct_routes``: a lazy roadmap over
     the tree, Dijkstra, routes through nodes far from each other), all polished by successive halving
-    (``shortcut.polish_many``); the shortest post-processed path is returned.  If that converges early,
+    (``polishing.polish_many``); the shortest post-processed path is returned.  If that converges early,
     RRT* continues and it runs again.
 
     Parameters

@@ -1,6 +1,6 @@
 """Distinct candidate routes from a search tree (post-processing of RRT*'s tree, before the polish).
 
-The polish (``shortcut.polish``) only reaches the local optimum of the route (homotopy class) it starts
+The polish (``polishing.polish``) only reaches the local optimum of the route (homotopy class) it starts
 from, and RRT*'s best branch is often not in the best class after a short run.  This module extracts a few
 *distinct* routes from the nodes RRT* has already found:
 

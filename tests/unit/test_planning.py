@@ -202,7 +202,7 @@ def test_qgc_plan_structure():
 
 def test_distinct_routes_and_polish_many_are_collision_free():
     from gcs_scripts.planning.routes import distinct_routes
-    from gcs_scripts.planning.shortcut import polish_many
+    from gcs_scripts.planning.polishing import polish_many
     w = World.from_dict(WALL)
     p = RRTStar(w, w.start, w.goal, np.random.default_rng(4))
     p.run(max_iterations=1500)
