@@ -25,6 +25,7 @@ __all__ = ["PlanResult", "PlanningError", "plan", "as_world"]
 
 ALGORITHMS = ("rrt", "rrt_star")
 FINAL_RESERVE = 0.3  # fraction of the budget kept for the final post-processing (routes + polish)
+FINAL_POLISHED = 3  # polished candidates that enter the final post-processing
 
 
 class PlanningError(ValueError):
@@ -270,8 +271,10 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
                                     deadline=cap, clock=clock)
         stats["n_routes"] += len(paths)
         stats["passes"] += 1
-        # primary candidate first: the best polished path so far (else the tree's best branch)
-        paths = ([min(candidates, key=path_length)] if candidates else []) + [raw] + paths
+        # primary candidate first: the best polished path so far (else the tree's best branch), then the next
+        # best ones (a polish cut short by its time cap may have stopped in a better homotopy class)
+        best = sorted(candidates, key=path_length)[:FINAL_POLISHED]
+        paths = best[:1] + [raw] + best[1:] + paths
         P = polish_many(world, paths, r, rng, goal=goal, goal_radius=world.goal_radius, deadline=deadline,
                         clock=clock)
         candidates.append(P)

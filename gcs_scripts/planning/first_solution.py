@@ -13,7 +13,7 @@ import time as _time
 
 import numpy as np
 
-from . import connect_jit
+from . import connect_jit, lattice_jit
 from .connect import BatchConnect, merge_trees, reroot
 from .grid_seed import lattice_path
 from .shortcut import _resample
@@ -69,8 +69,8 @@ class FirstSolution:
             t_found = None
             if not ok and self.lattice_cells > 0 and (deadline is None or clock() < deadline):
                 # rare: a long search (or an exhausted iteration limit); try the lattice route
-                P = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
-                                 deadline=deadline, clock=clock)
+                routes = self._lattice_routes(deadline, clock)
+                P = routes[0] if routes else None
                 if P is not None:
                     t_found = clock()  # the route is in hand
                     jc.link = (self._hang(jc.trees[0], P), 0)
@@ -149,10 +149,7 @@ class FirstSolution:
         seeds = [self.best_path()]
         # a loaded machine leaves little of the budget after the first solution; the post-processing needs it
         cap = None if deadline is None else clock() + self.enrich_fraction * max(0.0, deadline - clock())
-        lat = None
-        if self.lattice_cells > 0:
-            lat = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
-                               deadline=cap, clock=clock)
+        lats = self._lattice_routes(cap, clock)
         bi = BatchConnect(self.world, self.start, self.goal, self.rng, radius=self.radius, eta=self.eta)
         lim = self.connect_first_iterations if max_iterations is None else min(self.connect_first_iterations,
                                                                              max_iterations)
@@ -163,15 +160,15 @@ class FirstSolution:
         if bi.link is not None:
             ia, jb = bi.link
             seeds.append(np.vstack([bi.trees[0].path_to(ia), bi.trees[1].path_to(jb)[::-1]]))
-        ia = -1
-        if lat is not None:
+        ends = []
+        for lat in lats:
             seeds.append(np.asarray(lat, float))
-            ia = self._hang(bi.trees[0], lat)
+            ends.append(self._hang(bi.trees[0], lat))
         n0 = jc.trees[0].n
         Ts = merge_trees(jc.trees[0], bi.trees[0])
         Tg = merge_trees(jc.trees[1], bi.trees[1])
         self.tree = reroot(Ts, Tg, jc.link)
-        if ia >= 0:
+        for ia in ends:
             # complete the lattice branch inside the goal ball (its last edge, to the goal, is checked)
             T = self.tree
             i = ia + n0 - 1 if ia > 0 else 0
@@ -182,6 +179,27 @@ class FirstSolution:
                 T.add(q, i, T.cost[i] + float(np.linalg.norm(q - T.X[i])))
         self.seed_paths = sorted(seeds, key=lambda P: float(np.linalg.norm(np.diff(P, axis=0), axis=1).sum()))
         self._find_goal_nodes()
+
+    def _lattice_routes(self, deadline, clock) -> list:
+        """Lattice routes (start ... goal, every edge clear by ``radius``) that seed the post-processing:
+        with numba the certified fine lattices of :func:`lattice_jit.lattice_route`, one per
+        ``(cells, heuristic weight)`` of ``lattice_variants`` (different weights often end in different
+        homotopy classes), else the coarse :func:`grid_seed.lattice_path`; none with ``lattice_cells`` 0."""
+        if self.lattice_cells <= 0:
+            return []
+        if not lattice_jit.available(self.world):
+            P = lattice_path(self.world, self.start, self.goal, self.radius, n_cells=self.lattice_cells,
+                             deadline=deadline, clock=clock)
+            return [] if P is None else [P]
+        out = []
+        for cells, hw in self.lattice_variants:
+            if deadline is not None and clock() >= deadline:
+                break
+            P = lattice_jit.lattice_route(self.world, self.start, self.goal, self.radius, n_cells=int(cells),
+                                          h_weight=float(hw), deadline=deadline, clock=clock)
+            if P is not None and not any(len(P) == len(Q) and np.array_equal(P, Q) for Q in out):
+                out.append(P)
+        return out
 
     def _find_goal_nodes(self) -> None:
         d = np.linalg.norm(self.tree.X[:self.tree.n] - self.goal, axis=1)

@@ -127,6 +127,9 @@ class RRTStar(FirstSolution, RRT):
     enrich_fraction : float
         Largest fraction of the time left after the compiled RRT-Connect's first solution that the numpy
         search of ``FirstSolution._enrich`` may use.
+    lattice_variants : sequence of (int, float)
+        ``(cells, heuristic weight)`` of each certified lattice route (:func:`lattice_jit.lattice_route`,
+        with numba) that seeds the post-processing.
     **kw
         Passed to :class:`RRT` (``radius``, ``eta``, ``goal_radius``, ``goal_bias``, ...).
 
@@ -145,12 +148,14 @@ class RRTStar(FirstSolution, RRT):
     def __init__(self, world, start, goal, rng, *, rewire_factor: float = 1.1, informed: bool = True,
                  free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
                  prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 252,
-                 jit_first_iterations: int = 20000, enrich_fraction: float = 0.25, **kw):
+                 jit_first_iterations: int = 20000, enrich_fraction: float = 0.25,
+                 lattice_variants=((20000, 1.3), (40000, 1.0)), **kw):
         super().__init__(world, start, goal, rng, **kw)
         self.lattice_cells = int(lattice_cells)
         self.connect_first_iterations = int(connect_first_iterations)
         self.jit_first_iterations = int(jit_first_iterations)
         self.enrich_fraction = float(enrich_fraction)
+        self.lattice_variants = tuple((int(c), float(w)) for c, w in lattice_variants)
         self.rewire_before_solution = bool(rewire_before_solution)
         self.d = 3
         self.rewire_factor = float(rewire_factor)

@@ -6,8 +6,10 @@ from pathlib import Path
 import numpy as np
 import pytest
 
-from gcs_scripts.planning import RRTStar, plan
+from gcs_scripts.planning import RRTStar, collide, lattice_jit, plan
+from gcs_scripts.planning.core import as_world
 from gcs_scripts.planning.grid_seed import lattice_path, lattice_shape
+from gcs_scripts.planning.shortcut import path_length
 from sitl.world import World
 
 SCEN = Path(__file__).resolve().parents[2].parent / "shared" / "bench" / "planning" / "scenarios"
@@ -87,3 +89,54 @@ def test_plan_is_deterministic_for_a_seed():
     assert a.success and b.success
     assert a.path == b.path and a.iterations == b.iterations
     fine_validate(w, a.path, w.safety_radius)
+
+
+@pytest.mark.skipif(lattice_jit._ASTAR is None or not SCEN.is_dir(), reason="numba or the scenarios missing")
+@pytest.mark.parametrize("name", ["03_urban_grid", "08_clutter300", "06_maze"])
+def test_certified_lattice_route_is_exactly_clear_and_deterministic(name):
+    w = as_world(json.loads((SCEN / f"{name}.json").read_text()))
+    r = w.safety_radius
+    fw = collide.FastWorld(w, 1.1 * r)
+    P = lattice_jit.lattice_route(fw, w.start, w.goal, r, n_cells=20000, h_weight=1.3)
+    Q = lattice_jit.lattice_route(fw, w.start, w.goal, r, n_cells=20000, h_weight=1.3)
+    assert P is not None and np.array_equal(P, Q)
+    assert np.allclose(P[0], w.start) and np.allclose(P[-1], w.goal)
+    # exact clearance on fine samples (the certificate is exact: no conservative radius needed)
+    S = np.vstack([P[i] + np.linspace(0, 1, 400)[:, None] * (P[i + 1] - P[i]) for i in range(len(P) - 1)])
+    clear = float(w.distance(S).min())
+    old = lattice_path(fw, w.start, w.goal, r)
+    L_old = path_length(old) if old is not None else np.inf
+    print(f"{name}: {len(P)} vertices, {path_length(P):.1f} m (coarse lattice {L_old:.1f} m), clearance {clear:.3f}")
+    assert clear >= r - 1e-9 and w.contains(S).all()
+    if name == "03_urban_grid":
+        # the coarse lattice closes the 10 m streets (nodes need r + h = 9 m): its route climbs over the blocks;
+        # the certified lattice stays in the streets, below the lowest block (25 m)
+        print(f"highest vertex {P[:, 2].max():.1f} m (coarse lattice {old[:, 2].max():.1f} m)")
+        assert P[:, 2].max() < 25.0 < old[:, 2].max()
+
+
+@pytest.mark.skipif(lattice_jit._ASTAR is None or not SCEN.is_dir(), reason="numba or the scenarios missing")
+def test_lattice_kernels_compiled_and_uncompiled_agree():
+    w = as_world(json.loads((SCEN / "08_clutter300.json").read_text()))
+    fw = collide.FastWorld(w, 1.1)
+    lo, hi = np.asarray(w.lo, float), np.asarray(w.hi, float)
+    shape, size = lattice_shape(lo, hi, 3000)
+    cap = 1.0 + float(np.linalg.norm(size))
+    G, F = fw.grid(cap)
+    ids = np.arange(int(np.prod(shape)), dtype=np.int64)
+    D1, D2 = np.full(ids.size, -1.0), np.full(ids.size, -1.0)
+    o1, o2 = np.empty(ids.size), np.empty(ids.size)
+    lattice_jit._CLEAR(ids, D1, lo, size, shape, cap, G, F, o1)
+    lattice_jit._CLEAR.py_func(ids, D2, lo, size, shape, cap, G, F, o2)  # the Python source of the loop
+    assert np.array_equal(o1, o2) and np.array_equal(D1, o1)
+    # A*: the compiled search and its Python source give the same route
+    offs = lattice_jit.neighbour_offsets(1)
+    s_ids, g_ids = ids[o1 >= 1.0][:1], ids[o1 >= 1.0][-1:]
+    p1, p2 = np.empty(ids.size, np.int64), np.empty(ids.size, np.int64)
+    args = (lo, size, shape, 1.0, offs, s_ids, np.ones(1), g_ids, np.ones(1), np.asarray(w.goal, float), 1.3, cap, G, F)
+    u1 = lattice_jit._ASTAR(D1.copy(), *args, p1)
+    u2 = lattice_jit._ASTAR.py_func(D1.copy(), *args, p2)
+    assert u1 == u2 >= 0 and np.array_equal(p1, p2)
+    # against the World's exact distance, capped
+    C = lo + (np.stack(np.unravel_index(ids, tuple(shape)), -1) + 0.5) * size
+    assert np.allclose(o1, np.minimum(w.distance(C), cap), rtol=0, atol=1e-12)
