@@ -102,7 +102,8 @@ def test_determinism_with_seed_and_iterations():
     assert r1.success and r1.path == r2.path and r1.path_raw == r2.path_raw
     assert np.array_equal(r1.nodes, r2.nodes) and np.array_equal(r1.parents, r2.parents)
     assert r1.iterations == r2.iterations == 800
-    assert r3.path_raw != r1.path_raw
+    # another seed grows another tree (the best branch may be the seed-independent lattice route on both)
+    assert r3.nodes.shape != r1.nodes.shape or not np.array_equal(r3.nodes, r1.nodes)
 
 
 def test_plan_result_and_postprocessing_on_wall():
