@@ -11,12 +11,32 @@ import time
 
 import numpy as np
 
+from sitl.world import conservative_radius
+
+from . import collide
+from . import polish_kernel as PK
 from .shortcut import _resample, greedy_shortcut, path_length, random_shortcuts, simplify_collinear
 
 COARSE_TOL = 1e-2  # relative gain per round below which a coarse resolution is refined (finest: tol)
 SHARE = 0.7  # polish_many: share of the time left for the first rounds of the further candidates
 
 __all__ = ["Polisher", "polish", "polish_many"]
+
+_PULL = None
+if collide.JIT is not None:
+    from numba import njit
+    PK._free = njit(cache=True)(PK._free)  # callees first: numba resolves module globals at compile time
+    _PULL = njit(cache=True)(PK.pull_pass)
+
+
+def _pull_compiled(world, P, radius, alpha, parity, goal=None, goal_radius=None):
+    """:func:`_pull` as one compiled pass (:func:`polish_kernel.pull_pass`) on a :class:`collide.FastWorld`."""
+    step = radius / 2.0 if radius > 0 else 0.05
+    rc = conservative_radius(radius, step)
+    G, F = world.grid(rc)
+    g = world._lo if goal is None else np.asarray(goal, float).reshape(3)
+    return int(_PULL(P, alpha, parity, world._lo, world._hi, step, rc * rc, G, F, g,
+                     -1.0 if goal is None else float(goal_radius), np.empty(3)))
 
 
 
@@ -151,6 +171,7 @@ class Polisher:
             The current path, m.
         """
         w, r, goal, gr = self.world, self.radius, self.goal, self.goal_radius
+        pull = _pull_compiled if (_PULL is not None and isinstance(w, collide.FastWorld) and w.jit) else _pull
         for _ in range(rounds):
             if self.done or (deadline is not None and clock() >= deadline):
                 break
@@ -158,8 +179,8 @@ class Polisher:
             P = _resample(self.P, self.seg)
             alpha = np.ones(len(P))
             for _ in range(3):
-                _pull(w, P, r, alpha, 0, goal, gr)
-                _pull(w, P, r, alpha, 1, goal, gr)
+                pull(w, P, r, alpha, 0, goal, gr)
+                pull(w, P, r, alpha, 1, goal, gr)
                 if deadline is not None and clock() >= deadline:
                     break
             P, _ = random_shortcuts(w, P, r, self.rng, max_span=8.0 * self.seg)

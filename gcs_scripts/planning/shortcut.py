@@ -112,11 +112,10 @@ def _resample(P, max_len: float) -> np.ndarray:
     k = np.maximum(1, np.ceil(L / max_len).astype(np.int64))
     if (k == 1).all():
         return P
-    out = [P[:1]]
-    for i in range(len(P) - 1):
-        t = (np.arange(1, k[i] + 1) / k[i])[:, None]
-        out.append(P[i] + t * (P[i + 1] - P[i]))
-    return np.vstack(out)
+    seg = np.repeat(np.arange(len(P) - 1), k)
+    j = np.arange(len(seg)) - (np.cumsum(k) - k)[seg] + 1  # 1 .. k[i] on segment i
+    t = (j / k[seg])[:, None]
+    return np.vstack([P[:1], P[seg] + t * (P[seg + 1] - P[seg])])
 
 
 def random_shortcuts(world, P, radius: float, rng: np.random.Generator, n_try: int = 24,

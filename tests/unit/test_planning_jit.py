@@ -166,3 +166,28 @@ def test_jit_connect_trees_do_not_depend_on_the_initial_capacity():
     P = b.path()
     assert np.allclose(P[0], w.start) and np.allclose(P[-1], w.goal)
     assert w.path_free(P, w.safety_radius)
+
+
+@needs_jit
+@needs_scen
+def test_compiled_pull_pass_agrees_with_its_source_and_keeps_paths_free():
+    from gcs_scripts.planning import polishing
+    from gcs_scripts.planning.lattice_jit import lattice_route
+    w = as_world(json.loads((SCEN / "03_urban_grid.json").read_text()))
+    r = w.safety_radius
+    fw = collide.FastWorld(w, 1.1 * r)
+    P0 = polishing._resample(lattice_route(fw, w.start, w.goal, r, n_cells=20000, h_weight=1.3), 2.0)
+    rc = collide.conservative_radius(r, r / 2)
+    G, F = fw.grid(rc)
+    runs = []
+    for fn in (polishing._PULL, polishing._PULL.py_func):
+        P, alpha = P0.copy(), np.ones(len(P0))
+        moved = [fn(P, alpha, k % 2, fw._lo, fw._hi, r / 2, rc * rc, G, F, np.asarray(w.goal, float),
+                    w.goal_radius, np.empty(3)) for k in range(6)]
+        runs.append((P, alpha, moved))
+    (Pa, aa, ma), (Pb, ab, mb) = runs
+    print(f"moved per pass {ma}; length {polishing.path_length(P0):.2f} -> {polishing.path_length(Pa):.2f} m")
+    assert ma == mb and np.array_equal(Pa, Pb) and np.array_equal(aa, ab)
+    assert sum(ma) > 0 and polishing.path_length(Pa) < polishing.path_length(P0)
+    assert w.segments_free(Pa[:-1], Pa[1:], r).all()  # every move was tested like World.segments_free
+    assert np.linalg.norm(Pa[-1] - w.goal) <= w.goal_radius
