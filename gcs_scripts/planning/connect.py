@@ -308,7 +308,7 @@ def reroot(Ts: Tree, Tg: Tree, link: tuple[int, int], capacity: int | None = Non
         prev, j = j, nxt
     T = tree_from_arrays(X, parent, capacity=capacity)
     T.cost[0] = 0.0
-    T.propagate_costs(0)
+    T.recompute_costs()
     return T
 
 

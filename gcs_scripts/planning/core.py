@@ -124,14 +124,14 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
          rng: np.random.Generator | None = None, *, algorithm: str = "rrt_star",
          max_iterations: int | None = None, postprocess: bool = True, goal_bias: float = 0.05,
          informed: bool = True, rewire_factor: float = 1.1, radius: float | None = None,
-         rewire_before_solution: bool = False, bidirectional: bool = True,
+         rewire_before_solution: bool = False, bidirectional: bool = True, routes: bool = False,
          clock=time.perf_counter) -> PlanResult:
     """Plan a collision-free path from ``start`` to the ball of radius world.goal_radius around ``goal``.
 
     All positions are local ENU, metres.  Post-processing (``postprocess``): shortcut + pull-tight the
     tree paths (each time the tree's best branch improves by > 2 %, and at the end); at the end (RRT*)
-    also a few distinct routes through the tree's nodes (``routes.distinct_routes``: a lazy roadmap over
-    the tree, Dijkstra, routes through nodes far from each other), all polished by successive halving
+    the best polished paths and the tree's best branch (with ``routes`` also a few distinct routes through
+    the tree's nodes, ``routes.distinct_routes``), all polished by successive halving
     (``polishing.polish_many``); the shortest post-processed path is returned.  If that converges early,
     RRT* continues and it runs again.
 
@@ -168,6 +168,11 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
         RRT-Connect of ``connect.BatchConnect`` (vectorised Nearest/Steer/ObstacleFree per batch,
         dynamic-domain rejection, bridge-test samples for narrow passages) and continue RRT* on the
         merged, re-rooted tree.
+    routes : bool
+        RRT*: the final post-processing also polishes a few distinct routes through the tree's nodes
+        (``routes.distinct_routes``).  Off by default: with the certified lattice routes among the first
+        routes, the routes never won on the shared scenarios and their search took the polish's time
+        (geo-mean 1.0138 with them, 1.0095 without, 3 seeds x 8 worlds at 0.2 s).
     clock : callable
         Returns seconds (default ``time.perf_counter``); used only for the time budget.
 
@@ -265,7 +270,7 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
         raw = planner.best_path()
         paths = []
         tree = planner.tree
-        if algorithm == "rrt_star" and (deadline is None or clock() < deadline - 0.05 * budget):
+        if routes and algorithm == "rrt_star" and (deadline is None or clock() < deadline - 0.05 * budget):
             cap = None if deadline is None else clock() + 0.4 * max(0.0, deadline - clock())
             paths = distinct_routes(world, tree.X[:tree.n], tree.parent[:tree.n], goal, world.goal_radius, r,
                                     deadline=cap, clock=clock)

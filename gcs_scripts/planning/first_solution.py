@@ -184,7 +184,9 @@ class FirstSolution:
         """Lattice routes (start ... goal, every edge clear by ``radius``) that seed the post-processing:
         with numba the certified fine lattices of :func:`lattice_jit.lattice_route`, one per
         ``(cells, heuristic weight)`` of ``lattice_variants`` (different weights often end in different
-        homotopy classes), else the coarse :func:`grid_seed.lattice_path`; none with ``lattice_cells`` 0."""
+        homotopy classes; the variants after one without a route are skipped, as a passage finer than that lattice
+        usually defeats the next too), else the coarse :func:`grid_seed.lattice_path`; none with
+        ``lattice_cells`` 0."""
         if self.lattice_cells <= 0:
             return []
         if not lattice_jit.available(self.world):
@@ -196,8 +198,11 @@ class FirstSolution:
             if deadline is not None and clock() >= deadline:
                 break
             P = lattice_jit.lattice_route(self.world, self.start, self.goal, self.radius, n_cells=int(cells),
-                                          h_weight=float(hw), deadline=deadline, clock=clock)
-            if P is not None and not any(len(P) == len(Q) and np.array_equal(P, Q) for Q in out):
+                                          h_weight=float(hw), max_expansions=int(cells) // 2, deadline=deadline,
+                                          clock=clock)
+            if P is None:
+                break  # no route on this lattice: a passage finer than the lattices (a slot); do not refine
+            if not any(len(P) == len(Q) and np.array_equal(P, Q) for Q in out):
                 out.append(P)
         return out
 

@@ -55,6 +55,7 @@ def neighbour_offsets(reach: int) -> np.ndarray:
     return np.array(out, np.int64)
 
 
+LAST_STATS: dict = {}  # diagnostics of the last call (expansions)
 _OFFS = {1: neighbour_offsets(1), 2: neighbour_offsets(2)}
 
 
@@ -92,7 +93,7 @@ def _ends(world, p, D, shape, size, lo, radius, reach, cap, G, F):
 
 
 def lattice_route(world, start, goal, radius: float, *, n_cells: int = 40000, reach: int = 2,
-                  neighbours: int = 1, h_weight: float = 1.0, window: int = 6, deadline: float | None = None,
+                  neighbours: int = 1, h_weight: float = 1.0, max_expansions: int | None = None, window: int = 6, deadline: float | None = None,
                   clock=time.perf_counter) -> np.ndarray | None:
     """Cheapest route over the certified lattice (see the module docstring), greedily shortcut.
 
@@ -113,6 +114,9 @@ def lattice_route(world, start, goal, radius: float, *, n_cells: int = 40000, re
     h_weight : float
         A* heuristic weight (1: the cheapest lattice route; more: weighted A*, faster, at most that factor
         dearer on the lattice).
+    max_expansions : int, optional
+        Give up (None) after this many A* expansions (a passage finer than the lattice makes A* expand
+        every node it can reach before failing).
     window : int
         Later vertices tried from each kept one by the greedy shortcut.
     deadline : float, optional
@@ -139,8 +143,10 @@ def lattice_route(world, start, goal, radius: float, *, n_cells: int = 40000, re
     if s_ids.size == 0 or g_ids.size == 0:
         return None
     pred = np.empty(len(D), np.int64)
+    stats = np.array([0 if max_expansions is None else max(1, int(max_expansions)), 0], np.int64)
     u = int(_ASTAR(D, lo, size, shape, float(radius), _OFFS[int(neighbours)], s_ids, s_w, g_ids, g_w, goal,
-                   float(h_weight), cap, G, F, pred))
+                   float(h_weight), cap, G, F, pred, stats))
+    LAST_STATS["expansions"] = int(stats[1])
     if u < 0:
         return None
     route = []

@@ -148,7 +148,7 @@ def nodes_clearance(ids, D, lo, size, shape, cap, G, F, out):
         out[q] = node_clearance(D, ids[q], lo, size, shape[1], shape[2], cap, G, F)
 
 
-def lattice_astar(D, lo, size, shape, r, offs, s_ids, s_w, g_ids, g_w, goal, hw, cap, G, F, pred):
+def lattice_astar(D, lo, size, shape, r, offs, s_ids, s_w, g_ids, g_w, goal, hw, cap, G, F, pred, stats):
     """A* from a virtual start (joined to nodes ``s_ids`` by edges of length ``s_w``) to a virtual goal
     (joined from ``g_ids`` by ``g_w``) over the certified lattice edges (the neighbour offsets ``offs``, see
     the module docstring), heuristic the Euclidean distance to ``goal`` (consistent: the result is a cheapest
@@ -181,13 +181,19 @@ def lattice_astar(D, lo, size, shape, r, offs, s_ids, s_w, g_ids, g_w, goal, hw,
         Broad-phase grid.
     pred : numpy.ndarray of int64, shape (N,)
         Written: predecessor of every reached node (-1: joined to the start, -2: not reached).
+    stats : numpy.ndarray of int64, shape (2,)
+        ``stats[0]``: most node expansions (0: no limit; the search gives up beyond it); written:
+        ``stats[1]`` expansions made.
 
     Returns
     -------
     int
-        The last node before the goal on the cheapest route, or -1 if the goal is not reachable.
+        The last node before the goal on the cheapest route, or -1 if the goal is not reachable (or the
+        expansion limit was reached first).
     """
     nx, ny, nz = shape[0], shape[1], shape[2]
+    limit = stats[0]
+    expanded = 0
     N = nx * ny * nz
     g = np.full(N, math.inf)
     key = np.full(N, math.inf)
@@ -233,6 +239,10 @@ def lattice_astar(D, lo, size, shape, r, offs, s_ids, s_w, g_ids, g_w, goal, hw,
             pos[heap[0]] = 0
             _sift_down(heap, pos, key, 0, size_h)
         closed[u] = True
+        expanded += 1
+        if limit > 0 and expanded > limit:
+            stats[1] = expanded
+            return -1
         if g[u] + to_goal[u] < best:
             best, best_u = g[u] + to_goal[u], u
         du = node_clearance(D, u, lo, size, ny, nz, cap, G, F)
@@ -263,4 +273,5 @@ def lattice_astar(D, lo, size, shape, r, offs, s_ids, s_w, g_ids, g_w, goal, hw,
                 pos[v] = size_h
                 size_h += 1
             _sift_up(heap, pos, key, pos[v])
+    stats[1] = expanded
     return best_u

@@ -149,7 +149,7 @@ class RRTStar(FirstSolution, RRT):
                  free_volume: float | None = None, mc_samples: int = 2000, rewire_before_solution: bool = True,
                  prefetch: int = 16, lattice_cells: int = 12000, connect_first_iterations: int = 252,
                  jit_first_iterations: int = 20000, enrich_fraction: float = 0.25,
-                 lattice_variants=((20000, 1.3), (40000, 1.0)), **kw):
+                 lattice_variants=((20000, 1.3), (40000, 1.15)), **kw):
         super().__init__(world, start, goal, rng, **kw)
         self.lattice_cells = int(lattice_cells)
         self.connect_first_iterations = int(connect_first_iterations)

@@ -1,6 +1,9 @@
 """Search tree with parent pointers, children lists, costs and a nearest-neighbour index."""
 from __future__ import annotations
 
+import math
+import os
+
 import numpy as np
 
 from .nn import KDTreeNN
@@ -150,6 +153,19 @@ class Tree:
             front = nxt
         return count
 
+    def recompute_costs(self) -> None:
+        """Recompute every node's cost from the root's along the tree (as :meth:`propagate_costs` of the
+        root; compiled, :func:`_costs_from_root`, when numba is there: a deep tree has many levels)."""
+        n = self.n
+        if _COSTS is None or n < 2:
+            self.propagate_costs(0)
+            return
+        par = np.asarray(self.parent[1:n], np.int64)
+        items = np.argsort(par, kind="stable") + 1
+        start = np.zeros(n + 1, np.int64)
+        np.cumsum(np.bincount(par, minlength=n), out=start[1:])
+        _COSTS(self.X, start, items, 0, self.cost, np.empty(n, np.int64))
+
     def path_to(self, i: int) -> np.ndarray:
         """The tree path from the root to node i.
 
@@ -216,9 +232,39 @@ def tree_from_arrays(X, parent, cost=None, capacity: int | None = None) -> Tree:
     if cost is not None:
         T.cost[:n] = cost
     T.n = n
-    T.children = [[] for _ in range(n)]
-    for k in range(1, n):
-        T.children[int(parent[k])].append(k)
+    # children lists in ascending order (a stable sort of the non-root nodes by parent)
+    par = np.asarray(T.parent[1:n], np.int64)
+    order = np.argsort(par, kind="stable") + 1
+    bounds = np.cumsum(np.bincount(par, minlength=n))[:-1] if n > 1 else np.zeros(0, np.int64)
+    T.children = [a.tolist() for a in np.split(order, bounds)] if n > 1 else [[]]
     T.nn = type(T.nn)(lambda: T.X)
     T.nn.added(n)
     return T
+
+
+def _costs_from_root(X, start, items, root, cost, stack):
+    """Depth-first from ``root`` over CSR children (``items[start[i]:start[i + 1]]``):
+    ``cost[k] = cost[parent] + |X[k] - X[parent]|`` for every descendant (numba-compilable)."""
+    top = 0
+    stack[0] = root
+    while top >= 0:
+        i = stack[top]
+        top -= 1
+        for q in range(start[i], start[i + 1]):
+            k = items[q]
+            d0, d1, d2 = X[k, 0] - X[i, 0], X[k, 1] - X[i, 1], X[k, 2] - X[i, 2]
+            cost[k] = cost[i] + math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)
+            top += 1
+            stack[top] = k
+
+
+_COSTS = None
+if os.environ.get("SITL_NO_NUMBA", "") in ("", "0"):
+    try:
+        from numba import njit
+        _COSTS = njit(cache=True)(_costs_from_root)
+    except ImportError:
+        pass
+if _COSTS is not None:  # compile (or load from numba's cache) at import, outside any timed planning call
+    _COSTS(np.zeros((2, 3)), np.array([0, 1, 1], np.int64), np.array([1], np.int64), 0, np.zeros(2),
+           np.empty(2, np.int64))

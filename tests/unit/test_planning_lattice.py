@@ -134,9 +134,10 @@ def test_lattice_kernels_compiled_and_uncompiled_agree():
     s_ids, g_ids = ids[o1 >= 1.0][:1], ids[o1 >= 1.0][-1:]
     p1, p2 = np.empty(ids.size, np.int64), np.empty(ids.size, np.int64)
     args = (lo, size, shape, 1.0, offs, s_ids, np.ones(1), g_ids, np.ones(1), np.asarray(w.goal, float), 1.3, cap, G, F)
-    u1 = lattice_jit._ASTAR(D1.copy(), *args, p1)
-    u2 = lattice_jit._ASTAR.py_func(D1.copy(), *args, p2)
-    assert u1 == u2 >= 0 and np.array_equal(p1, p2)
+    s1, s2 = np.zeros(2, np.int64), np.zeros(2, np.int64)
+    u1 = lattice_jit._ASTAR(D1.copy(), *args, p1, s1)
+    u2 = lattice_jit._ASTAR.py_func(D1.copy(), *args, p2, s2)
+    assert u1 == u2 >= 0 and np.array_equal(p1, p2) and s1[1] == s2[1] > 0
     # against the World's exact distance, capped
     C = lo + (np.stack(np.unravel_index(ids, tuple(shape)), -1) + 0.5) * size
     assert np.allclose(o1, np.minimum(w.distance(C), cap), rtol=0, atol=1e-12)
