@@ -26,6 +26,7 @@ __all__ = ["PlanResult", "PlanningError", "plan", "as_world"]
 ALGORITHMS = ("rrt", "rrt_star")
 FINAL_RESERVE = 0.3  # fraction of the budget kept for the final post-processing (routes + polish)
 FINAL_POLISHED = 3  # polished candidates that enter the final post-processing
+SEED_POLISH = (0.05, 12)  # each first route's polish: at most this fraction of the budget and these rounds
 
 
 class PlanningError(ValueError):
@@ -239,9 +240,9 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
         if postprocess and getattr(planner, "seed_paths", None):
             # alternative first routes (possibly other homotopy classes): polish each once
             for P0 in planner.seed_paths:
-                cap = None if deadline is None else min(stop, clock() + 0.05 * budget)
+                cap = None if deadline is None else min(stop, clock() + SEED_POLISH[0] * budget)
                 P = polish(world, P0, r, rng, goal=goal, goal_radius=world.goal_radius, deadline=cap,
-                           clock=clock, max_rounds=12)
+                           clock=clock, max_rounds=SEED_POLISH[1])
                 candidates.append(P)
                 planner.c_known = min(planner.c_known, path_length(P))
             planner.seed_paths = []

@@ -56,32 +56,6 @@ def point_distance(px, py, pz, cap, G, F):
     return math.sqrt(best)
 
 
-def lattice_clearance(lo, size, shape, cap, G, F, D):
-    """Capped clearance of every lattice node (``D[id]``, m; see the module docstring).
-
-    Parameters
-    ----------
-    lo, size : numpy.ndarray, shape (3,)
-        Lattice origin and cell size, m.
-    shape : numpy.ndarray of int64, shape (3,)
-        Cells per axis.
-    cap : float
-        Largest clearance reported, m (at most the grid margin).
-    G, F
-        Broad-phase grid.
-    D : numpy.ndarray, shape (nx ny nz,)
-        Written.
-    """
-    nx, ny, nz = shape[0], shape[1], shape[2]
-    for i in range(nx):
-        x = lo[0] + (i + 0.5) * size[0]
-        for j in range(ny):
-            y = lo[1] + (j + 0.5) * size[1]
-            base = (i * ny + j) * nz
-            for k in range(nz):
-                D[base + k] = point_distance(x, y, lo[2] + (k + 0.5) * size[2], cap, G, F)
-
-
 def _sift_up(heap, pos, key, h):
     v = heap[h]
     while h > 0:
@@ -153,7 +127,8 @@ def lattice_astar(D, lo, size, shape, r, offs, s_ids, s_w, g_ids, g_w, goal, hw,
     (joined from ``g_ids`` by ``g_w``) over the certified lattice edges (the neighbour offsets ``offs``, see
     the module docstring), heuristic the Euclidean distance to ``goal`` (consistent: the result is a cheapest
     route; with a heuristic weight ``hw`` > 1, weighted A*: at most hw times the cheapest, and far fewer
-    expansions).  Node clearances are computed when first needed.
+    expansions).  Node clearances are computed when first needed.  One function of about 100 lines on
+    purpose: the compiled search keeps its heap, bookkeeping and neighbour loop in one frame.
 
     Parameters
     ----------
