@@ -2,7 +2,7 @@
 
 Plain Python on numpy arrays, valid numba nopython code (compiled by :mod:`.polishing` when numba is there;
 uncompiled it gives the same answers, slowly).  The moves and their acceptance are those of the numpy
-``polishing._pull``: vertices of one parity share no segment, so testing them one after the other gives
+``polishing._pull`` (plus, with ``slide``, a blocked vertex's move without one coordinate): vertices of one parity share no segment, so testing them one after the other gives
 what testing them all at once gives; every new segment is tested like :meth:`World.segments_free` (both
 end points in the bounds, samples at spacing <= step clear by the conservative radius).
 """
@@ -13,11 +13,18 @@ import math
 from . import collide_kernels as K
 
 
+def _len2(a, c, b):
+    """|c - a| + |b - c|, m."""
+    d0, d1, d2 = c[0] - a[0], c[1] - a[1], c[2] - a[2]
+    e0, e1, e2 = b[0] - c[0], b[1] - c[1], b[2] - c[2]
+    return math.sqrt(d0 * d0 + d1 * d1 + d2 * d2) + math.sqrt(e0 * e0 + e1 * e1 + e2 * e2)
+
+
 def _free(a, b, lo, hi, step, rc2, G, F):
     return K.in_bounds(a, lo, hi) and K.in_bounds(b, lo, hi) and K.segment_clear(a, b, step, rc2, G, F)
 
 
-def pull_pass(P, alpha, parity, lo, hi, step, rc2, G, F, goal, goal_radius, C):
+def pull_pass(P, alpha, parity, lo, hi, step, rc2, G, F, goal, goal_radius, C, slide):
     """Move every interior vertex of the given parity a fraction ``alpha[i]`` towards the closest point of
     the chord between its neighbours, keeping the move where both new segments are free (then ``alpha[i]``
     doubles, at most 1; else it halves).  With ``goal_radius`` > 0 the last vertex (when it has this
@@ -45,6 +52,10 @@ def pull_pass(P, alpha, parity, lo, hi, step, rc2, G, F, goal, goal_radius, C):
         Goal ball radius, m (<= 0: the last vertex stays).
     C : numpy.ndarray, shape (3,)
         Scratch.
+    slide : bool
+        Where the full move of an interior vertex is blocked, try it without its x, then y, then z
+        component (a slide along an axis-aligned face: the obstacles are boxes and vertical cylinders),
+        kept if it shortens the path (``alpha[i]`` unchanged); the numpy ``_pull`` has no slide.
 
     Returns
     -------
@@ -69,8 +80,24 @@ def pull_pass(P, alpha, parity, lo, hi, step, rc2, G, F, goal, goal_radius, C):
             P[i, 0], P[i, 1], P[i, 2] = C[0], C[1], C[2]
             alpha[i] = min(1.0, alpha[i] * 2.0)
             moved += 1
-        else:
-            alpha[i] *= 0.5
+            continue
+        if slide:
+            # blocked: slide along an axis-aligned face (the move without its x, y or z component), kept only
+            # if it shortens the path (the obstacles are boxes and vertical cylinders)
+            old = _len2(P[i - 1], P[i], P[i + 1])
+            done = False
+            for ax in range(3):
+                C[0], C[1], C[2] = v0 + f * s0, v1 + f * s1, v2 + f * s2
+                C[ax] = P[i, ax]
+                if (_len2(P[i - 1], C, P[i + 1]) < old - 1e-12 and _free(P[i - 1], C, lo, hi, step, rc2, G, F)
+                        and _free(C, P[i + 1], lo, hi, step, rc2, G, F)):
+                    P[i, 0], P[i, 1], P[i, 2] = C[0], C[1], C[2]
+                    moved += 1
+                    done = True
+                    break
+            if done:
+                continue
+        alpha[i] *= 0.5
     if goal_radius > 0 and n >= 2 and (n - 1) % 2 == parity:
         d0, d1, d2 = P[n - 2, 0] - goal[0], P[n - 2, 1] - goal[1], P[n - 2, 2] - goal[2]
         dn = math.sqrt(d0 * d0 + d1 * d1 + d2 * d2)

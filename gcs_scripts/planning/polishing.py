@@ -19,6 +19,7 @@ from .shortcut import _resample, greedy_shortcut, path_length, random_shortcuts,
 
 COARSE_TOL = 1e-2  # relative gain per round below which a coarse resolution is refined (finest: tol)
 SHARE = 0.7  # polish_many: share of the time left for the first rounds of the further candidates
+SLIDE = True  # compiled pull: a blocked vertex may slide along an axis-aligned face (polish_kernel.pull_pass)
 
 __all__ = ["Polisher", "polish", "polish_many"]
 
@@ -26,6 +27,7 @@ _PULL = None
 if collide.JIT is not None:
     from numba import njit
     PK._free = njit(cache=True)(PK._free)  # callees first: numba resolves module globals at compile time
+    PK._len2 = njit(cache=True)(PK._len2)
     _PULL = njit(cache=True)(PK.pull_pass)
 
 
@@ -36,7 +38,7 @@ def _pull_compiled(world, P, radius, alpha, parity, goal=None, goal_radius=None)
     G, F = world.grid(rc)
     g = world._lo if goal is None else np.asarray(goal, float).reshape(3)
     return int(_PULL(P, alpha, parity, world._lo, world._hi, step, rc * rc, G, F, g,
-                     -1.0 if goal is None else float(goal_radius), np.empty(3)))
+                     -1.0 if goal is None else float(goal_radius), np.empty(3), SLIDE))
 
 
 

@@ -183,7 +183,7 @@ def test_compiled_pull_pass_agrees_with_its_source_and_keeps_paths_free():
     for fn in (polishing._PULL, polishing._PULL.py_func):
         P, alpha = P0.copy(), np.ones(len(P0))
         moved = [fn(P, alpha, k % 2, fw._lo, fw._hi, r / 2, rc * rc, G, F, np.asarray(w.goal, float),
-                    w.goal_radius, np.empty(3)) for k in range(6)]
+                    w.goal_radius, np.empty(3), True) for k in range(6)]
         runs.append((P, alpha, moved))
     (Pa, aa, ma), (Pb, ab, mb) = runs
     print(f"moved per pass {ma}; length {polishing.path_length(P0):.2f} -> {polishing.path_length(Pa):.2f} m")
