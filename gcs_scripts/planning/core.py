@@ -18,6 +18,7 @@ from .collide import FastWorld
 from .rrt import RRT
 from .rrt_star import RRTStar
 from .routes import distinct_routes
+from .scenario_fast import world_from_dict
 from .polishing import polish, polish_many
 from .shortcut import path_length
 
@@ -101,7 +102,8 @@ def as_world(world_or_scenario) -> World:
     Parameters
     ----------
     world_or_scenario : World or dict
-        A World (returned as is) or a scenario dict (validated with :meth:`World.from_dict`).
+        A World (returned as is) or a scenario dict (validated as :meth:`World.from_dict` does:
+        :func:`scenario_fast.world_from_dict`).
 
     Returns
     -------
@@ -117,7 +119,7 @@ def as_world(world_or_scenario) -> World:
     if isinstance(world_or_scenario, World):
         return world_or_scenario
     if isinstance(world_or_scenario, dict):
-        return World.from_dict(world_or_scenario, source=str(world_or_scenario.get("name") or "<dict>"))
+        return world_from_dict(world_or_scenario, source=str(world_or_scenario.get("name") or "<dict>"))
     raise TypeError(f"expected a World or a scenario dict, got {type(world_or_scenario).__name__}")
 
 

@@ -220,3 +220,46 @@ def test_distinct_routes_and_polish_many_are_collision_free():
                        goal_radius=w.goal_radius)
     fine_validate(w, best, w.safety_radius, step=0.02)
     assert path_length(best) <= costs[0] + 1e-9
+
+
+def test_fast_scenario_reader_builds_the_same_world_and_the_same_errors():
+    import copy
+    import json
+    from pathlib import Path
+
+    from gcs_scripts.planning.scenario_fast import _fast, world_from_dict
+    from sitl.world import WorldError
+    scen = sorted(Path("/work/shared/bench/planning/scenarios").glob("*.json")) or []
+    dicts = [json.loads(p.read_text()) for p in scen] + [copy.deepcopy(WALL)]
+    for d in dicts:
+        a, b = World.from_dict(copy.deepcopy(d), source="s"), world_from_dict(copy.deepcopy(d), source="s")
+        assert _fast(d) is not None  # plainly valid: the fast path built it
+        assert a.to_dict() == b.to_dict() and a.obstacles == b.obstacles and (a.name, a.source) == (b.name, b.source)
+        for x, y in zip((*a.boxes, *a.cylinders, a.bounds, a.start, a.goal),
+                        (*b.boxes, *b.cylinders, b.bounds, b.start, b.goal)):
+            assert x.dtype == y.dtype and np.array_equal(x, y)
+    # anything unusual goes to World.from_dict: the same acceptance, the same error messages
+    base = copy.deepcopy(WALL)
+    base["obstacles"] = [{"type": "box", "min": [1, 2, 0], "max": [3, 4, 5]},
+                         {"type": "cylinder", "center": [8, 8], "radius": 1.0, "zmin": 0, "zmax": 9}]
+    bad = [("obstacles", 0, "min", [True, 2, 0]), ("obstacles", 0, "min", ["1", 2, 0]),
+           ("obstacles", 0, "max", [3, 4, float("nan")]), ("obstacles", 0, "max", [0, 4, 5]),
+           ("obstacles", 1, "radius", 0.0), ("obstacles", 1, "zmax", -1), ("obstacles", 1, "type", "cone"),
+           ("obstacles", 1, "center", [8, 8, 8])]
+    n_err = 0
+    for key, i, field, val in bad:
+        d = copy.deepcopy(base)
+        d[key][i][field] = val
+        try:
+            ref = World.from_dict(copy.deepcopy(d), source="s").to_dict()
+        except WorldError as e:
+            with pytest.raises(WorldError) as got:
+                world_from_dict(d, source="s")
+            assert str(got.value) == str(e)
+            n_err += 1
+        else:
+            assert world_from_dict(d, source="s").to_dict() == ref
+    assert n_err == len(bad)
+    d = copy.deepcopy(base)
+    d["goal_radius"] = np.float64(1.0)  # a float subclass: not the fast path, accepted by World.from_dict
+    assert _fast(d) is None and world_from_dict(d).to_dict() == World.from_dict(d).to_dict()
