@@ -26,6 +26,8 @@ _LOOP = None
 if collide.JIT is not None:
     from numba import njit
     CK._nearest = njit(cache=True)(CK._nearest)
+    CK._nearest_blocks = njit(cache=True)(CK._nearest_blocks)
+    CK._box_add = njit(cache=True)(CK._box_add)
     _LOOP = njit(cache=True)(CK.connect_loop)
 
 
@@ -126,6 +128,9 @@ class JitConnect:
         self.dom = np.full((2, cap), math.inf)
         self.X[0, 0] = start
         self.X[1, 0] = goal
+        self.BB = self._boxes(cap)
+        for t in (0, 1):
+            self.BB[t, 0, :3] = self.BB[t, 0, 3:] = self.X[t, 0]
         self.n = np.ones(2, np.int64)
         self._row = self.block
         self._out = np.zeros(4, np.int64)
@@ -178,7 +183,7 @@ class JitConnect:
             out = self._out
             self.collision_checks += int(_LOOP(self.X, self.par, self.cost, self.n, self.dom, self._U, self._N,
                                                self._B, self._row, self._row + k, self._lo, self._hi, self._prm,
-                                               self._G, self._F, out))
+                                               self._G, self._F, out, self.BB))
             self._trees = None
             used = int(out[1])
             self._row += used
@@ -191,10 +196,21 @@ class JitConnect:
                 self._grow()
         return self.link is not None
 
+    @staticmethod
+    def _boxes(cap: int) -> np.ndarray:
+        """Empty block bounding boxes for ``cap`` rows per tree."""
+        BB = np.empty((2, cap // CK.BLOCK + 1, 6))
+        BB[:, :, :3] = math.inf
+        BB[:, :, 3:] = -math.inf
+        return BB
+
     def _grow(self) -> None:
         """Double the node arrays (at most ``capacity`` rows per tree), keeping every row."""
         old = self.X.shape[1]
         cap = min(self.capacity, 2 * old)
+        BB = self._boxes(cap)
+        BB[:, :self.BB.shape[1]] = self.BB
+        self.BB = BB
         for name, fill in (("X", 0.0), ("par", -1), ("cost", 0.0), ("dom", math.inf)):
             a = getattr(self, name)
             b = np.full((2, cap) + a.shape[2:], fill, a.dtype)

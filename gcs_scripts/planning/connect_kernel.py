@@ -24,7 +24,42 @@ def _nearest(X, n, p):
     return best, bd
 
 
-def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
+BLOCK = 32  # nodes per bounding box of the nearest-neighbour search
+
+
+def _nearest_blocks(X, BB, n, p):
+    """:func:`_nearest` (the same answer, ties included) skipping every block of ``BLOCK`` consecutive rows
+    whose bounding box ``BB[b] = (xmin, ymin, zmin, xmax, ymax, zmax)`` is already no nearer than the best:
+    the box's squared distance, summed in the same order, is never above a row's (rounding is monotone), so a
+    skipped block holds no row strictly nearer, and a later row only replaces an earlier one when strictly
+    nearer."""
+    best, bd = 0, math.inf
+    p0, p1, p2 = p[0], p[1], p[2]
+    for b in range((n + BLOCK - 1) // BLOCK):
+        e0 = max(max(BB[b, 0] - p0, p0 - BB[b, 3]), 0.0)
+        e1 = max(max(BB[b, 1] - p1, p1 - BB[b, 4]), 0.0)
+        e2 = max(max(BB[b, 2] - p2, p2 - BB[b, 5]), 0.0)
+        if e0 * e0 + e1 * e1 + e2 * e2 >= bd:
+            continue
+        for k in range(b * BLOCK, min(n, (b + 1) * BLOCK)):
+            d0 = X[k, 0] - p0
+            d1 = X[k, 1] - p1
+            d2 = X[k, 2] - p2
+            d = d0 * d0 + d1 * d1 + d2 * d2
+            if d < bd:
+                best, bd = k, d
+    return best, bd
+
+
+def _box_add(BB, k, x):
+    """Grow the bounding box of row k's block to hold x."""
+    b = k // BLOCK
+    for a in range(3):
+        BB[b, a] = min(BB[b, a], x[a])
+        BB[b, 3 + a] = max(BB[b, 3 + a], x[a])
+
+
+def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out, BB):
     """RRT-Connect iterations i0 .. i1-1 (buffer rows of U, N, B) on the two trees.
 
     Iteration i extends tree ``t = parity`` one Steer step towards its sample (uniform ``lo + U[i] (hi - lo)``,
@@ -62,6 +97,8 @@ def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
         one iteration can add, so the caller can grow the arrays without changing the trees).
     G, F
         Broad-phase grid (:func:`collide_kernels.point_clear`), margin >= sqrt(rc^2).
+    BB : numpy.ndarray, shape (2, cap // BLOCK + 1, 6)
+        Bounding box of every block of ``BLOCK`` nodes per tree (updated; :func:`_nearest_blocks`).
     out : numpy.ndarray of int64, shape (4,)
         Written: ``(status, rows used, link start-tree node, link goal-tree node)``; status 1 = linked,
         0 = not yet, 2 = a tree is full, 3 = a tree has fewer than ``reserve`` free rows (nothing done for
@@ -99,7 +136,7 @@ def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
         else:
             for a in range(3):
                 s[a] = lo[a] + U[i, a] * (hi[a] - lo[a])
-        j, d2 = _nearest(X[t], n[t], s)
+        j, d2 = _nearest_blocks(X[t], BB[t], n[t], s)
         d = math.sqrt(d2)
         if d <= 1e-9 or d > dom[t, j]:
             continue
@@ -116,6 +153,7 @@ def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
             return checks
         inew = n[t]
         X[t, inew] = tgt
+        _box_add(BB[t], inew, tgt)
         par[t, inew] = j
         cost[t, inew] = cost[t, j] + f * d
         n[t] += 1
@@ -124,7 +162,7 @@ def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
         # connect the other tree towards x_new
         o = 1 - t
         xn = X[t, inew]
-        k, e2 = _nearest(X[o], n[o], xn)
+        k, e2 = _nearest_blocks(X[o], BB[o], n[o], xn)
         e = math.sqrt(e2)
         steps = 0
         while n[o] < cap:
@@ -144,6 +182,7 @@ def connect_loop(X, par, cost, n, dom, U, N, B, i0, i1, lo, hi, prm, G, F, out):
                 break
             m = n[o]
             X[o, m] = tgt
+            _box_add(BB[o], m, tgt)
             par[o, m] = k
             cost[o, m] = cost[o, k] + eta
             n[o] += 1

@@ -191,3 +191,16 @@ def test_compiled_pull_pass_agrees_with_its_source_and_keeps_paths_free():
     assert sum(ma) > 0 and polishing.path_length(Pa) < polishing.path_length(P0)
     assert w.segments_free(Pa[:-1], Pa[1:], r).all()  # every move was tested like World.segments_free
     assert np.linalg.norm(Pa[-1] - w.goal) <= w.goal_radius
+
+
+def test_block_nearest_neighbour_gives_the_brute_force_answer():
+    from gcs_scripts.planning import connect_kernel as CK
+    rng = np.random.default_rng(5)
+    for n in (1, 5, 31, 32, 33, 200):
+        X = np.round(rng.random((n, 3)) * 20.0, 1)  # rounded: exact ties occur
+        BB = np.empty((n // CK.BLOCK + 1, 6))
+        BB[:, :3], BB[:, 3:] = np.inf, -np.inf
+        for k in range(n):
+            CK._box_add(BB, k, X[k])
+        for p in np.round(rng.random((300, 3)) * 24.0 - 2.0, 1):
+            assert CK._nearest_blocks(X, BB, n, p) == CK._nearest(X, n, p)
