@@ -18,12 +18,16 @@ from .collide import FastWorld
 from .rrt import RRT
 from .rrt_star import RRTStar
 from .routes import distinct_routes
-from .shortcut import path_length, polish, polish_many
+from .scenario_fast import world_from_dict
+from .polishing import polish, polish_many
+from .shortcut import path_length
 
 __all__ = ["PlanResult", "PlanningError", "plan", "as_world"]
 
 ALGORITHMS = ("rrt", "rrt_star")
 FINAL_RESERVE = 0.3  # fraction of the budget kept for the final post-processing (routes + polish)
+FINAL_POLISHED = 3  # polished candidates that enter the final post-processing
+SEED_POLISH = (0.05, 12)  # each first route's polish: at most this fraction of the budget and these rounds
 
 
 class PlanningError(ValueError):
@@ -98,7 +102,8 @@ def as_world(world_or_scenario) -> World:
     Parameters
     ----------
     world_or_scenario : World or dict
-        A World (returned as is) or a scenario dict (validated with :meth:`World.from_dict`).
+        A World (returned as is) or a scenario dict (validated as :meth:`World.from_dict` does:
+        :func:`scenario_fast.world_from_dict`).
 
     Returns
     -------
@@ -114,7 +119,7 @@ def as_world(world_or_scenario) -> World:
     if isinstance(world_or_scenario, World):
         return world_or_scenario
     if isinstance(world_or_scenario, dict):
-        return World.from_dict(world_or_scenario, source=str(world_or_scenario.get("name") or "<dict>"))
+        return world_from_dict(world_or_scenario, source=str(world_or_scenario.get("name") or "<dict>"))
     raise TypeError(f"expected a World or a scenario dict, got {type(world_or_scenario).__name__}")
 
 
@@ -122,15 +127,15 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
          rng: np.random.Generator | None = None, *, algorithm: str = "rrt_star",
          max_iterations: int | None = None, postprocess: bool = True, goal_bias: float = 0.05,
          informed: bool = True, rewire_factor: float = 1.1, radius: float | None = None,
-         rewire_before_solution: bool = False, bidirectional: bool = True,
+         rewire_before_solution: bool = False, bidirectional: bool = True, routes: bool = False,
          clock=time.perf_counter) -> PlanResult:
     """Plan a collision-free path from ``start`` to the ball of radius world.goal_radius around ``goal``.
 
     All positions are local ENU, metres.  Post-processing (``postprocess``): shortcut + pull-tight the
     tree paths (each time the tree's best branch improves by > 2 %, and at the end); at the end (RRT*)
-    also a few distinct routes through the tree's nodes (``routes.distinct_routes``: a lazy roadmap over
-    the tree, Dijkstra, routes through nodes far from each other), all polished by successive halving
-    (``shortcut.polish_many``); the shortest post-processed path is returned.  If that converges early,
+    the best polished paths and the tree's best branch (with ``routes`` also a few distinct routes through
+    the tree's nodes, ``routes.distinct_routes``), all polished by successive halving
+    (``polishing.polish_many``); the shortest post-processed path is returned.  If that converges early,
     RRT* continues and it runs again.
 
     Parameters
@@ -166,6 +171,11 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
         RRT-Connect of ``connect.BatchConnect`` (vectorised Nearest/Steer/ObstacleFree per batch,
         dynamic-domain rejection, bridge-test samples for narrow passages) and continue RRT* on the
         merged, re-rooted tree.
+    routes : bool
+        RRT*: the final post-processing also polishes a few distinct routes through the tree's nodes
+        (``routes.distinct_routes``).  Off by default: with the certified lattice routes among the first
+        routes, the routes never won on the shared scenarios and their search took the polish's time
+        (geo-mean 1.0138 with them, 1.0095 without, 3 seeds x 8 worlds at 0.2 s).
     clock : callable
         Returns seconds (default ``time.perf_counter``); used only for the time budget.
 
@@ -232,9 +242,9 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
         if postprocess and getattr(planner, "seed_paths", None):
             # alternative first routes (possibly other homotopy classes): polish each once
             for P0 in planner.seed_paths:
-                cap = None if deadline is None else min(stop, clock() + 0.05 * budget)
+                cap = None if deadline is None else min(stop, clock() + SEED_POLISH[0] * budget)
                 P = polish(world, P0, r, rng, goal=goal, goal_radius=world.goal_radius, deadline=cap,
-                           clock=clock, max_rounds=12)
+                           clock=clock, max_rounds=SEED_POLISH[1])
                 candidates.append(P)
                 planner.c_known = min(planner.c_known, path_length(P))
             planner.seed_paths = []
@@ -263,14 +273,16 @@ def plan(world_or_scenario, start=None, goal=None, time_budget_s: float | None =
         raw = planner.best_path()
         paths = []
         tree = planner.tree
-        if algorithm == "rrt_star" and (deadline is None or clock() < deadline - 0.05 * budget):
+        if routes and algorithm == "rrt_star" and (deadline is None or clock() < deadline - 0.05 * budget):
             cap = None if deadline is None else clock() + 0.4 * max(0.0, deadline - clock())
             paths = distinct_routes(world, tree.X[:tree.n], tree.parent[:tree.n], goal, world.goal_radius, r,
                                     deadline=cap, clock=clock)
         stats["n_routes"] += len(paths)
         stats["passes"] += 1
-        # primary candidate first: the best polished path so far (else the tree's best branch)
-        paths = ([min(candidates, key=path_length)] if candidates else []) + [raw] + paths
+        # primary candidate first: the best polished path so far (else the tree's best branch), then the next
+        # best ones (a polish cut short by its time cap may have stopped in a better homotopy class)
+        best = sorted(candidates, key=path_length)[:FINAL_POLISHED]
+        paths = best[:1] + [raw] + best[1:] + paths
         P = polish_many(world, paths, r, rng, goal=goal, goal_radius=world.goal_radius, deadline=deadline,
                         clock=clock)
         candidates.append(P)

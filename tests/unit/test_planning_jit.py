@@ -142,3 +142,65 @@ def test_plan_on_the_compiled_path_is_deterministic_and_valid():
     print(f"cost {a.cost:.1f} m, {a.iterations} iterations, {len(a.path)} waypoints, clearance {clear:.4f} m")
     assert clear >= w.safety_radius - 1e-6
     assert np.allclose(P[0], w.start) and np.linalg.norm(P[-1] - w.goal) <= w.goal_radius
+
+
+@needs_jit
+@needs_scen
+def test_jit_connect_trees_do_not_depend_on_the_initial_capacity():
+    # arrays that start small and double (status 3 before an iteration that might not fit) give the trees
+    # of arrays allocated at the largest capacity from the start
+    w = as_world(json.loads((SCEN / "04_narrow_slot.json").read_text()))
+    fw = collide.FastWorld(w, 1.1 * w.safety_radius)
+    runs = []
+    for cap0 in (1 << 16, 64):
+        jc = connect_jit.JitConnect(fw, w.start, w.goal, np.random.default_rng(2), radius=w.safety_radius,
+                                    eta=w.max_edge, initial_capacity=cap0)
+        assert jc.run(max_iterations=200000)
+        runs.append(jc)
+    a, b = runs
+    n = int(a.n.max())
+    print(f"{a.iterations} samples, nodes {a.n.tolist()}, arrays {a.X.shape[1]} vs {b.X.shape[1]} rows")
+    assert b.X.shape[1] < a.X.shape[1] and n > 64
+    assert a.link == b.link and a.iterations == b.iterations and a.collision_checks == b.collision_checks
+    assert np.array_equal(a.X[:, :n], b.X[:, :n]) and np.array_equal(a.par[:, :n], b.par[:, :n])
+    P = b.path()
+    assert np.allclose(P[0], w.start) and np.allclose(P[-1], w.goal)
+    assert w.path_free(P, w.safety_radius)
+
+
+@needs_jit
+@needs_scen
+def test_compiled_pull_pass_agrees_with_its_source_and_keeps_paths_free():
+    from gcs_scripts.planning import polishing
+    from gcs_scripts.planning.lattice_jit import lattice_route
+    w = as_world(json.loads((SCEN / "03_urban_grid.json").read_text()))
+    r = w.safety_radius
+    fw = collide.FastWorld(w, 1.1 * r)
+    P0 = polishing._resample(lattice_route(fw, w.start, w.goal, r, n_cells=20000, h_weight=1.3), 2.0)
+    rc = collide.conservative_radius(r, r / 2)
+    G, F = fw.grid(rc)
+    runs = []
+    for fn in (polishing._PULL, polishing._PULL.py_func):
+        P, alpha = P0.copy(), np.ones(len(P0))
+        moved = [fn(P, alpha, k % 2, fw._lo, fw._hi, r / 2, rc * rc, G, F, np.asarray(w.goal, float),
+                    w.goal_radius, np.empty(3), True) for k in range(6)]
+        runs.append((P, alpha, moved))
+    (Pa, aa, ma), (Pb, ab, mb) = runs
+    print(f"moved per pass {ma}; length {polishing.path_length(P0):.2f} -> {polishing.path_length(Pa):.2f} m")
+    assert ma == mb and np.array_equal(Pa, Pb) and np.array_equal(aa, ab)
+    assert sum(ma) > 0 and polishing.path_length(Pa) < polishing.path_length(P0)
+    assert w.segments_free(Pa[:-1], Pa[1:], r).all()  # every move was tested like World.segments_free
+    assert np.linalg.norm(Pa[-1] - w.goal) <= w.goal_radius
+
+
+def test_block_nearest_neighbour_gives_the_brute_force_answer():
+    from gcs_scripts.planning import connect_kernel as CK
+    rng = np.random.default_rng(5)
+    for n in (1, 5, 31, 32, 33, 200):
+        X = np.round(rng.random((n, 3)) * 20.0, 1)  # rounded: exact ties occur
+        BB = np.empty((n // CK.BLOCK + 1, 6))
+        BB[:, :3], BB[:, 3:] = np.inf, -np.inf
+        for k in range(n):
+            CK._box_add(BB, k, X[k])
+        for p in np.round(rng.random((300, 3)) * 24.0 - 2.0, 1):
+            assert CK._nearest_blocks(X, BB, n, p) == CK._nearest(X, n, p)
