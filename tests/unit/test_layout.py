@@ -26,7 +26,7 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SITL_CORE = ("airframe", "dynamics", "sensors", "environment", "lockstep", "battery", "world", "plant_kernel",
-             "plant_step", "plant_jit", "turbulence")
+             "plant_step", "plant_jit", "turbulence", "dynamics_views", "sim_config", "sensor_imu")
 IMPURE = {"socket", "threading", "time", "random", "zenoh"}
 
 
