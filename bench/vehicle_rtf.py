@@ -1,6 +1,6 @@
 """The whole vehicle's real-time factor at ``--speed 0``, measured from outside over MAVLink (issue 15).
 
-    PYTHONPATH=. .venv/bin/python bench/vehicle_rtf.py [--sim-s 40] [--instance 215] [--tree DIR ...] [--rounds 1]
+    PYTHONPATH=. .venv/bin/python bench/vehicle_rtf.py [--sim-s 40] [--instance 196] [--tree DIR ...] [--rounds 1]
 
 Starts ``python -m sitl --speed 0 --no-zenoh`` as its own process (loopback GCS and API targets on ports this
 bench bound; never 14550) and flies it as a ground station would, with pymavlink on the GCS link: heartbeats at
@@ -18,8 +18,7 @@ clock at receipt.  Printed per tree:
 ``--tree DIR`` (repeatable) runs the vehicle from another checkout (its directory on ``PYTHONPATH``), the
 trees interleaved ``--rounds`` times, with each figure's ratio to the first tree.  Asserts nothing.
 
-An ``--instance`` above ``sitl.__main__.MAX_INSTANCE`` (200) starts the same ``sitl.__main__.main`` with the cap
-raised for this run (``python -c``): ports 18570+N and 14580+N stay below 19000, the system id N+1 below 255.
+``--instance`` must be within ``python -m sitl``'s range (0..200); the default, 196, is one no test uses.
 """
 from __future__ import annotations
 
@@ -41,10 +40,6 @@ SQUARE_NE_M = ((20.0, 0.0), (20.0, 20.0), (0.0, 20.0), (0.0, 0.0))
 HOP_SIM_S = 8.0                              # vehicle seconds between two repositions
 ALT_M = 10.0                                 # reposition altitude, m above home
 CPU_MARK_S = 0.5                             # wall time between two reads of the vehicle's CPU time, s
-
-_LAUNCH = ("import sys, sitl.__main__ as m; m.MAX_INSTANCE = max(m.MAX_INSTANCE, {n}); "
-           "sys.exit(m.main(sys.argv[1:]))")
-
 
 def _free_udp_port() -> int:
     with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
@@ -106,9 +101,7 @@ def fly(tree: str, sim_s: float, instance: int, wall_limit_s: float = 600.0) -> 
     api_sock.setblocking(False)
     args = ["--speed", "0", "--no-zenoh", "--instance", str(instance), "--duration", f"{sim_s:g}",
             "--gcs-target", f"127.0.0.1:{gport}", "--api-target", f"127.0.0.1:{aport}"]
-    from sitl.__main__ import MAX_INSTANCE
-    cmd = ([sys.executable, "-m", "sitl"] if instance <= MAX_INSTANCE
-           else [sys.executable, "-c", _LAUNCH.format(n=instance)]) + args
+    cmd = [sys.executable, "-m", "sitl"] + args
     env = dict(os.environ, PYTHONPATH=tree + os.pathsep + os.environ.get("PYTHONPATH", ""))
     proc = subprocess.Popen(cmd, cwd=tree, env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     samples_wall, samples_ms = [], []
@@ -195,7 +188,7 @@ def main(argv=None) -> int:
     """Fly each tree (interleaved rounds) and print its real-time factor over MAVLink."""
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sim-s", type=float, default=40.0, help="vehicle seconds per flight (default 40)")
-    ap.add_argument("--instance", type=int, default=215, help="--instance of the vehicle (default 215)")
+    ap.add_argument("--instance", type=int, default=196, help="--instance of the vehicle, 0..200 (default 196)")
     ap.add_argument("--tree", action="append", default=[], help="checkout to run (repeatable; default: this one)")
     ap.add_argument("--rounds", type=int, default=1, help="interleaved rounds over the trees (default 1)")
     args = ap.parse_args(argv)
