@@ -30,7 +30,7 @@ from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer, mixer_from_params
 from autopilot.modes.commander import Commander, Inputs
-from autopilot.modes.geofence import Geofence
+from autopilot.modes.geofence import CLEAR as _GF_CLEAR, Geofence
 from autopilot.modes.mode_table import Mode
 from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput, OrbitRequest, OrbitYaw
 from autopilot.params import ParamStore
@@ -41,7 +41,7 @@ from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResu
 from autopilot.stack_io import FollowTarget, Orbit
 
 ACCEPTED, DENIED, UNSUPPORTED = MavResult.ACCEPTED, MavResult.DENIED, MavResult.UNSUPPORTED
-_make_status = FlightStatus._make
+_tuple_new = tuple.__new__          # a NamedTuple from a tuple of all its fields, in order (as ``_make``, unchecked)
 # enum members as module constants (a class attribute read of an Enum costs several times a global's), per tick
 _TAKEOFF, _MISSION, _OFFBOARD, _POSCTL, _ALTCTL = Mode.TAKEOFF, Mode.MISSION, Mode.OFFBOARD, Mode.POSCTL, Mode.ALTCTL
 _STABILIZED, _MANUAL, _ACRO = Mode.STABILIZED, Mode.MANUAL, Mode.ACRO
@@ -225,7 +225,10 @@ class FlightStack:
     def _check_geofence(self, t_us: int, pos, vel):
         """Run the geofence check (PX4 ``geofence_breach_check``); a new breach in flight gets PX4's text."""
         cmd = self.commander
-        gf = self.geofence.check(pos, vel, cmd.home.ned_m if cmd.home is not None else None, self.origin())
+        home = cmd.home
+        est = self.estimator
+        gf = self.geofence.check(pos, vel, home.ned_m if home is not None else None,
+                                 self.origin_truth if self.truth_control else (est.origin if est is not None else None))
         if gf.rising and cmd.armed and int(self.p["GF_ACTION"]) != 0:
             self.events.add(t_us, SEV_CRITICAL, gf.text)
         return gf
@@ -336,27 +339,33 @@ class FlightStack:
         variance = None
         if on_est:
             try:
-                variance = EstimateVariance(est.position_covariance_ned(), est.velocity_covariance_ned(),
-                                            est.attitude_covariance())
+                variance = _tuple_new(EstimateVariance, (est.position_covariance_ned(), est.velocity_covariance_ned(),
+                                                         est.attitude_covariance()))
             except Exception:
                 variance = None
         mm = nav.mission_mode          # (the navigator's mission properties read it)
         mode = cmd.mode
-        navs = NavStatus(mm.mission_cur, mm.mission_state, len(mm.mission),
-                         mode == _TAKEOFF or (mode == _MISSION and nav.phase == _PHASE_TAKEOFF),
-                         self.nav_out.land, mm.mission_version)
-        sensors = SensorSnapshot(self.last_imu, self.last_gps, self.last_baro, self.last_mag, self.last_gps_t_us,
-                                 self.last_baro_t_us, self.last_mag_t_us)
-        # positionally, in FlightStatus's field order (_make: no keyword handling at 250 Hz)
-        return _make_status((t_us, cmd.armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off,
-                             cmd.crashed, cmd.failsafe,
-                             cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
-                             self.origin(), est.status if on_est else None, variance,
-                             getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
-                             self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
-                             self.motors, navs, events, reached, self.calibrator.status, self.manual,
-                             self.manual_t_us, self._geofence_breached(), self.manual_monitor.status,
-                             nav.orbit_status, self.hte.status, cmd.motor_failure_mask))
+        navs = _tuple_new(NavStatus, (mm.mission_cur, mm.mission_state, len(mm.mission),
+                                      mode == _TAKEOFF or (mode == _MISSION and nav.phase == _PHASE_TAKEOFF),
+                                      self.nav_out.land, mm.mission_version))
+        sensors = _tuple_new(SensorSnapshot, (self.last_imu, self.last_gps, self.last_baro, self.last_mag,
+                                              self.last_gps_t_us, self.last_baro_t_us, self.last_mag_t_us))
+        # _geofence_breached() and origin() written out
+        gf = self.geofence_status
+        gf_breached = (gf is not None and gf is not _GF_CLEAR and (gf.breached or gf.predicted)
+                       and int(self.p["GF_ACTION"]) != 0)
+        # positionally, in FlightStatus's field order (no keyword handling at 250 Hz; tests/unit/test_commander_fast.py
+        # checks the count)
+        return _tuple_new(FlightStatus, (
+            t_us, cmd.armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
+            cmd.failsafe, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
+            self.origin_truth if self.truth_control else (est.origin if est is not None else None),
+            est.status if on_est else None, variance,
+            getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
+            self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
+            self.motors, navs, events, reached, self.calibrator.status, self.manual,
+            self.manual_t_us, gf_breached, self.manual_monitor.status,
+            nav.orbit_status, self.hte.status, cmd.motor_failure_mask))
 
     # ----------------------------------------------------------------- instrumentation
     def stage_points(self) -> list:
@@ -514,6 +523,10 @@ class FlightStack:
         self._status = status = self._build_status(t_us, events, reached)
         return status
 
+    _VALID_ALL = (True, True, True, True)        # validity flags on truth
+    _in_air_est = None                           # the estimator _in_air_setter belongs to (see _ingest)
+    _in_air_setter = False                       # it has set_in_air
+
     def _ingest(self, t_us: int, inp: StackInput):
         """dt, parameter reload, sensor bookkeeping, localizer; returns (dt_s, state flown on, validity flags)."""
         dt = 0.004 if self._last_t_us is None else (t_us - self._last_t_us) * 1e-6
@@ -522,31 +535,39 @@ class FlightStack:
         self._last_t_us = t_us
         if self.p.version != self._param_version:
             self._reload()
-        frame = self.sensor_cal.apply(inp.sensors)      # the same frame when nothing is calibrated
-        self.last_esc = inp.sensors.esc
+        raw = inp.sensors
+        sc = self.sensor_cal
+        frame = raw if sc.imu_identity and sc.mag_identity else sc.apply(raw)   # (apply: the same frame then)
+        self.last_esc = raw.esc
         # -- sensor bookkeeping (health bits, GPS_RAW_INT, HIGHRES_IMU)
         self.last_imu = frame.imu
-        if frame.gps is not None:
-            self.last_gps = frame.gps
+        sample = frame.gps
+        if sample is not None:
+            self.last_gps = sample
             self.last_gps_t_us = t_us
-        if frame.baro is not None:
-            self.last_baro = frame.baro
+        sample = frame.baro
+        if sample is not None:
+            self.last_baro = sample
             self.last_baro_t_us = t_us
-        if frame.mag is not None:
-            self.last_mag = frame.mag
+        sample = frame.mag
+        if sample is not None:
+            self.last_mag = sample
             self.last_mag_t_us = t_us
         # -- localizer
-        if self.estimator is not None:
-            if hasattr(self.estimator, "set_in_air"):           # EKF2: the land detector's in-air flag
-                self.estimator.set_in_air(not self.commander.landed)
-            self.estimator.update(frame)
+        est = self.estimator
+        if est is not None:
+            if est is not self._in_air_est:                     # EKF2: the land detector's in-air flag
+                self._in_air_est, self._in_air_setter = est, hasattr(est, "set_in_air")
+            if self._in_air_setter:
+                est.set_in_air(not self.commander.landed)
+            est.update(frame)
         truth = inp.truth
         if self.truth_control and truth is not None:
             st = truth
-            valid = (True, True, True, True)
+            valid = self._VALID_ALL
         else:
-            st = self.estimator.state
-            es = self.estimator.status
+            st = est.state
+            es = est.status
             valid = (es.local_position_valid, es.global_position_valid, es.attitude_valid, es.converged)
         self.state = st
         if self.calibrator.active:
@@ -562,39 +583,48 @@ class FlightStack:
 
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
         cmd = self.commander
+        est = self.estimator
         loc_ok, glob_ok, att_ok, conv = valid
         gf = self._check_geofence(t_us, pos, vel) if loc_ok else None
         self.geofence_status = gf
-        for sev, text in self.manual_monitor.update(t_us, self.manual, self.manual_t_us, cmd.armed, self.p):
-            self.events.add(t_us, sev, text)
-        ms = self.manual_monitor.status
-        q_est = self.state.q_wxyz
+        mm = self.manual_monitor
+        texts = mm.update(t_us, self.manual, self.manual_t_us, cmd.armed, self.p)
+        if texts:
+            for sev, text in texts:
+                self.events.add(t_us, sev, text)
+        ms = mm.status
         # failure detector: the estimate, not the sim; quat_to_euler's roll and pitch (its yaw is not needed) and
         # the tilt (angle between body z and the vertical), the same expressions written out
-        w, x, y, z = q_est
+        w, x, y, z = self.state.q_wxyz
         xx_yy = x * x + y * y
         roll = math.atan2(2 * (w * x + y * z), 1 - 2 * xx_yy)
         sp = 2 * (w * y - z * x)
         pitch = math.asin(max(-1.0, min(1.0, sp)))
         c = 1.0 - 2.0 * xx_yy
         tilt = math.acos(max(-1.0, min(1.0, c)))
-        # Inputs, positionally (field order of commander_types.Inputs; _make checks the count): 250 Hz
-        inp = Inputs._make((pos, vel, rate, yaw, self.thrust_norm, self.pos.hover, loc_ok, glob_ok, att_ok,
-                            conv, self.last_imu is not None, self.origin(),
-                            self.battery.warning, self.links.gcs_link_lost, self.offboard_lost, crashed,
-                            self.nav.goto_active, gf, tilt, ms.lost,
-                            False,                                       # sticks_moved
-                            gf is not None and gf.triggered,             # geofence_breached
-                            False,                                       # mission_failure
-                            ms.loss_failsafe, ms.sticks.throttle_01 if ms.present else NAN, roll, pitch,
-                            self.estimator.status.gps_check_fail_flags if self.estimator else 0,
-                            self.last_esc, self.motors))
-        cmd.update(t_us, inp, self.nav_out.land or self.thrust_norm < 0.2)
+        # Inputs, positionally (field order of commander_types.Inputs; tests/unit/test_commander_fast.py checks
+        # the count): 250 Hz; origin() and GeofenceStatus.triggered written out
+        thrust_norm = self.thrust_norm
+        inp = _tuple_new(Inputs, (pos, vel, rate, yaw, thrust_norm, self.pos.hover, loc_ok, glob_ok, att_ok,
+                                  conv, self.last_imu is not None,
+                                  self.origin_truth if self.truth_control else (est.origin if est is not None else None),
+                                  self.battery.warning, self.links.gcs_link_lost, self.offboard_lost, crashed,
+                                  self.nav.goto_active, gf, tilt, ms.lost,
+                                  False,                                       # sticks_moved
+                                  gf is not None and gf is not _GF_CLEAR and (gf.breached or gf.predicted),
+                                  False,                                       # mission_failure
+                                  ms.loss_failsafe, ms.sticks.throttle_01 if ms.present else NAN, roll, pitch,
+                                  est.status.gps_check_fail_flags if est else 0,
+                                  self.last_esc, self.motors))
+        cmd.update(t_us, inp, self.nav_out.land or thrust_norm < 0.2)
         tp = self._tick_params
         if self.p.version != tp[0]:
             tp = self._read_tick_params()
-        self.mixer.airmode = tp[1]                             # CA_FAILURE_MODE 1: drop the first failed motor
-        self.mixer.set_failed_motors(cmd.motor_failure_mask if tp[2] == 1 else 0)
+        mixer = self.mixer
+        mixer.airmode = tp[1]                             # CA_FAILURE_MODE 1: drop the first failed motor
+        mask = cmd.motor_failure_mask if tp[2] == 1 else 0
+        if mask or mixer.failed_index is not None:       # (set_failed_motors(0) with none removed: the identity)
+            mixer.set_failed_motors(mask)
         if cmd.events.texts:
             self.events.texts.extend(cmd.events.drain())
         if cmd.mode != self._last_mode:

@@ -145,6 +145,10 @@ class ManualControlMonitor:
         self._was_armed = False
         self._was_lost = False
         self.status = ManualControlStatus(False, False, False, False, CENTRED)
+        self._pv_params = self._pv_version = None     # the parameters of _pv and their registry version
+        self._pv = (False, False, 0.0)                # (sticks expected, MANUAL_CONTROL accepted, loss time-out us)
+        self._sticks_of = None                        # the (x, y, z, r) tuple ``_sticks`` was made from
+        self._sticks = CENTRED
 
     def update(self, t_us: int, manual, manual_t_us: int, armed: bool, params) -> list:
         """One tick.
@@ -168,10 +172,14 @@ class ManualControlMonitor:
             Status texts (MAV_SEVERITY, text): "Manual control lost" (critical) when sticks that were present
             time out, "Manual control regained after N s" (info) when they return.
         """
-        mode = params["COM_RC_IN_MODE"]
-        expected = sticks_expected(mode)
-        present = (expected and mavlink_sticks_accepted(mode) and manual is not None
-                   and t_us - manual_t_us <= params["COM_RC_LOSS_T"] * 1e6)
+        version = getattr(params, "version", None)
+        if version is None or version != self._pv_version or params is not self._pv_params:
+            self._pv_params, self._pv_version = params, version      # read once per registry version
+            mode = params["COM_RC_IN_MODE"]
+            expected = sticks_expected(mode)
+            self._pv = (expected, expected and mavlink_sticks_accepted(mode), params["COM_RC_LOSS_T"] * 1e6)
+        expected, accepted, loss_us = self._pv
+        present = accepted and manual is not None and t_us - manual_t_us <= loss_us
         lost = not present
         texts = []
         if lost and expected and not self._was_lost and self._last_valid_us is not None:
@@ -186,7 +194,16 @@ class ManualControlMonitor:
             self._lost_at_arming = lost
         self._was_armed = armed
         self._was_lost = lost
-        sticks = Sticks.from_manual(*manual) if present else CENTRED
-        self.status = ManualControlStatus(expected, present, lost,
-                                          expected and armed and lost and not self._lost_at_arming, sticks)
+        if present:
+            if manual is not self._sticks_of:            # (the same tuple object: the same sticks)
+                self._sticks_of, self._sticks = manual, Sticks.from_manual(*manual)
+            sticks = self._sticks
+        else:
+            sticks = CENTRED
+        loss_failsafe = expected and armed and lost and not self._lost_at_arming
+        st = self.status
+        if not (st.sticks is sticks and st.lost is lost and st.loss_failsafe is loss_failsafe
+                and st.present is present and st.expected is expected):
+            # (a frozen value: the one with these very field objects is kept)
+            self.status = ManualControlStatus(expected, present, lost, loss_failsafe, sticks)
         return texts

@@ -21,7 +21,7 @@ from autopilot.modes.commander_failsafe import CommanderFailsafe
 from autopilot.modes.commander_types import (ACCEPTED, DENIED, FAILED, TEMPORARILY_REJECTED,  # noqa: F401
                                              UNSUPPORTED, Inputs)
 from autopilot.modes.failsafe import Failsafe
-from autopilot.modes.failure_detector import CriticalAction, FailureDetector, critical_failure_action
+from autopilot.modes.failure_detector import NO_FAILURE, CriticalAction, FailureDetector, critical_failure_action
 from autopilot.modes.failure_detector import MotorFailureDetector
 from autopilot.modes.home import Home
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
@@ -42,7 +42,7 @@ PARAMS = (
     ParamDef("COM_ARM_WO_GPS", 0, 0, 1, "", "Allow arming without a global position", INT32),
 ) + failsafe.PARAMS + land_detector.PARAMS + failure_detector.PARAMS
 
-_land_input = LandDetectorInput._make
+_tuple_new = tuple.__new__          # a NamedTuple from a tuple of all its fields, in order (as ``_make``, unchecked)
 _ACRO, _EV_NONE = Mode.ACRO, LandEvent.NONE        # enum members as globals (read every tick)
 
 #: a crashed vehicle may be armed again (clearing the crash) once it is this upright, rad
@@ -355,10 +355,11 @@ class Commander(CommanderCommands, CommanderFailsafe):
         self.home_version += 1
 
     def _land_detect(self, t_us: int, inp: Inputs, descending: bool) -> None:
-        # LandDetectorInput positionally, in its field order (250 Hz)
-        ev = self._land_detector.update(t_us, self.landed, _land_input((
+        # LandDetectorInput positionally, in its field order (250 Hz; tests/unit/test_commander_fast.py checks it)
+        home = self.home
+        ev = self._land_detector.update(t_us, self.landed, _tuple_new(LandDetectorInput, (
             inp.pos_ned_m, inp.vel_ned_m_s, inp.rate_frd_rad_s, inp.thrust_norm, inp.hover_thrust, descending,
-            self.home.ned_m if self.home else None,
+            home.ned_m if home is not None else None,
             self.armed and (self.mode in TAKEOFF_DETECT_MODES or inp.goto_active))))
         if ev is _EV_NONE:
             return
@@ -375,11 +376,13 @@ class Commander(CommanderCommands, CommanderFailsafe):
         """PX4's failure detector on the estimated attitude; a critical failure while armed disarms (lockdown
         right after arming), terminates (CBRK_FLIGHTTERM not set) or warns, as PX4 v1.15's failsafe does.
         The simulator's crash report (``inp.crashed``) is ground truth for the report only: not read here."""
-        self.motor_failure_mask = self._motor_fd.update(t_us, self.armed, inp.esc, inp.motor_cmd)
-        if self._motor_fd.newly_failed():
+        mfd = self._motor_fd
+        self.motor_failure_mask = mask = mfd.update(t_us, self.armed, inp.esc, inp.motor_cmd)
+        # (newly_failed with no failure and nothing reported is the identity returning [])
+        if (mask or mfd._reported) and mfd.newly_failed():
             self.events.add(t_us, SEV_CRITICAL, "Motor failure detected")
         flags = self._failure_detector.update(t_us, inp.roll_rad, inp.pitch_rad, self.mode != _ACRO)
-        if not flags.critical:
+        if flags is NO_FAILURE:          # (not flags.critical: the detector returns this constant for no failure)
             self._fd_reported = False
             return
         if not self.armed or self._fd_reported:

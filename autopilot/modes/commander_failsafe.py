@@ -11,13 +11,16 @@ from autopilot.modes.failsafe import (FailsafeAction, FailsafeFlags, FailsafeRea
                                       cylinder_breach)
 
 
-_flags, _state = FailsafeFlags._make, FailsafeState._make
+_tuple_new = tuple.__new__          # a NamedTuple from a tuple of all its fields, in order (as ``_make``, unchecked)
 _DISARMING = (FailsafeAction.DISARM, FailsafeAction.TERMINATE)     # enum members as globals (read every tick)
 _HOLD_ACTION = FailsafeAction.HOLD
 
 
 class CommanderFailsafe:
     """Failsafe handling of the commander; reads and writes the commander's attributes."""
+
+    _gf_max_version = None        # registry version of ``_gf_max_off`` (None: read at every update)
+    _gf_max_off = False           # GF_MAX_HOR_DIST and GF_MAX_VER_DIST both off (<= 0): no home cylinder
 
     @property
     def failsafe(self) -> FailsafeReason | None:
@@ -40,19 +43,29 @@ class CommanderFailsafe:
         if inp is None:
             return
         home = self.home.ned_m if self.home is not None else None
+        # cylinder_breach is False without a home or with both GF_MAX_* limits off (read once per registry version)
+        p = self.p
+        version = getattr(p, "version", None)
+        if version is None or version != self._gf_max_version:
+            self._gf_max_version = version
+            self._gf_max_off = p["GF_MAX_HOR_DIST"] <= 0 and p["GF_MAX_VER_DIST"] <= 0      # (as cylinder_breach)
         # FailsafeFlags and FailsafeState positionally, in their field order (250 Hz); the keyword form evaluated
         # the same expressions in this order too
-        flags = _flags((inp.gcs_link_lost, inp.manual_control_lost, not inp.local_ok, home is None, inp.offboard_lost,
-                        inp.battery_warning,
-                        inp.geofence_breached or cylinder_breach(inp.pos_ned_m, home, self.p),
-                        inp.mission_failure, self.motor_failure_mask != 0))
-        state = _state((self.armed, self.user_mode, self.nav.mission_complete))
+        flags = _tuple_new(FailsafeFlags, (
+            inp.gcs_link_lost, inp.manual_control_lost, not inp.local_ok, home is None, inp.offboard_lost,
+            inp.battery_warning,
+            inp.geofence_breached or (home is not None and not self._gf_max_off
+                                      and cylinder_breach(inp.pos_ned_m, home, p)),
+            inp.mission_failure, self.motor_failure_mask != 0))
+        state = _tuple_new(FailsafeState, (self.armed, self.user_mode, self.nav.mission_complete))
         updated, self._user_mode_updated = self._user_mode_updated, False
-        prev = self._failsafe.result
+        fs = self._failsafe
+        prev = fs.result
         prev_action = prev.action if prev is not None else None
-        r = self._failsafe.update(t_us, state, flags, updated, inp.sticks_moved)
-        for severity, text in r.texts:
-            self.events.add(t_us, severity, text)
+        r = fs.update(t_us, state, flags, updated, inp.sticks_moved)
+        if r.texts:
+            for severity, text in r.texts:
+                self.events.add(t_us, severity, text)
         self.user_mode = r.user_mode
         if r.action in _DISARMING and self.armed:
             why = r.cause.value + (": flight termination" if r.action == FailsafeAction.TERMINATE else "")

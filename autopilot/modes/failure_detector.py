@@ -76,6 +76,8 @@ class FailureFlags:
 
 #: the four possible flag values (immutable, shared)
 _FLAGS = {(r, q): FailureFlags(r, q) for r in (False, True) for q in (False, True)}
+#: the flags without a failure (:meth:`FailureDetector.update` returns this very object then: ``is`` tests it)
+NO_FAILURE = _FLAGS[False, False]
 
 
 class _Hysteresis:
@@ -144,17 +146,21 @@ class FailureDetector:
         if not attitude_control:
             self._roll.update(False, t_us, 0)
             self._pitch.update(False, t_us, 0)
-            self.flags = _FLAGS[False, False]
-            return self.flags
-        max_r, max_p, delay_r_us, delay_p_us = self._read_limits()
+            self.flags = NO_FAILURE
+            return NO_FAILURE
+        p = self.p
+        version = getattr(p, "version", None)
+        if version is None or version != self._limits_version:
+            self._read_limits()
+        max_r, max_p, delay_r_us, delay_p_us = self._limits
         roll_bad = max_r > 1e-7 and abs(roll_rad) > max_r
         pitch_bad = max_p > 1e-7 and abs(pitch_rad) > max_p
         hr, hp = self._roll, self._pitch
         # _Hysteresis.update, skipped where it is the identity (a false input on a cleared, unstarted hysteresis)
         r = hr.update(roll_bad, t_us, delay_r_us) if roll_bad or hr.state or hr._since_us is not None else False
         q = hp.update(pitch_bad, t_us, delay_p_us) if pitch_bad or hp.state or hp._since_us is not None else False
-        self.flags = _FLAGS[r, q]
-        return self.flags
+        self.flags = flags = NO_FAILURE if not (r or q) else _FLAGS[r, q]
+        return flags
 
 
 class MotorFailureDetector:
@@ -179,6 +185,10 @@ class MotorFailureDetector:
         Rotor index -> vehicle time its failure was first flagged, us.
     """
 
+    #: take the short path where the per-motor loop is the identity (every motor reporting at one time, no
+    #: timeout, no under-current, every hysteresis cleared); False runs the loop every update (the tests compare)
+    fast_path = True
+
     def __init__(self, params):
         self.p = params
         self.mask = 0
@@ -189,6 +199,10 @@ class MotorFailureDetector:
         self._current: tuple = ()
         self._limits_version = None        # parameter version of the cached limits (None: read every update)
         self._limits = (1, 0.0, 0.0, 0)
+        # fast-path bookkeeping (see :attr:`fast_path`): every hysteresis cleared and unstarted; every entry of
+        # ``_last_t_us`` the same time >= 0 (the last sample had every motor reporting)
+        self._clear = True
+        self._uniform = False
 
     def update(self, t_us: int, armed: bool, esc, motor_cmd) -> int:
         """One detector step.
@@ -213,15 +227,19 @@ class MotorFailureDetector:
         if len(self._under) != n:
             self._under = [_Hysteresis() for _ in range(n)]
             self._last_t_us = [-1] * n
+            self._clear, self._uniform = True, False
         if esc is not None:
             last_t = self._last_t_us
             cur = esc.current_a
-            if len(cur) >= n and min(last_t, default=0) >= 0:
-                self._last_t_us = [esc.t_us] * n           # every motor reporting (the loop below, at once)
+            if len(cur) >= n and (self._uniform or min(last_t, default=0) >= 0):
+                t_esc = esc.t_us
+                self._last_t_us = [t_esc] * n             # every motor reporting (the loop below, at once)
+                self._uniform = t_esc >= 0
             else:
                 for i, c in enumerate(cur[:n]):
                     if c > 1e-6 or last_t[i] >= 0:
                         last_t[i] = esc.t_us               # reporting (PX4: checks start at a non-zero current)
+                self._uniform = False
             self._current = cur
         p = self.p
         version = getattr(p, "version", None)
@@ -230,12 +248,32 @@ class MotorFailureDetector:
             self._limits = (p["FD_ACT_EN"], p["FD_ACT_MOT_THR"], p["FD_ACT_MOT_C2T"], int(p["FD_ACT_MOT_TOUT"]) * 1000)
         enabled, thr, c2t, tout_us = self._limits
         if not armed or not enabled:
-            for h in self._under:
-                h.update(False, t_us, 0)
+            if not (self._clear and self.fast_path):     # (update(False) on a cleared hysteresis: the identity)
+                for h in self._under:
+                    h.update(False, t_us, 0)
+                self._clear = True
             self.mask = 0
             self.detected_us.clear()
-            self._last_t_us = [-1] * n if not armed else self._last_t_us
+            if not armed:
+                self._last_t_us = [-1] * n
+                self._uniform = False
             return 0
+        if self._uniform and self._clear and self.fast_path and n and t_us <= self._last_t_us[0] + ESC_TIMEOUT_US:
+            # every motor reporting at one time, none timed out, every hysteresis cleared: the loop below sets
+            # no bit and moves no hysteresis unless some motor is under-current (then it runs)
+            cur = self._current
+            for i in range(n):
+                m = motor_cmd[i]
+                thrust = abs(m) if m == m else 0.0
+                if thrust > thr and cur[i] < thrust * c2t:
+                    break
+            else:
+                self.mask = 0
+                return 0
+        return self._update_motors(t_us, n, motor_cmd, thr, c2t, tout_us)
+
+    def _update_motors(self, t_us: int, n: int, motor_cmd, thr: float, c2t: float, tout_us: int) -> int:
+        """The per-motor timeout and under-current checks of :meth:`update` (armed, check enabled)."""
         mask = 0
         last_t, under_h, cur = self._last_t_us, self._under, self._current
         for i in range(n):
@@ -253,6 +291,7 @@ class MotorFailureDetector:
             if timeout or h.state:
                 mask |= 1 << i
                 self.detected_us.setdefault(i, t_us)
+        self._clear = not any(h.state or h._since_us is not None for h in under_h)
         self.mask = mask
         return mask
 

@@ -134,7 +134,10 @@ class LandDetector:
                     if alt > 0.3 or vz < -0.3:
                         return LandEvent.TAKEOFF
             return _NONE
-        thr_min, z_vel_max, xy_vel_max, rot_max = self._read_limits()
+        version = getattr(self.p, "version", None)
+        if version is None or version != self._limits_version:
+            self._read_limits()
+        thr_min, z_vel_max, xy_vel_max, rot_max = self._limits
         low_thrust = inp.thrust_norm < thr_min + 0.3 * (inp.hover_thrust - thr_min) + 0.05
         # (the horizontal speed and the rotation are read only where the conjunction gets to them)
         ground_contact = (abs(vz) < z_vel_max and math.hypot(vel[0], vel[1]) < xy_vel_max and inp.descending
