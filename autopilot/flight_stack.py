@@ -599,9 +599,11 @@ class FlightStack:
         xx_yy = x * x + y * y
         roll = math.atan2(2 * (w * x + y * z), 1 - 2 * xx_yy)
         sp = 2 * (w * y - z * x)
-        pitch = math.asin(max(-1.0, min(1.0, sp)))
+        sp = sp if sp < 1.0 else 1.0                 # max(-1.0, min(1.0, sp)) as conditionals (the same picks,
+        pitch = math.asin(sp if sp > -1.0 else -1.0)  # NaN included: min(1.0, nan) is 1.0)
         c = 1.0 - 2.0 * xx_yy
-        tilt = math.acos(max(-1.0, min(1.0, c)))
+        c = c if c < 1.0 else 1.0
+        tilt = math.acos(c if c > -1.0 else -1.0)
         # Inputs, positionally (field order of commander_types.Inputs; tests/unit/test_commander_fast.py checks
         # the count): 250 Hz; origin() and GeofenceStatus.triggered written out
         thrust_norm = self.thrust_norm

@@ -14,6 +14,7 @@ from autopilot.modes.failsafe import (FailsafeAction, FailsafeFlags, FailsafeRea
 _tuple_new = tuple.__new__          # a NamedTuple from a tuple of all its fields, in order (as ``_make``, unchecked)
 _DISARMING = (FailsafeAction.DISARM, FailsafeAction.TERMINATE)     # enum members as globals (read every tick)
 _HOLD_ACTION = FailsafeAction.HOLD
+_WARN, _GEOFENCE = FailsafeAction.WARN, FailsafeReason.GEOFENCE
 
 
 class CommanderFailsafe:
@@ -28,7 +29,8 @@ class CommanderFailsafe:
         r: FailsafeResult | None = self._failsafe.result
         if r is None or not self.armed:
             return None
-        if r.in_failsafe or (r.action == FailsafeAction.WARN and r.cause == FailsafeReason.GEOFENCE):
+        # (FailsafeResult.in_failsafe written out, the enum members as globals)
+        if r.action > _WARN or (r.action == _WARN and r.cause == _GEOFENCE):
             return r.cause
         return None
 

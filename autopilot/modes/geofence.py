@@ -133,6 +133,8 @@ class Geofence:
         self.areas: tuple[FenceArea, ...] = ()
         self._origin: tuple | None = None
         self._triggered = False
+        self._max_version = None          # registry version of _max_on (None: read at every check)
+        self._max_on = False              # GF_MAX_HOR_DIST or GF_MAX_VER_DIST is on (> 0)
 
     def set_plan(self, items, version: int) -> None:
         """Take a new fence plan (the areas are rebuilt at the next check).
@@ -232,14 +234,20 @@ class Geofence:
         GeofenceStatus
             :data:`CLEAR` when nothing is configured.
         """
-        self._project(origin_lla)
+        if origin_lla is not self._origin or (self.areas and not self.items):
+            self._project(origin_lla)           # (with the same origin object it would keep everything as it is)
         p = self.p
-        if not self.areas and home_ned_m is None:
-            self._triggered = False
-            return CLEAR
-        if not self.areas and not (p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0):
-            self._triggered = False
-            return CLEAR
+        if not self.areas:
+            if home_ned_m is None:
+                self._triggered = False
+                return CLEAR
+            version = getattr(p, "version", None)          # the GF_MAX_* limits, read once per registry version
+            if version is None or version != self._max_version:
+                self._max_version = version
+                self._max_on = p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0
+            if not self._max_on:
+                self._triggered = False
+                return CLEAR
         now = self.violation_at(pos_ned_m, home_ned_m)
         tp = tuple(pos_ned_m)
         ahead = None

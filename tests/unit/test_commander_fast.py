@@ -1,0 +1,246 @@
+"""The commander block's short paths (issue 15, speed) give exactly what the full computations give.
+
+* :class:`MotorFailureDetector` with ``fast_path`` (the per-motor loop skipped where it is the identity) against
+  ``fast_path = False``, on random ESC timelines: healthy runs, dips, dead motors, telemetry drop-outs, silent
+  ESCs, NaN and negative commands, arming changes and parameter changes; masks, detection times, the motors
+  reported and every hysteresis equal after every update.
+* :class:`ManualControlMonitor` (parameters read once per registry version, an unchanged status kept) against
+  the computation it replaced (:func:`_monitor_reference`, session-3 code kept here verbatim).
+* :meth:`Geofence.check` (the projection and the ``GF_MAX_*`` reads skipped when nothing changed) against the
+  session-3 check (:func:`_geofence_reference`), with plan, origin, home and parameter changes.
+* The records built positionally with ``tuple.__new__`` (``Inputs``, ``LandDetectorInput``, ``FailsafeFlags``,
+  ``FailsafeState``, ``FlightStatus``) carry every field of their type.
+"""
+import math
+import random
+
+import pytest
+
+from autopilot.control.manual_input import (CENTRED, ManualControlMonitor, ManualControlStatus, Sticks,
+                                            mavlink_sticks_accepted, sticks_expected)
+from autopilot.frames import ned_to_lla
+from autopilot.mavlink.mission_protocol import MissionItem
+from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO
+from autopilot.messages import EscSample
+from autopilot.modes.commander import Inputs
+from autopilot.modes.failsafe import FailsafeFlags, FailsafeState
+from autopilot.modes.failure_detector import MotorFailureDetector
+from autopilot.modes.geofence import CLEAR, Geofence, GeofenceStatus
+from autopilot.modes.land_detector import LandDetectorInput
+from autopilot.param_table import build_registry
+from autopilot.stack_io import FlightStatus
+
+N = 6
+
+
+# ----------------------------------------------------------------------------- motor failure detector
+def _hyst(fd):
+    return [(h.state, h._since_us) for h in fd._under]
+
+
+@pytest.mark.parametrize("seed", range(10))
+def test_motor_detector_fast_path_agrees_with_the_loop(seed):
+    rng = random.Random(seed)
+    p_fast, p_full = build_registry(), build_registry()
+    fast, full = MotorFailureDetector(p_fast), MotorFailureDetector(p_full)
+    full.fast_path = False
+    calls = [0]
+    loop = fast._update_motors
+
+    def counted(*a):
+        calls[0] += 1
+        return loop(*a)
+    fast._update_motors = counted
+    t_us, armed, n_updates = 0, True, 0
+    currents = [2.4] * N
+    cmd = [0.6] * N
+    for _segment in range(120):
+        kind = rng.random()
+        if kind < 0.15:
+            armed = not armed
+        elif kind < 0.3:
+            currents[rng.randrange(N)] = rng.choice((0.0, 0.1, 1e-7, 2.4, 5.0))
+        elif kind < 0.4:
+            cmd[rng.randrange(N)] = rng.choice((0.0, 0.1, 0.19, 0.6, 1.0, -0.6, -0.0, float("nan")))
+        elif kind < 0.5:
+            currents = [2.4] * N
+            cmd = [0.6] * N
+        elif kind < 0.53:
+            name, value = rng.choice((("FD_ACT_EN", 0), ("FD_ACT_EN", 1), ("FD_ACT_MOT_THR", 0.5),
+                                      ("FD_ACT_MOT_C2T", 6.0), ("FD_ACT_MOT_TOUT", 40)))
+            p_fast.set(name, value)
+            p_full.set(name, value)
+        dropout = rng.random() < 0.1             # telemetry stops for the whole run
+        for _ in range(rng.choice((1, 3, 20, 120))):
+            t_us += rng.choice((4000, 4000, 8000))
+            esc = None if dropout or rng.random() < 0.05 else EscSample(
+                t_us, (700.0,) * N, tuple(currents))
+            a = fast.update(t_us, armed, esc, tuple(cmd))
+            b = full.update(t_us, armed, esc, tuple(cmd))
+            n_updates += 1
+            assert a == b and fast.mask == full.mask, (seed, t_us)
+            assert fast.detected_us == full.detected_us and _hyst(fast) == _hyst(full)
+            assert fast._last_t_us == full._last_t_us
+            assert fast.newly_failed() == full.newly_failed()
+    print(f"seed {seed}: the loop ran in {calls[0]} of {n_updates} updates")
+    assert calls[0] < n_updates // 2          # the short path was taken
+
+
+# ----------------------------------------------------------------------------- manual-control monitor
+class _MonitorReference(ManualControlMonitor):
+    """The session-3 ``ManualControlMonitor.update``, verbatim."""
+
+    def update(self, t_us, manual, manual_t_us, armed, params):
+        mode = params["COM_RC_IN_MODE"]
+        expected = sticks_expected(mode)
+        present = (expected and mavlink_sticks_accepted(mode) and manual is not None
+                   and t_us - manual_t_us <= params["COM_RC_LOSS_T"] * 1e6)
+        lost = not present
+        texts = []
+        if lost and expected and not self._was_lost and self._last_valid_us is not None:
+            texts.append((SEV_CRITICAL, "Manual control lost"))
+        elif present and self._was_lost and self._last_valid_us is not None:
+            texts.append((SEV_INFO, f"Manual control regained after {(t_us - self._last_valid_us) * 1e-6:.1f} s"))
+        if present:
+            self._last_valid_us = t_us
+        if not lost:
+            self._lost_at_arming = False
+        if (armed and not self._was_armed) or not armed:
+            self._lost_at_arming = lost
+        self._was_armed = armed
+        self._was_lost = lost
+        sticks = Sticks.from_manual(*manual) if present else CENTRED
+        self.status = ManualControlStatus(expected, present, lost,
+                                          expected and armed and lost and not self._lost_at_arming, sticks)
+        return texts
+
+
+@pytest.mark.parametrize("seed", range(8))
+def test_manual_monitor_agrees_with_the_full_computation(seed):
+    rng = random.Random(seed)
+    p_fast, p_ref = build_registry(), build_registry()
+    plain = {"COM_RC_IN_MODE": 1, "COM_RC_LOSS_T": 0.5}          # a mapping without a version: read each time
+    fast, ref = ManualControlMonitor(), _MonitorReference()
+    fast_plain, ref_plain = ManualControlMonitor(), _MonitorReference()
+    t_us, armed, manual, manual_t = 0, False, None, -1
+    for _segment in range(150):
+        kind = rng.random()
+        if kind < 0.2:
+            armed = not armed
+        elif kind < 0.5:
+            manual = (rng.uniform(-1, 1), rng.uniform(-1, 1), rng.random(), rng.uniform(-1, 1))
+            manual_t = t_us
+        elif kind < 0.55:
+            mode, loss = rng.choice((0, 1, 2, 3, 4)), rng.choice((0.1, 0.5, 2.0))
+            for p in (p_fast, p_ref):
+                p.set("COM_RC_IN_MODE", mode)
+                p.set("COM_RC_LOSS_T", loss)
+            plain.update(COM_RC_IN_MODE=mode, COM_RC_LOSS_T=loss)
+        for _ in range(rng.choice((1, 5, 50, 300))):
+            t_us += 4000
+            if manual is not None and rng.random() < 0.3:      # the same sticks again, a new tuple
+                manual, manual_t = tuple(manual), t_us
+            assert fast.update(t_us, manual, manual_t, armed, p_fast) == ref.update(t_us, manual, manual_t, armed,
+                                                                                    p_ref)
+            assert fast.status == ref.status, (seed, t_us)
+            assert fast_plain.update(t_us, manual, manual_t, armed, plain) == ref_plain.update(t_us, manual, manual_t,
+                                                                                               armed, plain)
+            assert fast_plain.status == ref_plain.status
+
+
+# ----------------------------------------------------------------------------- geofence check
+ORIGIN = (47.397742, 8.545594, 488.0)
+
+
+def _geofence_reference(gf, pos, vel, home, origin):
+    """The session-3 ``Geofence.check``, verbatim (on the fence's own state)."""
+    gf._project(origin)
+    p = gf.p
+    if not gf.areas and home is None:
+        gf._triggered = False
+        return CLEAR
+    if not gf.areas and not (p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0):
+        gf._triggered = False
+        return CLEAR
+    now = gf.violation_at(pos, home)
+    tp = tuple(pos)
+    ahead = None
+    if int(p["GF_PREDICT"]):
+        tp = gf.test_point(pos, vel)
+        ahead = gf.violation_at(tp, home)
+    triggered = now is not None or ahead is not None
+    rising = triggered and not gf._triggered
+    gf._triggered = triggered
+    return GeofenceStatus(now is not None, ahead is not None, now if now is not None else ahead, rising, tp)
+
+
+def _circle(radius_m, n_m, inclusion=True):
+    lat, lon, _ = ned_to_lla(n_m, 0.0, 0.0, *ORIGIN)
+    return [MissionItem(0, 0, 5003 if inclusion else 5004, 0, 1, radius_m, 0.0, 0.0, 0.0, int(round(lat * 1e7)),
+                        int(round(lon * 1e7)), 0.0, mission_type=1)]
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_geofence_check_agrees_with_the_full_check(seed):
+    rng = random.Random(seed)
+    p_fast, p_ref = build_registry(), build_registry()
+    fast, ref = Geofence(p_fast), Geofence(p_ref)
+    origin, home, pos = ORIGIN, None, (0.0, 0.0, 0.0)
+    for _segment in range(120):
+        kind = rng.random()
+        if kind < 0.1:
+            plan = rng.choice(([], _circle(30.0, 0.0), _circle(10.0, 40.0, inclusion=False)))
+            fast.set_plan(plan, 2)
+            ref.set_plan(plan, 2)
+        elif kind < 0.2:
+            origin = rng.choice((None, ORIGIN, tuple(ORIGIN), (47.3978, 8.5456, 490.0)))
+        elif kind < 0.3:
+            home = rng.choice((None, (0.0, 0.0, 0.0), (5.0, -3.0, -1.0)))
+        elif kind < 0.35:
+            name, value = rng.choice((("GF_MAX_HOR_DIST", 0.0), ("GF_MAX_HOR_DIST", 25.0), ("GF_MAX_VER_DIST", 0.0),
+                                      ("GF_MAX_VER_DIST", 15.0), ("GF_PREDICT", 0), ("GF_PREDICT", 1)))
+            p_fast.set(name, value)
+            p_ref.set(name, value)
+        vel = (rng.uniform(-6, 6), rng.uniform(-6, 6), rng.uniform(-3, 3))
+        for _ in range(rng.choice((1, 5, 40))):
+            pos = (pos[0] + vel[0] * 0.1, pos[1] + vel[1] * 0.1, max(-40.0, min(0.0, pos[2] + vel[2] * 0.1)))
+            if abs(pos[0]) > 60 or abs(pos[1]) > 60:
+                pos = (0.0, 0.0, pos[2])
+            a = fast.check(pos, vel, home, origin)
+            b = _geofence_reference(ref, pos, vel, home, origin)
+            assert a == b and fast.areas == ref.areas, (seed, pos)
+
+
+# ----------------------------------------------------------------------------- positional records
+def test_positional_records_carry_every_field():
+    from sitl.lockstep import SimConfig
+    from sitl.vehicle import make_vehicle
+    from autopilot.stack_io import Arm
+    veh = make_vehicle(SimConfig(airframe="hexa_x", seed=3, sensor_preset="px4_gazebo"), build_registry())
+    stack = veh.stack
+    cmd = stack.commander
+    seen = {}
+    ld, fs = cmd._land_detector, cmd._failsafe
+    ld_update, fs_update = ld.update, fs.update
+
+    def ld_spy(t_us, landed, inp):
+        seen["land"] = inp
+        return ld_update(t_us, landed, inp)
+
+    def fs_spy(t_us, state, flags, *a):
+        seen["state"], seen["flags"] = state, flags
+        return fs_update(t_us, state, flags, *a)
+    ld.update, fs.update = ld_spy, fs_spy
+    veh.run_for(1.0)
+    while veh.command(Arm()).result != 0:
+        veh.run_for(0.5)
+    veh.run_for(0.5)
+    st = stack.status
+    assert type(st) is FlightStatus and len(st) == len(FlightStatus._fields)
+    assert len(st.nav) == len(type(st.nav)._fields) and len(st.sensors) == len(type(st.sensors)._fields)
+    assert st.variance is not None and len(st.variance) == len(type(st.variance)._fields)
+    assert type(cmd._last_in) is Inputs and len(cmd._last_in) == len(Inputs._fields)
+    assert type(seen["land"]) is LandDetectorInput and len(seen["land"]) == len(LandDetectorInput._fields)
+    assert type(seen["flags"]) is FailsafeFlags and len(seen["flags"]) == len(FailsafeFlags._fields)
+    assert type(seen["state"]) is FailsafeState and len(seen["state"]) == len(FailsafeState._fields)
+    assert st.armed and math.isfinite(st.thrust_norm)
