@@ -262,6 +262,12 @@ class MotorFailureDetector:
             # every motor reporting at one time, none timed out, every hysteresis cleared: the loop below sets
             # no bit and moves no hysteresis unless some motor is under-current (then it runs)
             cur = self._current
+            # no motor draws less than its command's current when the smallest current covers the largest command:
+            # every command >= 0 (thrust = abs(m) = m; a NaN one counts as 0 and is never under-current, min and max
+            # skip it or give NaN, which fails the test) and c2t >= 0 (m * c2t rises with m, rounding included)
+            if min(motor_cmd) >= 0.0 and c2t >= 0.0 and min(cur) >= max(motor_cmd) * c2t:
+                self.mask = 0
+                return 0
             for i in range(n):
                 m = motor_cmd[i]
                 thrust = abs(m) if m == m else 0.0
