@@ -212,34 +212,40 @@ def test_geofence_check_agrees_with_the_full_check(seed):
 
 
 # ----------------------------------------------------------------------------- positional records
-def test_positional_records_carry_every_field():
+def test_positional_records_carry_every_field(monkeypatch):
+    from autopilot.modes.commander import Commander
+    from autopilot.modes.failsafe import Failsafe
+    from autopilot.modes.land_detector import LandDetector
+    from autopilot.stack_io import Arm
     from sitl.lockstep import SimConfig
     from sitl.vehicle import make_vehicle
-    from autopilot.stack_io import Arm
-    veh = make_vehicle(SimConfig(airframe="hexa_x", seed=3, sensor_preset="px4_gazebo"), build_registry())
-    stack = veh.stack
-    cmd = stack.commander
     seen = {}
-    ld, fs = cmd._land_detector, cmd._failsafe
-    ld_update, fs_update = ld.update, fs.update
+    spied = {Commander: Commander.update, LandDetector: LandDetector.update, Failsafe: Failsafe.update}
 
-    def ld_spy(t_us, landed, inp):
+    def cmd_spy(self, t_us, inp, descending):
+        seen["inputs"] = inp
+        return spied[Commander](self, t_us, inp, descending)
+
+    def ld_spy(self, t_us, landed, inp):
         seen["land"] = inp
-        return ld_update(t_us, landed, inp)
+        return spied[LandDetector](self, t_us, landed, inp)
 
-    def fs_spy(t_us, state, flags, *a):
+    def fs_spy(self, t_us, state, flags, *a):
         seen["state"], seen["flags"] = state, flags
-        return fs_update(t_us, state, flags, *a)
-    ld.update, fs.update = ld_spy, fs_spy
+        return spied[Failsafe](self, t_us, state, flags, *a)
+    monkeypatch.setattr(Commander, "update", cmd_spy)
+    monkeypatch.setattr(LandDetector, "update", ld_spy)
+    monkeypatch.setattr(Failsafe, "update", fs_spy)
+    veh = make_vehicle(SimConfig(airframe="hexa_x", seed=3, sensor_preset="px4_gazebo"), build_registry())
     veh.run_for(1.0)
     while veh.command(Arm()).result != 0:
         veh.run_for(0.5)
     veh.run_for(0.5)
-    st = stack.status
+    st = veh.status
     assert type(st) is FlightStatus and len(st) == len(FlightStatus._fields)
     assert len(st.nav) == len(type(st.nav)._fields) and len(st.sensors) == len(type(st.sensors)._fields)
     assert st.variance is not None and len(st.variance) == len(type(st.variance)._fields)
-    assert type(cmd._last_in) is Inputs and len(cmd._last_in) == len(Inputs._fields)
+    assert type(seen["inputs"]) is Inputs and len(seen["inputs"]) == len(Inputs._fields)
     assert type(seen["land"]) is LandDetectorInput and len(seen["land"]) == len(LandDetectorInput._fields)
     assert type(seen["flags"]) is FailsafeFlags and len(seen["flags"]) == len(FailsafeFlags._fields)
     assert type(seen["state"]) is FailsafeState and len(seen["state"]) == len(FailsafeState._fields)
