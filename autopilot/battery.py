@@ -113,7 +113,8 @@ class BatteryMonitor:
         """
         if not (voltage_v == voltage_v and current_a == current_a):
             return self.status
-        pv = self._param_values()
+        version = getattr(self.p, "version", None)
+        pv = self._pv if version is not None and version == self._pv_version else self._param_values()
         if not self._initialized:
             self.voltage_filtered_v, self.current_filtered_a, self._throttle_f = voltage_v, current_a, throttle
         else:
@@ -135,7 +136,8 @@ class BatteryMonitor:
             lvl = 2
         elif soc < pv[3]:
             lvl = 1
-        self.warning = max(self.warning, lvl)
+        if lvl > self.warning:            # (max(warning, lvl))
+            self.warning = lvl
         return self.status
 
     def _param_values(self) -> tuple:
