@@ -138,10 +138,11 @@ class LandDetector:
         if version is None or version != self._limits_version:
             self._read_limits()
         thr_min, z_vel_max, xy_vel_max, rot_max = self._limits
-        low_thrust = inp.thrust_norm < thr_min + 0.3 * (inp.hover_thrust - thr_min) + 0.05
-        # (the horizontal speed and the rotation are read only where the conjunction gets to them)
+        # (the horizontal speed, the rotation and the low-thrust test are evaluated only where the conjunction
+        # gets to them)
         ground_contact = (abs(vz) < z_vel_max and math.hypot(vel[0], vel[1]) < xy_vel_max and inp.descending
-                          and _max_abs(inp.rate_frd_rad_s) < rot_max and low_thrust)
+                          and _max_abs(inp.rate_frd_rad_s) < rot_max
+                          and inp.thrust_norm < thr_min + 0.3 * (inp.hover_thrust - thr_min) + 0.05)
         if ground_contact:
             if self._ground_contact_since_us is None:
                 self._ground_contact_since_us = t_us
