@@ -27,8 +27,9 @@ Joseph form).  ``ExtendedKalmanFilter`` was not used because its ``update`` want
 callables evaluated on ``x`` and its ``predict`` propagates ``x`` -- in an error-state filter ``x``
 is identically zero and the nonlinear model lives in the nominal state, so the linear filter with
 explicit ``H`` is the exact fit and cheaper.  The covariance prediction ``P = F P F^T + Q`` is done
-here with numpy on the preallocated ``F`` (filterpy's ``predict`` would also propagate the zero
-``x`` and copy priors; ~2x the cost).
+here on F's block structure (:mod:`~autopilot.estimation.ekf_kernel`, numba-compiled with a Python
+fallback; filterpy's ``predict`` would do two dense 15x15 products and also propagate the zero ``x`` and
+copy priors).
 
 Delay handling (GNSS)
 ---------------------
@@ -88,6 +89,7 @@ from collections import deque
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
+from autopilot.estimation import ekf_kernel
 from autopilot.estimation.ekf_alignment import AlignmentMixin
 from autopilot.estimation.ekf_baro import BaroMixin
 from autopilot.estimation.ekf_constants import HISTORY_LEN
@@ -112,6 +114,10 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
     params : ParamStore
         Parameter store with the ``EKF2_*`` parameters (:mod:`autopilot.estimation.ekf_params`); re-read
         whenever its ``version`` changes.
+    compiled : bool, optional
+        Run the covariance prediction compiled by numba (:mod:`autopilot.estimation.ekf_kernel`); False: the
+        same function in Python (the same doubles, slower).  Default: compiled unless ``SITL_NO_NUMBA=1`` or
+        numba is missing.
 
     Attributes
     ----------
@@ -127,14 +133,17 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
 
     source = 0
 
-    def __init__(self, params: ParamStore):
+    def __init__(self, params: ParamStore, *, compiled: bool | None = None):
         self._params = params
         self._pver = None
         self.events = Events()
         kf = KalmanFilter(dim_x=15, dim_z=6)
         kf.P = np.eye(15)
         self._kf = kf
-        self._F = np.eye(15)
+        if compiled is None:
+            compiled = ekf_kernel.JITABLE
+        self._cov_kernel = ekf_kernel.compiled() if compiled else None     # None: the kernel in Python
+        self._cov_work = np.empty(225)
         self._I15 = np.eye(15)
         self._diag = np.diag_indices(15)
         self._H_pd = self._I15[8:9].copy()
@@ -164,6 +173,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._qdiag = np.array([gn * gn] * 3 + [an * an] * 3 + [0.0] * 3 + [gbn * gbn] * 3 + [abn * abn] * 3)
         self._q_dt = None               # the interval _q_step = _qdiag dt^2 was computed for, s
         self._q_step = None
+        self._q_list = None
         self._gbias_init = g("EKF2_GBIAS_INIT", 0.1)
         self._abias_init = g("EKF2_ABIAS_INIT", 0.2)
         self._angerr_init = g("EKF2_ANGERR_INIT", 0.1)

@@ -1,7 +1,7 @@
 """IMU prediction of the EKF localizer: nominal-state strapdown on every sample, covariance at 125 Hz.
 
 A mixin of :class:`autopilot.estimation.ekf.EkfEstimator` (it works on the filter's attributes: the
-nominal state ``_x``, the filterpy container ``_kf``, the preallocated ``_F``).  The discretised error
+nominal state ``_x``, the filterpy container ``_kf``, the kernel ``_cov_kernel`` and its buffer).  The discretised error
 dynamics ``F = I + A dt`` and the process noise follow PX4 ``covariance.cpp``; see the formulation in
 :mod:`autopilot.estimation.ekf`.
 """
@@ -12,15 +12,8 @@ import math
 import numpy as np
 
 from autopilot.estimation.ekf_constants import COV_CHECK_EVERY, G_M_S2 as _G, VAR_DIVERGED, VAR_MIN
+from autopilot.estimation.ekf_kernel import predict_covariance
 from autopilot.estimation.strapdown import strapdown_step
-from autopilot.frames import quat_to_dcm
-
-
-#: flat indices (row * 15 + column) of F's time-varying entries, in the order _predict_covariance writes them
-_F_INDEX = np.array([r * 15 + c for r in range(0, 3) for c in range(9, 12)]
-                    + [r * 15 + c for r in range(3, 6) for c in range(12, 15)]
-                    + [r * 15 + c for r in range(3, 6) for c in range(0, 3)]
-                    + [6 * 15 + 3, 7 * 15 + 4, 8 * 15 + 5])
 
 
 class PropagationMixin:
@@ -86,9 +79,9 @@ class PropagationMixin:
     def _predict_covariance(self, dt: float) -> None:
         """``P = F P F^T + Q`` over the accumulated interval, symmetrised, floors and ceilings checked.
 
-        The same numbers as ``P = F P F^T; diag(P) += q dt^2; P = (P + P^T) / 2``: symmetrising first and
-        adding ``Q`` after is exact on the diagonal (``(p + p) / 2 = p``), so ``Q`` is added to the
-        symmetric result (one array operation fewer) and ``q dt^2`` is kept while ``dt`` repeats.
+        The product runs on F's block structure (:func:`autopilot.estimation.ekf_kernel.predict_covariance`:
+        compiled by numba, or the same function on Python lists), symmetrised and with ``q dt^2`` (kept while
+        ``dt`` repeats) added to the diagonal.
 
         Parameters
         ----------
@@ -101,21 +94,20 @@ class PropagationMixin:
         a_d = self._dvd * inv_dt
         self._dvn = self._dve = self._dvd = 0.0
         x = self._x
-        F = self._F
-        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22) = quat_to_dcm((x[0], x[1], x[2], x[3]))
-        ndt = -dt
-        # the 27 entries that change, written at once (the same products as -dt * R and the skew block):
-        # F[0:3, 9:12] = F[3:6, 12:15] = -R dt, F[3:6, 0:3] = skew(a) dt, F[6:9, 3:6] = I dt
-        mr = [r00 * ndt, r01 * ndt, r02 * ndt, r10 * ndt, r11 * ndt, r12 * ndt, r20 * ndt, r21 * ndt, r22 * ndt]
-        F.put(_F_INDEX, mr + mr + [0.0, a_d * dt, -a_e * dt, -a_d * dt, 0.0, a_n * dt, a_e * dt, -a_n * dt, 0.0,
-                                   dt, dt, dt])
-        P = F @ self._kf.P @ F.T
-        P = P + P.T
-        P *= 0.5
         if dt != self._q_dt:
             self._q_dt = dt
             self._q_step = self._qdiag * (dt * dt)
-        P.reshape(-1)[::16] += self._q_step      # the diagonal, as a strided view
+            self._q_list = self._q_step.tolist()
+        kern = self._cov_kernel
+        if kern is not None:
+            out = np.empty(225)
+            kern(self._kf.P.reshape(-1), self._cov_work, out, self._q_step, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt)
+            P = out.reshape(15, 15)
+        else:
+            out = [0.0] * 225
+            predict_covariance(self._kf.P.ravel().tolist(), [0.0] * 225, out, self._q_list, x[0], x[1], x[2], x[3],
+                               a_n, a_e, a_d, dt)
+            P = np.array(out).reshape(15, 15)
         self._npred += 1
         if self._npred >= COV_CHECK_EVERY:
             self._npred = 0

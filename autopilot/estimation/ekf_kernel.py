@@ -1,0 +1,154 @@
+"""The EKF's covariance prediction ``P = F P F^T + Q`` on F's block structure (numba-compiled when it is there).
+
+The error-state transition ``F = I + A dt`` (:mod:`autopilot.estimation.ekf`) has at most seven non-zeros per
+row: the identity, ``-R dt`` in ``F[0:3, 9:12]`` and ``F[3:6, 12:15]``, ``skew(a) dt`` in ``F[3:6, 0:3]``
+(zero diagonal) and ``I dt`` in ``F[6:9, 3:6]``.  :func:`predict_covariance` forms ``F P`` and ``(F P) F^T``
+over those non-zeros only (about 800 multiply-adds instead of 2 x 3375), in ascending column order, then
+symmetrises (``(G + G^T) / 2``) and adds ``q dt^2`` to the diagonal -- the operations of the former dense
+``F @ P @ F.T`` path except the summation: numpy's ``@`` goes to the BLAS, whose order and fused
+multiply-adds depend on the CPU's kernel, so the two agree to round-off, not bit for bit.
+
+One source serves both paths, as :mod:`sitl.plant_kernel` does: :func:`compiled` builds
+``numba.njit(cache=True)`` of it (no fastmath: IEEE arithmetic in source order, no contraction into fused
+multiply-adds), the fallback (``SITL_NO_NUMBA=1`` in the environment at import, or no numba) calls the very
+same function on flat Python lists.  Both give the same doubles bit for bit (tests/unit/test_ekf_kernel.py).
+Only indexing, ``+ - *`` and comparisons are used.
+"""
+from __future__ import annotations
+
+import os
+
+#: True when numba is used for the kernel (not under ``SITL_NO_NUMBA=1``, and numba installed).  numba itself is
+#: imported only when :func:`compiled` is first called.
+JITABLE = False
+if os.environ.get("SITL_NO_NUMBA", "") in ("", "0"):
+    try:
+        import importlib.util as _ilu
+        JITABLE = _ilu.find_spec("numba") is not None
+    except (ImportError, ValueError):       # pragma: no cover - numba is optional
+        JITABLE = False
+
+_COMPILED: dict = {}
+
+N = 15
+N2 = N * N
+
+
+def compiled():
+    """The numba-compiled :func:`predict_covariance` (built once per process, cached on disk).
+
+    Returns
+    -------
+    numba dispatcher
+
+    Raises
+    ------
+    RuntimeError
+        numba is off (``SITL_NO_NUMBA=1`` at import) or not installed.
+    """
+    if not JITABLE:
+        raise RuntimeError("the EKF kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
+    f = _COMPILED.get("predict_covariance")
+    if f is None:
+        from numba import njit
+        f = _COMPILED["predict_covariance"] = njit(cache=True)(predict_covariance)
+    return f
+
+
+def predict_covariance(P, W, out, q, qw, qx, qy, qz, a_n, a_e, a_d, dt):
+    """``out = sym(F P F^T) + diag(q)`` for the EKF's 15-state error transition over ``dt``.
+
+    Parameters
+    ----------
+    P : flat sequence of 225 float
+        Covariance before the prediction, row-major (error-state order theta, v, p, bg, ba; SI units squared).
+    W : flat mutable sequence of 225 float
+        Work buffer (``F P`` is left in it).
+    out : flat mutable sequence of 225 float
+        The predicted covariance, row-major (written; exactly symmetric).
+    q : sequence of 15 float
+        Process noise added to the diagonal (``EKF2_*_NOISE^2 dt^2``), SI units squared.
+    qw, qx, qy, qz : float
+        Nominal attitude, body FRD -> NED, unit quaternion (w, x, y, z).
+    a_n, a_e, a_d : float
+        Mean specific force over the interval, NED, m/s^2 (gravity not added).
+    dt : float
+        Prediction interval, s.
+    """
+    # R(q) as autopilot.frames.quat_to_dcm, then the entries of F that change (as the former F.put)
+    ndt = -dt
+    m0 = (1 - 2 * (qy * qy + qz * qz)) * ndt
+    m1 = (2 * (qx * qy - qw * qz)) * ndt
+    m2 = (2 * (qx * qz + qw * qy)) * ndt
+    m3 = (2 * (qx * qy + qw * qz)) * ndt
+    m4 = (1 - 2 * (qx * qx + qz * qz)) * ndt
+    m5 = (2 * (qy * qz - qw * qx)) * ndt
+    m6 = (2 * (qx * qz - qw * qy)) * ndt
+    m7 = (2 * (qy * qz + qw * qx)) * ndt
+    m8 = (1 - 2 * (qx * qx + qy * qy)) * ndt
+    s01 = a_d * dt
+    s02 = -a_e * dt
+    s10 = -a_d * dt
+    s12 = a_n * dt
+    s20 = a_e * dt
+    s21 = -a_n * dt
+    # W = F P, column by column (each sum over F's non-zeros of the row, ascending k)
+    for j in range(N):
+        p9 = P[135 + j]
+        p10 = P[150 + j]
+        p11 = P[165 + j]
+        p12 = P[180 + j]
+        p13 = P[195 + j]
+        p14 = P[210 + j]
+        p0 = P[j]
+        p1 = P[15 + j]
+        p2 = P[30 + j]
+        p3 = P[45 + j]
+        p4 = P[60 + j]
+        p5 = P[75 + j]
+        W[j] = p0 + m0 * p9 + m1 * p10 + m2 * p11
+        W[15 + j] = p1 + m3 * p9 + m4 * p10 + m5 * p11
+        W[30 + j] = p2 + m6 * p9 + m7 * p10 + m8 * p11
+        W[45 + j] = s01 * p1 + s02 * p2 + p3 + m0 * p12 + m1 * p13 + m2 * p14
+        W[60 + j] = s10 * p0 + s12 * p2 + p4 + m3 * p12 + m4 * p13 + m5 * p14
+        W[75 + j] = s20 * p0 + s21 * p1 + p5 + m6 * p12 + m7 * p13 + m8 * p14
+        W[90 + j] = dt * p3 + P[90 + j]
+        W[105 + j] = dt * p4 + P[105 + j]
+        W[120 + j] = dt * p5 + P[120 + j]
+        for r in range(135, N2, N):
+            W[r + j] = P[r + j]
+    # out = W F^T, row by row (each sum over F's non-zeros of the column's row, ascending k)
+    for i in range(0, N2, N):
+        w0 = W[i]
+        w1 = W[i + 1]
+        w2 = W[i + 2]
+        w9 = W[i + 9]
+        w10 = W[i + 10]
+        w11 = W[i + 11]
+        w12 = W[i + 12]
+        w13 = W[i + 13]
+        w14 = W[i + 14]
+        w3 = W[i + 3]
+        w4 = W[i + 4]
+        w5 = W[i + 5]
+        out[i] = w0 + w9 * m0 + w10 * m1 + w11 * m2
+        out[i + 1] = w1 + w9 * m3 + w10 * m4 + w11 * m5
+        out[i + 2] = w2 + w9 * m6 + w10 * m7 + w11 * m8
+        out[i + 3] = w1 * s01 + w2 * s02 + w3 + w12 * m0 + w13 * m1 + w14 * m2
+        out[i + 4] = w0 * s10 + w2 * s12 + w4 + w12 * m3 + w13 * m4 + w14 * m5
+        out[i + 5] = w0 * s20 + w1 * s21 + w5 + w12 * m6 + w13 * m7 + w14 * m8
+        out[i + 6] = w3 * dt + W[i + 6]
+        out[i + 7] = w4 * dt + W[i + 7]
+        out[i + 8] = w5 * dt + W[i + 8]
+        for c in range(9, N):
+            out[i + c] = W[i + c]
+    # symmetrise ((G + G^T) / 2, exact on the diagonal) and add the process noise
+    for i in range(N):
+        ii = i * (N + 1)
+        out[ii] = (out[ii] + out[ii]) * 0.5 + q[i]
+        for j in range(i + 1, N):
+            a = i * N + j
+            b = j * N + i
+            v = (out[a] + out[b]) * 0.5
+            out[a] = v
+            out[b] = v
