@@ -13,7 +13,7 @@ the child (SIGINT, then SIGKILL after 10 s).  Two caches:
 * **warm**: ``NUMBA_CACHE_DIR`` is one directory, filled by an untimed run first (a second start of the
   same install).
 
-Each is run ``--repeat`` times; the best (least disturbed by the shared machine) and all runs are printed,
+``--tree DIR`` starts another checkout (e.g. main) with this bench.  Each is run ``--repeat`` times; the best (least disturbed by the shared machine) and all runs are printed,
 with the machine (nproc, CPU, load).  ``--importtime N`` also prints the N largest cumulative entries of
 ``python -X importtime -c "import sitl.app, autopilot.estimation.ekf"`` (what the vehicle imports before its
 first datagram).  Prints numbers only; it asserts nothing about time.
@@ -32,7 +32,7 @@ import sys
 import tempfile
 import time
 
-ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))     # the tree started (--tree)
 IMPORTS = "import sitl.app, autopilot.estimation.ekf"
 
 
@@ -51,7 +51,17 @@ def _machine() -> str:
     return f"nproc {os.cpu_count()}, {model}, load average {la}"
 
 
-def time_to_first_datagram(instance: int, cache_dir: str, timeout_s: float = 120.0) -> float:
+def _cpu_s(pid: int) -> float:
+    """CPU time (user + system) the process ``pid`` has used so far, s (``/proc/PID/stat``; NaN elsewhere)."""
+    try:
+        with open(f"/proc/{pid}/stat") as f:
+            fields = f.read().rsplit(")", 1)[1].split()
+        return (int(fields[11]) + int(fields[12])) / os.sysconf("SC_CLK_TCK")
+    except (OSError, ValueError, IndexError):
+        return float("nan")
+
+
+def time_to_first_datagram(instance: int, cache_dir: str, timeout_s: float = 120.0) -> tuple[float, float]:
     """Start one vehicle and time it to its first datagram.
 
     Parameters
@@ -65,8 +75,9 @@ def time_to_first_datagram(instance: int, cache_dir: str, timeout_s: float = 120
 
     Returns
     -------
-    float
-        Wall time from ``Popen`` to the first datagram received on the GCS or API socket, s.
+    tuple of 2 float
+        Wall time from ``Popen`` to the first datagram received on the GCS or API socket, s, and the CPU time
+        the vehicle had used by then, s (less dependent on the machine's load than the wall time).
 
     Raises
     ------
@@ -92,8 +103,9 @@ def time_to_first_datagram(instance: int, cache_dir: str, timeout_s: float = 120
             ready, _, _ = select.select(socks, [], [], min(left, 0.5))
             if ready:
                 dt = time.perf_counter() - t0
+                cpu = _cpu_s(proc.pid)
                 ready[0].recv(4096)
-                return dt
+                return dt, cpu
             if proc.poll() is not None:
                 raise RuntimeError(f"the vehicle exited ({proc.returncode}): {proc.stderr.read().decode()[-500:]}")
     finally:
@@ -136,28 +148,36 @@ def import_top(n: int) -> tuple[float, list]:
 
 
 def main(argv=None) -> None:
+    global ROOT
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=3)
     ap.add_argument("--instance", type=int, default=200)
     ap.add_argument("--importtime", type=int, default=10, help="rows of the -X importtime view (0: none)")
+    ap.add_argument("--no-cold", action="store_true", help="warm cache only (a cold start compiles for ~20 s)")
+    ap.add_argument("--tree", default=ROOT, help="the checkout to start (default: this one)")
     args = ap.parse_args(argv)
+    ROOT = os.path.abspath(args.tree)
+    print(f"tree {ROOT}")
     print(f"machine: {_machine()}, python {sys.version.split()[0]}")
     warm_dir = tempfile.mkdtemp(prefix="startup-warm-")
     try:
         time_to_first_datagram(args.instance, warm_dir)          # fills the warm cache (untimed)
         runs: dict = {"cold": [], "warm": []}
+        if args.no_cold:
+            del runs["cold"]
         for _ in range(args.repeat):                              # interleaved: load drift hits both
-            cold_dir = tempfile.mkdtemp(prefix="startup-cold-")
-            try:
-                runs["cold"].append(time_to_first_datagram(args.instance, cold_dir))
-            finally:
-                shutil.rmtree(cold_dir, ignore_errors=True)
+            if not args.no_cold:
+                cold_dir = tempfile.mkdtemp(prefix="startup-cold-")
+                try:
+                    runs["cold"].append(time_to_first_datagram(args.instance, cold_dir))
+                finally:
+                    shutil.rmtree(cold_dir, ignore_errors=True)
             runs["warm"].append(time_to_first_datagram(args.instance, warm_dir))
     finally:
         shutil.rmtree(warm_dir, ignore_errors=True)
     for kind, ts in runs.items():
-        print(f"{kind} numba cache: best {min(ts):.2f} s to the first datagram "
-              f"(runs {', '.join(f'{t:.2f}' for t in ts)})")
+        print(f"{kind} numba cache: best {min(t for t, _ in ts):.2f} s to the first datagram, "
+              f"CPU {min(c for _, c in ts):.2f} s (runs {', '.join(f'{t:.2f}/{c:.2f}' for t, c in ts)})")
     if args.importtime:
         total, rows = import_top(args.importtime)
         print(f"python -X importtime -c {IMPORTS!r}: {total:.2f} s wall, largest cumulative:")

@@ -10,23 +10,29 @@ multiply-adds depend on the CPU's kernel, so the two agree to round-off, not bit
 
 One source serves both paths, as :mod:`sitl.plant_kernel` does: :func:`compiled` builds
 ``numba.njit(cache=True)`` of it (no fastmath: IEEE arithmetic in source order, no contraction into fused
-multiply-adds), the fallback (``SITL_NO_NUMBA=1`` in the environment at import, or no numba) calls the very
+multiply-adds), the fallback (``SITL_NO_NUMBA=1`` in the environment, or no numba) calls the very
 same function on flat Python lists.  Both give the same doubles bit for bit (tests/unit/test_ekf_kernel.py).
 Only indexing, ``+ - *`` and comparisons are used.
 """
 from __future__ import annotations
 
+import importlib.util
 import os
 
-#: True when numba is used for the kernel (not under ``SITL_NO_NUMBA=1``, and numba installed).  numba itself is
-#: imported only when :func:`compiled` is first called.
-JITABLE = False
-if os.environ.get("SITL_NO_NUMBA", "") in ("", "0"):
-    try:
-        import importlib.util as _ilu
-        JITABLE = _ilu.find_spec("numba") is not None
-    except (ImportError, ValueError):       # pragma: no cover - numba is optional
-        JITABLE = False
+#: True when numba is installed (it is imported only when :func:`compiled` is first called).
+JITABLE = importlib.util.find_spec("numba") is not None
+
+
+def numba_default() -> bool:
+    """Whether a new :class:`~autopilot.estimation.ekf.EkfEstimator` runs the compiled kernel by default.
+
+    Returns
+    -------
+    bool
+        True when numba is installed and ``SITL_NO_NUMBA`` (read now, the switch the simulator's kernels
+        obey) is unset, empty or "0".
+    """
+    return JITABLE and os.environ.get("SITL_NO_NUMBA", "") in ("", "0")
 
 _COMPILED: dict = {}
 
@@ -44,10 +50,10 @@ def compiled():
     Raises
     ------
     RuntimeError
-        numba is off (``SITL_NO_NUMBA=1`` at import) or not installed.
+        numba is not installed.
     """
     if not JITABLE:
-        raise RuntimeError("the EKF kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
+        raise RuntimeError("numba is not installed: the EKF kernel runs in Python")
     f = _COMPILED.get("predict_covariance")
     if f is None:
         from numba import njit
