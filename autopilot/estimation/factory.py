@@ -2,18 +2,23 @@
 
 Adding an estimator: write a class satisfying :class:`autopilot.estimation.interface.Estimator` with a
 constructor ``cls(params)``, and add one line to :data:`REGISTRY`.
+
+The registry names each class by module and attribute and imports it only when that kind is built
+(:func:`estimator_class`): the EKF's module imports filterpy, and filterpy's package imports scipy.stats,
+scipy.linalg and scipy.ndimage (about a second of start-up on this project's machines), which a vehicle
+flying on ground truth (``--truth-control``) or on an external estimate never needs.
 """
 from __future__ import annotations
 
-from autopilot.estimation.ekf import EkfEstimator
-from autopilot.estimation.external import ExternalEstimator
+import importlib
+
 from autopilot.estimation.interface import Estimator
 from autopilot.params import ParamStore
 
-#: kind -> estimator class (constructed as ``cls(params)``)
-REGISTRY: dict[str, type] = {
-    "ekf": EkfEstimator,            # onboard error-state EKF (filterpy)
-    "external": ExternalEstimator,  # the estimate of the localizer process, fed from the zenoh bus
+#: kind -> ``"module:Class"`` of its estimator class (constructed as ``cls(params)``)
+REGISTRY: dict[str, str] = {
+    "ekf": "autopilot.estimation.ekf:EkfEstimator",                 # onboard error-state EKF (filterpy)
+    "external": "autopilot.estimation.external:ExternalEstimator",  # the localizer process's estimate (zenoh bus)
 }
 
 #: The kind that means "no estimator: fly on ground truth".
@@ -48,7 +53,29 @@ def make_estimator(kind: str, params: ParamStore | None, *, truth_control: bool 
     """
     if kind == TRUTH or (truth_control and kind == "ekf"):
         return None
-    cls = REGISTRY.get(kind)
-    if cls is None:
+    return estimator_class(kind)(params)
+
+
+def estimator_class(kind: str) -> type:
+    """The class registered for ``kind`` (its module is imported now, once).
+
+    Parameters
+    ----------
+    kind : str
+        A key of :data:`REGISTRY`.
+
+    Returns
+    -------
+    type
+        The estimator class, constructed as ``cls(params)``.
+
+    Raises
+    ------
+    ValueError
+        If ``kind`` is not known; the message names it and the known kinds.
+    """
+    path = REGISTRY.get(kind)
+    if path is None:
         raise ValueError(f"unknown estimator kind {kind!r} (known: {', '.join(ESTIMATOR_KINDS)})")
-    return cls(params)
+    module, _, name = path.partition(":")
+    return getattr(importlib.import_module(module), name)
