@@ -142,7 +142,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._kf = kf
         if compiled is None:
             compiled = ekf_kernel.numba_default()
-        self._cov_kernel = ekf_kernel.compiled() if compiled else None     # None: the kernel in Python
+        self._cov_kernel = ekf_kernel.compiled_step() if compiled else None     # None: the kernel in Python
         self._cov_work = np.empty(225)
         self._I15 = np.eye(15)
         self._diag = np.diag_indices(15)

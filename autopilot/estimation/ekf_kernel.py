@@ -17,7 +17,10 @@ Only indexing, ``+ - *`` and comparisons are used.
 from __future__ import annotations
 
 import importlib.util
+import math
 import os
+
+import numpy as np
 
 #: True when numba is installed (it is imported only when :func:`compiled` is first called).
 JITABLE = importlib.util.find_spec("numba") is not None
@@ -57,8 +60,114 @@ def compiled():
     f = _COMPILED.get("predict_covariance")
     if f is None:
         from numba import njit
-        f = _COMPILED["predict_covariance"] = njit(cache=True)(predict_covariance)
+        _COMPILED["predict_covariance"] = njit(cache=True)(predict_covariance)
+        _COMPILED["check_covariance"] = njit(cache=True)(check_covariance)
+        f = _COMPILED["predict_covariance"]
     return f
+
+
+def compiled_step():
+    """The numba-compiled :func:`predict_step` (built once per process, cached on disk).
+
+    :func:`predict_covariance` and :func:`check_covariance` are registered with numba
+    (``register_jitable``) so the compiled step calls them compiled; called from Python they stay Python.
+
+    Returns
+    -------
+    numba dispatcher
+
+    Raises
+    ------
+    RuntimeError
+        numba is not installed.
+    """
+    if not JITABLE:
+        raise RuntimeError("numba is not installed: the EKF kernel runs in Python")
+    f = _COMPILED.get("predict_step")
+    if f is None:
+        from numba import njit
+        from numba.extending import register_jitable
+        register_jitable(predict_covariance)
+        register_jitable(check_covariance)
+        f = _COMPILED["predict_step"] = njit(cache=True)(_step)
+    return f
+
+
+def _step(P2, W, out2, q, qw, qx, qy, qz, a_n, a_e, a_d, dt, check, vmin, vmax):
+    """:func:`predict_step`'s compiled form: the same kernels on flat views of the 15x15 arrays."""
+    of = out2.reshape(N2)
+    predict_covariance(np.ascontiguousarray(P2).reshape(N2), W, of, q, qw, qx, qy, qz, a_n, a_e, a_d, dt)
+    if check:
+        return check_covariance(of, vmin, vmax)
+    return 0
+
+
+def predict_step(P2, W, out2, q, qw, qx, qy, qz, a_n, a_e, a_d, dt, check, vmin, vmax):
+    """:func:`predict_covariance` on 15x15 arrays, then (``check``) :func:`check_covariance` -- in Python.
+
+    The compiled form (:func:`compiled_step`) does the same without the Python-level array reshapes.
+
+    Parameters
+    ----------
+    P2 : numpy.ndarray, shape (15, 15)
+        Covariance before the prediction.
+    W : numpy.ndarray or list, 225
+        Work buffer.
+    out2 : numpy.ndarray, shape (15, 15)
+        The predicted covariance (written).
+    q, qw, qx, qy, qz, a_n, a_e, a_d, dt
+        As :func:`predict_covariance`.
+    check : bool
+        Check the variances' floors and ceilings (:func:`check_covariance`).
+    vmin, vmax : sequences of 15 float
+        Variance floors and divergence ceilings.
+
+    Returns
+    -------
+    int
+        :func:`check_covariance`'s code (0 when not checked).
+    """
+    out = [0.0] * N2
+    predict_covariance(P2.ravel().tolist(), W, out, q, qw, qx, qy, qz, a_n, a_e, a_d, dt)
+    code = check_covariance(out, vmin, vmax) if check else 0
+    out2[:, :] = np.array(out).reshape(N, N)
+    return code
+
+
+def check_covariance(P, vmin, vmax):
+    """Variance floors and divergence ceilings of a predicted covariance (the floors applied in place).
+
+    Parameters
+    ----------
+    P : flat mutable sequence of 225 float
+        Covariance, row-major.
+    vmin, vmax : sequences of 15 float
+        Per-state variance floor and ceiling (``VAR_MIN``, ``VAR_DIVERGED``), SI units squared.
+
+    Returns
+    -------
+    int
+        0: every variance strictly inside its bounds; 1: some at or below the floor (those strictly below
+        were set to it); 2: diverged (a non-finite entry, or a variance at or above its ceiling).
+    """
+    ok = True
+    for i in range(N):
+        d = P[i * (N + 1)]
+        if not (d > vmin[i] and d < vmax[i]):
+            ok = False
+    if ok:
+        return 0
+    for k in range(N2):
+        if not math.isfinite(P[k]):
+            return 2
+    for i in range(N):
+        if P[i * (N + 1)] >= vmax[i]:
+            return 2
+    for i in range(N):
+        ii = i * (N + 1)
+        if P[ii] < vmin[i]:
+            P[ii] = vmin[i]
+    return 1
 
 
 def predict_covariance(P, W, out, q, qw, qx, qy, qz, a_n, a_e, a_d, dt):

@@ -12,8 +12,11 @@ import math
 import numpy as np
 
 from autopilot.estimation.ekf_constants import COV_CHECK_EVERY, G_M_S2 as _G, VAR_DIVERGED, VAR_MIN
-from autopilot.estimation.ekf_kernel import predict_covariance
+from autopilot.estimation.ekf_kernel import predict_step
 from autopilot.estimation.strapdown import strapdown_step
+
+_VAR_MIN_LIST = VAR_MIN.tolist()
+_VAR_DIVERGED_LIST = VAR_DIVERGED.tolist()
 
 
 class PropagationMixin:
@@ -79,9 +82,10 @@ class PropagationMixin:
     def _predict_covariance(self, dt: float) -> None:
         """``P = F P F^T + Q`` over the accumulated interval, symmetrised, floors and ceilings checked.
 
-        The product runs on F's block structure (:func:`autopilot.estimation.ekf_kernel.predict_covariance`:
-        compiled by numba, or the same function on Python lists), symmetrised and with ``q dt^2`` (kept while
-        ``dt`` repeats) added to the diagonal.
+        The product runs on F's block structure (:func:`autopilot.estimation.ekf_kernel.predict_step`:
+        compiled by numba, or the same functions on Python lists), symmetrised and with ``q dt^2`` (kept while
+        ``dt`` repeats) added to the diagonal; every ``COV_CHECK_EVERY``-th prediction the variances are
+        checked (floors applied, divergence reported) in the same call.
 
         Parameters
         ----------
@@ -98,25 +102,19 @@ class PropagationMixin:
             self._q_dt = dt
             self._q_step = self._qdiag * (dt * dt)
             self._q_list = self._q_step.tolist()
+        self._npred += 1
+        check = self._npred >= COV_CHECK_EVERY
+        if check:
+            self._npred = 0
+        P = np.empty((15, 15))
         kern = self._cov_kernel
         if kern is not None:
-            out = np.empty(225)
-            kern(self._kf.P.reshape(-1), self._cov_work, out, self._q_step, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt)
-            P = out.reshape(15, 15)
+            code = kern(self._kf.P, self._cov_work, P, self._q_step, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
+                        check, VAR_MIN, VAR_DIVERGED)
         else:
-            out = [0.0] * 225
-            predict_covariance(self._kf.P.ravel().tolist(), [0.0] * 225, out, self._q_list, x[0], x[1], x[2], x[3],
-                               a_n, a_e, a_d, dt)
-            P = np.array(out).reshape(15, 15)
-        self._npred += 1
-        if self._npred >= COV_CHECK_EVERY:
-            self._npred = 0
-            d = P.diagonal()
-            if not ((d > VAR_MIN) & (d < VAR_DIVERGED)).all():
-                if not np.isfinite(P).all() or (d >= VAR_DIVERGED).any():
-                    self._diverge(self._t, "covariance diverged")
-                    return
-                lo = d < VAR_MIN
-                idx = np.nonzero(lo)[0]
-                P[idx, idx] = VAR_MIN[idx]
+            code = predict_step(self._kf.P, [0.0] * 225, P, self._q_list, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
+                                check, _VAR_MIN_LIST, _VAR_DIVERGED_LIST)
+        if code == 2:
+            self._diverge(self._t, "covariance diverged")
+            return
         self._kf.P = P

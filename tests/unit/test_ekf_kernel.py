@@ -102,3 +102,31 @@ def test_a_60_s_flight_is_the_same_on_both_paths(monkeypatch):
     assert len(o0["covs"]) > 20
     assert all(_bits(a) == _bits(b) for a, b in zip(o0["covs"], o1["covs"]))
     assert _bits(e0.covariance()) == _bits(e1.covariance())
+
+
+@needs_numba
+def test_compiled_step_checks_floors_and_divergence_as_the_python_step():
+    # Given covariances inside the bounds, with a variance under its floor, a huge one, a NaN
+    from autopilot.estimation.ekf_constants import VAR_DIVERGED, VAR_MIN
+    rng = np.random.default_rng(11)
+    step = ekf_kernel.compiled_step()
+    codes = []
+    for k in range(120):
+        P, qdiag, q, a, dt = _inputs(rng)
+        if k % 4 == 1:
+            P[12, 12] = 0.0                     # below VAR_MIN after the prediction
+            qdiag[12] = 0.0
+        elif k % 4 == 2:
+            P[7, 7] = 1e11                      # above VAR_DIVERGED
+        elif k % 4 == 3:
+            P[5, 5] = float("nan")
+        out_c, out_p = np.empty((15, 15)), np.empty((15, 15))
+        c = step(P, np.empty(225), out_c, qdiag, *q, *a, dt, True, VAR_MIN, VAR_DIVERGED)
+        p = ekf_kernel.predict_step(P, [0.0] * 225, out_p, qdiag.tolist(), *q, *a, dt, True, VAR_MIN.tolist(),
+                                    VAR_DIVERGED.tolist())
+        # Then both give the same code and the same doubles (floors applied in both)
+        assert c == p
+        assert _bits(out_c) == _bits(out_p)
+        codes.append(c)
+    assert set(codes) == {0, 1, 2}
+    assert all(c == 1 for c in codes[1::4]) and all(c == 2 for c in codes[2::4]) and all(c == 2 for c in codes[3::4])
