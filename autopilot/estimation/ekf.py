@@ -72,7 +72,8 @@ rejected, counted in ``status.bad_samples`` and reported once per sensor kind.
 Layout
 ------
 :class:`EkfEstimator` (this module) holds the parameters, the state and the public API and composes one
-mixin per concern: :mod:`~autopilot.estimation.ekf_propagation` (IMU prediction, covariance),
+mixin per concern: :mod:`~autopilot.estimation.ekf_propagation` (IMU prediction, covariance; the covariance kernel is
+:mod:`~autopilot.estimation.ekf_kernel`),
 :mod:`~autopilot.estimation.ekf_correction` (updates, error injection, resets),
 :mod:`~autopilot.estimation.ekf_gps` (delayed GNSS fusion, gating, glitch reset, origin, no aiding),
 :mod:`~autopilot.estimation.ekf_baro`, :mod:`~autopilot.estimation.ekf_mag`,

@@ -173,6 +173,9 @@ def check_covariance(P, vmin, vmax):
 def predict_covariance(P, W, out, q, qw, qx, qy, qz, a_n, a_e, a_d, dt):
     """``out = sym(F P F^T) + diag(q)`` for the EKF's 15-state error transition over ``dt``.
 
+    One straight-line function (about 90 lines): the two sparse products written out per block of F, so the
+    Python fallback runs without calls inside its loops.
+
     Parameters
     ----------
     P : flat sequence of 225 float
