@@ -26,6 +26,7 @@ from autopilot.shell.link_service import LinkService
 from autopilot.shell.metadata_service import serve_metadata
 
 from .calibration_poser import CalibrationPoser
+from .kernel_warm_up import EkfKernelWarmUp
 from .lockstep import SimConfig, Simulation
 from .vehicle import Vehicle, make_stack
 
@@ -71,6 +72,7 @@ class VehicleApp:
         # with --estimator external --truth-control the external estimate is fed and reported, but flown on truth
         self.sim = Simulation(cfg.sim, world=cfg.world)
         est = make_estimator(cfg.estimator, params, truth_control=cfg.truth_control)
+        self.kernel_warm_up = EkfKernelWarmUp(est)    # cold numba cache: the EKF kernel compiles beside the flight
         stack = make_stack(self.sim, params, estimator=est, truth_control=cfg.truth_control)
         self.vehicle_core = Vehicle(self.sim, stack, truth_control=cfg.truth_control)
         self.vehicle_core.schedule_faults(cfg.faults)
@@ -142,6 +144,10 @@ class VehicleApp:
 
     def service(self, wall: float) -> None:
         self.net.service(self.sim.t_us, wall)
+        if self.kernel_warm_up.pending:
+            self.kernel_warm_up.poll()
+            if self.kernel_warm_up.switched:
+                self.log("EKF covariance kernel compiled (numba cache written): switched to it")
         if self.net.take_reboot_request():
             self.reboot()
 
@@ -315,6 +321,7 @@ class VehicleApp:
             self.bus.publish(sim.t_us, self.vehicle_core.status, truth)
 
     def close(self) -> None:
+        self.kernel_warm_up.stop()
         if self.ext is not None:
             self.log(f"{self.ext.summary()}; sim waited {self.ext_waits}x, {self.ext_wait_s:.2f} s wall")
         if self.pace_slips:

@@ -151,11 +151,12 @@ class Dynamics(DynamicsViews):
             self._warm_up()
 
     def _warm_up(self) -> None:
-        """Run both compiled entry points once, at construction (numba compiles or loads its cache now, not at
-        the first armed step: a cold compile takes seconds, during which a lockstep vehicle would stall)."""
+        """Run the compiled entry points of the simulator's step once, at construction (numba compiles or loads
+        its cache now, not at the first armed step: a cold compile takes seconds, during which a lockstep vehicle
+        would stall).  The single-step kernel of :meth:`step` (tests, not the simulator's step) compiles at its
+        first call: a fresh install's first start does not wait for it."""
         x = self.initial_state((0.0, 0.0, -10.0))
         w = [float(self.w_min)] * self.n
-        self._rk4_touch(x, w, (0.0, 0.0, 0.0), 0.001)
         self.specific_force_frd(x[:13] + w, (0.0, 0.0, 0.0), False)
         self.step_n(x, w, (0.0, 0.0, 0.0), 0.001, 4)
         self._cmd_key = self._cmd_copy = self._cmd_arr = None

@@ -89,7 +89,9 @@ class Simulation:
             self._esc_kernel, self._esc_out = sensor_kernel.compiled(sensor_kernel.esc_values), np.zeros(3 * n)
         else:
             self._esc_kernel, self._esc_out = sensor_kernel.esc_values, [0.0] * (3 * n)
-        self.esc_telemetry()                            # compile (or load) the kernel now, not at the first tick
+        vib = self.sensors.vibration                    # the simulator's step fuses the ESC values into the IMU's
+        if not (self.dyn.compiled and vib is not None and vib.compiled):              # kernel; otherwise:
+            self.esc_telemetry()                        # compile (or load) the kernel now, not at the first tick
 
     # ----------------------------------------------------------------- motor faults
     def set_motor_fault(self, fault: MotorFault | None, index0: int | None = None) -> None:

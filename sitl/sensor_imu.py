@@ -18,8 +18,10 @@ from . import sensor_kernel as SK
 
 
 def setup(sensors) -> None:
-    """Pack the IMU biases and the vibration's state into the kernel arrays, and compile (or load) the kernels
-    now, not at the first sample (one call each on scratch arrays, rotors at rest: no draw, no state change).
+    """Pack the IMU biases and the vibration's state into the kernel arrays, and compile (or load) the fused
+    IMU + ESC kernel of the simulator's step now, not at the first sample (one call on scratch arrays, rotors at
+    rest: no draw, no state change); the IMU-only kernel (:meth:`sitl.sensors.Sensors.imu`) compiles at its first
+    call.
 
     Parameters
     ----------
@@ -47,11 +49,7 @@ def setup(sensors) -> None:
     s._imu_kernel = SK.compiled(SK.imu_vib_sample)
     s._imu_esc_kernel = SK.compiled(SK.imu_esc_sample)
     s._imu_key = None
-    Fs, Zs = F.copy(), Z.copy()
-    rest = (0.0,) * n
-    args = (Fs[SK.F_SPINS:SK.F_SPINS + n], Fs[SK.F_SPINS + n:], Zs[0:n], Zs[n:2 * n], Zs[2 * n:3 * n], Zs[3 * n:],
-            Fs[SK.F_COEF:SK.F_COEF + 4])
-    s._imu_kernel(0.0, 0.0, 0.0, 0.0, 0.0, 0.0, rest, np.zeros(12), 0, Fs[0:5], Fs[5:11], *args, np.zeros(6))
+    Fs, Zs = F.copy(), Z.copy()              # the fused kernel of the simulator's step, compiled now; the IMU-only
     s._imu_esc_kernel(0.0, 0.0, 0.0, (0.0,) * (3 + n), np.zeros(12), 0, Fs, Zs, 0.0, 0.0, 1.0, np.zeros(6 + 3 * n))
 
 

@@ -193,7 +193,8 @@ class RotorVibration:
                           np.array(self._oa, dtype=c), np.array(self._ob, dtype=c), np.array(self._oc, dtype=c),
                           np.array(coef))
             self.phase = self._args[1]           # the kernel's arrays are the state
-            self._kernel(0.004, (0.0,) * self.n, *self._args)     # compile or load now (all speeds 0: no change)
+            # compiled (or loaded) at its first call: the simulator's compiled step samples the vibration in
+            # sitl.sensor_imu's fused kernel, so a fresh install's first start does not wait for this one
         else:
             self._kernel = sensor_kernel.vibration_sample
             self._args = (self.spins, self.phase, self._z, self._oa, self._ob, self._oc, coef)

@@ -161,7 +161,32 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._load_params()
         self._reset_all()
 
+    def set_compiled_kernel(self, on: bool) -> None:
+        """Run the covariance prediction compiled (numba) or in Python from the next prediction on.
+
+        Both give the same doubles (``tests/unit/test_ekf_kernel.py``), so a switch mid-flight changes nothing
+        but the speed; the vehicle shell flies on the Python kernel while a cold cache compiles
+        (:class:`sitl.kernel_warm_up.EkfKernelWarmUp`).
+
+        Parameters
+        ----------
+        on : bool
+            True: the compiled kernel (loaded from numba's cache, or compiled now); False: the kernel in Python.
+
+        Raises
+        ------
+        RuntimeError
+            ``on`` is True and numba is not installed.
+        """
+        self._cov_kernel = ekf_kernel.compiled_step() if on else None
+
+    @property
+    def kernel_compiled(self) -> bool:
+        """True when the covariance prediction runs compiled."""
+        return self._cov_kernel is not None
+
     # ------------------------------------------------------------------ parameters
+
     def _load_params(self) -> None:
         """Read the EKF2_* parameters (on construction and whenever the store's version changes)."""
         p = self._params

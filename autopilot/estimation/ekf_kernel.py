@@ -270,3 +270,37 @@ def predict_covariance(P, W, out, q, qw, qx, qy, qz, a_n, a_e, a_d, dt):
             v = (out[a] + out[b]) * 0.5
             out[a] = v
             out[b] = v
+
+
+def warm_up() -> None:
+    """Compile :func:`compiled_step` (or load it from numba's disk cache) with the argument types the EKF passes.
+
+    One call on scratch arrays; nothing of a filter is touched.  On a cold cache the vehicle shell runs this in a
+    child process (:class:`sitl.kernel_warm_up.EkfKernelWarmUp`) while the vehicle starts and flies its first
+    seconds on the kernel in Python; when the child is done the EKF loads the compiled kernel from the cache.
+
+    Raises
+    ------
+    RuntimeError
+        numba is not installed.
+    """
+    from .ekf_constants import VAR_DIVERGED, VAR_MIN
+    f = compiled_step()
+    f(np.eye(N), np.empty(N2), np.empty((N, N)), np.zeros(N), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -9.8, 0.004, True,
+      VAR_MIN, VAR_DIVERGED)
+
+
+def cache_warm() -> bool:
+    """True when numba's on-disk index of the compiled step exists (a previous run compiled it: loading is quick).
+
+    Returns
+    -------
+    bool
+        False on a cold cache, without numba, or when this numba's cache internals are not the known ones.
+    """
+    if not JITABLE:
+        return False
+    try:
+        return os.path.exists(compiled_step()._cache._cache_file._index_path)
+    except AttributeError:
+        return False

@@ -1,0 +1,81 @@
+"""The cold-cache start-up: the EKF flies on the Python kernel while its compiled kernel is built in a child
+process, then switches (sitl.kernel_warm_up); the switch must not change a single double of the flight."""
+from __future__ import annotations
+
+import os
+import struct
+
+import numpy as np
+import pytest
+
+from autopilot.estimation import ekf_kernel
+from autopilot.estimation.ekf import EkfEstimator
+from autopilot.param_table import build_registry
+from sitl.kernel_warm_up import EkfKernelWarmUp
+from tests.unit.test_ekf import make_run
+
+needs_numba = pytest.mark.skipif(not ekf_kernel.numba_default(), reason="numba not installed or SITL_NO_NUMBA")
+
+
+def _bits(a) -> bytes:
+    return struct.pack(f"{np.size(a)}d", *np.ravel(a))
+
+
+def _fly(frames, switch_at: dict) -> tuple:
+    params = build_registry({})
+    params.set("EKF2_DECL_TYPE", 0)
+    params.set("EKF2_MAG_DECL", 3.0)
+    est = EkfEstimator(params)
+    states = []
+    for i, fr in enumerate(frames):
+        if i in switch_at:
+            est.set_compiled_kernel(switch_at[i])
+            assert est.kernel_compiled == switch_at[i]
+        est.update(fr)
+        s = est.state
+        states.append(s.pos_ned_m + s.vel_ned_m_s + s.q_wxyz)
+    return _bits(np.array(states)), _bits(est.covariance())
+
+
+@needs_numba
+def test_switching_kernels_mid_flight_changes_no_double():
+    # Given a 30 s noisy flight / When one run stays compiled and another starts in Python, switches to the
+    # compiled kernel after 7 s (as after a cold start's compile) and back and forth later
+    frames, _, _ = make_run(30.0, seed=4)
+    n = len(frames)
+    ref = _fly(frames, {})
+    switched = _fly(frames, {0: False, int(n * 0.23): True, int(n * 0.5): False, int(n * 0.71): True})
+    # Then every state and the final covariance are the same doubles
+    assert switched[0] == ref[0]
+    assert switched[1] == ref[1]
+
+
+def test_nothing_starts_without_an_onboard_ekf_or_on_a_warm_cache():
+    # Given no estimator (truth control) / Then no child and nothing pending
+    w = EkfKernelWarmUp(None)
+    assert not w.pending
+    w.poll()
+    w.stop()
+    assert not w.switched
+    # Given an EKF on the Python kernel (SITL_NO_NUMBA or a choice) / Then nothing to compile for it
+    est = EkfEstimator(build_registry({}), compiled=False)
+    assert not EkfKernelWarmUp(est).pending and not est.kernel_compiled
+
+
+@needs_numba
+def test_a_cold_cache_compiles_in_a_child_and_switches(tmp_path, monkeypatch):
+    # Given an empty numba cache directory (a fresh install's first start)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(ekf_kernel, "cache_warm", lambda: False)
+    est = EkfEstimator(build_registry({}))
+    assert est.kernel_compiled
+    # When the warm-up starts / Then the EKF flies on the Python kernel while the child compiles
+    w = EkfKernelWarmUp(est)
+    assert w.pending and not est.kernel_compiled
+    w._child.wait(timeout=300)
+    assert w._child.returncode == 0
+    # and the child wrote the kernel's cache to the directory it was given
+    assert any(f.endswith(".nbi") for _, _, fs in os.walk(tmp_path) for f in fs)
+    # When polled after the child ended / Then the EKF runs compiled again
+    w.poll()
+    assert w.switched and est.kernel_compiled and not w.pending
