@@ -55,15 +55,7 @@ def compiled():
     RuntimeError
         numba is not installed.
     """
-    if not JITABLE:
-        raise RuntimeError("numba is not installed: the EKF kernel runs in Python")
-    f = _COMPILED.get("predict_covariance")
-    if f is None:
-        from numba import njit
-        _COMPILED["predict_covariance"] = njit(cache=True)(predict_covariance)
-        _COMPILED["check_covariance"] = njit(cache=True)(check_covariance)
-        f = _COMPILED["predict_covariance"]
-    return f
+    return _jit("predict_covariance", predict_covariance)
 
 
 def compiled_step():
@@ -81,15 +73,21 @@ def compiled_step():
     RuntimeError
         numba is not installed.
     """
+    return _jit("predict_step", _step, predict_covariance, check_covariance)
+
+
+def _jit(name: str, fn, *callees):
+    """``njit(cache=True)(fn)``, built once per process under ``name``; ``callees`` are registered with numba
+    (``register_jitable``) first, so the compiled ``fn`` calls them compiled."""
     if not JITABLE:
         raise RuntimeError("numba is not installed: the EKF kernel runs in Python")
-    f = _COMPILED.get("predict_step")
+    f = _COMPILED.get(name)
     if f is None:
         from numba import njit
         from numba.extending import register_jitable
-        register_jitable(predict_covariance)
-        register_jitable(check_covariance)
-        f = _COMPILED["predict_step"] = njit(cache=True)(_step)
+        for g in callees:
+            register_jitable(g)
+        f = _COMPILED[name] = njit(cache=True)(fn)
     return f
 
 
