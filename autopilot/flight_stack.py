@@ -388,12 +388,13 @@ class FlightStack:
                        if hasattr(est, name)]
         points += [("    battery monitor", self.battery, "update"),
                    ("  commander block (_update_commander)", self, "_update_commander"),
-                   ("    geofence check", self, "_check_geofence"),
+                   ("    geofence check", self.geofence, "check"),
                    ("    manual-control monitor", self.manual_monitor, "update"),
                    ("    Commander.update", cmd, "update"),
                    ("      failsafe (flags + state machine)", cmd, "_run_failsafe"),
-                   ("      land detector", cmd, "_land_detect"),
-                   ("      failure detector", cmd, "_failure_detection"),
+                   ("      land detector", cmd._land_detector, "update"),
+                   ("      failure detector (motors)", cmd._motor_fd, "update"),
+                   ("      failure detector (attitude)", cmd._failure_detector, "update"),
                    ("  outer loop (navigator + position), every 2nd tick", self, "_outer_loop"),
                    ("    navigator", self.nav, "update"),
                    ("    position control", self.pos, "update"),
@@ -584,11 +585,20 @@ class FlightStack:
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
         cmd = self.commander
         est = self.estimator
+        p = self.p
         loc_ok, glob_ok, att_ok, conv = valid
-        gf = self._check_geofence(t_us, pos, vel) if loc_ok else None
+        armed = cmd.armed
+        origin = self.origin_truth if self.truth_control else (est.origin if est is not None else None)
+        if loc_ok:                  # _check_geofence written out, with the origin the Inputs below carry
+            home = cmd.home
+            gf = self.geofence.check(pos, vel, home.ned_m if home is not None else None, origin)
+            if gf.rising and armed and int(p["GF_ACTION"]) != 0:
+                self.events.add(t_us, SEV_CRITICAL, gf.text)
+        else:
+            gf = None
         self.geofence_status = gf
         mm = self.manual_monitor
-        texts = mm.update(t_us, self.manual, self.manual_t_us, cmd.armed, self.p)
+        texts = mm.update(t_us, self.manual, self.manual_t_us, armed, p)
         if texts:
             for sev, text in texts:
                 self.events.add(t_us, sev, text)
@@ -608,10 +618,9 @@ class FlightStack:
         # the count): 250 Hz; origin() and GeofenceStatus.triggered written out
         thrust_norm = self.thrust_norm
         inp = _tuple_new(Inputs, (pos, vel, rate, yaw, thrust_norm, self.pos.hover, loc_ok, glob_ok, att_ok,
-                                  conv, self.last_imu is not None,
-                                  self.origin_truth if self.truth_control else (est.origin if est is not None else None),
-                                  self.battery.warning, self.links.gcs_link_lost, self.offboard_lost, crashed,
-                                  self.nav.goto_active, gf, tilt, ms.lost,
+                                  conv, self.last_imu is not None, origin, self.battery.warning,
+                                  self.links.gcs_link_lost, self.offboard_lost, crashed, self.nav.goto_active, gf, tilt,
+                                  ms.lost,
                                   False,                                       # sticks_moved
                                   gf is not None and gf is not _GF_CLEAR and (gf.breached or gf.predicted),
                                   False,                                       # mission_failure
@@ -620,7 +629,7 @@ class FlightStack:
                                   self.last_esc, self.motors))
         cmd.update(t_us, inp, self.nav_out.land or thrust_norm < 0.2)
         tp = self._tick_params
-        if self.p.version != tp[0]:
+        if p.version != tp[0]:
             tp = self._read_tick_params()
         mixer = self.mixer
         mixer.airmode = tp[1]                             # CA_FAILURE_MODE 1: drop the first failed motor

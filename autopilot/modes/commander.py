@@ -354,15 +354,8 @@ class Commander(CommanderCommands, CommanderFailsafe):
         self.home = Home(lat, lon, alt, (n, e, d), inp.yaw_rad)
         self.home_version += 1
 
-    def _land_detect(self, t_us: int, inp: Inputs, descending: bool) -> None:
-        # LandDetectorInput positionally, in its field order (250 Hz; tests/unit/test_commander_fast.py checks it)
-        home = self.home
-        ev = self._land_detector.update(t_us, self.landed, _tuple_new(LandDetectorInput, (
-            inp.pos_ned_m, inp.vel_ned_m_s, inp.rate_frd_rad_s, inp.thrust_norm, inp.hover_thrust, descending,
-            home.ned_m if home is not None else None,
-            self.armed and (self.mode in TAKEOFF_DETECT_MODES or inp.goto_active))))
-        if ev is _EV_NONE:
-            return
+    def _land_event(self, t_us: int, ev: LandEvent) -> None:
+        """Apply a takeoff or landing the land detector reported."""
         if ev == LandEvent.TAKEOFF:
             self.landed = False
             self.took_off = True
@@ -372,21 +365,10 @@ class Commander(CommanderCommands, CommanderFailsafe):
             self.t_landed_us = t_us
             self.events.add(t_us, SEV_INFO, "Landing detected")
 
-    def _failure_detection(self, t_us: int, inp: Inputs) -> None:
-        """PX4's failure detector on the estimated attitude; a critical failure while armed disarms (lockdown
-        right after arming), terminates (CBRK_FLIGHTTERM not set) or warns, as PX4 v1.15's failsafe does.
-        The simulator's crash report (``inp.crashed``) is ground truth for the report only: not read here."""
-        mfd = self._motor_fd
-        self.motor_failure_mask = mask = mfd.update(t_us, self.armed, inp.esc, inp.motor_cmd)
-        # (newly_failed with no failure and nothing reported is the identity returning [])
-        if (mask or mfd._reported) and mfd.newly_failed():
-            self.events.add(t_us, SEV_CRITICAL, "Motor failure detected")
-        flags = self._failure_detector.update(t_us, inp.roll_rad, inp.pitch_rad, self.mode != _ACRO)
-        if flags is NO_FAILURE:          # (not flags.critical: the detector returns this constant for no failure)
-            self._fd_reported = False
-            return
-        if not self.armed or self._fd_reported:
-            return
+    def _critical_failure(self, t_us: int, flags) -> None:
+        """PX4's failure detector flagged a critical roll or pitch while armed (not reported yet): disarm (lockdown
+        right after arming), terminate (CBRK_FLIGHTTERM not set) or warn, as PX4 v1.15's failsafe does.  The
+        simulator's crash report (``Inputs.crashed``) is ground truth for the report only: not read here."""
         self._fd_reported = True
         action = critical_failure_action(self.p, t_us, self.t_armed_us)
         axis = "roll" if flags.roll else "pitch"
@@ -416,20 +398,37 @@ class Commander(CommanderCommands, CommanderFailsafe):
         """
         self._last_in = inp
         self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
-        self._failure_detection(t_us, inp)
+        # failure detection: motors (ESC telemetry against the commands), then the attitude; a critical one acts
+        mfd = self._motor_fd
+        self.motor_failure_mask = mask = mfd.update(t_us, self.armed, inp.esc, inp.motor_cmd)
+        if (mask or mfd._reported) and mfd.newly_failed():
+            self.events.add(t_us, SEV_CRITICAL, "Motor failure detected")
+        flags = self._failure_detector.update(t_us, inp.roll_rad, inp.pitch_rad, self.mode != _ACRO)
+        if flags is NO_FAILURE:
+            self._fd_reported = False
+        elif self.armed and not self._fd_reported:
+            self._critical_failure(t_us, flags)
         if not self.armed:
-            self.landed = True if inp.pos_ned_m[2] > (self.home.ned_m[2] - 0.3 if self.home else -0.3) else self.landed
+            home = self.home
+            self.landed = True if inp.pos_ned_m[2] > (home.ned_m[2] - 0.3 if home else -0.3) else self.landed
             # first home as soon as the global position is valid (PX4 HomePosition::update, "first time"): never
             # after the pre-arm checks pass, so a client that arms on is_armable already has HOME_POSITION
-            if self.home is None and inp.global_ok and inp.origin_lla is not None and inp.estimator_converged:
+            if home is None and inp.global_ok and inp.origin_lla is not None and inp.estimator_converged:
                 self._set_home_here(inp, t_us)
             self._run_failsafe(t_us)
             return
-        p = self.p
         was_landed = self.landed
-        self._land_detect(t_us, inp, descending)
+        # land detection (LandDetectorInput positionally, in its field order; tests/unit/test_commander_fast.py)
+        home = self.home
+        ev = self._land_detector.update(t_us, was_landed, _tuple_new(LandDetectorInput, (
+            inp.pos_ned_m, inp.vel_ned_m_s, inp.rate_frd_rad_s, inp.thrust_norm, inp.hover_thrust, descending,
+            home.ned_m if home is not None else None,
+            self.mode in TAKEOFF_DETECT_MODES or inp.goto_active)))
+        if ev is not _EV_NONE:
+            self._land_event(t_us, ev)
         # auto-disarm
         if self.landed:
+            p = self.p
             if not self.took_off:
                 lim = p["COM_DISARM_PRFLT"]
                 if lim > 0 and t_us - self.t_armed_us > lim * 1e6 and self.mode not in (Mode.TAKEOFF, Mode.MISSION):
