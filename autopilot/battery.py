@@ -18,6 +18,8 @@ warning level, and the thrust scale ``MC_BAT_SCALE_EN`` applies.
 """
 from __future__ import annotations
 
+import dataclasses
+
 from autopilot.messages import BatteryStatus
 from autopilot.params import INT32, ParamDef
 
@@ -37,18 +39,33 @@ PARAMS = (
              "battery's voltage-based scale)", INT32, ((0, "Disabled"), (1, "Enabled"))),
 )
 
+def _battery_status_builder():
+    """A quick ``BatteryStatus(...)``: the frozen slotted dataclass's generated ``__init__`` stores each field with
+    ``object.__setattr__`` by name; ``object.__new__`` and the slots' own descriptors make the same record (equal,
+    of equal hash; ``tests/unit/test_battery.py``) in about half the time (an update builds one at 250 Hz)."""
+    cls, new = BatteryStatus, object.__new__
+    names = tuple(f.name for f in dataclasses.fields(cls))
+    if names != tuple(cls.__slots__) or hasattr(cls, "__post_init__"):
+        raise TypeError("BatteryStatus: the slots are not the fields in order, or it has a __post_init__")
+    s0, s1, s2, s3, s4, s5 = (cls.__dict__[n].__set__ for n in names)
+
+    def battery_status(t_us, voltage_v, current_a, remaining, consumed_mah, cell_count):
+        o = new(cls)
+        s0(o, t_us)
+        s1(o, voltage_v)
+        s2(o, current_a)
+        s3(o, remaining)
+        s4(o, consumed_mah)
+        s5(o, cell_count)
+        return o
+    return battery_status
+
+
+_battery_status = _battery_status_builder()
+
 _VOLTAGE_TC_S = 1.0
 _CURRENT_TC_S = 0.5
 _THROTTLE_TC_S = 1.0
-
-
-def _gradual(v: float, lo: float, hi: float) -> float:
-    """PX4 ``math::gradual(v, lo, hi, 0, 1)``: 0 below lo, 1 above hi, linear between (a step if lo == hi)."""
-    if v <= lo:
-        return 0.0
-    if v >= hi:
-        return 1.0
-    return (v - lo) / (hi - lo)
 
 
 class BatteryMonitor:
@@ -115,30 +132,34 @@ class BatteryMonitor:
             return self.status
         version = getattr(self.p, "version", None)
         pv = self._pv if version is not None and version == self._pv_version else self._param_values()
-        if not self._initialized:
-            self.voltage_filtered_v, self.current_filtered_a, self._throttle_f = voltage_v, current_a, throttle
+        # (locals instead of attribute round trips; the same operations in the same order)
+        initialized = self._initialized
+        if not initialized:
+            vf, cf, tf = voltage_v, current_a, throttle
         else:
-            self.voltage_filtered_v += dt_s / (dt_s + _VOLTAGE_TC_S) * (voltage_v - self.voltage_filtered_v)
-            self.current_filtered_a += dt_s / (dt_s + _CURRENT_TC_S) * (current_a - self.current_filtered_a)
-            self._throttle_f += dt_s / (dt_s + _THROTTLE_TC_S) * (throttle - self._throttle_f)
+            vf, cf, tf = self.voltage_filtered_v, self.current_filtered_a, self._throttle_f
+            vf += dt_s / (dt_s + _VOLTAGE_TC_S) * (voltage_v - vf)
+            cf += dt_s / (dt_s + _CURRENT_TC_S) * (current_a - cf)
+            tf += dt_s / (dt_s + _THROTTLE_TC_S) * (throttle - tf)
+        self.voltage_filtered_v, self.current_filtered_a, self._throttle_f = vf, cf, tf
         loop_mah = current_a * 1e3 * dt_s / 3600.0 if current_a >= 0.0 else 0.0
-        self.consumed_mah += loop_mah
+        self.consumed_mah = consumed = self.consumed_mah + loop_mah
         cells = pv[0]
-        self._estimate_soc(self.voltage_filtered_v / cells, self.current_filtered_a, self._throttle_f, loop_mah, pv)
-        if self.voltage_filtered_v > 2.1:
+        soc = self._estimate_soc(vf / cells, cf, tf, loop_mah, pv, initialized, consumed)
+        if vf > 2.1:
             self._initialized = True
-        self.status = BatteryStatus(t_us, voltage_v, current_a, self._soc, self.consumed_mah, cells)
-        lvl = 0
-        soc = self._soc
+        self.status = status = _battery_status(t_us, voltage_v, current_a, soc, consumed, cells)
         if soc < pv[1]:
             lvl = 3
         elif soc < pv[2]:
             lvl = 2
         elif soc < pv[3]:
             lvl = 1
+        else:
+            lvl = 0
         if lvl > self.warning:            # (max(warning, lvl))
             self.warning = lvl
-        return self.status
+        return status
 
     def _param_values(self) -> tuple:
         """The parameters an update reads, cached per registry version (None: a plain mapping, read each time).
@@ -158,26 +179,58 @@ class BatteryMonitor:
                         p["BAT1_CAPACITY"])
         return self._pv
 
-    def _estimate_soc(self, cell_v: float, current_a: float, throttle: float, loop_mah: float, pv: tuple) -> None:
-        """PX4 ``estimateStateOfCharge`` and ``computeScale`` on the filtered cell voltage (V) and current (A);
-        ``pv`` the parameter values of :meth:`_param_values`."""
+    def _estimate_soc(self, cell_v: float, current_a: float, throttle: float, loop_mah: float, pv: tuple,
+                      initialized: bool, consumed_mah: float) -> float:
+        """PX4 ``estimateStateOfCharge`` and ``computeScale`` on the filtered cell voltage and current.
+
+        Parameters
+        ----------
+        cell_v : float
+            Filtered cell voltage, V.
+        current_a : float
+            Filtered current, A.
+        throttle : float
+            Filtered collective thrust, normalised [0, 1].
+        loop_mah : float
+            Charge drawn in this update, mAh.
+        pv : tuple
+            The parameter values of :meth:`_param_values`.
+        initialized : bool
+            The filters were initialised before this update.
+        consumed_mah : float
+            Charge drawn since boot, this update included, mAh.
+
+        Returns
+        -------
+        float
+            The state of charge, fraction (also kept; :attr:`soc_voltage` and :attr:`scale` are set).
+        """
         r = pv[4]
         if r >= 0.0:
             cell_v += r * current_a
         else:
             cell_v += throttle * pv[5]
         full, empty = pv[6], pv[7]
-        self.soc_voltage = soc_v = _gradual(cell_v, empty, full)
+        # PX4 math::gradual(cell_v, empty, full, 0, 1): 0 below empty, 1 above full, linear between
+        if cell_v <= empty:
+            soc_v = 0.0
+        elif cell_v >= full:
+            soc_v = 1.0
+        else:
+            soc_v = (cell_v - empty) / (full - empty)
+        self.soc_voltage = soc_v
         cap = pv[8]
         if cap > 0.0:
-            if not self._initialized:
-                self._soc = soc_v
+            if not initialized:
+                soc = soc_v
             else:
                 w = 3e-4 * (1.0 - soc_v)
-                self._soc = max((1.0 - w) * self._soc + w * soc_v - loop_mah / cap, 0.0)
-                self._soc = min(max(1.0 - self.consumed_mah / cap, 0.0), self._soc)
+                soc = max((1.0 - w) * self._soc + w * soc_v - loop_mah / cap, 0.0)
+                soc = min(max(1.0 - consumed_mah / cap, 0.0), soc)
         else:
-            self._soc = soc_v
+            soc = soc_v
+        self._soc = soc
         bat_v = empty + (full - empty) * soc_v
         scale = full / bat_v if bat_v > 0.0 else 1.0
         self.scale = 1.3 if scale > 1.3 else (scale if scale >= 1.0 else 1.0)
+        return soc

@@ -91,3 +91,82 @@ def test_reads_the_simulated_pack_under_load():
     assert v1 < v0 - 0.3
     assert abs(soc1 - soc0) < 0.01
     assert soc0 - soc1_raw > 0.1
+
+
+def test_the_quick_status_builder_makes_the_constructors_record():
+    from autopilot.battery import _battery_status
+    from autopilot.messages import BatteryStatus
+    args = (123456, 15.2, 9.75, 0.61, 312.5, 4)
+    quick, ref = _battery_status(*args), BatteryStatus(*args)
+    assert type(quick) is BatteryStatus
+    assert quick == ref and hash(quick) == hash(ref) and repr(quick) == repr(ref)
+    with pytest.raises(AttributeError):          # still frozen
+        quick.voltage_v = 1.0
+
+
+class _ReferenceMonitor:
+    """The battery update before the issue-15 session-5 rewrite (locals, gradual written out), kept verbatim."""
+
+    def __init__(self, p):
+        self.p, self.consumed_mah, self.soc_voltage, self.scale = p, 0.0, 1.0, 1.0
+        self.voltage_filtered_v = self.current_filtered_a = self._throttle_f = 0.0
+        self._soc, self._initialized, self.warning = 1.0, False, 0
+
+    def update(self, voltage_v, current_a, dt_s, throttle):
+        p = self.p
+        pv = (int(p["BAT1_N_CELLS"]), p["BAT_EMERGEN_THR"], p["BAT_CRIT_THR"], p["BAT_LOW_THR"],
+              p["BAT1_R_INTERNAL"], p["BAT1_V_LOAD_DROP"], p["BAT1_V_CHARGED"], p["BAT1_V_EMPTY"], p["BAT1_CAPACITY"])
+        if not self._initialized:
+            self.voltage_filtered_v, self.current_filtered_a, self._throttle_f = voltage_v, current_a, throttle
+        else:
+            self.voltage_filtered_v += dt_s / (dt_s + 1.0) * (voltage_v - self.voltage_filtered_v)
+            self.current_filtered_a += dt_s / (dt_s + 0.5) * (current_a - self.current_filtered_a)
+            self._throttle_f += dt_s / (dt_s + 1.0) * (throttle - self._throttle_f)
+        loop_mah = current_a * 1e3 * dt_s / 3600.0 if current_a >= 0.0 else 0.0
+        self.consumed_mah += loop_mah
+        cell_v = self.voltage_filtered_v / pv[0]
+        r = pv[4]
+        cell_v += r * self.current_filtered_a if r >= 0.0 else self._throttle_f * pv[5]
+        full, empty = pv[6], pv[7]
+        v, lo, hi = cell_v, empty, full
+        self.soc_voltage = soc_v = 0.0 if v <= lo else (1.0 if v >= hi else (v - lo) / (hi - lo))
+        cap = pv[8]
+        if cap > 0.0:
+            if not self._initialized:
+                self._soc = soc_v
+            else:
+                w = 3e-4 * (1.0 - soc_v)
+                self._soc = max((1.0 - w) * self._soc + w * soc_v - loop_mah / cap, 0.0)
+                self._soc = min(max(1.0 - self.consumed_mah / cap, 0.0), self._soc)
+        else:
+            self._soc = soc_v
+        bat_v = empty + (full - empty) * soc_v
+        scale = full / bat_v if bat_v > 0.0 else 1.0
+        self.scale = 1.3 if scale > 1.3 else (scale if scale >= 1.0 else 1.0)
+        if self.voltage_filtered_v > 2.1:
+            self._initialized = True
+        soc = self._soc
+        lvl = 3 if soc < pv[1] else (2 if soc < pv[2] else (1 if soc < pv[3] else 0))
+        self.warning = max(self.warning, lvl)
+        return (voltage_v, current_a, self._soc, self.consumed_mah, pv[0])
+
+
+@pytest.mark.parametrize("seed", range(6))
+def test_update_agrees_with_the_reference_bit_for_bit(seed):
+    import random
+    rng = random.Random(seed)
+    p_new, p_ref = build_registry(), build_registry()
+    for p in (p_new, p_ref):
+        p.set("BAT1_CAPACITY", (-1.0, 500.0, 5000.0)[seed % 3])
+        p.set("BAT1_R_INTERNAL", (0.005, -1.0)[seed % 2])
+    new, ref = BatteryMonitor(p_new), _ReferenceMonitor(p_ref)
+    volts = 16.4
+    for k in range(4000):
+        volts = max(0.0, volts - rng.random() * 0.004 + (rng.random() - 0.5) * 0.05)
+        amps = rng.choice((rng.random() * 40.0, -1.0)) if rng.random() < 0.05 else rng.random() * 30.0
+        dt, thr = rng.choice((0.004, 0.002, 0.0)), rng.random()
+        st = new.update(k * 4000, volts, amps, dt, thr)
+        assert (st.voltage_v, st.current_a, st.remaining, st.consumed_mah, st.cell_count) == ref.update(volts, amps,
+                                                                                                         dt, thr)
+        assert (new.scale, new.soc_voltage, new.warning, new.voltage_filtered_v, new.current_filtered_a) == (
+            ref.scale, ref.soc_voltage, ref.warning, ref.voltage_filtered_v, ref.current_filtered_a)
