@@ -149,6 +149,7 @@ class ManualControlMonitor:
         self._pv = (False, False, 0.0)                # (sticks expected, MANUAL_CONTROL accepted, loss time-out us)
         self._sticks_of = None                        # the (x, y, z, r) tuple ``_sticks`` was made from
         self._sticks = CENTRED
+        self._absent_armed = None                     # the armed flag of the last update without sticks (see update)
 
     def update(self, t_us: int, manual, manual_t_us: int, armed: bool, params) -> list:
         """One tick.
@@ -178,7 +179,13 @@ class ManualControlMonitor:
             mode = params["COM_RC_IN_MODE"]
             expected = sticks_expected(mode)
             self._pv = (expected, expected and mavlink_sticks_accepted(mode), params["COM_RC_LOSS_T"] * 1e6)
+            self._absent_armed = None
         expected, accepted, loss_us = self._pv
+        if (manual is None or not accepted) and armed is self._absent_armed:
+            # absent sticks again after an update without sticks, armed as then, the same parameters: the update
+            # below would change nothing and say nothing (no text: lost was already seen; the lost-at-arming flag
+            # and the status are what they were)
+            return []
         present = accepted and manual is not None and t_us - manual_t_us <= loss_us
         lost = not present
         texts = []
@@ -206,4 +213,5 @@ class ManualControlMonitor:
                 and st.present is present and st.expected is expected):
             # (a frozen value: the one with these very field objects is kept)
             self.status = ManualControlStatus(expected, present, lost, loss_failsafe, sticks)
+        self._absent_armed = None if present else armed
         return texts
