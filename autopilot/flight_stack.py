@@ -25,7 +25,7 @@ from autopilot.control.position import PositionControl, thrust_to_attitude
 from autopilot.control.rate import RateControl
 from autopilot.effectiveness import rotor_params
 from autopilot.control.thrust_curve import apply_thrust_curve
-from autopilot.frames import quat_yaw, wrap_pi
+from autopilot.frames import wrap_pi
 from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer, mixer_from_params
@@ -467,7 +467,8 @@ class FlightStack:
         """
         dt, st, valid = self._ingest(t_us, inp)
         pos, vel, q, rate = st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz, st.rate_frd_rad_s
-        yaw = quat_yaw(q)
+        w, x, y, z = q
+        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))      # quat_yaw(q) written out
         cmd = self.commander
         self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
         if self._tick % self.pos_div == 0:

@@ -22,6 +22,10 @@ class CommanderFailsafe:
 
     _gf_max_version = None        # registry version of ``_gf_max_off`` (None: read at every update)
     _gf_max_off = False           # GF_MAX_HOR_DIST and GF_MAX_VER_DIST both off (<= 0): no home cylinder
+    _fs_inputs = None             # the inputs of the last failsafe update when it left the machine at a fixed point
+    #: with the inputs of a fixed point again, take ``Failsafe.repeat`` (what ``Failsafe.update`` would do) without
+    #: building the records; False builds them and updates every time (tests/unit/test_commander_fast.py compares)
+    fast_repeat = True
 
     @property
     def failsafe(self) -> FailsafeReason | None:
@@ -51,20 +55,34 @@ class CommanderFailsafe:
         if version is None or version != self._gf_max_version:
             self._gf_max_version = version
             self._gf_max_off = p["GF_MAX_HOR_DIST"] <= 0 and p["GF_MAX_VER_DIST"] <= 0      # (as cylinder_breach)
-        # FailsafeFlags and FailsafeState positionally, in their field order (250 Hz); the keyword form evaluated
-        # the same expressions in this order too
-        flags = _tuple_new(FailsafeFlags, (
-            inp.gcs_link_lost, inp.manual_control_lost, not inp.local_ok, home is None, inp.offboard_lost,
-            inp.battery_warning,
-            inp.geofence_breached or (home is not None and not self._gf_max_off
-                                      and cylinder_breach(inp.pos_ned_m, home, p)),
-            inp.mission_failure, self.motor_failure_mask != 0))
-        state = _tuple_new(FailsafeState, (self.armed, self.user_mode, self.nav.mission_complete))
         updated, self._user_mode_updated = self._user_mode_updated, False
         fs = self._failsafe
         prev = fs.result
+        mask = self.motor_failure_mask
+        r = None
+        if (home is None or self._gf_max_off) and version is not None and self.fast_repeat:
+            # without a home cylinder to test, the records below are functions of these values: equal to those of a
+            # fixed point, Failsafe.update would return its result unchanged (Failsafe.repeat)
+            raw = (inp.gcs_link_lost, inp.manual_control_lost, inp.local_ok, home is None, inp.offboard_lost,
+                   inp.battery_warning, inp.geofence_breached, inp.mission_failure, mask != 0, self.armed,
+                   self.user_mode, self.nav.mission_complete, updated, inp.sticks_moved, version)
+            if raw == self._fs_inputs:
+                r = fs.repeat(t_us)
+        else:
+            raw = None
+        if r is None:
+            # FailsafeFlags and FailsafeState positionally, in their field order (250 Hz); the keyword form evaluated
+            # the same expressions in this order too
+            flags = _tuple_new(FailsafeFlags, (
+                inp.gcs_link_lost, inp.manual_control_lost, not inp.local_ok, home is None, inp.offboard_lost,
+                inp.battery_warning,
+                inp.geofence_breached or (home is not None and not self._gf_max_off
+                                          and cylinder_breach(inp.pos_ned_m, home, p)),
+                inp.mission_failure, mask != 0))
+            state = _tuple_new(FailsafeState, (self.armed, self.user_mode, self.nav.mission_complete))
+            r = fs.update(t_us, state, flags, updated, inp.sticks_moved)
+            self._fs_inputs = raw if raw is not None and fs.at_fixed_point() else None
         prev_action = prev.action if prev is not None else None
-        r = fs.update(t_us, state, flags, updated, inp.sticks_moved)
         if r.texts:
             for severity, text in r.texts:
                 self.events.add(t_us, severity, text)

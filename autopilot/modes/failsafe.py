@@ -296,6 +296,33 @@ class Failsafe:
         self._steady_key = key if steady else None
         return res
 
+    def at_fixed_point(self) -> bool:
+        """The last update left the machine at a fixed point that :meth:`update` skips to (see its Notes).
+
+        Returns
+        -------
+        bool
+            True when an update with the same inputs (and a registry with a version) would return
+            :attr:`result` again without running the checks; False when skipping is off.
+        """
+        return self.steady_skip and self._steady_key is not None
+
+    def repeat(self, t_us: int) -> FailsafeResult:
+        """What :meth:`update` does for the inputs of the last update when :meth:`at_fixed_point` holds.
+
+        Parameters
+        ----------
+        t_us : int
+            Time, us.
+
+        Returns
+        -------
+        FailsafeResult
+            :attr:`result` (the same object; no texts).
+        """
+        self._last_t_us = t_us
+        return self.result
+
     def _signature(self) -> tuple:
         """Everything an update reads of the machine's own state except the clock (for the fixed-point test)."""
         return (tuple((k, a.opts, a.state_failure, a.activated) for k, a in self._actions.items()),

@@ -250,3 +250,65 @@ def test_positional_records_carry_every_field(monkeypatch):
     assert type(seen["flags"]) is FailsafeFlags and len(seen["flags"]) == len(FailsafeFlags._fields)
     assert type(seen["state"]) is FailsafeState and len(seen["state"]) == len(FailsafeState._fields)
     assert st.armed and math.isfinite(st.thrust_norm)
+
+
+# ----------------------------------------------------------------------------- the skips over a flight
+def _all_skips_off(veh):
+    """Every skip-when-unchanged of the commander block off (the full computations every tick)."""
+    cmd = veh.stack.commander
+    cmd.fast_repeat = False
+    cmd._failsafe.steady_skip = False
+    cmd._motor_fd.fast_path = False
+    mm = veh.stack.manual_monitor
+    real = mm.update
+
+    def no_absent_skip(*a):             # forget the last update without sticks: the skip's guard never matches
+        mm._absent_armed = None
+        return real(*a)
+    mm.update = no_absent_skip
+
+
+def test_skips_agree_with_the_full_computations_over_a_flight_with_failsafes():
+    """Two vehicles, the same seed and commands: one with the skips (failsafe repeat, failsafe fixed point, motor
+    detector short path, manual monitor without sticks), one without; every FlightStatus equal, tick by tick
+    (``repr``: floats to the last bit, NaN included).  The flight arms, takes off, flies gotos, loses and regains
+    the ground link (NAV_DLL_ACT Return), gets a GF_MAX_HOR_DIST breach (the home cylinder: no repeat), has sticks
+    for a while and a low battery (COM_LOW_BAT_ACT), and lands."""
+    from autopilot.stack_io import Arm, Land, LinkState, ManualControl, Reposition, SetMode, Takeoff
+    from autopilot.modes.mode_table import Mode
+    from sitl.lockstep import SimConfig
+    from sitl.vehicle import make_vehicle
+    vehicles = []
+    for _ in range(2):
+        p = build_registry({"MIS_TAKEOFF_ALT": 6.0, "NAV_DLL_ACT": 2, "COM_LOW_BAT_ACT": 3})
+        vehicles.append(make_vehicle(SimConfig(seed=3), p, truth_control=True))
+    fast, full = vehicles
+    _all_skips_off(full)
+    home = fast.sim.cfg.home_lla
+    lat, lon, _ = ned_to_lla(12.0, -5.0, 0.0, *home)
+    script = {1.0: lambda v: v.command(Arm()), 1.1: lambda v: v.command(Takeoff()),
+              9.0: lambda v: v.command(Reposition(lat, lon, home[2] + 8.0, float("nan"))),
+              14.0: lambda v: v.stack.set_link_state(LinkState(gcs_link_lost=True)),
+              19.0: lambda v: v.stack.set_link_state(LinkState(gcs_link_lost=False)),
+              19.5: lambda v: v.command(SetMode(Mode.HOLD)),
+              21.0: lambda v: v.stack.p.set("GF_MAX_HOR_DIST", 5.0),
+              25.0: lambda v: v.stack.p.set("GF_MAX_HOR_DIST", 0.0),
+              25.5: lambda v: v.command(SetMode(Mode.HOLD)),
+              28.0: lambda v: v.stack.p.set("BAT_LOW_THR", 0.5),
+              28.1: lambda v: v.stack.p.set("BAT_CRIT_THR", 0.45),
+              33.0: lambda v: v.command(Land())}
+    period_us = fast.sim.control_period_us
+    modes, events = set(), 0
+    for k in range(int(45.0 * 1e6 / period_us)):
+        t_s = round(k * period_us * 1e-6, 6)
+        for v in vehicles:
+            if t_s in script:
+                script[t_s](v)
+            if 26.0 <= t_s < 28.0:             # sticks for two seconds, then none (lost)
+                v.stack.set_manual(ManualControl(v.sim.t_us, 0.0, 0.0, 0.5, 0.0))
+        a, b = fast.tick(), full.tick()
+        assert repr(a) == repr(b), (t_s, a, b)
+        modes.add(a.mode)
+        events += len(a.events)
+    print("modes flown", sorted(m.name for m in modes), "events", events)
+    assert {Mode.TAKEOFF, Mode.HOLD, Mode.RTL} <= modes and events > 5
