@@ -262,10 +262,14 @@ class MotorFailureDetector:
             # every motor reporting at one time, none timed out, every hysteresis cleared: the loop below sets
             # no bit and moves no hysteresis unless some motor is under-current (then it runs)
             cur = self._current
-            # no motor draws less than its command's current when the smallest current covers the largest command:
-            # every command >= 0 (thrust = abs(m) = m; a NaN one counts as 0 and is never under-current, min and max
-            # skip it or give NaN, which fails the test) and c2t >= 0 (m * c2t rises with m, rounding included)
-            if min(motor_cmd) >= 0.0 and c2t >= 0.0 and min(cur) >= max(motor_cmd) * c2t:
+            # no motor draws less than its command's current: per motor, a command >= 0 (then thrust = abs(m) = m,
+            # and thrust * c2t is m * c2t; -0.0 included) or NaN (thrust 0, never under-current; both comparisons are
+            # False for it) and a current not below m * c2t is not under-current whatever FD_ACT_MOT_THR is (a plain
+            # loop: float compares, cheaper than min()/max() over the tuples)
+            for m, c in zip(motor_cmd, cur):
+                if m < 0.0 or c < m * c2t:
+                    break
+            else:
                 self.mask = 0
                 return 0
             for i in range(n):
