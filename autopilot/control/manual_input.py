@@ -139,6 +139,10 @@ class ManualControlMonitor:
         The state after the last :meth:`update`.
     """
 
+    #: return at once from an update without sticks that would change nothing (see :meth:`update`); False runs
+    #: every update in full (the tests compare)
+    absent_skip = True
+
     def __init__(self):
         self._last_valid_us = None       # last tick the sticks were present
         self._lost_at_arming = True
@@ -181,7 +185,7 @@ class ManualControlMonitor:
             self._pv = (expected, expected and mavlink_sticks_accepted(mode), params["COM_RC_LOSS_T"] * 1e6)
             self._absent_armed = None
         expected, accepted, loss_us = self._pv
-        if (manual is None or not accepted) and armed is self._absent_armed:
+        if (manual is None or not accepted) and armed is self._absent_armed and self.absent_skip:
             # absent sticks again after an update without sticks, armed as then, the same parameters: the update
             # below would change nothing and say nothing (no text: lost was already seen; the lost-at-arming flag
             # and the status are what they were)

@@ -23,7 +23,8 @@ from autopilot.mavlink.mission_protocol import MissionItem
 from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO
 from autopilot.messages import EscSample
 from autopilot.modes.commander import Inputs
-from autopilot.modes.failsafe import FailsafeFlags, FailsafeState
+from autopilot.modes.commander_failsafe import CommanderFailsafe
+from autopilot.modes.failsafe import Failsafe, FailsafeFlags, FailsafeState
 from autopilot.modes.failure_detector import MotorFailureDetector
 from autopilot.modes.geofence import CLEAR, Geofence, GeofenceStatus
 from autopilot.modes.land_detector import LandDetectorInput
@@ -253,22 +254,17 @@ def test_positional_records_carry_every_field(monkeypatch):
 
 
 # ----------------------------------------------------------------------------- the skips over a flight
-def _all_skips_off(veh):
-    """Every skip-when-unchanged of the commander block off (the full computations every tick)."""
-    cmd = veh.stack.commander
-    cmd.fast_repeat = False
-    cmd._failsafe.steady_skip = False
-    cmd._motor_fd.fast_path = False
-    mm = veh.stack.manual_monitor
-    real = mm.update
-
-    def no_absent_skip(*a):             # forget the last update without sticks: the skip's guard never matches
-        mm._absent_armed = None
-        return real(*a)
-    mm.update = no_absent_skip
+_SKIP_FLAGS = ((CommanderFailsafe, "fast_repeat"), (Failsafe, "steady_skip"), (MotorFailureDetector, "fast_path"),
+               (ManualControlMonitor, "absent_skip"))
 
 
-def test_skips_agree_with_the_full_computations_over_a_flight_with_failsafes():
+def _skips(monkeypatch, on: bool) -> None:
+    """Every skip-when-unchanged of the commander block on, or off (the full computations)."""
+    for cls, flag in _SKIP_FLAGS:
+        monkeypatch.setattr(cls, flag, on)
+
+
+def test_skips_agree_with_the_full_computations_over_a_flight_with_failsafes(monkeypatch):
     """Two vehicles, the same seed and commands: one with the skips (failsafe repeat, failsafe fixed point, motor
     detector short path, manual monitor without sticks), one without; every FlightStatus equal, tick by tick
     (``repr``: floats to the last bit, NaN included).  The flight arms, takes off, flies gotos, loses and regains
@@ -278,35 +274,38 @@ def test_skips_agree_with_the_full_computations_over_a_flight_with_failsafes():
     from autopilot.modes.mode_table import Mode
     from sitl.lockstep import SimConfig
     from sitl.vehicle import make_vehicle
-    vehicles = []
+    vehicles, registries = [], []
     for _ in range(2):
         p = build_registry({"MIS_TAKEOFF_ALT": 6.0, "NAV_DLL_ACT": 2, "COM_LOW_BAT_ACT": 3})
+        registries.append(p)
         vehicles.append(make_vehicle(SimConfig(seed=3), p, truth_control=True))
     fast, full = vehicles
-    _all_skips_off(full)
     home = fast.sim.cfg.home_lla
     lat, lon, _ = ned_to_lla(12.0, -5.0, 0.0, *home)
-    script = {1.0: lambda v: v.command(Arm()), 1.1: lambda v: v.command(Takeoff()),
-              9.0: lambda v: v.command(Reposition(lat, lon, home[2] + 8.0, float("nan"))),
-              14.0: lambda v: v.stack.set_link_state(LinkState(gcs_link_lost=True)),
-              19.0: lambda v: v.stack.set_link_state(LinkState(gcs_link_lost=False)),
-              19.5: lambda v: v.command(SetMode(Mode.HOLD)),
-              21.0: lambda v: v.stack.p.set("GF_MAX_HOR_DIST", 5.0),
-              25.0: lambda v: v.stack.p.set("GF_MAX_HOR_DIST", 0.0),
-              25.5: lambda v: v.command(SetMode(Mode.HOLD)),
-              28.0: lambda v: v.stack.p.set("BAT_LOW_THR", 0.5),
-              28.1: lambda v: v.stack.p.set("BAT_CRIT_THR", 0.45),
-              33.0: lambda v: v.command(Land())}
+    script = {1.0: lambda v, p: v.command(Arm()), 1.1: lambda v, p: v.command(Takeoff()),
+              9.0: lambda v, p: v.command(Reposition(lat, lon, home[2] + 8.0, float("nan"))),
+              14.0: lambda v, p: v.stack.set_link_state(LinkState(gcs_link_lost=True)),
+              19.0: lambda v, p: v.stack.set_link_state(LinkState(gcs_link_lost=False)),
+              19.5: lambda v, p: v.command(SetMode(Mode.HOLD)),
+              21.0: lambda v, p: p.set("GF_MAX_HOR_DIST", 5.0),
+              25.0: lambda v, p: p.set("GF_MAX_HOR_DIST", 0.0),
+              25.5: lambda v, p: v.command(SetMode(Mode.HOLD)),
+              28.0: lambda v, p: p.set("BAT_LOW_THR", 0.5),
+              28.1: lambda v, p: p.set("BAT_CRIT_THR", 0.45),
+              33.0: lambda v, p: v.command(Land())}
     period_us = fast.sim.control_period_us
     modes, events = set(), 0
     for k in range(int(45.0 * 1e6 / period_us)):
         t_s = round(k * period_us * 1e-6, 6)
-        for v in vehicles:
+        out = []
+        for v, p, skips in ((fast, registries[0], True), (full, registries[1], False)):
+            _skips(monkeypatch, skips)         # (the commands too run with the vehicle's own setting)
             if t_s in script:
-                script[t_s](v)
+                script[t_s](v, p)
             if 26.0 <= t_s < 28.0:             # sticks for two seconds, then none (lost)
                 v.stack.set_manual(ManualControl(v.sim.t_us, 0.0, 0.0, 0.5, 0.0))
-        a, b = fast.tick(), full.tick()
+            out.append(v.tick())
+        a, b = out
         assert repr(a) == repr(b), (t_s, a, b)
         modes.add(a.mode)
         events += len(a.events)
