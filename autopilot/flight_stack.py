@@ -526,6 +526,7 @@ class FlightStack:
         return status
 
     _VALID_ALL = (True, True, True, True)        # validity flags on truth
+    _est_status = None                           # the estimator's status read by this tick's _ingest (None: not read)
     _in_air_est = None                           # the estimator _in_air_setter belongs to (see _ingest)
     _in_air_setter = False                       # it has set_in_air
 
@@ -567,9 +568,10 @@ class FlightStack:
         if self.truth_control and truth is not None:
             st = truth
             valid = self._VALID_ALL
+            self._est_status = None
         else:
             st = est.state
-            es = est.status
+            self._est_status = es = est.status       # (this tick's: the commander and the status build read it)
             valid = (es.local_position_valid, es.global_position_valid, es.attitude_valid, es.converged)
         self.state = st
         if self.calibrator.active:
@@ -626,7 +628,7 @@ class FlightStack:
                                   gf is not None and gf is not _GF_CLEAR and (gf.breached or gf.predicted),
                                   False,                                       # mission_failure
                                   ms.loss_failsafe, ms.sticks.throttle_01 if ms.present else NAN, roll, pitch,
-                                  est.status.gps_check_fail_flags if est else 0,
+                                  (self._est_status or est.status).gps_check_fail_flags if est else 0,
                                   self.last_esc, self.motors))
         cmd.update(t_us, inp, self.nav_out.land or thrust_norm < 0.2)
         tp = self._tick_params
