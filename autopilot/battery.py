@@ -127,6 +127,12 @@ class BatteryMonitor:
         -------
         BatteryStatus
             The new (or, on NaN input, the previous) status.
+
+        Notes
+        -----
+        One function on purpose (about 70 lines): PX4's ``estimateStateOfCharge``, ``computeScale`` and
+        ``math::gradual`` are written out on locals, as this runs every control tick (250 Hz) and each call layer
+        costs more than the arithmetic; ``tests/unit/test_battery.py`` compares it with the layered form bit for bit.
         """
         if not (voltage_v == voltage_v and current_a == current_a):
             return self.status
@@ -145,7 +151,36 @@ class BatteryMonitor:
         loop_mah = current_a * 1e3 * dt_s / 3600.0 if current_a >= 0.0 else 0.0
         self.consumed_mah = consumed = self.consumed_mah + loop_mah
         cells = pv[0]
-        soc = self._estimate_soc(vf / cells, cf, tf, loop_mah, pv, initialized, consumed)
+        # PX4 estimateStateOfCharge and computeScale on the filtered cell voltage and current (written out)
+        cell_v = vf / cells
+        r = pv[4]
+        if r >= 0.0:
+            cell_v += r * cf
+        else:
+            cell_v += tf * pv[5]
+        full, empty = pv[6], pv[7]
+        # PX4 math::gradual(cell_v, empty, full, 0, 1): 0 below empty, 1 above full, linear between
+        if cell_v <= empty:
+            soc_v = 0.0
+        elif cell_v >= full:
+            soc_v = 1.0
+        else:
+            soc_v = (cell_v - empty) / (full - empty)
+        self.soc_voltage = soc_v
+        cap = pv[8]
+        if cap > 0.0:
+            if not initialized:
+                soc = soc_v
+            else:
+                w = 3e-4 * (1.0 - soc_v)
+                soc = max((1.0 - w) * self._soc + w * soc_v - loop_mah / cap, 0.0)
+                soc = min(max(1.0 - consumed / cap, 0.0), soc)
+        else:
+            soc = soc_v
+        self._soc = soc
+        bat_v = empty + (full - empty) * soc_v
+        scale = full / bat_v if bat_v > 0.0 else 1.0
+        self.scale = 1.3 if scale > 1.3 else (scale if scale >= 1.0 else 1.0)
         if vf > 2.1:
             self._initialized = True
         self.status = status = _battery_status(t_us, voltage_v, current_a, soc, consumed, cells)
@@ -178,59 +213,3 @@ class BatteryMonitor:
                         p["BAT1_R_INTERNAL"], p["BAT1_V_LOAD_DROP"], p["BAT1_V_CHARGED"], p["BAT1_V_EMPTY"],
                         p["BAT1_CAPACITY"])
         return self._pv
-
-    def _estimate_soc(self, cell_v: float, current_a: float, throttle: float, loop_mah: float, pv: tuple,
-                      initialized: bool, consumed_mah: float) -> float:
-        """PX4 ``estimateStateOfCharge`` and ``computeScale`` on the filtered cell voltage and current.
-
-        Parameters
-        ----------
-        cell_v : float
-            Filtered cell voltage, V.
-        current_a : float
-            Filtered current, A.
-        throttle : float
-            Filtered collective thrust, normalised [0, 1].
-        loop_mah : float
-            Charge drawn in this update, mAh.
-        pv : tuple
-            The parameter values of :meth:`_param_values`.
-        initialized : bool
-            The filters were initialised before this update.
-        consumed_mah : float
-            Charge drawn since boot, this update included, mAh.
-
-        Returns
-        -------
-        float
-            The state of charge, fraction (also kept; :attr:`soc_voltage` and :attr:`scale` are set).
-        """
-        r = pv[4]
-        if r >= 0.0:
-            cell_v += r * current_a
-        else:
-            cell_v += throttle * pv[5]
-        full, empty = pv[6], pv[7]
-        # PX4 math::gradual(cell_v, empty, full, 0, 1): 0 below empty, 1 above full, linear between
-        if cell_v <= empty:
-            soc_v = 0.0
-        elif cell_v >= full:
-            soc_v = 1.0
-        else:
-            soc_v = (cell_v - empty) / (full - empty)
-        self.soc_voltage = soc_v
-        cap = pv[8]
-        if cap > 0.0:
-            if not initialized:
-                soc = soc_v
-            else:
-                w = 3e-4 * (1.0 - soc_v)
-                soc = max((1.0 - w) * self._soc + w * soc_v - loop_mah / cap, 0.0)
-                soc = min(max(1.0 - consumed_mah / cap, 0.0), soc)
-        else:
-            soc = soc_v
-        self._soc = soc
-        bat_v = empty + (full - empty) * soc_v
-        scale = full / bat_v if bat_v > 0.0 else 1.0
-        self.scale = 1.3 if scale > 1.3 else (scale if scale >= 1.0 else 1.0)
-        return soc
