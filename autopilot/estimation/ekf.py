@@ -96,7 +96,8 @@ from autopilot.estimation.ekf_baro import BaroMixin
 from autopilot.estimation.ekf_constants import HISTORY_LEN
 from autopilot.estimation.ekf_correction import CorrectionMixin
 from autopilot.estimation.ekf_gps import GpsMixin
-from autopilot.estimation.ekf_gps_checks import GnssChecks, MotionDetector
+from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
+                                                 MOVE_GYRO_RAD_S, MOVE_LPF_ALPHA, GnssChecks, MotionDetector)
 from autopilot.estimation.ekf_mag import MagMixin
 from autopilot.estimation.ekf_propagation import PropagationMixin
 from autopilot.estimation.ekf_status import StatusMixin
@@ -145,6 +146,8 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
             compiled = ekf_kernel.numba_default()
         self._cov_kernel = ekf_kernel.compiled_step() if compiled else None     # None: the kernel in Python
         self._cov_work = np.empty(225)
+        self._cov_a = np.empty((15, 15))    # the prediction writes P into whichever of the two is not the current P
+        self._cov_b = np.empty((15, 15))
         self._I15 = np.eye(15)
         self._diag = np.diag_indices(15)
         self._H_pd = self._I15[8:9].copy()
@@ -324,15 +327,24 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
 
     def position_covariance_ned(self) -> tuple[float, float, float]:
         """Variances of the position error, NED, m^2."""
-        return tuple(self._p_diag()[6:9])
+        P = self._kf.P
+        if P is not self._pd_of:
+            self._p_refresh(P)
+        return self._var_pos
 
     def velocity_covariance_ned(self) -> tuple[float, float, float]:
         """Variances of the velocity error, NED, (m/s)^2."""
-        return tuple(self._p_diag()[3:6])
+        P = self._kf.P
+        if P is not self._pd_of:
+            self._p_refresh(P)
+        return self._var_vel
 
     def attitude_covariance(self) -> tuple[float, float, float]:
         """Variances of the attitude error about the NED axes (~roll, pitch, yaw when level), rad^2."""
-        return tuple(self._p_diag()[0:3])
+        P = self._kf.P
+        if P is not self._pd_of:
+            self._p_refresh(P)
+        return self._var_att
 
     def set_in_air(self, in_air: bool) -> None:
         """The land detector's state (PX4 ``vehicle_land_detected``): in the air the GNSS drift checks pass.
@@ -370,17 +382,27 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._dirty = True
         ax, ay, az = imu.accel_frd_m_s2
         gx, gy, gz = imu.gyro_frd_rad_s
+        a2 = ax * ax + ay * ay + az * az
+        g2 = gx * gx + gy * gy + gz * gz
         # NaN fails every comparison, inf fails "<": one test per vector
-        if not (ax * ax + ay * ay + az * az < 40000.0 and gx * gx + gy * gy + gz * gz < 2500.0):
+        if not (a2 < 40000.0 and g2 < 2500.0):
             self._bad_sample("IMU", t)
             self._accel_err_t = t
             last = self._imu_last
             if last is None:
                 return
             ax, ay, az, gx, gy, gz = last
+            a2 = ax * ax + ay * ay + az * az
+            g2 = gx * gx + gy * gy + gz * gz
         else:
             self._imu_last = (ax, ay, az, gx, gy, gz)
-        self._motion.update(t, ax, ay, az, gx, gy, gz)
+        # self._motion.update(t, ax, ay, az, gx, gy, gz) written out (the same expressions on the same norms)
+        mo = self._motion
+        mo._g += MOVE_LPF_ALPHA * (math.sqrt(g2) - mo._g)
+        mo._a += MOVE_LPF_ALPHA * (abs(math.sqrt(a2) - MOVE_G_M_S2) - mo._a)
+        if mo._moved_t is None or mo._g > MOVE_GYRO_RAD_S or mo._a > MOVE_ACCEL_M_S2:
+            mo._moved_t = t
+        mo.at_rest = t - mo._moved_t >= AT_REST_HOLD_US
         last_t = self._t_imu
         if last_t is None:
             self._t_imu = t

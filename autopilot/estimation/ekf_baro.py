@@ -52,7 +52,7 @@ class BaroMixin:
         ratio = y * y / (self._baro_gate ** 2 * S)
         self._note_innovations(baro_hgt_m=float(y), baro_hgt_var_m2=float(S), baro_hgt_ratio=float(ratio))
         if not gps_hgt:
-            self._r_hgt = ratio
+            self._r_hgt = float(ratio)
         if ratio <= 1.0:
             self._fuse_scalar(y, r, self._H_pd)
             self._last_baro_fuse = t

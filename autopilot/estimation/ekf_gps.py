@@ -178,7 +178,7 @@ class GpsMixin:
         rv = self._gps_v_noise ** 2
         gate2 = self._gps_v_gate ** 2
         ratio = max(yv[i] * yv[i] / (gate2 * (P[3 + i, 3 + i] + rv)) for i in range(3))
-        self._r_vel = ratio
+        self._r_vel = float(ratio)
         var = tuple(float(P[3 + i, 3 + i] + rv) for i in range(3))
         self._note_innovations(gps_vel_ned_m_s=tuple(float(v) for v in yv), gps_vel_var_m2_s2=var,
                                gps_vel_ratio=tuple(float(yv[i] * yv[i] / (gate2 * var[i])) for i in range(3)))
@@ -201,7 +201,7 @@ class GpsMixin:
         rp = max(s.eph_m, self._gps_p_noise) ** 2
         gate2 = self._gps_p_gate ** 2
         ratio = max(yn * yn / (gate2 * (P[6, 6] + rp)), ye * ye / (gate2 * (P[7, 7] + rp)))
-        self._r_pos = ratio
+        self._r_pos = float(ratio)
         vn, ve = float(P[6, 6] + rp), float(P[7, 7] + rp)
         self._note_innovations(gps_pos_ne_m=(float(yn), float(ye)), gps_pos_var_m2=(vn, ve),
                                gps_pos_ratio=(float(yn * yn / (gate2 * vn)), float(ye * ye / (gate2 * ve))))
@@ -231,7 +231,7 @@ class GpsMixin:
         P = self._kf.P
         rh = max(s.epv_m, 1.5 * self._gps_p_noise) ** 2
         ratio = yd * yd / (self._baro_gate ** 2 * (P[8, 8] + rh))
-        self._r_hgt = ratio
+        self._r_hgt = float(ratio)
         self._note_innovations(gps_hgt_m=float(yd), gps_hgt_var_m2=float(P[8, 8] + rh), gps_hgt_ratio=float(ratio))
         if ratio <= 1.0:
             idx.append(8)

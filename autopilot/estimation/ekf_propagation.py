@@ -9,11 +9,8 @@ from __future__ import annotations
 
 import math
 
-import numpy as np
-
 from autopilot.estimation.ekf_constants import COV_CHECK_EVERY, G_M_S2 as _G, VAR_DIVERGED, VAR_MIN
 from autopilot.estimation.ekf_kernel import predict_step
-from autopilot.estimation.strapdown import strapdown_step
 
 _VAR_MIN_LIST = VAR_MIN.tolist()
 _VAR_DIVERGED_LIST = VAR_DIVERGED.tolist()
@@ -25,6 +22,10 @@ class PropagationMixin:
     def _propagate(self, t: int, dt_us: int, ax: float, ay: float, az: float,
                    gx: float, gy: float, gz: float) -> bool:
         """Propagate the nominal state by one IMU sample; predict the covariance when due.
+
+        About 90 lines at 250 Hz: the strapdown increment (:func:`autopilot.estimation.strapdown.strapdown_step`,
+        shared with the external estimate's propagation) is written out here, the same expressions in the same
+        order (``tests/unit/test_ekf_fast.py`` checks the two against each other).
 
         Parameters
         ----------
@@ -51,7 +52,31 @@ class PropagationMixin:
         fy = ay - bay
         fz = az - baz
         hdt = 0.5 * dt
-        nw, nx, ny, nz, an, ae, ad = strapdown_step(qw, qx, qy, qz, wx, wy, wz, fx, fy, fz, dt)
+        # strapdown_step(qw, qx, qy, qz, wx, wy, wz, fx, fy, fz, dt) written out (the same expressions, in order)
+        hx = wx * hdt
+        hy = wy * hdt
+        hz = wz * hdt
+        h2 = hx * hx + hy * hy + hz * hz
+        dw = 1.0 - 0.5 * h2
+        s = 1.0 - h2 * (1.0 / 6.0)
+        dx = hx * s
+        dy = hy * s
+        dz = hz * s
+        fx2 = fx + (hy * fz - hz * fy)
+        fy2 = fy + (hz * fx - hx * fz)
+        fz2 = fz + (hx * fy - hy * fx)
+        tx = 2.0 * (qy * fz2 - qz * fy2)
+        ty = 2.0 * (qz * fx2 - qx * fz2)
+        tz = 2.0 * (qx * fy2 - qy * fx2)
+        an = fx2 + qw * tx + (qy * tz - qz * ty)
+        ae = fy2 + qw * ty + (qz * tx - qx * tz)
+        ad = fz2 + qw * tz + (qx * ty - qy * tx)
+        nw = qw * dw - qx * dx - qy * dy - qz * dz
+        nx = qw * dx + qx * dw + qy * dz - qz * dy
+        ny = qw * dy - qx * dz + qy * dw + qz * dx
+        nz = qw * dz + qx * dy - qy * dx + qz * dw
+        inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+        nw, nx, ny, nz = nw * inv, nx * inv, ny * inv, nz * inv
         vn1 = vn + an * dt
         ve1 = ve + ae * dt
         vd1 = vd + (ad + _G) * dt
@@ -106,15 +131,19 @@ class PropagationMixin:
         check = self._npred >= COV_CHECK_EVERY
         if check:
             self._npred = 0
-        P = np.empty((15, 15))
+        P0 = self._kf.P
+        P = self._cov_a                 # write into a buffer that is not the current P (two alternate)
+        if P is P0:
+            P = self._cov_b
         kern = self._cov_kernel
         if kern is not None:
-            code = kern(self._kf.P, self._cov_work, P, self._q_step, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
+            code = kern(P0, self._cov_work, P, self._q_step, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
                         check, VAR_MIN, VAR_DIVERGED)
         else:
-            code = predict_step(self._kf.P, [0.0] * 225, P, self._q_list, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
+            code = predict_step(P0, [0.0] * 225, P, self._q_list, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
                                 check, _VAR_MIN_LIST, _VAR_DIVERGED_LIST)
         if code == 2:
             self._diverge(self._t, "covariance diverged")
             return
         self._kf.P = P
+        self._pd_of = None              # P was written in place: the cached diagonal is not its

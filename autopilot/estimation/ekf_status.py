@@ -9,9 +9,9 @@ good nominal state and resets the covariance (``status.diverged``).
 from __future__ import annotations
 
 import math
-from dataclasses import replace
 
-from autopilot.messages import SEV_CRITICAL, SEV_WARNING, EstimatorStatus, VehicleState
+from autopilot.estimation.ekf_records import estimator_status, innovations_replaced, vehicle_state
+from autopilot.messages import SEV_CRITICAL, SEV_WARNING, EstimatorStatus
 
 # ESTIMATOR_STATUS_FLAGS (MAVLink common.xml)
 FLAG_ATTITUDE = 1
@@ -64,14 +64,23 @@ class StatusMixin:
     def _p_diag(self) -> list:
         """The covariance's diagonal as floats (the variances, error-state order), converted once per ``P``.
 
-        Every change of ``P`` assigns a new array (filterpy's updates, the prediction, the block resets);
-        the one in-place edit (:meth:`_diverge`) drops the cached list.
+        Every change of ``P`` assigns a new array (filterpy's updates, the block resets) or, for the prediction,
+        writes a buffer that is not the current ``P`` and drops the cache; the one other in-place edit
+        (:meth:`_diverge`) drops the cached list too.
         """
         P = self._kf.P
         if P is not self._pd_of:
-            self._pd_of = P
-            self._pd = P.diagonal().tolist()
+            self._p_refresh(P)
         return self._pd
+
+    def _p_refresh(self, P) -> None:
+        """Convert the diagonal of ``P`` (the filter's covariance) to floats and the three variance triples."""
+        self._pd_of = P
+        d = self._pd = P.diagonal().tolist()
+        self._var_att = (d[0], d[1], d[2])
+        self._var_vel = (d[3], d[4], d[5])
+        self._var_pos = (d[6], d[7], d[8])
+        self._pd_eph = None                         # sqrt(d6 + d7), sqrt(d8): taken when an aligned status wants them
 
     # ------------------------------------------------------------------ outputs
     def _build_outputs(self) -> None:
@@ -81,48 +90,45 @@ class StatusMixin:
         x = self._x
         aligned = self._aligned
         if aligned:
-            st = VehicleState(t, (x[7], x[8], x[9]), (x[4], x[5], x[6]), (x[0], x[1], x[2], x[3]),
-                              self._rate, self._acc_ned)
-            self._state = st
+            self._state = vehicle_state(t, (x[7], x[8], x[9]), (x[4], x[5], x[6]), (x[0], x[1], x[2], x[3]),
+                                        self._rate, self._acc_ned)
         else:
             old = self._state
-            self._state = VehicleState(t, old.pos_ned_m, old.vel_ned_m_s, old.q_wxyz, old.rate_frd_rad_s,
-                                       old.accel_ned_m_s2)
+            self._state = vehicle_state(t, old.pos_ned_m, old.vel_ned_m_s, old.q_wxyz, old.rate_frd_rad_s,
+                                        old.accel_ned_m_s2)
         self._status = self._build_status(t, aligned)
 
     def _build_status(self, t: int, aligned: bool) -> EstimatorStatus:
         """The EstimatorStatus at ``t`` (us): flags, ratios, accuracies, validity; clears ``diverged``
-        once the filter has been converged again for 1 s."""
-        d = self._p_diag()                          # the variances as floats (one conversion per P)
+        once the filter has been converged again for 1 s.
+
+        One straight function at 250 Hz (about 70 lines: the validity, the ``ESTIMATOR_STATUS_FLAGS`` bits and the
+        record, the former ``_flags`` written in); the variances and their square roots are taken once per ``P``.
+        """
+        P = self._kf.P
+        if P is not self._pd_of:
+            self._p_refresh(P)
+        d = self._pd                                # the variances as floats (one conversion per P)
         if self._innov_new:
-            self._innov = replace(self._innov, **self._innov_new)
+            self._innov = innovations_replaced(self._innov, self._innov_new)
             self._innov_new.clear()
         if aligned:
-            eph = math.sqrt(d[6] + d[7])
-            epv = math.sqrt(d[8])
+            eph = self._pd_eph
+            if eph is None:
+                eph = self._pd_eph = math.sqrt(d[6] + d[7])
+                epv = self._pd_epv = math.sqrt(d[8])
+            else:
+                epv = self._pd_epv
         else:
             eph = epv = 1e3
         noaid = self._noaid_tout
-        haid = aligned and self._last_haid is not None and t - self._last_haid <= noaid
-        hgt_t = max(self._last_baro_fuse or -10 ** 15, self._last_gps_hgt_fuse or -10 ** 15)
-        zvalid = aligned and t - hgt_t <= noaid
+        lh = self._last_haid
+        haid = aligned and lh is not None and t - lh <= noaid
+        hb = self._last_baro_fuse or -10 ** 15
+        hg = self._last_gps_hgt_fuse or -10 ** 15
+        zvalid = aligned and t - (hg if hg > hb else hb) <= noaid      # max(hb, hg)
         xy_valid = haid and self._origin is not None
-        flags = self._flags(t, aligned, haid, zvalid, xy_valid)
-        att_valid = aligned and not (self._diverged and d[0] > 0.01)
-        converged = (aligned and xy_valid and zvalid and self._yaw_aligned
-                     and t - self._align_t >= 1_000_000
-                     and eph < self._req_eph and epv < self._req_epv
-                     and d[0] < 0.01 and d[1] < 0.01 and d[2] < 0.04)
-        if converged and self._diverged and t - self._diverged_t >= 1_000_000:
-            self._diverged = False
-        return EstimatorStatus(
-            t, flags, float(self._r_vel), float(self._r_pos), float(self._r_hgt), float(self._r_mag), eph, epv,
-            bool(att_valid), bool(xy_valid and zvalid), bool(xy_valid and zvalid and self._origin is not None),
-            bool(converged), self._diverged, self.gps_rejected_count, self.bad_samples, self._innov,
-            self._gnss.masked(self._gps_req["mask"]), self._gnss.drift_m_s)
-
-    def _flags(self, t: int, aligned: bool, haid: bool, zvalid: bool, xy_valid: bool) -> int:
-        """ESTIMATOR_STATUS_FLAGS bitmask at ``t`` (us) from the validity computed by the caller."""
+        # ESTIMATOR_STATUS_FLAGS
         flags = 0
         if aligned:
             flags |= FLAG_ATTITUDE
@@ -141,6 +147,21 @@ class StatusMixin:
             flags |= FLAG_PRED_POS_HORIZ_REL | FLAG_PRED_POS_HORIZ_ABS
         if self._glitch:
             flags |= FLAG_GPS_GLITCH
-        if self._accel_err_t is not None and t - self._accel_err_t < 1_000_000:
+        ae = self._accel_err_t
+        if ae is not None and t - ae < 1_000_000:
             flags |= FLAG_ACCEL_ERROR
-        return flags
+        diverged = self._diverged
+        att_valid = aligned and not (diverged and d[0] > 0.01)
+        converged = (aligned and xy_valid and zvalid and self._yaw_aligned
+                     and t - self._align_t >= 1_000_000
+                     and eph < self._req_eph and epv < self._req_epv
+                     and d[0] < 0.01 and d[1] < 0.01 and d[2] < 0.04)
+        if converged and diverged and t - self._diverged_t >= 1_000_000:
+            diverged = self._diverged = False
+        lp_valid = True if xy_valid and zvalid else False
+        gnss = self._gnss
+        return estimator_status(
+            t, flags, self._r_vel, self._r_pos, self._r_hgt, self._r_mag, eph, epv,
+            True if att_valid else False, lp_valid, lp_valid and self._origin is not None,
+            True if converged else False, diverged, self.gps_rejected_count, self.bad_samples, self._innov,
+            gnss.masked(self._gps_req["mask"]) if gnss.fail_flags else 0, gnss.drift_m_s)
