@@ -357,7 +357,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         in_air : bool
             The vehicle is flying (not landed).
         """
-        self._in_air = bool(in_air)
+        self._in_air = True if in_air else False     # (bool(in_air), without the call)
 
     def covariance(self) -> np.ndarray:
         """A copy of the 15x15 error-state covariance (for tests and logging)."""

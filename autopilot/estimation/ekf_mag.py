@@ -9,7 +9,7 @@ from __future__ import annotations
 import math
 
 from autopilot.estimation.ekf_constants import MAG_FUSE_PERIOD_US, MAG_MAX_GAUSS, MAG_MIN_GAUSS
-from autopilot.frames import quat_rotate, quat_to_dcm
+from autopilot.frames import quat_to_dcm
 from autopilot.messages import MagSample
 
 
@@ -31,8 +31,13 @@ class MagMixin:
         if mt == 5 or mt == 6:
             return
         x = self._x
-        q = (x[0], x[1], x[2], x[3])
-        mn, me, _ = quat_rotate(q, (mx, my, mz))
+        qw, qx, qy, qz = x[0], x[1], x[2], x[3]
+        # mn, me, _ = quat_rotate(q, (mx, my, mz)) written out (its first two components, the same expressions)
+        tx = 2.0 * (qy * mz - qz * my)
+        ty = 2.0 * (qz * mx - qx * mz)
+        tz = 2.0 * (qx * my - qy * mx)
+        mn = mx + qw * tx + (qy * tz - qz * ty)
+        me = my + qw * ty + (qz * tx - qx * tz)
         if mn * mn + me * me < 0.0025:      # < 0.05 G horizontal: heading meaningless
             return
         # tilt-compensated heading innovation: psi_meas - psi = decl - azimuth(R(q) m)
@@ -50,7 +55,7 @@ class MagMixin:
         y = self._mag_sum / nm
         self._mag_sum = 0.0
         self._mag_n = 0
-        R = quat_to_dcm(q)
+        R = quat_to_dcm((qw, qx, qy, qz))
         r00, r10, r20 = R[0][0], R[1][0], R[2][0]
         dd = r00 * r00 + r10 * r10
         if dd < 0.1:

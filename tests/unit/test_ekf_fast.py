@@ -1,0 +1,137 @@
+"""The EKF's per-tick shortcuts give what the plain forms give (issue 15, session 5): the records built by their slot
+descriptors, the strapdown and the motion detector written out in the prediction, the variances and accuracies
+taken once per covariance, the prediction writing into two alternating buffers."""
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from autopilot.estimation import ekf_params
+from autopilot.estimation.ekf import EkfEstimator
+from autopilot.estimation.ekf_constants import G_M_S2
+from autopilot.estimation.ekf_gps_checks import MotionDetector
+from autopilot.estimation.ekf_records import estimator_status, innovations_replaced, vehicle_state
+from autopilot.estimation.strapdown import strapdown_step
+from autopilot.messages import EkfInnovations, EstimatorStatus, VehicleState
+from autopilot.params import ParamStore
+from tests.unit.test_ekf import make_run, run_estimator
+
+
+def _bits(vals):
+    return [struct.pack("<d", float(v)) for v in vals]
+
+
+def test_records_are_the_constructors_records():
+    # Given random field values / When built quickly and by the dataclass constructors
+    rng = np.random.default_rng(4)
+    for _ in range(50):
+        f = rng.standard_normal(20).tolist()
+        st_args = (int(rng.integers(1 << 40)), tuple(f[0:3]), tuple(f[3:6]), tuple(f[6:10]), tuple(f[10:13]),
+                   tuple(f[13:16]))
+        a, b = vehicle_state(*st_args), VehicleState(*st_args)
+        # Then they are the same class, equal, of equal hash and field for field the same objects
+        assert type(a) is VehicleState and a == b and hash(a) == hash(b)
+        inn = innovations_replaced(EkfInnovations(), {"baro_hgt_m": f[0], "heading_ratio": f[1]})
+        assert inn == dataclasses.replace(EkfInnovations(), baro_hgt_m=f[0], heading_ratio=f[1])
+        es_args = (st_args[0], int(rng.integers(4096)), *f[0:6], *(bool(v > 0) for v in f[6:11]), 3, 1, inn,
+                   int(rng.integers(1 << 10)), tuple(f[11:14]))
+        a, b = estimator_status(*es_args), EstimatorStatus(*es_args)
+        assert type(a) is EstimatorStatus and a == b and hash(a) == hash(b)
+        assert all(getattr(a, n) is getattr(b, n) for n in EstimatorStatus.__slots__)
+    # records stay frozen
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        a.t_us = 0
+    # an unknown field is refused, as by dataclasses.replace
+    with pytest.raises(TypeError):
+        innovations_replaced(EkfInnovations(), {"no_such_field": 1.0})
+
+
+def test_the_written_out_strapdown_is_strapdown_step():
+    # Given an aligned filter in an arbitrary nominal state (covariance prediction not due)
+    frames, _, _ = make_run(8.0, seed=5)
+    est, _ = run_estimator(frames)
+    assert est.aligned
+    est._predict_us = 1 << 40               # no covariance prediction (this test is about the nominal state)
+    rng = np.random.default_rng(11)
+    for _ in range(200):
+        x = rng.standard_normal(16).tolist()
+        n = math.sqrt(sum(v * v for v in x[0:4]))
+        x[0:4] = [v / n for v in x[0:4]]
+        x[10:16] = [v * 0.01 for v in x[10:16]]
+        est._x = list(x)
+        est._acc_us = 0
+        dt_us = int(rng.choice([4000, 3999, 8000]))
+        imu = (rng.standard_normal(3) * 3.0 + (0.0, 0.0, -9.8)).tolist() + (rng.standard_normal(3) * 0.5).tolist()
+        ax, ay, az, gx, gy, gz = imu
+        # When propagated by the filter and by strapdown_step plus the velocity/position update
+        assert est._propagate(est._t + dt_us, dt_us, ax, ay, az, gx, gy, gz)
+        dt = dt_us * 1e-6
+        qw, qx, qy, qz, vn, ve, vd, pn, pe, pd = x[0:10]
+        nw, nx, ny, nz, an, ae, ad = strapdown_step(qw, qx, qy, qz, gx - x[10], gy - x[11], gz - x[12],
+                                                    ax - x[13], ay - x[14], az - x[15], dt)
+        g = G_M_S2
+        vn1, ve1, vd1 = vn + an * dt, ve + ae * dt, vd + (ad + g) * dt
+        hdt = 0.5 * dt
+        want = [nw, nx, ny, nz, vn1, ve1, vd1, pn + (vn + vn1) * hdt, pe + (ve + ve1) * hdt, pd + (vd + vd1) * hdt]
+        # Then the same doubles
+        assert _bits(est._x[0:10]) == _bits(want)
+        assert _bits(est._acc_ned) == _bits((an, ae, ad + g))
+
+
+def test_the_written_out_motion_detector_is_motion_detector():
+    # Given a flight's IMU samples (a few absurd ones among them) / When fed to the filter and to a MotionDetector
+    frames, _, _ = make_run(34.0, seed=3, inject_bad=True)
+    est = EkfEstimator(ParamStore(ekf_params.PARAMS))
+    ref = MotionDetector()
+    last = None
+    rests = 0
+    for fr in frames:
+        est.update(fr)
+        a, g = fr.imu.accel_frd_m_s2, fr.imu.gyro_frd_rad_s
+        if a[0] * a[0] + a[1] * a[1] + a[2] * a[2] < 40000.0 and g[0] * g[0] + g[1] * g[1] + g[2] * g[2] < 2500.0:
+            last = (*a, *g)
+        if last is None:
+            continue
+        ref.update(fr.imu.t_us, *last)
+        mo = est._motion
+        # Then the same filter values, times and verdict every sample
+        assert _bits((mo._g, mo._a)) == _bits((ref._g, ref._a))
+        assert (mo._moved_t, mo.at_rest) == (ref._moved_t, ref.at_rest)
+        rests += ref.at_rest
+    assert est.bad_samples > 0
+    print(f"at rest on {rests} of {len(frames)} samples")
+
+
+def test_variances_and_accuracies_follow_the_covariance():
+    # Given a 30 s noisy flight, read every tick as the flight stack reads (state, status, the three variances)
+    frames, _, _ = make_run(30.0, seed=2)
+    params = ParamStore(ekf_params.PARAMS)
+    params.set("EKF2_DECL_TYPE", 0)
+    params.set("EKF2_MAG_DECL", 3.0)
+    est = EkfEstimator(params)
+    seen = set()
+    for i, fr in enumerate(frames):
+        est.update(fr)
+        if i % 3 == 2:
+            continue                         # some ticks unread: the cache must follow P all the same
+        P = est.covariance()
+        d = np.diag(P).tolist()
+        # Then the getters are the covariance's diagonal, the accuracies its square roots (when aligned)
+        assert _bits(est.attitude_covariance() + est.velocity_covariance_ned() + est.position_covariance_ned()) \
+            == _bits(d[0:9])
+        st, s = est.state, est.status
+        if est.aligned:
+            assert _bits((s.pos_horiz_accuracy_m, s.pos_vert_accuracy_m)) == _bits((math.sqrt(d[6] + d[7]),
+                                                                                    math.sqrt(d[8])))
+            x = est._x
+            assert st == VehicleState(est._t, (x[7], x[8], x[9]), (x[4], x[5], x[6]), (x[0], x[1], x[2], x[3]),
+                                      est._rate, est._acc_ned)
+        assert all(type(v) is float for v in (s.vel_ratio, s.pos_horiz_ratio, s.pos_vert_ratio, s.mag_ratio))
+        seen.add(id(est._kf.P))
+    # the prediction alternates between its two buffers (plus the arrays filterpy's updates make)
+    assert id(est._cov_a) in seen and id(est._cov_b) in seen
+    assert est.status.converged
