@@ -93,7 +93,7 @@ from filterpy.kalman import KalmanFilter
 from autopilot.estimation import ekf_kernel
 from autopilot.estimation.ekf_alignment import AlignmentMixin
 from autopilot.estimation.ekf_baro import BaroMixin
-from autopilot.estimation.ekf_constants import HISTORY_LEN
+from autopilot.estimation.ekf_constants import EKF_SLOTS, HISTORY_LEN
 from autopilot.estimation.ekf_correction import CorrectionMixin
 from autopilot.estimation.ekf_gps import GpsMixin
 from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
@@ -133,6 +133,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         ``source`` field of vehicle_odometry / estimator_status: 0, the onboard estimator.
     """
 
+    __slots__ = EKF_SLOTS       # (ekf_constants.EKF_SLOTS: fixed-offset attributes; others go to the instance dict)
     source = 0
 
     def __init__(self, params: ParamStore, *, compiled: bool | None = None):
