@@ -58,11 +58,12 @@ class CorrectionMixin:
         lim_g = 0.5
         lim_a = self._abl_lim
         x = [nw * inv, nx * inv, ny * inv, nz * inv,
-             vn + d[3], ve + d[4], vd + d[5], pn + d[6], pe + d[7], pd + d[8],
-             min(lim_g, max(-lim_g, bgx + d[9])), min(lim_g, max(-lim_g, bgy + d[10])),
-             min(lim_g, max(-lim_g, bgz + d[11])),
-             min(lim_a, max(-lim_a, bax + d[12])), min(lim_a, max(-lim_a, bay + d[13])),
-             min(lim_a, max(-lim_a, baz + d[14]))]
+             vn + d[3], ve + d[4], vd + d[5], pn + d[6], pe + d[7], pd + d[8]]
+        # the biases clamped: min(lim, max(-lim, b + d)) as conditionals (the same picks, NaN included)
+        for b, lim in ((bgx + d[9], lim_g), (bgy + d[10], lim_g), (bgz + d[11], lim_g),
+                       (bax + d[12], lim_a), (bay + d[13], lim_a), (baz + d[14], lim_a)):
+            m = b if b > -lim else -lim
+            x.append(m if m < lim else lim)
         self._x = x
         self._good_x = x
 

@@ -135,3 +135,20 @@ def test_variances_and_accuracies_follow_the_covariance():
     # the prediction alternates between its two buffers (plus the arrays filterpy's updates make)
     assert id(est._cov_a) in seen and id(est._cov_b) in seen
     assert est.status.converged
+
+
+def test_the_bias_clamp_picks_as_min_max():
+    # Given corrections that put the biases inside, on and beyond their limits (NaN excluded: it resets the filter)
+    est = EkfEstimator(ParamStore(ekf_params.PARAMS))
+    lim_a = est._abl_lim
+    cases = [0.0, -0.0, 0.1, -0.1, 0.5, -0.5, 0.7, -0.7, lim_a, -lim_a, 1e9, -1e9, 0.49999999999999994]
+    for b in cases:
+        for d in (0.0, -0.0, 1e-17, -1e-17):
+            est._x = [1.0, 0.0, 0.0, 0.0] + [0.0] * 6 + [b] * 6
+            est._kf.x = np.zeros((15, 1))
+            est._kf.x[9:15, 0] = d
+            # When injected
+            est._inject()
+            # Then each bias is min(lim, max(-lim, b + d)), the same double (signed zeros included)
+            want = [min(0.5, max(-0.5, b + d))] * 3 + [min(lim_a, max(-lim_a, b + d))] * 3
+            assert _bits(est._x[10:16]) == _bits(want), (b, d)
