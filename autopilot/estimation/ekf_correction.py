@@ -12,6 +12,8 @@ import math
 
 import numpy as np
 
+_array = np.array
+
 
 class CorrectionMixin:
     """Scalar/vector fusion, error injection, state shifts and covariance block resets (part of the EKF)."""
@@ -29,7 +31,8 @@ class CorrectionMixin:
             Measurement Jacobian with respect to the error state.
         """
         kf = self._kf
-        kf.update_sequential(0, y, r_var, H)
+        # z and R as 1x1 arrays: filterpy then skips reshaping a scalar and eye(1) * R (the same doubles)
+        kf.update_sequential(0, _array([[y]]), _array([[r_var]]), H)
         self._inject()
 
     def _inject(self) -> None:

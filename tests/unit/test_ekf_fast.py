@@ -152,3 +152,30 @@ def test_the_bias_clamp_picks_as_min_max():
             # Then each bias is min(lim, max(-lim, b + d)), the same double (signed zeros included)
             want = [min(0.5, max(-0.5, b + d))] * 3 + [min(lim_a, max(-lim_a, b + d))] * 3
             assert _bits(est._x[10:16]) == _bits(want), (b, d)
+
+
+def test_the_scalar_fusion_with_1x1_arrays_is_filterpys_scalar_form():
+    # Given one filter state after a noisy flight, and a set of innovations / noises / Jacobians
+    frames, _, _ = make_run(10.0, seed=6)
+    est, _ = run_estimator(frames)
+    P0, x0 = est._kf.P.copy(), list(est._x)
+    rng = np.random.default_rng(2)
+    for _ in range(20):
+        y, r = float(rng.standard_normal()), float(rng.uniform(0.01, 10.0))
+        H = np.zeros((1, 15))
+        H[0, rng.integers(15)] = 1.0
+        H[0, rng.integers(15)] += float(rng.standard_normal())
+        runs = []
+        for scalar in (False, True):
+            est._kf.P, est._x = P0.copy(), list(x0)
+            est._kf.x = np.zeros((15, 1))
+            # When fused as the filter does (1x1 arrays) and with filterpy's scalar arguments
+            if scalar:
+                est._kf.update_sequential(0, y, r, H)
+                est._inject()
+            else:
+                est._fuse_scalar(y, r, H)
+            kf = est._kf
+            runs.append((kf.P.tobytes(), kf.K.tobytes(), kf.y.tobytes(), kf.z.tobytes(), _bits(est._x)))
+        # Then the same covariance, gain, residual, measurement and state, bit for bit
+        assert runs[0] == runs[1]
