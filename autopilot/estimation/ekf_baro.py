@@ -48,7 +48,7 @@ class BaroMixin:
         self._baro_sum = 0.0
         self._baro_n = 0
         r = self._baro_noise ** 2 / nb      # the average of nb samples: same information as nb updates
-        S = self._kf.P[8, 8] + r
+        S = self._kf.P.item(8, 8) + r         # (a Python float: the same double as P[8, 8])
         ratio = y * y / (self._baro_gate ** 2 * S)
         self._note_innovations(baro_hgt_m=float(y), baro_hgt_var_m2=float(S), baro_hgt_ratio=float(ratio))
         if not gps_hgt:

@@ -174,14 +174,16 @@ class GpsMixin:
     # ------------------------------------------------------------------ the three gated parts
     def _gps_vel(self, t: int, yv: tuple, idx: list, ys: list, rs: list) -> None:
         """Gate the 3D velocity innovation ``yv`` (NED, m/s); append it to the update or count/reset."""
-        P = self._kf.P
+        Pi = self._kf.P.item               # the variances as Python floats (the same doubles as P[i, i])
         rv = self._gps_v_noise ** 2
         gate2 = self._gps_v_gate ** 2
-        ratio = max(yv[i] * yv[i] / (gate2 * (P[3 + i, 3 + i] + rv)) for i in range(3))
-        self._r_vel = float(ratio)
-        var = tuple(float(P[3 + i, 3 + i] + rv) for i in range(3))
-        self._note_innovations(gps_vel_ned_m_s=tuple(float(v) for v in yv), gps_vel_var_m2_s2=var,
-                               gps_vel_ratio=tuple(float(yv[i] * yv[i] / (gate2 * var[i])) for i in range(3)))
+        y0, y1, y2 = yv
+        var = (float(Pi(3, 3) + rv), float(Pi(4, 4) + rv), float(Pi(5, 5) + rv))
+        rat = (float(y0 * y0 / (gate2 * var[0])), float(y1 * y1 / (gate2 * var[1])), float(y2 * y2 / (gate2 * var[2])))
+        ratio = max(rat)
+        self._r_vel = ratio
+        self._note_innovations(gps_vel_ned_m_s=(float(y0), float(y1), float(y2)), gps_vel_var_m2_s2=var,
+                               gps_vel_ratio=rat)
         if ratio <= 1.0:
             idx += [3, 4, 5]
             ys += yv
@@ -197,14 +199,14 @@ class GpsMixin:
 
     def _gps_hpos(self, s: GpsSample, t: int, yn: float, ye: float, idx: list, ys: list, rs: list) -> None:
         """Gate the horizontal position innovation (``yn``, ``ye``: N, E, m) as a pair; glitch handling."""
-        P = self._kf.P
+        Pi = self._kf.P.item
         rp = max(s.eph_m, self._gps_p_noise) ** 2
         gate2 = self._gps_p_gate ** 2
-        ratio = max(yn * yn / (gate2 * (P[6, 6] + rp)), ye * ye / (gate2 * (P[7, 7] + rp)))
-        self._r_pos = float(ratio)
-        vn, ve = float(P[6, 6] + rp), float(P[7, 7] + rp)
-        self._note_innovations(gps_pos_ne_m=(float(yn), float(ye)), gps_pos_var_m2=(vn, ve),
-                               gps_pos_ratio=(float(yn * yn / (gate2 * vn)), float(ye * ye / (gate2 * ve))))
+        vn, ve = float(Pi(6, 6) + rp), float(Pi(7, 7) + rp)
+        rn, re_ = float(yn * yn / (gate2 * vn)), float(ye * ye / (gate2 * ve))
+        ratio = max(rn, re_)
+        self._r_pos = ratio
+        self._note_innovations(gps_pos_ne_m=(float(yn), float(ye)), gps_pos_var_m2=(vn, ve), gps_pos_ratio=(rn, re_))
         if ratio <= 1.0:
             idx += [6, 7]
             ys += [yn, ye]
@@ -228,11 +230,11 @@ class GpsMixin:
 
     def _gps_hgt(self, s: GpsSample, t: int, yd: float, idx: list, ys: list, rs: list) -> None:
         """Gate the GNSS height innovation ``yd`` (down, m); reset after persistent rejection."""
-        P = self._kf.P
         rh = max(s.epv_m, 1.5 * self._gps_p_noise) ** 2
-        ratio = yd * yd / (self._baro_gate ** 2 * (P[8, 8] + rh))
-        self._r_hgt = float(ratio)
-        self._note_innovations(gps_hgt_m=float(yd), gps_hgt_var_m2=float(P[8, 8] + rh), gps_hgt_ratio=float(ratio))
+        var = float(self._kf.P.item(8, 8) + rh)
+        ratio = float(yd * yd / (self._baro_gate ** 2 * var))
+        self._r_hgt = ratio
+        self._note_innovations(gps_hgt_m=float(yd), gps_hgt_var_m2=var, gps_hgt_ratio=ratio)
         if ratio <= 1.0:
             idx.append(8)
             ys.append(yd)
@@ -331,7 +333,7 @@ class GpsMixin:
         gate2 = self._gps_p_gate ** 2
         for i in (0, 1):
             y = self._fake_pos[i] - self._x[7 + i]
-            if y * y > gate2 * (P[6 + i, 6 + i] + r):
+            if y * y > gate2 * (P.item(6 + i, 6 + i) + r):
                 self._fake_pos = (self._x[7], self._x[8])   # moving: re-anchor
                 return
         for i in (0, 1):

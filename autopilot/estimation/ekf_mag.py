@@ -63,10 +63,10 @@ class MagMixin:
         # d(psi)/d(dtheta) for the NED-frame attitude error
         h0 = -r20 * r00 / dd
         h1 = -r20 * r10 / dd
-        P = self._kf.P
+        Pi = self._kf.P.item                # entries as Python floats (the same doubles as P[i, j])
         r = self._head_noise ** 2 / nm
-        S = (h0 * h0 * P[0, 0] + h1 * h1 * P[1, 1] + P[2, 2]
-             + 2.0 * (h0 * h1 * P[0, 1] + h0 * P[0, 2] + h1 * P[1, 2])) + r
+        S = (h0 * h0 * Pi(0, 0) + h1 * h1 * Pi(1, 1) + Pi(2, 2)
+             + 2.0 * (h0 * h1 * Pi(0, 1) + h0 * Pi(0, 2) + h1 * Pi(1, 2))) + r
         ratio = y * y / (self._hdg_gate ** 2 * S)
         self._r_mag = float(ratio)
         self._note_innovations(heading_rad=float(y), heading_var_rad2=float(S), heading_ratio=float(ratio))

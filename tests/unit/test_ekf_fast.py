@@ -179,3 +179,41 @@ def test_the_scalar_fusion_with_1x1_arrays_is_filterpys_scalar_form():
             runs.append((kf.P.tobytes(), kf.K.tobytes(), kf.y.tobytes(), kf.z.tobytes(), _bits(est._x)))
         # Then the same covariance, gain, residual, measurement and state, bit for bit
         assert runs[0] == runs[1]
+
+
+def test_the_gnss_gates_on_python_floats_are_the_numpy_gates():
+    # Given a filter after a noisy flight and random innovations, some beyond the gates
+    frames, _, _ = make_run(10.0, seed=8)
+    est, _ = run_estimator(frames)
+    P = est._kf.P
+    rng = np.random.default_rng(5)
+    s = frames[-1].gps or next(f.gps for f in reversed(frames) if f.gps is not None)
+    t = est._t
+    for _ in range(40):
+        yv = tuple((rng.standard_normal(3) * rng.choice([0.1, 3.0])).tolist())
+        yn, ye, yd = (rng.standard_normal(3) * rng.choice([0.3, 10.0])).tolist()
+        est._last_vel_fuse = est._last_hpos_fuse = t          # no reset branch
+        est._innov_new.clear()
+        idx, ys, rs = [], [], []
+        # When gated by the filter
+        est._gps_vel(t, yv, idx, ys, rs)
+        est._gps_hpos(s, t, yn, ye, idx, ys, rs)
+        est._gps_hgt(s, t, yd, idx, ys, rs)
+        # Then the ratios, variances and verdicts are the former numpy-scalar expressions' doubles
+        rv, g2v = est._gps_v_noise ** 2, est._gps_v_gate ** 2
+        r_vel = max(yv[i] * yv[i] / (g2v * (P[3 + i, 3 + i] + rv)) for i in range(3))
+        rp, g2p = max(s.eph_m, est._gps_p_noise) ** 2, est._gps_p_gate ** 2
+        r_pos = max(yn * yn / (g2p * (P[6, 6] + rp)), ye * ye / (g2p * (P[7, 7] + rp)))
+        rh = max(s.epv_m, 1.5 * est._gps_p_noise) ** 2
+        r_hgt = yd * yd / (est._baro_gate ** 2 * (P[8, 8] + rh))
+        assert _bits((est._r_vel, est._r_pos, est._r_hgt)) == _bits((r_vel, r_pos, r_hgt))
+        assert all(type(v) is float for v in (est._r_vel, est._r_pos, est._r_hgt))
+        n = est._innov_new
+        assert _bits(n["gps_vel_var_m2_s2"]) == _bits([P[3 + i, 3 + i] + rv for i in range(3)])
+        assert _bits(n["gps_vel_ratio"]) == _bits([yv[i] * yv[i] / (g2v * float(P[3 + i, 3 + i] + rv))
+                                                   for i in range(3)])
+        assert _bits(n["gps_pos_var_m2"] + (n["gps_hgt_var_m2"],)) == _bits((P[6, 6] + rp, P[7, 7] + rp,
+                                                                            P[8, 8] + rh))
+        want_idx = ([3, 4, 5] if r_vel <= 1.0 else []) + ([6, 7] if r_pos <= 1.0 else []) + \
+            ([8] if r_hgt <= 1.0 else [])
+        assert idx == want_idx
