@@ -78,7 +78,8 @@ mixin per concern: :mod:`~autopilot.estimation.ekf_propagation` (IMU prediction,
 :mod:`~autopilot.estimation.ekf_gps` (delayed GNSS fusion, gating, glitch reset, origin, no aiding),
 :mod:`~autopilot.estimation.ekf_baro`, :mod:`~autopilot.estimation.ekf_mag`,
 :mod:`~autopilot.estimation.ekf_alignment` and :mod:`~autopilot.estimation.ekf_status` (outputs, flags,
-faults); constants in :mod:`~autopilot.estimation.ekf_constants`.
+faults; the records are built by :mod:`~autopilot.estimation.ekf_records`); constants (and the estimator's
+``__slots__``) in :mod:`~autopilot.estimation.ekf_constants`.
 
 Pure code: no clocks, threads, RNG or I/O; time is the samples' ``t_us``.
 """

@@ -1,8 +1,10 @@
 """One strapdown attitude/velocity increment from a bias-corrected IMU sample (plain floats, pure).
 
-Shared by the EKF's nominal-state prediction and by the external-estimate propagator, so both integrate
-the IMU identically: second-order quaternion increment from the angular rate, specific force taken in the
-mid-interval body frame (first-order rotation compensation), rotated into NED with the start attitude.
+Used by the external-estimate propagator; the EKF's nominal-state prediction writes the same expressions out in
+:meth:`~autopilot.estimation.ekf_propagation.PropagationMixin._propagate` (one call less at 250 Hz;
+``tests/unit/test_ekf_fast.py`` checks the two bit for bit), so both integrate the IMU identically: second-order
+quaternion increment from the angular rate, specific force taken in the mid-interval body frame (first-order
+rotation compensation), rotated into NED with the start attitude.
 """
 from __future__ import annotations
 
