@@ -12,6 +12,7 @@ import math
 
 from math import acos, asin, cos, sin, sqrt
 
+from autopilot.control import inner_kernel
 from autopilot.frames import quat_from_two_vectors
 from autopilot.params import ParamDef
 
@@ -51,9 +52,32 @@ class AttitudeControl:
         Roll, pitch, yaw gains, 1/s (yaw divided by ``yaw_w``).
     rate_max : tuple of 3 float
         Roll, pitch, yaw rate limits, rad/s.
+    compiled : bool
+        :meth:`update` runs the numba-compiled :func:`~autopilot.control.inner_kernel.attitude_rates`
+        (else the same function in Python); both give the same doubles.
+
+    Notes
+    -----
+    ``k``, ``rate_max`` and ``yaw_w`` are read by :meth:`update` as :meth:`load` left them (call it again after
+    changing them).
     """
-    def __init__(self, params):
+    def __init__(self, params, compiled: bool | None = None):
+        self.compiled = inner_kernel.JITABLE if compiled is None else bool(compiled)
+        self._kernel = inner_kernel.compiled(inner_kernel.attitude_rates) if self.compiled else \
+            inner_kernel.attitude_rates
         self.load(params)
+
+    def __getstate__(self) -> dict:
+        """Pickle without the kernel (rebuilt by ``__setstate__``)."""
+        state = self.__dict__.copy()
+        state.pop("_kernel", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled controller and look its kernel up again."""
+        self.__dict__.update(state)
+        self._kernel = inner_kernel.compiled(inner_kernel.attitude_rates) if self.compiled else \
+            inner_kernel.attitude_rates
 
     def load(self, p) -> None:
         """Cache gains and rate limits from the parameters (call again when they change).
@@ -67,9 +91,37 @@ class AttitudeControl:
         self.k = (p["MC_ROLL_P"], p["MC_PITCH_P"], p["MC_YAW_P"] / self.yaw_w)
         self.rate_max = (math.radians(p["MC_ROLLRATE_MAX"]), math.radians(p["MC_PITCHRATE_MAX"]),
                          math.radians(p["MC_YAWRATE_MAX"]))
+        self._gains = self.k + self.rate_max + (self.yaw_w,)      # the kernel's last seven arguments
 
     def update(self, q, qd, yaw_rate_ff_rad_s: float = 0.0):
         """Current attitude q, desired qd (both body->NED) -> body rate setpoint (rad/s, FRD).
+
+        Parameters
+        ----------
+        q : sequence of 4 float
+            Current attitude ``(w, x, y, z)``, body FRD -> NED, unit norm.
+        qd : sequence of 4 float
+            Desired attitude ``(w, x, y, z)``, body FRD -> NED, unit norm.
+        yaw_rate_ff_rad_s : float
+            Yaw-rate feed-forward about the NED down axis, rad/s (projected onto the body axes).
+
+        Returns
+        -------
+        list of 3 float
+            Body-rate setpoint ``(p, q, r)``, FRD, rad/s, each clamped to ``rate_max``.
+
+        Notes
+        -----
+        :func:`~autopilot.control.inner_kernel.attitude_rates`; its rare cases (thrust axes almost opposite, a
+        quaternion that cannot be normalised: ``ValueError``) run :meth:`update_python`.
+        """
+        code, r0, r1, r2 = self._kernel(*q, *qd, yaw_rate_ff_rad_s, *self._gains)
+        if code == 0:
+            return [r0, r1, r2]
+        return self.update_python(q, qd, yaw_rate_ff_rad_s)
+
+    def update_python(self, q, qd, yaw_rate_ff_rad_s: float = 0.0):
+        """:meth:`update` in Python with the quaternion helpers (its rare cases; the same doubles otherwise).
 
         Parameters
         ----------

@@ -10,6 +10,8 @@ from __future__ import annotations
 
 import math
 
+from autopilot.control import inner_kernel
+from autopilot.control.inner_kernel import S_DF, S_HAS_PREV, S_INT, S_PREV, rate_state_init
 from autopilot.params import ParamDef
 
 PARAMS = (
@@ -57,14 +59,53 @@ class RateControl:
         Integrator limits, normalised torque.
     d_cutoff_hz : float
         Cut-off of the first-order low-pass on the rate derivative, Hz (0 = no filter).
+    compiled : bool
+        :meth:`update` runs the numba-compiled :func:`~autopilot.control.inner_kernel.rate_step` on a numpy
+        state (else the same function in Python on a list); both give the same doubles.
+
+    Notes
+    -----
+    The gains are read by :meth:`update` as :meth:`load` left them (call it again after changing them).
     """
-    def __init__(self, params):
-        self.integral = [0.0, 0.0, 0.0]
-        self._prev_rate = None
-        self._d_filt = [0.0, 0.0, 0.0]
-        self._alpha_dt_s = self._alpha_fc_hz = None     # the (dt, cut-off) _alpha was computed for
-        self._alpha = 1.0
+    def __init__(self, params, compiled: bool | None = None):
+        self.compiled = inner_kernel.JITABLE if compiled is None else bool(compiled)
+        self._kernel = inner_kernel.compiled(inner_kernel.rate_step) if self.compiled else inner_kernel.rate_step
+        self._s = self._array(rate_state_init())
         self.load(params)
+
+    def _array(self, values):
+        """The kernel's container of ``values``: a float64 numpy array (compiled) or a list."""
+        if self.compiled:
+            import numpy as np
+            return np.array(values, dtype=np.float64)
+        return list(values)
+
+    def __getstate__(self) -> dict:
+        """Pickle without the kernel (rebuilt by ``__setstate__``)."""
+        state = self.__dict__.copy()
+        state.pop("_kernel", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled controller and look its kernel up again."""
+        self.__dict__.update(state)
+        self._kernel = inner_kernel.compiled(inner_kernel.rate_step) if self.compiled else inner_kernel.rate_step
+
+    @property
+    def integral(self) -> list:
+        """Integrator state, normalised torque (roll, pitch, yaw): a copy."""
+        return [float(v) for v in self._s[S_INT:S_INT + 3]]
+
+    @property
+    def _d_filt(self) -> list:
+        """The derivative filter's state, rad/s^2 (a copy)."""
+        return [float(v) for v in self._s[S_DF:S_DF + 3]]
+
+    @property
+    def _prev_rate(self):
+        """The previous measured rate, rad/s (None before the first update; a copy)."""
+        s = self._s
+        return tuple(float(v) for v in s[S_PREV:S_PREV + 3]) if s[S_HAS_PREV] != 0.0 else None
 
     def load(self, p) -> None:
         """Cache gains and limits from the parameters (call again when they change; state is kept).
@@ -83,12 +124,15 @@ class RateControl:
         self.kff = (p["MC_ROLLRATE_FF"], p["MC_PITCHRATE_FF"], p["MC_YAWRATE_FF"])
         self.ilim = (p["MC_RR_INT_LIM"], p["MC_PR_INT_LIM"], p["MC_YR_INT_LIM"])
         self.d_cutoff_hz = p["IMU_DGYRO_CUTOFF"]
+        g = self.kp + self.ki + self.kd + self.kff + self.ilim + (self.d_cutoff_hz, 2.0)   # layout G_*, G_TWO last
+        self._g = self._array(g)
 
     def reset(self) -> None:
         """Clear the integrator, the derivative filter and the previous rate (e.g. on arming)."""
-        self.integral = [0.0, 0.0, 0.0]
-        self._prev_rate = None
-        self._d_filt = [0.0, 0.0, 0.0]
+        s = self._s
+        for i in range(9):                     # integrator, filter, previous rate (the coefficient cache stays)
+            s[i] = 0.0
+        s[S_HAS_PREV] = 0.0
 
     def update(self, rate_frd_rad_s, rate_sp_frd_rad_s, dt_s: float, landed: bool,
                sat_pos=(False, False, False), sat_neg=(False, False, False)):
@@ -113,51 +157,13 @@ class RateControl:
         -------
         list of 3 float
             Torque demand ``(roll, pitch, yaw)``, normalised (1 = the mixer's unit torque), not clamped.
+
+        Notes
+        -----
+        The arithmetic is :func:`~autopilot.control.inner_kernel.rate_step` (the former Python body).
         """
-        prev = self._prev_rate if self._prev_rate is not None else rate_frd_rad_s
-        self._prev_rate = rate_frd_rad_s
-        fc = self.d_cutoff_hz
-        if dt_s != self._alpha_dt_s or fc != self._alpha_fc_hz:      # the same value while dt repeats
-            self._alpha_dt_s, self._alpha_fc_hz = dt_s, fc
-            self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * fc)) if fc > 0 else 1.0
-        alpha = self._alpha
-        kp, ki, kd, kff, ilim = self.kp, self.ki, self.kd, self.kff, self.ilim      # locals: 250 Hz
-        integral, d_filt = self.integral, self._d_filt
-        s0, s1, s2 = rate_sp_frd_rad_s
         r0, r1, r2 = rate_frd_rad_s
-        e0, e1, e2 = s0 - r0, s1 - r1, s2 - r2
-        if dt_s > 0:
-            d_filt[0] += alpha * ((r0 - prev[0]) / dt_s - d_filt[0])
-            d_filt[1] += alpha * ((r1 - prev[1]) / dt_s - d_filt[1])
-            d_filt[2] += alpha * ((r2 - prev[2]) / dt_s - d_filt[2])
-        else:
-            d_filt[0] += alpha * (0.0 - d_filt[0])
-            d_filt[1] += alpha * (0.0 - d_filt[1])
-            d_filt[2] += alpha * (0.0 - d_filt[2])
-        out = [kp[0] * e0 + integral[0] - kd[0] * d_filt[0] + kff[0] * s0,
-               kp[1] * e1 + integral[1] - kd[1] * d_filt[1] + kff[1] * s1,
-               kp[2] * e2 + integral[2] - kd[2] * d_filt[2] + kff[2] * s2]
-        if not landed:
-            # the three axes written out (the same expressions; max(0.0, f) as a conditional, NaN -> 0.0 as max)
-            ei = e0
-            if (sat_pos[0] and ei > 0) or (sat_neg[0] and ei < 0):
-                ei = 0.0
-            f = 1.0 - (e0 / _I_FACTOR_RATE) ** 2
-            v = integral[0] + (f if f > 0.0 else 0.0) * ki[0] * ei * dt_s
-            lim = ilim[0]
-            integral[0] = -lim if v < -lim else (lim if v > lim else v)
-            ei = e1
-            if (sat_pos[1] and ei > 0) or (sat_neg[1] and ei < 0):
-                ei = 0.0
-            f = 1.0 - (e1 / _I_FACTOR_RATE) ** 2
-            v = integral[1] + (f if f > 0.0 else 0.0) * ki[1] * ei * dt_s
-            lim = ilim[1]
-            integral[1] = -lim if v < -lim else (lim if v > lim else v)
-            ei = e2
-            if (sat_pos[2] and ei > 0) or (sat_neg[2] and ei < 0):
-                ei = 0.0
-            f = 1.0 - (e2 / _I_FACTOR_RATE) ** 2
-            v = integral[2] + (f if f > 0.0 else 0.0) * ki[2] * ei * dt_s
-            lim = ilim[2]
-            integral[2] = -lim if v < -lim else (lim if v > lim else v)
-        return out
+        s0, s1, s2 = rate_sp_frd_rad_s
+        p0, p1, p2 = sat_pos
+        n0, n1, n2 = sat_neg
+        return list(self._kernel(self._s, self._g, r0, r1, r2, s0, s1, s2, dt_s, landed, p0, p1, p2, n0, n1, n2))

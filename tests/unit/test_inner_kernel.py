@@ -1,0 +1,147 @@
+"""The attitude and rate kernels (:mod:`autopilot.control.inner_kernel`) compute bit for bit what the former
+Python bodies computed, compiled (numba) and in the Python fallback alike.
+
+The references are the former code verbatim: :meth:`AttitudeControl.update_python` (the former
+``update``; itself checked against the helper-composed form in test_attitude_inline.py) and ``_RefRate`` below
+(the former ``RateControl`` state and ``update``).  Random sequences: rates up to and beyond the integrator's
+400 deg/s roll-off, saturation flags, landed steps, dt changes (also 0 and negative), NaN inputs, resets, and
+gains with and without the derivative filter; every output and the state compared by ``float.hex``.
+"""
+import math
+import random
+
+import pytest
+
+from autopilot.control import inner_kernel
+from autopilot.control.attitude import AttitudeControl
+from autopilot.control.rate import RateControl
+from autopilot.param_table import build_registry
+
+_I_FACTOR_RATE = math.radians(400.0)
+MODES = [False] + ([True] if inner_kernel.JITABLE else [])
+
+
+class _RefRate:
+    """The former RateControl.update, verbatim (state in lists)."""
+
+    def __init__(self, rc):
+        self.rc = rc
+        self.integral = [0.0, 0.0, 0.0]
+        self._prev_rate = None
+        self._d_filt = [0.0, 0.0, 0.0]
+        self._alpha_dt_s = self._alpha_fc_hz = None
+        self._alpha = 1.0
+
+    def reset(self):
+        self.integral = [0.0, 0.0, 0.0]
+        self._prev_rate = None
+        self._d_filt = [0.0, 0.0, 0.0]
+
+    def update(self, rate_frd_rad_s, rate_sp_frd_rad_s, dt_s, landed, sat_pos=(False, False, False),
+               sat_neg=(False, False, False)):
+        rc = self.rc
+        prev = self._prev_rate if self._prev_rate is not None else rate_frd_rad_s
+        self._prev_rate = rate_frd_rad_s
+        fc = rc.d_cutoff_hz
+        if dt_s != self._alpha_dt_s or fc != self._alpha_fc_hz:
+            self._alpha_dt_s, self._alpha_fc_hz = dt_s, fc
+            self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * fc)) if fc > 0 else 1.0
+        alpha = self._alpha
+        kp, ki, kd, kff, ilim = rc.kp, rc.ki, rc.kd, rc.kff, rc.ilim
+        integral, d_filt = self.integral, self._d_filt
+        s0, s1, s2 = rate_sp_frd_rad_s
+        r0, r1, r2 = rate_frd_rad_s
+        e0, e1, e2 = s0 - r0, s1 - r1, s2 - r2
+        if dt_s > 0:
+            d_filt[0] += alpha * ((r0 - prev[0]) / dt_s - d_filt[0])
+            d_filt[1] += alpha * ((r1 - prev[1]) / dt_s - d_filt[1])
+            d_filt[2] += alpha * ((r2 - prev[2]) / dt_s - d_filt[2])
+        else:
+            d_filt[0] += alpha * (0.0 - d_filt[0])
+            d_filt[1] += alpha * (0.0 - d_filt[1])
+            d_filt[2] += alpha * (0.0 - d_filt[2])
+        out = [kp[0] * e0 + integral[0] - kd[0] * d_filt[0] + kff[0] * s0,
+               kp[1] * e1 + integral[1] - kd[1] * d_filt[1] + kff[1] * s1,
+               kp[2] * e2 + integral[2] - kd[2] * d_filt[2] + kff[2] * s2]
+        if not landed:
+            for i, e in enumerate((e0, e1, e2)):
+                ei = e
+                if (sat_pos[i] and ei > 0) or (sat_neg[i] and ei < 0):
+                    ei = 0.0
+                f = 1.0 - (e / _I_FACTOR_RATE) ** 2
+                v = integral[i] + (f if f > 0.0 else 0.0) * ki[i] * ei * dt_s
+                lim = ilim[i]
+                integral[i] = -lim if v < -lim else (lim if v > lim else v)
+        return out
+
+
+def _hex(vals):
+    return [float(v).hex() for v in vals]
+
+
+@pytest.mark.parametrize("compiled", MODES)
+@pytest.mark.parametrize("seed", range(3))
+def test_rate_kernel_is_bit_identical(compiled, seed):
+    rng = random.Random(seed)
+    over = {"IMU_DGYRO_CUTOFF": rng.choice((30.0, 0.0, 80.0)), "MC_ROLLRATE_FF": rng.choice((0.0, 0.1)),
+            "MC_YAWRATE_D": rng.choice((0.0, 0.003))}
+    p = build_registry(over)
+    rc = RateControl(p, compiled=compiled)
+    ref = _RefRate(rc)
+    bools = (False, True)
+    for k in range(8000):
+        if k % 997 == 0:
+            rc.reset()
+            ref.reset()
+        big = rng.random() < 0.1
+        sigma = 9.0 if big else 1.0
+        rate = tuple(rng.gauss(0.0, sigma) for _ in range(3))
+        sp = [rng.gauss(0.0, sigma) for _ in range(3)]
+        if k % 503 == 0:
+            sp[rng.randrange(3)] = math.nan
+        dt = 0.004 if k % 11 else rng.choice((0.008, 0.0, -0.001, 0.0041))
+        landed = rng.random() < 0.05
+        sat_p = tuple(rng.choice(bools) for _ in range(3))
+        sat_n = tuple(rng.choice(bools) for _ in range(3))
+        got = rc.update(rate, sp, dt, landed, sat_p, sat_n)
+        want = ref.update(rate, sp, dt, landed, sat_p, sat_n)
+        assert type(got) is list and _hex(got) == _hex(want), (k, rate, sp, dt)
+        assert _hex(rc.integral) == _hex(ref.integral) and _hex(rc._d_filt) == _hex(ref._d_filt), k
+
+
+def _rand_quat(rng):
+    q = [rng.gauss(0.0, 1.0) for _ in range(4)]
+    n = math.sqrt(sum(x * x for x in q))
+    return tuple(x / n for x in q)
+
+
+@pytest.mark.parametrize("compiled", MODES)
+@pytest.mark.parametrize("seed", range(3))
+def test_attitude_kernel_is_bit_identical(compiled, seed):
+    rng = random.Random(seed)
+    ctl = AttitudeControl(build_registry({"MC_YAW_WEIGHT": rng.choice((0.4, 1.0, 0.05))}), compiled=compiled)
+    special = [(1.0, 0.0, 0.0, 0.0), (0.0, 1.0, 0.0, 0.0), (0.0, 0.0, 1.0, 0.0), (0.0, 0.0, 0.0, 1.0),
+               (math.cos(0.3), math.sin(0.3), 0.0, 0.0), (1.0, -0.0, 0.0, -0.0)]
+    for k in range(6000):
+        q = _rand_quat(rng) if k % 7 else rng.choice(special)
+        qd = _rand_quat(rng) if k % 5 else rng.choice(special + [q, (q[1], -q[0], q[3], -q[2])])
+        if k % 13 == 0:                                  # small tilts: the flying case
+            a = rng.gauss(0.0, 0.05)
+            qd = (math.cos(a), math.sin(a) * 0.6, math.sin(a) * 0.8, 0.0)
+        ff = rng.choice((0.0, -0.0, rng.uniform(-2.0, 2.0)))
+        got, want = ctl.update(q, qd, ff), ctl.update_python(q, qd, ff)
+        assert type(got) is list and _hex(got) == _hex(want), (q, qd, ff)
+    with pytest.raises(ValueError):
+        ctl.update((1.0, 0.0, 0.0, 0.0), (math.nan, 0.0, 0.0, 0.0))
+
+
+def test_rate_state_pickles():
+    import pickle
+    rc = RateControl(build_registry())
+    rc.update((0.1, 0.2, 0.3), [0.0, 0.0, 0.0], 0.004, False)
+    rc2 = pickle.loads(pickle.dumps(rc))
+    a, b = rc.update((0.2, 0.1, 0.0), [0.1, 0.0, 0.0], 0.004, False), rc2.update((0.2, 0.1, 0.0), [0.1, 0.0, 0.0],
+                                                                                0.004, False)
+    assert _hex(a) == _hex(b)
+    ac = pickle.loads(pickle.dumps(AttitudeControl(build_registry())))
+    assert len(ac.update((1.0, 0.0, 0.0, 0.0), (0.99, 0.1, 0.0, 0.0))) == 3
