@@ -26,6 +26,7 @@ import math
 from autopilot.control.traj_math import (TrajLimits, braking_distance, max_speed_from_distance,
                                          max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints,
                                          z_speed_at_waypoint)
+from autopilot.control import traj_kernel
 from autopilot.control.traj_waypoints import L1_LINE_MIN_M, L1_TURN_MIN_M, internal_waypoints, l1_point
 from autopilot.control.velocity_smoothing import VelocitySmoothing
 
@@ -59,6 +60,9 @@ class Trajectory:
     #: skip the computation of a step that provably keeps the reference at rest on its target (see _rest_step);
     #: False computes every step in full (the tests compare)
     rest_skip = True
+    #: plan, synchronise and integrate the axes with the numba-compiled
+    #: :func:`~autopilot.control.traj_kernel.integrate_axes` (False: the same function in Python; the same doubles)
+    compiled = traj_kernel.JITABLE
 
     def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
         self.axes = [VelocitySmoothing() for _ in range(3)]
@@ -312,9 +316,11 @@ class Trajectory:
     def _integrate(self, pos_ned_m, v_sp, dt_s: float, lim: TrajLimits) -> None:
         """PX4 ``_generateTrajectory``: plan each axis, synchronise, integrate (xy clock stretched by the lag).
 
-        :func:`~autopilot.control.velocity_smoothing.time_synchronization` is written out inline.
+        The axes' ``update_durations``, :func:`~autopilot.control.velocity_smoothing.time_synchronization` and
+        ``update_traj`` are :func:`~autopilot.control.traj_kernel.integrate_axes` (one call for the three axes).
         """
         a0, a1, a2 = self.axes
+        init = (a0.a, a0.v, a0.x), (a1.a, a1.v, a1.x), (a2.a, a2.v, a2.x)     # each axis's plan starts here
         dx, dy = a0.x - pos_ned_m[0], a1.x - pos_ned_m[1]
         stretch = 1.0
         err_max = lim.err_max_xy_m
@@ -322,26 +328,11 @@ class Trajectory:
             r = math.hypot(dx, dy) / err_max
             r = r if r < 1.0 else 1.0
             stretch = 1.0 - (r if r > 0.0 else 0.0)
-        a0.update_durations(v_sp[0])
-        a1.update_durations(v_sp[1])
-        a2.update_durations(v_sp[2])
-        t0 = a0._t1 + a0._t2 + a0._t3
-        t1 = a1._t1 + a1._t2 + a1._t3
-        t2 = a2._t1 + a2._t2 + a2._t3
-        desired, longest = 0.0, 0
-        if t0 > desired:
-            desired, longest = t0, 0
-        if t1 > desired:
-            desired, longest = t1, 1
-        if t2 > desired:
-            desired, longest = t2, 2
-        if desired > _EPS:
-            if longest != 0 and t0 < desired:
-                a0.update_durations_given_total_time(desired)
-            if longest != 1 and t1 < desired:
-                a1.update_durations_given_total_time(desired)
-            if longest != 2 and t2 < desired:
-                a2.update_durations_given_total_time(desired)
-        a0.update_traj(dt_s, stretch)
-        a1.update_traj(dt_s, stretch)
-        a2.update_traj(dt_s, 1.0)
+        (a0.j, a0.a, a0.v, a0.x, a0._vel_sp, a0._local_time, a0._direction, a0._t1, a0._t2, a0._t3,
+         a1.j, a1.a, a1.v, a1.x, a1._vel_sp, a1._local_time, a1._direction, a1._t1, a1._t2, a1._t3,
+         a2.j, a2.a, a2.v, a2.x, a2._vel_sp, a2._local_time, a2._direction, a2._t1, a2._t2, a2._t3) = \
+            traj_kernel.kernel(self.compiled)(
+                a0.a, a0.v, a0.x, a0.max_jerk, a0.max_accel, a0.max_vel,
+                a1.a, a1.v, a1.x, a1.max_jerk, a1.max_accel, a1.max_vel,
+                a2.a, a2.v, a2.x, a2.max_jerk, a2.max_accel, a2.max_vel, v_sp[0], v_sp[1], v_sp[2], dt_s, stretch)
+        a0._init, a1._init, a2._init = init
