@@ -17,6 +17,7 @@ from autopilot.calibration.correction import SensorCorrection
 from autopilot.calibration.routines import Calibrator, Tick
 from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
+from autopilot.control import inner_kernel
 from autopilot.control.hover_thrust import HoverThrustEstimator
 from autopilot.control.manual import StickHoverThrust, acro_setpoint, stabilized_setpoint
 from autopilot.control.manual_altitude import AltitudeSticks, tilt_thrust
@@ -48,6 +49,7 @@ _STABILIZED, _MANUAL, _ACRO = Mode.STABILIZED, Mode.MANUAL, Mode.ACRO
 _PHASE_TAKEOFF = MissionPhase.TAKEOFF
 NAN = float("nan")
 _ZERO3 = (0.0, 0.0, 0.0)
+_NO_SAT3 = (False, False, False)         # Allocation.saturated_pos[:3] of an exact allocation
 
 
 class FlightStack:
@@ -662,9 +664,57 @@ class FlightStack:
         yaw_sp = out.yaw_sp if out.yaw_sp == out.yaw_sp else self.yaw_hold
         return self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp)
 
+    _inner_rows_key = None          # the mixer rows _inner_rows was built from (see _inner_loops)
+    _inner_rows = _inner_out = None
+
     def _inner_loops(self, dt, q, rate, q_sp, thrust, landed) -> None:
-        """Attitude and rate control and allocation (every tick)."""
+        """Attitude and rate control and allocation (every tick).
+
+        Without a rate override, one :func:`~autopilot.control.inner_kernel.inner_step` call (attitude, rate,
+        the mixer's unsaturated allocation, the thrust curve; compiled when the rate controller is); a saturated
+        allocation goes to :meth:`Mixer.allocate`, the attitude's rare cases and rate overrides run the
+        controllers' methods.  The same values either way (tests/unit/test_inner_kernel.py).
+        """
         rate_sp = self._rate_override
+        mixer, rc = self.mixer, self.rate
+        if rate_sp is None:
+            rows = mixer._rows
+            if rows is not self._inner_rows_key:
+                self._inner_rows_key = rows
+                if rc.compiled:
+                    import numpy as np
+                    self._inner_rows = np.array(rows, dtype=np.float64).reshape(len(rows), 4)
+                    self._inner_out = np.zeros(len(rows))
+                else:
+                    self._inner_rows, self._inner_out = rows, [0.0] * len(rows)
+            att = self.att
+            w0, x0, y0, z0 = q
+            dw, dx, dy, dz = q_sp
+            k0, k1, k2, l0, l1, l2, yaw_w = att._gains
+            r0, r1, r2 = rate
+            sp0, sp1, sp2 = self.sat_pos
+            sn0, sn1, sn2 = self.sat_neg
+            out = self._inner_out
+            (code, rs0, rs1, rs2, tq0, tq1, tq2, m0, m1, m2, m3) = inner_kernel.fused(rc.compiled)(
+                w0, x0, y0, z0, dw, dx, dy, dz, self._yaw_ff, k0, k1, k2, l0, l1, l2, yaw_w, r0, r1, r2, dt,
+                landed and self.commander.mode != _OFFBOARD, sp0, sp1, sp2, sn0, sn1, sn2, rc._s, rc._g, thrust,
+                self._tick_params[3], self.battery.scale, self._inner_rows, self._thr_mdl_fac, out)
+            if code != 1:
+                self.att_sp_q = q_sp
+                self.rate_sp = [rs0, rs1, rs2]
+                self.torque = [tq0, tq1, tq2]
+                self.thrust_norm = thrust
+                if code == 0:
+                    self.sat_pos = self.sat_neg = _NO_SAT3
+                    self._thrust_alloc = m3 - 0.0        # thrust - unallocated[3] of the exact allocation
+                    self.motors = tuple(out.tolist()) if rc.compiled else tuple(out)
+                    return
+                motors, sat_pos, sat_neg, unallocated = mixer.allocate(m0, m1, m2, m3)     # saturated (or raises)
+                self.sat_pos = sat_pos[:3]
+                self.sat_neg = sat_neg[:3]
+                self._thrust_alloc = m3 - unallocated[3]
+                self.motors = apply_thrust_curve(motors, self._thr_mdl_fac)
+                return
         if rate_sp is None:
             rate_sp = self.att.update(q, q_sp, self._yaw_ff)
         self.att_sp_q = q_sp

@@ -145,3 +145,68 @@ def test_rate_state_pickles():
     assert _hex(a) == _hex(b)
     ac = pickle.loads(pickle.dumps(AttitudeControl(build_registry())))
     assert len(ac.update((1.0, 0.0, 0.0, 0.0), (0.99, 0.1, 0.0, 0.0))) == 3
+
+
+def _ref_inner(att, ref_rate, mixer, q, qd, ff, rate, dt, landed, sat_p, sat_n, thrust, bat_en, bat_scale, fac):
+    """The former FlightStack._inner_loops composition (without a rate override)."""
+    from autopilot.control.thrust_curve import apply_thrust_curve
+    rate_sp = att.update_python(q, qd, ff)
+    torque = ref_rate.update(rate, rate_sp, dt, landed, sat_p, sat_n)
+    t0, t1, t2 = torque
+    if bat_en:
+        t0, t1, t2, thrust = t0 * bat_scale, t1 * bat_scale, t2 * bat_scale, thrust * bat_scale
+    motors, sat_pos, sat_neg, unallocated = mixer.allocate(t0, t1, t2, thrust)
+    return rate_sp, torque, sat_pos[:3], sat_neg[:3], thrust - unallocated[3], apply_thrust_curve(motors, fac)
+
+
+@pytest.mark.parametrize("compiled", MODES)
+@pytest.mark.parametrize("airframe", ["hexa_x", "quad_x"])
+def test_fused_inner_step_is_bit_identical(compiled, airframe):
+    import numpy as np
+
+    from autopilot.mixer import Mixer
+    from sitl.airframe import load_airframe
+    rng = random.Random(hash(airframe) % 1000)
+    p = build_registry()
+    geom = load_airframe(airframe).geometry()
+    mixer = Mixer(geom)
+    att = AttitudeControl(p, compiled=compiled)
+    rc = RateControl(p, compiled=compiled)
+    ref = _RefRate(rc)
+    rows = np.array(mixer._rows, dtype=np.float64).reshape(len(mixer._rows), 4) if compiled else mixer._rows
+    out = np.zeros(len(mixer._rows)) if compiled else [0.0] * len(mixer._rows)
+    k = inner_kernel.fused(compiled)
+    sat_p = sat_n = (False, False, False)
+    n_exact = n_sat = 0
+    for n in range(6000):
+        if n == 3000:
+            mixer.set_failed_motors(1 << 2)
+            rows = (np.array(mixer._rows, dtype=np.float64).reshape(len(mixer._rows), 4) if compiled
+                    else mixer._rows)
+        q = _rand_quat(rng) if n % 29 == 0 else (1.0, 0.0, 0.0, 0.0)
+        a = rng.gauss(0.0, 0.005 if n % 3 else 0.4)
+        qd = (math.cos(a), math.sin(a) * 0.6, math.sin(a) * 0.8, 0.0)
+        ff = rng.choice((0.0, rng.uniform(-1.0, 1.0)))
+        rate = tuple(rng.gauss(0.0, 0.5 if n % 4 == 0 else 0.02) for _ in range(3))
+        thrust = rng.choice((0.5, rng.uniform(0.0, 1.0)))
+        landed = rng.random() < 0.05
+        bat_en, bat_scale = rng.random() < 0.5, rng.uniform(1.0, 1.3)
+        fac = rng.choice((0.0, 0.3, 1.0))
+        want = _ref_inner(att, ref, mixer, q, qd, ff, rate, 0.004, landed, sat_p, sat_n, thrust, bat_en, bat_scale,
+                          fac)
+        got = k(*q, *qd, ff, *att._gains, *rate, 0.004, landed, *sat_p, *sat_n, rc._s, rc._g, thrust, bat_en,
+                bat_scale, rows, fac, out)
+        assert got[0] in (0, 2)
+        assert _hex(got[1:4]) == _hex(want[0]) and _hex(got[4:7]) == _hex(want[1]), n
+        if got[0] == 0:
+            n_exact += 1
+            assert want[2] == (False,) * 3 and want[3] == (False,) * 3
+            assert (got[10] - 0.0).hex() == want[4].hex()
+            assert _hex(list(out)) == _hex(want[5]), n
+        else:
+            n_sat += 1
+            motors, sp, sn, un = mixer.allocate(*got[7:11])
+            assert (sp[:3], sn[:3], (got[10] - un[3]).hex()) == (want[2], want[3], want[4].hex())
+        sat_p, sat_n = want[2], want[3]
+    print(f"\n[inner kernel] {airframe}: {n_exact} exact allocations, {n_sat} saturated")
+    assert n_exact > 500 and n_sat > 100
