@@ -495,6 +495,8 @@ class FlightStack:
         self._inner_loops(dt, q, rate, q_sp, thrust, landed)
         return self._finish(t_us)
 
+    _hte_params = (None, None, None)    # (ParamStore.version, MPC_THR_HOVER, MPC_USE_HTE) of _hover_thrust_update
+
     def _hover_thrust_update(self, t_us: int, st, inp: StackInput) -> None:
         """PX4 ``mc_hover_thrust_estimator`` on this local-position update; a valid estimate goes to the
         position controller (``MPC_USE_HTE``).  The vertical acceleration is the estimator's (on truth:
@@ -510,8 +512,12 @@ class FlightStack:
         thrust_up = self._thrust_alloc * (1 - 2 * (q[1] * q[1] + q[2] * q[2]))
         cmd = self.commander
         hs = self.hte.update(t_us, cmd.armed, cmd.landed, st.pos_ned_m, st.vel_ned_m_s, acc_up, thrust_up)
-        self.stick_hover.update(t_us, hs.valid, hs.hover_thrust, self.p["MPC_THR_HOVER"])
-        if hs.valid and self.p["MPC_USE_HTE"]:
+        p = self.p
+        hp = self._hte_params
+        if hp[0] != p.version:          # MPC_THR_HOVER, MPC_USE_HTE read once per parameter version
+            hp = self._hte_params = (p.version, p["MPC_THR_HOVER"], p["MPC_USE_HTE"])
+        self.stick_hover.update(t_us, hs.valid, hs.hover_thrust, hp[1])
+        if hs.valid and hp[2]:
             self.pos.update_hover_thrust(hs.hover_thrust)
 
     def _finish(self, t_us: int) -> FlightStatus:

@@ -305,7 +305,8 @@ class HoverThrustEstimator:
 
     def _estimate(self, t_us, dt, vel, acc_z_up, thrust_up) -> HoverThrustStatus:
         ekf = self.ekf
-        ekf.predict(dt)
+        ekf.state_var += ekf.process_var * dt * dt                  # ekf.predict(dt), written out
+        ekf.dt = dt
         coeff_z = abs(vel[2]) - self.vz_thr + 1.0                   # max(c, 1.0), max(coeff_xy, coeff_z) as conditionals
         coeff_z = 1.0 if 1.0 > coeff_z else coeff_z
         coeff_xy = math.hypot(vel[0], vel[1]) - self.vxy_thr + 1.0

@@ -188,12 +188,22 @@ class StickHoverThrust:
         thr_hover_param : float
             ``MPC_THR_HOVER``, normalised.
         """
-        target = max(0.05, min(0.9, hover_thrust)) if valid and hover_thrust == hover_thrust else thr_hover_param
+        # min/max as conditionals with the builtins' picks (min(a, b) is b only when b < a, max(a, b) b only when
+        # b > a: NaN and signed zeros come out as before); the hover thrust estimator reports at 125 Hz
+        if valid and hover_thrust == hover_thrust:
+            target = hover_thrust if hover_thrust < 0.9 else 0.9
+            target = target if target > 0.05 else 0.05
+        else:
+            target = thr_hover_param
         if self.value is None or self._t_us is None:
             self.value = thr_hover_param
         else:
-            step = self.SLEW_PER_S * max(0.0, (t_us - self._t_us) * 1e-6)
-            self.value += max(-step, min(step, target - self.value))
+            dt = (t_us - self._t_us) * 1e-6
+            step = self.SLEW_PER_S * (dt if dt > 0.0 else 0.0)
+            d = target - self.value
+            d = d if d < step else step
+            m = -step
+            self.value += d if d > m else m
         self._t_us = t_us
 
 
