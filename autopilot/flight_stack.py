@@ -657,10 +657,13 @@ class FlightStack:
             return self._stabilized(dtp, yaw, landed)
         if mode == _ACRO:
             return self._acro()
-        out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home, self.origin())
+        est = self.estimator                             # self.origin(), written out
+        out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home,
+                              self.origin_truth if self.truth_control else (est.origin if est is not None else None))
         self.nav_out = out
-        for text in out.texts:
-            self.events.add(t_us, SEV_INFO, text)
+        if out.texts:
+            for text in out.texts:
+                self.events.add(t_us, SEV_INFO, text)
         if out.reached:
             self.reached_queue.extend(out.reached)
         if out.switch_to is not None:

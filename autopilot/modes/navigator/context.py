@@ -242,12 +242,16 @@ class NavContext:
             wps, single = (target, target, target), True
         else:
             wps, single = (tuple(prev), target, tuple(nxt) if nxt is not None else target), False
-        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, self._limits(cruise or self.cruise(), v_up, v_dn, acc_rad, acc_up),
-                                                              single=single, force_stop=force_stop)
+        if not cruise:                                      # cruise or self.cruise(), written out (125 Hz)
+            cruise = self.cruise_override if self.cruise_override else self.p["MPC_XY_CRUISE"]
+        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, self._limits(cruise, v_up, v_dn, acc_rad,
+                                                                                           acc_up), single, force_stop)
         # yaw: towards the waypoint while far from it (MPC_YAW_MODE 0), else keep
-        if self.yaw_sp == self.yaw_sp:
-            out.yaw_sp = self.yaw_sp
-        return dist(pos, target)
+        yaw_sp = self.yaw_sp
+        if yaw_sp == yaw_sp:
+            out.yaw_sp = yaw_sp
+        # dist(pos, target), written out
+        return math.sqrt((pos[0] - target[0]) ** 2 + (pos[1] - target[1]) ** 2 + (pos[2] - target[2]) ** 2)
 
     def _limits(self, cruise: float, v_up, v_dn, acc_rad, acc_up) -> TrajLimits:
         """``TrajLimits.from_params`` for these arguments, reused while they and the parameters are unchanged."""
