@@ -271,6 +271,56 @@ def inner_step(w0, x0, y0, z0, dw, dx, dy, dz, yaw_rate_ff, k0, k1, k2, l0, l1, 
     return 0, rs0, rs1, rs2, tq0, tq1, tq2, t0, t1, t2, thr
 
 
+def thrust_attitude(t0, t1, t2, yaw_sp_rad, two):
+    """:func:`~autopilot.control.position.thrust_to_attitude`'s arithmetic (PX4 ``bodyzToAttitude``) on scalars.
+
+    Parameters
+    ----------
+    t0, t1, t2 : float
+        Thrust vector, NED, normalised.
+    yaw_sp_rad : float
+        Yaw setpoint, rad.
+    two : float
+        2.0 (the exponent of the squares, a run-time value: see the module docstring).
+
+    Returns
+    -------
+    tuple of 5 float
+        ``(w, x, y, z, thrust)``: the attitude setpoint, body FRD -> NED, ``w >= 0``, and ``|thr_ned|``.
+    """
+    mag = math.sqrt(t0 ** two + t1 ** two + t2 ** two)
+    if mag > 1e-6:
+        m02, m12, m22 = -t0 / mag, -t1 / mag, -t2 / mag
+    else:
+        m02, m12, m22 = 0.0, 0.0, 1.0
+    y0, y1, y2 = -math.sin(yaw_sp_rad), math.cos(yaw_sp_rad), 0.0
+    m00, m10, m20 = y1 * m22 - y2 * m12, y2 * m02 - y0 * m22, y0 * m12 - y1 * m02
+    if m22 < 0:
+        m00, m10, m20 = -m00, -m10, -m20
+    n = math.sqrt(m00 ** two + m10 ** two + m20 ** two)
+    if n < 1e-6:
+        m00, m10, m20 = 0.0, 0.0, 1.0
+    else:
+        m00, m10, m20 = m00 / n, m10 / n, m20 / n
+    m01, m11, m21 = m12 * m20 - m22 * m10, m22 * m00 - m02 * m20, m02 * m10 - m12 * m00
+    tr = m00 + m11 + m22
+    if tr > 0:
+        s = math.sqrt(tr + 1.0) * 2
+        q0, q1, q2, q3 = 0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s
+    elif m00 > m11 and m00 > m22:
+        s = math.sqrt(1.0 + m00 - m11 - m22) * 2
+        q0, q1, q2, q3 = (m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s
+    elif m11 > m22:
+        s = math.sqrt(1.0 + m11 - m00 - m22) * 2
+        q0, q1, q2, q3 = (m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s
+    else:
+        s = math.sqrt(1.0 + m22 - m00 - m11) * 2
+        q0, q1, q2, q3 = (m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s
+    if q0 < 0:
+        q0, q1, q2, q3 = -q0, -q1, -q2, -q3
+    return q0, q1, q2, q3, mag
+
+
 def fused(compiled: bool):
     """:func:`inner_step`, numba-compiled (built once per process, cached on disk) or as it is.
 
@@ -308,7 +358,7 @@ def fused(compiled: bool):
 
 
 def compiled(fn):
-    """The numba-compiled version of :func:`attitude_rates` or :func:`rate_step` (built once per process).
+    """The numba-compiled version of :func:`attitude_rates`, :func:`rate_step` or :func:`thrust_attitude` (built once).
 
     The signatures are explicit (float64 scalars, bool flags, float64 arrays), so integer or numpy-scalar
     arguments convert instead of compiling another specialisation; cached on disk (``cache=True``).
@@ -316,7 +366,7 @@ def compiled(fn):
     Parameters
     ----------
     fn : callable
-        :func:`attitude_rates` or :func:`rate_step`.
+        :func:`attitude_rates`, :func:`rate_step` or :func:`thrust_attitude`.
 
     Returns
     -------
@@ -335,6 +385,8 @@ def compiled(fn):
         f8, b1, arr = types.float64, types.boolean, types.float64[::1]
         if fn is attitude_rates:
             sig = types.Tuple((types.int64, f8, f8, f8))(*([f8] * 16))
+        elif fn is thrust_attitude:
+            sig = types.UniTuple(f8, 5)(f8, f8, f8, f8, f8)
         elif fn is rate_step:
             sig = types.UniTuple(f8, 3)(arr, arr, *([f8] * 7), b1, *([b1] * 6))
         else:

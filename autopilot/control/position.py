@@ -19,6 +19,7 @@ from __future__ import annotations
 import math
 
 from autopilot.constants import GRAVITY_M_S2 as G
+from autopilot.control import inner_kernel
 from autopilot.params import ParamDef
 
 PARAMS = (
@@ -295,8 +296,42 @@ class PositionControl:
         return (thr0, thr1, thr2), (v0, v1, v2)
 
 
+_T2A = None             # the thrust_attitude kernel (compiled when numba is there), looked up at the first call
+
+
 def thrust_to_attitude(thr_ned, yaw_sp_rad: float):
     """Thrust vector (NED, normalised) and yaw -> (q_wxyz body->NED, collective thrust magnitude).
+
+    PX4 ``ControlMath::bodyzToAttitude``: body z is opposite the thrust vector, body x is the yaw
+    direction projected on the plane normal to body z.  The arithmetic is
+    :func:`~autopilot.control.inner_kernel.thrust_attitude` (numba-compiled when it is there; the same doubles
+    as :func:`thrust_to_attitude_python`).
+
+    Parameters
+    ----------
+    thr_ned : sequence of 3 float
+        Thrust vector, NED, normalised (as returned by :meth:`PositionControl.update`).
+    yaw_sp_rad : float
+        Yaw setpoint, rad, clockwise from north.
+
+    Returns
+    -------
+    q_wxyz : tuple of 4 float
+        Attitude setpoint ``(w, x, y, z)``, body FRD -> NED, ``w >= 0``.
+    thrust : float
+        Collective thrust, normalised (``|thr_ned|``).
+    """
+    global _T2A
+    k = _T2A
+    if k is None:
+        k = _T2A = (inner_kernel.compiled(inner_kernel.thrust_attitude) if inner_kernel.JITABLE
+                    else inner_kernel.thrust_attitude)
+    w, x, y, z, mag = k(thr_ned[0], thr_ned[1], thr_ned[2], yaw_sp_rad, 2.0)
+    return (w, x, y, z), mag
+
+
+def thrust_to_attitude_python(thr_ned, yaw_sp_rad: float):
+    """:func:`thrust_to_attitude` in plain Python (the former body: the reference of its tests).
 
     PX4 ``ControlMath::bodyzToAttitude``: body z is opposite the thrust vector, body x is the yaw
     direction projected on the plane normal to body z.

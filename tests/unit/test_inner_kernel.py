@@ -75,6 +75,21 @@ class _RefRate:
         return out
 
 
+def test_pow_of_two_is_libm_pow_in_both_forms():
+    """CPython's x ** 2 is libm pow(x, 2.0), which here is not always x * x; the kernels keep pow."""
+    xs = [-0.8843031552730771, 2.817595433862767, -0.39232638741312, 1.490421338571168]
+    for compiled in MODES:
+        rc = RateControl(build_registry({"MC_ROLLRATE_I": 1.0, "MC_RR_INT_LIM": 1.0}), compiled=compiled)
+        ref = _RefRate(rc)
+        for x in xs:
+            e = x * _I_FACTOR_RATE / 3.0
+            for r in (rc, ref):
+                r.reset()
+            got = rc.update((0.0, 0.0, 0.0), [e, 0.0, 0.0], 0.004, False)
+            want = ref.update((0.0, 0.0, 0.0), [e, 0.0, 0.0], 0.004, False)
+            assert _hex(got) == _hex(want) and _hex(rc.integral) == _hex(ref.integral)
+
+
 def _hex(vals):
     return [float(v).hex() for v in vals]
 
@@ -93,8 +108,8 @@ def test_rate_kernel_is_bit_identical(compiled, seed):
         if k % 997 == 0:
             rc.reset()
             ref.reset()
-        big = rng.random() < 0.1
-        sigma = 9.0 if big else 1.0
+        u = rng.random()                 # 3 rad/s: the integrator's gain reduction 1 - (e / 400 deg/s) ** 2 in (0, 1),
+        sigma = 9.0 if u < 0.1 else (3.0 if u < 0.5 else 1.0)      # where libm pow(x, 2.0) and x * x differ
         rate = tuple(rng.gauss(0.0, sigma) for _ in range(3))
         sp = [rng.gauss(0.0, sigma) for _ in range(3)]
         if k % 503 == 0:
@@ -210,3 +225,23 @@ def test_fused_inner_step_is_bit_identical(compiled, airframe):
         sat_p, sat_n = want[2], want[3]
     print(f"\n[inner kernel] {airframe}: {n_exact} exact allocations, {n_sat} saturated")
     assert n_exact > 500 and n_sat > 100
+
+
+@pytest.mark.parametrize("compiled", MODES)
+def test_thrust_attitude_kernel_is_bit_identical(compiled):
+    from autopilot.control.position import thrust_to_attitude, thrust_to_attitude_python
+    k = inner_kernel.compiled(inner_kernel.thrust_attitude) if compiled else inner_kernel.thrust_attitude
+    rng = random.Random(7)
+    special = [(0.0, 0.0, 0.0), (0.0, 0.0, -0.5), (0.0, 0.0, 0.5), (1e-7, 0.0, 0.0), (0.3, -0.0, -0.0),
+               (math.nan, 0.0, -0.5), (0.0, 0.0, -1e-300)]
+    for n in range(20000):
+        if n % 11 == 0:
+            thr = rng.choice(special)
+        else:
+            thr = (rng.gauss(0.0, 0.1), rng.gauss(0.0, 0.1), rng.choice((-rng.uniform(0.0, 1.0), rng.gauss(0.0, 1.0))))
+        yaw = rng.choice((0.0, -0.0, math.pi, -math.pi / 2, rng.uniform(-4.0, 4.0)))
+        q_ref, mag_ref = thrust_to_attitude_python(thr, yaw)
+        w, x, y, z, mag = k(*thr, yaw, 2.0)
+        assert _hex((w, x, y, z, mag)) == _hex(q_ref + (mag_ref,)), (thr, yaw)
+        q, m = thrust_to_attitude(thr, yaw)
+        assert type(q) is tuple and _hex(q + (m,)) == _hex(q_ref + (mag_ref,))
