@@ -194,10 +194,12 @@ class Trajectory:
 
     def _rest_step_is_identity(self, pos_ned_m, dt_s: float) -> bool:
         """The full step from rest would plan nothing (velocity limits >= 0, finite jerk) and integrate a finite time."""
-        for ax in self.axes:
-            if not (ax.max_vel >= 0.0 and math.isfinite(ax.max_jerk)):
-                return False
-        return math.isfinite(dt_s) and all(math.isfinite(v) for v in pos_ned_m)
+        a0, a1, a2 = self.axes
+        isfinite = math.isfinite
+        if not (a0.max_vel >= 0.0 and isfinite(a0.max_jerk) and a1.max_vel >= 0.0 and isfinite(a1.max_jerk)
+                and a2.max_vel >= 0.0 and isfinite(a2.max_jerk)):
+            return False
+        return isfinite(dt_s) and all(isfinite(v) for v in pos_ned_m)
 
     def _rest_step(self, target):
         """What :meth:`update` computes for a single-target step that starts at rest on the target it held last step.
@@ -207,12 +209,18 @@ class Trajectory:
         the reference onto the target: only the bookkeeping remains, the same values the full step writes
         (``tests/unit/test_trajectory_rest.py`` compares both).
         """
-        for ax in self.axes:
-            ax._vel_sp = max(-ax.max_vel, min(ax.max_vel, 0.0))
+        for ax, t in zip(self.axes, target):
+            mv = ax.max_vel                           # max(-mv, min(mv, 0.0)) as conditionals (the same picks)
+            m = 0.0 if 0.0 < mv else mv
+            ax._vel_sp = m if m > -mv else -mv
             ax._local_time = 0.0
             ax._direction = 0
             ax._t1 = ax._t2 = ax._t3 = 0.0
-        self.reset(target)              # as the arrival check does (zero signs, unsmoothed velocity, braking)
+            # self.reset(target) per axis, written out: VelocitySmoothing.reset(0.0, 0.0, t)
+            ax.j, ax.a, ax.v, ax.x = 0.0, 0.0, 0.0, float(t)
+            ax._init = (0.0, 0.0, ax.x)
+        self.unsmoothed_vel = [0.0, 0.0, 0.0]     # the rest of reset (zero signs, unsmoothed velocity, braking)
+        self.emergency_braking = False
         a0, a1, a2 = self.axes
         return (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
 
