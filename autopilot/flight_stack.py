@@ -673,23 +673,30 @@ class FlightStack:
         yaw_sp = out.yaw_sp if out.yaw_sp == out.yaw_sp else self.yaw_hold
         return self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp)
 
-    _inner_rows_key = None          # the mixer rows _inner_rows was built from (see _inner_loops)
+    _inner_rows_key = None          # the mixer rows _inner_rows was built from (see _inner_loops), and for which
+    _inner_rows_c = None            # kind of kernel (compiled: numpy arrays)
     _inner_rows = _inner_out = None
 
     def _inner_loops(self, dt, q, rate, q_sp, thrust, landed) -> None:
         """Attitude and rate control and allocation (every tick).
 
         Without a rate override, one :func:`~autopilot.control.inner_kernel.inner_step` call (attitude, rate,
-        the mixer's unsaturated allocation, the thrust curve; compiled when the rate controller is); a saturated
-        allocation goes to :meth:`Mixer.allocate`, the attitude's rare cases and rate overrides run the
-        controllers' methods.  The same values either way (tests/unit/test_inner_kernel.py).
+        the mixer's unsaturated allocation, the thrust curve); a saturated allocation goes to
+        :meth:`Mixer.allocate`, the attitude's rare cases and rate overrides run the controllers' methods.  The
+        controllers follow :func:`~autopilot.control.inner_kernel.compiled_default` (compiled, or the Python forms
+        on a cold numba cache until the cache is warm and the default switched); the same values either way
+        (tests/unit/test_inner_kernel.py, tests/unit/test_control_kernels_switch.py).
         """
         rate_sp = self._rate_override
         mixer, rc = self.mixer, self.rate
+        on = inner_kernel.compiled_default()     # compiled or Python kernels (a cold numba cache starts on Python)
+        if rc.compiled is not on:
+            rc.set_compiled(on)
+            self.att.set_compiled(on)
         if rate_sp is None:
             rows = mixer._rows
-            if rows is not self._inner_rows_key:
-                self._inner_rows_key = rows
+            if rows is not self._inner_rows_key or rc.compiled is not self._inner_rows_c:
+                self._inner_rows_key, self._inner_rows_c = rows, rc.compiled
                 if rc.compiled:
                     import numpy as np
                     self._inner_rows = np.array(rows, dtype=np.float64).reshape(len(rows), 4)

@@ -43,6 +43,10 @@ class AttitudeControl:
     params : ParamStore or mapping of str to float
         Reads ``MC_ROLL_P``, ``MC_PITCH_P``, ``MC_YAW_P`` (1/s), ``MC_YAW_WEIGHT`` and
         ``MC_*RATE_MAX`` (deg/s); cached by :meth:`load`.
+    compiled : bool or None
+        :meth:`update` runs the numba-compiled :func:`~autopilot.control.inner_kernel.attitude_rates`
+        (else the same function in Python); both give the same doubles.  Default:
+        :func:`~autopilot.control.inner_kernel.compiled_default`.
 
     Attributes
     ----------
@@ -52,9 +56,6 @@ class AttitudeControl:
         Roll, pitch, yaw gains, 1/s (yaw divided by ``yaw_w``).
     rate_max : tuple of 3 float
         Roll, pitch, yaw rate limits, rad/s.
-    compiled : bool
-        :meth:`update` runs the numba-compiled :func:`~autopilot.control.inner_kernel.attitude_rates`
-        (else the same function in Python); both give the same doubles.
 
     Notes
     -----
@@ -62,10 +63,20 @@ class AttitudeControl:
     changing them).
     """
     def __init__(self, params, compiled: bool | None = None):
-        self.compiled = inner_kernel.JITABLE if compiled is None else bool(compiled)
+        self.set_compiled(inner_kernel.compiled_default() if compiled is None else compiled)
+        self.load(params)
+
+    def set_compiled(self, on: bool) -> None:
+        """Run the compiled kernel (True) or its Python form (False); the same doubles either way.
+
+        Parameters
+        ----------
+        on : bool
+            Compiled (requires numba).
+        """
+        self.compiled = bool(on)
         self._kernel = inner_kernel.compiled(inner_kernel.attitude_rates) if self.compiled else \
             inner_kernel.attitude_rates
-        self.load(params)
 
     def __getstate__(self) -> dict:
         """Pickle without the kernel (rebuilt by ``__setstate__``)."""

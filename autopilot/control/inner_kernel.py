@@ -26,6 +26,7 @@ import os
 JITABLE = importlib.util.find_spec("numba") is not None and os.environ.get("SITL_NO_NUMBA", "") in ("", "0")
 
 _COMPILED: dict = {}
+_DEFAULT: list = []             # [bool]: whether new controllers use the compiled kernels (see compiled_default)
 _INF = math.inf
 _I_FACTOR_RATE = math.radians(400.0)
 
@@ -393,3 +394,69 @@ def compiled(fn):
             raise ValueError(f"not a kernel of this module: {fn!r}")
         f = _COMPILED[fn.__name__] = njit(sig, cache=True)(fn)
     return f
+
+
+def _kernel_functions() -> tuple:
+    from autopilot.control import traj_kernel        # (traj_kernel does not import this module)
+    return attitude_rates, rate_step, thrust_attitude, inner_step, traj_kernel.integrate_axes
+
+
+def cache_warm() -> bool:
+    """True when numba's on-disk index of every control kernel exists (a previous run compiled them).
+
+    Returns
+    -------
+    bool
+        False on a cold cache, without numba, or when this numba's cache internals are not the known ones.
+    """
+    if not JITABLE:
+        return False
+    from numba import njit
+    try:
+        return all(os.path.exists(njit(cache=True)(fn)._cache._cache_file._index_path) for fn in _kernel_functions())
+    except AttributeError:
+        return False
+
+
+def compiled_default() -> bool:
+    """Whether the control kernels run compiled (decided at the first call; :func:`set_compiled_default` changes it).
+
+    True when numba is there and its disk cache holds the kernels; on a cold cache False: the controllers fly the
+    Python forms (the same doubles) instead of compiling about 6 s of CPU at start-up, until :func:`warm_up`
+    (e.g. in a child process) has filled the cache and :func:`set_compiled_default` switched them (the flight
+    stack's controllers follow at their next step).
+
+    Returns
+    -------
+    bool
+        The current default.
+    """
+    if not _DEFAULT:
+        _DEFAULT.append(JITABLE and cache_warm())
+    return _DEFAULT[0]
+
+
+def set_compiled_default(on: bool) -> None:
+    """Set :func:`compiled_default` (the flight stack's controllers, trajectory and ``thrust_to_attitude`` follow).
+
+    Parameters
+    ----------
+    on : bool
+        Use the compiled kernels (ignored without numba).
+    """
+    _DEFAULT[:] = [bool(on) and JITABLE]
+
+
+def warm_up() -> None:
+    """Compile every control kernel (or load it from numba's disk cache), filling the cache for later starts.
+
+    Raises
+    ------
+    RuntimeError
+        numba is not installed.
+    """
+    from autopilot.control import traj_kernel
+    for fn in (attitude_rates, rate_step, thrust_attitude):
+        compiled(fn)
+    fused(True)
+    traj_kernel.kernel(True)

@@ -296,16 +296,13 @@ class PositionControl:
         return (thr0, thr1, thr2), (v0, v1, v2)
 
 
-_T2A = None             # the thrust_attitude kernel (compiled when numba is there), looked up at the first call
-
-
 def thrust_to_attitude(thr_ned, yaw_sp_rad: float):
     """Thrust vector (NED, normalised) and yaw -> (q_wxyz body->NED, collective thrust magnitude).
 
     PX4 ``ControlMath::bodyzToAttitude``: body z is opposite the thrust vector, body x is the yaw
     direction projected on the plane normal to body z.  The arithmetic is
-    :func:`~autopilot.control.inner_kernel.thrust_attitude` (numba-compiled when it is there; the same doubles
-    as :func:`thrust_to_attitude_python`).
+    :func:`~autopilot.control.inner_kernel.thrust_attitude` (numba-compiled when
+    :func:`~autopilot.control.inner_kernel.compiled_default`; the same doubles as :func:`thrust_to_attitude_python`).
 
     Parameters
     ----------
@@ -321,11 +318,8 @@ def thrust_to_attitude(thr_ned, yaw_sp_rad: float):
     thrust : float
         Collective thrust, normalised (``|thr_ned|``).
     """
-    global _T2A
-    k = _T2A
-    if k is None:
-        k = _T2A = (inner_kernel.compiled(inner_kernel.thrust_attitude) if inner_kernel.JITABLE
-                    else inner_kernel.thrust_attitude)
+    k = (inner_kernel.compiled(inner_kernel.thrust_attitude) if inner_kernel.compiled_default()
+         else inner_kernel.thrust_attitude)
     w, x, y, z, mag = k(thr_ned[0], thr_ned[1], thr_ned[2], yaw_sp_rad, 2.0)
     return (w, x, y, z), mag
 

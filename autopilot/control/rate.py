@@ -47,6 +47,10 @@ class RateControl:
     params : ParamStore or mapping of str to float
         Reads ``MC_*RATE_{P,I,D,FF,K}``, ``MC_*R_INT_LIM`` and ``IMU_DGYRO_CUTOFF`` (Hz); cached by
         :meth:`load`.
+    compiled : bool or None
+        :meth:`update` runs the numba-compiled :func:`~autopilot.control.inner_kernel.rate_step` on a numpy
+        state (else the same function in Python on a list); both give the same doubles.  Default:
+        :func:`~autopilot.control.inner_kernel.compiled_default`.
 
     Attributes
     ----------
@@ -59,19 +63,31 @@ class RateControl:
         Integrator limits, normalised torque.
     d_cutoff_hz : float
         Cut-off of the first-order low-pass on the rate derivative, Hz (0 = no filter).
-    compiled : bool
-        :meth:`update` runs the numba-compiled :func:`~autopilot.control.inner_kernel.rate_step` on a numpy
-        state (else the same function in Python on a list); both give the same doubles.
 
     Notes
     -----
     The gains are read by :meth:`update` as :meth:`load` left them (call it again after changing them).
     """
     def __init__(self, params, compiled: bool | None = None):
-        self.compiled = inner_kernel.JITABLE if compiled is None else bool(compiled)
-        self._kernel = inner_kernel.compiled(inner_kernel.rate_step) if self.compiled else inner_kernel.rate_step
-        self._s = self._array(rate_state_init())
+        self.compiled = False
+        self._s = rate_state_init()
+        self.set_compiled(inner_kernel.compiled_default() if compiled is None else compiled)
         self.load(params)
+
+    def set_compiled(self, on: bool) -> None:
+        """Run the compiled kernel on a numpy state (True) or its Python form on a list (False); the state is kept.
+
+        Parameters
+        ----------
+        on : bool
+            Compiled (requires numba).
+        """
+        self._kernel = inner_kernel.compiled(inner_kernel.rate_step) if on else inner_kernel.rate_step
+        s, g = [float(v) for v in self._s], getattr(self, "_g", None)
+        self.compiled = bool(on)
+        self._s = self._array(s)
+        if g is not None:
+            self._g = self._array([float(v) for v in g])
 
     def _array(self, values):
         """The kernel's container of ``values``: a float64 numpy array (compiled) or a list."""

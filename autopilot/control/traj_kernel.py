@@ -11,9 +11,13 @@ bit (tests/unit/test_traj_kernel.py).  Only ``+ - * /``, ``abs``, ``math.sqrt`` 
 """
 from __future__ import annotations
 
+import importlib.util
 import math
+import os
 
-from autopilot.control.inner_kernel import JITABLE
+#: True when numba is installed and ``SITL_NO_NUMBA`` is unset, empty or "0" (read at import; as
+#: :data:`autopilot.control.inner_kernel.JITABLE`).
+JITABLE = importlib.util.find_spec("numba") is not None and os.environ.get("SITL_NO_NUMBA", "") in ("", "0")
 
 _EPS = 1.1920929e-07
 _COMPILED: dict = {}

@@ -27,6 +27,7 @@ from autopilot.control.traj_math import (TrajLimits, braking_distance, max_speed
                                          max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints,
                                          z_speed_at_waypoint)
 from autopilot.control import traj_kernel
+from autopilot.control.inner_kernel import compiled_default
 from autopilot.control.traj_waypoints import L1_LINE_MIN_M, L1_TURN_MIN_M, internal_waypoints, l1_point
 from autopilot.control.velocity_smoothing import VelocitySmoothing
 
@@ -61,8 +62,9 @@ class Trajectory:
     #: False computes every step in full (the tests compare)
     rest_skip = True
     #: plan, synchronise and integrate the axes with the numba-compiled
-    #: :func:`~autopilot.control.traj_kernel.integrate_axes` (False: the same function in Python; the same doubles)
-    compiled = traj_kernel.JITABLE
+    #: :func:`~autopilot.control.traj_kernel.integrate_axes` (False: the same function in Python; the same doubles;
+    #: None: :func:`~autopilot.control.inner_kernel.compiled_default` at each step)
+    compiled = None
 
     def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
         self.axes = [VelocitySmoothing() for _ in range(3)]
@@ -339,7 +341,7 @@ class Trajectory:
         (a0.j, a0.a, a0.v, a0.x, a0._vel_sp, a0._local_time, a0._direction, a0._t1, a0._t2, a0._t3,
          a1.j, a1.a, a1.v, a1.x, a1._vel_sp, a1._local_time, a1._direction, a1._t1, a1._t2, a1._t3,
          a2.j, a2.a, a2.v, a2.x, a2._vel_sp, a2._local_time, a2._direction, a2._t1, a2._t2, a2._t3) = \
-            traj_kernel.kernel(self.compiled)(
+            traj_kernel.kernel(compiled_default() if self.compiled is None else self.compiled)(
                 a0.a, a0.v, a0.x, a0.max_jerk, a0.max_accel, a0.max_vel,
                 a1.a, a1.v, a1.x, a1.max_jerk, a1.max_accel, a1.max_vel,
                 a2.a, a2.v, a2.x, a2.max_jerk, a2.max_accel, a2.max_vel, v_sp[0], v_sp[1], v_sp[2], dt_s, stretch)
