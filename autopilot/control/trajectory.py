@@ -201,6 +201,8 @@ class Trajectory:
         if not (a0.max_vel >= 0.0 and isfinite(a0.max_jerk) and a1.max_vel >= 0.0 and isfinite(a1.max_jerk)
                 and a2.max_vel >= 0.0 and isfinite(a2.max_jerk)):
             return False
+        if len(pos_ned_m) == 3:                       # all(...) over the three, written out
+            return isfinite(dt_s) and isfinite(pos_ned_m[0]) and isfinite(pos_ned_m[1]) and isfinite(pos_ned_m[2])
         return isfinite(dt_s) and all(isfinite(v) for v in pos_ned_m)
 
     def _rest_step(self, target):
