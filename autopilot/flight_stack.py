@@ -684,12 +684,12 @@ class FlightStack:
         the mixer's unsaturated allocation, the thrust curve); a saturated allocation goes to
         :meth:`Mixer.allocate`, the attitude's rare cases and rate overrides run the controllers' methods.  The
         controllers follow :func:`~autopilot.control.inner_kernel.compiled_default` (compiled, or the Python forms
-        on a cold numba cache until the cache is warm and the default switched); the same values either way
+        while a shell keeps them there on a cold numba cache); the same values either way
         (tests/unit/test_inner_kernel.py, tests/unit/test_control_kernels_switch.py).
         """
         rate_sp = self._rate_override
         mixer, rc = self.mixer, self.rate
-        on = inner_kernel.compiled_default()     # compiled or Python kernels (a cold numba cache starts on Python)
+        on = inner_kernel.compiled_default()     # compiled or Python kernels (see inner_kernel.compiled_default)
         if rc.compiled is not on:
             rc.set_compiled(on)
             self.att.set_compiled(on)

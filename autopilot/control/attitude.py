@@ -75,8 +75,7 @@ class AttitudeControl:
             Compiled (requires numba).
         """
         self.compiled = bool(on)
-        self._kernel = inner_kernel.compiled(inner_kernel.attitude_rates) if self.compiled else \
-            inner_kernel.attitude_rates
+        self._kernel = None                    # looked up at the first update (a cold numba cache compiles it then)
 
     def __getstate__(self) -> dict:
         """Pickle without the kernel (rebuilt by ``__setstate__``)."""
@@ -87,8 +86,7 @@ class AttitudeControl:
     def __setstate__(self, state: dict) -> None:
         """Restore a pickled controller and look its kernel up again."""
         self.__dict__.update(state)
-        self._kernel = inner_kernel.compiled(inner_kernel.attitude_rates) if self.compiled else \
-            inner_kernel.attitude_rates
+        self._kernel = None
 
     def load(self, p) -> None:
         """Cache gains and rate limits from the parameters (call again when they change).
@@ -126,7 +124,11 @@ class AttitudeControl:
         :func:`~autopilot.control.inner_kernel.attitude_rates`; its rare cases (thrust axes almost opposite, a
         quaternion that cannot be normalised: ``ValueError``) run :meth:`update_python`.
         """
-        code, r0, r1, r2 = self._kernel(*q, *qd, yaw_rate_ff_rad_s, *self._gains)
+        k = self._kernel
+        if k is None:
+            k = self._kernel = (inner_kernel.compiled(inner_kernel.attitude_rates) if self.compiled
+                                else inner_kernel.attitude_rates)
+        code, r0, r1, r2 = k(*q, *qd, yaw_rate_ff_rad_s, *self._gains)
         if code == 0:
             return [r0, r1, r2]
         return self.update_python(q, qd, yaw_rate_ff_rad_s)

@@ -419,12 +419,13 @@ def cache_warm() -> bool:
 
 
 def compiled_default() -> bool:
-    """Whether the control kernels run compiled (decided at the first call; :func:`set_compiled_default` changes it).
+    """Whether the control kernels run compiled (:func:`set_compiled_default` changes it; initially :data:`JITABLE`).
 
-    True when numba is there and its disk cache holds the kernels; on a cold cache False: the controllers fly the
-    Python forms (the same doubles) instead of compiling about 6 s of CPU at start-up, until :func:`warm_up`
-    (e.g. in a child process) has filled the cache and :func:`set_compiled_default` switched them (the flight
-    stack's controllers follow at their next step).
+    As the EKF's kernel: compiled whenever numba is there (a cold disk cache compiles the kernels at their first
+    call: about 3.2 s of CPU for the fused inner step, the trajectory's and ``thrust_to_attitude``'s).  A vehicle
+    shell that must answer soon on a cold cache (:func:`cache_warm` False) sets False before the first step, runs
+    :func:`warm_up` in a child process and sets True when it is done: the controllers fly the Python forms (the
+    same doubles) meanwhile, and the flight stack's follow at their next step.
 
     Returns
     -------
@@ -432,7 +433,7 @@ def compiled_default() -> bool:
         The current default.
     """
     if not _DEFAULT:
-        _DEFAULT.append(JITABLE and cache_warm())
+        _DEFAULT.append(JITABLE)
     return _DEFAULT[0]
 
 

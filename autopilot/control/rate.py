@@ -82,7 +82,7 @@ class RateControl:
         on : bool
             Compiled (requires numba).
         """
-        self._kernel = inner_kernel.compiled(inner_kernel.rate_step) if on else inner_kernel.rate_step
+        self._kernel = None                    # looked up at the first update (a cold numba cache compiles it then)
         s, g = [float(v) for v in self._s], getattr(self, "_g", None)
         self.compiled = bool(on)
         self._s = self._array(s)
@@ -105,7 +105,7 @@ class RateControl:
     def __setstate__(self, state: dict) -> None:
         """Restore a pickled controller and look its kernel up again."""
         self.__dict__.update(state)
-        self._kernel = inner_kernel.compiled(inner_kernel.rate_step) if self.compiled else inner_kernel.rate_step
+        self._kernel = None
 
     @property
     def integral(self) -> list:
@@ -182,4 +182,7 @@ class RateControl:
         s0, s1, s2 = rate_sp_frd_rad_s
         p0, p1, p2 = sat_pos
         n0, n1, n2 = sat_neg
-        return list(self._kernel(self._s, self._g, r0, r1, r2, s0, s1, s2, dt_s, landed, p0, p1, p2, n0, n1, n2))
+        k = self._kernel
+        if k is None:
+            k = self._kernel = inner_kernel.compiled(inner_kernel.rate_step) if self.compiled else inner_kernel.rate_step
+        return list(k(self._s, self._g, r0, r1, r2, s0, s1, s2, dt_s, landed, p0, p1, p2, n0, n1, n2))
