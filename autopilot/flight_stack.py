@@ -17,7 +17,7 @@ from autopilot.calibration.correction import SensorCorrection
 from autopilot.calibration.routines import Calibrator, Tick
 from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
-from autopilot.control import inner_kernel
+from autopilot.control import inner_kernel, inner_step
 from autopilot.control.hover_thrust import HoverThrustEstimator
 from autopilot.control.manual import StickHoverThrust, acro_setpoint, stabilized_setpoint
 from autopilot.control.manual_altitude import AltitudeSticks, tilt_thrust
@@ -680,7 +680,7 @@ class FlightStack:
     def _inner_loops(self, dt, q, rate, q_sp, thrust, landed) -> None:
         """Attitude and rate control and allocation (every tick).
 
-        Without a rate override, one :func:`~autopilot.control.inner_kernel.inner_step` call (attitude, rate,
+        Without a rate override, one :func:`~autopilot.control.inner_step.inner_step` call (attitude, rate,
         the mixer's unsaturated allocation, the thrust curve); a saturated allocation goes to
         :meth:`Mixer.allocate`, the attitude's rare cases and rate overrides run the controllers' methods.  The
         controllers follow :func:`~autopilot.control.inner_kernel.compiled_default` (compiled, or the Python forms
@@ -711,7 +711,7 @@ class FlightStack:
             sp0, sp1, sp2 = self.sat_pos
             sn0, sn1, sn2 = self.sat_neg
             out = self._inner_out
-            (code, rs0, rs1, rs2, tq0, tq1, tq2, m0, m1, m2, m3) = inner_kernel.fused(rc.compiled)(
+            (code, rs0, rs1, rs2, tq0, tq1, tq2, m0, m1, m2, m3) = inner_step.fused(rc.compiled)(
                 w0, x0, y0, z0, dw, dx, dy, dz, self._yaw_ff, k0, k1, k2, l0, l1, l2, yaw_w, r0, r1, r2, dt,
                 landed and self.commander.mode != _OFFBOARD, sp0, sp1, sp2, sn0, sn1, sn2, rc._s, rc._g, thrust,
                 self._tick_params[3], self.battery.scale, self._inner_rows, self._thr_mdl_fac, out)

@@ -200,78 +200,6 @@ def rate_step(s, g, r0, r1, r2, s0, s1, s2, dt_s, landed, sp0, sp1, sp2, sn0, sn
     return o0, o1, o2
 
 
-def inner_step(w0, x0, y0, z0, dw, dx, dy, dz, yaw_rate_ff, k0, k1, k2, l0, l1, l2, yaw_w, r0, r1, r2, dt_s, landed,
-               sp0, sp1, sp2, sn0, sn1, sn2, s, g, thrust, bat_scale_en, bat_scale, rows, thr_mdl_fac, out):
-    """One control tick's attitude and rate control, the mixer's unsaturated allocation and the thrust curve.
-
-    ``FlightStack._inner_loops``: :func:`attitude_rates`, :func:`rate_step`, the battery scale
-    (``MC_BAT_SCALE_EN``), :meth:`Mixer.allocate <autopilot.mixer.Mixer.allocate>`'s exact path (every rotor's
-    ``roll * r + pitch * p + thrust * t + yaw * y`` within [0, 1]) and
-    :func:`~autopilot.control.thrust_curve.apply_thrust_curve`, in that order with their expressions.
-
-    Parameters
-    ----------
-    w0, x0, y0, z0, dw, dx, dy, dz, yaw_rate_ff, k0, k1, k2, l0, l1, l2, yaw_w : float
-        :func:`attitude_rates`' arguments.
-    r0, r1, r2, dt_s, landed, sp0, sp1, sp2, sn0, sn1, sn2, s, g : float, bool or array
-        :func:`rate_step`'s arguments except the setpoint (the attitude controller's output); ``s`` is updated.
-    thrust : float
-        Collective thrust, normalised.
-    bat_scale_en : bool
-        Scale torque and thrust by ``bat_scale``.
-    bat_scale : float
-        Battery scale (PX4 ``battery_status.scale``).
-    rows : 2-D array or sequence of (float, float, float, float)
-        Per rotor: roll, pitch, thrust, yaw coefficients of the allocation.
-    thr_mdl_fac : float
-        ``THR_MDL_FAC``.
-    out : array or list of float
-        Written: the motor commands, rotor order (code 0 only).
-
-    Returns
-    -------
-    tuple
-        ``(code, p, q, r, tq0, tq1, tq2, roll, pitch, yaw, thrust)``: the rate setpoint (rad/s), the rate
-        controller's torque, and the (battery-scaled) mixer inputs.  Code 0: done; 1: nothing was computed (an
-        attitude rare case: the caller runs the Python path); 2: the mixer's input is not finite or the allocation
-        saturates (the rate step is done: the caller allocates the returned inputs with ``Mixer.allocate``).
-    """
-    code, rs0, rs1, rs2 = attitude_rates(w0, x0, y0, z0, dw, dx, dy, dz, yaw_rate_ff, k0, k1, k2, l0, l1, l2, yaw_w)
-    if code != 0:
-        return 1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
-    tq0, tq1, tq2 = rate_step(s, g, r0, r1, r2, rs0, rs1, rs2, dt_s, landed, sp0, sp1, sp2, sn0, sn1, sn2)
-    t0, t1, t2, thr = tq0, tq1, tq2, thrust
-    if bat_scale_en:
-        t0, t1, t2, thr = t0 * bat_scale, t1 * bat_scale, t2 * bat_scale, thr * bat_scale
-    if not (t0 == t0 and t1 == t1 and t2 == t2 and thr == thr):
-        return 2, rs0, rs1, rs2, tq0, tq1, tq2, t0, t1, t2, thr
-    n = len(rows)
-    lo = hi = 0.0
-    for i in range(n):
-        row = rows[i]
-        v = t0 * row[0] + t1 * row[1] + thr * row[2] + t2 * row[3]
-        out[i] = v
-        if i == 0:
-            lo = hi = v
-        else:                       # min() and max() of the tuple: an item replaces only when < (>) the kept one
-            if v < lo:
-                lo = v
-            if v > hi:
-                hi = v
-    if not (lo >= 0.0 and hi <= 1.0):
-        return 2, rs0, rs1, rs2, tq0, tq1, tq2, t0, t1, t2, thr
-    fac = thr_mdl_fac
-    if 0.0 < fac <= 1.0:
-        b = 1.0 - fac
-        tmp1 = b / (2.0 * fac)
-        tmp2 = b * b / (4.0 * fac * fac)
-        for i in range(n):
-            m = out[i]
-            out[i] = -tmp1 + math.sqrt(tmp2 + m / fac) if m > 0.0 else (tmp1 - math.sqrt(tmp2 - m / fac) if m < 0.0
-                                                                         else 0.0)
-    return 0, rs0, rs1, rs2, tq0, tq1, tq2, t0, t1, t2, thr
-
-
 def thrust_attitude(t0, t1, t2, yaw_sp_rad, two):
     """:func:`~autopilot.control.position.thrust_to_attitude`'s arithmetic (PX4 ``bodyzToAttitude``) on scalars.
 
@@ -322,42 +250,6 @@ def thrust_attitude(t0, t1, t2, yaw_sp_rad, two):
     return q0, q1, q2, q3, mag
 
 
-def fused(compiled: bool):
-    """:func:`inner_step`, numba-compiled (built once per process, cached on disk) or as it is.
-
-    Parameters
-    ----------
-    compiled : bool
-        True: the compiled form (float64 arrays for ``s``, ``g``, ``rows`` (C-contiguous 2-D) and ``out``);
-        False: the Python function (lists and tuples).
-
-    Returns
-    -------
-    callable
-        The kernel.
-
-    Raises
-    ------
-    RuntimeError
-        ``compiled`` without numba.
-    """
-    if not compiled:
-        return inner_step
-    f = _COMPILED.get("inner_step")
-    if f is None:
-        if not JITABLE:
-            raise RuntimeError("the inner-loop kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
-        from numba import njit, types
-        from numba.extending import register_jitable
-        register_jitable(attitude_rates)
-        register_jitable(rate_step)
-        f8, b1, arr = types.float64, types.boolean, types.float64[::1]
-        sig = types.Tuple([types.int64] + [f8] * 10)(*([f8] * 20), b1, *([b1] * 6), arr, arr, f8, b1, f8,
-                                                     types.float64[:, ::1], f8, arr)
-        f = _COMPILED["inner_step"] = njit(sig, cache=True)(inner_step)
-    return f
-
-
 def compiled(fn):
     """The numba-compiled version of :func:`attitude_rates`, :func:`rate_step` or :func:`thrust_attitude` (built once).
 
@@ -396,36 +288,15 @@ def compiled(fn):
     return f
 
 
-def _kernel_functions() -> tuple:
-    from autopilot.control import traj_kernel        # (traj_kernel does not import this module)
-    return attitude_rates, rate_step, thrust_attitude, inner_step, traj_kernel.integrate_axes
-
-
-def cache_warm() -> bool:
-    """True when numba's on-disk index of every control kernel exists (a previous run compiled them).
-
-    Returns
-    -------
-    bool
-        False on a cold cache, without numba, or when this numba's cache internals are not the known ones.
-    """
-    if not JITABLE:
-        return False
-    from numba import njit
-    try:
-        return all(os.path.exists(njit(cache=True)(fn)._cache._cache_file._index_path) for fn in _kernel_functions())
-    except AttributeError:
-        return False
-
-
 def compiled_default() -> bool:
     """Whether the control kernels run compiled (:func:`set_compiled_default` changes it; initially :data:`JITABLE`).
 
     As the EKF's kernel: compiled whenever numba is there (a cold disk cache compiles the kernels at their first
     call: about 3.2 s of CPU for the fused inner step, the trajectory's and ``thrust_to_attitude``'s).  A vehicle
-    shell that must answer soon on a cold cache (:func:`cache_warm` False) sets False before the first step, runs
-    :func:`warm_up` in a child process and sets True when it is done: the controllers fly the Python forms (the
-    same doubles) meanwhile, and the flight stack's follow at their next step.
+    shell that must answer soon on a cold cache (:func:`~autopilot.control.inner_step.cache_warm` False) sets
+    False before the first step, runs :func:`~autopilot.control.inner_step.warm_up` in a child process and sets
+    True when it is done: the controllers fly the Python forms (the same doubles) meanwhile, and the flight
+    stack's follow at their next step.
 
     Returns
     -------
@@ -446,18 +317,3 @@ def set_compiled_default(on: bool) -> None:
         Use the compiled kernels (ignored without numba).
     """
     _DEFAULT[:] = [bool(on) and JITABLE]
-
-
-def warm_up() -> None:
-    """Compile every control kernel (or load it from numba's disk cache), filling the cache for later starts.
-
-    Raises
-    ------
-    RuntimeError
-        numba is not installed.
-    """
-    from autopilot.control import traj_kernel
-    for fn in (attitude_rates, rate_step, thrust_attitude):
-        compiled(fn)
-    fused(True)
-    traj_kernel.kernel(True)

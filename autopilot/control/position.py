@@ -302,7 +302,7 @@ def thrust_to_attitude(thr_ned, yaw_sp_rad: float):
     PX4 ``ControlMath::bodyzToAttitude``: body z is opposite the thrust vector, body x is the yaw
     direction projected on the plane normal to body z.  The arithmetic is
     :func:`~autopilot.control.inner_kernel.thrust_attitude` (numba-compiled when
-    :func:`~autopilot.control.inner_kernel.compiled_default`; the same doubles as :func:`thrust_to_attitude_python`).
+    :func:`~autopilot.control.inner_kernel.compiled_default`; the same doubles as the former Python body, kept by the tests).
 
     Parameters
     ----------
@@ -322,59 +322,3 @@ def thrust_to_attitude(thr_ned, yaw_sp_rad: float):
          else inner_kernel.thrust_attitude)
     w, x, y, z, mag = k(thr_ned[0], thr_ned[1], thr_ned[2], yaw_sp_rad, 2.0)
     return (w, x, y, z), mag
-
-
-def thrust_to_attitude_python(thr_ned, yaw_sp_rad: float):
-    """:func:`thrust_to_attitude` in plain Python (the former body: the reference of its tests).
-
-    PX4 ``ControlMath::bodyzToAttitude``: body z is opposite the thrust vector, body x is the yaw
-    direction projected on the plane normal to body z.
-
-    Parameters
-    ----------
-    thr_ned : sequence of 3 float
-        Thrust vector, NED, normalised (as returned by :meth:`PositionControl.update`).
-    yaw_sp_rad : float
-        Yaw setpoint, rad, clockwise from north.
-
-    Returns
-    -------
-    q_wxyz : tuple of 4 float
-        Attitude setpoint ``(w, x, y, z)``, body FRD -> NED, ``w >= 0``.
-    thrust : float
-        Collective thrust, normalised (``|thr_ned|``).
-    """
-    # the vectors as plain floats (the same expressions as with tuples: bz = m?2, bx = m?0, by = m?1, yc = y?)
-    t0, t1, t2 = thr_ned[0], thr_ned[1], thr_ned[2]
-    mag = math.sqrt(t0 ** 2 + t1 ** 2 + t2 ** 2)
-    if mag > 1e-6:
-        m02, m12, m22 = -t0 / mag, -t1 / mag, -t2 / mag
-    else:
-        m02, m12, m22 = 0.0, 0.0, 1.0
-    y0, y1, y2 = -math.sin(yaw_sp_rad), math.cos(yaw_sp_rad), 0.0
-    m00, m10, m20 = y1 * m22 - y2 * m12, y2 * m02 - y0 * m22, y0 * m12 - y1 * m02
-    if m22 < 0:
-        m00, m10, m20 = -m00, -m10, -m20
-    n = math.sqrt(m00 ** 2 + m10 ** 2 + m20 ** 2)
-    if n < 1e-6:
-        m00, m10, m20 = 0.0, 0.0, 1.0
-    else:
-        m00, m10, m20 = m00 / n, m10 / n, m20 / n
-    # rotation matrix with columns bx, by = bz x bx, bz -> quaternion
-    m01, m11, m21 = m12 * m20 - m22 * m10, m22 * m00 - m02 * m20, m02 * m10 - m12 * m00
-    tr = m00 + m11 + m22
-    if tr > 0:
-        s = math.sqrt(tr + 1.0) * 2
-        q = (0.25 * s, (m21 - m12) / s, (m02 - m20) / s, (m10 - m01) / s)
-    elif m00 > m11 and m00 > m22:
-        s = math.sqrt(1.0 + m00 - m11 - m22) * 2
-        q = ((m21 - m12) / s, 0.25 * s, (m01 + m10) / s, (m02 + m20) / s)
-    elif m11 > m22:
-        s = math.sqrt(1.0 + m11 - m00 - m22) * 2
-        q = ((m02 - m20) / s, (m01 + m10) / s, 0.25 * s, (m12 + m21) / s)
-    else:
-        s = math.sqrt(1.0 + m22 - m00 - m11) * 2
-        q = ((m10 - m01) / s, (m02 + m20) / s, (m12 + m21) / s, 0.25 * s)
-    if q[0] < 0:
-        q = (-q[0], -q[1], -q[2], -q[3])
-    return q, mag
