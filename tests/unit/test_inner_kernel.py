@@ -75,6 +75,18 @@ class _RefRate:
         return out
 
 
+@pytest.mark.skipif(not inner_kernel.JITABLE, reason="numba is not installed")
+def test_compiled_power_with_a_run_time_exponent_is_cpythons():
+    """The kernels' ``x ** two`` (two = 2.0 read at run time) compiles to libm pow as CPython's ``x ** 2``."""
+    from numba import njit
+    f = njit(lambda x, two: x ** two)
+    rng = random.Random(5)
+    xs = [rng.uniform(-3.0, 3.0) for _ in range(20000)]
+    differ = [x for x in xs if (x ** 2).hex() != (x * x).hex()]
+    print(f"\n[pow] libm pow(x, 2) != x * x for {len(differ)} of {len(xs)} arguments")
+    assert all(f(x, 2.0).hex() == (x ** 2).hex() for x in xs)
+
+
 def test_pow_of_two_is_libm_pow_in_both_forms():
     """CPython's x ** 2 is libm pow(x, 2.0), which here is not always x * x; the kernels keep pow."""
     xs = [-0.8843031552730771, 2.817595433862767, -0.39232638741312, 1.490421338571168]
