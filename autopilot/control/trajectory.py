@@ -26,6 +26,8 @@ import math
 from autopilot.control.traj_math import (TrajLimits, braking_distance, max_speed_from_distance,
                                          max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints,
                                          z_speed_at_waypoint)
+from autopilot.control import traj_kernel
+from autopilot.control.inner_kernel import compiled_default
 from autopilot.control.traj_waypoints import L1_LINE_MIN_M, L1_TURN_MIN_M, internal_waypoints, l1_point
 from autopilot.control.velocity_smoothing import VelocitySmoothing
 
@@ -59,6 +61,10 @@ class Trajectory:
     #: skip the computation of a step that provably keeps the reference at rest on its target (see _rest_step);
     #: False computes every step in full (the tests compare)
     rest_skip = True
+    #: plan, synchronise and integrate the axes with the numba-compiled
+    #: :func:`~autopilot.control.traj_kernel.integrate_axes` (False: the same function in Python; the same doubles;
+    #: None: :func:`~autopilot.control.inner_kernel.compiled_default` at each step)
+    compiled = None
 
     def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
         self.axes = [VelocitySmoothing() for _ in range(3)]
@@ -190,10 +196,14 @@ class Trajectory:
 
     def _rest_step_is_identity(self, pos_ned_m, dt_s: float) -> bool:
         """The full step from rest would plan nothing (velocity limits >= 0, finite jerk) and integrate a finite time."""
-        for ax in self.axes:
-            if not (ax.max_vel >= 0.0 and math.isfinite(ax.max_jerk)):
-                return False
-        return math.isfinite(dt_s) and all(math.isfinite(v) for v in pos_ned_m)
+        a0, a1, a2 = self.axes
+        isfinite = math.isfinite
+        if not (a0.max_vel >= 0.0 and isfinite(a0.max_jerk) and a1.max_vel >= 0.0 and isfinite(a1.max_jerk)
+                and a2.max_vel >= 0.0 and isfinite(a2.max_jerk)):
+            return False
+        if len(pos_ned_m) == 3:                       # all(...) over the three, written out
+            return isfinite(dt_s) and isfinite(pos_ned_m[0]) and isfinite(pos_ned_m[1]) and isfinite(pos_ned_m[2])
+        return isfinite(dt_s) and all(isfinite(v) for v in pos_ned_m)
 
     def _rest_step(self, target):
         """What :meth:`update` computes for a single-target step that starts at rest on the target it held last step.
@@ -203,12 +213,18 @@ class Trajectory:
         the reference onto the target: only the bookkeeping remains, the same values the full step writes
         (``tests/unit/test_trajectory_rest.py`` compares both).
         """
-        for ax in self.axes:
-            ax._vel_sp = max(-ax.max_vel, min(ax.max_vel, 0.0))
+        for ax, t in zip(self.axes, target):
+            mv = ax.max_vel                           # max(-mv, min(mv, 0.0)) as conditionals (the same picks)
+            m = 0.0 if 0.0 < mv else mv
+            ax._vel_sp = m if m > -mv else -mv
             ax._local_time = 0.0
             ax._direction = 0
             ax._t1 = ax._t2 = ax._t3 = 0.0
-        self.reset(target)              # as the arrival check does (zero signs, unsmoothed velocity, braking)
+            # self.reset(target) per axis, written out: VelocitySmoothing.reset(0.0, 0.0, t)
+            ax.j, ax.a, ax.v, ax.x = 0.0, 0.0, 0.0, float(t)
+            ax._init = (0.0, 0.0, ax.x)
+        self.unsmoothed_vel = [0.0, 0.0, 0.0]     # the rest of reset (zero signs, unsmoothed velocity, braking)
+        self.emergency_braking = False
         a0, a1, a2 = self.axes
         return (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
 
@@ -312,9 +328,11 @@ class Trajectory:
     def _integrate(self, pos_ned_m, v_sp, dt_s: float, lim: TrajLimits) -> None:
         """PX4 ``_generateTrajectory``: plan each axis, synchronise, integrate (xy clock stretched by the lag).
 
-        :func:`~autopilot.control.velocity_smoothing.time_synchronization` is written out inline.
+        The axes' ``update_durations``, :func:`~autopilot.control.velocity_smoothing.time_synchronization` and
+        ``update_traj`` are :func:`~autopilot.control.traj_kernel.integrate_axes` (one call for the three axes).
         """
         a0, a1, a2 = self.axes
+        init = (a0.a, a0.v, a0.x), (a1.a, a1.v, a1.x), (a2.a, a2.v, a2.x)     # each axis's plan starts here
         dx, dy = a0.x - pos_ned_m[0], a1.x - pos_ned_m[1]
         stretch = 1.0
         err_max = lim.err_max_xy_m
@@ -322,26 +340,11 @@ class Trajectory:
             r = math.hypot(dx, dy) / err_max
             r = r if r < 1.0 else 1.0
             stretch = 1.0 - (r if r > 0.0 else 0.0)
-        a0.update_durations(v_sp[0])
-        a1.update_durations(v_sp[1])
-        a2.update_durations(v_sp[2])
-        t0 = a0._t1 + a0._t2 + a0._t3
-        t1 = a1._t1 + a1._t2 + a1._t3
-        t2 = a2._t1 + a2._t2 + a2._t3
-        desired, longest = 0.0, 0
-        if t0 > desired:
-            desired, longest = t0, 0
-        if t1 > desired:
-            desired, longest = t1, 1
-        if t2 > desired:
-            desired, longest = t2, 2
-        if desired > _EPS:
-            if longest != 0 and t0 < desired:
-                a0.update_durations_given_total_time(desired)
-            if longest != 1 and t1 < desired:
-                a1.update_durations_given_total_time(desired)
-            if longest != 2 and t2 < desired:
-                a2.update_durations_given_total_time(desired)
-        a0.update_traj(dt_s, stretch)
-        a1.update_traj(dt_s, stretch)
-        a2.update_traj(dt_s, 1.0)
+        (a0.j, a0.a, a0.v, a0.x, a0._vel_sp, a0._local_time, a0._direction, a0._t1, a0._t2, a0._t3,
+         a1.j, a1.a, a1.v, a1.x, a1._vel_sp, a1._local_time, a1._direction, a1._t1, a1._t2, a1._t3,
+         a2.j, a2.a, a2.v, a2.x, a2._vel_sp, a2._local_time, a2._direction, a2._t1, a2._t2, a2._t3) = \
+            traj_kernel.kernel(compiled_default() if self.compiled is None else self.compiled)(
+                a0.a, a0.v, a0.x, a0.max_jerk, a0.max_accel, a0.max_vel,
+                a1.a, a1.v, a1.x, a1.max_jerk, a1.max_accel, a1.max_vel,
+                a2.a, a2.v, a2.x, a2.max_jerk, a2.max_accel, a2.max_vel, v_sp[0], v_sp[1], v_sp[2], dt_s, stretch)
+        a0._init, a1._init, a2._init = init
