@@ -42,7 +42,7 @@ from . import plant_kernel as K
 from . import plant_step
 from .airframe import Airframe
 from .dynamics_views import DynamicsViews
-from .plant_jit import compiled_functions, compiled_steps, numba_default
+from .plant_jit import compiled_functions, compiled_steps, entry_point, numba_default
 
 IDX_POS, IDX_VEL, IDX_Q, IDX_RATE, IDX_ROTOR = 0, 3, 6, 10, 13
 
@@ -131,19 +131,22 @@ class Dynamics(DynamicsViews):
         if self.compiled:
             self._rk4, self._spec = compiled_functions()
             self._rk4n = compiled_steps()
-            arr = np.array
-            self._P, self._ROT, self._FEET = arr(P), arr(rot), arr(flat_feet)
-            self._W = np.zeros(wsize)
+            # one packed array (plant_step.rk4_period): parameters, rotors, contact points, anchors, work, output
+            m = self.n_feet + self.n
+            head, b = plant_step.pack_sections((len(P), len(rot), len(flat_feet), 2 * m, m, wsize,
+                                                plant_step.OUT_SIZE))
+            S = self._S = np.zeros(int(head[-1]))
+            S[:plant_step.S_HEADER] = head
+            S[b[0][0]:b[0][1]], S[b[1][0]:b[1][1]], S[b[2][0]:b[2][1]] = P, rot, flat_feet
+            self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, self._OUT = [S[i:j] for i, j in b]
             self._xn = np.zeros(13 + self.n)
-            self._OUT = np.zeros(plant_step.OUT_SIZE)
         else:
             self._rk4, self._spec = plant_step.rk4_step, plant_step.specific_force
             self._rk4n = plant_step.rk4_steps
             self._P, self._ROT, self._FEET = P, rot, flat_feet
             self._W = [0.0] * wsize
             self._OUT = [0.0] * plant_step.OUT_SIZE
-        self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH) of the compiled path
-        self._last_row = None             # (x list, copy of it, XS) returned by the last compiled step_n
+        self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH, XS's last row, entry point): the compiled path
         self._sf_cache = None             # (x, copy of x, wind, specific force) from the last step_n
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
@@ -165,8 +168,9 @@ class Dynamics(DynamicsViews):
     def reset_contacts(self) -> None:
         """Forget the contact anchors and the touchdown (e.g. after moving the vehicle by hand)."""
         m = self.n_feet + self.n
-        if self.compiled:
-            self._AN, self._ACT = np.zeros(2 * m), np.zeros(m)
+        if self.compiled:                  # views into the packed array: zeroed in place
+            self._AN[:] = 0.0
+            self._ACT[:] = 0.0
         else:
             self._AN, self._ACT = [0.0] * (2 * m), [0.0] * m
         self._sf_cache = None
@@ -274,31 +278,21 @@ class Dynamics(DynamicsViews):
         rotor_power_w : float
             :meth:`rotor_power_w` of ``x_next``, W.
         """
-        out = self._OUT
         if self.compiled:
             bufs = self._steps_buf.get(n_steps)
             if bufs is None:
-                bufs = self._steps_buf[n_steps] = (np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps),
-                                                   np.zeros(self.n))
-            xs, touch, cb = bufs
-            last = self._last_row          # (list, its copy, buffer) of the previous call's result
-            if last is not None and last[0] is x and last[2] is xs and x == last[1]:
-                from_last = 1              # x is the buffer's last row, unchanged: the kernel copies it in
-            else:
-                from_last = 0
-                xs[0] = x
-            cb[:] = omega_cmd
-            self._rk4n(xs, cb, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
-                       self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, touch, out, from_last)
-            o = out.tolist()
-            xn = xs[n_steps].tolist()
+                bufs = self._period_buffers(n_steps)
+            xs, touch, last, ep = bufs
+            ep(xs, tuple(x), tuple(omega_cmd), wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._S, touch)
+            o = self._OUT.tolist()
+            xn = last.tolist()
             xc = xn.copy()
-            self._last_row = (xn, xc, xs)
         else:
+            out = self._OUT
             m = 13 + self.n
             xs = [x] + [[0.0] * m for _ in range(n_steps)]
             touch = [0.0] * n_steps
-            self._rk4n(xs, omega_cmd, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._P, self._ROT,
+            self._rk4n(xs, x, omega_cmd, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._P, self._ROT,
                        self._FEET, self._AN, self._ACT, self._W, touch, out)
             o = out
             xn = xs[n_steps]
@@ -312,6 +306,15 @@ class Dynamics(DynamicsViews):
         rows[0] = x
         contacts = [self._contact(rows[i], rows[i + 1], touch[i]) for i in range(n_steps)]
         return xn, contacts, o[plant_step.OUT_POWER]
+
+    def _period_buffers(self, n_steps: int) -> tuple:
+        """The compiled step_n's buffers for ``n_steps`` sub-steps and the entry point of its kernel
+        (:func:`sitl.plant_jit.entry_point`: every call passes these very types)."""
+        xs, touch = np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps)
+        x0, cmd = (0.0,) * (13 + self.n), (0.0,) * self.n
+        ep = entry_point(self._rk4n, (xs, x0, cmd, 0.0, 0.0, 0.0, 0.001, n_steps, self._S, touch))
+        bufs = self._steps_buf[n_steps] = (xs, touch, xs[n_steps], ep)
+        return bufs
 
     def _contact(self, x, xn, touch):
         """The contact bookkeeping of one step from ``x`` to ``xn`` (:meth:`step`'s second result)."""

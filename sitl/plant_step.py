@@ -183,16 +183,18 @@ def specific_force(x, wind_n, wind_e, wind_d, P, ROT, FEET, AN, ACT, W):
     deriv(x, 0, W, W_SUM, wind_n, wind_e, wind_d, P, FEET, AN, ACT, W_K)
 
 
-def rk4_steps(XS, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT, from_last=0):
+@_jitable
+def rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT):
     """``n_steps`` RK4 steps (:func:`rk4_step`) with the commands and the wind held, then the accelerometer
     truth (:func:`specific_force`) and the rotor power at the final state: one control period in one call.
 
     Parameters
     ----------
-    XS : rows of float arrays, n_steps + 1 rows of 13 + n
-        Row 0: the state now (read; with ``from_last`` copied from row ``n_steps`` first); row k: the state
-        after sub-step k (written).
-    cmd : float array, n
+    XS : rows of float arrays, n_steps + 1 rows of at least 13 + n
+        Row 0: the state now (written here from ``x0``); row k: the state after sub-step k (written).
+    x0 : sequence of 13 + n float
+        The state now (module docstring of :mod:`sitl.dynamics`).
+    cmd : sequence of n float
         Rotor speed setpoints, rad/s.
     wind_n, wind_e, wind_d : float
         Wind velocity, NED, m/s.
@@ -206,14 +208,10 @@ def rk4_steps(XS, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, AC
         Output: contact points touching the ground after each sub-step.
     OUT : float array, :data:`OUT_SIZE`
         Output: see :data:`OUT_TOUCH` (the layout).
-    from_last : int
-        1: the state now is the previous call's last row (copied to row 0 here, which saves the caller
-        marshalling it in); 0: row 0 holds it already.
     """
-    if from_last:
-        x0, xl = XS[0], XS[n_steps]
-        for j in range(len(x0)):
-            x0[j] = xl[j]
+    r0 = XS[0]
+    for j in range(len(x0)):
+        r0[j] = x0[j]
     touched = 0.0
     for k in range(n_steps):
         t = rk4_step(XS[k], cmd, wind_n, wind_e, wind_d, dt, P, ROT, FEET, AN, ACT, W, XS[k + 1])
@@ -231,3 +229,52 @@ def rk4_steps(XS, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, AC
     OUT[OUT_SF + 1] = W[W_K + 14]
     OUT[OUT_SF + 2] = W[W_K + 15]
     OUT[OUT_POWER] = power
+
+
+#: header of the packed array of :func:`rk4_period`: the start of each section, then the end
+S_P, S_ROT, S_FEET, S_AN, S_ACT, S_W, S_OUT, S_END = 0, 1, 2, 3, 4, 5, 6, 7
+S_HEADER = 8
+
+
+def pack_sections(sizes) -> tuple[list, list]:
+    """The header and the section bounds of a packed array for :func:`rk4_period`.
+
+    Parameters
+    ----------
+    sizes : sequence of 7 int
+        Lengths of the ``P``, ``ROT``, ``FEET``, ``AN``, ``ACT``, ``W`` and ``OUT`` sections.
+
+    Returns
+    -------
+    header : list of 8 float
+        The start of each section (index into the packed array), then its total length.
+    bounds : list of 7 (int, int)
+        ``(start, stop)`` of each section.
+    """
+    starts, o = [], S_HEADER
+    for k in sizes:
+        starts.append(o)
+        o += k
+    return [float(v) for v in starts + [o]], [(a, a + k) for a, k in zip(starts, sizes)]
+
+
+def rk4_period(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH):
+    """:func:`rk4_steps` with its parameter, state and output arrays packed into one array ``S`` (compiled
+    path only): each array argument of a compiled call costs its unboxing, and the call is once per control
+    period.
+
+    Parameters
+    ----------
+    XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, TOUCH
+        As :func:`rk4_steps`.
+    S : float array
+        The header (:func:`pack_sections`), then ``P``, ``ROT``, ``FEET``, ``AN``, ``ACT``, ``W`` and ``OUT``.
+    """
+    P = S[int(S[S_P]):int(S[S_ROT])]
+    ROT = S[int(S[S_ROT]):int(S[S_FEET])]
+    FEET = S[int(S[S_FEET]):int(S[S_AN])]
+    AN = S[int(S[S_AN]):int(S[S_ACT])]
+    ACT = S[int(S[S_ACT]):int(S[S_W])]
+    W = S[int(S[S_W]):int(S[S_OUT])]
+    OUT = S[int(S[S_OUT]):int(S[S_END])]
+    rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT)
