@@ -10,7 +10,9 @@ so the same seed gives the same flight bit for bit.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
+
 import numpy as np
 
 from autopilot.frames import euler_to_quat, ned_to_lla, quat_from_axis_angle, quat_mul, quat_normalize, quat_yaw
@@ -23,10 +25,14 @@ from .environment import Noise, Wind
 from .faults import FaultKind, MotorFault
 from . import sensor_imu, sensor_kernel
 from .sensor_models import round_fixed
+from .records import builder
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
 from .sim_config import SimConfig  # noqa: F401  (re-exported: sitl.lockstep.SimConfig)
 
+
+_sensor_frame, _vehicle_state = builder(SensorFrame), builder(VehicleState)
+_NO_ACCEL = {f.name: f.default for f in dataclasses.fields(VehicleState)}["accel_ned_m_s2"]   # its default
 
 #: No-load current of one motor and its ESC while spinning, A (a 2212-class motor on a 4S pack).
 ESC_NO_LOAD_CURRENT_A = 0.5
@@ -144,7 +150,8 @@ class Simulation:
         """
         x = self.x
         vel = self.dyn.vel_ned(x)
-        return VehicleState(self.t_us, (x[0], x[1], x[2]), vel, (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]))
+        return _vehicle_state(self.t_us, (x[0], x[1], x[2]), vel, (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]),
+                              _NO_ACCEL)
 
     def ground_truth(self) -> GroundTruth:
         """The true state now with its geodetic position, ground contact and crash flags (HIL_STATE_QUATERNION).
@@ -174,18 +181,32 @@ class Simulation:
         """
         x, t = self.x, self.t_us
         s = self.sensors
-        acc = self.dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
-        vib = s.vibration                                           # compiled: IMU + ESC values in one call
-        fused = sensor_imu.imu_esc(s, t, acc, tuple(x[10:]), self._esc_k(), ESC_NO_LOAD_CURRENT_A, self._esc_w_idle) \
-            if self.dyn.compiled and vib is not None and vib.compiled else None
-        # rotor speeds: the IMU's vibration (the fused call's sample is this very sample)
-        imu = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]) if fused is None else fused[0]
-        pos = (x[0], x[1], x[2])
-        gps = s.gps(t, pos, self.dyn.vel_ned(x) if s.gps_due(t) else None)
-        baro = s.baro(t, pos)
-        mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos)
-        return SensorFrame(t, imu, gps, baro, mag, self.esc_telemetry() if fused is None else
-                           self._esc_sample(x[13:], fused[1], fused[2]))
+        dyn = self.dyn
+        acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
+        vib = s.vibration
+        if dyn.compiled and vib is not None and vib.compiled:     # IMU + ESC in one compiled call
+            v = self.voltage_v                                      # _esc_k(), inlined (max(v, 1.0) written out)
+            imu, esc = sensor_imu.imu_esc(s, t, acc, x, self._esc_kmn / (0.7 * (1.0 if 1.0 > v else v)),
+                                          ESC_NO_LOAD_CURRENT_A, self._esc_w_idle)
+        else:
+            # rotor speeds: the IMU's vibration
+            imu, esc = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]), None
+        # the GPS, baro and mag samples: their methods' own tests of whether anything is due, inlined
+        q = s._gps_queue
+        if t >= s._next_gps or (q and t - q[0].t_us >= s.gps_delay_us):
+            pos = (x[0], x[1], x[2])
+            gps = s.gps(t, pos, dyn.vel_ned(x) if t >= s._next_gps else None)
+        else:
+            pos, gps = None, None
+        if t >= s._next_baro:
+            baro = s.baro(t, pos or (x[0], x[1], x[2]))
+        else:
+            baro = None
+        if t >= s._next_mag:
+            mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos or (x[0], x[1], x[2]))
+        else:
+            mag = None
+        return _sensor_frame(t, imu, gps, baro, mag, self.esc_telemetry() if esc is None else esc)
 
     def esc_telemetry(self) -> EscSample:
         """ESC telemetry now: each rotor's speed and the current its ESC draws.

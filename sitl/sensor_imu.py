@@ -12,9 +12,14 @@ from __future__ import annotations
 
 import numpy as np
 
-from autopilot.messages import ImuSample
+from autopilot.messages import EscSample, ImuSample
 
 from . import sensor_kernel as SK
+from .plant_jit import entry_point
+from .records import builder
+from .sensor_models import round_fixed
+
+_imu_sample, _esc_sample = builder(ImuSample), builder(EscSample)
 
 
 def setup(sensors) -> None:
@@ -49,8 +54,10 @@ def setup(sensors) -> None:
     s._imu_kernel = SK.compiled(SK.imu_vib_sample)
     s._imu_esc_kernel = SK.compiled(SK.imu_esc_sample)
     s._imu_key = None
-    Fs, Zs = F.copy(), Z.copy()              # the fused kernel of the simulator's step, compiled now; the IMU-only
-    s._imu_esc_kernel(0.0, 0.0, 0.0, (0.0,) * (3 + n), np.zeros(12), 0, Fs, Zs, 0.0, 0.0, 1.0, np.zeros(6 + 3 * n))
+    # the fused kernel of the simulator's step, compiled (or loaded) now, called through its entry point (every
+    # call passes these types: sitl.plant_jit.entry_point); the IMU-only kernel compiles at its first call
+    s._imu_esc_ep = entry_point(s._imu_esc_kernel, (0.0, 0.0, 0.0, (0.0,) * (3 + n), np.zeros(12), 0, F, Z, 0.0, 0.0,
+                                                    1.0, s._imu_out))
 
 
 def _coeffs(s, c) -> None:
@@ -93,8 +100,8 @@ def imu_compiled(sensors, t_us: int, accel_frd, gyro_frd, rotor_rad_s, c) -> Imu
     return sample if s.offsets is None else s.offsets.imu(sample)
 
 
-def imu_esc(sensors, t_us: int, accel_frd, rates_rotors, k: float, i0: float, w_idle: float):
-    """The IMU sample (as :func:`imu_compiled`) and the ESC telemetry values in one compiled call.
+def imu_esc(sensors, t_us: int, accel_frd, x, k: float, i0: float, w_idle: float):
+    """The IMU sample (as :func:`imu_compiled`) and the ESC telemetry in one compiled call.
 
     Parameters
     ----------
@@ -104,30 +111,42 @@ def imu_esc(sensors, t_us: int, accel_frd, rates_rotors, k: float, i0: float, w_
         Current simulation time, us.
     accel_frd : sequence of 3 float
         True specific force, body FRD, m/s^2.
-    rates_rotors : tuple of 3 + n float
-        True body rate (FRD, rad/s), then the rotor speeds (rad/s): the state's ``x[10:]``.
+    x : list of 13 + n float
+        The plant's state (:mod:`sitl.dynamics`): its body rates (FRD, rad/s) and rotor speeds (rad/s) are read.
     k, i0, w_idle : float
         The ESC current model's constants (:func:`sitl.sensor_kernel.esc_values`).
 
     Returns
     -------
     imu : ImuSample
-    esc : list of 3 n float
-        :func:`sitl.sensor_kernel.esc_values`' output (rounded speeds, rounded currents, unrounded currents).
-    slow : int
-        Number of ESC values left unrounded (round them with ``round``).
+    esc : EscSample
+        ``t_us``; the rotor speeds to 0.1 rad/s and the ESC currents to 0.01 A (as ``round`` rounds them).
     """
     s = sensors
-    c = s.imu_coeffs()
+    c = s._imu_coeffs
+    if c[0] is not s.p or c[1] != s.dt_imu:          # Sensors.imu_coeffs' test, inlined
+        c = s.imu_coeffs()
     if s._imu_key is not c:
         _coeffs(s, c)
-    nz, ni = s.noise.take_array(12)
+    noise = s.noise                                  # Noise.take_array(12), inlined
+    ni = noise._i
+    if ni + 12 <= len(noise._buf):
+        noise._i = ni + 12
+        nz = noise._arr
+    else:
+        nz, ni = noise.take_array(12)
     out = s._imu_out
-    slow = s._imu_esc_kernel(accel_frd[0], accel_frd[1], accel_frd[2], rates_rotors, nz, ni, s._imu_F, s._imu_Z,
-                             k, i0, w_idle, out)
+    R = tuple(x[10:])
+    slow = s._imu_esc_ep(accel_frd[0], accel_frd[1], accel_frd[2], R, nz, ni, s._imu_F, s._imu_Z, k, i0, w_idle, out)
     v = out.tolist()
-    sample = ImuSample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
-    return (sample if s.offsets is None else s.offsets.imu(sample)), v[6:], slow
+    sample = _imu_sample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
+    if s.offsets is not None:
+        sample = s.offsets.imu(sample)
+    n = len(R) - 3
+    if slow:                                         # a value near a rounding tie: round() decides
+        return sample, _esc_sample(t_us, tuple([round_fixed(w, 1, 10.0) for w in R[3:]]),
+                                 tuple([round_fixed(c, 2, 100.0) for c in v[6 + 2 * n:6 + 3 * n]]))
+    return sample, _esc_sample(t_us, tuple(v[6:6 + n]), tuple(v[6 + n:6 + 2 * n]))
 
 
 __all__ = ["imu_compiled", "imu_esc", "setup"]

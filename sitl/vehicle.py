@@ -21,6 +21,9 @@ from autopilot.stack_io import FlightStatus, StackInput
 
 from .faults import FaultSchedule
 from .lockstep import SimConfig, Simulation
+from .records import builder
+
+_stack_input = builder(StackInput)
 
 
 class Vehicle:
@@ -80,7 +83,7 @@ class Vehicle:
         self.frame = frame
         if self.on_sensors is not None:
             self.on_sensors(frame)
-        status = self.stack.step(sim.t_us, StackInput(frame, sim.voltage_v, sim.current_a, sim.crashed, truth))
+        status = self.stack.step(sim.t_us, _stack_input(frame, sim.voltage_v, sim.current_a, sim.crashed, truth))
         sim.actuate(status.motors, status.armed)
         sim.advance()
         self.status = status

@@ -1,0 +1,54 @@
+"""Builders of the per-tick message records (frozen, slotted dataclasses of :mod:`autopilot.messages` and
+:mod:`autopilot.stack_io`) that skip the frozen dataclass's ``__init__``.
+
+A frozen dataclass sets every field through ``object.__setattr__`` (about 0.1-0.2 us per field); the
+simulator builds five to eight such records per control tick.  :func:`builder` returns a function that fills a
+plain slotted object with the same slots by ordinary attribute stores, then gives it the record's class
+(``__class__`` assignment: the layouts are the same).  The result is an instance of the record's class with
+the same field values: equal to, hashing and printing like the one ``cls(*fields)`` builds, and as frozen
+(its class's ``__setattr__`` still refuses).  A class this does not fit (not a slotted dataclass, a
+``__post_init__``, a field outside ``__init__``, slots other than its fields) gets the class itself back.
+"""
+from __future__ import annotations
+
+import dataclasses
+
+
+def builder(cls):
+    """A fast positional constructor of a frozen, slotted dataclass (or the class itself, see the module).
+
+    Parameters
+    ----------
+    cls : type
+        A ``@dataclass(frozen=True, slots=True)`` class.
+
+    Returns
+    -------
+    callable
+        ``f(*values)``, one value per field in declaration order (all of them: no defaults), returning a
+        ``cls`` instance with those field values; ``cls`` itself when the shortcut does not apply.
+    """
+    try:
+        if not dataclasses.is_dataclass(cls) or "__slots__" not in cls.__dict__ or hasattr(cls, "__post_init__"):
+            return cls
+        fields = dataclasses.fields(cls)
+        names = tuple(f.name for f in fields)
+        if not all(f.init for f in fields) or tuple(cls.__slots__) != names or len(cls.__mro__) != 2:
+            return cls
+        twin = type(f"_{cls.__name__}Builder", (), {"__slots__": names})
+        args = ", ".join(f"v{i}" for i in range(len(names)))
+        body = "".join(f"    o.{n} = v{i}\n" for i, n in enumerate(names))
+        ns = {"_twin": twin, "_cls": cls}
+        exec(f"def build({args}):\n    o = _twin()\n{body}    o.__class__ = _cls\n    return o\n", ns)
+        build = ns["build"]
+        probe = tuple(object() for _ in names)
+        made = build(*probe)                    # the layouts must agree (TypeError otherwise)
+        if type(made) is not cls or any(getattr(made, n) is not v for n, v in zip(names, probe)):
+            return cls
+        build.__doc__ = f"``{cls.__name__}(*values)`` without the frozen dataclass's ``__init__`` (sitl.records)."
+        return build
+    except (TypeError, AttributeError):
+        return cls
+
+
+__all__ = ["builder"]
