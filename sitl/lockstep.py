@@ -16,29 +16,26 @@ import math
 import numpy as np
 
 from autopilot.frames import euler_to_quat, ned_to_lla, quat_from_axis_angle, quat_mul, quat_normalize, quat_yaw
-from autopilot.messages import EscSample, GroundTruth, SensorFrame, VehicleState
+from autopilot.messages import GroundTruth, VehicleState
 
 from .airframe import Airframe, load_airframe
 from .battery import BatteryModel
 from .dynamics import Dynamics
 from .environment import Noise, Wind
 from .faults import FaultKind, MotorFault
-from . import sensor_imu, sensor_kernel
-from .sensor_models import round_fixed
+from . import sensor_kernel
 from .records import builder
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
 from .sim_config import SimConfig  # noqa: F401  (re-exported: sitl.lockstep.SimConfig)
+from .sim_sensing import ESC_NO_LOAD_CURRENT_A, SimSensing  # noqa: F401  (re-exported)
 
 
-_sensor_frame, _vehicle_state = builder(SensorFrame), builder(VehicleState)
+_vehicle_state = builder(VehicleState)
 _NO_ACCEL = {f.name: f.default for f in dataclasses.fields(VehicleState)}["accel_ned_m_s2"]   # its default
 
-#: No-load current of one motor and its ESC while spinning, A (a 2212-class motor on a 4S pack).
-ESC_NO_LOAD_CURRENT_A = 0.5
 
-
-class Simulation:
+class Simulation(SimSensing):
     """The simulated world of one vehicle.
 
     Parameters
@@ -167,82 +164,6 @@ class Simulation:
         return GroundTruth(st, lat, lon, alt, self.on_ground, self.crashed, self.crash_reason)
 
     # ----------------------------------------------------------------- stepping
-    def sample_sensors(self) -> SensorFrame:
-        """Sample the sensors at the current vehicle time (first step of a control period).
-
-        Returns
-        -------
-        SensorFrame
-            ``t_us`` now, us; an IMU sample (specific force m/s^2 and rates rad/s, body FRD, with the
-            preset's noise, bias and the vibration of the rotors at their current speeds); the GPS,
-            barometer and magnetometer samples that are due now (None otherwise; a GPS fix is delivered
-            after the receiver latency, stamped with the delivery time); the ESC telemetry
-            (:meth:`esc_telemetry`).
-        """
-        x, t = self.x, self.t_us
-        s = self.sensors
-        dyn = self.dyn
-        acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
-        vib = s.vibration
-        if dyn.compiled and vib is not None and vib.compiled:     # IMU + ESC in one compiled call
-            v = self.voltage_v                                      # _esc_k(), inlined (max(v, 1.0) written out)
-            imu, esc = sensor_imu.imu_esc(s, t, acc, x, self._esc_kmn / (0.7 * (1.0 if 1.0 > v else v)),
-                                          ESC_NO_LOAD_CURRENT_A, self._esc_w_idle)
-        else:
-            # rotor speeds: the IMU's vibration
-            imu, esc = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]), None
-        # the GPS, baro and mag samples: their methods' own tests of whether anything is due, inlined
-        q = s._gps_queue
-        if t >= s._next_gps or (q and t - q[0].t_us >= s.gps_delay_us):
-            pos = (x[0], x[1], x[2])
-            gps = s.gps(t, pos, dyn.vel_ned(x) if t >= s._next_gps else None)
-        else:
-            pos, gps = None, None
-        if t >= s._next_baro:
-            baro = s.baro(t, pos or (x[0], x[1], x[2]))
-        else:
-            baro = None
-        if t >= s._next_mag:
-            mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos or (x[0], x[1], x[2]))
-        else:
-            mag = None
-        return _sensor_frame(t, imu, gps, baro, mag, self.esc_telemetry() if esc is None else esc)
-
-    def esc_telemetry(self) -> EscSample:
-        """ESC telemetry now: each rotor's speed and the current its ESC draws.
-
-        The current is the rotor's aerodynamic shaft power ``k_m k_n Omega^3`` over 70 % electrical
-        efficiency and the battery voltage, plus the motor's and ESC's no-load current
-        (:data:`ESC_NO_LOAD_CURRENT_A`, fading in below the idle speed), reported in 0.01 A steps; the
-        speed in 0.1 rad/s steps.  Both come from the rotor's actual speed, so a stopped or failed rotor
-        shows in them whatever made it stop.  (Without the no-load part a rotor commanded to 0.3 would draw
-        0.3 A, under PX4's default ``FD_ACT_MOT_C2T`` threshold of 0.6 A: a false motor failure.)
-
-        Returns
-        -------
-        EscSample
-            ``t_us`` now, us; rotor speeds, rad/s; ESC currents, A (rotor order).
-        """
-        k = self._esc_k()
-        i0, w_idle = ESC_NO_LOAD_CURRENT_A, self._esc_w_idle
-        om = self.x[13:]
-        out = self._esc_out
-        # round(v, 1) / round(v, 2) bit for bit, without round()'s decimal-string round trip (sitl.sensor_kernel)
-        slow = self._esc_kernel(tuple(om) if self.dyn.compiled else om, k, i0, w_idle, out)
-        return self._esc_sample(om, out.tolist() if self.dyn.compiled else out, slow)
-
-    def _esc_k(self) -> float:
-        """The ESC current model's current per cubed speed at the pack voltage now, A s^3/rad^3."""
-        return self._esc_kmn / (0.7 * max(self.voltage_v, 1.0))
-
-    def _esc_sample(self, om, v, slow) -> EscSample:
-        """The EscSample of :func:`sitl.sensor_kernel.esc_values`' output ``v`` for rotor speeds ``om``."""
-        n = len(om)
-        if slow:                                        # a value near a rounding tie
-            return EscSample(self.t_us, tuple([round_fixed(w, 1, 10.0) for w in om]),
-                             tuple([round_fixed(c, 2, 100.0) for c in v[2 * n:3 * n]]))
-        return EscSample(self.t_us, tuple(v[:n]), tuple(v[n:2 * n]))
-
     def set_calibration_pose(self, q_wxyz: tuple | None, rate_frd_rad_s: tuple = (0.0, 0.0, 0.0)) -> None:
         """Hold the vehicle on the ground in an attitude, optionally turning it, as a user calibrating it would.
 
@@ -304,49 +225,41 @@ class Simulation:
     def advance(self, duration_us: int | None = None) -> None:
         """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.
 
+        Steps the wind, the rigid body and rotors, the battery and the obstacle check.  The rigid body and
+        rotors take ``substeps`` (= ``physics_hz / control_hz``) RK4 steps of ``dt_phys_s`` each, i.e. one
+        control period of physics whatever ``duration_us``; vehicle time advances by ``duration_us`` rounded
+        down to a multiple of ``substeps`` us, and the wind and the battery are stepped by ``duration_us``.
+        (Only the default, one control period, is consistent.)  Resting on the ground, disarmed, with every
+        rotor below 1 rad/s, nothing is integrated: the rotor speeds are zeroed and only time and the battery
+        advance.  Contact with an obstacle closer than ``cfg.vehicle_radius_m`` is a crash.
+
         Parameters
         ----------
         duration_us : int or None
-            Simulated time to advance, us; ``physics_hz / control_hz`` RK4 sub-steps per control period
-            (a different duration still integrates one control period: see :meth:`physics`).
+            Simulated time to advance, us (None: one control period).
         """
-        self.physics(self.control_period_us if duration_us is None else duration_us)
-
-    def physics(self, duration_us: int) -> None:
-        """Step the wind, the rigid body and rotors, the battery and the obstacle check (see :meth:`advance`).
-
-        The rigid body and rotors take ``substeps`` (= ``physics_hz / control_hz``) RK4 steps of
-        ``dt_phys_s`` each, i.e. one control period of physics whatever ``duration_us``; vehicle time
-        advances by ``duration_us`` rounded down to a multiple of ``substeps`` us, and the wind and the
-        battery are stepped by ``duration_us``.  (Only the default, one control period, is consistent.)
-        Resting on the ground, disarmed, with every rotor below 1 rad/s, nothing is integrated: the
-        rotor speeds are zeroed and only time and the battery advance.  Contact with an obstacle closer
-        than ``cfg.vehicle_radius_m`` is a crash.
-
-        Parameters
-        ----------
-        duration_us : int
-            Simulated time to advance, us.
-        """
-        dt = self.dt_phys_s
-        self.wind_ned = self.wind.step(duration_us * 1e-6)
-        dyn, cmd, wind = self.dyn, self.omega_cmd, self.wind_ned
-        step_us = duration_us // self.substeps
+        if duration_us is None:
+            duration_us = self.control_period_us
+        dur_s = duration_us * 1e-6
+        self.wind_ned = wind = self.wind.step(dur_s)
+        substeps = self.substeps
+        step_us = duration_us // substeps
         if self.cal_pose is not None:
             if not self.armed:
                 return self._hold_pose(duration_us)
             self.set_calibration_pose(None)
-        if self.on_ground and not self.armed and max(self.x[13:]) < 1.0:
+        x = self.x
+        if self.on_ground and not self.armed and max(x[13:]) < 1.0:
             # at rest on the ground with the rotors stopped: nothing moves (the ground holds the vehicle)
-            for i in range(13, len(self.x)):
-                self.x[i] = 0.0
-            self.t_us += step_us * self.substeps
-            self.voltage_v, self.current_a = self.battery.step(0.0, duration_us * 1e-6)
+            for i in range(13, len(x)):
+                x[i] = 0.0
+            self.t_us += step_us * substeps
+            self.voltage_v, self.current_a = self.battery.step(0.0, dur_s)
             return
         # the sub-steps in one kernel call (the commands and the wind are held over the control period)
-        self.x, contacts, shaft_w = dyn.step_n(self.x, cmd, wind, dt, self.substeps)
+        self.x, contacts, shaft_w = self.dyn.step_n(x, self.omega_cmd, wind, self.dt_phys_s, substeps)
         if contacts is None:
-            self.t_us += step_us * self.substeps
+            self.t_us += step_us * substeps
             self.on_ground = False
         else:
             for contact in contacts:
@@ -359,14 +272,23 @@ class Simulation:
                     if crashed and not self.crashed:
                         self._crash(reason)
         # battery: aerodynamic power of the rotors (sum k_m k_n Omega^3), 70 % electrical efficiency
-        power = shaft_w / 0.7
-        self.voltage_v, self.current_a = self.battery.step(power, duration_us * 1e-6)
+        self.voltage_v, self.current_a = self.battery.step(shaft_w / 0.7, dur_s)
         if self.world is not None and not self.crashed:
             x = self.x
             e, n, u = x[1], x[0], -x[2]
             # obstacles only: the world's bounds are the planner's admissible region, not walls
             if self.world.distance((e, n, u)) < self.cfg.vehicle_radius_m:
                 self._crash(f"collision with an obstacle at ENU ({e:.1f}, {n:.1f}, {u:.1f})")
+
+    def physics(self, duration_us: int) -> None:
+        """:meth:`advance` by ``duration_us`` (us): the wind, rigid body and rotors, battery and obstacles.
+
+        Parameters
+        ----------
+        duration_us : int
+            Simulated time to advance, us.
+        """
+        self.advance(duration_us)
 
     def _crash(self, reason: str) -> None:
         self.crashed = True

@@ -17,6 +17,7 @@ axis) and ``sacc`` the 1-sigma of the horizontal velocity noise.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import replace
@@ -29,11 +30,17 @@ from . import sensor_imu
 from .geomag import (MAG_DECLINATION_DEG, MAG_INCLINATION_DEG, MAG_STRENGTH_GAUSS,  # noqa: F401 (re-exported)
                      earth_field_ned, field_ned_gauss)
 from .sensor_models import GaussMarkov3, RotorVibration
+from .records import builder
 from .sensor_presets import PRESETS, SensorPreset
+
+_baro_sample, _mag_sample = builder(BaroSample), builder(MagSample)
 
 #: the magnetometer's field is re-evaluated at the true position once the vehicle is this far away, m
 MAG_FIELD_REEVAL_M = 1000.0
 
+
+#: BaroSample's default temperature, degrees Celsius (the builder takes every field)
+_BARO_TEMPERATURE_C = {f.name: f.default for f in dataclasses.fields(BaroSample)}["temperature_c"]
 
 #: UTC of simulation time 0 (2026-01-01T00:00:00Z), us since the Unix epoch: the simulated GPS time
 SIM_EPOCH_UTC_US = 1_767_225_600_000_000
@@ -272,7 +279,10 @@ class Sensors:
         self._baro_drift += p.baro_drift_m_s * self.baro_period_us * 1e-6
         self.baro_offset_m = self._baro_drift + self._baro_err.step()[0]
         alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * self.noise()
-        s = BaroSample(t_us, pressure_from_alt(alt), alt)
+        s = _baro_sample(t_us, pressure_from_alt(alt), alt, _BARO_TEMPERATURE_C)
+        if not self.failures:                     # _apply_failure's common case, inlined
+            self._last["baro"] = s
+            return s
         return self._apply_failure("baro", s, t_us)
 
     def mag(self, t_us: int, q_wxyz, pos_ned=None) -> MagSample | None:
@@ -304,9 +314,12 @@ class Sensors:
         mb[0], mb[1], mb[2] = b0[0] + rw[0], b0[1] + rw[1], b0[2] + rw[2]
         sm = self.p.mag_std_gauss
         w = self.noise.take(3)
-        s = MagSample(t_us, (b[0] + mb[0] + sm * w[0], b[1] + mb[1] + sm * w[1], b[2] + mb[2] + sm * w[2]))
+        s = _mag_sample(t_us, (b[0] + mb[0] + sm * w[0], b[1] + mb[1] + sm * w[1], b[2] + mb[2] + sm * w[2]))
         if self.offsets is not None:
             s = self.offsets.mag(s)
+        if not self.failures:                     # _apply_failure's common case, inlined
+            self._last["mag"] = s
+            return s
         return self._apply_failure("mag", s, t_us)
 
     def _update_field(self, pos_ned) -> None:

@@ -76,8 +76,9 @@ class Vehicle:
             The flight stack's status of this tick (its ``events`` are this tick's only).
         """
         sim = self.sim
-        for fault in self.faults.due(sim.t_us):
-            sim.set_motor_fault(fault)
+        if self.faults._pending:                  # FaultSchedule.due's own first test, inlined
+            for fault in self.faults.due(sim.t_us):
+                sim.set_motor_fault(fault)
         frame = sim.sample_sensors()
         truth = sim.truth_state() if self.truth_control else None
         self.frame = frame

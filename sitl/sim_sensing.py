@@ -1,0 +1,98 @@
+"""The sensor side of :class:`sitl.lockstep.Simulation`: :meth:`SimSensing.sample_sensors` and the ESC telemetry.
+
+Split out of :mod:`sitl.lockstep` (moved verbatim) to keep each file short; :class:`SimSensing` is a base class of
+:class:`~sitl.lockstep.Simulation` and uses its attributes (``x``, ``t_us``, ``sensors``, ``dyn``, ``wind_ned``,
+``on_ground``, ``voltage_v`` and the ESC constants set in its constructor).
+"""
+from __future__ import annotations
+
+from autopilot.messages import EscSample, SensorFrame
+
+from . import sensor_imu
+from .records import builder
+from .sensor_models import round_fixed
+
+_sensor_frame = builder(SensorFrame)
+
+#: No-load current of one motor and its ESC while spinning, A (a 2212-class motor on a 4S pack).
+ESC_NO_LOAD_CURRENT_A = 0.5
+
+
+class SimSensing:
+    """Sensor sampling of :class:`sitl.lockstep.Simulation` (a mixin: see the module docstring)."""
+
+    def sample_sensors(self) -> SensorFrame:
+        """Sample the sensors at the current vehicle time (first step of a control period).
+
+        Returns
+        -------
+        SensorFrame
+            ``t_us`` now, us; an IMU sample (specific force m/s^2 and rates rad/s, body FRD, with the
+            preset's noise, bias and the vibration of the rotors at their current speeds); the GPS,
+            barometer and magnetometer samples that are due now (None otherwise; a GPS fix is delivered
+            after the receiver latency, stamped with the delivery time); the ESC telemetry
+            (:meth:`esc_telemetry`).
+        """
+        x, t = self.x, self.t_us
+        s = self.sensors
+        dyn = self.dyn
+        acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
+        vib = s.vibration
+        if dyn.compiled and vib is not None and vib.compiled:     # IMU + ESC in one compiled call
+            v = self.voltage_v                                      # _esc_k(), inlined (max(v, 1.0) written out)
+            imu, esc = sensor_imu.imu_esc(s, t, acc, x, self._esc_kmn / (0.7 * (1.0 if 1.0 > v else v)),
+                                          ESC_NO_LOAD_CURRENT_A, self._esc_w_idle)
+        else:
+            # rotor speeds: the IMU's vibration
+            imu, esc = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]), None
+        # the GPS, baro and mag samples: their methods' own tests of whether anything is due, inlined
+        q = s._gps_queue
+        if t >= s._next_gps or (q and t - q[0].t_us >= s.gps_delay_us):
+            pos = (x[0], x[1], x[2])
+            gps = s.gps(t, pos, dyn.vel_ned(x) if t >= s._next_gps else None)
+        else:
+            pos, gps = None, None
+        if t >= s._next_baro:
+            baro = s.baro(t, pos or (x[0], x[1], x[2]))
+        else:
+            baro = None
+        if t >= s._next_mag:
+            mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos or (x[0], x[1], x[2]))
+        else:
+            mag = None
+        return _sensor_frame(t, imu, gps, baro, mag, self.esc_telemetry() if esc is None else esc)
+
+    def esc_telemetry(self) -> EscSample:
+        """ESC telemetry now: each rotor's speed and the current its ESC draws.
+
+        The current is the rotor's aerodynamic shaft power ``k_m k_n Omega^3`` over 70 % electrical
+        efficiency and the battery voltage, plus the motor's and ESC's no-load current
+        (:data:`ESC_NO_LOAD_CURRENT_A`, fading in below the idle speed), reported in 0.01 A steps; the
+        speed in 0.1 rad/s steps.  Both come from the rotor's actual speed, so a stopped or failed rotor
+        shows in them whatever made it stop.  (Without the no-load part a rotor commanded to 0.3 would draw
+        0.3 A, under PX4's default ``FD_ACT_MOT_C2T`` threshold of 0.6 A: a false motor failure.)
+
+        Returns
+        -------
+        EscSample
+            ``t_us`` now, us; rotor speeds, rad/s; ESC currents, A (rotor order).
+        """
+        k = self._esc_k()
+        i0, w_idle = ESC_NO_LOAD_CURRENT_A, self._esc_w_idle
+        om = self.x[13:]
+        out = self._esc_out
+        # round(v, 1) / round(v, 2) bit for bit, without round()'s decimal-string round trip (sitl.sensor_kernel)
+        slow = self._esc_kernel(tuple(om) if self.dyn.compiled else om, k, i0, w_idle, out)
+        return self._esc_sample(om, out.tolist() if self.dyn.compiled else out, slow)
+
+    def _esc_k(self) -> float:
+        """The ESC current model's current per cubed speed at the pack voltage now, A s^3/rad^3."""
+        return self._esc_kmn / (0.7 * max(self.voltage_v, 1.0))
+
+    def _esc_sample(self, om, v, slow) -> EscSample:
+        """The EscSample of :func:`sitl.sensor_kernel.esc_values`' output ``v`` for rotor speeds ``om``."""
+        n = len(om)
+        if slow:                                        # a value near a rounding tie
+            return EscSample(self.t_us, tuple([round_fixed(w, 1, 10.0) for w in om]),
+                             tuple([round_fixed(c, 2, 100.0) for c in v[2 * n:3 * n]]))
+        return EscSample(self.t_us, tuple(v[:n]), tuple(v[n:2 * n]))
