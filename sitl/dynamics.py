@@ -134,11 +134,11 @@ class Dynamics(DynamicsViews):
             # one packed array (plant_step.rk4_period): parameters, rotors, contact points, anchors, work, output
             m = self.n_feet + self.n
             head, b = plant_step.pack_sections((len(P), len(rot), len(flat_feet), 2 * m, m, wsize,
-                                                plant_step.OUT_SIZE))
+                                                plant_step.OUT_SIZE, self.n))
             S = self._S = np.zeros(int(head[-1]))
             S[:plant_step.S_HEADER] = head
             S[b[0][0]:b[0][1]], S[b[1][0]:b[1][1]], S[b[2][0]:b[2][1]] = P, rot, flat_feet
-            self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, self._OUT = [S[i:j] for i, j in b]
+            self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, self._OUT, _ = [S[i:j] for i, j in b]
             self._xn = np.zeros(13 + self.n)
         else:
             self._rk4, self._spec = plant_step.rk4_step, plant_step.specific_force
@@ -248,7 +248,7 @@ class Dynamics(DynamicsViews):
         xn, touch = self._rk4_touch(x, omega_cmd, wind_ned, dt)
         return xn, self._contact(x, xn, touch)
 
-    def step_n(self, x, omega_cmd, wind_ned, dt: float, n_steps: int):
+    def step_n(self, x, omega_cmd, wind_ned, dt: float, n_steps: int, voltage_v: float | None = None):
         """``n_steps`` calls of :meth:`step` with the commands and the wind held, in one kernel call.
 
         The same arithmetic as the calls one by one (the kernel runs :func:`sitl.plant_step.rk4_step` per
@@ -267,6 +267,10 @@ class Dynamics(DynamicsViews):
             Sub-step length, s.
         n_steps : int
             Number of sub-steps (at least 1).
+        voltage_v : float or None
+            None: ``omega_cmd`` are the setpoints.  A pack voltage (V, not None): ``omega_cmd`` are the armed
+            normalised commands in [0, 1], mapped to the setpoints as ``rotor_command(omega_cmd, True,
+            voltage_v)`` maps them (inside the compiled call).
 
         Returns
         -------
@@ -283,11 +287,19 @@ class Dynamics(DynamicsViews):
             if bufs is None:
                 bufs = self._period_buffers(n_steps)
             xs, touch, last, ep = bufs
-            ep(xs, tuple(x), tuple(omega_cmd), wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._S, touch)
+            if voltage_v is None:
+                ep(xs, tuple(x), tuple(omega_cmd), 0, 0.0, 0.0, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
+                   self._S, touch)
+            else:                          # rotor_command's ratio, idle speed and span, in its order
+                ratio = voltage_v / self.v_ref if voltage_v > 0.0 else 1.0
+                ep(xs, tuple(x), tuple(omega_cmd), 1, self.w_min * ratio, (self.w_max - self.w_min) * ratio,
+                   wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._S, touch)
             o = self._OUT.tolist()
             xn = last.tolist()
             xc = xn.copy()
         else:
+            if voltage_v is not None:
+                omega_cmd = self.rotor_command(omega_cmd, True, voltage_v)
             out = self._OUT
             m = 13 + self.n
             xs = [x] + [[0.0] * m for _ in range(n_steps)]
@@ -312,7 +324,7 @@ class Dynamics(DynamicsViews):
         (:func:`sitl.plant_jit.entry_point`: every call passes these very types)."""
         xs, touch = np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps)
         x0, cmd = (0.0,) * (13 + self.n), (0.0,) * self.n
-        ep = entry_point(self._rk4n, (xs, x0, cmd, 0.0, 0.0, 0.0, 0.001, n_steps, self._S, touch))
+        ep = entry_point(self._rk4n, (xs, x0, cmd, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, n_steps, self._S, touch))
         bufs = self._steps_buf[n_steps] = (xs, touch, xs[n_steps], ep)
         return bufs
 

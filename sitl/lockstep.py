@@ -218,9 +218,26 @@ class Simulation(SimSensing):
         self.motors, self.armed = motors, armed
         if self.crashed:
             self.armed = False
-        self.omega_cmd = self.dyn.rotor_command(self.motors, self.armed, self.voltage_v)   # ESC on the sagging pack
+        if self.armed and not self.motor_faults and self.dyn.compiled:
+            # the compiled physics maps the commands itself (rotor_command's arithmetic): omega_cmd when asked
+            self._omega_cmd, self._cmd_voltage_v = None, self.voltage_v
+            self._cmd_u = motors if type(motors) is tuple else tuple(motors)     # held as they are now
+            return
+        self._omega_cmd = self.dyn.rotor_command(self.motors, self.armed, self.voltage_v)   # ESC on the sagging pack
         if self.motor_faults and self.armed:
-            self.omega_cmd = self._apply_motor_faults(self.omega_cmd)
+            self._omega_cmd = self._apply_motor_faults(self._omega_cmd)
+
+    @property
+    def omega_cmd(self) -> list:
+        """The rotor speed setpoints held since the last :meth:`actuate`, rad/s (rotor order; a list the
+        physics reads: changing an element changes the setpoint)."""
+        if self._omega_cmd is None:
+            self._omega_cmd = self.dyn.rotor_command(self._cmd_u, True, self._cmd_voltage_v)
+        return self._omega_cmd
+
+    @omega_cmd.setter
+    def omega_cmd(self, value) -> None:
+        self._omega_cmd = value
 
     def advance(self, duration_us: int | None = None) -> None:
         """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.
@@ -257,7 +274,11 @@ class Simulation(SimSensing):
             self.voltage_v, self.current_a = self.battery.step(0.0, dur_s)
             return
         # the sub-steps in one kernel call (the commands and the wind are held over the control period)
-        self.x, contacts, shaft_w = self.dyn.step_n(x, self.omega_cmd, wind, self.dt_phys_s, substeps)
+        if self._omega_cmd is None:        # armed, no motor fault: the kernel maps the commands (see actuate)
+            self.x, contacts, shaft_w = self.dyn.step_n(x, self._cmd_u, wind, self.dt_phys_s, substeps,
+                                                        self._cmd_voltage_v)
+        else:
+            self.x, contacts, shaft_w = self.dyn.step_n(x, self._omega_cmd, wind, self.dt_phys_s, substeps)
         if contacts is None:
             self.t_us += step_us * substeps
             self.on_ground = False

@@ -232,8 +232,8 @@ def rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN
 
 
 #: header of the packed array of :func:`rk4_period`: the start of each section, then the end
-S_P, S_ROT, S_FEET, S_AN, S_ACT, S_W, S_OUT, S_END = 0, 1, 2, 3, 4, 5, 6, 7
-S_HEADER = 8
+S_P, S_ROT, S_FEET, S_AN, S_ACT, S_W, S_OUT, S_CMD, S_END = 0, 1, 2, 3, 4, 5, 6, 7, 8
+S_HEADER = 9
 
 
 def pack_sections(sizes) -> tuple[list, list]:
@@ -241,14 +241,14 @@ def pack_sections(sizes) -> tuple[list, list]:
 
     Parameters
     ----------
-    sizes : sequence of 7 int
-        Lengths of the ``P``, ``ROT``, ``FEET``, ``AN``, ``ACT``, ``W`` and ``OUT`` sections.
+    sizes : sequence of 8 int
+        Lengths of the ``P``, ``ROT``, ``FEET``, ``AN``, ``ACT``, ``W``, ``OUT`` and ``CMD`` sections.
 
     Returns
     -------
-    header : list of 8 float
+    header : list of 9 float
         The start of each section (index into the packed array), then its total length.
-    bounds : list of 7 (int, int)
+    bounds : list of 8 (int, int)
         ``(start, stop)`` of each section.
     """
     starts, o = [], S_HEADER
@@ -258,17 +258,26 @@ def pack_sections(sizes) -> tuple[list, list]:
     return [float(v) for v in starts + [o]], [(a, a + k) for a, k in zip(starts, sizes)]
 
 
-def rk4_period(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH):
+def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH):
     """:func:`rk4_steps` with its parameter, state and output arrays packed into one array ``S`` (compiled
-    path only): each array argument of a compiled call costs its unboxing, and the call is once per control
-    period.
+    path only: each array argument of a compiled call costs its unboxing, and the call is once per control
+    period), and optionally the ESC's map of the normalised commands to speed setpoints.
 
     Parameters
     ----------
-    XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, TOUCH
+    XS, x0, wind_n, wind_e, wind_d, dt, n_steps, TOUCH
         As :func:`rk4_steps`.
+    u : sequence of n float
+        ``esc`` 0: the rotor speed setpoints, rad/s; 1: the normalised commands, mapped to the setpoints as
+        :meth:`sitl.dynamics_views.DynamicsViews.rotor_command` maps them when armed
+        (``w_min + min(max(u, 0), 1) * scale``, NaN read as 0).
+    esc : int
+        0 or 1 (see ``u``).
+    w_min, scale : float
+        The ESC map's armed idle speed and its span at the pack voltage, rad/s (read with ``esc`` 1).
     S : float array
-        The header (:func:`pack_sections`), then ``P``, ``ROT``, ``FEET``, ``AN``, ``ACT``, ``W`` and ``OUT``.
+        The header (:func:`pack_sections`), then ``P``, ``ROT``, ``FEET``, ``AN``, ``ACT``, ``W``, ``OUT`` and
+        ``CMD`` (n: the setpoints, written here).
     """
     P = S[int(S[S_P]):int(S[S_ROT])]
     ROT = S[int(S[S_ROT]):int(S[S_FEET])]
@@ -276,5 +285,11 @@ def rk4_period(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH):
     AN = S[int(S[S_AN]):int(S[S_ACT])]
     ACT = S[int(S[S_ACT]):int(S[S_W])]
     W = S[int(S[S_W]):int(S[S_OUT])]
-    OUT = S[int(S[S_OUT]):int(S[S_END])]
+    OUT = S[int(S[S_OUT]):int(S[S_CMD])]
+    cmd = S[int(S[S_CMD]):int(S[S_END])]
+    for i in range(len(cmd)):
+        c = u[i]
+        if esc:                            # rotor_command's expression, in its order
+            c = w_min + (0.0 if not c > 0.0 else (1.0 if c > 1.0 else c)) * scale
+        cmd[i] = c
     rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT)

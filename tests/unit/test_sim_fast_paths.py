@@ -1,0 +1,63 @@
+"""The simulator's per-tick shortcuts give what the plain paths give, bit for bit (issue 15, session 5).
+
+* ``Dynamics.step_n(..., voltage_v=v)`` maps normalised commands inside the compiled call: the same as
+  ``step_n`` on ``rotor_command(u, True, v)``.
+* ``Simulation.actuate`` leaves the rotor setpoints to the physics kernel (``omega_cmd`` built when asked):
+  a flight whose setpoints are read (built) after every ``actuate`` is the same flight.
+"""
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from sitl.airframe import load_airframe
+from sitl.dynamics import Dynamics
+from sitl.lockstep import SimConfig, Simulation
+from sitl.plant_jit import numba_default
+
+COMPILED = [False] + ([True] if numba_default() else [])
+
+
+@pytest.mark.parametrize("compiled", COMPILED)
+def test_step_n_maps_the_commands_as_rotor_command_does(compiled):
+    dyn = Dynamics(load_airframe("hexa_x"), compiled=compiled)
+    x = dyn.initial_state((0.0, 0.0, -10.0))
+    x[3:6] = [0.4, -0.2, 0.1]
+    x[13:] = [500.0, 510.0, 490.0, 505.0, 495.0, 500.0]
+    for u, v in [((0.3, 0.35, 0.31, 0.33, 0.29, 0.3), 15.6), ((-0.1, 1.2, math.nan, 0.0, 1.0, 0.5), 14.8),
+                 ((0.6,) * 6, 0.0), ((0.45,) * 6, math.nan)]:
+        dyn.reset_contacts()
+        a = dyn.step_n(list(x), u, (1.0, -0.5, 0.0), 0.001, 4, v)
+        dyn.reset_contacts()
+        b = dyn.step_n(list(x), dyn.rotor_command(u, True, v), (1.0, -0.5, 0.0), 0.001, 4)
+        assert a[0] == b[0] and a[2] == b[2]
+
+
+def _fly(read_setpoints: bool, ticks: int = 1500):
+    sim = Simulation(SimConfig(seed=3))
+    states = []
+    for k in range(ticks):
+        sim.sample_sensors()
+        u = 0.62 + 0.05 * math.sin(k * 0.01) if k > 50 else 0.0
+        sim.actuate(tuple(u + 0.01 * i for i in range(sim.af.n_rotors)), k > 20)
+        if read_setpoints:
+            cmd = sim.omega_cmd                     # built now: the physics then integrates this list
+            assert len(cmd) == sim.af.n_rotors
+        sim.advance()
+        states.append((tuple(sim.x), sim.voltage_v, sim.on_ground))
+    return states
+
+
+def test_setpoints_built_when_asked_give_the_same_flight():
+    assert _fly(False) == _fly(True)
+
+
+def test_omega_cmd_after_actuate_is_rotor_command_at_that_voltage():
+    sim = Simulation(SimConfig(seed=3))
+    sim.actuate((0.5, 0.6, 0.7, 0.5, 0.6, 0.7), True)
+    v = sim.voltage_v
+    sim.voltage_v = 1.0                             # the setpoints are those of actuate's voltage
+    assert sim.omega_cmd == sim.dyn.rotor_command((0.5, 0.6, 0.7, 0.5, 0.6, 0.7), True, v)
+    sim.omega_cmd[2] = 0.0                          # an element changed by hand stays changed
+    assert sim.omega_cmd[2] == 0.0
