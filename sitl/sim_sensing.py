@@ -36,7 +36,11 @@ class SimSensing:
         x, t = self.x, self.t_us
         s = self.sensors
         dyn = self.dyn
-        acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
+        c = dyn._sf_cache                 # specific_force_frd's cache hit (in flight), inlined
+        if c is not None and c[0] is x and c[2] is self.wind_ned and not self.on_ground and x == c[1]:
+            acc = c[3]
+        else:
+            acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
         vib = s.vibration
         if dyn.compiled and vib is not None and vib.compiled:     # IMU + ESC in one compiled call
             v = self.voltage_v                                      # _esc_k(), inlined (max(v, 1.0) written out)
