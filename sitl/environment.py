@@ -192,6 +192,7 @@ class Wind:
         self.turbulence = (0.0, 0.0, 0.0)
         self._dryden = Dryden(cfg.dryden_w20_m_s, cfg.dryden_alt_m, cfg.mean_ned_m_s, noise) \
             if cfg.dryden_w20_m_s > 0.0 else None
+        self._calm = None                  # (cfg, wind) once the wind is constant (no gusts, no turbulence)
 
     def step(self, dt_s: float) -> tuple[float, float, float]:
         """Advance the gusts by one step.
@@ -207,6 +208,9 @@ class Wind:
             Wind velocity (mean + gusts + turbulence), NED, m/s.
         """
         c = self.cfg
+        calm = self._calm
+        if calm is not None and calm[0] is c:
+            return calm[1]                 # no gusts, no turbulence: the wind of the first step, unchanged
         if c.gust_std_m_s > 0.0:
             a = math.exp(-dt_s / c.gust_tau_s)
             b = c.gust_std_m_s * math.sqrt(1.0 - a * a)
@@ -216,6 +220,9 @@ class Wind:
                 g[i] = a * g[i] + b * scale * self.noise()
         m = c.mean_ned_m_s
         if self._dryden is None:
-            return (m[0] + self.gust[0], m[1] + self.gust[1], m[2] + self.gust[2])
+            w = (m[0] + self.gust[0], m[1] + self.gust[1], m[2] + self.gust[2])
+            if not c.gust_std_m_s > 0.0:   # the gusts (only this method changes them) stay as they are
+                self._calm = (c, w)
+            return w
         t = self.turbulence = self._dryden.step(dt_s)
         return (m[0] + self.gust[0] + t[0], m[1] + self.gust[1] + t[1], m[2] + self.gust[2] + t[2])

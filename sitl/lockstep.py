@@ -23,7 +23,7 @@ from .battery import BatteryModel
 from .dynamics import Dynamics
 from .environment import Noise, Wind
 from .faults import FaultKind, MotorFault
-from . import sensor_kernel
+from . import sensor_imu, sensor_kernel
 from .records import builder
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
@@ -93,7 +93,9 @@ class Simulation(SimSensing):
         else:
             self._esc_kernel, self._esc_out = sensor_kernel.esc_values, [0.0] * (3 * n)
         vib = self.sensors.vibration                    # the simulator's step fuses the ESC values into the IMU's
-        if not (self.dyn.compiled and vib is not None and vib.compiled):              # kernel; otherwise:
+        if vib is not None and vib.compiled:            # kernel (sitl.sensor_imu); otherwise:
+            sensor_imu.set_esc_constants(self.sensors, self._esc_kmn, ESC_NO_LOAD_CURRENT_A, self._esc_w_idle)
+        if not (self.dyn.compiled and vib is not None and vib.compiled):
             self.esc_telemetry()                        # compile (or load) the kernel now, not at the first tick
 
     # ----------------------------------------------------------------- motor faults

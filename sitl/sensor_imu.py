@@ -36,7 +36,7 @@ def setup(sensors) -> None:
     s, v = sensors, sensors.vibration
     n = v.n
     spins, ph, zs, oa, ob, oc, coef = v._args
-    F = np.zeros(SK.F_SIZE + 2 * n)
+    F = np.zeros(SK.F_SIZE + 5 * n + 9)      # ... spins, phases, the ESC constants (set_esc_constants), the output
     F[SK.F_B:SK.F_B + 6] = list(s.gyro_bias) + list(s.accel_bias)
     F[SK.F_COEF:SK.F_COEF + 4] = coef
     F[SK.F_SPINS:SK.F_SPINS + n] = spins
@@ -49,15 +49,32 @@ def setup(sensors) -> None:
     s._imu_F, s._imu_Z = F, Z
     s._imu_C = F[SK.F_C:SK.F_C + 5]
     s._imu_B = F[SK.F_B:SK.F_B + 6]
-    s._imu_out = np.zeros(6 + 3 * n)
+    s._imu_out = F[SK.F_SPINS + 2 * n + 3:]
     s._imu_out6 = s._imu_out[0:6]
     s._imu_kernel = SK.compiled(SK.imu_vib_sample)
     s._imu_esc_kernel = SK.compiled(SK.imu_esc_sample)
     s._imu_key = None
     # the fused kernel of the simulator's step, compiled (or loaded) now, called through its entry point (every
     # call passes these types: sitl.plant_jit.entry_point); the IMU-only kernel compiles at its first call
-    s._imu_esc_ep = entry_point(s._imu_esc_kernel, (0.0, 0.0, 0.0, (0.0,) * (3 + n), np.zeros(12), 0, F, Z, 0.0, 0.0,
-                                                    1.0, s._imu_out))
+    s._imu_esc_ep = entry_point(s._imu_esc_kernel, (0.0, 0.0, 0.0, (0.0,) * (3 + n), np.zeros(12), 0, F, Z, 0.0))
+
+
+def set_esc_constants(sensors, kmn: float, i0: float, w_idle: float) -> None:
+    """Give the fused IMU + ESC kernel the ESC current model's constants (:func:`sitl.sensor_kernel.esc_values`).
+
+    Parameters
+    ----------
+    sensors : Sensors
+        A sensor set packed by :func:`setup`.
+    kmn : float
+        ``k_m k_n``: the rotors' shaft power per cubed speed, W s^3/rad^3.
+    i0 : float
+        No-load current of one motor and its ESC, A.
+    w_idle : float
+        Speed below which the no-load current fades in, rad/s.
+    """
+    e = SK.F_SPINS + 2 * sensors.vibration.n
+    sensors._imu_F[e:e + 3] = (kmn, i0, w_idle)
 
 
 def _coeffs(s, c) -> None:
@@ -100,7 +117,7 @@ def imu_compiled(sensors, t_us: int, accel_frd, gyro_frd, rotor_rad_s, c) -> Imu
     return sample if s.offsets is None else s.offsets.imu(sample)
 
 
-def imu_esc(sensors, t_us: int, accel_frd, x, k: float, i0: float, w_idle: float):
+def imu_esc(sensors, t_us: int, accel_frd, x, voltage_v: float):
     """The IMU sample (as :func:`imu_compiled`) and the ESC telemetry in one compiled call.
 
     Parameters
@@ -113,8 +130,8 @@ def imu_esc(sensors, t_us: int, accel_frd, x, k: float, i0: float, w_idle: float
         True specific force, body FRD, m/s^2.
     x : list of 13 + n float
         The plant's state (:mod:`sitl.dynamics`): its body rates (FRD, rad/s) and rotor speeds (rad/s) are read.
-    k, i0, w_idle : float
-        The ESC current model's constants (:func:`sitl.sensor_kernel.esc_values`).
+    voltage_v : float
+        Pack voltage, V (the ESC current model's other constants: :func:`set_esc_constants`).
 
     Returns
     -------
@@ -137,7 +154,7 @@ def imu_esc(sensors, t_us: int, accel_frd, x, k: float, i0: float, w_idle: float
         nz, ni = noise.take_array(12)
     out = s._imu_out
     R = tuple(x[10:])
-    slow = s._imu_esc_ep(accel_frd[0], accel_frd[1], accel_frd[2], R, nz, ni, s._imu_F, s._imu_Z, k, i0, w_idle, out)
+    slow = s._imu_esc_ep(accel_frd[0], accel_frd[1], accel_frd[2], R, nz, ni, s._imu_F, s._imu_Z, voltage_v)
     v = out.tolist()
     sample = _imu_sample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
     if s.offsets is not None:
@@ -149,4 +166,4 @@ def imu_esc(sensors, t_us: int, accel_frd, x, k: float, i0: float, w_idle: float
     return sample, _esc_sample(t_us, tuple(v[6:6 + n]), tuple(v[6 + n:6 + 2 * n]))
 
 
-__all__ = ["imu_compiled", "imu_esc", "setup"]
+__all__ = ["imu_compiled", "imu_esc", "set_esc_constants", "setup"]

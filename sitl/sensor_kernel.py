@@ -205,11 +205,12 @@ def esc_values(om, k, i0, w_idle, out):
     return slow
 
 
-#: layout of the packed float array of :func:`imu_esc_sample` (then ``spins`` and ``ph``, n each)
+#: layout of the packed float array of :func:`imu_esc_sample` (then ``spins`` and ``ph``, n each, the ESC
+#: constants ``k_m k_n``, ``i0`` and ``w_idle``, and the output, 6 + 3 n)
 F_C, F_B, F_COEF, F_SPINS, F_SIZE = 0, 5, 11, 15, 15
 
 
-def imu_esc_sample(ax, ay, az, R, nz, ni, F, Z, k, i0, w_idle, out):
+def imu_esc_sample(ax, ay, az, R, nz, ni, F, Z, voltage_v):
     """The IMU sample with vibration (:func:`imu_vib_sample`) and the ESC values (:func:`esc_values`) in one
     call, on packed arrays (fewer arguments: the call's cost is mostly the arguments' unboxing).
 
@@ -223,15 +224,15 @@ def imu_esc_sample(ax, ay, az, R, nz, ni, F, Z, k, i0, w_idle, out):
         Standard-normal samples; ``nz[ni:ni + 12]`` are this sample's draws.
     ni : int
         Index of the first draw in ``nz``.
-    F : float array, :data:`F_SIZE` + 2 n
+    F : float array, :data:`F_SIZE` + 5 n + 9
         ``C`` (5) and ``B`` (6, updated) of :func:`imu_vib_sample`, the vibration's ``coef`` (4), its ``spins``
-        (n) and phases ``ph`` (n, updated).
+        (n) and phases ``ph`` (n, updated); the ESC model's ``k_m k_n`` (the shaft power per cubed rotor speed,
+        W s^3/rad^3), :func:`esc_values`' ``i0`` (A) and ``w_idle`` (rad/s); then the output (6 + 3 n): the
+        IMU sample (specific force m/s^2, rate rad/s, FRD), then :func:`esc_values`' output.
     Z : complex array, 4 n
         The vibration's phasors ``zs`` (updated), then ``oa``, ``ob``, ``oc``.
-    k, i0, w_idle : float
-        :func:`esc_values`' constants (A s^3/rad^3, A, rad/s).
-    out : float array, 6 + 3 n
-        Output: the IMU sample (specific force m/s^2, rate rad/s, FRD), then :func:`esc_values`' output.
+    voltage_v : float
+        Pack voltage, V: the ESC current per cubed speed is ``k_m k_n / (0.7 max(voltage_v, 1))``.
 
     Returns
     -------
@@ -240,10 +241,13 @@ def imu_esc_sample(ax, ay, az, R, nz, ni, F, Z, k, i0, w_idle, out):
     """
     n = len(Z) // 4
     rot = R[3:]
+    e = F_SPINS + 2 * n
+    out = F[e + 3:e + 9 + 3 * n]
     imu_vib_sample(ax, ay, az, R[0], R[1], R[2], rot, nz, ni, F[F_C:F_C + 5], F[F_B:F_B + 6],
                    F[F_SPINS:F_SPINS + n], F[F_SPINS + n:F_SPINS + 2 * n], Z[0:n], Z[n:2 * n], Z[2 * n:3 * n],
                    Z[3 * n:4 * n], F[F_COEF:F_COEF + 4], out[0:6])
-    return esc_values(rot, k, i0, w_idle, out[6:])
+    k = F[e] / (0.7 * (1.0 if 1.0 > voltage_v else voltage_v))      # Simulation._esc_k: max(v, 1.0) written out
+    return esc_values(rot, k, F[e + 1], F[e + 2], out[6:])
 
 
 __all__ = ["compiled", "esc_values", "imu_esc_sample", "imu_vib_sample", "vibration_sample"]

@@ -43,9 +43,7 @@ class SimSensing:
             acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
         vib = s.vibration
         if dyn.compiled and vib is not None and vib.compiled:     # IMU + ESC in one compiled call
-            v = self.voltage_v                                      # _esc_k(), inlined (max(v, 1.0) written out)
-            imu, esc = sensor_imu.imu_esc(s, t, acc, x, self._esc_kmn / (0.7 * (1.0 if 1.0 > v else v)),
-                                          ESC_NO_LOAD_CURRENT_A, self._esc_w_idle)
+            imu, esc = sensor_imu.imu_esc(s, t, acc, x, self.voltage_v)       # the kernel computes _esc_k()
         else:
             # rotor speeds: the IMU's vibration
             imu, esc = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]), None
