@@ -61,3 +61,14 @@ def test_omega_cmd_after_actuate_is_rotor_command_at_that_voltage():
     assert sim.omega_cmd == sim.dyn.rotor_command((0.5, 0.6, 0.7, 0.5, 0.6, 0.7), True, v)
     sim.omega_cmd[2] = 0.0                          # an element changed by hand stays changed
     assert sim.omega_cmd[2] == 0.0
+
+
+def test_a_calm_wind_is_the_wind_it_would_compute_and_gusts_still_blow():
+    from sitl.environment import Noise, Wind, WindConfig
+    import numpy as np
+    calm = Wind(WindConfig((1.5, -0.5, 0.0)), Noise(np.random.default_rng(1)))
+    first = calm.step(0.004)
+    assert first == (1.5 + 0.0, -0.5 + 0.0, 0.0 + 0.0)
+    assert all(calm.step(0.004) == first for _ in range(10))
+    gusty = Wind(WindConfig((1.5, -0.5, 0.0), 0.8), Noise(np.random.default_rng(1)))
+    assert len({gusty.step(0.004) for _ in range(10)}) == 10
