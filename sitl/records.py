@@ -51,4 +51,32 @@ def builder(cls):
         return cls
 
 
-__all__ = ["builder"]
+def replacer(cls, name: str):
+    """A fast ``dataclasses.replace(record, name=value)`` for one field of a record class :func:`builder` fits.
+
+    Parameters
+    ----------
+    cls : type
+        A ``@dataclass(frozen=True, slots=True)`` class.
+    name : str
+        The field to replace.
+
+    Returns
+    -------
+    callable
+        ``f(record, value)``: a new ``cls`` instance with the fields of ``record`` and ``name`` = ``value``
+        (``dataclasses.replace`` itself when :func:`builder` does not fit ``cls``).
+    """
+    build = builder(cls)
+    if build is cls:
+        return lambda record, value: dataclasses.replace(record, **{name: value})
+    names = [f.name for f in dataclasses.fields(cls)]
+    if name not in names:
+        raise ValueError(f"{cls.__name__} has no field {name!r}")
+    args = ", ".join("value" if n == name else f"r.{n}" for n in names)
+    ns = {"_build": build}
+    exec(f"def replace(r, value):\n    return _build({args})\n", ns)
+    return ns["replace"]
+
+
+__all__ = ["builder", "replacer"]

@@ -30,10 +30,11 @@ from . import sensor_imu
 from .geomag import (MAG_DECLINATION_DEG, MAG_INCLINATION_DEG, MAG_STRENGTH_GAUSS,  # noqa: F401 (re-exported)
                      earth_field_ned, field_ned_gauss)
 from .sensor_models import GaussMarkov3, RotorVibration
-from .records import builder
+from .records import builder, replacer
 from .sensor_presets import PRESETS, SensorPreset
 
 _baro_sample, _mag_sample = builder(BaroSample), builder(MagSample)
+_gps_restamped = replacer(GpsSample, "t_us")
 
 #: the magnetometer's field is re-evaluated at the true position once the vehicle is this far away, m
 MAG_FIELD_REEVAL_M = 1000.0
@@ -254,7 +255,7 @@ class Sensors:
         q = self._gps_queue
         if q and t_us - q[0].t_us >= self.gps_delay_us:
             s = q.popleft()
-            return self._apply_failure("gps", replace(s, t_us=t_us), t_us)
+            return self._apply_failure("gps", _gps_restamped(s, t_us), t_us)
         return None
 
     def baro(self, t_us: int, pos_ned) -> BaroSample | None:

@@ -60,3 +60,14 @@ def test_builder_falls_back_to_the_class_where_it_does_not_fit():
     assert builder(Checked) is Checked
     assert builder(OutsideInit) is OutsideInit                # a field outside __init__
     assert builder(int) is int
+
+
+def test_replacer_is_dataclasses_replace():
+    from autopilot.messages import GpsSample
+    from sitl.records import replacer
+    fix = GpsSample(1000, 47.3, 8.5, 490.0, (0.1, 0.2, 0.3), eph_m=0.9, epv_m=1.4, time_utc_us=7, sacc_m_s=0.3)
+    restamp = replacer(GpsSample, "t_us")
+    a, b = restamp(fix, 1120), dataclasses.replace(fix, t_us=1120)
+    assert type(a) is GpsSample and a == b and repr(a) == repr(b)
+    with pytest.raises(ValueError):
+        replacer(GpsSample, "no_such_field")
