@@ -137,6 +137,28 @@ class GaussMarkov3:
         v[2] = p[2] * v[2] + q[2] * n[2]
         return v
 
+    def step_take(self, k: int) -> tuple[list, list]:
+        """:meth:`step`, then the next ``k`` samples of the same noise stream, in one draw.
+
+        Parameters
+        ----------
+        k : int
+            Further samples wanted (the caller's white noise), drawn right after the step's three.
+
+        Returns
+        -------
+        value : list of 3 float
+            The new value (the same list object as :attr:`value`).
+        draws : list of float
+            Three draws of the step, then the ``k`` further samples (``draws[3:]``).
+        """
+        n = self._noise.take(3 + k)
+        v, p, q = self.value, self._phi, self._q
+        v[0] = p[0] * v[0] + q[0] * n[0]
+        v[1] = p[1] * v[1] + q[1] * n[1]
+        v[2] = p[2] * v[2] + q[2] * n[2]
+        return v, n
+
 
 class RotorVibration:
     """Once-per-revolution rotor vibration seen by the IMU (accelerometer and gyro), body FRD.

@@ -278,8 +278,9 @@ class Sensors:
         self._next_baro = t_us + self.baro_period_us
         p = self.p
         self._baro_drift += p.baro_drift_m_s * self.baro_period_us * 1e-6
-        self.baro_offset_m = self._baro_drift + self._baro_err.step()[0]
-        alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * self.noise()
+        e, n = self._baro_err.step_take(1)          # the step's 3 draws, then the white noise's
+        self.baro_offset_m = self._baro_drift + e[0]
+        alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * n[3]
         s = _baro_sample(t_us, pressure_from_alt(alt), alt, _BARO_TEMPERATURE_C)
         if not self.failures:                     # _apply_failure's common case, inlined
             self._last["baro"] = s
@@ -310,12 +311,11 @@ class Sensors:
         if pos_ned is not None:
             self._update_field(pos_ned)
         b = quat_rotate_inv(q_wxyz, self.field_ned)
-        rw = self._mag_rw.step()
+        rw, w = self._mag_rw.step_take(3)           # the bias walk's 3 draws, then the white noise's 3
         mb, b0 = self.mag_bias, self._mag_b0
         mb[0], mb[1], mb[2] = b0[0] + rw[0], b0[1] + rw[1], b0[2] + rw[2]
         sm = self.p.mag_std_gauss
-        w = self.noise.take(3)
-        s = _mag_sample(t_us, (b[0] + mb[0] + sm * w[0], b[1] + mb[1] + sm * w[1], b[2] + mb[2] + sm * w[2]))
+        s = _mag_sample(t_us, (b[0] + mb[0] + sm * w[3], b[1] + mb[1] + sm * w[4], b[2] + mb[2] + sm * w[5]))
         if self.offsets is not None:
             s = self.offsets.mag(s)
         if not self.failures:                     # _apply_failure's common case, inlined
