@@ -72,3 +72,17 @@ def test_a_calm_wind_is_the_wind_it_would_compute_and_gusts_still_blow():
     assert all(calm.step(0.004) == first for _ in range(10))
     gusty = Wind(WindConfig((1.5, -0.5, 0.0), 0.8), Noise(np.random.default_rng(1)))
     assert len({gusty.step(0.004) for _ in range(10)}) == 10
+
+
+def test_step_take_is_step_then_take_across_noise_blocks():
+    from sitl.environment import Noise
+    from sitl.sensor_models import GaussMarkov3
+    import numpy as np
+    a_noise, b_noise = Noise(np.random.default_rng(7), block=10), Noise(np.random.default_rng(7), block=10)
+    a = GaussMarkov3((0.3, 0.2, 0.1), 60.0, 0.02, a_noise)
+    b = GaussMarkov3((0.3, 0.2, 0.1), 60.0, 0.02, b_noise)
+    for k in range(40):                              # blocks of 10: every alignment of a 4- or 6-draw step
+        extra = 1 + 2 * (k % 2)
+        v, n = a.step_take(extra)
+        w = list(b.step())
+        assert v == w and n[3:] == b_noise.take(extra)
