@@ -42,7 +42,7 @@ from . import plant_kernel as K
 from . import plant_step
 from .airframe import Airframe
 from .dynamics_views import DynamicsViews
-from .plant_jit import compiled_functions, compiled_steps, entry_point, numba_default
+from .plant_jit import compiled_functions, compiled_steps, numba_default
 
 IDX_POS, IDX_VEL, IDX_Q, IDX_RATE, IDX_ROTOR = 0, 3, 6, 10, 13
 
@@ -138,7 +138,7 @@ class Dynamics(DynamicsViews):
             S = self._S = np.zeros(int(head[-1]))
             S[:plant_step.S_HEADER] = head
             S[b[0][0]:b[0][1]], S[b[1][0]:b[1][1]], S[b[2][0]:b[2][1]] = P, rot, flat_feet
-            self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, self._OUT, _ = [S[i:j] for i, j in b]
+            self._views()
             self._xn = np.zeros(13 + self.n)
         else:
             self._rk4, self._spec = plant_step.rk4_step, plant_step.specific_force
@@ -318,15 +318,6 @@ class Dynamics(DynamicsViews):
         rows[0] = x
         contacts = [self._contact(rows[i], rows[i + 1], touch[i]) for i in range(n_steps)]
         return xn, contacts, o[plant_step.OUT_POWER]
-
-    def _period_buffers(self, n_steps: int) -> tuple:
-        """The compiled step_n's buffers for ``n_steps`` sub-steps and the entry point of its kernel
-        (:func:`sitl.plant_jit.entry_point`: every call passes these very types)."""
-        xs, touch = np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps)
-        x0, cmd = (0.0,) * (13 + self.n), (0.0,) * self.n
-        ep = entry_point(self._rk4n, (xs, x0, cmd, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, n_steps, self._S, touch))
-        bufs = self._steps_buf[n_steps] = (xs, touch, xs[n_steps], ep)
-        return bufs
 
     def _contact(self, x, xn, touch):
         """The contact bookkeeping of one step from ``x`` to ``xn`` (:meth:`step`'s second result)."""

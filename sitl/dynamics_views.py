@@ -12,10 +12,12 @@ import numpy as np
 
 from . import plant_kernel as K
 from . import plant_step
+from .plant_jit import entry_point
 
 
 class DynamicsViews:
-    """State helpers and observations of :class:`sitl.dynamics.Dynamics` (a mixin: see the module docstring)."""
+    """State helpers and observations of :class:`sitl.dynamics.Dynamics` (a mixin: see the module docstring), and
+    the compiled path's views of its packed array, its per-``n_steps`` buffers and its pickling."""
 
     # ------------------------------------------------------------------ state helpers
     def initial_state(self, pos_ned_m=(0.0, 0.0, 0.0), yaw_rad: float = 0.0) -> list[float]:
@@ -202,3 +204,36 @@ class DynamicsViews:
         return ((1 - 2 * (qy * qy + qz * qz)) * u + 2 * (qx * qy - qw * qz) * v + 2 * (qx * qz + qw * qy) * w,
                 2 * (qx * qy + qw * qz) * u + (1 - 2 * (qx * qx + qz * qz)) * v + 2 * (qy * qz - qw * qx) * w,
                 2 * (qx * qz - qw * qy) * u + 2 * (qy * qz + qw * qx) * v + (1 - 2 * (qx * qx + qy * qy)) * w)
+
+    # ------------------------------------------------------------------ the compiled path's packed array
+    def _views(self) -> None:
+        """The compiled path's arrays as views of the packed array (after construction and after unpickling)."""
+        S, h = self._S, plant_step.S_HEADER
+        cuts = [int(v) for v in S[:h]]
+        self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, self._OUT, _ = \
+            [S[a:b] for a, b in zip(cuts[:-1], cuts[1:])]
+
+    def __getstate__(self) -> dict:
+        """Pickle without the compiled step's buffers and entry points and without the views of the packed array
+        (rebuilt by ``__setstate__``: a pickled view would come back as a copy)."""
+        state = self.__dict__.copy()
+        state["_steps_buf"] = {}
+        if self.compiled:
+            for k in ("_P", "_ROT", "_FEET", "_AN", "_ACT", "_W", "_OUT"):
+                state.pop(k, None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled plant; remake the views of its packed array."""
+        self.__dict__.update(state)
+        if self.compiled:
+            self._views()
+
+    def _period_buffers(self, n_steps: int) -> tuple:
+        """The compiled step_n's buffers for ``n_steps`` sub-steps and the entry point of its kernel
+        (:func:`sitl.plant_jit.entry_point`: every call passes these very types)."""
+        xs, touch = np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps)
+        x0, cmd = (0.0,) * (13 + self.n), (0.0,) * self.n
+        ep = entry_point(self._rk4n, (xs, x0, cmd, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, n_steps, self._S, touch))
+        bufs = self._steps_buf[n_steps] = (xs, touch, xs[n_steps], ep)
+        return bufs

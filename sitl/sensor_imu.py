@@ -42,11 +42,26 @@ def setup(sensors) -> None:
     F[SK.F_SPINS:SK.F_SPINS + n] = spins
     F[SK.F_SPINS + n:SK.F_SPINS + 2 * n] = ph
     Z = np.concatenate((zs, oa, ob, oc))
+    s._imu_F, s._imu_Z = F, Z
+    views(s)
+
+
+def views(sensors) -> None:
+    """(Re)make the views of the packed arrays (the biases, the vibration's state, the kernel's slices) and the
+    fused kernel's entry point: after :func:`setup`, and after unpickling (a pickled view becomes a copy).
+
+    Parameters
+    ----------
+    sensors : Sensors
+        A sensor set with ``_imu_F`` and ``_imu_Z`` (:func:`setup`).
+    """
+    s, v = sensors, sensors.vibration
+    n = v.n
+    F, Z = s._imu_F, s._imu_Z
     v._args = (F[SK.F_SPINS:SK.F_SPINS + n], F[SK.F_SPINS + n:SK.F_SPINS + 2 * n], Z[0:n], Z[n:2 * n],
                Z[2 * n:3 * n], Z[3 * n:4 * n], F[SK.F_COEF:SK.F_COEF + 4])
     v.phase = v._args[1]
     s.gyro_bias, s.accel_bias = F[SK.F_B:SK.F_B + 3], F[SK.F_B + 3:SK.F_B + 6]
-    s._imu_F, s._imu_Z = F, Z
     s._imu_C = F[SK.F_C:SK.F_C + 5]
     s._imu_B = F[SK.F_B:SK.F_B + 6]
     s._imu_out = F[SK.F_SPINS + 2 * n + 3:]
@@ -166,4 +181,4 @@ def imu_esc(sensors, t_us: int, accel_frd, x, voltage_v: float):
     return sample, _esc_sample(t_us, tuple(v[6:6 + n]), tuple(v[6 + n:6 + 2 * n]))
 
 
-__all__ = ["imu_compiled", "imu_esc", "set_esc_constants", "setup"]
+__all__ = ["imu_compiled", "imu_esc", "set_esc_constants", "setup", "views"]

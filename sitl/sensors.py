@@ -40,8 +40,7 @@ _gps_restamped = replacer(GpsSample, "t_us")
 MAG_FIELD_REEVAL_M = 1000.0
 
 
-#: BaroSample's default temperature, degrees Celsius (the builder takes every field)
-_BARO_TEMPERATURE_C = {f.name: f.default for f in dataclasses.fields(BaroSample)}["temperature_c"]
+_BARO_TEMPERATURE_C = {f.name: f.default for f in dataclasses.fields(BaroSample)}["temperature_c"]   # its default, C
 
 #: UTC of simulation time 0 (2026-01-01T00:00:00Z), us since the Unix epoch: the simulated GPS time
 SIM_EPOCH_UTC_US = 1_767_225_600_000_000
@@ -133,6 +132,18 @@ class Sensors:
         self.gps_offset_ned_m = (0.0, 0.0, 0.0)   # glitch injection
         self.offsets = None                        # sitl.sensor_offsets.SensorOffsets: uncalibrated errors (off)
         self.utc_epoch_us = SIM_EPOCH_UTC_US       # GNSS time of t_us = 0
+
+    def __getstate__(self) -> dict:
+        """Pickle without the fused kernel's entry point (rebuilt by ``__setstate__`` with the views)."""
+        state = self.__dict__.copy()
+        state.pop("_imu_esc_ep", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled sensor set; remake the views of its packed arrays (a pickled view is a copy)."""
+        self.__dict__.update(state)
+        if "_imu_F" in state:
+            sensor_imu.views(self)
 
     def inject(self, sensor: str, mode: str | None) -> None:
         """Set or clear a sensor failure.
@@ -282,9 +293,6 @@ class Sensors:
         self.baro_offset_m = self._baro_drift + e[0]
         alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * n[3]
         s = _baro_sample(t_us, pressure_from_alt(alt), alt, _BARO_TEMPERATURE_C)
-        if not self.failures:                     # _apply_failure's common case, inlined
-            self._last["baro"] = s
-            return s
         return self._apply_failure("baro", s, t_us)
 
     def mag(self, t_us: int, q_wxyz, pos_ned=None) -> MagSample | None:
@@ -318,9 +326,6 @@ class Sensors:
         s = _mag_sample(t_us, (b[0] + mb[0] + sm * w[3], b[1] + mb[1] + sm * w[4], b[2] + mb[2] + sm * w[5]))
         if self.offsets is not None:
             s = self.offsets.mag(s)
-        if not self.failures:                     # _apply_failure's common case, inlined
-            self._last["mag"] = s
-            return s
         return self._apply_failure("mag", s, t_us)
 
     def _update_field(self, pos_ned) -> None:
@@ -331,6 +336,9 @@ class Sensors:
             self.field_ned = field_ned_gauss(*ned_to_lla(pos_ned[0], pos_ned[1], pos_ned[2], *self.home))
 
     def _apply_failure(self, sensor: str, sample, t_us: int):
+        if not self.failures:                      # the common case: no failure injected
+            self._last[sensor] = sample
+            return sample
         mode = self.failures.get(sensor)
         if mode == "off":
             return None

@@ -86,3 +86,22 @@ def test_step_take_is_step_then_take_across_noise_blocks():
         v, n = a.step_take(extra)
         w = list(b.step())
         assert v == w and n[3:] == b_noise.take(extra)
+
+
+def test_a_pickled_simulation_flies_on_as_the_original():
+    import pickle
+    a = Simulation(SimConfig(seed=2))
+    for k in range(300):
+        a.sample_sensors()
+        a.actuate((0.7,) * 6 if k > 20 else (0.0,) * 6, k > 20)
+        a.advance()
+    b = pickle.loads(pickle.dumps(a))            # views of the packed arrays are remade, entry points rebuilt
+    for k in range(500):
+        assert repr(a.sample_sensors()) == repr(b.sample_sensors())
+        for s in (a, b):
+            s.actuate((0.62,) * 6, True)
+            s.advance()
+        assert a.x == b.x
+    if b.dyn.compiled:                             # the anchors are still the packed array's, which the kernel reads
+        b.dyn.reset_contacts()
+        assert b.dyn._AN.base is b.dyn._S and not b.dyn._S[int(b.dyn._S[3]):int(b.dyn._S[4])].any()
