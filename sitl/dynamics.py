@@ -131,19 +131,22 @@ class Dynamics(DynamicsViews):
         if self.compiled:
             self._rk4, self._spec = compiled_functions()
             self._rk4n = compiled_steps()
-            arr = np.array
-            self._P, self._ROT, self._FEET = arr(P), arr(rot), arr(flat_feet)
-            self._W = np.zeros(wsize)
+            # one packed array (plant_step.rk4_period): parameters, rotors, contact points, anchors, work, output
+            m = self.n_feet + self.n
+            head, b = plant_step.pack_sections((len(P), len(rot), len(flat_feet), 2 * m, m, wsize,
+                                                plant_step.OUT_SIZE, self.n))
+            S = self._S = np.zeros(int(head[-1]))
+            S[:plant_step.S_HEADER] = head
+            S[b[0][0]:b[0][1]], S[b[1][0]:b[1][1]], S[b[2][0]:b[2][1]] = P, rot, flat_feet
+            self._views()
             self._xn = np.zeros(13 + self.n)
-            self._OUT = np.zeros(plant_step.OUT_SIZE)
         else:
             self._rk4, self._spec = plant_step.rk4_step, plant_step.specific_force
             self._rk4n = plant_step.rk4_steps
             self._P, self._ROT, self._FEET = P, rot, flat_feet
             self._W = [0.0] * wsize
             self._OUT = [0.0] * plant_step.OUT_SIZE
-        self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH) of the compiled path
-        self._last_row = None             # (x list, copy of it, XS) returned by the last compiled step_n
+        self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH, XS's last row, entry point): the compiled path
         self._sf_cache = None             # (x, copy of x, wind, specific force) from the last step_n
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
@@ -165,8 +168,9 @@ class Dynamics(DynamicsViews):
     def reset_contacts(self) -> None:
         """Forget the contact anchors and the touchdown (e.g. after moving the vehicle by hand)."""
         m = self.n_feet + self.n
-        if self.compiled:
-            self._AN, self._ACT = np.zeros(2 * m), np.zeros(m)
+        if self.compiled:                  # views into the packed array: zeroed in place
+            self._AN[:] = 0.0
+            self._ACT[:] = 0.0
         else:
             self._AN, self._ACT = [0.0] * (2 * m), [0.0] * m
         self._sf_cache = None
@@ -244,7 +248,7 @@ class Dynamics(DynamicsViews):
         xn, touch = self._rk4_touch(x, omega_cmd, wind_ned, dt)
         return xn, self._contact(x, xn, touch)
 
-    def step_n(self, x, omega_cmd, wind_ned, dt: float, n_steps: int):
+    def step_n(self, x, omega_cmd, wind_ned, dt: float, n_steps: int, voltage_v: float | None = None):
         """``n_steps`` calls of :meth:`step` with the commands and the wind held, in one kernel call.
 
         The same arithmetic as the calls one by one (the kernel runs :func:`sitl.plant_step.rk4_step` per
@@ -263,6 +267,10 @@ class Dynamics(DynamicsViews):
             Sub-step length, s.
         n_steps : int
             Number of sub-steps (at least 1).
+        voltage_v : float or None
+            None: ``omega_cmd`` are the setpoints.  A pack voltage (V, not None): ``omega_cmd`` are the armed
+            normalised commands in [0, 1], mapped to the setpoints as ``rotor_command(omega_cmd, True,
+            voltage_v)`` maps them (inside the compiled call).
 
         Returns
         -------
@@ -274,31 +282,29 @@ class Dynamics(DynamicsViews):
         rotor_power_w : float
             :meth:`rotor_power_w` of ``x_next``, W.
         """
-        out = self._OUT
         if self.compiled:
             bufs = self._steps_buf.get(n_steps)
             if bufs is None:
-                bufs = self._steps_buf[n_steps] = (np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps),
-                                                   np.zeros(self.n))
-            xs, touch, cb = bufs
-            last = self._last_row          # (list, its copy, buffer) of the previous call's result
-            if last is not None and last[0] is x and last[2] is xs and x == last[1]:
-                from_last = 1              # x is the buffer's last row, unchanged: the kernel copies it in
-            else:
-                from_last = 0
-                xs[0] = x
-            cb[:] = omega_cmd
-            self._rk4n(xs, cb, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
-                       self._P, self._ROT, self._FEET, self._AN, self._ACT, self._W, touch, out, from_last)
-            o = out.tolist()
-            xn = xs[n_steps].tolist()
+                bufs = self._period_buffers(n_steps)
+            xs, touch, last, ep = bufs
+            if voltage_v is None:
+                ep(xs, tuple(x), tuple(omega_cmd), 0, 0.0, 0.0, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
+                   self._S, touch)
+            else:                          # rotor_command's ratio, idle speed and span, in its order
+                ratio = voltage_v / self.v_ref if voltage_v > 0.0 else 1.0
+                ep(xs, tuple(x), tuple(omega_cmd), 1, self.w_min * ratio, (self.w_max - self.w_min) * ratio,
+                   wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._S, touch)
+            o = self._OUT.tolist()
+            xn = last.tolist()
             xc = xn.copy()
-            self._last_row = (xn, xc, xs)
         else:
+            if voltage_v is not None:
+                omega_cmd = self.rotor_command(omega_cmd, True, voltage_v)
+            out = self._OUT
             m = 13 + self.n
             xs = [x] + [[0.0] * m for _ in range(n_steps)]
             touch = [0.0] * n_steps
-            self._rk4n(xs, omega_cmd, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._P, self._ROT,
+            self._rk4n(xs, x, omega_cmd, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._P, self._ROT,
                        self._FEET, self._AN, self._ACT, self._W, touch, out)
             o = out
             xn = xs[n_steps]

@@ -17,6 +17,7 @@ axis) and ``sacc`` the 1-sigma of the horizontal velocity noise.
 """
 from __future__ import annotations
 
+import dataclasses
 import math
 from collections import deque
 from dataclasses import replace
@@ -29,11 +30,17 @@ from . import sensor_imu
 from .geomag import (MAG_DECLINATION_DEG, MAG_INCLINATION_DEG, MAG_STRENGTH_GAUSS,  # noqa: F401 (re-exported)
                      earth_field_ned, field_ned_gauss)
 from .sensor_models import GaussMarkov3, RotorVibration
+from .records import builder, replacer
 from .sensor_presets import PRESETS, SensorPreset
+
+_baro_sample, _mag_sample = builder(BaroSample), builder(MagSample)
+_gps_restamped = replacer(GpsSample, "t_us")
 
 #: the magnetometer's field is re-evaluated at the true position once the vehicle is this far away, m
 MAG_FIELD_REEVAL_M = 1000.0
 
+
+_BARO_TEMPERATURE_C = {f.name: f.default for f in dataclasses.fields(BaroSample)}["temperature_c"]   # its default, C
 
 #: UTC of simulation time 0 (2026-01-01T00:00:00Z), us since the Unix epoch: the simulated GPS time
 SIM_EPOCH_UTC_US = 1_767_225_600_000_000
@@ -125,6 +132,18 @@ class Sensors:
         self.gps_offset_ned_m = (0.0, 0.0, 0.0)   # glitch injection
         self.offsets = None                        # sitl.sensor_offsets.SensorOffsets: uncalibrated errors (off)
         self.utc_epoch_us = SIM_EPOCH_UTC_US       # GNSS time of t_us = 0
+
+    def __getstate__(self) -> dict:
+        """Pickle without the fused kernel's entry point (rebuilt by ``__setstate__`` with the views)."""
+        state = self.__dict__.copy()
+        state.pop("_imu_esc_ep", None)
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled sensor set; remake the views of its packed arrays (a pickled view is a copy)."""
+        self.__dict__.update(state)
+        if "_imu_F" in state:
+            sensor_imu.views(self)
 
     def inject(self, sensor: str, mode: str | None) -> None:
         """Set or clear a sensor failure.
@@ -247,7 +266,7 @@ class Sensors:
         q = self._gps_queue
         if q and t_us - q[0].t_us >= self.gps_delay_us:
             s = q.popleft()
-            return self._apply_failure("gps", replace(s, t_us=t_us), t_us)
+            return self._apply_failure("gps", _gps_restamped(s, t_us), t_us)
         return None
 
     def baro(self, t_us: int, pos_ned) -> BaroSample | None:
@@ -270,9 +289,10 @@ class Sensors:
         self._next_baro = t_us + self.baro_period_us
         p = self.p
         self._baro_drift += p.baro_drift_m_s * self.baro_period_us * 1e-6
-        self.baro_offset_m = self._baro_drift + self._baro_err.step()[0]
-        alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * self.noise()
-        s = BaroSample(t_us, pressure_from_alt(alt), alt)
+        e, n = self._baro_err.step_take(1)          # the step's 3 draws, then the white noise's
+        self.baro_offset_m = self._baro_drift + e[0]
+        alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * n[3]
+        s = _baro_sample(t_us, pressure_from_alt(alt), alt, _BARO_TEMPERATURE_C)
         return self._apply_failure("baro", s, t_us)
 
     def mag(self, t_us: int, q_wxyz, pos_ned=None) -> MagSample | None:
@@ -299,12 +319,11 @@ class Sensors:
         if pos_ned is not None:
             self._update_field(pos_ned)
         b = quat_rotate_inv(q_wxyz, self.field_ned)
-        rw = self._mag_rw.step()
+        rw, w = self._mag_rw.step_take(3)           # the bias walk's 3 draws, then the white noise's 3
         mb, b0 = self.mag_bias, self._mag_b0
         mb[0], mb[1], mb[2] = b0[0] + rw[0], b0[1] + rw[1], b0[2] + rw[2]
         sm = self.p.mag_std_gauss
-        w = self.noise.take(3)
-        s = MagSample(t_us, (b[0] + mb[0] + sm * w[0], b[1] + mb[1] + sm * w[1], b[2] + mb[2] + sm * w[2]))
+        s = _mag_sample(t_us, (b[0] + mb[0] + sm * w[3], b[1] + mb[1] + sm * w[4], b[2] + mb[2] + sm * w[5]))
         if self.offsets is not None:
             s = self.offsets.mag(s)
         return self._apply_failure("mag", s, t_us)
@@ -317,6 +336,9 @@ class Sensors:
             self.field_ned = field_ned_gauss(*ned_to_lla(pos_ned[0], pos_ned[1], pos_ned[2], *self.home))
 
     def _apply_failure(self, sensor: str, sample, t_us: int):
+        if not self.failures:                      # the common case: no failure injected
+            self._last[sensor] = sample
+            return sample
         mode = self.failures.get(sensor)
         if mode == "off":
             return None

@@ -21,6 +21,9 @@ from autopilot.stack_io import FlightStatus, StackInput
 
 from .faults import FaultSchedule
 from .lockstep import SimConfig, Simulation
+from .records import builder
+
+_stack_input = builder(StackInput)
 
 
 class Vehicle:
@@ -73,14 +76,15 @@ class Vehicle:
             The flight stack's status of this tick (its ``events`` are this tick's only).
         """
         sim = self.sim
-        for fault in self.faults.due(sim.t_us):
-            sim.set_motor_fault(fault)
+        if self.faults._pending:                  # FaultSchedule.due's own first test, inlined
+            for fault in self.faults.due(sim.t_us):
+                sim.set_motor_fault(fault)
         frame = sim.sample_sensors()
         truth = sim.truth_state() if self.truth_control else None
         self.frame = frame
         if self.on_sensors is not None:
             self.on_sensors(frame)
-        status = self.stack.step(sim.t_us, StackInput(frame, sim.voltage_v, sim.current_a, sim.crashed, truth))
+        status = self.stack.step(sim.t_us, _stack_input(frame, sim.voltage_v, sim.current_a, sim.crashed, truth))
         sim.actuate(status.motors, status.armed)
         sim.advance()
         self.status = status
