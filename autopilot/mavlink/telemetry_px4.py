@@ -194,9 +194,17 @@ def timesync_request(status: FlightStatus, t_us: int):
 class VibrationMetric:
     """PX4 ``vehicle_imu`` vibration metrics from consecutive IMU samples (0.99 / 0.01 low-pass of the change).
 
-    :meth:`update` only keeps the sample (it runs every control tick); the samples are folded into the
-    metrics, in order and with the same arithmetic, when a metric or :meth:`message` is read, or every
-    :data:`FOLD_EVERY` samples.
+    :meth:`update` only keeps the sample's six floats (it runs every control tick); the samples are folded
+    into the metrics, in order and with the same arithmetic (:func:`autopilot.mavlink.telemetry_vibration.
+    fold_samples`, numba-compiled unless ``compiled`` is False), when a metric or :meth:`message` is read, or
+    every :data:`FOLD_EVERY` samples.
+
+    Parameters
+    ----------
+    compiled : bool, optional
+        Fold with the numba-compiled kernel (None: :func:`autopilot.estimation.ekf_kernel.numba_default`) once
+        numba's disk cache holds it (:func:`autopilot.mavlink.telemetry_vibration.cache_warm`, checked at every
+        fold; until then, and with False, the same function in Python); both paths give the same doubles.
 
     Attributes
     ----------
@@ -213,11 +221,31 @@ class VibrationMetric:
     #: samples kept before they are folded in (bounds the memory when VIBRATION is not streamed)
     FOLD_EVERY = 256
 
-    def __init__(self):
+    def __init__(self, compiled: bool | None = None):
+        from autopilot.mavlink import telemetry_vibration as tv
+        self._tv = tv
+        self.compiled = tv.numba_default() if compiled is None else bool(compiled)
         self._m = [0.0, 0.0, 0.0]              # accel, gyro, coning metrics as of the last fold
-        self._last = None
         self._last_t_us = None
-        self._pending: list = []               # (accel, gyro) of the samples not folded in yet
+        self._pending: list = []               # the samples not folded in yet: ax, ay, az, gx, gy, gz each
+        self._fold_len = 6 * self.FOLD_EVERY   # len(_pending) that triggers a fold
+        self._state = [0.0] * tv.STATE_LEN     # the fold's state (a float64 array once compiled)
+        self._kernel = None                    # the compiled fold once in use (None: the Python fold)
+        # on a cold numba cache the Python fold runs (the same doubles) until the cache is there: no compile
+        # in the flight loop (tv.warm_up writes it, e.g. from the simulator's start-up child)
+        self._cold = self.compiled
+        if self.compiled:
+            self._try_compiled()
+
+    def _try_compiled(self) -> None:
+        """Switch to the compiled fold if numba's cache holds it (loading is quick); the state carries over."""
+        tv = self._tv
+        if tv.cache_warm():
+            import numpy as np
+            self._np_array = np.array
+            self._kernel = tv.compiled()
+            self._state = np.array(self._state, dtype=float)
+            self._cold = False
 
     @property
     def accel_m_s2(self) -> float:
@@ -237,6 +265,9 @@ class VibrationMetric:
     def update(self, imu) -> None:
         """Take one IMU sample (a repeat of the last one, or None, is ignored).
 
+        :meth:`autopilot.mavlink.vehicle_link.MavlinkVehicle.on_status` runs the same lines written out (every
+        control tick: one call fewer).
+
         Parameters
         ----------
         imu : ImuSample or None
@@ -246,8 +277,9 @@ class VibrationMetric:
             return
         self._last_t_us = imu.t_us
         p = self._pending
-        p.append((tuple(imu.accel_frd_m_s2), tuple(imu.gyro_frd_rad_s)))
-        if len(p) >= self.FOLD_EVERY:
+        p += imu.accel_frd_m_s2
+        p += imu.gyro_frd_rad_s
+        if len(p) >= self._fold_len:
             self._fold()
 
     def _fold(self) -> list:
@@ -255,24 +287,15 @@ class VibrationMetric:
         p, m = self._pending, self._m
         if not p:
             return m
-        sqrt = math.sqrt
-        acc, gyr, con = m
-        last = self._last
-        for a1, g1 in p:
-            if last is not None:
-                a0, g0 = last
-                # the sums written out, in sum()'s order (left to right): 250 Hz
-                da = sqrt((a1[0] - a0[0]) ** 2 + (a1[1] - a0[1]) ** 2 + (a1[2] - a0[2]) ** 2)
-                dg = sqrt((g1[0] - g0[0]) ** 2 + (g1[1] - g0[1]) ** 2 + (g1[2] - g0[2]) ** 2)
-                c0, c1, c2 = (g0[1] * g1[2] - g0[2] * g1[1], g0[2] * g1[0] - g0[0] * g1[2],
-                              g0[0] * g1[1] - g0[1] * g1[0])
-                acc = 0.99 * acc + 0.01 * da
-                gyr = 0.99 * gyr + 0.01 * dg
-                con = 0.99 * con + 0.01 * sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-            last = (a1, g1)
-        self._last = last
+        if self._cold:
+            self._try_compiled()
+        st = self._state
+        if self._kernel is not None:
+            self._kernel(self._np_array(p, dtype=float), len(p) // 6, st, 2.0)
+        else:
+            self._tv.fold_samples(p, len(p) // 6, st, 2.0)
         p.clear()
-        m[:] = (acc, gyr, con)
+        m[:] = (float(st[0]), float(st[1]), float(st[2]))
         return m
 
     def message(self, t_us: int):

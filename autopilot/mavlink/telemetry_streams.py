@@ -30,6 +30,58 @@ from __future__ import annotations
 WALL_MARGIN_S = 1e-6
 
 
+class IntervalTable(dict):
+    """A link's interval table (message id -> interval, s, or None) that counts its own changes.
+
+    A plain ``dict`` in every respect but one: ``version`` grows with every change made through the dict's
+    own methods (item assignment and deletion, ``pop``, ``popitem``, ``update``, ``setdefault``, ``clear``),
+    so :class:`StreamSchedule` recognises an unchanged table by one integer compare instead of comparing
+    it with a copy on every call.  Any other mapping works too (compared with the copy).
+    """
+    __slots__ = ("version",)
+
+    def __init__(self, *args, **kwargs):
+        super().__init__(*args, **kwargs)
+        self.version = 0
+
+    def __setitem__(self, key, value):
+        self.version += 1
+        super().__setitem__(key, value)
+
+    def __delitem__(self, key):
+        self.version += 1
+        super().__delitem__(key)
+
+    def pop(self, *args):
+        """``dict.pop`` (a change)."""
+        self.version += 1
+        return super().pop(*args)
+
+    def popitem(self):
+        """``dict.popitem`` (a change)."""
+        self.version += 1
+        return super().popitem()
+
+    def update(self, *args, **kwargs):
+        """``dict.update`` (a change)."""
+        self.version += 1
+        super().update(*args, **kwargs)
+
+    def setdefault(self, key, default=None):
+        """``dict.setdefault`` (a change)."""
+        self.version += 1
+        return super().setdefault(key, default)
+
+    def clear(self):
+        """``dict.clear`` (a change)."""
+        self.version += 1
+        super().clear()
+
+    def __ior__(self, other):
+        self.version += 1
+        return super().__ior__(other)
+
+
 class StreamSchedule:
     """The due streams of every link at a (simulation, wall) time, from the link's scheduling tables.
 
@@ -43,6 +95,7 @@ class StreamSchedule:
         self.min_wall_s = min_wall_s
         self._src = None                   # (intervals, next_due, last_wall) the lists were built from
         self._snap: dict = {}              # link -> copy of its interval table at the build
+        self._ver: dict = {}               # link -> (its interval table, its version or None) at the build
         self._due_of: dict = {}            # link -> its next_due dict at the build (identity)
         self._due_len: dict = {}           # link -> len(next_due[link]) after our last writes
         self._rows: dict = {}              # link -> list of [mid, iv, iv_us, iv_us_int, thr, next, last_wall]
@@ -56,8 +109,11 @@ class StreamSchedule:
             return False
         for link in links:
             due = next_due[link]
-            if (due is not self._due_of.get(link) or len(due) != self._due_len[link]
-                    or intervals[link] != self._snap[link]):
+            if due is not self._due_of.get(link) or len(due) != self._due_len[link]:
+                return False
+            tab = intervals[link]
+            ver = self._ver[link]
+            if tab is not ver[0] or (tab != self._snap[link] if ver[1] is None else tab.version != ver[1]):
                 return False
         return True
 
@@ -75,6 +131,8 @@ class StreamSchedule:
                 rows.append([mid, iv, iv * 1e6, int(iv * 1e6), thr, due.get(mid), lw.get(mid, -1e9)])
             self._rows[link] = rows
             self._snap[link] = dict(intervals[link])
+            tab = intervals[link]
+            self._ver[link] = (tab, tab.version if type(tab) is IntervalTable else None)
             self._due_of[link] = due
             self._due_len[link] = len(due)
 

@@ -29,7 +29,7 @@ from autopilot.mavlink.outbox import Out
 from autopilot.mavlink.param_protocol import ParamServer
 from autopilot.mavlink.shell import MavlinkShell
 from autopilot.mavlink.telemetry_px4 import VibrationMetric
-from autopilot.mavlink.telemetry_streams import StreamSchedule
+from autopilot.mavlink.telemetry_streams import IntervalTable, StreamSchedule
 from autopilot.mavlink.text_limit import TextRateLimiter
 from autopilot.mav_enums import MavResult
 from autopilot.messages import TrajectorySetpoint
@@ -95,13 +95,14 @@ class MavlinkVehicle:
         self.logs = LogServer(None, sysid, compid)       # log download; the log store attached by the shell
         self.shell = MavlinkShell(self, sysid)  # SERIAL_CONTROL shell (QGC MAVLink Console, MAVProxy nsh)
         self.truth = None                       # GroundTruth, set by the shell each step
-        self.intervals = {link: {mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()}
+        self.intervals = {link: IntervalTable((mid, (d[1] if link == "gcs" else d[2]))
+                                              for mid, d in tm.STREAMS.items())
                           for link in LINKS}
         self.vibration = VibrationMetric()      # VIBRATION: PX4's metrics over every step's IMU sample
         self._next_due = {link: {} for link in LINKS}
         self._last_wall = {link: {} for link in LINKS}
         self._streams = StreamSchedule(1.0 / STREAM_WALL_MAX_HZ)
-        self._builders: dict = {}               # message id -> (its STREAMS entry, fn(status, t_us)): poll's build
+        self._builders: dict = {}               # message id -> fn(status, t_us): poll's build (resolved once)
         if stream_truth:
             self.stream_truth()
         self._next_hb_wall = 0.0
@@ -201,9 +202,19 @@ class MavlinkVehicle:
         status : FlightStatus
             The status a step of the flight stack returned.
         """
-        sensors = getattr(status, "sensors", None)
-        if sensors is not None:
-            self.vibration.update(sensors.imu)
+        try:
+            imu = status.sensors.imu
+        except AttributeError:                     # a status without sensor samples
+            imu = None
+        if imu is not None:                        # = self.vibration.update(imu), written out (every tick)
+            vib = self.vibration
+            if imu.t_us != vib._last_t_us:
+                vib._last_t_us = imu.t_us
+                p = vib._pending
+                p += imu.accel_frd_m_s2
+                p += imu.gyro_frd_rad_s
+                if len(p) >= vib._fold_len:
+                    vib._fold()
         if status.events or status.reached:         # (most steps have neither)
             for q, new in ((self._pending_texts, status.events), (self._pending_reached, status.reached)):
                 if new:
@@ -339,17 +350,16 @@ class MavlinkVehicle:
         return fn(st, self.t_us)
 
     def _stream_builder(self, msg_id: int):
-        """:meth:`build`'s choice for a stream id, resolved once per ``STREAMS`` entry: ``fn(status, t_us)``.
+        """:meth:`build`'s choice for a stream id, resolved once per vehicle: ``fn(status, t_us)``.
 
         Only for :meth:`poll` (a stream id, ``status.state`` not None, ``status`` the current status).  A
         builder wrapped in :func:`~autopilot.mavlink.telemetry_memo.last_built` is called unwrapped (pure: the
         same message): :meth:`poll` keeps each poll's messages itself.
         """
-        entry = tm.STREAMS[msg_id]
         got = self._builders.get(msg_id)
-        if got is not None and got[0] is entry:
-            return got[1]
-        fn = entry[0]
+        if got is not None:
+            return got
+        fn = tm.STREAMS[msg_id][0]
         if fn == "truth":
             def fn(st, t_us):
                 return tm.hil_state_quaternion(self.truth, t_us)
@@ -361,7 +371,7 @@ class MavlinkVehicle:
                 return tm.mission_current(st, self.mission)
         else:       # the pure builder itself: poll builds a stream once per poll (not through its memo)
             fn = getattr(fn, "__wrapped__", fn)
-        self._builders[msg_id] = (entry, fn)
+        self._builders[msg_id] = fn
         return fn
 
     def set_interval(self, link: str, msg_id: int, interval_us: float) -> bool:
@@ -806,16 +816,19 @@ class MavlinkVehicle:
         # streams: simulation time, capped at STREAM_WALL_MAX_HZ of wall time per stream so a fast
         # simulation (--speed 10, 0) does not flood a ground station's receive buffer
         if st.state is not None:        # (the rule: autopilot.mavlink.telemetry_streams)
-            builders, streams = self._builders, tm.STREAMS
-            built: dict = {}                    # message id -> this poll's message (both links' copies: one build)
-            for link, mid in self._streams.due(self.intervals, self._next_due, self._last_wall, LINKS, t_us, wall_s):
-                msg = built.get(mid, built)
-                if msg is built:
-                    b = builders.get(mid)       # = self.build(mid), its choice resolved once per STREAMS entry
-                    fn = b[1] if b is not None and b[0] is streams[mid] else self._stream_builder(mid)
-                    msg = built[mid] = fn(st, t_us)
-                if msg is not None:
-                    out.append(_tuple_new(Out, (msg, link)))      # = Out(msg, link)
+            due = self._streams.due(self.intervals, self._next_due, self._last_wall, LINKS, t_us, wall_s)
+            if due:
+                builders = self._builders
+                built: dict = {}                # message id -> this poll's message (both links' copies: one build)
+                for link, mid in due:
+                    msg = built.get(mid, built)
+                    if msg is built:
+                        fn = builders.get(mid)  # = self.build(mid), its choice resolved once per message id
+                        if fn is None:
+                            fn = self._stream_builder(mid)
+                        msg = built[mid] = fn(st, t_us)
+                    if msg is not None:
+                        out.append(_tuple_new(Out, (msg, link)))      # = Out(msg, link)
         # file and log transfers in progress (wall-time paced: one batch per poll)
         ftp, logs = self.ftp, self.logs
         if ftp.sessions or ftp._burst is not None:
