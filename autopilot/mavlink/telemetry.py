@@ -191,7 +191,7 @@ def attitude(status: FlightStatus, t_us: int):
     st = status.state
     r, p, y = _euler(st.q_wxyz)
     w = st.rate_frd_rad_s
-    return F.MAVLink_attitude_message(time_boot_ms(t_us), r, p, y, w[0], w[1], w[2])
+    return _ATTITUDE((t_us // 1000) & 0xFFFFFFFF, r, p, y, w[0], w[1], w[2])
 
 
 def attitude_quaternion(status: FlightStatus, t_us: int):
@@ -209,8 +209,7 @@ def attitude_quaternion(status: FlightStatus, t_us: int):
     """
     st = status.state
     q, w = st.q_wxyz, st.rate_frd_rad_s
-    return F.MAVLink_attitude_quaternion_message(time_boot_ms(t_us), q[0], q[1], q[2], q[3], w[0], w[1], w[2],
-                                                 [0.0, 0.0, 0.0, 0.0])
+    return _ATTITUDE_Q((t_us // 1000) & 0xFFFFFFFF, q[0], q[1], q[2], q[3], w[0], w[1], w[2], [0.0, 0.0, 0.0, 0.0])
 
 
 @last_value
@@ -241,15 +240,19 @@ def global_position_int(status: FlightStatus, t_us: int):
     g = _global(status)
     st = status.state
     v = st.vel_ned_m_s
-    hdg = int(round(math.degrees(_euler(st.q_wxyz)[2]) % 360 * 100)) % 36000
-    if g is None or (status.estimator is not None and not status.estimator.global_position_valid):
+    hdg = round(math.degrees(_euler(st.q_wxyz)[2]) % 360 * 100) % 36000      # (round() of a float is an int)
+    est = status.estimator
+    if g is None or (est is not None and not est.global_position_valid):
         return None
     lat, lon, alt = g
     home = status.home
     rel = alt - (home.alt_amsl_m if home else status.origin_lla[2])
-    return F.MAVLink_global_position_int_message(time_boot_ms(t_us), int(round(lat * 1e7)), int(round(lon * 1e7)),
-                                                 int(round(alt * 1000)), int(round(rel * 1000)),
-                                                 _i16(v[0] * 100), _i16(v[1] * 100), _i16(v[2] * 100), hdg)
+    lat_e7, lon_e7, alt_mm, rel_mm = round(lat * 1e7), round(lon * 1e7), round(alt * 1000), round(rel * 1000)
+    vn, ve, vd = round(v[0] * 100), round(v[1] * 100), round(v[2] * 100)      # _i16, written out
+    vn = -32767 if vn < -32767 else (32767 if vn > 32767 else vn)
+    ve = -32767 if ve < -32767 else (32767 if ve > 32767 else ve)
+    vd = -32767 if vd < -32767 else (32767 if vd > 32767 else vd)
+    return _GLOBAL_POSITION_INT((t_us // 1000) & 0xFFFFFFFF, lat_e7, lon_e7, alt_mm, rel_mm, vn, ve, vd, hdg)
 
 
 def _i16(v: float) -> int:
@@ -271,7 +274,7 @@ def local_position_ned(status: FlightStatus, t_us: int):
     """
     st = status.state
     p, v = st.pos_ned_m, st.vel_ned_m_s
-    return F.MAVLink_local_position_ned_message(time_boot_ms(t_us), p[0], p[1], p[2], v[0], v[1], v[2])
+    return _LOCAL_POSITION_NED((t_us // 1000) & 0xFFFFFFFF, p[0], p[1], p[2], v[0], v[1], v[2])
 
 
 def gps_raw_int(status: FlightStatus, t_us: int):
@@ -297,11 +300,12 @@ def gps_raw_int(status: FlightStatus, t_us: int):
         return F.MAVLink_gps_raw_int_message(t_us, 1, 0, 0, 0, 65535, 65535, 65535, 65535, 0, 0, 0, 0, 0, 0, 0)
     v = g.vel_ned_m_s
     vel = math.hypot(v[0], v[1])
-    cog = int(round(math.degrees(math.atan2(v[1], v[0])) % 360 * 100)) % 36000
-    return F.MAVLink_gps_raw_int_message(g.t_us, g.fix_type, int(round(g.lat_deg * 1e7)), int(round(g.lon_deg * 1e7)),
-                                         int(round(g.alt_amsl_m * 1000)), int(g.eph_m * 100), int(g.epv_m * 100),
-                                         int(vel * 100), cog, g.satellites, int(round(g.alt_amsl_m * 1000)),
-                                         int(g.eph_m * 1000), int(g.epv_m * 1000), 100, 0, 0)
+    cog = round(math.degrees(math.atan2(v[1], v[0])) % 360 * 100) % 36000      # (round() of a float is an int)
+    alt_mm = round(g.alt_amsl_m * 1000)
+    eph, epv = g.eph_m, g.epv_m
+    return _GPS_RAW_INT(g.t_us, g.fix_type, round(g.lat_deg * 1e7), round(g.lon_deg * 1e7), alt_mm, int(eph * 100),
+                        int(epv * 100), int(vel * 100), cog, g.satellites, alt_mm, int(eph * 1000), int(epv * 1000),
+                        100, 0, 0)
 
 
 def vfr_hud(status: FlightStatus, t_us: int):
@@ -321,9 +325,9 @@ def vfr_hud(status: FlightStatus, t_us: int):
     st = status.state
     v = st.vel_ned_m_s
     g = _global(status)
-    hdg = int(round(math.degrees(_euler(st.q_wxyz)[2]))) % 360
-    return F.MAVLink_vfr_hud_message(math.hypot(v[0], v[1]), math.hypot(v[0], v[1]), hdg,
-                                     int(round(status.thrust_norm * 100)), g[2] if g else 0.0, -v[2])
+    hdg = round(math.degrees(_euler(st.q_wxyz)[2])) % 360
+    speed = math.hypot(v[0], v[1])
+    return _VFR_HUD(speed, speed, hdg, round(status.thrust_norm * 100), g[2] if g else 0.0, -v[2])
 
 
 def altitude(status: FlightStatus, t_us: int):
@@ -346,7 +350,7 @@ def altitude(status: FlightStatus, t_us: int):
     home = status.home
     rel = amsl - (home.alt_amsl_m if home else amsl)
     local = -status.state.pos_ned_m[2]
-    return F.MAVLink_altitude_message(t_us, amsl, amsl, local, rel, math.nan, rel)
+    return _ALTITUDE(t_us, amsl, amsl, local, rel, math.nan, rel)
 
 
 def battery_status(status: FlightStatus, t_us: int):
@@ -410,9 +414,11 @@ def servo_output_raw(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (sent as ``time_usec`` truncated to uint32).
     """
-    pwm = [int(1000 + 1000 * m) if status.armed else 900 for m in status.motors[:16]]
-    pwm += [0] * (16 - len(pwm))
-    return F.MAVLink_servo_output_raw_message(t_us & 0xFFFFFFFF, 0, *pwm)
+    motors = status.motors[:16]
+    pwm = [int(1000 + 1000 * m) for m in motors] if status.armed else [900] * len(motors)
+    if len(pwm) < 16:
+        pwm += [0] * (16 - len(pwm))
+    return _SERVO_OUTPUT_RAW(t_us & 0xFFFFFFFF, 0, *pwm)
 
 
 def actuator_output_status(status: FlightStatus, t_us: int):
@@ -503,25 +509,40 @@ def odometry(status: FlightStatus, t_us: int):
     """
     st = status.state
     p, v, q, w = st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz, st.rate_frd_rad_s
-    pose = [math.nan] * 21
-    vel = [math.nan] * 21
+    pose = vel = None
     var = status.variance
     if var is not None:
         try:
             pc, vc, ac = var.pos_ned_m2, var.vel_ned_m2_s2, var.att_rad2
-            pose = [0.0] * 21
-            vel = [0.0] * 21
             # upper-right triangle, row-major: diagonal indices 0, 6, 11, 15, 18, 20
-            for i, idx in enumerate((0, 6, 11)):
-                pose[idx] = float(pc[i])
-                vel[idx] = float(vc[i])
-            for i, idx in enumerate((15, 18, 20)):
-                pose[idx] = float(ac[i])
-        except Exception:
-            pass
-    return F.MAVLink_odometry_message(t_us, M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_FRD, p[0], p[1], p[2], list(q),
-                                      v[0], v[1], v[2], w[0], w[1], w[2], pose, vel, 0, M.MAV_ESTIMATOR_TYPE_AUTOPILOT,
-                                      100)
+            p0, p1, p2, v0, v1, v2 = float(pc[0]), float(pc[1]), float(pc[2]), float(vc[0]), float(vc[1]), float(vc[2])
+            a0, a1, a2 = float(ac[0]), float(ac[1]), float(ac[2])
+            pose = [p0, 0.0, 0.0, 0.0, 0.0, 0.0, p1, 0.0, 0.0, 0.0, 0.0, p2, 0.0, 0.0, 0.0, a0, 0.0, 0.0, a1, 0.0, a2]
+            vel = [v0, 0.0, 0.0, 0.0, 0.0, 0.0, v1, 0.0, 0.0, 0.0, 0.0, v2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]
+        except Exception:               # the former loop, for its partly filled lists
+            pose, vel = _odometry_covariance(var)
+    if pose is None:
+        pose, vel = [math.nan] * 21, [math.nan] * 21
+    return _ODOMETRY(t_us, M.MAV_FRAME_LOCAL_NED, M.MAV_FRAME_BODY_FRD, p[0], p[1], p[2], list(q), v[0], v[1], v[2],
+                     w[0], w[1], w[2], pose, vel, 0, M.MAV_ESTIMATOR_TYPE_AUTOPILOT, 100)
+
+
+def _odometry_covariance(var):
+    """ODOMETRY's covariance lists from a variance that failed the fast path: what the former loop left."""
+    pose = [math.nan] * 21
+    vel = [math.nan] * 21
+    try:
+        pc, vc, ac = var.pos_ned_m2, var.vel_ned_m2_s2, var.att_rad2
+        pose = [0.0] * 21
+        vel = [0.0] * 21
+        for i, idx in enumerate((0, 6, 11)):
+            pose[idx] = float(pc[i])
+            vel[idx] = float(vc[i])
+        for i, idx in enumerate((15, 18, 20)):
+            pose[idx] = float(ac[i])
+    except Exception:
+        pass
+    return pose, vel
 
 
 def highres_imu(status: FlightStatus, t_us: int):
@@ -547,8 +568,7 @@ def highres_imu(status: FlightStatus, t_us: int):
     b = status.sensors.baro
     press = b.pressure_pa / 100 if b else 0.0
     alt = b.alt_amsl_m if b else 0.0
-    return F.MAVLink_highres_imu_message(t_us, a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2], press, 0.0, alt,
-                                         20.0, 0x1FFF, 0)
+    return _HIGHRES_IMU(t_us, a[0], a[1], a[2], g[0], g[1], g[2], m[0], m[1], m[2], press, 0.0, alt, 20.0, 0x1FFF, 0)
 
 
 def scaled_pressure(status: FlightStatus, t_us: int):
@@ -669,6 +689,12 @@ STREAMS = {
 }
 
 F.make(*(M.mavlink_map[mid] for mid in (*STREAMS, M.MAVLINK_MSG_ID_HEARTBEAT)))   # their classes, at import
+# the hot builders' classes as module names (one global load instead of a global and an attribute)
+_ATTITUDE, _ATTITUDE_Q = F.MAVLink_attitude_message, F.MAVLink_attitude_quaternion_message
+_GLOBAL_POSITION_INT, _LOCAL_POSITION_NED = F.MAVLink_global_position_int_message, F.MAVLink_local_position_ned_message
+_VFR_HUD, _ALTITUDE = F.MAVLink_vfr_hud_message, F.MAVLink_altitude_message
+_SERVO_OUTPUT_RAW, _HIGHRES_IMU = F.MAVLink_servo_output_raw_message, F.MAVLink_highres_imu_message
+_GPS_RAW_INT, _ODOMETRY = F.MAVLink_gps_raw_int_message, F.MAVLink_odometry_message
 
 #: intervals (s) of the ground-truth stream with ``--stream-truth`` (GCS link, API link)
 TRUTH_INTERVALS = (0.1, 0.04)

@@ -42,20 +42,16 @@ def setpoint_type_mask(pos, vel, acc, yaw: float) -> int:
     int
         The mask; ``yaw_rate`` is always marked ignored.
     """
-    mask = _IGN_YAW_RATE
-    for bit, v in zip(_IGNORE_BITS, tuple(pos) + tuple(vel) + tuple(acc)):
-        if v != v:
-            mask |= bit
-    if yaw != yaw:
-        mask |= _IGN_YAW
-    return mask
+    px, py, pz = pos               # the bits of _IGNORE_BITS, written out
+    vx, vy, vz = vel
+    ax, ay, az = acc
+    return (_IGN_YAW_RATE | (1 if px != px else 0) | (2 if py != py else 0) | (4 if pz != pz else 0)
+            | (8 if vx != vx else 0) | (16 if vy != vy else 0) | (32 if vz != vz else 0)
+            | (64 if ax != ax else 0) | (128 if ay != ay else 0) | (256 if az != az else 0)
+            | (_IGN_YAW if yaw != yaw else 0))
 
 
-def _setpoint(status: FlightStatus):
-    sp = status.traj_sp
-    if sp is None or not status.armed:
-        return (NAN, NAN, NAN), (NAN, NAN, NAN), (NAN, NAN, NAN), NAN
-    return sp
+_NAN_SETPOINT = ((NAN, NAN, NAN), (NAN, NAN, NAN), (NAN, NAN, NAN), NAN)
 
 
 def attitude_target(status: FlightStatus, t_us: int):
@@ -72,8 +68,8 @@ def attitude_target(status: FlightStatus, t_us: int):
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
     w = status.rate_sp_frd_rad_s
-    return F.MAVLink_attitude_target_message(_boot_ms(t_us), 0, list(status.att_sp_q), w[0], w[1], w[2],
-                                             float(status.thrust_norm))
+    return _ATTITUDE_TARGET((t_us // 1000) & 0xFFFFFFFF, 0, list(status.att_sp_q), w[0], w[1], w[2],
+                            float(status.thrust_norm))
 
 
 def position_target_local_ned(status: FlightStatus, t_us: int):
@@ -91,10 +87,11 @@ def position_target_local_ned(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
-    p, v, a, yaw = _setpoint(status)
-    return F.MAVLink_position_target_local_ned_message(_boot_ms(t_us), M.MAV_FRAME_LOCAL_NED,
-                                                       setpoint_type_mask(p, v, a, yaw), p[0], p[1], p[2],
-                                                       v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
+    sp = status.traj_sp
+    p, v, a, yaw = _NAN_SETPOINT if sp is None or not status.armed else sp       # no setpoint: all NaN
+    return _POSITION_TARGET_LOCAL_NED((t_us // 1000) & 0xFFFFFFFF, M.MAV_FRAME_LOCAL_NED,
+                                      setpoint_type_mask(p, v, a, yaw), p[0], p[1], p[2],
+                                      v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
 
 def position_target_global_int(status: FlightStatus, t_us: int):
@@ -111,15 +108,18 @@ def position_target_global_int(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
-    p, v, a, yaw = _setpoint(status)
+    sp = status.traj_sp
+    if sp is None or not status.armed:          # no setpoint (every field NaN): nothing
+        return None
+    p, v, a, yaw = sp
     o = status.origin_lla
-    if o is None or any(x != x for x in p):
+    if o is None or p[0] != p[0] or p[1] != p[1] or p[2] != p[2]:
         return None
     lat, lon, alt = ned_to_lla(p[0], p[1], p[2], *o)
     mask = setpoint_type_mask(p, v, a, yaw)
-    return F.MAVLink_position_target_global_int_message(_boot_ms(t_us), M.MAV_FRAME_GLOBAL_INT, mask,
-                                                        int(round(lat * 1e7)), int(round(lon * 1e7)), alt,
-                                                        v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
+    return _POSITION_TARGET_GLOBAL_INT((t_us // 1000) & 0xFFFFFFFF, M.MAV_FRAME_GLOBAL_INT, mask,
+                                       round(lat * 1e7), round(lon * 1e7), alt,     # (round() of a float: an int)
+                                       v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
 
 def orbit_execution_status(status: FlightStatus, t_us: int):
@@ -188,7 +188,13 @@ def timesync_request(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (``ts1`` = ``t_us * 1000``, ns).
     """
-    return F.MAVLink_timesync_message(0, t_us * 1000)
+    return _TIMESYNC(0, t_us * 1000)
+
+
+_ATTITUDE_TARGET = F.MAVLink_attitude_target_message
+_POSITION_TARGET_LOCAL_NED = F.MAVLink_position_target_local_ned_message
+_POSITION_TARGET_GLOBAL_INT = F.MAVLink_position_target_global_int_message
+_TIMESYNC = F.MAVLink_timesync_message
 
 
 class VibrationMetric:

@@ -4,9 +4,11 @@ from __future__ import annotations
 
 import random
 
+import pytest
+
 from autopilot.mavlink import telemetry as tm
 from autopilot.mavlink.telemetry_memo import last_built, last_value
-from autopilot.mavlink.telemetry_streams import StreamSchedule
+from autopilot.mavlink.telemetry_streams import IntervalTable, StreamSchedule
 
 LINKS = ("gcs", "api")
 MIN_WALL = 1.0 / 60.0
@@ -31,16 +33,20 @@ def _walk(intervals, next_due, last_wall, t_us, wall_s):
     return out
 
 
-def _tables():
-    iv = {link: {mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()} for link in LINKS}
+def _tables(table=dict):
+    iv = {link: table({mid: (d[1] if link == "gcs" else d[2]) for mid, d in tm.STREAMS.items()}) for link in LINKS}
     return iv, {link: {} for link in LINKS}, {link: {} for link in LINKS}
 
 
-def test_schedule_equals_the_walk_over_random_timelines():
+@pytest.mark.parametrize("table", [dict, IntervalTable])
+def test_schedule_equals_the_walk_over_random_timelines(table):
+    # Given random timelines (intervals set and restarted, reboots), When the schedule and the former
+    # dictionary walk run on copies of the tables, Then they send the same streams and leave the same tables;
+    # plain dicts are compared with a copy, interval tables by their change counter
     rng = random.Random(7)
     for trial in range(20):
         iv_a, due_a, lw_a = _tables()
-        iv_b, due_b, lw_b = _tables()
+        iv_b, due_b, lw_b = _tables(table)
         sched = StreamSchedule(MIN_WALL)
         t_us, wall = 0, 100.0
         rtf = rng.choice((0.5, 1.0, 5.0, 15.0, 40.0))
@@ -99,3 +105,14 @@ def test_last_value_by_identity():
     q1 = (1.0, 2.0)
     assert m(q1) == 3.0 and m(q1) == 3.0 and len(calls) == 1
     assert m((1.0, 2.0 + 0.0 * len(calls))) == 3.0 and len(calls) == 2
+
+
+def test_interval_table_counts_every_change():
+    t = IntervalTable({1: 0.5, 2: None})
+    v = t.version
+    for change in (lambda: t.__setitem__(3, 1.0), lambda: t.pop(3), lambda: t.update({4: 2.0}),
+                   lambda: t.setdefault(5, 0.1), lambda: t.__delitem__(5), lambda: t.popitem(), lambda: t.clear()):
+        change()
+        assert t.version > v
+        v = t.version
+    assert t == {} and isinstance(t, dict)
