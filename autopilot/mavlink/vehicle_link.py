@@ -772,8 +772,9 @@ class MavlinkVehicle:
         if (vs[_TYPE_MISSION] != self._mission_version or vs[_TYPE_RALLY] != self._rally_version
                 or vs[_TYPE_FENCE] != self._fence_version or mission._set_current is not None):
             self._sync_mission()
-        st = self.st
-        mission.active_seq = int(st.nav.mission_cur)      # MissionServer.set_active_seq
+        st = self.stack.status                          # = self.st
+        nav = st.nav
+        mission.active_seq = int(nav.mission_cur)         # MissionServer.set_active_seq
         # parameter changes: the stack rebuilds gains from params.version on its own
         if ps._changes:
             ps.take_changes()
@@ -789,7 +790,6 @@ class MavlinkVehicle:
             for seq in reached:
                 out.append(Out(M.MAVLink_mission_item_reached_message(seq), None))
         # mission current on change
-        nav = st.nav
         key = (nav.mission_cur, nav.mission_state, nav.mission_count, st.mode)
         if key != self._last_mission_key:
             self._last_mission_key = key

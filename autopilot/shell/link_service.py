@@ -134,24 +134,26 @@ class LinkService:
         sg = self.signing
         tlogs = self.tlogs
         links = self.links
-        targets_of: dict = {}
+        of_link: dict = {}              # link name -> (link, its targets now, its socket's sendto, its tlog)
         for frame, peer in self.codec.frames(outs):      # every frame first: the same bytes and order
             if peer is None or isinstance(peer, str):
                 for name in (links if peer is None else (peer,)):
-                    link = links[name]
+                    ent = of_link.get(name)
+                    if ent is None:
+                        link = links[name]
+                        targets = link.targets(wall)
+                        ent = of_link[name] = (link, targets, link.sock.sendto,
+                                               tlogs[name] if tlogs and targets else None)
+                    link, targets, sendto, tlog = ent
                     f = frame if sg is None else sg.frame(name, frame)
-                    targets = targets_of.get(name)
-                    if targets is None:
-                        targets = targets_of[name] = link.targets(wall)
-                    sendto = link.sock.sendto
                     for addr in targets:          # UdpLink.send, written out
                         try:
                             sendto(f, addr)
                             link.tx_datagrams += 1
                         except OSError:
                             link.send_errors += 1
-                    if tlogs and targets:
-                        tlogs[name].write(f)
+                    if tlog is not None:
+                        tlog.write(f)
             else:
                 name, addr = peer
                 f = frame if sg is None else sg.frame(name, frame)
