@@ -28,6 +28,8 @@ from __future__ import annotations
 
 #: wall-time margin of the skip bound, s (far above the rounding of ``last_wall + thr`` at any wall clock)
 WALL_MARGIN_S = 1e-6
+#: rows with an interval of at least this (s) form a link's slow group: walked only once one of them can be due
+SLOW_INTERVAL_S = 0.5
 
 
 class IntervalTable(dict):
@@ -98,7 +100,8 @@ class StreamSchedule:
         self._ver: dict = {}               # link -> (its interval table, its version or None) at the build
         self._due_of: dict = {}            # link -> its next_due dict at the build (identity)
         self._due_len: dict = {}           # link -> len(next_due[link]) after our last writes
-        self._rows: dict = {}              # link -> list of [mid, iv, iv_us, iv_us_int, thr, next, last_wall]
+        self._rows: dict = {}              # link -> list of [mid, iv, iv_us, iv_us_int, thr, next, last_wall, index]
+        self._slow: dict = {}              # link -> [its slow rows, the earliest next of them (-inf: walk them)]
         self._skip = None                  # (sim us, wall s): no row can be due before both (None: walk)
         self._prev = None                  # (t_us, wall_s) of the last walk: the simulation's pace
 
@@ -123,13 +126,15 @@ class StreamSchedule:
         self._src = (intervals, next_due, last_wall)
         for link in links:
             due, lw = next_due[link], last_wall[link]
-            rows = []
-            for mid, iv in intervals[link].items():
+            fast, slow = [], []
+            for idx, (mid, iv) in enumerate(intervals[link].items()):
                 if iv is None:
                     continue
                 thr = 0.5 * iv if iv < mw else 0.9 * mw
-                rows.append([mid, iv, iv * 1e6, int(iv * 1e6), thr, due.get(mid), lw.get(mid, -1e9)])
-            self._rows[link] = rows
+                (slow if iv >= SLOW_INTERVAL_S else fast).append(
+                    [mid, iv, iv * 1e6, int(iv * 1e6), thr, due.get(mid), lw.get(mid, -1e9), idx])
+            self._rows[link] = fast
+            self._slow[link] = [slow, _earliest(slow)]
             self._snap[link] = dict(intervals[link])
             tab = intervals[link]
             self._ver[link] = (tab, tab.version if type(tab) is IntervalTable else None)
@@ -174,32 +179,65 @@ class StreamSchedule:
         sim_bound, wall_bound = inf, inf
         out = []
         for link in links:
-            due = lw = None
-            for row in self._rows[link]:
-                nxt = row[5]
-                if nxt is None or t_us >= nxt:
-                    if wall_s - row[6] < row[4]:
-                        ready = row[6] + row[4]          # waits for the wall cap
-                        if ready < wall_bound:
-                            wall_bound = ready
-                        continue
-                    row[6] = wall_s
-                    nxt = (nxt + row[3]) if nxt is not None and t_us - nxt < row[2] else t_us + row[3]
-                    row[5] = nxt
-                    if due is None:
-                        due, lw = next_due[link], last_wall[link]
-                    due[row[0]] = nxt
+            sent = []
+            slow = self._slow[link]
+            if t_us < slow[1]:               # every slow row waits for its simulation time: nothing to walk
+                if slow[1] < sim_bound:
+                    sim_bound = slow[1]
+                groups = (self._rows[link],)
+            else:
+                groups = (self._rows[link], slow[0])
+            n_fast = 0
+            for rows in groups:
+                if rows is slow[0]:
+                    n_fast = len(sent)
+                for row in rows:
+                    nxt = row[5]
+                    if nxt is None or t_us >= nxt:
+                        if wall_s - row[6] < row[4]:
+                            ready = row[6] + row[4]          # waits for the wall cap
+                            if ready < wall_bound:
+                                wall_bound = ready
+                            continue
+                        row[6] = wall_s
+                        nxt = (nxt + row[3]) if nxt is not None and t_us - nxt < row[2] else t_us + row[3]
+                        row[5] = nxt
+                        sent.append(row)
+                        # sent: due again at nxt (sim) and ready again at wall_s + thr; count it under the later
+                        if nxt - t_us > row[4] * pace:
+                            if nxt < sim_bound:
+                                sim_bound = nxt
+                        elif wall_s + row[4] < wall_bound:
+                            wall_bound = wall_s + row[4]
+                    elif nxt < sim_bound:                    # waits for its simulation time
+                        sim_bound = nxt
+                if rows is slow[0]:
+                    slow[1] = _earliest(rows)
+            if sent:
+                if 0 < n_fast < len(sent):
+                    sent.sort(key=_index)            # both groups sent: back to the table's order
+                due, lw = next_due[link], last_wall[link]
+                for row in sent:
+                    due[row[0]] = row[5]
                     lw[row[0]] = wall_s
                     out.append((link, row[0]))
-                    # sent: due again at nxt (sim) and ready again at wall_s + thr; count it under the later
-                    if nxt - t_us > row[4] * pace:
-                        if nxt < sim_bound:
-                            sim_bound = nxt
-                    elif wall_s + row[4] < wall_bound:
-                        wall_bound = wall_s + row[4]
-                elif nxt < sim_bound:                    # waits for its simulation time
-                    sim_bound = nxt
-            if due is not None:
                 self._due_len[link] = len(due)
         self._skip = (sim_bound, wall_bound - WALL_MARGIN_S)
         return out
+
+
+def _earliest(rows) -> float:
+    """The earliest next-due time (simulation us) of the rows; ``-inf`` if one was never sent (walk them)."""
+    m = float("inf")
+    for row in rows:
+        nxt = row[5]
+        if nxt is None:
+            return float("-inf")
+        if nxt < m:
+            m = nxt
+    return m
+
+
+def _index(row) -> int:
+    """A row's position in its link's interval table."""
+    return row[7]
