@@ -39,6 +39,11 @@ class IntervalTable(dict):
     own methods (item assignment and deletion, ``pop``, ``popitem``, ``update``, ``setdefault``, ``clear``),
     so :class:`StreamSchedule` recognises an unchanged table by one integer compare instead of comparing
     it with a copy on every call.  Any other mapping works too (compared with the copy).
+
+    Parameters
+    ----------
+    *args, **kwargs
+        As ``dict``: message id -> interval in simulation time, s, or None (off).
     """
     __slots__ = ("version",)
 
@@ -55,7 +60,13 @@ class IntervalTable(dict):
         super().__delitem__(key)
 
     def pop(self, *args):
-        """``dict.pop`` (a change)."""
+        """``dict.pop`` (a change).
+
+        Parameters
+        ----------
+        *args
+            The key and, optionally, the default.
+        """
         self.version += 1
         return super().pop(*args)
 
@@ -65,12 +76,26 @@ class IntervalTable(dict):
         return super().popitem()
 
     def update(self, *args, **kwargs):
-        """``dict.update`` (a change)."""
+        """``dict.update`` (a change).
+
+        Parameters
+        ----------
+        *args, **kwargs
+            As ``dict.update``.
+        """
         self.version += 1
         super().update(*args, **kwargs)
 
     def setdefault(self, key, default=None):
-        """``dict.setdefault`` (a change)."""
+        """``dict.setdefault`` (a change).
+
+        Parameters
+        ----------
+        key : int
+            Message id.
+        default : float or None
+            Interval, s, set when ``key`` is missing.
+        """
         self.version += 1
         return super().setdefault(key, default)
 
