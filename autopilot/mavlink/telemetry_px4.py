@@ -12,6 +12,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import ned_to_lla
+from autopilot.mavlink import telemetry_vibration as _tv
 from autopilot.mavlink.fast_messages import F
 from autopilot.stack_io import FlightStatus
 
@@ -228,8 +229,7 @@ class VibrationMetric:
     FOLD_EVERY = 256
 
     def __init__(self, compiled: bool | None = None):
-        from autopilot.mavlink import telemetry_vibration as tv
-        self._tv = tv
+        tv = _tv
         self.compiled = tv.numba_default() if compiled is None else bool(compiled)
         self._m = [0.0, 0.0, 0.0]              # accel, gyro, coning metrics as of the last fold
         self._last_t_us = None
@@ -243,9 +243,30 @@ class VibrationMetric:
         if self.compiled:
             self._try_compiled()
 
+    def __getstate__(self) -> dict:
+        """Pickle without the compiled kernel (the state as floats); :meth:`__setstate__` looks for it again."""
+        d = self.__dict__.copy()
+        d.pop("_np_array", None)
+        d["_kernel"] = None
+        d["_state"] = [float(x) for x in self._state]
+        d["_cold"] = self.compiled
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        """Restore a pickled metric (the same numbers) and switch to the compiled fold when its cache is there.
+
+        Parameters
+        ----------
+        d : dict
+            What :meth:`__getstate__` returned.
+        """
+        self.__dict__.update(d)
+        if self.compiled:
+            self._try_compiled()
+
     def _try_compiled(self) -> None:
         """Switch to the compiled fold if numba's cache holds it (loading is quick); the state carries over."""
-        tv = self._tv
+        tv = _tv
         if tv.cache_warm():
             import numpy as np
             self._np_array = np.array
@@ -299,7 +320,7 @@ class VibrationMetric:
         if self._kernel is not None:
             self._kernel(self._np_array(p, dtype=float), len(p) // 6, st, 2.0)
         else:
-            self._tv.fold_samples(p, len(p) // 6, st, 2.0)
+            _tv.fold_samples(p, len(p) // 6, st, 2.0)
         p.clear()
         m[:] = (float(st[0]), float(st[1]), float(st[2]))
         return m

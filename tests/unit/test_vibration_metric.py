@@ -115,3 +115,23 @@ def test_cold_cache_folds_in_python_then_switches(monkeypatch):
             assert ours._kernel is None
         assert (ours.accel_m_s2, ours.gyro_rad_s) == (ref.acc, ref.gyr)
     assert ours._kernel is not None
+
+
+@pytest.mark.parametrize("compiled", PATHS)
+def test_pickled_metric_continues_with_the_same_numbers(compiled):
+    # Given a metric with folded and pending samples, When it is pickled and restored, Then both continue alike
+    # (the compiled kernel is not pickled: the copy finds it again)
+    import pickle
+    rng = random.Random(9)
+    ours = _compiled_metric(compiled)
+    samples = [ImuSample(4000 * k, tuple(rng.gauss(0, 3) for _ in range(3)), tuple(rng.gauss(0, 1) for _ in range(3)))
+               for k in range(900)]
+    for s in samples[:400]:
+        ours.update(s)
+    copy = pickle.loads(pickle.dumps(ours))
+    assert (copy._kernel is not None) == compiled and copy._pending == ours._pending
+    for s in samples[400:]:
+        ours.update(s)
+        copy.update(s)
+    assert (copy.accel_m_s2, copy.gyro_rad_s, copy.coning_rad2_s2) == (ours.accel_m_s2, ours.gyro_rad_s,
+                                                                        ours.coning_rad2_s2)
