@@ -12,6 +12,7 @@ import math
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.frames import ned_to_lla
+from autopilot.mavlink import telemetry_vibration as _tv
 from autopilot.mavlink.fast_messages import F
 from autopilot.stack_io import FlightStatus
 
@@ -42,20 +43,16 @@ def setpoint_type_mask(pos, vel, acc, yaw: float) -> int:
     int
         The mask; ``yaw_rate`` is always marked ignored.
     """
-    mask = _IGN_YAW_RATE
-    for bit, v in zip(_IGNORE_BITS, tuple(pos) + tuple(vel) + tuple(acc)):
-        if v != v:
-            mask |= bit
-    if yaw != yaw:
-        mask |= _IGN_YAW
-    return mask
+    px, py, pz = pos               # the bits of _IGNORE_BITS, written out
+    vx, vy, vz = vel
+    ax, ay, az = acc
+    return (_IGN_YAW_RATE | (1 if px != px else 0) | (2 if py != py else 0) | (4 if pz != pz else 0)
+            | (8 if vx != vx else 0) | (16 if vy != vy else 0) | (32 if vz != vz else 0)
+            | (64 if ax != ax else 0) | (128 if ay != ay else 0) | (256 if az != az else 0)
+            | (_IGN_YAW if yaw != yaw else 0))
 
 
-def _setpoint(status: FlightStatus):
-    sp = status.traj_sp
-    if sp is None or not status.armed:
-        return (NAN, NAN, NAN), (NAN, NAN, NAN), (NAN, NAN, NAN), NAN
-    return sp
+_NAN_SETPOINT = ((NAN, NAN, NAN), (NAN, NAN, NAN), (NAN, NAN, NAN), NAN)
 
 
 def attitude_target(status: FlightStatus, t_us: int):
@@ -72,8 +69,8 @@ def attitude_target(status: FlightStatus, t_us: int):
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
     w = status.rate_sp_frd_rad_s
-    return F.MAVLink_attitude_target_message(_boot_ms(t_us), 0, list(status.att_sp_q), w[0], w[1], w[2],
-                                             float(status.thrust_norm))
+    return _ATTITUDE_TARGET((t_us // 1000) & 0xFFFFFFFF, 0, list(status.att_sp_q), w[0], w[1], w[2],
+                            float(status.thrust_norm))
 
 
 def position_target_local_ned(status: FlightStatus, t_us: int):
@@ -91,10 +88,11 @@ def position_target_local_ned(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
-    p, v, a, yaw = _setpoint(status)
-    return F.MAVLink_position_target_local_ned_message(_boot_ms(t_us), M.MAV_FRAME_LOCAL_NED,
-                                                       setpoint_type_mask(p, v, a, yaw), p[0], p[1], p[2],
-                                                       v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
+    sp = status.traj_sp
+    p, v, a, yaw = _NAN_SETPOINT if sp is None or not status.armed else sp       # no setpoint: all NaN
+    return _POSITION_TARGET_LOCAL_NED((t_us // 1000) & 0xFFFFFFFF, M.MAV_FRAME_LOCAL_NED,
+                                      setpoint_type_mask(p, v, a, yaw), p[0], p[1], p[2],
+                                      v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
 
 def position_target_global_int(status: FlightStatus, t_us: int):
@@ -111,15 +109,18 @@ def position_target_global_int(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (sent as ``time_boot_ms``, ms).
     """
-    p, v, a, yaw = _setpoint(status)
+    sp = status.traj_sp
+    if sp is None or not status.armed:          # no setpoint (every field NaN): nothing
+        return None
+    p, v, a, yaw = sp
     o = status.origin_lla
-    if o is None or any(x != x for x in p):
+    if o is None or p[0] != p[0] or p[1] != p[1] or p[2] != p[2]:
         return None
     lat, lon, alt = ned_to_lla(p[0], p[1], p[2], *o)
     mask = setpoint_type_mask(p, v, a, yaw)
-    return F.MAVLink_position_target_global_int_message(_boot_ms(t_us), M.MAV_FRAME_GLOBAL_INT, mask,
-                                                        int(round(lat * 1e7)), int(round(lon * 1e7)), alt,
-                                                        v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
+    return _POSITION_TARGET_GLOBAL_INT((t_us // 1000) & 0xFFFFFFFF, M.MAV_FRAME_GLOBAL_INT, mask,
+                                       round(lat * 1e7), round(lon * 1e7), alt,     # (round() of a float: an int)
+                                       v[0], v[1], v[2], a[0], a[1], a[2], yaw, 0.0)
 
 
 def orbit_execution_status(status: FlightStatus, t_us: int):
@@ -188,15 +189,29 @@ def timesync_request(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us (``ts1`` = ``t_us * 1000``, ns).
     """
-    return F.MAVLink_timesync_message(0, t_us * 1000)
+    return _TIMESYNC(0, t_us * 1000)
+
+
+_ATTITUDE_TARGET = F.MAVLink_attitude_target_message
+_POSITION_TARGET_LOCAL_NED = F.MAVLink_position_target_local_ned_message
+_POSITION_TARGET_GLOBAL_INT = F.MAVLink_position_target_global_int_message
+_TIMESYNC = F.MAVLink_timesync_message
 
 
 class VibrationMetric:
     """PX4 ``vehicle_imu`` vibration metrics from consecutive IMU samples (0.99 / 0.01 low-pass of the change).
 
-    :meth:`update` only keeps the sample (it runs every control tick); the samples are folded into the
-    metrics, in order and with the same arithmetic, when a metric or :meth:`message` is read, or every
-    :data:`FOLD_EVERY` samples.
+    :meth:`update` only keeps the sample's six floats (it runs every control tick); the samples are folded
+    into the metrics, in order and with the same arithmetic (:func:`autopilot.mavlink.telemetry_vibration.
+    fold_samples`, numba-compiled unless ``compiled`` is False), when a metric or :meth:`message` is read, or
+    every :data:`FOLD_EVERY` samples.
+
+    Parameters
+    ----------
+    compiled : bool, optional
+        Fold with the numba-compiled kernel (None: :func:`autopilot.estimation.ekf_kernel.numba_default`) once
+        numba's disk cache holds it (:func:`autopilot.mavlink.telemetry_vibration.cache_warm`, checked at every
+        fold; until then, and with False, the same function in Python); both paths give the same doubles.
 
     Attributes
     ----------
@@ -213,11 +228,51 @@ class VibrationMetric:
     #: samples kept before they are folded in (bounds the memory when VIBRATION is not streamed)
     FOLD_EVERY = 256
 
-    def __init__(self):
+    def __init__(self, compiled: bool | None = None):
+        tv = _tv
+        self.compiled = tv.numba_default() if compiled is None else bool(compiled)
         self._m = [0.0, 0.0, 0.0]              # accel, gyro, coning metrics as of the last fold
-        self._last = None
         self._last_t_us = None
-        self._pending: list = []               # (accel, gyro) of the samples not folded in yet
+        self._pending: list = []               # the samples not folded in yet: ax, ay, az, gx, gy, gz each
+        self._fold_len = 6 * self.FOLD_EVERY   # len(_pending) that triggers a fold
+        self._state = [0.0] * tv.STATE_LEN     # the fold's state (a float64 array once compiled)
+        self._kernel = None                    # the compiled fold once in use (None: the Python fold)
+        # on a cold numba cache the Python fold runs (the same doubles) until the cache is there: no compile
+        # in the flight loop (tv.warm_up writes it, e.g. from the simulator's start-up child)
+        self._cold = self.compiled
+        if self.compiled:
+            self._try_compiled()
+
+    def __getstate__(self) -> dict:
+        """Pickle without the compiled kernel (the state as floats); :meth:`__setstate__` looks for it again."""
+        d = self.__dict__.copy()
+        d.pop("_np_array", None)
+        d["_kernel"] = None
+        d["_state"] = [float(x) for x in self._state]
+        d["_cold"] = self.compiled
+        return d
+
+    def __setstate__(self, d: dict) -> None:
+        """Restore a pickled metric (the same numbers) and switch to the compiled fold when its cache is there.
+
+        Parameters
+        ----------
+        d : dict
+            What :meth:`__getstate__` returned.
+        """
+        self.__dict__.update(d)
+        if self.compiled:
+            self._try_compiled()
+
+    def _try_compiled(self) -> None:
+        """Switch to the compiled fold if numba's cache holds it (loading is quick); the state carries over."""
+        tv = _tv
+        if tv.cache_warm():
+            import numpy as np
+            self._np_array = np.array
+            self._kernel = tv.compiled()
+            self._state = np.array(self._state, dtype=float)
+            self._cold = False
 
     @property
     def accel_m_s2(self) -> float:
@@ -237,6 +292,9 @@ class VibrationMetric:
     def update(self, imu) -> None:
         """Take one IMU sample (a repeat of the last one, or None, is ignored).
 
+        :meth:`autopilot.mavlink.vehicle_link.MavlinkVehicle.on_status` runs the same lines written out (every
+        control tick: one call fewer).
+
         Parameters
         ----------
         imu : ImuSample or None
@@ -246,8 +304,9 @@ class VibrationMetric:
             return
         self._last_t_us = imu.t_us
         p = self._pending
-        p.append((tuple(imu.accel_frd_m_s2), tuple(imu.gyro_frd_rad_s)))
-        if len(p) >= self.FOLD_EVERY:
+        p += imu.accel_frd_m_s2
+        p += imu.gyro_frd_rad_s
+        if len(p) >= self._fold_len:
             self._fold()
 
     def _fold(self) -> list:
@@ -255,24 +314,15 @@ class VibrationMetric:
         p, m = self._pending, self._m
         if not p:
             return m
-        sqrt = math.sqrt
-        acc, gyr, con = m
-        last = self._last
-        for a1, g1 in p:
-            if last is not None:
-                a0, g0 = last
-                # the sums written out, in sum()'s order (left to right): 250 Hz
-                da = sqrt((a1[0] - a0[0]) ** 2 + (a1[1] - a0[1]) ** 2 + (a1[2] - a0[2]) ** 2)
-                dg = sqrt((g1[0] - g0[0]) ** 2 + (g1[1] - g0[1]) ** 2 + (g1[2] - g0[2]) ** 2)
-                c0, c1, c2 = (g0[1] * g1[2] - g0[2] * g1[1], g0[2] * g1[0] - g0[0] * g1[2],
-                              g0[0] * g1[1] - g0[1] * g1[0])
-                acc = 0.99 * acc + 0.01 * da
-                gyr = 0.99 * gyr + 0.01 * dg
-                con = 0.99 * con + 0.01 * sqrt(c0 * c0 + c1 * c1 + c2 * c2)
-            last = (a1, g1)
-        self._last = last
+        if self._cold:
+            self._try_compiled()
+        st = self._state
+        if self._kernel is not None:
+            self._kernel(self._np_array(p, dtype=float), len(p) // 6, st, 2.0)
+        else:
+            _tv.fold_samples(p, len(p) // 6, st, 2.0)
         p.clear()
-        m[:] = (acc, gyr, con)
+        m[:] = (float(st[0]), float(st[1]), float(st[2]))
         return m
 
     def message(self, t_us: int):
