@@ -44,7 +44,8 @@ sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 from autopilot.frames import ned_to_lla                       # noqa: E402
 from autopilot.modes.mode_table import Mode                        # noqa: E402
 from autopilot.param_table import build_registry                  # noqa: E402
-from autopilot.stack_io import Arm, Reposition, StackInput, Takeoff  # noqa: E402
+from autopilot.stack_io import Arm, Reposition, Takeoff  # noqa: E402
+from sitl.vehicle import _stack_input as stack_input  # noqa: E402  (the StackInput builder Vehicle.tick uses)
 from sitl.lockstep import SimConfig                           # noqa: E402
 from sitl.vehicle import make_vehicle                         # noqa: E402
 
@@ -104,7 +105,7 @@ def run(scenario: str, truth: bool, seconds: float, airframe: str):
     for k in range(ticks):
         # Vehicle.tick(), stage by stage: sensors -> flight stack -> actuators + physics
         frame = sim.sample_sensors()
-        inp = StackInput(frame, sim.voltage_v, sim.current_a, sim.crashed, sim.truth_state() if truth else None)
+        inp = stack_input(frame, sim.voltage_v, sim.current_a, sim.crashed, sim.truth_state() if truth else None)
         ta = clock()
         status = stack.step(sim.t_us, inp)
         tb = clock()

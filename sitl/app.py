@@ -72,7 +72,7 @@ class VehicleApp:
         # with --estimator external --truth-control the external estimate is fed and reported, but flown on truth
         self.sim = Simulation(cfg.sim, world=cfg.world)
         est = make_estimator(cfg.estimator, params, truth_control=cfg.truth_control)
-        self.kernel_warm_up = EkfKernelWarmUp(est)    # cold numba cache: the EKF kernel compiles beside the flight
+        self.kernel_warm_up = EkfKernelWarmUp(est)    # cold numba cache: the stack's kernels compile beside the flight
         stack = make_stack(self.sim, params, estimator=est, truth_control=cfg.truth_control)
         self.vehicle_core = Vehicle(self.sim, stack, truth_control=cfg.truth_control)
         self.vehicle_core.schedule_faults(cfg.faults)
@@ -147,7 +147,7 @@ class VehicleApp:
         if self.kernel_warm_up.pending:
             self.kernel_warm_up.poll()
             if self.kernel_warm_up.switched:
-                self.log("EKF covariance kernel compiled (numba cache written): switched to it")
+                self.log(f"{', '.join(self.kernel_warm_up.families)} kernels compiled (numba cache written): switched to them")
         if self.net.take_reboot_request():
             self.reboot()
 

@@ -1,13 +1,15 @@
-"""Start-up on a cold numba cache: the EKF's kernel compiles in a child process while the vehicle flies (shell).
+"""Start-up on a cold numba cache: the flight stack's kernels compile in a child process while the vehicle flies (shell).
 
 A fresh install's first start compiles every numba kernel (``cache=True``: later starts load them from disk).
-The simulator's kernels must be ready before the first step; the EKF's covariance kernel need not: its Python
-form gives the same doubles (``tests/unit/test_ekf_kernel.py``).  So on a cold cache :class:`EkfKernelWarmUp`
-puts the EKF on the Python kernel, compiles the kernel in a child process on the other core
-(:func:`autopilot.estimation.ekf_kernel.warm_up`, which writes numba's disk cache) and, once the child is done,
-switches the EKF to the compiled kernel (loaded from the cache).  The flight is the same whenever the switch
-comes; the first datagram comes seconds earlier.  On a warm cache, without numba or without an onboard EKF,
-nothing is started.
+The simulator's kernels must be ready before the first step; the flight stack's need not: the EKF's covariance
+kernel (``autopilot.estimation.ekf_kernel``), the control kernels (``autopilot.control.inner_kernel`` /
+``inner_step``: attitude, rate, mixer, trajectory, ``thrust_to_attitude``) and VIBRATION's fold
+(``autopilot.mavlink.telemetry_vibration``) each have a Python form that gives the same doubles (their tests).
+So on a cold cache :class:`EkfKernelWarmUp` puts the cold ones on their Python forms, compiles them in one child
+process on the other core (each family's ``warm_up``, which writes numba's disk cache) and, once the child is
+done, switches them to the compiled kernels (loaded from the cache; VIBRATION's fold switches itself once its
+cache is there).  The flight is the same whenever the switch comes; the first datagram comes seconds earlier and
+no compile stalls the loop at arming.  On a warm cache or without numba nothing is started.
 """
 from __future__ import annotations
 
@@ -15,35 +17,75 @@ import os
 import subprocess
 import sys
 
-_CHILD = "from autopilot.estimation.ekf_kernel import warm_up; warm_up()"
+_WARM_UPS = {
+    "ekf": "from autopilot.estimation.ekf_kernel import warm_up as w; w()",
+    "control": "from autopilot.control.inner_step import warm_up as w; w()",
+    "vibration": "from autopilot.mavlink.telemetry_vibration import warm_up as w; w()",
+}
+_CHILD = "; ".join(_WARM_UPS.values())       # every family (the child runs only the cold ones)
 
 
-class EkfKernelWarmUp:
-    """The EKF kernel's compile in a child process, and the switch to it (see the module docstring).
+def cold_families(estimator) -> list:
+    """The kernel families whose compiled form is wanted but not in numba's disk cache.
 
     Parameters
     ----------
     estimator : object
-        The vehicle's estimator; only an :class:`autopilot.estimation.ekf.EkfEstimator` running its kernel
-        compiled is concerned.
+        The vehicle's estimator (the EKF family counts only for an EKF running its kernel compiled).
+
+    Returns
+    -------
+    list of str
+        Keys of ``_WARM_UPS``, in its order.
+    """
+    from autopilot.control import inner_kernel, inner_step
+    from autopilot.estimation import ekf_kernel
+    from autopilot.mavlink import telemetry_vibration as tv
+    cold = []
+    if getattr(estimator, "kernel_compiled", False) and not ekf_kernel.cache_warm():
+        cold.append("ekf")
+    if inner_kernel.compiled_default() and not inner_step.cache_warm():
+        cold.append("control")
+    if tv.numba_default() and not tv.cache_warm():
+        cold.append("vibration")
+    return cold
+
+
+class EkfKernelWarmUp:
+    """The cold kernels' compile in a child process, and the switch to them (see the module docstring).
+
+    The name stays from when the EKF's was the only such kernel.
+
+    Parameters
+    ----------
+    estimator : object
+        The vehicle's estimator; the EKF family counts only for an
+        :class:`autopilot.estimation.ekf.EkfEstimator` running its kernel compiled.
     """
 
     def __init__(self, estimator):
         self._est = None
         self._child = None
         self.switched = False
-        from autopilot.estimation import ekf_kernel
-        if not getattr(estimator, "kernel_compiled", False) or ekf_kernel.cache_warm():
+        self.families: tuple = ()
+        cold = cold_families(estimator)
+        if not cold:
             return
         root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
         try:
-            self._child = subprocess.Popen([sys.executable, "-c", _CHILD], env=env, stdin=subprocess.DEVNULL,
-                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            self._child = subprocess.Popen([sys.executable, "-c", "; ".join(_WARM_UPS[f] for f in cold)], env=env,
+                                           stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
+                                           stderr=subprocess.DEVNULL)
         except OSError:
-            return                                   # the first prediction compiles it in this process
-        self._est = estimator
-        estimator.set_compiled_kernel(False)
+            return                                   # the first calls compile them in this process
+        self.families = tuple(cold)
+        if "ekf" in cold:
+            self._est = estimator
+            estimator.set_compiled_kernel(False)
+        if "control" in cold:
+            from autopilot.control import inner_kernel
+            inner_kernel.set_compiled_default(False)   # the stack's controllers follow at their next step
 
     @property
     def pending(self) -> bool:
@@ -51,20 +93,24 @@ class EkfKernelWarmUp:
         return self._child is not None
 
     def poll(self) -> None:
-        """Switch the EKF to the compiled kernel once the child has finished (cheap when nothing is pending).
+        """Switch the cold families to their compiled kernels once the child has finished (cheap when nothing is pending).
 
-        A child that failed leaves the EKF on the Python kernel (the same results, slower).
+        A child that failed leaves them on their Python forms (the same results, slower).
         """
         child = self._child
         if child is None or child.poll() is None:
             return
         self._child = None
         if child.returncode == 0:
-            self._est.set_compiled_kernel(True)
+            if self._est is not None:
+                self._est.set_compiled_kernel(True)
+            if "control" in self.families:
+                from autopilot.control import inner_kernel
+                inner_kernel.set_compiled_default(True)
             self.switched = True
 
     def stop(self) -> None:
-        """Stop a child still compiling (at shutdown)."""
+        """Stop a child still compiling (at shutdown); the families it was compiling stay on their Python forms."""
         if self._child is not None:
             self._child.kill()
             self._child.wait()

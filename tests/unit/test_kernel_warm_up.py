@@ -8,7 +8,9 @@ import struct
 import numpy as np
 import pytest
 
+from autopilot.control import inner_kernel, inner_step
 from autopilot.estimation import ekf_kernel
+from autopilot.mavlink import telemetry_vibration
 from autopilot.estimation.ekf import EkfEstimator
 from autopilot.param_table import build_registry
 from sitl.kernel_warm_up import EkfKernelWarmUp
@@ -50,7 +52,10 @@ def test_switching_kernels_mid_flight_changes_no_double():
     assert switched[1] == ref[1]
 
 
-def test_nothing_starts_without_an_onboard_ekf_or_on_a_warm_cache():
+def test_nothing_starts_without_an_onboard_ekf_or_on_a_warm_cache(monkeypatch):
+    # Given warm caches for the control kernels and VIBRATION's fold
+    monkeypatch.setattr(inner_step, "cache_warm", lambda: True)
+    monkeypatch.setattr(telemetry_vibration, "cache_warm", lambda: True)
     # Given no estimator (truth control) / Then no child and nothing pending
     w = EkfKernelWarmUp(None)
     assert not w.pending
@@ -67,6 +72,8 @@ def test_a_cold_cache_compiles_in_a_child_and_switches(tmp_path, monkeypatch):
     # Given an empty numba cache directory (a fresh install's first start)
     monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
     monkeypatch.setattr(ekf_kernel, "cache_warm", lambda: False)
+    monkeypatch.setattr(inner_step, "cache_warm", lambda: True)      # only the EKF's family is cold here
+    monkeypatch.setattr(telemetry_vibration, "cache_warm", lambda: True)
     est = EkfEstimator(build_registry({}))
     assert est.kernel_compiled
     # When the warm-up starts / Then the EKF flies on the Python kernel while the child compiles
@@ -79,3 +86,30 @@ def test_a_cold_cache_compiles_in_a_child_and_switches(tmp_path, monkeypatch):
     # When polled after the child ended / Then the EKF runs compiled again
     w.poll()
     assert w.switched and est.kernel_compiled and not w.pending
+
+
+@needs_numba
+def test_cold_control_kernels_fly_python_until_the_child_has_compiled_them(tmp_path, monkeypatch):
+    # Given a cold cache for the control kernels and VIBRATION's fold only (the EKF's is warm)
+    monkeypatch.setenv("NUMBA_CACHE_DIR", str(tmp_path))
+    monkeypatch.setattr(ekf_kernel, "cache_warm", lambda: True)
+    monkeypatch.setattr(inner_step, "cache_warm", lambda: False)
+    monkeypatch.setattr(telemetry_vibration, "cache_warm", lambda: False)
+    before = inner_kernel.compiled_default()
+    try:
+        inner_kernel.set_compiled_default(True)
+        est = EkfEstimator(build_registry({}))
+        # When the warm-up starts / Then the controllers' default is the Python form and the EKF is untouched
+        w = EkfKernelWarmUp(est)
+        assert w.pending and w.families == ("control", "vibration")
+        assert not inner_kernel.compiled_default() and est.kernel_compiled
+        w._child.wait(timeout=300)
+        assert w._child.returncode == 0
+        # and the child wrote both families' caches to the directory it was given
+        names = [f for _, _, fs in os.walk(tmp_path) for f in fs if f.endswith(".nbi")]
+        assert any("inner_kernel" in f for f in names) and any("telemetry_vibration" in f for f in names), names
+        # When polled after the child ended / Then the controllers run compiled again
+        w.poll()
+        assert w.switched and inner_kernel.compiled_default() and not w.pending
+    finally:
+        inner_kernel.set_compiled_default(before)
