@@ -11,9 +11,9 @@ explicit-signature ``numba.njit(cache=True)`` or the function itself; the same d
 from __future__ import annotations
 
 import math
-import os
 
 from autopilot.control import inner_kernel, traj_kernel
+from autopilot.numba_cache import cache_index_exists
 
 _COMPILED: dict = {}
 _attitude_rates = inner_kernel.attitude_rates      # module globals: the compiled inner_step calls them compiled
@@ -144,10 +144,7 @@ def cache_warm() -> bool:
     if not inner_kernel.JITABLE:
         return False
     from numba import njit
-    try:
-        return all(os.path.exists(njit(cache=True)(fn)._cache._cache_file._index_path) for fn in _kernel_functions())
-    except AttributeError:
-        return False
+    return all(cache_index_exists(njit(cache=True)(fn)) for fn in _kernel_functions())
 
 
 def warm_up() -> None:

@@ -22,6 +22,8 @@ import os
 
 import numpy as np
 
+from autopilot.numba_cache import cache_index_exists
+
 #: True when numba is installed (it is imported only when :func:`compiled` is first called).
 JITABLE = importlib.util.find_spec("numba") is not None
 
@@ -298,7 +300,4 @@ def cache_warm() -> bool:
     """
     if not JITABLE:
         return False
-    try:
-        return os.path.exists(compiled_step()._cache._cache_file._index_path)
-    except AttributeError:
-        return False
+    return cache_index_exists(compiled_step())

@@ -16,9 +16,9 @@ Both give the doubles of the former per-sample Python code, bit for bit (tests/u
 from __future__ import annotations
 
 import math
-import os
 
 from autopilot.estimation.ekf_kernel import JITABLE, numba_default  # noqa: F401  (the shared switch)
+from autopilot.numba_cache import cache_index_exists
 
 _COMPILED: dict = {}
 
@@ -128,7 +128,4 @@ def cache_warm() -> bool:
     """
     if not JITABLE:
         return False
-    try:
-        return os.path.exists(compiled()._cache._cache_file._index_path)
-    except AttributeError:
-        return False
+    return cache_index_exists(compiled())
