@@ -594,6 +594,8 @@ class FlightStack:
         return dt, st, valid
 
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
+        if self._tick % self.pos_div:
+            return                  # a commander pass every pos_div-th tick, with the outer loop (see below)
         cmd = self.commander
         est = self.estimator
         p = self.p
