@@ -603,18 +603,24 @@ class FlightStack:
         armed = cmd.armed
         origin = self.origin_truth if self.truth_control else (est.origin if est is not None else None)
         if loc_ok:                  # _check_geofence written out, with the origin the Inputs below carry
-            home = cmd.home
-            gf = self.geofence.check(pos, vel, home.ned_m if home is not None else None, origin)
-            if gf.rising and armed and int(p["GF_ACTION"]) != 0:
-                self.events.add(t_us, SEV_CRITICAL, gf.text)
+            gfn = self.geofence
+            if gfn.idle_version == p.version and origin is gfn._origin:
+                gf = _GF_CLEAR      # what check() returns there (no plan, GF_MAX_* off; Geofence.idle_version)
+            else:
+                home = cmd.home
+                gf = gfn.check(pos, vel, home.ned_m if home is not None else None, origin)
+                if gf.rising and armed and int(p["GF_ACTION"]) != 0:
+                    self.events.add(t_us, SEV_CRITICAL, gf.text)
         else:
             gf = None
         self.geofence_status = gf
         mm = self.manual_monitor
-        texts = mm.update(t_us, self.manual, self.manual_t_us, armed, p)
-        if texts:
-            for sev, text in texts:
-                self.events.add(t_us, sev, text)
+        if not (self.manual is None and armed is mm._absent_armed and p.version == mm._pv_version
+                and p is mm._pv_params and mm.absent_skip):     # (update's own early return, without the call)
+            texts = mm.update(t_us, self.manual, self.manual_t_us, armed, p)
+            if texts:
+                for sev, text in texts:
+                    self.events.add(t_us, sev, text)
         ms = mm.status
         # failure detector: the estimate, not the sim; quat_to_euler's roll and pitch (its yaw is not needed) and
         # the tilt (angle between body z and the vertical), the same expressions written out

@@ -63,9 +63,11 @@ class CommanderFailsafe:
         if (home is None or self._gf_max_off) and version is not None and self.fast_repeat:
             # without a home cylinder to test, the records below are functions of these values: equal to those of a
             # fixed point, Failsafe.update would return its result unchanged (Failsafe.repeat)
-            raw = (inp.gcs_link_lost, inp.manual_control_lost, inp.local_ok, home is None, inp.offboard_lost,
-                   inp.battery_warning, inp.geofence_breached, inp.mission_failure, mask != 0, self.armed,
-                   self.user_mode, self.nav.mission_complete, updated, inp.sticks_moved, version)
+            # (the same fifteen values as before, the Inputs fields by two slices: Inputs[12:15] is battery_warning,
+            # gcs_link_lost, offboard_lost; Inputs[19:23] manual_control_lost, sticks_moved, geofence_breached,
+            # mission_failure; tests/unit/test_commander_fast.py checks the slices' field names)
+            raw = (inp[12:15], inp[19:23], inp.local_ok, home is None, mask != 0, self.armed,
+                   self.user_mode, self.nav.mission_complete, updated, version)
             if raw == self._fs_inputs:
                 r = fs.repeat(t_us)
         else:

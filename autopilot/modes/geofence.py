@@ -126,6 +126,10 @@ class Geofence:
         The plan in the local frame of the last origin (empty before an origin is known).
     """
 
+    #: let a check with nothing to check mark :attr:`idle_version`; False: every pass calls :meth:`check`
+    #: (tests/unit/test_commander_fast.py compares both over a flight)
+    idle_skip = True
+
     def __init__(self, params):
         self.p = params
         self.items: tuple = ()
@@ -135,6 +139,10 @@ class Geofence:
         self._triggered = False
         self._max_version = None          # registry version of _max_on (None: read at every check)
         self._max_on = False              # GF_MAX_HOR_DIST or GF_MAX_VER_DIST is on (> 0)
+        #: the registry version at which the last check found nothing to check (no plan, both GF_MAX_* off): until
+        #: the plan, the origin object or the version changes, a check returns CLEAR and changes nothing, so the
+        #: commander pass takes CLEAR without calling (see :attr:`idle_skip`); None: check
+        self.idle_version = None
 
     def set_plan(self, items, version: int) -> None:
         """Take a new fence plan (the areas are rebuilt at the next check).
@@ -150,6 +158,7 @@ class Geofence:
         self.version = int(version)
         self._origin = None
         self.areas = ()
+        self.idle_version = None
 
     def _project(self, origin_lla: tuple | None) -> None:
         if origin_lla is None or not self.items:
@@ -238,16 +247,16 @@ class Geofence:
             self._project(origin_lla)           # (with the same origin object it would keep everything as it is)
         p = self.p
         if not self.areas:
-            if home_ned_m is None:
-                self._triggered = False
-                return CLEAR
             version = getattr(p, "version", None)          # the GF_MAX_* limits, read once per registry version
             if version is None or version != self._max_version:
                 self._max_version = version
                 self._max_on = p["GF_MAX_HOR_DIST"] > 0 or p["GF_MAX_VER_DIST"] > 0
-            if not self._max_on:
+            if home_ned_m is None or not self._max_on:
                 self._triggered = False
+                if not self._max_on and not self.items and version is not None and self.idle_skip:
+                    self.idle_version = version             # CLEAR for any home until the plan, origin or version moves
                 return CLEAR
+        self.idle_version = None
         now = self.violation_at(pos_ned_m, home_ned_m)
         tp = tuple(pos_ned_m)
         ahead = None

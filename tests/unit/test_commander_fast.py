@@ -253,9 +253,16 @@ def test_positional_records_carry_every_field(monkeypatch):
     assert st.armed and math.isfinite(st.thrust_norm)
 
 
+def test_the_failsafe_key_slices_name_the_fields_it_watches():
+    """CommanderFailsafe._run_failsafe keys its repeat on two slices of Inputs: they are these fields."""
+    f = Inputs._fields
+    assert f[12:15] == ("battery_warning", "gcs_link_lost", "offboard_lost")
+    assert f[19:23] == ("manual_control_lost", "sticks_moved", "geofence_breached", "mission_failure")
+
+
 # ----------------------------------------------------------------------------- the skips over a flight
 _SKIP_FLAGS = ((CommanderFailsafe, "fast_repeat"), (Failsafe, "steady_skip"), (MotorFailureDetector, "fast_path"),
-               (ManualControlMonitor, "absent_skip"))
+               (ManualControlMonitor, "absent_skip"), (Geofence, "idle_skip"))
 
 
 def _skips(monkeypatch, on: bool) -> None:
@@ -268,9 +275,9 @@ def test_skips_agree_with_the_full_computations_over_a_flight_with_failsafes(mon
     """Two vehicles, the same seed and commands: one with the skips (failsafe repeat, failsafe fixed point, motor
     detector short path, manual monitor without sticks), one without; every FlightStatus equal, tick by tick
     (``repr``: floats to the last bit, NaN included).  The flight arms, takes off, flies gotos, loses and regains
-    the ground link (NAV_DLL_ACT Return), gets a GF_MAX_HOR_DIST breach (the home cylinder: no repeat), has sticks
+    the ground link (NAV_DLL_ACT Return), gets a GF_MAX_HOR_DIST breach (the home cylinder: no repeat), a fence plan for 3 s, has sticks
     for a while and a low battery (COM_LOW_BAT_ACT), and lands."""
-    from autopilot.stack_io import Arm, Land, LinkState, ManualControl, Reposition, SetMode, Takeoff
+    from autopilot.stack_io import Arm, Land, LinkState, ManualControl, Reposition, SetFence, SetMode, Takeoff
     from autopilot.modes.mode_table import Mode
     from sitl.lockstep import SimConfig
     from sitl.vehicle import make_vehicle
@@ -282,6 +289,8 @@ def test_skips_agree_with_the_full_computations_over_a_flight_with_failsafes(mon
     fast, full = vehicles
     home = fast.sim.cfg.home_lla
     lat, lon, _ = ned_to_lla(12.0, -5.0, 0.0, *home)
+    fence = (MissionItem(0, 0, 5003, 0, 1, 200.0, 0.0, 0.0, 0.0, int(round(home[0] * 1e7)), int(round(home[1] * 1e7)),
+                         0.0, mission_type=1),)
     script = {1.0: lambda v, p: v.command(Arm()), 1.1: lambda v, p: v.command(Takeoff()),
               9.0: lambda v, p: v.command(Reposition(lat, lon, home[2] + 8.0, float("nan"))),
               14.0: lambda v, p: v.stack.set_link_state(LinkState(gcs_link_lost=True)),
@@ -290,9 +299,18 @@ def test_skips_agree_with_the_full_computations_over_a_flight_with_failsafes(mon
               21.0: lambda v, p: p.set("GF_MAX_HOR_DIST", 5.0),
               25.0: lambda v, p: p.set("GF_MAX_HOR_DIST", 0.0),
               25.5: lambda v, p: v.command(SetMode(Mode.HOLD)),
+              27.0: lambda v, p: v.command(SetFence(fence, 2)),      # a plan: no idle geofence while it is up
+              30.0: lambda v, p: v.command(SetFence((), 3)),
               28.0: lambda v, p: p.set("BAT_LOW_THR", 0.5),
               28.1: lambda v, p: p.set("BAT_CRIT_THR", 0.45),
               33.0: lambda v, p: v.command(Land())}
+    checks = {True: 0, False: 0}                # Geofence.check calls with the skips on / off
+    check = Geofence.check
+
+    def counted_check(self, *a):
+        checks[Geofence.idle_skip] += 1
+        return check(self, *a)
+    monkeypatch.setattr(Geofence, "check", counted_check)
     period_us = fast.sim.control_period_us
     modes, events = set(), 0
     for k in range(int(45.0 * 1e6 / period_us)):
@@ -309,5 +327,7 @@ def test_skips_agree_with_the_full_computations_over_a_flight_with_failsafes(mon
         assert repr(a) == repr(b), (t_s, a, b)
         modes.add(a.mode)
         events += len(a.events)
-    print("modes flown", sorted(m.name for m in modes), "events", events)
+    n_fast, n_full = checks[True], checks[False]
+    print("modes flown", sorted(m.name for m in modes), "events", events, "geofence checks", n_fast, n_full)
+    assert 0 < n_fast < n_full / 2
     assert {Mode.TAKEOFF, Mode.HOLD, Mode.RTL} <= modes and events > 5
