@@ -403,11 +403,20 @@ class Commander(CommanderCommands, CommanderFailsafe):
         self.motor_failure_mask = mask = mfd.update(t_us, self.armed, inp.esc, inp.motor_cmd)
         if (mask or mfd._reported) and mfd.newly_failed():
             self.events.add(t_us, SEV_CRITICAL, "Motor failure detected")
-        flags = self._failure_detector.update(t_us, inp.roll_rad, inp.pitch_rad, self.mode != _ACRO)
-        if flags is NO_FAILURE:
+        fd = self._failure_detector
+        lim = fd._limits
+        if (fd.idle and self.mode != _ACRO and abs(inp.roll_rad) <= lim[0] and abs(inp.pitch_rad) <= lim[1]
+                and fd._limits_version is not None and fd._limits_version == getattr(self.p, "version", None)
+                and fd.idle_skip):
+            # both angles within their limits, both hysteresis cleared: FailureDetector.update would return
+            # NO_FAILURE and change nothing (a NaN angle fails the test and takes the call)
             self._fd_reported = False
-        elif self.armed and not self._fd_reported:
-            self._critical_failure(t_us, flags)
+        else:
+            flags = fd.update(t_us, inp.roll_rad, inp.pitch_rad, self.mode != _ACRO)
+            if flags is NO_FAILURE:
+                self._fd_reported = False
+            elif self.armed and not self._fd_reported:
+                self._critical_failure(t_us, flags)
         if not self.armed:
             home = self.home
             self.landed = True if inp.pos_ned_m[2] > (home.ned_m[2] - 0.3 if home else -0.3) else self.landed
@@ -419,13 +428,19 @@ class Commander(CommanderCommands, CommanderFailsafe):
             return
         was_landed = self.landed
         # land detection (LandDetectorInput positionally, in its field order; tests/unit/test_commander_fast.py)
-        home = self.home
-        ev = self._land_detector.update(t_us, was_landed, _tuple_new(LandDetectorInput, (
-            inp.pos_ned_m, inp.vel_ned_m_s, inp.rate_frd_rad_s, inp.thrust_norm, inp.hover_thrust, descending,
-            home.ned_m if home is not None else None,
-            self.mode in TAKEOFF_DETECT_MODES or inp.goto_active)))
-        if ev is not _EV_NONE:
-            self._land_event(t_us, ev)
+        ld = self._land_detector
+        if descending or was_landed or not ld.flight_skip:
+            home = self.home
+            ev = ld.update(t_us, was_landed, _tuple_new(LandDetectorInput, (
+                inp.pos_ned_m, inp.vel_ned_m_s, inp.rate_frd_rad_s, inp.thrust_norm, inp.hover_thrust, descending,
+                home.ned_m if home is not None else None,
+                self.mode in TAKEOFF_DETECT_MODES or inp.goto_active)))
+            if ev is not _EV_NONE:
+                self._land_event(t_us, ev)
+        else:
+            # flying without a descent wish: no ground contact, so LandDetector.update would only clear its contact
+            # timer and return NONE
+            ld._ground_contact_since_us = None
         # auto-disarm
         if self.landed:
             p = self.p

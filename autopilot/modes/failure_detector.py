@@ -108,11 +108,19 @@ class FailureDetector:
         Parameter store (read live): ``FD_FAIL_R``, ``FD_FAIL_P``, ``FD_FAIL_R_TTRI``, ``FD_FAIL_P_TTRI``.
     """
 
+    #: let the commander take :data:`NO_FAILURE` without the call while :attr:`idle` and both angles are within
+    #: their limits (what :meth:`update` returns there, changing nothing); False: every pass calls it (the tests
+    #: compare)
+    idle_skip = True
+
     def __init__(self, params):
         self.p = params
         self._roll = _Hysteresis()
         self._pitch = _Hysteresis()
         self.flags = FailureFlags()
+        #: both hysteresis cleared and unstarted (the flags are :data:`NO_FAILURE`): an update with both angles
+        #: within their limits changes nothing
+        self.idle = True
         self._limits_version = None        # parameter version of the cached limits (None: read every update)
         self._limits = (0.0, 0.0, 0, 0)
 
@@ -147,6 +155,7 @@ class FailureDetector:
             self._roll.update(False, t_us, 0)
             self._pitch.update(False, t_us, 0)
             self.flags = NO_FAILURE
+            self.idle = True
             return NO_FAILURE
         p = self.p
         version = getattr(p, "version", None)
@@ -160,6 +169,7 @@ class FailureDetector:
         r = hr.update(roll_bad, t_us, delay_r_us) if roll_bad or hr.state or hr._since_us is not None else False
         q = hp.update(pitch_bad, t_us, delay_p_us) if pitch_bad or hp.state or hp._since_us is not None else False
         self.flags = flags = NO_FAILURE if not (r or q) else _FLAGS[r, q]
+        self.idle = not (r or q or hr._since_us is not None or hp._since_us is not None)
         return flags
 
 

@@ -79,6 +79,10 @@ class LandDetector:
         Parameter store (reads ``LNDMC_*``, ``MPC_THR_MIN``, ``MPC_LAND_SPEED`` at each update).
     """
 
+    #: let the commander skip the call while flying without a descent wish (no ground contact then: the update
+    #: would only clear the contact timer); False: every pass calls :meth:`update` (the tests compare)
+    flight_skip = True
+
     def __init__(self, params):
         self.p = params
         self._ground_contact_since_us: int | None = None

@@ -25,9 +25,9 @@ from autopilot.messages import EscSample
 from autopilot.modes.commander import Inputs
 from autopilot.modes.commander_failsafe import CommanderFailsafe
 from autopilot.modes.failsafe import Failsafe, FailsafeFlags, FailsafeState
-from autopilot.modes.failure_detector import MotorFailureDetector
+from autopilot.modes.failure_detector import NO_FAILURE, FailureDetector, MotorFailureDetector
 from autopilot.modes.geofence import CLEAR, Geofence, GeofenceStatus
-from autopilot.modes.land_detector import LandDetectorInput
+from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.param_table import build_registry
 from autopilot.stack_io import FlightStatus
 
@@ -253,6 +253,48 @@ def test_positional_records_carry_every_field(monkeypatch):
     assert st.armed and math.isfinite(st.thrust_norm)
 
 
+def _fd_state(fd):
+    return (fd._roll.state, fd._roll._since_us, fd._pitch.state, fd._pitch._since_us, fd.flags)
+
+
+@pytest.mark.parametrize("seed", range(4))
+def test_an_idle_attitude_detector_within_limits_changes_nothing(seed):
+    """The commander's skip of FailureDetector.update (idle, both angles within the limits) is what update does."""
+    rng = random.Random(seed)
+    p = build_registry()
+    fd = FailureDetector(p)
+    t_us, skips = 0, 0
+    for _ in range(3000):
+        t_us += rng.choice((4000, 8000, 200_000))
+        if rng.random() < 0.01:
+            p.set("FD_FAIL_R", rng.choice((0, 30, 60)))
+        roll = rng.choice((0.0, 0.3, 1.2, -1.2, float("nan"))) if rng.random() < 0.2 else rng.uniform(-0.5, 0.5)
+        pitch = rng.choice((0.0, 1.1, -1.3)) if rng.random() < 0.1 else rng.uniform(-0.5, 0.5)
+        lim = fd._limits
+        skip = (fd.idle and abs(roll) <= lim[0] and abs(pitch) <= lim[1] and fd._limits_version is not None
+                and fd._limits_version == p.version)
+        before = _fd_state(fd)
+        flags = fd.update(t_us, roll, pitch, rng.random() > 0.05)
+        if skip:
+            skips += 1
+            assert flags is NO_FAILURE and _fd_state(fd) == before
+        assert fd.idle == (flags is NO_FAILURE and fd._roll._since_us is None and fd._pitch._since_us is None)
+    assert skips > 1000
+
+
+def test_the_land_detector_without_a_descent_wish_in_flight_only_clears_its_timer():
+    """The commander's skip of LandDetector.update (flying, not descending) is what update does."""
+    rng = random.Random(1)
+    ld = LandDetector(build_registry())
+    for k in range(2000):
+        ld._ground_contact_since_us = rng.choice((None, 0, k * 4000))
+        inp = LandDetectorInput((0.0, 0.0, rng.uniform(-0.2, 0.0)), (rng.uniform(-0.1, 0.1), 0.0,
+                                rng.uniform(-0.2, 0.2)), (0.0, 0.0, 0.0), rng.uniform(0.0, 0.6), 0.5, False,
+                                (0.0, 0.0, 0.0), rng.random() < 0.5)
+        assert ld.update(k * 4000 + 1_000_000, False, inp) is LandEvent.NONE
+        assert ld._ground_contact_since_us is None
+
+
 def test_the_failsafe_key_slices_name_the_fields_it_watches():
     """CommanderFailsafe._run_failsafe keys its repeat on two slices of Inputs: they are these fields."""
     f = Inputs._fields
@@ -262,7 +304,8 @@ def test_the_failsafe_key_slices_name_the_fields_it_watches():
 
 # ----------------------------------------------------------------------------- the skips over a flight
 _SKIP_FLAGS = ((CommanderFailsafe, "fast_repeat"), (Failsafe, "steady_skip"), (MotorFailureDetector, "fast_path"),
-               (ManualControlMonitor, "absent_skip"), (Geofence, "idle_skip"))
+               (ManualControlMonitor, "absent_skip"), (Geofence, "idle_skip"), (FailureDetector, "idle_skip"),
+               (LandDetector, "flight_skip"))
 
 
 def _skips(monkeypatch, on: bool) -> None:
