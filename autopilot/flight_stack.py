@@ -594,8 +594,42 @@ class FlightStack:
         return dt, st, valid
 
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:
+        """One commander pass, on every ``pos_div``-th control tick (8 ms, 125 Hz), the outer loop's ticks.
+
+        The pass: geofence check, manual-control monitor, :meth:`Commander.update` (pre-arm state, motor and
+        attitude failure detection, land detection, auto-disarm, failsafe), the mixer's failed-motor update, the
+        commander's texts and the mode-change bookkeeping.  It runs right before the outer loop of the same tick,
+        so the navigator and position control always see a fresh pass; commands (arm, mode, takeoff, ...) are
+        handled at once by :meth:`command`, between passes, on the last pass's inputs.  Every timer in it counts
+        vehicle time (``t_us``: hysteresis, hold delays, time-outs), not passes.
+
+        PX4 v1.15 runs its commander one pass per ``COMMANDER_MONITORING_INTERVAL`` = 10 ms (Commander.hpp:
+        ``static constexpr uint64_t COMMANDER_MONITORING_INTERVAL{10_ms};``; the end of ``Commander::run()``'s
+        loop: ``if (!_vehicle_command_sub.updated() && !_action_request_sub.updated()) {
+        px4_usleep(COMMANDER_MONITORING_INTERVAL); }``, so a queued command wakes it at once), with the failure
+        detector inside the pass; its land detector runs on ``vehicle_local_position`` updates with a 50 ms backup
+        (LandDetector.cpp ``start()``/``Run()``: ``ScheduleDelayed(50_ms)``; older releases every
+        ``LAND_DETECTOR_UPDATE_INTERVAL`` = 20 ms).  125 Hz is still faster than either.  (PX4-Autopilot sources
+        read through the project's code index; the lines are quoted, not numbered, as the indexed commits are not
+        the v1.15.3 tag.)
+
+        Parameters
+        ----------
+        t_us : int
+            Vehicle time of this tick, us.
+        pos, vel : tuple of 3 float
+            Position (m) and velocity (m/s) flown on, local NED.
+        rate : tuple of 3 float
+            Body rates, FRD, rad/s.
+        yaw : float
+            Heading flown on, rad.
+        valid : tuple of 4 bool
+            Local position, global position, attitude valid, estimator converged.
+        crashed : bool
+            The simulator's crash report (ground truth: ``Inputs.crashed``, reported only).
+        """
         if self._tick % self.pos_div:
-            return                  # a commander pass every pos_div-th tick, with the outer loop (see below)
+            return                  # not a commander tick (the outer loop's ticks are _tick % pos_div == 0)
         cmd = self.commander
         est = self.estimator
         p = self.p

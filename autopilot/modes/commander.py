@@ -2,8 +2,12 @@
 
 Pure logic (PX4 ``commander``).  Every command method takes the time as an argument and returns a
 MAVLink result code (``MAV_RESULT``) plus, when a pilot should read why, a text.  The flight stack calls
-:meth:`Commander.update` once per control tick with an :class:`Inputs`, and applies the navigator's
-mode-switch requests through :meth:`Commander.enter_mode`.  Land detection is
+:meth:`Commander.update` once per commander pass with an :class:`Inputs`: every ``pos_div``-th control tick
+(8 ms, 125 Hz), on the outer loop's ticks, as PX4's commander runs one pass per 10 ms
+(``COMMANDER_MONITORING_INTERVAL``) and its land detector at most at the estimator's rate; every timer counts
+vehicle time, so the rate moves no threshold (see ``FlightStack._update_commander``).  Commands are handled at
+once, on the last pass's inputs.  It applies the navigator's mode-switch requests through
+:meth:`Commander.enter_mode`.  Land detection is
 :class:`~autopilot.modes.land_detector.LandDetector`, the failsafe checks
 :class:`~autopilot.modes.failsafe.Failsafe`; the commander owns the state they change.  The mode rules
 come from :mod:`autopilot.modes.mode_table`.
@@ -385,14 +389,14 @@ class Commander(CommanderCommands, CommanderFailsafe):
 
     # ----------------------------------------------------------------- per tick
     def update(self, t_us: int, inp: Inputs, descending: bool) -> None:
-        """One commander tick: pre-arm state, crash, first home, land detection, auto-disarm, then failsafes.
+        """One commander pass (125 Hz): pre-arm state, crash, first home, land detection, auto-disarm, failsafes.
 
         Parameters
         ----------
         t_us : int
             Time, us.
         inp : Inputs
-            The vehicle now (kept for the commands until the next tick).
+            The vehicle now (kept for the commands until the next pass).
         descending : bool
             The vehicle is trying to descend (landing, or low thrust): the land detector may trigger.
         """

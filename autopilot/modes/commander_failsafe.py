@@ -42,7 +42,7 @@ class CommanderFailsafe:
         """Update the failsafe state machine with the last inputs and fly its decision.
 
         A mode action flies its mode (the user's mode stays selected); no action flies the user's mode;
-        Disarm and Terminate disarm (forced).  Called every tick and right after a mode selection,
+        Disarm and Terminate disarm (forced).  Called every commander pass and right after a mode selection,
         an arming and a disarming.
         """
         inp = self._last_in

@@ -13,7 +13,7 @@ NAN = float("nan")
 
 
 class Inputs(NamedTuple):
-    """What the commander looks at each tick (build it with keywords; a NamedTuple: cheap at 250 Hz).
+    """What the commander looks at each pass (build it with keywords; a NamedTuple: cheap at 125 Hz).
 
     Attributes
     ----------

@@ -14,7 +14,7 @@ PX4 ``navigator/geofence.cpp`` and ``geofence_breach_avoidance``, reduced to wha
 * Prediction (``GF_PREDICT``): the test point is the position plus the braking distance along the
   horizontal velocity, the distance a jerk-limited stop at ``MPC_ACC_HOR`` / ``MPC_JERK_AUTO`` needs
   (PX4 ``computeBrakingDistanceMultirotor``, without its extra 0.2 s check interval as the check runs
-  every tick), and the altitude plus the vertical braking distance of a climb.  So the action fires
+  every commander pass, 8 ms), and the altitude plus the vertical braking distance of a climb.  So the action fires
   where braking still stops the vehicle at the boundary, not after it has crossed.
 
 Deliberately unlike PX4: an area that does not contain home is kept (PX4 drops it with "Geofence
