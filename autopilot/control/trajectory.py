@@ -26,7 +26,7 @@ import math
 from autopilot.control.traj_math import (TrajLimits, braking_distance, max_speed_from_distance,
                                          max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints,
                                          z_speed_at_waypoint)
-from autopilot.control import traj_kernel
+from autopilot.control import traj_kernel, traj_setpoint
 from autopilot.control.inner_kernel import compiled_default
 from autopilot.control.traj_waypoints import L1_LINE_MIN_M, L1_TURN_MIN_M, internal_waypoints, l1_point
 from autopilot.control.velocity_smoothing import VelocitySmoothing
@@ -65,6 +65,9 @@ class Trajectory:
     #: :func:`~autopilot.control.traj_kernel.integrate_axes` (False: the same function in Python; the same doubles;
     #: None: :func:`~autopilot.control.inner_kernel.compiled_default` at each step)
     compiled = None
+    #: the regular step (internal waypoints, velocity setpoint, smoothing) as one
+    #: :func:`~autopilot.control.traj_setpoint.traj_step` call (False: the methods; the same doubles)
+    fused = True
 
     def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
         self.axes = [VelocitySmoothing() for _ in range(3)]
@@ -169,11 +172,15 @@ class Trajectory:
             return self._rest_step(target)
         if force_stop or self.emergency_braking:
             v_sp = [0.0, 0.0, 0.0]
+            self.unsmoothed_vel = v_sp
+            self._integrate(pos_ned_m, v_sp, dt_s, lim)
+        elif self.fused:
+            self._fused_step(pos_ned_m, w0, w1, w2, single, dt_s, lim)
         else:
             wps = waypoints if single else internal_waypoints(pos_ned_m, waypoints, lim.acc_rad_xy_m)
             v_sp = self._velocity_setpoint(wps, single, lim)
-        self.unsmoothed_vel = v_sp
-        self._integrate(pos_ned_m, v_sp, dt_s, lim)
+            self.unsmoothed_vel = v_sp
+            self._integrate(pos_ned_m, v_sp, dt_s, lim)
         p = (a0.x, a1.x, a2.x)
         if ((nxt if type(nxt) is tuple else tuple(nxt)) == (target if type(target) is tuple else tuple(target))
                 and math.dist(p, target) < 0.02 and math.sqrt(a0.v ** 2 + a1.v ** 2 + a2.v ** 2) < 0.05):
@@ -323,6 +330,26 @@ class Trajectory:
             else:
                 v0, v1, v2 = v0 * scale, v1 * scale, v2 * scale
         return [v0, v1, v2]
+
+    def _fused_step(self, pos_ned_m, w0, w1, w2, single: bool, dt_s: float, lim: TrajLimits) -> None:
+        """The regular step's internal waypoints, velocity setpoint and smoothing in one
+        :func:`~autopilot.control.traj_setpoint.traj_step` call (what :meth:`_velocity_setpoint` and
+        :meth:`_integrate` compute, bit for bit)."""
+        a0, a1, a2 = self.axes
+        init = (a0.a, a0.v, a0.x), (a1.a, a1.v, a1.x), (a2.a, a2.v, a2.x)     # each axis's plan starts here
+        (s0, s1, s2, self._max_speed_prev,
+         a0.j, a0.a, a0.v, a0.x, a0._vel_sp, a0._local_time, a0._direction, a0._t1, a0._t2, a0._t3,
+         a1.j, a1.a, a1.v, a1.x, a1._vel_sp, a1._local_time, a1._direction, a1._t1, a1._t2, a1._t3,
+         a2.j, a2.a, a2.v, a2.x, a2._vel_sp, a2._local_time, a2._direction, a2._t1, a2._t2, a2._t3) = \
+            traj_setpoint.kernel(compiled_default() if self.compiled is None else self.compiled)(
+                pos_ned_m[0], pos_ned_m[1], pos_ned_m[2], w0[0], w0[1], w0[2], w1[0], w1[1], w1[2],
+                w2[0], w2[1], w2[2], single, lim.acc_rad_xy_m, lim.acc_rad_z_m, lim.jerk_m_s3, lim.acc_xy_m_s2,
+                lim.traj_p, lim.cruise_xy_m_s, lim.err_max_xy_m, self._max_speed_prev,
+                init[0][0], init[0][1], init[0][2], a0.max_jerk, a0.max_accel, a0.max_vel,
+                init[1][0], init[1][1], init[1][2], a1.max_jerk, a1.max_accel, a1.max_vel,
+                init[2][0], init[2][1], init[2][2], a2.max_jerk, a2.max_accel, a2.max_vel, dt_s)
+        self.unsmoothed_vel = [s0, s1, s2]
+        a0._init, a1._init, a2._init = init
 
     # ----------------------------------------------------------------- smoothing
     def _integrate(self, pos_ned_m, v_sp, dt_s: float, lim: TrajLimits) -> None:
