@@ -19,7 +19,7 @@ from __future__ import annotations
 import math
 
 from autopilot.constants import GRAVITY_M_S2 as G
-from autopilot.control import inner_kernel
+from autopilot.control import inner_kernel, position_kernel
 from autopilot.params import ParamDef
 
 PARAMS = (
@@ -82,6 +82,11 @@ class PositionControl:
     veld_lp : float
         Cut-off of the velocity-derivative low-pass, Hz (0 = no filter).
     """
+
+    #: run :func:`~autopilot.control.position_kernel.position_step` numba-compiled (False: the same function in
+    #: Python; the same doubles; None: :func:`~autopilot.control.inner_kernel.compiled_default` at each step)
+    compiled = None
+
     def __init__(self, params):
         self.vel_int = [0.0, 0.0, 0.0]
         self.acc_sp_z = float("nan")    # last vertical acceleration setpoint, NED, m/s^2
@@ -182,117 +187,37 @@ class PositionControl:
 
         Notes
         -----
-        One long function on purpose: the 125 Hz hot path, written out on plain floats (issue 15);
+        The arithmetic is :func:`~autopilot.control.position_kernel.position_step` (numba-compiled when
+        :attr:`compiled` / :func:`~autopilot.control.inner_kernel.compiled_default`);
         ``tests/unit/test_position_inline.py`` keeps the stepwise formulation and compares bit for bit.
         """
         up = self.vel_max_up if vel_limit_up is None else vel_limit_up
         dn = self.vel_max_dn if vel_limit_dn is None else vel_limit_dn
         vmax_xy = self.vel_max_xy if vel_limit_xy is None else vel_limit_xy
-        # the same expressions in the same order as the stepwise formulation (tests/unit/test_position_inline.py
-        # keeps it as the reference): axes written out, min/max/_clamp as conditionals with their argument order,
-        # cos/sin of the tilt limit and the derivative filter coefficient kept while their inputs repeat
-        # 1. position P + feed-forward (a NaN position axis flies the feed-forward, which is 0 when it is NaN too)
-        kp = self.kpos
-        ff0, ff1, ff2 = vel_sp_in[0], vel_sp_in[1], vel_sp_in[2]
-        ff0 = 0.0 if ff0 != ff0 else ff0
-        ff1 = 0.0 if ff1 != ff1 else ff1
-        ff2 = 0.0 if ff2 != ff2 else ff2
-        ps0, ps1, ps2 = pos_sp[0], pos_sp[1], pos_sp[2]
-        v0 = ff0 if ps0 != ps0 else kp[0] * (ps0 - pos[0]) + ff0
-        v1 = ff1 if ps1 != ps1 else kp[1] * (ps1 - pos[1]) + ff1
-        v2 = ff2 if ps2 != ps2 else kp[2] * (ps2 - pos[2]) + ff2
-        # horizontal limit: keep the direction (position-error priority is implicit for small ff)
-        h = math.hypot(v0, v1)
-        if h > vmax_xy > 0:
-            v0 *= vmax_xy / h
-            v1 *= vmax_xy / h
-        lo = -up
-        v2 = lo if v2 < lo else (dn if v2 > dn else v2)                  # _clamp(v2, -up, dn)
-        # 2. velocity PID, D on the measured derivative
+        # the arithmetic is position_kernel.position_step (the former body's expressions in their order); here
+        # the bookkeeping: the derivative filter's coefficient and cos/sin of the tilt limit kept while their
+        # inputs repeat, the previous velocity
         vp = self._vel_prev
         if vp is None:
             vp = vel
-        vel0, vel1, vel2 = vel[0], vel[1], vel[2]
-        vd = self._vel_dot
         if dt_s > 0:
             lp = self.veld_lp
             if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
                 self._alpha_dt_s, self._alpha_lp_hz = dt_s, lp
                 self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * lp)) if lp > 0 else 1.0
-            alpha = self._alpha
-            d = (vel0 - vp[0]) / dt_s
-            vd[0] += alpha * (d - vd[0])
-            d = (vel1 - vp[1]) / dt_s
-            vd[1] += alpha * (d - vd[1])
-            d = (vel2 - vp[2]) / dt_s
-            vd[2] += alpha * (d - vd[2])
-        self._vel_prev = vel
-        ev0, ev1, ev2 = v0 - vel0, v1 - vel1, v2 - vel2
-        kvp, kvd, vi = self.kvp, self.kvd, self.vel_int
-        acc0 = kvp[0] * ev0 + vi[0] - kvd[0] * vd[0]
-        acc1 = kvp[1] * ev1 + vi[1] - kvd[1] * vd[1]
-        acc2 = kvp[2] * ev2 + vi[2] - kvd[2] * vd[2]
-        a = acc_ff[0]
-        if a == a:
-            acc0 += a
-        a = acc_ff[1]
-        if a == a:
-            acc1 += a
-        a = acc_ff[2]
-        if a == a:
-            acc2 += a
-        self.acc_sp_z = acc2
-        # 3. acceleration -> thrust
-        b0, b1 = -acc0, -acc1
-        n = math.sqrt(b0 ** 2 + b1 ** 2 + _G_SQ)
-        b0, b1, b2 = b0 / n, b1 / n, G / n
-        # tilt limit
         tilt = self.tilt_max
         if tilt != self._tilt_key:
             self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
-        if b2 < self._tilt_cos:
-            hxy = math.hypot(b0, b1)
-            s = self._tilt_sin
-            b0, b1, b2 = b0 / hxy * s, b1 / hxy * s, self._tilt_cos
-        hover = self.hover
-        coll = acc2 * (hover / G) - hover
-        coll /= b2
-        thr_min, thr_max = self.thr_min, self.thr_max
-        m = -thr_min
-        coll = m if m < coll else coll                                    # min(coll, -thr_min)
-        thr0, thr1, thr2 = b0 * coll, b1 * coll, b2 * coll
-        # 4. saturation and anti-windup
-        # vertical conditional integration
-        ez = ev2
-        if (thr2 >= -thr_min and ez >= 0.0) or (thr2 <= -thr_max and ez <= 0.0):
-            ez = 0.0
-        # vertical priority with a horizontal margin
-        m = -thr_max
-        thr_z = m if m > thr2 else thr2                                   # max(thr2, -thr_max)
-        thr_max_xy_sq = thr_max ** 2 - thr_z ** 2
-        thr_xy_marg = self.xy_marg * thr_max
-        if thr_max_xy_sq < thr_xy_marg ** 2:
-            thr_max_xy_sq = thr_xy_marg ** 2
-            m = thr_max ** 2 - thr_max_xy_sq
-            thr_z = -math.sqrt(m if not 0.0 > m else 0.0)                 # max(m, 0.0)
-        thr2 = thr_z
-        thr_xy = math.hypot(thr0, thr1)
-        max_xy = math.sqrt(thr_max_xy_sq if not 0.0 > thr_max_xy_sq else 0.0)
-        if thr_xy > max_xy > 0:
-            thr0 *= max_xy / thr_xy
-            thr1 *= max_xy / thr_xy
-        # horizontal tracking anti-windup
-        g_hover = G / hover
-        if thr_xy > max_xy:
-            k = kvp[0]
-            ev0 -= (2.0 / k if k > 0 else 0.0) * (acc0 - thr0 * g_hover)
-            k = kvp[1]
-            ev1 -= (2.0 / k if k > 0 else 0.0) * (acc1 - thr1 * g_hover)
-        kvi = self.kvi
-        vi[0] += ev0 * kvi[0] * dt_s
-        vi[1] += ev1 * kvi[1] * dt_s
-        v = vi[2] + ez * kvi[2] * dt_s
-        vi[2] = -G if v < -G else (G if v > G else v)                     # _clamp(v, -G, G)
+        kp, kvp, kvd, kvi, vi, vd = self.kpos, self.kvp, self.kvd, self.kvi, self.vel_int, self._vel_dot
+        c = self.compiled
+        (thr0, thr1, thr2, v0, v1, v2, self.acc_sp_z, vi[0], vi[1], vi[2], vd[0], vd[1], vd[2]) = \
+            position_kernel.kernel(inner_kernel.compiled_default() if c is None else c)(
+                kp[0], kp[1], kp[2], vel_sp_in[0], vel_sp_in[1], vel_sp_in[2], pos_sp[0], pos_sp[1], pos_sp[2],
+                pos[0], pos[1], pos[2], vel[0], vel[1], vel[2], vmax_xy, up, dn, vp[0], vp[1], vp[2],
+                vd[0], vd[1], vd[2], dt_s, self._alpha, kvp[0], kvp[1], kvp[2], kvd[0], kvd[1], kvd[2],
+                vi[0], vi[1], vi[2], acc_ff[0], acc_ff[1], acc_ff[2], self._tilt_cos, self._tilt_sin, self.hover,
+                self.thr_min, self.thr_max, self.xy_marg, kvi[0], kvi[1], kvi[2], 2.0)
+        self._vel_prev = vel
         return (thr0, thr1, thr2), (v0, v1, v2)
 
 
