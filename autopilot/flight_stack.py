@@ -767,8 +767,7 @@ class FlightStack:
         if yaw_rate_sp == yaw_rate_sp:
             self.yaw_hold = wrap_pi(self.yaw_hold + yaw_rate_sp * dt)
             yaw_sp = self.yaw_hold
-        thr, _ = self.pos.update(pos, vel, pos_sp, vel_sp, acc_sp, dt)
-        q_sp, mag = thrust_to_attitude(thr, yaw_sp)
+        q_sp, mag = self.pos.update_attitude(pos, vel, pos_sp, vel_sp, acc_sp, dt, yaw_sp)   # update + thrust_to_attitude
         return q_sp, mag, False
 
     def _offboard_control(self, t_us, dt, pos, vel, yaw):

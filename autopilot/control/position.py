@@ -120,6 +120,9 @@ class PositionControl:
             self.hover = p["MPC_THR_HOVER"]
         self.xy_marg = p["MPC_THR_XY_MARG"]
         self.veld_lp = p["MPC_VELD_LP"]
+        g = [*self.kpos, *self.kvp, *self.kvd, *self.kvi, self.thr_min, self.thr_max, self.xy_marg, 2.0]
+        self._gains = g                         # position_kernel.position_attitude's gains (G_* layout)
+        self._gains_arr = None                  # their float64 array (compiled kernel), built at first use
 
     def update_hover_thrust(self, hover_thrust_new: float) -> None:
         """Take a new hover thrust without a thrust jump (PX4 ``PositionControl::updateHoverThrust``).
@@ -219,6 +222,56 @@ class PositionControl:
                 self.thr_min, self.thr_max, self.xy_marg, kvi[0], kvi[1], kvi[2], 2.0)
         self._vel_prev = vel
         return (thr0, thr1, thr2), (v0, v1, v2)
+
+
+    def update_attitude(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s: float, yaw_sp_rad: float):
+        """:meth:`update` then :func:`thrust_to_attitude` in one kernel call (the flight stack's outer step).
+
+        Speed limits are the parameters' (no per-step override); the gains are those of the last :meth:`load`.
+
+        Parameters
+        ----------
+        pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s
+            As :meth:`update`.
+        yaw_sp_rad : float
+            Yaw setpoint, rad, clockwise from north.
+
+        Returns
+        -------
+        q_wxyz : tuple of 4 float
+            Attitude setpoint, body FRD -> NED, ``w >= 0``.
+        thrust : float
+            Collective thrust, normalised.
+        """
+        vp = self._vel_prev
+        if vp is None:
+            vp = vel
+        if dt_s > 0:
+            lp = self.veld_lp
+            if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
+                self._alpha_dt_s, self._alpha_lp_hz = dt_s, lp
+                self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * lp)) if lp > 0 else 1.0
+        tilt = self.tilt_max
+        if tilt != self._tilt_key:
+            self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
+        vi, vd = self.vel_int, self._vel_dot
+        c = self.compiled
+        if c is None:
+            c = inner_kernel.compiled_default()
+        if c:
+            g = self._gains_arr
+            if g is None:
+                import numpy as np
+                g = self._gains_arr = np.array(self._gains, dtype=np.float64)
+        else:
+            g = self._gains
+        (w, x, y, z, mag, self.acc_sp_z, vi[0], vi[1], vi[2], vd[0], vd[1], vd[2]) = position_kernel.fused(c)(
+            g, vel_sp_in[0], vel_sp_in[1], vel_sp_in[2], pos_sp[0], pos_sp[1], pos_sp[2], pos[0], pos[1], pos[2],
+            vel[0], vel[1], vel[2], self.vel_max_xy, self.vel_max_up, self.vel_max_dn, vp[0], vp[1], vp[2],
+            vd[0], vd[1], vd[2], dt_s, self._alpha, vi[0], vi[1], vi[2], acc_ff[0], acc_ff[1], acc_ff[2],
+            self._tilt_cos, self._tilt_sin, self.hover, yaw_sp_rad)
+        self._vel_prev = vel
+        return (w, x, y, z), mag
 
 
 def thrust_to_attitude(thr_ned, yaw_sp_rad: float):

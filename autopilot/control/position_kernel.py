@@ -19,6 +19,7 @@ import math
 from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.control import exact_hypot, traj_kernel
 from autopilot.control.exact_hypot import hypot
+from autopilot.control.inner_kernel import thrust_attitude
 
 _G_SQ = G ** 2
 _COMPILED: dict = {}
@@ -138,6 +139,89 @@ def position_step(kp0, kp1, kp2, ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0,
     v = vi2 + ez * kvi2 * dt_s
     vi2 = -G if v < -G else (G if v > G else v)
     return thr0, thr1, thr2, v0, v1, v2, acc2, vi0, vi1, vi2, vd0, vd1, vd2
+
+
+#: layout of the gains array of :func:`position_attitude` (:meth:`PositionControl.load` fills it)
+G_KP, G_KVP, G_KVD, G_KVI, G_THR_MIN, G_THR_MAX, G_XY_MARG, G_TWO = 0, 3, 6, 9, 12, 13, 14, 15
+GAINS_SIZE = 16
+
+
+def position_attitude(g, ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0, vel1, vel2, vmax_xy, up, dn,
+                      vp0, vp1, vp2, vd0, vd1, vd2, dt_s, alpha, vi0, vi1, vi2, af0, af1, af2, tilt_cos, tilt_sin,
+                      hover, yaw_sp_rad):
+    """:func:`position_step` then :func:`~autopilot.control.inner_kernel.thrust_attitude` (one call per outer step).
+
+    Parameters
+    ----------
+    g : sequence of float
+        :data:`GAINS_SIZE` gains and limits (layout ``G_*``: position, velocity P, D and I gains, collective
+        limits, horizontal margin, the exponent 2.0).
+    ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0, vel1, vel2 : float
+        Velocity setpoint (NED, m/s), position setpoint (local NED, m), position (m), velocity (m/s).
+    vmax_xy, up, dn : float
+        Speed limits, m/s.
+    vp0, vp1, vp2, vd0, vd1, vd2 : float
+        Previous velocity (m/s) and filtered derivative (m/s^2), NED.
+    dt_s, alpha : float
+        Step (s) and the derivative filter's coefficient.
+    vi0, vi1, vi2 : float
+        Velocity integrator, NED, m/s^2.
+    af0, af1, af2 : float
+        Acceleration feed-forward, NED, m/s^2 (NaN: none).
+    tilt_cos, tilt_sin, hover : float
+        Cosine and sine of the tilt limit, hover thrust.
+    yaw_sp_rad : float
+        Yaw setpoint, rad.
+
+    Returns
+    -------
+    tuple of 12 float
+        Attitude setpoint ``(w, x, y, z)`` (body FRD -> NED), collective thrust, the vertical acceleration
+        setpoint (NED, m/s^2), the new integrator (3) and filtered derivative (3).
+    """
+    two = g[G_TWO]
+    (t0, t1, t2, v0, v1, v2, acc2, vi0, vi1, vi2, vd0, vd1, vd2) = position_step(
+        g[G_KP], g[G_KP + 1], g[G_KP + 2], ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0, vel1, vel2, vmax_xy, up, dn,
+        vp0, vp1, vp2, vd0, vd1, vd2, dt_s, alpha, g[G_KVP], g[G_KVP + 1], g[G_KVP + 2], g[G_KVD], g[G_KVD + 1],
+        g[G_KVD + 2], vi0, vi1, vi2, af0, af1, af2, tilt_cos, tilt_sin, hover, g[G_THR_MIN], g[G_THR_MAX],
+        g[G_XY_MARG], g[G_KVI], g[G_KVI + 1], g[G_KVI + 2], two)
+    w, x, y, z, mag = thrust_attitude(t0, t1, t2, yaw_sp_rad, two)
+    return w, x, y, z, mag, acc2, vi0, vi1, vi2, vd0, vd1, vd2
+
+
+def fused(compiled: bool):
+    """:func:`position_attitude`, numba-compiled (built once per process, cached on disk) or as it is.
+
+    Parameters
+    ----------
+    compiled : bool
+        True: the compiled form (``g`` a C-contiguous float64 array); False: the Python function (``g`` a list).
+
+    Returns
+    -------
+    callable
+        The kernel.
+
+    Raises
+    ------
+    RuntimeError
+        ``compiled`` without numba.
+    """
+    if not compiled:
+        return position_attitude
+    f = _COMPILED.get("position_attitude")
+    if f is None:
+        if not traj_kernel.JITABLE:
+            raise RuntimeError("the position kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
+        from numba import njit, types
+        from numba.extending import register_jitable
+        exact_hypot.install()
+        register_jitable(position_step)
+        register_jitable(thrust_attitude)
+        f8 = types.float64
+        sig = types.UniTuple(f8, 12)(types.float64[::1], *([f8] * 33))
+        f = _COMPILED["position_attitude"] = njit(sig, cache=True)(position_attitude)
+    return f
 
 
 def kernel(compiled: bool):
