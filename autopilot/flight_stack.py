@@ -683,7 +683,15 @@ class FlightStack:
         if out.idle and landed:
             return ((1.0, 0.0, 0.0, 0.0), 0.0, True)
         yaw_sp = out.yaw_sp if out.yaw_sp == out.yaw_sp else self.yaw_hold
-        return self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp)
+        # self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp), inline
+        self._rate_override = None
+        pos_sp, vel_sp, acc_sp, yaw_rate_sp = out.pos_sp, out.vel_sp, out.acc_sp, out.yaw_rate_sp
+        self.traj_sp = (pos_sp, vel_sp, acc_sp, yaw_sp)
+        if yaw_rate_sp == yaw_rate_sp:
+            self.yaw_hold = wrap_pi(self.yaw_hold + yaw_rate_sp * dtp)
+            yaw_sp = self.yaw_hold
+        q_sp, mag = self.pos.update_attitude(pos, vel, pos_sp, vel_sp, acc_sp, dtp, yaw_sp)
+        return q_sp, mag, False
 
     _inner_rows_key = None          # the mixer rows _inner_rows was built from (see _inner_loops), and for which
     _inner_rows_c = None            # kind of kernel (compiled: numpy arrays)

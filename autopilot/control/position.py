@@ -45,6 +45,7 @@ PARAMS = (
 
 
 _G_SQ = G ** 2
+_FUSED: dict = {}              # position_kernel.fused(compiled) by the flag
 
 
 def _clamp(v, lo, hi):
@@ -265,7 +266,10 @@ class PositionControl:
                 g = self._gains_arr = np.array(self._gains, dtype=np.float64)
         else:
             g = self._gains
-        (w, x, y, z, mag, self.acc_sp_z, vi[0], vi[1], vi[2], vd[0], vd[1], vd[2]) = position_kernel.fused(c)(
+        k = _FUSED.get(c)
+        if k is None:
+            k = _FUSED[c] = position_kernel.fused(c)
+        (w, x, y, z, mag, self.acc_sp_z, vi[0], vi[1], vi[2], vd[0], vd[1], vd[2]) = k(
             g, vel_sp_in[0], vel_sp_in[1], vel_sp_in[2], pos_sp[0], pos_sp[1], pos_sp[2], pos[0], pos[1], pos[2],
             vel[0], vel[1], vel[2], self.vel_max_xy, self.vel_max_up, self.vel_max_dn, vp[0], vp[1], vp[2],
             vd[0], vd[1], vd[2], dt_s, self._alpha, vi[0], vi[1], vi[2], acc_ff[0], acc_ff[1], acc_ff[2],

@@ -36,6 +36,7 @@ __all__ = ["TrajLimits", "Trajectory", "internal_waypoints", "max_speed_from_dis
 
 _EPS = 1.1920929e-07
 _G = 9.80665
+_STEP_KERNELS: dict = {}         # traj_setpoint.kernel(compiled) by the flag
 
 
 class Trajectory:
@@ -175,7 +176,23 @@ class Trajectory:
             self.unsmoothed_vel = v_sp
             self._integrate(pos_ned_m, v_sp, dt_s, lim)
         elif self.fused:
-            self._fused_step(pos_ned_m, w0, w1, w2, single, dt_s, lim)
+            # _fused_step, inline (the hot path)
+            on = compiled_default() if self.compiled is None else self.compiled
+            k = _STEP_KERNELS.get(on)
+            if k is None:
+                k = _STEP_KERNELS[on] = traj_setpoint.kernel(on)
+            i0a, i0v, i0x, i1a, i1v, i1x, i2a, i2v, i2x = a0.a, a0.v, a0.x, a1.a, a1.v, a1.x, a2.a, a2.v, a2.x
+            (s0, s1, s2, self._max_speed_prev,
+             a0.j, a0.a, a0.v, a0.x, a0._vel_sp, a0._local_time, a0._direction, a0._t1, a0._t2, a0._t3,
+             a1.j, a1.a, a1.v, a1.x, a1._vel_sp, a1._local_time, a1._direction, a1._t1, a1._t2, a1._t3,
+             a2.j, a2.a, a2.v, a2.x, a2._vel_sp, a2._local_time, a2._direction, a2._t1, a2._t2, a2._t3) = k(
+                pos_ned_m[0], pos_ned_m[1], pos_ned_m[2], w0[0], w0[1], w0[2], w1[0], w1[1], w1[2],
+                w2[0], w2[1], w2[2], single, lim.acc_rad_xy_m, lim.acc_rad_z_m, jerk, acc_xy,
+                lim.traj_p, lim.cruise_xy_m_s, lim.err_max_xy_m, self._max_speed_prev,
+                i0a, i0v, i0x, jerk, acc_xy, vmax_xy, i1a, i1v, i1x, jerk, acc_xy, vmax_xy,
+                i2a, i2v, i2x, jerk, a2.max_accel, a2.max_vel, dt_s)
+            self.unsmoothed_vel = [s0, s1, s2]
+            a0._init, a1._init, a2._init = (i0a, i0v, i0x), (i1a, i1v, i1x), (i2a, i2v, i2x)
         else:
             wps = waypoints if single else internal_waypoints(pos_ned_m, waypoints, lim.acc_rad_xy_m)
             v_sp = self._velocity_setpoint(wps, single, lim)
@@ -330,26 +347,6 @@ class Trajectory:
             else:
                 v0, v1, v2 = v0 * scale, v1 * scale, v2 * scale
         return [v0, v1, v2]
-
-    def _fused_step(self, pos_ned_m, w0, w1, w2, single: bool, dt_s: float, lim: TrajLimits) -> None:
-        """The regular step's internal waypoints, velocity setpoint and smoothing in one
-        :func:`~autopilot.control.traj_setpoint.traj_step` call (what :meth:`_velocity_setpoint` and
-        :meth:`_integrate` compute, bit for bit)."""
-        a0, a1, a2 = self.axes
-        init = (a0.a, a0.v, a0.x), (a1.a, a1.v, a1.x), (a2.a, a2.v, a2.x)     # each axis's plan starts here
-        (s0, s1, s2, self._max_speed_prev,
-         a0.j, a0.a, a0.v, a0.x, a0._vel_sp, a0._local_time, a0._direction, a0._t1, a0._t2, a0._t3,
-         a1.j, a1.a, a1.v, a1.x, a1._vel_sp, a1._local_time, a1._direction, a1._t1, a1._t2, a1._t3,
-         a2.j, a2.a, a2.v, a2.x, a2._vel_sp, a2._local_time, a2._direction, a2._t1, a2._t2, a2._t3) = \
-            traj_setpoint.kernel(compiled_default() if self.compiled is None else self.compiled)(
-                pos_ned_m[0], pos_ned_m[1], pos_ned_m[2], w0[0], w0[1], w0[2], w1[0], w1[1], w1[2],
-                w2[0], w2[1], w2[2], single, lim.acc_rad_xy_m, lim.acc_rad_z_m, lim.jerk_m_s3, lim.acc_xy_m_s2,
-                lim.traj_p, lim.cruise_xy_m_s, lim.err_max_xy_m, self._max_speed_prev,
-                init[0][0], init[0][1], init[0][2], a0.max_jerk, a0.max_accel, a0.max_vel,
-                init[1][0], init[1][1], init[1][2], a1.max_jerk, a1.max_accel, a1.max_vel,
-                init[2][0], init[2][1], init[2][2], a2.max_jerk, a2.max_accel, a2.max_vel, dt_s)
-        self.unsmoothed_vel = [s0, s1, s2]
-        a0._init, a1._init, a2._init = init
 
     # ----------------------------------------------------------------- smoothing
     def _integrate(self, pos_ned_m, v_sp, dt_s: float, lim: TrajLimits) -> None:

@@ -26,6 +26,7 @@ from autopilot.modes.navigator.takeoff import TakeoffMode, TakeoffPhase
 from autopilot.params import INT32, ParamDef
 
 _make_tick = NavTick._make
+_new_tuple = tuple.__new__
 _GOTO, _COMPLETE = HoldPhase.GOTO, MissionState.COMPLETE     # enum members as globals (read every tick)
 
 __all__ = ["PARAMS", "Navigator", "NavOutput", "NavContext", "NavTick", "ModeEntry", "GotoTarget", "Home",
@@ -297,5 +298,5 @@ class Navigator:
         out = NavOutput()
         active = self._active
         if active is not None:
-            active.on_active(out, _make_tick((t_us, dt_s, pos, vel, landed, home, origin_lla)))
+            active.on_active(out, _new_tuple(NavTick, (t_us, dt_s, pos, vel, landed, home, origin_lla)))   # NavTick._make
         return out

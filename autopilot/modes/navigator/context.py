@@ -244,8 +244,12 @@ class NavContext:
             wps, single = (tuple(prev), target, tuple(nxt) if nxt is not None else target), False
         if not cruise:                                      # cruise or self.cruise(), written out (125 Hz)
             cruise = self.cruise_override if self.cruise_override else self.p["MPC_XY_CRUISE"]
-        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, self._limits(cruise, v_up, v_dn, acc_rad,
-                                                                                           acc_up), single, force_stop)
+        # self._limits(cruise, v_up, v_dn, acc_rad, acc_up), inline (125 Hz)
+        key = (getattr(self.p, "version", None), cruise, v_up, v_dn, acc_rad, acc_up)
+        if key[0] is None or key != self._limits_key:
+            self._limits_key = key
+            self._limits_val = TrajLimits.from_params(self.p, cruise, v_up, v_dn, acc_rad, acc_up)
+        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, self._limits_val, single, force_stop)
         # yaw: towards the waypoint while far from it (MPC_YAW_MODE 0), else keep
         yaw_sp = self.yaw_sp
         if yaw_sp == yaw_sp:
@@ -269,7 +273,7 @@ class NavContext:
         pos, target : tuple of 3 float
             Current position and target, local NED, m.
         """
-        if self.p["MPC_YAW_MODE"] == 0 and hdist(pos, target) > 3.0:
+        if self.p["MPC_YAW_MODE"] == 0 and math.hypot(pos[0] - target[0], pos[1] - target[1]) > 3.0:   # hdist
             self.yaw_sp = math.atan2(target[1] - pos[1], target[0] - pos[0])
 
     def land_speed(self, alt_rel: float) -> float:
