@@ -129,8 +129,10 @@ def fused(compiled: bool):
 
 
 def _kernel_functions() -> tuple:
+    from autopilot.control import position_kernel, traj_setpoint
     return (inner_kernel.attitude_rates, inner_kernel.rate_step, inner_kernel.thrust_attitude, inner_step,
-            traj_kernel.integrate_axes)
+            traj_kernel.integrate_axes, traj_setpoint.traj_step, position_kernel.position_step,
+            position_kernel.position_attitude)
 
 
 def cache_warm() -> bool:
@@ -159,3 +161,7 @@ def warm_up() -> None:
         inner_kernel.compiled(fn)
     fused(True)
     traj_kernel.kernel(True)
+    from autopilot.control import position_kernel, traj_setpoint
+    traj_setpoint.kernel(True)
+    position_kernel.kernel(True)
+    position_kernel.fused(True)
