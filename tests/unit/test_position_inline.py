@@ -13,6 +13,7 @@ import random
 import pytest
 
 from autopilot.constants import GRAVITY_M_S2 as G
+from autopilot.control import traj_kernel
 from autopilot.control.position import PositionControl, _clamp, thrust_to_attitude
 from autopilot.param_table import build_registry
 
@@ -187,13 +188,21 @@ def _vec(rng, scale, nan_p=0.15):
     return tuple(NAN if rng.random() < nan_p else rng.uniform(-scale, scale) for _ in range(3))
 
 
+MODES = [False] + ([True] if traj_kernel.JITABLE else [])
+
+
+@pytest.mark.parametrize("compiled", MODES)
+@pytest.mark.parametrize("fused", [False, True])
 @pytest.mark.parametrize("seed", range(4))
-def test_written_out_update_is_bit_identical(seed):
+def test_written_out_update_is_bit_identical(seed, fused, compiled):
+    """``update`` (and, ``fused``, ``update_attitude``: update + thrust_to_attitude in one kernel call) against the
+    stepwise formulation, the position kernel compiled and in Python."""
     rng = random.Random(seed)
     over = {"MPC_TILTMAX_AIR": (45.0, 20.0, 70.0, 45.0)[seed], "MPC_THR_XY_MARG": (0.3, 0.0, 0.5, 0.3)[seed],
             "MPC_VELD_LP": (5.0, 5.0, 0.0, 5.0)[seed], "MPC_XY_VEL_P_ACC": (2.4, 1.8, 2.4, 0.0)[seed]}
     p = build_registry(over)
     new, ref = PositionControl(p), _Stepwise(p)
+    new.compiled = compiled
     for k in range(15000):
         if k % 1000 == 999:
             new.reset()
@@ -215,10 +224,16 @@ def test_written_out_update_is_bit_identical(seed):
         vel_sp = _vec(rng, rng.choice((0.1, 1.0, 20.0)))
         acc_ff = _vec(rng, rng.choice((0.1, 1.0, 30.0)), 0.5)
         dt = rng.choice((0.008, 0.008, 0.004, 0.0, rng.uniform(0.001, 0.05)))
-        lim = rng.choice(((None, None, None), (1.0, 0.5, 3.0), (None, 2.0, None)))
-        got = new.update(pos, vel, pos_sp, vel_sp, acc_ff, dt, *lim)
-        want = ref.update(pos, vel, pos_sp, vel_sp, acc_ff, dt, *lim)
-        assert (_h(got[0]), _h(got[1])) == (_h(want[0]), _h(want[1])), k
+        if fused:
+            yaw = rng.uniform(-4.0, 4.0)
+            q, mag = new.update_attitude(pos, vel, pos_sp, vel_sp, acc_ff, dt, yaw)
+            q_ref, mag_ref = _ref_thrust_to_attitude(ref.update(pos, vel, pos_sp, vel_sp, acc_ff, dt)[0], yaw)
+            assert (_h(q), float(mag).hex()) == (_h(q_ref), float(mag_ref).hex()), k
+        else:
+            lim = rng.choice(((None, None, None), (1.0, 0.5, 3.0), (None, 2.0, None)))
+            got = new.update(pos, vel, pos_sp, vel_sp, acc_ff, dt, *lim)
+            want = ref.update(pos, vel, pos_sp, vel_sp, acc_ff, dt, *lim)
+            assert (_h(got[0]), _h(got[1])) == (_h(want[0]), _h(want[1])), k
         assert _state(new) == _state(ref), k
 
 
