@@ -182,6 +182,25 @@ def velocity_setpoint(q00, q01, q02, q10, q11, q12, q20, q21, q22, single, x0, x
                       mj2, ma2, mv2, acc_rad, acc_rad_z, jerk, acc_xy, traj_p, cruise, max_speed_prev):
     """``Trajectory._velocity_setpoint`` for the flown triplet ``q`` (previous, target, next; local NED, m).
 
+    Parameters
+    ----------
+    q00, q01, q02, q10, q11, q12, q20, q21, q22 : float
+        The flown previous waypoint, target and next waypoint, local NED, m.
+    single : bool
+        Fly straight at the target.
+    x0, x1, x2 : float
+        The reference position, local NED, m.
+    v0, v1 : float
+        The reference's north and east velocity, m/s.
+    mj2, ma2, mv2 : float
+        The down axis's jerk (m/s^3), acceleration (m/s^2) and speed (m/s) limits.
+    acc_rad, acc_rad_z : float
+        Horizontal and vertical acceptance radii, m.
+    jerk, acc_xy, traj_p, cruise : float
+        ``TrajLimits`` jerk (m/s^3), horizontal acceleration (m/s^2), turn share, cruise speed (m/s).
+    max_speed_prev : float
+        The last straight-flight horizontal speed, m/s.
+
     Returns
     -------
     tuple of 4 float
