@@ -7,15 +7,15 @@ Flies ``bench/sim_speed.py``'s scenario (takeoff to 10 m, then ``hover`` or the 
 ``nav`` (``Navigator.update``), ``traj`` (``Trajectory.update``), ``posatt`` (``PositionControl.update_attitude``),
 ``pos`` (``PositionControl.update``), ``inner`` (``FlightStack._inner_loops``).  Prints the median and the mean of the
 fastest 90 % per call (robust to preemption on a loaded machine; an empty timer's median is subtracted) and the
-loop's CPU time per control tick.  Run it in two trees back to back and compare the ratios.  Asserts nothing.
+loop's CPU time per control tick.  The tree timed is the one on ``PYTHONPATH`` (``cd /other/tree &&
+PYTHONPATH=$PWD python /this/tree/bench/outer_loop.py ...``): run two trees back to back, compare the ratios.
 """
 import os
 import statistics
 import sys
 import time
 
-sys.path.insert(0, os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))
+sys.path.insert(0, os.path.dirname(os.path.abspath(__file__)))     # sim_speed; the tree timed is PYTHONPATH's
 
 import sim_speed                                              # noqa: E402
 from autopilot.param_table import build_registry              # noqa: E402
