@@ -399,7 +399,7 @@ class FlightStack:
                    ("      failure detector (attitude)", cmd._failure_detector, "update"),
                    ("  outer loop (navigator + position), every 2nd tick", self, "_outer_loop"),
                    ("    navigator", self.nav, "update"),
-                   ("    position control", self.pos, "update"),
+                   ("    position control", self.pos, "update_attitude"),
                    ("  inner loops", self, "_inner_loops"),
                    ("    attitude control", self.att, "update"),
                    ("    rate control", self.rate, "update"),
@@ -725,7 +725,15 @@ class FlightStack:
         if out.idle and landed:
             return ((1.0, 0.0, 0.0, 0.0), 0.0, True)
         yaw_sp = out.yaw_sp if out.yaw_sp == out.yaw_sp else self.yaw_hold
-        return self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp)
+        # self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp), inline
+        self._rate_override = None
+        pos_sp, vel_sp, acc_sp, yaw_rate_sp = out.pos_sp, out.vel_sp, out.acc_sp, out.yaw_rate_sp
+        self.traj_sp = (pos_sp, vel_sp, acc_sp, yaw_sp)
+        if yaw_rate_sp == yaw_rate_sp:
+            self.yaw_hold = wrap_pi(self.yaw_hold + yaw_rate_sp * dtp)
+            yaw_sp = self.yaw_hold
+        q_sp, mag = self.pos.update_attitude(pos, vel, pos_sp, vel_sp, acc_sp, dtp, yaw_sp)
+        return q_sp, mag, False
 
     _inner_rows_key = None          # the mixer rows _inner_rows was built from (see _inner_loops), and for which
     _inner_rows_c = None            # kind of kernel (compiled: numpy arrays)
@@ -809,8 +817,7 @@ class FlightStack:
         if yaw_rate_sp == yaw_rate_sp:
             self.yaw_hold = wrap_pi(self.yaw_hold + yaw_rate_sp * dt)
             yaw_sp = self.yaw_hold
-        thr, _ = self.pos.update(pos, vel, pos_sp, vel_sp, acc_sp, dt)
-        q_sp, mag = thrust_to_attitude(thr, yaw_sp)
+        q_sp, mag = self.pos.update_attitude(pos, vel, pos_sp, vel_sp, acc_sp, dt, yaw_sp)   # update + thrust_to_attitude
         return q_sp, mag, False
 
     def _offboard_control(self, t_us, dt, pos, vel, yaw):
