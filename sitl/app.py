@@ -174,6 +174,11 @@ class VehicleApp:
         self.log(f"vehicle {self.sysid} ({self.sim.af.name}) up: {self.net.describe()}, speed {speed:g}")
         next_service = 0.0
         lag_max_us = min(BEHIND_MAX_S * speed, BEHIND_MAX_SIM_S) * 1e6
+        # looked up once per run (none of them changes while it runs; a reboot keeps vehicle_core and vehicle)
+        sim, poser, ext, bus, flight_log = self.sim, self.poser, self.ext, self.bus, self.flight_log
+        tick, on_status, monotonic = self.vehicle_core.tick, self.vehicle.on_status, time.monotonic
+        if self.bus is None:
+            self.vehicle.truth_provider = self.sim.ground_truth     # computed when a message needs it
         while self.running:
             wall = time.monotonic()
             if cfg.duration_s is not None and self.sim.t_us >= cfg.duration_s * 1e6:
@@ -191,22 +196,24 @@ class VehicleApp:
             ran = 0
             waiting = False
             while self.running:
-                if target_us is not None and self.sim.t_us + period_us > target_us:
+                if target_us is not None and sim.t_us + period_us > target_us:
                     break
-                if self.ext is not None and self._wait_for_localizer():
+                if ext is not None and self._wait_for_localizer():
                     waiting = True
                     break
-                status = self.vehicle_core.tick()
-                self.vehicle.on_status(status)
-                self.poser.update(self.sim, status)
-                if self.flight_log is not None:
-                    self.flight_log.step(status, self.sim.truth_state)
-                if self.bus is not None:
-                    self.bus.record_sensors(self.vehicle_core.frame)
+                status = tick()
+                on_status(status)
+                # the poser only when a calibration runs or its pose is held (else its update changes nothing)
+                if status.calibration is not None or poser.target is not None or sim.cal_pose is not None:
+                    poser.update(sim, status)
+                if flight_log is not None:
+                    flight_log.step(status, sim.truth_state)
+                if bus is not None:
+                    bus.record_sensors(self.vehicle_core.frame)
                 ran += 1
-                if batch_end_us is not None and self.sim.t_us >= batch_end_us:
+                if batch_end_us is not None and sim.t_us >= batch_end_us:
                     break
-                if ran % 4 == 0 and time.monotonic() > slice_end:
+                if ran % 4 == 0 and monotonic() > slice_end:
                     break
             self._after_ticks()
             wall = time.monotonic()
@@ -303,7 +310,8 @@ class VehicleApp:
 
     def _after_ticks(self) -> None:
         sim = self.sim
-        truth = self.vehicle.truth = sim.ground_truth()
+        if self.bus is not None:       # (without a bus the link asks sim.ground_truth when it builds a message)
+            truth = self.vehicle.truth = sim.ground_truth()
         if len(sim.events) > self._events_seen:
             for e in sim.events[self._events_seen:]:
                 self.log(e)

@@ -94,7 +94,8 @@ class MavlinkVehicle:
         self.ftp = FtpServer(None, sysid, compid)        # MAVLink FTP; files attached by the shell
         self.logs = LogServer(None, sysid, compid)       # log download; the log store attached by the shell
         self.shell = MavlinkShell(self, sysid)  # SERIAL_CONTROL shell (QGC MAVLink Console, MAVProxy nsh)
-        self.truth = None                       # GroundTruth, set by the shell each step
+        self.truth = None                       # GroundTruth, set by the shell each step ...
+        self.truth_provider = None              # ... or a callable () -> GroundTruth, asked when one is built
         self.intervals = {link: IntervalTable((mid, (d[1] if link == "gcs" else d[2]))
                                               for mid, d in tm.STREAMS.items())
                           for link in LINKS}
@@ -338,7 +339,7 @@ class MavlinkVehicle:
             return None
         fn = entry[0]
         if fn == "truth":
-            return tm.hil_state_quaternion(self.truth, self.t_us)
+            return tm.hil_state_quaternion(self.current_truth(), self.t_us)
         if fn == "vibration":
             return self.vibration.message(self.t_us)
         if fn in (tm.system_time, tm.timesync_request):
@@ -348,6 +349,22 @@ class MavlinkVehicle:
         if st.state is None:
             return None
         return fn(st, self.t_us)
+
+    def current_truth(self):
+        """The ground truth HIL_STATE_QUATERNION reports: :attr:`truth_provider`'s answer now, else :attr:`truth`.
+
+        A shell in the simulator's process (``sitl.app``) sets ``truth_provider`` (the simulation's
+        ``ground_truth``): the truth is computed only when a message needs it, from the state the
+        simulation is in at the service (the state the former once-per-batch ``truth`` held: no tick runs
+        between a batch's end and its service).
+
+        Returns
+        -------
+        GroundTruth or None
+            The true state, geodetic position and contact flags; None when neither is set.
+        """
+        provider = self.truth_provider
+        return self.truth if provider is None else provider()
 
     def _stream_builder(self, msg_id: int):
         """:meth:`build`'s choice for a stream id, resolved once per vehicle: ``fn(status, t_us)``.
@@ -362,7 +379,7 @@ class MavlinkVehicle:
         fn = tm.STREAMS[msg_id][0]
         if fn == "truth":
             def fn(st, t_us):
-                return tm.hil_state_quaternion(self.truth, t_us)
+                return tm.hil_state_quaternion(self.current_truth(), t_us)
         elif fn == "vibration":
             def fn(st, t_us):
                 return self.vibration.message(t_us)
