@@ -25,6 +25,7 @@ from autopilot.shell.flight_logger import FlightLogger
 from autopilot.shell.link_service import LinkService
 from autopilot.shell.metadata_service import serve_metadata
 
+from .app_batch import lean_batch
 from .calibration_poser import CalibrationPoser
 from .kernel_warm_up import EkfKernelWarmUp
 from .lockstep import SimConfig, Simulation
@@ -177,6 +178,7 @@ class VehicleApp:
         # looked up once per run (none of them changes while it runs; a reboot keeps vehicle_core and vehicle)
         sim, poser, ext, bus, flight_log = self.sim, self.poser, self.ext, self.bus, self.flight_log
         tick, on_status, monotonic = self.vehicle_core.tick, self.vehicle.on_status, time.monotonic
+        lean = speed <= 0 and ext is None and bus is None and flight_log is None and not self._bus_step_us
         if self.bus is None:
             self.vehicle.truth_provider = self.sim.ground_truth     # computed when a message needs it
         while self.running:
@@ -195,7 +197,9 @@ class VehicleApp:
             batch_end_us = self.sim.t_us + self._bus_step_us if self._bus_step_us else None
             ran = 0
             waiting = False
-            while self.running:
+            if lean:                            # --speed 0, no localizer, bus or ULog: the same steps, fewer checks
+                ran = lean_batch(self, sim, poser, tick, on_status, monotonic, slice_end)
+            while not lean and self.running:
                 if target_us is not None and sim.t_us + period_us > target_us:
                     break
                 if ext is not None and self._wait_for_localizer():
@@ -203,7 +207,6 @@ class VehicleApp:
                     break
                 status = tick()
                 on_status(status)
-                # the poser only when a calibration runs or its pose is held (else its update changes nothing)
                 if status.calibration is not None or poser.target is not None or sim.cal_pose is not None:
                     poser.update(sim, status)
                 if flight_log is not None:
