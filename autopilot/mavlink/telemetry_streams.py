@@ -128,6 +128,7 @@ class StreamSchedule:
         self._rows: dict = {}              # link -> list of [mid, iv, iv_us, iv_us_int, thr, next, last_wall, index]
         self._slow: dict = {}              # link -> [its slow rows, the earliest next of them (-inf: walk them)]
         self._skip = None                  # (sim us, wall s): no row can be due before both (None: walk)
+        self._link_skip: dict = {}         # link -> (sim us, wall s - margin, wall s): the same for its rows alone
         self._prev = None                  # (t_us, wall_s) of the last walk: the simulation's pace
 
     def _current(self, intervals: dict, next_due: dict, last_wall: dict, links) -> bool:
@@ -192,6 +193,7 @@ class StreamSchedule:
         if not self._current(intervals, next_due, last_wall, links):
             self._rebuild(intervals, next_due, last_wall, links)
             self._skip = None
+            self._link_skip = {}
         else:
             skip = self._skip
             if skip is not None and t_us < skip[0] and wall_s < skip[1]:
@@ -203,7 +205,18 @@ class StreamSchedule:
         inf = float("inf")
         sim_bound, wall_bound = inf, inf
         out = []
+        link_skip = self._link_skip
         for link in links:
+            ls = link_skip.get(link)
+            if ls is not None and t_us < ls[0] and wall_s < ls[1]:
+                # none of this link's rows can be due yet (its rows are as its last walk left them)
+                if ls[0] < sim_bound:
+                    sim_bound = ls[0]
+                if ls[2] < wall_bound:
+                    wall_bound = ls[2]
+                continue
+            outer_sim, outer_wall = sim_bound, wall_bound
+            sim_bound = wall_bound = inf      # this link's bounds first
             sent = []
             slow = self._slow[link]
             if t_us < slow[1]:               # every slow row waits for its simulation time: nothing to walk
@@ -238,6 +251,11 @@ class StreamSchedule:
                         sim_bound = nxt
                 if rows is slow[0]:
                     slow[1] = _earliest(rows)
+            link_skip[link] = (sim_bound, wall_bound - WALL_MARGIN_S, wall_bound)
+            if outer_sim < sim_bound:
+                sim_bound = outer_sim
+            if outer_wall < wall_bound:
+                wall_bound = outer_wall
             if sent:
                 if 0 < n_fast < len(sent):
                     sent.sort(key=_index)            # both groups sent: back to the table's order
