@@ -7,8 +7,8 @@ its stages can be timed) with a pymavlink ground station in a child process on t
 ports this bench picked; never 14550).  The ground station sends a heartbeat every second on both links, arms
 and takes off once the vehicle accepts it, and counts what it receives.  ``perf_counter`` timers around the
 loop's stages: the control ticks (simulation + flight stack), ``MavlinkVehicle.on_status``, the per-batch
-bookkeeping (``_after_ticks``: ground truth), and the socket service (``LinkService.service``: receive and
-dispatch, link liveness, ``MavlinkVehicle.poll`` building the streams, ``LinkService.send`` encoding and
+bookkeeping (``_after_ticks``: simulator events; the ground truth only with a bus), and the socket service
+(``LinkService.service``: receive and dispatch, link liveness, ``MavlinkVehicle.poll`` building the streams, ``LinkService.send`` encoding and
 ``sendto``).  Prints each stage's share of the loop, the real-time factor and the machine.  Asserts nothing.
 
 ``--clock process`` times the stages on the vehicle thread's CPU clock (``time.thread_time``: what other
@@ -183,7 +183,7 @@ def main(argv=None):
           f"(final altitude {-r['pos_d_m']:.1f} m); ground station: {r['gcs']}")
     rows = (("control ticks (simulation + flight stack)", r["ticks"]),
             ("MavlinkVehicle.on_status (events queued)", r["on_status"]),
-            ("after each batch (ground truth, bus off)", r["after_ticks"]),
+            ("after each batch (events; ground truth with a bus)", r["after_ticks"]),
             ("socket service (LinkService.service), of which:", r["service"]),
             ("  telemetry builders (MavlinkVehicle.poll)", r["poll"]),
             ("  encoding + sendto (LinkService.send)", r["send"]),
