@@ -94,7 +94,7 @@ from filterpy.kalman import KalmanFilter
 from autopilot.estimation import ekf_kernel
 from autopilot.estimation.ekf_alignment import AlignmentMixin
 from autopilot.estimation.ekf_baro import BaroMixin
-from autopilot.estimation.ekf_constants import EKF_SLOTS, HISTORY_LEN
+from autopilot.estimation.ekf_constants import EKF_SLOTS, HISTORY_LEN, VAR_DIVERGED, VAR_MIN
 from autopilot.estimation.ekf_correction import CorrectionMixin
 from autopilot.estimation.ekf_gps import GpsMixin
 from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
@@ -102,6 +102,7 @@ from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE
 from autopilot.estimation.ekf_mag import MagMixin
 from autopilot.estimation.ekf_propagation import PropagationMixin
 from autopilot.estimation.ekf_status import StatusMixin
+from autopilot.estimation.ekf_strapdown_kernel import NS, compiled_strapdown
 from autopilot.messages import EkfInnovations, EstimatorStatus, Events, SensorFrame, VehicleState
 from autopilot.params import ParamStore
 
@@ -118,8 +119,9 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         Parameter store with the ``EKF2_*`` parameters (:mod:`autopilot.estimation.ekf_params`); re-read
         whenever its ``version`` changes.
     compiled : bool, optional
-        Run the covariance prediction compiled by numba (:mod:`autopilot.estimation.ekf_kernel`); False: the
-        same function in Python (the same doubles, slower).  Default: compiled unless ``SITL_NO_NUMBA=1`` or
+        Run the covariance prediction (:mod:`autopilot.estimation.ekf_kernel`) and the nominal-state strapdown
+        (:mod:`autopilot.estimation.ekf_strapdown_kernel`) compiled by numba; False: their Python forms (the same
+        doubles, slower).  Default: compiled unless ``SITL_NO_NUMBA=1`` or
         numba is missing.
 
     Attributes
@@ -146,8 +148,11 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._kf = kf
         if compiled is None:
             compiled = ekf_kernel.numba_default()
-        self._cov_kernel = ekf_kernel.compiled_step() if compiled else None     # None: the kernel in Python
-        self._cov_work = np.empty(225)
+        self._set_kernels(compiled)
+        # the compiled covariance step's packed array: work buffer | q dt^2 | variance floors | ceilings
+        self._cov_k = ekf_kernel.pack_constants(np.zeros(15), VAR_MIN, VAR_DIVERGED)
+        self._sbuf = np.zeros(NS)       # the compiled strapdown's packed state (ekf_strapdown_kernel)
+        self._x_sync = None             # the nominal-state list _sbuf[0:16] holds (identity); None: resync
         self._cov_a = np.empty((15, 15))    # the prediction writes P into whichever of the two is not the current P
         self._cov_b = np.empty((15, 15))
         self._I15 = np.eye(15)
@@ -167,7 +172,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._reset_all()
 
     def set_compiled_kernel(self, on: bool) -> None:
-        """Run the covariance prediction compiled (numba) or in Python from the next prediction on.
+        """Run the covariance prediction and the strapdown compiled (numba) or in Python from the next step on.
 
         Both give the same doubles (``tests/unit/test_ekf_kernel.py``), so a switch mid-flight changes nothing
         but the speed; the vehicle shell flies on the Python kernel while a cold cache compiles
@@ -183,11 +188,17 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         RuntimeError
             ``on`` is True and numba is not installed.
         """
-        self._cov_kernel = ekf_kernel.compiled_step() if on else None
+        self._set_kernels(on)
+
+    def _set_kernels(self, on: bool) -> None:
+        """The covariance step and the strapdown compiled (``on``) or None (their Python forms)."""
+        self._cov_kernel = ekf_kernel.compiled_step() if on else None     # None: the kernel in Python
+        self._prop_kernel = compiled_strapdown() if on else None
+        self._x_sync = None             # (the compiled strapdown reloads its buffer from _x)
 
     @property
     def kernel_compiled(self) -> bool:
-        """True when the covariance prediction runs compiled."""
+        """True when the covariance prediction (and the strapdown) run compiled."""
         return self._cov_kernel is not None
 
     # ------------------------------------------------------------------ parameters

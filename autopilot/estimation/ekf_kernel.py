@@ -61,10 +61,14 @@ def compiled():
 
 
 def compiled_step():
-    """The numba-compiled :func:`predict_step` (built once per process, cached on disk).
+    """The numba-compiled covariance step (built once per process, cached on disk): :func:`predict_step` with the
+    work buffer and the constant vectors packed into one array (one array argument instead of four: numba's
+    dispatch costs ~0.3 us per array argument).
 
-    :func:`predict_covariance` and :func:`check_covariance` are registered with numba
-    (``register_jitable``) so the compiled step calls them compiled; called from Python they stay Python.
+    Signature ``step(P2, out2, K, qw, qx, qy, qz, a_n, a_e, a_d, dt, check) -> int``; ``K`` is a float64 array of
+    :data:`NK` = 270: the work buffer (225), ``q`` (15), ``vmin`` (15), ``vmax`` (15) (:func:`pack_constants`).
+    :func:`predict_covariance` and :func:`check_covariance` are registered with numba (``register_jitable``) so
+    the compiled step calls them compiled; called from Python they stay Python.
 
     Returns
     -------
@@ -75,7 +79,32 @@ def compiled_step():
     RuntimeError
         numba is not installed.
     """
-    return _jit("predict_step", _step, predict_covariance, check_covariance)
+    return _jit("predict_step_packed", _step, predict_covariance, check_covariance)
+
+
+#: Length of the compiled step's packed array: work buffer, process noise, variance floors, ceilings.
+NK = N2 + 3 * N
+
+
+def pack_constants(q, vmin, vmax) -> np.ndarray:
+    """The packed array ``K`` of the compiled step (:func:`compiled_step`): work buffer, then ``q``, ``vmin``, ``vmax``.
+
+    Parameters
+    ----------
+    q : sequence of 15 float
+        Process noise added to the diagonal, SI units squared (rewrite ``K[225:240]`` when it changes).
+    vmin, vmax : sequences of 15 float
+        Variance floors and divergence ceilings, SI units squared.
+
+    Returns
+    -------
+    numpy.ndarray, shape (270,)
+    """
+    K = np.zeros(NK)
+    K[N2:N2 + N] = q
+    K[N2 + N:N2 + 2 * N] = vmin
+    K[N2 + 2 * N:] = vmax
+    return K
 
 
 def _jit(name: str, fn, *callees):
@@ -93,19 +122,21 @@ def _jit(name: str, fn, *callees):
     return f
 
 
-def _step(P2, W, out2, q, qw, qx, qy, qz, a_n, a_e, a_d, dt, check, vmin, vmax):
-    """:func:`predict_step`'s compiled form: the same kernels on flat views of the 15x15 arrays."""
+def _step(P2, out2, K, qw, qx, qy, qz, a_n, a_e, a_d, dt, check):
+    """:func:`predict_step`'s compiled form: the same kernels on flat views of the 15x15 arrays and of ``K``."""
     of = out2.reshape(N2)
-    predict_covariance(np.ascontiguousarray(P2).reshape(N2), W, of, q, qw, qx, qy, qz, a_n, a_e, a_d, dt)
+    predict_covariance(np.ascontiguousarray(P2).reshape(N2), K[:N2], of, K[N2:N2 + N], qw, qx, qy, qz, a_n, a_e,
+                       a_d, dt)
     if check:
-        return check_covariance(of, vmin, vmax)
+        return check_covariance(of, K[N2 + N:N2 + 2 * N], K[N2 + 2 * N:])
     return 0
 
 
 def predict_step(P2, W, out2, q, qw, qx, qy, qz, a_n, a_e, a_d, dt, check, vmin, vmax):
     """:func:`predict_covariance` on 15x15 arrays, then (``check``) :func:`check_covariance` -- in Python.
 
-    The compiled form (:func:`compiled_step`) does the same without the Python-level array reshapes.
+    The compiled form (:func:`compiled_step`) does the same without the Python-level array reshapes (and takes
+    ``W``, ``q``, ``vmin``, ``vmax`` packed into one array).
 
     Parameters
     ----------
@@ -273,11 +304,13 @@ def predict_covariance(P, W, out, q, qw, qx, qy, qz, a_n, a_e, a_d, dt):
 
 
 def warm_up() -> None:
-    """Compile :func:`compiled_step` (or load it from numba's disk cache) with the argument types the EKF passes.
+    """Compile the EKF's kernels (or load them from numba's disk cache) with the argument types the EKF passes.
 
-    One call on scratch arrays; nothing of a filter is touched.  On a cold cache the vehicle shell runs this in a
-    child process (:class:`sitl.kernel_warm_up.EkfKernelWarmUp`) while the vehicle starts and flies its first
-    seconds on the kernel in Python; when the child is done the EKF loads the compiled kernel from the cache.
+    The covariance step (:func:`compiled_step`) and the nominal-state strapdown
+    (:func:`autopilot.estimation.ekf_strapdown_kernel.compiled_strapdown`): one call each on scratch arrays;
+    nothing of a filter is touched.  On a cold cache the vehicle shell runs this in a child process
+    (:class:`sitl.kernel_warm_up.EkfKernelWarmUp`) while the vehicle starts and flies its first seconds on the
+    Python forms; when the child is done the EKF loads the compiled kernels from the cache.
 
     Raises
     ------
@@ -285,13 +318,17 @@ def warm_up() -> None:
         numba is not installed.
     """
     from .ekf_constants import VAR_DIVERGED, VAR_MIN
+    from .ekf_strapdown_kernel import NS, compiled_strapdown
     f = compiled_step()
-    f(np.eye(N), np.empty(N2), np.empty((N, N)), np.zeros(N), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0, -9.8, 0.004, True,
-      VAR_MIN, VAR_DIVERGED)
+    f(np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
+      -9.8, 0.004, True)
+    S = np.zeros(NS)
+    S[0] = 1.0
+    compiled_strapdown()(S, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004)
 
 
 def cache_warm() -> bool:
-    """True when numba's on-disk index of the compiled step exists (a previous run compiled it: loading is quick).
+    """True when numba's on-disk indexes of both EKF kernels exist (a previous run compiled them: loading is quick).
 
     Returns
     -------
@@ -300,4 +337,5 @@ def cache_warm() -> bool:
     """
     if not JITABLE:
         return False
-    return cache_index_exists(compiled_step())
+    from .ekf_strapdown_kernel import compiled_strapdown
+    return cache_index_exists(compiled_step()) and cache_index_exists(compiled_strapdown())

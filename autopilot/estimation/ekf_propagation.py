@@ -44,6 +44,9 @@ class PropagationMixin:
             False if the nominal state became non-finite (the filter was reset, skip the measurements).
         """
         dt = dt_us * 1e-6
+        kern = self._prop_kernel
+        if kern is not None:
+            return self._propagate_compiled(kern, t, dt_us, dt, ax, ay, az, gx, gy, gz)
         qw, qx, qy, qz, vn, ve, vd, pn, pe, pd, bgx, bgy, bgz, bax, bay, baz = self._x
         wx = gx - bgx
         wy = gy - bgy
@@ -104,6 +107,61 @@ class PropagationMixin:
             self._acc_us = acc
         return True
 
+    def _propagate_compiled(self, kern, t: int, dt_us: int, dt: float, ax: float, ay: float, az: float,
+                            gx: float, gy: float, gz: float) -> bool:
+        """:meth:`_propagate` with the strapdown in one compiled call (:mod:`.ekf_strapdown_kernel`).
+
+        The kernel works on the packed buffer ``_sbuf``; its nominal state is reloaded from ``_x`` whenever ``_x`` is
+        another list than the one it produced (after a fusion, a reset or a kernel switch).  The rest (history,
+        velocity increments, the covariance when due) is :meth:`_propagate`'s, on the kernel's doubles.
+
+        Parameters
+        ----------
+        kern : numba dispatcher
+            :func:`~autopilot.estimation.ekf_strapdown_kernel.compiled_strapdown`.
+        t : int
+            Time of the IMU sample, us.
+        dt_us : int
+            Interval since the previous sample, us.
+        dt : float
+            The same interval, s (``dt_us * 1e-6``).
+        ax, ay, az : float
+            Specific force, body FRD, m/s^2 (raw).
+        gx, gy, gz : float
+            Angular rate, body FRD, rad/s (raw).
+
+        Returns
+        -------
+        bool
+            False if the nominal state became non-finite (the filter was reset, skip the measurements).
+        """
+        S = self._sbuf
+        x = self._x
+        if x is not self._x_sync:
+            S[0:16] = x
+        if not kern(S, ax, ay, az, gx, gy, gz, dt):
+            self._diverge(t, "nominal state not finite")
+            return False
+        v = S.tolist()
+        x = v[:16]
+        self._x = x
+        self._good_x = x
+        self._x_sync = x
+        self._rate = (v[16], v[17], v[18])
+        self._acc_ned = (v[19], v[20], v[21] + _G)
+        self._hist.append((t, v[7] - self._cpn, v[8] - self._cpe, v[9] - self._cpd,
+                           v[4] - self._cvn, v[5] - self._cve, v[6] - self._cvd))
+        self._dvn += v[22]
+        self._dve += v[23]
+        self._dvd += v[24]
+        acc = self._acc_us + dt_us
+        if acc + (dt_us >> 1) >= self._predict_us:
+            self._acc_us = 0
+            self._predict_covariance(acc * 1e-6)
+        else:
+            self._acc_us = acc
+        return True
+
     def _predict_covariance(self, dt: float) -> None:
         """``P = F P F^T + Q`` over the accumulated interval, symmetrised, floors and ceilings checked.
 
@@ -127,6 +185,7 @@ class PropagationMixin:
             self._q_dt = dt
             self._q_step = self._qdiag * (dt * dt)
             self._q_list = self._q_step.tolist()
+            self._cov_k[225:240] = self._q_step         # (the compiled step's packed q)
         self._npred += 1
         check = self._npred >= COV_CHECK_EVERY
         if check:
@@ -137,8 +196,7 @@ class PropagationMixin:
             P = self._cov_b
         kern = self._cov_kernel
         if kern is not None:
-            code = kern(P0, self._cov_work, P, self._q_step, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
-                        check, VAR_MIN, VAR_DIVERGED)
+            code = kern(P0, P, self._cov_k, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt, check)
         else:
             code = predict_step(P0, [0.0] * 225, P, self._q_list, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
                                 check, _VAR_MIN_LIST, _VAR_DIVERGED_LIST)

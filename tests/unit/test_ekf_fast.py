@@ -10,7 +10,7 @@ import struct
 import numpy as np
 import pytest
 
-from autopilot.estimation import ekf_params
+from autopilot.estimation import ekf_kernel, ekf_params
 from autopilot.estimation.ekf import EkfEstimator
 from autopilot.estimation.ekf_constants import G_M_S2
 from autopilot.estimation.ekf_gps_checks import MotionDetector
@@ -80,6 +80,42 @@ def test_the_written_out_strapdown_is_strapdown_step():
         # Then the same doubles
         assert _bits(est._x[0:10]) == _bits(want)
         assert _bits(est._acc_ned) == _bits((an, ae, ad + g))
+
+
+@pytest.mark.skipif(not ekf_kernel.JITABLE, reason="numba not installed")
+def test_the_compiled_strapdown_is_the_python_propagation():
+    # Given two aligned filters in the same arbitrary nominal states, one on the compiled kernels, one on Python
+    frames, _, _ = make_run(8.0, seed=5)
+    ests = []
+    for compiled in (True, False):
+        est, _ = run_estimator(frames)
+        est.set_compiled_kernel(compiled)
+        assert est.aligned and (est._prop_kernel is not None) == compiled
+        ests.append(est)
+    rng = np.random.default_rng(12)
+    for k in range(300):
+        x = rng.standard_normal(16).tolist()
+        n = math.sqrt(sum(v * v for v in x[0:4]))
+        x[0:4] = [v / n for v in x[0:4]]
+        x[10:16] = [v * 0.01 for v in x[10:16]]
+        dt_us = int(rng.choice([4000, 3999, 8000]))
+        imu = (rng.standard_normal(3) * 3.0 + (0.0, 0.0, -9.8)).tolist() + (rng.standard_normal(3) * 0.5).tolist()
+        if k % 50 == 7:
+            imu[3] = 1e200                      # overflows: not finite, the filter is reset
+        out = []
+        for est in ests:
+            if k % 3:                           # a new list (as after a fusion); else the previous step's own output
+                est._x = list(x)
+            # When propagated (the covariance prediction due every second sample)
+            ok = est._propagate(est._t + dt_us, dt_us, *imu)
+            est._t += dt_us
+            out.append((ok, list(est._x), est._rate, est._acc_ned, est._hist[-1], (est._dvn, est._dve, est._dvd),
+                        est._kf.P.ravel().tolist()))
+        # Then the same doubles: state, rate, acceleration, history entry, velocity increments, covariance
+        (ok0, *a), (ok1, *b) = out
+        assert ok0 == ok1 == (k % 50 != 7)
+        for u, v in zip(a, b):
+            assert _bits(u) == _bits(v)
 
 
 def test_the_written_out_motion_detector_is_motion_detector():

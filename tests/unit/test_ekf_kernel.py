@@ -121,7 +121,7 @@ def test_compiled_step_checks_floors_and_divergence_as_the_python_step():
         elif k % 4 == 3:
             P[5, 5] = float("nan")
         out_c, out_p = np.empty((15, 15)), np.empty((15, 15))
-        c = step(P, np.empty(225), out_c, qdiag, *q, *a, dt, True, VAR_MIN, VAR_DIVERGED)
+        c = step(P, out_c, ekf_kernel.pack_constants(qdiag, VAR_MIN, VAR_DIVERGED), *q, *a, dt, True)
         p = ekf_kernel.predict_step(P, [0.0] * 225, out_p, qdiag.tolist(), *q, *a, dt, True, VAR_MIN.tolist(),
                                     VAR_DIVERGED.tolist())
         # Then both give the same code and the same doubles (floors applied in both)
