@@ -160,6 +160,9 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._H_pd = self._I15[8:9].copy()
         self._H_hdg = np.zeros((1, 15))
         self._H_hdg[0, 2] = 1.0
+        self._z1 = np.empty((1, 1))     # the scalar fusions' z and R (ekf_correction._fuse_scalar)
+        self._r1 = np.empty((1, 1))
+        self._h_rows: dict = {}         # the GNSS update's H (rows of I15) by the fused indices (ekf_gps._on_gps)
         self._npred = 0
         self._pd_of = None              # the covariance array _pd holds the diagonal of (identity)
         self._pd: list = []

@@ -12,8 +12,6 @@ import math
 
 import numpy as np
 
-_array = np.array
-
 
 class CorrectionMixin:
     """Scalar/vector fusion, error injection, state shifts and covariance block resets (part of the EKF)."""
@@ -30,9 +28,13 @@ class CorrectionMixin:
         H : numpy.ndarray, shape (1, 15)
             Measurement Jacobian with respect to the error state.
         """
-        kf = self._kf
-        # z and R as 1x1 arrays: filterpy then skips reshaping a scalar and eye(1) * R (the same doubles)
-        kf.update_sequential(0, _array([[y]]), _array([[r_var]]), H)
+        z1 = self._z1
+        r1 = self._r1
+        # z and R as 1x1 arrays: filterpy then skips reshaping a scalar and eye(1) * R (the same doubles); two
+        # preallocated ones, rewritten per call (filterpy reads their values and keeps no reference to them)
+        z1[0, 0] = y
+        r1[0, 0] = r_var
+        self._kf.update_sequential(0, z1, r1, H)
         self._inject()
 
     def _inject(self) -> None:
@@ -58,15 +60,29 @@ class CorrectionMixin:
         self._cpn += d[6]
         self._cpe += d[7]
         self._cpd += d[8]
-        lim_g = 0.5
         lim_a = self._abl_lim
+        nlim_a = -lim_a
+        # the biases clamped: min(lim, max(-lim, b + d)) as conditionals (the same picks, NaN included), written out
+        b = bgx + d[9]
+        m = b if b > -0.5 else -0.5
+        bgx = m if m < 0.5 else 0.5
+        b = bgy + d[10]
+        m = b if b > -0.5 else -0.5
+        bgy = m if m < 0.5 else 0.5
+        b = bgz + d[11]
+        m = b if b > -0.5 else -0.5
+        bgz = m if m < 0.5 else 0.5
+        b = bax + d[12]
+        m = b if b > nlim_a else nlim_a
+        bax = m if m < lim_a else lim_a
+        b = bay + d[13]
+        m = b if b > nlim_a else nlim_a
+        bay = m if m < lim_a else lim_a
+        b = baz + d[14]
+        m = b if b > nlim_a else nlim_a
+        baz = m if m < lim_a else lim_a
         x = [nw * inv, nx * inv, ny * inv, nz * inv,
-             vn + d[3], ve + d[4], vd + d[5], pn + d[6], pe + d[7], pd + d[8]]
-        # the biases clamped: min(lim, max(-lim, b + d)) as conditionals (the same picks, NaN included)
-        for b, lim in ((bgx + d[9], lim_g), (bgy + d[10], lim_g), (bgz + d[11], lim_g),
-                       (bax + d[12], lim_a), (bay + d[13], lim_a), (baz + d[14], lim_a)):
-            m = b if b > -lim else -lim
-            x.append(m if m < lim else lim)
+             vn + d[3], ve + d[4], vd + d[5], pn + d[6], pe + d[7], pd + d[8], bgx, bgy, bgz, bax, bay, baz]
         self._x = x
         self._good_x = x
 

@@ -150,8 +150,11 @@ class GpsMixin:
             self._fake_pos = None
             self._noaid_reported = False
         if idx:
-            kf = self._kf
-            kf.update(np.array(ys).reshape(-1, 1), np.diag(rs), self._I15[idx])
+            key = tuple(idx)
+            H = self._h_rows.get(key)
+            if H is None:               # rows of I15, made once per index set (filterpy only reads H)
+                H = self._h_rows[key] = self._I15[idx]
+            self._kf.update(np.array(ys).reshape(-1, 1), np.diag(rs), H)
             self._inject()
 
     def _origin_fix(self, s: GpsSample, t: int) -> None:
