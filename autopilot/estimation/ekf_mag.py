@@ -12,6 +12,12 @@ from autopilot.estimation.ekf_constants import MAG_FUSE_PERIOD_US, MAG_MAX_GAUSS
 from autopilot.frames import quat_to_dcm
 from autopilot.messages import MagSample
 
+_M2_MIN = MAG_MIN_GAUSS ** 2         # squared field limits, G^2 (the same doubles as the expressions, once)
+_M2_MAX = MAG_MAX_GAUSS ** 2
+_PI = math.pi
+_TWO_PI = 2.0 * math.pi
+_atan2 = math.atan2
+
 
 class MagMixin:
     """Tilt-compensated magnetic heading fusion (part of the EKF)."""
@@ -24,7 +30,7 @@ class MagMixin:
         """
         mx, my, mz = s.field_frd_gauss
         m2 = mx * mx + my * my + mz * mz
-        if not (MAG_MIN_GAUSS ** 2 < m2 < MAG_MAX_GAUSS ** 2):
+        if not (_M2_MIN < m2 < _M2_MAX):
             self._bad_sample("mag", t)
             return
         mt = self._mag_type
@@ -41,11 +47,11 @@ class MagMixin:
         if mn * mn + me * me < 0.0025:      # < 0.05 G horizontal: heading meaningless
             return
         # tilt-compensated heading innovation: psi_meas - psi = decl - azimuth(R(q) m)
-        y = self._decl - math.atan2(me, mn)
-        y = (y + math.pi) % (2.0 * math.pi) - math.pi
+        y = self._decl - _atan2(me, mn)
+        y = (y + _PI) % _TWO_PI - _PI
         if self._mag_n:
             y0 = self._mag_sum / self._mag_n
-            y = y0 + ((y - y0 + math.pi) % (2.0 * math.pi) - math.pi)
+            y = y0 + ((y - y0 + _PI) % _TWO_PI - _PI)
         self._mag_sum += y
         self._mag_n += 1
         if t - self._mag_fuse_t < MAG_FUSE_PERIOD_US:
