@@ -23,6 +23,63 @@ class PropagationMixin:
                    gx: float, gy: float, gz: float) -> bool:
         """Propagate the nominal state by one IMU sample; predict the covariance when due.
 
+        The strapdown is one compiled call (:mod:`.ekf_strapdown_kernel`), or its Python form
+        (:meth:`_propagate_python`, the same doubles) when the kernels run in Python.  The kernel works on the
+        packed buffer ``_sbuf``; its nominal state is reloaded from ``_x`` whenever ``_x`` is another list than the
+        one it produced (after a fusion, a reset or a kernel switch).  The rest (history, velocity increments, the
+        covariance when due) is the same on both paths.
+
+        Parameters
+        ----------
+        t : int
+            Time of the IMU sample, us.
+        dt_us : int
+            Interval since the previous sample, us (> 0, clamped to 50 ms by the caller).
+        ax, ay, az : float
+            Specific force, body FRD, m/s^2 (raw).
+        gx, gy, gz : float
+            Angular rate, body FRD, rad/s (raw).
+
+        Returns
+        -------
+        bool
+            False if the nominal state became non-finite (the filter was reset, skip the measurements).
+        """
+        dt = dt_us * 1e-6
+        kern = self._prop_kernel
+        if kern is None:
+            return self._propagate_python(t, dt_us, dt, ax, ay, az, gx, gy, gz)
+        S = self._sbuf
+        x = self._x
+        if x is not self._x_sync:
+            S[0:16] = x
+        if not kern(S, ax, ay, az, gx, gy, gz, dt):
+            self._diverge(t, "nominal state not finite")
+            return False
+        v = S.tolist()
+        x = v[:16]
+        self._x = x
+        self._good_x = x
+        self._x_sync = x
+        self._rate = (v[16], v[17], v[18])
+        self._acc_ned = (v[19], v[20], v[21] + _G)
+        self._hist.append((t, v[7] - self._cpn, v[8] - self._cpe, v[9] - self._cpd,
+                           v[4] - self._cvn, v[5] - self._cve, v[6] - self._cvd))
+        self._dvn += v[22]
+        self._dve += v[23]
+        self._dvd += v[24]
+        acc = self._acc_us + dt_us
+        if acc + (dt_us >> 1) >= self._predict_us:
+            self._acc_us = 0
+            self._predict_covariance(acc * 1e-6)
+        else:
+            self._acc_us = acc
+        return True
+
+    def _propagate_python(self, t: int, dt_us: int, dt: float, ax: float, ay: float, az: float,
+                          gx: float, gy: float, gz: float) -> bool:
+        """:meth:`_propagate` in Python (no numba, ``SITL_NO_NUMBA=1``, or a cold cache): the same doubles.
+
         About 90 lines at 250 Hz: the strapdown increment (:func:`autopilot.estimation.strapdown.strapdown_step`,
         shared with the external estimate's propagation) is written out here, the same expressions in the same
         order (``tests/unit/test_ekf_fast.py`` checks the two against each other).
@@ -33,6 +90,8 @@ class PropagationMixin:
             Time of the IMU sample, us.
         dt_us : int
             Interval since the previous sample, us (> 0, clamped to 50 ms by the caller).
+        dt : float
+            The same interval, s (``dt_us * 1e-6``).
         ax, ay, az : float
             Specific force, body FRD, m/s^2 (raw, biases not removed).
         gx, gy, gz : float
@@ -43,10 +102,6 @@ class PropagationMixin:
         bool
             False if the nominal state became non-finite (the filter was reset, skip the measurements).
         """
-        dt = dt_us * 1e-6
-        kern = self._prop_kernel
-        if kern is not None:
-            return self._propagate_compiled(kern, t, dt_us, dt, ax, ay, az, gx, gy, gz)
         qw, qx, qy, qz, vn, ve, vd, pn, pe, pd, bgx, bgy, bgz, bax, bay, baz = self._x
         wx = gx - bgx
         wy = gy - bgy
@@ -99,61 +154,6 @@ class PropagationMixin:
         self._dvn += an * dt
         self._dve += ae * dt
         self._dvd += ad * dt
-        acc = self._acc_us + dt_us
-        if acc + (dt_us >> 1) >= self._predict_us:
-            self._acc_us = 0
-            self._predict_covariance(acc * 1e-6)
-        else:
-            self._acc_us = acc
-        return True
-
-    def _propagate_compiled(self, kern, t: int, dt_us: int, dt: float, ax: float, ay: float, az: float,
-                            gx: float, gy: float, gz: float) -> bool:
-        """:meth:`_propagate` with the strapdown in one compiled call (:mod:`.ekf_strapdown_kernel`).
-
-        The kernel works on the packed buffer ``_sbuf``; its nominal state is reloaded from ``_x`` whenever ``_x`` is
-        another list than the one it produced (after a fusion, a reset or a kernel switch).  The rest (history,
-        velocity increments, the covariance when due) is :meth:`_propagate`'s, on the kernel's doubles.
-
-        Parameters
-        ----------
-        kern : numba dispatcher
-            :func:`~autopilot.estimation.ekf_strapdown_kernel.compiled_strapdown`.
-        t : int
-            Time of the IMU sample, us.
-        dt_us : int
-            Interval since the previous sample, us.
-        dt : float
-            The same interval, s (``dt_us * 1e-6``).
-        ax, ay, az : float
-            Specific force, body FRD, m/s^2 (raw).
-        gx, gy, gz : float
-            Angular rate, body FRD, rad/s (raw).
-
-        Returns
-        -------
-        bool
-            False if the nominal state became non-finite (the filter was reset, skip the measurements).
-        """
-        S = self._sbuf
-        x = self._x
-        if x is not self._x_sync:
-            S[0:16] = x
-        if not kern(S, ax, ay, az, gx, gy, gz, dt):
-            self._diverge(t, "nominal state not finite")
-            return False
-        v = S.tolist()
-        x = v[:16]
-        self._x = x
-        self._good_x = x
-        self._x_sync = x
-        self._rate = (v[16], v[17], v[18])
-        self._acc_ned = (v[19], v[20], v[21] + _G)
-        self._hist.append((t, v[7] - self._cpn, v[8] - self._cpe, v[9] - self._cpd,
-                           v[4] - self._cvn, v[5] - self._cve, v[6] - self._cvd))
-        self._dvn += v[22]
-        self._dve += v[23]
-        self._dvd += v[24]
         acc = self._acc_us + dt_us
         if acc + (dt_us >> 1) >= self._predict_us:
             self._acc_us = 0
