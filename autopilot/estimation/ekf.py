@@ -102,7 +102,7 @@ from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE
 from autopilot.estimation.ekf_mag import MagMixin
 from autopilot.estimation.ekf_propagation import PropagationMixin
 from autopilot.estimation.ekf_status import StatusMixin
-from autopilot.estimation.ekf_strapdown_kernel import NS, compiled_strapdown
+from autopilot.estimation.ekf_strapdown_kernel import NS
 from autopilot.messages import EkfInnovations, EstimatorStatus, Events, SensorFrame, VehicleState
 from autopilot.params import ParamStore
 
@@ -196,7 +196,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
     def _set_kernels(self, on: bool) -> None:
         """The covariance step and the strapdown compiled (``on``) or None (their Python forms)."""
         self._cov_kernel = ekf_kernel.compiled_step() if on else None     # None: the kernel in Python
-        self._prop_kernel = compiled_strapdown() if on else None
+        self._prop_kernel = ekf_kernel.compiled_strapdown() if on else None
         self._x_sync = None             # (the compiled strapdown reloads its buffer from _x)
 
     @property

@@ -22,6 +22,7 @@ import os
 
 import numpy as np
 
+from autopilot.estimation.ekf_strapdown_kernel import NS, strapdown_kernel
 from autopilot.numba_cache import cache_index_exists
 
 #: True when numba is installed (it is imported only when :func:`compiled` is first called).
@@ -80,6 +81,22 @@ def compiled_step():
         numba is not installed.
     """
     return _jit("predict_step_packed", _step, predict_covariance, check_covariance)
+
+
+def compiled_strapdown():
+    """The numba-compiled :func:`autopilot.estimation.ekf_strapdown_kernel.strapdown_kernel` (once per process,
+    cached on disk).
+
+    Returns
+    -------
+    numba dispatcher
+
+    Raises
+    ------
+    RuntimeError
+        numba is not installed.
+    """
+    return _jit("strapdown_kernel", strapdown_kernel)
 
 
 #: Length of the compiled step's packed array: work buffer, process noise, variance floors, ceilings.
@@ -307,7 +324,7 @@ def warm_up() -> None:
     """Compile the EKF's kernels (or load them from numba's disk cache) with the argument types the EKF passes.
 
     The covariance step (:func:`compiled_step`) and the nominal-state strapdown
-    (:func:`autopilot.estimation.ekf_strapdown_kernel.compiled_strapdown`): one call each on scratch arrays;
+    (:func:`compiled_strapdown`): one call each on scratch arrays;
     nothing of a filter is touched.  On a cold cache the vehicle shell runs this in a child process
     (:class:`sitl.kernel_warm_up.EkfKernelWarmUp`) while the vehicle starts and flies its first seconds on the
     Python forms; when the child is done the EKF loads the compiled kernels from the cache.
@@ -318,7 +335,6 @@ def warm_up() -> None:
         numba is not installed.
     """
     from .ekf_constants import VAR_DIVERGED, VAR_MIN
-    from .ekf_strapdown_kernel import NS, compiled_strapdown
     f = compiled_step()
     f(np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
       -9.8, 0.004, True)
@@ -337,5 +353,4 @@ def cache_warm() -> bool:
     """
     if not JITABLE:
         return False
-    from .ekf_strapdown_kernel import compiled_strapdown
     return cache_index_exists(compiled_step()) and cache_index_exists(compiled_strapdown())

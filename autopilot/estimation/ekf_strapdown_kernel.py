@@ -4,9 +4,9 @@
 sample (250 Hz): about sixty float operations, which cost ~2-3 us as Python bytecode.  :func:`strapdown_kernel`
 does the same expressions in the same order on a packed state buffer (:data:`NS` doubles: the 16 nominal states,
 then the bias-corrected rate, the NED specific force and its increments over the interval) in one compiled call
-of one array and seven floats (~0.5 us with the call).  The Python form of the step is the propagation's own code
-(``SITL_NO_NUMBA=1``, no numba, or a cold numba cache while :mod:`sitl.kernel_warm_up` compiles this family);
-the two give the same doubles (``tests/unit/test_ekf_fast.py``): ``njit(cache=True)`` without fastmath keeps IEEE
+(:func:`autopilot.estimation.ekf_kernel.compiled_strapdown`) of one array and seven floats (~0.5 us with the call).
+The Python form of the step is the propagation's own code (``SITL_NO_NUMBA=1``, no numba, or a cold numba cache
+while :mod:`sitl.kernel_warm_up` compiles this family); the two give the same doubles (``tests/unit/test_ekf_fast.py``): ``njit(cache=True)`` without fastmath keeps IEEE
 arithmetic in source order (no contraction into fused multiply-adds) and ``sqrt`` is correctly rounded in both.
 """
 from __future__ import annotations
@@ -18,22 +18,6 @@ from autopilot.estimation.ekf_constants import G_M_S2
 #: Length of the packed buffer: x (16), rate (3), specific force NED (3), its increments over dt (3).
 NS = 25
 _G = G_M_S2
-
-
-def compiled_strapdown():
-    """The numba-compiled :func:`strapdown_kernel` (built once per process, cached on disk).
-
-    Returns
-    -------
-    numba dispatcher
-
-    Raises
-    ------
-    RuntimeError
-        numba is not installed.
-    """
-    from autopilot.estimation.ekf_kernel import _jit
-    return _jit("strapdown_kernel", strapdown_kernel)
 
 
 def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
