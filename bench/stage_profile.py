@@ -110,7 +110,13 @@ def profile(scenario: str, truth: bool, seconds: float, airframe: str = "hexa_x"
     w = _wrapper_cost_s()
     n_wrappers_per_tick = sum(s.calls for s in stages) / ticks
     loop_us = (wall / ticks - n_wrappers_per_tick * w) * 1e6
-    rows = [(s.name, (s.total_s - s.calls * w) / ticks * 1e6, s.calls / ticks) for s in stages]
+    # a stage's total also holds its nested stages' timers: subtract every descendant's calls too
+    depth = [len(s.name) - len(s.name.lstrip(" ")) for s in stages]
+    nested = [sum(stages[j].calls for j in range(i + 1, next((k for k in range(i + 1, len(stages))
+                                                              if depth[k] <= depth[i]), len(stages))))
+              for i in range(len(stages))]
+    rows = [(s.name, (s.total_s - (s.calls + nested[i]) * w) / ticks * 1e6, s.calls / ticks)
+            for i, s in enumerate(stages)]
     return rows, loop_us, w * 1e6
 
 
