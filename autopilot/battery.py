@@ -18,10 +18,9 @@ warning level, and the thrust scale ``MC_BAT_SCALE_EN`` applies.
 """
 from __future__ import annotations
 
-import dataclasses
-
 from autopilot.messages import BatteryStatus
 from autopilot.params import INT32, ParamDef
+from autopilot.record_build import record_builder
 
 PARAMS = (
     ParamDef("BAT1_N_CELLS", 4, 1, 14, "", "Number of cells", INT32),
@@ -39,29 +38,10 @@ PARAMS = (
              "battery's voltage-based scale)", INT32, ((0, "Disabled"), (1, "Enabled"))),
 )
 
-def _battery_status_builder():
-    """A quick ``BatteryStatus(...)``: the frozen slotted dataclass's generated ``__init__`` stores each field with
-    ``object.__setattr__`` by name; ``object.__new__`` and the slots' own descriptors make the same record (equal,
-    of equal hash; ``tests/unit/test_battery.py``) in about half the time (an update builds one at 250 Hz)."""
-    cls, new = BatteryStatus, object.__new__
-    names = tuple(f.name for f in dataclasses.fields(cls))
-    if names != tuple(cls.__slots__) or hasattr(cls, "__post_init__"):
-        raise TypeError("BatteryStatus: the slots are not the fields in order, or it has a __post_init__")
-    s0, s1, s2, s3, s4, s5 = (cls.__dict__[n].__set__ for n in names)
-
-    def battery_status(t_us, voltage_v, current_a, remaining, consumed_mah, cell_count):
-        o = new(cls)
-        s0(o, t_us)
-        s1(o, voltage_v)
-        s2(o, current_a)
-        s3(o, remaining)
-        s4(o, consumed_mah)
-        s5(o, cell_count)
-        return o
-    return battery_status
-
-
-_battery_status = _battery_status_builder()
+#: A quick ``BatteryStatus(...)`` (positional, every field): the frozen slotted dataclass's generated ``__init__`` stores
+#: each field with ``object.__setattr__`` by name; :func:`autopilot.record_build.record_builder` makes the same record
+#: (equal, of equal hash; ``tests/unit/test_battery.py``) in about a third of the time (an update builds one at 250 Hz).
+_battery_status = record_builder(BatteryStatus)
 
 _VOLTAGE_TC_S = 1.0
 _CURRENT_TC_S = 0.5
@@ -105,6 +85,7 @@ class BatteryMonitor:
         self.warning = 0   # 0 none, 1 low, 2 critical, 3 emergency
         self._pv_version = None
         self._pv = ()
+        self._dt_k = (None, 0.0, 0.0, 0.0)     # (dt_s, the three filters' dt / (dt + tc)) of the last update
 
     def update(self, t_us: int, voltage_v: float, current_a: float, dt_s: float,
                throttle: float = 0.0) -> BatteryStatus:
@@ -144,9 +125,13 @@ class BatteryMonitor:
             vf, cf, tf = voltage_v, current_a, throttle
         else:
             vf, cf, tf = self.voltage_filtered_v, self.current_filtered_a, self._throttle_f
-            vf += dt_s / (dt_s + _VOLTAGE_TC_S) * (voltage_v - vf)
-            cf += dt_s / (dt_s + _CURRENT_TC_S) * (current_a - cf)
-            tf += dt_s / (dt_s + _THROTTLE_TC_S) * (throttle - tf)
+            dk = self._dt_k              # the filter gains dt / (dt + tc), computed once per dt value (250 Hz: one)
+            if dk[0] != dt_s:
+                self._dt_k = dk = (dt_s, dt_s / (dt_s + _VOLTAGE_TC_S), dt_s / (dt_s + _CURRENT_TC_S),
+                                   dt_s / (dt_s + _THROTTLE_TC_S))
+            vf += dk[1] * (voltage_v - vf)
+            cf += dk[2] * (current_a - cf)
+            tf += dk[3] * (throttle - tf)
         self.voltage_filtered_v, self.current_filtered_a, self._throttle_f = vf, cf, tf
         loop_mah = current_a * 1e3 * dt_s / 3600.0 if current_a >= 0.0 else 0.0
         self.consumed_mah = consumed = self.consumed_mah + loop_mah

@@ -335,16 +335,46 @@ class FlightStack:
             self._status = self._build_status(self._t_us, (), ())
         return self._status
 
-    def _build_status(self, t_us: int, events: tuple, reached: tuple) -> FlightStatus:
+    _source_of = None        # the estimator _source belongs to (see _build_status)
+    _source = 0              # its ``source`` (0 onboard EKF, 2 external localizer)
+
+    def _build_status(self, t_us: int, events: tuple, reached: tuple, tick: bool = False) -> FlightStatus:
+        """The :class:`~autopilot.stack_io.FlightStatus` of the stack as it is now.
+
+        Parameters
+        ----------
+        t_us : int
+            Vehicle time of the status, us.
+        events, reached : tuple
+            Status texts and mission items reached since the previous step.
+        tick : bool
+            Called at the end of :meth:`step`: the estimator status and the calibrator's activity this step's
+            :meth:`_ingest` read are still current, so they are taken from there instead of read again.
+
+        Returns
+        -------
+        FlightStatus
+        """
         cmd, nav, est = self.commander, self.nav, self.estimator
-        on_est = est is not None and not self.truth_control
-        variance = None
-        if on_est:
-            try:
-                variance = _tuple_new(EstimateVariance, (est.position_covariance_ned(), est.velocity_covariance_ned(),
-                                                         est.attitude_covariance()))
-            except Exception:
-                variance = None
+        truth_control = self.truth_control
+        if est is None:
+            origin = self.origin_truth if truth_control else None
+            es = variance = None
+            source = 0
+        else:
+            origin = self.origin_truth if truth_control else est.origin
+            if est is not self._source_of:                      # (getattr(est, "source", 0), once per estimator)
+                self._source_of, self._source = est, getattr(est, "source", 0)
+            source = self._source
+            if truth_control:
+                es = variance = None
+            else:
+                es = self._est_status if tick and self._est_status_of is est else est.status
+                try:
+                    variance = _tuple_new(EstimateVariance, (est.position_covariance_ned(),
+                                                             est.velocity_covariance_ned(), est.attitude_covariance()))
+                except Exception:
+                    variance = None
         mm = nav.mission_mode          # (the navigator's mission properties read it)
         mode = cmd.mode
         navs = _tuple_new(NavStatus, (mm.mission_cur, mm.mission_state, len(mm.mission),
@@ -352,20 +382,21 @@ class FlightStack:
                                       self.nav_out.land, mm.mission_version))
         sensors = _tuple_new(SensorSnapshot, (self.last_imu, self.last_gps, self.last_baro, self.last_mag,
                                               self.last_gps_t_us, self.last_baro_t_us, self.last_mag_t_us))
-        # _geofence_breached() and origin() written out
+        # _geofence_breached() written out
         gf = self.geofence_status
         gf_breached = (gf is not None and gf is not _GF_CLEAR and (gf.breached or gf.predicted)
                        and int(self.p["GF_ACTION"]) != 0)
+        # (calibrator.status is None while no calibration runs; in a step, one that was not running at _ingest
+        # cannot be running now: calibrations start by command, between steps)
+        cal = self.calibrator.status if not tick or self._cal_active else None
+        battery = self.battery
         # positionally, in FlightStatus's field order (no keyword handling at 250 Hz; tests/unit/test_commander_fast.py
         # checks the count)
         return _tuple_new(FlightStatus, (
             t_us, cmd.armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
             cmd.failsafe, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
-            self.origin_truth if self.truth_control else (est.origin if est is not None else None),
-            est.status if on_est else None, variance,
-            getattr(est, "source", 0) if est is not None else 0, sensors, self.battery.status,
-            self.battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp,
-            self.motors, navs, events, reached, self.calibrator.status, self.manual,
+            origin, es, variance, source, sensors, battery.status, battery.warning, self.thrust_norm, self.att_sp_q,
+            self.rate_sp, self.traj_sp, self.motors, navs, events, reached, cal, self.manual,
             self.manual_t_us, gf_breached, self.manual_monitor.status,
             nav.orbit_status, self.hte.status, cmd.motor_failure_mask))
 
@@ -473,29 +504,53 @@ class FlightStack:
         yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))      # quat_yaw(q) written out
         cmd = self.commander
         self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
-        if self._tick % self.pos_div == 0:
+        tick = self._tick
+        outer = tick % self.pos_div == 0
+        if outer:
             self._hover_thrust_update(t_us, st, inp)
         if not cmd.armed:
             self.rate.reset()
             self.pos.reset()
             self.thrust_norm = self._thrust_alloc = 0.0
-            self.motors = tuple(0.0 for _ in self.geom.rotors)
+            self.motors = self._zero_motors()
             self.yaw_hold = yaw
-            return self._finish(t_us)
-        landed = cmd.landed
-        if self._tick % self.pos_div == 0:
-            self._att_cmd = self._outer_loop(t_us, dt * self.pos_div, pos, vel, yaw, landed)
-        att = self._att_cmd
-        if att is None:
-            att = ((1.0, 0.0, 0.0, 0.0), 0.0, True)
-        q_sp, thrust, idle = att
-        if idle:
-            self.rate.reset()
-            self.thrust_norm = self._thrust_alloc = 0.0
-            self.motors = tuple(0.0 for _ in self.geom.rotors)
-            return self._finish(t_us)
-        self._inner_loops(dt, q, rate, q_sp, thrust, landed)
-        return self._finish(t_us)
+        else:
+            landed = cmd.landed
+            if outer:
+                self._att_cmd = att = self._outer_loop(t_us, dt * self.pos_div, pos, vel, yaw, landed)
+            else:
+                att = self._att_cmd
+            if att is None:
+                att = ((1.0, 0.0, 0.0, 0.0), 0.0, True)
+            q_sp, thrust, idle = att
+            if idle:
+                self.rate.reset()
+                self.thrust_norm = self._thrust_alloc = 0.0
+                self.motors = self._zero_motors()
+            else:
+                self._inner_loops(dt, q, rate, q_sp, thrust, landed)
+        # _finish written out (one exit for the three outcomes above)
+        self._tick = tick + 1
+        self._t_us = t_us
+        ev = self.events
+        events = tuple(ev.drain()) if ev.texts else ()
+        rq = self.reached_queue
+        if rq:
+            reached = tuple(rq)
+            rq.clear()
+        else:
+            reached = ()
+        self._status = status = self._build_status(t_us, events, reached, True)
+        return status
+
+    _zero_motors_of = _zero_motors_t = None      # the rotor list and its all-zero outputs (see _zero_motors)
+
+    def _zero_motors(self) -> tuple:
+        """All motor outputs 0.0, one per rotor of the airframe (the same tuple while the rotor list is)."""
+        rotors = self.geom.rotors
+        if rotors is not self._zero_motors_of:
+            self._zero_motors_of, self._zero_motors_t = rotors, tuple(0.0 for _ in rotors)
+        return self._zero_motors_t
 
     _hte_params = (None, None, None)    # (ParamStore.version, MPC_THR_HOVER, MPC_USE_HTE) of _hover_thrust_update
 
@@ -522,25 +577,18 @@ class FlightStack:
         if hs.valid and hp[2]:
             self.pos.update_hover_thrust(hs.hover_thrust)
 
-    def _finish(self, t_us: int) -> FlightStatus:
-        self._tick += 1
-        self._t_us = t_us
-        events = tuple(self.events.drain()) if self.events.texts else ()
-        reached = ()
-        if self.reached_queue:
-            reached = tuple(self.reached_queue)
-            self.reached_queue.clear()
-        self._status = status = self._build_status(t_us, events, reached)
-        return status
-
     _VALID_ALL = (True, True, True, True)        # validity flags on truth
     _est_status = None                           # the estimator's status read by this tick's _ingest (None: not read)
     _in_air_est = None                           # the estimator _in_air_setter belongs to (see _ingest)
     _in_air_setter = False                       # it has set_in_air
 
+    _est_status_of = None                        # the estimator _est_status came from
+    _cal_active = False                          # a calibration ran at this tick's _ingest
+
     def _ingest(self, t_us: int, inp: StackInput):
         """dt, parameter reload, sensor bookkeeping, localizer; returns (dt_s, state flown on, validity flags)."""
-        dt = 0.004 if self._last_t_us is None else (t_us - self._last_t_us) * 1e-6
+        last = self._last_t_us
+        dt = 0.004 if last is None else (t_us - last) * 1e-6
         if not (0.0 < dt < 0.1):
             dt = 0.004
         self._last_t_us = t_us
@@ -580,17 +628,21 @@ class FlightStack:
         else:
             st = est.state
             self._est_status = es = est.status       # (this tick's: the commander and the status build read it)
+            self._est_status_of = est
             valid = (es.local_position_valid, es.global_position_valid, es.attitude_valid, es.converged)
         self.state = st
-        if self.calibrator.active:
+        cal = self.calibrator
+        self._cal_active = active = cal.active
+        if active:
             raw = inp.sensors
-            self.calibrator.update(Tick(t_us, raw.imu.accel_frd_m_s2, raw.imu.gyro_frd_rad_s, frame.imu.accel_frd_m_s2,
-                                        frame.imu.gyro_frd_rad_s, raw.mag.field_frd_gauss if raw.mag else None,
-                                        st.q_wxyz if st is not None and valid[2] else None))
+            cal.update(Tick(t_us, raw.imu.accel_frd_m_s2, raw.imu.gyro_frd_rad_s, frame.imu.accel_frd_m_s2,
+                            frame.imu.gyro_frd_rad_s, raw.mag.field_frd_gauss if raw.mag else None,
+                            st.q_wxyz if st is not None and valid[2] else None))
             self._drain_cal(t_us)
             self._after_calibration()
-        if inp.voltage_v == inp.voltage_v:
-            self.battery.update(t_us, inp.voltage_v, inp.current_a, dt, self.thrust_norm)
+        voltage = inp.voltage_v
+        if voltage == voltage:
+            self.battery.update(t_us, voltage, inp.current_a, dt, self.thrust_norm)
         return dt, st, valid
 
     def _update_commander(self, t_us, pos, vel, rate, yaw, valid, crashed) -> None:

@@ -33,6 +33,7 @@ from dataclasses import dataclass
 
 from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.params import INT32, ParamDef
+from autopilot.record_build import record_builder
 
 PARAMS = (
     ParamDef("MPC_USE_HTE", 1, 0, 1, "", "Hover thrust source selector", INT32,
@@ -201,6 +202,9 @@ class HoverThrustStatus:
 
 _NAN = float("nan")
 INVALID = HoverThrustStatus(0, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, False)
+#: ``HoverThrustStatus(*fields)`` without the frozen dataclass's ``__init__`` (the same record, a fifth of the cost;
+#: an estimate builds one at 125 Hz): :func:`autopilot.record_build.record_builder`
+_hover_thrust_status = record_builder(HoverThrustStatus)
 
 
 class HoverThrustEstimator:
@@ -291,9 +295,12 @@ class HoverThrustEstimator:
             self._z_takeoff_m = pos_ned_m[2]
         if not landed and armed and self._z_takeoff_m - pos_ned_m[2] > _IN_AIR_HEIGHT_M:
             self._in_air = True
-        dt = 0.0 if self._last_t_us is None else (t_us - self._last_t_us) * 1e-6
+        last = self._last_t_us
+        dt = 0.0 if last is None else (t_us - last) * 1e-6
         self._last_t_us = t_us
-        if armed and self._in_air and 0.001 < dt < 1.0 and math.isfinite(acc_z_up_m_s2) and math.isfinite(thrust_up):
+        # math.isfinite(x) as x - x == 0.0 (inf - inf and NaN - NaN are NaN; a finite x gives 0.0)
+        if (armed and self._in_air and 0.001 < dt < 1.0 and acc_z_up_m_s2 - acc_z_up_m_s2 == 0.0
+                and thrust_up - thrust_up == 0.0):
             return self._estimate(t_us, dt, vel_ned_m_s, acc_z_up_m_s2, thrust_up)
         self._valid_since_us = None
         if not armed:
@@ -324,6 +331,6 @@ class HoverThrustEstimator:
         else:
             self._valid_since_us = None
             self._valid = False
-        self.status = HoverThrustStatus(t_us, ekf.hover_thrust, ekf.state_var, ekf.innov, ekf.innov_var,
-                                        ekf.innov_test_ratio, ekf.acc_var, self._valid)
-        return self.status
+        self.status = st = _hover_thrust_status(t_us, ekf.hover_thrust, ekf.state_var, ekf.innov, ekf.innov_var,
+                                                ekf.innov_test_ratio, ekf.acc_var, self._valid)
+        return st
