@@ -1,0 +1,101 @@
+"""The flight stack's per-tick glue (issue 15, session 6) reports what a fresh build reports.
+
+:meth:`FlightStack.step` builds its status from what this step's ``_ingest`` read (the estimator status, the
+calibrator's activity) instead of reading them again; the status a command's fresh build gives (``status`` after
+``set_truth_origin``, which rebuilds it from the members) must be the same value, tick after tick: on the ground,
+through a gyro calibration (whose end replaces the estimator, so the status read at ``_ingest`` belongs to the old
+one), armed, taking off and flying, on the EKF and on truth.  The quick record builders make the constructors'
+records.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import pickle
+
+import pytest
+
+from autopilot.calibration.types import CalibrationKind
+from autopilot.control.hover_thrust import HoverThrustStatus, _hover_thrust_status
+from autopilot.messages import BatteryStatus
+from autopilot.record_build import record_builder
+from autopilot.stack_io import Arm, StartCalibration, Takeoff
+from sitl.lockstep import SimConfig
+from sitl.vehicle import make_vehicle
+
+
+def _fresh(veh, home):
+    """The status a fresh build gives now (a boundary call that drops the kept status, changing nothing)."""
+    veh.stack.set_truth_origin(home)
+    return veh.stack.status
+
+
+@pytest.mark.parametrize("truth", [False, True], ids=["ekf", "truth"])
+def test_the_step_status_is_the_fresh_build(truth):
+    cfg = SimConfig(seed=3)
+    veh = make_vehicle(cfg, truth_control=truth)
+    home = cfg.home_lla
+    checked = {"cal": 0, "flying": 0}
+
+    def compare(st):
+        fresh = _fresh(veh, home)
+        assert fresh == st._replace(events=(), reached=())
+        if st.calibration is not None:
+            checked["cal"] += 1
+        if not st.landed and st.armed:
+            checked["flying"] += 1
+
+    veh.run_for(1.0, compare)
+    assert veh.command(StartCalibration(CalibrationKind.GYRO)).result == 0
+    texts = []
+
+    def compare_cal(st):
+        compare(st)
+        texts.extend(e.text for e in st.events)
+    veh.run_for(1.5, compare_cal)
+    assert "[cal] calibration done: gyro" in texts and veh.status.calibration is None
+    veh.run_for(9.0, compare)                        # the new estimator aligns and converges
+    assert veh.command(Arm()).result == 0
+    assert veh.command(Takeoff(float("nan"))).result == 0
+    veh.run_for(8.0, compare)
+    print(f"\n[glue] truth={truth}: {checked['cal']} calibration ticks, {checked['flying']} flying ticks compared")
+    assert checked["cal"] > 100 and checked["flying"] > 500
+    assert abs(veh.sim.truth_state().pos_ned_m[2]) > 1.0        # it did take off
+
+
+@pytest.mark.parametrize("cls, values", [
+    (BatteryStatus, (123456, 15.2, 9.75, 0.61, 312.5, 4)),
+    (HoverThrustStatus, (8000, 0.42, 1e-4, -0.3, 2.5, 0.01, 3.2, True)),
+], ids=["BatteryStatus", "HoverThrustStatus"])
+def test_record_builder_makes_the_constructors_record(cls, values):
+    build = record_builder(cls)
+    quick, ref = build(*values), cls(*values)
+    assert type(quick) is cls
+    assert quick == ref and hash(quick) == hash(ref) and repr(quick) == repr(ref)
+    assert pickle.loads(pickle.dumps(quick)) == ref
+    assert dataclasses.replace(quick, t_us=1) == dataclasses.replace(ref, t_us=1)
+    with pytest.raises(dataclasses.FrozenInstanceError):
+        quick.t_us = 0                                       # still frozen
+
+
+def test_the_hover_thrust_status_builder_is_the_constructor():
+    args = (4000, 0.4, 2e-3, math.nan, 1.0, 0.2, 5.0, False)
+    a, b = _hover_thrust_status(*args), HoverThrustStatus(*args)
+    assert type(a) is HoverThrustStatus and repr(a) == repr(b)
+
+
+def test_record_builder_refuses_what_it_cannot_build():
+    @dataclasses.dataclass(frozen=True)
+    class NoSlots:
+        a: int
+
+    @dataclasses.dataclass(frozen=True, slots=True)
+    class Checked:
+        a: int
+
+        def __post_init__(self):
+            pass
+
+    for cls in (NoSlots, Checked, int):
+        with pytest.raises(TypeError):
+            record_builder(cls)
