@@ -166,7 +166,7 @@ class BatteryMonitor:
         bat_v = empty + (full - empty) * soc_v
         scale = full / bat_v if bat_v > 0.0 else 1.0
         self.scale = 1.3 if scale > 1.3 else (scale if scale >= 1.0 else 1.0)
-        if vf > 2.1:
+        if not initialized and vf > 2.1:      # (latched: stored once)
             self._initialized = True
         self.status = status = _battery_status(t_us, voltage_v, current_a, soc, consumed, cells)
         if soc < pv[1]:
