@@ -13,6 +13,7 @@ import asyncio
 import math
 import os
 import struct
+import threading
 import time
 
 import pytest
@@ -65,6 +66,9 @@ class Gcs:
         self._next_hb = 0.0
         self.truth = self.last_hb = self.ack = None
         self.t_boot_s = 0.0
+        self.events = []
+        self._alt_us = 0
+        self._hb_key = None
 
     def send(self, msg) -> None:
         self.c.mav.srcSystem, self.c.mav.srcComponent = 255, 190
@@ -76,13 +80,24 @@ class Gcs:
             if self.heartbeat and time.monotonic() >= self._next_hb:
                 self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
                 self._next_hb = time.monotonic() + 1.0
-            m = self.c.recv_match(blocking=True, timeout=0.02)
-            if m is None or m.get_srcSystem() == 255:
-                continue
+            self._recv(0.02)
+
+    def _recv(self, timeout_s: float) -> None:
+        m = self.c.recv_match(blocking=True, timeout=timeout_s)
+        if m is not None and m.get_srcSystem() != 255:
             t = m.get_type()
             if t == "HIL_STATE_QUATERNION":
+                if m.time_usec - self._alt_us >= 1_000_000:          # the truth altitude once per vehicle s
+                    self._alt_us = m.time_usec
+                    self.events.append((time.monotonic(), self.t_boot_s, "alt", round(m.alt / 1000.0, 2)))
                 self.truth = m
+            elif t == "STATUSTEXT":
+                self.events.append((time.monotonic(), self.t_boot_s, "text", m.text))
             elif t == "HEARTBEAT" and m.get_srcComponent() == 1:
+                key = (m.custom_mode, m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, m.system_status)
+                if self.last_hb is None or key != self._hb_key:
+                    self._hb_key = key
+                    self.events.append((time.monotonic(), self.t_boot_s, "hb", key))
                 self.last_hb = (time.monotonic(), m)
             elif t == "COMMAND_ACK":
                 self.ack = m
@@ -123,9 +138,22 @@ def test_link_loss_return_rearm_and_reboot(tmp_path):
     api, gport = free_port(), free_port()
     gcs = Gcs(gport, 18570 + n)
     try:
-        with running_sitl(n, SPEED, api, gport, log_path=tmp_path / "sitl.log"):
-            _fly(gcs, api, n)
+        with running_sitl(n, SPEED, api, gport, log_path=tmp_path / "sitl.log", quiet=False):
+            try:
+                _fly(gcs, api, n)
+            except BaseException:
+                gcs.pump(1.0)
+                hb = gcs.last_hb[1] if gcs.last_hb else None
+                tr = gcs.truth
+                print("DIAG hb", hb and (hb.custom_mode, hb.base_mode, hb.system_status),
+                      "truth alt", tr and tr.alt, "t_boot", gcs.t_boot_s)
+                t0 = gcs.events[0][0] if gcs.events else 0.0
+                print("DIAG events", [(round(w - t0, 2), round(tb, 1), k, v) for w, tb, k, v in gcs.events][:150])
+                raise
     finally:
+        lines = (tmp_path / "sitl.log").read_text(errors="replace").splitlines()
+        print("DIAG log", len(lines), "lines")
+        print("\n".join(lines[:80]))
         gcs.c.close()
 
 
@@ -136,7 +164,14 @@ def _fly(gcs: Gcs, api: int, n: int) -> None:
         gcs.pump(0.2)
     assert gcs.last_hb is not None, "no heartbeat on the GCS link"
     assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 115, 100_000) == M.MAV_RESULT_ACCEPTED
-    home_lat, home_lon, home_alt = asyncio.run(_mavsdk_takeoff(api))
+    stop = threading.Event()
+    listener = threading.Thread(target=lambda: [gcs._recv(0.05) for _ in iter(stop.is_set, True)], daemon=True)
+    listener.start()                  # DIAG: receive only (no heartbeat) while MAVSDK flies
+    try:
+        home_lat, home_lon, home_alt = asyncio.run(_mavsdk_takeoff(api))
+    finally:
+        stop.set()
+        listener.join()
     gcs.pump(0.5)
     assert gcs.truth is not None and _dist_m(home_lat, home_lon, gcs.truth.lat / 1e7, gcs.truth.lon / 1e7) > 15
     # When every ground station goes silent (MAVSDK closed, the GCS stops its heartbeat)

@@ -98,6 +98,7 @@ class Relay(threading.Thread):
         self.cut = False
         self.stop = False
         self.bytes_to_fc = 0
+        self.text_on_wire = []
 
     def run(self):
         ends = [self.sim_end, self.fc_end]
@@ -108,6 +109,8 @@ class Relay(threading.Thread):
                 if not data or self.cut:
                     continue
                 if e is self.sim_end:
+                    if b"[sim" in data:            # DIAG: a log line on the wire
+                        self.text_on_wire.append(data[data.index(b"[sim"):][:200])
                     self.fc_end.send(data)
                     self.bytes_to_fc += len(data)
                 else:
@@ -122,6 +125,29 @@ def _hitl_pair(tmp_path, sim_url, fc_url):
     ap = start([sys.executable, "-m", "autopilot", "--simulator", fc_url, "--instance", str(INSTANCE),
                 "--gcs-target", f"127.0.0.1:{gcs}", "--api-target", f"127.0.0.1:{api}",
                 "--param", f"MIS_TAKEOFF_ALT={ALT_M}"], tmp_path / "ap.log")
+    global DIAG
+    DIAG = []
+
+    def watch_fds():                  # DIAG: every change of the simulator's fd table (0.05 s polls)
+        last = {}
+        t0 = time.monotonic()
+        while sim.poll() is None:
+            now = {}
+            try:
+                for fd in os.listdir(f"/proc/{sim.pid}/fd"):
+                    try:
+                        now[int(fd)] = os.readlink(f"/proc/{sim.pid}/fd/{fd}")
+                    except OSError:
+                        pass
+            except OSError:
+                break
+            ch = {k: v for k, v in now.items() if last.get(k) != v}
+            gone = [k for k in last if k not in now]
+            if ch or gone:
+                DIAG.append((round(time.monotonic() - t0, 2), ch, gone))
+            last = now
+            time.sleep(0.05)
+    threading.Thread(target=watch_fds, daemon=True).start()
     return sim, ap, Gcs(api, INSTANCE + 1)
 
 
@@ -191,6 +217,7 @@ def test_hitl_serial_link_drop_then_takeoff_and_hold(tmp_path):
     print("simulator:", [ln for ln in sim_log.splitlines() if "link" in ln])
     print("flight stack:", [ln for ln in ap_log.splitlines() if "simulator link" in ln])
     # (a process starved for more than 0.3 s on a loaded machine is a real silence too: reported as well)
+    print("DIAG", DIAG, rc_sim, rc_ap, relay.text_on_wire[:5], len(sim_log), os.listdir(tmp_path))
     assert sim_log.count("flight controller link lost") >= 1 and sim_log.count("flight controller link back") >= 1, \
         sim_log[-3000:]
     assert ap_log.count("simulator link lost") >= 1 and ap_log.count("simulator link back") >= 1, ap_log[-3000:]
