@@ -12,7 +12,6 @@ import asyncio
 import contextlib
 import math
 import os
-import socket
 import subprocess
 import sys
 import time
@@ -22,7 +21,7 @@ from mavsdk.asyncio import ComponentType, Configuration, Mavsdk
 from mavsdk.asyncio.plugins.action import ActionAsync
 from mavsdk.asyncio.plugins.telemetry import TelemetryAsync
 
-from tests.e2e.vehicle_procs import ROOT, free_port
+from tests.e2e.vehicle_procs import ROOT, free_port, reserve_instance
 
 STREAMS = ("position", "armed", "in_air", "attitude_euler")
 __all__ = ["ROOT", "free_port", "free_instance", "running_sitl", "mavsdk_system", "Flight", "flight"]
@@ -36,7 +35,8 @@ def free_instance(env_var: str, first: int, last: int) -> int:
     env_var : str
         Environment variable that names the instance (e.g. ``E2E_RTL_INSTANCE``).
     first, last : int
-        The test's instance range, inclusive; an instance is free when UDP 127.0.0.1:14580+N can be bound.
+        The test's instance range, inclusive; an instance is free when no other process holds it
+        (:func:`tests.e2e.vehicle_procs.claim_instance`) and its UDP ports can be bound.
 
     Returns
     -------
@@ -45,13 +45,9 @@ def free_instance(env_var: str, first: int, last: int) -> int:
     """
     if os.environ.get(env_var):
         return int(os.environ[env_var])
-    for k in range(first, last + 1):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", 14580 + k))
-                return k
-            except OSError:
-                continue
+    k = reserve_instance(first, last)       # (a port probe alone races with the other xdist worker's)
+    if k is not None:
+        return k
     pytest.skip(f"no free instance in {first}..{last}")
 
 

@@ -31,6 +31,7 @@ from gcs_scripts import common as gc
 from gcs_scripts import fly_planned_mission as fpm
 from gcs_scripts.planning.mission import enu_to_lla, lla_to_enu
 from sitl.world import load_world
+from tests.e2e.vehicle_procs import claim_instance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DEMO_WORLD = os.environ.get("E2E_DEMO_WORLD") or os.path.join(ROOT, "sitl", "worlds", "demo_forest.json")
@@ -64,7 +65,7 @@ def pick_instance(name: str) -> int:
     first = 20 + zlib.crc32(name.encode()) % 30 + 5 * w
     for i in range(50):
         k = 11 + (first - 11 + i) % 50           # 11..60
-        if _ports_free(k):
+        if _ports_free(k) and claim_instance(k):
             return k
     pytest.skip("no free SITL instance in 11..60")
 

@@ -25,6 +25,8 @@ import time
 
 import pytest
 
+from tests.e2e.vehicle_procs import claim_instance
+
 pytestmark = pytest.mark.e2e
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -51,7 +53,8 @@ def pick_instance() -> int:
     for k in range(10):
         n = 70 + (base + k) % 10
         if (_free(7447 + n) and _free(7647 + n)
-                and all(_free(p, socket.SOCK_DGRAM) for p in (14540 + n, 14580 + n, 18570 + n))):
+                and all(_free(p, socket.SOCK_DGRAM) for p in (14540 + n, 14580 + n, 18570 + n))
+                and claim_instance(n)):
             return n
     pytest.skip("no free instance in 70..79")
 

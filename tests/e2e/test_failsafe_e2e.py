@@ -1,11 +1,14 @@
 """End to end: data-link loss through unmodified MAVSDK 4.1 and a pymavlink ground station, then a reboot.
 
-MAVSDK (API link) sets NAV_DLL_ACT 2 (Return), takes off and flies 20 m north; then every ground station
+MAVSDK (API link) sets NAV_DLL_ACT 2 (Return), takes off and flies 20 m north, while a QGC-like pymavlink
+ground station on ``--gcs-target`` sends its 1 Hz HEARTBEAT (from a thread); then every ground station
 goes silent (MAVSDK closed, the pymavlink GCS on ``--gcs-target`` stops its HEARTBEAT).  Judged on ground
 truth (HIL_STATE_QUATERNION, asked for with SET_MESSAGE_INTERVAL): the vehicle returns, lands at home and
 disarms; when the GCS heartbeat resumes it arms again within 1 s of vehicle time (real PX4 in this
 simulator: 0.6 s).  Then MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN p1=1 is ACCEPTED, heartbeats continue and the
-parameters are kept.  Instance: E2E_FAILSAFE_INSTANCE or the first free one of 96..100; speed E2E_SPEED (default 5).
+parameters are kept.  A failure prints the ground station's record (mode/armed changes, STATUSTEXTs, truth
+altitude once per vehicle second) and the vehicle's log.  Instance: E2E_FAILSAFE_INSTANCE or the first free
+one of 96..100 (reserved across processes); speed E2E_SPEED (default 5).
 """
 from __future__ import annotations
 
@@ -142,19 +145,19 @@ def test_link_loss_return_rearm_and_reboot(tmp_path):
             try:
                 _fly(gcs, api, n)
             except BaseException:
-                gcs.pump(1.0)
-                hb = gcs.last_hb[1] if gcs.last_hb else None
-                tr = gcs.truth
-                print("DIAG hb", hb and (hb.custom_mode, hb.base_mode, hb.system_status),
-                      "truth alt", tr and tr.alt, "t_boot", gcs.t_boot_s)
-                t0 = gcs.events[0][0] if gcs.events else 0.0
-                print("DIAG events", [(round(w - t0, 2), round(tb, 1), k, v) for w, tb, k, v in gcs.events][:150])
+                _print_record(gcs, tmp_path / "sitl.log")
                 raise
     finally:
-        lines = (tmp_path / "sitl.log").read_text(errors="replace").splitlines()
-        print("DIAG log", len(lines), "lines")
-        print("\n".join(lines[:80]))
         gcs.c.close()
+
+
+def _print_record(gcs: Gcs, log_path) -> None:
+    """On a failure: the ground station's record (wall s, vehicle s, what) and the vehicle's log (stdout)."""
+    gcs.pump(1.0)
+    t0 = gcs.events[0][0] if gcs.events else 0.0
+    print("ground station record (wall s, vehicle s, kind, value; hb = custom_mode, armed, system_status):")
+    print([(round(w - t0, 2), round(tb, 1), k, v) for w, tb, k, v in gcs.events][:120])
+    print("vehicle log:\n" + "\n".join(log_path.read_text(errors="replace").splitlines()[:60]))
 
 
 def _fly(gcs: Gcs, api: int, n: int) -> None:
@@ -164,14 +167,18 @@ def _fly(gcs: Gcs, api: int, n: int) -> None:
         gcs.pump(0.2)
     assert gcs.last_hb is not None, "no heartbeat on the GCS link"
     assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 115, 100_000) == M.MAV_RESULT_ACCEPTED
+    # The ground station stays on the air while MAVSDK flies (heartbeat at 1 Hz, receiving): until "every ground
+    # station goes silent" below, two GCS heartbeat sources keep the data link, as QGC + MAVSDK would.  (With
+    # MAVSDK's 1 Hz heartbeat alone, one heartbeat 0.2 s late on a loaded machine is a real loss at --speed 5:
+    # COM_DL_LOSS_T 5 s of vehicle time is 1 s of wall time, and the wall-time floor is 1.2 s.)
     stop = threading.Event()
-    listener = threading.Thread(target=lambda: [gcs._recv(0.05) for _ in iter(stop.is_set, True)], daemon=True)
-    listener.start()                  # DIAG: receive only (no heartbeat) while MAVSDK flies
+    beating = threading.Thread(target=lambda: [gcs.pump(0.05) for _ in iter(stop.is_set, True)], daemon=True)
+    beating.start()
     try:
         home_lat, home_lon, home_alt = asyncio.run(_mavsdk_takeoff(api))
     finally:
         stop.set()
-        listener.join()
+        beating.join()
     gcs.pump(0.5)
     assert gcs.truth is not None and _dist_m(home_lat, home_lon, gcs.truth.lat / 1e7, gcs.truth.lon / 1e7) > 15
     # When every ground station goes silent (MAVSDK closed, the GCS stops its heartbeat)

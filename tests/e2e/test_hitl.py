@@ -9,12 +9,13 @@ truth (HIL_STATE_QUATERNION, forwarded by the flight stack on SET_MESSAGE_INTERV
 Real time on a shared machine: a process starved for a few hundred ms (load far above the core count) makes the
 simulator hold stale actuators, as a real HITL bench would; the limits are for an unstarved run.
 
-Instances 110..119 only; loopback only.
+Instances 115..119 only (reserved, see tests/e2e/vehicle_procs.claim_instance); loopback only.
 """
 from __future__ import annotations
 
 import math
 import os
+import re
 import select
 import socket
 import subprocess
@@ -26,13 +27,26 @@ import tty
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from tests.e2e.vehicle_procs import ROOT, Gcs, free_port, start, stop, text
+from tests.e2e.vehicle_procs import ROOT, Gcs, free_port, reserve_instance, start, stop, text
 
 pytestmark = pytest.mark.e2e
 pytest.importorskip("serial")
 
-INSTANCE = 110 + (int(os.environ.get("PYTEST_XDIST_WORKER", "gw0")[2:] or 0) % 5) * 2
+_INSTANCES: dict = {}
+
+
+def _instance(role: str = "flight") -> int:
+    """This process's instance for ``role`` (reserved in 115..119 on first use; the RTL test flies 110..114)."""
+    if role not in _INSTANCES:
+        k = reserve_instance(115, 119)
+        if k is None:
+            pytest.skip("no free instance in 115..119")
+        _INSTANCES[role] = k
+    return _INSTANCES[role]
+
+
 ALT_M = 5.0
+_LOG_LINE = re.compile(rb"\[sim\d+ t= *\d+\.\d\d\] ")      # the simulator's log line prefix
 
 
 class _FdEnd:
@@ -109,8 +123,9 @@ class Relay(threading.Thread):
                 if not data or self.cut:
                     continue
                 if e is self.sim_end:
-                    if b"[sim" in data:            # DIAG: a log line on the wire
-                        self.text_on_wire.append(data[data.index(b"[sim"):][:200])
+                    hit = _LOG_LINE.search(data)    # a log line read here: the relay read a reused fd number
+                    if hit:
+                        self.text_on_wire.append(data[hit.start():][:200])
                     self.fc_end.send(data)
                     self.bytes_to_fc += len(data)
                 else:
@@ -118,37 +133,30 @@ class Relay(threading.Thread):
 
 
 def _hitl_pair(tmp_path, sim_url, fc_url):
-    api, gcs = free_port(), free_port()
-    sim = start([sys.executable, "-m", "sitl", "--hitl", sim_url, "--instance", str(INSTANCE), "--no-zenoh",
+    api, gcs, n = free_port(), free_port(), _instance()
+    sim = start([sys.executable, "-m", "sitl", "--hitl", sim_url, "--instance", str(n), "--no-zenoh",
                  "--seed", "3", "--gcs-target", f"127.0.0.1:{gcs}", "--api-target", f"127.0.0.1:{api}"],
                 tmp_path / "sim.log")
-    ap = start([sys.executable, "-m", "autopilot", "--simulator", fc_url, "--instance", str(INSTANCE),
+    ap = start([sys.executable, "-m", "autopilot", "--simulator", fc_url, "--instance", str(n),
                 "--gcs-target", f"127.0.0.1:{gcs}", "--api-target", f"127.0.0.1:{api}",
                 "--param", f"MIS_TAKEOFF_ALT={ALT_M}"], tmp_path / "ap.log")
-    global DIAG
-    DIAG = []
+    threading.Thread(target=_watch_log_writes, args=(sim, tmp_path), daemon=True).start()
+    return sim, ap, Gcs(api, n + 1)
 
-    def watch_fds():                  # DIAG: every change of the simulator's fd table (0.05 s polls)
-        last = {}
-        t0 = time.monotonic()
-        while sim.poll() is None:
-            now = {}
-            try:
-                for fd in os.listdir(f"/proc/{sim.pid}/fd"):
-                    try:
-                        now[int(fd)] = os.readlink(f"/proc/{sim.pid}/fd/{fd}")
-                    except OSError:
-                        pass
-            except OSError:
-                break
-            ch = {k: v for k, v in now.items() if last.get(k) != v}
-            gone = [k for k in last if k not in now]
-            if ch or gone:
-                DIAG.append((round(time.monotonic() - t0, 2), ch, gone))
-            last = now
-            time.sleep(0.05)
-    threading.Thread(target=watch_fds, daemon=True).start()
-    return sim, ap, Gcs(api, INSTANCE + 1)
+
+LOG_WRITES: dict = {}
+
+
+def _watch_log_writes(proc, tmp_path) -> None:
+    """How many bytes ``proc`` has written to its stderr (its fd 2 offset), kept in ``LOG_WRITES[tmp_path]``
+    until it exits: a log that reads back shorter than that was not lost by the process."""
+    while proc.poll() is None:
+        try:
+            with open(f"/proc/{proc.pid}/fdinfo/2") as f:
+                LOG_WRITES[tmp_path] = int(f.readline().split()[1])
+        except (OSError, ValueError, IndexError):
+            pass
+        time.sleep(0.2)
 
 
 def _ready(g: Gcs) -> None:
@@ -211,15 +219,19 @@ def test_hitl_serial_link_drop_then_takeoff_and_hold(tmp_path):
         # the simulator first: a flight controller stopped under a flying vehicle would crash it (rotors stop)
         rc_sim, rc_ap = (stop(sim) if sim else None), (stop(ap) if ap else None)
         relay.stop = True
+        # the relay must be gone before its descriptors close: a relay still in its loop would read (and forward)
+        # whatever file next gets one of their numbers -- the log file opened just below (its text then "on the
+        # wire", the log read back empty)
+        relay.join()
         for fd in (m_sim, s_sim, m_fc, s_fc):
             os.close(fd)
     sim_log, ap_log = text(tmp_path / "sim.log"), text(tmp_path / "ap.log")
     print("simulator:", [ln for ln in sim_log.splitlines() if "link" in ln])
     print("flight stack:", [ln for ln in ap_log.splitlines() if "simulator link" in ln])
     # (a process starved for more than 0.3 s on a loaded machine is a real silence too: reported as well)
-    print("DIAG", DIAG, rc_sim, rc_ap, relay.text_on_wire[:5], len(sim_log), os.listdir(tmp_path))
+    assert not relay.text_on_wire, relay.text_on_wire[:3]
     assert sim_log.count("flight controller link lost") >= 1 and sim_log.count("flight controller link back") >= 1, \
-        sim_log[-3000:]
+        (sim_log[-3000:], f"simulator wrote {LOG_WRITES.get(tmp_path)} bytes to its log, read back {len(sim_log)}")
     assert ap_log.count("simulator link lost") >= 1 and ap_log.count("simulator link back") >= 1, ap_log[-3000:]
     assert "crash" not in sim_log.lower()
     assert "Traceback" not in sim_log + ap_log
@@ -244,6 +256,7 @@ def test_hitl_udp_takeoff_and_hold(tmp_path):
         # the simulator first: a flight controller stopped under a flying vehicle would crash it (rotors stop)
         rc_sim, rc_ap = (stop(sim) if sim else None), (stop(ap) if ap else None)
         relay.stop = True
+        relay.join()
     assert rc_ap == 0 and rc_sim == 0, (rc_ap, rc_sim, text(tmp_path / "sim.log")[-2000:])
 
 
@@ -255,8 +268,9 @@ def test_hitl_udp_takeoff_and_hold(tmp_path):
 ])
 def test_bad_port_or_baud_is_one_line_naming_the_port(argv, port):
     api, gcs = free_port(), free_port()
-    p = subprocess.run([sys.executable, *argv, "--instance", str(INSTANCE + 1), "--gcs-target", f"127.0.0.1:{gcs}",
-                        "--api-target", f"127.0.0.1:{api}"] + (["--no-zenoh"] if argv[1] == "sitl" else []),
+    p = subprocess.run([sys.executable, *argv, "--instance", str(_instance("bad port")),
+                        "--gcs-target", f"127.0.0.1:{gcs}", "--api-target", f"127.0.0.1:{api}"]
+                       + (["--no-zenoh"] if argv[1] == "sitl" else []),
                        capture_output=True, text=True, timeout=60, env={**os.environ, "PYTHONPATH": ROOT})
     lines = [ln for ln in p.stderr.splitlines() if ln.strip()]
     assert p.returncode == 2 and len(lines) == 1 and port in lines[0], p.stderr

@@ -6,8 +6,8 @@
 * a scripted MAVProxy session (``nsh start``, commands, ``.``), when MAVProxy is installed (it is not a
   project dependency: ``pip install --no-deps mavproxy==1.8.75 pyserial``).
 
-One vehicle (instance 90, no zenoh), its GCS and API links sent to sockets on loopback ports this test
-picked; skipped if the instance's ports are taken.
+One vehicle per xdist worker (an instance of 90..94 reserved with ``claim_instance``, no zenoh), its GCS and
+API links sent to sockets on loopback ports this test picked; skipped if none of them is free.
 """
 from __future__ import annotations
 
@@ -22,18 +22,11 @@ import time
 
 import pytest
 
+from tests.e2e.vehicle_procs import reserve_instance
+
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
-INSTANCE = 90
+INSTANCES = (90, 94)
 pytestmark = pytest.mark.e2e
-
-
-def _udp_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
 
 
 def _free_port() -> int:
@@ -44,9 +37,9 @@ def _free_port() -> int:
 
 @pytest.fixture(scope="module")
 def vehicle(tmp_path_factory):
-    n = INSTANCE
-    if not all(_udp_free(p) for p in (14540 + n, 14580 + n, 18570 + n)):
-        pytest.skip(f"instance {n}: its UDP ports are taken")
+    n = reserve_instance(*INSTANCES)        # (the module fixture runs once per xdist worker: one instance each)
+    if n is None:
+        pytest.skip(f"no free instance in {INSTANCES[0]}..{INSTANCES[1]}")
     gcs, api = _free_port(), _free_port()
     log_path = tmp_path_factory.mktemp("shell") / "vehicle.log"
     cmd = [sys.executable, "-m", "sitl", "--no-zenoh", "--quiet", "--speed", "1", "--instance", str(n),
@@ -55,7 +48,7 @@ def vehicle(tmp_path_factory):
         p = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                              start_new_session=True)
     try:
-        yield {"gcs": gcs, "api": api, "proc": p, "log": log_path}
+        yield {"gcs": gcs, "api": api, "proc": p, "log": log_path, "n": n}
     finally:
         for sig, t in ((signal.SIGINT, 10), (signal.SIGKILL, 5)):
             if p.poll() is not None:
@@ -91,7 +84,7 @@ def test_pymavlink_mavlink_serial_port(vehicle):
         port.write(b"commander status\n")
         assert "INFO  [commander] Disarmed" in _read_until_prompt(lambda: port.read(4096))
         port.write(b"listener vehicle_status\n")
-        assert f"system_id: {INSTANCE + 1}" in _read_until_prompt(lambda: port.read(4096))
+        assert f"system_id: {vehicle['n'] + 1}" in _read_until_prompt(lambda: port.read(4096))
     finally:
         port.mav.mav.serial_control_send(10, 0, 0, 0, 0, [0] * 70)      # close, as mavlink_shell.py does
         port.mav.close()

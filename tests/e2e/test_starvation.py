@@ -47,6 +47,7 @@ from mavsdk.plugins.mavlink_direct import MavlinkDirect  # noqa: E402
 
 from autopilot.frames import lla_to_ned, ned_to_lla  # noqa: E402
 from gcs_scripts import common as gc  # noqa: E402
+from tests.e2e.vehicle_procs import claim_instance  # noqa: E402
 
 pytestmark = pytest.mark.e2e
 
@@ -77,7 +78,7 @@ def pick_instance(first: int) -> int:
     """The first instance in 50..59 (starting at ``first``) whose UDP ports are free."""
     for i in range(10):
         k = 50 + (first - 50 + i) % 10
-        if _ports_free(k):
+        if _ports_free(k) and claim_instance(k):
             return k
     pytest.skip("no free SITL instance in 50..59")
 

@@ -20,6 +20,7 @@ import time
 import pytest
 
 from autopilot.frames import lla_to_ned
+from tests.e2e.vehicle_procs import claim_instance
 
 zenoh = pytest.importorskip("zenoh")
 
@@ -67,7 +68,8 @@ def pick_instance(slot: int) -> int:
     base = 62 + (4 * worker_index() + slot) % 29
     for k in range(29):
         n = 62 + (base - 62 + k) % 29
-        if _tcp_free(7447 + n) and _tcp_free(7647 + n) and all(_udp_free(p) for p in (14540 + n, 14580 + n, 18570 + n)):
+        if _tcp_free(7447 + n) and _tcp_free(7647 + n) \
+                and all(_udp_free(p) for p in (14540 + n, 14580 + n, 18570 + n)) and claim_instance(n):
             return n
     pytest.skip("no free instance in 62..90")
 

@@ -4,11 +4,13 @@ Loopback only; the instances come from each test (see its docstring).
 """
 from __future__ import annotations
 
+import fcntl
 import math
 import os
 import signal
 import socket
 import subprocess
+import tempfile
 import time
 
 from pymavlink import mavutil
@@ -24,6 +26,62 @@ def free_port(kind=socket.SOCK_DGRAM) -> int:
     port = s.getsockname()[1]
     s.close()
     return port
+
+
+#: cross-process instance reservations (flock: released when the holding process exits)
+LOCK_DIR = os.path.join(tempfile.gettempdir(), "sitl-e2e-instances")
+_HELD: dict = {}
+
+
+def _udp_free(port: int) -> bool:
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+        try:
+            s.bind(("127.0.0.1", port))
+        except OSError:
+            return False
+    return True
+
+
+def claim_instance(k: int) -> bool:
+    """Reserve vehicle instance ``k`` for this process (True), unless another process holds it or its ports are taken.
+
+    Probing a port and binding it later races with a parallel worker probing the same instance (both see it free,
+    the second vehicle then exits with "port already in use"); an exclusive ``flock`` on
+    ``LOCK_DIR/<k>.lock`` does not.  The reservation is held until this process exits (each test process asks
+    for a new instance per vehicle, so a range needs one instance per test that uses it).
+
+    Parameters
+    ----------
+    k : int
+        The instance (ports 14540+k, 14580+k, 18570+k on 127.0.0.1 must be free too).
+
+    Returns
+    -------
+    bool
+        True if this process now holds ``k`` (and did not hold it before).
+    """
+    if k in _HELD:
+        return False
+    os.makedirs(LOCK_DIR, exist_ok=True)
+    fd = os.open(os.path.join(LOCK_DIR, f"{k}.lock"), os.O_RDWR | os.O_CREAT, 0o666)
+    try:
+        fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        os.close(fd)
+        return False
+    if not all(_udp_free(p) for p in (14540 + k, 14580 + k, 18570 + k)):
+        os.close(fd)                  # (closing releases the lock)
+        return False
+    _HELD[k] = fd
+    return True
+
+
+def reserve_instance(first: int, last: int) -> int | None:
+    """The first instance of ``first..last`` (inclusive) that :func:`claim_instance` gets, None if none."""
+    for k in range(first, last + 1):
+        if claim_instance(k):
+            return k
+    return None
 
 
 def start(cmd, log_path):
