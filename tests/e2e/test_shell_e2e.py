@@ -48,6 +48,16 @@ def vehicle(tmp_path_factory):
         p = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                              start_new_session=True)
     try:
+        # the vehicle must be up before a test opens pymavlink's MavlinkSerialPort: its constructor waits for a
+        # heartbeat without a time-out (a vehicle that exited at start-up hung the whole run)
+        from pymavlink import mavutil
+        probe = mavutil.mavlink_connection(f"udpin:127.0.0.1:{gcs}", source_system=255)
+        try:
+            if probe.wait_heartbeat(timeout=30) is None:
+                pytest.fail(f"no heartbeat from the vehicle (exit status {p.poll()}): "
+                            f"{log_path.read_text(errors='replace')[-500:]}")
+        finally:
+            probe.close()
         yield {"gcs": gcs, "api": api, "proc": p, "log": log_path, "n": n}
     finally:
         for sig, t in ((signal.SIGINT, 10), (signal.SIGKILL, 5)):
