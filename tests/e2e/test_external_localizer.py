@@ -25,7 +25,7 @@ import time
 
 import pytest
 
-from tests.e2e.vehicle_procs import claim_instance
+from tests.e2e.vehicle_procs import claim_instance, free_port
 
 pytestmark = pytest.mark.e2e
 
@@ -135,7 +135,8 @@ def test_takeoff_hold_land_on_the_external_localizer(tmp_path):
     log = tmp_path / "sitl.log"
     with open(log, "wb") as f:
         proc = subprocess.Popen([sys.executable, "-m", "sitl", "--estimator", "external", "--spawn-localizer",
-                                 "--speed", f"{SPEED:g}", "--instance", str(n), "--home", HOME],
+                                 "--speed", f"{SPEED:g}", "--instance", str(n), "--home", HOME,
+                                 "--gcs-target", f"127.0.0.1:{free_port()}"],        # (never UDP 14550)
                                 cwd=ROOT, stdin=subprocess.DEVNULL, stdout=f, stderr=subprocess.STDOUT,
                                 start_new_session=True)
     session = None

@@ -20,7 +20,7 @@ import time
 import pytest
 
 from autopilot.frames import lla_to_ned
-from tests.e2e.vehicle_procs import claim_instance
+from tests.e2e.vehicle_procs import claim_instance, free_port
 
 zenoh = pytest.importorskip("zenoh")
 
@@ -117,7 +117,8 @@ class Recorder:
 
 
 def start_sitl(instance: int, *extra: str, log=None):
-    cmd = [sys.executable, "-m", "sitl", "--instance", str(instance), "--speed", f"{SPEED:g}", "--quiet", *extra]
+    cmd = [sys.executable, "-m", "sitl", "--instance", str(instance), "--speed", f"{SPEED:g}", "--quiet",
+           "--gcs-target", f"127.0.0.1:{free_port()}", *extra]             # (never UDP 14550)
     return subprocess.Popen(cmd, cwd=ROOT, stdout=log or subprocess.DEVNULL, stderr=log or subprocess.STDOUT)
 
 
@@ -353,10 +354,11 @@ def test_no_zenoh_opens_no_port_and_default_listens_on_loopback_only():
 
 def test_fleet_of_two_distinct_spawns_on_the_bus():
     n = pick_instance(3)
-    if not (_tcp_free(7447 + n + 1) and all(_udp_free(p) for p in (14541 + n, 14581 + n, 18571 + n))):
+    if not (_tcp_free(7447 + n + 1) and claim_instance(n + 1)):          # (claim: its UDP ports are free too)
         pytest.skip("instance N+1 busy")
     p = subprocess.Popen([sys.executable, "-m", "sitl", "--count", "2", "--instance", str(n), "--speed", "5",
-                          "--quiet", "--duration", "30"], cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+                          "--quiet", "--duration", "30", "--gcs-target", f"127.0.0.1:{free_port()}"],
+                         cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     session = None
     try:
         for port in (7447 + n, 7448 + n):
