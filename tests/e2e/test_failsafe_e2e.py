@@ -156,7 +156,8 @@ def _print_record(gcs: Gcs, log_path) -> None:
     gcs.pump(1.0)
     t0 = gcs.events[0][0] if gcs.events else 0.0
     print("ground station record (wall s, vehicle s, kind, value; hb = custom_mode, armed, system_status):")
-    print([(round(w - t0, 2), round(tb, 1), k, v) for w, tb, k, v in gcs.events][:120])
+    rec = [(round(w - t0, 2), round(tb, 1), k, v) for w, tb, k, v in gcs.events]
+    print(rec if len(rec) <= 120 else rec[:60] + ["..."] + rec[-60:])
     print("vehicle log:\n" + "\n".join(log_path.read_text(errors="replace").splitlines()[:60]))
 
 
