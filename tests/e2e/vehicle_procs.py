@@ -84,6 +84,50 @@ def reserve_instance(first: int, last: int) -> int | None:
     return None
 
 
+def hold_instance(k: int) -> bool:
+    """True if this process holds the fixed instance ``k``: claimed now (:func:`claim_instance`) or before.
+
+    For tests with one fixed instance that several tests of a module use one after the other (each vehicle is
+    stopped before the next test starts it again).
+    """
+    return k in _HELD or claim_instance(k)
+
+
+def release_instance(k: int) -> None:
+    """Give back a reservation of :func:`claim_instance` held by this process (no-op if not held)."""
+    fd = _HELD.pop(k, None)
+    if fd is not None:
+        os.close(fd)
+
+
+def reserve_instances(first: int, last: int, count: int) -> int | None:
+    """``count`` consecutive instances of ``first..last`` (a fleet's N..N+count-1) claimed together: N, or None.
+
+    Parameters
+    ----------
+    first, last : int
+        The test's instance range, inclusive.
+    count : int
+        How many consecutive instances (vehicle k of the fleet is instance N+k).
+
+    Returns
+    -------
+    int or None
+        The first instance N of the block (this process holds N..N+count-1), None if no block is free.
+    """
+    for n in range(first, last - count + 2):
+        got = []
+        for k in range(n, n + count):
+            if not claim_instance(k):
+                break
+            got.append(k)
+        if len(got) == count:
+            return n
+        for k in got:
+            release_instance(k)
+    return None
+
+
 def start(cmd, log_path):
     log = open(log_path, "wb")
     try:
