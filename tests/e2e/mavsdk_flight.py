@@ -161,11 +161,13 @@ class Flight:
 
 
 @contextlib.asynccontextmanager
-async def flight(instance: int, speed: float, *, connect_timeout_s: float, wall_slack_s: float):
-    """Connect MAVSDK to instance N's API port, keep the latest of STREAMS, yield a :class:`Flight`."""
+async def flight(instance: int, speed: float, *, connect_timeout_s: float, wall_slack_s: float,
+                 api_port: int | None = None):
+    """Connect MAVSDK to instance N's API port (``api_port``, default 14540+N), keep the latest of STREAMS, yield a
+    :class:`Flight`."""
     config = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
     async with Mavsdk(config) as m:
-        await m.add_any_connection(f"udpin://127.0.0.1:{14540 + instance}")
+        await m.add_any_connection(f"udpin://127.0.0.1:{14540 + instance if api_port is None else api_port}")
         system = await m.first_autopilot(timeout_s=connect_timeout_s)
         assert system is not None, "no autopilot on the API port"
         f = Flight(TelemetryAsync(system), ActionAsync(system), speed, wall_slack_s)

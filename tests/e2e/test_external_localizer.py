@@ -4,13 +4,13 @@
 ``python -m autopilot.shell.localizer`` as a child process, which subscribes the vehicle's sensor topics on the
 zenoh bus and publishes its estimate on ``hexa/<sysid>/localizer/fmu/out/...``; the vehicle's flight stack
 flies on that estimate (ExternalEstimator: propagated to the current tick with the IMU).  MAVSDK on
-``udpin://127.0.0.1:14540+K`` takes off to 5 m, checks a 5 sim-s hold within 0.5 m (MAVSDK's altitude,
+the vehicle's ``--api-target`` (a free loopback port) takes off to 5 m, checks a 5 sim-s hold within 0.5 m (MAVSDK's altitude,
 i.e. the estimate, and -- through a zenoh session on the vehicle's endpoint -- the ground truth), lands
 and waits for the auto-disarm; SIGINT to the process group then stops the vehicle and the localizer,
 exit status 0.  The estimate's age (sim time) is read from the vehicle's closing log line.
 
 Instances 70..79 (2 per xdist worker, moved on if a port is taken); the acceptance suite owns instance 0.
-Loopback only.  Whole test < 60 s.
+Loopback only (the GCS target is a free loopback port too, never UDP 14550).  Whole test < 60 s.
 """
 from __future__ import annotations
 
@@ -131,12 +131,13 @@ def test_takeoff_hold_land_on_the_external_localizer(tmp_path):
     from tests.e2e.mavsdk_flight import flight
 
     t_start = time.monotonic()
-    n = pick_instance()
+    n, api = pick_instance(), free_port()
     log = tmp_path / "sitl.log"
     with open(log, "wb") as f:
         proc = subprocess.Popen([sys.executable, "-m", "sitl", "--estimator", "external", "--spawn-localizer",
                                  "--speed", f"{SPEED:g}", "--instance", str(n), "--home", HOME,
-                                 "--gcs-target", f"127.0.0.1:{free_port()}"],        # (never UDP 14550)
+                                 "--gcs-target", f"127.0.0.1:{free_port()}",        # (never UDP 14550)
+                                 "--api-target", f"127.0.0.1:{api}"],
                                 cwd=ROOT, stdin=subprocess.DEVNULL, stdout=f, stderr=subprocess.STDOUT,
                                 start_new_session=True)
     session = None
@@ -144,7 +145,7 @@ def test_takeoff_hold_land_on_the_external_localizer(tmp_path):
     result: dict = {}
 
     async def fly():
-        async with flight(n, SPEED, connect_timeout_s=15, wall_slack_s=3) as f:
+        async with flight(n, SPEED, connect_timeout_s=15, wall_slack_s=3, api_port=api) as f:
             await f.wait_healthy(20, "not healthy (external estimate)")
             act = f.act
             await act.set_takeoff_altitude(5.0)

@@ -1,15 +1,16 @@
 """Split mode: ``python -m sitl --sim-only`` (PX4 simulator MAVLink API, TCP 4560+N) + ``python -m autopilot``.
 
 * ``test_split_takeoff_hold_land``: the ``python -m sitl.split`` launcher at ``--speed 5``, flown with
-  MAVSDK on ``udpin://127.0.0.1:14540+N``: take off to 5 m, hold (within 0.5 m) for 10 sim-s, land,
+  MAVSDK on the flight stack's ``--api-target`` (a free loopback port): take off to 5 m, hold (within 0.5 m) for 10 sim-s, land,
   auto-disarm; then SIGINT to the process group stops both processes with exit status 0.
 * ``test_lockstep_clock_waits_for_actuators``: a raw TCP client against ``--sim-only``: before its first
   answer the simulator freewheels; once it answers (lockstep flag) every HIL_SENSOR advances the clock
   by exactly one control period (4 ms); when it stops answering, HIL_SENSOR time stops advancing;
   when it answers again, the clock resumes at the next period.
 
-Instances 91..98 only (the shared acceptance suite may be using instance 0): per xdist worker, two
-instances (flight, lockstep).  Loopback only.
+Instances 91..98 only (the shared acceptance suite may be using instance 0), one reserved per test with
+``tests.e2e.vehicle_procs.reserve_instance``.  Loopback only: the flight stack's GCS and API targets are free
+loopback ports (never UDP 14550).
 """
 from __future__ import annotations
 
@@ -26,6 +27,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from autopilot.mavlink.codec import Codec, Parser
+from tests.e2e.vehicle_procs import free_port, reserve_instance
 
 pytestmark = pytest.mark.e2e
 
@@ -34,11 +36,12 @@ HOME = "47.397742,8.545594,488.0"
 M = mavlink
 
 
-def _instances() -> tuple[int, int]:
-    wid = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
-    n = int(wid[2:]) if wid.startswith("gw") and wid[2:].isdigit() else 0
-    base = 91 + (2 * n) % 8
-    return base, base + 1
+def _instance() -> int:
+    """An instance of 91..98 reserved for this process (:func:`tests.e2e.vehicle_procs.reserve_instance`)."""
+    k = reserve_instance(91, 98)
+    if k is None:
+        pytest.skip("no free instance in 91..98")
+    return k
 
 
 def _start(cmd: list[str], log_path) -> subprocess.Popen:
@@ -96,15 +99,16 @@ def test_split_takeoff_hold_land(tmp_path):
     pytest.importorskip("mavsdk.asyncio")
     from tests.e2e.mavsdk_flight import flight
 
-    n, _ = _instances()
+    n, api = _instance(), free_port()
     speed = 5.0
     log = tmp_path / "split.log"
-    proc = _start([sys.executable, "-m", "sitl.split", "--speed", f"{speed:g}", "--instance", str(n), "--home", HOME],
+    proc = _start([sys.executable, "-m", "sitl.split", "--speed", f"{speed:g}", "--instance", str(n), "--home", HOME,
+                   "--gcs-target", f"127.0.0.1:{free_port()}", "--api-target", f"127.0.0.1:{api}"],   # (never 14550)
                   log)
     result: dict = {}
 
     async def fly():
-        async with flight(n, speed, connect_timeout_s=20, wall_slack_s=5) as f:
+        async with flight(n, speed, connect_timeout_s=20, wall_slack_s=5, api_port=api) as f:
             await f.wait_healthy(40, "not healthy")
             act = f.act
             await act.set_takeoff_altitude(5.0)
@@ -185,7 +189,7 @@ class RawClient:
 
 
 def test_lockstep_clock_waits_for_actuators(tmp_path):
-    _, n = _instances()
+    n = _instance()          # (--sim-only: no ground links, only TCP 4560+N)
     log = tmp_path / "sim.log"
     proc = _start([sys.executable, "-m", "sitl", "--sim-only", "--speed", "5", "--instance", str(n), "--home", HOME],
                   log)
