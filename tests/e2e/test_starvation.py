@@ -1,6 +1,7 @@
 """Under CPU starvation (issue 12 item 5): one busy loop per core, a full flight at ``--speed 5`` and ``--speed 10``.
 
-Each case starts ``python -m sitl --speed S`` (instances 50..59), two CPU hogs (``python -c "while 1: pass"``)
+Each case starts ``python -m sitl --speed S`` (instances 50..59; GCS and API targets on free loopback ports, never
+UDP 14550), two CPU hogs (``python -c "while 1: pass"``)
 and flies it with MAVSDK: takeoff to 5 m; an offboard position sequence (a 5 m climb, a 180 deg yaw, 5 m moves
 north and east, a second 180 deg yaw, a descent); a two-waypoint mission; land.  Judged on ground truth
 (HIL_STATE_QUATERNION, received through MAVSDK's MavlinkDirect) and the SITL's own log:
@@ -47,7 +48,7 @@ from mavsdk.plugins.mavlink_direct import MavlinkDirect  # noqa: E402
 
 from autopilot.frames import lla_to_ned, ned_to_lla  # noqa: E402
 from gcs_scripts import common as gc  # noqa: E402
-from tests.e2e.vehicle_procs import claim_instance  # noqa: E402
+from tests.e2e.vehicle_procs import claim_instance, free_port  # noqa: E402
 
 pytestmark = pytest.mark.e2e
 
@@ -172,10 +173,12 @@ async def offboard_sequence(off, truth: Truth, origin, p0, speed: float) -> list
     return legs
 
 
-async def fly(instance: int, speed: float, log=print) -> dict:
-    """The whole flight against a running SITL on ``instance``; returns the figures (see :func:`judge`)."""
+async def fly(instance: int, speed: float, log=print, api_port: int | None = None) -> dict:
+    """The whole flight against a running SITL on ``instance`` (MAVSDK on ``api_port``, default 14540+N); returns the
+    figures (see :func:`judge`)."""
     sysid, res = instance + 1, {}
-    async with gc.connected(gc.url_for_instance(instance), 30) as (_, drone):
+    url = gc.url_for_instance(instance) if api_port is None else f"udpin://127.0.0.1:{api_port}"
+    async with gc.connected(url, 30) as (_, drone):
         tel, act, off, mis = TelemetryAsync(drone), ActionAsync(drone), OffboardAsync(drone), MissionAsync(drone)
         truth = Truth(sysid)
         direct = MavlinkDirect(drone._system)
@@ -242,8 +245,10 @@ def judge(res: dict, log_text: str) -> dict:
 
 def run_case(speed: float, n_hogs: int, instance: int, log_path: str, log=print, n_here: int = 0) -> tuple[dict, dict]:
     """Start the SITL (and the hogs), fly, stop everything; returns (raw result, figures)."""
+    api = free_port()
     cmd = [sys.executable, "-m", "sitl", "--speed", f"{speed:g}", "--instance", str(instance), "--no-zenoh",
-           "--stream-truth"]          # ground truth (HIL_STATE_QUATERNION) unasked: the judge reads it
+           "--stream-truth",          # ground truth (HIL_STATE_QUATERNION) unasked: the judge reads it
+           "--api-target", f"127.0.0.1:{api}", "--gcs-target", f"127.0.0.1:{free_port()}"]   # (never UDP 14550)
     res: dict = {}
     with hogs(n_hogs, n_here), open(log_path, "wb") as logf:
         proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=logf, stderr=subprocess.STDOUT,
@@ -263,7 +268,7 @@ def run_case(speed: float, n_hogs: int, instance: int, log_path: str, log=print,
             threading.Thread(target=freeze, daemon=True).start()
         try:
             async def go():
-                res.update(await fly(instance, speed, log))
+                res.update(await fly(instance, speed, log, api))
             try:
                 asyncio.run(asyncio.wait_for(go(), 150))
             except Exception as e:
@@ -314,7 +319,8 @@ def test_pacing_slows_down_after_a_stall(monkeypatch):
 
     speed = 5.0
     cfg = sitl_app.AppConfig(sim=SimConfig(seed=1), speed=speed, instance=pick_instance(58), quiet=True,
-                             duration_s=3.0)
+                             duration_s=3.0, gcs_target=("127.0.0.1", free_port()),      # (never UDP 14550)
+                             api_target=("127.0.0.1", free_port()))
     app = sitl_app.VehicleApp(cfg)
     real, shift = time.monotonic, [0.0]
 
