@@ -1,7 +1,8 @@
 """Three vehicles at once: ``python -m sitl --count 3 --world W`` flown by ``python -m gcs_scripts.fly_fleet``.
 
 Each vehicle has its own system id, MAVLink ports and zenoh prefix; the ground script plans and flies a
-mission per vehicle concurrently over MAVSDK and writes one plot with all tracks.
+mission per vehicle concurrently over MAVSDK and writes one plot with all tracks.  Instances: three consecutive of
+40..47, reserved (``tests.e2e.vehicle_procs.reserve_instances``); loopback only, nothing to UDP 14550.
 """
 import os
 import signal
@@ -11,6 +12,8 @@ import time
 
 import pytest
 
+from tests.e2e.vehicle_procs import free_port, reserve_instances
+
 pytestmark = pytest.mark.e2e
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
@@ -18,16 +21,22 @@ WORLD = os.path.join(ROOT, "sitl", "worlds", "demo_forest.json")
 
 
 def _base_instance() -> int:
-    worker = os.environ.get("PYTEST_XDIST_WORKER", "gw0")
-    n = int(worker[2:]) if worker.startswith("gw") and worker[2:].isdigit() else 0
-    return 40 + 4 * n          # instances 40..43 / 44..47: clear of the other e2e tests
+    """Instance N of vehicle 0: three consecutive instances of 40..47 reserved for this process."""
+    n = reserve_instances(40, 47, 3)
+    if n is None:
+        pytest.skip("no three free consecutive instances in 40..47")
+    return n
 
 
 def test_three_vehicles_fly_their_missions_at_once(tmp_path):
     # Given three vehicles started by one command, sharing one world
     k = _base_instance()
     sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--count", "3", "--instance", str(k), "--speed", "4",
-                             "--world", WORLD, "--quiet"], cwd=ROOT, start_new_session=True,
+                             "--world", WORLD, "--quiet",
+                             # every vehicle's GCS link to one free loopback port (never UDP 14550); the API
+                             # targets 14540+k.. explicitly (fly_fleet connects by --instance, it has no --url)
+                             "--gcs-target", f"127.0.0.1:{free_port()}", "--api-target", f"127.0.0.1:{14540 + k}"],
+                            cwd=ROOT, start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
     png = tmp_path / "fleet.png"
     try:
