@@ -1,7 +1,7 @@
 """End to end: ``python -m sitl --signing api=required`` against pymavlink ground stations (issue 12).
 
-One vehicle on instance 37 (API link: the vehicle binds 14617 and sends to 14577); nothing is sent to
-14550.  A pymavlink connection signing with ``setup_signing(sha256(X))`` (MAVProxy's ``signing setup X``)
+One vehicle on instance 37 (reserved: ``tests.e2e.vehicle_procs.hold_instance``; API link: the vehicle binds 14617
+and sends to ``--api-target 127.0.0.1:14577``; GCS link to a free loopback port); nothing is sent to 14550.  A pymavlink connection signing with ``setup_signing(sha256(X))`` (MAVProxy's ``signing setup X``)
 arms and takes off; an unsigned connection's arm is refused (no ACK, still disarmed).
 """
 from __future__ import annotations
@@ -17,6 +17,8 @@ import time
 
 import pytest
 from pymavlink import mavutil
+
+from tests.e2e.vehicle_procs import free_port, hold_instance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 INSTANCE = 37
@@ -54,12 +56,13 @@ def _ports_free() -> bool:
 
 @pytest.fixture
 def vehicle(tmp_path):
-    if not _ports_free():
-        pytest.skip(f"instance {INSTANCE}'s ports are taken")
+    if not hold_instance(INSTANCE) or not _ports_free():
+        pytest.skip(f"instance {INSTANCE} is held by another test process or its ports are taken")
     log = open(tmp_path / "sitl.log", "wb")
     cmd = [sys.executable, "-m", "sitl", "--signing", "api=required", "--signing-passphrase", PASSPHRASE,
            "--signing-state", str(tmp_path / "signing.json"), "--instance", str(INSTANCE), "--no-zenoh",
-           "--speed", "5"]
+           "--speed", "5", "--gcs-target", f"127.0.0.1:{free_port()}",          # (never UDP 14550)
+           "--api-target", f"127.0.0.1:{API_REMOTE}"]
     p = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log, stderr=subprocess.STDOUT,
                          start_new_session=True)
     yield p
@@ -158,7 +161,8 @@ def test_signing_flag_errors_are_one_line(module, tmp_path):
     for args, needle in ((["--signing", "api=required"], "needs a key"),
                          (["--signing", "api=sometimes", "--signing-passphrase", "x"], "--signing"),
                          (["--signing", "gcs=required", "--signing-key", str(key)], f"{key}: mode 0644")):
-        p = subprocess.run([sys.executable, "-m", module, "--instance", "59", *args], cwd=ROOT, capture_output=True,
-                           text=True, timeout=60, stdin=subprocess.DEVNULL)
+        p = subprocess.run([sys.executable, "-m", module, "--instance", "59", *args,
+                            "--gcs-target", f"127.0.0.1:{free_port()}", "--api-target", f"127.0.0.1:{free_port()}"],
+                           cwd=ROOT, capture_output=True, text=True, timeout=60, stdin=subprocess.DEVNULL)
         lines = [l for l in p.stderr.splitlines() if l.strip()]
         assert p.returncode == 2 and len(lines) == 1 and needle in lines[0], p.stderr

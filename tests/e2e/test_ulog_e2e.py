@@ -1,6 +1,6 @@
 """End to end: ``python -m sitl --log-dir DIR`` writes one PX4 ULog per arming (issue 13 item 1-2, 7).
 
-One vehicle on instance 72 (loopback only: its GCS and API targets are free ports of this test, nothing
+One vehicle on instance 72 (reserved: ``tests.e2e.vehicle_procs.hold_instance``; loopback only: its GCS and API targets are free ports of this test, nothing
 goes to 14550) flies two takeoff/land cycles driven by pymavlink on the API link.  Then DIR holds
 ``log/YYYY-MM-DD/HH_MM_SS.ulg`` twice, pyulog reads each with PX4's topics, pyulog's ``ulog_info`` and
 ``ulog2csv`` run on them, and there is one tlog per link.
@@ -19,6 +19,8 @@ import time
 import pytest
 from pymavlink import mavutil
 from pyulog import ULog
+
+from tests.e2e.vehicle_procs import hold_instance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 INSTANCE = 72
@@ -50,8 +52,8 @@ def _ports_free() -> bool:
 
 @pytest.fixture
 def vehicle(tmp_path):
-    if not _ports_free():
-        pytest.skip(f"instance {INSTANCE}'s ports are taken")
+    if not hold_instance(INSTANCE) or not _ports_free():
+        pytest.skip(f"instance {INSTANCE} is held by another test process or its ports are taken")
     gcs_port, api_port = _free_port(), _free_port()
     log = open(tmp_path / "sitl.log", "wb")
     cmd = [sys.executable, "-m", "sitl", "--instance", str(INSTANCE), "--no-zenoh", "--speed", "2",
