@@ -1,7 +1,7 @@
 """Bad arguments and bad files: ``python -m sitl`` (and the ground scripts) print one error line, exit 2.
 
 No vehicle flies here: every case must fail during argument/file validation, before any port is opened
-(instance 59 is used in case one does not).
+(instance 59, free loopback GCS/API targets and ``--no-zenoh`` are used in case one does not).
 """
 from __future__ import annotations
 
@@ -11,6 +11,8 @@ import subprocess
 import sys
 
 import pytest
+
+from tests.e2e.vehicle_procs import free_port
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 pytestmark = pytest.mark.e2e
@@ -39,7 +41,9 @@ def good_world(**over) -> dict:
 
 
 def sitl(*args):
-    return run("sitl", "--instance", "59", "--quiet", "--duration", "1", *args)
+    # (loopback targets and no zenoh, in case a case gets past start-up: nothing may reach UDP 14550)
+    return run("sitl", "--instance", "59", "--quiet", "--duration", "1", "--no-zenoh",
+               "--gcs-target", f"127.0.0.1:{free_port()}", "--api-target", f"127.0.0.1:{free_port()}", *args)
 
 
 def test_home_out_of_range():

@@ -1,8 +1,9 @@
 """Port hygiene end to end (issue 12): a second vehicle on ports in use fails at once, and the GCS link
 sends where ``--gcs-target`` says.
 
-Each test starts its own ``python -m sitl --no-zenoh`` (instances 41 and 42; skipped if their ports are
-taken).  Loopback only: the GCS target is a socket this test bound.
+Each test starts its own ``python -m sitl --no-zenoh`` (instances 41 and 42, reserved with
+``tests.e2e.vehicle_procs.hold_instance``; skipped if held elsewhere or their ports are taken).  Loopback only:
+the GCS target is a socket this test bound or a free loopback port (never UDP 14550).
 """
 from __future__ import annotations
 
@@ -16,6 +17,8 @@ import time
 
 import pytest
 from pymavlink.dialects.v20 import common as M
+
+from tests.e2e.vehicle_procs import free_port, hold_instance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 pytestmark = pytest.mark.e2e
@@ -31,8 +34,8 @@ def _udp_free(port: int) -> bool:
 
 
 def _need_instance(n: int) -> None:
-    if not all(_udp_free(p) for p in (14540 + n, 14580 + n, 18570 + n)):
-        pytest.skip(f"instance {n}: its UDP ports are taken")
+    if not hold_instance(n) or not all(_udp_free(p) for p in (14540 + n, 14580 + n, 18570 + n)):
+        pytest.skip(f"instance {n}: held by another test process or its UDP ports are taken")
 
 
 @contextlib.contextmanager
@@ -61,14 +64,20 @@ def _wait_bound(port: int, proc, timeout_s: float, log_path: str) -> None:
         time.sleep(0.1)
 
 
+def _targets() -> tuple[str, ...]:
+    """``--gcs-target``/``--api-target`` on free loopback ports (never UDP 14550)."""
+    return ("--gcs-target", f"127.0.0.1:{free_port()}", "--api-target", f"127.0.0.1:{free_port()}")
+
+
 def test_second_vehicle_on_the_same_instance_fails_at_once(tmp_path):
     n = 41
     _need_instance(n)
     log = str(tmp_path / "first.log")
-    with vehicle("--instance", str(n), log_path=log) as first:
+    with vehicle("--instance", str(n), *_targets(), log_path=log) as first:
         _wait_bound(18570 + n, first, 60.0, log)
         t0 = time.monotonic()
-        second = subprocess.run([sys.executable, "-m", "sitl", "--no-zenoh", "--quiet", "--instance", str(n)],
+        second = subprocess.run([sys.executable, "-m", "sitl", "--no-zenoh", "--quiet", "--instance", str(n),
+                                 *_targets()],
                                 cwd=ROOT, capture_output=True, text=True, timeout=30, stdin=subprocess.DEVNULL)
         elapsed = time.monotonic() - t0
         assert first.poll() is None, "the first vehicle must keep running"
@@ -87,8 +96,8 @@ def test_gcs_link_sends_to_the_configured_target(tmp_path):
         gcs.settimeout(0.5)
         port = gcs.getsockname()[1]
         log = str(tmp_path / "vehicle.log")
-        with vehicle("--instance", str(n), "--gcs-target", f"127.0.0.1:{port}", log_path=log,
-                     quiet=False) as p:
+        with vehicle("--instance", str(n), "--gcs-target", f"127.0.0.1:{port}", "--api-target",
+                     f"127.0.0.1:{free_port()}", log_path=log, quiet=False) as p:
             mav = M.MAVLink(None)
             heartbeats = []
             end = time.monotonic() + 60.0
