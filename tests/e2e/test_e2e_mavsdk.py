@@ -2,7 +2,8 @@
 
 Instances: 20 + crc32(test name) % 30 + 5 * xdist worker number, moved on to the next free instance in
 11..60 if one of its UDP ports is taken (instance 0 is the acceptance suite's; 10 would make MAVSDK bind
-14550, QGroundControl's port).  Speed: E2E_SPEED (default 5).
+14550, QGroundControl's port).  Each vehicle's API target (MAVSDK) and GCS target are free loopback ports (never
+UDP 14550).  Speed: E2E_SPEED (default 5).
 """
 from __future__ import annotations
 
@@ -73,10 +74,14 @@ def pick_instance(name: str) -> int:
 class Sitl:
     def __init__(self, instance: int, log_path: str, *extra: str):
         self.instance = instance
-        self.url = gc.url_for_instance(instance)
+        api = _free_udp_port()
+        self.url = f"udpin://127.0.0.1:{api}"
         self.log_path = log_path
+        targets = ["--api-target", f"127.0.0.1:{api}"]
+        if "--gcs-target" not in extra:
+            targets += ["--gcs-target", f"127.0.0.1:{_free_udp_port()}"]       # (never UDP 14550)
         cmd = [sys.executable, "-m", "sitl", "--speed", f"{SPEED:g}", "--quiet", "--no-zenoh", "--instance", str(instance),
-               *extra]
+               *targets, *extra]
         with open(log_path, "wb") as log:
             self.proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log,
                                          stderr=subprocess.STDOUT, start_new_session=True)
@@ -278,7 +283,7 @@ def test_fly_planned_mission_demo_world(sitl, tmp_path):
 
 def test_takeoff_and_land_script_exit_status(sitl):
     s = sitl()
-    p = subprocess.run([sys.executable, "-m", "gcs_scripts.takeoff_and_land", "--instance", str(s.instance),
+    p = subprocess.run([sys.executable, "-m", "gcs_scripts.takeoff_and_land", "--url", s.url,
                         "--alt", "4", "--hold", "0.5"], cwd=ROOT, capture_output=True, text=True,
                        timeout=wall(120), stdin=subprocess.DEVNULL)
     assert p.returncode == 0, p.stdout + p.stderr

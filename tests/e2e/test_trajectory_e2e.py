@@ -7,7 +7,7 @@
   within 1 m for 10 s; a new goto_location from HOLD reaches its target within 1 m.
 
 Ground truth is HIL_STATE_QUATERNION, asked for with SET_MESSAGE_INTERVAL by a pymavlink listener on the GCS
-link.  Instance E2E_TRAJ_INSTANCE (default 100) for both, one after the other; speed E2E_SPEED (default 10).
+link.  Instance E2E_TRAJ_INSTANCE (default: one of 100..109, reserved) for both, one after the other; speed E2E_SPEED (default 10).
 """
 from __future__ import annotations
 
@@ -29,6 +29,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as M
 
 from gcs_scripts import common as gc
+from tests.e2e.vehicle_procs import reserve_instance
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SPEED = float(os.environ.get("E2E_SPEED", "10"))
@@ -136,8 +137,20 @@ async def _with_vehicle(api: int, truth: Truth, body):
         return result
 
 
+_HELD: list[int] = []
+
+
 def _instance() -> int:
-    return int(os.environ.get("E2E_TRAJ_INSTANCE", "100"))     # the two flights run one after the other
+    """E2E_TRAJ_INSTANCE, else one of 100..109 reserved for this process (the two flights run one after the other
+    on it; the motor-failure tests reserve from the same range)."""
+    if os.environ.get("E2E_TRAJ_INSTANCE"):
+        return int(os.environ["E2E_TRAJ_INSTANCE"])
+    if not _HELD:
+        k = reserve_instance(100, 109)
+        if k is None:
+            pytest.skip("no free instance in 100..109")
+        _HELD.append(k)
+    return _HELD[0]
 
 
 def test_mavsdk_mission_collinear_waypoints_hold_cruise(tmp_path):

@@ -118,7 +118,8 @@ class Recorder:
 
 def start_sitl(instance: int, *extra: str, log=None):
     cmd = [sys.executable, "-m", "sitl", "--instance", str(instance), "--speed", f"{SPEED:g}", "--quiet",
-           "--gcs-target", f"127.0.0.1:{free_port()}", *extra]             # (never UDP 14550)
+           "--gcs-target", f"127.0.0.1:{free_port()}",                      # (never UDP 14550)
+           "--api-target", f"127.0.0.1:{free_port()}", *extra]
     return subprocess.Popen(cmd, cwd=ROOT, stdout=log or subprocess.DEVNULL, stderr=log or subprocess.STDOUT)
 
 
@@ -357,7 +358,8 @@ def test_fleet_of_two_distinct_spawns_on_the_bus():
     if not (_tcp_free(7447 + n + 1) and claim_instance(n + 1)):          # (claim: its UDP ports are free too)
         pytest.skip("instance N+1 busy")
     p = subprocess.Popen([sys.executable, "-m", "sitl", "--count", "2", "--instance", str(n), "--speed", "5",
-                          "--quiet", "--duration", "30", "--gcs-target", f"127.0.0.1:{free_port()}"],
+                          "--quiet", "--duration", "30", "--gcs-target", f"127.0.0.1:{free_port()}",
+                          "--api-target", f"127.0.0.1:{free_port()}"],        # (vehicle k: that port + k)
                          cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     session = None
     try:
