@@ -1,11 +1,14 @@
 """End to end: data-link loss through unmodified MAVSDK 4.1 and a pymavlink ground station, then a reboot.
 
-MAVSDK (API link) sets NAV_DLL_ACT 2 (Return), takes off and flies 20 m north; then every ground station
+MAVSDK (API link) sets NAV_DLL_ACT 2 (Return), takes off and flies 20 m north, while a QGC-like pymavlink
+ground station on ``--gcs-target`` sends its 1 Hz HEARTBEAT (from a thread); then every ground station
 goes silent (MAVSDK closed, the pymavlink GCS on ``--gcs-target`` stops its HEARTBEAT).  Judged on ground
 truth (HIL_STATE_QUATERNION, asked for with SET_MESSAGE_INTERVAL): the vehicle returns, lands at home and
 disarms; when the GCS heartbeat resumes it arms again within 1 s of vehicle time (real PX4 in this
 simulator: 0.6 s).  Then MAV_CMD_PREFLIGHT_REBOOT_SHUTDOWN p1=1 is ACCEPTED, heartbeats continue and the
-parameters are kept.  Instance: E2E_FAILSAFE_INSTANCE or the first free one of 96..100; speed E2E_SPEED (default 5).
+parameters are kept.  A failure prints the ground station's record (mode/armed changes, STATUSTEXTs, truth
+altitude once per vehicle second) and the vehicle's log.  Instance: E2E_FAILSAFE_INSTANCE or the first free
+one of 96..100 (reserved across processes); speed E2E_SPEED (default 5).
 """
 from __future__ import annotations
 
@@ -13,6 +16,7 @@ import asyncio
 import math
 import os
 import struct
+import threading
 import time
 
 import pytest
@@ -65,6 +69,9 @@ class Gcs:
         self._next_hb = 0.0
         self.truth = self.last_hb = self.ack = None
         self.t_boot_s = 0.0
+        self.events = []
+        self._alt_us = 0
+        self._hb_key = None
 
     def send(self, msg) -> None:
         self.c.mav.srcSystem, self.c.mav.srcComponent = 255, 190
@@ -76,13 +83,24 @@ class Gcs:
             if self.heartbeat and time.monotonic() >= self._next_hb:
                 self.send(M.MAVLink_heartbeat_message(M.MAV_TYPE_GCS, M.MAV_AUTOPILOT_INVALID, 0, 0, 0, 3))
                 self._next_hb = time.monotonic() + 1.0
-            m = self.c.recv_match(blocking=True, timeout=0.02)
-            if m is None or m.get_srcSystem() == 255:
-                continue
+            self._recv(0.02)
+
+    def _recv(self, timeout_s: float) -> None:
+        m = self.c.recv_match(blocking=True, timeout=timeout_s)
+        if m is not None and m.get_srcSystem() != 255:
             t = m.get_type()
             if t == "HIL_STATE_QUATERNION":
+                if m.time_usec - self._alt_us >= 1_000_000:          # the truth altitude once per vehicle s
+                    self._alt_us = m.time_usec
+                    self.events.append((time.monotonic(), self.t_boot_s, "alt", round(m.alt / 1000.0, 2)))
                 self.truth = m
+            elif t == "STATUSTEXT":
+                self.events.append((time.monotonic(), self.t_boot_s, "text", m.text))
             elif t == "HEARTBEAT" and m.get_srcComponent() == 1:
+                key = (m.custom_mode, m.base_mode & M.MAV_MODE_FLAG_SAFETY_ARMED, m.system_status)
+                if self.last_hb is None or key != self._hb_key:
+                    self._hb_key = key
+                    self.events.append((time.monotonic(), self.t_boot_s, "hb", key))
                 self.last_hb = (time.monotonic(), m)
             elif t == "COMMAND_ACK":
                 self.ack = m
@@ -123,10 +141,24 @@ def test_link_loss_return_rearm_and_reboot(tmp_path):
     api, gport = free_port(), free_port()
     gcs = Gcs(gport, 18570 + n)
     try:
-        with running_sitl(n, SPEED, api, gport, log_path=tmp_path / "sitl.log"):
-            _fly(gcs, api, n)
+        with running_sitl(n, SPEED, api, gport, log_path=tmp_path / "sitl.log", quiet=False):
+            try:
+                _fly(gcs, api, n)
+            except BaseException:
+                _print_record(gcs, tmp_path / "sitl.log")
+                raise
     finally:
         gcs.c.close()
+
+
+def _print_record(gcs: Gcs, log_path) -> None:
+    """On a failure: the ground station's record (wall s, vehicle s, what) and the vehicle's log (stdout)."""
+    gcs.pump(1.0)
+    t0 = gcs.events[0][0] if gcs.events else 0.0
+    print("ground station record (wall s, vehicle s, kind, value; hb = custom_mode, armed, system_status):")
+    rec = [(round(w - t0, 2), round(tb, 1), k, v) for w, tb, k, v in gcs.events]
+    print(rec if len(rec) <= 120 else rec[:60] + ["..."] + rec[-60:])
+    print("vehicle log:\n" + "\n".join(log_path.read_text(errors="replace").splitlines()[:60]))
 
 
 def _fly(gcs: Gcs, api: int, n: int) -> None:
@@ -136,7 +168,18 @@ def _fly(gcs: Gcs, api: int, n: int) -> None:
         gcs.pump(0.2)
     assert gcs.last_hb is not None, "no heartbeat on the GCS link"
     assert gcs.command(M.MAV_CMD_SET_MESSAGE_INTERVAL, 115, 100_000) == M.MAV_RESULT_ACCEPTED
-    home_lat, home_lon, home_alt = asyncio.run(_mavsdk_takeoff(api))
+    # The ground station stays on the air while MAVSDK flies (heartbeat at 1 Hz, receiving): until "every ground
+    # station goes silent" below, two GCS heartbeat sources keep the data link, as QGC + MAVSDK would.  (With
+    # MAVSDK's 1 Hz heartbeat alone, one heartbeat 0.2 s late on a loaded machine is a real loss at --speed 5:
+    # COM_DL_LOSS_T 5 s of vehicle time is 1 s of wall time, and the wall-time floor is 1.2 s.)
+    stop = threading.Event()
+    beating = threading.Thread(target=lambda: [gcs.pump(0.05) for _ in iter(stop.is_set, True)], daemon=True)
+    beating.start()
+    try:
+        home_lat, home_lon, home_alt = asyncio.run(_mavsdk_takeoff(api))
+    finally:
+        stop.set()
+        beating.join()
     gcs.pump(0.5)
     assert gcs.truth is not None and _dist_m(home_lat, home_lon, gcs.truth.lat / 1e7, gcs.truth.lon / 1e7) > 15
     # When every ground station goes silent (MAVSDK closed, the GCS stops its heartbeat)
