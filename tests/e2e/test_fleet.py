@@ -2,7 +2,7 @@
 
 Each vehicle has its own system id, MAVLink ports and zenoh prefix; the ground script plans and flies a
 mission per vehicle concurrently over MAVSDK and writes one plot with all tracks.  Instances: three consecutive of
-40..47, reserved (``tests.e2e.vehicle_procs.reserve_instances``); loopback only, nothing to UDP 14550.
+43..47, reserved (``tests.e2e.vehicle_procs.reserve_instances``); loopback only, nothing to UDP 14550.
 """
 import os
 import signal
@@ -21,10 +21,10 @@ WORLD = os.path.join(ROOT, "sitl", "worlds", "demo_forest.json")
 
 
 def _base_instance() -> int:
-    """Instance N of vehicle 0: three consecutive instances of 40..47 reserved for this process."""
-    n = reserve_instances(40, 47, 3)
+    """Instance N of vehicle 0: three consecutive of 43..47 reserved for this process (test_ports has 41, 42)."""
+    n = reserve_instances(43, 47, 3)
     if n is None:
-        pytest.skip("no three free consecutive instances in 40..47")
+        pytest.skip("no three free consecutive instances in 43..47")
     return n
 
 
