@@ -80,8 +80,8 @@ class Sitl:
         targets = ["--api-target", f"127.0.0.1:{api}"]
         if "--gcs-target" not in extra:
             targets += ["--gcs-target", f"127.0.0.1:{_free_udp_port()}"]       # (never UDP 14550)
-        cmd = [sys.executable, "-m", "sitl", "--speed", f"{SPEED:g}", "--quiet", "--no-zenoh", "--instance", str(instance),
-               *targets, *extra]
+        cmd = [sys.executable, "-m", "sitl", "--speed", f"{SPEED:g}", "--quiet", "--no-zenoh", "--instance",
+               str(instance), *targets, *extra]
         with open(log_path, "wb") as log:
             self.proc = subprocess.Popen(cmd, cwd=ROOT, stdin=subprocess.DEVNULL, stdout=log,
                                          stderr=subprocess.STDOUT, start_new_session=True)

@@ -4,7 +4,8 @@
 ``python -m autopilot.shell.localizer`` as a child process, which subscribes the vehicle's sensor topics on the
 zenoh bus and publishes its estimate on ``hexa/<sysid>/localizer/fmu/out/...``; the vehicle's flight stack
 flies on that estimate (ExternalEstimator: propagated to the current tick with the IMU).  MAVSDK on
-the vehicle's ``--api-target`` (a free loopback port) takes off to 5 m, checks a 5 sim-s hold within 0.5 m (MAVSDK's altitude,
+the vehicle's ``--api-target`` (a free loopback port) takes off to 5 m, checks a 5 sim-s hold within 0.5 m
+(MAVSDK's altitude,
 i.e. the estimate, and -- through a zenoh session on the vehicle's endpoint -- the ground truth), lands
 and waits for the auto-disarm; SIGINT to the process group then stops the vehicle and the localizer,
 exit status 0.  The estimate's age (sim time) is read from the vehicle's closing log line.

@@ -1,10 +1,10 @@
 """Fuzzing both links of ``python -m sitl`` at 10**4 datagrams (issue 12 item 4; the bench runs 10**6).
 
-The code is the bench's (``bench/fuzz_mavlink.py``): instances 62 (signing off) and 63 (signing required on
-both links; reserved with ``tests.e2e.vehicle_procs.claim_instance``), loopback targets bound by the bench, ``--no-zenoh``.  Each run: 0 handler exceptions, the
-process stays up and stops cleanly, heartbeats on both target ports never pause more than 1.5 s; with
-signing required, the signed ground station reads the same parameters, mission, fence, rally, arming and
-mode before and after.
+The code is the bench's (``bench/fuzz_mavlink.py``): instances 62 (signing off) and 63 (signing required on both
+links; reserved with ``tests.e2e.vehicle_procs.claim_instance``), loopback targets bound by the bench,
+``--no-zenoh``. Each run: 0 handler exceptions, the process stays up and stops cleanly, heartbeats on both target
+ports never pause more than 1.5 s; with signing required, the signed ground station reads the same parameters,
+mission, fence, rally, arming and mode before and after.
 """
 from __future__ import annotations
 

@@ -1,7 +1,8 @@
 """End to end: ``python -m sitl --signing api=required`` against pymavlink ground stations (issue 12).
 
 One vehicle on instance 37 (reserved: ``tests.e2e.vehicle_procs.hold_instance``; API link: the vehicle binds 14617
-and sends to ``--api-target 127.0.0.1:14577``; GCS link to a free loopback port); nothing is sent to 14550.  A pymavlink connection signing with ``setup_signing(sha256(X))`` (MAVProxy's ``signing setup X``)
+and sends to ``--api-target 127.0.0.1:14577``; GCS link to a free loopback port); nothing is sent to 14550.
+A pymavlink connection signing with ``setup_signing(sha256(X))`` (MAVProxy's ``signing setup X``)
 arms and takes off; an unsigned connection's arm is refused (no ACK, still disarmed).
 """
 from __future__ import annotations

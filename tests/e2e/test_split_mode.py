@@ -1,7 +1,8 @@
 """Split mode: ``python -m sitl --sim-only`` (PX4 simulator MAVLink API, TCP 4560+N) + ``python -m autopilot``.
 
 * ``test_split_takeoff_hold_land``: the ``python -m sitl.split`` launcher at ``--speed 5``, flown with
-  MAVSDK on the flight stack's ``--api-target`` (a free loopback port): take off to 5 m, hold (within 0.5 m) for 10 sim-s, land,
+  MAVSDK on the flight stack's ``--api-target`` (a free loopback port): take off to 5 m, hold (within 0.5 m)
+  for 10 sim-s, land,
   auto-disarm; then SIGINT to the process group stops both processes with exit status 0.
 * ``test_lockstep_clock_waits_for_actuators``: a raw TCP client against ``--sim-only``: before its first
   answer the simulator freewheels; once it answers (lockstep flag) every HIL_SENSOR advances the clock

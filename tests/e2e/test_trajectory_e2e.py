@@ -7,7 +7,8 @@
   within 1 m for 10 s; a new goto_location from HOLD reaches its target within 1 m.
 
 Ground truth is HIL_STATE_QUATERNION, asked for with SET_MESSAGE_INTERVAL by a pymavlink listener on the GCS
-link.  Instance E2E_TRAJ_INSTANCE (default: one of 100..109, reserved) for both, one after the other; speed E2E_SPEED (default 10).
+link.  Instance E2E_TRAJ_INSTANCE (default: one of 100..109, reserved) for both, one after the other; speed
+E2E_SPEED (default 10).
 """
 from __future__ import annotations
 

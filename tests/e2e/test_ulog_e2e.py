@@ -1,9 +1,9 @@
 """End to end: ``python -m sitl --log-dir DIR`` writes one PX4 ULog per arming (issue 13 item 1-2, 7).
 
-One vehicle on instance 72 (reserved: ``tests.e2e.vehicle_procs.hold_instance``; loopback only: its GCS and API targets are free ports of this test, nothing
-goes to 14550) flies two takeoff/land cycles driven by pymavlink on the API link.  Then DIR holds
-``log/YYYY-MM-DD/HH_MM_SS.ulg`` twice, pyulog reads each with PX4's topics, pyulog's ``ulog_info`` and
-``ulog2csv`` run on them, and there is one tlog per link.
+One vehicle on instance 72 (reserved: ``tests.e2e.vehicle_procs.hold_instance``; loopback only: its GCS and API
+targets are free ports of this test, nothing goes to 14550) flies two takeoff/land cycles driven by pymavlink on the
+API link. Then DIR holds ``log/YYYY-MM-DD/HH_MM_SS.ulg`` twice, pyulog reads each with PX4's topics, pyulog's
+``ulog_info`` and ``ulog2csv`` run on them, and there is one tlog per link.
 """
 from __future__ import annotations
 
