@@ -144,6 +144,8 @@ def fly(tree: str, sim_s: float, instance: int, wall_limit_s: float = 600.0) -> 
             if typ == "COMMAND_ACK" and m.result == 0:
                 if m.command == 400:
                     armed = True
+                    next_cmd = now          # the takeoff at once: at RTF 50, 0.3 s of wall time is 15 s of
+                    #                         vehicle time, past COM_DISARM_PRFLT (10 s): it would disarm first
                 elif m.command == 22 and not took_off:
                     took_off, t_first = True, now
                     n_msgs = 0
@@ -168,6 +170,9 @@ def fly(tree: str, sim_s: float, instance: int, wall_limit_s: float = 600.0) -> 
         proc.wait(timeout=30)
         gcs.close()
         api_sock.close()
+    if max_alt < 0.5 * ALT_M:                    # on the ground the loop is cheaper: not a flight's figure
+        print(f"  {tree}: the vehicle did not climb (max {max_alt:.1f} m): no figure", flush=True)
+        samples_ms = []
     if len(samples_ms) < 10:
         return {"rtf": float("nan"), "sim_per_cpu": float("nan"), "wall_s": 0.0, "sim_window_s": 0.0,
                 "msgs_per_s": 0.0, "armed": armed, "took_off": took_off, "max_alt_m": max_alt, "hops": hops}
