@@ -61,6 +61,8 @@ class AppConfig:
 
 
 class VehicleApp:
+    _serviced = False                # the links have been serviced once (see service: the kernels' preload)
+
     def __init__(self, cfg: AppConfig):
         self.cfg = cfg
         n = cfg.instance
@@ -145,7 +147,12 @@ class VehicleApp:
 
     def service(self, wall: float) -> None:
         self.net.service(self.sim.t_us, wall)
-        if self.kernel_warm_up.pending:
+        kw = self.kernel_warm_up
+        if kw.preload_pending:                       # after the first service (its datagrams are out)
+            if self._serviced:
+                kw.preload()
+            self._serviced = True
+        if kw.pending:
             self.kernel_warm_up.poll()
             if self.kernel_warm_up.switched:
                 self.log(f"{', '.join(self.kernel_warm_up.families)} kernels compiled (numba cache written): switched to them")

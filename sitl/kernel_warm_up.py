@@ -69,6 +69,10 @@ class EkfKernelWarmUp:
         self.switched = False
         self.families: tuple = ()
         cold = cold_families(estimator)
+        from autopilot.control import inner_kernel
+        # warm cache: the control kernels would load from disk at their first call, i.e. at arming (~0.1 s each,
+        # a stall of the loop at takeoff); :meth:`preload` loads them at the shell's second service instead
+        self.preload_pending = "control" not in cold and inner_kernel.compiled_default()
         if not cold:
             return
         root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
@@ -86,6 +90,21 @@ class EkfKernelWarmUp:
         if "control" in cold:
             from autopilot.control import inner_kernel
             inner_kernel.set_compiled_default(False)   # the stack's controllers follow at their next step
+
+    def preload(self) -> None:
+        """Load the control kernels from numba's warm disk cache now (once; on the ground, before any arming).
+
+        Their first calls would otherwise load them inside the flight loop at arming.  Without numba, or on a
+        cold cache (the child compiles them), nothing is loaded here.
+        """
+        if not self.preload_pending:
+            return
+        self.preload_pending = False
+        try:
+            from autopilot.control import inner_step
+            inner_step.warm_up()
+        except Exception:                            # (numba missing or broken: the first calls decide)
+            pass
 
     @property
     def pending(self) -> bool:

@@ -113,3 +113,23 @@ def test_cold_control_kernels_fly_python_until_the_child_has_compiled_them(tmp_p
         assert w.switched and inner_kernel.compiled_default() and not w.pending
     finally:
         inner_kernel.set_compiled_default(before)
+
+
+@needs_numba
+def test_a_warm_cache_loads_the_control_kernels_once_before_any_flight(monkeypatch):
+    # Given a warm control cache (the kernels are in numba's disk cache: this process wrote or read them)
+    monkeypatch.setattr(telemetry_vibration, "cache_warm", lambda: True)
+    inner_step.warm_up()
+    assert inner_step.cache_warm()
+    # When the shell's warm-up object is made / Then no child, one preload pending (the control kernels would
+    # otherwise load at their first call, at arming)
+    w = EkfKernelWarmUp(None)
+    assert not w.pending and w.preload_pending
+    calls = []
+    monkeypatch.setattr(inner_step, "warm_up", lambda: calls.append(1))
+    w.preload()
+    w.preload()
+    assert calls == [1] and not w.preload_pending
+    # Given the Python forms chosen (a shell on a cold cache, or SITL_NO_NUMBA) / Then nothing to preload
+    monkeypatch.setattr(inner_kernel, "compiled_default", lambda: False)
+    assert not EkfKernelWarmUp(None).preload_pending
