@@ -65,6 +65,7 @@ while time.monotonic() < t_end:
                 if m.get_type() == "COMMAND_ACK" and m.result == 0:
                     if m.command == 400:
                         armed = True
+                        next_cmd = 0.0   # takeoff at once (at RTF 40, 0.3 s wall is past COM_DISARM_PRFLT)
                     elif m.command == 22:
                         took_off = True
             m = c.recv_match(blocking=False)
