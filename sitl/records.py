@@ -13,6 +13,8 @@ from __future__ import annotations
 
 import dataclasses
 
+from autopilot.record_build import record_builder
+
 
 def builder(cls):
     """A fast positional constructor of a frozen, slotted dataclass (or the class itself, see the module).
@@ -29,24 +31,7 @@ def builder(cls):
         ``cls`` instance with those field values; ``cls`` itself when the shortcut does not apply.
     """
     try:
-        if not dataclasses.is_dataclass(cls) or "__slots__" not in cls.__dict__ or hasattr(cls, "__post_init__"):
-            return cls
-        fields = dataclasses.fields(cls)
-        names = tuple(f.name for f in fields)
-        if not all(f.init for f in fields) or tuple(cls.__slots__) != names or len(cls.__mro__) != 2:
-            return cls
-        twin = type(f"_{cls.__name__}Builder", (), {"__slots__": names})
-        args = ", ".join(f"v{i}" for i in range(len(names)))
-        body = "".join(f"    o.{n} = v{i}\n" for i, n in enumerate(names))
-        ns = {"_twin": twin, "_cls": cls}
-        exec(f"def build({args}):\n    o = _twin()\n{body}    o.__class__ = _cls\n    return o\n", ns)
-        build = ns["build"]
-        probe = tuple(object() for _ in names)
-        made = build(*probe)                    # the layouts must agree (TypeError otherwise)
-        if type(made) is not cls or any(getattr(made, n) is not v for n, v in zip(names, probe)):
-            return cls
-        build.__doc__ = f"``{cls.__name__}(*values)`` without the frozen dataclass's ``__init__`` (sitl.records)."
-        return build
+        return record_builder(cls)          # (the flight stack's records use the same construction)
     except (TypeError, AttributeError):
         return cls
 

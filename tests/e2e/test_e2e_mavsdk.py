@@ -32,7 +32,7 @@ from gcs_scripts import common as gc
 from gcs_scripts import fly_planned_mission as fpm
 from gcs_scripts.planning.mission import enu_to_lla, lla_to_enu
 from sitl.world import load_world
-from tests.e2e.vehicle_procs import claim_instance
+from tests.e2e.vehicle_procs import claim_instance, udp_free
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 DEMO_WORLD = os.environ.get("E2E_DEMO_WORLD") or os.path.join(ROOT, "sitl", "worlds", "demo_forest.json")
@@ -49,13 +49,7 @@ def wall(sim_s: float) -> float:
 
 # ------------------------------------------------------------------------------------------ the SITL
 def _ports_free(k: int) -> bool:
-    for port in (14540 + k, 14580 + k, 18570 + k):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", port))
-            except OSError:
-                return False
-    return True
+    return udp_free(14540 + k, 14580 + k, 18570 + k)
 
 
 def pick_instance(name: str) -> int:

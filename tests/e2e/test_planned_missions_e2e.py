@@ -13,7 +13,6 @@ import contextlib
 import json
 import os
 import signal
-import socket
 import subprocess
 import sys
 
@@ -23,6 +22,7 @@ from gcs_scripts import common as gc
 from gcs_scripts import fly_planned_mission as fpm
 from gcs_scripts.planning.corridor import VEHICLE_RADIUS_M
 from sitl.world import load_world
+from tests.e2e.vehicle_procs import udp_free
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCEN = "/work/shared/bench/planning/scenarios"
@@ -33,13 +33,7 @@ pytestmark = pytest.mark.e2e
 gc.quiet_mavsdk_log()
 
 
-def _free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
+_free = udp_free
 
 
 def _instance() -> int:

@@ -18,19 +18,13 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as M
 
-from tests.e2e.vehicle_procs import free_port, hold_instance
+from tests.e2e.vehicle_procs import free_port, hold_instance, udp_free
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 pytestmark = pytest.mark.e2e
 
 
-def _udp_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
-    return True
+_udp_free = udp_free
 
 
 def _need_instance(n: int) -> None:

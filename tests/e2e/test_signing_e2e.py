@@ -11,7 +11,6 @@ import contextlib
 import hashlib
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -19,7 +18,7 @@ import time
 import pytest
 from pymavlink import mavutil
 
-from tests.e2e.vehicle_procs import free_port, hold_instance
+from tests.e2e.vehicle_procs import free_port, hold_instance, udp_free
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 INSTANCE = 37
@@ -46,13 +45,7 @@ def mavlink2():
 
 
 def _ports_free() -> bool:
-    for port in (API_REMOTE, API_BIND, 18570 + INSTANCE):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", port))
-            except OSError:
-                return False
-    return True
+    return udp_free(API_REMOTE, API_BIND, 18570 + INSTANCE)
 
 
 @pytest.fixture

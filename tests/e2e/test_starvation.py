@@ -29,7 +29,6 @@ import json
 import math
 import os
 import signal
-import socket
 import subprocess
 import sys
 import time
@@ -48,7 +47,7 @@ from mavsdk.plugins.mavlink_direct import MavlinkDirect  # noqa: E402
 
 from autopilot.frames import lla_to_ned, ned_to_lla  # noqa: E402
 from gcs_scripts import common as gc  # noqa: E402
-from tests.e2e.vehicle_procs import claim_instance, free_port  # noqa: E402
+from tests.e2e.vehicle_procs import claim_instance, free_port, udp_free  # noqa: E402
 
 pytestmark = pytest.mark.e2e
 
@@ -66,13 +65,7 @@ HOG = "while 1: pass"
 
 
 def _ports_free(k: int) -> bool:
-    for port in (14540 + k, 14580 + k, 18570 + k):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", port))
-            except OSError:
-                return False
-    return True
+    return udp_free(14540 + k, 14580 + k, 18570 + k)
 
 
 def pick_instance(first: int) -> int:

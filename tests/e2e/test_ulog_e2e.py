@@ -20,7 +20,7 @@ import pytest
 from pymavlink import mavutil
 from pyulog import ULog
 
-from tests.e2e.vehicle_procs import hold_instance
+from tests.e2e.vehicle_procs import hold_instance, udp_free
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 INSTANCE = 72
@@ -41,13 +41,7 @@ def _free_port() -> int:
 
 
 def _ports_free() -> bool:
-    for port in (14580 + INSTANCE, 18570 + INSTANCE):
-        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-            try:
-                s.bind(("127.0.0.1", port))
-            except OSError:
-                return False
-    return True
+    return udp_free(14580 + INSTANCE, 18570 + INSTANCE)
 
 
 @pytest.fixture

@@ -33,13 +33,18 @@ LOCK_DIR = os.path.join(tempfile.gettempdir(), "sitl-e2e-instances")
 _HELD: dict = {}
 
 
-def _udp_free(port: int) -> bool:
-    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
-        try:
-            s.bind(("127.0.0.1", port))
-        except OSError:
-            return False
+def udp_free(*ports: int) -> bool:
+    """True when every UDP port in ``ports`` can be bound on 127.0.0.1 now (a probe: see :func:`claim_instance`)."""
+    for port in ports:
+        with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as s:
+            try:
+                s.bind(("127.0.0.1", port))
+            except OSError:
+                return False
     return True
+
+
+_udp_free = udp_free
 
 
 def claim_instance(k: int) -> bool:
