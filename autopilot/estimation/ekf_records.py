@@ -1,19 +1,24 @@
-"""Quick builders of the EKF's output records (the same objects as their constructors, about half the cost).
+"""Quick builders of the EKF's output records (the same objects as their constructors, a third to half the cost).
 
 :class:`~autopilot.messages.VehicleState`, :class:`~autopilot.messages.EstimatorStatus` and
 :class:`~autopilot.messages.EkfInnovations` are frozen slotted dataclasses: their generated ``__init__`` stores
 each field with ``object.__setattr__(self, name, value)`` (a global lookup, an attribute lookup and a call with the
 name per field), about 150 ns a field.  The estimator builds a state and a status on every control tick (250 Hz),
-so here each record is made by ``object.__new__`` and the slots' own descriptors (``member_descriptor.__set__``,
-bound once): the same class, the same field values, equal (``==``) and of equal hash to the constructor's record
-(``tests/unit/test_ekf_records.py``).  Nothing is validated (the dataclasses validate nothing either); no
+so these two are :func:`autopilot.record_build.record_builder` functions (plain attribute stores into a twin of the
+same slots, then ``__class__`` assignment: 0.66 us for the 18-field status against 2.0 us by the slots'
+descriptors, 0.46 against 0.86 us for the state); the rarer :class:`EkfInnovations` replace (fusion ticks) is made by
+``object.__new__`` and the slots' own descriptors (``member_descriptor.__set__``, bound once).  Each gives the same
+class, the same field values, equal (``==``) and of equal hash to the constructor's record
+(``tests/unit/test_ekf_fast.py``).  Nothing is validated (the dataclasses validate nothing either); no
 ``__post_init__`` is skipped (they have none, checked at import).
 """
 from __future__ import annotations
 
 import dataclasses
+import inspect
 
 from autopilot.messages import EkfInnovations, EstimatorStatus, VehicleState
+from autopilot.record_build import record_builder
 
 
 def _slot_setters(cls) -> tuple:
@@ -24,9 +29,20 @@ def _slot_setters(cls) -> tuple:
     return tuple(cls.__dict__[n].__set__ for n in names)
 
 
+def _documented(build, spec):
+    """``build`` (a :func:`~autopilot.record_build.record_builder` function, parameters ``v0, v1, ...``) with the
+    name, docstring and signature of ``spec``, the documented signature it stands for (same arity, same order)."""
+    sig = inspect.signature(spec)
+    if len(sig.parameters) != len(inspect.signature(build).parameters):
+        raise TypeError(f"{spec.__name__}: not the record's arity")
+    build.__doc__ = spec.__doc__
+    build.__name__ = build.__qualname__ = spec.__name__
+    build.__signature__ = sig
+    return build
+
+
 def _vehicle_state_builder():
-    new, cls = object.__new__, VehicleState
-    s0, s1, s2, s3, s4, s5 = _slot_setters(cls)
+    build = record_builder(VehicleState)
 
     def vehicle_state(t_us, pos_ned_m, vel_ned_m_s, q_wxyz, rate_frd_rad_s, accel_ned_m_s2):
         """``VehicleState(t_us, pos_ned_m, vel_ned_m_s, q_wxyz, rate_frd_rad_s, accel_ned_m_s2)``, built quickly.
@@ -50,20 +66,11 @@ def _vehicle_state_builder():
         -------
         VehicleState
         """
-        o = new(cls)
-        s0(o, t_us)
-        s1(o, pos_ned_m)
-        s2(o, vel_ned_m_s)
-        s3(o, q_wxyz)
-        s4(o, rate_frd_rad_s)
-        s5(o, accel_ned_m_s2)
-        return o
-    return vehicle_state
+    return _documented(build, vehicle_state)
 
 
 def _status_builder():
-    new, cls = object.__new__, EstimatorStatus
-    (s0, s1, s2, s3, s4, s5, s6, s7, s8, s9, s10, s11, s12, s13, s14, s15, s16, s17) = _slot_setters(cls)
+    build = record_builder(EstimatorStatus)
 
     def estimator_status(t_us, flags, vel_ratio, pos_horiz_ratio, pos_vert_ratio, mag_ratio, pos_horiz_accuracy_m,
                          pos_vert_accuracy_m, attitude_valid, local_position_valid, global_position_valid, converged,
@@ -95,27 +102,7 @@ def _status_builder():
         -------
         EstimatorStatus
         """
-        o = new(cls)
-        s0(o, t_us)
-        s1(o, flags)
-        s2(o, vel_ratio)
-        s3(o, pos_horiz_ratio)
-        s4(o, pos_vert_ratio)
-        s5(o, mag_ratio)
-        s6(o, pos_horiz_accuracy_m)
-        s7(o, pos_vert_accuracy_m)
-        s8(o, attitude_valid)
-        s9(o, local_position_valid)
-        s10(o, global_position_valid)
-        s11(o, converged)
-        s12(o, diverged)
-        s13(o, gps_rejected_count)
-        s14(o, bad_samples)
-        s15(o, innovations)
-        s16(o, gps_check_fail_flags)
-        s17(o, gps_drift_m_s)
-        return o
-    return estimator_status
+    return _documented(build, estimator_status)
 
 
 def _innovations_updater():
