@@ -84,27 +84,25 @@ class StatusMixin:
 
     # ------------------------------------------------------------------ outputs
     def _build_outputs(self) -> None:
-        """Rebuild :attr:`state` and :attr:`status` from the filter (lazily, after an update)."""
+        """Rebuild :attr:`state` and :attr:`status` from the filter (lazily, after an update).
+
+        The status is the EstimatorStatus at the filter's time: flags, ratios, accuracies, validity; it clears
+        ``diverged`` once the filter has been converged again for 1 s.  One straight function at 250 Hz (about 80
+        lines: the state record, then the validity, the ``ESTIMATOR_STATUS_FLAGS`` bits and the status record, the
+        former ``_build_status`` and ``_flags`` written in); the variances and their square roots are taken once
+        per ``P``.
+        """
         self._dirty = False
         t = self._t
-        x = self._x
         aligned = self._aligned
         if aligned:
+            x = self._x
             self._state = vehicle_state(t, (x[7], x[8], x[9]), (x[4], x[5], x[6]), (x[0], x[1], x[2], x[3]),
                                         self._rate, self._acc_ned)
         else:
             old = self._state
             self._state = vehicle_state(t, old.pos_ned_m, old.vel_ned_m_s, old.q_wxyz, old.rate_frd_rad_s,
                                         old.accel_ned_m_s2)
-        self._status = self._build_status(t, aligned)
-
-    def _build_status(self, t: int, aligned: bool) -> EstimatorStatus:
-        """The EstimatorStatus at ``t`` (us): flags, ratios, accuracies, validity; clears ``diverged``
-        once the filter has been converged again for 1 s.
-
-        One straight function at 250 Hz (about 70 lines: the validity, the ``ESTIMATOR_STATUS_FLAGS`` bits and the
-        record, the former ``_flags`` written in); the variances and their square roots are taken once per ``P``.
-        """
         P = self._kf.P
         if P is not self._pd_of:
             self._p_refresh(P)
@@ -160,7 +158,7 @@ class StatusMixin:
             diverged = self._diverged = False
         lp_valid = True if xy_valid and zvalid else False
         gnss = self._gnss
-        return estimator_status(
+        self._status = estimator_status(
             t, flags, self._r_vel, self._r_pos, self._r_hgt, self._r_mag, eph, epv,
             True if att_valid else False, lp_valid, lp_valid and self._origin is not None,
             True if converged else False, diverged, self.gps_rejected_count, self.bad_samples, self._innov,
