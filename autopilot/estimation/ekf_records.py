@@ -6,8 +6,8 @@ each field with ``object.__setattr__(self, name, value)`` (a global lookup, an a
 name per field), about 150 ns a field.  The estimator builds a state and a status on every control tick (250 Hz),
 so these two are :func:`autopilot.record_build.record_builder` functions (plain attribute stores into a twin of the
 same slots, then ``__class__`` assignment: 0.66 us for the 18-field status against 2.0 us by the slots'
-descriptors, 0.46 against 0.86 us for the state); the rarer :class:`EkfInnovations` replace (fusion ticks) is made by
-``object.__new__`` and the slots' own descriptors (``member_descriptor.__set__``, bound once).  Each gives the same
+descriptors, 0.46 against 0.86 us for the state); the rarer :class:`EkfInnovations` replace (fusion ticks) is one
+generated call of such a builder with each field taken from the changes or the old record.  Each gives the same
 class, the same field values, equal (``==``) and of equal hash to the constructor's record
 (``tests/unit/test_ekf_fast.py``).  Nothing is validated (the dataclasses validate nothing either); no
 ``__post_init__`` is skipped (they have none, checked at import).
@@ -19,14 +19,6 @@ import inspect
 
 from autopilot.messages import EkfInnovations, EstimatorStatus, VehicleState
 from autopilot.record_build import record_builder
-
-
-def _slot_setters(cls) -> tuple:
-    """The bound ``__set__`` of each slot of the frozen dataclass ``cls``, in field order."""
-    names = tuple(f.name for f in dataclasses.fields(cls))
-    if names != tuple(cls.__slots__) or hasattr(cls, "__post_init__"):
-        raise TypeError(f"{cls.__name__}: the slots are not the fields in order, or it has a __post_init__")
-    return tuple(cls.__dict__[n].__set__ for n in names)
 
 
 def _documented(build, spec):
@@ -106,9 +98,15 @@ def _status_builder():
 
 
 def _innovations_updater():
-    new, cls = object.__new__, EkfInnovations
+    cls = EkfInnovations
+    build = record_builder(cls)
     names = tuple(f.name for f in dataclasses.fields(cls))
-    pairs = tuple(zip(names, _slot_setters(cls)))
+    known = frozenset(names)
+    # build(g("f0", old.f0), g("f1", old.f1), ...): each field from ``changes`` when there, else from ``old``
+    args = ", ".join(f"g({n!r}, old.{n})" for n in names)
+    ns = {"_build": build}
+    exec(f"def fill(old, g):\n    return _build({args})\n", ns)
+    fill = ns["fill"]
 
     def innovations_replaced(old, changes):
         """``dataclasses.replace(old, **changes)`` for an :class:`EkfInnovations`, built quickly.
@@ -124,17 +122,9 @@ def _innovations_updater():
         -------
         EkfInnovations
         """
-        o = new(cls)
-        n = 0
-        for name, s in pairs:
-            if name in changes:
-                s(o, changes[name])
-                n += 1
-            else:
-                s(o, getattr(old, name))
-        if n != len(changes):
-            raise TypeError(f"not fields of EkfInnovations: {sorted(set(changes) - set(names))}")
-        return o
+        if not changes.keys() <= known:
+            raise TypeError(f"not fields of EkfInnovations: {sorted(set(changes) - known)}")
+        return fill(old, changes.get)
     return innovations_replaced
 
 

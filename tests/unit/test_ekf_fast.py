@@ -50,6 +50,20 @@ def test_records_are_the_constructors_records():
         innovations_replaced(EkfInnovations(), {"no_such_field": 1.0})
 
 
+def test_the_record_builders_show_the_records_signatures_and_pickle():
+    # Given the two per-tick builders (autopilot.record_build functions with generated v0, v1, ... parameters)
+    import inspect
+    import pickle
+    for build, cls in ((vehicle_state, VehicleState), (estimator_status, EstimatorStatus)):
+        # Then introspection shows the record's field names, in order, and the builder's name
+        assert list(inspect.signature(build).parameters) == [f.name for f in dataclasses.fields(cls)]
+        assert build.__name__ in ("vehicle_state", "estimator_status") and "Parameters" in build.__doc__
+    # And a built record pickles to an equal record of the same class
+    st = vehicle_state(5, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
+    back = pickle.loads(pickle.dumps(st))
+    assert type(back) is VehicleState and back == st
+
+
 def test_the_written_out_strapdown_is_strapdown_step():
     # Given an aligned filter in an arbitrary nominal state (covariance prediction not due)
     frames, _, _ = make_run(8.0, seed=5)
