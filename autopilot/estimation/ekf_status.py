@@ -26,6 +26,12 @@ FLAG_PRED_POS_HORIZ_REL = 256
 FLAG_PRED_POS_HORIZ_ABS = 512
 FLAG_GPS_GLITCH = 1024
 FLAG_ACCEL_ERROR = 2048
+# the aligned filter's flags by horizontal aiding (with / without the origin) or none (with / without height aiding)
+_F_HAID_XY = (FLAG_ATTITUDE | FLAG_VELOCITY_HORIZ | FLAG_VELOCITY_VERT | FLAG_POS_HORIZ_REL | FLAG_POS_HORIZ_ABS
+              | FLAG_PRED_POS_HORIZ_REL | FLAG_PRED_POS_HORIZ_ABS)
+_F_HAID = FLAG_ATTITUDE | FLAG_VELOCITY_HORIZ | FLAG_VELOCITY_VERT
+_F_NOAID_Z = FLAG_ATTITUDE | FLAG_VELOCITY_VERT | FLAG_CONST_POS_MODE
+_F_NOAID = FLAG_ATTITUDE | FLAG_CONST_POS_MODE
 
 
 class StatusMixin:
@@ -110,6 +116,7 @@ class StatusMixin:
         if self._innov_new:
             self._innov = innovations_replaced(self._innov, self._innov_new)
             self._innov_new.clear()
+        diverged = self._diverged
         if aligned:
             eph = self._pd_eph
             if eph is None:
@@ -117,43 +124,36 @@ class StatusMixin:
                 epv = self._pd_epv = math.sqrt(d[8])
             else:
                 epv = self._pd_epv
+            noaid = self._noaid_tout
+            lh = self._last_haid
+            hb = self._last_baro_fuse or -10 ** 15
+            hg = self._last_gps_hgt_fuse or -10 ** 15
+            zvalid = t - (hg if hg > hb else hb) <= noaid      # max(hb, hg)
+            # ESTIMATOR_STATUS_FLAGS (the glitch and accel-error bits below)
+            if lh is not None and t - lh <= noaid:          # horizontal aiding
+                xy_valid = self._origin is not None
+                flags = _F_HAID_XY if xy_valid else _F_HAID
+            else:
+                xy_valid = False
+                flags = _F_NOAID_Z if zvalid else _F_NOAID
+            if zvalid:
+                flags |= FLAG_POS_VERT_ABS
+            if not xy_valid and self._gps_ok_since is not None and t - self._gps_ok_since >= self._req_gps_h_us:
+                flags |= FLAG_PRED_POS_HORIZ_REL | FLAG_PRED_POS_HORIZ_ABS
+            att_valid = not (diverged and d[0] > 0.01)
+            converged = (xy_valid and zvalid and self._yaw_aligned
+                         and t - self._align_t >= 1_000_000
+                         and eph < self._req_eph and epv < self._req_epv
+                         and d[0] < 0.01 and d[1] < 0.01 and d[2] < 0.04)
         else:
             eph = epv = 1e3
-        noaid = self._noaid_tout
-        lh = self._last_haid
-        haid = aligned and lh is not None and t - lh <= noaid
-        hb = self._last_baro_fuse or -10 ** 15
-        hg = self._last_gps_hgt_fuse or -10 ** 15
-        zvalid = aligned and t - (hg if hg > hb else hb) <= noaid      # max(hb, hg)
-        xy_valid = haid and self._origin is not None
-        # ESTIMATOR_STATUS_FLAGS
-        flags = 0
-        if aligned:
-            flags |= FLAG_ATTITUDE
-        if haid:
-            flags |= FLAG_VELOCITY_HORIZ
-        if zvalid or haid:
-            flags |= FLAG_VELOCITY_VERT
-        if xy_valid:
-            flags |= FLAG_POS_HORIZ_REL | FLAG_POS_HORIZ_ABS
-        if zvalid:
-            flags |= FLAG_POS_VERT_ABS
-        if aligned and not haid:
-            flags |= FLAG_CONST_POS_MODE
-        if xy_valid or (aligned and self._gps_ok_since is not None
-                        and t - self._gps_ok_since >= self._req_gps_h_us):
-            flags |= FLAG_PRED_POS_HORIZ_REL | FLAG_PRED_POS_HORIZ_ABS
+            zvalid = xy_valid = att_valid = converged = False
+            flags = 0
         if self._glitch:
             flags |= FLAG_GPS_GLITCH
         ae = self._accel_err_t
         if ae is not None and t - ae < 1_000_000:
             flags |= FLAG_ACCEL_ERROR
-        diverged = self._diverged
-        att_valid = aligned and not (diverged and d[0] > 0.01)
-        converged = (aligned and xy_valid and zvalid and self._yaw_aligned
-                     and t - self._align_t >= 1_000_000
-                     and eph < self._req_eph and epv < self._req_epv
-                     and d[0] < 0.01 and d[1] < 0.01 and d[2] < 0.04)
         if converged and diverged and t - self._diverged_t >= 1_000_000:
             diverged = self._diverged = False
         lp_valid = True if xy_valid and zvalid else False

@@ -267,3 +267,49 @@ def test_the_gnss_gates_on_python_floats_are_the_numpy_gates():
         want_idx = ([3, 4, 5] if r_vel <= 1.0 else []) + ([6, 7] if r_pos <= 1.0 else []) + \
             ([8] if r_hgt <= 1.0 else [])
         assert idx == want_idx
+
+
+def _reference_validity(est):
+    """The status's flags and validity by the plain formula (before the aligned/aiding branches were folded)."""
+    from autopilot.estimation import ekf_status as S
+    t, aligned = est._t, est._aligned
+    d = est._kf.P.diagonal().tolist()
+    eph, epv = (math.sqrt(d[6] + d[7]), math.sqrt(d[8])) if aligned else (1e3, 1e3)
+    noaid, lh = est._noaid_tout, est._last_haid
+    haid = aligned and lh is not None and t - lh <= noaid
+    zvalid = aligned and t - max(est._last_baro_fuse or -10 ** 15, est._last_gps_hgt_fuse or -10 ** 15) <= noaid
+    xy_valid = haid and est._origin is not None
+    flags = ((S.FLAG_ATTITUDE if aligned else 0) | (S.FLAG_VELOCITY_HORIZ if haid else 0)
+             | (S.FLAG_VELOCITY_VERT if zvalid or haid else 0)
+             | (S.FLAG_POS_HORIZ_REL | S.FLAG_POS_HORIZ_ABS if xy_valid else 0)
+             | (S.FLAG_POS_VERT_ABS if zvalid else 0) | (S.FLAG_CONST_POS_MODE if aligned and not haid else 0)
+             | (S.FLAG_GPS_GLITCH if est._glitch else 0)
+             | (S.FLAG_ACCEL_ERROR if est._accel_err_t is not None and t - est._accel_err_t < 1_000_000 else 0))
+    if xy_valid or (aligned and est._gps_ok_since is not None and t - est._gps_ok_since >= est._req_gps_h_us):
+        flags |= S.FLAG_PRED_POS_HORIZ_REL | S.FLAG_PRED_POS_HORIZ_ABS
+    att = bool(aligned and not (est._diverged and d[0] > 0.01))
+    conv = bool(aligned and xy_valid and zvalid and est._yaw_aligned and t - est._align_t >= 1_000_000
+                and eph < est._req_eph and epv < est._req_epv and d[0] < 0.01 and d[1] < 0.01 and d[2] < 0.04)
+    lp = bool(xy_valid and zvalid)
+    return flags, att, lp, lp and est._origin is not None, conv, eph, epv
+
+
+@pytest.mark.parametrize("kw", [dict(glitch=(20.0, 24.0, 30.0), gps_off_from=30.0, inject_bad=True)])
+def test_the_folded_status_branches_give_the_plain_formula_every_tick(kw):
+    # Given a filter through alignment, a GNSS glitch, bad samples and a GNSS loss (every branch of the flags)
+    frames, _, _ = make_run(45.0, seed=3, **kw)
+    params = ParamStore(ekf_params.PARAMS)
+    params.set("EKF2_DECL_TYPE", 0)
+    params.set("EKF2_MAG_DECL", 3.0)
+    est = EkfEstimator(params)
+    seen = set()
+    for f in frames:
+        est.update(f)
+        ref = _reference_validity(est)
+        st = est.status
+        # Then each tick's status has the plain formula's flags, validity and accuracies
+        assert (st.flags, st.attitude_valid, st.local_position_valid, st.global_position_valid, st.converged,
+                st.pos_horiz_accuracy_m, st.pos_vert_accuracy_m) == ref
+        seen.add(st.flags)
+    print("distinct flag words", sorted(seen))
+    assert len(seen) >= 4
