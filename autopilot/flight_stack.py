@@ -390,6 +390,8 @@ class FlightStack:
         # cannot be running now: calibrations start by command, between steps)
         cal = self.calibrator.status if not tick or self._cal_active else None
         battery = self.battery
+        orbit = nav.orbit              # nav.orbit_status written out (the orbit's status only while it flies)
+        orbit_st = orbit.status if nav._active is orbit else None
         # positionally, in FlightStatus's field order (no keyword handling at 250 Hz; tests/unit/test_commander_fast.py
         # checks the count)
         return _tuple_new(FlightStatus, (
@@ -398,7 +400,7 @@ class FlightStack:
             origin, es, variance, source, sensors, battery.status, battery.warning, self.thrust_norm, self.att_sp_q,
             self.rate_sp, self.traj_sp, self.motors, navs, events, reached, cal, self.manual,
             self.manual_t_us, gf_breached, self.manual_monitor.status,
-            nav.orbit_status, self.hte.status, cmd.motor_failure_mask))
+            orbit_st, self.hte.status, cmd.motor_failure_mask))
 
     # ----------------------------------------------------------------- instrumentation
     def stage_points(self) -> list:
@@ -790,6 +792,7 @@ class FlightStack:
     _inner_rows_key = None          # the mixer rows _inner_rows was built from (see _inner_loops), and for which
     _inner_rows_c = None            # kind of kernel (compiled: numpy arrays)
     _inner_rows = _inner_out = None
+    # (_inner_fn: inner_step.fused(_inner_rows_c), set with the rows; an instance attribute only)
 
     def _inner_loops(self, dt, q, rate, q_sp, thrust, landed) -> None:
         """Attitude and rate control and allocation (every tick).
@@ -804,19 +807,22 @@ class FlightStack:
         rate_sp = self._rate_override
         mixer, rc = self.mixer, self.rate
         on = inner_kernel.compiled_default()     # compiled or Python kernels (see inner_kernel.compiled_default)
-        if rc.compiled is not on:
+        compiled = rc.compiled
+        if compiled is not on:
             rc.set_compiled(on)
             self.att.set_compiled(on)
+            compiled = rc.compiled
         if rate_sp is None:
             rows = mixer._rows
-            if rows is not self._inner_rows_key or rc.compiled is not self._inner_rows_c:
-                self._inner_rows_key, self._inner_rows_c = rows, rc.compiled
-                if rc.compiled:
+            if rows is not self._inner_rows_key or compiled is not self._inner_rows_c:
+                fn = inner_step.fused(compiled)
+                if compiled:
                     import numpy as np
                     self._inner_rows = np.array(rows, dtype=np.float64).reshape(len(rows), 4)
                     self._inner_out = np.zeros(len(rows))
                 else:
                     self._inner_rows, self._inner_out = rows, [0.0] * len(rows)
+                self._inner_rows_key, self._inner_rows_c, self._inner_fn = rows, compiled, fn
             att = self.att
             w0, x0, y0, z0 = q
             dw, dx, dy, dz = q_sp
@@ -825,7 +831,7 @@ class FlightStack:
             sp0, sp1, sp2 = self.sat_pos
             sn0, sn1, sn2 = self.sat_neg
             out = self._inner_out
-            (code, rs0, rs1, rs2, tq0, tq1, tq2, m0, m1, m2, m3) = inner_step.fused(rc.compiled)(
+            (code, rs0, rs1, rs2, tq0, tq1, tq2, m0, m1, m2, m3) = self._inner_fn(
                 w0, x0, y0, z0, dw, dx, dy, dz, self._yaw_ff, k0, k1, k2, l0, l1, l2, yaw_w, r0, r1, r2, dt,
                 landed and self.commander.mode != _OFFBOARD, sp0, sp1, sp2, sn0, sn1, sn2, rc._s, rc._g, thrust,
                 self._tick_params[3], self.battery.scale, self._inner_rows, self._thr_mdl_fac, out)
@@ -837,7 +843,7 @@ class FlightStack:
                 if code == 0:
                     self.sat_pos = self.sat_neg = _NO_SAT3
                     self._thrust_alloc = m3 - 0.0        # thrust - unallocated[3] of the exact allocation
-                    self.motors = tuple(out.tolist()) if rc.compiled else tuple(out)
+                    self.motors = tuple(out.tolist()) if compiled else tuple(out)
                     return
                 motors, sat_pos, sat_neg, unallocated = mixer.allocate(m0, m1, m2, m3)     # saturated (or raises)
                 self.sat_pos = sat_pos[:3]

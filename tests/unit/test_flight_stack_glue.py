@@ -19,7 +19,7 @@ from autopilot.calibration.types import CalibrationKind
 from autopilot.control.hover_thrust import HoverThrustStatus, _hover_thrust_status
 from autopilot.messages import BatteryStatus
 from autopilot.record_build import record_builder
-from autopilot.stack_io import Arm, StartCalibration, Takeoff
+from autopilot.stack_io import Arm, Orbit, StartCalibration, Takeoff
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
 
@@ -61,6 +61,27 @@ def test_the_step_status_is_the_fresh_build(truth):
     print(f"\n[glue] truth={truth}: {checked['cal']} calibration ticks, {checked['flying']} flying ticks compared")
     assert checked["cal"] > 100 and checked["flying"] > 500
     assert abs(veh.sim.truth_state().pos_ned_m[2]) > 1.0        # it did take off
+
+
+def test_the_orbit_status_is_the_navigators():
+    """``FlightStatus.orbit`` (the navigator's ``orbit_status`` written out) is the property's value, every tick:
+    before, while and after flying an orbit."""
+    cfg = SimConfig(seed=4)
+    veh = make_vehicle(cfg, truth_control=True)
+    seen = {"orbit": 0, "none": 0}
+
+    def compare(st):
+        ref = veh.stack.nav.orbit_status
+        assert st.orbit == ref
+        seen["none" if ref is None else "orbit"] += 1
+    veh.run_for(1.0, compare)
+    assert veh.command(Arm()).result == 0
+    assert veh.command(Takeoff(float("nan"))).result == 0
+    veh.run_for(6.0, compare)
+    assert veh.command(Orbit(radius_m=5.0, speed_m_s=2.0)).result == 0
+    veh.run_for(4.0, compare)
+    print(f"\n[glue] orbit: {seen['orbit']} orbiting ticks, {seen['none']} others compared")
+    assert seen["orbit"] > 500 and seen["none"] > 500
 
 
 @pytest.mark.parametrize("cls, values", [
