@@ -18,6 +18,7 @@ import pytest
 from autopilot.calibration.types import CalibrationKind
 from autopilot.control.hover_thrust import HoverThrustStatus, _hover_thrust_status
 from autopilot.messages import BatteryStatus
+from autopilot.modes.mode_table import Mode
 from autopilot.record_build import record_builder
 from autopilot.stack_io import Arm, Orbit, StartCalibration, Takeoff
 from sitl.lockstep import SimConfig
@@ -63,17 +64,21 @@ def test_the_step_status_is_the_fresh_build(truth):
     assert abs(veh.sim.truth_state().pos_ned_m[2]) > 1.0        # it did take off
 
 
-def test_the_orbit_status_is_the_navigators():
-    """``FlightStatus.orbit`` (the navigator's ``orbit_status`` written out) is the property's value, every tick:
-    before, while and after flying an orbit."""
+def test_the_orbit_status_is_there_only_while_orbiting():
+    """``FlightStatus.orbit`` (the navigator's ``orbit_status`` written out in the status build): None while the
+    orbit mode is not flown, the commanded orbit (signed radius, m) while it is; a fresh build agrees every tick."""
     cfg = SimConfig(seed=4)
     veh = make_vehicle(cfg, truth_control=True)
     seen = {"orbit": 0, "none": 0}
 
     def compare(st):
-        ref = veh.stack.nav.orbit_status
-        assert st.orbit == ref
-        seen["none" if ref is None else "orbit"] += 1
+        assert _fresh(veh, cfg.home_lla) == st._replace(events=(), reached=())
+        if st.mode != Mode.ORBIT:
+            assert st.orbit is None
+            seen["none"] += 1
+        elif st.orbit is not None:
+            assert st.orbit.radius_m == 5.0
+            seen["orbit"] += 1
     veh.run_for(1.0, compare)
     assert veh.command(Arm()).result == 0
     assert veh.command(Takeoff(float("nan"))).result == 0
