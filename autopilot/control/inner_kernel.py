@@ -22,6 +22,8 @@ import importlib.util
 import math
 import os
 
+from autopilot.numba_cache import lazy_njit
+
 #: True when numba is installed and ``SITL_NO_NUMBA`` is unset, empty or "0" (read at import).
 JITABLE = importlib.util.find_spec("numba") is not None and os.environ.get("SITL_NO_NUMBA", "") in ("", "0")
 
@@ -270,22 +272,17 @@ def compiled(fn):
     RuntimeError
         numba is off (``SITL_NO_NUMBA=1`` at import) or not installed.
     """
-    if not JITABLE:
-        raise RuntimeError("the inner-loop kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
-    f = _COMPILED.get(fn.__name__)
-    if f is None:
-        from numba import njit, types
+    def sig():
+        from numba import types
         f8, b1, arr = types.float64, types.boolean, types.float64[::1]
         if fn is attitude_rates:
-            sig = types.Tuple((types.int64, f8, f8, f8))(*([f8] * 16))
-        elif fn is thrust_attitude:
-            sig = types.UniTuple(f8, 5)(f8, f8, f8, f8, f8)
-        elif fn is rate_step:
-            sig = types.UniTuple(f8, 3)(arr, arr, *([f8] * 7), b1, *([b1] * 6))
-        else:
-            raise ValueError(f"not a kernel of this module: {fn!r}")
-        f = _COMPILED[fn.__name__] = njit(sig, cache=True)(fn)
-    return f
+            return types.Tuple((types.int64, f8, f8, f8))(*([f8] * 16))
+        if fn is thrust_attitude:
+            return types.UniTuple(f8, 5)(f8, f8, f8, f8, f8)
+        if fn is rate_step:
+            return types.UniTuple(f8, 3)(arr, arr, *([f8] * 7), b1, *([b1] * 6))
+        raise ValueError(f"not a kernel of this module: {fn!r}")
+    return lazy_njit(_COMPILED, fn, JITABLE, "inner-loop", sig)
 
 
 def compiled_default() -> bool:

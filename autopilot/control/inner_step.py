@@ -13,7 +13,7 @@ from __future__ import annotations
 import math
 
 from autopilot.control import inner_kernel, traj_kernel
-from autopilot.numba_cache import cache_index_exists
+from autopilot.numba_cache import cache_index_exists, lazy_njit
 
 _COMPILED: dict = {}
 _attitude_rates = inner_kernel.attitude_rates      # module globals: the compiled inner_step calls them compiled
@@ -113,19 +113,14 @@ def fused(compiled: bool):
     """
     if not compiled:
         return inner_step
-    f = _COMPILED.get("inner_step")
-    if f is None:
-        if not inner_kernel.JITABLE:
-            raise RuntimeError("the inner-loop kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
-        from numba import njit, types
-        from numba.extending import register_jitable
-        register_jitable(inner_kernel.attitude_rates)
-        register_jitable(inner_kernel.rate_step)
+
+    def sig():
+        from numba import types
         f8, b1, arr = types.float64, types.boolean, types.float64[::1]
-        sig = types.Tuple([types.int64] + [f8] * 10)(*([f8] * 20), b1, *([b1] * 6), arr, arr, f8, b1, f8,
-                                                     types.float64[:, ::1], f8, arr)
-        f = _COMPILED["inner_step"] = njit(sig, cache=True)(inner_step)
-    return f
+        return types.Tuple([types.int64] + [f8] * 10)(*([f8] * 20), b1, *([b1] * 6), arr, arr, f8, b1, f8,
+                                                      types.float64[:, ::1], f8, arr)
+    return lazy_njit(_COMPILED, inner_step, inner_kernel.JITABLE, "inner-loop", sig,
+                     helpers=(inner_kernel.attitude_rates, inner_kernel.rate_step))
 
 
 def _kernel_functions() -> tuple:

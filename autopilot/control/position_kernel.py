@@ -20,6 +20,7 @@ from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.control import exact_hypot, traj_kernel
 from autopilot.control.exact_hypot import hypot
 from autopilot.control.inner_kernel import thrust_attitude
+from autopilot.numba_cache import lazy_njit
 
 _G_SQ = G ** 2
 _COMPILED: dict = {}
@@ -209,19 +210,12 @@ def fused(compiled: bool):
     """
     if not compiled:
         return position_attitude
-    f = _COMPILED.get("position_attitude")
-    if f is None:
-        if not traj_kernel.JITABLE:
-            raise RuntimeError("the position kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
-        from numba import njit, types
-        from numba.extending import register_jitable
-        exact_hypot.install()
-        register_jitable(position_step)
-        register_jitable(thrust_attitude)
-        f8 = types.float64
-        sig = types.UniTuple(f8, 12)(types.float64[::1], *([f8] * 33))
-        f = _COMPILED["position_attitude"] = njit(sig, cache=True)(position_attitude)
-    return f
+
+    def sig():
+        from numba import types
+        return types.UniTuple(types.float64, 12)(types.float64[::1], *([types.float64] * 33))
+    return lazy_njit(_COMPILED, position_attitude, traj_kernel.JITABLE, "position", sig,
+                     helpers=(position_step, thrust_attitude), before=exact_hypot.install)
 
 
 def kernel(compiled: bool):
@@ -244,12 +238,8 @@ def kernel(compiled: bool):
     """
     if not compiled:
         return position_step
-    f = _COMPILED.get("position_step")
-    if f is None:
-        if not traj_kernel.JITABLE:
-            raise RuntimeError("the position kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
-        from numba import njit, types
-        exact_hypot.install()
-        f8 = types.float64
-        f = _COMPILED["position_step"] = njit(types.UniTuple(f8, 13)(*([f8] * 48)), cache=True)(position_step)
-    return f
+
+    def sig():
+        from numba import types
+        return types.UniTuple(types.float64, 13)(*([types.float64] * 48))
+    return lazy_njit(_COMPILED, position_step, traj_kernel.JITABLE, "position", sig, before=exact_hypot.install)

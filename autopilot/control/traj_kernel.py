@@ -15,6 +15,8 @@ import importlib.util
 import math
 import os
 
+from autopilot.numba_cache import lazy_njit
+
 #: True when numba is installed and ``SITL_NO_NUMBA`` is unset, empty or "0" (read at import; as
 #: :data:`autopilot.control.inner_kernel.JITABLE`).
 JITABLE = importlib.util.find_spec("numba") is not None and os.environ.get("SITL_NO_NUMBA", "") in ("", "0")
@@ -215,16 +217,10 @@ def kernel(compiled: bool):
     """
     if not compiled:
         return integrate_axes
-    f = _COMPILED.get("integrate_axes")
-    if f is None:
-        if not JITABLE:
-            raise RuntimeError("the trajectory kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
-        from numba import njit, types
-        from numba.extending import register_jitable
-        for g in (_sgn, _plan, _plan_given_total, _advance):
-            register_jitable(g)
-        f8, i8 = types.float64, types.int64
-        axis = [f8] * 6 + [i8] + [f8] * 3
-        sig = types.Tuple(axis * 3)(*([f8] * 23))
-        f = _COMPILED["integrate_axes"] = njit(sig, cache=True)(integrate_axes)
-    return f
+
+    def sig():
+        from numba import types
+        axis = [types.float64] * 6 + [types.int64] + [types.float64] * 3
+        return types.Tuple(axis * 3)(*([types.float64] * 23))
+    return lazy_njit(_COMPILED, integrate_axes, JITABLE, "trajectory", sig,
+                     helpers=(_sgn, _plan, _plan_given_total, _advance))

@@ -20,6 +20,7 @@ import math
 from autopilot.control import exact_hypot, traj_kernel
 from autopilot.control.exact_hypot import dist3, hypot
 from autopilot.control.traj_kernel import integrate_axes
+from autopilot.numba_cache import lazy_njit
 
 _EPS = 1.1920929e-07
 _PI_EPS = math.pi - _EPS
@@ -320,19 +321,15 @@ def kernel(compiled: bool):
     """
     if not compiled:
         return traj_step
-    f = _COMPILED.get("traj_step")
-    if f is None:
-        if not traj_kernel.JITABLE:
-            raise RuntimeError("the trajectory kernel was imported without numba (SITL_NO_NUMBA=1 or numba missing)")
-        from numba import njit, types
-        from numba.extending import register_jitable
-        exact_hypot.install()
-        for g in (traj_kernel._sgn, traj_kernel._plan, traj_kernel._plan_given_total, traj_kernel._advance,
-                  integrate_axes, _max_speed_from_distance, _max_speed_in_waypoint, _clip_acos, _speed_at_waypoint,
-                  _z_speed_at_waypoint, _l1_point, _internal_waypoints, _is_turning, _clamp_xy_z, velocity_setpoint):
-            register_jitable(g)
+
+    def sig():
+        from numba import types
         f8, i8, b1 = types.float64, types.int64, types.boolean
         axis = [f8] * 6 + [i8] + [f8] * 3
-        sig = types.Tuple([f8] * 4 + axis * 3)(*([f8] * 12), b1, *([f8] * 27))
-        f = _COMPILED["traj_step"] = njit(sig, cache=True)(traj_step)
-    return f
+        return types.Tuple([f8] * 4 + axis * 3)(*([f8] * 12), b1, *([f8] * 27))
+    return lazy_njit(_COMPILED, traj_step, traj_kernel.JITABLE, "trajectory", sig,
+                     helpers=(traj_kernel._sgn, traj_kernel._plan, traj_kernel._plan_given_total, traj_kernel._advance,
+                              integrate_axes, _max_speed_from_distance, _max_speed_in_waypoint, _clip_acos,
+                              _speed_at_waypoint, _z_speed_at_waypoint, _l1_point, _internal_waypoints, _is_turning,
+                              _clamp_xy_z, velocity_setpoint),
+                     before=exact_hypot.install)
