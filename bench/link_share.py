@@ -10,6 +10,8 @@ loop's stages: the control ticks (simulation + flight stack), ``MavlinkVehicle.o
 bookkeeping (``_after_ticks``: simulator events; the ground truth only with a bus), and the socket service
 (``LinkService.service``: receive and dispatch, link liveness, ``MavlinkVehicle.poll`` building the streams, ``LinkService.send`` encoding and
 ``sendto``).  Prints each stage's share of the loop, the real-time factor and the machine.  Asserts nothing.
+``VehicleApp.service`` also does the shell's start-up work (on a warm numba cache the control kernels load from
+disk at its second call, ~40 ms once, on the ground): it is timed on its own row and not counted as telemetry.
 
 ``--clock process`` times the stages on the vehicle thread's CPU clock (``time.thread_time``: what other
 processes take from the shared cores is not counted; the ground station child is another process), so the
@@ -123,7 +125,9 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0, cpu_wall: 
     Returns
     -------
     dict
-        ``wall_s``, ``loop_s`` (the loop on the bench's clock), ``rtf`` (wall), per-stage seconds (``ticks``, ``on_status``, ``after_ticks``, ``service``,
+        ``wall_s``, ``loop_s`` (the loop on the bench's clock), ``rtf`` (wall), per-stage seconds (``ticks``, ``on_status``, ``after_ticks``, ``app_service``
+        (``VehicleApp.service``), ``service`` (``LinkService.service``, inside it), ``preload`` (the kernel preload,
+        inside it),
         ``poll``, ``send``), the datagrams the vehicle sent (``datagrams``) and the ground station's counts
         (``gcs``).
     """
@@ -137,14 +141,17 @@ def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0, cpu_wall: 
                     gcs_target=("127.0.0.1", gport), api_target=("127.0.0.1", aport))
     app = VehicleApp(cfg)
     timers = {"ticks": _Timer(app.vehicle_core.tick), "on_status": _Timer(app.vehicle.on_status),
-              "after_ticks": _Timer(app._after_ticks), "service": _Timer(app.service),
-              "poll": _Timer(app.vehicle.poll), "send": _Timer(app.net.send)}
+              "after_ticks": _Timer(app._after_ticks), "app_service": _Timer(app.service),
+              "service": _Timer(app.net.service), "poll": _Timer(app.vehicle.poll), "send": _Timer(app.net.send),
+              "preload": _Timer(app.kernel_warm_up.preload)}
     app.vehicle_core.tick = timers["ticks"]
     app.vehicle.on_status = timers["on_status"]
     app._after_ticks = timers["after_ticks"]
-    app.service = timers["service"]
+    app.service = timers["app_service"]          # VehicleApp.service: the socket service + the shell's start-up work
+    app.net.service = timers["service"]          # LinkService.service: receive, dispatch, liveness, poll, send
     app.vehicle.poll = timers["poll"]
     app.net.send = timers["send"]
+    app.kernel_warm_up.preload = timers["preload"]   # once, at the second service (start-up, not telemetry)
     t0, c0 = time.perf_counter(), clock()
     monotonic = time.monotonic
     if cpu_wall:
@@ -189,8 +196,10 @@ def main(argv=None):
             ("  telemetry builders (MavlinkVehicle.poll)", r["poll"]),
             ("  encoding + sendto (LinkService.send)", r["send"]),
             ("  receive, dispatch, liveness (the rest)", r["service"] - r["poll"] - r["send"]),
+            ("kernel preload (start-up, once, on the ground)", r["preload"]),
+            ("rest of VehicleApp.service (warm-up poll, reboot)", r["app_service"] - r["service"] - r["preload"]),
             ("loop overhead (pacing, select, timers)", w - r["ticks"] - r["on_status"] - r["after_ticks"]
-             - r["service"]))
+             - r["app_service"]))
     for name, sec in rows:
         print(f"{name:52} {sec:7.3f} s {sec / w * 100:5.1f}%")
     print(f"telemetry encoding + socket service: {(r['service'] + r['on_status']) / w * 100:.1f}% of the loop "
