@@ -50,6 +50,7 @@ _PHASE_TAKEOFF = MissionPhase.TAKEOFF
 NAN = float("nan")
 _ZERO3 = (0.0, 0.0, 0.0)
 _NO_SAT3 = (False, False, False)         # Allocation.saturated_pos[:3] of an exact allocation
+_KDEFAULT = inner_kernel._DEFAULT        # compiled_default()'s value once set ([bool]; empty until the first call)
 
 
 class FlightStack:
@@ -336,6 +337,7 @@ class FlightStack:
         return self._status
 
     _source_of = None        # the estimator _source belongs to (see _build_status)
+    _variance = None         # the last EstimateVariance built (reused while its three tuples are the same objects)
     _source = 0              # its ``source`` (0 onboard EKF, 2 external localizer)
 
     def _build_status(self, t_us: int, events: tuple, reached: tuple, tick: bool = False) -> FlightStatus:
@@ -371,10 +373,13 @@ class FlightStack:
             else:
                 es = self._est_status if tick and self._est_status_of is est else est.status
                 try:
-                    variance = _tuple_new(EstimateVariance, (est.position_covariance_ned(),
-                                                             est.velocity_covariance_ned(), est.attitude_covariance()))
+                    vp, vv, va = est.position_covariance_ned(), est.velocity_covariance_ned(), est.attitude_covariance()
                 except Exception:
                     variance = None
+                else:               # the same record while the estimator hands out the same three tuples
+                    variance = self._variance
+                    if variance is None or vp is not variance[0] or vv is not variance[1] or va is not variance[2]:
+                        self._variance = variance = _tuple_new(EstimateVariance, (vp, vv, va))
         mm = nav.mission_mode          # (the navigator's mission properties read it)
         mode = cmd.mode
         navs = _tuple_new(NavStatus, (mm.mission_cur, mm.mission_state, len(mm.mission),
@@ -505,10 +510,10 @@ class FlightStack:
         w, x, y, z = q
         yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))      # quat_yaw(q) written out
         cmd = self.commander
-        self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
         tick = self._tick
         outer = tick % self.pos_div == 0
-        if outer:
+        if outer:                   # (_update_commander's own first test, without the call on the other ticks)
+            self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
             self._hover_thrust_update(t_us, st, inp)
         if not cmd.armed:
             self.rate.reset()
@@ -583,6 +588,7 @@ class FlightStack:
     _est_status = None                           # the estimator's status read by this tick's _ingest (None: not read)
     _in_air_est = None                           # the estimator _in_air_setter belongs to (see _ingest)
     _in_air_setter = False                       # it has set_in_air
+    _in_air_landed = None                        # the landed flag last handed to it (None: not yet)
 
     _est_status_of = None                        # the estimator _est_status came from
     _cal_active = False                          # a calibration ran at this tick's _ingest
@@ -619,8 +625,12 @@ class FlightStack:
         if est is not None:
             if est is not self._in_air_est:                     # EKF2: the land detector's in-air flag
                 self._in_air_est, self._in_air_setter = est, hasattr(est, "set_in_air")
-            if self._in_air_setter:
-                est.set_in_air(not self.commander.landed)
+                self._in_air_landed = None
+            if self._in_air_setter:                             # (a setter: handed over when the flag changes)
+                landed = self.commander.landed
+                if landed is not self._in_air_landed:
+                    self._in_air_landed = landed
+                    est.set_in_air(not landed)
             est.update(frame)
         truth = inp.truth
         if self.truth_control and truth is not None:
@@ -806,7 +816,7 @@ class FlightStack:
         """
         rate_sp = self._rate_override
         mixer, rc = self.mixer, self.rate
-        on = inner_kernel.compiled_default()     # compiled or Python kernels (see inner_kernel.compiled_default)
+        on = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()   # (compiled_default's list, read here)
         compiled = rc.compiled
         if compiled is not on:
             rc.set_compiled(on)

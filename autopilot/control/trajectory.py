@@ -27,7 +27,7 @@ from autopilot.control.traj_math import (TrajLimits, braking_distance, max_speed
                                          max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints,
                                          z_speed_at_waypoint)
 from autopilot.control import traj_kernel, traj_setpoint
-from autopilot.control.inner_kernel import compiled_default
+from autopilot.control.inner_kernel import _DEFAULT as _KDEFAULT, compiled_default
 from autopilot.control.traj_waypoints import L1_LINE_MIN_M, L1_TURN_MIN_M, internal_waypoints, l1_point
 from autopilot.control.velocity_smoothing import VelocitySmoothing
 
@@ -177,7 +177,9 @@ class Trajectory:
             self._integrate(pos_ned_m, v_sp, dt_s, lim)
         elif self.fused:
             # _fused_step, inline (the hot path)
-            on = compiled_default() if self.compiled is None else self.compiled
+            on = self.compiled
+            if on is None:          # compiled_default(), its list read here once it is set
+                on = _KDEFAULT[0] if _KDEFAULT else compiled_default()
             k = _STEP_KERNELS.get(on)
             if k is None:
                 k = _STEP_KERNELS[on] = traj_setpoint.kernel(on)
