@@ -31,9 +31,10 @@ from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer, mixer_from_params
 from autopilot.modes.commander import Commander, Inputs
+from autopilot.modes.failsafe import FailsafeAction, FailsafeReason
 from autopilot.modes.geofence import CLEAR as _GF_CLEAR, Geofence
 from autopilot.modes.mode_table import Mode
-from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput, OrbitRequest, OrbitYaw
+from autopilot.modes.navigator import HoldPhase, MissionPhase, Navigator, NavOutput, OrbitRequest, OrbitYaw
 from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
                                 FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
@@ -47,6 +48,8 @@ _tuple_new = tuple.__new__          # a NamedTuple from a tuple of all its field
 _TAKEOFF, _MISSION, _OFFBOARD, _POSCTL, _ALTCTL = Mode.TAKEOFF, Mode.MISSION, Mode.OFFBOARD, Mode.POSCTL, Mode.ALTCTL
 _STABILIZED, _MANUAL, _ACRO = Mode.STABILIZED, Mode.MANUAL, Mode.ACRO
 _PHASE_TAKEOFF = MissionPhase.TAKEOFF
+_HOLD_GOTO = HoldPhase.GOTO
+_FS_WARN, _FS_GEOFENCE = FailsafeAction.WARN, FailsafeReason.GEOFENCE
 NAN = float("nan")
 _ZERO3 = (0.0, 0.0, 0.0)
 _NO_SAT3 = (False, False, False)         # Allocation.saturated_pos[:3] of an exact allocation
@@ -336,6 +339,10 @@ class FlightStack:
             self._status = self._build_status(self._t_us, (), ())
         return self._status
 
+    #: skip-when-unchanged in the per-tick glue: the estimator's ``set_in_air`` only when the landed flag changes,
+    #: the ``EstimateVariance`` record reused while the estimator hands out the same three tuples (False: every
+    #: tick, as before; tests/unit/test_flight_stack_glue7.py compares)
+    glue_skips = True
     _source_of = None        # the estimator _source belongs to (see _build_status)
     _variance = None         # the last EstimateVariance built (reused while its three tuples are the same objects)
     _source = 0              # its ``source`` (0 onboard EKF, 2 external localizer)
@@ -378,7 +385,8 @@ class FlightStack:
                     variance = None
                 else:               # the same record while the estimator hands out the same three tuples
                     variance = self._variance
-                    if variance is None or vp is not variance[0] or vv is not variance[1] or va is not variance[2]:
+                    if (variance is None or vp is not variance[0] or vv is not variance[1] or va is not variance[2]
+                            or not self.glue_skips):
                         self._variance = variance = _tuple_new(EstimateVariance, (vp, vv, va))
         mm = nav.mission_mode          # (the navigator's mission properties read it)
         mode = cmd.mode
@@ -399,9 +407,17 @@ class FlightStack:
         orbit_st = orbit.status if nav._active is orbit else None
         # positionally, in FlightStatus's field order (no keyword handling at 250 Hz; tests/unit/test_commander_fast.py
         # checks the count)
+        # cmd.failsafe (the property) written out: the cause of the failsafe flown, a geofence warning too
+        armed = cmd.armed
+        fs = cmd._failsafe.result
+        if fs is None or not armed:
+            fs = None
+        else:
+            action = fs.action
+            fs = fs.cause if action > _FS_WARN or (action == _FS_WARN and fs.cause == _FS_GEOFENCE) else None
         return _tuple_new(FlightStatus, (
-            t_us, cmd.armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
-            cmd.failsafe, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
+            t_us, armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
+            fs, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
             origin, es, variance, source, sensors, battery.status, battery.warning, self.thrust_norm, self.att_sp_q,
             self.rate_sp, self.traj_sp, self.motors, navs, events, reached, cal, self.manual,
             self.manual_t_us, gf_breached, self.manual_monitor.status,
@@ -628,7 +644,7 @@ class FlightStack:
                 self._in_air_landed = None
             if self._in_air_setter:                             # (a setter: handed over when the flag changes)
                 landed = self.commander.landed
-                if landed is not self._in_air_landed:
+                if landed is not self._in_air_landed or not self.glue_skips:
                     self._in_air_landed = landed
                     est.set_in_air(not landed)
             est.update(frame)
@@ -734,9 +750,12 @@ class FlightStack:
         # Inputs, positionally (field order of commander_types.Inputs; tests/unit/test_commander_fast.py checks
         # the count): 250 Hz; origin() and GeofenceStatus.triggered written out
         thrust_norm = self.thrust_norm
+        nav = self.nav
+        hold = nav.hold             # (nav.goto_active written out)
         inp = _tuple_new(Inputs, (pos, vel, rate, yaw, thrust_norm, self.pos.hover, loc_ok, glob_ok, att_ok,
                                   conv, self.last_imu is not None, origin, self.battery.warning,
-                                  self.links.gcs_link_lost, self.offboard_lost, crashed, self.nav.goto_active, gf, tilt,
+                                  self.links.gcs_link_lost, self.offboard_lost, crashed,
+                                  nav._active is hold and hold.phase == _HOLD_GOTO, gf, tilt,
                                   ms.lost,
                                   False,                                       # sticks_moved
                                   gf is not None and gf is not _GF_CLEAR and (gf.breached or gf.predicted),

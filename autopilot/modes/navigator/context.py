@@ -192,6 +192,8 @@ class NavContext:
         self.traj = Trajectory()
         self._limits_key = None            # the arguments (and parameter version) of the cached limits
         self._limits_val = None
+        self._cruise_param = (None, 0.0)   # (ParamStore.version, MPC_XY_CRUISE) of the last read (see fly_to)
+        self._yaw_mode_param = (None, 0)   # (ParamStore.version, MPC_YAW_MODE) of the last read (see face)
         self.cruise_override: float | None = None
         self.yaw_sp = NAN
         self.target: tuple | None = None
@@ -242,10 +244,18 @@ class NavContext:
             wps, single = (target, target, target), True
         else:
             wps, single = (tuple(prev), target, tuple(nxt) if nxt is not None else target), False
+        p = self.p
+        version = getattr(p, "version", None)
         if not cruise:                                      # cruise or self.cruise(), written out (125 Hz)
-            cruise = self.cruise_override if self.cruise_override else self.p["MPC_XY_CRUISE"]
+            cruise = self.cruise_override
+            if not cruise:          # MPC_XY_CRUISE, read once per registry version (a plain mapping: every call)
+                pc = self._cruise_param
+                if version is None or pc[0] != version:
+                    pc = (version, p["MPC_XY_CRUISE"])
+                    self._cruise_param = pc if version is not None else (None, 0.0)
+                cruise = pc[1]
         # self._limits(cruise, v_up, v_dn, acc_rad, acc_up), inline (125 Hz)
-        key = (getattr(self.p, "version", None), cruise, v_up, v_dn, acc_rad, acc_up)
+        key = (version, cruise, v_up, v_dn, acc_rad, acc_up)
         if key[0] is None or key != self._limits_key:
             self._limits_key = key
             self._limits_val = TrajLimits.from_params(self.p, cruise, v_up, v_dn, acc_rad, acc_up)
@@ -273,7 +283,13 @@ class NavContext:
         pos, target : tuple of 3 float
             Current position and target, local NED, m.
         """
-        if self.p["MPC_YAW_MODE"] == 0 and math.hypot(pos[0] - target[0], pos[1] - target[1]) > 3.0:   # hdist
+        p = self.p                  # MPC_YAW_MODE, read once per registry version (a plain mapping: every call)
+        version = getattr(p, "version", None)
+        ym = self._yaw_mode_param
+        if version is None or ym[0] != version:
+            ym = (version, p["MPC_YAW_MODE"])
+            self._yaw_mode_param = ym if version is not None else (None, 0)
+        if ym[1] == 0 and math.hypot(pos[0] - target[0], pos[1] - target[1]) > 3.0:   # hdist
             self.yaw_sp = math.atan2(target[1] - pos[1], target[0] - pos[0])
 
     def land_speed(self, alt_rel: float) -> float:
