@@ -597,8 +597,13 @@ class FlightStack:
         if hp[0] != p.version:          # MPC_THR_HOVER, MPC_USE_HTE read once per parameter version
             hp = self._hte_params = (p.version, p["MPC_THR_HOVER"], p["MPC_USE_HTE"])
         self.stick_hover.update(t_us, hs.valid, hs.hover_thrust, hp[1])
-        if hs.valid and hp[2]:
-            self.pos.update_hover_thrust(hs.hover_thrust)
+        if hs.valid and hp[2]:      # self.pos.update_hover_thrust(hs.hover_thrust), written out
+            pc, hover_new = self.pos, hs.hover_thrust
+            previous = pc.hover
+            pc.hover = hover_new
+            a_z = pc.acc_sp_z
+            if a_z == a_z:
+                pc.vel_int[2] += (a_z - GRAVITY_M_S2) * previous / hover_new + GRAVITY_M_S2 - a_z
 
     _VALID_ALL = (True, True, True, True)        # validity flags on truth
     _est_status = None                           # the estimator's status read by this tick's _ingest (None: not read)

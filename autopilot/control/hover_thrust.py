@@ -311,19 +311,56 @@ class HoverThrustEstimator:
         return self.status
 
     def _estimate(self, t_us, dt, vel, acc_z_up, thrust_up) -> HoverThrustStatus:
+        """Predict, fuse one vertical acceleration, the validity and the status (``update`` in the air).
+
+        ``ekf.predict`` and ``ekf.fuse_acc_z`` written out on locals (the same expressions in the same order;
+        tests/unit/test_hover_thrust_inline.py compares with the layered form by ``float.hex``).
+        """
         ekf = self.ekf
-        ekf.state_var += ekf.process_var * dt * dt                  # ekf.predict(dt), written out
+        pvar = ekf.process_var
+        sv = ekf.state_var + pvar * dt * dt                         # ekf.predict(dt), written out
         ekf.dt = dt
         coeff_z = abs(vel[2]) - self.vz_thr + 1.0                   # max(c, 1.0), max(coeff_xy, coeff_z) as conditionals
         coeff_z = 1.0 if 1.0 > coeff_z else coeff_z
         coeff_xy = math.hypot(vel[0], vel[1]) - self.vxy_thr + 1.0
         coeff_xy = 1.0 if 1.0 > coeff_xy else coeff_xy
         scale = coeff_z if coeff_z > coeff_xy else coeff_xy
-        ekf.acc_var_scale = scale * scale
-        ekf.fuse_acc_z(acc_z_up, thrust_up)
-        valid = ekf.state_var < 0.001
+        ekf.acc_var_scale = acc_var_scale = scale * scale
+        # ekf.fuse_acc_z(acc_z_up, thrust_up), written out
+        th = ekf.hover_thrust
+        h = -G * thrust_up / (th * th)
+        acc_var = ekf.acc_var
+        r = acc_var * acc_var_scale
+        v = h * sv * h + r
+        innov_var = r if r > v else v
+        innov = acc_z_up - (G * thrust_up / th - G)
+        k = sv * h / innov_var
+        gate = ekf.gate_size
+        ratio = innov * innov / (gate * gate * innov_var)
+        residual = innov
+        if ratio < 1.0:
+            v = th + k * innov
+            lo, hi = ekf.hover_thrust_min, ekf.hover_thrust_max
+            ekf.hover_thrust = th = lo if v < lo else (hi if v > hi else v)
+            v = (1.0 - k * h) * sv
+            sv = 1e-10 if v < 1e-10 else (1.0 if v > 1.0 else v)
+            residual = acc_z_up - (G * thrust_up / th - G)
+        elif abs(ekf._signed_ratio_lpf) > 0.2:
+            sv = sv + 1e3 * pvar * dt * dt
+        ekf.state_var = sv
+        signed_ratio = math.copysign(ratio, innov) if innov != 0.0 else 0.0
+        alpha = dt / (_LPF_TC_S + dt)
+        ekf._residual_lpf = lpf = (1.0 - alpha) * ekf._residual_lpf + alpha * residual
+        c = -1.0 if signed_ratio < -1.0 else (1.0 if signed_ratio > 1.0 else signed_ratio)
+        ekf._signed_ratio_lpf = (1.0 - alpha) * ekf._signed_ratio_lpf + alpha * c
+        beta = dt / (_NOISE_LEARNING_TC_S + dt)
+        res = residual - lpf
+        v = (1.0 - beta) * acc_var + beta * (res * res + h * sv * h)
+        ekf.acc_var = acc_var = 1.0 if v < 1.0 else (400.0 if v > 400.0 else v)
+        ekf.innov, ekf.innov_var, ekf.innov_test_ratio = innov, innov_var, ratio
+        valid = sv < 0.001
         if not self._valid:
-            valid = valid and ekf.innov_test_ratio < 1.0
+            valid = valid and ratio < 1.0
         if valid:
             if self._valid_since_us is None:
                 self._valid_since_us = t_us
@@ -331,6 +368,5 @@ class HoverThrustEstimator:
         else:
             self._valid_since_us = None
             self._valid = False
-        self.status = st = _hover_thrust_status(t_us, ekf.hover_thrust, ekf.state_var, ekf.innov, ekf.innov_var,
-                                                ekf.innov_test_ratio, ekf.acc_var, self._valid)
+        self.status = st = _hover_thrust_status(t_us, th, sv, innov, innov_var, ratio, acc_var, self._valid)
         return st
