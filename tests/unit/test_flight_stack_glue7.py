@@ -9,7 +9,9 @@ status build) is the property's value on every tick.
 """
 from __future__ import annotations
 
+from autopilot.estimation.ekf import EkfEstimator
 from autopilot.flight_stack import FlightStack
+from autopilot.modes.commander import Commander
 from autopilot.frames import ned_to_lla
 from autopilot.modes.mode_table import Mode
 from autopilot.param_table import build_registry
@@ -38,13 +40,21 @@ def test_the_glue_skips_agree_with_the_full_glue_and_the_failsafe_property(monke
               24.0: lambda v, p: v.command(Land())}
     t_armed = []
     calls = {True: 0, False: 0}                 # set_in_air calls with the skips on / off
-    est_cls = type(vehicles[0].stack.estimator)
+    est_cls = EkfEstimator
     set_in_air = est_cls.set_in_air
 
     def counted(self, in_air):
         calls[FlightStack.glue_skips] += 1
         return set_in_air(self, in_air)
     monkeypatch.setattr(est_cls, "set_in_air", counted)
+    commanders = {}                             # each vehicle's commander, by the vehicle's skip setting
+    update = Commander.update
+
+    def noted(self, *a):
+        commanders[FlightStack.glue_skips] = self
+        return update(self, *a)
+    monkeypatch.setattr(Commander, "update", noted)
+    last_variance = {True: None, False: None}
     period_us = vehicles[0].sim.control_period_us
     modes, failsafes, reused = set(), 0, 0
     for k in range(int(50.0 * 1e6 / period_us)):
@@ -57,11 +67,12 @@ def test_the_glue_skips_agree_with_the_full_glue_and_the_failsafe_property(monke
             rel = round(t_s - t_armed[0], 6) if t_armed else None
             if rel in script:
                 script[rel](v, p)
-            before = v.stack._variance
             st = v.tick()
-            if skips and st.variance is not None and st.variance is before:
+            if skips and st.variance is not None and st.variance is last_variance[skips]:
                 reused += 1
-            assert st.failsafe == v.stack.commander.failsafe, (t_s, st.failsafe)
+            last_variance[skips] = st.variance
+            if skips in commanders:
+                assert st.failsafe == commanders[skips].failsafe, (t_s, st.failsafe)
             out.append(st)
         a, b = out
         assert repr(a) == repr(b), (t_s, a, b)
@@ -71,4 +82,4 @@ def test_the_glue_skips_agree_with_the_full_glue_and_the_failsafe_property(monke
           f"{calls[True]} (skips) / {calls[False]} (full), variance records reused on {reused} ticks")
     assert {Mode.TAKEOFF, Mode.HOLD, Mode.RTL} <= modes and failsafes > 100
     assert 0 < calls[True] < calls[False] / 100 and reused > 1000
-    assert t_armed and t_armed[0] < 15.0
+    assert t_armed and t_armed[0] < 15.0 and set(commanders) == {True, False}
