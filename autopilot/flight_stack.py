@@ -31,9 +31,10 @@ from autopilot.mav_enums import SEV_CRITICAL, SEV_INFO, MavResult
 from autopilot.messages import AirframeGeometry, Events, VehicleState
 from autopilot.mixer import Mixer, mixer_from_params
 from autopilot.modes.commander import Commander, Inputs
+from autopilot.modes.failsafe import FailsafeAction, FailsafeReason
 from autopilot.modes.geofence import CLEAR as _GF_CLEAR, Geofence
 from autopilot.modes.mode_table import Mode
-from autopilot.modes.navigator import MissionPhase, Navigator, NavOutput, OrbitRequest, OrbitYaw
+from autopilot.modes.navigator import HoldPhase, MissionPhase, Navigator, NavOutput, OrbitRequest, OrbitYaw
 from autopilot.params import ParamStore
 from autopilot.stack_io import (Arm, CancelCalibration, ChangeSpeed, CommandResult, Disarm, EstimateVariance,
                                 FlightStatus, Land, LinkState, ManualControl, MissionStart, NavStatus, OffboardSetpoint,
@@ -47,9 +48,12 @@ _tuple_new = tuple.__new__          # a NamedTuple from a tuple of all its field
 _TAKEOFF, _MISSION, _OFFBOARD, _POSCTL, _ALTCTL = Mode.TAKEOFF, Mode.MISSION, Mode.OFFBOARD, Mode.POSCTL, Mode.ALTCTL
 _STABILIZED, _MANUAL, _ACRO = Mode.STABILIZED, Mode.MANUAL, Mode.ACRO
 _PHASE_TAKEOFF = MissionPhase.TAKEOFF
+_HOLD_GOTO = HoldPhase.GOTO
+_FS_WARN, _FS_GEOFENCE = FailsafeAction.WARN, FailsafeReason.GEOFENCE
 NAN = float("nan")
 _ZERO3 = (0.0, 0.0, 0.0)
 _NO_SAT3 = (False, False, False)         # Allocation.saturated_pos[:3] of an exact allocation
+_KDEFAULT = inner_kernel._DEFAULT        # compiled_default()'s value once set ([bool]; empty until the first call)
 
 
 class FlightStack:
@@ -335,7 +339,12 @@ class FlightStack:
             self._status = self._build_status(self._t_us, (), ())
         return self._status
 
+    #: skip-when-unchanged in the per-tick glue: the estimator's ``set_in_air`` only when the landed flag changes,
+    #: the ``EstimateVariance`` record reused while the estimator hands out the same three tuples (False: every
+    #: tick, as before; tests/unit/test_flight_stack_glue7.py compares)
+    glue_skips = True
     _source_of = None        # the estimator _source belongs to (see _build_status)
+    _variance = None         # the last EstimateVariance built (reused while its three tuples are the same objects)
     _source = 0              # its ``source`` (0 onboard EKF, 2 external localizer)
 
     def _build_status(self, t_us: int, events: tuple, reached: tuple, tick: bool = False) -> FlightStatus:
@@ -371,10 +380,14 @@ class FlightStack:
             else:
                 es = self._est_status if tick and self._est_status_of is est else est.status
                 try:
-                    variance = _tuple_new(EstimateVariance, (est.position_covariance_ned(),
-                                                             est.velocity_covariance_ned(), est.attitude_covariance()))
+                    vp, vv, va = est.position_covariance_ned(), est.velocity_covariance_ned(), est.attitude_covariance()
                 except Exception:
                     variance = None
+                else:               # the same record while the estimator hands out the same three tuples
+                    variance = self._variance
+                    if (variance is None or vp is not variance[0] or vv is not variance[1] or va is not variance[2]
+                            or not self.glue_skips):
+                        self._variance = variance = _tuple_new(EstimateVariance, (vp, vv, va))
         mm = nav.mission_mode          # (the navigator's mission properties read it)
         mode = cmd.mode
         navs = _tuple_new(NavStatus, (mm.mission_cur, mm.mission_state, len(mm.mission),
@@ -394,9 +407,17 @@ class FlightStack:
         orbit_st = orbit.status if nav._active is orbit else None
         # positionally, in FlightStatus's field order (no keyword handling at 250 Hz; tests/unit/test_commander_fast.py
         # checks the count)
+        # cmd.failsafe (the property) written out: the cause of the failsafe flown, a geofence warning too
+        armed = cmd.armed
+        fs = cmd._failsafe.result
+        if fs is None or not armed:
+            fs = None
+        else:
+            action = fs.action
+            fs = fs.cause if action > _FS_WARN or (action == _FS_WARN and fs.cause == _FS_GEOFENCE) else None
         return _tuple_new(FlightStatus, (
-            t_us, cmd.armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
-            cmd.failsafe, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
+            t_us, armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
+            fs, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
             origin, es, variance, source, sensors, battery.status, battery.warning, self.thrust_norm, self.att_sp_q,
             self.rate_sp, self.traj_sp, self.motors, navs, events, reached, cal, self.manual,
             self.manual_t_us, gf_breached, self.manual_monitor.status,
@@ -505,10 +526,10 @@ class FlightStack:
         w, x, y, z = q
         yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))      # quat_yaw(q) written out
         cmd = self.commander
-        self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
         tick = self._tick
         outer = tick % self.pos_div == 0
-        if outer:
+        if outer:                   # (_update_commander's own first test, without the call on the other ticks)
+            self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
             self._hover_thrust_update(t_us, st, inp)
         if not cmd.armed:
             self.rate.reset()
@@ -576,13 +597,19 @@ class FlightStack:
         if hp[0] != p.version:          # MPC_THR_HOVER, MPC_USE_HTE read once per parameter version
             hp = self._hte_params = (p.version, p["MPC_THR_HOVER"], p["MPC_USE_HTE"])
         self.stick_hover.update(t_us, hs.valid, hs.hover_thrust, hp[1])
-        if hs.valid and hp[2]:
-            self.pos.update_hover_thrust(hs.hover_thrust)
+        if hs.valid and hp[2]:      # self.pos.update_hover_thrust(hs.hover_thrust), written out
+            pc, hover_new = self.pos, hs.hover_thrust
+            previous = pc.hover
+            pc.hover = hover_new
+            a_z = pc.acc_sp_z
+            if a_z == a_z:
+                pc.vel_int[2] += (a_z - GRAVITY_M_S2) * previous / hover_new + GRAVITY_M_S2 - a_z
 
     _VALID_ALL = (True, True, True, True)        # validity flags on truth
     _est_status = None                           # the estimator's status read by this tick's _ingest (None: not read)
     _in_air_est = None                           # the estimator _in_air_setter belongs to (see _ingest)
     _in_air_setter = False                       # it has set_in_air
+    _in_air_landed = None                        # the landed flag last handed to it (None: not yet)
 
     _est_status_of = None                        # the estimator _est_status came from
     _cal_active = False                          # a calibration ran at this tick's _ingest
@@ -619,8 +646,12 @@ class FlightStack:
         if est is not None:
             if est is not self._in_air_est:                     # EKF2: the land detector's in-air flag
                 self._in_air_est, self._in_air_setter = est, hasattr(est, "set_in_air")
-            if self._in_air_setter:
-                est.set_in_air(not self.commander.landed)
+                self._in_air_landed = None
+            if self._in_air_setter:                             # (a setter: handed over when the flag changes)
+                landed = self.commander.landed
+                if landed is not self._in_air_landed or not self.glue_skips:
+                    self._in_air_landed = landed
+                    est.set_in_air(not landed)
             est.update(frame)
         truth = inp.truth
         if self.truth_control and truth is not None:
@@ -724,9 +755,12 @@ class FlightStack:
         # Inputs, positionally (field order of commander_types.Inputs; tests/unit/test_commander_fast.py checks
         # the count): 250 Hz; origin() and GeofenceStatus.triggered written out
         thrust_norm = self.thrust_norm
+        nav = self.nav
+        hold = nav.hold             # (nav.goto_active written out)
         inp = _tuple_new(Inputs, (pos, vel, rate, yaw, thrust_norm, self.pos.hover, loc_ok, glob_ok, att_ok,
                                   conv, self.last_imu is not None, origin, self.battery.warning,
-                                  self.links.gcs_link_lost, self.offboard_lost, crashed, self.nav.goto_active, gf, tilt,
+                                  self.links.gcs_link_lost, self.offboard_lost, crashed,
+                                  nav._active is hold and hold.phase == _HOLD_GOTO, gf, tilt,
                                   ms.lost,
                                   False,                                       # sticks_moved
                                   gf is not None and gf is not _GF_CLEAR and (gf.breached or gf.predicted),
@@ -806,7 +840,7 @@ class FlightStack:
         """
         rate_sp = self._rate_override
         mixer, rc = self.mixer, self.rate
-        on = inner_kernel.compiled_default()     # compiled or Python kernels (see inner_kernel.compiled_default)
+        on = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()   # (compiled_default's list, read here)
         compiled = rc.compiled
         if compiled is not on:
             rc.set_compiled(on)
