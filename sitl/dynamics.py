@@ -314,10 +314,13 @@ class Dynamics(DynamicsViews):
         if o[plant_step.OUT_TOUCH] == 0.0:
             self._touching = False
             return xn, None, o[plant_step.OUT_POWER]
+        return xn, self._contacts(xs, x, touch, n_steps), o[plant_step.OUT_POWER]
+
+    def _contacts(self, xs, x, touch, n_steps: int) -> list:
+        """:meth:`step_n`'s contact list: :meth:`_contact` of each sub-step (rows ``xs``, row 0 replaced by ``x``)."""
         rows = xs.tolist() if self.compiled else xs
         rows[0] = x
-        contacts = [self._contact(rows[i], rows[i + 1], touch[i]) for i in range(n_steps)]
-        return xn, contacts, o[plant_step.OUT_POWER]
+        return [self._contact(rows[i], rows[i + 1], touch[i]) for i in range(n_steps)]
 
     def _contact(self, x, xn, touch):
         """The contact bookkeeping of one step from ``x`` to ``xn`` (:meth:`step`'s second result)."""
