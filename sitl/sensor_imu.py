@@ -92,9 +92,44 @@ def set_esc_constants(sensors, kmn: float, i0: float, w_idle: float) -> None:
     sensors._imu_F[e:e + 3] = (kmn, i0, w_idle)
 
 
-def _coeffs(s, c) -> None:
-    s._imu_C[:] = (c[2], c[3], c[4], c[5], c[1])
-    s._imu_key = c
+def set_coeffs(sensors, c) -> None:
+    """Copy the IMU's noise coefficients into the kernels' packed array (once per preset and interval).
+
+    Parameters
+    ----------
+    sensors : Sensors
+        A sensor set packed by :func:`setup`.
+    c : tuple
+        ``Sensors.imu_coeffs()``: (preset, dt s, gyro sigma rad/s, accel sigma m/s^2, gyro and accel bias walk
+        per sample).
+    """
+    sensors._imu_C[:] = (c[2], c[3], c[4], c[5], c[1])
+    sensors._imu_key = c
+
+
+_coeffs = set_coeffs
+
+
+def esc_rounded(t_us: int, R, v) -> EscSample:
+    """The ESC sample of :func:`sitl.sensor_kernel.imu_esc_sample`'s output when a value is near a rounding tie.
+
+    Parameters
+    ----------
+    t_us : int
+        Sample time, us.
+    R : tuple of 3 + n float
+        The kernel's ``R`` argument: body rates (FRD, rad/s), then the rotor speeds (rad/s).
+    v : list of float
+        The kernel's output (``Sensors._imu_out``): IMU (6), rounded speeds and currents, unrounded currents (A).
+
+    Returns
+    -------
+    EscSample
+        The rotor speeds to 0.1 rad/s and the currents to 0.01 A, as ``round`` rounds them.
+    """
+    n = len(R) - 3
+    return _esc_sample(t_us, tuple([round_fixed(w, 1, 10.0) for w in R[3:]]),
+                       tuple([round_fixed(c, 2, 100.0) for c in v[6 + 2 * n:6 + 3 * n]]))
 
 
 def imu_compiled(sensors, t_us: int, accel_frd, gyro_frd, rotor_rad_s, c) -> ImuSample:
@@ -174,11 +209,10 @@ def imu_esc(sensors, t_us: int, accel_frd, x, voltage_v: float):
     sample = _imu_sample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
     if s.offsets is not None:
         sample = s.offsets.imu(sample)
-    n = len(R) - 3
     if slow:                                         # a value near a rounding tie: round() decides
-        return sample, _esc_sample(t_us, tuple([round_fixed(w, 1, 10.0) for w in R[3:]]),
-                                 tuple([round_fixed(c, 2, 100.0) for c in v[6 + 2 * n:6 + 3 * n]]))
+        return sample, esc_rounded(t_us, R, v)
+    n = len(R) - 3
     return sample, _esc_sample(t_us, tuple(v[6:6 + n]), tuple(v[6 + n:6 + 2 * n]))
 
 
-__all__ = ["imu_compiled", "imu_esc", "set_esc_constants", "setup", "views"]
+__all__ = ["esc_rounded", "imu_compiled", "imu_esc", "set_coeffs", "set_esc_constants", "setup", "views"]

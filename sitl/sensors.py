@@ -22,7 +22,7 @@ import math
 from collections import deque
 from dataclasses import replace
 
-from autopilot.frames import alt_from_pressure, ned_to_lla, pressure_from_alt, quat_rotate_inv
+from autopilot.frames import alt_from_pressure, ned_to_lla
 from autopilot.messages import BaroSample, GpsSample, ImuSample, MagSample
 
 from .environment import Noise
@@ -33,7 +33,9 @@ from .sensor_models import GaussMarkov3, RotorVibration
 from .records import builder, replacer
 from .sensor_presets import PRESETS, SensorPreset
 
-_baro_sample, _mag_sample = builder(BaroSample), builder(MagSample)
+_baro_sample, _mag_sample, _gps_sample = builder(BaroSample), builder(MagSample), builder(GpsSample)
+_GPS_FIX_TYPE, _GPS_SATELLITES = ({f.name: f.default for f in dataclasses.fields(GpsSample)}[k]
+                                  for k in ("fix_type", "satellites"))         # their defaults
 _gps_restamped = replacer(GpsSample, "t_us")
 
 #: the magnetometer's field is re-evaluated at the true position once the vehicle is this far away, m
@@ -260,8 +262,8 @@ class Sensors:
                                        pos_ned[1] + o[1] + e[1] + p.gps_pos_std_h_m * w[1],
                                        pos_ned[2] + o[2] + e[2] + p.gps_pos_std_v_m * w[2], *self.home)
             sv, svv = p.gps_vel_std_m_s, p.gps_vel_std_v_m_s
-            s = GpsSample(t_us, lat, lon, alt, (vel_ned[0] + sv * w[3], vel_ned[1] + sv * w[4], vel_ned[2] + svv * w[5]),
-                          eph_m=p.gps_eph_m, epv_m=p.gps_epv_m, time_utc_us=self.utc_epoch_us + t_us, sacc_m_s=sv)
+            s = _gps_sample(t_us, lat, lon, alt, (vel_ned[0] + sv * w[3], vel_ned[1] + sv * w[4], vel_ned[2] + svv * w[5]),
+                            p.gps_eph_m, p.gps_epv_m, _GPS_FIX_TYPE, _GPS_SATELLITES, self.utc_epoch_us + t_us, sv)
             self._gps_queue.append(s)
         q = self._gps_queue
         if q and t_us - q[0].t_us >= self.gps_delay_us:
@@ -292,7 +294,11 @@ class Sensors:
         e, n = self._baro_err.step_take(1)          # the step's 3 draws, then the white noise's
         self.baro_offset_m = self._baro_drift + e[0]
         alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * n[3]
-        s = _baro_sample(t_us, pressure_from_alt(alt), alt, _BARO_TEMPERATURE_C)
+        # pressure_from_alt(alt), inlined (the same expression)
+        s = _baro_sample(t_us, 101325.0 * (1.0 - 2.25577e-5 * alt) ** 5.25588, alt, _BARO_TEMPERATURE_C)
+        if not self.failures:                      # _apply_failure's common case, inlined
+            self._last["baro"] = s
+            return s
         return self._apply_failure("baro", s, t_us)
 
     def mag(self, t_us: int, q_wxyz, pos_ned=None) -> MagSample | None:
@@ -318,14 +324,24 @@ class Sensors:
         self._next_mag = t_us + self.mag_period_us
         if pos_ned is not None:
             self._update_field(pos_ned)
-        b = quat_rotate_inv(q_wxyz, self.field_ned)
+        # quat_rotate_inv(q_wxyz, self.field_ned): quat_rotate's arithmetic on the conjugate, inlined
+        qw, qx, qy, qz = q_wxyz[0], -q_wxyz[1], -q_wxyz[2], -q_wxyz[3]
+        vx, vy, vz = self.field_ned
+        tx = 2.0 * (qy * vz - qz * vy)
+        ty = 2.0 * (qz * vx - qx * vz)
+        tz = 2.0 * (qx * vy - qy * vx)
         rw, w = self._mag_rw.step_take(3)           # the bias walk's 3 draws, then the white noise's 3
         mb, b0 = self.mag_bias, self._mag_b0
         mb[0], mb[1], mb[2] = b0[0] + rw[0], b0[1] + rw[1], b0[2] + rw[2]
         sm = self.p.mag_std_gauss
-        s = _mag_sample(t_us, (b[0] + mb[0] + sm * w[3], b[1] + mb[1] + sm * w[4], b[2] + mb[2] + sm * w[5]))
+        s = _mag_sample(t_us, (vx + qw * tx + (qy * tz - qz * ty) + mb[0] + sm * w[3],
+                               vy + qw * ty + (qz * tx - qx * tz) + mb[1] + sm * w[4],
+                               vz + qw * tz + (qx * ty - qy * tx) + mb[2] + sm * w[5]))
         if self.offsets is not None:
             s = self.offsets.mag(s)
+        if not self.failures:                      # _apply_failure's common case, inlined
+            self._last["mag"] = s
+            return s
         return self._apply_failure("mag", s, t_us)
 
     def _update_field(self, pos_ned) -> None:

@@ -6,13 +6,13 @@ Split out of :mod:`sitl.lockstep` (moved verbatim) to keep each file short; :cla
 """
 from __future__ import annotations
 
-from autopilot.messages import EscSample, SensorFrame
+from autopilot.messages import EscSample, ImuSample, SensorFrame
 
 from . import sensor_imu
 from .records import builder
 from .sensor_models import round_fixed
 
-_sensor_frame = builder(SensorFrame)
+_sensor_frame, _imu_sample, _esc_record = builder(SensorFrame), builder(ImuSample), builder(EscSample)
 
 #: No-load current of one motor and its ESC while spinning, A (a 2212-class motor on a 4S pack).
 ESC_NO_LOAD_CURRENT_A = 0.5
@@ -43,7 +43,30 @@ class SimSensing:
             acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
         vib = s.vibration
         if dyn.compiled and vib is not None and vib.compiled:     # IMU + ESC in one compiled call
-            imu, esc = sensor_imu.imu_esc(s, t, acc, x, self.voltage_v)       # the kernel computes _esc_k()
+            # sensor_imu.imu_esc(s, t, acc, x, self.voltage_v), inlined (the kernel computes _esc_k())
+            c = s._imu_coeffs
+            if c[0] is not s.p or c[1] != s.dt_imu:          # Sensors.imu_coeffs' test, inlined
+                c = s.imu_coeffs()
+            if s._imu_key is not c:
+                sensor_imu.set_coeffs(s, c)
+            noise = s.noise                                  # Noise.take_array(12), inlined
+            ni = noise._i
+            if ni + 12 <= len(noise._buf):
+                noise._i = ni + 12
+                nz = noise._arr
+            else:
+                nz, ni = noise.take_array(12)
+            R = tuple(x[10:])
+            slow = s._imu_esc_ep(acc[0], acc[1], acc[2], R, nz, ni, s._imu_F, s._imu_Z, self.voltage_v)
+            v = s._imu_out.tolist()
+            imu = _imu_sample(t, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
+            if s.offsets is not None:
+                imu = s.offsets.imu(imu)
+            if slow:                                         # a value near a rounding tie: round() decides
+                esc = sensor_imu.esc_rounded(t, R, v)
+            else:
+                n = len(R) - 3
+                esc = _esc_record(t, tuple(v[6:6 + n]), tuple(v[6 + n:6 + 2 * n]))
         else:
             # rotor speeds: the IMU's vibration
             imu, esc = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]), None
