@@ -147,7 +147,7 @@ class Dynamics(DynamicsViews):
             self._W = [0.0] * wsize
             self._OUT = [0.0] * plant_step.OUT_SIZE
         self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH, XS's last row, entry point): the compiled path
-        self._sf_cache = None             # (x, copy of x, wind, specific force) from the last step_n
+        self._sf_cache = None             # (x, tuple(x), wind, specific force) from the last step_n
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
         if self.compiled:
@@ -296,7 +296,7 @@ class Dynamics(DynamicsViews):
                    wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._S, touch)
             o = self._OUT.tolist()
             xn = last.tolist()
-            xc = xn.copy()
+            xc = tuple(xn)
         else:
             if voltage_v is not None:
                 omega_cmd = self.rotor_command(omega_cmd, True, voltage_v)
@@ -308,7 +308,7 @@ class Dynamics(DynamicsViews):
                        self._FEET, self._AN, self._ACT, self._W, touch, out)
             o = out
             xn = xs[n_steps]
-            xc = list(xn)
+            xc = tuple(xn)
         k = plant_step.OUT_SF
         self._sf_cache = (xn, xc, wind_ned, (o[k], o[k + 1], o[k + 2]))
         if o[plant_step.OUT_TOUCH] == 0.0:

@@ -98,7 +98,7 @@ class DynamicsViews:
             g = self.g
             return (-2 * (qx * qz - qw * qy) * g, -2 * (qy * qz + qw * qx) * g, -(1 - 2 * (qx * qx + qy * qy)) * g)
         c = self._sf_cache
-        if c is not None and c[0] is x and c[2] is wind_ned and x == c[1]:
+        if c is not None and c[0] is x and c[2] is wind_ned and tuple(x) == c[1]:
             return c[3]                    # evaluated by step_n at this very state, wind and contact anchors
         xa = np.array(x, dtype=np.float64) if self.compiled else x
         W = self._W

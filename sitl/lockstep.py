@@ -276,7 +276,7 @@ class Simulation(SimSensing):
            w[0], w[1], w[2], self.dt_phys_s, substeps, dyn._S, touch)
         o = dyn._OUT.tolist()              # plant_step.OUT_*: touching, specific force (3), shaft power
         self.x = xn = last.tolist()
-        dyn._sf_cache = (xn, xn.copy(), w, (o[1], o[2], o[3]))
+        dyn._sf_cache = (xn, tuple(xn), w, (o[1], o[2], o[3]))
         if o[0] == 0.0:
             dyn._touching = False
             self.t_us += self.control_period_us // substeps * substeps

@@ -72,6 +72,9 @@ def views(sensors) -> None:
     # the fused kernel of the simulator's step, compiled (or loaded) now, called through its entry point (every
     # call passes these types: sitl.plant_jit.entry_point); the IMU-only kernel compiles at its first call
     s._imu_esc_ep = entry_point(s._imu_esc_kernel, (0.0, 0.0, 0.0, (0.0,) * (3 + n), np.zeros(12), 0, F, Z, 0.0))
+    # the same on the whole state, returning the records' tuples (sitl.sim_sensing's step)
+    s._imu_tuples_ep = entry_point(SK.compiled(SK.imu_esc_tuples), ((0.0,) * 3, (0.0,) * (13 + n), np.zeros(12), 0,
+                                                                    F, Z, 0.0))
 
 
 def set_esc_constants(sensors, kmn: float, i0: float, w_idle: float) -> None:

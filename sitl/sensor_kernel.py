@@ -22,9 +22,19 @@ def _fmod(x, y):
     return math.fmod(x, y)
 
 
+def _tuple_set(t, i, v):
+    """``t`` with item ``i`` replaced by ``v`` (compiled: numba's ``tuple_setitem``, the same tuple type)."""
+    return t[:i] + (v,) + t[i + 1:]
+
+
 if JITABLE:
     import numpy as _np
+    from numba.cpython.unsafe.tuple import tuple_setitem as _tuple_setitem
     from numba.extending import overload as _overload
+
+    @_overload(_tuple_set)
+    def _tuple_set_compiled(t, i, v):
+        return lambda t, i, v: _tuple_setitem(t, i, v)
 
     @_overload(_fmod)
     def _fmod_compiled(x, y):
@@ -210,6 +220,7 @@ def esc_values(om, k, i0, w_idle, out):
 F_C, F_B, F_COEF, F_SPINS, F_SIZE = 0, 5, 11, 15, 15
 
 
+@_jitable
 def imu_esc_sample(ax, ay, az, R, nz, ni, F, Z, voltage_v):
     """The IMU sample with vibration (:func:`imu_vib_sample`) and the ESC values (:func:`esc_values`) in one
     call, on packed arrays (fewer arguments: the call's cost is mostly the arguments' unboxing).
@@ -250,4 +261,42 @@ def imu_esc_sample(ax, ay, az, R, nz, ni, F, Z, voltage_v):
     return esc_values(rot, k, F[e + 1], F[e + 2], out[6:])
 
 
-__all__ = ["compiled", "esc_values", "imu_esc_sample", "imu_vib_sample", "vibration_sample"]
+@_jitable
+def imu_esc_tuples(acc, X, nz, ni, F, Z, voltage_v):
+    """:func:`imu_esc_sample` on the plant's whole state, its results as the records' tuples (a compiled call
+    returns them for less than the Python code that would slice its output array into them).
+
+    Parameters
+    ----------
+    acc : tuple of 3 float
+        True specific force, body FRD, m/s^2.
+    X : tuple of 13 + n float
+        The plant's state (:mod:`sitl.dynamics`): its body rates (FRD, rad/s) and rotor speeds (rad/s) are read.
+    nz, ni, F, Z, voltage_v
+        As :func:`imu_esc_sample` (``F`` and ``Z`` updated, the output written into ``F`` as there).
+
+    Returns
+    -------
+    accel : tuple of 3 float
+        Specific force with bias, noise and vibration, body FRD, m/s^2.
+    gyro : tuple of 3 float
+        Body rate with bias, noise and vibration, FRD, rad/s.
+    speeds : tuple of n float
+        Rotor speeds to 0.1 rad/s.
+    currents : tuple of n float
+        ESC currents to 0.01 A.
+    slow : int
+        :func:`imu_esc_sample`'s count of values left unrounded (then round the output in ``F`` instead).
+    """
+    slow = imu_esc_sample(acc[0], acc[1], acc[2], X[10:], nz, ni, F, Z, voltage_v)
+    n = len(Z) // 4
+    e = F_SPINS + 2 * n + 3
+    sp = cu = X[13:]
+    for i in range(n):
+        sp = _tuple_set(sp, i, float(F[e + 6 + i]))
+        cu = _tuple_set(cu, i, float(F[e + 6 + n + i]))
+    return ((float(F[e]), float(F[e + 1]), float(F[e + 2])), (float(F[e + 3]), float(F[e + 4]), float(F[e + 5])),
+            sp, cu, slow)
+
+
+__all__ = ["compiled", "esc_values", "imu_esc_sample", "imu_esc_tuples", "imu_vib_sample", "vibration_sample"]

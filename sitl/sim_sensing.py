@@ -36,14 +36,15 @@ class SimSensing:
         x, t = self.x, self.t_us
         s = self.sensors
         dyn = self.dyn
+        X = tuple(x)
         c = dyn._sf_cache                 # specific_force_frd's cache hit (in flight), inlined
-        if c is not None and c[0] is x and c[2] is self.wind_ned and not self.on_ground and x == c[1]:
+        if c is not None and c[0] is x and c[2] is self.wind_ned and not self.on_ground and X == c[1]:
             acc = c[3]
         else:
             acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
         vib = s.vibration
         if dyn.compiled and vib is not None and vib.compiled:     # IMU + ESC in one compiled call
-            # sensor_imu.imu_esc(s, t, acc, x, self.voltage_v), inlined (the kernel computes _esc_k())
+            # sensor_imu.imu_esc(s, t, acc, x, self.voltage_v), inlined, on sitl.sensor_kernel.imu_esc_tuples
             c = s._imu_coeffs
             if c[0] is not s.p or c[1] != s.dt_imu:          # Sensors.imu_coeffs' test, inlined
                 c = s.imu_coeffs()
@@ -56,17 +57,12 @@ class SimSensing:
                 nz = noise._arr
             else:
                 nz, ni = noise.take_array(12)
-            R = tuple(x[10:])
-            slow = s._imu_esc_ep(acc[0], acc[1], acc[2], R, nz, ni, s._imu_F, s._imu_Z, self.voltage_v)
-            v = s._imu_out.tolist()
-            imu = _imu_sample(t, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
+            accel, gyro, speeds, currents, slow = s._imu_tuples_ep(acc, X, nz, ni, s._imu_F, s._imu_Z, self.voltage_v)
+            imu = _imu_sample(t, accel, gyro)
             if s.offsets is not None:
                 imu = s.offsets.imu(imu)
-            if slow:                                         # a value near a rounding tie: round() decides
-                esc = sensor_imu.esc_rounded(t, R, v)
-            else:
-                n = len(R) - 3
-                esc = _esc_record(t, tuple(v[6:6 + n]), tuple(v[6 + n:6 + 2 * n]))
+            # a value near a rounding tie: round() decides
+            esc = sensor_imu.esc_rounded(t, X[10:], s._imu_out.tolist()) if slow else _esc_record(t, speeds, currents)
         else:
             # rotor speeds: the IMU's vibration
             imu, esc = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]), None
