@@ -147,7 +147,7 @@ class Dynamics(DynamicsViews):
             self._W = [0.0] * wsize
             self._OUT = [0.0] * plant_step.OUT_SIZE
         self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH, XS's last row, entry point): the compiled path
-        self._sf_cache = None             # (x, tuple(x), wind, specific force) from the last step_n
+        self._sf_cache = None             # (x, tuple(x), wind, specific force, NED velocity) from the last step_n
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
         if self.compiled:
@@ -309,8 +309,8 @@ class Dynamics(DynamicsViews):
             o = out
             xn = xs[n_steps]
             xc = tuple(xn)
-        k = plant_step.OUT_SF
-        self._sf_cache = (xn, xc, wind_ned, (o[k], o[k + 1], o[k + 2]))
+        k, kv = plant_step.OUT_SF, plant_step.OUT_VEL
+        self._sf_cache = (xn, xc, wind_ned, (o[k], o[k + 1], o[k + 2]), (o[kv], o[kv + 1], o[kv + 2]))
         if o[plant_step.OUT_TOUCH] == 0.0:
             self._touching = False
             return xn, None, o[plant_step.OUT_POWER]

@@ -150,9 +150,10 @@ class Simulation(SimSensing):
             quaternion body FRD -> NED; body rates FRD, rad/s.
         """
         x = self.x
-        vel = self.dyn.vel_ned(x)
-        return _vehicle_state(self.t_us, (x[0], x[1], x[2]), vel, (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]),
-                              _NO_ACCEL)
+        X = tuple(x)
+        c = self.dyn._sf_cache             # the physics kernel's velocity at this very state (vel_ned's arithmetic)
+        vel = c[4] if c is not None and c[0] is x and X == c[1] else self.dyn.vel_ned(x)
+        return _vehicle_state(self.t_us, X[0:3], vel, X[6:10], X[10:13], _NO_ACCEL)
 
     def ground_truth(self) -> GroundTruth:
         """The true state now with its geodetic position, ground contact and crash flags (HIL_STATE_QUATERNION).
@@ -274,9 +275,9 @@ class Simulation(SimSensing):
         ratio = v / dyn.v_ref if v > 0.0 else 1.0
         ep(xs, tuple(x), self._cmd_u, 1, dyn.w_min * ratio, (dyn.w_max - dyn.w_min) * ratio,
            w[0], w[1], w[2], self.dt_phys_s, substeps, dyn._S, touch)
-        o = dyn._OUT.tolist()              # plant_step.OUT_*: touching, specific force (3), shaft power
+        o = dyn._OUT.tolist()              # plant_step.OUT_*: touching, specific force (3), shaft power, velocity (3)
         self.x = xn = last.tolist()
-        dyn._sf_cache = (xn, tuple(xn), w, (o[1], o[2], o[3]))
+        dyn._sf_cache = (xn, tuple(xn), w, (o[1], o[2], o[3]), (o[5], o[6], o[7]))
         if o[0] == 0.0:
             dyn._touching = False
             self.t_us += self.control_period_us // substeps * substeps

@@ -12,8 +12,9 @@ from .plant_kernel import (P_CC, P_GROUND, P_KC, P_KM, P_KN, P_MUF, P_NFEET, P_N
                            P_WMAX, W_K, W_S, W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
 
 #: layout of :func:`rk4_steps`' output vector: contact points touching summed over the sub-steps, specific
-#: force at the final state (FRD, m/s^2), rotor shaft-power sum ``sum k_m k_n Omega_i^3`` at it (W)
-OUT_TOUCH, OUT_SF, OUT_POWER, OUT_SIZE = 0, 1, 4, 5
+#: force at the final state (FRD, m/s^2), rotor shaft-power sum ``sum k_m k_n Omega_i^3`` at it (W), NED velocity
+#: at it (m/s: ``DynamicsViews.vel_ned``'s arithmetic, the position rows of the derivative)
+OUT_TOUCH, OUT_SF, OUT_POWER, OUT_VEL, OUT_SIZE = 0, 1, 4, 5, 8
 
 
 @_jitable
@@ -229,6 +230,9 @@ def rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN
     OUT[OUT_SF + 1] = W[W_K + 14]
     OUT[OUT_SF + 2] = W[W_K + 15]
     OUT[OUT_POWER] = power
+    OUT[OUT_VEL] = W[W_K]
+    OUT[OUT_VEL + 1] = W[W_K + 1]
+    OUT[OUT_VEL + 2] = W[W_K + 2]
 
 
 #: header of the packed array of :func:`rk4_period`: the start of each section, then the end
