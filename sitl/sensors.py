@@ -292,9 +292,21 @@ class Sensors:
         self._next_baro = t_us + self.baro_period_us
         p = self.p
         self._baro_drift += p.baro_drift_m_s * self.baro_period_us * 1e-6
-        e, n = self._baro_err.step_take(1)          # the step's 3 draws, then the white noise's
+        # self._baro_err.step_take(1), inlined: the step's 3 draws, then the white noise's
+        nz = self.noise
+        i = nz._i
+        if i + 4 <= len(nz._buf):
+            nz._i = i + 4
+            n0, n1, n2, n3 = nz._buf[i:i + 4]
+        else:
+            n0, n1, n2, n3 = nz.take(4)
+        g = self._baro_err
+        e, ph, q = g.value, g._phi, g._q
+        e[0] = ph[0] * e[0] + q[0] * n0
+        e[1] = ph[1] * e[1] + q[1] * n1
+        e[2] = ph[2] * e[2] + q[2] * n2
         self.baro_offset_m = self._baro_drift + e[0]
-        alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * n[3]
+        alt = self.home[2] - pos_ned[2] + self.baro_offset_m + p.baro_alt_std_m * n3
         # pressure_from_alt(alt), inlined (the same expression)
         s = _baro_sample(t_us, 101325.0 * (1.0 - 2.25577e-5 * alt) ** 5.25588, alt, _BARO_TEMPERATURE_C)
         if not self.failures:                      # _apply_failure's common case, inlined
@@ -324,20 +336,35 @@ class Sensors:
             return None
         self._next_mag = t_us + self.mag_period_us
         if pos_ned is not None:
-            self._update_field(pos_ned)
+            a = self._field_at                     # _update_field's own test, inlined
+            dn, de = pos_ned[0] - a[0], pos_ned[1] - a[1]
+            if dn * dn + de * de > MAG_FIELD_REEVAL_M * MAG_FIELD_REEVAL_M:
+                self._update_field(pos_ned)
         # quat_rotate_inv(q_wxyz, self.field_ned): quat_rotate's arithmetic on the conjugate, inlined
         qw, qx, qy, qz = q_wxyz[0], -q_wxyz[1], -q_wxyz[2], -q_wxyz[3]
         vx, vy, vz = self.field_ned
         tx = 2.0 * (qy * vz - qz * vy)
         ty = 2.0 * (qz * vx - qx * vz)
         tz = 2.0 * (qx * vy - qy * vx)
-        rw, w = self._mag_rw.step_take(3)           # the bias walk's 3 draws, then the white noise's 3
+        # self._mag_rw.step_take(3), inlined: the bias walk's 3 draws, then the white noise's 3
+        nz = self.noise
+        i = nz._i
+        if i + 6 <= len(nz._buf):
+            nz._i = i + 6
+            n0, n1, n2, w3, w4, w5 = nz._buf[i:i + 6]
+        else:
+            n0, n1, n2, w3, w4, w5 = nz.take(6)
+        g = self._mag_rw
+        rw, ph, q = g.value, g._phi, g._q
+        rw[0] = ph[0] * rw[0] + q[0] * n0
+        rw[1] = ph[1] * rw[1] + q[1] * n1
+        rw[2] = ph[2] * rw[2] + q[2] * n2
         mb, b0 = self.mag_bias, self._mag_b0
         mb[0], mb[1], mb[2] = b0[0] + rw[0], b0[1] + rw[1], b0[2] + rw[2]
         sm = self.p.mag_std_gauss
-        s = _mag_sample(t_us, (vx + qw * tx + (qy * tz - qz * ty) + mb[0] + sm * w[3],
-                               vy + qw * ty + (qz * tx - qx * tz) + mb[1] + sm * w[4],
-                               vz + qw * tz + (qx * ty - qy * tx) + mb[2] + sm * w[5]))
+        s = _mag_sample(t_us, (vx + qw * tx + (qy * tz - qz * ty) + mb[0] + sm * w3,
+                               vy + qw * ty + (qz * tx - qx * tz) + mb[1] + sm * w4,
+                               vz + qw * tz + (qx * ty - qy * tx) + mb[2] + sm * w5))
         if self.offsets is not None:
             s = self.offsets.mag(s)
         if not self.failures:                      # _apply_failure's common case, inlined
