@@ -1,0 +1,164 @@
+"""The physics side of :class:`sitl.lockstep.Simulation`: :meth:`SimPhysics.advance` (wind, rigid body and rotors,
+battery, obstacles).
+
+Split out of :mod:`sitl.lockstep` (moved verbatim, with the armed compiled path written out in :meth:`SimPhysics.advance`)
+to keep each file short; :class:`SimPhysics` is a base class of :class:`~sitl.lockstep.Simulation` and uses its
+attributes (``x``, ``t_us``, ``dyn``, ``wind``, ``battery``, ``world``, the held commands and the crash state).
+"""
+from __future__ import annotations
+
+from bisect import bisect_left
+
+from .battery import _OCV, _OCV_SEGMENTS, _OCV_TOPS
+
+_OCV_FULL_V = _OCV[-1][1]             # BatteryModel.step's open-circuit cell voltage above full charge, V
+
+
+class SimPhysics:
+    """Physics stepping of :class:`sitl.lockstep.Simulation` (a mixin: see the module docstring)."""
+
+    def advance(self, duration_us: int | None = None) -> None:
+        """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.
+
+        See :meth:`_advance` (the general path).  Armed, compiled, without motor faults or a calibration pose and
+        over one control period (every tick in flight), the same steps are written out here: the calm wind's
+        value, :meth:`sitl.dynamics.Dynamics.step_n`'s compiled call with the ESC map and
+        :meth:`sitl.battery.BatteryModel.step`'s arithmetic, the same expressions in the same order
+        (``tests/unit/test_sim_fast_paths.py`` flies both paths side by side).
+
+        Parameters
+        ----------
+        duration_us : int or None
+            Simulated time to advance, us (None: one control period).
+        """
+        if duration_us is not None or self._omega_cmd is not None or self.cal_pose is not None:
+            return self._advance(duration_us)
+        wind = self.wind
+        dur_s = self.control_period_us * 1e-6
+        calm = wind._calm                  # Wind.step's constant wind, inlined
+        w = self.wind_ned = calm[1] if calm is not None and calm[0] is wind.cfg else wind.step(dur_s)
+        substeps = self.substeps
+        dyn = self.dyn
+        x = self.x
+        bufs = dyn._steps_buf.get(substeps)
+        if bufs is None:
+            bufs = dyn._period_buffers(substeps)
+        xs, touch, last, ep = bufs
+        v = self._cmd_voltage_v            # rotor_command's ratio, idle speed and span, in its order
+        ratio = v / dyn.v_ref if v > 0.0 else 1.0
+        ep(xs, tuple(x), self._cmd_u, 1, dyn.w_min * ratio, (dyn.w_max - dyn.w_min) * ratio,
+           w[0], w[1], w[2], self.dt_phys_s, substeps, dyn._S, touch)
+        o = dyn._OUT.tolist()              # plant_step.OUT_*: touching, specific force (3), shaft power, velocity (3)
+        self.x = xn = last.tolist()
+        dyn._sf_cache = (xn, tuple(xn), w, (o[1], o[2], o[3]), (o[5], o[6], o[7]))
+        if o[0] == 0.0:
+            dyn._touching = False
+            self.t_us += self.control_period_us // substeps * substeps
+            self.on_ground = False
+        else:
+            for contact in dyn._contacts(xs, x, touch, substeps):
+                self.t_us += self.control_period_us // substeps
+                if contact is None:
+                    self.on_ground = False
+                else:
+                    on, speed, crashed, reason = contact
+                    self.on_ground = on
+                    if crashed and not self.crashed:
+                        self._crash(reason)
+        # BatteryModel.step(shaft power / 0.7, dur_s), written out (see there)
+        b = self.battery
+        p_w = o[4] / 0.7
+        soc, cells = b.soc, b.cells
+        s = 0.0 if 0.0 > soc else soc
+        if not s <= 1.0:
+            v_cell = _OCV_FULL_V
+        else:
+            (s0, v0), (s1, v1) = _OCV_SEGMENTS[bisect_left(_OCV_TOPS, s)]
+            v_cell = v0 + (v1 - v0) * (s - s0) / (s1 - s0)
+        v_oc = v_cell * cells
+        r = b.r_internal_ohm_per_cell * cells
+        disc = v_oc * v_oc - 4.0 * r * (0.0 if 0.0 > p_w else p_w)
+        current = ((v_oc - disc ** 0.5) / (2.0 * r) if disc > 0.0 else v_oc / (2.0 * r)) + b.avionics_current_a
+        voltage = v_oc - current * r
+        soc = soc - current * dur_s / 3.6 / b.capacity_mah
+        b.soc = soc if soc > 0.0 else 0.0
+        b.energy_wh += voltage * current * dur_s / 3600.0
+        self.voltage_v, self.current_a = voltage, current
+        if self.world is not None and not self.crashed:
+            self._obstacle_check()
+
+    def _advance(self, duration_us: int | None) -> None:
+        """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.
+
+        Steps the wind, the rigid body and rotors, the battery and the obstacle check.  The rigid body and
+        rotors take ``substeps`` (= ``physics_hz / control_hz``) RK4 steps of ``dt_phys_s`` each, i.e. one
+        control period of physics whatever ``duration_us``; vehicle time advances by ``duration_us`` rounded
+        down to a multiple of ``substeps`` us, and the wind and the battery are stepped by ``duration_us``.
+        (Only the default, one control period, is consistent.)  Resting on the ground, disarmed, with every
+        rotor below 1 rad/s, nothing is integrated: the rotor speeds are zeroed and only time and the battery
+        advance.  Contact with an obstacle closer than ``cfg.vehicle_radius_m`` is a crash.
+
+        Parameters
+        ----------
+        duration_us : int or None
+            Simulated time to advance, us (None: one control period).
+        """
+        if duration_us is None:
+            duration_us = self.control_period_us
+        dur_s = duration_us * 1e-6
+        self.wind_ned = wind = self.wind.step(dur_s)
+        substeps = self.substeps
+        step_us = duration_us // substeps
+        if self.cal_pose is not None:
+            if not self.armed:
+                return self._hold_pose(duration_us)
+            self.set_calibration_pose(None)
+        x = self.x
+        if self.on_ground and not self.armed and max(x[13:]) < 1.0:
+            # at rest on the ground with the rotors stopped: nothing moves (the ground holds the vehicle)
+            for i in range(13, len(x)):
+                x[i] = 0.0
+            self.t_us += step_us * substeps
+            self.voltage_v, self.current_a = self.battery.step(0.0, dur_s)
+            return
+        # the sub-steps in one kernel call (the commands and the wind are held over the control period)
+        if self._omega_cmd is None:        # armed, no motor fault: the kernel maps the commands (see actuate)
+            self.x, contacts, shaft_w = self.dyn.step_n(x, self._cmd_u, wind, self.dt_phys_s, substeps,
+                                                        self._cmd_voltage_v)
+        else:
+            self.x, contacts, shaft_w = self.dyn.step_n(x, self._omega_cmd, wind, self.dt_phys_s, substeps)
+        if contacts is None:
+            self.t_us += step_us * substeps
+            self.on_ground = False
+        else:
+            for contact in contacts:
+                self.t_us += step_us
+                if contact is None:
+                    self.on_ground = False
+                else:
+                    on, speed, crashed, reason = contact
+                    self.on_ground = on
+                    if crashed and not self.crashed:
+                        self._crash(reason)
+        # battery: aerodynamic power of the rotors (sum k_m k_n Omega^3), 70 % electrical efficiency
+        self.voltage_v, self.current_a = self.battery.step(shaft_w / 0.7, dur_s)
+        if self.world is not None and not self.crashed:
+            self._obstacle_check()
+
+    def _obstacle_check(self) -> None:
+        """Contact with an obstacle closer than ``cfg.vehicle_radius_m`` is a crash."""
+        x = self.x
+        e, n, u = x[1], x[0], -x[2]
+        # obstacles only: the world's bounds are the planner's admissible region, not walls
+        if self.world.distance((e, n, u)) < self.cfg.vehicle_radius_m:
+            self._crash(f"collision with an obstacle at ENU ({e:.1f}, {n:.1f}, {u:.1f})")
+
+    def physics(self, duration_us: int) -> None:
+        """:meth:`advance` by ``duration_us`` (us): the wind, rigid body and rotors, battery and obstacles.
+
+        Parameters
+        ----------
+        duration_us : int
+            Simulated time to advance, us.
+        """
+        self.advance(duration_us)
