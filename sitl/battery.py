@@ -9,10 +9,13 @@ from __future__ import annotations
 from bisect import bisect_left
 from dataclasses import dataclass
 
+from .plant_kernel import _jitable
+
 # open-circuit cell voltage against state of charge (LiPo, typical)
 _OCV = ((0.0, 3.3), (0.05, 3.5), (0.1, 3.65), (0.2, 3.73), (0.4, 3.8), (0.6, 3.87), (0.8, 4.0), (1.0, 4.2))
 _OCV_SEGMENTS = tuple(zip(_OCV, _OCV[1:]))
 _OCV_TOPS = tuple(s1 for _, (s1, _) in _OCV_SEGMENTS)
+_OCV_FULL_V = _OCV[-1][1]
 
 
 @dataclass
@@ -101,3 +104,46 @@ class BatteryModel:
         self.soc = soc if soc > 0.0 else 0.0
         self.energy_wh += voltage * current * dt_s / 3600.0
         return voltage, current
+
+
+@_jitable
+def battery_step(bat, power_w, OUT, o):
+    """:meth:`BatteryModel.step` on plain values, for a compiled caller (the same arithmetic in the same order).
+
+    ``bat[7]`` is 0.5 read at run time, so that the compiled ``disc ** bat[7]`` calls the C library's ``pow`` as
+    CPython's ``disc ** 0.5`` does (a constant 0.5 would be compiled as ``sqrt``, which differs from ``pow`` in
+    about one case in a thousand).
+
+    Parameters
+    ----------
+    bat : tuple of 8 float
+        ``soc`` (fraction), ``energy_wh`` (Wh), ``cells``, ``r_internal_ohm_per_cell`` (Ohm),
+        ``avionics_current_a`` (A), ``capacity_mah`` (mAh), the step ``dt_s`` (s), 0.5.
+    power_w : float
+        Electrical power drawn by the rotors' ESCs, W.
+    OUT : float array
+        Output at ``o``: voltage under load (V), current (A), the new ``soc`` and ``energy_wh``.
+    o : int
+        Offset in ``OUT``.
+    """
+    soc, energy_wh, cells, r_cell, i_av, capacity, dt_s, half = bat
+    s = 0.0 if 0.0 > soc else soc
+    if not s <= 1.0:
+        v_cell = _OCV_FULL_V
+    else:
+        i = 0
+        while _OCV_TOPS[i] < s:              # bisect_left(_OCV_TOPS, s): the first with s <= s1
+            i += 1
+        (s0, v0), (s1, v1) = _OCV_SEGMENTS[i]
+        v_cell = v0 + (v1 - v0) * (s - s0) / (s1 - s0)
+    v_oc = v_cell * cells
+    r = r_cell * cells
+    disc = v_oc * v_oc - 4.0 * r * (0.0 if 0.0 > power_w else power_w)
+    i_rotors = (v_oc - disc ** half) / (2.0 * r) if disc > 0.0 else v_oc / (2.0 * r)
+    current = i_rotors + i_av
+    voltage = v_oc - current * r
+    soc = soc - current * dt_s / 3.6 / capacity
+    OUT[o] = voltage
+    OUT[o + 1] = current
+    OUT[o + 2] = soc if soc > 0.0 else 0.0
+    OUT[o + 3] = energy_wh + voltage * current * dt_s / 3600.0

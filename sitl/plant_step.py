@@ -8,13 +8,15 @@ from __future__ import annotations
 
 import math
 
+from .battery import battery_step
 from .plant_kernel import (P_CC, P_GROUND, P_KC, P_KM, P_KN, P_MUF, P_NFEET, P_NROT, P_REACH, P_TAU_DN, P_TAU_UP,
                            P_WMAX, W_K, W_S, W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
 
 #: layout of :func:`rk4_steps`' output vector: contact points touching summed over the sub-steps, specific
 #: force at the final state (FRD, m/s^2), rotor shaft-power sum ``sum k_m k_n Omega_i^3`` at it (W), NED velocity
-#: at it (m/s: ``DynamicsViews.vel_ned``'s arithmetic, the position rows of the derivative)
-OUT_TOUCH, OUT_SF, OUT_POWER, OUT_VEL, OUT_SIZE = 0, 1, 4, 5, 8
+#: at it (m/s: ``DynamicsViews.vel_ned``'s arithmetic, the position rows of the derivative); then (written by
+#: :func:`rk4_period_battery` only) the battery's voltage (V), current (A), state of charge and energy drawn (Wh)
+OUT_TOUCH, OUT_SF, OUT_POWER, OUT_VEL, OUT_BAT, OUT_SIZE = 0, 1, 4, 5, 8, 12
 
 
 @_jitable
@@ -262,6 +264,7 @@ def pack_sections(sizes) -> tuple[list, list]:
     return [float(v) for v in starts + [o]], [(a, a + k) for a, k in zip(starts, sizes)]
 
 
+@_jitable
 def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH):
     """:func:`rk4_steps` with its parameter, state and output arrays packed into one array ``S`` (compiled
     path only: each array argument of a compiled call costs its unboxing, and the call is once per control
@@ -297,3 +300,20 @@ def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps
             c = w_min + (0.0 if not c > 0.0 else (1.0 if c > 1.0 else c)) * scale
         cmd[i] = c
     rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT)
+
+
+def rk4_period_battery(XS, x0, u, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH, bat):
+    """:func:`rk4_period` with the ESC map (``esc`` 1), then the battery's step on the rotors' electrical power
+    (shaft power over 70 % efficiency, :func:`sitl.battery.battery_step`) into ``OUT[OUT_BAT:OUT_BAT + 4]``: the
+    simulator's armed control period in one compiled call (compiled path only).
+
+    Parameters
+    ----------
+    XS, x0, u, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH
+        As :func:`rk4_period`.
+    bat : tuple of 8 float
+        As :func:`sitl.battery.battery_step` (its ``dt_s`` is the control period, s).
+    """
+    rk4_period(XS, x0, u, 1, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH)
+    o = int(S[S_OUT])
+    battery_step(bat, S[o + OUT_POWER] / 0.7, S, o + OUT_BAT)

@@ -7,12 +7,6 @@ attributes (``x``, ``t_us``, ``dyn``, ``wind``, ``battery``, ``world``, the held
 """
 from __future__ import annotations
 
-from bisect import bisect_left
-
-from .battery import _OCV, _OCV_SEGMENTS, _OCV_TOPS
-
-_OCV_FULL_V = _OCV[-1][1]             # BatteryModel.step's open-circuit cell voltage above full charge, V
-
 
 class SimPhysics:
     """Physics stepping of :class:`sitl.lockstep.Simulation` (a mixin: see the module docstring)."""
@@ -23,8 +17,9 @@ class SimPhysics:
         See :meth:`_advance` (the general path).  Armed, compiled, without motor faults or a calibration pose and
         over one control period (every tick in flight), the same steps are written out here: the calm wind's
         value, :meth:`sitl.dynamics.Dynamics.step_n`'s compiled call with the ESC map and
-        :meth:`sitl.battery.BatteryModel.step`'s arithmetic, the same expressions in the same order
-        (``tests/unit/test_sim_fast_paths.py`` flies both paths side by side).
+        :meth:`sitl.battery.BatteryModel.step`'s arithmetic in the same call
+        (:func:`sitl.plant_step.rk4_period_battery`), the same expressions in the same order
+        (``tests/unit/test_sim_tick_paths.py`` flies both paths side by side).
 
         Parameters
         ----------
@@ -43,12 +38,16 @@ class SimPhysics:
         bufs = dyn._steps_buf.get(substeps)
         if bufs is None:
             bufs = dyn._period_buffers(substeps)
-        xs, touch, last, ep = bufs
+        xs, touch, last, _, ep = bufs
         v = self._cmd_voltage_v            # rotor_command's ratio, idle speed and span, in its order
         ratio = v / dyn.v_ref if v > 0.0 else 1.0
-        ep(xs, tuple(x), self._cmd_u, 1, dyn.w_min * ratio, (dyn.w_max - dyn.w_min) * ratio,
-           w[0], w[1], w[2], self.dt_phys_s, substeps, dyn._S, touch)
-        o = dyn._OUT.tolist()              # plant_step.OUT_*: touching, specific force (3), shaft power, velocity (3)
+        b = self.battery                   # BatteryModel.step(shaft power / 0.7, dur_s) in the same call
+        ep(xs, tuple(x), self._cmd_u, dyn.w_min * ratio, (dyn.w_max - dyn.w_min) * ratio, w[0], w[1], w[2],
+           self.dt_phys_s, substeps, dyn._S, touch,
+           (b.soc, b.energy_wh, b.cells, b.r_internal_ohm_per_cell, b.avionics_current_a, b.capacity_mah, dur_s, 0.5))
+        # plant_step.OUT_*: touching, specific force (3), shaft power, velocity (3), battery (voltage, current,
+        # state of charge, energy)
+        o = dyn._OUT.tolist()
         self.x = xn = last.tolist()
         dyn._sf_cache = (xn, tuple(xn), w, (o[1], o[2], o[3]), (o[5], o[6], o[7]))
         if o[0] == 0.0:
@@ -65,25 +64,7 @@ class SimPhysics:
                     self.on_ground = on
                     if crashed and not self.crashed:
                         self._crash(reason)
-        # BatteryModel.step(shaft power / 0.7, dur_s), written out (see there)
-        b = self.battery
-        p_w = o[4] / 0.7
-        soc, cells = b.soc, b.cells
-        s = 0.0 if 0.0 > soc else soc
-        if not s <= 1.0:
-            v_cell = _OCV_FULL_V
-        else:
-            (s0, v0), (s1, v1) = _OCV_SEGMENTS[bisect_left(_OCV_TOPS, s)]
-            v_cell = v0 + (v1 - v0) * (s - s0) / (s1 - s0)
-        v_oc = v_cell * cells
-        r = b.r_internal_ohm_per_cell * cells
-        disc = v_oc * v_oc - 4.0 * r * (0.0 if 0.0 > p_w else p_w)
-        current = ((v_oc - disc ** 0.5) / (2.0 * r) if disc > 0.0 else v_oc / (2.0 * r)) + b.avionics_current_a
-        voltage = v_oc - current * r
-        soc = soc - current * dur_s / 3.6 / b.capacity_mah
-        b.soc = soc if soc > 0.0 else 0.0
-        b.energy_wh += voltage * current * dur_s / 3600.0
-        self.voltage_v, self.current_a = voltage, current
+        self.voltage_v, self.current_a, b.soc, b.energy_wh = o[8], o[9], o[10], o[11]
         if self.world is not None and not self.crashed:
             self._obstacle_check()
 

@@ -124,3 +124,22 @@ def test_truth_velocity_is_vel_ned_of_the_state(compiled, monkeypatch):
         assert st.pos_ned_m == tuple(sim.x[0:3]) and st.q_wxyz == tuple(sim.x[6:10])
     sim.x[3] += 0.5                                  # changed by hand: the cached velocity is not used
     assert sim.truth_state().vel_ned_m_s == sim.dyn.vel_ned(sim.x)
+
+
+@pytest.mark.parametrize("compiled", [False] + ([True] if numba_default() else []))
+def test_battery_step_kernel_is_battery_model_step(compiled):
+    from sitl.battery import BatteryModel, battery_step
+    fn = battery_step
+    if compiled:
+        from numba import njit
+        fn = njit(battery_step)
+    rng = np.random.default_rng(11)
+    socs = list(rng.uniform(-0.1, 1.1, 3000)) + [0.0, 0.05, 0.1, 1.0, 1.0000001, math.nan, -math.inf]
+    powers = list(rng.uniform(-50.0, 2000.0, len(socs) - 3)) + [0.0, 1e6, math.nan]
+    out = np.zeros(6)
+    for k, (soc, p) in enumerate(zip(socs, powers)):
+        m = BatteryModel(cells=3 + k % 3, soc=float(soc), energy_wh=0.1 * k)
+        bat = (m.soc, m.energy_wh, m.cells, m.r_internal_ohm_per_cell, m.avionics_current_a, m.capacity_mah, 0.004, 0.5)
+        fn(bat, float(p), out, 1)
+        v, i = m.step(float(p), 0.004)
+        assert repr(out[1:5].tolist()) == repr([v, i, m.soc, m.energy_wh])
