@@ -49,8 +49,10 @@ P_GROUND, P_KC, P_CC, P_MUF, P_REACH = 22, 23, 24, 25, 26
 P_SIZE = 27
 
 # work buffer layout: 3 x 10 rotor sums, 4 x 16 stage derivatives (13 + specific force), 13 stage state
-W_SUM, W_K, W_S = 0, 30, 94
-W_SIZE = 107            # + 6 n: rotor speeds and their rates at t, t + h/2, t + h
+# and (W_EXP) the rotor lag's half-step factors of rk4_step for the step and time constants they were made for:
+# dt, tau_up, tau_down, exp(-dt / (2 tau_up)), exp(-dt / (2 tau_down)), 1 / tau_up, 1 / tau_down
+W_SUM, W_K, W_S, W_EXP = 0, 30, 94, 107
+W_SIZE = 114            # + 6 n: rotor speeds and their rates at t, t + h/2, t + h
 
 
 @_jitable

@@ -10,7 +10,7 @@ import math
 
 from .battery import battery_step
 from .plant_kernel import (P_CC, P_GROUND, P_KC, P_KM, P_KN, P_MUF, P_NFEET, P_NROT, P_REACH, P_TAU_DN, P_TAU_UP,
-                           P_WMAX, W_K, W_S, W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
+                           P_WMAX, W_EXP, W_K, W_S, W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
 
 #: layout of :func:`rk4_steps`' output vector: contact points touching summed over the sub-steps, specific
 #: force at the final state (FRD, m/s^2), rotor shaft-power sum ``sum k_m k_n Omega_i^3`` at it (W), NED velocity
@@ -49,9 +49,13 @@ def rk4_step(x, cmd, wind_n, wind_e, wind_d, dt, P, ROT, FEET, AN, ACT, W, xn):
     """
     n = int(P[P_NROT])
     o0 = W_SIZE
-    a_up = math.exp(-0.5 * dt / P[P_TAU_UP])
-    a_dn = math.exp(-0.5 * dt / P[P_TAU_DN])
-    i_up, i_dn = 1.0 / P[P_TAU_UP], 1.0 / P[P_TAU_DN]
+    if W[W_EXP] != dt or W[W_EXP + 1] != P[P_TAU_UP] or W[W_EXP + 2] != P[P_TAU_DN]:
+        W[W_EXP], W[W_EXP + 1], W[W_EXP + 2] = dt, P[P_TAU_UP], P[P_TAU_DN]    # made once per dt and constants
+        W[W_EXP + 3] = math.exp(-0.5 * dt / P[P_TAU_UP])
+        W[W_EXP + 4] = math.exp(-0.5 * dt / P[P_TAU_DN])
+        W[W_EXP + 5], W[W_EXP + 6] = 1.0 / P[P_TAU_UP], 1.0 / P[P_TAU_DN]
+    a_up, a_dn = W[W_EXP + 3], W[W_EXP + 4]
+    i_up, i_dn = W[W_EXP + 5], W[W_EXP + 6]
     for i in range(n):
         c = cmd[i]
         o = x[13 + i]
