@@ -113,6 +113,7 @@ class Sensors(AuxSensors):
         self._next_gps = 0
         self._next_baro = 0
         self._next_mag = 0
+        self._next_aux = 0                        # no GPS, baro or mag event before this time, us (sitl.sim_sensing)
         self._gps_queue: deque[GpsSample] = deque()
         self._baro_drift = 0.0
         self.baro_offset_m = self._baro_err.value[0]

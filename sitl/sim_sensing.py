@@ -66,22 +66,38 @@ class SimSensing:
         else:
             # rotor speeds: the IMU's vibration
             imu, esc = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]), None
+        if esc is None:
+            esc = self.esc_telemetry()
+        if t < s._next_aux:               # no GPS, baro or mag event before the earliest of them (most ticks)
+            return _sensor_frame(t, imu, None, None, None, esc)
         # the GPS, baro and mag samples: their methods' own tests of whether anything is due, inlined
         q = s._gps_queue
         if t >= s._next_gps or (q and t - q[0].t_us >= s.gps_delay_us):
-            pos = (x[0], x[1], x[2])
+            pos = X[0:3]
             gps = s.gps(t, pos, dyn.vel_ned(x) if t >= s._next_gps else None)
         else:
             pos, gps = None, None
         if t >= s._next_baro:
-            baro = s.baro(t, pos or (x[0], x[1], x[2]))
+            baro = s.baro(t, pos or X[0:3])
         else:
             baro = None
         if t >= s._next_mag:
-            mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos or (x[0], x[1], x[2]))
+            mag = s.mag(t, X[6:10], pos or X[0:3])
         else:
             mag = None
-        return _sensor_frame(t, imu, gps, baro, mag, self.esc_telemetry() if esc is None else esc)
+        # the earliest next event: a GPS sample or delivery, a baro or a mag sample (each only moves later; a
+        # sample taken outside this method only makes this bound early)
+        nxt = s._next_gps
+        if s._next_baro < nxt:
+            nxt = s._next_baro
+        if s._next_mag < nxt:
+            nxt = s._next_mag
+        if q:
+            d = q[0].t_us + s.gps_delay_us
+            if d < nxt:
+                nxt = d
+        s._next_aux = nxt
+        return _sensor_frame(t, imu, gps, baro, mag, esc)
 
     def esc_telemetry(self) -> EscSample:
         """ESC telemetry now: each rotor's speed and the current its ESC draws.
