@@ -146,7 +146,7 @@ class Dynamics(DynamicsViews):
             self._P, self._ROT, self._FEET = P, rot, flat_feet
             self._W = [0.0] * wsize
             self._OUT = [0.0] * plant_step.OUT_SIZE
-        self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH, XS's last row, entry points): the compiled path
+        self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH, XS's last row, entry point): the compiled path
         self._sf_cache = None             # (x, tuple(x), wind, specific force, NED velocity) from the last step_n
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
@@ -286,14 +286,14 @@ class Dynamics(DynamicsViews):
             bufs = self._steps_buf.get(n_steps)
             if bufs is None:
                 bufs = self._period_buffers(n_steps)
-            xs, touch, last, ep, _ = bufs
+            xs, touch, last, ep = bufs
             if voltage_v is None:
                 ep(xs, tuple(x), tuple(omega_cmd), 0, 0.0, 0.0, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
-                   self._S, touch)
+                   self._S, touch, plant_step.NO_BATTERY)
             else:                          # rotor_command's ratio, idle speed and span, in its order
                 ratio = voltage_v / self.v_ref if voltage_v > 0.0 else 1.0
                 ep(xs, tuple(x), tuple(omega_cmd), 1, self.w_min * ratio, (self.w_max - self.w_min) * ratio,
-                   wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._S, touch)
+                   wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._S, touch, plant_step.NO_BATTERY)
             o = self._OUT.tolist()
             xn = last.tolist()
             xc = tuple(xn)

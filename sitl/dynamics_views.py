@@ -12,7 +12,7 @@ import numpy as np
 
 from . import plant_kernel as K
 from . import plant_step
-from .plant_jit import compiled_period_battery, entry_point
+from .plant_jit import entry_point
 
 
 class DynamicsViews:
@@ -230,13 +230,12 @@ class DynamicsViews:
             self._views()
 
     def _period_buffers(self, n_steps: int) -> tuple:
-        """The compiled step_n's buffers for ``n_steps`` sub-steps and the entry points of its kernel and of the
-        armed period with the battery (:func:`sitl.plant_jit.entry_point`: every call passes these very types)."""
+        """The compiled step_n's buffers for ``n_steps`` sub-steps and the entry point of its kernel (also the
+        simulator's armed period with the battery: :func:`sitl.plant_jit.entry_point`, every call passes these very
+        types)."""
         xs, touch = np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps)
         x0, cmd = (0.0,) * (13 + self.n), (0.0,) * self.n
-        ep = entry_point(self._rk4n, (xs, x0, cmd, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, n_steps, self._S, touch))
-        # the simulator's armed period with the battery (sitl.sim_physics.SimPhysics.advance)
-        ep_bat = entry_point(compiled_period_battery(), (xs, x0, cmd, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, n_steps,
-                                                          self._S, touch, (1.0, 0.0, 4.0, 0.005, 0.5, 5000.0, 0.004, 0.5)))
-        bufs = self._steps_buf[n_steps] = (xs, touch, xs[n_steps], ep, ep_bat)
+        ep = entry_point(self._rk4n, (xs, x0, cmd, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, n_steps, self._S, touch,
+                                      plant_step.NO_BATTERY))
+        bufs = self._steps_buf[n_steps] = (xs, touch, xs[n_steps], ep)
         return bufs

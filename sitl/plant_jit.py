@@ -62,7 +62,6 @@ def compiled_functions():
         _COMPILED["rk4_step"] = njit(cache=True)(plant_step.rk4_step)
         _COMPILED["specific_force"] = njit(cache=True)(plant_step.specific_force)
         _COMPILED["rk4_period"] = njit(cache=True)(plant_step.rk4_period)
-        _COMPILED["rk4_period_battery"] = njit(cache=True)(plant_step.rk4_period_battery)
     return _COMPILED["rk4_step"], _COMPILED["specific_force"]
 
 
@@ -81,21 +80,6 @@ def compiled_steps():
     compiled_functions()
     return _COMPILED["rk4_period"]
 
-
-def compiled_period_battery():
-    """The numba-compiled :func:`sitl.plant_step.rk4_period_battery` (the armed control period and the battery).
-
-    Returns
-    -------
-    numba dispatcher
-
-    Raises
-    ------
-    RuntimeError
-        As :func:`compiled_functions`.
-    """
-    compiled_functions()
-    return _COMPILED["rk4_period_battery"]
 
 
 def entry_point(dispatcher, args):

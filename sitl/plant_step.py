@@ -15,7 +15,7 @@ from .plant_kernel import (P_CC, P_GROUND, P_KC, P_KM, P_KN, P_MUF, P_NFEET, P_N
 #: layout of :func:`rk4_steps`' output vector: contact points touching summed over the sub-steps, specific
 #: force at the final state (FRD, m/s^2), rotor shaft-power sum ``sum k_m k_n Omega_i^3`` at it (W), NED velocity
 #: at it (m/s: ``DynamicsViews.vel_ned``'s arithmetic, the position rows of the derivative); then (written by
-#: :func:`rk4_period_battery` only) the battery's voltage (V), current (A), state of charge and energy drawn (Wh)
+#: :func:`rk4_period` with a battery only) the battery's voltage (V), current (A), state of charge and energy drawn (Wh)
 OUT_TOUCH, OUT_SF, OUT_POWER, OUT_VEL, OUT_BAT, OUT_SIZE = 0, 1, 4, 5, 8, 12
 
 
@@ -241,6 +241,9 @@ def rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN
     OUT[OUT_VEL + 2] = W[W_K + 2]
 
 
+#: no battery step in :func:`rk4_period`
+NO_BATTERY = (0.0,) * 8
+
 #: header of the packed array of :func:`rk4_period`: the start of each section, then the end
 S_P, S_ROT, S_FEET, S_AN, S_ACT, S_W, S_OUT, S_CMD, S_END = 0, 1, 2, 3, 4, 5, 6, 7, 8
 S_HEADER = 9
@@ -268,8 +271,7 @@ def pack_sections(sizes) -> tuple[list, list]:
     return [float(v) for v in starts + [o]], [(a, a + k) for a, k in zip(starts, sizes)]
 
 
-@_jitable
-def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH):
+def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH, bat):
     """:func:`rk4_steps` with its parameter, state and output arrays packed into one array ``S`` (compiled
     path only: each array argument of a compiled call costs its unboxing, and the call is once per control
     period), and optionally the ESC's map of the normalised commands to speed setpoints.
@@ -289,6 +291,10 @@ def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps
     S : float array
         The header (:func:`pack_sections`), then ``P``, ``ROT``, ``FEET``, ``AN``, ``ACT``, ``W``, ``OUT`` and
         ``CMD`` (n: the setpoints, written here).
+    bat : tuple of 8 float
+        ``bat[7]`` 0: nothing more; 0.5: then the battery's step on the rotors' electrical power (shaft power over
+        70 % efficiency) into ``OUT[OUT_BAT:OUT_BAT + 4]`` (:func:`sitl.battery.battery_step`, whose ``bat`` this
+        is; its ``dt_s`` the control period, s): the simulator's armed control period in one call.
     """
     P = S[int(S[S_P]):int(S[S_ROT])]
     ROT = S[int(S[S_ROT]):int(S[S_FEET])]
@@ -304,20 +310,6 @@ def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps
             c = w_min + (0.0 if not c > 0.0 else (1.0 if c > 1.0 else c)) * scale
         cmd[i] = c
     rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT)
+    if bat[7] > 0.0:
+        battery_step(bat, OUT[OUT_POWER] / 0.7, OUT, OUT_BAT)
 
-
-def rk4_period_battery(XS, x0, u, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH, bat):
-    """:func:`rk4_period` with the ESC map (``esc`` 1), then the battery's step on the rotors' electrical power
-    (shaft power over 70 % efficiency, :func:`sitl.battery.battery_step`) into ``OUT[OUT_BAT:OUT_BAT + 4]``: the
-    simulator's armed control period in one compiled call (compiled path only).
-
-    Parameters
-    ----------
-    XS, x0, u, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH
-        As :func:`rk4_period`.
-    bat : tuple of 8 float
-        As :func:`sitl.battery.battery_step` (its ``dt_s`` is the control period, s).
-    """
-    rk4_period(XS, x0, u, 1, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH)
-    o = int(S[S_OUT])
-    battery_step(bat, S[o + OUT_POWER] / 0.7, S, o + OUT_BAT)

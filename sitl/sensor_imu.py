@@ -67,12 +67,10 @@ def views(sensors) -> None:
     s._imu_out = F[SK.F_SPINS + 2 * n + 3:]
     s._imu_out6 = s._imu_out[0:6]
     s._imu_kernel = SK.compiled(SK.imu_vib_sample)
-    s._imu_esc_kernel = SK.compiled(SK.imu_esc_sample)
     s._imu_key = None
-    # the fused kernel of the simulator's step, compiled (or loaded) now, called through its entry point (every
-    # call passes these types: sitl.plant_jit.entry_point); the IMU-only kernel compiles at its first call
-    s._imu_esc_ep = entry_point(s._imu_esc_kernel, (0.0, 0.0, 0.0, (0.0,) * (3 + n), np.zeros(12), 0, F, Z, 0.0))
-    # the same on the whole state, returning the records' tuples (sitl.sim_sensing's step)
+    # the fused kernel of the simulator's step (sensor_kernel.imu_esc_tuples: imu_esc_sample on the whole state,
+    # returning the records' tuples), compiled (or loaded) now, called through its entry point (every call passes
+    # these types: sitl.plant_jit.entry_point); the IMU-only kernel compiles at its first call
     s._imu_tuples_ep = entry_point(SK.compiled(SK.imu_esc_tuples), ((0.0,) * 3, (0.0,) * (13 + n), np.zeros(12), 0,
                                                                     F, Z, 0.0))
 
@@ -205,17 +203,15 @@ def imu_esc(sensors, t_us: int, accel_frd, x, voltage_v: float):
         nz = noise._arr
     else:
         nz, ni = noise.take_array(12)
-    out = s._imu_out
-    R = tuple(x[10:])
-    slow = s._imu_esc_ep(accel_frd[0], accel_frd[1], accel_frd[2], R, nz, ni, s._imu_F, s._imu_Z, voltage_v)
-    v = out.tolist()
-    sample = _imu_sample(t_us, (v[0], v[1], v[2]), (v[3], v[4], v[5]))
+    X = tuple(x)
+    accel, gyro, speeds, currents, slow = s._imu_tuples_ep((accel_frd[0], accel_frd[1], accel_frd[2]), X, nz, ni,
+                                                          s._imu_F, s._imu_Z, voltage_v)
+    sample = _imu_sample(t_us, accel, gyro)
     if s.offsets is not None:
         sample = s.offsets.imu(sample)
     if slow:                                         # a value near a rounding tie: round() decides
-        return sample, esc_rounded(t_us, R, v)
-    n = len(R) - 3
-    return sample, _esc_sample(t_us, tuple(v[6:6 + n]), tuple(v[6 + n:6 + 2 * n]))
+        return sample, esc_rounded(t_us, X[10:], s._imu_out.tolist())
+    return sample, _esc_sample(t_us, speeds, currents)
 
 
 __all__ = ["esc_rounded", "imu_compiled", "imu_esc", "set_coeffs", "set_esc_constants", "setup", "views"]

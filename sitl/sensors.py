@@ -126,7 +126,6 @@ class Sensors(AuxSensors):
     def __getstate__(self) -> dict:
         """Pickle without the fused kernel's entry point (rebuilt by ``__setstate__`` with the views)."""
         state = self.__dict__.copy()
-        state.pop("_imu_esc_ep", None)
         state.pop("_imu_tuples_ep", None)
         return state
 

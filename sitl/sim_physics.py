@@ -18,7 +18,7 @@ class SimPhysics:
         over one control period (every tick in flight), the same steps are written out here: the calm wind's
         value, :meth:`sitl.dynamics.Dynamics.step_n`'s compiled call with the ESC map and
         :meth:`sitl.battery.BatteryModel.step`'s arithmetic in the same call
-        (:func:`sitl.plant_step.rk4_period_battery`), the same expressions in the same order
+        (:func:`sitl.plant_step.rk4_period` with a battery), the same expressions in the same order
         (``tests/unit/test_sim_tick_paths.py`` flies both paths side by side).
 
         Parameters
@@ -38,11 +38,11 @@ class SimPhysics:
         bufs = dyn._steps_buf.get(substeps)
         if bufs is None:
             bufs = dyn._period_buffers(substeps)
-        xs, touch, last, _, ep = bufs
+        xs, touch, last, ep = bufs
         v = self._cmd_voltage_v            # rotor_command's ratio, idle speed and span, in its order
         ratio = v / dyn.v_ref if v > 0.0 else 1.0
         b = self.battery                   # BatteryModel.step(shaft power / 0.7, dur_s) in the same call
-        ep(xs, tuple(x), self._cmd_u, dyn.w_min * ratio, (dyn.w_max - dyn.w_min) * ratio, w[0], w[1], w[2],
+        ep(xs, tuple(x), self._cmd_u, 1, dyn.w_min * ratio, (dyn.w_max - dyn.w_min) * ratio, w[0], w[1], w[2],
            self.dt_phys_s, substeps, dyn._S, touch,
            (b.soc, b.energy_wh, b.cells, b.r_internal_ohm_per_cell, b.avionics_current_a, b.capacity_mah, dur_s, 0.5))
         # plant_step.OUT_*: touching, specific force (3), shaft power, velocity (3), battery (voltage, current,
