@@ -143,3 +143,24 @@ def test_battery_step_kernel_is_battery_model_step(compiled):
         fn(bat, float(p), out, 1)
         v, i = m.step(float(p), 0.004)
         assert repr(out[1:5].tolist()) == repr([v, i, m.soc, m.energy_wh])
+
+
+class _Ceiling:
+    """A stand-in world: an obstacle everywhere 1.5 m above the ground."""
+
+    def distance(self, enu) -> float:
+        return 1.5 - enu[2]
+
+
+@needs_numba
+def test_an_obstacle_crash_is_the_same_on_both_paths():
+    runs = []
+    for general in (False, True):
+        sim = Simulation(SimConfig(seed=5), world=_Ceiling())
+        for k in range(700):
+            sim.sample_sensors()
+            sim.actuate(tuple(_u(k) for _ in range(6)), k > 20)
+            sim.advance(sim.control_period_us if general else None)
+        runs.append((list(sim.events), tuple(sim.x), sim.crashed, sim.crash_reason, sim.voltage_v))
+    assert runs[0][2] and "obstacle" in runs[0][3]
+    assert runs[0] == runs[1]
