@@ -19,7 +19,8 @@ class SimPhysics:
         value, :meth:`sitl.dynamics.Dynamics.step_n`'s compiled call with the ESC map and
         :meth:`sitl.battery.BatteryModel.step`'s arithmetic in the same call
         (:func:`sitl.plant_step.rk4_period` with a battery), the same expressions in the same order
-        (``tests/unit/test_sim_tick_paths.py`` flies both paths side by side).
+        (``tests/unit/test_sim_tick_paths.py`` flies both paths side by side).  Written out in one function on
+        purpose (a Python call layer costs about as much as the lines it would save).
 
         Parameters
         ----------

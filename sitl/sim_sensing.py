@@ -32,6 +32,12 @@ class SimSensing:
             barometer and magnetometer samples that are due now (None otherwise; a GPS fix is delivered
             after the receiver latency, stamped with the delivery time); the ESC telemetry
             (:meth:`esc_telemetry`).
+
+        Notes
+        -----
+        Longer than the house's 60 lines on purpose: the per-tick path (the compiled IMU + ESC call, the GNSS,
+        baro and mag schedule) is written out in one function, a Python call layer costing about as much as the
+        lines it would save (docs/performance.md, "Simulator tick (session 7)").
         """
         x, t = self.x, self.t_us
         s = self.sensors
