@@ -147,7 +147,7 @@ class Dynamics(DynamicsViews):
             self._W = [0.0] * wsize
             self._OUT = [0.0] * plant_step.OUT_SIZE
         self._steps_buf: dict = {}        # n_steps -> (XS, TOUCH, XS's last row, entry point): the compiled path
-        self._sf_cache = None             # (x, copy of x, wind, specific force) from the last step_n
+        self._sf_cache = None             # (x, tuple(x), wind, specific force, NED velocity) from the last step_n
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
         if self.compiled:
@@ -289,14 +289,14 @@ class Dynamics(DynamicsViews):
             xs, touch, last, ep = bufs
             if voltage_v is None:
                 ep(xs, tuple(x), tuple(omega_cmd), 0, 0.0, 0.0, wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps,
-                   self._S, touch)
+                   self._S, touch, plant_step.NO_BATTERY)
             else:                          # rotor_command's ratio, idle speed and span, in its order
                 ratio = voltage_v / self.v_ref if voltage_v > 0.0 else 1.0
                 ep(xs, tuple(x), tuple(omega_cmd), 1, self.w_min * ratio, (self.w_max - self.w_min) * ratio,
-                   wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._S, touch)
+                   wind_ned[0], wind_ned[1], wind_ned[2], dt, n_steps, self._S, touch, plant_step.NO_BATTERY)
             o = self._OUT.tolist()
             xn = last.tolist()
-            xc = xn.copy()
+            xc = tuple(xn)
         else:
             if voltage_v is not None:
                 omega_cmd = self.rotor_command(omega_cmd, True, voltage_v)
@@ -308,16 +308,19 @@ class Dynamics(DynamicsViews):
                        self._FEET, self._AN, self._ACT, self._W, touch, out)
             o = out
             xn = xs[n_steps]
-            xc = list(xn)
-        k = plant_step.OUT_SF
-        self._sf_cache = (xn, xc, wind_ned, (o[k], o[k + 1], o[k + 2]))
+            xc = tuple(xn)
+        k, kv = plant_step.OUT_SF, plant_step.OUT_VEL
+        self._sf_cache = (xn, xc, wind_ned, (o[k], o[k + 1], o[k + 2]), (o[kv], o[kv + 1], o[kv + 2]))
         if o[plant_step.OUT_TOUCH] == 0.0:
             self._touching = False
             return xn, None, o[plant_step.OUT_POWER]
+        return xn, self._contacts(xs, x, touch, n_steps), o[plant_step.OUT_POWER]
+
+    def _contacts(self, xs, x, touch, n_steps: int) -> list:
+        """:meth:`step_n`'s contact list: :meth:`_contact` of each sub-step (rows ``xs``, row 0 replaced by ``x``)."""
         rows = xs.tolist() if self.compiled else xs
         rows[0] = x
-        contacts = [self._contact(rows[i], rows[i + 1], touch[i]) for i in range(n_steps)]
-        return xn, contacts, o[plant_step.OUT_POWER]
+        return [self._contact(rows[i], rows[i + 1], touch[i]) for i in range(n_steps)]
 
     def _contact(self, x, xn, touch):
         """The contact bookkeeping of one step from ``x`` to ``xn`` (:meth:`step`'s second result)."""

@@ -98,7 +98,7 @@ class DynamicsViews:
             g = self.g
             return (-2 * (qx * qz - qw * qy) * g, -2 * (qy * qz + qw * qx) * g, -(1 - 2 * (qx * qx + qy * qy)) * g)
         c = self._sf_cache
-        if c is not None and c[0] is x and c[2] is wind_ned and x == c[1]:
+        if c is not None and c[0] is x and c[2] is wind_ned and tuple(x) == c[1]:
             return c[3]                    # evaluated by step_n at this very state, wind and contact anchors
         xa = np.array(x, dtype=np.float64) if self.compiled else x
         W = self._W
@@ -230,10 +230,12 @@ class DynamicsViews:
             self._views()
 
     def _period_buffers(self, n_steps: int) -> tuple:
-        """The compiled step_n's buffers for ``n_steps`` sub-steps and the entry point of its kernel
-        (:func:`sitl.plant_jit.entry_point`: every call passes these very types)."""
+        """The compiled step_n's buffers for ``n_steps`` sub-steps and the entry point of its kernel (also the
+        simulator's armed period with the battery: :func:`sitl.plant_jit.entry_point`, every call passes these very
+        types)."""
         xs, touch = np.zeros((n_steps + 1, 13 + self.n)), np.zeros(n_steps)
         x0, cmd = (0.0,) * (13 + self.n), (0.0,) * self.n
-        ep = entry_point(self._rk4n, (xs, x0, cmd, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, n_steps, self._S, touch))
+        ep = entry_point(self._rk4n, (xs, x0, cmd, 0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.001, n_steps, self._S, touch,
+                                      plant_step.NO_BATTERY))
         bufs = self._steps_buf[n_steps] = (xs, touch, xs[n_steps], ep)
         return bufs

@@ -28,6 +28,7 @@ from .records import builder
 from .sensor_offsets import make_sensor_offsets
 from .sensors import PRESETS, Sensors
 from .sim_config import SimConfig  # noqa: F401  (re-exported: sitl.lockstep.SimConfig)
+from .sim_physics import SimPhysics
 from .sim_sensing import ESC_NO_LOAD_CURRENT_A, SimSensing  # noqa: F401  (re-exported)
 
 
@@ -35,7 +36,7 @@ _vehicle_state = builder(VehicleState)
 _NO_ACCEL = {f.name: f.default for f in dataclasses.fields(VehicleState)}["accel_ned_m_s2"]   # its default
 
 
-class Simulation(SimSensing):
+class Simulation(SimSensing, SimPhysics):
     """The simulated world of one vehicle.
 
     Parameters
@@ -148,9 +149,10 @@ class Simulation(SimSensing):
             quaternion body FRD -> NED; body rates FRD, rad/s.
         """
         x = self.x
-        vel = self.dyn.vel_ned(x)
-        return _vehicle_state(self.t_us, (x[0], x[1], x[2]), vel, (x[6], x[7], x[8], x[9]), (x[10], x[11], x[12]),
-                              _NO_ACCEL)
+        X = tuple(x)
+        c = self.dyn._sf_cache             # the physics kernel's velocity at this very state (vel_ned's arithmetic)
+        vel = c[4] if c is not None and c[0] is x and X == c[1] else self.dyn.vel_ned(x)
+        return _vehicle_state(self.t_us, X[0:3], vel, X[6:10], X[10:13], _NO_ACCEL)
 
     def ground_truth(self) -> GroundTruth:
         """The true state now with its geodetic position, ground contact and crash flags (HIL_STATE_QUATERNION).
@@ -240,78 +242,6 @@ class Simulation(SimSensing):
     @omega_cmd.setter
     def omega_cmd(self, value) -> None:
         self._omega_cmd = value
-
-    def advance(self, duration_us: int | None = None) -> None:
-        """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.
-
-        Steps the wind, the rigid body and rotors, the battery and the obstacle check.  The rigid body and
-        rotors take ``substeps`` (= ``physics_hz / control_hz``) RK4 steps of ``dt_phys_s`` each, i.e. one
-        control period of physics whatever ``duration_us``; vehicle time advances by ``duration_us`` rounded
-        down to a multiple of ``substeps`` us, and the wind and the battery are stepped by ``duration_us``.
-        (Only the default, one control period, is consistent.)  Resting on the ground, disarmed, with every
-        rotor below 1 rad/s, nothing is integrated: the rotor speeds are zeroed and only time and the battery
-        advance.  Contact with an obstacle closer than ``cfg.vehicle_radius_m`` is a crash.
-
-        Parameters
-        ----------
-        duration_us : int or None
-            Simulated time to advance, us (None: one control period).
-        """
-        if duration_us is None:
-            duration_us = self.control_period_us
-        dur_s = duration_us * 1e-6
-        self.wind_ned = wind = self.wind.step(dur_s)
-        substeps = self.substeps
-        step_us = duration_us // substeps
-        if self.cal_pose is not None:
-            if not self.armed:
-                return self._hold_pose(duration_us)
-            self.set_calibration_pose(None)
-        x = self.x
-        if self.on_ground and not self.armed and max(x[13:]) < 1.0:
-            # at rest on the ground with the rotors stopped: nothing moves (the ground holds the vehicle)
-            for i in range(13, len(x)):
-                x[i] = 0.0
-            self.t_us += step_us * substeps
-            self.voltage_v, self.current_a = self.battery.step(0.0, dur_s)
-            return
-        # the sub-steps in one kernel call (the commands and the wind are held over the control period)
-        if self._omega_cmd is None:        # armed, no motor fault: the kernel maps the commands (see actuate)
-            self.x, contacts, shaft_w = self.dyn.step_n(x, self._cmd_u, wind, self.dt_phys_s, substeps,
-                                                        self._cmd_voltage_v)
-        else:
-            self.x, contacts, shaft_w = self.dyn.step_n(x, self._omega_cmd, wind, self.dt_phys_s, substeps)
-        if contacts is None:
-            self.t_us += step_us * substeps
-            self.on_ground = False
-        else:
-            for contact in contacts:
-                self.t_us += step_us
-                if contact is None:
-                    self.on_ground = False
-                else:
-                    on, speed, crashed, reason = contact
-                    self.on_ground = on
-                    if crashed and not self.crashed:
-                        self._crash(reason)
-        # battery: aerodynamic power of the rotors (sum k_m k_n Omega^3), 70 % electrical efficiency
-        self.voltage_v, self.current_a = self.battery.step(shaft_w / 0.7, dur_s)
-        if self.world is not None and not self.crashed:
-            x = self.x
-            e, n, u = x[1], x[0], -x[2]
-            # obstacles only: the world's bounds are the planner's admissible region, not walls
-            if self.world.distance((e, n, u)) < self.cfg.vehicle_radius_m:
-                self._crash(f"collision with an obstacle at ENU ({e:.1f}, {n:.1f}, {u:.1f})")
-
-    def physics(self, duration_us: int) -> None:
-        """:meth:`advance` by ``duration_us`` (us): the wind, rigid body and rotors, battery and obstacles.
-
-        Parameters
-        ----------
-        duration_us : int
-            Simulated time to advance, us.
-        """
-        self.advance(duration_us)
 
     def _crash(self, reason: str) -> None:
         self.crashed = True

@@ -81,6 +81,7 @@ def compiled_steps():
     return _COMPILED["rk4_period"]
 
 
+
 def entry_point(dispatcher, args):
     """The machine code of a numba dispatcher for the types of ``args``, callable without the dispatcher.
 

@@ -8,12 +8,15 @@ from __future__ import annotations
 
 import math
 
+from .battery import battery_step
 from .plant_kernel import (P_CC, P_GROUND, P_KC, P_KM, P_KN, P_MUF, P_NFEET, P_NROT, P_REACH, P_TAU_DN, P_TAU_UP,
-                           P_WMAX, W_K, W_S, W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
+                           P_WMAX, W_EXP, W_K, W_S, W_SIZE, W_SUM, _jitable, deriv, rotor_sums)
 
 #: layout of :func:`rk4_steps`' output vector: contact points touching summed over the sub-steps, specific
-#: force at the final state (FRD, m/s^2), rotor shaft-power sum ``sum k_m k_n Omega_i^3`` at it (W)
-OUT_TOUCH, OUT_SF, OUT_POWER, OUT_SIZE = 0, 1, 4, 5
+#: force at the final state (FRD, m/s^2), rotor shaft-power sum ``sum k_m k_n Omega_i^3`` at it (W), NED velocity
+#: at it (m/s: ``DynamicsViews.vel_ned``'s arithmetic, the position rows of the derivative); then (written by
+#: :func:`rk4_period` with a battery only) the battery's voltage (V), current (A), state of charge and energy drawn (Wh)
+OUT_TOUCH, OUT_SF, OUT_POWER, OUT_VEL, OUT_BAT, OUT_SIZE = 0, 1, 4, 5, 8, 12
 
 
 @_jitable
@@ -46,9 +49,13 @@ def rk4_step(x, cmd, wind_n, wind_e, wind_d, dt, P, ROT, FEET, AN, ACT, W, xn):
     """
     n = int(P[P_NROT])
     o0 = W_SIZE
-    a_up = math.exp(-0.5 * dt / P[P_TAU_UP])
-    a_dn = math.exp(-0.5 * dt / P[P_TAU_DN])
-    i_up, i_dn = 1.0 / P[P_TAU_UP], 1.0 / P[P_TAU_DN]
+    if W[W_EXP] != dt or W[W_EXP + 1] != P[P_TAU_UP] or W[W_EXP + 2] != P[P_TAU_DN]:
+        W[W_EXP], W[W_EXP + 1], W[W_EXP + 2] = dt, P[P_TAU_UP], P[P_TAU_DN]    # made once per dt and constants
+        W[W_EXP + 3] = math.exp(-0.5 * dt / P[P_TAU_UP])
+        W[W_EXP + 4] = math.exp(-0.5 * dt / P[P_TAU_DN])
+        W[W_EXP + 5], W[W_EXP + 6] = 1.0 / P[P_TAU_UP], 1.0 / P[P_TAU_DN]
+    a_up, a_dn = W[W_EXP + 3], W[W_EXP + 4]
+    i_up, i_dn = W[W_EXP + 5], W[W_EXP + 6]
     for i in range(n):
         c = cmd[i]
         o = x[13 + i]
@@ -229,7 +236,13 @@ def rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN
     OUT[OUT_SF + 1] = W[W_K + 14]
     OUT[OUT_SF + 2] = W[W_K + 15]
     OUT[OUT_POWER] = power
+    OUT[OUT_VEL] = W[W_K]
+    OUT[OUT_VEL + 1] = W[W_K + 1]
+    OUT[OUT_VEL + 2] = W[W_K + 2]
 
+
+#: no battery step in :func:`rk4_period`
+NO_BATTERY = (0.0,) * 8
 
 #: header of the packed array of :func:`rk4_period`: the start of each section, then the end
 S_P, S_ROT, S_FEET, S_AN, S_ACT, S_W, S_OUT, S_CMD, S_END = 0, 1, 2, 3, 4, 5, 6, 7, 8
@@ -258,7 +271,7 @@ def pack_sections(sizes) -> tuple[list, list]:
     return [float(v) for v in starts + [o]], [(a, a + k) for a, k in zip(starts, sizes)]
 
 
-def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH):
+def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps, S, TOUCH, bat):
     """:func:`rk4_steps` with its parameter, state and output arrays packed into one array ``S`` (compiled
     path only: each array argument of a compiled call costs its unboxing, and the call is once per control
     period), and optionally the ESC's map of the normalised commands to speed setpoints.
@@ -278,6 +291,10 @@ def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps
     S : float array
         The header (:func:`pack_sections`), then ``P``, ``ROT``, ``FEET``, ``AN``, ``ACT``, ``W``, ``OUT`` and
         ``CMD`` (n: the setpoints, written here).
+    bat : tuple of 8 float
+        ``bat[7]`` 0: nothing more; 0.5: then the battery's step on the rotors' electrical power (shaft power over
+        70 % efficiency) into ``OUT[OUT_BAT:OUT_BAT + 4]`` (:func:`sitl.battery.battery_step`, whose ``bat`` this
+        is; its ``dt_s`` the control period, s): the simulator's armed control period in one call.
     """
     P = S[int(S[S_P]):int(S[S_ROT])]
     ROT = S[int(S[S_ROT]):int(S[S_FEET])]
@@ -293,3 +310,6 @@ def rk4_period(XS, x0, u, esc, w_min, scale, wind_n, wind_e, wind_d, dt, n_steps
             c = w_min + (0.0 if not c > 0.0 else (1.0 if c > 1.0 else c)) * scale
         cmd[i] = c
     rk4_steps(XS, x0, cmd, wind_n, wind_e, wind_d, dt, n_steps, P, ROT, FEET, AN, ACT, W, TOUCH, OUT)
+    if bat[7] > 0.0:
+        battery_step(bat, OUT[OUT_POWER] / 0.7, OUT, OUT_BAT)
+

@@ -6,13 +6,13 @@ Split out of :mod:`sitl.lockstep` (moved verbatim) to keep each file short; :cla
 """
 from __future__ import annotations
 
-from autopilot.messages import EscSample, SensorFrame
+from autopilot.messages import EscSample, ImuSample, SensorFrame
 
 from . import sensor_imu
 from .records import builder
 from .sensor_models import round_fixed
 
-_sensor_frame = builder(SensorFrame)
+_sensor_frame, _imu_sample, _esc_record = builder(SensorFrame), builder(ImuSample), builder(EscSample)
 
 #: No-load current of one motor and its ESC while spinning, A (a 2212-class motor on a 4S pack).
 ESC_NO_LOAD_CURRENT_A = 0.5
@@ -32,37 +32,78 @@ class SimSensing:
             barometer and magnetometer samples that are due now (None otherwise; a GPS fix is delivered
             after the receiver latency, stamped with the delivery time); the ESC telemetry
             (:meth:`esc_telemetry`).
+
+        Notes
+        -----
+        Longer than the house's 60 lines on purpose: the per-tick path (the compiled IMU + ESC call, the GNSS,
+        baro and mag schedule) is written out in one function, a Python call layer costing about as much as the
+        lines it would save (docs/performance.md, "Simulator tick (session 7)").
         """
         x, t = self.x, self.t_us
         s = self.sensors
         dyn = self.dyn
+        X = tuple(x)
         c = dyn._sf_cache                 # specific_force_frd's cache hit (in flight), inlined
-        if c is not None and c[0] is x and c[2] is self.wind_ned and not self.on_ground and x == c[1]:
+        if c is not None and c[0] is x and c[2] is self.wind_ned and not self.on_ground and X == c[1]:
             acc = c[3]
         else:
             acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
         vib = s.vibration
         if dyn.compiled and vib is not None and vib.compiled:     # IMU + ESC in one compiled call
-            imu, esc = sensor_imu.imu_esc(s, t, acc, x, self.voltage_v)       # the kernel computes _esc_k()
+            # sensor_imu.imu_esc(s, t, acc, x, self.voltage_v), inlined, on sitl.sensor_kernel.imu_esc_tuples
+            c = s._imu_coeffs
+            if c[0] is not s.p or c[1] != s.dt_imu:          # Sensors.imu_coeffs' test, inlined
+                c = s.imu_coeffs()
+            if s._imu_key is not c:
+                sensor_imu.set_coeffs(s, c)
+            noise = s.noise                                  # Noise.take_array(12), inlined
+            ni = noise._i
+            if ni + 12 <= len(noise._buf):
+                noise._i = ni + 12
+                nz = noise._arr
+            else:
+                nz, ni = noise.take_array(12)
+            accel, gyro, speeds, currents, slow = s._imu_tuples_ep(acc, X, nz, ni, s._imu_F, s._imu_Z, self.voltage_v)
+            imu = _imu_sample(t, accel, gyro)
+            if s.offsets is not None:
+                imu = s.offsets.imu(imu)
+            # a value near a rounding tie: round() decides
+            esc = sensor_imu.esc_rounded(t, X[10:], s._imu_out.tolist()) if slow else _esc_record(t, speeds, currents)
         else:
             # rotor speeds: the IMU's vibration
             imu, esc = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]), None
+        if esc is None:
+            esc = self.esc_telemetry()
+        if t < s._next_aux:               # no GPS, baro or mag event before the earliest of them (most ticks)
+            return _sensor_frame(t, imu, None, None, None, esc)
         # the GPS, baro and mag samples: their methods' own tests of whether anything is due, inlined
         q = s._gps_queue
         if t >= s._next_gps or (q and t - q[0].t_us >= s.gps_delay_us):
-            pos = (x[0], x[1], x[2])
+            pos = X[0:3]
             gps = s.gps(t, pos, dyn.vel_ned(x) if t >= s._next_gps else None)
         else:
             pos, gps = None, None
         if t >= s._next_baro:
-            baro = s.baro(t, pos or (x[0], x[1], x[2]))
+            baro = s.baro(t, pos or X[0:3])
         else:
             baro = None
         if t >= s._next_mag:
-            mag = s.mag(t, (x[6], x[7], x[8], x[9]), pos or (x[0], x[1], x[2]))
+            mag = s.mag(t, X[6:10], pos or X[0:3])
         else:
             mag = None
-        return _sensor_frame(t, imu, gps, baro, mag, self.esc_telemetry() if esc is None else esc)
+        # the earliest next event: a GPS sample or delivery, a baro or a mag sample (each only moves later; a
+        # sample taken outside this method only makes this bound early)
+        nxt = s._next_gps
+        if s._next_baro < nxt:
+            nxt = s._next_baro
+        if s._next_mag < nxt:
+            nxt = s._next_mag
+        if q:
+            d = q[0].t_us + s.gps_delay_us
+            if d < nxt:
+                nxt = d
+        s._next_aux = nxt
+        return _sensor_frame(t, imu, gps, baro, mag, esc)
 
     def esc_telemetry(self) -> EscSample:
         """ESC telemetry now: each rotor's speed and the current its ESC draws.
