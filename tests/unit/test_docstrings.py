@@ -36,7 +36,8 @@ CORE_MODULES = (
     "autopilot.mavlink.*", "autopilot.logging.*",
     "sitl.dynamics", "sitl.sensors", "sitl.environment", "sitl.world", "sitl.airframe", "sitl.battery",
     "sitl.lockstep", "sitl.vehicle", "sitl.plant_kernel", "sitl.plant_step", "sitl.plant_jit", "sitl.turbulence",
-    "sitl.dynamics_views", "sitl.sim_config", "sitl.sensor_imu", "sitl.sensor_kernel", "sitl.geomag",
+    "sitl.dynamics_views", "sitl.sim_config", "sitl.sensor_imu", "sitl.sim_physics", "sitl.sensors_aux",
+    "sitl.sensor_kernel", "sitl.geomag",
     "gcs_scripts.planning.*",
 )
 

@@ -26,7 +26,8 @@ import pytest
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SITL_CORE = ("airframe", "dynamics", "sensors", "environment", "lockstep", "battery", "world", "plant_kernel",
-             "plant_step", "plant_jit", "turbulence", "dynamics_views", "sim_config", "sensor_imu")
+             "plant_step", "plant_jit", "turbulence", "dynamics_views", "sim_config", "sensor_imu", "sim_physics",
+             "sensors_aux")
 IMPURE = {"socket", "threading", "time", "random", "zenoh"}
 
 
