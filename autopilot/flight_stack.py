@@ -826,7 +826,7 @@ class FlightStack:
     _inner_rows_key = None          # the mixer rows _inner_rows was built from (see _inner_loops), and for which
     _inner_rows_c = None            # kind of kernel (compiled: numpy arrays)
     _inner_rows = _inner_out = None
-    # (_inner_fn: inner_step.fused(_inner_rows_c), set with the rows; an instance attribute only)
+    # (_inner_fn: inner_step.fused(_inner_rows_c)'s entry_point, set with the rows; an instance attribute only)
 
     def _inner_loops(self, dt, q, rate, q_sp, thrust, landed) -> None:
         """Attitude and rate control and allocation (every tick).
@@ -849,7 +849,7 @@ class FlightStack:
         if rate_sp is None:
             rows = mixer._rows
             if rows is not self._inner_rows_key or compiled is not self._inner_rows_c:
-                fn = inner_step.fused(compiled)
+                fn = inner_kernel.entry_point(inner_step.fused(compiled))   # (rows, out, rc's s and g: float64)
                 if compiled:
                     import numpy as np
                     self._inner_rows = np.array(rows, dtype=np.float64).reshape(len(rows), 4)

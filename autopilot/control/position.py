@@ -45,7 +45,7 @@ PARAMS = (
 
 
 _G_SQ = G ** 2
-_FUSED: dict = {}              # position_kernel.fused(compiled) by the flag
+_FUSED: dict = {}              # position_kernel.fused(compiled)'s entry_point by the flag
 
 
 def _clamp(v, lo, hi):
@@ -268,7 +268,7 @@ class PositionControl:
             g = self._gains
         k = _FUSED.get(c)
         if k is None:
-            k = _FUSED[c] = position_kernel.fused(c)
+            k = _FUSED[c] = inner_kernel.entry_point(position_kernel.fused(c))
         (w, x, y, z, mag, self.acc_sp_z, vi[0], vi[1], vi[2], vd[0], vd[1], vd[2]) = k(
             g, vel_sp_in[0], vel_sp_in[1], vel_sp_in[2], pos_sp[0], pos_sp[1], pos_sp[2], pos[0], pos[1], pos[2],
             vel[0], vel[1], vel[2], self.vel_max_xy, self.vel_max_up, self.vel_max_dn, vp[0], vp[1], vp[2],

@@ -27,7 +27,7 @@ from autopilot.control.traj_math import (TrajLimits, braking_distance, max_speed
                                          max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints,
                                          z_speed_at_waypoint)
 from autopilot.control import traj_kernel, traj_setpoint
-from autopilot.control.inner_kernel import _DEFAULT as _KDEFAULT, compiled_default
+from autopilot.control.inner_kernel import _DEFAULT as _KDEFAULT, compiled_default, entry_point
 from autopilot.control.traj_waypoints import L1_LINE_MIN_M, L1_TURN_MIN_M, internal_waypoints, l1_point
 from autopilot.control.velocity_smoothing import VelocitySmoothing
 
@@ -36,7 +36,7 @@ __all__ = ["TrajLimits", "Trajectory", "internal_waypoints", "max_speed_from_dis
 
 _EPS = 1.1920929e-07
 _G = 9.80665
-_STEP_KERNELS: dict = {}         # traj_setpoint.kernel(compiled) by the flag
+_STEP_KERNELS: dict = {}         # traj_setpoint.kernel(compiled)'s entry_point by the flag
 
 
 class Trajectory:
@@ -182,7 +182,7 @@ class Trajectory:
                 on = _KDEFAULT[0] if _KDEFAULT else compiled_default()
             k = _STEP_KERNELS.get(on)
             if k is None:
-                k = _STEP_KERNELS[on] = traj_setpoint.kernel(on)
+                k = _STEP_KERNELS[on] = entry_point(traj_setpoint.kernel(on))
             i0a, i0v, i0x, i1a, i1v, i1x, i2a, i2v, i2x = a0.a, a0.v, a0.x, a1.a, a1.v, a1.x, a2.a, a2.v, a2.x
             (s0, s1, s2, self._max_speed_prev,
              a0.j, a0.a, a0.v, a0.x, a0._vel_sp, a0._local_time, a0._direction, a0._t1, a0._t2, a0._t3,
