@@ -62,6 +62,10 @@ class Trajectory:
     #: skip the computation of a step that provably keeps the reference at rest on its target (see _rest_step);
     #: False computes every step in full (the tests compare)
     rest_skip = True
+    #: a rest step on the target object and limits object of the previous rest step, with nothing between them,
+    #: returns that step's tuples (it would rewrite the values the axes hold); False rewrites them (the tests compare)
+    rest_rewrite_skip = True
+    _rest_target = _rest_lim = _rest_out = _lim_in = None   # the last rest step's target, limits and result
     #: plan, synchronise and integrate the axes with the numba-compiled
     #: :func:`~autopilot.control.traj_kernel.integrate_axes` (False: the same function in Python; the same doubles;
     #: None: :func:`~autopilot.control.inner_kernel.compiled_default` at each step)
@@ -111,6 +115,7 @@ class Trajectory:
             ax.reset(acc[i], vel[i], pos[i])
         self.unsmoothed_vel = [0.0, 0.0, 0.0]
         self.emergency_braking = False
+        self._rest_target = None
 
     # ----------------------------------------------------------------- main entry
     def update(self, pos_ned_m, waypoints, dt_s: float, lim: TrajLimits, single: bool = False,
@@ -170,7 +175,9 @@ class Trajectory:
             rest_key = None
         at_rest = rest_key is not None and not self.emergency_braking and self._at_rest_on(target)
         if at_rest and self.rest_skip and rest_key == self._rest_key and self._rest_step_is_identity(pos_ned_m, dt_s):
+            self._lim_in = lim
             return self._rest_step(target)
+        self._rest_target = None                # the axes change below
         if force_stop or self.emergency_braking:
             v_sp = [0.0, 0.0, 0.0]
             self.unsmoothed_vel = v_sp
@@ -237,8 +244,14 @@ class Trajectory:
         The velocity setpoint is zero (the unit vector to the target is zero), every axis plans nothing
         (direction 0), the integration over any finite time keeps the state, and the arrival check resets
         the reference onto the target: only the bookkeeping remains, the same values the full step writes
-        (``tests/unit/test_trajectory_rest.py`` compares both).
+        (``tests/unit/test_trajectory_rest.py`` compares both).  The next rest step on the same ``target``
+        object with the same limits object (:meth:`reset` and every other step of :meth:`update` clear it)
+        would write the very values the axes hold again: it returns this step's tuples instead
+        (``rest_rewrite_skip``; ``tests/unit/test_trajectory_rest_rewrite.py`` compares both).
         """
+        lim = self._lim_in
+        if target is self._rest_target and lim is self._rest_lim and self.rest_rewrite_skip:
+            return self._rest_out               # the axes hold what the lines below would write
         for ax, t in zip(self.axes, target):
             mv = ax.max_vel                           # max(-mv, min(mv, 0.0)) as conditionals (the same picks)
             m = 0.0 if 0.0 < mv else mv
@@ -252,7 +265,10 @@ class Trajectory:
         self.unsmoothed_vel = [0.0, 0.0, 0.0]     # the rest of reset (zero signs, unsmoothed velocity, braking)
         self.emergency_braking = False
         a0, a1, a2 = self.axes
-        return (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
+        out = self._rest_out = (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
+        self._rest_target = target if type(target) is tuple else None      # (a list could change in between)
+        self._rest_lim = lim
+        return out
 
     # ----------------------------------------------------------------- velocity setpoint
     def _is_turning(self, target, lim: TrajLimits) -> bool:
