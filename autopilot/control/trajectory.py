@@ -173,7 +173,9 @@ class Trajectory:
             rest_key = (wt, lim)
         else:
             rest_key = None
-        at_rest = rest_key is not None and not self.emergency_braking and self._at_rest_on(target)
+        # (the previous rest step's target object, nothing between: its axes sit on it at rest, see _rest_step)
+        at_rest = rest_key is not None and not self.emergency_braking and (target is self._rest_target
+                                                                           or self._at_rest_on(target))
         if at_rest and self.rest_skip and rest_key == self._rest_key and self._rest_step_is_identity(pos_ned_m, dt_s):
             self._lim_in = lim
             return self._rest_step(target)
@@ -266,7 +268,8 @@ class Trajectory:
         self.emergency_braking = False
         a0, a1, a2 = self.axes
         out = self._rest_out = (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
-        self._rest_target = target if type(target) is tuple else None      # (a list could change in between)
+        # (a list could change in between; rest_rewrite_skip False keeps every shortcut off)
+        self._rest_target = target if type(target) is tuple and self.rest_rewrite_skip else None
         self._rest_lim = lim
         return out
 
