@@ -20,6 +20,7 @@ import math
 
 from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.control import inner_kernel, position_kernel
+from autopilot.control.inner_kernel import _DEFAULT as _KDEFAULT
 from autopilot.params import ParamDef
 
 PARAMS = (
@@ -257,8 +258,8 @@ class PositionControl:
             self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
         vi, vd = self.vel_int, self._vel_dot
         c = self.compiled
-        if c is None:
-            c = inner_kernel.compiled_default()
+        if c is None:               # compiled_default(), its list read here once it is set
+            c = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()
         if c:
             g = self._gains_arr
             if g is None:
