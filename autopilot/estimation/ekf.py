@@ -195,7 +195,8 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
 
     def _set_kernels(self, on: bool) -> None:
         """The covariance step and the strapdown compiled (``on``) or None (their Python forms)."""
-        self._cov_kernel = ekf_kernel.compiled_step() if on else None     # None: the kernel in Python
+        # the strapdown with the covariance step (prediction ticks) and the strapdown alone; None: in Python
+        self._cov_kernel = ekf_kernel.compiled_propagation() if on else None
         self._prop_kernel = ekf_kernel.compiled_strapdown() if on else None
         self._x_sync = None             # (the compiled strapdown reloads its buffer from _x)
 

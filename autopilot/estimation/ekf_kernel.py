@@ -17,11 +17,11 @@ Only indexing, ``+ - *`` and comparisons are used.
 from __future__ import annotations
 
 import importlib.util
-import math
 import os
 
 import numpy as np
 
+from autopilot.estimation.ekf_covariance import check_covariance, predict_covariance, propagate_predict
 from autopilot.estimation.ekf_strapdown_kernel import NS, strapdown_kernel
 from autopilot.numba_cache import cache_index_exists
 
@@ -97,6 +97,22 @@ def compiled_strapdown():
         numba is not installed.
     """
     return _jit("strapdown_kernel", strapdown_kernel)
+
+
+def compiled_propagation():
+    """The numba-compiled :func:`autopilot.estimation.ekf_covariance.propagate_predict` (once per process, cached
+    on disk): the strapdown and the covariance step of a prediction tick in one call.
+
+    Returns
+    -------
+    numba dispatcher
+
+    Raises
+    ------
+    RuntimeError
+        numba is not installed.
+    """
+    return _jit("propagate_predict", propagate_predict, strapdown_kernel, predict_covariance, check_covariance)
 
 
 #: Length of the compiled step's packed array: work buffer, process noise, variance floors, ceilings.
@@ -182,149 +198,11 @@ def predict_step(P2, W, out2, q, qw, qx, qy, qz, a_n, a_e, a_d, dt, check, vmin,
     return code
 
 
-def check_covariance(P, vmin, vmax):
-    """Variance floors and divergence ceilings of a predicted covariance (the floors applied in place).
-
-    Parameters
-    ----------
-    P : flat mutable sequence of 225 float
-        Covariance, row-major.
-    vmin, vmax : sequences of 15 float
-        Per-state variance floor and ceiling (``VAR_MIN``, ``VAR_DIVERGED``), SI units squared.
-
-    Returns
-    -------
-    int
-        0: every variance strictly inside its bounds; 1: some at or below the floor (those strictly below
-        were set to it); 2: diverged (a non-finite entry, or a variance at or above its ceiling).
-    """
-    ok = True
-    for i in range(N):
-        d = P[i * (N + 1)]
-        if not (d > vmin[i] and d < vmax[i]):
-            ok = False
-    if ok:
-        return 0
-    for k in range(N2):
-        if not math.isfinite(P[k]):
-            return 2
-    for i in range(N):
-        if P[i * (N + 1)] >= vmax[i]:
-            return 2
-    for i in range(N):
-        ii = i * (N + 1)
-        if P[ii] < vmin[i]:
-            P[ii] = vmin[i]
-    return 1
-
-
-def predict_covariance(P, W, out, q, qw, qx, qy, qz, a_n, a_e, a_d, dt):
-    """``out = sym(F P F^T) + diag(q)`` for the EKF's 15-state error transition over ``dt``.
-
-    One straight-line function (about 90 lines): the two sparse products written out per block of F, so the
-    Python fallback runs without calls inside its loops.
-
-    Parameters
-    ----------
-    P : flat sequence of 225 float
-        Covariance before the prediction, row-major (error-state order theta, v, p, bg, ba; SI units squared).
-    W : flat mutable sequence of 225 float
-        Work buffer (``F P`` is left in it).
-    out : flat mutable sequence of 225 float
-        The predicted covariance, row-major (written; exactly symmetric).
-    q : sequence of 15 float
-        Process noise added to the diagonal (``EKF2_*_NOISE^2 dt^2``), SI units squared.
-    qw, qx, qy, qz : float
-        Nominal attitude, body FRD -> NED, unit quaternion (w, x, y, z).
-    a_n, a_e, a_d : float
-        Mean specific force over the interval, NED, m/s^2 (gravity not added).
-    dt : float
-        Prediction interval, s.
-    """
-    # R(q) as autopilot.frames.quat_to_dcm, then the entries of F that change (as the former F.put)
-    ndt = -dt
-    m0 = (1 - 2 * (qy * qy + qz * qz)) * ndt
-    m1 = (2 * (qx * qy - qw * qz)) * ndt
-    m2 = (2 * (qx * qz + qw * qy)) * ndt
-    m3 = (2 * (qx * qy + qw * qz)) * ndt
-    m4 = (1 - 2 * (qx * qx + qz * qz)) * ndt
-    m5 = (2 * (qy * qz - qw * qx)) * ndt
-    m6 = (2 * (qx * qz - qw * qy)) * ndt
-    m7 = (2 * (qy * qz + qw * qx)) * ndt
-    m8 = (1 - 2 * (qx * qx + qy * qy)) * ndt
-    s01 = a_d * dt
-    s02 = -a_e * dt
-    s10 = -a_d * dt
-    s12 = a_n * dt
-    s20 = a_e * dt
-    s21 = -a_n * dt
-    # W = F P, column by column (each sum over F's non-zeros of the row, ascending k)
-    for j in range(N):
-        p9 = P[135 + j]
-        p10 = P[150 + j]
-        p11 = P[165 + j]
-        p12 = P[180 + j]
-        p13 = P[195 + j]
-        p14 = P[210 + j]
-        p0 = P[j]
-        p1 = P[15 + j]
-        p2 = P[30 + j]
-        p3 = P[45 + j]
-        p4 = P[60 + j]
-        p5 = P[75 + j]
-        W[j] = p0 + m0 * p9 + m1 * p10 + m2 * p11
-        W[15 + j] = p1 + m3 * p9 + m4 * p10 + m5 * p11
-        W[30 + j] = p2 + m6 * p9 + m7 * p10 + m8 * p11
-        W[45 + j] = s01 * p1 + s02 * p2 + p3 + m0 * p12 + m1 * p13 + m2 * p14
-        W[60 + j] = s10 * p0 + s12 * p2 + p4 + m3 * p12 + m4 * p13 + m5 * p14
-        W[75 + j] = s20 * p0 + s21 * p1 + p5 + m6 * p12 + m7 * p13 + m8 * p14
-        W[90 + j] = dt * p3 + P[90 + j]
-        W[105 + j] = dt * p4 + P[105 + j]
-        W[120 + j] = dt * p5 + P[120 + j]
-        for r in range(135, N2, N):
-            W[r + j] = P[r + j]
-    # out = W F^T, row by row (each sum over F's non-zeros of the column's row, ascending k)
-    for i in range(0, N2, N):
-        w0 = W[i]
-        w1 = W[i + 1]
-        w2 = W[i + 2]
-        w9 = W[i + 9]
-        w10 = W[i + 10]
-        w11 = W[i + 11]
-        w12 = W[i + 12]
-        w13 = W[i + 13]
-        w14 = W[i + 14]
-        w3 = W[i + 3]
-        w4 = W[i + 4]
-        w5 = W[i + 5]
-        out[i] = w0 + w9 * m0 + w10 * m1 + w11 * m2
-        out[i + 1] = w1 + w9 * m3 + w10 * m4 + w11 * m5
-        out[i + 2] = w2 + w9 * m6 + w10 * m7 + w11 * m8
-        out[i + 3] = w1 * s01 + w2 * s02 + w3 + w12 * m0 + w13 * m1 + w14 * m2
-        out[i + 4] = w0 * s10 + w2 * s12 + w4 + w12 * m3 + w13 * m4 + w14 * m5
-        out[i + 5] = w0 * s20 + w1 * s21 + w5 + w12 * m6 + w13 * m7 + w14 * m8
-        out[i + 6] = w3 * dt + W[i + 6]
-        out[i + 7] = w4 * dt + W[i + 7]
-        out[i + 8] = w5 * dt + W[i + 8]
-        for c in range(9, N):
-            out[i + c] = W[i + c]
-    # symmetrise ((G + G^T) / 2, exact on the diagonal) and add the process noise
-    for i in range(N):
-        ii = i * (N + 1)
-        out[ii] = (out[ii] + out[ii]) * 0.5 + q[i]
-        for j in range(i + 1, N):
-            a = i * N + j
-            b = j * N + i
-            v = (out[a] + out[b]) * 0.5
-            out[a] = v
-            out[b] = v
-
-
 def warm_up() -> None:
     """Compile the EKF's kernels (or load them from numba's disk cache) with the argument types the EKF passes.
 
-    The covariance step (:func:`compiled_step`) and the nominal-state strapdown
-    (:func:`compiled_strapdown`): one call each on scratch arrays;
+    The two the filter calls: the nominal-state strapdown (:func:`compiled_strapdown`) and the strapdown with the
+    covariance step (:func:`compiled_propagation`), one call each on scratch arrays;
     nothing of a filter is touched.  On a cold cache the vehicle shell runs this in a child process
     (:class:`sitl.kernel_warm_up.EkfKernelWarmUp`) while the vehicle starts and flies its first seconds on the
     Python forms; when the child is done the EKF loads the compiled kernels from the cache.
@@ -335,16 +213,15 @@ def warm_up() -> None:
         numba is not installed.
     """
     from .ekf_constants import VAR_DIVERGED, VAR_MIN
-    f = compiled_step()
-    f(np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED), 1.0, 0.0, 0.0, 0.0, 0.0, 0.0,
-      -9.8, 0.004, True)
     S = np.zeros(NS)
     S[0] = 1.0
     compiled_strapdown()(S, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004)
+    compiled_propagation()(S, np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED),
+                           0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0.0, 0.008, True)
 
 
 def cache_warm() -> bool:
-    """True when numba's on-disk indexes of both EKF kernels exist (a previous run compiled them: loading is quick).
+    """True when numba's on-disk indexes of the EKF kernels exist (a previous run compiled them: loading is quick).
 
     Returns
     -------
@@ -353,4 +230,4 @@ def cache_warm() -> bool:
     """
     if not JITABLE:
         return False
-    return cache_index_exists(compiled_step()) and cache_index_exists(compiled_strapdown())
+    return cache_index_exists(compiled_strapdown()) and cache_index_exists(compiled_propagation())

@@ -53,6 +53,40 @@ class PropagationMixin:
         x = self._x
         if x is not self._x_sync:
             S[0:16] = x
+        acc = self._acc_us + dt_us
+        if acc + (dt_us >> 1) >= self._predict_us:
+            # a prediction tick: the strapdown and the covariance step in one call (_predict_covariance's work)
+            self._acc_us = 0
+            dtc = acc * 1e-6
+            if dtc != self._q_dt:
+                self._set_q(dtc)
+            check = self._npred + 1 >= COV_CHECK_EVERY
+            P0 = self._kf.P
+            P = self._cov_a                 # write into a buffer that is not the current P (two alternate)
+            if P is P0:
+                P = self._cov_b
+            code = self._cov_kernel(S, P0, P, self._cov_k, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
+                                    self._dvd, dtc, check)
+            if code < 0:
+                self._diverge(t, "nominal state not finite")
+                return False
+            self._npred = 0 if check else self._npred + 1
+            v = S.tolist()
+            x = v[:16]
+            self._x = x
+            self._good_x = x
+            self._x_sync = x
+            self._rate = (v[16], v[17], v[18])
+            self._acc_ned = (v[19], v[20], v[21] + _G)
+            self._hist.append((t, v[7] - self._cpn, v[8] - self._cpe, v[9] - self._cpd,
+                               v[4] - self._cvn, v[5] - self._cve, v[6] - self._cvd))
+            self._dvn = self._dve = self._dvd = 0.0
+            if code == 2:
+                self._diverge(t, "covariance diverged")
+            else:
+                self._kf.P = P
+                self._pd_of = None          # P was written in place: the cached diagonal is not its
+            return True
         if not kern(S, ax, ay, az, gx, gy, gz, dt):
             self._diverge(t, "nominal state not finite")
             return False
@@ -68,12 +102,7 @@ class PropagationMixin:
         self._dvn += v[22]
         self._dve += v[23]
         self._dvd += v[24]
-        acc = self._acc_us + dt_us
-        if acc + (dt_us >> 1) >= self._predict_us:
-            self._acc_us = 0
-            self._predict_covariance(acc * 1e-6)
-        else:
-            self._acc_us = acc
+        self._acc_us = acc
         return True
 
     def _propagate_python(self, t: int, dt_us: int, dt: float, ax: float, ay: float, az: float,
@@ -165,10 +194,11 @@ class PropagationMixin:
     def _predict_covariance(self, dt: float) -> None:
         """``P = F P F^T + Q`` over the accumulated interval, symmetrised, floors and ceilings checked.
 
-        The product runs on F's block structure (:func:`autopilot.estimation.ekf_kernel.predict_step`:
-        compiled by numba, or the same functions on Python lists), symmetrised and with ``q dt^2`` (kept while
-        ``dt`` repeats) added to the diagonal; every ``COV_CHECK_EVERY``-th prediction the variances are
-        checked (floors applied, divergence reported) in the same call.
+        The Python path (:meth:`_propagate_python`): the product runs on F's block structure
+        (:func:`autopilot.estimation.ekf_kernel.predict_step` on Python lists), symmetrised and with ``q dt^2``
+        (kept while ``dt`` repeats) added to the diagonal; every ``COV_CHECK_EVERY``-th prediction the variances
+        are checked (floors applied, divergence reported) in the same call.  The compiled path does the same in
+        :meth:`_propagate`, in the strapdown's call (:func:`autopilot.estimation.ekf_covariance.propagate_predict`).
 
         Parameters
         ----------
@@ -182,10 +212,7 @@ class PropagationMixin:
         self._dvn = self._dve = self._dvd = 0.0
         x = self._x
         if dt != self._q_dt:
-            self._q_dt = dt
-            self._q_step = self._qdiag * (dt * dt)
-            self._q_list = self._q_step.tolist()
-            self._cov_k[225:240] = self._q_step         # (the compiled step's packed q)
+            self._set_q(dt)
         self._npred += 1
         check = self._npred >= COV_CHECK_EVERY
         if check:
@@ -194,14 +221,17 @@ class PropagationMixin:
         P = self._cov_a                 # write into a buffer that is not the current P (two alternate)
         if P is P0:
             P = self._cov_b
-        kern = self._cov_kernel
-        if kern is not None:
-            code = kern(P0, P, self._cov_k, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt, check)
-        else:
-            code = predict_step(P0, [0.0] * 225, P, self._q_list, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
-                                check, _VAR_MIN_LIST, _VAR_DIVERGED_LIST)
+        code = predict_step(P0, [0.0] * 225, P, self._q_list, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
+                            check, _VAR_MIN_LIST, _VAR_DIVERGED_LIST)
         if code == 2:
             self._diverge(self._t, "covariance diverged")
             return
         self._kf.P = P
         self._pd_of = None              # P was written in place: the cached diagonal is not its
+
+    def _set_q(self, dt: float) -> None:
+        """The process noise ``q dt^2`` of a prediction over ``dt`` (s), kept while ``dt`` repeats."""
+        self._q_dt = dt
+        self._q_step = self._qdiag * (dt * dt)
+        self._q_list = self._q_step.tolist()
+        self._cov_k[225:240] = self._q_step         # (the compiled step's packed q)
