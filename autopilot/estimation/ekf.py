@@ -232,6 +232,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._gps_delay_us = int(g("EKF2_GPS_DELAY", 110.0) * 1000.0)
         self._req_eph = g("EKF2_REQ_EPH", 3.0)
         self._req_epv = g("EKF2_REQ_EPV", 5.0)
+        self._pd_of = None              # (the covariance tests of _p_refresh use the two above)
         self._req_nsats = int(g("EKF2_REQ_NSATS", 6))
         self._req_gps_h_us = int(g("EKF2_REQ_GPS_H", 1.0) * 1e6)
         self._gps_req = {"req_nsats": self._req_nsats, "req_eph": self._req_eph, "req_epv": self._req_epv,

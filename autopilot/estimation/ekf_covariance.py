@@ -16,13 +16,13 @@ import math
 
 import numpy as np
 
-from autopilot.estimation.ekf_strapdown_kernel import strapdown_kernel
+from autopilot.estimation.ekf_strapdown_kernel import kernel_outputs, strapdown_kernel
 
 N = 15
 N2 = N * N
 
 
-def propagate_predict(S, P2, out2, K, ax, ay, az, gx, gy, gz, dt, dvn, dve, dvd, dtc, check):
+def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, dvd, dtc, check):
     """One IMU interval of the nominal state, then the covariance prediction over ``dtc`` (one compiled call).
 
     The same expressions, in the same order, as the strapdown (:func:`.ekf_strapdown_kernel.strapdown_kernel`) and
@@ -31,14 +31,17 @@ def propagate_predict(S, P2, out2, K, ax, ay, az, gx, gy, gz, dt, dvn, dve, dvd,
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (25,)
-        The strapdown's packed buffer (in: the nominal state; out: as :func:`strapdown_kernel` writes it).
+    S : numpy.ndarray, shape (31,)
+        The strapdown's packed buffer (in: the nominal state and the corrections; out: as :func:`strapdown_kernel`
+        writes it).
     P2 : numpy.ndarray, shape (15, 15)
         Covariance before the prediction (C-contiguous).
     out2 : numpy.ndarray, shape (15, 15)
         The predicted covariance (written when the strapdown is finite; floors applied when checked).
     K : numpy.ndarray, shape (270,)
         The packed constants of :func:`.ekf_kernel.pack_constants`: work buffer, ``q dt^2``, floors, ceilings.
+    t : int
+        Time of the sample, us.
     ax, ay, az : float
         Specific force, body FRD, m/s^2 (raw).
     gx, gy, gz : float
@@ -55,12 +58,18 @@ def propagate_predict(S, P2, out2, K, ax, ay, az, gx, gy, gz, dt, dvn, dve, dvd,
 
     Returns
     -------
-    int
-        -1: the propagated nominal state is not finite (``S`` and ``out2`` not written); else the covariance
-        check's code (0, 1 or 2; 0 when not checked).
+    tuple
+        ``(code, x, rate, acc, entry, pos, vel, q)``: ``code`` -1 when the propagated nominal state is not finite
+        (``S`` and ``out2`` not written), else the covariance check's code (0, 1 or 2; 0 when not checked); the
+        rest as :func:`.ekf_strapdown_kernel.strapdown_outputs`.
     """
     if not strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
-        return -1
+        return (-1,) + kernel_outputs(S, t)
+    return (_predict(S, P2, out2, K, dvn, dve, dvd, dtc, check),) + kernel_outputs(S, t)
+
+
+def _predict(S, P2, out2, K, dvn, dve, dvd, dtc, check):
+    """:func:`propagate_predict`'s covariance part after a finite strapdown step (its code)."""
     inv_dt = 1.0 / dtc
     a_n = (dvn + S[22]) * inv_dt
     a_e = (dve + S[23]) * inv_dt

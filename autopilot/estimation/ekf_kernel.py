@@ -21,8 +21,8 @@ import os
 
 import numpy as np
 
-from autopilot.estimation.ekf_covariance import check_covariance, predict_covariance, propagate_predict
-from autopilot.estimation.ekf_strapdown_kernel import NS, strapdown_kernel
+from autopilot.estimation.ekf_covariance import _predict, check_covariance, predict_covariance, propagate_predict
+from autopilot.estimation.ekf_strapdown_kernel import NS, kernel_outputs, strapdown_kernel, strapdown_outputs
 from autopilot.numba_cache import cache_index_exists
 
 #: True when numba is installed (it is imported only when :func:`compiled` is first called).
@@ -84,8 +84,8 @@ def compiled_step():
 
 
 def compiled_strapdown():
-    """The numba-compiled :func:`autopilot.estimation.ekf_strapdown_kernel.strapdown_kernel` (once per process,
-    cached on disk).
+    """The numba-compiled :func:`autopilot.estimation.ekf_strapdown_kernel.strapdown_outputs` (the strapdown and its
+    results as Python values; once per process, cached on disk).
 
     Returns
     -------
@@ -96,7 +96,7 @@ def compiled_strapdown():
     RuntimeError
         numba is not installed.
     """
-    return _jit("strapdown_kernel", strapdown_kernel)
+    return _jit("strapdown_outputs", strapdown_outputs, strapdown_kernel, kernel_outputs)
 
 
 def compiled_propagation():
@@ -112,7 +112,8 @@ def compiled_propagation():
     RuntimeError
         numba is not installed.
     """
-    return _jit("propagate_predict", propagate_predict, strapdown_kernel, predict_covariance, check_covariance)
+    return _jit("propagate_predict", propagate_predict, strapdown_kernel, kernel_outputs, _predict, predict_covariance,
+                check_covariance)
 
 
 #: Length of the compiled step's packed array: work buffer, process noise, variance floors, ceilings.
@@ -215,9 +216,9 @@ def warm_up() -> None:
     from .ekf_constants import VAR_DIVERGED, VAR_MIN
     S = np.zeros(NS)
     S[0] = 1.0
-    compiled_strapdown()(S, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004)
+    compiled_strapdown()(S, 4000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004)
     compiled_propagation()(S, np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED),
-                           0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0.0, 0.008, True)
+                           8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0.0, 0.008, True)
 
 
 def cache_warm() -> bool:

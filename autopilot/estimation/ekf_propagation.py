@@ -23,11 +23,13 @@ class PropagationMixin:
                    gx: float, gy: float, gz: float) -> bool:
         """Propagate the nominal state by one IMU sample; predict the covariance when due.
 
-        The strapdown is one compiled call (:mod:`.ekf_strapdown_kernel`), or its Python form
+        The strapdown is one compiled call (:func:`.ekf_strapdown_kernel.strapdown_outputs`; with the covariance
+        step on a prediction tick, :func:`.ekf_covariance.propagate_predict`), or its Python form
         (:meth:`_propagate_python`, the same doubles) when the kernels run in Python.  The kernel works on the
-        packed buffer ``_sbuf``; its nominal state is reloaded from ``_x`` whenever ``_x`` is another list than the
-        one it produced (after a fusion, a reset or a kernel switch).  The rest (history, velocity increments, the
-        covariance when due) is the same on both paths.
+        packed buffer ``_sbuf``; its nominal state and the corrections are reloaded whenever ``_x`` is another
+        sequence than the tuple it returned (after a fusion, a reset or a kernel switch), and it returns the
+        values kept here (state tuple, rate, acceleration, history entry, the output record's position, velocity
+        and attitude tuples ``_pos_t``, ``_vel_t``, ``_q_t``).
 
         Parameters
         ----------
@@ -51,8 +53,9 @@ class PropagationMixin:
             return self._propagate_python(t, dt_us, dt, ax, ay, az, gx, gy, gz)
         S = self._sbuf
         x = self._x
-        if x is not self._x_sync:
+        if x is not self._x_sync:           # (a fusion, a reset: the corrections change only with a new _x)
             S[0:16] = x
+            S[25:31] = (self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd)
         acc = self._acc_us + dt_us
         if acc + (dt_us >> 1) >= self._predict_us:
             # a prediction tick: the strapdown and the covariance step in one call (_predict_covariance's work)
@@ -65,21 +68,18 @@ class PropagationMixin:
             P = self._cov_a                 # write into a buffer that is not the current P (two alternate)
             if P is P0:
                 P = self._cov_b
-            code = self._cov_kernel(S, P0, P, self._cov_k, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
-                                    self._dvd, dtc, check)
+            r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
+                                 self._dvd, dtc, check)
+            code = r[0]
             if code < 0:
                 self._diverge(t, "nominal state not finite")
                 return False
+            _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t = r
             self._npred = 0 if check else self._npred + 1
-            v = S.tolist()
-            x = v[:16]
             self._x = x
             self._good_x = x
             self._x_sync = x
-            self._rate = (v[16], v[17], v[18])
-            self._acc_ned = (v[19], v[20], v[21] + _G)
-            self._hist.append((t, v[7] - self._cpn, v[8] - self._cpe, v[9] - self._cpd,
-                               v[4] - self._cvn, v[5] - self._cve, v[6] - self._cvd))
+            self._hist.append(entry)
             self._dvn = self._dve = self._dvd = 0.0
             if code == 2:
                 self._diverge(t, "covariance diverged")
@@ -87,21 +87,18 @@ class PropagationMixin:
                 self._kf.P = P
                 self._pd_of = None          # P was written in place: the cached diagonal is not its
             return True
-        if not kern(S, ax, ay, az, gx, gy, gz, dt):
+        r = kern(S, t, ax, ay, az, gx, gy, gz, dt)
+        if not r[0]:
             self._diverge(t, "nominal state not finite")
             return False
-        v = S.tolist()
-        x = v[:16]
+        _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, inc = r
         self._x = x
         self._good_x = x
         self._x_sync = x
-        self._rate = (v[16], v[17], v[18])
-        self._acc_ned = (v[19], v[20], v[21] + _G)
-        self._hist.append((t, v[7] - self._cpn, v[8] - self._cpe, v[9] - self._cpd,
-                           v[4] - self._cvn, v[5] - self._cve, v[6] - self._cvd))
-        self._dvn += v[22]
-        self._dve += v[23]
-        self._dvd += v[24]
+        self._hist.append(entry)
+        self._dvn += inc[0]
+        self._dve += inc[1]
+        self._dvd += inc[2]
         self._acc_us = acc
         return True
 

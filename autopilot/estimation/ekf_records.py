@@ -128,6 +128,37 @@ def _innovations_updater():
     return innovations_replaced
 
 
+def record_twin(cls):
+    """A plain class with the slots of the frozen slotted record ``cls``, for building ``cls`` records in line.
+
+    ``o = twin(); o.<field> = value ...; o.__class__ = cls`` gives what :func:`~autopilot.record_build.record_builder`
+    gives (the same technique, written out where a per-tick build wants no call and no argument passing); every
+    field must be stored before the class assignment.  ``cls`` is checked as ``record_builder`` checks it (a
+    ``TypeError`` if it does not fit), and a probe record is built and compared field by field.
+
+    Parameters
+    ----------
+    cls : type
+        A ``@dataclass(frozen=True, slots=True)`` record without base class or ``__post_init__``.
+
+    Returns
+    -------
+    type
+        The twin class (its ``__slots__`` are the record's fields, in order).
+    """
+    record_builder(cls)                         # (raises TypeError when cls does not fit)
+    names = tuple(f.name for f in dataclasses.fields(cls))
+    twin = type(f"_{cls.__name__}InlineTwin", (), {"__slots__": names})
+    probe = tuple(object() for _ in names)
+    made = twin()
+    for n, v in zip(names, probe):
+        setattr(made, n, v)
+    made.__class__ = cls
+    if type(made) is not cls or any(getattr(made, n) is not v for n, v in zip(names, probe)):
+        raise TypeError(f"{cls.__name__}: the twin's layout is not the record's")
+    return twin
+
+
 vehicle_state = _vehicle_state_builder()
 estimator_status = _status_builder()
 innovations_replaced = _innovations_updater()

@@ -10,8 +10,8 @@ from __future__ import annotations
 
 import math
 
-from autopilot.estimation.ekf_records import estimator_status, innovations_replaced, vehicle_state
-from autopilot.messages import SEV_CRITICAL, SEV_WARNING, EstimatorStatus
+from autopilot.estimation.ekf_records import innovations_replaced, record_twin
+from autopilot.messages import SEV_CRITICAL, SEV_WARNING, EstimatorStatus, VehicleState
 
 # ESTIMATOR_STATUS_FLAGS (MAVLink common.xml)
 FLAG_ATTITUDE = 1
@@ -32,6 +32,9 @@ _F_HAID_XY = (FLAG_ATTITUDE | FLAG_VELOCITY_HORIZ | FLAG_VELOCITY_VERT | FLAG_PO
 _F_HAID = FLAG_ATTITUDE | FLAG_VELOCITY_HORIZ | FLAG_VELOCITY_VERT
 _F_NOAID_Z = FLAG_ATTITUDE | FLAG_VELOCITY_VERT | FLAG_CONST_POS_MODE
 _F_NOAID = FLAG_ATTITUDE | FLAG_CONST_POS_MODE
+
+_StateTwin = record_twin(VehicleState)      # the records built in line (ekf_records.record_twin)
+_StatusTwin = record_twin(EstimatorStatus)
 
 
 class StatusMixin:
@@ -80,50 +83,66 @@ class StatusMixin:
         return self._pd
 
     def _p_refresh(self, P) -> None:
-        """Convert the diagonal of ``P`` (the filter's covariance) to floats and the three variance triples."""
+        """Convert the diagonal of ``P`` (the filter's covariance) to floats, the three variance triples, the
+        accuracies (``sqrt(d6 + d7)``, ``sqrt(d8)``) and the status's covariance tests (converged, attitude valid)."""
         self._pd_of = P
         d = self._pd = P.diagonal().tolist()
         self._var_att = (d[0], d[1], d[2])
         self._var_vel = (d[3], d[4], d[5])
         self._var_pos = (d[6], d[7], d[8])
-        self._pd_eph = None                         # sqrt(d6 + d7), sqrt(d8): taken when an aligned status wants them
+        eph = self._pd_eph = math.sqrt(d[6] + d[7])
+        epv = self._pd_epv = math.sqrt(d[8])
+        # (the covariance's part of converged: _req_eph/_req_epv are parameters, _load_params drops this cache)
+        self._pd_conv = (eph < self._req_eph and epv < self._req_epv
+                         and d[0] < 0.01 and d[1] < 0.01 and d[2] < 0.04)
+        self._pd_att_big = d[0] > 0.01
 
     # ------------------------------------------------------------------ outputs
     def _build_outputs(self) -> None:
         """Rebuild :attr:`state` and :attr:`status` from the filter (lazily, after an update).
 
         The status is the EstimatorStatus at the filter's time: flags, ratios, accuracies, validity; it clears
-        ``diverged`` once the filter has been converged again for 1 s.  One straight function at 250 Hz (about 80
+        ``diverged`` once the filter has been converged again for 1 s.  One straight function at 250 Hz (about 90
         lines: the state record, then the validity, the ``ESTIMATOR_STATUS_FLAGS`` bits and the status record, the
-        former ``_build_status`` and ``_flags`` written in); the variances and their square roots are taken once
-        per ``P``.
+        former ``_build_status`` and ``_flags`` written in); the variances, their square roots and the covariance
+        tests are taken once per ``P`` (:meth:`_p_refresh`), and both records are built in line
+        (:func:`~autopilot.estimation.ekf_records.record_twin`: the same records as their constructors).
         """
         self._dirty = False
         t = self._t
         aligned = self._aligned
+        o = _StateTwin()
+        o.t_us = t
         if aligned:
             x = self._x
-            self._state = vehicle_state(t, (x[7], x[8], x[9]), (x[4], x[5], x[6]), (x[0], x[1], x[2], x[3]),
-                                        self._rate, self._acc_ned)
+            if x is self._x_sync:           # the compiled propagation's own state: its tuples (the same values)
+                o.pos_ned_m = self._pos_t
+                o.vel_ned_m_s = self._vel_t
+                o.q_wxyz = self._q_t
+            else:
+                o.pos_ned_m = (x[7], x[8], x[9])
+                o.vel_ned_m_s = (x[4], x[5], x[6])
+                o.q_wxyz = (x[0], x[1], x[2], x[3])
+            o.rate_frd_rad_s = self._rate
+            o.accel_ned_m_s2 = self._acc_ned
         else:
             old = self._state
-            self._state = vehicle_state(t, old.pos_ned_m, old.vel_ned_m_s, old.q_wxyz, old.rate_frd_rad_s,
-                                        old.accel_ned_m_s2)
+            o.pos_ned_m = old.pos_ned_m
+            o.vel_ned_m_s = old.vel_ned_m_s
+            o.q_wxyz = old.q_wxyz
+            o.rate_frd_rad_s = old.rate_frd_rad_s
+            o.accel_ned_m_s2 = old.accel_ned_m_s2
+        o.__class__ = VehicleState
+        self._state = o
         P = self._kf.P
         if P is not self._pd_of:
             self._p_refresh(P)
-        d = self._pd                                # the variances as floats (one conversion per P)
         if self._innov_new:
             self._innov = innovations_replaced(self._innov, self._innov_new)
             self._innov_new.clear()
         diverged = self._diverged
+        s = _StatusTwin()
         if aligned:
-            eph = self._pd_eph
-            if eph is None:
-                eph = self._pd_eph = math.sqrt(d[6] + d[7])
-                epv = self._pd_epv = math.sqrt(d[8])
-            else:
-                epv = self._pd_epv
             noaid = self._noaid_tout
             lh = self._last_haid
             hb = self._last_baro_fuse or -10 ** 15
@@ -140,14 +159,15 @@ class StatusMixin:
                 flags |= FLAG_POS_VERT_ABS
             if not xy_valid and self._gps_ok_since is not None and t - self._gps_ok_since >= self._req_gps_h_us:
                 flags |= FLAG_PRED_POS_HORIZ_REL | FLAG_PRED_POS_HORIZ_ABS
-            att_valid = not (diverged and d[0] > 0.01)
-            converged = (xy_valid and zvalid and self._yaw_aligned
-                         and t - self._align_t >= 1_000_000
-                         and eph < self._req_eph and epv < self._req_epv
-                         and d[0] < 0.01 and d[1] < 0.01 and d[2] < 0.04)
+            s.pos_horiz_accuracy_m = self._pd_eph
+            s.pos_vert_accuracy_m = self._pd_epv
+            s.attitude_valid = not (diverged and self._pd_att_big)
+            converged = (xy_valid and zvalid and self._yaw_aligned and t - self._align_t >= 1_000_000
+                         and self._pd_conv)
+            lp_valid = xy_valid and zvalid
         else:
-            eph = epv = 1e3
-            zvalid = xy_valid = att_valid = converged = False
+            s.pos_horiz_accuracy_m = s.pos_vert_accuracy_m = 1e3
+            s.attitude_valid = lp_valid = converged = False
             flags = 0
         if self._glitch:
             flags |= FLAG_GPS_GLITCH
@@ -156,10 +176,21 @@ class StatusMixin:
             flags |= FLAG_ACCEL_ERROR
         if converged and diverged and t - self._diverged_t >= 1_000_000:
             diverged = self._diverged = False
-        lp_valid = True if xy_valid and zvalid else False
         gnss = self._gnss
-        self._status = estimator_status(
-            t, flags, self._r_vel, self._r_pos, self._r_hgt, self._r_mag, eph, epv,
-            True if att_valid else False, lp_valid, lp_valid and self._origin is not None,
-            True if converged else False, diverged, self.gps_rejected_count, self.bad_samples, self._innov,
-            gnss.masked(self._gps_req["mask"]) if gnss.fail_flags else 0, gnss.drift_m_s)
+        s.t_us = t
+        s.flags = flags
+        s.vel_ratio = self._r_vel
+        s.pos_horiz_ratio = self._r_pos
+        s.pos_vert_ratio = self._r_hgt
+        s.mag_ratio = self._r_mag
+        s.local_position_valid = lp_valid
+        s.global_position_valid = lp_valid and self._origin is not None
+        s.converged = True if converged else False
+        s.diverged = diverged
+        s.gps_rejected_count = self.gps_rejected_count
+        s.bad_samples = self.bad_samples
+        s.innovations = self._innov
+        s.gps_check_fail_flags = gnss.masked(self._gps_req["mask"]) if gnss.fail_flags else 0
+        s.gps_drift_m_s = gnss.drift_m_s
+        s.__class__ = EstimatorStatus
+        self._status = s

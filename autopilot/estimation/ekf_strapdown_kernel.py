@@ -15,9 +15,49 @@ import math
 
 from autopilot.estimation.ekf_constants import G_M_S2
 
-#: Length of the packed buffer: x (16), rate (3), specific force NED (3), its increments over dt (3).
-NS = 25
+#: Length of the packed buffer: x (16), rate (3), specific force NED (3), its increments over dt (3), then the
+#: cumulative corrections of position and velocity (n, e, d each; :func:`strapdown_outputs` reads them).
+NS = 31
 _G = G_M_S2
+
+
+def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt):
+    """:func:`strapdown_kernel`, then its results as the Python values the filter keeps (one compiled call).
+
+    The propagation's Python work after the step, done here on the same doubles with the same operations: the
+    nominal state, the rate and acceleration tuples (gravity added: ``f_d + g``), the delayed-state history entry
+    (position and velocity minus the cumulative corrections ``S[25:31]``), the position, velocity and attitude
+    tuples of the output record and the velocity increments.
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (31,)
+        The packed buffer (:data:`NS`); ``S[25:31]`` the cumulative corrections (p n, e, d in m, then v n, e, d in
+        m/s, NED).
+    t : int
+        Time of the sample, us (the history entry's time).
+    ax, ay, az, gx, gy, gz, dt
+        As :func:`strapdown_kernel`.
+
+    Returns
+    -------
+    tuple
+        ``(ok, x, rate, acc, entry, pos, vel, q, inc)``: ``ok`` False when the step is not finite (the rest zeros,
+        ``S`` unchanged); ``x`` the 16 nominal states; ``rate`` body FRD rad/s; ``acc`` NED m/s^2 with gravity;
+        ``entry`` ``(t, p_n, p_e, p_d, v_n, v_e, v_d)`` minus the corrections; ``pos`` m, ``vel`` m/s NED; ``q``
+        (w, x, y, z); ``inc`` the specific force times ``dt`` (m/s NED).
+    """
+    ok = strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt)
+    return (ok,) + kernel_outputs(S, t) + ((S[22], S[23], S[24]),)
+
+
+def kernel_outputs(S, t):
+    """The Python values of a propagated buffer ``S`` at time ``t`` (us): ``(x, rate, acc, entry, pos, vel, q)`` as
+    :func:`strapdown_outputs` returns them (the same expressions as the propagation's Python lines)."""
+    x = (S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12], S[13], S[14], S[15])
+    entry = (t, S[7] - S[25], S[8] - S[26], S[9] - S[27], S[4] - S[28], S[5] - S[29], S[6] - S[30])
+    return (x, (S[16], S[17], S[18]), (S[19], S[20], S[21] + _G), entry, (S[7], S[8], S[9]), (S[4], S[5], S[6]),
+            (S[0], S[1], S[2], S[3]))
 
 
 def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
@@ -25,7 +65,7 @@ def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (25,)
+    S : numpy.ndarray, shape (31,)
         In: ``S[0:16]`` the nominal state (q w, x, y, z body FRD -> NED; v NED m/s; p NED m; gyro bias rad/s;
         accel bias m/s^2).  Out, when the step is finite: ``S[0:10]`` the propagated q, v, p (biases unchanged),
         ``S[16:19]`` the bias-corrected rate (body FRD, rad/s), ``S[19:22]`` the specific force in NED (m/s^2,
