@@ -97,13 +97,12 @@ from autopilot.estimation.ekf_baro import BaroMixin
 from autopilot.estimation.ekf_constants import EKF_SLOTS, HISTORY_LEN, VAR_DIVERGED, VAR_MIN
 from autopilot.estimation.ekf_correction import CorrectionMixin
 from autopilot.estimation.ekf_gps import GpsMixin
-from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
-                                                 MOVE_GYRO_RAD_S, MOVE_LPF_ALPHA, GnssChecks, MotionDetector)
+from autopilot.estimation.ekf_gps_checks import GnssChecks, MotionDetector
 from autopilot.estimation.ekf_mag import MagMixin
 from autopilot.estimation.ekf_propagation import PropagationMixin
 from autopilot.estimation.ekf_status import StatusMixin
 from autopilot.estimation.ekf_strapdown_kernel import NS
-from autopilot.messages import EkfInnovations, EstimatorStatus, Events, SensorFrame, VehicleState
+from autopilot.messages import EkfInnovations, EstimatorStatus, Events, VehicleState
 from autopilot.params import ParamStore
 
 
@@ -380,74 +379,3 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
     def covariance(self) -> np.ndarray:
         """A copy of the 15x15 error-state covariance (for tests and logging)."""
         return self._kf.P.copy()
-
-    # ------------------------------------------------------------------ main step
-    def update(self, frame: SensorFrame) -> None:
-        """Process one tick's samples: IMU prediction, then the GNSS / baro / mag samples it carries.
-
-        Parameters
-        ----------
-        frame : SensorFrame
-            The IMU sample (``frame.imu.t_us`` is the filter's time, us) and the aux samples that
-            arrived with it (None when absent).
-        """
-        if self._params.version != self._pver:
-            self._load_params()
-        if not self._en:
-            return
-        imu = frame.imu
-        t = imu.t_us
-        self._dirty = True
-        ax, ay, az = imu.accel_frd_m_s2
-        gx, gy, gz = imu.gyro_frd_rad_s
-        a2 = ax * ax + ay * ay + az * az
-        g2 = gx * gx + gy * gy + gz * gz
-        # NaN fails every comparison, inf fails "<": one test per vector
-        if not (a2 < 40000.0 and g2 < 2500.0):
-            self._bad_sample("IMU", t)
-            self._accel_err_t = t
-            last = self._imu_last
-            if last is None:
-                return
-            ax, ay, az, gx, gy, gz = last
-            a2 = ax * ax + ay * ay + az * az
-            g2 = gx * gx + gy * gy + gz * gz
-        else:
-            self._imu_last = (ax, ay, az, gx, gy, gz)
-        # self._motion.update(t, ax, ay, az, gx, gy, gz) written out (the same expressions on the same norms)
-        mo = self._motion
-        mo._g += MOVE_LPF_ALPHA * (math.sqrt(g2) - mo._g)
-        mo._a += MOVE_LPF_ALPHA * (abs(math.sqrt(a2) - MOVE_G_M_S2) - mo._a)
-        if mo._moved_t is None or mo._g > MOVE_GYRO_RAD_S or mo._a > MOVE_ACCEL_M_S2:
-            mo._moved_t = t
-        mo.at_rest = t - mo._moved_t >= AT_REST_HOLD_US
-        last_t = self._t_imu
-        if last_t is None:
-            self._t_imu = t
-            self._t = t
-            return
-        dt_us = t - last_t
-        if dt_us <= 0:
-            return
-        if dt_us > 50000:
-            dt_us = 50000
-        self._t_imu = t
-        self._t = t
-        if not self._aligned:
-            self._align_step(frame, t, ax, ay, az, gx, gy, gz)
-            return
-        if not self._propagate(t, dt_us, ax, ay, az, gx, gy, gz):
-            return
-        self._fuse_measurements(frame, t)
-
-    def _fuse_measurements(self, frame: SensorFrame, t: int) -> None:
-        """The frame's GNSS, baro and mag samples, then the no-aiding checks (t in us)."""
-        if frame.gps is not None:
-            self._on_gps(frame.gps, t)
-        if frame.baro is not None:
-            self._on_baro(frame.baro, t)
-        if frame.mag is not None:
-            self._on_mag(frame.mag, t)
-        lh = self._last_haid
-        if lh is None or t - lh > self._noaid_tout or self._gps_lost_check <= t:
-            self._fake_pos_step(t)

@@ -10,14 +10,151 @@ from __future__ import annotations
 import math
 
 from autopilot.estimation.ekf_constants import COV_CHECK_EVERY, G_M_S2 as _G, VAR_DIVERGED, VAR_MIN
+from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
+                                                 MOVE_GYRO_RAD_S, MOVE_LPF_ALPHA)
 from autopilot.estimation.ekf_kernel import predict_step
+from autopilot.messages import SensorFrame
 
 _VAR_MIN_LIST = VAR_MIN.tolist()
+_sqrt = math.sqrt
 _VAR_DIVERGED_LIST = VAR_DIVERGED.tolist()
 
 
 class PropagationMixin:
-    """Nominal-state propagation and covariance prediction (part of the EKF)."""
+    """The per-tick step: nominal-state propagation, covariance prediction, then the fusions (part of the EKF)."""
+
+    def update(self, frame: SensorFrame) -> None:
+        """Process one tick's samples: IMU prediction, then the GNSS / baro / mag samples it carries.
+
+        About 110 lines at 250 Hz, on purpose one function: the sample checks, the motion detector
+        (``MotionDetector.update`` written out on the squared norms the check forms), the compiled path of
+        :meth:`_propagate` and the fusions' dispatch are written in (the same expressions in the same order;
+        the Python kernels' path calls :meth:`_propagate`), so a tick costs one Python call here.
+
+        Parameters
+        ----------
+        frame : SensorFrame
+            The IMU sample (``frame.imu.t_us`` is the filter's time, us) and the aux samples that
+            arrived with it (None when absent).
+        """
+        if self._params.version != self._pver:
+            self._load_params()
+        if not self._en:
+            return
+        imu = frame.imu
+        t = imu.t_us
+        self._dirty = True
+        ax, ay, az = imu.accel_frd_m_s2
+        gx, gy, gz = imu.gyro_frd_rad_s
+        a2 = ax * ax + ay * ay + az * az
+        g2 = gx * gx + gy * gy + gz * gz
+        # NaN fails every comparison, inf fails "<": one test per vector
+        if not (a2 < 40000.0 and g2 < 2500.0):
+            self._bad_sample("IMU", t)
+            self._accel_err_t = t
+            last = self._imu_last
+            if last is None:
+                return
+            ax, ay, az, gx, gy, gz = last
+            a2 = ax * ax + ay * ay + az * az
+            g2 = gx * gx + gy * gy + gz * gz
+        else:
+            self._imu_last = (ax, ay, az, gx, gy, gz)
+        # self._motion.update(t, ax, ay, az, gx, gy, gz) written out (the same expressions on the same norms)
+        mo = self._motion
+        g = mo._g
+        g += MOVE_LPF_ALPHA * (_sqrt(g2) - g)
+        mo._g = g
+        a = mo._a
+        a += MOVE_LPF_ALPHA * (abs(_sqrt(a2) - MOVE_G_M_S2) - a)
+        mo._a = a
+        moved = mo._moved_t
+        if moved is None or g > MOVE_GYRO_RAD_S or a > MOVE_ACCEL_M_S2:
+            mo._moved_t = moved = t
+        mo.at_rest = t - moved >= AT_REST_HOLD_US
+        last_t = self._t_imu
+        if last_t is None:
+            self._t_imu = t
+            self._t = t
+            return
+        dt_us = t - last_t
+        if dt_us <= 0:
+            return
+        if dt_us > 50000:
+            dt_us = 50000
+        self._t_imu = t
+        self._t = t
+        if not self._aligned:
+            self._align_step(frame, t, ax, ay, az, gx, gy, gz)
+            return
+        kern = self._prop_kernel
+        if kern is None:
+            if not self._propagate(t, dt_us, ax, ay, az, gx, gy, gz):
+                return
+        else:
+            # _propagate's compiled path written out (see there)
+            dt = dt_us * 1e-6
+            S = self._sbuf
+            x = self._x
+            if x is not self._x_sync:
+                S[0:16] = x
+                S[25:31] = (self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd)
+            acc = self._acc_us + dt_us
+            if acc + (dt_us >> 1) >= self._predict_us:
+                self._acc_us = 0
+                dtc = acc * 1e-6
+                if dtc != self._q_dt:
+                    self._set_q(dtc)
+                check = self._npred + 1 >= COV_CHECK_EVERY
+                P0 = self._kf.P
+                P = self._cov_a
+                if P is P0:
+                    P = self._cov_b
+                r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
+                                     self._dvd, dtc, check)
+                code = r[0]
+                if code < 0:
+                    self._diverge(t, "nominal state not finite")
+                    return
+                _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t = r
+                self._npred = 0 if check else self._npred + 1
+                self._x = x
+                self._good_x = x
+                self._x_sync = x
+                self._hist.append(entry)
+                self._dvn = self._dve = self._dvd = 0.0
+                if code == 2:
+                    self._diverge(t, "covariance diverged")
+                else:
+                    self._kf.P = P
+                    self._pd_of = None
+            else:
+                r = kern(S, t, ax, ay, az, gx, gy, gz, dt)
+                if not r[0]:
+                    self._diverge(t, "nominal state not finite")
+                    return
+                _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, inc = r
+                self._x = x
+                self._good_x = x
+                self._x_sync = x
+                self._hist.append(entry)
+                self._dvn += inc[0]
+                self._dve += inc[1]
+                self._dvd += inc[2]
+                self._acc_us = acc
+        # the frame's GNSS, baro and mag samples, then the no-aiding checks
+        s = frame.gps
+        if s is not None:
+            self._on_gps(s, t)
+        s = frame.baro
+        if s is not None:
+            self._on_baro(s, t)
+        s = frame.mag
+        if s is not None:
+            self._on_mag(s, t)
+        lh = self._last_haid
+        if lh is None or t - lh > self._noaid_tout or self._gps_lost_check <= t:
+            self._fake_pos_step(t)
 
     def _propagate(self, t: int, dt_us: int, ax: float, ay: float, az: float,
                    gx: float, gy: float, gz: float) -> bool:
