@@ -22,7 +22,8 @@ N = 15
 N2 = N * N
 
 
-def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, dvd, dtc, check):
+def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, dvd, dtc, check, req_eph,
+                      req_epv):
     """One IMU interval of the nominal state, then the covariance prediction over ``dtc`` (one compiled call).
 
     The same expressions, in the same order, as the strapdown (:func:`.ekf_strapdown_kernel.strapdown_kernel`) and
@@ -55,17 +56,52 @@ def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, d
         The accumulated prediction interval, s.
     check : bool
         Check the variances' floors and ceilings (:func:`check_covariance`).
+    req_eph, req_epv : float
+        ``EKF2_REQ_EPH`` / ``EKF2_REQ_EPV``, m (the status's covariance test, :func:`variance_outputs`).
 
     Returns
     -------
     tuple
-        ``(code, x, rate, acc, entry, pos, vel, q)``: ``code`` -1 when the propagated nominal state is not finite
-        (``S`` and ``out2`` not written), else the covariance check's code (0, 1 or 2; 0 when not checked); the
-        rest as :func:`.ekf_strapdown_kernel.strapdown_outputs`.
+        ``(code, x, rate, acc, entry, pos, vel, q, var_att, var_vel, var_pos, eph, epv, p_conv, att_big)``: ``code``
+        -1 when the propagated nominal state is not finite (``S`` and ``out2`` not written; the rest not
+        meaningful), else the covariance check's code (0, 1 or 2; 0 when not checked); ``x`` ... ``q`` as
+        :func:`.ekf_strapdown_kernel.strapdown_outputs`; the rest :func:`variance_outputs` of the predicted
+        covariance.
     """
     if not strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
-        return (-1,) + kernel_outputs(S, t)
-    return (_predict(S, P2, out2, K, dvn, dve, dvd, dtc, check),) + kernel_outputs(S, t)
+        P = np.ascontiguousarray(P2).reshape(N2)
+        return (-1,) + kernel_outputs(S, t) + variance_outputs(P, req_eph, req_epv)
+    code = _predict(S, P2, out2, K, dvn, dve, dvd, dtc, check)
+    return (code,) + kernel_outputs(S, t) + variance_outputs(out2.reshape(N2), req_eph, req_epv)
+
+
+def variance_outputs(P, req_eph, req_epv):
+    """What the filter keeps of a covariance's diagonal: the variance triples, the accuracies and the status's
+    covariance tests (the expressions of ``StatusMixin._p_refresh``, in its order).
+
+    Parameters
+    ----------
+    P : flat sequence of 225 float
+        Covariance, row-major (error-state order theta, v, p, bg, ba; SI units squared).
+    req_eph, req_epv : float
+        ``EKF2_REQ_EPH`` / ``EKF2_REQ_EPV``, m.
+
+    Returns
+    -------
+    tuple
+        ``(var_att, var_vel, var_pos, eph, epv, p_conv, att_big)``: three variance triples (rad^2, (m/s)^2, m^2),
+        ``sqrt(P66 + P77)`` and ``sqrt(P88)`` (m), the covariance's part of "converged" and ``P00 > 0.01``.
+    """
+    d0 = P[0]
+    d1 = P[16]
+    d2 = P[32]
+    d6 = P[96]
+    d7 = P[112]
+    d8 = P[128]
+    eph = math.sqrt(d6 + d7)
+    epv = math.sqrt(d8)
+    conv = eph < req_eph and epv < req_epv and d0 < 0.01 and d1 < 0.01 and d2 < 0.04
+    return ((d0, d1, d2), (P[48], P[64], P[80]), (d6, d7, d8), eph, epv, conv, d0 > 0.01)
 
 
 def _predict(S, P2, out2, K, dvn, dve, dvd, dtc, check):

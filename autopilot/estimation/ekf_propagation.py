@@ -111,12 +111,13 @@ class PropagationMixin:
                 if P is P0:
                     P = self._cov_b
                 r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
-                                     self._dvd, dtc, check)
+                                     self._dvd, dtc, check, self._req_eph, self._req_epv)
                 code = r[0]
                 if code < 0:
                     self._diverge(t, "nominal state not finite")
                     return
-                _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t = r
+                (_, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, va, vv, vp, eph, epv,
+                 conv, big) = r
                 self._npred = 0 if check else self._npred + 1
                 self._x = x
                 self._good_x = x
@@ -127,7 +128,14 @@ class PropagationMixin:
                     self._diverge(t, "covariance diverged")
                 else:
                     self._kf.P = P
-                    self._pd_of = None
+                    self._pd_of = P              # (_p_refresh's values, from the kernel)
+                    self._var_att = va
+                    self._var_vel = vv
+                    self._var_pos = vp
+                    self._pd_eph = eph
+                    self._pd_epv = epv
+                    self._pd_conv = conv
+                    self._pd_att_big = big
             else:
                 r = kern(S, t, ax, ay, az, gx, gy, gz, dt)
                 if not r[0]:
@@ -206,12 +214,13 @@ class PropagationMixin:
             if P is P0:
                 P = self._cov_b
             r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
-                                 self._dvd, dtc, check)
+                                 self._dvd, dtc, check, self._req_eph, self._req_epv)
             code = r[0]
             if code < 0:
                 self._diverge(t, "nominal state not finite")
                 return False
-            _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t = r
+            (_, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, va, vv, vp, eph, epv,
+             conv, big) = r
             self._npred = 0 if check else self._npred + 1
             self._x = x
             self._good_x = x
@@ -222,7 +231,14 @@ class PropagationMixin:
                 self._diverge(t, "covariance diverged")
             else:
                 self._kf.P = P
-                self._pd_of = None          # P was written in place: the cached diagonal is not its
+                self._pd_of = P              # (_p_refresh's values, from the kernel)
+                self._var_att = va
+                self._var_vel = vv
+                self._var_pos = vp
+                self._pd_eph = eph
+                self._pd_epv = epv
+                self._pd_conv = conv
+                self._pd_att_big = big          # P was written in place: the cached diagonal is not its
             return True
         r = kern(S, t, ax, ay, az, gx, gy, gz, dt)
         if not r[0]:

@@ -71,22 +71,21 @@ class StatusMixin:
         self._innov_new.update(values)
 
     def _p_diag(self) -> list:
-        """The covariance's diagonal as floats (the variances, error-state order), converted once per ``P``.
+        """The covariance's diagonal as floats (the variances, error-state order).
 
-        Every change of ``P`` assigns a new array (filterpy's updates, the block resets) or, for the prediction,
-        writes a buffer that is not the current ``P`` and drops the cache; the one other in-place edit
-        (:meth:`_diverge`) drops the cached list too.
+        The values derived from it per ``P`` (:meth:`_p_refresh`, or the compiled prediction's own) are cached on
+        the array's identity: every change of ``P`` assigns a new array (filterpy's updates, the block resets) or,
+        for the prediction, writes a buffer that is not the current ``P``; the one other in-place edit
+        (:meth:`_diverge`) drops the cache.
         """
-        P = self._kf.P
-        if P is not self._pd_of:
-            self._p_refresh(P)
-        return self._pd
+        return self._kf.P.diagonal().tolist()
 
     def _p_refresh(self, P) -> None:
-        """Convert the diagonal of ``P`` (the filter's covariance) to floats, the three variance triples, the
-        accuracies (``sqrt(d6 + d7)``, ``sqrt(d8)``) and the status's covariance tests (converged, attitude valid)."""
+        """The three variance triples of ``P`` (the filter's covariance), the accuracies (``sqrt(d6 + d7)``,
+        ``sqrt(d8)``) and the status's covariance tests (converged, attitude valid); the compiled prediction returns
+        the same values (:func:`autopilot.estimation.ekf_covariance.variance_outputs`)."""
         self._pd_of = P
-        d = self._pd = P.diagonal().tolist()
+        d = P.diagonal().tolist()
         self._var_att = (d[0], d[1], d[2])
         self._var_vel = (d[3], d[4], d[5])
         self._var_pos = (d[6], d[7], d[8])
