@@ -255,7 +255,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         """Power-on state: not aligned, no origin, empty history."""
         self._t = 0
         self._t_imu = None
-        self._imu_last = None           # last good (ax, ay, az, gx, gy, gz)
+        self._imu_last = None           # the last good IMU sample (ImuSample)
         self._aligned = False
         self._align_t = 0
         self._al_reset()

@@ -55,11 +55,12 @@ class PropagationMixin:
             last = self._imu_last
             if last is None:
                 return
-            ax, ay, az, gx, gy, gz = last
+            ax, ay, az = last.accel_frd_m_s2
+            gx, gy, gz = last.gyro_frd_rad_s
             a2 = ax * ax + ay * ay + az * az
             g2 = gx * gx + gy * gy + gz * gz
         else:
-            self._imu_last = (ax, ay, az, gx, gy, gz)
+            self._imu_last = imu            # (the frozen sample itself: its values when a bad one follows)
         # self._motion.update(t, ax, ay, az, gx, gy, gz) written out (the same expressions on the same norms)
         mo = self._motion
         g = mo._g
