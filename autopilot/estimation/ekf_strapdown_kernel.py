@@ -52,8 +52,21 @@ def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt):
 
 
 def kernel_outputs(S, t):
-    """The Python values of a propagated buffer ``S`` at time ``t`` (us): ``(x, rate, acc, entry, pos, vel, q)`` as
-    :func:`strapdown_outputs` returns them (the same expressions as the propagation's Python lines)."""
+    """The Python values of a propagated buffer: ``(x, rate, acc, entry, pos, vel, q)`` as :func:`strapdown_outputs`
+    returns them (the same expressions as the propagation's Python lines).
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (31,)
+        The packed buffer after :func:`strapdown_kernel` (:data:`NS`).
+    t : int
+        Time of the sample, us.
+
+    Returns
+    -------
+    tuple
+        ``(x, rate, acc, entry, pos, vel, q)``, see :func:`strapdown_outputs`.
+    """
     x = (S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12], S[13], S[14], S[15])
     entry = (t, S[7] - S[25], S[8] - S[26], S[9] - S[27], S[4] - S[28], S[5] - S[29], S[6] - S[30])
     return (x, (S[16], S[17], S[18]), (S[19], S[20], S[21] + _G), entry, (S[7], S[8], S[9]), (S[4], S[5], S[6]),
