@@ -1,0 +1,164 @@
+"""The EKF's compiled per-tick path (issue 15, session 7) gives what its Python path gives, record for record: the
+strapdown and the covariance step in one call (``ekf_covariance.propagate_predict``), the Python values the kernels
+return (state tuple, history entry, the output record's tuples, the predicted covariance's variances, accuracies and
+status tests), the records built in line (``ekf_records.record_twin``) and ``update`` with the propagation written in.
+"""
+from __future__ import annotations
+
+import dataclasses
+import math
+import struct
+
+import numpy as np
+import pytest
+
+from autopilot.estimation import ekf_kernel, ekf_params
+from autopilot.estimation.ekf import EkfEstimator
+from autopilot.estimation.ekf_constants import COV_CHECK_EVERY
+from autopilot.estimation.ekf_records import record_twin
+from autopilot.messages import EstimatorStatus, ImuSample, VehicleState
+from autopilot.params import ParamStore
+from tests.unit.test_ekf import make_run
+
+needs_numba = pytest.mark.skipif(not ekf_kernel.JITABLE, reason="numba not installed")
+
+
+def _bits(vals):
+    return [struct.pack("<d", float(v)) for v in vals]
+
+
+def _pair():
+    ests = []
+    for compiled in (True, False):
+        params = ParamStore(ekf_params.PARAMS)
+        params.set("EKF2_DECL_TYPE", 0)
+        params.set("EKF2_MAG_DECL", 3.0)
+        ests.append(EkfEstimator(params, compiled=compiled))
+    return ests
+
+
+def _reads(est):
+    """What the flight stack reads every tick (state, status, the three variances), and P."""
+    return (est.state, est.status, est.position_covariance_ned(), est.velocity_covariance_ned(),
+            est.attitude_covariance(), est._kf.P.tobytes())
+
+
+@needs_numba
+def test_update_on_the_compiled_path_gives_the_python_paths_records_every_tick():
+    # Given a 40 s noisy flight (GNSS, baro, mag, a circle), some ticks unread
+    frames, _, _ = make_run(40.0, seed=7)
+    a, b = _pair()
+    assert a.kernel_compiled and not b.kernel_compiled
+    read = 0
+    for i, fr in enumerate(frames):
+        # When both estimators take the tick (the compiled one: update's written-out propagation)
+        a.update(fr)
+        b.update(fr)
+        if i % 7 == 3:
+            continue                        # unread ticks: the caches must follow all the same
+        # Then the state and status records, the variances and P are the same, bit for bit
+        ra, rb = _reads(a), _reads(b)
+        assert ra == rb, i
+        assert _bits(ra[2] + ra[3] + ra[4]) == _bits(rb[2] + rb[3] + rb[4])
+        assert type(ra[0]) is VehicleState and type(ra[1]) is EstimatorStatus
+        read += 1
+    assert a.aligned and a.status.converged and read > 8000
+    assert _bits(a._x) == _bits(b._x) and list(a._hist) == list(b._hist)
+
+
+def _due_tick(est):
+    """The estimator set up so that its next 4 ms sample is a covariance prediction with the bounds check."""
+    est._acc_us = est._predict_us - 4000
+    est._npred = COV_CHECK_EVERY - 1
+
+
+@needs_numba
+@pytest.mark.parametrize("case", ["floor", "diverged", "not_finite", "params"])
+def test_the_fused_prediction_handles_floors_divergence_and_bad_steps_as_python(case):
+    # Given two aligned filters in the same state after a short flight, the next sample a checked prediction
+    frames, _, _ = make_run(12.0, seed=9)
+    a, b = _pair()
+    for fr in frames:
+        a.update(fr)
+        b.update(fr)
+    assert a.aligned and a.status.converged and _reads(a) == _reads(b)
+    last = frames[-1]
+    for est in (a, b):
+        _due_tick(est)
+        P = est._kf.P.copy()
+        if case == "floor":
+            P[12, :] = P[:, 12] = 0.0        # a bias variance under its floor after the prediction
+            est._qdiag[12] = 0.0
+            est._q_dt = None
+        elif case == "diverged":
+            P[7, 7] = 1e11                   # above VAR_DIVERGED: the filter resets its covariance
+        elif case == "params":
+            P[6, 6] = P[7, 7] = 3.0          # eph ~2.45 m: converged under the default 3 m, not under 2 m
+            est._params.set("EKF2_REQ_EPH", 2.0)    # the covariance tests follow a parameter change
+        est._kf.P = P
+        if case == "not_finite":
+            x = list(est._x)
+            x[4] = 1.7e308                   # the propagated position overflows: the filter keeps its last good state
+            est._x = x
+    imu = last.imu
+    t_us = imu.t_us + 4000
+    fr = dataclasses.replace(last, t_us=t_us, imu=ImuSample(t_us, imu.accel_frd_m_s2, imu.gyro_frd_rad_s), gps=None,
+                             baro=None, mag=None)
+    # When both take the sample
+    for est in (a, b):
+        est.update(fr)
+    # Then the same outcome: state, status, variances, P, events
+    assert _reads(a) == _reads(b)
+    ev_a, ev_b = a.events.drain(), b.events.drain()
+    assert ev_a == ev_b
+    if case in ("diverged", "not_finite"):
+        assert any("filter reset" in e.text for e in ev_a)
+    if case == "floor":
+        assert a._kf.P[12, 12] > 0.0
+    if case == "diverged":
+        assert a.status.diverged and b.status.diverged
+    if case == "params":
+        assert not a.status.converged
+
+
+def test_the_inline_twins_build_the_records():
+    # Given the two per-tick records' twins / When filled field by field and given the record's class
+    rng = np.random.default_rng(1)
+    for cls in (VehicleState, EstimatorStatus):
+        twin = record_twin(cls)
+        names = [f.name for f in dataclasses.fields(cls)]
+        vals = [float(v) for v in rng.standard_normal(len(names))]
+        o = twin()
+        for n, v in zip(names, vals):
+            setattr(o, n, v)
+        o.__class__ = cls
+        # Then it is the constructor's record (equal, same hash, frozen)
+        ref = cls(*vals)
+        assert type(o) is cls and o == ref and hash(o) == hash(ref)
+        with pytest.raises(dataclasses.FrozenInstanceError):
+            setattr(o, names[0], 0.0)
+    # a class that is not a slotted dataclass is refused
+    with pytest.raises(TypeError):
+        record_twin(dict)
+
+
+@needs_numba
+def test_variance_outputs_are_p_refresh():
+    # Given random covariances (some variances at the thresholds) / When reduced by the kernel's function and by
+    # the status's refresh
+    from autopilot.estimation.ekf_covariance import variance_outputs
+    rng = np.random.default_rng(3)
+    est = _pair()[1]
+    for k in range(200):
+        A = rng.standard_normal((15, 15)) * rng.choice([1e-3, 0.05, 1.0])
+        P = A @ A.T
+        if k % 5 == 0:
+            P[0, 0] = 0.01
+        if k % 7 == 0:
+            P[6, 6] = math.nan
+        est._p_refresh(P)
+        want = (est._var_att, est._var_vel, est._var_pos, est._pd_eph, est._pd_epv, est._pd_conv, est._pd_att_big)
+        got = variance_outputs(P.reshape(-1).tolist(), est._req_eph, est._req_epv)
+        # Then the same doubles and verdicts
+        assert _bits(got[0] + got[1] + got[2] + got[3:5]) == _bits(want[0] + want[1] + want[2] + want[3:5])
+        assert (bool(got[5]), bool(got[6])) == (bool(want[5]), bool(want[6]))
