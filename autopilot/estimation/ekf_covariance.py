@@ -16,14 +16,14 @@ import math
 
 import numpy as np
 
-from autopilot.estimation.ekf_strapdown_kernel import kernel_outputs, strapdown_kernel
+from autopilot.estimation.ekf_strapdown_kernel import kernel_outputs, sample_motion, strapdown_kernel
 
 N = 15
 N2 = N * N
 
 
 def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, dvd, dtc, check, req_eph,
-                      req_epv):
+                      req_epv, mg, ma, moved):
     """One IMU interval of the nominal state, then the covariance prediction over ``dtc`` (one compiled call).
 
     The same expressions, in the same order, as the strapdown (:func:`.ekf_strapdown_kernel.strapdown_kernel`) and
@@ -58,21 +58,27 @@ def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, d
         Check the variances' floors and ceilings (:func:`check_covariance`).
     req_eph, req_epv : float
         ``EKF2_REQ_EPH`` / ``EKF2_REQ_EPV``, m (the status's covariance test, :func:`variance_outputs`).
+    mg, ma, moved : float, float, int
+        The motion detector before the sample (:func:`.ekf_strapdown_kernel.sample_motion`).
 
     Returns
     -------
     tuple
-        ``(code, x, rate, acc, entry, pos, vel, q, var_att, var_vel, var_pos, eph, epv, p_conv, att_big)``: ``code``
-        -1 when the propagated nominal state is not finite (``S`` and ``out2`` not written; the rest not
-        meaningful), else the covariance check's code (0, 1 or 2; 0 when not checked); ``x`` ... ``q`` as
+        ``(code, x, rate, acc, entry, pos, vel, q, var_att, var_vel, var_pos, eph, epv, p_conv, att_big, motion)``:
+        ``code`` -2 when the sample fails the check (nothing done), -1 when the propagated nominal state is not
+        finite (``S`` and ``out2`` not written; ``x`` ... ``att_big`` not meaningful, ``motion`` valid), else the
+        covariance check's code (0, 1 or 2; 0 when not checked); ``x`` ... ``q`` and ``motion`` as
         :func:`.ekf_strapdown_kernel.strapdown_outputs`; the rest :func:`variance_outputs` of the predicted
         covariance.
     """
-    if not strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
+    code, motion = sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved)
+    if code == 0 and not strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
+        code = -1
+    if code < 0:
         P = np.ascontiguousarray(P2).reshape(N2)
-        return (-1,) + kernel_outputs(S, t) + variance_outputs(P, req_eph, req_epv)
+        return (code,) + kernel_outputs(S, t) + variance_outputs(P, req_eph, req_epv) + (motion,)
     code = _predict(S, P2, out2, K, dvn, dve, dvd, dtc, check)
-    return (code,) + kernel_outputs(S, t) + variance_outputs(out2.reshape(N2), req_eph, req_epv)
+    return (code,) + kernel_outputs(S, t) + variance_outputs(out2.reshape(N2), req_eph, req_epv) + (motion,)
 
 
 def variance_outputs(P, req_eph, req_epv):

@@ -23,7 +23,8 @@ import numpy as np
 
 from autopilot.estimation.ekf_covariance import (_predict, check_covariance, predict_covariance, propagate_predict,
                                                  variance_outputs)
-from autopilot.estimation.ekf_strapdown_kernel import NS, kernel_outputs, strapdown_kernel, strapdown_outputs
+from autopilot.estimation.ekf_strapdown_kernel import (NS, kernel_outputs, sample_motion, strapdown_kernel,
+                                                       strapdown_outputs)
 from autopilot.numba_cache import cache_index_exists
 
 #: True when numba is installed (it is imported only when :func:`compiled` is first called).
@@ -97,7 +98,7 @@ def compiled_strapdown():
     RuntimeError
         numba is not installed.
     """
-    return _jit("strapdown_outputs", strapdown_outputs, strapdown_kernel, kernel_outputs)
+    return _jit("strapdown_outputs", strapdown_outputs, sample_motion, strapdown_kernel, kernel_outputs)
 
 
 def compiled_propagation():
@@ -113,8 +114,8 @@ def compiled_propagation():
     RuntimeError
         numba is not installed.
     """
-    return _jit("propagate_predict", propagate_predict, strapdown_kernel, kernel_outputs, _predict, variance_outputs,
-                predict_covariance, check_covariance)
+    return _jit("propagate_predict", propagate_predict, sample_motion, strapdown_kernel, kernel_outputs, _predict,
+                variance_outputs, predict_covariance, check_covariance)
 
 
 #: Length of the compiled step's packed array: work buffer, process noise, variance floors, ceilings.
@@ -217,9 +218,10 @@ def warm_up() -> None:
     from .ekf_constants import VAR_DIVERGED, VAR_MIN
     S = np.zeros(NS)
     S[0] = 1.0
-    compiled_strapdown()(S, 4000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004)
+    compiled_strapdown()(S, 4000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0)
     compiled_propagation()(S, np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED),
-                           8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0.0, 0.008, True, 3.0, 5.0)
+                           8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0.0, 0.008, True, 3.0, 5.0, 0.0, 0.0,
+                           0)
 
 
 def cache_warm() -> bool:

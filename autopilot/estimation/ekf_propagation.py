@@ -26,10 +26,12 @@ class PropagationMixin:
     def update(self, frame: SensorFrame) -> None:
         """Process one tick's samples: IMU prediction, then the GNSS / baro / mag samples it carries.
 
-        About 110 lines at 250 Hz, on purpose one function: the sample checks, the motion detector
-        (``MotionDetector.update`` written out on the squared norms the check forms), the compiled path of
-        :meth:`_propagate` and the fusions' dispatch are written in (the same expressions in the same order;
-        the Python kernels' path calls :meth:`_propagate`), so a tick costs one Python call here.
+        About 100 lines at 250 Hz, on purpose one function.  An aligned filter on the compiled kernels takes a
+        tick in one compiled call: the sample check, the motion detector, the strapdown and (when due) the
+        covariance step (:func:`.ekf_strapdown_kernel.strapdown_outputs` / :func:`.ekf_covariance.propagate_predict`,
+        the same expressions in the same order); every other tick (not aligned, Python kernels, the first sample,
+        a repeated time, a sample failing the check) runs the plain sequence, :meth:`_update_checked`.  Then the
+        fusions.
 
         Parameters
         ----------
@@ -46,6 +48,121 @@ class PropagationMixin:
         self._dirty = True
         ax, ay, az = imu.accel_frd_m_s2
         gx, gy, gz = imu.gyro_frd_rad_s
+        kern = self._prop_kernel
+        last_t = self._t_imu
+        code = -2
+        if kern is not None and self._aligned and last_t is not None and t > last_t:
+            # _propagate's compiled path with the sample check and the motion detector in the call
+            dt_us = t - last_t
+            if dt_us > 50000:
+                dt_us = 50000
+            dt = dt_us * 1e-6
+            S = self._sbuf
+            x = self._x
+            if x is not self._x_sync:
+                S[0:16] = x
+                S[25:31] = (self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd)
+            mo = self._motion
+            acc = self._acc_us + dt_us
+            if acc + (dt_us >> 1) >= self._predict_us:
+                dtc = acc * 1e-6
+                if dtc != self._q_dt:
+                    self._set_q(dtc)
+                check = self._npred + 1 >= COV_CHECK_EVERY
+                P0 = self._kf.P
+                P = self._cov_a
+                if P is P0:
+                    P = self._cov_b
+                r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
+                                     self._dvd, dtc, check, self._req_eph, self._req_epv, mo._g, mo._a, mo._moved_t)
+                code = r[0]
+                if code != -2:
+                    self._imu_last = imu
+                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[15]
+                    self._t_imu = t
+                    self._t = t
+                    self._acc_us = 0
+                    if code == -1:
+                        self._diverge(t, "nominal state not finite")
+                        return
+                    (_, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, va, vv, vp, eph,
+                     epv, conv, big, _) = r
+                    self._npred = 0 if check else self._npred + 1
+                    self._x = x
+                    self._good_x = x
+                    self._x_sync = x
+                    self._hist.append(entry)
+                    self._dvn = self._dve = self._dvd = 0.0
+                    if code == 2:
+                        self._diverge(t, "covariance diverged")
+                    else:
+                        self._kf.P = P
+                        self._pd_of = P
+                        self._var_att = va
+                        self._var_vel = vv
+                        self._var_pos = vp
+                        self._pd_eph = eph
+                        self._pd_epv = epv
+                        self._pd_conv = conv
+                        self._pd_att_big = big
+            else:
+                r = kern(S, t, ax, ay, az, gx, gy, gz, dt, mo._g, mo._a, mo._moved_t)
+                code = r[0]
+                if code != -2:
+                    self._imu_last = imu
+                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[9]
+                    self._t_imu = t
+                    self._t = t
+                    if code == -1:
+                        self._diverge(t, "nominal state not finite")
+                        return
+                    _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, inc, _ = r
+                    self._x = x
+                    self._good_x = x
+                    self._x_sync = x
+                    self._hist.append(entry)
+                    self._dvn += inc[0]
+                    self._dve += inc[1]
+                    self._dvd += inc[2]
+                    self._acc_us = acc
+        if code == -2 and not self._update_checked(frame, imu, t, ax, ay, az, gx, gy, gz):
+            return
+        # the frame's GNSS, baro and mag samples, then the no-aiding checks
+        s = frame.gps
+        if s is not None:
+            self._on_gps(s, t)
+        s = frame.baro
+        if s is not None:
+            self._on_baro(s, t)
+        s = frame.mag
+        if s is not None:
+            self._on_mag(s, t)
+        lh = self._last_haid
+        if lh is None or t - lh > self._noaid_tout or self._gps_lost_check <= t:
+            self._fake_pos_step(t)
+
+    def _update_checked(self, frame: SensorFrame, imu, t: int, ax: float, ay: float, az: float, gx: float,
+                        gy: float, gz: float) -> bool:
+        """:meth:`update`'s plain sequence: sample check, motion detector, time checks, alignment or propagation.
+
+        Parameters
+        ----------
+        frame : SensorFrame
+            The tick's samples.
+        imu : ImuSample
+            ``frame.imu``.
+        t : int
+            Its time, us.
+        ax, ay, az : float
+            Specific force, body FRD, m/s^2 (raw).
+        gx, gy, gz : float
+            Angular rate, body FRD, rad/s (raw).
+
+        Returns
+        -------
+        bool
+            True when the filter propagated and the measurements are to be fused.
+        """
         a2 = ax * ax + ay * ay + az * az
         g2 = gx * gx + gy * gy + gz * gz
         # NaN fails every comparison, inf fails "<": one test per vector
@@ -54,7 +171,7 @@ class PropagationMixin:
             self._accel_err_t = t
             last = self._imu_last
             if last is None:
-                return
+                return False
             ax, ay, az = last.accel_frd_m_s2
             gx, gy, gz = last.gyro_frd_rad_s
             a2 = ax * ax + ay * ay + az * az
@@ -77,93 +194,18 @@ class PropagationMixin:
         if last_t is None:
             self._t_imu = t
             self._t = t
-            return
+            return False
         dt_us = t - last_t
         if dt_us <= 0:
-            return
+            return False
         if dt_us > 50000:
             dt_us = 50000
         self._t_imu = t
         self._t = t
         if not self._aligned:
             self._align_step(frame, t, ax, ay, az, gx, gy, gz)
-            return
-        kern = self._prop_kernel
-        if kern is None:
-            if not self._propagate(t, dt_us, ax, ay, az, gx, gy, gz):
-                return
-        else:
-            # _propagate's compiled path written out (see there)
-            dt = dt_us * 1e-6
-            S = self._sbuf
-            x = self._x
-            if x is not self._x_sync:
-                S[0:16] = x
-                S[25:31] = (self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd)
-            acc = self._acc_us + dt_us
-            if acc + (dt_us >> 1) >= self._predict_us:
-                self._acc_us = 0
-                dtc = acc * 1e-6
-                if dtc != self._q_dt:
-                    self._set_q(dtc)
-                check = self._npred + 1 >= COV_CHECK_EVERY
-                P0 = self._kf.P
-                P = self._cov_a
-                if P is P0:
-                    P = self._cov_b
-                r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
-                                     self._dvd, dtc, check, self._req_eph, self._req_epv)
-                code = r[0]
-                if code < 0:
-                    self._diverge(t, "nominal state not finite")
-                    return
-                (_, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, va, vv, vp, eph, epv,
-                 conv, big) = r
-                self._npred = 0 if check else self._npred + 1
-                self._x = x
-                self._good_x = x
-                self._x_sync = x
-                self._hist.append(entry)
-                self._dvn = self._dve = self._dvd = 0.0
-                if code == 2:
-                    self._diverge(t, "covariance diverged")
-                else:
-                    self._kf.P = P
-                    self._pd_of = P              # (_p_refresh's values, from the kernel)
-                    self._var_att = va
-                    self._var_vel = vv
-                    self._var_pos = vp
-                    self._pd_eph = eph
-                    self._pd_epv = epv
-                    self._pd_conv = conv
-                    self._pd_att_big = big
-            else:
-                r = kern(S, t, ax, ay, az, gx, gy, gz, dt)
-                if not r[0]:
-                    self._diverge(t, "nominal state not finite")
-                    return
-                _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, inc = r
-                self._x = x
-                self._good_x = x
-                self._x_sync = x
-                self._hist.append(entry)
-                self._dvn += inc[0]
-                self._dve += inc[1]
-                self._dvd += inc[2]
-                self._acc_us = acc
-        # the frame's GNSS, baro and mag samples, then the no-aiding checks
-        s = frame.gps
-        if s is not None:
-            self._on_gps(s, t)
-        s = frame.baro
-        if s is not None:
-            self._on_baro(s, t)
-        s = frame.mag
-        if s is not None:
-            self._on_mag(s, t)
-        lh = self._last_haid
-        if lh is None or t - lh > self._noaid_tout or self._gps_lost_check <= t:
-            self._fake_pos_step(t)
+            return False
+        return self._propagate(t, dt_us, ax, ay, az, gx, gy, gz)
 
     def _propagate(self, t: int, dt_us: int, ax: float, ay: float, az: float,
                    gx: float, gy: float, gz: float) -> bool:
@@ -214,14 +256,15 @@ class PropagationMixin:
             P = self._cov_a                 # write into a buffer that is not the current P (two alternate)
             if P is P0:
                 P = self._cov_b
+            # (the motion detector is the caller's: the kernel's update of it, from zeros, is not used)
             r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
-                                 self._dvd, dtc, check, self._req_eph, self._req_epv)
+                                 self._dvd, dtc, check, self._req_eph, self._req_epv, 0.0, 0.0, 0)
             code = r[0]
             if code < 0:
                 self._diverge(t, "nominal state not finite")
                 return False
             (_, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, va, vv, vp, eph, epv,
-             conv, big) = r
+             conv, big, _) = r
             self._npred = 0 if check else self._npred + 1
             self._x = x
             self._good_x = x
@@ -239,13 +282,13 @@ class PropagationMixin:
                 self._pd_eph = eph
                 self._pd_epv = epv
                 self._pd_conv = conv
-                self._pd_att_big = big          # P was written in place: the cached diagonal is not its
+                self._pd_att_big = big
             return True
-        r = kern(S, t, ax, ay, az, gx, gy, gz, dt)
-        if not r[0]:
+        r = kern(S, t, ax, ay, az, gx, gy, gz, dt, 0.0, 0.0, 0)
+        if r[0] != 0:                       # (-2, a sample failing the check, is not finite either)
             self._diverge(t, "nominal state not finite")
             return False
-        _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, inc = r
+        _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, inc, _ = r
         self._x = x
         self._good_x = x
         self._x_sync = x

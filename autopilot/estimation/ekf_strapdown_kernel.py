@@ -14,6 +14,8 @@ from __future__ import annotations
 import math
 
 from autopilot.estimation.ekf_constants import G_M_S2
+from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
+                                                 MOVE_GYRO_RAD_S, MOVE_LPF_ALPHA)
 
 #: Length of the packed buffer: x (16), rate (3), specific force NED (3), its increments over dt (3), then the
 #: cumulative corrections of position and velocity (n, e, d each; :func:`strapdown_outputs` reads them).
@@ -21,13 +23,16 @@ NS = 31
 _G = G_M_S2
 
 
-def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt):
-    """:func:`strapdown_kernel`, then its results as the Python values the filter keeps (one compiled call).
+def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt, mg, ma, moved):
+    """The tick's sample check, motion detector and :func:`strapdown_kernel`, then the results as the Python values
+    the filter keeps (one compiled call).
 
-    The propagation's Python work after the step, done here on the same doubles with the same operations: the
-    nominal state, the rate and acceleration tuples (gravity added: ``f_d + g``), the delayed-state history entry
-    (position and velocity minus the cumulative corrections ``S[25:31]``), the position, velocity and attitude
-    tuples of the output record and the velocity increments.
+    The EKF's per-tick Python work around the step, done here on the same doubles with the same operations: the
+    sample check (``|f|^2 < 40000`` and ``|w|^2 < 2500``; a failing sample changes nothing and is left to the
+    Python path), the motion detector's update (``MotionDetector.update``'s expressions on those squared norms),
+    the nominal state, the rate and acceleration tuples (gravity added: ``f_d + g``), the delayed-state history
+    entry (position and velocity minus the cumulative corrections ``S[25:31]``), the position, velocity and
+    attitude tuples of the output record and the velocity increments.
 
     Parameters
     ----------
@@ -38,17 +43,59 @@ def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt):
         Time of the sample, us (the history entry's time).
     ax, ay, az, gx, gy, gz, dt
         As :func:`strapdown_kernel`.
+    mg, ma : float
+        The motion detector's filtered ``|w|`` (rad/s) and ``| |f| - g |`` (m/s^2) before this sample.
+    moved : int
+        The motion detector's last time of motion, us.
 
     Returns
     -------
     tuple
-        ``(ok, x, rate, acc, entry, pos, vel, q, inc)``: ``ok`` False when the step is not finite (the rest zeros,
-        ``S`` unchanged); ``x`` the 16 nominal states; ``rate`` body FRD rad/s; ``acc`` NED m/s^2 with gravity;
+        ``(code, x, rate, acc, entry, pos, vel, q, inc, motion)``: ``code`` -2 when the sample fails the check
+        (nothing done, the rest not meaningful), -1 when the step is not finite (``S`` unchanged, ``motion``
+        valid), else 0; ``x`` the 16 nominal states; ``rate`` body FRD rad/s; ``acc`` NED m/s^2 with gravity;
         ``entry`` ``(t, p_n, p_e, p_d, v_n, v_e, v_d)`` minus the corrections; ``pos`` m, ``vel`` m/s NED; ``q``
-        (w, x, y, z); ``inc`` the specific force times ``dt`` (m/s NED).
+        (w, x, y, z); ``inc`` the specific force times ``dt`` (m/s NED); ``motion`` the detector's new
+        ``(mg, ma, moved, at_rest)``.
     """
-    ok = strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt)
-    return (ok,) + kernel_outputs(S, t) + ((S[22], S[23], S[24]),)
+    code, motion = sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved)
+    if code == 0 and not strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
+        code = -1
+    return (code,) + kernel_outputs(S, t) + ((S[22], S[23], S[24]), motion)
+
+
+def sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved):
+    """The IMU sample check and the motion detector's update (the EKF's ``update`` and ``MotionDetector.update``
+    expressions, in their order).
+
+    Parameters
+    ----------
+    t : int
+        Time of the sample, us.
+    ax, ay, az : float
+        Specific force, body FRD, m/s^2 (raw).
+    gx, gy, gz : float
+        Angular rate, body FRD, rad/s (raw).
+    mg, ma : float
+        Filtered ``|w|`` (rad/s) and ``| |f| - g |`` (m/s^2) before the sample.
+    moved : int
+        Last time of motion, us.
+
+    Returns
+    -------
+    tuple
+        ``(code, (mg, ma, moved, at_rest))``: ``code`` -2 when the sample fails the check (the detector's values
+        returned unchanged, ``at_rest`` False), else 0 with the updated detector.
+    """
+    a2 = ax * ax + ay * ay + az * az
+    g2 = gx * gx + gy * gy + gz * gz
+    if not (a2 < 40000.0 and g2 < 2500.0):
+        return -2, (mg, ma, moved, False)
+    g = mg + MOVE_LPF_ALPHA * (math.sqrt(g2) - mg)
+    a = ma + MOVE_LPF_ALPHA * (abs(math.sqrt(a2) - MOVE_G_M_S2) - ma)
+    if g > MOVE_GYRO_RAD_S or a > MOVE_ACCEL_M_S2:
+        moved = t
+    return 0, (g, a, moved, t - moved >= AT_REST_HOLD_US)
 
 
 def kernel_outputs(S, t):
