@@ -145,12 +145,14 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         kf = KalmanFilter(dim_x=15, dim_z=6)
         kf.P = np.eye(15)
         self._kf = kf
+        # the compiled covariance step's packed array: work buffer | q dt^2 | variance floors | ceilings | eph, epv
+        self._cov_k = ekf_kernel.pack_constants(np.zeros(15), VAR_MIN, VAR_DIVERGED)
+        self._sbuf = np.zeros(NS)       # the compiled strapdown's packed state (ekf_strapdown_kernel)
+        self._dvn = self._dve = self._dvd = 0.0
+        self._prop_kernel = None
         if compiled is None:
             compiled = ekf_kernel.numba_default()
         self._set_kernels(compiled)
-        # the compiled covariance step's packed array: work buffer | q dt^2 | variance floors | ceilings
-        self._cov_k = ekf_kernel.pack_constants(np.zeros(15), VAR_MIN, VAR_DIVERGED)
-        self._sbuf = np.zeros(NS)       # the compiled strapdown's packed state (ekf_strapdown_kernel)
         self._x_sync = None             # the nominal-state list _sbuf[0:16] holds (identity); None: resync
         self._cov_a = np.empty((15, 15))    # the prediction writes P into whichever of the two is not the current P
         self._cov_b = np.empty((15, 15))
@@ -193,7 +195,15 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._set_kernels(on)
 
     def _set_kernels(self, on: bool) -> None:
-        """The covariance step and the strapdown compiled (``on``) or None (their Python forms)."""
+        """The covariance step and the strapdown compiled (``on``) or None (their Python forms).
+
+        The specific-force increments accumulated since the last prediction move along: the compiled path keeps
+        them in ``_sbuf[31:34]``, the Python path in ``_dvn``, ``_dve``, ``_dvd``.
+        """
+        S = self._sbuf
+        if self._prop_kernel is not None:
+            self._dvn, self._dve, self._dvd = S[31:34].tolist()
+        S[31:34] = (self._dvn, self._dve, self._dvd) if on else 0.0
         # the strapdown with the covariance step (prediction ticks) and the strapdown alone; None: in Python
         self._cov_kernel = ekf_kernel.compiled_propagation() if on else None
         self._prop_kernel = ekf_kernel.compiled_strapdown() if on else None
@@ -229,8 +239,9 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._gps_p_gate = max(1.0, g("EKF2_GPS_P_GATE", 5.0))
         self._gps_v_gate = max(1.0, g("EKF2_GPS_V_GATE", 5.0))
         self._gps_delay_us = int(g("EKF2_GPS_DELAY", 110.0) * 1000.0)
-        self._req_eph = float(g("EKF2_REQ_EPH", 3.0))     # (floats: the compiled prediction takes them)
-        self._req_epv = float(g("EKF2_REQ_EPV", 5.0))
+        self._req_eph = g("EKF2_REQ_EPH", 3.0)
+        self._req_epv = g("EKF2_REQ_EPV", 5.0)
+        self._cov_k[-2:] = (self._req_eph, self._req_epv)     # (the compiled prediction's status tests)
         self._pd_of = None              # (the covariance tests of _p_refresh use the two above)
         self._req_nsats = int(g("EKF2_REQ_NSATS", 6))
         self._req_gps_h_us = int(g("EKF2_REQ_GPS_H", 1.0) * 1e6)
@@ -267,6 +278,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._acc_ned = (0.0, 0.0, 0.0)
         self._acc_us = 0
         self._dvn = self._dve = self._dvd = 0.0
+        self._sbuf[31:34] = 0.0
         self._hist: deque = deque(maxlen=HISTORY_LEN)
         self._cpn = self._cpe = self._cpd = self._cvn = self._cve = self._cvd = 0.0
         self._origin = None

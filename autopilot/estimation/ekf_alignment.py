@@ -174,6 +174,7 @@ class AlignmentMixin:
         self._hist.clear()
         self._acc_us = 0
         self._dvn = self._dve = self._dvd = 0.0
+        self._sbuf[31:34] = 0.0           # (the compiled path's accumulators)
         self._rate = (gx - bg[0], gy - bg[1], gz - bg[2])
         how = "tilt + mag heading" if yaw_ok else "tilt only, heading unknown"
         self.events.add(t, SEV_INFO, f"EKF: aligned ({how})")

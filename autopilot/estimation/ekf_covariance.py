@@ -20,10 +20,10 @@ from autopilot.estimation.ekf_strapdown_kernel import kernel_outputs, sample_mot
 
 N = 15
 N2 = N * N
+NK0 = N2 + 3 * N        # (the requirements' place in the packed constants, after the ceilings)
 
 
-def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, dvd, dtc, check, req_eph,
-                      req_epv, mg, ma, moved):
+def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dtc, check, mg, ma, moved):
     """One IMU interval of the nominal state, then the covariance prediction over ``dtc`` (one compiled call).
 
     The same expressions, in the same order, as the strapdown (:func:`.ekf_strapdown_kernel.strapdown_kernel`) and
@@ -39,8 +39,11 @@ def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, d
         Covariance before the prediction (C-contiguous).
     out2 : numpy.ndarray, shape (15, 15)
         The predicted covariance (written when the strapdown is finite; floors applied when checked).
-    K : numpy.ndarray, shape (270,)
-        The packed constants of :func:`.ekf_kernel.pack_constants`: work buffer, ``q dt^2``, floors, ceilings.
+    K : numpy.ndarray, shape (272,)
+        The packed constants of :func:`.ekf_kernel.pack_constants`: work buffer, ``q dt^2``, floors, ceilings,
+        then ``EKF2_REQ_EPH`` and ``EKF2_REQ_EPV`` (m; the status's covariance test, :func:`variance_outputs`).
+        The specific-force increments accumulated since the last prediction are ``S[31:34]`` (NED, gravity not
+        added, m/s; this sample's is added, then they are reset to zero).
     t : int
         Time of the sample, us.
     ax, ay, az : float
@@ -49,15 +52,10 @@ def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, d
         Angular rate, body FRD, rad/s (raw).
     dt : float
         This sample's interval, s.
-    dvn, dve, dvd : float
-        Specific-force increments (NED, gravity not added, m/s) accumulated since the last prediction, before
-        this sample's.
     dtc : float
         The accumulated prediction interval, s.
     check : bool
         Check the variances' floors and ceilings (:func:`check_covariance`).
-    req_eph, req_epv : float
-        ``EKF2_REQ_EPH`` / ``EKF2_REQ_EPV``, m (the status's covariance test, :func:`variance_outputs`).
     mg, ma, moved : float, float, int
         The motion detector before the sample (:func:`.ekf_strapdown_kernel.sample_motion`).
 
@@ -76,9 +74,12 @@ def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dvn, dve, d
         code = -1
     if code < 0:
         P = np.ascontiguousarray(P2).reshape(N2)
-        return (code,) + kernel_outputs(S, t) + variance_outputs(P, req_eph, req_epv) + (motion,)
-    code = _predict(S, P2, out2, K, dvn, dve, dvd, dtc, check)
-    return (code,) + kernel_outputs(S, t) + variance_outputs(out2.reshape(N2), req_eph, req_epv) + (motion,)
+        return (code,) + kernel_outputs(S, t) + variance_outputs(P, K[NK0], K[NK0 + 1]) + (motion,)
+    code = _predict(S, P2, out2, K, S[31], S[32], S[33], dtc, check)
+    S[31] = 0.0
+    S[32] = 0.0
+    S[33] = 0.0
+    return (code,) + kernel_outputs(S, t) + variance_outputs(out2.reshape(N2), K[NK0], K[NK0 + 1]) + (motion,)
 
 
 def variance_outputs(P, req_eph, req_epv):
@@ -120,7 +121,7 @@ def _predict(S, P2, out2, K, dvn, dve, dvd, dtc, check):
     predict_covariance(np.ascontiguousarray(P2).reshape(N2), K[:N2], of, K[N2:N2 + N], S[0], S[1], S[2], S[3],
                        a_n, a_e, a_d, dtc)
     if check:
-        return check_covariance(of, K[N2 + N:N2 + 2 * N], K[N2 + 2 * N:])
+        return check_covariance(of, K[N2 + N:N2 + 2 * N], K[N2 + 2 * N:NK0])
     return 0
 
 

@@ -69,7 +69,8 @@ def compiled_step():
     dispatch costs ~0.3 us per array argument).
 
     Signature ``step(P2, out2, K, qw, qx, qy, qz, a_n, a_e, a_d, dt, check) -> int``; ``K`` is a float64 array of
-    :data:`NK` = 270: the work buffer (225), ``q`` (15), ``vmin`` (15), ``vmax`` (15) (:func:`pack_constants`).
+    :data:`NK` = 272: the work buffer (225), ``q`` (15), ``vmin`` (15), ``vmax`` (15), two accuracy requirements
+    (:func:`pack_constants`).
     :func:`predict_covariance` and :func:`check_covariance` are registered with numba (``register_jitable``) so
     the compiled step calls them compiled; called from Python they stay Python.
 
@@ -118,8 +119,9 @@ def compiled_propagation():
                 variance_outputs, predict_covariance, check_covariance)
 
 
-#: Length of the compiled step's packed array: work buffer, process noise, variance floors, ceilings.
-NK = N2 + 3 * N
+#: Length of the compiled step's packed array: work buffer, process noise, variance floors, ceilings, then the two
+#: accuracy requirements of the status's covariance test (``EKF2_REQ_EPH``, ``EKF2_REQ_EPV``, m).
+NK = N2 + 3 * N + 2
 
 
 def pack_constants(q, vmin, vmax) -> np.ndarray:
@@ -134,12 +136,14 @@ def pack_constants(q, vmin, vmax) -> np.ndarray:
 
     Returns
     -------
-    numpy.ndarray, shape (270,)
+    numpy.ndarray, shape (272,)
+        (the last two: the status's accuracy requirements, m; set to the parameters' defaults)
     """
     K = np.zeros(NK)
     K[N2:N2 + N] = q
     K[N2 + N:N2 + 2 * N] = vmin
-    K[N2 + 2 * N:] = vmax
+    K[N2 + 2 * N:N2 + 3 * N] = vmax
+    K[N2 + 3 * N:] = (3.0, 5.0)        # (the parameters' defaults; the filter writes its own)
     return K
 
 
@@ -164,7 +168,7 @@ def _step(P2, out2, K, qw, qx, qy, qz, a_n, a_e, a_d, dt, check):
     predict_covariance(np.ascontiguousarray(P2).reshape(N2), K[:N2], of, K[N2:N2 + N], qw, qx, qy, qz, a_n, a_e,
                        a_d, dt)
     if check:
-        return check_covariance(of, K[N2 + N:N2 + 2 * N], K[N2 + 2 * N:])
+        return check_covariance(of, K[N2 + N:N2 + 2 * N], K[N2 + 2 * N:N2 + 3 * N])
     return 0
 
 
@@ -220,8 +224,7 @@ def warm_up() -> None:
     S[0] = 1.0
     compiled_strapdown()(S, 4000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0)
     compiled_propagation()(S, np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED),
-                           8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0.0, 0.008, True, 3.0, 5.0, 0.0, 0.0,
-                           0)
+                           8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.008, True, 0.0, 0.0, 0)
 
 
 def cache_warm() -> bool:

@@ -73,8 +73,8 @@ class PropagationMixin:
                 P = self._cov_a
                 if P is P0:
                     P = self._cov_b
-                r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
-                                     self._dvd, dtc, check, self._req_eph, self._req_epv, mo._g, mo._a, mo._moved_t)
+                r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, dtc, check, mo._g, mo._a,
+                                     mo._moved_t)
                 code = r[0]
                 if code != -2:
                     self._imu_last = imu
@@ -92,7 +92,6 @@ class PropagationMixin:
                     self._good_x = x
                     self._x_sync = x
                     self._hist.append(entry)
-                    self._dvn = self._dve = self._dvd = 0.0
                     if code == 2:
                         self._diverge(t, "covariance diverged")
                     else:
@@ -110,20 +109,17 @@ class PropagationMixin:
                 code = r[0]
                 if code != -2:
                     self._imu_last = imu
-                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[9]
+                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[8]
                     self._t_imu = t
                     self._t = t
                     if code == -1:
                         self._diverge(t, "nominal state not finite")
                         return
-                    _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, inc, _ = r
+                    _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, _ = r
                     self._x = x
                     self._good_x = x
                     self._x_sync = x
                     self._hist.append(entry)
-                    self._dvn += inc[0]
-                    self._dve += inc[1]
-                    self._dvd += inc[2]
                     self._acc_us = acc
         if code == -2 and not self._update_checked(frame, imu, t, ax, ay, az, gx, gy, gz):
             return
@@ -257,8 +253,7 @@ class PropagationMixin:
             if P is P0:
                 P = self._cov_b
             # (the motion detector is the caller's: the kernel's update of it, from zeros, is not used)
-            r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, self._dvn, self._dve,
-                                 self._dvd, dtc, check, self._req_eph, self._req_epv, 0.0, 0.0, 0)
+            r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, dtc, check, 0.0, 0.0, 0)
             code = r[0]
             if code < 0:
                 self._diverge(t, "nominal state not finite")
@@ -270,7 +265,6 @@ class PropagationMixin:
             self._good_x = x
             self._x_sync = x
             self._hist.append(entry)
-            self._dvn = self._dve = self._dvd = 0.0
             if code == 2:
                 self._diverge(t, "covariance diverged")
             else:
@@ -288,14 +282,11 @@ class PropagationMixin:
         if r[0] != 0:                       # (-2, a sample failing the check, is not finite either)
             self._diverge(t, "nominal state not finite")
             return False
-        _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, inc, _ = r
+        _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, _ = r
         self._x = x
         self._good_x = x
         self._x_sync = x
         self._hist.append(entry)
-        self._dvn += inc[0]
-        self._dve += inc[1]
-        self._dvd += inc[2]
         self._acc_us = acc
         return True
 
@@ -422,6 +413,13 @@ class PropagationMixin:
             return
         self._kf.P = P
         self._pd_of = None              # P was written in place: the cached diagonal is not its
+
+    def _dv_accumulated(self) -> tuple:
+        """The specific-force increments accumulated since the last covariance prediction (NED, m/s; gravity not
+        added): the compiled path keeps them in the strapdown's buffer, the Python path in ``_dvn`` ... ``_dvd``."""
+        if self._prop_kernel is not None:
+            return tuple(self._sbuf[31:34].tolist())
+        return (self._dvn, self._dve, self._dvd)
 
     def _set_q(self, dt: float) -> None:
         """The process noise ``q dt^2`` of a prediction over ``dt`` (s), kept while ``dt`` repeats."""

@@ -63,6 +63,7 @@ class StatusMixin:
         self._pd_of = None
         self._acc_us = 0
         self._dvn = self._dve = self._dvd = 0.0
+        self._sbuf[31:34] = 0.0           # (the compiled path's accumulators)
 
     def _note_innovations(self, **values) -> None:
         """Record the innovation, variance and test ratio of a fusion (``EkfInnovations`` field names);

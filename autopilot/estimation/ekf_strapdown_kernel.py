@@ -18,8 +18,9 @@ from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE
                                                  MOVE_GYRO_RAD_S, MOVE_LPF_ALPHA)
 
 #: Length of the packed buffer: x (16), rate (3), specific force NED (3), its increments over dt (3), then the
-#: cumulative corrections of position and velocity (n, e, d each; :func:`strapdown_outputs` reads them).
-NS = 31
+#: cumulative corrections of position and velocity (n, e, d each; :func:`strapdown_outputs` reads them) and the
+#: increments accumulated since the last covariance prediction (NED, m/s; the compiled path's ``_dvn`` ...).
+NS = 34
 _G = G_M_S2
 
 
@@ -36,9 +37,9 @@ def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt, mg, ma, moved):
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (31,)
+    S : numpy.ndarray, shape (34,)
         The packed buffer (:data:`NS`); ``S[25:31]`` the cumulative corrections (p n, e, d in m, then v n, e, d in
-        m/s, NED).
+        m/s, NED), ``S[31:34]`` the accumulated increments.
     t : int
         Time of the sample, us (the history entry's time).
     ax, ay, az, gx, gy, gz, dt
@@ -51,17 +52,22 @@ def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt, mg, ma, moved):
     Returns
     -------
     tuple
-        ``(code, x, rate, acc, entry, pos, vel, q, inc, motion)``: ``code`` -2 when the sample fails the check
+        ``(code, x, rate, acc, entry, pos, vel, q, motion)``: ``code`` -2 when the sample fails the check
         (nothing done, the rest not meaningful), -1 when the step is not finite (``S`` unchanged, ``motion``
         valid), else 0; ``x`` the 16 nominal states; ``rate`` body FRD rad/s; ``acc`` NED m/s^2 with gravity;
         ``entry`` ``(t, p_n, p_e, p_d, v_n, v_e, v_d)`` minus the corrections; ``pos`` m, ``vel`` m/s NED; ``q``
-        (w, x, y, z); ``inc`` the specific force times ``dt`` (m/s NED); ``motion`` the detector's new
-        ``(mg, ma, moved, at_rest)``.
+        (w, x, y, z); ``motion`` the detector's new ``(mg, ma, moved, at_rest)``.  The specific force times ``dt``
+        (m/s NED) is added to the accumulated increments ``S[31:34]``.
     """
     code, motion = sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved)
-    if code == 0 and not strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
-        code = -1
-    return (code,) + kernel_outputs(S, t) + ((S[22], S[23], S[24]), motion)
+    if code == 0:
+        if strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
+            S[31] += S[22]                  # (the propagation's ``self._dvn += v[22]``, ...)
+            S[32] += S[23]
+            S[33] += S[24]
+        else:
+            code = -1
+    return (code,) + kernel_outputs(S, t) + (motion,)
 
 
 def sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved):
@@ -104,7 +110,7 @@ def kernel_outputs(S, t):
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (31,)
+    S : numpy.ndarray, shape (34,)
         The packed buffer after :func:`strapdown_kernel` (:data:`NS`).
     t : int
         Time of the sample, us.
@@ -125,7 +131,7 @@ def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (31,)
+    S : numpy.ndarray, shape (34,)
         In: ``S[0:16]`` the nominal state (q w, x, y, z body FRD -> NED; v NED m/s; p NED m; gyro bias rad/s;
         accel bias m/s^2).  Out, when the step is finite: ``S[0:10]`` the propagated q, v, p (biases unchanged),
         ``S[16:19]`` the bias-corrected rate (body FRD, rad/s), ``S[19:22]`` the specific force in NED (m/s^2,

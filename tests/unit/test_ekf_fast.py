@@ -123,7 +123,7 @@ def test_the_compiled_strapdown_is_the_python_propagation():
             # When propagated (the covariance prediction due every second sample)
             ok = est._propagate(est._t + dt_us, dt_us, *imu)
             est._t += dt_us
-            out.append((ok, list(est._x), est._rate, est._acc_ned, est._hist[-1], (est._dvn, est._dve, est._dvd),
+            out.append((ok, list(est._x), est._rate, est._acc_ned, est._hist[-1], est._dv_accumulated(),
                         est._kf.P.ravel().tolist()))
         # Then the same doubles: state, rate, acceleration, history entry, velocity increments, covariance
         (ok0, *a), (ok1, *b) = out

@@ -162,3 +162,21 @@ def test_variance_outputs_are_p_refresh():
         # Then the same doubles and verdicts
         assert _bits(got[0] + got[1] + got[2] + got[3:5]) == _bits(want[0] + want[1] + want[2] + want[3:5])
         assert (bool(got[5]), bool(got[6])) == (bool(want[5]), bool(want[6]))
+
+
+@needs_numba
+def test_switching_kernels_mid_flight_changes_nothing():
+    # Given a 20 s noisy flight / When one estimator switches between its compiled and Python kernels every 37 ticks
+    # (the accumulated increments move between the strapdown's buffer and the Python attributes) and one stays
+    # on the Python kernels
+    frames, _, _ = make_run(20.0, seed=4)
+    a, b = _pair()
+    for i, fr in enumerate(frames):
+        if i % 37 == 0:
+            a.set_compiled_kernel(not a.kernel_compiled)
+        a.update(fr)
+        b.update(fr)
+        # Then every tick's records, variances, covariance and accumulated increments are the same
+        assert _reads(a) == _reads(b), i
+        assert _bits(a._dv_accumulated()) == _bits(b._dv_accumulated())
+    assert a.aligned and a.status.converged
