@@ -72,8 +72,10 @@ rejected, counted in ``status.bad_samples`` and reported once per sensor kind.
 Layout
 ------
 :class:`EkfEstimator` (this module) holds the parameters, the state and the public API and composes one
-mixin per concern: :mod:`~autopilot.estimation.ekf_propagation` (IMU prediction, covariance; the covariance kernel is
-:mod:`~autopilot.estimation.ekf_kernel`),
+mixin per concern: :mod:`~autopilot.estimation.ekf_propagation` (the per-tick :meth:`~EkfEstimator.update`: IMU
+prediction, covariance, the fusions' dispatch; the compiled kernels are built by
+:mod:`~autopilot.estimation.ekf_kernel` from :mod:`~autopilot.estimation.ekf_strapdown_kernel` and
+:mod:`~autopilot.estimation.ekf_covariance`, their Python forms are :mod:`~autopilot.estimation.ekf_propagation_py`),
 :mod:`~autopilot.estimation.ekf_correction` (updates, error injection, resets),
 :mod:`~autopilot.estimation.ekf_gps` (delayed GNSS fusion, gating, glitch reset, origin, no aiding),
 :mod:`~autopilot.estimation.ekf_baro`, :mod:`~autopilot.estimation.ekf_mag`,
