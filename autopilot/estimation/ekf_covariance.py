@@ -62,10 +62,10 @@ def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dtc, check,
     Returns
     -------
     tuple
-        ``(code, x, rate, acc, entry, pos, vel, q, var_att, var_vel, var_pos, eph, epv, p_conv, att_big, motion)``:
+        ``(code, x, rate, acc, entry, var_att, var_vel, var_pos, eph, epv, p_conv, att_big, motion)``:
         ``code`` -2 when the sample fails the check (nothing done), -1 when the propagated nominal state is not
         finite (``S`` and ``out2`` not written; ``x`` ... ``att_big`` not meaningful, ``motion`` valid), else the
-        covariance check's code (0, 1 or 2; 0 when not checked); ``x`` ... ``q`` and ``motion`` as
+        covariance check's code (0, 1 or 2; 0 when not checked); ``x`` ... ``entry`` and ``motion`` as
         :func:`.ekf_strapdown_kernel.strapdown_outputs`; the rest :func:`variance_outputs` of the predicted
         covariance.
     """

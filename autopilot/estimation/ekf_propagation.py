@@ -78,15 +78,14 @@ class PropagationMixin(PythonPropagationMixin):
                 code = r[0]
                 if code != -2:
                     self._imu_last = imu
-                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[15]
+                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[12]
                     self._t_imu = t
                     self._t = t
                     self._acc_us = 0
                     if code == -1:
                         self._diverge(t, "nominal state not finite")
                         return
-                    (_, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, va, vv, vp, eph,
-                     epv, conv, big, _) = r
+                    _, x, self._rate, self._acc_ned, entry, va, vv, vp, eph, epv, conv, big, _ = r
                     self._npred = 0 if check else self._npred + 1
                     self._x = x
                     self._good_x = x
@@ -109,13 +108,13 @@ class PropagationMixin(PythonPropagationMixin):
                 code = r[0]
                 if code != -2:
                     self._imu_last = imu
-                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[8]
+                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[5]
                     self._t_imu = t
                     self._t = t
                     if code == -1:
                         self._diverge(t, "nominal state not finite")
                         return
-                    _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, _ = r
+                    _, x, self._rate, self._acc_ned, entry, _ = r
                     self._x = x
                     self._good_x = x
                     self._x_sync = x
@@ -212,8 +211,8 @@ class PropagationMixin(PythonPropagationMixin):
         (:meth:`_propagate_python`, the same doubles) when the kernels run in Python.  The kernel works on the
         packed buffer ``_sbuf``; its nominal state and the corrections are reloaded whenever ``_x`` is another
         sequence than the tuple it returned (after a fusion, a reset or a kernel switch), and it returns the
-        values kept here (state tuple, rate, acceleration, history entry, the output record's position, velocity
-        and attitude tuples ``_pos_t``, ``_vel_t``, ``_q_t``).
+        values kept here (state tuple, rate, acceleration, history entry, the predicted covariance's variances,
+        accuracies and status tests).
 
         Parameters
         ----------
@@ -258,8 +257,7 @@ class PropagationMixin(PythonPropagationMixin):
             if code < 0:
                 self._diverge(t, "nominal state not finite")
                 return False
-            (_, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, va, vv, vp, eph, epv,
-             conv, big, _) = r
+            _, x, self._rate, self._acc_ned, entry, va, vv, vp, eph, epv, conv, big, _ = r
             self._npred = 0 if check else self._npred + 1
             self._x = x
             self._good_x = x
@@ -282,7 +280,7 @@ class PropagationMixin(PythonPropagationMixin):
         if r[0] != 0:                       # (-2, a sample failing the check, is not finite either)
             self._diverge(t, "nominal state not finite")
             return False
-        _, x, self._rate, self._acc_ned, entry, self._pos_t, self._vel_t, self._q_t, _ = r
+        _, x, self._rate, self._acc_ned, entry, _ = r
         self._x = x
         self._good_x = x
         self._x_sync = x

@@ -115,14 +115,9 @@ class StatusMixin:
         o.t_us = t
         if aligned:
             x = self._x
-            if x is self._x_sync:           # the compiled propagation's own state: its tuples (the same values)
-                o.pos_ned_m = self._pos_t
-                o.vel_ned_m_s = self._vel_t
-                o.q_wxyz = self._q_t
-            else:
-                o.pos_ned_m = (x[7], x[8], x[9])
-                o.vel_ned_m_s = (x[4], x[5], x[6])
-                o.q_wxyz = (x[0], x[1], x[2], x[3])
+            o.pos_ned_m = (x[7], x[8], x[9])
+            o.vel_ned_m_s = (x[4], x[5], x[6])
+            o.q_wxyz = (x[0], x[1], x[2], x[3])
             o.rate_frd_rad_s = self._rate
             o.accel_ned_m_s2 = self._acc_ned
         else:

@@ -32,8 +32,8 @@ def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt, mg, ma, moved):
     sample check (``|f|^2 < 40000`` and ``|w|^2 < 2500``; a failing sample changes nothing and is left to the
     Python path), the motion detector's update (``MotionDetector.update``'s expressions on those squared norms),
     the nominal state, the rate and acceleration tuples (gravity added: ``f_d + g``), the delayed-state history
-    entry (position and velocity minus the cumulative corrections ``S[25:31]``), the position, velocity and
-    attitude tuples of the output record and the velocity increments.
+    entry (position and velocity minus the cumulative corrections ``S[25:31]``) and the accumulated velocity
+    increments.
 
     Parameters
     ----------
@@ -52,11 +52,11 @@ def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt, mg, ma, moved):
     Returns
     -------
     tuple
-        ``(code, x, rate, acc, entry, pos, vel, q, motion)``: ``code`` -2 when the sample fails the check
+        ``(code, x, rate, acc, entry, motion)``: ``code`` -2 when the sample fails the check
         (nothing done, the rest not meaningful), -1 when the step is not finite (``S`` unchanged, ``motion``
         valid), else 0; ``x`` the 16 nominal states; ``rate`` body FRD rad/s; ``acc`` NED m/s^2 with gravity;
-        ``entry`` ``(t, p_n, p_e, p_d, v_n, v_e, v_d)`` minus the corrections; ``pos`` m, ``vel`` m/s NED; ``q``
-        (w, x, y, z); ``motion`` the detector's new ``(mg, ma, moved, at_rest)``.  The specific force times ``dt``
+        ``entry`` ``(t, p_n, p_e, p_d, v_n, v_e, v_d)`` minus the corrections; ``motion`` the detector's new
+        ``(mg, ma, moved, at_rest)``.  The specific force times ``dt``
         (m/s NED) is added to the accumulated increments ``S[31:34]``.
     """
     code, motion = sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved)
@@ -105,7 +105,7 @@ def sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved):
 
 
 def kernel_outputs(S, t):
-    """The Python values of a propagated buffer: ``(x, rate, acc, entry, pos, vel, q)`` as :func:`strapdown_outputs`
+    """The Python values of a propagated buffer: ``(x, rate, acc, entry)`` as :func:`strapdown_outputs`
     returns them (the same expressions as the propagation's Python lines).
 
     Parameters
@@ -118,12 +118,11 @@ def kernel_outputs(S, t):
     Returns
     -------
     tuple
-        ``(x, rate, acc, entry, pos, vel, q)``, see :func:`strapdown_outputs`.
+        ``(x, rate, acc, entry)``, see :func:`strapdown_outputs`.
     """
     x = (S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12], S[13], S[14], S[15])
     entry = (t, S[7] - S[25], S[8] - S[26], S[9] - S[27], S[4] - S[28], S[5] - S[29], S[6] - S[30])
-    return (x, (S[16], S[17], S[18]), (S[19], S[20], S[21] + _G), entry, (S[7], S[8], S[9]), (S[4], S[5], S[6]),
-            (S[0], S[1], S[2], S[3]))
+    return (x, (S[16], S[17], S[18]), (S[19], S[20], S[21] + _G), entry)
 
 
 def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
