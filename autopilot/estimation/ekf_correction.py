@@ -38,7 +38,29 @@ class CorrectionMixin:
         self._inject()
 
     def _inject(self) -> None:
-        """Move the error state ``kf.x`` into the nominal state (biases clamped) and zero it."""
+        """Move the error state ``kf.x`` into the nominal state (biases clamped) and zero it.
+
+        On the compiled kernels one call on the strapdown's buffer
+        (:func:`autopilot.estimation.ekf_strapdown_kernel.inject_kernel`, the same expressions; the buffer then holds
+        the new state, so the next propagation needs no reload); else the Python lines below.
+        """
+        kern = self._inj_kernel
+        if kern is not None:
+            S = self._sbuf
+            x = self._x
+            if x is not self._x_sync:
+                S[0:16] = x
+                S[25:31] = (self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd)
+            ok, x, c = kern(S, self._kf.x, self._abl_lim)
+            if not ok:
+                self._x_sync = None         # (the buffer's state is not _x after the reset)
+                self._diverge(self._t, "non-finite correction")
+                return
+            self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd = c
+            self._x = x
+            self._good_x = x
+            self._x_sync = x
+            return
         kf = self._kf
         d = kf.x[:, 0].tolist()
         kf.x = np.zeros((15, 1))

@@ -219,3 +219,120 @@ def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
     S[23] = ae * dt
     S[24] = ad * dt
     return True
+
+
+def inject_kernel(S, X, lim_a):
+    """The error injection of ``CorrectionMixin._inject`` on the packed buffer (the same expressions, in order).
+
+    The error state ``X`` is moved into the nominal state ``S[0:16]`` (attitude by ``exp(dtheta) (x) q``, velocity
+    and position added, the biases added and clamped, gyro to +-0.5 rad/s, accelerometer to ``lim_a``) and into
+    the cumulative corrections ``S[25:31]``; ``X`` is set to zero.
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (34,)
+        The packed buffer (:data:`NS`), holding the filter's nominal state and corrections.
+    X : numpy.ndarray, shape (15, 1)
+        The filter's error state (filterpy's ``x``; zeroed).
+    lim_a : float
+        ``EKF2_ABL_LIM``, m/s^2.
+
+    Returns
+    -------
+    tuple
+        ``(ok, x, corrections)``: ``ok`` False when the correction is not finite (``S`` unchanged, ``X`` zeroed);
+        ``x`` the 16 new nominal states; ``corrections`` the new ``(p_n, p_e, p_d, v_n, v_e, v_d)`` offsets.
+    """
+    d0 = X[0, 0]
+    d1 = X[1, 0]
+    d2 = X[2, 0]
+    d3 = X[3, 0]
+    d4 = X[4, 0]
+    d5 = X[5, 0]
+    d6 = X[6, 0]
+    d7 = X[7, 0]
+    d8 = X[8, 0]
+    d9 = X[9, 0]
+    d10 = X[10, 0]
+    d11 = X[11, 0]
+    d12 = X[12, 0]
+    d13 = X[13, 0]
+    d14 = X[14, 0]
+    for i in range(15):
+        X[i, 0] = 0.0
+    tot = 0.0                           # (sum(d): left to right from zero)
+    tot += d0
+    tot += d1
+    tot += d2
+    tot += d3
+    tot += d4
+    tot += d5
+    tot += d6
+    tot += d7
+    tot += d8
+    tot += d9
+    tot += d10
+    tot += d11
+    tot += d12
+    tot += d13
+    tot += d14
+    if not math.isfinite(tot):
+        return False, kernel_state(S), (S[25], S[26], S[27], S[28], S[29], S[30])
+    qw = S[0]
+    qx = S[1]
+    qy = S[2]
+    qz = S[3]
+    ex = 0.5 * d0
+    ey = 0.5 * d1
+    ez = 0.5 * d2
+    ew = 1.0
+    nw = ew * qw - ex * qx - ey * qy - ez * qz
+    nx = ew * qx + ex * qw + ey * qz - ez * qy
+    ny = ew * qy - ex * qz + ey * qw + ez * qx
+    nz = ew * qz + ex * qy - ey * qx + ez * qw
+    inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    S[28] += d3
+    S[29] += d4
+    S[30] += d5
+    S[25] += d6
+    S[26] += d7
+    S[27] += d8
+    nlim_a = -lim_a
+    S[10] = _clamp(S[10] + d9, -0.5, 0.5)
+    S[11] = _clamp(S[11] + d10, -0.5, 0.5)
+    S[12] = _clamp(S[12] + d11, -0.5, 0.5)
+    S[13] = _clamp(S[13] + d12, nlim_a, lim_a)
+    S[14] = _clamp(S[14] + d13, nlim_a, lim_a)
+    S[15] = _clamp(S[15] + d14, nlim_a, lim_a)
+    S[0] = nw * inv
+    S[1] = nx * inv
+    S[2] = ny * inv
+    S[3] = nz * inv
+    S[4] += d3
+    S[5] += d4
+    S[6] += d5
+    S[7] += d6
+    S[8] += d7
+    S[9] += d8
+    return True, kernel_state(S), (S[25], S[26], S[27], S[28], S[29], S[30])
+
+
+def _clamp(b, lo, hi):
+    """``min(hi, max(lo, b))`` by the injection's two conditionals (the same picks, NaN and signed zeros included)."""
+    m = b if b > lo else lo
+    return m if m < hi else hi
+
+
+def kernel_state(S):
+    """The 16 nominal states of the packed buffer as a tuple.
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (34,)
+        The packed buffer (:data:`NS`).
+
+    Returns
+    -------
+    tuple of 16 float
+    """
+    return (S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12], S[13], S[14], S[15])

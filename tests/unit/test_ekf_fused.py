@@ -180,3 +180,38 @@ def test_switching_kernels_mid_flight_changes_nothing():
         assert _reads(a) == _reads(b), i
         assert _bits(a._dv_accumulated()) == _bits(b._dv_accumulated())
     assert a.aligned and a.status.converged
+
+
+@needs_numba
+def test_the_compiled_injection_is_the_python_injection():
+    # Given two aligned filters (compiled / Python kernels) and random nominal states, corrections and error states
+    # (some beyond the bias limits, some not finite)
+    frames, _, _ = make_run(8.0, seed=5)
+    a, b = _pair()
+    for fr in frames:
+        a.update(fr)
+        b.update(fr)
+    rng = np.random.default_rng(21)
+    for k in range(300):
+        x = rng.standard_normal(16).tolist()
+        n = math.sqrt(sum(v * v for v in x[0:4]))
+        x[0:4] = [v / n for v in x[0:4]]
+        x[10:16] = [v * 0.3 for v in x[10:16]]
+        dx = rng.standard_normal(15) * rng.choice([1e-3, 0.1, 1.0])
+        if k % 40 == 9:
+            dx[rng.integers(15)] = rng.choice([math.inf, math.nan])
+        c = rng.standard_normal(6).tolist()
+        out = []
+        for est in (a, b):
+            if k % 3:                       # a new list (the buffer reloads), else the previous injection's own
+                est._x = list(x)
+                est._cpn, est._cpe, est._cpd, est._cvn, est._cve, est._cvd = c
+            est._kf.x = dx.reshape(15, 1).copy()
+            # When injected
+            est._inject()
+            out.append((_bits(est._x), _bits((est._cpn, est._cpe, est._cpd, est._cvn, est._cve, est._cvd)),
+                        est._kf.x.tobytes(), est._diverged))
+        # Then the same nominal state, corrections, zeroed error state and verdict, bit for bit
+        assert out[0] == out[1], k
+        assert not np.any(a._kf.x)
+    assert a._diverged
