@@ -115,9 +115,14 @@ class StatusMixin:
         o.t_us = t
         if aligned:
             x = self._x
-            o.pos_ned_m = (x[7], x[8], x[9])
-            o.vel_ned_m_s = (x[4], x[5], x[6])
-            o.q_wxyz = (x[0], x[1], x[2], x[3])
+            if x is self._x_sync:           # the compiled kernels' state tuple: slices are tuples of its floats
+                o.pos_ned_m = x[7:10]
+                o.vel_ned_m_s = x[4:7]
+                o.q_wxyz = x[0:4]
+            else:                           # (a list: after a reset, on the Python kernels)
+                o.pos_ned_m = (x[7], x[8], x[9])
+                o.vel_ned_m_s = (x[4], x[5], x[6])
+                o.q_wxyz = (x[0], x[1], x[2], x[3])
             o.rate_frd_rad_s = self._rate
             o.accel_ned_m_s2 = self._acc_ned
         else:
