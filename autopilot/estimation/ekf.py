@@ -210,6 +210,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._cov_kernel = ekf_kernel.compiled_propagation() if on else None
         self._prop_kernel = ekf_kernel.compiled_strapdown() if on else None
         self._inj_kernel = ekf_kernel.compiled_inject() if on else None
+        self._hdg_kernel = ekf_kernel.compiled_heading() if on else None
         self._x_sync = None             # (the compiled strapdown reloads its buffer from _x)
 
     @property

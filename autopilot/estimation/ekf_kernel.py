@@ -21,6 +21,7 @@ import os
 
 import numpy as np
 
+from autopilot.estimation.ekf_mag import heading_sample
 from autopilot.estimation.ekf_covariance import (_predict, check_covariance, predict_covariance, propagate_predict,
                                                  variance_outputs)
 from autopilot.estimation.ekf_strapdown_kernel import (NS, _clamp, inject_kernel, kernel_outputs, kernel_state,
@@ -135,6 +136,22 @@ def compiled_inject():
     return _jit("inject_kernel", inject_kernel, kernel_state, _clamp)
 
 
+def compiled_heading():
+    """The numba-compiled :func:`autopilot.estimation.ekf_mag.heading_sample` (a magnetometer sample's heading
+    innovation; once per process, cached on disk).
+
+    Returns
+    -------
+    numba dispatcher
+
+    Raises
+    ------
+    RuntimeError
+        numba is not installed.
+    """
+    return _jit("heading_sample", heading_sample)
+
+
 #: Length of the compiled step's packed array: work buffer, process noise, variance floors, ceilings, then the two
 #: accuracy requirements of the status's covariance test (``EKF2_REQ_EPH``, ``EKF2_REQ_EPV``, m).
 NK = N2 + 3 * N + 2
@@ -224,9 +241,9 @@ def predict_step(P2, W, out2, q, qw, qx, qy, qz, a_n, a_e, a_d, dt, check, vmin,
 def warm_up() -> None:
     """Compile the EKF's kernels (or load them from numba's disk cache) with the argument types the EKF passes.
 
-    The three the filter calls: the nominal-state strapdown (:func:`compiled_strapdown`), the strapdown with the
-    covariance step (:func:`compiled_propagation`) and the error injection (:func:`compiled_inject`), one call each
-    on scratch arrays;
+    The four the filter calls: the nominal-state strapdown (:func:`compiled_strapdown`), the strapdown with the
+    covariance step (:func:`compiled_propagation`), the error injection (:func:`compiled_inject`) and a
+    magnetometer sample's heading innovation (:func:`compiled_heading`), one call each on scratch arrays;
     nothing of a filter is touched.  On a cold cache the vehicle shell runs this in a child process
     (:class:`sitl.kernel_warm_up.EkfKernelWarmUp`) while the vehicle starts and flies its first seconds on the
     Python forms; when the child is done the EKF loads the compiled kernels from the cache.
@@ -243,6 +260,7 @@ def warm_up() -> None:
     compiled_propagation()(S, np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED),
                            8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.008, True, 0.0, 0.0, 0)
     compiled_inject()(S, np.zeros((N, 1)), 0.4)
+    compiled_heading()(S, 0.2, 0.0, 0.4, 0.0, 0.0, 0)
 
 
 def cache_warm() -> bool:
@@ -256,4 +274,4 @@ def cache_warm() -> bool:
     if not JITABLE:
         return False
     return (cache_index_exists(compiled_strapdown()) and cache_index_exists(compiled_propagation())
-            and cache_index_exists(compiled_inject()))
+            and cache_index_exists(compiled_inject()) and cache_index_exists(compiled_heading()))

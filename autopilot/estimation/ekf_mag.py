@@ -19,6 +19,52 @@ _TWO_PI = 2.0 * math.pi
 _atan2 = math.atan2
 
 
+def heading_sample(S, mx, my, mz, decl, msum, mcount):
+    """One magnetometer sample's heading innovation on the filter's attitude ``S[0:4]`` (``MagMixin._on_mag``'s
+    expressions up to the accumulation, in order; compiled by :func:`autopilot.estimation.ekf_kernel.compiled_heading`).
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (34,)
+        The strapdown's packed buffer; ``S[0:4]`` the attitude quaternion (w, x, y, z), body FRD -> NED.
+    mx, my, mz : float
+        Magnetic field, body FRD, gauss.
+    decl : float
+        Declination, rad.
+    msum : float
+        The innovations accumulated in the window, rad.
+    mcount : int
+        Their number.
+
+    Returns
+    -------
+    tuple
+        ``(code, y)``: ``code`` 0 when the field's magnitude is absurd, 1 when its horizontal part is under 0.05 G
+        (no heading), 2 with ``y`` the wrapped innovation ``decl - azimuth(R(q) m)`` (rad, averaged around the
+        window's mean); ``y`` is 0.0 for codes 0 and 1.
+    """
+    m2 = mx * mx + my * my + mz * mz
+    if not (_M2_MIN < m2 < _M2_MAX):
+        return 0, 0.0
+    qw = S[0]
+    qx = S[1]
+    qy = S[2]
+    qz = S[3]
+    tx = 2.0 * (qy * mz - qz * my)
+    ty = 2.0 * (qz * mx - qx * mz)
+    tz = 2.0 * (qx * my - qy * mx)
+    mn = mx + qw * tx + (qy * tz - qz * ty)
+    me = my + qw * ty + (qz * tx - qx * tz)
+    if mn * mn + me * me < 0.0025:
+        return 1, 0.0
+    y = decl - math.atan2(me, mn)
+    y = (y + _PI) % _TWO_PI - _PI
+    if mcount:
+        y0 = msum / mcount
+        y = y0 + ((y - y0 + _PI) % _TWO_PI - _PI)
+    return 2, y
+
+
 class MagMixin:
     """Tilt-compensated magnetic heading fusion (part of the EKF)."""
 
@@ -29,6 +75,23 @@ class MagMixin:
         the first sample of the window); ``EKF2_MAG_TYPE`` 5 (none) and 6 (init only) skip fusion.
         """
         mx, my, mz = s.field_frd_gauss
+        x = self._x
+        kern = self._hdg_kernel
+        if kern is not None and x is self._x_sync:     # the buffer holds _x: the sample's lines in one call
+            code, y = kern(self._sbuf, mx, my, mz, self._decl, self._mag_sum, self._mag_n)
+            if code == 0:
+                self._bad_sample("mag", t)
+                return
+            mt = self._mag_type
+            if mt == 5 or mt == 6 or code == 1:
+                return
+            qw, qx, qy, qz = x[0], x[1], x[2], x[3]
+            self._mag_sum += y
+            self._mag_n += 1
+            if t - self._mag_fuse_t < MAG_FUSE_PERIOD_US:
+                return
+            self._fuse_heading(t, qw, qx, qy, qz)
+            return
         m2 = mx * mx + my * my + mz * mz
         if not (_M2_MIN < m2 < _M2_MAX):
             self._bad_sample("mag", t)
@@ -36,7 +99,6 @@ class MagMixin:
         mt = self._mag_type
         if mt == 5 or mt == 6:
             return
-        x = self._x
         qw, qx, qy, qz = x[0], x[1], x[2], x[3]
         # mn, me, _ = quat_rotate(q, (mx, my, mz)) written out (its first two components, the same expressions)
         tx = 2.0 * (qy * mz - qz * my)
@@ -56,6 +118,10 @@ class MagMixin:
         self._mag_n += 1
         if t - self._mag_fuse_t < MAG_FUSE_PERIOD_US:
             return
+        self._fuse_heading(t, qw, qx, qy, qz)
+
+    def _fuse_heading(self, t: int, qw: float, qx: float, qy: float, qz: float) -> None:
+        """Fuse the window's mean heading innovation (t in us; the attitude the samples were rotated with)."""
         self._mag_fuse_t = t
         nm = self._mag_n
         y = self._mag_sum / nm

@@ -215,3 +215,27 @@ def test_the_compiled_injection_is_the_python_injection():
         assert out[0] == out[1], k
         assert not np.any(a._kf.x)
     assert a._diverged
+
+
+@needs_numba
+def test_the_compiled_heading_sample_is_its_python_form():
+    # Given random attitudes, fields (some absurd, some nearly vertical), declinations and window sums
+    from autopilot.estimation.ekf_mag import heading_sample
+    f = ekf_kernel.compiled_heading()
+    rng = np.random.default_rng(8)
+    S = np.zeros(34)
+    codes = set()
+    for k in range(20000):
+        q = rng.standard_normal(4)
+        S[0:4] = q / np.linalg.norm(q)
+        m = (rng.standard_normal(3) * rng.choice([0.001, 0.3, 20.0])).tolist()
+        if k % 9 == 0:
+            m[0:2] = [v * 1e-3 for v in m[0:2]]
+        decl, msum = float(rng.uniform(-3.5, 3.5)), float(rng.standard_normal() * 3.0)
+        n = int(rng.integers(0, 6))
+        # When computed compiled and in Python (libm atan2, Python's float modulo in both)
+        a, b = f(S, *m, decl, msum, n), heading_sample(S, *m, decl, msum, n)
+        # Then the same code and the same double
+        assert a[0] == b[0] and _bits(a[1:]) == _bits(b[1:]), k
+        codes.add(a[0])
+    assert codes == {0, 1, 2}
