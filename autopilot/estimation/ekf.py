@@ -379,6 +379,20 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
             self._p_refresh(P)
         return self._var_att
 
+    def variances(self) -> tuple:
+        """The three variance triples in one call: :meth:`position_covariance_ned`, :meth:`velocity_covariance_ned`,
+        :meth:`attitude_covariance` (the same tuples).
+
+        Returns
+        -------
+        tuple of 3 tuple of 3 float
+            Position error variances NED, m^2; velocity NED, (m/s)^2; attitude about the NED axes, rad^2.
+        """
+        P = self._kf.P
+        if P is not self._pd_of:
+            self._p_refresh(P)
+        return (self._var_pos, self._var_vel, self._var_att)
+
     def set_in_air(self, in_air: bool) -> None:
         """The land detector's state (PX4 ``vehicle_land_detected``): in the air the GNSS drift checks pass.
 

@@ -239,3 +239,14 @@ def test_the_compiled_heading_sample_is_its_python_form():
         assert a[0] == b[0] and _bits(a[1:]) == _bits(b[1:]), k
         codes.add(a[0])
     assert codes == {0, 1, 2}
+
+
+@needs_numba
+def test_variances_is_the_three_getters():
+    # Given a noisy flight read every tick / Then variances() gives the getters' tuples (after predictions and fusions)
+    frames, _, _ = make_run(6.0, seed=3)
+    for est in _pair():
+        for fr in frames:
+            est.update(fr)
+            assert est.variances() == (est.position_covariance_ned(), est.velocity_covariance_ned(),
+                                       est.attitude_covariance())
