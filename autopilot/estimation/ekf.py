@@ -72,8 +72,10 @@ rejected, counted in ``status.bad_samples`` and reported once per sensor kind.
 Layout
 ------
 :class:`EkfEstimator` (this module) holds the parameters, the state and the public API and composes one
-mixin per concern: :mod:`~autopilot.estimation.ekf_propagation` (IMU prediction, covariance; the covariance kernel is
-:mod:`~autopilot.estimation.ekf_kernel`),
+mixin per concern: :mod:`~autopilot.estimation.ekf_propagation` (the per-tick :meth:`~EkfEstimator.update`: IMU
+prediction, covariance, the fusions' dispatch; the compiled kernels are built by
+:mod:`~autopilot.estimation.ekf_kernel` from :mod:`~autopilot.estimation.ekf_strapdown_kernel` and
+:mod:`~autopilot.estimation.ekf_covariance`, their Python forms are :mod:`~autopilot.estimation.ekf_propagation_py`),
 :mod:`~autopilot.estimation.ekf_correction` (updates, error injection, resets),
 :mod:`~autopilot.estimation.ekf_gps` (delayed GNSS fusion, gating, glitch reset, origin, no aiding),
 :mod:`~autopilot.estimation.ekf_baro`, :mod:`~autopilot.estimation.ekf_mag`,
@@ -97,13 +99,12 @@ from autopilot.estimation.ekf_baro import BaroMixin
 from autopilot.estimation.ekf_constants import EKF_SLOTS, HISTORY_LEN, VAR_DIVERGED, VAR_MIN
 from autopilot.estimation.ekf_correction import CorrectionMixin
 from autopilot.estimation.ekf_gps import GpsMixin
-from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
-                                                 MOVE_GYRO_RAD_S, MOVE_LPF_ALPHA, GnssChecks, MotionDetector)
+from autopilot.estimation.ekf_gps_checks import GnssChecks, MotionDetector
 from autopilot.estimation.ekf_mag import MagMixin
 from autopilot.estimation.ekf_propagation import PropagationMixin
 from autopilot.estimation.ekf_status import StatusMixin
 from autopilot.estimation.ekf_strapdown_kernel import NS
-from autopilot.messages import EkfInnovations, EstimatorStatus, Events, SensorFrame, VehicleState
+from autopilot.messages import EkfInnovations, EstimatorStatus, Events, VehicleState
 from autopilot.params import ParamStore
 
 
@@ -146,12 +147,14 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         kf = KalmanFilter(dim_x=15, dim_z=6)
         kf.P = np.eye(15)
         self._kf = kf
+        # the compiled covariance step's packed array: work buffer | q dt^2 | variance floors | ceilings | eph, epv
+        self._cov_k = ekf_kernel.pack_constants(np.zeros(15), VAR_MIN, VAR_DIVERGED)
+        self._sbuf = np.zeros(NS)       # the compiled strapdown's packed state (ekf_strapdown_kernel)
+        self._dvn = self._dve = self._dvd = 0.0
+        self._prop_kernel = None
         if compiled is None:
             compiled = ekf_kernel.numba_default()
         self._set_kernels(compiled)
-        # the compiled covariance step's packed array: work buffer | q dt^2 | variance floors | ceilings
-        self._cov_k = ekf_kernel.pack_constants(np.zeros(15), VAR_MIN, VAR_DIVERGED)
-        self._sbuf = np.zeros(NS)       # the compiled strapdown's packed state (ekf_strapdown_kernel)
         self._x_sync = None             # the nominal-state list _sbuf[0:16] holds (identity); None: resync
         self._cov_a = np.empty((15, 15))    # the prediction writes P into whichever of the two is not the current P
         self._cov_b = np.empty((15, 15))
@@ -194,9 +197,20 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._set_kernels(on)
 
     def _set_kernels(self, on: bool) -> None:
-        """The covariance step and the strapdown compiled (``on``) or None (their Python forms)."""
-        self._cov_kernel = ekf_kernel.compiled_step() if on else None     # None: the kernel in Python
+        """The covariance step and the strapdown compiled (``on``) or None (their Python forms).
+
+        The specific-force increments accumulated since the last prediction move along: the compiled path keeps
+        them in ``_sbuf[31:34]``, the Python path in ``_dvn``, ``_dve``, ``_dvd``.
+        """
+        S = self._sbuf
+        if self._prop_kernel is not None:
+            self._dvn, self._dve, self._dvd = S[31:34].tolist()
+        S[31:34] = (self._dvn, self._dve, self._dvd) if on else 0.0
+        # the strapdown with the covariance step (prediction ticks) and the strapdown alone; None: in Python
+        self._cov_kernel = ekf_kernel.compiled_propagation() if on else None
         self._prop_kernel = ekf_kernel.compiled_strapdown() if on else None
+        self._inj_kernel = ekf_kernel.compiled_inject() if on else None
+        self._hdg_kernel = ekf_kernel.compiled_heading() if on else None
         self._x_sync = None             # (the compiled strapdown reloads its buffer from _x)
 
     @property
@@ -231,6 +245,8 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._gps_delay_us = int(g("EKF2_GPS_DELAY", 110.0) * 1000.0)
         self._req_eph = g("EKF2_REQ_EPH", 3.0)
         self._req_epv = g("EKF2_REQ_EPV", 5.0)
+        self._cov_k[-2:] = (self._req_eph, self._req_epv)     # (the compiled prediction's status tests)
+        self._pd_of = None              # (the covariance tests of _p_refresh use the two above)
         self._req_nsats = int(g("EKF2_REQ_NSATS", 6))
         self._req_gps_h_us = int(g("EKF2_REQ_GPS_H", 1.0) * 1e6)
         self._gps_req = {"req_nsats": self._req_nsats, "req_eph": self._req_eph, "req_epv": self._req_epv,
@@ -254,7 +270,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         """Power-on state: not aligned, no origin, empty history."""
         self._t = 0
         self._t_imu = None
-        self._imu_last = None           # last good (ax, ay, az, gx, gy, gz)
+        self._imu_last = None           # the last good IMU sample (ImuSample)
         self._aligned = False
         self._align_t = 0
         self._al_reset()
@@ -266,6 +282,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._acc_ned = (0.0, 0.0, 0.0)
         self._acc_us = 0
         self._dvn = self._dve = self._dvd = 0.0
+        self._sbuf[31:34] = 0.0
         self._hist: deque = deque(maxlen=HISTORY_LEN)
         self._cpn = self._cpe = self._cpd = self._cvn = self._cve = self._cvd = 0.0
         self._origin = None
@@ -362,6 +379,20 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
             self._p_refresh(P)
         return self._var_att
 
+    def variances(self) -> tuple:
+        """The three variance triples in one call: :meth:`position_covariance_ned`, :meth:`velocity_covariance_ned`,
+        :meth:`attitude_covariance` (the same tuples).
+
+        Returns
+        -------
+        tuple of 3 tuple of 3 float
+            Position error variances NED, m^2; velocity NED, (m/s)^2; attitude about the NED axes, rad^2.
+        """
+        P = self._kf.P
+        if P is not self._pd_of:
+            self._p_refresh(P)
+        return (self._var_pos, self._var_vel, self._var_att)
+
     def set_in_air(self, in_air: bool) -> None:
         """The land detector's state (PX4 ``vehicle_land_detected``): in the air the GNSS drift checks pass.
 
@@ -378,74 +409,3 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
     def covariance(self) -> np.ndarray:
         """A copy of the 15x15 error-state covariance (for tests and logging)."""
         return self._kf.P.copy()
-
-    # ------------------------------------------------------------------ main step
-    def update(self, frame: SensorFrame) -> None:
-        """Process one tick's samples: IMU prediction, then the GNSS / baro / mag samples it carries.
-
-        Parameters
-        ----------
-        frame : SensorFrame
-            The IMU sample (``frame.imu.t_us`` is the filter's time, us) and the aux samples that
-            arrived with it (None when absent).
-        """
-        if self._params.version != self._pver:
-            self._load_params()
-        if not self._en:
-            return
-        imu = frame.imu
-        t = imu.t_us
-        self._dirty = True
-        ax, ay, az = imu.accel_frd_m_s2
-        gx, gy, gz = imu.gyro_frd_rad_s
-        a2 = ax * ax + ay * ay + az * az
-        g2 = gx * gx + gy * gy + gz * gz
-        # NaN fails every comparison, inf fails "<": one test per vector
-        if not (a2 < 40000.0 and g2 < 2500.0):
-            self._bad_sample("IMU", t)
-            self._accel_err_t = t
-            last = self._imu_last
-            if last is None:
-                return
-            ax, ay, az, gx, gy, gz = last
-            a2 = ax * ax + ay * ay + az * az
-            g2 = gx * gx + gy * gy + gz * gz
-        else:
-            self._imu_last = (ax, ay, az, gx, gy, gz)
-        # self._motion.update(t, ax, ay, az, gx, gy, gz) written out (the same expressions on the same norms)
-        mo = self._motion
-        mo._g += MOVE_LPF_ALPHA * (math.sqrt(g2) - mo._g)
-        mo._a += MOVE_LPF_ALPHA * (abs(math.sqrt(a2) - MOVE_G_M_S2) - mo._a)
-        if mo._moved_t is None or mo._g > MOVE_GYRO_RAD_S or mo._a > MOVE_ACCEL_M_S2:
-            mo._moved_t = t
-        mo.at_rest = t - mo._moved_t >= AT_REST_HOLD_US
-        last_t = self._t_imu
-        if last_t is None:
-            self._t_imu = t
-            self._t = t
-            return
-        dt_us = t - last_t
-        if dt_us <= 0:
-            return
-        if dt_us > 50000:
-            dt_us = 50000
-        self._t_imu = t
-        self._t = t
-        if not self._aligned:
-            self._align_step(frame, t, ax, ay, az, gx, gy, gz)
-            return
-        if not self._propagate(t, dt_us, ax, ay, az, gx, gy, gz):
-            return
-        self._fuse_measurements(frame, t)
-
-    def _fuse_measurements(self, frame: SensorFrame, t: int) -> None:
-        """The frame's GNSS, baro and mag samples, then the no-aiding checks (t in us)."""
-        if frame.gps is not None:
-            self._on_gps(frame.gps, t)
-        if frame.baro is not None:
-            self._on_baro(frame.baro, t)
-        if frame.mag is not None:
-            self._on_mag(frame.mag, t)
-        lh = self._last_haid
-        if lh is None or t - lh > self._noaid_tout or self._gps_lost_check <= t:
-            self._fake_pos_step(t)

@@ -1,33 +1,218 @@
-"""IMU prediction of the EKF localizer: nominal-state strapdown on every sample, covariance at 125 Hz.
+"""The EKF localizer's per-tick step: IMU prediction (nominal-state strapdown on every sample, covariance at 125 Hz),
+then the dispatch of the tick's GNSS, baro and mag samples.
 
 A mixin of :class:`autopilot.estimation.ekf.EkfEstimator` (it works on the filter's attributes: the
-nominal state ``_x``, the filterpy container ``_kf``, the kernel ``_cov_kernel`` and its buffer).  The discretised error
-dynamics ``F = I + A dt`` and the process noise follow PX4 ``covariance.cpp``; see the formulation in
-:mod:`autopilot.estimation.ekf`.
+nominal state ``_x``, the filterpy container ``_kf``, the kernels and their buffers).  An aligned filter on the compiled
+kernels takes a tick in one compiled call (:mod:`.ekf_strapdown_kernel`, :mod:`.ekf_covariance`); the Python forms
+are :mod:`.ekf_propagation_py`.  The discretised error dynamics ``F = I + A dt`` and the process noise follow PX4
+``covariance.cpp``; see the formulation in :mod:`autopilot.estimation.ekf`.
 """
 from __future__ import annotations
 
 import math
 
-from autopilot.estimation.ekf_constants import COV_CHECK_EVERY, G_M_S2 as _G, VAR_DIVERGED, VAR_MIN
-from autopilot.estimation.ekf_kernel import predict_step
+from autopilot.estimation.ekf_constants import COV_CHECK_EVERY
+from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
+                                                 MOVE_GYRO_RAD_S, MOVE_LPF_ALPHA)
+from autopilot.estimation.ekf_propagation_py import PythonPropagationMixin
+from autopilot.messages import SensorFrame
 
-_VAR_MIN_LIST = VAR_MIN.tolist()
-_VAR_DIVERGED_LIST = VAR_DIVERGED.tolist()
+_sqrt = math.sqrt
 
 
-class PropagationMixin:
-    """Nominal-state propagation and covariance prediction (part of the EKF)."""
+class PropagationMixin(PythonPropagationMixin):
+    """The per-tick step: nominal-state propagation, covariance prediction, then the fusions (part of the EKF)."""
+
+    def update(self, frame: SensorFrame) -> None:
+        """Process one tick's samples: IMU prediction, then the GNSS / baro / mag samples it carries.
+
+        About 100 lines at 250 Hz, on purpose one function.  An aligned filter on the compiled kernels takes a
+        tick in one compiled call: the sample check, the motion detector, the strapdown and (when due) the
+        covariance step (:func:`.ekf_strapdown_kernel.strapdown_outputs` / :func:`.ekf_covariance.propagate_predict`,
+        the same expressions in the same order); every other tick (not aligned, Python kernels, the first sample,
+        a repeated time, a sample failing the check) runs the plain sequence, :meth:`_update_checked`.  Then the
+        fusions.
+
+        Parameters
+        ----------
+        frame : SensorFrame
+            The IMU sample (``frame.imu.t_us`` is the filter's time, us) and the aux samples that
+            arrived with it (None when absent).
+        """
+        if self._params.version != self._pver:
+            self._load_params()
+        if not self._en:
+            return
+        imu = frame.imu
+        t = imu.t_us
+        self._dirty = True
+        ax, ay, az = imu.accel_frd_m_s2
+        gx, gy, gz = imu.gyro_frd_rad_s
+        kern = self._prop_kernel
+        last_t = self._t_imu
+        code = -2
+        if kern is not None and self._aligned and last_t is not None and t > last_t:
+            # _propagate's compiled path with the sample check and the motion detector in the call
+            dt_us = t - last_t
+            if dt_us > 50000:
+                dt_us = 50000
+            dt = dt_us * 1e-6
+            S = self._sbuf
+            x = self._x
+            if x is not self._x_sync:
+                S[0:16] = x
+                S[25:31] = (self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd)
+            mo = self._motion
+            acc = self._acc_us + dt_us
+            if acc + (dt_us >> 1) >= self._predict_us:
+                dtc = acc * 1e-6
+                if dtc != self._q_dt:
+                    self._set_q(dtc)
+                check = self._npred + 1 >= COV_CHECK_EVERY
+                P0 = self._kf.P
+                P = self._cov_a
+                if P is P0:
+                    P = self._cov_b
+                r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, dtc, check, mo._g, mo._a,
+                                     mo._moved_t)
+                code = r[0]
+                if code != -2:
+                    self._imu_last = imu
+                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[12]
+                    self._t_imu = t
+                    self._t = t
+                    self._acc_us = 0
+                    if code == -1:
+                        self._diverge(t, "nominal state not finite")
+                        return
+                    _, x, self._rate, self._acc_ned, entry, va, vv, vp, eph, epv, conv, big, _ = r
+                    self._npred = 0 if check else self._npred + 1
+                    self._x = x
+                    self._good_x = x
+                    self._x_sync = x
+                    self._hist.append(entry)
+                    if code == 2:
+                        self._diverge(t, "covariance diverged")
+                    else:
+                        self._kf.P = P
+                        self._pd_of = P
+                        self._var_att = va
+                        self._var_vel = vv
+                        self._var_pos = vp
+                        self._pd_eph = eph
+                        self._pd_epv = epv
+                        self._pd_conv = conv
+                        self._pd_att_big = big
+            else:
+                r = kern(S, t, ax, ay, az, gx, gy, gz, dt, mo._g, mo._a, mo._moved_t)
+                code = r[0]
+                if code != -2:
+                    self._imu_last = imu
+                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[5]
+                    self._t_imu = t
+                    self._t = t
+                    if code == -1:
+                        self._diverge(t, "nominal state not finite")
+                        return
+                    _, x, self._rate, self._acc_ned, entry, _ = r
+                    self._x = x
+                    self._good_x = x
+                    self._x_sync = x
+                    self._hist.append(entry)
+                    self._acc_us = acc
+        if code == -2 and not self._update_checked(frame, imu, t, ax, ay, az, gx, gy, gz):
+            return
+        # the frame's GNSS, baro and mag samples, then the no-aiding checks
+        s = frame.gps
+        if s is not None:
+            self._on_gps(s, t)
+        s = frame.baro
+        if s is not None:
+            self._on_baro(s, t)
+        s = frame.mag
+        if s is not None:
+            self._on_mag(s, t)
+        lh = self._last_haid
+        if lh is None or t - lh > self._noaid_tout or self._gps_lost_check <= t:
+            self._fake_pos_step(t)
+
+    def _update_checked(self, frame: SensorFrame, imu, t: int, ax: float, ay: float, az: float, gx: float,
+                        gy: float, gz: float) -> bool:
+        """:meth:`update`'s plain sequence: sample check, motion detector, time checks, alignment or propagation.
+
+        Parameters
+        ----------
+        frame : SensorFrame
+            The tick's samples.
+        imu : ImuSample
+            ``frame.imu``.
+        t : int
+            Its time, us.
+        ax, ay, az : float
+            Specific force, body FRD, m/s^2 (raw).
+        gx, gy, gz : float
+            Angular rate, body FRD, rad/s (raw).
+
+        Returns
+        -------
+        bool
+            True when the filter propagated and the measurements are to be fused.
+        """
+        a2 = ax * ax + ay * ay + az * az
+        g2 = gx * gx + gy * gy + gz * gz
+        # NaN fails every comparison, inf fails "<": one test per vector
+        if not (a2 < 40000.0 and g2 < 2500.0):
+            self._bad_sample("IMU", t)
+            self._accel_err_t = t
+            last = self._imu_last
+            if last is None:
+                return False
+            ax, ay, az = last.accel_frd_m_s2
+            gx, gy, gz = last.gyro_frd_rad_s
+            a2 = ax * ax + ay * ay + az * az
+            g2 = gx * gx + gy * gy + gz * gz
+        else:
+            self._imu_last = imu            # (the frozen sample itself: its values when a bad one follows)
+        # self._motion.update(t, ax, ay, az, gx, gy, gz) written out (the same expressions on the same norms)
+        mo = self._motion
+        g = mo._g
+        g += MOVE_LPF_ALPHA * (_sqrt(g2) - g)
+        mo._g = g
+        a = mo._a
+        a += MOVE_LPF_ALPHA * (abs(_sqrt(a2) - MOVE_G_M_S2) - a)
+        mo._a = a
+        moved = mo._moved_t
+        if moved is None or g > MOVE_GYRO_RAD_S or a > MOVE_ACCEL_M_S2:
+            mo._moved_t = moved = t
+        mo.at_rest = t - moved >= AT_REST_HOLD_US
+        last_t = self._t_imu
+        if last_t is None:
+            self._t_imu = t
+            self._t = t
+            return False
+        dt_us = t - last_t
+        if dt_us <= 0:
+            return False
+        if dt_us > 50000:
+            dt_us = 50000
+        self._t_imu = t
+        self._t = t
+        if not self._aligned:
+            self._align_step(frame, t, ax, ay, az, gx, gy, gz)
+            return False
+        return self._propagate(t, dt_us, ax, ay, az, gx, gy, gz)
 
     def _propagate(self, t: int, dt_us: int, ax: float, ay: float, az: float,
                    gx: float, gy: float, gz: float) -> bool:
         """Propagate the nominal state by one IMU sample; predict the covariance when due.
 
-        The strapdown is one compiled call (:mod:`.ekf_strapdown_kernel`), or its Python form
+        The strapdown is one compiled call (:func:`.ekf_strapdown_kernel.strapdown_outputs`; with the covariance
+        step on a prediction tick, :func:`.ekf_covariance.propagate_predict`), or its Python form
         (:meth:`_propagate_python`, the same doubles) when the kernels run in Python.  The kernel works on the
-        packed buffer ``_sbuf``; its nominal state is reloaded from ``_x`` whenever ``_x`` is another list than the
-        one it produced (after a fusion, a reset or a kernel switch).  The rest (history, velocity increments, the
-        covariance when due) is the same on both paths.
+        packed buffer ``_sbuf``; its nominal state and the corrections are reloaded whenever ``_x`` is another
+        sequence than the tuple it returned (after a fusion, a reset or a kernel switch), and it returns the
+        values kept here (state tuple, rate, acceleration, history entry, the predicted covariance's variances,
+        accuracies and status tests).
 
         Parameters
         ----------
@@ -51,157 +236,68 @@ class PropagationMixin:
             return self._propagate_python(t, dt_us, dt, ax, ay, az, gx, gy, gz)
         S = self._sbuf
         x = self._x
-        if x is not self._x_sync:
+        if x is not self._x_sync:           # (a fusion, a reset: the corrections change only with a new _x)
             S[0:16] = x
-        if not kern(S, ax, ay, az, gx, gy, gz, dt):
+            S[25:31] = (self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd)
+        acc = self._acc_us + dt_us
+        if acc + (dt_us >> 1) >= self._predict_us:
+            # a prediction tick: the strapdown and the covariance step in one call (_predict_covariance's work)
+            self._acc_us = 0
+            dtc = acc * 1e-6
+            if dtc != self._q_dt:
+                self._set_q(dtc)
+            check = self._npred + 1 >= COV_CHECK_EVERY
+            P0 = self._kf.P
+            P = self._cov_a                 # write into a buffer that is not the current P (two alternate)
+            if P is P0:
+                P = self._cov_b
+            # (the motion detector is the caller's: the kernel's update of it, from zeros, is not used)
+            r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, dtc, check, 0.0, 0.0, 0)
+            code = r[0]
+            if code < 0:
+                self._diverge(t, "nominal state not finite")
+                return False
+            _, x, self._rate, self._acc_ned, entry, va, vv, vp, eph, epv, conv, big, _ = r
+            self._npred = 0 if check else self._npred + 1
+            self._x = x
+            self._good_x = x
+            self._x_sync = x
+            self._hist.append(entry)
+            if code == 2:
+                self._diverge(t, "covariance diverged")
+            else:
+                self._kf.P = P
+                self._pd_of = P              # (_p_refresh's values, from the kernel)
+                self._var_att = va
+                self._var_vel = vv
+                self._var_pos = vp
+                self._pd_eph = eph
+                self._pd_epv = epv
+                self._pd_conv = conv
+                self._pd_att_big = big
+            return True
+        r = kern(S, t, ax, ay, az, gx, gy, gz, dt, 0.0, 0.0, 0)
+        if r[0] != 0:                       # (-2, a sample failing the check, is not finite either)
             self._diverge(t, "nominal state not finite")
             return False
-        v = S.tolist()
-        x = v[:16]
+        _, x, self._rate, self._acc_ned, entry, _ = r
         self._x = x
         self._good_x = x
         self._x_sync = x
-        self._rate = (v[16], v[17], v[18])
-        self._acc_ned = (v[19], v[20], v[21] + _G)
-        self._hist.append((t, v[7] - self._cpn, v[8] - self._cpe, v[9] - self._cpd,
-                           v[4] - self._cvn, v[5] - self._cve, v[6] - self._cvd))
-        self._dvn += v[22]
-        self._dve += v[23]
-        self._dvd += v[24]
-        acc = self._acc_us + dt_us
-        if acc + (dt_us >> 1) >= self._predict_us:
-            self._acc_us = 0
-            self._predict_covariance(acc * 1e-6)
-        else:
-            self._acc_us = acc
+        self._hist.append(entry)
+        self._acc_us = acc
         return True
 
-    def _propagate_python(self, t: int, dt_us: int, dt: float, ax: float, ay: float, az: float,
-                          gx: float, gy: float, gz: float) -> bool:
-        """:meth:`_propagate` in Python (no numba, ``SITL_NO_NUMBA=1``, or a cold cache): the same doubles.
+    def _dv_accumulated(self) -> tuple:
+        """The specific-force increments accumulated since the last covariance prediction (NED, m/s; gravity not
+        added): the compiled path keeps them in the strapdown's buffer, the Python path in ``_dvn`` ... ``_dvd``."""
+        if self._prop_kernel is not None:
+            return tuple(self._sbuf[31:34].tolist())
+        return (self._dvn, self._dve, self._dvd)
 
-        About 90 lines at 250 Hz: the strapdown increment (:func:`autopilot.estimation.strapdown.strapdown_step`,
-        shared with the external estimate's propagation) is written out here, the same expressions in the same
-        order (``tests/unit/test_ekf_fast.py`` checks the two against each other).
-
-        Parameters
-        ----------
-        t : int
-            Time of the IMU sample, us.
-        dt_us : int
-            Interval since the previous sample, us (> 0, clamped to 50 ms by the caller).
-        dt : float
-            The same interval, s (``dt_us * 1e-6``).
-        ax, ay, az : float
-            Specific force, body FRD, m/s^2 (raw, biases not removed).
-        gx, gy, gz : float
-            Angular rate, body FRD, rad/s (raw, biases not removed).
-
-        Returns
-        -------
-        bool
-            False if the nominal state became non-finite (the filter was reset, skip the measurements).
-        """
-        qw, qx, qy, qz, vn, ve, vd, pn, pe, pd, bgx, bgy, bgz, bax, bay, baz = self._x
-        wx = gx - bgx
-        wy = gy - bgy
-        wz = gz - bgz
-        fx = ax - bax
-        fy = ay - bay
-        fz = az - baz
-        hdt = 0.5 * dt
-        # strapdown_step(qw, qx, qy, qz, wx, wy, wz, fx, fy, fz, dt) written out (the same expressions, in order)
-        hx = wx * hdt
-        hy = wy * hdt
-        hz = wz * hdt
-        h2 = hx * hx + hy * hy + hz * hz
-        dw = 1.0 - 0.5 * h2
-        s = 1.0 - h2 * (1.0 / 6.0)
-        dx = hx * s
-        dy = hy * s
-        dz = hz * s
-        fx2 = fx + (hy * fz - hz * fy)
-        fy2 = fy + (hz * fx - hx * fz)
-        fz2 = fz + (hx * fy - hy * fx)
-        tx = 2.0 * (qy * fz2 - qz * fy2)
-        ty = 2.0 * (qz * fx2 - qx * fz2)
-        tz = 2.0 * (qx * fy2 - qy * fx2)
-        an = fx2 + qw * tx + (qy * tz - qz * ty)
-        ae = fy2 + qw * ty + (qz * tx - qx * tz)
-        ad = fz2 + qw * tz + (qx * ty - qy * tx)
-        nw = qw * dw - qx * dx - qy * dy - qz * dz
-        nx = qw * dx + qx * dw + qy * dz - qz * dy
-        ny = qw * dy - qx * dz + qy * dw + qz * dx
-        nz = qw * dz + qx * dy - qy * dx + qz * dw
-        inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
-        nw, nx, ny, nz = nw * inv, nx * inv, ny * inv, nz * inv
-        vn1 = vn + an * dt
-        ve1 = ve + ae * dt
-        vd1 = vd + (ad + _G) * dt
-        pn += (vn + vn1) * hdt
-        pe += (ve + ve1) * hdt
-        pd += (vd + vd1) * hdt
-        if not math.isfinite(nw + nx + ny + nz + vn1 + ve1 + vd1 + pn + pe + pd):
-            self._diverge(t, "nominal state not finite")
-            return False
-        x = [nw, nx, ny, nz, vn1, ve1, vd1, pn, pe, pd, bgx, bgy, bgz, bax, bay, baz]
-        self._x = x
-        self._good_x = x
-        self._rate = (wx, wy, wz)
-        self._acc_ned = (an, ae, ad + _G)
-        self._hist.append((t, pn - self._cpn, pe - self._cpe, pd - self._cpd,
-                           vn1 - self._cvn, ve1 - self._cve, vd1 - self._cvd))
-        self._dvn += an * dt
-        self._dve += ae * dt
-        self._dvd += ad * dt
-        acc = self._acc_us + dt_us
-        if acc + (dt_us >> 1) >= self._predict_us:
-            self._acc_us = 0
-            self._predict_covariance(acc * 1e-6)
-        else:
-            self._acc_us = acc
-        return True
-
-    def _predict_covariance(self, dt: float) -> None:
-        """``P = F P F^T + Q`` over the accumulated interval, symmetrised, floors and ceilings checked.
-
-        The product runs on F's block structure (:func:`autopilot.estimation.ekf_kernel.predict_step`:
-        compiled by numba, or the same functions on Python lists), symmetrised and with ``q dt^2`` (kept while
-        ``dt`` repeats) added to the diagonal; every ``COV_CHECK_EVERY``-th prediction the variances are
-        checked (floors applied, divergence reported) in the same call.
-
-        Parameters
-        ----------
-        dt : float
-            Accumulated prediction interval, s.
-        """
-        inv_dt = 1.0 / dt
-        a_n = self._dvn * inv_dt
-        a_e = self._dve * inv_dt
-        a_d = self._dvd * inv_dt
-        self._dvn = self._dve = self._dvd = 0.0
-        x = self._x
-        if dt != self._q_dt:
-            self._q_dt = dt
-            self._q_step = self._qdiag * (dt * dt)
-            self._q_list = self._q_step.tolist()
-            self._cov_k[225:240] = self._q_step         # (the compiled step's packed q)
-        self._npred += 1
-        check = self._npred >= COV_CHECK_EVERY
-        if check:
-            self._npred = 0
-        P0 = self._kf.P
-        P = self._cov_a                 # write into a buffer that is not the current P (two alternate)
-        if P is P0:
-            P = self._cov_b
-        kern = self._cov_kernel
-        if kern is not None:
-            code = kern(P0, P, self._cov_k, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt, check)
-        else:
-            code = predict_step(P0, [0.0] * 225, P, self._q_list, x[0], x[1], x[2], x[3], a_n, a_e, a_d, dt,
-                                check, _VAR_MIN_LIST, _VAR_DIVERGED_LIST)
-        if code == 2:
-            self._diverge(self._t, "covariance diverged")
-            return
-        self._kf.P = P
-        self._pd_of = None              # P was written in place: the cached diagonal is not its
+    def _set_q(self, dt: float) -> None:
+        """The process noise ``q dt^2`` of a prediction over ``dt`` (s), kept while ``dt`` repeats."""
+        self._q_dt = dt
+        self._q_step = self._qdiag * (dt * dt)
+        self._q_list = self._q_step.tolist()
+        self._cov_k[225:240] = self._q_step         # (the compiled step's packed q)

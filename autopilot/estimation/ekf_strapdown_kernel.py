@@ -14,10 +14,115 @@ from __future__ import annotations
 import math
 
 from autopilot.estimation.ekf_constants import G_M_S2
+from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
+                                                 MOVE_GYRO_RAD_S, MOVE_LPF_ALPHA)
 
-#: Length of the packed buffer: x (16), rate (3), specific force NED (3), its increments over dt (3).
-NS = 25
+#: Length of the packed buffer: x (16), rate (3), specific force NED (3), its increments over dt (3), then the
+#: cumulative corrections of position and velocity (n, e, d each; :func:`strapdown_outputs` reads them) and the
+#: increments accumulated since the last covariance prediction (NED, m/s; the compiled path's ``_dvn`` ...).
+NS = 34
 _G = G_M_S2
+
+
+def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt, mg, ma, moved):
+    """The tick's sample check, motion detector and :func:`strapdown_kernel`, then the results as the Python values
+    the filter keeps (one compiled call).
+
+    The EKF's per-tick Python work around the step, done here on the same doubles with the same operations: the
+    sample check (``|f|^2 < 40000`` and ``|w|^2 < 2500``; a failing sample changes nothing and is left to the
+    Python path), the motion detector's update (``MotionDetector.update``'s expressions on those squared norms),
+    the nominal state, the rate and acceleration tuples (gravity added: ``f_d + g``), the delayed-state history
+    entry (position and velocity minus the cumulative corrections ``S[25:31]``) and the accumulated velocity
+    increments.
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (34,)
+        The packed buffer (:data:`NS`); ``S[25:31]`` the cumulative corrections (p n, e, d in m, then v n, e, d in
+        m/s, NED), ``S[31:34]`` the accumulated increments.
+    t : int
+        Time of the sample, us (the history entry's time).
+    ax, ay, az, gx, gy, gz, dt
+        As :func:`strapdown_kernel`.
+    mg, ma : float
+        The motion detector's filtered ``|w|`` (rad/s) and ``| |f| - g |`` (m/s^2) before this sample.
+    moved : int
+        The motion detector's last time of motion, us.
+
+    Returns
+    -------
+    tuple
+        ``(code, x, rate, acc, entry, motion)``: ``code`` -2 when the sample fails the check
+        (nothing done, the rest not meaningful), -1 when the step is not finite (``S`` unchanged, ``motion``
+        valid), else 0; ``x`` the 16 nominal states; ``rate`` body FRD rad/s; ``acc`` NED m/s^2 with gravity;
+        ``entry`` ``(t, p_n, p_e, p_d, v_n, v_e, v_d)`` minus the corrections; ``motion`` the detector's new
+        ``(mg, ma, moved, at_rest)``.  The specific force times ``dt``
+        (m/s NED) is added to the accumulated increments ``S[31:34]``.
+    """
+    code, motion = sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved)
+    if code == 0:
+        if strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
+            S[31] += S[22]                  # (the propagation's ``self._dvn += v[22]``, ...)
+            S[32] += S[23]
+            S[33] += S[24]
+        else:
+            code = -1
+    return (code,) + kernel_outputs(S, t) + (motion,)
+
+
+def sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved):
+    """The IMU sample check and the motion detector's update (the EKF's ``update`` and ``MotionDetector.update``
+    expressions, in their order).
+
+    Parameters
+    ----------
+    t : int
+        Time of the sample, us.
+    ax, ay, az : float
+        Specific force, body FRD, m/s^2 (raw).
+    gx, gy, gz : float
+        Angular rate, body FRD, rad/s (raw).
+    mg, ma : float
+        Filtered ``|w|`` (rad/s) and ``| |f| - g |`` (m/s^2) before the sample.
+    moved : int
+        Last time of motion, us.
+
+    Returns
+    -------
+    tuple
+        ``(code, (mg, ma, moved, at_rest))``: ``code`` -2 when the sample fails the check (the detector's values
+        returned unchanged, ``at_rest`` False), else 0 with the updated detector.
+    """
+    a2 = ax * ax + ay * ay + az * az
+    g2 = gx * gx + gy * gy + gz * gz
+    if not (a2 < 40000.0 and g2 < 2500.0):
+        return -2, (mg, ma, moved, False)
+    g = mg + MOVE_LPF_ALPHA * (math.sqrt(g2) - mg)
+    a = ma + MOVE_LPF_ALPHA * (abs(math.sqrt(a2) - MOVE_G_M_S2) - ma)
+    if g > MOVE_GYRO_RAD_S or a > MOVE_ACCEL_M_S2:
+        moved = t
+    return 0, (g, a, moved, t - moved >= AT_REST_HOLD_US)
+
+
+def kernel_outputs(S, t):
+    """The Python values of a propagated buffer: ``(x, rate, acc, entry)`` as :func:`strapdown_outputs`
+    returns them (the same expressions as the propagation's Python lines).
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (34,)
+        The packed buffer after :func:`strapdown_kernel` (:data:`NS`).
+    t : int
+        Time of the sample, us.
+
+    Returns
+    -------
+    tuple
+        ``(x, rate, acc, entry)``, see :func:`strapdown_outputs`.
+    """
+    x = (S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12], S[13], S[14], S[15])
+    entry = (t, S[7] - S[25], S[8] - S[26], S[9] - S[27], S[4] - S[28], S[5] - S[29], S[6] - S[30])
+    return (x, (S[16], S[17], S[18]), (S[19], S[20], S[21] + _G), entry)
 
 
 def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
@@ -25,7 +130,7 @@ def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (25,)
+    S : numpy.ndarray, shape (34,)
         In: ``S[0:16]`` the nominal state (q w, x, y, z body FRD -> NED; v NED m/s; p NED m; gyro bias rad/s;
         accel bias m/s^2).  Out, when the step is finite: ``S[0:10]`` the propagated q, v, p (biases unchanged),
         ``S[16:19]`` the bias-corrected rate (body FRD, rad/s), ``S[19:22]`` the specific force in NED (m/s^2,
@@ -114,3 +219,120 @@ def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
     S[23] = ae * dt
     S[24] = ad * dt
     return True
+
+
+def inject_kernel(S, X, lim_a):
+    """The error injection of ``CorrectionMixin._inject`` on the packed buffer (the same expressions, in order).
+
+    The error state ``X`` is moved into the nominal state ``S[0:16]`` (attitude by ``exp(dtheta) (x) q``, velocity
+    and position added, the biases added and clamped, gyro to +-0.5 rad/s, accelerometer to ``lim_a``) and into
+    the cumulative corrections ``S[25:31]``; ``X`` is set to zero.
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (34,)
+        The packed buffer (:data:`NS`), holding the filter's nominal state and corrections.
+    X : numpy.ndarray, shape (15, 1)
+        The filter's error state (filterpy's ``x``; zeroed).
+    lim_a : float
+        ``EKF2_ABL_LIM``, m/s^2.
+
+    Returns
+    -------
+    tuple
+        ``(ok, x, corrections)``: ``ok`` False when the correction is not finite (``S`` unchanged, ``X`` zeroed);
+        ``x`` the 16 new nominal states; ``corrections`` the new ``(p_n, p_e, p_d, v_n, v_e, v_d)`` offsets.
+    """
+    d0 = X[0, 0]
+    d1 = X[1, 0]
+    d2 = X[2, 0]
+    d3 = X[3, 0]
+    d4 = X[4, 0]
+    d5 = X[5, 0]
+    d6 = X[6, 0]
+    d7 = X[7, 0]
+    d8 = X[8, 0]
+    d9 = X[9, 0]
+    d10 = X[10, 0]
+    d11 = X[11, 0]
+    d12 = X[12, 0]
+    d13 = X[13, 0]
+    d14 = X[14, 0]
+    for i in range(15):
+        X[i, 0] = 0.0
+    tot = 0.0                           # (sum(d): left to right from zero)
+    tot += d0
+    tot += d1
+    tot += d2
+    tot += d3
+    tot += d4
+    tot += d5
+    tot += d6
+    tot += d7
+    tot += d8
+    tot += d9
+    tot += d10
+    tot += d11
+    tot += d12
+    tot += d13
+    tot += d14
+    if not math.isfinite(tot):
+        return False, kernel_state(S), (S[25], S[26], S[27], S[28], S[29], S[30])
+    qw = S[0]
+    qx = S[1]
+    qy = S[2]
+    qz = S[3]
+    ex = 0.5 * d0
+    ey = 0.5 * d1
+    ez = 0.5 * d2
+    ew = 1.0
+    nw = ew * qw - ex * qx - ey * qy - ez * qz
+    nx = ew * qx + ex * qw + ey * qz - ez * qy
+    ny = ew * qy - ex * qz + ey * qw + ez * qx
+    nz = ew * qz + ex * qy - ey * qx + ez * qw
+    inv = 1.0 / math.sqrt(nw * nw + nx * nx + ny * ny + nz * nz)
+    S[28] += d3
+    S[29] += d4
+    S[30] += d5
+    S[25] += d6
+    S[26] += d7
+    S[27] += d8
+    nlim_a = -lim_a
+    S[10] = _clamp(S[10] + d9, -0.5, 0.5)
+    S[11] = _clamp(S[11] + d10, -0.5, 0.5)
+    S[12] = _clamp(S[12] + d11, -0.5, 0.5)
+    S[13] = _clamp(S[13] + d12, nlim_a, lim_a)
+    S[14] = _clamp(S[14] + d13, nlim_a, lim_a)
+    S[15] = _clamp(S[15] + d14, nlim_a, lim_a)
+    S[0] = nw * inv
+    S[1] = nx * inv
+    S[2] = ny * inv
+    S[3] = nz * inv
+    S[4] += d3
+    S[5] += d4
+    S[6] += d5
+    S[7] += d6
+    S[8] += d7
+    S[9] += d8
+    return True, kernel_state(S), (S[25], S[26], S[27], S[28], S[29], S[30])
+
+
+def _clamp(b, lo, hi):
+    """``min(hi, max(lo, b))`` by the injection's two conditionals (the same picks, NaN and signed zeros included)."""
+    m = b if b > lo else lo
+    return m if m < hi else hi
+
+
+def kernel_state(S):
+    """The 16 nominal states of the packed buffer as a tuple.
+
+    Parameters
+    ----------
+    S : numpy.ndarray, shape (34,)
+        The packed buffer (:data:`NS`).
+
+    Returns
+    -------
+    tuple of 16 float
+    """
+    return (S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12], S[13], S[14], S[15])
