@@ -346,6 +346,7 @@ class FlightStack:
     _source_of = None        # the estimator _source belongs to (see _build_status)
     _variance = None         # the last EstimateVariance built (reused while its three tuples are the same objects)
     _source = 0              # its ``source`` (0 onboard EKF, 2 external localizer)
+    _variances_of = None     # its ``variances`` (the three variance triples in one call), None: the three getters
 
     def _build_status(self, t_us: int, events: tuple, reached: tuple, tick: bool = False) -> FlightStatus:
         """The :class:`~autopilot.stack_io.FlightStatus` of the stack as it is now.
@@ -374,13 +375,19 @@ class FlightStack:
             origin = self.origin_truth if truth_control else est.origin
             if est is not self._source_of:                      # (getattr(est, "source", 0), once per estimator)
                 self._source_of, self._source = est, getattr(est, "source", 0)
+                self._variances_of = getattr(est, "variances", None)    # the three triples in one call (EKF)
             source = self._source
             if truth_control:
                 es = variance = None
             else:
                 es = self._est_status if tick and self._est_status_of is est else est.status
                 try:
-                    vp, vv, va = est.position_covariance_ned(), est.velocity_covariance_ned(), est.attitude_covariance()
+                    vf = self._variances_of
+                    if vf is not None:
+                        vp, vv, va = vf()
+                    else:
+                        vp, vv, va = (est.position_covariance_ned(), est.velocity_covariance_ned(),
+                                      est.attitude_covariance())
                 except Exception:
                     variance = None
                 else:               # the same record while the estimator hands out the same three tuples
@@ -439,9 +446,6 @@ class FlightStack:
                   ("  ingest (cal, bookkeeping, estimator, battery)", self, "_ingest")]
         if est is not None:
             points.append(("    estimator update (predict + fuse)", est, "update"))
-            points += [(label, est, name) for label, name in (("      predict (strapdown + covariance)", "_propagate"),
-                                                              ("      fuse (GPS, baro, mag)", "_fuse_measurements"))
-                       if hasattr(est, name)]
         points += [("    battery monitor", self.battery, "update"),
                    ("  commander block (_update_commander)", self, "_update_commander"),
                    ("    geofence check", self.geofence, "check"),
