@@ -207,10 +207,11 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
             self._dvn, self._dve, self._dvd = S[31:34].tolist()
         S[31:34] = (self._dvn, self._dve, self._dvd) if on else 0.0
         # the strapdown with the covariance step (prediction ticks) and the strapdown alone; None: in Python
-        self._cov_kernel = ekf_kernel.compiled_propagation() if on else None
-        self._prop_kernel = ekf_kernel.compiled_strapdown() if on else None
-        self._inj_kernel = ekf_kernel.compiled_inject() if on else None
-        self._hdg_kernel = ekf_kernel.compiled_heading() if on else None
+        # (the compiled ones called through their entry points: ekf_kernel.filter_kernel)
+        self._cov_kernel = ekf_kernel.filter_kernel(self, "_cov_kernel", ekf_kernel.compiled_propagation) if on else None
+        self._prop_kernel = ekf_kernel.filter_kernel(self, "_prop_kernel", ekf_kernel.compiled_strapdown) if on else None
+        self._inj_kernel = ekf_kernel.filter_kernel(self, "_inj_kernel", ekf_kernel.compiled_inject) if on else None
+        self._hdg_kernel = ekf_kernel.filter_kernel(self, "_hdg_kernel", ekf_kernel.compiled_heading) if on else None
         self._x_sync = None             # (the compiled strapdown reloads its buffer from _x)
 
     @property

@@ -238,29 +238,111 @@ def predict_step(P2, W, out2, q, qw, qx, qy, qz, a_n, a_e, a_d, dt, check, vmin,
     return code
 
 
+def _filter_args() -> dict:
+    """Example arguments of the four kernels the filter calls, by kernel name: the types every call of the filter
+    passes (C-contiguous float64 arrays, ``int`` times and counts, ``float`` samples, a ``bool`` check flag); one
+    strapdown buffer shared by all four, as :func:`warm_up` calls them in this order."""
+    from .ekf_constants import VAR_DIVERGED, VAR_MIN
+    S = np.zeros(NS)
+    S[0] = 1.0
+    return {"strapdown_outputs": (S, 4000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0),
+            "propagate_predict": (S, np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED),
+                                  8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.008, True, 0.0, 0.0, 0),
+            "inject_kernel": (S, np.zeros((N, 1)), 0.4),
+            "heading_sample": (S, 0.2, 0.0, 0.4, 0.0, 0.0, 0)}
+
+
+_SIGS: dict = {}        # the filter's argument types by kernel name (numba types; built at the first lookup)
+
+
+def loaded_entry_point(kernel):
+    """The compiled code of one of the filter's four kernels for the filter's argument types, if already loaded.
+
+    A numba dispatcher call types every argument to pick its overload (~0.02 us a float, ~0.1 us an array) before
+    it calls the compiled wrapper; the filter always passes the same types (:func:`_filter_args`), so it calls the
+    wrapper of that overload itself (``overloads[types].entry_point``, as
+    :func:`autopilot.control.inner_kernel.entry_point`): the same machine code and doubles, without the typing.
+    The wrapper checks an array's item size only, so every caller must pass exactly those types (the filter's
+    covariance arrays are C-contiguous float64: every assignment of ``kf.P`` makes one).  Nothing is compiled or
+    loaded here (a cold cache stays the warm-up child's business): None until the dispatcher has that overload.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        :func:`compiled_strapdown`, :func:`compiled_propagation`, :func:`compiled_inject` or
+        :func:`compiled_heading`.
+
+    Returns
+    -------
+    callable or None
+        The overload's entry point, or None (not compiled or loaded in this process yet).
+    """
+    name = kernel.py_func.__name__
+    sig = _SIGS.get(name)
+    if sig is None:
+        from numba import typeof
+        from numba.core.typing.typeof import Purpose
+        sig = _SIGS[name] = tuple(typeof(a, Purpose.argument) for a in _filter_args()[name])
+    cres = kernel.overloads.get(sig)
+    return None if cres is None else cres.entry_point
+
+
+def filter_kernel(est, attr: str, build):
+    """A filter's kernel ``build()`` as the filter calls it: the entry point of its overload for the filter's
+    argument types (:func:`loaded_entry_point`) when that is loaded, else a first-call function that calls the
+    dispatcher (which loads it from numba's cache or compiles it, as before) and then puts the entry point into
+    ``est``'s attribute ``attr``, so that the later calls skip the dispatcher's argument typing.
+
+    Parameters
+    ----------
+    est : EkfEstimator
+        The filter holding the kernel.
+    attr : str
+        Its attribute for the kernel (``"_prop_kernel"``, ...).
+    build : callable
+        :func:`compiled_strapdown`, :func:`compiled_propagation`, :func:`compiled_inject` or
+        :func:`compiled_heading`.
+
+    Returns
+    -------
+    callable
+        The entry point, or the first-call function.
+    """
+    kernel = build()
+    ep = loaded_entry_point(kernel)
+    if ep is not None:
+        return ep
+
+    def first_call(*args):
+        r = kernel(*args)
+        if getattr(est, attr) is first_call:
+            e = loaded_entry_point(kernel)
+            if e is not None:
+                setattr(est, attr, e)
+        return r
+    return first_call
+
+
 def warm_up() -> None:
     """Compile the EKF's kernels (or load them from numba's disk cache) with the argument types the EKF passes.
 
     The four the filter calls: the nominal-state strapdown (:func:`compiled_strapdown`), the strapdown with the
     covariance step (:func:`compiled_propagation`), the error injection (:func:`compiled_inject`) and a
-    magnetometer sample's heading innovation (:func:`compiled_heading`), one call each on scratch arrays;
-    nothing of a filter is touched.  On a cold cache the vehicle shell runs this in a child process
-    (:class:`sitl.kernel_warm_up.EkfKernelWarmUp`) while the vehicle starts and flies its first seconds on the
-    Python forms; when the child is done the EKF loads the compiled kernels from the cache.
+    magnetometer sample's heading innovation (:func:`compiled_heading`), one call each on scratch arrays
+    (:func:`_filter_args`); nothing of a filter is touched.  On a cold cache the vehicle shell runs this in a child
+    process (:class:`sitl.kernel_warm_up.EkfKernelWarmUp`) while the vehicle starts and flies its first seconds on
+    the Python forms; when the child is done the EKF loads the compiled kernels from the cache.
 
     Raises
     ------
     RuntimeError
         numba is not installed.
     """
-    from .ekf_constants import VAR_DIVERGED, VAR_MIN
-    S = np.zeros(NS)
-    S[0] = 1.0
-    compiled_strapdown()(S, 4000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0)
-    compiled_propagation()(S, np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED),
-                           8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.008, True, 0.0, 0.0, 0)
-    compiled_inject()(S, np.zeros((N, 1)), 0.4)
-    compiled_heading()(S, 0.2, 0.0, 0.4, 0.0, 0.0, 0)
+    a = _filter_args()
+    compiled_strapdown()(*a["strapdown_outputs"])
+    compiled_propagation()(*a["propagate_predict"])
+    compiled_inject()(*a["inject_kernel"])
+    compiled_heading()(*a["heading_sample"])
 
 
 def cache_warm() -> bool:
