@@ -30,15 +30,20 @@ class BaroMixin:
         if not self._baro_ctrl:
             return
         pd = self._x[9]
-        gps_hgt = (self._hgt_ref == 1 and self._last_gps_hgt_fuse is not None
-                   and t - self._last_gps_hgt_fuse < 1_000_000)
+        lg = self._last_gps_hgt_fuse
+        gps_hgt = self._hgt_ref == 1 and lg is not None and t - lg < 1_000_000
         self._baro_gps_hgt = gps_hgt
+        ref = self._ref_alt
+        b = self._baro_b
         if gps_hgt and dtb > 0.0:
             # GNSS is the height reference: track the baro offset slowly
-            k = min(1.0, dtb / BARO_OFFSET_TAU_S)
-            self._baro_b += k * ((alt - self._ref_alt + pd) - self._baro_b)
+            k = dtb / BARO_OFFSET_TAU_S
+            if not k < 1.0:                 # min(1.0, k) without the call (the same pick, NaN included)
+                k = 1.0
+            b += k * ((alt - ref + pd) - b)
+            self._baro_b = b
         # innovation of this sample (measured p_d minus predicted), averaged until the fusion time
-        self._baro_sum += -(alt - self._ref_alt - self._baro_b) - pd
+        self._baro_sum += -(alt - ref - b) - pd
         self._baro_n += 1
         if t - self._baro_fuse_t < BARO_FUSE_PERIOD_US:
             return
