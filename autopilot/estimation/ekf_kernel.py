@@ -262,9 +262,11 @@ def loaded_entry_point(kernel):
     it calls the compiled wrapper; the filter always passes the same types (:func:`_filter_args`), so it calls the
     wrapper of that overload itself (``overloads[types].entry_point``, as
     :func:`autopilot.control.inner_kernel.entry_point`): the same machine code and doubles, without the typing.
-    The wrapper checks an array's item size only, so every caller must pass exactly those types (the filter's
-    covariance arrays are C-contiguous float64: every assignment of ``kf.P`` makes one).  Nothing is compiled or
-    loaded here (a cold cache stays the warm-up child's business): None until the dispatcher has that overload.
+    The wrapper checks an array's item size only (a transposed or 1-D array where the signature says a C-contiguous
+    2-D one is read as if it were one, without an error), so every caller must pass exactly those types: the
+    filter's ``kf.P`` is always a C-contiguous 15x15 float64 array (``np.eye``/``np.diag``/``copy``, filterpy's
+    updates' products, the prediction's own buffers) and ``kf.x`` a C-contiguous (15, 1) one.  Nothing is compiled
+    or loaded here (a cold cache stays the warm-up child's business): None until the dispatcher has that overload.
 
     Parameters
     ----------
