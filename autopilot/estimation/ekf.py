@@ -93,7 +93,7 @@ from collections import deque
 import numpy as np
 from filterpy.kalman import KalmanFilter
 
-from autopilot.estimation import ekf_kernel
+from autopilot.estimation import ekf_entry, ekf_kernel
 from autopilot.estimation.ekf_alignment import AlignmentMixin
 from autopilot.estimation.ekf_baro import BaroMixin
 from autopilot.estimation.ekf_constants import EKF_SLOTS, HISTORY_LEN, VAR_DIVERGED, VAR_MIN
@@ -206,13 +206,18 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         if self._prop_kernel is not None:
             self._dvn, self._dve, self._dvd = S[31:34].tolist()
         S[31:34] = (self._dvn, self._dve, self._dvd) if on else 0.0
-        # the strapdown with the covariance step (prediction ticks) and the strapdown alone; None: in Python
-        # (the compiled ones called through their entry points: ekf_kernel.filter_kernel)
-        self._cov_kernel = ekf_kernel.filter_kernel(self, "_cov_kernel", ekf_kernel.compiled_propagation) if on else None
-        self._prop_kernel = ekf_kernel.filter_kernel(self, "_prop_kernel", ekf_kernel.compiled_strapdown) if on else None
-        self._inj_kernel = ekf_kernel.filter_kernel(self, "_inj_kernel", ekf_kernel.compiled_inject) if on else None
-        self._hdg_kernel = ekf_kernel.filter_kernel(self, "_hdg_kernel", ekf_kernel.compiled_heading) if on else None
+        # the strapdown with the covariance step (prediction ticks), the strapdown alone, the injection, the heading
+        # sample, called through their entry points (ekf_entry.filter_kernel); None: in Python
+        ekf_entry.set_filter_kernels(self, on)
         self._x_sync = None             # (the compiled strapdown reloads its buffer from _x)
+
+    def __getstate__(self):
+        """Pickle without the kernels (process-local entry points): :func:`.ekf_entry.filter_state`."""
+        return ekf_entry.filter_state(self)
+
+    def __setstate__(self, state):
+        """Restore a pickled filter; its kernels are looked up again (:func:`.ekf_entry.restore_filter_state`)."""
+        ekf_entry.restore_filter_state(self, state)
 
     @property
     def kernel_compiled(self) -> bool:
