@@ -6,6 +6,7 @@ when no action is selected, a forced disarm for Disarm / Terminate.
 """
 from __future__ import annotations
 
+from autopilot.mav_enums import MissionState
 from autopilot.modes.mode_table import Mode
 from autopilot.modes.failsafe import (FailsafeAction, FailsafeFlags, FailsafeReason, FailsafeResult, FailsafeState,
                                       cylinder_breach)
@@ -15,6 +16,7 @@ _tuple_new = tuple.__new__          # a NamedTuple from a tuple of all its field
 _DISARMING = (FailsafeAction.DISARM, FailsafeAction.TERMINATE)     # enum members as globals (read every tick)
 _HOLD_ACTION = FailsafeAction.HOLD
 _WARN, _GEOFENCE = FailsafeAction.WARN, FailsafeReason.GEOFENCE
+_COMPLETE = MissionState.COMPLETE           # (Navigator.mission_complete's test)
 
 
 class CommanderFailsafe:
@@ -66,10 +68,12 @@ class CommanderFailsafe:
             # (the same fifteen values as before, the Inputs fields by two slices: Inputs[12:15] is battery_warning,
             # gcs_link_lost, offboard_lost; Inputs[19:23] manual_control_lost, sticks_moved, geofence_breached,
             # mission_failure; tests/unit/test_commander_fast.py checks the slices' field names)
+            # (nav.mission_complete and fs.repeat written out: one call layer each less per pass)
             raw = (inp[12:15], inp[19:23], inp.local_ok, home is None, mask != 0, self.armed,
-                   self.user_mode, self.nav.mission_complete, updated, version)
+                   self.user_mode, self.nav.mission_mode.mission_state == _COMPLETE, updated, version)
             if raw == self._fs_inputs:
-                r = fs.repeat(t_us)
+                fs._last_t_us = t_us            # Failsafe.repeat(t_us): the clock noted, the result unchanged
+                r = fs.result
         else:
             raw = None
         if r is None:
