@@ -436,16 +436,15 @@ class FlightStack:
         else:
             action = fs.action
             fs = fs.cause if action > _FS_WARN or (action == _FS_WARN and fs.cause == _FS_GEOFENCE) else None
-        status = _tuple_new(FlightStatus, (
-            t_us, armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
-            fs, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
-            origin, es, variance, source, sensors, battery.status, battery.warning, self.thrust_norm, self.att_sp_q,
-            self.rate_sp, self.traj_sp, self.motors, navs, events, reached, cal, self.manual,
-            self.manual_t_us, gf_breached, self.manual_monitor.status,
-            orbit_st, self.hte.status, cmd.motor_failure_mask))
+        head = (armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
+                fs, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version)
+        tail = (gf_breached, self.manual_monitor.status, orbit_st, self.hte.status, cmd.motor_failure_mask)
         if tick and self.glue_skips:        # kept for the steps up to the next commander pass or command
-            self._status_slow = (self.p.version, status[1:14], navs, status[33:38])
-        return status
+            self._status_slow = (self.p.version, head, navs, tail)
+        return _tuple_new(FlightStatus, (
+            t_us, *head, self.state, origin, es, variance, source, sensors, battery.status, battery.warning,
+            self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp, self.motors, navs, events, reached,
+            cal, self.manual, self.manual_t_us, *tail))
 
     # ----------------------------------------------------------------- instrumentation
     def stage_points(self) -> list:
