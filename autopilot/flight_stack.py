@@ -203,7 +203,7 @@ class FlightStack:
         if handler is None:
             return CommandResult(UNSUPPORTED, f"Unsupported command {type(cmd).__name__}")
         result, text = handler(cmd, t_us)
-        self._status = self._status_slow = None
+        self._status = None
         return CommandResult(result, text)
 
     def _set_mission(self, cmd: SetMission, t_us: int):
@@ -297,7 +297,7 @@ class FlightStack:
         """
         self.offboard = sp
         self.offboard_lost = False      # a DO_SET_MODE(OFFBOARD) right behind the first setpoint must see it
-        self._status = self._status_slow = None
+        self._status = None
 
     def set_manual(self, man: ManualControl) -> None:
         """Hand over the newest MANUAL_CONTROL sticks.
@@ -330,7 +330,7 @@ class FlightStack:
             The simulator's home (split mode learns it from the first HIL_STATE_QUATERNION).
         """
         self.origin_truth = origin_lla
-        self._status = self._status_slow = None
+        self._status = None
 
     @property
     def status(self) -> FlightStatus:
@@ -341,17 +341,13 @@ class FlightStack:
 
     #: skip-when-unchanged in the per-tick glue: the estimator's ``set_in_air`` only when the landed flag changes,
     #: the ``EstimateVariance`` record reused while the estimator hands out the same three tuples, the status's
-    #: commander-pass fields reused between passes (``_status_slow``) (False: every tick, as before;
+    #: commander-pass fields reused from the last status between passes (False: every tick, as before;
     #: tests/unit/test_flight_stack_glue7.py compares)
     glue_skips = True
     _source_of = None        # the estimator _source belongs to (see _build_status)
     _variance = None         # the last EstimateVariance built (reused while its three tuples are the same objects)
     _source = 0              # its ``source`` (0 onboard EKF, 2 external localizer)
     _variances_of = None     # its ``variances`` (the three variance triples in one call), None: the three getters
-    #: (ParamStore.version, FlightStatus[1:14], its NavStatus, FlightStatus[33:38]) of the last step's status: the
-    #: fields only a commander pass (with the outer loop and the hover-thrust update of its tick) or a command
-    #: changes; the steps in between reuse them (None: build them; cleared on every pass tick and every command)
-    _status_slow = None
 
     def _build_status(self, t_us: int, events: tuple, reached: tuple, tick: bool = False) -> FlightStatus:
         """The :class:`~autopilot.stack_io.FlightStatus` of the stack as it is now.
@@ -406,15 +402,17 @@ class FlightStack:
         # cannot be running now: calibrations start by command, between steps)
         cal = self.calibrator.status if not tick or self._cal_active else None
         battery = self.battery
-        slow = self._status_slow
-        if tick and slow is not None and slow[0] == self.p.version:
-            # a step between two commander passes, no command since the last one: the commander's, navigator's,
-            # geofence's, stick monitor's and hover-thrust estimator's fields are what the last step built
-            head, navs, tail = slow[1], slow[2], slow[3]
+        prev = self._status
+        if tick and prev is not None and self.glue_skips:
+            # a step between two commander passes with no command, new offboard setpoint, truth origin or parameter
+            # since the last status (each clears _status, as does step on a pass tick): the fields only a pass (with
+            # the outer loop and the hover-thrust update of its tick) or a command changes are the last status's:
+            # FlightStatus[1:14] armed .. home_version, [27] nav, [33:38] geofence_breached .. motor_failure_mask
+            # (tests/unit/test_status_reuse.py checks the field names and compares with the full build)
             return _tuple_new(FlightStatus, (
-                t_us, *head, self.state, origin, es, variance, source, sensors, battery.status, battery.warning,
-                self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp, self.motors, navs, events, reached,
-                cal, self.manual, self.manual_t_us, *tail))
+                t_us, *prev[1:14], self.state, origin, es, variance, source, sensors, battery.status,
+                battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp, self.motors, prev[27],
+                events, reached, cal, self.manual, self.manual_t_us, *prev[33:38]))
         mm = nav.mission_mode          # (the navigator's mission properties read it)
         mode = cmd.mode
         navs = _tuple_new(NavStatus, (mm.mission_cur, mm.mission_state, len(mm.mission),
@@ -436,15 +434,13 @@ class FlightStack:
         else:
             action = fs.action
             fs = fs.cause if action > _FS_WARN or (action == _FS_WARN and fs.cause == _FS_GEOFENCE) else None
-        head = (armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
-                fs, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version)
-        tail = (gf_breached, self.manual_monitor.status, orbit_st, self.hte.status, cmd.motor_failure_mask)
-        if tick and self.glue_skips:        # kept for the steps up to the next commander pass or command
-            self._status_slow = (self.p.version, head, navs, tail)
         return _tuple_new(FlightStatus, (
-            t_us, *head, self.state, origin, es, variance, source, sensors, battery.status, battery.warning,
-            self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp, self.motors, navs, events, reached,
-            cal, self.manual, self.manual_t_us, *tail))
+            t_us, armed, mode, cmd.mode_version, cmd.landed, cmd.in_takeoff, cmd.took_off, cmd.crashed,
+            fs, cmd.prearm_ok, cmd.prearm_reason, cmd.t_armed_us, cmd.home, cmd.home_version, self.state,
+            origin, es, variance, source, sensors, battery.status, battery.warning, self.thrust_norm, self.att_sp_q,
+            self.rate_sp, self.traj_sp, self.motors, navs, events, reached, cal, self.manual,
+            self.manual_t_us, gf_breached, self.manual_monitor.status,
+            orbit_st, self.hte.status, cmd.motor_failure_mask))
 
     # ----------------------------------------------------------------- instrumentation
     def stage_points(self) -> list:
@@ -511,6 +507,7 @@ class FlightStack:
         self._thr_mdl_fac = self.p.get("THR_MDL_FAC", 0.0)
         self.sensor_cal.load(self.p)
         self._param_version = self.p.version
+        self._status = None             # (a new parameter: this step's status is built in full)
 
     def origin(self):
         """The local NED frame origin the stack flies in.
@@ -549,7 +546,7 @@ class FlightStack:
         tick = self._tick
         outer = tick % self.pos_div == 0
         if outer:                   # (_update_commander's own first test, without the call on the other ticks)
-            self._status_slow = None    # (the status's commander, navigator and estimator fields move on this tick)
+            self._status = None         # (the status's commander-pass fields move on this tick: see _build_status)
             self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
             self._hover_thrust_update(t_us, st, inp)
         if not cmd.armed:

@@ -1,7 +1,7 @@
 """The status build's reuse between commander passes (issue 15, session 7) changes no value.
 
 Between two commander passes (every ``pos_div``-th control tick) the status's commander, navigator, geofence,
-stick-monitor and hover-thrust fields are reused from the previous step (``FlightStack._status_slow``) unless a
+stick-monitor and hover-thrust fields are reused from the previous status (``FlightStack._status``) unless a
 command, a new offboard setpoint, a new truth origin or a parameter change came in between.  Two vehicles with
 the same seed and commands, one with :attr:`FlightStack.glue_skips`, one without: every ``FlightStatus`` equal to
 the last bit (``repr``) on every tick, on the EKF, through arming, takeoff, a goto, a ground-link loss and its
@@ -15,9 +15,18 @@ from autopilot.flight_stack import FlightStack
 from autopilot.frames import ned_to_lla
 from autopilot.modes.mode_table import Mode
 from autopilot.param_table import build_registry
-from autopilot.stack_io import Arm, Land, LinkState, Reposition, SetMode, Takeoff
+from autopilot.stack_io import Arm, FlightStatus, Land, LinkState, Reposition, SetMode, Takeoff
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
+
+
+def test_the_reused_slices_name_the_fields_a_pass_changes():
+    names = FlightStatus._fields
+    assert names[1:14] == ("armed", "mode", "mode_version", "landed", "in_takeoff", "took_off", "crashed",
+                           "failsafe", "prearm_ok", "prearm_reason", "t_armed_us", "home", "home_version")
+    assert names[27] == "nav"
+    assert names[33:38] == ("geofence_breached", "manual", "orbit", "hover_thrust", "motor_failure_mask")
+    assert len(names) == 38
 
 
 def test_the_status_reuse_between_passes_agrees_with_the_full_build(monkeypatch):
