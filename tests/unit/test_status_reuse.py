@@ -49,6 +49,7 @@ def test_the_status_reuse_between_passes_agrees_with_the_full_build(monkeypatch)
               21.5: lambda v, p: v.command(SetMode(Mode.HOLD)),
               23.0: lambda v, p: v.command(Land())}
     period_us = vehicles[0].sim.control_period_us
+    pos_div = 8000 // period_us                 # a commander pass every 8 ms (125 Hz), on the stack's k-th step
     t_armed = []
     modes, reused, off_pass, breached, disarmed_after = set(), 0, 0, 0, False
     last_nav = {True: None, False: None}
@@ -58,8 +59,7 @@ def test_the_status_reuse_between_passes_agrees_with_the_full_build(monkeypatch)
         out = []
         for v, p, skips in ((vehicles[0], registries[0], True), (vehicles[1], registries[1], False)):
             monkeypatch.setattr(FlightStack, "glue_skips", skips)
-            stack = v.stack
-            between = stack._tick % stack.pos_div != 0         # the next step is not a pass
+            between = k % pos_div != 0          # the next step (the stack's k-th) is not a pass
             if (not t_armed and t_s >= 2.0 and between and v.command(Arm()).result == 0 and skips is False):
                 t_armed.append(t_s)
             # the script's times, moved to the first tick between two passes
