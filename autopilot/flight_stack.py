@@ -340,8 +340,9 @@ class FlightStack:
         return self._status
 
     #: skip-when-unchanged in the per-tick glue: the estimator's ``set_in_air`` only when the landed flag changes,
-    #: the ``EstimateVariance`` record reused while the estimator hands out the same three tuples (False: every
-    #: tick, as before; tests/unit/test_flight_stack_glue7.py compares)
+    #: the ``EstimateVariance`` record reused while the estimator hands out the same three tuples, the status's
+    #: commander-pass fields reused from the last status between passes (False: every tick, as before;
+    #: tests/unit/test_flight_stack_glue7.py compares)
     glue_skips = True
     _source_of = None        # the estimator _source belongs to (see _build_status)
     _variance = None         # the last EstimateVariance built (reused while its three tuples are the same objects)
@@ -395,21 +396,32 @@ class FlightStack:
                     if (variance is None or vp is not variance[0] or vv is not variance[1] or va is not variance[2]
                             or not self.glue_skips):
                         self._variance = variance = _tuple_new(EstimateVariance, (vp, vv, va))
+        sensors = _tuple_new(SensorSnapshot, (self.last_imu, self.last_gps, self.last_baro, self.last_mag,
+                                              self.last_gps_t_us, self.last_baro_t_us, self.last_mag_t_us))
+        # (calibrator.status is None while no calibration runs; in a step, one that was not running at _ingest
+        # cannot be running now: calibrations start by command, between steps)
+        cal = self.calibrator.status if not tick or self._cal_active else None
+        battery = self.battery
+        prev = self._status
+        if tick and prev is not None and self.glue_skips:
+            # a step between two commander passes with no command, new offboard setpoint, truth origin or parameter
+            # since the last status (each clears _status, as does step on a pass tick): the fields only a pass (with
+            # the outer loop and the hover-thrust update of its tick) or a command changes are the last status's:
+            # FlightStatus[1:14] armed .. home_version, [27] nav, [33:38] geofence_breached .. motor_failure_mask
+            # (tests/unit/test_status_reuse.py checks the field names and compares with the full build)
+            return _tuple_new(FlightStatus, (
+                t_us, *prev[1:14], self.state, origin, es, variance, source, sensors, battery.status,
+                battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp, self.motors, prev[27],
+                events, reached, cal, self.manual, self.manual_t_us, *prev[33:38]))
         mm = nav.mission_mode          # (the navigator's mission properties read it)
         mode = cmd.mode
         navs = _tuple_new(NavStatus, (mm.mission_cur, mm.mission_state, len(mm.mission),
                                       mode == _TAKEOFF or (mode == _MISSION and nav.phase == _PHASE_TAKEOFF),
                                       self.nav_out.land, mm.mission_version))
-        sensors = _tuple_new(SensorSnapshot, (self.last_imu, self.last_gps, self.last_baro, self.last_mag,
-                                              self.last_gps_t_us, self.last_baro_t_us, self.last_mag_t_us))
         # _geofence_breached() written out
         gf = self.geofence_status
         gf_breached = (gf is not None and gf is not _GF_CLEAR and (gf.breached or gf.predicted)
                        and int(self.p["GF_ACTION"]) != 0)
-        # (calibrator.status is None while no calibration runs; in a step, one that was not running at _ingest
-        # cannot be running now: calibrations start by command, between steps)
-        cal = self.calibrator.status if not tick or self._cal_active else None
-        battery = self.battery
         orbit = nav.orbit              # nav.orbit_status written out (the orbit's status only while it flies)
         orbit_st = orbit.status if nav._active is orbit else None
         # positionally, in FlightStatus's field order (no keyword handling at 250 Hz; tests/unit/test_commander_fast.py
@@ -495,6 +507,7 @@ class FlightStack:
         self._thr_mdl_fac = self.p.get("THR_MDL_FAC", 0.0)
         self.sensor_cal.load(self.p)
         self._param_version = self.p.version
+        self._status = None             # (a new parameter: this step's status is built in full)
 
     def origin(self):
         """The local NED frame origin the stack flies in.
@@ -533,6 +546,7 @@ class FlightStack:
         tick = self._tick
         outer = tick % self.pos_div == 0
         if outer:                   # (_update_commander's own first test, without the call on the other ticks)
+            self._status = None         # (the status's commander-pass fields move on this tick: see _build_status)
             self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
             self._hover_thrust_update(t_us, st, inp)
         if not cmd.armed:
