@@ -15,7 +15,7 @@ from autopilot.shell.link_service import LinkService
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
 
-INSTANCE = 43
+INSTANCE = 218          # (its own: tests/e2e pick 11..60 and 43..47 for their vehicles, this binds 18570+N unclaimed)
 
 
 def _rx(sock):

@@ -1,6 +1,6 @@
 """One tlog per link (issue 13 item 7): ``<label><N>_<stamp>_gcs.tlog`` and ``_api.tlog``, read with pymavlink.
 
-A LinkService on loopback (instance 71, the GCS and API targets are sockets of this test) serves a
+A LinkService on loopback (instance 219, the GCS and API targets are sockets of this test) serves a
 vehicle on the ground for 6 s of vehicle time with a fake wall clock; a ground station heartbeat arrives
 on the GCS link only.  Each tlog must hold its own link's stream once (HEARTBEAT at 1 Hz, not twice that)
 and what that link received, as QGroundControl's tlog of that link would.
@@ -20,7 +20,7 @@ from autopilot.shell.link_service import LinkService
 from sitl.lockstep import SimConfig
 from sitl.vehicle import make_vehicle
 
-INSTANCE = 71
+INSTANCE = 219          # (its own: tests/e2e pick 70..79 for their vehicles, this binds 18570+N unclaimed)
 SECONDS = 6
 
 
