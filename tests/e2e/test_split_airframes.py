@@ -4,7 +4,8 @@
 The simulator's rotor i is PX4's motor i+1 (``HIL_ACTUATOR_CONTROLS.controls[i]``), so the same pair of airframe
 files would host PX4's own flight stack; here our flight stack flies it on its EKF.  Commanded over the API link
 (pymavlink); judged on the simulator's ground truth (HIL_STATE_QUATERNION, requested with SET_MESSAGE_INTERVAL):
-take off to 5 m, hold 5 sim-s.  Instances 116..119, loopback only.
+take off to 5 m, hold 5 sim-s.  Instances: the first of 140..149 this process claims
+(``reserve_instance``: test_hitl's 115..119 and the other tests' ranges stay apart), loopback only.
 """
 from __future__ import annotations
 
@@ -16,7 +17,7 @@ import pytest
 from pymavlink.dialects.v20 import common as M
 
 from autopilot.frames import lla_to_ned
-from tests.e2e.vehicle_procs import Gcs, free_port, start, stop, text
+from tests.e2e.vehicle_procs import Gcs, free_port, release_instance, reserve_instance, start, stop, text
 
 pytestmark = pytest.mark.e2e
 SPEED = 5.0
@@ -26,7 +27,16 @@ ALT_M = 5.0
 @pytest.mark.parametrize("k,airframe", [(0, "hexa_x"), (1, "quad_x")] + [pytest.param(k, a, marks=pytest.mark.slow)
                                                                     for k, a in ((2, "octo_x"), (3, "hexa_x_notes"))])
 def test_split_mode_flies_each_airframe(tmp_path, k, airframe):
-    n = 116 + k
+    n = reserve_instance(140, 149)
+    if n is None:
+        pytest.skip("no free instance in 140..149")
+    try:
+        _fly(tmp_path, n, airframe)
+    finally:
+        release_instance(n)
+
+
+def _fly(tmp_path, n: int, airframe: str) -> None:
     api, gcs = free_port(), free_port()
     sim = start([sys.executable, "-m", "sitl", "--sim-only", "--speed", f"{SPEED:g}", "--instance", str(n),
                  "--airframe", airframe, "--seed", "2", "--no-zenoh",
