@@ -22,7 +22,7 @@ from gcs_scripts import common as gc
 from gcs_scripts import fly_planned_mission as fpm
 from gcs_scripts.planning.corridor import VEHICLE_RADIUS_M
 from sitl.world import load_world
-from tests.e2e.vehicle_procs import udp_free
+from tests.e2e.vehicle_procs import claim_instance, release_instance, udp_free
 
 ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
 SCEN = "/work/shared/bench/planning/scenarios"
@@ -37,9 +37,11 @@ _free = udp_free
 
 
 def _instance() -> int:
-    for k in range(160, 170):
-        if all(_free(p) for p in (14540 + k, 14580 + k, 18570 + k, 24540 + k)):
-            return k
+    for k in range(160, 170):       # (claimed first: the other xdist worker may run this module's other test)
+        if claim_instance(k):
+            if all(_free(p) for p in (14540 + k, 14580 + k, 18570 + k, 24540 + k)):
+                return k
+            release_instance(k)
     pytest.skip("no free SITL instance in 160..169")
 
 
@@ -63,6 +65,7 @@ def sitl(world_path: str, log_path: str):
                 break
             except subprocess.TimeoutExpired:
                 continue
+        release_instance(k)
 
 
 def _fly(world_path, tmp_path, seed):
