@@ -3,7 +3,8 @@
     python -m sitl --count 3 --world sitl/worlds/demo_forest.json --speed 2        # terminal 1
     python -m gcs_scripts.fly_fleet --world sitl/worlds/demo_forest.json --count 3  # terminal 2
 
-Vehicle k of a fleet started with ``--instance N --count K`` is on ``udpin://127.0.0.1:14540+N+k``.  For
+Vehicle k of a fleet started with ``--instance N --count K`` is on ``udpin://127.0.0.1:14540+N+k`` (or on the
+k-th ``--url``, given once per vehicle, e.g. for a fleet on another host or with its own ``--api-target``).  For
 each vehicle, concurrently: connect (MAVSDK), wait until healthy, read its home (its actual spawn point,
 converted to the world's ENU frame with ``--home``, the fleet's shared ENU origin = the SITL's ``--home``),
 plan with RRT* (``gcs_scripts.planning.plan``) from above the home to its own goal (the world's goal for
@@ -70,11 +71,11 @@ def layer_altitude(world, k: int, base: float, step: float) -> float:
 
 
 class Vehicle:
-    def __init__(self, k: int, instance: int):
+    def __init__(self, k: int, instance: int, url: str | None = None):
         self.k = k
         self.instance = instance
         self.sysid = instance + 1
-        self.url = url_for_instance(instance)
+        self.url = url_for_instance(instance) if url is None else url
         self.track: list[tuple[float, float, float, float]] = []   # (wall s, e, n, u) in world ENU
         self.status: list[str] = []
         self.in_air = False
@@ -284,7 +285,8 @@ async def main(args) -> int:
         raise ScriptError(str(e)) from None
     margin = flight_margin() if args.margin is None else args.margin
     goals = goal_points(world, args.count, clearance=world.safety_radius + margin)
-    vehicles = [Vehicle(k, args.instance + k) for k in range(args.count)]
+    urls = args.url or [None] * args.count
+    vehicles = [Vehicle(k, args.instance + k, urls[k]) for k in range(args.count)]
     alts = [layer_altitude(world, k, args.alt_base, args.alt_step) for k in range(args.count)]
     t0 = time.monotonic()
     results = await asyncio.gather(*(fly_one(v, args, world, goals[v.k], alts[v.k]) for v in vehicles),
@@ -317,8 +319,11 @@ def parse_args(argv=None):
     ap = ArgumentParser(prog="python -m gcs_scripts.fly_fleet", description=__doc__.splitlines()[0],
                                  formatter_class=argparse.RawDescriptionHelpFormatter, epilog=__doc__)
     ap.add_argument("--world", required=True, help="the world JSON the fleet was started with")
-    ap.add_argument("--count", type=int, default=3, help="vehicles (default 3)")
+    ap.add_argument("--count", type=int, default=None, help="vehicles (default 3, or one per --url)")
     ap.add_argument("--instance", type=int, default=0, help="instance of vehicle 0 (python -m sitl --instance)")
+    ap.add_argument("--url", action="append", default=None, metavar="URL",
+                    help="MAVSDK connection URL of the next vehicle (repeat once per vehicle, in order; default "
+                         "udpin://127.0.0.1:14540+N+k); the system id shown is still --instance + k + 1")
     ap.add_argument("--home", type=parse_home, default=DEFAULT_HOME,
                     help="the fleet's --home (ENU origin of the world), LAT,LON,ALT_AMSL")
     ap.add_argument("--alt-base", type=float, default=4.0, help="altitude layer of vehicle 0, m above home")
@@ -336,6 +341,10 @@ def parse_args(argv=None):
     ap.add_argument("--connect-timeout", type=float, default=30.0)
     ap.add_argument("--verbose", action="store_true", help="show MAVSDK's own log lines")
     args = ap.parse_args(argv)
+    if args.count is None:
+        args.count = len(args.url) if args.url else 3
+    if args.url and len(args.url) != args.count:
+        ap.error(f"--url given {len(args.url)} times for --count {args.count}: give one per vehicle")
     if args.count < 1:
         ap.error("--count must be >= 1")
     if args.margin is not None and not (args.margin >= 0 and math.isfinite(args.margin)):

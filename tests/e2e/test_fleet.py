@@ -34,7 +34,7 @@ def test_three_vehicles_fly_their_missions_at_once(tmp_path):
     sitl = subprocess.Popen([sys.executable, "-m", "sitl", "--count", "3", "--instance", str(k), "--speed", "4",
                              "--world", WORLD, "--quiet",
                              # every vehicle's GCS link to one free loopback port (never UDP 14550); the API
-                             # targets 14540+k.. explicitly (fly_fleet connects by --instance, it has no --url)
+                             # targets 14540+k.. explicitly (fly_fleet connects by --instance here; --url per vehicle also works)
                              "--gcs-target", f"127.0.0.1:{free_port()}", "--api-target", f"127.0.0.1:{14540 + k}"],
                             cwd=ROOT, start_new_session=True,
                             stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)

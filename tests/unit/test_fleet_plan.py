@@ -51,3 +51,14 @@ def test_fleet_margin_option():
     assert parse_args(["--world", WORLD, "--margin", "0.5"]).margin == 0.5
     with pytest.raises(SystemExit):
         parse_args(["--world", WORLD, "--margin", "-1"])
+
+
+def test_fleet_urls_one_per_vehicle():
+    from gcs_scripts.fly_fleet import Vehicle
+    a = parse_args(["--world", WORLD, "--url", "udpin://127.0.0.1:15001", "--url", "udpin://127.0.0.1:15002"])
+    assert a.count == 2 and a.url == ["udpin://127.0.0.1:15001", "udpin://127.0.0.1:15002"]
+    assert Vehicle(1, 1, a.url[1]).url == "udpin://127.0.0.1:15002"
+    assert Vehicle(1, 4).url == "udpin://127.0.0.1:14544"
+    assert parse_args(["--world", WORLD]).count == 3 and parse_args(["--world", WORLD]).url is None
+    with pytest.raises(SystemExit):
+        parse_args(["--world", WORLD, "--count", "3", "--url", "udpin://127.0.0.1:15001"])
