@@ -32,6 +32,8 @@ import math
 from dataclasses import dataclass
 
 from autopilot.constants import GRAVITY_M_S2 as G
+from autopilot.control import hover_kernel, inner_kernel
+from autopilot.control.inner_kernel import _DEFAULT as _KDEFAULT
 from autopilot.params import INT32, ParamDef
 from autopilot.record_build import record_builder
 
@@ -205,6 +207,7 @@ INVALID = HoverThrustStatus(0, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, False)
 #: ``HoverThrustStatus(*fields)`` without the frozen dataclass's ``__init__`` (the same record, a fifth of the cost;
 #: an estimate builds one at 125 Hz): :func:`autopilot.record_build.record_builder`
 _hover_thrust_status = record_builder(HoverThrustStatus)
+_STEP: dict = {}                # hover_kernel.entry(compiled) by the flag
 
 
 class HoverThrustEstimator:
@@ -222,6 +225,10 @@ class HoverThrustEstimator:
     status : HoverThrustStatus
         The last published status (:data:`INVALID` while not estimating).
     """
+
+    #: the filter step's form: True compiled, False Python (the same doubles); None:
+    #: :func:`~autopilot.control.inner_kernel.compiled_default` at each step
+    compiled = None
 
     def __init__(self, params):
         self.ekf = ZeroOrderHoverThrustEkf()
@@ -313,50 +320,23 @@ class HoverThrustEstimator:
     def _estimate(self, t_us, dt, vel, acc_z_up, thrust_up) -> HoverThrustStatus:
         """Predict, fuse one vertical acceleration, the validity and the status (``update`` in the air).
 
-        ``ekf.predict`` and ``ekf.fuse_acc_z`` written out on locals (the same expressions in the same order;
-        tests/unit/test_hover_thrust_inline.py compares with the layered form by ``float.hex``).
+        ``ekf.predict`` and ``ekf.fuse_acc_z`` are :func:`autopilot.control.hover_kernel.hte_step` (the same
+        expressions in the same order, compiled with the control kernels: :attr:`compiled`;
+        tests/unit/test_hover_thrust_inline.py compares with the layered form by ``float.hex``, both forms).
         """
         ekf = self.ekf
-        pvar = ekf.process_var
-        sv = ekf.state_var + pvar * dt * dt                         # ekf.predict(dt), written out
+        c = self.compiled
+        if c is None:               # compiled_default(), its list read here once it is set
+            c = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()
+        k = _STEP.get(c)
+        if k is None:
+            k = _STEP[c] = hover_kernel.entry(c)
+        th, sv, ekf.acc_var_scale, innov, innov_var, ratio, ekf._residual_lpf, ekf._signed_ratio_lpf, acc_var = k(
+            dt, vel[0], vel[1], vel[2], acc_z_up, thrust_up, ekf.process_var, ekf.state_var, self.vz_thr,
+            self.vxy_thr, ekf.hover_thrust, ekf.acc_var, ekf.gate_size, ekf.hover_thrust_min, ekf.hover_thrust_max,
+            ekf._signed_ratio_lpf, ekf._residual_lpf)
         ekf.dt = dt
-        coeff_z = abs(vel[2]) - self.vz_thr + 1.0                   # max(c, 1.0), max(coeff_xy, coeff_z) as conditionals
-        coeff_z = 1.0 if 1.0 > coeff_z else coeff_z
-        coeff_xy = math.hypot(vel[0], vel[1]) - self.vxy_thr + 1.0
-        coeff_xy = 1.0 if 1.0 > coeff_xy else coeff_xy
-        scale = coeff_z if coeff_z > coeff_xy else coeff_xy
-        ekf.acc_var_scale = acc_var_scale = scale * scale
-        # ekf.fuse_acc_z(acc_z_up, thrust_up), written out
-        th = ekf.hover_thrust
-        h = -G * thrust_up / (th * th)
-        acc_var = ekf.acc_var
-        r = acc_var * acc_var_scale
-        v = h * sv * h + r
-        innov_var = r if r > v else v
-        innov = acc_z_up - (G * thrust_up / th - G)
-        k = sv * h / innov_var
-        gate = ekf.gate_size
-        ratio = innov * innov / (gate * gate * innov_var)
-        residual = innov
-        if ratio < 1.0:
-            v = th + k * innov
-            lo, hi = ekf.hover_thrust_min, ekf.hover_thrust_max
-            ekf.hover_thrust = th = lo if v < lo else (hi if v > hi else v)
-            v = (1.0 - k * h) * sv
-            sv = 1e-10 if v < 1e-10 else (1.0 if v > 1.0 else v)
-            residual = acc_z_up - (G * thrust_up / th - G)
-        elif abs(ekf._signed_ratio_lpf) > 0.2:
-            sv = sv + 1e3 * pvar * dt * dt
-        ekf.state_var = sv
-        signed_ratio = math.copysign(ratio, innov) if innov != 0.0 else 0.0
-        alpha = dt / (_LPF_TC_S + dt)
-        ekf._residual_lpf = lpf = (1.0 - alpha) * ekf._residual_lpf + alpha * residual
-        c = -1.0 if signed_ratio < -1.0 else (1.0 if signed_ratio > 1.0 else signed_ratio)
-        ekf._signed_ratio_lpf = (1.0 - alpha) * ekf._signed_ratio_lpf + alpha * c
-        beta = dt / (_NOISE_LEARNING_TC_S + dt)
-        res = residual - lpf
-        v = (1.0 - beta) * acc_var + beta * (res * res + h * sv * h)
-        ekf.acc_var = acc_var = 1.0 if v < 1.0 else (400.0 if v > 400.0 else v)
+        ekf.hover_thrust, ekf.state_var, ekf.acc_var = th, sv, acc_var
         ekf.innov, ekf.innov_var, ekf.innov_test_ratio = innov, innov_var, ratio
         valid = sv < 0.001
         if not self._valid:

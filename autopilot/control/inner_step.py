@@ -124,10 +124,10 @@ def fused(compiled: bool):
 
 
 def _kernel_functions() -> tuple:
-    from autopilot.control import position_kernel, traj_setpoint
+    from autopilot.control import hover_kernel, position_kernel, traj_setpoint
     return (inner_kernel.attitude_rates, inner_kernel.rate_step, inner_kernel.thrust_attitude, inner_step,
             traj_kernel.integrate_axes, traj_setpoint.traj_step, position_kernel.position_step,
-            position_kernel.position_attitude)
+            position_kernel.position_attitude, hover_kernel.hte_step)
 
 
 def cache_warm() -> bool:
@@ -160,3 +160,5 @@ def warm_up() -> None:
     traj_setpoint.kernel(True)
     position_kernel.kernel(True)
     position_kernel.fused(True)
+    from autopilot.control import hover_kernel
+    hover_kernel.kernel(True)

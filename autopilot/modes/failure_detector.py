@@ -213,6 +213,12 @@ class MotorFailureDetector:
         # ``_last_t_us`` the same time >= 0 (the last sample had every motor reporting)
         self._clear = True
         self._uniform = False
+        # the steady path (see :meth:`update`): while it holds, ``_steady_n`` is the rotor count and
+        # ``_steady_v`` the registry version it was entered with, the ESC time is the scalar ``_t_uniform``
+        # (``_last_t_us`` is ``[_t_uniform] * n`` then: :meth:`esc_times`); -1 when it does not hold
+        self._steady_n = -1
+        self._steady_v = None
+        self._t_uniform = -1
 
     def update(self, t_us: int, armed: bool, esc, motor_cmd) -> int:
         """One detector step.
@@ -234,6 +240,26 @@ class MotorFailureDetector:
             The failure mask (also :attr:`mask`).
         """
         n = len(motor_cmd)
+        if n == self._steady_n and armed and self.p.version == self._steady_v:
+            # the steady path: the last update took the short return below with the limits of this version,
+            # every motor reporting at one time (kept as the scalar _t_uniform), every hysteresis cleared; the
+            # same tests as there, on the same values, one call (anything else: the full update below)
+            if esc is None:
+                t_esc, cur = self._t_uniform, self._current
+            else:
+                t_esc, cur = esc.t_us, esc.current_a
+            if t_esc >= 0 and len(cur) >= n and t_us <= t_esc + ESC_TIMEOUT_US:
+                c2t = self._limits[2]
+                for m, c in zip(motor_cmd, cur):
+                    if m < 0.0 or c < m * c2t:
+                        break
+                else:
+                    self._t_uniform, self._current = t_esc, cur
+                    self.mask = 0
+                    return 0
+        if self._steady_n >= 0:         # leaving the steady path: the per-motor times as the full update keeps them
+            self._last_t_us = [self._t_uniform] * self._steady_n
+            self._steady_n = -1
         if len(self._under) != n:
             self._under = [_Hysteresis() for _ in range(n)]
             self._last_t_us = [-1] * n
@@ -281,6 +307,8 @@ class MotorFailureDetector:
                     break
             else:
                 self.mask = 0
+                if version is not None:         # the next update may take the steady path
+                    self._steady_n, self._steady_v, self._t_uniform = n, version, self._last_t_us[0]
                 return 0
             for i in range(n):
                 m = motor_cmd[i]
@@ -291,6 +319,18 @@ class MotorFailureDetector:
                 self.mask = 0
                 return 0
         return self._update_motors(t_us, n, motor_cmd, thr, c2t, tout_us)
+
+    def esc_times(self) -> list[int]:
+        """The vehicle time of each motor's last ESC report, us (-1: not reporting yet).
+
+        Returns
+        -------
+        list of int
+            One per rotor (the steady path keeps them as one scalar: the list is built here then).
+        """
+        if self._steady_n >= 0:
+            return [self._t_uniform] * self._steady_n
+        return list(self._last_t_us)
 
     def _update_motors(self, t_us: int, n: int, motor_cmd, thr: float, c2t: float, tout_us: int) -> int:
         """The per-motor timeout and under-current checks of :meth:`update` (armed, check enabled)."""

@@ -52,7 +52,7 @@ def test_motor_detector_fast_path_agrees_with_the_loop(seed):
         calls[0] += 1
         return loop(*a)
     fast._update_motors = counted
-    t_us, armed, n_updates = 0, True, 0
+    t_us, armed, n_updates, steady = 0, True, 0, 0
     currents = [2.4] * N
     cmd = [0.6] * N
     for _segment in range(120):
@@ -81,10 +81,13 @@ def test_motor_detector_fast_path_agrees_with_the_loop(seed):
             n_updates += 1
             assert a == b and fast.mask == full.mask, (seed, t_us)
             assert fast.detected_us == full.detected_us and _hyst(fast) == _hyst(full)
-            assert fast._last_t_us == full._last_t_us
+            assert fast.esc_times() == full.esc_times()
+            assert full._steady_n < 0 and fast._current == full._current
+            steady += fast._steady_n >= 0
             assert fast.newly_failed() == full.newly_failed()
-    print(f"seed {seed}: the loop ran in {calls[0]} of {n_updates} updates")
+    print(f"seed {seed}: the loop ran in {calls[0]} of {n_updates} updates, steady after {steady}")
     assert calls[0] < n_updates // 2          # the short path was taken
+    assert steady > 0                         # the steady path too
 
 
 # ----------------------------------------------------------------------------- manual-control monitor

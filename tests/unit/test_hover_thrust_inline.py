@@ -11,6 +11,7 @@ import random
 import pytest
 
 from autopilot.constants import GRAVITY_M_S2 as G
+from autopilot.control import hover_kernel, inner_kernel
 from autopilot.control.hover_thrust import (_LPF_TC_S, _NOISE_LEARNING_TC_S, _VALID_HYST_US, HoverThrustEstimator,
                                             HoverThrustStatus, ZeroOrderHoverThrustEkf, _clamp)
 from autopilot.param_table import build_registry
@@ -85,14 +86,22 @@ class _RefEstimator(HoverThrustEstimator):
 
 def _ekf_state(e):
     return tuple(float(v).hex() for v in (e.hover_thrust, e.state_var, e.acc_var, e.innov, e.innov_var,
-                                          e.innov_test_ratio, e._residual_lpf, e._signed_ratio_lpf))
+                                          e.innov_test_ratio, e._residual_lpf, e._signed_ratio_lpf, e.dt,
+                                          e.acc_var_scale))
 
 
+_FORMS = (False, True) if inner_kernel.JITABLE else (False,)
+
+
+@pytest.mark.parametrize("compiled", _FORMS)
 @pytest.mark.parametrize("seed", range(3))
-def test_written_out_filter_is_bit_identical(seed):
+def test_written_out_filter_is_bit_identical(seed, compiled):
+    """The filter step (:func:`autopilot.control.hover_kernel.hte_step`, Python and compiled) against the layered
+    filter of main 50820ec, by ``float.hex`` after each of 20 000 random steps."""
     rng = random.Random(seed)
     p = build_registry({"HTE_THR_RANGE": (0.2, 0.05, 0.4)[seed]})
     new, ref = HoverThrustEstimator(p), _RefEstimator(p)
+    new.compiled = compiled
     ref.ekf.__class__ = _RefEkf
     t = 0
     for k in range(20000):
@@ -108,3 +117,4 @@ def test_written_out_filter_is_bit_identical(seed):
         b = ref._estimate(t, 0.008, vel, acc, thrust)
         assert _ekf_state(new.ekf) == _ekf_state(ref.ekf), k
         assert a == b, k
+    assert hover_kernel.entry(compiled) is not hover_kernel.hte_step or not compiled
