@@ -84,6 +84,7 @@ class BatteryMonitor:
         self.status = BatteryStatus(0, 0.0, 0.0, 1.0, 0.0, int(params["BAT1_N_CELLS"]))
         self.warning = 0   # 0 none, 1 low, 2 critical, 3 emergency
         self._pv_version = None
+        self._versioned = hasattr(params, "version")    # a ParamStore (else a plain mapping: read every update)
         self._pv = ()
         self._dt_k = (None, 0.0, 0.0, 0.0)     # (dt_s, the three filters' dt / (dt + tc)) of the last update
 
@@ -117,33 +118,34 @@ class BatteryMonitor:
         """
         if not (voltage_v == voltage_v and current_a == current_a):
             return self.status
-        version = getattr(self.p, "version", None)
-        pv = self._pv if version is not None and version == self._pv_version else self._param_values()
+        pv = self._pv
+        if not self._versioned or self.p.version != self._pv_version:
+            pv = self._param_values()       # (read once per registry version)
+        cells, emergency, critical, low, r, v_load_drop, full, empty, cap = pv
         # (locals instead of attribute round trips; the same operations in the same order)
         initialized = self._initialized
         if not initialized:
             vf, cf, tf = voltage_v, current_a, throttle
         else:
-            vf, cf, tf = self.voltage_filtered_v, self.current_filtered_a, self._throttle_f
             dk = self._dt_k              # the filter gains dt / (dt + tc), computed once per dt value (250 Hz: one)
             if dk[0] != dt_s:
                 self._dt_k = dk = (dt_s, dt_s / (dt_s + _VOLTAGE_TC_S), dt_s / (dt_s + _CURRENT_TC_S),
                                    dt_s / (dt_s + _THROTTLE_TC_S))
+            vf = self.voltage_filtered_v
             vf += dk[1] * (voltage_v - vf)
+            cf = self.current_filtered_a
             cf += dk[2] * (current_a - cf)
+            tf = self._throttle_f
             tf += dk[3] * (throttle - tf)
         self.voltage_filtered_v, self.current_filtered_a, self._throttle_f = vf, cf, tf
         loop_mah = current_a * 1e3 * dt_s / 3600.0 if current_a >= 0.0 else 0.0
         self.consumed_mah = consumed = self.consumed_mah + loop_mah
-        cells = pv[0]
         # PX4 estimateStateOfCharge and computeScale on the filtered cell voltage and current (written out)
         cell_v = vf / cells
-        r = pv[4]
         if r >= 0.0:
             cell_v += r * cf
         else:
-            cell_v += tf * pv[5]
-        full, empty = pv[6], pv[7]
+            cell_v += tf * v_load_drop
         # PX4 math::gradual(cell_v, empty, full, 0, 1): 0 below empty, 1 above full, linear between
         if cell_v <= empty:
             soc_v = 0.0
@@ -152,7 +154,6 @@ class BatteryMonitor:
         else:
             soc_v = (cell_v - empty) / (full - empty)
         self.soc_voltage = soc_v
-        cap = pv[8]
         if cap > 0.0:
             if not initialized:
                 soc = soc_v
@@ -169,11 +170,11 @@ class BatteryMonitor:
         if not initialized and vf > 2.1:      # (latched: stored once)
             self._initialized = True
         self.status = status = _battery_status(t_us, voltage_v, current_a, soc, consumed, cells)
-        if soc < pv[1]:
+        if soc < emergency:
             lvl = 3
-        elif soc < pv[2]:
+        elif soc < critical:
             lvl = 2
-        elif soc < pv[3]:
+        elif soc < low:
             lvl = 1
         else:
             lvl = 0

@@ -54,6 +54,7 @@ NAN = float("nan")
 _ZERO3 = (0.0, 0.0, 0.0)
 _NO_SAT3 = (False, False, False)         # Allocation.saturated_pos[:3] of an exact allocation
 _KDEFAULT = inner_kernel._DEFAULT        # compiled_default()'s value once set ([bool]; empty until the first call)
+_atan2, _asin, _acos = math.atan2, math.asin, math.acos     # (the commander pass's roll, pitch and tilt)
 
 
 class FlightStack:
@@ -763,13 +764,13 @@ class FlightStack:
         # the tilt (angle between body z and the vertical), the same expressions written out
         w, x, y, z = self.state.q_wxyz
         xx_yy = x * x + y * y
-        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * xx_yy)
+        roll = _atan2(2 * (w * x + y * z), 1 - 2 * xx_yy)
         sp = 2 * (w * y - z * x)
         sp = sp if sp < 1.0 else 1.0                 # max(-1.0, min(1.0, sp)) as conditionals (the same picks,
-        pitch = math.asin(sp if sp > -1.0 else -1.0)  # NaN included: min(1.0, nan) is 1.0)
+        pitch = _asin(sp if sp > -1.0 else -1.0)      # NaN included: min(1.0, nan) is 1.0)
         c = 1.0 - 2.0 * xx_yy
         c = c if c < 1.0 else 1.0
-        tilt = math.acos(c if c > -1.0 else -1.0)
+        tilt = _acos(c if c > -1.0 else -1.0)
         # Inputs, positionally (field order of commander_types.Inputs; tests/unit/test_commander_fast.py checks
         # the count): 250 Hz; origin() and GeofenceStatus.triggered written out
         thrust_norm = self.thrust_norm

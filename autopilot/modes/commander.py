@@ -401,7 +401,15 @@ class Commander(CommanderCommands, CommanderFailsafe):
             The vehicle is trying to descend (landing, or low thrust): the land detector may trigger.
         """
         self._last_in = inp
-        self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
+        if (not self.crashed and inp.sensors_ok and not inp.gps_check_fail_flags and inp.attitude_ok
+                and inp.estimator_converged and inp.local_ok and inp.global_ok and inp.battery_warning < 2
+                and (inp.geofence is None or not inp.geofence.breached) and not inp.gcs_link_lost
+                and (not inp.manual_control_lost or self.mode not in MANUAL_CONTROL_MODES)):
+            # every pre-arm check passes whatever the parameters (prearm_check's tests, their passing sides; any
+            # other case takes the call): its result without the call
+            self.prearm_ok, self.prearm_reason = True, ""
+        else:
+            self.prearm_ok, self.prearm_reason = self.prearm_check(inp)
         # failure detection: motors (ESC telemetry against the commands), then the attitude; a critical one acts
         mfd = self._motor_fd
         self.motor_failure_mask = mask = mfd.update(t_us, self.armed, inp.esc, inp.motor_cmd)
