@@ -418,7 +418,7 @@ class Commander(CommanderCommands, CommanderFailsafe):
         fd = self._failure_detector
         lim = fd._limits
         if (fd.idle and self.mode != _ACRO and abs(inp.roll_rad) <= lim[0] and abs(inp.pitch_rad) <= lim[1]
-                and fd._limits_version is not None and fd._limits_version == getattr(self.p, "version", None)
+                and fd._limits_version is not None and fd._limits_version == self.p.version
                 and fd.idle_skip):
             # both angles within their limits, both hysteresis cleared: FailureDetector.update would return
             # NO_FAILURE and change nothing (a NaN angle fails the test and takes the call)

@@ -50,10 +50,15 @@ class CommanderFailsafe:
         inp = self._last_in
         if inp is None:
             return
-        home = self.home.ned_m if self.home is not None else None
+        home = self.home
+        if home is not None:
+            home = home.ned_m
         # cylinder_breach is False without a home or with both GF_MAX_* limits off (read once per registry version)
         p = self.p
-        version = getattr(p, "version", None)
+        try:
+            version = p.version
+        except AttributeError:          # (a plain mapping: read at every update)
+            version = None
         if version is None or version != self._gf_max_version:
             self._gf_max_version = version
             self._gf_max_off = p["GF_MAX_HOR_DIST"] <= 0 and p["GF_MAX_VER_DIST"] <= 0      # (as cylinder_breach)
