@@ -170,3 +170,36 @@ def test_update_agrees_with_the_reference_bit_for_bit(seed):
                                                                                                          dt, thr)
         assert (new.scale, new.soc_voltage, new.warning, new.voltage_filtered_v, new.current_filtered_a) == (
             ref.scale, ref.soc_voltage, ref.warning, ref.voltage_filtered_v, ref.current_filtered_a)
+
+
+@pytest.mark.parametrize("store", ["registry", "mapping"])
+def test_update_follows_parameter_changes_bit_for_bit(store):
+    """The parameters are read once per registry version (a plain mapping: at every update): changed mid-run
+    (thresholds, resistance, cells, capacity), the monitor agrees with the reference that reads them each time."""
+    import random
+    rng = random.Random(11)
+    p_ref = build_registry({"BAT1_CAPACITY": 2000.0})
+    p_new = build_registry({"BAT1_CAPACITY": 2000.0}) if store == "registry" else {
+        name: p_ref[name] for name in ("BAT1_N_CELLS", "BAT_EMERGEN_THR", "BAT_CRIT_THR", "BAT_LOW_THR",
+                                       "BAT1_R_INTERNAL", "BAT1_V_LOAD_DROP", "BAT1_V_CHARGED", "BAT1_V_EMPTY",
+                                       "BAT1_CAPACITY")}
+    new, ref = BatteryMonitor(p_new), _ReferenceMonitor(p_ref)
+    changes = (("BAT_LOW_THR", 0.5), ("BAT_CRIT_THR", 0.45), ("BAT1_R_INTERNAL", -1.0), ("BAT1_N_CELLS", 3),
+               ("BAT1_CAPACITY", -1.0), ("BAT_EMERGEN_THR", 0.4), ("BAT1_V_EMPTY", 3.5))
+    volts, seen = 16.0, set()
+    for k in range(3000):
+        if k % 400 == 399:
+            name, value = changes[k // 400]
+            p_ref.set(name, value)
+            if store == "registry":
+                p_new.set(name, value)
+            else:
+                p_new[name] = value
+        volts = max(0.0, volts - rng.random() * 0.004)
+        amps, thr = rng.random() * 30.0, rng.random()
+        st = new.update(k * 4000, volts, amps, 0.004, thr)
+        assert (st.voltage_v, st.current_a, st.remaining, st.consumed_mah, st.cell_count) == ref.update(
+            volts, amps, 0.004, thr), k
+        assert (new.scale, new.soc_voltage, new.warning) == (ref.scale, ref.soc_voltage, ref.warning), k
+        seen.add(new.warning)
+    assert seen == {0, 1, 2, 3}

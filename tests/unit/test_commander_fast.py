@@ -90,6 +90,65 @@ def test_motor_detector_fast_path_agrees_with_the_loop(seed):
     assert steady > 0                         # the steady path too
 
 
+@pytest.mark.parametrize("change", [("FD_ACT_MOT_C2T", 6.0), ("FD_ACT_MOT_THR", 0.9), ("FD_ACT_EN", 0)])
+def test_motor_detector_steady_path_follows_a_parameter_change(change):
+    """The steady path (ESC time as one scalar) is left on a parameter change: healthy at 2.4 A for 0.6 thrust,
+    then a change that makes the same telemetry under-current (C2T 6 A) or not checked (THR 0.9, EN 0) while
+    one motor dips; the detector agrees with ``fast_path = False`` at every update and flags what it flags."""
+    name, value = change
+    p_fast, p_full = build_registry({"FD_ACT_MOT_TOUT": 20}), build_registry({"FD_ACT_MOT_TOUT": 20})
+    fast, full = MotorFailureDetector(p_fast), MotorFailureDetector(p_full)
+    full.fast_path = False
+    t_us, steady, masks = 0, 0, set()
+    for k in range(200):
+        t_us += 4000
+        if k == 50:
+            p_fast.set(name, value)
+            p_full.set(name, value)
+        cur = (2.4,) * N if k < 120 else (2.4,) * (N - 1) + (1.0,)
+        esc = None if k % 3 == 1 else EscSample(t_us, (700.0,) * N, cur)
+        a = fast.update(t_us, True, esc, (0.6,) * N)
+        assert a == full.update(t_us, True, esc, (0.6,) * N) and fast.esc_times() == full.esc_times(), k
+        assert _hyst(fast) == _hyst(full) and fast.detected_us == full.detected_us, k
+        steady += fast._steady_n >= 0
+        masks.add(a)
+    assert steady > 20
+    assert masks == ({0, 63} if name == "FD_ACT_MOT_C2T" else {0})
+
+
+def test_the_inline_prearm_pass_agrees_with_prearm_check():
+    """``Commander.update`` takes the pre-arm result (True, "") without the call when every check passes on its
+    passing side; on random inputs (each check failing now and then, crashed upright or tilted, manual modes,
+    the parameters that excuse a check on and off) the result equals ``prearm_check``'s."""
+    from autopilot.modes.commander import Commander
+    from autopilot.modes.mode_table import Mode
+    from autopilot.modes.navigator import Navigator
+    rng = random.Random(5)
+    p = build_registry()
+    cmd = Commander(p, Navigator(p))
+    from autopilot.modes.geofence import Violation
+    breached = GeofenceStatus(breached=True, violation=Violation.INSIDE_EXCLUSION)
+    inline = 0
+    for k in range(3000):
+        if k % 50 == 0:
+            p.set("COM_ARM_WO_GPS", rng.choice((0, 1)))
+            p.set("GF_ACTION", rng.choice((0, 1)))
+            p.set("NAV_DLL_ACT", rng.choice((0, 2)))
+        ok = [rng.random() > 0.08 for _ in range(11)]
+        inp = Inputs((0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), 0.0, 0.5, 0.5, ok[0], ok[1], ok[2], ok[3],
+                     ok[4], (47.0, 8.0, 500.0), battery_warning=0 if ok[5] else rng.choice((1, 2, 3)),
+                     gcs_link_lost=not ok[6], geofence=rng.choice((None, CLEAR)) if ok[7] else breached,
+                     tilt_rad=rng.choice((0.1, 1.5)), manual_control_lost=not ok[8],
+                     gps_check_fail_flags=0 if ok[9] else 4)
+        cmd.crashed = not ok[10]
+        cmd.mode = rng.choice((Mode.HOLD, Mode.POSCTL, Mode.STABILIZED, Mode.MISSION))
+        expect = cmd.prearm_check(inp)             # (the mode of the pass's pre-arm checks: its failsafe may fly another)
+        cmd.update(k * 8000, inp, False)
+        assert (cmd.prearm_ok, cmd.prearm_reason) == expect, (k, inp, cmd.crashed, cmd.mode)
+        inline += expect == (True, "")
+    assert 300 < inline < 2900
+
+
 # ----------------------------------------------------------------------------- manual-control monitor
 class _MonitorReference(ManualControlMonitor):
     """The session-3 ``ManualControlMonitor.update``, verbatim."""
