@@ -54,6 +54,7 @@ NAN = float("nan")
 _ZERO3 = (0.0, 0.0, 0.0)
 _NO_SAT3 = (False, False, False)         # Allocation.saturated_pos[:3] of an exact allocation
 _KDEFAULT = inner_kernel._DEFAULT        # compiled_default()'s value once set ([bool]; empty until the first call)
+_atan2, _asin, _acos = math.atan2, math.asin, math.acos     # (the commander pass's roll, pitch and tilt)
 
 
 class FlightStack:
@@ -614,8 +615,26 @@ class FlightStack:
         hp = self._hte_params
         if hp[0] != p.version:          # MPC_THR_HOVER, MPC_USE_HTE read once per parameter version
             hp = self._hte_params = (p.version, p["MPC_THR_HOVER"], p["MPC_USE_HTE"])
-        self.stick_hover.update(t_us, hs.valid, hs.hover_thrust, hp[1])
-        if hs.valid and hp[2]:      # self.pos.update_hover_thrust(hs.hover_thrust), written out
+        # self.stick_hover.update(t_us, hs.valid, hs.hover_thrust, hp[1]), written out (the same expressions;
+        # tests/unit/test_flight_stack_glue8.py follows it with the method over a flight)
+        sh, valid, hover = self.stick_hover, hs.valid, hs.hover_thrust
+        if valid and hover == hover:
+            target = hover if hover < 0.9 else 0.9
+            target = target if target > 0.05 else 0.05
+        else:
+            target = hp[1]
+        value = sh.value
+        if value is None or sh._t_us is None:
+            sh.value = hp[1]
+        else:
+            dt = (t_us - sh._t_us) * 1e-6
+            step = sh.SLEW_PER_S * (dt if dt > 0.0 else 0.0)
+            d = target - value
+            d = d if d < step else step
+            m = -step
+            sh.value = value + (d if d > m else m)
+        sh._t_us = t_us
+        if valid and hp[2]:      # self.pos.update_hover_thrust(hs.hover_thrust), written out
             pc, hover_new = self.pos, hs.hover_thrust
             previous = pc.hover
             pc.hover = hover_new
@@ -763,13 +782,13 @@ class FlightStack:
         # the tilt (angle between body z and the vertical), the same expressions written out
         w, x, y, z = self.state.q_wxyz
         xx_yy = x * x + y * y
-        roll = math.atan2(2 * (w * x + y * z), 1 - 2 * xx_yy)
+        roll = _atan2(2 * (w * x + y * z), 1 - 2 * xx_yy)
         sp = 2 * (w * y - z * x)
         sp = sp if sp < 1.0 else 1.0                 # max(-1.0, min(1.0, sp)) as conditionals (the same picks,
-        pitch = math.asin(sp if sp > -1.0 else -1.0)  # NaN included: min(1.0, nan) is 1.0)
+        pitch = _asin(sp if sp > -1.0 else -1.0)      # NaN included: min(1.0, nan) is 1.0)
         c = 1.0 - 2.0 * xx_yy
         c = c if c < 1.0 else 1.0
-        tilt = math.acos(c if c > -1.0 else -1.0)
+        tilt = _acos(c if c > -1.0 else -1.0)
         # Inputs, positionally (field order of commander_types.Inputs; tests/unit/test_commander_fast.py checks
         # the count): 250 Hz; origin() and GeofenceStatus.triggered written out
         thrust_norm = self.thrust_norm
