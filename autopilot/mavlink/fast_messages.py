@@ -32,6 +32,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from autopilot.mavlink.framing import crc_mcrf4xx
 
 _V2_HEAD = struct.Struct("<BBBBBBBHB").pack    # magic, len, incompat, compat, seq, sys, comp, msgid (24 bit)
+_V2_CORE = struct.Struct("<BBBBBBHB").pack      # the same without the magic byte
 _CRC = struct.Struct("<H").pack
 
 
@@ -178,14 +179,22 @@ def fast_class(pm_cls) -> type:
                     for i, p in enumerate(params))
     vals = "".join(p.name + ", " for p in params)
     mid = pm_cls.id
-    env.update(_head=_V2_HEAD, _crc=_CRC, _mc=crc_mcrf4xx, _tail=bytes((pm_cls.crc_extra,)))
-    # frame_v2 written out per class: FastMessage.frame_v2 with the payload expression and the id inlined
+    # the header after the magic byte and the untrimmed payload in one struct: len (the full payload's),
+    # incompat 0, compat 0, seq, sysid, compid, msgid (24 bit), then the payload's fields in wire order
+    body = struct.Struct("<BBBBBBHB" + unpacker.format.lstrip("<=!@>"))
+    if body.size != 9 + unpacker.size:
+        raise ValueError(f"{pm_cls.msgname}: header + payload {body.size} bytes, not 9 + {unpacker.size}")
+    env.update(_body=body.pack, _core=_V2_CORE, _crc=_CRC, _mc=crc_mcrf4xx, _tail=bytes((pm_cls.crc_extra,)))
+    lo, hi = mid & 0xFFFF, mid >> 16
+    # frame_v2 written out per class: FastMessage.frame_v2's bytes with the header packed with the payload
+    # (one struct call; the header packed again only when trailing zero bytes are cut) and the id inlined
     src = (f"def __init__(self, {sig}):\n    self._v = ({vals})\n"
            f"def _payload(v):\n    return _p({', '.join(args)})\n"
-           f"def frame_v2(self, seq, sysid, compid):\n    v = self._v\n    payload = _p({', '.join(args)})\n"
-           f"    if payload[-1] == 0:\n        payload = payload.rstrip(b'\\0') or b'\\0'\n"
-           f"    frame = _head(0xFD, len(payload), 0, 0, seq, sysid, compid, {mid & 0xFFFF}, {mid >> 16}) + payload\n"
-           f"    return frame + _crc(_mc(frame[1:] + _tail, 0xFFFF))\n")
+           f"def frame_v2(self, seq, sysid, compid):\n    v = self._v\n"
+           f"    body = _body({unpacker.size}, 0, 0, seq, sysid, compid, {lo}, {hi}, {', '.join(args)})\n"
+           f"    if body[-1] == 0:\n        payload = body[9:].rstrip(b'\\0') or b'\\0'\n"
+           f"        body = _core(len(payload), 0, 0, seq, sysid, compid, {lo}, {hi}) + payload\n"
+           f"    return b'\\xfd' + body + _crc(_mc(body + _tail, 0xFFFF))\n")
     exec(compile(src, f"<fast {pm_cls.msgname}>", "exec"), env)
     env["frame_v2"].__doc__ = FastMessage.frame_v2.__doc__
     ns = {"__slots__": (), "__init__": env["__init__"], "_payload": staticmethod(env["_payload"]),
