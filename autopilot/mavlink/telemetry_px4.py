@@ -269,7 +269,7 @@ class VibrationMetric:
         tv = _tv
         if tv.cache_warm():
             import numpy as np
-            self._np_array = np.array
+            self._np_array = np.fromiter          # (from a list of floats: 0.8 of np.array's time)
             self._kernel = tv.compiled()
             self._state = np.array(self._state, dtype=float)
             self._cold = False
@@ -318,7 +318,8 @@ class VibrationMetric:
             self._try_compiled()
         st = self._state
         if self._kernel is not None:
-            self._kernel(self._np_array(p, dtype=float), len(p) // 6, st, 2.0)
+            n = len(p)
+            self._kernel(self._np_array(p, float, n), n // 6, st, 2.0)
         else:
             _tv.fold_samples(p, len(p) // 6, st, 2.0)
         p.clear()
