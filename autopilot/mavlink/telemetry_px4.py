@@ -271,6 +271,9 @@ class VibrationMetric:
             import numpy as np
             self._np_array = np.fromiter          # (from a list of floats: 0.8 of np.array's time)
             self._kernel = tv.compiled()
+            # the dispatcher's call costs ~100 us from cold caches (every fold comes after 256 control ticks),
+            # its compiled code's entry point ~4 us: the first call goes through the dispatcher, later ones not
+            self._via_dispatcher = True
             self._state = np.array(self._state, dtype=float)
             self._cold = False
 
@@ -319,7 +322,11 @@ class VibrationMetric:
         st = self._state
         if self._kernel is not None:
             n = len(p)
-            self._kernel(self._np_array(p, float, n), n // 6, st, 2.0)
+            k = self._kernel
+            k(self._np_array(p, float, n), n // 6, st, 2.0)
+            if self._via_dispatcher:            # the first call (it loaded the kernel from numba's cache)
+                self._kernel = _tv.entry_point(k)
+                self._via_dispatcher = False
         else:
             _tv.fold_samples(p, len(p) // 6, st, 2.0)
         p.clear()

@@ -103,6 +103,33 @@ def compiled():
     return f
 
 
+def entry_point(kernel):
+    """The compiled code of the one-signature fold, called without numba's dispatcher.
+
+    After its first call a dispatcher of :func:`compiled` holds one overload (the argument types the metric
+    passes: float64 C arrays, an int, a float); its ``entry_point`` unboxes the arguments by that signature
+    itself: the same machine code and doubles, without the dispatcher's type resolution, which costs ~100 us
+    per call on cold caches (a fold comes after 256 control ticks) against ~4 us for the entry point.
+
+    Parameters
+    ----------
+    kernel : numba dispatcher
+        :func:`compiled`, called at least once.
+
+    Returns
+    -------
+    callable
+        The entry point, or ``kernel`` itself unless it has exactly one compiled signature.
+    """
+    sigs = getattr(kernel, "signatures", None)
+    if not sigs or len(sigs) != 1:
+        return kernel
+    try:
+        return kernel.overloads[sigs[0]].entry_point
+    except (AttributeError, KeyError):
+        return kernel
+
+
 def warm_up() -> None:
     """Compile :func:`compiled` (or load it from numba's disk cache) with the argument types the metric passes.
 

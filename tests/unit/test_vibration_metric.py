@@ -135,3 +135,19 @@ def test_pickled_metric_continues_with_the_same_numbers(compiled):
         copy.update(s)
     assert (copy.accel_m_s2, copy.gyro_rad_s, copy.coning_rad2_s2) == (ours.accel_m_s2, ours.gyro_rad_s,
                                                                         ours.coning_rad2_s2)
+
+
+def test_compiled_fold_calls_the_entry_point_after_the_first_fold():
+    # Given the compiled fold, When the first fold has run (through numba's dispatcher, which loads the cache),
+    # Then later folds call the overload's entry point (no dispatcher), with the per-sample update's numbers
+    if not tv.JITABLE:
+        pytest.skip("numba is not installed")
+    ours, ref = _compiled_metric(True), _PerSample()
+    dispatcher = ours._kernel
+    rng = random.Random(13)
+    for k in range(3 * VibrationMetric.FOLD_EVERY + 5):
+        imu = ImuSample(4000 * k, tuple(rng.gauss(0, 3) for _ in range(3)), tuple(rng.gauss(0, 1) for _ in range(3)))
+        ours.update(imu)
+        ref.update(imu)
+    assert ours._kernel is not dispatcher and ours._kernel is tv.entry_point(dispatcher)
+    assert (ours.accel_m_s2, ours.gyro_rad_s, ours.coning_rad2_s2) == (ref.acc, ref.gyr, ref.con)
