@@ -31,6 +31,11 @@ S_GYRO, S_ACCEL, S_MAG, S_BARO, S_GPS = 0x1, 0x2, 0x4, 0x8, 0x20
 S_MOTORS, S_AHRS, S_BATTERY, S_PREARM = 0x8000, 0x200000, 0x2000000, 0x10000000
 S_GEOFENCE = 0x100000
 S_RATE_CTRL, S_ATT_CTRL, S_XY_CTRL, S_Z_CTRL = 0x400, 0x800, 0x4000, 0x2000
+# SYS_STATUS: present = enabled, and the health bits that are always set (battery, the four control loops)
+_SYS_PRESENT = (S_GYRO | S_ACCEL | S_MAG | S_BARO | S_GPS | S_AHRS | S_BATTERY | S_PREARM | S_MOTORS
+                | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL | S_GEOFENCE)
+_SYS_HEALTH_ALWAYS = S_BATTERY | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
+_FS_GEOFENCE = FailsafeReason.GEOFENCE
 
 CAPABILITIES = (M.MAV_PROTOCOL_CAPABILITY_MISSION_FLOAT | M.MAV_PROTOCOL_CAPABILITY_PARAM_FLOAT
                 | M.MAV_PROTOCOL_CAPABILITY_MISSION_INT | M.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
@@ -119,36 +124,46 @@ def sys_status(status: FlightStatus, t_us: int):
     t_us : int
         Vehicle (simulation) time, us, the time sensor freshness is judged at.
     """
-    h = sensor_health(status.sensors, t_us)
-    present = S_GYRO | S_ACCEL | S_MAG | S_BARO | S_GPS | S_AHRS | S_BATTERY | S_PREARM | S_MOTORS
-    present |= S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL | S_GEOFENCE
-    enabled = present
-    health = S_BATTERY | S_RATE_CTRL | S_ATT_CTRL | S_XY_CTRL | S_Z_CTRL
+    sens = status.sensors
+    imu = sens.imu
+    if imu is None:
+        h_imu = False
+    else:
+        a, w = imu.accel_frd_m_s2, imu.gyro_frd_rad_s
+        if type(a) is tuple and type(w) is tuple and len(a) == 3 and len(w) == 3:
+            # = sensor_health's finite-IMU check (all(v == v and abs(v) < 1e3 for v in a + w)), written out
+            a0, a1, a2 = a
+            w0, w1, w2 = w
+            h_imu = (a0 == a0 and abs(a0) < 1e3 and a1 == a1 and abs(a1) < 1e3 and a2 == a2 and abs(a2) < 1e3
+                     and w0 == w0 and abs(w0) < 1e3 and w1 == w1 and abs(w1) < 1e3 and w2 == w2 and abs(w2) < 1e3)
+        else:
+            h_imu = sensor_health(sens, t_us).gyro
+    present = enabled = _SYS_PRESENT
+    health = _SYS_HEALTH_ALWAYS
     if not status.motor_failure_mask:
         health |= S_MOTORS                  # motor outputs unhealthy once the failure detector flags a motor
     est = status.estimator
-    if status.failsafe is not FailsafeReason.GEOFENCE and not status.geofence_breached:
+    if status.failsafe is not _FS_GEOFENCE and not status.geofence_breached:
         health |= S_GEOFENCE
-    if h.gyro:
-        health |= S_GYRO
-    if h.accel:
-        health |= S_ACCEL
-    if h.mag:
+    if h_imu:                               # sensor_health's fields, written out (gyro = accel = the IMU's)
+        health |= S_GYRO | S_ACCEL
+    if t_us - sens.mag_t_us < 500_000:
         health |= S_MAG
-    if h.baro:
+    if t_us - sens.baro_t_us < 500_000:
         health |= S_BARO
     glob_ok = est.global_position_valid if est is not None else True
     att_ok = est.attitude_valid if est is not None else True
-    if h.gps and glob_ok:
+    gps = sens.gps
+    if t_us - sens.gps_t_us < 1_000_000 and gps is not None and gps.fix_type >= 3 and glob_ok:
         health |= S_GPS
     if att_ok:
         health |= S_AHRS
     if status.prearm_ok:
         health |= S_PREARM
     b = status.battery
-    return F.MAVLink_sys_status_message(present, enabled, health, 250,
-                                        int(b.voltage_v * 1000) & 0xFFFF, int(b.current_a * 100),
-                                        int(round(b.remaining * 100)), 0, 0, 0, 0, 0, 0, 0, 0, 0)
+    return _SYS_STATUS(present, enabled, health, 250,
+                       int(b.voltage_v * 1000) & 0xFFFF, int(b.current_a * 100),
+                       int(round(b.remaining * 100)), 0, 0, 0, 0, 0, 0, 0, 0, 0)
 
 
 def extended_sys_state(status: FlightStatus, t_us: int = 0):
@@ -691,6 +706,7 @@ STREAMS = {
 F.make(*(M.mavlink_map[mid] for mid in (*STREAMS, M.MAVLINK_MSG_ID_HEARTBEAT)))   # their classes, at import
 # the hot builders' classes as module names (one global load instead of a global and an attribute)
 _ATTITUDE, _ATTITUDE_Q = F.MAVLink_attitude_message, F.MAVLink_attitude_quaternion_message
+_SYS_STATUS = F.MAVLink_sys_status_message
 _GLOBAL_POSITION_INT, _LOCAL_POSITION_NED = F.MAVLink_global_position_int_message, F.MAVLink_local_position_ned_message
 _VFR_HUD, _ALTITUDE = F.MAVLink_vfr_hud_message, F.MAVLink_altitude_message
 _SERVO_OUTPUT_RAW, _HIGHRES_IMU = F.MAVLink_servo_output_raw_message, F.MAVLink_highres_imu_message
