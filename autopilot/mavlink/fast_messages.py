@@ -192,8 +192,9 @@ def fast_class(pm_cls) -> type:
            f"def _payload(v):\n    return _p({', '.join(args)})\n"
            f"def frame_v2(self, seq, sysid, compid):\n    v = self._v\n"
            f"    body = _body({unpacker.size}, 0, 0, seq, sysid, compid, {lo}, {hi}, {', '.join(args)})\n"
-           f"    if body[-1] == 0:\n        payload = body[9:].rstrip(b'\\0') or b'\\0'\n"
-           f"        body = _core(len(payload), 0, 0, seq, sysid, compid, {lo}, {hi}) + payload\n"
+           f"    if body[-1] == 0:\n        n = len(body.rstrip(b'\\0')) - 9\n"    # (all zero: into the header)
+           f"        if n < 1:\n            n = 1\n"
+           f"        body = _core(n, 0, 0, seq, sysid, compid, {lo}, {hi}) + body[9:9 + n]\n"
            f"    return b'\\xfd' + body + _crc(_mc(body + _tail, 0xFFFF))\n")
     exec(compile(src, f"<fast {pm_cls.msgname}>", "exec"), env)
     env["frame_v2"].__doc__ = FastMessage.frame_v2.__doc__
