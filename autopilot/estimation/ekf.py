@@ -283,7 +283,6 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._al_retries = 0
         self._al_start_t = None
         self._x = [1.0, 0.0, 0.0, 0.0] + [0.0] * 12
-        self._good_x = self._x
         self._rate = (0.0, 0.0, 0.0)
         self._acc_ned = (0.0, 0.0, 0.0)
         self._acc_us = 0

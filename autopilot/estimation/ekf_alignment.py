@@ -163,7 +163,6 @@ class AlignmentMixin:
             bg = [0.0, 0.0, 0.0]
             bg_std = self._gbias_init
         self._x = [q[0], q[1], q[2], q[3], 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, bg[0], bg[1], bg[2], 0.0, 0.0, 0.0]
-        self._good_x = self._x
         if self._baro_alt is not None:
             self._ref_alt = self._baro_alt
         self._baro_b = 0.0

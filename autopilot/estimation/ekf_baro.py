@@ -55,7 +55,10 @@ class BaroMixin:
         r = self._baro_noise ** 2 / nb      # the average of nb samples: same information as nb updates
         S = self._kf.P.item(8, 8) + r         # (a Python float: the same double as P[8, 8])
         ratio = y * y / (self._baro_gate ** 2 * S)
-        self._note_innovations(baro_hgt_m=float(y), baro_hgt_var_m2=float(S), baro_hgt_ratio=float(ratio))
+        n = self._innov_new             # (_note_innovations' stores, without the call and the keywords' dict)
+        n["baro_hgt_m"] = float(y)
+        n["baro_hgt_var_m2"] = float(S)
+        n["baro_hgt_ratio"] = float(ratio)
         if not gps_hgt:
             self._r_hgt = float(ratio)
         if ratio <= 1.0:

@@ -47,7 +47,7 @@ EKF_SLOTS = (
     "_baro_noise", "_baro_sum", "_baro_t", "_cov_a", "_cov_b", "_cov_k", "_cov_kernel", "_cpd", "_cpe", "_cpn",
     "_cvd", "_cve", "_cvn", "_decl", "_decl_param", "_decl_table", "_decl_type", "_diag", "_dirty", "_diverged",
     "_diverged_t", "_dvd", "_dve", "_dvn", "_en", "_fake_pos", "_fake_t", "_gbias_init", "_glitch",
-    "_glitch_reported", "_gnss", "_good_x", "_gps_checks_passed", "_gps_ctrl", "_gps_delay_us", "_gps_ever_fused",
+    "_glitch_reported", "_gnss", "_gps_checks_passed", "_gps_ctrl", "_gps_delay_us", "_gps_ever_fused",
     "_gps_lost_check", "_gps_lost_reported", "_gps_ok_since", "_gps_p_gate", "_gps_p_noise", "_gps_req",
     "_gps_v_gate", "_gps_v_noise", "_h_rows", "_hdg_gate", "_hdg_kernel", "_head_noise", "_hgt_ref", "_hgt_rej_since",
     "_hist", "_imu_last", "_in_air", "_inj_kernel", "_innov", "_innov_new", "_kf", "_last_baro_fuse",

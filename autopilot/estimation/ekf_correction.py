@@ -58,7 +58,6 @@ class CorrectionMixin:
                 return
             self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd = c
             self._x = x
-            self._good_x = x
             self._x_sync = x
             return
         kf = self._kf
@@ -106,7 +105,6 @@ class CorrectionMixin:
         x = [nw * inv, nx * inv, ny * inv, nz * inv,
              vn + d[3], ve + d[4], vd + d[5], pn + d[6], pe + d[7], pd + d[8], bgx, bgy, bgz, bax, bay, baz]
         self._x = x
-        self._good_x = x
 
     def _shift_state(self, dv=None, dp=None) -> None:
         """Reset: move velocity/position by a delta (bookkept as a correction).
@@ -132,7 +130,6 @@ class CorrectionMixin:
             self._cpe += dp[1]
             self._cpd += dp[2]
         self._x = x
-        self._good_x = x
 
     def _reset_cov_block(self, idx, var) -> None:
         """Decorrelate error-state components and set their variances.

@@ -9,7 +9,6 @@ from __future__ import annotations
 import math
 
 from autopilot.estimation.ekf_constants import MAG_FUSE_PERIOD_US, MAG_MAX_GAUSS, MAG_MIN_GAUSS
-from autopilot.frames import quat_to_dcm
 from autopilot.messages import MagSample
 
 _M2_MIN = MAG_MIN_GAUSS ** 2         # squared field limits, G^2 (the same doubles as the expressions, once)
@@ -127,8 +126,10 @@ class MagMixin:
         y = self._mag_sum / nm
         self._mag_sum = 0.0
         self._mag_n = 0
-        R = quat_to_dcm((qw, qx, qy, qz))
-        r00, r10, r20 = R[0][0], R[1][0], R[2][0]
+        # R = quat_to_dcm(q)'s first column, written out (its expressions, in order)
+        r00 = 1 - 2 * (qy * qy + qz * qz)
+        r10 = 2 * (qx * qy + qw * qz)
+        r20 = 2 * (qx * qz - qw * qy)
         dd = r00 * r00 + r10 * r10
         if dd < 0.1:
             return
@@ -141,7 +142,10 @@ class MagMixin:
              + 2.0 * (h0 * h1 * Pi(0, 1) + h0 * Pi(0, 2) + h1 * Pi(1, 2))) + r
         ratio = y * y / (self._hdg_gate ** 2 * S)
         self._r_mag = float(ratio)
-        self._note_innovations(heading_rad=float(y), heading_var_rad2=float(S), heading_ratio=float(ratio))
+        n = self._innov_new             # (_note_innovations' stores, without the call and the keywords' dict)
+        n["heading_rad"] = float(y)
+        n["heading_var_rad2"] = float(S)
+        n["heading_ratio"] = float(ratio)
         if ratio <= 1.0:
             H = self._H_hdg
             H[0, 0] = h0

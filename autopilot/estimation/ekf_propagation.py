@@ -88,7 +88,6 @@ class PropagationMixin(PythonPropagationMixin):
                     _, x, self._rate, self._acc_ned, entry, va, vv, vp, eph, epv, conv, big, _ = r
                     self._npred = 0 if check else self._npred + 1
                     self._x = x
-                    self._good_x = x
                     self._x_sync = x
                     self._hist.append(entry)
                     if code == 2:
@@ -116,7 +115,6 @@ class PropagationMixin(PythonPropagationMixin):
                         return
                     _, x, self._rate, self._acc_ned, entry, _ = r
                     self._x = x
-                    self._good_x = x
                     self._x_sync = x
                     self._hist.append(entry)
                     self._acc_us = acc
@@ -260,7 +258,6 @@ class PropagationMixin(PythonPropagationMixin):
             _, x, self._rate, self._acc_ned, entry, va, vv, vp, eph, epv, conv, big, _ = r
             self._npred = 0 if check else self._npred + 1
             self._x = x
-            self._good_x = x
             self._x_sync = x
             self._hist.append(entry)
             if code == 2:
@@ -282,7 +279,6 @@ class PropagationMixin(PythonPropagationMixin):
             return False
         _, x, self._rate, self._acc_ned, entry, _ = r
         self._x = x
-        self._good_x = x
         self._x_sync = x
         self._hist.append(entry)
         self._acc_us = acc

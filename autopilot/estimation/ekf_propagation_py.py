@@ -86,7 +86,6 @@ class PythonPropagationMixin:
             return False
         x = [nw, nx, ny, nz, vn1, ve1, vd1, pn, pe, pd, bgx, bgy, bgz, bax, bay, baz]
         self._x = x
-        self._good_x = x
         self._rate = (wx, wy, wz)
         self._acc_ned = (an, ae, ad + _G)
         self._hist.append((t, pn - self._cpn, pe - self._cpe, pd - self._cpd,

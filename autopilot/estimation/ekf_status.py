@@ -53,7 +53,7 @@ class StatusMixin:
         self._diverged = True
         self._diverged_t = t
         self.events.add(t, SEV_CRITICAL, f"EKF: {why}, filter reset")
-        good = self._good_x
+        good = self._x                  # (the last good state: a non-finite step or injection never stores _x)
         if not all(math.isfinite(v) for v in good):
             good = [1.0, 0.0, 0.0, 0.0] + [0.0] * 12
         self._x = list(good)
@@ -184,7 +184,7 @@ class StatusMixin:
         s.pos_vert_ratio = self._r_hgt
         s.mag_ratio = self._r_mag
         s.local_position_valid = lp_valid
-        s.global_position_valid = lp_valid and self._origin is not None
+        s.global_position_valid = lp_valid   # (lp_valid, a bool, implies the origin: xy_valid reads it)
         s.converged = True if converged else False
         s.diverged = diverged
         s.gps_rejected_count = self.gps_rejected_count
