@@ -269,6 +269,8 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._decl_type = int(g("EKF2_DECL_TYPE", 7))
         self._decl = self._decl_table if (self._decl_type & 1 and self._decl_table is not None) else self._decl_param
         self._noaid_tout = int(g("EKF2_NOAID_TOUT", 5000000))
+        if hasattr(self, "_gps_lost_check"):
+            self._set_noaid_due()       # (the timeout moves the deadline; the first load precedes _reset_aiding)
         self._noaid_noise = g("EKF2_NOAID_NOISE", 10.0)
 
     # ------------------------------------------------------------------ (re)initialisation
@@ -319,6 +321,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._last_hpos_fuse = 0
         self._last_vel_fuse = 0
         self._last_haid = None          # last horizontal aiding (GNSS pos or vel fused / reset)
+        self._set_noaid_due()           # (_fake_pos_step's deadline from the two above and _noaid_tout)
         self._last_gps_hgt_fuse = None
         self._last_baro_fuse = None
         self._hgt_rej_since = None
@@ -396,7 +399,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         P = self._kf.P
         if P is not self._pd_of:
             self._p_refresh(P)
-        return (self._var_pos, self._var_vel, self._var_att)
+        return self._vars               # ((_var_pos, _var_vel, _var_att), built with them once per P)
 
     def set_in_air(self, in_air: bool) -> None:
         """The land detector's state (PX4 ``vehicle_land_detected``): in the air the GNSS drift checks pass.

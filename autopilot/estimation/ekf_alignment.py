@@ -122,6 +122,7 @@ class AlignmentMixin:
                 if frame.gps.fix_type >= 3:
                     self._last_gps_t = t
                     self._gps_lost_check = t + GPS_LOST_US + 1
+                    self._set_noaid_due()
             else:
                 self._bad_sample("GPS", t)
 

@@ -112,6 +112,7 @@ class GpsMixin:
             return
         self._last_gps_t = t
         self._gps_lost_check = t + GPS_LOST_US + 1
+        self._set_noaid_due()
         if self._gps_lost_reported:
             self._gps_lost_reported = False
             self.events.add(t, SEV_INFO, "EKF: GPS regained")
@@ -146,6 +147,7 @@ class GpsMixin:
             self._gps_hgt(s, t, d - ppd, idx, ys, rs)
         if (3 in idx) or (6 in idx):
             self._last_haid = t
+            self._set_noaid_due()
             self._gps_ever_fused = True
             self._fake_pos = None
             self._noaid_reported = False
@@ -274,6 +276,7 @@ class GpsMixin:
         self._shift_state(dv=(dvn, dve, dvd), dp=(dpn, dpe, 0.0))
         self._reset_cov_block((3, 4, 5, 6, 7), (rv, rv, rv, rp, rp))
         self._last_haid = t
+        self._set_noaid_due()
         self._last_hpos_fuse = t
         self._last_vel_fuse = t
         self._gps_ever_fused = True
@@ -316,6 +319,7 @@ class GpsMixin:
                 self._gps_lost_reported = True
                 self.events.add(t, SEV_WARNING, "EKF: GPS lost, dead reckoning")
                 self._gps_lost_check = 1 << 62
+            self._set_noaid_due()
         haid = self._last_haid is not None and t - self._last_haid <= self._noaid_tout
         if haid:
             return

@@ -98,6 +98,7 @@ class PropagationMixin(PythonPropagationMixin):
                         self._var_att = va
                         self._var_vel = vv
                         self._var_pos = vp
+                        self._vars = (vp, vv, va)
                         self._pd_eph = eph
                         self._pd_epv = epv
                         self._pd_conv = conv
@@ -130,8 +131,7 @@ class PropagationMixin(PythonPropagationMixin):
         s = frame.mag
         if s is not None:
             self._on_mag(s, t)
-        lh = self._last_haid
-        if lh is None or t - lh > self._noaid_tout or self._gps_lost_check <= t:
+        if t >= self._noaid_due:            # (no horizontal aiding, or the GNSS-lost check due: _set_noaid_due)
             self._fake_pos_step(t)
 
     def _update_checked(self, frame: SensorFrame, imu, t: int, ax: float, ay: float, az: float, gx: float,
@@ -268,6 +268,7 @@ class PropagationMixin(PythonPropagationMixin):
                 self._var_att = va
                 self._var_vel = vv
                 self._var_pos = vp
+                self._vars = (vp, vv, va)
                 self._pd_eph = eph
                 self._pd_epv = epv
                 self._pd_conv = conv
@@ -290,6 +291,18 @@ class PropagationMixin(PythonPropagationMixin):
         if self._prop_kernel is not None:
             return tuple(self._sbuf[31:34].tolist())
         return (self._dvn, self._dve, self._dvd)
+
+    def _set_noaid_due(self) -> None:
+        """The first time (us) at which :meth:`update` runs :meth:`_fake_pos_step`: ``t - _last_haid > _noaid_tout``
+        (ints: ``t >= _last_haid + _noaid_tout + 1``; always without horizontal aiding) or ``_gps_lost_check <= t``.
+        Called after every change of the three (their writers), so that the per-tick test is one comparison."""
+        lh = self._last_haid
+        due = self._gps_lost_check
+        if lh is None:
+            due = -(1 << 62)
+        elif lh + self._noaid_tout + 1 < due:
+            due = lh + self._noaid_tout + 1
+        self._noaid_due = due
 
     def _set_q(self, dt: float) -> None:
         """The process noise ``q dt^2`` of a prediction over ``dt`` (s), kept while ``dt`` repeats."""

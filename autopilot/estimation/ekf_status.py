@@ -90,6 +90,7 @@ class StatusMixin:
         self._var_att = (d[0], d[1], d[2])
         self._var_vel = (d[3], d[4], d[5])
         self._var_pos = (d[6], d[7], d[8])
+        self._vars = (self._var_pos, self._var_vel, self._var_att)     # (variances()' triple, once per P)
         eph = self._pd_eph = math.sqrt(d[6] + d[7])
         epv = self._pd_epv = math.sqrt(d[8])
         # (the covariance's part of converged: _req_eph/_req_epv are parameters, _load_params drops this cache)
