@@ -231,6 +231,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         p = self._params
         g = p.get
         self._pver = p.version
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         self._en = int(g("EKF2_EN", 1))
         self._predict_us = int(g("EKF2_PREDICT_US", 10000))
         gn, an = g("EKF2_GYR_NOISE", 0.015), g("EKF2_ACC_NOISE", 0.35)
@@ -340,6 +341,9 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._dirty = True
         self._state = VehicleState(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._status = None
+        self._sq = False                # repeat the last status's validity and flags (_build_outputs) ...
+        self._sq_until = 0              # ... until this time (us)
+        self._sq_pre = False            # (its converged test without the covariance's part)
 
     # ------------------------------------------------------------------ public API
     @property

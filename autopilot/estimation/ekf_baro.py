@@ -48,6 +48,7 @@ class BaroMixin:
         if t - self._baro_fuse_t < BARO_FUSE_PERIOD_US:
             return
         self._baro_fuse_t = t
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         nb = self._baro_n
         y = self._baro_sum / nb
         self._baro_sum = 0.0

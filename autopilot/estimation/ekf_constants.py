@@ -52,10 +52,12 @@ EKF_SLOTS = (
     "_gps_v_gate", "_gps_v_noise", "_h_rows", "_hdg_gate", "_hdg_kernel", "_head_noise", "_hgt_ref", "_hgt_rej_since",
     "_hist", "_imu_last", "_in_air", "_inj_kernel", "_innov", "_innov_new", "_kf", "_last_baro_fuse",
     "_last_gps_hgt_fuse", "_last_gps_t", "_last_haid", "_last_hpos_fuse", "_last_vel_fuse", "_mag_fuse_t", "_mag_n",
-    "_mag_sum", "_mag_type", "_motion", "_noaid_noise", "_noaid_reported", "_noaid_due", "_noaid_tout", "_npred", "_origin",
+    "_mag_sum", "_mag_type", "_motion", "_noaid_due", "_noaid_noise", "_noaid_reported", "_noaid_tout", "_npred",
+    "_origin",
     "_origin_fixes", "_params", "_pd", "_pd_att_big", "_pd_conv", "_pd_eph", "_pd_epv", "_pd_of", "_predict_us",
     "_prop_kernel", "_pver", "_q_dt", "_q_list", "_q_step", "_qdiag", "_r1", "_r_hgt", "_r_mag", "_r_pos", "_r_vel",
     "_rate", "_ref_alt", "_reported", "_req_eph", "_req_epv", "_req_gps_h_us", "_req_nsats", "_sbuf", "_state",
-    "_status", "_t", "_t_imu", "_var_att", "_var_pos", "_var_vel", "_vars", "_wmm_check_t", "_x", "_x_sync", "_yaw_aligned",
+    "_sq", "_sq_pre", "_sq_until", "_status", "_t", "_t_imu", "_var_att", "_var_pos", "_var_vel", "_vars",
+    "_wmm_check_t", "_x", "_x_sync", "_yaw_aligned",
     "_z1", "bad_samples", "events", "gps_rejected_count"
 )

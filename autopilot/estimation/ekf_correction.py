@@ -28,6 +28,7 @@ class CorrectionMixin:
         H : numpy.ndarray, shape (1, 15)
             Measurement Jacobian with respect to the error state.
         """
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         z1 = self._z1
         r1 = self._r1
         # z and R as 1x1 arrays: filterpy then skips reshaping a scalar and eye(1) * R (the same doubles); two
@@ -44,6 +45,7 @@ class CorrectionMixin:
         (:func:`autopilot.estimation.ekf_strapdown_kernel.inject_kernel`, the same expressions; the buffer then holds
         the new state, so the next propagation needs no reload); else the Python lines below.
         """
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         kern = self._inj_kernel
         if kern is not None:
             S = self._sbuf
@@ -116,6 +118,7 @@ class CorrectionMixin:
         dp : tuple of 3 float, optional
             Position step, NED, m.
         """
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         x = list(self._x)
         if dv is not None:
             for i in range(3):
@@ -141,6 +144,7 @@ class CorrectionMixin:
         var : sequence of float
             New variance of each, in the component's unit squared.
         """
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         P = self._kf.P.copy()
         for i, v in zip(idx, var):
             P[i, :] = 0.0

@@ -105,6 +105,7 @@ class GpsMixin:
     # ------------------------------------------------------------------ the sample
     def _on_gps(self, s: GpsSample, t: int) -> None:
         """Fuse one GNSS sample that arrived at ``t`` (us); valid at ``s.t_us``."""
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         if not self._gps_valid(s):
             self._bad_sample("GPS", t)
             return
@@ -312,6 +313,7 @@ class GpsMixin:
     # ------------------------------------------------------------------ no aiding
     def _fake_pos_step(self, t: int) -> None:
         """GNSS-lost notice and, without horizontal aiding, the held fake position fusion (t in us)."""
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         lg = self._last_gps_t
         if lg is not None:
             self._gps_lost_check = lg + GPS_LOST_US + 1

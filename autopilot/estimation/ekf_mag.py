@@ -121,6 +121,7 @@ class MagMixin:
 
     def _fuse_heading(self, t: int, qw: float, qx: float, qy: float, qz: float) -> None:
         """Fuse the window's mean heading innovation (t in us; the attitude the samples were rotated with)."""
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         self._mag_fuse_t = t
         nm = self._mag_n
         y = self._mag_sum / nm

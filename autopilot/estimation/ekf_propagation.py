@@ -196,6 +196,7 @@ class PropagationMixin(PythonPropagationMixin):
         self._t_imu = t
         self._t = t
         if not self._aligned:
+            self._sq = False                # (the alignment's steps: _build_outputs builds the status in full)
             self._align_step(frame, t, ax, ay, az, gx, gy, gz)
             return False
         return self._propagate(t, dt_us, ax, ay, az, gx, gy, gz)

@@ -40,9 +40,12 @@ _StatusTwin = record_twin(EstimatorStatus)
 class StatusMixin:
     """VehicleState / EstimatorStatus outputs, bad-sample and divergence handling (part of the EKF)."""
 
+    _status_skips = True        # False: every status built in full (no repeat of the last one's validity, flags)
+
     # ------------------------------------------------------------------ faults
     def _bad_sample(self, kind: str, t: int) -> None:
         """Count a rejected input sample; one warning per sensor ``kind`` ("IMU", "GPS", "baro", "mag")."""
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         self.bad_samples += 1
         if kind not in self._reported:
             self._reported.add(kind)
@@ -50,6 +53,7 @@ class StatusMixin:
 
     def _diverge(self, t: int, why: str) -> None:
         """Numerical failure: keep the last good nominal state, reset the covariance."""
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         self._diverged = True
         self._diverged_t = t
         self.events.add(t, SEV_CRITICAL, f"EKF: {why}, filter reset")
@@ -103,11 +107,18 @@ class StatusMixin:
         """Rebuild :attr:`state` and :attr:`status` from the filter (lazily, after an update).
 
         The status is the EstimatorStatus at the filter's time: flags, ratios, accuracies, validity; it clears
-        ``diverged`` once the filter has been converged again for 1 s.  One straight function at 250 Hz (about 90
+        ``diverged`` once the filter has been converged again for 1 s.  One straight function at 250 Hz (about 130
         lines: the state record, then the validity, the ``ESTIMATOR_STATUS_FLAGS`` bits and the status record, the
         former ``_build_status`` and ``_flags`` written in); the variances, their square roots and the covariance
         tests are taken once per ``P`` (:meth:`_p_refresh`), and both records are built in line
         (:func:`~autopilot.estimation.ekf_records.record_twin`: the same records as their constructors).
+
+        The status's validity and flags are repeated from the last status while ``_sq`` holds (set here after a
+        build of an aligned, not diverged filter; cleared by every step that changes one of their inputs other than
+        the time and ``P``: the GNSS sample, a baro or heading fusion, a rejected sample, the no-aiding step, the
+        plain update path, a divergence, a correction, a parameter reload, a reset) and the time is before
+        ``_sq_until``, the first time one of their time tests flips; ``_status_skips = False`` builds every status
+        in full (``tests/unit/test_ekf_glue8.py`` compares the two every tick).
         """
         self._dirty = False
         t = self._t
@@ -141,19 +152,46 @@ class StatusMixin:
         if self._innov_new:
             self._innov = innovations_replaced(self._innov, self._innov_new)
             self._innov_new.clear()
-        diverged = self._diverged
         s = _StatusTwin()
+        if self._sq and t < self._sq_until:
+            # (aligned, not diverged, the inputs unchanged: the last status's validity and flags)
+            old = self._status
+            s.t_us = t
+            s.flags = old.flags
+            s.vel_ratio = self._r_vel
+            s.pos_horiz_ratio = self._r_pos
+            s.pos_vert_ratio = self._r_hgt
+            s.mag_ratio = self._r_mag
+            s.pos_horiz_accuracy_m = self._pd_eph
+            s.pos_vert_accuracy_m = self._pd_epv
+            s.attitude_valid = True         # (not (diverged and _pd_att_big))
+            s.local_position_valid = old.local_position_valid
+            s.global_position_valid = old.global_position_valid
+            s.converged = True if (self._sq_pre and self._pd_conv) else False
+            s.diverged = False
+            s.gps_rejected_count = self.gps_rejected_count
+            s.bad_samples = self.bad_samples
+            s.innovations = self._innov
+            s.gps_check_fail_flags = old.gps_check_fail_flags
+            s.gps_drift_m_s = old.gps_drift_m_s
+            s.__class__ = EstimatorStatus
+            self._status = s
+            return
+        diverged = self._diverged
         if aligned:
             noaid = self._noaid_tout
             lh = self._last_haid
             hb = self._last_baro_fuse or -10 ** 15
             hg = self._last_gps_hgt_fuse or -10 ** 15
-            zvalid = t - (hg if hg > hb else hb) <= noaid      # max(hb, hg)
+            hm = hg if hg > hb else hb      # max(hb, hg)
+            zvalid = t - hm <= noaid
             # ESTIMATOR_STATUS_FLAGS (the glitch and accel-error bits below)
             if lh is not None and t - lh <= noaid:          # horizontal aiding
+                until = lh + noaid + 1                      # (when it ends, the repeat's deadline: see below)
                 xy_valid = self._origin is not None
                 flags = _F_HAID_XY if xy_valid else _F_HAID
             else:
+                until = 1 << 62
                 xy_valid = False
                 flags = _F_NOAID_Z if zvalid else _F_NOAID
             if zvalid:
@@ -163,8 +201,8 @@ class StatusMixin:
             s.pos_horiz_accuracy_m = self._pd_eph
             s.pos_vert_accuracy_m = self._pd_epv
             s.attitude_valid = not (diverged and self._pd_att_big)
-            converged = (xy_valid and zvalid and self._yaw_aligned and t - self._align_t >= 1_000_000
-                         and self._pd_conv)
+            pre = xy_valid and zvalid and self._yaw_aligned and t - self._align_t >= 1_000_000
+            converged = pre and self._pd_conv
             lp_valid = xy_valid and zvalid
         else:
             s.pos_horiz_accuracy_m = s.pos_vert_accuracy_m = 1e3
@@ -195,3 +233,25 @@ class StatusMixin:
         s.gps_drift_m_s = gnss.drift_m_s
         s.__class__ = EstimatorStatus
         self._status = s
+        if aligned and not diverged and self._status_skips:
+            # the repeat's deadline: the first future time at which a time test above flips (zvalid, the aiding,
+            # the predicted-position flags, the 1 s after alignment, the accel-error bit), the inputs unchanged
+            if zvalid and hm + noaid + 1 < until:
+                until = hm + noaid + 1
+            c = self._gps_ok_since
+            if not xy_valid and c is not None:
+                c += self._req_gps_h_us
+                if t < c < until:
+                    until = c
+            c = self._align_t + 1_000_000
+            if t < c < until:
+                until = c
+            if ae is not None:
+                c = ae + 1_000_000
+                if t < c < until:
+                    until = c
+            self._sq_until = until
+            self._sq_pre = pre
+            self._sq = True
+        else:
+            self._sq = False

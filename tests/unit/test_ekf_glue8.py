@@ -100,3 +100,51 @@ def test_variances_triple_is_the_three_getters_of_the_current_P(compiled):
         assert va is est.attitude_covariance()
         d = est._kf.P.diagonal().tolist()
         assert (vp, vv, va) == ((d[6], d[7], d[8]), (d[3], d[4], d[5]), (d[0], d[1], d[2]))
+
+
+def _status_pair(compiled):
+    ests = []
+    for skips in (True, False):
+        params = ParamStore(ekf_params.PARAMS)
+        est = EkfEstimator(params, compiled=compiled)
+        if not skips:
+            est._status_skips = False
+        ests.append((est, params))
+    return ests
+
+
+_SCENARIOS = {
+    "square": dict(duration_s=40.0, seed=7),
+    "glitch": dict(duration_s=60.0, seed=2, glitch=(25.0, 35.0, 30.0)),
+    "gps_loss": dict(duration_s=45.0, seed=3, gps_off_from=30.0),
+    "bad_samples": dict(duration_s=40.0, seed=4, inject_bad=True),
+}
+
+
+@pytest.mark.parametrize("scenario", sorted(_SCENARIOS))
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=pytest.mark.skipif(
+    not ekf_kernel.JITABLE, reason="numba not installed"))])
+def test_status_repeat_gives_the_full_builds_status_every_tick(scenario, compiled):
+    # Given two filters on the same frames, one repeating the last status's validity and flags while nothing but the
+    # time and P changed (_sq), one building every status in full; parameters changed mid-flight in both
+    frames, _, _ = make_run(**_SCENARIOS[scenario])
+    (a, pa), (b, pb) = _status_pair(compiled)
+    repeats = 0
+    for i, fr in enumerate(frames):
+        if fr.t_us == 12_000_000:
+            for p in (pa, pb):
+                p.set("EKF2_REQ_GPS_H", 3.0)
+        if fr.t_us == 30_000_000:
+            for p in (pa, pb):
+                p.set("EKF2_NOAID_TOUT", 2_000_000)
+        # When both take the tick (some ticks unread: the flag must hold across them)
+        a.update(fr)
+        b.update(fr)
+        if i % 11 == 5:
+            continue
+        repeats += a._sq and a._t < a._sq_until
+        # Then the records are the same, field for field
+        assert repr(a.status) == repr(b.status), fr.t_us
+        assert a.state == b.state
+    assert not b._sq and repeats > len(frames) // 2, repeats
+    print(f"{scenario}: status repeated on {repeats} of {len(frames)} ticks")
