@@ -9,6 +9,8 @@
 """
 from __future__ import annotations
 
+import dataclasses
+
 import pytest
 
 from autopilot.estimation import ekf_kernel, ekf_params
@@ -113,8 +115,23 @@ def _status_pair(compiled):
     return ests
 
 
+def _gps_one_tick_early(frames):
+    """Each GNSS sample delivered one tick earlier (stamped with that tick's time): on ticks without baro or mag
+    samples, so that no other fusion of the tick rebuilds the status."""
+    out = list(frames)
+    for i in range(1, len(out)):
+        fr = out[i]
+        if fr.gps is not None:
+            prev = out[i - 1]
+            out[i - 1] = SensorFrame(prev.t_us, prev.imu, dataclasses.replace(fr.gps, t_us=prev.t_us), prev.baro,
+                                     prev.mag)
+            out[i] = SensorFrame(fr.t_us, fr.imu, None, fr.baro, fr.mag)
+    return out
+
+
 _SCENARIOS = {
     "square": dict(duration_s=40.0, seed=7),
+    "square_gps_apart": dict(duration_s=40.0, seed=7, gps_early=True),
     "glitch": dict(duration_s=60.0, seed=2, glitch=(25.0, 35.0, 30.0)),
     "gps_loss": dict(duration_s=45.0, seed=3, gps_off_from=30.0),
     "bad_samples": dict(duration_s=40.0, seed=4, inject_bad=True),
@@ -127,16 +144,20 @@ _SCENARIOS = {
 def test_status_repeat_gives_the_full_builds_status_every_tick(scenario, compiled):
     # Given two filters on the same frames, one repeating the last status's validity and flags while nothing but the
     # time and P changed (_sq), one building every status in full; parameters changed mid-flight in both
-    frames, _, _ = make_run(**_SCENARIOS[scenario])
+    kw = dict(_SCENARIOS[scenario])
+    early = kw.pop("gps_early", False)
+    frames, _, _ = make_run(**kw)
+    if early:
+        frames = _gps_one_tick_early(frames)
     (a, pa), (b, pb) = _status_pair(compiled)
     repeats = 0
     for i, fr in enumerate(frames):
-        if fr.t_us == 12_000_000:
+        if fr.t_us == 1_852_000:                    # (before the GNSS health time: the predicted-position bits at once)
             for p in (pa, pb):
-                p.set("EKF2_REQ_GPS_H", 3.0)
-        if fr.t_us == 30_000_000:
+                p.set("EKF2_REQ_GPS_H", 0.3)
+        if fr.t_us in (20_000_000, 20_900_000):
             for p in (pa, pb):
-                p.set("EKF2_NOAID_TOUT", 2_000_000)
+                p.set("EKF2_NOAID_TOUT", 500_000 if fr.t_us == 20_000_000 else 5_000_000)
         # When both take the tick (some ticks unread: the flag must hold across them)
         a.update(fr)
         b.update(fr)
