@@ -3,13 +3,21 @@
 * ``_noaid_due``: :meth:`EkfEstimator.update` runs the no-aiding step (``_fake_pos_step``) when
   ``t >= _noaid_due``, which stands for ``_last_haid is None or t - _last_haid > _noaid_tout or
   _gps_lost_check <= t``; every writer of the three calls ``_set_noaid_due``.  Checked after every tick of a
-  flight through GNSS aiding, a GNSS loss (dead reckoning, "no horizontal aiding"), an ``EKF2_NOAID_TOUT``
-  change and a GNSS return (fails when any writer's call is dropped: checked by hand for each).
+  flight through GNSS aiding, a GNSS loss (dead reckoning, "no horizontal aiding"), ``EKF2_NOAID_TOUT`` changes and
+  a GNSS return: fails when the call in ``_load_params``, ``_reset_aiding``, ``_reset_h_to_gps`` or
+  ``_fake_pos_step`` is dropped (checked); the three others only move the deadline later (a dropped one would run the
+  idempotent step early, which the step's own check here would flag once a fix is not fused for 1 s).
+* The status repeat (``_sq``): every status equal (by ``repr``) to a full build's, every tick, in five flights
+  (parameter changes that act at once, a pickle round trip mid-flight); fails when the clear in ``_on_gps``,
+  ``_bad_sample`` or ``_load_params`` is dropped (checked).  The baro, heading, no-aiding and correction clears
+  guard inputs these flights do not move while repeating (the height aiding's return after a lapse, the first
+  heading fusion after the position is valid): kept on the safe side.
 * ``variances()``: the three triples of the current ``P``, the same objects as the three single getters.
 """
 from __future__ import annotations
 
 import dataclasses
+import pickle
 
 import pytest
 
@@ -158,6 +166,9 @@ def test_status_repeat_gives_the_full_builds_status_every_tick(scenario, compile
         if fr.t_us in (20_000_000, 20_900_000):
             for p in (pa, pb):
                 p.set("EKF2_NOAID_TOUT", 500_000 if fr.t_us == 20_000_000 else 5_000_000)
+        if i == 5003:
+            a = pickle.loads(pickle.dumps(a))       # (the repeat's state travels with the filter)
+            pa = a._params                          # (with a copy of its parameters)
         # When both take the tick (some ticks unread: the flag must hold across them)
         a.update(fr)
         b.update(fr)
