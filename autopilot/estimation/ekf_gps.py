@@ -105,6 +105,7 @@ class GpsMixin:
     # ------------------------------------------------------------------ the sample
     def _on_gps(self, s: GpsSample, t: int) -> None:
         """Fuse one GNSS sample that arrived at ``t`` (us); valid at ``s.t_us``."""
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         if not self._gps_valid(s):
             self._bad_sample("GPS", t)
             return
@@ -112,6 +113,7 @@ class GpsMixin:
             return
         self._last_gps_t = t
         self._gps_lost_check = t + GPS_LOST_US + 1
+        self._set_noaid_due()
         if self._gps_lost_reported:
             self._gps_lost_reported = False
             self.events.add(t, SEV_INFO, "EKF: GPS regained")
@@ -146,6 +148,7 @@ class GpsMixin:
             self._gps_hgt(s, t, d - ppd, idx, ys, rs)
         if (3 in idx) or (6 in idx):
             self._last_haid = t
+            self._set_noaid_due()
             self._gps_ever_fused = True
             self._fake_pos = None
             self._noaid_reported = False
@@ -274,6 +277,7 @@ class GpsMixin:
         self._shift_state(dv=(dvn, dve, dvd), dp=(dpn, dpe, 0.0))
         self._reset_cov_block((3, 4, 5, 6, 7), (rv, rv, rv, rp, rp))
         self._last_haid = t
+        self._set_noaid_due()
         self._last_hpos_fuse = t
         self._last_vel_fuse = t
         self._gps_ever_fused = True
@@ -309,6 +313,7 @@ class GpsMixin:
     # ------------------------------------------------------------------ no aiding
     def _fake_pos_step(self, t: int) -> None:
         """GNSS-lost notice and, without horizontal aiding, the held fake position fusion (t in us)."""
+        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         lg = self._last_gps_t
         if lg is not None:
             self._gps_lost_check = lg + GPS_LOST_US + 1
@@ -316,6 +321,7 @@ class GpsMixin:
                 self._gps_lost_reported = True
                 self.events.add(t, SEV_WARNING, "EKF: GPS lost, dead reckoning")
                 self._gps_lost_check = 1 << 62
+            self._set_noaid_due()
         haid = self._last_haid is not None and t - self._last_haid <= self._noaid_tout
         if haid:
             return
