@@ -124,10 +124,10 @@ def fused(compiled: bool):
 
 
 def _kernel_functions() -> tuple:
-    from autopilot.control import position_kernel, traj_setpoint
+    from autopilot.control import position_kernel, traj_setpoint, traj_state
     return (inner_kernel.attitude_rates, inner_kernel.rate_step, inner_kernel.thrust_attitude, inner_step,
             traj_kernel.integrate_axes, traj_setpoint.traj_step, position_kernel.position_step,
-            position_kernel.position_attitude)
+            position_kernel.position_attitude, traj_state.line_step)
 
 
 def cache_warm() -> bool:
@@ -156,7 +156,8 @@ def warm_up() -> None:
         inner_kernel.compiled(fn)
     fused(True)
     traj_kernel.kernel(True)
-    from autopilot.control import position_kernel, traj_setpoint
+    from autopilot.control import position_kernel, traj_setpoint, traj_state
     traj_setpoint.kernel(True)
+    traj_state.kernel(True)
     position_kernel.kernel(True)
     position_kernel.fused(True)

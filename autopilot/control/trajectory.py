@@ -26,7 +26,7 @@ import math
 from autopilot.control.traj_math import (TrajLimits, braking_distance, max_speed_from_distance,
                                          max_speed_in_waypoint, speed_at_waypoint, xy_speed_from_waypoints,
                                          z_speed_at_waypoint)
-from autopilot.control import traj_kernel, traj_setpoint
+from autopilot.control import traj_kernel, traj_setpoint, traj_state
 from autopilot.control.inner_kernel import _DEFAULT as _KDEFAULT, compiled_default, entry_point
 from autopilot.control.traj_waypoints import L1_LINE_MIN_M, L1_TURN_MIN_M, internal_waypoints, l1_point
 from autopilot.control.velocity_smoothing import VelocitySmoothing
@@ -37,6 +37,7 @@ __all__ = ["TrajLimits", "Trajectory", "internal_waypoints", "max_speed_from_dis
 _EPS = 1.1920929e-07
 _G = 9.80665
 _STEP_KERNELS: dict = {}         # traj_setpoint.kernel(compiled)'s entry_point by the flag
+_LINE_KERNELS: dict = {}         # traj_state.kernel(compiled)'s entry_point by the flag
 
 
 class Trajectory:
@@ -73,16 +74,63 @@ class Trajectory:
     #: the regular step (internal waypoints, velocity setpoint, smoothing) as one
     #: :func:`~autopilot.control.traj_setpoint.traj_step` call (False: the methods; the same doubles)
     fused = True
+    #: a line-following step (``single`` False) runs :func:`~autopilot.control.traj_state.line_step` on the state
+    #: vector, which then holds the state until something reads the axes (False: the attribute form; the same
+    #: doubles, ``tests/unit/test_traj_state.py``)
+    state_vector = True
+    _st = _st_c = None              # the state vector and its kind (compiled: float64 array; else a list)
+    _st_live = False                # the state vector holds the state (the axes objects are behind it)
+    _lim_obj = _lim_vec = None      # the TrajLimits object and its limits vector (of _st_c's kind)
 
     def __init__(self, pos=(0.0, 0.0, 0.0), vel=(0.0, 0.0, 0.0)):
-        self.axes = [VelocitySmoothing() for _ in range(3)]
-        self.unsmoothed_vel = [0.0, 0.0, 0.0]
+        self._axes = [VelocitySmoothing() for _ in range(3)]
+        self._unsmoothed = [0.0, 0.0, 0.0]
         self.emergency_braking = False
-        self._max_speed_prev = 0.0
+        self._msp = 0.0
         self._rest_key = None          # (waypoints, limits) of the last step that started and ended at rest
         self._leg_key = None           # (target, next, limits) objects of the cached last-leg speed
         self._leg_speed = 0.0
         self.reset(pos, vel)
+
+    @property
+    def axes(self) -> list:
+        """The three :class:`VelocitySmoothing` axes (north, east, down), brought up to date from the state vector."""
+        if self._st_live:
+            self._st_live = False
+            traj_state.store(self._st, self._axes, self)
+        return self._axes
+
+    @axes.setter
+    def axes(self, axes) -> None:
+        if self._st_live:
+            self.axes
+        self._axes = axes
+
+    @property
+    def unsmoothed_vel(self) -> list:
+        """Last velocity setpoint before smoothing, NED, m/s."""
+        if self._st_live:
+            self.axes
+        return self._unsmoothed
+
+    @unsmoothed_vel.setter
+    def unsmoothed_vel(self, v) -> None:
+        if self._st_live:
+            self.axes
+        self._unsmoothed = v
+
+    @property
+    def _max_speed_prev(self) -> float:
+        """The last straight-flight horizontal speed, m/s."""
+        if self._st_live:
+            self.axes
+        return self._msp
+
+    @_max_speed_prev.setter
+    def _max_speed_prev(self, v) -> None:
+        if self._st_live:
+            self.axes
+        self._msp = v
 
     @property
     def pos(self) -> list:
@@ -146,6 +194,10 @@ class Trajectory:
         acc : tuple of 3 float
             Reference (feed-forward) acceleration, NED, m/s^2.
         """
+        if not single and not force_stop and not self.emergency_braking and self.fused and self.state_vector:
+            out = self._line_step(pos_ned_m, waypoints, dt_s, lim)
+            if out is not None:
+                return out
         a0, a1, a2 = self.axes
         # _check_emergency(lim) and _set_constraints(lim), inline (the hot path)
         if not self.emergency_braking:
@@ -220,6 +272,45 @@ class Trajectory:
         else:
             self._rest_key = None
         return p, (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
+
+    def _line_step(self, pos_ned_m, waypoints, dt_s: float, lim: TrajLimits):
+        """:meth:`update`'s line-following step on the state vector (:func:`~autopilot.control.traj_state.line_step`).
+
+        Returns what :meth:`update` returns, or None when the reference starts braking (nothing was changed: the
+        caller's braking step follows).  The state stays in the vector (``_st_live``) until something reads the
+        axes, the unsmoothed velocity or ``_max_speed_prev`` (their properties copy it back).
+        """
+        on = self.compiled
+        if on is None:              # compiled_default(), its list read here once it is set
+            on = _KDEFAULT[0] if _KDEFAULT else compiled_default()
+        st = self._st
+        if on is not self._st_c:            # first step, or the kind changed: a new vector
+            if self._st_live:
+                self.axes
+            st = self._st = traj_state.new_state(on)
+            self._st_c, self._lim_obj = on, None
+        if not self._st_live:
+            traj_state.load(st, self._axes, self)
+        if lim is not self._lim_obj:
+            self._lim_obj, self._lim_vec = lim, traj_state.limits_vector(lim, on)
+        k = _LINE_KERNELS.get(on)
+        if k is None:
+            k = _LINE_KERNELS[on] = entry_point(traj_state.kernel(on))
+        w0, target, nxt = waypoints
+        code, x0, x1, x2, v0, v1, v2, c0, c1, c2 = k(
+            st, self._lim_vec, pos_ned_m[0], pos_ned_m[1], pos_ned_m[2], w0[0], w0[1], w0[2],
+            target[0], target[1], target[2], nxt[0], nxt[1], nxt[2], dt_s)
+        if code:
+            return None
+        self._st_live = True
+        self._rest_target = self._rest_key = None
+        p = (x0, x1, x2)
+        if ((nxt if type(nxt) is tuple else tuple(nxt)) == (target if type(target) is tuple else tuple(target))
+                and math.dist(p, target) < 0.02 and math.sqrt(v0 ** 2 + v1 ** 2 + v2 ** 2) < 0.05):
+            self.reset(target)          # arrived and still: sit exactly on the target (the vector goes back)
+            a0, a1, a2 = self._axes
+            return (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
+        return p, (v0, v1, v2), (c0, c1, c2)
 
     # ----------------------------------------------------------------- holding still on the target
     def _at_rest_on(self, target) -> bool:
