@@ -67,6 +67,8 @@ class Trajectory:
     #: returns that step's tuples (it would rewrite the values the axes hold); False rewrites them (the tests compare)
     rest_rewrite_skip = True
     _rest_target = _rest_lim = _rest_out = _lim_in = None   # the last rest step's target, limits and result
+    _rest_wps = None        # the last rest step's waypoints when it returned the tuples of the one before
+    _rest_hit = False       # the last _rest_step returned the previous one's tuples
     #: plan, synchronise and integrate the axes with the numba-compiled
     #: :func:`~autopilot.control.traj_kernel.integrate_axes` (False: the same function in Python; the same doubles;
     #: None: :func:`~autopilot.control.inner_kernel.compiled_default` at each step)
@@ -95,6 +97,7 @@ class Trajectory:
     @property
     def axes(self) -> list:
         """The three :class:`VelocitySmoothing` axes (north, east, down), brought up to date from the state vector."""
+        self._rest_wps = None           # (the caller may change them)
         if self._st_live:
             self._st_live = False
             traj_state.store(self._st, self._axes, self)
@@ -194,10 +197,20 @@ class Trajectory:
         acc : tuple of 3 float
             Reference (feed-forward) acceleration, NED, m/s^2.
         """
-        if not single and not force_stop and not self.emergency_braking and self.fused and self.state_vector:
-            out = self._line_step(pos_ned_m, waypoints, dt_s, lim)
-            if out is not None:
-                return out
+        if not single:
+            if not force_stop and not self.emergency_braking and self.fused and self.state_vector:
+                out = self._line_step(pos_ned_m, waypoints, dt_s, lim)
+                if out is not None:
+                    return out
+        elif (waypoints is self._rest_wps and self._rest_target is not None and lim is self._rest_lim
+              and not force_stop and not self.emergency_braking and self.rest_skip and self.rest_rewrite_skip
+              and len(pos_ned_m) == 3):
+            # the rest step after a rest step that returned its tuples, on the same waypoints and limits objects
+            # (nothing between): the emergency check, the constraints and the identity check see the values they
+            # saw then and write what the axes hold; only the finiteness of this step's position and dt is new
+            p0, p1, p2 = pos_ned_m
+            if p0 - p0 == 0.0 and p1 - p1 == 0.0 and p2 - p2 == 0.0 and dt_s - dt_s == 0.0:     # isfinite
+                return self._rest_out
         a0, a1, a2 = self.axes
         # _check_emergency(lim) and _set_constraints(lim), inline (the hot path)
         if not self.emergency_braking:
@@ -230,7 +243,10 @@ class Trajectory:
                                                                            or self._at_rest_on(target))
         if at_rest and self.rest_skip and rest_key == self._rest_key and self._rest_step_is_identity(pos_ned_m, dt_s):
             self._lim_in = lim
-            return self._rest_step(target)
+            out = self._rest_step(target)
+            # (its tuples again, wt immutable: the next such step may skip straight to them, see the top)
+            self._rest_wps = waypoints if self._rest_hit and wt is waypoints else None
+            return out
         self._rest_target = None                # the axes change below
         if force_stop or self.emergency_braking:
             v_sp = [0.0, 0.0, 0.0]
@@ -344,7 +360,9 @@ class Trajectory:
         """
         lim = self._lim_in
         if target is self._rest_target and lim is self._rest_lim and self.rest_rewrite_skip:
+            self._rest_hit = True
             return self._rest_out               # the axes hold what the lines below would write
+        self._rest_hit = False
         for ax, t in zip(self.axes, target):
             mv = ax.max_vel                           # max(-mv, min(mv, 0.0)) as conditionals (the same picks)
             m = 0.0 if 0.0 < mv else mv

@@ -198,6 +198,7 @@ class NavContext:
         self.yaw_sp = NAN
         self.target: tuple | None = None
         self.can_loiter_at_target = False
+        self._single_wps = (None, None, None)   # fly_to's last single-target waypoints
 
     def cruise(self) -> float:
         """Horizontal cruise speed, m/s: the override, else ``MPC_XY_CRUISE``."""
@@ -241,7 +242,10 @@ class NavContext:
         """
         target = tuple(target)
         if prev is None:
-            wps, single = (target, target, target), True
+            single = True
+            wps = self._single_wps          # the same tuple object while the target object repeats (the trajectory's
+            if wps[1] is not target:        # hold at rest recognises it)
+                wps = self._single_wps = (target, target, target)
         else:
             wps, single = (tuple(prev), target, tuple(nxt) if nxt is not None else target), False
         p = self.p
