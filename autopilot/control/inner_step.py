@@ -127,7 +127,8 @@ def _kernel_functions() -> tuple:
     from autopilot.control import position_kernel, traj_setpoint, traj_state
     return (inner_kernel.attitude_rates, inner_kernel.rate_step, inner_kernel.thrust_attitude, inner_step,
             traj_kernel.integrate_axes, traj_setpoint.traj_step, position_kernel.position_step,
-            position_kernel.position_attitude, traj_state.line_step)
+            position_kernel.position_attitude, traj_state.line_step,
+            position_kernel.position_attitude_state)
 
 
 def cache_warm() -> bool:
@@ -161,3 +162,4 @@ def warm_up() -> None:
     traj_state.kernel(True)
     position_kernel.kernel(True)
     position_kernel.fused(True)
+    position_kernel.fused_state(True)

@@ -46,7 +46,9 @@ PARAMS = (
 
 
 _G_SQ = G ** 2
-_FUSED: dict = {}              # position_kernel.fused(compiled)'s entry_point by the flag
+_FUSED: dict = {}              # position_kernel.fused_state(compiled)'s entry_point by the flag
+_S_VI, _S_VD, _S_HAS, _S_VP = (position_kernel.S_VEL_INT, position_kernel.S_VEL_DOT, position_kernel.S_HAS_PREV,
+                               position_kernel.S_VEL_PREV)
 
 
 def _clamp(v, lo, hi):
@@ -90,15 +92,63 @@ class PositionControl:
     compiled = None
 
     def __init__(self, params):
-        self.vel_int = [0.0, 0.0, 0.0]
+        # vel_int, _vel_dot and _vel_prev live in one state vector (position_kernel.S_*) that the fused kernel
+        # updates in place: a list for the Python kernel, a float64 array for the compiled one (see _state_kind)
+        self._s = [0.0] * position_kernel.STATE_SIZE
+        self._s_c = False
+        self._vi_view, self._vd_view = position_kernel.Slots3(self._s, _S_VI), position_kernel.Slots3(self._s, _S_VD)
         self.acc_sp_z = float("nan")    # last vertical acceleration setpoint, NED, m/s^2
         self.hover = None
-        self._vel_prev = None
-        self._vel_dot = [0.0, 0.0, 0.0]
         self._alpha_dt_s = self._alpha_lp_hz = None     # the (dt, MPC_VELD_LP) _alpha was computed for
         self._alpha = 1.0
         self._tilt_key = self._tilt_cos = self._tilt_sin = None   # cos, sin of tilt_max, kept while it repeats
         self.load(params)
+
+    @property
+    def vel_int(self):
+        """Velocity-loop integrator, NED, m/s^2: a mutable view of three slots of the state vector."""
+        return self._vi_view
+
+    @vel_int.setter
+    def vel_int(self, v) -> None:
+        self._s[_S_VI:_S_VI + 3] = [v[0], v[1], v[2]]
+
+    @property
+    def _vel_dot(self):
+        """Filtered velocity derivative, NED, m/s^2 (a view, as :attr:`vel_int`)."""
+        return self._vd_view
+
+    @_vel_dot.setter
+    def _vel_dot(self, v) -> None:
+        self._s[_S_VD:_S_VD + 3] = [v[0], v[1], v[2]]
+
+    @property
+    def _vel_prev(self):
+        """The previous step's velocity, NED, m/s (None: none yet)."""
+        s = self._s
+        if s[_S_HAS] == 0.0:
+            return None
+        return tuple(s[_S_VP:_S_VP + 3].tolist()) if self._s_c else tuple(s[_S_VP:_S_VP + 3])
+
+    @_vel_prev.setter
+    def _vel_prev(self, v) -> None:
+        s = self._s
+        if v is None:
+            s[_S_HAS] = 0.0
+        else:
+            s[_S_HAS], s[_S_VP], s[_S_VP + 1], s[_S_VP + 2] = 1.0, v[0], v[1], v[2]
+
+    def _state_kind(self, compiled: bool) -> None:
+        """Hold the state vector as the kernel of ``compiled`` takes it (float64 array or list), the same values."""
+        s = self._s
+        if compiled:
+            import numpy as np
+            s = np.array(s, dtype=np.float64)
+            self._vi_view, self._vd_view = s[_S_VI:_S_VI + 3], s[_S_VD:_S_VD + 3]
+        else:
+            s = s.tolist()
+            self._vi_view, self._vd_view = position_kernel.Slots3(s, _S_VI), position_kernel.Slots3(s, _S_VD)
+        self._s, self._s_c = s, compiled
 
     def load(self, p) -> None:
         """Cache gains and limits from the parameters (call again when they change; state is kept).
@@ -152,9 +202,10 @@ class PositionControl:
         hover_integral : bool
             Accepted for API compatibility; the integrator is always cleared to zero.
         """
-        self.vel_int = [0.0, 0.0, 0.0]
-        self._vel_prev = None
-        self._vel_dot = [0.0, 0.0, 0.0]
+        s = self._s
+        s[_S_VI], s[_S_VI + 1], s[_S_VI + 2] = 0.0, 0.0, 0.0
+        s[_S_VD], s[_S_VD + 1], s[_S_VD + 2] = 0.0, 0.0, 0.0
+        s[_S_HAS] = 0.0
 
     def update(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s: float,
                vel_limit_up: float | None = None, vel_limit_dn: float | None = None, vel_limit_xy: float | None = None):
@@ -202,9 +253,9 @@ class PositionControl:
         # the arithmetic is position_kernel.position_step (the former body's expressions in their order); here
         # the bookkeeping: the derivative filter's coefficient and cos/sin of the tilt limit kept while their
         # inputs repeat, the previous velocity
-        vp = self._vel_prev
-        if vp is None:
-            vp = vel
+        s = self._s
+        vals = s.tolist() if self._s_c else s             # the state vector's values as Python floats
+        vp = vel if vals[_S_HAS] == 0.0 else vals[_S_VP:_S_VP + 3]
         if dt_s > 0:
             lp = self.veld_lp
             if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
@@ -213,16 +264,18 @@ class PositionControl:
         tilt = self.tilt_max
         if tilt != self._tilt_key:
             self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
-        kp, kvp, kvd, kvi, vi, vd = self.kpos, self.kvp, self.kvd, self.kvi, self.vel_int, self._vel_dot
+        kp, kvp, kvd, kvi = self.kpos, self.kvp, self.kvd, self.kvi
+        vi, vd = vals[_S_VI:_S_VI + 3], vals[_S_VD:_S_VD + 3]
         c = self.compiled
-        (thr0, thr1, thr2, v0, v1, v2, self.acc_sp_z, vi[0], vi[1], vi[2], vd[0], vd[1], vd[2]) = \
+        (thr0, thr1, thr2, v0, v1, v2, self.acc_sp_z, vi0, vi1, vi2, vd0, vd1, vd2) = \
             position_kernel.kernel(inner_kernel.compiled_default() if c is None else c)(
                 kp[0], kp[1], kp[2], vel_sp_in[0], vel_sp_in[1], vel_sp_in[2], pos_sp[0], pos_sp[1], pos_sp[2],
                 pos[0], pos[1], pos[2], vel[0], vel[1], vel[2], vmax_xy, up, dn, vp[0], vp[1], vp[2],
                 vd[0], vd[1], vd[2], dt_s, self._alpha, kvp[0], kvp[1], kvp[2], kvd[0], kvd[1], kvd[2],
                 vi[0], vi[1], vi[2], acc_ff[0], acc_ff[1], acc_ff[2], self._tilt_cos, self._tilt_sin, self.hover,
                 self.thr_min, self.thr_max, self.xy_marg, kvi[0], kvi[1], kvi[2], 2.0)
-        self._vel_prev = vel
+        s[_S_VI], s[_S_VI + 1], s[_S_VI + 2], s[_S_VD], s[_S_VD + 1], s[_S_VD + 2] = vi0, vi1, vi2, vd0, vd1, vd2
+        s[_S_HAS], s[_S_VP], s[_S_VP + 1], s[_S_VP + 2] = 1.0, vel[0], vel[1], vel[2]
         return (thr0, thr1, thr2), (v0, v1, v2)
 
 
@@ -245,9 +298,6 @@ class PositionControl:
         thrust : float
             Collective thrust, normalised.
         """
-        vp = self._vel_prev
-        if vp is None:
-            vp = vel
         if dt_s > 0:
             lp = self.veld_lp
             if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
@@ -256,10 +306,11 @@ class PositionControl:
         tilt = self.tilt_max
         if tilt != self._tilt_key:
             self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
-        vi, vd = self.vel_int, self._vel_dot
         c = self.compiled
         if c is None:               # compiled_default(), its list read here once it is set
             c = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()
+        if c is not self._s_c:
+            self._state_kind(c)
         if c:
             g = self._gains_arr
             if g is None:
@@ -269,13 +320,13 @@ class PositionControl:
             g = self._gains
         k = _FUSED.get(c)
         if k is None:
-            k = _FUSED[c] = inner_kernel.entry_point(position_kernel.fused(c))
-        (w, x, y, z, mag, self.acc_sp_z, vi[0], vi[1], vi[2], vd[0], vd[1], vd[2]) = k(
-            g, vel_sp_in[0], vel_sp_in[1], vel_sp_in[2], pos_sp[0], pos_sp[1], pos_sp[2], pos[0], pos[1], pos[2],
-            vel[0], vel[1], vel[2], self.vel_max_xy, self.vel_max_up, self.vel_max_dn, vp[0], vp[1], vp[2],
-            vd[0], vd[1], vd[2], dt_s, self._alpha, vi[0], vi[1], vi[2], acc_ff[0], acc_ff[1], acc_ff[2],
-            self._tilt_cos, self._tilt_sin, self.hover, yaw_sp_rad)
-        self._vel_prev = vel
+            k = _FUSED[c] = inner_kernel.entry_point(position_kernel.fused_state(c))
+        # (the integrator, the derivative and the previous velocity: read and written in self._s by the kernel)
+        w, x, y, z, mag, self.acc_sp_z = k(
+            g, self._s, vel_sp_in[0], vel_sp_in[1], vel_sp_in[2], pos_sp[0], pos_sp[1], pos_sp[2],
+            pos[0], pos[1], pos[2], vel[0], vel[1], vel[2], self.vel_max_xy, self.vel_max_up, self.vel_max_dn,
+            dt_s, self._alpha, acc_ff[0], acc_ff[1], acc_ff[2], self._tilt_cos, self._tilt_sin, self.hover,
+            yaw_sp_rad)
         return (w, x, y, z), mag
 
 

@@ -190,6 +190,126 @@ def position_attitude(g, ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0, vel1, v
     return w, x, y, z, mag, acc2, vi0, vi1, vi2, vd0, vd1, vd2
 
 
+#: layout of the state vector of :func:`position_attitude_state` (``PositionControl``'s ``vel_int``, ``_vel_dot``,
+#: whether ``_vel_prev`` is set, ``_vel_prev``)
+S_VEL_INT, S_VEL_DOT, S_HAS_PREV, S_VEL_PREV = 0, 3, 6, 7
+STATE_SIZE = 10
+
+
+def position_attitude_state(g, s, ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0, vel1, vel2, vmax_xy, up, dn,
+                            dt_s, alpha, af0, af1, af2, tilt_cos, tilt_sin, hover, yaw_sp_rad):
+    """:func:`position_attitude` on the controller's state vector ``s`` (read and updated in place).
+
+    Parameters
+    ----------
+    g : sequence of float
+        The gains (as :func:`position_attitude`).
+    s : float64 array or list of float
+        :data:`STATE_SIZE` slots (layout ``S_*``): velocity integrator (NED, m/s^2), filtered velocity derivative
+        (NED, m/s^2), 1.0 when the previous velocity is set (0.0: this step's velocity stands in), the previous
+        velocity (NED, m/s).
+    ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0, vel1, vel2, vmax_xy, up, dn, dt_s, alpha, af0, af1, af2
+        As :func:`position_attitude`.
+    tilt_cos, tilt_sin, hover, yaw_sp_rad : float
+        As :func:`position_attitude`.
+
+    Returns
+    -------
+    tuple of 6 float
+        Attitude setpoint ``(w, x, y, z)`` (body FRD -> NED), collective thrust, the vertical acceleration setpoint
+        (NED, m/s^2); the integrator, the derivative and the previous velocity are written to ``s``.
+    """
+    if s[S_HAS_PREV] == 0.0:
+        vp0, vp1, vp2 = vel0, vel1, vel2
+    else:
+        vp0, vp1, vp2 = s[S_VEL_PREV], s[S_VEL_PREV + 1], s[S_VEL_PREV + 2]
+    (w, x, y, z, mag, acc2, vi0, vi1, vi2, vd0, vd1, vd2) = position_attitude(
+        g, ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0, vel1, vel2, vmax_xy, up, dn, vp0, vp1, vp2,
+        s[S_VEL_DOT], s[S_VEL_DOT + 1], s[S_VEL_DOT + 2], dt_s, alpha, s[S_VEL_INT], s[S_VEL_INT + 1],
+        s[S_VEL_INT + 2], af0, af1, af2, tilt_cos, tilt_sin, hover, yaw_sp_rad)
+    s[S_VEL_INT], s[S_VEL_INT + 1], s[S_VEL_INT + 2] = vi0, vi1, vi2
+    s[S_VEL_DOT], s[S_VEL_DOT + 1], s[S_VEL_DOT + 2] = vd0, vd1, vd2
+    s[S_HAS_PREV], s[S_VEL_PREV], s[S_VEL_PREV + 1], s[S_VEL_PREV + 2] = 1.0, vel0, vel1, vel2
+    return w, x, y, z, mag, acc2
+
+
+class Slots3:
+    """Three consecutive slots of a list as a mutable sequence (``PositionControl.vel_int`` on a list state).
+
+    Parameters
+    ----------
+    s : list of float
+        The state vector.
+    b : int
+        The first slot.
+    """
+
+    __slots__ = ("_s", "_b")
+
+    def __init__(self, s, b):
+        self._s, self._b = s, b
+
+    def _index(self, i):
+        i = i.__index__()
+        if i < 0:
+            i += 3
+        if not 0 <= i < 3:
+            raise IndexError("index out of range")
+        return self._b + i
+
+    def __getitem__(self, i):
+        if isinstance(i, slice):
+            return self._s[self._b:self._b + 3][i]
+        return self._s[self._index(i)]
+
+    def __setitem__(self, i, v):
+        self._s[self._index(i)] = v
+
+    def __len__(self):
+        return 3
+
+    def __iter__(self):
+        return iter(self._s[self._b:self._b + 3])
+
+    def __eq__(self, other):
+        try:
+            return list(self) == list(other)
+        except TypeError:
+            return NotImplemented
+
+    def __repr__(self):
+        return repr(self._s[self._b:self._b + 3])
+
+
+def fused_state(compiled: bool):
+    """:func:`position_attitude_state`, numba-compiled (built once per process, cached on disk) or as it is.
+
+    Parameters
+    ----------
+    compiled : bool
+        True: the compiled form (``g`` and ``s`` C-contiguous float64 arrays); False: the Python function (lists).
+
+    Returns
+    -------
+    callable
+        The kernel.
+
+    Raises
+    ------
+    RuntimeError
+        ``compiled`` without numba.
+    """
+    if not compiled:
+        return position_attitude_state
+
+    def sig():
+        from numba import types
+        arr = types.float64[::1]
+        return types.UniTuple(types.float64, 6)(arr, arr, *([types.float64] * 24))
+    return lazy_njit(_COMPILED, position_attitude_state, traj_kernel.JITABLE, "position", sig,
+                     helpers=(position_step, thrust_attitude, position_attitude), before=exact_hypot.install)
+
+
 def fused(compiled: bool):
     """:func:`position_attitude`, numba-compiled (built once per process, cached on disk) or as it is.
 
