@@ -199,6 +199,7 @@ class NavContext:
         self.target: tuple | None = None
         self.can_loiter_at_target = False
         self._single_wps = (None, None, None)   # fly_to's last single-target waypoints
+        self._line_wps = (None, None, None)     # HOLD's last goto line (see hold._fly)
 
     def cruise(self) -> float:
         """Horizontal cruise speed, m/s: the override, else ``MPC_XY_CRUISE``."""
