@@ -20,8 +20,10 @@ as a float), then the unsmoothed velocity (3 slots at :data:`S_UNSMOOTHED`) and 
 """
 from __future__ import annotations
 
+import math
+
 from autopilot.control import exact_hypot, traj_kernel, traj_setpoint
-from autopilot.control.exact_hypot import hypot
+from autopilot.control.exact_hypot import dist3, hypot
 from autopilot.control.traj_setpoint import traj_step
 from autopilot.numba_cache import lazy_njit
 
@@ -35,6 +37,9 @@ SIZE = S_MAX_SPEED_PREV + 1
 #: the ``TrajLimits`` fields in the limits vector's order
 LIMITS = ("jerk_m_s3", "acc_xy_m_s2", "vel_max_xy_m_s", "acc_up_m_s2", "vel_up_m_s", "acc_dn_m_s2", "vel_dn_m_s",
           "acc_rad_xy_m", "acc_rad_z_m", "traj_p", "cruise_xy_m_s", "err_max_xy_m")
+#: the limits vector's last slot: the exponent 2.0, read at run time (``x ** 2`` calls libm's ``pow`` as CPython does,
+#: see :mod:`autopilot.control.position_kernel`)
+L_TWO = len(LIMITS)
 _COMPILED: dict = {}
 
 
@@ -46,7 +51,7 @@ def line_step(st, lim, p0, p1, p2, w00, w01, w02, w10, w11, w12, w20, w21, w22, 
     st : float64 array or list of float
         The trajectory's state (module docstring's layout); written unless the step brakes.
     lim : float64 array or sequence of float
-        The limits in :data:`LIMITS` order (m/s^3, m/s^2, m/s, m, share, m).
+        The limits in :data:`LIMITS` order (m/s^3, m/s^2, m/s, m, share, m), then 2.0 (:data:`L_TWO`).
     p0, p1, p2 : float
         Vehicle position, local NED, m (for the internal waypoints and the time stretch).
     w00, w01, w02, w10, w11, w12, w20, w21, w22 : float
@@ -57,8 +62,8 @@ def line_step(st, lim, p0, p1, p2, w00, w01, w02, w10, w11, w12, w20, w21, w22, 
     Returns
     -------
     tuple
-        ``code`` (0: stepped; 1: the reference would start emergency braking, nothing written: the caller runs
-        the braking step), then the reference position (m), velocity (m/s) and acceleration (m/s^2), NED, 9 floats.
+        ``code`` (0: stepped; 2: stepped, arrived and still: reset onto the target, ``Trajectory.reset(target)``;
+        1: the reference would start emergency braking, nothing written: the caller runs the braking step), then the reference position (m), velocity (m/s) and acceleration (m/s^2), NED, 9 floats.
     """
     v0, v1, v2 = st[2], st[AXIS + 2], st[2 * AXIS + 2]
     # Trajectory.update's _check_emergency (the step runs only while not braking)
@@ -82,7 +87,24 @@ def line_step(st, lim, p0, p1, p2, w00, w01, w02, w10, w11, w12, w20, w21, w22, 
                 jerk, acc_xy, vmax_xy)
     _store_axis(st, 2 * AXIS, r[24], r[25], r[26], r[27], r[28], r[29], r[30], r[31], r[32], r[33], i2a, v2, i2x,
                 jerk, ma2, mv2)
+    if w20 == w10 and w21 == w11 and w22 == w12:
+        # Trajectory.update's arrival check: arrived and still, sit exactly on the target (Trajectory.reset(target))
+        two = lim[L_TWO]
+        if (dist3(r[7], r[17], r[27], w10, w11, w12) < 0.02
+                and math.sqrt(r[6] ** two + r[16] ** two + r[26] ** two) < 0.05):
+            t0, t1, t2 = float(w10), float(w11), float(w12)
+            _reset_axis(st, 0, t0)
+            _reset_axis(st, AXIS, t1)
+            _reset_axis(st, 2 * AXIS, t2)
+            st[S_UNSMOOTHED], st[S_UNSMOOTHED + 1], st[S_UNSMOOTHED + 2] = 0.0, 0.0, 0.0
+            return 2, t0, t1, t2, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
     return 0, r[7], r[17], r[27], r[6], r[16], r[26], r[5], r[15], r[25]
+
+
+def _reset_axis(st, b, x):
+    """``VelocitySmoothing.reset(0.0, 0.0, x)`` on one axis's slots from ``b``."""
+    st[b], st[b + 1], st[b + 2], st[b + 3] = 0.0, 0.0, 0.0, x
+    st[b + 10], st[b + 11], st[b + 12] = 0.0, 0.0, x
 
 
 def _store_axis(st, b, j, a, v, x, vel_sp, local_time, direction, t1, t2, t3, ia, iv, ix, mj, ma, mv):
@@ -124,7 +146,8 @@ def kernel(compiled: bool):
                               traj_setpoint._max_speed_in_waypoint, traj_setpoint._clip_acos,
                               traj_setpoint._speed_at_waypoint, traj_setpoint._z_speed_at_waypoint,
                               traj_setpoint._l1_point, traj_setpoint._internal_waypoints, traj_setpoint._is_turning,
-                              traj_setpoint._clamp_xy_z, traj_setpoint.velocity_setpoint, traj_step, _store_axis),
+                              traj_setpoint._clamp_xy_z, traj_setpoint.velocity_setpoint, traj_step, _store_axis,
+                              _reset_axis),
                      before=exact_hypot.install)
 
 
@@ -160,9 +183,9 @@ def limits_vector(lim, compiled: bool):
     Returns
     -------
     numpy.ndarray or tuple of float
-        The limits vector.
+        The limits vector (and :data:`L_TWO`).
     """
-    vals = tuple(getattr(lim, f) for f in LIMITS)
+    vals = tuple(getattr(lim, f) for f in LIMITS) + (2.0,)
     if compiled:
         import numpy as np
         return np.array(vals, dtype=np.float64)

@@ -316,17 +316,12 @@ class Trajectory:
         code, x0, x1, x2, v0, v1, v2, c0, c1, c2 = k(
             st, self._lim_vec, pos_ned_m[0], pos_ned_m[1], pos_ned_m[2], w0[0], w0[1], w0[2],
             target[0], target[1], target[2], nxt[0], nxt[1], nxt[2], dt_s)
-        if code:
+        if code == 1:
             return None
+        # (code 2: arrived and still, the kernel did reset(target)'s writes; emergency_braking stays False)
         self._st_live = True
         self._rest_target = self._rest_key = None
-        p = (x0, x1, x2)
-        if ((nxt if type(nxt) is tuple else tuple(nxt)) == (target if type(target) is tuple else tuple(target))
-                and math.dist(p, target) < 0.02 and math.sqrt(v0 ** 2 + v1 ** 2 + v2 ** 2) < 0.05):
-            self.reset(target)          # arrived and still: sit exactly on the target (the vector goes back)
-            a0, a1, a2 = self._axes
-            return (a0.x, a1.x, a2.x), (a0.v, a1.v, a2.v), (a0.a, a1.a, a2.a)
-        return p, (v0, v1, v2), (c0, c1, c2)
+        return (x0, x1, x2), (v0, v1, v2), (c0, c1, c2)
 
     # ----------------------------------------------------------------- holding still on the target
     def _at_rest_on(self, target) -> bool:

@@ -74,11 +74,15 @@ def _fly_trajectories(seed, compiled, legs=30):
                                     tgt[2] + rng.uniform(-8, 8)))
         lag = rng.choice((0.0, 0.02, 0.5))
         wind = (rng.gauss(0, 0.05), rng.gauss(0, 0.05))
+        n = rng.randrange(60, 400)
+        if rng.random() < 0.3:                        # a short last leg: the reference arrives and waits on it
+            tgt = nxt = (pos[0] + rng.uniform(-6, 6), pos[1] + rng.uniform(-6, 6), pos[2] + rng.uniform(-2, 2))
+            lag, wind, n = 0.0, (0.0, 0.0), rng.randrange(600, 900)
         if rng.random() < 0.15:                       # far beyond the limits: emergency braking
             v = (rng.uniform(-30, 30), rng.uniform(-30, 30), rng.uniform(-6, 6))
             new.reset(tuple(pos), v)
             ref.reset(tuple(pos), v)
-        for k in range(rng.randrange(60, 400)):
+        for k in range(n):
             single = rng.random() < 0.03
             force = rng.random() < 0.01
             if k % 97 == 96:                          # a new limits object with the same values
