@@ -63,6 +63,7 @@ def _fly_trajectories(seed, compiled, legs=30):
     pos = [0.0, 0.0, -10.0]
     prev = tuple(pos)
     steps = live = checks = 0
+    was_still = False
     for leg in range(legs):
         lim = _limits(rng)
         if len(MODES) > 1 and rng.random() < 0.3:
@@ -92,9 +93,11 @@ def _fly_trajectories(seed, compiled, legs=30):
                     for tr in (new, ref)]
             live += was_live and new._st_live
             assert _hx(outs[0]) == _hx(outs[1]), (seed, leg, k)
-            if rng.random() < 0.03:
+            still = outs[1][1] == (0.0, 0.0, 0.0)
+            if rng.random() < 0.03 or (still and not was_still):      # now and then, and on every arrival
                 assert _traj_state(new) == _traj_state(ref), (seed, leg, k)
                 checks += 1
+            was_still = still
             p_ref = outs[0][0]
             pos = [pos[i] + (p_ref[i] - pos[i]) * (1.0 - lag) + (wind[i] if i < 2 else 0.0) for i in range(3)]
             steps += 1
