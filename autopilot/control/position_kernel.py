@@ -306,8 +306,9 @@ def fused_state(compiled: bool):
         from numba import types
         arr = types.float64[::1]
         return types.UniTuple(types.float64, 6)(arr, arr, *([types.float64] * 24))
-    return lazy_njit(_COMPILED, position_attitude_state, traj_kernel.JITABLE, "position", sig,
-                     helpers=(position_step, thrust_attitude, position_attitude), before=exact_hypot.install)
+    from autopilot.control.traj_state import calling     # (calls fused(True)'s kernel: not compiled twice)
+    return lazy_njit(_COMPILED, calling(position_attitude_state, position_attitude=fused(True)), traj_kernel.JITABLE,
+                     "position", sig, before=exact_hypot.install)
 
 
 def fused(compiled: bool):

@@ -140,15 +140,35 @@ def kernel(compiled: bool):
         from numba import types
         f8, arr = types.float64, types.float64[::1]
         return types.Tuple([types.int64] + [f8] * 9)(arr, arr, *([f8] * 13))
-    return lazy_njit(_COMPILED, line_step, traj_kernel.JITABLE, "trajectory", sig,
-                     helpers=(traj_kernel._sgn, traj_kernel._plan, traj_kernel._plan_given_total, traj_kernel._advance,
-                              traj_kernel.integrate_axes, traj_setpoint._max_speed_from_distance,
-                              traj_setpoint._max_speed_in_waypoint, traj_setpoint._clip_acos,
-                              traj_setpoint._speed_at_waypoint, traj_setpoint._z_speed_at_waypoint,
-                              traj_setpoint._l1_point, traj_setpoint._internal_waypoints, traj_setpoint._is_turning,
-                              traj_setpoint._clamp_xy_z, traj_setpoint.velocity_setpoint, traj_step, _store_axis,
-                              _reset_axis),
-                     before=exact_hypot.install)
+    # the compiled line_step calls traj_setpoint's compiled traj_step (its own dispatcher, compiled or loaded once)
+    # instead of compiling the whole step a second time inside this kernel (a cold compile ~5 s shorter)
+    return lazy_njit(_COMPILED, calling(line_step, traj_step=traj_setpoint.kernel(True)), traj_kernel.JITABLE,
+                     "trajectory", sig, helpers=(_store_axis, _reset_axis), before=exact_hypot.install)
+
+
+def calling(fn, **compiled):
+    """A copy of ``fn`` whose global names in ``compiled`` refer to the given (compiled) functions.
+
+    For building a kernel that calls other kernels' dispatchers (linked, not compiled again) while the Python
+    function itself keeps calling the Python forms.
+
+    Parameters
+    ----------
+    fn : function
+        The Python kernel.
+    **compiled : numba dispatcher
+        Replacements of the globals ``fn`` calls, by name.
+
+    Returns
+    -------
+    function
+        The copy (same code, name, qualified name and module: numba's disk cache finds it as ``fn``'s).
+    """
+    import types
+    g = dict(fn.__globals__, **compiled)
+    f = types.FunctionType(fn.__code__, g, fn.__name__, fn.__defaults__, fn.__closure__)
+    f.__qualname__, f.__module__, f.__doc__ = fn.__qualname__, fn.__module__, fn.__doc__
+    return f
 
 
 def new_state(compiled: bool):
