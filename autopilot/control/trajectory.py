@@ -258,8 +258,9 @@ class Trajectory:
             if on is None:          # compiled_default(), its list read here once it is set
                 on = _KDEFAULT[0] if _KDEFAULT else compiled_default()
             k = _STEP_KERNELS.get(on)
-            if k is None:
+            if k is None:               # (and the line step's kernel with it: loaded at the first step, not later)
                 k = _STEP_KERNELS[on] = entry_point(traj_setpoint.kernel(on))
+                _LINE_KERNELS.setdefault(on, entry_point(traj_state.kernel(on)))
             i0a, i0v, i0x, i1a, i1v, i1x, i2a, i2v, i2x = a0.a, a0.v, a0.x, a1.a, a1.v, a1.x, a2.a, a2.v, a2.x
             (s0, s1, s2, self._max_speed_prev,
              a0.j, a0.a, a0.v, a0.x, a0._vel_sp, a0._local_time, a0._direction, a0._t1, a0._t2, a0._t3,
