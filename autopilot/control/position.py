@@ -96,7 +96,7 @@ class PositionControl:
         # updates in place: a list for the Python kernel, a float64 array for the compiled one (see _state_kind)
         self._s = [0.0] * position_kernel.STATE_SIZE
         self._s_c = False
-        self._vi_view, self._vd_view = position_kernel.Slots3(self._s, _S_VI), position_kernel.Slots3(self._s, _S_VD)
+        self._vi_view, self._vd_view = position_kernel.views(self._s, False)
         self.acc_sp_z = float("nan")    # last vertical acceleration setpoint, NED, m/s^2
         self.hover = None
         self._alpha_dt_s = self._alpha_lp_hz = None     # the (dt, MPC_VELD_LP) _alpha was computed for
@@ -138,16 +138,25 @@ class PositionControl:
         else:
             s[_S_HAS], s[_S_VP], s[_S_VP + 1], s[_S_VP + 2] = 1.0, v[0], v[1], v[2]
 
+    def __getstate__(self) -> dict:
+        """Pickle (and copy) without the views: a pickled numpy view comes back as a copy, not a view."""
+        st = dict(self.__dict__)
+        del st["_vi_view"], st["_vd_view"]
+        return st
+
+    def __setstate__(self, st: dict) -> None:
+        """Restore a pickled controller and rebuild ``vel_int`` / ``_vel_dot`` as views of its state vector."""
+        self.__dict__.update(st)
+        self._vi_view, self._vd_view = position_kernel.views(self._s, self._s_c)
+
     def _state_kind(self, compiled: bool) -> None:
         """Hold the state vector as the kernel of ``compiled`` takes it (float64 array or list), the same values."""
-        s = self._s
         if compiled:
             import numpy as np
-            s = np.array(s, dtype=np.float64)
-            self._vi_view, self._vd_view = s[_S_VI:_S_VI + 3], s[_S_VD:_S_VD + 3]
+            s = np.array(self._s, dtype=np.float64)
         else:
-            s = s.tolist()
-            self._vi_view, self._vd_view = position_kernel.Slots3(s, _S_VI), position_kernel.Slots3(s, _S_VD)
+            s = self._s.tolist()
+        self._vi_view, self._vd_view = position_kernel.views(s, compiled)
         self._s, self._s_c = s, compiled
 
     def load(self, p) -> None:

@@ -281,6 +281,26 @@ class Slots3:
         return repr(self._s[self._b:self._b + 3])
 
 
+def views(s, compiled: bool) -> tuple:
+    """``vel_int`` and ``_vel_dot`` over the state vector ``s``: numpy views (an array) or :class:`Slots3` (a list).
+
+    Parameters
+    ----------
+    s : numpy.ndarray or list of float
+        The state vector (:data:`STATE_SIZE` slots).
+    compiled : bool
+        True: ``s`` is a float64 array; False: a list.
+
+    Returns
+    -------
+    tuple of 2 mutable sequences of 3 float
+        The integrator's and the derivative's slots, NED, m/s^2.
+    """
+    if compiled:
+        return s[S_VEL_INT:S_VEL_INT + 3], s[S_VEL_DOT:S_VEL_DOT + 3]
+    return Slots3(s, S_VEL_INT), Slots3(s, S_VEL_DOT)
+
+
 def fused_state(compiled: bool):
     """:func:`position_attitude_state`, numba-compiled (built once per process, cached on disk) or as it is.
 

@@ -230,3 +230,30 @@ def test_vel_int_is_a_live_view():
         assert float(pc._s[position_kernel.S_VEL_INT + 2]) == before + 0.25
         pc.reset()
         assert list(pc.vel_int) == [0.0, 0.0, 0.0] and pc._vel_prev is None
+
+
+def test_copies_keep_the_views_live():
+    """A pickled or deep-copied controller's ``vel_int`` is a view of its own state vector; a copied trajectory
+    holding its state in the vector flies on as the original."""
+    import copy
+    import pickle
+    for compiled in MODES:
+        pc = PositionControl(build_registry())
+        pc.compiled = compiled
+        pc.update_attitude((0.0, 0.0, -5.0), (0.1, 0.0, 0.0), (1.0, 0.0, -5.0), (0.0, 0.0, 0.0), (0.0, 0.0, 0.0),
+                           0.008, 0.0)
+        for c in (pickle.loads(pickle.dumps(pc)), copy.deepcopy(pc)):
+            c.vel_int[2] += 0.5
+            assert float(c._s[position_kernel.S_VEL_INT + 2]) == float(pc.vel_int[2]) + 0.5
+            assert float(pc._s[position_kernel.S_VEL_INT + 2]) == float(pc.vel_int[2])
+        tr, lim = Trajectory(), TrajLimits()
+        tr.compiled = compiled
+        wps = ((0.0, 0.0, -10.0), (30.0, 5.0, -12.0), (30.0, 5.0, -12.0))
+        for _ in range(50):
+            tr.update((0.0, 0.0, -10.0), wps, 0.008, lim)
+        assert tr._st_live
+        twin = pickle.loads(pickle.dumps(tr))
+        for _ in range(50):
+            assert _hx(twin.update((0.0, 0.0, -10.0), wps, 0.008, lim)) == _hx(tr.update((0.0, 0.0, -10.0), wps,
+                                                                                         0.008, lim))
+        assert _traj_state(twin) == _traj_state(tr)
