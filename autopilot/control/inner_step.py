@@ -124,10 +124,11 @@ def fused(compiled: bool):
 
 
 def _kernel_functions() -> tuple:
-    from autopilot.control import hover_kernel, position_kernel, traj_setpoint
+    from autopilot.control import hover_kernel, position_kernel, traj_setpoint, traj_state
     return (inner_kernel.attitude_rates, inner_kernel.rate_step, inner_kernel.thrust_attitude, inner_step,
             traj_kernel.integrate_axes, traj_setpoint.traj_step, position_kernel.position_step,
-            position_kernel.position_attitude, hover_kernel.hte_step)
+            position_kernel.position_attitude, traj_state.line_step,
+            position_kernel.position_attitude_state, hover_kernel.hte_step)
 
 
 def cache_warm() -> bool:
@@ -156,9 +157,11 @@ def warm_up() -> None:
         inner_kernel.compiled(fn)
     fused(True)
     traj_kernel.kernel(True)
-    from autopilot.control import position_kernel, traj_setpoint
+    from autopilot.control import position_kernel, traj_setpoint, traj_state
     traj_setpoint.kernel(True)
+    traj_state.kernel(True)
     position_kernel.kernel(True)
     position_kernel.fused(True)
+    position_kernel.fused_state(True)
     from autopilot.control import hover_kernel
     hover_kernel.kernel(True)
