@@ -20,6 +20,7 @@ from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.control import exact_hypot, traj_kernel
 from autopilot.control.exact_hypot import hypot
 from autopilot.control.inner_kernel import thrust_attitude
+from autopilot.control.state_views import S_VEL_DOT, S_VEL_INT, Slots3, views  # noqa: F401  (the views: PositionControl)
 from autopilot.numba_cache import lazy_njit
 
 _G_SQ = G ** 2
@@ -192,7 +193,7 @@ def position_attitude(g, ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0, vel1, v
 
 #: layout of the state vector of :func:`position_attitude_state` (``PositionControl``'s ``vel_int``, ``_vel_dot``,
 #: whether ``_vel_prev`` is set, ``_vel_prev``)
-S_VEL_INT, S_VEL_DOT, S_HAS_PREV, S_VEL_PREV = 0, 3, 6, 7
+S_HAS_PREV, S_VEL_PREV = 6, 7           # (S_VEL_INT 0, S_VEL_DOT 3: autopilot.control.state_views)
 STATE_SIZE = 10
 
 
@@ -231,74 +232,6 @@ def position_attitude_state(g, s, ff0, ff1, ff2, ps0, ps1, ps2, x0, x1, x2, vel0
     s[S_VEL_DOT], s[S_VEL_DOT + 1], s[S_VEL_DOT + 2] = vd0, vd1, vd2
     s[S_HAS_PREV], s[S_VEL_PREV], s[S_VEL_PREV + 1], s[S_VEL_PREV + 2] = 1.0, vel0, vel1, vel2
     return w, x, y, z, mag, acc2
-
-
-class Slots3:
-    """Three consecutive slots of a list as a mutable sequence (``PositionControl.vel_int`` on a list state).
-
-    Parameters
-    ----------
-    s : list of float
-        The state vector.
-    b : int
-        The first slot.
-    """
-
-    __slots__ = ("_s", "_b")
-
-    def __init__(self, s, b):
-        self._s, self._b = s, b
-
-    def _index(self, i):
-        i = i.__index__()
-        if i < 0:
-            i += 3
-        if not 0 <= i < 3:
-            raise IndexError("index out of range")
-        return self._b + i
-
-    def __getitem__(self, i):
-        if isinstance(i, slice):
-            return self._s[self._b:self._b + 3][i]
-        return self._s[self._index(i)]
-
-    def __setitem__(self, i, v):
-        self._s[self._index(i)] = v
-
-    def __len__(self):
-        return 3
-
-    def __iter__(self):
-        return iter(self._s[self._b:self._b + 3])
-
-    def __eq__(self, other):
-        try:
-            return list(self) == list(other)
-        except TypeError:
-            return NotImplemented
-
-    def __repr__(self):
-        return repr(self._s[self._b:self._b + 3])
-
-
-def views(s, compiled: bool) -> tuple:
-    """``vel_int`` and ``_vel_dot`` over the state vector ``s``: numpy views (an array) or :class:`Slots3` (a list).
-
-    Parameters
-    ----------
-    s : numpy.ndarray or list of float
-        The state vector (:data:`STATE_SIZE` slots).
-    compiled : bool
-        True: ``s`` is a float64 array; False: a list.
-
-    Returns
-    -------
-    tuple of 2 mutable sequences of 3 float
-        The integrator's and the derivative's slots, NED, m/s^2.
-    """
-    if compiled:
-        return s[S_VEL_INT:S_VEL_INT + 3], s[S_VEL_DOT:S_VEL_DOT + 3]
-    return Slots3(s, S_VEL_INT), Slots3(s, S_VEL_DOT)
 
 
 def fused_state(compiled: bool):

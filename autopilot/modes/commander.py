@@ -26,7 +26,7 @@ from autopilot.modes.commander_types import (ACCEPTED, DENIED, FAILED, TEMPORARI
                                              UNSUPPORTED, Inputs)
 from autopilot.modes.failsafe import Failsafe
 from autopilot.modes.failure_detector import NO_FAILURE, CriticalAction, FailureDetector, critical_failure_action
-from autopilot.modes.failure_detector import MotorFailureDetector
+from autopilot.modes.motor_failure import MotorFailureDetector
 from autopilot.modes.home import Home
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.modes.mode_table import (CLIMB_RATE_MANUAL_MODES, HOLD_AFTER_DISARM, MANUAL_CONTROL_MODES,

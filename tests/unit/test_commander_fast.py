@@ -25,7 +25,8 @@ from autopilot.messages import EscSample
 from autopilot.modes.commander import Inputs
 from autopilot.modes.commander_failsafe import CommanderFailsafe
 from autopilot.modes.failsafe import Failsafe, FailsafeFlags, FailsafeState
-from autopilot.modes.failure_detector import NO_FAILURE, FailureDetector, MotorFailureDetector
+from autopilot.modes.failure_detector import NO_FAILURE, FailureDetector
+from autopilot.modes.motor_failure import MotorFailureDetector
 from autopilot.modes.geofence import CLEAR, Geofence, GeofenceStatus
 from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.param_table import build_registry

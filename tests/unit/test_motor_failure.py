@@ -11,7 +11,7 @@ from autopilot.messages import EscSample
 from autopilot.mixer import Mixer
 from autopilot.modes.failsafe import Failsafe, FailsafeAction, FailsafeFlags, FailsafeReason, FailsafeState
 from autopilot.modes.failsafe_actions import ClearCondition, actuator_failure_options
-from autopilot.modes.failure_detector import ESC_TIMEOUT_US, MotorFailureDetector
+from autopilot.modes.motor_failure import ESC_TIMEOUT_US, MotorFailureDetector
 from autopilot.modes.mode_table import Mode
 from autopilot.param_table import build_registry
 from sitl.faults import FaultKind, MotorFault, faults_for_command
