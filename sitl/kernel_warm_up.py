@@ -23,6 +23,7 @@ _WARM_UPS = {
     "vibration": "from autopilot.mavlink.telemetry_vibration import warm_up as w; w()",
 }
 _CHILD = "; ".join(_WARM_UPS.values())       # every family (the child runs only the cold ones)
+_NICE = "import os; os.nice(10)"             # the child's first statement (lower priority than the vehicle)
 
 
 def cold_families(estimator) -> list:
@@ -78,7 +79,10 @@ class EkfKernelWarmUp:
         root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
         env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
         try:
-            self._child = subprocess.Popen([sys.executable, "-c", "; ".join(_WARM_UPS[f] for f in cold)], env=env,
+            # (niced: on a busy machine the vehicle's own start-up and its ground station come first; the stack
+            # flies the Python forms until the child is done)
+            self._child = subprocess.Popen([sys.executable, "-c", "; ".join([_NICE] + [_WARM_UPS[f] for f in cold])],
+                                           env=env,
                                            stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
                                            stderr=subprocess.DEVNULL)
         except OSError:
