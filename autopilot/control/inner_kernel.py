@@ -22,7 +22,7 @@ import importlib.util
 import math
 import os
 
-from autopilot.numba_cache import lazy_njit
+from autopilot.numba_cache import entry_point, lazy_njit  # noqa: F401  (entry_point: the control kernels' callers)
 
 #: True when numba is installed and ``SITL_NO_NUMBA`` is unset, empty or "0" (read at import).
 JITABLE = importlib.util.find_spec("numba") is not None and os.environ.get("SITL_NO_NUMBA", "") in ("", "0")
@@ -314,32 +314,3 @@ def set_compiled_default(on: bool) -> None:
         Use the compiled kernels (ignored without numba).
     """
     _DEFAULT[:] = [bool(on) and JITABLE]
-
-
-def entry_point(kernel):
-    """The compiled code of a one-signature ``njit`` kernel, called without the dispatcher's type resolution.
-
-    A numba dispatcher call types every argument (an array's fingerprint ~0.11 us, a float ~0.02 us) to pick the
-    overload, then calls its compiled wrapper; with one explicit signature the pick is known, and the wrapper
-    (``overloads[signature].entry_point``) unboxes the arguments by that signature itself: the same machine code,
-    the same doubles, ~0.4-0.8 us less per call of the 35-argument kernels.  The wrapper checks an array's item
-    size only, so the caller must pass the signature's types (C-contiguous float64 arrays where it says so; floats
-    and bools convert as for the dispatcher).  A Python function (the fallback) comes back unchanged.
-
-    Parameters
-    ----------
-    kernel : numba dispatcher or callable
-        A kernel built by :func:`~autopilot.numba_cache.lazy_njit` (exactly one signature), or a Python function.
-
-    Returns
-    -------
-    callable
-        The entry point, or ``kernel`` itself when it is not a one-signature dispatcher.
-    """
-    sigs = getattr(kernel, "signatures", None)
-    if not sigs or len(sigs) != 1:
-        return kernel
-    try:
-        return kernel.overloads[sigs[0]].entry_point
-    except (AttributeError, KeyError):
-        return kernel

@@ -18,7 +18,8 @@ from __future__ import annotations
 import math
 
 from autopilot.estimation.ekf_kernel import JITABLE, numba_default  # noqa: F401  (the shared switch)
-from autopilot.numba_cache import cache_index_exists
+from autopilot.numba_cache import cache_index_exists, entry_point  # noqa: F401  (entry_point: the fold's caller,
+# after its first call: numba's dispatcher costs ~100 us per fold from cold caches, its entry point ~4 us)
 
 _COMPILED: dict = {}
 
@@ -101,33 +102,6 @@ def compiled():
         from numba import njit
         f = _COMPILED["fold_samples"] = njit(cache=True)(fold_samples)
     return f
-
-
-def entry_point(kernel):
-    """The compiled code of the one-signature fold, called without numba's dispatcher.
-
-    After its first call a dispatcher of :func:`compiled` holds one overload (the argument types the metric
-    passes: float64 C arrays, an int, a float); its ``entry_point`` unboxes the arguments by that signature
-    itself: the same machine code and doubles, without the dispatcher's type resolution, which costs ~100 us
-    per call on cold caches (a fold comes after 256 control ticks) against ~4 us for the entry point.
-
-    Parameters
-    ----------
-    kernel : numba dispatcher
-        :func:`compiled`, called at least once.
-
-    Returns
-    -------
-    callable
-        The entry point, or ``kernel`` itself unless it has exactly one compiled signature.
-    """
-    sigs = getattr(kernel, "signatures", None)
-    if not sigs or len(sigs) != 1:
-        return kernel
-    try:
-        return kernel.overloads[sigs[0]].entry_point
-    except (AttributeError, KeyError):
-        return kernel
 
 
 def warm_up() -> None:
