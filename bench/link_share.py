@@ -13,6 +13,10 @@ bookkeeping (``_after_ticks``: simulator events; the ground truth only with a bu
 ``VehicleApp.service`` also does the shell's start-up work (on a warm numba cache the control kernels load from
 disk at its second call, ~40 ms once, on the ground): it is timed on its own row and not counted as telemetry.
 
+The timers' own cost (a clock read inside each timed call; the wrapper and both reads around it) is calibrated
+on the same clock and subtracted in a last line (on ``time.thread_time`` a read costs ~1-1.5 us on this
+project's VMs, and the loop is timed at ~4 reads per control tick).
+
 ``--clock process`` times the stages on the vehicle thread's CPU clock (``time.thread_time``: what other
 processes take from the shared cores is not counted; the ground station child is another process), so the
 shares stay meaningful on a loaded machine; the real-time factor is always wall time.
@@ -106,6 +110,26 @@ class _Timer:
         self.total_s += clock() - t0
         self.calls += 1
         return r
+
+
+def _noop(*a, **kw):
+    return None
+
+
+def calibrate(n: int = 20000, repeat: int = 7) -> tuple:
+    """The timers' own cost on this clock: what a :class:`_Timer` adds to the stage it measures (the clock read
+    between its two reads) and to the time around it (the wrapper call and both reads), s per call; each the
+    least of ``repeat`` batches of ``n`` calls of a timed no-op (the call of the no-op itself counted as
+    overhead: the stages' own calls are timed with their work)."""
+    inside = around = float("inf")
+    for _ in range(repeat):
+        t = _Timer(_noop)
+        c0 = clock()
+        for _ in range(n):
+            t()
+        around = min(around, (clock() - c0) / n)
+        inside = min(inside, t.total_s / n)
+    return inside, around
 
 
 def measure(sim_s: float, instance: int, wall_limit_s: float = 300.0, cpu_wall: bool = False) -> dict:
@@ -204,6 +228,16 @@ def main(argv=None):
         print(f"{name:52} {sec:7.3f} s {sec / w * 100:5.1f}%")
     print(f"telemetry encoding + socket service: {(r['service'] + r['on_status']) / w * 100:.1f}% of the loop "
           f"({r['calls']['service']} services, {r['calls']['send']} sends)")
+    # the same without the timers' own cost: each stage loses one clock read per call (and its nested timers'
+    # whole cost), the loop every timer's whole cost
+    inside, around = calibrate()
+    calls = r["calls"]
+    on_status = r["on_status"] - calls["on_status"] * inside
+    service = r["service"] - calls["service"] * inside - (calls["poll"] + calls["send"]) * around
+    loop = w - sum(calls.values()) * around
+    print(f"without the timers' own cost ({inside * 1e6:.2f} us inside a timed call, {around * 1e6:.2f} us around "
+          f"it, calibrated on this clock): telemetry encoding + socket service {(service + on_status) / loop * 100:.1f}% "
+          f"of the loop (on_status {on_status / max(1, calls['ticks']) * 1e6:.2f} us per tick)")
     n, ticks = max(1, r["datagrams"]), max(1, r["calls"]["ticks"])
     # the share depends on the load (datagrams follow wall time, ticks CPU time): the costs per item do not
     print(f"per datagram sent ({r['datagrams']}): socket service {r['service'] / n * 1e6:.1f} us (builders "
