@@ -26,6 +26,7 @@ import argparse
 import math
 import os
 import socket
+import statistics
 import subprocess
 import sys
 import time
@@ -213,7 +214,8 @@ def main(argv=None) -> int:
     for tree in trees:
         rtf = [r["rtf"] for r in results[tree]]
         cpu = [r["sim_per_cpu"] for r in results[tree]]
-        line = f"{tree}: RTF mean {sum(rtf) / len(rtf):.2f}, sim s per CPU s mean {sum(cpu) / len(cpu):.2f}"
+        line = (f"{tree}: RTF mean {sum(rtf) / len(rtf):.2f} (median {statistics.median(rtf):.2f}, {min(rtf):.2f}-"
+                f"{max(rtf):.2f}), sim s per CPU s mean {sum(cpu) / len(cpu):.2f}")
         if tree != base:
             ratios = [a["sim_per_cpu"] / b["sim_per_cpu"] for a, b in zip(results[tree], results[base])]
             rr = [a["rtf"] / b["rtf"] for a, b in zip(results[tree], results[base])]
