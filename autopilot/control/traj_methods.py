@@ -11,6 +11,7 @@ import math
 
 from autopilot.control import traj_kernel
 from autopilot.control.inner_kernel import compiled_default
+from autopilot.control.traj_setpoint import _clamp_xy_z, _is_turning
 from autopilot.control.traj_math import TrajLimits, max_speed_from_distance, speed_at_waypoint, z_speed_at_waypoint
 from autopilot.control.traj_waypoints import L1_LINE_MIN_M, l1_point
 
@@ -25,15 +26,7 @@ class TrajectoryMethods:
     def _is_turning(self, target, lim: TrajLimits) -> bool:
         """The reference's velocity is more than ~10 deg off the direction to the target (and not near it)."""
         a0, a1 = self.axes[0], self.axes[1]
-        vx, vy = a0.v, a1.v
-        tx, ty = target[0] - a0.x, target[1] - a1.x
-        if math.hypot(vx, vy) <= 0.2 or math.hypot(tx, ty) <= lim.acc_rad_xy_m:
-            return False
-        n = math.sqrt(vx * vx + vy * vy)                  # _unit of each, the sums of squares in order
-        uvx, uvy = (vx / n, vy / n) if n > _EPS else (0.0, 0.0)
-        n = math.sqrt(tx * tx + ty * ty)
-        utx, uty = (tx / n, ty / n) if n > _EPS else (0.0, 0.0)
-        return uvx * utx + uvy * uty < 0.98
+        return _is_turning(a0.v, a1.v, a0.x, a1.x, target[0], target[1], lim.acc_rad_xy_m)   # (the kernel's helper)
 
     def _max_z_speed(self, waypoints, lim: TrajLimits) -> float:
         """PX4 ``_getMaxZSpeed``: stop at (or turn through, :func:`~autopilot.control.traj_math.z_speed_at_waypoint`)
@@ -98,23 +91,8 @@ class TrajectoryMethods:
             xy_speed = xy_speed if xy_speed < prev_max else prev_max  # min(prev, xy_speed)
         else:
             self._max_speed_prev = xy_speed
-        s = math.sqrt(xy_speed * xy_speed + z_speed * z_speed)
-        v0, v1, v2 = u0 * s, u1 * s, u2 * s
-        # clamp_norm(v, (0, 1), xy_speed), then clamp_norm(v, (2,), z_speed), written out
-        norm = math.sqrt(v0 * v0 + v1 * v1)
-        scale = xy_speed / norm if norm > _EPS else 1.0
-        if scale < 1.0:
-            if xy_speed < 0.5 and norm < 0.5:
-                v0, v1 = v0 * scale, v1 * scale
-            else:
-                v0, v1, v2 = v0 * scale, v1 * scale, v2 * scale
-        norm = math.sqrt(v2 * v2)
-        scale = z_speed / norm if norm > _EPS else 1.0
-        if scale < 1.0:
-            if z_speed < 0.5 and norm < 0.5:
-                v2 = v2 * scale
-            else:
-                v0, v1, v2 = v0 * scale, v1 * scale, v2 * scale
+        # clamp_norm(v, (0, 1), xy_speed), then clamp_norm(v, (2,), z_speed): the kernel's own helper
+        v0, v1, v2 = _clamp_xy_z(u0, u1, u2, xy_speed, z_speed)
         return [v0, v1, v2]
 
     # ----------------------------------------------------------------- smoothing
