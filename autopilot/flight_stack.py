@@ -615,26 +615,8 @@ class FlightStack:
         hp = self._hte_params
         if hp[0] != p.version:          # MPC_THR_HOVER, MPC_USE_HTE read once per parameter version
             hp = self._hte_params = (p.version, p["MPC_THR_HOVER"], p["MPC_USE_HTE"])
-        # self.stick_hover.update(t_us, hs.valid, hs.hover_thrust, hp[1]), written out (the same expressions;
-        # tests/unit/test_flight_stack_glue8.py follows it with the method over a flight)
-        sh, valid, hover = self.stick_hover, hs.valid, hs.hover_thrust
-        if valid and hover == hover:
-            target = hover if hover < 0.9 else 0.9
-            target = target if target > 0.05 else 0.05
-        else:
-            target = hp[1]
-        value = sh.value
-        if value is None or sh._t_us is None:
-            sh.value = hp[1]
-        else:
-            dt = (t_us - sh._t_us) * 1e-6
-            step = sh.SLEW_PER_S * (dt if dt > 0.0 else 0.0)
-            d = target - value
-            d = d if d < step else step
-            m = -step
-            sh.value = value + (d if d > m else m)
-        sh._t_us = t_us
-        if valid and hp[2]:      # self.pos.update_hover_thrust(hs.hover_thrust), written out
+        self.stick_hover.update(t_us, hs.valid, hs.hover_thrust, hp[1])
+        if hs.valid and hp[2]:      # self.pos.update_hover_thrust(hs.hover_thrust), written out
             pc, hover_new = self.pos, hs.hover_thrust
             previous = pc.hover
             pc.hover = hover_new

@@ -1,6 +1,7 @@
 """The hover-thrust glue of session 8 (issue 15) changes no value.
 
-* ``FlightStack._hover_thrust_update`` writes :meth:`StickHoverThrust.update` out: over an EKF flight (takeoff, a
+* ``FlightStack._hover_thrust_update``'s stick hover thrust (:meth:`StickHoverThrust.update`, once written out here,
+  now the method again): over an EKF flight (takeoff, a
   hover long enough for the hover-thrust estimate to become valid, an ``MPC_THR_HOVER`` change, a landing and the
   auto-disarm) the stack's stick hover thrust equals, by ``float.hex`` after every tick, a
   :class:`StickHoverThrust` fed the same estimator reports through the method.
