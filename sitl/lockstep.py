@@ -39,6 +39,15 @@ _NO_ACCEL = {f.name: f.default for f in dataclasses.fields(VehicleState)}["accel
 class Simulation(SimSensing, SimPhysics):
     """The simulated world of one vehicle.
 
+    **The state contract.**  Between ticks only the simulation's own methods change its state: the plant's state
+    ``x``, ``on_ground``, the pack (``battery``, ``voltage_v``), the wind (``wind``, ``wind_ned``), the plant's
+    and the sensors' constants (``dyn``, ``sensors.p``), ``t_us``.  Outside code that writes one of them (e.g. a
+    test putting the vehicle somewhere) does so through :meth:`set_state`, or writes it and then calls
+    :meth:`touch`; the next tick then takes the general path, which reads everything afresh.  In return the
+    per-tick path trusts what the previous tick left (``_next``: the state as a tuple and its specific force,
+    ``_fast``: the written-out physics' constants) instead of re-checking it (docs/architecture.md; a write in
+    place without :meth:`touch` would go unseen by the next IMU sample and physics step).
+
     Parameters
     ----------
     cfg : SimConfig
@@ -50,6 +59,8 @@ class Simulation(SimSensing, SimPhysics):
     """
 
     def __init__(self, cfg: SimConfig, airframe: Airframe | None = None, world=None):
+        self._next = None                 # the state's tuple + specific force left by advance (see the contract)
+        self._fast = None                 # advance's written-out constants (SimPhysics._fast_constants)
         self.cfg = cfg
         if cfg.physics_hz % cfg.control_hz:
             raise ValueError(f"physics rate {cfg.physics_hz} Hz is not a multiple of the control rate {cfg.control_hz} Hz")
@@ -98,6 +109,44 @@ class Simulation(SimSensing, SimPhysics):
             sensor_imu.set_esc_constants(self.sensors, self._esc_kmn, ESC_NO_LOAD_CURRENT_A, self._esc_w_idle)
         if not (self.dyn.compiled and vib is not None and vib.compiled):
             self.esc_telemetry()                        # compile (or load) the kernel now, not at the first tick
+
+    # ----------------------------------------------------------------- the state contract
+    def touch(self) -> None:
+        """Say that outside code changed the simulation's state in place (see the class docstring's contract).
+
+        Drops what the per-tick path carries from one tick to the next: the next :meth:`sample_sensors` and
+        :meth:`advance` read the state, the wind, the pack and the constants afresh (the general path).
+        """
+        self._next = None
+        self._fast = None
+
+    def set_state(self, x, on_ground: bool | None = None) -> None:
+        """Put the plant in state ``x`` (the documented way for outside code to move the vehicle).
+
+        Parameters
+        ----------
+        x : sequence of 13 + n float
+            Position NED (m), velocity NED (m/s), attitude quaternion body FRD -> NED, body rates FRD (rad/s),
+            rotor speeds (rad/s): :meth:`sitl.dynamics.Dynamics.initial_state`'s layout (copied).
+        on_ground : bool or None
+            Whether the vehicle rests on the ground now (None: unchanged).
+        """
+        if len(x) != len(self.x):
+            raise ValueError(f"a state of {len(self.x)} values expected, got {len(x)}")
+        self.x = [float(v) for v in x]
+        if on_ground is not None:
+            self.on_ground = bool(on_ground)
+        self.touch()
+
+    def __getstate__(self) -> dict:
+        """Pickle without the written-out physics' constants (entry point and buffers: rebuilt at the next tick)."""
+        state = self.__dict__.copy()
+        state["_fast"] = None
+        return state
+
+    def __setstate__(self, state: dict) -> None:
+        """Restore a pickled simulation."""
+        self.__dict__.update(state)
 
     # ----------------------------------------------------------------- motor faults
     def set_motor_fault(self, fault: MotorFault | None, index0: int | None = None) -> None:
@@ -148,10 +197,14 @@ class Simulation(SimSensing, SimPhysics):
             ``t_us`` vehicle time, us; position NED about home, m; velocity NED, m/s; attitude
             quaternion body FRD -> NED; body rates FRD, rad/s.
         """
-        x = self.x
-        X = tuple(x)
-        c = self.dyn._sf_cache             # the physics kernel's velocity at this very state (vel_ned's arithmetic)
-        vel = c[4] if c is not None and c[0] is x and X == c[1] else self.dyn.vel_ned(x)
+        c = self._next                     # the physics kernel's velocity at this very state (vel_ned's arithmetic)
+        if c is not None:                  # (left by advance: the contract)
+            X, vel = c[1], c[4]
+        else:
+            x = self.x
+            X = tuple(x)
+            c = self.dyn._sf_cache
+            vel = c[4] if c is not None and c[0] is x and X == c[1] else self.dyn.vel_ned(x)
         return _vehicle_state(self.t_us, X[0:3], vel, X[6:10], X[10:13], _NO_ACCEL)
 
     def ground_truth(self) -> GroundTruth:
@@ -183,6 +236,7 @@ class Simulation(SimSensing, SimPhysics):
         rate_frd_rad_s : tuple of 3 float
             Constant body rate to turn at, FRD, rad/s (zero: hold still).
         """
+        self.touch()                       # the pose changes the physics' path (and may move the attitude)
         x = self.x
         if q_wxyz is None:
             if self.cal_pose is not None:

@@ -27,36 +27,33 @@ class SimPhysics:
         duration_us : int or None
             Simulated time to advance, us (None: one control period).
         """
-        if duration_us is not None or self._omega_cmd is not None or self.cal_pose is not None:
-            return self._advance(duration_us)
-        wind = self.wind
-        dur_s = self.control_period_us * 1e-6
-        calm = wind._calm                  # Wind.step's constant wind, inlined
-        w = self.wind_ned = calm[1] if calm is not None and calm[0] is wind.cfg else wind.step(dur_s)
-        substeps = self.substeps
-        dyn = self.dyn
+        f = self._fast
+        if f is None or duration_us is not None or self._omega_cmd is not None:
+            if duration_us is not None or self._omega_cmd is not None or self.cal_pose is not None:
+                return self._advance(duration_us)
+            f = self._fast = self._fast_constants()
+        ep, xs, touch, last, OUT, dt, substeps, S, dur_s, t_inc_us, w_min, w_span, v_ref, w_calm, bat, fused = f
+        w = self.wind_ned = w_calm if w_calm is not None else self.wind.step(dur_s)
+        c = self._next                     # the state as a tuple, when this path made it (the contract)
         x = self.x
-        bufs = dyn._steps_buf.get(substeps)
-        if bufs is None:
-            bufs = dyn._period_buffers(substeps)
-        xs, touch, last, ep = bufs
         v = self._cmd_voltage_v            # rotor_command's ratio, idle speed and span, in its order
-        ratio = v / dyn.v_ref if v > 0.0 else 1.0
+        ratio = v / v_ref if v > 0.0 else 1.0
         b = self.battery                   # BatteryModel.step(shaft power / 0.7, dur_s) in the same call
-        ep(xs, tuple(x), self._cmd_u, 1, dyn.w_min * ratio, (dyn.w_max - dyn.w_min) * ratio, w[0], w[1], w[2],
-           self.dt_phys_s, substeps, dyn._S, touch,
-           (b.soc, b.energy_wh, b.cells, b.r_internal_ohm_per_cell, b.avionics_current_a, b.capacity_mah, dur_s, 0.5))
+        ep(xs, c[1] if c is not None else tuple(x), self._cmd_u, 1, w_min * ratio, w_span * ratio, w[0], w[1], w[2],
+           dt, substeps, S, touch, (b.soc, b.energy_wh) + bat)
         # plant_step.OUT_*: touching, specific force (3), shaft power, velocity (3), battery (voltage, current,
         # state of charge, energy)
-        o = dyn._OUT.tolist()
+        o = OUT.tolist()
         self.x = xn = last.tolist()
-        dyn._sf_cache = (xn, tuple(xn), w, (o[1], o[2], o[3]), (o[5], o[6], o[7]))
+        self.dyn._sf_cache = c = (xn, tuple(xn), w, (o[1], o[2], o[3]), (o[5], o[6], o[7]))
         if o[0] == 0.0:
-            dyn._touching = False
-            self.t_us += self.control_period_us // substeps * substeps
+            self.dyn._touching = False
+            self.t_us += t_inc_us
             self.on_ground = False
+            self._next = c if fused else None
         else:
-            for contact in dyn._contacts(xs, x, touch, substeps):
+            self._next = None
+            for contact in self.dyn._contacts(xs, x, touch, substeps):
                 self.t_us += self.control_period_us // substeps
                 if contact is None:
                     self.on_ground = False
@@ -68,6 +65,34 @@ class SimPhysics:
         self.voltage_v, self.current_a, b.soc, b.energy_wh = o[8], o[9], o[10], o[11]
         if self.world is not None and not self.crashed:
             self._obstacle_check()
+
+    def _fast_constants(self) -> tuple:
+        """What :meth:`advance`'s written-out path reads that only :meth:`touch` may change (the contract): the
+        compiled period's entry point and buffers, the step, the ESC map's constants, a calm wind's value (None: the
+        wind is stepped), the battery's constants.
+
+        Returns
+        -------
+        tuple
+            ``(ep, xs, touch, last, OUT, dt_phys_s, substeps, S, dur_s, t_inc_us, w_min, w_span, v_ref, w_calm,
+            battery)``: ``dur_s`` one control period, s; ``t_inc_us`` its whole sub-steps, us; ``w_min`` /
+            ``w_span`` the rotor speed at command 0 and ``w_max - w_min``, rad/s; ``v_ref`` V; ``battery`` the
+            tail of :func:`sitl.battery.battery_step`'s ``bat`` after ``soc`` and ``energy_wh``; ``fused`` whether
+            the next IMU sample is the compiled IMU + ESC kernel's (:meth:`sitl.sim_sensing.SimSensing._imu_fused`,
+            which sets its coefficients now), i.e. whether :meth:`advance` may leave it its inputs (``_next``).
+        """
+        dyn, wind, b, substeps = self.dyn, self.wind, self.battery, self.substeps
+        bufs = dyn._steps_buf.get(substeps)
+        if bufs is None:
+            bufs = dyn._period_buffers(substeps)
+        xs, touch, last, ep = bufs
+        dur_s = self.control_period_us * 1e-6
+        calm = wind._calm                  # Wind.step's constant wind (its own test, at every step otherwise)
+        w_calm = calm[1] if calm is not None and calm[0] is wind.cfg else None
+        return (ep, xs, touch, last, dyn._OUT, self.dt_phys_s, substeps, dyn._S, dur_s,
+                self.control_period_us // substeps * substeps, dyn.w_min, dyn.w_max - dyn.w_min, dyn.v_ref, w_calm,
+                (b.cells, b.r_internal_ohm_per_cell, b.avionics_current_a, b.capacity_mah, dur_s, 0.5),
+                self._imu_fused())
 
     def _advance(self, duration_us: int | None) -> None:
         """Integrate the physics for ``duration_us`` (default: one control period) with the commands held.
@@ -85,6 +110,7 @@ class SimPhysics:
         duration_us : int or None
             Simulated time to advance, us (None: one control period).
         """
+        self._next = None                  # the state changes here: no cached tuple of it
         if duration_us is None:
             duration_us = self.control_period_us
         dur_s = duration_us * 1e-6

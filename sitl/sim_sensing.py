@@ -39,23 +39,15 @@ class SimSensing:
         baro and mag schedule) is written out in one function, a Python call layer costing about as much as the
         lines it would save (docs/performance.md, "Simulator tick (session 7)").
         """
-        x, t = self.x, self.t_us
+        t = self.t_us
         s = self.sensors
-        dyn = self.dyn
-        X = tuple(x)
-        c = dyn._sf_cache                 # specific_force_frd's cache hit (in flight), inlined
-        if c is not None and c[0] is x and c[2] is self.wind_ned and not self.on_ground and X == c[1]:
-            acc = c[3]
+        c = self._next                    # advance's written-out path left the state and its specific force
+        if c is not None:                 # (the contract: nothing else changed the simulation since)
+            X, acc, fused = c[1], c[3], True
         else:
-            acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
-        vib = s.vibration
-        if dyn.compiled and vib is not None and vib.compiled:     # IMU + ESC in one compiled call
+            X, acc, fused = self._imu_inputs()
+        if fused:                         # IMU + ESC in one compiled call
             # sensor_imu.imu_esc(s, t, acc, x, self.voltage_v), inlined, on sitl.sensor_kernel.imu_esc_tuples
-            c = s._imu_coeffs
-            if c[0] is not s.p or c[1] != s.dt_imu:          # Sensors.imu_coeffs' test, inlined
-                c = s.imu_coeffs()
-            if s._imu_key is not c:
-                sensor_imu.set_coeffs(s, c)
             noise = s.noise                                  # Noise.take_array(12), inlined
             ni = noise._i
             if ni + 12 <= len(noise._buf):
@@ -71,6 +63,7 @@ class SimSensing:
             esc = sensor_imu.esc_rounded(t, X[10:], s._imu_out.tolist()) if slow else _esc_record(t, speeds, currents)
         else:
             # rotor speeds: the IMU's vibration
+            x = self.x
             imu, esc = s.imu(t, acc, (x[10], x[11], x[12]), x[13:]), None
         if esc is None:
             esc = self.esc_telemetry()
@@ -80,7 +73,7 @@ class SimSensing:
         q = s._gps_queue
         if t >= s._next_gps or (q and t - q[0].t_us >= s.gps_delay_us):
             pos = X[0:3]
-            gps = s.gps(t, pos, dyn.vel_ned(x) if t >= s._next_gps else None)
+            gps = s.gps(t, pos, self.dyn.vel_ned(self.x) if t >= s._next_gps else None)
         else:
             pos, gps = None, None
         if t >= s._next_baro:
@@ -104,6 +97,46 @@ class SimSensing:
                 nxt = d
         s._next_aux = nxt
         return _sensor_frame(t, imu, gps, baro, mag, esc)
+
+    def _imu_inputs(self) -> tuple:
+        """The IMU sample's inputs when :meth:`sitl.sim_physics.SimPhysics.advance` left none (the general path).
+
+        Returns
+        -------
+        X : tuple of 13 + n float
+            The plant's state now.
+        acc : tuple of 3 float
+            True specific force, body FRD, m/s^2 (the physics kernel's at this state when it is still valid).
+        fused : bool
+            Whether the IMU + ESC kernel samples (compiled physics and vibration; its coefficients are set now).
+        """
+        x = self.x
+        s, dyn = self.sensors, self.dyn
+        X = tuple(x)
+        c = dyn._sf_cache                 # specific_force_frd's cache hit (in flight), inlined
+        if c is not None and c[0] is x and c[2] is self.wind_ned and not self.on_ground and X == c[1]:
+            acc = c[3]
+        else:
+            acc = dyn.specific_force_frd(x, self.wind_ned, self.on_ground)
+        return X, acc, self._imu_fused()
+
+    def _imu_fused(self) -> bool:
+        """Whether the IMU + ESC kernel samples (compiled physics and vibration); if so its coefficients are set now.
+
+        Returns
+        -------
+        bool
+        """
+        s = self.sensors
+        vib = s.vibration
+        if not (self.dyn.compiled and vib is not None and vib.compiled):
+            return False
+        c = s._imu_coeffs
+        if c[0] is not s.p or c[1] != s.dt_imu:          # Sensors.imu_coeffs' test, inlined
+            c = s.imu_coeffs()
+        if s._imu_key is not c:
+            sensor_imu.set_coeffs(s, c)
+        return True
 
     def esc_telemetry(self) -> EscSample:
         """ESC telemetry now: each rotor's speed and the current its ESC draws.

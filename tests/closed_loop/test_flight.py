@@ -221,8 +221,7 @@ def roll_step():
     w_hover = math.sqrt(sim.af.mass_kg * G / (sim.af.n_rotors * sim.af.k_n))
     for i in range(sim.af.n_rotors):
         x[13 + i] = w_hover
-    sim.x = x
-    sim.on_ground = False
+    sim.set_state(x, on_ground=False)
     record(rig, 1.0)
     t0 = sim.t_us * 1e-6
     step = math.radians(10.0)

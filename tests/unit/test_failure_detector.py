@@ -87,7 +87,9 @@ def test_commander_terminates_on_a_flip_in_flight_from_its_own_attitude():
     # When the attitude it flies on is upside down for 0.4 s (the simulated vehicle flipped: truth control)
     texts = []
     for _ in range(100):
-        veh.sim.x[6:10] = [0.0, 1.0, 0.0, 0.0]
+        x = list(veh.sim.x)
+        x[6:10] = [0.0, 1.0, 0.0, 0.0]
+        veh.sim.set_state(x)                # the documented write (Simulation's state contract)
         st = veh.tick()
         texts += [e.text for e in st.events]
     # Then the failure detector terminates the flight (disarmed) and says so

@@ -122,7 +122,8 @@ def test_truth_velocity_is_vel_ned_of_the_state(compiled, monkeypatch):
         st = sim.truth_state()
         assert st.vel_ned_m_s == sim.dyn.vel_ned(sim.x)
         assert st.pos_ned_m == tuple(sim.x[0:3]) and st.q_wxyz == tuple(sim.x[6:10])
-    sim.x[3] += 0.5                                  # changed by hand: the cached velocity is not used
+    sim.x[3] += 0.5                                  # changed by hand (then touch(): the state contract): the
+    sim.touch()                                      # cached velocity is not used
     assert sim.truth_state().vel_ned_m_s == sim.dyn.vel_ned(sim.x)
 
 
