@@ -67,11 +67,11 @@ class Simulation(SimSensing, SimPhysics):
         self.af = airframe or load_airframe(cfg.airframe)
         self.dyn = Dynamics(self.af)
         rng = np.random.default_rng(cfg.seed)
-        self.noise = Noise(np.random.default_rng(rng.integers(2 ** 63)))
+        noise = Noise(np.random.default_rng(rng.integers(2 ** 63)))
         wind_noise = Noise(np.random.default_rng(rng.integers(2 ** 63)))
         if cfg.sensor_preset not in PRESETS:
             raise ValueError(f"unknown sensor preset {cfg.sensor_preset!r} (known: {', '.join(sorted(PRESETS))})")
-        self.sensors = Sensors(PRESETS[cfg.sensor_preset], self.noise, cfg.home_lla,
+        self.sensors = Sensors(PRESETS[cfg.sensor_preset], noise, cfg.home_lla,
                                rotor_spins=tuple(r.spin for r in self.af.rotors),
                                rotor_speed_max_rad_s=self.af.rotor_speed_max_rad_s)
         if cfg.sensor_offsets:
@@ -82,7 +82,6 @@ class Simulation(SimSensing, SimPhysics):
         self.battery = BatteryModel()
         self.x = self.dyn.initial_state(cfg.spawn_ned_m, cfg.spawn_yaw_rad)
         self.t_us = 0
-        self.dt_phys_s = 1.0 / cfg.physics_hz
         self.control_period_us = 1_000_000 // cfg.control_hz
         self.substeps = cfg.physics_hz // cfg.control_hz
         self.on_ground = True
@@ -98,17 +97,30 @@ class Simulation(SimSensing, SimPhysics):
         self._stuck_w: dict[int, float] = {}            # rotor index0 -> frozen speed setpoint, rad/s
         self.fault_events: list[str] = []               # injected faults (shell log only: no STATUSTEXT)
         n = self.af.n_rotors
-        self._esc_kmn = self.af.k_m * self.af.k_n                 # the ESC current model's constants
-        self._esc_w_idle = max(self.af.rotor_speed_min_rad_s, 1.0)
+        esc_kmn = self.af.k_m * self.af.k_n                       # the ESC current model's constants
+        esc_w_idle = max(self.af.rotor_speed_min_rad_s, 1.0)
+        # (kernel, output, k_m k_n, idle speed): one attribute (an instance with more than 29 attributes reads
+        # every one of them through its dict: docs/performance.md, "Simulator tick (session 9)")
         if self.dyn.compiled:
-            self._esc_kernel, self._esc_out = sensor_kernel.compiled(sensor_kernel.esc_values), np.zeros(3 * n)
+            self._esc = (sensor_kernel.compiled(sensor_kernel.esc_values), np.zeros(3 * n), esc_kmn, esc_w_idle)
         else:
-            self._esc_kernel, self._esc_out = sensor_kernel.esc_values, [0.0] * (3 * n)
+            self._esc = (sensor_kernel.esc_values, [0.0] * (3 * n), esc_kmn, esc_w_idle)
+        self._cmd = ((0.0,) * n, self.voltage_v)    # the commands and pack voltage actuate holds (compiled path)
         vib = self.sensors.vibration                    # the simulator's step fuses the ESC values into the IMU's
         if vib is not None and vib.compiled:            # kernel (sitl.sensor_imu); otherwise:
-            sensor_imu.set_esc_constants(self.sensors, self._esc_kmn, ESC_NO_LOAD_CURRENT_A, self._esc_w_idle)
+            sensor_imu.set_esc_constants(self.sensors, esc_kmn, ESC_NO_LOAD_CURRENT_A, esc_w_idle)
         if not (self.dyn.compiled and vib is not None and vib.compiled):
             self.esc_telemetry()                        # compile (or load) the kernel now, not at the first tick
+
+    @property
+    def noise(self) -> Noise:
+        """The sensors' noise stream (``sensors.noise``; a property to keep the instance's attributes few)."""
+        return self.sensors.noise
+
+    @property
+    def dt_phys_s(self) -> float:
+        """The physics step, s (``1 / cfg.physics_hz``)."""
+        return 1.0 / self.cfg.physics_hz
 
     # ----------------------------------------------------------------- the state contract
     def touch(self) -> None:
@@ -278,8 +290,8 @@ class Simulation(SimSensing, SimPhysics):
             self.armed = False
         if self.armed and not self.motor_faults and self.dyn.compiled:
             # the compiled physics maps the commands itself (rotor_command's arithmetic): omega_cmd when asked
-            self._omega_cmd, self._cmd_voltage_v = None, self.voltage_v
-            self._cmd_u = motors if type(motors) is tuple else tuple(motors)     # held as they are now
+            # held as they are now, with the pack voltage now
+            self._omega_cmd, self._cmd = None, (motors if type(motors) is tuple else tuple(motors), self.voltage_v)
             return
         self._omega_cmd = self.dyn.rotor_command(self.motors, self.armed, self.voltage_v)   # ESC on the sagging pack
         if self.motor_faults and self.armed:
@@ -290,7 +302,8 @@ class Simulation(SimSensing, SimPhysics):
         """The rotor speed setpoints held since the last :meth:`actuate`, rad/s (rotor order; a list the
         physics reads: changing an element changes the setpoint)."""
         if self._omega_cmd is None:
-            self._omega_cmd = self.dyn.rotor_command(self._cmd_u, True, self._cmd_voltage_v)
+            u, v = self._cmd
+            self._omega_cmd = self.dyn.rotor_command(u, True, v)
         return self._omega_cmd
 
     @omega_cmd.setter

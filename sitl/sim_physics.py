@@ -3,7 +3,8 @@ battery, obstacles).
 
 Split out of :mod:`sitl.lockstep` (moved verbatim, with the armed compiled path written out in :meth:`SimPhysics.advance`)
 to keep each file short; :class:`SimPhysics` is a base class of :class:`~sitl.lockstep.Simulation` and uses its
-attributes (``x``, ``t_us``, ``dyn``, ``wind``, ``battery``, ``world``, the held commands and the crash state).
+attributes (``x``, ``t_us``, ``dyn``, ``wind``, ``battery``, ``world``, the held commands and the crash state, and
+what the state contract lets one tick carry to the next: ``_next``, ``_fast``).
 """
 from __future__ import annotations
 
@@ -20,7 +21,10 @@ class SimPhysics:
         :meth:`sitl.battery.BatteryModel.step`'s arithmetic in the same call
         (:func:`sitl.plant_step.rk4_period` with a battery), the same expressions in the same order
         (``tests/unit/test_sim_tick_paths.py`` flies both paths side by side).  Written out in one function on
-        purpose (a Python call layer costs about as much as the lines it would save).
+        purpose (a Python call layer costs about as much as the lines it would save).  Under the simulation's
+        state contract (:class:`sitl.lockstep.Simulation`) it reads its constants from ``_fast``
+        (:meth:`_fast_constants`, built once, dropped by ``touch()``) and the state's tuple from ``_next``, and it
+        leaves the next IMU sample the new state's tuple and specific force there (``_next``, off the ground).
 
         Parameters
         ----------
@@ -36,10 +40,10 @@ class SimPhysics:
         w = self.wind_ned = w_calm if w_calm is not None else self.wind.step(dur_s)
         c = self._next                     # the state as a tuple, when this path made it (the contract)
         x = self.x
-        v = self._cmd_voltage_v            # rotor_command's ratio, idle speed and span, in its order
+        u, v = self._cmd                   # rotor_command's ratio, idle speed and span, in its order
         ratio = v / v_ref if v > 0.0 else 1.0
         b = self.battery                   # BatteryModel.step(shaft power / 0.7, dur_s) in the same call
-        ep(xs, c[1] if c is not None else tuple(x), self._cmd_u, 1, w_min * ratio, w_span * ratio, w[0], w[1], w[2],
+        ep(xs, c[1] if c is not None else tuple(x), u, 1, w_min * ratio, w_span * ratio, w[0], w[1], w[2],
            dt, substeps, S, touch, (b.soc, b.energy_wh) + bat)
         # plant_step.OUT_*: touching, specific force (3), shaft power, velocity (3), battery (voltage, current,
         # state of charge, energy)
@@ -131,8 +135,8 @@ class SimPhysics:
             return
         # the sub-steps in one kernel call (the commands and the wind are held over the control period)
         if self._omega_cmd is None:        # armed, no motor fault: the kernel maps the commands (see actuate)
-            self.x, contacts, shaft_w = self.dyn.step_n(x, self._cmd_u, wind, self.dt_phys_s, substeps,
-                                                        self._cmd_voltage_v)
+            u, v = self._cmd
+            self.x, contacts, shaft_w = self.dyn.step_n(x, u, wind, self.dt_phys_s, substeps, v)
         else:
             self.x, contacts, shaft_w = self.dyn.step_n(x, self._omega_cmd, wind, self.dt_phys_s, substeps)
         if contacts is None:

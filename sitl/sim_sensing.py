@@ -38,6 +38,9 @@ class SimSensing:
         Longer than the house's 60 lines on purpose: the per-tick path (the compiled IMU + ESC call, the GNSS,
         baro and mag schedule) is written out in one function, a Python call layer costing about as much as the
         lines it would save (docs/performance.md, "Simulator tick (session 7)").
+        In flight the IMU's inputs (the state's tuple, its specific force) are those the physics left in ``_next``
+        (the state contract of :class:`sitl.lockstep.Simulation`: nothing else changed the state since); otherwise
+        :meth:`_imu_inputs` reads them afresh.
         """
         t = self.t_us
         s = self.sensors
@@ -154,16 +157,16 @@ class SimSensing:
             ``t_us`` now, us; rotor speeds, rad/s; ESC currents, A (rotor order).
         """
         k = self._esc_k()
-        i0, w_idle = ESC_NO_LOAD_CURRENT_A, self._esc_w_idle
+        kernel, out, _, w_idle = self._esc
+        i0 = ESC_NO_LOAD_CURRENT_A
         om = self.x[13:]
-        out = self._esc_out
         # round(v, 1) / round(v, 2) bit for bit, without round()'s decimal-string round trip (sitl.sensor_kernel)
-        slow = self._esc_kernel(tuple(om) if self.dyn.compiled else om, k, i0, w_idle, out)
+        slow = kernel(tuple(om) if self.dyn.compiled else om, k, i0, w_idle, out)
         return self._esc_sample(om, out.tolist() if self.dyn.compiled else out, slow)
 
     def _esc_k(self) -> float:
         """The ESC current model's current per cubed speed at the pack voltage now, A s^3/rad^3."""
-        return self._esc_kmn / (0.7 * max(self.voltage_v, 1.0))
+        return self._esc[2] / (0.7 * max(self.voltage_v, 1.0))
 
     def _esc_sample(self, om, v, slow) -> EscSample:
         """The EscSample of :func:`sitl.sensor_kernel.esc_values`' output ``v`` for rotor speeds ``om``."""

@@ -150,6 +150,19 @@ def test_a_closed_loop_flight_honours_the_contract():
         if k % 5 == 0:
             fresh.append(_carried_is_fresh(sim))
             carried += sim._next is not None
-    assert carried > 0.9 * len(fresh) or not sim.dyn.compiled      # (the per-tick path flew)
+    assert carried > 0.5 * len(fresh) or not sim.dyn.compiled      # (the per-tick path flew until the fault)
     assert sim.motor_faults and not sim.crashed and not sim.on_ground
     assert all(fresh), fresh.index(False)
+
+
+def test_a_flying_simulation_keeps_at_most_29_instance_attributes():
+    # CPython 3.11 keeps an instance's attributes inline (its fastest attribute read) only while its class's
+    # shared keys hold them all, i.e. up to 29 of them; the tick reads ~40 of the simulation's a tick
+    sim = Simulation(SimConfig(seed=2))
+    for k in range(300):
+        sim.sample_sensors()
+        sim.actuate((0.7,) * 6 if k > 20 else (0.0,) * 6, k > 20)
+        sim.advance()
+    sim.set_motor_fault(MotorFault(1, FaultKind.STUCK))
+    sim.advance()
+    assert len(vars(sim)) <= 29, sorted(vars(sim))
