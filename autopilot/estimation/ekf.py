@@ -100,6 +100,7 @@ from autopilot.estimation.ekf_constants import EKF_SLOTS, HISTORY_LEN, VAR_DIVER
 from autopilot.estimation.ekf_correction import CorrectionMixin
 from autopilot.estimation.ekf_gps import GpsMixin
 from autopilot.estimation.ekf_gps_checks import GnssChecks, MotionDetector
+from autopilot.estimation.ekf_history import HistoryMixin, clear_history
 from autopilot.estimation.ekf_mag import MagMixin
 from autopilot.estimation.ekf_propagation import PropagationMixin
 from autopilot.estimation.ekf_status import StatusMixin
@@ -109,7 +110,7 @@ from autopilot.params import ParamStore
 
 
 class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMixin, AlignmentMixin,
-                   StatusMixin):
+                   StatusMixin, HistoryMixin):
     """The onboard localizer (error-state EKF).  Call :meth:`update` once per control tick (250 Hz).
 
     Satisfies :class:`autopilot.estimation.interface.Estimator`.
@@ -206,6 +207,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         if self._prop_kernel is not None:
             self._dvn, self._dve, self._dvd = S[31:34].tolist()
         S[31:34] = (self._dvn, self._dve, self._dvd) if on else 0.0
+        self._hist_switch(on)           # (the history's form for these kernels: ekf_history.HistoryMixin)
         # the strapdown with the covariance step (prediction ticks), the strapdown alone, the injection, the heading
         # sample, called through their entry points (ekf_entry.filter_kernel); None: in Python
         ekf_entry.set_filter_kernels(self, on)
@@ -281,6 +283,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._t_imu = None
         self._imu_last = None           # the last good IMU sample (ImuSample)
         self._aligned = False
+        self._fast = False              # (aligned on the compiled kernels: ekf_entry.set_filter_kernels)
         self._align_t = 0
         self._al_reset()
         self._al_retries = 0
@@ -291,7 +294,8 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._acc_us = 0
         self._dvn = self._dve = self._dvd = 0.0
         self._sbuf[31:34] = 0.0
-        self._hist: deque = deque(maxlen=HISTORY_LEN)
+        clear_history(self._sbuf)       # (the delayed-state history: the buffer's ring, or on the Python path ...
+        self._hist_py = None if self._prop_kernel is not None else deque(maxlen=HISTORY_LEN)   # ... a deque)
         self._cpn = self._cpe = self._cpd = self._cvn = self._cve = self._cvd = 0.0
         self._origin = None
         self._origin_fixes: list = []

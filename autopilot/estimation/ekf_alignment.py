@@ -169,9 +169,10 @@ class AlignmentMixin:
         self._baro_b = 0.0
         self._init_covariance(bg_std)
         self._aligned = True
+        self._fast = self._prop_kernel is not None      # (update's compiled path)
         self._yaw_aligned = yaw_ok
         self._align_t = t
-        self._hist.clear()
+        self._hist_clear()
         self._acc_us = 0
         self._dvn = self._dve = self._dvd = 0.0
         self._sbuf[31:34] = 0.0           # (the compiled path's accumulators)

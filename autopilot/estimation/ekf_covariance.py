@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 
+from autopilot.estimation.ekf_history import push_history
 from autopilot.estimation.ekf_strapdown_kernel import kernel_outputs, sample_motion, strapdown_kernel
 
 N = 15
@@ -23,7 +24,7 @@ N2 = N * N
 NK0 = N2 + 3 * N        # (the requirements' place in the packed constants, after the ceilings)
 
 
-def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dtc, check, mg, ma, moved):
+def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dtc, check):
     """One IMU interval of the nominal state, then the covariance prediction over ``dtc`` (one compiled call).
 
     The same expressions, in the same order, as the strapdown (:func:`.ekf_strapdown_kernel.strapdown_kernel`) and
@@ -32,9 +33,9 @@ def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dtc, check,
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (31,)
-        The strapdown's packed buffer (in: the nominal state and the corrections; out: as :func:`strapdown_kernel`
-        writes it).
+    S : numpy.ndarray, shape (NS,)
+        The strapdown's packed buffer (in: the nominal state, the corrections and the motion detector; out: as
+        :func:`.ekf_strapdown_kernel.strapdown_outputs` writes it, the history entry included).
     P2 : numpy.ndarray, shape (15, 15)
         Covariance before the prediction (C-contiguous).
     out2 : numpy.ndarray, shape (15, 15)
@@ -56,30 +57,31 @@ def propagate_predict(S, P2, out2, K, t, ax, ay, az, gx, gy, gz, dt, dtc, check,
         The accumulated prediction interval, s.
     check : bool
         Check the variances' floors and ceilings (:func:`check_covariance`).
-    mg, ma, moved : float, float, int
-        The motion detector before the sample (:func:`.ekf_strapdown_kernel.sample_motion`).
 
     Returns
     -------
     tuple
-        ``(code, x, rate, acc, entry, var_att, var_vel, var_pos, eph, epv, p_conv, att_big, motion)``:
+        ``(code, x, rate, acc, var_att, var_vel, var_pos, eph, epv, p_conv, att_big)``:
         ``code`` -2 when the sample fails the check (nothing done), -1 when the propagated nominal state is not
-        finite (``S`` and ``out2`` not written; ``x`` ... ``att_big`` not meaningful, ``motion`` valid), else the
-        covariance check's code (0, 1 or 2; 0 when not checked); ``x`` ... ``entry`` and ``motion`` as
+        finite (``out2`` and ``S`` but its motion detector not written; ``x`` ... ``att_big`` not meaningful), else
+        the covariance check's code (0, 1 or 2; 0 when not checked); ``x`` ... ``acc`` as
         :func:`.ekf_strapdown_kernel.strapdown_outputs`; the rest :func:`variance_outputs` of the predicted
         covariance.
     """
-    code, motion = sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved)
-    if code == 0 and not strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
-        code = -1
+    code = sample_motion(S, t, ax, ay, az, gx, gy, gz)
+    if code == 0:
+        if strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
+            push_history(S, t)
+        else:
+            code = -1
     if code < 0:
         P = np.ascontiguousarray(P2).reshape(N2)
-        return (code,) + kernel_outputs(S, t) + variance_outputs(P, K[NK0], K[NK0 + 1]) + (motion,)
+        return (code,) + kernel_outputs(S) + variance_outputs(P, K[NK0], K[NK0 + 1])
     code = _predict(S, P2, out2, K, S[31], S[32], S[33], dtc, check)
     S[31] = 0.0
     S[32] = 0.0
     S[33] = 0.0
-    return (code,) + kernel_outputs(S, t) + variance_outputs(out2.reshape(N2), K[NK0], K[NK0 + 1]) + (motion,)
+    return (code,) + kernel_outputs(S) + variance_outputs(out2.reshape(N2), K[NK0], K[NK0 + 1])
 
 
 def variance_outputs(P, req_eph, req_epv):

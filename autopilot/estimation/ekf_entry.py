@@ -102,6 +102,7 @@ def set_filter_kernels(est, on: bool) -> None:
     """
     for attr, build in zip(KERNEL_ATTRS, _BUILDS):
         setattr(est, attr, filter_kernel(est, attr, build) if on else None)
+    est._fast = on and getattr(est, "_aligned", False)      # (update's compiled path: aligned, compiled kernels)
 
 
 def filter_state(est) -> tuple:
@@ -147,6 +148,7 @@ def restore_filter_state(est, state: tuple) -> None:
         S = est._sbuf
         est._dvn, est._dve, est._dvd = S[31:34].tolist()
         S[31:34] = 0.0
+        est._hist_switch(False)         # (the history moves to the Python path's deque)
         on = False
     set_filter_kernels(est, on)
     est._x_sync = None                  # (the compiled strapdown reloads its buffer from _x: the same values)

@@ -17,9 +17,7 @@ and a fake position (noise ``EKF2_NOAID_NOISE``) is fused to keep the covariance
 from __future__ import annotations
 
 import math
-from bisect import bisect_right
 from dataclasses import replace
-from operator import itemgetter
 
 import numpy as np
 
@@ -28,9 +26,6 @@ from autopilot.estimation.ekf_constants import (FAKE_POS_NOISE_GROUND_M, FAKE_PO
 from autopilot.estimation.geo_mag_table import declination_deg
 from autopilot.frames import lla_to_ned
 from autopilot.messages import SEV_INFO, SEV_WARNING, GpsSample
-
-
-_entry_time = itemgetter(0)      # a history entry's time, us
 
 
 class GpsMixin:
@@ -284,31 +279,6 @@ class GpsMixin:
         self._fake_pos = None
         self._glitch = False
         self._noaid_reported = False
-
-    def _past_state(self, t_valid: int):
-        """Nominal (p_n, p_e, p_d, v_n, v_e, v_d) at t_valid (us) from the history, with the corrections
-        applied since (m, m/s, NED).
-
-        The history's times increase strictly (one entry per IMU step, ``dt_us > 0``), so the newest entry at or
-        before ``t_valid`` is found by bisection; the value is interpolated towards the next entry.
-        """
-        hist = self._hist
-        if not hist:
-            x = self._x
-            return (x[7], x[8], x[9], x[4], x[5], x[6])
-        cpn, cpe, cpd, cvn, cve, cvd = self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd
-        i = bisect_right(hist, t_valid, key=_entry_time) - 1
-        if i < 0:
-            i = 0       # older than the history: best available
-        elif i + 1 < len(hist):
-            e, nw = hist[i], hist[i + 1]
-            span = nw[0] - e[0]
-            w = (t_valid - e[0]) / span if span > 0 else 0.0
-            return (e[1] + w * (nw[1] - e[1]) + cpn, e[2] + w * (nw[2] - e[2]) + cpe,
-                    e[3] + w * (nw[3] - e[3]) + cpd, e[4] + w * (nw[4] - e[4]) + cvn,
-                    e[5] + w * (nw[5] - e[5]) + cve, e[6] + w * (nw[6] - e[6]) + cvd)
-        e = hist[i]
-        return (e[1] + cpn, e[2] + cpe, e[3] + cpd, e[4] + cvn, e[5] + cve, e[6] + cvd)
 
     # ------------------------------------------------------------------ no aiding
     def _fake_pos_step(self, t: int) -> None:

@@ -21,6 +21,7 @@ import os
 
 import numpy as np
 
+from autopilot.estimation.ekf_history import push_history
 from autopilot.estimation.ekf_mag import heading_sample
 from autopilot.estimation.ekf_covariance import (_predict, check_covariance, predict_covariance, propagate_predict,
                                                  variance_outputs)
@@ -100,7 +101,7 @@ def compiled_strapdown():
     RuntimeError
         numba is not installed.
     """
-    return _jit("strapdown_outputs", strapdown_outputs, sample_motion, strapdown_kernel, kernel_outputs)
+    return _jit("strapdown_outputs", strapdown_outputs, sample_motion, strapdown_kernel, kernel_outputs, push_history)
 
 
 def compiled_propagation():
@@ -116,8 +117,8 @@ def compiled_propagation():
     RuntimeError
         numba is not installed.
     """
-    return _jit("propagate_predict", propagate_predict, sample_motion, strapdown_kernel, kernel_outputs, _predict,
-                variance_outputs, predict_covariance, check_covariance)
+    return _jit("propagate_predict", propagate_predict, sample_motion, strapdown_kernel, kernel_outputs, push_history,
+                _predict, variance_outputs, predict_covariance, check_covariance)
 
 
 def compiled_inject():
@@ -245,9 +246,9 @@ def _filter_args() -> dict:
     from .ekf_constants import VAR_DIVERGED, VAR_MIN
     S = np.zeros(NS)
     S[0] = 1.0
-    return {"strapdown_outputs": (S, 4000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.0, 0.0, 0),
+    return {"strapdown_outputs": (S, 4000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004),
             "propagate_predict": (S, np.eye(N), np.empty((N, N)), pack_constants(np.zeros(N), VAR_MIN, VAR_DIVERGED),
-                                  8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.008, True, 0.0, 0.0, 0),
+                                  8000, 0.0, 0.0, -9.8, 0.0, 0.0, 0.0, 0.004, 0.008, True),
             "inject_kernel": (S, np.zeros((N, 1)), 0.4),
             "heading_sample": (S, 0.2, 0.0, 0.4, 0.0, 0.0, 0)}
 

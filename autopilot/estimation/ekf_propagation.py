@@ -48,21 +48,21 @@ class PropagationMixin(PythonPropagationMixin):
         self._dirty = True
         ax, ay, az = imu.accel_frd_m_s2
         gx, gy, gz = imu.gyro_frd_rad_s
-        kern = self._prop_kernel
-        last_t = self._t_imu
         code = -2
-        if kern is not None and self._aligned and last_t is not None and t > last_t:
-            # _propagate's compiled path with the sample check and the motion detector in the call
-            dt_us = t - last_t
+        if self._fast and t > self._t_imu:
+            # _propagate's compiled path with the sample check, the motion detector and the history in the call
+            dt_us = t - self._t_imu
             if dt_us > 50000:
                 dt_us = 50000
             dt = dt_us * 1e-6
             S = self._sbuf
-            x = self._x
-            if x is not self._x_sync:
-                S[0:16] = x
+            if self._x is not self._x_sync:
+                S[0:16] = self._x
                 S[25:31] = (self._cpn, self._cpe, self._cpd, self._cvn, self._cve, self._cvd)
-            mo = self._motion
+            if not self._mo_buf:            # (the detector object is newer: ekf_history.HistoryMixin._motion)
+                mo = self._mo
+                S[34:38] = (mo._g, mo._a, mo._moved_t, mo.at_rest)
+                self._mo_buf = True
             acc = self._acc_us + dt_us
             if acc + (dt_us >> 1) >= self._predict_us:
                 dtc = acc * 1e-6
@@ -73,23 +73,21 @@ class PropagationMixin(PythonPropagationMixin):
                 P = self._cov_a
                 if P is P0:
                     P = self._cov_b
-                r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, dtc, check, mo._g, mo._a,
-                                     mo._moved_t)
-                code = r[0]
+                code, x, rate, acc_ned, va, vv, vp, eph, epv, conv, big = self._cov_kernel(
+                    S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, dtc, check)
                 if code != -2:
                     self._imu_last = imu
-                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[12]
                     self._t_imu = t
                     self._t = t
                     self._acc_us = 0
                     if code == -1:
                         self._diverge(t, "nominal state not finite")
                         return
-                    _, x, self._rate, self._acc_ned, entry, va, vv, vp, eph, epv, conv, big, _ = r
+                    self._rate = rate
+                    self._acc_ned = acc_ned
                     self._npred = 0 if check else self._npred + 1
                     self._x = x
                     self._x_sync = x
-                    self._hist.append(entry)
                     if code == 2:
                         self._diverge(t, "covariance diverged")
                     else:
@@ -104,21 +102,22 @@ class PropagationMixin(PythonPropagationMixin):
                         self._pd_conv = conv
                         self._pd_att_big = big
             else:
-                r = kern(S, t, ax, ay, az, gx, gy, gz, dt, mo._g, mo._a, mo._moved_t)
-                code = r[0]
-                if code != -2:
+                code, x, rate, acc_ned = self._prop_kernel(S, t, ax, ay, az, gx, gy, gz, dt)
+                if code == 0:
                     self._imu_last = imu
-                    mo._g, mo._a, mo._moved_t, mo.at_rest = r[5]
                     self._t_imu = t
                     self._t = t
-                    if code == -1:
-                        self._diverge(t, "nominal state not finite")
-                        return
-                    _, x, self._rate, self._acc_ned, entry, _ = r
+                    self._rate = rate
+                    self._acc_ned = acc_ned
                     self._x = x
                     self._x_sync = x
-                    self._hist.append(entry)
                     self._acc_us = acc
+                elif code == -1:
+                    self._imu_last = imu
+                    self._t_imu = t
+                    self._t = t
+                    self._diverge(t, "nominal state not finite")
+                    return
         if code == -2 and not self._update_checked(frame, imu, t, ax, ay, az, gx, gy, gz):
             return
         # the frame's GNSS, baro and mag samples, then the no-aiding checks
@@ -250,17 +249,18 @@ class PropagationMixin(PythonPropagationMixin):
             P = self._cov_a                 # write into a buffer that is not the current P (two alternate)
             if P is P0:
                 P = self._cov_b
-            # (the motion detector is the caller's: the kernel's update of it, from zeros, is not used)
-            r = self._cov_kernel(S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, dtc, check, 0.0, 0.0, 0)
-            code = r[0]
+            # (the motion detector is the caller's object: the kernel's update of the buffer's copy, from stale
+            # values, is not used; the next compiled step reloads it from the object)
+            code, x, rate, acc_ned, va, vv, vp, eph, epv, conv, big = self._cov_kernel(
+                S, P0, P, self._cov_k, t, ax, ay, az, gx, gy, gz, dt, dtc, check)
             if code < 0:
                 self._diverge(t, "nominal state not finite")
                 return False
-            _, x, self._rate, self._acc_ned, entry, va, vv, vp, eph, epv, conv, big, _ = r
+            self._rate = rate
+            self._acc_ned = acc_ned
             self._npred = 0 if check else self._npred + 1
             self._x = x
             self._x_sync = x
-            self._hist.append(entry)
             if code == 2:
                 self._diverge(t, "covariance diverged")
             else:
@@ -275,14 +275,14 @@ class PropagationMixin(PythonPropagationMixin):
                 self._pd_conv = conv
                 self._pd_att_big = big
             return True
-        r = kern(S, t, ax, ay, az, gx, gy, gz, dt, 0.0, 0.0, 0)
-        if r[0] != 0:                       # (-2, a sample failing the check, is not finite either)
+        code, x, rate, acc_ned = kern(S, t, ax, ay, az, gx, gy, gz, dt)
+        if code != 0:                       # (-2, a sample failing the check, is not finite either)
             self._diverge(t, "nominal state not finite")
             return False
-        _, x, self._rate, self._acc_ned, entry, _ = r
+        self._rate = rate
+        self._acc_ned = acc_ned
         self._x = x
         self._x_sync = x
-        self._hist.append(entry)
         self._acc_us = acc
         return True
 

@@ -88,8 +88,8 @@ class PythonPropagationMixin:
         self._x = x
         self._rate = (wx, wy, wz)
         self._acc_ned = (an, ae, ad + _G)
-        self._hist.append((t, pn - self._cpn, pe - self._cpe, pd - self._cpd,
-                           vn1 - self._cvn, ve1 - self._cve, vd1 - self._cvd))
+        self._hist_py.append((t, pn - self._cpn, pe - self._cpe, pd - self._cpd,
+                              vn1 - self._cvn, ve1 - self._cve, vd1 - self._cvd))
         self._dvn += an * dt
         self._dve += ae * dt
         self._dvd += ad * dt

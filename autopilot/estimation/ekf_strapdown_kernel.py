@@ -16,113 +16,110 @@ import math
 from autopilot.estimation.ekf_constants import G_M_S2
 from autopilot.estimation.ekf_gps_checks import (AT_REST_HOLD_US, G_M_S2 as MOVE_G_M_S2, MOVE_ACCEL_M_S2,
                                                  MOVE_GYRO_RAD_S, MOVE_LPF_ALPHA)
+from autopilot.estimation.ekf_history import MO_A, MO_G, MO_MOVED, MO_REST, NS as _NS, push_history
 
 #: Length of the packed buffer: x (16), rate (3), specific force NED (3), its increments over dt (3), then the
-#: cumulative corrections of position and velocity (n, e, d each; :func:`strapdown_outputs` reads them) and the
-#: increments accumulated since the last covariance prediction (NED, m/s; the compiled path's ``_dvn`` ...).
-NS = 34
+#: cumulative corrections of position and velocity (n, e, d each; :func:`push_history` reads them), the increments
+#: accumulated since the last covariance prediction (NED, m/s; the compiled path's ``_dvn`` ...), then the motion
+#: detector and the delayed-state history ring (:mod:`.ekf_history`).
+NS = _NS
 _G = G_M_S2
 
 
-def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt, mg, ma, moved):
-    """The tick's sample check, motion detector and :func:`strapdown_kernel`, then the results as the Python values
-    the filter keeps (one compiled call).
+def strapdown_outputs(S, t, ax, ay, az, gx, gy, gz, dt):
+    """The tick's sample check, motion detector and :func:`strapdown_kernel`, the history entry, then the results as
+    the Python values the filter keeps (one compiled call).
 
     The EKF's per-tick Python work around the step, done here on the same doubles with the same operations: the
     sample check (``|f|^2 < 40000`` and ``|w|^2 < 2500``; a failing sample changes nothing and is left to the
-    Python path), the motion detector's update (``MotionDetector.update``'s expressions on those squared norms),
-    the nominal state, the rate and acceleration tuples (gravity added: ``f_d + g``), the delayed-state history
-    entry (position and velocity minus the cumulative corrections ``S[25:31]``) and the accumulated velocity
+    Python path), the motion detector's update in the buffer (:func:`sample_motion`), the nominal state, the rate
+    and acceleration tuples (gravity added: ``f_d + g``), the delayed-state history entry (position and velocity
+    minus the cumulative corrections ``S[25:31]``, :func:`.ekf_history.push_history`) and the accumulated velocity
     increments.
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (34,)
+    S : numpy.ndarray, shape (NS,)
         The packed buffer (:data:`NS`); ``S[25:31]`` the cumulative corrections (p n, e, d in m, then v n, e, d in
-        m/s, NED), ``S[31:34]`` the accumulated increments.
+        m/s, NED), ``S[31:34]`` the accumulated increments, then the motion detector and the history.
     t : int
         Time of the sample, us (the history entry's time).
     ax, ay, az, gx, gy, gz, dt
         As :func:`strapdown_kernel`.
-    mg, ma : float
-        The motion detector's filtered ``|w|`` (rad/s) and ``| |f| - g |`` (m/s^2) before this sample.
-    moved : int
-        The motion detector's last time of motion, us.
 
     Returns
     -------
     tuple
-        ``(code, x, rate, acc, entry, motion)``: ``code`` -2 when the sample fails the check
-        (nothing done, the rest not meaningful), -1 when the step is not finite (``S`` unchanged, ``motion``
-        valid), else 0; ``x`` the 16 nominal states; ``rate`` body FRD rad/s; ``acc`` NED m/s^2 with gravity;
-        ``entry`` ``(t, p_n, p_e, p_d, v_n, v_e, v_d)`` minus the corrections; ``motion`` the detector's new
-        ``(mg, ma, moved, at_rest)``.  The specific force times ``dt``
+        ``(code, x, rate, acc)``: ``code`` -2 when the sample fails the check (nothing done, the rest not
+        meaningful), -1 when the step is not finite (``S`` unchanged but the motion detector), else 0; ``x`` the 16
+        nominal states; ``rate`` body FRD rad/s; ``acc`` NED m/s^2 with gravity.  The specific force times ``dt``
         (m/s NED) is added to the accumulated increments ``S[31:34]``.
     """
-    code, motion = sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved)
+    code = sample_motion(S, t, ax, ay, az, gx, gy, gz)
     if code == 0:
         if strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
             S[31] += S[22]                  # (the propagation's ``self._dvn += v[22]``, ...)
             S[32] += S[23]
             S[33] += S[24]
+            push_history(S, t)
         else:
             code = -1
-    return (code,) + kernel_outputs(S, t) + (motion,)
+    return (code,) + kernel_outputs(S)
 
 
-def sample_motion(t, ax, ay, az, gx, gy, gz, mg, ma, moved):
-    """The IMU sample check and the motion detector's update (the EKF's ``update`` and ``MotionDetector.update``
-    expressions, in their order).
+def sample_motion(S, t, ax, ay, az, gx, gy, gz):
+    """The IMU sample check and the motion detector's update in the buffer (the EKF's ``update`` and
+    ``MotionDetector.update`` expressions, in their order).
 
     Parameters
     ----------
+    S : numpy.ndarray, shape (NS,)
+        The packed buffer; the detector's ``S[MO_G]``, ``S[MO_A]``, ``S[MO_MOVED]``, ``S[MO_REST]``
+        (:mod:`.ekf_history`) are read and, for a sample passing the check, written.
     t : int
         Time of the sample, us.
     ax, ay, az : float
         Specific force, body FRD, m/s^2 (raw).
     gx, gy, gz : float
         Angular rate, body FRD, rad/s (raw).
-    mg, ma : float
-        Filtered ``|w|`` (rad/s) and ``| |f| - g |`` (m/s^2) before the sample.
-    moved : int
-        Last time of motion, us.
 
     Returns
     -------
-    tuple
-        ``(code, (mg, ma, moved, at_rest))``: ``code`` -2 when the sample fails the check (the detector's values
-        returned unchanged, ``at_rest`` False), else 0 with the updated detector.
+    int
+        -2 when the sample fails the check (the detector unchanged), else 0.
     """
     a2 = ax * ax + ay * ay + az * az
     g2 = gx * gx + gy * gy + gz * gz
     if not (a2 < 40000.0 and g2 < 2500.0):
-        return -2, (mg, ma, moved, False)
+        return -2
+    mg = S[MO_G]
+    ma = S[MO_A]
     g = mg + MOVE_LPF_ALPHA * (math.sqrt(g2) - mg)
     a = ma + MOVE_LPF_ALPHA * (abs(math.sqrt(a2) - MOVE_G_M_S2) - ma)
+    S[MO_G] = g
+    S[MO_A] = a
     if g > MOVE_GYRO_RAD_S or a > MOVE_ACCEL_M_S2:
-        moved = t
-    return 0, (g, a, moved, t - moved >= AT_REST_HOLD_US)
+        S[MO_MOVED] = t
+    S[MO_REST] = 1.0 if t - S[MO_MOVED] >= AT_REST_HOLD_US else 0.0
+    return 0
 
 
-def kernel_outputs(S, t):
-    """The Python values of a propagated buffer: ``(x, rate, acc, entry)`` as :func:`strapdown_outputs`
-    returns them (the same expressions as the propagation's Python lines).
+def kernel_outputs(S):
+    """The Python values of a propagated buffer: ``(x, rate, acc)`` as :func:`strapdown_outputs` returns them (the
+    same expressions as the propagation's Python lines).
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (34,)
+    S : numpy.ndarray, shape (NS,)
         The packed buffer after :func:`strapdown_kernel` (:data:`NS`).
-    t : int
-        Time of the sample, us.
 
     Returns
     -------
     tuple
-        ``(x, rate, acc, entry)``, see :func:`strapdown_outputs`.
+        ``(x, rate, acc)``, see :func:`strapdown_outputs`.
     """
     x = (S[0], S[1], S[2], S[3], S[4], S[5], S[6], S[7], S[8], S[9], S[10], S[11], S[12], S[13], S[14], S[15])
-    entry = (t, S[7] - S[25], S[8] - S[26], S[9] - S[27], S[4] - S[28], S[5] - S[29], S[6] - S[30])
-    return (x, (S[16], S[17], S[18]), (S[19], S[20], S[21] + _G), entry)
+    return (x, (S[16], S[17], S[18]), (S[19], S[20], S[21] + _G))
 
 
 def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
@@ -130,7 +127,7 @@ def strapdown_kernel(S, ax, ay, az, gx, gy, gz, dt):
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (34,)
+    S : numpy.ndarray, shape (NS,)
         In: ``S[0:16]`` the nominal state (q w, x, y, z body FRD -> NED; v NED m/s; p NED m; gyro bias rad/s;
         accel bias m/s^2).  Out, when the step is finite: ``S[0:10]`` the propagated q, v, p (biases unchanged),
         ``S[16:19]`` the bias-corrected rate (body FRD, rad/s), ``S[19:22]`` the specific force in NED (m/s^2,
@@ -230,7 +227,7 @@ def inject_kernel(S, X, lim_a):
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (34,)
+    S : numpy.ndarray, shape (NS,)
         The packed buffer (:data:`NS`), holding the filter's nominal state and corrections.
     X : numpy.ndarray, shape (15, 1)
         The filter's error state (filterpy's ``x``; zeroed).
@@ -328,7 +325,7 @@ def kernel_state(S):
 
     Parameters
     ----------
-    S : numpy.ndarray, shape (34,)
+    S : numpy.ndarray, shape (NS,)
         The packed buffer (:data:`NS`).
 
     Returns
