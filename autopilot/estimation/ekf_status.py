@@ -103,6 +103,31 @@ class StatusMixin:
         self._pd_att_big = d[0] > 0.01
 
     # ------------------------------------------------------------------ outputs
+    def update_outputs(self, frame) -> tuple:
+        """:meth:`update`, then the state, the status and the variances in one call (what the flight stack reads
+        every tick: :attr:`state`, :attr:`status`, :meth:`variances`; the same records and tuples).
+
+        Parameters
+        ----------
+        frame : SensorFrame
+            The tick's samples, as :meth:`update`.
+
+        Returns
+        -------
+        tuple
+            ``(state, status, variances)``: :class:`~autopilot.messages.VehicleState`,
+            :class:`~autopilot.messages.EstimatorStatus`, and :meth:`variances`' three variance triples
+            (position NED m^2, velocity NED (m/s)^2, attitude rad^2).
+        """
+        self.update(frame)
+        if self._dirty:
+            self._build_outputs()       # (refreshes the variances of the current P)
+        else:
+            P = self._kf.P
+            if P is not self._pd_of:
+                self._p_refresh(P)
+        return self._state, self._status, self._vars
+
     def _build_outputs(self) -> None:
         """Rebuild :attr:`state` and :attr:`status` from the filter (lazily, after an update).
 
