@@ -5,7 +5,7 @@ strapdown's packed buffer, and :meth:`EkfEstimator.update_outputs`.
   (:mod:`autopilot.estimation.ekf_history`); ``_motion`` is the detector object, synced from the buffer when read
   (and then handed over: the next compiled step reloads the buffer from it), ``_hist`` the history as entry tuples.
   Checked every tick against the Python path (which keeps the object and a deque) in a flight with bad samples
-  (the plain path updates the object between compiled steps): fails when the getter's or the setter's hand-over
+  and repeated frames (the plain path updates the object between compiled steps): fails when the getter's or the setter's hand-over
   (``_mo_buf = False``) or the step's reload is dropped (checked).
 * A kernel switch moves the history between the ring and the deque (``_hist_switch``); a pickle round trip keeps
   both; ``update_outputs`` gives what ``update`` and the three reads give.
@@ -43,8 +43,10 @@ def _filter(compiled: bool) -> EkfEstimator:
 @needs_numba
 @pytest.mark.parametrize("read_every", [1, 7])
 def test_motion_and_history_follow_the_python_path_every_tick(read_every):
-    # Given a 40 s flight with absurd IMU (and other) samples, flown by the compiled filter and the Python one
+    # Given a 40 s flight with absurd IMU (and other) samples and two repeated frames (the plain path updates the
+    # detector and stops at the repeated time), flown by the compiled filter and the Python one
     frames, _, _ = make_run(40.0, seed=4, inject_bad=True)
+    frames = frames[:5001] + [frames[5000]] + frames[5001:9501] + [frames[9500]] + frames[9501:]
     fast, ref = _filter(True), _filter(False)
     bad = 0
     for k, fr in enumerate(frames):
