@@ -84,12 +84,11 @@ class MagMixin:
             mt = self._mag_type
             if mt == 5 or mt == 6 or code == 1:
                 return
-            qw, qx, qy, qz = x[0], x[1], x[2], x[3]
             self._mag_sum += y
             self._mag_n += 1
             if t - self._mag_fuse_t < MAG_FUSE_PERIOD_US:
                 return
-            self._fuse_heading(t, qw, qx, qy, qz)
+            self._fuse_heading(t, x[0], x[1], x[2], x[3])      # (x: the state the sample was rotated with)
             return
         m2 = mx * mx + my * my + mz * mz
         if not (_M2_MIN < m2 < _M2_MAX):

@@ -48,10 +48,10 @@ class PropagationMixin(PythonPropagationMixin):
         self._dirty = True
         ax, ay, az = imu.accel_frd_m_s2
         gx, gy, gz = imu.gyro_frd_rad_s
-        code = -2
-        if self._fast and t > self._t_imu:
+        last_t = self._t_imu
+        if self._fast and t > last_t:
             # _propagate's compiled path with the sample check, the motion detector and the history in the call
-            dt_us = t - self._t_imu
+            dt_us = t - last_t
             if dt_us > 50000:
                 dt_us = 50000
             dt = dt_us * 1e-6
@@ -118,7 +118,9 @@ class PropagationMixin(PythonPropagationMixin):
                     self._t = t
                     self._diverge(t, "nominal state not finite")
                     return
-        if code == -2 and not self._update_checked(frame, imu, t, ax, ay, az, gx, gy, gz):
+            if code == -2 and not self._update_checked(frame, imu, t, ax, ay, az, gx, gy, gz):
+                return
+        elif not self._update_checked(frame, imu, t, ax, ay, az, gx, gy, gz):
             return
         # the frame's GNSS, baro and mag samples, then the no-aiding checks
         s = frame.gps
