@@ -6,6 +6,7 @@ as n sequential updates, 1/n the cost); gate ``EKF2_BARO_GATE`` in PX4's squared
 from __future__ import annotations
 
 from autopilot.estimation.ekf_constants import BARO_FUSE_PERIOD_US, BARO_OFFSET_TAU_S, HGT_RESET_TIMEOUT_US
+from autopilot.estimation.ekf_status import FLAG_POS_VERT_ABS
 from autopilot.messages import SEV_WARNING, BaroSample
 
 
@@ -48,7 +49,6 @@ class BaroMixin:
         if t - self._baro_fuse_t < BARO_FUSE_PERIOD_US:
             return
         self._baro_fuse_t = t
-        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         nb = self._baro_n
         y = self._baro_sum / nb
         self._baro_sum = 0.0
@@ -64,6 +64,10 @@ class BaroMixin:
             self._r_hgt = float(ratio)
         if ratio <= 1.0:
             self._fuse_scalar(y, r, self._H_pd)
+            st = self._status
+            if st is None or not st.flags & FLAG_POS_VERT_ABS:
+                self._sq = False        # (the height aiding starts: the status's validity changes; while it holds,
+                #                          a later fusion time only moves the repeat's deadline, which stays earlier)
             self._last_baro_fuse = t
             if not gps_hgt:
                 self._hgt_rej_since = None

@@ -28,7 +28,8 @@ class CorrectionMixin:
         H : numpy.ndarray, shape (1, 15)
             Measurement Jacobian with respect to the error state.
         """
-        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
+        # (no status input changes here: the status reads the covariance's values fresh; the callers clear the
+        # status repeat where their fusion changes one, see StatusMixin._build_outputs)
         z1 = self._z1
         r1 = self._r1
         # z and R as 1x1 arrays: filterpy then skips reshaping a scalar and eye(1) * R (the same doubles); two
@@ -45,8 +46,7 @@ class CorrectionMixin:
         (:func:`autopilot.estimation.ekf_strapdown_kernel.inject_kernel`, the same expressions; the buffer then holds
         the new state, so the next propagation needs no reload); else the Python lines below.
         """
-        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
-        kern = self._inj_kernel
+        kern = self._inj_kernel          # (the state is no status input; a non-finite correction: _diverge)
         if kern is not None:
             S = self._sbuf
             x = self._x

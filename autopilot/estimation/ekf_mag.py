@@ -120,7 +120,6 @@ class MagMixin:
 
     def _fuse_heading(self, t: int, qw: float, qx: float, qy: float, qz: float) -> None:
         """Fuse the window's mean heading innovation (t in us; the attitude the samples were rotated with)."""
-        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         self._mag_fuse_t = t
         nm = self._mag_n
         y = self._mag_sum / nm
@@ -151,4 +150,6 @@ class MagMixin:
             H[0, 0] = h0
             H[0, 1] = h1
             self._fuse_scalar(y, r, H)
-            self._yaw_aligned = True
+            if not self._yaw_aligned:
+                self._sq = False        # (the status's "converged" changes; the ratio and innovations are read fresh)
+                self._yaw_aligned = True

@@ -9,9 +9,14 @@ strapdown's packed buffer, and :meth:`EkfEstimator.update_outputs`.
   (``_mo_buf = False``) or the step's reload is dropped (checked).
 * A kernel switch moves the history between the ring and the deque (``_hist_switch``); a pickle round trip keeps
   both; ``update_outputs`` gives what ``update`` and the three reads give.
+* The status repeat (``_sq``, session 8) now survives the baro and heading fusions (and every correction): they clear
+  it only when they change the status's validity (the height aiding's start, the first heading fusion).  Checked
+  against full builds every tick in two flights that make those changes: fails when either clear is dropped
+  (checked).
 """
 from __future__ import annotations
 
+import dataclasses
 import pickle
 import struct
 
@@ -135,3 +140,47 @@ def test_update_outputs_is_update_and_the_three_reads(compiled):
         assert repr(st) == repr(a.state) and repr(es) == repr(a.status)
         assert v == a.variances() and v is b.variances()
         assert st is b.state and es is b.status
+
+
+def _without(frames, kind: str, t0_s: float, t1_s: float):
+    """``frames`` without their ``kind`` samples ("baro", "mag") between ``t0_s`` and ``t1_s`` (s)."""
+    out = []
+    for fr in frames:
+        if getattr(fr, kind) is not None and t0_s * 1e6 <= fr.t_us < t1_s * 1e6:
+            fr = dataclasses.replace(fr, **{kind: None})
+        out.append(fr)
+    return out
+
+
+@pytest.mark.parametrize("case", ["baro_returns", "first_heading"])
+@pytest.mark.parametrize("compiled", [False, pytest.param(True, marks=needs_numba)])
+def test_status_repeat_through_the_fusions_that_change_it(case, compiled):
+    # Given the status repeat kept through baro and heading fusions (they clear it only when they change the
+    # status: the height aiding's start, the first heading fusion), and two flights where they do: no GNSS height
+    # (EKF2_GPS_CTRL 5) and no baro from 8 s to 16 s (the height aiding lapses after EKF2_NOAID_TOUT 2 s, then
+    # the baro returns), or no magnetometer before 12 s (aligned without heading)
+    frames, _, _ = make_run(24.0, seed=8)
+    frames = (_without(frames, "baro", 8.0, 16.0) if case == "baro_returns"
+              else _without(frames, "mag", 0.0, 12.0))
+    pair = []
+    for skips in (True, False):
+        params = ParamStore(ekf_params.PARAMS)
+        if case == "baro_returns":
+            params.set("EKF2_GPS_CTRL", 5)
+            params.set("EKF2_NOAID_TOUT", 2_000_000)
+        est = EkfEstimator(params, compiled=compiled)
+        est._status_skips = skips
+        pair.append(est)
+    a, b = pair
+    flips = set()
+    for fr in frames:
+        a.update(fr)
+        b.update(fr)
+        # Then every status is the full build's, field for field
+        assert repr(a.status) == repr(b.status), fr.t_us
+        flips.add((b.status.flags & 32, b._yaw_aligned, b.status.converged))
+    # (the flights do move the status: the height aiding off and on, the heading aligned late)
+    if case == "baro_returns":
+        assert {f[0] for f in flips} == {0, 32}
+    else:
+        assert {f[1] for f in flips} == {False, True} and {f[2] for f in flips} == {False, True}
