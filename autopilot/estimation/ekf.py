@@ -35,8 +35,8 @@ Delay handling (GNSS)
 ---------------------
 ``GpsSample.t_us`` is when the fix arrived, as a receiver delivers it; its time of validity is taken as
 ``t_us - EKF2_GPS_DELAY`` (PX4's EKF2 does the same with its sensor timestamps).  Every IMU step pushes
-the nominal position/velocity into a short history (a ``deque`` of ``HISTORY_LEN`` = 1 s at 250 Hz,
-covering ``EKF2_GPS_DELAY`` up to its 300 ms maximum).  The innovation is ``z(t_valid) - x_hat(t_valid)``
+the nominal position/velocity into a short history (``HISTORY_LEN`` = 1 s at 250 Hz, covering ``EKF2_GPS_DELAY`` up
+to its 300 ms maximum; a ring in the strapdown's buffer, :mod:`~autopilot.estimation.ekf_history`).  The innovation is ``z(t_valid) - x_hat(t_valid)``
 with ``x_hat(t_valid)`` interpolated from the history *plus every correction applied since it was
 stored* (kept as a cumulative correction offset, O(1) per update), and the correction is applied to the
 current state with the current covariance -- the "stored-state innovation" method of ArduPilot's EKF1,
@@ -88,7 +88,6 @@ Pure code: no clocks, threads, RNG or I/O; time is the samples' ``t_us``.
 from __future__ import annotations
 
 import math
-from collections import deque
 
 import numpy as np
 from filterpy.kalman import KalmanFilter
@@ -96,11 +95,11 @@ from filterpy.kalman import KalmanFilter
 from autopilot.estimation import ekf_entry, ekf_kernel
 from autopilot.estimation.ekf_alignment import AlignmentMixin
 from autopilot.estimation.ekf_baro import BaroMixin
-from autopilot.estimation.ekf_constants import EKF_SLOTS, HISTORY_LEN, VAR_DIVERGED, VAR_MIN
+from autopilot.estimation.ekf_constants import EKF_SLOTS, VAR_DIVERGED, VAR_MIN
 from autopilot.estimation.ekf_correction import CorrectionMixin
 from autopilot.estimation.ekf_gps import GpsMixin
 from autopilot.estimation.ekf_gps_checks import GnssChecks, MotionDetector
-from autopilot.estimation.ekf_history import HistoryMixin, clear_history
+from autopilot.estimation.ekf_history import HistoryMixin
 from autopilot.estimation.ekf_mag import MagMixin
 from autopilot.estimation.ekf_propagation import PropagationMixin
 from autopilot.estimation.ekf_status import StatusMixin
@@ -294,8 +293,7 @@ class EkfEstimator(PropagationMixin, CorrectionMixin, GpsMixin, BaroMixin, MagMi
         self._acc_us = 0
         self._dvn = self._dve = self._dvd = 0.0
         self._sbuf[31:34] = 0.0
-        clear_history(self._sbuf)       # (the delayed-state history: the buffer's ring, or on the Python path ...
-        self._hist_py = None if self._prop_kernel is not None else deque(maxlen=HISTORY_LEN)   # ... a deque)
+        self._hist_reset()              # (the delayed-state history: the buffer's ring, or a deque: ekf_history)
         self._cpn = self._cpe = self._cpd = self._cvn = self._cve = self._cvd = 0.0
         self._origin = None
         self._origin_fixes: list = []

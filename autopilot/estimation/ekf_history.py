@@ -255,6 +255,11 @@ class HistoryMixin:
         hp = self._hist_py
         return hp if hp is not None else history_deque(self._sbuf)
 
+    def _hist_reset(self) -> None:
+        """An empty history in the form of the current kernels (power-on)."""
+        clear_history(self._sbuf)
+        self._hist_py = None if self._prop_kernel is not None else deque(maxlen=HISTORY_LEN)
+
     def _hist_clear(self) -> None:
         """Drop the history (both forms)."""
         clear_history(self._sbuf)
