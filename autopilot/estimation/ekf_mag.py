@@ -84,12 +84,11 @@ class MagMixin:
             mt = self._mag_type
             if mt == 5 or mt == 6 or code == 1:
                 return
-            qw, qx, qy, qz = x[0], x[1], x[2], x[3]
             self._mag_sum += y
             self._mag_n += 1
             if t - self._mag_fuse_t < MAG_FUSE_PERIOD_US:
                 return
-            self._fuse_heading(t, qw, qx, qy, qz)
+            self._fuse_heading(t, x[0], x[1], x[2], x[3])      # (x: the state the sample was rotated with)
             return
         m2 = mx * mx + my * my + mz * mz
         if not (_M2_MIN < m2 < _M2_MAX):
@@ -121,7 +120,6 @@ class MagMixin:
 
     def _fuse_heading(self, t: int, qw: float, qx: float, qy: float, qz: float) -> None:
         """Fuse the window's mean heading innovation (t in us; the attitude the samples were rotated with)."""
-        self._sq = False                # (the status's inputs change: _build_outputs builds it in full)
         self._mag_fuse_t = t
         nm = self._mag_n
         y = self._mag_sum / nm
@@ -152,4 +150,6 @@ class MagMixin:
             H[0, 0] = h0
             H[0, 1] = h1
             self._fuse_scalar(y, r, H)
-            self._yaw_aligned = True
+            if not self._yaw_aligned:
+                self._sq = False        # (the status's "converged" changes; the ratio and innovations are read fresh)
+                self._yaw_aligned = True
