@@ -20,7 +20,6 @@ from __future__ import annotations
 
 from autopilot.messages import BatteryStatus
 from autopilot.params import INT32, ParamDef
-from autopilot.record_build import record_builder
 
 PARAMS = (
     ParamDef("BAT1_N_CELLS", 4, 1, 14, "", "Number of cells", INT32),
@@ -38,10 +37,10 @@ PARAMS = (
              "battery's voltage-based scale)", INT32, ((0, "Disabled"), (1, "Enabled"))),
 )
 
-#: A quick ``BatteryStatus(...)`` (positional, every field): the frozen slotted dataclass's generated ``__init__`` stores
-#: each field with ``object.__setattr__`` by name; :func:`autopilot.record_build.record_builder` makes the same record
-#: (equal, of equal hash; ``tests/unit/test_battery.py``) in about a third of the time (an update builds one at 250 Hz).
-_battery_status = record_builder(BatteryStatus)
+#: ``BatteryStatus(*fields)`` (a NamedTuple): ``update`` builds it with ``tuple.__new__`` (every field, in order; no
+#: Python-level ``__new__``), kept under this name for the tests
+_battery_status = BatteryStatus
+_tuple_new = tuple.__new__
 
 _VOLTAGE_TC_S = 1.0
 _CURRENT_TC_S = 0.5
@@ -169,7 +168,7 @@ class BatteryMonitor:
         self.scale = 1.3 if scale > 1.3 else (scale if scale >= 1.0 else 1.0)
         if not initialized and vf > 2.1:      # (latched: stored once)
             self._initialized = True
-        self.status = status = _battery_status(t_us, voltage_v, current_a, soc, consumed, cells)
+        self.status = status = _tuple_new(BatteryStatus, (t_us, voltage_v, current_a, soc, consumed, cells))
         if soc < emergency:
             lvl = 3
         elif soc < critical:

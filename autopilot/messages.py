@@ -11,6 +11,7 @@ the simulator (actuator outputs), and what the zenoh bus carries.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 # MAV_SEVERITY values for Events (plain ints, written once in autopilot.mav_enums), re-exported for the core
 from autopilot.mav_enums import (SEV_ALERT, SEV_CRITICAL, SEV_DEBUG, SEV_EMERGENCY, SEV_ERROR,  # noqa: F401
@@ -380,9 +381,12 @@ class EkfInnovations:
     heading_ratio: float = NAN
 
 
-@dataclass(frozen=True, slots=True)
-class BatteryStatus:
+class BatteryStatus(NamedTuple):
     """Battery state from the battery monitor (PX4 battery_status, MAVLink BATTERY_STATUS/SYS_STATUS).
+
+    A NamedTuple (the battery monitor builds one every control tick: ``tuple.__new__`` costs a fraction of a
+    frozen dataclass's construction): immutable, equal, hashing, pickling and printing field by field as the
+    frozen dataclass it was (``_replace`` for a changed copy).
 
     Attributes
     ----------

@@ -29,13 +29,12 @@ through :meth:`autopilot.control.position.PositionControl.update_hover_thrust`.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from autopilot.constants import GRAVITY_M_S2 as G
 from autopilot.control import hover_kernel, inner_kernel
 from autopilot.control.inner_kernel import _DEFAULT as _KDEFAULT
 from autopilot.params import INT32, ParamDef
-from autopilot.record_build import record_builder
 
 PARAMS = (
     ParamDef("MPC_USE_HTE", 1, 0, 1, "", "Hover thrust source selector", INT32,
@@ -169,9 +168,11 @@ class ZeroOrderHoverThrustEkf:
         return fused
 
 
-@dataclass(frozen=True, slots=True)
-class HoverThrustStatus:
+class HoverThrustStatus(NamedTuple):
     """PX4 ``hover_thrust_estimate``: what the estimator reports (FlightStatus, ULog).
+
+    A NamedTuple (built at 125 Hz with ``tuple.__new__``): immutable, equal, hashing, pickling and printing field
+    by field as the frozen dataclass it was (``_replace`` for a changed copy).
 
     Attributes
     ----------
@@ -204,9 +205,9 @@ class HoverThrustStatus:
 
 _NAN = float("nan")
 INVALID = HoverThrustStatus(0, _NAN, _NAN, _NAN, _NAN, _NAN, _NAN, False)
-#: ``HoverThrustStatus(*fields)`` without the frozen dataclass's ``__init__`` (the same record, a fifth of the cost;
-#: an estimate builds one at 125 Hz): :func:`autopilot.record_build.record_builder`
-_hover_thrust_status = record_builder(HoverThrustStatus)
+#: ``HoverThrustStatus(*fields)``; ``_estimate`` builds it with ``tuple.__new__`` (every field, in order)
+_hover_thrust_status = HoverThrustStatus
+_tuple_new = tuple.__new__
 _STEP: dict = {}                # hover_kernel.entry(compiled) by the flag
 
 
@@ -348,5 +349,5 @@ class HoverThrustEstimator:
         else:
             self._valid_since_us = None
             self._valid = False
-        self.status = st = _hover_thrust_status(t_us, th, sv, innov, innov_var, ratio, acc_var, self._valid)
+        self.status = st = _tuple_new(HoverThrustStatus, (t_us, th, sv, innov, innov_var, ratio, acc_var, self._valid))
         return st

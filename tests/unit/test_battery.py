@@ -102,6 +102,10 @@ def test_the_quick_status_builder_makes_the_constructors_record():
     assert quick == ref and hash(quick) == hash(ref) and repr(quick) == repr(ref)
     with pytest.raises(AttributeError):          # still frozen
         quick.voltage_v = 1.0
+    mon = BatteryMonitor(build_registry())       # the record update builds (tuple.__new__) is the constructor's
+    st = mon.update(4000, 16.4, 12.5, 0.004, 0.5)
+    assert type(st) is BatteryStatus and st is mon.status
+    assert repr(st) == repr(BatteryStatus(4000, 16.4, 12.5, mon._soc, mon.consumed_mah, 4))
 
 
 class _ReferenceMonitor:

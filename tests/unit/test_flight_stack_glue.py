@@ -89,19 +89,53 @@ def test_the_orbit_status_is_there_only_while_orbiting():
     assert seen["orbit"] > 500 and seen["none"] > 500
 
 
-@pytest.mark.parametrize("cls, values", [
-    (BatteryStatus, (123456, 15.2, 9.75, 0.61, 312.5, 4)),
-    (HoverThrustStatus, (8000, 0.42, 1e-4, -0.3, 2.5, 0.01, 3.2, True)),
-], ids=["BatteryStatus", "HoverThrustStatus"])
-def test_record_builder_makes_the_constructors_record(cls, values):
-    build = record_builder(cls)
-    quick, ref = build(*values), cls(*values)
-    assert type(quick) is cls
+@dataclasses.dataclass(frozen=True, slots=True)
+class _Slotted:
+    """A frozen slotted record for the builder test.
+
+    Attributes
+    ----------
+    t_us : int
+        Time, us.
+    value : float
+        A value.
+    flag : bool
+        A flag.
+    """
+    t_us: int
+    value: float
+    flag: bool
+
+
+def test_record_builder_makes_the_constructors_record():
+    values = (123456, 15.2, True)
+    build = record_builder(_Slotted)
+    quick, ref = build(*values), _Slotted(*values)
+    assert type(quick) is _Slotted
     assert quick == ref and hash(quick) == hash(ref) and repr(quick) == repr(ref)
-    assert pickle.loads(pickle.dumps(quick)) == ref
     assert dataclasses.replace(quick, t_us=1) == dataclasses.replace(ref, t_us=1)
     with pytest.raises(dataclasses.FrozenInstanceError):
         quick.t_us = 0                                       # still frozen
+
+
+# the two per-tick records are NamedTuples since issue 15 session 9 (built with tuple.__new__); the repr the frozen
+# dataclasses printed, field by field, is the NamedTuple's
+@pytest.mark.parametrize("cls, values, old_repr", [
+    (BatteryStatus, (123456, 15.2, 9.75, 0.61, 312.5, 4),
+     "BatteryStatus(t_us=123456, voltage_v=15.2, current_a=9.75, remaining=0.61, consumed_mah=312.5, cell_count=4)"),
+    (HoverThrustStatus, (8000, 0.42, 1e-4, -0.3, 2.5, 0.01, 3.2, True),
+     "HoverThrustStatus(t_us=8000, hover_thrust=0.42, hover_thrust_var=0.0001, accel_innov=-0.3, "
+     "accel_innov_var=2.5, accel_innov_test_ratio=0.01, accel_noise_var=3.2, valid=True)"),
+], ids=["BatteryStatus", "HoverThrustStatus"])
+def test_the_per_tick_records_behave_as_the_frozen_records_did(cls, values, old_repr):
+    quick, ref = tuple.__new__(cls, values), cls(*values)
+    assert type(quick) is cls and repr(quick) == repr(ref) == old_repr
+    assert quick == ref and hash(quick) == hash(ref) and quick != cls(*values[:-1], not values[-1])
+    assert pickle.loads(pickle.dumps(quick)) == ref and type(pickle.loads(pickle.dumps(quick))) is cls
+    assert quick._replace(t_us=1) == ref._replace(t_us=1) and quick._replace(t_us=1).t_us == 1
+    assert [getattr(quick, n) for n in cls._fields] == list(values)
+    with pytest.raises(AttributeError):
+        quick.t_us = 0                                       # immutable
 
 
 def test_the_hover_thrust_status_builder_is_the_constructor():
