@@ -541,11 +541,12 @@ class FlightStack:
         """
         dt, st, valid = self._ingest(t_us, inp)
         pos, vel, q, rate = st.pos_ned_m, st.vel_ned_m_s, st.q_wxyz, st.rate_frd_rad_s
-        w, x, y, z = q
-        yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))      # quat_yaw(q) written out
         cmd = self.commander
         tick = self._tick
         outer = tick % self.pos_div == 0
+        if outer or not cmd.armed:  # (the heading: only the pass, the outer loop and the disarmed yaw hold read it)
+            w, x, y, z = q
+            yaw = _atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))      # quat_yaw(q) written out
         if outer:                   # (_update_commander's own first test, without the call on the other ticks)
             self._status = None         # (the status's commander-pass fields move on this tick: see _build_status)
             self._update_commander(t_us, pos, vel, rate, yaw, valid, inp.crash_reported)
