@@ -9,11 +9,6 @@ when compiled).  One source serves both paths (:func:`kernel`): ``numba.njit(cac
 fastmath, or the function itself (``SITL_NO_NUMBA=1``, no numba); the same doubles
 (``tests/unit/test_hover_thrust_inline.py`` against the layered filter, both forms).  It belongs to the control
 kernels' family (:func:`autopilot.control.inner_step.warm_up` compiles it; a cold cache flies the Python form).
-
-The filter's state and constants live in one buffer (:class:`FilterState`: a float64 array for the compiled
-step, a list for the Python one) that :func:`hte_step` reads and updates in place: the step takes the
-measurement, the two speed thresholds and the buffer, and returns what the status needs (no 17 values in, 9 out
-through Python attributes).  :func:`hte_arith` is the arithmetic on plain values.
 """
 from __future__ import annotations
 
@@ -29,8 +24,8 @@ _LPF_TC_S = 1.0                 # residual / signed test-ratio low-pass time con
 _NOISE_LEARNING_TC_S = 2.0      # measurement-variance learning time constant, s (hover_thrust's)
 
 
-def hte_arith(dt, vel0, vel1, vel2, acc_z_up, thrust_up, pvar, state_var, vz_thr, vxy_thr, th, acc_var, gate, lo,
-              hi, signed_ratio_lpf, residual_lpf):
+def hte_step(dt, vel0, vel1, vel2, acc_z_up, thrust_up, pvar, state_var, vz_thr, vxy_thr, th, acc_var, gate, lo,
+             hi, signed_ratio_lpf, residual_lpf):
     """One filter step: predict over ``dt``, fuse one vertical acceleration (gated), the low-passes.
 
     Parameters
@@ -102,111 +97,6 @@ def hte_arith(dt, vel0, vel1, vel2, acc_z_up, thrust_up, pvar, state_var, vz_thr
     return th, sv, acc_var_scale, innov, innov_var, ratio, lpf, srl, acc_var
 
 
-#: the buffer's slots (:class:`FilterState`): the state and the outputs of the last step, then the constants
-(B_TH, B_SV, B_AVS, B_INNOV, B_INNOV_VAR, B_RATIO, B_RES_LPF, B_SR_LPF, B_ACC_VAR, B_PVAR, B_GATE, B_LO, B_HI,
- B_DT) = range(14)
-BUF_SIZE = 14
-
-
-def hte_step(dt, vel0, vel1, vel2, acc_z_up, thrust_up, vz_thr, vxy_thr, b):
-    """One filter step (:func:`hte_arith`) on the state in ``b``, written back in place.
-
-    Parameters
-    ----------
-    dt : float
-        Time since the previous step, s.
-    vel0, vel1, vel2 : float
-        Velocity estimate, NED, m/s.
-    acc_z_up : float
-        Vertical kinematic acceleration, up positive, m/s^2.
-    thrust_up : float
-        Allocated collective thrust projected on the vertical, up positive, normalised.
-    vz_thr, vxy_thr : float
-        ``HTE_VZ_THR``, ``HTE_VXY_THR``, m/s.
-    b : float64 array or list of float, :data:`BUF_SIZE`
-        The filter's buffer (slots ``B_*``): read, then the nine results and ``dt`` stored.
-
-    Returns
-    -------
-    tuple of 6 float
-        (hover thrust, state variance, innovation m/s^2, its variance (m/s^2)^2, test ratio, measurement variance
-        (m/s^2)^2) after the step.
-    """
-    th, sv, avs, innov, innov_var, ratio, lpf, srl, acc_var = hte_arith(
-        dt, vel0, vel1, vel2, acc_z_up, thrust_up, b[B_PVAR], b[B_SV], vz_thr, vxy_thr, b[B_TH], b[B_ACC_VAR],
-        b[B_GATE], b[B_LO], b[B_HI], b[B_SR_LPF], b[B_RES_LPF])
-    b[B_TH] = th
-    b[B_SV] = sv
-    b[B_AVS] = avs
-    b[B_INNOV] = innov
-    b[B_INNOV_VAR] = innov_var
-    b[B_RATIO] = ratio
-    b[B_RES_LPF] = lpf
-    b[B_SR_LPF] = srl
-    b[B_ACC_VAR] = acc_var
-    b[B_DT] = dt
-    return th, sv, innov, innov_var, ratio, acc_var
-
-
-def _slot(i: int, doc: str) -> property:
-    def get(self):
-        return float(self._b[i])
-
-    def put(self, v) -> None:
-        self._b[i] = v
-    return property(get, put, doc=doc)
-
-
-class FilterState:
-    """The filter's state as attributes of one buffer (the base of
-    :class:`~autopilot.control.hover_thrust.ZeroOrderHoverThrustEkf`): each attribute is a slot of ``_b``.
-
-    ``_b`` is a list (``_b_c`` False: the Python step) or a float64 array (True: the compiled step);
-    :meth:`buffer` converts it (the same doubles) when the step's form changes.
-    """
-
-    hover_thrust = _slot(B_TH, "The estimate, normalised collective thrust.")
-    state_var = _slot(B_SV, "Its variance, normalised thrust^2.")
-    acc_var_scale = _slot(B_AVS, "The speed-dependent measurement-noise scale of the last step.")
-    innov = _slot(B_INNOV, "Last innovation, m/s^2.")
-    innov_var = _slot(B_INNOV_VAR, "Its variance, (m/s^2)^2.")
-    innov_test_ratio = _slot(B_RATIO, "Its normalised-innovation-squared test ratio.")
-    _residual_lpf = _slot(B_RES_LPF, "Low-passed residual, m/s^2.")
-    _signed_ratio_lpf = _slot(B_SR_LPF, "Low-passed signed test ratio.")
-    acc_var = _slot(B_ACC_VAR, "Learnt measurement variance, (m/s^2)^2.")
-    process_var = _slot(B_PVAR, "Process noise variance, (normalised thrust / s)^2.")
-    gate_size = _slot(B_GATE, "Innovation gate, standard deviations.")
-    hover_thrust_min = _slot(B_LO, "Lower state limit, normalised thrust.")
-    hover_thrust_max = _slot(B_HI, "Upper state limit, normalised thrust.")
-    dt = _slot(B_DT, "Length of the last prediction, s.")
-
-    def __init__(self):
-        self._b = [0.0] * BUF_SIZE
-        self._b_c = False
-
-    def buffer(self, compiled: bool):
-        """The buffer in the form the step of ``compiled`` takes (converted once when the form changes).
-
-        Parameters
-        ----------
-        compiled : bool
-            True: a float64 array; False: a list of float.
-
-        Returns
-        -------
-        float64 array or list of float
-            ``_b``.
-        """
-        if compiled is not self._b_c:
-            if compiled:
-                import numpy as np
-                self._b = np.array(self._b, dtype=np.float64)
-            else:
-                self._b = self._b.tolist()
-            self._b_c = compiled
-        return self._b
-
-
 def kernel(compiled: bool):
     """:func:`hte_step`, numba-compiled (built once per process, cached on disk) or as it is.
 
@@ -230,9 +120,8 @@ def kernel(compiled: bool):
 
     def sig():
         from numba import types
-        return types.UniTuple(types.float64, 6)(*([types.float64] * 8), types.float64[::1])
-    return lazy_njit(_COMPILED, hte_step, inner_kernel.JITABLE, "hover-thrust", sig, helpers=(hte_arith,),
-                     before=exact_hypot.install)
+        return types.UniTuple(types.float64, 9)(*([types.float64] * 17))
+    return lazy_njit(_COMPILED, hte_step, inner_kernel.JITABLE, "hover-thrust", sig, before=exact_hypot.install)
 
 
 _ENTRY: dict = {}               # kernel(compiled)'s entry point by the flag

@@ -57,10 +57,8 @@ def _clamp(v: float, lo: float, hi: float) -> float:
     return lo if v < lo else (hi if v > hi else v)
 
 
-class ZeroOrderHoverThrustEkf(hover_kernel.FilterState):
+class ZeroOrderHoverThrustEkf:
     """PX4's single-state hover-thrust Kalman filter (``ZeroOrderHoverThrustEkf``), pure.
-
-    Its attributes are slots of one buffer (:class:`~autopilot.control.hover_kernel.FilterState`) the step updates.
 
     Attributes
     ----------
@@ -75,7 +73,6 @@ class ZeroOrderHoverThrustEkf(hover_kernel.FilterState):
     """
 
     def __init__(self):
-        super().__init__()
         self.hover_thrust = 0.5
         self.hover_thrust_min = 0.1
         self.hover_thrust_max = 0.9
@@ -324,8 +321,8 @@ class HoverThrustEstimator:
     def _estimate(self, t_us, dt, vel, acc_z_up, thrust_up) -> HoverThrustStatus:
         """Predict, fuse one vertical acceleration, the validity and the status (``update`` in the air).
 
-        ``ekf.predict`` and ``ekf.fuse_acc_z`` are :func:`autopilot.control.hover_kernel.hte_step` on the filter's
-        buffer in place (the same expressions in the same order; :attr:`compiled`;
+        ``ekf.predict`` and ``ekf.fuse_acc_z`` are :func:`autopilot.control.hover_kernel.hte_step` (the same
+        expressions in the same order, compiled with the control kernels: :attr:`compiled`;
         tests/unit/test_hover_thrust_inline.py compares with the layered form by ``float.hex``, both forms).
         """
         ekf = self.ekf
@@ -335,9 +332,13 @@ class HoverThrustEstimator:
         k = _STEP.get(c)
         if k is None:
             k = _STEP[c] = hover_kernel.entry(c)
-        b = ekf._b if ekf._b_c is c else ekf.buffer(c)      # (the filter's state, updated in place)
-        th, sv, innov, innov_var, ratio, acc_var = k(dt, vel[0], vel[1], vel[2], acc_z_up, thrust_up, self.vz_thr,
-                                                     self.vxy_thr, b)
+        th, sv, ekf.acc_var_scale, innov, innov_var, ratio, ekf._residual_lpf, ekf._signed_ratio_lpf, acc_var = k(
+            dt, vel[0], vel[1], vel[2], acc_z_up, thrust_up, ekf.process_var, ekf.state_var, self.vz_thr,
+            self.vxy_thr, ekf.hover_thrust, ekf.acc_var, ekf.gate_size, ekf.hover_thrust_min, ekf.hover_thrust_max,
+            ekf._signed_ratio_lpf, ekf._residual_lpf)
+        ekf.dt = dt
+        ekf.hover_thrust, ekf.state_var, ekf.acc_var = th, sv, acc_var
+        ekf.innov, ekf.innov_var, ekf.innov_test_ratio = innov, innov_var, ratio
         valid = sv < 0.001
         if not self._valid:
             valid = valid and ratio < 1.0

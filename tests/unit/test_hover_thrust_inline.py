@@ -118,39 +118,3 @@ def test_written_out_filter_is_bit_identical(seed, compiled):
         assert _ekf_state(new.ekf) == _ekf_state(ref.ekf), k
         assert a == b, k
     assert hover_kernel.entry(compiled) is not hover_kernel.hte_step or not compiled
-
-
-@pytest.mark.skipif(not inner_kernel.JITABLE, reason="the compiled form needs numba")
-def test_the_filter_buffer_follows_the_step_form_and_copies():
-    """The filter's state lives in one buffer the step updates in place (:class:`hover_kernel.FilterState`): a list
-    for the Python step, a float64 array for the compiled one.  Switching the form every few steps (a cold cache's
-    Python form, then the compiled one once the warm-up is done), a deep copy and a pickle mid-run, and the
-    attributes written between steps (``load``'s limits, a reset) must leave the filter on the layered
-    reference's states, by ``float.hex``."""
-    import copy
-    import pickle
-    rng = random.Random(7)
-    p = build_registry()
-    new, ref = HoverThrustEstimator(p), _RefEstimator(p)
-    ref.ekf.__class__ = _RefEkf
-    t, kinds = 0, set()
-    for k in range(3000):
-        new.compiled = (k // 7) % 2 == 0
-        t += 8000
-        vel = (rng.uniform(-12.0, 12.0), rng.uniform(-12.0, 12.0), rng.uniform(-4.0, 4.0))
-        thrust = rng.uniform(0.2, 0.8)
-        acc = G * thrust / 0.45 - G + rng.gauss(0.0, rng.choice((0.3, 2.0, 8.0)))
-        a = new._estimate(t, 0.008, vel, acc, thrust)
-        b = ref._estimate(t, 0.008, vel, acc, thrust)
-        kinds.add(type(new.ekf._b).__name__)
-        assert _ekf_state(new.ekf) == _ekf_state(ref.ekf), k
-        assert a == b, k
-        if k == 1000:
-            new = copy.deepcopy(new)
-        elif k == 1500:
-            new = pickle.loads(pickle.dumps(new))
-        elif k == 2000:                         # attributes written between steps go to the buffer
-            for e in (new, ref):
-                e.load(build_registry({"HTE_THR_RANGE": 0.05, "HTE_ACC_GATE": 2.0, "HTE_HT_NOISE": 0.01}))
-                e.reset()
-    assert kinds == {"list", "ndarray"}
