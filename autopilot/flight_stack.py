@@ -18,6 +18,7 @@ from autopilot.calibration.routines import Calibrator, Tick
 from autopilot.constants import GRAVITY_M_S2
 from autopilot.control.attitude import AttitudeControl
 from autopilot.control import inner_kernel, inner_step
+from autopilot.control import outer_step
 from autopilot.control.hover_thrust import HoverThrustEstimator
 from autopilot.control.manual import StickHoverThrust, acro_setpoint, stabilized_setpoint
 from autopilot.control.manual_altitude import AltitudeSticks, tilt_thrust
@@ -819,8 +820,11 @@ class FlightStack:
         if mode == _ACRO:
             return self._acro()
         est = self.estimator                             # self.origin(), written out
-        out = self.nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home,
-                              self.origin_truth if self.truth_control else (est.origin if est is not None else None))
+        nav = self.nav
+        if not nav.ctx.defer_line_step:     # HOLD's line step comes back in out.line_step (run below with position)
+            nav.ctx.defer_line_step = True
+        out = nav.update(t_us, dtp, pos, vel, yaw, landed, cmd.home,
+                         self.origin_truth if self.truth_control else (est.origin if est is not None else None))
         self.nav_out = out
         if out.texts:
             for text in out.texts:
@@ -828,12 +832,25 @@ class FlightStack:
         if out.reached:
             self.reached_queue.extend(out.reached)
         if out.switch_to is not None:
+            nav.finish_line_step(out)           # (before the mode entry resets the trajectory)
             cmd.enter_mode(out.switch_to, t_us)
         if out.idle and landed:
+            nav.finish_line_step(out)
             return ((1.0, 0.0, 0.0, 0.0), 0.0, True)
         yaw_sp = out.yaw_sp if out.yaw_sp == out.yaw_sp else self.yaw_hold
         # self._position(dtp, pos, vel, out.pos_sp, out.vel_sp, out.acc_sp, yaw_sp, out.yaw_rate_sp), inline
         self._rate_override = None
+        line = out.line_step
+        if line is not None:        # the trajectory's line step and position control in one kernel call
+            r = (outer_step.line_position(nav.ctx.traj, self.pos, vel, line, yaw_sp)
+                 if out.yaw_rate_sp != out.yaw_rate_sp else None)
+            if r is not None:
+                out.line_step = None
+                pos_sp, vel_sp, acc_sp, q_sp, mag = r
+                out.pos_sp, out.vel_sp, out.acc_sp = pos_sp, vel_sp, acc_sp
+                self.traj_sp = (pos_sp, vel_sp, acc_sp, yaw_sp)
+                return q_sp, mag, False
+            nav.finish_line_step(out)           # (braking, a yaw rate: the two steps)
         pos_sp, vel_sp, acc_sp, yaw_rate_sp = out.pos_sp, out.vel_sp, out.acc_sp, out.yaw_rate_sp
         self.traj_sp = (pos_sp, vel_sp, acc_sp, yaw_sp)
         if yaw_rate_sp == yaw_rate_sp:

@@ -124,11 +124,11 @@ def fused(compiled: bool):
 
 
 def _kernel_functions() -> tuple:
-    from autopilot.control import hover_kernel, position_kernel, traj_setpoint, traj_state
+    from autopilot.control import hover_kernel, outer_step, position_kernel, traj_setpoint, traj_state
     return (inner_kernel.attitude_rates, inner_kernel.rate_step, inner_kernel.thrust_attitude, inner_step,
             traj_kernel.integrate_axes, traj_setpoint.traj_step, position_kernel.position_step,
             position_kernel.position_attitude, traj_state.line_step,
-            position_kernel.position_attitude_state, hover_kernel.hte_step)
+            position_kernel.position_attitude_state, hover_kernel.hte_step, outer_step.line_position_kernel)
 
 
 def cache_warm() -> bool:
@@ -163,5 +163,7 @@ def warm_up() -> None:
     position_kernel.kernel(True)
     position_kernel.fused(True)
     position_kernel.fused_state(True)
+    from autopilot.control import outer_step
+    outer_step.kernel(True)
     from autopilot.control import hover_kernel
     hover_kernel.kernel(True)

@@ -55,10 +55,6 @@ def _clamp(v, lo, hi):
     return lo if v < lo else (hi if v > hi else v)
 
 
-def _isnan(v):
-    return v != v
-
-
 class PositionControl:
     """Cascaded position P / velocity PID controller producing a normalised thrust vector (PX4
     ``PositionControl``; the steps are in the module docstring).
@@ -287,6 +283,31 @@ class PositionControl:
         s[_S_HAS], s[_S_VP], s[_S_VP + 1], s[_S_VP + 2] = 1.0, vel[0], vel[1], vel[2]
         return (thr0, thr1, thr2), (v0, v1, v2)
 
+    def _prepare(self, dt_s: float):
+        """(kind, gains) of an :meth:`update_attitude` step of ``dt_s`` s (also ``outer_step.line_position``'s).
+
+        The filter coefficient and the tilt limit's cos/sin brought up to date, the state vector of that kind.
+        """
+        if dt_s > 0:
+            lp = self.veld_lp
+            if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
+                self._alpha_dt_s, self._alpha_lp_hz = dt_s, lp
+                self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * lp)) if lp > 0 else 1.0
+        tilt = self.tilt_max
+        if tilt != self._tilt_key:
+            self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
+        c = self.compiled
+        if c is None:               # compiled_default(), its list read here once it is set
+            c = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()
+        if c is not self._s_c:
+            self._state_kind(c)
+        if c:
+            g = self._gains_arr
+            if g is None:
+                import numpy as np
+                g = self._gains_arr = np.array(self._gains, dtype=np.float64)
+            return c, g
+        return c, self._gains
 
     def update_attitude(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s: float, yaw_sp_rad: float):
         """:meth:`update` then :func:`thrust_to_attitude` in one kernel call (the flight stack's outer step).
@@ -307,26 +328,7 @@ class PositionControl:
         thrust : float
             Collective thrust, normalised.
         """
-        if dt_s > 0:
-            lp = self.veld_lp
-            if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
-                self._alpha_dt_s, self._alpha_lp_hz = dt_s, lp
-                self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * lp)) if lp > 0 else 1.0
-        tilt = self.tilt_max
-        if tilt != self._tilt_key:
-            self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
-        c = self.compiled
-        if c is None:               # compiled_default(), its list read here once it is set
-            c = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()
-        if c is not self._s_c:
-            self._state_kind(c)
-        if c:
-            g = self._gains_arr
-            if g is None:
-                import numpy as np
-                g = self._gains_arr = np.array(self._gains, dtype=np.float64)
-        else:
-            g = self._gains
+        c, g = self._prepare(dt_s)
         k = _FUSED.get(c)
         if k is None:
             k = _FUSED[c] = inner_kernel.entry_point(position_kernel.fused_state(c))

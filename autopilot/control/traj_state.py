@@ -212,6 +212,39 @@ def limits_vector(lim, compiled: bool):
     return vals
 
 
+def prepare(traj, lim, on: bool):
+    """``traj``'s state vector of the kind ``on`` holding its state, and its limits vector for ``lim``.
+
+    A new vector when the kind changed (the state copied back to the axes first), the axes loaded into it unless it
+    holds the state already (``_st_live``), ``traj._lim_vec`` rebuilt for a new limits object.
+
+    Parameters
+    ----------
+    traj : Trajectory
+        The trajectory (``_st``, ``_st_c``, ``_lim_obj``, ``_lim_vec`` written).
+    lim : TrajLimits
+        This step's limits.
+    on : bool
+        The kernel kind (True: compiled, float64 arrays; False: lists).
+
+    Returns
+    -------
+    numpy.ndarray or list of float
+        The state vector.
+    """
+    st = traj._st
+    if on is not traj._st_c:            # first step, or the kind changed: a new vector
+        if traj._st_live:
+            traj.axes
+        st = traj._st = new_state(on)
+        traj._st_c, traj._lim_obj = on, None
+    if not traj._st_live:
+        load(st, traj._axes, traj)
+    if lim is not traj._lim_obj:
+        traj._lim_obj, traj._lim_vec = lim, limits_vector(lim, on)
+    return st
+
+
 def load(st, axes, traj) -> None:
     """Copy the axes' state, the unsmoothed velocity and ``_max_speed_prev`` of ``traj`` into ``st``.
 

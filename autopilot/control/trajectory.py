@@ -261,6 +261,8 @@ class Trajectory(TrajectoryMethods):
             if k is None:               # (and the line step's kernel with it: loaded at the first step, not later)
                 k = _STEP_KERNELS[on] = entry_point(traj_setpoint.kernel(on))
                 _LINE_KERNELS.setdefault(on, entry_point(traj_state.kernel(on)))
+                from autopilot.control import outer_step        # (with position control: the flight stack's)
+                outer_step._KERNELS.setdefault(on, entry_point(outer_step.kernel(on)))
             i0a, i0v, i0x, i1a, i1v, i1x, i2a, i2v, i2x = a0.a, a0.v, a0.x, a1.a, a1.v, a1.x, a2.a, a2.v, a2.x
             (s0, s1, s2, self._max_speed_prev,
              a0.j, a0.a, a0.v, a0.x, a0._vel_sp, a0._local_time, a0._direction, a0._t1, a0._t2, a0._t3,
@@ -300,16 +302,7 @@ class Trajectory(TrajectoryMethods):
         on = self.compiled
         if on is None:              # compiled_default(), its list read here once it is set
             on = _KDEFAULT[0] if _KDEFAULT else compiled_default()
-        st = self._st
-        if on is not self._st_c:            # first step, or the kind changed: a new vector
-            if self._st_live:
-                self.axes
-            st = self._st = traj_state.new_state(on)
-            self._st_c, self._lim_obj = on, None
-        if not self._st_live:
-            traj_state.load(st, self._axes, self)
-        if lim is not self._lim_obj:
-            self._lim_obj, self._lim_vec = lim, traj_state.limits_vector(lim, on)
+        st = traj_state.prepare(self, lim, on)
         k = _LINE_KERNELS.get(on)
         if k is None:
             k = _LINE_KERNELS[on] = entry_point(traj_state.kernel(on))

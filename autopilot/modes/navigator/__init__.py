@@ -300,3 +300,20 @@ class Navigator:
         if active is not None:
             active.on_active(out, _new_tuple(NavTick, (t_us, dt_s, pos, vel, landed, home, origin_lla)))   # NavTick._make
         return out
+
+    def finish_line_step(self, out: NavOutput) -> None:
+        """Run the trajectory step :meth:`update` left in ``out.line_step`` (if any) as it would have run it.
+
+        For a caller that sets ``ctx.defer_line_step`` and then needs the setpoint without position control in the
+        same call (a mode switch, the motors idling, a yaw-rate setpoint, or emergency braking): ``out.pos_sp``,
+        ``vel_sp`` and ``acc_sp`` get ``Trajectory.update``'s result, ``out.line_step`` is cleared.
+
+        Parameters
+        ----------
+        out : NavOutput
+            This step's output (written).
+        """
+        line = out.line_step
+        if line is not None:
+            out.line_step = None
+            out.pos_sp, out.vel_sp, out.acc_sp = self.ctx.traj.update(line[0], line[1], line[2], line[3], False, False)

@@ -7,7 +7,7 @@ setpoint and the current (previous) target, plus the flying helpers every mode u
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 from autopilot.control.traj_math import TrajLimits
@@ -18,9 +18,13 @@ from autopilot.modes.mode_table import Mode
 NAN = float("nan")
 
 
-@dataclass(slots=True)
+@dataclass(init=False)
 class NavOutput:
-    """What the navigator asks for this tick (slots: one is built per navigator step).
+    """What the navigator asks for this tick (one is built per navigator step: ``NavOutput()`` takes no arguments).
+
+    Every field's default is a class attribute (nothing is written at construction: the object is built at 125 Hz);
+    a mode assigns the fields it sets.  ``reached`` and ``texts`` default to an empty tuple: a mode adds to them by
+    assignment (``out.texts = [*out.texts, text]``), never in place.
 
     Attributes
     ----------
@@ -38,10 +42,17 @@ class NavOutput:
         On the ground: keep the motors at idle, no control.
     switch_to : Mode or None
         Mode switch requested from the commander.
-    reached : list of int
+    reached : tuple or list of int
         Mission items reached this tick (MISSION_ITEM_REACHED).
-    texts : list of str
+    texts : tuple or list of str
         Status texts for the pilot.
+    line_step : tuple or None
+        HOLD's trajectory line step left to the caller (only with ``NavContext.defer_line_step``):
+        ``(pos_ned_m, waypoints, dt_s, limits)``, the arguments of ``Trajectory.update(pos_ned_m, waypoints, dt_s,
+        limits, False, False)``; ``pos_sp``, ``vel_sp`` and ``acc_sp`` are its result, set when the caller runs it
+        (:meth:`Navigator.finish_line_step <autopilot.modes.navigator.Navigator.finish_line_step>`, or with position
+        control in one kernel call: :func:`autopilot.control.outer_step.line_position`) before anything else
+        touches the trajectory.
     """
     pos_sp: tuple = (NAN, NAN, NAN)
     vel_sp: tuple = (NAN, NAN, NAN)
@@ -53,8 +64,9 @@ class NavOutput:
     land: bool = False
     idle: bool = False
     switch_to: Mode | None = None
-    reached: list = field(default_factory=list)
-    texts: list = field(default_factory=list)
+    reached: tuple | list = ()
+    texts: tuple | list = ()
+    line_step: tuple | None = None
 
 
 class GotoTarget(NamedTuple):
@@ -185,7 +197,12 @@ class NavContext:
     can_loiter_at_target : bool
         The vehicle has reached :attr:`target` (a mission waypoint): HOLD may hold there instead of braking
         (PX4 ``set_can_loiter_at_sp``).
+    defer_line_step : bool
+        HOLD's line-following trajectory step is left to the caller (``NavOutput.line_step``), which runs it with
+        position control in one call (the flight stack sets it; False: the navigator runs every step itself).
     """
+
+    defer_line_step = False
 
     def __init__(self, params):
         self.p = params

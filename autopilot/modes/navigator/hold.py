@@ -120,7 +120,8 @@ def _fly(ctx, out: NavOutput, dt_s: float, target, pos, prev, face: bool) -> Non
     :meth:`~autopilot.modes.navigator.context.NavContext.face` written out for HOLD's arguments (no speed, radius or
     acceleration overrides, no next waypoint, no forced stop; the distance is not returned), sharing their caches:
     the same trajectory steps with the same arguments.  The line's waypoints tuple is kept while the ``prev`` and
-    ``target`` tuple objects repeat.
+    ``target`` tuple objects repeat.  With ``ctx.defer_line_step`` a line step (``prev`` given) is left to the caller
+    in ``out.line_step`` (nothing after it here reads the trajectory).
     """
     p = ctx.p
     version = getattr(p, "version", None)
@@ -154,7 +155,10 @@ def _fly(ctx, out: NavOutput, dt_s: float, target, pos, prev, face: bool) -> Non
     if version is None or key != ctx._limits_key:
         ctx._limits_key = key
         ctx._limits_val = TrajLimits.from_params(p, cruise, None, None, None, None)
-    out.pos_sp, out.vel_sp, out.acc_sp = ctx.traj.update(pos, wps, dt_s, ctx._limits_val, single, False)
+    if single or not ctx.defer_line_step:
+        out.pos_sp, out.vel_sp, out.acc_sp = ctx.traj.update(pos, wps, dt_s, ctx._limits_val, single, False)
+    else:                           # the caller runs it (with position control: NavOutput.line_step)
+        out.line_step = (pos, wps, dt_s, ctx._limits_val)
     yaw_sp = ctx.yaw_sp
     if yaw_sp == yaw_sp:
         out.yaw_sp = yaw_sp

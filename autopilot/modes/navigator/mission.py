@@ -324,7 +324,7 @@ class MissionMode(NavigatorMode):
         return None
 
     def _reached(self, out: NavOutput, seq: int) -> None:
-        out.reached.append(seq)
+        out.reached = [*out.reached, seq]
         self.mission_reached_seq = seq
 
     def _advance(self, out: NavOutput) -> bool:
@@ -334,7 +334,7 @@ class MissionMode(NavigatorMode):
         if self.mission_cur + 1 >= len(self.mission):
             self.mission_state = MissionState.COMPLETE
             out.switch_to = Mode.HOLD
-            out.texts.append("Mission finished")
+            out.texts = [*out.texts, "Mission finished"]
             return False
         self.mission_cur += 1
         return True

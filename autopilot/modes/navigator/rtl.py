@@ -98,7 +98,7 @@ class RtlMode(NavigatorMode):
         choice = choose_destination(pos, home, rally_points_ned(self.rally, tick.origin_lla, home),
                                     int(p["RTL_TYPE"]), any(it.command == MavCmd.DO_LAND_START for it in items),
                                     bool(items))
-        out.texts.extend(choice.texts)
+        out.texts = [*out.texts, *choice.texts]
         dest = self.destination = choice.destination
         d = dest.pos_ned_m
         dist = hdist(pos, d)
@@ -106,8 +106,8 @@ class RtlMode(NavigatorMode):
         self.rtl_alt = return_height_m(dist, d[2] - pos[2], p["RTL_RETURN_ALT"], p["RTL_CONE_ANG"],
                                        p["RTL_MIN_DIST"], p["NAV_ACC_RAD"])
         dest_amsl = home.alt_amsl_m + home.ned_m[2] - d[2]
-        out.texts.append(f"RTL: start return at {math.ceil(dest_amsl + self.rtl_alt)} m "
-                         f"({math.ceil(self.rtl_alt)} m above destination)")
+        out.texts = [*out.texts, f"RTL: start return at {math.ceil(dest_amsl + self.rtl_alt)} m "
+                                 f"({math.ceil(self.rtl_alt)} m above destination)"]
         self.ctx.target = (pos[0], pos[1], d[2] - self.rtl_alt)
         self.phase = RtlPhase.CLIMB_GO
 
@@ -156,12 +156,12 @@ class RtlMode(NavigatorMode):
                 self.phase = RtlPhase.LOITER
                 self.hold_until_us = t_us + int(max(p["RTL_LAND_DELAY"], 0.0) * 1e6)
                 if p["RTL_LAND_DELAY"] < 0:
-                    out.texts.append("RTL: completed, loitering")
+                    out.texts = [*out.texts, "RTL: completed, loitering"]
         elif self.phase == RtlPhase.LOITER:
             ctx.fly_to(out, dt_s, ctx.target, pos)
             if p["RTL_LAND_DELAY"] >= 0 and t_us >= self.hold_until_us:
                 self.phase = RtlPhase.LAND
                 ctx.target = (d[0], d[1], pos[2])
-                out.texts.append("RTL: land at destination")
+                out.texts = [*out.texts, "RTL: land at destination"]
         if self.phase == RtlPhase.LAND:
             ctx.land_step(out, pos, home)

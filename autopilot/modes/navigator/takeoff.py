@@ -70,4 +70,4 @@ class TakeoffMode(NavigatorMode):
         ctx.fly_to(out, tick.dt_s, tgt, pos, v_up=v_up, acc_up=takeoff_acc_up(p, alt_rel))
         if abs(pos[2] - tgt[2]) < min(p["NAV_MC_ALT_RAD"], 0.3) and ctx.traj.pos[2] == tgt[2]:
             out.switch_to = Mode.HOLD
-            out.texts.append("Takeoff complete")
+            out.texts = [*out.texts, "Takeoff complete"]
