@@ -804,21 +804,25 @@ class FlightStack:
             self.yaw_hold = yaw
             self.pos.reset()
 
+    _outer_nav_mode = None          # the last mode _outer_loop found to be none of its five own: the navigator's
+
     def _outer_loop(self, t_us, dtp, pos, vel, yaw, landed):
         """Navigator (auto modes), offboard or position mode, then position control: (q_sp, thrust, idle)."""
         cmd = self.commander
         mode = cmd.mode
         self._yaw_ff = 0.0
-        if mode == _OFFBOARD:
-            return self._offboard_control(t_us, dtp, pos, vel, yaw)
-        if mode == _POSCTL:
-            return self._posctl(t_us, dtp, pos, vel, yaw)
-        if mode == _ALTCTL:
-            return self._altctl(dtp, pos, vel)
-        if mode == _STABILIZED or mode == _MANUAL:      # PX4: a multicopter flies MANUAL stabilized
-            return self._stabilized(dtp, yaw, landed)
-        if mode == _ACRO:
-            return self._acro()
+        if mode is not self._outer_nav_mode:
+            if mode == _OFFBOARD:
+                return self._offboard_control(t_us, dtp, pos, vel, yaw)
+            if mode == _POSCTL:
+                return self._posctl(t_us, dtp, pos, vel, yaw)
+            if mode == _ALTCTL:
+                return self._altctl(dtp, pos, vel)
+            if mode == _STABILIZED or mode == _MANUAL:      # PX4: a multicopter flies MANUAL stabilized
+                return self._stabilized(dtp, yaw, landed)
+            if mode == _ACRO:
+                return self._acro()
+            self._outer_nav_mode = mode
         est = self.estimator                             # self.origin(), written out
         nav = self.nav
         if not nav.ctx.defer_line_step:     # HOLD's line step comes back in out.line_step (run below with position)

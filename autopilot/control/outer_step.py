@@ -49,16 +49,17 @@ def line_position_kernel(st, lim, p0, p1, p2, w00, w01, w02, w10, w11, w12, w20,
     -------
     tuple
         ``code`` (line_step's: 0 or 2 stepped; 1: the reference would start emergency braking, nothing written,
-        zeros follow), the reference position (m), velocity (m/s), acceleration (m/s^2), NED (9 floats), the
-        attitude setpoint ``w x y z`` (body FRD -> NED), the collective thrust and the vertical acceleration
-        setpoint (NED, m/s^2).
+        zeros follow), the reference position (m), velocity (m/s) and acceleration (m/s^2), NED (tuples of 3
+        float), the attitude setpoint ``(w, x, y, z)`` (body FRD -> NED), the collective thrust and the vertical
+        acceleration setpoint (NED, m/s^2).
     """
     r = line_step(st, lim, p0, p1, p2, w00, w01, w02, w10, w11, w12, w20, w21, w22, dt_s)
     if r[0] == 1:
-        return 1, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0
+        z3 = (0.0, 0.0, 0.0)
+        return 1, z3, z3, z3, (0.0, 0.0, 0.0, 0.0), 0.0, 0.0
     q = position_attitude_state(g, s, r[4], r[5], r[6], r[1], r[2], r[3], p0, p1, p2, vel0, vel1, vel2, vmax_xy,
                                 up, dn, dt_s, alpha, r[7], r[8], r[9], tilt_cos, tilt_sin, hover, yaw_sp_rad)
-    return r[0], r[1], r[2], r[3], r[4], r[5], r[6], r[7], r[8], r[9], q[0], q[1], q[2], q[3], q[4], q[5]
+    return r[0], (r[1], r[2], r[3]), (r[4], r[5], r[6]), (r[7], r[8], r[9]), (q[0], q[1], q[2], q[3]), q[4], q[5]
 
 
 def kernel(compiled: bool):
@@ -86,7 +87,9 @@ def kernel(compiled: bool):
     def sig():
         from numba import types
         f8, arr = types.float64, types.float64[::1]
-        return types.Tuple([types.int64] + [f8] * 15)(arr, arr, *([f8] * 13), arr, arr, *([f8] * 11))
+        t3 = types.UniTuple(f8, 3)
+        return types.Tuple([types.int64, t3, t3, t3, types.UniTuple(f8, 4), f8, f8])(arr, arr, *([f8] * 13), arr,
+                                                                                       arr, *([f8] * 11))
     fn = traj_state.calling(line_position_kernel, line_step=traj_state.kernel(True),
                             position_attitude_state=position_kernel.fused_state(True))
     return lazy_njit(_COMPILED, fn, traj_kernel.JITABLE, "outer step", sig)
@@ -131,13 +134,18 @@ def line_position(traj, pc, vel, line, yaw_sp_rad: float):
     if c is not on:
         return None
     pos, wps, dt_s, lim = line
-    st = traj_state.prepare(traj, lim, on)
-    g = pc._prepare(dt_s)[1]
+    st = traj._st
+    if on is not traj._st_c or not traj._st_live or lim is not traj._lim_obj:
+        st = traj_state.prepare(traj, lim, on)          # (else it would change nothing)
+    g = pc._gains_arr if on else pc._gains
+    if (dt_s != pc._alpha_dt_s or pc.veld_lp != pc._alpha_lp_hz or pc.tilt_max != pc._tilt_key or on is not pc._s_c
+            or g is None):
+        g = pc._prepare(dt_s)[1]                        # (else it would change nothing)
     k = _KERNELS.get(on)
     if k is None:
         k = _KERNELS[on] = entry_point(kernel(on))
     w0, w1, w2 = wps
-    (code, x0, x1, x2, v0, v1, v2, c0, c1, c2, qw, qx, qy, qz, mag, acc_z) = k(
+    code, p_sp, v_sp, a_sp, q_sp, mag, acc_z = k(
         st, traj._lim_vec, pos[0], pos[1], pos[2], w0[0], w0[1], w0[2], w1[0], w1[1], w1[2], w2[0], w2[1], w2[2],
         dt_s, g, pc._s, vel[0], vel[1], vel[2], pc.vel_max_xy, pc.vel_max_up, pc.vel_max_dn, pc._alpha,
         pc._tilt_cos, pc._tilt_sin, pc.hover, yaw_sp_rad)
@@ -147,4 +155,4 @@ def line_position(traj, pc, vel, line, yaw_sp_rad: float):
     traj._st_live = True
     traj._rest_target = traj._rest_key = None
     pc.acc_sp_z = acc_z
-    return (x0, x1, x2), (v0, v1, v2), (c0, c1, c2), (qw, qx, qy, qz), mag
+    return p_sp, v_sp, a_sp, q_sp, mag

@@ -328,7 +328,13 @@ class PositionControl:
         thrust : float
             Collective thrust, normalised.
         """
-        c, g = self._prepare(dt_s)
+        c = self.compiled
+        if c is None:               # compiled_default(), its list read here once it is set
+            c = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()
+        g = self._gains_arr if c else self._gains
+        if (dt_s != self._alpha_dt_s or self.veld_lp != self._alpha_lp_hz or self.tilt_max != self._tilt_key
+                or c is not self._s_c or g is None):
+            c, g = self._prepare(dt_s)          # (else it would change nothing)
         k = _FUSED.get(c)
         if k is None:
             k = _FUSED[c] = inner_kernel.entry_point(position_kernel.fused_state(c))

@@ -297,7 +297,9 @@ class Navigator:
         """
         out = NavOutput()
         active = self._active
-        if active is not None:
+        if active is self.hold:
+            active.step(out, dt_s, pos, landed)             # its on_active without the NavTick
+        elif active is not None:
             active.on_active(out, _new_tuple(NavTick, (t_us, dt_s, pos, vel, landed, home, origin_lla)))   # NavTick._make
         return out
 

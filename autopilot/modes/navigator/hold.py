@@ -102,63 +102,76 @@ class HoldMode(NavigatorMode):
         tick : NavTick
             This step's inputs.
         """
+        self.step(out, tick.dt_s, tick.pos_ned_m, tick.landed)
+
+    def step(self, out: NavOutput, dt_s: float, pos, landed: bool) -> None:
+        """:meth:`on_active` on its arguments (the navigator calls it without building a ``NavTick``).
+
+        ``ctx.face(pos, target)`` while a goto without a yaw flies, then ``ctx.fly_to(out, dt_s, target, pos,
+        prev=goto_from)`` (``prev`` None: hold): :meth:`NavContext.fly_to
+        <autopilot.modes.navigator.context.NavContext.fly_to>` and :meth:`~autopilot.modes.navigator.context.
+        NavContext.face` written out for HOLD's arguments (no speed, radius or acceleration overrides, no next
+        waypoint, no forced stop; the distance is not computed), sharing their caches: the same trajectory steps with
+        the same arguments.  The line's waypoints tuple is kept while the ``goto_from`` and target tuple objects
+        repeat.  With ``ctx.defer_line_step`` a line step is left to the caller in ``out.line_step`` (nothing after
+        it here reads the trajectory).
+
+        Parameters
+        ----------
+        out : NavOutput
+            Setpoint, ``idle``.
+        dt_s : float
+            Step, s.
+        pos : tuple of 3 float
+            Vehicle position, local NED, m.
+        landed : bool
+            Land detector state.
+        """
         ctx = self.ctx
-        pos = tick.pos_ned_m
-        tgt = ctx.target or tuple(pos)
+        target = ctx.target or tuple(pos)
+        p = ctx.p
+        version = getattr(p, "version", None)
         if self.phase is _GOTO:
-            _fly(ctx, out, tick.dt_s, tgt, pos, self.goto_from, self._goto_yaw != self._goto_yaw)
-            return
-        _fly(ctx, out, tick.dt_s, tgt, pos, None, False)
-        if tick.landed:
-            out.idle = True
-
-
-def _fly(ctx, out: NavOutput, dt_s: float, target, pos, prev, face: bool) -> None:
-    """``ctx.face(pos, target)`` when ``face``, then ``ctx.fly_to(out, dt_s, target, pos, prev=prev)`` (HOLD's steps).
-
-    :meth:`NavContext.fly_to <autopilot.modes.navigator.context.NavContext.fly_to>` and
-    :meth:`~autopilot.modes.navigator.context.NavContext.face` written out for HOLD's arguments (no speed, radius or
-    acceleration overrides, no next waypoint, no forced stop; the distance is not returned), sharing their caches:
-    the same trajectory steps with the same arguments.  The line's waypoints tuple is kept while the ``prev`` and
-    ``target`` tuple objects repeat.  With ``ctx.defer_line_step`` a line step (``prev`` given) is left to the caller
-    in ``out.line_step`` (nothing after it here reads the trajectory).
-    """
-    p = ctx.p
-    version = getattr(p, "version", None)
-    if face:                        # ctx.face(pos, target), written out
-        ym = ctx._yaw_mode_param
-        if version is None or ym[0] != version:
-            ym = (version, p["MPC_YAW_MODE"])
-            ctx._yaw_mode_param = ym if version is not None else (None, 0)
-        if ym[1] == 0 and math.hypot(pos[0] - target[0], pos[1] - target[1]) > 3.0:
-            ctx.yaw_sp = math.atan2(target[1] - pos[1], target[0] - pos[0])
-    target = tuple(target)
-    if prev is None:
-        single = True
-        wps = ctx._single_wps
-        if wps[1] is not target:
-            wps = ctx._single_wps = (target, target, target)
-    else:
-        single = False
-        wps = ctx._line_wps
-        if wps[0] is not prev or wps[1] is not target:
-            wps = (tuple(prev), target, target)
-            ctx._line_wps = wps if wps[0] is prev else (None, None, None)    # (a tuple prev only: immutable)
-    cruise = ctx.cruise_override
-    if not cruise:                  # MPC_XY_CRUISE, read once per registry version (a plain mapping: every call)
-        pc = ctx._cruise_param
-        if version is None or pc[0] != version:
-            pc = (version, p["MPC_XY_CRUISE"])
-            ctx._cruise_param = pc if version is not None else (None, 0.0)
-        cruise = pc[1]
-    key = (version, cruise, None, None, None, None)
-    if version is None or key != ctx._limits_key:
-        ctx._limits_key = key
-        ctx._limits_val = TrajLimits.from_params(p, cruise, None, None, None, None)
-    if single or not ctx.defer_line_step:
-        out.pos_sp, out.vel_sp, out.acc_sp = ctx.traj.update(pos, wps, dt_s, ctx._limits_val, single, False)
-    else:                           # the caller runs it (with position control: NavOutput.line_step)
-        out.line_step = (pos, wps, dt_s, ctx._limits_val)
-    yaw_sp = ctx.yaw_sp
-    if yaw_sp == yaw_sp:
-        out.yaw_sp = yaw_sp
+            prev = self.goto_from
+            if self._goto_yaw != self._goto_yaw:        # ctx.face(pos, target), written out
+                ym = ctx._yaw_mode_param
+                if version is None or ym[0] != version:
+                    ym = (version, p["MPC_YAW_MODE"])
+                    ctx._yaw_mode_param = ym if version is not None else (None, 0)
+                if ym[1] == 0 and math.hypot(pos[0] - target[0], pos[1] - target[1]) > 3.0:
+                    ctx.yaw_sp = math.atan2(target[1] - pos[1], target[0] - pos[0])
+        else:
+            prev = None
+            if landed:
+                out.idle = True
+        if type(target) is not tuple:
+            target = tuple(target)
+        if prev is None:
+            single = True
+            wps = ctx._single_wps
+            if wps[1] is not target:
+                wps = ctx._single_wps = (target, target, target)
+        else:
+            single = False
+            wps = ctx._line_wps
+            if wps[0] is not prev or wps[1] is not target:
+                wps = (tuple(prev), target, target)
+                ctx._line_wps = wps if wps[0] is prev else (None, None, None)    # (a tuple prev only: immutable)
+        cruise = ctx.cruise_override
+        if not cruise:                  # MPC_XY_CRUISE, read once per registry version (a plain mapping: every call)
+            pc = ctx._cruise_param
+            if version is None or pc[0] != version:
+                pc = (version, p["MPC_XY_CRUISE"])
+                ctx._cruise_param = pc if version is not None else (None, 0.0)
+            cruise = pc[1]
+        key = (version, cruise, None, None, None, None)
+        if version is None or key != ctx._limits_key:
+            ctx._limits_key = key
+            ctx._limits_val = TrajLimits.from_params(p, cruise, None, None, None, None)
+        if single or not ctx.defer_line_step:
+            out.pos_sp, out.vel_sp, out.acc_sp = ctx.traj.update(pos, wps, dt_s, ctx._limits_val, single, False)
+        else:                           # the caller runs it (with position control: NavOutput.line_step)
+            out.line_step = (pos, wps, dt_s, ctx._limits_val)
+        yaw_sp = ctx.yaw_sp
+        if yaw_sp == yaw_sp:
+            out.yaw_sp = yaw_sp
