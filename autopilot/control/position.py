@@ -214,9 +214,7 @@ class PositionControl:
 
     def update(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s: float,
                vel_limit_up: float | None = None, vel_limit_dn: float | None = None, vel_limit_xy: float | None = None):
-        """One control step: NED position/velocity setpoints -> normalised thrust vector.
-
-        Returns (thrust_ned_norm (3-tuple), vel_sp (3-tuple)).  NaN setpoint components are not controlled.
+        """One control step: NED position/velocity setpoints -> normalised thrust vector (NaN: not controlled).
 
         Parameters
         ----------
@@ -255,9 +253,7 @@ class PositionControl:
         up = self.vel_max_up if vel_limit_up is None else vel_limit_up
         dn = self.vel_max_dn if vel_limit_dn is None else vel_limit_dn
         vmax_xy = self.vel_max_xy if vel_limit_xy is None else vel_limit_xy
-        # the arithmetic is position_kernel.position_step (the former body's expressions in their order); here
-        # the bookkeeping: the derivative filter's coefficient and cos/sin of the tilt limit kept while their
-        # inputs repeat, the previous velocity
+        # the arithmetic is position_kernel.position_step; here the bookkeeping (filter coefficient, tilt, previous v)
         s = self._s
         vals = s.tolist() if self._s_c else s             # the state vector's values as Python floats
         vp = vel if vals[_S_HAS] == 0.0 else vals[_S_VP:_S_VP + 3]
@@ -284,10 +280,7 @@ class PositionControl:
         return (thr0, thr1, thr2), (v0, v1, v2)
 
     def _prepare(self, dt_s: float):
-        """(kind, gains) of an :meth:`update_attitude` step of ``dt_s`` s (also ``outer_step.line_position``'s).
-
-        The filter coefficient and the tilt limit's cos/sin brought up to date, the state vector of that kind.
-        """
+        """(kind, gains) of a step of ``dt_s`` s: filter coefficient, tilt cos/sin, state vector kind updated."""
         if dt_s > 0:
             lp = self.veld_lp
             if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats

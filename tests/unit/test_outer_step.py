@@ -210,7 +210,7 @@ def test_flight_with_the_one_call_step_is_bit_identical(monkeypatch):
             veh.tick()
         a, b = vehs
         assert _hx(list(a.sim.x)) == _hx(list(b.sim.x)), k
-        assert _hx(a.stack.motors) == _hx(b.stack.motors), k
+        assert _hx(a.status.motors) == _hx(b.status.motors), k
         compared += 1
         if k % 25:
             continue
