@@ -55,10 +55,6 @@ def _clamp(v, lo, hi):
     return lo if v < lo else (hi if v > hi else v)
 
 
-def _isnan(v):
-    return v != v
-
-
 class PositionControl:
     """Cascaded position P / velocity PID controller producing a normalised thrust vector (PX4
     ``PositionControl``; the steps are in the module docstring).
@@ -218,9 +214,7 @@ class PositionControl:
 
     def update(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s: float,
                vel_limit_up: float | None = None, vel_limit_dn: float | None = None, vel_limit_xy: float | None = None):
-        """One control step: NED position/velocity setpoints -> normalised thrust vector.
-
-        Returns (thrust_ned_norm (3-tuple), vel_sp (3-tuple)).  NaN setpoint components are not controlled.
+        """One control step: NED position/velocity setpoints -> normalised thrust vector (NaN: not controlled).
 
         Parameters
         ----------
@@ -259,9 +253,7 @@ class PositionControl:
         up = self.vel_max_up if vel_limit_up is None else vel_limit_up
         dn = self.vel_max_dn if vel_limit_dn is None else vel_limit_dn
         vmax_xy = self.vel_max_xy if vel_limit_xy is None else vel_limit_xy
-        # the arithmetic is position_kernel.position_step (the former body's expressions in their order); here
-        # the bookkeeping: the derivative filter's coefficient and cos/sin of the tilt limit kept while their
-        # inputs repeat, the previous velocity
+        # the arithmetic is position_kernel.position_step; here the bookkeeping (filter coefficient, tilt, previous v)
         s = self._s
         vals = s.tolist() if self._s_c else s             # the state vector's values as Python floats
         vp = vel if vals[_S_HAS] == 0.0 else vals[_S_VP:_S_VP + 3]
@@ -287,6 +279,28 @@ class PositionControl:
         s[_S_HAS], s[_S_VP], s[_S_VP + 1], s[_S_VP + 2] = 1.0, vel[0], vel[1], vel[2]
         return (thr0, thr1, thr2), (v0, v1, v2)
 
+    def _prepare(self, dt_s: float):
+        """(kind, gains) of a step of ``dt_s`` s: filter coefficient, tilt cos/sin, state vector kind updated."""
+        if dt_s > 0:
+            lp = self.veld_lp
+            if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
+                self._alpha_dt_s, self._alpha_lp_hz = dt_s, lp
+                self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * lp)) if lp > 0 else 1.0
+        tilt = self.tilt_max
+        if tilt != self._tilt_key:
+            self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
+        c = self.compiled
+        if c is None:               # compiled_default(), its list read here once it is set
+            c = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()
+        if c is not self._s_c:
+            self._state_kind(c)
+        if c:
+            g = self._gains_arr
+            if g is None:
+                import numpy as np
+                g = self._gains_arr = np.array(self._gains, dtype=np.float64)
+            return c, g
+        return c, self._gains
 
     def update_attitude(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s: float, yaw_sp_rad: float):
         """:meth:`update` then :func:`thrust_to_attitude` in one kernel call (the flight stack's outer step).
@@ -307,26 +321,13 @@ class PositionControl:
         thrust : float
             Collective thrust, normalised.
         """
-        if dt_s > 0:
-            lp = self.veld_lp
-            if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
-                self._alpha_dt_s, self._alpha_lp_hz = dt_s, lp
-                self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * lp)) if lp > 0 else 1.0
-        tilt = self.tilt_max
-        if tilt != self._tilt_key:
-            self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
         c = self.compiled
         if c is None:               # compiled_default(), its list read here once it is set
             c = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()
-        if c is not self._s_c:
-            self._state_kind(c)
-        if c:
-            g = self._gains_arr
-            if g is None:
-                import numpy as np
-                g = self._gains_arr = np.array(self._gains, dtype=np.float64)
-        else:
-            g = self._gains
+        g = self._gains_arr if c else self._gains
+        if (dt_s != self._alpha_dt_s or self.veld_lp != self._alpha_lp_hz or self.tilt_max != self._tilt_key
+                or c is not self._s_c or g is None):
+            c, g = self._prepare(dt_s)          # (else it would change nothing)
         k = _FUSED.get(c)
         if k is None:
             k = _FUSED[c] = inner_kernel.entry_point(position_kernel.fused_state(c))

@@ -7,54 +7,16 @@ setpoint and the current (previous) target, plus the flying helpers every mode u
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from typing import NamedTuple
 
 from autopilot.control.traj_math import TrajLimits
 from autopilot.control.trajectory import Trajectory
 from autopilot.modes.home import Home
 from autopilot.modes.mode_table import Mode
+from autopilot.modes.navigator.output import NavOutput     # (re-exported: its home before session 9)
 
 NAN = float("nan")
-
-
-@dataclass(slots=True)
-class NavOutput:
-    """What the navigator asks for this tick (slots: one is built per navigator step).
-
-    Attributes
-    ----------
-    pos_sp, vel_sp, acc_sp : tuple of 3 float
-        Trajectory setpoint: position (m), velocity (m/s), acceleration (m/s^2), local NED; NaN = not controlled.
-    yaw_sp : float
-        Yaw setpoint, rad (NaN: keep the heading).
-    yaw_rate_sp : float
-        Yaw-rate setpoint, rad/s (NaN: none).
-    vel_limit_up, vel_limit_dn : float or None
-        Vertical speed limits, m/s (None: the parameters).
-    land : bool
-        Descending to land: the land detector may trigger.
-    idle : bool
-        On the ground: keep the motors at idle, no control.
-    switch_to : Mode or None
-        Mode switch requested from the commander.
-    reached : list of int
-        Mission items reached this tick (MISSION_ITEM_REACHED).
-    texts : list of str
-        Status texts for the pilot.
-    """
-    pos_sp: tuple = (NAN, NAN, NAN)
-    vel_sp: tuple = (NAN, NAN, NAN)
-    acc_sp: tuple = (NAN, NAN, NAN)
-    yaw_sp: float = NAN
-    yaw_rate_sp: float = NAN
-    vel_limit_up: float | None = None
-    vel_limit_dn: float | None = None
-    land: bool = False
-    idle: bool = False
-    switch_to: Mode | None = None
-    reached: list = field(default_factory=list)
-    texts: list = field(default_factory=list)
 
 
 class GotoTarget(NamedTuple):
@@ -185,7 +147,12 @@ class NavContext:
     can_loiter_at_target : bool
         The vehicle has reached :attr:`target` (a mission waypoint): HOLD may hold there instead of braking
         (PX4 ``set_can_loiter_at_sp``).
+    defer_line_step : bool
+        HOLD's line-following trajectory step is left to the caller (``NavOutput.line_step``), which runs it with
+        position control in one call (the flight stack sets it; False: the navigator runs every step itself).
     """
+
+    defer_line_step = False
 
     def __init__(self, params):
         self.p = params
