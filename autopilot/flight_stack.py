@@ -350,6 +350,7 @@ class FlightStack:
     _variance = None         # the last EstimateVariance built (reused while its three tuples are the same objects)
     _source = 0              # its ``source`` (0 onboard EKF, 2 external localizer)
     _variances_of = None     # its ``variances`` (the three variance triples in one call), None: the three getters
+    _update_outputs = None   # the estimator's ``update_outputs`` (update + state, status, variances), None: none
 
     def _build_status(self, t_us: int, events: tuple, reached: tuple, tick: bool = False) -> FlightStatus:
         """The :class:`~autopilot.stack_io.FlightStatus` of the stack as it is now.
@@ -664,24 +665,34 @@ class FlightStack:
             self.last_mag_t_us = t_us
         # -- localizer
         est = self.estimator
+        est_out = None
         if est is not None:
             if est is not self._in_air_est:                     # EKF2: the land detector's in-air flag
                 self._in_air_est, self._in_air_setter = est, hasattr(est, "set_in_air")
                 self._in_air_landed = None
+                self._update_outputs = getattr(est, "update_outputs", None)    # (EKF: update + the reads)
             if self._in_air_setter:                             # (a setter: handed over when the flag changes)
                 landed = self.commander.landed
                 if landed is not self._in_air_landed or not self.glue_skips:
                     self._in_air_landed = landed
                     est.set_in_air(not landed)
-            est.update(frame)
+            uo = self._update_outputs
+            if uo is not None and not self.truth_control:      # (on truth the stack reads none of the three)
+                est_out = uo(frame)
+            else:
+                est.update(frame)
         truth = inp.truth
         if self.truth_control and truth is not None:
             st = truth
             valid = self._VALID_ALL
             self._est_status = None
         else:
-            st = est.state
-            self._est_status = es = est.status       # (this tick's: the commander and the status build read it)
+            if est_out is not None:
+                st, es, _ = est_out
+            else:
+                st = est.state
+                es = est.status
+            self._est_status = es                    # (this tick's: the commander and the status build read it)
             self._est_status_of = est
             valid = (es.local_position_valid, es.global_position_valid, es.attitude_valid, es.converged)
         self.state = st
