@@ -47,6 +47,7 @@ _tuple_new = tuple.__new__          # a NamedTuple from a tuple of all its field
 # enum members as module constants (a class attribute read of an Enum costs several times a global's), per tick
 _TAKEOFF, _MISSION, _OFFBOARD, _POSCTL, _ALTCTL = Mode.TAKEOFF, Mode.MISSION, Mode.OFFBOARD, Mode.POSCTL, Mode.ALTCTL
 _STABILIZED, _MANUAL, _ACRO = Mode.STABILIZED, Mode.MANUAL, Mode.ACRO
+_NO_POSITION_CONTROL = frozenset((_STABILIZED, _MANUAL, _ACRO))     # modes PX4 flies without mc_pos_control
 _PHASE_TAKEOFF = MissionPhase.TAKEOFF
 _HOLD_GOTO = HoldPhase.GOTO
 _FS_WARN, _FS_GEOFENCE = FailsafeAction.WARN, FailsafeReason.GEOFENCE
@@ -560,6 +561,8 @@ class FlightStack:
             landed = cmd.landed
             if outer:
                 self._att_cmd = att = self._outer_loop(t_us, dt * self.pos_div, pos, vel, yaw, landed)
+                if cmd.ground_contact and att is not None and not att[2] and cmd.mode not in _NO_POSITION_CONTROL:
+                    self._att_cmd = att = self._ground_contact_thrust(yaw)
             else:
                 att = self._att_cmd
             if att is None:
@@ -584,6 +587,26 @@ class FlightStack:
             reached = ()
         self._status = status = self._build_status(t_us, events, reached, True)
         return status
+
+    def _ground_contact_thrust(self, yaw: float) -> tuple:
+        """PX4 ``MulticopterPositionControl``'s ``flying_but_ground_contact``: the land detector saw ground contact
+        in flight, so the setpoint is a high downward acceleration (thrust ``MPC_THR_MIN``, attitude level at the
+        current heading) and the velocity integrator is reset; the land detector's next stage needs minimal thrust.
+
+        Parameters
+        ----------
+        yaw : float
+            Heading flown on, rad.
+
+        Returns
+        -------
+        tuple
+            ``(q_sp, thrust, idle)`` as :meth:`_outer_loop` returns it.
+        """
+        self.pos.reset_integral()
+        self.yaw_hold = yaw
+        half = 0.5 * yaw
+        return (math.cos(half), 0.0, 0.0, math.sin(half)), self.p["MPC_THR_MIN"], False
 
     _zero_motors_of = _zero_motors_t = None      # the rotor list and its all-zero outputs (see _zero_motors)
 
@@ -786,7 +809,8 @@ class FlightStack:
                                   False,                                       # mission_failure
                                   ms.loss_failsafe, ms.sticks.throttle_01 if ms.present else NAN, roll, pitch,
                                   (self._est_status or est.status).gps_check_fail_flags if est else 0,
-                                  self.last_esc, self.motors))
+                                  self.last_esc, self.motors,
+                                  self.hte.status.valid and bool(self._hte_params[2])))
         cmd.update(t_us, inp, self.nav_out.land or thrust_norm < 0.2)
         tp = self._tick_params
         if p.version != tp[0]:

@@ -216,6 +216,11 @@ class PositionControl:
         s[_S_VD], s[_S_VD + 1], s[_S_VD + 2] = 0.0, 0.0, 0.0
         s[_S_HAS] = 0.0
 
+    def reset_integral(self) -> None:
+        """Clear the velocity integrator only (PX4 ``PositionControl::resetIntegral``; the derivative state stays)."""
+        s = self._s
+        s[_S_VI], s[_S_VI + 1], s[_S_VI + 2] = 0.0, 0.0, 0.0
+
     def update(self, pos, vel, pos_sp, vel_sp_in, acc_ff, dt_s: float,
                vel_limit_up: float | None = None, vel_limit_dn: float | None = None, vel_limit_xy: float | None = None):
         """One control step: NED position/velocity setpoints -> normalised thrust vector.

@@ -213,6 +213,12 @@ class Commander(CommanderCommands, CommanderFailsafe):
         self._run_failsafe(t_us)
         return ACCEPTED, ""
 
+    @property
+    def ground_contact(self) -> bool:
+        """Flying (armed, not landed) with the land detector's ground contact on: PX4's position controller then
+        cuts the thrust to ``MPC_THR_MIN`` with the attitude level (``flying_but_ground_contact``)."""
+        return self.armed and not self.landed and self._land_detector.ground_contact
+
     def disarm(self, t_us: int, force: bool = False, reason: str = "") -> tuple[int, str]:
         """Disarm (on the ground unless forced); an ended auto mode returns to HOLD.
 
@@ -441,18 +447,18 @@ class Commander(CommanderCommands, CommanderFailsafe):
         was_landed = self.landed
         # land detection (LandDetectorInput positionally, in its field order; tests/unit/test_commander_fast.py)
         ld = self._land_detector
-        if descending or was_landed or not ld.flight_skip:
+        if descending or was_landed or ld.active or not ld.flight_skip:
             home = self.home
             ev = ld.update(t_us, was_landed, _tuple_new(LandDetectorInput, (
                 inp.pos_ned_m, inp.vel_ned_m_s, inp.rate_frd_rad_s, inp.thrust_norm, inp.hover_thrust, descending,
                 home.ned_m if home is not None else None,
-                self.mode in TAKEOFF_DETECT_MODES or inp.goto_active)))
+                self.mode in TAKEOFF_DETECT_MODES or inp.goto_active, inp.hover_thrust_valid)))
             if ev is not _EV_NONE:
                 self._land_event(t_us, ev)
         else:
-            # flying without a descent wish: no ground contact, so LandDetector.update would only clear its contact
-            # timer and return NONE
-            ld._ground_contact_since_us = None
+            # flying without a descent wish, no stage active: LandDetector.update would only clear its stages and
+            # return NONE
+            ld.clear()
         # auto-disarm
         if self.landed:
             p = self.p

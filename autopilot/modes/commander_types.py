@@ -71,6 +71,8 @@ class Inputs(NamedTuple):
         ESC telemetry received this tick (rotor speeds rad/s, currents A), the motor failure detector's input.
     motor_cmd : tuple of float
         The stack's normalised motor commands of the previous tick, [0, 1] (the detector's other input).
+    hover_thrust_valid : bool
+        The hover-thrust estimate is valid (the land detector's low-thrust test widens, as PX4's).
     """
     pos_ned_m: tuple
     vel_ned_m_s: tuple
@@ -102,3 +104,4 @@ class Inputs(NamedTuple):
     gps_check_fail_flags: int = 0
     esc: object = None            # autopilot.messages EscSample
     motor_cmd: tuple = ()
+    hover_thrust_valid: bool = False

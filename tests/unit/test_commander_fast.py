@@ -345,17 +345,25 @@ def test_an_idle_attitude_detector_within_limits_changes_nothing(seed):
     assert skips > 1000
 
 
-def test_the_land_detector_without_a_descent_wish_in_flight_only_clears_its_timer():
-    """The commander's skip of LandDetector.update (flying, not descending) is what update does."""
+def test_the_land_detector_without_a_descent_wish_in_flight_only_clears_its_stages():
+    """The commander's skip of LandDetector.update (flying, not descending, no stage active) is what update does:
+    NONE and every stage off."""
     rng = random.Random(1)
     ld = LandDetector(build_registry())
+    descending_low = LandDetectorInput((0.0, 0.0, -1.0), (0.0, 0.0, 0.05), (0.0, 0.0, 0.0), 0.15, 0.5, True,
+                                       (0.0, 0.0, 0.0), True)
     for k in range(2000):
-        ld._ground_contact_since_us = rng.choice((None, 0, k * 4000))
+        ld.clear()
+        for j in range(rng.choice((0, 10, 50))):                # ground contact on (or pending) before it
+            ld.update(k * 1_000_000 + j * 8000, False, descending_low)
+        if ld.active:
+            continue                                            # (the commander calls update then)
         inp = LandDetectorInput((0.0, 0.0, rng.uniform(-0.2, 0.0)), (rng.uniform(-0.1, 0.1), 0.0,
                                 rng.uniform(-0.2, 0.2)), (0.0, 0.0, 0.0), rng.uniform(0.0, 0.6), 0.5, False,
-                                (0.0, 0.0, 0.0), rng.random() < 0.5)
-        assert ld.update(k * 4000 + 1_000_000, False, inp) is LandEvent.NONE
-        assert ld._ground_contact_since_us is None
+                                (0.0, 0.0, 0.0), rng.random() < 0.5, rng.random() < 0.5)
+        assert ld.update(k * 1_000_000 + 600_000, False, inp) is LandEvent.NONE
+        assert not ld.ground_contact and not ld.maybe_landed
+        assert ld._contact._since_us is None and ld._maybe._since_us is None and ld._landed._since_us is None
 
 
 def test_the_failsafe_key_slices_name_the_fields_it_watches():

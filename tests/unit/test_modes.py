@@ -6,7 +6,7 @@ import pytest
 
 from autopilot.mav_enums import MissionState
 from autopilot.modes.home import Home
-from autopilot.modes.land_detector import GROUND_CONTACT_TIME_US, LandDetector, LandDetectorInput, LandEvent
+from autopilot.modes.land_detector import LandDetector, LandDetectorInput, LandEvent
 from autopilot.modes.mission_geometry import item_to_local_ned
 from autopilot.modes.mode_table import (AUTO_MODES, MODE_TABLE, PX4_MODES, SUPPORTED, Mode, custom_mode,
                                         display_name, mode_from_custom, mode_from_main_sub, nav_state)
@@ -57,24 +57,91 @@ def _ld_input(**kw):
     return LandDetectorInput(**base)
 
 
-def test_slow_descent_with_low_thrust_for_0_9_s_is_landed():
-    # Given a vehicle in the air descending slowly (0.1 m/s) with low thrust
-    ld = LandDetector(build_registry())
-    inp = _ld_input()
-    # When that lasts 0.9 s (ticks of 8 ms)
-    events = [ld.update(t_us, False, inp) for t_us in range(0, GROUND_CONTACT_TIME_US + 8_000, 8_000)]
-    # Then the detector reports LANDED exactly once, at 0.9 s, and nothing before
-    assert GROUND_CONTACT_TIME_US == 900_000
-    assert events[-1] is LandEvent.LANDED
-    assert all(e is LandEvent.NONE for e in events[:-1])
+#: PX4 v1.15 with LNDMC_TRIG_TIME 1 s: each stage 333 333 us; at the commander's 8 ms ticks a stage turns on at the
+#: first tick 333 333 us after its condition began, and each stage reads the previous tick's state of the one before
+_STAGE_US = 333_333
 
 
-def test_ground_contact_interrupted_restarts_the_timer():
+def _stages(ld, inputs, t0_us=0, period_us=8_000):
+    """Feed ``inputs`` (one per tick) while flying; returns [(t_us, event, ground_contact, maybe_landed), ...]."""
+    out = []
+    for k, inp in enumerate(inputs):
+        t = t0_us + k * period_us
+        ev = ld.update(t, False, inp)
+        out.append((t, ev, ld.ground_contact, ld.maybe_landed))
+    return out
+
+
+def _first(rows, index):
+    return next((r[0] for r in rows if r[index]), None)
+
+
+def test_slow_descent_at_minimal_thrust_goes_through_three_stages_in_one_second():
+    # Given a vehicle descending slowly (0.1 m/s) at minimal thrust (0.15 <= 0.12 + 10 % of 0.5 - 0.12)
     ld = LandDetector(build_registry())
-    assert ld.update(0, False, _ld_input()) is LandEvent.NONE
-    assert ld.update(500_000, False, _ld_input(thrust_norm=0.6)) is LandEvent.NONE      # thrust up: no contact
-    assert ld.update(900_000, False, _ld_input()) is LandEvent.NONE
-    assert ld.update(1_800_000, False, _ld_input()) is LandEvent.LANDED
+    rows = _stages(ld, [_ld_input()] * 200)
+    # Then ground contact comes on after a third of LNDMC_TRIG_TIME, maybe landed a third later (it starts from
+    # the tick after ground contact), landed a third after that: 1.024 s at 8 ms ticks, as PX4's 0.336 s stages
+    assert _first(rows, 2) == 336_000
+    assert _first(rows, 3) == 344_000 + 336_000
+    landed = [r[0] for r in rows if r[1] is LandEvent.LANDED]
+    assert landed == [688_000 + 336_000]
+    assert all(r[1] is LandEvent.NONE for r in rows if r[0] != landed[0])
+
+
+def test_lndmc_trig_time_sets_the_three_stages():
+    p = build_registry()
+    p.set("LNDMC_TRIG_TIME", 3.0)
+    ld = LandDetector(p)
+    rows = _stages(ld, [_ld_input()] * 500)
+    assert _first(rows, 2) == 1_000_000                       # (3 s / 3, on the 8 ms grid)
+    assert [r[0] for r in rows if r[1] is LandEvent.LANDED] == [1_000_000 + 2 * 1_008_000]
+
+
+def test_low_thrust_is_not_minimal_thrust_ground_contact_without_landing():
+    # 0.3 is low thrust with a valid hover-thrust estimate (<= 0.12 + 0.6 * 0.38 = 0.348) but not minimal
+    # (> 0.12 + 0.1 * 0.38 = 0.158): ground contact (the stack then cuts the thrust), never maybe landed
+    ld = LandDetector(build_registry())
+    rows = _stages(ld, [_ld_input(thrust_norm=0.3, hover_thrust_valid=True)] * 250)
+    assert _first(rows, 2) == 336_000 and _first(rows, 3) is None
+    assert all(r[1] is LandEvent.NONE for r in rows)
+    # without a valid estimate the low-thrust limit is 30 % of the range (0.234): no ground contact at 0.3
+    ld = LandDetector(build_registry())
+    rows = _stages(ld, [_ld_input(thrust_norm=0.3, hover_thrust_valid=False)] * 250)
+    assert _first(rows, 2) is None
+    # and 0.2 is low without it
+    ld = LandDetector(build_registry())
+    assert _first(_stages(ld, [_ld_input(thrust_norm=0.2)] * 100), 2) == 336_000
+
+
+def test_an_estimate_that_turns_invalid_during_the_descent_still_counts():
+    ld = LandDetector(build_registry())
+    _stages(ld, [_ld_input(thrust_norm=0.3, hover_thrust_valid=True, descending=False)] * 2)
+    rows = _stages(ld, [_ld_input(thrust_norm=0.3, hover_thrust_valid=False)] * 60, t0_us=16_000)
+    assert _first(rows, 2) is not None
+
+
+def test_ground_contact_interrupted_restarts_the_stages():
+    ld = LandDetector(build_registry())
+    rows = _stages(ld, [_ld_input()] * 60)                                  # 0.48 s: ground contact on
+    assert rows[-1][2] and not rows[-1][3]
+    assert ld.update(480_000, False, _ld_input(vel_ned_m_s=(0.0, 0.0, 0.4))) is LandEvent.NONE   # moving again
+    assert not ld.ground_contact and not ld.maybe_landed
+    rows = _stages(ld, [_ld_input()] * 200, t0_us=488_000)
+    assert _first(rows, 2) == 488_000 + 336_000
+    assert [r[0] for r in rows if r[1] is LandEvent.LANDED] == [488_000 + 1_024_000]
+
+
+def test_maybe_landed_widens_the_vertical_speed_and_rotation_limits():
+    ld = LandDetector(build_registry())
+    rows = _stages(ld, [_ld_input()] * 90)                                  # 0.72 s: maybe landed
+    assert rows[-1][3]
+    # a 0.5 m/s vertical speed estimate (< 2.5 * 0.25) and a 40 deg/s roll rate (< 2.5 * 20) keep it
+    bumped = _ld_input(vel_ned_m_s=(0.0, 0.0, 0.5), rate_frd_rad_s=(0.7, 0.0, 3.0))
+    assert ld.update(720_000, False, bumped) is LandEvent.NONE and ld.maybe_landed
+    # on the way down they do not: the same sample from flight gives no ground contact
+    fresh = LandDetector(build_registry())
+    assert _first(_stages(fresh, [bumped] * 60), 2) is None
 
 
 def test_takeoff_detected_when_climbing_and_allowed():
@@ -197,7 +264,7 @@ def test_no_takeoff_detected_on_the_ground_after_landing_away_from_home():
     ld = LandDetector(build_registry())
     on_ground = dict(pos_ned_m=(30.0, 40.0, -0.6), home_ned_m=(0.0, 0.0, 0.0))
     events = [ld.update(t_us, False, _ld_input(**on_ground, vel_ned_m_s=(0.0, 0.0, 0.02)))
-              for t_us in range(0, GROUND_CONTACT_TIME_US + 8_000, 8_000)]
+              for t_us in range(0, 1_024_000 + 8_000, 8_000)]
     assert events[-1] is LandEvent.LANDED
     # When it sits there, landed, motors at idle, still armed in an auto mode
     sitting = _ld_input(**on_ground, vel_ned_m_s=(0.0, 0.0, 0.01), thrust_norm=0.0)
