@@ -262,14 +262,7 @@ class PositionControl:
         s = self._s
         vals = s.tolist() if self._s_c else s             # the state vector's values as Python floats
         vp = vel if vals[_S_HAS] == 0.0 else vals[_S_VP:_S_VP + 3]
-        if dt_s > 0:
-            lp = self.veld_lp
-            if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
-                self._alpha_dt_s, self._alpha_lp_hz = dt_s, lp
-                self._alpha = dt_s / (dt_s + 1.0 / (2 * math.pi * lp)) if lp > 0 else 1.0
-        tilt = self.tilt_max
-        if tilt != self._tilt_key:
-            self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
+        self._coefficients(dt_s)
         kp, kvp, kvd, kvi = self.kpos, self.kvp, self.kvd, self.kvi
         vi, vd = vals[_S_VI:_S_VI + 3], vals[_S_VD:_S_VD + 3]
         c = self.compiled
@@ -284,8 +277,9 @@ class PositionControl:
         s[_S_HAS], s[_S_VP], s[_S_VP + 1], s[_S_VP + 2] = 1.0, vel[0], vel[1], vel[2]
         return (thr0, thr1, thr2), (v0, v1, v2)
 
-    def _prepare(self, dt_s: float):
-        """(kind, gains) of a step of ``dt_s`` s: filter coefficient, tilt cos/sin, state vector kind updated."""
+    def _coefficients(self, dt_s: float) -> None:
+        """The derivative filter's coefficient for a step of ``dt_s`` s and the tilt limit's cos/sin, each
+        recomputed only when its input changed."""
         if dt_s > 0:
             lp = self.veld_lp
             if dt_s != self._alpha_dt_s or lp != self._alpha_lp_hz:      # the same value while dt repeats
@@ -294,6 +288,10 @@ class PositionControl:
         tilt = self.tilt_max
         if tilt != self._tilt_key:
             self._tilt_key, self._tilt_cos, self._tilt_sin = tilt, math.cos(tilt), math.sin(tilt)
+
+    def _prepare(self, dt_s: float):
+        """(kind, gains) of a step of ``dt_s`` s: filter coefficient, tilt cos/sin, state vector kind updated."""
+        self._coefficients(dt_s)
         c = self.compiled
         if c is None:               # compiled_default(), its list read here once it is set
             c = _KDEFAULT[0] if _KDEFAULT else inner_kernel.compiled_default()
