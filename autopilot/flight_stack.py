@@ -411,12 +411,12 @@ class FlightStack:
             # a step between two commander passes with no command, new offboard setpoint, truth origin or parameter
             # since the last status (each clears _status, as does step on a pass tick): the fields only a pass (with
             # the outer loop and the hover-thrust update of its tick) or a command changes are the last status's:
-            # FlightStatus[1:14] armed .. home_version, [27] nav, [33:38] geofence_breached .. motor_failure_mask
+            # FlightStatus[1:14] armed .. home_version, [27] nav, [33:40] geofence_breached .. maybe_landed
             # (tests/unit/test_status_reuse.py checks the field names and compares with the full build)
             return _tuple_new(FlightStatus, (
                 t_us, *prev[1:14], self.state, origin, es, variance, source, sensors, battery.status,
                 battery.warning, self.thrust_norm, self.att_sp_q, self.rate_sp, self.traj_sp, self.motors, prev[27],
-                events, reached, cal, self.manual, self.manual_t_us, *prev[33:38]))
+                events, reached, cal, self.manual, self.manual_t_us, *prev[33:40]))
         mm = nav.mission_mode          # (the navigator's mission properties read it)
         mode = cmd.mode
         navs = _tuple_new(NavStatus, (mm.mission_cur, mm.mission_state, len(mm.mission),
@@ -444,7 +444,7 @@ class FlightStack:
             origin, es, variance, source, sensors, battery.status, battery.warning, self.thrust_norm, self.att_sp_q,
             self.rate_sp, self.traj_sp, self.motors, navs, events, reached, cal, self.manual,
             self.manual_t_us, gf_breached, self.manual_monitor.status,
-            orbit_st, self.hte.status, cmd.motor_failure_mask))
+            orbit_st, self.hte.status, cmd.motor_failure_mask, *cmd.land_stages))
 
     # ----------------------------------------------------------------- instrumentation
     def stage_points(self) -> list:

@@ -586,6 +586,9 @@ class FlightStatus(NamedTuple):
     motor_failure_mask : int
         Motors the failure detector reports failed (bit i = rotor index i, 0-based; PX4
         ``failure_detector_status.motor_failure_mask``); 0 = none.
+    ground_contact, maybe_landed : bool
+        The land detector's first two stages (PX4 ``vehicle_land_detected``): flying with ground contact (the stack
+        then cuts the thrust to ``MPC_THR_MIN``), and maybe landed; both also true while ``landed``.
     """
     t_us: int
     armed: bool
@@ -625,6 +628,8 @@ class FlightStatus(NamedTuple):
     orbit: object = None          # autopilot.modes.navigator OrbitStatus while orbiting
     hover_thrust: object = None   # autopilot.control.hover_thrust HoverThrustStatus (PX4 hover_thrust_estimate)
     motor_failure_mask: int = 0   # failed motors, bit i = rotor index i
+    ground_contact: bool = False  # land detector stage 1 (or landed)
+    maybe_landed: bool = False    # land detector stage 2 (or landed)
 
 
 __all__ = ["StackInput", "OffboardSetpoint", "ManualControl", "LinkState", "Arm", "Disarm", "SetMode", "Takeoff", "Land",

@@ -55,7 +55,8 @@ def vehicle_land_detected_record(st: FlightStatus) -> dict:
     dict
     """
     landed = bool(st.landed)
-    return {"timestamp": st.t_us, "ground_contact": landed, "maybe_landed": landed, "landed": landed,
+    return {"timestamp": st.t_us, "ground_contact": bool(st.ground_contact), "maybe_landed": bool(st.maybe_landed),
+            "landed": landed,
             "in_descend": bool(st.nav.landing), "close_to_ground_or_skipped_check": landed, "at_rest": landed}
 
 

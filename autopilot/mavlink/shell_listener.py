@@ -131,8 +131,8 @@ def _vehicle_gps_position(st: FlightStatus, now_us: int, ids) -> list | None:
 def _vehicle_land_detected(st: FlightStatus, now_us: int, ids) -> list | None:
     return [("timestamp", _stamp(st.t_us, now_us)),
             ("freefall", "False"),
-            ("ground_contact", _b(st.landed)),
-            ("maybe_landed", _b(st.landed)),
+            ("ground_contact", _b(st.ground_contact)),
+            ("maybe_landed", _b(st.maybe_landed)),
             ("landed", _b(st.landed))]
 
 

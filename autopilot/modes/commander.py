@@ -47,6 +47,8 @@ PARAMS = (
 ) + failsafe.PARAMS + land_detector.PARAMS + failure_detector.PARAMS
 
 _tuple_new = tuple.__new__          # a NamedTuple from a tuple of all its fields, in order (as ``_make``, unchecked)
+_STAGES = (((False, False), (False, True)), ((True, False), (True, True)))    # [ground_contact][maybe_landed]
+_STAGES_LANDED = _STAGES[1][1]
 _ACRO, _EV_NONE = Mode.ACRO, LandEvent.NONE        # enum members as globals (read every tick)
 
 #: a crashed vehicle may be armed again (clearing the crash) once it is this upright, rad
@@ -218,6 +220,15 @@ class Commander(CommanderCommands, CommanderFailsafe):
         """Flying (armed, not landed) with the land detector's ground contact on: PX4's position controller then
         cuts the thrust to ``MPC_THR_MIN`` with the attitude level (``flying_but_ground_contact``)."""
         return self.armed and not self.landed and self._land_detector.ground_contact
+
+    @property
+    def land_stages(self) -> tuple:
+        """``(ground_contact, maybe_landed)`` as PX4's ``vehicle_land_detected`` reports them: both true while
+        landed (or disarmed), else the land detector's first two stages."""
+        if self.landed or not self.armed:
+            return _STAGES_LANDED
+        ld = self._land_detector
+        return _STAGES[ld.ground_contact][ld.maybe_landed]
 
     def disarm(self, t_us: int, force: bool = False, reason: str = "") -> tuple[int, str]:
         """Disarm (on the ground unless forced); an ended auto mode returns to HOLD.

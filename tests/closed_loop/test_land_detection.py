@@ -14,10 +14,14 @@ from __future__ import annotations
 
 import pytest
 
+from autopilot.logging.ulog_topics_system import vehicle_land_detected_record
 from autopilot.stack_io import Land
 from sitl.lockstep import SimConfig
 from tests.closed_loop.test_flight import takeoff_and_settle
 
+#: each stage's time (LNDMC_TRIG_TIME / 3) on the commander's 8 ms pass grid, plus the pass on which it reads the
+#: previous stage: 0.336-0.344 s apart (PX4's reference ULog: 0.336 s)
+STAGE_GAP_S = (0.33, 0.36)
 LANDED_AFTER_TOUCHDOWN_MIN_S = 0.99
 LANDED_AFTER_TOUCHDOWN_MAX_S = 1.3
 COM_DISARM_LAND_S = 2.0
@@ -29,7 +33,7 @@ def test_landed_about_one_second_after_touchdown(seed):
     sim = veh.sim
     assert veh.command(Land()).result == 0
     t_land_cmd = sim.t_us
-    t_touch = t_landed = t_disarmed = None
+    t_touch = t_landed = t_disarmed = t_contact = t_maybe = None
     texts = []
     while sim.t_us - t_land_cmd < 40e6 and t_disarmed is None:
         st = veh.tick()
@@ -38,8 +42,16 @@ def test_landed_about_one_second_after_touchdown(seed):
             t_touch = sim.t_us
         if t_touch is not None:
             assert sim.on_ground, "bounced off the ground after touchdown"
+        if t_contact is None and st.ground_contact:
+            t_contact = sim.t_us
+            rec = vehicle_land_detected_record(st)        # what the ULog's vehicle_land_detected carries
+            assert rec["ground_contact"] and not rec["maybe_landed"] and not rec["landed"]
+        if t_maybe is None and st.maybe_landed:
+            t_maybe = sim.t_us
+            assert st.ground_contact and not st.landed
         if t_landed is None and st.landed:
             t_landed = sim.t_us
+            assert st.ground_contact and st.maybe_landed
         if t_landed is not None and not st.armed:
             t_disarmed = sim.t_us
     assert t_touch is not None and t_landed is not None and t_disarmed is not None
@@ -47,6 +59,11 @@ def test_landed_about_one_second_after_touchdown(seed):
     print(f"\n[land seed {seed}] land command -> touchdown {(t_touch - t_land_cmd) / 1e6:.2f} s, touchdown -> "
           f"landed {after:.3f} s, landed -> disarmed {(t_disarmed - t_landed) / 1e6:.2f} s")
     assert not sim.crashed, sim.crash_reason
+    assert t_touch <= t_contact < t_maybe < t_landed
+    print(f"[land seed {seed}] stages: touchdown -> ground contact {(t_contact - t_touch) / 1e6:.3f} s, -> maybe landed "
+          f"{(t_maybe - t_contact) / 1e6:.3f} s, -> landed {(t_landed - t_maybe) / 1e6:.3f} s")
+    for gap_us in (t_maybe - t_contact, t_landed - t_maybe):
+        assert STAGE_GAP_S[0] <= gap_us / 1e6 <= STAGE_GAP_S[1]
     assert LANDED_AFTER_TOUCHDOWN_MIN_S <= after <= LANDED_AFTER_TOUCHDOWN_MAX_S
     assert abs((t_disarmed - t_landed) / 1e6 - COM_DISARM_LAND_S) <= 0.02
     assert "Landing detected" in texts

@@ -25,8 +25,9 @@ def test_the_reused_slices_name_the_fields_a_pass_changes():
     assert names[1:14] == ("armed", "mode", "mode_version", "landed", "in_takeoff", "took_off", "crashed",
                            "failsafe", "prearm_ok", "prearm_reason", "t_armed_us", "home", "home_version")
     assert names[27] == "nav"
-    assert names[33:38] == ("geofence_breached", "manual", "orbit", "hover_thrust", "motor_failure_mask")
-    assert len(names) == 38
+    assert names[33:40] == ("geofence_breached", "manual", "orbit", "hover_thrust", "motor_failure_mask",
+                            "ground_contact", "maybe_landed")
+    assert len(names) == 40
 
 
 def test_the_status_reuse_between_passes_agrees_with_the_full_build(monkeypatch):
