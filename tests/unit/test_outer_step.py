@@ -22,36 +22,14 @@ from autopilot.control.position import PositionControl
 from autopilot.control.traj_math import TrajLimits
 from autopilot.control.trajectory import Trajectory
 from autopilot.param_table import build_registry
+from tests.unit.test_traj_state import _hx, _limits, _traj_state
 
 MODES = [False] + ([True] if traj_kernel.JITABLE else [])
 
 
-def _hx(v):
-    if isinstance(v, bool) or v is None:
-        return repr(v)
-    if isinstance(v, int):
-        return "i%d" % v
-    if isinstance(v, float):
-        return float(v).hex()
-    return tuple(_hx(x) for x in v)
-
-
 def _state(tr, pc):
     s = pc._s.tolist() if pc._s_c else list(pc._s)
-    return _hx([(a.j, a.a, a.v, a.x, a._vel_sp, a._local_time, a._direction, a._t1, a._t2, a._t3, a._init,
-                 a.max_jerk, a.max_accel, a.max_vel) for a in tr.axes]
-               + [tuple(tr.unsmoothed_vel), tr._max_speed_prev, tr.emergency_braking, tuple(s), pc.acc_sp_z])
-
-
-def _limits(rng):
-    if rng.random() < 0.4:
-        return TrajLimits()
-    return TrajLimits(cruise_xy_m_s=rng.uniform(0.5, 12.0), vel_max_xy_m_s=12.0, vel_up_m_s=rng.uniform(0.5, 5.0),
-                      vel_dn_m_s=rng.uniform(0.5, 3.0), acc_xy_m_s2=rng.uniform(1.0, 6.0),
-                      acc_up_m_s2=rng.uniform(1.0, 6.0), acc_dn_m_s2=rng.uniform(1.0, 5.0),
-                      jerk_m_s3=rng.uniform(1.0, 20.0), acc_rad_xy_m=rng.choice((0.3, 2.0, 5.0)),
-                      acc_rad_z_m=rng.uniform(0.1, 2.0), traj_p=rng.uniform(0.1, 1.0),
-                      err_max_xy_m=rng.choice((0.0, 2.0, rng.uniform(0.1, 5.0))))
+    return _traj_state(tr) + _hx([tuple(s), pc.acc_sp_z])
 
 
 def _new_step(tr, pc, pos, vel, wps, dt, lim, yaw):

@@ -216,22 +216,8 @@ class NavContext:
                 wps = self._single_wps = (target, target, target)
         else:
             wps, single = (tuple(prev), target, tuple(nxt) if nxt is not None else target), False
-        p = self.p
-        version = getattr(p, "version", None)
-        if not cruise:                                      # cruise or self.cruise(), written out (125 Hz)
-            cruise = self.cruise_override
-            if not cruise:          # MPC_XY_CRUISE, read once per registry version (a plain mapping: every call)
-                pc = self._cruise_param
-                if version is None or pc[0] != version:
-                    pc = (version, p["MPC_XY_CRUISE"])
-                    self._cruise_param = pc if version is not None else (None, 0.0)
-                cruise = pc[1]
-        # self._limits(cruise, v_up, v_dn, acc_rad, acc_up), inline (125 Hz)
-        key = (version, cruise, v_up, v_dn, acc_rad, acc_up)
-        if key[0] is None or key != self._limits_key:
-            self._limits_key = key
-            self._limits_val = TrajLimits.from_params(self.p, cruise, v_up, v_dn, acc_rad, acc_up)
-        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, self._limits_val, single, force_stop)
+        lim = self.traj_limits(cruise, v_up, v_dn, acc_rad, acc_up)
+        out.pos_sp, out.vel_sp, out.acc_sp = self.traj.update(pos, wps, dt_s, lim, single, force_stop)
         # yaw: towards the waypoint while far from it (MPC_YAW_MODE 0), else keep
         yaw_sp = self.yaw_sp
         if yaw_sp == yaw_sp:
@@ -239,12 +225,34 @@ class NavContext:
         # dist(pos, target), written out
         return math.sqrt((pos[0] - target[0]) ** 2 + (pos[1] - target[1]) ** 2 + (pos[2] - target[2]) ** 2)
 
-    def _limits(self, cruise: float, v_up, v_dn, acc_rad, acc_up) -> TrajLimits:
-        """``TrajLimits.from_params`` for these arguments, reused while they and the parameters are unchanged."""
-        key = (getattr(self.p, "version", None), cruise, v_up, v_dn, acc_rad, acc_up)
-        if key[0] is None or key != self._limits_key:
+    def traj_limits(self, cruise=None, v_up=None, v_dn=None, acc_rad=None, acc_up=None) -> TrajLimits:
+        """``TrajLimits.from_params`` for these arguments, reused while they and the parameters are unchanged.
+
+        Parameters
+        ----------
+        cruise : float or None
+            Horizontal speed, m/s (None or 0: :meth:`cruise`, ``MPC_XY_CRUISE`` read once per registry version).
+        v_up, v_dn, acc_rad, acc_up : float or None
+            As :meth:`fly_to`.
+
+        Returns
+        -------
+        TrajLimits
+        """
+        p = self.p
+        version = getattr(p, "version", None)
+        if not cruise:
+            cruise = self.cruise_override
+            if not cruise:          # MPC_XY_CRUISE, read once per registry version (a plain mapping: every call)
+                pc = self._cruise_param
+                if version is None or pc[0] != version:
+                    pc = (version, p["MPC_XY_CRUISE"])
+                    self._cruise_param = pc if version is not None else (None, 0.0)
+                cruise = pc[1]
+        key = (version, cruise, v_up, v_dn, acc_rad, acc_up)
+        if version is None or key != self._limits_key:
             self._limits_key = key
-            self._limits_val = TrajLimits.from_params(self.p, cruise, v_up, v_dn, acc_rad, acc_up)
+            self._limits_val = TrajLimits.from_params(p, cruise, v_up, v_dn, acc_rad, acc_up)
         return self._limits_val
 
     def face(self, pos, target) -> None:

@@ -4,7 +4,6 @@ from __future__ import annotations
 import math
 from enum import Enum
 
-from autopilot.control.traj_math import TrajLimits
 from autopilot.control.trajectory import braking_distance
 from autopilot.modes.mode_table import Mode
 from autopilot.modes.navigator.context import ModeEntry, NavigatorMode, NavOutput, NavTick
@@ -157,21 +156,11 @@ class HoldMode(NavigatorMode):
             if wps[0] is not prev or wps[1] is not target:
                 wps = (tuple(prev), target, target)
                 ctx._line_wps = wps if wps[0] is prev else (None, None, None)    # (a tuple prev only: immutable)
-        cruise = ctx.cruise_override
-        if not cruise:                  # MPC_XY_CRUISE, read once per registry version (a plain mapping: every call)
-            pc = ctx._cruise_param
-            if version is None or pc[0] != version:
-                pc = (version, p["MPC_XY_CRUISE"])
-                ctx._cruise_param = pc if version is not None else (None, 0.0)
-            cruise = pc[1]
-        key = (version, cruise, None, None, None, None)
-        if version is None or key != ctx._limits_key:
-            ctx._limits_key = key
-            ctx._limits_val = TrajLimits.from_params(p, cruise, None, None, None, None)
+        lim = ctx.traj_limits()
         if single or not ctx.defer_line_step:
-            out.pos_sp, out.vel_sp, out.acc_sp = ctx.traj.update(pos, wps, dt_s, ctx._limits_val, single, False)
+            out.pos_sp, out.vel_sp, out.acc_sp = ctx.traj.update(pos, wps, dt_s, lim, single, False)
         else:                           # the caller runs it (with position control: NavOutput.line_step)
-            out.line_step = (pos, wps, dt_s, ctx._limits_val)
+            out.line_step = (pos, wps, dt_s, lim)
         yaw_sp = ctx.yaw_sp
         if yaw_sp == yaw_sp:
             out.yaw_sp = yaw_sp
