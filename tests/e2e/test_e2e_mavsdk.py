@@ -16,6 +16,7 @@ import signal
 import socket
 import subprocess
 import sys
+import time
 import zlib
 
 import pytest
@@ -220,7 +221,10 @@ def test_offboard_position_goto(sitl):
     async def main():
         async with vehicle(s.url) as (drone, tel):
             act, off = ActionAsync(drone), OffboardAsync(drone)
-            sub = MavlinkDirect(drone._system).subscribe_message("HIL_STATE_QUATERNION", on_truth)
+            # the plugin object must outlive the subscription: a MavlinkDirect that is only referenced by its own
+            # callback cycle is destroyed (and unsubscribed) by the next cyclic garbage collection
+            direct = MavlinkDirect(drone._system)
+            sub = direct.subscribe_message("HIL_STATE_QUATERNION", on_truth)
             await tel.set_rate_ground_truth(20.0)
             await arm_and_takeoff(tel, act, 5.0)
             o = await tel.get_gps_global_origin()
@@ -241,7 +245,10 @@ def test_offboard_position_goto(sitl):
             # the vehicle overshoots by up to ~0.65 m (the velocity integrator, MPC_XY_VEL_I_ACC 1.2, winds up on the
             # 7 m move) and comes back slowly; judged once it is within PX4's 0.3 m on truth and after 3 s more
             t_arrive, peak, settled = samples_t(), 0.0, None
+            give_up = time.monotonic() + wall(25.0)
             while samples_t() - t_arrive < 25.0:
+                assert time.monotonic() < give_up, (f"the ground truth stopped: {len(times)} samples, the last at "
+                                                    f"{samples_t() - t_arrive:.1f} s after arriving")
                 await asyncio.sleep(0.2 / SPEED)
                 peak = max(peak, truth_err())
                 if samples_t() - t_arrive > 3.0 and truth_err() < 0.3:
@@ -256,7 +263,7 @@ def test_offboard_position_goto(sitl):
             await off.stop()
             await act.land()
             await gc.wait_disarmed(tel, wall(40))
-            del sub
+            direct.unsubscribe_message(sub)
     run(main())
 
 
