@@ -176,6 +176,16 @@ def test_topics_rates_commands_offboard_and_localizer(tmp_path):
         alive2 = []
         lsub2 = session2.liveliness().declare_subscriber(f"hexa/{sysid}/alive/**",
                                                          lambda s: alive2.append(str(s.key_expr)), history=True)
+        # a user arms once the localizer's estimate is valid: an EKF that starts in flight takes its local
+        # origin where it starts (as PX4's EKF2 does), so its NED frame would not be the simulator's.  Under
+        # load (CI's two workers) the process takes seconds to import and load its compiled kernels.
+        t_loc = time.monotonic()
+
+        def loc_valid():
+            p = rec2.last("localizer/fmu/out/vehicle_local_position")
+            return p is not None and decode(p, 1, LPOS)[-1][12] == 1
+        wait_for(loc_valid, 60, "the localizer's valid local position")
+        print(f"localizer valid {time.monotonic() - t_loc:.2f} s after its zenoh port opened")
 
         # ---- rates (wall Hz = sim Hz x SPEED) over 2 s
         t0 = time.monotonic()
