@@ -110,11 +110,26 @@ class ExternalEstimator(FeedMixin, ExternalPropagationMixin):
         self.age_n = 0
         self.age_sum_us = 0
         self.age_max_us = 0
+        self.in_air = False                  # the stack's landed flag, negated (set_in_air)
+        self.air_age_n = 0                   # the same age statistics, in the air only
+        self.air_age_sum_us = 0
+        self.air_age_max_us = 0
         self.timeouts = 0
         self._state = VehicleState(0, (0.0, 0.0, 0.0), (0.0, 0.0, 0.0), (1.0, 0.0, 0.0, 0.0), (0.0, 0.0, 0.0))
         self._status = self._build_status(0)
 
     # ------------------------------------------------------------------ the FlightStack interface
+    def set_in_air(self, in_air: bool) -> None:
+        """The land detector's answer (the stack calls it when it changes): the age statistics of the flight
+        are kept apart from those of the ground, where the localizer may still be starting.
+
+        Parameters
+        ----------
+        in_air : bool
+            True once the vehicle is flying.
+        """
+        self.in_air = bool(in_air)
+
     @property
     def origin(self) -> tuple[float, float, float] | None:
         """The localizer's local frame origin (lat deg, lon deg, alt AMSL m), or None before it is known."""
@@ -234,6 +249,10 @@ class ExternalEstimator(FeedMixin, ExternalPropagationMixin):
             self.age_n += 1
             self.age_sum_us += age
             self.age_max_us = max(self.age_max_us, age)
+            if self.in_air:
+                self.air_age_n += 1
+                self.air_age_sum_us += age
+                self.air_age_max_us = max(self.air_age_max_us, age)
         else:
             old = self._state
             self._state = VehicleState(t, old.pos_ned_m, old.vel_ned_m_s, old.q_wxyz, old.rate_frd_rad_s,
@@ -282,8 +301,11 @@ class ExternalEstimator(FeedMixin, ExternalPropagationMixin):
 
     # ------------------------------------------------------------------ reporting
     def summary(self) -> str:
-        """One line for the log: records applied/received/stale/rejected, estimate age (sim ms), timeouts."""
+        """One line for the log: records applied/received/stale/rejected, estimate age (sim ms) over the run and
+        in the air, timeouts."""
         mean = self.age_sum_us / self.age_n / 1e3 if self.age_n else float("nan")
+        air = self.air_age_sum_us / self.air_age_n / 1e3 if self.air_age_n else float("nan")
         return (f"external estimate: {self.applied} applied of {self.received} records "
                 f"({self.stale} stale, {self.rejected} rejected), age mean {mean:.1f} ms, "
-                f"max {self.age_max_us / 1e3:.1f} ms (sim), {self.timeouts} timeouts")
+                f"max {self.age_max_us / 1e3:.1f} ms (sim), in the air mean {air:.1f} ms, "
+                f"max {self.air_age_max_us / 1e3:.1f} ms, {self.timeouts} timeouts")

@@ -8,7 +8,8 @@ the vehicle's ``--api-target`` (a free loopback port) takes off to 5 m, checks a
 (MAVSDK's altitude,
 i.e. the estimate, and -- through a zenoh session on the vehicle's endpoint -- the ground truth), lands
 and waits for the auto-disarm; SIGINT to the process group then stops the vehicle and the localizer,
-exit status 0.  The estimate's age (sim time) is read from the vehicle's closing log line.
+exit status 0.  The estimate's age (sim time) is read from the vehicle's closing log line; its maximum in the
+air is checked (on the ground the localizer may still be starting).
 
 Instances 70..79 (2 per xdist worker, moved on if a port is taken); the acceptance suite owns instance 0.
 Loopback only (the GCS target is a free loopback port too, never UDP 14550).  Whole test < 60 s.
@@ -187,8 +188,9 @@ def test_takeoff_hold_land_on_the_external_localizer(tmp_path):
     tail = "\n".join(text.splitlines()[-25:])
     lo, hi, k = result["hold"]
     tr = result.get("truth") or []
-    m = re.search(r"age mean ([\d.]+) ms, max ([\d.]+) ms", text)
-    age = f"estimate age mean {m.group(1)} ms, max {m.group(2)} ms (sim)" if m else "estimate age: no summary"
+    m = re.search(r"age mean ([\d.]+) ms, max ([\d.]+) ms \(sim\), in the air mean ([\d.]+) ms, max ([\d.]+) ms", text)
+    age = (f"estimate age mean {m.group(1)} ms, max {m.group(2)} ms (sim); in the air mean {m.group(3)} ms, max "
+           f"{m.group(4)} ms" if m else "estimate age: no summary")
     truth_txt = f", truth {min(tr):.2f}..{max(tr):.2f} m ({len(tr)} samples)" if tr else ""
     print(f"external localizer hold at 5 m: estimate {lo:.2f}..{hi:.2f} m over {k} samples{truth_txt}; {age}; "
           f"stopped in {took:.2f} s, status {rc}; test {time.monotonic() - t_start:.1f} s")
@@ -199,7 +201,9 @@ def test_takeoff_hold_land_on_the_external_localizer(tmp_path):
     assert result.get("landed")
     assert "external localizer started" in text and "localizer for vehicle" in text, tail
     assert "localizer stopped" in text, f"the localizer did not stop cleanly\n{tail}"
-    assert m is not None and float(m.group(2)) < 200.0, tail
+    # in the air (measured 28-36 ms, also beside two CPU hogs): before arming, the localizer may still be loading
+    # (under CI load its first second lagged by up to 1.45 s, and the simulator then stops waiting for it)
+    assert m is not None and float(m.group(4)) < 80.0, tail
     assert rc == 0, f"exit status {rc} after SIGINT (took {took:.2f} s)\n{tail}"
     assert took < 5.0
     assert time.monotonic() - t_start < 60.0

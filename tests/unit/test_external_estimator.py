@@ -113,6 +113,28 @@ def test_fed_estimate_is_used_with_origin_validity_and_age():
     assert "age mean" in est.summary()
 
 
+def test_the_age_in_the_air_is_kept_apart_from_the_ground():
+    """A localizer that lags while it starts on the ground does not count in the flight's age statistics."""
+    est = ExternalEstimator()
+    for k in range(1, 101):
+        est.update(frame(4000 * k))
+    est.feed("fmu/out/vehicle_odometry", odom(4000 * 10))          # 90 samples = 360 ms old on the ground
+    est.feed("fmu/out/vehicle_local_position", lpos(4000 * 10))
+    est.feed("fmu/out/estimator_status", status(4000 * 10))
+    est.update(frame(4000 * 101))
+    assert est.age_max_us == 364_000 and est.air_age_n == 0
+    est.set_in_air(True)
+    for k in range(102, 112):
+        est.feed("fmu/out/vehicle_odometry", odom(4000 * (k - 5)))   # 20 ms old in the air
+        est.update(frame(4000 * k))
+    assert est.air_age_n == 10 and est.air_age_max_us == 20_000 and est.air_age_sum_us == 200_000
+    assert est.age_max_us == 364_000 and est.age_n == 11
+    assert "in the air mean 20.0 ms, max 20.0 ms" in est.summary()
+    est.set_in_air(False)
+    est.update(frame(4000 * 112))
+    assert est.air_age_n == 10
+
+
 def test_propagation_with_the_imu_over_the_estimates_age():
     """Body rate 0.5 rad/s about z (yaw), specific force with 1 m/s^2 forward in the body: the estimate
     of 200 ms ago, propagated, matches the analytic attitude/velocity/position now."""
