@@ -168,10 +168,35 @@ async def wait_disarmed(tel, timeout: float = 60.0) -> None:
     await first(tel.subscribe_armed(), lambda v: not v, timeout, "disarmed")
 
 
+async def retry_on_timeout(call, tries: int = 3, say=None):
+    """``await call()``, again when MAVSDK reports TIMEOUT (its own sends of the command went unanswered, as on a
+    host too loaded to answer within MAVSDK's 0.5 s), up to ``tries`` times in all, as QGroundControl retries
+    a command; any other failure, or the last timeout, is raised.  For commands that are safe to repeat
+    (arm, land, return, mode changes).
+
+    Parameters
+    ----------
+    call : callable
+        No arguments, returns an awaitable (``act.land``).
+    tries : int
+        Attempts in all.
+    say : callable or None
+        ``say(text)`` for a line per retry.
+    """
+    for k in range(1, tries + 1):
+        try:
+            return await call()
+        except Exception as e:
+            if getattr(getattr(e, "result", None), "name", "") != "TIMEOUT" or k == tries:
+                raise
+            if say is not None:
+                say(f"{getattr(call, '__name__', 'command')}(): no answer (MAVSDK TIMEOUT), sending again ({k + 1}/{tries})")
+
+
 async def land_and_wait_disarmed(act, tel, timeout: float = 60.0) -> None:
     """Land where the vehicle is and wait until it has disarmed (PX4 auto-disarms after touchdown)."""
     print("landing")
-    await act.land()
+    await retry_on_timeout(act.land, say=print)
     await wait_disarmed(tel, timeout)
     print("landed and disarmed")
 

@@ -28,8 +28,8 @@ import time
 
 import numpy as np
 
-from .common import (ArgumentParser, ScriptError, connected, run, url_for_instance, wait_disarmed, wait_healthy,
-                     wait_until)
+from .common import (ArgumentParser, ScriptError, connected, retry_on_timeout, run, url_for_instance, wait_disarmed,
+                     wait_healthy, wait_until)
 from .planning.corridor import flight_margin
 
 DEFAULT_HOME = (47.397742, 8.545594, 488.0)
@@ -193,12 +193,12 @@ async def fly_one(v: Vehicle, args, world, goal, alt: float) -> None:
             await mis.set_return_to_launch_after_mission(False)
             await mis.upload_mission(MissionPlan(plan_items))
             await asyncio.sleep(args.stagger * v.k)
-            await act.arm()
-            await mis.start_mission()
+            await retry_on_timeout(act.arm, say=v.say)
+            await retry_on_timeout(mis.start_mission, say=v.say)
             v.say("mission started")
             await wait_until(mis.is_mission_finished, args.timeout * 5, "the mission to finish", poll=0.3)
             v.say("at the goal; landing")
-            await act.land()
+            await retry_on_timeout(act.land, say=v.say)
             await wait_disarmed(tel, args.timeout * 2)
             v.say("landed and disarmed")
             v.done = True

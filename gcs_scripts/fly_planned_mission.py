@@ -33,7 +33,7 @@ from gcs_scripts.planning.mission import (MAV_CMD_NAV_TAKEOFF, enu_to_lla, lla_t
 from sitl.world import WorldError, load_world
 
 from .common import (ArgumentParser, ScriptError, add_connection_args, connected, describe_error, resolve_url,
-                     wait_healthy)
+                     retry_on_timeout, wait_healthy)
 
 MAV_CMD_NAV_LAND = 21
 
@@ -320,8 +320,8 @@ async def fly(url: str, world, goal=None, budget: float = 1.0, seed: int = 1, ou
             await mis.clear_mission()
             await mis.upload_mission(MissionPlan(mitems))
             print("arming and starting the mission")
-            await act.arm()
-            await mis.start_mission()
+            await retry_on_timeout(act.arm, say=print)
+            await retry_on_timeout(mis.start_mission, say=print)
             result.finished, result.landed = await watch(mis, rec, len(mitems), timeout, end)
         finally:
             result.wall_s = time.monotonic() - t_wall0
