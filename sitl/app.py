@@ -27,7 +27,7 @@ from autopilot.shell.metadata_service import serve_metadata
 
 from .app_batch import lean_batch
 from .calibration_poser import CalibrationPoser
-from .kernel_warm_up import EkfKernelWarmUp
+from .kernel_warm_up import EkfKernelWarmUp, SimKernelPrecompile
 from .lockstep import SimConfig, Simulation
 from .vehicle import Vehicle, make_stack
 
@@ -73,6 +73,7 @@ class VehicleApp:
         if cfg.estimator == "external" and cfg.zenoh is None:
             raise ValueError("--estimator external needs the zenoh bus")
         # with --estimator external --truth-control the external estimate is fed and reported, but flown on truth
+        self.sim_precompile = SimKernelPrecompile(cfg.sim)   # cold numba cache: two of its kernels in a child
         self.sim = Simulation(cfg.sim, world=cfg.world)
         est = make_estimator(cfg.estimator, params, truth_control=cfg.truth_control)
         self.kernel_warm_up = EkfKernelWarmUp(est)    # cold numba cache: the stack's kernels compile beside the flight
@@ -340,6 +341,7 @@ class VehicleApp:
 
     def close(self) -> None:
         self.kernel_warm_up.stop()
+        self.sim_precompile.stop()
         if self.ext is not None:
             self.log(f"{self.ext.summary()}; sim waited {self.ext_waits}x, {self.ext_wait_s:.2f} s wall")
         if self.pace_slips:

@@ -153,15 +153,22 @@ class Dynamics(DynamicsViews):
         if self.compiled:
             self._warm_up()
 
+    #: whether the construction compiles (or loads) the period kernel of :meth:`step_n`: a child process that
+    #: compiles the simulator's other kernels beside a cold start leaves it out (:mod:`sitl.kernel_warm_up`)
+    warm_up_period = True
+
     def _warm_up(self) -> None:
         """Run the compiled entry points of the simulator's step once, at construction (numba compiles or loads
         its cache now, not at the first armed step: a cold compile takes seconds, during which a lockstep vehicle
         would stall).  The single-step kernel of :meth:`step` (tests, not the simulator's step) compiles at its
-        first call: a fresh install's first start does not wait for it."""
+        first call: a fresh install's first start does not wait for it.  The period kernel comes first: on a
+        cold start a child compiles the specific force and the IMU kernels meanwhile, and this process then
+        loads them from numba's cache."""
         x = self.initial_state((0.0, 0.0, -10.0))
         w = [float(self.w_min)] * self.n
+        if self.warm_up_period:
+            self.step_n(x, w, (0.0, 0.0, 0.0), 0.001, 4)
         self.specific_force_frd(x[:13] + w, (0.0, 0.0, 0.0), False)
-        self.step_n(x, w, (0.0, 0.0, 0.0), 0.001, 4)
         self._cmd_key = self._cmd_copy = self._cmd_arr = None
         self.reset_contacts()
 

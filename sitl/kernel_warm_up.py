@@ -52,6 +52,76 @@ def cold_families(estimator) -> list:
     return cold
 
 
+#: the child of :class:`SimKernelPrecompile`: the simulator's kernels but the period kernel, for the pickled
+#: SimConfig on stdin (the vehicle's own process compiles the period kernel meanwhile)
+_SIM_CHILD = ("import pickle, sys; from sitl import dynamics; dynamics.Dynamics.warm_up_period = False; "
+              "from sitl.lockstep import Simulation; Simulation(pickle.loads(sys.stdin.buffer.read()))")
+
+
+def sim_cache_warm() -> bool:
+    """True when numba's on-disk index of each of the simulator's three start-up kernels exists (the period
+    kernel, the specific force and the fused IMU + ESC sample); False on a cold cache or without numba.
+
+    Returns
+    -------
+    bool
+    """
+    from . import plant_jit, sensor_kernel
+    if not plant_jit.numba_default():
+        return True                                  # nothing to compile
+    from autopilot.numba_cache import cache_index_exists
+    plant_jit.compiled_functions()
+    return all(cache_index_exists(plant_jit._COMPILED[k]) for k in ("rk4_period", "specific_force")) \
+        and cache_index_exists(sensor_kernel.compiled(sensor_kernel.imu_esc_tuples))
+
+
+class SimKernelPrecompile:
+    """A cold start's simulator kernels on both cores: a child compiles the specific force and the IMU kernels
+    into numba's disk cache while this process compiles the period kernel, then loads theirs.
+
+    Start it just before building the :class:`sitl.lockstep.Simulation` of ``sim_cfg``.  On a warm cache or
+    without numba nothing is started.  The compiled code is the same whichever process compiled it; if the
+    child is not done when this process needs a kernel, this process compiles it too (the same machine code).
+
+    Parameters
+    ----------
+    sim_cfg : SimConfig
+        The simulation's settings (the kernels' types follow the airframe's rotor count).
+    """
+
+    def __init__(self, sim_cfg):
+        self._child = None
+        try:
+            if sim_cache_warm():
+                return
+            import pickle
+            data = pickle.dumps(sim_cfg)
+        except Exception:
+            return
+        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
+        try:
+            self._child = subprocess.Popen([sys.executable, "-c", _SIM_CHILD], env=env, stdin=subprocess.PIPE,
+                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            self._child.stdin.write(data)
+            self._child.stdin.close()
+        except OSError:
+            self.stop()
+
+    @property
+    def pending(self) -> bool:
+        """True while the child compiles."""
+        return self._child is not None and self._child.poll() is None
+
+    def stop(self) -> None:
+        """Stop a child still compiling (at shutdown) and reap it."""
+        c, self._child = self._child, None
+        if c is not None:
+            if c.poll() is None:
+                c.kill()
+            c.wait()
+
+
 class EkfKernelWarmUp:
     """The cold kernels' compile in a child process, and the switch to them (see the module docstring).
 

@@ -133,3 +133,42 @@ def test_a_warm_cache_loads_the_control_kernels_once_before_any_flight(monkeypat
     # Given the Python forms chosen (a shell on a cold cache, or SITL_NO_NUMBA) / Then nothing to preload
     monkeypatch.setattr(inner_kernel, "compiled_default", lambda: False)
     assert not EkfKernelWarmUp(None).preload_pending
+
+
+_SIM_SPLIT_PROBE = """
+import sys, time
+from sitl.lockstep import SimConfig
+from sitl import plant_jit, sensor_kernel
+from sitl.kernel_warm_up import SimKernelPrecompile, sim_cache_warm
+from autopilot.numba_cache import cache_index_exists
+assert not sim_cache_warm()
+pre = SimKernelPrecompile(SimConfig(seed=1))
+assert pre.pending
+end = time.monotonic() + 240
+while pre.pending and time.monotonic() < end:
+    time.sleep(0.1)
+assert not pre.pending and pre._child.returncode == 0, "the child did not finish"
+pre.stop()
+plant_jit.compiled_functions()
+print(cache_index_exists(plant_jit._COMPILED["specific_force"]),
+      cache_index_exists(sensor_kernel.compiled(sensor_kernel.imu_esc_tuples)),
+      cache_index_exists(plant_jit._COMPILED["rk4_period"]), sim_cache_warm(), end=" ")
+again = SimKernelPrecompile(SimConfig(seed=1))
+print(again.pending)
+again.stop()
+"""
+
+
+@needs_numba
+def test_a_cold_start_compiles_the_force_and_imu_kernels_in_a_child(tmp_path):
+    # Given an empty numba cache / When SimKernelPrecompile runs its child alone (no Simulation built here)
+    import subprocess
+    import sys
+    root = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+    env = dict(os.environ, NUMBA_CACHE_DIR=str(tmp_path), PYTHONPATH=root)
+    r = subprocess.run([sys.executable, "-c", _SIM_SPLIT_PROBE], env=env, cwd=root, capture_output=True, text=True,
+                       timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    # Then the specific force and the IMU kernel are in the cache, the period kernel (the vehicle's own process
+    # compiles it meanwhile) is not, so the cache is not warm yet and a second start would start a child again
+    assert r.stdout.split() == ["True", "True", "False", "False", "True"], r.stdout
