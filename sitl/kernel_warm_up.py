@@ -70,9 +70,24 @@ def sim_cache_warm() -> bool:
     if not plant_jit.numba_default():
         return True                                  # nothing to compile
     from autopilot.numba_cache import cache_index_exists
-    plant_jit.compiled_functions()
-    return all(cache_index_exists(plant_jit._COMPILED[k]) for k in ("rk4_period", "specific_force")) \
-        and cache_index_exists(sensor_kernel.compiled(sensor_kernel.imu_esc_tuples))
+    kernels = (plant_jit.compiled_steps(), plant_jit.compiled_functions()[1],
+               sensor_kernel.compiled(sensor_kernel.imu_esc_tuples))
+    return all(cache_index_exists(k) for k in kernels)
+
+
+def _spawn(code: str, stdin=None):
+    """``python -c code`` with this checkout first on ``PYTHONPATH``, its output discarded: a compile child."""
+    root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
+    return subprocess.Popen([sys.executable, "-c", code], env=env, stdin=stdin, stdout=subprocess.DEVNULL,
+                            stderr=subprocess.DEVNULL)
+
+
+def _kill(child) -> None:
+    """Stop a compile child if it still runs, and reap it."""
+    if child.poll() is None:
+        child.kill()
+    child.wait()
 
 
 class SimKernelPrecompile:
@@ -98,11 +113,8 @@ class SimKernelPrecompile:
             data = pickle.dumps(sim_cfg)
         except Exception:
             return
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
         try:
-            self._child = subprocess.Popen([sys.executable, "-c", _SIM_CHILD], env=env, stdin=subprocess.PIPE,
-                                           stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+            self._child = _spawn(_SIM_CHILD, stdin=subprocess.PIPE)
             self._child.stdin.write(data)
             self._child.stdin.close()
         except OSError:
@@ -117,9 +129,7 @@ class SimKernelPrecompile:
         """Stop a child still compiling (at shutdown) and reap it."""
         c, self._child = self._child, None
         if c is not None:
-            if c.poll() is None:
-                c.kill()
-            c.wait()
+            _kill(c)
 
 
 class EkfKernelWarmUp:
@@ -146,15 +156,10 @@ class EkfKernelWarmUp:
         self.preload_pending = "control" not in cold and inner_kernel.compiled_default()
         if not cold:
             return
-        root = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
-        env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (root, os.environ.get("PYTHONPATH")) if p))
         try:
             # (niced: on a busy machine the vehicle's own start-up and its ground station come first; the stack
             # flies the Python forms until the child is done)
-            self._child = subprocess.Popen([sys.executable, "-c", "; ".join([_NICE] + [_WARM_UPS[f] for f in cold])],
-                                           env=env,
-                                           stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL,
-                                           stderr=subprocess.DEVNULL)
+            self._child = _spawn("; ".join([_NICE] + [_WARM_UPS[f] for f in cold]), stdin=subprocess.DEVNULL)
         except OSError:
             return                                   # the first calls compile them in this process
         self.families = tuple(cold)
@@ -205,6 +210,5 @@ class EkfKernelWarmUp:
     def stop(self) -> None:
         """Stop a child still compiling (at shutdown); the families it was compiling stay on their Python forms."""
         if self._child is not None:
-            self._child.kill()
-            self._child.wait()
+            _kill(self._child)
             self._child = None

@@ -149,10 +149,9 @@ while pre.pending and time.monotonic() < end:
     time.sleep(0.1)
 assert not pre.pending and pre._child.returncode == 0, "the child did not finish"
 pre.stop()
-plant_jit.compiled_functions()
-print(cache_index_exists(plant_jit._COMPILED["specific_force"]),
+print(cache_index_exists(plant_jit.compiled_functions()[1]),
       cache_index_exists(sensor_kernel.compiled(sensor_kernel.imu_esc_tuples)),
-      cache_index_exists(plant_jit._COMPILED["rk4_period"]), sim_cache_warm(), end=" ")
+      cache_index_exists(plant_jit.compiled_steps()), sim_cache_warm(), end=" ")
 again = SimKernelPrecompile(SimConfig(seed=1))
 print(again.pending)
 again.stop()
